@@ -1,0 +1,28 @@
+"""causalnav: Causal Bayesian Networks that predict, explain and improve how people
+perceive a social-navigation robot's competence and intention.
+
+The public API is listed in ``__all__``; everything else is internal.
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+from .exceptions import (  # noqa: E402
+    BundleError,
+    CausalNavError,
+    ConfigError,
+    ModelError,
+    NotFittedError,
+    Problem,
+)
+
+__all__ = [
+    "__version__",
+    "CausalNavError",
+    "BundleError",
+    "ConfigError",
+    "ModelError",
+    "NotFittedError",
+    "Problem",
+]
