@@ -16,6 +16,8 @@ from .exceptions import (  # noqa: E402
     NotFittedError,
     Problem,
 )
+from .features import Features, compute_features  # noqa: E402
+from .discretize import Discretizer  # noqa: E402
 
 __all__ = [
     "__version__",
@@ -25,4 +27,7 @@ __all__ = [
     "ModelError",
     "NotFittedError",
     "Problem",
+    "Features",
+    "compute_features",
+    "Discretizer",
 ]
