@@ -16,6 +16,7 @@ from .exceptions import (  # noqa: E402
     NotFittedError,
     Problem,
 )
+from .counterfactual import SearchResult, SearchSpace, search  # noqa: E402
 from .features import Features, compute_features  # noqa: E402
 from .discretize import Discretizer  # noqa: E402
 
@@ -27,6 +28,9 @@ __all__ = [
     "ModelError",
     "NotFittedError",
     "Problem",
+    "search",
+    "SearchSpace",
+    "SearchResult",
     "Features",
     "compute_features",
     "Discretizer",
