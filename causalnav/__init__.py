@@ -19,6 +19,7 @@ from .exceptions import (  # noqa: E402
 from .counterfactual import SearchResult, SearchSpace, search  # noqa: E402
 from .features import Features, compute_features  # noqa: E402
 from .discretize import Discretizer  # noqa: E402
+from .cbn import CBN, DEFAULT_STRUCTURE, CausalModel, Structure, load_model  # noqa: E402
 
 __all__ = [
     "__version__",
@@ -34,4 +35,9 @@ __all__ = [
     "Features",
     "compute_features",
     "Discretizer",
+    "CBN",
+    "CausalModel",
+    "Structure",
+    "DEFAULT_STRUCTURE",
+    "load_model",
 ]
