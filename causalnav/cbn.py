@@ -638,7 +638,9 @@ class CBN:
 
         One query per distinct evidence row; NaN where pgmpy finds the evidence impossible.
         """
-        from pgmpy.inference import VariableElimination
+        with warnings.catch_warnings():  # pgmpy 1.1.2 warns about its own StructureScore
+            warnings.simplefilter("ignore", FutureWarning)
+            from pgmpy.inference import VariableElimination
 
         self._check_fitted()
         self._check_outcome(target)
@@ -877,6 +879,8 @@ class CausalModel:
                     or value < low:
                 raise ConfigError(f"{name} is {value!r}; expected an integer >= {low}.")
         CBN(structure, self.estimator, self.equivalent_sample_size)._check_params()
+        # Λ names and values now; Λ against the training data is checked by Discretizer.fit
+        Discretizer(bins=self.bins)._resolve_bins()
         return structure
 
     def fit(self, bundle) -> "CausalModel":
