@@ -16,6 +16,8 @@ from .exceptions import (  # noqa: E402
     NotFittedError,
     Problem,
 )
+from .maps import OccupancyMap, read_map, write_map  # noqa: E402
+from .bundle import Bundle, BundleMeta, bundle_from_frames, load_bundle, write_bundle  # noqa: E402
 from .counterfactual import SearchResult, SearchSpace, search  # noqa: E402
 from .features import Features, compute_features  # noqa: E402
 from .discretize import Discretizer  # noqa: E402
@@ -29,6 +31,14 @@ __all__ = [
     "ModelError",
     "NotFittedError",
     "Problem",
+    "load_bundle",
+    "write_bundle",
+    "bundle_from_frames",
+    "Bundle",
+    "BundleMeta",
+    "read_map",
+    "write_map",
+    "OccupancyMap",
     "search",
     "SearchSpace",
     "SearchResult",

@@ -46,6 +46,23 @@ def _verb(name: str, help_text: str):
     return register
 
 
+# validate (the bundle boundary; library code in causalnav/bundle.py)
+
+def _run_validate(args) -> int:
+    from .bundle import load_bundle
+
+    bundle = load_bundle(args.bundle)  # BundleError -> main() prints every problem, exit 2
+    print(bundle.summary())
+    print(f"OK: {args.bundle} is a valid bundle.")
+    return EXIT_OK
+
+
+@_verb("validate", "Check a dataset bundle and print a summary")
+def _add_validate(p):
+    p.add_argument("bundle", metavar="BUNDLE",
+                   help="bundle folder or .zip (see docs/bundle-format.md)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="python -m causalnav",
                      description="Causal Bayesian Networks that explain and improve a "
