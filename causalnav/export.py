@@ -1,0 +1,756 @@
+"""Files out: figures (PNG/SVG/PDF/HTML), animations (HTML/GIF/MP4), zips, atomic writes.
+
+Everything here renders to bytes first and only then touches the file system, through
+:func:`write_bytes_atomic` (a temp file in the target directory, then ``os.replace``), so a
+failure never leaves a half-written file and never damages a file that was already there.
+
+Static images come from kaleido driving the system Chromium. Starting a browser costs ~2-3 s,
+so the first static export starts **one** long-lived kaleido server
+(``kaleido.start_sync_server(mathjax=False)``) that every later export reuses (~0.2 s each);
+it is stopped at interpreter exit. ``mathjax=False`` matters: otherwise kaleido fetches
+MathJax from a CDN, which fails offline. HTML output inlines plotly.js (~5 MB) and makes no
+network request.
+
+Plotly cannot export an animation to GIF or MP4: :func:`animation_to_bytes` rebuilds the
+figure's state at each frame (what plotly.js shows while playing), renders all frames in one
+batch through the shared server and assembles them with Pillow (GIF) or the ffmpeg binary
+bundled with imageio-ffmpeg (MP4).
+
+Heavy libraries (plotly, kaleido, Pillow, imageio-ffmpeg) are imported on first use, so
+``import causalnav`` stays fast.
+"""
+
+from __future__ import annotations
+
+import atexit
+import copy
+import io
+import os
+import shutil
+import tempfile
+import threading
+import warnings
+import zipfile
+from html.parser import HTMLParser
+from pathlib import Path
+from typing import Any, Mapping
+
+from .exceptions import ConfigError
+
+__all__ = [
+    "FIGURE_FORMATS",
+    "ANIMATION_FORMATS",
+    "MIME_TYPES",
+    "figure_to_bytes",
+    "write_figure",
+    "animation_to_bytes",
+    "animation_frames",
+    "write_animation",
+    "write_bytes_atomic",
+    "write_text_atomic",
+    "zip_bytes",
+    "make_zip",
+    "external_resources",
+]
+
+FIGURE_FORMATS = ("png", "svg", "pdf", "html")
+ANIMATION_FORMATS = ("html", "gif", "mp4")
+
+#: Content types, e.g. for ``st.download_button(mime=...)``.
+MIME_TYPES = {
+    "png": "image/png",
+    "svg": "image/svg+xml",
+    "pdf": "application/pdf",
+    "html": "text/html",
+    "gif": "image/gif",
+    "mp4": "video/mp4",
+    "zip": "application/zip",
+    "json": "application/json",
+    "csv": "text/csv",
+}
+
+_DEFAULT_FPS = 10.0
+_MAX_GIF_FPS = 50.0  # browsers play GIF delays under 20 ms as 100 ms
+_ZIP_TIMESTAMP = (1980, 1, 1, 0, 0, 0)  # the earliest a zip can hold: fixed, so zips are reproducible
+_HTML_DIV_ID = "causalnav-figure"  # fixed, so the same figure gives the same HTML bytes
+
+
+# --- atomic files ------------------------------------------------------------------------------
+
+def _check_target(path: Path) -> None:
+    if path.is_dir():
+        raise ConfigError(f"cannot write {path}: it is a directory; expected a file path "
+                          "(e.g. add a file name such as figure.png).")
+    parent = path.parent
+    if not parent.is_dir():
+        raise ConfigError(f"cannot write {path}: directory {parent} does not exist; "
+                          "create it first or choose another output path.")
+
+
+def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically: the file is either complete or untouched.
+
+    The bytes go to a temporary file in the target directory (same file system), are
+    flushed to disk, and the temp file is renamed over ``path`` with ``os.replace``. An
+    existing file keeps its permissions; a new one gets 0644.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file to create or replace. Its directory must exist.
+    data : bytes
+        The complete content.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    ConfigError
+        The path is a directory, its directory does not exist, or it cannot be written
+        (permissions, disk full, ...). Nothing is left behind.
+    """
+    path = Path(path)
+    if not isinstance(data, (bytes, bytearray, memoryview)):
+        raise TypeError(f"data must be bytes, got {type(data).__name__}")
+    _check_target(path)
+    mode = (path.stat().st_mode & 0o7777) if path.exists() else 0o644
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, mode)
+        os.replace(tmp, path)
+        tmp = None
+    except OSError as err:
+        raise ConfigError(f"cannot write {path}: {err.strerror or err}; expected a writable "
+                          "location. Check the directory's permissions and free space, or "
+                          "choose another output path.") from err
+    finally:
+        if tmp is not None:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+    return path
+
+
+def write_text_atomic(path: str | os.PathLike, text: str, *, encoding: str = "utf-8") -> Path:
+    """Write ``text`` to ``path`` atomically (see :func:`write_bytes_atomic`).
+
+    Newlines are written as given (no platform translation), so output is byte-identical
+    everywhere.
+    """
+    if not isinstance(text, str):
+        raise TypeError(f"text must be str, got {type(text).__name__}")
+    return write_bytes_atomic(path, text.encode(encoding))
+
+
+# --- zip ----------------------------------------------------------------------------------------
+
+def _check_member_name(name: str) -> None:
+    parts = name.split("/")
+    if (not isinstance(name, str) or not name or name.startswith("/") or "\\" in name
+            or any(p in ("", ".", "..") for p in parts)):
+        raise ConfigError(f"zip member name {name!r} is not allowed; expected a relative path "
+                          "with '/' separators and no empty, '.' or '..' parts "
+                          "(e.g. 'figures/dag.png').")
+
+
+def zip_bytes(members: Mapping[str, bytes | str]) -> bytes:
+    """A deterministic zip archive of ``members`` as bytes.
+
+    Parameters
+    ----------
+    members : mapping of str to bytes or str
+        Archive path -> content, written in the mapping's order; ``str`` content is encoded
+        as UTF-8.
+
+    Returns
+    -------
+    bytes
+        The same members always give the same bytes: timestamps are fixed to 1980-01-01,
+        permissions to 0644, compression to deflate level 9.
+    """
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:
+        for name, content in members.items():
+            _check_member_name(name)
+            if isinstance(content, str):
+                content = content.encode("utf-8")
+            info = zipfile.ZipInfo(name, date_time=_ZIP_TIMESTAMP)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.create_system = 3  # Unix, whatever the host, for identical bytes
+            info.external_attr = (0o100644 & 0xFFFF) << 16
+            zf.writestr(info, bytes(content), compresslevel=9)
+    return buf.getvalue()
+
+
+def make_zip(members: Mapping[str, bytes | str], path: str | os.PathLike) -> Path:
+    """Write a deterministic zip of ``members`` to ``path`` atomically.
+
+    See :func:`zip_bytes` for the archive and :func:`write_bytes_atomic` for the write.
+    """
+    return write_bytes_atomic(path, zip_bytes(members))
+
+
+# --- formats --------------------------------------------------------------------------------
+
+def _resolve_format(fmt: str | None, path: Path | None, allowed: tuple[str, ...],
+                    what: str) -> str:
+    if fmt is None:
+        if path is None or not path.suffix:
+            raise ConfigError(f"cannot tell the {what} format of {str(path)!r}: no file "
+                              f"extension; expected one of {', '.join(allowed)}. Add an "
+                              "extension or pass fmt=.")
+        fmt = path.suffix
+        source = f"the extension of {path.name!r}"
+    else:
+        source = "fmt"
+    fmt = str(fmt).lower().lstrip(".")
+    if fmt not in allowed:
+        raise ConfigError(f"unknown {what} format {fmt!r} (from {source}); expected one of "
+                          f"{', '.join(allowed)}. Use a matching file extension or pass fmt=.")
+    return fmt
+
+
+def _as_figure_dict(fig: Any) -> dict:
+    """A deep-copied plain-dict form of a plotly figure (``go.Figure`` or dict)."""
+    if hasattr(fig, "to_dict"):
+        return fig.to_dict()
+    if isinstance(fig, dict):
+        return copy.deepcopy(fig)
+    raise ConfigError(f"expected a plotly figure (go.Figure or dict), got "
+                      f"{type(fig).__name__}.")
+
+
+def _resolve_size(fig_dict: dict, width: int | None, height: int | None) -> tuple[int, int]:
+    """Width and height in layout pixels: argument, else the figure's layout, its
+    template's layout, else plotly's defaults (700 x 500)."""
+    import plotly.io as pio
+
+    layout = fig_dict.get("layout") or {}
+    tmpl = ((layout.get("template") or {}).get("layout") or {}) if isinstance(
+        layout.get("template"), dict) else {}
+    w = width or layout.get("width") or tmpl.get("width") or pio.defaults.default_width
+    h = height or layout.get("height") or tmpl.get("height") or pio.defaults.default_height
+    if w <= 0 or h <= 0:
+        raise ConfigError(f"image size {w} x {h} px is impossible; expected positive width "
+                          "and height.")
+    return int(w), int(h)
+
+
+def _check_scale(scale: float) -> float:
+    if not (isinstance(scale, (int, float)) and 0 < scale <= 10):
+        raise ConfigError(f"scale={scale!r}; expected a number in (0, 10] (2 gives crisp PNGs).")
+    return float(scale)
+
+
+# --- the shared kaleido server -------------------------------------------------------------------
+
+# kaleido's sync server answers through one shared queue: two threads calling it at once
+# (Streamlit runs each session in its own thread) could receive each other's image. One lock
+# serialises every call.
+_server_lock = threading.Lock()
+_server_started = False
+# Two tabs let a batch (the frames of an animation) render in parallel on two cores; a
+# single figure uses one tab either way.
+_SERVER_TABS = max(1, min(2, os.cpu_count() or 1))
+
+
+def _find_browser() -> str:
+    """The Chromium kaleido will use, or a ConfigError saying how to get one."""
+    path = os.environ.get("BROWSER_PATH")
+    if not path:
+        try:
+            from choreographer.browsers.chromium import Chromium
+
+            path = Chromium.find_browser(skip_local=False)
+        except Exception:  # noqa: BLE001 - the lookup is best effort; fall back to PATH
+            path = None
+        path = path or next((p for p in map(shutil.which, (
+            "chromium", "chromium-browser", "google-chrome", "chrome")) if p), None)
+    if not path or not (os.path.isfile(path) and os.access(path, os.X_OK)):
+        where = f"BROWSER_PATH={path!r} is not an executable" if os.environ.get(
+            "BROWSER_PATH") else "no Chromium or Chrome found"
+        raise ConfigError(f"static image export needs a Chromium browser: {where}. "
+                          "Install Debian's package (apt-get install -y chromium) or set "
+                          "BROWSER_PATH to a Chrome/Chromium executable; HTML export works "
+                          "without one.")
+    return path
+
+
+def _stop_server() -> None:
+    global _server_started
+    import kaleido
+
+    with _server_lock:
+        kaleido.stop_sync_server(silence_warnings=True)
+        _server_started = False
+
+
+def _ensure_server() -> None:
+    """Start the long-lived kaleido server once (call with ``_server_lock`` held)."""
+    global _server_started
+    import kaleido
+
+    if _server_started and kaleido._global_server.is_running():  # noqa: SLF001
+        return
+    _find_browser()
+    kaleido.start_sync_server(n=_SERVER_TABS, mathjax=False, silence_warnings=True)
+    if not _server_started:
+        atexit.register(_stop_server)
+    _server_started = True
+
+
+def _call_server(fn, *args, **kwargs):
+    """Run ``fn`` (which talks to the kaleido server) and return its result.
+
+    If the browser dies while starting, kaleido's server thread ends and a caller would
+    wait forever on its queue; the call therefore runs in a helper thread while this one
+    watches the server thread.
+    """
+    import kaleido
+
+    global _server_started
+    with _server_lock:
+        _ensure_server()
+        server_thread = getattr(kaleido._global_server, "_thread", None)  # noqa: SLF001
+        result: dict[str, Any] = {}
+
+        def run() -> None:
+            try:
+                with warnings.catch_warnings():
+                    # plotly passes its default headers as kopts, which a running server
+                    # ignores (it was started with what we need) and warns about each time.
+                    warnings.filterwarnings("ignore", message="The kopts argument is ignored")
+                    result["value"] = fn(*args, **kwargs)
+            except BaseException as err:  # noqa: BLE001 - re-raised in the caller
+                result["error"] = err
+
+        worker = threading.Thread(target=run, name="causalnav-kaleido-call", daemon=True)
+        worker.start()
+        while worker.is_alive():
+            worker.join(0.1)
+            if worker.is_alive() and server_thread is not None and not server_thread.is_alive():
+                kaleido.stop_sync_server(silence_warnings=True)
+                _server_started = False
+                raise ConfigError("the Chromium browser used for static image export stopped "
+                                  "while starting; expected a working Chromium. Check that "
+                                  "`chromium --headless --no-sandbox --dump-dom about:blank` "
+                                  "runs, or set BROWSER_PATH to another Chrome/Chromium.")
+    if "error" in result:
+        err = result["error"]
+        if ("ChromeNotFound" in type(err).__name__
+                or "Kaleido requires Google Chrome" in str(err)):
+            raise ConfigError(f"static image export could not start Chromium ({err}); install "
+                              "chromium or set BROWSER_PATH.") from err
+        raise err
+    return result["value"]
+
+
+# --- figures ------------------------------------------------------------------------------------
+
+def _html_bytes(fig_dict: dict, width: int | None, height: int | None, *,
+                auto_play: bool = False) -> bytes:
+    import plotly.io as pio
+
+    html = pio.to_html(
+        fig_dict,
+        include_plotlyjs=True,   # inline plotly.js: the file works offline
+        include_mathjax=False,   # never the MathJax CDN
+        full_html=True,
+        auto_play=auto_play,
+        validate=False,
+        div_id=_HTML_DIV_ID,
+        default_width=f"{width}px" if width else "100%",
+        default_height=f"{height}px" if height else "100%",
+    )
+    return html.encode("utf-8")
+
+
+def figure_to_bytes(fig: Any, fmt: str, *, scale: float = 2.0, width: int | None = None,
+                    height: int | None = None) -> bytes:
+    """Render a plotly figure to the bytes of a PNG, SVG, PDF or self-contained HTML file.
+
+    Parameters
+    ----------
+    fig : plotly.graph_objects.Figure or dict
+        The figure; it is not modified.
+    fmt : {"png", "svg", "pdf", "html"}
+        Output format (a leading dot and upper case are accepted).
+    scale : float, default 2.0
+        Pixel multiplier for PNG (2 gives sharp images on high-DPI screens and in print);
+        SVG and PDF are vector formats and HTML is interactive, so it only changes their
+        nominal size.
+    width, height : int, optional
+        Size in layout pixels; default: the figure's layout, else 700 x 500. HTML without
+        them fills the browser window.
+
+    Returns
+    -------
+    bytes
+        The file content. HTML inlines plotly.js and references nothing external.
+
+    Raises
+    ------
+    ConfigError
+        Unknown format, impossible size or scale, or no Chromium for PNG/SVG/PDF.
+    """
+    fmt = _resolve_format(fmt, None, FIGURE_FORMATS, "figure")
+    fig_dict = _as_figure_dict(fig)
+    if fmt == "html":
+        return _html_bytes(fig_dict, width, height)
+    import plotly.io as pio
+
+    w, h = _resolve_size(fig_dict, width, height)
+    return _call_server(pio.to_image, fig_dict, format=fmt, width=w, height=h,
+                        scale=_check_scale(scale), validate=False)
+
+
+def write_figure(fig: Any, path: str | os.PathLike, *, fmt: str | None = None,
+                 scale: float = 2.0, width: int | None = None,
+                 height: int | None = None) -> Path:
+    """Render ``fig`` and write it to ``path`` atomically.
+
+    Parameters
+    ----------
+    fig : plotly.graph_objects.Figure or dict
+    path : str or path-like
+        Target file; its directory must exist.
+    fmt : {"png", "svg", "pdf", "html"}, optional
+        Default: from the file extension.
+    scale, width, height
+        As in :func:`figure_to_bytes`.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    ConfigError
+        Unknown format or extension, unwritable path, or rendering impossible. Nothing is
+        written unless the whole file could be.
+    """
+    path = Path(path)
+    fmt = _resolve_format(fmt, path, FIGURE_FORMATS, "figure")
+    _check_target(path)  # fail before a possibly slow render
+    return write_bytes_atomic(path, figure_to_bytes(fig, fmt, scale=scale, width=width,
+                                                    height=height))
+
+
+# --- animations ---------------------------------------------------------------------------------
+
+def _merge(dst: dict, src: dict) -> None:
+    """Merge ``src`` into ``dst`` the way plotly.js applies frame updates: nested objects
+    merge key by key, everything else (numbers, strings, arrays) is replaced."""
+    for key, value in src.items():
+        if isinstance(value, dict) and isinstance(dst.get(key), dict):
+            _merge(dst[key], value)
+        else:
+            dst[key] = copy.deepcopy(value)
+
+
+def _apply_frame(data: list[dict], layout: dict, frame: dict) -> None:
+    frame_data = frame.get("data") or []
+    indices = frame.get("traces")
+    if indices is None:
+        indices = range(len(frame_data))
+    for idx, trace in zip(indices, frame_data):
+        idx = int(idx)
+        while idx >= len(data):
+            data.append({})
+        current = data[idx]
+        if "type" in trace and current.get("type", "scatter") != trace["type"]:
+            data[idx] = copy.deepcopy(trace)
+        else:
+            _merge(current, trace)
+    if frame.get("layout"):
+        _merge(layout, frame["layout"])
+
+
+def _frame_indices(n: int, max_frames: int | None) -> list[int]:
+    if max_frames is None or n <= max_frames:
+        return list(range(n))
+    if not (isinstance(max_frames, int) and max_frames >= 2):
+        raise ConfigError(f"max_frames={max_frames!r}; expected an int >= 2 (or None for all "
+                          "frames).")
+    # evenly spaced, first and last frame kept
+    return sorted({round(i * (n - 1) / (max_frames - 1)) for i in range(max_frames)})
+
+
+def animation_frames(fig: Any, *, max_frames: int | None = None) -> list[dict]:
+    """The still figure (as a dict) shown at each frame of a plotly animation.
+
+    Frames are applied in order onto the base figure, as plotly.js does while playing (a
+    frame's ``baseframe`` is applied first); sliders and play buttons are removed because a
+    still image cannot use them.
+
+    Parameters
+    ----------
+    fig : plotly.graph_objects.Figure or dict
+        A figure with ``frames``.
+    max_frames : int, optional
+        Keep at most this many frames, evenly spaced, first and last included.
+
+    Returns
+    -------
+    list of dict
+        One plotly figure dict per (kept) frame.
+
+    Raises
+    ------
+    ConfigError
+        The figure has no frames, or ``max_frames`` is not an int >= 2.
+    """
+    fig_dict = _as_figure_dict(fig)
+    frames = fig_dict.get("frames") or []
+    if not frames:
+        raise ConfigError("the figure has no animation frames; expected a plotly figure with "
+                          "`frames`. Use write_figure for a still image.")
+    by_name = {f["name"]: f for f in frames if f.get("name") is not None}
+    data = copy.deepcopy(fig_dict.get("data") or [])
+    layout = copy.deepcopy(fig_dict.get("layout") or {})
+    keep = set(_frame_indices(len(frames), max_frames))
+    states = []
+    for i, frame in enumerate(frames):
+        chain, seen, base = [frame], set(), frame.get("baseframe")
+        while base is not None and base in by_name and base not in seen:
+            seen.add(base)
+            chain.append(by_name[base])
+            base = by_name[base].get("baseframe")
+        for f in reversed(chain):
+            _apply_frame(data, layout, f)
+        if i in keep:
+            still_layout = copy.deepcopy(layout)
+            still_layout.pop("sliders", None)
+            still_layout.pop("updatemenus", None)
+            states.append({"data": copy.deepcopy(data), "layout": still_layout})
+    return states
+
+
+def _figure_fps(fig_dict: dict) -> float | None:
+    """The frame rate of the figure's own play button, if it has one."""
+    for menu in (fig_dict.get("layout") or {}).get("updatemenus") or []:
+        for button in menu.get("buttons") or []:
+            args = button.get("args") or []
+            if button.get("method") == "animate" and len(args) > 1 and isinstance(args[1], dict):
+                duration = (args[1].get("frame") or {}).get("duration")
+                if isinstance(duration, (int, float)) and duration > 0:
+                    return 1000.0 / duration
+    return None
+
+
+def _render_pngs(states: list[dict], width: int, height: int, scale: float) -> list[bytes]:
+    """PNG bytes of each still, rendered in one batch through the shared server."""
+    import kaleido
+
+    with tempfile.TemporaryDirectory(prefix="causalnav-frames-") as tmp:
+        paths = [Path(tmp) / f"frame{i:05d}.png" for i in range(len(states))]
+        specs = [{"fig": s, "path": p,
+                  "opts": {"format": "png", "width": width, "height": height, "scale": scale}}
+                 for s, p in zip(states, paths)]
+        # cancel_on_error=True: a failed frame raises instead of silently going missing
+        _call_server(kaleido.write_fig_from_object_sync, specs, cancel_on_error=True)
+        return [p.read_bytes() for p in paths]
+
+
+def _flatten(png: bytes):
+    """An RGB image of a PNG, transparent areas composited onto white."""
+    from PIL import Image
+
+    im = Image.open(io.BytesIO(png))
+    im.load()
+    if im.mode in ("RGBA", "LA") or "transparency" in im.info:
+        rgba = im.convert("RGBA")
+        white = Image.new("RGBA", rgba.size, (255, 255, 255, 255))
+        return Image.alpha_composite(white, rgba).convert("RGB")
+    return im.convert("RGB")
+
+
+def _gif_bytes(images: list, duration_ms: float) -> bytes:
+    """Assemble RGB frames into a looping GIF with one shared, optimised palette."""
+    import numpy as np
+    from PIL import Image
+
+    # One palette for all frames, from a montage of up to 8 frames: colours stay stable
+    # (no flicker) and Pillow can store each frame as the small rectangle that changed.
+    sample = images[:: max(1, len(images) // 8)][:8]
+    thumb_w, thumb_h = max(1, images[0].width // 2), max(1, images[0].height // 2)
+    montage = Image.new("RGB", (thumb_w, thumb_h * len(sample)))
+    for k, im in enumerate(sample):
+        montage.paste(im.resize((thumb_w, thumb_h)), (0, k * thumb_h))
+    palette_im = montage.quantize(colors=255, method=Image.Quantize.MEDIANCUT,
+                                  dither=Image.Dither.NONE)
+    base_palette = palette_im.getpalette()[: 255 * 3]
+    base_palette += [0, 0, 0] * (255 - len(base_palette) // 3)
+    frames = [im.quantize(palette=palette_im, dither=Image.Dither.NONE) for im in images]
+    # Pillow merges a frame identical to the previous one into it, which would make the
+    # GIF's frame count differ from the figure's. Slot 255 repeats the background colour,
+    # so a repeated frame can differ in one pixel's index while looking the same.
+    first = np.asarray(frames[0])
+    background = int(np.bincount(first.ravel(), minlength=256).argmax())
+    palette = base_palette + base_palette[3 * background: 3 * background + 3]
+    previous = None
+    for k, frame in enumerate(frames):
+        raw = frame.tobytes()
+        if raw == previous:
+            arr = np.asarray(frame).copy()
+            hits = np.flatnonzero(arr.ravel() == background)
+            if hits.size:
+                arr.ravel()[hits[0]] = 255
+                frame = Image.fromarray(arr, mode="P")
+                raw = frame.tobytes()
+        frame.putpalette(palette)
+        frames[k] = frame
+        previous = raw
+    buf = io.BytesIO()
+    frames[0].save(buf, format="GIF", save_all=True, append_images=frames[1:],
+                   duration=duration_ms, loop=0, optimize=False, disposal=1)
+    return buf.getvalue()
+
+
+def _mp4_bytes(images: list, fps: float) -> bytes:
+    try:
+        import imageio_ffmpeg
+
+        imageio_ffmpeg.get_ffmpeg_exe()
+    except (ImportError, RuntimeError) as err:
+        raise ConfigError(f"MP4 export needs ffmpeg, which comes with the imageio-ffmpeg "
+                          f"package ({err}); install it (pip install imageio-ffmpeg) or "
+                          "export a GIF instead.") from err
+    import numpy as np
+    from PIL import Image
+
+    w, h = images[0].size
+    # H.264 in yuv420p needs even dimensions: pad with white rather than resample
+    W, H = w + w % 2, h + h % 2
+    with tempfile.TemporaryDirectory(prefix="causalnav-mp4-") as tmp:
+        out = os.path.join(tmp, "animation.mp4")
+        writer = imageio_ffmpeg.write_frames(
+            out, (W, H), fps=fps, codec="libx264", pix_fmt_in="rgb24",
+            pix_fmt_out="yuv420p", macro_block_size=1, quality=8,
+            ffmpeg_log_level="error", output_params=["-movflags", "+faststart"])
+        writer.send(None)
+        for im in images:
+            if (W, H) != im.size:
+                canvas = Image.new("RGB", (W, H), (255, 255, 255))
+                canvas.paste(im, (0, 0))
+                im = canvas
+            writer.send(np.ascontiguousarray(np.asarray(im, dtype=np.uint8)))
+        writer.close()
+        return Path(out).read_bytes()
+
+
+def animation_to_bytes(fig: Any, fmt: str, *, fps: float | None = None,
+                       width: int | None = None, height: int | None = None,
+                       scale: float = 1.0, max_frames: int | None = None) -> bytes:
+    """Render a plotly animation (a figure with ``frames``) to HTML, GIF or MP4 bytes.
+
+    Parameters
+    ----------
+    fig : plotly.graph_objects.Figure or dict
+        The animated figure; it is not modified.
+    fmt : {"html", "gif", "mp4"}
+        HTML keeps play/pause and the slider (plotly.js inlined, nothing external, does not
+        start playing by itself); GIF loops forever; MP4 is H.264.
+    fps : float, optional
+        Frames per second; default: the figure's play button's frame duration, else 10.
+        GIF allows at most 50. Ignored for HTML.
+    width, height : int, optional
+        Frame size in layout pixels; default: the figure's layout, else 700 x 500.
+    scale : float, default 1.0
+        Pixel multiplier of the frames (GIF and MP4).
+    max_frames : int, optional
+        Keep at most this many frames, evenly spaced (first and last kept); the playing
+        time stays that of the full animation. Default: all frames.
+
+    Returns
+    -------
+    bytes
+        The file. A GIF has exactly one frame per (kept) figure frame.
+
+    Raises
+    ------
+    ConfigError
+        Unknown format, no frames, impossible fps/size/scale, no Chromium (GIF/MP4), or no
+        ffmpeg (MP4).
+    """
+    fmt = _resolve_format(fmt, None, ANIMATION_FORMATS, "animation")
+    fig_dict = _as_figure_dict(fig)
+    if fmt == "html":
+        return _html_bytes(fig_dict, width, height)
+    if fps is None:
+        fps = _figure_fps(fig_dict) or _DEFAULT_FPS
+    limit = _MAX_GIF_FPS if fmt == "gif" else 120.0
+    if not (isinstance(fps, (int, float)) and 0 < fps <= limit):
+        hint = " (browsers slow down GIF frames shorter than 20 ms; use mp4 for more)" \
+            if fmt == "gif" else ""
+        raise ConfigError(f"fps={fps!r}; expected a number in (0, {limit:g}] for "
+                          f"{fmt}{hint}.")
+    n_total = len(fig_dict.get("frames") or [])
+    states = animation_frames(fig_dict, max_frames=max_frames)
+    w, h = _resolve_size(fig_dict, width, height)
+    pngs = _render_pngs(states, w, h, _check_scale(scale))
+    images = [_flatten(p) for p in pngs]
+    # fewer frames, same playing time
+    frame_ms = 1000.0 / fps * n_total / len(images)
+    if fmt == "gif":
+        return _gif_bytes(images, frame_ms)
+    return _mp4_bytes(images, 1000.0 / frame_ms)
+
+
+def write_animation(fig: Any, path: str | os.PathLike, *, fmt: str | None = None,
+                    fps: float | None = None, width: int | None = None,
+                    height: int | None = None, scale: float = 1.0,
+                    max_frames: int | None = None) -> Path:
+    """Render an animation and write it to ``path`` atomically.
+
+    ``fmt`` defaults to the file extension (.html, .gif, .mp4); the other arguments are
+    those of :func:`animation_to_bytes`. Returns ``path``.
+    """
+    path = Path(path)
+    fmt = _resolve_format(fmt, path, ANIMATION_FORMATS, "animation")
+    _check_target(path)
+    return write_bytes_atomic(path, animation_to_bytes(
+        fig, fmt, fps=fps, width=width, height=height, scale=scale, max_frames=max_frames))
+
+
+# --- HTML self-containment --------------------------------------------------------------------
+
+class _ResourceScanner(HTMLParser):
+    # attributes through which a browser fetches something by itself
+    _FETCHING = {"src", "href", "data", "poster", "srcset", "action", "background"}
+
+    def __init__(self) -> None:
+        super().__init__(convert_charrefs=True)
+        self.found: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        for name, value in attrs:
+            if name in self._FETCHING and value:
+                v = value.strip().lower()
+                if v.startswith(("http://", "https://", "//")):
+                    self.found.append(f"<{tag} {name}={value!r}>")
+
+    handle_startendtag = handle_starttag
+
+
+def external_resources(html: str) -> list[str]:
+    """Tags of ``html`` that would make the browser fetch something from the network.
+
+    Only markup counts (``<script src>``, ``<link href>``, ``<img src>``, ...): URLs inside
+    inline scripts (plotly.js's link to plotly.com, map attributions) are not requests.
+    An empty list means the page works offline.
+    """
+    scanner = _ResourceScanner()
+    scanner.feed(html)
+    scanner.close()
+    return scanner.found
