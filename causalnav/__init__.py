@@ -21,6 +21,7 @@ from .bundle import Bundle, BundleMeta, bundle_from_frames, load_bundle, write_b
 from .counterfactual import SearchResult, SearchSpace, search  # noqa: E402
 from .features import Features, compute_features  # noqa: E402
 from .discretize import Discretizer  # noqa: E402
+from .export import animation_to_bytes, figure_to_bytes, write_animation, write_figure  # noqa: E402
 from .cbn import CBN, DEFAULT_STRUCTURE, CausalModel, Structure, load_model  # noqa: E402
 
 __all__ = [
@@ -45,6 +46,10 @@ __all__ = [
     "Features",
     "compute_features",
     "Discretizer",
+    "figure_to_bytes",
+    "write_figure",
+    "animation_to_bytes",
+    "write_animation",
     "CBN",
     "CausalModel",
     "Structure",
