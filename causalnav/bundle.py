@@ -941,11 +941,16 @@ def _validate_episodes(df: pd.DataFrame, meta: BundleMeta, maps: Mapping[str, Oc
             (vals != np.round(vals)) | (vals < lo) | (vals > hi)))
         # A rating repeats on every frame of its sample: report a bad one once per sample.
         bad_rows = _first_per_sample(np.flatnonzero(bad_val), codes)
-        rep.rows(bad_rows, c,
-                 lambda r, c=c: f"rating {_cell(df[c].iat[r])} is not an integer in rating_scale "
-                                f"[{lo}, {hi}]; use whole numbers {lo}..{hi}, or leave the "
-                                f"cells of an unrated sample empty.",
-                 "invalid ratings")
+
+        def why(r: int, c: str = c, vals: np.ndarray = vals, nonnum: np.ndarray = nonnum) -> str:
+            v = vals[r]
+            what = ("is not a number" if nonnum[r] else
+                    f"is outside rating_scale [{lo}, {hi}]" if (v < lo or v > hi) else
+                    "is not a whole number")
+            return (f"rating {_cell(df[c].iat[r])} {what}; use whole numbers {lo}..{hi}, or "
+                    f"leave the cells of an unrated sample empty.")
+
+        rep.rows(bad_rows, c, why, "invalid ratings")
         if codes is not None:
             _check_constant(vals, codes, c, rep)
 
