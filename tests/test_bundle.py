@@ -634,16 +634,17 @@ def _big_episodes(n_samples=3000, n_frames=41):
 def test_validating_125k_rows_is_fast(tmp_path):
     df = _big_episodes()
     assert len(df) == 123_000
-    t0 = time.perf_counter()
+    # CPU time of this process, so other work on a shared machine does not make it flaky
+    t0 = time.process_time()
     b = bundle_from_frames(TINY_META, df)
-    elapsed = time.perf_counter() - t0
+    elapsed = time.process_time() - t0
     assert len(b.sample_ids) == 3000
     assert elapsed < 1.0, f"validation took {elapsed:.2f} s"
     df.to_parquet(tmp_path / "episodes.parquet")
     (tmp_path / "dataset.yaml").write_text("name: big\n")
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     assert load_bundle(tmp_path).episodes.equals(b.episodes)
-    elapsed = time.perf_counter() - t0
+    elapsed = time.process_time() - t0
     assert elapsed < 2.0, f"loading took {elapsed:.2f} s"
 
 
