@@ -63,6 +63,140 @@ def _add_validate(p):
                    help="bundle folder or .zip (see docs/bundle-format.md)")
 
 
+# train / predict / export (the CBN's verbs; library code in causalnav/cbn.py)
+
+def _parse_bins(items: Sequence[str] | None) -> dict[str, int] | None:
+    """``["VAR=K", ...]`` -> ``{VAR: K}``; names and K >= 2 are checked by the Discretizer."""
+    if not items:
+        return None
+    import re
+
+    from .exceptions import ConfigError
+
+    bins: dict[str, int] = {}
+    for item in items:
+        match = re.fullmatch(r"\s*([A-Za-z_]\w*)\s*=\s*([+-]?\d+)\s*", item)
+        if not match:
+            raise ConfigError(f"--bins {item!r} is malformed; expected VAR=K with an integer "
+                              "K, e.g. --bins robot_pos_change=10 human_pos_change=4")
+        bins[match[1]] = int(match[2])
+    return bins
+
+
+def _writable(path: str, option: str = "--out") -> str:
+    """Refuse an output path that cannot be written before doing any work."""
+    import os
+
+    from .exceptions import ConfigError
+
+    folder = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(path):
+        raise ConfigError(f"{option} {path!r} is a folder; expected a file path.")
+    if not os.path.isdir(folder) or not os.access(folder, os.W_OK | os.X_OK):
+        raise ConfigError(f"{option} {path!r} cannot be written: folder {folder!r} does not "
+                          "exist or is not writable; create it or choose another path.")
+    return path
+
+
+def _load_model_reporting_warnings(path: str):
+    """load_model, with a version warning shown as one 'warning:' line on stderr."""
+    import warnings
+
+    from .cbn import load_model
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", UserWarning)
+        model = load_model(path)
+    for w in caught:
+        print(f"warning: {w.message}", file=sys.stderr)
+    return model
+
+
+def _run_train(args) -> int:
+    from .bundle import load_bundle
+    from .cbn import DEFAULT_STRUCTURE, CausalModel, Structure
+    from .exceptions import ConfigError
+
+    bins = _parse_bins(args.bins)
+    structure = DEFAULT_STRUCTURE
+    if args.structure:
+        try:
+            with open(args.structure, encoding="utf-8") as f:
+                text = f.read()
+        except (OSError, UnicodeDecodeError) as err:
+            raise ConfigError(f"--structure {args.structure!r} cannot be read ({err}); expected "
+                              "a text file with lines 'parent, parent -> child'.") from None
+        structure = Structure.from_text(text)
+    _writable(args.out)
+    model = CausalModel(bins=bins, structure=structure, estimator=args.estimator,
+                        equivalent_sample_size=args.ess, test_size=args.test_size,
+                        random_state=args.seed)
+    model._check_params()  # settings errors before the bundle is read
+    model.fit(load_bundle(args.bundle))
+    model.save(args.out)
+    print(f"trained a CBN ({args.estimator}) on {model.cbn_.n_train_} rated samples of "
+          f"{model.data_['name']!r}, {len(model.test_ids_)} held out; wrote {args.out}")
+    return EXIT_OK
+
+
+@_verb("train", "fit discretizer and CBN on a bundle; write the model JSON artifact")
+def _add_train(p):
+    p.add_argument("bundle", metavar="BUNDLE", help="bundle folder or .zip (with ratings)")
+    p.add_argument("--out", required=True, metavar="MODEL.json", help="model file to write")
+    p.add_argument("--bins", nargs="+", action="extend", metavar="VAR=K",
+                   help="intervals per variable, e.g. robot_pos_change=10 human_pos_change=4")
+    p.add_argument("--estimator", choices=("mle", "bdeu"), default="mle",
+                   help="parameter estimation (default mle)")
+    p.add_argument("--ess", type=float, default=10.0, metavar="X",
+                   help="BDeu equivalent sample size (default 10)")
+    p.add_argument("--test-size", type=int, default=120, metavar="N",
+                   help="rated samples held out, stratified by participant (default 120)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    p.add_argument("--structure", metavar="FILE",
+                   help="edge-list text file ('a, b -> c' lines); default: SPEC section 6 DAG")
+
+
+def _run_predict(args) -> int:
+    from .bundle import load_bundle
+    from .cbn import _write_text
+
+    if args.out:
+        _writable(args.out)
+    model = _load_model_reporting_warnings(args.model)
+    table = model.predict(load_bundle(args.bundle))
+    text = table.to_csv(index=False, lineterminator="\n")
+    if args.out:
+        _write_text(args.out, text)
+        print(f"wrote {len(table)} predictions to {args.out}", file=sys.stderr)
+    else:
+        sys.stdout.write(text)
+    return EXIT_OK
+
+
+@_verb("predict", "predict competence and intention for every sample of a bundle (CSV)")
+def _add_predict(p):
+    p.add_argument("model", metavar="MODEL.json", help="model written by train")
+    p.add_argument("bundle", metavar="BUNDLE", help="bundle folder or .zip")
+    p.add_argument("--out", metavar="FILE.csv", help="CSV file to write (default: stdout)")
+
+
+def _run_export(args) -> int:
+    _writable(args.out)
+    model = _load_model_reporting_warnings(args.model)
+    write = {"json": model.save, "bif": model.to_bif, "xmlbif": model.to_xmlbif}[args.format]
+    write(args.out)
+    print(f"wrote {args.format} to {args.out}", file=sys.stderr)
+    return EXIT_OK
+
+
+@_verb("export", "write a trained model as BIF, XMLBIF or the JSON artifact")
+def _add_export(p):
+    p.add_argument("model", metavar="MODEL.json", help="model written by train")
+    p.add_argument("--format", required=True, choices=("bif", "xmlbif", "json"),
+                   help="bif / xmlbif (GeNIe, Hugin, pyAgrum, bnlearn) or json (artifact)")
+    p.add_argument("--out", required=True, metavar="FILE", help="file to write")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="python -m causalnav",
                      description="Causal Bayesian Networks that explain and improve a "

@@ -1,5 +1,5 @@
 """Tests of causalnav.cbn: structure, CBN estimator (fast path == pgmpy), CausalModel,
-artifact and exports."""
+artifact, exports and the train / predict / export CLI verbs."""
 
 from __future__ import annotations
 
@@ -315,6 +315,17 @@ def test_causal_model_fit_split_and_attributes(model, bundle):
         np.testing.assert_array_equal(support, model.cbn_.supports_[target])
 
 
+def test_counterfactual_search_runs_on_a_causal_model(model, bundle):
+    from causalnav.counterfactual import SearchSpace, search
+
+    codes = model.encode(bundle)
+    for target in ("competence", "intention", "both"):
+        space = SearchSpace.from_model(model, target)
+        start = {v: int(codes.iloc[0][v]) for v in space.variables}
+        result = search(space, start, target=target, epsilon=0.6, min_support=1)
+        assert result.status in ("solved", "already_high", "no_solution")
+
+
 def test_causal_model_is_seeded(bundle, model):
     same = CausalModel(bins=SMALL_BINS, test_size=12, random_state=3).fit(bundle)
     assert same.test_ids_ == model.test_ids_ and same.to_dict() == model.to_dict()
@@ -458,3 +469,119 @@ def test_import_causalnav_does_not_import_pgmpy():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, cwd=Path(__file__).resolve().parents[1])
     assert out.stdout.strip() == "False"
+
+
+# --- the command line: train / predict / export ----------------------------------------------
+
+SMALL_BINS_ARGS = ["--bins", *(f"{k}={v}" for k, v in SMALL_BINS.items())]
+
+
+@pytest.fixture(scope="module")
+def bundle_dir(bundle, tmp_path_factory):
+    from causalnav.bundle import write_bundle
+
+    return str(write_bundle(bundle, tmp_path_factory.mktemp("b") / "tiny", "csv"))
+
+
+@pytest.fixture(scope="module")
+def model_file(bundle_dir, tmp_path_factory):
+    from causalnav.cli import main
+
+    out = str(tmp_path_factory.mktemp("m") / "model.json")
+    assert main(["train", bundle_dir, "--out", out, *SMALL_BINS_ARGS, "--test-size", "12",
+                 "--estimator", "bdeu", "--ess", "5", "--seed", "1"]) == 0
+    return out
+
+
+def test_cli_train_predict_export(model_file, bundle_dir, tmp_path, capsys):
+    from causalnav.cli import main
+
+    model = load_model(model_file)
+    assert model.estimator == "bdeu" and model.equivalent_sample_size == 5.0
+    assert len(model.test_ids_) == 12
+    capsys.readouterr()
+    assert main(["predict", model_file, bundle_dir]) == 0
+    out = capsys.readouterr().out
+    lines = out.splitlines()
+    assert lines[0] == ",".join(PREDICTION_COLUMNS) and len(lines) == 73
+    csv_path = tmp_path / "pred.csv"
+    assert main(["predict", model_file, bundle_dir, "--out", str(csv_path)]) == 0
+    table = pd.read_csv(csv_path)
+    assert list(table.columns) == list(PREDICTION_COLUMNS)
+    assert csv_path.read_text() == out
+    for fmt in ("bif", "xmlbif", "json"):
+        target = tmp_path / f"model.{fmt}"
+        assert main(["export", model_file, "--format", fmt, "--out", str(target)]) == 0
+        assert target.stat().st_size > 0
+    assert load_model(tmp_path / "model.json").to_dict() == model.to_dict()
+
+
+def _edit_model(model_file, tmp_path, case):
+    path = tmp_path / "model.json"
+    path.write_text(open(model_file).read())
+    if case == "edited":
+        _rewrite(path, _set_first_cpd_value, sha="keep")
+    elif case == "major":
+        _rewrite(path, lambda d: d.__setitem__("format_version", "9.0"))
+    return str(path)
+
+
+@pytest.mark.parametrize("kind, extra, reason", [
+    ("unknown_var", ["--bins", "robot_speed=3"], "unknown variable 'robot_speed'"),
+    ("malformed", ["--bins", "robot_pos_change:3"], "malformed; expected VAR=K"),
+    ("lambda_lt_2", ["--bins", "robot_pos_change=1"], "expected at least 2 intervals"),
+    ("lambda_gt_n", ["--bins", "total_robot_rotation=100"], "only 60 training samples"),
+    ("cyclic", ["--structure", "CYCLE"], "cycle: competence -> human_pos_change -> competence"),
+    ("no_ratings", [], "no rated samples"),
+    ("unwritable", ["--out", "/nonexistent-dir/model.json"], "cannot be written"),
+    ("test_size", ["--test-size", "72"], "would hold out all 72"),
+])
+def test_cli_train_rejects_bad_input(kind, extra, reason, bundle_dir, tmp_path, capsys):
+    from causalnav.bundle import write_bundle
+    from causalnav.cli import main
+
+    source = bundle_dir
+    if kind == "no_ratings":
+        source = str(write_bundle(make_bundle(2, 3, rated=False), tmp_path / "unrated", "csv"))
+    if kind == "cyclic":
+        cycle = tmp_path / "dag.txt"
+        cycle.write_text(DEFAULT_STRUCTURE_TEXT + "human_pos_change -> competence\n")
+        extra = ["--structure", str(cycle)]
+    args = ["train", source, "--out", str(tmp_path / "m.json"), "--test-size", "12"]
+    rc = main(args + extra)
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert reason in err and "Traceback" not in err
+    assert not (tmp_path / "m.json").exists()
+
+
+@pytest.mark.parametrize("case, verb, reason", [
+    ("edited", "predict", "edited by hand or corrupted"),
+    ("major", "predict", "model format version 9.0"),
+    ("edited", "export", "edited by hand or corrupted"),
+    ("unwritable", "export", "cannot be written"),
+    ("unwritable", "predict", "cannot be written"),
+])
+def test_cli_predict_export_reject_bad_models(case, verb, reason, model_file, bundle_dir,
+                                              tmp_path, capsys):
+    from causalnav.cli import main
+
+    path = _edit_model(model_file, tmp_path, case)
+    out = "/nonexistent-dir/x.out" if case == "unwritable" else str(tmp_path / "x.out")
+    args = (["predict", path, bundle_dir, "--out", out] if verb == "predict"
+            else ["export", path, "--format", "bif", "--out", out])
+    rc = main(args)
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert reason in err and "Traceback" not in err
+
+
+def test_cli_warns_on_another_library_version(model_file, bundle_dir, tmp_path, capsys):
+    from causalnav.cli import main
+
+    path = tmp_path / "model.json"
+    path.write_text(open(model_file).read())
+    _rewrite(path, lambda d: d.__setitem__("causalnav_version", "0.0.1"))
+    assert main(["predict", str(path), bundle_dir]) == 0
+    err = capsys.readouterr().err
+    assert "warning:" in err and "saved by causalnav 0.0.1" in err and "Traceback" not in err
