@@ -210,3 +210,22 @@ def test_dot_lists_every_node_and_edge():
         assert f'"{parent}" -> "{child}";' in dot
     assert dot.count("fillcolor=") == len(VARIABLES)
     assert figures.dag_dot([('a "quoted"', "b")]).count('"a \\"quoted\\""') == 2
+
+
+def _contrast(hex_a: str, hex_b: str) -> float:
+    def lum(h):
+        c = [int(h[i:i + 2], 16) / 255 for i in (1, 3, 5)]
+        c = [x / 12.92 if x <= 0.04045 else ((x + 0.055) / 1.055) ** 2.4 for x in c]
+        return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]
+    lo, hi = sorted([lum(hex_a), lum(hex_b)])
+    return (hi + 0.05) / (lo + 0.05)
+
+
+def test_colours_read_on_light_and_dark_pages():
+    marks = {k: v for k, v in figures.COLORS.items()
+             if v.startswith("#") and k not in ("obstacle", "on_color")}
+    for name, colour in marks.items():
+        for page in ("#ffffff", "#0e1117"):  # white; Streamlit's dark background
+            assert _contrast(colour, page) >= 3.2, (name, colour, page)
+    for kind in ("robot", "outcome", "follower"):  # white labels on the node boxes
+        assert _contrast(figures.COLORS["on_color"], figures.COLORS[kind]) >= 4.0
