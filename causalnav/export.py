@@ -235,8 +235,8 @@ def _resolve_size(fig_dict: dict, width: int | None, height: int | None) -> tupl
     import plotly.io as pio
 
     layout = fig_dict.get("layout") or {}
-    tmpl = ((layout.get("template") or {}).get("layout") or {}) if isinstance(
-        layout.get("template"), dict) else {}
+    template = layout.get("template")
+    tmpl = (template.get("layout") or {}) if isinstance(template, dict) else {}
     w = width or layout.get("width") or tmpl.get("width") or pio.defaults.default_width
     h = height or layout.get("height") or tmpl.get("height") or pio.defaults.default_height
     if w <= 0 or h <= 0:
@@ -385,9 +385,9 @@ def figure_to_bytes(fig: Any, fmt: str, *, scale: float = 2.0, width: int | None
     fmt : {"png", "svg", "pdf", "html"}
         Output format (a leading dot and upper case are accepted).
     scale : float, default 2.0
-        Pixel multiplier for PNG (2 gives sharp images on high-DPI screens and in print);
-        SVG and PDF are vector formats and HTML is interactive, so it only changes their
-        nominal size.
+        Pixel multiplier for PNG (2 gives sharp images on high-DPI screens and in print).
+        SVG and PDF are vector formats: it only multiplies their nominal page size. HTML
+        ignores it.
     width, height : int, optional
         Size in layout pixels; default: the figure's layout, else 700 x 500. HTML without
         them fills the browser window.
@@ -575,15 +575,19 @@ def _flatten(png: bytes):
     return im.convert("RGB")
 
 
-def _gif_bytes(images: list, duration_ms: float) -> bytes:
-    """Assemble RGB frames into a looping GIF with one shared, optimised palette."""
+def _gif_bytes(pngs: list[bytes], duration_ms: float) -> bytes:
+    """Assemble PNG frames into a looping GIF with one shared, optimised palette.
+
+    Frames are decoded one at a time and kept as 8-bit palette images (a third of RGB), so
+    long animations fit in memory.
+    """
     import numpy as np
     from PIL import Image
 
     # One palette for all frames, from a montage of up to 8 frames: colours stay stable
     # (no flicker) and Pillow can store each frame as the small rectangle that changed.
-    sample = images[:: max(1, len(images) // 8)][:8]
-    thumb_w, thumb_h = max(1, images[0].width // 2), max(1, images[0].height // 2)
+    sample = [_flatten(p) for p in pngs[:: max(1, len(pngs) // 8)][:8]]
+    thumb_w, thumb_h = max(1, sample[0].width // 2), max(1, sample[0].height // 2)
     montage = Image.new("RGB", (thumb_w, thumb_h * len(sample)))
     for k, im in enumerate(sample):
         montage.paste(im.resize((thumb_w, thumb_h)), (0, k * thumb_h))
@@ -591,15 +595,16 @@ def _gif_bytes(images: list, duration_ms: float) -> bytes:
                                   dither=Image.Dither.NONE)
     base_palette = palette_im.getpalette()[: 255 * 3]
     base_palette += [0, 0, 0] * (255 - len(base_palette) // 3)
-    frames = [im.quantize(palette=palette_im, dither=Image.Dither.NONE) for im in images]
     # Pillow merges a frame identical to the previous one into it, which would make the
     # GIF's frame count differ from the figure's. Slot 255 repeats the background colour,
     # so a repeated frame can differ in one pixel's index while looking the same.
-    first = np.asarray(frames[0])
-    background = int(np.bincount(first.ravel(), minlength=256).argmax())
-    palette = base_palette + base_palette[3 * background: 3 * background + 3]
-    previous = None
-    for k, frame in enumerate(frames):
+    frames, previous, background, palette = [], None, 0, base_palette
+    for k, png in enumerate(pngs):
+        frame = _flatten(png).quantize(palette=palette_im, dither=Image.Dither.NONE)
+        if k == 0:
+            counts = np.bincount(np.asarray(frame).ravel(), minlength=256)
+            background = int(counts.argmax())
+            palette = base_palette + base_palette[3 * background: 3 * background + 3]
         raw = frame.tobytes()
         if raw == previous:
             arr = np.asarray(frame).copy()
@@ -609,7 +614,7 @@ def _gif_bytes(images: list, duration_ms: float) -> bytes:
                 frame = Image.fromarray(arr, mode="P")
                 raw = frame.tobytes()
         frame.putpalette(palette)
-        frames[k] = frame
+        frames.append(frame)
         previous = raw
     buf = io.BytesIO()
     frames[0].save(buf, format="GIF", save_all=True, append_images=frames[1:],
@@ -617,7 +622,8 @@ def _gif_bytes(images: list, duration_ms: float) -> bytes:
     return buf.getvalue()
 
 
-def _mp4_bytes(images: list, fps: float) -> bytes:
+def _mp4_bytes(pngs: list[bytes], fps: float) -> bytes:
+    """Encode PNG frames as H.264 MP4 with imageio-ffmpeg's bundled ffmpeg (streamed)."""
     try:
         import imageio_ffmpeg
 
@@ -629,7 +635,8 @@ def _mp4_bytes(images: list, fps: float) -> bytes:
     import numpy as np
     from PIL import Image
 
-    w, h = images[0].size
+    first = _flatten(pngs[0])
+    w, h = first.size
     # H.264 in yuv420p needs even dimensions: pad with white rather than resample
     W, H = w + w % 2, h + h % 2
     with tempfile.TemporaryDirectory(prefix="causalnav-mp4-") as tmp:
@@ -639,7 +646,8 @@ def _mp4_bytes(images: list, fps: float) -> bytes:
             pix_fmt_out="yuv420p", macro_block_size=1, quality=8,
             ffmpeg_log_level="error", output_params=["-movflags", "+faststart"])
         writer.send(None)
-        for im in images:
+        for k, png in enumerate(pngs):
+            im = first if k == 0 else _flatten(png)
             if (W, H) != im.size:
                 canvas = Image.new("RGB", (W, H), (255, 255, 255))
                 canvas.paste(im, (0, 0))
@@ -699,12 +707,11 @@ def animation_to_bytes(fig: Any, fmt: str, *, fps: float | None = None,
     states = animation_frames(fig_dict, max_frames=max_frames)
     w, h = _resolve_size(fig_dict, width, height)
     pngs = _render_pngs(states, w, h, _check_scale(scale))
-    images = [_flatten(p) for p in pngs]
     # fewer frames, same playing time
-    frame_ms = 1000.0 / fps * n_total / len(images)
+    frame_ms = 1000.0 / fps * n_total / len(pngs)
     if fmt == "gif":
-        return _gif_bytes(images, frame_ms)
-    return _mp4_bytes(images, 1000.0 / frame_ms)
+        return _gif_bytes(pngs, frame_ms)
+    return _mp4_bytes(pngs, 1000.0 / frame_ms)
 
 
 def write_animation(fig: Any, path: str | os.PathLike, *, fmt: str | None = None,
