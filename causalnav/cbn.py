@@ -1060,9 +1060,13 @@ class CausalModel:
         The file holds :meth:`to_dict` plus ``sha256``, the SHA-256 of the canonical JSON
         (sorted keys, no whitespace) of everything else; :func:`load_model` checks it.
         """
+        return _write_text(path, self.to_json())
+
+    def to_json(self) -> str:
+        """The artifact as text, exactly what :meth:`save` writes."""
         content = self.to_dict()
         document = {**content, "sha256": _sha256(content)}
-        return _write_text(path, json.dumps(document, indent=1, allow_nan=False) + "\n")
+        return json.dumps(document, indent=1, allow_nan=False) + "\n"
 
     def to_bif(self, path: str | os.PathLike) -> Path:
         self._check_fitted()
@@ -1105,7 +1109,7 @@ class CausalModel:
         return model
 
 
-def load_model(path: str | os.PathLike) -> CausalModel:
+def load_model(path: str | os.PathLike | bytes, *, name: str | None = None) -> CausalModel:
     """Read a model saved by :meth:`CausalModel.save`, refusing anything doubtful.
 
     Checks, in order: the file is JSON of format :data:`FORMAT_NAME`; its major format
@@ -1119,13 +1123,16 @@ def load_model(path: str | os.PathLike) -> CausalModel:
     """
     from . import __version__
 
-    path = Path(path)
     retrain = "retrain with 'python -m causalnav train BUNDLE --out MODEL.json'"
-    try:
-        raw = path.read_bytes()
-    except OSError as err:
-        raise ModelError(f"cannot read model {str(path)!r}: {err.strerror or err}; expected "
-                         f"the JSON file written by 'train --out'.") from None
+    if isinstance(path, (bytes, bytearray)):  # an upload: the artifact's bytes
+        raw, path = bytes(path), Path(name or "uploaded model")
+    else:
+        path = Path(path)
+        try:
+            raw = path.read_bytes()
+        except OSError as err:
+            raise ModelError(f"cannot read model {str(path)!r}: {err.strerror or err}; "
+                             f"expected the JSON file written by 'train --out'.") from None
     try:
         document = json.loads(raw.decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as err:

@@ -11,7 +11,12 @@ Layout of this module
 * **Top-down animation** — :func:`topdown_animation`: original vs counterfactual robot
   behaviour (:class:`causalnav.behavior.Counterfactual`), world or robot-centred view.
 
-Further sections (clusters, CPDs, search, top-down animation) go below, each under its own
+* **Clusters and intervals** — :func:`cluster_figure` (centroids with member spread),
+  :func:`edges_figure` (quantile bins), in metres/degrees over seconds.
+* **CPDs and search** — :func:`cpd_heatmap` (P(target=1 | parents) with support and the m
+  cut-off), :func:`search_figure` (the BFS replayed on the configuration grid).
+
+Further sections go below, each under its own
 banner comment, using :data:`COLORS` and :func:`apply_style`; add their public names to
 ``__all__`` in the block for that section.
 
@@ -46,6 +51,19 @@ __all__ = [
     "TOPDOWN_VIEWS",
     "TOPDOWN_LAYOUTS",
     "topdown_animation",
+    # clusters and intervals
+    "cluster_figure",
+    "edges_figure",
+    # CPDs and search
+    "cpd_heatmap",
+    "search_figure",
+    "model_node_info",
+    # data
+    "trajectories_figure",
+    # evaluation
+    "evaluation_figure",
+    "participant_spread_figure",
+    "study_figure",
 ]
 
 
@@ -663,46 +681,64 @@ def _dynamic_traces(scene, k: int, view: _View, panel: str, *, show_legend: bool
     common = dict(type="scatter", meta=panel, hoverinfo="skip")
     if scene_parts:
         gx, gy = _goal_polygon(scene["goal"][k, 0], scene["goal"][k, 1], view)
-        out.append(dict(common, name="goal", x=gx.tolist(), y=gy.tolist(), mode="lines",
+        out.append(dict(common, name="goal", x=gx, y=gy, mode="lines",
                         fill="toself", fillcolor=COLORS["goal"], opacity=0.6,
                         line=dict(color=COLORS["goal"], width=1), legendgroup="goal",
                         showlegend=show_legend))
         hx, hy = view.xy(scene["human"][: k + 1, 0], scene["human"][: k + 1, 1])
-        out.append(dict(common, name="follower trail", x=hx.tolist(), y=hy.tolist(),
+        out.append(dict(common, name="follower trail", x=hx, y=hy,
                         mode="lines", line=dict(color=COLORS["follower"], width=2, dash="dot"),
                         opacity=0.6, legendgroup="follower", showlegend=False))
     if scene_parts and view.robot:
         out.append(_goal_direction(scene["goal"][k], view, common))
     tx, ty = view.xy(r[: k + 1, 0], r[: k + 1, 1])
-    out.append(dict(common, name=f"{robot_label} trail", x=tx.tolist(), y=ty.tolist(),
+    out.append(dict(common, name=f"{robot_label} trail", x=tx, y=ty,
                     mode="lines", line=dict(color=COLORS["robot"], width=2.5),
                     opacity=0.7 * robot_opacity, legendgroup=robot_label, showlegend=False))
     if scene_parts:
         ax, ay = view.xy(scene["ax"][k], scene["ay"][k])
         ok = np.isfinite(ax) & np.isfinite(ay)
-        out.append(dict(common, name="pedestrians", x=ax[ok].tolist(), y=ay[ok].tolist(),
+        out.append(dict(common, name="pedestrians", x=ax[ok], y=ay[ok],
                         mode="markers", legendgroup="pedestrians", showlegend=show_legend,
                         marker=dict(symbol="arrow", size=15, color=COLORS["pedestrian"],
-                                    angle=view.marker_angle(scene["ath"][k][ok]).tolist())))
+                                    angle=view.marker_angle(scene["ath"][k][ok]))))
         hx, hy = view.xy(scene["human"][k, 0], scene["human"][k, 1])
-        out.append(dict(common, name="follower", x=[float(hx)], y=[float(hy)], mode="markers",
+        out.append(dict(common, name="follower", x=np.atleast_1d(hx), y=np.atleast_1d(hy), mode="markers",
                         legendgroup="follower", showlegend=show_legend,
                         marker=dict(symbol="arrow", size=18, color=COLORS["follower"],
-                                    angle=[float(view.marker_angle(scene["human"][k, 2]))])))
+                                    angle=np.atleast_1d(view.marker_angle(scene["human"][k, 2])))))
     px, py = view.xy(r[k, 0], r[k, 1])
-    out.append(dict(common, name=robot_label, x=[float(px)], y=[float(py)], mode="markers",
+    out.append(dict(common, name=robot_label, x=np.atleast_1d(px), y=np.atleast_1d(py), mode="markers",
                     legendgroup=robot_label, showlegend=show_legend, opacity=robot_opacity,
                     marker=dict(symbol="arrow", size=22, color=COLORS["robot"],
                                 line=dict(color=COLORS["on_color"], width=1),
-                                angle=[float(view.marker_angle(r[k, 2]))])))
+                                angle=np.atleast_1d(view.marker_angle(r[k, 2])))))
     if collisions is not None and collisions.any:
         idx = list(collisions.frames)
         cx, cy = view.xy(r[idx, 0], r[idx, 1])
-        out.append(dict(common, name="collision", x=cx.tolist(), y=cy.tolist(),
+        out.append(dict(common, name="collision", x=cx, y=cy,
                         mode="markers", legendgroup="collision", showlegend=show_legend,
                         marker=dict(symbol="x", size=11, color=_COLLISION,
                                     line=dict(color=_COLLISION, width=1))))
     return out
+
+
+def _moving_part(trace: dict) -> dict:
+    """What a frame must carry of a trace: positions, values, marker angles (plotly.js
+    merges it into the trace; colours, names and the rest stay those of the base figure)."""
+    out = {k: _plain(trace[k]) for k in ("type", "x", "y", "z") if k in trace}
+    angle = trace.get("marker", {}).get("angle")
+    if angle is not None:
+        out["marker"] = {"angle": _plain(angle)}
+    return out
+
+
+def _plain(v):
+    """Short 1-D arrays as lists: plotly validates those faster than numpy arrays (whose
+    dataframe-library check costs ~0.3 ms each); the map's 2-D values stay an array."""
+    if isinstance(v, np.ndarray) and v.ndim == 1:
+        return v.tolist()
+    return v
 
 
 def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
@@ -785,8 +821,8 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
                     mx, my, z = _world_map(omap, xr, yr)
                 else:
                     mx, my, z = _robot_map(omap, v)
-                traces.append(dict(type="heatmap", name="map", meta=name, x=mx.tolist(),
-                                   y=my.tolist(), z=np.where(np.isnan(z), None, z).tolist(),
+                traces.append(dict(type="heatmap", name="map", meta=name, x=mx,
+                                   y=my, z=z,
                                    colorscale=_MAP_SCALE, zmin=0, zmax=1, showscale=False,
                                    hoverinfo="skip", showlegend=False))
                 axes.append(p)
@@ -796,20 +832,26 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
                                           robot_opacity=0.35, scene_parts=False):
                     traces.append(tr)
                     axes.append(p)
-            for tr in _dynamic_traces(scene, k, v, name, show_legend=first, collisions=coll):
+            label = "robot" if behind is None else "counterfactual robot"
+            for tr in _dynamic_traces(scene, k, v, name, show_legend=first, collisions=coll,
+                                      robot_label=label):
                 traces.append(tr)
                 axes.append(p)
         return traces, axes
 
     base, axes = panel_traces(0, views_at(0), with_static=True)
     for tr, p in zip(base, axes):
+        tr = {k: _plain(v) for k, v in tr.items()}
+        if "marker" in tr:
+            tr["marker"] = {k: _plain(v) for k, v in tr["marker"].items()}
         fig.add_trace(tr, row=1, col=p + 1)
     static = [i for i, tr in enumerate(base) if tr["name"] == "map" and view == "world"]
     dynamic = [i for i in range(len(base)) if i not in static]
     frames = []
     for k in range(n):
         traces, _ = panel_traces(k, views_at(k), with_static=False)
-        frames.append(go.Frame(name=str(k), data=traces, traces=dynamic))
+        frames.append(dict(name=str(k), data=[_moving_part(tr) for tr in traces],
+                           traces=dynamic))
     fig.frames = frames
 
     # axes: equal scale, same ranges in every panel
@@ -863,4 +905,426 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
     apply_style(fig, title=title or f"Sample {cf.sample_id}: original vs counterfactual "
                                     f"robot behaviour ({cf.target})")
     fig.update_layout(title=dict(y=0.98, yanchor="top"))
+    return fig
+
+
+# =============================================================================================
+# Clusters and intervals (paper Alg. 1): what each interval index means, in real units
+# =============================================================================================
+
+_PANEL_COLS = 4
+
+
+def _unit(variable: str):
+    from .features import UNITS
+
+    return UNITS[variable]
+
+
+def cluster_figure(discretizer, variable: str, *, highlight: Iterable[int] = (),
+                   title: str | None = None) -> go.Figure:
+    """Centroids of a time-series variable, one panel per cluster, with member spread.
+
+    Parameters
+    ----------
+    discretizer : fitted :class:`causalnav.discretize.Discretizer`
+    variable : str
+        One of ``robot_pos_change``, ``robot_rotation_change``, ``human_pos_change``.
+    highlight : iterable of int
+        Cluster indices to emphasise (e.g. the start and solution of a search).
+
+    Returns
+    -------
+    go.Figure
+        Panel ``i`` shows cluster ``i`` (the index the search uses): the centroid over
+        seconds in display units (metres or degrees) and the 10-90 % band of its training
+        members; the panel title gives the member count and the net change.
+    """
+    from plotly.subplots import make_subplots
+
+    centroids = np.asarray(discretizer.centroids_[variable], dtype=float)
+    spread = discretizer.spread_[variable]
+    times = np.asarray(discretizer.times_, dtype=float)
+    unit = _unit(variable)
+    k = centroids.shape[0]
+    rows = int(np.ceil(k / _PANEL_COLS))
+    highlight = set(int(h) for h in highlight)
+    titles = [f"{i}: n={int(spread.counts[i])}, net {unit.to_display(centroids[i, -1]):+.1f}"
+              f"{unit.display_unit}" for i in range(k)]
+    fig = make_subplots(rows=rows, cols=_PANEL_COLS, shared_xaxes=True, shared_yaxes=True,
+                        subplot_titles=titles, horizontal_spacing=0.03, vertical_spacing=0.09)
+    color = COLORS["follower"] if variable == "human_pos_change" else COLORS["robot"]
+    for i in range(k):
+        r, c = divmod(i, _PANEL_COLS)
+        lo, hi = unit.to_display(spread.p10[i]), unit.to_display(spread.p90[i])
+        line_color = COLORS["highlight"] if i in highlight else color
+        fig.add_trace(go.Scatter(
+            x=np.concatenate([times, times[::-1]]), y=np.concatenate([hi, lo[::-1]]),
+            fill="toself", fillcolor=_rgba(line_color, 0.18), line=dict(width=0),
+            hoverinfo="skip", showlegend=False, name=f"cluster {i} 10-90 %"), row=r + 1, col=c + 1)
+        fig.add_trace(go.Scatter(
+            x=times, y=unit.to_display(centroids[i]), mode="lines+markers",
+            line=dict(color=line_color, width=3 if i in highlight else 2),
+            marker=dict(size=4, color=line_color), name=f"cluster {i}", showlegend=False,
+            hovertemplate=f"cluster {i}<br>t=%{{x:.0f}} s<br>%{{y:.2f}} {unit.display_unit}"
+                          "<extra></extra>"), row=r + 1, col=c + 1)
+    fig.update_xaxes(title_text="s", row=rows)
+    fig.update_yaxes(title_text=f"{unit.display_unit}", col=1)
+    fig.update_annotations(font_size=12)
+    apply_style(fig, title=title or f"{variable}: {unit.quantity} change (centroid, 10-90 % of members)")
+    fig.update_layout(height=max(260, 200 * rows + 80), margin=dict(l=50, r=20, t=80, b=40))
+    return fig
+
+
+def edges_figure(discretizer, variable: str, *, title: str | None = None) -> go.Figure:
+    """Quantile bins of a continuous variable (display units) with training counts."""
+    edges = np.asarray(discretizer.edges_[variable], dtype=float)
+    counts = np.asarray(discretizer.counts_[variable], dtype=float)
+    unit = _unit(variable)
+    e = unit.to_display(edges)
+    k = len(e) - 1
+    fig = go.Figure()
+    fig.add_trace(go.Bar(
+        x=(e[:-1] + e[1:]) / 2, y=counts[:k], width=np.diff(e) * 0.96,
+        marker_color=COLORS["robot"], text=[f"bin {i}" for i in range(k)], textposition="inside",
+        customdata=np.stack([e[:-1], e[1:]], axis=1),
+        hovertemplate="%{text}: %{customdata[0]:.1f} to %{customdata[1]:.1f}"
+                      f" {unit.display_unit}<br>%{{y:.0f}} training samples<extra></extra>",
+        name="bins"))
+    fig.update_xaxes(title_text=f"{variable} ({unit.display_unit})", tickvals=e,
+                     ticktext=[f"{v:.0f}" for v in e])
+    fig.update_yaxes(title_text="training samples")
+    apply_style(fig, title=title or f"{variable}: quantile bins")
+    fig.update_layout(height=320, bargap=0, margin=dict(l=50, r=20, t=60, b=50))
+    if variable in getattr(discretizer, "merged_", {}):
+        fig.add_annotation(text=str(discretizer.merged_[variable]), xref="paper", yref="paper",
+                           x=0, y=1.12, showarrow=False, font_size=11)
+    return fig
+
+
+def _rgba(hex_color: str, alpha: float) -> str:
+    h = hex_color.lstrip("#")
+    r, g, b = (int(h[i:i + 2], 16) for i in (0, 2, 4))
+    return f"rgba({r}, {g}, {b}, {alpha})"
+
+
+# =============================================================================================
+# CPDs: P(target = 1 | parents) over the position x rotation clusters
+# =============================================================================================
+
+_POS, _ROT = "robot_pos_change", "robot_rotation_change"
+
+
+def _grid_axes(variables: tuple[str, ...]) -> tuple[int, int]:
+    """Axes (row variable, column variable) of the 2-D slice: position x rotation if present."""
+    names = list(variables)
+    row = names.index(_POS) if _POS in names else 0
+    col = names.index(_ROT) if _ROT in names else (1 if row != 1 else 0)
+    if len(names) < 2:
+        raise ConfigError("a CPD heatmap needs a target with at least two parents")
+    return row, col
+
+
+def cpd_heatmap(variables: tuple[str, ...], probability: np.ndarray, support: np.ndarray, *,
+                fixed: Mapping[str, int], min_support: int = 5, target: str = "competence",
+                epsilon: float | None = None, title: str | None = None) -> go.Figure:
+    """Heatmap of P(target = 1 | parents) over position x rotation clusters.
+
+    Parameters
+    ----------
+    variables : tuple of str
+        The parents, in the axis order of ``probability`` and ``support``.
+    probability, support : ndarray
+        P(target = 1 | parents) and the training count of each configuration.
+    fixed : mapping of str to int
+        The interval of every other parent (e.g. initial and total rotation bins).
+    min_support : int
+        The search's m: cells with support <= m are hatched grey (the search ignores them).
+    """
+    r, c = _grid_axes(variables)
+    index = []
+    for i, v in enumerate(variables):
+        index.append(slice(None) if i in (r, c) else int(fixed.get(v, 0)))
+    p = np.asarray(probability, dtype=float)[tuple(index)]
+    s = np.asarray(support)[tuple(index)]
+    if r > c:
+        p, s = p.T, s.T
+    low = s <= min_support
+    text = np.vectorize(lambda pv, sv: f"{pv:.2f}<br>n={sv}")(p, s)
+    fig = go.Figure()
+    fig.add_trace(go.Heatmap(
+        z=p, zmin=0, zmax=1, colorscale="RdBu", text=text, texttemplate="%{text}",
+        textfont=dict(size=10), colorbar=dict(title=f"P({target}=1)"),
+        hovertemplate=f"{variables[r]} %{{y}}<br>{variables[c]} %{{x}}<br>P=%{{z:.3f}}"
+                      "<extra></extra>", name="P"))
+    fig.add_trace(go.Heatmap(
+        z=np.where(low, 1.0, np.nan), zmin=0, zmax=1, showscale=False, hoverinfo="skip",
+        colorscale=[[0, "rgba(128,128,128,0.75)"], [1, "rgba(128,128,128,0.75)"]],
+        name=f"support ≤ m={min_support}"))
+    if epsilon is not None:
+        ys, xs = np.nonzero((p > epsilon) & ~low)
+        fig.add_trace(go.Scatter(x=xs, y=ys, mode="markers", name=f"P > ε={epsilon:g}",
+                                 marker=dict(symbol="square-open", size=26, line_width=2,
+                                             color=COLORS["goal"])))
+    fixed_txt = ", ".join(f"{v}={fixed.get(v, 0)}" for i, v in enumerate(variables)
+                          if i not in (r, c))
+    fig.update_xaxes(title_text=f"{variables[c]} (cluster)", dtick=1)
+    fig.update_yaxes(title_text=f"{variables[r]} (cluster)", dtick=1, autorange="reversed")
+    apply_style(fig, title=title or f"P({target}=1 | parents) at {fixed_txt}; grey: support ≤ {min_support}")
+    fig.update_layout(height=560, margin=dict(l=60, r=20, t=70, b=60),
+                      legend=dict(orientation="h", y=-0.15))
+    return fig
+
+
+# =============================================================================================
+# Search: the BFS over parent configurations, step by step
+# =============================================================================================
+
+
+def search_figure(result, step: int | None = None, *, space=None, title: str | None = None
+                  ) -> go.Figure:
+    """The BFS of :func:`causalnav.counterfactual.search` drawn on the configuration grid.
+
+    Panels are the ``total_robot_rotation`` bins (or the third variable), each a
+    position x rotation grid at the current tier's ``initial_robot_rotation``. Marks: the
+    start (blue), visited states (grey), the frontier (amber ring), states pruned for support
+    <= m (x), the state being expanded (large blue ring), and, once reached, the solution
+    (green star) with the path of single-interval changes.
+
+    Parameters
+    ----------
+    result : SearchResult
+    step : int, optional
+        Replay the first ``step`` trace events; default: the whole trace.
+    space : SearchSpace, optional
+        When given, the background shows P(target = 1 | state) of each configuration.
+    """
+    from plotly.subplots import make_subplots
+
+    step = len(result.trace) if step is None else int(step)
+    replay = result.states_at(step)
+    variables = tuple(result.variables)
+    r, c = _grid_axes(variables)
+    others = [i for i in range(len(variables)) if i not in (r, c)]
+    if "total_robot_rotation" in variables and variables.index("total_robot_rotation") in others:
+        others.remove(variables.index("total_robot_rotation"))
+        others.insert(0, variables.index("total_robot_rotation"))
+    facet = others[0] if others else None
+    rest = others[1:]
+    anchor = replay.current or result.start_state
+    card = (space.cardinality if space is not None else None)
+    n_facets = 1
+    if facet is not None:
+        n_facets = (card[facet] if card is not None else
+                    1 + max(s[facet] for s in _all_states(result)))
+    fig = make_subplots(rows=1, cols=n_facets, shared_yaxes=True, horizontal_spacing=0.02,
+                        subplot_titles=[f"{variables[facet]}={j}" if facet is not None else ""
+                                        for j in range(n_facets)])
+
+    def on_panel(states, j):
+        keep = [s for s in states if (facet is None or s[facet] == j)
+                and all(s[i] == anchor[i] for i in rest)]
+        return [s[c] for s in keep], [s[r] for s in keep]
+
+    if space is not None:
+        probs = space.probability
+        table = np.minimum.reduce([np.asarray(probs[t], float) for t in probs])
+        for j in range(n_facets):
+            idx = [slice(None)] * len(variables)
+            if facet is not None:
+                idx[facet] = j
+            for i in rest:
+                idx[i] = anchor[i]
+            z = table[tuple(idx)]
+            if r > c:
+                z = z.T
+            fig.add_trace(go.Heatmap(z=z, zmin=0, zmax=1, colorscale="RdBu", opacity=0.55,
+                                     showscale=(j == 0), colorbar=dict(title="P"),
+                                     hovertemplate="P=%{z:.2f}<extra></extra>", name="P"),
+                          row=1, col=j + 1)
+    layers = [
+        ("visited", replay.visited, dict(symbol="circle", size=11, color=COLORS["pedestrian"])),
+        ("frontier", replay.frontier, dict(symbol="circle-open", size=15, line_width=3,
+                                           color=COLORS["highlight"])),
+        ("support ≤ m", sorted(replay.low_support), dict(symbol="x", size=11,
+                                                         color=COLORS["follower"])),
+        ("start", [result.start_state], dict(symbol="diamond", size=15, color=COLORS["robot"])),
+    ]
+    if replay.current is not None:
+        layers.append(("expanding", [replay.current],
+                       dict(symbol="circle-open", size=24, line_width=4, color=COLORS["robot"])))
+    done = replay.solution is not None
+    if done:
+        path_states = [result.start_state] + [tuple(p.state) for p in result.path]
+        layers.append(("solution", [replay.solution],
+                       dict(symbol="star", size=20, color=COLORS["goal"])))
+    for j in range(n_facets):
+        if done:
+            xs, ys = on_panel(path_states, j)
+            fig.add_trace(go.Scatter(x=xs, y=ys, mode="lines", name="path", showlegend=j == 0,
+                                     legendgroup="path", line=dict(color=COLORS["goal"], width=3)),
+                          row=1, col=j + 1)
+        for name, states, marker in layers:
+            xs, ys = on_panel(states, j)
+            fig.add_trace(go.Scatter(x=xs, y=ys, mode="markers", name=name, legendgroup=name,
+                                     showlegend=j == 0, marker=marker,
+                                     hovertemplate=f"{name}<br>{variables[c]}=%{{x}}, "
+                                                   f"{variables[r]}=%{{y}}<extra></extra>"),
+                          row=1, col=j + 1)
+    if card is not None:
+        fig.update_xaxes(range=[-0.5, card[c] - 0.5])
+        fig.update_yaxes(range=[card[r] - 0.5, -0.5])
+    else:
+        fig.update_yaxes(autorange="reversed")
+    fig.update_xaxes(dtick=1, title_text=f"{variables[c]}")
+    fig.update_yaxes(dtick=1, title_text=f"{variables[r]}", col=1)
+    tier = replay.tier or 1
+    fixed_txt = ", ".join(f"{variables[i]}={anchor[i]}" for i in rest)
+    apply_style(fig, title=title or f"BFS step {step}/{len(result.trace)} (tier {tier}"
+                                    f"{', ' + fixed_txt if fixed_txt else ''})")
+    fig.update_layout(height=460, margin=dict(l=60, r=20, t=80, b=50),
+                      legend=dict(orientation="h", y=-0.18))
+    return fig
+
+
+def _all_states(result):
+    yield result.start_state
+    for e in result.trace:
+        yield tuple(e.state)
+
+
+def model_node_info(model) -> dict[str, str]:
+    """Hover text for each DAG node of a fitted model: its intervals in researcher units."""
+    disc = model.discretizer_
+    info = {}
+    for variable, k in model.cardinality_.items():
+        if variable in ("competence", "intention"):
+            info[variable] = f"{variable}: 0 = low (rating 1-3), 1 = high (4-5)"
+            continue
+        lines = [f"{variable} ({k} intervals)"]
+        lines += [f"{i}: {disc.describe_interval(variable, i)}" for i in range(k)]
+        info[variable] = "\n".join(lines)
+    return info
+
+
+# =============================================================================================
+# Data: example trajectories
+# =============================================================================================
+
+
+def trajectories_figure(bundle, sample_ids, *, title: str | None = None) -> go.Figure:
+    """Robot paths of a few samples, goal-centred: the goal at the origin, the robot's start
+    on the -x axis (so every approach runs left to right); colour by rated competence."""
+    ep = bundle.episodes
+    fig = go.Figure()
+    colors = {1: COLORS["goal"], 0: COLORS["follower"]}
+    shown = set()
+    for sid in sample_ids:
+        f = ep[ep["sample_id"] == sid]
+        if f.empty:
+            continue
+        gx, gy = f["goal_x"].to_numpy(), f["goal_y"].to_numpy()
+        dx, dy = f["robot_x"].to_numpy() - gx, f["robot_y"].to_numpy() - gy
+        ang = np.pi - np.arctan2(dy[0], dx[0])
+        ca, sa = np.cos(ang), np.sin(ang)
+        x, y = ca * dx - sa * dy, sa * dx + ca * dy
+        rating = f["competence"].iloc[0]
+        high = None if not np.isfinite(rating) else int(rating >= bundle.meta.high_threshold)
+        label = {1: "high competence", 0: "low competence", None: "unrated"}[high]
+        fig.add_trace(go.Scatter(
+            x=x, y=y, mode="lines", name=label, legendgroup=label,
+            showlegend=label not in shown,
+            line=dict(color=colors.get(high, COLORS["pedestrian"]), width=2),
+            hovertemplate=f"{sid} ({label})<extra></extra>"))
+        fig.add_trace(go.Scatter(x=[x[0]], y=[y[0]], mode="markers", showlegend=False,
+                                 legendgroup=label, hoverinfo="skip",
+                                 marker=dict(color=colors.get(high, COLORS["pedestrian"]), size=7)))
+        shown.add(label)
+    fig.add_trace(go.Scatter(x=[0], y=[0], mode="markers", name="goal",
+                             marker=dict(symbol="square", size=14, color=COLORS["goal"])))
+    fig.update_xaxes(title_text="m (goal at 0, start on the left)", zeroline=False)
+    fig.update_yaxes(title_text="m", scaleanchor="x", zeroline=False)
+    apply_style(fig, title=title or "Example robot trajectories, goal-centred")
+    fig.update_layout(height=420, margin=dict(l=50, r=20, t=60, b=50))
+    return fig
+
+
+# =============================================================================================
+# Evaluation: paper Tbl. 2 and the simulated user study, from their JSON reports
+# =============================================================================================
+
+_METRICS = ("f1", "accuracy", "precision", "recall")
+_METHOD_COLORS = {"cbn": COLORS["robot"], "rf": COLORS["pedestrian"]}
+_METHOD_NAMES = {"cbn": "CBN", "rf": "Random Forest"}
+
+
+def evaluation_figure(report: Mapping, *, title: str | None = None) -> go.Figure:
+    """Tbl. 2 as grouped bars: mean ± std over participants per metric, CBN vs baseline.
+
+    Parameters
+    ----------
+    report : mapping
+        An ``evaluate`` REPORT.json (``EvaluationResult.to_dict()``).
+    """
+    from plotly.subplots import make_subplots
+
+    targets = [t for t in ("competence", "intention") if t in report]
+    fig = make_subplots(rows=1, cols=len(targets), shared_yaxes=True,
+                        subplot_titles=[t.capitalize() for t in targets])
+    for j, target in enumerate(targets):
+        for method, scores in report[target].items():
+            fig.add_trace(go.Bar(
+                x=list(_METRICS), y=[scores[m]["mean"] for m in _METRICS],
+                error_y=dict(type="data", array=[scores[m]["std"] or 0 for m in _METRICS]),
+                name=_METHOD_NAMES.get(method, method), legendgroup=method,
+                showlegend=j == 0, marker_color=_METHOD_COLORS.get(method),
+                hovertemplate="%{x}: %{y:.3f}<extra>" + _METHOD_NAMES.get(method, method)
+                              + "</extra>"), row=1, col=j + 1)
+    fig.update_yaxes(range=[0, 1.05], title_text="mean ± std over participants", col=1)
+    apply_style(fig, title=title or f"Leave-one-participant-out ({report.get('protocol')}), "
+                                    f"{len(report.get('participants', []))} participants")
+    fig.update_layout(barmode="group", height=420, margin=dict(l=60, r=20, t=80, b=40))
+    return fig
+
+
+def participant_spread_figure(report: Mapping, metric: str = "f1", *,
+                              title: str | None = None) -> go.Figure:
+    """Per-participant spread of one metric (box + points), per target and method."""
+    fig = go.Figure()
+    for target in ("competence", "intention"):
+        for method, scores in report.get(target, {}).items():
+            values = [r[metric] for r in scores["per_participant"] if r[metric] is not None]
+            ids = [r["participant_id"] for r in scores["per_participant"] if r[metric] is not None]
+            fig.add_trace(go.Box(
+                x=[target] * len(values), y=values, name=_METHOD_NAMES.get(method, method),
+                legendgroup=method, offsetgroup=method, boxpoints="all", jitter=0.4,
+                pointpos=0, text=ids, marker=dict(size=5, color=_METHOD_COLORS.get(method)),
+                line=dict(color=_METHOD_COLORS.get(method)),
+                hovertemplate="%{text}: %{y:.3f}<extra></extra>",
+                showlegend=target == "competence"))
+    fig.update_yaxes(title_text=f"{metric} per held-out participant", range=[-0.02, 1.02])
+    apply_style(fig, title=title or f"Per-participant {metric}")
+    fig.update_layout(boxmode="group", height=420, margin=dict(l=60, r=20, t=60, b=40))
+    return fig
+
+
+def study_figure(study: Mapping, *, title: str | None = None) -> go.Figure:
+    """Simulated user study: mean rating ± SE, original vs counterfactual, per phase, with
+    the paper's human figures as hollow markers (clearly labelled)."""
+    phases = [p for p in ("H1", "H2") if p in study.get("phases", {})]
+    fig = go.Figure()
+    for cond, color in (("original", COLORS["pedestrian"]), ("counterfactual", COLORS["robot"])):
+        fig.add_trace(go.Bar(
+            x=phases, y=[study["phases"][p]["mean"][cond] for p in phases],
+            error_y=dict(type="data", array=[study["phases"][p]["se"][cond] or 0 for p in phases]),
+            name=f"{cond} (simulated raters)", marker_color=color, offsetgroup=cond))
+        paper = study.get("paper_humans", {})
+        fig.add_trace(go.Scatter(
+            x=phases, y=[paper.get(p, {}).get("mean", {}).get(cond) for p in phases],
+            mode="markers", name=f"{cond} (paper's humans)", offsetgroup=cond,
+            marker=dict(symbol="diamond-open", size=14, line_width=2, color=color)))
+    fig.update_yaxes(title_text="mean rating (1-5) ± SE", range=[1, 5])
+    apply_style(fig, title=title or "Simulated user study (hidden rater, not humans)")
+    fig.update_layout(barmode="group", scattermode="group", height=420,
+                      margin=dict(l=60, r=20, t=60, b=40))
     return fig

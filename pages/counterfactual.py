@@ -1,0 +1,65 @@
+"""Counterfactual: the original robot motion next to the one the model expects to be
+perceived as competent (animated top-down view)."""
+
+import streamlit as st
+
+import ui
+from causalnav import figures
+
+st.title("Counterfactual behaviour")
+
+a = ui.active()
+preds = ui.current_predictions()
+ids = preds["sample_id"].tolist()
+sample = ui.get("sample")
+if sample not in set(ids):
+    sample = None
+c1, c2, c3, c4 = st.columns([1.4, 1, 1, 1])
+sample = c1.selectbox("Sample", ids, key=ui.bind("sample", sample or ids[0],
+                                                 valid=lambda v: v in set(ids)),
+                      on_change=ui.commit, args=("sample",))
+view = c2.segmented_control("View", figures.TOPDOWN_VIEWS,
+                            format_func={"world": "world", "robot": "robot-centred"}.get,
+                            key=ui.bind("view", "world", valid=lambda v: v in figures.TOPDOWN_VIEWS),
+                            on_change=ui.commit, args=("view",)) or "world"
+layout = c3.segmented_control("Layout", figures.TOPDOWN_LAYOUTS,
+                              format_func={"side_by_side": "side by side",
+                                           "overlay": "overlay"}.get,
+                              key=ui.bind("layout", "side_by_side",
+                                          valid=lambda v: v in figures.TOPDOWN_LAYOUTS),
+                              on_change=ui.commit, args=("layout",)) or "side_by_side"
+modes = ["replay", "resimulate"] if a.bundle.is_simulated else ["replay"]
+follower = c4.segmented_control("Follower", modes,
+                                help="replay the recorded follower (as the paper), or "
+                                     "re-simulate it for the new robot motion (simulated data only)",
+                                key=ui.bind("follower", "replay", valid=lambda v: v in modes),
+                                on_change=ui.commit, args=("follower",)) or "replay"
+target = ui.get("target", "competence")
+epsilon = ui.get("eps", 0.9)
+m = ui.get("m", 5)
+ui.commit("sample", "view", "layout", "follower")
+for name, value in (("target", target), ("eps", epsilon), ("m", m)):
+    st.query_params[name] = str(value)
+st.caption(f"Search settings from the Explain page: target **{target}**, ε = {epsilon:g}, "
+           f"m = {m}.")
+
+with ui.user_errors():
+    exp = ui.explanation(sample, target, epsilon, m)
+    if exp.result.status != "solved":
+        st.info(f"{sample}: " + " ".join(exp.words) + " There is no counterfactual behaviour "
+                "to show; change ε or m on the Explain page.")
+        st.page_link("pages/explain.py", label="Open Explain", icon=":material/manage_search:")
+        st.stop()
+    cf = ui.counterfactual(sample, target, epsilon, m, follower)
+    fig = figures.topdown_animation(cf, view=view, occupancy_map=cf.occupancy_map, layout=layout)
+    if cf.collisions.any:
+        st.error(f"Collision flag: {cf.collisions.describe()}", icon=":material/warning:")
+    for note in cf.notes:
+        st.caption(note)
+    st.plotly_chart(fig, key="topdown")
+    k1, k2 = st.columns(2)
+    k1.metric(f"P({target}) original", f"{cf.original_probabilities.get(target, exp.result.start_probability):.2f}"
+              if target != "both" else f"{exp.result.start_probability:.2f}")
+    k2.metric(f"P({target}) counterfactual (search state)", f"{exp.result.solution_probability:.2f}")
+    st.markdown("**What changes:** " + " ".join(exp.words))
+    ui.figure_downloads(fig, f"counterfactual_{sample}_{view}", "topdown", animation=True)

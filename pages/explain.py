@@ -1,0 +1,139 @@
+"""Explain: pick a sample predicted low, set ε and m, step through the BFS (paper Alg. 2)."""
+
+import pandas as pd
+import streamlit as st
+
+import ui
+from causalnav import figures
+from causalnav.counterfactual import SearchSpace
+
+st.title("Explain a low prediction")
+st.caption("The breadth-first search of single-interval changes (paper Alg. 2) that finds the "
+           "smallest change the model expects to be perceived as competent.")
+
+a = ui.active()
+preds = ui.current_predictions()
+
+# --- which samples -------------------------------------------------------------------------
+c1, c2, c3 = st.columns([1.2, 1, 1.4])
+target = c1.segmented_control("Target", ui.TARGETS,
+                              key=ui.bind("target", "competence", valid=lambda v: v in ui.TARGETS),
+                              on_change=ui.commit, args=("target",))
+target = target or "competence"
+scope = c2.segmented_control("Samples", ["held-out", "all"],
+                             key=ui.bind("scope", "held-out", valid=lambda v: v in ("held-out", "all")),
+                             on_change=ui.commit, args=("scope",)) or "held-out"
+kinds = {"all low": "predicted low", "H1": "correctly predicted low (H1)",
+         "H2": "wrongly predicted low (H2)"}
+kind = c3.segmented_control("Filter", list(kinds), format_func=kinds.get,
+                            key=ui.bind("kind", "all low", valid=lambda v: v in kinds),
+                            on_change=ui.commit, args=("kind",)) or "all low"
+
+outcomes = ("competence", "intention") if target == "both" else (target,)
+low = pd.concat([preds[f"{o}_pred"] == 0 for o in outcomes], axis=1).any(axis=1)
+rows = preds[low]
+if scope == "held-out":
+    rows = rows[rows["split"] == "test"]
+if kind != "all low":
+    truth = pd.concat([rows[f"{o}_true"] for o in outcomes], axis=1)
+    rows = rows[(truth == (0 if kind == "H1" else 1)).fillna(False).all(axis=1)]
+table = rows[["sample_id", "participant_id"] + [f"p_{o}" for o in outcomes]
+             + [f"{o}_true" for o in outcomes]].reset_index(drop=True)
+
+ids = table["sample_id"].tolist()
+shared = ui.get("sample")
+if shared and shared not in ids and shared in set(preds["sample_id"]):
+    ids = [shared] + ids  # a shared link may point outside the current filter
+if not ids:
+    st.info(f"No {scope} sample is {kinds[kind]} for {target}. Widen the filter "
+            "(all samples / all low) or pick another target.")
+    st.stop()
+
+left, right = st.columns([1, 2.2])
+with left:
+    st.dataframe(table, height=300, hide_index=True,
+                 column_config={f"p_{o}": st.column_config.ProgressColumn(
+                     f"P({o})", min_value=0.0, max_value=1.0, format="%.2f") for o in outcomes})
+    sample = st.selectbox(f"Sample ({len(table)} {kinds[kind]})", ids,
+                          key=ui.bind("sample", ids[0], valid=lambda v: v in ids),
+                          on_change=ui.commit, args=("sample",))
+    epsilon = st.slider("ε: success threshold, P(target = 1) > ε", 0.50, 0.99, step=0.01,
+                        key=ui.bind("eps", 0.9, float, lambda v: 0 < v < 1),
+                        on_change=ui.commit, args=("eps",))
+    m = st.slider("m: minimum support (training count > m)", 0, 50,
+                  key=ui.bind("m", 5, int, lambda v: 0 <= v <= 50),
+                  on_change=ui.commit, args=("m",))
+ui.commit("target", "scope", "kind", "sample", "eps", "m")
+
+with ui.user_errors():
+    exp = ui.explanation(sample, target, epsilon, m)
+    result = exp.result
+    with right:
+        status = {"solved": ("success", "Solved"), "already_high": ("info", "Already high"),
+                  "no_solution": ("warning", "No solution")}[result.status]
+        getattr(st, status[0])(f"**{status[1]}.** " + " ".join(exp.words))
+        k1, k2, k3, k4 = st.columns(4)
+        k1.metric("P(start)", f"{result.start_probability:.2f}")
+        k2.metric("P(solution)", "–" if result.solution_probability is None
+                  else f"{result.solution_probability:.2f}")
+        k3.metric("changes", len(result.path))
+        k4.metric("states expanded", result.expanded)
+        if exp.step_words:
+            st.markdown("**Path** (one single-interval change per step)\n\n"
+                        + "\n".join(f"{i}. {w}" for i, w in enumerate(exp.step_words, 1)))
+        if result.status == "solved":
+            st.page_link("pages/counterfactual.py", label="Watch the counterfactual behaviour",
+                         icon=":material/play_circle:")
+
+    # --- step through the search -----------------------------------------------------------
+    st.subheader("Step through the search")
+    n = len(result.trace)
+    step_key = ui.bind("step", n, int, lambda v: 0 <= v <= n)
+    if not 0 <= st.session_state[step_key] <= n:
+        st.session_state[step_key] = n
+
+    def _move(delta: int) -> None:
+        st.session_state[step_key] = min(n, max(0, st.session_state[step_key] + delta))
+        ui.commit("step")
+
+    b1, b2, b3, b4, b5 = st.columns([0.5, 0.5, 0.5, 0.5, 4])
+    b1.button("⏮", key="step_first", on_click=_move, args=(-n,), help="start", width="stretch")
+    b2.button("◀", key="step_back", on_click=_move, args=(-1,), help="back one event",
+              width="stretch")
+    b3.button("▶", key="step_next", on_click=_move, args=(1,), help="forward one event",
+              width="stretch")
+    b4.button("⏭", key="step_last", on_click=_move, args=(n,), help="end", width="stretch")
+    if n:
+        step = b5.slider("Trace event", 0, n, key=step_key, on_change=ui.commit,
+                         args=("step",), label_visibility="collapsed")
+    else:
+        step = 0
+    ui.commit("step")
+    replay = result.states_at(step)
+    space = SearchSpace.from_model(a.model, target)
+    fig = figures.search_figure(result, step, space=space)
+    st.plotly_chart(fig, key="search_fig")
+    ui.figure_downloads(fig, f"search_{sample}_{target}_step{step}", "search")
+
+    e = replay.event
+    if e is not None:
+        if e.kind == "expand":
+            st.markdown(f"**Event {step}:** expand state `{e.state}` (tier {e.tier}); "
+                        f"frontier {len(replay.frontier)}, visited {len(replay.visited)}.")
+        else:
+            p = "–" if e.probability is None else f"{e.probability:.3f}"
+            st.markdown(f"**Event {step}:** neighbour `{e.state}` ({e.variable} {e.delta:+d}): "
+                        f"P = {p}, support {e.support} → **{e.verdict.replace('_', ' ')}**.")
+    events = pd.DataFrame([{"event": i + 1, "kind": ev.kind, "tier": ev.tier,
+                            "state": str(ev.state), "change": "" if ev.variable is None
+                            else f"{ev.variable} {ev.delta:+d}",
+                            "P": ev.probability, "support": ev.support, "verdict": ev.verdict}
+                           for i, ev in enumerate(result.trace[:step])])
+    with st.expander(f"Trace so far ({step} of {n} events)"):
+        st.dataframe(events, hide_index=True, height=260)
+    if result.certificate is not None:
+        with st.expander("No-solution certificate", expanded=True):
+            st.json(result.to_dict(sample_id=sample)["certificate"])
+    st.download_button("Explanation JSON (explain --json)", data=lambda: ui.json_bytes(
+        result.to_dict(sample_id=sample)), file_name=f"explain_{sample}_{target}.json",
+        mime="application/json", on_click="ignore", icon=":material/download:")

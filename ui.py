@@ -1,0 +1,237 @@
+"""Shared helpers of the dashboard (Streamlit-only; the library never imports this).
+
+* what is loaded: the active bundle and model live in ``st.session_state``; the bundled
+  default is loaded once per server (``st.cache_resource``) and never mutated;
+* shareable state: values such as the sample, target, ε, m and step are kept in the URL
+  (``st.query_params``) so a link reopens the same view;
+* downloads: every figure offers PNG/SVG/PDF/HTML through ``causalnav.export``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import streamlit as st
+
+from causalnav import CausalNavError, load_bundle, load_model
+
+ROOT = Path(__file__).resolve().parent
+# The bundle and model the dashboard opens on; CAUSALNAV_BUNDLE / CAUSALNAV_MODEL override them
+# (e.g. to open a lab's own data by default).
+DEFAULT_BUNDLE = Path(os.environ.get("CAUSALNAV_BUNDLE", ROOT / "assets" / "robot_following_sim"))
+DEFAULT_MODEL = Path(os.environ.get("CAUSALNAV_MODEL",
+                                    ROOT / "assets" / "robot_following_sim.model.json"))
+DEFAULT_REPORT = ROOT / "assets" / "robot_following_sim.evaluation.json"
+DEFAULT_STUDY = ROOT / "assets" / "robot_following_sim.study.json"
+TARGETS = ("competence", "intention", "both")
+
+MIME = {
+    "png": "image/png",
+    "svg": "image/svg+xml",
+    "pdf": "application/pdf",
+    "html": "text/html",
+    "gif": "image/gif",
+    "mp4": "video/mp4",
+    "json": "application/json",
+    "csv": "text/csv",
+    "zip": "application/zip",
+    "bif": "text/plain",
+    "xmlbif": "application/xml",
+}
+
+
+# --- what is loaded -------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Active:
+    """The bundle and model this session works on, with cache keys and labels."""
+
+    bundle: Any
+    model: Any
+    bundle_key: str
+    model_key: str
+    bundle_label: str
+    model_label: str
+
+
+@st.cache_resource(show_spinner="Loading the bundled default dataset and model…")
+def _default_pair():
+    return load_bundle(DEFAULT_BUNDLE), load_model(DEFAULT_MODEL)
+
+
+def active() -> Active:
+    """The session's active bundle and model (the bundled default until the user loads more)."""
+    ss = st.session_state
+    if "active" not in ss:
+        bundle, model = _default_pair()
+        ss["active"] = Active(bundle, model, "default", "default",
+                              "bundled default (simulated)", "bundled default")
+    return ss["active"]
+
+
+def set_active(**changes) -> Active:
+    """Replace parts of the active state (only after the new part loaded successfully)."""
+    from dataclasses import replace
+
+    st.session_state["active"] = replace(active(), **changes)
+    return st.session_state["active"]
+
+
+def digest(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()[:16]
+
+
+@st.cache_resource(max_entries=8, show_spinner="Validating the uploaded bundle…")
+def load_uploaded_bundle(key: str, _data: bytes, name: str):
+    """Load an uploaded .zip bundle (cached by content digest ``key``)."""
+    return load_bundle(_data, name=name)
+
+
+@st.cache_resource(max_entries=16, show_spinner="Predicting every sample…")
+def predictions(bundle_key: str, model_key: str, _bundle, _model):
+    """The model's predictions for every sample of the bundle, with a ``split`` column."""
+    table = _model.predict(_bundle)
+    table["split"] = _model.split_of(table["sample_id"])
+    return table
+
+
+def current_predictions():
+    a = active()
+    return predictions(a.bundle_key, a.model_key, a.bundle, a.model)
+
+
+@st.cache_resource(max_entries=512, show_spinner=False)
+def _explanation(bundle_key, model_key, sample_id, target, epsilon, min_support, _bundle, _model):
+    from causalnav.explain import explain_sample
+
+    return explain_sample(_model, _bundle, sample_id, target=target, epsilon=epsilon,
+                          min_support=min_support)
+
+
+def explanation(sample_id: str, target: str, epsilon: float, min_support: int):
+    """The (cached) search and explanation of one sample with the active bundle and model."""
+    a = active()
+    return _explanation(a.bundle_key, a.model_key, sample_id, target, float(epsilon),
+                        int(min_support), a.bundle, a.model)
+
+
+@st.cache_resource(max_entries=64, show_spinner="Synthesizing the counterfactual behaviour…")
+def _counterfactual(bundle_key, model_key, sample_id, target, epsilon, min_support, follower,
+                    _explanation, _bundle, _model):
+    from causalnav.behavior import synthesize
+
+    return synthesize(_model, _bundle, sample_id, _explanation.result, target=target,
+                      follower=follower)
+
+
+def counterfactual(sample_id: str, target: str, epsilon: float, min_support: int,
+                   follower: str = "replay"):
+    a = active()
+    exp = explanation(sample_id, target, epsilon, min_support)
+    return _counterfactual(a.bundle_key, a.model_key, sample_id, target, float(epsilon),
+                           int(min_support), follower, exp, a.bundle, a.model)
+
+
+@contextlib.contextmanager
+def user_errors():
+    """Show a user mistake as ``st.error`` (no traceback); everything loaded stays loaded."""
+    try:
+        yield
+    except CausalNavError as err:
+        st.error(str(err), icon=":material/error:")
+
+
+def sidebar_status() -> None:
+    a = active()
+    with st.sidebar:
+        st.caption(f"**Data:** {a.bundle_label}  \n**Model:** {a.model_label}")
+
+
+# --- shareable state in the URL -------------------------------------------------------------
+
+
+def bind(name: str, default: Any, parse: Callable[[str], Any] = str,
+         valid: Callable[[Any], bool] = lambda v: True) -> str:
+    """Prepare widget state ``name`` from the URL and return the widget key to use.
+
+    The canonical value lives in ``st.session_state["_state_<name>"]`` (widget values are
+    dropped by Streamlit when a page does not draw the widget); the URL wins the first time
+    the session sees it, so a shared link restores the view.
+    """
+    ss = st.session_state
+    canon, widget = f"_state_{name}", f"w_{name}"
+    if canon not in ss:
+        value = default
+        raw = st.query_params.get(name)
+        if raw is not None:
+            try:
+                parsed = parse(raw)
+                if valid(parsed):
+                    value = parsed
+            except (TypeError, ValueError):
+                pass
+        ss[canon] = value
+    if not valid(ss[canon]):  # e.g. a sample that a new filter no longer lists
+        ss[canon] = default
+    if widget not in ss or not valid(ss[widget]):
+        ss[widget] = ss[canon]
+    return widget
+
+
+def commit(*names: str) -> None:
+    """Copy widget values to their canonical slots and write them into the URL."""
+    ss = st.session_state
+    for name in names:
+        widget = f"w_{name}"
+        if widget in ss:
+            ss[f"_state_{name}"] = ss[widget]
+        value = ss.get(f"_state_{name}")
+        if value is not None:
+            st.query_params[name] = str(value)
+
+
+def get(name: str, default: Any = None) -> Any:
+    return st.session_state.get(f"_state_{name}", default)
+
+
+def put(name: str, value: Any) -> None:
+    """Set a shared value (and its widget, if drawn later in this run)."""
+    st.session_state[f"_state_{name}"] = value
+    st.session_state[f"w_{name}"] = value
+    st.query_params[name] = str(value)
+
+
+# --- downloads ------------------------------------------------------------------------------
+
+
+def figure_downloads(fig, stem: str, key: str, *, animation: bool = False) -> None:
+    """A row of download buttons for one figure; files are made only when clicked."""
+    from causalnav.export import animation_to_bytes, figure_to_bytes
+
+    formats = ["png", "svg", "pdf", "html"] + (["gif"] if animation else [])
+    cols = st.columns(len(formats), gap="small")
+    for col, fmt in zip(cols, formats):
+        if animation and fmt in ("html", "gif"):
+            make = (lambda f=fmt: animation_to_bytes(fig, f))
+        else:
+            make = (lambda f=fmt: figure_to_bytes(fig, f))
+        col.download_button(fmt.upper(), data=make, file_name=f"{stem}.{fmt}", mime=MIME[fmt],
+                            key=f"dl_{key}_{fmt}", on_click="ignore",
+                            icon=":material/download:", width="stretch")
+
+
+def json_bytes(obj) -> bytes:
+    import json
+
+    return (json.dumps(obj, indent=2) + "\n").encode()
+
+
+def percent(share: float) -> str:
+    """``0.46 -> "46 %"``; NaN (nothing rated) -> "–"."""
+    return "–" if share != share else f"{100 * share:.0f} %"
