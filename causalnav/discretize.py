@@ -437,8 +437,11 @@ class Discretizer:
 def _kmeans_ordered(X: np.ndarray, k: int, seed: int, n_init: int) -> np.ndarray:
     """k-means centroids, renumbered by ascending last value (ties: earlier values, then label)."""
     from sklearn.cluster import KMeans  # lazy: keeps `import causalnav` light
+    from threadpoolctl import threadpool_limits
 
-    with warnings.catch_warnings():
+    # One thread: a few thousand 9-d points gain nothing from OpenMP, and on a shared machine
+    # (or under cross-validation jobs) oversubscribed threads made a 0.15 s fit take seconds.
+    with warnings.catch_warnings(), threadpool_limits(limits=1):
         # Distinct points were checked; a rare duplicate-centroid warning is harmless.
         warnings.simplefilter("ignore", category=UserWarning)
         km = KMeans(n_clusters=k, n_init=n_init, random_state=seed, algorithm="lloyd").fit(X)
