@@ -291,4 +291,5 @@ def test_fit_fast_on_3000_samples():
     d = Discretizer().fit(f)
     elapsed = time.perf_counter() - start
     assert d.cardinality_["robot_rotation_change"] == 11
-    assert elapsed < 1.0, f"fit took {elapsed:.3f} s on 3000 samples"
+    # typically ~0.15 s; the bound leaves room for a busy shared machine
+    assert elapsed < 2.0, f"fit took {elapsed:.3f} s on 3000 samples"
