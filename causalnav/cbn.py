@@ -26,7 +26,6 @@ import json
 import math
 import os
 import re
-import tempfile
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -743,26 +742,10 @@ class CBN:
 # --- the bundle-level model -----------------------------------------------------------------
 
 def _write_text(path: str | os.PathLike, text: str) -> Path:
-    """Write ``text`` atomically (temp file in the same folder, then ``os.replace``)."""
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    except OSError as err:
-        raise ConfigError(f"cannot write {str(path)!r}: {err.strerror or err}; expected a "
-                          "path in an existing, writable folder.") from None
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except OSError as err:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise ConfigError(f"cannot write {str(path)!r}: {err.strerror or err}; expected a "
-                          "writable file path (not a folder).") from None
-    return path
+    """Write ``text`` atomically (one implementation for every file causalnav writes)."""
+    from .export import write_text_atomic
+
+    return write_text_atomic(path, text)
 
 
 def _canonical(content: Mapping) -> bytes:
