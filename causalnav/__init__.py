@@ -23,6 +23,7 @@ from .features import Features, compute_features  # noqa: E402
 from .discretize import Discretizer  # noqa: E402
 from .export import animation_to_bytes, figure_to_bytes, write_animation, write_figure  # noqa: E402
 from .cbn import CBN, DEFAULT_STRUCTURE, CausalModel, Structure, load_model  # noqa: E402
+from .simulate import HiddenRater, SimulatorConfig, simulate_bundle  # noqa: E402
 
 __all__ = [
     "__version__",
@@ -55,4 +56,7 @@ __all__ = [
     "Structure",
     "DEFAULT_STRUCTURE",
     "load_model",
+    "simulate_bundle",
+    "SimulatorConfig",
+    "HiddenRater",
 ]
