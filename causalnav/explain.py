@@ -1,0 +1,373 @@
+"""Explain one sample: search for a counterfactual and say what it means in words and units.
+
+:func:`explain_sample` is the one entry point the CLI (``explain``, ``render``) and the
+dashboard's Explain page use: it validates its arguments, encodes the sample with the
+model's discretizers, runs the paper's Alg. 2 (:func:`causalnav.counterfactual.search`)
+and returns an :class:`Explanation` that carries the :class:`SearchResult`, the sample's
+interval codes, the model's full-evidence prediction and the explanation in words, e.g.
+
+* "reduce the distance to the goal by about 3.9 m over 8 s instead of 0.20 m (position
+  cluster 6 → 3)"
+* "rotate toward the goal by 40° instead of away by 15° (rotation cluster 8 → 4)"
+
+Series clusters are described by their centroid's last value (the net change over the
+window), quantile bins by their training range, both in metres and degrees.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import numbers
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Iterable, Mapping
+
+from .behavior import frames_features, search_space
+from .counterfactual import SearchResult, search
+from .exceptions import ConfigError
+from .features import OUTCOMES
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .bundle import Bundle
+
+__all__ = ["EXPLAIN_TARGETS", "Explanation", "explain_sample", "describe_change",
+           "describe_step"]
+
+#: Targets ``explain_sample`` accepts.
+EXPLAIN_TARGETS = ("competence", "intention", "both")
+
+_POS, _ROT = "robot_pos_change", "robot_rotation_change"
+_TOT, _INIT = "total_robot_rotation", "initial_robot_rotation"
+_LABEL = {_POS: "position cluster", _ROT: "rotation cluster",
+          _TOT: "total-rotation interval", _INIT: "initial-rotation interval",
+          "human_pos_change": "follower cluster"}
+_SHORT = {_POS: "position", _ROT: "rotation", _TOT: "total rotation",
+          _INIT: "initial rotation"}
+_STILL_M = 0.05     # |net change| below this counts as keeping the distance (metres)
+_STILL_DEG = 2.0    # ... as keeping the orientation (degrees)
+
+
+@dataclass(frozen=True)
+class Explanation:
+    """Why a sample is predicted as it is and what change the model expects to help.
+
+    Attributes
+    ----------
+    sample_id, participant_id : str
+    split : {"train", "test", "unseen"}
+        Whether the model saw the sample in training.
+    target : str
+    result : SearchResult
+        The search (trace, path, certificate); ``result.to_dict(sample_id=...)`` is the
+        ``explain --json`` object.
+    start : mapping of str to int
+        The sample's interval codes, every non-outcome variable.
+    prediction : mapping of str to float
+        ``P(outcome = 1 | every observed variable)`` per outcome (including the follower's
+        motion), the model's prediction for the sample.
+    observed : mapping of str to float
+        The rating outcomes (1 high, 0 low, NaN unrated).
+    words : tuple of str
+        The explanation, one sentence per entry (see :attr:`text`).
+    step_words : tuple of str
+        One line per path step.
+    """
+
+    sample_id: str
+    participant_id: str
+    split: str
+    target: str
+    result: SearchResult
+    start: Mapping[str, int]
+    prediction: Mapping[str, float]
+    observed: Mapping[str, float]
+    words: tuple[str, ...]
+    step_words: tuple[str, ...]
+
+    @property
+    def status(self) -> str:
+        return self.result.status
+
+    @property
+    def text(self) -> str:
+        """The words as a paragraph per entry, then the path steps."""
+        lines = list(self.words)
+        if self.step_words:
+            lines.append("Path (one single-interval change per step):")
+            lines.extend(f"  {s}" for s in self.step_words)
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        """The ``explain --json`` object of ``SPEC.md`` §11 (exactly its keys)."""
+        return self.result.to_dict(sample_id=self.sample_id)
+
+
+# --------------------------------------------------------------------------------------------
+# Words
+# --------------------------------------------------------------------------------------------
+
+def _m(v: float) -> str:
+    v = abs(float(v))
+    return f"{v:.2f} m" if v < 0.995 else f"{v:.1f} m"
+
+
+def _deg(v_rad: float) -> str:
+    return f"{abs(math.degrees(float(v_rad))):.0f}°"
+
+
+def _position_words(net_new: float, net_old: float, window_s: float) -> str:
+    def full(net):
+        if abs(net) < _STILL_M:
+            return "keep its distance to the goal"
+        verb = "reduce" if net < 0 else "increase"
+        return f"{verb} the distance to the goal by about {_m(net)}"
+
+    def short(net, same_sign):
+        if abs(net) < _STILL_M:
+            return f"keeping it (about {_m(net)})"
+        if same_sign:
+            return _m(net)
+        return f"{'reducing' if net < 0 else 'increasing'} it by {_m(net)}"
+
+    same = (net_new < 0) == (net_old < 0) and abs(net_new) >= _STILL_M
+    return f"{full(net_new)} over {window_s:g} s instead of {short(net_old, same)}"
+
+
+def _rotation_words(net_new: float, net_old: float, window_s: float) -> str:
+    d_new, d_old = math.degrees(net_new), math.degrees(net_old)
+
+    def full(d):
+        if abs(d) < _STILL_DEG:
+            return "keep its orientation to the goal"
+        return f"rotate {'toward' if d < 0 else 'away from'} the goal by {abs(d):.0f}°"
+
+    def short(d, same_sign):
+        if abs(d) < _STILL_DEG:
+            return f"keeping its orientation ({d:+.0f}°)".replace("-", "\u2212")
+        if same_sign:
+            return f"{abs(d):.0f}°"
+        return f"{'toward' if d < 0 else 'away'} by {abs(d):.0f}°"
+
+    same = (d_new < 0) == (d_old < 0) and abs(d_new) >= _STILL_DEG
+    return f"{full(d_new)} over {window_s:g} s instead of {short(d_old, same)}"
+
+
+def describe_change(model, variable: str, before: int, after: int, *,
+                    theta0: float | None = None) -> str:
+    """One change of one variable in words and units.
+
+    Parameters
+    ----------
+    model : CausalModel
+    variable : str
+    before, after : int
+        Interval indices.
+    theta0 : float, optional
+        The sample's initial misalignment (radians); notes when a rotation toward the goal
+        is larger than the misalignment it can remove.
+
+    Examples
+    --------
+    ``"reduce the distance to the goal by about 3.9 m over 8 s instead of 0.20 m (position
+    cluster 6 → 3)"``
+    """
+    disc = model.discretizer_
+    label = _LABEL.get(variable, f"{variable} interval")
+    arrow = f"({label} {before} → {after})"
+    w = disc.window_s_
+    if variable == _POS:
+        c = disc.centroids_[_POS]
+        return f"{_position_words(c[after][-1], c[before][-1], w)} {arrow}"
+    if variable == _ROT:
+        c = disc.centroids_[_ROT]
+        text = f"{_rotation_words(c[after][-1], c[before][-1], w)} {arrow}"
+        turn = -float(min(c[after]))
+        if theta0 is not None and turn > theta0 + math.radians(1):
+            text += (f"; the robot starts only {_deg(theta0)} off the goal, so it can turn at "
+                     f"most that far toward it")
+        return text
+    if variable in (_TOT, _INIT):
+        more = "less" if after < before else "more"
+        what = ("misaligned to the goal in total over the window" if variable == _TOT
+                else "misaligned to the goal at the start")
+        q = "summed misalignment" if variable == _TOT else "initial misalignment"
+        text = (f"be {more} {what}: {q} {disc.describe_interval(variable, after)} instead of "
+                f"{disc.describe_interval(variable, before)} {arrow}")
+        if variable == _INIT:
+            text += ("; this changes the situation the robot starts in, not only its "
+                     "behaviour (the search's last resort)")
+        return text
+    return (f"{variable}: {disc.describe_interval(variable, after)} instead of "
+            f"{disc.describe_interval(variable, before)} {arrow}")
+
+
+def _p(result: SearchResult, value: float, per_target: Mapping[str, float] | None) -> str:
+    if len(result.targets) == 1 or not per_target:
+        return f"P({result.targets[0]} high) = {value:.2f}"
+    inner = ", ".join(f"P({t} high) = {per_target[t]:.2f}" for t in result.targets)
+    return f"{inner} (min {value:.2f})"
+
+
+def _state_words(result: SearchResult, state) -> str:
+    return ", ".join(f"{_SHORT.get(v, v)} {i}" for v, i in zip(result.variables, state))
+
+
+def describe_step(model, result: SearchResult, k: int) -> str:
+    """Path step ``k`` (0-based) in one line: the change, its meaning, P and support."""
+    step = result.path[k]
+    meaning = model.discretizer_.describe_interval(step.variable, step.to)
+    return (f"{k + 1}. {step.variable} {step.from_} → {step.to} ({meaning}): "
+            f"{_p(result, step.probability, step.probabilities)}, support {step.support}")
+
+
+def _words(model, result: SearchResult, sample_id: str, prediction: Mapping[str, float],
+           observed: Mapping[str, float], split: str, theta0: float) -> tuple[str, ...]:
+    eps, m = result.epsilon, result.min_support
+    targets = result.targets
+    tname = " and ".join(targets)
+    pred = ", ".join(
+        f"{o} {'high' if prediction[o] >= 0.5 else 'low'} (P = {prediction[o]:.2f}"
+        + ("" if math.isnan(observed.get(o, math.nan)) else
+           f", rated {'high' if observed[o] >= 0.5 else 'low'}") + ")"
+        for o in targets)
+    where = {"test": "held-out", "train": "training"}.get(split, "not used in training")
+    words = [f"Sample {sample_id} ({where} sample): the model predicts {pred} from all "
+             "observed variables, including the follower's motion."]
+    words.append(f"From the robot's behaviour alone ({_state_words(result, result.start_state)}"
+                 f"; support {result.start_support}): "
+                 f"{_p(result, result.start_probability, result.start_probabilities)}.")
+    if result.status == "already_high":
+        words.append(f"That is above ε = {eps:g} already: the model expects the behaviour to be "
+                     f"perceived as high in {tname}; nothing needs to change.")
+        return tuple(words)
+    if result.status == "solved":
+        sol = result.solution
+        changes = [v for v in result.variables if sol[v] != result.start[v]]
+        words.append(f"To be perceived as high in {tname} (P > {eps:g}, support > {m}), "
+                     "the robot should:")
+        for v in sorted(changes, key=lambda v: (list(_LABEL).index(v) if v in _LABEL else 9)):
+            words.append("- " + describe_change(model, v, result.start[v], sol[v],
+                                                theta0=theta0))
+        n = len(result.path)
+        words.append(
+            f"The model then expects "
+            f"{_p(result, result.solution_probability, result.solution_probabilities)} "
+            f"(support {result.path[-1].support}); found in tier {result.tier} after "
+            f"{n} single-interval step{'s' if n != 1 else ''}, {result.expanded} states "
+            "expanded.")
+        return tuple(words)
+    # no solution
+    c = result.certificate
+    if c.binding == "epsilon":
+        words.append(f"No behaviour reaches P > ε = {eps:g}: none of the {c.n_states} states "
+                     "the search may vary has a probability above ε, whatever its support. "
+                     "Only a lower ε can give a solution.")
+    else:
+        words.append(f"No supported behaviour reaches P > ε = {eps:g}: {c.n_above_epsilon} of "
+                     f"the {c.n_states} states the search may vary are above ε, but each has "
+                     f"support ≤ m = {m} (seen ≤ {m} times in training) or is reachable only "
+                     f"through such states ({c.n_above_epsilon_supported} of them have "
+                     "support > m). A lower m (or more data) can give a solution.")
+    for s in c.tiers:
+        words.append(f"Tier {s.tier} (varying {', '.join(_SHORT.get(v, v) for v in s.mutable)})"
+                     f": {s.expanded} states expanded, {s.reachable} supported states "
+                     f"reached, {s.low_support} rejected for support ≤ {m}.")
+    if c.best_candidates:
+        words.append("Best candidates that failed:")
+        for k in c.best_candidates:
+            diff = [f"{_SHORT.get(v, v)} {result.start[v]} → {i}"
+                    for v, i in zip(result.variables, k.state) if i != result.start[v]]
+            why = "below ε" if k.verdict == "below_epsilon" else f"support ≤ {m}"
+            words.append(f"- {', '.join(diff) or 'the start'}: P = {k.probability:.2f}, "
+                         f"support {k.support} ({why})")
+    return tuple(words)
+
+
+# --------------------------------------------------------------------------------------------
+# The entry point
+# --------------------------------------------------------------------------------------------
+
+def _check_sample(bundle: "Bundle", sample_id) -> str:
+    ids = bundle.sample_ids
+    sid = str(sample_id)
+    if sid in set(ids):
+        return sid
+    close = difflib.get_close_matches(sid, ids, n=3, cutoff=0.5)
+    hint = (f"did you mean {', '.join(repr(c) for c in close)}?" if close else
+            f"e.g. {', '.join(repr(s) for s in ids[:3])}")
+    raise ConfigError(f"sample {sample_id!r} is not in bundle "
+                      f"{bundle.meta.name!r} ({len(ids)} samples); {hint}")
+
+
+def explain_sample(model, bundle: "Bundle", sample_id: str, *, target: str = "competence",
+                   epsilon: float = 0.9, min_support: int = 5,
+                   immutable: Iterable[str] = (),
+                   last_resort: Iterable[str] = ("initial_robot_rotation",)) -> Explanation:
+    """Search a counterfactual for one sample and explain it in words and units.
+
+    Parameters
+    ----------
+    model : CausalModel
+        Fitted (or loaded with :func:`causalnav.load_model`).
+    bundle : Bundle
+        Holds the sample.
+    sample_id : str
+    target : {"competence", "intention", "both"}
+    epsilon : float, default 0.9
+        Success threshold, strictly between 0 and 1 (success is ``P > epsilon``).
+    min_support : int, default 5
+        A state is considered only if its training count is ``> min_support``.
+    immutable, last_resort : iterable of str
+        As in :func:`causalnav.counterfactual.search`.
+
+    Returns
+    -------
+    Explanation
+
+    Raises
+    ------
+    ConfigError
+        Unknown sample (named, with the closest ids), target not an outcome, epsilon
+        outside (0, 1), min_support negative or not an int.
+    """
+    problems = []
+    if not (isinstance(target, str) and target in EXPLAIN_TARGETS):
+        problems.append(f"target={target!r}: expected one of {', '.join(EXPLAIN_TARGETS)} "
+                        "(the rated outcomes, or both)")
+    if isinstance(epsilon, bool) or not isinstance(epsilon, numbers.Real) \
+            or not math.isfinite(epsilon) or not 0 < epsilon < 1:
+        problems.append(f"epsilon={epsilon!r}: expected a number strictly between 0 and 1 "
+                        "(success is P > epsilon; the paper uses 0.9)")
+    if isinstance(min_support, bool) or not isinstance(min_support, numbers.Integral) \
+            or min_support < 0:
+        problems.append(f"min_support={min_support!r}: expected an integer >= 0 (a state "
+                        "counts only if seen more than m times in training; the paper uses 5)")
+    try:
+        sid = _check_sample(bundle, sample_id)
+    except ConfigError as err:
+        problems.append(str(err))
+    if problems:
+        raise ConfigError("cannot explain:\n  - " + "\n  - ".join(problems)
+                          if len(problems) > 1 else f"cannot explain: {problems[0]}")
+
+    frames = bundle.sample(sid)
+    feats = frames_features(frames, window_s=bundle.meta.window_s, n_steps=int(model.n_steps),
+                            high_threshold=bundle.meta.high_threshold)
+    codes = model.encode(feats)
+    start_all = {v: int(codes[v].iloc[0]) for v in codes.columns if v not in OUTCOMES}
+    space = search_space(model, target)
+    result = search(space, {v: start_all[v] for v in space.variables}, target=target,
+                    epsilon=float(epsilon), min_support=int(min_support),
+                    immutable=immutable, last_resort=last_resort)
+    prediction = {o: float(model.predict_proba(feats, o)[0]) for o in OUTCOMES}
+    observed = {o: float(feats.outcomes[o][0]) for o in OUTCOMES}
+    split = str(model.split_of([sid])[0])
+    theta0 = float(feats.scalars[_INIT][0])
+    words = _words(model, result, sid, prediction, observed, split, theta0)
+    steps = tuple(describe_step(model, result, k) for k in range(len(result.path)))
+    return Explanation(sample_id=sid, participant_id=str(feats.participant_ids[0]),
+                       split=split, target=target, result=result,
+                       start=MappingProxyType(start_all),
+                       prediction=MappingProxyType(prediction),
+                       observed=MappingProxyType(observed), words=words, step_words=steps)
