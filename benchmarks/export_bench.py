@@ -1,0 +1,171 @@
+"""Export timings: the shared kaleido server against one browser per figure, and GIF/MP4.
+
+Run from the repository root::
+
+    python benchmarks/export_bench.py [--figures 10] [--baseline 5] [--frames 41]
+
+Prints one JSON object:
+
+* ``png_shared_server``: ten PNG exports through ``causalnav.export.figure_to_bytes``, which
+  starts one long-lived kaleido server on first use (its start-up is reported separately).
+* ``png_browser_per_figure``: the baseline. ``kaleido.calc_fig`` (the async API) opens a
+  fresh ``Kaleido`` - a new Chromium - for every call, whether or not the server runs; this is
+  what ``fig.write_image`` costs without a server. Measured for ``--baseline`` figures and
+  reported per figure (10 x the per-figure time is the extrapolated cost of ten).
+* ``ratio_per_figure``: baseline per-figure time / shared-server per-figure time.
+* ``gif``/``mp4``: a representative animation (two subplots: top-down scene with robot,
+  follower, goal and three pedestrians; distance-to-goal series) of ``--frames`` frames at
+  900 x 450 px, rendered in one batch and assembled with Pillow / ffmpeg.
+* ``gif_frames_one_call_each``: the same frames rendered with one server call per frame
+  (no batch), to show what batching buys.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import io
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np  # noqa: E402
+import plotly.graph_objects as go  # noqa: E402
+from plotly.subplots import make_subplots  # noqa: E402
+
+from causalnav import export  # noqa: E402
+from causalnav.figures import COLORS, apply_style  # noqa: E402
+
+
+def still_figure(seed: int) -> go.Figure:
+    rng = np.random.default_rng(seed)
+    fig = go.Figure()
+    for k in range(3):
+        fig.add_trace(go.Scatter(x=np.arange(50), y=np.cumsum(rng.normal(size=50)),
+                                 mode="lines", name=f"series {k}"))
+    fig.update_layout(title=f"figure {seed}", width=700, height=450)
+    return apply_style(fig)
+
+
+def animation(n_frames: int) -> go.Figure:
+    """Top-down scene (left) and distance to goal (right), one frame per 0.2 s."""
+    t = np.linspace(0, 8, n_frames)
+    robot = np.stack([0.4 * t, 0.3 * np.sin(t / 2)], axis=1)
+    follower = robot - np.array([1.2, 0.0])
+    peds = [np.stack([6 - 0.9 * t + k, 2.0 - k + 0.1 * t], axis=1) for k in range(3)]
+    goal = np.array([4.0, 0.5])
+    dist = np.linalg.norm(goal - robot, axis=1)
+
+    def traces(i: int) -> list:
+        sl = slice(0, i + 1)
+        return [
+            go.Scatter(x=robot[sl, 0], y=robot[sl, 1], mode="lines",
+                       line=dict(color=COLORS["robot"], width=2), name="robot path"),
+            go.Scatter(x=[robot[i, 0]], y=[robot[i, 1]], mode="markers",
+                       marker=dict(color=COLORS["robot"], size=14, symbol="triangle-right"),
+                       name="robot"),
+            go.Scatter(x=[follower[i, 0]], y=[follower[i, 1]], mode="markers",
+                       marker=dict(color=COLORS["follower"], size=12), name="follower"),
+            go.Scatter(x=[p[i, 0] for p in peds], y=[p[i, 1] for p in peds], mode="markers",
+                       marker=dict(color=COLORS["pedestrian"], size=10), name="pedestrians"),
+            go.Scatter(x=[goal[0]], y=[goal[1]], mode="markers",
+                       marker=dict(color=COLORS["goal"], size=18, symbol="square"), name="goal"),
+            go.Scatter(x=t[sl], y=dist[sl], mode="lines", line=dict(color=COLORS["robot"]),
+                       name="distance", xaxis="x2", yaxis="y2"),
+        ]
+
+    fig = make_subplots(rows=1, cols=2, column_widths=[0.6, 0.4],
+                        subplot_titles=("top-down (m)", "distance to goal (m)"))
+    for tr in traces(0):
+        fig.add_trace(tr)
+    fig.frames = [go.Frame(data=traces(i), name=str(i)) for i in range(n_frames)]
+    fig.update_layout(
+        width=900, height=450, showlegend=False,
+        xaxis=dict(range=[-2, 8]), yaxis=dict(range=[-3, 3], scaleanchor="x"),
+        xaxis2=dict(range=[0, 8]), yaxis2=dict(range=[0, 5]),
+        updatemenus=[dict(type="buttons", buttons=[dict(
+            label="Play", method="animate", args=[None, {"frame": {"duration": 200}}])])],
+        sliders=[dict(steps=[dict(method="animate", args=[[str(i)]], label=f"{t[i]:.1f}")
+                             for i in range(n_frames)])])
+    return apply_style(fig)
+
+
+def machine() -> dict:
+    cpu = next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text()
+                .splitlines() if ln.startswith("model name")), platform.processor())
+    mem_kb = next((int(ln.split()[1]) for ln in Path("/proc/meminfo").read_text().splitlines()
+                   if ln.startswith("MemTotal")), 0)
+    return {"nproc": os.cpu_count(), "cpu": cpu, "ram_gib": round(mem_kb / 2**20, 1),
+            "python": platform.python_version(), "load_avg_1min": os.getloadavg()[0]}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--figures", type=int, default=10)
+    ap.add_argument("--baseline", type=int, default=5)
+    ap.add_argument("--frames", type=int, default=41)
+    args = ap.parse_args()
+    import kaleido
+
+    figs = [still_figure(i) for i in range(args.figures)]
+    opts = {"format": "png", "width": 700, "height": 450, "scale": 2}
+
+    # Baseline first, before our server exists: a fresh browser per figure.
+    base_times = []
+    for fig in figs[: args.baseline]:
+        t0 = time.perf_counter()
+        png = asyncio.run(kaleido.calc_fig(fig.to_dict(), opts, kopts={"mathjax": False}))
+        base_times.append(time.perf_counter() - t0)
+        assert png.startswith(b"\x89PNG")
+
+    t0 = time.perf_counter()
+    export.figure_to_bytes(go.Figure(), "png", scale=1)  # starts the shared server
+    startup = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for fig in figs:
+        assert export.figure_to_bytes(fig, "png", scale=2).startswith(b"\x89PNG")
+    shared = time.perf_counter() - t0
+
+    anim = animation(args.frames)
+    t0 = time.perf_counter()
+    gif = export.animation_to_bytes(anim, "gif")
+    gif_s = time.perf_counter() - t0
+    from PIL import Image
+
+    n_gif = Image.open(io.BytesIO(gif)).n_frames
+    t0 = time.perf_counter()
+    mp4 = export.animation_to_bytes(anim, "mp4")
+    mp4_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for state in export.animation_frames(anim):
+        export.figure_to_bytes(state, "png", scale=1, width=900, height=450)
+    one_by_one = time.perf_counter() - t0
+
+    base_per = float(np.mean(base_times))
+    shared_per = shared / len(figs)
+    print(json.dumps({
+        "png_shared_server": {"figures": len(figs), "total_s": round(shared, 3),
+                              "per_figure_s": round(shared_per, 3),
+                              "server_startup_s": round(startup, 3)},
+        "png_browser_per_figure": {"figures": len(base_times),
+                                   "per_figure_s": round(base_per, 3),
+                                   "extrapolated_total_for_ten_s": round(10 * base_per, 3)},
+        "ratio_per_figure": round(base_per / shared_per, 1),
+        "ratio_ten_including_server_startup": round(10 * base_per / (startup + shared_per * 10), 1),
+        "gif": {"frames": args.frames, "gif_n_frames": n_gif, "size_px": [900, 450],
+                "seconds": round(gif_s, 3), "per_frame_s": round(gif_s / args.frames, 3),
+                "bytes": len(gif)},
+        "mp4": {"frames": args.frames, "seconds": round(mp4_s, 3), "bytes": len(mp4)},
+        "gif_frames_one_call_each_s": round(one_by_one, 3),
+        "kaleido_tabs": export._SERVER_TABS,
+        "machine": machine(),
+    }, indent=2))
+
+
+if __name__ == "__main__":
+    main()
