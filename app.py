@@ -1,31 +1,54 @@
-"""causalnav dashboard: ``streamlit run app.py``.
+"""causalnav dashboard: ``streamlit run app.py`` (this file is the Overview page).
 
-Entry point only: page config, navigation and the shared sidebar. No computation here; the
-pages in ``pages/`` are thin views over the ``causalnav`` library, and ``ui.py`` holds the
-dashboard's shared helpers (cached loading, URL state, downloads).
+Pages live in ``pages/`` (Streamlit's multipage folder; URL paths /Data, /Model, /Clusters,
+/Explain, /Counterfactual, /Evaluation) and are thin views over the ``causalnav`` library;
+``ui.py`` holds the dashboard's shared helpers (page setup and navigation, cached loading,
+URL state, downloads). No computation happens in the pages.
 """
 
 import streamlit as st
 
 import ui
+from causalnav import figures
 
-st.set_page_config(page_title="causalnav", page_icon=":material/explore:", layout="wide")
+ui.setup()
 
-PAGES = [
-    st.Page("pages/overview.py", title="Overview", icon=":material/home:", url_path="overview",
-            default=True),
-    st.Page("pages/data.py", title="Data", icon=":material/table:", url_path="data"),
-    st.Page("pages/model.py", title="Model", icon=":material/account_tree:", url_path="model"),
-    st.Page("pages/clusters.py", title="Clusters", icon=":material/scatter_plot:",
-            url_path="clusters"),
-    st.Page("pages/explain.py", title="Explain", icon=":material/manage_search:",
-            url_path="explain"),
-    st.Page("pages/counterfactual.py", title="Counterfactual", icon=":material/route:",
-            url_path="counterfactual"),
-    st.Page("pages/evaluation.py", title="Evaluation", icon=":material/analytics:",
-            url_path="evaluation"),
-]
+a = ui.active()
+preds = ui.current_predictions()
+s = a.bundle.summary()
 
-page = st.navigation(PAGES)
-ui.sidebar_status()
-page.run()
+st.title("causalnav")
+st.markdown("A Causal Bayesian Network predicts how a person following a robot perceives its "
+            "**competence** and the clarity of its **intention**, explains why, and searches "
+            "the smallest change of the robot's behaviour it expects to be perceived as "
+            "competent (Diehl et al., *A Causal Approach to Predicting and Improving Human "
+            "Perceptions of Social Navigation Robots*).")
+if s.simulated:
+    st.info("The bundled dataset is **simulated** (SEAN TOGETHER is not redistributable); "
+            "its ratings come from a documented hidden rater model. Upload your own bundle "
+            "on the Data page.", icon=":material/science:")
+
+held = preds[preds["split"] == "test"]
+low = held[held["competence_pred"] == 0]
+k = st.columns(5)
+k[0].metric("participants", s.participants)
+k[1].metric("samples", s.samples)
+k[2].metric("high competence", ui.percent(s.share_high_competence))
+k[3].metric("held-out samples", len(held))
+k[4].metric("held-out predicted low", len(low))
+
+left, right = st.columns([1.3, 1])
+with left:
+    edges = list(a.model.structure_.edges)
+    dag = figures.dag_figure(edges, node_info=figures.model_node_info(a.model),
+                             title="The CBN (paper Fig. 2)")
+    st.plotly_chart(dag, key="overview_dag")
+with right:
+    st.markdown("**Held-out behaviours predicted to be perceived as incompetent**")
+    st.dataframe(low[["sample_id", "participant_id", "p_competence", "competence_true"]],
+                 hide_index=True, height=360,
+                 column_config={"p_competence": st.column_config.ProgressColumn(
+                     "P(competence)", min_value=0.0, max_value=1.0, format="%.2f")})
+    st.page_link("pages/4_Explain.py", label="Explain one of them", icon=":material/manage_search:")
+    st.page_link("pages/3_Clusters.py", label="See the trajectory clusters",
+                 icon=":material/scatter_plot:")

@@ -29,6 +29,13 @@ DEFAULT_MODEL = Path(os.environ.get("CAUSALNAV_MODEL",
 DEFAULT_REPORT = ROOT / "assets" / "robot_following_sim.evaluation.json"
 DEFAULT_STUDY = ROOT / "assets" / "robot_following_sim.study.json"
 TARGETS = ("competence", "intention", "both")
+# URL state the Explain and Counterfactual pages share: name -> (default, parse, valid), the
+# arguments of bind(), so a link to either page reopens the same search.
+SEARCH_STATE = {
+    "target": ("competence", str, lambda v: v in TARGETS),
+    "eps": (0.9, float, lambda v: 0 < v < 1),
+    "m": (5, int, lambda v: 0 <= v <= 50),
+}
 
 MIME = {
     "png": "image/png",
@@ -147,9 +154,26 @@ def user_errors():
         st.error(str(err), icon=":material/error:")
 
 
-def sidebar_status() -> None:
+NAVIGATION = (
+    ("app.py", "Overview", ":material/home:"),
+    ("pages/1_Data.py", "Data", ":material/table:"),
+    ("pages/2_Model.py", "Model", ":material/account_tree:"),
+    ("pages/3_Clusters.py", "Clusters", ":material/scatter_plot:"),
+    ("pages/4_Explain.py", "Explain", ":material/manage_search:"),
+    ("pages/5_Counterfactual.py", "Counterfactual", ":material/route:"),
+    ("pages/6_Evaluation.py", "Evaluation", ":material/analytics:"),
+)
+
+
+def setup() -> None:
+    """First call of every page: page config, the sidebar navigation and what is loaded."""
+    st.set_page_config(page_title="causalnav", page_icon=":material/explore:", layout="wide")
     a = active()
     with st.sidebar:
+        st.markdown("### causalnav")
+        for path, label, icon in NAVIGATION:
+            st.page_link(path, label=label, icon=icon)
+        st.divider()
         st.caption(f"**Data:** {a.bundle_label}  \n**Model:** {a.model_label}")
 
 
@@ -235,3 +259,8 @@ def json_bytes(obj) -> bytes:
 def percent(share: float) -> str:
     """``0.46 -> "46 %"``; NaN (nothing rated) -> "–"."""
     return "–" if share != share else f"{100 * share:.0f} %"
+
+
+def words_markdown(words) -> str:
+    """An explanation's sentences as Markdown: ``"- ..."`` entries become a list."""
+    return "\n".join(w if w.lstrip().startswith("- ") else f"\n{w}\n" for w in words)

@@ -8,6 +8,7 @@ from causalnav import CausalModel, CausalNavError, figures, load_bundle, load_mo
 from causalnav.cbn import DEFAULT_STRUCTURE_TEXT
 from causalnav.discretize import DEFAULT_BINS
 
+ui.setup()
 st.title("Data")
 a = ui.active()
 

@@ -7,6 +7,7 @@ import ui
 from causalnav import figures
 from causalnav.counterfactual import SearchSpace
 
+ui.setup()
 st.title("Explain a low prediction")
 st.caption("The breadth-first search of single-interval changes (paper Alg. 2) that finds the "
            "smallest change the model expects to be perceived as competent.")
@@ -15,16 +16,16 @@ a = ui.active()
 preds = ui.current_predictions()
 
 # --- which samples -------------------------------------------------------------------------
-c1, c2, c3 = st.columns([1.2, 1, 1.4])
+c1, c2, c3 = st.columns([1.1, 0.8, 1.5])
 target = c1.segmented_control("Target", ui.TARGETS,
-                              key=ui.bind("target", "competence", valid=lambda v: v in ui.TARGETS),
+                              key=ui.bind("target", *ui.SEARCH_STATE["target"]),
                               on_change=ui.commit, args=("target",))
 target = target or "competence"
 scope = c2.segmented_control("Samples", ["held-out", "all"],
                              key=ui.bind("scope", "held-out", valid=lambda v: v in ("held-out", "all")),
                              on_change=ui.commit, args=("scope",)) or "held-out"
-kinds = {"all low": "predicted low", "H1": "correctly predicted low (H1)",
-         "H2": "wrongly predicted low (H2)"}
+kinds = {"all low": "predicted low", "H1": "H1: rated low too",
+         "H2": "H2: rated high"}
 kind = c3.segmented_control("Filter", list(kinds), format_func=kinds.get,
                             key=ui.bind("kind", "all low", valid=lambda v: v in kinds),
                             on_change=ui.commit, args=("kind",)) or "all low"
@@ -58,10 +59,10 @@ with left:
                           key=ui.bind("sample", ids[0], valid=lambda v: v in ids),
                           on_change=ui.commit, args=("sample",))
     epsilon = st.slider("ε: success threshold, P(target = 1) > ε", 0.50, 0.99, step=0.01,
-                        key=ui.bind("eps", 0.9, float, lambda v: 0 < v < 1),
+                        key=ui.bind("eps", *ui.SEARCH_STATE["eps"]),
                         on_change=ui.commit, args=("eps",))
     m = st.slider("m: minimum support (training count > m)", 0, 50,
-                  key=ui.bind("m", 5, int, lambda v: 0 <= v <= 50),
+                  key=ui.bind("m", *ui.SEARCH_STATE["m"]),
                   on_change=ui.commit, args=("m",))
 ui.commit("target", "scope", "kind", "sample", "eps", "m")
 
@@ -71,7 +72,7 @@ with ui.user_errors():
     with right:
         status = {"solved": ("success", "Solved"), "already_high": ("info", "Already high"),
                   "no_solution": ("warning", "No solution")}[result.status]
-        getattr(st, status[0])(f"**{status[1]}.** " + " ".join(exp.words))
+        getattr(st, status[0])(f"**{status[1]}.** " + ui.words_markdown(exp.words))
         k1, k2, k3, k4 = st.columns(4)
         k1.metric("P(start)", f"{result.start_probability:.2f}")
         k2.metric("P(solution)", "–" if result.solution_probability is None
@@ -80,9 +81,9 @@ with ui.user_errors():
         k4.metric("states expanded", result.expanded)
         if exp.step_words:
             st.markdown("**Path** (one single-interval change per step)\n\n"
-                        + "\n".join(f"{i}. {w}" for i, w in enumerate(exp.step_words, 1)))
+                        + "\n".join(exp.step_words))  # each already starts "k. "
         if result.status == "solved":
-            st.page_link("pages/counterfactual.py", label="Watch the counterfactual behaviour",
+            st.page_link("pages/5_Counterfactual.py", label="Watch the counterfactual behaviour",
                          icon=":material/play_circle:")
 
     # --- step through the search -----------------------------------------------------------

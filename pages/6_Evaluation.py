@@ -9,6 +9,7 @@ import streamlit as st
 import ui
 from causalnav import CausalNavError, figures
 
+ui.setup()
 st.title("Evaluation")
 a = ui.active()
 

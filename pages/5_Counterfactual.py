@@ -6,6 +6,7 @@ import streamlit as st
 import ui
 from causalnav import figures
 
+ui.setup()
 st.title("Counterfactual behaviour")
 
 a = ui.active()
@@ -34,21 +35,19 @@ follower = c4.segmented_control("Follower", modes,
                                      "re-simulate it for the new robot motion (simulated data only)",
                                 key=ui.bind("follower", "replay", valid=lambda v: v in modes),
                                 on_change=ui.commit, args=("follower",)) or "replay"
-target = ui.get("target", "competence")
-epsilon = ui.get("eps", 0.9)
-m = ui.get("m", 5)
-ui.commit("sample", "view", "layout", "follower")
-for name, value in (("target", target), ("eps", epsilon), ("m", m)):
-    st.query_params[name] = str(value)
+for name, spec in ui.SEARCH_STATE.items():  # set on Explain; a shared link carries them
+    ui.bind(name, *spec)
+target, epsilon, m = ui.get("target"), ui.get("eps"), ui.get("m")
+ui.commit("sample", "view", "layout", "follower", *ui.SEARCH_STATE)
 st.caption(f"Search settings from the Explain page: target **{target}**, ε = {epsilon:g}, "
            f"m = {m}.")
 
 with ui.user_errors():
     exp = ui.explanation(sample, target, epsilon, m)
     if exp.result.status != "solved":
-        st.info(f"{sample}: " + " ".join(exp.words) + " There is no counterfactual behaviour "
+        st.info(ui.words_markdown(exp.words) + "\n\nThere is no counterfactual behaviour "
                 "to show; change ε or m on the Explain page.")
-        st.page_link("pages/explain.py", label="Open Explain", icon=":material/manage_search:")
+        st.page_link("pages/4_Explain.py", label="Open Explain", icon=":material/manage_search:")
         st.stop()
     cf = ui.counterfactual(sample, target, epsilon, m, follower)
     fig = figures.topdown_animation(cf, view=view, occupancy_map=cf.occupancy_map, layout=layout)
@@ -61,5 +60,5 @@ with ui.user_errors():
     k1.metric(f"P({target}) original", f"{cf.original_probabilities.get(target, exp.result.start_probability):.2f}"
               if target != "both" else f"{exp.result.start_probability:.2f}")
     k2.metric(f"P({target}) counterfactual (search state)", f"{exp.result.solution_probability:.2f}")
-    st.markdown("**What changes:** " + " ".join(exp.words))
+    st.markdown("**What changes:** " + ui.words_markdown(exp.words))
     ui.figure_downloads(fig, f"counterfactual_{sample}_{view}", "topdown", animation=True)

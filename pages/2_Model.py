@@ -5,6 +5,7 @@ import streamlit as st
 import ui
 from causalnav import figures
 
+ui.setup()
 st.title("The causal model")
 a = ui.active()
 model = a.model
