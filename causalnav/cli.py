@@ -243,6 +243,53 @@ def _add_predict(p):
     p.add_argument("--out", metavar="FILE.csv", help="CSV file to write (default: stdout)")
 
 
+# explain / render (counterfactuals; library code in causalnav/explain.py, behavior.py)
+
+def _explain_args(args):
+    """Model, bundle and the explanation of --sample (every setting checked first)."""
+    from .bundle import load_bundle
+    from .explain import explain_sample
+
+    model = _load_model_reporting_warnings(args.model)
+    bundle = load_bundle(args.bundle)
+    explanation = explain_sample(model, bundle, args.sample, target=args.target,
+                                 epsilon=args.epsilon, min_support=args.min_support)
+    return model, bundle, explanation
+
+
+def _run_explain(args) -> int:
+    import json
+
+    _, _, explanation = _explain_args(args)
+    if args.json:
+        print(json.dumps(explanation.to_dict(), allow_nan=False))
+        return EXIT_OK
+    result = explanation.result
+    print(f"status    {result.status} (target {result.target}, epsilon {result.epsilon:g}, "
+          f"min support {result.min_support})")
+    print(explanation.text)
+    return EXIT_OK
+
+
+def _add_search_options(p):
+    p.add_argument("model", metavar="MODEL.json", help="model written by train")
+    p.add_argument("bundle", metavar="BUNDLE", help="bundle folder or .zip holding the sample")
+    p.add_argument("--sample", required=True, metavar="ID", help="sample_id to explain")
+    p.add_argument("--target", choices=("competence", "intention", "both"),
+                   default="competence", help="outcome to raise (default competence)")
+    p.add_argument("--epsilon", type=float, default=0.9, metavar="E",
+                   help="success threshold, P > E, 0 < E < 1 (default 0.9, the paper's)")
+    p.add_argument("--min-support", type=int, default=5, metavar="M",
+                   help="consider states seen more than M times in training (default 5)")
+
+
+@_verb("explain", "search the counterfactual of one sample (paper Alg. 2) and explain it")
+def _add_explain(p):
+    _add_search_options(p)
+    p.add_argument("--json", action="store_true",
+                   help="print the SPEC section 11 JSON object instead of text")
+
+
 def _run_export(args) -> int:
     _writable(args.out)
     model = _load_model_reporting_warnings(args.model)
@@ -258,6 +305,67 @@ def _add_export(p):
     p.add_argument("--format", required=True, choices=("bif", "xmlbif", "json"),
                    help="bif / xmlbif (GeNIe, Hugin, pyAgrum, bnlearn) or json (artifact)")
     p.add_argument("--out", required=True, metavar="FILE", help="file to write")
+
+
+_RENDER_FORMATS = ("html", "gif", "mp4", "png", "svg", "pdf")
+
+
+def _run_render(args) -> int:
+    import os
+
+    from .behavior import synthesize
+    from .exceptions import ConfigError
+
+    ext = os.path.splitext(args.out)[1].lower().lstrip(".")
+    if ext not in _RENDER_FORMATS:
+        raise ConfigError(f"--out {args.out!r}: unknown extension {('.' + ext) if ext else '(none)'}"
+                          f"; expected one of {', '.join('.' + f for f in _RENDER_FORMATS)} "
+                          "(.html/.gif/.mp4 animate, .png/.svg/.pdf show one frame).")
+    _writable(args.out)
+    model, bundle, explanation = _explain_args(args)
+    if explanation.status != "solved":
+        why = explanation.words[2] if len(explanation.words) > 2 else explanation.status
+        raise ConfigError(f"sample {explanation.sample_id!r} has no counterfactual to render "
+                          f"(status {explanation.status}): {why} Run 'explain' for the "
+                          "details.")
+    cf = synthesize(model, bundle, explanation.sample_id, explanation, follower=args.follower)
+    from .export import animation_frames, write_animation, write_figure
+    from .figures import topdown_animation
+
+    fig = topdown_animation(cf, view=args.view, layout=args.layout)
+    n = len(fig.frames)
+    if ext in ("html", "gif", "mp4"):
+        write_animation(fig, args.out)
+        shown = f"{n} frames"
+    else:
+        k = n - 1 if args.frame is None else args.frame
+        if not -n <= k < n:
+            raise ConfigError(f"--frame {args.frame}: the animation has frames 0..{n - 1}; "
+                              "pick one of those (default: the last).")
+        write_figure(animation_frames(fig)[k], args.out)
+        shown = f"frame {k % n} of {n}"
+    for note in cf.notes:
+        print(f"note: {note}", file=sys.stderr)
+    print(f"wrote {args.out}: sample {cf.sample_id}, {args.view} view, {shown}", file=sys.stderr)
+    return EXIT_OK
+
+
+@_verb("render", "animate one sample's original vs counterfactual robot behaviour")
+def _add_render(p):
+    _add_search_options(p)
+    p.add_argument("--out", required=True, metavar="FILE",
+                   help="file to write: .html, .gif or .mp4 (animation); .png, .svg or .pdf "
+                        "(one frame)")
+    p.add_argument("--view", choices=("world", "robot"), default="world",
+                   help="world frame, or robot-centred facing up as in the paper's videos")
+    p.add_argument("--layout", choices=("side_by_side", "overlay"), default="side_by_side",
+                   help="two panels with a shared scale, or both robots in one (default "
+                        "side_by_side)")
+    p.add_argument("--follower", choices=("replay", "resimulate"), default="replay",
+                   help="replay the recorded follower (the paper) or re-simulate it "
+                        "(simulated bundles only)")
+    p.add_argument("--frame", type=int, default=None, metavar="K",
+                   help="for .png/.svg/.pdf: the frame to show (default: the last)")
 
 
 def build_parser() -> argparse.ArgumentParser:
