@@ -24,6 +24,8 @@ from .discretize import Discretizer  # noqa: E402
 from .export import animation_to_bytes, figure_to_bytes, write_animation, write_figure  # noqa: E402
 from .cbn import CBN, DEFAULT_STRUCTURE, CausalModel, Structure, load_model  # noqa: E402
 from .simulate import HiddenRater, SimulatorConfig, simulate_bundle  # noqa: E402
+from .behavior import Counterfactual, round_trip, synthesize  # noqa: E402
+from .explain import Explanation, explain_sample  # noqa: E402
 
 __all__ = [
     "__version__",
@@ -56,6 +58,11 @@ __all__ = [
     "Structure",
     "DEFAULT_STRUCTURE",
     "load_model",
+    "explain_sample",
+    "Explanation",
+    "synthesize",
+    "Counterfactual",
+    "round_trip",
     "simulate_bundle",
     "SimulatorConfig",
     "HiddenRater",
