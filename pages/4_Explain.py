@@ -42,7 +42,7 @@ table = rows[["sample_id", "participant_id"] + [f"p_{o}" for o in outcomes]
              + [f"{o}_true" for o in outcomes]].reset_index(drop=True)
 
 ids = table["sample_id"].tolist()
-shared = ui.get("sample")
+shared = ui.get("sample", st.query_params.get("sample"))  # the URL on first load
 if shared and shared not in ids and shared in set(preds["sample_id"]):
     ids = [shared] + ids  # a shared link may point outside the current filter
 if not ids:

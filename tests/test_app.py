@@ -1,0 +1,291 @@
+"""The dashboard through Streamlit's AppTest: every page opens, the Explain page follows its
+sliders and buttons, a bad upload is refused without losing the active data, and the URL
+restores a view.
+
+The app runs on its default bundle and model (``assets/``, or CAUSALNAV_BUNDLE /
+CAUSALNAV_MODEL as ``ui.py`` reads them). Expected outcomes are never hard-coded: they come
+from the library (:func:`causalnav.explain.explain_sample`) on that same pair.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import re
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+import yaml
+from conftest import TINY_META, make_episodes
+from streamlit.testing.v1 import AppTest
+
+ROOT = Path(__file__).resolve().parents[1]
+APP = str(ROOT / "app.py")
+TITLES = {"overview": "causalnav", "data": "Data", "model": "The causal model",
+          "clusters": "Intervals and clusters", "explain": "Explain a low prediction",
+          "counterfactual": "Counterfactual behaviour", "evaluation": "Evaluation"}
+PAGES = list(TITLES)
+
+
+def page_file(page: str) -> str | None:
+    """``pages/<n>_<Page>.py`` (or ``pages/<page>.py``) relative to app.py; None: app.py."""
+    if page == "overview":
+        return None
+    [path] = [p for p in (ROOT / "pages").glob("*.py")
+              if re.fullmatch(rf"(\d+_)?{page}", p.stem, flags=re.IGNORECASE)]
+    return f"pages/{path.name}"
+
+
+@pytest.fixture(scope="session")
+def app_data():
+    """``(bundle, model)`` the app opens on, loaded in this process too."""
+    import causalnav
+
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))
+    import ui
+
+    return causalnav.load_bundle(ui.DEFAULT_BUNDLE), causalnav.load_model(ui.DEFAULT_MODEL)
+
+
+def open_page(page: str, **query: str) -> AppTest:
+    """Run the app on ``page`` (with URL query parameters), as a fresh browser tab would."""
+    at = AppTest.from_file(APP, default_timeout=30)
+    at.query_params.update(query)
+    at.run()
+    if page_file(page):
+        at.switch_page(page_file(page)).run()
+    assert not at.exception, [e.value for e in at.exception]
+    return at
+
+
+def explain(app_data, sample, eps, m, target="competence"):
+    from causalnav.explain import explain_sample
+
+    bundle, model = app_data
+    return explain_sample(model, bundle, sample, target=target, epsilon=eps, min_support=m)
+
+
+def outcome(exp) -> tuple:
+    return exp.status, len(exp.result.path)
+
+
+def shown(at: AppTest) -> dict:
+    """What the Explain page shows as its result: the alert text and the four metrics."""
+    alerts = [a.value for kind in ("success", "info", "warning") for a in getattr(at, kind)
+              if a.value.startswith("**")]
+    assert len(alerts) == 1, alerts
+    return {"alert": alerts[0], **{k.label: k.value for k in at.metric}}
+
+
+def assert_shows(at: AppTest, exp) -> None:
+    view = shown(at)
+    assert all(w.removeprefix("- ") in view["alert"] for w in exp.words), view["alert"]
+    assert view["changes"] == str(len(exp.result.path))
+    assert view["states expanded"] == str(exp.result.expanded)
+
+
+def find(app_data, samples, pairs):
+    """The first ``(sample, a, b)`` over ``pairs`` of (eps, m) settings whose outcomes differ."""
+    for sample in samples:
+        for a, b in pairs:
+            ea, eb = explain(app_data, sample, *a), explain(app_data, sample, *b)
+            if outcome(ea) != outcome(eb):
+                return sample, (a, ea), (b, eb)
+    pytest.fail(f"no sample among {len(samples)} changes its outcome over {pairs}")
+
+
+@pytest.fixture(scope="module")
+def explain_options(app_data):
+    """The samples the Explain page lists by default (held-out, predicted low)."""
+    return list(open_page("explain").selectbox(key="w_sample").options)
+
+
+@pytest.fixture(scope="module")
+def solved(app_data, explain_options):
+    """A listed sample with a multi-step solution at some ε, m: ``(sample, eps, m, exp)``."""
+    for m in (5, 2, 0):
+        for eps in (0.9, 0.7):
+            for sample in explain_options:
+                exp = explain(app_data, sample, eps, m)
+                if exp.status == "solved" and len(exp.result.path) >= 2:
+                    return sample, eps, m, exp
+    pytest.fail("no listed sample has a multi-step solution")
+
+
+# --- every page -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("page", PAGES)
+def test_page_opens_on_the_default(app_data, page):
+    at = open_page(page)
+    assert [t.value for t in at.title] == [TITLES[page]]
+    assert not at.error, [e.value for e in at.error]
+    if page not in ("evaluation", "counterfactual"):  # those two may show a note instead
+        assert at.get("plotly_chart"), "no figure"
+
+
+# --- Explain follows its widgets ------------------------------------------------------------
+
+def test_explain_follows_epsilon(app_data, explain_options):
+    pairs = [((0.9, m), (low, m)) for m in (5, 2, 0) for low in (0.8, 0.7, 0.6, 0.5)]
+    sample, (a, ea), (b, eb) = find(app_data, explain_options, pairs)
+    at = open_page("explain")
+    at.selectbox(key="w_sample").set_value(sample)
+    at.slider(key="w_m").set_value(a[1])
+    at.slider(key="w_eps").set_value(a[0]).run()
+    assert_shows(at, ea)
+    at.slider(key="w_eps").set_value(b[0]).run()
+    assert not at.exception
+    assert_shows(at, eb)
+    assert at.query_params["eps"] == str(b[0]) and at.query_params["sample"] == sample
+
+
+def test_explain_follows_min_support(app_data, explain_options):
+    pairs = [((eps, 0), (eps, high)) for eps in (0.9, 0.7) for high in (5, 20, 50)]
+    sample, (a, ea), (b, eb) = find(app_data, explain_options, pairs)
+    at = open_page("explain", sample=sample, eps=str(a[0]), m=str(a[1]))
+    assert_shows(at, ea)
+    at.slider(key="w_m").set_value(b[1]).run()
+    assert_shows(at, eb)
+    assert at.query_params["m"] == str(b[1])
+
+
+def test_step_buttons_move_through_the_trace(app_data, solved):
+    sample, eps, m, exp = solved
+    n = len(exp.result.trace)
+    at = open_page("explain", sample=sample, eps=str(eps), m=str(m))
+    assert at.slider(key="w_step").value == n  # opens on the finished search
+    at.button(key="step_first").click().run()
+    assert at.slider(key="w_step").value == 0
+    at.button(key="step_next").click().run()
+    at.button(key="step_next").click().run()
+    assert at.slider(key="w_step").value == 2
+    assert any(md.value.startswith("**Event 2:**") for md in at.markdown)
+    at.button(key="step_back").click().run()
+    assert at.slider(key="w_step").value == 1 and at.query_params["step"] == "1"
+    at.button(key="step_last").click().run()
+    assert at.slider(key="w_step").value == n
+
+
+# --- URL state ------------------------------------------------------------------------------
+
+def test_url_restores_the_explain_view(app_data, solved, explain_options):
+    sample, eps, m, exp = solved
+    step = len(exp.result.trace) // 2
+    at = open_page("explain", sample=sample, eps=str(eps), m=str(m), step=str(step),
+                   target="competence")
+    assert at.selectbox(key="w_sample").value == sample
+    assert at.slider(key="w_eps").value == pytest.approx(eps)
+    assert at.slider(key="w_m").value == m
+    assert at.slider(key="w_step").value == step
+    assert_shows(at, exp)
+    assert any(md.value.startswith(f"**Event {step}:**") for md in at.markdown)
+
+
+def test_url_sample_outside_the_filter_is_still_shown(app_data, explain_options):
+    bundle, _ = app_data
+    outside = next(s for s in bundle.sample_ids if s not in set(explain_options))
+    at = open_page("explain", sample=outside)
+    assert at.selectbox(key="w_sample").value == outside
+    assert_shows(at, explain(app_data, outside, 0.9, 5))
+
+
+def test_bad_url_values_fall_back_to_defaults(app_data):
+    at = open_page("explain", sample="no-such-sample", eps="high", m="-3", step="x")
+    assert at.slider(key="w_eps").value == pytest.approx(0.9)
+    assert at.slider(key="w_m").value == 5
+    assert at.selectbox(key="w_sample").value == at.selectbox(key="w_sample").options[0]
+
+
+def test_counterfactual_url_carries_the_search_settings(app_data, solved):
+    sample, eps, m, exp = solved
+    at = open_page("counterfactual", sample=sample, eps=str(eps), m=str(m))
+    assert at.query_params["eps"] == str(eps) and at.query_params["m"] == str(m)
+    assert any(f"ε = {eps:g}, m = {m}" in c.value for c in at.caption)
+    spec = at.get("plotly_chart")[0].proto.spec
+    assert len(json.loads(spec)["frames"]) > 1  # the animation
+
+
+# --- uploads --------------------------------------------------------------------------------
+
+def _zip(episodes) -> bytes:
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as z:
+        z.writestr("mine/dataset.yaml", yaml.safe_dump(TINY_META, sort_keys=False))
+        z.writestr("mine/episodes.csv", episodes.to_csv(index=False))
+    return buf.getvalue()
+
+
+def test_bad_upload_lists_problems_and_keeps_the_active_data(app_data):
+    default_name = app_data[0].meta.name
+    bad = make_episodes().drop(columns=["robot_y"])
+    bad["competence"] = bad["competence"].astype(object)
+    bad.loc[3, "competence"] = "high"
+
+    at = open_page("data")
+    assert at.subheader[0].value == default_name
+    at.file_uploader(key="bundle_upload").set_value(("broken.zip", _zip(bad), "application/zip"))
+    at.run()
+    assert not at.exception
+    [err] = at.error
+    assert "missing required column 'robot_y'" in err.value
+    assert "rating 'high' is not a number" in err.value
+    assert "stays active" in err.value
+    assert at.subheader[0].value == default_name  # the summary still shows the old bundle
+
+    # a good upload becomes active; a bad one after it keeps it
+    at.file_uploader(key="bundle_upload").set_value(
+        ("tiny.zip", _zip(make_episodes()), "application/zip"))
+    at.run()
+    assert not at.error and at.subheader[0].value == TINY_META["name"]
+    at.file_uploader(key="bundle_upload").set_value(("broken.zip", _zip(bad), "application/zip"))
+    at.run()
+    assert len(at.error) == 1 and at.subheader[0].value == TINY_META["name"]
+    assert "tiny.zip" in at.sidebar.caption[0].value
+
+
+# --- ui.bind / ui.commit --------------------------------------------------------------------
+
+def _bind_script(root: str, parse_int: bool) -> None:
+    import sys
+
+    if root not in sys.path:
+        sys.path.insert(0, root)
+    import streamlit as st
+    import ui
+
+    parse = int if parse_int else str
+    key = ui.bind("n", 3, parse, lambda v: v in (1, 2, 3, 4))
+    if st.session_state.get("draw", True):
+        st.selectbox("n", [1, 2, 3, 4], key=key, on_change=ui.commit, args=("n",))
+    ui.commit("n")
+    st.markdown(f"canonical={ui.get('n')!r}")
+
+
+def _bind_app(**query) -> AppTest:
+    at = AppTest.from_function(_bind_script, args=(str(ROOT), True), default_timeout=30)
+    at.query_params.update(query)
+    return at.run()
+
+
+@pytest.mark.parametrize("query,expected", [({}, 3), ({"n": "2"}, 2), ({"n": "9"}, 3),
+                                            ({"n": "two"}, 3)])
+def test_bind_takes_a_valid_url_value_once(app_data, query, expected):
+    at = _bind_app(**query)
+    assert not at.exception
+    assert at.markdown[0].value == f"canonical={expected!r}"
+    assert at.query_params["n"] == str(expected)  # commit writes it back
+
+
+def test_commit_keeps_the_value_while_the_widget_is_not_drawn(app_data):
+    at = _bind_app(n="2")
+    at.selectbox(key="w_n").set_value(4).run()
+    assert at.markdown[0].value == "canonical=4" and at.query_params["n"] == "4"
+    at.session_state["draw"] = False  # another page: the widget (and its state) is gone
+    at.run()
+    assert at.markdown[0].value == "canonical=4" and at.query_params["n"] == "4"
+    at.session_state["draw"] = True
+    at.run()
+    assert at.selectbox(key="w_n").value == 4
