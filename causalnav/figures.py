@@ -881,7 +881,7 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
     duration = 1000.0 / rate
     redraw = view == "robot"
     fig.update_layout(
-        updatemenus=[dict(type="buttons", direction="left", x=0.0, y=-0.08, xanchor="left",
+        updatemenus=[dict(type="buttons", direction="left", x=0.0, y=-0.17, xanchor="left",
                           yanchor="top", showactive=False, buttons=[
                               dict(label="▶ Play", method="animate",
                                    args=[None, {"frame": {"duration": duration, "redraw": redraw},
@@ -891,15 +891,16 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
                                    args=[[None], {"frame": {"duration": 0, "redraw": False},
                                                   "mode": "immediate",
                                                   "transition": {"duration": 0}}])])],
-        sliders=[dict(active=0, x=0.12, y=-0.04, len=0.88, xanchor="left", yanchor="top",
-                      currentvalue=dict(prefix="t = ", suffix=" s"), pad=dict(t=30),
+        sliders=[dict(active=0, x=0.2, y=-0.13, len=0.8, xanchor="left", yanchor="top",
+                      currentvalue=dict(prefix="t = ", suffix=" s", xanchor="right"),
+                      pad=dict(t=10),
                       steps=[dict(label=f"{t[k] - t[0]:.1f}", method="animate",
                                   args=[[str(k)], {"mode": "immediate",
                                                    "frame": {"duration": 0, "redraw": redraw},
                                                    "transition": {"duration": 0}}])
                              for k in range(n)])],
-        width=1100 if n_panels == 2 else 640, height=680,
-        margin=dict(l=60, r=20, t=130, b=110),
+        width=1100 if n_panels == 2 else 640, height=720,
+        margin=dict(l=60, r=20, t=130, b=150),
         legend=dict(orientation="h", x=0.0, xanchor="left", y=1.09, yanchor="bottom"),
     )
     apply_style(fig, title=title or f"Sample {cf.sample_id}: original vs counterfactual "
