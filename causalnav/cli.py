@@ -290,6 +290,101 @@ def _add_explain(p):
                    help="print the SPEC section 11 JSON object instead of text")
 
 
+# evaluate / study (paper Tbl. 2 and user study; library code in causalnav/evaluation.py)
+
+def _run_evaluate(args) -> int:
+    from .bundle import load_bundle
+    from .exceptions import ConfigError
+    from .evaluation import evaluate
+
+    _writable(args.out)
+    for option in ("markdown", "csv"):
+        if getattr(args, option):
+            _writable(getattr(args, option), f"--{option}")
+    bins = _parse_bins(args.bins)
+    if bins and args.protocol != "lopo":
+        raise ConfigError(f"--bins fixes Λ, but protocol {args.protocol!r} selects it; use "
+                          "--bins with --protocol lopo only.")
+    bundle = load_bundle(args.bundle)
+    kwargs = {"bins": bins} if args.protocol == "lopo" else {"grid": args.grid}
+    result = evaluate(bundle, protocol=args.protocol,
+                      baseline=None if args.baseline == "none" else args.baseline,
+                      estimator=args.estimator, random_state=args.seed, n_jobs=args.jobs,
+                      progress=sys.stderr.isatty(), **kwargs)
+    result.to_json(args.out)
+    if args.markdown:
+        with open(args.markdown, "w", encoding="utf-8") as f:
+            f.write(result.to_markdown() + "\n")
+    if args.csv:
+        result.to_csv(args.csv)
+    print(result.to_markdown())
+    print(f"wrote {args.out} ({result.protocol}, {len(result.participants)} participants, "
+          f"{result.timing['total']:.1f} s)", file=sys.stderr)
+    return EXIT_OK
+
+
+@_verb("evaluate", "cross-validate the CBN (LOPO, paper's Λ protocol) against a RF baseline")
+def _add_evaluate(p):
+    p.add_argument("bundle", metavar="BUNDLE", help="bundle folder or .zip (rated samples)")
+    p.add_argument("--protocol", choices=("lopo", "paper", "nested"), default="lopo",
+                   help="lopo: fixed Λ; paper: select Λ on all (test, validation) splits, "
+                        "then LOPO; nested: select Λ per outer fold (default lopo)")
+    p.add_argument("--baseline", choices=("rf", "none"), default="rf",
+                   help="Random-Forest baseline on the same folds (default rf)")
+    p.add_argument("--grid", choices=("quick", "paper"), default="paper",
+                   help="Λ grid of paper/nested: paper = 3,025 configurations, quick = 16 "
+                        "(default paper)")
+    p.add_argument("--bins", nargs="+", metavar="VAR=K", help="Λ per variable (lopo only)")
+    p.add_argument("--estimator", choices=("mle", "bdeu"), default="mle",
+                   help="CPD estimator (default mle)")
+    p.add_argument("--jobs", type=int, default=1, metavar="N",
+                   help="parallel workers (joblib; -1 = every core; default 1)")
+    p.add_argument("--seed", type=int, default=0, metavar="S",
+                   help="k-means and forest seed (default 0)")
+    p.add_argument("--out", required=True, metavar="REPORT.json", help="report to write")
+    p.add_argument("--markdown", metavar="FILE.md", help="also write the Tbl. 2 Markdown")
+    p.add_argument("--csv", metavar="FILE.csv", help="also write the Tbl. 2 CSV")
+
+
+def _run_study(args) -> int:
+    from .bundle import load_bundle
+    from .evaluation import run_study
+
+    _writable(args.out)
+    model = _load_model_reporting_warnings(args.model)
+    bundle = load_bundle(args.bundle)
+    result = run_study(model, bundle, n_scenarios=args.scenarios, n_raters=args.raters,
+                       epsilon=args.epsilon, min_support=args.min_support,
+                       follower=args.follower, random_effects=args.random_effects,
+                       random_state=args.seed, progress=sys.stderr.isatty())
+    result.to_json(args.out)
+    print(result.to_markdown())
+    print(f"wrote {args.out} ({result.seconds:.1f} s)", file=sys.stderr)
+    return EXIT_OK
+
+
+@_verb("study", "simulated user study of counterfactual behaviour (simulated bundles only)")
+def _add_study(p):
+    p.add_argument("model", metavar="MODEL.json", help="model written by train (held-out set)")
+    p.add_argument("bundle", metavar="BUNDLE",
+                   help="the simulated bundle the model was trained on (has the hidden rater)")
+    p.add_argument("--out", required=True, metavar="STUDY.json", help="results to write")
+    p.add_argument("--scenarios", type=int, default=10, metavar="N",
+                   help="scenarios per phase (default 10, the paper's)")
+    p.add_argument("--raters", type=int, default=40, metavar="N",
+                   help="new simulated raters per phase (default 40, the paper's)")
+    p.add_argument("--epsilon", type=float, default=0.9, metavar="E",
+                   help="search success threshold (default 0.9)")
+    p.add_argument("--min-support", type=int, default=5, metavar="M",
+                   help="search support threshold (default 5)")
+    p.add_argument("--follower", choices=("replay", "resimulate"), default="replay",
+                   help="follower in the counterfactual: replayed (paper) or re-simulated")
+    p.add_argument("--random-effects", choices=("crossed", "nested"), default="crossed",
+                   help="mixed-model random effects (default crossed; nested = the paper's "
+                        "wording)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+
+
 def _run_export(args) -> int:
     _writable(args.out)
     model = _load_model_reporting_warnings(args.model)
