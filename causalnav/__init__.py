@@ -26,6 +26,16 @@ from .cbn import CBN, DEFAULT_STRUCTURE, CausalModel, Structure, load_model  # n
 from .simulate import HiddenRater, SimulatorConfig, simulate_bundle  # noqa: E402
 from .behavior import Counterfactual, round_trip, synthesize  # noqa: E402
 from .explain import Explanation, explain_sample  # noqa: E402
+from .evaluation import (  # noqa: E402
+    BinGrid,
+    EvaluationResult,
+    StudyResult,
+    evaluate,
+    evaluate_lopo,
+    evaluate_paper_protocol,
+    run_study,
+    search_bins,
+)
 
 __all__ = [
     "__version__",
@@ -66,4 +76,12 @@ __all__ = [
     "simulate_bundle",
     "SimulatorConfig",
     "HiddenRater",
+    "evaluate",
+    "evaluate_lopo",
+    "evaluate_paper_protocol",
+    "search_bins",
+    "BinGrid",
+    "EvaluationResult",
+    "run_study",
+    "StudyResult",
 ]

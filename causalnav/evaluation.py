@@ -742,7 +742,7 @@ def navigation_features(bundle: "Bundle", features: "Features | None" = None, *,
 
 #: Random-Forest settings (docs/evaluation.md "Random-Forest baseline" says why).
 RF_PARAMS: Mapping[str, Any] = MappingProxyType({
-    "n_estimators": 50, "max_features": "sqrt", "min_samples_leaf": 3, "max_samples": 0.5,
+    "n_estimators": 50, "max_features": "sqrt", "min_samples_leaf": 3, "max_samples": 0.3,
     "random_state": 0, "n_jobs": 1,
 })
 
@@ -1731,6 +1731,10 @@ def run_study(model, bundle: "Bundle", *, n_scenarios: int = 10, n_raters: int =
     rng = check_random_state(int(random_state))
     pred = model.predict(bundle)
     pred = pred[pred["sample_id"].isin(set(test_ids))]
+    if len(pred) == 0:
+        raise ConfigError(f"none of the model's {len(test_ids)} held-out samples (e.g. "
+                          f"{test_ids[0]!r}) is in this bundle; pass the bundle the model was "
+                          "trained on")
     low = pred["competence_pred"] == 0
     truth = pred["competence_true"]
     cells = {"H1": pred[low & (truth == 0)]["sample_id"].tolist(),

@@ -1,0 +1,355 @@
+"""Tests of causalnav.evaluation: LOPO without leakage, the vectorised Λ search against plain
+refits (and pgmpy), metrics and their zero-division policy, the report, the simulated study
+and the ``evaluate`` / ``study`` CLI verbs. Small seeded simulated bundles keep it fast."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from causalnav import evaluation as ev
+from causalnav.exceptions import ConfigError
+from causalnav.features import Features, compute_features
+
+
+@pytest.fixture(scope="module")
+def sim_bundle():
+    from causalnav.simulate import simulate_bundle
+
+    return simulate_bundle(6, 10, random_state=0)
+
+
+@pytest.fixture(scope="module")
+def sim_features(sim_bundle):
+    return compute_features(sim_bundle)
+
+
+@pytest.fixture(scope="module")
+def lopo(sim_bundle):
+    return ev.evaluate_lopo(sim_bundle, keep_models=True, n_init=2, progress=False)
+
+
+def _with_extreme_participant(bundle, pid):
+    """The bundle with one participant's robot driven 20x as far (extreme series)."""
+    ep = bundle.episodes.copy()
+    rows = ep["participant_id"] == pid
+    for c in ("robot_x", "robot_y"):
+        first = ep.loc[rows].groupby("sample_id")[c].transform("first")
+        ep.loc[rows, c] = first + 20.0 * (ep.loc[rows, c] - first)
+    ep.loc[rows, "robot_theta"] = 7.0 * ep.loc[rows, "robot_theta"]
+    return replace(bundle, episodes=ep)
+
+
+def _same_fold_model(a, b):
+    da, db = a.discretizer, b.discretizer
+    for v in da.centroids_:
+        np.testing.assert_array_equal(da.centroids_[v], db.centroids_[v])
+    for v in da.edges_:
+        np.testing.assert_array_equal(da.edges_[v], db.edges_[v])
+    for v in a.cbn.cpds_:
+        np.testing.assert_array_equal(a.cbn.cpds_[v], b.cbn.cpds_[v])
+    assert list(a.train_sample_ids) == list(b.train_sample_ids)
+    if a.rf is not None:
+        for t in ev.TARGETS:
+            for ta, tb in zip(a.rf[t].estimators_, b.rf[t].estimators_):
+                np.testing.assert_array_equal(ta.tree_.threshold, tb.tree_.threshold)
+                np.testing.assert_array_equal(ta.tree_.feature, tb.tree_.feature)
+
+
+# --- LOPO --------------------------------------------------------------------------------
+
+def test_lopo_rows_one_per_participant(lopo, sim_bundle):
+    pids = sorted(set(sim_bundle.episodes["participant_id"]))
+    assert sorted(lopo.participants) == pids
+    for target in ev.TARGETS:
+        for method in ("cbn", "rf"):
+            s = lopo.scores[(target, method)]
+            assert [r.participant_id for r in s.per_participant] == list(lopo.participants)
+            assert sum(r.n for r in s.per_participant) == s.pooled["n"] == 60
+            f1 = [r.f1 for r in s.per_participant]
+            assert s.summary["f1"].mean == pytest.approx(np.nanmean(f1))
+            assert s.summary["f1"].std == pytest.approx(np.nanstd(f1, ddof=0))  # population
+    assert len(lopo.fold_models) == len(pids)
+
+
+def test_lopo_never_fits_on_the_held_out_participant(sim_bundle, lopo):
+    """Fold X's discretizer, CPDs and forests are identical whatever X's data is, and equal
+    to models fitted on everyone else directly; other folds do see X's extreme data."""
+    pid = lopo.participants[2]
+    extreme = _with_extreme_participant(sim_bundle, pid)
+    other = ev.evaluate_lopo(extreme, keep_models=True, n_init=2, progress=False)
+    by_pid = {m.participant_id: m for m in lopo.fold_models}
+    by_pid_x = {m.participant_id: m for m in other.fold_models}
+    _same_fold_model(by_pid[pid], by_pid_x[pid])
+    # ... and the fold equals a model fitted on the other participants only
+    feats = compute_features(sim_bundle)
+    keep = np.flatnonzero(feats.participant_ids != pid)
+    settings = ev._check_settings(None, "mle", 10.0, 0, 2, None)
+    disc, cbn = ev._fit_fold(feats, keep, None, settings)
+    direct = ev.FoldModel(pid, disc.bins_, disc, cbn, None, feats.sample_ids[keep])
+    _same_fold_model(replace(by_pid[pid], rf=None), direct)
+    # sanity: the extreme participant changes the folds it is trained in
+    q = lopo.participants[0]
+    assert not np.array_equal(by_pid[q].discretizer.centroids_["robot_pos_change"],
+                              by_pid_x[q].discretizer.centroids_["robot_pos_change"])
+
+
+def test_lopo_parallel_equals_serial_same_seed(sim_features, lopo):
+    """Same seed, same numbers -- in another process too (joblib workers)."""
+    par = ev.evaluate_lopo(sim_features, baseline=None, n_init=2, n_jobs=2, progress=False)
+    for target in ev.TARGETS:
+        np.testing.assert_array_equal(par.scores[(target, "cbn")].proba,
+                                      lopo.scores[(target, "cbn")].proba)
+
+
+def test_rf_needs_the_bundle(sim_features):
+    with pytest.raises(ConfigError, match="raw poses"):
+        ev.evaluate_lopo(sim_features, baseline="rf")
+
+
+# --- metrics ------------------------------------------------------------------------------
+
+def test_binary_scores_match_sklearn_zero_division_nan():
+    from sklearn.metrics import accuracy_score, f1_score, precision_score, recall_score
+
+    rng = np.random.default_rng(3)
+    cases = [(rng.integers(0, 2, 30), rng.integers(0, 2, 30)),
+             (np.zeros(5, int), np.zeros(5, int)),        # nothing positive: P, R, F1 undefined
+             (np.zeros(5, int), np.array([0, 1, 0, 0, 0])),  # recall undefined
+             (np.array([1, 1, 0]), np.zeros(3, int))]     # precision undefined
+    for y, p in cases:
+        s = ev.binary_scores(y, p)
+        for name, fn in (("f1", f1_score), ("precision", precision_score),
+                         ("recall", recall_score)):
+            want = fn(y, p, zero_division=np.nan)
+            assert (math.isnan(s[name]) and math.isnan(want)) or s[name] == pytest.approx(want)
+        assert s["accuracy"] == pytest.approx(accuracy_score(y, p))
+
+
+def test_summary_excludes_undefined():
+    s = ev.MetricSummary.of([0.5, float("nan"), 1.0])
+    assert (s.mean, s.n, s.n_undefined) == (0.75, 2, 1)
+    assert s.std == pytest.approx(0.25)
+
+
+# --- the Λ search --------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def selection(sim_features):
+    return ev.search_bins(sim_features, "quick", n_init=1, progress=False)
+
+
+@pytest.mark.parametrize("estimator", ["mle", "bdeu"])
+def test_search_equals_plain_refit(sim_features, selection, estimator):
+    pids = selection.participants
+    splits = [(0, 1, 0), (1, 0, 5), (3, 5, 15), (5, 2, 9)]
+    sel = selection if estimator == "mle" else ev.search_bins(
+        sim_features, "quick", estimator="bdeu", n_init=1, progress=False,
+        pairs=[(pids[t], pids[v]) for t, v, _ in splits])
+    assert selection.n_splits == len(pids) * (len(pids) - 1)
+    for t, v, c in splits:
+        want = ev._split_val_f1_reference(sim_features, pids[t], pids[v], sel.grid.bins_of(c),
+                                          estimator=estimator, n_init=1)
+        got = sel.val_f1[:, t, v, c]
+        np.testing.assert_array_equal(got, np.asarray(want, dtype=np.float32))
+
+
+def test_search_equals_pgmpy_refit(sim_features):
+    """pgmpy's fit + VariableElimination (BDeu: pgmpy answers NaN for evidence that MLE makes
+    impossible, where the CBN falls back to P(y | parents); see cbn.CBN.predict_proba)."""
+    pids = sorted(set(sim_features.participant_ids))
+    sel = ev.search_bins(sim_features, "quick", estimator="bdeu", n_init=1, progress=False,
+                         pairs=[(pids[4], pids[1])])
+    want = ev._split_val_f1_reference(sim_features, pids[4], pids[1], sel.grid.bins_of(10),
+                                      estimator="bdeu", n_init=1, pgmpy=True)
+    np.testing.assert_array_equal(sel.val_f1[:, 4, 1, 10], np.asarray(want, np.float32))
+
+
+def test_search_pairs_subset_and_parallel(sim_features, selection):
+    pids = selection.participants
+    part = ev.search_bins(sim_features, "quick", n_init=1, pairs=[(pids[0], pids[3])],
+                          n_jobs=2, progress=False)
+    assert part.n_splits == 2
+    np.testing.assert_array_equal(part.val_f1[:, 0, 3], selection.val_f1[:, 0, 3])
+    np.testing.assert_array_equal(part.val_f1[:, 3, 0], selection.val_f1[:, 3, 0])
+    assert np.isnan(part.val_f1[:, 1, 2]).all()
+
+
+def test_nested_selection_ignores_the_test_participant(sim_bundle, selection):
+    """Splits (X, v) never see X: changing X's data leaves them, and Λ_X, unchanged."""
+    pid = selection.participants[1]
+    other = ev.search_bins(_with_extreme_participant(sim_bundle, pid), "quick", n_init=1,
+                           progress=False)
+    np.testing.assert_array_equal(other.val_f1[:, 1], selection.val_f1[:, 1])
+    assert other.best_for_test(pid) == selection.best_for_test(pid)
+    assert not np.array_equal(other.val_f1[:, 0], selection.val_f1[:, 0], equal_nan=True)
+
+
+def test_grid_configs_and_validation():
+    g = ev.GRIDS["paper"]
+    assert g.size == 3025
+    assert g.bins_of(g.index_of({"initial_robot_rotation": 4, "total_robot_rotation": 4,
+                                 "robot_rotation_change": 11, "robot_pos_change": 10,
+                                 "human_pos_change": 4}))["robot_rotation_change"] == 11
+    quick = ev.GRIDS["quick"]
+    assert quick.configs()[quick.index_of(quick.bins_of(7))] == quick.bins_of(7)
+    with pytest.raises(ConfigError, match="Λ grid"):
+        ev.BinGrid(initial=(1, 2), total=(2,), rotation=(2,), position=(2,))
+
+
+def test_paper_and_nested_protocols(sim_bundle, selection):
+    paper = ev.evaluate_paper_protocol(sim_bundle, grid="quick", baseline=None, n_init=1,
+                                       progress=False)
+    assert paper.protocol == "paper"
+    best = selection.grid.bins_of(selection.best())
+    assert dict(paper.bins) == best
+    nested = ev.evaluate_paper_protocol(sim_bundle, grid="quick", nested=True, baseline=None,
+                                        n_init=1, progress=False)
+    for pid, bins in nested.fold_bins.items():
+        assert dict(bins) == selection.grid.bins_of(selection.best_for_test(pid))
+    rows = nested.scores[("competence", "cbn")].per_participant
+    assert all(dict(r.bins) == dict(nested.fold_bins[r.participant_id]) for r in rows)
+
+
+# --- the report ----------------------------------------------------------------------------
+
+def test_report_layout(lopo, tmp_path):
+    d = json.loads(lopo.to_json(tmp_path / "r.json"))
+    assert d["protocol"] == "lopo"
+    assert set(d["bins"]) >= {"robot_pos_change", "robot_rotation_change"}
+    for target in ("competence", "intention"):
+        for method in ("cbn", "rf"):
+            m = d[target][method]
+            for metric in ("f1", "accuracy", "precision", "recall"):
+                assert set(m[metric]) == {"mean", "std"}
+            assert len(m["per_participant"]) == 6
+            assert set(m["pooled"]) >= {"f1", "accuracy", "precision", "recall"}
+    md = lopo.to_markdown()
+    assert md.splitlines()[0] == "| Method | F1 | Accuracy | Precision | Recall |"
+    assert "**Competence**" in md and "**Intention**" in md and "RF" in md
+    lopo.to_csv(tmp_path / "t.csv")
+    csv = pd.read_csv(tmp_path / "t.csv")
+    assert list(csv["method"]) == ["cbn", "rf", "cbn", "rf"]
+
+
+def test_navigation_features(sim_bundle, sim_features):
+    nav = ev.navigation_features(sim_bundle, sim_features, n_pedestrians=2)
+    assert list(nav.index) == list(sim_features.sample_ids)
+    assert "goal_x_0" in nav and "ped2_theta_8" in nav and "robot_pos_change_8" in nav
+    # the goal in the robot frame at t=0 is at distance d_0, angle = misalignment
+    ep = sim_bundle.episodes.groupby("sample_id", sort=False).first()
+    d0 = np.hypot(ep["goal_x"] - ep["robot_x"], ep["goal_y"] - ep["robot_y"]).to_numpy()
+    np.testing.assert_allclose(np.hypot(nav["goal_x_0"], nav["goal_y_0"]), d0, atol=1e-9)
+    np.testing.assert_allclose(np.abs(np.arctan2(nav["goal_y_0"], nav["goal_x_0"])),
+                               sim_features.scalars["initial_robot_rotation"], atol=1e-9)
+    d = np.hypot(nav["ped1_x_3"], nav["ped1_y_3"])
+    assert (d[d.notna()] <= 7.2).all()
+    both = nav[["ped1_x_3", "ped2_x_3"]].dropna()
+    assert (np.hypot(nav.loc[both.index, "ped1_x_3"], nav.loc[both.index, "ped1_y_3"])
+            <= np.hypot(nav.loc[both.index, "ped2_x_3"], nav.loc[both.index, "ped2_y_3"])).all()
+
+
+# --- the simulated study ---------------------------------------------------------------------
+
+def test_study_refuses_a_bundle_without_hidden_rater(tiny_bundle):
+    with pytest.raises(ConfigError):
+        ev.run_study(object(), tiny_bundle)
+
+
+def test_study_runs_and_reports(sim_bundle, tmp_path):
+    from causalnav.cbn import CausalModel
+
+    model = CausalModel(test_size=30).fit(sim_bundle)
+    res = ev.run_study(model, sim_bundle, n_scenarios=2, n_raters=4, epsilon=0.6,
+                       min_support=1, random_effects="nested", progress=False)
+    d = json.loads(res.to_json(tmp_path / "s.json"))
+    assert set(d["phases"]) == {"H1", "H2"}
+    assert d["paper_humans"]["H1"]["mean"] == {"original": 1.96, "counterfactual": 3.59}
+    for name, ph in res.phases.items():
+        assert set(ph.scenarios) <= set(model.test_ids_)
+        assert len(ph.ratings) == 2 * 4 * len(ph.scenarios)
+        assert ph.ratings["rating"].between(1, 5).all()
+    assert "paper's humans" in res.to_markdown() and "simulated raters" in res.to_markdown()
+
+
+def test_mixed_model_recovers_a_known_effect():
+    rng = np.random.default_rng(0)
+    rows = []
+    scen, rat = rng.normal(0, 0.4, 6), rng.normal(0, 0.4, 12)
+    for r in range(12):
+        for s in range(6):
+            for cond, shift in (("original", 0.0), ("counterfactual", 1.0)):
+                rows.append({"rater": f"r{r}", "scenario": f"s{s}", "condition": cond,
+                             "rating": 2.0 + shift + scen[s] + rat[r] + rng.normal(0, 0.5)})
+    df = pd.DataFrame(rows)
+    for re_ in ev.RANDOM_EFFECTS:
+        fit = ev.fit_mixed_model(df, re_)
+        assert fit.effect == pytest.approx(1.0, abs=0.2)
+        assert fit.F == pytest.approx((fit.effect / fit.se) ** 2)
+        assert fit.p < 1e-6 and fit.n_obs == len(df)
+
+
+# --- CLI -----------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def sim_dir(sim_bundle, tmp_path_factory):
+    from causalnav.bundle import write_bundle
+
+    return write_bundle(sim_bundle, tmp_path_factory.mktemp("b") / "sim")
+
+
+def test_cli_evaluate(sim_dir, tmp_path, capsys):
+    from causalnav.cli import main
+
+    out = tmp_path / "report.json"
+    code = main(["evaluate", str(sim_dir), "--baseline", "none", "--bins", "robot_pos_change=6",
+                 "--out", str(out), "--csv", str(tmp_path / "t.csv")])
+    assert code == 0
+    report = json.loads(out.read_text())
+    assert report["protocol"] == "lopo" and report["bins"]["robot_pos_change"] == 6
+    assert "rf" not in report["competence"]
+    assert len(report["intention"]["cbn"]["per_participant"]) == 6
+    assert "| Method | F1 |" in capsys.readouterr().out
+    assert (tmp_path / "t.csv").exists()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--jobs", "0"], "jobs"),
+    (["--protocol", "paper", "--bins", "robot_pos_change=6"], "--bins"),
+    (["--bins", "robot_pos_change=1"], "at least 2"),
+])
+def test_cli_evaluate_bad_input_exit_2(sim_dir, tmp_path, capsys, argv, message):
+    from causalnav.cli import main
+
+    code = main(["evaluate", str(sim_dir), "--baseline", "none", "--out",
+                 str(tmp_path / "r.json"), *argv])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and "Traceback" not in err
+    assert not (tmp_path / "r.json").exists()
+
+
+def test_cli_evaluate_missing_bundle_exit_2(tmp_path, capsys):
+    from causalnav.cli import main
+
+    assert main(["evaluate", str(tmp_path / "nope"), "--out", str(tmp_path / "r.json")]) == 2
+    assert "Traceback" not in capsys.readouterr().err
+
+
+def test_cli_study_refuses_a_bundle_without_hidden_rater(sim_bundle, tmp_path, capsys):
+    from causalnav.cbn import CausalModel
+    from causalnav.cli import main
+
+    from conftest import write_bundle_dir
+
+    model = tmp_path / "m.json"
+    CausalModel(test_size=10).fit(sim_bundle).save(model)
+    plain = write_bundle_dir(tmp_path / "plain")
+    code = main(["study", str(model), str(plain), "--out", str(tmp_path / "s.json")])
+    err = capsys.readouterr().err
+    assert code == 2 and "simulat" in err and "Traceback" not in err
+    assert not (tmp_path / "s.json").exists()
