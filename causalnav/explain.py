@@ -203,10 +203,14 @@ def describe_change(model, variable: str, before: int, after: int, *,
 
 
 def _p(result: SearchResult, value: float, per_target: Mapping[str, float] | None) -> str:
+    def f(v: float) -> str:
+        # next to epsilon, two decimals could read as above it: show the third
+        return f"{v:.3f}" if abs(v - result.epsilon) < 0.005 else f"{v:.2f}"
+
     if len(result.targets) == 1 or not per_target:
-        return f"P({result.targets[0]} high) = {value:.2f}"
-    inner = ", ".join(f"P({t} high) = {per_target[t]:.2f}" for t in result.targets)
-    return f"{inner} (min {value:.2f})"
+        return f"P({result.targets[0]} high) = {f(value)}"
+    inner = ", ".join(f"P({t} high) = {f(per_target[t])}" for t in result.targets)
+    return f"{inner} (min {f(value)})"
 
 
 def _state_words(result: SearchResult, state) -> str:
