@@ -406,8 +406,9 @@ def synthesize(model, bundle: "Bundle", sample_id: str, solution: Any, *,
         A solved search result (or an :class:`~causalnav.explain.Explanation` holding one),
         or a state ``{variable: interval}``. Position and rotation clusters missing from a
         mapping are the sample's own.
-    target : str, optional
-        Recorded in the result (default: the search result's target, else "competence").
+    target : {"competence", "intention", "both"}, optional
+        Recorded in the result and used by :func:`round_trip` (default: the search result's
+        target, else "competence").
     follower : {"replay", "resimulate"}
         ``"resimulate"`` needs a bundle made by :func:`causalnav.simulate.simulate_bundle`.
     random_state : int, Generator or None
@@ -421,13 +422,16 @@ def synthesize(model, bundle: "Bundle", sample_id: str, solution: Any, *,
     ------
     ConfigError
         Unknown sample, unsolved search result, an interval that does not exist, an unknown
-        follower mode, or ``"resimulate"`` on a bundle that is not simulated.
+        target or follower mode, or ``"resimulate"`` on a bundle that is not simulated.
     """
     if follower not in FOLLOWER_MODES:
         raise ConfigError(f"follower={follower!r}: expected one of {', '.join(FOLLOWER_MODES)} "
                           "('replay' keeps the recorded follower, as the paper did).")
     state, found_target = _solution_state(solution)
     target = target or found_target or "competence"
+    if target not in (*OUTCOMES, "both"):
+        raise ConfigError(f"target={target!r}: expected one of {', '.join(OUTCOMES)}, both "
+                          "(the outcome the solution was searched for).")
     meta = bundle.meta
     original = bundle.sample(sample_id)
     n_steps = int(model.n_steps)

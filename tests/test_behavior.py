@@ -293,6 +293,8 @@ def test_missing_clusters_default_to_the_samples_own(model, geo):
 def test_synthesize_refuses_bad_input(model, geo, world):
     with pytest.raises(ConfigError, match="follower"):
         synthesize(model, geo, "far_left", {POS: 0}, follower="ghost")
+    with pytest.raises(ConfigError, match="target"):
+        synthesize(model, geo, "far_left", {POS: 0}, target="surprise")
     with pytest.raises(ConfigError, match="does not exist"):
         synthesize(model, geo, "far_left", {POS: 99})
     with pytest.raises(ConfigError, match="not model variables"):
