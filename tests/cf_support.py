@@ -78,9 +78,6 @@ def geometry_bundle(samples: dict, maps=None):
 
 def default_assets():
     """(bundle, model) from ``assets/`` if the default bundle and model are there, else None."""
-    from causalnav.bundle import load_bundle
-    from causalnav.cbn import load_model
-
     assets = ROOT / "assets"
     bundles = [p for p in sorted(assets.glob("*")) if (p / "dataset.yaml").exists()]
     models = sorted(assets.glob("*.json"))
