@@ -29,10 +29,12 @@ from .exceptions import ConfigError
 from .features import OUTCOMES
 
 if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+
     from .bundle import Bundle
 
-__all__ = ["EXPLAIN_TARGETS", "Explanation", "explain_sample", "describe_change",
-           "describe_step"]
+__all__ = ["EXPLAIN_TARGETS", "Explanation", "explain_sample", "search_overview",
+           "describe_change", "describe_step"]
 
 #: Targets ``explain_sample`` accepts.
 EXPLAIN_TARGETS = ("competence", "intention", "both")
@@ -375,3 +377,46 @@ def explain_sample(model, bundle: "Bundle", sample_id: str, *, target: str = "co
                        start=MappingProxyType(start_all),
                        prediction=MappingProxyType(prediction),
                        observed=MappingProxyType(observed), words=words, step_words=steps)
+
+
+def search_overview(model, bundle: "Bundle", sample_ids: Iterable[str] | None = None, *,
+                    target: str = "competence", epsilon: float = 0.9,
+                    min_support: int = 5) -> "pd.DataFrame":
+    """The search outcome of many samples at once (for tables: which ones can be improved).
+
+    Runs the same search as :func:`explain_sample` without building words; one encoding
+    of the bundle for all samples.
+
+    Parameters
+    ----------
+    sample_ids : iterable of str, optional
+        Default: every sample of the bundle, in bundle order.
+
+    Returns
+    -------
+    DataFrame
+        One row per sample: ``sample_id``, ``status`` (``solved`` / ``already_high`` /
+        ``no_solution``), ``changes`` (path length, NaN unless solved), ``tier``,
+        ``p_start`` and ``p_solution`` (P(target = 1 | state); NaN without a solution).
+    """
+    import pandas as pd
+
+    codes = model.encode(bundle)
+    ids = list(codes.index) if sample_ids is None else [str(s) for s in sample_ids]
+    missing = [s for s in ids if s not in codes.index]
+    if missing:
+        raise ConfigError(f"{len(missing)} sample id(s) not in the bundle (first: "
+                          f"{missing[0]!r}); pass ids from bundle.sample_ids.")
+    space = search_space(model, target)
+    states = codes.loc[ids, list(space.variables)].to_numpy(dtype=int)
+    rows = []
+    for sid, state in zip(ids, states):
+        r = search(space, tuple(int(v) for v in state), target=target,
+                   epsilon=float(epsilon), min_support=int(min_support))
+        solved = r.status == "solved"
+        rows.append({"sample_id": sid, "status": r.status,
+                     "changes": len(r.path) if solved else math.nan, "tier": r.tier,
+                     "p_start": float(r.start_probability),
+                     "p_solution": float(r.solution_probability) if solved else math.nan})
+    return pd.DataFrame(rows, columns=["sample_id", "status", "changes", "tier", "p_start",
+                                       "p_solution"])

@@ -309,3 +309,30 @@ def test_cli_render_resimulate_refused_on_a_recorded_bundle(world, files, by_sta
     code, _, err = run(capsys, "render", files[0], files[1], "--sample", by_status["solved"],
                        "--out", tmp_path / "cf.html", "--follower", "resimulate")
     assert code == 0 and "re-simulated" in err
+
+
+@pytest.mark.parametrize("target", ["competence", "both"])
+def test_search_overview_agrees_with_explain_sample(world, target):
+    from causalnav.explain import search_overview
+
+    bundle, model = world
+    ids = bundle.sample_ids[:40]
+    table = search_overview(model, bundle, ids, target=target, epsilon=0.8, min_support=2)
+    assert list(table["sample_id"]) == ids
+    for row in table.itertuples():
+        r = explain_sample(model, bundle, row.sample_id, target=target, epsilon=0.8,
+                           min_support=2).result
+        assert row.status == r.status
+        assert row.p_start == pytest.approx(r.start_probability, abs=1e-12)
+        if r.status == "solved":
+            assert row.changes == len(r.path)
+            assert row.p_solution == pytest.approx(r.solution_probability, abs=1e-12)
+        else:
+            assert math.isnan(row.changes)
+
+
+def test_search_overview_names_unknown_ids(world):
+    from causalnav.explain import search_overview
+
+    with pytest.raises(ConfigError, match="not in the bundle"):
+        search_overview(world[1], world[0], ["nope"])
