@@ -121,6 +121,22 @@ def _explanation(bundle_key, model_key, sample_id, target, epsilon, min_support,
                           min_support=min_support)
 
 
+@st.cache_resource(max_entries=64, show_spinner=False)
+def _search_table(bundle_key, model_key, sample_ids, target, epsilon, min_support, _bundle,
+                  _model):
+    from causalnav.explain import search_overview
+
+    return search_overview(_model, _bundle, sample_ids, target=target, epsilon=epsilon,
+                           min_support=min_support)
+
+
+def search_table(sample_ids: tuple, target: str, epsilon: float, min_support: int):
+    """Search status of many samples (cached) with the active bundle and model."""
+    a = active()
+    return _search_table(a.bundle_key, a.model_key, tuple(sample_ids), target, float(epsilon),
+                         int(min_support), a.bundle, a.model)
+
+
 def explanation(sample_id: str, target: str, epsilon: float, min_support: int):
     """The (cached) search and explanation of one sample with the active bundle and model."""
     a = active()

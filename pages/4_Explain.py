@@ -40,6 +40,16 @@ if kind != "all low":
     rows = rows[(truth == (0 if kind == "H1" else 1)).fillna(False).all(axis=1)]
 table = rows[["sample_id", "participant_id"] + [f"p_{o}" for o in outcomes]
              + [f"{o}_true" for o in outcomes]].reset_index(drop=True)
+# The search outcome of every listed sample at the current ε and m (slider values of this
+# run), solvable ones first, so the first pick is one the search can improve.
+eps_key = ui.bind("eps", *ui.SEARCH_STATE["eps"])
+m_key = ui.bind("m", *ui.SEARCH_STATE["m"])
+outcome = ui.search_table(tuple(table["sample_id"]), target, st.session_state[eps_key],
+                          st.session_state[m_key])
+table = table.merge(outcome[["sample_id", "status", "changes"]], on="sample_id", how="left")
+order = {"solved": 0, "already_high": 1, "no_solution": 2}
+table = table.sort_values(["status", "sample_id"], key=lambda c: c.map(order) if c.name ==
+                          "status" else c, kind="stable").reset_index(drop=True)
 
 ids = table["sample_id"].tolist()
 shared = ui.get("sample", st.query_params.get("sample"))  # the URL on first load
@@ -53,16 +63,21 @@ if not ids:
 left, right = st.columns([1, 2.2])
 with left:
     st.dataframe(table, height=300, hide_index=True,
-                 column_config={f"p_{o}": st.column_config.ProgressColumn(
-                     f"P({o})", min_value=0.0, max_value=1.0, format="%.2f") for o in outcomes})
-    sample = st.selectbox(f"Sample ({len(table)} {kinds[kind]})", ids,
+                 column_config={**{f"p_{o}": st.column_config.ProgressColumn(
+                     f"P({o})", min_value=0.0, max_value=1.0, format="%.2f")
+                     for o in outcomes},
+                     "status": st.column_config.TextColumn("search", help="at the ε and m below"),
+                     "changes": st.column_config.NumberColumn("changes", format="%d")})
+    n_solved = int((table["status"] == "solved").sum())
+    sample = st.selectbox(f"Sample ({len(table)} {kinds[kind]}, {n_solved} solvable at ε, m)",
+                          ids,
                           key=ui.bind("sample", ids[0], valid=lambda v: v in ids),
                           on_change=ui.commit, args=("sample",))
     epsilon = st.slider("ε: success threshold, P(target = 1) > ε", 0.50, 0.99, step=0.01,
-                        key=ui.bind("eps", *ui.SEARCH_STATE["eps"]),
+                        key=eps_key,
                         on_change=ui.commit, args=("eps",))
     m = st.slider("m: minimum support (training count > m)", 0, 50,
-                  key=ui.bind("m", *ui.SEARCH_STATE["m"]),
+                  key=m_key,
                   on_change=ui.commit, args=("m",))
 ui.commit("target", "scope", "kind", "sample", "eps", "m")
 
