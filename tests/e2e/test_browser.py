@@ -1,0 +1,280 @@
+"""One real-browser walkthrough of the dashboard: ``streamlit run app.py`` in a subprocess,
+Debian's /usr/bin/chromium driven by Playwright.
+
+Every page renders its title without a Streamlit exception; on Explain the ε slider moves
+with the keyboard and the result follows, the ▶ button steps the search; the shared URL
+reopens the same view in a fresh browser context; on Counterfactual the animation plays.
+Screenshots (1400x900) go to $CAUSALNAV_ARTIFACTS (else a temporary folder).
+
+Without /usr/bin/chromium the tests skip, except under CI (env CI set), where they fail.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+from urllib.parse import parse_qs, urlsplit
+
+import pytest
+
+pytestmark = [pytest.mark.e2e, pytest.mark.slow]
+
+ROOT = Path(__file__).resolve().parents[2]
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update",
+                 "--disable-sync"]
+VIEWPORT = {"width": 1400, "height": 900}
+TITLES = {"overview": "causalnav", "data": "Data", "model": "The causal model",
+          "clusters": "Intervals and clusters", "explain": "Explain a low prediction",
+          "counterfactual": "Counterfactual behaviour", "evaluation": "Evaluation"}
+WAIT_MS = 60_000  # a cold server on a busy 2-core machine renders its first page slowly
+
+
+def url_path(page: str) -> str:
+    """The URL path Streamlit serves a page under: app.py is "/", ``pages/4_Explain.py``
+    is "/Explain" (the file name without its order prefix)."""
+    if page == "overview":
+        return "/"
+    [path] = [p for p in (ROOT / "pages").glob("*.py")
+              if re.fullmatch(rf"(\d+_)?{page}", p.stem, flags=re.IGNORECASE)]
+    return "/" + re.sub(r"^\d+_", "", path.stem)
+
+
+# --- fixtures -------------------------------------------------------------------------------
+
+@pytest.fixture(scope="session")
+def artifacts(tmp_path_factory) -> Path:
+    d = os.environ.get("CAUSALNAV_ARTIFACTS")
+    path = Path(d) if d else tmp_path_factory.mktemp("e2e_artifacts")
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="session")
+def server(artifacts):
+    """Base URL of ``streamlit run app.py`` on a free port; stopped by its pid at the end."""
+    port = _free_port()
+    log = (artifacts / "streamlit.log").open("wb")
+    cmd = [sys.executable, "-m", "streamlit", "run", "app.py", "--server.headless", "true",
+           "--server.port", str(port), "--browser.gatherUsageStats", "false",
+           # others may edit the tree meanwhile: no reruns or notices from file changes
+           "--server.fileWatcherType", "none"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+    base = f"http://localhost:{port}"
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            if proc.poll() is not None:
+                pytest.fail(f"streamlit exited with {proc.returncode}; see {log.name}")
+            try:
+                with urllib.request.urlopen(f"{base}/_stcore/health", timeout=2) as r:
+                    if r.status == 200:
+                        break
+            except OSError:
+                pass
+            if time.monotonic() > deadline:
+                pytest.fail(f"streamlit did not answer on {base} within 60 s; see {log.name}")
+            time.sleep(0.2)
+        yield base
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=10)
+        log.close()
+
+
+@pytest.fixture(scope="session")
+def browser():
+    if not Path(CHROMIUM).exists():
+        if os.environ.get("CI"):
+            pytest.fail(f"{CHROMIUM} is missing on CI (apt-get install -y chromium)")
+        pytest.skip(f"{CHROMIUM} is missing (apt-get install -y chromium)")
+    from playwright.sync_api import expect, sync_playwright
+
+    expect.set_options(timeout=WAIT_MS)
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture
+def page(browser, artifacts, request):
+    context = browser.new_context(viewport=VIEWPORT)
+    context.set_default_timeout(WAIT_MS)
+    pg = context.new_page()
+    yield pg
+    shot(pg, artifacts, f"last_{request.node.name}")  # how it ended (pass or fail)
+    context.close()
+
+
+@pytest.fixture(scope="session")
+def case():
+    """A held-out sample predicted low whose outcome changes when ε goes one slider step
+    (0.01) down at the default m, solved there with a trace of a few events; chosen with
+    the library on the bundle and model the app opens on. ``(sample, m, eps, eps_down,
+    before, after)`` with the two Explanations."""
+    import causalnav
+    from causalnav.explain import explain_sample
+
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))
+    import ui  # the same default paths (and CAUSALNAV_* overrides) the server uses
+
+    bundle, model = causalnav.load_bundle(ui.DEFAULT_BUNDLE), causalnav.load_model(ui.DEFAULT_MODEL)
+    preds = model.predict(bundle)
+    held = preds[(model.split_of(preds["sample_id"]) == "test") & (preds["competence_pred"] == 0)]
+    m = ui.SEARCH_STATE["m"][0]
+    for sample in held["sample_id"]:
+        for k in range(99, 50, -1):
+            eps, down = k / 100, (k - 1) / 100
+            before = explain_sample(model, bundle, sample, epsilon=eps, min_support=m)
+            after = explain_sample(model, bundle, sample, epsilon=down, min_support=m)
+            if (after.status == "solved" and len(after.result.trace) >= 3
+                    and (before.status, len(before.result.path))
+                    != (after.status, len(after.result.path))):
+                return sample, m, eps, down, before, after
+    pytest.fail("no held-out sample changes its outcome with one ε step")
+
+
+# --- helpers --------------------------------------------------------------------------------
+
+def shot(page, artifacts: Path, name: str) -> None:
+    page.screenshot(path=str(artifacts / f"{name}.png"))
+
+
+def wait_for_run(page) -> None:
+    """Until the script run is over (the attribute Streamlit's own e2e tests wait on);
+    call it once the page shows something of the run, so it cannot see the one before."""
+    from playwright.sync_api import expect
+
+    expect(page.get_by_test_id("stApp")).to_have_attribute("data-test-script-state",
+                                                           "notRunning")
+
+
+def expect_no_exception(page) -> None:
+    from playwright.sync_api import expect
+
+    expect(page.get_by_test_id("stException")).to_have_count(0, timeout=1000)
+
+
+def sentence(new, old) -> str:
+    """A sentence of explanation ``new`` that ``old`` lacks (plain text: no Markdown)."""
+    return next(w for w in new.words if w not in old.words and not w.startswith("- ")
+                and not re.search(r"[*_`\[]", w))
+
+
+def result_alert(page, sample: str):
+    return page.get_by_test_id("stAlert").filter(has_text=f"Sample {sample} (")
+
+
+def metric(page, label: str):
+    return page.get_by_test_id("stMetric").filter(has_text=label).get_by_test_id("stMetricValue")
+
+
+def range_input(page, label_start: str):
+    return page.locator(f'input[type="range"][aria-label^="{label_start}"]')
+
+
+def query(url: str) -> dict:
+    return {k: v[0] for k, v in parse_qs(urlsplit(url).query).items()}
+
+
+# --- the walkthrough ------------------------------------------------------------------------
+
+def test_every_page_renders(server, page, artifacts):
+    from playwright.sync_api import expect
+
+    for name, title in TITLES.items():
+        page.goto(server + url_path(name))
+        expect(page.locator("h1").first).to_have_text(title)
+        wait_for_run(page)
+        if name not in ("counterfactual", "evaluation"):  # may show a note instead
+            expect(page.get_by_test_id("stPlotlyChart").filter(visible=True).first).to_be_visible()
+        for table in page.get_by_test_id("stDataFrame").filter(visible=True).all():
+            expect(table.locator("[role=gridcell]").first).to_be_attached()  # rows drawn
+        expect_no_exception(page)
+        shot(page, artifacts, f"page_{name}")
+
+
+def test_explain_slider_steps_and_shared_url(server, browser, page, artifacts, case):
+    from playwright.sync_api import expect
+
+    sample, m, eps, down, before, after = case
+    page.goto(f"{server}{url_path('explain')}?sample={sample}&m={m}&eps={eps}")
+    expect(result_alert(page, sample)).to_contain_text(sentence(before, after))
+    expect(metric(page, "changes")).to_have_text(str(len(before.result.path)))
+
+    # ε one step down with the keyboard: the result follows
+    eps_input = range_input(page, "ε")
+    eps_input.focus()
+    eps_input.press("ArrowLeft")
+    expect(result_alert(page, sample)).to_contain_text(sentence(after, before))
+    expect(metric(page, "changes")).to_have_text(str(len(after.result.path)))
+    expect(page).to_have_url(re.compile(rf"[?&]eps={down}(&|$)"))
+    expect_no_exception(page)
+    shot(page, artifacts, "explain_after_epsilon")
+
+    # step through the search: start, then ▶ twice
+    steps = range_input(page, "Trace event")
+    expect(steps).to_have_value(str(len(after.result.trace)))
+    page.get_by_role("button", name="⏮", exact=True).click()
+    expect(steps).to_have_value("0")
+    page.get_by_role("button", name="▶", exact=True).click()
+    expect(steps).to_have_value("1")
+    page.get_by_role("button", name="▶", exact=True).click()
+    expect(steps).to_have_value("2")
+    expect(page.get_by_text(re.compile(r"^Event 2:"))).to_be_visible()
+    expect(page).to_have_url(re.compile(r"[?&]step=2(&|$)"))
+    expect_no_exception(page)
+    page.get_by_text(re.compile(r"^Event 2:")).scroll_into_view_if_needed()
+    page.mouse.move(5, 5)  # no button tooltip over the figure
+    shot(page, artifacts, "explain_step_2")
+
+    # the shared URL reopens the same view in a fresh browser context
+    shared = page.url
+    assert query(shared)["sample"] == sample
+    other = browser.new_context(viewport=VIEWPORT)
+    try:
+        again = other.new_page()
+        again.set_default_timeout(WAIT_MS)
+        again.goto(shared)
+        expect(result_alert(again, sample)).to_contain_text(sentence(after, before))
+        expect(again.get_by_role("combobox", name=re.compile(r"^Sample"))).to_have_value(sample)
+        expect(range_input(again, "ε")).to_have_value(str(down))
+        expect(range_input(again, "Trace event")).to_have_value("2")
+        expect(again.get_by_text(re.compile(r"^Event 2:"))).to_be_visible()
+        expect_no_exception(again)
+        shot(again, artifacts, "explain_shared_url")
+    finally:
+        other.close()
+
+    # on to the counterfactual with the sidebar: the session carries sample, ε, m
+    page.get_by_test_id("stSidebar").get_by_text("Counterfactual", exact=True).click()
+    expect(page.locator("h1").first).to_have_text(TITLES["counterfactual"])
+    expect(page.get_by_text(f"ε = {down:g}, m = {m}")).to_be_visible()
+    current = page.locator(".js-plotly-plot g.slider-group > text.slider-label").first
+    expect(current).to_have_text("t = 0.0 s")
+    play = page.locator(".js-plotly-plot g.updatemenu-button").filter(has_text="Play")
+    play.click()
+    expect(current).not_to_have_text("t = 0.0 s")  # the animation advances by itself
+    expect_no_exception(page)
+    page.get_by_test_id("stPlotlyChart").first.evaluate("e => e.scrollIntoView()")
+    shot(page, artifacts, "counterfactual_playing")
+    assert query(page.url)["sample"] == sample and float(query(page.url)["eps"]) == down
