@@ -26,6 +26,7 @@ import atexit
 import copy
 import io
 import os
+import re
 import shutil
 import tempfile
 import threading
@@ -42,10 +43,12 @@ __all__ = [
     "ANIMATION_FORMATS",
     "MIME_TYPES",
     "figure_to_bytes",
+    "figures_to_bytes",
     "write_figure",
     "animation_to_bytes",
     "animation_frames",
     "write_animation",
+    "check_mp4",
     "write_bytes_atomic",
     "write_text_atomic",
     "zip_bytes",
@@ -402,15 +405,90 @@ def figure_to_bytes(fig: Any, fmt: str, *, scale: float = 2.0, width: int | None
     ConfigError
         Unknown format, impossible size or scale, or no Chromium for PNG/SVG/PDF.
     """
-    fmt = _resolve_format(fmt, None, FIGURE_FORMATS, "figure")
-    fig_dict = _as_figure_dict(fig)
-    if fmt == "html":
-        return _html_bytes(fig_dict, width, height)
-    import plotly.io as pio
+    return figures_to_bytes([(fig, fmt)], scale=scale, width=width, height=height)[0]
 
-    w, h = _resolve_size(fig_dict, width, height)
-    return _call_server(pio.to_image, fig_dict, format=fmt, width=w, height=h,
-                        scale=_check_scale(scale), validate=False)
+
+def figures_to_bytes(items, *, scale: float = 2.0, width: int | None = None,
+                     height: int | None = None) -> list[bytes]:
+    """Render several figures at once: :func:`figure_to_bytes` for each ``(fig, fmt)`` pair.
+
+    The PNG/SVG/PDF renders go to the shared server as one batch, which it spreads over its
+    browser tabs (two on a two-core machine), so many figures render faster than one by one.
+
+    Parameters
+    ----------
+    items : iterable of (figure, str)
+        Each figure with its format (``"png"``, ``"svg"``, ``"pdf"`` or ``"html"``).
+    scale, width, height
+        As in :func:`figure_to_bytes`, for every item.
+
+    Returns
+    -------
+    list of bytes
+        In the order of ``items``. The same figure always gives the same bytes (on the same
+        Chromium): SVG ids and PDF timestamps are made deterministic.
+    """
+    jobs = []
+    for fig, fmt in items:
+        fmt = _resolve_format(fmt, None, FIGURE_FORMATS, "figure")
+        fig_dict = _as_figure_dict(fig)
+        if fmt == "svg":
+            for i, trace in enumerate(fig_dict.get("data") or []):
+                trace.setdefault("uid", f"t{i}")  # else random: in the SVG's class names
+        size = None if fmt == "html" else _resolve_size(fig_dict, width, height)
+        jobs.append((fig_dict, fmt, size))
+    out: list[bytes] = [_html_bytes(d, width, height) if f == "html" else b""
+                        for d, f, _ in jobs]
+    static = [k for k, (_, f, _) in enumerate(jobs) if f != "html"]
+    if not static:
+        return out
+    import kaleido
+
+    scale = _check_scale(scale)
+    with tempfile.TemporaryDirectory(prefix="causalnav-figures-") as tmp:
+        paths = {k: Path(tmp) / f"figure{k:05d}.{jobs[k][1]}" for k in static}
+        specs = [{"fig": jobs[k][0], "path": paths[k],
+                  "opts": {"format": jobs[k][1], "width": jobs[k][2][0],
+                           "height": jobs[k][2][1], "scale": scale}} for k in static]
+        # cancel_on_error=True: a failed figure raises instead of silently going missing
+        _call_server(kaleido.write_fig_from_object_sync, specs, cancel_on_error=True)
+        for k in static:
+            data = paths[k].read_bytes()
+            fmt = jobs[k][1]
+            out[k] = (_canonical_svg(data) if fmt == "svg" else
+                      _canonical_pdf(data) if fmt == "pdf" else data)
+    return out
+
+
+# plotly.js names SVG ids after a random per-plot uid (``clip3f9a2cxyplot``, ``defs-3f9a2c``)
+# and the trace uids, random unless set (figure_to_bytes sets them); renaming the ids in
+# order of first appearance makes the same figure give the same SVG bytes.
+_SVG_ID = re.compile(r"""(\bid=")([^"]+)(")|(url\(['"]?#)([^)'"]+)(['"]?\))|"""
+                     r"""((?:xlink:)?href="#)([^"]+)(")""")
+
+
+def _canonical_svg(data: bytes) -> bytes:
+    text = data.decode("utf-8")
+    names: dict[str, str] = {}
+    for match in re.finditer(r'\bid="([^"]+)"', text):
+        names.setdefault(match[1], f"cn{len(names)}")
+
+    def rename(match: re.Match) -> str:
+        for k in (1, 4, 7):
+            if match[k] is not None:
+                return match[k] + names.get(match[k + 1], match[k + 1]) + match[k + 2]
+        return match[0]  # pragma: no cover - one of the alternatives always matched
+
+    return _SVG_ID.sub(rename, text).encode("utf-8")
+
+
+# Chromium stamps PDFs with the time of rendering; a fixed stamp of the same length keeps the
+# cross-reference offsets valid and makes the same figure give the same PDF bytes.
+_PDF_DATE = re.compile(rb"(/(?:CreationDate|ModDate) ?\(D:)\d{14}")
+
+
+def _canonical_pdf(data: bytes) -> bytes:
+    return _PDF_DATE.sub(rb"\g<1>19800101000000", data)
 
 
 def write_figure(fig: Any, path: str | os.PathLike, *, fmt: str | None = None,
@@ -550,16 +628,8 @@ def _figure_fps(fig_dict: dict) -> float | None:
 
 def _render_pngs(states: list[dict], width: int, height: int, scale: float) -> list[bytes]:
     """PNG bytes of each still, rendered in one batch through the shared server."""
-    import kaleido
-
-    with tempfile.TemporaryDirectory(prefix="causalnav-frames-") as tmp:
-        paths = [Path(tmp) / f"frame{i:05d}.png" for i in range(len(states))]
-        specs = [{"fig": s, "path": p,
-                  "opts": {"format": "png", "width": width, "height": height, "scale": scale}}
-                 for s, p in zip(states, paths)]
-        # cancel_on_error=True: a failed frame raises instead of silently going missing
-        _call_server(kaleido.write_fig_from_object_sync, specs, cancel_on_error=True)
-        return [p.read_bytes() for p in paths]
+    return figures_to_bytes([(s, "png") for s in states], scale=scale, width=width,
+                            height=height)
 
 
 def _flatten(png: bytes):
@@ -622,8 +692,11 @@ def _gif_bytes(pngs: list[bytes], duration_ms: float) -> bytes:
     return buf.getvalue()
 
 
-def _mp4_bytes(pngs: list[bytes], fps: float) -> bytes:
-    """Encode PNG frames as H.264 MP4 with imageio-ffmpeg's bundled ffmpeg (streamed)."""
+def check_mp4() -> None:
+    """Raise ConfigError unless MP4 export can work (imageio-ffmpeg and its ffmpeg binary).
+
+    Call it before slow work (the CLI does, before rendering any frame).
+    """
     try:
         import imageio_ffmpeg
 
@@ -632,6 +705,12 @@ def _mp4_bytes(pngs: list[bytes], fps: float) -> bytes:
         raise ConfigError(f"MP4 export needs ffmpeg, which comes with the imageio-ffmpeg "
                           f"package ({err}); install it (pip install imageio-ffmpeg) or "
                           "export a GIF instead.") from err
+
+
+def _mp4_bytes(pngs: list[bytes], fps: float) -> bytes:
+    """Encode PNG frames as H.264 MP4 with imageio-ffmpeg's bundled ffmpeg (streamed)."""
+    check_mp4()
+    import imageio_ffmpeg
     import numpy as np
     from PIL import Image
 
@@ -692,6 +771,8 @@ def animation_to_bytes(fig: Any, fmt: str, *, fps: float | None = None,
         ffmpeg (MP4).
     """
     fmt = _resolve_format(fmt, None, ANIMATION_FORMATS, "animation")
+    if fmt == "mp4":
+        check_mp4()  # before rendering every frame
     fig_dict = _as_figure_dict(fig)
     if fmt == "html":
         return _html_bytes(fig_dict, width, height)
@@ -761,3 +842,4 @@ def external_resources(html: str) -> list[str]:
     scanner.feed(html)
     scanner.close()
     return scanner.found
+
