@@ -257,17 +257,62 @@ def _explain_args(args):
     return model, bundle, explanation
 
 
-def _run_explain(args) -> int:
-    import json
+_BUNDLE_OPTIONS = {"view": "--view", "follower": "--follower", "formats": "--formats",
+                   "no_gif": "--no-gif", "gif_frames": "--gif-frames"}
 
-    _, _, explanation = _explain_args(args)
+
+def _check_bundle_out(args) -> None:
+    """--bundle-out must name a writable .zip; the bundle options need --bundle-out."""
+    import os
+
+    from .exceptions import ConfigError
+
+    if args.bundle_out is None:
+        given = [flag for name, flag in _BUNDLE_OPTIONS.items()
+                 if getattr(args, name) not in (None, False)]
+        if given:
+            raise ConfigError(f"{', '.join(given)}: only used with --bundle-out (the "
+                              "explanation bundle); add --bundle-out FILE.zip or leave "
+                              f"{'it' if len(given) == 1 else 'them'} out.")
+        return
+    ext = os.path.splitext(args.bundle_out)[1].lower()
+    if ext != ".zip":
+        raise ConfigError(f"--bundle-out {args.bundle_out!r}: unknown extension "
+                          f"{ext or '(none)'}; the explanation bundle is a .zip "
+                          "(e.g. --bundle-out explanation.zip).")
+    if args.gif_frames is not None and args.gif_frames < 2:
+        raise ConfigError(f"--gif-frames {args.gif_frames}: expected at least 2 frames.")
+    _writable(args.bundle_out, "--bundle-out")
+
+
+def _run_explain(args) -> int:
+    from .export import explanation_json
+
+    _check_bundle_out(args)
+    model, bundle, explanation = _explain_args(args)
     if args.json:
-        print(json.dumps(explanation.to_dict(), allow_nan=False))
-        return EXIT_OK
-    result = explanation.result
-    print(f"status    {result.status} (target {result.target}, epsilon {result.epsilon:g}, "
-          f"min support {result.min_support})")
-    print(explanation.text)
+        sys.stdout.write(explanation_json(explanation))
+    else:
+        result = explanation.result
+        print(f"status    {result.status} (target {result.target}, epsilon "
+              f"{result.epsilon:g}, min support {result.min_support})")
+        print(explanation.text)
+    if args.bundle_out is not None:
+        import zipfile
+
+        from .export import write_explanation_bundle
+
+        formats = tuple(f for f in (args.formats or ("png", "svg", "pdf", "html"))
+                        if f != "none")
+        path = write_explanation_bundle(
+            model, bundle, explanation.sample_id, args.bundle_out, target=args.target,
+            epsilon=args.epsilon, min_support=args.min_support, view=args.view or "world",
+            follower=args.follower or "replay", include_gif=not args.no_gif,
+            figure_formats=formats, gif_max_frames=args.gif_frames)
+        with zipfile.ZipFile(path) as zf:
+            n = len(zf.namelist())
+        print(f"wrote {path}: explanation bundle of sample {explanation.sample_id}, {n} "
+              f"files, {path.stat().st_size / 1e6:.1f} MB (see its README.md)", file=sys.stderr)
     return EXIT_OK
 
 
@@ -288,6 +333,22 @@ def _add_explain(p):
     _add_search_options(p)
     p.add_argument("--json", action="store_true",
                    help="print the SPEC section 11 JSON object instead of text")
+    g = p.add_argument_group("explanation bundle (a reproducible .zip; docs/export.md)")
+    g.add_argument("--bundle-out", metavar="FILE.zip",
+                   help="also write the explanation bundle: explain.json, the model (JSON, "
+                        "BIF, XMLBIF), figures, the animation, counterfactual.csv, README.md")
+    g.add_argument("--view", choices=("world", "robot"), default=None,
+                   help="the bundle's animation: world frame (default) or robot-centred")
+    g.add_argument("--follower", choices=("replay", "resimulate"), default=None,
+                   help="follower in the counterfactual: replay (default, the paper) or "
+                        "re-simulate (simulated bundles only)")
+    g.add_argument("--formats", nargs="+", choices=("png", "svg", "pdf", "html", "none"),
+                   metavar="FMT", help="figure formats in the bundle: png svg pdf html "
+                                       "(default all), or none")
+    g.add_argument("--no-gif", action="store_true",
+                   help="leave out animation.gif (the slow part)")
+    g.add_argument("--gif-frames", type=int, metavar="N",
+                   help="at most N evenly spaced GIF frames (default: every frame)")
 
 
 # evaluate / study (paper Tbl. 2 and user study; library code in causalnav/evaluation.py)
@@ -385,20 +446,29 @@ def _add_study(p):
     p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
 
 
+def _write_dot(model, path: str):
+    from .export import write_text_atomic
+    from .figures import dag_dot
+
+    return write_text_atomic(path, dag_dot(model.structure_))
+
+
 def _run_export(args) -> int:
     _writable(args.out)
     model = _load_model_reporting_warnings(args.model)
-    write = {"json": model.save, "bif": model.to_bif, "xmlbif": model.to_xmlbif}[args.format]
+    write = {"json": model.save, "bif": model.to_bif, "xmlbif": model.to_xmlbif,
+             "dot": lambda path: _write_dot(model, path)}[args.format]
     write(args.out)
     print(f"wrote {args.format} to {args.out}", file=sys.stderr)
     return EXIT_OK
 
 
-@_verb("export", "write a trained model as BIF, XMLBIF or the JSON artifact")
+@_verb("export", "write a trained model as BIF, XMLBIF, the JSON artifact or a DOT graph")
 def _add_export(p):
     p.add_argument("model", metavar="MODEL.json", help="model written by train")
-    p.add_argument("--format", required=True, choices=("bif", "xmlbif", "json"),
-                   help="bif / xmlbif (GeNIe, Hugin, pyAgrum, bnlearn) or json (artifact)")
+    p.add_argument("--format", required=True, choices=("bif", "xmlbif", "json", "dot"),
+                   help="bif / xmlbif (GeNIe, Hugin, pyAgrum, bnlearn), json (artifact) or "
+                        "dot (the DAG for Graphviz: dot -Tpdf)")
     p.add_argument("--out", required=True, metavar="FILE", help="file to write")
 
 
@@ -416,6 +486,21 @@ def _run_render(args) -> int:
         raise ConfigError(f"--out {args.out!r}: unknown extension {('.' + ext) if ext else '(none)'}"
                           f"; expected one of {', '.join('.' + f for f in _RENDER_FORMATS)} "
                           "(.html/.gif/.mp4 animate, .png/.svg/.pdf show one frame).")
+    animated = ext in ("html", "gif", "mp4")
+    for flag, value, allowed in (("--frame", args.frame, ("png", "svg", "pdf")),
+                                 ("--fps", args.fps, ("gif", "mp4")),
+                                 ("--max-frames", args.max_frames, ("gif", "mp4"))):
+        if value is not None and ext not in allowed:
+            raise ConfigError(f"{flag} {value} applies to {'/'.join('.' + a for a in allowed)} "
+                              f"only, not .{ext}; leave it out or change --out.")
+    for flag, value in (("--width", args.width), ("--height", args.height),
+                        ("--fps", args.fps)):
+        if value is not None and not value > 0:
+            raise ConfigError(f"{flag} {value}: expected a positive number.")
+    if ext == "mp4":
+        from .export import check_mp4
+
+        check_mp4()  # before the work: no ffmpeg, no MP4
     _writable(args.out)
     model, bundle, explanation = _explain_args(args)
     if explanation.status != "solved":
@@ -429,15 +514,17 @@ def _run_render(args) -> int:
 
     fig = topdown_animation(cf, view=args.view, layout=args.layout)
     n = len(fig.frames)
-    if ext in ("html", "gif", "mp4"):
-        write_animation(fig, args.out)
-        shown = f"{n} frames"
+    if animated:
+        write_animation(fig, args.out, fps=args.fps, width=args.width, height=args.height,
+                        max_frames=args.max_frames)
+        kept = n if ext == "html" else len(animation_frames(fig, max_frames=args.max_frames))
+        shown = f"{kept} frames" + (f" of {n}" if kept != n else "")
     else:
         k = n - 1 if args.frame is None else args.frame
         if not -n <= k < n:
             raise ConfigError(f"--frame {args.frame}: the animation has frames 0..{n - 1}; "
                               "pick one of those (default: the last).")
-        write_figure(animation_frames(fig)[k], args.out)
+        write_figure(animation_frames(fig)[k], args.out, width=args.width, height=args.height)
         shown = f"frame {k % n} of {n}"
     for note in cf.notes:
         print(f"note: {note}", file=sys.stderr)
@@ -461,6 +548,17 @@ def _add_render(p):
                         "(simulated bundles only)")
     p.add_argument("--frame", type=int, default=None, metavar="K",
                    help="for .png/.svg/.pdf: the frame to show (default: the last)")
+    p.add_argument("--fps", type=float, default=None, metavar="F",
+                   help="for .gif/.mp4: frames per second (default: the bundle's frame rate; "
+                        "GIF at most 50)")
+    p.add_argument("--max-frames", type=int, default=None, metavar="N",
+                   help="for .gif/.mp4: at most N evenly spaced frames, same playing time "
+                        "(default: every frame)")
+    p.add_argument("--width", type=int, default=None, metavar="PX",
+                   help="image or frame width in pixels (default: the figure's, 1100 side by "
+                        "side)")
+    p.add_argument("--height", type=int, default=None, metavar="PX",
+                   help="image or frame height in pixels (default: the figure's)")
 
 
 def build_parser() -> argparse.ArgumentParser:
