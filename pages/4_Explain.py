@@ -6,6 +6,7 @@ import streamlit as st
 import ui
 from causalnav import figures
 from causalnav.counterfactual import SearchSpace
+from causalnav.export import bundle_file_name, explanation_bundle
 
 ui.setup()
 st.title("Explain a low prediction")
@@ -150,6 +151,14 @@ with ui.user_errors():
     if result.certificate is not None:
         with st.expander("No-solution certificate", expanded=True):
             st.json(result.to_dict(sample_id=sample)["certificate"])
-    st.download_button("Explanation JSON (explain --json)", data=lambda: ui.json_bytes(
+    d1, d2 = st.columns(2)
+    d1.download_button("Explanation JSON (explain --json)", data=lambda: ui.json_bytes(
         result.to_dict(sample_id=sample)), file_name=f"explain_{sample}_{target}.json",
         mime="application/json", on_click="ignore", icon=":material/download:")
+    d2.download_button(
+        "Explanation bundle (.zip: JSON, model, figures, animation, report)",
+        data=lambda: explanation_bundle(a.model, a.bundle, sample, target=target,
+                                        epsilon=epsilon, min_support=m, gif_max_frames=21),
+        file_name=bundle_file_name(sample, target), mime="application/zip",
+        on_click="ignore", icon=":material/folder_zip:",
+        help="Everything a colleague needs to reproduce this explanation; takes ~20 s.")
