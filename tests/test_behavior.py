@@ -303,12 +303,17 @@ def test_synthesize_refuses_bad_input(model, geo, world):
         synthesize(model, geo, "nope", {POS: 0})
     with pytest.raises(ConfigError, match="expected a solved SearchResult"):
         synthesize(model, geo, "far_left", 3)
-    from causalnav.explain import explain_sample
+    from causalnav.explain import explain_sample, search_overview
 
-    e = explain_sample(model, geo, "far_left", epsilon=0.01)
+    # a sample the model already expects to be perceived as competent (which one depends on
+    # the simulated data, so it is looked up rather than assumed)
+    bundle = world[0]
+    overview = search_overview(model, bundle, epsilon=0.5)
+    sid = overview.loc[overview["status"] == "already_high", "sample_id"].iloc[0]
+    e = explain_sample(model, bundle, sid, epsilon=0.5)
     assert e.status == "already_high"
     with pytest.raises(ConfigError, match="already_high"):
-        synthesize(model, geo, "far_left", e)
+        synthesize(model, bundle, sid, e)
 
 
 def test_frames_features_equal_compute_features(world):

@@ -22,12 +22,12 @@ provenance:
     - warehouse_c
     behaviour_counts:
       direct: 743
-      hesitate: 341
-      stop: 304
-      rotate_away: 331
-      spin: 248
-      back_up: 257
-      detour: 404
+      hesitate: 410
+      stop: 529
+      rotate_away: 258
+      spin: 201
+      back_up: 240
+      detour: 247
       oscillate: 372
     config:
       n_scenes: 3
@@ -81,12 +81,12 @@ provenance:
       start_misalignment_sd_rad: 0.35
       behaviour_weights:
         direct: 0.24
-        hesitate: 0.12
-        stop: 0.1
-        rotate_away: 0.11
-        spin: 0.09
-        back_up: 0.09
-        detour: 0.13
+        hesitate: 0.14
+        stop: 0.18
+        rotate_away: 0.09
+        spin: 0.07
+        back_up: 0.08
+        detour: 0.08
         oscillate: 0.12
       cruise_speed_mps:
       - 0.35
