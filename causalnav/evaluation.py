@@ -1501,7 +1501,9 @@ def fit_mixed_model(ratings: pd.DataFrame, random_effects: str = "crossed") -> M
         else:
             model = smf.mixedlm("rating ~ cf", df, groups="scenario", re_formula="1",
                                 vc_formula={"rater_in_scenario": "0 + C(rater)"})
-        fit = model.fit(reml=True)
+        # Powell first: statsmodels' default (BFGS) often stops short on these variance
+        # components (boundary at 0); lbfgs is the fallback statsmodels tries next.
+        fit = model.fit(reml=True, method=["powell", "lbfgs"])
         caught = sorted({str(x.message).splitlines()[0] for x in w})
     effect, se = float(fit.fe_params["cf"]), float(fit.bse_fe["cf"])
     variance = {"residual": float(fit.scale)}

@@ -1,0 +1,253 @@
+"""Model, search and evaluation timings: the fast paths against pgmpy, in one process.
+
+Run from the repository root::
+
+    python benchmarks/run.py [--quick] --json [--jobs 2] [--bundle DIR] [--model MODEL.json]
+
+Prints ONE JSON object (``--json``; otherwise also a readable summary on stderr):
+
+* ``cpd_fit_speedup_vs_pgmpy``: fitting every CPD of the default CBN on the default bundle's
+  codes, ``CBN.fit`` (numpy bincount) against ``CBN.fit_pgmpy`` (pgmpy's estimator), same
+  data, median of repeats.
+* ``predict_speedup_vs_pgmpy_ve``: P(y = 1 | every observed variable) for every default
+  sample and both outcomes, ``CBN.predict_proba`` against pgmpy's VariableElimination
+  (``CBN.predict_proba_pgmpy``, one query per distinct evidence row).
+* ``bfs_ms_median``: one counterfactual search (paper Alg. 2, competence, epsilon 0.9,
+  m 5) on the default model, median over the samples it predicts low; also
+  ``explain_ms_median`` (encoding + search + words, :func:`causalnav.explain_sample`).
+* ``lopo_seconds``: LOPO over every participant, CBN + RF baseline, ``--jobs`` workers.
+* ``paper_protocol_seconds``: the paper's Λ protocol on the full 3,025-configuration grid
+  (every (test, validation) split, then LOPO) -- or, with ``--quick``,
+  ``paper_protocol_seconds_projected``: a measured subset of training sets scaled to all of
+  them, plus the measured LOPO.
+* ``paper_protocol_speedup_vs_naive_pgmpy``: the same (split, configuration) work done the
+  naive way -- Discretizer + pgmpy fit + VariableElimination per split and configuration --
+  measured on a few and extrapolated, against the vectorised search.
+* ``machine``: CPU, cores, load average before and after (the machine may be shared).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+import warnings
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import numpy as np  # noqa: E402
+
+DEFAULT_BUNDLE = ROOT / "assets" / "robot_following_sim"
+DEFAULT_MODEL = ROOT / "assets" / "robot_following_sim.model.json"
+
+
+def _median_time(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def _machine() -> dict:
+    import joblib
+    import numpy
+    import pgmpy
+    import sklearn
+
+    model = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": model, "cpu_count": os.cpu_count(), "joblib_cpu_count": joblib.cpu_count(),
+            "platform": platform.platform(), "python": platform.python_version(),
+            "numpy": numpy.__version__, "scikit-learn": sklearn.__version__,
+            "pgmpy": pgmpy.__version__}
+
+
+def _load(bundle_path: str | None, model_path: str | None):
+    from causalnav.bundle import load_bundle
+    from causalnav.cbn import CausalModel, load_model
+    from causalnav.simulate import simulate_bundle
+
+    if bundle_path or DEFAULT_BUNDLE.exists():
+        bundle = load_bundle(bundle_path or DEFAULT_BUNDLE)
+        source = str(bundle_path or DEFAULT_BUNDLE.relative_to(ROOT))
+    else:
+        bundle = simulate_bundle(60, 50, random_state=0)
+        source = "simulate_bundle(60, 50, random_state=0)"
+    if model_path:
+        model = load_model(model_path)
+    elif not bundle_path and DEFAULT_MODEL.exists():
+        model = load_model(DEFAULT_MODEL)
+    else:
+        model = CausalModel().fit(bundle)
+    return bundle, source, model
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true",
+                        help="project the paper protocol from a subset (< 60 s in total)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--jobs", type=int, default=2, help="joblib workers (default 2)")
+    parser.add_argument("--bundle", help="bundle folder (default assets/robot_following_sim)")
+    parser.add_argument("--model", help="model JSON (default: assets/robot_following_sim."
+                                        "model.json, or trained here on --bundle)")
+    parser.add_argument("--pairs", type=int, default=None,
+                        help="training sets timed for the projection (default 6 with --quick)")
+    args = parser.parse_args(argv)
+    warnings.filterwarnings("ignore", category=FutureWarning)
+
+    from causalnav import evaluation as ev
+    from causalnav.behavior import search_space
+    from causalnav.cbn import CBN
+    from causalnav.counterfactual import search
+    from causalnav.explain import explain_sample
+    from causalnav.features import compute_features
+
+    t_all = time.perf_counter()
+    out: dict = {"quick": bool(args.quick), "jobs": args.jobs,
+                 "load_average_before": list(os.getloadavg())}
+    bundle, source, model = _load(args.bundle, args.model)
+    features = compute_features(bundle)
+    out["bundle"] = {"source": source, "samples": len(features),
+                     "participants": int(len(set(features.participant_ids)))}
+
+    # 1. CPD fit: numpy vs pgmpy, same codes (every rated sample, the model's discretizer)
+    codes = model.encode(features)
+    card = dict(model.discretizer_.cardinality_)
+    cbn = CBN(model.cbn_.structure_, model.cbn_.estimator, model.cbn_.equivalent_sample_size)
+    cbn.fit_pgmpy(codes, card)  # warm-up: pgmpy's imports
+    t_fast = _median_time(lambda: cbn.fit(codes, card), 30)
+    t_pgmpy = _median_time(lambda: cbn.fit_pgmpy(codes, card), 3 if args.quick else 7)
+    fast = CBN(cbn.structure, cbn.estimator, cbn.equivalent_sample_size).fit(codes, card)
+    slow = CBN(cbn.structure, cbn.estimator, cbn.equivalent_sample_size).fit_pgmpy(codes, card)
+    same_cpds = all(np.allclose(fast.cpds_[v], slow.cpds_[v], rtol=0, atol=1e-12)
+                    for v in fast.cpds_)
+    out.update(cpd_fit_fast_ms=1e3 * t_fast, cpd_fit_pgmpy_ms=1e3 * t_pgmpy,
+               cpd_fit_speedup_vs_pgmpy=t_pgmpy / t_fast, cpd_fit_identical=bool(same_cpds))
+
+    # 2. prediction of every sample, both outcomes: table lookup vs VariableElimination
+    targets = ("competence", "intention")
+    t_fast = _median_time(lambda: [fast.predict_proba(codes, t) for t in targets], 20)
+    t0 = time.perf_counter()
+    ve = {t: fast.predict_proba_pgmpy(codes, t) for t in targets}
+    t_ve = time.perf_counter() - t0
+    p_fast = {t: fast.predict_proba(codes, t) for t in targets}
+    ok = np.isfinite(ve["competence"]) & np.isfinite(ve["intention"])
+    max_diff = max(float(np.max(np.abs(p_fast[t][ok] - ve[t][ok]))) for t in targets)
+    out.update(predict_samples=len(codes), predict_fast_ms=1e3 * t_fast,
+               predict_pgmpy_ve_ms=1e3 * t_ve, predict_speedup_vs_pgmpy_ve=t_ve / t_fast,
+               predict_max_abs_diff_vs_ve=max_diff,
+               predict_ve_undefined_rows=int((~ok).sum()),
+               predict_ve_distinct_evidence=int(len(np.unique(
+                   codes[[c for c in codes.columns if c not in targets]].to_numpy(), axis=0))))
+
+    # 3. one counterfactual search / explanation on the default model
+    pred = model.predict(bundle)
+    low = pred.loc[pred["competence_pred"] == 0, "sample_id"].tolist()
+    low = low[:: max(1, len(low) // (40 if args.quick else 120))]
+    space = search_space(model, "competence")
+    starts = codes.loc[low, list(space.variables)]
+    bfs, statuses = [], {}
+    for sid, row in starts.iterrows():
+        state = {v: int(row[v]) for v in space.variables}
+        t0 = time.perf_counter()
+        res = search(space, state, target="competence", epsilon=0.9, min_support=5)
+        bfs.append(time.perf_counter() - t0)
+        statuses[res.status] = statuses.get(res.status, 0) + 1
+    expl = []
+    for sid in low[:20]:
+        t0 = time.perf_counter()
+        explain_sample(model, bundle, sid, target="competence")
+        expl.append(time.perf_counter() - t0)
+    out.update(bfs_ms_median=1e3 * statistics.median(bfs), bfs_ms_max=1e3 * max(bfs),
+               bfs_samples=len(bfs), bfs_statuses=statuses,
+               explain_ms_median=1e3 * statistics.median(expl))
+
+    # 4. LOPO, CBN + RF
+    lopo = ev.evaluate_lopo(bundle, n_jobs=args.jobs, progress=False)
+    out.update(lopo_seconds=lopo.timing["lopo"] + lopo.timing.get("rf_features", 0.0),
+               lopo_cbn_cpu_seconds=lopo.timing["lopo_cbn_cpu"],
+               lopo_rf_cpu_seconds=lopo.timing["lopo_rf_cpu"],
+               lopo_f1_competence={m: lopo.summary("competence", m)["f1"].mean
+                                   for m in lopo.methods})
+
+    # 5. the paper's Λ protocol: vectorised search, full or projected from a subset
+    import itertools
+
+    grid = ev.GRIDS["paper"]
+    pids = sorted(set(features.participant_ids[ev._rated(features)]))
+    all_pairs = list(itertools.combinations(pids, 2))
+    n_pairs = args.pairs or (6 if args.quick else None)
+    if n_pairs:
+        rng = np.random.default_rng(0)
+        subset = [all_pairs[i] for i in sorted(rng.choice(len(all_pairs), n_pairs,
+                                                          replace=False))]
+        ev.search_bins(features, grid, pairs=subset[:1], n_jobs=1, progress=False)  # warm-up
+        sel = ev.search_bins(features, grid, pairs=subset, n_jobs=args.jobs, progress=False)
+        per_pair = sel.seconds / len(subset)
+        search_s = per_pair * len(all_pairs)
+        out.update(paper_protocol_pairs_measured=len(subset),
+                   paper_protocol_search_seconds_projected=search_s,
+                   paper_protocol_seconds_projected=search_s + out["lopo_seconds"])
+    else:
+        res = ev.evaluate_paper_protocol(bundle, grid=grid, n_jobs=args.jobs, progress=None)
+        search_s = res.timing["search"]
+        per_pair = search_s / len(all_pairs)
+        out.update(paper_protocol_seconds=res.timing["total"],
+                   paper_protocol_search_seconds=search_s,
+                   paper_protocol_selected_bins=dict(res.bins),
+                   paper_protocol_f1={t: {m: res.summary(t, m)["f1"].mean for m in res.methods}
+                                      for t in targets})
+    n_splits, n_configs = 2 * len(all_pairs), grid.size
+    out.update(paper_protocol_splits=n_splits, paper_protocol_configurations=n_configs,
+               paper_protocol_seconds_per_training_set=per_pair)
+
+    # 6. the naive way on a few (split, configuration) units, extrapolated
+    rng = np.random.default_rng(1)
+    units = [(all_pairs[i], int(rng.integers(n_configs)))
+             for i in rng.choice(len(all_pairs), 2 if args.quick else 4, replace=False)]
+    naive_pgmpy, naive_fast = [], []
+    for (t, v), c in units:
+        bins = grid.bins_of(c)
+        t0 = time.perf_counter()
+        ev._split_val_f1_reference(features, t, v, bins, n_init=1, pgmpy=True)
+        naive_pgmpy.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        ev._split_val_f1_reference(features, t, v, bins, n_init=1)
+        naive_fast.append(time.perf_counter() - t0)
+    cores = max(1, min(args.jobs if args.jobs > 0 else os.cpu_count(), os.cpu_count() or 1))
+    # naive work parallelises over the same cores as the vectorised search
+    naive_s = statistics.mean(naive_pgmpy) * n_splits * n_configs / cores
+    naive_fast_s = statistics.mean(naive_fast) * n_splits * n_configs / cores
+    out.update(naive_unit_pgmpy_ms=1e3 * statistics.mean(naive_pgmpy),
+               naive_unit_fast_cbn_ms=1e3 * statistics.mean(naive_fast),
+               paper_protocol_naive_pgmpy_seconds_projected=naive_s,
+               paper_protocol_speedup_vs_naive_pgmpy=naive_s / search_s,
+               paper_protocol_speedup_vs_naive_fast_cbn=naive_fast_s / search_s)
+
+    out["total_seconds"] = time.perf_counter() - t_all
+    out["load_average_after"] = list(os.getloadavg())
+    out["machine"] = _machine()
+    if not args.json:
+        for k, v in out.items():
+            print(f"{k:45s} {v}", file=sys.stderr)
+    print(json.dumps(out, indent=1, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
