@@ -1,0 +1,300 @@
+"""The dashboard in a real browser: warm first load of the Explain page and its update
+latency, against a trivial Streamlit page served and measured the same way.
+
+Run from the repository root (needs Debian's /usr/bin/chromium and playwright)::
+
+    python benchmarks/browser_bench.py [--repeats 5]
+
+Starts ``streamlit run app.py`` (and, as the baseline, ``streamlit run`` of a four-line
+script: a title, a slider and its value) on free ports, drives /usr/bin/chromium with
+Playwright and prints ONE JSON object:
+
+* ``explain_first_load_s``: server started and warmed by one visit; then, per repetition, a
+  fresh page (a new Streamlit session; the browser's HTTP cache is warm, as for a returning
+  user) opens /Explain; time from navigation until the search figure is visible. Baseline:
+  ``trivial_first_load_s``, a fresh page opening the trivial page until its title is
+  visible; ``trivial_with_components_first_load_s``, the same page with a 60-row
+  ``st.dataframe`` and a small ``st.plotly_chart`` (the two heavy front-end parts Explain
+  uses) until the chart is visible - Streamlit's and the browser's floor for such a page.
+  ``*_new_context_s``: the same with a new browser context per page (empty HTTP cache:
+  Streamlit's and plotly's JavaScript are fetched and compiled again).
+* ``epsilon_update_s``: the ε slider moved one step with the keyboard (ArrowLeft), from the
+  key press until the result box shows the new result and the script run is over (a new ε,
+  so a new search, each time). ``sample_update_s``: another sample picked in the selectbox
+  (typed, Enter), measured the same way. Baseline: ``trivial_update_s``, ArrowLeft on the
+  trivial page's slider until its value text changes and the run is over.
+* ``ratio_*``: dashboard time / the matching trivial-page time (the part that is ours, not
+  Streamlit's and the browser's floor); ``meets_targets``: first load < 5 s, updates < 1 s.
+* ``machine``: nproc, CPU, RAM, versions, load average before and after.
+
+Every figure is the median of ``--repeats`` repetitions (all values are listed too).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.request
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update",
+                 "--disable-sync"]
+VIEWPORT = {"width": 1400, "height": 900}
+TIMEOUT_MS = 60_000
+TARGETS = {"first_load_s": 5.0, "update_s": 1.0}
+
+TRIVIAL_APP = '''import streamlit as st
+st.title("baseline")
+if st.query_params.get("components"):  # the two heavy front-end parts the Explain page uses
+    import pandas as pd
+    import plotly.graph_objects as go
+
+    st.dataframe(pd.DataFrame({"a": range(60), "b": [0.5] * 60}), height=300)
+    st.plotly_chart(go.Figure(go.Heatmap(z=[[1, 2], [3, 4]])), key="fig")
+v = st.slider("value", 0, 100, 50)
+st.markdown(f"value is {v}")
+'''
+
+# Resolves with the time (performance.now(), ms) at which, after the key press recorded by
+# the keydown listener, the element ``sel`` has a text different from before and the script
+# run is over (stApp's data-test-script-state, what Streamlit's own e2e tests wait on).
+WATCH_JS = """([sel, key]) => {
+  const app = document.querySelector('[data-testid="stApp"]');
+  const text = () => (document.querySelector(sel) || {}).innerText;
+  const before = text();
+  window.__t0 = null;
+  document.addEventListener('keydown', e => {
+    if (e.key === key && window.__t0 === null) window.__t0 = performance.now();
+  }, {capture: true, once: true});
+  window.__done = new Promise((resolve, reject) => {
+    setTimeout(() => reject(new Error(`no update of ${sel} within 60 s`)), 60000);
+    const check = () => {
+      if (window.__t0 !== null && text() !== before
+          && app.getAttribute('data-test-script-state') === 'notRunning') {
+        obs.disconnect();
+        resolve(performance.now() - window.__t0);
+      }
+    };
+    const obs = new MutationObserver(check);
+    obs.observe(document.body, {subtree: true, childList: true, characterData: true,
+                                attributes: true});
+  });
+}"""
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Server:
+    """``streamlit run SCRIPT`` on a free port; stopped by its pid."""
+
+    def __init__(self, script: Path, cwd: Path, log: Path):
+        self.port = free_port()
+        self.url = f"http://localhost:{self.port}"
+        self._log = log.open("wb")
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "streamlit", "run", str(script), "--server.headless", "true",
+             "--server.port", str(self.port), "--browser.gatherUsageStats", "false",
+             "--server.fileWatcherType", "none"],
+            cwd=cwd, stdout=self._log, stderr=subprocess.STDOUT)
+        t0 = time.perf_counter()
+        while True:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"streamlit exited with {self.proc.returncode}; see {log}")
+            try:
+                with urllib.request.urlopen(f"{self.url}/_stcore/health", timeout=2) as r:
+                    if r.status == 200:
+                        break
+            except OSError:
+                pass
+            if time.perf_counter() - t0 > 60:
+                raise RuntimeError(f"streamlit did not answer within 60 s; see {log}")
+            time.sleep(0.1)
+        self.startup_s = time.perf_counter() - t0
+
+    def stop(self) -> None:
+        self.proc.terminate()
+        try:
+            self.proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait(timeout=10)
+        self._log.close()
+
+
+def wait_idle(page) -> None:
+    page.wait_for_selector('[data-testid="stApp"][data-test-script-state="notRunning"]',
+                           timeout=TIMEOUT_MS)
+
+
+def first_load(target, url: str, visible: str) -> float:
+    """A fresh page (a new Streamlit session) opens ``url``; seconds until ``visible``.
+
+    ``target`` is a browser context (its HTTP cache is warm from earlier pages) or the
+    browser itself (a new, empty context for the page)."""
+    page = target.new_page(**({"viewport": VIEWPORT} if hasattr(target, "contexts") else {}))
+    try:
+        t0 = time.perf_counter()
+        page.goto(url)
+        page.wait_for_selector(visible, state="visible", timeout=TIMEOUT_MS)
+        return time.perf_counter() - t0
+    finally:
+        page.close()
+
+
+def keyed_update(page, watch: str, key: str, act) -> float:
+    """Seconds from pressing ``key`` (inside ``act``) until ``watch`` changed and the run ended."""
+    page.evaluate(WATCH_JS, [watch, key])
+    act()
+    return page.evaluate("window.__done") / 1000.0
+
+
+def summary(values: list[float]) -> dict:
+    return {"median_s": round(statistics.median(values), 3),
+            "all_s": [round(v, 3) for v in values]}
+
+
+def machine(browser_version: str, load_before: float) -> dict:
+    from importlib.metadata import version
+
+    cpu = next((line.split(":", 1)[1].strip() for line in
+                Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("model name")),
+               platform.processor())
+    mem_kib = next(int(line.split()[1]) for line in Path("/proc/meminfo").read_text().splitlines()
+                   if line.startswith("MemTotal"))
+    return {"nproc": os.cpu_count(), "cpu": cpu, "ram_gib": round(mem_kib / 2**20, 1),
+            "python": platform.python_version(), "streamlit": version("streamlit"),
+            "playwright": version("playwright"), "chromium": browser_version,
+            "load_avg_1min_before": round(load_before, 2),
+            "load_avg_1min_after": round(os.getloadavg()[0], 2)}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args(argv)
+    if not Path(CHROMIUM).exists():
+        print(f"{CHROMIUM} is missing (apt-get install -y chromium)", file=sys.stderr)
+        return 2
+    from playwright.sync_api import sync_playwright
+
+    load_before = os.getloadavg()[0]
+    tmp = Path(tempfile.mkdtemp(prefix="causalnav_browser_bench_"))
+    (tmp / "trivial.py").write_text(TRIVIAL_APP)
+    servers = []
+    try:
+        app = Server(ROOT / "app.py", ROOT, tmp / "app.log")
+        servers.append(app)
+        trivial = Server(tmp / "trivial.py", tmp, tmp / "trivial.log")
+        servers.append(trivial)
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+            search_fig = ".st-key-search_fig .js-plotly-plot"
+            context = browser.new_context(viewport=VIEWPORT)
+            # warm both servers with one visit each (imports, default bundle/model, caches;
+            # the context's HTTP cache gets Streamlit's and plotly's JavaScript)
+            warm_s = first_load(context, f"{app.url}/Explain", search_fig)
+            first_load(context, trivial.url, "h1")
+
+            first_load(context, f"{trivial.url}/?components=1", ".st-key-fig .js-plotly-plot")
+            loads = {}
+            for name, target in (("", context), ("_new_context", browser)):
+                loads["trivial" + name] = [first_load(target, trivial.url, "h1")
+                                           for _ in range(args.repeats)]
+                loads["components" + name] = [
+                    first_load(target, f"{trivial.url}/?components=1", ".st-key-fig .js-plotly-plot")
+                    for _ in range(args.repeats)]
+                loads["explain" + name] = [first_load(target, f"{app.url}/Explain", search_fig)
+                                           for _ in range(args.repeats)]
+            explain_load, trivial_load = loads["explain"], loads["trivial"]
+
+            page = context.new_page()
+            page.set_default_timeout(TIMEOUT_MS)
+
+            # baseline update: the trivial page's slider
+            page.goto(trivial.url)
+            page.wait_for_selector("h1")
+            wait_idle(page)
+            slider = page.locator('input[type="range"]')
+            trivial_update = []
+            for _ in range(args.repeats):
+                trivial_update.append(keyed_update(
+                    page, '[data-testid="stMarkdown"]', "ArrowLeft",
+                    lambda: (slider.focus(), slider.press("ArrowLeft"))))
+
+            # the Explain page: ε one step down, then other samples
+            page.goto(f"{app.url}/Explain")
+            page.wait_for_selector(search_fig, state="visible")
+            wait_idle(page)
+            alert = '[data-testid="stAlert"]'
+            eps = page.locator('input[type="range"][aria-label^="ε"]')
+            eps_update = []
+            for _ in range(args.repeats):
+                eps_update.append(keyed_update(page, alert, "ArrowLeft",
+                                               lambda: (eps.focus(), eps.press("ArrowLeft"))))
+            box = page.get_by_role("combobox", name="Sample", exact=False).first
+            current = box.input_value()
+            page.locator(".st-key-w_sample").get_by_role("button", name="Open").click()
+            options = [o for o in page.get_by_role("option").all_inner_texts() if o != current]
+            page.keyboard.press("Escape")
+            sample_update = []
+            for sample in options[: args.repeats]:
+                def pick(sample=sample):
+                    box.click()
+                    box.fill(sample)
+                    page.get_by_role("option", name=sample, exact=True).wait_for()
+                    box.press("Enter")
+                sample_update.append(keyed_update(page, alert, "Enter", pick))
+                assert box.input_value() == sample, (box.input_value(), sample)
+            chromium_version = browser.version
+            context.close()
+            browser.close()
+    finally:
+        for s in servers:
+            s.stop()
+
+    med = statistics.median
+    out = {
+        "explain_first_load_s": summary(explain_load),
+        "trivial_first_load_s": summary(trivial_load),
+        "ratio_first_load_vs_trivial": round(med(explain_load) / med(trivial_load), 2),
+        "trivial_with_components_first_load_s": summary(loads["components"]),
+        "ratio_first_load_vs_trivial_with_components": round(
+            med(explain_load) / med(loads["components"]), 2),
+        "explain_first_load_new_context_s": summary(loads["explain_new_context"]),
+        "trivial_first_load_new_context_s": summary(loads["trivial_new_context"]),
+        "trivial_with_components_first_load_new_context_s": summary(
+            loads["components_new_context"]),
+        "epsilon_update_s": summary(eps_update),
+        "sample_update_s": summary(sample_update),
+        "trivial_update_s": summary(trivial_update),
+        "ratio_epsilon_update_vs_trivial": round(med(eps_update) / med(trivial_update), 2),
+        "ratio_sample_update_vs_trivial": round(med(sample_update) / med(trivial_update), 2),
+        "targets": TARGETS,
+        "meets_targets": bool(med(explain_load) < TARGETS["first_load_s"]
+                              and max(med(eps_update), med(sample_update)) < TARGETS["update_s"]),
+        "cold": {"app_server_startup_s": round(app.startup_s, 2),
+                 "first_visit_explain_s": round(warm_s, 2)},
+        "repeats": args.repeats,
+        "machine": machine(chromium_version, load_before),
+    }
+    print(json.dumps(out, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
