@@ -63,12 +63,22 @@ if not ids:
 
 left, right = st.columns([1, 2.2])
 with left:
+    # the search outcome first, short labels: the column is narrow (the rest scrolls)
     st.dataframe(table, height=300, hide_index=True,
-                 column_config={**{f"p_{o}": st.column_config.ProgressColumn(
-                     f"P({o})", min_value=0.0, max_value=1.0, format="%.2f")
-                     for o in outcomes},
+                 column_order=["sample_id", "status", "changes"]
+                 + [f"p_{o}" for o in outcomes] + [f"{o}_true" for o in outcomes]
+                 + ["participant_id"],
+                 column_config={"sample_id": st.column_config.TextColumn("sample"),
+                     "participant_id": st.column_config.TextColumn("participant"),
+                     **{f"p_{o}": st.column_config.ProgressColumn(
+                         f"P({o[:4]}.)", min_value=0.0, max_value=1.0, format="%.2f",
+                         width="small") for o in outcomes},
+                     **{f"{o}_true": st.column_config.NumberColumn(
+                         f"rated {o[:4]}.", format="%d", width="small",
+                         help=f"{o} rated high (1) or low (0)") for o in outcomes},
                      "status": st.column_config.TextColumn("search", help="at the ε and m below"),
-                     "changes": st.column_config.NumberColumn("changes", format="%d")})
+                     "changes": st.column_config.NumberColumn("changes", format="%d",
+                                                              width="small")})
     n_solved = int((table["status"] == "solved").sum())
     sample = st.selectbox(f"Sample ({len(table)} {kinds[kind]}, {n_solved} solvable at ε, m)",
                           ids,
