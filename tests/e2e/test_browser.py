@@ -244,7 +244,8 @@ def test_explain_slider_steps_and_shared_url(server, browser, page, artifacts, c
     expect(page).to_have_url(re.compile(r"[?&]step=2(&|$)"))
     expect_no_exception(page)
     page.get_by_text(re.compile(r"^Event 2:")).scroll_into_view_if_needed()
-    page.mouse.move(5, 5)  # no button tooltip over the figure
+    page.evaluate("document.activeElement.blur()")  # no ▶ tooltip over the figure
+    page.mouse.move(700, 880)
     shot(page, artifacts, "explain_step_2")
 
     # the shared URL reopens the same view in a fresh browser context
