@@ -120,7 +120,7 @@ def _run_validate(args) -> int:
     return EXIT_OK
 
 
-@_verb("validate", "Check a dataset bundle and print a summary")
+@_verb("validate", "check a dataset bundle and print a summary")
 def _add_validate(p):
     p.add_argument("bundle", metavar="BUNDLE",
                    help="bundle folder or .zip (see docs/bundle-format.md)")
