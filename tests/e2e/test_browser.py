@@ -64,7 +64,17 @@ def _free_port() -> int:
 
 
 @pytest.fixture(scope="session")
-def server(artifacts):
+def chromium() -> str:
+    """/usr/bin/chromium, or skip (locally) / fail (under CI) before starting anything."""
+    if not Path(CHROMIUM).exists():
+        if os.environ.get("CI"):
+            pytest.fail(f"{CHROMIUM} is missing on CI (apt-get install -y chromium)")
+        pytest.skip(f"{CHROMIUM} is missing (apt-get install -y chromium)")
+    return CHROMIUM
+
+
+@pytest.fixture(scope="session")
+def server(chromium, artifacts):
     """Base URL of ``streamlit run app.py`` on a free port; stopped by its pid at the end."""
     port = _free_port()
     log = (artifacts / "streamlit.log").open("wb")
@@ -100,16 +110,12 @@ def server(artifacts):
 
 
 @pytest.fixture(scope="session")
-def browser():
-    if not Path(CHROMIUM).exists():
-        if os.environ.get("CI"):
-            pytest.fail(f"{CHROMIUM} is missing on CI (apt-get install -y chromium)")
-        pytest.skip(f"{CHROMIUM} is missing (apt-get install -y chromium)")
+def browser(chromium):
     from playwright.sync_api import expect, sync_playwright
 
     expect.set_options(timeout=WAIT_MS)
     with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        b = p.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
         yield b
         b.close()
 
