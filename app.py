@@ -45,10 +45,14 @@ with left:
     st.plotly_chart(dag, key="overview_dag")
 with right:
     st.markdown("**Held-out behaviours predicted to be perceived as incompetent**")
-    st.dataframe(low[["sample_id", "participant_id", "p_competence", "competence_true"]],
+    st.dataframe(low[["sample_id", "p_competence", "competence_true"]],
                  hide_index=True, height=360,
-                 column_config={"p_competence": st.column_config.ProgressColumn(
-                     "P(competence)", min_value=0.0, max_value=1.0, format="%.2f")})
+                 column_config={"sample_id": st.column_config.TextColumn("sample"),
+                                "p_competence": st.column_config.ProgressColumn(
+                                    "P(competence)", min_value=0.0, max_value=1.0,
+                                    format="%.2f"),
+                                "competence_true": st.column_config.NumberColumn(
+                                    "rated", help="1 = rated high (4-5), 0 = low (1-3)")})
     st.page_link("pages/4_Explain.py", label="Explain one of them", icon=":material/manage_search:")
     st.page_link("pages/3_Clusters.py", label="See the trajectory clusters",
                  icon=":material/scatter_plot:")

@@ -788,8 +788,13 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
     orig, new = _scene_arrays(cf.original), _scene_arrays(cf.frames)
     t = new["t"]
     n = len(t)
-    change = (f"position {cf.start.get('robot_pos_change')} → {cf.position_cluster}, rotation "
-              f"{cf.start.get('robot_rotation_change')} → {cf.rotation_cluster}")
+    short = {"robot_pos_change": "position", "robot_rotation_change": "rotation",
+             "total_robot_rotation": "total rotation",
+             "initial_robot_rotation": "initial rotation"}
+    # every interval the solution changes (unchanged ones are left out)
+    change = ", ".join(f"{label} {cf.start.get(v)} → {cf.solution[v]}"
+                       for v, label in short.items()
+                       if v in cf.solution and cf.solution[v] != cf.start.get(v)) or "no change"
     if layout == "side_by_side":
         panels = [("original", orig, cf.original_collisions, None),
                   ("counterfactual", new, cf.collisions, None)]
