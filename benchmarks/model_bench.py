@@ -1,0 +1,106 @@
+"""Train + predict on the default bundle: causalnav's fast path against the same work with
+pgmpy (its estimator for the CPDs, VariableElimination for every prediction), one process.
+
+Run from the repository root::
+
+    python benchmarks/model_bench.py [--repeats 5]
+
+Prints one JSON object: ``train_predict_seconds`` (``CausalModel().fit(bundle)`` then
+``model.predict(bundle)`` for all 3,000 samples, both outcomes; median of repeats, the
+bundle already loaded), its parts, the pgmpy baseline (the same discretizer and data:
+``CBN.fit_pgmpy`` + ``CBN.predict_proba_pgmpy`` for both outcomes) and the ratio.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+import warnings
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+BUNDLE = ROOT / "assets" / "robot_following_sim"
+
+
+def _median(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args(argv)
+    warnings.filterwarnings("ignore")
+
+    from causalnav import CBN, CausalModel, load_bundle
+    from causalnav.features import OUTCOMES
+
+    bundle = load_bundle(BUNDLE)
+    CausalModel().fit(bundle)  # warm imports (scikit-learn) outside the timings
+    load_before = os.getloadavg()[0]
+
+    def train_predict():
+        model = CausalModel().fit(bundle)
+        model.predict(bundle)
+
+    t_total = _median(train_predict, args.repeats)
+    model = CausalModel().fit(bundle)
+    t_fit = _median(lambda: CausalModel().fit(bundle), args.repeats)
+    t_predict = _median(lambda: model.predict(bundle), args.repeats)
+
+    codes = model.encode(bundle)
+    train = codes.loc[list(model.train_ids_)]
+    card = model.cardinality_
+
+    def pgmpy_path():
+        cbn = CBN(structure=model.structure_).fit_pgmpy(train, card)
+        for o in OUTCOMES:
+            cbn.predict_proba_pgmpy(codes, o)
+
+    def fast_path():
+        cbn = CBN(structure=model.structure_).fit(train, card)
+        for o in OUTCOMES:
+            cbn.predict_proba(codes, o)
+
+    t_pgmpy = _median(pgmpy_path, max(1, args.repeats // 2))
+    t_fast = _median(fast_path, args.repeats)
+    out = {
+        "train_predict_seconds": round(t_total, 3),
+        "train_seconds": round(t_fit, 3),
+        "predict_all_seconds": round(t_predict, 3),
+        "samples": len(bundle.sample_ids),
+        "cbn_fit_predict_fast_seconds": round(t_fast, 4),
+        "cbn_fit_predict_pgmpy_seconds": round(t_pgmpy, 3),
+        "cbn_speedup_vs_pgmpy": round(t_pgmpy / t_fast, 1),
+        "machine": {"nproc": os.cpu_count(), "cpu": _cpu(), "python": platform.python_version(),
+                    "load_avg_1min_before": round(load_before, 2),
+                    "load_avg_1min_after": round(os.getloadavg()[0], 2)},
+    }
+    print(json.dumps(out, indent=1))
+    return 0
+
+
+def _cpu() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
