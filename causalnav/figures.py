@@ -966,7 +966,7 @@ def cluster_figure(discretizer, variable: str, *, highlight: Iterable[int] = (),
         line_color = COLORS["highlight"] if i in highlight else color
         fig.add_trace(go.Scatter(
             x=np.concatenate([times, times[::-1]]), y=np.concatenate([hi, lo[::-1]]),
-            fill="toself", fillcolor=_rgba(line_color, 0.18), line=dict(width=0),
+            mode="lines", fill="toself", fillcolor=_rgba(line_color, 0.18), line=dict(width=0),
             hoverinfo="skip", showlegend=False, name=f"cluster {i} 10-90 %"), row=r + 1, col=c + 1)
         fig.add_trace(go.Scatter(
             x=times, y=unit.to_display(centroids[i]), mode="lines+markers",
