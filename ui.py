@@ -19,6 +19,7 @@ from typing import Any, Callable
 import streamlit as st
 
 from causalnav import CausalNavError, load_bundle, load_model
+from causalnav.export import MIME_TYPES as MIME
 
 ROOT = Path(__file__).resolve().parent
 # The bundle and model the dashboard opens on; CAUSALNAV_BUNDLE / CAUSALNAV_MODEL override them
@@ -37,19 +38,6 @@ SEARCH_STATE = {
     "m": (5, int, lambda v: 0 <= v <= 50),
 }
 
-MIME = {
-    "png": "image/png",
-    "svg": "image/svg+xml",
-    "pdf": "application/pdf",
-    "html": "text/html",
-    "gif": "image/gif",
-    "mp4": "video/mp4",
-    "json": "application/json",
-    "csv": "text/csv",
-    "zip": "application/zip",
-    "bif": "text/plain",
-    "xmlbif": "application/xml",
-}
 
 
 # --- what is loaded -------------------------------------------------------------------------

@@ -17,7 +17,6 @@ import argparse
 import json
 import os
 import platform
-import statistics
 import sys
 import time
 import warnings
@@ -28,14 +27,7 @@ sys.path.insert(0, str(ROOT))
 
 BUNDLE = ROOT / "assets" / "robot_following_sim"
 
-
-def _median(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+from run import _median_time as _median  # noqa: E402  (benchmarks/run.py, same folder)
 
 
 def main(argv=None) -> int:

@@ -75,6 +75,9 @@ MIME_TYPES = {
     "zip": "application/zip",
     "json": "application/json",
     "csv": "text/csv",
+    "bif": "text/plain",
+    "xmlbif": "application/xml",
+    "dot": "text/vnd.graphviz",
 }
 
 _DEFAULT_FPS = 10.0
