@@ -305,6 +305,17 @@ def _as_codes(codes: pd.DataFrame, variables: Sequence[str], cardinality: Mappin
     if missing:
         raise error(f"{what}: missing column(s) {missing}; expected codes for "
                     f"{', '.join(variables)}.")
+    # Fast path for the hot loops of cross-validation: one float copy of the whole frame
+    # (selecting columns first costs ~10x more in pandas), checked at once. Anything
+    # irregular falls through to the per-column checks, which name the bad value.
+    if all(dt.kind in "iufb" for dt in codes.dtypes):
+        columns = list(codes.columns)
+        values = codes.to_numpy(dtype=float, na_value=np.nan)[
+            :, [columns.index(v) for v in variables]]
+        cards = np.array([cardinality[v] for v in variables], dtype=float)
+        if not (~np.isfinite(values) | (values != np.round(values)) | (values < 0)
+                | (values >= cards)).any():
+            return values.astype(np.int64)
     out = np.empty((len(codes), len(variables)), dtype=np.int64)
     for j, v in enumerate(variables):
         column = codes[v]
@@ -446,8 +457,10 @@ class CBN:
                               f"{', '.join(nodes)}.")
         rated = np.ones(len(codes), dtype=bool)
         for o in structure.outcomes:
-            values = pd.to_numeric(codes[o], errors="coerce").to_numpy(dtype=float,
-                                                                        na_value=np.nan)
+            column = codes[o]
+            if column.dtype.kind not in "iufb":  # text and the like: coerce, invalid -> NaN
+                column = pd.to_numeric(column, errors="coerce")
+            values = column.to_numpy(dtype=float, na_value=np.nan)
             rated &= np.isfinite(values) & (values >= 0)
         if not rated.any():
             raise ConfigError(
@@ -472,7 +485,10 @@ class CBN:
         self.train_configurations_ = configurations.astype(np.int64)
         self.train_counts_ = counts.astype(np.int64)
         self.n_train_ = int(len(X))
-        self.supports_ = {o: self.support_table(structure.parents(o))
+        # an outcome's support = its family counts summed over the outcome's own states
+        self.supports_ = {o: _family_counts(X, [structure.nodes.index(v)
+                                                for v in structure.parents(o)],
+                                            [card[v] for v in structure.parents(o)])
                           for o in structure.outcomes}
         return self
 
