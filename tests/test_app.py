@@ -246,6 +246,49 @@ def test_bad_upload_lists_problems_and_keeps_the_active_data(app_data):
     assert "tiny.zip" in at.sidebar.caption[0].value
 
 
+def _model_label(at: AppTest) -> str:
+    return at.sidebar.caption[0].value.split("**Model:**")[1].strip()
+
+
+def test_train_from_the_data_page_and_refuse_an_impossible_setting(app_data):
+    at = open_page("data")
+    before = _model_label(at)
+    # a cyclic structure is refused with the reason; the previous model stays
+    from causalnav.cbn import DEFAULT_STRUCTURE_TEXT
+
+    at.text_area[0].set_value(DEFAULT_STRUCTURE_TEXT + "\ncompetence -> initial_robot_rotation\n")
+    [train] = [b for b in at.button if b.label == "Train"]
+    train.click().run()
+    assert not at.exception
+    assert any("cycle" in e.value for e in at.error), [e.value for e in at.error]
+    assert _model_label(at) == before
+    # fewer position clusters train a new model, which becomes the active one
+    at = open_page("data")
+    at.number_input(key="bins_robot_pos_change").set_value(6)
+    [train] = [b for b in at.button if b.label == "Train"]
+    train.click().run()
+    assert not at.exception and not at.error
+    assert "trained on" in _model_label(at)
+    at.switch_page(page_file("clusters")).run()
+    assert not at.exception
+    assert at.get("plotly_chart")  # the clusters page draws the new model's 6 clusters
+
+
+def test_a_hand_edited_model_upload_is_refused_and_the_model_kept(app_data):
+    text = (ROOT / "assets" / "robot_following_sim.model.json").read_text()
+    edited = text.replace('"n_steps": 8', '"n_steps": 9', 1)
+    assert edited != text
+    at = open_page("data")
+    before = _model_label(at)
+    at.file_uploader(key="model_upload").set_value(
+        ("edited.json", edited.encode(), "application/json"))
+    at.run()
+    assert not at.exception
+    [err] = at.error
+    assert "content-hash" in err.value and "stays active" in err.value
+    assert _model_label(at) == before
+
+
 # --- ui.bind / ui.commit --------------------------------------------------------------------
 
 def _bind_script(root: str, parse_int: bool) -> None:
