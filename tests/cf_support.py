@@ -77,13 +77,10 @@ def geometry_bundle(samples: dict, maps=None):
 
 
 def default_assets():
-    """(bundle, model) from ``assets/`` if the default bundle and model are there, else None."""
+    """(bundle, model): the default bundle and model shipped in ``assets/``."""
     assets = ROOT / "assets"
-    bundles = [p for p in sorted(assets.glob("*")) if (p / "dataset.yaml").exists()]
-    models = sorted(assets.glob("*.json"))
-    if not bundles or not models:
-        return None
-    return _load_default(str(bundles[0]), str(models[0]))
+    return _load_default(str(assets / "robot_following_sim"),
+                         str(assets / "robot_following_sim.model.json"))
 
 
 @functools.lru_cache(maxsize=None)

@@ -370,20 +370,13 @@ def _round_trip_report(model, bundle, sample_ids):
     return (1 - len(failures) / n if n else float("nan")), n, failures
 
 
-def test_round_trip_of_low_held_out_samples(world, record_property):
-    """Every held-out sample predicted low and solved at ε = 0.9, m = 5 (default bundle in
-    assets/ when it is there, else the small simulated one, all of its samples): the rate is
-    reported; every failure must come from a clip and say so."""
-    assets = default_assets()
-    if assets is not None:
-        bundle, model = assets
-        pred = model.predict(bundle).set_index("sample_id")
-        ids = [s for s in model.test_ids_ if pred.loc[s, "p_competence"] < 0.5]
-        where = "default bundle, held-out samples predicted low"
-    else:
-        bundle, model = world
-        ids = bundle.sample_ids  # the small bundle has too few held-out solutions alone
-        where = "small simulated bundle, all samples"
+def test_round_trip_of_low_held_out_samples(record_property):
+    """Every held-out sample of the default bundle predicted low and solved at ε = 0.9,
+    m = 5: the rate is reported; every failure must come from a clip and say so."""
+    bundle, model = default_assets()
+    pred = model.predict(bundle).set_index("sample_id")
+    ids = [s for s in model.test_ids_ if pred.loc[s, "p_competence"] < 0.5]
+    where = "default bundle, held-out samples predicted low"
     rate, n, failures = _round_trip_report(model, bundle, ids)
     record_property("round_trip_rate", rate)
     print(f"\nround trip ({where}): {n - len(failures)}/{n} = {rate:.1%}")
