@@ -472,7 +472,7 @@ class CBN:
         return structure, estimator, ess, card, X
 
     def _store(self, structure: Structure, card: dict, X: np.ndarray,
-               cpds: dict[str, np.ndarray]) -> "CBN":
+               cpds: dict[str, np.ndarray], family_counts: Mapping | None = None) -> "CBN":
         dims = [card[v] for v in structure.nodes]
         if math.prod(dims) < 2**62:  # one flat index per row: far faster than unique(axis=0)
             flat, counts = np.unique(np.ravel_multi_index(X.T, dims), return_counts=True)
@@ -486,10 +486,12 @@ class CBN:
         self.train_counts_ = counts.astype(np.int64)
         self.n_train_ = int(len(X))
         # an outcome's support = its family counts summed over the outcome's own states
-        self.supports_ = {o: _family_counts(X, [structure.nodes.index(v)
-                                                for v in structure.parents(o)],
-                                            [card[v] for v in structure.parents(o)])
-                          for o in structure.outcomes}
+        if family_counts is None:
+            family_counts = {o: _family_counts(X, [structure.nodes.index(v) for v in
+                                                   (o, *structure.parents(o))],
+                                               [card[v] for v in (o, *structure.parents(o))])
+                             for o in structure.outcomes}
+        self.supports_ = {o: family_counts[o].sum(axis=0) for o in structure.outcomes}
         return self
 
     def fit(self, codes: pd.DataFrame, cardinality: Mapping[str, int]) -> "CBN":
@@ -504,12 +506,12 @@ class CBN:
         """
         structure, estimator, ess, card, X = self._prepare(codes, cardinality)
         col = {v: j for j, v in enumerate(structure.nodes)}
-        cpds = {}
+        cpds, counts = {}, {}
         for v in structure.nodes:
             family = (v, *structure.parents(v))
-            counts = _family_counts(X, [col[f] for f in family], [card[f] for f in family])
-            cpds[v] = _estimate(counts, estimator, ess)
-        return self._store(structure, card, X, cpds)
+            counts[v] = _family_counts(X, [col[f] for f in family], [card[f] for f in family])
+            cpds[v] = _estimate(counts[v], estimator, ess)
+        return self._store(structure, card, X, cpds, counts)
 
     def fit_pgmpy(self, codes: pd.DataFrame, cardinality: Mapping[str, int]) -> "CBN":
         """Like :meth:`fit`, but the CPDs come from pgmpy's own estimators (reference path).
