@@ -125,6 +125,16 @@ def search_table(sample_ids: tuple, target: str, epsilon: float, min_support: in
                          int(min_support), a.bundle, a.model)
 
 
+def first_solvable(target: str, epsilon: float, min_support: int) -> str | None:
+    """The first held-out sample predicted low (for ``target``) that the search solves."""
+    preds = current_predictions()
+    outcomes = ("competence", "intention") if target == "both" else (target,)
+    low = (preds[[f"{o}_pred" for o in outcomes]] == 0).any(axis=1) & (preds["split"] == "test")
+    table = search_table(tuple(preds.loc[low, "sample_id"]), target, epsilon, min_support)
+    solved = table.loc[table["status"] == "solved", "sample_id"]
+    return None if solved.empty else str(solved.iloc[0])
+
+
 def explanation(sample_id: str, target: str, epsilon: float, min_support: int):
     """The (cached) search and explanation of one sample with the active bundle and model."""
     a = active()

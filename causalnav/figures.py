@@ -798,10 +798,10 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
     if layout == "side_by_side":
         panels = [("original", orig, cf.original_collisions, None),
                   ("counterfactual", new, cf.collisions, None)]
-        titles = ["Original", f"Counterfactual ({change})"]
+        titles = ["Original", f"Counterfactual<br><sup>{change}</sup>"]
     else:
         panels = [("overlay", new, cf.collisions, orig)]
-        titles = [f"Original (faded) and counterfactual ({change})"]
+        titles = [f"Original (faded) and counterfactual<br><sup>{change}</sup>"]
     n_panels = len(panels)
     from plotly.subplots import make_subplots
 

@@ -12,12 +12,14 @@ st.title("Counterfactual behaviour")
 a = ui.active()
 preds = ui.current_predictions()
 ids = preds["sample_id"].tolist()
-sample = ui.get("sample")
-if sample not in set(ids):
-    sample = None
+known = set(ids)
+for name, spec in ui.SEARCH_STATE.items():  # set on Explain; a shared link carries them
+    ui.bind(name, *spec)
+target, epsilon, m = ui.get("target"), ui.get("eps"), ui.get("m")
 c1, c2, c3, c4 = st.columns([1.4, 1, 1, 1])
-sample = c1.selectbox("Sample", ids, key=ui.bind("sample", sample or ids[0],
-                                                 valid=lambda v: v in set(ids)),
+# Opened directly: start on a held-out sample the search improves at these settings.
+first = ui.first_solvable(target, epsilon, m) or ids[0]
+sample = c1.selectbox("Sample", ids, key=ui.bind("sample", first, valid=lambda v: v in known),
                       on_change=ui.commit, args=("sample",))
 view = c2.segmented_control("View", figures.TOPDOWN_VIEWS,
                             format_func={"world": "world", "robot": "robot-centred"}.get,
@@ -35,9 +37,6 @@ follower = c4.segmented_control("Follower", modes,
                                      "re-simulate it for the new robot motion (simulated data only)",
                                 key=ui.bind("follower", "replay", valid=lambda v: v in modes),
                                 on_change=ui.commit, args=("follower",)) or "replay"
-for name, spec in ui.SEARCH_STATE.items():  # set on Explain; a shared link carries them
-    ui.bind(name, *spec)
-target, epsilon, m = ui.get("target"), ui.get("eps"), ui.get("m")
 ui.commit("sample", "view", "layout", "follower", *ui.SEARCH_STATE)
 st.caption(f"Search settings from the Explain page: target **{target}**, ε = {epsilon:g}, "
            f"m = {m}.")
