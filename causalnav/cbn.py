@@ -34,6 +34,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
+from ._params import ParamsMixin
 from .exceptions import CausalNavError, ConfigError, ModelError, NotFittedError
 from ._random import check_random_state, derive_seed
 from .discretize import Discretizer
@@ -362,7 +363,7 @@ def _estimate(counts: np.ndarray, estimator: str, ess: float) -> np.ndarray:
     return counts / counts.sum(axis=0, keepdims=True)
 
 
-class CBN:
+class CBN(ParamsMixin):
     """A discrete CBN fitted on integer interval codes (paper §III, SPEC §6).
 
     Parameters
@@ -392,24 +393,13 @@ class CBN:
         Rated rows the parameters were estimated from.
     """
 
+    _param_names = ("structure", "estimator", "equivalent_sample_size")
+
     def __init__(self, structure: Structure | str | Iterable = DEFAULT_STRUCTURE,
                  estimator: str = "mle", equivalent_sample_size: float = 10.0):
         self.structure = structure
         self.estimator = estimator
         self.equivalent_sample_size = equivalent_sample_size
-
-    # scikit-learn's parameter protocol (sklearn.base is not imported: it costs ~1 s)
-    def get_params(self, deep: bool = True) -> dict:
-        return {"structure": self.structure, "estimator": self.estimator,
-                "equivalent_sample_size": self.equivalent_sample_size}
-
-    def set_params(self, **params) -> "CBN":
-        for key, value in params.items():
-            if key not in self.get_params():
-                raise ConfigError(f"CBN has no parameter {key!r}; expected one of "
-                                  f"{', '.join(self.get_params())}.")
-            setattr(self, key, value)
-        return self
 
     def __repr__(self) -> str:
         est = self.estimator if self.estimator != "mle" else None
@@ -800,7 +790,7 @@ def _stratified_holdout(participants: np.ndarray, eligible: np.ndarray, n_test: 
     return np.sort(np.concatenate(chosen)).astype(np.int64)
 
 
-class CausalModel:
+class CausalModel(ParamsMixin):
     """The fitted bundle-level model: Tbl. 1 features -> Alg. 1 intervals -> CBN.
 
     ``fit(bundle)`` computes the features of every sample, holds out ``test_size`` rated
@@ -837,6 +827,9 @@ class CausalModel:
         Name and sample counts of the training bundle (provenance).
     """
 
+    _param_names = ("bins", "structure", "estimator", "equivalent_sample_size", "n_steps",
+                    "test_size", "random_state")
+
     def __init__(self, bins: Mapping[str, int] | None = None,
                  structure: Structure | str | Iterable = DEFAULT_STRUCTURE,
                  estimator: str = "mle", equivalent_sample_size: float = 10.0,
@@ -848,19 +841,6 @@ class CausalModel:
         self.n_steps = n_steps
         self.test_size = test_size
         self.random_state = random_state
-
-    def get_params(self, deep: bool = True) -> dict:
-        return {k: getattr(self, k) for k in ("bins", "structure", "estimator",
-                                              "equivalent_sample_size", "n_steps",
-                                              "test_size", "random_state")}
-
-    def set_params(self, **params) -> "CausalModel":
-        for key, value in params.items():
-            if key not in self.get_params():
-                raise ConfigError(f"CausalModel has no parameter {key!r}; expected one of "
-                                  f"{', '.join(self.get_params())}.")
-            setattr(self, key, value)
-        return self
 
     def __repr__(self) -> str:
         shown = {k: v for k, v in self.get_params().items()

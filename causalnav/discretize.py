@@ -24,6 +24,7 @@ from typing import Any, Mapping
 import numpy as np
 import pandas as pd
 
+from ._params import ParamsMixin
 from ._random import check_random_state, derive_seed
 from .exceptions import ConfigError, ModelError, NotFittedError
 from .features import CONTINUOUS_VARIABLES, OUTCOMES, SERIES_VARIABLES, UNITS, VARIABLES, Features
@@ -82,7 +83,7 @@ class ClusterSpread:
                    np.asarray(d["p10"], float), np.asarray(d["p90"], float))
 
 
-class Discretizer:
+class Discretizer(ParamsMixin):
     """Paper Alg. 1: fit intervals for every Tbl. 1 variable, map samples to interval indices.
 
     Follows scikit-learn's estimator contract (``get_params``/``set_params`` so
@@ -124,23 +125,14 @@ class Discretizer:
     n_train_ : int
     """
 
+    _param_names = ("bins", "random_state", "n_init")
+
     def __init__(self, bins: Mapping[str, int] | None = None, random_state=0, n_init: int = 10):
         self.bins = bins
         self.random_state = random_state
         self.n_init = n_init
 
-    # -- scikit-learn plumbing ------------------------------------------------------------
-
-    def get_params(self, deep: bool = True) -> dict:
-        return {"bins": self.bins, "random_state": self.random_state, "n_init": self.n_init}
-
-    def set_params(self, **params) -> "Discretizer":
-        for k, v in params.items():
-            if k not in self.get_params():
-                raise ConfigError(f"Discretizer has no parameter {k!r}; expected one of "
-                                  "bins, random_state, n_init")
-            setattr(self, k, v)
-        return self
+    # -- scikit-learn plumbing (get_params / set_params come from ParamsMixin) ----------
 
     def __repr__(self) -> str:
         return f"Discretizer(bins={self.bins!r}, random_state={self.random_state!r}, n_init={self.n_init!r})"
