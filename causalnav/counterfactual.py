@@ -47,6 +47,7 @@ from typing import Any, Callable, Hashable, Iterable, Iterator, Mapping, Sequenc
 import numpy as np
 
 from .exceptions import ConfigError
+from .features import OUTCOMES
 
 __all__ = [
     "NEIGHBOUR_ORDER",
@@ -66,8 +67,8 @@ __all__ = [
 
 #: Variables whose neighbours are generated first, in this order (SPEC section 7.2).
 NEIGHBOUR_ORDER = ("robot_pos_change", "robot_rotation_change", "total_robot_rotation")
-#: The targets ``"both"`` stands for.
-TARGETS = ("competence", "intention")
+#: The targets ``"both"`` stands for (the rated outcomes).
+TARGETS = OUTCOMES
 #: Verdicts of a neighbour event, in the order Alg. 2 decides them.
 VERDICTS = ("already_seen", "support_le_m", "accepted", "below_epsilon")
 
