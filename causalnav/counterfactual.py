@@ -1,4 +1,4 @@
-"""Counterfactual search (paper Alg. 2, SPEC section 7) with a full trace.
+"""Counterfactual search (paper Alg. 2; docs/method.md "Counterfactual search") with a full trace.
 
 Given a sample's current state -- one interval index per parent of the target -- find the
 smallest change to the robot's behaviour that the CBN expects to be perceived as competent
@@ -65,7 +65,7 @@ __all__ = [
     "search",
 ]
 
-#: Variables whose neighbours are generated first, in this order (SPEC section 7.2).
+#: Variables whose neighbours are generated first, in this order (paper Alg. 2).
 NEIGHBOUR_ORDER = ("robot_pos_change", "robot_rotation_change", "total_robot_rotation")
 #: The targets ``"both"`` stands for (the rated outcomes).
 TARGETS = OUTCOMES
@@ -330,6 +330,10 @@ class PathStep:
         The state after the step, in ``variables`` order.
     probabilities : mapping of str to float
         P(target = 1 | state after the step) per target.
+    realised : tuple of int or None
+        Realisable mode: the state the behaviour after the step really lands in (over
+        :attr:`SearchResult.state_variables`); ``probability``, ``support`` and
+        ``probabilities`` are that state's. None in paper mode (``state`` is the state).
     """
 
     variable: str
@@ -339,6 +343,7 @@ class PathStep:
     support: int
     state: tuple[int, ...]
     probabilities: Mapping[str, float]
+    realised: tuple[int, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -352,6 +357,11 @@ class TraceEvent:
     ``delta`` (±1); ``verdict`` is one of :data:`VERDICTS`; ``support`` is its training count;
     ``probability`` is its criterion value, or None when it was not evaluated
     (``"already_seen"``, ``"support_le_m"``).
+
+    Realisable mode (:func:`causalnav.realisable.search_realisable`): ``state`` is a behaviour
+    (position, rotation cluster), ``realised`` the state its synthesized trajectory lands in,
+    and ``probability`` / ``support`` are the realised state's (evaluated for every verdict
+    but ``"already_seen"``); a ``"support_le_m"`` behaviour is still expanded.
     """
 
     kind: str
@@ -364,6 +374,7 @@ class TraceEvent:
     support: int | None = None
     verdict: str | None = None
     frontier_size: int | None = None
+    realised: tuple[int, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -423,6 +434,12 @@ class NoSolutionCertificate:
     best_candidates : tuple of Candidate
         The best failing states the search reached (both verdicts), highest probability
         first, ties in state order; at most five.
+    paper_solution : dict of str to int or None
+        Realisable mode: the paper-mode (Alg. 2) solution over the target's parents, when
+        there is one.
+    needs_better_start : bool
+        Realisable mode: the paper-mode solution changes ``initial_robot_rotation`` -- it
+        would need a better-aligned start, which no behaviour from this start can give.
     """
 
     tiers: tuple[TierSummary, ...]
@@ -431,6 +448,8 @@ class NoSolutionCertificate:
     n_above_epsilon: int
     n_above_epsilon_supported: int
     best_candidates: tuple[Candidate, ...]
+    paper_solution: dict | None = None
+    needs_better_start: bool = False
 
 
 @dataclass(frozen=True)
@@ -501,6 +520,26 @@ class SearchResult:
         Only for ``"no_solution"``.
     immutable, last_resort : tuple of str
         The configuration the search ran with.
+    mode : {"paper", "realisable"}
+        ``"paper"``: Alg. 2 over the target's parents (states are parent states).
+        ``"realisable"``: the search over the behaviours the robot controls
+        (:func:`causalnav.realisable.search_realisable`); ``variables`` are the position and
+        rotation clusters and every state is a behaviour, judged by the state it realises.
+    state_variables : tuple of str
+        The target's parents, the variables of ``realised_state`` and ``sample_state``
+        (equal to ``variables`` in paper mode).
+    sample_state : dict of str to int or None
+        Realisable mode: the sample's own parent state (``start_probability`` and
+        ``start_support`` are its values; ``start`` is the sample's own behaviour).
+    realised_state : dict of str to int or None
+        The state the solution's synthesized trajectory really lands in. Realisable mode:
+        always set when solved (and accepted on it). Paper mode: set by
+        :func:`causalnav.explain.explain_sample`, which synthesizes the paper solution;
+        None from the table-only :func:`search`.
+    realised_probability : float or None
+        Criterion value of ``realised_state``; ``realised_probabilities`` per target.
+    realised_support : int or None
+        Training count of ``realised_state``.
     """
 
     target: str
@@ -523,6 +562,13 @@ class SearchResult:
     certificate: NoSolutionCertificate | None
     immutable: tuple[str, ...] = ()
     last_resort: tuple[str, ...] = ()
+    mode: str = "paper"
+    state_variables: tuple[str, ...] = ()
+    sample_state: dict | None = None
+    realised_state: dict | None = None
+    realised_probability: float | None = None
+    realised_probabilities: dict | None = None
+    realised_support: int | None = None
 
     @property
     def start_state(self) -> tuple[int, ...]:
@@ -562,6 +608,8 @@ class SearchResult:
                 frontier.append(event.state)
             elif event.verdict == "support_le_m":
                 low.add(event.state)
+                if self.mode == "realisable":  # low-support behaviours are still expanded
+                    frontier.append(event.state)
             elif event.verdict == "accepted":
                 solution = event.state
         return ReplayState(step=int(step), tier=tier, current=current, frontier=tuple(frontier),
@@ -569,10 +617,11 @@ class SearchResult:
                            solution=solution, event=event)
 
     def to_dict(self, sample_id: str | None = None) -> dict:
-        """The SPEC section 11 ``explain --json`` object (JSON-safe Python types).
+        """The ``explain --json`` object (JSON-safe Python types; docs/counterfactuals.md).
 
         Keys: ``sample_id, target, epsilon, min_support, status, start, start_probability,
-        solution, solution_probability, tier, path, expanded, trace, certificate``. A
+        solution, solution_probability, tier, path, expanded, trace, certificate, mode,
+        sample_state, realised_state, realised_probability, realised_support``. A
         probability is a number for one target and ``{target: p, ..., "min": p}`` for several;
         trace events carry the criterion number. States are ``{variable: index}`` objects.
         """
@@ -587,6 +636,11 @@ class SearchResult:
             if items is None:
                 items = memo[state] = tuple(zip(names, map(int, state)))
             return dict(items)
+
+        svars = self.state_variables or names
+
+        def rs(state):
+            return None if state is None else dict(zip(svars, map(int, state)))
 
         def prob(value, per_target):
             if value is None:
@@ -608,6 +662,8 @@ class SearchResult:
                               "parent": st(e.parent), "variable": e.variable, "delta": e.delta,
                               "probability": e.probability, "support": e.support,
                               "verdict": e.verdict})
+            if e.realised is not None:
+                trace[-1]["realised"] = rs(e.realised)
         cert = None
         if self.certificate is not None:
             c = self.certificate
@@ -622,6 +678,8 @@ class SearchResult:
                 "best_candidates": [{"state": st(k.state), "probability": float(k.probability),
                                      "support": int(k.support), "verdict": k.verdict}
                                     for k in c.best_candidates],
+                "paper_solution": None if c.paper_solution is None else dict(c.paper_solution),
+                "needs_better_start": bool(c.needs_better_start),
             }
         return {
             "sample_id": sample_id,
@@ -640,6 +698,14 @@ class SearchResult:
             "expanded": self.expanded,
             "trace": trace,
             "certificate": cert,
+            "mode": self.mode,
+            "sample_state": None if self.sample_state is None else dict(self.sample_state),
+            "realised_state": (None if self.realised_state is None
+                               else dict(self.realised_state)),
+            "realised_probability": prob(self.realised_probability,
+                                         self.realised_probabilities),
+            "realised_support": (None if self.realised_support is None
+                                 else int(self.realised_support)),
         }
 
 
@@ -648,7 +714,7 @@ class SearchResult:
 # --------------------------------------------------------------------------------------------
 
 def _trace_event(kind, tier, state, parent, variable, delta, probability, support, verdict,
-                 frontier_size) -> TraceEvent:
+                 frontier_size, realised=None) -> TraceEvent:
     """``TraceEvent(...)`` with every field given, at under half the cost.
 
     The generated frozen ``__init__`` sets each field through ``object.__setattr__``
@@ -658,7 +724,7 @@ def _trace_event(kind, tier, state, parent, variable, delta, probability, suppor
     object.__setattr__(obj, "__dict__", {
         "kind": kind, "tier": tier, "state": state, "parent": parent, "variable": variable,
         "delta": delta, "probability": probability, "support": support, "verdict": verdict,
-        "frontier_size": frontier_size})
+        "frontier_size": frontier_size, "realised": realised})
     return obj
 
 
@@ -719,6 +785,7 @@ def search(space: SearchSpace, start: Mapping[str, int] | Sequence[int], *, targ
         variables=names, start=dict(zip(names, start_state)),
         start_probability=crit[start_i], start_probabilities=per_target(start_i),
         start_support=sup[start_i], immutable=immutable, last_resort=last_resort,
+        mode="paper", state_variables=names,
     )
     if crit[start_i] > epsilon:
         return SearchResult(status="already_high", solution=None, solution_probability=None,

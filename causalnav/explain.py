@@ -19,14 +19,15 @@ from __future__ import annotations
 import difflib
 import math
 import numbers
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Iterable, Mapping
 
-from .behavior import frames_features, search_space
-from .counterfactual import SearchResult, search
+from .behavior import behaviour_space, check_rotation, frames_features, search_space
+from .counterfactual import SearchResult, SearchSpace, search
 from .exceptions import ConfigError
 from .features import OUTCOMES
+from .realisable import MODES, BehaviourSpace, search_realisable
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -34,7 +35,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from .bundle import Bundle
 
 __all__ = ["EXPLAIN_TARGETS", "Explanation", "explain_sample", "search_overview",
-           "describe_change", "describe_step"]
+           "describe_change", "describe_step", "figure_space", "with_realised"]
 
 #: Targets ``explain_sample`` accepts.
 EXPLAIN_TARGETS = ("competence", "intention", "both")
@@ -74,6 +75,13 @@ class Explanation:
         The explanation, one sentence per entry (see :attr:`text`).
     step_words : tuple of str
         One line per path step.
+    mode : {"realisable", "paper"}
+        The mode of ``result``.
+    by_mode : mapping of str to SearchResult
+        Both modes' results for the same sample and settings (``by_mode[mode] is result``);
+        the paper-mode one carries the realised state of its synthesized solution.
+    behaviours : BehaviourSpace
+        The sample's behaviours and the states they realise.
     """
 
     sample_id: str
@@ -86,6 +94,9 @@ class Explanation:
     observed: Mapping[str, float]
     words: tuple[str, ...]
     step_words: tuple[str, ...]
+    mode: str = "realisable"
+    by_mode: Mapping[str, SearchResult] = field(default_factory=dict)
+    behaviours: BehaviourSpace | None = None
 
     @property
     def status(self) -> str:
@@ -101,7 +112,7 @@ class Explanation:
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
-        """The ``explain --json`` object of ``SPEC.md`` §11 (exactly its keys)."""
+        """The ``explain --json`` object (keys in docs/counterfactuals.md)."""
         return self.result.to_dict(sample_id=self.sample_id)
 
 
@@ -215,15 +226,20 @@ def _p(result: SearchResult, value: float, per_target: Mapping[str, float] | Non
     return f"{inner} (min {f(value)})"
 
 
-def _state_words(result: SearchResult, state) -> str:
-    return ", ".join(f"{_SHORT.get(v, v)} {i}" for v, i in zip(result.variables, state))
+def _state_words(variables, state) -> str:
+    return ", ".join(f"{_SHORT.get(v, v)} {i}" for v, i in zip(variables, state))
 
 
 def describe_step(model, result: SearchResult, k: int) -> str:
-    """Path step ``k`` (0-based) in one line: the change, its meaning, P and support."""
+    """Path step ``k`` (0-based) in one line: the change, its meaning, P and support.
+
+    In realisable mode P and support are those of the state the behaviour realises.
+    """
     step = result.path[k]
     meaning = model.discretizer_.describe_interval(step.variable, step.to)
-    return (f"{k + 1}. {step.variable} {step.from_} → {step.to} ({meaning}): "
+    where = ("" if step.realised is None else
+             f" → realises {_state_words(result.state_variables, step.realised)}")
+    return (f"{k + 1}. {step.variable} {step.from_} → {step.to} ({meaning}){where}: "
             f"{_p(result, step.probability, step.probabilities)}, support {step.support}")
 
 
@@ -240,7 +256,10 @@ def _words(model, result: SearchResult, sample_id: str, prediction: Mapping[str,
     where = {"test": "held-out", "train": "training"}.get(split, "not used in training")
     words = [f"Sample {sample_id} ({where} sample): the model predicts {pred} from all "
              "observed variables, including the follower's motion."]
-    words.append(f"From the robot's behaviour alone ({_state_words(result, result.start_state)}"
+    own = (result.start_state if result.sample_state is None
+           else tuple(result.sample_state[v] for v in result.state_variables))
+    words.append(f"From the robot's behaviour alone "
+                 f"({_state_words(result.state_variables or result.variables, own)}"
                  f"; support {result.start_support}): "
                  f"{_p(result, result.start_probability, result.start_probabilities)}.")
     if result.status == "already_high":
@@ -256,16 +275,58 @@ def _words(model, result: SearchResult, sample_id: str, prediction: Mapping[str,
             words.append("- " + describe_change(model, v, result.start[v], sol[v],
                                                 theta0=theta0))
         n = len(result.path)
-        words.append(
-            f"The model then expects "
-            f"{_p(result, result.solution_probability, result.solution_probabilities)} "
-            f"(support {result.path[-1].support}); found in tier {result.tier} after "
-            f"{n} single-interval step{'s' if n != 1 else ''}, {result.expanded} states "
-            "expanded.")
+        found = (f"found after {n} single-interval step{'s' if n != 1 else ''}, "
+                 f"{result.expanded} {'behaviours' if result.mode == 'realisable' else 'states'}"
+                 " expanded")
+        if result.mode == "realisable":
+            words.append(
+                f"The trajectory that does this from the sample's own start lands in "
+                f"{_state_words(result.state_variables, _values(result.realised_state, result))}"
+                f", where the model expects "
+                f"{_p(result, result.realised_probability, result.realised_probabilities)} "
+                f"(support {result.realised_support}); {found}.")
+        else:
+            words.append(
+                f"The model then expects "
+                f"{_p(result, result.solution_probability, result.solution_probabilities)} "
+                f"(support {result.path[-1].support}); found in tier {result.tier} after "
+                f"{n} single-interval step{'s' if n != 1 else ''}, {result.expanded} states "
+                "expanded.")
+            if result.realised_state is not None and \
+                    result.realised_state != result.solution:
+                words.append(
+                    "The paper's search sets every parent as if the robot could; the "
+                    "trajectory that follows its clusters from this start lands in "
+                    f"{_state_words(result.state_variables, _values(result.realised_state, result))}"
+                    f" instead: "
+                    f"{_p(result, result.realised_probability, result.realised_probabilities)}"
+                    f", support {result.realised_support}.")
         return tuple(words)
     # no solution
     c = result.certificate
-    if c.binding == "epsilon":
+    if result.mode == "realisable":
+        n_b = c.n_states
+        if c.binding == "epsilon":
+            words.append(f"No behaviour reaches P > ε = {eps:g}: none of the {n_b} behaviours "
+                         "the robot controls (position x rotation clusters), synthesized from "
+                         "this sample's start, lands in a state above ε. Only a lower ε can "
+                         "give a solution.")
+        else:
+            words.append(f"No supported behaviour reaches P > ε = {eps:g}: {c.n_above_epsilon}"
+                         f" of the {n_b} behaviours the robot controls land in a state above ε,"
+                         f" but each such state has support ≤ m = {m} (seen ≤ {m} times in "
+                         "training). A lower m (or more data) can give a solution.")
+        if c.needs_better_start:
+            p = c.paper_solution
+            words.append("The paper's search finds a solution only by changing the initial "
+                         f"misalignment (initial rotation {result.sample_state.get(_INIT)} → "
+                         f"{p.get(_INIT)}): it would need a better-aligned start, which no "
+                         "behaviour from this start can give.")
+        elif c.paper_solution is not None:
+            words.append("The paper's search finds a state above ε, but no trajectory from "
+                         "this start lands in it (the summed misalignment follows from the "
+                         "start and the rotation).")
+    elif c.binding == "epsilon":
         words.append(f"No behaviour reaches P > ε = {eps:g}: none of the {c.n_states} states "
                      "the search may vary has a probability above ε, whatever its support. "
                      "Only a lower ε can give a solution.")
@@ -275,10 +336,12 @@ def _words(model, result: SearchResult, sample_id: str, prediction: Mapping[str,
                      f"support ≤ m = {m} (seen ≤ {m} times in training) or is reachable only "
                      f"through such states ({c.n_above_epsilon_supported} of them have "
                      "support > m). A lower m (or more data) can give a solution.")
-    for s in c.tiers:
-        words.append(f"Tier {s.tier} (varying {', '.join(_SHORT.get(v, v) for v in s.mutable)})"
-                     f": {s.expanded} states expanded, {s.reachable} supported states "
-                     f"reached, {s.low_support} rejected for support ≤ {m}.")
+    if result.mode != "realisable":
+        for s in c.tiers:
+            words.append(f"Tier {s.tier} (varying "
+                         f"{', '.join(_SHORT.get(v, v) for v in s.mutable)}): {s.expanded} "
+                         f"states expanded, {s.reachable} supported states reached, "
+                         f"{s.low_support} rejected for support ≤ {m}.")
     if c.best_candidates:
         words.append("Best candidates that failed:")
         for k in c.best_candidates:
@@ -288,6 +351,10 @@ def _words(model, result: SearchResult, sample_id: str, prediction: Mapping[str,
             words.append(f"- {', '.join(diff) or 'the start'}: P = {k.probability:.2f}, "
                          f"support {k.support} ({why})")
     return tuple(words)
+
+
+def _values(state: Mapping[str, int], result: SearchResult) -> tuple[int, ...]:
+    return tuple(state[v] for v in result.state_variables)
 
 
 # --------------------------------------------------------------------------------------------
@@ -306,9 +373,51 @@ def _check_sample(bundle: "Bundle", sample_id) -> str:
                       f"{bundle.meta.name!r} ({len(ids)} samples); {hint}")
 
 
+def _check_mode(mode) -> str:
+    if not (isinstance(mode, str) and mode in MODES):
+        raise ConfigError(f"mode={mode!r}: expected one of {', '.join(MODES)} ('realisable' "
+                          "searches the behaviours the robot controls and judges the state its "
+                          "trajectory lands in; 'paper' is the paper's Alg. 2).")
+    return mode
+
+
+def with_realised(result: SearchResult, space: SearchSpace,
+                  behaviours: BehaviourSpace) -> SearchResult:
+    """A paper-mode result with the realised state of its solution's trajectory filled in.
+
+    The paper solution's position and rotation clusters are synthesized from the sample's
+    start (``behaviours`` holds that trajectory's codes); the result is unchanged otherwise.
+    """
+    if result.mode != "paper" or result.status != "solved":
+        return result
+    from dataclasses import replace
+
+    b = tuple(int(result.solution.get(v, behaviours.start[k]))
+              for k, v in enumerate(behaviours.variables))
+    realised = tuple(int(x) for x in behaviours.realised(space.variables)[b])
+    i = sum(x * st for x, st in zip(realised, space._index.strides))
+    per_target = {t: space._index.probability[t][i] for t in result.targets}
+    return replace(result, realised_state=dict(zip(space.variables, realised)),
+                   realised_probability=min(per_target.values()),
+                   realised_probabilities=per_target,
+                   realised_support=space._index.support[i])
+
+
+def _search_both(model, bundle: "Bundle", sid: str, space: SearchSpace, start: tuple, *,
+                 target: str, epsilon: float, min_support: int, immutable, last_resort,
+                 rotation: str) -> tuple[dict[str, SearchResult], BehaviourSpace]:
+    behaviours = behaviour_space(model, bundle, sid, rotation=rotation)
+    paper = search(space, start, target=target, epsilon=epsilon, min_support=min_support,
+                   immutable=immutable, last_resort=last_resort)
+    paper = with_realised(paper, space, behaviours)
+    real = search_realisable(space, behaviours, start, target=target, epsilon=epsilon,
+                             min_support=min_support, immutable=immutable, paper=paper)
+    return {"realisable": real, "paper": paper}, behaviours
+
+
 def explain_sample(model, bundle: "Bundle", sample_id: str, *, target: str = "competence",
-                   epsilon: float = 0.9, min_support: int = 5,
-                   immutable: Iterable[str] = (),
+                   epsilon: float = 0.9, min_support: int = 5, mode: str = "realisable",
+                   rotation: str = "scale", immutable: Iterable[str] = (),
                    last_resort: Iterable[str] = ("initial_robot_rotation",)) -> Explanation:
     """Search a counterfactual for one sample and explain it in words and units.
 
@@ -324,8 +433,15 @@ def explain_sample(model, bundle: "Bundle", sample_id: str, *, target: str = "co
         Success threshold, strictly between 0 and 1 (success is ``P > epsilon``).
     min_support : int, default 5
         A state is considered only if its training count is ``> min_support``.
+    mode : {"realisable", "paper"}, default "realisable"
+        ``"realisable"``: :func:`causalnav.realisable.search_realisable` (the behaviours the
+        robot controls, judged by the state the synthesized trajectory lands in);
+        ``"paper"``: the paper's Alg. 2 (:func:`causalnav.counterfactual.search`). Both are
+        run; ``Explanation.by_mode`` holds both, ``result`` the chosen one.
+    rotation : {"scale", "clip"}, default "scale"
+        The synthesis' rotation rule (:func:`causalnav.behavior.synthesize`).
     immutable, last_resort : iterable of str
-        As in :func:`causalnav.counterfactual.search`.
+        As in :func:`causalnav.counterfactual.search` (``last_resort`` is paper mode only).
 
     Returns
     -------
@@ -335,7 +451,18 @@ def explain_sample(model, bundle: "Bundle", sample_id: str, *, target: str = "co
     ------
     ConfigError
         Unknown sample (named, with the closest ids), target not an outcome, epsilon
-        outside (0, 1), min_support negative or not an int.
+        outside (0, 1), min_support negative or not an int, an unknown mode or rotation rule.
+
+    Examples
+    --------
+    >>> from causalnav import load_bundle, load_model
+    >>> bundle = load_bundle("assets/robot_following_sim")
+    >>> model = load_model("assets/robot_following_sim.model.json")
+    >>> exp = explain_sample(model, bundle, "P10_S43")
+    >>> exp.mode, exp.status
+    ('realisable', 'solved')
+    >>> exp.result.realised_probability > 0.9 and exp.result.realised_support > 5
+    True
     """
     problems = []
     if not (isinstance(target, str) and target in EXPLAIN_TARGETS):
@@ -349,6 +476,11 @@ def explain_sample(model, bundle: "Bundle", sample_id: str, *, target: str = "co
             or min_support < 0:
         problems.append(f"min_support={min_support!r}: expected an integer >= 0 (a state "
                         "counts only if seen more than m times in training; the paper uses 5)")
+    for check, value in ((_check_mode, mode), (check_rotation, rotation)):
+        try:
+            check(value)
+        except ConfigError as err:
+            problems.append(str(err))
     try:
         sid = _check_sample(bundle, sample_id)
     except ConfigError as err:
@@ -363,9 +495,12 @@ def explain_sample(model, bundle: "Bundle", sample_id: str, *, target: str = "co
     codes = model.encode(feats)
     start_all = {v: int(codes[v].iloc[0]) for v in codes.columns if v not in OUTCOMES}
     space = search_space(model, target)
-    result = search(space, {v: start_all[v] for v in space.variables}, target=target,
-                    epsilon=float(epsilon), min_support=int(min_support),
-                    immutable=immutable, last_resort=last_resort)
+    start = tuple(start_all[v] for v in space.variables)
+    by_mode, behaviours = _search_both(
+        model, bundle, sid, space, start, target=target, epsilon=float(epsilon),
+        min_support=int(min_support), immutable=immutable, last_resort=last_resort,
+        rotation=rotation)
+    result = by_mode[mode]
     prediction = {o: float(model.predict_proba(feats, o)[0]) for o in OUTCOMES}
     observed = {o: float(feats.outcomes[o][0]) for o in OUTCOMES}
     split = str(model.split_of([sid])[0])
@@ -376,12 +511,25 @@ def explain_sample(model, bundle: "Bundle", sample_id: str, *, target: str = "co
                        split=split, target=target, result=result,
                        start=MappingProxyType(start_all),
                        prediction=MappingProxyType(prediction),
-                       observed=MappingProxyType(observed), words=words, step_words=steps)
+                       observed=MappingProxyType(observed), words=words, step_words=steps,
+                       mode=mode, by_mode=MappingProxyType(by_mode), behaviours=behaviours)
+
+
+def figure_space(model, explanation: Explanation) -> SearchSpace:
+    """The space to draw ``explanation.result`` on (:func:`causalnav.figures.search_figure`).
+
+    Paper mode: the target's parents. Realisable mode: the behaviour grid, each behaviour
+    coloured by the P and support of the state its trajectory realises.
+    """
+    space = search_space(model, explanation.target)
+    if explanation.result.mode == "realisable" and explanation.behaviours is not None:
+        return explanation.behaviours.as_space(space)
+    return space
 
 
 def search_overview(model, bundle: "Bundle", sample_ids: Iterable[str] | None = None, *,
                     target: str = "competence", epsilon: float = 0.9,
-                    min_support: int = 5) -> "pd.DataFrame":
+                    min_support: int = 5, mode: str = "realisable") -> "pd.DataFrame":
     """The search outcome of many samples at once (for tables: which ones can be improved).
 
     Runs the same search as :func:`explain_sample` without building words; one encoding
@@ -391,16 +539,19 @@ def search_overview(model, bundle: "Bundle", sample_ids: Iterable[str] | None = 
     ----------
     sample_ids : iterable of str, optional
         Default: every sample of the bundle, in bundle order.
+    mode : {"realisable", "paper"}
 
     Returns
     -------
     DataFrame
         One row per sample: ``sample_id``, ``status`` (``solved`` / ``already_high`` /
         ``no_solution``), ``changes`` (path length, NaN unless solved), ``tier``,
-        ``p_start`` and ``p_solution`` (P(target = 1 | state); NaN without a solution).
+        ``p_start`` and ``p_solution`` (P(target = 1 | state); NaN without a solution; in
+        realisable mode the realised state's).
     """
     import pandas as pd
 
+    mode = _check_mode(mode)
     codes = model.encode(bundle)
     ids = list(codes.index) if sample_ids is None else [str(s) for s in sample_ids]
     missing = [s for s in ids if s not in codes.index]
@@ -411,8 +562,13 @@ def search_overview(model, bundle: "Bundle", sample_ids: Iterable[str] | None = 
     states = codes.loc[ids, list(space.variables)].to_numpy(dtype=int)
     rows = []
     for sid, state in zip(ids, states):
-        r = search(space, tuple(int(v) for v in state), target=target,
-                   epsilon=float(epsilon), min_support=int(min_support))
+        state = tuple(int(v) for v in state)
+        r = search(space, state, target=target, epsilon=float(epsilon),
+                   min_support=int(min_support))
+        if mode == "realisable" and r.start_probability <= epsilon:
+            r = search_realisable(space, behaviour_space(model, bundle, sid), state,
+                                  target=target, epsilon=float(epsilon),
+                                  min_support=int(min_support))
         solved = r.status == "solved"
         rows.append({"sample_id": sid, "status": r.status,
                      "changes": len(r.path) if solved else math.nan, "tier": r.tier,

@@ -1028,7 +1028,7 @@ def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_suppo
     from . import __version__
     from . import figures
     from .behavior import round_trip, search_space, synthesize
-    from .explain import explain_sample
+    from .explain import explain_sample, figure_space
 
     formats = _check_bundle_options(view, follower, figure_formats, gif_max_frames)
     explanation = explain_sample(model, bundle, sample_id, target=target, epsilon=epsilon,
@@ -1075,7 +1075,7 @@ def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_suppo
             parents, model.probability_table(outcome), model.support_table(parents),
             fixed={v: start[v] for v in parents if v not in (pos, rot)},
             min_support=result.min_support, target=outcome, epsilon=result.epsilon)
-    figs["search"] = figures.search_figure(result, space=search_space(model, target))
+    figs["search"] = figures.search_figure(result, space=figure_space(model, explanation))
     for variable in (pos, rot):
         marks = {start[variable], solution.get(variable, start[variable])}
         figs[f"clusters_{variable}"] = figures.cluster_figure(model.discretizer_, variable,

@@ -49,6 +49,7 @@ __all__ = [
     "Features",
     "compute_features",
     "features_from_arrays",
+    "features_of_trajectories",
     "misalignment",
     "resample",
     "wrap_angle",
@@ -534,3 +535,68 @@ def features_from_arrays(t, robot_x, robot_y, robot_theta, goal_x, goal_y, human
                  "intention": np.array([intention], float)},
         window_s=float(window_s), high_threshold=float(high_threshold), n_steps=n_steps,
     )
+
+
+def features_of_trajectories(t, poses, *, window_s: float = 8.0, n_steps: int = 8,
+                             sample_ids: Sequence[str] | None = None,
+                             participant_id: str = "",
+                             high_threshold: float = 4.0) -> Features:
+    """Tbl. 1 variables of many trajectories that share one time axis (unrated).
+
+    Built for candidate behaviours of one sample (every one has the sample's frame times).
+    Each trajectory gets exactly the numbers :func:`features_from_arrays` gives it alone:
+    the trajectories are laid side by side as columns of one segment, so the interpolation
+    indices and weights are the single-trajectory ones and every later step is elementwise
+    or a reduction along a trajectory's own row.
+
+    Parameters
+    ----------
+    t : array_like of shape (m,), seconds, strictly increasing
+    poses : array_like of shape (n, m, 7)
+        Per trajectory and frame: robot_x, robot_y (m), robot_theta (rad, any winding),
+        goal_x, goal_y, human_x, human_y (m).
+    window_s, n_steps, high_threshold
+        As for :func:`features_from_arrays`.
+    sample_ids : sequence of str, optional
+        Default ``"trajectory_0" ...``.
+    participant_id : str
+
+    Returns
+    -------
+    Features
+        One row per trajectory, outcomes NaN.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.linspace(0.0, 8.0, 41)
+    >>> one = np.stack([t * 0.1, 0 * t, 0 * t, 5 + 0 * t, 0 * t, -1 + 0 * t, 0 * t], axis=1)
+    >>> f = features_of_trajectories(t, np.stack([one, one]))
+    >>> len(f), round(float(f.series["robot_pos_change"][1, -1]), 2)
+    (2, -0.8)
+    """
+    t = np.asarray(t, dtype=float)
+    poses = np.array(poses, dtype=float)  # copied: headings are unwrapped in place
+    if poses.ndim != 3 or poses.shape[1:] != (len(t), len(_POSE_COLUMNS)):
+        raise ConfigError(f"poses has shape {poses.shape}: expected (n, {len(t)}, "
+                          f"{len(_POSE_COLUMNS)}), one row per trajectory and frame of t")
+    n = poses.shape[0]
+    ids = (np.array([f"trajectory_{i}" for i in range(n)], dtype=object) if sample_ids is None
+           else np.array([str(s) for s in sample_ids], dtype=object))
+    grid = grid_times(window_s, n_steps)
+    # frames x (trajectory, column): one segment, so the single-trajectory interpolation
+    columns = np.ascontiguousarray(np.moveaxis(poses, 0, 1)).reshape(len(t), -1)
+    heading = columns[:, 2::len(_POSE_COLUMNS)]
+    for j in range(n):
+        heading[:, j] = _unwrap_segments(heading[:, j], np.array([0]))
+    columns[:, 2::len(_POSE_COLUMNS)] = heading
+    on_grid = _resample_segments(t, columns, np.array([0]), grid)[0]  # (G, n * 7)
+    on_grid = np.ascontiguousarray(
+        on_grid.reshape(len(grid), n, len(_POSE_COLUMNS)).transpose(1, 0, 2))
+    series, scalars = _variables_from_grid(on_grid)
+    nan = np.full(n, np.nan)
+    return Features(sample_ids=ids, participant_ids=np.array([str(participant_id)] * n,
+                                                             dtype=object),
+                    times=grid, series=series, scalars=scalars,
+                    outcomes={k: nan for k in OUTCOMES}, window_s=float(window_s),
+                    high_threshold=float(high_threshold))

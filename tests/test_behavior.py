@@ -21,9 +21,12 @@ from causalnav.behavior import (
     Counterfactual,
     find_collisions,
     frames_features,
+    rotation_scale,
     round_trip,
     synthesize,
 )
+from hypothesis import given
+from hypothesis import strategies as st
 from causalnav.features import misalignment, wrap_angle
 from causalnav.maps import read_map
 
@@ -134,10 +137,54 @@ def test_same_side_as_the_original(model, geo):
         assert np.all(side * signed >= -1e-12)  # never crosses to the other side
 
 
+def test_rotation_downscaled_toward_the_goal_reaches_zero_never_past(model, geo):
+    """The paper's rule: a turn larger than the misalignment is scaled down as a whole."""
+    rot = int(np.argmin(centroids(model, ROT)[:, -1]))  # the most "toward the goal" cluster
+    c = centroids(model, ROT)[rot]
+    assert math.degrees(-c.min()) > 10
+    cf = synthesize(model, geo, "aligned", {ROT: rot})
+    s = math.radians(10) / -c.min()
+    assert cf.rotation == "scale" and cf.rotation_scale == pytest.approx(s)
+    assert cf.rotation_clipped == () and cf.rotation_clip_bound is None
+    assert cf.misalignment.min() == pytest.approx(0.0, abs=1e-12)
+    assert cf.misalignment.min() >= 0.0 and cf.misalignment.max() <= math.pi
+    # the whole profile is scaled (turns more slowly), not cut off at full speed
+    np.testing.assert_allclose(cf.misalignment,
+                               math.radians(10) + s * np.interp(cf.times, cf.grid_times, c),
+                               atol=1e-12)
+    f = cf.frames
+    th = misalignment(f.robot_x, f.robot_y, f.robot_theta, f.goal_x, f.goal_y)
+    np.testing.assert_allclose(th, cf.misalignment, atol=1e-9)
+    assert any("down-scaled" in n for n in cf.notes)
+
+
+def test_rotation_downscaled_away_reaches_pi_never_past(model, geo):
+    rot = int(np.argmax(centroids(model, ROT).max(axis=1)))
+    c = centroids(model, ROT)[rot]
+    assert math.degrees(c.max()) > 5
+    cf = synthesize(model, geo, "reversed", {ROT: rot})
+    assert cf.rotation_scale == pytest.approx((math.pi - math.radians(175)) / c.max())
+    assert cf.misalignment.max() == pytest.approx(math.pi)
+    assert np.all(cf.misalignment <= math.pi) and np.all(cf.misalignment >= 0.0)
+
+
+@given(theta0=st.floats(0.0, math.pi),
+       profile=st.lists(st.floats(-math.pi, math.pi), min_size=2, max_size=12))
+def test_downscaled_rotation_never_crosses_the_bounds_nor_exceeds_the_centroid(theta0, profile):
+    c = np.array([0.0] + profile)
+    s = rotation_scale(theta0, c)
+    assert 0.0 <= s <= 1.0
+    th = theta0 + s * c
+    assert th.min() >= -1e-12 and th.max() <= math.pi + 1e-12
+    assert np.all(np.abs(s * c) <= np.abs(c))  # never turns more than the centroid
+    fits = theta0 + c.min() >= 0 and theta0 + c.max() <= math.pi
+    assert (s == 1.0) == fits or math.isclose(s, 1.0)
+
+
 def test_rotation_clipped_at_zero_never_overshoots(model, geo):
     rot = int(np.argmin(centroids(model, ROT)[:, -1]))  # the most "toward the goal" cluster
     assert math.degrees(-centroids(model, ROT)[rot].min()) > 10
-    cf = synthesize(model, geo, "aligned", {ROT: rot})
+    cf = synthesize(model, geo, "aligned", {ROT: rot}, rotation="clip")
     assert cf.rotation_clipped and cf.rotation_clip_bound == "0"
     assert cf.misalignment.min() == 0.0 and cf.misalignment.max() <= math.radians(10) + 1e-12
     f = cf.frames
@@ -149,7 +196,7 @@ def test_rotation_clipped_at_zero_never_overshoots(model, geo):
 def test_rotation_clipped_at_pi(model, geo):
     rot = int(np.argmax(centroids(model, ROT).max(axis=1)))
     assert math.degrees(centroids(model, ROT)[rot].max()) > 5
-    cf = synthesize(model, geo, "reversed", {ROT: rot})
+    cf = synthesize(model, geo, "reversed", {ROT: rot}, rotation="clip")
     assert cf.rotation_clip_bound in ("pi", "both")
     assert cf.misalignment.max() == pytest.approx(math.pi)
     assert np.all(cf.misalignment <= math.pi)
@@ -343,14 +390,14 @@ def test_round_trip_exact_for_every_cluster_pair_without_clipping(model, geo):
             rt = round_trip(model, cf)
             assert dict(cf.codes) == {v: rt[v]["got"] for v in (POS, ROT, TOT, INIT)} | {
                 "human_pos_change": cf.codes["human_pos_change"]}
-            if not cf.rotation_clipped:
+            if cf.rotation_scale == 1.0:
                 assert rt["ok"], (pos, rot, rt["reasons"])
                 assert rt["max_deviation"][POS] < 1e-9 and rt["max_deviation"][ROT] < 1e-9
                 exact += 1
             else:
                 clipped += 1
                 if not rt["ok"]:
-                    assert any("clip" in r for r in rt["reasons"]), rt["reasons"]
+                    assert any("down-scaled" in r for r in rt["reasons"]), rt["reasons"]
                     assert not any("unexplained" in r for r in rt["reasons"])
     assert exact > 0 and clipped > 0
 
@@ -383,5 +430,5 @@ def test_round_trip_of_low_held_out_samples(record_property):
     assert n > 0
     for sid, cf, rt in failures:
         print(f"  {sid}: " + "; ".join(rt["reasons"]))
-        assert cf.rotation_clipped or cf.goal_clipped, (sid, rt)
+        assert cf.rotation_scale < 1 or cf.goal_clipped, (sid, rt)
         assert rt["reasons"] and not any("unexplained" in r for r in rt["reasons"])

@@ -33,7 +33,8 @@ GRID_CARD = (2, 3, 3)
 START = (0, 1, 1)
 SPEC_KEYS = {"sample_id", "target", "epsilon", "min_support", "status", "start",
              "start_probability", "solution", "solution_probability", "tier", "path",
-             "expanded", "trace", "certificate"}
+             "expanded", "trace", "certificate", "mode", "sample_state", "realised_state",
+             "realised_probability", "realised_support"}
 
 
 def grid(prob=None, support=None, intention=None, low=0.1, count=10) -> SearchSpace:

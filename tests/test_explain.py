@@ -20,7 +20,8 @@ POS, ROT = "robot_pos_change", "robot_rotation_change"
 TOT, INIT = "total_robot_rotation", "initial_robot_rotation"
 SPEC_KEYS = {"sample_id", "target", "epsilon", "min_support", "status", "start",
              "start_probability", "solution", "solution_probability", "tier", "path",
-             "expanded", "trace", "certificate"}
+             "expanded", "trace", "certificate", "mode", "sample_state", "realised_state",
+             "realised_probability", "realised_support"}
 
 
 @pytest.fixture(scope="module")
@@ -39,6 +40,9 @@ def by_status(world):
         if len(out) == 3:
             break
     assert set(out) == {"solved", "no_solution", "already_high"}
+    out["paper_solved"] = next(s for s in bundle.sample_ids
+                               if explain_sample(model, bundle, s, mode="paper").status
+                               == "solved")
     return out
 
 
@@ -110,9 +114,11 @@ def test_interval_words():
 
 # --- explain_sample --------------------------------------------------------------------------
 
-def test_solved_explanation(world, by_status):
+@pytest.mark.parametrize("mode", ["realisable", "paper"])
+def test_solved_explanation(world, by_status, mode):
     bundle, model = world
-    e = explain_sample(model, bundle, by_status["solved"])
+    e = explain_sample(model, bundle, by_status["solved" if mode == "realisable"
+                                                else "paper_solved"], mode=mode)
     assert isinstance(e, Explanation) and e.status == "solved"
     assert e.to_dict().keys() == SPEC_KEYS
     assert e.to_dict()["sample_id"] == e.sample_id
@@ -129,7 +135,30 @@ def test_solved_explanation(world, by_status):
         assert "distance to the goal" in text and " m over 8 s" in text
     assert len(e.step_words) == len(e.result.path)
     assert e.step_words[0].startswith("1. ") and "support" in e.step_words[0]
-    assert "P > 0.9" in text and "tier" in text
+    assert "P > 0.9" in text
+    if mode == "paper":
+        assert "tier" in text
+    else:
+        r = e.result
+        assert "lands in" in text and f"support {r.realised_support}" in text
+        assert r.realised_probability > 0.9 and r.realised_support > 5
+        assert all(s.realised is not None for s in r.path)
+
+
+def test_realisable_is_default_and_both_modes_are_kept(world, by_status):
+    bundle, model = world
+    e = explain_sample(model, bundle, by_status["solved"])
+    assert e.mode == "realisable" and e.result is e.by_mode["realisable"]
+    assert e.by_mode["paper"].mode == "paper"
+    assert e.to_dict()["mode"] == "realisable"
+    paper = explain_sample(model, bundle, by_status["solved"], mode="paper")
+    assert paper.to_dict()["mode"] == "paper" and paper.result is paper.by_mode["paper"]
+
+
+def test_unknown_mode_names_the_choices(world, by_status):
+    bundle, model = world
+    with pytest.raises(ConfigError, match="realisable, paper"):
+        explain_sample(model, bundle, by_status["solved"], mode="fast")
 
 
 def test_no_solution_certificate_in_words(world, by_status):
@@ -138,7 +167,10 @@ def test_no_solution_certificate_in_words(world, by_status):
     text = e.text
     assert "No " in text and "ε = 0.9" in text
     assert ("lower ε" in text) or ("lower m" in text)
-    assert "Tier 1" in text
+    if e.mode == "paper":
+        assert "Tier 1" in text
+    else:
+        assert "behaviours the robot controls" in text
     if e.result.certificate.best_candidates:
         assert "Best candidates that failed:" in text and "support" in text
     # a certificate bound by epsilon says so

@@ -68,7 +68,7 @@ def test_cpd_heatmap_slices_the_table_and_greys_low_support(default):
 def test_search_figure_replays_the_trace(default):
     bundle, model = default
     space = SearchSpace.from_model(model, "competence")
-    table = search_overview(model, bundle, bundle.sample_ids[:300])
+    table = search_overview(model, bundle, bundle.sample_ids[:300], mode="paper")
     sid = table[table["status"] == "solved"]["sample_id"].iloc[0]
     codes = model.encode(bundle).loc[sid]
     result = search(space, {v: int(codes[v]) for v in space.variables}, target="competence")
