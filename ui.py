@@ -30,12 +30,14 @@ DEFAULT_MODEL = Path(os.environ.get("CAUSALNAV_MODEL",
 DEFAULT_REPORT = ROOT / "assets" / "robot_following_sim.evaluation.json"
 DEFAULT_STUDY = ROOT / "assets" / "robot_following_sim.study.json"
 TARGETS = ("competence", "intention", "both")
+MODES = ("realisable", "paper")  # causalnav.realisable.MODES; the first is the default
 # URL state the Explain and Counterfactual pages share: name -> (default, parse, valid), the
 # arguments of bind(), so a link to either page reopens the same search.
 SEARCH_STATE = {
     "target": ("competence", str, lambda v: v in TARGETS),
     "eps": (0.9, float, lambda v: 0 < v < 1),
     "m": (5, int, lambda v: 0 <= v <= 50),
+    "mode": ("realisable", str, lambda v: v in MODES),
 }
 
 
@@ -102,49 +104,53 @@ def current_predictions():
 
 
 @st.cache_resource(max_entries=512, show_spinner=False)
-def _explanation(bundle_key, model_key, sample_id, target, epsilon, min_support, _bundle, _model):
+def _explanation(bundle_key, model_key, sample_id, target, epsilon, min_support, mode,
+                 _bundle, _model):
     from causalnav.explain import explain_sample
 
     return explain_sample(_model, _bundle, sample_id, target=target, epsilon=epsilon,
-                          min_support=min_support)
+                          min_support=min_support, mode=mode)
 
 
 @st.cache_resource(max_entries=64, show_spinner=False)
-def _search_table(bundle_key, model_key, sample_ids, target, epsilon, min_support, _bundle,
-                  _model):
+def _search_table(bundle_key, model_key, sample_ids, target, epsilon, min_support, mode,
+                  _bundle, _model):
     from causalnav.explain import search_overview
 
     return search_overview(_model, _bundle, sample_ids, target=target, epsilon=epsilon,
-                           min_support=min_support)
+                           min_support=min_support, mode=mode)
 
 
-def search_table(sample_ids: tuple, target: str, epsilon: float, min_support: int):
+def search_table(sample_ids: tuple, target: str, epsilon: float, min_support: int,
+                 mode: str = "realisable"):
     """Search status of many samples (cached) with the active bundle and model."""
     a = active()
     return _search_table(a.bundle_key, a.model_key, tuple(sample_ids), target, float(epsilon),
-                         int(min_support), a.bundle, a.model)
+                         int(min_support), mode, a.bundle, a.model)
 
 
-def first_solvable(target: str, epsilon: float, min_support: int) -> str | None:
+def first_solvable(target: str, epsilon: float, min_support: int,
+                   mode: str = "realisable") -> str | None:
     """The first held-out sample predicted low (for ``target``) that the search solves."""
     preds = current_predictions()
     outcomes = ("competence", "intention") if target == "both" else (target,)
     low = (preds[[f"{o}_pred" for o in outcomes]] == 0).any(axis=1) & (preds["split"] == "test")
-    table = search_table(tuple(preds.loc[low, "sample_id"]), target, epsilon, min_support)
+    table = search_table(tuple(preds.loc[low, "sample_id"]), target, epsilon, min_support, mode)
     solved = table.loc[table["status"] == "solved", "sample_id"]
     return None if solved.empty else str(solved.iloc[0])
 
 
-def explanation(sample_id: str, target: str, epsilon: float, min_support: int):
+def explanation(sample_id: str, target: str, epsilon: float, min_support: int,
+                mode: str = "realisable"):
     """The (cached) search and explanation of one sample with the active bundle and model."""
     a = active()
     return _explanation(a.bundle_key, a.model_key, sample_id, target, float(epsilon),
-                        int(min_support), a.bundle, a.model)
+                        int(min_support), mode, a.bundle, a.model)
 
 
 @st.cache_resource(max_entries=64, show_spinner="Synthesizing the counterfactual behaviour…")
-def _counterfactual(bundle_key, model_key, sample_id, target, epsilon, min_support, follower,
-                    _explanation, _bundle, _model):
+def _counterfactual(bundle_key, model_key, sample_id, target, epsilon, min_support, mode,
+                    follower, _explanation, _bundle, _model):
     from causalnav.behavior import synthesize
 
     return synthesize(_model, _bundle, sample_id, _explanation.result, target=target,
@@ -152,11 +158,11 @@ def _counterfactual(bundle_key, model_key, sample_id, target, epsilon, min_suppo
 
 
 def counterfactual(sample_id: str, target: str, epsilon: float, min_support: int,
-                   follower: str = "replay"):
+                   follower: str = "replay", mode: str = "realisable"):
     a = active()
-    exp = explanation(sample_id, target, epsilon, min_support)
+    exp = explanation(sample_id, target, epsilon, min_support, mode)
     return _counterfactual(a.bundle_key, a.model_key, sample_id, target, float(epsilon),
-                           int(min_support), follower, exp, a.bundle, a.model)
+                           int(min_support), mode, follower, exp, a.bundle, a.model)
 
 
 @contextlib.contextmanager

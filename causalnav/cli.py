@@ -253,7 +253,8 @@ def _explain_args(args):
     model = _load_model_reporting_warnings(args.model)
     bundle = load_bundle(args.bundle)
     explanation = explain_sample(model, bundle, args.sample, target=args.target,
-                                 epsilon=args.epsilon, min_support=args.min_support)
+                                 epsilon=args.epsilon, min_support=args.min_support,
+                                 mode=args.mode)
     return model, bundle, explanation
 
 
@@ -295,7 +296,7 @@ def _run_explain(args) -> int:
     else:
         result = explanation.result
         print(f"status    {result.status} (target {result.target}, epsilon "
-              f"{result.epsilon:g}, min support {result.min_support})")
+              f"{result.epsilon:g}, min support {result.min_support}, {result.mode} mode)")
         print(explanation.text)
     if args.bundle_out is not None:
         import zipfile
@@ -306,7 +307,8 @@ def _run_explain(args) -> int:
                         if f != "none")
         path = write_explanation_bundle(
             model, bundle, explanation.sample_id, args.bundle_out, target=args.target,
-            epsilon=args.epsilon, min_support=args.min_support, view=args.view or "world",
+            epsilon=args.epsilon, min_support=args.min_support, mode=args.mode,
+            view=args.view or "world",
             follower=args.follower or "replay", include_gif=not args.no_gif,
             figure_formats=formats, gif_max_frames=args.gif_frames)
         with zipfile.ZipFile(path) as zf:
@@ -326,13 +328,24 @@ def _add_search_options(p):
                    help="success threshold, P > E, 0 < E < 1 (default 0.9, the paper's)")
     p.add_argument("--min-support", type=int, default=5, metavar="M",
                    help="consider states seen more than M times in training (default 5)")
+    _add_mode_option(p)
 
 
-@_verb("explain", "search the counterfactual of one sample (paper Alg. 2) and explain it")
+def _add_mode_option(p):
+    from .realisable import MODES
+
+    p.add_argument("--mode", choices=MODES, default=MODES[0],
+                   help="realisable (default): search the behaviours the robot controls and "
+                        "judge the state its trajectory lands in; paper: the paper's Alg. 2 "
+                        "over every parent (docs/counterfactuals.md)")
+
+
+@_verb("explain", "search the counterfactual of one sample and explain it")
 def _add_explain(p):
     _add_search_options(p)
     p.add_argument("--json", action="store_true",
-                   help="print the SPEC section 11 JSON object instead of text")
+                   help="print the JSON object (keys in docs/counterfactuals.md) instead of "
+                        "text")
     g = p.add_argument_group("explanation bundle (a reproducible .zip; docs/export.md)")
     g.add_argument("--bundle-out", metavar="FILE.zip",
                    help="also write the explanation bundle: explain.json, the model (JSON, "
@@ -417,7 +430,8 @@ def _run_study(args) -> int:
     result = run_study(model, bundle, n_scenarios=args.scenarios, n_raters=args.raters,
                        epsilon=args.epsilon, min_support=args.min_support,
                        follower=args.follower, random_effects=args.random_effects,
-                       random_state=args.seed, progress=sys.stderr.isatty())
+                       random_state=args.seed, mode=args.mode,
+                       progress=sys.stderr.isatty())
     result.to_json(args.out)
     print(result.to_markdown())
     print(f"wrote {args.out} ({result.seconds:.1f} s)", file=sys.stderr)
@@ -440,6 +454,7 @@ def _add_study(p):
                    help="search support threshold (default 5)")
     p.add_argument("--follower", choices=("replay", "resimulate"), default="replay",
                    help="follower in the counterfactual: replayed (paper) or re-simulated")
+    _add_mode_option(p)
     p.add_argument("--random-effects", choices=("crossed", "nested"), default="crossed",
                    help="mixed-model random effects (default crossed; nested = the paper's "
                         "wording)")

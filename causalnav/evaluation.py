@@ -27,6 +27,7 @@ Policies (``docs/evaluation.md``):
 
 from __future__ import annotations
 
+import functools
 import itertools
 import json
 import math
@@ -1627,7 +1628,8 @@ class StudyResult:
         lines.append("Mean ± SE of the 1–5 competence ratings. Ours: simulated raters (the "
                      "hidden-rater model of the simulated bundle), linear mixed model with "
                      f"{self.config.get('random_effects')} random effects, F = Wald z² "
-                     "(1 df). Paper: real people on real SEAN TOGETHER videos.")
+                     f"(1 df); counterfactuals from the {self.config.get('mode', 'paper')} "
+                     "search. Paper: real people on real SEAN TOGETHER videos.")
         return "\n".join(lines)
 
 
@@ -1652,8 +1654,8 @@ def _mean_se(values: np.ndarray) -> tuple[float, float]:
 
 
 def _default_counterfactual(model, bundle, sample_id, *, epsilon, min_support, follower,
-                            random_state):
-    """Search (paper Alg. 2) for a competence counterfactual and synthesize its behaviour.
+                            random_state, mode="realisable"):
+    """Search a competence counterfactual (``mode``) and synthesize its behaviour.
 
     Returns a :class:`causalnav.behavior.Counterfactual`, or None when there is no solution.
     """
@@ -1661,7 +1663,7 @@ def _default_counterfactual(model, bundle, sample_id, *, epsilon, min_support, f
     from .explain import explain_sample
 
     ex = explain_sample(model, bundle, sample_id, target="competence", epsilon=epsilon,
-                        min_support=min_support)
+                        min_support=min_support, mode=mode)
     if ex.status != "solved":
         return None
     return synthesize(model, bundle, sample_id, ex.result, target="competence",
@@ -1671,7 +1673,7 @@ def _default_counterfactual(model, bundle, sample_id, *, epsilon, min_support, f
 def run_study(model, bundle: "Bundle", *, n_scenarios: int = 10, n_raters: int = 40,
               epsilon: float = 0.9, min_support: int = 5, follower: str = "replay",
               random_effects: str = "crossed", random_state: int = 0,
-              counterfactual: Callable | None = None,
+              counterfactual: Callable | None = None, mode: str = "realisable",
               progress: bool | None = None) -> StudyResult:
     """The paper's user study with simulated raters (bundles made by the simulator only).
 
@@ -1700,7 +1702,11 @@ def run_study(model, bundle: "Bundle", *, n_scenarios: int = 10, n_raters: int =
     counterfactual : callable, optional
         ``f(model, bundle, sample_id, epsilon=, min_support=, follower=, random_state=)``
         returning an object with ``sample_id``, ``original`` and ``frames`` (DataFrames in
-        the bundle format), ``to_dict()`` and ``occupancy_map``, or None when unsolved. Default: search + behaviour synthesis.
+        the bundle format), ``to_dict()`` and ``occupancy_map``, or None when unsolved.
+        Default: search (``mode``) + behaviour synthesis.
+    mode : {"realisable", "paper"}
+        The search of the default ``counterfactual``: realisable (default; the shown
+        behaviour lands in a state the model approves) or the paper's Alg. 2.
 
     Raises
     ------
@@ -1729,7 +1735,11 @@ def run_study(model, bundle: "Bundle", *, n_scenarios: int = 10, n_raters: int =
         raise ConfigError("the model has no held-out samples (trained with test_size=0); the "
                           "study draws its scenarios from the held-out set -- train with a "
                           "held-out set (the default test_size=120)")
-    make = counterfactual or _default_counterfactual
+    from .realisable import MODES
+
+    if mode not in MODES:
+        raise ConfigError(f"mode={mode!r}: expected one of {', '.join(MODES)}")
+    make = counterfactual or functools.partial(_default_counterfactual, mode=mode)
     rng = check_random_state(int(random_state))
     pred = model.predict(bundle)
     pred = pred[pred["sample_id"].isin(set(test_ids))]
@@ -1787,6 +1797,7 @@ def run_study(model, bundle: "Bundle", *, n_scenarios: int = 10, n_raters: int =
     config = {"n_scenarios": n_scenarios, "n_raters": n_raters, "epsilon": epsilon,
               "min_support": min_support, "follower": follower,
               "random_effects": random_effects, "random_state": int(random_state),
-              "target": "competence", "held_out": len(test_ids)}
+              "target": "competence", "held_out": len(test_ids),
+              "mode": mode if counterfactual is None else "custom"}
     return StudyResult(MappingProxyType(phases), MappingProxyType(config),
                        time.perf_counter() - t0)

@@ -35,7 +35,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from .bundle import Bundle
 
 __all__ = ["EXPLAIN_TARGETS", "Explanation", "explain_sample", "search_overview",
-           "describe_change", "describe_step", "figure_space", "with_realised"]
+           "describe_change", "describe_step", "describe_event", "compare_modes", "figure_space",
+           "trace_table", "with_realised"]
 
 #: Targets ``explain_sample`` accepts.
 EXPLAIN_TARGETS = ("competence", "intention", "both")
@@ -513,6 +514,76 @@ def explain_sample(model, bundle: "Bundle", sample_id: str, *, target: str = "co
                        prediction=MappingProxyType(prediction),
                        observed=MappingProxyType(observed), words=words, step_words=steps,
                        mode=mode, by_mode=MappingProxyType(by_mode), behaviours=behaviours)
+
+
+def compare_modes(explanation: Explanation) -> "pd.DataFrame":
+    """Both search modes of one explanation side by side, one row per mode.
+
+    Columns: ``mode``, ``status``, ``changes`` (single-interval steps), ``searched`` (the
+    state the search accepted: a parent state in paper mode, a behaviour in realisable
+    mode), ``p_searched``, ``realised`` (the state the synthesized trajectory lands in),
+    ``p_realised``, ``support_realised`` and ``valid`` (the realised state has P > epsilon
+    and support > m: what the shown trajectory really gets).
+    """
+    import pandas as pd
+
+    rows = []
+    for mode in MODES:
+        r = explanation.by_mode.get(mode)
+        if r is None:
+            continue
+        solved = r.status == "solved"
+        real = r.realised_state
+        rows.append({
+            "mode": mode, "status": r.status, "changes": len(r.path) if solved else None,
+            "searched": _state_words(r.variables, r.solution_state) if solved else "",
+            "p_searched": r.solution_probability,
+            "realised": "" if real is None else _state_words(r.state_variables,
+                                                             _values(real, r)),
+            "p_realised": r.realised_probability,
+            "support_realised": r.realised_support,
+            "valid": bool(solved and r.realised_probability is not None
+                          and r.realised_probability > r.epsilon
+                          and r.realised_support > r.min_support)})
+    return pd.DataFrame(rows, columns=["mode", "status", "changes", "searched", "p_searched",
+                                       "realised", "p_realised", "support_realised", "valid"])
+
+
+def trace_table(result: SearchResult, step: int | None = None) -> "pd.DataFrame":
+    """The first ``step`` trace events (default all) as a table, one row per event.
+
+    Columns: ``event`` (1-based), ``kind``, ``tier``, ``state``, ``change``, ``realised``
+    (realisable mode: the state the behaviour lands in), ``P``, ``support``, ``verdict``.
+    """
+    import pandas as pd
+
+    events = result.trace if step is None else result.trace[:step]
+    rows = [{"event": i + 1, "kind": e.kind, "tier": e.tier, "state": str(e.state),
+             "change": "" if e.variable is None else f"{e.variable} {e.delta:+d}",
+             "realised": "" if e.realised is None else str(e.realised),
+             "P": e.probability, "support": e.support, "verdict": e.verdict}
+            for i, e in enumerate(events)]
+    return pd.DataFrame(rows, columns=["event", "kind", "tier", "state", "change", "realised",
+                                       "P", "support", "verdict"])
+
+
+def describe_event(result: SearchResult, step: int) -> str | None:
+    """Trace event ``step`` (1-based; the last one applied after ``step`` events) in words.
+
+    None before the first event.
+    """
+    if step < 1:
+        return None
+    e = result.trace[step - 1]
+    replay = result.states_at(step)
+    if e.kind == "expand":
+        what = "behaviour" if result.mode == "realisable" else "state"
+        return (f"expand {what} {e.state} (tier {e.tier}); frontier "
+                f"{len(replay.frontier)}, visited {len(replay.visited)}.")
+    p = "–" if e.probability is None else f"{e.probability:.3f}"
+    lands = "" if e.realised is None else f", realises {e.realised}"
+    return (f"neighbour {e.state} ({e.variable} {e.delta:+d}{lands}): P = {p}, "
+            f"support {e.support} → {e.verdict.replace('_', ' ')}.")
 
 
 def figure_space(model, explanation: Explanation) -> SearchSpace:

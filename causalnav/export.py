@@ -906,13 +906,14 @@ def bundle_file_name(sample_id: str, target: str) -> str:
     return f"explanation_{safe}_{target}.zip"
 
 
-def _reproduce_args(bundle_source: str, sample_id: str, target: str, epsilon: float,
-                    min_support: int, view: str, follower: str, include_gif: bool,
+def _reproduce_args(bundle_source: str, sample_id: str, target: str, mode: str,
+                    epsilon: float, min_support: int, view: str, follower: str,
+                    include_gif: bool,
                     formats: tuple[str, ...], gif_max_frames: int | None) -> list[str]:
     """The ``explain`` arguments (after ``MODEL.json``) that rebuild the same bundle, less
     ``--bundle-out``: the search's (up to ``--min-support``), then the bundle's options."""
     args = [bundle_source or "BUNDLE", "--sample", str(sample_id), "--target", target,
-            "--epsilon", repr(float(epsilon)), "--min-support", str(int(min_support))]
+            "--mode", mode, "--epsilon", repr(float(epsilon)), "--min-support", str(int(min_support))]
     if view != "world":
         args += ["--view", view]
     if follower != "replay":
@@ -938,7 +939,8 @@ def _words_markdown(words) -> str:
 
 
 def explanation_bundle(model, bundle, sample_id: str, *, target: str = "competence",
-                       epsilon: float = 0.9, min_support: int = 5, view: str = "world",
+                       epsilon: float = 0.9, min_support: int = 5,
+                       mode: str = "realisable", view: str = "world",
                        follower: str = "replay", include_gif: bool = True,
                        figure_formats=FIGURE_FORMATS, gif_max_frames: int | None = None
                        ) -> bytes:
@@ -951,7 +953,7 @@ def explanation_bundle(model, bundle, sample_id: str, *, target: str = "competen
         seed, library version, dataset name and source), the command that rebuilds the
         bundle, and the size and SHA-256 of every other member.
     ``explain.json``
-        Exactly what ``explain --json`` prints (SPEC §11, with the full trace).
+        Exactly what ``explain --json`` prints (with the full trace).
     ``model.json``, ``model.bif``, ``model.xmlbif``
         The model artifact and the network in BIF and XMLBIF (pgmpy, GeNIe, bnlearn, ...).
     ``counterfactual.csv``, ``animation.html``, ``animation.gif``
@@ -977,7 +979,7 @@ def explanation_bundle(model, bundle, sample_id: str, *, target: str = "competen
         The dataset holding the sample (not included in the zip; its ``source`` goes into
         the command).
     sample_id : str
-    target, epsilon, min_support
+    target, epsilon, min_support, mode
         As in :func:`causalnav.explain.explain_sample`.
     view : {"world", "robot"}
         The animation's view.
@@ -1005,7 +1007,7 @@ def explanation_bundle(model, bundle, sample_id: str, *, target: str = "competen
     """
     return zip_bytes(_explanation_members(
         model, bundle, sample_id, target=target, epsilon=epsilon, min_support=min_support,
-        view=view, follower=follower, include_gif=include_gif, figure_formats=figure_formats,
+        mode=mode, view=view, follower=follower, include_gif=include_gif, figure_formats=figure_formats,
         gif_max_frames=gif_max_frames))
 
 
@@ -1021,8 +1023,8 @@ def write_explanation_bundle(model, bundle, sample_id: str, path: str | os.PathL
     return write_bytes_atomic(path, explanation_bundle(model, bundle, sample_id, **options))
 
 
-def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_support, view,
-                         follower, include_gif, figure_formats, gif_max_frames
+def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_support, mode,
+                         view, follower, include_gif, figure_formats, gif_max_frames
                          ) -> dict[str, bytes]:
     # heavy and higher-level modules on first use: `import causalnav` stays light
     from . import __version__
@@ -1032,7 +1034,7 @@ def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_suppo
 
     formats = _check_bundle_options(view, follower, figure_formats, gif_max_frames)
     explanation = explain_sample(model, bundle, sample_id, target=target, epsilon=epsilon,
-                                 min_support=min_support)
+                                 min_support=min_support, mode=mode)
     result = explanation.result
     sid = explanation.sample_id
     solved = result.status == "solved"
@@ -1088,7 +1090,8 @@ def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_suppo
     readme = _bundle_readme(
         model, bundle, explanation, cf, round_trip(model, cf) if solved else None, members,
         gif_frames, view=view, follower=follower, version=__version__,
-        command_args=_reproduce_args(bundle.source, sid, target, epsilon, min_support, view,
+        command_args=_reproduce_args(bundle.source, sid, target, mode, epsilon, min_support,
+                                     view,
                                      follower, include_gif, formats, gif_max_frames))
     return {"README.md": readme.encode("utf-8"), **members}
 
@@ -1107,8 +1110,8 @@ def _bundle_readme(model, bundle, explanation, cf, trip, members: Mapping[str, b
     folder = name[:-len(".zip")]
     lam = ", ".join(f"{v} = {k}" for v, k in model.cardinality_.items()
                     if v not in ("competence", "intention"))
-    status = {"solved": f"solved in tier {result.tier}, {len(result.path)} single-interval "
-                        f"step(s), {result.expanded} states expanded",
+    status = {"solved": f"solved ({result.mode} mode, tier {result.tier}), {len(result.path)} "
+                        f"single-interval step(s), {result.expanded} states expanded",
               "already_high": "already high (nothing to change)",
               "no_solution": f"no solution ({result.expanded} states expanded)"}[result.status]
     estimator = config["estimator"] + (f" (equivalent sample size {config['equivalent_sample_size']:g})"
@@ -1127,8 +1130,11 @@ def _bundle_readme(model, bundle, explanation, cf, trip, members: Mapping[str, b
         lines += ["", "## The counterfactual behaviour", "",
                   f"The robot follows position cluster {cf.position_cluster} and rotation "
                   f"cluster {cf.rotation_cluster} (`counterfactual.csv`, `animation.html`"
-                  + (", `animation.gif`" if gif_frames else "") + "). With the follower's "
-                  f"motion as well, the model gives {p_new} (original: {p_old}).", ""]
+                  + (", `animation.gif`" if gif_frames else "") + "). Its trajectory lands "
+                  f"in the state {dict(cf.realised_state)}, where the model gives "
+                  f"P({target} high) = {cf.realised_probability:.2f} (support "
+                  f"{cf.realised_support}). With the follower's motion as well, the model "
+                  f"gives {p_new} (original: {p_old}).", ""]
         lines += [f"- {note}" for note in cf.notes]
         ok = "yes" if trip["ok"] else "no: " + "; ".join(trip["reasons"])
         lines += [f"- round trip (its features discretize back to the solution's position "

@@ -795,13 +795,16 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
     change = ", ".join(f"{label} {cf.start.get(v)} → {cf.solution[v]}"
                        for v, label in short.items()
                        if v in cf.solution and cf.solution[v] != cf.start.get(v)) or "no change"
+    # the P the shown trajectory gets: its own re-encoded state's (never the searched state's)
+    p_real = getattr(cf, "realised_probability", float("nan"))
+    p_text = "" if p_real != p_real else f" · P({cf.target}) = {p_real:.2f}"
     if layout == "side_by_side":
         panels = [("original", orig, cf.original_collisions, None),
                   ("counterfactual", new, cf.collisions, None)]
-        titles = ["Original", f"Counterfactual<br><sup>{change}</sup>"]
+        titles = ["Original", f"Counterfactual{p_text}<br><sup>{change}</sup>"]
     else:
         panels = [("overlay", new, cf.collisions, orig)]
-        titles = [f"Original (faded) and counterfactual<br><sup>{change}</sup>"]
+        titles = [f"Original (faded) and counterfactual{p_text}<br><sup>{change}</sup>"]
     n_panels = len(panels)
     from plotly.subplots import make_subplots
 

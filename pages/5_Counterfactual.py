@@ -15,10 +15,10 @@ ids = preds["sample_id"].tolist()
 known = set(ids)
 for name, spec in ui.SEARCH_STATE.items():  # set on Explain; a shared link carries them
     ui.bind(name, *spec)
-target, epsilon, m = ui.get("target"), ui.get("eps"), ui.get("m")
+target, epsilon, m, mode = ui.get("target"), ui.get("eps"), ui.get("m"), ui.get("mode")
 c1, c2, c3, c4 = st.columns([1.4, 1, 1, 1])
 # Opened directly: start on a held-out sample the search improves at these settings.
-first = ui.first_solvable(target, epsilon, m) or ids[0]
+first = ui.first_solvable(target, epsilon, m, mode) or ids[0]
 sample = c1.selectbox("Sample", ids, key=ui.bind("sample", first, valid=lambda v: v in known),
                       on_change=ui.commit, args=("sample",))
 view = c2.segmented_control("View", figures.TOPDOWN_VIEWS,
@@ -39,25 +39,35 @@ follower = c4.segmented_control("Follower", modes,
                                 on_change=ui.commit, args=("follower",)) or "replay"
 ui.commit("sample", "view", "layout", "follower", *ui.SEARCH_STATE)
 st.caption(f"Search settings from the Explain page: target **{target}**, ε = {epsilon:g}, "
-           f"m = {m}.")
+           f"m = {m}, **{mode}** search.")
 
 with ui.user_errors():
-    exp = ui.explanation(sample, target, epsilon, m)
+    exp = ui.explanation(sample, target, epsilon, m, mode)
     if exp.result.status != "solved":
         st.info(ui.words_markdown(exp.words) + "\n\nThere is no counterfactual behaviour "
                 "to show; change ε or m on the Explain page.")
         st.page_link("pages/4_Explain.py", label="Open Explain", icon=":material/manage_search:")
         st.stop()
-    cf = ui.counterfactual(sample, target, epsilon, m, follower)
+    cf = ui.counterfactual(sample, target, epsilon, m, follower, mode)
     fig = figures.topdown_animation(cf, view=view, occupancy_map=cf.occupancy_map, layout=layout)
     if cf.collisions.any:
         st.error(f"Collision flag: {cf.collisions.describe()}", icon=":material/warning:")
     for note in cf.notes:
         st.caption(note)
     st.plotly_chart(fig, key="topdown")
-    k1, k2 = st.columns(2)
-    k1.metric(f"P({target}) original", f"{cf.original_probabilities.get(target, exp.result.start_probability):.2f}"
-              if target != "both" else f"{exp.result.start_probability:.2f}")
-    k2.metric(f"P({target}) counterfactual (search state)", f"{exp.result.solution_probability:.2f}")
+    # Every P shown is the P of a trajectory on screen: the original's own state and the
+    # state the counterfactual trajectory re-encodes to (never the searched state's).
+    k1, k2, k3 = st.columns(3)
+    k1.metric(f"P({target}) original", f"{exp.result.start_probability:.2f}",
+              help="P(target) of the original trajectory's state (its behaviour variables)")
+    k2.metric(f"P({target}) counterfactual", f"{cf.realised_probability:.2f}",
+              delta=f"{cf.realised_probability - exp.result.start_probability:+.2f}",
+              help="P(target) of the state the shown counterfactual trajectory re-encodes to")
+    k3.metric("support of that state", cf.realised_support)
+    if cf.realised_probability <= epsilon or cf.realised_support <= m:
+        st.warning(f"This trajectory lands in a state with P = {cf.realised_probability:.2f} "
+                   f"and support {cf.realised_support}, short of ε = {epsilon:g} / m = {m}: "
+                   "the paper's search set parents the robot cannot set from this start. "
+                   "The realisable search avoids this.", icon=":material/warning:")
     st.markdown("**What changes:** " + ui.words_markdown(exp.words))
     ui.figure_downloads(fig, f"counterfactual_{sample}_{view}", "topdown", animation=True)

@@ -61,11 +61,12 @@ def open_page(page: str, **query: str) -> AppTest:
     return at
 
 
-def explain(app_data, sample, eps, m, target="competence"):
+def explain(app_data, sample, eps, m, target="competence", mode="realisable"):
     from causalnav.explain import explain_sample
 
     bundle, model = app_data
-    return explain_sample(model, bundle, sample, target=target, epsilon=eps, min_support=m)
+    return explain_sample(model, bundle, sample, target=target, epsilon=eps, min_support=m,
+                          mode=mode)
 
 
 def outcome(exp) -> tuple:
@@ -84,7 +85,10 @@ def assert_shows(at: AppTest, exp) -> None:
     view = shown(at)
     assert all(w.removeprefix("- ") in view["alert"] for w in exp.words), view["alert"]
     assert view["changes"] == str(len(exp.result.path))
-    assert view["states expanded"] == str(exp.result.expanded)
+    label = "behaviours expanded" if exp.mode == "realisable" else "states expanded"
+    assert view[label] == str(exp.result.expanded)
+    p = exp.result.realised_probability
+    assert view["P(trajectory)"] == ("–" if p is None else f"{p:.2f}")
 
 
 def find(app_data, samples, pairs):
@@ -203,9 +207,52 @@ def test_counterfactual_url_carries_the_search_settings(app_data, solved):
     sample, eps, m, exp = solved
     at = open_page("counterfactual", sample=sample, eps=str(eps), m=str(m))
     assert at.query_params["eps"] == str(eps) and at.query_params["m"] == str(m)
-    assert any(f"ε = {eps:g}, m = {m}" in c.value for c in at.caption)
+    assert any(f"ε = {eps:g}, m = {m}, **realisable** search" in c.value for c in at.caption)
     spec = at.get("plotly_chart")[0].proto.spec
     assert len(json.loads(spec)["frames"]) > 1  # the animation
+
+
+@pytest.mark.parametrize("mode", ["realisable", "paper"])
+def test_counterfactual_shows_the_p_of_the_shown_trajectory(app_data, mode):
+    """The P beside the animation is the one its trajectory re-encodes to, in both modes."""
+    from causalnav.behavior import synthesize
+
+    bundle, model = app_data
+    sample = next(s for s in model.test_ids_
+                  if explain(app_data, s, 0.9, 5, mode=mode).status == "solved"
+                  and (mode == "realisable" or not _valid(explain(app_data, s, 0.9, 5,
+                                                                  mode=mode).result)))
+    exp = explain(app_data, sample, 0.9, 5, mode=mode)
+    cf = synthesize(model, bundle, sample, exp.result)
+    at = open_page("counterfactual", sample=sample, mode=mode)
+    metrics = {k.label: k.value for k in at.metric}
+    assert metrics["P(competence) counterfactual"] == f"{cf.realised_probability:.2f}"
+    assert metrics["support of that state"] == str(cf.realised_support)
+    spec = json.loads(at.get("plotly_chart")[0].proto.spec)
+    titles = " ".join(a["text"] for a in spec["layout"]["annotations"])
+    assert f"P(competence) = {cf.realised_probability:.2f}" in titles
+    if mode == "paper":  # a paper solution whose trajectory misses: said, not hidden
+        assert at.warning and "lands in a state with P" in at.warning[0].value
+    else:
+        assert cf.realised_probability > 0.9 and not at.warning
+
+
+def _valid(r) -> bool:
+    return r.realised_probability > r.epsilon and r.realised_support > r.min_support
+
+
+def test_explain_shows_both_modes_and_follows_the_mode_in_the_url(app_data, solved):
+    sample, eps, m, _ = solved
+    at = open_page("explain", sample=sample, eps=str(eps), m=str(m), mode="paper")
+    assert at.query_params["mode"] == "paper"
+    assert_shows(at, explain(app_data, sample, eps, m, mode="paper"))
+    table = at.dataframe[1].value  # the two modes side by side
+    assert list(table["mode"]) == ["realisable", "paper"]
+    real = explain(app_data, sample, eps, m)
+    assert table.loc[0, "status"] == real.status
+    if real.status == "solved":
+        assert table.loc[0, "p_realised"] == pytest.approx(real.result.realised_probability)
+        assert bool(table.loc[0, "valid"])
 
 
 # --- uploads --------------------------------------------------------------------------------
