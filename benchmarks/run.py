@@ -14,7 +14,10 @@ Prints ONE JSON object (``--json``; otherwise also a readable summary on stderr)
   (``CBN.predict_proba_pgmpy``, one query per distinct evidence row).
 * ``bfs_ms_median``: one counterfactual search (paper Alg. 2, competence, epsilon 0.9,
   m 5) on the default model, median over the samples it predicts low; also
-  ``explain_ms_median`` (encoding + search + words, :func:`causalnav.explain_sample`).
+  ``explain_ms_median`` (encoding + both searches + words, :func:`causalnav.explain_sample`).
+* ``bfs_realisable_ms_median``: one realisable search on the same samples, including the
+  synthesis and re-encoding of every behaviour (:func:`causalnav.behavior.behaviour_space`);
+  ``bfs_realisable_vs_paper_ratio`` against ``bfs_ms_median`` in the same run.
 * ``lopo_seconds``: LOPO over every participant, CBN + RF baseline, ``--jobs`` workers.
 * ``paper_protocol_seconds``: the paper's Λ protocol on the full 3,025-configuration grid
   (every (test, validation) split, then LOPO) -- or, with ``--quick``,
@@ -176,6 +179,22 @@ def main(argv=None) -> int:
     out.update(bfs_ms_median=1e3 * statistics.median(bfs), bfs_ms_max=1e3 * max(bfs),
                bfs_samples=len(bfs), bfs_statuses=statuses,
                explain_ms_median=1e3 * statistics.median(expl))
+
+    # 3b. the realisable search: every behaviour synthesized + re-encoded, then its BFS
+    from causalnav.behavior import behaviour_space
+    from causalnav.realisable import search_realisable
+
+    real, real_status = [], {}
+    for sid, row in starts.iterrows():
+        state = tuple(int(row[v]) for v in space.variables)
+        t0 = time.perf_counter()
+        res = search_realisable(space, behaviour_space(model, bundle, sid), state,
+                                target="competence", epsilon=0.9, min_support=5)
+        real.append(time.perf_counter() - t0)
+        real_status[res.status] = real_status.get(res.status, 0) + 1
+    out.update(bfs_realisable_ms_median=1e3 * statistics.median(real),
+               bfs_realisable_ms_max=1e3 * max(real), bfs_realisable_statuses=real_status,
+               bfs_realisable_vs_paper_ratio=statistics.median(real) / statistics.median(bfs))
 
     # 4. LOPO, CBN + RF
     lopo = ev.evaluate_lopo(bundle, n_jobs=args.jobs, progress=False)

@@ -319,6 +319,18 @@ def _unwrap_segments(theta: np.ndarray, starts: np.ndarray) -> np.ndarray:
     return theta - 2.0 * np.pi * (c - np.repeat(c[starts], lengths))
 
 
+def _unwrap_columns(theta: np.ndarray) -> np.ndarray:
+    """:func:`_unwrap_segments` of one segment applied to every column of ``theta`` (m, n).
+
+    The same elementwise operations, so each column equals the 1-D result bit for bit.
+    """
+    d = np.diff(theta, axis=0, prepend=theta[:1])
+    turns = np.where(np.abs(d) > np.pi, np.floor((d + np.pi) / (2.0 * np.pi)), 0.0)
+    turns[0] = 0.0
+    c = np.cumsum(turns, axis=0)  # integer-valued, exact
+    return theta - 2.0 * np.pi * (c - c[:1])
+
+
 def _resample_segments(t: np.ndarray, values: np.ndarray, starts: np.ndarray,
                        grid: np.ndarray) -> np.ndarray:
     """Linear interpolation of many samples stored back to back.
@@ -586,10 +598,7 @@ def features_of_trajectories(t, poses, *, window_s: float = 8.0, n_steps: int = 
     grid = grid_times(window_s, n_steps)
     # frames x (trajectory, column): one segment, so the single-trajectory interpolation
     columns = np.ascontiguousarray(np.moveaxis(poses, 0, 1)).reshape(len(t), -1)
-    heading = columns[:, 2::len(_POSE_COLUMNS)]
-    for j in range(n):
-        heading[:, j] = _unwrap_segments(heading[:, j], np.array([0]))
-    columns[:, 2::len(_POSE_COLUMNS)] = heading
+    columns[:, 2::len(_POSE_COLUMNS)] = _unwrap_columns(columns[:, 2::len(_POSE_COLUMNS)])
     on_grid = _resample_segments(t, columns, np.array([0]), grid)[0]  # (G, n * 7)
     on_grid = np.ascontiguousarray(
         on_grid.reshape(len(grid), n, len(_POSE_COLUMNS)).transpose(1, 0, 2))

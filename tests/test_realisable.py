@@ -23,7 +23,7 @@ from causalnav.behavior import behaviour_space, frames_features, synthesize
 from causalnav.cli import main
 from causalnav.counterfactual import SearchSpace
 from causalnav.explain import compare_modes, explain_sample
-from causalnav.features import features_from_arrays, features_of_trajectories
+from causalnav.features import features_from_arrays, features_of_trajectories, wrap_angle
 from causalnav.realisable import BehaviourSpace, search_realisable
 
 from cf_support import ROOT, default_assets
@@ -155,6 +155,8 @@ def test_batched_features_equal_the_single_trajectory_ones():
     rng = np.random.default_rng(3)
     t = np.arange(41) / 5.0
     poses = rng.normal(size=(6, 41, 7)).cumsum(axis=1)
+    poses[..., 2] = wrap_angle(3.0 * poses[..., 2])  # headings that jump across ±pi
+    assert np.any(np.abs(np.diff(poses[..., 2], axis=1)) > np.pi)
     batch = features_of_trajectories(t, poses)
     for i in range(6):
         one = features_from_arrays(t, *poses[i].T)

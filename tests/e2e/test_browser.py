@@ -234,17 +234,28 @@ def test_explain_slider_steps_and_shared_url(server, browser, page, artifacts, c
     expect(result_alert(page, sample)).to_contain_text(sentence(after, before))
     expect(metric(page, "changes")).to_have_text(str(len(after.result.path)))
     expect(page).to_have_url(re.compile(rf"[?&]eps={down}(&|$)"))
+    wait_for_run(page)  # a slider whose range changed is redrawn: the stale one goes last
     expect_no_exception(page)
     shot(page, artifacts, "explain_after_epsilon")
 
     # step through the search: start, then ▶ twice
     steps = range_input(page, "Trace event")
     expect(steps).to_have_value(str(len(after.result.trace)))
-    page.get_by_role("button", name="⏮", exact=True).click()
+    # the step buttons are Material icons (the Unicode media glyphs have no font here)
+    def step_button(key):  # Streamlit draws a button with help twice (one hidden)
+        return page.locator(f".st-key-{key} button").filter(visible=True).first
+
+    for key, icon in (("step_first", "first_page"), ("step_back", "chevron_left"),
+                      ("step_next", "chevron_right"), ("step_last", "last_page")):
+        glyph = step_button(key).get_by_test_id("stIconMaterial")
+        expect(glyph).to_have_text(icon)
+        font = glyph.evaluate("e => getComputedStyle(e).fontFamily")
+        assert "Material" in font, (key, font)  # drawn by the bundled icon font, no box
+    step_button("step_first").click()
     expect(steps).to_have_value("0")
-    page.get_by_role("button", name="▶", exact=True).click()
+    step_button("step_next").click()
     expect(steps).to_have_value("1")
-    page.get_by_role("button", name="▶", exact=True).click()
+    step_button("step_next").click()
     expect(steps).to_have_value("2")
     expect(page.get_by_text(re.compile(r"^Event 2:"))).to_be_visible()
     expect(page).to_have_url(re.compile(r"[?&]step=2(&|$)"))
@@ -275,7 +286,7 @@ def test_explain_slider_steps_and_shared_url(server, browser, page, artifacts, c
     # on to the counterfactual with the sidebar: the session carries sample, ε, m
     page.get_by_test_id("stSidebar").get_by_text("Counterfactual", exact=True).click()
     expect(page.locator("h1").first).to_have_text(TITLES["counterfactual"])
-    expect(page.get_by_text(f"ε = {down:g}, m = {m}")).to_be_visible()
+    expect(page.get_by_text(f"ε = {down:g}, m = {m}, realisable search")).to_be_visible()
     current = page.locator(".js-plotly-plot g.slider-group > text.slider-label").first
     expect(current).to_have_text("t = 0.0 s")
     play = page.locator(".js-plotly-plot g.updatemenu-button").filter(has_text="Play")
