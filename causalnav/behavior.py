@@ -285,6 +285,23 @@ class Counterfactual:
                        "pedestrians are replayed unchanged")
         return tuple(out)
 
+    def proximity(self) -> dict[str, float]:
+        """How far the counterfactual robot is from the original, frame by frame.
+
+        Returns
+        -------
+        dict
+            ``mean_m``, ``max_m``: robot displacement (metres); ``mean_deg``, ``max_deg``:
+            absolute heading difference (degrees, wrapped to [0, 180]).
+        """
+        o, f = self.original, self.frames
+        d = np.hypot(f["robot_x"].to_numpy(float) - o["robot_x"].to_numpy(float),
+                     f["robot_y"].to_numpy(float) - o["robot_y"].to_numpy(float))
+        h = np.degrees(np.abs(wrap_angle(f["robot_theta"].to_numpy(float)
+                                         - o["robot_theta"].to_numpy(float))))
+        return {"mean_m": float(d.mean()), "max_m": float(d.max()),
+                "mean_deg": float(h.mean()), "max_deg": float(h.max())}
+
     def to_dict(self) -> dict:
         """A JSON-safe summary (no frames)."""
         return {

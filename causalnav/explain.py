@@ -35,7 +35,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from .bundle import Bundle
 
 __all__ = ["EXPLAIN_TARGETS", "Explanation", "explain_sample", "search_overview",
-           "describe_change", "describe_step", "describe_event", "compare_modes", "figure_space",
+           "alternatives", "describe_change", "describe_step", "describe_event", "compare_modes",
+           "figure_space",
            "trace_table", "with_realised"]
 
 #: Targets ``explain_sample`` accepts.
@@ -584,6 +585,47 @@ def describe_event(result: SearchResult, step: int) -> str | None:
     lands = "" if e.realised is None else f", realises {e.realised}"
     return (f"neighbour {e.state} ({e.variable} {e.delta:+d}{lands}): P = {p}, "
             f"support {e.support} → {e.verdict.replace('_', ' ')}.")
+
+
+def alternatives(model, bundle: "Bundle", explanation: Explanation) -> "pd.DataFrame":
+    """Every minimal-change solution of an explanation, with P, support and proximity.
+
+    :func:`causalnav.whatif.minimal_solutions` lists the solutions with as few changes as the
+    one found (frozen variables -- ``immutable`` -- never change); each is synthesized from
+    the sample's start and judged by the state its trajectory lands in.
+
+    Returns
+    -------
+    DataFrame
+        One row per solution, the search's own first: ``changes`` (in words), ``searched``
+        (the state or behaviour), ``realised`` (the trajectory's state), ``p_realised``,
+        ``support_realised``, ``mean_m`` / ``max_m`` (robot displacement from the original,
+        metres), ``mean_deg`` / ``max_deg`` (heading change, degrees). Empty unless solved.
+    """
+    import pandas as pd
+
+    from .behavior import synthesize
+    from .whatif import minimal_solutions
+
+    r = explanation.result
+    cols = ["changes", "searched", "realised", "p_realised", "support_realised", "mean_m",
+            "max_m", "mean_deg", "max_deg"]
+    space = search_space(model, explanation.target)
+    rows = []
+    for state in minimal_solutions(r, space, explanation.behaviours):
+        sol = dict(zip(r.variables, state))
+        cf = synthesize(model, bundle, explanation.sample_id, sol, target=explanation.target,
+                        rotation=explanation.behaviours.rotation
+                        if explanation.behaviours is not None else "scale")
+        changes = ", ".join(f"{_SHORT.get(v, v)} {r.start[v]} → {sol[v]}"
+                            for v in r.variables if sol[v] != r.start[v])
+        rows.append({"changes": changes, "searched": _state_words(r.variables, state),
+                     "realised": _state_words(space.variables,
+                                              tuple(cf.realised_state[v]
+                                                    for v in space.variables)),
+                     "p_realised": cf.realised_probability,
+                     "support_realised": cf.realised_support, **cf.proximity()})
+    return pd.DataFrame(rows, columns=cols)
 
 
 def figure_space(model, explanation: Explanation) -> SearchSpace:
