@@ -31,6 +31,8 @@ DEFAULT_REPORT = ROOT / "assets" / "robot_following_sim.evaluation.json"
 DEFAULT_STUDY = ROOT / "assets" / "robot_following_sim.study.json"
 TARGETS = ("competence", "intention", "both")
 MODES = ("realisable", "paper")  # causalnav.realisable.MODES; the first is the default
+BEHAVIOUR = ("robot_pos_change", "robot_rotation_change", "total_robot_rotation",
+             "initial_robot_rotation")
 # URL state the Explain and Counterfactual pages share: name -> (default, parse, valid), the
 # arguments of bind(), so a link to either page reopens the same search.
 SEARCH_STATE = {
@@ -38,6 +40,9 @@ SEARCH_STATE = {
     "eps": (0.9, float, lambda v: 0 < v < 1),
     "m": (5, int, lambda v: 0 <= v <= 50),
     "mode": ("realisable", str, lambda v: v in MODES),
+    # variables the user freezes (may not change), comma-separated in the URL
+    "freeze": ([], lambda raw: [x for x in raw.split(",") if x],
+               lambda v: isinstance(v, list) and all(x in BEHAVIOUR for x in v)),
 }
 
 
@@ -98,6 +103,18 @@ def predictions(bundle_key: str, model_key: str, _bundle, _model):
     return table
 
 
+@st.cache_resource(max_entries=16, show_spinner=False)
+def _codes(bundle_key: str, model_key: str, _bundle, _model):
+    return _model.encode(_bundle)
+
+
+def sample_codes(sample_id: str) -> dict:
+    """The interval codes of one sample with the active bundle and model (cached encoding)."""
+    a = active()
+    row = _codes(a.bundle_key, a.model_key, a.bundle, a.model).loc[sample_id]
+    return {v: int(row[v]) for v in row.index if v not in ("competence", "intention")}
+
+
 def current_predictions():
     a = active()
     return predictions(a.bundle_key, a.model_key, a.bundle, a.model)
@@ -105,47 +122,85 @@ def current_predictions():
 
 @st.cache_resource(max_entries=512, show_spinner=False)
 def _explanation(bundle_key, model_key, sample_id, target, epsilon, min_support, mode,
-                 _bundle, _model):
+                 frozen, _bundle, _model):
     from causalnav.explain import explain_sample
 
     return explain_sample(_model, _bundle, sample_id, target=target, epsilon=epsilon,
-                          min_support=min_support, mode=mode)
+                          min_support=min_support, mode=mode, immutable=frozen)
 
 
 @st.cache_resource(max_entries=64, show_spinner=False)
 def _search_table(bundle_key, model_key, sample_ids, target, epsilon, min_support, mode,
-                  _bundle, _model):
+                  frozen, _bundle, _model):
     from causalnav.explain import search_overview
 
     return search_overview(_model, _bundle, sample_ids, target=target, epsilon=epsilon,
-                           min_support=min_support, mode=mode)
+                           min_support=min_support, mode=mode, immutable=frozen)
 
 
 def search_table(sample_ids: tuple, target: str, epsilon: float, min_support: int,
-                 mode: str = "realisable"):
+                 mode: str = "realisable", frozen: tuple = ()):
     """Search status of many samples (cached) with the active bundle and model."""
     a = active()
     return _search_table(a.bundle_key, a.model_key, tuple(sample_ids), target, float(epsilon),
-                         int(min_support), mode, a.bundle, a.model)
+                         int(min_support), mode, tuple(frozen), a.bundle, a.model)
 
 
 def first_solvable(target: str, epsilon: float, min_support: int,
-                   mode: str = "realisable") -> str | None:
+                   mode: str = "realisable", frozen: tuple = ()) -> str | None:
     """The first held-out sample predicted low (for ``target``) that the search solves."""
-    preds = current_predictions()
-    outcomes = ("competence", "intention") if target == "both" else (target,)
-    low = (preds[[f"{o}_pred" for o in outcomes]] == 0).any(axis=1) & (preds["split"] == "test")
-    table = search_table(tuple(preds.loc[low, "sample_id"]), target, epsilon, min_support, mode)
+    from causalnav.explain import low_samples
+
+    low = low_samples(current_predictions(), target)
+    table = search_table(tuple(low["sample_id"]), target, epsilon, min_support, mode, frozen)
     solved = table.loc[table["status"] == "solved", "sample_id"]
     return None if solved.empty else str(solved.iloc[0])
 
 
 def explanation(sample_id: str, target: str, epsilon: float, min_support: int,
-                mode: str = "realisable"):
+                mode: str = "realisable", frozen: tuple = ()):
     """The (cached) search and explanation of one sample with the active bundle and model."""
     a = active()
     return _explanation(a.bundle_key, a.model_key, sample_id, target, float(epsilon),
-                        int(min_support), mode, a.bundle, a.model)
+                        int(min_support), mode, tuple(frozen), a.bundle, a.model)
+
+
+@st.cache_resource(max_entries=256, show_spinner=False)
+def _cached(kind, bundle_key, model_key, args, _bundle, _model, _explanation):
+    """What the Explain page derives from an explanation, cached by the same inputs."""
+    from causalnav import figures
+    from causalnav.explain import alternatives, figure_space
+
+    if kind == "alternatives":
+        return alternatives(_model, _bundle, _explanation)
+    if kind == "search_figure":
+        return figures.search_figure(_explanation.result, args[-1],
+                                     space=figure_space(_model, _explanation))
+    raise ValueError(kind)  # pragma: no cover - a typo in a page
+
+
+def derived(kind: str, sample_id: str, target: str, epsilon: float, min_support: int,
+            mode: str, frozen: tuple = (), *extra):
+    """``alternatives`` or ``search_figure`` (``extra = (step,)``) of an explanation, cached;
+    shared across sessions only through identical bundle and model keys."""
+    a = active()
+    exp = explanation(sample_id, target, epsilon, min_support, mode, frozen)
+    args = (sample_id, target, float(epsilon), int(min_support), mode, tuple(frozen), *extra)
+    return _cached(kind, a.bundle_key, a.model_key, args, a.bundle, a.model, exp)
+
+
+@st.cache_resource(max_entries=256, show_spinner=False)
+def _what_if(bundle_key, model_key, sample_id, state_items, target, _bundle, _model):
+    from causalnav.explain import what_if
+
+    return what_if(_model, _bundle, sample_id, dict(state_items), target=target)
+
+
+def what_if(sample_id: str, state: dict, target: str):
+    """:func:`causalnav.explain.what_if` with the active bundle and model (cached)."""
+    a = active()
+    return _what_if(a.bundle_key, a.model_key, sample_id, tuple(sorted(state.items())),
+                    target, a.bundle, a.model)
 
 
 @st.cache_resource(max_entries=64, show_spinner="Synthesizing the counterfactual behaviour…")
@@ -158,9 +213,9 @@ def _counterfactual(bundle_key, model_key, sample_id, target, epsilon, min_suppo
 
 
 def counterfactual(sample_id: str, target: str, epsilon: float, min_support: int,
-                   follower: str = "replay", mode: str = "realisable"):
+                   follower: str = "replay", mode: str = "realisable", frozen: tuple = ()):
     a = active()
-    exp = explanation(sample_id, target, epsilon, min_support, mode)
+    exp = explanation(sample_id, target, epsilon, min_support, mode, frozen)
     return _counterfactual(a.bundle_key, a.model_key, sample_id, target, float(epsilon),
                            int(min_support), mode, follower, exp, a.bundle, a.model)
 
@@ -236,7 +291,9 @@ def commit(*names: str) -> None:
         if widget in ss:
             ss[f"_state_{name}"] = ss[widget]
         value = ss.get(f"_state_{name}")
-        if value is not None:
+        if isinstance(value, (list, tuple)):  # a multiselect: comma-separated in the URL
+            st.query_params[name] = ",".join(map(str, value))
+        elif value is not None:
             st.query_params[name] = str(value)
 
 

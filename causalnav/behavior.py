@@ -539,9 +539,10 @@ def _rotation_scales(theta0: float, c: np.ndarray) -> np.ndarray:
     toward = np.maximum(-c.min(axis=1), 0.0)
     away = np.maximum(c.max(axis=1), 0.0)
     s = np.ones(len(c))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = np.where(toward > theta0, np.minimum(s, theta0 / toward), s)
-        s = np.where(away > math.pi - theta0, np.minimum(s, (math.pi - theta0) / away), s)
+    over = toward > theta0  # divide only where the bound is crossed (toward > 0 there)
+    s[over] = np.minimum(s[over], theta0 / toward[over])
+    over = away > math.pi - theta0
+    s[over] = np.minimum(s[over], (math.pi - theta0) / away[over])
     return s
 
 

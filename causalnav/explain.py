@@ -36,7 +36,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["EXPLAIN_TARGETS", "Explanation", "explain_sample", "search_overview",
            "alternatives", "describe_change", "describe_step", "describe_event", "compare_modes",
-           "figure_space",
+           "figure_space", "low_samples", "rank_by_search", "what_if", "CELLS",
            "trace_table", "with_realised"]
 
 #: Targets ``explain_sample`` accepts.
@@ -642,7 +642,8 @@ def figure_space(model, explanation: Explanation) -> SearchSpace:
 
 def search_overview(model, bundle: "Bundle", sample_ids: Iterable[str] | None = None, *,
                     target: str = "competence", epsilon: float = 0.9,
-                    min_support: int = 5, mode: str = "realisable") -> "pd.DataFrame":
+                    min_support: int = 5, mode: str = "realisable",
+                    immutable: Iterable[str] = ()) -> "pd.DataFrame":
     """The search outcome of many samples at once (for tables: which ones can be improved).
 
     Runs the same search as :func:`explain_sample` without building words; one encoding
@@ -653,6 +654,8 @@ def search_overview(model, bundle: "Bundle", sample_ids: Iterable[str] | None = 
     sample_ids : iterable of str, optional
         Default: every sample of the bundle, in bundle order.
     mode : {"realisable", "paper"}
+    immutable : iterable of str
+        Variables that may not change (as :func:`explain_sample`).
 
     Returns
     -------
@@ -677,11 +680,11 @@ def search_overview(model, bundle: "Bundle", sample_ids: Iterable[str] | None = 
     for sid, state in zip(ids, states):
         state = tuple(int(v) for v in state)
         r = search(space, state, target=target, epsilon=float(epsilon),
-                   min_support=int(min_support))
+                   min_support=int(min_support), immutable=tuple(immutable))
         if mode == "realisable" and r.start_probability <= epsilon:
             r = search_realisable(space, behaviour_space(model, bundle, sid), state,
                                   target=target, epsilon=float(epsilon),
-                                  min_support=int(min_support))
+                                  min_support=int(min_support), immutable=tuple(immutable))
         solved = r.status == "solved"
         rows.append({"sample_id": sid, "status": r.status,
                      "changes": len(r.path) if solved else math.nan, "tier": r.tier,
@@ -689,3 +692,83 @@ def search_overview(model, bundle: "Bundle", sample_ids: Iterable[str] | None = 
                      "p_solution": float(r.solution_probability) if solved else math.nan})
     return pd.DataFrame(rows, columns=["sample_id", "status", "changes", "tier", "p_start",
                                        "p_solution"])
+
+
+#: Which predicted-low samples a list shows: every one, or a study cell (paper §V).
+CELLS = {"all": "predicted low", "H1": "H1: rated low too", "H2": "H2: rated high"}
+
+
+def low_samples(predictions: "pd.DataFrame", target: str = "competence", *,
+                held_out: bool = True, cell: str = "all") -> "pd.DataFrame":
+    """The samples predicted low for ``target``, as the Explain page and the study pick them.
+
+    Parameters
+    ----------
+    predictions : DataFrame
+        :meth:`CausalModel.predict` output with a ``split`` column
+        (:meth:`CausalModel.split_of`).
+    target : {"competence", "intention", "both"}
+        ``"both"``: predicted low on either outcome.
+    held_out : bool
+        Only the model's held-out samples (``split == "test"``).
+    cell : {"all", "H1", "H2"}
+        ``"H1"``: also rated low (the prediction is right); ``"H2"``: rated high (wrong); for
+        ``"both"`` on every outcome.
+
+    Returns
+    -------
+    DataFrame
+        The matching rows, in the table's order, index reset.
+    """
+    if cell not in CELLS:
+        raise ConfigError(f"cell={cell!r}: expected one of {', '.join(CELLS)}.")
+    outcomes = OUTCOMES if target == "both" else (target,)
+    low = (predictions[[f"{o}_pred" for o in outcomes]] == 0).any(axis=1)
+    rows = predictions[low]
+    if held_out:
+        rows = rows[rows["split"] == "test"]
+    if cell != "all":
+        truth = rows[[f"{o}_true" for o in outcomes]]
+        rows = rows[(truth == (0 if cell == "H1" else 1)).fillna(False).all(axis=1)]
+    return rows.reset_index(drop=True)
+
+
+def rank_by_search(table: "pd.DataFrame", overview: "pd.DataFrame") -> "pd.DataFrame":
+    """``table`` with the search's ``status`` and ``changes`` (:func:`search_overview`),
+    solved samples first, then already high, then unsolved; by sample id within each."""
+    out = table.merge(overview[["sample_id", "status", "changes"]], on="sample_id",
+                      how="left")
+    order = {"solved": 0, "already_high": 1, "no_solution": 2}
+    return out.sort_values(["status", "sample_id"],
+                           key=lambda c: c.map(order) if c.name == "status" else c,
+                           kind="stable").reset_index(drop=True)
+
+
+def what_if(model, bundle: "Bundle", sample_id: str, state: Mapping[str, int], *,
+            target: str = "competence", rotation: str = "scale") -> dict:
+    """A hand-set parent state: what the model says of it, and what a robot gets that
+    follows its position and rotation clusters from the sample's start.
+
+    Parameters
+    ----------
+    state : mapping of str to int
+        An interval per parent of the outcomes (``SearchSpace.from_model(model, "both")``'s
+        variables).
+
+    Returns
+    -------
+    dict
+        ``set`` (:class:`causalnav.whatif.StateEvaluation` of ``state``: P per outcome and
+        support) and ``trajectory`` (the :class:`~causalnav.behavior.Counterfactual` that
+        follows the state's clusters; its ``realised_state`` / ``realised_probabilities`` /
+        ``realised_support`` say what the model judges the trajectory by).
+    """
+    from .behavior import synthesize
+    from .whatif import evaluate_state
+
+    both = search_space(model, "both")
+    evaluation = evaluate_state(both, state)
+    behaviour = {v: int(state[v]) for v in ("robot_pos_change", "robot_rotation_change")
+                 if v in state}
+    cf = synthesize(model, bundle, sample_id, behaviour, target=target, rotation=rotation)
+    return {"set": evaluation, "trajectory": cf}

@@ -28,7 +28,7 @@ from __future__ import annotations
 import functools
 import json
 import re
-from typing import Iterable, Mapping
+from typing import Any, Iterable, Mapping
 
 import networkx as nx
 import numpy as np
@@ -39,6 +39,9 @@ from .exceptions import ConfigError
 __all__ = [
     # shared look
     "COLORS",
+    "tornado_figure",
+    "paths_figure",
+    "mutual_information_figure",
     "TEMPLATE",
     "apply_style",
     # DAG
@@ -319,7 +322,9 @@ def _hover_html(text: str) -> str:
 
 
 def dag_figure(edges, *, node_info: Mapping[str, str] | None = None,
-               highlight: Iterable[str] = (), title: str | None = None) -> go.Figure:
+               highlight: Iterable[str] = (), marginals: Mapping[str, Any] | None = None,
+               evidence: Mapping[str, int] | None = None,
+               title: str | None = None) -> go.Figure:
     """The CBN structure as a static plotly figure (exportable to PNG/SVG/PDF/HTML).
 
     Each node is a label box coloured by kind (robot behaviour blue, rated perception
@@ -334,6 +339,13 @@ def dag_figure(edges, *, node_info: Mapping[str, str] | None = None,
         Hover text per node (e.g. the intervals in units); newlines become line breaks.
     highlight : iterable of str
         Nodes to emphasise (amber border); arrows between two of them are amber too.
+    marginals : mapping of str to array_like, optional
+        A probability vector per node (e.g. :func:`causalnav.inference.posterior_marginals`
+        for one sample): drawn beside the node's box as a bar sparkline, one bar per
+        interval (0 left), with the most probable one; the vectors are in
+        ``layout.meta["marginals"]``.
+    evidence : mapping of str to int, optional
+        Observed nodes: labelled with their value ("= 2 (observed)") instead of bars.
     title : str, optional
         Figure title; default "CBN structure".
 
@@ -397,15 +409,55 @@ def dag_figure(edges, *, node_info: Mapping[str, str] | None = None,
             bordercolor=COLORS["highlight"] if on else _KIND_COLOR[k],
             borderwidth=3 if on else 1, opacity=1.0,
         ))
+    extra = (_marginal_bars(annotations, pos, marginals or {}, evidence or {})
+             if marginals or evidence else {})
     fig.update_layout(
         annotations=annotations, width=_DAG_WIDTH, height=_DAG_HEIGHT,
         margin=_DAG_MARGIN, hovermode="closest", dragmode=False,
         xaxis=dict(visible=False, range=list(geo.x_range), fixedrange=True),
         yaxis=dict(visible=False, range=list(geo.y_range), fixedrange=True),
         legend=dict(orientation="h", x=1.0, xanchor="right", y=1.0, yanchor="bottom"),
-        meta=dict(nodes=nodes, edges=[list(e) for e in edge_list]),
+        meta=dict(nodes=nodes, edges=[list(e) for e in edge_list], **extra),
     )
     return apply_style(fig, title=title if title is not None else "CBN structure")
+
+
+_SPARK = "▁▂▃▄▅▆▇█"
+
+
+def _sparkline(p: np.ndarray) -> str:
+    """A probability vector as block characters, one per interval (0 left)."""
+    top = float(np.nanmax(p)) if np.isfinite(p).any() and np.nanmax(p) > 0 else 1.0
+    return "".join(_SPARK[int(round((len(_SPARK) - 1) * v / top))] if np.isfinite(v) else "?"
+                   for v in p)
+
+
+def _marginal_bars(annotations: list, pos, marginals, evidence) -> dict:
+    """Each node's probability vector right of its box as a bar sparkline with the most
+    probable value (in place); an observed node gets its value instead. Annotations are
+    offset in pixels from the node, so they stay beside it at any figure width."""
+    for n in [*evidence, *marginals]:
+        if n not in pos:
+            raise ConfigError(f"marginals / evidence name {n!r}, which is not a node of the "
+                              "DAG.")
+    shown = {}
+    for n in pos:
+        if n in evidence:
+            text = f"= {int(evidence[n])} (observed)"
+        elif n in marginals:
+            p = np.asarray(marginals[n], dtype=float)
+            shown[n] = [float(v) for v in p]
+            label = (f"P(1) = {p[1]:.2f}" if len(p) == 2 else
+                     f"most likely {int(np.nanargmax(p))}: {np.nanmax(p):.2f}")
+            text = f"<span style='color:{COLORS['highlight']}'>{_sparkline(p)}</span> {label}"
+        else:
+            continue
+        annotations.append(dict(x=pos[n][0], y=pos[n][1], xref="x", yref="y",
+                                xanchor="left", xshift=_box_half(n)[0] + 6, showarrow=False,
+                                text=text, font=dict(family=_MONO, size=13,
+                                                     color=COLORS["text"]),
+                                bgcolor="rgba(255, 255, 255, 0.85)"))
+    return {"marginals": shown, "evidence": {k: int(v) for k, v in evidence.items()}}
 
 
 def _boundary(node: str, dx: float, dy: float) -> float:
@@ -1337,3 +1389,111 @@ def study_figure(study: Mapping, *, title: str | None = None) -> go.Figure:
     fig.update_layout(barmode="group", scattermode="group", height=420,
                       margin=dict(l=60, r=20, t=60, b=40))
     return fig
+
+
+# =============================================================================================
+# What-if: sensitivity and mutual information
+# =============================================================================================
+
+
+def tornado_figure(sens, *, epsilon: float | None = None, title: str | None = None
+                   ) -> go.Figure:
+    """A tornado chart of :func:`causalnav.whatif.sensitivity`: for each variable the range
+    of P(target) as it sweeps its intervals with the others held, widest on top.
+
+    Traces: ``"range"`` (one horizontal bar per variable from its lowest to its highest P),
+    ``"intervals"`` (every interval's P as a dot, hover: interval and support) and
+    ``"state"`` (the held state's P, a vertical line).
+    """
+    order = list(reversed(sens.ranked()))  # plotly draws the first category at the bottom
+    lows = [sens.low(v) for v in order]
+    highs = [sens.high(v) for v in order]
+    fig = go.Figure()
+    fig.add_trace(go.Bar(name="range", y=order, x=[h - lo for lo, h in zip(lows, highs)],
+                         base=lows, orientation="h", marker_color=_rgba(COLORS["robot"], 0.35),
+                         hovertemplate="%{y}: P from %{base:.2f} to %{x:.2f} wider"
+                                       "<extra></extra>"))
+    px, py, text = [], [], []
+    for v in order:
+        for i, (p, n) in enumerate(zip(sens.curves[v], sens.support[v])):
+            px.append(float(p))
+            py.append(v)
+            text.append(f"{v} = {i}{' (now)' if i == sens.state[v] else ''}: P = {p:.2f}, "
+                        f"support {int(n)}")
+    fig.add_trace(go.Scatter(name="intervals", x=px, y=py, mode="markers",
+                             marker=dict(color=COLORS["robot"], size=8), hovertext=text,
+                             hoverinfo="text"))
+    fig.add_vline(x=sens.baseline, line=dict(color=COLORS["text"], width=2),
+                  annotation_text=f"now {sens.baseline:.2f}")
+    fig.add_trace(go.Scatter(name="state", x=[sens.baseline], y=[order[-1]], mode="markers",
+                             marker=dict(size=0.1, opacity=0), showlegend=False,
+                             hoverinfo="skip"))
+    if epsilon is not None:
+        fig.add_vline(x=epsilon, line=dict(color=COLORS["highlight"], dash="dash"),
+                      annotation_text=f"ε = {epsilon:g}", annotation_position="bottom right")
+    fig.update_layout(xaxis=dict(title=f"P({sens.target} = 1)", range=[0, 1]),
+                      yaxis=dict(title=None), height=120 + 60 * len(order), showlegend=False)
+    return apply_style(fig, title=title if title is not None else
+                       f"Sensitivity of P({sens.target}): each variable swept, others held")
+
+
+def mutual_information_figure(infos, *, title: str | None = None) -> go.Figure:
+    """Grouped bars of :func:`causalnav.inference.mutual_information` for several targets.
+
+    Parameters
+    ----------
+    infos : sequence of MutualInformation
+        One trace per target (named by it), bars in bits per variable.
+    """
+    fig = go.Figure()
+    variables = []
+    for mi in infos:
+        for v, _ in mi.ranked():
+            if v not in variables and v not in [m.target for m in infos]:
+                variables.append(v)
+    for mi, color in zip(infos, (COLORS["outcome"], COLORS["counterfactual"])):
+        fig.add_trace(go.Bar(name=mi.target, x=variables, y=[mi.bits.get(v, 0.0)
+                                                             for v in variables],
+                             marker_color=color, hovertemplate="%{x}: %{y:.3f} bits"))
+    fig.update_layout(barmode="group", yaxis=dict(title="mutual information (bits)"),
+                      xaxis=dict(title=None))
+    return apply_style(fig, title=title if title is not None else
+                       "What each variable tells about the outcome (under the model)")
+
+
+def paths_figure(cf, *, title: str | None = None) -> go.Figure:
+    """The original and a counterfactual robot path in one static world-frame panel.
+
+    Lighter than :func:`topdown_animation` (no frames): for the what-if editor. Traces:
+    ``"map"`` (when the sample has a scene map), ``"original robot"``, ``"counterfactual
+    robot"`` (lines with a marker at the end), ``"follower"`` and ``"goal"``.
+    """
+    orig, new = _scene_arrays(cf.original), _scene_arrays(cf.frames)
+    xr, yr = _world_ranges([orig, new])
+    fig = go.Figure()
+    omap = getattr(cf, "occupancy_map", None)
+    if omap is not None:
+        mx, my, z = _world_map(omap, xr, yr)
+        fig.add_trace(go.Heatmap(name="map", x=mx, y=my, z=z, colorscale=_MAP_SCALE, zmin=0,
+                                 zmax=1, showscale=False, hoverinfo="skip"))
+    for name, scene, color, dash in (("original robot", orig, COLORS["robot"], "dot"),
+                                     ("counterfactual robot", new, COLORS["counterfactual"],
+                                      "solid")):
+        r = scene["robot"]
+        fig.add_trace(go.Scatter(name=name, x=r[:, 0], y=r[:, 1], mode="lines+markers",
+                                 line=dict(color=color, width=3, dash=dash),
+                                 marker=dict(size=[0] * (len(r) - 1) + [11], color=color),
+                                 hovertemplate="%{x:.2f} m, %{y:.2f} m<extra>" + name
+                                               + "</extra>"))
+    h = orig["human"]
+    fig.add_trace(go.Scatter(name="follower", x=h[:, 0], y=h[:, 1], mode="lines",
+                             line=dict(color=COLORS["follower"], width=2, dash="dot")))
+    g = orig["goal"][-1]
+    fig.add_trace(go.Scatter(name="goal", x=[g[0]], y=[g[1]], mode="markers",
+                             marker=dict(symbol="star", size=16, color=COLORS["goal"])))
+    p = getattr(cf, "realised_probability", float("nan"))
+    fig.update_layout(xaxis=dict(title="x (m)", range=xr, constrain="domain"),
+                      yaxis=dict(title="y (m)", range=yr, scaleanchor="x"),
+                      height=460, legend=dict(orientation="h", y=1.02, yanchor="bottom"))
+    return apply_style(fig, title=title if title is not None else
+                       f"Robot paths (the counterfactual lands at P({cf.target}) = {p:.2f})")

@@ -138,7 +138,9 @@ def search_realisable(space: SearchSpace, behaviours: BehaviourSpace,
     target, epsilon, min_support
         As :func:`causalnav.counterfactual.search`.
     immutable : iterable of str
-        Behaviour variables never changed.
+        Variables that may not change: a behaviour variable is never moved; any other parent
+        (``total_robot_rotation``, ``initial_robot_rotation``) must come out of the
+        trajectory at the sample's own interval for a behaviour to be accepted.
     paper : SearchResult, optional
         The paper-mode result for the same sample, for the certificate's
         ``needs_better_start``.
@@ -209,9 +211,15 @@ def search_realisable(space: SearchSpace, behaviours: BehaviourSpace,
             if x < top:
                 yield (k, 1), b[:k] + (x + 1,) + b[k + 1:]
 
+    # a frozen variable the robot does not set directly (total or initial rotation) must
+    # come out of the trajectory unchanged
+    held = [(k, start_state[k]) for k, v in enumerate(space.variables)
+            if v in immutable and v not in bvars]
+
     def good(b) -> bool:
         i = r_flat[b]
-        return crit[i] > epsilon and sup[i] > min_support
+        return (crit[i] > epsilon and sup[i] > min_support
+                and all(r_state[b][k] == x for k, x in held))
 
     trace: list = []
     parents: dict = {}

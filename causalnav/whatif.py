@@ -181,6 +181,9 @@ def minimal_solutions(result: SearchResult, space: SearchSpace,
                               "BehaviourSpace (Explanation.behaviours).")
         real = behaviours.realised(space.variables)
         frozen = [k for k, v in enumerate(result.variables) if v in result.immutable]
+        own = tuple(result.sample_state[v] for v in space.variables)
+        held = [k for k, v in enumerate(space.variables)
+                if v in result.immutable and v not in result.variables]
         found = []
         for b in np.ndindex(*behaviours.cardinality):
             if any(b[k] != start[k] for k in frozen):
@@ -188,7 +191,7 @@ def minimal_solutions(result: SearchResult, space: SearchSpace,
             if sum(abs(x - y) for x, y in zip(b, start)) != depth:
                 continue
             r = tuple(real[b])
-            if crit[r] > eps and space.support[r] > m:
+            if crit[r] > eps and space.support[r] > m and all(r[k] == own[k] for k in held):
                 found.append(tuple(int(x) for x in b))
     else:
         tier_mutable = next(s.mutable for s in _tiers(result) if s.tier == result.tier)

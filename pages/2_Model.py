@@ -4,6 +4,7 @@ import streamlit as st
 
 import ui
 from causalnav import figures
+from causalnav.inference import mutual_information, posterior_marginals
 
 ui.setup()
 st.title("The causal model")
@@ -15,13 +16,40 @@ info = figures.model_node_info(model)
 st.caption(f"{len(model.cardinality_)} variables, {len(edges)} edges; CPDs estimated by "
            f"{model.estimator.upper()} on {model.data_['n_train_rated']} rated training samples. "
            "Hover a node for its intervals in metres and degrees.")
-interactive, static = st.tabs(["Interactive DAG", "Static DAG (for papers)"])
+interactive, static, posterior = st.tabs(["Interactive DAG", "Static DAG (for papers)",
+                                          "Posteriors for a sample"])
 with interactive:
     st.iframe(figures.dag_html(edges, node_info=info, height="560px"), height=580)
 with static:
     dag = figures.dag_figure(edges, node_info=info)
     st.plotly_chart(dag, key="dag")
     ui.figure_downloads(dag, "cbn_dag", "dag")
+with posterior:
+    ids = ui.current_predictions()["sample_id"].tolist()
+    sample = st.selectbox("Sample", ids, key=ui.bind("sample", ids[0], valid=lambda v: v in ids),
+                          on_change=ui.commit, args=("sample",))
+    ui.commit("sample")
+    behaviour = [v for v in model.cardinality_ if v not in model.structure_.outcomes
+                 and v != "human_pos_change"]
+    codes = ui.sample_codes(sample)
+    evidence = {v: codes[v] for v in behaviour}
+    st.caption("Every node's distribution given the sample's robot behaviour (the observed "
+               "intervals are marked); the outcomes and the follower's response are "
+               "inferred exactly from the CPDs.")
+    post = figures.dag_figure(edges, node_info=info,
+                              marginals=posterior_marginals(model, evidence),
+                              evidence=evidence,
+                              title=f"Posterior marginals given sample {sample}'s behaviour")
+    st.plotly_chart(post, key="dag_posterior")
+    ui.figure_downloads(post, f"cbn_posterior_{sample}", "dag_posterior")
+
+st.subheader("Mutual information with the outcomes")
+st.caption("I(variable; outcome) in bits under the fitted network (not the raw counts): how "
+           "much knowing the variable's interval tells about the rating.")
+outs = [o for o in model.structure_.outcomes]
+mi_fig = figures.mutual_information_figure([mutual_information(model, o) for o in outs])
+st.plotly_chart(mi_fig, key="mi")
+ui.figure_downloads(mi_fig, "mutual_information", "mi")
 
 st.subheader("CPD explorer: P(target = 1 | parents)")
 outcomes = [o for o in ("competence", "intention") if o in model.cardinality_]

@@ -1,12 +1,14 @@
-"""Explain: pick a sample predicted low, set ε and m, step through the BFS (paper Alg. 2)."""
+"""Explain: pick a sample predicted low, set ε and m, step through the search, try what-ifs."""
 
-import pandas as pd
 import streamlit as st
 
 import ui
 from causalnav import figures
-from causalnav.explain import compare_modes, describe_event, figure_space, trace_table
+from causalnav.behavior import search_space
+from causalnav.explain import (CELLS, compare_modes, describe_event, low_samples,
+                               rank_by_search, trace_table)
 from causalnav.export import bundle_file_name, explanation_bundle
+from causalnav.whatif import sensitivity
 
 ui.setup()
 st.title("Explain a low prediction")
@@ -23,117 +25,157 @@ preds = ui.current_predictions()
 c1, c2, c3, c4 = st.columns([1.1, 0.8, 1.5, 1.0])
 target = c1.segmented_control("Target", ui.TARGETS,
                               key=ui.bind("target", *ui.SEARCH_STATE["target"]),
-                              on_change=ui.commit, args=("target",))
-target = target or "competence"
+                              on_change=ui.commit, args=("target",)) or "competence"
 scope = c2.segmented_control("Samples", ["held-out", "all"],
-                             key=ui.bind("scope", "held-out", valid=lambda v: v in ("held-out", "all")),
+                             key=ui.bind("scope", "held-out",
+                                         valid=lambda v: v in ("held-out", "all")),
                              on_change=ui.commit, args=("scope",)) or "held-out"
-kinds = {"all low": "predicted low", "H1": "H1: rated low too",
-         "H2": "H2: rated high"}
-kind = c3.segmented_control("Filter", list(kinds), format_func=kinds.get,
-                            key=ui.bind("kind", "all low", valid=lambda v: v in kinds),
-                            on_change=ui.commit, args=("kind",)) or "all low"
+kind = c3.segmented_control("Filter", list(CELLS), format_func=CELLS.get,
+                            key=ui.bind("kind", "all", valid=lambda v: v in CELLS),
+                            on_change=ui.commit, args=("kind",)) or "all"
 mode = c4.segmented_control("Search", ui.MODES, key=ui.bind("mode", *ui.SEARCH_STATE["mode"]),
                             on_change=ui.commit, args=("mode",),
                             help="realisable: the shown trajectory lands in the state judged; "
                                  "paper: Alg. 2 as published") or "realisable"
-
+ui.commit("target", "scope", "kind", "mode")
 outcomes = ("competence", "intention") if target == "both" else (target,)
-low = pd.concat([preds[f"{o}_pred"] == 0 for o in outcomes], axis=1).any(axis=1)
-rows = preds[low]
-if scope == "held-out":
-    rows = rows[rows["split"] == "test"]
-if kind != "all low":
-    truth = pd.concat([rows[f"{o}_true"] for o in outcomes], axis=1)
-    rows = rows[(truth == (0 if kind == "H1" else 1)).fillna(False).all(axis=1)]
-table = rows[["sample_id", "participant_id"] + [f"p_{o}" for o in outcomes]
-             + [f"{o}_true" for o in outcomes]].reset_index(drop=True)
-# The search outcome of every listed sample at the current ε and m (slider values of this
-# run), solvable ones first, so the first pick is one the search can improve.
-eps_key = ui.bind("eps", *ui.SEARCH_STATE["eps"])
-m_key = ui.bind("m", *ui.SEARCH_STATE["m"])
-outcome = ui.search_table(tuple(table["sample_id"]), target, st.session_state[eps_key],
-                          st.session_state[m_key], mode)
-table = table.merge(outcome[["sample_id", "status", "changes"]], on="sample_id", how="left")
-order = {"solved": 0, "already_high": 1, "no_solution": 2}
-table = table.sort_values(["status", "sample_id"], key=lambda c: c.map(order) if c.name ==
-                          "status" else c, kind="stable").reset_index(drop=True)
+listed = low_samples(preds, target, held_out=scope == "held-out", cell=kind)
 
-ids = table["sample_id"].tolist()
-shared = ui.get("sample", st.query_params.get("sample"))  # the URL on first load
-if shared and shared not in ids and shared in set(preds["sample_id"]):
-    ids = [shared] + ids  # a shared link may point outside the current filter
-if not ids:
-    st.info(f"No {scope} sample is {kinds[kind]} for {target}. Widen the filter "
-            "(all samples / all low) or pick another target.")
-    st.stop()
 
-left, right = st.columns([1, 2.2])
-with left:
-    # the search outcome first, short labels: the column is narrow (the rest scrolls)
-    st.dataframe(table, height=300, hide_index=True,
-                 column_order=["sample_id", "status", "changes"]
-                 + [f"p_{o}" for o in outcomes] + [f"{o}_true" for o in outcomes]
-                 + ["participant_id"],
-                 column_config={"sample_id": st.column_config.TextColumn("sample"),
-                     "participant_id": st.column_config.TextColumn("participant"),
-                     **{f"p_{o}": st.column_config.ProgressColumn(
-                         f"P({o[:4]}.)", min_value=0.0, max_value=1.0, format="%.2f",
-                         width="small") for o in outcomes},
-                     **{f"{o}_true": st.column_config.NumberColumn(
-                         f"rated {o[:4]}.", format="%d", width="small",
-                         help=f"{o} rated high (1) or low (0)") for o in outcomes},
-                     "status": st.column_config.TextColumn("search", help="at the ε and m below"),
-                     "changes": st.column_config.NumberColumn("changes", format="%d",
-                                                              width="small")})
-    n_solved = int((table["status"] == "solved").sum())
-    sample = st.selectbox(f"Sample ({len(table)} {kinds[kind]}, {n_solved} solvable at ε, m)",
-                          ids,
-                          key=ui.bind("sample", ids[0], valid=lambda v: v in ids),
-                          on_change=ui.commit, args=("sample",))
-    epsilon = st.slider("ε: success threshold, P(target = 1) > ε", 0.50, 0.99, step=0.01,
-                        key=eps_key,
-                        on_change=ui.commit, args=("eps",))
-    m = st.slider("m: minimum support (training count > m)", 0, 50,
-                  key=m_key,
-                  on_change=ui.commit, args=("m",))
-ui.commit("target", "scope", "kind", "sample", "eps", "m", "mode")
+@st.fragment
+def search_view():
+    """Everything ε, m, the frozen variables and the sample change: reruns on its own."""
+    eps_key = ui.bind("eps", *ui.SEARCH_STATE["eps"])
+    m_key = ui.bind("m", *ui.SEARCH_STATE["m"])
+    freeze_key = ui.bind("freeze", *ui.SEARCH_STATE["freeze"])
+    eps, m = st.session_state[eps_key], st.session_state[m_key]
+    frozen = tuple(st.session_state[freeze_key])
+    # the search outcome of every listed sample at these settings, solvable ones first
+    table = rank_by_search(
+        listed[["sample_id", "participant_id"] + [f"p_{o}" for o in outcomes]
+               + [f"{o}_true" for o in outcomes]],
+        ui.search_table(tuple(listed["sample_id"]), target, eps, m, mode, frozen))
+    ids = table["sample_id"].tolist()
+    shared = ui.get("sample", st.query_params.get("sample"))  # the URL on first load
+    if shared and shared not in ids and shared in set(preds["sample_id"]):
+        ids = [shared] + ids  # a shared link may point outside the current filter
+    if not ids:
+        st.info(f"No {scope} sample is {CELLS[kind]} for {target}. Widen the filter "
+                "(all samples / predicted low) or pick another target.")
+        return
+    left, right = st.columns([1, 2.2])
+    with left:
+        st.dataframe(table, height=300, hide_index=True,
+                     column_order=["sample_id", "status", "changes"]
+                     + [f"p_{o}" for o in outcomes] + [f"{o}_true" for o in outcomes]
+                     + ["participant_id"],
+                     column_config={
+                         "sample_id": st.column_config.TextColumn("sample"),
+                         "participant_id": st.column_config.TextColumn("participant"),
+                         **{f"p_{o}": st.column_config.ProgressColumn(
+                             f"P({o[:4]}.)", min_value=0.0, max_value=1.0, format="%.2f",
+                             width="small") for o in outcomes},
+                         **{f"{o}_true": st.column_config.NumberColumn(
+                             f"rated {o[:4]}.", format="%d", width="small",
+                             help=f"{o} rated high (1) or low (0)") for o in outcomes},
+                         "status": st.column_config.TextColumn("search",
+                                                               help="at the ε and m below"),
+                         "changes": st.column_config.NumberColumn("changes", format="%d",
+                                                                  width="small")})
+        n_solved = int((table["status"] == "solved").sum())
+        sample = st.selectbox(f"Sample ({len(table)} {CELLS[kind]}, {n_solved} solvable at "
+                              "ε, m)", ids,
+                              key=ui.bind("sample", ids[0], valid=lambda v: v in ids),
+                              on_change=ui.commit, args=("sample",))
+        epsilon = st.slider("ε: success threshold, P(target = 1) > ε", 0.50, 0.99, step=0.01,
+                            key=eps_key, on_change=ui.commit, args=("eps",))
+        m = st.slider("m: minimum support (training count > m)", 0, 50, key=m_key,
+                      on_change=ui.commit, args=("m",))
+        st.multiselect("Freeze (may not change)", ui.BEHAVIOUR, key=freeze_key,
+                       on_change=ui.commit, args=("freeze",),
+                       help="variables the search must keep at the sample's own interval")
+    ui.commit("sample", "eps", "m", "freeze")
 
-with ui.user_errors():
-    exp = ui.explanation(sample, target, epsilon, m, mode)
-    result = exp.result
-    with right:
-        status = {"solved": ("success", "Solved"), "already_high": ("info", "Already high"),
-                  "no_solution": ("warning", "No solution")}[result.status]
-        getattr(st, status[0])(f"**{status[1]}.** " + ui.words_markdown(exp.words))
-        k1, k2, k3, k4 = st.columns(4)
-        k1.metric("P(start)", f"{result.start_probability:.2f}")
-        k2.metric("P(trajectory)", "–" if result.realised_probability is None
-                  else f"{result.realised_probability:.2f}",
-                  help="P(target) of the state the synthesized trajectory really lands in")
-        k3.metric("changes", len(result.path))
-        k4.metric("behaviours expanded" if mode == "realisable" else "states expanded",
-                  result.expanded)
-        if exp.step_words:
-            st.markdown("**Path** (one single-interval change per step)\n\n"
-                        + "\n".join(exp.step_words))  # each already starts "k. "
-        st.markdown("**Both searches** (searched state vs the state the trajectory lands in)")
-        st.dataframe(compare_modes(exp), hide_index=True, column_config={
-            "p_searched": st.column_config.NumberColumn("P searched", format="%.2f"),
-            "p_realised": st.column_config.NumberColumn("P trajectory", format="%.2f"),
-            "support_realised": st.column_config.NumberColumn("support", format="%d"),
-            "valid": st.column_config.CheckboxColumn(
-                "valid", help="the trajectory's state has P > ε and support > m")})
-        if result.status == "solved":
-            st.page_link("pages/5_Counterfactual.py", label="Watch the counterfactual behaviour",
-                         icon=":material/play_circle:")
+    with ui.user_errors():
+        exp = ui.explanation(sample, target, epsilon, m, mode, frozen)
+        result = exp.result
+        with right:
+            status = {"solved": ("success", "Solved"), "already_high": ("info", "Already high"),
+                      "no_solution": ("warning", "No solution")}[result.status]
+            getattr(st, status[0])(f"**{status[1]}.** " + ui.words_markdown(exp.words))
+            k1, k2, k3, k4 = st.columns(4)
+            k1.metric("P(start)", f"{result.start_probability:.2f}")
+            k2.metric("P(trajectory)", "–" if result.realised_probability is None
+                      else f"{result.realised_probability:.2f}",
+                      help="P(target) of the state the synthesized trajectory really lands in")
+            k3.metric("changes", len(result.path))
+            k4.metric("behaviours expanded" if mode == "realisable" else "states expanded",
+                      result.expanded)
+            if exp.step_words:
+                st.markdown("**Path** (one single-interval change per step)\n\n"
+                            + "\n".join(exp.step_words))  # each already starts "k. "
+            st.markdown("**Both searches** (searched state vs the state the trajectory "
+                        "lands in)")
+            st.dataframe(compare_modes(exp), hide_index=True, column_config={
+                "p_searched": st.column_config.NumberColumn("P searched", format="%.2f"),
+                "p_realised": st.column_config.NumberColumn("P trajectory", format="%.2f"),
+                "support_realised": st.column_config.NumberColumn("support", format="%d"),
+                "valid": st.column_config.CheckboxColumn(
+                    "valid", help="the trajectory's state has P > ε and support > m")})
+            if result.status == "solved":
+                st.page_link("pages/5_Counterfactual.py",
+                             label="Watch the counterfactual behaviour",
+                             icon=":material/play_circle:")
 
-    # --- step through the search -----------------------------------------------------------
-    st.subheader("Step through the search")
+        steps, alts, editor, sens = st.tabs(["Step through the search", "Alternatives",
+                                             "What-if editor", "Sensitivity"])
+        with steps:
+            step_through(sample, epsilon, m, frozen)
+        with alts:
+            table = ui.derived("alternatives", sample, target, epsilon, m, mode, frozen)
+            if table.empty:
+                st.info("No solution at these settings, so no alternatives.")
+            else:
+                st.caption(f"Every solution with {len(result.path)} single-interval changes "
+                           "(the first is the search's); frozen variables never change. "
+                           "Proximity: robot displacement from the original (m) and heading "
+                           "change (°), frame by frame.")
+                st.dataframe(table, hide_index=True, column_config={
+                    "p_realised": st.column_config.NumberColumn("P trajectory",
+                                                                format="%.2f"),
+                    "support_realised": st.column_config.NumberColumn("support",
+                                                                      format="%d"),
+                    **{c: st.column_config.NumberColumn(c, format="%.2f")
+                       for c in ("mean_m", "max_m", "mean_deg", "max_deg")}})
+        with editor:
+            what_if_editor(sample, exp)
+        with sens:
+            space = search_space(a.model, target)
+            state = {v: exp.start[v] for v in space.variables}
+            fig = figures.tornado_figure(sensitivity(space, state, target), epsilon=epsilon)
+            st.plotly_chart(fig, key="tornado")
+            ui.figure_downloads(fig, f"sensitivity_{sample}_{target}", "tornado")
+
+        d1, d2 = st.columns(2)
+        d1.download_button("Explanation JSON (explain --json)", data=lambda: ui.json_bytes(
+            result.to_dict(sample_id=sample)), file_name=f"explain_{sample}_{target}.json",
+            mime="application/json", on_click="ignore", icon=":material/download:")
+        d2.download_button(
+            "Explanation bundle (.zip: JSON, model, figures, animation, report)",
+            data=lambda: explanation_bundle(a.model, a.bundle, sample, target=target,
+                                            epsilon=epsilon, min_support=m, mode=mode,
+                                            gif_max_frames=21),
+            file_name=bundle_file_name(sample, target), mime="application/zip",
+            on_click="ignore", icon=":material/folder_zip:",
+            help="Everything a colleague needs to reproduce this explanation.")
+
+
+@st.fragment
+def step_through(sample, epsilon, m, frozen):
+    """The step slider and buttons rerun only this part."""
+    result = ui.explanation(sample, target, epsilon, m, mode, frozen).result
     n = len(result.trace)
     step_key = ui.bind("step", n, int, lambda v: 0 <= v <= n)
-    if not 0 <= st.session_state[step_key] <= n:
-        st.session_state[step_key] = n
 
     def _move(delta: int) -> None:
         st.session_state[step_key] = min(n, max(0, st.session_state[step_key] + delta))
@@ -148,13 +190,10 @@ with ui.user_errors():
               help="forward one event", width="stretch")
     b4.button("", icon=":material/last_page:", key="step_last", on_click=_move, args=(n,),
               help="end", width="stretch")
-    if n:
-        step = b5.slider("Trace event", 0, n, key=step_key, on_change=ui.commit,
-                         args=("step",), label_visibility="collapsed")
-    else:
-        step = 0
+    step = b5.slider("Trace event", 0, n, key=step_key, on_change=ui.commit, args=("step",),
+                     label_visibility="collapsed") if n else 0
     ui.commit("step")
-    fig = figures.search_figure(result, step, space=figure_space(a.model, exp))
+    fig = ui.derived("search_figure", sample, target, epsilon, m, mode, frozen, step)
     st.plotly_chart(fig, key="search_fig")
     ui.figure_downloads(fig, f"search_{sample}_{target}_{mode}_step{step}", "search")
     said = describe_event(result, step)
@@ -165,15 +204,54 @@ with ui.user_errors():
     if result.certificate is not None:
         with st.expander("No-solution certificate", expanded=True):
             st.json(result.to_dict(sample_id=sample)["certificate"])
-    d1, d2 = st.columns(2)
-    d1.download_button("Explanation JSON (explain --json)", data=lambda: ui.json_bytes(
-        result.to_dict(sample_id=sample)), file_name=f"explain_{sample}_{target}.json",
-        mime="application/json", on_click="ignore", icon=":material/download:")
-    d2.download_button(
-        "Explanation bundle (.zip: JSON, model, figures, animation, report)",
-        data=lambda: explanation_bundle(a.model, a.bundle, sample, target=target,
-                                        epsilon=epsilon, min_support=m, mode=mode,
-                                        gif_max_frames=21),
-        file_name=bundle_file_name(sample, target), mime="application/zip",
-        on_click="ignore", icon=":material/folder_zip:",
-        help="Everything a colleague needs to reproduce this explanation; takes ~20 s.")
+
+
+@st.fragment
+def what_if_editor(sample, exp):
+    """Set any behaviour interval by hand; its sliders rerun only this part."""
+    model = a.model
+    variables = search_space(model, "both").variables
+    solution = exp.result.realised_state or exp.result.solution
+
+    def _set(values) -> None:
+        for v in variables:
+            ui.put(f"wi_{v}", int(values[v]))
+
+    keys = {v: ui.bind(f"wi_{v}", int(exp.start[v]), int,
+                       lambda x, k=model.cardinality_[v]: 0 <= x < k) for v in variables}
+    r1, r2 = st.columns(2)
+    r1.button("Reset to the sample", icon=":material/restart_alt:", on_click=_set,
+              args=(dict(exp.start),), key="wi_reset")
+    r2.button("Jump to the solution", icon=":material/flag:", on_click=_set,
+              args=(solution or dict(exp.start),), key="wi_solution",
+              disabled=solution is None,
+              help="the state the solution's trajectory lands in (realisable) or the "
+                   "searched state (paper)")
+    cols = st.columns(len(variables))
+    state = {}
+    for col, v in zip(cols, variables):
+        k = model.cardinality_[v]
+        state[v] = col.select_slider(
+            v, options=list(range(k)), key=keys[v], on_change=ui.commit, args=(f"wi_{v}",),
+            format_func=lambda i, v=v: f"{i}: {model.discretizer_.describe_interval(v, i)}")
+    ui.commit(*(f"wi_{v}" for v in variables))
+    with ui.user_errors():
+        answer = ui.what_if(sample, state, target)
+        e, cf = answer["set"], answer["trajectory"]
+        m1, m2, m3 = st.columns(3)
+        for col, o in zip((m1, m2), ("competence", "intention")):
+            if o in e.probabilities:
+                col.metric(f"P({o}) of this state", f"{e.probabilities[o]:.2f}")
+        m3.metric("support of this state", e.support)
+        real = ", ".join(f"{v} {cf.realised_state[v]}" for v in cf.realised_state)
+        st.markdown(f"**The trajectory that follows these position and rotation clusters** "
+                    f"from the sample's start lands in {real}: P({target}) = "
+                    f"{cf.realised_probability:.2f}, support {cf.realised_support}"
+                    + ("" if cf.realised_state == {v: state[v] for v in cf.realised_state}
+                       else " — not the state set above: the robot cannot set the others."))
+        fig = figures.paths_figure(cf)
+        st.plotly_chart(fig, key="whatif_paths")
+        ui.figure_downloads(fig, f"whatif_{sample}", "whatif")
+
+
+search_view()

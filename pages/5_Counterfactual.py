@@ -16,9 +16,10 @@ known = set(ids)
 for name, spec in ui.SEARCH_STATE.items():  # set on Explain; a shared link carries them
     ui.bind(name, *spec)
 target, epsilon, m, mode = ui.get("target"), ui.get("eps"), ui.get("m"), ui.get("mode")
+frozen = tuple(ui.get("freeze") or ())
 c1, c2, c3, c4 = st.columns([1.4, 1, 1, 1])
 # Opened directly: start on a held-out sample the search improves at these settings.
-first = ui.first_solvable(target, epsilon, m, mode) or ids[0]
+first = ui.first_solvable(target, epsilon, m, mode, frozen) or ids[0]
 sample = c1.selectbox("Sample", ids, key=ui.bind("sample", first, valid=lambda v: v in known),
                       on_change=ui.commit, args=("sample",))
 view = c2.segmented_control("View", figures.TOPDOWN_VIEWS,
@@ -39,16 +40,17 @@ follower = c4.segmented_control("Follower", modes,
                                 on_change=ui.commit, args=("follower",)) or "replay"
 ui.commit("sample", "view", "layout", "follower", *ui.SEARCH_STATE)
 st.caption(f"Search settings from the Explain page: target **{target}**, ε = {epsilon:g}, "
-           f"m = {m}, **{mode}** search.")
+           f"m = {m}, **{mode}** search"
+           + (f", frozen: {', '.join(frozen)}." if frozen else "."))
 
 with ui.user_errors():
-    exp = ui.explanation(sample, target, epsilon, m, mode)
+    exp = ui.explanation(sample, target, epsilon, m, mode, frozen)
     if exp.result.status != "solved":
         st.info(ui.words_markdown(exp.words) + "\n\nThere is no counterfactual behaviour "
                 "to show; change ε or m on the Explain page.")
         st.page_link("pages/4_Explain.py", label="Open Explain", icon=":material/manage_search:")
         st.stop()
-    cf = ui.counterfactual(sample, target, epsilon, m, follower, mode)
+    cf = ui.counterfactual(sample, target, epsilon, m, follower, mode, frozen)
     fig = figures.topdown_animation(cf, view=view, occupancy_map=cf.occupancy_map, layout=layout)
     if cf.collisions.any:
         st.error(f"Collision flag: {cf.collisions.describe()}", icon=":material/warning:")

@@ -379,3 +379,84 @@ def test_commit_keeps_the_value_while_the_widget_is_not_drawn(app_data):
     at.session_state["draw"] = True
     at.run()
     assert at.selectbox(key="w_n").value == 4
+
+
+# --- what-if editor, frozen variables, alternatives (Explain) ------------------------------
+
+def test_what_if_editor_updates_p_and_support(app_data, solved):
+    from causalnav.behavior import search_space
+    from causalnav.whatif import evaluate_state
+
+    bundle, model = app_data
+    sample, eps, m, exp = solved
+    at = open_page("explain", sample=sample, eps=str(eps), m=str(m))
+    both = search_space(model, "both")
+    state = {v: exp.start[v] for v in both.variables}
+
+    def shown_state():
+        return {k.label: k.value for k in at.metric}
+
+    first = evaluate_state(both, state)
+    assert shown_state()["P(competence) of this state"] == f"{first.probabilities['competence']:.2f}"
+    # set the position interval by hand: P and support follow the library's answer
+    v = "robot_pos_change"
+    new = (state[v] + 3) % model.cardinality_[v]
+    at.select_slider(key=f"w_wi_{v}").set_value(new).run()
+    state[v] = new
+    e = evaluate_state(both, state)
+    got = shown_state()
+    assert got["P(competence) of this state"] == f"{e.probabilities['competence']:.2f}"
+    assert got["P(intention) of this state"] == f"{e.probabilities['intention']:.2f}"
+    assert got["support of this state"] == str(e.support)
+    assert at.query_params[f"wi_{v}"] == str(new)
+    # and the trajectory that follows it is judged by the state it lands in
+    from causalnav.explain import what_if
+    cf = what_if(model, bundle, sample, state)["trajectory"]
+    assert any(f"P(competence) = {cf.realised_probability:.2f}, support "
+               f"{cf.realised_support}" in md.value for md in at.markdown)
+    # reset brings the sample back
+    at.button(key="wi_reset").click().run()
+    assert at.select_slider(key=f"w_wi_{v}").value == exp.start[v]
+
+
+def test_frozen_variable_never_changes_in_any_listed_solution(app_data, solved):
+    from causalnav.explain import alternatives
+
+    bundle, model = app_data
+    sample, eps, m, _ = solved
+    v = "robot_rotation_change"
+    at = open_page("explain", sample=sample, eps=str(eps), m=str(m), freeze=v)
+    assert at.multiselect(key="w_freeze").value == [v]
+    assert at.query_params["freeze"] == v
+    from causalnav.explain import explain_sample
+    frozen = explain_sample(model, bundle, sample, epsilon=eps, min_support=m,
+                            immutable=(v,))
+    assert_shows(at, frozen)
+    assert all(s.variable != v for s in frozen.result.path)
+    tables = [d.value for d in at.dataframe if "mean_m" in d.value.columns]
+    if frozen.status == "solved":
+        [shown_alts] = tables
+        assert list(shown_alts["changes"]) == list(alternatives(model, bundle, frozen)["changes"])
+        changed = [part.split(" ")[0] for c in shown_alts["changes"] for part in c.split(", ")]
+        assert "rotation" not in changed  # the frozen rotation cluster never moves
+
+
+def test_alternatives_list_matches_the_library(app_data, solved):
+    from causalnav.explain import alternatives
+
+    bundle, model = app_data
+    sample, eps, m, exp = solved
+    at = open_page("explain", sample=sample, eps=str(eps), m=str(m))
+    [table] = [d.value for d in at.dataframe if "mean_m" in d.value.columns]
+    expected = alternatives(model, bundle, exp)
+    assert len(table) == len(expected) >= 1
+    assert list(table["changes"]) == list(expected["changes"])
+    assert table["p_realised"].tolist() == pytest.approx(expected["p_realised"].tolist())
+
+
+def test_non_default_url_values_reach_both_pages(app_data):
+    at = open_page("explain", eps="0.75", m="3")
+    assert at.slider(key="w_eps").value == pytest.approx(0.75)
+    assert at.slider(key="w_m").value == 3
+    cf = open_page("counterfactual", eps="0.75", m="3", mode="paper")
+    assert any("ε = 0.75, m = 3, **paper** search" in c.value for c in cf.caption)

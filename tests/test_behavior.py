@@ -177,7 +177,7 @@ def test_downscaled_rotation_never_crosses_the_bounds_nor_exceeds_the_centroid(t
     th = theta0 + s * c
     assert th.min() >= -1e-12 and th.max() <= math.pi + 1e-12
     assert np.all(np.abs(s * c) <= np.abs(c))  # never turns more than the centroid
-    fits = theta0 + c.min() >= 0 and theta0 + c.max() <= math.pi
+    fits = -c.min() <= theta0 and c.max() <= math.pi - theta0  # the rule's own test
     assert (s == 1.0) == fits or math.isclose(s, 1.0)
 
 

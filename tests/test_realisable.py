@@ -277,3 +277,24 @@ def test_a_paper_solution_that_needs_another_start_is_named(low_held_out):
             assert "better-aligned start" in e.text
             return
     pytest.skip("no held-out low sample whose only paper solution changes the start")
+
+
+def test_a_frozen_derived_variable_must_come_out_unchanged():
+    """Freezing a parent the robot does not set (here the second axis, as if it were the
+    total rotation) rejects behaviours whose trajectory changes it."""
+    space, b = grid_case()
+    r = search_realisable(space, b, (1, 1), target="competence", immutable=(ROT,))
+    # ROT is a behaviour variable here, so it is simply never moved
+    assert all(s.state[1] == 1 for s in r.path)
+    tot = "total_robot_rotation"
+    space3 = SearchSpace((POS, ROT, tot), (3, 3, 2),
+                         {"competence": np.stack([P, P], axis=-1)}, np.full((3, 3, 2), 10))
+    codes = dict(b.codes)
+    codes[tot] = np.zeros((3, 3), int)
+    codes[tot][0, 1] = 1  # the behaviour that reaches P 0.95 also changes the total rotation
+    b3 = BehaviourSpace("s", (POS, ROT), (3, 3), (1, 1), codes)
+    free = search_realisable(space3, b3, (1, 1, 0), target="competence")
+    held = search_realisable(space3, b3, (1, 1, 0), target="competence", immutable=(tot,))
+    assert free.solution == {POS: 0, ROT: 1}
+    assert held.status == "solved" and held.realised_state[tot] == 0
+    assert held.solution != free.solution
