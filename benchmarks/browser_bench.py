@@ -28,6 +28,13 @@ Playwright and prints ONE JSON object:
 * ``machine``: nproc, CPU, RAM, versions, load average before and after.
 
 Every figure is the median of ``--repeats`` repetitions (all values are listed too).
+
+``--sessions N`` (N >= 2) measures N real Chromium sessions at once instead (a study team
+demoing to several browsers): N browser contexts open /Explain together, then each moves ε
+``--repeats`` times with the keyboard, all concurrently; it prints ``sessions``:
+``load_p50_s`` / ``load_p95_s`` and ``update_p50_s`` / ``update_p95_s`` over every session and
+repetition, the same for the trivial page driven the same way (the baseline, ``trivial_*``),
+and ``meets_targets`` (8 sessions: update p95 < 3 s, load p95 < 6 s).
 """
 
 from __future__ import annotations
@@ -183,10 +190,94 @@ def machine(browser_version: str, load_before: float) -> dict:
             "load_avg_1min_after": round(os.getloadavg()[0], 2)}
 
 
+SESSION_TARGETS = {"load_p95_s": 6.0, "update_p95_s": 3.0}
+
+
+def _pct(values: list[float], q: float) -> float:
+    import numpy as np
+
+    return round(float(np.percentile(values, q)), 3)
+
+
+async def _one_session(browser, url: str, visible: str, slider: str, watch: str,
+                       repeats: int, start) -> tuple[float, list[float]]:
+    context = await browser.new_context(viewport=VIEWPORT)
+    try:
+        page = await context.new_page()
+        page.set_default_timeout(TIMEOUT_MS)
+        await start.wait()  # every session starts loading at the same moment
+        t0 = time.perf_counter()
+        await page.goto(url)
+        await page.wait_for_selector(visible, state="visible")
+        load = time.perf_counter() - t0
+        await page.wait_for_selector(
+            '[data-testid="stApp"][data-test-script-state="notRunning"]')
+        box = page.locator(slider)
+        updates = []
+        for _ in range(repeats):
+            await page.evaluate(WATCH_JS, [watch, "ArrowLeft"])
+            await box.focus()
+            await box.press("ArrowLeft")
+            updates.append(await page.evaluate("window.__done") / 1000.0)
+        return load, updates
+    finally:
+        await context.close()
+
+
+def sessions_at_once(app_url: str, trivial_url: str, n: int, repeats: int) -> dict:
+    """N concurrent sessions on /Explain and on the trivial page (asyncio + Playwright)."""
+    import asyncio
+
+    from playwright.async_api import async_playwright
+
+    async def run(url, visible, slider, watch):
+        async with async_playwright() as p:
+            browser = await p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+            try:
+                warm = await browser.new_context(viewport=VIEWPORT)  # server caches warm
+                page = await warm.new_page()
+                await page.goto(url)
+                await page.wait_for_selector(visible, state="visible", timeout=TIMEOUT_MS)
+                await warm.close()
+                start = asyncio.Event()
+                tasks = [asyncio.create_task(_one_session(browser, url, visible, slider, watch,
+                                                          repeats, start)) for _ in range(n)]
+                await asyncio.sleep(0.5)
+                start.set()
+                return await asyncio.gather(*tasks), browser.version
+            finally:
+                await browser.close()
+
+    explain, version = asyncio.run(run(f"{app_url}/Explain", ".st-key-search_fig .js-plotly-plot",
+                                       'input[type="range"][aria-label^="ε"]',
+                                       '[data-testid="stAlert"]'))
+    trivial, _ = asyncio.run(run(trivial_url, "h1", 'input[type="range"]',
+                                 '[data-testid="stMarkdown"]'))
+    out = {"sessions": n, "repeats": repeats}
+    for name, results in (("", explain), ("trivial_", trivial)):
+        loads = [r[0] for r in results]
+        updates = [u for r in results for u in r[1]]
+        out.update({f"{name}load_p50_s": _pct(loads, 50), f"{name}load_p95_s": _pct(loads, 95),
+                    f"{name}update_p50_s": _pct(updates, 50),
+                    f"{name}update_p95_s": _pct(updates, 95)})
+    out["ratio_update_p95_vs_trivial"] = round(out["update_p95_s"] / out["trivial_update_p95_s"],
+                                               2)
+    out["targets"] = SESSION_TARGETS
+    out["meets_targets"] = bool(out["load_p95_s"] < SESSION_TARGETS["load_p95_s"]
+                                and out["update_p95_s"] < SESSION_TARGETS["update_p95_s"])
+    out["chromium"] = version
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--sessions", type=int, default=1,
+                    help="N >= 2: N Chromium sessions at once (load and update p50/p95)")
     args = ap.parse_args(argv)
+    if args.sessions < 1 or args.repeats < 1:
+        print("--sessions and --repeats must be positive integers", file=sys.stderr)
+        return 2
     if not Path(CHROMIUM).exists():
         print(f"{CHROMIUM} is missing (apt-get install -y chromium)", file=sys.stderr)
         return 2
@@ -201,6 +292,11 @@ def main(argv=None) -> int:
         servers.append(app)
         trivial = Server(tmp / "trivial.py", tmp, tmp / "trivial.log")
         servers.append(trivial)
+        if args.sessions > 1:
+            out = sessions_at_once(app.url, trivial.url, args.sessions, args.repeats)
+            out["machine"] = machine(out.pop("chromium"), load_before)
+            print(json.dumps(out, indent=2))
+            return 0
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
             search_fig = ".st-key-search_fig .js-plotly-plot"

@@ -127,11 +127,17 @@ def search_view():
                              label="Watch the counterfactual behaviour",
                              icon=":material/play_circle:")
 
-        steps, alts, editor, sens = st.tabs(["Step through the search", "Alternatives",
-                                             "What-if editor", "Sensitivity"])
-        with steps:
+        # one panel at a time: only the chosen one is computed and sent to the browser
+        panels = {"steps": "Step through the search", "alternatives": "Alternatives",
+                  "whatif": "What-if editor", "sensitivity": "Sensitivity"}
+        panel = st.segmented_control(
+            "Panel", list(panels), format_func=panels.get, label_visibility="collapsed",
+            key=ui.bind("panel", "steps", valid=lambda v: v in panels),
+            on_change=ui.commit, args=("panel",)) or "steps"
+        ui.commit("panel")
+        if panel == "steps":
             step_through(sample, epsilon, m, frozen)
-        with alts:
+        elif panel == "alternatives":
             table = ui.derived("alternatives", sample, target, epsilon, m, mode, frozen)
             if table.empty:
                 st.info("No solution at these settings, so no alternatives.")
@@ -147,9 +153,9 @@ def search_view():
                                                                       format="%d"),
                     **{c: st.column_config.NumberColumn(c, format="%.2f")
                        for c in ("mean_m", "max_m", "mean_deg", "max_deg")}})
-        with editor:
+        elif panel == "whatif":
             what_if_editor(sample, exp)
-        with sens:
+        else:
             space = search_space(a.model, target)
             state = {v: exp.start[v] for v in space.variables}
             fig = figures.tornado_figure(sensitivity(space, state, target), epsilon=epsilon)

@@ -389,7 +389,7 @@ def test_what_if_editor_updates_p_and_support(app_data, solved):
 
     bundle, model = app_data
     sample, eps, m, exp = solved
-    at = open_page("explain", sample=sample, eps=str(eps), m=str(m))
+    at = open_page("explain", sample=sample, eps=str(eps), m=str(m), panel="whatif")
     both = search_space(model, "both")
     state = {v: exp.start[v] for v in both.variables}
 
@@ -425,7 +425,8 @@ def test_frozen_variable_never_changes_in_any_listed_solution(app_data, solved):
     bundle, model = app_data
     sample, eps, m, _ = solved
     v = "robot_rotation_change"
-    at = open_page("explain", sample=sample, eps=str(eps), m=str(m), freeze=v)
+    at = open_page("explain", sample=sample, eps=str(eps), m=str(m), freeze=v,
+                   panel="alternatives")
     assert at.multiselect(key="w_freeze").value == [v]
     assert at.query_params["freeze"] == v
     from causalnav.explain import explain_sample
@@ -447,11 +448,29 @@ def test_alternatives_list_matches_the_library(app_data, solved):
     bundle, model = app_data
     sample, eps, m, exp = solved
     at = open_page("explain", sample=sample, eps=str(eps), m=str(m))
+    assert not [d for d in at.dataframe if "mean_m" in d.value.columns]  # another panel
+    at.segmented_control(key="w_panel").set_value("alternatives").run()
+    assert at.query_params["panel"] == "alternatives"
     [table] = [d.value for d in at.dataframe if "mean_m" in d.value.columns]
     expected = alternatives(model, bundle, exp)
     assert len(table) == len(expected) >= 1
     assert list(table["changes"]) == list(expected["changes"])
     assert table["p_realised"].tolist() == pytest.approx(expected["p_realised"].tolist())
+
+
+def test_sensitivity_panel_shows_the_tornado_of_the_sample(app_data, solved):
+    from causalnav.behavior import search_space
+    from causalnav.whatif import sensitivity
+
+    _, model = app_data
+    sample, eps, m, exp = solved
+    at = open_page("explain", sample=sample, eps=str(eps), m=str(m), panel="sensitivity")
+    spec = json.loads(at.get("plotly_chart")[0].proto.spec)
+    space = search_space(model, "competence")
+    sens = sensitivity(space, {v: exp.start[v] for v in space.variables}, "competence")
+    bar = next(t for t in spec["data"] if t["name"] == "range")
+    assert bar["y"][-1] == sens.ranked()[0]
+    assert bar["base"][-1] == pytest.approx(sens.low(sens.ranked()[0]))
 
 
 def test_non_default_url_values_reach_both_pages(app_data):
