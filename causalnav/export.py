@@ -47,6 +47,7 @@ __all__ = [
     "write_figure",
     "animation_to_bytes",
     "animation_frames",
+    "FRAME_RENDERERS",
     "write_animation",
     "check_mp4",
     "write_bytes_atomic",
@@ -605,6 +606,7 @@ def animation_frames(fig: Any, *, max_frames: int | None = None) -> list[dict]:
     data = copy.deepcopy(fig_dict.get("data") or [])
     layout = copy.deepcopy(fig_dict.get("layout") or {})
     keep = set(_frame_indices(len(frames), max_frames))
+    times = _slider_labels(layout)
     states = []
     for i, frame in enumerate(frames):
         chain, seen, base = [frame], set(), frame.get("baseframe")
@@ -618,8 +620,34 @@ def animation_frames(fig: Any, *, max_frames: int | None = None) -> list[dict]:
             still_layout = copy.deepcopy(layout)
             still_layout.pop("sliders", None)
             still_layout.pop("updatemenus", None)
+            label = times.get(frame.get("name"))
+            if label is not None:
+                still_layout["annotations"] = [*(still_layout.get("annotations") or []), label]
             states.append({"data": copy.deepcopy(data), "layout": still_layout})
     return states
+
+
+def _slider_labels(layout: dict) -> dict[str, dict]:
+    """Frame name -> the annotation a still shows instead of the slider: its current value
+    (e.g. ``t = 1.6 s``: the prefix, the step's label and the suffix), bottom right."""
+    for slider in layout.get("sliders") or []:
+        current = slider.get("currentvalue") or {}
+        if current.get("visible") is False:
+            continue
+        prefix, suffix = current.get("prefix") or "", current.get("suffix") or ""
+        out = {}
+        for step in slider.get("steps") or []:
+            args = step.get("args") or []
+            names = args[0] if args and isinstance(args[0], (list, tuple)) else None
+            if step.get("method", "animate") == "animate" and names and len(names) == 1:
+                out[str(names[0])] = {
+                    "text": f"{prefix}{step.get('label', names[0])}{suffix}",
+                    "xref": "paper", "yref": "paper", "x": 1.0,
+                    "y": float(slider.get("y", -0.1)), "xanchor": "right", "yanchor": "top",
+                    "showarrow": False, "font": {"size": 16}, "name": "time"}
+        if out:
+            return out
+    return {}
 
 
 def _figure_fps(fig_dict: dict) -> float | None:
@@ -634,10 +662,32 @@ def _figure_fps(fig_dict: dict) -> float | None:
     return None
 
 
-def _render_pngs(states: list[dict], width: int, height: int, scale: float) -> list[bytes]:
-    """PNG bytes of each still, rendered in one batch through the shared server."""
-    return figures_to_bytes([(s, "png") for s in states], scale=scale, width=width,
+#: How :func:`animation_to_bytes` draws GIF/MP4 frames: ``"pillow"`` (causalnav.raster, no
+#: browser), ``"kaleido"`` (every frame through Chromium) or ``"auto"`` (Pillow when the
+#: figure is within what it draws faithfully, else kaleido).
+FRAME_RENDERERS = ("auto", "pillow", "kaleido")
+
+
+def _frame_source(fig_dict: dict, states: list[dict], width: int, height: int,
+                  scale: float, renderer: str):
+    """``(get(k) -> RGB image, renderer used)`` for the stills of an animation."""
+    from . import raster
+
+    if renderer not in FRAME_RENDERERS:
+        raise ConfigError(f"renderer={renderer!r}; expected one of "
+                          f"{', '.join(FRAME_RENDERERS)}.")
+    why = raster.unsupported(fig_dict) if renderer != "kaleido" else "asked for"
+    if renderer == "pillow" and why is not None:
+        raise ConfigError(f"renderer='pillow' cannot draw this figure ({why}); expected a "
+                          "figure like figures.topdown_animation's. Use renderer='kaleido' "
+                          "or 'auto'.")
+    if why is None:
+        return raster.frame_renderer(fig_dict, states, width=width, height=height,
+                                     scale=scale), "pillow"
+    # one batch through the shared server, flattened one at a time as they are used
+    pngs = figures_to_bytes([(s, "png") for s in states], scale=scale, width=width,
                             height=height)
+    return (lambda k: _flatten(pngs[k])), "kaleido"
 
 
 def _flatten(png: bytes):
@@ -653,10 +703,11 @@ def _flatten(png: bytes):
     return im.convert("RGB")
 
 
-def _gif_bytes(pngs: list[bytes], duration_ms: float) -> bytes:
-    """Assemble PNG frames into a looping GIF with one shared, optimised palette.
+def _gif_bytes(get, n: int, duration_ms: float) -> bytes:
+    """Assemble frames ``get(0) .. get(n - 1)`` (RGB images) into a looping GIF with one
+    shared, optimised palette.
 
-    Frames are decoded one at a time and kept as 8-bit palette images (a third of RGB), so
+    Frames are made one at a time and kept as 8-bit palette images (a third of RGB), so
     long animations fit in memory.
     """
     import numpy as np
@@ -664,7 +715,9 @@ def _gif_bytes(pngs: list[bytes], duration_ms: float) -> bytes:
 
     # One palette for all frames, from a montage of up to 8 frames: colours stay stable
     # (no flicker) and Pillow can store each frame as the small rectangle that changed.
-    sample = [_flatten(p) for p in pngs[:: max(1, len(pngs) // 8)][:8]]
+    picks = list(range(n))[:: max(1, n // 8)][:8]
+    cache = {k: get(k) for k in picks}
+    sample = [cache[k] for k in picks]
     thumb_w, thumb_h = max(1, sample[0].width // 2), max(1, sample[0].height // 2)
     montage = Image.new("RGB", (thumb_w, thumb_h * len(sample)))
     for k, im in enumerate(sample):
@@ -677,8 +730,9 @@ def _gif_bytes(pngs: list[bytes], duration_ms: float) -> bytes:
     # GIF's frame count differ from the figure's. Slot 255 repeats the background colour,
     # so a repeated frame can differ in one pixel's index while looking the same.
     frames, previous, background, palette = [], None, 0, base_palette
-    for k, png in enumerate(pngs):
-        frame = _flatten(png).quantize(palette=palette_im, dither=Image.Dither.NONE)
+    for k in range(n):
+        image = cache.pop(k) if k in cache else get(k)
+        frame = image.quantize(palette=palette_im, dither=Image.Dither.NONE)
         if k == 0:
             counts = np.bincount(np.asarray(frame).ravel(), minlength=256)
             background = int(counts.argmax())
@@ -715,14 +769,15 @@ def check_mp4() -> None:
                           "export a GIF instead.") from err
 
 
-def _mp4_bytes(pngs: list[bytes], fps: float) -> bytes:
-    """Encode PNG frames as H.264 MP4 with imageio-ffmpeg's bundled ffmpeg (streamed)."""
+def _mp4_bytes(get, n: int, fps: float) -> bytes:
+    """Encode frames ``get(0) .. get(n - 1)`` (RGB images) as H.264 MP4 with
+    imageio-ffmpeg's bundled ffmpeg (streamed)."""
     check_mp4()
     import imageio_ffmpeg
     import numpy as np
     from PIL import Image
 
-    first = _flatten(pngs[0])
+    first = get(0)
     w, h = first.size
     # H.264 in yuv420p needs even dimensions: pad with white rather than resample
     W, H = w + w % 2, h + h % 2
@@ -733,8 +788,8 @@ def _mp4_bytes(pngs: list[bytes], fps: float) -> bytes:
             pix_fmt_out="yuv420p", macro_block_size=1, quality=8,
             ffmpeg_log_level="error", output_params=["-movflags", "+faststart"])
         writer.send(None)
-        for k, png in enumerate(pngs):
-            im = first if k == 0 else _flatten(png)
+        for k in range(n):
+            im = first if k == 0 else get(k)
             if (W, H) != im.size:
                 canvas = Image.new("RGB", (W, H), (255, 255, 255))
                 canvas.paste(im, (0, 0))
@@ -746,7 +801,8 @@ def _mp4_bytes(pngs: list[bytes], fps: float) -> bytes:
 
 def animation_to_bytes(fig: Any, fmt: str, *, fps: float | None = None,
                        width: int | None = None, height: int | None = None,
-                       scale: float = 1.0, max_frames: int | None = None) -> bytes:
+                       scale: float = 1.0, max_frames: int | None = None,
+                       renderer: str = "auto") -> bytes:
     """Render a plotly animation (a figure with ``frames``) to HTML, GIF or MP4 bytes.
 
     Parameters
@@ -766,17 +822,23 @@ def animation_to_bytes(fig: Any, fmt: str, *, fps: float | None = None,
     max_frames : int, optional
         Keep at most this many frames, evenly spaced (first and last kept); the playing
         time stays that of the full animation. Default: all frames.
+    renderer : {"auto", "pillow", "kaleido"}, default "auto"
+        How GIF/MP4 frames are drawn (:data:`FRAME_RENDERERS`): ``"pillow"`` with
+        :mod:`causalnav.raster` (no browser, ~10-20 ms a frame; figures like
+        :func:`causalnav.figures.topdown_animation` only), ``"kaleido"`` through Chromium
+        (any figure, ~0.15-0.3 s a frame), ``"auto"`` Pillow where it can. Ignored for HTML.
 
     Returns
     -------
     bytes
-        The file. A GIF has exactly one frame per (kept) figure frame.
+        The file. A GIF has exactly one frame per (kept) figure frame; every frame shows
+        the slider's current value (``t = 1.6 s``) where the figure has a slider.
 
     Raises
     ------
     ConfigError
-        Unknown format, no frames, impossible fps/size/scale, no Chromium (GIF/MP4), or no
-        ffmpeg (MP4).
+        Unknown format, no frames, impossible fps/size/scale, no Chromium (GIF/MP4 drawn by
+        kaleido), no ffmpeg (MP4), or ``renderer="pillow"`` for a figure it cannot draw.
     """
     fmt = _resolve_format(fmt, None, ANIMATION_FORMATS, "animation")
     if fmt == "mp4":
@@ -795,18 +857,18 @@ def animation_to_bytes(fig: Any, fmt: str, *, fps: float | None = None,
     n_total = len(fig_dict.get("frames") or [])
     states = animation_frames(fig_dict, max_frames=max_frames)
     w, h = _resolve_size(fig_dict, width, height)
-    pngs = _render_pngs(states, w, h, _check_scale(scale))
+    get, _ = _frame_source(fig_dict, states, w, h, _check_scale(scale), renderer)
     # fewer frames, same playing time
-    frame_ms = 1000.0 / fps * n_total / len(pngs)
+    frame_ms = 1000.0 / fps * n_total / len(states)
     if fmt == "gif":
-        return _gif_bytes(pngs, frame_ms)
-    return _mp4_bytes(pngs, 1000.0 / frame_ms)
+        return _gif_bytes(get, len(states), frame_ms)
+    return _mp4_bytes(get, len(states), 1000.0 / frame_ms)
 
 
 def write_animation(fig: Any, path: str | os.PathLike, *, fmt: str | None = None,
                     fps: float | None = None, width: int | None = None,
                     height: int | None = None, scale: float = 1.0,
-                    max_frames: int | None = None) -> Path:
+                    max_frames: int | None = None, renderer: str = "auto") -> Path:
     """Render an animation and write it to ``path`` atomically.
 
     ``fmt`` defaults to the file extension (.html, .gif, .mp4); the other arguments are
@@ -816,7 +878,8 @@ def write_animation(fig: Any, path: str | os.PathLike, *, fmt: str | None = None
     fmt = _resolve_format(fmt, path, ANIMATION_FORMATS, "animation")
     _check_target(path)
     return write_bytes_atomic(path, animation_to_bytes(
-        fig, fmt, fps=fps, width=width, height=height, scale=scale, max_frames=max_frames))
+        fig, fmt, fps=fps, width=width, height=height, scale=scale, max_frames=max_frames,
+        renderer=renderer))
 
 
 # --- HTML self-containment --------------------------------------------------------------------

@@ -51,6 +51,7 @@ __all__ = [
     "TOPDOWN_VIEWS",
     "TOPDOWN_LAYOUTS",
     "topdown_animation",
+    "realised_probability",
     # clusters and intervals
     "cluster_figure",
     "edges_figure",
@@ -741,6 +742,30 @@ def _plain(v):
     return v
 
 
+def _tick_step(span: float, length_px: float) -> float:
+    """A 1-2-5 tick step giving ticks about 80 px apart over ``span`` data units."""
+    raw = max(span, 1e-9) * 80.0 / max(length_px, 1.0)
+    base = 10.0 ** np.floor(np.log10(raw))
+    return float(next(m * base for m in (1, 2, 5, 10) if m * base >= raw * 0.999))
+
+
+def realised_probability(cf) -> float | None:
+    """The P shown in the counterfactual panel: P(target high) of the behaviour realised.
+
+    ``cf.realised_probability`` (the model's P(target = 1) at the parent state the
+    synthesized trajectory really lands in, the minimum over the targets for ``"both"``)
+    where the counterfactual carries it; otherwise the smallest of ``cf.probabilities``
+    (the counterfactual's P with full evidence, over the target's outcomes). None when
+    neither is known.
+    """
+    value = getattr(cf, "realised_probability", None)
+    if value is not None:
+        return float(value)
+    probs = dict(getattr(cf, "probabilities", None) or {})
+    wanted = [o for o in probs if cf.target in (o, "both")]
+    return float(min(probs[o] for o in wanted)) if wanted else None
+
+
 def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
                       layout: str = "side_by_side", title: str | None = None) -> go.Figure:
     """Animated top-down view of the original and the counterfactual robot behaviour.
@@ -771,7 +796,10 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
         ``"counterfactual"``, or ``"overlay"``) and the role as ``name`` (``map``, ``goal``,
         ``robot``, ``robot trail``, ``follower``, ``follower trail``, ``pedestrians``,
         ``collision``; in the overlay also ``original robot`` and its trail). Frames update
-        every trace except the world view's static map.
+        every trace except the world view's static map. The counterfactual panel carries
+        an annotation (``name="realised P"``) with :func:`realised_probability`. Axes have
+        fixed margins and a linear tick step, so that the Pillow frames of
+        :mod:`causalnav.raster` reproduce the panels pixel for pixel.
 
     Raises
     ------
@@ -859,17 +887,24 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
                            traces=dynamic))
     fig.frames = frames
 
-    # axes: equal scale, same ranges in every panel
+    # axes: equal scale, same ranges in every panel. Ticks and margins are fixed (no
+    # automargin, a linear tick step) so that the panels' pixel geometry follows from the
+    # layout alone: the Pillow frames of causalnav.raster draw the same picture.
+    width, height = (1100 if n_panels == 2 else 640), 720
+    margin = dict(l=70, r=20, t=130, b=150)
+    side_px = min((width - margin["l"] - margin["r"]) * (1.0 - 0.06 * (n_panels - 1))
+                  / n_panels, height - margin["t"] - margin["b"])
+    dtick = _tick_step(xr[1] - xr[0], side_px)
     x_title, y_title = (("x (m)", "y (m)") if view == "world"
                         else ("right of the robot (m)", "ahead of the robot (m)"))
+    ticks = dict(tickmode="linear", tick0=0.0, dtick=dtick, automargin=False,
+                 showgrid=False, zeroline=False, constrain="domain")
     for p in range(n_panels):
         sx = "" if p == 0 else str(p + 1)
-        fig.update_layout({f"xaxis{sx}": dict(range=xr, title_text=x_title, constrain="domain",
-                                              scaleanchor=f"y{sx}", scaleratio=1,
-                                              showgrid=False, zeroline=False),
-                           f"yaxis{sx}": dict(range=yr, title_text=y_title if p == 0 else None,
-                                              constrain="domain", showgrid=False,
-                                              zeroline=False)})
+        fig.update_layout({f"xaxis{sx}": dict(ticks, range=xr, title_text=x_title,
+                                              scaleanchor=f"y{sx}", scaleratio=1),
+                           f"yaxis{sx}": dict(ticks, range=yr,
+                                              title_text=y_title if p == 0 else None)})
         if view == "robot" and omap is not None:
             # grey beyond the map crop, as in the paper's videos
             fig.add_shape(type="rect", x0=xr[0], x1=xr[1], y0=yr[0], y1=yr[1], layer="below",
@@ -881,6 +916,17 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
             fig.add_annotation(text=f"⚠ {coll.describe()}", xref=f"x{sx} domain",
                                yref=f"y{sx} domain", x=0.5, y=0.01, showarrow=False,
                                font=dict(color=_COLLISION, size=13), bgcolor="rgba(255,255,255,0.8)")
+
+    # the realised P of the counterfactual behaviour, in its panel
+    p_real = realised_probability(cf)
+    if p_real is not None:
+        sx = "" if n_panels == 1 else str(n_panels)
+        outcome = cf.target if cf.target != "both" else "both outcomes"
+        fig.add_annotation(text=f"realised P({outcome} high) = {p_real:.2f}",
+                           xref=f"x{sx} domain", yref="paper", x=1.0, y=1.09,
+                           xanchor="right", yanchor="bottom", showarrow=False,
+                           font=dict(color=COLORS["counterfactual"], size=14),
+                           name="realised P")
 
     rate = (n - 1) / (t[-1] - t[0]) if n > 1 and t[-1] > t[0] else 5.0
     duration = 1000.0 / rate
@@ -904,8 +950,7 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
                                                    "frame": {"duration": 0, "redraw": redraw},
                                                    "transition": {"duration": 0}}])
                              for k in range(n)])],
-        width=1100 if n_panels == 2 else 640, height=720,
-        margin=dict(l=60, r=20, t=130, b=150),
+        width=width, height=height, margin=margin,
         legend=dict(orientation="h", x=0.0, xanchor="left", y=1.09, yanchor="bottom"),
     )
     apply_style(fig, title=title or f"Sample {cf.sample_id}: original vs counterfactual "

@@ -209,7 +209,7 @@ def test_mp4_without_ffmpeg_is_a_config_error(monkeypatch):
 
     monkeypatch.setattr(imageio_ffmpeg, "get_ffmpeg_exe", missing)
     with pytest.raises(ConfigError, match="ffmpeg"):
-        export._mp4_bytes([b"\x89PNG not decoded"], 10.0)
+        export._mp4_bytes(lambda k: None, 1, 10.0)
 
 
 def test_missing_browser_is_a_config_error(monkeypatch, tmp_path):
