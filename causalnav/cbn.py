@@ -72,6 +72,7 @@ PREDICTION_COLUMNS = (
 )
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_STATE_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*")  # GeNIe / Netica: starts with a letter
 
 
 # --- structure -----------------------------------------------------------------------------
@@ -683,17 +684,111 @@ class CBN(ParamsMixin):
         network.check_model()
         return network
 
-    def to_bif(self, path: str | os.PathLike) -> Path:
-        """Write BIF (GeNIe, Hugin, bnlearn, pyAgrum) through pgmpy's ``BIFWriter``."""
-        from pgmpy.readwrite import BIFWriter
+    def _state_names(self, state_names: Mapping[str, Sequence[str]] | None) -> dict:
+        """Each variable's state names: given ones (checked), else ``s0``, ``s1``, ..."""
+        card = self.cardinality_
+        names = {v: [f"s{k}" for k in range(card[v])] for v in self.structure_.nodes}
+        for v, given in (state_names or {}).items():
+            given = [str(g) for g in given]
+            if v not in names or len(given) != card[v] or len(set(given)) != len(given) or \
+                    not all(_STATE_NAME.fullmatch(g) for g in given):
+                raise ModelError(f"state names {given!r} for {v!r}: expected {card.get(v)} "
+                                 "distinct names that start with a letter and hold only "
+                                 "letters, digits and '_' (BN tools such as GeNIe and "
+                                 "Netica require that).")
+            names[v] = given
+        return names
 
-        return _write_text(path, str(BIFWriter(self.to_pgmpy())))
+    def network_text(self, fmt: str, *, state_names: Mapping[str, Sequence[str]] | None = None,
+                     properties: Mapping[str, Sequence[tuple[str, str]]] | None = None,
+                     name: str = "causalnav") -> str:
+        """The fitted network as BIF or XMLBIF text (written here, not by pgmpy).
 
-    def to_xmlbif(self, path: str | os.PathLike) -> Path:
-        """Write XMLBIF through pgmpy's ``XMLBIFWriter``."""
-        from pgmpy.readwrite import XMLBIFWriter
+        Parameters
+        ----------
+        fmt : {"bif", "xmlbif"}
+        state_names : mapping of str to list of str, optional
+            Per variable, the names of its states in index order (default ``s0``, ``s1``,
+            ...): they must start with a letter (GeNIe, Netica and Hugin reject names such
+            as ``0``).
+        properties : mapping of str to list of (key, value), optional
+            Per variable, properties written with it (BIF ``property key = value ;``,
+            XMLBIF ``<PROPERTY>key = value</PROPERTY>``); ASCII, no ``;``.
+        name : str
+            The network's name.
 
-        return _write_text(path, str(XMLBIFWriter(self.to_pgmpy())))
+        Returns
+        -------
+        str
+            Probabilities as Python's shortest round-trip decimal (``repr``), so a reader
+            that parses doubles gets the model's numbers exactly. BIF lists each parent
+            configuration with its distribution (``(c0, q1) 0.25, 0.75;``); XMLBIF tables
+            have the child varying fastest, then the last parent.
+        """
+        from xml.sax.saxutils import escape
+
+        self._check_fitted()
+        if fmt not in ("bif", "xmlbif"):
+            raise ConfigError(f"network format {fmt!r}: expected 'bif' or 'xmlbif'.")
+        names = self._state_names(state_names)
+        props = {v: [(str(k), str(x)) for k, x in (properties or {}).get(v, ())]
+                 for v in self.structure_.nodes}
+        for v, items in props.items():
+            for k, x in items:
+                if ";" in k + x or not (k + x).isascii() or "\n" in k + x:
+                    raise ModelError(f"property {k!r} = {x!r} of {v!r}: expected ASCII text "
+                                     "without ';' or line breaks.")
+        nodes = list(self.structure_.nodes)
+        num = lambda p: repr(float(p))  # noqa: E731 - shortest exact decimal
+        if fmt == "bif":
+            out = [f"network {name} {{", "}"]
+            for v in nodes:
+                out.append(f"variable {v} {{")
+                out.append(f"    type discrete [ {len(names[v])} ] {{ {', '.join(names[v])} }};")
+                out += [f"    property {k} = {x} ;" for k, x in props[v]]
+                out.append("}")
+            for v in nodes:
+                pa = list(self.structure_.parents(v))
+                table = self.cpds_[v]
+                if not pa:
+                    out.append(f"probability ( {v} ) {{")
+                    out.append(f"    table {', '.join(num(p) for p in table)};")
+                else:
+                    out.append(f"probability ( {v} | {', '.join(pa)} ) {{")
+                    for combo in itertools.product(*(range(len(names[p])) for p in pa)):
+                        states = ", ".join(names[p][k] for p, k in zip(pa, combo))
+                        values = ", ".join(num(p) for p in table[(slice(None), *combo)])
+                        out.append(f"    ({states}) {values};")
+                out.append("}")
+            return "\n".join(out) + "\n"
+        out = ['<?xml version="1.0" encoding="UTF-8"?>', '<BIF VERSION="0.3">', "<NETWORK>",
+               f"<NAME>{escape(name)}</NAME>"]
+        for v in nodes:
+            out.append('<VARIABLE TYPE="nature">')
+            out.append(f"    <NAME>{escape(v)}</NAME>")
+            out += [f"    <OUTCOME>{escape(n)}</OUTCOME>" for n in names[v]]
+            out += [f"    <PROPERTY>{escape(k)} = {escape(x)}</PROPERTY>" for k, x in props[v]]
+            out.append("</VARIABLE>")
+        for v in nodes:
+            pa = list(self.structure_.parents(v))
+            out.append("<DEFINITION>")
+            out.append(f"    <FOR>{escape(v)}</FOR>")
+            out += [f"    <GIVEN>{escape(p)}</GIVEN>" for p in pa]
+            values = np.moveaxis(self.cpds_[v], 0, -1).ravel()  # child fastest
+            out.append(f"    <TABLE>{' '.join(num(p) for p in values)}</TABLE>")
+            out.append("</DEFINITION>")
+        out += ["</NETWORK>", "</BIF>"]
+        return "\n".join(out) + "\n"
+
+    def to_bif(self, path: str | os.PathLike, **options) -> Path:
+        """Write :meth:`network_text` ``("bif", **options)`` atomically (GeNIe, Hugin,
+        Netica, pyAgrum, pgmpy, R bnlearn). Returns ``path``."""
+        return _write_text(path, self.network_text("bif", **options))
+
+    def to_xmlbif(self, path: str | os.PathLike, **options) -> Path:
+        """Write :meth:`network_text` ``("xmlbif", **options)`` atomically (pgmpy, Weka,
+        pyAgrum - which opens it only under the ``.bifxml`` extension). Returns ``path``."""
+        return _write_text(path, self.network_text("xmlbif", **options))
 
     def to_dict(self) -> dict:
         """JSON-ready parameters and fitted state (see :func:`load_model`)."""
@@ -1049,13 +1144,72 @@ class CausalModel(ParamsMixin):
         document = {**content, "sha256": _sha256(content)}
         return json.dumps(document, indent=1, allow_nan=False) + "\n"
 
-    def to_bif(self, path: str | os.PathLike) -> Path:
+    def network_annotations(self) -> tuple[dict[str, list[str]], dict[str, list[tuple[str, str]]]]:
+        """State names and properties for the BIF / XMLBIF files of this model.
+
+        Returns
+        -------
+        state_names : dict of str to list of str
+            Clusters of a time series ``c0``, ``c1``, ... (k-means, ordered by net change);
+            quantile bins ``q0``, ``q1``, ...; the outcomes ``low``, ``high``.
+        properties : dict of str to list of (str, str)
+            Per variable its ``kind``, ``unit`` (m or deg) and quantity, and per state what
+            it means in metres / degrees: a bin's bounds (exact, in degrees), a cluster's
+            centroid at the start and end of the window and its net change.
+        """
         self._check_fitted()
-        return self.cbn_.to_bif(path)
+        from .features import UNITS
+
+        d = self.discretizer_
+        names, props = {}, {}
+        for v, k in self.cardinality_.items():
+            kind = d.kinds_[v]
+            u = UNITS[v]
+            unit = {"°": "deg", "m": "m"}.get(u.display_unit, "")
+            items = [("kind", {"series": "k-means clusters of a time series",
+                               "continuous": "quantile bins",
+                               "categorical": "rated outcome"}[kind])]
+            if unit:
+                items += [("unit", unit), ("quantity", u.quantity)]
+            if kind == "series":
+                names[v] = [f"c{i}" for i in range(k)]
+                for i in range(k):
+                    c = np.asarray(u.to_display(d.centroids_[v][i]), dtype=float)
+                    items.append((names[v][i], f"centroid from {c[0]:.6g} to {c[-1]:.6g} {unit}"
+                                  f" (net change {c[-1] - c[0]:+.6g} {unit} over "
+                                  f"{d.window_s_:g} s)"))
+            elif kind == "continuous":
+                names[v] = [f"q{i}" for i in range(k)]
+                edges = [float(e) for e in np.asarray(u.to_display(d.edges_[v]), dtype=float)]
+                for i in range(k):
+                    lo = "[" if i == 0 else "("
+                    items.append((names[v][i], f"{lo}{edges[i]!r}, {edges[i + 1]!r}] {unit}"))
+            else:
+                names[v] = [str(n) for n in d.state_names_[v]]
+                items += [(n, f"rating state {i}") for i, n in enumerate(names[v])]
+            props[v] = items
+        return names, props
+
+    def _network_options(self) -> dict:
+        names, props = self.network_annotations()
+        return {"state_names": names, "properties": props}
+
+    def network_text(self, fmt: str) -> str:
+        """BIF or XMLBIF text of the network, states named and described
+        (:meth:`network_annotations`); see :meth:`CBN.network_text`."""
+        self._check_fitted()
+        return self.cbn_.network_text(fmt, **self._network_options())
+
+    def to_bif(self, path: str | os.PathLike) -> Path:
+        """Write the network as BIF (:meth:`network_text`); returns ``path``."""
+        self._check_fitted()
+        return self.cbn_.to_bif(path, **self._network_options())
 
     def to_xmlbif(self, path: str | os.PathLike) -> Path:
+        """Write the network as XMLBIF (:meth:`network_text`). Name the file ``.bifxml``:
+        pyAgrum opens XMLBIF only under that extension. Returns ``path``."""
         self._check_fitted()
-        return self.cbn_.to_xmlbif(path)
+        return self.cbn_.to_xmlbif(path, **self._network_options())
 
     def to_pgmpy(self):
         self._check_fitted()

@@ -302,8 +302,9 @@ def _run_explain(args) -> int:
 
         from .export import write_explanation_bundle
 
-        formats = tuple(f for f in (args.formats or ("png", "svg", "pdf", "html"))
-                        if f != "none")
+        from .export import BUNDLE_FIGURE_FORMATS
+
+        formats = tuple(f for f in (args.formats or BUNDLE_FIGURE_FORMATS) if f != "none")
         path = write_explanation_bundle(
             model, bundle, explanation.sample_id, args.bundle_out, target=args.target,
             epsilon=args.epsilon, min_support=args.min_support, view=args.view or "world",
@@ -336,17 +337,18 @@ def _add_explain(p):
     g = p.add_argument_group("explanation bundle (a reproducible .zip; docs/export.md)")
     g.add_argument("--bundle-out", metavar="FILE.zip",
                    help="also write the explanation bundle: explain.json, the model (JSON, "
-                        "BIF, XMLBIF), figures, the animation, counterfactual.csv, README.md")
+                        "BIF, XMLBIF as .bifxml), figures, the animation, counterfactual.csv, "
+                        "README.md")
     g.add_argument("--view", choices=("world", "robot"), default=None,
                    help="the bundle's animation: world frame (default) or robot-centred")
     g.add_argument("--follower", choices=("replay", "resimulate"), default=None,
                    help="follower in the counterfactual: replay (default, the paper) or "
                         "re-simulate (simulated bundles only)")
     g.add_argument("--formats", nargs="+", choices=("png", "svg", "pdf", "html", "none"),
-                   metavar="FMT", help="figure formats in the bundle: png svg pdf html "
-                                       "(default all), or none")
+                   metavar="FMT", help="figure formats in the bundle, any of png svg pdf "
+                                       "html (default png), or none")
     g.add_argument("--no-gif", action="store_true",
-                   help="leave out animation.gif (the slow part)")
+                   help="leave out animation.gif")
     g.add_argument("--gif-frames", type=int, metavar="N",
                    help="at most N evenly spaced GIF frames (default: every frame)")
 
@@ -453,23 +455,63 @@ def _write_dot(model, path: str):
     return write_text_atomic(path, dag_dot(model.structure_))
 
 
+#: --out extensions -> --format of `export` (XMLBIF: pyAgrum opens only .bifxml)
+_EXPORT_EXTENSIONS = {".bif": "bif", ".bifxml": "xmlbif", ".xmlbif": "xmlbif", ".xml": "xmlbif",
+                      ".json": "json", ".dot": "dot", ".gv": "dot"}
+_EXPORT_DEFAULT_EXT = {"bif": ".bif", "xmlbif": ".bifxml", "dot": ".dot"}
+
+
+def _export_target(args) -> tuple[str, str]:
+    """(format, output path) of `export`: either may follow from the other."""
+    import os
+
+    from .exceptions import ConfigError
+
+    ext = os.path.splitext(args.out)[1].lower() if args.out else ""
+    fmt = args.format
+    if fmt is None:
+        if not args.out:
+            raise ConfigError("export needs --format (bif, xmlbif, json or dot) or an --out "
+                              "file whose extension says it (.bif, .bifxml, .json, .dot).")
+        fmt = _EXPORT_EXTENSIONS.get(ext)
+        if fmt is None:
+            raise ConfigError(f"--out {args.out!r}: cannot tell the format from the extension "
+                              f"{ext or '(none)'}; expected one of "
+                              f"{', '.join(_EXPORT_EXTENSIONS)}, or pass --format.")
+    elif args.out and ext in _EXPORT_EXTENSIONS and _EXPORT_EXTENSIONS[ext] != fmt:
+        raise ConfigError(f"--format {fmt} does not match --out {args.out!r} (a "
+                          f"{_EXPORT_EXTENSIONS[ext]} extension); change one of them.")
+    out = args.out
+    if not out:
+        if fmt == "json":
+            raise ConfigError("--format json needs --out FILE.json (the default would be the "
+                              "model file itself).")
+        stem = args.model[:-len(".json")] if args.model.lower().endswith(".json") else args.model
+        out = stem + _EXPORT_DEFAULT_EXT[fmt]
+    return fmt, out
+
+
 def _run_export(args) -> int:
-    _writable(args.out)
+    fmt, out = _export_target(args)
+    _writable(out)
     model = _load_model_reporting_warnings(args.model)
     write = {"json": model.save, "bif": model.to_bif, "xmlbif": model.to_xmlbif,
-             "dot": lambda path: _write_dot(model, path)}[args.format]
-    write(args.out)
-    print(f"wrote {args.format} to {args.out}", file=sys.stderr)
+             "dot": lambda path: _write_dot(model, path)}[fmt]
+    write(out)
+    print(f"wrote {fmt} to {out}", file=sys.stderr)
     return EXIT_OK
 
 
 @_verb("export", "write a trained model as BIF, XMLBIF, the JSON artifact or a DOT graph")
 def _add_export(p):
     p.add_argument("model", metavar="MODEL.json", help="model written by train")
-    p.add_argument("--format", required=True, choices=("bif", "xmlbif", "json", "dot"),
-                   help="bif / xmlbif (GeNIe, Hugin, pyAgrum, bnlearn), json (artifact) or "
-                        "dot (the DAG for Graphviz: dot -Tpdf)")
-    p.add_argument("--out", required=True, metavar="FILE", help="file to write")
+    p.add_argument("--format", choices=("bif", "xmlbif", "json", "dot"),
+                   help="bif (GeNIe, Hugin, Netica, pyAgrum, pgmpy, bnlearn), xmlbif (pgmpy, "
+                        "pyAgrum, Weka), json (the artifact) or dot (the DAG for Graphviz: "
+                        "dot -Tpdf); default: from the extension of --out")
+    p.add_argument("--out", metavar="FILE",
+                   help="file to write (.bif, .bifxml or .xmlbif, .json, .dot); default: the "
+                        "model's path with .bif / .bifxml / .dot (docs/export.md)")
 
 
 _RENDER_FORMATS = ("html", "gif", "mp4", "png", "svg", "pdf")
@@ -517,7 +559,7 @@ def _run_render(args) -> int:
     if animated:
         write_animation(fig, args.out, fps=args.fps, width=args.width, height=args.height,
                         max_frames=args.max_frames)
-        kept = n if ext == "html" else len(animation_frames(fig, max_frames=args.max_frames))
+        kept = n if ext == "html" else min(n, args.max_frames or n)  # evenly spaced, distinct
         shown = f"{kept} frames" + (f" of {n}" if kept != n else "")
     else:
         k = n - 1 if args.frame is None else args.frame

@@ -50,12 +50,14 @@ __all__ = [
     "FRAME_RENDERERS",
     "write_animation",
     "check_mp4",
+    "warm_up",
     "write_bytes_atomic",
     "write_text_atomic",
     "zip_bytes",
     "make_zip",
     "external_resources",
     "BUNDLE_VIEWS",
+    "BUNDLE_FIGURE_FORMATS",
     "explanation_bundle",
     "write_explanation_bundle",
     "explanation_json",
@@ -63,6 +65,8 @@ __all__ = [
 ]
 
 FIGURE_FORMATS = ("png", "svg", "pdf", "html")
+#: The figure formats of an explanation bundle unless asked for others: one PNG each.
+BUNDLE_FIGURE_FORMATS = ("png",)
 ANIMATION_FORMATS = ("html", "gif", "mp4")
 
 #: Content types, e.g. for ``st.download_button(mime=...)``.
@@ -78,6 +82,7 @@ MIME_TYPES = {
     "csv": "text/csv",
     "bif": "text/plain",
     "xmlbif": "application/xml",
+    "bifxml": "application/xml",
     "dot": "text/vnd.graphviz",
 }
 
@@ -273,6 +278,30 @@ _server_started = False
 # Two tabs let a batch (the frames of an animation) render in parallel on two cores; a
 # single figure uses one tab either way.
 _SERVER_TABS = max(1, min(2, os.cpu_count() or 1))
+
+
+def warm_up() -> threading.Thread:
+    """Start the shared kaleido server in the background (one tiny render), and return.
+
+    Starting Chromium takes ~2-4 s, which a caller that will export static images soon can
+    overlap with its own work (the explanation bundle searches, synthesizes and draws the
+    animation meanwhile). Failures are silent here: the next real export reports them.
+
+    Returns
+    -------
+    threading.Thread
+        The daemon thread doing it (``join()`` it to wait).
+    """
+    def run() -> None:
+        try:
+            figures_to_bytes([({"data": [], "layout": {}}, "png")], scale=1, width=10,
+                             height=10)
+        except Exception:  # noqa: BLE001 - reported by the export that needs the server
+            pass
+
+    thread = threading.Thread(target=run, name="causalnav-kaleido-warm-up", daemon=True)
+    thread.start()
+    return thread
 
 
 def _find_browser() -> str:
@@ -535,6 +564,18 @@ def write_figure(fig: Any, path: str | os.PathLike, *, fmt: str | None = None,
 
 # --- animations ---------------------------------------------------------------------------------
 
+def _tree_copy(value):
+    """A copy of the dicts (and lists of dicts) of a figure tree, sharing the leaves.
+
+    Frame updates replace leaves (arrays, numbers, strings) and never change them in place,
+    so the stills can share them: a full ``deepcopy`` per still costs ~10 ms a frame."""
+    if isinstance(value, dict):
+        return {k: _tree_copy(v) for k, v in value.items()}
+    if isinstance(value, list) and value and isinstance(value[0], dict):
+        return [_tree_copy(v) for v in value]
+    return value
+
+
 def _merge(dst: dict, src: dict) -> None:
     """Merge ``src`` into ``dst`` the way plotly.js applies frame updates: nested objects
     merge key by key, everything else (numbers, strings, arrays) is replaced."""
@@ -542,7 +583,7 @@ def _merge(dst: dict, src: dict) -> None:
         if isinstance(value, dict) and isinstance(dst.get(key), dict):
             _merge(dst[key], value)
         else:
-            dst[key] = copy.deepcopy(value)
+            dst[key] = _tree_copy(value)
 
 
 def _apply_frame(data: list[dict], layout: dict, frame: dict) -> None:
@@ -556,7 +597,7 @@ def _apply_frame(data: list[dict], layout: dict, frame: dict) -> None:
             data.append({})
         current = data[idx]
         if "type" in trace and current.get("type", "scatter") != trace["type"]:
-            data[idx] = copy.deepcopy(trace)
+            data[idx] = _tree_copy(trace)
         else:
             _merge(current, trace)
     if frame.get("layout"):
@@ -617,13 +658,13 @@ def animation_frames(fig: Any, *, max_frames: int | None = None) -> list[dict]:
         for f in reversed(chain):
             _apply_frame(data, layout, f)
         if i in keep:
-            still_layout = copy.deepcopy(layout)
+            still_layout = _tree_copy(layout)
             still_layout.pop("sliders", None)
             still_layout.pop("updatemenus", None)
             label = times.get(frame.get("name"))
             if label is not None:
                 still_layout["annotations"] = [*(still_layout.get("annotations") or []), label]
-            states.append({"data": copy.deepcopy(data), "layout": still_layout})
+            states.append({"data": _tree_copy(data), "layout": still_layout})
     return states
 
 
@@ -676,7 +717,7 @@ def _frame_source(fig_dict: dict, states: list[dict], width: int, height: int,
     if renderer not in FRAME_RENDERERS:
         raise ConfigError(f"renderer={renderer!r}; expected one of "
                           f"{', '.join(FRAME_RENDERERS)}.")
-    why = raster.unsupported(fig_dict) if renderer != "kaleido" else "asked for"
+    why = raster.unsupported(fig_dict, width, height) if renderer != "kaleido" else "asked for"
     if renderer == "pillow" and why is not None:
         raise ConfigError(f"renderer='pillow' cannot draw this figure ({why}); expected a "
                           "figure like figures.topdown_animation's. Use renderer='kaleido' "
@@ -980,7 +1021,7 @@ def _reproduce_args(bundle_source: str, sample_id: str, target: str, epsilon: fl
         args += ["--view", view]
     if follower != "replay":
         args += ["--follower", follower]
-    if formats != FIGURE_FORMATS:
+    if formats != BUNDLE_FIGURE_FORMATS:
         args += ["--formats", *formats] if formats else ["--formats", "none"]
     if not include_gif:
         args.append("--no-gif")
@@ -1003,7 +1044,8 @@ def _words_markdown(words) -> str:
 def explanation_bundle(model, bundle, sample_id: str, *, target: str = "competence",
                        epsilon: float = 0.9, min_support: int = 5, view: str = "world",
                        follower: str = "replay", include_gif: bool = True,
-                       figure_formats=FIGURE_FORMATS, gif_max_frames: int | None = None
+                       figure_formats=BUNDLE_FIGURE_FORMATS,
+                       gif_max_frames: int | None = None
                        ) -> bytes:
     """A shareable, reproducible .zip explaining one sample's counterfactual.
 
@@ -1015,8 +1057,10 @@ def explanation_bundle(model, bundle, sample_id: str, *, target: str = "competen
         bundle, and the size and SHA-256 of every other member.
     ``explain.json``
         Exactly what ``explain --json`` prints (SPEC §11, with the full trace).
-    ``model.json``, ``model.bif``, ``model.xmlbif``
-        The model artifact and the network in BIF and XMLBIF (pgmpy, GeNIe, bnlearn, ...).
+    ``model.json``, ``model.bif``, ``model.bifxml``
+        The model artifact and the network in BIF and XMLBIF (states ``c0``/``q0``/``low``
+        with their meaning in metres and degrees as properties; GeNIe, Hugin, Netica,
+        pyAgrum, pgmpy, bnlearn; ``docs/export.md`` says which tool opens which).
     ``counterfactual.csv``, ``animation.html``, ``animation.gif``
         Only when the search is solved: the synthesized frames (bundle columns), the
         original-vs-counterfactual animation (self-contained HTML) and, with
@@ -1047,9 +1091,10 @@ def explanation_bundle(model, bundle, sample_id: str, *, target: str = "competen
     follower : {"replay", "resimulate"}
         As in :func:`causalnav.behavior.synthesize`.
     include_gif : bool, default True
-        The GIF is the slow part (every frame rendered in Chromium, a few seconds).
-    figure_formats : iterable of {"png", "svg", "pdf", "html"}
-        Formats of each figure; empty for none.
+        The GIF (frames drawn with Pillow, see :func:`animation_to_bytes`; ~1 s).
+    figure_formats : iterable of {"png", "svg", "pdf", "html"}, default ("png",)
+        Formats of each figure (:data:`BUNDLE_FIGURE_FORMATS`); empty for none. Each HTML
+        figure carries its own plotly.js (~1.5 MB compressed).
     gif_max_frames : int, optional
         Keep at most this many GIF frames (evenly spaced, same playing time).
 
@@ -1094,6 +1139,8 @@ def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_suppo
     from .explain import explain_sample
 
     formats = _check_bundle_options(view, follower, figure_formats, gif_max_frames)
+    if set(formats) - {"html"}:
+        warm_up()  # Chromium starts while the search, synthesis and animation run
     explanation = explain_sample(model, bundle, sample_id, target=target, epsilon=epsilon,
                                  min_support=min_support)
     result = explanation.result
@@ -1104,11 +1151,9 @@ def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_suppo
     members: dict[str, bytes] = {}
     members["explain.json"] = explanation_json(explanation).encode("utf-8")
     members["model.json"] = model.to_json().encode("utf-8")
-    with tempfile.TemporaryDirectory(prefix="causalnav-bundle-") as tmp:
-        # through the model's own writers: cbn.py stays the only module that imports pgmpy
-        for fmt in ("bif", "xmlbif"):
-            members[f"model.{fmt}"] = Path(getattr(model, f"to_{fmt}")(
-                Path(tmp) / f"model.{fmt}")).read_bytes()
+    # the model's own writers (cbn.py writes both formats itself, without pgmpy)
+    members["model.bif"] = model.network_text("bif").encode("utf-8")
+    members["model.bifxml"] = model.network_text("xmlbif").encode("utf-8")
 
     gif_frames = None
     if solved:

@@ -183,13 +183,16 @@ def _deep_over(under: dict, over: dict) -> dict:
     return out
 
 
-def unsupported(fig_dict: dict) -> str | None:
+def unsupported(fig_dict: dict, width: float | None = None,
+                height: float | None = None) -> str | None:
     """Why :func:`frame_renderer` cannot draw this figure faithfully, or None if it can.
 
     Parameters
     ----------
     fig_dict : dict
         A plotly figure as a dict (``fig.to_dict()``), frames included.
+    width, height : float, optional
+        The size it will be drawn at (default: its layout's).
 
     Returns
     -------
@@ -197,6 +200,12 @@ def unsupported(fig_dict: dict) -> str | None:
         The first construct outside the supported subset (see the module docstring).
     """
     layout = _merged_layout(fig_dict)
+    margin = {"l": 80, "r": 80, "t": 100, "b": 80, **(layout.get("margin") or {})}
+    w = width or layout.get("width") or 700
+    h = height or layout.get("height") or 500
+    if w - margin["l"] - margin["r"] < 64 or h - margin["t"] - margin["b"] < 64:
+        # plotly.js then shrinks the margins by rules of its own
+        return f"a {w:g} x {h:g} px figure leaves its plot area under 64 px between margins"
     if layout.get("showlegend") is not False and (layout.get("legend") or {}).get(
             "orientation") != "h":
         return "legend: only a horizontal legend (orientation='h') or none"
@@ -451,6 +460,28 @@ def _draw_trace(image, draw, trace: dict, xa: _Axis, ya: _Axis, origin, k: float
     opacity = float(trace.get("opacity", 1.0))
     xs = (xa.to_px(_array(trace.get("x"))) - origin[0]) * k
     ys = (ya.to_px(_array(trace.get("y"))) - origin[1]) * k
+    if opacity < 1.0:
+        # plotly fades the trace as one group: draw it opaque on a layer over its bounding
+        # box, then blend the layer once (overlapping segments must not darken)
+        from PIL import Image, ImageDraw
+
+        ok = np.isfinite(xs) & np.isfinite(ys)
+        if not ok.any():
+            return
+        pad = k * (2 + max(float((trace.get("line") or {}).get("width", 2)), float(np.max(
+            _array((trace.get("marker") or {}).get("size", 6), ndim=0)))))
+        x0 = int(max(0, np.floor(xs[ok].min() - pad)))
+        y0 = int(max(0, np.floor(ys[ok].min() - pad)))
+        x1 = int(min(image.width, np.ceil(xs[ok].max() + pad)))
+        y1 = int(min(image.height, np.ceil(ys[ok].max() + pad)))
+        if x1 <= x0 or y1 <= y0:
+            return
+        layer = Image.new("RGBA", (x1 - x0, y1 - y0), (0, 0, 0, 0))
+        _draw_trace(layer, ImageDraw.Draw(layer), dict(trace, opacity=1.0), xa, ya,
+                    (origin[0] + x0 / k, origin[1] + y0 / k), k)
+        alpha = layer.getchannel("A").point(lambda a: round(a * opacity))
+        image.paste(layer.convert("RGB"), (x0, y0), alpha)
+        return
     mode = str(trace.get("mode", "lines+markers" if len(xs) < 20 else "lines"))
     line = trace.get("line") or {}
     line_color = line.get("color", "#444444")

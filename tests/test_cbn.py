@@ -272,10 +272,10 @@ def test_fast_path_equals_pgmpy(estimator):
 
 # --- exports ----------------------------------------------------------------------------------
 
-def _cpd_in_our_order(cpd, var, parents):
+def _cpd_in_our_order(cpd, var, parents, state_names):
     values = np.asarray(cpd.values, dtype=float)
     assert [list(cpd.state_names[x]) for x in cpd.variables] == \
-        [list(range(values.shape[i])) for i in range(values.ndim)]
+        [state_names[x] for x in cpd.variables]
     return np.transpose(values, [0] + [1 + cpd.variables[1:].index(p) for p in parents])
 
 
@@ -286,10 +286,11 @@ def test_bif_and_xmlbif_read_back_equal(model, tmp_path, fmt):
     path = tmp_path / f"model.{fmt}"
     getattr(model, f"to_{fmt}")(path)
     reader = BIFReader(str(path)) if fmt == "bif" else XMLBIFReader(str(path))
-    read = reader.get_model(state_name_type=int)
+    read = reader.get_model()
+    names, _ = model.network_annotations()
     assert set(read.edges()) == set(model.structure_.edges)
     for v in model.structure_.nodes:
-        got = _cpd_in_our_order(read.get_cpds(v), v, model.parents(v))
+        got = _cpd_in_our_order(read.get_cpds(v), v, model.parents(v), names)
         np.testing.assert_allclose(got, model.cbn_.cpds_[v], rtol=0, atol=1e-9)
 
 

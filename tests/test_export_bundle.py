@@ -26,7 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 MODEL = str(ROOT / "assets" / "robot_following_sim.model.json")
 BUNDLE = str(ROOT / "assets" / "robot_following_sim")
 EPS, M = 0.8, 2
-GIF_FRAMES = 3  # every frame (41) would take ~10 s; the counting is the same
+GIF_FRAMES = 3  # fewer than the 41 frames: the README must say so and the command repeat it
 FIGURES = ("dag", "cpd_competence", "search", "clusters_robot_pos_change",
            "clusters_robot_rotation_change")
 
@@ -75,12 +75,32 @@ def test_zip_is_valid_with_the_documented_members(built, members):
     with zipfile.ZipFile(io.BytesIO(built)) as zf:
         assert zf.testzip() is None
         assert {i.date_time for i in zf.infolist()} == {(1980, 1, 1, 0, 0, 0)}
-    expected = ["README.md", "explain.json", "model.json", "model.bif", "model.xmlbif",
+    expected = ["README.md", "explain.json", "model.json", "model.bif", "model.bifxml",
                 "counterfactual.csv", "animation.html", "animation.gif"]
-    expected += [f"figures/{f}.{fmt}" for f in FIGURES for fmt in ("png", "svg", "pdf", "html")]
+    expected += [f"figures/{f}.png" for f in FIGURES]  # one PNG each unless asked
     assert list(members) == expected
-    assert members["figures/dag.png"][:8] == b"\x89PNG\r\n\x1a\n"
-    assert all(members[f"figures/{f}.pdf"][:5] == b"%PDF-" for f in FIGURES)
+    assert all(members[f"figures/{f}.png"][:8] == b"\x89PNG\r\n\x1a\n" for f in FIGURES)
+    # small: one plotly.js (animation.html), not one per figure
+    assert len(built) < 3_500_000, len(built)
+
+
+@pytest.fixture(scope="module")
+def every_format(assets, sample):
+    model, bundle = assets
+    data = export.explanation_bundle(model, bundle, sample, epsilon=EPS, min_support=M,
+                                     include_gif=False,
+                                     figure_formats=("png", "svg", "pdf", "html"))
+    with zipfile.ZipFile(io.BytesIO(data)) as zf:
+        return {name: zf.read(name) for name in zf.namelist()}
+
+
+def test_every_format_when_asked(every_format):
+    names = list(every_format)
+    assert "animation.gif" not in names
+    assert [n for n in names if n.startswith("figures/")] == [
+        f"figures/{f}.{fmt}" for f in FIGURES for fmt in ("png", "svg", "pdf", "html")]
+    assert all(every_format[f"figures/{f}.pdf"][:5] == b"%PDF-" for f in FIGURES)
+    assert "--formats png svg pdf html --no-gif" in every_format["README.md"].decode()
 
 
 def _readme_command(members, tmp_path: Path, marker: str) -> list[str]:
@@ -119,10 +139,10 @@ def test_explain_json_has_the_full_trace(assets, sample, members):
     assert (got["epsilon"], got["min_support"], got["sample_id"]) == (EPS, M, sample)
 
 
-def _cpd_in_our_order(cpd, parents):
+def _cpd_in_our_order(cpd, parents, state_names):
     values = np.asarray(cpd.values, dtype=float)
     assert [list(cpd.state_names[x]) for x in cpd.variables] == \
-        [list(range(values.shape[i])) for i in range(values.ndim)]
+        [state_names[x] for x in cpd.variables]  # c0, q0, low: in index order
     return np.transpose(values, [0] + [1 + cpd.variables[1:].index(p) for p in parents])
 
 
@@ -134,13 +154,15 @@ def test_model_formats_read_back_equal_to_the_artifact(assets, members, tmp_path
     assert members["model.json"].decode() == model.to_json()
     artifact = json.loads(members["model.json"])
     load_model(members["model.json"])  # its content hash checks out
-    path = tmp_path / f"model.{fmt}"
-    path.write_bytes(members[f"model.{fmt}"])
+    ext = {"bif": "bif", "xmlbif": "bifxml"}[fmt]
+    path = tmp_path / f"model.{ext}"
+    path.write_bytes(members[f"model.{ext}"])
     reader = BIFReader(str(path)) if fmt == "bif" else XMLBIFReader(str(path))
-    read = reader.get_model(state_name_type=int)
+    read = reader.get_model()
+    names, _ = model.network_annotations()
     assert set(read.edges()) == {tuple(e) for e in model.structure_.edges}
     for v, cpd in artifact["cpds"].items():
-        got = _cpd_in_our_order(read.get_cpds(v), cpd["parents"])
+        got = _cpd_in_our_order(read.get_cpds(v), cpd["parents"], names)
         np.testing.assert_allclose(got, np.asarray(cpd["values"]), rtol=0, atol=1e-9)
 
 
@@ -177,7 +199,9 @@ def test_readme_hashes_settings_and_json_command(assets, sample, members, capsys
         members["explain.json"]).hexdigest()
 
 
-def test_svg_members_parse_and_html_members_are_offline(members):
+def test_svg_members_parse_and_html_members_are_offline(members, every_format):
+    assert [k for k in members if k.endswith(".html")] == ["animation.html"]
+    members = {**members, **every_format}
     svgs = [k for k in members if k.endswith(".svg")]
     htmls = [k for k in members if k.endswith(".html")]
     assert len(svgs) == len(FIGURES) and len(htmls) == len(FIGURES) + 1
@@ -208,7 +232,7 @@ def test_unsolved_sample_bundle_has_no_animation(assets):
     with zipfile.ZipFile(io.BytesIO(data)) as zf:
         names = zf.namelist()
         readme = zf.read("README.md").decode()
-    assert names == ["README.md", "explain.json", "model.json", "model.bif", "model.xmlbif"]
+    assert names == ["README.md", "explain.json", "model.json", "model.bif", "model.bifxml"]
     assert "no counterfactual behaviour to show (status already_high)" in readme
     assert "--formats none" in readme and "already high" in readme
 
@@ -237,7 +261,7 @@ def test_write_explanation_bundle(assets, sample, tmp_path):
     path = export.write_explanation_bundle(model, bundle, sample, tmp_path / "b.zip", **options)
     with zipfile.ZipFile(path) as zf:
         assert zf.namelist() == ["README.md", "explain.json", "model.json", "model.bif",
-                                 "model.xmlbif", "counterfactual.csv", "animation.html"]
+                                 "model.bifxml", "counterfactual.csv", "animation.html"]
         assert "--formats none --no-gif" in zf.read("README.md").decode()
     assert listing(tmp_path) == ["b.zip"]
     assert export.bundle_file_name("P01/S 48", "both") == "explanation_P01-S-48_both.zip"
@@ -361,11 +385,14 @@ def test_render_unknown_sample_exits_2(capsys, tmp_path):
 
 # --- export: model formats ---------------------------------------------------------------------
 
-@pytest.mark.parametrize("fmt", ["bif", "xmlbif", "json", "dot"])
-def test_export_formats(assets, members, capsys, tmp_path, fmt):
+@pytest.mark.parametrize("fmt, ext", [("bif", "bif"), ("xmlbif", "bifxml"),
+                                      ("xmlbif", "xmlbif"), ("json", "json"), ("dot", "dot")])
+@pytest.mark.parametrize("give_format", [True, False])
+def test_export_formats(assets, members, capsys, tmp_path, fmt, ext, give_format):
     model, _ = assets
-    out = tmp_path / f"model.{fmt}"
-    code, _, err = run(capsys, "export", MODEL, "--format", fmt, "--out", out)
+    out = tmp_path / f"model.{ext}"
+    code, _, err = run(capsys, "export", MODEL, *(["--format", fmt] if give_format else []),
+                       "--out", out)
     assert code == 0, err
     if fmt == "dot":
         text = out.read_text()
@@ -373,13 +400,26 @@ def test_export_formats(assets, members, capsys, tmp_path, fmt):
         for a, b in model.structure_.edges:
             assert re.search(rf'"?{a}"?\s*->\s*"?{b}"?', text)
     else:  # the same bytes the explanation bundle holds
-        assert out.read_bytes() == members[f"model.{fmt}"]
+        assert out.read_bytes() == members[{"xmlbif": "model.bifxml"}.get(fmt, f"model.{fmt}")]
+
+
+def test_export_default_out_is_next_to_the_model(capsys, tmp_path):
+    model = tmp_path / "net.model.json"
+    model.write_bytes(Path(MODEL).read_bytes())
+    for fmt, ext in (("xmlbif", "bifxml"), ("bif", "bif"), ("dot", "dot")):
+        code, _, err = run(capsys, "export", model, "--format", fmt)
+        assert code == 0, err
+        assert (tmp_path / f"net.model.{ext}").is_file()
 
 
 @pytest.mark.parametrize("extra, needle", [
     (["--format", "png", "--out", "{tmp}/m.png"], "invalid choice"),
     (["--format", "bif", "--out", "{tmp}/no/dir/m.bif"], "cannot be written"),
     (["--format", "dot", "--out", "{tmp}"], "is a folder"),
+    (["--out", "{tmp}/m.txt"], "cannot tell the format"),
+    (["--format", "bif", "--out", "{tmp}/m.bifxml"], "does not match"),
+    (["--format", "json"], "needs --out"),
+    ([], "needs --format"),
 ])
 def test_export_bad_input_exits_2(capsys, tmp_path, extra, needle):
     extra = [a.replace("{tmp}", str(tmp_path)) for a in extra]
