@@ -1,10 +1,22 @@
-"""Export timings: the shared kaleido server against one browser per figure, and GIF/MP4.
+"""Export timings: GIF/MP4/bundle against `explain`, Pillow against kaleido frames, PNGs.
 
 Run from the repository root::
 
-    python benchmarks/export_bench.py [--figures 10] [--baseline 5] [--frames 41]
+    python benchmarks/export_bench.py [--repeats 3] [--figures 10] [--baseline 5] [--frames 41]
 
 Prints one JSON object:
+
+* ``cli``: whole ``python -m causalnav`` processes on the default model and bundle (sample
+  P01_S48, ε 0.8, m 2), run in turn ``--repeats`` times (medians; every time listed):
+  ``explain`` (the baseline), ``render --out x.gif``, ``render --out x.mp4`` and ``explain
+  --bundle-out`` (default options); ``ratios`` divides each by ``explain`` of the same run.
+  Targets (issue "Export that keeps up"): GIF and MP4 <= 3, bundle <= 6.
+* ``topdown_frames``: the same sample's 41-frame top-down animation to GIF in this process,
+  frames drawn by Pillow (``renderer="pillow"``) and by kaleido in one batch over its tabs
+  (``renderer="kaleido"``, server already running): the measurement the renderer was chosen
+  by.
+* ``interop``: the largest difference between pyAgrum's LazyPropagation posteriors (on the
+  exported BIF / XMLBIF) and ``predict_proba``, over every default sample.
 
 * ``png_shared_server``: ten PNG exports through ``causalnav.export.figure_to_bytes``, which
   starts one long-lived kaleido server on first use (its start-up is reported separately).
@@ -13,9 +25,10 @@ Prints one JSON object:
   what ``fig.write_image`` costs without a server. Measured for ``--baseline`` figures and
   reported per figure (10 x the per-figure time is the extrapolated cost of ten).
 * ``ratio_per_figure``: baseline per-figure time / shared-server per-figure time.
-* ``gif``/``mp4``: a representative animation (two subplots: top-down scene with robot,
+* ``gif``/``mp4``: a synthetic animation (two subplots: top-down scene with robot,
   follower, goal and three pedestrians; distance-to-goal series) of ``--frames`` frames at
-  900 x 450 px, rendered in one batch and assembled with Pillow / ffmpeg.
+  900 x 450 px (outside what Pillow draws: kaleido frames in one batch), assembled with
+  Pillow / ffmpeg.
 * ``gif_frames_one_call_each``: the same frames rendered with one server call per frame
   (no batch), to show what batching buys.
 """
@@ -104,13 +117,104 @@ def machine() -> dict:
             "python": platform.python_version(), "load_avg_1min": os.getloadavg()[0]}
 
 
+ROOT = Path(__file__).resolve().parents[1]
+MODEL = ROOT / "assets" / "robot_following_sim.model.json"
+BUNDLE = ROOT / "assets" / "robot_following_sim"
+SEARCH = ["--sample", "P01_S48", "--epsilon", "0.8", "--min-support", "2"]
+
+
+def cli_ratios(repeats: int) -> dict:
+    """Whole CLI processes, interleaved so that load changes hit every command alike."""
+    import statistics
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="export-bench-") as tmp:
+        commands = {
+            "explain": ["explain", str(MODEL), str(BUNDLE), *SEARCH],
+            "gif": ["render", str(MODEL), str(BUNDLE), *SEARCH, "--out", f"{tmp}/x.gif"],
+            "mp4": ["render", str(MODEL), str(BUNDLE), *SEARCH, "--out", f"{tmp}/x.mp4"],
+            "bundle": ["explain", str(MODEL), str(BUNDLE), *SEARCH, "--bundle-out",
+                       f"{tmp}/b.zip"],
+        }
+        times: dict[str, list[float]] = {k: [] for k in commands}
+        env = {**os.environ, "PYTHONPATH": str(ROOT)}
+        for _ in range(repeats):
+            for name, argv in commands.items():
+                t0 = time.perf_counter()
+                subprocess.run([sys.executable, "-m", "causalnav", *argv], check=True,
+                               cwd=tmp, env=env, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL)
+                times[name].append(round(time.perf_counter() - t0, 3))
+        sizes = {"gif": os.path.getsize(f"{tmp}/x.gif"), "mp4": os.path.getsize(f"{tmp}/x.mp4"),
+                 "bundle": os.path.getsize(f"{tmp}/b.zip")}
+    median = {k: round(statistics.median(v), 3) for k, v in times.items()}
+    return {"median_s": median, "all_s": times, "bytes": sizes,
+            "ratios": {k: round(median[k] / median["explain"], 2) for k in ("gif", "mp4", "bundle")},
+            "targets": {"gif": 3, "mp4": 3, "bundle": 6}}
+
+
+def topdown_frames() -> dict:
+    """One sample's animation to GIF with each frame renderer, in this process."""
+    from causalnav import explain_sample, figures, load_bundle, load_model, synthesize
+
+    model, bundle = load_model(MODEL), load_bundle(BUNDLE)
+    exp = explain_sample(model, bundle, "P01_S48", epsilon=0.8, min_support=2)
+    anim = figures.topdown_animation(synthesize(model, bundle, "P01_S48", exp))
+    out = {"frames": len(anim.frames)}
+    export.figure_to_bytes(go.Figure(), "png", scale=1)  # the server runs: no start-up here
+    for renderer in ("pillow", "kaleido"):
+        t0 = time.perf_counter()
+        gif = export.animation_to_bytes(anim, "gif", renderer=renderer)
+        out[f"{renderer}_s"] = round(time.perf_counter() - t0, 3)
+        out[f"{renderer}_bytes"] = len(gif)
+    out["kaleido_over_pillow"] = round(out["kaleido_s"] / out["pillow_s"], 1)
+    return out
+
+
+def interop() -> dict:
+    """Largest |pyAgrum posterior - predict_proba| over every default sample, per format."""
+    import tempfile
+
+    import pyagrum as gum
+
+    from causalnav import load_bundle, load_model
+    from causalnav.features import OUTCOMES
+
+    model, bundle = load_model(MODEL), load_bundle(BUNDLE)
+    names, _ = model.network_annotations()
+    observed = [v for v in model.structure_.nodes if v not in OUTCOMES]
+    codes = model.encode(bundle)[observed].to_numpy(dtype=int)
+    unique, inverse = np.unique(codes, axis=0, return_inverse=True)
+    out = {"samples": len(codes)}
+    with tempfile.TemporaryDirectory() as tmp:
+        for fmt, ext in (("bif", "bif"), ("xmlbif", "bifxml")):
+            path = Path(tmp) / f"model.{ext}"
+            getattr(model, f"to_{fmt}")(path)
+            ie = gum.LazyPropagation(gum.loadBN(str(path)))
+            worst = 0.0
+            for target in OUTCOMES:
+                got = np.empty(len(unique))
+                for i, row in enumerate(unique):
+                    ie.setEvidence({v: names[v][k] for v, k in zip(observed, row)})
+                    ie.makeInference()
+                    got[i] = ie.posterior(target).toarray()[1]
+                expected = model.predict_proba(bundle, target)
+                worst = max(worst, float(np.max(np.abs(got[np.ravel(inverse)] - expected))))
+            out[f"{fmt}_max_abs_error"] = worst
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--figures", type=int, default=10)
     ap.add_argument("--baseline", type=int, default=5)
     ap.add_argument("--frames", type=int, default=41)
     args = ap.parse_args()
     import kaleido
+
+    cli = cli_ratios(args.repeats)  # first: nothing of this process competes with it
 
     figs = [still_figure(i) for i in range(args.figures)]
     opts = {"format": "png", "width": 700, "height": 450, "scale": 2}
@@ -133,13 +237,13 @@ def main() -> None:
 
     anim = animation(args.frames)
     t0 = time.perf_counter()
-    gif = export.animation_to_bytes(anim, "gif")
+    gif = export.animation_to_bytes(anim, "gif", renderer="kaleido")
     gif_s = time.perf_counter() - t0
     from PIL import Image
 
     n_gif = Image.open(io.BytesIO(gif)).n_frames
     t0 = time.perf_counter()
-    mp4 = export.animation_to_bytes(anim, "mp4")
+    mp4 = export.animation_to_bytes(anim, "mp4", renderer="kaleido")
     mp4_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     for state in export.animation_frames(anim):
@@ -148,7 +252,12 @@ def main() -> None:
 
     base_per = float(np.mean(base_times))
     shared_per = shared / len(figs)
+    frames = topdown_frames()
+    agreement = interop()
     print(json.dumps({
+        "cli": cli,
+        "topdown_frames": frames,
+        "interop": agreement,
         "png_shared_server": {"figures": len(figs), "total_s": round(shared, 3),
                               "per_figure_s": round(shared_per, 3),
                               "server_startup_s": round(startup, 3)},

@@ -1155,17 +1155,6 @@ def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_suppo
     members["model.bif"] = model.network_text("bif").encode("utf-8")
     members["model.bifxml"] = model.network_text("xmlbif").encode("utf-8")
 
-    gif_frames = None
-    if solved:
-        members["counterfactual.csv"] = cf.frames.to_csv(
-            index=False, lineterminator="\n").encode("utf-8")
-        animation = figures.topdown_animation(cf, view=view)
-        members["animation.html"] = animation_to_bytes(animation, "html")
-        if include_gif:
-            members["animation.gif"] = animation_to_bytes(animation, "gif",
-                                                          max_frames=gif_max_frames)
-            gif_frames = len(_frame_indices(len(animation.frames), gif_max_frames))
-
     pos, rot = "robot_pos_change", "robot_rotation_change"
     start = dict(explanation.start)
     solution = dict(result.solution or {})
@@ -1189,8 +1178,33 @@ def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_suppo
         figs[f"clusters_{variable}"] = figures.cluster_figure(model.discretizer_, variable,
                                                               highlight=sorted(marks))
     jobs = [(name, fig, fmt) for name, fig in figs.items() for fmt in formats]
-    rendered = figures_to_bytes([(fig, fmt) for _, fig, fmt in jobs])
-    for (name, _, fmt), data in zip(jobs, rendered):
+    # Chromium renders the figures while this thread draws the animation with Pillow
+    rendered: dict[str, Any] = {}
+
+    def render_figures() -> None:
+        try:
+            rendered["value"] = figures_to_bytes([(fig, fmt) for _, fig, fmt in jobs])
+        except BaseException as err:  # noqa: BLE001 - re-raised below
+            rendered["error"] = err
+
+    worker = threading.Thread(target=render_figures, name="causalnav-bundle-figures",
+                              daemon=True)
+    worker.start()
+
+    gif_frames = None
+    if solved:
+        members["counterfactual.csv"] = cf.frames.to_csv(
+            index=False, lineterminator="\n").encode("utf-8")
+        animation = figures.topdown_animation(cf, view=view)
+        members["animation.html"] = animation_to_bytes(animation, "html")
+        if include_gif:
+            members["animation.gif"] = animation_to_bytes(animation, "gif",
+                                                          max_frames=gif_max_frames)
+            gif_frames = len(_frame_indices(len(animation.frames), gif_max_frames))
+    worker.join()
+    if "error" in rendered:
+        raise rendered["error"]
+    for (name, _, fmt), data in zip(jobs, rendered["value"]):
         members[f"figures/{name}.{fmt}"] = data
 
     readme = _bundle_readme(

@@ -127,3 +127,22 @@ def test_interval_bounds_in_degrees_are_exact_in_the_properties(assets, files):
     assert props["unit"] == "deg"
     pos = next(v for v in root.iter("VARIABLE") if v.findtext("NAME") == "robot_pos_change")
     assert any("net change" in p.text and p.text.endswith("s)") for p in pos.iter("PROPERTY"))
+
+
+@pytest.mark.parametrize("ext", ["xdsl", "net"])
+def test_pyagrum_converts_to_genie_and_hugin_files(assets, files, tmp_path, ext):
+    """GeNIe (.xdsl) and Hugin (.net) files from the XMLBIF through pyAgrum keep the state
+    names and the numbers (docs/export.md: how GeNIe/Hugin users open the model)."""
+    model, bundle = assets
+    out = tmp_path / f"model.{ext}"
+    gum.saveBN(gum.loadBN(str(files["xmlbif"])), str(out))
+    bn = gum.loadBN(str(out))
+    names, _ = model.network_annotations()
+    assert {v: list(bn.variable(v).labels()) for v in model.structure_.nodes} == names
+    ie = gum.LazyPropagation(bn)
+    rows, inverse = _evidence_rows(model, bundle)
+    evidence = rows[int(inverse[0])]
+    ie.setEvidence(evidence)
+    ie.makeInference()
+    got = ie.posterior("competence").toarray()[bn.variable("competence").index("high")]
+    assert got == pytest.approx(model.predict_proba(bundle, "competence")[0], abs=1e-6)
