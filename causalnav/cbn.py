@@ -12,7 +12,8 @@ Four pieces live here:
 * :class:`CausalModel` -- the bundle-level model: features, held-out split, discretizer and
   CBN, with the predictions table of ``predict``.
 * The artifact -- :meth:`CausalModel.save` / :func:`load_model`: versioned JSON with a
-  content hash (no pickle), plus BIF and XMLBIF export through pgmpy's writers.
+  content hash (no pickle), plus BIF and XMLBIF export (written here: states ``c0``/``q0``/
+  ``low``, their meaning in metres/degrees as properties; docs/export.md).
 
 This is the only module that imports pgmpy, and only inside functions: importing
 ``pgmpy.models`` costs 2-3 s, and ``import causalnav`` must stay fast (a test checks it).

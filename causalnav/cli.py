@@ -289,6 +289,11 @@ def _run_explain(args) -> int:
     from .export import explanation_json
 
     _check_bundle_out(args)
+    from .export import BUNDLE_FIGURE_FORMATS, warm_up
+
+    if args.bundle_out is not None and set(args.formats or BUNDLE_FIGURE_FORMATS) - {"html",
+                                                                                   "none"}:
+        warm_up()  # Chromium starts while the model and the data load
     model, bundle, explanation = _explain_args(args)
     if args.json:
         sys.stdout.write(explanation_json(explanation))
@@ -301,8 +306,6 @@ def _run_explain(args) -> int:
         import zipfile
 
         from .export import write_explanation_bundle
-
-        from .export import BUNDLE_FIGURE_FORMATS
 
         formats = tuple(f for f in (args.formats or BUNDLE_FIGURE_FORMATS) if f != "none")
         path = write_explanation_bundle(

@@ -278,6 +278,8 @@ _server_started = False
 # Two tabs let a batch (the frames of an animation) render in parallel on two cores; a
 # single figure uses one tab either way.
 _SERVER_TABS = max(1, min(2, os.cpu_count() or 1))
+_warm_up_lock = threading.Lock()
+_warm_up_thread: threading.Thread | None = None
 
 
 def warm_up() -> threading.Thread:
@@ -292,16 +294,22 @@ def warm_up() -> threading.Thread:
     threading.Thread
         The daemon thread doing it (``join()`` it to wait).
     """
-    def run() -> None:
-        try:
-            figures_to_bytes([({"data": [], "layout": {}}, "png")], scale=1, width=10,
-                             height=10)
-        except Exception:  # noqa: BLE001 - reported by the export that needs the server
-            pass
+    global _warm_up_thread
+    with _warm_up_lock:
+        if _warm_up_thread is not None and (_warm_up_thread.is_alive() or _server_started):
+            return _warm_up_thread  # once is enough
 
-    thread = threading.Thread(target=run, name="causalnav-kaleido-warm-up", daemon=True)
-    thread.start()
-    return thread
+        def run() -> None:
+            try:
+                figures_to_bytes([({"data": [], "layout": {}}, "png")], scale=1, width=10,
+                                 height=10)
+            except Exception:  # noqa: BLE001 - reported by the export that needs the server
+                pass
+
+        _warm_up_thread = threading.Thread(target=run, name="causalnav-kaleido-warm-up",
+                                           daemon=True)
+        _warm_up_thread.start()
+        return _warm_up_thread
 
 
 def _find_browser() -> str:
