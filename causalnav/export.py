@@ -1110,8 +1110,9 @@ def explanation_bundle(model, bundle, sample_id: str, *, target: str = "competen
     -------
     bytes
         The zip. Deterministic: the same model, data and options give the same bytes (on
-        the same renderer: PNG, PDF and GIF pixels come from the system Chromium and its
-        fonts; the JSON, BIF, XMLBIF, CSV, SVG and HTML members do not depend on it).
+        the same renderer: PNG and PDF pixels come from the system Chromium and its fonts,
+        the GIF's from Pillow and the DejaVu Sans font; the JSON, BIF, XMLBIF, CSV, SVG and
+        HTML members do not depend on either).
 
     Raises
     ------
@@ -1298,7 +1299,8 @@ def _bundle_readme(model, bundle, explanation, cf, trip, members: Mapping[str, b
               f"{shlex.join(explain + command_args)} --bundle-out again.zip    "
               "# this bundle again", "```", "",
               "The JSON, BIF, XMLBIF, CSV, SVG and HTML members come out byte-identical; "
-              "PNG, PDF and GIF pixels depend on the Chromium and fonts that render them.",
+              "PNG and PDF pixels depend on the Chromium and fonts that render them, the "
+              "GIF's on Pillow and its font.",
               "In Python: `causalnav.export.explanation_bundle(load_model(...), "
               "load_bundle(...), ...)` with the same settings.", "",
               "## Files", "", "SHA-256 of every other file in this bundle:", "",
