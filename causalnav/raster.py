@@ -534,13 +534,31 @@ def _draw_legend(image, draw, layout: dict, gs, items: list[dict], k: float) -> 
     font = {**(layout.get("font") or {}), **(legend.get("font") or {})}
     size = float(font.get("size", 12))
     color = font.get("color", "#444444")
-    x = l + float(legend.get("x", 0.0)) * w
+    x0 = l + float(legend.get("x", 0.0)) * w
     y = t + (1 - float(legend.get("y", 1.02))) * h
     row_h = max(size * _LINE_SPACING, 16.0) + 2 * 5  # item height and plotly's itemgap 5
-    # item centres as plotly.js places them (measured against kaleido: within ~2 px)
-    cy = {"bottom": y - row_h / 2 - 1, "top": y + row_h / 2 + 1,
-          "middle": y}.get(legend.get("yanchor", "auto"), y - row_h / 2)
-    for tr in items:
+    # items wrap to a new row past the plot area's width, as in plotly.js
+    widths = [40 + _text_size(_lines(tr["name"], size))[0] + 5 for tr in items]
+    rows, used = [0], 0.0
+    for width in widths:
+        if used and used + width > w * (1 - float(legend.get("x", 0.0))):
+            rows.append(rows[-1] + 1)
+            used = 0.0
+        else:
+            rows.append(rows[-1])
+        used += width
+    rows = rows[1:]
+    pitch = 32.0  # px between row centres (measured against kaleido)
+    # item centres as plotly.js places them (measured against kaleido: within ~2 px); a
+    # legend anchored at its bottom grows upwards
+    last = {"bottom": y - row_h / 2 - 1, "top": y + row_h / 2 + 1,
+            "middle": y}.get(legend.get("yanchor", "auto"), y - row_h / 2)
+    first = last - rows[-1] * pitch if legend.get("yanchor", "auto") == "bottom" else last
+    x, row = x0, 0
+    for tr, item_row in zip(items, rows):
+        if item_row != row:
+            x, row = x0, item_row
+        cy = first + row * pitch
         marker, line = tr.get("marker") or {}, tr.get("line") or {}
         mode = str(tr.get("mode", "lines"))
         opacity = float(tr.get("opacity", 1.0))

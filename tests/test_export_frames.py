@@ -45,10 +45,13 @@ def blend(color: str, opacity: float) -> str:
     return "#%02x%02x%02x" % tuple(round(opacity * c + (1 - opacity) * 255) for c in (r, g, b))
 
 
-@pytest.fixture(scope="module", params=["world", "robot"])
+@pytest.fixture(scope="module", params=[("world", "side_by_side"), ("robot", "side_by_side"),
+                                        ("world", "overlay")], ids=lambda p: "-".join(p))
 def pair(request, cf):
-    """(figure dict, still index, kaleido pixels, Pillow pixels, plot rects) at mid-animation."""
-    fig = figures.topdown_animation(cf, view=request.param).to_dict()
+    """(view, figure dict, still index, kaleido pixels, Pillow pixels, plot rects) at
+    mid-animation."""
+    view, layout = request.param
+    fig = figures.topdown_animation(cf, view=view, layout=layout).to_dict()
     states = export.animation_frames(fig)
     k = len(states) // 2
     w, h = fig["layout"]["width"], fig["layout"]["height"]
@@ -57,8 +60,9 @@ def pair(request, cf):
     kaleido = rgb(export.figure_to_bytes(states[k], "png", scale=1))
     _, axes = raster._geometry(raster._merged_layout(states[k]), w, h)
     rects = [(axes[x].offset, axes[y].offset, axes[x].offset + axes[x].length,
-              axes[y].offset + axes[y].length) for x, y in (("x", "y"), ("x2", "y2"))]
-    return request.param, fig, k, kaleido, pillow, rects
+              axes[y].offset + axes[y].length) for x, y in (("x", "y"), ("x2", "y2"))
+             if x in axes]
+    return view, fig, k, kaleido, pillow, rects
 
 
 def test_same_size(pair):
@@ -79,7 +83,7 @@ def test_robot_at_the_same_pixel_in_each_panel(pair, cf):
         assert abs(kx - px) <= 1.5 and abs(ky - py) <= 1.5, (view, centres)
     # and where the data says: the robot view keeps it at the centre
     if view == "robot":
-        x0, y0, x1, y1 = rects[1]
+        x0, y0, x1, y1 = rects[-1]
         assert abs(kx - (x0 + x1) / 2) < 12 and abs(ky - (y0 + y1) / 2) < 20
 
 
@@ -102,9 +106,10 @@ def test_map_pixels_agree(pair):
 
 
 def test_legend_colours_and_order(pair):
+    """The overlay's legend wraps to two rows (as plotly.js wraps it)."""
     _, _, _, kaleido, pillow, rects = pair
     top = int(rects[0][1])
-    band = np.s_[40:top - 25, :600]  # the legend row, above the subplot titles
+    band = np.s_[32:top - 25, :600]  # the legend rows: below the title, above the subplot titles
     colours = [blend(COLORS["goal"], 0.6), COLORS["pedestrian"], COLORS["follower"],
                COLORS["robot"]]
     order = []
@@ -115,7 +120,9 @@ def test_legend_colours_and_order(pair):
             assert len(hits) >= 10, c
             xs.append(hits.mean())
         order.append(list(np.argsort(xs)))
-    assert order[0] == order[1] == [0, 1, 2, 3]  # goal, pedestrians, follower, robot
+    assert order[0] == order[1]
+    if len(rects) == 2:
+        assert order[0] == [0, 1, 2, 3]  # goal, pedestrians, follower, robot
 
 
 def test_every_still_carries_its_time(cf):
@@ -182,15 +189,20 @@ def test_auto_uses_pillow_and_falls_back_to_kaleido(cf, monkeypatch):
     assert used == "kaleido" and calls == [2]
 
 
-def test_pillow_frames_are_fast(cf):
-    """The point of drawing them: ~10-20 ms a frame here, kaleido ~150-300 ms."""
+def test_pillow_frames_are_faster_than_kaleido_frames(cf):
+    """The point of drawing them (benchmarks/README.md: ~7-10x for a whole GIF). Relative,
+    in one process, so a busy machine slows both."""
     import time
 
     d = figures.topdown_animation(cf).to_dict()
-    states = export.animation_frames(d)
-    render = raster.frame_renderer(d, states, width=1100, height=720)
+    states = export.animation_frames(d, max_frames=4)
+    export.figure_to_bytes(states[0], "png", scale=1)  # the server runs before timing
     t0 = time.perf_counter()
+    render = raster.frame_renderer(d, states, width=1100, height=720)
     for k in range(len(states)):
         render(k)
-    per_frame = (time.perf_counter() - t0) / len(states)
-    assert per_frame < 0.1, per_frame  # generous: the test machine is shared
+    pillow = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    export.figures_to_bytes([(s, "png") for s in states], scale=1)
+    kaleido = time.perf_counter() - t0
+    assert kaleido > 2 * pillow, (pillow, kaleido)
