@@ -289,11 +289,8 @@ def _run_explain(args) -> int:
     from .export import explanation_json
 
     _check_bundle_out(args)
-    from .export import BUNDLE_FIGURE_FORMATS, warm_up
+    from .export import BUNDLE_FIGURE_FORMATS
 
-    if args.bundle_out is not None and set(args.formats or BUNDLE_FIGURE_FORMATS) - {"html",
-                                                                                   "none"}:
-        warm_up()  # Chromium starts while the model and the data load
     model, bundle, explanation = _explain_args(args)
     if args.json:
         sys.stdout.write(explanation_json(explanation))

@@ -1148,10 +1148,13 @@ def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_suppo
     from .explain import explain_sample
 
     formats = _check_bundle_options(view, follower, figure_formats, gif_max_frames)
-    if set(formats) - {"html"}:
-        warm_up()  # Chromium starts while the search, synthesis and animation run
     explanation = explain_sample(model, bundle, sample_id, target=target, epsilon=epsilon,
                                  min_support=min_support)
+    if set(formats) - {"html"}:
+        # Chromium starts while the synthesis, the figures and the animation are made; only
+        # once the sample is known to exist (a browser starting makes a failing run slow
+        # to exit, since the exit stops it)
+        warm_up()
     result = explanation.result
     sid = explanation.sample_id
     solved = result.status == "solved"
