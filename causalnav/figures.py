@@ -754,12 +754,12 @@ def realised_probability(cf) -> float | None:
 
     ``cf.realised_probability`` (the model's P(target = 1) at the parent state the
     synthesized trajectory really lands in, the minimum over the targets for ``"both"``)
-    where the counterfactual carries it; otherwise the smallest of ``cf.probabilities``
-    (the counterfactual's P with full evidence, over the target's outcomes). None when
-    neither is known.
+    where the counterfactual carries it (not None, not NaN); otherwise the smallest of
+    ``cf.probabilities`` (the counterfactual's P with full evidence, over the target's
+    outcomes). None when neither is known.
     """
     value = getattr(cf, "realised_probability", None)
-    if value is not None:
+    if value is not None and float(value) == float(value):
         return float(value)
     probs = dict(getattr(cf, "probabilities", None) or {})
     wanted = [o for o in probs if cf.target in (o, "both")]

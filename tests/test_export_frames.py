@@ -157,16 +157,22 @@ def test_gif_frames_show_time_and_realised_p(cf):
 
 
 def test_realised_probability_prefers_the_counterfactuals_own(cf):
-    fig = figures.topdown_animation(cf)
-    text = [a.text for a in fig.layout.annotations if a.name == "realised P"]
-    fallback = min(v for o, v in cf.probabilities.items() if cf.target in (o, "both"))
-    assert text == [f"realised P({cf.target} high) = {fallback:.2f}"]
+    """``Counterfactual.realised_probability`` where there is one, else the smallest of
+    ``probabilities`` over the target's outcomes (NaN: not known; works with and without
+    that attribute)."""
     own = copy.copy(cf)
     object.__setattr__(own, "realised_probability", 0.4242)
     assert figures.realised_probability(own) == 0.4242
     fig = figures.topdown_animation(own)
     assert [a.text for a in fig.layout.annotations if a.name == "realised P"] == [
         f"realised P({cf.target} high) = 0.42"]
+    without = copy.copy(cf)
+    object.__setattr__(without, "realised_probability", float("nan"))  # not known
+    fallback = min(v for o, v in cf.probabilities.items() if cf.target in (o, "both"))
+    assert figures.realised_probability(without) == fallback
+    fig = figures.topdown_animation(without)
+    assert [a.text for a in fig.layout.annotations if a.name == "realised P"] == [
+        f"realised P({cf.target} high) = {fallback:.2f}"]
 
 
 def test_auto_uses_pillow_and_falls_back_to_kaleido(cf, monkeypatch):
