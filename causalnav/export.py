@@ -47,14 +47,17 @@ __all__ = [
     "write_figure",
     "animation_to_bytes",
     "animation_frames",
+    "FRAME_RENDERERS",
     "write_animation",
     "check_mp4",
+    "warm_up",
     "write_bytes_atomic",
     "write_text_atomic",
     "zip_bytes",
     "make_zip",
     "external_resources",
     "BUNDLE_VIEWS",
+    "BUNDLE_FIGURE_FORMATS",
     "explanation_bundle",
     "write_explanation_bundle",
     "explanation_json",
@@ -62,6 +65,8 @@ __all__ = [
 ]
 
 FIGURE_FORMATS = ("png", "svg", "pdf", "html")
+#: The figure formats of an explanation bundle unless asked for others: one PNG each.
+BUNDLE_FIGURE_FORMATS = ("png",)
 ANIMATION_FORMATS = ("html", "gif", "mp4")
 
 #: Content types, e.g. for ``st.download_button(mime=...)``.
@@ -77,6 +82,7 @@ MIME_TYPES = {
     "csv": "text/csv",
     "bif": "text/plain",
     "xmlbif": "application/xml",
+    "bifxml": "application/xml",
     "dot": "text/vnd.graphviz",
 }
 
@@ -272,6 +278,38 @@ _server_started = False
 # Two tabs let a batch (the frames of an animation) render in parallel on two cores; a
 # single figure uses one tab either way.
 _SERVER_TABS = max(1, min(2, os.cpu_count() or 1))
+_warm_up_lock = threading.Lock()
+_warm_up_thread: threading.Thread | None = None
+
+
+def warm_up() -> threading.Thread:
+    """Start the shared kaleido server in the background (one tiny render), and return.
+
+    Starting Chromium takes ~2-4 s, which a caller that will export static images soon can
+    overlap with its own work (the explanation bundle searches, synthesizes and draws the
+    animation meanwhile). Failures are silent here: the next real export reports them.
+
+    Returns
+    -------
+    threading.Thread
+        The daemon thread doing it (``join()`` it to wait).
+    """
+    global _warm_up_thread
+    with _warm_up_lock:
+        if _warm_up_thread is not None and (_warm_up_thread.is_alive() or _server_started):
+            return _warm_up_thread  # once is enough
+
+        def run() -> None:
+            try:
+                figures_to_bytes([({"data": [], "layout": {}}, "png")], scale=1, width=10,
+                                 height=10)
+            except Exception:  # noqa: BLE001 - reported by the export that needs the server
+                pass
+
+        _warm_up_thread = threading.Thread(target=run, name="causalnav-kaleido-warm-up",
+                                           daemon=True)
+        _warm_up_thread.start()
+        return _warm_up_thread
 
 
 def _find_browser() -> str:
@@ -534,6 +572,18 @@ def write_figure(fig: Any, path: str | os.PathLike, *, fmt: str | None = None,
 
 # --- animations ---------------------------------------------------------------------------------
 
+def _tree_copy(value):
+    """A copy of the dicts (and lists of dicts) of a figure tree, sharing the leaves.
+
+    Frame updates replace leaves (arrays, numbers, strings) and never change them in place,
+    so the stills can share them: a full ``deepcopy`` per still costs ~10 ms a frame."""
+    if isinstance(value, dict):
+        return {k: _tree_copy(v) for k, v in value.items()}
+    if isinstance(value, list) and value and isinstance(value[0], dict):
+        return [_tree_copy(v) for v in value]
+    return value
+
+
 def _merge(dst: dict, src: dict) -> None:
     """Merge ``src`` into ``dst`` the way plotly.js applies frame updates: nested objects
     merge key by key, everything else (numbers, strings, arrays) is replaced."""
@@ -541,7 +591,7 @@ def _merge(dst: dict, src: dict) -> None:
         if isinstance(value, dict) and isinstance(dst.get(key), dict):
             _merge(dst[key], value)
         else:
-            dst[key] = copy.deepcopy(value)
+            dst[key] = _tree_copy(value)
 
 
 def _apply_frame(data: list[dict], layout: dict, frame: dict) -> None:
@@ -555,7 +605,7 @@ def _apply_frame(data: list[dict], layout: dict, frame: dict) -> None:
             data.append({})
         current = data[idx]
         if "type" in trace and current.get("type", "scatter") != trace["type"]:
-            data[idx] = copy.deepcopy(trace)
+            data[idx] = _tree_copy(trace)
         else:
             _merge(current, trace)
     if frame.get("layout"):
@@ -605,6 +655,7 @@ def animation_frames(fig: Any, *, max_frames: int | None = None) -> list[dict]:
     data = copy.deepcopy(fig_dict.get("data") or [])
     layout = copy.deepcopy(fig_dict.get("layout") or {})
     keep = set(_frame_indices(len(frames), max_frames))
+    times = _slider_labels(layout)
     states = []
     for i, frame in enumerate(frames):
         chain, seen, base = [frame], set(), frame.get("baseframe")
@@ -615,11 +666,37 @@ def animation_frames(fig: Any, *, max_frames: int | None = None) -> list[dict]:
         for f in reversed(chain):
             _apply_frame(data, layout, f)
         if i in keep:
-            still_layout = copy.deepcopy(layout)
+            still_layout = _tree_copy(layout)
             still_layout.pop("sliders", None)
             still_layout.pop("updatemenus", None)
-            states.append({"data": copy.deepcopy(data), "layout": still_layout})
+            label = times.get(frame.get("name"))
+            if label is not None:
+                still_layout["annotations"] = [*(still_layout.get("annotations") or []), label]
+            states.append({"data": _tree_copy(data), "layout": still_layout})
     return states
+
+
+def _slider_labels(layout: dict) -> dict[str, dict]:
+    """Frame name -> the annotation a still shows instead of the slider: its current value
+    (e.g. ``t = 1.6 s``: the prefix, the step's label and the suffix), bottom right."""
+    for slider in layout.get("sliders") or []:
+        current = slider.get("currentvalue") or {}
+        if current.get("visible") is False:
+            continue
+        prefix, suffix = current.get("prefix") or "", current.get("suffix") or ""
+        out = {}
+        for step in slider.get("steps") or []:
+            args = step.get("args") or []
+            names = args[0] if args and isinstance(args[0], (list, tuple)) else None
+            if step.get("method", "animate") == "animate" and names and len(names) == 1:
+                out[str(names[0])] = {
+                    "text": f"{prefix}{step.get('label', names[0])}{suffix}",
+                    "xref": "paper", "yref": "paper", "x": 1.0,
+                    "y": float(slider.get("y", -0.1)), "xanchor": "right", "yanchor": "top",
+                    "showarrow": False, "font": {"size": 16}, "name": "time"}
+        if out:
+            return out
+    return {}
 
 
 def _figure_fps(fig_dict: dict) -> float | None:
@@ -634,10 +711,32 @@ def _figure_fps(fig_dict: dict) -> float | None:
     return None
 
 
-def _render_pngs(states: list[dict], width: int, height: int, scale: float) -> list[bytes]:
-    """PNG bytes of each still, rendered in one batch through the shared server."""
-    return figures_to_bytes([(s, "png") for s in states], scale=scale, width=width,
+#: How :func:`animation_to_bytes` draws GIF/MP4 frames: ``"pillow"`` (causalnav.raster, no
+#: browser), ``"kaleido"`` (every frame through Chromium) or ``"auto"`` (Pillow when the
+#: figure is within what it draws faithfully, else kaleido).
+FRAME_RENDERERS = ("auto", "pillow", "kaleido")
+
+
+def _frame_source(fig_dict: dict, states: list[dict], width: int, height: int,
+                  scale: float, renderer: str):
+    """``(get(k) -> RGB image, renderer used)`` for the stills of an animation."""
+    from . import raster
+
+    if renderer not in FRAME_RENDERERS:
+        raise ConfigError(f"renderer={renderer!r}; expected one of "
+                          f"{', '.join(FRAME_RENDERERS)}.")
+    why = raster.unsupported(fig_dict, width, height) if renderer != "kaleido" else "asked for"
+    if renderer == "pillow" and why is not None:
+        raise ConfigError(f"renderer='pillow' cannot draw this figure ({why}); expected a "
+                          "figure like figures.topdown_animation's. Use renderer='kaleido' "
+                          "or 'auto'.")
+    if why is None:
+        return raster.frame_renderer(fig_dict, states, width=width, height=height,
+                                     scale=scale), "pillow"
+    # one batch through the shared server, flattened one at a time as they are used
+    pngs = figures_to_bytes([(s, "png") for s in states], scale=scale, width=width,
                             height=height)
+    return (lambda k: _flatten(pngs[k])), "kaleido"
 
 
 def _flatten(png: bytes):
@@ -653,10 +752,11 @@ def _flatten(png: bytes):
     return im.convert("RGB")
 
 
-def _gif_bytes(pngs: list[bytes], duration_ms: float) -> bytes:
-    """Assemble PNG frames into a looping GIF with one shared, optimised palette.
+def _gif_bytes(get, n: int, duration_ms: float) -> bytes:
+    """Assemble frames ``get(0) .. get(n - 1)`` (RGB images) into a looping GIF with one
+    shared, optimised palette.
 
-    Frames are decoded one at a time and kept as 8-bit palette images (a third of RGB), so
+    Frames are made one at a time and kept as 8-bit palette images (a third of RGB), so
     long animations fit in memory.
     """
     import numpy as np
@@ -664,7 +764,9 @@ def _gif_bytes(pngs: list[bytes], duration_ms: float) -> bytes:
 
     # One palette for all frames, from a montage of up to 8 frames: colours stay stable
     # (no flicker) and Pillow can store each frame as the small rectangle that changed.
-    sample = [_flatten(p) for p in pngs[:: max(1, len(pngs) // 8)][:8]]
+    picks = list(range(n))[:: max(1, n // 8)][:8]
+    cache = {k: get(k) for k in picks}
+    sample = [cache[k] for k in picks]
     thumb_w, thumb_h = max(1, sample[0].width // 2), max(1, sample[0].height // 2)
     montage = Image.new("RGB", (thumb_w, thumb_h * len(sample)))
     for k, im in enumerate(sample):
@@ -677,8 +779,9 @@ def _gif_bytes(pngs: list[bytes], duration_ms: float) -> bytes:
     # GIF's frame count differ from the figure's. Slot 255 repeats the background colour,
     # so a repeated frame can differ in one pixel's index while looking the same.
     frames, previous, background, palette = [], None, 0, base_palette
-    for k, png in enumerate(pngs):
-        frame = _flatten(png).quantize(palette=palette_im, dither=Image.Dither.NONE)
+    for k in range(n):
+        image = cache.pop(k) if k in cache else get(k)
+        frame = image.quantize(palette=palette_im, dither=Image.Dither.NONE)
         if k == 0:
             counts = np.bincount(np.asarray(frame).ravel(), minlength=256)
             background = int(counts.argmax())
@@ -715,14 +818,15 @@ def check_mp4() -> None:
                           "export a GIF instead.") from err
 
 
-def _mp4_bytes(pngs: list[bytes], fps: float) -> bytes:
-    """Encode PNG frames as H.264 MP4 with imageio-ffmpeg's bundled ffmpeg (streamed)."""
+def _mp4_bytes(get, n: int, fps: float) -> bytes:
+    """Encode frames ``get(0) .. get(n - 1)`` (RGB images) as H.264 MP4 with
+    imageio-ffmpeg's bundled ffmpeg (streamed)."""
     check_mp4()
     import imageio_ffmpeg
     import numpy as np
     from PIL import Image
 
-    first = _flatten(pngs[0])
+    first = get(0)
     w, h = first.size
     # H.264 in yuv420p needs even dimensions: pad with white rather than resample
     W, H = w + w % 2, h + h % 2
@@ -733,8 +837,8 @@ def _mp4_bytes(pngs: list[bytes], fps: float) -> bytes:
             pix_fmt_out="yuv420p", macro_block_size=1, quality=8,
             ffmpeg_log_level="error", output_params=["-movflags", "+faststart"])
         writer.send(None)
-        for k, png in enumerate(pngs):
-            im = first if k == 0 else _flatten(png)
+        for k in range(n):
+            im = first if k == 0 else get(k)
             if (W, H) != im.size:
                 canvas = Image.new("RGB", (W, H), (255, 255, 255))
                 canvas.paste(im, (0, 0))
@@ -746,7 +850,8 @@ def _mp4_bytes(pngs: list[bytes], fps: float) -> bytes:
 
 def animation_to_bytes(fig: Any, fmt: str, *, fps: float | None = None,
                        width: int | None = None, height: int | None = None,
-                       scale: float = 1.0, max_frames: int | None = None) -> bytes:
+                       scale: float = 1.0, max_frames: int | None = None,
+                       renderer: str = "auto") -> bytes:
     """Render a plotly animation (a figure with ``frames``) to HTML, GIF or MP4 bytes.
 
     Parameters
@@ -766,17 +871,23 @@ def animation_to_bytes(fig: Any, fmt: str, *, fps: float | None = None,
     max_frames : int, optional
         Keep at most this many frames, evenly spaced (first and last kept); the playing
         time stays that of the full animation. Default: all frames.
+    renderer : {"auto", "pillow", "kaleido"}, default "auto"
+        How GIF/MP4 frames are drawn (:data:`FRAME_RENDERERS`): ``"pillow"`` with
+        :mod:`causalnav.raster` (no browser, ~10-20 ms a frame; figures like
+        :func:`causalnav.figures.topdown_animation` only), ``"kaleido"`` through Chromium
+        (any figure, ~0.15-0.3 s a frame), ``"auto"`` Pillow where it can. Ignored for HTML.
 
     Returns
     -------
     bytes
-        The file. A GIF has exactly one frame per (kept) figure frame.
+        The file. A GIF has exactly one frame per (kept) figure frame; every frame shows
+        the slider's current value (``t = 1.6 s``) where the figure has a slider.
 
     Raises
     ------
     ConfigError
-        Unknown format, no frames, impossible fps/size/scale, no Chromium (GIF/MP4), or no
-        ffmpeg (MP4).
+        Unknown format, no frames, impossible fps/size/scale, no Chromium (GIF/MP4 drawn by
+        kaleido), no ffmpeg (MP4), or ``renderer="pillow"`` for a figure it cannot draw.
     """
     fmt = _resolve_format(fmt, None, ANIMATION_FORMATS, "animation")
     if fmt == "mp4":
@@ -795,18 +906,18 @@ def animation_to_bytes(fig: Any, fmt: str, *, fps: float | None = None,
     n_total = len(fig_dict.get("frames") or [])
     states = animation_frames(fig_dict, max_frames=max_frames)
     w, h = _resolve_size(fig_dict, width, height)
-    pngs = _render_pngs(states, w, h, _check_scale(scale))
+    get, _ = _frame_source(fig_dict, states, w, h, _check_scale(scale), renderer)
     # fewer frames, same playing time
-    frame_ms = 1000.0 / fps * n_total / len(pngs)
+    frame_ms = 1000.0 / fps * n_total / len(states)
     if fmt == "gif":
-        return _gif_bytes(pngs, frame_ms)
-    return _mp4_bytes(pngs, 1000.0 / frame_ms)
+        return _gif_bytes(get, len(states), frame_ms)
+    return _mp4_bytes(get, len(states), 1000.0 / frame_ms)
 
 
 def write_animation(fig: Any, path: str | os.PathLike, *, fmt: str | None = None,
                     fps: float | None = None, width: int | None = None,
                     height: int | None = None, scale: float = 1.0,
-                    max_frames: int | None = None) -> Path:
+                    max_frames: int | None = None, renderer: str = "auto") -> Path:
     """Render an animation and write it to ``path`` atomically.
 
     ``fmt`` defaults to the file extension (.html, .gif, .mp4); the other arguments are
@@ -816,7 +927,8 @@ def write_animation(fig: Any, path: str | os.PathLike, *, fmt: str | None = None
     fmt = _resolve_format(fmt, path, ANIMATION_FORMATS, "animation")
     _check_target(path)
     return write_bytes_atomic(path, animation_to_bytes(
-        fig, fmt, fps=fps, width=width, height=height, scale=scale, max_frames=max_frames))
+        fig, fmt, fps=fps, width=width, height=height, scale=scale, max_frames=max_frames,
+        renderer=renderer))
 
 
 # --- HTML self-containment --------------------------------------------------------------------
@@ -918,7 +1030,7 @@ def _reproduce_args(bundle_source: str, sample_id: str, target: str, mode: str,
         args += ["--view", view]
     if follower != "replay":
         args += ["--follower", follower]
-    if formats != FIGURE_FORMATS:
+    if formats != BUNDLE_FIGURE_FORMATS:
         args += ["--formats", *formats] if formats else ["--formats", "none"]
     if not include_gif:
         args.append("--no-gif")
@@ -942,7 +1054,8 @@ def explanation_bundle(model, bundle, sample_id: str, *, target: str = "competen
                        epsilon: float = 0.9, min_support: int = 5,
                        mode: str = "realisable", view: str = "world",
                        follower: str = "replay", include_gif: bool = True,
-                       figure_formats=FIGURE_FORMATS, gif_max_frames: int | None = None
+                       figure_formats=BUNDLE_FIGURE_FORMATS,
+                       gif_max_frames: int | None = None
                        ) -> bytes:
     """A shareable, reproducible .zip explaining one sample's counterfactual.
 
@@ -954,8 +1067,10 @@ def explanation_bundle(model, bundle, sample_id: str, *, target: str = "competen
         bundle, and the size and SHA-256 of every other member.
     ``explain.json``
         Exactly what ``explain --json`` prints (with the full trace).
-    ``model.json``, ``model.bif``, ``model.xmlbif``
-        The model artifact and the network in BIF and XMLBIF (pgmpy, GeNIe, bnlearn, ...).
+    ``model.json``, ``model.bif``, ``model.bifxml``
+        The model artifact and the network in BIF and XMLBIF (states ``c0``/``q0``/``low``
+        with their meaning in metres and degrees as properties; GeNIe, Hugin, Netica,
+        pyAgrum, pgmpy, bnlearn; ``docs/export.md`` says which tool opens which).
     ``counterfactual.csv``, ``animation.html``, ``animation.gif``
         Only when the search is solved: the synthesized frames (bundle columns), the
         original-vs-counterfactual animation (self-contained HTML) and, with
@@ -986,9 +1101,10 @@ def explanation_bundle(model, bundle, sample_id: str, *, target: str = "competen
     follower : {"replay", "resimulate"}
         As in :func:`causalnav.behavior.synthesize`.
     include_gif : bool, default True
-        The GIF is the slow part (every frame rendered in Chromium, a few seconds).
-    figure_formats : iterable of {"png", "svg", "pdf", "html"}
-        Formats of each figure; empty for none.
+        The GIF (frames drawn with Pillow, see :func:`animation_to_bytes`; ~1 s).
+    figure_formats : iterable of {"png", "svg", "pdf", "html"}, default ("png",)
+        Formats of each figure (:data:`BUNDLE_FIGURE_FORMATS`); empty for none. Each HTML
+        figure carries its own plotly.js (~1.5 MB compressed).
     gif_max_frames : int, optional
         Keep at most this many GIF frames (evenly spaced, same playing time).
 
@@ -996,8 +1112,9 @@ def explanation_bundle(model, bundle, sample_id: str, *, target: str = "competen
     -------
     bytes
         The zip. Deterministic: the same model, data and options give the same bytes (on
-        the same renderer: PNG, PDF and GIF pixels come from the system Chromium and its
-        fonts; the JSON, BIF, XMLBIF, CSV, SVG and HTML members do not depend on it).
+        the same renderer: PNG and PDF pixels come from the system Chromium and its fonts,
+        the GIF's from Pillow and the DejaVu Sans font; the JSON, BIF, XMLBIF, CSV, SVG and
+        HTML members do not depend on either).
 
     Raises
     ------
@@ -1035,6 +1152,11 @@ def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_suppo
     formats = _check_bundle_options(view, follower, figure_formats, gif_max_frames)
     explanation = explain_sample(model, bundle, sample_id, target=target, epsilon=epsilon,
                                  min_support=min_support, mode=mode)
+    if set(formats) - {"html"}:
+        # Chromium starts while the synthesis, the figures and the animation are made; only
+        # once the sample is known to exist (a browser starting makes a failing run slow
+        # to exit, since the exit stops it)
+        warm_up()
     result = explanation.result
     sid = explanation.sample_id
     solved = result.status == "solved"
@@ -1043,22 +1165,9 @@ def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_suppo
     members: dict[str, bytes] = {}
     members["explain.json"] = explanation_json(explanation).encode("utf-8")
     members["model.json"] = model.to_json().encode("utf-8")
-    with tempfile.TemporaryDirectory(prefix="causalnav-bundle-") as tmp:
-        # through the model's own writers: cbn.py stays the only module that imports pgmpy
-        for fmt in ("bif", "xmlbif"):
-            members[f"model.{fmt}"] = Path(getattr(model, f"to_{fmt}")(
-                Path(tmp) / f"model.{fmt}")).read_bytes()
-
-    gif_frames = None
-    if solved:
-        members["counterfactual.csv"] = cf.frames.to_csv(
-            index=False, lineterminator="\n").encode("utf-8")
-        animation = figures.topdown_animation(cf, view=view)
-        members["animation.html"] = animation_to_bytes(animation, "html")
-        if include_gif:
-            members["animation.gif"] = animation_to_bytes(animation, "gif",
-                                                          max_frames=gif_max_frames)
-            gif_frames = len(_frame_indices(len(animation.frames), gif_max_frames))
+    # the model's own writers (cbn.py writes both formats itself, without pgmpy)
+    members["model.bif"] = model.network_text("bif").encode("utf-8")
+    members["model.bifxml"] = model.network_text("xmlbif").encode("utf-8")
 
     pos, rot = "robot_pos_change", "robot_rotation_change"
     start = dict(explanation.start)
@@ -1083,8 +1192,33 @@ def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_suppo
         figs[f"clusters_{variable}"] = figures.cluster_figure(model.discretizer_, variable,
                                                               highlight=sorted(marks))
     jobs = [(name, fig, fmt) for name, fig in figs.items() for fmt in formats]
-    rendered = figures_to_bytes([(fig, fmt) for _, fig, fmt in jobs])
-    for (name, _, fmt), data in zip(jobs, rendered):
+    # Chromium renders the figures while this thread draws the animation with Pillow
+    rendered: dict[str, Any] = {}
+
+    def render_figures() -> None:
+        try:
+            rendered["value"] = figures_to_bytes([(fig, fmt) for _, fig, fmt in jobs])
+        except BaseException as err:  # noqa: BLE001 - re-raised below
+            rendered["error"] = err
+
+    worker = threading.Thread(target=render_figures, name="causalnav-bundle-figures",
+                              daemon=True)
+    worker.start()
+
+    gif_frames = None
+    if solved:
+        members["counterfactual.csv"] = cf.frames.to_csv(
+            index=False, lineterminator="\n").encode("utf-8")
+        animation = figures.topdown_animation(cf, view=view)
+        members["animation.html"] = animation_to_bytes(animation, "html")
+        if include_gif:
+            members["animation.gif"] = animation_to_bytes(animation, "gif",
+                                                          max_frames=gif_max_frames)
+            gif_frames = len(_frame_indices(len(animation.frames), gif_max_frames))
+    worker.join()
+    if "error" in rendered:
+        raise rendered["error"]
+    for (name, _, fmt), data in zip(jobs, rendered["value"]):
         members[f"figures/{name}.{fmt}"] = data
 
     readme = _bundle_readme(
@@ -1174,7 +1308,8 @@ def _bundle_readme(model, bundle, explanation, cf, trip, members: Mapping[str, b
               f"{shlex.join(explain + command_args)} --bundle-out again.zip    "
               "# this bundle again", "```", "",
               "The JSON, BIF, XMLBIF, CSV, SVG and HTML members come out byte-identical; "
-              "PNG, PDF and GIF pixels depend on the Chromium and fonts that render them.",
+              "PNG and PDF pixels depend on the Chromium and fonts that render them, the "
+              "GIF's on Pillow and its font.",
               "In Python: `causalnav.export.explanation_bundle(load_model(...), "
               "load_bundle(...), ...)` with the same settings.", "",
               "## Files", "", "SHA-256 of every other file in this bundle:", "",

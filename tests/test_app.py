@@ -230,7 +230,7 @@ def test_counterfactual_shows_the_p_of_the_shown_trajectory(app_data, mode):
     assert metrics["support of that state"] == str(cf.realised_support)
     spec = json.loads(at.get("plotly_chart")[0].proto.spec)
     titles = " ".join(a["text"] for a in spec["layout"]["annotations"])
-    assert f"P(competence) = {cf.realised_probability:.2f}" in titles
+    assert f"realised P(competence high) = {cf.realised_probability:.2f}" in titles
     if mode == "paper":  # a paper solution whose trajectory misses: said, not hidden
         assert at.warning and "lands in a state with P" in at.warning[0].value
     else:
