@@ -170,7 +170,7 @@ def search_view():
             "Explanation bundle (.zip: JSON, model, figures, animation, report)",
             data=lambda: explanation_bundle(a.model, a.bundle, sample, target=target,
                                             epsilon=epsilon, min_support=m, mode=mode,
-                                            gif_max_frames=21),
+                                            gif_max_frames=None),
             file_name=bundle_file_name(sample, target), mime="application/zip",
             on_click="ignore", icon=":material/folder_zip:",
             help="Everything a colleague needs to reproduce this explanation.")
