@@ -661,6 +661,36 @@ def _block_reduce(v: np.ndarray, f: int) -> np.ndarray:
     return np.where(occ, 1.0, np.where(free, 0.0, np.where(unknown, 0.5, np.nan)))
 
 
+_MAP_IMAGE_PX = 1200  # the map image's longer side, pixels (see _map_image)
+
+
+def _map_image(mx: np.ndarray, my: np.ndarray, z: np.ndarray) -> tuple[str, tuple]:
+    """A map grid (cell centres, values in [0, 1]) as a PNG data URI, in the map colours,
+    and its extent ``(x0, x1, y0, y1)`` in metres (cell edges)."""
+    import base64
+    import io
+
+    from PIL import Image
+
+    stops = np.array([s for s, _ in _MAP_SCALE])
+    rgb = np.array([[int(c[i:i + 2], 16) for i in (1, 3, 5)] for _, c in _MAP_SCALE], float)
+    v = np.clip(np.nan_to_num(np.asarray(z, float), nan=0.5), 0, 1)
+    pixels = np.stack([np.interp(v, stops, rgb[:, j]) for j in range(3)], axis=-1)
+    image = Image.fromarray(np.round(pixels[::-1]).astype(np.uint8), "RGB")  # top row first
+    # Browsers stretch a layout image smoothly: upsampled (nearest) to about the pixels of a
+    # plot area, the cell edges stay sharp. Three colours: a palette PNG of a few kB.
+    k = max(1, int(np.ceil(_MAP_IMAGE_PX / max(image.size))))
+    image = image.resize((image.width * k, image.height * k), Image.NEAREST)
+    buf = io.BytesIO()
+    image.convert("P", palette=Image.ADAPTIVE, colors=16).save(buf, format="PNG",
+                                                                optimize=True)
+    dx = float(mx[1] - mx[0]) if len(mx) > 1 else 1.0
+    dy = float(my[1] - my[0]) if len(my) > 1 else 1.0
+    box = (float(mx[0]) - dx / 2, float(mx[-1]) + dx / 2, float(my[0]) - dy / 2,
+           float(my[-1]) + dy / 2)
+    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode(), box
+
+
 def _world_map(occupancy_map, xr, yr):
     """Map values on a world-aligned grid over the ranges, at most _WORLD_MAP_CELLS cells."""
     res = occupancy_map.resolution
@@ -901,11 +931,10 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
         traces, axes = [], []
         for p, ((name, scene, coll, behind), v) in enumerate(zip(panels, views)):
             first = p == 0
-            if omap is not None and (view == "robot" or with_static):
-                if view == "world":
-                    mx, my, z = _world_map(omap, xr, yr)
-                else:
-                    mx, my, z = _robot_map(omap, v)
+            # The world view's map is a layout image (below): an animation whose frames leave
+            # a heatmap out drops it during Play in the browser; an image survives frames.
+            if omap is not None and view == "robot":
+                mx, my, z = _robot_map(omap, v)
                 traces.append(dict(type="heatmap", name="map", meta=name, x=mx,
                                    y=my, z=z,
                                    colorscale=_MAP_SCALE, zmin=0, zmax=1, showscale=False,
@@ -930,8 +959,15 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
         if "marker" in tr:
             tr["marker"] = {k: _plain(v) for k, v in tr["marker"].items()}
         fig.add_trace(tr, row=1, col=p + 1)
-    static = [i for i, tr in enumerate(base) if tr["name"] == "map" and view == "world"]
-    dynamic = [i for i in range(len(base)) if i not in static]
+    if omap is not None and view == "world":
+        source, box = _map_image(*_world_map(omap, xr, yr))
+        for p in range(n_panels):
+            sx = "" if p == 0 else str(p + 1)
+            fig.add_layout_image(source=source, xref=f"x{sx}", yref=f"y{sx}", x=box[0],
+                                 y=box[3], sizex=box[1] - box[0], sizey=box[3] - box[2],
+                                 xanchor="left", yanchor="top", sizing="stretch",
+                                 layer="below", name="map")
+    dynamic = list(range(len(base)))
     frames = []
     for k in range(n):
         traces, _ = panel_traces(k, views_at(k), with_static=False)

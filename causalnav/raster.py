@@ -256,6 +256,15 @@ def unsupported(fig_dict: dict, width: float | None = None,
     for shape in layout.get("shapes") or []:
         if shape.get("type", "rect") != "rect":
             return f"shape type {shape.get('type')!r}"
+    for img in layout.get("images") or []:
+        if not str(img.get("source", "")).startswith("data:image/png;base64,") \
+                or img.get("sizing", "contain") != "stretch" \
+                or img.get("layer", "above") != "below" \
+                or (img.get("xanchor", "left"), img.get("yanchor", "top")) != ("left", "top") \
+                or not str(img.get("xref", "")).startswith("x") \
+                or not str(img.get("yref", "")).startswith("y") \
+                or str(img.get("xref", "")).endswith("domain"):
+            return "layout images: only PNG data URIs stretched below the traces in data units"
     for ann in layout.get("annotations") or []:
         if ann.get("showarrow", True) or ann.get("textangle"):
             return "annotations with arrows or angles"
@@ -697,6 +706,35 @@ def _draw_title(draw, layout: dict, width: int, height: int, k: float) -> None:
                else "top", color, k)
 
 
+def _draw_image(base, img: dict, axes, rects, scale: float) -> None:
+    """A layout image (PNG data URI, stretched over its data box) onto ``base``."""
+    import base64
+    import io
+
+    from PIL import Image
+
+    xa, ya = axes[img["xref"]], axes[img["yref"]]
+    x0, x1 = float(img["x"]), float(img["x"]) + float(img["sizex"])
+    y1, y0 = float(img["y"]), float(img["y"]) - float(img["sizey"])
+    left, right = xa.to_px(x0) * scale, xa.to_px(x1) * scale
+    top, bottom = ya.to_px(y1) * scale, ya.to_px(y0) * scale
+    data = base64.b64decode(str(img["source"]).split(",", 1)[1])
+    picture = Image.open(io.BytesIO(data)).convert("RGBA")
+    w, h = int(round(right)) - int(round(left)), int(round(bottom)) - int(round(top))
+    if w <= 0 or h <= 0:
+        return
+    picture = picture.resize((w, h), Image.NEAREST)
+    opacity = float(img.get("opacity", 1.0))
+    if opacity < 1.0:
+        picture.putalpha(picture.getchannel("A").point(lambda a: round(a * opacity)))
+    cx0, cy0, cx1, cy1 = rects[(img["xref"], img["yref"])]
+    ox, oy = int(round(left)), int(round(top))
+    box = (max(cx0 - ox, 0), max(cy0 - oy, 0), min(w, cx1 - ox), min(h, cy1 - oy))
+    if box[2] > box[0] and box[3] > box[1]:
+        piece = picture.crop(box)
+        base.paste(piece, (ox + box[0], oy + box[1]), piece)
+
+
 def _shape_box(shape: dict, axes, gs) -> tuple[float, float, float, float]:
     xr, yr = shape.get("xref", "x"), shape.get("yref", "y")
     x0 = _ref_px(xr, float(shape["x0"]), axes, gs, "x")
@@ -773,6 +811,8 @@ def frame_renderer(fig_dict: dict, states: list[dict], *, width: int, height: in
             draw.rectangle([x0 * scale, y0 * scale, x1 * scale, y1 * scale],
                            fill=_rgba(shape.get("fillcolor", "rgba(0,0,0,0)"),
                                       float(shape.get("opacity", 1.0))))
+    for img in layout.get("images") or []:  # below the traces, clipped to the plot area
+        _draw_image(base, img, axes, rects, scale)
     for key, idxs in static_prefix.items():  # each clipped to its plot area
         x0, y0, x1, y1 = rects[key]
         region = base.crop((x0, y0, x1, y1))

@@ -55,14 +55,18 @@ def test_traces_named_coloured_and_in_both_panels(sim_cf):
     fig = topdown_animation(sim_cf)
     t = traces(fig)
     for panel in ("original", "counterfactual"):
-        for role in ("map", "goal", "robot", "robot trail", "follower", "follower trail",
+        for role in ("goal", "robot", "robot trail", "follower", "follower trail",
                      "pedestrians"):
             assert (panel, role) in t, (panel, role)
         assert t[(panel, "robot")].marker.color == COLORS["robot"]
         assert t[(panel, "follower")].marker.color == COLORS["follower"]
         assert t[(panel, "pedestrians")].marker.color == COLORS["pedestrian"]
         assert t[(panel, "goal")].fillcolor == COLORS["goal"]
-        assert t[(panel, "map")].type == "heatmap"
+    # the world view's map: one layout image per panel, below the traces, in data units
+    images = [im for im in fig.layout.images if im.name == "map"]
+    assert [(im.xref, im.yref) for im in images] == [("x", "y"), ("x2", "y2")]
+    assert all(im.layer == "below" and im.source.startswith("data:image/png;base64,")
+               for im in images)
     # the original panel shows the original robot, the other the counterfactual one
     assert t[("original", "robot")].x[0] == pytest.approx(sim_cf.original.robot_x.iloc[0])
     assert t[("original", "robot")].xaxis == "x" and t[("counterfactual", "robot")].xaxis == "x2"
@@ -83,8 +87,11 @@ def test_world_view_shares_one_square_scale_and_keeps_the_map_static(sim_cf):
     for df in (sim_cf.original, sim_cf.frames):
         for c, r in (("robot_x", xr), ("robot_y", yr), ("human_x", xr), ("goal_y", yr)):
             assert r[0] <= df[c].min() and df[c].max() <= r[1]
-    map_i = [i for i, tr in enumerate(fig.data) if tr.name == "map"]
-    assert map_i and not set(map_i) & set(fig.frames[0].traces)
+    # the map is a layout image: no frame can drop it (a heatmap left out of the frames
+    # vanished during Play in the browser)
+    assert not [tr for tr in fig.data if tr.name == "map"]
+    assert [im.name for im in fig.layout.images] == ["map", "map"]
+    assert all(not f.layout.to_plotly_json() for f in fig.frames)
     assert fig.layout.xaxis.title.text == "x (m)"
 
 
@@ -135,9 +142,16 @@ def test_collision_flag_annotated_and_marked(shelf_cf):
     assert t[("counterfactual", "collision")].marker.color == "#d62728"
     assert ("original", "collision") not in traces(fig)
     assert any("occupied map cell" in (a.text or "") for a in fig.layout.annotations)
-    # the real map is drawn: occupied cells are 1
-    z = np.asarray(traces(fig)[("original", "map")].z, dtype=float)
-    assert np.nanmax(z) == 1.0 and np.nanmin(z) == 0.0
+    # the real map is drawn: both occupied (black) and free (white) pixels in the image
+    import base64
+    import io
+
+    from PIL import Image
+
+    im = fig.layout.images[0]
+    png = Image.open(io.BytesIO(base64.b64decode(im.source.split(",", 1)[1])))
+    colours = {c for _, c in png.convert("RGB").getcolors(1 << 16)}
+    assert (255, 255, 255) in colours and min(sum(c) for c in colours) < 100
 
 
 def test_overlay_and_no_map(sim_cf):
@@ -145,6 +159,7 @@ def test_overlay_and_no_map(sim_cf):
     names = {t.name for t in fig.data}
     assert {"original robot", "counterfactual robot", "follower"} <= names
     assert "map" not in names and all(t.meta == "overlay" for t in fig.data)
+    assert not fig.layout.images
     assert len(fig.frames) == 41 and "xaxis2" not in fig.layout.to_plotly_json()
 
 

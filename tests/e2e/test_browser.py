@@ -198,6 +198,17 @@ def range_input(page, label_start: str):
     return page.locator(f'input[type="range"][aria-label^="{label_start}"]')
 
 
+def _dark_share(png: bytes) -> float:
+    """Share of near-black pixels (the map's obstacles) in a screenshot."""
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    a = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=int)
+    return float((a.sum(axis=2) < 100).mean())
+
+
 def query(url: str) -> dict:
     return {k: v[0] for k, v in parse_qs(urlsplit(url).query).items()}
 
@@ -290,8 +301,16 @@ def test_explain_slider_steps_and_shared_url(server, browser, page, artifacts, c
     current = page.locator(".js-plotly-plot g.slider-group > text.slider-label").first
     expect(current).to_have_text("t = 0.0 s")
     play = page.locator(".js-plotly-plot g.updatemenu-button").filter(has_text="Play")
+    chart = page.get_by_test_id("stPlotlyChart").first
+    chart.scroll_into_view_if_needed()
+    before = _dark_share(chart.locator(".cartesianlayer").first.screenshot())
     play.click()
     expect(current).not_to_have_text("t = 0.0 s")  # the animation advances by itself
+    page.wait_for_timeout(2000)
+    # the occupancy map stays during Play: its dark (occupied) pixels are still in the plot
+    # area (a heatmap the frames left out used to vanish here)
+    playing = _dark_share(chart.locator(".cartesianlayer").first.screenshot())
+    assert before > 0.01 and playing > 0.5 * before, (before, playing)
     expect_no_exception(page)
     page.get_by_test_id("stPlotlyChart").first.evaluate("e => e.scrollIntoView()")
     shot(page, artifacts, "counterfactual_playing")
