@@ -437,10 +437,76 @@ def _kmeans_ordered(X: np.ndarray, k: int, seed: int, n_init: int) -> np.ndarray
         # Distinct points were checked; a rare duplicate-centroid warning is harmless.
         warnings.simplefilter("ignore", category=UserWarning)
         km = KMeans(n_clusters=k, n_init=n_init, random_state=seed, algorithm="lloyd").fit(X)
-    c = np.asarray(km.cluster_centers_, dtype=float)
+    return _order_centroids(np.asarray(km.cluster_centers_, dtype=float))
+
+
+def _order_centroids(c: np.ndarray) -> np.ndarray:
+    k = len(c)
     # np.lexsort: last key is primary -> (label, c[:, 0], ..., c[:, K]) makes c[:, K] primary.
     order = np.lexsort((np.arange(k),) + tuple(c[:, j] for j in range(c.shape[1])))
     return np.ascontiguousarray(c[order])
+
+
+_CONTROLLER = None
+
+
+def _single_thread():
+    """``threadpool_limits(limits=1)`` through one cached controller.
+
+    Creating a ``threadpoolctl`` controller scans the loaded libraries (~3 ms, as long as a
+    small k-means fit); the Λ search enters this once per batch of training sets.
+    """
+    global _CONTROLLER
+    from sklearn.cluster import KMeans  # noqa: F401  (load scikit-learn's OpenMP first)
+    from threadpoolctl import ThreadpoolController
+
+    if _CONTROLLER is None:
+        _CONTROLLER = ThreadpoolController()
+    return _CONTROLLER.limit(limits=1)
+
+
+class _KMeansData:
+    """One training matrix prepared once for many :func:`_kmeans_ordered` fits.
+
+    ``KMeans(n_clusters=k, n_init=n_init, random_state=seed, algorithm="lloyd").fit(X)``
+    spends most of a fit on a few thousand 9-d points in input validation, centring, norms
+    and thread-pool bookkeeping, which are the same for every k. :meth:`centroids` runs the
+    very steps of ``KMeans.fit`` (scikit-learn's own ``_kmeans_plusplus`` and
+    ``_kmeans_single_lloyd``, the same centring, tolerance, seeds and restarts) with that
+    preparation shared, so it returns the same centroids bit for bit (tests check it). Used by
+    the Λ search (``causalnav.evaluation``), which fits ~20-30 cluster counts per training
+    set; callers run it inside one ``threadpool_limits(limits=1)``.
+    """
+
+    def __init__(self, X: np.ndarray):
+        from sklearn.cluster._kmeans import _tolerance
+        from sklearn.utils.extmath import row_norms
+
+        X = np.array(X, dtype=np.float64, order="C", copy=True)
+        self.tol = _tolerance(X, 1e-4)  # KMeans' default tol, on the uncentred data as fit
+        self.mean = X.mean(axis=0)
+        X -= self.mean
+        self.Xc = X
+        self.norms = row_norms(X, squared=True)
+        self.weight = np.ones(len(X), dtype=np.float64)
+
+    def centroids(self, k: int, seed: int, n_init: int) -> np.ndarray:
+        """Ordered centroids, equal to ``_kmeans_ordered(X, k, seed, n_init)``."""
+        from sklearn.cluster._kmeans import (_is_same_clustering, _kmeans_plusplus,
+                                             _kmeans_single_lloyd)
+
+        rs = np.random.RandomState(seed)  # = sklearn.utils.check_random_state(seed)
+        best_inertia = best_labels = best_centers = None
+        for _ in range(n_init):
+            init, _ = _kmeans_plusplus(self.Xc, k, random_state=rs, x_squared_norms=self.norms,
+                                       sample_weight=self.weight)
+            labels, inertia, centers, _ = _kmeans_single_lloyd(
+                self.Xc, self.weight, init, max_iter=300, verbose=False, tol=self.tol,
+                n_threads=1)
+            if best_inertia is None or (inertia < best_inertia and
+                                        not _is_same_clustering(labels, best_labels, k)):
+                best_labels, best_centers, best_inertia = labels, centers, inertia
+        return _order_centroids(np.asarray(best_centers + self.mean, dtype=float))
 
 
 def _nearest(X: np.ndarray, centroids: np.ndarray) -> np.ndarray:

@@ -109,21 +109,19 @@ _SCALAR_VARS = ("initial_robot_rotation", "total_robot_rotation")
 # Metrics
 # --------------------------------------------------------------------------------------------
 
-def _scores_from_counts(tp, fp, fn, tn) -> dict[str, np.ndarray]:
-    """F1, accuracy, precision, recall from confusion counts (arrays broadcast).
+#: How a metric with a zero denominator counts (``docs/evaluation.md``). ``"zero"``
+#: (default): scikit-learn's ``zero_division=0`` -- the participant scores 0 and stays in
+#: the mean; ``"exclude"``: ``zero_division=np.nan`` -- undefined, left out of the mean.
+ZERO_DIVISION = ("zero", "exclude")
+_SKLEARN_ZERO_DIVISION = {"zero": 0.0, "exclude": np.nan}
 
-    A zero denominator gives NaN (the module's zero-division policy).
-    """
-    tp, fp, fn, tn = (np.asarray(a, dtype=float) for a in (tp, fp, fn, tn))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        n = tp + fp + fn + tn
-        out = {
-            "f1": np.where(2 * tp + fp + fn > 0, 2 * tp / (2 * tp + fp + fn), np.nan),
-            "accuracy": np.where(n > 0, (tp + tn) / n, np.nan),
-            "precision": np.where(tp + fp > 0, tp / (tp + fp), np.nan),
-            "recall": np.where(tp + fn > 0, tp / (tp + fn), np.nan),
-        }
-    return out
+
+def _check_zero_division(zero_division) -> str:
+    if zero_division not in ZERO_DIVISION:
+        raise ConfigError(f"zero_division={zero_division!r} is not known; expected 'zero' "
+                          "(scikit-learn's zero_division=0, the default) or 'exclude' "
+                          "(zero_division=np.nan: left out of the means)")
+    return str(zero_division)
 
 
 def _confusion(y_true: np.ndarray, y_pred: np.ndarray) -> tuple[int, int, int, int]:
@@ -136,28 +134,57 @@ def _confusion(y_true: np.ndarray, y_pred: np.ndarray) -> tuple[int, int, int, i
     return tp, fp, fn, tn
 
 
-def binary_scores(y_true, y_pred) -> dict[str, float]:
+def _undefined(tp: int, fp: int, fn: int, tn: int) -> tuple[str, ...]:
+    """The metrics whose denominator is zero for these counts."""
+    dens = {"f1": 2 * tp + fp + fn, "accuracy": tp + fp + fn + tn, "precision": tp + fp,
+            "recall": tp + fn}
+    return tuple(m for m in METRICS if dens[m] == 0)
+
+
+def binary_scores(y_true, y_pred, zero_division: str = "zero") -> dict[str, Any]:
     """F1, accuracy, precision and recall of binary labels (1 = high is the positive class).
+
+    The arithmetic is scikit-learn's (``precision_recall_fscore_support``,
+    ``accuracy_score``).
 
     Parameters
     ----------
     y_true, y_pred : array_like of 0/1, shape (n,)
+    zero_division : {"zero", "exclude"}
+        A zero denominator (e.g. F1 of a participant with no high rating and no high
+        prediction) gives 0 (scikit-learn's ``zero_division=0``) or NaN
+        (``zero_division=np.nan``).
 
     Returns
     -------
     dict
-        ``f1``, ``accuracy``, ``precision``, ``recall`` (NaN where the denominator is zero:
-        scikit-learn's ``zero_division=np.nan``), and the counts ``tp, fp, fn, tn, n``.
+        ``f1``, ``accuracy``, ``precision``, ``recall``, the counts ``tp, fp, fn, tn, n`` and
+        ``undefined`` (the metrics whose denominator was zero).
     """
+    from sklearn.metrics import accuracy_score, precision_recall_fscore_support
+
+    zd = _SKLEARN_ZERO_DIVISION[_check_zero_division(zero_division)]
+    y_true = np.asarray(y_true).astype(np.int64)
+    y_pred = np.asarray(y_pred).astype(np.int64)
     tp, fp, fn, tn = _confusion(y_true, y_pred)
-    s = {k: float(v) for k, v in _scores_from_counts(tp, fp, fn, tn).items()}
-    return {**s, "tp": tp, "fp": fp, "fn": fn, "tn": tn, "n": tp + fp + fn + tn}
+    if len(y_true) == 0:
+        prec = rec = f1 = acc = zd
+    else:
+        prec, rec, f1, _ = precision_recall_fscore_support(
+            y_true, y_pred, labels=[0, 1], pos_label=1, average="binary", zero_division=zd)
+        acc = accuracy_score(y_true, y_pred)
+    return {"f1": float(f1), "accuracy": float(acc), "precision": float(prec),
+            "recall": float(rec), "tp": tp, "fp": fp, "fn": fn, "tn": tn,
+            "n": tp + fp + fn + tn, "undefined": _undefined(tp, fp, fn, tn)}
 
 
 @dataclass(frozen=True)
 class MetricSummary:
-    """Mean and population std (ddof=0) of one metric over the participants where it is
-    defined; ``n`` of them, ``n_undefined`` left out (zero division)."""
+    """Mean and population std (ddof=0) of one metric over participants.
+
+    ``n`` participants are in the summary; ``n_undefined`` had a zero denominator (scored 0
+    and included under ``zero_division="zero"``, left out under ``"exclude"``).
+    """
 
     mean: float
     std: float
@@ -165,13 +192,15 @@ class MetricSummary:
     n_undefined: int
 
     @classmethod
-    def of(cls, values: Sequence[float]) -> "MetricSummary":
+    def of(cls, values: Sequence[float], zero_division: str = "exclude") -> "MetricSummary":
+        """Summary of per-participant values in which NaN marks an undefined metric."""
         v = np.asarray(values, dtype=float)
-        ok = v[~np.isnan(v)]
+        undefined = np.isnan(v)
+        ok = np.where(undefined, 0.0, v) if zero_division == "zero" else v[~undefined]
         if len(ok) == 0:
-            return cls(float("nan"), float("nan"), 0, int(len(v)))
+            return cls(float("nan"), float("nan"), 0, int(undefined.sum()))
         return cls(float(ok.mean()), float(ok.std(ddof=_STD_DDOF)), int(len(ok)),
-                   int(len(v) - len(ok)))
+                   int(undefined.sum()))
 
     def __format__(self, spec: str) -> str:
         spec = spec or ".3f"
@@ -199,11 +228,17 @@ class ParticipantScore:
     precision: float
     recall: float
     bins: Mapping[str, int] | None = None
+    undefined: tuple[str, ...] = ()
+
+    def raw(self, metric: str) -> float:
+        """The metric with NaN where its denominator is zero (whatever the policy)."""
+        return float("nan") if metric in self.undefined else float(getattr(self, metric))
 
     def to_dict(self) -> dict:
         d = {k: getattr(self, k) for k in ("participant_id", "n", "n_high", "tp", "fp", "fn",
                                            "tn")}
         d.update({m: _json_float(getattr(self, m)) for m in METRICS})
+        d["undefined"] = list(self.undefined)
         if self.bins is not None:
             d["bins"] = dict(self.bins)
         return d
@@ -220,11 +255,13 @@ class MethodScores:
     per_participant : tuple of ParticipantScore
         One row per held-out participant, in fold order.
     summary : mapping of metric -> MetricSummary
-        Macro (over participants), NaN-excluded.
+        Macro (over participants) under ``zero_division``.
     pooled : mapping
         Every held-out prediction at once: the four metrics and ``tp, fp, fn, tn, n``.
     sample_ids, y_true, y_pred, proba : ndarray
         Every held-out prediction (P(y = 1) for the CBN, the forest's vote share for RF).
+    zero_division : {"zero", "exclude"}
+        The policy of ``summary`` and ``pooled``.
     """
 
     method: str
@@ -236,6 +273,13 @@ class MethodScores:
     y_true: np.ndarray = field(repr=False)
     y_pred: np.ndarray = field(repr=False)
     proba: np.ndarray = field(repr=False)
+    zero_division: str = "zero"
+
+    def summary_under(self, zero_division: str) -> Mapping[str, MetricSummary]:
+        """The macro summary under either zero-division policy (the report shows both)."""
+        zd = _check_zero_division(zero_division)
+        return MappingProxyType({m: MetricSummary.of([r.raw(m) for r in self.per_participant],
+                                                     zd) for m in METRICS})
 
     def frame(self) -> pd.DataFrame:
         """The per-participant rows as a DataFrame."""
@@ -245,6 +289,11 @@ class MethodScores:
         d: dict[str, Any] = {m: {"mean": _json_float(self.summary[m].mean),
                                  "std": _json_float(self.summary[m].std)} for m in METRICS}
         d["n_participants"] = {m: self.summary[m].n for m in METRICS}
+        d["n_undefined"] = {m: self.summary[m].n_undefined for m in METRICS}
+        other = ZERO_DIVISION[1 - ZERO_DIVISION.index(self.zero_division)]
+        d["other_zero_division"] = {"zero_division": other, **{
+            m: {"mean": _json_float(v.mean), "std": _json_float(v.std), "n_participants": v.n}
+            for m, v in self.summary_under(other).items()}}
         d["per_participant"] = [r.to_dict() for r in self.per_participant]
         d["pooled"] = {k: (_json_float(v) if k in METRICS else int(v))
                        for k, v in self.pooled.items()}
@@ -254,23 +303,27 @@ class MethodScores:
 def _method_scores(method: str, target: str, pids: np.ndarray, sample_ids: np.ndarray,
                    y_true: np.ndarray, y_pred: np.ndarray, proba: np.ndarray,
                    fold_order: Sequence[str],
-                   fold_bins: Mapping[str, Mapping[str, int]] | None) -> MethodScores:
+                   fold_bins: Mapping[str, Mapping[str, int]] | None,
+                   zero_division: str = "zero") -> MethodScores:
     rows = []
     for pid in fold_order:
         sel = pids == pid
         if not sel.any():
             continue  # the participant has no rating of this target
-        s = binary_scores(y_true[sel], y_pred[sel])
+        s = binary_scores(y_true[sel], y_pred[sel], zero_division)
         rows.append(ParticipantScore(
             participant_id=str(pid), n=s["n"], n_high=int(np.sum(y_true[sel])),
             tp=s["tp"], fp=s["fp"], fn=s["fn"], tn=s["tn"],
             f1=s["f1"], accuracy=s["accuracy"], precision=s["precision"],
             recall=s["recall"],
-            bins=None if fold_bins is None else MappingProxyType(dict(fold_bins[pid]))))
-    summary = {m: MetricSummary.of([getattr(r, m) for r in rows]) for m in METRICS}
-    pooled = binary_scores(y_true, y_pred)
+            bins=None if fold_bins is None else MappingProxyType(dict(fold_bins[pid])),
+            undefined=s["undefined"]))
+    summary = {m: MetricSummary.of([r.raw(m) for r in rows], zero_division) for m in METRICS}
+    pooled = binary_scores(y_true, y_pred, zero_division)
+    pooled.pop("undefined")
     return MethodScores(method, target, tuple(rows), MappingProxyType(summary),
-                        MappingProxyType(pooled), sample_ids, y_true, y_pred, proba)
+                        MappingProxyType(pooled), sample_ids, y_true, y_pred, proba,
+                        zero_division)
 
 
 def _json_float(v) -> float | None:
@@ -282,53 +335,62 @@ def _json_float(v) -> float | None:
 # The Λ grid
 # --------------------------------------------------------------------------------------------
 
+#: Candidate Λ of each variable, in configuration-index order (see :class:`BinGrid`).
+GRID_AXES = (("initial", "initial_robot_rotation"), ("total", "total_robot_rotation"),
+             ("rotation", "robot_rotation_change"), ("position", "robot_pos_change"),
+             ("human", "human_pos_change"))
+
+
 @dataclass(frozen=True)
 class BinGrid:
     """Candidate Λ per variable for the hyper-parameter search.
 
     The configurations are every combination, enumerated as
-    ``itertools.product(initial, total, rotation, position)`` (so the index of a
-    configuration is fixed); ``human_pos_change`` is held at ``human``.
+    ``itertools.product(initial, total, rotation, position, human)`` (so the index of a
+    configuration is fixed and ties go to the fewest intervals, the earliest variables
+    first).
 
     Attributes
     ----------
     initial, total : tuple of int
         Quantile bins of ``initial_robot_rotation`` and ``total_robot_rotation``.
-    rotation, position : tuple of int
-        k-means clusters of ``robot_rotation_change`` and ``robot_pos_change``.
-    human : int
-        Clusters of ``human_pos_change`` (fixed; default the discretizer's default, 4).
+    rotation, position, human : tuple of int
+        k-means clusters of ``robot_rotation_change``, ``robot_pos_change`` and
+        ``human_pos_change``. ``human`` also accepts one integer (that Λ only).
     """
 
     initial: tuple[int, ...]
     total: tuple[int, ...]
     rotation: tuple[int, ...]
     position: tuple[int, ...]
-    human: int = 4
+    human: tuple[int, ...] = (4,)
 
     def __post_init__(self):
         problems = []
-        for name in ("initial", "total", "rotation", "position"):
+        for name, _ in GRID_AXES:
             values = getattr(self, name)
+            if isinstance(values, (int, np.integer)) and not isinstance(values, bool):
+                values = (values,)
             try:
                 vals = tuple(int(v) for v in values)
+                ok = all(int(v) == v and not isinstance(v, bool) for v in values)
             except (TypeError, ValueError):
                 problems.append(f"{name}={values!r} is not a list of integers")
                 continue
-            if not vals or any(v < 2 for v in vals) or len(set(vals)) != len(vals) or \
-                    any(int(v) != v for v in values):
+            if not vals or not ok or any(v < 2 for v in vals) or len(set(vals)) != len(vals):
                 problems.append(f"{name}={values!r}: expected distinct integers >= 2")
             object.__setattr__(self, name, tuple(sorted(set(vals))))
-        if not isinstance(self.human, (int, np.integer)) or isinstance(self.human, bool) \
-                or self.human < 2:
-            problems.append(f"human={self.human!r}: expected an integer >= 2")
         if problems:
             raise ConfigError("invalid Λ grid:\n  - " + "\n  - ".join(problems))
-        object.__setattr__(self, "human", int(self.human))
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """Candidates per variable, in :data:`GRID_AXES` order."""
+        return tuple(len(getattr(self, name)) for name, _ in GRID_AXES)
 
     @property
     def size(self) -> int:
-        return len(self.initial) * len(self.total) * len(self.rotation) * len(self.position)
+        return math.prod(self.shape)
 
     def configs(self) -> list[dict[str, int]]:
         """Every configuration as Discretizer ``bins``, in index order."""
@@ -336,37 +398,37 @@ class BinGrid:
 
     def bins_of(self, index: int) -> dict[str, int]:
         """Configuration ``index`` as Discretizer ``bins``."""
-        i, t, r, p = np.unravel_index(int(index), (len(self.initial), len(self.total),
-                                                   len(self.rotation), len(self.position)))
-        return {"initial_robot_rotation": self.initial[i], "total_robot_rotation": self.total[t],
-                "robot_rotation_change": self.rotation[r], "robot_pos_change": self.position[p],
-                "human_pos_change": self.human}
+        pos = np.unravel_index(int(index), self.shape)
+        return {var: getattr(self, name)[int(i)] for (name, var), i in zip(GRID_AXES, pos)}
 
     def index_of(self, bins: Mapping[str, int]) -> int:
         try:
             return int(np.ravel_multi_index(
-                (self.initial.index(bins["initial_robot_rotation"]),
-                 self.total.index(bins["total_robot_rotation"]),
-                 self.rotation.index(bins["robot_rotation_change"]),
-                 self.position.index(bins["robot_pos_change"])),
-                (len(self.initial), len(self.total), len(self.rotation), len(self.position))))
+                tuple(getattr(self, name).index(bins[var]) for name, var in GRID_AXES),
+                self.shape))
         except (KeyError, ValueError):
             raise ConfigError(f"bins {dict(bins)} are not a configuration of this grid") from None
 
     def to_dict(self) -> dict:
-        return {"initial_robot_rotation": list(self.initial),
-                "total_robot_rotation": list(self.total),
-                "robot_rotation_change": list(self.rotation),
-                "robot_pos_change": list(self.position),
-                "human_pos_change": self.human, "n_configurations": self.size}
+        out: dict[str, Any] = {var: list(getattr(self, name)) for name, var in GRID_AXES}
+        out["n_configurations"] = self.size
+        return out
 
 
-#: ``paper``: the paper-scale grid (initial, total in 2..6; clusters in 2..12; 3,025
-#: configurations). ``quick``: 16 configurations around the paper's selection (4, 4, 11, 10).
+#: ``paper`` (default): Λ for every variable -- initial, total in 2..6; rotation and position
+#: clusters in 2..12 (the paper's ranges); human_pos_change clusters in 2..8 (the paper gives
+#: no range; ours, ``docs/evaluation.md``): 21,175 configurations. ``paper-human4``: the same
+#: with human_pos_change fixed at 4 (3,025; the grid before human_pos_change was searched).
+#: ``quick``: 32 configurations around the paper's selection (4, 4, 11, 10) and human 2, 4.
 GRIDS: Mapping[str, BinGrid] = MappingProxyType({
     "paper": BinGrid(initial=tuple(range(2, 7)), total=tuple(range(2, 7)),
-                     rotation=tuple(range(2, 13)), position=tuple(range(2, 13))),
-    "quick": BinGrid(initial=(2, 4), total=(2, 4), rotation=(4, 11), position=(4, 10)),
+                     rotation=tuple(range(2, 13)), position=tuple(range(2, 13)),
+                     human=tuple(range(2, 9))),
+    "paper-human4": BinGrid(initial=tuple(range(2, 7)), total=tuple(range(2, 7)),
+                            rotation=tuple(range(2, 13)), position=tuple(range(2, 13)),
+                            human=(4,)),
+    "quick": BinGrid(initial=(2, 4), total=(2, 4), rotation=(4, 11), position=(4, 10),
+                     human=(2, 4)),
 })
 
 
@@ -391,68 +453,111 @@ class BinSelection:
     ----------
     grid : BinGrid
     participants : tuple of str
-        Axis order of ``val_f1``.
-    val_f1 : ndarray of float32, shape (2, P, P, n_configurations)
-        ``val_f1[target, t, v, c]``: F1 on validation participant ``v`` of the model with
-        configuration ``c`` trained on every participant but ``t`` and ``v`` (targets in
-        :data:`TARGETS` order; NaN on the diagonal, for splits not computed and where F1 is
-        undefined).
+        Axis order of the per-participant arrays.
+    f1_sum : ndarray of float64, shape (2, P, n_configurations)
+        ``f1_sum[target, t, c]``: sum over the computed validation participants v of the F1
+        on v of the model with configuration ``c`` trained on every participant but ``t``
+        and ``v`` (targets in :data:`TARGETS` order; an undefined F1 adds 0).
+    n_defined : ndarray of int32, shape (2, P, n_configurations)
+        How many of those F1 were defined (non-zero denominator).
+    n_computed : ndarray of int, shape (P,)
+        Validation participants scored for each test participant t (P - 1 for a full search).
     select_on : {"mean", "competence", "intention"}
         The criterion: mean validation F1 of that target, or the average of both targets'.
+    zero_division : {"zero", "exclude"}
+        An undefined validation F1 counts as 0 (default) or is left out of the means.
     n_splits : int
         Ordered (test, validation) splits scored.
     seconds : float
         Wall time of the search.
+    val_f1 : ndarray of float64, shape (2, P, P, n_configurations), or None
+        Every split's F1 (NaN where undefined, on the diagonal and for splits not computed);
+        kept when ``keep_splits`` (by default when it takes at most 64 MB: not for the
+        paper grids on 60 participants, 2 x 60 x 60 x 21,175 x 8 B = 1.2 GB).
     """
 
     grid: BinGrid
     participants: tuple[str, ...]
-    val_f1: np.ndarray = field(repr=False)
+    f1_sum: np.ndarray = field(repr=False)
+    n_defined: np.ndarray = field(repr=False)
+    n_computed: np.ndarray = field(repr=False)
     select_on: str
     n_splits: int
     seconds: float
+    zero_division: str = "zero"
+    val_f1: np.ndarray | None = field(default=None, repr=False)
 
-    def _criterion(self, f1: np.ndarray) -> np.ndarray:
-        # f1: (2, ..., C) -> per-target nanmean over the middle axes -> criterion (C,)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            flat = f1.reshape(2, -1, f1.shape[-1]).astype(float)
-            per_target = np.nanmean(flat, axis=1)
+    def _per_target(self, t: int | None = None,
+                    zero_division: str | None = None) -> np.ndarray:
+        """Mean validation F1 per target, shape (2, C), over all splits or test ``t``'s."""
+        zd = zero_division or self.zero_division
+        f1 = self.f1_sum.sum(axis=1) if t is None else self.f1_sum[:, t]
+        if zd == "zero":
+            n = float(self.n_computed.sum() if t is None else self.n_computed[t])
+            with np.errstate(invalid="ignore", divide="ignore"):
+                return f1 / n if n > 0 else np.full_like(f1, np.nan)
+        n = (self.n_defined.sum(axis=1) if t is None else self.n_defined[:, t]).astype(float)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(n > 0, f1 / n, np.nan)
+
+    def _criterion(self, per_target: np.ndarray) -> np.ndarray:
         if self.select_on == "mean":
-            return per_target.mean(axis=0)
+            return (per_target[0] + per_target[1]) / 2.0
         return per_target[TARGETS.index(self.select_on)]
 
-    def mean_val_f1(self) -> np.ndarray:
+    def mean_val_f1(self, zero_division: str | None = None) -> np.ndarray:
         """Selection criterion of every configuration over all splits, shape (C,)."""
-        return self._criterion(self.val_f1)
+        return self._criterion(self._per_target(None, zero_division))
 
-    def best(self) -> int:
+    def best(self, zero_division: str | None = None) -> int:
         """Index of the selected configuration (ties -> the earliest in grid order)."""
-        return _nanargmax(self.mean_val_f1())
+        return _nanargmax(self.mean_val_f1(zero_division))
 
-    def best_for_test(self, participant_id: str) -> int:
+    def best_for_test(self, participant_id: str, zero_division: str | None = None) -> int:
         """Strict nested CV: the configuration selected using only splits whose test
         participant is ``participant_id`` (its data never enters selection)."""
         t = self.participants.index(participant_id)
-        return _nanargmax(self._criterion(self.val_f1[:, t]))
+        return _nanargmax(self._criterion(self._per_target(t, zero_division)))
 
     def table(self) -> pd.DataFrame:
         """One row per configuration: its Λ and the mean validation F1 per target."""
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            per_target = np.nanmean(self.val_f1.reshape(2, -1, self.grid.size).astype(float),
-                                    axis=1)
+        per_target = self._per_target()
         df = pd.DataFrame(self.grid.configs())
         df["val_f1_competence"] = per_target[0]
         df["val_f1_intention"] = per_target[1]
         df["criterion"] = self.mean_val_f1()
         return df
 
+    def profiles(self) -> dict[str, list[dict]]:
+        """The validation surface along each variable: for every candidate Λ of it, the
+        criterion with the other variables at the selected Λ (``at_best``) and the best
+        criterion over every setting of the others (``best_over_others``)."""
+        crit = self.mean_val_f1().reshape(self.grid.shape)
+        best = np.unravel_index(self.best(), self.grid.shape)
+        out = {}
+        for axis, (name, var) in enumerate(GRID_AXES):
+            idx = list(best)
+            rows = []
+            for i, k in enumerate(getattr(self.grid, name)):
+                idx[axis] = i
+                others = np.moveaxis(crit, axis, 0)[i]
+                rows.append({"bins": int(k), "at_best": _json_float(crit[tuple(idx)]),
+                             "best_over_others": _json_float(np.nanmax(others))
+                             if not np.all(np.isnan(others)) else None})
+            out[var] = rows
+        return out
+
     def to_dict(self, top: int = 10) -> dict:
         df = self.table().sort_values("criterion", ascending=False, kind="stable").head(top)
+        other = ZERO_DIVISION[1 - ZERO_DIVISION.index(self.zero_division)]
         return {"grid": self.grid.to_dict(), "select_on": self.select_on,
+                "zero_division": self.zero_division,
                 "n_splits": self.n_splits, "seconds": self.seconds,
                 "best": self.grid.bins_of(self.best()),
+                "best_criterion": _json_float(self.mean_val_f1()[self.best()]),
+                "best_with_other_zero_division": {
+                    "zero_division": other, "bins": self.grid.bins_of(self.best(other))},
+                "profiles": self.profiles(),
                 "top": [{k: (_json_float(v) if isinstance(v, float) else int(v))
                          for k, v in row.items()} for row in df.to_dict("records")]}
 
@@ -563,10 +668,34 @@ class EvaluationResult:
                     lines.append(f"| {METHOD_LABELS[method]}, pooled | "
                                  + " | ".join(cells) + " |")
         n = len(self.participants)
+        zd = self.config.get("zero_division", "zero")
+        other = ZERO_DIVISION[1 - ZERO_DIVISION.index(zd)]
+        n_undef = {(t, m): max(s.n_undefined for s in self.scores[(t, m)].summary.values())
+                   for t in TARGETS for m in self.methods}
         lines.append("")
         lines.append(f"Protocol `{self.protocol}`, {n} held-out participants, "
                      f"{self.n_samples} rated samples; mean ± population std over "
-                     "participants (NaN-excluded); pooled = all held-out predictions at once.")
+                     "participants; pooled = all held-out predictions at once. Zero "
+                     f"division: {_ZERO_DIVISION_TEXT[zd]}.")
+        if any(n_undef.values()):
+            lines.append("")
+            lines.append(f"With the other zero-division policy ({other}):")
+            lines.append("")
+            lines.append(head)
+            lines.append("|---|---|---|---|---|")
+            for target in TARGETS:
+                for method in self.methods:
+                    alt = self.scores[(target, method)].summary_under(other)
+                    cells = [f"{format(alt[m], f'.{digits}f')} (n={alt[m].n})" for m in METRICS]
+                    lines.append(f"| {target.capitalize()}, {METHOD_LABELS[method]} | "
+                                 + " | ".join(cells) + " |")
+            undef = ", ".join(f"{t} {METHOD_LABELS[m]} {k}" for (t, m), k in n_undef.items()
+                              if k)
+            lines.append("")
+            lines.append(f"Participants with a zero denominator in some metric: {undef}.")
+        else:
+            lines.append("No participant had a zero denominator, so both zero-division "
+                         "policies give these numbers.")
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
@@ -579,10 +708,14 @@ class EvaluationResult:
             out[target] = {m: self.scores[(target, m)].to_dict() for m in self.methods}
         out["participants"] = list(self.participants)
         out["n_samples"] = self.n_samples
+        zd = self.config.get("zero_division", "zero")
         out["policy"] = {
             "summary": "macro: mean and population std (ddof=0) over held-out participants",
-            "zero_division": "undefined -> NaN (null), excluded from mean/std and selection "
-                             "(= scikit-learn zero_division=np.nan)",
+            "zero_division": zd,
+            "zero_division_text": _ZERO_DIVISION_TEXT[zd],
+            "other_zero_division": "per target and method, 'other_zero_division' gives the "
+                                   "summaries under the other policy "
+                                   f"({_ZERO_DIVISION_TEXT[ZERO_DIVISION[1 - ZERO_DIVISION.index(zd)]]})",
             "threshold": "label 1 when P(y=1 | evidence) >= 0.5",
         }
         out["timing"] = {k: float(v) for k, v in self.timing.items()}
@@ -601,6 +734,14 @@ class EvaluationResult:
         if path is not None:
             Path(path).write_text(text + "\n", encoding="utf-8")
         return text
+
+
+_ZERO_DIVISION_TEXT = {
+    "zero": "a metric with a zero denominator scores 0 and stays in mean/std and the Λ "
+            "selection (scikit-learn zero_division=0)",
+    "exclude": "a metric with a zero denominator is undefined (null), left out of mean/std "
+               "and the Λ selection (scikit-learn zero_division=np.nan)",
+}
 
 
 def _fmt_num(v, digits) -> str:
@@ -757,10 +898,11 @@ class _Settings:
     n_init: int
     rf_params: Mapping[str, Any] | None
     keep_models: bool = False
+    zero_division: str = "zero"
 
 
 def _check_settings(structure, estimator, equivalent_sample_size, random_state, n_init,
-                    rf_params, keep_models=False) -> _Settings:
+                    rf_params, keep_models=False, zero_division="zero") -> _Settings:
     from .cbn import DEFAULT_STRUCTURE, CBN, as_structure
 
     structure = DEFAULT_STRUCTURE if structure is None else as_structure(structure)
@@ -773,7 +915,8 @@ def _check_settings(structure, estimator, equivalent_sample_size, random_state, 
     if rf_params is not None:
         rf_params = MappingProxyType({**RF_PARAMS, **dict(rf_params)})
     return _Settings(structure, str(estimator).lower(), float(equivalent_sample_size),
-                     int(random_state), int(n_init), rf_params, bool(keep_models))
+                     int(random_state), int(n_init), rf_params, bool(keep_models),
+                     _check_zero_division(zero_division))
 
 
 def _check_jobs(n_jobs) -> int:
@@ -933,7 +1076,7 @@ def _run_lopo(features, nav: np.ndarray | None, fold_bins: Mapping[str, Mapping[
             cat = (lambda a: np.concatenate(a) if a else np.zeros(0))
             scores[(target, method)] = _method_scores(
                 method, target, cat(pids).astype(str), cat(ids), cat(yt).astype(np.int64),
-                cat(yp).astype(np.int64), cat(pr), order, fold_bins)
+                cat(yp).astype(np.int64), cat(pr), order, fold_bins, settings.zero_division)
     models = [r["model"] for r in results if "model" in r]
     return scores, models, timing, order
 
@@ -942,7 +1085,8 @@ def evaluate_lopo(data, *, bins: Mapping[str, int] | None = None, baseline: str 
                   structure=None, estimator: str = "mle", equivalent_sample_size: float = 10.0,
                   n_init: int = 10, random_state: int = 0, n_steps: int = 8,
                   rf_params: Mapping[str, Any] | None = None, n_jobs: int = 1,
-                  progress: bool | None = None, keep_models: bool = False) -> EvaluationResult:
+                  progress: bool | None = None, keep_models: bool = False,
+                  zero_division: str = "zero") -> EvaluationResult:
     """Leave-one-participant-out CV of the CBN (and the RF baseline), paper Tbl. 2.
 
     Parameters
@@ -968,6 +1112,10 @@ def evaluate_lopo(data, *, bins: Mapping[str, int] | None = None, baseline: str 
         Progress bar on stderr; None = only when stderr is a terminal.
     keep_models : bool
         Keep every fold's fitted discretizer, CBN and forests in ``fold_models``.
+    zero_division : {"zero", "exclude"}
+        A metric with a zero denominator scores 0 (scikit-learn's ``zero_division=0``,
+        default) or is left out of the summaries (``"exclude"``). The report gives the
+        summaries under the other policy too.
 
     Returns
     -------
@@ -979,7 +1127,8 @@ def evaluate_lopo(data, *, bins: Mapping[str, int] | None = None, baseline: str 
     return _evaluate_with_bins(bundle, features, "lopo", bins, None, baseline, structure,
                                estimator, equivalent_sample_size, n_init, random_state,
                                rf_params, n_jobs, progress, keep_models,
-                               {"features": time.perf_counter() - t_start}, t_start)
+                               {"features": time.perf_counter() - t_start}, t_start,
+                               zero_division=zero_division)
 
 
 def _check_baseline(baseline, bundle):
@@ -995,12 +1144,14 @@ def _check_baseline(baseline, bundle):
 
 def _evaluate_with_bins(bundle, features, protocol, bins, selection, baseline, structure,
                         estimator, ess, n_init, random_state, rf_params, n_jobs, progress,
-                        keep_models, timing, t_start, fold_bins=None) -> EvaluationResult:
+                        keep_models, timing, t_start, fold_bins=None,
+                        zero_division="zero") -> EvaluationResult:
     from .discretize import DEFAULT_BINS
 
     baseline = _check_baseline(baseline, bundle)
     settings = _check_settings(structure, estimator, ess, random_state, n_init,
-                               (rf_params or {}) if baseline else None, keep_models)
+                               (rf_params or {}) if baseline else None, keep_models,
+                               zero_division)
     n_jobs = _check_jobs(n_jobs)
     _check_participants(features, 2)
     full_bins = {**DEFAULT_BINS, **dict(bins or {})}
@@ -1024,6 +1175,7 @@ def _evaluate_with_bins(bundle, features, protocol, bins, selection, baseline, s
               "random_state": settings.random_state, "n_init": settings.n_init,
               "n_steps": features.n_steps, "baseline": baseline,
               "rf_params": dict(settings.rf_params) if settings.rf_params else None,
+              "zero_division": settings.zero_division,
               "n_jobs": n_jobs, "machine": machine_info()}
     return EvaluationResult(
         protocol=protocol, bins=MappingProxyType(full_bins),
@@ -1076,6 +1228,7 @@ class _SearchData:
     scalars: Mapping[str, np.ndarray]
     y: np.ndarray          # (n, 2) int, competence / intention
     groups: np.ndarray     # (n,) int participant index
+    distinct: Mapping[str, int]  # distinct series per series variable, all samples
 
 
 def _search_data(features) -> tuple[_SearchData, tuple[str, ...]]:
@@ -1083,11 +1236,13 @@ def _search_data(features) -> tuple[_SearchData, tuple[str, ...]]:
 
     rated = _rated(features)
     pids, groups = np.unique(features.participant_ids[rated].astype(str), return_inverse=True)
+    series = {v: np.ascontiguousarray(features.series[v][rated]) for v in SERIES_VARIABLES}
     data = _SearchData(
-        series={v: np.ascontiguousarray(features.series[v][rated]) for v in SERIES_VARIABLES},
+        series=series,
         scalars={v: np.ascontiguousarray(features.scalars[v][rated]) for v in _SCALAR_VARS},
         y=np.column_stack([features.outcomes[t][rated] for t in TARGETS]).astype(np.int64),
-        groups=groups.astype(np.int64))
+        groups=groups.astype(np.int64),
+        distinct={v: int(len(np.unique(x, axis=0))) for v, x in series.items()})
     return data, tuple(str(p) for p in pids)
 
 
@@ -1100,14 +1255,13 @@ def _series_seeds(random_state: int) -> dict[str, int]:
     return {var: derive_seed(rng) for var in SERIES_VARIABLES}
 
 
-def _f1_rows(pred: np.ndarray, y: np.ndarray, member: np.ndarray) -> np.ndarray:
-    """F1 per (configuration, participant): pred (J, n) bool, y (n,) 0/1, member (n, G) 0/1."""
-    pos = member * (y == 1)[:, None]
-    neg = member * (y == 0)[:, None]
+def _f1_rows(pred: np.ndarray, pos: np.ndarray, neg: np.ndarray) -> np.ndarray:
+    """F1 per (configuration, participant): pred (J, n) bool; pos, neg (n, G) 0/1 masks of
+    the high / low rated samples of each participant. NaN where 2 tp + fp + fn = 0."""
     p = pred.astype(np.float64)
     tp = p @ pos
     fp = p @ neg
-    fn = np.ones(len(y)) @ pos - tp
+    fn = pos.sum(axis=0) - tp
     den = 2 * tp + fp + fn
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(den > 0, 2 * tp / den, np.nan)
@@ -1120,9 +1274,10 @@ def _pair_scores(data: _SearchData, pair: tuple[int, int], grid: BinGrid, estima
     Returns
     -------
     ndarray of shape (2 targets, 2 validation participants (pair order), n_configurations)
+        NaN where F1 is undefined (no high rating and no high prediction).
     """
     from .cbn import _estimate
-    from .discretize import _bin, _kmeans_ordered, _nearest, _quantile_edges
+    from .discretize import _bin, _KMeansData, _nearest, _quantile_edges
 
     a, b = pair
     train = (data.groups != a) & (data.groups != b)
@@ -1131,18 +1286,23 @@ def _pair_scores(data: _SearchData, pair: tuple[int, int], grid: BinGrid, estima
     y_tr, y_val = data.y[train], data.y[val]
     c_tr, n_tr = y_tr[:, 0], y_tr[:, 1]
     n_train, n_val = int(train.sum()), int(val.sum())
+    pos_neg = [(member * (y_val[:, ti] == 1)[:, None], member * (y_val[:, ti] == 0)[:, None])
+               for ti in range(2)]
 
     def series_codes(var, ks):
         X = data.series[var]
-        Xtr, Xval = X[train], X[val]
-        distinct = len(np.unique(Xtr, axis=0))
+        Xtr = X[train]
+        # distinct(train) >= distinct(all) - n_val: count exactly only when that bound fails
+        if data.distinct[var] - n_val < max(ks):
+            distinct = len(np.unique(Xtr, axis=0))
+            if max(ks) > distinct:
+                raise ConfigError(f"Λ={max(ks)} clusters for {var!r} but a training split has "
+                                  f"only {distinct} distinct series; shrink the grid")
+        prepared = _KMeansData(Xtr)  # shared by every k: exactly Discretizer.fit's k-means
         out = {}
         for k in ks:
-            if k > distinct:
-                raise ConfigError(f"Λ={k} clusters for {var!r} but a training split has only "
-                                  f"{distinct} distinct series; shrink the grid")
-            cen = _kmeans_ordered(Xtr, k, seeds[var], n_init)
-            out[k] = (_nearest(Xtr, cen), _nearest(Xval, cen))
+            codes = _nearest(X, prepared.centroids(k, seeds[var], n_init))
+            out[k] = (codes[train], codes[val])
         return out
 
     def scalar_codes(var, ks):
@@ -1158,10 +1318,9 @@ def _pair_scores(data: _SearchData, pair: tuple[int, int], grid: BinGrid, estima
 
     rot = series_codes("robot_rotation_change", grid.rotation)
     pos = series_codes("robot_pos_change", grid.position)
-    hum = series_codes("human_pos_change", (grid.human,))[grid.human]
+    hum = series_codes("human_pos_change", grid.human)
     ini = scalar_codes("initial_robot_rotation", grid.initial)
     tot = scalar_codes("total_robot_rotation", grid.total)
-    n_h = grid.human
 
     # The 25 (or |initial| x |total|) (Λ_I, Λ_T) combinations, stacked.
     combos = list(itertools.product(grid.initial, grid.total))
@@ -1170,16 +1329,22 @@ def _pair_scores(data: _SearchData, pair: tuple[int, int], grid: BinGrid, estima
     q_it = np.array([ini[i][2] * tot[t][2] for i, t in combos], dtype=np.int64)   # (J,)
     start_it = np.concatenate([[0], np.cumsum(q_it)[:-1]])
     cn_tr = c_tr * 2 + n_tr
-    out = np.full((2, 2, len(combos), len(grid.rotation), len(grid.position)), np.nan)
+    n_h = len(grid.human)
+    out = np.full((2, 2, len(combos), len(grid.rotation), len(grid.position), n_h), np.nan)
 
     for jp, kP in enumerate(grid.position):
         p_tr, p_val = pos[kP]
-        # human_pos_change | competence, intention, robot_pos_change (parents in edge order)
-        dims = (n_h, 2, 2, kP)
-        hc = np.bincount(np.ravel_multi_index((hum[0], c_tr, n_tr, p_tr), dims),
-                         minlength=math.prod(dims)).reshape(dims)
-        th = _estimate(hc, estimator, ess)
-        g = [[th[hum[1], c, n, p_val] for n in (0, 1)] for c in (0, 1)]           # (n_val,)
+        # human_pos_change | competence, intention, robot_pos_change (parents in edge order),
+        # one table per Λ_H: g[c][n] has shape (n_h, n_val)
+        gs = []
+        for kH in grid.human:
+            h_tr, h_val = hum[kH]
+            dims = (kH, 2, 2, kP)
+            hc = np.bincount(np.ravel_multi_index((h_tr, c_tr, n_tr, p_tr), dims),
+                             minlength=math.prod(dims)).reshape(dims)
+            th = _estimate(hc, estimator, ess)
+            gs.append([[th[h_val, c, n, p_val] for n in (0, 1)] for c in (0, 1)])
+        g = [[np.stack([gh[c][n] for gh in gs]) for n in (0, 1)] for c in (0, 1)]
         for jr, kR in enumerate(grid.rotation):
             r_tr, r_val = rot[kR]
             m = kR * kP
@@ -1188,10 +1353,13 @@ def _pair_scores(data: _SearchData, pair: tuple[int, int], grid: BinGrid, estima
             U = int(q_it.sum()) * m
             joint = np.bincount((u_tr * 4 + cn_tr[None, :]).ravel(),
                                 minlength=4 * U).reshape(U, 4)  # columns (c, n) = 00 01 10 11
+            # only the parent configurations of validation samples are ever looked up
+            u_val = off[:, None] + it_val * m + (r_val * kP + p_val)[None, :]        # (J, n_val)
+            jv = joint[u_val]                                                        # (J, n_val, 4)
             theta = {}
             # marginal counts (exact integers): competence sums out n, intention sums out c
-            for name, (c0, c1) in (("c", (joint[:, 0] + joint[:, 1], joint[:, 2] + joint[:, 3])),
-                                   ("n", (joint[:, 0] + joint[:, 2], joint[:, 1] + joint[:, 3]))):
+            for name, (c0, c1) in (("c", (jv[..., 0] + jv[..., 1], jv[..., 2] + jv[..., 3])),
+                                   ("n", (jv[..., 0] + jv[..., 2], jv[..., 1] + jv[..., 3]))):
                 c0, c1 = c0.astype(np.float64), c1.astype(np.float64)
                 if estimator == "mle":
                     unseen = (c0 + c1) == 0
@@ -1199,16 +1367,16 @@ def _pair_scores(data: _SearchData, pair: tuple[int, int], grid: BinGrid, estima
                     c1 = np.where(unseen, 1.0, c1)
                 else:
                     # CBN: counts + ess / counts.size, counts.size = 2 * q (q = I*T*R*P).
-                    alpha = np.repeat(np.array([ess / int(2 * q * m) for q in q_it]), q_it * m)
+                    alpha = np.array([ess / int(2 * q * m) for q in q_it])[:, None]
                     c0, c1 = c0 + alpha, c1 + alpha
                 total = c0 + c1
                 theta[name] = (c0 / total, c1 / total)
-            u_val = off[:, None] + it_val * m + (r_val * kP + p_val)[None, :]        # (J, n_val)
-            C0, C1 = theta["c"][0][u_val], theta["c"][1][u_val]
-            N0, N1 = theta["n"][0][u_val], theta["n"][1][u_val]
+            C0, C1 = theta["c"]
+            N0, N1 = theta["n"]
             # CBN._posterior: states (c, n) in product order; weight = ((1*P(c))*P(n))*P(h|..)
-            o00, o01, o10, o11 = C0 * N0, C0 * N1, C1 * N0, C1 * N1
-            w00, w01, w10, w11 = o00 * g[0][0], o01 * g[0][1], o10 * g[1][0], o11 * g[1][1]
+            o00, o01, o10, o11 = C0 * N0, C0 * N1, C1 * N0, C1 * N1                  # (J, n_val)
+            w00, w01 = o00 * g[0][0][:, None], o01 * g[0][1][:, None]               # (H, J, n_val)
+            w10, w11 = o10 * g[1][0][:, None], o11 * g[1][1][:, None]
             den = ((w00 + w01) + w10) + w11
             den_own = ((o00 + o01) + o10) + o11
             impossible = den <= 0
@@ -1216,15 +1384,20 @@ def _pair_scores(data: _SearchData, pair: tuple[int, int], grid: BinGrid, estima
                 pc = np.where(impossible, (o10 + o11) / den_own, (w10 + w11) / den)
                 pn = np.where(impossible, (o01 + o11) / den_own, (w01 + w11) / den)
             for ti, p in enumerate((pc, pn)):
-                pred = np.clip(p, 0.0, 1.0) >= 0.5
-                out[ti, :, :, jr, jp] = _f1_rows(pred, y_val[:, ti], member).T
-    # (target, participant, I*T combos, R, P) -> configuration order (I, T, R, P)
+                pred = (np.clip(p, 0.0, 1.0) >= 0.5).reshape(-1, n_val)              # (H*J, n_val)
+                f1 = _f1_rows(pred, *pos_neg[ti]).reshape(n_h, len(combos), 2)
+                out[ti, :, :, jr, jp, :] = np.moveaxis(f1, (0, 2), (2, 0))
+    # (target, participant, I*T combos, R, P, H) -> configuration order (I, T, R, P, H)
     return out.reshape(2, 2, -1)
 
 
 def _pair_batch(data, pairs, grid, estimator, ess, n_init, seeds) -> list:
-    return [(pair, _pair_scores(data, pair, grid, estimator, ess, n_init, seeds))
-            for pair in pairs]
+    from .discretize import _single_thread
+
+    # One thread, as Discretizer.fit runs k-means; entered once per batch (cheap).
+    with _single_thread():
+        return [(pair, _pair_scores(data, pair, grid, estimator, ess, n_init, seeds))
+                for pair in pairs]
 
 
 def _split_val_f1_reference(features, test_pid: str, val_pid: str, bins: Mapping[str, int],
@@ -1253,7 +1426,7 @@ def _split_val_f1_reference(features, test_pid: str, val_pid: str, bins: Mapping
     for target in TARGETS:
         p = cbn.predict_proba_pgmpy(codes, target) if pgmpy else cbn.predict_proba(codes, target)
         y = features.outcomes[target][val_idx].astype(np.int64)
-        f1.append(binary_scores(y, (p >= 0.5).astype(np.int64))["f1"])
+        f1.append(binary_scores(y, (p >= 0.5).astype(np.int64), "exclude")["f1"])
     return f1[0], f1[1]
 
 
@@ -1261,7 +1434,8 @@ def search_bins(data, grid: BinGrid | str = "paper", *, select_on: str = "mean",
                 estimator: str = "mle", equivalent_sample_size: float = 10.0,
                 structure=None, n_init: int = 1, random_state: int = 0, n_steps: int = 8,
                 n_jobs: int = 1, pairs: Sequence[tuple[str, str]] | None = None,
-                progress: bool | None = None) -> BinSelection:
+                progress: bool | None = None, zero_division: str = "zero",
+                keep_splits: bool | None = None) -> BinSelection:
     """Validation F1 of every Λ configuration on every (test, validation) split.
 
     For P participants there are P (P - 1) ordered splits; the training set of (t, v) is
@@ -1273,7 +1447,7 @@ def search_bins(data, grid: BinGrid | str = "paper", *, select_on: str = "mean",
     Parameters
     ----------
     data : Bundle or Features
-    grid : BinGrid or {"paper", "quick"}
+    grid : BinGrid or {"paper", "paper-human4", "quick"}
     select_on : {"mean", "competence", "intention"}
         Criterion: the average of both targets' mean validation F1 (one Λ serves both
         outcomes of the network), or one target's.
@@ -1290,6 +1464,11 @@ def search_bins(data, grid: BinGrid | str = "paper", *, select_on: str = "mean",
         Benchmarks time a subset and extrapolate.
     progress : bool or None
         Progress bar on stderr; None = only when stderr is a terminal.
+    zero_division : {"zero", "exclude"}
+        An undefined validation F1 counts as 0 in the criterion (default) or is left out.
+    keep_splits : bool or None
+        Keep every split's F1 in ``BinSelection.val_f1``; None = when it takes at most
+        64 MB.
     """
     from joblib import delayed
 
@@ -1301,7 +1480,7 @@ def search_bins(data, grid: BinGrid | str = "paper", *, select_on: str = "mean",
         raise ConfigError(f"select_on={select_on!r}: expected 'mean', 'competence' or "
                           "'intention'")
     settings = _check_settings(structure, estimator, equivalent_sample_size, random_state,
-                               n_init, None)
+                               n_init, None, zero_division=zero_division)
     if as_structure(settings.structure).edges != DEFAULT_STRUCTURE.edges:
         raise ConfigError("the Λ search's vectorised path supports the default structure only; "
                           "evaluate a custom structure with protocol 'lopo' and explicit bins")
@@ -1327,22 +1506,36 @@ def search_bins(data, grid: BinGrid | str = "paper", *, select_on: str = "mean",
                                   settings.equivalent_sample_size, settings.n_init, seeds)
              for chunk in chunks]
     P = len(pids)
-    val_f1 = np.full((2, P, P, grid.size), np.nan, dtype=np.float32)
+    if keep_splits is None:
+        keep_splits = 2 * P * P * grid.size * 8 <= 64 * 2**20
+    val_f1 = np.full((2, P, P, grid.size), np.nan) if keep_splits else None
+    f1_sum = np.zeros((2, P, grid.size))
+    n_defined = np.zeros((2, P, grid.size), dtype=np.int32)
+    n_computed = np.zeros(P, dtype=np.int64)
     bar = _progress(len(todo), f"Λ search ({grid.size} configurations)", progress)
     try:
         from joblib import Parallel
 
+        # In pair order whatever n_jobs is, so the float sums (and the selection) are the same.
         runner = (map(lambda t: t[0](*t[1], **t[2]), tasks) if n_jobs == 1 or len(tasks) <= 1
-                  else Parallel(n_jobs=n_jobs, return_as="generator_unordered")(tasks))
+                  else Parallel(n_jobs=n_jobs, return_as="generator")(tasks))
         for batch in runner:
             for (a, b), f1 in batch:
-                val_f1[:, b, a] = f1[:, 0]  # test b, validation a
-                val_f1[:, a, b] = f1[:, 1]  # test a, validation b
+                for t, v, col in ((b, a, 0), (a, b, 1)):  # (test, validation, column)
+                    f = f1[:, col]
+                    ok = ~np.isnan(f)
+                    f1_sum[:, t] += np.where(ok, f, 0.0)
+                    n_defined[:, t] += ok
+                    n_computed[t] += 1
+                    if val_f1 is not None:
+                        val_f1[:, t, v] = f
             bar.update(len(batch))
     finally:
         bar.close()
-    return BinSelection(grid=grid, participants=pids, val_f1=val_f1, select_on=select_on,
-                        n_splits=2 * len(todo), seconds=time.perf_counter() - t0)
+    return BinSelection(grid=grid, participants=pids, f1_sum=f1_sum, n_defined=n_defined,
+                        n_computed=n_computed, select_on=select_on, n_splits=2 * len(todo),
+                        seconds=time.perf_counter() - t0,
+                        zero_division=settings.zero_division, val_f1=val_f1)
 
 
 def evaluate_paper_protocol(data, *, grid: BinGrid | str = "paper", nested: bool = False,
@@ -1351,8 +1544,8 @@ def evaluate_paper_protocol(data, *, grid: BinGrid | str = "paper", nested: bool
                             equivalent_sample_size: float = 10.0, search_n_init: int = 1,
                             n_init: int = 10, random_state: int = 0, n_steps: int = 8,
                             rf_params: Mapping[str, Any] | None = None, n_jobs: int = 1,
-                            progress: bool | None = None,
-                            keep_models: bool = False) -> EvaluationResult:
+                            progress: bool | None = None, keep_models: bool = False,
+                            zero_division: str = "zero") -> EvaluationResult:
     """The paper's protocol: select Λ on (test, validation) splits, then LOPO with it.
 
     ``nested=False`` (protocol ``"paper"``): Λ with the best mean validation F1 over all
@@ -1373,7 +1566,7 @@ def evaluate_paper_protocol(data, *, grid: BinGrid | str = "paper", nested: bool
     selection = search_bins(features, grid, select_on=select_on, estimator=estimator,
                             equivalent_sample_size=equivalent_sample_size, structure=structure,
                             n_init=search_n_init, random_state=random_state, n_jobs=n_jobs,
-                            progress=progress)
+                            progress=progress, zero_division=zero_division)
     timing["search"] = selection.seconds
     best = selection.grid.bins_of(selection.best())
     fold_bins = None
@@ -1387,7 +1580,8 @@ def evaluate_paper_protocol(data, *, grid: BinGrid | str = "paper", nested: bool
     result = _evaluate_with_bins(bundle, features, "nested" if nested else "paper", bins,
                                  selection, baseline, structure, estimator,
                                  equivalent_sample_size, n_init, random_state, rf_params,
-                                 n_jobs, progress, keep_models, timing, t_start, fold_bins)
+                                 n_jobs, progress, keep_models, timing, t_start, fold_bins,
+                                 zero_division=zero_division)
     config = dict(result.config)
     config.update({"grid": selection.grid.to_dict(), "select_on": select_on,
                    "search_n_init": search_n_init})

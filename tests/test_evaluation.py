@@ -114,7 +114,8 @@ def test_rf_needs_the_bundle(sim_features):
 
 # --- metrics ------------------------------------------------------------------------------
 
-def test_binary_scores_match_sklearn_zero_division_nan():
+@pytest.mark.parametrize("policy, sk_zero_division", [("zero", 0.0), ("exclude", np.nan)])
+def test_binary_scores_match_sklearn_zero_division(policy, sk_zero_division):
     from sklearn.metrics import accuracy_score, f1_score, precision_score, recall_score
 
     rng = np.random.default_rng(3)
@@ -123,18 +124,70 @@ def test_binary_scores_match_sklearn_zero_division_nan():
              (np.zeros(5, int), np.array([0, 1, 0, 0, 0])),  # recall undefined
              (np.array([1, 1, 0]), np.zeros(3, int))]     # precision undefined
     for y, p in cases:
-        s = ev.binary_scores(y, p)
+        s = ev.binary_scores(y, p, zero_division=policy)
         for name, fn in (("f1", f1_score), ("precision", precision_score),
                          ("recall", recall_score)):
-            want = fn(y, p, zero_division=np.nan)
+            want = fn(y, p, zero_division=sk_zero_division)
             assert (math.isnan(s[name]) and math.isnan(want)) or s[name] == pytest.approx(want)
         assert s["accuracy"] == pytest.approx(accuracy_score(y, p))
 
 
-def test_summary_excludes_undefined():
-    s = ev.MetricSummary.of([0.5, float("nan"), 1.0])
+def test_summary_under_both_policies():
+    s = ev.MetricSummary.of([0.5, float("nan"), 1.0], "exclude")
     assert (s.mean, s.n, s.n_undefined) == (0.75, 2, 1)
     assert s.std == pytest.approx(0.25)
+    z = ev.MetricSummary.of([0.5, float("nan"), 1.0], "zero")
+    assert (z.mean, z.n, z.n_undefined) == (0.5, 3, 1)
+    assert z.std == pytest.approx(np.std([0.5, 0.0, 1.0]))
+
+
+def test_binary_scores_rejects_an_unknown_policy():
+    with pytest.raises(ConfigError, match="zero_division"):
+        ev.binary_scores([0, 1], [0, 1], zero_division="drop")
+
+
+@pytest.fixture(scope="module")
+def one_class(sim_bundle):
+    """The bundle with one participant whose every competence rating is low."""
+    ep = sim_bundle.episodes.copy()
+    pid = sorted(set(ep["participant_id"]))[2]
+    ep.loc[ep["participant_id"] == pid, "competence"] = 1.0
+    return replace(sim_bundle, episodes=ep), pid
+
+
+def test_one_class_participant_under_both_policies(one_class):
+    """scikit-learn's zero_division=0 by default: the one-class participant scores 0 where
+    a denominator is zero and stays in the mean; 'exclude' leaves it out; the report and
+    the Markdown give both."""
+    from sklearn.metrics import f1_score, precision_score, recall_score
+
+    bundle, pid = one_class
+    res = {zd: ev.evaluate_lopo(bundle, baseline=None, n_init=1, zero_division=zd,
+                                progress=False) for zd in ev.ZERO_DIVISION}
+    s_zero, s_excl = (res[zd].scores[("competence", "cbn")] for zd in ev.ZERO_DIVISION)
+    row = {r.participant_id: r for r in s_zero.per_participant}[pid]
+    assert row.n_high == 0 and "recall" in row.undefined
+    rows_e = {r.participant_id: r for r in s_excl.per_participant}
+    assert row.recall == 0.0 and math.isnan(rows_e[pid].recall)
+    # the row's counts (no high rating: tp = fn = 0) scored by scikit-learn directly
+    for name, fn in (("f1", f1_score), ("precision", precision_score), ("recall", recall_score)):
+        yt = np.zeros(row.n, int)
+        yp = np.r_[np.ones(row.fp, int), np.zeros(row.tn, int)]
+        assert getattr(row, name) == pytest.approx(fn(yt, yp, zero_division=0))
+    P = len(s_zero.per_participant)
+    assert s_zero.summary["recall"].n == P and s_zero.summary["recall"].n_undefined == 1
+    assert s_excl.summary["recall"].n == P - 1
+    others = [r.recall for r in s_zero.per_participant if r.participant_id != pid]
+    assert s_excl.summary["recall"].mean == pytest.approx(np.mean(others))
+    assert s_zero.summary["recall"].mean == pytest.approx(np.mean(others + [0.0]))
+    # the same folds: both policies predict identically, and each reports the other's view
+    np.testing.assert_array_equal(s_zero.proba, s_excl.proba)
+    assert s_zero.summary_under("exclude")["recall"] == s_excl.summary["recall"]
+    d = res["zero"].to_dict()
+    assert d["policy"]["zero_division"] == "zero"
+    alt = d["competence"]["cbn"]["other_zero_division"]
+    assert alt["zero_division"] == "exclude" and alt["recall"]["n_participants"] == P - 1
+    assert "other zero-division policy (exclude)" in res["zero"].to_markdown()
 
 
 # --- the Λ search --------------------------------------------------------------------------
@@ -156,7 +209,7 @@ def test_search_equals_plain_refit(sim_features, selection, estimator):
         want = ev._split_val_f1_reference(sim_features, pids[t], pids[v], sel.grid.bins_of(c),
                                           estimator=estimator, n_init=1)
         got = sel.val_f1[:, t, v, c]
-        np.testing.assert_array_equal(got, np.asarray(want, dtype=np.float32))
+        np.testing.assert_array_equal(got, np.asarray(want))
 
 
 def test_search_equals_pgmpy_refit(sim_features):
@@ -167,7 +220,7 @@ def test_search_equals_pgmpy_refit(sim_features):
                          pairs=[(pids[4], pids[1])])
     want = ev._split_val_f1_reference(sim_features, pids[4], pids[1], sel.grid.bins_of(10),
                                       estimator="bdeu", n_init=1, pgmpy=True)
-    np.testing.assert_array_equal(sel.val_f1[:, 4, 1, 10], np.asarray(want, np.float32))
+    np.testing.assert_array_equal(sel.val_f1[:, 4, 1, 10], np.asarray(want))
 
 
 def test_search_pairs_subset_and_parallel(sim_features, selection):
@@ -192,7 +245,11 @@ def test_nested_selection_ignores_the_test_participant(sim_bundle, selection):
 
 def test_grid_configs_and_validation():
     g = ev.GRIDS["paper"]
-    assert g.size == 3025
+    assert g.size == 3025 * 7 and g.human == tuple(range(2, 9))
+    assert ev.GRIDS["paper-human4"].size == 3025
+    assert g.bins_of(g.size - 1) == {"initial_robot_rotation": 6, "total_robot_rotation": 6,
+                                     "robot_rotation_change": 12, "robot_pos_change": 12,
+                                     "human_pos_change": 8}
     assert g.bins_of(g.index_of({"initial_robot_rotation": 4, "total_robot_rotation": 4,
                                  "robot_rotation_change": 11, "robot_pos_change": 10,
                                  "human_pos_change": 4}))["robot_rotation_change"] == 11
