@@ -490,23 +490,58 @@ class _KMeansData:
         self.norms = row_norms(X, squared=True)
         self.weight = np.ones(len(X), dtype=np.float64)
 
+    def _lloyd(self, init: np.ndarray):
+        from sklearn.cluster._kmeans import _kmeans_single_lloyd
+
+        labels, inertia, centers, _ = _kmeans_single_lloyd(
+            self.Xc, self.weight, init, max_iter=300, verbose=False, tol=self.tol, n_threads=1)
+        return labels, inertia, centers
+
+    def _plusplus(self, k: int, rs) -> np.ndarray:
+        from sklearn.cluster._kmeans import _kmeans_plusplus
+
+        init, _ = _kmeans_plusplus(self.Xc, k, random_state=rs, x_squared_norms=self.norms,
+                                   sample_weight=self.weight)
+        return init
+
     def centroids(self, k: int, seed: int, n_init: int) -> np.ndarray:
         """Ordered centroids, equal to ``_kmeans_ordered(X, k, seed, n_init)``."""
-        from sklearn.cluster._kmeans import (_is_same_clustering, _kmeans_plusplus,
-                                             _kmeans_single_lloyd)
+        from sklearn.cluster._kmeans import _is_same_clustering
 
         rs = np.random.RandomState(seed)  # = sklearn.utils.check_random_state(seed)
         best_inertia = best_labels = best_centers = None
         for _ in range(n_init):
-            init, _ = _kmeans_plusplus(self.Xc, k, random_state=rs, x_squared_norms=self.norms,
-                                       sample_weight=self.weight)
-            labels, inertia, centers, _ = _kmeans_single_lloyd(
-                self.Xc, self.weight, init, max_iter=300, verbose=False, tol=self.tol,
-                n_threads=1)
+            labels, inertia, centers = self._lloyd(self._plusplus(k, rs))
             if best_inertia is None or (inertia < best_inertia and
                                         not _is_same_clustering(labels, best_labels, k)):
                 best_labels, best_centers, best_inertia = labels, centers, inertia
-        return _order_centroids(np.asarray(best_centers + self.mean, dtype=float))
+        return self._finish(best_centers)
+
+    def _finish(self, centers: np.ndarray) -> np.ndarray:
+        return _order_centroids(np.asarray(centers + self.mean, dtype=float))
+
+    def centroids_many(self, ks, seed: int, n_init: int) -> dict[int, np.ndarray]:
+        """``{k: self.centroids(k, seed, n_init)}`` for every k of ``ks``, the same arrays.
+
+        With one restart, k-means++ for k clusters picks its centres one after another
+        from a fresh ``RandomState(seed)``, drawing ``2 + int(log k)`` candidates per step;
+        so for every k with the same candidate count its initial centres are the first k of
+        the run for the largest such k. One k-means++ run per candidate count (3 for
+        k = 2..12, not 11) then serves every k; Lloyd still runs per k.
+        """
+        ks = sorted(set(int(k) for k in ks))
+        if n_init != 1:
+            return {k: self.centroids(k, seed, n_init) for k in ks}
+        groups: dict[int, list[int]] = {}
+        for k in ks:
+            groups.setdefault(2 + int(np.log(k)), []).append(k)
+        out = {}
+        for members in groups.values():
+            init = self._plusplus(max(members), np.random.RandomState(seed))
+            for k in members:
+                # a copy: Lloyd updates its initial centres in place
+                out[k] = self._finish(self._lloyd(init[:k].copy())[2])
+        return out
 
 
 def _nearest(X: np.ndarray, centroids: np.ndarray) -> np.ndarray:
@@ -515,6 +550,40 @@ def _nearest(X: np.ndarray, centroids: np.ndarray) -> np.ndarray:
         return np.zeros(0, dtype=np.int64)
     d2 = ((X[:, None, :] - centroids[None, :, :]) ** 2).sum(axis=2)
     return np.argmin(d2, axis=1).astype(np.int64)
+
+
+def _nearest_checked(X: np.ndarray, centroids: np.ndarray,
+                     x_norms: np.ndarray | None = None) -> np.ndarray:
+    """:func:`_nearest`, the same codes, faster for many centroid sets.
+
+    Squared distances by the expansion |x|^2 - 2 x.c + |c|^2 (one matrix product instead
+    of an (n, Λ, K + 1) array). Both this and :func:`_nearest`'s direct sum are within
+    ~(K + 5) * 2^-53 * (|x| + max |c|)^2 of the exact distance, so where the best centroid
+    beats the second by more than 1e-10 * (|x| + max |c|)^2 both name the same one; the
+    rows where it does not (near-ties) are recomputed with :func:`_nearest` itself.
+
+    Parameters
+    ----------
+    X : ndarray of shape (n, K + 1)
+    centroids : ndarray of shape (Λ, K + 1), Λ >= 2
+    x_norms : ndarray of shape (n,), optional
+        ``(X ** 2).sum(axis=1)``, when the caller has it.
+    """
+    if len(X) == 0:
+        return np.zeros(0, dtype=np.int64)
+    xx = (X ** 2).sum(axis=1) if x_norms is None else x_norms
+    cc = (centroids ** 2).sum(axis=1)
+    d = (xx[:, None] - 2.0 * (X @ centroids.T)) + cc[None, :]
+    rows = np.arange(len(X))
+    labels = np.argmin(d, axis=1)
+    best = d[rows, labels]
+    d[rows, labels] = np.inf
+    gap = d.min(axis=1) - best
+    scale = (np.sqrt(xx) + np.sqrt(cc.max())) ** 2
+    unsure = ~(gap > 1e-10 * scale)
+    if unsure.any():
+        labels[unsure] = _nearest(X[unsure], centroids)
+    return labels.astype(np.int64)
 
 
 def _spread(X: np.ndarray, labels: np.ndarray, centroids: np.ndarray) -> ClusterSpread:

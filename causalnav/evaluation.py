@@ -1277,7 +1277,7 @@ def _pair_scores(data: _SearchData, pair: tuple[int, int], grid: BinGrid, estima
         NaN where F1 is undefined (no high rating and no high prediction).
     """
     from .cbn import _estimate
-    from .discretize import _bin, _KMeansData, _nearest, _quantile_edges
+    from .discretize import _bin, _KMeansData, _nearest_checked, _quantile_edges
 
     a, b = pair
     train = (data.groups != a) & (data.groups != b)
@@ -1298,10 +1298,13 @@ def _pair_scores(data: _SearchData, pair: tuple[int, int], grid: BinGrid, estima
             if max(ks) > distinct:
                 raise ConfigError(f"Λ={max(ks)} clusters for {var!r} but a training split has "
                                   f"only {distinct} distinct series; shrink the grid")
-        prepared = _KMeansData(Xtr)  # shared by every k: exactly Discretizer.fit's k-means
+        # shared by every k; the centroids equal Discretizer.fit's k-means bit for bit, and
+        # the codes equal Discretizer.transform's (_nearest)
+        centroids = _KMeansData(Xtr).centroids_many(ks, seeds[var], n_init)
+        x_norms = (X ** 2).sum(axis=1)
         out = {}
         for k in ks:
-            codes = _nearest(X, prepared.centroids(k, seeds[var], n_init))
+            codes = _nearest_checked(X, centroids[k], x_norms)
             out[k] = (codes[train], codes[val])
         return out
 
@@ -1322,20 +1325,30 @@ def _pair_scores(data: _SearchData, pair: tuple[int, int], grid: BinGrid, estima
     ini = scalar_codes("initial_robot_rotation", grid.initial)
     tot = scalar_codes("total_robot_rotation", grid.total)
 
-    # The 25 (or |initial| x |total|) (Λ_I, Λ_T) combinations, stacked.
+    # The 25 (or |initial| x |total|) (Λ_I, Λ_T) combinations, stacked: combination j's
+    # parent index (i * |T| + t) lives at offset start_it[j] of a flat (I, T) axis.
     combos = list(itertools.product(grid.initial, grid.total))
-    it_tr = np.stack([ini[i][0] * tot[t][2] + tot[t][0] for i, t in combos])       # (J, n_tr)
-    it_val = np.stack([ini[i][1] * tot[t][2] + tot[t][1] for i, t in combos])      # (J, n_val)
     q_it = np.array([ini[i][2] * tot[t][2] for i, t in combos], dtype=np.int64)   # (J,)
     start_it = np.concatenate([[0], np.cumsum(q_it)[:-1]])
+    base_tr = 4 * np.stack([s + ini[i][0] * tot[t][2] + tot[t][0]                # (J, n_tr)
+                            for s, (i, t) in zip(start_it, combos)])
+    base_val = 4 * np.stack([s + ini[i][1] * tot[t][2] + tot[t][1]               # (J, n_val)
+                             for s, (i, t) in zip(start_it, combos)])
     cn_tr = c_tr * 2 + n_tr
-    n_h = len(grid.human)
-    out = np.full((2, 2, len(combos), len(grid.rotation), len(grid.position), n_h), np.nan)
+    Q = int(q_it.sum())
+    n_h, n_r, n_j = len(grid.human), len(grid.rotation), len(combos)
+    kR = np.array(grid.rotation, dtype=np.int64)
+    r_tr = np.stack([rot[k][0] for k in grid.rotation])                          # (R, n_tr)
+    r_val = np.stack([rot[k][1] for k in grid.rotation])                         # (R, n_val)
+    out = np.full((2, 2, n_j, n_r, len(grid.position), n_h), np.nan)
+    if estimator != "mle":
+        # CBN: counts + ess / counts.size, counts.size = 2 * q (q = I*T*R*P parent configs).
+        q_cells = q_it[None, :] * kR[:, None]                                     # (R, J) / kP
 
     for jp, kP in enumerate(grid.position):
         p_tr, p_val = pos[kP]
         # human_pos_change | competence, intention, robot_pos_change (parents in edge order),
-        # one table per Λ_H: g[c][n] has shape (n_h, n_val)
+        # one table per Λ_H: g[c][n] has shape (H, 1, 1, n_val)
         gs = []
         for kH in grid.human:
             h_tr, h_val = hum[kH]
@@ -1344,49 +1357,53 @@ def _pair_scores(data: _SearchData, pair: tuple[int, int], grid: BinGrid, estima
                              minlength=math.prod(dims)).reshape(dims)
             th = _estimate(hc, estimator, ess)
             gs.append([[th[h_val, c, n, p_val] for n in (0, 1)] for c in (0, 1)])
-        g = [[np.stack([gh[c][n] for gh in gs]) for n in (0, 1)] for c in (0, 1)]
-        for jr, kR in enumerate(grid.rotation):
-            r_tr, r_val = rot[kR]
-            m = kR * kP
-            off = start_it * m                                                      # (J,)
-            u_tr = off[:, None] + it_tr * m + (r_tr * kP + p_tr)[None, :]
-            U = int(q_it.sum()) * m
-            joint = np.bincount((u_tr * 4 + cn_tr[None, :]).ravel(),
-                                minlength=4 * U).reshape(U, 4)  # columns (c, n) = 00 01 10 11
+        g = [[np.stack([gh[c][n] for gh in gs])[:, None, None, :] for n in (0, 1)]
+             for c in (0, 1)]
+        # Counts N(u, c, n) of every (Λ_I, Λ_T) at once, one flat array per Λ_R: u = (r, p, it)
+        # sits at ((r * kP + p) * Q + it) * 4 + (c, n), so a key is one sum of two
+        # precomputed parts. One bincount per Λ_R keeps its keys in cache (twice as fast as
+        # one bincount for every Λ_R at once).
+        rp_tr = 4 * Q * (r_tr * kP + p_tr[None, :]) + cn_tr[None, :]              # (R, n_tr)
+        rp_val = 4 * Q * (r_val * kP + p_val[None, :])                             # (R, n_val)
+        quad = np.arange(4)
+        jv = np.empty((4, n_r, n_j, n_val), dtype=np.int64)  # (c, n) = 00 01 10 11 first
+        for jr in range(n_r):
+            joint = np.bincount((base_tr + rp_tr[jr]).ravel(), minlength=4 * Q * int(kR[jr]) * kP)
             # only the parent configurations of validation samples are ever looked up
-            u_val = off[:, None] + it_val * m + (r_val * kP + p_val)[None, :]        # (J, n_val)
-            jv = joint[u_val]                                                        # (J, n_val, 4)
-            theta = {}
-            # marginal counts (exact integers): competence sums out n, intention sums out c
-            for name, (c0, c1) in (("c", (jv[..., 0] + jv[..., 1], jv[..., 2] + jv[..., 3])),
-                                   ("n", (jv[..., 0] + jv[..., 2], jv[..., 1] + jv[..., 3]))):
-                c0, c1 = c0.astype(np.float64), c1.astype(np.float64)
-                if estimator == "mle":
-                    unseen = (c0 + c1) == 0
-                    c0 = np.where(unseen, 1.0, c0)
-                    c1 = np.where(unseen, 1.0, c1)
-                else:
-                    # CBN: counts + ess / counts.size, counts.size = 2 * q (q = I*T*R*P).
-                    alpha = np.array([ess / int(2 * q * m) for q in q_it])[:, None]
-                    c0, c1 = c0 + alpha, c1 + alpha
-                total = c0 + c1
-                theta[name] = (c0 / total, c1 / total)
-            C0, C1 = theta["c"]
-            N0, N1 = theta["n"]
-            # CBN._posterior: states (c, n) in product order; weight = ((1*P(c))*P(n))*P(h|..)
-            o00, o01, o10, o11 = C0 * N0, C0 * N1, C1 * N0, C1 * N1                  # (J, n_val)
-            w00, w01 = o00 * g[0][0][:, None], o01 * g[0][1][:, None]               # (H, J, n_val)
-            w10, w11 = o10 * g[1][0][:, None], o11 * g[1][1][:, None]
-            den = ((w00 + w01) + w10) + w11
-            den_own = ((o00 + o01) + o10) + o11
-            impossible = den <= 0
-            with np.errstate(invalid="ignore", divide="ignore"):
-                pc = np.where(impossible, (o10 + o11) / den_own, (w10 + w11) / den)
-                pn = np.where(impossible, (o01 + o11) / den_own, (w01 + w11) / den)
-            for ti, p in enumerate((pc, pn)):
-                pred = (np.clip(p, 0.0, 1.0) >= 0.5).reshape(-1, n_val)              # (H*J, n_val)
-                f1 = _f1_rows(pred, *pos_neg[ti]).reshape(n_h, len(combos), 2)
-                out[ti, :, :, jr, jp, :] = np.moveaxis(f1, (0, 2), (2, 0))
+            jv[:, jr] = np.moveaxis(joint[(base_val + rp_val[jr])[..., None] + quad], -1, 0)
+        theta = {}
+        # marginal counts (exact integers): competence sums out n, intention sums out c
+        for name, (c0, c1) in (("c", (jv[0] + jv[1], jv[2] + jv[3])),
+                               ("n", (jv[0] + jv[2], jv[1] + jv[3]))):
+            c0, c1 = c0.astype(np.float64), c1.astype(np.float64)
+            if estimator == "mle":
+                unseen = (c0 + c1) == 0
+                c0 = np.where(unseen, 1.0, c0)
+                c1 = np.where(unseen, 1.0, c1)
+            else:
+                alpha = np.array([[ess / int(2 * q * kP) for q in row]
+                                  for row in q_cells])[:, :, None]
+                c0, c1 = c0 + alpha, c1 + alpha
+            total = c0 + c1
+            theta[name] = (c0 / total, c1 / total)
+        C0, C1 = theta["c"]
+        N0, N1 = theta["n"]
+        # CBN._posterior: states (c, n) in product order; weight = ((1*P(c))*P(n))*P(h|..),
+        # den = ((w00 + w01) + w10) + w11; label 1 when num / den >= 0.5, compared here as
+        # num >= 0.5 * den (the same for positive floats: rounding the quotient cannot cross
+        # 0.5, and halving is exact).
+        o00, o01, o10, o11 = C0 * N0, C0 * N1, C1 * N0, C1 * N1                      # (R, J, n_val)
+        w00, w01, w10, w11 = o00 * g[0][0], o01 * g[0][1], o10 * g[1][0], o11 * g[1][1]
+        half = 0.5 * (((w00 + w01) + w10) + w11)                                     # (H, R, J, n_val)
+        preds = [(w10 + w11) >= half, (w01 + w11) >= half]
+        impossible = half <= 0
+        if impossible.any():
+            half_own = 0.5 * (((o00 + o01) + o10) + o11)
+            preds = [np.where(impossible, own >= half_own, pr)
+                     for pr, own in zip(preds, ((o10 + o11), (o01 + o11)))]
+        for ti, pred in enumerate(preds):
+            f1 = _f1_rows(pred.reshape(-1, n_val), *pos_neg[ti])                      # (H*R*J, 2)
+            out[ti, :, :, :, jp, :] = f1.reshape(n_h, n_r, n_j, 2).transpose(3, 2, 1, 0)
     # (target, participant, I*T combos, R, P, H) -> configuration order (I, T, R, P, H)
     return out.reshape(2, 2, -1)
 
