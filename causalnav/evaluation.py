@@ -1267,6 +1267,34 @@ def _f1_rows(pred: np.ndarray, pos: np.ndarray, neg: np.ndarray) -> np.ndarray:
         return np.where(den > 0, 2 * tp / den, np.nan)
 
 
+def _search_codes(data: _SearchData, train: np.ndarray, var: str, ks: Sequence[int],
+                  seeds: Mapping[str, int], n_init: int) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Codes of series variable ``var`` for every Λ in ``ks`` when k-means is fitted on the
+    ``train`` rows: ``{k: (codes of train rows, codes of the other rows)}``.
+
+    The centroids equal ``Discretizer.fit``'s k-means bit for bit (``_KMeansData``) and the
+    codes equal ``Discretizer.transform``'s (``_nearest_checked``); tests check both.
+    """
+    from .discretize import _KMeansData, _nearest_checked
+
+    X = data.series[var]
+    Xtr = X[train]
+    n_val = int(len(X) - len(Xtr))
+    # distinct(train) >= distinct(all) - n_val: count exactly only when that bound fails
+    if data.distinct[var] - n_val < max(ks):
+        distinct = len(np.unique(Xtr, axis=0))
+        if max(ks) > distinct:
+            raise ConfigError(f"Λ={max(ks)} clusters for {var!r} but a training split has "
+                              f"only {distinct} distinct series; shrink the grid")
+    centroids = _KMeansData(Xtr).centroids_many(ks, seeds[var], n_init)
+    x_norms = (X ** 2).sum(axis=1)
+    out = {}
+    for k in ks:
+        codes = _nearest_checked(X, centroids[k], x_norms)
+        out[int(k)] = (codes[train], codes[~train])
+    return out
+
+
 def _pair_scores(data: _SearchData, pair: tuple[int, int], grid: BinGrid, estimator: str,
                  ess: float, n_init: int, seeds: Mapping[str, int]) -> np.ndarray:
     """Validation F1 of every configuration for the training set "all but ``pair``".
@@ -1277,7 +1305,7 @@ def _pair_scores(data: _SearchData, pair: tuple[int, int], grid: BinGrid, estima
         NaN where F1 is undefined (no high rating and no high prediction).
     """
     from .cbn import _estimate
-    from .discretize import _bin, _KMeansData, _nearest_checked, _quantile_edges
+    from .discretize import _bin, _quantile_edges
 
     a, b = pair
     train = (data.groups != a) & (data.groups != b)
@@ -1288,25 +1316,6 @@ def _pair_scores(data: _SearchData, pair: tuple[int, int], grid: BinGrid, estima
     n_train, n_val = int(train.sum()), int(val.sum())
     pos_neg = [(member * (y_val[:, ti] == 1)[:, None], member * (y_val[:, ti] == 0)[:, None])
                for ti in range(2)]
-
-    def series_codes(var, ks):
-        X = data.series[var]
-        Xtr = X[train]
-        # distinct(train) >= distinct(all) - n_val: count exactly only when that bound fails
-        if data.distinct[var] - n_val < max(ks):
-            distinct = len(np.unique(Xtr, axis=0))
-            if max(ks) > distinct:
-                raise ConfigError(f"Λ={max(ks)} clusters for {var!r} but a training split has "
-                                  f"only {distinct} distinct series; shrink the grid")
-        # shared by every k; the centroids equal Discretizer.fit's k-means bit for bit, and
-        # the codes equal Discretizer.transform's (_nearest)
-        centroids = _KMeansData(Xtr).centroids_many(ks, seeds[var], n_init)
-        x_norms = (X ** 2).sum(axis=1)
-        out = {}
-        for k in ks:
-            codes = _nearest_checked(X, centroids[k], x_norms)
-            out[k] = (codes[train], codes[val])
-        return out
 
     def scalar_codes(var, ks):
         x = data.scalars[var]
@@ -1319,9 +1328,9 @@ def _pair_scores(data: _SearchData, pair: tuple[int, int], grid: BinGrid, estima
             out[k] = (_bin(x[train], e), _bin(x[val], e), len(e) - 1)
         return out
 
-    rot = series_codes("robot_rotation_change", grid.rotation)
-    pos = series_codes("robot_pos_change", grid.position)
-    hum = series_codes("human_pos_change", grid.human)
+    rot = _search_codes(data, train, "robot_rotation_change", grid.rotation, seeds, n_init)
+    pos = _search_codes(data, train, "robot_pos_change", grid.position, seeds, n_init)
+    hum = _search_codes(data, train, "human_pos_change", grid.human, seeds, n_init)
     ini = scalar_codes("initial_robot_rotation", grid.initial)
     tot = scalar_codes("total_robot_rotation", grid.total)
 

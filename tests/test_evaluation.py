@@ -243,6 +243,36 @@ def test_nested_selection_ignores_the_test_participant(sim_bundle, selection):
     assert not np.array_equal(other.val_f1[:, 0], selection.val_f1[:, 0], equal_nan=True)
 
 
+def test_selection_aggregates_and_zero_division(selection):
+    """The per-test sums are those of the kept splits; 'zero' counts an undefined F1 as 0
+    over every computed split, 'exclude' averages the defined ones only."""
+    v = selection.val_f1
+    np.testing.assert_allclose(selection.f1_sum, np.nansum(v, axis=2), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(selection.n_defined, (~np.isnan(v)).sum(axis=2))
+    P = len(selection.participants)
+    assert (selection.n_computed == P - 1).all()
+    flat = v.reshape(2, -1, selection.grid.size)
+    with np.errstate(invalid="ignore"):
+        zero = np.nansum(flat, axis=1) / (P * (P - 1))
+        excl = np.nanmean(flat, axis=1)
+    np.testing.assert_allclose(selection._per_target(None, "zero"), zero, atol=1e-12)
+    np.testing.assert_allclose(selection._per_target(None, "exclude"), excl, atol=1e-12)
+    assert selection.best() == int(np.argmax((zero[0] + zero[1]) / 2))
+    t = 2
+    with np.errstate(invalid="ignore"):
+        want_t = np.nanmean(v[:, t], axis=1)
+    np.testing.assert_allclose(selection._per_target(t, "exclude"), want_t, atol=1e-12)
+    prof = selection.profiles()
+    assert set(prof) == {"initial_robot_rotation", "total_robot_rotation",
+                         "robot_rotation_change", "robot_pos_change", "human_pos_change"}
+    best = selection.grid.bins_of(selection.best())
+    crit = selection.mean_val_f1()
+    for var, rows in prof.items():
+        at = [r for r in rows if r["bins"] == best[var]][0]
+        assert at["at_best"] == pytest.approx(crit[selection.best()])
+        assert all(r["best_over_others"] <= crit.max() + 1e-12 for r in rows)
+
+
 def test_grid_configs_and_validation():
     g = ev.GRIDS["paper"]
     assert g.size == 3025 * 7 and g.human == tuple(range(2, 9))

@@ -1,0 +1,116 @@
+"""The Λ search's shortcuts give what refitting gives (docs/evaluation.md "Cost model").
+
+On the default bundle (60 participants, 3,000 samples) and a sample of its (test,
+validation) splits: the shared k-means preparation and the k-means++ prefix trick give the
+centroids of ``KMeans.fit`` bit for bit, the checked distance expansion gives the codes of
+``Discretizer.transform``, and the validation F1 of sampled configurations of the full grid
+equals a plain ``Discretizer`` + ``CBN`` refit (within 1e-12; in fact exactly).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from causalnav import evaluation as ev
+from causalnav.discretize import (Discretizer, _KMeansData, _kmeans_ordered, _nearest,
+                                  _nearest_checked, _single_thread)
+from causalnav.features import SERIES_VARIABLES
+
+#: (test, validation) participant indices sampled from the default bundle's 60.
+SPLITS = [(0, 1), (17, 42), (59, 30)]
+
+
+@pytest.fixture(scope="module")
+def default_features(root):
+    from causalnav import compute_features, load_bundle
+
+    return compute_features(load_bundle(root / "assets" / "robot_following_sim"))
+
+
+@pytest.fixture(scope="module")
+def search_data(default_features):
+    return ev._search_data(default_features)
+
+
+def _train_mask(data, pair):
+    return (data.groups != pair[0]) & (data.groups != pair[1])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("pair", SPLITS[:2])
+def test_shared_kmeans_equals_kmeans_fit(search_data, pair):
+    data, _ = search_data
+    seeds = ev._series_seeds(0)
+    train = _train_mask(data, pair)
+    for var in SERIES_VARIABLES:
+        X = data.series[var][train]
+        with _single_thread():
+            prepared = _KMeansData(X)
+            many = prepared.centroids_many(range(2, 13), seeds[var], 1)
+            restarts = {k: prepared.centroids(k, seeds[var], 3) for k in (2, 7, 12)}
+        for k in range(2, 13):
+            np.testing.assert_array_equal(many[k], _kmeans_ordered(X, k, seeds[var], 1))
+        for k, c in restarts.items():
+            np.testing.assert_array_equal(c, _kmeans_ordered(X, k, seeds[var], 3))
+
+
+def test_checked_nearest_equals_nearest_with_ties():
+    rng = np.random.default_rng(7)
+    for scale in (1e-3, 1.0, 50.0):
+        X = rng.normal(size=(400, 9)) * scale
+        C = X[rng.choice(400, 6, replace=False)].copy()
+        X[:6] = C                        # points on a centroid
+        X[6] = (C[0] + C[1]) / 2         # exactly between two centroids
+        X[7] = C[2] + 1e-17              # below float resolution of C[2]
+        C[5] = C[4]                      # two equal centroids: the lower index wins
+        np.testing.assert_array_equal(_nearest_checked(X, C), _nearest(X, C))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("pair", SPLITS)
+def test_search_codes_equal_discretizer_codes(default_features, search_data, pair):
+    """Every cluster count of the full grid: the search's codes of every sample (training
+    and validation) are Discretizer.fit(train).transform(all)'s codes."""
+    data, pids = search_data
+    seeds = ev._series_seeds(0)
+    train = _train_mask(data, pair)
+    grid = ev.GRIDS["paper"]
+    got = {var: ev._search_codes(data, train, var, ks, seeds, 1)
+           for var, ks in (("robot_rotation_change", grid.rotation),
+                           ("robot_pos_change", grid.position),
+                           ("human_pos_change", grid.human))}
+    rated = ev._rated(default_features)
+    feats = default_features.subset(np.flatnonzero(rated))
+    for k in grid.rotation:
+        bins = {"robot_rotation_change": k, "robot_pos_change": k,
+                "human_pos_change": min(k, max(grid.human))}
+        codes = Discretizer(bins=bins, n_init=1).fit(
+            feats.subset(np.flatnonzero(train))).transform(feats)
+        for var, k_var in bins.items():
+            tr, va = got[var][k_var]
+            np.testing.assert_array_equal(codes[var].to_numpy()[train], tr)
+            np.testing.assert_array_equal(codes[var].to_numpy()[~train], va)
+
+
+@pytest.mark.slow
+def test_search_f1_equals_refit_on_sampled_splits(default_features, search_data):
+    """Sampled configurations of the full 21,175-configuration grid, both directions of
+    each sampled pair: F1 within 1e-12 of a plain refit (in fact equal), so the selection,
+    which only sums these F1, is the refit's."""
+    data, pids = search_data
+    grid = ev.GRIDS["paper"]
+    rng = np.random.default_rng(0)
+    configs = sorted(set(rng.choice(grid.size, 5, replace=False).tolist())
+                     | {0, grid.size - 1, grid.index_of({
+                         "initial_robot_rotation": 4, "total_robot_rotation": 4,
+                         "robot_rotation_change": 11, "robot_pos_change": 10,
+                         "human_pos_change": 4})})
+    for (a, b), f1 in ev._pair_batch(data, [tuple(sorted(p)) for p in SPLITS], grid, "mle",
+                                     10.0, 1, ev._series_seeds(0)):
+        for test, val, col in ((b, a, 0), (a, b, 1)):
+            for c in configs:
+                want = ev._split_val_f1_reference(default_features, pids[test], pids[val],
+                                                  grid.bins_of(c), n_init=1)
+                np.testing.assert_allclose(f1[:, col, c], want, rtol=0, atol=1e-12)
+                np.testing.assert_array_equal(f1[:, col, c], want)
