@@ -369,25 +369,43 @@ def _add_explain(p):
 # evaluate / study (paper Tbl. 2 and user study; library code in causalnav/evaluation.py)
 
 def _run_evaluate(args) -> int:
+    import contextlib
+
     from .bundle import load_bundle
     from .exceptions import ConfigError
-    from .evaluation import evaluate
+    from .evaluation import dask_backend, evaluate
 
     _writable(args.out)
-    for option in ("markdown", "csv"):
+    for option in ("markdown", "csv", "surface"):
         if getattr(args, option):
             _writable(getattr(args, option), f"--{option}")
     bins = _parse_bins(args.bins)
     if bins and args.protocol != "lopo":
         raise ConfigError(f"--bins fixes Λ, but protocol {args.protocol!r} selects it; use "
                           "--bins with --protocol lopo only.")
+    if args.surface and args.protocol == "lopo":
+        raise ConfigError("--surface writes the Λ search's validation surface, which only "
+                          "--protocol paper or nested computes")
+    if args.scheduler is not None and args.backend != "dask":
+        raise ConfigError(f"--scheduler {args.scheduler} needs --backend dask")
     bundle = load_bundle(args.bundle)
     kwargs = {"bins": bins} if args.protocol == "lopo" else {"grid": args.grid}
-    result = evaluate(bundle, protocol=args.protocol,
-                      baseline=None if args.baseline == "none" else args.baseline,
-                      estimator=args.estimator, random_state=args.seed, n_jobs=args.jobs,
-                      progress=sys.stderr.isatty(), **kwargs)
+    jobs = args.jobs
+    backend = contextlib.nullcontext()
+    if args.backend == "dask":
+        # every worker of the cluster unless --jobs says otherwise
+        jobs = -1 if args.jobs == 1 else args.jobs
+        backend = dask_backend(args.scheduler or "local",
+                               n_workers=2 if args.jobs in (1, -1) else max(1, args.jobs))
+    with backend:
+        result = evaluate(bundle, protocol=args.protocol,
+                          baseline=None if args.baseline == "none" else args.baseline,
+                          estimator=args.estimator, random_state=args.seed, n_jobs=jobs,
+                          zero_division=args.zero_division, progress=sys.stderr.isatty(),
+                          **kwargs)
     result.to_json(args.out)
+    if args.surface:
+        result.selection.table().to_csv(args.surface, index=False, float_format="%.6f")
     if args.markdown:
         with open(args.markdown, "w", encoding="utf-8") as f:
             f.write(result.to_markdown() + "\n")
@@ -407,19 +425,34 @@ def _add_evaluate(p):
                         "then LOPO; nested: select Λ per outer fold (default lopo)")
     p.add_argument("--baseline", choices=("rf", "none"), default="rf",
                    help="Random-Forest baseline on the same folds (default rf)")
-    p.add_argument("--grid", choices=("quick", "paper"), default="paper",
-                   help="Λ grid of paper/nested: paper = 3,025 configurations, quick = 16 "
-                        "(default paper)")
+    p.add_argument("--grid", choices=("quick", "paper", "paper-human4"), default="paper",
+                   help="Λ grid of paper/nested: paper = Λ of every variable, 21,175 "
+                        "configurations (human_pos_change 2-8); paper-human4 = the same with "
+                        "human_pos_change fixed at 4 (3,025); quick = 32 (default paper)")
     p.add_argument("--bins", nargs="+", metavar="VAR=K", help="Λ per variable (lopo only)")
     p.add_argument("--estimator", choices=("mle", "bdeu"), default="mle",
                    help="CPD estimator (default mle)")
     p.add_argument("--jobs", type=int, default=1, metavar="N",
-                   help="parallel workers (joblib; -1 = every core; default 1)")
+                   help="parallel workers (joblib; -1 = every core; default 1); with "
+                        "--backend dask: workers of a local cluster (default 2)")
+    p.add_argument("--backend", choices=("loky", "dask"), default="loky",
+                   help="where parallel work runs: loky = local processes (default), dask = "
+                        "a Dask cluster (pip install '.[dask]')")
+    p.add_argument("--scheduler", metavar="ADDRESS|local",
+                   help="with --backend dask: a running scheduler's address (e.g. "
+                        "tcp://10.0.0.5:8786) or local (a LocalCluster here; the default)")
+    p.add_argument("--zero-division", choices=("zero", "exclude"), default="zero",
+                   help="a metric with a zero denominator scores 0 (scikit-learn's "
+                        "zero_division=0; default) or is left out of the means (exclude); "
+                        "the report gives both")
     p.add_argument("--seed", type=int, default=0, metavar="S",
                    help="k-means and forest seed (default 0)")
     p.add_argument("--out", required=True, metavar="REPORT.json", help="report to write")
     p.add_argument("--markdown", metavar="FILE.md", help="also write the Tbl. 2 Markdown")
     p.add_argument("--csv", metavar="FILE.csv", help="also write the Tbl. 2 CSV")
+    p.add_argument("--surface", metavar="FILE.csv",
+                   help="paper/nested: also write the validation surface, one row per Λ "
+                        "configuration (mean validation F1 per target and the criterion)")
 
 
 def _run_study(args) -> int:

@@ -27,6 +27,7 @@ Policies (``docs/evaluation.md``):
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import itertools
 import json
@@ -72,6 +73,9 @@ __all__ = [
     "evaluate_lopo",
     "evaluate_paper_protocol",
     "search_bins",
+    "dask_backend",
+    "BACKENDS",
+    "ZERO_DIVISION",
     "run_study",
     "fit_mixed_model",
 ]
@@ -1176,7 +1180,7 @@ def _evaluate_with_bins(bundle, features, protocol, bins, selection, baseline, s
               "n_steps": features.n_steps, "baseline": baseline,
               "rf_params": dict(settings.rf_params) if settings.rf_params else None,
               "zero_division": settings.zero_division,
-              "n_jobs": n_jobs, "machine": machine_info()}
+              "n_jobs": n_jobs, "joblib_backend": _active_backend(), "machine": machine_info()}
     return EvaluationResult(
         protocol=protocol, bins=MappingProxyType(full_bins),
         scores=MappingProxyType(scores),
@@ -1186,6 +1190,84 @@ def _evaluate_with_bins(bundle, features, protocol, bins, selection, baseline, s
         fold_bins=MappingProxyType({p: MappingProxyType(dict(b))
                                     for p, b in fold_bins.items()}),
         fold_models=tuple(models))
+
+
+def _active_backend() -> str:
+    """Name of the joblib backend that ``n_jobs != 1`` runs on (e.g. ``dask``)."""
+    from joblib.parallel import get_active_backend
+
+    backend = type(get_active_backend()[0]).__name__
+    return {"LokyBackend": "loky", "DaskDistributedBackend": "dask"}.get(backend, backend)
+
+
+#: Where ``evaluate --backend`` runs the folds and training sets (:func:`dask_backend`).
+BACKENDS = ("loky", "dask")
+
+
+@contextlib.contextmanager
+def dask_backend(scheduler: str = "local", n_workers: int = 2):
+    """Run causalnav's parallel work (LOPO folds, Λ-search training sets) on Dask.
+
+    Inside the ``with`` block joblib's ``dask`` backend is active, so every evaluation
+    function called with ``n_jobs != 1`` (``-1``: every worker thread of the cluster) sends
+    its tasks to the cluster's workers; results are the same as ``n_jobs=1``.
+
+    Parameters
+    ----------
+    scheduler : str
+        ``"local"``: start a ``dask.distributed.LocalCluster`` of ``n_workers`` worker
+        processes (one thread each) on this machine, closed on exit. Otherwise the address
+        of a running scheduler, e.g. ``"tcp://10.0.0.5:8786"`` (``dask scheduler`` on one
+        machine, ``dask worker tcp://10.0.0.5:8786`` on each worker machine; the workers
+        need causalnav and its requirements installed).
+    n_workers : int
+        Workers of the local cluster (ignored for an address).
+
+    Yields
+    ------
+    dask.distributed.Client
+
+    Raises
+    ------
+    ConfigError
+        Dask is not installed (``pip install .[dask]``), the address is malformed, or no
+        scheduler answers there.
+    """
+    try:
+        import joblib
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise ConfigError("the dask backend needs dask and distributed, which are optional: "
+                          "pip install '.[dask]' (or pip install dask==2026.8.0 "
+                          "distributed==2026.8.0)") from None
+    if not isinstance(scheduler, str) or not scheduler:
+        raise ConfigError(f"scheduler={scheduler!r}: expected 'local' or an address such as "
+                          "tcp://host:8786")
+    if isinstance(n_workers, bool) or not isinstance(n_workers, (int, np.integer)) \
+            or n_workers < 1:
+        raise ConfigError(f"n_workers={n_workers!r}: expected a positive integer")
+    cluster = None
+    if scheduler == "local":
+        cluster = LocalCluster(n_workers=int(n_workers), threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        client = Client(cluster)
+    else:
+        if "://" not in scheduler and ":" not in scheduler:
+            raise ConfigError(f"scheduler {scheduler!r} is not an address; expected 'local' "
+                              "or e.g. tcp://host:8786")
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError, ValueError) as err:
+            raise ConfigError(f"no Dask scheduler answered at {scheduler!r} ({err}); start "
+                              "one ('dask scheduler', then 'dask worker ADDRESS' per machine) "
+                              "or use --scheduler local") from None
+    try:
+        with joblib.parallel_backend("dask"):
+            yield client
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
 
 
 def machine_info() -> dict:

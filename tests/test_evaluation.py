@@ -409,6 +409,8 @@ def test_cli_evaluate(sim_dir, tmp_path, capsys):
     (["--jobs", "0"], "jobs"),
     (["--protocol", "paper", "--bins", "robot_pos_change=6"], "--bins"),
     (["--bins", "robot_pos_change=1"], "at least 2"),
+    (["--scheduler", "local"], "--backend dask"),
+    (["--surface", "s.csv"], "--protocol paper or nested"),
 ])
 def test_cli_evaluate_bad_input_exit_2(sim_dir, tmp_path, capsys, argv, message):
     from causalnav.cli import main
@@ -440,3 +442,50 @@ def test_cli_study_refuses_a_bundle_without_hidden_rater(sim_bundle, tmp_path, c
     err = capsys.readouterr().err
     assert code == 2 and "simulat" in err and "Traceback" not in err
     assert not (tmp_path / "s.json").exists()
+
+
+def _comparable(report: dict) -> dict:
+    """A report without what legitimately differs between runs (timing, workers, machine)."""
+    report = json.loads(json.dumps(report))
+    report.pop("timing")
+    for key in ("n_jobs", "joblib_backend", "machine"):
+        report["config"].pop(key)
+    if "selection" in report:
+        report["selection"].pop("seconds")
+    return report
+
+
+@pytest.mark.slow
+def test_cli_evaluate_on_a_dask_cluster_equals_jobs_1(sim_dir, tmp_path):
+    """A real dask.distributed LocalCluster (2 worker processes): the nested protocol's
+    search and LOPO run there, and the report equals the serial one exactly."""
+    distributed = pytest.importorskip("dask.distributed")
+    from causalnav.cli import main
+
+    common = ["evaluate", str(sim_dir), "--protocol", "nested", "--grid", "quick",
+              "--baseline", "rf"]
+    assert main([*common, "--jobs", "1", "--out", str(tmp_path / "serial.json")]) == 0
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        before = cluster.scheduler.transition_counter
+        code = main([*common, "--backend", "dask", "--scheduler", cluster.scheduler_address,
+                     "--out", str(tmp_path / "dask.json")])
+        ran = cluster.scheduler.transition_counter - before
+    assert code == 0
+    assert ran > 0  # tasks went through the cluster's scheduler
+    serial = json.loads((tmp_path / "serial.json").read_text())
+    on_dask = json.loads((tmp_path / "dask.json").read_text())
+    assert on_dask["config"]["joblib_backend"] == "dask"
+    assert serial["config"]["joblib_backend"] == "loky"
+    assert _comparable(on_dask) == _comparable(serial)
+
+
+@pytest.mark.slow
+def test_cli_evaluate_dask_unreachable_scheduler_exit_2(sim_dir, tmp_path, capsys):
+    pytest.importorskip("dask.distributed")
+    from causalnav.cli import main
+
+    code = main(["evaluate", str(sim_dir), "--baseline", "none", "--backend", "dask",
+                 "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "r.json")])
+    err = capsys.readouterr().err
+    assert code == 2 and "no Dask scheduler answered" in err and "Traceback" not in err
