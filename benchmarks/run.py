@@ -19,13 +19,18 @@ Prints ONE JSON object (``--json``; otherwise also a readable summary on stderr)
   synthesis and re-encoding of every behaviour (:func:`causalnav.behavior.behaviour_space`);
   ``bfs_realisable_vs_paper_ratio`` against ``bfs_ms_median`` in the same run.
 * ``lopo_seconds``: LOPO over every participant, CBN + RF baseline, ``--jobs`` workers.
-* ``paper_protocol_seconds``: the paper's Λ protocol on the full 3,025-configuration grid
-  (every (test, validation) split, then LOPO) -- or, with ``--quick``,
-  ``paper_protocol_seconds_projected``: a measured subset of training sets scaled to all of
-  them, plus the measured LOPO.
-* ``paper_protocol_speedup_vs_naive_pgmpy``: the same (split, configuration) work done the
-  naive way -- Discretizer + pgmpy fit + VariableElimination per split and configuration --
-  measured on a few and extrapolated, against the vectorised search.
+* ``paper_protocol_seconds``: the paper's Λ protocol (every (test, validation) split, then
+  LOPO) on the 3,025-configuration grid with ``human_pos_change`` fixed at 4 (grid
+  ``paper-human4``), and ``paper_protocol_full_grid_seconds`` on the full 21,175-configuration
+  grid (``paper``, Λ of every variable). Measured; with ``--quick`` projected from
+  ``--pairs`` training sets (default 8) plus the measured LOPO (``*_measured`` says which).
+* ``*_search_speedup_vs_refit_kmeans``: the search against its plain path (one
+  ``KMeans.fit`` per cluster count and training set, as before the shortcuts), the same 4
+  training sets, serial, in this process; ``*_search_equals_refit_kmeans`` checks the
+  tables are identical.
+* ``*_speedup_vs_naive_pgmpy`` / ``*_speedup_vs_naive_fast_cbn``: the same (split,
+  configuration) work done the naive way -- Discretizer + pgmpy (or numpy) CBN fit and
+  prediction per split and configuration -- measured on a few and extrapolated.
 * ``machine``: CPU, cores, load average before and after (the machine may be shared).
 """
 
@@ -204,59 +209,83 @@ def main(argv=None) -> int:
                lopo_f1_competence={m: lopo.summary("competence", m)["f1"].mean
                                    for m in lopo.methods})
 
-    # 5. the paper's Λ protocol: vectorised search, full or projected from a subset
+    # 5. the paper's Λ protocol on the 3,025-configuration grid (human_pos_change fixed at 4,
+    #    the grid before it was searched) and on the full 21,175-configuration grid; measured,
+    #    or with --quick projected from a subset of training sets (plus the measured LOPO)
     import itertools
 
-    grid = ev.GRIDS["paper"]
     pids = sorted(set(features.participant_ids[ev._rated(features)]))
     all_pairs = list(itertools.combinations(pids, 2))
-    n_pairs = args.pairs or (6 if args.quick else None)
-    if n_pairs:
-        rng = np.random.default_rng(0)
-        subset = [all_pairs[i] for i in sorted(rng.choice(len(all_pairs), n_pairs,
-                                                          replace=False))]
-        ev.search_bins(features, grid, pairs=subset[:1], n_jobs=1, progress=False)  # warm-up
-        sel = ev.search_bins(features, grid, pairs=subset, n_jobs=args.jobs, progress=False)
-        per_pair = sel.seconds / len(subset)
-        search_s = per_pair * len(all_pairs)
-        out.update(paper_protocol_pairs_measured=len(subset),
-                   paper_protocol_search_seconds_projected=search_s,
-                   paper_protocol_seconds_projected=search_s + out["lopo_seconds"])
-    else:
-        res = ev.evaluate_paper_protocol(bundle, grid=grid, n_jobs=args.jobs, progress=None)
-        search_s = res.timing["search"]
-        per_pair = search_s / len(all_pairs)
-        out.update(paper_protocol_seconds=res.timing["total"],
-                   paper_protocol_search_seconds=search_s,
-                   paper_protocol_selected_bins=dict(res.bins),
-                   paper_protocol_f1={t: {m: res.summary(t, m)["f1"].mean for m in res.methods}
-                                      for t in targets})
-    n_splits, n_configs = 2 * len(all_pairs), grid.size
-    out.update(paper_protocol_splits=n_splits, paper_protocol_configurations=n_configs,
-               paper_protocol_seconds_per_training_set=per_pair)
-
-    # 6. the naive way on a few (split, configuration) units, extrapolated
+    n_pairs = args.pairs or (8 if args.quick else None)
+    rng = np.random.default_rng(0)
+    subset = [all_pairs[i] for i in sorted(rng.choice(len(all_pairs), n_pairs or 4,
+                                                      replace=False))]
+    sdata, spids = ev._search_data(features)
+    index = {p: i for i, p in enumerate(spids)}
+    seeds = ev._series_seeds(0)
     rng = np.random.default_rng(1)
-    units = [(all_pairs[i], int(rng.integers(n_configs)))
-             for i in rng.choice(len(all_pairs), 2 if args.quick else 4, replace=False)]
-    naive_pgmpy, naive_fast = [], []
-    for (t, v), c in units:
-        bins = grid.bins_of(c)
-        t0 = time.perf_counter()
-        ev._split_val_f1_reference(features, t, v, bins, n_init=1, pgmpy=True)
-        naive_pgmpy.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        ev._split_val_f1_reference(features, t, v, bins, n_init=1)
-        naive_fast.append(time.perf_counter() - t0)
+    naive_pairs = [all_pairs[i] for i in rng.choice(len(all_pairs), 2 if args.quick else 4,
+                                                    replace=False)]
     cores = max(1, min(args.jobs if args.jobs > 0 else os.cpu_count(), os.cpu_count() or 1))
-    # naive work parallelises over the same cores as the vectorised search
-    naive_s = statistics.mean(naive_pgmpy) * n_splits * n_configs / cores
-    naive_fast_s = statistics.mean(naive_fast) * n_splits * n_configs / cores
-    out.update(naive_unit_pgmpy_ms=1e3 * statistics.mean(naive_pgmpy),
-               naive_unit_fast_cbn_ms=1e3 * statistics.mean(naive_fast),
-               paper_protocol_naive_pgmpy_seconds_projected=naive_s,
-               paper_protocol_speedup_vs_naive_pgmpy=naive_s / search_s,
-               paper_protocol_speedup_vs_naive_fast_cbn=naive_fast_s / search_s)
+    for key, grid_name in (("paper_protocol", "paper-human4"),
+                           ("paper_protocol_full_grid", "paper")):
+        grid = ev.GRIDS[grid_name]
+        ev.search_bins(features, grid, pairs=subset[:1], n_jobs=1, progress=False)  # warm-up
+        if n_pairs:
+            sel = ev.search_bins(features, grid, pairs=subset, n_jobs=args.jobs,
+                                 progress=False)
+            per_pair = sel.seconds / len(subset)
+            search_s = per_pair * len(all_pairs)
+            out[f"{key}_seconds"] = search_s + out["lopo_seconds"]
+            out[f"{key}_measured"] = (f"projected: {len(subset)} of {len(all_pairs)} training "
+                                      f"sets measured with --jobs {args.jobs}, scaled to all, "
+                                      "plus the measured LOPO")
+        else:
+            res = ev.evaluate_paper_protocol(bundle, grid=grid, n_jobs=args.jobs,
+                                             progress=None)
+            search_s = res.timing["search"]
+            per_pair = search_s / len(all_pairs)
+            out[f"{key}_seconds"] = res.timing["total"]
+            out[f"{key}_measured"] = f"measured: every training set, --jobs {args.jobs}"
+            out[f"{key}_selected_bins"] = dict(res.bins)
+            out[f"{key}_f1"] = {t: {m: res.summary(t, m)["f1"].mean for m in res.methods}
+                                for t in targets}
+        n_splits, n_configs = 2 * len(all_pairs), grid.size
+        out.update({f"{key}_search_seconds": search_s, f"{key}_splits": n_splits,
+                    f"{key}_configurations": n_configs,
+                    f"{key}_seconds_per_training_set": per_pair})
+
+        # the same training sets, serial, the search against its plain refit path (one
+        # KMeans.fit per cluster count, as before the shortcuts): same process, same load
+        few = [tuple(sorted((index[a], index[b]))) for a, b in subset[:4]]
+        t0 = time.perf_counter()
+        fast = ev._pair_batch(sdata, few, grid, "mle", 10.0, 1, seeds)
+        t_fast = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        plain = ev._pair_batch(sdata, few, grid, "mle", 10.0, 1, seeds, refit=True)
+        t_plain = time.perf_counter() - t0
+        same = all(np.array_equal(f, p, equal_nan=True) for (_, f), (_, p) in zip(fast, plain))
+        out.update({f"{key}_search_speedup_vs_refit_kmeans": t_plain / t_fast,
+                    f"{key}_search_equals_refit_kmeans": bool(same)})
+
+        # the naive way: a Discretizer + CBN refit per (split, configuration), on a few units,
+        # extrapolated (it parallelises over the same cores as the search)
+        naive_pgmpy, naive_fast = [], []
+        for t, v in naive_pairs:
+            bins = grid.bins_of(int(rng.integers(n_configs)))
+            t0 = time.perf_counter()
+            ev._split_val_f1_reference(features, t, v, bins, n_init=1, pgmpy=True)
+            naive_pgmpy.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            ev._split_val_f1_reference(features, t, v, bins, n_init=1)
+            naive_fast.append(time.perf_counter() - t0)
+        naive_s = statistics.mean(naive_pgmpy) * n_splits * n_configs / cores
+        naive_fast_s = statistics.mean(naive_fast) * n_splits * n_configs / cores
+        out.update({f"{key}_naive_unit_pgmpy_ms": 1e3 * statistics.mean(naive_pgmpy),
+                    f"{key}_naive_unit_fast_cbn_ms": 1e3 * statistics.mean(naive_fast),
+                    f"{key}_naive_pgmpy_seconds_projected": naive_s,
+                    f"{key}_speedup_vs_naive_pgmpy": naive_s / search_s,
+                    f"{key}_speedup_vs_naive_fast_cbn": naive_fast_s / search_s})
 
     out["total_seconds"] = time.perf_counter() - t_all
     out["load_average_after"] = list(os.getloadavg())

@@ -1350,14 +1350,17 @@ def _f1_rows(pred: np.ndarray, pos: np.ndarray, neg: np.ndarray) -> np.ndarray:
 
 
 def _search_codes(data: _SearchData, train: np.ndarray, var: str, ks: Sequence[int],
-                  seeds: Mapping[str, int], n_init: int) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+                  seeds: Mapping[str, int], n_init: int,
+                  refit: bool = False) -> dict[int, tuple[np.ndarray, np.ndarray]]:
     """Codes of series variable ``var`` for every Λ in ``ks`` when k-means is fitted on the
     ``train`` rows: ``{k: (codes of train rows, codes of the other rows)}``.
 
     The centroids equal ``Discretizer.fit``'s k-means bit for bit (``_KMeansData``) and the
     codes equal ``Discretizer.transform``'s (``_nearest_checked``); tests check both.
+    ``refit=True`` does it the plain way instead -- one ``KMeans.fit`` per Λ and
+    ``_nearest`` (the Discretizer's own functions), the baseline benchmarks compare with.
     """
-    from .discretize import _KMeansData, _nearest_checked
+    from .discretize import _KMeansData, _kmeans_ordered, _nearest, _nearest_checked
 
     X = data.series[var]
     Xtr = X[train]
@@ -1368,9 +1371,14 @@ def _search_codes(data: _SearchData, train: np.ndarray, var: str, ks: Sequence[i
         if max(ks) > distinct:
             raise ConfigError(f"Λ={max(ks)} clusters for {var!r} but a training split has "
                               f"only {distinct} distinct series; shrink the grid")
+    out = {}
+    if refit:
+        for k in ks:
+            codes = _nearest(X, _kmeans_ordered(Xtr, k, seeds[var], n_init))
+            out[int(k)] = (codes[train], codes[~train])
+        return out
     centroids = _KMeansData(Xtr).centroids_many(ks, seeds[var], n_init)
     x_norms = (X ** 2).sum(axis=1)
-    out = {}
     for k in ks:
         codes = _nearest_checked(X, centroids[k], x_norms)
         out[int(k)] = (codes[train], codes[~train])
@@ -1378,7 +1386,8 @@ def _search_codes(data: _SearchData, train: np.ndarray, var: str, ks: Sequence[i
 
 
 def _pair_scores(data: _SearchData, pair: tuple[int, int], grid: BinGrid, estimator: str,
-                 ess: float, n_init: int, seeds: Mapping[str, int]) -> np.ndarray:
+                 ess: float, n_init: int, seeds: Mapping[str, int],
+                 refit: bool = False) -> np.ndarray:
     """Validation F1 of every configuration for the training set "all but ``pair``".
 
     Returns
@@ -1410,9 +1419,10 @@ def _pair_scores(data: _SearchData, pair: tuple[int, int], grid: BinGrid, estima
             out[k] = (_bin(x[train], e), _bin(x[val], e), len(e) - 1)
         return out
 
-    rot = _search_codes(data, train, "robot_rotation_change", grid.rotation, seeds, n_init)
-    pos = _search_codes(data, train, "robot_pos_change", grid.position, seeds, n_init)
-    hum = _search_codes(data, train, "human_pos_change", grid.human, seeds, n_init)
+    rot = _search_codes(data, train, "robot_rotation_change", grid.rotation, seeds, n_init,
+                        refit)
+    pos = _search_codes(data, train, "robot_pos_change", grid.position, seeds, n_init, refit)
+    hum = _search_codes(data, train, "human_pos_change", grid.human, seeds, n_init, refit)
     ini = scalar_codes("initial_robot_rotation", grid.initial)
     tot = scalar_codes("total_robot_rotation", grid.total)
 
@@ -1499,12 +1509,12 @@ def _pair_scores(data: _SearchData, pair: tuple[int, int], grid: BinGrid, estima
     return out.reshape(2, 2, -1)
 
 
-def _pair_batch(data, pairs, grid, estimator, ess, n_init, seeds) -> list:
+def _pair_batch(data, pairs, grid, estimator, ess, n_init, seeds, refit=False) -> list:
     from .discretize import _single_thread
 
     # One thread, as Discretizer.fit runs k-means; entered once per batch (cheap).
     with _single_thread():
-        return [(pair, _pair_scores(data, pair, grid, estimator, ess, n_init, seeds))
+        return [(pair, _pair_scores(data, pair, grid, estimator, ess, n_init, seeds, refit))
                 for pair in pairs]
 
 

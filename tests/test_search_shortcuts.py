@@ -114,3 +114,15 @@ def test_search_f1_equals_refit_on_sampled_splits(default_features, search_data)
                                                   grid.bins_of(c), n_init=1)
                 np.testing.assert_allclose(f1[:, col, c], want, rtol=0, atol=1e-12)
                 np.testing.assert_array_equal(f1[:, col, c], want)
+
+
+@pytest.mark.slow
+def test_search_equals_its_plain_refit_path(search_data):
+    """The whole table of one training set, every configuration of the full grid: the
+    shortcuts against one KMeans.fit per Λ and _nearest (refit=True), exactly."""
+    data, _ = search_data
+    seeds = ev._series_seeds(0)
+    grid = ev.GRIDS["paper"]
+    [(_, fast)] = ev._pair_batch(data, [(3, 44)], grid, "mle", 10.0, 1, seeds)
+    [(_, plain)] = ev._pair_batch(data, [(3, 44)], grid, "mle", 10.0, 1, seeds, refit=True)
+    np.testing.assert_array_equal(fast, plain)
