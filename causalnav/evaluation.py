@@ -1494,14 +1494,20 @@ def _pair_scores(data: _SearchData, pair: tuple[int, int], grid: BinGrid, estima
         # num >= 0.5 * den (the same for positive floats: rounding the quotient cannot cross
         # 0.5, and halving is exact).
         o00, o01, o10, o11 = C0 * N0, C0 * N1, C1 * N0, C1 * N1                      # (R, J, n_val)
-        w00, w01, w10, w11 = o00 * g[0][0], o01 * g[0][1], o10 * g[1][0], o11 * g[1][1]
-        half = 0.5 * (((w00 + w01) + w10) + w11)                                     # (H, R, J, n_val)
-        preds = [(w10 + w11) >= half, (w01 + w11) >= half]
-        impossible = half <= 0
-        if impossible.any():
-            half_own = 0.5 * (((o00 + o01) + o10) + o11)
-            preds = [np.where(impossible, own >= half_own, pr)
-                     for pr, own in zip(preds, ((o10 + o11), (o01 + o11)))]
+        preds = np.empty((2, n_h, n_r, n_j, n_val), dtype=bool)
+        half_own = None
+        for jh in range(n_h):  # one Λ_H at a time: (R, J, n_val) arrays stay in cache
+            w00, w01 = o00 * g[0][0][jh], o01 * g[0][1][jh]
+            w10, w11 = o10 * g[1][0][jh], o11 * g[1][1][jh]
+            half = 0.5 * (((w00 + w01) + w10) + w11)
+            np.greater_equal(w10 + w11, half, out=preds[0, jh])
+            np.greater_equal(w01 + w11, half, out=preds[1, jh])
+            if half.min() <= 0:  # evidence impossible under MLE: P(y | parents) there
+                if half_own is None:
+                    half_own = 0.5 * (((o00 + o01) + o10) + o11)
+                impossible = half <= 0
+                for ti, own in enumerate(((o10 + o11), (o01 + o11))):
+                    preds[ti, jh][impossible] = (own >= half_own)[impossible]
         for ti, pred in enumerate(preds):
             f1 = _f1_rows(pred.reshape(-1, n_val), *pos_neg[ti])                      # (H*R*J, 2)
             out[ti, :, :, :, jp, :] = f1.reshape(n_h, n_r, n_j, 2).transpose(3, 2, 1, 0)

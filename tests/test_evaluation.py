@@ -205,6 +205,8 @@ def test_search_equals_plain_refit(sim_features, selection, estimator):
         sim_features, "quick", estimator="bdeu", n_init=1, progress=False,
         pairs=[(pids[t], pids[v]) for t, v, _ in splits])
     assert selection.n_splits == len(pids) * (len(pids) - 1)
+    # every configuration of two splits (MLE: some hit evidence the model finds impossible)
+    splits = splits + [(t, v, c) for t, v, _ in splits[:2] for c in range(sel.grid.size)]
     for t, v, c in splits:
         want = ev._split_val_f1_reference(sim_features, pids[t], pids[v], sel.grid.bins_of(c),
                                           estimator=estimator, n_init=1)
