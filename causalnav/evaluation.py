@@ -1669,7 +1669,8 @@ def evaluate_paper_protocol(data, *, grid: BinGrid | str = "paper", nested: bool
                             n_init: int = 10, random_state: int = 0, n_steps: int = 8,
                             rf_params: Mapping[str, Any] | None = None, n_jobs: int = 1,
                             progress: bool | None = None, keep_models: bool = False,
-                            zero_division: str = "zero") -> EvaluationResult:
+                            zero_division: str = "zero",
+                            selection: "BinSelection | None" = None) -> EvaluationResult:
     """The paper's protocol: select Λ on (test, validation) splits, then LOPO with it.
 
     ``nested=False`` (protocol ``"paper"``): Λ with the best mean validation F1 over all
@@ -1681,16 +1682,30 @@ def evaluate_paper_protocol(data, *, grid: BinGrid | str = "paper", nested: bool
 
     Parameters are those of :func:`search_bins` and :func:`evaluate_lopo`;
     ``search_n_init`` is the k-means restarts during the search, ``n_init`` in the final
-    LOPO (where it matches ``train``).
+    LOPO (where it matches ``train``). ``selection``: a :func:`search_bins` result on the
+    same data to select from instead of searching again (so one search serves both
+    protocols); its grid, criterion and zero-division policy are used, ``grid``,
+    ``select_on`` and ``search_n_init`` are then ignored.
     """
     t_start = time.perf_counter()
     bundle, features = _features_of(data, n_steps)
     _check_baseline(baseline, bundle)
     timing = {"features": time.perf_counter() - t_start}
-    selection = search_bins(features, grid, select_on=select_on, estimator=estimator,
-                            equivalent_sample_size=equivalent_sample_size, structure=structure,
-                            n_init=search_n_init, random_state=random_state, n_jobs=n_jobs,
-                            progress=progress, zero_division=zero_division)
+    if selection is None:
+        selection = search_bins(features, grid, select_on=select_on, estimator=estimator,
+                                equivalent_sample_size=equivalent_sample_size,
+                                structure=structure, n_init=search_n_init,
+                                random_state=random_state, n_jobs=n_jobs, progress=progress,
+                                zero_division=zero_division)
+    elif not isinstance(selection, BinSelection):
+        raise ConfigError(f"selection must be a search_bins result, got "
+                          f"{type(selection).__name__}")
+    else:
+        pids = tuple(str(p) for p in np.unique(features.participant_ids[_rated(features)]))
+        if tuple(selection.participants) != pids:
+            raise ConfigError("selection was searched on other participants than this data's; "
+                              "run search_bins on the same bundle")
+        select_on, zero_division = selection.select_on, selection.zero_division
     timing["search"] = selection.seconds
     best = selection.grid.bins_of(selection.best())
     fold_bins = None
@@ -1708,7 +1723,7 @@ def evaluate_paper_protocol(data, *, grid: BinGrid | str = "paper", nested: bool
                                  zero_division=zero_division)
     config = dict(result.config)
     config.update({"grid": selection.grid.to_dict(), "select_on": select_on,
-                   "search_n_init": search_n_init})
+                   "search_n_init": search_n_init, "search_seconds": selection.seconds})
     return replace(result, config=MappingProxyType(config))
 
 

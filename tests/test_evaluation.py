@@ -303,6 +303,13 @@ def test_paper_and_nested_protocols(sim_bundle, selection):
         assert dict(bins) == selection.grid.bins_of(selection.best_for_test(pid))
     rows = nested.scores[("competence", "cbn")].per_participant
     assert all(dict(r.bins) == dict(nested.fold_bins[r.participant_id]) for r in rows)
+    # one search serves both protocols: the same result as searching again
+    reused = ev.evaluate_paper_protocol(sim_bundle, nested=True, baseline=None, n_init=1,
+                                        selection=selection, progress=False)
+    assert {p: dict(b) for p, b in reused.fold_bins.items()} == \
+        {p: dict(b) for p, b in nested.fold_bins.items()}
+    np.testing.assert_array_equal(reused.scores[("competence", "cbn")].proba,
+                                  nested.scores[("competence", "cbn")].proba)
 
 
 # --- the report ----------------------------------------------------------------------------
