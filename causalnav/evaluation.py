@@ -1,4 +1,4 @@
-"""Evaluation of the CBN (paper Tbl. 2 and user study, ``SPEC.md`` §8).
+"""Evaluation of the CBN (paper Tbl. 2 and user study; ``docs/evaluation.md``).
 
 * :func:`evaluate_lopo` -- leave-one-participant-out cross-validation (scikit-learn's
   ``LeaveOneGroupOut`` on ``participant_id``). Each fold fits the :class:`Discretizer` and
@@ -18,11 +18,11 @@ Policies (``docs/evaluation.md``):
 * metrics per held-out participant; summaries are the mean and the **population** standard
   deviation (``ddof=0``, NumPy's default) over participants -- macro averages, as the paper;
   pooled figures use every held-out prediction at once;
-* **zero division -> undefined (NaN), excluded**: a participant whose precision, recall or
-  F1 has a zero denominator (e.g. no high ratings and no high predictions) gets NaN for
-  that metric, which is left out of the mean and std (and of the Λ selection); the report
-  says how many participants each summary is over. This equals scikit-learn's
-  ``zero_division=np.nan``.
+* **zero division -> 0 by default** (scikit-learn's ``zero_division=0``; the arithmetic is
+  scikit-learn's): a participant whose precision, recall or F1 has a zero denominator (e.g.
+  no high ratings and no high predictions) scores 0 for that metric and stays in the mean,
+  std and the Λ selection. ``zero_division="exclude"`` (scikit-learn's ``np.nan``) leaves it
+  out instead; every report also gives the summaries under the other policy.
 """
 
 from __future__ import annotations
@@ -588,7 +588,7 @@ class FoldModel:
 
 @dataclass(frozen=True, eq=False)
 class EvaluationResult:
-    """Everything one evaluation run measured (``EvaluationResult.to_dict`` is SPEC §11's
+    """Everything one evaluation run measured (``EvaluationResult.to_dict`` is the
     ``evaluate`` REPORT.json).
 
     Attributes
@@ -703,7 +703,7 @@ class EvaluationResult:
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
-        """SPEC §11's REPORT.json: ``protocol``, ``bins``, per target and method the four
+        """The ``evaluate`` REPORT.json: ``protocol``, ``bins``, per target and method the four
         metrics as ``{mean, std}`` plus ``per_participant`` rows (and extras)."""
         from . import __version__
 
@@ -961,7 +961,7 @@ def _check_participants(features, minimum: int) -> np.ndarray:
 def _progress(total: int, desc: str, progress: bool | None):
     from tqdm.auto import tqdm
 
-    # disable=None: on only when stderr is a terminal (SPEC §11); True/False force it.
+    # disable=None: on only when stderr is a terminal; True/False force it.
     return tqdm(total=total, desc=desc, file=sys.stderr, leave=False, dynamic_ncols=True,
                 disable=None if progress is None else not progress)
 
