@@ -1723,7 +1723,7 @@ def evaluate_paper_protocol(data, *, grid: BinGrid | str = "paper", nested: bool
                                  zero_division=zero_division)
     config = dict(result.config)
     config.update({"grid": selection.grid.to_dict(), "select_on": select_on,
-                   "search_n_init": search_n_init, "search_seconds": selection.seconds})
+                   "search_n_init": search_n_init})
     return replace(result, config=MappingProxyType(config))
 
 
