@@ -1581,8 +1581,8 @@ def search_bins(data, grid: BinGrid | str = "paper", *, select_on: str = "mean",
         k-means restarts during the search (default 1: the cost is dominated by k-means).
     random_state : int
     n_jobs : int
-        Training sets in parallel (joblib; any joblib backend -- e.g.
-        ``with joblib.parallel_backend("dask"):`` -- distributes them).
+        Training sets in parallel (joblib; any joblib backend -- e.g. inside
+        :func:`dask_backend` -- distributes them). Results do not depend on it.
     pairs : sequence of (participant, participant), optional
         Only these unordered pairs (each gives two ordered splits); default every pair.
         Benchmarks time a subset and extrapolate.
@@ -1593,6 +1593,11 @@ def search_bins(data, grid: BinGrid | str = "paper", *, select_on: str = "mean",
     keep_splits : bool or None
         Keep every split's F1 in ``BinSelection.val_f1``; None = when it takes at most
         64 MB.
+
+    Returns
+    -------
+    BinSelection
+        Per test participant and configuration, the sum and count of the validation F1.
     """
     from joblib import delayed
 
