@@ -465,11 +465,20 @@ def _comparable(report: dict) -> dict:
 
 
 @pytest.mark.slow
-def test_cli_evaluate_on_a_dask_cluster_equals_jobs_1(sim_dir, tmp_path):
+def test_cli_evaluate_on_a_dask_cluster_equals_jobs_1(sim_dir, tmp_path, monkeypatch):
     """A real dask.distributed LocalCluster (2 worker processes): the nested protocol's
     search and LOPO run there, and the report equals the serial one exactly."""
+    import sys
+    import types
+
     distributed = pytest.importorskip("dask.distributed")
     from causalnav.cli import main
+
+    # Worker processes are spawned, and spawn re-runs the parent's __main__ script; in a
+    # pytest session that can be a temporary script another test left there (Streamlit's
+    # AppTest), so give the workers a plain __main__ (the CLI's is causalnav.__main__,
+    # which spawn skips).
+    monkeypatch.setitem(sys.modules, "__main__", types.ModuleType("__main__"))
 
     common = ["evaluate", str(sim_dir), "--protocol", "nested", "--grid", "quick",
               "--baseline", "rf"]
