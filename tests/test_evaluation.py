@@ -114,7 +114,8 @@ def test_rf_needs_the_bundle(sim_features):
 
 # --- metrics ------------------------------------------------------------------------------
 
-def test_binary_scores_match_sklearn_zero_division_nan():
+@pytest.mark.parametrize("policy, sk_zero_division", [("zero", 0.0), ("exclude", np.nan)])
+def test_binary_scores_match_sklearn_zero_division(policy, sk_zero_division):
     from sklearn.metrics import accuracy_score, f1_score, precision_score, recall_score
 
     rng = np.random.default_rng(3)
@@ -123,18 +124,70 @@ def test_binary_scores_match_sklearn_zero_division_nan():
              (np.zeros(5, int), np.array([0, 1, 0, 0, 0])),  # recall undefined
              (np.array([1, 1, 0]), np.zeros(3, int))]     # precision undefined
     for y, p in cases:
-        s = ev.binary_scores(y, p)
+        s = ev.binary_scores(y, p, zero_division=policy)
         for name, fn in (("f1", f1_score), ("precision", precision_score),
                          ("recall", recall_score)):
-            want = fn(y, p, zero_division=np.nan)
+            want = fn(y, p, zero_division=sk_zero_division)
             assert (math.isnan(s[name]) and math.isnan(want)) or s[name] == pytest.approx(want)
         assert s["accuracy"] == pytest.approx(accuracy_score(y, p))
 
 
-def test_summary_excludes_undefined():
-    s = ev.MetricSummary.of([0.5, float("nan"), 1.0])
+def test_summary_under_both_policies():
+    s = ev.MetricSummary.of([0.5, float("nan"), 1.0], "exclude")
     assert (s.mean, s.n, s.n_undefined) == (0.75, 2, 1)
     assert s.std == pytest.approx(0.25)
+    z = ev.MetricSummary.of([0.5, float("nan"), 1.0], "zero")
+    assert (z.mean, z.n, z.n_undefined) == (0.5, 3, 1)
+    assert z.std == pytest.approx(np.std([0.5, 0.0, 1.0]))
+
+
+def test_binary_scores_rejects_an_unknown_policy():
+    with pytest.raises(ConfigError, match="zero_division"):
+        ev.binary_scores([0, 1], [0, 1], zero_division="drop")
+
+
+@pytest.fixture(scope="module")
+def one_class(sim_bundle):
+    """The bundle with one participant whose every competence rating is low."""
+    ep = sim_bundle.episodes.copy()
+    pid = sorted(set(ep["participant_id"]))[2]
+    ep.loc[ep["participant_id"] == pid, "competence"] = 1.0
+    return replace(sim_bundle, episodes=ep), pid
+
+
+def test_one_class_participant_under_both_policies(one_class):
+    """scikit-learn's zero_division=0 by default: the one-class participant scores 0 where
+    a denominator is zero and stays in the mean; 'exclude' leaves it out; the report and
+    the Markdown give both."""
+    from sklearn.metrics import f1_score, precision_score, recall_score
+
+    bundle, pid = one_class
+    res = {zd: ev.evaluate_lopo(bundle, baseline=None, n_init=1, zero_division=zd,
+                                progress=False) for zd in ev.ZERO_DIVISION}
+    s_zero, s_excl = (res[zd].scores[("competence", "cbn")] for zd in ev.ZERO_DIVISION)
+    row = {r.participant_id: r for r in s_zero.per_participant}[pid]
+    assert row.n_high == 0 and "recall" in row.undefined
+    rows_e = {r.participant_id: r for r in s_excl.per_participant}
+    assert row.recall == 0.0 and math.isnan(rows_e[pid].recall)
+    # the row's counts (no high rating: tp = fn = 0) scored by scikit-learn directly
+    for name, fn in (("f1", f1_score), ("precision", precision_score), ("recall", recall_score)):
+        yt = np.zeros(row.n, int)
+        yp = np.r_[np.ones(row.fp, int), np.zeros(row.tn, int)]
+        assert getattr(row, name) == pytest.approx(fn(yt, yp, zero_division=0))
+    P = len(s_zero.per_participant)
+    assert s_zero.summary["recall"].n == P and s_zero.summary["recall"].n_undefined == 1
+    assert s_excl.summary["recall"].n == P - 1
+    others = [r.recall for r in s_zero.per_participant if r.participant_id != pid]
+    assert s_excl.summary["recall"].mean == pytest.approx(np.mean(others))
+    assert s_zero.summary["recall"].mean == pytest.approx(np.mean(others + [0.0]))
+    # the same folds: both policies predict identically, and each reports the other's view
+    np.testing.assert_array_equal(s_zero.proba, s_excl.proba)
+    assert s_zero.summary_under("exclude")["recall"] == s_excl.summary["recall"]
+    d = res["zero"].to_dict()
+    assert d["policy"]["zero_division"] == "zero"
+    alt = d["competence"]["cbn"]["other_zero_division"]
+    assert alt["zero_division"] == "exclude" and alt["recall"]["n_participants"] == P - 1
+    assert "other zero-division policy (exclude)" in res["zero"].to_markdown()
 
 
 # --- the Λ search --------------------------------------------------------------------------
@@ -152,11 +205,13 @@ def test_search_equals_plain_refit(sim_features, selection, estimator):
         sim_features, "quick", estimator="bdeu", n_init=1, progress=False,
         pairs=[(pids[t], pids[v]) for t, v, _ in splits])
     assert selection.n_splits == len(pids) * (len(pids) - 1)
+    # every configuration of two splits (MLE: some hit evidence the model finds impossible)
+    splits = splits + [(t, v, c) for t, v, _ in splits[:2] for c in range(sel.grid.size)]
     for t, v, c in splits:
         want = ev._split_val_f1_reference(sim_features, pids[t], pids[v], sel.grid.bins_of(c),
                                           estimator=estimator, n_init=1)
         got = sel.val_f1[:, t, v, c]
-        np.testing.assert_array_equal(got, np.asarray(want, dtype=np.float32))
+        np.testing.assert_array_equal(got, np.asarray(want))
 
 
 def test_search_equals_pgmpy_refit(sim_features):
@@ -167,7 +222,7 @@ def test_search_equals_pgmpy_refit(sim_features):
                          pairs=[(pids[4], pids[1])])
     want = ev._split_val_f1_reference(sim_features, pids[4], pids[1], sel.grid.bins_of(10),
                                       estimator="bdeu", n_init=1, pgmpy=True)
-    np.testing.assert_array_equal(sel.val_f1[:, 4, 1, 10], np.asarray(want, np.float32))
+    np.testing.assert_array_equal(sel.val_f1[:, 4, 1, 10], np.asarray(want))
 
 
 def test_search_pairs_subset_and_parallel(sim_features, selection):
@@ -190,9 +245,43 @@ def test_nested_selection_ignores_the_test_participant(sim_bundle, selection):
     assert not np.array_equal(other.val_f1[:, 0], selection.val_f1[:, 0], equal_nan=True)
 
 
+def test_selection_aggregates_and_zero_division(selection):
+    """The per-test sums are those of the kept splits; 'zero' counts an undefined F1 as 0
+    over every computed split, 'exclude' averages the defined ones only."""
+    v = selection.val_f1
+    np.testing.assert_allclose(selection.f1_sum, np.nansum(v, axis=2), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(selection.n_defined, (~np.isnan(v)).sum(axis=2))
+    P = len(selection.participants)
+    assert (selection.n_computed == P - 1).all()
+    flat = v.reshape(2, -1, selection.grid.size)
+    with np.errstate(invalid="ignore"):
+        zero = np.nansum(flat, axis=1) / (P * (P - 1))
+        excl = np.nanmean(flat, axis=1)
+    np.testing.assert_allclose(selection._per_target(None, "zero"), zero, atol=1e-12)
+    np.testing.assert_allclose(selection._per_target(None, "exclude"), excl, atol=1e-12)
+    assert selection.best() == int(np.argmax((zero[0] + zero[1]) / 2))
+    t = 2
+    with np.errstate(invalid="ignore"):
+        want_t = np.nanmean(v[:, t], axis=1)
+    np.testing.assert_allclose(selection._per_target(t, "exclude"), want_t, atol=1e-12)
+    prof = selection.profiles()
+    assert set(prof) == {"initial_robot_rotation", "total_robot_rotation",
+                         "robot_rotation_change", "robot_pos_change", "human_pos_change"}
+    best = selection.grid.bins_of(selection.best())
+    crit = selection.mean_val_f1()
+    for var, rows in prof.items():
+        at = [r for r in rows if r["bins"] == best[var]][0]
+        assert at["at_best"] == pytest.approx(crit[selection.best()])
+        assert all(r["best_over_others"] <= crit.max() + 1e-12 for r in rows)
+
+
 def test_grid_configs_and_validation():
     g = ev.GRIDS["paper"]
-    assert g.size == 3025
+    assert g.size == 3025 * 7 and g.human == tuple(range(2, 9))
+    assert ev.GRIDS["paper-human4"].size == 3025
+    assert g.bins_of(g.size - 1) == {"initial_robot_rotation": 6, "total_robot_rotation": 6,
+                                     "robot_rotation_change": 12, "robot_pos_change": 12,
+                                     "human_pos_change": 8}
     assert g.bins_of(g.index_of({"initial_robot_rotation": 4, "total_robot_rotation": 4,
                                  "robot_rotation_change": 11, "robot_pos_change": 10,
                                  "human_pos_change": 4}))["robot_rotation_change"] == 11
@@ -214,6 +303,13 @@ def test_paper_and_nested_protocols(sim_bundle, selection):
         assert dict(bins) == selection.grid.bins_of(selection.best_for_test(pid))
     rows = nested.scores[("competence", "cbn")].per_participant
     assert all(dict(r.bins) == dict(nested.fold_bins[r.participant_id]) for r in rows)
+    # one search serves both protocols: the same result as searching again
+    reused = ev.evaluate_paper_protocol(sim_bundle, nested=True, baseline=None, n_init=1,
+                                        selection=selection, progress=False)
+    assert {p: dict(b) for p, b in reused.fold_bins.items()} == \
+        {p: dict(b) for p, b in nested.fold_bins.items()}
+    np.testing.assert_array_equal(reused.scores[("competence", "cbn")].proba,
+                                  nested.scores[("competence", "cbn")].proba)
 
 
 # --- the report ----------------------------------------------------------------------------
@@ -322,6 +418,8 @@ def test_cli_evaluate(sim_dir, tmp_path, capsys):
     (["--jobs", "0"], "jobs"),
     (["--protocol", "paper", "--bins", "robot_pos_change=6"], "--bins"),
     (["--bins", "robot_pos_change=1"], "at least 2"),
+    (["--scheduler", "local"], "--backend dask"),
+    (["--surface", "s.csv"], "--protocol paper or nested"),
 ])
 def test_cli_evaluate_bad_input_exit_2(sim_dir, tmp_path, capsys, argv, message):
     from causalnav.cli import main
@@ -353,3 +451,59 @@ def test_cli_study_refuses_a_bundle_without_hidden_rater(sim_bundle, tmp_path, c
     err = capsys.readouterr().err
     assert code == 2 and "simulat" in err and "Traceback" not in err
     assert not (tmp_path / "s.json").exists()
+
+
+def _comparable(report: dict) -> dict:
+    """A report without what legitimately differs between runs (timing, workers, machine)."""
+    report = json.loads(json.dumps(report))
+    report.pop("timing")
+    for key in ("n_jobs", "joblib_backend", "machine"):
+        report["config"].pop(key)
+    if "selection" in report:
+        report["selection"].pop("seconds")
+    return report
+
+
+@pytest.mark.slow
+def test_cli_evaluate_on_a_dask_cluster_equals_jobs_1(sim_dir, tmp_path, monkeypatch):
+    """A real dask.distributed LocalCluster (2 worker processes): the nested protocol's
+    search and LOPO run there, and the report equals the serial one exactly."""
+    import sys
+    import types
+
+    distributed = pytest.importorskip("dask.distributed")
+    from causalnav.cli import main
+
+    # Worker processes are spawned, and spawn re-runs the parent's __main__ script; in a
+    # pytest session that can be a temporary script another test left there (Streamlit's
+    # AppTest), so give the workers a plain __main__ (the CLI's is causalnav.__main__,
+    # which spawn skips).
+    monkeypatch.setitem(sys.modules, "__main__", types.ModuleType("__main__"))
+
+    common = ["evaluate", str(sim_dir), "--protocol", "nested", "--grid", "quick",
+              "--baseline", "rf"]
+    assert main([*common, "--jobs", "1", "--out", str(tmp_path / "serial.json")]) == 0
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        before = cluster.scheduler.transition_counter
+        code = main([*common, "--backend", "dask", "--scheduler", cluster.scheduler_address,
+                     "--out", str(tmp_path / "dask.json")])
+        ran = cluster.scheduler.transition_counter - before
+    assert code == 0
+    assert ran > 0  # tasks went through the cluster's scheduler
+    serial = json.loads((tmp_path / "serial.json").read_text())
+    on_dask = json.loads((tmp_path / "dask.json").read_text())
+    assert on_dask["config"]["joblib_backend"] == "dask"
+    assert serial["config"]["joblib_backend"] == "loky"
+    assert _comparable(on_dask) == _comparable(serial)
+
+
+@pytest.mark.slow
+def test_cli_evaluate_dask_unreachable_scheduler_exit_2(sim_dir, tmp_path, capsys):
+    pytest.importorskip("dask.distributed")
+    from causalnav.cli import main
+
+    code = main(["evaluate", str(sim_dir), "--baseline", "none", "--backend", "dask",
+                 "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "r.json")])
+    err = capsys.readouterr().err
+    assert code == 2 and "no Dask scheduler answered" in err and "Traceback" not in err
