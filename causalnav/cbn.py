@@ -1,4 +1,4 @@
-"""The Causal Bayesian Network of the paper (``SPEC.md`` §6) and its saved form.
+"""The Causal Bayesian Network of the paper (paper §III; docs/method.md "CBN") and its saved form.
 
 Four pieces live here:
 
@@ -366,7 +366,7 @@ def _estimate(counts: np.ndarray, estimator: str, ess: float) -> np.ndarray:
 
 
 class CBN(ParamsMixin):
-    """A discrete CBN fitted on integer interval codes (paper §III, SPEC §6).
+    """A discrete CBN fitted on integer interval codes (paper §III; docs/method.md "CBN").
 
     Parameters
     ----------
@@ -1065,7 +1065,7 @@ class CausalModel(ParamsMixin):
         return self.cbn_.predict_proba(self.encode(data), target)
 
     def predict(self, data) -> pd.DataFrame:
-        """The predictions table (``SPEC.md`` §11 ``predict`` CSV columns).
+        """The predictions table (the ``predict`` CSV columns, README "Command line").
 
         Returns
         -------

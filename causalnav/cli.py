@@ -1,4 +1,4 @@
-"""``python -m causalnav``: the command-line interface (``SPEC.md`` §11).
+"""``python -m causalnav``: the command-line interface (README "Command line").
 
 Each verb is a pair of functions: ``_add_<verb>(subparsers)`` declares its arguments and
 ``_run_<verb>(args) -> int`` does the work by calling the library. Exit status: 0 success,
@@ -30,7 +30,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 # --- verbs -----------------------------------------------------------------------------
-# Each verb registers itself in _VERBS below; keep the order of SPEC.md §11.
+# Each verb registers itself in _VERBS below; keep the order of README "Command line".
 
 _VERBS: list[tuple[str, str, Callable, Callable]] = []
 
@@ -216,7 +216,7 @@ def _add_train(p):
                    help="rated samples held out, stratified by participant (default 120)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
     p.add_argument("--structure", metavar="FILE",
-                   help="edge-list text file ('a, b -> c' lines); default: SPEC section 6 DAG")
+                   help="edge-list text file ('a, b -> c' lines); default: the paper's DAG (docs/method.md)")
 
 
 def _run_predict(args) -> int:

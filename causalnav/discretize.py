@@ -1,4 +1,4 @@
-"""Generalized discretization of the Tbl. 1 variables (paper Alg. 1, ``SPEC.md`` §5).
+"""Generalized discretization of the Tbl. 1 variables (paper Alg. 1; docs/method.md "Discretization").
 
 Per variable, Λ intervals fitted on training data only:
 

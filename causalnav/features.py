@@ -1,4 +1,4 @@
-"""The CBN variables of paper Tbl. 1, computed from trajectories (``SPEC.md`` §4).
+"""The CBN variables of paper Tbl. 1, computed from trajectories (docs/method.md "Variables").
 
 Each rated window is resampled onto a uniform grid ``t_k = k * window_s / K``, ``k = 0..K``
 (default ``K = 8``, i.e. 1 Hz over 8 s) by linear interpolation of the raw poses (headings

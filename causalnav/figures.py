@@ -130,7 +130,7 @@ def apply_style(fig: go.Figure, *, title: str | None = None) -> go.Figure:
 # DAG
 # =============================================================================================
 
-#: Node kind of each paper variable (SPEC §4), which sets its colour: robot behaviour
+#: Node kind of each paper variable (paper Tbl. 1), which sets its colour: robot behaviour
 #: (what the robot can change), the rated outcomes, the follower's response.
 NODE_KINDS: dict[str, str] = {
     "initial_robot_rotation": "robot",

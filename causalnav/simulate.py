@@ -1,4 +1,4 @@
-"""The Robot-Following simulator and its hidden rater (``SPEC.md`` §3).
+"""The Robot-Following simulator and its hidden rater (docs/simulator.md).
 
 The real SEAN TOGETHER data cannot be redistributed, so causalnav ships **simulated**
 episodes that look like it: a procedurally generated warehouse (shelf blocks about
@@ -16,7 +16,7 @@ Entry points
     A whole dataset bundle (the default one is ``assets/robot_following_sim``).
 :class:`HiddenRater`
     Rates *any* trajectory in the bundle frame format, so counterfactual behaviour can be
-    rated by simulated people (the simulated user study, ``SPEC.md`` §8).
+    rated by simulated people (the simulated user study, docs/evaluation.md).
 :func:`simulate_follower`
     Re-simulates the follower behind a changed robot path.
 
@@ -1115,7 +1115,7 @@ def _default_surprise() -> CueWeights:
 
 @dataclass(frozen=True)
 class HiddenRater:
-    """The simulated people who rate the robot (SPEC §3): documented, seeded, hidden.
+    """The simulated people who rate the robot (docs/simulator.md): documented, seeded, hidden.
 
     For a window with cues ``c`` (:class:`PerceptionCues`) and a participant with random
     effects ``(b, s)``::
@@ -1447,7 +1447,7 @@ def simulate_bundle(n_participants: int = 60, samples_per_participant: int = 50,
     Returns
     -------
     Bundle
-        ``episodes`` with the SPEC §2 columns (41 frames per sample at 5 Hz, world frame,
+        ``episodes`` with the bundle columns (docs/bundle-format.md) (41 frames per sample at 5 Hz, world frame,
         metres, radians), ``maps`` keyed by ``scene_id``, and
         ``meta.provenance["simulator"]`` holding seed, sizes, config, rater parameters and
         library version (everything needed to regenerate the bundle and to rebuild the

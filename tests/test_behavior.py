@@ -1,4 +1,4 @@
-"""Tests for causalnav.behavior: counterfactual trajectories from a search solution (SPEC §7).
+"""Tests for causalnav.behavior: counterfactual trajectories from a search solution (docs/method.md "Behaviour synthesis").
 
 Geometry is checked on hand-made samples (a robot standing still at a chosen distance and
 misalignment) with the centroids of a model trained on a small simulated bundle; the round

@@ -1,4 +1,4 @@
-"""Tests for causalnav.counterfactual (paper Alg. 2, SPEC section 7).
+"""Tests for causalnav.counterfactual (paper Alg. 2).
 
 The hand-checked tests use a 2 x 3 x 3 grid over (initial_robot_rotation,
 robot_rotation_change, robot_pos_change); states are written (i, r, p). From (i, r, p) the

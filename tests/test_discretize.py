@@ -1,4 +1,4 @@
-"""Tests for causalnav.discretize (paper Alg. 1, SPEC §5)."""
+"""Tests for causalnav.discretize (paper Alg. 1)."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """Tests for causalnav.explain (explain_sample, words and units) and the CLI verbs
-``explain`` and ``render`` (SPEC §11)."""
+``explain`` and ``render`` (README "Command line")."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Tests for causalnav.features (paper Tbl. 1 variables, SPEC §4)."""
+"""Tests for causalnav.features (paper Tbl. 1 variables)."""
 
 from __future__ import annotations
 

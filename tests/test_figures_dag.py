@@ -14,7 +14,7 @@ from PIL import Image
 from causalnav import export, figures
 from causalnav.exceptions import ConfigError
 
-# SPEC.md section 6, written out so this file does not depend on cbn.py
+# The paper's DAG (docs/method.md "CBN"), written out so this file does not depend on cbn.py
 SPEC_EDGES = [
     ("initial_robot_rotation", "robot_rotation_change"),
     ("initial_robot_rotation", "total_robot_rotation"),
