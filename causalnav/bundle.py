@@ -20,6 +20,7 @@ import os
 import posixpath
 import re
 import shutil
+import struct
 import tempfile
 import zipfile
 import zlib
@@ -33,6 +34,7 @@ import numpy as np
 import pandas as pd
 
 from .exceptions import BundleError, ConfigError, Problem
+from .limits import limit, limit_message, limit_problem, load_yaml, over
 from .maps import OccupancyMap, map_files, read_map_from_bytes, yaml_error_text
 
 __all__ = [
@@ -327,16 +329,38 @@ def _natural_key(k: str):
 # Reading the files of a bundle (folder or zip), never extracting anything to disk
 # =========================================================================================
 
+class _TooBig(OSError):
+    """A file is refused for a resource limit before it is read (``problem`` says which)."""
+
+    def __init__(self, problem: Problem):
+        super().__init__(problem.message)
+        self.problem = problem
+
+
 class _Files:
-    """Read-only view of a bundle's files by POSIX path relative to the bundle root."""
+    """Read-only view of a bundle's files by POSIX path relative to the bundle root.
+
+    Every read is checked against the size limits first (``CAUSALNAV_MAX_FILE_BYTES`` per
+    file, ``CAUSALNAV_MAX_BUNDLE_BYTES`` for all files read from the bundle together)."""
+
+    read_total = 0
 
     def read(self, rel: str) -> bytes | None:  # pragma: no cover - interface
-        """Bytes of a file, ``None`` when it is not there; ``OSError`` when unreadable."""
+        """Bytes of a file, ``None`` when it is not there; ``OSError`` when unreadable
+        (:class:`_TooBig` when a limit refuses it)."""
         raise NotImplementedError
 
     def listdir(self, rel: str) -> tuple[list[str], list[str]]:  # pragma: no cover
         """(sub-folder names, file names) directly inside ``rel`` ("" = the root)."""
         raise NotImplementedError
+
+    def _admit(self, rel: str, size: int) -> None:
+        if over("file_bytes", size):
+            raise _TooBig(limit_problem("file_bytes", size, "the file", file=rel))
+        if over("bundle_bytes", self.read_total + size):
+            raise _TooBig(limit_problem("bundle_bytes", self.read_total + size,
+                                        "the files read from the bundle so far", file=rel))
+        self.read_total += size
 
 
 class _FolderFiles(_Files):
@@ -345,7 +369,10 @@ class _FolderFiles(_Files):
 
     def read(self, rel: str) -> bytes | None:
         path = self.root / rel
-        return path.read_bytes() if path.is_file() else None
+        if not path.is_file():
+            return None
+        self._admit(rel, path.stat().st_size)
+        return path.read_bytes()
 
     def listdir(self, rel: str) -> tuple[list[str], list[str]]:
         path = self.root / rel if rel else self.root
@@ -366,6 +393,10 @@ class _ZipFiles(_Files):
         info = self.members.get(rel)
         if info is None:
             return None
+        # Sizes from the zip directory, checked before inflating anything; zipfile stops at
+        # the declared size (and fails the CRC) when the data holds more than declared.
+        _check_ratio(info.file_size, info.compress_size, rel, "zip member")
+        self._admit(rel, info.file_size)
         try:
             return self.zf.read(info)
         except (RuntimeError, zipfile.BadZipFile, NotImplementedError, zlib.error,
@@ -383,13 +414,51 @@ class _ZipFiles(_Files):
         return sorted(dirs), sorted(files)
 
 
+_RATIO_FLOOR = 2**20  # small files may compress arbitrarily well (e.g. a constant column)
+
+
+def _check_ratio(size: int, compressed: int, rel: str, kind: str) -> None:
+    ratio = size / max(compressed, 1)
+    if size > _RATIO_FLOOR and over("zip_ratio", int(ratio)):
+        raise _TooBig(limit_problem(
+            "zip_ratio", f"{ratio:,.0f}", f"the compression ratio of this {kind} "
+            f"({size:,} bytes from {compressed:,})", file=rel))
+
+
 def _unsafe_member(name: str) -> bool:
     n = name.replace("\\", "/")
     return (n.startswith("/") or re.match(r"^[A-Za-z]:", n) is not None
             or ".." in n.split("/"))
 
 
+def _zip_directory_problem(data: bytes) -> Problem | None:
+    """Refuse a zip whose directory claims more members than allowed, before zipfile
+    builds one object per directory entry."""
+    max_members = limit("zip_members")
+    try:
+        # zipfile's own end-of-directory reader (private, unchanged since Python 2)
+        end = zipfile._EndRecData(io.BytesIO(data))
+    except (OSError, struct.error, ValueError, AttributeError):
+        return None  # zipfile reports the damage itself
+    if not end:
+        return None
+    entries, cd_size = end[zipfile._ECD_ENTRIES_TOTAL], end[zipfile._ECD_SIZE]
+    # a directory entry takes 46 bytes plus its name: a directory far larger than the
+    # allowed number of ordinary entries hides more entries than it declares
+    if entries > max_members or cd_size > max_members * 1024:
+        got = max(entries, cd_size // 1024)
+        return limit_problem("zip_members", f"at least {got:,}",
+                             "the number of members of the zip")
+    return None
+
+
 def _open_zip(data: bytes, label: str) -> _ZipFiles:
+    if over("bundle_bytes", len(data)):
+        raise BundleError([limit_problem("bundle_bytes", len(data), "the .zip file")],
+                          source=label)
+    problem = _zip_directory_problem(data)
+    if problem is not None:
+        raise BundleError([problem], source=label)
     try:
         zf = zipfile.ZipFile(io.BytesIO(data))
         infos = zf.infolist()
@@ -397,6 +466,9 @@ def _open_zip(data: bytes, label: str) -> _ZipFiles:
         raise BundleError([Problem(f"not a readable .zip file ({exc}); expected a bundle "
                                    f"folder or a .zip of one.")],
                           source=label) from None
+    if over("zip_members", len(infos)):
+        raise BundleError([limit_problem("zip_members", len(infos),
+                                         "the number of members of the zip")], source=label)
     problems = []
     members: dict[str, zipfile.ZipInfo] = {}
     for info in infos:
@@ -457,6 +529,10 @@ def _open_source(source: Source, name: str | None) -> tuple[_Files, str]:
     if path.is_dir():
         return _FolderFiles(path), label
     if zipfile.is_zipfile(path):
+        size = path.stat().st_size
+        if over("bundle_bytes", size):
+            raise BundleError([limit_problem("bundle_bytes", size, "the .zip file")],
+                              source=label)
         return _open_zip(path.read_bytes(), label), label
     hint = ""
     if path.name == META_FILE or path.name in TABLE_FILES:
@@ -469,6 +545,9 @@ def _open_source(source: Source, name: str | None) -> tuple[_Files, str]:
 def _read_file(files: _Files, rel: str, problems: list[Problem]) -> bytes | None:
     try:
         return files.read(rel)
+    except _TooBig as exc:
+        problems.append(exc.problem)
+        return None
     except OSError as exc:
         problems.append(Problem(f"cannot read the file: {exc}", file=rel))
         return None
@@ -605,7 +684,10 @@ def _read_meta(files: _Files, problems: list[Problem]) -> BundleMeta:
                                     "at least 'name: <dataset name>'.", file=META_FILE))
         return BundleMeta(name="unnamed")
     try:
-        doc = yaml.safe_load(data.decode("utf-8-sig"))
+        doc = load_yaml(data.decode("utf-8-sig"), META_FILE)
+    except BundleError as err:  # a resource limit
+        problems.extend(err.problems)
+        return BundleMeta(name="unnamed")
     except UnicodeDecodeError:
         problems.append(Problem("not UTF-8 text; dataset.yaml must be a YAML text file.",
                                 file=META_FILE))
@@ -631,6 +713,11 @@ def _read_maps(files: _Files, problems: list[Problem]
     maps: dict[str, OccupancyMap] = {}
     broken: set[str] = set()
     scenes, loose = files.listdir("maps")
+    if over("maps", len(scenes)):
+        problems.append(limit_problem("maps", len(scenes), "the number of scene folders",
+                                      file="maps"))
+        return maps, set(scenes)
+    pixels = 0
     for f in loose:
         if f.endswith((".yaml", ".yml")):
             problems.append(Problem(f"map files belong in maps/<scene_id>/map.yaml (one folder "
@@ -661,6 +748,14 @@ def _read_maps(files: _Files, problems: list[Problem]
         except BundleError as err:
             problems.extend(err.problems)
             broken.add(scene)
+            continue
+        pixels += int(np.prod(maps[scene].image.shape[:2]))
+        if over("total_map_pixels", pixels):
+            problems.append(limit_problem("total_map_pixels", pixels,
+                                          "the pixels of the maps read so far",
+                                          file=yaml_rel))
+            broken.update(s for s in scenes if s not in maps)
+            break
     return maps, broken
 
 
@@ -713,6 +808,84 @@ def _read_csv(data: bytes, fname: str, problems: list[Problem]) -> pd.DataFrame 
     return df
 
 
+def _gunzip_bounded(data: bytes, fname: str) -> bytes:
+    """``gzip.decompress`` that stops once the output passes the file-size limit (or the
+    ratio limit), so a gzip bomb never expands in memory."""
+    cap = limit("file_bytes")
+    out: list[bytes] = []
+    total = 0
+    rest = data
+    while rest:
+        d = zlib.decompressobj(16 + zlib.MAX_WBITS)
+        chunk = d.decompress(rest, cap + 1 - total)
+        total += len(chunk)
+        out.append(chunk)
+        if total > cap or d.unconsumed_tail:
+            raise _TooBig(limit_problem("file_bytes", f"more than {cap:,}",
+                                        "the table once decompressed", file=fname))
+        if not d.eof:
+            raise EOFError("compressed file ended before the end-of-stream marker was "
+                           "reached")
+        rest = d.unused_data
+        if not rest.strip(b"\x00"):  # padding after the last member, as gzip allows
+            break
+    _check_ratio(total, len(data), fname, "gzip file")
+    return b"".join(out)
+
+
+def _csv_shape_problem(data: bytes, fname: str) -> Problem | None:
+    """Rows, columns and cells of a CSV from its line and header-field counts (upper
+    bounds: quoted newlines and commas count too), before pandas parses anything."""
+    lines = data.count(b"\n") + (0 if data.endswith(b"\n") else 1)
+    rows = max(lines - 1, 0)
+    end = data.find(b"\n")
+    cols = (data if end < 0 else data[:end]).count(b",") + 1
+    if over("rows", rows):
+        return limit_problem("rows", rows, "the number of data lines", file=fname)
+    if over("columns", cols):
+        return limit_problem("columns", cols, "the number of header fields", file=fname)
+    if over("cells", rows * cols):
+        return limit_problem("cells", rows * cols, f"the table ({rows:,} lines x {cols:,} "
+                             f"fields)", file=fname)
+    return None
+
+
+def _read_parquet(data: bytes, fname: str, problems: list[Problem]) -> pd.DataFrame | None:
+    """Read a Parquet table after checking its footer: metadata size, row groups, rows,
+    columns, cells and the uncompressed size its row groups declare."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    hint = "write it with pandas: df.to_parquet(path, index=False)."
+    if len(data) >= 12 and data[-4:] == b"PAR1":
+        footer = int.from_bytes(data[-8:-4], "little")
+        if over("parquet_metadata_bytes", footer):
+            problems.append(limit_problem("parquet_metadata_bytes", footer,
+                                          "the Parquet footer", file=fname))
+            return None
+    try:
+        pf = pq.ParquetFile(io.BytesIO(data))
+        md = pf.metadata
+        shape = [("parquet_row_groups", md.num_row_groups, "the number of row groups"),
+                 ("rows", md.num_rows, "the number of rows"),
+                 ("columns", md.num_columns, "the number of columns"),
+                 ("cells", md.num_rows * md.num_columns, "rows x columns")]
+        for key, got, subject in shape:
+            if over(key, got):
+                problems.append(limit_problem(key, got, subject, file=fname))
+                return None
+        declared = sum(md.row_group(i).total_byte_size for i in range(md.num_row_groups))
+        if over("file_bytes", declared):
+            problems.append(limit_problem("file_bytes", declared,
+                                          "the uncompressed size of the table", file=fname))
+            return None
+        return pf.read().to_pandas()
+    except (pa.ArrowException, OSError, ValueError, TypeError, IndexError) as exc:
+        problems.append(Problem(f"is not a readable Parquet file ({exc}); {hint}",
+                                file=fname))
+        return None
+
+
 def _read_table(files: _Files, problems: list[Problem]) -> tuple[pd.DataFrame | None, str]:
     _, top_files = files.listdir("")
     present = [f for f in TABLE_FILES if f in top_files]
@@ -734,19 +907,16 @@ def _read_table(files: _Files, problems: list[Problem]) -> tuple[pd.DataFrame | 
         problems.append(Problem("is empty (0 bytes); expected one row per frame.", file=fname))
         return None, fname
     if fname.endswith(".parquet"):
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-
-        try:
-            df = pq.read_table(io.BytesIO(data)).to_pandas()
-        except (pa.ArrowException, OSError, ValueError, TypeError) as exc:
-            problems.append(Problem(f"is not a readable Parquet file ({exc}); write it with "
-                                    f"pandas: df.to_parquet(path, index=False).", file=fname))
+        df = _read_parquet(data, fname, problems)
+        if df is None:
             return None, fname
     else:
         if fname.endswith(".gz"):
             try:
-                data = gzip.decompress(data)
+                data = _gunzip_bounded(data, fname)
+            except _TooBig as exc:
+                problems.append(exc.problem)
+                return None, fname
             except (OSError, EOFError, zlib.error) as exc:
                 problems.append(Problem(f"is not a valid gzip file ({exc}).", file=fname))
                 return None, fname
@@ -754,6 +924,10 @@ def _read_table(files: _Files, problems: list[Problem]) -> tuple[pd.DataFrame | 
                 problems.append(Problem("is empty once decompressed; expected a CSV with a "
                                         "header and one row per frame.", file=fname))
                 return None, fname
+        problem = _csv_shape_problem(data, fname)
+        if problem is not None:
+            problems.append(problem)
+            return None, fname
         df = _read_csv(data, fname, problems)
         if df is None:
             return None, fname
@@ -867,6 +1041,17 @@ def _validate_episodes(df: pd.DataFrame, meta: BundleMeta, maps: Mapping[str, Oc
     if n == 0:
         problems.append(Problem("has no rows; expected one row per frame.", file=file))
         return None
+    for key, got, subject in (("rows", n, "the number of rows"),
+                              ("columns", len(columns), "the number of columns"),
+                              ("cells", n * len(columns), "rows x columns")):
+        if over(key, got):
+            problems.append(limit_problem(key, got, subject, file=file))
+            return None
+    n_agents = len({m.group(1) for c in columns if (m := _AGENT_RE.match(c))})
+    if over("agents", n_agents):
+        problems.append(limit_problem("agents", n_agents, "the number of pedestrian tracks",
+                                      file=file))
+        return None
 
     known = set(REQUIRED_COLUMNS + RATING_COLUMNS + EXTRA_RATING_COLUMNS + ("scene_id",))
     unknown = [x for x in columns if x not in known and not _AGENT_RE.match(x)]
@@ -907,6 +1092,16 @@ def _validate_episodes(df: pd.DataFrame, meta: BundleMeta, maps: Mapping[str, Oc
     codes = None
     if sids is not None:
         codes, _ = pd.factorize(pd.Series(sids, dtype=object))
+        if over("samples", int(codes.max()) + 1 if len(codes) else 0):
+            problems.append(limit_problem("samples", int(codes.max()) + 1,
+                                          "the number of samples", file=file))
+            return None
+    if "participant_id" in ids:
+        n_part = len(pd.unique(ids["participant_id"]))
+        if over("participants", n_part):
+            problems.append(limit_problem("participants", n_part,
+                                          "the number of participants", file=file))
+            return None
 
     # required numbers --------------------------------------------------------------------
     floats: dict[str, np.ndarray] = {}

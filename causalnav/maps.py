@@ -25,6 +25,7 @@ from typing import Callable, Mapping, Union
 import numpy as np
 
 from .exceptions import BundleError, ConfigError, Problem
+from .limits import limit_problem, load_yaml, over
 
 __all__ = [
     "OccupancyMap",
@@ -333,6 +334,12 @@ def _decode_image(data: bytes, label: str) -> tuple[np.ndarray | None, Problem |
 
     try:
         with Image.open(io.BytesIO(data)) as im:
+            # the header gives the size: refuse before decoding (a tiny PNG can hold
+            # gigapixels of one colour)
+            if over("map_pixels", im.width * im.height):
+                return None, limit_problem("map_pixels", im.width * im.height,
+                                           f"the map image ({im.width} x {im.height})",
+                                           file=label)
             im.load()
             mode = im.mode
             if mode == "P":
@@ -388,7 +395,7 @@ def read_map_from_bytes(yaml_bytes: bytes, image_bytes_lookup: ImageLookup,
     problems: list[Problem] = []
     try:
         text = yaml_bytes.decode("utf-8-sig") if isinstance(yaml_bytes, bytes) else yaml_bytes
-        doc = yaml.safe_load(text)
+        doc = load_yaml(text, name)
     except (UnicodeDecodeError, yaml.YAMLError) as exc:
         msg = yaml_error_text(exc) if isinstance(exc, yaml.YAMLError) else str(exc)
         raise BundleError([Problem(f"not valid YAML: {msg}", file=name)],
@@ -490,6 +497,10 @@ def read_map(yaml_path: str | Path) -> OccupancyMap:
     """
     yaml_path = Path(yaml_path)
     try:
+        if over("yaml_bytes", yaml_path.stat().st_size):
+            raise BundleError([limit_problem("yaml_bytes", yaml_path.stat().st_size,
+                                             "the map yaml", file=str(yaml_path))],
+                              source=str(yaml_path))
         yaml_bytes = yaml_path.read_bytes()
     except OSError as exc:
         raise BundleError([Problem(f"cannot read the map yaml: {exc.strerror or exc}.",
@@ -498,7 +509,12 @@ def read_map(yaml_path: str | Path) -> OccupancyMap:
     def lookup(image_name: str) -> bytes | None:
         path = Path(image_name)
         path = path if path.is_absolute() else yaml_path.parent / path
-        return path.read_bytes() if path.is_file() else None
+        if not path.is_file():
+            return None
+        if over("file_bytes", path.stat().st_size):
+            raise OSError(limit_problem("file_bytes", path.stat().st_size,
+                                        "the map image file").message)
+        return path.read_bytes()
 
     return read_map_from_bytes(yaml_bytes, lookup, name=str(yaml_path))
 
