@@ -751,7 +751,7 @@ class CBN(ParamsMixin):
 
 def _write_text(path: str | os.PathLike, text: str) -> Path:
     """Write ``text`` atomically (one implementation for every file causalnav writes)."""
-    from .export import write_text_atomic
+    from ._io import write_text_atomic
 
     return write_text_atomic(path, text)
 
@@ -1104,11 +1104,23 @@ def load_model(path: str | os.PathLike | bytes, *, name: str | None = None) -> C
     """
     from . import __version__
 
+    from .limits import limit_message, over
+
     retrain = "retrain with 'python -m causalnav train BUNDLE --out MODEL.json'"
+    raw: bytes | None = None
     if isinstance(path, (bytes, bytearray)):  # an upload: the artifact's bytes
         raw, path = bytes(path), Path(name or "uploaded model")
+        size = len(raw)
     else:
         path = Path(path)
+        try:
+            size = path.stat().st_size if path.is_file() else 0
+        except OSError:
+            size = 0  # read_bytes below reports it
+    if over("model_bytes", size):
+        raise ModelError(f"{str(path)!r}: " + limit_message("model_bytes", size,
+                                                            "the model file"))
+    if raw is None:
         try:
             raw = path.read_bytes()
         except OSError as err:
@@ -1116,6 +1128,10 @@ def load_model(path: str | os.PathLike | bytes, *, name: str | None = None) -> C
                              f"expected the JSON file written by 'train --out'.") from None
     try:
         document = json.loads(raw.decode("utf-8"))
+    except RecursionError:  # brackets nested thousands deep
+        raise ModelError(f"{str(path)!r} is not a causalnav model: its JSON nests deeper "
+                         f"than Python can read; the file is corrupted or hostile; "
+                         f"{retrain}.") from None
     except (UnicodeDecodeError, json.JSONDecodeError) as err:
         raise ModelError(f"{str(path)!r} is not a causalnav model: not valid JSON ({err}); "
                          f"the file is corrupted or of another kind; {retrain}.") from None

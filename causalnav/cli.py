@@ -374,8 +374,9 @@ def _run_evaluate(args) -> int:
                       progress=sys.stderr.isatty(), **kwargs)
     result.to_json(args.out)
     if args.markdown:
-        with open(args.markdown, "w", encoding="utf-8") as f:
-            f.write(result.to_markdown() + "\n")
+        from ._io import write_text_atomic
+
+        write_text_atomic(args.markdown, result.to_markdown() + "\n")
     if args.csv:
         result.to_csv(args.csv)
     print(result.to_markdown())

@@ -43,6 +43,7 @@ from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
+from ._io import write_text_atomic
 from .exceptions import ConfigError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -544,7 +545,7 @@ class EvaluationResult:
         """The :meth:`table` as CSV (written to ``path`` when given); returns the text."""
         text = self.table().to_csv(index=False, float_format="%.4f")
         if path is not None:
-            Path(path).write_text(text, encoding="utf-8")
+            write_text_atomic(path, text)
         return text
 
     def to_markdown(self, digits: int = 3, pooled: bool = True) -> str:
@@ -598,7 +599,7 @@ class EvaluationResult:
     def to_json(self, path: str | os.PathLike | None = None, indent: int = 1) -> str:
         text = json.dumps(self.to_dict(), indent=indent, allow_nan=False)
         if path is not None:
-            Path(path).write_text(text + "\n", encoding="utf-8")
+            write_text_atomic(path, text + "\n")
         return text
 
 
@@ -1599,7 +1600,7 @@ class StudyResult:
     def to_json(self, path: str | os.PathLike | None = None, indent: int = 1) -> str:
         text = json.dumps(self.to_dict(), indent=indent, allow_nan=False)
         if path is not None:
-            Path(path).write_text(text + "\n", encoding="utf-8")
+            write_text_atomic(path, text + "\n")
         return text
 
     def to_markdown(self) -> str:

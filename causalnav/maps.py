@@ -24,6 +24,7 @@ from typing import Callable, Mapping, Union
 
 import numpy as np
 
+from ._io import write_bytes_atomic
 from .exceptions import BundleError, ConfigError, Problem
 from .limits import limit_problem, load_yaml, over
 
@@ -567,6 +568,9 @@ def write_map(occupancy_map: OccupancyMap, directory: str | Path, name: str = "m
         raise ConfigError(f"write_map needs a plain file name; got {name!r}.")
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    for fname, data in map_files(occupancy_map, name).items():
-        (directory / fname).write_bytes(data)
+    files = map_files(occupancy_map, name)
+    # each file atomically, the image before the yaml that names it: a kill in between
+    # leaves no yaml pointing at a missing image
+    for fname in sorted(files, key=lambda f: f.endswith(".yaml")):
+        write_bytes_atomic(directory / fname, files[fname])
     return directory / f"{name}.yaml"
