@@ -809,27 +809,35 @@ def _read_csv(data: bytes, fname: str, problems: list[Problem]) -> pd.DataFrame 
 
 
 def _gunzip_bounded(data: bytes, fname: str) -> bytes:
-    """``gzip.decompress`` that stops once the output passes the file-size limit (or the
-    ratio limit), so a gzip bomb never expands in memory."""
+    """``gzip.decompress`` in steps that stop as soon as the output passes the file-size
+    limit or its ratio to the input read so far passes the ratio limit, so a gzip bomb
+    never expands in memory."""
     cap = limit("file_bytes")
+    step = 16 * 2**20
     out: list[bytes] = []
-    total = 0
+    total = consumed = 0
     rest = data
     while rest:
         d = zlib.decompressobj(16 + zlib.MAX_WBITS)
-        chunk = d.decompress(rest, cap + 1 - total)
-        total += len(chunk)
-        out.append(chunk)
-        if total > cap or d.unconsumed_tail:
-            raise _TooBig(limit_problem("file_bytes", f"more than {cap:,}",
-                                        "the table once decompressed", file=fname))
+        pending = rest
+        while pending and not d.eof:
+            chunk = d.decompress(pending, step)
+            consumed += len(pending) - len(d.unconsumed_tail)
+            pending = d.unconsumed_tail
+            total += len(chunk)
+            out.append(chunk)
+            if total > cap:
+                raise _TooBig(limit_problem("file_bytes", f"more than {cap:,}",
+                                            "the table once decompressed", file=fname))
+            _check_ratio(total, consumed, fname, "gzip file")
+            if not chunk and not pending:
+                break
         if not d.eof:
             raise EOFError("compressed file ended before the end-of-stream marker was "
                            "reached")
         rest = d.unused_data
         if not rest.strip(b"\x00"):  # padding after the last member, as gzip allows
             break
-    _check_ratio(total, len(data), fname, "gzip file")
     return b"".join(out)
 
 
@@ -879,11 +887,38 @@ def _read_parquet(data: bytes, fname: str, problems: list[Problem]) -> pd.DataFr
             problems.append(limit_problem("file_bytes", declared,
                                           "the uncompressed size of the table", file=fname))
             return None
+        # Dictionary encoding lets a few bytes stand for a long text repeated on every row,
+        # beyond what the sizes above declare: count the text once decoded, still encoded.
+        text_cols = [f.name for f in pf.schema_arrow
+                     if pa.types.is_string(f.type) or pa.types.is_large_string(f.type)
+                     or pa.types.is_binary(f.type) or pa.types.is_large_binary(f.type)]
+        if text_cols:
+            expanded = _dictionary_text_bytes(data, text_cols)
+            if over("file_bytes", expanded):
+                problems.append(limit_problem("file_bytes", expanded,
+                                              "the text of the table once decoded",
+                                              file=fname))
+                return None
         return pf.read().to_pandas()
     except (pa.ArrowException, OSError, ValueError, TypeError, IndexError) as exc:
         problems.append(Problem(f"is not a readable Parquet file ({exc}); {hint}",
                                 file=fname))
         return None
+
+
+def _dictionary_text_bytes(data: bytes, columns: list[str]) -> int:
+    """Bytes the text ``columns`` of a Parquet file take once decoded, computed from the
+    dictionary-encoded columns (so nothing is expanded)."""
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    table = pq.ParquetFile(io.BytesIO(data), read_dictionary=columns).read(columns=columns)
+    total = 0
+    for name in columns:
+        for chunk in table.column(name).chunks:
+            lengths = pc.binary_length(chunk.dictionary)
+            total += int(pc.sum(pc.take(lengths, chunk.indices)).as_py() or 0)
+    return total
 
 
 def _read_table(files: _Files, problems: list[Problem]) -> tuple[pd.DataFrame | None, str]:

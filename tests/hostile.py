@@ -8,6 +8,7 @@ few megabytes while any reader that inflates it would allocate gigabytes.
 
 from __future__ import annotations
 
+import functools
 import io
 import struct
 import zipfile
@@ -56,6 +57,7 @@ def _zip_raw(members: list[tuple[str, bytes, int, int, int]]) -> bytes:
     return out.getvalue()
 
 
+@functools.lru_cache(maxsize=4)
 def zip_bomb(uncompressed: int = 3 * 2**30, table: str = "episodes.csv") -> bytes:
     """A bundle zip whose CSV table expands to ``uncompressed`` bytes (default 3 GiB) of
     valid-looking rows; a few MB on disk."""
@@ -67,6 +69,7 @@ def zip_bomb(uncompressed: int = 3 * 2**30, table: str = "episodes.csv") -> byte
                      (table, data, crc, size, 8)])
 
 
+@functools.lru_cache(maxsize=4)
 def gzip_bomb_bytes(uncompressed: int = 3 * 2**30) -> bytes:
     """A gzip file (for ``episodes.csv.gz``) expanding to ``uncompressed`` bytes of CSV."""
     chunk = CSV_ROW * (2**20 // len(CSV_ROW))
