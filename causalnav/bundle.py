@@ -400,8 +400,9 @@ class _ZipFiles(_Files):
         try:
             return self.zf.read(info)
         except (RuntimeError, zipfile.BadZipFile, NotImplementedError, zlib.error,
-                EOFError) as exc:
-            # encrypted, corrupted (CRC) or an unsupported compression method
+                EOFError, ValueError, struct.error) as exc:
+            # encrypted, corrupted (CRC, offsets: "negative seek value") or an unsupported
+            # compression method
             raise OSError(f"cannot read zip member '{info.filename}': {exc}") from None
 
     def listdir(self, rel: str) -> tuple[list[str], list[str]]:

@@ -1,0 +1,322 @@
+"""A hypothesis-driven fuzzer of the bundle boundary.
+
+It mutates a small valid bundle (a zip with dataset.yaml, episodes.csv and one map) — its
+bytes, table cells and header, YAML keys and values, zip members (dropped, renamed,
+added, moved), the map yaml and image, the table format — and asserts that every outcome
+is a clean load or a :class:`BundleError`, never another exception, within a per-example
+time bound (hypothesis' ``deadline``).
+
+The default suite runs a fixed (derandomized) set of ``FUZZ_EXAMPLES`` examples; set
+``CAUSALNAV_FUZZ_EXAMPLES=N`` for a longer, randomized run (``docs/bundle-format.md``,
+"Fuzzing", records one). An input that fails is written to
+``$TMPDIR/causalnav-fuzz-failure.zip`` (the last, shrunk one); copy it into
+``tests/data/fuzz_corpus/`` with a name saying what it found, and
+:func:`test_regression_corpus_replays_cleanly` keeps it fixed.
+"""
+
+from __future__ import annotations
+
+import csv
+import gzip
+import io
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from conftest import ROOT, TINY_META, make_episodes
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from causalnav import load_bundle
+from causalnav.bundle import Bundle
+from causalnav.exceptions import BundleError
+from causalnav.maps import from_occupancy, map_files
+
+FUZZ_EXAMPLES = int(os.environ.get("CAUSALNAV_FUZZ_EXAMPLES", "0") or 0)
+LONG_RUN = FUZZ_EXAMPLES > 0
+CORPUS = ROOT / "tests" / "data" / "fuzz_corpus"
+FAILURE = Path(tempfile.gettempdir()) / "causalnav-fuzz-failure.zip"
+DEADLINE_MS = 5000  # per example; a clean refusal takes ~10-50 ms
+
+
+def _base_members() -> dict[str, bytes]:
+    ep = make_episodes(2, 2, n_frames=21, rate_hz=2.5, scene_id="w")
+    grid = np.zeros((12, 16), bool)
+    grid[3:5, 2:10] = True
+    m = {"dataset.yaml": yaml.safe_dump(TINY_META, sort_keys=False).encode(),
+         "episodes.csv": ep.to_csv(index=False).encode()}
+    for fname, data in map_files(from_occupancy(grid, 0.5, (-2.0, -3.0)), "map").items():
+        m[f"maps/w/{fname}"] = data
+    return m
+
+
+BASE = _base_members()
+
+
+def _zip(members: dict[str, bytes]) -> bytes:
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name, data in members.items():
+            zf.writestr(name, data)
+    return buf.getvalue()
+
+
+# --- values --------------------------------------------------------------------------------
+
+NASTY_CELLS = ["", "nan", "NaN", "inf", "-inf", "1e309", "-1e308", "NA", "null", "None",
+               "0x10", "1,5", '"', '""', "\n", "\r", "\x00", "é", "1e-320", "9" * 400,
+               "True", "-0", " 3 ", "3.0000000001", "ſ", "\ufeff", "1_000", "+5"]
+cells = st.one_of(st.sampled_from(NASTY_CELLS), st.text(max_size=12),
+                  st.floats(allow_nan=True, allow_infinity=True).map(repr),
+                  st.integers(-10**20, 10**20).map(str))
+yaml_scalars = st.one_of(st.none(), st.booleans(), st.integers(-10**30, 10**30),
+                         st.floats(allow_nan=True), st.text(max_size=12),
+                         st.sampled_from(["2024-01-01", "0o17", "~", ".inf", "!!binary x",
+                                          "&a x", "*a", "{", "[", ":"]))
+yaml_values = st.recursive(yaml_scalars, lambda inner: st.one_of(
+    st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=6), inner, max_size=4)),
+    max_leaves=12)
+META_KEYS = list(TINY_META) + ["frame", "units", "provenance", "window", "Name", ""]
+MAP_KEYS = ["image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh",
+            "mode"]
+member_names = st.one_of(
+    st.sampled_from(["dataset.yaml", "episodes.csv", "episodes.parquet", "episodes.csv.gz",
+                     "maps/w/map.yaml", "maps/w/map.png", "maps/x/map.yaml", "maps/map.yaml",
+                     "../evil.yaml", "/abs/dataset.yaml", "C:/x", "a\\b", "maps/w/../../x",
+                     "__MACOSX/._dataset.yaml", ".DS_Store", "top/dataset.yaml", "maps/",
+                     "maps/w/", "maps/w/sub/map.yaml"]),
+    st.text(min_size=1, max_size=20))
+
+
+# --- mutations -----------------------------------------------------------------------------
+
+def _bytes_op(draw, data: bytes) -> bytes:
+    kind = draw(st.sampled_from(["flip", "insert", "delete", "truncate", "replace", "empty"]))
+    if kind == "empty" or not data:
+        return b"" if kind == "empty" else draw(st.binary(max_size=64))
+    i = draw(st.integers(0, len(data) - 1))
+    if kind == "flip":
+        return data[:i] + bytes([data[i] ^ (1 << draw(st.integers(0, 7)))]) + data[i + 1:]
+    if kind == "insert":
+        return data[:i] + draw(st.binary(min_size=1, max_size=16)) + data[i:]
+    if kind == "delete":
+        return data[:i] + data[i + draw(st.integers(1, 64)):]
+    if kind == "truncate":
+        return data[:i]
+    return draw(st.binary(max_size=256))
+
+
+def op_member_bytes(draw, m):
+    name = draw(st.sampled_from(sorted(m))) if m else None
+    if name is not None:
+        m[name] = _bytes_op(draw, m[name])
+    return m
+
+
+def _csv_rows(m):
+    text = m.get("episodes.csv", b"").decode("utf-8", "replace")
+    return list(csv.reader(io.StringIO(text)))
+
+
+def _put_csv(m, rows):
+    out = io.StringIO()
+    csv.writer(out, lineterminator="\n").writerows(rows)
+    m["episodes.csv"] = out.getvalue().encode("utf-8", "surrogatepass")
+
+
+def op_cell(draw, m):
+    rows = _csv_rows(m)
+    if len(rows) < 2:
+        return m
+    for _ in range(draw(st.integers(1, 4))):
+        r = draw(st.integers(1, len(rows) - 1))
+        if rows[r]:
+            c = draw(st.integers(0, len(rows[r]) - 1))
+            rows[r][c] = draw(cells)
+    _put_csv(m, rows)
+    return m
+
+
+def op_column(draw, m):
+    rows = _csv_rows(m)
+    if not rows or not rows[0]:
+        return m
+    c = draw(st.integers(0, len(rows[0]) - 1))
+    kind = draw(st.sampled_from(["rename", "drop", "duplicate", "fill", "ragged"]))
+    if kind == "rename":
+        rows[0][c] = draw(st.one_of(st.sampled_from(["Robot_X", "agent_1_x", "agent__x",
+                                                     "agent_0_theta", "scene_id", "t", ""]),
+                                    st.text(max_size=10)))
+    elif kind == "drop":
+        rows = [r[:c] + r[c + 1:] for r in rows]
+    elif kind == "duplicate":
+        rows = [r + [r[c]] if c < len(r) else r for r in rows]
+    elif kind == "fill":
+        v = draw(cells)
+        rows = [rows[0]] + [r[:c] + [v] + r[c + 1:] for r in rows[1:]]
+    else:
+        r = draw(st.integers(0, len(rows) - 1))
+        rows[r] = rows[r][:draw(st.integers(0, len(rows[r])))] + draw(
+            st.lists(cells, max_size=3))
+    _put_csv(m, rows)
+    return m
+
+
+def op_rows(draw, m):
+    rows = _csv_rows(m)
+    if len(rows) < 2:
+        return m
+    kind = draw(st.sampled_from(["shuffle", "drop", "dup", "head"]))
+    body = rows[1:]
+    if kind == "shuffle":
+        body = draw(st.permutations(body))
+    elif kind == "drop":
+        i = draw(st.integers(0, len(body) - 1))
+        body = body[:i] + body[i + draw(st.integers(1, 30)):]
+    elif kind == "dup":
+        i = draw(st.integers(0, len(body) - 1))
+        body = body[:i] + [body[i]] * draw(st.integers(2, 5)) + body[i + 1:]
+    else:
+        body = body[:draw(st.integers(0, 3))]
+    _put_csv(m, [rows[0]] + body)
+    return m
+
+
+def _yaml_op(draw, m, name, keys):
+    try:
+        doc = yaml.safe_load(m.get(name, b"").decode("utf-8"))
+    except (yaml.YAMLError, UnicodeDecodeError):
+        doc = None
+    if not isinstance(doc, dict):
+        doc = {}
+    kind = draw(st.sampled_from(["set", "delete", "replace_doc", "raw"]))
+    if kind == "set":
+        doc[draw(st.one_of(st.sampled_from(keys), st.text(max_size=8)))] = draw(yaml_values)
+    elif kind == "delete" and doc:
+        doc.pop(draw(st.sampled_from(sorted(doc, key=str))))
+    elif kind == "replace_doc":
+        doc = draw(yaml_values)
+    if kind == "raw":
+        m[name] = _bytes_op(draw, m.get(name, b""))
+    else:
+        m[name] = yaml.safe_dump(doc, allow_unicode=True).encode("utf-8", "surrogatepass")
+    return m
+
+
+def op_meta(draw, m):
+    return _yaml_op(draw, m, "dataset.yaml", META_KEYS)
+
+
+def op_map_yaml(draw, m):
+    return _yaml_op(draw, m, "maps/w/map.yaml", MAP_KEYS)
+
+
+def op_map_image(draw, m):
+    from PIL import Image
+
+    kind = draw(st.sampled_from(["bytes", "mode", "size"]))
+    if kind == "bytes":
+        m["maps/w/map.png"] = _bytes_op(draw, m.get("maps/w/map.png", b""))
+        return m
+    mode = draw(st.sampled_from(["L", "LA", "RGB", "RGBA", "P", "1", "I", "I;16", "F",
+                                 "CMYK", "YCbCr", "PA"]))
+    w, h = (draw(st.integers(1, 40)), draw(st.integers(1, 40))) if kind == "size" else (16, 12)
+    fmt = draw(st.sampled_from(["PNG", "PPM", "TIFF", "GIF", "BMP", "JPEG"]))
+    try:
+        im = Image.new(mode, (w, h))
+        buf = io.BytesIO()
+        im.save(buf, format=fmt)
+    except (OSError, ValueError, KeyError):
+        return m  # that mode cannot be saved in that format: nothing to test
+    m["maps/w/map.png"] = buf.getvalue()
+    return m
+
+
+def op_members(draw, m):
+    kind = draw(st.sampled_from(["drop", "rename", "add", "prefix", "copy"]))
+    names = sorted(m)
+    if kind == "drop" and names:
+        m.pop(draw(st.sampled_from(names)))
+    elif kind == "rename" and names:
+        old = draw(st.sampled_from(names))
+        m[draw(member_names)] = m.pop(old)
+    elif kind == "add":
+        m[draw(member_names)] = draw(st.one_of(st.binary(max_size=64),
+                                               st.sampled_from(list(BASE.values()))))
+    elif kind == "prefix":
+        top = draw(st.sampled_from(["b/", "b/c/", "__MACOSX/", "./", ""]))
+        m = {top + k: v for k, v in m.items()}
+    elif kind == "copy" and names:
+        m[draw(member_names)] = m[draw(st.sampled_from(names))]
+    return m
+
+
+def op_table_format(draw, m):
+    import pandas as pd
+
+    if "episodes.csv" not in m:
+        return m
+    fmt = draw(st.sampled_from(["csv.gz", "parquet", "parquet-typed"]))
+    data = m.pop("episodes.csv")
+    if fmt == "csv.gz":
+        m["episodes.csv.gz"] = gzip.compress(data, mtime=0)
+        return m
+    try:
+        df = pd.read_csv(io.BytesIO(data), dtype=str if fmt == "parquet" else None)
+        buf = io.BytesIO()
+        df.to_parquet(buf, index=False)
+        m["episodes.parquet"] = buf.getvalue()
+    except Exception:  # the mutated CSV is not even readable by pandas: keep it as is
+        m["episodes.csv"] = data
+    return m
+
+
+OPS = [op_member_bytes, op_cell, op_column, op_rows, op_meta, op_map_yaml, op_map_image,
+       op_members, op_table_format]
+
+
+@st.composite
+def mutated_bundles(draw) -> bytes:
+    m = dict(BASE)
+    for _ in range(draw(st.integers(1, 3))):
+        m = draw(st.sampled_from(OPS))(draw, m)
+    data = _zip(m)
+    if draw(st.integers(0, 9)) == 0:  # now and then, damage the archive itself
+        data = _bytes_op(draw, data)
+    return data
+
+
+def _check(data: bytes) -> None:
+    """The property: a Bundle (whose summary works) or a BundleError, nothing else."""
+    try:
+        bundle = load_bundle(data, name="fuzz.zip")
+    except BundleError:
+        return
+    except Exception:
+        FAILURE.write_bytes(data)
+        raise
+    str(bundle.summary())
+
+
+@settings(max_examples=FUZZ_EXAMPLES or 60, deadline=DEADLINE_MS, database=None,
+          derandomize=not LONG_RUN, print_blob=True,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(mutated_bundles())
+def test_mutated_bundles_load_or_raise_bundle_error(data):
+    _check(data)
+
+
+def test_the_unmutated_bundle_loads():
+    b = load_bundle(_zip(BASE))
+    assert isinstance(b, Bundle) and set(b.maps) == {"w"} and len(b.sample_ids) == 4
+
+
+def test_regression_corpus_replays_cleanly():
+    files = sorted(CORPUS.glob("*.zip"))
+    assert files, f"no corpus in {CORPUS}"
+    for path in files:
+        _check(path.read_bytes())
