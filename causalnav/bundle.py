@@ -1617,7 +1617,7 @@ def write_bundle(bundle: Bundle, out_dir: str | os.PathLike,
         for rel, data in files.items():
             p = tmp / rel
             p.parent.mkdir(parents=True, exist_ok=True)
-            p.write_bytes(data)
+            p.write_bytes(data)  # inside the temporary folder, renamed into place below
         os.chmod(tmp, 0o755)  # mkdtemp makes it 0700
         if replace:
             old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old",

@@ -119,7 +119,10 @@ def op_member_bytes(draw, m):
 
 def _csv_rows(m):
     text = m.get("episodes.csv", b"").decode("utf-8", "replace")
-    return list(csv.reader(io.StringIO(text)))
+    try:
+        return list(csv.reader(io.StringIO(text, newline="")))
+    except csv.Error:  # an earlier mutation made it unreadable as CSV: leave it
+        return []
 
 
 def _put_csv(m, rows):
