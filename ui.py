@@ -79,12 +79,17 @@ def set_active(**changes) -> Active:
 
 
 def digest(data: bytes) -> str:
-    return hashlib.sha256(data).hexdigest()[:16]
+    """The cache key of uploaded or trained content: its full SHA-256. Every cached function
+    below is shared by all sessions, so it is keyed by what the data *is*, never by who
+    loaded it: two sessions see the same result only for byte-identical inputs."""
+    return hashlib.sha256(data).hexdigest()
 
 
 @st.cache_resource(max_entries=8, show_spinner="Validating the uploaded bundle…")
 def load_uploaded_bundle(key: str, _data: bytes, name: str):
-    """Load an uploaded .zip bundle (cached by content digest ``key``)."""
+    """Load an uploaded .zip bundle (cached by content digest ``key``). A refused upload
+    raises (nothing is cached); the resource limits of ``causalnav.limits`` keep a hostile
+    file from tying up the server (docs/bundle-format.md, "Limits")."""
     return load_bundle(_data, name=name)
 
 

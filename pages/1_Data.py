@@ -23,13 +23,17 @@ with st.container(border=True):
         st.session_state.pop("active", None)
         st.session_state.pop("bundle_upload_done", None)
         st.rerun()
-    if upload is not None and st.session_state.get("bundle_upload_done") != upload.file_id:
+    failed = st.session_state.get("bundle_upload_failed", (None, ""))
+    if upload is not None and failed[0] == upload.file_id:
+        st.error(failed[1], icon=":material/error:")  # refused already: not validated again
+    elif upload is not None and st.session_state.get("bundle_upload_done") != upload.file_id:
         data = upload.getvalue()
         try:
             bundle = ui.load_uploaded_bundle(ui.digest(data), data, upload.name)
         except CausalNavError as err:
-            st.error(f"{err}\n\nThe previous dataset ({a.bundle_label}) stays active.",
-                     icon=":material/error:")
+            message = f"{err}\n\nThe previous dataset ({a.bundle_label}) stays active."
+            st.session_state["bundle_upload_failed"] = (upload.file_id, message)
+            st.error(message, icon=":material/error:")
         else:
             st.session_state["bundle_upload_done"] = upload.file_id
             a = ui.set_active(bundle=bundle, bundle_key=ui.digest(data), bundle_label=upload.name)

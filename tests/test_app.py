@@ -332,3 +332,44 @@ def test_commit_keeps_the_value_while_the_widget_is_not_drawn(app_data):
     at.session_state["draw"] = True
     at.run()
     assert at.selectbox(key="w_n").value == 4
+
+
+# --- hostile uploads and bad model files (every case of tests/test_hostile.py) --------------
+
+def test_hostile_uploads_are_refused_with_the_limit_and_the_data_kept(app_data, monkeypatch):
+    """Each hostile kind and each limit through the Data page's upload: the error names the
+    limit's environment variable, the previous (default) data stays active."""
+    from test_hostile import CASES, LIMITS
+
+    default_name = app_data[0].meta.name
+    at = open_page("data")
+    for case_id, build, env, key in CASES:
+        with monkeypatch.context() as mp:
+            for name, value in env.items():
+                mp.setenv(name, value)
+            at.file_uploader(key="bundle_upload").set_value(
+                (f"{case_id}.zip", build(), "application/zip"))
+            at.run()
+        assert not at.exception, (case_id, [e.value for e in at.exception])
+        [err] = at.error
+        assert LIMITS[key].env in err.value and "stays active" in err.value, (case_id,
+                                                                              err.value)
+        assert at.subheader[0].value == default_name, case_id
+        assert "bundled default" in at.sidebar.caption[0].value
+
+
+@pytest.mark.parametrize("variant", ["tampered", "truncated", "future-version", "nested",
+                                     "not-utf8"])
+def test_bad_model_files_are_refused_on_the_data_page(app_data, variant, tmp_path):
+    from test_hostile import _model_variants
+
+    path, expect = _model_variants(tmp_path)[variant]
+    at = open_page("data")
+    before = _model_label(at)
+    at.file_uploader(key="model_upload").set_value(
+        (path.name, path.read_bytes(), "application/json"))
+    at.run()
+    assert not at.exception
+    [err] = at.error
+    assert expect in err.value and "stays active" in err.value, err.value
+    assert _model_label(at) == before
