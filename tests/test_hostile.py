@@ -351,3 +351,19 @@ def test_an_oversized_model_file_is_refused(tmp_path, monkeypatch, capsys):
         load_model(MODEL.read_bytes())
     assert cli.main(["predict", str(MODEL), str(ROOT / "assets" / "robot_following_sim")]) == 2
     assert "CAUSALNAV_MAX_MODEL_BYTES" in capsys.readouterr().err
+
+
+def test_docs_list_every_limit_with_its_default():
+    text = (ROOT / "docs" / "bundle-format.md").read_text()
+    rows = {line.split("|")[3].strip(" `"): line.split("|")[2] for line in text.splitlines()
+            if line.startswith("| ") and "`CAUSALNAV_MAX_" in line}
+    assert set(rows) == {l.env for l in LIMITS.values()}
+    for spec in LIMITS.values():
+        assert f"{spec.default:,} " in rows[spec.env], (spec.env, rows[spec.env])
+
+
+def test_the_upload_cap_matches_the_file_limit():
+    import tomllib
+
+    config = tomllib.loads((ROOT / ".streamlit" / "config.toml").read_text())
+    assert config["server"]["maxUploadSize"] * 2**20 == LIMITS["file_bytes"].default
