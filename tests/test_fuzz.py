@@ -214,6 +214,54 @@ def op_meta(draw, m):
     return _yaml_op(draw, m, "dataset.yaml", META_KEYS)
 
 
+big_ints = st.one_of(st.integers(-10, 10), st.integers(-10**30, 10**30))
+META_VALUES = {
+    "window_s": st.one_of(st.floats(), st.integers(-10**30, 10**30)),
+    "rating_scale": st.lists(big_ints, min_size=0, max_size=3),
+    "high_threshold": st.one_of(big_ints, st.floats()),
+    "name": st.one_of(st.text(max_size=30), yaml_scalars),
+    "provenance": yaml_values,
+}
+
+
+def op_meta_value(draw, m):
+    """A plausible key with an implausible value (e.g. rating_scale [0, 10**30])."""
+    try:
+        doc = yaml.safe_load(m.get("dataset.yaml", b"").decode("utf-8"))
+    except (yaml.YAMLError, UnicodeDecodeError):
+        doc = None
+    doc = doc if isinstance(doc, dict) else dict(TINY_META)
+    key = draw(st.sampled_from(sorted(META_VALUES)))
+    doc[key] = draw(META_VALUES[key])
+    m["dataset.yaml"] = yaml.safe_dump(doc, allow_unicode=True).encode("utf-8", "surrogatepass")
+    return m
+
+
+MAP_VALUES = {
+    "resolution": st.one_of(st.floats(), st.integers(-10**30, 10**30)),
+    "origin": st.lists(st.one_of(st.floats(), big_ints), max_size=4),
+    "negate": st.one_of(big_ints, st.booleans(), st.text(max_size=3)),
+    "occupied_thresh": st.floats(),
+    "free_thresh": st.floats(),
+    "mode": st.sampled_from(["trinary", "scale", "raw", "Raw", ""]),
+    "image": st.sampled_from(["map.png", "../map.png", "/etc/passwd", "", "missing.png",
+                              "C:\\map.png", "sub/../map.png", "map.yaml"]),
+}
+
+
+def op_map_value(draw, m):
+    try:
+        doc = yaml.safe_load(m.get("maps/w/map.yaml", b"").decode("utf-8"))
+    except (yaml.YAMLError, UnicodeDecodeError):
+        doc = None
+    if not isinstance(doc, dict):
+        return m
+    key = draw(st.sampled_from(sorted(MAP_VALUES)))
+    doc[key] = draw(MAP_VALUES[key])
+    m["maps/w/map.yaml"] = yaml.safe_dump(doc).encode()
+    return m
+
+
 def op_map_yaml(draw, m):
     return _yaml_op(draw, m, "maps/w/map.yaml", MAP_KEYS)
 
@@ -278,8 +326,8 @@ def op_table_format(draw, m):
     return m
 
 
-OPS = [op_member_bytes, op_cell, op_column, op_rows, op_meta, op_map_yaml, op_map_image,
-       op_members, op_table_format]
+OPS = [op_member_bytes, op_cell, op_column, op_rows, op_meta, op_meta_value, op_map_yaml,
+       op_map_value, op_map_image, op_members, op_table_format]
 
 
 @st.composite
