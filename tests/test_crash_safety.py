@@ -68,6 +68,8 @@ def _args(verb, small, target: Path, variant: int) -> list[str]:
     if verb == "evaluate":
         return ["evaluate", str(bundle), "--out", str(target), "--baseline", "none",
                 "--seed", str(variant)]
+    if verb == "predict":
+        return ["predict", str(model), str(bundle), "--out", str(target)]
     return ["explain", str(model), str(bundle), "--sample", sample, "--bundle-out",
             str(target), "--formats", "none", "--no-gif", "--epsilon",
             str(0.9 - 0.1 * variant)]
@@ -82,6 +84,8 @@ def _complete(verb, path: Path) -> bool:
             load_model(path)
         elif verb == "evaluate":
             json.loads(path.read_text())
+        elif verb == "predict":
+            return path.read_text().startswith("sample_id,") and path.read_text().endswith("\n")
         else:
             with zipfile.ZipFile(path) as zf:
                 return zf.testzip() is None and "explain.json" in zf.namelist()
@@ -96,6 +100,7 @@ def _run(args, **kw) -> subprocess.Popen:
 
 
 TARGETS = {"train": "model.json", "evaluate": "report.json", "explain": "explanation.zip"}
+ALL_TARGETS = {**TARGETS, "predict": "predictions.csv"}
 
 
 @pytest.mark.parametrize("verb", list(TARGETS))
@@ -122,10 +127,11 @@ def test_sigkill_leaves_the_target_absent_or_complete(verb, small, tmp_path):
 
 
 @pytest.mark.parametrize("verb,before", [("train", "previous"), ("evaluate", "previous"),
-                                         ("explain", "previous"), ("train", "absent")])
+                                         ("explain", "previous"), ("predict", "previous"),
+                                         ("train", "absent")])
 def test_sigkill_between_write_and_rename_keeps_the_previous_version(verb, before, small,
                                                                      tmp_path):
-    target = tmp_path / TARGETS[verb]
+    target = tmp_path / ALL_TARGETS[verb]
     previous = b"previous version\n"
     if before == "previous":
         target.write_bytes(previous)
