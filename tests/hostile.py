@@ -95,10 +95,12 @@ def deep_yaml(depth: int = 100_000) -> bytes:
 
 
 def zip_of(members: dict[str, bytes], top: str = "") -> bytes:
+    """A zip of ``members``; already compressed ones (.gz, .png) are stored as they are."""
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
         for name, data in members.items():
-            zf.writestr(top + name, data)
+            method = zipfile.ZIP_STORED if name.endswith((".gz", ".png")) else None
+            zf.writestr(top + name, data, compress_type=method)
     return buf.getvalue()
 
 

@@ -61,7 +61,8 @@ def _zip(members: dict[str, bytes]) -> bytes:
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
         for name, data in members.items():
-            zf.writestr(name, data)
+            if name.split("\x00")[0]:  # zipfile cuts a name at NUL and fails on ""
+                zf.writestr(name, data)
     return buf.getvalue()
 
 
