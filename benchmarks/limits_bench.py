@@ -5,8 +5,8 @@ Run from the repository root::
     python benchmarks/limits_bench.py
 
 Each case runs ``python -m causalnav validate FILE`` in a fresh Python (so its peak resident
-memory is its own, ``ru_maxrss``), under a 3 GiB address-space cap. The baseline is the same
-on a small valid bundle (Python, pandas and pyarrow loaded: ~120 MB); every case reports its
+memory is its own: ``VmHWM`` of /proc/self/status), under a 3 GiB address-space cap. The
+baseline is the same on a small valid bundle (Python, pandas and pyarrow loaded: ~120 MB); every case reports its
 exit status, seconds, peak memory, and its ratios to the baseline. Prints one JSON object.
 
 Cases: the issue's two crashes (a 9.5 MB zip whose CSV inflates to 3 GiB; a 6 kB zip whose
@@ -35,10 +35,13 @@ import pandas as pd  # noqa: E402
 import yaml  # noqa: E402
 
 CAP = 3 * 2**30
-_CHILD = ("import resource, sys\n"
+# VmHWM: the peak resident memory of this process image (ru_maxrss would include the parent's,
+# inherited through fork, on Linux)
+_CHILD = ("import sys\n"
           "from causalnav.cli import main\n"
           "code = main(sys.argv[1:])\n"
-          "print('maxrss', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)\n"
+          "hwm = [l.split()[1] for l in open('/proc/self/status') if l.startswith('VmHWM')]\n"
+          "print('maxrss', hwm[0], file=sys.stderr)\n"
           "sys.exit(code)\n")
 
 

@@ -253,10 +253,13 @@ def test_the_defaults_leave_room_for_the_bundled_dataset():
 
 # --- the two crashes of the issue, in a subprocess with a memory cap ---------------------
 
-_CHILD = ("import resource, sys\n"
+# VmHWM: the peak resident memory of this process image (ru_maxrss would include the parent's,
+# inherited through fork, on Linux)
+_CHILD = ("import sys\n"
           "from causalnav.cli import main\n"
           "code = main(sys.argv[1:])\n"
-          "print('maxrss', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)\n"
+          "hwm = [l.split()[1] for l in open('/proc/self/status') if l.startswith('VmHWM')]\n"
+          "print('maxrss', hwm[0], file=sys.stderr)\n"
           "sys.exit(code)\n")
 
 
