@@ -976,13 +976,30 @@ def _read_table(files: _Files, problems: list[Problem]) -> tuple[pd.DataFrame | 
 
 # -- column conversion -----------------------------------------------------------------
 
+def _float_or_nan(v: Any) -> float:
+    """A cell as float: too large -> +-inf (reported as infinite), not a number -> NaN."""
+    if isinstance(v, str) and "_" in v:  # Python's float() accepts "1_000"; pandas does not
+        return math.nan
+    try:
+        return float(v)
+    except OverflowError:  # a Python int beyond float64
+        negative = v < 0 if isinstance(v, int) else str(v).strip().startswith("-")
+        return -math.inf if negative else math.inf
+    except (TypeError, ValueError):
+        return math.nan
+
+
 def _as_float(s: pd.Series) -> tuple[np.ndarray, np.ndarray]:
     """(float64 values with NaN for missing, bool mask of cells that are not numbers)."""
     if pd.api.types.is_bool_dtype(s):
         return np.full(len(s), np.nan), s.notna().to_numpy()
     if pd.api.types.is_numeric_dtype(s):
         return s.to_numpy(dtype=np.float64, na_value=np.nan), np.zeros(len(s), bool)
-    num = pd.to_numeric(s, errors="coerce")
+    try:
+        num = pd.to_numeric(s, errors="coerce")
+    except OverflowError:  # an integer beyond float64 (e.g. 400 digits): cell by cell
+        num = pd.Series([_float_or_nan(v) for v in s.to_numpy(dtype=object)], index=s.index,
+                        dtype=np.float64)
     vals = num.to_numpy(dtype=np.float64, na_value=np.nan)
     missing = s.isna().to_numpy().copy()
     is_str = np.array([isinstance(v, str) for v in s.to_numpy(dtype=object)], dtype=bool)

@@ -373,3 +373,16 @@ def test_bad_model_files_are_refused_on_the_data_page(app_data, variant, tmp_pat
     [err] = at.error
     assert expect in err.value and "stays active" in err.value, err.value
     assert _model_label(at) == before
+
+
+def test_an_oversized_model_upload_is_refused_with_the_limit(app_data, monkeypatch):
+    data = (ROOT / "assets" / "robot_following_sim.model.json").read_bytes()
+    at = open_page("data")
+    before = _model_label(at)
+    monkeypatch.setenv("CAUSALNAV_MAX_MODEL_BYTES", "1000")  # after the default model loaded
+    at.file_uploader(key="model_upload").set_value(("big.json", data, "application/json"))
+    at.run()
+    assert not at.exception
+    [err] = at.error
+    assert "CAUSALNAV_MAX_MODEL_BYTES" in err.value and "stays active" in err.value
+    assert _model_label(at) == before
