@@ -901,6 +901,8 @@ def _read_parquet(data: bytes, fname: str, problems: list[Problem]) -> pd.DataFr
                                               file=fname))
                 return None
         return pf.read().to_pandas()
+    except ConfigError:  # a limit set to nonsense: say so, not "unreadable Parquet"
+        raise
     except (pa.ArrowException, OSError, ValueError, TypeError, IndexError) as exc:
         problems.append(Problem(f"is not a readable Parquet file ({exc}); {hint}",
                                 file=fname))

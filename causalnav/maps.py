@@ -356,6 +356,8 @@ def _decode_image(data: bytes, label: str) -> tuple[np.ndarray | None, Problem |
             elif mode not in ("L", "LA", "RGB", "RGBA"):
                 im = im.convert("RGB")
             return np.asarray(im, dtype=np.uint8), None
+    except ConfigError:  # a limit set to nonsense: say so, not "cannot read the image"
+        raise
     except UnidentifiedImageError:
         return None, Problem("cannot read the map image: not an image format Pillow "
                              "recognises. Expected a PGM or PNG image as ROS map_server "

@@ -234,6 +234,13 @@ def test_a_bad_limit_setting_is_a_config_error(monkeypatch, tmp_path, capsys):
     path.write_bytes(zip_of(valid_members()))
     assert cli.main(["validate", str(path)]) == 2
     assert "CAUSALNAV_MAX_ROWS" in capsys.readouterr().err
+    # read inside the Parquet and image readers too: still a ConfigError, not "unreadable"
+    with pytest.raises(ConfigError, match="CAUSALNAV_MAX_ROWS"):
+        load_bundle(_with_table("episodes.parquet", _parquet(make_episodes())))
+    monkeypatch.delenv("CAUSALNAV_MAX_ROWS")
+    monkeypatch.setenv("CAUSALNAV_MAX_MAP_PIXELS", "0")
+    with pytest.raises(ConfigError, match="CAUSALNAV_MAX_MAP_PIXELS"):
+        load_bundle(_with_maps({"a": _small_map()}))
 
 
 def test_yaml_anchors_within_the_limit_still_load():
