@@ -1576,6 +1576,25 @@ def _table_bytes(episodes: pd.DataFrame, table_format: str) -> bytes:
     return data
 
 
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two folders atomically (Linux ``renameat2(RENAME_EXCHANGE)``); False where the
+    system or file system cannot, so the caller falls back to two renames."""
+    import ctypes
+    import errno
+
+    try:
+        renameat2 = ctypes.CDLL(None, use_errno=True).renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    if renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0:
+        return True
+    code = ctypes.get_errno()
+    if code in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP, errno.EXDEV):
+        return False
+    raise OSError(code, os.strerror(code), str(b))
+
+
 def write_bundle(bundle: Bundle, out_dir: str | os.PathLike,
                  table_format: str = "parquet", *, overwrite: bool = False) -> Path:
     """Write a bundle folder that :func:`load_bundle` reads back equal.
@@ -1600,8 +1619,9 @@ def write_bundle(bundle: Bundle, out_dir: str | os.PathLike,
     Notes
     -----
     Deterministic (the same bundle gives identical bytes) and atomic: everything is
-    written to a temporary sibling folder that is renamed into place, so a failure leaves
-    nothing half-written.
+    written to a temporary sibling folder that is renamed into place (exchanged with the
+    previous bundle in one step on Linux), so a failure or a kill leaves ``out_dir`` either
+    the complete previous bundle or the complete new one, never half-written.
     """
     if table_format not in _TABLE_FORMATS:
         raise ConfigError(f"table_format must be one of {', '.join(_TABLE_FORMATS)}; got "
@@ -1638,7 +1658,11 @@ def write_bundle(bundle: Bundle, out_dir: str | os.PathLike,
             p.parent.mkdir(parents=True, exist_ok=True)
             p.write_bytes(data)  # inside the temporary folder, renamed into place below
         os.chmod(tmp, 0o755)  # mkdtemp makes it 0700
-        if replace:
+        if replace and _exchange(tmp, out):
+            shutil.rmtree(tmp, ignore_errors=True)  # tmp now holds the previous bundle
+        elif replace:
+            # no atomic exchange here: for a moment the previous bundle sits in a hidden
+            # sibling folder and out is absent, never half-written
             old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old",
                                         dir=out.parent))
             os.replace(out, old / "bundle")

@@ -1,17 +1,20 @@
-"""Crash safety: ``train --out``, ``evaluate --out`` and ``explain --bundle-out`` killed with
-SIGKILL leave their target absent or complete — never half-written.
+"""Crash safety: ``train --out``, ``evaluate --out`` and ``explain --bundle-out`` (and
+``predict --out``, ``simulate --out --force``: a bundle folder) killed with SIGKILL leave their
+target absent or complete — never half-written.
 
-Two kinds of kill per verb:
+Two kinds of kill:
 
 * at random moments of a real run (seeded delays spread over the run's measured length), with
   a different previous version in place: afterwards the target is byte-identical to the
   previous version or a complete new one (it parses as what it is);
-* at the worst moment, deterministically: the child replaces ``os.replace`` by a wrapper that
-  announces itself and waits, so the kill lands after the new file is fully written to its
-  temporary file and before the rename. The target must then be the previous version (or
+* at the worst moment, deterministically, for each writer: the child replaces ``os.replace``
+  (and ``write_bundle``'s folder exchange) by a wrapper that announces itself and waits, so
+  the kill lands after the new file is fully written to its temporary file and before the
+  rename. The target must then be the previous version (or
   absent, when there was none).
 
-Every writer goes through ``causalnav._io.write_bytes_atomic``, which is what this tests.
+Every file writer goes through ``causalnav._io.write_bytes_atomic``; a bundle folder is built
+in a temporary folder and exchanged with the previous one in one step (``write_bundle``).
 """
 
 from __future__ import annotations
@@ -41,6 +44,14 @@ def held_replace(src, dst):
         time.sleep(120)
     return real(src, dst)
 os.replace = held_replace
+import causalnav.bundle as bundle
+real_exchange = bundle._exchange
+def held_exchange(a, b):
+    if os.path.basename(os.fspath(b)) == target:
+        print("RENAMING", flush=True)
+        time.sleep(120)
+    return real_exchange(a, b)
+bundle._exchange = held_exchange
 from causalnav.cli import main
 sys.exit(main(sys.argv[2:]))
 """
@@ -70,6 +81,9 @@ def _args(verb, small, target: Path, variant: int) -> list[str]:
                 "--seed", str(variant)]
     if verb == "predict":
         return ["predict", str(model), str(bundle), "--out", str(target)]
+    if verb == "simulate":
+        return ["simulate", "--out", str(target), "--participants", "3",
+                "--samples-per-participant", "8", "--seed", str(variant), "--force"]
     return ["explain", str(model), str(bundle), "--sample", sample, "--bundle-out",
             str(target), "--formats", "none", "--no-gif", "--epsilon",
             str(0.9 - 0.1 * variant)]
@@ -84,6 +98,10 @@ def _complete(verb, path: Path) -> bool:
             load_model(path)
         elif verb == "evaluate":
             json.loads(path.read_text())
+        elif verb == "simulate":
+            from causalnav import load_bundle
+
+            load_bundle(path)
         elif verb == "predict":
             return path.read_text().startswith("sample_id,") and path.read_text().endswith("\n")
         else:
@@ -100,7 +118,15 @@ def _run(args, **kw) -> subprocess.Popen:
 
 
 TARGETS = {"train": "model.json", "evaluate": "report.json", "explain": "explanation.zip"}
-ALL_TARGETS = {**TARGETS, "predict": "predictions.csv"}
+ALL_TARGETS = {**TARGETS, "predict": "predictions.csv", "simulate": "bundle"}
+
+
+def _snapshot(path: Path):
+    """A file's bytes, or a folder's {relative path: bytes}."""
+    if path.is_dir():
+        return {p.relative_to(path).as_posix(): p.read_bytes()
+                for p in sorted(path.rglob("*")) if p.is_file()}
+    return path.read_bytes()
 
 
 @pytest.mark.parametrize("verb", list(TARGETS))
@@ -110,7 +136,7 @@ def test_sigkill_leaves_the_target_absent_or_complete(verb, small, tmp_path):
     start = time.perf_counter()
     assert _run(_args(verb, small, target, 1)).wait(timeout=120) == 0
     seconds = time.perf_counter() - start
-    previous = target.read_bytes()
+    previous = _snapshot(target)
     assert _complete(verb, target)
 
     rng = random.Random(f"crash-{verb}")
@@ -119,7 +145,7 @@ def test_sigkill_leaves_the_target_absent_or_complete(verb, small, tmp_path):
         time.sleep(delay)
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=30)
-        data = target.read_bytes()
+        data = _snapshot(target)
         assert data == previous or _complete(verb, target), (delay, len(data))
         # only hidden temporary files may be left next to it
         assert {p.name for p in tmp_path.iterdir() if not p.name.startswith(".")} == \
@@ -128,12 +154,17 @@ def test_sigkill_leaves_the_target_absent_or_complete(verb, small, tmp_path):
 
 @pytest.mark.parametrize("verb,before", [("train", "previous"), ("evaluate", "previous"),
                                          ("explain", "previous"), ("predict", "previous"),
-                                         ("train", "absent")])
+                                         ("simulate", "previous"), ("train", "absent")])
 def test_sigkill_between_write_and_rename_keeps_the_previous_version(verb, before, small,
                                                                      tmp_path):
     target = tmp_path / ALL_TARGETS[verb]
     previous = b"previous version\n"
-    if before == "previous":
+    if before == "previous" and verb == "simulate":
+        from causalnav import load_bundle, write_bundle
+
+        write_bundle(load_bundle(small[0]), target)
+        previous = _snapshot(target)
+    elif before == "previous":
         target.write_bytes(previous)
     proc = subprocess.Popen([sys.executable, "-c", _WRAPPER, target.name,
                              *_args(verb, small, target, 0)], cwd=ROOT,
@@ -154,7 +185,7 @@ def test_sigkill_between_write_and_rename_keeps_the_previous_version(verb, befor
             proc.kill()
             proc.wait()
     if before == "previous":
-        assert target.read_bytes() == previous
+        assert _snapshot(target) == previous
     else:
         assert not target.exists()
 
