@@ -140,9 +140,13 @@ def test_sigkill_leaves_the_target_absent_or_complete(verb, small, tmp_path):
     assert _complete(verb, target)
 
     rng = random.Random(f"crash-{verb}")
-    for delay in sorted(rng.uniform(0.4, 1.2) * seconds for _ in range(2)):
-        proc = _run(_args(verb, small, target, 0))
-        time.sleep(delay)
+    delays = sorted(rng.uniform(0.4, 1.2) * seconds for _ in range(2))
+    # both runs at once (same target), each killed at its own moment; the target is checked
+    # after each kill
+    procs = [_run(_args(verb, small, target, 0)) for _ in delays]
+    start = time.perf_counter()
+    for proc, delay in zip(procs, delays):
+        time.sleep(max(0.0, delay - (time.perf_counter() - start)))
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=30)
         data = _snapshot(target)
