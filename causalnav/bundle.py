@@ -34,7 +34,7 @@ import numpy as np
 import pandas as pd
 
 from .exceptions import BundleError, ConfigError, Problem
-from .limits import limit, limit_message, limit_problem, load_yaml, over
+from .limits import limit, limit_problem, load_yaml, over
 from .maps import OccupancyMap, map_files, read_map_from_bytes, yaml_error_text
 
 __all__ = [

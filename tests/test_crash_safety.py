@@ -20,7 +20,6 @@ in a temporary folder and exchanged with the previous one in one step (``write_b
 from __future__ import annotations
 
 import json
-import os
 import random
 import signal
 import subprocess

@@ -25,7 +25,6 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
-import pytest
 import yaml
 from conftest import ROOT, TINY_META, make_episodes
 from hypothesis import HealthCheck, given, settings

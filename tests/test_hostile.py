@@ -10,7 +10,6 @@ exponentially. The hostile files are built in memory at small cost (tests/hostil
 from __future__ import annotations
 
 import io
-import os
 import subprocess
 import sys
 import time
@@ -20,7 +19,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
-from conftest import ROOT, TINY_META, make_episodes
+from conftest import ROOT, make_episodes
 from hostile import (billion_laughs, deep_yaml, gzip_bomb_bytes, valid_members, with_meta,
                      zip_bomb, zip_of)
 
