@@ -139,10 +139,12 @@ def over(key: str, value: int) -> bool:
 def load_yaml(text: str, file: str) -> Any:
     """``yaml.safe_load(text)`` after checking size, nesting and alias expansion.
 
-    The event stream (PyYAML's parser is iterative) is walked once first: nesting deeper
-    than ``CAUSALNAV_MAX_NESTING``, or more than ``CAUSALNAV_MAX_YAML_NODES`` values once
-    every alias is counted as the copy it stands for (the "billion laughs"), is refused
-    before any Python object is built. Time and memory are linear in the text's length.
+    The event stream (libyaml's and PyYAML's parsers are iterative) is walked once first:
+    nesting deeper than ``CAUSALNAV_MAX_NESTING``, or more than ``CAUSALNAV_MAX_YAML_NODES``
+    values once every alias is counted as the copy it stands for (the "billion laughs"), is
+    refused before any Python object is built. Time and memory are linear in the text's
+    length. libyaml (``yaml.CSafeLoader``) does the work when PyYAML has it; text it rejects
+    is parsed again by the pure-Python loader, whose error message is the one raised.
 
     Raises
     ------
@@ -157,17 +159,31 @@ def load_yaml(text: str, file: str) -> Any:
     if over("yaml_bytes", n_bytes):
         raise BundleError([limit_problem("yaml_bytes", n_bytes, "the YAML file", file=file)],
                           source=file)
+    fast = getattr(yaml, "CSafeLoader", None)  # libyaml: the same result, ~10x faster
+    if fast is not None:
+        try:
+            _check_events(yaml.parse(text, Loader=fast), file)
+            return yaml.load(text, Loader=fast)
+        except yaml.YAMLError:
+            pass  # parse again in Python: its error (line, column, problem) is the one shown
+    _check_events(yaml.parse(text, Loader=yaml.SafeLoader), file)
+    return yaml.load(text, Loader=yaml.SafeLoader)
+
+
+def _check_events(events, file: str) -> None:
+    """Walk a YAML event stream; refuse nesting deeper than ``CAUSALNAV_MAX_NESTING`` or
+    more than ``CAUSALNAV_MAX_YAML_NODES`` values with every alias counted as its copy."""
+    import yaml
+
     max_nodes, max_depth = limit("yaml_nodes"), limit("nesting")
-    # the pure-Python loader for both passes: its errors (line, column) are the ones shown
-    loader = yaml.SafeLoader
     counts = [0]         # values so far in each open collection (expanded)
     anchored: list = []  # the anchor of each open collection
     sizes: dict[str, int] = {}
 
-    def refuse(key: str, got: int, subject: str):
+    def refuse(key: str, got: int | str, subject: str):
         raise BundleError([limit_problem(key, got, subject, file=file)], source=file)
 
-    for ev in yaml.parse(text, Loader=loader):
+    for ev in events:
         if isinstance(ev, yaml.AliasEvent):
             counts[-1] += sizes.get(ev.anchor, 1)
         elif isinstance(ev, yaml.ScalarEvent):
@@ -188,5 +204,4 @@ def load_yaml(text: str, file: str) -> Any:
         if counts[-1] > max_nodes:
             refuse("yaml_nodes", f"at least {counts[-1]:,}",
                    "the number of YAML values (aliases expanded)")
-    return yaml.load(text, Loader=loader)
 
