@@ -463,7 +463,8 @@ def _open_zip(data: bytes, label: str) -> _ZipFiles:
     try:
         zf = zipfile.ZipFile(io.BytesIO(data))
         infos = zf.infolist()
-    except (zipfile.BadZipFile, zlib.error, OSError, ValueError) as exc:
+    except (zipfile.BadZipFile, zlib.error, OSError, ValueError, NotImplementedError,
+            struct.error, EOFError) as exc:  # NotImplementedError: "zip file version 8.4"
         raise BundleError([Problem(f"not a readable .zip file ({exc}); expected a bundle "
                                    f"folder or a .zip of one.")],
                           source=label) from None
