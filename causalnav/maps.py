@@ -24,7 +24,9 @@ from typing import Callable, Mapping, Union
 
 import numpy as np
 
+from ._io import write_bytes_atomic
 from .exceptions import BundleError, ConfigError, Problem
+from .limits import limit_problem, load_yaml, over
 
 __all__ = [
     "OccupancyMap",
@@ -333,6 +335,12 @@ def _decode_image(data: bytes, label: str) -> tuple[np.ndarray | None, Problem |
 
     try:
         with Image.open(io.BytesIO(data)) as im:
+            # the header gives the size: refuse before decoding (a tiny PNG can hold
+            # gigapixels of one colour)
+            if over("map_pixels", im.width * im.height):
+                return None, limit_problem("map_pixels", im.width * im.height,
+                                           f"the map image ({im.width} x {im.height})",
+                                           file=label)
             im.load()
             mode = im.mode
             if mode == "P":
@@ -348,6 +356,8 @@ def _decode_image(data: bytes, label: str) -> tuple[np.ndarray | None, Problem |
             elif mode not in ("L", "LA", "RGB", "RGBA"):
                 im = im.convert("RGB")
             return np.asarray(im, dtype=np.uint8), None
+    except ConfigError:  # a limit set to nonsense: say so, not "cannot read the image"
+        raise
     except UnidentifiedImageError:
         return None, Problem("cannot read the map image: not an image format Pillow "
                              "recognises. Expected a PGM or PNG image as ROS map_server "
@@ -388,7 +398,7 @@ def read_map_from_bytes(yaml_bytes: bytes, image_bytes_lookup: ImageLookup,
     problems: list[Problem] = []
     try:
         text = yaml_bytes.decode("utf-8-sig") if isinstance(yaml_bytes, bytes) else yaml_bytes
-        doc = yaml.safe_load(text)
+        doc = load_yaml(text, name)
     except (UnicodeDecodeError, yaml.YAMLError) as exc:
         msg = yaml_error_text(exc) if isinstance(exc, yaml.YAMLError) else str(exc)
         raise BundleError([Problem(f"not valid YAML: {msg}", file=name)],
@@ -490,6 +500,10 @@ def read_map(yaml_path: str | Path) -> OccupancyMap:
     """
     yaml_path = Path(yaml_path)
     try:
+        if over("yaml_bytes", yaml_path.stat().st_size):
+            raise BundleError([limit_problem("yaml_bytes", yaml_path.stat().st_size,
+                                             "the map yaml", file=str(yaml_path))],
+                              source=str(yaml_path))
         yaml_bytes = yaml_path.read_bytes()
     except OSError as exc:
         raise BundleError([Problem(f"cannot read the map yaml: {exc.strerror or exc}.",
@@ -498,7 +512,12 @@ def read_map(yaml_path: str | Path) -> OccupancyMap:
     def lookup(image_name: str) -> bytes | None:
         path = Path(image_name)
         path = path if path.is_absolute() else yaml_path.parent / path
-        return path.read_bytes() if path.is_file() else None
+        if not path.is_file():
+            return None
+        if over("file_bytes", path.stat().st_size):
+            raise OSError(limit_problem("file_bytes", path.stat().st_size,
+                                        "the map image file").message)
+        return path.read_bytes()
 
     return read_map_from_bytes(yaml_bytes, lookup, name=str(yaml_path))
 
@@ -551,6 +570,9 @@ def write_map(occupancy_map: OccupancyMap, directory: str | Path, name: str = "m
         raise ConfigError(f"write_map needs a plain file name; got {name!r}.")
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    for fname, data in map_files(occupancy_map, name).items():
-        (directory / fname).write_bytes(data)
+    files = map_files(occupancy_map, name)
+    # each file atomically, the image before the yaml that names it: a kill in between
+    # leaves no yaml pointing at a missing image
+    for fname in sorted(files, key=lambda f: f.endswith(".yaml")):
+        write_bytes_atomic(directory / fname, files[fname])
     return directory / f"{name}.yaml"
