@@ -367,6 +367,8 @@ def _add_explain(p):
 # evaluate / study (paper Tbl. 2 and user study; library code in causalnav/evaluation.py)
 
 def _run_evaluate(args) -> int:
+    if args.protocol == "counterfactuals" or args.model is not None:
+        return _run_cf_quality(args)
     from .bundle import load_bundle
     from .exceptions import ConfigError
     from .evaluation import evaluate
@@ -400,9 +402,11 @@ def _run_evaluate(args) -> int:
 @_verb("evaluate", "cross-validate the CBN (LOPO, paper's Λ protocol) against a RF baseline")
 def _add_evaluate(p):
     p.add_argument("bundle", metavar="BUNDLE", help="bundle folder or .zip (rated samples)")
-    p.add_argument("--protocol", choices=("lopo", "paper", "nested"), default="lopo",
+    p.add_argument("--protocol", choices=("lopo", "paper", "nested", "counterfactuals"),
+                   default="lopo",
                    help="lopo: fixed Λ; paper: select Λ on all (test, validation) splits, "
-                        "then LOPO; nested: select Λ per outer fold (default lopo)")
+                        "then LOPO; nested: select Λ per outer fold; counterfactuals: the "
+                        "counterfactual quality report of --model (default lopo)")
     p.add_argument("--baseline", choices=("rf", "none"), default="rf",
                    help="Random-Forest baseline on the same folds (default rf)")
     p.add_argument("--grid", choices=("quick", "paper"), default="paper",
@@ -418,6 +422,63 @@ def _add_evaluate(p):
     p.add_argument("--out", required=True, metavar="REPORT.json", help="report to write")
     p.add_argument("--markdown", metavar="FILE.md", help="also write the Tbl. 2 Markdown")
     p.add_argument("--csv", metavar="FILE.csv", help="also write the Tbl. 2 CSV")
+    _add_cf_quality(p)
+
+
+# evaluate --protocol counterfactuals (library code in causalnav/cf_quality.py)
+
+def _run_cf_quality(args) -> int:
+    from .bundle import load_bundle
+    from .cf_quality import counterfactual_quality, report_markdown_path
+    from .exceptions import ConfigError
+
+    if args.protocol != "counterfactuals":
+        raise ConfigError(f"--model is used by --protocol counterfactuals only, not "
+                          f"{args.protocol!r}; add --protocol counterfactuals or leave --model "
+                          "out.")
+    if args.model is None:
+        raise ConfigError("--protocol counterfactuals judges a trained model's "
+                          "counterfactuals: add --model MODEL.json (written by `python -m "
+                          "causalnav train BUNDLE --out MODEL.json` on the same bundle).")
+    given = [flag for flag, v in (("--bins", args.bins), ("--csv", args.csv)) if v]
+    if given:
+        raise ConfigError(f"{', '.join(given)}: not used by --protocol counterfactuals; "
+                          "leave them out.")
+    _writable(args.out)
+    markdown = args.markdown or report_markdown_path(args.out)
+    _writable(markdown, "--markdown")
+    model = _load_model_reporting_warnings(args.model)
+    bundle = load_bundle(args.bundle)
+    report = counterfactual_quality(model, bundle, target=args.target, epsilon=args.epsilon,
+                                    min_support=args.min_support,
+                                    anchors=() if "none" in args.anchors else args.anchors,
+                                    random_state=args.seed)
+    report.to_json(args.out)
+    from .export import write_text_atomic
+
+    text = report.to_markdown()
+    write_text_atomic(markdown, text + "\n")
+    print(text)
+    print(f"wrote {args.out} and {markdown} ({len(report.sample_ids)} samples, "
+          f"{report.seconds:.1f} s)", file=sys.stderr)
+    return EXIT_OK
+
+
+def _add_cf_quality(p):
+    from .cf_quality import ANCHORS
+
+    g = p.add_argument_group("--protocol counterfactuals (docs/counterfactual-quality.md)")
+    g.add_argument("--model", metavar="MODEL.json",
+                   help="the trained model whose counterfactuals are judged (required)")
+    g.add_argument("--target", choices=("competence", "intention", "both"),
+                   default="competence", help="outcome to raise (default competence)")
+    g.add_argument("--epsilon", type=float, default=0.9, metavar="E",
+                   help="success threshold, P > E (default 0.9, the paper's)")
+    g.add_argument("--min-support", type=int, default=5, metavar="M",
+                   help="support threshold, count > M (default 5, the paper's)")
+    g.add_argument("--anchors", nargs="+", choices=(*ANCHORS, "none"), default=list(ANCHORS),
+                   metavar="NAME", help=f"anchors beside both modes: {' '.join(ANCHORS)} "
+                                        "(default all; DiCE needs dice-ml) or none")
 
 
 def _run_study(args) -> int:

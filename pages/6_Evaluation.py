@@ -1,5 +1,5 @@
-"""Evaluation: paper Tbl. 2 (CBN vs Random Forest, leave-one-participant-out) and the
-simulated user study."""
+"""Evaluation: paper Tbl. 2 (CBN vs Random Forest, leave-one-participant-out), the
+simulated user study and the counterfactual quality report."""
 
 import json
 
@@ -8,6 +8,7 @@ import streamlit as st
 
 import ui
 from causalnav import CausalNavError, figures
+from causalnav.cf_quality import CFQualityReport, counterfactual_quality
 
 ui.setup()
 st.title("Evaluation")
@@ -36,7 +37,8 @@ def _show(report: dict, key: str) -> None:
     ui.figure_downloads(spread, f"evaluation_{key}_per_participant", f"{key}_spread")
 
 
-stored, fresh, study_tab = st.tabs(["Stored report", "Run on the current data", "User study"])
+stored, fresh, study_tab, cf_tab = st.tabs(["Stored report", "Run on the current data",
+                                            "User study", "Counterfactual quality"])
 with stored:
     if a.bundle_key == "default" and ui.DEFAULT_REPORT.exists():
         _show(json.loads(ui.DEFAULT_REPORT.read_text()), "stored")
@@ -87,3 +89,59 @@ with study_tab:
     else:
         st.info("The simulated user study exists only for simulated bundles; run "
                 "`python -m causalnav study MODEL.json BUNDLE --out STUDY.json`.")
+
+
+# --- counterfactual quality (causalnav.cf_quality; docs/counterfactual-quality.md) ---------
+CF_REPORT = ui.ROOT / "assets" / "robot_following_sim.counterfactuals.json"
+CF_COMMAND = ("python -m causalnav evaluate assets/robot_following_sim --protocol "
+              "counterfactuals --model assets/robot_following_sim.model.json --out "
+              "assets/robot_following_sim.counterfactuals.json")
+
+
+def _show_cf(report, key: str) -> None:
+    st.dataframe(report.summary_frame(), hide_index=True, key=f"{key}_cf_table")
+    notes = [f"{report.summaries[m].label}: {report.summaries[m].note}"
+             for m in report.methods if report.summaries[m].note]
+    for note in notes:
+        st.caption(note)
+    st.markdown("**Where ours (realisable) wins and where it does not** (computed from the "
+                "numbers)")
+    st.markdown("\n".join(f"- {c['text']}" for c in report.comparisons)
+                or "No other method ran.")
+
+
+with cf_tab:
+    st.markdown("Every held-out sample the model predicts low: both search modes, DiCE and "
+                "the What-If Tool's nearest counterfactual, each behaviour synthesized from "
+                "the sample's start and judged by the state it really lands in. Definitions "
+                "in docs/counterfactual-quality.md.")
+    if a.bundle_key == "default" and CF_REPORT.exists():
+        try:
+            cf_report = CFQualityReport.from_dict(json.loads(CF_REPORT.read_text()))
+        except (CausalNavError, ValueError) as err:
+            st.error(str(err))
+        else:
+            _show_cf(cf_report, "stored")
+            st.caption(f"From `{CF_REPORT.relative_to(ui.ROOT)}`, made by `{CF_COMMAND}`. "
+                       + ("Simulated data; the rater is the simulator's hidden rater, not "
+                          "people." if cf_report.config.get("simulated") else ""))
+    else:
+        st.info(f"No stored report for this dataset; run `{CF_COMMAND}` with your bundle and "
+                "model, or compute one below (both modes and the What-If anchor; DiCE only "
+                "from the command line).")
+    if st.button("Compute for the current data", icon=":material/play_arrow:", key="cf_run"):
+        with st.status("Judging every held-out sample predicted low…") as status:
+            try:
+                result = counterfactual_quality(a.model, a.bundle, anchors=("wit_nearest",))
+            except CausalNavError as err:
+                status.update(label="Report refused", state="error")
+                st.error(str(err))
+            else:
+                st.session_state["cf_report"] = (a.bundle_key, a.model_key, result.to_dict())
+                status.update(label=f"Done in {result.seconds:.0f} s", state="complete")
+    saved_cf = st.session_state.get("cf_report")
+    if saved_cf and saved_cf[:2] == (a.bundle_key, a.model_key):
+        _show_cf(CFQualityReport.from_dict(saved_cf[2]), "fresh")
+        st.download_button("CF.json", data=ui.json_bytes(saved_cf[2]),
+                           file_name="counterfactual_quality.json", mime="application/json",
+                           on_click="ignore", icon=":material/download:", key="cf_download")
