@@ -33,6 +33,7 @@ import json
 import math
 import os
 import random
+import sys
 import time
 import warnings
 from dataclasses import asdict, dataclass, field
@@ -809,7 +810,8 @@ def counterfactual_quality(model, bundle: "Bundle", *, target: str = "competence
                            epsilon: float = 0.9, min_support: int = 5,
                            rotation: str = "scale", anchors: Iterable[str] = ANCHORS,
                            dice_total_cfs: int = 4, random_state: int = 0,
-                           sample_ids: Iterable[str] | None = None) -> CFQualityReport:
+                           sample_ids: Iterable[str] | None = None,
+                           progress: bool | None = None) -> CFQualityReport:
     """Judge both search modes and the anchors on every held-out sample predicted low.
 
     Parameters
@@ -834,6 +836,8 @@ def counterfactual_quality(model, bundle: "Bundle", *, target: str = "competence
         DiCE's seed (the only randomness; the rater is used through exact expectations).
     sample_ids : iterable of str, optional
         Restrict to these held-out predicted-low samples (default: all of them).
+    progress : bool, optional
+        A progress bar on stderr; None: only when stderr is a terminal.
 
     Returns
     -------
@@ -911,7 +915,11 @@ def counterfactual_quality(model, bundle: "Bundle", *, target: str = "competence
         return v if math.isfinite(v) else None
 
     outcomes: dict[str, list[MethodOutcome]] = {m: [] for m in methods}
-    for sid in ids:
+    from tqdm.auto import tqdm
+
+    bar = tqdm(ids, desc="counterfactual quality", file=sys.stderr, leave=False,
+               dynamic_ncols=True, disable=None if progress is None else not progress)
+    for sid in bar:
         row = codes.loc[sid]
         start = tuple(int(row[v]) for v in V)
         own_b = (int(row[_POS]), int(row[_ROT]))
@@ -1029,6 +1037,7 @@ def counterfactual_quality(model, bundle: "Bundle", *, target: str = "competence
                     "wit_nearest", b, None, secs, n_tied, int(realised_valid_b(b)),
                     f"nearest training sample {tid}"))
 
+    bar.close()
     summaries = {}
     for m in methods:
         available = not (m.startswith("dice_") and dice is None)

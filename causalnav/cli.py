@@ -452,7 +452,7 @@ def _run_cf_quality(args) -> int:
     report = counterfactual_quality(model, bundle, target=args.target, epsilon=args.epsilon,
                                     min_support=args.min_support,
                                     anchors=() if "none" in args.anchors else args.anchors,
-                                    random_state=args.seed)
+                                    random_state=args.seed, progress=sys.stderr.isatty())
     report.to_json(args.out)
     from .export import write_text_atomic
 

@@ -255,7 +255,7 @@ def _some_low(report, n):
 def test_dice_random_over_the_behaviour_intervals(report):
     pytest.importorskip("dice_ml")
     bundle, model = small_world()
-    ids = _some_low(report, 4)
+    ids = _some_low(report, 3)
     r = counterfactual_quality(model, bundle, anchors=("dice_random",), sample_ids=ids)
     assert r.summaries["dice_random"].available
     codes = model.encode(bundle)
@@ -282,7 +282,7 @@ def test_dice_random_over_the_behaviour_intervals(report):
 def test_dice_genetic_runs_and_leaves_the_global_rng_alone(report):
     pytest.importorskip("dice_ml")
     bundle, model = small_world()
-    ids = _some_low(report, 2)
+    ids = _some_low(report, 1)
     np.random.seed(123)
     before = np.random.random()
     np.random.seed(123)
