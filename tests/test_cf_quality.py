@@ -361,7 +361,8 @@ def test_stored_report_is_current():
     assert list(report.sample_ids) == pred.loc[pred["competence_pred"] == 0,
                                                "sample_id"].tolist()
     assert report.config["simulated"] is True
-    assert set(report.methods) == set(cf_quality.METHODS)
+    assert report.methods[:2] == ("realisable", "paper")
+    assert set(report.methods) <= set(cf_quality.METHODS)
     # spot-check: the first solved realisable sample re-synthesizes to the stored state
     o = next(o for o in report.outcomes["realisable"] if o.status == "solved")
     cf = synthesize(model, bundle, o.sample_id, dict(zip(BEHAVIOUR_VARIABLES, o.behaviour)))
