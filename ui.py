@@ -30,7 +30,7 @@ DEFAULT_MODEL = Path(os.environ.get("CAUSALNAV_MODEL",
 DEFAULT_REPORT = ROOT / "assets" / "robot_following_sim.evaluation.json"
 DEFAULT_STUDY = ROOT / "assets" / "robot_following_sim.study.json"
 TARGETS = ("competence", "intention", "both")
-MODES = ("realisable", "paper")  # causalnav.realisable.MODES; the first is the default
+MODES = ("realisable", "paper")  # causalnav.vocabulary.MODES; the first is the default
 BEHAVIOUR = ("robot_pos_change", "robot_rotation_change", "total_robot_rotation",
              "initial_robot_rotation")
 # URL state the Explain and Counterfactual pages share: name -> (default, parse, valid), the
@@ -95,7 +95,7 @@ def digest(data: bytes) -> str:
 @st.cache_resource(max_entries=8, show_spinner="Validating the uploaded bundle…")
 def load_uploaded_bundle(key: str, _data: bytes, name: str):
     """Load an uploaded .zip bundle (cached by content digest ``key``). A refused upload
-    raises (nothing is cached); the resource limits of ``causalnav.limits`` keep a hostile
+    raises (nothing is cached); the resource limits of ``causalnav.data.limits`` keep a hostile
     file from tying up the server (docs/bundle-format.md, "Limits")."""
     return load_bundle(_data, name=name)
 
@@ -128,7 +128,7 @@ def current_predictions():
 @st.cache_resource(max_entries=512, show_spinner=False)
 def _explanation(bundle_key, model_key, sample_id, target, epsilon, min_support, mode,
                  frozen, _bundle, _model):
-    from causalnav.explain import explain_sample
+    from causalnav.search.explain import explain_sample
 
     return explain_sample(_model, _bundle, sample_id, target=target, epsilon=epsilon,
                           min_support=min_support, mode=mode, immutable=frozen)
@@ -137,7 +137,7 @@ def _explanation(bundle_key, model_key, sample_id, target, epsilon, min_support,
 @st.cache_resource(max_entries=64, show_spinner=False)
 def _search_table(bundle_key, model_key, sample_ids, target, epsilon, min_support, mode,
                   frozen, _bundle, _model):
-    from causalnav.explain import search_overview
+    from causalnav.search.explain import search_overview
 
     return search_overview(_model, _bundle, sample_ids, target=target, epsilon=epsilon,
                            min_support=min_support, mode=mode, immutable=frozen)
@@ -154,7 +154,7 @@ def search_table(sample_ids: tuple, target: str, epsilon: float, min_support: in
 def first_solvable(target: str, epsilon: float, min_support: int,
                    mode: str = "realisable", frozen: tuple = ()) -> str | None:
     """The first held-out sample predicted low (for ``target``) that the search solves."""
-    from causalnav.explain import low_samples
+    from causalnav.search.explain import low_samples
 
     low = low_samples(current_predictions(), target)
     table = search_table(tuple(low["sample_id"]), target, epsilon, min_support, mode, frozen)
@@ -174,7 +174,7 @@ def explanation(sample_id: str, target: str, epsilon: float, min_support: int,
 def _cached(kind, bundle_key, model_key, args, _bundle, _model, _explanation):
     """What the Explain page derives from an explanation, cached by the same inputs."""
     from causalnav import figures
-    from causalnav.explain import alternatives, figure_space
+    from causalnav.search.explain import alternatives, figure_space
 
     if kind == "alternatives":
         return alternatives(_model, _bundle, _explanation)
@@ -196,13 +196,13 @@ def derived(kind: str, sample_id: str, target: str, epsilon: float, min_support:
 
 @st.cache_resource(max_entries=256, show_spinner=False)
 def _what_if(bundle_key, model_key, sample_id, state_items, target, _bundle, _model):
-    from causalnav.explain import what_if
+    from causalnav.search.explain import what_if
 
     return what_if(_model, _bundle, sample_id, dict(state_items), target=target)
 
 
 def what_if(sample_id: str, state: dict, target: str):
-    """:func:`causalnav.explain.what_if` with the active bundle and model (cached)."""
+    """:func:`causalnav.search.explain.what_if` with the active bundle and model (cached)."""
     a = active()
     return _what_if(a.bundle_key, a.model_key, sample_id, tuple(sorted(state.items())),
                     target, a.bundle, a.model)
@@ -211,7 +211,7 @@ def what_if(sample_id: str, state: dict, target: str):
 @st.cache_resource(max_entries=64, show_spinner="Synthesizing the counterfactual behaviour…")
 def _counterfactual(bundle_key, model_key, sample_id, target, epsilon, min_support, mode,
                     follower, _explanation, _bundle, _model):
-    from causalnav.behavior import synthesize
+    from causalnav.search.synthesis import synthesize
 
     return synthesize(_model, _bundle, sample_id, _explanation.result, target=target,
                       follower=follower)

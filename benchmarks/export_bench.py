@@ -52,6 +52,7 @@ import plotly.graph_objects as go  # noqa: E402
 from plotly.subplots import make_subplots  # noqa: E402
 
 from causalnav import export  # noqa: E402
+from causalnav.export import render as export_render
 from causalnav.figures import COLORS, apply_style  # noqa: E402
 
 
@@ -179,7 +180,7 @@ def interop() -> dict:
     import pyagrum as gum
 
     from causalnav import load_bundle, load_model
-    from causalnav.features import OUTCOMES
+    from causalnav.vocabulary import OUTCOMES
 
     model, bundle = load_model(MODEL), load_bundle(BUNDLE)
     names, _ = model.network_annotations()
@@ -271,7 +272,7 @@ def main() -> None:
                 "bytes": len(gif)},
         "mp4": {"frames": args.frames, "seconds": round(mp4_s, 3), "bytes": len(mp4)},
         "gif_frames_one_call_each_s": round(one_by_one, 3),
-        "kaleido_tabs": export._SERVER_TABS,
+        "kaleido_tabs": export_render._SERVER_TABS,
         "machine": machine(),
     }, indent=2))
 

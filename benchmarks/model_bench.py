@@ -36,7 +36,7 @@ def main(argv=None) -> int:
     warnings.filterwarnings("ignore")
 
     from causalnav import CBN, CausalModel, load_bundle
-    from causalnav.features import OUTCOMES
+    from causalnav.vocabulary import OUTCOMES
 
     bundle = load_bundle(BUNDLE)
     CausalModel().fit(bundle)  # warm imports (scikit-learn) outside the timings

@@ -16,7 +16,7 @@ Prints ONE JSON object (``--json``; otherwise also a readable summary on stderr)
   m 5) on the default model, median over the samples it predicts low; also
   ``explain_ms_median`` (encoding + both searches + words, :func:`causalnav.explain_sample`).
 * ``bfs_realisable_ms_median``: one realisable search on the same samples, including the
-  synthesis and re-encoding of every behaviour (:func:`causalnav.behavior.behaviour_space`);
+  synthesis and re-encoding of every behaviour (:func:`causalnav.search.synthesis.behaviour_space`);
   ``bfs_realisable_vs_paper_ratio`` against ``bfs_ms_median`` in the same run.
 * ``lopo_seconds``: LOPO over every participant, CBN + RF baseline, ``--jobs`` workers.
 * ``paper_protocol_seconds``: the paper's Λ protocol (every (test, validation) split, then
@@ -85,9 +85,9 @@ def _machine() -> dict:
 
 
 def _load(bundle_path: str | None, model_path: str | None):
-    from causalnav.bundle import load_bundle
-    from causalnav.cbn import CausalModel, load_model
-    from causalnav.simulate import simulate_bundle
+    from causalnav.data.bundle import load_bundle
+    from causalnav.model.causal_model import CausalModel, load_model
+    from causalnav.data.simulate import simulate_bundle
 
     if bundle_path or DEFAULT_BUNDLE.exists():
         bundle = load_bundle(bundle_path or DEFAULT_BUNDLE)
@@ -119,11 +119,13 @@ def main(argv=None) -> int:
     warnings.filterwarnings("ignore", category=FutureWarning)
 
     from causalnav import evaluation as ev
-    from causalnav.behavior import search_space
-    from causalnav.cbn import CBN
-    from causalnav.counterfactual import search
-    from causalnav.explain import explain_sample
-    from causalnav.features import compute_features
+    from causalnav.evaluation import cv as ev_cv
+    from causalnav.evaluation import protocol as ev_protocol
+    from causalnav.search.trajectory import search_space
+    from causalnav.model.cbn import CBN
+    from causalnav.search.bfs import search
+    from causalnav.search.explain import explain_sample
+    from causalnav.model.features import compute_features
 
     t_all = time.perf_counter()
     out: dict = {"quick": bool(args.quick), "jobs": args.jobs,
@@ -186,8 +188,8 @@ def main(argv=None) -> int:
                explain_ms_median=1e3 * statistics.median(expl))
 
     # 3b. the realisable search: every behaviour synthesized + re-encoded, then its BFS
-    from causalnav.behavior import behaviour_space
-    from causalnav.realisable import search_realisable
+    from causalnav.search.synthesis import behaviour_space
+    from causalnav.search.realisable import search_realisable
 
     real, real_status = [], {}
     for sid, row in starts.iterrows():
@@ -214,15 +216,15 @@ def main(argv=None) -> int:
     #    or with --quick projected from a subset of training sets (plus the measured LOPO)
     import itertools
 
-    pids = sorted(set(features.participant_ids[ev._rated(features)]))
+    pids = sorted(set(features.participant_ids[ev_cv._rated(features)]))
     all_pairs = list(itertools.combinations(pids, 2))
     n_pairs = args.pairs or (8 if args.quick else None)
     rng = np.random.default_rng(0)
     subset = [all_pairs[i] for i in sorted(rng.choice(len(all_pairs), n_pairs or 4,
                                                       replace=False))]
-    sdata, spids = ev._search_data(features)
+    sdata, spids = ev_protocol._search_data(features)
     index = {p: i for i, p in enumerate(spids)}
-    seeds = ev._series_seeds(0)
+    seeds = ev_protocol._series_seeds(0)
     rng = np.random.default_rng(1)
     naive_pairs = [all_pairs[i] for i in rng.choice(len(all_pairs), 2 if args.quick else 4,
                                                     replace=False)]
@@ -259,10 +261,10 @@ def main(argv=None) -> int:
         # KMeans.fit per cluster count, as before the shortcuts): same process, same load
         few = [tuple(sorted((index[a], index[b]))) for a, b in subset[:4]]
         t0 = time.perf_counter()
-        fast = ev._pair_batch(sdata, few, grid, "mle", 10.0, 1, seeds)
+        fast = ev_protocol._pair_batch(sdata, few, grid, "mle", 10.0, 1, seeds)
         t_fast = time.perf_counter() - t0
         t0 = time.perf_counter()
-        plain = ev._pair_batch(sdata, few, grid, "mle", 10.0, 1, seeds, refit=True)
+        plain = ev_protocol._pair_batch(sdata, few, grid, "mle", 10.0, 1, seeds, refit=True)
         t_plain = time.perf_counter() - t0
         same = all(np.array_equal(f, p, equal_nan=True) for (_, f), (_, p) in zip(fast, plain))
         out.update({f"{key}_search_speedup_vs_refit_kmeans": t_plain / t_fast,
@@ -274,10 +276,10 @@ def main(argv=None) -> int:
         for t, v in naive_pairs:
             bins = grid.bins_of(int(rng.integers(n_configs)))
             t0 = time.perf_counter()
-            ev._split_val_f1_reference(features, t, v, bins, n_init=1, pgmpy=True)
+            ev_protocol._split_val_f1_reference(features, t, v, bins, n_init=1, pgmpy=True)
             naive_pgmpy.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
-            ev._split_val_f1_reference(features, t, v, bins, n_init=1)
+            ev_protocol._split_val_f1_reference(features, t, v, bins, n_init=1)
             naive_fast.append(time.perf_counter() - t0)
         naive_s = statistics.mean(naive_pgmpy) * n_splits * n_configs / cores
         naive_fast_s = statistics.mean(naive_fast) * n_splits * n_configs / cores

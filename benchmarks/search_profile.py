@@ -4,7 +4,7 @@ Run from the repository root::
 
     python benchmarks/search_profile.py [--grid paper|paper-human4|quick] [--pairs 4] [--refit]
 
-Profiles ``causalnav.evaluation._pair_batch`` (the search's unit of work: every
+Profiles ``causalnav.evaluation.protocol._pair_batch`` (the search's unit of work: every
 configuration of the grid for one training set, scored on its two validation participants)
 on the default bundle and prints, per training set, the CPU time of its parts: Lloyd
 (scikit-learn's ``_kmeans_single_lloyd``), k-means++ (``_kmeans_plusplus``), the codes
@@ -48,17 +48,18 @@ def main(argv=None) -> int:
 
     from causalnav import compute_features, load_bundle
     from causalnav import evaluation as ev
+    from causalnav.evaluation import protocol as ev_protocol
 
     features = compute_features(load_bundle(ROOT / "assets" / "robot_following_sim"))
-    data, pids = ev._search_data(features)
-    seeds = ev._series_seeds(0)
+    data, pids = ev_protocol._search_data(features)
+    seeds = ev_protocol._series_seeds(0)
     grid = ev.GRIDS[args.grid]
     pairs = list(itertools.combinations(range(len(pids)), 2))[:: 97][: args.pairs]
-    ev._pair_batch(data, pairs[:1], grid, "mle", 10.0, 1, seeds, args.refit)  # warm-up
+    ev_protocol._pair_batch(data, pairs[:1], grid, "mle", 10.0, 1, seeds, args.refit)  # warm-up
     prof = cProfile.Profile(time.process_time)  # CPU time: the machine may be shared
     t0, c0 = time.perf_counter(), time.process_time()
     prof.enable()
-    ev._pair_batch(data, pairs, grid, "mle", 10.0, 1, seeds, args.refit)
+    ev_protocol._pair_batch(data, pairs, grid, "mle", 10.0, 1, seeds, args.refit)
     prof.disable()
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     stats = pstats.Stats(prof)

@@ -6,36 +6,33 @@ The public API is listed in ``__all__``; everything else is internal.
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
+from ._version import __version__
 
-from .exceptions import (  # noqa: E402
-    BundleError,
-    CausalNavError,
-    ConfigError,
-    ModelError,
-    NotFittedError,
-    Problem,
-)
-from .maps import OccupancyMap, read_map, write_map  # noqa: E402
-from .bundle import Bundle, BundleMeta, bundle_from_frames, load_bundle, write_bundle  # noqa: E402
-from .counterfactual import SearchResult, SearchSpace, search  # noqa: E402
-from .features import Features, compute_features  # noqa: E402
-from .discretize import Discretizer  # noqa: E402
-from .export import animation_to_bytes, figure_to_bytes, write_animation, write_figure  # noqa: E402
-from .cbn import CBN, DEFAULT_STRUCTURE, CausalModel, Structure, load_model  # noqa: E402
-from .simulate import HiddenRater, SimulatorConfig, simulate_bundle  # noqa: E402
-from .behavior import Counterfactual, round_trip, synthesize  # noqa: E402
-from .explain import Explanation, explain_sample  # noqa: E402
-from .evaluation import (  # noqa: E402
-    BinGrid,
-    EvaluationResult,
-    StudyResult,
-    evaluate,
-    evaluate_lopo,
-    evaluate_paper_protocol,
-    run_study,
-    search_bins,
-)
+from .exceptions import (BundleError, CausalNavError, ConfigError, ModelError, NotFittedError,
+                         Problem)
+from .data.maps import OccupancyMap, read_map, write_map  # noqa: E402
+from .data.format import Bundle, BundleMeta  # noqa: E402
+from .data.bundle import bundle_from_frames, load_bundle, write_bundle  # noqa: E402
+from .search.trace import SearchResult  # noqa: E402
+from .search.bfs import SearchSpace, search  # noqa: E402
+from .model.features import Features, compute_features  # noqa: E402
+from .model.discretize import Discretizer  # noqa: E402
+from .export.animation import animation_to_bytes, write_animation  # noqa: E402
+from .export.render import figure_to_bytes, write_figure  # noqa: E402
+from .model.cbn import CBN  # noqa: E402
+from .model.structure import DEFAULT_STRUCTURE, Structure  # noqa: E402
+from .model.causal_model import CausalModel, load_model  # noqa: E402
+from .data.simulate.rater import HiddenRater  # noqa: E402
+from .data.simulate.config import SimulatorConfig  # noqa: E402
+from .data.simulate.simulator import simulate_bundle  # noqa: E402
+from .search.trajectory import Counterfactual, round_trip  # noqa: E402
+from .search.synthesis import synthesize  # noqa: E402
+from .search.explain import Explanation, explain_sample  # noqa: E402
+from .evaluation.grid import BinGrid
+from .evaluation.result import EvaluationResult
+from .evaluation.study import StudyResult, run_study
+from .evaluation.protocol import evaluate, evaluate_paper_protocol, search_bins
+from .evaluation.cv import evaluate_lopo
 
 __all__ = [
     "__version__",

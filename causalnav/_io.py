@@ -8,16 +8,27 @@ the target either absent or the complete previous version (plus, at worst, a hid
 
 from __future__ import annotations
 
+import io
 import os
 import tempfile
+import zipfile
+from html.parser import HTMLParser
 from pathlib import Path
+from typing import Mapping
 
 from .exceptions import ConfigError
 
-__all__ = ["write_bytes_atomic", "write_text_atomic"]
+__all__ = [
+    "check_output_path",
+    "write_bytes_atomic",
+    "write_text_atomic",
+    "zip_bytes",
+    "make_zip",
+    "external_resources",
+]
 
 
-def _check_target(path: Path) -> None:
+def check_output_path(path: Path) -> None:
     if path.is_dir():
         raise ConfigError(f"cannot write {path}: it is a directory; expected a file path "
                           "(e.g. add a file name such as figure.png).")
@@ -55,7 +66,7 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
     path = Path(path)
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise TypeError(f"data must be bytes, got {type(data).__name__}")
-    _check_target(path)
+    check_output_path(path)
     mode = (path.stat().st_mode & 0o7777) if path.exists() else 0o644
     tmp = None
     try:
@@ -89,3 +100,83 @@ def write_text_atomic(path: str | os.PathLike, text: str, *, encoding: str = "ut
     if not isinstance(text, str):
         raise TypeError(f"text must be str, got {type(text).__name__}")
     return write_bytes_atomic(path, text.encode(encoding))
+
+
+_ZIP_TIMESTAMP = (1980, 1, 1, 0, 0, 0)  # the earliest a zip can hold: fixed, so zips are reproducible
+
+
+def _check_member_name(name: str) -> None:
+    parts = name.split("/")
+    if (not isinstance(name, str) or not name or name.startswith("/") or "\\" in name
+            or any(p in ("", ".", "..") for p in parts)):
+        raise ConfigError(f"zip member name {name!r} is not allowed; expected a relative path "
+                          "with '/' separators and no empty, '.' or '..' parts "
+                          "(e.g. 'figures/dag.png').")
+
+
+def zip_bytes(members: Mapping[str, bytes | str]) -> bytes:
+    """A deterministic zip archive of ``members`` as bytes.
+
+    Parameters
+    ----------
+    members : mapping of str to bytes or str
+        Archive path -> content, written in the mapping's order; ``str`` content is encoded
+        as UTF-8.
+
+    Returns
+    -------
+    bytes
+        The same members always give the same bytes: timestamps are fixed to 1980-01-01,
+        permissions to 0644, compression to deflate level 9.
+    """
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:
+        for name, content in members.items():
+            _check_member_name(name)
+            if isinstance(content, str):
+                content = content.encode("utf-8")
+            info = zipfile.ZipInfo(name, date_time=_ZIP_TIMESTAMP)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.create_system = 3  # Unix, whatever the host, for identical bytes
+            info.external_attr = (0o100644 & 0xFFFF) << 16
+            zf.writestr(info, bytes(content), compresslevel=9)
+    return buf.getvalue()
+
+
+def make_zip(members: Mapping[str, bytes | str], path: str | os.PathLike) -> Path:
+    """Write a deterministic zip of ``members`` to ``path`` atomically.
+
+    See :func:`zip_bytes` for the archive and :func:`write_bytes_atomic` for the write.
+    """
+    return write_bytes_atomic(path, zip_bytes(members))
+
+
+class _ResourceScanner(HTMLParser):
+    # attributes through which a browser fetches something by itself
+    _FETCHING = {"src", "href", "data", "poster", "srcset", "action", "background"}
+
+    def __init__(self) -> None:
+        super().__init__(convert_charrefs=True)
+        self.found: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        for name, value in attrs:
+            if name in self._FETCHING and value:
+                v = value.strip().lower()
+                if v.startswith(("http://", "https://", "//")):
+                    self.found.append(f"<{tag} {name}={value!r}>")
+
+    handle_startendtag = handle_starttag
+
+
+def external_resources(html: str) -> list[str]:
+    """Tags of ``html`` that would make the browser fetch something from the network.
+
+    Only markup counts (``<script src>``, ``<link href>``, ``<img src>``, ...): URLs inside
+    inline scripts (plotly.js's link to plotly.com, map attributions) are not requests.
+    An empty list means the page works offline.
+    """
+    scanner = _ResourceScanner()
+    scanner.feed(html)
+    scanner.close()
+    return scanner.found

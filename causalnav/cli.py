@@ -46,15 +46,15 @@ def _verb(name: str, help_text: str):
     return register
 
 
-# simulate (library code in causalnav/simulate.py)
+# simulate (library code in causalnav/data/simulate/)
 
 def _run_simulate(args) -> int:
     import os
     import time
 
-    from .bundle import write_bundle
+    from .data.bundle import write_bundle
     from .exceptions import ConfigError
-    from .simulate import simulate_bundle
+    from .data.simulate.simulator import simulate_bundle
 
     for option, value in (("--participants", args.participants),
                           ("--samples-per-participant", args.samples_per_participant)):
@@ -109,10 +109,10 @@ def _add_simulate(p):
                    help="replace the bundle already in --out")
 
 
-# validate (the bundle boundary; library code in causalnav/bundle.py)
+# validate (the bundle boundary; library code in causalnav/data/bundle.py)
 
 def _run_validate(args) -> int:
-    from .bundle import load_bundle
+    from .data.bundle import load_bundle
 
     bundle = load_bundle(args.bundle)  # BundleError -> main() prints every problem, exit 2
     print(bundle.summary())
@@ -126,7 +126,7 @@ def _add_validate(p):
                    help="bundle folder or .zip (see docs/bundle-format.md)")
 
 
-# train / predict / export (the CBN's verbs; library code in causalnav/cbn.py)
+# train / predict / export (the CBN's verbs; library code in causalnav/model/cbn.py)
 
 def _parse_bins(items: Sequence[str] | None) -> dict[str, int] | None:
     """``["VAR=K", ...]`` -> ``{VAR: K}``; names and K >= 2 are checked by the Discretizer."""
@@ -165,7 +165,7 @@ def _load_model_reporting_warnings(path: str):
     """load_model, with a version warning shown as one 'warning:' line on stderr."""
     import warnings
 
-    from .cbn import load_model
+    from .model.causal_model import load_model
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", UserWarning)
@@ -176,8 +176,9 @@ def _load_model_reporting_warnings(path: str):
 
 
 def _run_train(args) -> int:
-    from .bundle import load_bundle
-    from .cbn import DEFAULT_STRUCTURE, CausalModel, Structure
+    from .data.bundle import load_bundle
+    from .model.structure import DEFAULT_STRUCTURE, Structure
+    from .model.causal_model import CausalModel
     from .exceptions import ConfigError
 
     bins = _parse_bins(args.bins)
@@ -220,8 +221,8 @@ def _add_train(p):
 
 
 def _run_predict(args) -> int:
-    from .bundle import load_bundle
-    from .cbn import _write_text
+    from .data.bundle import load_bundle
+    from ._io import write_text_atomic as _write_text
 
     if args.out:
         _writable(args.out)
@@ -243,12 +244,12 @@ def _add_predict(p):
     p.add_argument("--out", metavar="FILE.csv", help="CSV file to write (default: stdout)")
 
 
-# explain / render (counterfactuals; library code in causalnav/explain.py, behavior.py)
+# explain / render (counterfactuals; library code in causalnav/search/explain.py, behavior.py)
 
 def _explain_args(args):
     """Model, bundle and the explanation of --sample (every setting checked first)."""
-    from .bundle import load_bundle
-    from .explain import explain_sample
+    from .data.bundle import load_bundle
+    from .search.explain import explain_sample
 
     model = _load_model_reporting_warnings(args.model)
     bundle = load_bundle(args.bundle)
@@ -287,10 +288,10 @@ def _check_bundle_out(args) -> None:
 
 
 def _run_explain(args) -> int:
-    from .export import explanation_json
+    from .export.report import explanation_json
 
     _check_bundle_out(args)
-    from .export import BUNDLE_FIGURE_FORMATS
+    from .export.report import BUNDLE_FIGURE_FORMATS
 
     model, bundle, explanation = _explain_args(args)
     if args.json:
@@ -303,7 +304,7 @@ def _run_explain(args) -> int:
     if args.bundle_out is not None:
         import zipfile
 
-        from .export import write_explanation_bundle
+        from .export.report import write_explanation_bundle
 
         formats = tuple(f for f in (args.formats or BUNDLE_FIGURE_FORMATS) if f != "none")
         path = write_explanation_bundle(
@@ -333,7 +334,7 @@ def _add_search_options(p):
 
 
 def _add_mode_option(p):
-    from .realisable import MODES
+    from .vocabulary import MODES
 
     p.add_argument("--mode", choices=MODES, default=MODES[0],
                    help="realisable (default): search the behaviours the robot controls and "
@@ -366,16 +367,17 @@ def _add_explain(p):
                    help="at most N evenly spaced GIF frames (default: every frame)")
 
 
-# evaluate / study (paper Tbl. 2 and user study; library code in causalnav/evaluation.py)
+# evaluate / study (paper Tbl. 2 and user study; library code in causalnav/evaluation/)
 
 def _run_evaluate(args) -> int:
     if args.protocol == "counterfactuals" or args.model is not None:
         return _run_cf_quality(args)
     import contextlib
 
-    from .bundle import load_bundle
+    from .data.bundle import load_bundle
     from .exceptions import ConfigError
-    from .evaluation import dask_backend, evaluate
+    from .evaluation.cv import dask_backend
+    from .evaluation.protocol import evaluate
 
     _writable(args.out)
     for option in ("markdown", "csv", "surface"):
@@ -461,11 +463,11 @@ def _add_evaluate(p):
     _add_cf_quality(p)
 
 
-# evaluate --protocol counterfactuals (library code in causalnav/cf_quality.py)
+# evaluate --protocol counterfactuals (library code in causalnav/evaluation/cf_quality.py)
 
 def _run_cf_quality(args) -> int:
-    from .bundle import load_bundle
-    from .cf_quality import counterfactual_quality, report_markdown_path
+    from .data.bundle import load_bundle
+    from .evaluation.cf_quality import counterfactual_quality, report_markdown_path
     from .exceptions import ConfigError
 
     if args.protocol != "counterfactuals":
@@ -490,7 +492,7 @@ def _run_cf_quality(args) -> int:
                                     anchors=() if "none" in args.anchors else args.anchors,
                                     random_state=args.seed, progress=sys.stderr.isatty())
     report.to_json(args.out)
-    from .export import write_text_atomic
+    from ._io import write_text_atomic
 
     text = report.to_markdown()
     write_text_atomic(markdown, text + "\n")
@@ -501,7 +503,7 @@ def _run_cf_quality(args) -> int:
 
 
 def _add_cf_quality(p):
-    from .cf_quality import ANCHORS
+    from .evaluation.cf_quality import ANCHORS
 
     g = p.add_argument_group("--protocol counterfactuals (docs/counterfactual-quality.md)")
     g.add_argument("--model", metavar="MODEL.json",
@@ -518,8 +520,8 @@ def _add_cf_quality(p):
 
 
 def _run_study(args) -> int:
-    from .bundle import load_bundle
-    from .evaluation import run_study
+    from .data.bundle import load_bundle
+    from .evaluation.study import run_study
 
     _writable(args.out)
     model = _load_model_reporting_warnings(args.model)
@@ -559,8 +561,8 @@ def _add_study(p):
 
 
 def _write_dot(model, path: str):
-    from .export import write_text_atomic
-    from .figures import dag_dot
+    from ._io import write_text_atomic
+    from .figures.dag import dag_dot
 
     return write_text_atomic(path, dag_dot(model.structure_))
 
@@ -630,7 +632,7 @@ _RENDER_FORMATS = ("html", "gif", "mp4", "png", "svg", "pdf")
 def _run_render(args) -> int:
     import os
 
-    from .behavior import synthesize
+    from .search.synthesis import synthesize
     from .exceptions import ConfigError
 
     ext = os.path.splitext(args.out)[1].lower().lstrip(".")
@@ -650,7 +652,7 @@ def _run_render(args) -> int:
         if value is not None and not value > 0:
             raise ConfigError(f"{flag} {value}: expected a positive number.")
     if ext == "mp4":
-        from .export import check_mp4
+        from .export.animation import check_mp4
 
         check_mp4()  # before the work: no ffmpeg, no MP4
     _writable(args.out)
@@ -661,8 +663,9 @@ def _run_render(args) -> int:
                           f"(status {explanation.status}): {why} Run 'explain' for the "
                           "details.")
     cf = synthesize(model, bundle, explanation.sample_id, explanation, follower=args.follower)
-    from .export import animation_frames, write_animation, write_figure
-    from .figures import topdown_animation
+    from .export.animation import animation_frames, write_animation
+    from .export.render import write_figure
+    from .figures.topdown import topdown_animation
 
     fig = topdown_animation(cf, view=args.view, layout=args.layout)
     n = len(fig.frames)
@@ -717,7 +720,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="python -m causalnav",
                      description="Causal Bayesian Networks that explain and improve a "
                                  "social-navigation robot's perceived competence.")
-    from . import __version__
+    from ._version import __version__
 
     parser.add_argument("--version", action="version", version=f"causalnav {__version__}")
     sub = parser.add_subparsers(dest="verb", metavar="VERB", parser_class=_Parser)

@@ -5,8 +5,8 @@ import streamlit as st
 
 import ui
 from causalnav import CausalModel, CausalNavError, figures, load_bundle, load_model
-from causalnav.cbn import DEFAULT_STRUCTURE_TEXT
-from causalnav.discretize import DEFAULT_BINS
+from causalnav.model.structure import DEFAULT_STRUCTURE_TEXT
+from causalnav.model.discretize import DEFAULT_BINS
 
 ui.setup()
 st.title("Data")

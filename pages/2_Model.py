@@ -4,7 +4,7 @@ import streamlit as st
 
 import ui
 from causalnav import figures
-from causalnav.inference import mutual_information, posterior_marginals
+from causalnav.model.inference import mutual_information, posterior_marginals
 
 ui.setup()
 st.title("The causal model")

@@ -4,11 +4,11 @@ import streamlit as st
 
 import ui
 from causalnav import figures
-from causalnav.behavior import search_space
-from causalnav.explain import (CELLS, compare_modes, describe_event, low_samples,
-                               rank_by_search, trace_table)
+from causalnav.search.trajectory import search_space
+from causalnav.search.explain import CELLS, compare_modes, low_samples, rank_by_search
+from causalnav.search.words import describe_event, trace_table
 from causalnav.export import bundle_file_name, explanation_bundle
-from causalnav.whatif import sensitivity
+from causalnav.search.whatif import sensitivity
 
 ui.setup()
 st.title("Explain a low prediction")

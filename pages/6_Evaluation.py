@@ -8,7 +8,7 @@ import streamlit as st
 
 import ui
 from causalnav import CausalNavError, figures
-from causalnav.cf_quality import CFQualityReport, counterfactual_quality
+from causalnav.evaluation.cf_quality import CFQualityReport, counterfactual_quality
 
 ui.setup()
 st.title("Evaluation")
@@ -91,7 +91,7 @@ with study_tab:
                 "`python -m causalnav study MODEL.json BUNDLE --out STUDY.json`.")
 
 
-# --- counterfactual quality (causalnav.cf_quality; docs/counterfactual-quality.md) ---------
+# --- counterfactual quality (causalnav.evaluation.cf_quality; docs/counterfactual-quality.md) ---------
 CF_REPORT = ui.ROOT / "assets" / "robot_following_sim.counterfactuals.json"
 CF_COMMAND = ("python -m causalnav evaluate assets/robot_following_sim --protocol "
               "counterfactuals --model assets/robot_following_sim.model.json --anchors "

@@ -21,8 +21,8 @@ META = {"name": "geometry", "description": "hand-made start poses", "window_s": 
 @functools.lru_cache(maxsize=None)
 def small_world():
     """(bundle, model): 12 participants x 25 samples, simulated with seed 1, 60 held out."""
-    from causalnav.cbn import CausalModel
-    from causalnav.simulate import simulate_bundle
+    from causalnav.model.causal_model import CausalModel
+    from causalnav.data.simulate import simulate_bundle
 
     bundle = simulate_bundle(12, 25, random_state=1)
     model = CausalModel(test_size=60, random_state=0).fit(bundle)
@@ -32,7 +32,7 @@ def small_world():
 @functools.lru_cache(maxsize=None)
 def small_files(tmp_dir: str):
     """The small world written to ``tmp_dir``: (model path, bundle path)."""
-    from causalnav.bundle import write_bundle
+    from causalnav.data.bundle import write_bundle
 
     bundle, model = small_world()
     out = Path(tmp_dir)
@@ -69,7 +69,7 @@ def static_sample(sample_id: str, *, start=(0.0, 0.0), goal=(20.0, 0.0), theta0_
 
 def geometry_bundle(samples: dict, maps=None):
     """A validated bundle of :func:`static_sample` samples, ``{sample_id: kwargs}``."""
-    from causalnav.bundle import bundle_from_frames
+    from causalnav.data.bundle import bundle_from_frames
 
     frames = pd.concat([static_sample(s, **kw) for s, kw in samples.items()],
                        ignore_index=True)
@@ -85,15 +85,15 @@ def default_assets():
 
 @functools.lru_cache(maxsize=None)
 def _load_default(bundle_path: str, model_path: str):
-    from causalnav.bundle import load_bundle
-    from causalnav.cbn import load_model
+    from causalnav.data.bundle import load_bundle
+    from causalnav.model.causal_model import load_model
 
     return load_bundle(bundle_path), load_model(model_path)
 
 
 def solved_samples(model, bundle, sample_ids, **kwargs):
     """Explanations with status 'solved' among ``sample_ids``."""
-    from causalnav.explain import explain_sample
+    from causalnav.search.explain import explain_sample
 
     out = []
     for s in sample_ids:

@@ -95,7 +95,7 @@ def write_bundle_dir(path, episodes=None, meta=None, table: str = "csv", maps=No
     else:
         episodes.to_parquet(path / "episodes.parquet", index=False)
     if maps:
-        from causalnav.maps import write_map
+        from causalnav.data.maps import write_map
 
         for scene, m in maps.items():
             write_map(m, path / "maps" / scene)
@@ -111,6 +111,6 @@ def tiny_episodes():
 @pytest.fixture
 def tiny_bundle():
     """A validated Bundle of :func:`make_episodes` (in memory)."""
-    from causalnav.bundle import bundle_from_frames
+    from causalnav.data.bundle import bundle_from_frames
 
     return bundle_from_frames(TINY_META, make_episodes(), source="tiny")

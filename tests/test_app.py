@@ -4,7 +4,7 @@ restores a view.
 
 The app runs on its default bundle and model (``assets/``, or CAUSALNAV_BUNDLE /
 CAUSALNAV_MODEL as ``ui.py`` reads them). Expected outcomes are never hard-coded: they come
-from the library (:func:`causalnav.explain.explain_sample`) on that same pair.
+from the library (:func:`causalnav.search.explain.explain_sample`) on that same pair.
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ def open_page(page: str, **query: str) -> AppTest:
 
 
 def explain(app_data, sample, eps, m, target="competence", mode="realisable"):
-    from causalnav.explain import explain_sample
+    from causalnav.search.explain import explain_sample
 
     bundle, model = app_data
     return explain_sample(model, bundle, sample, target=target, epsilon=eps, min_support=m,
@@ -215,7 +215,7 @@ def test_counterfactual_url_carries_the_search_settings(app_data, solved):
 @pytest.mark.parametrize("mode", ["realisable", "paper"])
 def test_counterfactual_shows_the_p_of_the_shown_trajectory(app_data, mode):
     """The P beside the animation is the one its trajectory re-encodes to, in both modes."""
-    from causalnav.behavior import synthesize
+    from causalnav.search.synthesis import synthesize
 
     bundle, model = app_data
     sample = next(s for s in model.test_ids_
@@ -301,7 +301,7 @@ def test_train_from_the_data_page_and_refuse_an_impossible_setting(app_data):
     at = open_page("data")
     before = _model_label(at)
     # a cyclic structure is refused with the reason; the previous model stays
-    from causalnav.cbn import DEFAULT_STRUCTURE_TEXT
+    from causalnav.model.structure import DEFAULT_STRUCTURE_TEXT
 
     at.text_area[0].set_value(DEFAULT_STRUCTURE_TEXT + "\ncompetence -> initial_robot_rotation\n")
     [train] = [b for b in at.button if b.label == "Train"]
@@ -384,8 +384,8 @@ def test_commit_keeps_the_value_while_the_widget_is_not_drawn(app_data):
 # --- what-if editor, frozen variables, alternatives (Explain) ------------------------------
 
 def test_what_if_editor_updates_p_and_support(app_data, solved):
-    from causalnav.behavior import search_space
-    from causalnav.whatif import evaluate_state
+    from causalnav.search.trajectory import search_space
+    from causalnav.search.whatif import evaluate_state
 
     bundle, model = app_data
     sample, eps, m, exp = solved
@@ -410,7 +410,7 @@ def test_what_if_editor_updates_p_and_support(app_data, solved):
     assert got["support of this state"] == str(e.support)
     assert at.query_params[f"wi_{v}"] == str(new)
     # and the trajectory that follows it is judged by the state it lands in
-    from causalnav.explain import what_if
+    from causalnav.search.explain import what_if
     cf = what_if(model, bundle, sample, state)["trajectory"]
     assert any(f"P(competence) = {cf.realised_probability:.2f}, support "
                f"{cf.realised_support}" in md.value for md in at.markdown)
@@ -420,7 +420,7 @@ def test_what_if_editor_updates_p_and_support(app_data, solved):
 
 
 def test_frozen_variable_never_changes_in_any_listed_solution(app_data, solved):
-    from causalnav.explain import alternatives
+    from causalnav.search.explain import alternatives
 
     bundle, model = app_data
     sample, eps, m, _ = solved
@@ -429,7 +429,7 @@ def test_frozen_variable_never_changes_in_any_listed_solution(app_data, solved):
                    panel="alternatives")
     assert at.multiselect(key="w_freeze").value == [v]
     assert at.query_params["freeze"] == v
-    from causalnav.explain import explain_sample
+    from causalnav.search.explain import explain_sample
     frozen = explain_sample(model, bundle, sample, epsilon=eps, min_support=m,
                             immutable=(v,))
     assert_shows(at, frozen)
@@ -443,7 +443,7 @@ def test_frozen_variable_never_changes_in_any_listed_solution(app_data, solved):
 
 
 def test_alternatives_list_matches_the_library(app_data, solved):
-    from causalnav.explain import alternatives
+    from causalnav.search.explain import alternatives
 
     bundle, model = app_data
     sample, eps, m, exp = solved
@@ -459,8 +459,8 @@ def test_alternatives_list_matches_the_library(app_data, solved):
 
 
 def test_sensitivity_panel_shows_the_tornado_of_the_sample(app_data, solved):
-    from causalnav.behavior import search_space
-    from causalnav.whatif import sensitivity
+    from causalnav.search.trajectory import search_space
+    from causalnav.search.whatif import sensitivity
 
     _, model = app_data
     sample, eps, m, exp = solved

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 from causalnav import load_bundle, load_model
-from causalnav.cbn import CausalModel
+from causalnav.model.causal_model import CausalModel
 
 from conftest import ROOT
 

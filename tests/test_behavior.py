@@ -1,4 +1,4 @@
-"""Tests for causalnav.behavior: counterfactual trajectories from a search solution (docs/method.md "Behaviour synthesis").
+"""Tests for causalnav.search.synthesis: counterfactual trajectories from a search solution (docs/method.md "Behaviour synthesis").
 
 Geometry is checked on hand-made samples (a robot standing still at a chosen distance and
 misalignment) with the centroids of a model trained on a small simulated bundle; the round
@@ -15,20 +15,13 @@ import numpy as np
 import pytest
 
 from causalnav import ConfigError
-from causalnav.behavior import (
-    GOAL_STANDOFF_M,
-    Collisions,
-    Counterfactual,
-    find_collisions,
-    frames_features,
-    rotation_scale,
-    round_trip,
-    synthesize,
-)
+from causalnav.search.synthesis import GOAL_STANDOFF_M, rotation_scale, synthesize
+from causalnav.search.trajectory import (Collisions, Counterfactual, find_collisions,
+                                         frames_features, round_trip)
 from hypothesis import given
 from hypothesis import strategies as st
-from causalnav.features import misalignment, wrap_angle
-from causalnav.maps import read_map
+from causalnav.geometry import misalignment, wrap_angle
+from causalnav.data.maps import read_map
 
 from cf_support import SEAN_MAP, default_assets, geometry_bundle, small_world, solved_samples
 
@@ -350,7 +343,7 @@ def test_synthesize_refuses_bad_input(model, geo, world):
         synthesize(model, geo, "nope", {POS: 0})
     with pytest.raises(ConfigError, match="expected a solved SearchResult"):
         synthesize(model, geo, "far_left", 3)
-    from causalnav.explain import explain_sample, search_overview
+    from causalnav.search.explain import explain_sample, search_overview
 
     # a sample the model already expects to be perceived as competent (which one depends on
     # the simulated data, so it is looked up rather than assumed)
@@ -364,7 +357,7 @@ def test_synthesize_refuses_bad_input(model, geo, world):
 
 
 def test_frames_features_equal_compute_features(world):
-    from causalnav.features import compute_features
+    from causalnav.model.features import compute_features
 
     bundle, model = world
     full = compute_features(bundle)

@@ -18,10 +18,10 @@ import yaml
 from conftest import ROOT, TINY_META, make_episodes, write_bundle_dir
 
 from causalnav import cli
-from causalnav.bundle import (REQUIRED_COLUMNS, Bundle, BundleMeta, BundleSummary,
-                              bundle_from_frames, load_bundle, write_bundle)
+from causalnav.data.format import REQUIRED_COLUMNS, Bundle, BundleMeta, BundleSummary
+from causalnav.data.bundle import bundle_from_frames, load_bundle, write_bundle
 from causalnav.exceptions import BundleError, ConfigError
-from causalnav.maps import from_occupancy, read_map
+from causalnav.data.maps import from_occupancy, read_map
 
 # The tiny fixture: samples p1-s1 (rows 0-40), p1-s2 (41-81), p2-s1 (82-122), p2-s2 (123-163),
 # 41 frames each at 5 Hz, t = 0.0 ... 8.0 s.
@@ -588,7 +588,7 @@ def test_write_bundle_refuses_to_clobber(tmp_path, tiny_bundle):
 
 
 def test_write_bundle_is_atomic(tmp_path, tiny_bundle, monkeypatch):
-    import causalnav.bundle as bundle_mod
+    import causalnav.data.bundle as bundle_mod
 
     out = write_bundle(tiny_bundle, tmp_path / "o")
     before = _folder_members(out)

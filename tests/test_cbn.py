@@ -1,4 +1,4 @@
-"""Tests of causalnav.cbn: structure, CBN estimator (fast path == pgmpy), CausalModel,
+"""Tests of causalnav.model.cbn: structure, CBN estimator (fast path == pgmpy), CausalModel,
 artifact, exports and the train / predict / export CLI verbs."""
 
 from __future__ import annotations
@@ -15,18 +15,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from causalnav.bundle import Bundle, BundleMeta
-from causalnav.cbn import (
-    DEFAULT_STRUCTURE,
-    DEFAULT_STRUCTURE_TEXT,
-    FORMAT_VERSION,
-    PREDICTION_COLUMNS,
-    CBN,
-    CausalModel,
-    Structure,
-    _sha256,
-    load_model,
-)
+from causalnav.data.format import Bundle, BundleMeta
+from causalnav.model.structure import DEFAULT_STRUCTURE, DEFAULT_STRUCTURE_TEXT, Structure
+from causalnav.model.artifact import FORMAT_VERSION, _sha256
+from causalnav.model.causal_model import PREDICTION_COLUMNS, CausalModel, load_model
+from causalnav.model.cbn import CBN
 from causalnav.exceptions import ConfigError, ModelError, NotFittedError
 
 REALISTIC_CARD = {
@@ -317,7 +310,7 @@ def test_causal_model_fit_split_and_attributes(model, bundle):
 
 
 def test_counterfactual_search_runs_on_a_causal_model(model, bundle):
-    from causalnav.counterfactual import SearchSpace, search
+    from causalnav.search.bfs import SearchSpace, search
 
     codes = model.encode(bundle)
     for target in ("competence", "intention", "both"):
@@ -364,7 +357,7 @@ def test_training_needs_ratings_and_a_sane_test_size(bundle):
 
 
 def test_encoding_other_features_is_a_model_error(model, bundle):
-    from causalnav.features import compute_features
+    from causalnav.model.features import compute_features
 
     with pytest.raises(ModelError, match="K=4"):
         model.encode(compute_features(bundle, n_steps=4))
@@ -479,7 +472,7 @@ SMALL_BINS_ARGS = ["--bins", *(f"{k}={v}" for k, v in SMALL_BINS.items())]
 
 @pytest.fixture(scope="module")
 def bundle_dir(bundle, tmp_path_factory):
-    from causalnav.bundle import write_bundle
+    from causalnav.data.bundle import write_bundle
 
     return str(write_bundle(bundle, tmp_path_factory.mktemp("b") / "tiny", "csv"))
 
@@ -538,7 +531,7 @@ def _edit_model(model_file, tmp_path, case):
     ("test_size", ["--test-size", "72"], "would hold out all 72"),
 ])
 def test_cli_train_rejects_bad_input(kind, extra, reason, bundle_dir, tmp_path, capsys):
-    from causalnav.bundle import write_bundle
+    from causalnav.data.bundle import write_bundle
     from causalnav.cli import main
 
     source = bundle_dir

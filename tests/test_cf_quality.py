@@ -1,4 +1,4 @@
-"""The counterfactual quality report (causalnav.cf_quality; docs/counterfactual-quality.md).
+"""The counterfactual quality report (causalnav.evaluation.cf_quality; docs/counterfactual-quality.md).
 
 Hand-checkable metrics (proximity of a known displacement, the BFS level behind diversity,
 the plausibility definition on a two-node network, the rater's expected rating against
@@ -19,16 +19,17 @@ import pandas as pd
 import pytest
 from cf_support import small_files, small_world
 
-from causalnav import cf_quality
-from causalnav.behavior import synthesize
-from causalnav.cbn import CBN, Structure
-from causalnav.cf_quality import (CFQualityReport, _level, counterfactual_quality,
-                                  expected_rating, parent_log_likelihood,
-                                  report_markdown_path, trajectory_proximity)
+from causalnav.evaluation import cf_quality
+from causalnav.search.synthesis import synthesize
+from causalnav.model.cbn import CBN
+from causalnav.model.structure import Structure
+from causalnav.evaluation.cf_quality import (CFQualityReport, _level, counterfactual_quality,
+                                             expected_rating, parent_log_likelihood,
+                                             report_markdown_path, trajectory_proximity)
 from causalnav.cli import main
 from causalnav.exceptions import ConfigError
-from causalnav.explain import explain_sample
-from causalnav.realisable import BEHAVIOUR_VARIABLES
+from causalnav.search.explain import explain_sample
+from causalnav.search.realisable import BEHAVIOUR_VARIABLES
 
 ROOT = Path(__file__).resolve().parents[1]
 STORED = ROOT / "assets" / "robot_following_sim.counterfactuals.json"
@@ -108,7 +109,7 @@ def test_parent_log_likelihood_is_the_joint_of_the_cpds():
 
 def test_expected_rating_matches_the_raters_draws():
     """The exact expectation against 20,000 draws of the rater's own noise model."""
-    from causalnav.simulate import HiddenRater
+    from causalnav.data.simulate import HiddenRater
 
     bundle, _ = small_world()
     rater = HiddenRater.from_bundle(bundle)
@@ -261,7 +262,7 @@ def test_dice_random_over_the_behaviour_intervals(report):
     codes = model.encode(bundle)
     solved = [o for o in r.outcomes["dice_random"] if o.status == "solved"]
     assert solved, [o.note for o in r.outcomes["dice_random"]]
-    from causalnav.behavior import search_space
+    from causalnav.search.trajectory import search_space
 
     space = search_space(model, "competence")
     for o in solved:

@@ -1,4 +1,4 @@
-"""Tests for causalnav.counterfactual (paper Alg. 2).
+"""Tests for causalnav.search.bfs (paper Alg. 2).
 
 The hand-checked tests use a 2 x 3 x 3 grid over (initial_robot_rotation,
 robot_rotation_change, robot_pos_change); states are written (i, r, p). From (i, r, p) the
@@ -17,15 +17,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from causalnav import ConfigError
-from causalnav.counterfactual import (
-    VERDICTS,
-    SearchResult,
-    SearchSpace,
-    TraceEvent,
-    _trace_event,
-    generic_bfs,
-    search,
-)
+from causalnav.search.bfs import VERDICTS, SearchSpace, _trace_event, generic_bfs, search
+from causalnav.search.trace import SearchResult, TraceEvent
 
 I, R, P = "initial_robot_rotation", "robot_rotation_change", "robot_pos_change"
 GRID_VARS = (I, R, P)

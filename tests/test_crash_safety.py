@@ -43,7 +43,7 @@ def held_replace(src, dst):
         time.sleep(120)
     return real(src, dst)
 os.replace = held_replace
-import causalnav.bundle as bundle
+import causalnav.data.bundle as bundle
 real_exchange = bundle._exchange
 def held_exchange(a, b):
     if os.path.basename(os.fspath(b)) == target:
@@ -60,7 +60,7 @@ sys.exit(main(sys.argv[2:]))
 def small(tmp_path_factory):
     """A small simulated bundle (4 participants x 15 samples) and a model trained on it."""
     from causalnav import CausalModel, write_bundle
-    from causalnav.simulate import simulate_bundle
+    from causalnav.data.simulate import simulate_bundle
 
     d = tmp_path_factory.mktemp("small")
     bundle = simulate_bundle(4, 15, random_state=0)

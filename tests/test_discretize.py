@@ -1,4 +1,4 @@
-"""Tests for causalnav.discretize (paper Alg. 1)."""
+"""Tests for causalnav.model.discretize (paper Alg. 1)."""
 
 from __future__ import annotations
 
@@ -12,9 +12,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from sklearn.base import clone
 
-from causalnav.discretize import DEFAULT_BINS, Discretizer
+from causalnav.model.discretize import DEFAULT_BINS, Discretizer
 from causalnav.exceptions import ConfigError, ModelError, NotFittedError
-from causalnav.features import CONTINUOUS_VARIABLES, OUTCOMES, SERIES_VARIABLES, VARIABLES, Features
+from causalnav.model.features import CONTINUOUS_VARIABLES, SERIES_VARIABLES, VARIABLES, Features
+from causalnav.vocabulary import OUTCOMES
 
 SMALL_BINS = {"robot_rotation_change": 2, "robot_pos_change": 3, "human_pos_change": 2,
               "total_robot_rotation": 2, "initial_robot_rotation": 4}

@@ -13,13 +13,17 @@ import pandas as pd
 import pytest
 
 from causalnav import evaluation as ev
+from causalnav.evaluation import cv as ev_cv
+from causalnav.evaluation import protocol as ev_protocol
+from causalnav.evaluation import result as ev_result
+from causalnav.evaluation import study as ev_study
 from causalnav.exceptions import ConfigError
-from causalnav.features import Features, compute_features
+from causalnav.model.features import Features, compute_features
 
 
 @pytest.fixture(scope="module")
 def sim_bundle():
-    from causalnav.simulate import simulate_bundle
+    from causalnav.data.simulate import simulate_bundle
 
     return simulate_bundle(6, 10, random_state=0)
 
@@ -89,9 +93,9 @@ def test_lopo_never_fits_on_the_held_out_participant(sim_bundle, lopo):
     # ... and the fold equals a model fitted on the other participants only
     feats = compute_features(sim_bundle)
     keep = np.flatnonzero(feats.participant_ids != pid)
-    settings = ev._check_settings(None, "mle", 10.0, 0, 2, None)
-    disc, cbn = ev._fit_fold(feats, keep, None, settings)
-    direct = ev.FoldModel(pid, disc.bins_, disc, cbn, None, feats.sample_ids[keep])
+    settings = ev_cv._check_settings(None, "mle", 10.0, 0, 2, None)
+    disc, cbn = ev_cv._fit_fold(feats, keep, None, settings)
+    direct = ev_result.FoldModel(pid, disc.bins_, disc, cbn, None, feats.sample_ids[keep])
     _same_fold_model(replace(by_pid[pid], rf=None), direct)
     # sanity: the extreme participant changes the folds it is trained in
     q = lopo.participants[0]
@@ -208,7 +212,7 @@ def test_search_equals_plain_refit(sim_features, selection, estimator):
     # every configuration of two splits (MLE: some hit evidence the model finds impossible)
     splits = splits + [(t, v, c) for t, v, _ in splits[:2] for c in range(sel.grid.size)]
     for t, v, c in splits:
-        want = ev._split_val_f1_reference(sim_features, pids[t], pids[v], sel.grid.bins_of(c),
+        want = ev_protocol._split_val_f1_reference(sim_features, pids[t], pids[v], sel.grid.bins_of(c),
                                           estimator=estimator, n_init=1)
         got = sel.val_f1[:, t, v, c]
         np.testing.assert_array_equal(got, np.asarray(want))
@@ -220,7 +224,7 @@ def test_search_equals_pgmpy_refit(sim_features):
     pids = sorted(set(sim_features.participant_ids))
     sel = ev.search_bins(sim_features, "quick", estimator="bdeu", n_init=1, progress=False,
                          pairs=[(pids[4], pids[1])])
-    want = ev._split_val_f1_reference(sim_features, pids[4], pids[1], sel.grid.bins_of(10),
+    want = ev_protocol._split_val_f1_reference(sim_features, pids[4], pids[1], sel.grid.bins_of(10),
                                       estimator="bdeu", n_init=1, pgmpy=True)
     np.testing.assert_array_equal(sel.val_f1[:, 4, 1, 10], np.asarray(want))
 
@@ -358,7 +362,7 @@ def test_study_refuses_a_bundle_without_hidden_rater(tiny_bundle):
 
 
 def test_study_runs_and_reports(sim_bundle, tmp_path):
-    from causalnav.cbn import CausalModel
+    from causalnav.model.causal_model import CausalModel
 
     model = CausalModel(test_size=30).fit(sim_bundle)
     res = ev.run_study(model, sim_bundle, n_scenarios=2, n_raters=4, epsilon=0.6,
@@ -383,7 +387,7 @@ def test_mixed_model_recovers_a_known_effect():
                 rows.append({"rater": f"r{r}", "scenario": f"s{s}", "condition": cond,
                              "rating": 2.0 + shift + scen[s] + rat[r] + rng.normal(0, 0.5)})
     df = pd.DataFrame(rows)
-    for re_ in ev.RANDOM_EFFECTS:
+    for re_ in ev_study.RANDOM_EFFECTS:
         fit = ev.fit_mixed_model(df, re_)
         assert fit.effect == pytest.approx(1.0, abs=0.2)
         assert fit.F == pytest.approx((fit.effect / fit.se) ** 2)
@@ -394,7 +398,7 @@ def test_mixed_model_recovers_a_known_effect():
 
 @pytest.fixture(scope="module")
 def sim_dir(sim_bundle, tmp_path_factory):
-    from causalnav.bundle import write_bundle
+    from causalnav.data.bundle import write_bundle
 
     return write_bundle(sim_bundle, tmp_path_factory.mktemp("b") / "sim")
 
@@ -439,7 +443,7 @@ def test_cli_evaluate_missing_bundle_exit_2(tmp_path, capsys):
 
 
 def test_cli_study_refuses_a_bundle_without_hidden_rater(sim_bundle, tmp_path, capsys):
-    from causalnav.cbn import CausalModel
+    from causalnav.model.causal_model import CausalModel
     from causalnav.cli import main
 
     from conftest import write_bundle_dir

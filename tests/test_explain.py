@@ -1,4 +1,4 @@
-"""Tests for causalnav.explain (explain_sample, words and units) and the CLI verbs
+"""Tests for causalnav.search.explain (explain_sample, words and units) and the CLI verbs
 ``explain`` and ``render`` (README "Command line")."""
 
 from __future__ import annotations
@@ -12,7 +12,8 @@ import pytest
 
 from causalnav import ConfigError
 from causalnav.cli import main
-from causalnav.explain import Explanation, describe_change, explain_sample
+from causalnav.search.explain import Explanation, explain_sample
+from causalnav.search.words import describe_change
 
 from cf_support import small_files, small_world
 
@@ -329,7 +330,8 @@ def test_cli_render_resimulate_refused_on_a_recorded_bundle(world, files, by_sta
                                                             tmp_path):
     import dataclasses
 
-    from causalnav.bundle import Bundle, write_bundle
+    from causalnav.data.format import Bundle
+    from causalnav.data.bundle import write_bundle
 
     bundle, _ = world
     recorded = Bundle(meta=dataclasses.replace(bundle.meta, provenance={}),
@@ -345,7 +347,7 @@ def test_cli_render_resimulate_refused_on_a_recorded_bundle(world, files, by_sta
 
 @pytest.mark.parametrize("target", ["competence", "both"])
 def test_search_overview_agrees_with_explain_sample(world, target):
-    from causalnav.explain import search_overview
+    from causalnav.search.explain import search_overview
 
     bundle, model = world
     ids = bundle.sample_ids[:40]
@@ -364,7 +366,7 @@ def test_search_overview_agrees_with_explain_sample(world, target):
 
 
 def test_search_overview_names_unknown_ids(world):
-    from causalnav.explain import search_overview
+    from causalnav.search.explain import search_overview
 
     with pytest.raises(ConfigError, match="not in the bundle"):
         search_overview(world[1], world[0], ["nope"])

@@ -15,6 +15,9 @@ import pytest
 from PIL import Image
 
 from causalnav import export
+from causalnav import _io as export_io
+from causalnav.export import animation as export_animation
+from causalnav.export import render as export_render
 from causalnav.exceptions import ConfigError
 
 
@@ -209,13 +212,13 @@ def test_mp4_without_ffmpeg_is_a_config_error(monkeypatch):
 
     monkeypatch.setattr(imageio_ffmpeg, "get_ffmpeg_exe", missing)
     with pytest.raises(ConfigError, match="ffmpeg"):
-        export._mp4_bytes(lambda k: None, 1, 10.0)
+        export_animation._mp4_bytes(lambda k: None, 1, 10.0)
 
 
 def test_missing_browser_is_a_config_error(monkeypatch, tmp_path):
     monkeypatch.setenv("BROWSER_PATH", str(tmp_path / "no-such-chromium"))
     with pytest.raises(ConfigError, match="BROWSER_PATH"):
-        export._find_browser()
+        export_render._find_browser()
 
 
 # --- atomic writes ------------------------------------------------------------------------------
@@ -227,7 +230,7 @@ def test_failed_replace_leaves_old_file_and_no_temp(fig, tmp_path, monkeypatch):
     def broken_replace(src, dst):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(export.os, "replace", broken_replace)
+    monkeypatch.setattr(export_io.os, "replace", broken_replace)
     with pytest.raises(ConfigError, match="No space left on device"):
         export.write_figure(fig, target)
     assert target.read_text() == "old"
@@ -241,7 +244,7 @@ def test_failed_render_writes_nothing(tmp_path, monkeypatch):
     def broken_render(*args, **kwargs):
         raise RuntimeError("renderer crashed")
 
-    monkeypatch.setattr(export, "figure_to_bytes", broken_render)
+    monkeypatch.setattr(export_render, "figure_to_bytes", broken_render)
     with pytest.raises(RuntimeError, match="renderer crashed"):
         export.write_figure(go.Figure(), target)
     assert target.read_bytes() == b"old"

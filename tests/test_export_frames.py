@@ -1,4 +1,4 @@
-"""GIF/MP4 frames drawn with Pillow (causalnav.raster) against kaleido's render of the same
+"""GIF/MP4 frames drawn with Pillow (causalnav.export.raster) against kaleido's render of the same
 still: robot pixel position, map pixels, legend colours; the time label and realised P."""
 
 from __future__ import annotations
@@ -12,7 +12,12 @@ import pytest
 from PIL import Image
 
 from causalnav import explain_sample, load_bundle, load_model, synthesize
-from causalnav import export, figures, raster
+from causalnav import export, figures
+from causalnav import exceptions as export_exceptions
+from causalnav.export import animation as export_animation
+from causalnav.export import render as export_render
+from causalnav.export import report as export_report
+from causalnav.export import raster
 from causalnav.figures import COLORS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -132,7 +137,7 @@ def test_every_still_carries_its_time(cf):
               for s in states]
     assert [len(x) for x in labels] == [1] * 5
     t = cf.frames["t"].to_numpy() - cf.frames["t"].iloc[0]
-    kept = export._frame_indices(len(t), 5)
+    kept = export_animation._frame_indices(len(t), 5)
     assert [x[0]["text"] for x in labels] == [f"t = {t[i]:.1f} s" for i in kept]
     # drawn: the label's corner differs between the first and the last frame
     d = fig.to_dict()
@@ -179,19 +184,21 @@ def test_auto_uses_pillow_and_falls_back_to_kaleido(cf, monkeypatch):
     fig = figures.topdown_animation(cf)
     d = fig.to_dict()
     states = export.animation_frames(d, max_frames=2)
-    _, used = export._frame_source(d, states, 1100, 720, 1.0, "auto")
+    _, used = export_animation._frame_source(d, states, 1100, 720, 1.0, "auto")
     assert used == "pillow"
     d["layout"]["xaxis"]["automargin"] = True
-    with pytest.raises(export.ConfigError, match="automargin"):
-        export._frame_source(d, states, 1100, 720, 1.0, "pillow")
+    with pytest.raises(export_exceptions.ConfigError, match="automargin"):
+        export_animation._frame_source(d, states, 1100, 720, 1.0, "pillow")
     calls = []
 
     def fake_kaleido(items, **kw):  # records the batch instead of starting Chromium
         calls.append(len(items))
         return [b""] * len(items)
 
-    monkeypatch.setattr(export, "figures_to_bytes", fake_kaleido)
-    _, used = export._frame_source(d, states, 1100, 720, 1.0, "auto")
+    monkeypatch.setattr(export_animation, "figures_to_bytes", fake_kaleido)
+    monkeypatch.setattr(export_render, "figures_to_bytes", fake_kaleido)
+    monkeypatch.setattr(export_report, "figures_to_bytes", fake_kaleido)
+    _, used = export_animation._frame_source(d, states, 1100, 720, 1.0, "auto")
     assert used == "kaleido" and calls == [2]
 
 

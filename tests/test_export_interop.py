@@ -16,7 +16,7 @@ import pyagrum as gum
 import pytest
 
 from causalnav import load_bundle, load_model
-from causalnav.features import OUTCOMES
+from causalnav.vocabulary import OUTCOMES
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = ROOT / "assets" / "robot_following_sim.model.json"

@@ -1,4 +1,4 @@
-"""Tests for causalnav.features (paper Tbl. 1 variables)."""
+"""Tests for causalnav.model.features (paper Tbl. 1 variables)."""
 
 from __future__ import annotations
 
@@ -10,21 +10,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from causalnav.bundle import Bundle, BundleMeta
+from causalnav.data.format import Bundle, BundleMeta
 from causalnav.exceptions import ConfigError
-from causalnav.features import (
-    CONTINUOUS_VARIABLES,
-    OUTCOMES,
-    SERIES_VARIABLES,
-    UNITS,
-    VARIABLES,
-    Features,
-    compute_features,
-    features_from_arrays,
-    grid_times,
-    misalignment,
-    resample,
-)
+from causalnav.model.features import (CONTINUOUS_VARIABLES, SERIES_VARIABLES, UNITS, VARIABLES,
+                                      Features, compute_features, features_from_arrays,
+                                      grid_times, resample)
+from causalnav.vocabulary import OUTCOMES
+from causalnav.geometry import misalignment
 
 
 def _episode(sample_id, participant_id, t, rx, ry, rth, gx, gy, hx, hy, comp, intent):

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from causalnav import figures, load_bundle, load_model
-from causalnav.counterfactual import SearchSpace, search
-from causalnav.explain import search_overview
+from causalnav.search.bfs import SearchSpace, search
+from causalnav.search.explain import search_overview
 
 from conftest import ROOT
 

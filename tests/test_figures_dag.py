@@ -12,6 +12,7 @@ import pytest
 from PIL import Image
 
 from causalnav import export, figures
+from causalnav.figures import dag as figures_dag
 from causalnav.exceptions import ConfigError
 
 # The paper's DAG (docs/method.md "CBN"), written out so this file does not depend on cbn.py
@@ -33,7 +34,7 @@ INFO = {"robot_pos_change": "0: -3.1 m (approaches)\n9: +0.4 m", "competence": "
 
 
 def test_cbn_default_structure_is_the_spec_one():
-    cbn = pytest.importorskip("causalnav.cbn")
+    cbn = pytest.importorskip("causalnav.model.cbn")
     assert set(map(tuple, cbn.DEFAULT_STRUCTURE.edges)) == set(SPEC_EDGES)
     # the figures accept the Structure object itself
     assert figures.dag_layout(cbn.DEFAULT_STRUCTURE) == figures.dag_layout(SPEC_EDGES)
@@ -192,7 +193,7 @@ def test_pyvis_html_uses_the_static_positions():
     m = re.search(r"nodes = new vis\.DataSet\((\[.*?\])\);", html, re.S)
     nodes = {n["id"]: n for n in json.loads(m.group(1))}
     assert set(nodes) == VARIABLES
-    sx, sy = figures._PYVIS_SCALE
+    sx, sy = figures_dag._PYVIS_SCALE
     for name, (x, y) in figures.dag_layout(SPEC_EDGES).items():
         # the same picture, scaled to canvas pixels (y grows downwards there)
         assert (nodes[name]["x"], nodes[name]["y"]) == pytest.approx((x * sx, -y * sy))

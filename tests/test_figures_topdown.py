@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from causalnav import ConfigError
-from causalnav.behavior import synthesize
+from causalnav.search.synthesis import synthesize
 from causalnav.figures import COLORS, topdown_animation
-from causalnav.maps import read_map
+from causalnav.data.maps import read_map
 
 from cf_support import SEAN_MAP, geometry_bundle, small_world
 

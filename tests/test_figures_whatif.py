@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 from causalnav import figures
-from causalnav.behavior import search_space, synthesize
-from causalnav.counterfactual import SearchSpace
-from causalnav.inference import mutual_information, posterior_marginals
-from causalnav.whatif import sensitivity
+from causalnav.search.trajectory import search_space
+from causalnav.search.synthesis import synthesize
+from causalnav.search.bfs import SearchSpace
+from causalnav.model.inference import mutual_information, posterior_marginals
+from causalnav.search.whatif import sensitivity
 
 from cf_support import default_assets
 

@@ -31,9 +31,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from causalnav import load_bundle
-from causalnav.bundle import Bundle
+from causalnav.data.format import Bundle
 from causalnav.exceptions import BundleError
-from causalnav.maps import from_occupancy, map_files
+from causalnav.data.maps import from_occupancy, map_files
 
 FUZZ_EXAMPLES = int(os.environ.get("CAUSALNAV_FUZZ_EXAMPLES", "0") or 0)
 LONG_RUN = FUZZ_EXAMPLES > 0

@@ -1,4 +1,4 @@
-"""Hostile inputs: every resource limit of causalnav/limits.py, and every hostile kind,
+"""Hostile inputs: every resource limit of causalnav/data/limits.py, and every hostile kind,
 refused with a BundleError naming the limit and its environment variable, quickly and with
 bounded memory, through load_bundle and the CLI (the dashboard upload: tests/test_app.py).
 
@@ -25,8 +25,8 @@ from hostile import (billion_laughs, deep_yaml, gzip_bomb_bytes, valid_members, 
 
 from causalnav import cli, load_bundle, load_model
 from causalnav.exceptions import BundleError, ConfigError, ModelError
-from causalnav.limits import LIMITS, limit
-from causalnav.maps import from_occupancy, map_files
+from causalnav.data.limits import LIMITS, limit
+from causalnav.data.maps import from_occupancy, map_files
 
 SECONDS = 5.0          # per refusal, on a shared 2-core machine (typically < 1 s)
 # Python-tracked allocations while refusing (tracemalloc): a refused file is never inflated

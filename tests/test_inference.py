@@ -1,4 +1,4 @@
-"""Tests for causalnav.inference: exact marginals, posteriors and mutual information.
+"""Tests for causalnav.model.inference: exact marginals, posteriors and mutual information.
 
 A two-parent network small enough to work out by hand, then the default model against
 pgmpy's VariableElimination (the oracle)."""
@@ -13,8 +13,8 @@ import pandas as pd
 import pytest
 
 from causalnav import ConfigError
-from causalnav.cbn import CBN
-from causalnav.inference import marginal, mutual_information, posterior_marginals
+from causalnav.model.cbn import CBN
+from causalnav.model.inference import marginal, mutual_information, posterior_marginals
 
 from cf_support import default_assets
 

@@ -11,8 +11,8 @@ import yaml
 from PIL import Image
 
 from causalnav.exceptions import BundleError, ConfigError
-from causalnav.maps import (FREE, OCCUPIED, UNKNOWN, OccupancyMap, from_occupancy, map_files,
-                            read_map, read_map_from_bytes, write_map)
+from causalnav.data.maps import (FREE, OCCUPIED, UNKNOWN, OccupancyMap, from_occupancy,
+                                 map_files, read_map, read_map_from_bytes, write_map)
 
 
 def _png(array: np.ndarray) -> bytes:

@@ -1,4 +1,4 @@
-"""Tests for causalnav.realisable: the realisable counterfactual search (docs/counterfactuals.md).
+"""Tests for causalnav.search.realisable: the realisable counterfactual search (docs/counterfactuals.md).
 
 The search's core on a hand-made 3 x 3 behaviour grid (expected verdicts worked out by hand),
 its invariants on random tables (hypothesis), and on the default bundle: the share of
@@ -19,12 +19,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from causalnav import ConfigError
-from causalnav.behavior import behaviour_space, frames_features, synthesize
+from causalnav.search.synthesis import behaviour_space, synthesize
+from causalnav.search.trajectory import frames_features
 from causalnav.cli import main
-from causalnav.counterfactual import SearchSpace
-from causalnav.explain import compare_modes, explain_sample
-from causalnav.features import features_from_arrays, features_of_trajectories, wrap_angle
-from causalnav.realisable import BehaviourSpace, search_realisable
+from causalnav.search.bfs import SearchSpace
+from causalnav.search.explain import compare_modes, explain_sample
+from causalnav.model.features import features_from_arrays, features_of_trajectories
+from causalnav.geometry import wrap_angle
+from causalnav.search.realisable import BehaviourSpace, search_realisable
 
 from cf_support import ROOT, default_assets
 

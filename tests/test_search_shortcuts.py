@@ -13,9 +13,11 @@ import numpy as np
 import pytest
 
 from causalnav import evaluation as ev
-from causalnav.discretize import (Discretizer, _KMeansData, _kmeans_ordered, _nearest,
-                                  _nearest_checked, _single_thread)
-from causalnav.features import SERIES_VARIABLES
+from causalnav.evaluation import cv as ev_cv
+from causalnav.evaluation import protocol as ev_protocol
+from causalnav.model.discretize import (Discretizer, KMeansData, kmeans_ordered,
+                                        nearest_centre, nearest_checked, single_thread)
+from causalnav.model.features import SERIES_VARIABLES
 
 #: (test, validation) participant indices sampled from the default bundle's 60.
 SPLITS = [(0, 1), (17, 42), (59, 30)]
@@ -30,7 +32,7 @@ def default_features(root):
 
 @pytest.fixture(scope="module")
 def search_data(default_features):
-    return ev._search_data(default_features)
+    return ev_protocol._search_data(default_features)
 
 
 def _train_mask(data, pair):
@@ -41,18 +43,18 @@ def _train_mask(data, pair):
 @pytest.mark.parametrize("pair", SPLITS[:2])
 def test_shared_kmeans_equals_kmeans_fit(search_data, pair):
     data, _ = search_data
-    seeds = ev._series_seeds(0)
+    seeds = ev_protocol._series_seeds(0)
     train = _train_mask(data, pair)
     for var in SERIES_VARIABLES:
         X = data.series[var][train]
-        with _single_thread():
-            prepared = _KMeansData(X)
+        with single_thread():
+            prepared = KMeansData(X)
             many = prepared.centroids_many(range(2, 13), seeds[var], 1)
             restarts = {k: prepared.centroids(k, seeds[var], 3) for k in (2, 7, 12)}
         for k in range(2, 13):
-            np.testing.assert_array_equal(many[k], _kmeans_ordered(X, k, seeds[var], 1))
+            np.testing.assert_array_equal(many[k], kmeans_ordered(X, k, seeds[var], 1))
         for k, c in restarts.items():
-            np.testing.assert_array_equal(c, _kmeans_ordered(X, k, seeds[var], 3))
+            np.testing.assert_array_equal(c, kmeans_ordered(X, k, seeds[var], 3))
 
 
 def test_checked_nearest_equals_nearest_with_ties():
@@ -64,7 +66,7 @@ def test_checked_nearest_equals_nearest_with_ties():
         X[6] = (C[0] + C[1]) / 2         # exactly between two centroids
         X[7] = C[2] + 1e-17              # below float resolution of C[2]
         C[5] = C[4]                      # two equal centroids: the lower index wins
-        np.testing.assert_array_equal(_nearest_checked(X, C), _nearest(X, C))
+        np.testing.assert_array_equal(nearest_checked(X, C), nearest_centre(X, C))
 
 
 @pytest.mark.slow
@@ -73,14 +75,14 @@ def test_search_codes_equal_discretizer_codes(default_features, search_data, pai
     """Every cluster count of the full grid: the search's codes of every sample (training
     and validation) are Discretizer.fit(train).transform(all)'s codes."""
     data, pids = search_data
-    seeds = ev._series_seeds(0)
+    seeds = ev_protocol._series_seeds(0)
     train = _train_mask(data, pair)
     grid = ev.GRIDS["paper"]
-    got = {var: ev._search_codes(data, train, var, ks, seeds, 1)
+    got = {var: ev_protocol._search_codes(data, train, var, ks, seeds, 1)
            for var, ks in (("robot_rotation_change", grid.rotation),
                            ("robot_pos_change", grid.position),
                            ("human_pos_change", grid.human))}
-    rated = ev._rated(default_features)
+    rated = ev_cv._rated(default_features)
     feats = default_features.subset(np.flatnonzero(rated))
     for k in grid.rotation:
         bins = {"robot_rotation_change": k, "robot_pos_change": k,
@@ -106,11 +108,11 @@ def test_search_f1_equals_refit_on_sampled_splits(default_features, search_data)
                          "initial_robot_rotation": 4, "total_robot_rotation": 4,
                          "robot_rotation_change": 11, "robot_pos_change": 10,
                          "human_pos_change": 4})})
-    for (a, b), f1 in ev._pair_batch(data, [tuple(sorted(p)) for p in SPLITS], grid, "mle",
-                                     10.0, 1, ev._series_seeds(0)):
+    for (a, b), f1 in ev_protocol._pair_batch(data, [tuple(sorted(p)) for p in SPLITS], grid, "mle",
+                                     10.0, 1, ev_protocol._series_seeds(0)):
         for test, val, col in ((b, a, 0), (a, b, 1)):
             for c in configs:
-                want = ev._split_val_f1_reference(default_features, pids[test], pids[val],
+                want = ev_protocol._split_val_f1_reference(default_features, pids[test], pids[val],
                                                   grid.bins_of(c), n_init=1)
                 np.testing.assert_allclose(f1[:, col, c], want, rtol=0, atol=1e-12)
                 np.testing.assert_array_equal(f1[:, col, c], want)
@@ -119,10 +121,10 @@ def test_search_f1_equals_refit_on_sampled_splits(default_features, search_data)
 @pytest.mark.slow
 def test_search_equals_its_plain_refit_path(search_data):
     """The whole table of one training set, every configuration of the full grid: the
-    shortcuts against one KMeans.fit per Λ and _nearest (refit=True), exactly."""
+    shortcuts against one KMeans.fit per Λ and nearest_centre (refit=True), exactly."""
     data, _ = search_data
-    seeds = ev._series_seeds(0)
+    seeds = ev_protocol._series_seeds(0)
     grid = ev.GRIDS["paper"]
-    [(_, fast)] = ev._pair_batch(data, [(3, 44)], grid, "mle", 10.0, 1, seeds)
-    [(_, plain)] = ev._pair_batch(data, [(3, 44)], grid, "mle", 10.0, 1, seeds, refit=True)
+    [(_, fast)] = ev_protocol._pair_batch(data, [(3, 44)], grid, "mle", 10.0, 1, seeds)
+    [(_, plain)] = ev_protocol._pair_batch(data, [(3, 44)], grid, "mle", 10.0, 1, seeds, refit=True)
     np.testing.assert_array_equal(fast, plain)

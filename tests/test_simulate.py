@@ -1,4 +1,4 @@
-"""Tests of causalnav.simulate: the Robot-Following simulator and its hidden rater."""
+"""Tests of causalnav.data.simulate: the Robot-Following simulator and its hidden rater."""
 
 from __future__ import annotations
 
@@ -13,24 +13,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from causalnav import ConfigError
-from causalnav.bundle import BundleMeta, bundle_from_frames, load_bundle, write_bundle
+from causalnav.data.format import BundleMeta
+from causalnav.data.bundle import bundle_from_frames, load_bundle, write_bundle
 from causalnav.cli import main
-from causalnav.simulate import (
-    _KEY_RATING,
-    BEHAVIOURS,
-    FollowerStyle,
-    HiddenRater,
-    ParticipantEffects,
-    PerceptionCues,
-    Rating,
-    SimulatorConfig,
-    _stream,
-    generate_warehouse,
-    participants_from_bundle,
-    sample_behaviours,
-    simulate_bundle,
-    simulate_follower,
-)
+from causalnav.data.simulate.config import _KEY_RATING, _stream
+from causalnav.data.simulate import (BEHAVIOURS, FollowerStyle, HiddenRater,
+                                     ParticipantEffects, PerceptionCues, Rating,
+                                     SimulatorConfig, generate_warehouse,
+                                     participants_from_bundle, sample_behaviours,
+                                     simulate_bundle, simulate_follower)
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_BUNDLE = ROOT / "assets" / "robot_following_sim"

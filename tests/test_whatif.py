@@ -1,4 +1,4 @@
-"""Tests for causalnav.whatif and explain.alternatives: hand-set states, sensitivity and every
+"""Tests for causalnav.search.whatif and explain.alternatives: hand-set states, sensitivity and every
 minimal-change solution, on hand-made tables, then on the default bundle."""
 
 from __future__ import annotations
@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from causalnav.behavior import search_space
-from causalnav.counterfactual import SearchSpace, search
-from causalnav.explain import alternatives, explain_sample
-from causalnav.realisable import BehaviourSpace, search_realisable
-from causalnav.whatif import evaluate_state, minimal_solutions, sensitivity
+from causalnav.search.trajectory import search_space
+from causalnav.search.bfs import SearchSpace, search
+from causalnav.search.explain import alternatives, explain_sample
+from causalnav.search.realisable import BehaviourSpace, search_realisable
+from causalnav.search.whatif import evaluate_state, minimal_solutions, sensitivity
 
 from cf_support import default_assets
 

@@ -12,8 +12,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from causalnav import load_bundle, load_model  # noqa: E402
-from causalnav.behavior import synthesize  # noqa: E402
-from causalnav.explain import explain_sample  # noqa: E402
+from causalnav.search.synthesis import synthesize  # noqa: E402
+from causalnav.search.explain import explain_sample  # noqa: E402
 
 bundle, model = load_bundle(sys.argv[1]), load_model(sys.argv[2])
 pred = model.predict(bundle).set_index("sample_id")

@@ -139,7 +139,7 @@ def case():
     the library on the bundle and model the app opens on. ``(sample, m, eps, eps_down,
     before, after)`` with the two Explanations."""
     import causalnav
-    from causalnav.explain import explain_sample
+    from causalnav.search.explain import explain_sample
 
     if str(ROOT) not in sys.path:
         sys.path.insert(0, str(ROOT))

@@ -1,0 +1,42 @@
+"""Figures: result -> plotly Figure, pure (no fitting, no I/O, no st.*).
+
+style (colours, template) < dag, topdown, clusters, search, whatif, results. Imports model, data and
+the ground floor; takes search/evaluation results by duck type, never imports those packages.
+"""
+
+from __future__ import annotations
+
+from .clusters import cluster_figure, cpd_heatmap, edges_figure
+from .dag import NODE_KINDS, dag_dot, dag_figure, dag_html, dag_layout
+from .results import evaluation_figure, participant_spread_figure, study_figure
+from .search import model_node_info, paths_figure, search_figure, trajectories_figure
+from .style import COLORS, TEMPLATE, apply_style
+from .topdown import TOPDOWN_LAYOUTS, TOPDOWN_VIEWS, realised_probability, topdown_animation
+from .whatif import mutual_information_figure, tornado_figure
+
+__all__ = [
+    "COLORS",
+    "tornado_figure",
+    "paths_figure",
+    "mutual_information_figure",
+    "TEMPLATE",
+    "apply_style",
+    "NODE_KINDS",
+    "dag_layout",
+    "dag_figure",
+    "dag_html",
+    "dag_dot",
+    "TOPDOWN_VIEWS",
+    "TOPDOWN_LAYOUTS",
+    "topdown_animation",
+    "realised_probability",
+    "cluster_figure",
+    "edges_figure",
+    "cpd_heatmap",
+    "search_figure",
+    "model_node_info",
+    "trajectories_figure",
+    "evaluation_figure",
+    "participant_spread_figure",
+    "study_figure",
+]

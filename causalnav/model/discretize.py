@@ -1,0 +1,639 @@
+"""Generalized discretization of the Tbl. 1 variables (paper Alg. 1; docs/method.md "Discretization").
+
+Per variable, Λ intervals fitted on training data only:
+
+* time series -> k-means (scikit-learn, Euclidean, fixed seed) on the (K + 1)-vectors; a
+  series maps to its nearest centroid. Clusters are renumbered ``0..Λ-1`` in ascending order
+  of the centroid's last value (net change over the window), so neighbouring indices are
+  neighbouring behaviours: position cluster 0 approaches the goal most, rotation cluster 0
+  rotates toward the goal most (SPEC decision).
+* continuous -> quantile bins with equal counts, edges ``np.quantile(x, i / Λ)``; bins are
+  right-closed ``(e_i, e_{i+1}]`` with the first one closed (R ``cut(include.lowest=TRUE)``,
+  as bnlearn's quantile discretization the paper cites). Duplicate edges merge bins, and
+  :attr:`Discretizer.merged_` says so. Values outside the training range go to the end bins.
+* categorical (the outcomes) -> the sorted states ``0 = low``, ``1 = high``; both always
+  exist, even if training data shows only one.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+import pandas as pd
+
+from .._params import ParamsMixin
+from .._random import check_random_state, derive_seed
+from ..exceptions import ConfigError, ModelError, NotFittedError
+from ..vocabulary import OUTCOMES
+from .features import CONTINUOUS_VARIABLES, SERIES_VARIABLES, UNITS, VARIABLES, Features
+
+__all__ = [
+    "Discretizer",
+    "ClusterSpread",
+    "DEFAULT_BINS",
+    "DISCRETIZER_FORMAT",
+]
+
+
+#: Λ per variable. The first four are the paper's selection (§ results); human_pos_change is
+#: not reported there, 4 is our default (docs/method.md "Discretization").
+DEFAULT_BINS: Mapping[str, int] = {
+    "robot_rotation_change": 11,
+    "total_robot_rotation": 4,
+    "initial_robot_rotation": 4,
+    "robot_pos_change": 10,
+    "human_pos_change": 4,
+}
+DISCRETIZER_FORMAT = "causalnav.discretizer"
+_FORMAT_VERSION = 1
+_OUTCOME_STATES = (0, 1)
+_OUTCOME_NAMES = ("low", "high")
+
+
+def _kind(variable: str) -> str:
+    if variable in SERIES_VARIABLES:
+        return "series"
+    if variable in CONTINUOUS_VARIABLES:
+        return "continuous"
+    return "categorical"
+
+
+@dataclass(frozen=True, eq=False)
+class ClusterSpread:
+    """How the training members of each cluster spread around its centroid.
+
+    Attributes
+    ----------
+    counts : ndarray of int, shape (Λ,)
+        Training samples assigned to each cluster.
+    std, p10, p90 : ndarray of shape (Λ, K + 1)
+        Per time step: standard deviation and 10th / 90th percentile of the members, in the
+        variable's stored unit (metres or radians). A cluster without members has std 0 and
+        percentiles equal to its centroid.
+    """
+
+    counts: np.ndarray
+    std: np.ndarray
+    p10: np.ndarray
+    p90: np.ndarray
+
+    def to_dict(self) -> dict:
+        return {"counts": self.counts.tolist(), "std": self.std.tolist(),
+                "p10": self.p10.tolist(), "p90": self.p90.tolist()}
+
+    @classmethod
+    def from_dict(cls, d: Mapping) -> "ClusterSpread":
+        return cls(np.asarray(d["counts"], dtype=np.int64), np.asarray(d["std"], float),
+                   np.asarray(d["p10"], float), np.asarray(d["p90"], float))
+
+
+class Discretizer(ParamsMixin):
+    """Paper Alg. 1: fit intervals for every Tbl. 1 variable, map samples to interval indices.
+
+    Follows scikit-learn's estimator contract (``get_params``/``set_params`` so
+    ``sklearn.base.clone`` works; learned attributes end in ``_``).
+
+    Parameters
+    ----------
+    bins : mapping of str to int, optional
+        Λ per non-categorical variable; missing ones take :data:`DEFAULT_BINS`
+        (the paper's 4 / 4 / 10 / 11, and 4 for ``human_pos_change``).
+    random_state : int, Generator or None
+        Seeds k-means (one derived seed per series variable, in a fixed order).
+    n_init : int
+        k-means restarts per series variable (best inertia wins).
+
+    Attributes
+    ----------
+    bins_ : dict of str to int
+        Requested Λ per variable (after defaults).
+    cardinality_ : dict of str to int
+        Effective number of intervals per variable (outcomes: 2). Less than ``bins_`` only
+        when quantile edges merged.
+    kinds_ : dict of str to str
+        ``"series"``, ``"continuous"`` or ``"categorical"``.
+    centroids_ : dict of str to ndarray of shape (Λ, K + 1)
+        Series variables; row ``j`` is cluster ``j``, ascending by last value.
+    spread_ : dict of str to ClusterSpread
+        Series variables.
+    edges_ : dict of str to ndarray of shape (cardinality + 1,)
+        Continuous variables; strictly increasing (a constant variable has edges [v, v]).
+    merged_ : dict of str to str
+        Continuous variables whose duplicate quantile edges merged bins, with a message.
+    states_ : dict of str to list of int
+        Categorical variables, and state_names_ their names ("low", "high").
+    counts_ : dict of str to ndarray of int
+        Training samples per interval, every variable (outcomes: rated samples only).
+    times_ : ndarray of shape (K + 1,), seconds
+    window_s_ : float
+    n_train_ : int
+    """
+
+    _param_names = ("bins", "random_state", "n_init")
+
+    def __init__(self, bins: Mapping[str, int] | None = None, random_state=0, n_init: int = 10):
+        self.bins = bins
+        self.random_state = random_state
+        self.n_init = n_init
+
+    # -- scikit-learn plumbing (get_params / set_params come from ParamsMixin) ----------
+
+    def __repr__(self) -> str:
+        return f"Discretizer(bins={self.bins!r}, random_state={self.random_state!r}, n_init={self.n_init!r})"
+
+    def __sklearn_is_fitted__(self) -> bool:
+        return hasattr(self, "cardinality_")
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "cardinality_"):
+            raise NotFittedError("this Discretizer is not fitted yet; call fit(features) "
+                                 "(or Discretizer.from_dict(...)) before using it")
+
+    # -- settings ---------------------------------------------------------------------------
+
+    def _resolve_bins(self) -> dict[str, int]:
+        given = {} if self.bins is None else self.bins
+        if not isinstance(given, Mapping):
+            raise ConfigError(f"bins must be a mapping variable -> Λ, got {type(given).__name__}; "
+                              "e.g. {'human_pos_change': 4}")
+        problems = []
+        out = dict(DEFAULT_BINS)
+        for var, k in given.items():
+            if var in OUTCOMES:
+                problems.append(f"{var!r} is categorical (states 0/1); its intervals are not "
+                                "configurable - remove it from bins")
+            elif var not in DEFAULT_BINS:
+                problems.append(f"unknown variable {var!r} in bins; expected one of "
+                                f"{', '.join(DEFAULT_BINS)}")
+            elif isinstance(k, (bool, np.bool_)) or not isinstance(k, (int, np.integer)):
+                problems.append(f"Λ for {var!r} must be an integer, got {k!r}; e.g. {var}=4")
+            elif k < 2:
+                problems.append(f"Λ for {var!r} is {k}, expected at least 2 intervals")
+            else:
+                out[var] = int(k)
+        if isinstance(self.n_init, (bool, np.bool_)) or not isinstance(self.n_init, (int, np.integer)) \
+                or self.n_init < 1:
+            problems.append(f"n_init must be a positive integer, got {self.n_init!r}; e.g. 10")
+        if problems:
+            raise ConfigError("invalid discretization settings:\n  - " + "\n  - ".join(problems))
+        return out
+
+    # -- fitting ---------------------------------------------------------------------------
+
+    def fit(self, features: Features, y=None) -> "Discretizer":
+        """Learn the intervals of every variable from ``features`` (training data only).
+
+        Parameters
+        ----------
+        features : Features
+        y : ignored
+            Present for scikit-learn compatibility.
+
+        Returns
+        -------
+        self
+
+        Raises
+        ------
+        ConfigError
+            Unknown variable, non-integer Λ, Λ < 2, or Λ larger than the number of
+            training samples (continuous) or of distinct training series (k-means).
+        """
+        bins = self._resolve_bins()
+        n = len(features)
+        missing = [v for v in VARIABLES if v not in features.variables]
+        if missing:
+            raise ConfigError(f"features lack {', '.join(missing)}; compute them with "
+                              "causalnav.compute_features")
+        problems = []
+        distinct = {}
+        for var in SERIES_VARIABLES:
+            distinct[var] = len(np.unique(features.series[var], axis=0)) if n else 0
+            if bins[var] > distinct[var]:
+                problems.append(f"Λ={bins[var]} clusters for {var!r} but the training data has "
+                                f"only {distinct[var]} distinct series ({n} samples); use "
+                                f"fewer clusters or more training data")
+        for var in CONTINUOUS_VARIABLES:
+            if bins[var] > n:
+                problems.append(f"Λ={bins[var]} quantile bins for {var!r} but only {n} "
+                                "training samples; use fewer bins or more training data")
+        if problems:
+            raise ConfigError("cannot discretize:\n  - " + "\n  - ".join(problems))
+
+        rng = check_random_state(self.random_state)
+        seeds = {var: derive_seed(rng) for var in SERIES_VARIABLES}
+        centroids, spread, edges, merged, counts, card = {}, {}, {}, {}, {}, {}
+        for var in SERIES_VARIABLES:
+            X = features.series[var]
+            c = kmeans_ordered(X, bins[var], seeds[var], int(self.n_init))
+            labels = nearest_centre(X, c)
+            centroids[var] = c
+            spread[var] = _spread(X, labels, c)
+            counts[var] = spread[var].counts
+            card[var] = len(c)
+        for var in CONTINUOUS_VARIABLES:
+            x = features.scalars[var]
+            e, msg = quantile_edges(x, bins[var], var)
+            edges[var] = e
+            if msg:
+                merged[var] = msg
+            card[var] = len(e) - 1
+            counts[var] = np.bincount(bin_index(x, e), minlength=card[var])
+        for var in OUTCOMES:
+            y_ = features.outcomes[var]
+            rated = y_[~np.isnan(y_)].astype(np.int64)
+            counts[var] = np.bincount(rated, minlength=2)[:2]
+            card[var] = len(_OUTCOME_STATES)
+
+        self.bins_ = bins
+        self.kinds_ = {v: _kind(v) for v in VARIABLES}
+        self.centroids_ = centroids
+        self.spread_ = spread
+        self.edges_ = edges
+        self.merged_ = merged
+        self.states_ = {v: list(_OUTCOME_STATES) for v in OUTCOMES}
+        self.state_names_ = {v: list(_OUTCOME_NAMES) for v in OUTCOMES}
+        self.counts_ = counts
+        self.times_ = np.asarray(features.times, dtype=float).copy()
+        self.window_s_ = float(features.window_s)
+        self.n_train_ = n
+        self.cardinality_ = {v: int(card[v]) for v in VARIABLES}
+        return self
+
+    # -- transforming ------------------------------------------------------------------------
+
+    def transform(self, features: Features) -> pd.DataFrame:
+        """Interval index of every variable for every sample.
+
+        Parameters
+        ----------
+        features : Features
+            On the same grid (same K) as the training features.
+
+        Returns
+        -------
+        DataFrame
+            Index ``sample_id``, one column per variable in Tbl. 1 order. Series and
+            continuous columns are ``int64`` codes ``0..cardinality-1``; outcome columns are
+            pandas nullable ``Int64`` (0 / 1, ``<NA>`` where unrated) - fit a CBN on
+            ``df.dropna()`` rows, never on a sentinel value.
+        """
+        self._check_fitted()
+        if len(features.times) != len(self.times_):
+            raise ModelError(f"features have K={len(features.times) - 1} grid steps but the "
+                             f"discretizer was fitted with K={len(self.times_) - 1}; compute "
+                             f"features with n_steps={len(self.times_) - 1}")
+        cols: dict[str, Any] = {}
+        for var in VARIABLES:
+            kind = self.kinds_[var]
+            if kind == "series":
+                cols[var] = nearest_centre(features.series[var], self.centroids_[var])
+            elif kind == "continuous":
+                cols[var] = bin_index(features.scalars[var], self.edges_[var])
+            else:
+                y_ = features.outcomes[var]
+                cols[var] = pd.array(y_, dtype="Int64")  # NaN -> <NA>
+        return pd.DataFrame(cols, index=pd.Index(features.sample_ids, name="sample_id"))
+
+    def fit_transform(self, features: Features, y=None) -> pd.DataFrame:
+        """``fit(features).transform(features)``."""
+        return self.fit(features).transform(features)
+
+    # -- description ------------------------------------------------------------------------
+
+    def _check_interval(self, variable: str, index: int) -> int:
+        self._check_fitted()
+        if variable not in self.cardinality_:
+            raise ConfigError(f"unknown variable {variable!r}; expected one of "
+                              f"{', '.join(self.cardinality_)}")
+        k = self.cardinality_[variable]
+        if isinstance(index, (bool, np.bool_)) or not isinstance(index, (int, np.integer)) \
+                or not 0 <= index < k:
+            raise ConfigError(f"interval {index!r} of {variable!r} does not exist; expected "
+                              f"an integer 0..{k - 1}")
+        return int(index)
+
+    def interval_value(self, variable: str, index: int):
+        """A representative value of interval ``index``.
+
+        Returns
+        -------
+        ndarray of shape (K + 1,) for series (the centroid), float otherwise (bin midpoint
+        for continuous variables, the state 0/1 for outcomes); stored units.
+        """
+        i = self._check_interval(variable, index)
+        kind = self.kinds_[variable]
+        if kind == "series":
+            return self.centroids_[variable][i].copy()
+        if kind == "continuous":
+            e = self.edges_[variable]
+            return float((e[i] + e[i + 1]) / 2.0)
+        return float(self.states_[variable][i])
+
+    def describe_interval(self, variable: str, index: int) -> str:
+        """Interval ``index`` of ``variable`` in researcher units.
+
+        Series: the centroid's net change, e.g. ``"distance to goal −3.9 m over 8 s"``;
+        continuous: the bin's training range, e.g. ``"45°–90°"``; outcomes: ``"low"`` /
+        ``"high"``.
+        """
+        i = self._check_interval(variable, index)
+        kind = self.kinds_[variable]
+        u = UNITS[variable]
+        if kind == "series":
+            net = float(u.to_display(self.centroids_[variable][i][-1]))
+            return (f"{u.quantity} {_fmt(net, u.display_unit, signed=True)} over "
+                    f"{_num(self.window_s_)} s")
+        if kind == "continuous":
+            lo, hi = u.to_display(self.edges_[variable][i:i + 2])
+            return f"{_fmt(lo, u.display_unit, signed=False)}–{_fmt(hi, u.display_unit, signed=False)}"
+        return self.state_names_[variable][i]
+
+    # -- persistence ------------------------------------------------------------------------
+
+    def to_dict(self) -> dict:
+        """JSON-safe description (lists of Python floats; ``json`` round-trips them exactly)."""
+        self._check_fitted()
+        rs = self.random_state
+        variables = {}
+        for var in VARIABLES:
+            kind = self.kinds_[var]
+            d: dict[str, Any] = {"kind": kind, "cardinality": self.cardinality_[var],
+                                 "counts": np.asarray(self.counts_[var]).tolist()}
+            if kind == "series":
+                d["bins"] = self.bins_[var]
+                d["centroids"] = self.centroids_[var].tolist()
+                d["spread"] = self.spread_[var].to_dict()
+            elif kind == "continuous":
+                d["bins"] = self.bins_[var]
+                d["edges"] = self.edges_[var].tolist()
+                if var in self.merged_:
+                    d["merged"] = self.merged_[var]
+            else:
+                d["states"] = list(self.states_[var])
+                d["state_names"] = list(self.state_names_[var])
+            variables[var] = d
+        return {
+            "format": DISCRETIZER_FORMAT,
+            "version": _FORMAT_VERSION,
+            "params": {"bins": None if self.bins is None else {k: int(v) for k, v in self.bins.items()},
+                       "random_state": int(rs) if isinstance(rs, (int, np.integer)) else None,
+                       "n_init": int(self.n_init)},
+            "times": self.times_.tolist(),
+            "window_s": self.window_s_,
+            "n_train": self.n_train_,
+            "variables": variables,
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping) -> "Discretizer":
+        """Rebuild a fitted discretizer from :meth:`to_dict` output.
+
+        Raises
+        ------
+        ModelError
+            If ``d`` is not a discretizer of this format version or is incomplete.
+        """
+        if not isinstance(d, Mapping) or d.get("format") != DISCRETIZER_FORMAT:
+            raise ModelError(f"not a causalnav discretizer (format {d.get('format') if isinstance(d, Mapping) else type(d).__name__!r}); "
+                             "expected the output of Discretizer.to_dict()")
+        if d.get("version") != _FORMAT_VERSION:
+            raise ModelError(f"discretizer format version {d.get('version')!r} is not supported "
+                             f"(this causalnav reads version {_FORMAT_VERSION}); retrain the model")
+        try:
+            p = d["params"]
+            self = cls(bins=p["bins"], random_state=p["random_state"], n_init=p["n_init"])
+            vs = d["variables"]
+            self.kinds_ = {v: vs[v]["kind"] for v in VARIABLES}
+            self.bins_ = {v: int(vs[v]["bins"]) for v in VARIABLES if "bins" in vs[v]}
+            self.centroids_ = {v: np.asarray(vs[v]["centroids"], dtype=float)
+                               for v in SERIES_VARIABLES}
+            self.spread_ = {v: ClusterSpread.from_dict(vs[v]["spread"]) for v in SERIES_VARIABLES}
+            self.edges_ = {v: np.asarray(vs[v]["edges"], dtype=float) for v in CONTINUOUS_VARIABLES}
+            self.merged_ = {v: vs[v]["merged"] for v in CONTINUOUS_VARIABLES if "merged" in vs[v]}
+            self.states_ = {v: [int(s) for s in vs[v]["states"]] for v in OUTCOMES}
+            self.state_names_ = {v: list(vs[v]["state_names"]) for v in OUTCOMES}
+            self.counts_ = {v: np.asarray(vs[v]["counts"], dtype=np.int64) for v in VARIABLES}
+            self.times_ = np.asarray(d["times"], dtype=float)
+            self.window_s_ = float(d["window_s"])
+            self.n_train_ = int(d["n_train"])
+            self.cardinality_ = {v: int(vs[v]["cardinality"]) for v in VARIABLES}
+        except (KeyError, TypeError, ValueError) as err:
+            raise ModelError(f"discretizer description is incomplete or corrupted ({err!r}); "
+                             "re-export it with Discretizer.to_dict()") from None
+        for v in SERIES_VARIABLES:
+            if self.centroids_[v].shape != (self.cardinality_[v], len(self.times_)):
+                raise ModelError(f"centroids of {v!r} have shape {self.centroids_[v].shape}, "
+                                 f"expected ({self.cardinality_[v]}, {len(self.times_)})")
+        return self
+
+
+# --- the pieces of Alg. 1 ------------------------------------------------------------------
+
+def kmeans_ordered(X: np.ndarray, k: int, seed: int, n_init: int) -> np.ndarray:
+    """k-means centroids, renumbered by ascending last value (ties: earlier values, then label)."""
+    from sklearn.cluster import KMeans  # lazy: keeps `import causalnav` light
+    from threadpoolctl import threadpool_limits
+
+    # One thread: a few thousand 9-d points gain nothing from OpenMP, and on a shared machine
+    # (or under cross-validation jobs) oversubscribed threads made a 0.15 s fit take seconds.
+    with warnings.catch_warnings(), threadpool_limits(limits=1):
+        # Distinct points were checked; a rare duplicate-centroid warning is harmless.
+        warnings.simplefilter("ignore", category=UserWarning)
+        km = KMeans(n_clusters=k, n_init=n_init, random_state=seed, algorithm="lloyd").fit(X)
+    return _order_centroids(np.asarray(km.cluster_centers_, dtype=float))
+
+
+def _order_centroids(c: np.ndarray) -> np.ndarray:
+    k = len(c)
+    # np.lexsort: last key is primary -> (label, c[:, 0], ..., c[:, K]) makes c[:, K] primary.
+    order = np.lexsort((np.arange(k),) + tuple(c[:, j] for j in range(c.shape[1])))
+    return np.ascontiguousarray(c[order])
+
+
+_CONTROLLER = None
+
+
+def single_thread():
+    """``threadpool_limits(limits=1)`` through one cached controller.
+
+    Creating a ``threadpoolctl`` controller scans the loaded libraries (~3 ms, as long as a
+    small k-means fit); the Λ search enters this once per batch of training sets.
+    """
+    global _CONTROLLER
+    from sklearn.cluster import KMeans  # noqa: F401  (load scikit-learn's OpenMP first)
+    from threadpoolctl import ThreadpoolController
+
+    if _CONTROLLER is None:
+        _CONTROLLER = ThreadpoolController()
+    return _CONTROLLER.limit(limits=1)
+
+
+class KMeansData:
+    """One training matrix prepared once for many :func:`kmeans_ordered` fits.
+
+    ``KMeans(n_clusters=k, n_init=n_init, random_state=seed, algorithm="lloyd").fit(X)``
+    spends most of a fit on a few thousand 9-d points in input validation, centring, norms
+    and thread-pool bookkeeping, which are the same for every k. :meth:`centroids` runs the
+    very steps of ``KMeans.fit`` (scikit-learn's own ``_kmeans_plusplus`` and
+    ``_kmeans_single_lloyd``, the same centring, tolerance, seeds and restarts) with that
+    preparation shared, so it returns the same centroids bit for bit (tests check it). Used by
+    the Λ search (``causalnav.evaluation``), which fits ~20-30 cluster counts per training
+    set; callers run it inside one ``threadpool_limits(limits=1)``.
+    """
+
+    def __init__(self, X: np.ndarray):
+        from sklearn.cluster._kmeans import _tolerance
+        from sklearn.utils.extmath import row_norms
+
+        X = np.array(X, dtype=np.float64, order="C", copy=True)
+        self.tol = _tolerance(X, 1e-4)  # KMeans' default tol, on the uncentred data as fit
+        self.mean = X.mean(axis=0)
+        X -= self.mean
+        self.Xc = X
+        self.norms = row_norms(X, squared=True)
+        self.weight = np.ones(len(X), dtype=np.float64)
+
+    def _lloyd(self, init: np.ndarray):
+        from sklearn.cluster._kmeans import _kmeans_single_lloyd
+
+        labels, inertia, centers, _ = _kmeans_single_lloyd(
+            self.Xc, self.weight, init, max_iter=300, verbose=False, tol=self.tol, n_threads=1)
+        return labels, inertia, centers
+
+    def _plusplus(self, k: int, rs) -> np.ndarray:
+        from sklearn.cluster._kmeans import _kmeans_plusplus
+
+        init, _ = _kmeans_plusplus(self.Xc, k, random_state=rs, x_squared_norms=self.norms,
+                                   sample_weight=self.weight)
+        return init
+
+    def centroids(self, k: int, seed: int, n_init: int) -> np.ndarray:
+        """Ordered centroids, equal to ``kmeans_ordered(X, k, seed, n_init)``."""
+        from sklearn.cluster._kmeans import _is_same_clustering
+
+        rs = np.random.RandomState(seed)  # = sklearn.utils.check_random_state(seed)
+        best_inertia = best_labels = best_centers = None
+        for _ in range(n_init):
+            labels, inertia, centers = self._lloyd(self._plusplus(k, rs))
+            if best_inertia is None or (inertia < best_inertia and
+                                        not _is_same_clustering(labels, best_labels, k)):
+                best_labels, best_centers, best_inertia = labels, centers, inertia
+        return self._finish(best_centers)
+
+    def _finish(self, centers: np.ndarray) -> np.ndarray:
+        return _order_centroids(np.asarray(centers + self.mean, dtype=float))
+
+    def centroids_many(self, ks, seed: int, n_init: int) -> dict[int, np.ndarray]:
+        """``{k: self.centroids(k, seed, n_init)}`` for every k of ``ks``, the same arrays.
+
+        With one restart, k-means++ for k clusters picks its centres one after another
+        from a fresh ``RandomState(seed)``, drawing ``2 + int(log k)`` candidates per step;
+        so for every k with the same candidate count its initial centres are the first k of
+        the run for the largest such k. One k-means++ run per candidate count (3 for
+        k = 2..12, not 11) then serves every k; Lloyd still runs per k.
+        """
+        ks = sorted(set(int(k) for k in ks))
+        if n_init != 1:
+            return {k: self.centroids(k, seed, n_init) for k in ks}
+        groups: dict[int, list[int]] = {}
+        for k in ks:
+            groups.setdefault(2 + int(np.log(k)), []).append(k)
+        out = {}
+        for members in groups.values():
+            init = self._plusplus(max(members), np.random.RandomState(seed))
+            for k in members:
+                # a copy: Lloyd updates its initial centres in place
+                out[k] = self._finish(self._lloyd(init[:k].copy())[2])
+        return out
+
+
+def nearest_centre(X: np.ndarray, centroids: np.ndarray) -> np.ndarray:
+    """Index of the nearest centroid (Euclidean; ties -> lowest index), shape (n,) int64."""
+    if len(X) == 0:
+        return np.zeros(0, dtype=np.int64)
+    d2 = ((X[:, None, :] - centroids[None, :, :]) ** 2).sum(axis=2)
+    return np.argmin(d2, axis=1).astype(np.int64)
+
+
+def nearest_checked(X: np.ndarray, centroids: np.ndarray,
+                     x_norms: np.ndarray | None = None) -> np.ndarray:
+    """:func:`nearest_centre`, the same codes, faster for many centroid sets.
+
+    Squared distances by the expansion |x|^2 - 2 x.c + |c|^2 (one matrix product instead
+    of an (n, Λ, K + 1) array). Both this and :func:`nearest_centre`'s direct sum are within
+    ~(K + 5) * 2^-53 * (|x| + max |c|)^2 of the exact distance, so where the best centroid
+    beats the second by more than 1e-10 * (|x| + max |c|)^2 both name the same one; the
+    rows where it does not (near-ties) are recomputed with :func:`nearest_centre` itself.
+
+    Parameters
+    ----------
+    X : ndarray of shape (n, K + 1)
+    centroids : ndarray of shape (Λ, K + 1), Λ >= 2
+    x_norms : ndarray of shape (n,), optional
+        ``(X ** 2).sum(axis=1)``, when the caller has it.
+    """
+    if len(X) == 0:
+        return np.zeros(0, dtype=np.int64)
+    xx = (X ** 2).sum(axis=1) if x_norms is None else x_norms
+    cc = (centroids ** 2).sum(axis=1)
+    d = (xx[:, None] - 2.0 * (X @ centroids.T)) + cc[None, :]
+    rows = np.arange(len(X))
+    labels = np.argmin(d, axis=1)
+    best = d[rows, labels]
+    d[rows, labels] = np.inf
+    gap = d.min(axis=1) - best
+    scale = (np.sqrt(xx) + np.sqrt(cc.max())) ** 2
+    unsure = ~(gap > 1e-10 * scale)
+    if unsure.any():
+        labels[unsure] = nearest_centre(X[unsure], centroids)
+    return labels.astype(np.int64)
+
+
+def _spread(X: np.ndarray, labels: np.ndarray, centroids: np.ndarray) -> ClusterSpread:
+    k = len(centroids)
+    counts = np.bincount(labels, minlength=k).astype(np.int64)
+    std = np.zeros_like(centroids)
+    p10 = centroids.copy()
+    p90 = centroids.copy()
+    for j in np.flatnonzero(counts):
+        m = X[labels == j]
+        std[j] = m.std(axis=0)
+        p10[j], p90[j] = np.percentile(m, [10, 90], axis=0)
+    return ClusterSpread(counts, std, p10, p90)
+
+
+def quantile_edges(x: np.ndarray, k: int, variable: str) -> tuple[np.ndarray, str]:
+    """Equal-count edges ``np.quantile(x, i / k)``; duplicates merged, with a message."""
+    raw = np.quantile(x, np.arange(k + 1) / k)
+    edges = np.unique(raw)
+    if len(edges) == 1:
+        edges = np.array([edges[0], edges[0]])
+    msg = ""
+    if len(edges) - 1 < k:
+        u = UNITS[variable]
+        shown = ", ".join(_fmt(v, u.display_unit, signed=False) for v in u.to_display(raw))
+        msg = (f"{variable}: {k} quantile bins requested but edges repeat ({shown}) because "
+               f"many training values are equal; merged into {len(edges) - 1} bin"
+               f"{'s' if len(edges) - 1 != 1 else ''}")
+    return edges, msg
+
+
+def bin_index(x: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Right-closed bins on the inner edges; outside the training range -> end bins."""
+    return np.searchsorted(edges[1:-1], x, side="left").astype(np.int64)
+
+
+def _num(v: float) -> str:
+    return f"{v:g}"
+
+
+def _fmt(v: float, unit: str, signed: bool) -> str:
+    """A value in display units: whole degrees; metres with 2 decimals below 1 m, else 1."""
+    digits = 0 if unit == "°" else (2 if abs(v) < 0.995 else 1)
+    v = round(float(v), digits) + 0.0  # + 0.0 turns -0.0 into 0.0
+    s = f"{v:+.{digits}f}" if signed else f"{v:.{digits}f}"
+    return s.replace("-", "\u2212") + ("°" if unit == "°" else f" {unit}")

@@ -1,0 +1,248 @@
+"""The CBN structure (a DAG over the Tbl. 1 variables) and the default one.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Mapping, Sequence
+
+from ..exceptions import ConfigError
+from ..vocabulary import OUTCOMES
+from .features import VARIABLES
+
+__all__ = [
+    "DEFAULT_STRUCTURE_TEXT",
+    "DEFAULT_STRUCTURE",
+    "Structure",
+]
+
+
+DEFAULT_STRUCTURE_TEXT = """\
+initial_robot_rotation -> robot_rotation_change, total_robot_rotation
+robot_rotation_change  -> total_robot_rotation, robot_pos_change
+total_robot_rotation   -> robot_pos_change
+initial_robot_rotation, total_robot_rotation, robot_rotation_change, robot_pos_change -> competence, intention
+competence, intention, robot_pos_change -> human_pos_change
+"""
+
+
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def _edge_text(edge: tuple[str, str]) -> str:
+    return f"{edge[0]} -> {edge[1]}"
+
+
+@dataclass(frozen=True)
+class Structure:
+    """A CBN's DAG as an edge list, validated on construction.
+
+    Parameters
+    ----------
+    edges : iterable of (parent, child) pairs
+        Duplicates are dropped (first occurrence kept). A node's parents are listed in the
+        order its incoming edges appear; that order is the axis order of its CPD.
+    outcomes : tuple of str
+        The rated (unobserved at prediction time) variables. Each must have a parent.
+    variables : tuple of str
+        Every name an edge may use; anything else is an unknown variable.
+
+    Raises
+    ------
+    ConfigError
+        An edge is malformed or names an unknown variable, an outcome has no parent, or the
+        graph has a cycle (the message spells the cycle).
+    """
+
+    edges: tuple[tuple[str, str], ...]
+    outcomes: tuple[str, ...] = OUTCOMES
+    variables: tuple[str, ...] = VARIABLES
+    _parents: Mapping[str, tuple[str, ...]] = field(init=False, repr=False, compare=False)
+    _order: tuple[str, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        variables = tuple(str(v) for v in self.variables)
+        outcomes = tuple(str(v) for v in self.outcomes)
+        unknown_outcomes = [o for o in outcomes if o not in variables]
+        if unknown_outcomes:
+            raise ConfigError(
+                f"structure: outcome(s) {unknown_outcomes} are not among the variables "
+                f"{list(variables)}; list each outcome as a variable too.")
+        edges: list[tuple[str, str]] = []
+        for edge in self.edges:
+            if (isinstance(edge, (str, bytes)) or not isinstance(edge, Sequence)
+                    or len(edge) != 2 or not all(isinstance(n, str) for n in edge)):
+                raise ConfigError(
+                    f"structure: edge {edge!r} is not a (parent, child) pair of names; "
+                    "expected e.g. ('robot_pos_change', 'competence').")
+            pair = (edge[0].strip(), edge[1].strip())
+            if pair not in edges:
+                edges.append(pair)
+        if not edges:
+            raise ConfigError("structure: no edges; expected at least one 'parent -> child' "
+                              "edge into each outcome. Start from DEFAULT_STRUCTURE_TEXT.")
+        for edge in edges:
+            unknown = [n for n in edge if n not in variables]
+            if unknown:
+                raise ConfigError(
+                    f"structure: edge '{_edge_text(edge)}' uses unknown variable(s) "
+                    f"{', '.join(repr(u) for u in unknown)}; expected one of "
+                    f"{', '.join(variables)}. Fix the spelling or drop the edge.")
+        parents: dict[str, list[str]] = {}
+        for parent, child in edges:
+            parents.setdefault(parent, [])
+            parents.setdefault(child, []).append(parent)
+        for outcome in outcomes:
+            if not parents.get(outcome):
+                raise ConfigError(
+                    f"structure: outcome '{outcome}' has no parents; expected at least one "
+                    f"edge 'X -> {outcome}' (the CBN predicts it from its parents). "
+                    f"Add e.g. 'robot_pos_change -> {outcome}'.")
+        cycle = _find_cycle(edges)
+        if cycle:
+            raise ConfigError(
+                f"structure: the graph has a cycle: {' -> '.join(cycle)}; a CBN must be "
+                "acyclic. Remove or reverse one of these edges.")
+        # Nodes in the order of `variables`, so every structure lists them the same way.
+        nodes = [v for v in variables if v in parents]
+        object.__setattr__(self, "edges", tuple(edges))
+        object.__setattr__(self, "outcomes", outcomes)
+        object.__setattr__(self, "variables", variables)
+        object.__setattr__(self, "_parents", {v: tuple(parents[v]) for v in nodes})
+        object.__setattr__(self, "_order", _topological_order(nodes, self._parents))
+
+    # queries
+    @property
+    def nodes(self) -> tuple[str, ...]:
+        """Every variable that appears in an edge, in the order of ``variables``."""
+        return tuple(self._parents)
+
+    @property
+    def topological_order(self) -> tuple[str, ...]:
+        """Nodes with every parent before its children (ties broken by ``nodes`` order)."""
+        return self._order
+
+    def parents(self, node: str) -> tuple[str, ...]:
+        """The parents of ``node`` in edge order (the CPD axis order)."""
+        try:
+            return self._parents[node]
+        except KeyError:
+            raise ConfigError(f"structure: '{node}' is not a node; the nodes are "
+                              f"{', '.join(self.nodes)}.") from None
+
+    def children(self, node: str) -> tuple[str, ...]:
+        """The children of ``node``, in ``nodes`` order."""
+        self.parents(node)
+        return tuple(v for v in self.nodes if node in self._parents[v])
+
+    # text and dict forms
+    @classmethod
+    def from_text(cls, text: str, *, outcomes: Sequence[str] = OUTCOMES,
+                  variables: Sequence[str] = VARIABLES) -> "Structure":
+        """Parse lines ``a, b -> c, d`` (every left name to every right name).
+
+        Blank lines and ``#`` comments are ignored. Errors name the line.
+        """
+        edges: list[tuple[str, str]] = []
+        for number, raw in enumerate(str(text).splitlines(), start=1):
+            line = raw.split("#", 1)[0].strip()
+            if not line:
+                continue
+            sides = line.split("->")
+            if len(sides) != 2:
+                raise ConfigError(
+                    f"structure line {number}: {raw.strip()!r} is not an edge line; expected "
+                    "'parent[, parent ...] -> child[, child ...]' with exactly one '->'.")
+            groups = []
+            for side in sides:
+                names = [n.strip() for n in side.split(",")]
+                bad = [n for n in names if not _NAME.match(n)]
+                if bad:
+                    raise ConfigError(
+                        f"structure line {number}: {raw.strip()!r} has an empty or malformed "
+                        f"name {bad[0]!r}; expected comma-separated variable names.")
+                unknown = [n for n in names if n not in variables]
+                if unknown:
+                    raise ConfigError(
+                        f"structure line {number}: unknown variable(s) "
+                        f"{', '.join(repr(u) for u in unknown)}; expected one of "
+                        f"{', '.join(variables)}. Fix the spelling or drop the edge.")
+                groups.append(names)
+            edges.extend((p, c) for p in groups[0] for c in groups[1])
+        return cls(tuple(edges), outcomes=tuple(outcomes), variables=tuple(variables))
+
+    def to_text(self) -> str:
+        """One line per run of edges leaving the same parent; ``from_text`` reads it back."""
+        lines: list[list[Any]] = []
+        for parent, child in self.edges:
+            if lines and lines[-1][0] == parent:
+                lines[-1][1].append(child)
+            else:
+                lines.append([parent, [child]])
+        return "".join(f"{p} -> {', '.join(cs)}\n" for p, cs in lines)
+
+    def to_dict(self) -> dict:
+        return {"edges": [list(e) for e in self.edges], "outcomes": list(self.outcomes),
+                "variables": list(self.variables)}
+
+    @classmethod
+    def from_dict(cls, data: Mapping) -> "Structure":
+        return cls(tuple(tuple(e) for e in data["edges"]), outcomes=tuple(data["outcomes"]),
+                   variables=tuple(data["variables"]))
+
+
+def _find_cycle(edges: Sequence[tuple[str, str]]) -> list[str] | None:
+    """A cycle as a closed node list (first == last), or None; deterministic."""
+    children: dict[str, list[str]] = {}
+    for parent, child in edges:
+        children.setdefault(parent, []).append(child)
+        children.setdefault(child, [])
+    state = {n: 0 for n in children}  # 0 new, 1 on the stack, 2 done
+    for start in children:
+        if state[start]:
+            continue
+        stack = [(start, iter(children[start]))]
+        path = [start]
+        state[start] = 1
+        while stack:
+            node, it = stack[-1]
+            nxt = next(it, None)
+            if nxt is None:
+                stack.pop()
+                path.pop()
+                state[node] = 2
+            elif state[nxt] == 1:
+                return path[path.index(nxt):] + [nxt]
+            elif state[nxt] == 0:
+                state[nxt] = 1
+                stack.append((nxt, iter(children[nxt])))
+                path.append(nxt)
+    return None
+
+
+def _topological_order(nodes: Sequence[str], parents: Mapping[str, tuple[str, ...]]):
+    done: list[str] = []
+    while len(done) < len(nodes):
+        for v in nodes:
+            if v not in done and all(p in done for p in parents[v]):
+                done.append(v)
+                break
+    return tuple(done)
+
+
+DEFAULT_STRUCTURE = Structure.from_text(DEFAULT_STRUCTURE_TEXT)
+
+
+def as_structure(structure: Structure | str | Iterable) -> Structure:
+    """Accept a :class:`Structure`, edge-list text, or an iterable of (parent, child) pairs."""
+    if isinstance(structure, Structure):
+        return structure
+    if isinstance(structure, str):
+        return Structure.from_text(structure)
+    try:
+        edges = tuple(structure)
+    except TypeError:
+        raise ConfigError(f"structure: got {type(structure).__name__}; expected a Structure, "
+                          "edge-list text or a list of (parent, child) pairs.") from None
+    return Structure(edges)

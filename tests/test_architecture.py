@@ -1,0 +1,123 @@
+"""The architecture holds: layers point down, no streamlit, no private names across packages.
+
+docs/architecture.md explains the layers; pyproject.toml ``[tool.importlinter]`` declares them.
+"""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+LIB = ROOT / "causalnav"
+
+
+def _module_name(path: Path, root: Path) -> tuple[str, bool]:
+    rel = path.relative_to(root).with_suffix("")
+    is_init = rel.name == "__init__"
+    return ".".join(rel.parts[:-1] if is_init else rel.parts), is_init
+
+
+def _resolve(importer: str, is_init: bool, level: int, module: str | None) -> str:
+    if level == 0:
+        return module or ""
+    base = importer.split(".") if is_init else importer.split(".")[:-1]
+    base = base[:len(base) - (level - 1)]
+    return ".".join(base + ([module] if module else []))
+
+
+def _unit(module: str, lib: Path) -> str:
+    """What counts as one package: causalnav.<sub> for a subpackage, else the module itself."""
+    parts = module.split(".")
+    if len(parts) >= 2 and (lib / parts[1]).is_dir():
+        return ".".join(parts[:2])
+    return module
+
+
+def _private_imports_across_packages(root: Path = ROOT) -> list[str]:
+    lib = root / "causalnav"
+    found = []
+    for path in sorted(lib.rglob("*.py")):
+        importer, is_init = _module_name(path, root)
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(node, ast.ImportFrom):
+                continue
+            target = _resolve(importer, is_init, node.level, node.module)
+            if not target.startswith("causalnav.") or _unit(target, lib) == _unit(importer, lib):
+                continue
+            for alias in node.names:
+                if alias.name.startswith("_") and not alias.name.startswith("__"):
+                    found.append(f"{path.relative_to(root)}:{node.lineno} imports "
+                                 f"{target}.{alias.name}")
+    return found
+
+
+def test_no_private_imports_across_packages():
+    found = _private_imports_across_packages()
+    assert not found, ("a private name is used outside its package; make it public (no "
+                       "underscore) in its module or move the user into the package:\n"
+                       + "\n".join(found))
+
+
+def test_private_import_check_catches_one(tmp_path):
+    """The checker is not vacuous: across packages it reports, within a package it allows."""
+    files = {
+        "causalnav/__init__.py": "",
+        "causalnav/model/__init__.py": "",
+        "causalnav/model/features.py": "_X = 1\n",
+        "causalnav/model/cbn.py": "from .features import _X\n",
+        "causalnav/search/__init__.py": "",
+        "causalnav/search/bfs.py": "import math\n\n\ndef f():\n    from ..model.features import _X\n",
+    }
+    for rel, text in files.items():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text(text, encoding="utf-8")
+    assert _private_imports_across_packages(tmp_path) == [
+        "causalnav/search/bfs.py:5 imports causalnav.model.features._X"]
+
+
+def _layers() -> list[list[str]]:
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+    contracts = config["tool"]["importlinter"]["contracts"]
+    layers = next(c for c in contracts if c["type"] == "layers")["layers"]
+    return [[m.strip() for m in layer.replace(":", "|").split("|")] for layer in layers]
+
+
+def test_every_package_and_module_is_in_a_layer():
+    """A new subpackage or ground-floor module outside the contract would escape it."""
+    declared = {m for layer in _layers() for m in layer}
+    present = {f"causalnav.{p.name}" for p in LIB.iterdir()
+               if p.is_dir() and (p / "__init__.py").exists()}
+    present |= {f"causalnav.{p.stem}" for p in LIB.glob("*.py")
+                if p.stem not in ("__init__", "__main__")}
+    assert present - declared == set(), (
+        f"not in pyproject.toml's layers contract: {sorted(present - declared)}; add each to "
+        "the layer it belongs to (docs/architecture.md 'The layers').")
+
+
+def test_import_linter_contracts_hold():
+    exe = Path(sys.executable).with_name("lint-imports")
+    if not exe.exists():
+        pytest.fail(f"{exe} not found: install the dev requirements "
+                    "(pip install -r requirements-dev.txt)")
+    res = subprocess.run([str(exe), "--no-cache"], cwd=ROOT, capture_output=True, text=True,
+                         timeout=300)
+    assert res.returncode == 0, res.stdout[-4000:] + res.stderr[-2000:]
+    assert "0 broken" in res.stdout
+
+
+def test_architecture_doc_shows_the_current_graph():
+    """docs/architecture.md's picture is the output of docs/scripts/layers.py, not a drawing."""
+    res = subprocess.run([sys.executable, str(ROOT / "docs" / "scripts" / "layers.py")],
+                         cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    doc = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
+    block = doc.split("<!-- layers.py -->\n", 1)[1].split("<!-- /layers.py -->", 1)[0]
+    assert block.strip() == res.stdout.strip(), (
+        "docs/architecture.md is out of date: paste the output of "
+        "`python docs/scripts/layers.py` between its <!-- layers.py --> markers")
