@@ -1,5 +1,6 @@
 """Shared helpers of the dashboard (Streamlit-only; the library never imports this).
 
+* navigation: ``PAGES`` (app.py builds ``st.navigation`` from it);
 * what is loaded: the active bundle and model live in ``st.session_state``; the bundled
   default is loaded once per server (``st.cache_resource``) and never mutated;
 * shareable state: values such as the sample, target, ε, m and step are kept in the URL
@@ -234,26 +235,27 @@ def user_errors():
         st.error(str(err), icon=":material/error:")
 
 
-NAVIGATION = (
-    ("app.py", "Overview", ":material/home:"),
-    ("pages/1_Data.py", "Data", ":material/table:"),
-    ("pages/2_Model.py", "Model", ":material/account_tree:"),
-    ("pages/3_Clusters.py", "Clusters", ":material/scatter_plot:"),
-    ("pages/4_Explain.py", "Explain", ":material/manage_search:"),
-    ("pages/5_Counterfactual.py", "Counterfactual", ":material/route:"),
-    ("pages/6_Evaluation.py", "Evaluation", ":material/analytics:"),
+#: The dashboard's pages for ``st.navigation`` (app.py): file, title, icon, URL path.
+PAGES = (
+    ("pages/overview.py", "Overview", ":material/home:", ""),
+    ("pages/data.py", "Data", ":material/table:", "Data"),
+    ("pages/model.py", "Model", ":material/account_tree:", "Model"),
+    ("pages/clusters.py", "Clusters", ":material/scatter_plot:", "Clusters"),
+    ("pages/explain.py", "Explain", ":material/manage_search:", "Explain"),
+    ("pages/counterfactual.py", "Counterfactual", ":material/route:", "Counterfactual"),
+    ("pages/evaluation.py", "Evaluation", ":material/analytics:", "Evaluation"),
 )
 
 
-def setup() -> None:
-    """First call of every page: page config, the sidebar navigation and what is loaded."""
-    st.set_page_config(page_title="causalnav", page_icon=":material/explore:", layout="wide")
+def page(name: str) -> str:
+    """The file of the page titled ``name`` (for ``st.page_link`` / ``st.switch_page``)."""
+    return next(path for path, title, _, _ in PAGES if title == name)
+
+
+def sidebar() -> None:
+    """Below the navigation: what the session has loaded."""
     a = active()
     with st.sidebar:
-        st.markdown("### causalnav")
-        for path, label, icon in NAVIGATION:
-            st.page_link(path, label=label, icon=icon)
-        st.divider()
         st.caption(f"**Data:** {a.bundle_label}  \n**Model:** {a.model_label}")
 
 

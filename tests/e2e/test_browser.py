@@ -40,13 +40,14 @@ WAIT_MS = 60_000  # a cold server on a busy 2-core machine renders its first pag
 
 
 def url_path(page: str) -> str:
-    """The URL path Streamlit serves a page under: app.py is "/", ``pages/4_Explain.py``
-    is "/Explain" (the file name without its order prefix)."""
-    if page == "overview":
-        return "/"
-    [path] = [p for p in (ROOT / "pages").glob("*.py")
-              if re.fullmatch(rf"(\d+_)?{page}", p.stem, flags=re.IGNORECASE)]
-    return "/" + re.sub(r"^\d+_", "", path.stem)
+    """The URL path Streamlit serves a page under (``ui.PAGES``, what app.py gives
+    ``st.navigation``): the Overview is "/", the Explain page "/Explain"."""
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))
+    import ui
+
+    [url] = [u for _, title, _, u in ui.PAGES if title.lower() == page]
+    return "/" + url
 
 
 # --- fixtures -------------------------------------------------------------------------------

@@ -6,7 +6,6 @@ import streamlit as st
 import ui
 from causalnav import figures
 
-ui.setup()
 st.title("Counterfactual behaviour")
 
 a = ui.active()
@@ -48,7 +47,7 @@ with ui.user_errors():
     if exp.result.status != "solved":
         st.info(ui.words_markdown(exp.words) + "\n\nThere is no counterfactual behaviour "
                 "to show; change ε or m on the Explain page.")
-        st.page_link("pages/4_Explain.py", label="Open Explain", icon=":material/manage_search:")
+        st.page_link(ui.page("Explain"), label="Open Explain", icon=":material/manage_search:")
         st.stop()
     cf = ui.counterfactual(sample, target, epsilon, m, follower, mode, frozen)
     fig = figures.topdown_animation(cf, view=view, occupancy_map=cf.occupancy_map, layout=layout)

@@ -8,7 +8,6 @@ from causalnav import CausalModel, CausalNavError, figures, load_bundle, load_mo
 from causalnav.model.structure import DEFAULT_STRUCTURE_TEXT
 from causalnav.model.discretize import DEFAULT_BINS
 
-ui.setup()
 st.title("Data")
 a = ui.active()
 

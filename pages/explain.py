@@ -10,7 +10,6 @@ from causalnav.search.words import describe_event, trace_table
 from causalnav.export import bundle_file_name, explanation_bundle
 from causalnav.search.whatif import sensitivity
 
-ui.setup()
 st.title("Explain a low prediction")
 st.caption("The breadth-first search of single-interval changes that finds the smallest "
            "change the model expects to be perceived as competent. **Realisable** (default) "
@@ -123,7 +122,7 @@ def search_view():
                 "valid": st.column_config.CheckboxColumn(
                     "valid", help="the trajectory's state has P > ε and support > m")})
             if result.status == "solved":
-                st.page_link("pages/5_Counterfactual.py",
+                st.page_link(ui.page("Counterfactual"),
                              label="Watch the counterfactual behaviour",
                              icon=":material/play_circle:")
 

@@ -6,7 +6,6 @@ import ui
 from causalnav import figures
 from causalnav.model.inference import mutual_information, posterior_marginals
 
-ui.setup()
 st.title("The causal model")
 a = ui.active()
 model = a.model

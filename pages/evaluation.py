@@ -10,7 +10,6 @@ import ui
 from causalnav import CausalNavError, figures
 from causalnav.evaluation.cf_quality import CFQualityReport, counterfactual_quality
 
-ui.setup()
 st.title("Evaluation")
 a = ui.active()
 
