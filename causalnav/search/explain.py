@@ -27,7 +27,7 @@ from ..exceptions import ConfigError
 from ..vocabulary import EXPLAIN_TARGETS, MODES, OUTCOMES
 from .bfs import SearchSpace, search
 from .realisable import BehaviourSpace, search_realisable
-from .synthesis import behaviour_space, check_rotation
+from .synthesis import behaviour_space, cached, check_rotation
 from .trace import SearchResult
 from .trajectory import frames_features, search_space
 from .words import _INIT, _SHORT, _state_words, _values, _words, describe_step
@@ -390,7 +390,7 @@ def search_overview(model, bundle: "Bundle", sample_ids: Iterable[str] | None = 
     import pandas as pd
 
     mode = _check_mode(mode)
-    codes = model.encode(bundle)
+    codes = cached(model, bundle, ("codes",), lambda: model.encode(bundle))
     ids = list(codes.index) if sample_ids is None else [str(s) for s in sample_ids]
     missing = [s for s in ids if s not in codes.index]
     if missing:

@@ -37,6 +37,7 @@ why they differ (the goal clip, the down-scaled or clipped rotation).
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, Mapping
@@ -262,10 +263,52 @@ def behaviour_space(model, bundle: "Bundle", sample_id: str, *,
     Returns
     -------
     BehaviourSpace
+        Cached per (fitted model, bundle object, sample, rule): it does not depend on the
+        search thresholds, so moving epsilon or m never synthesizes again.
     """
+    rotation = check_rotation(rotation)
+    return cached(model, bundle, ("behaviours", str(sample_id), rotation),
+                  lambda: _behaviour_space(model, bundle, sample_id, rotation))
+
+
+#: fitted model -> (its CBN, {(id(bundle), key): (weakref(bundle), value)})
+_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_CACHE_SIZE = 20_000  # entries per model (a behaviour space is ~5 kB)
+
+
+def cached(model, bundle: "Bundle", key: tuple, make):
+    """``make()``, remembered per fitted model, bundle object and ``key``.
+
+    For what depends on the model and the data only (a sample's behaviour space, a bundle's
+    interval codes), never on search settings. An entry is dropped with its model, not
+    reused for another bundle object, and rebuilt when the model was refitted.
+    """
+    per_model = _CACHE.get(model)
+    cbn = getattr(model, "cbn_", None)
+    if per_model is None or per_model[0] is not cbn:
+        per_model = (cbn, {})
+        try:
+            _CACHE[model] = per_model
+        except TypeError:  # not weak-referenceable: no cache
+            return make()
+    full = (id(bundle), *key)
+    hit = per_model[1].get(full)
+    if hit is not None and hit[0]() is bundle:
+        return hit[1]
+    value = make()
+    try:
+        ref = weakref.ref(bundle)
+    except TypeError:
+        return value
+    if len(per_model[1]) >= _CACHE_SIZE:
+        per_model[1].pop(next(iter(per_model[1])))  # the oldest entry
+    per_model[1][full] = (ref, value)
+    return value
+
+
+def _behaviour_space(model, bundle: "Bundle", sample_id: str, rotation: str):
     from .realisable import BEHAVIOUR_VARIABLES, BehaviourSpace
 
-    rotation = check_rotation(rotation)
     o = _origin(model, bundle, sample_id)
     disc = model.discretizer_
     cp = np.asarray(disc.centroids_[_POS], dtype=float)
