@@ -33,8 +33,9 @@ Every figure is the median of ``--repeats`` repetitions (all values are listed t
 demoing to several browsers): N browser contexts open /Explain together, then each moves ε
 ``--repeats`` times with the keyboard, all concurrently; it prints ``sessions``:
 ``load_p50_s`` / ``load_p95_s`` and ``update_p50_s`` / ``update_p95_s`` over every session and
-repetition, the same for the trivial page driven the same way (the baseline, ``trivial_*``),
-and ``meets_targets`` (8 sessions: update p95 < 3 s, load p95 < 6 s).
+repetition, the same for the trivial page driven the same way (the baseline, ``trivial_*``)
+and for it with a dataframe and a plotly chart (``trivial_with_components_*``: the browser's
+floor for a page like Explain when N renderers share the machine), and ``meets_targets`` (8 sessions: update p95 < 3 s, load p95 < 6 s).
 """
 
 from __future__ import annotations
@@ -253,8 +254,12 @@ def sessions_at_once(app_url: str, trivial_url: str, n: int, repeats: int) -> di
                                        '[data-testid="stAlert"]'))
     trivial, _ = asyncio.run(run(trivial_url, "h1", 'input[type="range"]',
                                  '[data-testid="stMarkdown"]'))
+    components, _ = asyncio.run(run(f"{trivial_url}/?components=1",
+                                    ".st-key-fig .js-plotly-plot", 'input[type="range"]',
+                                    '[data-testid="stMarkdown"]'))
     out = {"sessions": n, "repeats": repeats}
-    for name, results in (("", explain), ("trivial_", trivial)):
+    for name, results in (("", explain), ("trivial_", trivial),
+                          ("trivial_with_components_", components)):
         loads = [r[0] for r in results]
         updates = [u for r in results for u in r[1]]
         out.update({f"{name}load_p50_s": _pct(loads, 50), f"{name}load_p95_s": _pct(loads, 95),
@@ -262,6 +267,8 @@ def sessions_at_once(app_url: str, trivial_url: str, n: int, repeats: int) -> di
                     f"{name}update_p95_s": _pct(updates, 95)})
     out["ratio_update_p95_vs_trivial"] = round(out["update_p95_s"] / out["trivial_update_p95_s"],
                                                2)
+    out["ratio_load_p95_vs_trivial_with_components"] = round(
+        out["load_p95_s"] / out["trivial_with_components_load_p95_s"], 2)
     out["targets"] = SESSION_TARGETS
     out["meets_targets"] = bool(out["load_p95_s"] < SESSION_TARGETS["load_p95_s"]
                                 and out["update_p95_s"] < SESSION_TARGETS["update_p95_s"])

@@ -115,12 +115,11 @@ def search_view():
                             + "\n".join(exp.step_words))  # each already starts "k. "
             st.markdown("**Both searches** (searched state vs the state the trajectory "
                         "lands in)")
-            st.dataframe(compare_modes(exp), hide_index=True, column_config={
-                "p_searched": st.column_config.NumberColumn("P searched", format="%.2f"),
-                "p_realised": st.column_config.NumberColumn("P trajectory", format="%.2f"),
-                "support_realised": st.column_config.NumberColumn("support", format="%d"),
-                "valid": st.column_config.CheckboxColumn(
-                    "valid", help="the trajectory's state has P > ε and support > m")})
+            # two rows: a static table (lighter in the browser than an interactive grid)
+            st.table(compare_modes(exp).rename(columns={
+                "p_searched": "P searched", "p_realised": "P trajectory",
+                "support_realised": "support", "valid": "valid (P > ε, support > m)"}),
+                hide_index=True)
             if result.status == "solved":
                 st.page_link(ui.page("Counterfactual"),
                              label="Watch the counterfactual behaviour",
@@ -204,7 +203,7 @@ def step_through(sample, epsilon, m, frozen):
     said = describe_event(result, step)
     if said:
         st.markdown(f"**Event {step}:** {said}")
-    with st.expander(f"Trace so far ({step} of {n} events)"):
+    if st.toggle(f"Trace so far as a table ({step} of {n} events)", key="show_trace"):
         st.dataframe(trace_table(result, step), hide_index=True, height=260)
     if result.certificate is not None:
         with st.expander("No-solution certificate", expanded=True):

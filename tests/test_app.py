@@ -246,13 +246,14 @@ def test_explain_shows_both_modes_and_follows_the_mode_in_the_url(app_data, solv
     at = open_page("explain", sample=sample, eps=str(eps), m=str(m), mode="paper")
     assert at.query_params["mode"] == "paper"
     assert_shows(at, explain(app_data, sample, eps, m, mode="paper"))
-    table = at.dataframe[1].value  # the two modes side by side
+    table = at.table[0].value  # the two modes side by side
     assert list(table["mode"]) == ["realisable", "paper"]
     real = explain(app_data, sample, eps, m)
-    assert table.loc[0, "status"] == real.status
+    assert table.iloc[0]["status"] == real.status
     if real.status == "solved":
-        assert table.loc[0, "p_realised"] == pytest.approx(real.result.realised_probability)
-        assert bool(table.loc[0, "valid"])
+        assert float(table.iloc[0]["P trajectory"]) == pytest.approx(
+            real.result.realised_probability)
+        assert bool(table.iloc[0]["valid (P > ε, support > m)"])
 
 
 # --- uploads --------------------------------------------------------------------------------
