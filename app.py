@@ -2,7 +2,7 @@
 
 The entry point only: page config, the navigation (``st.navigation``; URL paths /, /Data,
 /Model, /Clusters, /Explain, /Counterfactual, /Evaluation) and the sidebar's note of what is
-loaded. The pages in ``pages/`` are thin views over the ``causalnav`` library; ``ui.py``
+loaded. The pages in ``views/`` are thin views over the ``causalnav`` library; ``ui.py``
 holds the dashboard's shared helpers (cached loading, URL state, downloads).
 """
 

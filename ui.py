@@ -237,13 +237,13 @@ def user_errors():
 
 #: The dashboard's pages for ``st.navigation`` (app.py): file, title, icon, URL path.
 PAGES = (
-    ("pages/overview.py", "Overview", ":material/home:", ""),
-    ("pages/data.py", "Data", ":material/table:", "Data"),
-    ("pages/model.py", "Model", ":material/account_tree:", "Model"),
-    ("pages/clusters.py", "Clusters", ":material/scatter_plot:", "Clusters"),
-    ("pages/explain.py", "Explain", ":material/manage_search:", "Explain"),
-    ("pages/counterfactual.py", "Counterfactual", ":material/route:", "Counterfactual"),
-    ("pages/evaluation.py", "Evaluation", ":material/analytics:", "Evaluation"),
+    ("views/overview.py", "Overview", ":material/home:", ""),
+    ("views/data.py", "Data", ":material/table:", "Data"),
+    ("views/model.py", "Model", ":material/account_tree:", "Model"),
+    ("views/clusters.py", "Clusters", ":material/scatter_plot:", "Clusters"),
+    ("views/explain.py", "Explain", ":material/manage_search:", "Explain"),
+    ("views/counterfactual.py", "Counterfactual", ":material/route:", "Counterfactual"),
+    ("views/evaluation.py", "Evaluation", ":material/analytics:", "Evaluation"),
 )
 
 

@@ -30,12 +30,12 @@ PAGES = list(TITLES)
 
 
 def page_file(page: str) -> str | None:
-    """``pages/<n>_<Page>.py`` (or ``pages/<page>.py``) relative to app.py; None: app.py."""
+    """``views/<page>.py`` relative to app.py (``ui.PAGES``); None: the default page."""
     if page == "overview":
         return None
-    [path] = [p for p in (ROOT / "pages").glob("*.py")
+    [path] = [p for p in (ROOT / "views").glob("*.py")
               if re.fullmatch(rf"(\d+_)?{page}", p.stem, flags=re.IGNORECASE)]
-    return f"pages/{path.name}"
+    return f"views/{path.name}"
 
 
 @pytest.fixture(scope="session")

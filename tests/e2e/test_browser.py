@@ -225,6 +225,9 @@ def test_every_page_renders(server, page, artifacts):
         page.goto(server + url_path(name))
         expect(page.locator("h1").first).to_have_text(title)
         wait_for_run(page)
+        # a direct link opens its page without Streamlit's "Page not found" dialog (seen
+        # when a pages/ folder was auto-discovered beside st.navigation)
+        expect(page.get_by_text("Page not found")).to_have_count(0)
         if name not in ("counterfactual", "evaluation"):  # may show a note instead
             expect(page.get_by_test_id("stPlotlyChart").filter(visible=True).first).to_be_visible()
         for table in page.get_by_test_id("stDataFrame").filter(visible=True).all():
