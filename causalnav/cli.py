@@ -324,13 +324,18 @@ def _add_search_options(p):
     p.add_argument("model", metavar="MODEL.json", help="model written by train")
     p.add_argument("bundle", metavar="BUNDLE", help="bundle folder or .zip holding the sample")
     p.add_argument("--sample", required=True, metavar="ID", help="sample_id to explain")
+    _add_thresholds(p)
+    _add_mode_option(p)
+
+
+def _add_thresholds(p):
+    """--target, --epsilon, --min-support: the search settings (explain, render, evaluate)."""
     p.add_argument("--target", choices=("competence", "intention", "both"),
                    default="competence", help="outcome to raise (default competence)")
     p.add_argument("--epsilon", type=float, default=0.9, metavar="E",
                    help="success threshold, P > E, 0 < E < 1 (default 0.9, the paper's)")
     p.add_argument("--min-support", type=int, default=5, metavar="M",
                    help="consider states seen more than M times in training (default 5)")
-    _add_mode_option(p)
 
 
 def _add_mode_option(p):
@@ -508,12 +513,7 @@ def _add_cf_quality(p):
     g = p.add_argument_group("--protocol counterfactuals (docs/counterfactual-quality.md)")
     g.add_argument("--model", metavar="MODEL.json",
                    help="the trained model whose counterfactuals are judged (required)")
-    g.add_argument("--target", choices=("competence", "intention", "both"),
-                   default="competence", help="outcome to raise (default competence)")
-    g.add_argument("--epsilon", type=float, default=0.9, metavar="E",
-                   help="success threshold, P > E (default 0.9, the paper's)")
-    g.add_argument("--min-support", type=int, default=5, metavar="M",
-                   help="support threshold, count > M (default 5, the paper's)")
+    _add_thresholds(g)
     g.add_argument("--anchors", nargs="+", choices=(*ANCHORS, "none"), default=list(ANCHORS),
                    metavar="NAME", help=f"anchors beside both modes: {' '.join(ANCHORS)} "
                                         "(default all; DiCE needs dice-ml) or none")
