@@ -23,7 +23,7 @@ from causalnav.evaluation import cf_quality
 from causalnav.search.synthesis import synthesize
 from causalnav.model.cbn import CBN
 from causalnav.model.structure import Structure
-from causalnav.evaluation.cf_quality import (CFQualityReport, _level, counterfactual_quality,
+from causalnav.evaluation.cf_quality import (CFQualityReport, counterfactual_quality,
                                              expected_rating, parent_log_likelihood,
                                              report_markdown_path, trajectory_proximity)
 from causalnav.cli import main
@@ -67,18 +67,6 @@ def test_proximity_refuses_other_frame_times():
     a = _frames([0, 0, 0], [0, 0, 0], [0, 0, 0])
     with pytest.raises(ConfigError, match="same frame times"):
         trajectory_proximity(a, a.iloc[:2])
-
-
-def test_bfs_level_on_a_3x3_grid():
-    """Depth 2 from the corner of a 3x3 grid: (2,0), (1,1), (0,2); goals among them."""
-    neighbours = cf_quality._grid_neighbours((3, 3), (0, 1))
-    goals = {(1, 1), (0, 2), (2, 2)}
-    level = _level((0, 0), 2, neighbours, lambda n: True, lambda n: n in goals)
-    assert sorted(level) == [(0, 2), (1, 1)]  # (2, 2) is at depth 4
-    # a blocked cell (not admitted) is not passed through: (0, 1) and (1, 0) blocked
-    blocked = _level((0, 0), 2, neighbours, lambda n: n not in {(0, 1), (1, 0)},
-                     lambda n: True)
-    assert blocked == []
 
 
 def _two_node_cbn():
@@ -363,7 +351,8 @@ def test_stored_report_is_current():
                                                "sample_id"].tolist()
     assert report.config["simulated"] is True
     assert report.methods[:2] == ("realisable", "paper")
-    assert set(report.methods) <= set(cf_quality.METHODS)
+    assert report.methods == cf_quality.METHODS  # every anchor, DiCE genetic included
+    assert all(report.summaries[m].available for m in report.methods)
     # spot-check: the first solved realisable sample re-synthesizes to the stored state
     o = next(o for o in report.outcomes["realisable"] if o.status == "solved")
     cf = synthesize(model, bundle, o.sample_id, dict(zip(BEHAVIOUR_VARIABLES, o.behaviour)))
@@ -388,3 +377,52 @@ def test_evaluation_page_tab_shows_the_stored_report():
         f"{report.summaries['realisable'].realised_valid}/{len(report.sample_ids)}"
     text = " ".join(m.value for m in at.markdown)
     assert report.comparisons[0]["text"] in text
+
+
+def test_dice_is_not_called_when_nothing_in_its_reach_qualifies(report, monkeypatch):
+    """DiCE's genetic initialisation loops until a random draw qualifies; with none in
+    reach it would never return, so the report answers first -- exactly, from the table."""
+    pytest.importorskip("dice_ml")
+    import itertools
+
+    from causalnav.search.trajectory import search_space
+
+    bundle, model = small_world()
+    space = search_space(model, "competence")
+    codes = model.encode(bundle)
+    rated = codes.loc[np.asarray(model.split_of(list(codes.index))) == "train"]
+    dice = cf_quality._Dice(space, ("competence",), rated.dropna(subset=["competence"]), 2, 0)
+    sid = _some_low(report, 1)[0]
+    start = tuple(int(codes.loc[sid][v]) for v in space.variables)
+    # brute force over the behaviour grid, the other parents held
+    axes = [range(c) if v in dice.vary else [start[k]]
+            for k, (v, c) in enumerate(zip(space.variables, space.cardinality))]
+    best = max(space.probability["competence"][s] for s in itertools.product(*axes))
+    assert dice.best_in_reach(start) == pytest.approx(best, abs=0)
+    calls = []
+    for meth in ("random", "genetic"):
+        monkeypatch.setattr(dice.explainers[meth], "generate_counterfactuals",
+                            lambda *a, **k: calls.append(1))
+    # a threshold just above the best in reach (the table is lowered when it reaches 1)
+    if best == 1.0:
+        dice.model.table = dice.model.table * 0.5
+        best = 0.5 * best
+    found, note = dice.propose("genetic", start, float(np.nextafter(best, 2.0)))
+    assert found == [] and "no state DiCE may reach" in note
+    assert calls == []
+    with pytest.raises(AttributeError):  # reachable: DiCE is asked (the stub returns None)
+        dice.propose("genetic", start, float(best))
+    assert calls == [1]
+
+
+def test_parent_model_reads_dataframes_in_any_column_order():
+    from causalnav.search.trajectory import search_space
+
+    _, model = small_world()
+    space = search_space(model, "competence")
+    pm = cf_quality._ParentModel(space, ("competence",))
+    rows = np.array([[0] * len(space.variables), [c - 1 for c in space.cardinality]])
+    df = pd.DataFrame(rows, columns=list(space.variables))
+    want = pm.predict_proba(rows)
+    assert np.array_equal(pm.predict_proba(df), want)
+    assert np.array_equal(pm.predict_proba(df[df.columns[::-1]]), want)

@@ -93,8 +93,8 @@ with study_tab:
 # --- counterfactual quality (causalnav.evaluation.cf_quality; docs/counterfactual-quality.md) ---------
 CF_REPORT = ui.ROOT / "assets" / "robot_following_sim.counterfactuals.json"
 CF_COMMAND = ("python -m causalnav evaluate assets/robot_following_sim --protocol "
-              "counterfactuals --model assets/robot_following_sim.model.json --anchors "
-              "dice_random wit_nearest --out assets/robot_following_sim.counterfactuals.json")
+              "counterfactuals --model assets/robot_following_sim.model.json "
+              "--out assets/robot_following_sim.counterfactuals.json")
 
 
 def _show_cf(report, key: str) -> None:

@@ -49,6 +49,7 @@ from ..search.bfs import search
 from ..search.realisable import BEHAVIOUR_VARIABLES, search_realisable
 from ..search.synthesis import behaviour_space, check_rotation, synthesize
 from ..search.trajectory import search_space
+from ..search.whatif import minimal_solutions
 from ..vocabulary import OUTCOMES
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -626,7 +627,11 @@ class _ParentModel:
         self.table = np.min([space.probability[t] for t in targets], axis=0)
 
     def predict_proba(self, X) -> np.ndarray:
-        a = np.asarray(X[self.variables] if hasattr(X, "columns") else X, dtype=float)
+        if hasattr(X, "columns"):  # DiCE calls this ~10^3 times per sample with one row:
+            # positional access when the columns are already in order (pandas' label
+            # indexing costs ~4 ms a call)
+            X = X.to_numpy() if list(X.columns) == self.variables else X[self.variables]
+        a = np.asarray(X, dtype=float)
         idx = np.clip(np.rint(a).astype(int), 0, self.card - 1)
         p = self.table[tuple(idx.T)]
         return np.stack([1.0 - p, p], axis=1)
@@ -666,9 +671,21 @@ class _Dice:
             self.explainers = {meth: dice_ml.Dice(data, m, method=meth)
                                for meth in ("random", "genetic")}
 
+    def best_in_reach(self, state: tuple[int, ...]) -> float:
+        """The highest P(target) over the states DiCE may reach from ``state``."""
+        idx = tuple(slice(None) if v in self.vary else int(x)
+                    for v, x in zip(self.space.variables, state))
+        return float(np.max(self.model.table[idx]))
+
     def propose(self, method: str, state: tuple[int, ...], epsilon: float
                 ) -> tuple[list[tuple[int, ...]], str]:
         """DiCE's proposed parent states (DiCE order), only those with P > epsilon."""
+        # DiCE's genetic initialisation draws random points of the varied subspace until it
+        # has a population that reaches the threshold, and never stops when none does: check
+        # the (small) subspace first, exactly, and answer for DiCE.
+        if self.best_in_reach(state) < epsilon:
+            return [], (f"no state DiCE may reach (behaviour variables varied, the rest held) "
+                        f"has P >= {epsilon:g}")
         query = pd.DataFrame([dict(zip(self.space.variables, map(int, state)))])
         kwargs = dict(total_CFs=self.total_cfs, desired_class=1, features_to_vary=self.vary,
                       stopping_threshold=float(epsilon), verbose=False)
@@ -753,38 +770,6 @@ class _Nearest:
         tied = np.flatnonzero(np.isclose(disp, disp[best], rtol=0, atol=1e-9))
         return (self.behaviours[best], len({self.behaviours[i] for i in tied}),
                 self.ids[best])
-
-
-# --------------------------------------------------------------------------------------------
-# Diversity: the qualifying states at the solution's BFS depth
-# --------------------------------------------------------------------------------------------
-
-def _level(start: tuple, depth: int, neighbours, admit, goal) -> list:
-    """The nodes first reached at ``depth`` by the BFS (admitted nodes only) that are goals.
-
-    Alg. 2 stops at the first goal; every node above ``depth`` is then not a goal, so the
-    level sets are those of the search itself.
-    """
-    seen, frontier = {start}, [start]
-    for _ in range(depth):
-        nxt = []
-        for node in frontier:
-            for child in neighbours(node):
-                if child not in seen and admit(child):
-                    seen.add(child)
-                    nxt.append(child)
-        frontier = nxt
-    return [n for n in frontier if goal(n)]
-
-
-def _grid_neighbours(card: Sequence[int], axes: Sequence[int]):
-    def neighbours(node):
-        for k in axes:
-            for d in (-1, 1):
-                x = node[k] + d
-                if 0 <= x < card[k]:
-                    yield node[:k] + (x,) + node[k + 1:]
-    return neighbours
 
 
 # --------------------------------------------------------------------------------------------
@@ -999,8 +984,7 @@ def counterfactual_quality(model, bundle: "Bundle", *, target: str = "competence
         # realisable: behaviours at the solution's depth (L1 on the grid) that qualify
         if real.status == "solved":
             b = tuple(real.solution[v] for v in BEHAVIOUR_VARIABLES)
-            lvl = _level(bs.start, len(real.path), _grid_neighbours(bs.cardinality, (0, 1)),
-                         lambda n: True, realised_valid_b)
+            lvl = minimal_solutions(real, space, bs)
             outcomes["realisable"].append(judge("realisable", b, tuple(
                 real.realised_state[v] for v in V), t_real, len(lvl), len(lvl)))
         else:
@@ -1008,11 +992,7 @@ def counterfactual_quality(model, bundle: "Bundle", *, target: str = "competence
         # paper: states at the solution's depth in its tier that pass Alg. 2's test
         if paper.status == "solved":
             sol = tuple(paper.solution[v] for v in V)
-            tier_vars = [v for v in V if v not in paper.immutable
-                         and (paper.tier == 2 or v not in paper.last_resort)]
-            axes = [V.index(v) for v in tier_vars]
-            lvl = _level(start, len(paper.path), _grid_neighbours(space.cardinality, axes),
-                         lambda n: sup[n] > min_support, lambda n: crit[n] > epsilon)
+            lvl = minimal_solutions(paper, space)
             beh = {(n[V.index(_POS)], n[V.index(_ROT)]) for n in lvl}
             b = (sol[V.index(_POS)], sol[V.index(_ROT)])
             outcomes["paper"].append(judge("paper", b, sol, t_paper, len(lvl),
