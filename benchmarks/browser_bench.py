@@ -31,7 +31,10 @@ Every figure is the median of ``--repeats`` repetitions (all values are listed t
 
 ``--sessions N`` (N >= 2) measures N real Chromium sessions at once instead (a study team
 demoing to several browsers): N browser contexts open /Explain together, then each moves ε
-``--repeats`` times with the keyboard, all concurrently; it prints ``sessions``:
+``--repeats`` times with the keyboard, all concurrently (``--cache warm``, the default: each
+session is a new tab of one browser context that has loaded the page once, so Streamlit's and
+plotly's JavaScript come from the browser's cache, as for returning users and as in the
+one-session first load; ``--cache cold``: each session is a new empty context); it prints ``sessions``:
 ``load_p50_s`` / ``load_p95_s`` and ``update_p50_s`` / ``update_p95_s`` over every session and
 repetition, the same for the trivial page driven the same way (the baseline, ``trivial_*``)
 and for it with a dataframe and a plotly chart (``trivial_with_components_*``: the browser's
@@ -201,8 +204,11 @@ def _pct(values: list[float], q: float) -> float:
 
 
 async def _one_session(browser, url: str, visible: str, slider: str, watch: str,
-                       repeats: int, start) -> tuple[float, list[float]]:
-    context = await browser.new_context(viewport=VIEWPORT)
+                       repeats: int, start, shared=None) -> tuple[float, list[float]]:
+    """One Streamlit session: a new tab of ``shared`` (a warmed browser context: HTTP and
+    code caches hold Streamlit's and plotly's JavaScript) or, when ``shared`` is None, of a
+    new empty context."""
+    context = shared or await browser.new_context(viewport=VIEWPORT)
     try:
         page = await context.new_page()
         page.set_default_timeout(TIMEOUT_MS)
@@ -222,11 +228,16 @@ async def _one_session(browser, url: str, visible: str, slider: str, watch: str,
             updates.append(await page.evaluate("window.__done") / 1000.0)
         return load, updates
     finally:
-        await context.close()
+        await (page.close() if shared else context.close())
 
 
-def sessions_at_once(app_url: str, trivial_url: str, n: int, repeats: int) -> dict:
-    """N concurrent sessions on /Explain and on the trivial page (asyncio + Playwright)."""
+def sessions_at_once(app_url: str, trivial_url: str, n: int, repeats: int,
+                     cache: str = "warm") -> dict:
+    """N concurrent sessions on /Explain and on the trivial page (asyncio + Playwright).
+
+    ``cache="warm"``: every session is a new tab of one browser context that has visited the
+    page once (returning users: the JavaScript is cached, as in the one-session first load);
+    ``"cold"``: every session is a new, empty browser context (first-time visitors)."""
     import asyncio
 
     from playwright.async_api import async_playwright
@@ -239,13 +250,18 @@ def sessions_at_once(app_url: str, trivial_url: str, n: int, repeats: int) -> di
                 page = await warm.new_page()
                 await page.goto(url)
                 await page.wait_for_selector(visible, state="visible", timeout=TIMEOUT_MS)
-                await warm.close()
+                await page.close()
+                shared = warm if cache == "warm" else None
                 start = asyncio.Event()
                 tasks = [asyncio.create_task(_one_session(browser, url, visible, slider, watch,
-                                                          repeats, start)) for _ in range(n)]
+                                                          repeats, start, shared))
+                         for _ in range(n)]
                 await asyncio.sleep(0.5)
                 start.set()
-                return await asyncio.gather(*tasks), browser.version
+                try:
+                    return await asyncio.gather(*tasks), browser.version
+                finally:
+                    await warm.close()
             finally:
                 await browser.close()
 
@@ -257,7 +273,7 @@ def sessions_at_once(app_url: str, trivial_url: str, n: int, repeats: int) -> di
     components, _ = asyncio.run(run(f"{trivial_url}/?components=1",
                                     ".st-key-fig .js-plotly-plot", 'input[type="range"]',
                                     '[data-testid="stMarkdown"]'))
-    out = {"sessions": n, "repeats": repeats}
+    out = {"sessions": n, "repeats": repeats, "cache": cache}
     for name, results in (("", explain), ("trivial_", trivial),
                           ("trivial_with_components_", components)):
         loads = [r[0] for r in results]
@@ -281,6 +297,9 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--sessions", type=int, default=1,
                     help="N >= 2: N Chromium sessions at once (load and update p50/p95)")
+    ap.add_argument("--cache", choices=("warm", "cold"), default="warm",
+                    help="with --sessions: each session a new tab of one warmed browser "
+                         "context (warm, returning users) or a new empty context (cold)")
     args = ap.parse_args(argv)
     if args.sessions < 1 or args.repeats < 1:
         print("--sessions and --repeats must be positive integers", file=sys.stderr)
@@ -300,7 +319,8 @@ def main(argv=None) -> int:
         trivial = Server(tmp / "trivial.py", tmp, tmp / "trivial.log")
         servers.append(trivial)
         if args.sessions > 1:
-            out = sessions_at_once(app.url, trivial.url, args.sessions, args.repeats)
+            out = sessions_at_once(app.url, trivial.url, args.sessions, args.repeats,
+                                   args.cache)
             out["machine"] = machine(out.pop("chromium"), load_before)
             print(json.dumps(out, indent=2))
             return 0
