@@ -166,6 +166,18 @@ def test_provenance_rebuilds_config_and_rater_through_files(small, tmp_path):
     assert sample_behaviours(loaded).equals(sample_behaviours(small))
 
 
+def test_provenance_names_the_generator_that_made_the_bundle(small):
+    """``generator`` is an importable path to the very function (not a stale module)."""
+    import importlib
+
+    from causalnav.data.simulate import simulate_bundle
+
+    module, _, name = small.meta.provenance["simulator"]["generator"].rpartition(".")
+    assert getattr(importlib.import_module(module), name) is simulate_bundle
+    shipped = load_bundle(DEFAULT_BUNDLE).meta.provenance["simulator"]["generator"]
+    assert shipped == small.meta.provenance["simulator"]["generator"]
+
+
 def test_from_bundle_refuses_a_bundle_that_was_not_simulated(small):
     plain = bundle_from_frames(BundleMeta(name="real"), small.episodes.drop(columns="scene_id"))
     with pytest.raises(ConfigError, match="not made by causalnav's simulator"):

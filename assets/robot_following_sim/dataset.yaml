@@ -11,7 +11,7 @@ frame: world
 units: metres/radians
 provenance:
   simulator:
-    generator: causalnav.simulate.simulate_bundle
+    generator: causalnav.data.simulate.simulate_bundle
     library_version: 0.1.0
     seed: 20250101
     n_participants: 60

@@ -74,6 +74,10 @@ __all__ = [
     "participants_from_bundle",
 ]
 
+#: ``provenance.simulator.generator`` of a simulated bundle: the public path of
+#: :func:`simulate_bundle` (``causalnav.data.simulate`` re-exports it).
+GENERATOR = "causalnav.data.simulate.simulate_bundle"
+
 
 # =========================================================================================
 # The bundle
@@ -223,7 +227,7 @@ def simulate_bundle(n_participants: int = 60, samples_per_participant: int = 50,
                                [scene_ids[k] for k in scene_of])
     counts = np.bincount([s["behaviour"] for s in specs], minlength=len(BEHAVIOURS))
     provenance = {"simulator": {
-        "generator": "causalnav.simulate.simulate_bundle",
+        "generator": GENERATOR,
         "library_version": __version__,
         "seed": seed,
         "n_participants": n_p,
