@@ -86,7 +86,15 @@ class BundleError(CausalNavError, ValueError):
 
 
 class ConfigError(CausalNavError, ValueError):
-    """An argument or setting is impossible (e.g. epsilon outside (0, 1), Λ < 2)."""
+    """An argument or setting is impossible (e.g. epsilon outside (0, 1), Λ < 2).
+
+    ``params`` names the parameter(s) the message is about (e.g. ``("epsilon",)``), so that
+    a front end can say how to set them (the CLI adds the option); empty when none is.
+    """
+
+    def __init__(self, *args, params: tuple[str, ...] = ()):
+        super().__init__(*args)
+        self.params = tuple(params)
 
 
 class ModelError(CausalNavError, ValueError):

@@ -1,47 +1,108 @@
-"""The shared names: outcomes, targets, modes, protocols, method labels.
+"""The shared names: outcomes, targets, modes, protocols, formats, method labels.
 
-One place for the words the library, the CLI ``choices`` and the dashboard all use.
+One place for the words the library checks its arguments against, the CLI offers as
+``choices`` and the dashboard shows in its widgets. Where a tuple has a default, it is the
+first element.
+
+>>> EXPLAIN_TARGETS
+('competence', 'intention', 'both')
 """
 
 from __future__ import annotations
 
 __all__ = [
+    "OUTCOMES",
+    "EXPLAIN_TARGETS",
+    "MODES",
+    "ROTATION_RULES",
     "FOLLOWER_MODES",
+    "VIEWS",
+    "BUNDLE_VIEWS",
+    "LAYOUTS",
     "ESTIMATORS",
     "METRICS",
     "METHODS",
-    "PROTOCOLS",
     "METHOD_LABELS",
-    "EXPLAIN_TARGETS",
-    "BUNDLE_VIEWS",
-    "OUTCOMES",
-    "MODES",
+    "BASELINES",
+    "PROTOCOLS",
+    "COUNTERFACTUAL_PROTOCOL",
+    "GRID_NAMES",
+    "BACKENDS",
+    "ZERO_DIVISION",
+    "RANDOM_EFFECTS",
+    "ANCHORS",
+    "MODEL_FORMATS",
+    "FIGURE_FORMATS",
+    "ANIMATION_FORMATS",
 ]
 
 
-#: How the follower behaves in the counterfactual.
+# --- what is predicted, searched and synthesized ------------------------------------------
+
+#: The rated outcomes, in the order of every table.
+OUTCOMES = ("competence", "intention")
+
+#: Targets a counterfactual search accepts: one outcome, or both above epsilon at once.
+EXPLAIN_TARGETS = (*OUTCOMES, "both")
+
+#: Search modes (docs/counterfactuals.md).
+MODES = ("realisable", "paper")
+
+#: How a rotation profile that would overshoot 0 or 180 degrees is applied.
+ROTATION_RULES = ("scale", "clip")
+
+#: How the follower behaves in the counterfactual: the recorded one, or re-simulated.
 FOLLOWER_MODES = ("replay", "resimulate")
 
+#: Frames of the top-down views: the world, or robot-centred facing up (the paper's videos).
+VIEWS = ("world", "robot")
+#: The ``view`` values of the explanation bundle (the same as the top-down views).
+BUNDLE_VIEWS = VIEWS
 
+#: Panels of the top-down animation: two with a shared scale, or both robots in one.
+LAYOUTS = ("side_by_side", "overlay")
+
+
+# --- the model and its evaluation ---------------------------------------------------------
+
+#: CPD estimators: maximum likelihood, or Bayesian with a BDeu prior.
 ESTIMATORS = ("mle", "bdeu")
-
 
 METRICS = ("f1", "accuracy", "precision", "recall")
 METHODS = ("cbn", "rf")
-PROTOCOLS = ("lopo", "paper", "nested")
 METHOD_LABELS = {"cbn": "Causal (CBN)", "rf": "RF"}
 
+#: Baselines beside the CBN (``baseline=None``: none).
+BASELINES = ("rf",)
 
-#: Targets ``explain_sample`` accepts.
-EXPLAIN_TARGETS = ("competence", "intention", "both")
+#: Cross-validation protocols of ``evaluate`` (docs/evaluation.md).
+PROTOCOLS = ("lopo", "paper", "nested")
+#: The CLI's ``evaluate --protocol`` that judges counterfactuals instead of predictions.
+COUNTERFACTUAL_PROTOCOL = "counterfactuals"
+
+#: Named Λ grids of the paper's protocol (``causalnav.evaluation.grid.GRIDS``).
+GRID_NAMES = ("paper", "paper-human4", "quick")
+
+#: Where parallel work runs: local processes, or a Dask cluster.
+BACKENDS = ("loky", "dask")
+
+#: How a metric with a zero denominator counts (docs/evaluation.md).
+ZERO_DIVISION = ("zero", "exclude")
+
+#: Random effects of the simulated user study's mixed model.
+RANDOM_EFFECTS = ("crossed", "nested")
+
+#: Counterfactual methods judged beside both search modes (docs/counterfactual-quality.md).
+ANCHORS = ("dice_random", "dice_genetic", "wit_nearest")
 
 
-#: The ``view`` values of :func:`explanation_bundle` (as :func:`causalnav.figures.topdown_animation`).
-BUNDLE_VIEWS = ("world", "robot")
+# --- files out ----------------------------------------------------------------------------
 
+#: A trained model as a file: BIF, XMLBIF, the JSON artifact, or the DAG as DOT.
+MODEL_FORMATS = ("bif", "xmlbif", "json", "dot")
 
-OUTCOMES = ("competence", "intention")
+#: A figure as a file.
+FIGURE_FORMATS = ("png", "svg", "pdf", "html")
 
-
-#: Search modes; the first is the default everywhere.
-MODES = ("realisable", "paper")
+#: An animation as a file.
+ANIMATION_FORMATS = ("html", "gif", "mp4")

@@ -199,7 +199,7 @@ def test_impossible_evidence_falls_back_to_the_parents_only():
 
 
 def test_fit_validates_its_input():
-    with pytest.raises(ConfigError, match="estimator 'ml'"):
+    with pytest.raises(ConfigError, match="estimator='ml'"):
         CBN(HAND_STRUCTURE, estimator="ml").fit(HAND, HAND_CARD)
     with pytest.raises(ConfigError, match="equivalent_sample_size"):
         CBN(HAND_STRUCTURE, estimator="bdeu", equivalent_sample_size=0).fit(HAND, HAND_CARD)
@@ -426,7 +426,7 @@ def test_load_refuses_doubtful_files(model, tmp_path, case, message):
         _rewrite(path, lambda d: d["cardinality"].__setitem__("competence", 3))
     with pytest.raises(ModelError, match=message) as err:
         load_model(path)
-    assert "retrain" in str(err.value) or "train --out" in str(err.value) \
+    assert "retrain" in str(err.value) or "CausalModel.save" in str(err.value) \
         or "restore" in str(err.value)
 
 

@@ -200,8 +200,8 @@ def test_both_targets(world, by_status):
     (dict(epsilon=1.5), "strictly between 0 and 1"),
     (dict(epsilon=float("nan")), "strictly between 0 and 1"),
     (dict(epsilon=True), "strictly between 0 and 1"),
-    (dict(min_support=-1), "integer >= 0"),
-    (dict(min_support=2.5), "integer >= 0"),
+    (dict(min_support=-1), "an int >= 0"),
+    (dict(min_support=2.5), "an int >= 0"),
     (dict(target="surprise"), "competence, intention, both"),
     (dict(target="human_pos_change"), "competence, intention, both"),
 ])

@@ -182,7 +182,7 @@ def test_from_bundle_refuses_a_bundle_that_was_not_simulated(small):
     plain = bundle_from_frames(BundleMeta(name="real"), small.episodes.drop(columns="scene_id"))
     with pytest.raises(ConfigError, match="not made by causalnav's simulator"):
         HiddenRater.from_bundle(plain)
-    with pytest.raises(ConfigError, match="python -m causalnav simulate"):
+    with pytest.raises(ConfigError, match="made by simulate_bundle"):
         participants_from_bundle(plain)
 
 

@@ -21,6 +21,7 @@ from typing import Any, Mapping
 
 import pandas as pd
 
+from .._validation import check_choice
 from ..exceptions import BundleError, ConfigError, Problem
 from .files import _open_source
 from .format import _TABLE_FORMATS, META_FILE, Bundle, BundleMeta, Source
@@ -217,9 +218,7 @@ def write_bundle(bundle: Bundle, out_dir: str | os.PathLike,
     previous bundle in one step on Linux), so a failure or a kill leaves ``out_dir`` either
     the complete previous bundle or the complete new one, never half-written.
     """
-    if table_format not in _TABLE_FORMATS:
-        raise ConfigError(f"table_format must be one of {', '.join(_TABLE_FORMATS)}; got "
-                          f"{table_format!r}.")
+    check_choice("table_format", table_format, _TABLE_FORMATS)
     if not isinstance(bundle, Bundle):
         raise ConfigError(f"write_bundle needs a Bundle; got {type(bundle).__name__}. Build "
                           f"one with bundle_from_frames or load_bundle.")

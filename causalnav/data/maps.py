@@ -25,6 +25,7 @@ from typing import Callable, Mapping, Union
 import numpy as np
 
 from .._io import write_bytes_atomic
+from .._validation import check_choice, check_interval
 from ..exceptions import BundleError, ConfigError, Problem
 from .limits import limit_problem, load_yaml, over
 
@@ -96,21 +97,16 @@ class OccupancyMap:
             raise ConfigError(
                 f"OccupancyMap.image must be a non-empty uint8 array of shape (H, W) or "
                 f"(H, W, 2|3|4); got dtype {image.dtype} and shape {image.shape}.")
-        if not (math.isfinite(self.resolution) and self.resolution > 0):
-            raise ConfigError(f"OccupancyMap.resolution must be > 0 metres per pixel; "
-                              f"got {self.resolution!r}.")
+        check_interval("resolution", self.resolution, low=0, hint="metres per pixel")
         origin = tuple(float(v) for v in self.origin)
         if len(origin) == 2:
             origin = origin + (0.0,)
         if len(origin) != 3 or not all(math.isfinite(v) for v in origin):
             raise ConfigError(f"OccupancyMap.origin must be finite (x, y, yaw); "
                               f"got {self.origin!r}.")
-        if self.mode not in MAP_MODES:
-            raise ConfigError(f"OccupancyMap.mode must be one of {MAP_MODES}; got {self.mode!r}.")
+        check_choice("mode", self.mode, MAP_MODES)
         for name in ("occupied_thresh", "free_thresh"):
-            v = getattr(self, name)
-            if not (0.0 <= v <= 1.0):
-                raise ConfigError(f"OccupancyMap.{name} must be in [0, 1]; got {v!r}.")
+            check_interval(name, getattr(self, name), 0, 1, closed="both")
         image = np.array(image, copy=True)  # never alias (and freeze) the caller's array
         image.setflags(write=False)
         # A frozen dataclass: normalised values go in through object.__setattr__.

@@ -38,7 +38,9 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .._validation import check_choice, check_int, invalid
 from ..exceptions import ConfigError
+from ..vocabulary import BACKENDS, BASELINES  # BACKENDS: where parallel work runs
 from .baseline import RF_PARAMS, navigation_features
 from .metrics import TARGETS, MethodScores, _check_zero_division, _method_scores
 from .result import EvaluationResult, FoldModel
@@ -69,11 +71,9 @@ def _check_settings(structure, estimator, equivalent_sample_size, random_state, 
 
     structure = DEFAULT_STRUCTURE if structure is None else as_structure(structure)
     CBN(structure, estimator, equivalent_sample_size)._check_params()  # raises ConfigError
-    if isinstance(random_state, bool) or not isinstance(random_state, (int, np.integer)):
-        raise ConfigError(f"random_state must be an int for evaluation (every fold must use "
-                          f"the same k-means seeds), got {random_state!r}; e.g. 0")
-    if isinstance(n_init, bool) or not isinstance(n_init, (int, np.integer)) or n_init < 1:
-        raise ConfigError(f"n_init must be a positive integer, got {n_init!r}; e.g. 10")
+    check_int("random_state", random_state,
+              hint="every fold must use the same k-means seeds; e.g. 0")
+    check_int("n_init", n_init, low=1, hint="e.g. 10")
     if rf_params is not None:
         rf_params = MappingProxyType({**RF_PARAMS, **dict(rf_params)})
     return _Settings(structure, str(estimator).lower(), float(equivalent_sample_size),
@@ -82,11 +82,9 @@ def _check_settings(structure, estimator, equivalent_sample_size, random_state, 
 
 
 def _check_jobs(n_jobs) -> int:
-    if isinstance(n_jobs, bool) or not isinstance(n_jobs, (int, np.integer)) or n_jobs == 0 \
-            or n_jobs < -1:
-        raise ConfigError(f"jobs must be a positive integer (or -1 for every core), got "
-                          f"{n_jobs!r}; e.g. --jobs 2")
-    return int(n_jobs)
+    if isinstance(n_jobs, (int, np.integer)) and n_jobs == -1:
+        return -1
+    return check_int("n_jobs", n_jobs, low=1, expected="an int >= 1, or -1 for every core")
 
 
 def _features_of(data, n_steps: int = 8):
@@ -294,10 +292,11 @@ def evaluate_lopo(data, *, bins: Mapping[str, int] | None = None, baseline: str 
 
 
 def _check_baseline(baseline, bundle):
-    if baseline in (None, "none", False):
+    if baseline is None or baseline is False:
         return None
-    if baseline != "rf":
-        raise ConfigError(f"baseline {baseline!r} is not known; expected 'rf' or 'none'")
+    if check_choice("baseline", baseline, (*BASELINES, "none"),
+                    hint="None or 'none' for no baseline") == "none":
+        return None
     if bundle is None:
         raise ConfigError("the RF baseline needs the raw poses: pass a Bundle (not Features), "
                           "or baseline=None")
@@ -358,10 +357,6 @@ def _active_backend() -> str:
     return {"LokyBackend": "loky", "DaskDistributedBackend": "dask"}.get(backend, backend)
 
 
-#: Where ``evaluate --backend`` runs the folds and training sets (:func:`dask_backend`).
-BACKENDS = ("loky", "dask")
-
-
 @contextlib.contextmanager
 def dask_backend(scheduler: str = "local", n_workers: int = 2):
     """Run causalnav's parallel work (LOPO folds, Λ-search training sets) on Dask.
@@ -399,11 +394,8 @@ def dask_backend(scheduler: str = "local", n_workers: int = 2):
                           "pip install '.[dask]' (or pip install dask==2026.8.0 "
                           "distributed==2026.8.0)") from None
     if not isinstance(scheduler, str) or not scheduler:
-        raise ConfigError(f"scheduler={scheduler!r}: expected 'local' or an address such as "
-                          "tcp://host:8786")
-    if isinstance(n_workers, bool) or not isinstance(n_workers, (int, np.integer)) \
-            or n_workers < 1:
-        raise ConfigError(f"n_workers={n_workers!r}: expected a positive integer")
+        raise invalid("scheduler", scheduler, "'local' or an address such as tcp://host:8786")
+    n_workers = check_int("n_workers", n_workers, low=1)
     cluster = None
     if scheduler == "local":
         cluster = LocalCluster(n_workers=int(n_workers), threads_per_worker=1, processes=True,
@@ -411,14 +403,14 @@ def dask_backend(scheduler: str = "local", n_workers: int = 2):
         client = Client(cluster)
     else:
         if "://" not in scheduler and ":" not in scheduler:
-            raise ConfigError(f"scheduler {scheduler!r} is not an address; expected 'local' "
-                              "or e.g. tcp://host:8786")
+            raise invalid("scheduler", scheduler, "'local' or an address such as "
+                          "tcp://host:8786")
         try:
             client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError, ValueError) as err:
             raise ConfigError(f"no Dask scheduler answered at {scheduler!r} ({err}); start "
                               "one ('dask scheduler', then 'dask worker ADDRESS' per machine) "
-                              "or use --scheduler local") from None
+                              "or scheduler='local'", params=("scheduler",)) from None
     try:
         with joblib.parallel_backend("dask"):
             yield client

@@ -11,8 +11,10 @@ from typing import Any, Mapping
 import numpy as np
 import pandas as pd
 
+from .._validation import invalid
 from ..exceptions import ConfigError
-from .metrics import TARGETS, ZERO_DIVISION, _json_float
+from ..vocabulary import ZERO_DIVISION
+from .metrics import TARGETS, _json_float
 
 __all__ = [
     "BinGrid",
@@ -123,8 +125,7 @@ def _as_grid(grid: BinGrid | str) -> BinGrid:
         return grid
     if isinstance(grid, str) and grid in GRIDS:
         return GRIDS[grid]
-    raise ConfigError(f"grid {grid!r} is not known; expected one of {', '.join(GRIDS)} or a "
-                      "BinGrid")
+    raise invalid("grid", grid, f"one of {', '.join(GRIDS)} or a BinGrid")
 
 
 # --------------------------------------------------------------------------------------------

@@ -11,8 +11,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from ..exceptions import ConfigError
-from ..vocabulary import METRICS
+from .._validation import check_choice
+from ..vocabulary import METRICS, OUTCOMES, ZERO_DIVISION
 
 __all__ = [
     "TARGETS",
@@ -26,7 +26,7 @@ __all__ = [
 ]
 
 
-TARGETS = ("competence", "intention")
+TARGETS = OUTCOMES
 
 
 #: The paper's Tbl. 2 (real SEAN TOGETHER data, humans) -- for labelled comparison only.
@@ -59,16 +59,13 @@ _SCALAR_VARS = ("initial_robot_rotation", "total_robot_rotation")
 #: How a metric with a zero denominator counts (``docs/evaluation.md``). ``"zero"``
 #: (default): scikit-learn's ``zero_division=0`` -- the participant scores 0 and stays in
 #: the mean; ``"exclude"``: ``zero_division=np.nan`` -- undefined, left out of the mean.
-ZERO_DIVISION = ("zero", "exclude")
 _SKLEARN_ZERO_DIVISION = {"zero": 0.0, "exclude": np.nan}
 
 
 def _check_zero_division(zero_division) -> str:
-    if zero_division not in ZERO_DIVISION:
-        raise ConfigError(f"zero_division={zero_division!r} is not known; expected 'zero' "
-                          "(scikit-learn's zero_division=0, the default) or 'exclude' "
-                          "(zero_division=np.nan: left out of the means)")
-    return str(zero_division)
+    return check_choice("zero_division", zero_division, ZERO_DIVISION,
+                        hint="'zero': scikit-learn's zero_division=0, the default; 'exclude': "
+                             "zero_division=np.nan, left out of the means")
 
 
 def _confusion(y_true: np.ndarray, y_pred: np.ndarray) -> tuple[int, int, int, int]:

@@ -12,6 +12,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from .._validation import check_choice, invalid
 from ..exceptions import ConfigError
 from ..vocabulary import PROTOCOLS
 from .cv import (
@@ -360,9 +361,7 @@ def search_bins(data, grid: BinGrid | str = "paper", *, select_on: str = "mean",
 
     t0 = time.perf_counter()
     grid = _as_grid(grid)
-    if select_on not in ("mean", *TARGETS):
-        raise ConfigError(f"select_on={select_on!r}: expected 'mean', 'competence' or "
-                          "'intention'")
+    check_choice("select_on", select_on, ("mean", *TARGETS))
     settings = _check_settings(structure, estimator, equivalent_sample_size, random_state,
                                n_init, None, zero_division=zero_division)
     if as_structure(settings.structure).edges != DEFAULT_STRUCTURE.edges:
@@ -497,5 +496,4 @@ def evaluate(data, protocol: str = "lopo", **kwargs) -> EvaluationResult:
         return evaluate_lopo(data, **kwargs)
     if protocol in ("paper", "nested"):
         return evaluate_paper_protocol(data, nested=protocol == "nested", **kwargs)
-    raise ConfigError(f"protocol {protocol!r} is not known; expected one of "
-                      f"{', '.join(PROTOCOLS)}")
+    raise invalid("protocol", protocol, f"one of {', '.join(PROTOCOLS)}")

@@ -17,7 +17,9 @@ import numpy as np
 import pandas as pd
 
 from .._io import write_text_atomic
+from .._validation import Problems, check_choice, check_epsilon, check_int, check_min_support
 from ..exceptions import ConfigError
+from ..vocabulary import FOLLOWER_MODES, MODES, RANDOM_EFFECTS
 from .cv import _progress
 from .metrics import PAPER_STUDY, _json_float
 from .result import _jsonable
@@ -39,7 +41,6 @@ STUDY_PHASES = MappingProxyType({
     "H1": "the model correctly predicts low competence (rated low, predicted low)",
     "H2": "the model erroneously predicts low competence (rated high, predicted low)",
 })
-RANDOM_EFFECTS = ("crossed", "nested")
 CONDITIONS = ("original", "counterfactual")
 
 
@@ -102,9 +103,7 @@ def fit_mixed_model(ratings: pd.DataFrame, random_effects: str = "crossed") -> M
     """
     import statsmodels.formula.api as smf
 
-    if random_effects not in RANDOM_EFFECTS:
-        raise ConfigError(f"random_effects={random_effects!r}: expected one of "
-                          f"{', '.join(RANDOM_EFFECTS)}")
+    check_choice("random_effects", random_effects, RANDOM_EFFECTS)
     df = pd.DataFrame({
         "rating": ratings["rating"].astype(float).to_numpy(),
         "cf": (ratings["condition"] == "counterfactual").astype(float).to_numpy(),
@@ -341,26 +340,21 @@ def run_study(model, bundle: "Bundle", *, n_scenarios: int = 10, n_raters: int =
 
     t0 = time.perf_counter()
     rater = HiddenRater.from_bundle(bundle)  # ConfigError for a bundle without it
-    problems = []
-    for name, v in (("n_scenarios", n_scenarios), ("n_raters", n_raters)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-            problems.append(f"{name}={v!r}: expected a positive integer")
-    if random_effects not in RANDOM_EFFECTS:
-        problems.append(f"random_effects={random_effects!r}: expected one of "
-                        f"{', '.join(RANDOM_EFFECTS)}")
-    if isinstance(random_state, bool) or not isinstance(random_state, (int, np.integer)):
-        problems.append(f"random_state={random_state!r}: expected an int")
-    if problems:
-        raise ConfigError("cannot run the study:\n  - " + "\n  - ".join(problems))
+    problems = Problems("cannot run the study")
+    problems.check(check_int, "n_scenarios", n_scenarios, low=1)
+    problems.check(check_int, "n_raters", n_raters, low=1)
+    problems.check(check_epsilon, epsilon)
+    problems.check(check_min_support, min_support)
+    problems.check(check_choice, "follower", follower, FOLLOWER_MODES)
+    problems.check(check_choice, "random_effects", random_effects, RANDOM_EFFECTS)
+    problems.check(check_int, "random_state", random_state)
+    problems.check(check_choice, "mode", mode, MODES)
+    problems.raise_if_any()
     test_ids = tuple(getattr(model, "test_ids_", ()))
     if not test_ids:
         raise ConfigError("the model has no held-out samples (trained with test_size=0); the "
                           "study draws its scenarios from the held-out set -- train with a "
                           "held-out set (the default test_size=120)")
-    from ..vocabulary import MODES
-
-    if mode not in MODES:
-        raise ConfigError(f"mode={mode!r}: expected one of {', '.join(MODES)}")
     make = counterfactual or functools.partial(_default_counterfactual, mode=mode)
     rng = check_random_state(int(random_state))
     pred = model.predict(bundle)

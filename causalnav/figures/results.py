@@ -7,6 +7,7 @@ from typing import Mapping
 
 import plotly.graph_objects as go
 
+from ..vocabulary import METRICS as _METRICS, OUTCOMES
 from .style import COLORS, apply_style
 
 __all__ = [
@@ -16,7 +17,6 @@ __all__ = [
 ]
 
 
-_METRICS = ("f1", "accuracy", "precision", "recall")
 _METHOD_COLORS = {"cbn": COLORS["robot"], "rf": COLORS["pedestrian"]}
 _METHOD_NAMES = {"cbn": "CBN", "rf": "Random Forest"}
 
@@ -31,7 +31,7 @@ def evaluation_figure(report: Mapping, *, title: str | None = None) -> go.Figure
     """
     from plotly.subplots import make_subplots
 
-    targets = [t for t in ("competence", "intention") if t in report]
+    targets = [t for t in OUTCOMES if t in report]
     fig = make_subplots(rows=1, cols=len(targets), shared_yaxes=True,
                         subplot_titles=[t.capitalize() for t in targets])
     for j, target in enumerate(targets):

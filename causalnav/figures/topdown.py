@@ -8,7 +8,9 @@ import re
 import numpy as np
 import plotly.graph_objects as go
 
+from .._validation import check_choice
 from ..exceptions import ConfigError
+from ..vocabulary import LAYOUTS, VIEWS
 from .style import COLORS, apply_style
 
 __all__ = [
@@ -24,9 +26,9 @@ __all__ = [
 # map crop around the robot; the robot stays centred facing up while the scene moves.
 
 #: Views of :func:`topdown_animation`: the world frame, or centred on the robot facing up.
-TOPDOWN_VIEWS = ("world", "robot")
+TOPDOWN_VIEWS = VIEWS
 #: Layouts: two panels with a shared scale, or both robots in one panel.
-TOPDOWN_LAYOUTS = ("side_by_side", "overlay")
+TOPDOWN_LAYOUTS = LAYOUTS
 
 _CROP_M = 7.2              # the paper's local map crop (its public space), metres
 _ROBOT_VIEW_HALF_M = 4.5   # half-width of the robot-centred view, metres
@@ -340,11 +342,9 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
     ConfigError
         Unknown view or layout.
     """
-    if view not in TOPDOWN_VIEWS:
-        raise ConfigError(f"view={view!r}: expected one of {', '.join(TOPDOWN_VIEWS)} "
-                          "('robot' keeps the robot centred, as in the paper's videos).")
-    if layout not in TOPDOWN_LAYOUTS:
-        raise ConfigError(f"layout={layout!r}: expected one of {', '.join(TOPDOWN_LAYOUTS)}.")
+    check_choice("view", view, TOPDOWN_VIEWS,
+                 hint="'robot' keeps the robot centred, as in the paper's videos")
+    check_choice("layout", layout, TOPDOWN_LAYOUTS)
     omap = getattr(cf, "occupancy_map", None) if occupancy_map is None else (
         None if occupancy_map is False else occupancy_map)
     orig, new = _scene_arrays(cf.original), _scene_arrays(cf.frames)

@@ -14,6 +14,7 @@ import pandas as pd
 
 from .._params import ParamsMixin
 from .._random import check_random_state, derive_seed
+from .._validation import check_int
 from ..exceptions import CausalNavError, ConfigError, ModelError, NotFittedError
 from ..vocabulary import OUTCOMES
 from .artifact import FORMAT_NAME, FORMAT_VERSION, _sha256, _write_text
@@ -122,12 +123,8 @@ class CausalModel(ParamsMixin):
         if tuple(structure.outcomes) != OUTCOMES:
             raise ConfigError(f"structure outcomes are {list(structure.outcomes)}; a "
                               f"CausalModel predicts {', '.join(OUTCOMES)}.")
-        for name in ("n_steps", "test_size"):
-            value = getattr(self, name)
-            low = 1 if name == "n_steps" else 0
-            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) \
-                    or value < low:
-                raise ConfigError(f"{name} is {value!r}; expected an integer >= {low}.")
+        check_int("n_steps", self.n_steps, low=1)
+        check_int("test_size", self.test_size, low=0)
         CBN(structure, self.estimator, self.equivalent_sample_size)._check_params()
         # Λ names and values now; Λ against the training data is checked by Discretizer.fit
         Discretizer(bins=self.bins)._resolve_bins()
@@ -150,13 +147,13 @@ class CausalModel(ParamsMixin):
         if not rated.any():
             raise ConfigError(
                 f"bundle {name!r} has no rated samples ({len(features)} samples, none with "
-                "both competence and intention ratings); training needs ratings. Give "
-                "train a bundle with the competence and intention columns filled in.")
+                "both competence and intention ratings); training needs ratings. Fit on a "
+                "bundle with the competence and intention columns filled in.")
         n_rated = int(rated.sum())
         if self.test_size >= n_rated:
             raise ConfigError(
                 f"test_size {self.test_size} would hold out all {n_rated} rated samples of "
-                f"bundle {name!r}; expected 0 <= test_size < {n_rated} (use --test-size).")
+                f"bundle {name!r}; expected 0 <= test_size < {n_rated}.", params=("test_size",))
         rng = check_random_state(self.random_state)
         split_seed, kmeans_seed = derive_seed(rng), derive_seed(rng)
         test_rows = _stratified_holdout(features.participant_ids, rated, int(self.test_size),
@@ -433,7 +430,7 @@ def load_model(path: str | os.PathLike | bytes, *, name: str | None = None) -> C
     from .._version import __version__
     from ..data.limits import limit_message, over
 
-    retrain = "retrain with 'python -m causalnav train BUNDLE --out MODEL.json'"
+    retrain = "retrain it (CausalModel().fit(bundle).save(path), or the train command)"
     raw: bytes | None = None
     if isinstance(path, (bytes, bytearray)):  # an upload: the artifact's bytes
         raw, path = bytes(path), Path(name or "uploaded model")
@@ -452,7 +449,8 @@ def load_model(path: str | os.PathLike | bytes, *, name: str | None = None) -> C
             raw = path.read_bytes()
         except OSError as err:
             raise ModelError(f"cannot read model {str(path)!r}: {err.strerror or err}; "
-                             f"expected the JSON file written by 'train --out'.") from None
+                             f"expected the JSON file written by CausalModel.save (or the train "
+                             "command).") from None
     try:
         document = json.loads(raw.decode("utf-8"))
     except RecursionError:  # brackets nested thousands deep
@@ -465,7 +463,8 @@ def load_model(path: str | os.PathLike | bytes, *, name: str | None = None) -> C
     if not isinstance(document, dict) or document.get("format") != FORMAT_NAME:
         found = document.get("format") if isinstance(document, dict) else type(document).__name__
         raise ModelError(f"{str(path)!r} is not a causalnav model (format {found!r}, expected "
-                         f"{FORMAT_NAME!r}); pass a file written by 'train --out'.")
+                         f"{FORMAT_NAME!r}); pass a file written by CausalModel.save (or the train "
+                         "command).")
     version = str(document.get("format_version"))
     if version.split(".")[0] != FORMAT_VERSION.split(".")[0]:
         raise ModelError(f"{str(path)!r} has model format version {version}, this causalnav "

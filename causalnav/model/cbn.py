@@ -33,6 +33,7 @@ import numpy as np
 import pandas as pd
 
 from .._params import ParamsMixin
+from .._validation import check_choice, check_interval
 from ..exceptions import CausalNavError, ConfigError, ModelError, NotFittedError
 from ..vocabulary import ESTIMATORS
 from .artifact import _write_text
@@ -165,17 +166,10 @@ class CBN(ParamsMixin):
     # fitting
     def _check_params(self) -> tuple[Structure, str, float]:
         structure = as_structure(self.structure)
-        estimator = str(self.estimator).lower()
-        if estimator not in ESTIMATORS:
-            raise ConfigError(f"estimator {self.estimator!r} is not known; expected one of "
-                              f"{', '.join(ESTIMATORS)}.")
-        try:
-            ess = float(self.equivalent_sample_size)
-        except (TypeError, ValueError):
-            ess = float("nan")
-        if not (math.isfinite(ess) and ess > 0):
-            raise ConfigError(f"equivalent_sample_size {self.equivalent_sample_size!r} is not "
-                              "a positive number; expected e.g. 10.")
+        estimator = self.estimator.lower() if isinstance(self.estimator, str) else self.estimator
+        estimator = check_choice("estimator", estimator, ESTIMATORS)
+        ess = check_interval("equivalent_sample_size", self.equivalent_sample_size, low=0,
+                             expected="a positive number", hint="the BDeu prior's; e.g. 10")
         return structure, estimator, ess
 
     def _prepare(self, codes: pd.DataFrame, cardinality: Mapping[str, int]):

@@ -26,6 +26,7 @@ import pandas as pd
 
 from .._params import ParamsMixin
 from .._random import check_random_state, derive_seed
+from .._validation import check_int
 from ..exceptions import ConfigError, ModelError, NotFittedError
 from ..vocabulary import OUTCOMES
 from .features import CONTINUOUS_VARIABLES, SERIES_VARIABLES, UNITS, VARIABLES, Features
@@ -174,9 +175,10 @@ class Discretizer(ParamsMixin):
                 problems.append(f"Λ for {var!r} is {k}, expected at least 2 intervals")
             else:
                 out[var] = int(k)
-        if isinstance(self.n_init, (bool, np.bool_)) or not isinstance(self.n_init, (int, np.integer)) \
-                or self.n_init < 1:
-            problems.append(f"n_init must be a positive integer, got {self.n_init!r}; e.g. 10")
+        try:
+            check_int("n_init", self.n_init, low=1, hint="e.g. 10")
+        except ConfigError as err:
+            problems.append(str(err))
         if problems:
             raise ConfigError("invalid discretization settings:\n  - " + "\n  - ".join(problems))
         return out

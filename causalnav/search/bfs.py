@@ -35,7 +35,6 @@ the criterion number.
 
 from __future__ import annotations
 
-import math
 import numbers
 from collections import deque
 from dataclasses import dataclass, field
@@ -46,8 +45,9 @@ from typing import Any, Callable, Hashable, Iterable, Iterator, Mapping, Sequenc
 
 import numpy as np
 
+from .._validation import check_choice, check_epsilon, check_min_support
 from ..exceptions import ConfigError
-from ..vocabulary import OUTCOMES
+from ..vocabulary import EXPLAIN_TARGETS, OUTCOMES
 from .trace import Candidate, NoSolutionCertificate, PathStep, SearchResult, TierSummary, TraceEvent
 
 __all__ = [
@@ -197,14 +197,8 @@ class SearchSpace:
             intention's others), broadcasts each target's table onto the union's axes and
             takes the support over the union.
         """
-        if target == "both":
-            targets = TARGETS
-        elif isinstance(target, str) and target in TARGETS:
-            targets = (target,)
-        else:
-            raise ConfigError(
-                f"target={target!r}: expected one of 'competence', 'intention', 'both'. "
-                "Pick one of these.")
+        target = check_choice("target", target, EXPLAIN_TARGETS)
+        targets = TARGETS if target == "both" else (target,)
         variables: list[str] = []
         for t in targets:
             for v in model.parents(t):
@@ -356,8 +350,8 @@ def search(space: SearchSpace, start: Mapping[str, int] | Sequence[int], *, targ
         a start state over the wrong variables or out of range.
     """
     targets = _check_target(space, target)
-    epsilon = _check_epsilon(epsilon)
-    min_support = _check_min_support(min_support)
+    epsilon = check_epsilon(epsilon)
+    min_support = check_min_support(min_support)
     start_state = _check_start(space, start)
     immutable = _check_names(immutable, "immutable")
     last_resort = _check_names(last_resort, "last_resort")
@@ -520,26 +514,7 @@ def _check_target(space: SearchSpace, target: Any) -> tuple[str, ...]:
     raise ConfigError(
         f"target={target!r}: this search space has tables for {known}. Pick one of those "
         "(build the space with SearchSpace.from_model(model, target) for the target you "
-        "want).")
-
-
-def _check_epsilon(epsilon: Any) -> float:
-    if isinstance(epsilon, bool) or not isinstance(epsilon, numbers.Real) \
-            or not math.isfinite(epsilon) or not 0 < epsilon < 1:
-        raise ConfigError(
-            f"epsilon={epsilon!r}: expected a number strictly between 0 and 1 (success is "
-            "P > epsilon; the paper uses 0.9). Pass e.g. epsilon=0.9.")
-    return float(epsilon)
-
-
-def _check_min_support(min_support: Any) -> int:
-    if isinstance(min_support, bool) or not isinstance(min_support, numbers.Integral) \
-            or min_support < 0:
-        raise ConfigError(
-            f"min_support={min_support!r}: expected an int >= 0 (a state is considered only "
-            "if its training count is > min_support; the paper uses 5). Pass e.g. "
-            "min_support=5.")
-    return int(min_support)
+        "want).", params=("target",))
 
 
 def _check_names(names: Any, what: str) -> tuple[str, ...]:

@@ -18,11 +18,11 @@ from __future__ import annotations
 
 import difflib
 import math
-import numbers
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Iterable, Mapping
 
+from .._validation import Problems, check_choice, check_epsilon, check_min_support
 from ..exceptions import ConfigError
 from ..vocabulary import EXPLAIN_TARGETS, MODES, OUTCOMES
 from .bfs import SearchSpace, search
@@ -131,15 +131,15 @@ def _check_sample(bundle: "Bundle", sample_id) -> str:
     hint = (f"did you mean {', '.join(repr(c) for c in close)}?" if close else
             f"e.g. {', '.join(repr(s) for s in ids[:3])}")
     raise ConfigError(f"sample {sample_id!r} is not in bundle "
-                      f"{bundle.meta.name!r} ({len(ids)} samples); {hint}")
+                      f"{bundle.meta.name!r} ({len(ids)} samples); {hint}",
+                      params=("sample_id",))
 
 
 def _check_mode(mode) -> str:
-    if not (isinstance(mode, str) and mode in MODES):
-        raise ConfigError(f"mode={mode!r}: expected one of {', '.join(MODES)} ('realisable' "
-                          "searches the behaviours the robot controls and judges the state its "
-                          "trajectory lands in; 'paper' is the paper's Alg. 2).")
-    return mode
+    return check_choice("mode", mode, MODES,
+                        hint="'realisable' searches the behaviours the robot controls and "
+                             "judges the state its trajectory lands in; 'paper' is the "
+                             "paper's Alg. 2")
 
 
 def with_realised(result: SearchResult, space: SearchSpace,
@@ -225,30 +225,15 @@ def explain_sample(model, bundle: "Bundle", sample_id: str, *, target: str = "co
     >>> exp.result.realised_probability > 0.9 and exp.result.realised_support > 5
     True
     """
-    problems = []
-    if not (isinstance(target, str) and target in EXPLAIN_TARGETS):
-        problems.append(f"target={target!r}: expected one of {', '.join(EXPLAIN_TARGETS)} "
-                        "(the rated outcomes, or both)")
-    if isinstance(epsilon, bool) or not isinstance(epsilon, numbers.Real) \
-            or not math.isfinite(epsilon) or not 0 < epsilon < 1:
-        problems.append(f"epsilon={epsilon!r}: expected a number strictly between 0 and 1 "
-                        "(success is P > epsilon; the paper uses 0.9)")
-    if isinstance(min_support, bool) or not isinstance(min_support, numbers.Integral) \
-            or min_support < 0:
-        problems.append(f"min_support={min_support!r}: expected an integer >= 0 (a state "
-                        "counts only if seen more than m times in training; the paper uses 5)")
-    for check, value in ((_check_mode, mode), (check_rotation, rotation)):
-        try:
-            check(value)
-        except ConfigError as err:
-            problems.append(str(err))
-    try:
-        sid = _check_sample(bundle, sample_id)
-    except ConfigError as err:
-        problems.append(str(err))
-    if problems:
-        raise ConfigError("cannot explain:\n  - " + "\n  - ".join(problems)
-                          if len(problems) > 1 else f"cannot explain: {problems[0]}")
+    problems = Problems("cannot explain")
+    problems.check(check_choice, "target", target, EXPLAIN_TARGETS,
+                   hint="the rated outcomes, or both")
+    problems.check(check_epsilon, epsilon)
+    problems.check(check_min_support, min_support)
+    problems.check(_check_mode, mode)
+    problems.check(check_rotation, rotation)
+    sid = problems.check(_check_sample, bundle, sample_id)
+    problems.raise_if_any()
 
     frames = bundle.sample(sid)
     feats = frames_features(frames, window_s=bundle.meta.window_s, n_steps=int(model.n_steps),
@@ -442,8 +427,7 @@ def low_samples(predictions: "pd.DataFrame", target: str = "competence", *,
     DataFrame
         The matching rows, in the table's order, index reset.
     """
-    if cell not in CELLS:
-        raise ConfigError(f"cell={cell!r}: expected one of {', '.join(CELLS)}.")
+    check_choice("cell", cell, CELLS)
     outcomes = OUTCOMES if target == "both" else (target,)
     low = (predictions[[f"{o}_pred" for o in outcomes]] == 0).any(axis=1)
     rows = predictions[low]

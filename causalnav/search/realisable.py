@@ -32,13 +32,12 @@ from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
+from .._validation import check_epsilon, check_min_support
 from ..exceptions import ConfigError
 from .bfs import (
     _N_CANDIDATES,
     NEIGHBOUR_ORDER,
     SearchSpace,
-    _check_epsilon,
-    _check_min_support,
     _check_names,
     _check_start,
     _check_target,
@@ -181,8 +180,8 @@ def search_realisable(space: SearchSpace, behaviours: BehaviourSpace,
     ('solved', {'robot_pos_change': 1, 'robot_rotation_change': 0}, 0.95)
     """
     targets = _check_target(space, target)
-    epsilon = _check_epsilon(epsilon)
-    min_support = _check_min_support(min_support)
+    epsilon = check_epsilon(epsilon)
+    min_support = check_min_support(min_support)
     start_state = _check_start(space, start)
     immutable = _check_names(immutable, "immutable")
 

@@ -45,10 +45,11 @@ from typing import TYPE_CHECKING, Any, Mapping
 import numpy as np
 import pandas as pd
 
+from .._validation import check_choice
 from ..exceptions import ConfigError
 from ..geometry import wrap_angle
 from ..model.features import Features, features_of_trajectories
-from ..vocabulary import FOLLOWER_MODES, OUTCOMES
+from ..vocabulary import EXPLAIN_TARGETS, FOLLOWER_MODES, OUTCOMES, ROTATION_RULES
 from .trajectory import (
     _INIT,
     _POS,
@@ -77,8 +78,6 @@ __all__ = [
 ]
 
 
-#: How a rotation profile that would overshoot 0 or 180 degrees is applied (first: default).
-ROTATION_RULES = ("scale", "clip")
 #: The counterfactual robot stops this far short of the goal (metres), never on it.
 GOAL_STANDOFF_M = 0.01
 
@@ -236,11 +235,9 @@ def _robot_motion(o: _Origin, c_pos: np.ndarray, c_rot: np.ndarray, rotation: st
 
 def check_rotation(rotation: str) -> str:
     """``rotation`` if it is one of :data:`ROTATION_RULES`, else a ConfigError naming them."""
-    if rotation not in ROTATION_RULES:
-        raise ConfigError(f"rotation={rotation!r}: expected one of {', '.join(ROTATION_RULES)} "
-                          "('scale' down-scales a rotation that would overshoot, as the paper; "
-                          "'clip' turns at full speed and holds at 0 or 180 degrees).")
-    return rotation
+    return check_choice("rotation", rotation, ROTATION_RULES,
+                        hint="'scale' down-scales a rotation that would overshoot, as the "
+                             "paper; 'clip' turns at full speed and holds at 0 or 180 degrees")
 
 
 def behaviour_space(model, bundle: "Bundle", sample_id: str, *,
@@ -384,15 +381,12 @@ def synthesize(model, bundle: "Bundle", sample_id: str, solution: Any, *,
         target, follower mode or rotation rule, or ``"resimulate"`` on a bundle that is not
         simulated.
     """
-    if follower not in FOLLOWER_MODES:
-        raise ConfigError(f"follower={follower!r}: expected one of {', '.join(FOLLOWER_MODES)} "
-                          "('replay' keeps the recorded follower, as the paper did).")
+    check_choice("follower", follower, FOLLOWER_MODES,
+                 hint="'replay' keeps the recorded follower, as the paper did")
     rotation = check_rotation(rotation)
     state, found_target, mode = _solution_state(solution)
-    target = target or found_target or "competence"
-    if target not in (*OUTCOMES, "both"):
-        raise ConfigError(f"target={target!r}: expected one of {', '.join(OUTCOMES)}, both "
-                          "(the outcome the solution was searched for).")
+    target = check_choice("target", target or found_target or "competence", EXPLAIN_TARGETS,
+                          hint="the outcome the solution was searched for")
     meta = bundle.meta
     o = _origin(model, bundle, sample_id)
     original, start = o.original, dict(o.start)
@@ -482,8 +476,8 @@ def _resimulate_follower(bundle, original: pd.DataFrame, frames: pd.DataFrame,
 
     if not bundle.is_simulated:
         raise ConfigError(
-            f"follower='resimulate' needs a simulated bundle (made by `python -m causalnav "
-            f"simulate`), whose follower model is known; {bundle.source or bundle.meta.name!r} "
+            f"follower='resimulate' needs a simulated bundle (made by simulate_bundle or the "
+            f"simulate command), whose follower model is known; {bundle.source or bundle.meta.name!r} "
             "is not one. Use follower='replay' (the paper's choice).")
     pid = str(original["participant_id"].iloc[0])
     people = participants_from_bundle(bundle)

@@ -357,5 +357,5 @@ def _simulator_provenance(bundle: "Bundle") -> Mapping[str, Any]:
             f"{where}: this bundle was not made by causalnav's simulator (its dataset.yaml "
             f"has no provenance.simulator with a seed and rater), so it has no hidden rater. "
             f"The simulated user study and follower re-simulation need a simulated bundle, "
-            f"e.g. `python -m causalnav simulate --out DIR`.")
+            f"e.g. one made by simulate_bundle (or the simulate command).")
     return sim

@@ -35,6 +35,7 @@ import numpy as np
 import pandas as pd
 
 from ..._random import RandomState, check_random_state, derive_seed
+from ..._validation import check_int
 from ...geometry import wrap_angle as _wrap
 from ..maps import OccupancyMap
 from .config import (
@@ -47,7 +48,6 @@ from .config import (
     N_AGENT_SLOTS,
     FollowerStyle,
     SimulatorConfig,
-    _check,
     _draw_follower_style,
     _simulator_provenance,
     _stream,
@@ -148,17 +148,13 @@ def simulate_bundle(n_participants: int = 60, samples_per_participant: int = 50,
 
     cfg = config or SimulatorConfig()
     rater = rater or HiddenRater()
-    for name, v in (("n_participants", n_participants),
-                    ("samples_per_participant", samples_per_participant)):
-        _check(isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= 1,
-               f"{name} must be an integer >= 1; got {v!r}.")
+    n_p = check_int("n_participants", n_participants, low=1)
+    n_s = check_int("samples_per_participant", samples_per_participant, low=1)
     if isinstance(random_state, (int, np.integer)) and not isinstance(random_state, bool):
-        _check(random_state >= 0, f"the seed must be a non-negative integer; got "
-                                  f"{random_state}.")
-        seed = int(random_state)
+        seed = check_int("random_state", random_state, low=0,
+                         hint="the seed recorded in the provenance")
     else:
         seed = derive_seed(check_random_state(random_state))
-    n_p, n_s = int(n_participants), int(samples_per_participant)
 
     maps = _scenes(seed, cfg)
     scene_ids = list(maps)
