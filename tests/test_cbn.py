@@ -547,6 +547,9 @@ def test_cli_train_rejects_bad_input(kind, extra, reason, bundle_dir, tmp_path, 
     assert rc == 2, err
     assert reason in err and "Traceback" not in err
     assert not (tmp_path / "m.json").exists()
+    if kind == "test_size":  # the library names the parameter, the CLI adds its option
+        assert "(use --test-size)" not in err
+        assert "hint: test_size is --test-size on the command line" in err
 
 
 @pytest.mark.parametrize("case, verb, reason", [

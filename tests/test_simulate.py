@@ -380,15 +380,19 @@ def test_cli_simulate_writes_a_valid_bundle(tmp_path, capsys):
     assert main(args + ["--force"]) == 0
 
 
-@pytest.mark.parametrize("extra, message", [
-    (["--participants", "0"], "--participants must be >= 1"),
-    (["--samples-per-participant", "-3"], "--samples-per-participant must be >= 1"),
-    (["--seed", "-1"], "--seed must be a non-negative integer"),
+@pytest.mark.parametrize("extra, message, option", [
+    (["--participants", "0"], "n_participants=0: expected an int >= 1", "--participants"),
+    (["--samples-per-participant", "-3"], "samples_per_participant=-3: expected an int >= 1",
+     "--samples-per-participant"),
+    (["--seed", "-1"], "random_state=-1: expected an int >= 0", "--seed"),
 ])
-def test_cli_simulate_bad_arguments_exit_2(tmp_path, capsys, extra, message):
+def test_cli_simulate_bad_arguments_exit_2(tmp_path, capsys, extra, message, option):
+    """The library's message (parameter names), and the CLI's hint naming the option."""
     assert main(["simulate", "--out", str(tmp_path / "x")] + extra) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
+    assert f" is {option} on the command line" in err
+    assert not (tmp_path / "x").exists()
 
 
 def test_cli_simulate_refuses_a_file_as_out(tmp_path, capsys):

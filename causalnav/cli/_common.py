@@ -1,0 +1,147 @@
+"""What every verb of the CLI shares: the verb table, exit codes, options declared once,
+output-path checks, and the translation of a library error into the option that fixes it.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Callable, Sequence
+
+from ..vocabulary import EXPLAIN_TARGETS, MODES
+
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE = 0, 1, 2
+
+#: name -> (help, add, run); ``causalnav.cli.VERB_ORDER`` lists them as README "Command line".
+VERBS: dict[str, tuple[str, Callable, Callable]] = {}
+
+
+def verb(name: str, help_text: str, run: Callable):
+    """Register a verb: decorates ``_add_<verb>(parser)``; ``run(args) -> int`` does the work."""
+
+    def register(add: Callable) -> Callable:
+        VERBS[name] = (help_text, add, run)
+        return add
+
+    return register
+
+
+# --- library parameters and the options that set them ----------------------------------------
+
+#: Where a library parameter's option is not ``--`` + its name with dashes.
+PARAM_OPTIONS = {
+    "random_state": "--seed",
+    "n_jobs": "--jobs",
+    "equivalent_sample_size": "--ess",
+    "n_scenarios": "--scenarios",
+    "n_raters": "--raters",
+    "n_participants": "--participants",
+    "sample_id": "--sample",
+    "figure_formats": "--formats",
+    "gif_max_frames": "--gif-frames",
+    "fmt": "--format",
+}
+
+
+def option_hint(params: Sequence[str], parser) -> str | None:
+    """``"hint: epsilon is --epsilon on the command line"`` for the parameters of a library
+    error that an option of ``parser`` sets (library messages name parameters, not options).
+    """
+    offered = {s for action in parser._actions for s in action.option_strings}
+    pairs = []
+    for param in dict.fromkeys(params):
+        option = PARAM_OPTIONS.get(param, "--" + param.replace("_", "-"))
+        if option in offered:
+            pairs.append(f"{param} is {option}")
+    return f"hint: {', '.join(pairs)} on the command line" if pairs else None
+
+
+# --- options declared once -------------------------------------------------------------------
+
+def add_thresholds(p, *, target: bool = True) -> None:
+    """--target, --epsilon, --min-support: the search settings (explain, render, evaluate,
+    study; study has no --target)."""
+    if target:
+        p.add_argument("--target", choices=EXPLAIN_TARGETS, default=EXPLAIN_TARGETS[0],
+                       help=f"outcome to raise (default {EXPLAIN_TARGETS[0]})")
+    p.add_argument("--epsilon", type=float, default=0.9, metavar="E",
+                   help="success threshold, P > E, 0 < E < 1 (default 0.9, the paper's)")
+    p.add_argument("--min-support", type=int, default=5, metavar="M",
+                   help="consider states seen more than M times in training (default 5)")
+
+
+def add_mode_option(p) -> None:
+    p.add_argument("--mode", choices=MODES, default=MODES[0],
+                   help="realisable (default): search the behaviours the robot controls and "
+                        "judge the state its trajectory lands in; paper: the paper's Alg. 2 "
+                        "over every parent (docs/counterfactuals.md)")
+
+
+def add_search_options(p) -> None:
+    """MODEL.json BUNDLE --sample ID and the search settings (explain, render)."""
+    p.add_argument("model", metavar="MODEL.json", help="model written by train")
+    p.add_argument("bundle", metavar="BUNDLE", help="bundle folder or .zip holding the sample")
+    p.add_argument("--sample", required=True, metavar="ID", help="sample_id to explain")
+    add_thresholds(p)
+    add_mode_option(p)
+
+
+# --- arguments into library values -----------------------------------------------------------
+
+def parse_bins(items: Sequence[str] | None) -> dict[str, int] | None:
+    """``["VAR=K", ...]`` -> ``{VAR: K}``; names and K >= 2 are checked by the Discretizer."""
+    if not items:
+        return None
+    import re
+
+    from ..exceptions import ConfigError
+
+    bins: dict[str, int] = {}
+    for item in items:
+        match = re.fullmatch(r"\s*([A-Za-z_]\w*)\s*=\s*([+-]?\d+)\s*", item)
+        if not match:
+            raise ConfigError(f"--bins {item!r} is malformed; expected VAR=K with an integer "
+                              "K, e.g. --bins robot_pos_change=10 human_pos_change=4")
+        bins[match[1]] = int(match[2])
+    return bins
+
+
+def writable(path: str, option: str = "--out") -> str:
+    """Refuse an output path that cannot be written before doing any work."""
+    import os
+
+    from ..exceptions import ConfigError
+
+    folder = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(path):
+        raise ConfigError(f"{option} {path!r} is a folder; expected a file path.")
+    if not os.path.isdir(folder) or not os.access(folder, os.W_OK | os.X_OK):
+        raise ConfigError(f"{option} {path!r} cannot be written: folder {folder!r} does not "
+                          "exist or is not writable; create it or choose another path.")
+    return path
+
+
+def load_model_reporting_warnings(path: str):
+    """load_model, with a version warning shown as one 'warning:' line on stderr."""
+    import warnings
+
+    from ..model.causal_model import load_model
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", UserWarning)
+        model = load_model(path)
+    for w in caught:
+        print(f"warning: {w.message}", file=sys.stderr)
+    return model
+
+
+def explain_args(args):
+    """Model, bundle and the explanation of --sample (every setting checked first)."""
+    from ..data.bundle import load_bundle
+    from ..search.explain import explain_sample
+
+    model = load_model_reporting_warnings(args.model)
+    bundle = load_bundle(args.bundle)
+    explanation = explain_sample(model, bundle, args.sample, target=args.target,
+                                 epsilon=args.epsilon, min_support=args.min_support,
+                                 mode=args.mode)
+    return model, bundle, explanation

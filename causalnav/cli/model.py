@@ -1,0 +1,146 @@
+"""The model verbs: ``train``, ``predict`` and ``export`` (causalnav/model/)."""
+
+from __future__ import annotations
+
+import sys
+
+from ..vocabulary import ESTIMATORS, MODEL_FORMATS
+from ._common import EXIT_OK, load_model_reporting_warnings, parse_bins, verb, writable
+
+
+def _run_train(args) -> int:
+    from ..data.bundle import load_bundle
+    from ..exceptions import ConfigError
+    from ..model.causal_model import CausalModel
+    from ..model.structure import DEFAULT_STRUCTURE, Structure
+
+    bins = parse_bins(args.bins)
+    structure = DEFAULT_STRUCTURE
+    if args.structure:
+        try:
+            with open(args.structure, encoding="utf-8") as f:
+                text = f.read()
+        except (OSError, UnicodeDecodeError) as err:
+            raise ConfigError(f"--structure {args.structure!r} cannot be read ({err}); expected "
+                              "a text file with lines 'parent, parent -> child'.") from None
+        structure = Structure.from_text(text)
+    writable(args.out)
+    model = CausalModel(bins=bins, structure=structure, estimator=args.estimator,
+                        equivalent_sample_size=args.ess, test_size=args.test_size,
+                        random_state=args.seed)
+    model._check_params()  # settings errors before the bundle is read
+    model.fit(load_bundle(args.bundle))
+    model.save(args.out)
+    print(f"trained a CBN ({args.estimator}) on {model.cbn_.n_train_} rated samples of "
+          f"{model.data_['name']!r}, {len(model.test_ids_)} held out; wrote {args.out}")
+    return EXIT_OK
+
+
+@verb("train", "fit discretizer and CBN on a bundle; write the model JSON artifact",
+      _run_train)
+def _add_train(p):
+    p.add_argument("bundle", metavar="BUNDLE", help="bundle folder or .zip (with ratings)")
+    p.add_argument("--out", required=True, metavar="MODEL.json", help="model file to write")
+    p.add_argument("--bins", nargs="+", action="extend", metavar="VAR=K",
+                   help="intervals per variable, e.g. robot_pos_change=10 human_pos_change=4")
+    p.add_argument("--estimator", choices=ESTIMATORS, default=ESTIMATORS[0],
+                   help=f"parameter estimation (default {ESTIMATORS[0]})")
+    p.add_argument("--ess", type=float, default=10.0, metavar="X",
+                   help="BDeu equivalent sample size (default 10)")
+    p.add_argument("--test-size", type=int, default=120, metavar="N",
+                   help="rated samples held out, stratified by participant (default 120)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    p.add_argument("--structure", metavar="FILE",
+                   help="edge-list text file ('a, b -> c' lines); default: the paper's DAG (docs/method.md)")
+
+
+def _run_predict(args) -> int:
+    from ..data.bundle import load_bundle
+    from .._io import write_text_atomic as _write_text
+
+    if args.out:
+        writable(args.out)
+    model = load_model_reporting_warnings(args.model)
+    table = model.predict(load_bundle(args.bundle))
+    text = table.to_csv(index=False, lineterminator="\n")
+    if args.out:
+        _write_text(args.out, text)
+        print(f"wrote {len(table)} predictions to {args.out}", file=sys.stderr)
+    else:
+        sys.stdout.write(text)
+    return EXIT_OK
+
+
+@verb("predict", "predict competence and intention for every sample of a bundle (CSV)",
+      _run_predict)
+def _add_predict(p):
+    p.add_argument("model", metavar="MODEL.json", help="model written by train")
+    p.add_argument("bundle", metavar="BUNDLE", help="bundle folder or .zip")
+    p.add_argument("--out", metavar="FILE.csv", help="CSV file to write (default: stdout)")
+
+
+def _write_dot(model, path: str):
+    from .._io import write_text_atomic
+    from ..figures.dag import dag_dot
+
+    return write_text_atomic(path, dag_dot(model.structure_))
+
+
+#: --out extensions -> --format of `export` (XMLBIF: pyAgrum opens only .bifxml)
+_EXPORT_EXTENSIONS = {".bif": "bif", ".bifxml": "xmlbif", ".xmlbif": "xmlbif", ".xml": "xmlbif",
+                      ".json": "json", ".dot": "dot", ".gv": "dot"}
+_EXPORT_DEFAULT_EXT = {"bif": ".bif", "xmlbif": ".bifxml", "dot": ".dot"}
+
+
+def _export_target(args) -> tuple[str, str]:
+    """(format, output path) of `export`: either may follow from the other."""
+    import os
+
+    from ..exceptions import ConfigError
+
+    ext = os.path.splitext(args.out)[1].lower() if args.out else ""
+    fmt = args.format
+    if fmt is None:
+        if not args.out:
+            raise ConfigError("export needs --format (bif, xmlbif, json or dot) or an --out "
+                              "file whose extension says it (.bif, .bifxml, .json, .dot).")
+        fmt = _EXPORT_EXTENSIONS.get(ext)
+        if fmt is None:
+            raise ConfigError(f"--out {args.out!r}: cannot tell the format from the extension "
+                              f"{ext or '(none)'}; expected one of "
+                              f"{', '.join(_EXPORT_EXTENSIONS)}, or pass --format.")
+    elif args.out and ext in _EXPORT_EXTENSIONS and _EXPORT_EXTENSIONS[ext] != fmt:
+        raise ConfigError(f"--format {fmt} does not match --out {args.out!r} (a "
+                          f"{_EXPORT_EXTENSIONS[ext]} extension); change one of them.")
+    out = args.out
+    if not out:
+        if fmt == "json":
+            raise ConfigError("--format json needs --out FILE.json (the default would be the "
+                              "model file itself).")
+        stem = args.model[:-len(".json")] if args.model.lower().endswith(".json") else args.model
+        out = stem + _EXPORT_DEFAULT_EXT[fmt]
+    return fmt, out
+
+
+def _run_export(args) -> int:
+    fmt, out = _export_target(args)
+    writable(out)
+    model = load_model_reporting_warnings(args.model)
+    write = {"json": model.save, "bif": model.to_bif, "xmlbif": model.to_xmlbif,
+             "dot": lambda path: _write_dot(model, path)}[fmt]
+    write(out)
+    print(f"wrote {fmt} to {out}", file=sys.stderr)
+    return EXIT_OK
+
+
+@verb("export", "write a trained model as BIF, XMLBIF, the JSON artifact or a DOT graph",
+      _run_export)
+def _add_export(p):
+    p.add_argument("model", metavar="MODEL.json", help="model written by train")
+    p.add_argument("--format", choices=MODEL_FORMATS,
+                   help="bif (GeNIe, Hugin, Netica, pyAgrum, pgmpy, bnlearn), xmlbif (pgmpy, "
+                        "pyAgrum, Weka), json (the artifact) or dot (the DAG for Graphviz: "
+                        "dot -Tpdf); default: from the extension of --out")
+    p.add_argument("--out", metavar="FILE",
+                   help="file to write (.bif, .bifxml or .xmlbif, .json, .dot); default: the "
+                        "model's path with .bif / .bifxml / .dot (docs/export.md)")
