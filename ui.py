@@ -21,6 +21,7 @@ import streamlit as st
 
 from causalnav import CausalNavError, load_bundle, load_model
 from causalnav.export import MIME_TYPES as MIME
+from causalnav.vocabulary import EXPLAIN_TARGETS, MODES, OUTCOMES
 
 ROOT = Path(__file__).resolve().parent
 # The bundle and model the dashboard opens on; CAUSALNAV_BUNDLE / CAUSALNAV_MODEL override them
@@ -30,17 +31,16 @@ DEFAULT_MODEL = Path(os.environ.get("CAUSALNAV_MODEL",
                                     ROOT / "assets" / "robot_following_sim.model.json"))
 DEFAULT_REPORT = ROOT / "assets" / "robot_following_sim.evaluation.json"
 DEFAULT_STUDY = ROOT / "assets" / "robot_following_sim.study.json"
-TARGETS = ("competence", "intention", "both")
-MODES = ("realisable", "paper")  # causalnav.vocabulary.MODES; the first is the default
+TARGETS = EXPLAIN_TARGETS  # causalnav.vocabulary; the first is the default
 BEHAVIOUR = ("robot_pos_change", "robot_rotation_change", "total_robot_rotation",
              "initial_robot_rotation")
 # URL state the Explain and Counterfactual pages share: name -> (default, parse, valid), the
 # arguments of bind(), so a link to either page reopens the same search.
 SEARCH_STATE = {
-    "target": ("competence", str, lambda v: v in TARGETS),
+    "target": (TARGETS[0], str, lambda v: v in TARGETS),
     "eps": (0.9, float, lambda v: 0 < v < 1),
     "m": (5, int, lambda v: 0 <= v <= 50),
-    "mode": ("realisable", str, lambda v: v in MODES),
+    "mode": (MODES[0], str, lambda v: v in MODES),
     # variables the user freezes (may not change), comma-separated in the URL
     "freeze": ([], lambda raw: [x for x in raw.split(",") if x],
                lambda v: isinstance(v, list) and all(x in BEHAVIOUR for x in v)),
@@ -118,7 +118,7 @@ def sample_codes(sample_id: str) -> dict:
     """The interval codes of one sample with the active bundle and model (cached encoding)."""
     a = active()
     row = _codes(a.bundle_key, a.model_key, a.bundle, a.model).loc[sample_id]
-    return {v: int(row[v]) for v in row.index if v not in ("competence", "intention")}
+    return {v: int(row[v]) for v in row.index if v not in OUTCOMES}
 
 
 def current_predictions():

@@ -7,6 +7,7 @@ import ui
 from causalnav import CausalModel, CausalNavError, figures, load_bundle, load_model
 from causalnav.model.structure import DEFAULT_STRUCTURE_TEXT
 from causalnav.model.discretize import DEFAULT_BINS
+from causalnav.vocabulary import ESTIMATORS
 
 st.title("Data")
 a = ui.active()
@@ -71,7 +72,7 @@ with train:
         bins = {v: col.number_input(f"Λ {v}", 2, 30, int(current.get(v, d)), key=f"bins_{v}")
                 for col, (v, d) in zip(cols, DEFAULT_BINS.items())}
         c1, c2, c3, c4 = st.columns(4)
-        estimator = c1.selectbox("Estimator", ["mle", "bdeu"])
+        estimator = c1.selectbox("Estimator", ESTIMATORS)
         ess = c2.number_input("BDeu equivalent sample size", 0.1, 1000.0, 10.0)
         test_size = c3.number_input("Held-out samples", 0, 2000, 120)
         seed = c4.number_input("Seed", 0, 2**31 - 1, 0)

@@ -9,6 +9,7 @@ import streamlit as st
 import ui
 from causalnav import CausalNavError, figures
 from causalnav.evaluation.cf_quality import CFQualityReport, counterfactual_quality
+from causalnav.vocabulary import OUTCOMES
 
 st.title("Evaluation")
 a = ui.active()
@@ -16,7 +17,7 @@ a = ui.active()
 
 def _table(report: dict) -> pd.DataFrame:
     rows = []
-    for target in ("competence", "intention"):
+    for target in OUTCOMES:
         for method, s in report.get(target, {}).items():
             rows.append({"target": target, "method": method.upper(),
                          **{m: f"{s[m]['mean']:.3f} ± {s[m]['std']:.3f}"

@@ -9,6 +9,7 @@ from causalnav.search.explain import CELLS, compare_modes, low_samples, rank_by_
 from causalnav.search.words import describe_event, trace_table
 from causalnav.export import bundle_file_name, explanation_bundle
 from causalnav.search.whatif import sensitivity
+from causalnav.vocabulary import OUTCOMES
 
 st.title("Explain a low prediction")
 st.caption("The breadth-first search of single-interval changes that finds the smallest "
@@ -37,7 +38,7 @@ mode = c4.segmented_control("Search", ui.MODES, key=ui.bind("mode", *ui.SEARCH_S
                             help="realisable: the shown trajectory lands in the state judged; "
                                  "paper: Alg. 2 as published") or "realisable"
 ui.commit("target", "scope", "kind", "mode")
-outcomes = ("competence", "intention") if target == "both" else (target,)
+outcomes = OUTCOMES if target == "both" else (target,)
 listed = low_samples(preds, target, held_out=scope == "held-out", cell=kind)
 
 
@@ -243,7 +244,7 @@ def what_if_editor(sample, exp):
         answer = ui.what_if(sample, state, target)
         e, cf = answer["set"], answer["trajectory"]
         m1, m2, m3 = st.columns(3)
-        for col, o in zip((m1, m2), ("competence", "intention")):
+        for col, o in zip((m1, m2), OUTCOMES):
             if o in e.probabilities:
                 col.metric(f"P({o}) of this state", f"{e.probabilities[o]:.2f}")
         m3.metric("support of this state", e.support)
