@@ -94,6 +94,41 @@ def test_default_structure_is_spec_section_6():
     assert all(order.index(p) < order.index(c) for p, c in DEFAULT_STRUCTURE.edges)
 
 
+def _ordered_by_hand(nodes, parents):
+    """The oracle: repeatedly take the first node in ``nodes`` order whose parents are done."""
+    done = []
+    while len(done) < len(nodes):
+        done.append(next(v for v in nodes if v not in done
+                         and all(p in done for p in parents(v))))
+    return tuple(done)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 5), st.integers(0, 5)), min_size=1, max_size=15))
+def test_structure_graph_checks_agree_with_their_definition(pairs):
+    """networkx finds a real cycle exactly when there is one; the topological order is the
+    one with ties broken by ``nodes`` order."""
+    names = tuple(f"v{i}" for i in range(6))
+    edges = [(names[a], names[b]) for a, b in pairs]
+    tiny = dict(variables=names + ("y",), outcomes=("y",))
+    forward = [(p, c) for p, c in edges if p < c] + [("v0", "y")]
+    s = Structure(forward, **tiny)
+    assert s.topological_order == _ordered_by_hand(s.nodes, s.parents)
+    everything = forward + [(p, c) for p, c in edges if p >= c]
+    parents = {n: {p for p, c in everything if c == n} for n in names + ("y",)}
+    left = set(parents)
+    while any(not (parents[n] & left) for n in left):  # peel off nodes without parents
+        left -= {n for n in left if not (parents[n] & left)}
+    if not left:  # acyclic: accepted
+        Structure(everything, **tiny)
+        return
+    with pytest.raises(ConfigError, match="cycle: ") as err:
+        Structure(everything, **tiny)
+    cycle = str(err.value).split("cycle: ")[1].split(";")[0].split(" -> ")
+    assert cycle[0] == cycle[-1] and set(cycle) <= left
+    assert all(e in everything for e in zip(cycle, cycle[1:]))
+
+
 def test_structure_text_round_trip_and_comments():
     again = Structure.from_text(DEFAULT_STRUCTURE.to_text())
     assert again == DEFAULT_STRUCTURE

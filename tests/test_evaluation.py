@@ -511,3 +511,26 @@ def test_cli_evaluate_dask_unreachable_scheduler_exit_2(sim_dir, tmp_path, capsy
                  "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "r.json")])
     err = capsys.readouterr().err
     assert code == 2 and "no Dask scheduler answered" in err and "Traceback" not in err
+
+
+def test_batched_f1_is_scikit_learns_f1():
+    """The Λ search's vectorised F1 (one matrix product for every configuration and
+    participant) gives scikit-learn's f1_score to the last bit, NaN where it is undefined."""
+    from sklearn.metrics import f1_score
+
+    rng = np.random.default_rng(7)
+    n, groups, configs = 60, 4, 25
+    group = rng.integers(0, groups, n)
+    y = rng.integers(0, 2, n)
+    y[group == 3] = 0  # a participant with no high rating: F1 undefined or 0
+    pred = rng.random((configs, n)) < rng.random((configs, 1))
+    pred[0] = False
+    pos = np.stack([(group == g) & (y == 1) for g in range(groups)], axis=1).astype(float)
+    neg = np.stack([(group == g) & (y == 0) for g in range(groups)], axis=1).astype(float)
+    fast = ev_protocol._f1_rows(pred, pos, neg)
+    for j in range(configs):
+        for g in range(groups):
+            sel = group == g
+            want = f1_score(y[sel], pred[j, sel].astype(int), zero_division=np.nan)
+            assert (math.isnan(fast[j, g]) and math.isnan(want)) or fast[j, g] == want, (j, g)
+    assert np.isnan(fast[0, 3])  # nothing predicted high, nothing rated high

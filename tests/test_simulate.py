@@ -423,3 +423,11 @@ def test_default_bundle_regenerates_identically(tmp_path):
                 for p in sorted(folder.rglob("*")) if p.is_file()}
 
     assert digests(out) == digests(DEFAULT_BUNDLE)
+
+
+def test_progress_bar_only_when_asked(capsys):
+    """tqdm's own ``disable=`` switches the bar (no stand-in bar class)."""
+    simulate_bundle(1, 2, random_state=3, progress=False)
+    assert "simulating" not in capsys.readouterr().err
+    simulate_bundle(1, 2, random_state=3, progress=True)
+    assert "simulating" in capsys.readouterr().err

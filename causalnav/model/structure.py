@@ -192,43 +192,36 @@ class Structure:
                    variables=tuple(data["variables"]))
 
 
+def _dag(nodes: Sequence[str], edges: Sequence[tuple[str, str]]):
+    """The graph as a networkx DiGraph, nodes in ``nodes`` order."""
+    import networkx as nx
+
+    g = nx.DiGraph()
+    g.add_nodes_from(nodes)
+    g.add_edges_from(edges)
+    return g
+
+
 def _find_cycle(edges: Sequence[tuple[str, str]]) -> list[str] | None:
-    """A cycle as a closed node list (first == last), or None; deterministic."""
-    children: dict[str, list[str]] = {}
-    for parent, child in edges:
-        children.setdefault(parent, []).append(child)
-        children.setdefault(child, [])
-    state = {n: 0 for n in children}  # 0 new, 1 on the stack, 2 done
-    for start in children:
-        if state[start]:
-            continue
-        stack = [(start, iter(children[start]))]
-        path = [start]
-        state[start] = 1
-        while stack:
-            node, it = stack[-1]
-            nxt = next(it, None)
-            if nxt is None:
-                stack.pop()
-                path.pop()
-                state[node] = 2
-            elif state[nxt] == 1:
-                return path[path.index(nxt):] + [nxt]
-            elif state[nxt] == 0:
-                state[nxt] = 1
-                stack.append((nxt, iter(children[nxt])))
-                path.append(nxt)
-    return None
+    """A cycle as a closed node list (first == last), or None; deterministic (the depth-first
+    search of networkx, from the nodes in the order the edges name them)."""
+    import networkx as nx
+
+    try:
+        cycle = nx.find_cycle(_dag([n for e in edges for n in e], edges))
+    except nx.NetworkXNoCycle:
+        return None
+    return [u for u, _ in cycle] + [cycle[-1][1]]
 
 
 def _topological_order(nodes: Sequence[str], parents: Mapping[str, tuple[str, ...]]):
-    done: list[str] = []
-    while len(done) < len(nodes):
-        for v in nodes:
-            if v not in done and all(p in done for p in parents[v]):
-                done.append(v)
-                break
-    return tuple(done)
+    """Every parent before its children; among the nodes ready at once, the first in
+    ``nodes`` order."""
+    import networkx as nx
+
+    rank = {v: i for i, v in enumerate(nodes)}
+    g = _dag(nodes, [(p, v) for v in nodes for p in parents[v]])
+    return tuple(nx.lexicographical_topological_sort(g, key=rank.__getitem__))
 
 
 DEFAULT_STRUCTURE = Structure.from_text(DEFAULT_STRUCTURE_TEXT)

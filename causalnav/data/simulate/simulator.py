@@ -275,20 +275,11 @@ def _make_bundle(episodes: pd.DataFrame, maps: dict[str, OccupancyMap],
     return bundle_from_frames(meta, episodes, maps, source=f"simulate_bundle(seed={seed})")
 
 
-class _NoBar:
-    def update(self, n: int = 1) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
-
 def _progress_bar(total: int, enabled: bool):
-    if not enabled:
-        return _NoBar()
     from tqdm import tqdm
 
-    return tqdm(total=total, desc="simulating", unit="sample", leave=False)
+    return tqdm(total=total, desc="simulating", unit="sample", leave=False,
+                disable=not enabled)
 
 
 def participants_from_bundle(bundle: "Bundle") -> dict[str, SimulatedParticipant]:
