@@ -8,7 +8,7 @@ Run from the repository root::
 Prints one JSON object: ``train_predict_seconds`` (``CausalModel().fit(bundle)`` then
 ``model.predict(bundle)`` for all 3,000 samples, both outcomes; median of repeats, the
 bundle already loaded), its parts, the pgmpy baseline (the same discretizer and data:
-``CBN.fit_pgmpy`` + ``CBN.predict_proba_pgmpy`` for both outcomes) and the ratio.
+``fit_pgmpy`` + ``predict_proba_pgmpy`` of ``tests/oracles.py`` for both outcomes) and the ratio.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(1, str(ROOT / "tests"))  # the pgmpy reference paths (tests/oracles.py)
 
 BUNDLE = ROOT / "assets" / "robot_following_sim"
 
@@ -37,6 +38,7 @@ def main(argv=None) -> int:
 
     from causalnav import CBN, CausalModel, load_bundle
     from causalnav.vocabulary import OUTCOMES
+    from oracles import fit_pgmpy, predict_proba_pgmpy
 
     bundle = load_bundle(BUNDLE)
     CausalModel().fit(bundle)  # warm imports (scikit-learn) outside the timings
@@ -56,9 +58,9 @@ def main(argv=None) -> int:
     card = model.cardinality_
 
     def pgmpy_path():
-        cbn = CBN(structure=model.structure_).fit_pgmpy(train, card)
+        cbn = fit_pgmpy(CBN(structure=model.structure_), train, card)
         for o in OUTCOMES:
-            cbn.predict_proba_pgmpy(codes, o)
+            predict_proba_pgmpy(cbn, codes, o)
 
     def fast_path():
         cbn = CBN(structure=model.structure_).fit(train, card)

@@ -7,11 +7,11 @@ Run from the repository root::
 Prints ONE JSON object (``--json``; otherwise also a readable summary on stderr):
 
 * ``cpd_fit_speedup_vs_pgmpy``: fitting every CPD of the default CBN on the default bundle's
-  codes, ``CBN.fit`` (numpy bincount) against ``CBN.fit_pgmpy`` (pgmpy's estimator), same
+  codes, ``CBN.fit`` (numpy bincount) against ``tests/oracles.py:fit_pgmpy`` (pgmpy's estimator), same
   data, median of repeats.
 * ``predict_speedup_vs_pgmpy_ve``: P(y = 1 | every observed variable) for every default
   sample and both outcomes, ``CBN.predict_proba`` against pgmpy's VariableElimination
-  (``CBN.predict_proba_pgmpy``, one query per distinct evidence row).
+  (``tests/oracles.py:predict_proba_pgmpy``, one query per distinct evidence row).
 * ``bfs_ms_median``: one counterfactual search (paper Alg. 2, competence, epsilon 0.9,
   m 5) on the default model, median over the samples it predicts low; also
   ``explain_ms_median`` (encoding + both searches + words, :func:`causalnav.explain_sample`).
@@ -48,8 +48,11 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(1, str(ROOT / "tests"))  # the pgmpy reference paths (tests/oracles.py)
 
 import numpy as np  # noqa: E402
+
+from oracles import fit_pgmpy, predict_proba_pgmpy, split_val_f1_reference  # noqa: E402
 
 DEFAULT_BUNDLE = ROOT / "assets" / "robot_following_sim"
 DEFAULT_MODEL = ROOT / "assets" / "robot_following_sim.model.json"
@@ -139,11 +142,11 @@ def main(argv=None) -> int:
     codes = model.encode(features)
     card = dict(model.discretizer_.cardinality_)
     cbn = CBN(model.cbn_.structure_, model.cbn_.estimator, model.cbn_.equivalent_sample_size)
-    cbn.fit_pgmpy(codes, card)  # warm-up: pgmpy's imports
+    fit_pgmpy(cbn, codes, card)  # warm-up: pgmpy's imports
     t_fast = _median_time(lambda: cbn.fit(codes, card), 30)
-    t_pgmpy = _median_time(lambda: cbn.fit_pgmpy(codes, card), 3 if args.quick else 7)
+    t_pgmpy = _median_time(lambda: fit_pgmpy(cbn, codes, card), 3 if args.quick else 7)
     fast = CBN(cbn.structure, cbn.estimator, cbn.equivalent_sample_size).fit(codes, card)
-    slow = CBN(cbn.structure, cbn.estimator, cbn.equivalent_sample_size).fit_pgmpy(codes, card)
+    slow = fit_pgmpy(CBN(cbn.structure, cbn.estimator, cbn.equivalent_sample_size), codes, card)
     same_cpds = all(np.allclose(fast.cpds_[v], slow.cpds_[v], rtol=0, atol=1e-12)
                     for v in fast.cpds_)
     out.update(cpd_fit_fast_ms=1e3 * t_fast, cpd_fit_pgmpy_ms=1e3 * t_pgmpy,
@@ -153,7 +156,7 @@ def main(argv=None) -> int:
     targets = ("competence", "intention")
     t_fast = _median_time(lambda: [fast.predict_proba(codes, t) for t in targets], 20)
     t0 = time.perf_counter()
-    ve = {t: fast.predict_proba_pgmpy(codes, t) for t in targets}
+    ve = {t: predict_proba_pgmpy(fast, codes, t) for t in targets}
     t_ve = time.perf_counter() - t0
     p_fast = {t: fast.predict_proba(codes, t) for t in targets}
     ok = np.isfinite(ve["competence"]) & np.isfinite(ve["intention"])
@@ -276,10 +279,10 @@ def main(argv=None) -> int:
         for t, v in naive_pairs:
             bins = grid.bins_of(int(rng.integers(n_configs)))
             t0 = time.perf_counter()
-            ev_protocol._split_val_f1_reference(features, t, v, bins, n_init=1, pgmpy=True)
+            split_val_f1_reference(features, t, v, bins, n_init=1, pgmpy=True)
             naive_pgmpy.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
-            ev_protocol._split_val_f1_reference(features, t, v, bins, n_init=1)
+            split_val_f1_reference(features, t, v, bins, n_init=1)
             naive_fast.append(time.perf_counter() - t0)
         naive_s = statistics.mean(naive_pgmpy) * n_splits * n_configs / cores
         naive_fast_s = statistics.mean(naive_fast) * n_splits * n_configs / cores

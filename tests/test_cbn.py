@@ -21,6 +21,7 @@ from causalnav.model.artifact import FORMAT_VERSION, _sha256
 from causalnav.model.causal_model import PREDICTION_COLUMNS, CausalModel, load_model
 from causalnav.model.cbn import CBN
 from causalnav.exceptions import ConfigError, ModelError, NotFittedError
+from oracles import fit_pgmpy, predict_proba_pgmpy
 
 REALISTIC_CARD = {
     "initial_robot_rotation": 4, "total_robot_rotation": 4, "robot_rotation_change": 11,
@@ -281,8 +282,8 @@ def test_fast_path_equals_pgmpy(estimator):
     fast = CBN(estimator=estimator, equivalent_sample_size=7.5).fit(codes, REALISTIC_CARD)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FutureWarning)
-        slow = CBN(estimator=estimator, equivalent_sample_size=7.5).fit_pgmpy(codes,
-                                                                                REALISTIC_CARD)
+        slow = fit_pgmpy(CBN(estimator=estimator, equivalent_sample_size=7.5), codes,
+                         REALISTIC_CARD)
     for v in REALISTIC_CARD:
         assert fast.cpds_[v].shape == slow.cpds_[v].shape
         np.testing.assert_allclose(fast.cpds_[v], slow.cpds_[v], rtol=0, atol=1e-9)
@@ -293,7 +294,7 @@ def test_fast_path_equals_pgmpy(estimator):
     for target in ("competence", "intention"):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", FutureWarning)
-            reference = fast.predict_proba_pgmpy(query, target)
+            reference = predict_proba_pgmpy(fast, query, target)
         np.testing.assert_allclose(fast.predict_proba(query, target), reference,
                                    rtol=0, atol=1e-9)
 

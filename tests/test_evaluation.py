@@ -19,6 +19,7 @@ from causalnav.evaluation import result as ev_result
 from causalnav.evaluation import study as ev_study
 from causalnav.exceptions import ConfigError
 from causalnav.model.features import Features, compute_features
+from oracles import split_val_f1_reference
 
 
 @pytest.fixture(scope="module")
@@ -212,8 +213,8 @@ def test_search_equals_plain_refit(sim_features, selection, estimator):
     # every configuration of two splits (MLE: some hit evidence the model finds impossible)
     splits = splits + [(t, v, c) for t, v, _ in splits[:2] for c in range(sel.grid.size)]
     for t, v, c in splits:
-        want = ev_protocol._split_val_f1_reference(sim_features, pids[t], pids[v], sel.grid.bins_of(c),
-                                          estimator=estimator, n_init=1)
+        want = split_val_f1_reference(sim_features, pids[t], pids[v], sel.grid.bins_of(c),
+                                      estimator=estimator, n_init=1)
         got = sel.val_f1[:, t, v, c]
         np.testing.assert_array_equal(got, np.asarray(want))
 
@@ -224,8 +225,8 @@ def test_search_equals_pgmpy_refit(sim_features):
     pids = sorted(set(sim_features.participant_ids))
     sel = ev.search_bins(sim_features, "quick", estimator="bdeu", n_init=1, progress=False,
                          pairs=[(pids[4], pids[1])])
-    want = ev_protocol._split_val_f1_reference(sim_features, pids[4], pids[1], sel.grid.bins_of(10),
-                                      estimator="bdeu", n_init=1, pgmpy=True)
+    want = split_val_f1_reference(sim_features, pids[4], pids[1], sel.grid.bins_of(10),
+                                  estimator="bdeu", n_init=1, pgmpy=True)
     np.testing.assert_array_equal(sel.val_f1[:, 4, 1, 10], np.asarray(want))
 
 

@@ -18,6 +18,7 @@ from causalnav.evaluation import protocol as ev_protocol
 from causalnav.model.discretize import (Discretizer, KMeansData, kmeans_ordered,
                                         nearest_centre, nearest_checked, single_thread)
 from causalnav.model.features import SERIES_VARIABLES
+from oracles import split_val_f1_reference
 
 #: (test, validation) participant indices sampled from the default bundle's 60.
 SPLITS = [(0, 1), (17, 42), (59, 30)]
@@ -112,8 +113,8 @@ def test_search_f1_equals_refit_on_sampled_splits(default_features, search_data)
                                      10.0, 1, ev_protocol._series_seeds(0)):
         for test, val, col in ((b, a, 0), (a, b, 1)):
             for c in configs:
-                want = ev_protocol._split_val_f1_reference(default_features, pids[test], pids[val],
-                                                  grid.bins_of(c), n_init=1)
+                want = split_val_f1_reference(default_features, pids[test], pids[val],
+                                              grid.bins_of(c), n_init=1)
                 np.testing.assert_allclose(f1[:, col, c], want, rtol=0, atol=1e-12)
                 np.testing.assert_array_equal(f1[:, col, c], want)
 

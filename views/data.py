@@ -4,7 +4,7 @@ training or loading a model for it."""
 import streamlit as st
 
 import ui
-from causalnav import CausalModel, CausalNavError, figures, load_bundle, load_model
+from causalnav import CausalModel, CausalNavError, figures, load_model
 from causalnav.model.structure import DEFAULT_STRUCTURE_TEXT
 from causalnav.model.discretize import DEFAULT_BINS
 from causalnav.vocabulary import ESTIMATORS

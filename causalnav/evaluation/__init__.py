@@ -12,7 +12,6 @@ from .cv import BACKENDS, dask_backend, evaluate_lopo
 from .grid import GRIDS, BinGrid, BinSelection
 from .metrics import (
                       PAPER_STUDY,
-                      PAPER_TABLE2,
                       TARGETS,
                       ZERO_DIVISION,
                       MethodScores,
@@ -29,7 +28,6 @@ __all__ = [
     "METRICS",
     "METHODS",
     "PROTOCOLS",
-    "PAPER_TABLE2",
     "PAPER_STUDY",
     "BinGrid",
     "GRIDS",

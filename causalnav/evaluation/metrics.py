@@ -16,7 +16,6 @@ from ..vocabulary import METRICS, OUTCOMES, ZERO_DIVISION
 
 __all__ = [
     "TARGETS",
-    "PAPER_TABLE2",
     "PAPER_STUDY",
     "MetricSummary",
     "ParticipantScore",
@@ -29,17 +28,6 @@ __all__ = [
 TARGETS = OUTCOMES
 
 
-#: The paper's Tbl. 2 (real SEAN TOGETHER data, humans) -- for labelled comparison only.
-PAPER_TABLE2 = MappingProxyType({
-    "competence": {"cbn": {"f1": (0.777, 0.09), "accuracy": (0.835, 0.08),
-                           "precision": (0.811, 0.12), "recall": (0.768, 0.14)},
-                   "rf": {"f1": (0.73, 0.12), "accuracy": (0.814, 0.09),
-                          "precision": (0.816, 0.13), "recall": (0.686, 0.16)}},
-    "intention": {"cbn": {"f1": (0.751, 0.10), "accuracy": (0.788, 0.10),
-                          "precision": (0.823, 0.11), "recall": (0.713, 0.15)},
-                  "rf": {"f1": (0.707, 0.12), "accuracy": (0.759, 0.12),
-                         "precision": (0.817, 0.11), "recall": (0.654, 0.18)}},
-})
 #: The paper's user study (80 Prolific participants rating videos): mean ± SE per condition.
 PAPER_STUDY = MappingProxyType({
     "H1": {"original": (1.96, 0.06), "counterfactual": (3.59, 0.06), "improvement_pct": 83.0,

@@ -22,13 +22,12 @@ from .cv import (
     _check_settings,
     _evaluate_with_bins,
     _features_of,
-    _fit_fold,
     _progress,
     _rated,
     evaluate_lopo,
 )
 from .grid import BinGrid, BinSelection, _as_grid
-from .metrics import _SCALAR_VARS, TARGETS, binary_scores
+from .metrics import _SCALAR_VARS, TARGETS
 from .result import EvaluationResult
 
 __all__ = [
@@ -278,36 +277,6 @@ def _pair_batch(data, pairs, grid, estimator, ess, n_init, seeds, refit=False) -
     with single_thread():
         return [(pair, _pair_scores(data, pair, grid, estimator, ess, n_init, seeds, refit))
                 for pair in pairs]
-
-
-def _split_val_f1_reference(features, test_pid: str, val_pid: str, bins: Mapping[str, int],
-                            structure=None, estimator="mle", equivalent_sample_size=10.0,
-                            n_init: int = 1, random_state: int = 0,
-                            pgmpy: bool = False) -> tuple[float, float]:
-    """Validation F1 of one (test, validation) split and one Λ the straightforward way:
-    Discretizer + CBN fitted on every other participant (pgmpy's fit and
-    VariableElimination with ``pgmpy=True``). The reference the search is tested against."""
-    settings = _check_settings(structure, estimator, equivalent_sample_size, random_state,
-                               n_init, None)
-    pids = features.participant_ids.astype(str)
-    rated = _rated(features)
-    train_idx = np.flatnonzero(rated & (pids != test_pid) & (pids != val_pid))
-    val_idx = np.flatnonzero(rated & (pids == val_pid))
-    disc, cbn = _fit_fold(features, train_idx, bins, settings)
-    if pgmpy:
-        from ..model.cbn import CBN
-
-        train = features.subset(train_idx)
-        cbn = CBN(settings.structure, settings.estimator,
-                  settings.equivalent_sample_size).fit_pgmpy(disc.transform(train),
-                                                              disc.cardinality_)
-    codes = disc.transform(features.subset(val_idx))
-    f1 = []
-    for target in TARGETS:
-        p = cbn.predict_proba_pgmpy(codes, target) if pgmpy else cbn.predict_proba(codes, target)
-        y = features.outcomes[target][val_idx].astype(np.int64)
-        f1.append(binary_scores(y, (p >= 0.5).astype(np.int64), "exclude")["f1"])
-    return f1[0], f1[1]
 
 
 def search_bins(data, grid: BinGrid | str = "paper", *, select_on: str = "mean",

@@ -9,7 +9,6 @@ import numpy as np
 import plotly.graph_objects as go
 
 from .._validation import check_choice
-from ..exceptions import ConfigError
 from ..vocabulary import LAYOUTS, VIEWS
 from .style import COLORS, apply_style
 
@@ -378,8 +377,8 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
     def views_at(k):
         return [_View(view, scene["robot"][k]) for _, scene, _, _ in panels]
 
-    def panel_traces(k, views, with_static: bool):
-        """All traces of every panel at frame k; static ones only when asked."""
+    def panel_traces(k, views):
+        """All traces of every panel at frame k."""
         traces, axes = [], []
         for p, ((name, scene, coll, behind), v) in enumerate(zip(panels, views)):
             first = p == 0
@@ -405,7 +404,7 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
                 axes.append(p)
         return traces, axes
 
-    base, axes = panel_traces(0, views_at(0), with_static=True)
+    base, axes = panel_traces(0, views_at(0))
     for tr, p in zip(base, axes):
         tr = {k: _plain(v) for k, v in tr.items()}
         if "marker" in tr:
@@ -422,7 +421,7 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
     dynamic = list(range(len(base)))
     frames = []
     for k in range(n):
-        traces, _ = panel_traces(k, views_at(k), with_static=False)
+        traces, _ = panel_traces(k, views_at(k))
         frames.append(dict(name=str(k), data=[_moving_part(tr) for tr in traces],
                            traces=dynamic))
     fig.frames = frames

@@ -7,8 +7,8 @@ Four pieces live here:
 * :class:`CBN` -- an estimator on integer codes. ``fit`` counts with ``numpy.bincount`` and
   normalises (MLE or BDeu, exactly as pgmpy 1.1.2 does); ``predict_proba`` answers
   P(outcome = 1 | every observed variable) by enumerating the unobserved outcomes. pgmpy is
-  the reference: :meth:`CBN.fit_pgmpy`, :meth:`CBN.predict_proba_pgmpy` and
-  :meth:`CBN.to_pgmpy` give the same numbers the slow way, and a test proves they agree.
+  the reference: the tests fit and query the same data with pgmpy (``tests/oracles.py``,
+  through :meth:`CBN.to_pgmpy`) and prove the numbers agree.
 * :class:`CausalModel` -- the bundle-level model: features, held-out split, discretizer and
   CBN, with the predictions table of ``predict``.
 * The artifact -- :meth:`CausalModel.save` / :func:`load_model`: versioned JSON with a
@@ -25,7 +25,6 @@ import itertools
 import math
 import os
 import re
-import warnings
 from pathlib import Path
 from typing import Iterable, Mapping, Sequence
 
@@ -249,35 +248,6 @@ class CBN(ParamsMixin):
             cpds[v] = estimate_cpd(counts[v], estimator, ess)
         return self._store(structure, card, X, cpds, counts)
 
-    def fit_pgmpy(self, codes: pd.DataFrame, cardinality: Mapping[str, int]) -> "CBN":
-        """Like :meth:`fit`, but the CPDs come from pgmpy's own estimators (reference path).
-
-        Slow (imports pgmpy); used by tests and benchmarks to show :meth:`fit` is identical.
-        """
-        from pgmpy.models import DiscreteBayesianNetwork
-        from pgmpy.parameter_estimator import DiscreteBayesianEstimator, DiscreteMLE
-
-        structure, estimator, ess, card, X = self._prepare(codes, cardinality)
-        data = pd.DataFrame(X, columns=list(structure.nodes))
-        state_names = {v: list(range(card[v])) for v in structure.nodes}
-        if estimator == "mle":
-            est = DiscreteMLE(state_names=state_names)
-        else:
-            est = DiscreteBayesianEstimator(prior_type="BDeu", equivalent_sample_size=ess,
-                                            state_names=state_names)
-        network = DiscreteBayesianNetwork(list(structure.edges))
-        network.add_nodes_from(structure.nodes)
-        network.fit(data, estimator=est)
-        cpds = {}
-        for v in structure.nodes:
-            cpd = network.get_cpds(v)
-            if [list(cpd.state_names[x]) for x in cpd.variables] != \
-                    [state_names[x] for x in cpd.variables]:  # pragma: no cover - pgmpy change
-                raise ModelError(f"pgmpy reordered the states of {cpd.variables}")
-            order = [0] + [1 + cpd.variables[1:].index(p) for p in structure.parents(v)]
-            cpds[v] = np.transpose(np.asarray(cpd.values, dtype=float), order).copy()
-        return self._store(structure, card, X, cpds)
-
     # queries on the fitted model
     def _check_fitted(self) -> None:
         if not hasattr(self, "cpds_"):
@@ -385,28 +355,6 @@ class CBN(ParamsMixin):
     def predict(self, codes: pd.DataFrame, target: str) -> np.ndarray:
         """Label 1 where :meth:`predict_proba` >= 0.5, else 0 (int array)."""
         return (self.predict_proba(codes, target) >= 0.5).astype(np.int64)
-
-    def predict_proba_pgmpy(self, codes: pd.DataFrame, target: str) -> np.ndarray:
-        """:meth:`predict_proba` by pgmpy's VariableElimination (reference path, slow).
-
-        One query per distinct evidence row; NaN where pgmpy finds the evidence impossible.
-        """
-        with warnings.catch_warnings():  # pgmpy 1.1.2 warns about its own StructureScore
-            warnings.simplefilter("ignore", FutureWarning)
-            from pgmpy.inference import VariableElimination
-
-        self._check_fitted()
-        self._check_outcome(target)
-        observed = self._observed()
-        X = _as_codes(codes, observed, self.cardinality_, ModelError, "codes")
-        inference = VariableElimination(self.to_pgmpy())
-        unique, inverse = np.unique(X, axis=0, return_inverse=True)
-        answers = np.empty(len(unique))
-        for i, row in enumerate(unique):
-            evidence = {v: int(k) for v, k in zip(observed, row)}
-            factor = inference.query([target], evidence=evidence, show_progress=False)
-            answers[i] = factor.values[factor.state_names[target].index(1)]
-        return answers[np.asarray(inverse).ravel()]
 
     # pgmpy and file formats
     def to_pgmpy(self):
