@@ -70,6 +70,17 @@ def load_bundle(source: Source, *, name: str | None = None) -> Bundle:
     BundleError
         Listing every problem found (file, sample, column and row of each); nothing passed
         in is modified, including a file object's position.
+
+    Examples
+    --------
+    >>> bundle = load_bundle("assets/robot_following_sim")
+    >>> bundle.meta.name, len(bundle.sample_ids), sorted(bundle.maps)
+    ('robot_following_sim', 3000, ['warehouse_a', 'warehouse_b', 'warehouse_c'])
+    >>> load_bundle("no/such/folder")
+    Traceback (most recent call last):
+    ...
+    causalnav.exceptions.BundleError: no/such/folder: 1 problem found
+      - no such file or folder: no/such/folder. Expected a bundle folder (with dataset.yaml) or a .zip of one.
     """
     files, label = _open_source(source, name)
     problems: list[Problem] = []

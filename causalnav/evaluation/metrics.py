@@ -92,6 +92,14 @@ def binary_scores(y_true, y_pred, zero_division: str = "zero") -> dict[str, Any]
     dict
         ``f1``, ``accuracy``, ``precision``, ``recall``, the counts ``tp, fp, fn, tn, n`` and
         ``undefined`` (the metrics whose denominator was zero).
+
+    Examples
+    --------
+    >>> s = binary_scores([1, 1, 0, 0, 1], [1, 0, 0, 1, 1])
+    >>> round(s["f1"], 3), s["accuracy"], (s["tp"], s["fp"], s["fn"], s["tn"])
+    (0.667, 0.6, (2, 1, 1, 1))
+    >>> binary_scores([0, 0], [0, 0], "exclude")["f1"], binary_scores([0, 0], [0, 0])["f1"]
+    (nan, 0.0)
     """
     from sklearn.metrics import accuracy_score, precision_recall_fscore_support
 

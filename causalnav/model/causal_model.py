@@ -95,6 +95,19 @@ class CausalModel(ParamsMixin):
         Held-out rated samples.
     data_ : dict
         Name and sample counts of the training bundle (provenance).
+
+    Examples
+    --------
+    >>> from causalnav import load_bundle
+    >>> bundle = load_bundle("assets/robot_following_sim")
+    >>> model = CausalModel().fit(bundle)           # the paper's Λ, MLE, 120 held out
+    >>> len(model.test_ids_), model.cardinality_["robot_pos_change"]
+    (120, 10)
+    >>> table = model.predict(bundle)
+    >>> list(table.columns[:4])
+    ['sample_id', 'participant_id', 'p_competence', 'p_intention']
+    >>> bool(table["p_competence"].between(0, 1).all()), len(table)
+    (True, 3000)
     """
 
     _param_names = ("bins", "structure", "estimator", "equivalent_sample_size", "n_steps",
@@ -421,6 +434,10 @@ def load_model(path: str | os.PathLike | bytes, *, name: str | None = None) -> C
     Checks, in order: the file is JSON of format :data:`FORMAT_NAME`; its major format
     version is this library's (else refused: retrain); its SHA-256 content hash matches
     (else refused: edited by hand or corrupted); a different causalnav version only warns.
+
+    >>> model = load_model("assets/robot_following_sim.model.json")
+    >>> model.estimator, len(model.test_ids_), model.data_["name"]
+    ('mle', 120, 'robot_following_sim')
 
     Raises
     ------

@@ -131,6 +131,17 @@ class Discretizer(ParamsMixin):
     times_ : ndarray of shape (K + 1,), seconds
     window_s_ : float
     n_train_ : int
+
+    Examples
+    --------
+    >>> from causalnav import compute_features, load_bundle
+    >>> features = compute_features(load_bundle("assets/robot_following_sim"))
+    >>> disc = Discretizer(bins={"human_pos_change": 3}, random_state=0).fit(features)
+    >>> disc.cardinality_["robot_pos_change"], disc.cardinality_["human_pos_change"]
+    (10, 3)
+    >>> codes = disc.transform(features)
+    >>> codes.shape, int(codes["robot_pos_change"].max())
+    ((3000, 7), 9)
     """
 
     _param_names = ("bins", "random_state", "n_init")

@@ -438,6 +438,15 @@ def compute_features(bundle: "Bundle", n_steps: int = 8) -> Features:
         One row per sample, in the bundle's sample order. Outcomes are 1 where the rating
         is ``>= bundle.meta.high_threshold``, 0 below, NaN where unrated or when the bundle
         has no rating column.
+
+    Examples
+    --------
+    >>> from causalnav import load_bundle
+    >>> f = compute_features(load_bundle("assets/robot_following_sim"))
+    >>> len(f), f.series["robot_pos_change"].shape   # 3,000 samples, K + 1 = 9 grid points
+    (3000, (3000, 9))
+    >>> sorted(f.scalars)
+    ['initial_robot_rotation', 'total_robot_rotation']
     """
     ep = bundle.episodes
     codes, _ = pd.factorize(ep["sample_id"], sort=False)

@@ -53,6 +53,17 @@ class Structure:
     ConfigError
         An edge is malformed or names an unknown variable, an outcome has no parent, or the
         graph has a cycle (the message spells the cycle).
+
+    Examples
+    --------
+    >>> s = Structure.from_text("a -> b\\na, b -> y", variables=("a", "b", "y"),
+    ...                         outcomes=("y",))
+    >>> s.parents("y"), s.topological_order
+    (('a', 'b'), ('a', 'b', 'y'))
+    >>> Structure.from_text("a -> y\\ny -> a", variables=("a", "y"), outcomes=("y",))
+    Traceback (most recent call last):
+    ...
+    causalnav.exceptions.ConfigError: structure: the graph has a cycle: a -> y -> a; a CBN must be acyclic. Remove or reverse one of these edges.
     """
 
     edges: tuple[tuple[str, str], ...]

@@ -348,6 +348,21 @@ def search(space: SearchSpace, start: Mapping[str, int] | Sequence[int], *, targ
     ConfigError
         For an unknown target, epsilon outside (0, 1), a negative or non-int min_support, or
         a start state over the wrong variables or out of range.
+
+    Examples
+    --------
+    Two variables (hand-made tables): from (0, 0), two single-interval steps of the position
+    cluster reach P = 0.95 with support 8 > 5.
+
+    >>> import numpy as np
+    >>> space = SearchSpace(("robot_pos_change", "robot_rotation_change"), (3, 2),
+    ...                     {"competence": np.array([[0.2, 0.4], [0.6, 0.5], [0.95, 0.3]])},
+    ...                     np.array([[10, 10], [9, 10], [8, 3]]))
+    >>> r = search(space, (0, 0), target="competence")
+    >>> r.status, r.solution, [(s.from_, s.to) for s in r.path]
+    ('solved', {'robot_pos_change': 2, 'robot_rotation_change': 0}, [(0, 1), (1, 2)])
+    >>> search(space, (0, 0), target="competence", epsilon=0.99).status
+    'no_solution'
     """
     targets = _check_target(space, target)
     epsilon = check_epsilon(epsilon)

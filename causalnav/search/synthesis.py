@@ -380,6 +380,17 @@ def synthesize(model, bundle: "Bundle", sample_id: str, solution: Any, *,
         Unknown sample, unsolved search result, an interval that does not exist, an unknown
         target, follower mode or rotation rule, or ``"resimulate"`` on a bundle that is not
         simulated.
+
+    Examples
+    --------
+    >>> from causalnav import explain_sample, load_bundle, load_model
+    >>> bundle = load_bundle("assets/robot_following_sim")
+    >>> model = load_model("assets/robot_following_sim.model.json")
+    >>> cf = synthesize(model, bundle, "P10_S43", explain_sample(model, bundle, "P10_S43"))
+    >>> len(cf.frames) == len(cf.original) == 41    # 8 s at 5 Hz, like the sample
+    True
+    >>> cf.realised_probability > 0.9 and cf.realised_support > 5
+    True
     """
     check_choice("follower", follower, FOLLOWER_MODES,
                  hint="'replay' keeps the recorded follower, as the paper did")

@@ -143,6 +143,12 @@ def simulate_bundle(n_participants: int = 60, samples_per_participant: int = 50,
         ``meta.provenance["simulator"]`` holding seed, sizes, config, rater parameters and
         library version (everything needed to regenerate the bundle and to rebuild the
         :class:`HiddenRater`).
+
+    Examples
+    --------
+    >>> b = simulate_bundle(2, 3, random_state=1)
+    >>> b.sample_ids[:4], len(b.episodes), b.meta.provenance["simulator"]["seed"]
+    (['P01_S01', 'P01_S02', 'P01_S03', 'P02_S01'], 246, 1)
     """
     from ..._version import __version__
 
