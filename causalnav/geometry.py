@@ -31,8 +31,9 @@ def misalignment(robot_x, robot_y, robot_theta, goal_x, goal_y):
     Returns
     -------
     ndarray, radians in [0, pi]
-        0 = facing the goal, pi = facing away. Absolute value (SPEC decision): a decrease
-        means rotating toward the goal, whichever side the goal is on.
+        0 = facing the goal, pi = facing away. Absolute value (a decision, docs/method.md
+        "Variables"): a decrease means rotating toward the goal, whichever side the goal is
+        on.
     """
     bearing = np.arctan2(np.asarray(goal_y, float) - robot_y, np.asarray(goal_x, float) - robot_x)
     return np.abs(wrap_angle(bearing - robot_theta))

@@ -6,7 +6,7 @@ Per variable, Λ intervals fitted on training data only:
   series maps to its nearest centroid. Clusters are renumbered ``0..Λ-1`` in ascending order
   of the centroid's last value (net change over the window), so neighbouring indices are
   neighbouring behaviours: position cluster 0 approaches the goal most, rotation cluster 0
-  rotates toward the goal most (SPEC decision).
+  rotates toward the goal most (a decision, docs/method.md "Discretization").
 * continuous -> quantile bins with equal counts, edges ``np.quantile(x, i / Λ)``; bins are
   right-closed ``(e_i, e_{i+1}]`` with the first one closed (R ``cut(include.lowest=TRUE)``,
   as bnlearn's quantile discretization the paper cites). Duplicate edges merge bins, and
@@ -18,7 +18,6 @@ Per variable, Λ intervals fitted on training data only:
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
@@ -30,6 +29,7 @@ from .._validation import check_int
 from ..exceptions import ConfigError, ModelError, NotFittedError
 from ..vocabulary import OUTCOMES
 from .features import CONTINUOUS_VARIABLES, SERIES_VARIABLES, UNITS, VARIABLES, Features
+from .intervals import ClusterSpread, _fmt, _num, bin_index, quantile_edges
 
 __all__ = [
     "Discretizer",
@@ -60,35 +60,6 @@ def _kind(variable: str) -> str:
     if variable in CONTINUOUS_VARIABLES:
         return "continuous"
     return "categorical"
-
-
-@dataclass(frozen=True, eq=False)
-class ClusterSpread:
-    """How the training members of each cluster spread around its centroid.
-
-    Attributes
-    ----------
-    counts : ndarray of int, shape (Λ,)
-        Training samples assigned to each cluster.
-    std, p10, p90 : ndarray of shape (Λ, K + 1)
-        Per time step: standard deviation and 10th / 90th percentile of the members, in the
-        variable's stored unit (metres or radians). A cluster without members has std 0 and
-        percentiles equal to its centroid.
-    """
-
-    counts: np.ndarray
-    std: np.ndarray
-    p10: np.ndarray
-    p90: np.ndarray
-
-    def to_dict(self) -> dict:
-        return {"counts": self.counts.tolist(), "std": self.std.tolist(),
-                "p10": self.p10.tolist(), "p90": self.p90.tolist()}
-
-    @classmethod
-    def from_dict(cls, d: Mapping) -> "ClusterSpread":
-        return cls(np.asarray(d["counts"], dtype=np.int64), np.asarray(d["std"], float),
-                   np.asarray(d["p10"], float), np.asarray(d["p90"], float))
 
 
 class Discretizer(ParamsMixin):
@@ -617,36 +588,3 @@ def _spread(X: np.ndarray, labels: np.ndarray, centroids: np.ndarray) -> Cluster
         std[j] = m.std(axis=0)
         p10[j], p90[j] = np.percentile(m, [10, 90], axis=0)
     return ClusterSpread(counts, std, p10, p90)
-
-
-def quantile_edges(x: np.ndarray, k: int, variable: str) -> tuple[np.ndarray, str]:
-    """Equal-count edges ``np.quantile(x, i / k)``; duplicates merged, with a message."""
-    raw = np.quantile(x, np.arange(k + 1) / k)
-    edges = np.unique(raw)
-    if len(edges) == 1:
-        edges = np.array([edges[0], edges[0]])
-    msg = ""
-    if len(edges) - 1 < k:
-        u = UNITS[variable]
-        shown = ", ".join(_fmt(v, u.display_unit, signed=False) for v in u.to_display(raw))
-        msg = (f"{variable}: {k} quantile bins requested but edges repeat ({shown}) because "
-               f"many training values are equal; merged into {len(edges) - 1} bin"
-               f"{'s' if len(edges) - 1 != 1 else ''}")
-    return edges, msg
-
-
-def bin_index(x: np.ndarray, edges: np.ndarray) -> np.ndarray:
-    """Right-closed bins on the inner edges; outside the training range -> end bins."""
-    return np.searchsorted(edges[1:-1], x, side="left").astype(np.int64)
-
-
-def _num(v: float) -> str:
-    return f"{v:g}"
-
-
-def _fmt(v: float, unit: str, signed: bool) -> str:
-    """A value in display units: whole degrees; metres with 2 decimals below 1 m, else 1."""
-    digits = 0 if unit == "°" else (2 if abs(v) < 0.995 else 1)
-    v = round(float(v), digits) + 0.0  # + 0.0 turns -0.0 into 0.0
-    s = f"{v:+.{digits}f}" if signed else f"{v:.{digits}f}"
-    return s.replace("-", "\u2212") + ("°" if unit == "°" else f" {unit}")

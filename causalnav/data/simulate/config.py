@@ -27,7 +27,7 @@ __all__ = [
 BEHAVIOURS = ("direct", "hesitate", "stop", "rotate_away", "spin", "back_up", "detour",
               "oscillate")
 
-N_AGENT_SLOTS = 4  # agent_0 .. agent_3 columns; SPEC: 0-4 pedestrians
+N_AGENT_SLOTS = 4  # agent_0 .. agent_3 columns: up to 4 pedestrians per sample
 
 # spawn_key prefixes of the independent random streams (see module docstring).
 _KEY_SCENE, _KEY_PARTICIPANT, _KEY_EPISODE, _KEY_RATING = 0, 1, 2, 3
