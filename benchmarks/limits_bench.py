@@ -33,16 +33,9 @@ sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import yaml  # noqa: E402
+from hostile import CLI_CHILD  # noqa: E402  (tests/hostile.py: the CLI, peak memory on stderr)
 
 CAP = 3 * 2**30
-# VmHWM: the peak resident memory of this process image (ru_maxrss would include the parent's,
-# inherited through fork, on Linux)
-_CHILD = ("import sys\n"
-          "from causalnav.cli import main\n"
-          "code = main(sys.argv[1:])\n"
-          "hwm = [l.split()[1] for l in open('/proc/self/status') if l.startswith('VmHWM')]\n"
-          "print('maxrss', hwm[0], file=sys.stderr)\n"
-          "sys.exit(code)\n")
 
 
 def run(path: Path) -> dict:
@@ -50,8 +43,9 @@ def run(path: Path) -> dict:
         resource.setrlimit(resource.RLIMIT_AS, (CAP, CAP))
 
     start = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-c", _CHILD, "validate", str(path)], cwd=ROOT,
-                          capture_output=True, text=True, preexec_fn=cap, timeout=600)
+    proc = subprocess.run([sys.executable, "-c", CLI_CHILD, "validate", str(path)],
+                          cwd=ROOT, capture_output=True, text=True, preexec_fn=cap,
+                          timeout=600)
     seconds = time.perf_counter() - start
     last = proc.stderr.strip().splitlines()[-1:] or [""]
     rss = int(last[0].split()[1]) * 1024 if last[0].startswith("maxrss") else None

@@ -11,6 +11,21 @@ ROOT = Path(__file__).resolve().parents[1]
 # so the tests do not depend on what sits beside the checkout.
 REAL_MAP_DIR = ROOT / "tests" / "data" / "sean_warehouse_map"
 
+# The paper's DAG (docs/method.md "CBN"), written out so the tests do not take it from cbn.py
+PAPER_EDGES = [
+    ("initial_robot_rotation", "robot_rotation_change"),
+    ("initial_robot_rotation", "total_robot_rotation"),
+    ("robot_rotation_change", "total_robot_rotation"),
+    ("robot_rotation_change", "robot_pos_change"),
+    ("total_robot_rotation", "robot_pos_change"),
+    *[(p, o) for p in ("initial_robot_rotation", "total_robot_rotation",
+                       "robot_rotation_change", "robot_pos_change")
+      for o in ("competence", "intention")],
+    ("competence", "human_pos_change"),
+    ("intention", "human_pos_change"),
+    ("robot_pos_change", "human_pos_change"),
+]
+
 
 @pytest.fixture(scope="session")
 def root() -> Path:

@@ -17,6 +17,16 @@ import zlib
 import yaml
 from conftest import TINY_META, make_episodes
 
+#: ``python -c CLI_CHILD VERB ...`` runs the CLI and prints ``maxrss KB`` last on stderr: the
+#: peak resident memory (VmHWM) of this process image (ru_maxrss would include the parent's,
+#: inherited through fork, on Linux). tests/test_hostile.py and benchmarks/limits_bench.py.
+CLI_CHILD = ("import sys\n"
+             "from causalnav.cli import main\n"
+             "code = main(sys.argv[1:])\n"
+             "hwm = [l.split()[1] for l in open('/proc/self/status') if l.startswith('VmHWM')]\n"
+             "print('maxrss', hwm[0], file=sys.stderr)\n"
+             "sys.exit(code)\n")
+
 CSV_ROW = b"p1,p1-s1,0.0,0.0,0.0,0.0,4.0,0.0,-1.0,0.0,0.0,3,3\n"
 CSV_HEADER = (b"participant_id,sample_id,t,robot_x,robot_y,robot_theta,goal_x,goal_y,"
               b"human_x,human_y,human_theta,competence,intention\n")

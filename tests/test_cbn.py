@@ -21,6 +21,7 @@ from causalnav.model.artifact import FORMAT_VERSION, _sha256
 from causalnav.model.causal_model import PREDICTION_COLUMNS, CausalModel, load_model
 from causalnav.model.cbn import CBN
 from causalnav.exceptions import ConfigError, ModelError, NotFittedError
+from conftest import PAPER_EDGES
 from oracles import fit_pgmpy, predict_proba_pgmpy
 
 REALISTIC_CARD = {
@@ -71,20 +72,8 @@ def model(bundle):
 
 # --- structure ------------------------------------------------------------------------------
 
-def test_default_structure_is_spec_section_6():
-    expected = {
-        ("initial_robot_rotation", "robot_rotation_change"),
-        ("initial_robot_rotation", "total_robot_rotation"),
-        ("robot_rotation_change", "total_robot_rotation"),
-        ("robot_rotation_change", "robot_pos_change"),
-        ("total_robot_rotation", "robot_pos_change"),
-        *((p, o) for p in ("initial_robot_rotation", "total_robot_rotation",
-                           "robot_rotation_change", "robot_pos_change")
-          for o in ("competence", "intention")),
-        ("competence", "human_pos_change"), ("intention", "human_pos_change"),
-        ("robot_pos_change", "human_pos_change"),
-    }
-    assert set(DEFAULT_STRUCTURE.edges) == expected and len(DEFAULT_STRUCTURE.edges) == 16
+def test_default_structure_is_the_papers_dag():
+    assert set(DEFAULT_STRUCTURE.edges) == set(PAPER_EDGES) and len(DEFAULT_STRUCTURE.edges) == 16
     pa = ("initial_robot_rotation", "total_robot_rotation", "robot_rotation_change",
           "robot_pos_change")
     assert DEFAULT_STRUCTURE.parents("competence") == pa

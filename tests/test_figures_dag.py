@@ -9,60 +9,47 @@ from html.parser import HTMLParser
 
 import numpy as np
 import pytest
+from conftest import PAPER_EDGES
 from PIL import Image
 
 from causalnav import export, figures
 from causalnav.figures import dag as figures_dag
 from causalnav.exceptions import ConfigError
 
-# The paper's DAG (docs/method.md "CBN"), written out so this file does not depend on cbn.py
-SPEC_EDGES = [
-    ("initial_robot_rotation", "robot_rotation_change"),
-    ("initial_robot_rotation", "total_robot_rotation"),
-    ("robot_rotation_change", "total_robot_rotation"),
-    ("robot_rotation_change", "robot_pos_change"),
-    ("total_robot_rotation", "robot_pos_change"),
-    *[(p, o) for p in ("initial_robot_rotation", "total_robot_rotation",
-                       "robot_rotation_change", "robot_pos_change")
-      for o in ("competence", "intention")],
-    ("competence", "human_pos_change"),
-    ("intention", "human_pos_change"),
-    ("robot_pos_change", "human_pos_change"),
-]
-VARIABLES = {v for e in SPEC_EDGES for v in e}
+VARIABLES = {v for e in PAPER_EDGES for v in e}
 INFO = {"robot_pos_change": "0: -3.1 m (approaches)\n9: +0.4 m", "competence": "0 low / 1 high"}
 
 
 def test_cbn_default_structure_is_the_spec_one():
     cbn = pytest.importorskip("causalnav.model.cbn")
-    assert set(map(tuple, cbn.DEFAULT_STRUCTURE.edges)) == set(SPEC_EDGES)
+    assert set(map(tuple, cbn.DEFAULT_STRUCTURE.edges)) == set(PAPER_EDGES)
     # the figures accept the Structure object itself
-    assert figures.dag_layout(cbn.DEFAULT_STRUCTURE) == figures.dag_layout(SPEC_EDGES)
+    assert figures.dag_layout(cbn.DEFAULT_STRUCTURE) == figures.dag_layout(PAPER_EDGES)
 
 
 # --- layout -------------------------------------------------------------------------------------
 
 def test_layout_is_layered_top_to_bottom():
-    pos = figures.dag_layout(SPEC_EDGES)
+    pos = figures.dag_layout(PAPER_EDGES)
     assert set(pos) == VARIABLES
     ys = {n: y for n, (_, y) in pos.items()}
     assert ys["initial_robot_rotation"] == max(ys.values()) == 0
     assert ys["human_pos_change"] == min(ys.values())
     assert ys["competence"] == ys["intention"] == ys["human_pos_change"] + 1
-    for parent, child in SPEC_EDGES:
+    for parent, child in PAPER_EDGES:
         assert ys[parent] > ys[child], (parent, child)
     assert len(set(pos.values())) == len(pos)
 
 
 def test_layout_is_deterministic_and_ignores_edge_order():
-    first = figures.dag_layout(SPEC_EDGES)
-    assert figures.dag_layout(SPEC_EDGES) == first
-    assert figures.dag_layout(list(reversed(SPEC_EDGES))) == first
+    first = figures.dag_layout(PAPER_EDGES)
+    assert figures.dag_layout(PAPER_EDGES) == first
+    assert figures.dag_layout(list(reversed(PAPER_EDGES))) == first
 
 
 def test_no_arrow_crosses_another_nodes_label():
     """Checked in the pixels of the drawn figure, from the figure's own axes and labels."""
-    fig = figures.dag_figure(SPEC_EDGES)
+    fig = figures.dag_figure(PAPER_EDGES)
     lay = fig.layout
     x0, x1 = lay.xaxis.range
     y0, y1 = lay.yaxis.range
@@ -102,22 +89,22 @@ def test_other_structures_lay_out_too():
 # --- static figure --------------------------------------------------------------------------------
 
 def test_figure_has_one_marker_per_node_and_one_arrow_per_edge():
-    fig = figures.dag_figure(SPEC_EDGES, node_info=INFO)
+    fig = figures.dag_figure(PAPER_EDGES, node_info=INFO)
     nodes = fig.data[0]
     assert nodes.name == "nodes"
     assert len(nodes.x) == len(VARIABLES) and set(nodes.customdata) == VARIABLES
-    pos = figures.dag_layout(SPEC_EDGES)
+    pos = figures.dag_layout(PAPER_EDGES)
     for name, x, y in zip(nodes.customdata, nodes.x, nodes.y):
         assert (x, y) == pos[name]
     arrows = [a for a in fig.layout.annotations if a.showarrow]
-    assert len(arrows) == len(SPEC_EDGES)
+    assert len(arrows) == len(PAPER_EDGES)
     assert {((a.ax, a.ay), (a.x, a.y)) for a in arrows} == {
-        (pos[p], pos[c]) for p, c in SPEC_EDGES}
+        (pos[p], pos[c]) for p, c in PAPER_EDGES}
     assert all(a.axref == "x" and a.ayref == "y" and a.arrowhead for a in arrows)
 
 
 def test_figure_colours_hover_and_look():
-    fig = figures.dag_figure(SPEC_EDGES, node_info=INFO, title="Default DAG")
+    fig = figures.dag_figure(PAPER_EDGES, node_info=INFO, title="Default DAG")
     nodes = fig.data[0]
     colour = dict(zip(nodes.customdata, nodes.marker.color))
     assert colour["robot_pos_change"] == figures.COLORS["robot"]
@@ -132,7 +119,7 @@ def test_figure_colours_hover_and_look():
 
 
 def test_highlight():
-    fig = figures.dag_figure(SPEC_EDGES, highlight=["robot_pos_change", "competence"])
+    fig = figures.dag_figure(PAPER_EDGES, highlight=["robot_pos_change", "competence"])
     boxes = {a.text: a for a in fig.layout.annotations if not a.showarrow}
     assert boxes["competence"].bordercolor == figures.COLORS["highlight"]
     assert boxes["intention"].bordercolor != figures.COLORS["highlight"]
@@ -140,7 +127,7 @@ def test_highlight():
              if a.showarrow and a.arrowcolor == figures.COLORS["highlight"]]
     assert amber == ["robot_pos_change → competence"]
     with pytest.raises(ConfigError, match="not in the DAG"):
-        figures.dag_figure(SPEC_EDGES, highlight=["speed"])
+        figures.dag_figure(PAPER_EDGES, highlight=["speed"])
 
 
 def test_scene_colours_follow_the_paper():
@@ -155,7 +142,7 @@ def test_scene_colours_follow_the_paper():
 
 
 def test_dag_figure_exports(tmp_path):
-    fig = figures.dag_figure(SPEC_EDGES, node_info=INFO)
+    fig = figures.dag_figure(PAPER_EDGES, node_info=INFO)
     png = export.figure_to_bytes(fig, "png", scale=1)
     assert Image.open(io.BytesIO(png)).size == (1400, 900)
     svg = export.figure_to_bytes(fig, "svg").decode()
@@ -178,7 +165,7 @@ class _Tags(HTMLParser):
 
 
 def test_pyvis_html_is_self_contained():
-    html = figures.dag_html(SPEC_EDGES, node_info=INFO, height="500px")
+    html = figures.dag_html(PAPER_EDGES, node_info=INFO, height="500px")
     tags = _Tags()
     tags.feed(html)
     assert tags.external == []
@@ -189,12 +176,12 @@ def test_pyvis_html_is_self_contained():
 
 
 def test_pyvis_html_uses_the_static_positions():
-    html = figures.dag_html(SPEC_EDGES, node_info=INFO)
+    html = figures.dag_html(PAPER_EDGES, node_info=INFO)
     m = re.search(r"nodes = new vis\.DataSet\((\[.*?\])\);", html, re.S)
     nodes = {n["id"]: n for n in json.loads(m.group(1))}
     assert set(nodes) == VARIABLES
     sx, sy = figures_dag._PYVIS_SCALE
-    for name, (x, y) in figures.dag_layout(SPEC_EDGES).items():
+    for name, (x, y) in figures.dag_layout(PAPER_EDGES).items():
         # the same picture, scaled to canvas pixels (y grows downwards there)
         assert (nodes[name]["x"], nodes[name]["y"]) == pytest.approx((x * sx, -y * sy))
         assert nodes[name]["physics"] is False
@@ -205,9 +192,9 @@ def test_pyvis_html_uses_the_static_positions():
 # --- DOT ------------------------------------------------------------------------------------------
 
 def test_dot_lists_every_node_and_edge():
-    dot = figures.dag_dot(SPEC_EDGES)
+    dot = figures.dag_dot(PAPER_EDGES)
     assert dot.startswith("digraph causalnav {") and dot.rstrip().endswith("}")
-    for parent, child in SPEC_EDGES:
+    for parent, child in PAPER_EDGES:
         assert f'"{parent}" -> "{child}";' in dot
     assert dot.count("fillcolor=") == len(VARIABLES)
     assert figures.dag_dot([('a "quoted"', "b")]).count('"a \\"quoted\\""') == 2

@@ -20,8 +20,8 @@ import pandas as pd
 import pytest
 import yaml
 from conftest import ROOT, make_episodes
-from hostile import (billion_laughs, deep_yaml, gzip_bomb_bytes, valid_members, with_meta,
-                     zip_bomb, zip_of)
+from hostile import (CLI_CHILD, billion_laughs, deep_yaml, gzip_bomb_bytes, valid_members,
+                     with_meta, zip_bomb, zip_of)
 
 from causalnav import cli, load_bundle, load_model
 from causalnav.exceptions import BundleError, ConfigError, ModelError
@@ -259,16 +259,6 @@ def test_the_defaults_leave_room_for_the_bundled_dataset():
 
 # --- the two crashes of the issue, in a subprocess with a memory cap ---------------------
 
-# VmHWM: the peak resident memory of this process image (ru_maxrss would include the parent's,
-# inherited through fork, on Linux)
-_CHILD = ("import sys\n"
-          "from causalnav.cli import main\n"
-          "code = main(sys.argv[1:])\n"
-          "hwm = [l.split()[1] for l in open('/proc/self/status') if l.startswith('VmHWM')]\n"
-          "print('maxrss', hwm[0], file=sys.stderr)\n"
-          "sys.exit(code)\n")
-
-
 def _run_capped(args, cap_bytes: int, timeout: float):
     """Run the CLI with ARGS in a fresh Python whose address space is capped at
     ``cap_bytes``; (exit code, stderr, seconds, peak resident memory in bytes)."""
@@ -278,7 +268,7 @@ def _run_capped(args, cap_bytes: int, timeout: float):
         resource.setrlimit(resource.RLIMIT_AS, (cap_bytes, cap_bytes))
 
     start = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-c", _CHILD, *args], cwd=ROOT,
+    proc = subprocess.run([sys.executable, "-c", CLI_CHILD, *args], cwd=ROOT,
                           capture_output=True, text=True, preexec_fn=cap, timeout=timeout)
     seconds = time.perf_counter() - start
     lines = proc.stderr.strip().splitlines()

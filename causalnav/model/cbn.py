@@ -48,9 +48,9 @@ _STATE_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*")  # GeNIe / Netica: starts wit
 
 # --- the estimator on integer codes ------------------------------------------------------------
 
-def _as_codes(codes: pd.DataFrame, variables: Sequence[str], cardinality: Mapping[str, int],
-              error: type[CausalNavError], what: str) -> np.ndarray:
-    """Columns ``variables`` of ``codes`` as an int64 matrix, every value in [0, card)."""
+def _check_frame(codes: pd.DataFrame, variables: Sequence[str], error: type[CausalNavError],
+                 what: str) -> None:
+    """``codes`` is a DataFrame with a column for each of ``variables``."""
     if not isinstance(codes, pd.DataFrame):
         raise error(f"{what}: got {type(codes).__name__}; expected a DataFrame of integer "
                     "codes with one column per variable.")
@@ -58,6 +58,12 @@ def _as_codes(codes: pd.DataFrame, variables: Sequence[str], cardinality: Mappin
     if missing:
         raise error(f"{what}: missing column(s) {missing}; expected codes for "
                     f"{', '.join(variables)}.")
+
+
+def _as_codes(codes: pd.DataFrame, variables: Sequence[str], cardinality: Mapping[str, int],
+              error: type[CausalNavError], what: str) -> np.ndarray:
+    """Columns ``variables`` of ``codes`` as an int64 matrix, every value in [0, card)."""
+    _check_frame(codes, variables, error, what)
     # Fast path for the hot loops of cross-validation: one float copy of the whole frame
     # (selecting columns first costs ~10x more in pandas), checked at once. Anything
     # irregular falls through to the per-column checks, which name the bad value.
@@ -183,13 +189,7 @@ class CBN(ParamsMixin):
             if v in structure.outcomes and k < 2:
                 raise ConfigError(f"cardinality of outcome '{v}' is {k}; expected 2 (low/high).")
             card[v] = int(k)
-        if not isinstance(codes, pd.DataFrame):
-            raise ConfigError(f"codes: got {type(codes).__name__}; expected a DataFrame of "
-                              "integer codes with one column per variable.")
-        missing = [v for v in nodes if v not in codes.columns]
-        if missing:
-            raise ConfigError(f"codes: missing column(s) {missing}; expected codes for "
-                              f"{', '.join(nodes)}.")
+        _check_frame(codes, nodes, ConfigError, "codes")
         rated = np.ones(len(codes), dtype=bool)
         for o in structure.outcomes:
             column = codes[o]

@@ -34,6 +34,14 @@ def _edge_text(edge: tuple[str, str]) -> str:
     return f"{edge[0]} -> {edge[1]}"
 
 
+def _check_known(names: Sequence[str], variables: Sequence[str], where: str) -> None:
+    unknown = [n for n in names if n not in variables]
+    if unknown:
+        raise ConfigError(f"{where} unknown variable(s) {', '.join(repr(u) for u in unknown)}; "
+                          f"expected one of {', '.join(variables)}. Fix the spelling or drop "
+                          "the edge.")
+
+
 @dataclass(frozen=True)
 class Structure:
     """A CBN's DAG as an edge list, validated on construction.
@@ -94,12 +102,7 @@ class Structure:
             raise ConfigError("structure: no edges; expected at least one 'parent -> child' "
                               "edge into each outcome. Start from DEFAULT_STRUCTURE_TEXT.")
         for edge in edges:
-            unknown = [n for n in edge if n not in variables]
-            if unknown:
-                raise ConfigError(
-                    f"structure: edge '{_edge_text(edge)}' uses unknown variable(s) "
-                    f"{', '.join(repr(u) for u in unknown)}; expected one of "
-                    f"{', '.join(variables)}. Fix the spelling or drop the edge.")
+            _check_known(edge, variables, f"structure: edge '{_edge_text(edge)}' uses")
         parents: dict[str, list[str]] = {}
         for parent, child in edges:
             parents.setdefault(parent, [])
@@ -173,12 +176,7 @@ class Structure:
                     raise ConfigError(
                         f"structure line {number}: {raw.strip()!r} has an empty or malformed "
                         f"name {bad[0]!r}; expected comma-separated variable names.")
-                unknown = [n for n in names if n not in variables]
-                if unknown:
-                    raise ConfigError(
-                        f"structure line {number}: unknown variable(s) "
-                        f"{', '.join(repr(u) for u in unknown)}; expected one of "
-                        f"{', '.join(variables)}. Fix the spelling or drop the edge.")
+                _check_known(names, variables, f"structure line {number}:")
                 groups.append(names)
             edges.extend((p, c) for p in groups[0] for c in groups[1])
         return cls(tuple(edges), outcomes=tuple(outcomes), variables=tuple(variables))

@@ -58,6 +58,7 @@ from .trajectory import (
     Counterfactual,
     _codes_of,
     _full_evidence,
+    _model_cache,
     find_collisions,
     frames_features,
     search_space,
@@ -280,16 +281,11 @@ def cached(model, bundle: "Bundle", key: tuple, make):
     interval codes), never on search settings. An entry is dropped with its model, not
     reused for another bundle object, and rebuilt when the model was refitted.
     """
-    per_model = _CACHE.get(model)
-    cbn = getattr(model, "cbn_", None)
-    if per_model is None or per_model[0] is not cbn:
-        per_model = (cbn, {})
-        try:
-            _CACHE[model] = per_model
-        except TypeError:  # not weak-referenceable: no cache
-            return make()
+    entries = _model_cache(_CACHE, model)
+    if entries is None:  # not weak-referenceable: no cache
+        return make()
     full = (id(bundle), *key)
-    hit = per_model[1].get(full)
+    hit = entries.get(full)
     if hit is not None and hit[0]() is bundle:
         return hit[1]
     value = make()
@@ -297,9 +293,9 @@ def cached(model, bundle: "Bundle", key: tuple, make):
         ref = weakref.ref(bundle)
     except TypeError:
         return value
-    if len(per_model[1]) >= _CACHE_SIZE:
-        per_model[1].pop(next(iter(per_model[1])))  # the oldest entry
-    per_model[1][full] = (ref, value)
+    if len(entries) >= _CACHE_SIZE:
+        entries.pop(next(iter(entries)))  # the oldest entry
+    entries[full] = (ref, value)
     return value
 
 

@@ -457,6 +457,21 @@ def round_trip(model, cf: Counterfactual) -> dict:
 _SPACES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
+def _model_cache(store: "weakref.WeakKeyDictionary", model) -> dict | None:
+    """The entries ``store`` keeps for ``model`` as it is fitted now: a new, empty dict when
+    the model is new or was refitted (its ``cbn_`` changed); dropped with the model. None
+    when the model cannot be weakly referenced (then nothing is cached)."""
+    cbn = getattr(model, "cbn_", None)
+    entry = store.get(model)
+    if entry is None or entry[0] is not cbn:
+        entry = (cbn, {})
+        try:
+            store[model] = entry
+        except TypeError:
+            return None
+    return entry[1]
+
+
 def search_space(model, target: str):
     """``SearchSpace.from_model(model, target)``, cached per fitted model and target.
 
@@ -465,15 +480,9 @@ def search_space(model, target: str):
     """
     from .bfs import SearchSpace
 
-    entry = _SPACES.get(model)
-    cbn = getattr(model, "cbn_", None)
-    if entry is None or entry[0] is not cbn:
-        entry = (cbn, {})
-        try:
-            _SPACES[model] = entry
-        except TypeError:  # not weak-referenceable: build without caching
-            pass
-    spaces = entry[1]
+    spaces = _model_cache(_SPACES, model)
+    if spaces is None:  # not weak-referenceable: build without caching
+        return SearchSpace.from_model(model, target)
     if target not in spaces:
         spaces[target] = SearchSpace.from_model(model, target)
     return spaces[target]

@@ -48,6 +48,15 @@ def _check(ok: bool, message: str) -> None:
         raise ConfigError(message)
 
 
+def _from_fields(cls, d: Mapping[str, Any], what: str):
+    """``cls(**d)`` for a dataclass, refusing keys that are not its fields."""
+    known = {f.name for f in fields(cls)}
+    unknown = sorted(set(d) - known)
+    _check(not unknown, f"unknown {what} keys {unknown}; expected a subset of "
+                        f"{sorted(known)}.")
+    return cls(**dict(d))
+
+
 # =========================================================================================
 # Configuration
 # =========================================================================================
@@ -296,11 +305,7 @@ class SimulatorConfig:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "SimulatorConfig":
         """Inverse of :meth:`to_dict`; unknown keys raise ConfigError."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - known)
-        _check(not unknown, f"unknown simulator config keys {unknown}; expected a subset of "
-                            f"{sorted(known)}.")
-        return cls(**dict(d))
+        return _from_fields(cls, d, "simulator config")
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ import pandas as pd
 from ..._random import RandomState, check_random_state
 from ...geometry import misalignment
 from ..maps import OccupancyMap
-from .config import _check, _simulator_provenance
+from .config import _check, _from_fields, _simulator_provenance
 from .warehouse import _field
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -230,11 +230,7 @@ class HiddenRater:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "HiddenRater":
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - known)
-        _check(not unknown, f"unknown hidden-rater keys {unknown}; expected a subset of "
-                            f"{sorted(known)}.")
-        return cls(**dict(d))
+        return _from_fields(cls, d, "hidden-rater")
 
     @classmethod
     def from_bundle(cls, bundle: "Bundle") -> "HiddenRater":
