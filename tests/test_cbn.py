@@ -239,7 +239,7 @@ def test_fit_validates_its_input():
     cbn = CBN(HAND_STRUCTURE).fit(HAND, HAND_CARD)
     with pytest.raises(ModelError, match="column 'b'"):
         cbn.predict_proba(pd.DataFrame({"a": [0], "b": [5]}), "y")
-    with pytest.raises(ConfigError, match="not an outcome"):
+    with pytest.raises(ConfigError, match="target='a': expected one of y"):
         cbn.probability_table("a")
 
 

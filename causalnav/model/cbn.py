@@ -255,10 +255,8 @@ class CBN(ParamsMixin):
                                  "first (or load a saved model with load_model).")
 
     def _check_outcome(self, target: str) -> str:
-        if target not in self.structure_.outcomes:
-            raise ConfigError(f"target {target!r} is not an outcome; expected one of "
-                              f"{', '.join(self.structure_.outcomes)}.")
-        return target
+        return check_choice("target", target, self.structure_.outcomes,
+                            hint="the outcomes of the structure")
 
     def parents(self, target: str) -> tuple[str, ...]:
         """Parents of ``target``, in the axis order of its tables."""

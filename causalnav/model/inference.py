@@ -19,6 +19,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from .._validation import check_choice
 from ..exceptions import ConfigError
 
 __all__ = [
@@ -174,9 +175,7 @@ def mutual_information(model, target: str,
     True
     """
     cbn = _cbn(model)
-    if target not in cbn.cardinality_:
-        raise ConfigError(f"target {target!r} is not a node; expected one of "
-                          f"{', '.join(cbn.structure_.nodes)}.")
+    check_choice("target", target, cbn.structure_.nodes)
     names = [v for v in (variables or cbn.structure_.nodes) if v != target]
     py = marginal(cbn, target)
     bits = {}

@@ -3,13 +3,13 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
 from ..._random import check_random_state
+from ..._validation import check_int, check_interval
 from ...exceptions import ConfigError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -224,8 +224,7 @@ class SimulatorConfig:
         self._validate()
 
     def _validate(self) -> None:
-        _check(isinstance(self.n_scenes, (int, np.integer)) and 1 <= self.n_scenes <= 26,
-               f"n_scenes must be an integer in 1..26; got {self.n_scenes!r}.")
+        check_int("n_scenes", self.n_scenes, low=1, high=26, hint="scenes are named a..z")
         _check(self.window_s > 0 and self.frame_rate_hz > 0,
                f"window_s and frame_rate_hz must be > 0; got {self.window_s!r}, "
                f"{self.frame_rate_hz!r}.")
@@ -233,15 +232,12 @@ class SimulatorConfig:
         _check(abs(n - round(n)) < 1e-9 and round(n) >= 1,
                f"window_s * frame_rate_hz must be a whole number of frame periods; got "
                f"{self.window_s} s * {self.frame_rate_hz} Hz = {n}.")
-        _check(isinstance(self.substeps, (int, np.integer)) and self.substeps >= 1,
-               f"substeps must be an integer >= 1; got {self.substeps!r}.")
+        check_int("substeps", self.substeps, low=1)
         for name in ("map_resolution_m", "robot_max_speed_mps", "robot_max_omega_rps",
                      "robot_max_accel_mps2", "robot_max_alpha_rps2", "robot_radius_m",
                      "agent_relaxation_s", "follower_relaxation_s", "agent_radius_m",
                      "agent_repulsion_range_m", "wall_repulsion_range_m", "heading_gain_per_s"):
-            v = getattr(self, name)
-            _check(isinstance(v, (int, float)) and math.isfinite(v) and v > 0,
-                   f"{name} must be a positive number; got {v!r}.")
+            check_interval(name, getattr(self, name), low=0, expected="a positive number")
         for name in ("shelf_length_m", "shelf_width_m", "aisle_width_m", "cross_aisle_m",
                      "margin_m", "shelf_rows", "shelf_columns", "n_posts", "n_wall_stubs",
                      "start_goal_distance_m", "cruise_speed_mps", "follower_gap_m",
