@@ -21,6 +21,8 @@ from causalnav.model.artifact import FORMAT_VERSION, _sha256
 from causalnav.model.causal_model import PREDICTION_COLUMNS, CausalModel, load_model
 from causalnav.model.cbn import CBN
 from causalnav.exceptions import ConfigError, ModelError, NotFittedError
+from conftest import PAPER_EDGES
+from oracles import fit_pgmpy, predict_proba_pgmpy
 
 REALISTIC_CARD = {
     "initial_robot_rotation": 4, "total_robot_rotation": 4, "robot_rotation_change": 11,
@@ -70,20 +72,8 @@ def model(bundle):
 
 # --- structure ------------------------------------------------------------------------------
 
-def test_default_structure_is_spec_section_6():
-    expected = {
-        ("initial_robot_rotation", "robot_rotation_change"),
-        ("initial_robot_rotation", "total_robot_rotation"),
-        ("robot_rotation_change", "total_robot_rotation"),
-        ("robot_rotation_change", "robot_pos_change"),
-        ("total_robot_rotation", "robot_pos_change"),
-        *((p, o) for p in ("initial_robot_rotation", "total_robot_rotation",
-                           "robot_rotation_change", "robot_pos_change")
-          for o in ("competence", "intention")),
-        ("competence", "human_pos_change"), ("intention", "human_pos_change"),
-        ("robot_pos_change", "human_pos_change"),
-    }
-    assert set(DEFAULT_STRUCTURE.edges) == expected and len(DEFAULT_STRUCTURE.edges) == 16
+def test_default_structure_is_the_papers_dag():
+    assert set(DEFAULT_STRUCTURE.edges) == set(PAPER_EDGES) and len(DEFAULT_STRUCTURE.edges) == 16
     pa = ("initial_robot_rotation", "total_robot_rotation", "robot_rotation_change",
           "robot_pos_change")
     assert DEFAULT_STRUCTURE.parents("competence") == pa
@@ -92,6 +82,41 @@ def test_default_structure_is_spec_section_6():
                                                              "robot_pos_change")
     order = DEFAULT_STRUCTURE.topological_order
     assert all(order.index(p) < order.index(c) for p, c in DEFAULT_STRUCTURE.edges)
+
+
+def _ordered_by_hand(nodes, parents):
+    """The oracle: repeatedly take the first node in ``nodes`` order whose parents are done."""
+    done = []
+    while len(done) < len(nodes):
+        done.append(next(v for v in nodes if v not in done
+                         and all(p in done for p in parents(v))))
+    return tuple(done)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 5), st.integers(0, 5)), min_size=1, max_size=15))
+def test_structure_graph_checks_agree_with_their_definition(pairs):
+    """networkx finds a real cycle exactly when there is one; the topological order is the
+    one with ties broken by ``nodes`` order."""
+    names = tuple(f"v{i}" for i in range(6))
+    edges = [(names[a], names[b]) for a, b in pairs]
+    tiny = dict(variables=names + ("y",), outcomes=("y",))
+    forward = [(p, c) for p, c in edges if p < c] + [("v0", "y")]
+    s = Structure(forward, **tiny)
+    assert s.topological_order == _ordered_by_hand(s.nodes, s.parents)
+    everything = forward + [(p, c) for p, c in edges if p >= c]
+    parents = {n: {p for p, c in everything if c == n} for n in names + ("y",)}
+    left = set(parents)
+    while any(not (parents[n] & left) for n in left):  # peel off nodes without parents
+        left -= {n for n in left if not (parents[n] & left)}
+    if not left:  # acyclic: accepted
+        Structure(everything, **tiny)
+        return
+    with pytest.raises(ConfigError, match="cycle: ") as err:
+        Structure(everything, **tiny)
+    cycle = str(err.value).split("cycle: ")[1].split(";")[0].split(" -> ")
+    assert cycle[0] == cycle[-1] and set(cycle) <= left
+    assert all(e in everything for e in zip(cycle, cycle[1:]))
 
 
 def test_structure_text_round_trip_and_comments():
@@ -199,7 +224,7 @@ def test_impossible_evidence_falls_back_to_the_parents_only():
 
 
 def test_fit_validates_its_input():
-    with pytest.raises(ConfigError, match="estimator 'ml'"):
+    with pytest.raises(ConfigError, match="estimator='ml'"):
         CBN(HAND_STRUCTURE, estimator="ml").fit(HAND, HAND_CARD)
     with pytest.raises(ConfigError, match="equivalent_sample_size"):
         CBN(HAND_STRUCTURE, estimator="bdeu", equivalent_sample_size=0).fit(HAND, HAND_CARD)
@@ -214,7 +239,7 @@ def test_fit_validates_its_input():
     cbn = CBN(HAND_STRUCTURE).fit(HAND, HAND_CARD)
     with pytest.raises(ModelError, match="column 'b'"):
         cbn.predict_proba(pd.DataFrame({"a": [0], "b": [5]}), "y")
-    with pytest.raises(ConfigError, match="not an outcome"):
+    with pytest.raises(ConfigError, match="target='a': expected one of y"):
         cbn.probability_table("a")
 
 
@@ -246,8 +271,8 @@ def test_fast_path_equals_pgmpy(estimator):
     fast = CBN(estimator=estimator, equivalent_sample_size=7.5).fit(codes, REALISTIC_CARD)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FutureWarning)
-        slow = CBN(estimator=estimator, equivalent_sample_size=7.5).fit_pgmpy(codes,
-                                                                                REALISTIC_CARD)
+        slow = fit_pgmpy(CBN(estimator=estimator, equivalent_sample_size=7.5), codes,
+                         REALISTIC_CARD)
     for v in REALISTIC_CARD:
         assert fast.cpds_[v].shape == slow.cpds_[v].shape
         np.testing.assert_allclose(fast.cpds_[v], slow.cpds_[v], rtol=0, atol=1e-9)
@@ -258,7 +283,7 @@ def test_fast_path_equals_pgmpy(estimator):
     for target in ("competence", "intention"):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", FutureWarning)
-            reference = fast.predict_proba_pgmpy(query, target)
+            reference = predict_proba_pgmpy(fast, query, target)
         np.testing.assert_allclose(fast.predict_proba(query, target), reference,
                                    rtol=0, atol=1e-9)
 
@@ -426,7 +451,7 @@ def test_load_refuses_doubtful_files(model, tmp_path, case, message):
         _rewrite(path, lambda d: d["cardinality"].__setitem__("competence", 3))
     with pytest.raises(ModelError, match=message) as err:
         load_model(path)
-    assert "retrain" in str(err.value) or "train --out" in str(err.value) \
+    assert "retrain" in str(err.value) or "CausalModel.save" in str(err.value) \
         or "restore" in str(err.value)
 
 
@@ -547,6 +572,9 @@ def test_cli_train_rejects_bad_input(kind, extra, reason, bundle_dir, tmp_path, 
     assert rc == 2, err
     assert reason in err and "Traceback" not in err
     assert not (tmp_path / "m.json").exists()
+    if kind == "test_size":  # the library names the parameter, the CLI adds its option
+        assert "(use --test-size)" not in err
+        assert "hint: test_size is --test-size on the command line" in err
 
 
 @pytest.mark.parametrize("case, verb, reason", [

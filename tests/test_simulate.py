@@ -166,11 +166,23 @@ def test_provenance_rebuilds_config_and_rater_through_files(small, tmp_path):
     assert sample_behaviours(loaded).equals(sample_behaviours(small))
 
 
+def test_provenance_names_the_generator_that_made_the_bundle(small):
+    """``generator`` is an importable path to the very function (not a stale module)."""
+    import importlib
+
+    from causalnav.data.simulate import simulate_bundle
+
+    module, _, name = small.meta.provenance["simulator"]["generator"].rpartition(".")
+    assert getattr(importlib.import_module(module), name) is simulate_bundle
+    shipped = load_bundle(DEFAULT_BUNDLE).meta.provenance["simulator"]["generator"]
+    assert shipped == small.meta.provenance["simulator"]["generator"]
+
+
 def test_from_bundle_refuses_a_bundle_that_was_not_simulated(small):
     plain = bundle_from_frames(BundleMeta(name="real"), small.episodes.drop(columns="scene_id"))
     with pytest.raises(ConfigError, match="not made by causalnav's simulator"):
         HiddenRater.from_bundle(plain)
-    with pytest.raises(ConfigError, match="python -m causalnav simulate"):
+    with pytest.raises(ConfigError, match="made by simulate_bundle"):
         participants_from_bundle(plain)
 
 
@@ -368,15 +380,19 @@ def test_cli_simulate_writes_a_valid_bundle(tmp_path, capsys):
     assert main(args + ["--force"]) == 0
 
 
-@pytest.mark.parametrize("extra, message", [
-    (["--participants", "0"], "--participants must be >= 1"),
-    (["--samples-per-participant", "-3"], "--samples-per-participant must be >= 1"),
-    (["--seed", "-1"], "--seed must be a non-negative integer"),
+@pytest.mark.parametrize("extra, message, option", [
+    (["--participants", "0"], "n_participants=0: expected an int >= 1", "--participants"),
+    (["--samples-per-participant", "-3"], "samples_per_participant=-3: expected an int >= 1",
+     "--samples-per-participant"),
+    (["--seed", "-1"], "random_state=-1: expected an int >= 0", "--seed"),
 ])
-def test_cli_simulate_bad_arguments_exit_2(tmp_path, capsys, extra, message):
+def test_cli_simulate_bad_arguments_exit_2(tmp_path, capsys, extra, message, option):
+    """The library's message (parameter names), and the CLI's hint naming the option."""
     assert main(["simulate", "--out", str(tmp_path / "x")] + extra) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
+    assert f" is {option} on the command line" in err
+    assert not (tmp_path / "x").exists()
 
 
 def test_cli_simulate_refuses_a_file_as_out(tmp_path, capsys):
@@ -407,3 +423,11 @@ def test_default_bundle_regenerates_identically(tmp_path):
                 for p in sorted(folder.rglob("*")) if p.is_file()}
 
     assert digests(out) == digests(DEFAULT_BUNDLE)
+
+
+def test_progress_bar_only_when_asked(capsys):
+    """tqdm's own ``disable=`` switches the bar (no stand-in bar class)."""
+    simulate_bundle(1, 2, random_state=3, progress=False)
+    assert "simulating" not in capsys.readouterr().err
+    simulate_bundle(1, 2, random_state=3, progress=True)
+    assert "simulating" in capsys.readouterr().err

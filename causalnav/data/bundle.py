@@ -21,6 +21,7 @@ from typing import Any, Mapping
 
 import pandas as pd
 
+from .._validation import check_choice
 from ..exceptions import BundleError, ConfigError, Problem
 from .files import _open_source
 from .format import _TABLE_FORMATS, META_FILE, Bundle, BundleMeta, Source
@@ -69,6 +70,17 @@ def load_bundle(source: Source, *, name: str | None = None) -> Bundle:
     BundleError
         Listing every problem found (file, sample, column and row of each); nothing passed
         in is modified, including a file object's position.
+
+    Examples
+    --------
+    >>> bundle = load_bundle("assets/robot_following_sim")
+    >>> bundle.meta.name, len(bundle.sample_ids), sorted(bundle.maps)
+    ('robot_following_sim', 3000, ['warehouse_a', 'warehouse_b', 'warehouse_c'])
+    >>> load_bundle("no/such/folder")
+    Traceback (most recent call last):
+    ...
+    causalnav.exceptions.BundleError: no/such/folder: 1 problem found
+      - no such file or folder: no/such/folder. Expected a bundle folder (with dataset.yaml) or a .zip of one.
     """
     files, label = _open_source(source, name)
     problems: list[Problem] = []
@@ -217,9 +229,7 @@ def write_bundle(bundle: Bundle, out_dir: str | os.PathLike,
     previous bundle in one step on Linux), so a failure or a kill leaves ``out_dir`` either
     the complete previous bundle or the complete new one, never half-written.
     """
-    if table_format not in _TABLE_FORMATS:
-        raise ConfigError(f"table_format must be one of {', '.join(_TABLE_FORMATS)}; got "
-                          f"{table_format!r}.")
+    check_choice("table_format", table_format, _TABLE_FORMATS)
     if not isinstance(bundle, Bundle):
         raise ConfigError(f"write_bundle needs a Bundle; got {type(bundle).__name__}. Build "
                           f"one with bundle_from_frames or load_bundle.")

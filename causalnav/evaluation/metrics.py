@@ -11,12 +11,11 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from ..exceptions import ConfigError
-from ..vocabulary import METRICS
+from .._validation import check_choice
+from ..vocabulary import METRICS, OUTCOMES, ZERO_DIVISION
 
 __all__ = [
     "TARGETS",
-    "PAPER_TABLE2",
     "PAPER_STUDY",
     "MetricSummary",
     "ParticipantScore",
@@ -26,20 +25,9 @@ __all__ = [
 ]
 
 
-TARGETS = ("competence", "intention")
+TARGETS = OUTCOMES
 
 
-#: The paper's Tbl. 2 (real SEAN TOGETHER data, humans) -- for labelled comparison only.
-PAPER_TABLE2 = MappingProxyType({
-    "competence": {"cbn": {"f1": (0.777, 0.09), "accuracy": (0.835, 0.08),
-                           "precision": (0.811, 0.12), "recall": (0.768, 0.14)},
-                   "rf": {"f1": (0.73, 0.12), "accuracy": (0.814, 0.09),
-                          "precision": (0.816, 0.13), "recall": (0.686, 0.16)}},
-    "intention": {"cbn": {"f1": (0.751, 0.10), "accuracy": (0.788, 0.10),
-                          "precision": (0.823, 0.11), "recall": (0.713, 0.15)},
-                  "rf": {"f1": (0.707, 0.12), "accuracy": (0.759, 0.12),
-                         "precision": (0.817, 0.11), "recall": (0.654, 0.18)}},
-})
 #: The paper's user study (80 Prolific participants rating videos): mean ± SE per condition.
 PAPER_STUDY = MappingProxyType({
     "H1": {"original": (1.96, 0.06), "counterfactual": (3.59, 0.06), "improvement_pct": 83.0,
@@ -59,16 +47,13 @@ _SCALAR_VARS = ("initial_robot_rotation", "total_robot_rotation")
 #: How a metric with a zero denominator counts (``docs/evaluation.md``). ``"zero"``
 #: (default): scikit-learn's ``zero_division=0`` -- the participant scores 0 and stays in
 #: the mean; ``"exclude"``: ``zero_division=np.nan`` -- undefined, left out of the mean.
-ZERO_DIVISION = ("zero", "exclude")
 _SKLEARN_ZERO_DIVISION = {"zero": 0.0, "exclude": np.nan}
 
 
 def _check_zero_division(zero_division) -> str:
-    if zero_division not in ZERO_DIVISION:
-        raise ConfigError(f"zero_division={zero_division!r} is not known; expected 'zero' "
-                          "(scikit-learn's zero_division=0, the default) or 'exclude' "
-                          "(zero_division=np.nan: left out of the means)")
-    return str(zero_division)
+    return check_choice("zero_division", zero_division, ZERO_DIVISION,
+                        hint="'zero': scikit-learn's zero_division=0, the default; 'exclude': "
+                             "zero_division=np.nan, left out of the means")
 
 
 def _confusion(y_true: np.ndarray, y_pred: np.ndarray) -> tuple[int, int, int, int]:
@@ -107,6 +92,14 @@ def binary_scores(y_true, y_pred, zero_division: str = "zero") -> dict[str, Any]
     dict
         ``f1``, ``accuracy``, ``precision``, ``recall``, the counts ``tp, fp, fn, tn, n`` and
         ``undefined`` (the metrics whose denominator was zero).
+
+    Examples
+    --------
+    >>> s = binary_scores([1, 1, 0, 0, 1], [1, 0, 0, 1, 1])
+    >>> round(s["f1"], 3), s["accuracy"], (s["tp"], s["fp"], s["fn"], s["tn"])
+    (0.667, 0.6, (2, 1, 1, 1))
+    >>> binary_scores([0, 0], [0, 0], "exclude")["f1"], binary_scores([0, 0], [0, 0])["f1"]
+    (nan, 0.0)
     """
     from sklearn.metrics import accuracy_score, precision_recall_fscore_support
 

@@ -8,7 +8,8 @@ import re
 import numpy as np
 import plotly.graph_objects as go
 
-from ..exceptions import ConfigError
+from .._validation import check_choice
+from ..vocabulary import LAYOUTS, VIEWS
 from .style import COLORS, apply_style
 
 __all__ = [
@@ -24,9 +25,9 @@ __all__ = [
 # map crop around the robot; the robot stays centred facing up while the scene moves.
 
 #: Views of :func:`topdown_animation`: the world frame, or centred on the robot facing up.
-TOPDOWN_VIEWS = ("world", "robot")
+TOPDOWN_VIEWS = VIEWS
 #: Layouts: two panels with a shared scale, or both robots in one panel.
-TOPDOWN_LAYOUTS = ("side_by_side", "overlay")
+TOPDOWN_LAYOUTS = LAYOUTS
 
 _CROP_M = 7.2              # the paper's local map crop (its public space), metres
 _ROBOT_VIEW_HALF_M = 4.5   # half-width of the robot-centred view, metres
@@ -340,11 +341,9 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
     ConfigError
         Unknown view or layout.
     """
-    if view not in TOPDOWN_VIEWS:
-        raise ConfigError(f"view={view!r}: expected one of {', '.join(TOPDOWN_VIEWS)} "
-                          "('robot' keeps the robot centred, as in the paper's videos).")
-    if layout not in TOPDOWN_LAYOUTS:
-        raise ConfigError(f"layout={layout!r}: expected one of {', '.join(TOPDOWN_LAYOUTS)}.")
+    check_choice("view", view, TOPDOWN_VIEWS,
+                 hint="'robot' keeps the robot centred, as in the paper's videos")
+    check_choice("layout", layout, TOPDOWN_LAYOUTS)
     omap = getattr(cf, "occupancy_map", None) if occupancy_map is None else (
         None if occupancy_map is False else occupancy_map)
     orig, new = _scene_arrays(cf.original), _scene_arrays(cf.frames)
@@ -378,8 +377,8 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
     def views_at(k):
         return [_View(view, scene["robot"][k]) for _, scene, _, _ in panels]
 
-    def panel_traces(k, views, with_static: bool):
-        """All traces of every panel at frame k; static ones only when asked."""
+    def panel_traces(k, views):
+        """All traces of every panel at frame k."""
         traces, axes = [], []
         for p, ((name, scene, coll, behind), v) in enumerate(zip(panels, views)):
             first = p == 0
@@ -405,7 +404,7 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
                 axes.append(p)
         return traces, axes
 
-    base, axes = panel_traces(0, views_at(0), with_static=True)
+    base, axes = panel_traces(0, views_at(0))
     for tr, p in zip(base, axes):
         tr = {k: _plain(v) for k, v in tr.items()}
         if "marker" in tr:
@@ -422,7 +421,7 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
     dynamic = list(range(len(base)))
     frames = []
     for k in range(n):
-        traces, _ = panel_traces(k, views_at(k), with_static=False)
+        traces, _ = panel_traces(k, views_at(k))
         frames.append(dict(name=str(k), data=[_moving_part(tr) for tr in traces],
                            traces=dynamic))
     fig.frames = frames

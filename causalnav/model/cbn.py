@@ -7,8 +7,8 @@ Four pieces live here:
 * :class:`CBN` -- an estimator on integer codes. ``fit`` counts with ``numpy.bincount`` and
   normalises (MLE or BDeu, exactly as pgmpy 1.1.2 does); ``predict_proba`` answers
   P(outcome = 1 | every observed variable) by enumerating the unobserved outcomes. pgmpy is
-  the reference: :meth:`CBN.fit_pgmpy`, :meth:`CBN.predict_proba_pgmpy` and
-  :meth:`CBN.to_pgmpy` give the same numbers the slow way, and a test proves they agree.
+  the reference: the tests fit and query the same data with pgmpy (``tests/oracles.py``,
+  through :meth:`CBN.to_pgmpy`) and prove the numbers agree.
 * :class:`CausalModel` -- the bundle-level model: features, held-out split, discretizer and
   CBN, with the predictions table of ``predict``.
 * The artifact -- :meth:`CausalModel.save` / :func:`load_model`: versioned JSON with a
@@ -25,7 +25,6 @@ import itertools
 import math
 import os
 import re
-import warnings
 from pathlib import Path
 from typing import Iterable, Mapping, Sequence
 
@@ -33,6 +32,7 @@ import numpy as np
 import pandas as pd
 
 from .._params import ParamsMixin
+from .._validation import check_choice, check_interval
 from ..exceptions import CausalNavError, ConfigError, ModelError, NotFittedError
 from ..vocabulary import ESTIMATORS
 from .artifact import _write_text
@@ -48,9 +48,9 @@ _STATE_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*")  # GeNIe / Netica: starts wit
 
 # --- the estimator on integer codes ------------------------------------------------------------
 
-def _as_codes(codes: pd.DataFrame, variables: Sequence[str], cardinality: Mapping[str, int],
-              error: type[CausalNavError], what: str) -> np.ndarray:
-    """Columns ``variables`` of ``codes`` as an int64 matrix, every value in [0, card)."""
+def _check_frame(codes: pd.DataFrame, variables: Sequence[str], error: type[CausalNavError],
+                 what: str) -> None:
+    """``codes`` is a DataFrame with a column for each of ``variables``."""
     if not isinstance(codes, pd.DataFrame):
         raise error(f"{what}: got {type(codes).__name__}; expected a DataFrame of integer "
                     "codes with one column per variable.")
@@ -58,6 +58,12 @@ def _as_codes(codes: pd.DataFrame, variables: Sequence[str], cardinality: Mappin
     if missing:
         raise error(f"{what}: missing column(s) {missing}; expected codes for "
                     f"{', '.join(variables)}.")
+
+
+def _as_codes(codes: pd.DataFrame, variables: Sequence[str], cardinality: Mapping[str, int],
+              error: type[CausalNavError], what: str) -> np.ndarray:
+    """Columns ``variables`` of ``codes`` as an int64 matrix, every value in [0, card)."""
+    _check_frame(codes, variables, error, what)
     # Fast path for the hot loops of cross-validation: one float copy of the whole frame
     # (selecting columns first costs ~10x more in pandas), checked at once. Anything
     # irregular falls through to the per-column checks, which name the bad value.
@@ -165,17 +171,10 @@ class CBN(ParamsMixin):
     # fitting
     def _check_params(self) -> tuple[Structure, str, float]:
         structure = as_structure(self.structure)
-        estimator = str(self.estimator).lower()
-        if estimator not in ESTIMATORS:
-            raise ConfigError(f"estimator {self.estimator!r} is not known; expected one of "
-                              f"{', '.join(ESTIMATORS)}.")
-        try:
-            ess = float(self.equivalent_sample_size)
-        except (TypeError, ValueError):
-            ess = float("nan")
-        if not (math.isfinite(ess) and ess > 0):
-            raise ConfigError(f"equivalent_sample_size {self.equivalent_sample_size!r} is not "
-                              "a positive number; expected e.g. 10.")
+        estimator = self.estimator.lower() if isinstance(self.estimator, str) else self.estimator
+        estimator = check_choice("estimator", estimator, ESTIMATORS)
+        ess = check_interval("equivalent_sample_size", self.equivalent_sample_size, low=0,
+                             expected="a positive number", hint="the BDeu prior's; e.g. 10")
         return structure, estimator, ess
 
     def _prepare(self, codes: pd.DataFrame, cardinality: Mapping[str, int]):
@@ -190,13 +189,7 @@ class CBN(ParamsMixin):
             if v in structure.outcomes and k < 2:
                 raise ConfigError(f"cardinality of outcome '{v}' is {k}; expected 2 (low/high).")
             card[v] = int(k)
-        if not isinstance(codes, pd.DataFrame):
-            raise ConfigError(f"codes: got {type(codes).__name__}; expected a DataFrame of "
-                              "integer codes with one column per variable.")
-        missing = [v for v in nodes if v not in codes.columns]
-        if missing:
-            raise ConfigError(f"codes: missing column(s) {missing}; expected codes for "
-                              f"{', '.join(nodes)}.")
+        _check_frame(codes, nodes, ConfigError, "codes")
         rated = np.ones(len(codes), dtype=bool)
         for o in structure.outcomes:
             column = codes[o]
@@ -255,35 +248,6 @@ class CBN(ParamsMixin):
             cpds[v] = estimate_cpd(counts[v], estimator, ess)
         return self._store(structure, card, X, cpds, counts)
 
-    def fit_pgmpy(self, codes: pd.DataFrame, cardinality: Mapping[str, int]) -> "CBN":
-        """Like :meth:`fit`, but the CPDs come from pgmpy's own estimators (reference path).
-
-        Slow (imports pgmpy); used by tests and benchmarks to show :meth:`fit` is identical.
-        """
-        from pgmpy.models import DiscreteBayesianNetwork
-        from pgmpy.parameter_estimator import DiscreteBayesianEstimator, DiscreteMLE
-
-        structure, estimator, ess, card, X = self._prepare(codes, cardinality)
-        data = pd.DataFrame(X, columns=list(structure.nodes))
-        state_names = {v: list(range(card[v])) for v in structure.nodes}
-        if estimator == "mle":
-            est = DiscreteMLE(state_names=state_names)
-        else:
-            est = DiscreteBayesianEstimator(prior_type="BDeu", equivalent_sample_size=ess,
-                                            state_names=state_names)
-        network = DiscreteBayesianNetwork(list(structure.edges))
-        network.add_nodes_from(structure.nodes)
-        network.fit(data, estimator=est)
-        cpds = {}
-        for v in structure.nodes:
-            cpd = network.get_cpds(v)
-            if [list(cpd.state_names[x]) for x in cpd.variables] != \
-                    [state_names[x] for x in cpd.variables]:  # pragma: no cover - pgmpy change
-                raise ModelError(f"pgmpy reordered the states of {cpd.variables}")
-            order = [0] + [1 + cpd.variables[1:].index(p) for p in structure.parents(v)]
-            cpds[v] = np.transpose(np.asarray(cpd.values, dtype=float), order).copy()
-        return self._store(structure, card, X, cpds)
-
     # queries on the fitted model
     def _check_fitted(self) -> None:
         if not hasattr(self, "cpds_"):
@@ -291,10 +255,8 @@ class CBN(ParamsMixin):
                                  "first (or load a saved model with load_model).")
 
     def _check_outcome(self, target: str) -> str:
-        if target not in self.structure_.outcomes:
-            raise ConfigError(f"target {target!r} is not an outcome; expected one of "
-                              f"{', '.join(self.structure_.outcomes)}.")
-        return target
+        return check_choice("target", target, self.structure_.outcomes,
+                            hint="the outcomes of the structure")
 
     def parents(self, target: str) -> tuple[str, ...]:
         """Parents of ``target``, in the axis order of its tables."""
@@ -391,28 +353,6 @@ class CBN(ParamsMixin):
     def predict(self, codes: pd.DataFrame, target: str) -> np.ndarray:
         """Label 1 where :meth:`predict_proba` >= 0.5, else 0 (int array)."""
         return (self.predict_proba(codes, target) >= 0.5).astype(np.int64)
-
-    def predict_proba_pgmpy(self, codes: pd.DataFrame, target: str) -> np.ndarray:
-        """:meth:`predict_proba` by pgmpy's VariableElimination (reference path, slow).
-
-        One query per distinct evidence row; NaN where pgmpy finds the evidence impossible.
-        """
-        with warnings.catch_warnings():  # pgmpy 1.1.2 warns about its own StructureScore
-            warnings.simplefilter("ignore", FutureWarning)
-            from pgmpy.inference import VariableElimination
-
-        self._check_fitted()
-        self._check_outcome(target)
-        observed = self._observed()
-        X = _as_codes(codes, observed, self.cardinality_, ModelError, "codes")
-        inference = VariableElimination(self.to_pgmpy())
-        unique, inverse = np.unique(X, axis=0, return_inverse=True)
-        answers = np.empty(len(unique))
-        for i, row in enumerate(unique):
-            evidence = {v: int(k) for v, k in zip(observed, row)}
-            factor = inference.query([target], evidence=evidence, show_progress=False)
-            answers[i] = factor.values[factor.state_names[target].index(1)]
-        return answers[np.asarray(inverse).ravel()]
 
     # pgmpy and file formats
     def to_pgmpy(self):

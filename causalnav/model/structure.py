@@ -34,6 +34,14 @@ def _edge_text(edge: tuple[str, str]) -> str:
     return f"{edge[0]} -> {edge[1]}"
 
 
+def _check_known(names: Sequence[str], variables: Sequence[str], where: str) -> None:
+    unknown = [n for n in names if n not in variables]
+    if unknown:
+        raise ConfigError(f"{where} unknown variable(s) {', '.join(repr(u) for u in unknown)}; "
+                          f"expected one of {', '.join(variables)}. Fix the spelling or drop "
+                          "the edge.")
+
+
 @dataclass(frozen=True)
 class Structure:
     """A CBN's DAG as an edge list, validated on construction.
@@ -53,6 +61,17 @@ class Structure:
     ConfigError
         An edge is malformed or names an unknown variable, an outcome has no parent, or the
         graph has a cycle (the message spells the cycle).
+
+    Examples
+    --------
+    >>> s = Structure.from_text("a -> b\\na, b -> y", variables=("a", "b", "y"),
+    ...                         outcomes=("y",))
+    >>> s.parents("y"), s.topological_order
+    (('a', 'b'), ('a', 'b', 'y'))
+    >>> Structure.from_text("a -> y\\ny -> a", variables=("a", "y"), outcomes=("y",))
+    Traceback (most recent call last):
+    ...
+    causalnav.exceptions.ConfigError: structure: the graph has a cycle: a -> y -> a; a CBN must be acyclic. Remove or reverse one of these edges.
     """
 
     edges: tuple[tuple[str, str], ...]
@@ -83,12 +102,7 @@ class Structure:
             raise ConfigError("structure: no edges; expected at least one 'parent -> child' "
                               "edge into each outcome. Start from DEFAULT_STRUCTURE_TEXT.")
         for edge in edges:
-            unknown = [n for n in edge if n not in variables]
-            if unknown:
-                raise ConfigError(
-                    f"structure: edge '{_edge_text(edge)}' uses unknown variable(s) "
-                    f"{', '.join(repr(u) for u in unknown)}; expected one of "
-                    f"{', '.join(variables)}. Fix the spelling or drop the edge.")
+            _check_known(edge, variables, f"structure: edge '{_edge_text(edge)}' uses")
         parents: dict[str, list[str]] = {}
         for parent, child in edges:
             parents.setdefault(parent, [])
@@ -162,12 +176,7 @@ class Structure:
                     raise ConfigError(
                         f"structure line {number}: {raw.strip()!r} has an empty or malformed "
                         f"name {bad[0]!r}; expected comma-separated variable names.")
-                unknown = [n for n in names if n not in variables]
-                if unknown:
-                    raise ConfigError(
-                        f"structure line {number}: unknown variable(s) "
-                        f"{', '.join(repr(u) for u in unknown)}; expected one of "
-                        f"{', '.join(variables)}. Fix the spelling or drop the edge.")
+                _check_known(names, variables, f"structure line {number}:")
                 groups.append(names)
             edges.extend((p, c) for p in groups[0] for c in groups[1])
         return cls(tuple(edges), outcomes=tuple(outcomes), variables=tuple(variables))
@@ -192,43 +201,36 @@ class Structure:
                    variables=tuple(data["variables"]))
 
 
+def _dag(nodes: Sequence[str], edges: Sequence[tuple[str, str]]):
+    """The graph as a networkx DiGraph, nodes in ``nodes`` order."""
+    import networkx as nx
+
+    g = nx.DiGraph()
+    g.add_nodes_from(nodes)
+    g.add_edges_from(edges)
+    return g
+
+
 def _find_cycle(edges: Sequence[tuple[str, str]]) -> list[str] | None:
-    """A cycle as a closed node list (first == last), or None; deterministic."""
-    children: dict[str, list[str]] = {}
-    for parent, child in edges:
-        children.setdefault(parent, []).append(child)
-        children.setdefault(child, [])
-    state = {n: 0 for n in children}  # 0 new, 1 on the stack, 2 done
-    for start in children:
-        if state[start]:
-            continue
-        stack = [(start, iter(children[start]))]
-        path = [start]
-        state[start] = 1
-        while stack:
-            node, it = stack[-1]
-            nxt = next(it, None)
-            if nxt is None:
-                stack.pop()
-                path.pop()
-                state[node] = 2
-            elif state[nxt] == 1:
-                return path[path.index(nxt):] + [nxt]
-            elif state[nxt] == 0:
-                state[nxt] = 1
-                stack.append((nxt, iter(children[nxt])))
-                path.append(nxt)
-    return None
+    """A cycle as a closed node list (first == last), or None; deterministic (the depth-first
+    search of networkx, from the nodes in the order the edges name them)."""
+    import networkx as nx
+
+    try:
+        cycle = nx.find_cycle(_dag([n for e in edges for n in e], edges))
+    except nx.NetworkXNoCycle:
+        return None
+    return [u for u, _ in cycle] + [cycle[-1][1]]
 
 
 def _topological_order(nodes: Sequence[str], parents: Mapping[str, tuple[str, ...]]):
-    done: list[str] = []
-    while len(done) < len(nodes):
-        for v in nodes:
-            if v not in done and all(p in done for p in parents[v]):
-                done.append(v)
-                break
-    return tuple(done)
+    """Every parent before its children; among the nodes ready at once, the first in
+    ``nodes`` order."""
+    import networkx as nx
+
+    rank = {v: i for i, v in enumerate(nodes)}
+    g = _dag(nodes, [(p, v) for v in nodes for p in parents[v]])
+    return tuple(nx.lexicographical_topological_sort(g, key=rank.__getitem__))
 
 
 DEFAULT_STRUCTURE = Structure.from_text(DEFAULT_STRUCTURE_TEXT)

@@ -45,10 +45,11 @@ from typing import TYPE_CHECKING, Any, Mapping
 import numpy as np
 import pandas as pd
 
+from .._validation import check_choice
 from ..exceptions import ConfigError
 from ..geometry import wrap_angle
 from ..model.features import Features, features_of_trajectories
-from ..vocabulary import FOLLOWER_MODES, OUTCOMES
+from ..vocabulary import EXPLAIN_TARGETS, FOLLOWER_MODES, OUTCOMES, ROTATION_RULES
 from .trajectory import (
     _INIT,
     _POS,
@@ -57,6 +58,7 @@ from .trajectory import (
     Counterfactual,
     _codes_of,
     _full_evidence,
+    _model_cache,
     find_collisions,
     frames_features,
     search_space,
@@ -77,8 +79,6 @@ __all__ = [
 ]
 
 
-#: How a rotation profile that would overshoot 0 or 180 degrees is applied (first: default).
-ROTATION_RULES = ("scale", "clip")
 #: The counterfactual robot stops this far short of the goal (metres), never on it.
 GOAL_STANDOFF_M = 0.01
 
@@ -236,11 +236,9 @@ def _robot_motion(o: _Origin, c_pos: np.ndarray, c_rot: np.ndarray, rotation: st
 
 def check_rotation(rotation: str) -> str:
     """``rotation`` if it is one of :data:`ROTATION_RULES`, else a ConfigError naming them."""
-    if rotation not in ROTATION_RULES:
-        raise ConfigError(f"rotation={rotation!r}: expected one of {', '.join(ROTATION_RULES)} "
-                          "('scale' down-scales a rotation that would overshoot, as the paper; "
-                          "'clip' turns at full speed and holds at 0 or 180 degrees).")
-    return rotation
+    return check_choice("rotation", rotation, ROTATION_RULES,
+                        hint="'scale' down-scales a rotation that would overshoot, as the "
+                             "paper; 'clip' turns at full speed and holds at 0 or 180 degrees")
 
 
 def behaviour_space(model, bundle: "Bundle", sample_id: str, *,
@@ -283,16 +281,11 @@ def cached(model, bundle: "Bundle", key: tuple, make):
     interval codes), never on search settings. An entry is dropped with its model, not
     reused for another bundle object, and rebuilt when the model was refitted.
     """
-    per_model = _CACHE.get(model)
-    cbn = getattr(model, "cbn_", None)
-    if per_model is None or per_model[0] is not cbn:
-        per_model = (cbn, {})
-        try:
-            _CACHE[model] = per_model
-        except TypeError:  # not weak-referenceable: no cache
-            return make()
+    entries = _model_cache(_CACHE, model)
+    if entries is None:  # not weak-referenceable: no cache
+        return make()
     full = (id(bundle), *key)
-    hit = per_model[1].get(full)
+    hit = entries.get(full)
     if hit is not None and hit[0]() is bundle:
         return hit[1]
     value = make()
@@ -300,9 +293,9 @@ def cached(model, bundle: "Bundle", key: tuple, make):
         ref = weakref.ref(bundle)
     except TypeError:
         return value
-    if len(per_model[1]) >= _CACHE_SIZE:
-        per_model[1].pop(next(iter(per_model[1])))  # the oldest entry
-    per_model[1][full] = (ref, value)
+    if len(entries) >= _CACHE_SIZE:
+        entries.pop(next(iter(entries)))  # the oldest entry
+    entries[full] = (ref, value)
     return value
 
 
@@ -383,16 +376,24 @@ def synthesize(model, bundle: "Bundle", sample_id: str, solution: Any, *,
         Unknown sample, unsolved search result, an interval that does not exist, an unknown
         target, follower mode or rotation rule, or ``"resimulate"`` on a bundle that is not
         simulated.
+
+    Examples
+    --------
+    >>> from causalnav import explain_sample, load_bundle, load_model
+    >>> bundle = load_bundle("assets/robot_following_sim")
+    >>> model = load_model("assets/robot_following_sim.model.json")
+    >>> cf = synthesize(model, bundle, "P10_S43", explain_sample(model, bundle, "P10_S43"))
+    >>> len(cf.frames) == len(cf.original) == 41    # 8 s at 5 Hz, like the sample
+    True
+    >>> cf.realised_probability > 0.9 and cf.realised_support > 5
+    True
     """
-    if follower not in FOLLOWER_MODES:
-        raise ConfigError(f"follower={follower!r}: expected one of {', '.join(FOLLOWER_MODES)} "
-                          "('replay' keeps the recorded follower, as the paper did).")
+    check_choice("follower", follower, FOLLOWER_MODES,
+                 hint="'replay' keeps the recorded follower, as the paper did")
     rotation = check_rotation(rotation)
     state, found_target, mode = _solution_state(solution)
-    target = target or found_target or "competence"
-    if target not in (*OUTCOMES, "both"):
-        raise ConfigError(f"target={target!r}: expected one of {', '.join(OUTCOMES)}, both "
-                          "(the outcome the solution was searched for).")
+    target = check_choice("target", target or found_target or "competence", EXPLAIN_TARGETS,
+                          hint="the outcome the solution was searched for")
     meta = bundle.meta
     o = _origin(model, bundle, sample_id)
     original, start = o.original, dict(o.start)
@@ -482,8 +483,8 @@ def _resimulate_follower(bundle, original: pd.DataFrame, frames: pd.DataFrame,
 
     if not bundle.is_simulated:
         raise ConfigError(
-            f"follower='resimulate' needs a simulated bundle (made by `python -m causalnav "
-            f"simulate`), whose follower model is known; {bundle.source or bundle.meta.name!r} "
+            f"follower='resimulate' needs a simulated bundle (made by simulate_bundle or the "
+            f"simulate command), whose follower model is known; {bundle.source or bundle.meta.name!r} "
             "is not one. Use follower='replay' (the paper's choice).")
     pid = str(original["participant_id"].iloc[0])
     people = participants_from_bundle(bundle)

@@ -35,6 +35,7 @@ import numpy as np
 import pandas as pd
 
 from ..._random import RandomState, check_random_state, derive_seed
+from ..._validation import check_int
 from ...geometry import wrap_angle as _wrap
 from ..maps import OccupancyMap
 from .config import (
@@ -47,7 +48,6 @@ from .config import (
     N_AGENT_SLOTS,
     FollowerStyle,
     SimulatorConfig,
-    _check,
     _draw_follower_style,
     _simulator_provenance,
     _stream,
@@ -73,6 +73,10 @@ __all__ = [
     "sample_behaviours",
     "participants_from_bundle",
 ]
+
+#: ``provenance.simulator.generator`` of a simulated bundle: the public path of
+#: :func:`simulate_bundle` (``causalnav.data.simulate`` re-exports it).
+GENERATOR = "causalnav.data.simulate.simulate_bundle"
 
 
 # =========================================================================================
@@ -139,22 +143,24 @@ def simulate_bundle(n_participants: int = 60, samples_per_participant: int = 50,
         ``meta.provenance["simulator"]`` holding seed, sizes, config, rater parameters and
         library version (everything needed to regenerate the bundle and to rebuild the
         :class:`HiddenRater`).
+
+    Examples
+    --------
+    >>> b = simulate_bundle(2, 3, random_state=1)
+    >>> b.sample_ids[:4], len(b.episodes), b.meta.provenance["simulator"]["seed"]
+    (['P01_S01', 'P01_S02', 'P01_S03', 'P02_S01'], 246, 1)
     """
     from ..._version import __version__
 
     cfg = config or SimulatorConfig()
     rater = rater or HiddenRater()
-    for name, v in (("n_participants", n_participants),
-                    ("samples_per_participant", samples_per_participant)):
-        _check(isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= 1,
-               f"{name} must be an integer >= 1; got {v!r}.")
+    n_p = check_int("n_participants", n_participants, low=1)
+    n_s = check_int("samples_per_participant", samples_per_participant, low=1)
     if isinstance(random_state, (int, np.integer)) and not isinstance(random_state, bool):
-        _check(random_state >= 0, f"the seed must be a non-negative integer; got "
-                                  f"{random_state}.")
-        seed = int(random_state)
+        seed = check_int("random_state", random_state, low=0,
+                         hint="the seed recorded in the provenance")
     else:
         seed = derive_seed(check_random_state(random_state))
-    n_p, n_s = int(n_participants), int(samples_per_participant)
 
     maps = _scenes(seed, cfg)
     scene_ids = list(maps)
@@ -223,7 +229,7 @@ def simulate_bundle(n_participants: int = 60, samples_per_participant: int = 50,
                                [scene_ids[k] for k in scene_of])
     counts = np.bincount([s["behaviour"] for s in specs], minlength=len(BEHAVIOURS))
     provenance = {"simulator": {
-        "generator": "causalnav.simulate.simulate_bundle",
+        "generator": GENERATOR,
         "library_version": __version__,
         "seed": seed,
         "n_participants": n_p,
@@ -275,20 +281,11 @@ def _make_bundle(episodes: pd.DataFrame, maps: dict[str, OccupancyMap],
     return bundle_from_frames(meta, episodes, maps, source=f"simulate_bundle(seed={seed})")
 
 
-class _NoBar:
-    def update(self, n: int = 1) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
-
 def _progress_bar(total: int, enabled: bool):
-    if not enabled:
-        return _NoBar()
     from tqdm import tqdm
 
-    return tqdm(total=total, desc="simulating", unit="sample", leave=False)
+    return tqdm(total=total, desc="simulating", unit="sample", leave=False,
+                disable=not enabled)
 
 
 def participants_from_bundle(bundle: "Bundle") -> dict[str, SimulatedParticipant]:
