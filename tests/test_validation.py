@@ -189,10 +189,10 @@ def test_the_library_uses_the_vocabulary():
     assert topdown.TOPDOWN_VIEWS is v.VIEWS and topdown.TOPDOWN_LAYOUTS is v.LAYOUTS
     assert synthesis.ROTATION_RULES is v.ROTATION_RULES and bfs.TARGETS is v.OUTCOMES
     assert v.BUNDLE_VIEWS == v.VIEWS
-    # export/ and cf_quality keep their own tuples for now: the same words
+    # export/ keeps its own tuples for now: the same words
     assert render.FIGURE_FORMATS == v.FIGURE_FORMATS
     assert animation.ANIMATION_FORMATS == v.ANIMATION_FORMATS
-    assert cf_quality.ANCHORS == v.ANCHORS and cf_quality.CF_TARGETS == v.EXPLAIN_TARGETS
+    assert cf_quality.ANCHORS is v.ANCHORS and cf_quality.CF_TARGETS is v.EXPLAIN_TARGETS
     assert set(_EXPORT_EXTENSIONS.values()) == set(v.MODEL_FORMATS)
     assert set(_EXPORT_DEFAULT_EXT) | {"json"} == set(v.MODEL_FORMATS)
     assert set(_RENDER_FORMATS) == set(v.ANIMATION_FORMATS) | set(v.FIGURE_FORMATS)

@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
+from ... import vocabulary
+
 from ...exceptions import ConfigError
 from ...search.realisable import BEHAVIOUR_VARIABLES
 
@@ -25,9 +27,9 @@ if TYPE_CHECKING:  # pragma: no cover
 #: Every method of the report, in table order: ours first, then the paper, then anchors.
 METHODS = ("realisable", "paper", "dice_random", "dice_genetic", "wit_nearest")
 #: The methods that are anchors (``anchors=`` of :func:`counterfactual_quality`).
-ANCHORS = ("dice_random", "dice_genetic", "wit_nearest")
+ANCHORS = vocabulary.ANCHORS
 #: Targets the report accepts.
-CF_TARGETS = ("competence", "intention", "both")
+CF_TARGETS = vocabulary.EXPLAIN_TARGETS
 #: Statuses of one method on one sample.
 STATUSES = ("solved", "already_high", "no_solution")
 

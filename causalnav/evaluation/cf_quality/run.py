@@ -10,6 +10,8 @@ from typing import TYPE_CHECKING, Iterable, Mapping
 
 import numpy as np
 
+from ..._validation import (Problems, check_choice, check_epsilon, check_int,
+                           check_min_support)
 from ...exceptions import ConfigError
 from ...search.bfs import search
 from ...search.realisable import BEHAVIOUR_VARIABLES, search_realisable
@@ -32,31 +34,16 @@ if TYPE_CHECKING:  # pragma: no cover
 # --------------------------------------------------------------------------------------------
 
 def _check(target, epsilon, min_support, rotation, anchors, dice_total_cfs) -> tuple:
-    problems = []
-    if not (isinstance(target, str) and target in CF_TARGETS):
-        problems.append(f"target={target!r}: expected one of {', '.join(CF_TARGETS)}")
-    if isinstance(epsilon, bool) or not isinstance(epsilon, (int, float)) \
-            or not math.isfinite(epsilon) or not 0 < epsilon < 1:
-        problems.append(f"epsilon={epsilon!r}: expected a number strictly between 0 and 1 "
-                        "(the paper uses 0.9)")
-    if isinstance(min_support, bool) or not isinstance(min_support, (int, np.integer)) \
-            or min_support < 0:
-        problems.append(f"min_support={min_support!r}: expected an integer >= 0 (the paper "
-                        "uses 5)")
-    try:
-        check_rotation(rotation)
-    except ConfigError as err:
-        problems.append(str(err))
-    anchors = tuple(anchors)
-    bad = [a for a in anchors if a not in ANCHORS]
-    if bad:
-        problems.append(f"anchors {bad}: expected some of {', '.join(ANCHORS)}")
-    if isinstance(dice_total_cfs, bool) or not isinstance(dice_total_cfs, (int, np.integer)) \
-            or dice_total_cfs < 1:
-        problems.append(f"dice_total_cfs={dice_total_cfs!r}: expected a positive integer")
-    if problems:
-        raise ConfigError("cannot build the counterfactual quality report:\n  - "
-                          + "\n  - ".join(problems))
+    p = Problems("cannot build the counterfactual quality report")
+    p.check(check_choice, "target", target, CF_TARGETS)
+    p.check(check_epsilon, epsilon)
+    p.check(check_min_support, min_support)
+    p.check(check_rotation, rotation)
+    anchors = tuple(anchors) if not isinstance(anchors, str) else (anchors,)
+    for a in anchors:
+        p.check(check_choice, "anchors", a, ANCHORS, hint="some of them, or none")
+    p.check(check_int, "dice_total_cfs", dice_total_cfs, low=1)
+    p.raise_if_any()
     return anchors
 
 
