@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 from causalnav import load_bundle, load_model
 from causalnav.model.causal_model import CausalModel
@@ -18,7 +19,26 @@ def test_default_model_retrains_identically():
     shipped = json.loads(MODEL.read_text())
     retrained = CausalModel().fit(load_bundle(BUNDLE)).to_dict()
     stored = {k: v for k, v in shipped.items() if k != "sha256"}
-    assert retrained == stored
+    # Every count, code, name and structure is equal; floats (centroids, spreads, CPDs) are
+    # equal to 1e-12 relative: BLAS kernels differ by CPU (seen: Intel Xeon vs AMD EPYC give
+    # k-means centroids that differ in the last bit), and the artifact is written on one.
+    assert _differences(retrained, stored) == []
+
+
+def _differences(a, b, path="model", rel=1e-12):
+    if isinstance(a, dict) and isinstance(b, dict):
+        if a.keys() != b.keys():
+            return [f"{path}: keys {sorted(a.keys() ^ b.keys())}"]
+        return [d for k in a for d in _differences(a[k], b[k], f"{path}.{k}", rel)]
+    if isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            return [f"{path}: length {len(a)} != {len(b)}"]
+        return [d for i, (x, y) in enumerate(zip(a, b))
+                for d in _differences(x, y, f"{path}[{i}]", rel)]
+    if isinstance(a, float) and isinstance(b, float):
+        same = math.isclose(a, b, rel_tol=rel, abs_tol=1e-15)
+        return [] if same else [f"{path}: {a!r} != {b!r}"]
+    return [] if (type(a) is type(b) and a == b) else [f"{path}: {a!r} != {b!r}"]
 
 
 def test_default_model_loads_and_predicts_every_default_sample():
