@@ -18,6 +18,8 @@ from causalnav.export import animation as export_animation
 from causalnav.export import render as export_render
 from causalnav.export import report as export_report
 from causalnav.export import raster
+from causalnav.export.raster import layout as raster_layout
+from causalnav.export.raster.paint import rgba as paint_rgba
 from causalnav.figures import COLORS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,12 +43,12 @@ def rgb(png: bytes) -> np.ndarray:
 
 
 def near(img: np.ndarray, color: str, tol: float = 30.0) -> np.ndarray:
-    target = np.array(raster._rgba(color)[:3])
+    target = np.array(paint_rgba(color)[:3])
     return np.linalg.norm(img - target, axis=2) <= tol
 
 
 def blend(color: str, opacity: float) -> str:
-    r, g, b, _ = raster._rgba(color)
+    r, g, b, _ = paint_rgba(color)
     return "#%02x%02x%02x" % tuple(round(opacity * c + (1 - opacity) * 255) for c in (r, g, b))
 
 
@@ -63,7 +65,7 @@ def pair(request, cf):
     assert raster.unsupported(fig) is None
     pillow = np.asarray(raster.frame_renderer(fig, states, width=w, height=h)(k)).astype(int)
     kaleido = rgb(export.figure_to_bytes(states[k], "png", scale=1))
-    _, axes = raster._geometry(raster._merged_layout(states[k]), w, h)
+    axes = raster_layout.resolve(states[k], w, h).axes
     rects = [(axes[x].offset, axes[y].offset, axes[x].offset + axes[x].length,
               axes[y].offset + axes[y].length) for x, y in (("x", "y"), ("x2", "y2"))
              if x in axes]

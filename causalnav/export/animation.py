@@ -236,7 +236,8 @@ def _gif_bytes(get, n: int, duration_ms: float) -> bytes:
     thumb_w, thumb_h = max(1, sample[0].width // 2), max(1, sample[0].height // 2)
     montage = Image.new("RGB", (thumb_w, thumb_h * len(sample)))
     for k, im in enumerate(sample):
-        montage.paste(im.resize((thumb_w, thumb_h)), (0, k * thumb_h))
+        # nearest neighbour keeps thin text and marks in their own colours
+        montage.paste(im.resize((thumb_w, thumb_h), Image.NEAREST), (0, k * thumb_h))
     palette_im = montage.quantize(colors=255, method=Image.Quantize.MEDIANCUT,
                                   dither=Image.Dither.NONE)
     base_palette = palette_im.getpalette()[: 255 * 3]
