@@ -260,7 +260,8 @@ def _explain_args(args):
 
 
 _BUNDLE_OPTIONS = {"view": "--view", "follower": "--follower", "formats": "--formats",
-                   "no_gif": "--no-gif", "gif_frames": "--gif-frames"}
+                   "no_gif": "--no-gif", "gif_frames": "--gif-frames",
+                   "renderer": "--renderer"}
 
 
 def _check_bundle_out(args) -> None:
@@ -312,7 +313,8 @@ def _run_explain(args) -> int:
             epsilon=args.epsilon, min_support=args.min_support, mode=args.mode,
             view=args.view or "world",
             follower=args.follower or "replay", include_gif=not args.no_gif,
-            figure_formats=formats, gif_max_frames=args.gif_frames)
+            figure_formats=formats, gif_max_frames=args.gif_frames,
+            renderer=args.renderer or "auto")
         with zipfile.ZipFile(path) as zf:
             n = len(zf.namelist())
         print(f"wrote {path}: explanation bundle of sample {explanation.sample_id}, {n} "
@@ -370,6 +372,10 @@ def _add_explain(p):
                    help="leave out animation.gif")
     g.add_argument("--gif-frames", type=int, metavar="N",
                    help="at most N evenly spaced GIF frames (default: every frame)")
+    g.add_argument("--renderer", choices=("auto", "pillow", "kaleido"), default=None,
+                   help="who draws the PNG figures: auto (default: Pillow, no browser, "
+                        "Chromium for a figure Pillow does not draw), pillow, or kaleido "
+                        "(Chromium)")
 
 
 # evaluate / study (paper Tbl. 2 and user study; library code in causalnav/evaluation/)

@@ -1,8 +1,9 @@
 """Files out: figures and animations as PNG/SVG/PDF/HTML/GIF/MP4, the explanation bundle.
 
-render (kaleido, static figures) < animation < report (explanation bundle). Atomic writes and
-zips are in causalnav._io, the bottom floor, so that the model can save a file without
-importing this package. Imports figures, search, model, data and the ground floor.
+raster (figures and animation frames drawn with Pillow, no browser) < render (static
+figures: kaleido, or raster for PNGs) < animation < report (explanation bundle). Atomic
+writes and zips are in causalnav._io, the bottom floor, so that the model can save a file
+without importing this package. Imports figures, search, model, data and the ground floor.
 """
 
 from __future__ import annotations
@@ -17,9 +18,17 @@ from .animation import (
                         check_mp4,
                         write_animation,
 )
-from .render import FIGURE_FORMATS, MIME_TYPES, figure_to_bytes, figures_to_bytes, write_figure
+from .render import (
+                        FIGURE_FORMATS,
+                        FIGURE_RENDERERS,
+                        MIME_TYPES,
+                        figure_to_bytes,
+                        figures_to_bytes,
+                        write_figure,
+)
 from .report import (
                         BUNDLE_FIGURE_FORMATS,
+                        bundle_figures,
                         bundle_file_name,
                         explanation_bundle,
                         explanation_json,
@@ -29,6 +38,7 @@ from .report import (
 
 __all__ = [
     "FIGURE_FORMATS",
+    "FIGURE_RENDERERS",
     "ANIMATION_FORMATS",
     "MIME_TYPES",
     "figure_to_bytes",
@@ -51,4 +61,5 @@ __all__ = [
     "write_explanation_bundle",
     "explanation_json",
     "bundle_file_name",
+    "bundle_figures",
 ]

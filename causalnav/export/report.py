@@ -13,7 +13,14 @@ from .._io import check_output_path, write_bytes_atomic, zip_bytes
 from ..exceptions import ConfigError
 from ..vocabulary import BUNDLE_VIEWS
 from .animation import _frame_indices, animation_to_bytes
-from .render import FIGURE_FORMATS, _server_started, figures_to_bytes
+from .render import (
+    FIGURE_FORMATS,
+    FIGURE_RENDERERS,
+    _server_started,
+    figures_to_bytes,
+    needs_browser,
+    render_figures,
+)
 
 __all__ = [
     "warm_up",
@@ -22,6 +29,7 @@ __all__ = [
     "write_explanation_bundle",
     "explanation_json",
     "bundle_file_name",
+    "bundle_figures",
 ]
 
 
@@ -74,9 +82,11 @@ def explanation_json(explanation) -> str:
     return json.dumps(explanation.to_dict(), allow_nan=False) + "\n"
 
 
-def _check_bundle_options(view: str, follower: str, figure_formats, gif_max_frames
-                          ) -> tuple[str, ...]:
+def _check_bundle_options(view: str, follower: str, figure_formats, gif_max_frames,
+                          renderer: str = "auto") -> tuple[str, ...]:
     problems = []
+    if renderer not in FIGURE_RENDERERS:
+        problems.append(f"renderer={renderer!r}: expected one of {', '.join(FIGURE_RENDERERS)}")
     if view not in BUNDLE_VIEWS:
         problems.append(f"view={view!r}: expected one of {', '.join(BUNDLE_VIEWS)}")
     if follower not in ("replay", "resimulate"):
@@ -114,7 +124,8 @@ def bundle_file_name(sample_id: str, target: str) -> str:
 def _reproduce_args(bundle_source: str, sample_id: str, target: str, mode: str,
                     epsilon: float, min_support: int, view: str, follower: str,
                     include_gif: bool,
-                    formats: tuple[str, ...], gif_max_frames: int | None) -> list[str]:
+                    formats: tuple[str, ...], gif_max_frames: int | None,
+                    renderer: str = "auto") -> list[str]:
     """The ``explain`` arguments (after ``MODEL.json``) that rebuild the same bundle, less
     ``--bundle-out``: the search's (up to ``--min-support``), then the bundle's options."""
     args = [bundle_source or "BUNDLE", "--sample", str(sample_id), "--target", target,
@@ -129,6 +140,8 @@ def _reproduce_args(bundle_source: str, sample_id: str, target: str, mode: str,
         args.append("--no-gif")
     if gif_max_frames is not None:
         args += ["--gif-frames", str(gif_max_frames)]
+    if renderer != "auto":
+        args += ["--renderer", renderer]
     return args
 
 
@@ -148,7 +161,7 @@ def explanation_bundle(model, bundle, sample_id: str, *, target: str = "competen
                        mode: str = "realisable", view: str = "world",
                        follower: str = "replay", include_gif: bool = True,
                        figure_formats=BUNDLE_FIGURE_FORMATS,
-                       gif_max_frames: int | None = None
+                       gif_max_frames: int | None = None, renderer: str = "auto"
                        ) -> bytes:
     """A shareable, reproducible .zip explaining one sample's counterfactual.
 
@@ -200,25 +213,31 @@ def explanation_bundle(model, bundle, sample_id: str, *, target: str = "competen
         figure carries its own plotly.js (~1.5 MB compressed).
     gif_max_frames : int, optional
         Keep at most this many GIF frames (evenly spaced, same playing time).
+    renderer : {"auto", "pillow", "kaleido"}, default "auto"
+        Who draws the PNG figures (:data:`causalnav.export.FIGURE_RENDERERS`): ``"auto"``
+        Pillow (:mod:`causalnav.export.raster`, no browser; every figure of the bundle is
+        within what it draws) and Chromium for any figure it does not cover, ``"pillow"``
+        Pillow or an error, ``"kaleido"`` Chromium. The README says which drew each.
 
     Returns
     -------
     bytes
         The zip. Deterministic: the same model, data and options give the same bytes (on
-        the same renderer: PNG and PDF pixels come from the system Chromium and its fonts,
-        the GIF's from Pillow and the DejaVu Sans font; the JSON, BIF, XMLBIF, CSV, SVG and
-        HTML members do not depend on either).
+        the same renderer: the PNG and GIF pixels drawn by Pillow depend on Pillow and the
+        fonts it finds - Liberation Sans, DejaVu; PNG and PDF pixels drawn by Chromium on
+        Chromium and its fonts; the JSON, BIF, XMLBIF, CSV, SVG and HTML members on
+        neither).
 
     Raises
     ------
     ConfigError
-        A bad option, an unknown sample, or rendering impossible (no Chromium for
-        PNG/PDF/GIF).
+        A bad option, an unknown sample, or rendering impossible (no Chromium for SVG/PDF
+        or for a PNG Pillow does not draw).
     """
     return zip_bytes(_explanation_members(
         model, bundle, sample_id, target=target, epsilon=epsilon, min_support=min_support,
         mode=mode, view=view, follower=follower, include_gif=include_gif, figure_formats=figure_formats,
-        gif_max_frames=gif_max_frames))
+        gif_max_frames=gif_max_frames, renderer=renderer))
 
 
 def write_explanation_bundle(model, bundle, sample_id: str, path: str | os.PathLike,
@@ -233,36 +252,15 @@ def write_explanation_bundle(model, bundle, sample_id: str, path: str | os.PathL
     return write_bytes_atomic(path, explanation_bundle(model, bundle, sample_id, **options))
 
 
-def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_support, mode,
-                         view, follower, include_gif, figure_formats, gif_max_frames
-                         ) -> dict[str, bytes]:
-    # heavy and higher-level modules on first use: `import causalnav` stays light
+def bundle_figures(model, explanation) -> dict[str, Any]:
+    """The explanation bundle's figures (plotly ``Figure`` by file name, without extension)
+    of an explanation: the DAG, a CPD heatmap per target outcome, the search, the position
+    and rotation clusters."""
     from .. import figures
-    from .._version import __version__
-    from ..search.explain import explain_sample, figure_space
-    from ..search.synthesis import synthesize
-    from ..search.trajectory import round_trip
+    from ..search.explain import figure_space
 
-    formats = _check_bundle_options(view, follower, figure_formats, gif_max_frames)
-    explanation = explain_sample(model, bundle, sample_id, target=target, epsilon=epsilon,
-                                 min_support=min_support, mode=mode)
-    if set(formats) - {"html"}:
-        # Chromium starts while the synthesis, the figures and the animation are made; only
-        # once the sample is known to exist (a browser starting makes a failing run slow
-        # to exit, since the exit stops it)
-        warm_up()
     result = explanation.result
     sid = explanation.sample_id
-    solved = result.status == "solved"
-    cf = synthesize(model, bundle, sid, explanation, follower=follower) if solved else None
-
-    members: dict[str, bytes] = {}
-    members["explain.json"] = explanation_json(explanation).encode("utf-8")
-    members["model.json"] = model.to_json().encode("utf-8")
-    # the model's own writers (cbn.py writes both formats itself, without pgmpy)
-    members["model.bif"] = model.network_text("bif").encode("utf-8")
-    members["model.bifxml"] = model.network_text("xmlbif").encode("utf-8")
-
     pos, rot = "robot_pos_change", "robot_rotation_change"
     start = dict(explanation.start)
     solution = dict(result.solution or {})
@@ -285,17 +283,54 @@ def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_suppo
         marks = {start[variable], solution.get(variable, start[variable])}
         figs[f"clusters_{variable}"] = figures.cluster_figure(model.discretizer_, variable,
                                                               highlight=sorted(marks))
-    jobs = [(name, fig, fmt) for name, fig in figs.items() for fmt in formats]
-    # Chromium renders the figures while this thread draws the animation with Pillow
+    return figs
+
+
+def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_support, mode,
+                         view, follower, include_gif, figure_formats, gif_max_frames,
+                         renderer="auto") -> dict[str, bytes]:
+    # heavy and higher-level modules on first use: `import causalnav` stays light
+    from .. import figures
+    from .._version import __version__
+    from ..search.explain import explain_sample
+    from ..search.synthesis import synthesize
+    from ..search.trajectory import round_trip
+
+    formats = _check_bundle_options(view, follower, figure_formats, gif_max_frames, renderer)
+    explanation = explain_sample(model, bundle, sample_id, target=target, epsilon=epsilon,
+                                 min_support=min_support, mode=mode)
+    if set(formats) & {"svg", "pdf"} or ("png" in formats and renderer == "kaleido"):
+        # Chromium starts while the synthesis, the figures and the animation are made; only
+        # once the sample is known to exist (a browser starting makes a failing run slow
+        # to exit, since the exit stops it)
+        warm_up()
+    result = explanation.result
+    sid = explanation.sample_id
+    solved = result.status == "solved"
+    cf = synthesize(model, bundle, sid, explanation, follower=follower) if solved else None
+
+    members: dict[str, bytes] = {}
+    members["explain.json"] = explanation_json(explanation).encode("utf-8")
+    members["model.json"] = model.to_json().encode("utf-8")
+    # the model's own writers (cbn.py writes both formats itself, without pgmpy)
+    members["model.bif"] = model.network_text("bif").encode("utf-8")
+    members["model.bifxml"] = model.network_text("xmlbif").encode("utf-8")
+
+    figs = bundle_figures(model, explanation)
+    jobs = [(name, fig.to_dict(), fmt) for name, fig in figs.items() for fmt in formats]
+    items = [(fig, fmt) for _, fig, fmt in jobs]
+    if needs_browser(items, renderer=renderer):
+        warm_up()  # a PNG Pillow does not draw (auto): Chromium after all
+    # the figures are drawn while this thread draws the animation
     rendered: dict[str, Any] = {}
 
-    def render_figures() -> None:
+    def draw_figures() -> None:
         try:
-            rendered["value"] = figures_to_bytes([(fig, fmt) for _, fig, fmt in jobs])
+            rendered["value"] = render_figures(items, renderer=renderer)
         except BaseException as err:  # noqa: BLE001 - re-raised below
             rendered["error"] = err
 
-    worker = threading.Thread(target=render_figures, name="causalnav-bundle-figures",
+    worker = threading.Thread(target=draw_figures, name="causalnav-bundle-figures",
                               daemon=True)
     worker.start()
 
@@ -312,21 +347,25 @@ def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_suppo
     worker.join()
     if "error" in rendered:
         raise rendered["error"]
-    for (name, _, fmt), data in zip(jobs, rendered["value"]):
+    drawn_by: dict[str, list[str]] = {}
+    for (name, _, fmt), (data, who) in zip(jobs, rendered["value"]):
         members[f"figures/{name}.{fmt}"] = data
+        if fmt == "png":
+            drawn_by.setdefault(who, []).append(name)
 
     readme = _bundle_readme(
         model, bundle, explanation, cf, round_trip(model, cf) if solved else None, members,
-        gif_frames, view=view, follower=follower, version=__version__,
+        gif_frames, view=view, follower=follower, version=__version__, drawn_by=drawn_by,
         command_args=_reproduce_args(bundle.source, sid, target, mode, epsilon, min_support,
-                                     view,
-                                     follower, include_gif, formats, gif_max_frames))
+                                     view, follower, include_gif, formats, gif_max_frames,
+                                     renderer))
     return {"README.md": readme.encode("utf-8"), **members}
 
 
 def _bundle_readme(model, bundle, explanation, cf, trip, members: Mapping[str, bytes],
                    gif_frames: int | None, *, view: str, follower: str, version: str,
-                   command_args: list[str]) -> str:
+                   command_args: list[str], drawn_by: Mapping[str, list[str]] | None = None
+                   ) -> str:
     import json
     import shlex
 
@@ -390,6 +429,12 @@ def _bundle_readme(model, bundle, explanation, cf, trip, members: Mapping[str, b
     ]
     if gif_frames:
         settings.append(("GIF frames", str(gif_frames)))
+    who = {"pillow": "Pillow (`causalnav.export.raster`, no browser)",
+           "kaleido": "Chromium (kaleido)"}
+    for key in ("pillow", "kaleido"):
+        if (drawn_by or {}).get(key):
+            settings.append((f"PNG figures drawn by {who[key]}",
+                             ", ".join(f"`{n}`" for n in drawn_by[key])))
     lines += ["", "## Settings", "", "| setting | value |", "|---|---|"]
     lines += [f"| {k} | {v} |" for k, v in settings]
     explain = ["python", "-m", "causalnav", "explain", f"{folder}/model.json"]
@@ -402,8 +447,9 @@ def _bundle_readme(model, bundle, explanation, cf, trip, members: Mapping[str, b
               f"{shlex.join(explain + command_args)} --bundle-out again.zip    "
               "# this bundle again", "```", "",
               "The JSON, BIF, XMLBIF, CSV, SVG and HTML members come out byte-identical; "
-              "PNG and PDF pixels depend on the Chromium and fonts that render them, the "
-              "GIF's on Pillow and its font.",
+              "the pixels of PNGs and the GIF drawn by Pillow depend on Pillow and the fonts "
+              "it finds (Liberation Sans, DejaVu), those Chromium draws (PNG, PDF) on "
+              "Chromium and its fonts.",
               "In Python: `causalnav.export.explanation_bundle(load_model(...), "
               "load_bundle(...), ...)` with the same settings.", "",
               "## Files", "", "SHA-256 of every other file in this bundle:", "",
