@@ -15,6 +15,10 @@ Prints one JSON object:
   frames drawn by Pillow (``renderer="pillow"``) and by kaleido in one batch over its tabs
   (``renderer="kaleido"``, server already running): the measurement the renderer was chosen
   by.
+* ``bundle_pngs``: the explanation bundle's five PNG figures (scale 2) of that sample in this
+  process, drawn by Pillow (``causalnav.export.raster``, PNG encoding included), by kaleido
+  from a cold start (the server stopped first: what a CLI process pays) and by kaleido
+  with the server running.
 * ``interop``: the largest difference between pyAgrum's LazyPropagation posteriors (on the
   exported BIF / XMLBIF) and ``predict_proba``, over every default sample.
 
@@ -52,7 +56,7 @@ import plotly.graph_objects as go  # noqa: E402
 from plotly.subplots import make_subplots  # noqa: E402
 
 from causalnav import export  # noqa: E402
-from causalnav.export import render as export_render
+from causalnav.export import render as export_render  # noqa: E402
 from causalnav.figures import COLORS, apply_style  # noqa: E402
 
 
@@ -173,6 +177,29 @@ def topdown_frames() -> dict:
     return out
 
 
+def bundle_pngs() -> dict:
+    """The explanation bundle's PNGs: Pillow, kaleido cold (browser start included), warm."""
+    from causalnav import explain_sample, load_bundle, load_model
+    from causalnav.export import raster
+
+    model, bundle = load_model(MODEL), load_bundle(BUNDLE)
+    exp = explain_sample(model, bundle, "P01_S48", epsilon=0.8, min_support=2)
+    figs = [fig.to_dict() for fig in export.bundle_figures(model, exp).values()]
+    out = {"figures": len(figs)}
+    t0 = time.perf_counter()
+    pngs = [raster.figure_png(fig, scale=2) for fig in figs]
+    out["pillow_s"] = round(time.perf_counter() - t0, 3)
+    out["pillow_bytes"] = sum(map(len, pngs))
+    export_render._stop_server()
+    for name in ("kaleido_cold_s", "kaleido_warm_s"):
+        t0 = time.perf_counter()
+        pngs = export.figures_to_bytes([(fig, "png") for fig in figs], renderer="kaleido")
+        out[name] = round(time.perf_counter() - t0, 3)
+    out["kaleido_bytes"] = sum(map(len, pngs))
+    out["kaleido_cold_over_pillow"] = round(out["kaleido_cold_s"] / out["pillow_s"], 1)
+    return out
+
+
 def interop() -> dict:
     """Largest |pyAgrum posterior - predict_proba| over every default sample, per format."""
     import tempfile
@@ -255,9 +282,11 @@ def main() -> None:
     shared_per = shared / len(figs)
     frames = topdown_frames()
     agreement = interop()
+    pngs = bundle_pngs()
     print(json.dumps({
         "cli": cli,
         "topdown_frames": frames,
+        "bundle_pngs": pngs,
         "interop": agreement,
         "png_shared_server": {"figures": len(figs), "total_s": round(shared, 3),
                               "per_figure_s": round(shared_per, 3),

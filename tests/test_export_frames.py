@@ -112,6 +112,15 @@ def test_map_pixels_agree(pair):
         assert (k_white & p_white).sum() / (k_white | p_white).sum() >= 0.97
 
 
+def test_whole_frame_agrees(pair):
+    """Beyond the marks: titles, ticks, legend, annotations - under 2 % of the pixels differ
+    by more than 40 of 255 (text edges, and the legend's symbols, which keep the first
+    still's marker angles while kaleido's still shows this one's)."""
+    _, _, _, kaleido, pillow, _ = pair
+    d = np.abs(kaleido - pillow).max(axis=2)
+    assert (d > 40).mean() < 0.02 and d.mean() < 3, ((d > 40).mean(), d.mean())
+
+
 def test_legend_colours_and_order(pair):
     """The overlay's legend wraps to two rows (as plotly.js wraps it)."""
     _, _, _, kaleido, pillow, rects = pair

@@ -25,6 +25,7 @@ figure of the explanation bundle and for animation frames.
 from __future__ import annotations
 
 import io
+import math
 from typing import Any, Callable
 
 from .layout import resolve
@@ -38,6 +39,7 @@ from .scene import (
     below_prims,
     figure_prims,
     ordered_traces,
+    plot_rect,
     trace_prims,
 )
 
@@ -319,22 +321,33 @@ def frame_renderer(fig_dict: dict, states: list[dict], *, width: int, height: in
     # the legend as in the first still, as plotly.js keeps it while an animation plays
     over = Canvas(width, height, scale, transparent=True).paint(
         above_prims(res, scale, annotations=shared)).rgba()
-    over_rgb, over_alpha = over.convert("RGB"), over.getchannel("A")
-    background = base.rgb()
+    background = base.rgb().copy()
+    background.paste(over.convert("RGB"), (0, 0), over.getchannel("A"))
+    # per frame only the plot areas of moving traces are painted again: each from the
+    # picture under the traces, with what lies above pasted back over it
+    regions = {}
+    for key, idxs in dynamic.items():
+        if idxs:
+            x0, y0, x1, y1 = plot_rect(res, key)
+            box = (max(0, int(x0 * scale)), max(0, int(y0 * scale)),
+                   min(background.width, int(math.ceil(x1 * scale))),
+                   min(background.height, int(math.ceil(y1 * scale))))
+            layer = over.crop(box)
+            regions[key] = (box, base.rgb().crop(box), layer.convert("RGB"),
+                            layer.getchannel("A"))
 
     def render(k: int):
         state = states[k]
         data = state["data"]
         if len(data) != n_traces:
             raise ValueError("every still must have the same traces")
-        canvas = Canvas(0, 0, scale, images=[background.copy()])
-        prims = []
-        for key, idxs in dynamic.items():
-            for i in idxs:
-                prims += trace_prims(res, i, data[i])
-        canvas.paint(prims)
-        im = canvas.rgb()
-        im.paste(over_rgb, (0, 0), over_alpha)
+        im = background.copy()
+        for key, (box, under, above, alpha) in regions.items():
+            canvas = Canvas(0, 0, scale, images=[under.copy()], origin=box[:2])
+            canvas.paint([p for i in dynamic[key] for p in trace_prims(res, i, data[i])])
+            region = canvas.rgb()
+            region.paste(above, (0, 0), alpha)
+            im.paste(region, box[:2])
         extra = [p for ann in state["layout"].get("annotations") or [] if ann not in shared
                  for p in annotation_prims(res, ann)]
         if extra:

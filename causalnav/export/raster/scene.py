@@ -25,6 +25,7 @@ __all__ = [
     "dash_pattern",
     "marker_prims",
     "plot_rect",
+    "prims_box",
     "trace_prims",
     "below_prims",
     "above_prims",
@@ -87,8 +88,31 @@ def trace_prims(res: Resolved, index: int, trace: dict) -> list:
         prims = _scatter(res, index, trace, xa, ya, clip)
     opacity = float(trace.get("opacity", 1.0))
     if opacity < 1.0 and prims and trace.get("type", "scatter") != "heatmap":
-        return [Group(prims, opacity, clip, clip=clip)]
+        return [Group(prims, opacity, prims_box(prims), clip=clip)]
     return prims
+
+
+def prims_box(prims) -> tuple:
+    """A layout-px box around primitives (strokes included)."""
+    x0 = y0 = math.inf
+    x1 = y1 = -math.inf
+    for p in prims:
+        if isinstance(p, Ellipse):
+            pad = p.width / 2
+            bx = (p.cx - p.rx - pad, p.cy - p.ry - pad, p.cx + p.rx + pad, p.cy + p.ry + pad)
+        elif isinstance(p, Poly):
+            pts = np.asarray(p.points, dtype=float)
+            pts = pts[np.isfinite(pts).all(axis=1)]
+            if not len(pts):
+                continue
+            pad = p.width / 2
+            bx = (pts[:, 0].min() - pad, pts[:, 1].min() - pad, pts[:, 0].max() + pad,
+                  pts[:, 1].max() + pad)
+        else:
+            bx = (p.x0, p.y0, p.x1, p.y1) if hasattr(p, "x1") else (-math.inf,) * 2 + (
+                math.inf,) * 2
+        x0, y0, x1, y1 = min(x0, bx[0]), min(y0, bx[1]), max(x1, bx[2]), max(y1, bx[3])
+    return (x0, y0, x1, y1)
 
 
 def _scatter(res, index, trace, xa, ya, clip) -> list:
