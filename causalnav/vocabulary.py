@@ -34,6 +34,7 @@ __all__ = [
     "MODEL_FORMATS",
     "FIGURE_FORMATS",
     "ANIMATION_FORMATS",
+    "FIGURE_RENDERERS",
 ]
 
 
@@ -106,3 +107,6 @@ FIGURE_FORMATS = ("png", "svg", "pdf", "html")
 
 #: An animation as a file.
 ANIMATION_FORMATS = ("html", "gif", "mp4")
+
+#: Who draws a PNG figure: Pillow without a browser where it can (auto), Pillow, or Chromium.
+FIGURE_RENDERERS = ("auto", "pillow", "kaleido")

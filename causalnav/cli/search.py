@@ -5,12 +5,14 @@ from __future__ import annotations
 
 import sys
 
-from ..vocabulary import ANIMATION_FORMATS, FIGURE_FORMATS, FOLLOWER_MODES, LAYOUTS, VIEWS
+from ..vocabulary import (ANIMATION_FORMATS, FIGURE_FORMATS, FIGURE_RENDERERS,
+                          FOLLOWER_MODES, LAYOUTS, VIEWS)
 from ._common import EXIT_OK, add_search_options, explain_args, verb, writable
 
 
 _BUNDLE_OPTIONS = {"view": "--view", "follower": "--follower", "formats": "--formats",
-                   "no_gif": "--no-gif", "gif_frames": "--gif-frames"}
+                   "no_gif": "--no-gif", "gif_frames": "--gif-frames",
+                   "renderer": "--renderer"}
 
 
 def _check_bundle_out(args) -> None:
@@ -61,7 +63,8 @@ def _run_explain(args) -> int:
             epsilon=args.epsilon, min_support=args.min_support, mode=args.mode,
             view=args.view or VIEWS[0],
             follower=args.follower or FOLLOWER_MODES[0], include_gif=not args.no_gif,
-            figure_formats=formats, gif_max_frames=args.gif_frames)
+            figure_formats=formats, gif_max_frames=args.gif_frames,
+            renderer=args.renderer or "auto")
         with zipfile.ZipFile(path) as zf:
             n = len(zf.namelist())
         print(f"wrote {path}: explanation bundle of sample {explanation.sample_id}, {n} "
@@ -93,6 +96,10 @@ def _add_explain(p):
                    help="leave out animation.gif")
     g.add_argument("--gif-frames", type=int, metavar="N",
                    help="at most N evenly spaced GIF frames (default: every frame)")
+    g.add_argument("--renderer", choices=FIGURE_RENDERERS, default=None,
+                   help="who draws the PNG figures: auto (default: Pillow, no browser, "
+                        "Chromium for a figure Pillow does not draw), pillow, or kaleido "
+                        "(Chromium)")
 
 
 #: --out extensions of `render`: the animations, then one frame as a still image.
