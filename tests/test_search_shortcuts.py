@@ -1,8 +1,9 @@
 """The Λ search's shortcuts give what refitting gives (docs/evaluation.md "Cost model").
 
 On the default bundle (60 participants, 3,000 samples) and a sample of its (test,
-validation) splits: the shared k-means preparation and the k-means++ prefix trick give the
-centroids of ``KMeans.fit`` bit for bit, the checked distance expansion gives the codes of
+validation) splits: the shared k-means preparation, its k-means++ and the k-means++ prefix
+trick give the centroids of ``KMeans.fit`` bit for bit (so does ``kmeans_ordered``, which the
+Discretizer uses), the checked distance expansion gives the codes of
 ``Discretizer.transform``, and the validation F1 of sampled configurations of the full grid
 equals a plain ``Discretizer`` + ``CBN`` refit (within 1e-12; in fact exactly).
 """
@@ -15,8 +16,9 @@ import pytest
 from causalnav import evaluation as ev
 from causalnav.evaluation import cv as ev_cv
 from causalnav.evaluation import protocol as ev_protocol
-from causalnav.model.discretize import (Discretizer, KMeansData, kmeans_ordered,
-                                        nearest_centre, nearest_checked, single_thread)
+from causalnav.model.discretize import (Discretizer, KMeansData, kmeans_fit_ordered,
+                                        kmeans_ordered, nearest_centre, nearest_checked,
+                                        single_thread)
 from causalnav.model.features import SERIES_VARIABLES
 
 #: (test, validation) participant indices sampled from the default bundle's 60.
@@ -51,10 +53,52 @@ def test_shared_kmeans_equals_kmeans_fit(search_data, pair):
             prepared = KMeansData(X)
             many = prepared.centroids_many(range(2, 13), seeds[var], 1)
             restarts = {k: prepared.centroids(k, seeds[var], 3) for k in (2, 7, 12)}
-        for k in range(2, 13):
-            np.testing.assert_array_equal(many[k], kmeans_ordered(X, k, seeds[var], 1))
+        for k in range(2, 13):   # kmeans_fit_ordered: KMeans(...).fit(X) itself
+            np.testing.assert_array_equal(many[k], kmeans_fit_ordered(X, k, seeds[var], 1))
         for k, c in restarts.items():
-            np.testing.assert_array_equal(c, kmeans_ordered(X, k, seeds[var], 3))
+            np.testing.assert_array_equal(c, kmeans_fit_ordered(X, k, seeds[var], 3))
+        for k in (4, 11):        # the Discretizer's default: 10 restarts
+            np.testing.assert_array_equal(kmeans_ordered(X, k, seeds[var], 10),
+                                          kmeans_fit_ordered(X, k, seeds[var], 10))
+
+
+@pytest.mark.slow
+def test_plusplus_equals_scikit_learn(search_data):
+    """KMeansData's k-means++ is scikit-learn's _kmeans_plusplus, float for float, for one
+    draw from a fresh seed and for restarts drawn one after another from one generator."""
+    from sklearn.cluster._kmeans import _kmeans_plusplus
+
+    data, _ = search_data
+    train = _train_mask(data, SPLITS[1])
+    for var in SERIES_VARIABLES:
+        prepared = KMeansData(data.series[var][train])
+
+        def reference(k, rs):
+            return _kmeans_plusplus(prepared.Xc, k, random_state=rs,
+                                    x_squared_norms=prepared.norms,
+                                    sample_weight=prepared.weight)[0]
+
+        for k in (2, 3, 7, 8, 12, 20):
+            for seed in (0, 7, 2**31 - 2):
+                np.testing.assert_array_equal(prepared._plusplus(k, np.random.RandomState(seed)),
+                                              reference(k, np.random.RandomState(seed)))
+        mine, theirs = np.random.RandomState(5), np.random.RandomState(5)
+        for _ in range(4):
+            np.testing.assert_array_equal(prepared._plusplus(6, mine), reference(6, theirs))
+
+
+@pytest.mark.slow
+def test_discretizer_kmeans_equals_kmeans_fit(default_features):
+    """Discretizer.fit (n_init=10, its seeds) has KMeans.fit's centroids, bit for bit."""
+    from causalnav._random import check_random_state, derive_seed
+
+    disc = Discretizer(n_init=10).fit(default_features)
+    rng = check_random_state(0)
+    for var in SERIES_VARIABLES:
+        seed = derive_seed(rng)
+        np.testing.assert_array_equal(
+            disc.centroids_[var],
+            kmeans_fit_ordered(default_features.series[var], disc.bins_[var], seed, 10))
 
 
 def test_checked_nearest_equals_nearest_with_ties():
@@ -66,6 +110,12 @@ def test_checked_nearest_equals_nearest_with_ties():
         X[6] = (C[0] + C[1]) / 2         # exactly between two centroids
         X[7] = C[2] + 1e-17              # below float resolution of C[2]
         C[5] = C[4]                      # two equal centroids: the lower index wins
+        np.testing.assert_array_equal(nearest_checked(X, C), nearest_centre(X, C))
+    for k in (2, 12, 40, 300):           # many centroids, ties among them too
+        X = rng.normal(size=(500, 9))
+        C = X[rng.choice(500, k, replace=False)].copy()
+        C[-1] = C[0]
+        X[1] = (C[0] + C[1]) / 2
         np.testing.assert_array_equal(nearest_checked(X, C), nearest_centre(X, C))
 
 

@@ -434,12 +434,29 @@ class Discretizer(ParamsMixin):
 # --- the pieces of Alg. 1 ------------------------------------------------------------------
 
 def kmeans_ordered(X: np.ndarray, k: int, seed: int, n_init: int) -> np.ndarray:
-    """k-means centroids, renumbered by ascending last value (ties: earlier values, then label)."""
+    """k-means centroids, renumbered by ascending last value (ties: earlier values, then label).
+
+    ``KMeans(n_clusters=k, n_init=n_init, random_state=seed, algorithm="lloyd").fit(X)``'s
+    centroids, bit for bit: float64 data runs its steps through :class:`KMeansData` (the
+    same scikit-learn code without ``fit``'s per-call validation and thread-pool set-up);
+    anything else goes to ``KMeans.fit`` itself. Tests compare both with ``KMeans.fit``.
+    """
+    X = np.asarray(X)
+    if not (X.dtype == np.float64 and X.ndim == 2 and len(X) >= k
+            and isinstance(seed, (int, np.integer)) and not isinstance(seed, bool)):
+        return kmeans_fit_ordered(X, k, seed, n_init)
+    # One thread: a few thousand 9-d points gain nothing from OpenMP, and on a shared machine
+    # (or under cross-validation jobs) oversubscribed threads made a 0.15 s fit take seconds.
+    with single_thread():
+        return KMeansData(X).centroids(int(k), int(seed), int(n_init))
+
+
+def kmeans_fit_ordered(X: np.ndarray, k: int, seed, n_init: int) -> np.ndarray:
+    """:func:`kmeans_ordered` by ``KMeans.fit`` itself: the reference the tests compare
+    with, and the Λ search's plain baseline (``refit=True``)."""
     from sklearn.cluster import KMeans  # lazy: keeps `import causalnav` light
     from threadpoolctl import threadpool_limits
 
-    # One thread: a few thousand 9-d points gain nothing from OpenMP, and on a shared machine
-    # (or under cross-validation jobs) oversubscribed threads made a 0.15 s fit take seconds.
     with warnings.catch_warnings(), threadpool_limits(limits=1):
         # Distinct points were checked; a rare duplicate-centroid warning is harmless.
         warnings.simplefilter("ignore", category=UserWarning)
@@ -505,14 +522,38 @@ class KMeansData:
         return labels, inertia, centers
 
     def _plusplus(self, k: int, rs) -> np.ndarray:
-        from sklearn.cluster._kmeans import _kmeans_plusplus
+        """``sklearn.cluster._kmeans._kmeans_plusplus(self.Xc, k, ...)``'s centres: its
+        steps on dense float64 data with unit weights, the same numpy calls in the same
+        order (so the same draws and the same floats; tests compare), without its
+        per-call array-API dispatch, which costs more than the arithmetic here."""
+        X, norms, w = self.Xc, self.norms, self.weight
+        trials = 2 + int(np.log(k))
+        centres = np.empty((k, X.shape[1]), dtype=X.dtype)
+        centres[0] = X[rs.choice(len(X), p=w / w.sum())]
 
-        init, _ = _kmeans_plusplus(self.Xc, k, random_state=rs, x_squared_norms=self.norms,
-                                   sample_weight=self.weight)
-        return init
+        def sq_dist(Y):   # metrics.pairwise._euclidean_distances(Y, X, ..., squared=True)
+            dist = -2 * (Y @ X.T)
+            dist += np.einsum("ij,ij->i", Y, Y)[:, None]
+            dist += norms.reshape(1, -1)
+            np.maximum(dist, np.asarray(0, dtype=dist.dtype), out=dist)
+            return dist
+
+        closest = sq_dist(centres[0, np.newaxis])
+        pot = closest @ w
+        for c in range(1, k):
+            cand = np.searchsorted(np.cumsum(w * closest), rs.uniform(size=trials) * pot)
+            np.clip(cand, None, closest.size - 1, out=cand)
+            dist = sq_dist(X[cand])
+            np.minimum(closest, dist, out=dist)
+            pots = dist @ w.reshape(-1, 1)
+            best = np.argmin(pots)
+            pot = pots[best]
+            closest = dist[best]
+            centres[c] = X[cand[best]]
+        return centres
 
     def centroids(self, k: int, seed: int, n_init: int) -> np.ndarray:
-        """Ordered centroids, equal to ``kmeans_ordered(X, k, seed, n_init)``."""
+        """Ordered centroids, equal to ``kmeans_fit_ordered(X, k, seed, n_init)``."""
         from sklearn.cluster._kmeans import _is_same_clustering
 
         rs = np.random.RandomState(seed)  # = sklearn.utils.check_random_state(seed)
@@ -576,16 +617,26 @@ def nearest_checked(X: np.ndarray, centroids: np.ndarray,
     x_norms : ndarray of shape (n,), optional
         ``(X ** 2).sum(axis=1)``, when the caller has it.
     """
-    if len(X) == 0:
+    n, k = len(X), len(centroids)
+    if n == 0:
         return np.zeros(0, dtype=np.int64)
     xx = (X ** 2).sum(axis=1) if x_norms is None else x_norms
     cc = (centroids ** 2).sum(axis=1)
-    d = (xx[:, None] - 2.0 * (X @ centroids.T)) + cc[None, :]
-    rows = np.arange(len(X))
-    labels = np.argmin(d, axis=1)
-    best = d[rows, labels]
-    d[rows, labels] = np.inf
-    gap = d.min(axis=1) - best
+    # one column per sample: numpy reduces over the first axis of a (k, n) array far
+    # faster than over the short rows of an (n, k) one
+    d = (xx[None, :] - 2.0 * (centroids @ X.T)) + cc[:, None]
+    best = d.min(axis=0)
+    eq = d == best
+    if k < 256:
+        # the index of the one centroid at the minimum (a tie sums two indices: whatever
+        # slot that names, one of the tied ones stays below, the gap is 0, and the row is
+        # recomputed)
+        labels = np.minimum(np.einsum("k,kn->n", np.arange(k, dtype=np.uint8),
+                                      eq.view(np.uint8)), k - 1).astype(np.int64)
+    else:
+        labels = eq.argmax(axis=0)
+    d[labels, np.arange(n)] = np.inf
+    gap = d.min(axis=0) - best
     scale = (np.sqrt(xx) + np.sqrt(cc.max())) ** 2
     unsure = ~(gap > 1e-10 * scale)
     if unsure.any():
