@@ -23,7 +23,9 @@ Prints ONE JSON object (``--json``; otherwise also a readable summary on stderr)
   LOPO) on the 3,025-configuration grid with ``human_pos_change`` fixed at 4 (grid
   ``paper-human4``), and ``paper_protocol_full_grid_seconds`` on the full 21,175-configuration
   grid (``paper``, Λ of every variable). Measured; with ``--quick`` projected from
-  ``--pairs`` training sets (default 8) plus the measured LOPO (``*_measured`` says which).
+  ``--pairs`` training sets (default 8 per worker, so they run in tasks of 8 as the full
+  search's) plus the search's fixed part once and the measured LOPO (``*_measured`` says
+  which).
 * ``*_search_speedup_vs_refit_kmeans``: the search against its plain path (one
   ``KMeans.fit`` per cluster count and training set, as before the shortcuts), the same 4
   training sets, serial, in this process; ``*_search_equals_refit_kmeans`` checks the
@@ -114,7 +116,8 @@ def main(argv=None) -> int:
     parser.add_argument("--model", help="model JSON (default: assets/robot_following_sim."
                                         "model.json, or trained here on --bundle)")
     parser.add_argument("--pairs", type=int, default=None,
-                        help="training sets timed for the projection (default 6 with --quick)")
+                        help="training sets timed for the projection (default with --quick: "
+                             "8 per worker)")
     args = parser.parse_args(argv)
     warnings.filterwarnings("ignore", category=FutureWarning)
 
@@ -211,6 +214,7 @@ def main(argv=None) -> int:
                lopo_f1_competence={m: lopo.summary("competence", m)["f1"].mean
                                    for m in lopo.methods})
 
+    cores = max(1, min(args.jobs if args.jobs > 0 else os.cpu_count(), os.cpu_count() or 1))
     # 5. the paper's Λ protocol on the 3,025-configuration grid (human_pos_change fixed at 4,
     #    the grid before it was searched) and on the full 21,175-configuration grid; measured,
     #    or with --quick projected from a subset of training sets (plus the measured LOPO)
@@ -218,7 +222,9 @@ def main(argv=None) -> int:
 
     pids = sorted(set(features.participant_ids[ev_cv._rated(features)]))
     all_pairs = list(itertools.combinations(pids, 2))
-    n_pairs = args.pairs or (8 if args.quick else None)
+    # --quick: 8 training sets per worker, so that the subset runs in tasks of 8 training
+    # sets as the full search does (search_bins: up to 8 per task, one task per worker)
+    n_pairs = args.pairs or (8 * cores if args.quick else None)
     rng = np.random.default_rng(0)
     subset = [all_pairs[i] for i in sorted(rng.choice(len(all_pairs), n_pairs or 4,
                                                       replace=False))]
@@ -228,20 +234,29 @@ def main(argv=None) -> int:
     rng = np.random.default_rng(1)
     naive_pairs = [all_pairs[i] for i in rng.choice(len(all_pairs), 2 if args.quick else 4,
                                                     replace=False)]
-    cores = max(1, min(args.jobs if args.jobs > 0 else os.cpu_count(), os.cpu_count() or 1))
     for key, grid_name in (("paper_protocol", "paper-human4"),
                            ("paper_protocol_full_grid", "paper")):
         grid = ev.GRIDS[grid_name]
         ev.search_bins(features, grid, pairs=subset[:1], n_jobs=1, progress=False)  # warm-up
         if n_pairs:
+            # warm up every worker, then the search's fixed part (preparing its arrays and
+            # the selection; the full search pays it once) and the subset
+            ev.search_bins(features, grid, pairs=subset[:cores], n_jobs=args.jobs,
+                           progress=False)
+            fixed = ev.search_bins(features, grid, pairs=[], n_jobs=args.jobs,
+                                   progress=False).seconds
             sel = ev.search_bins(features, grid, pairs=subset, n_jobs=args.jobs,
                                  progress=False)
-            per_pair = sel.seconds / len(subset)
-            search_s = per_pair * len(all_pairs)
+            per_pair = max(sel.seconds - fixed, 0.0) / len(subset)
+            search_s = fixed + per_pair * len(all_pairs)
             out[f"{key}_seconds"] = search_s + out["lopo_seconds"]
+            out[f"{key}_subset_seconds"] = sel.seconds
+            out[f"{key}_fixed_seconds"] = fixed
             out[f"{key}_measured"] = (f"projected: {len(subset)} of {len(all_pairs)} training "
-                                      f"sets measured with --jobs {args.jobs}, scaled to all, "
-                                      "plus the measured LOPO")
+                                      f"sets measured with --jobs {args.jobs} (tasks of "
+                                      f"{max(1, min(8, len(subset) // max(1, args.jobs)))} as "
+                                      "the full search), the rest scaled, plus the fixed part "
+                                      "once and the measured LOPO")
         else:
             res = ev.evaluate_paper_protocol(bundle, grid=grid, n_jobs=args.jobs,
                                              progress=None)

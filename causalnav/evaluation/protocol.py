@@ -115,7 +115,8 @@ def _search_codes(data: _SearchData, train: np.ndarray, var: str, ks: Sequence[i
     ``refit=True`` does it the plain way instead -- one ``KMeans.fit`` per Λ and
     ``nearest_centre`` (the Discretizer's own functions), the baseline benchmarks compare with.
     """
-    from ..model.discretize import KMeansData, kmeans_ordered, nearest_centre, nearest_checked
+    from ..model.discretize import (KMeansData, kmeans_fit_ordered, nearest_centre,
+                                    nearest_checked)
 
     X = data.series[var]
     Xtr = X[train]
@@ -129,7 +130,7 @@ def _search_codes(data: _SearchData, train: np.ndarray, var: str, ks: Sequence[i
     out = {}
     if refit:
         for k in ks:
-            codes = nearest_centre(X, kmeans_ordered(Xtr, k, seeds[var], n_init))
+            codes = nearest_centre(X, kmeans_fit_ordered(Xtr, k, seeds[var], n_init))
             out[int(k)] = (codes[train], codes[~train])
         return out
     centroids = KMeansData(Xtr).centroids_many(ks, seeds[var], n_init)
@@ -384,7 +385,9 @@ def search_bins(data, grid: BinGrid | str = "paper", *, select_on: str = "mean",
         if any(a == b for a, b in todo):
             raise ConfigError("a pair must name two different participants")
     seeds = _series_seeds(settings.random_state)
-    per_task = max(1, min(8, len(todo) // max(1, 8 * abs(n_jobs))))
+    # up to 8 training sets per task (the 1,770 of 60 participants: 222 tasks), but at least
+    # one task per worker
+    per_task = max(1, min(8, len(todo) // max(1, abs(n_jobs))))
     chunks = [todo[i:i + per_task] for i in range(0, len(todo), per_task)]
     tasks = [delayed(_pair_batch)(sdata, chunk, grid, settings.estimator,
                                   settings.equivalent_sample_size, settings.n_init, seeds)
