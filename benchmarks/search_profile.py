@@ -7,7 +7,8 @@ Run from the repository root::
 Profiles ``causalnav.evaluation.protocol._pair_batch`` (the search's unit of work: every
 configuration of the grid for one training set, scored on its two validation participants)
 on the default bundle and prints, per training set, the CPU time of its parts: Lloyd
-(scikit-learn's ``_kmeans_single_lloyd``), k-means++ (``_kmeans_plusplus``), the codes
+(scikit-learn's ``_kmeans_single_lloyd``), k-means++ (``KMeansData._plusplus``, or
+scikit-learn's ``_kmeans_plusplus`` with ``--refit``), the codes
 (nearest centroids), quantile bins, ``KMeans.fit`` overhead (``--refit``: the plain path,
 one ``KMeans.fit`` per cluster count) and the kernel's own numpy work (counting, CPDs,
 posterior, F1), then the top functions by own time.
@@ -30,9 +31,9 @@ sys.path.insert(0, str(ROOT))
 
 PARTS = {
     "lloyd": ("_kmeans_single_lloyd",),
-    "kmeans++": ("_kmeans_plusplus",),
-    "codes": ("_nearest_checked", "_nearest"),
-    "quantile bins": ("_quantile_edges", "_bin"),
+    "kmeans++": ("_kmeans_plusplus", "_plusplus"),
+    "codes": ("nearest_checked", "nearest_centre"),
+    "quantile bins": ("quantile_edges", "bin_index"),
     "KMeans.fit (whole, --refit)": ("fit",),
     "kernel own numpy work": ("_pair_scores",),
 }
