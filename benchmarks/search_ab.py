@@ -30,14 +30,18 @@ import json, sys, time
 sys.path.insert(0, sys.argv[1])
 from causalnav import compute_features, load_bundle
 from causalnav import evaluation as ev
+try:                       # the search's kernel lives in evaluation/protocol.py now
+    from causalnav.evaluation import protocol as P
+except ImportError:        # older checkouts: one evaluation module
+    P = ev
 f = compute_features(load_bundle(sys.argv[3]))
-data, _ = ev._search_data(f)
-seeds = ev._series_seeds(0)
+data, _ = P._search_data(f)
+seeds = P._series_seeds(0)
 grid = ev.GRIDS[sys.argv[2]]
 pairs = [(0, 31), (5, 40), (17, 42), (30, 59)]
-ev._pair_batch(data, pairs[:1], grid, "mle", 10.0, 1, seeds)
+P._pair_batch(data, pairs[:1], grid, "mle", 10.0, 1, seeds)
 c, w = time.process_time(), time.perf_counter()
-ev._pair_batch(data, pairs, grid, "mle", 10.0, 1, seeds)
+P._pair_batch(data, pairs, grid, "mle", 10.0, 1, seeds)
 print(json.dumps({"cpu": (time.process_time() - c) / 4, "wall": (time.perf_counter() - w) / 4}))
 '''
 
