@@ -23,7 +23,7 @@ Prints ONE JSON object (``--json``; otherwise also a readable summary on stderr)
   LOPO) on the 3,025-configuration grid with ``human_pos_change`` fixed at 4 (grid
   ``paper-human4``), and ``paper_protocol_full_grid_seconds`` on the full 21,175-configuration
   grid (``paper``, Λ of every variable). Measured; with ``--quick`` projected from
-  ``--pairs`` training sets (default 8 per worker, so they run in tasks of 8 as the full
+  ``--pairs`` training sets (default 16 per worker, so they run in tasks of 8 as the full
   search's) plus the search's fixed part once and the measured LOPO (``*_measured`` says
   which).
 * ``*_search_speedup_vs_refit_kmeans``: the search against its plain path (one
@@ -117,7 +117,7 @@ def main(argv=None) -> int:
                                         "model.json, or trained here on --bundle)")
     parser.add_argument("--pairs", type=int, default=None,
                         help="training sets timed for the projection (default with --quick: "
-                             "8 per worker)")
+                             "16 per worker)")
     args = parser.parse_args(argv)
     warnings.filterwarnings("ignore", category=FutureWarning)
 
@@ -222,9 +222,10 @@ def main(argv=None) -> int:
 
     pids = sorted(set(features.participant_ids[ev_cv._rated(features)]))
     all_pairs = list(itertools.combinations(pids, 2))
-    # --quick: 8 training sets per worker, so that the subset runs in tasks of 8 training
-    # sets as the full search does (search_bins: up to 8 per task, one task per worker)
-    n_pairs = args.pairs or (8 * cores if args.quick else None)
+    # --quick: 16 training sets per worker, so that the subset runs in tasks of 8 training
+    # sets as the full search does (search_bins: up to 8 per task, at least one per worker),
+    # two per worker (how long training sets take varies)
+    n_pairs = args.pairs or (16 * cores if args.quick else None)
     rng = np.random.default_rng(0)
     subset = [all_pairs[i] for i in sorted(rng.choice(len(all_pairs), n_pairs or 4,
                                                       replace=False))]
