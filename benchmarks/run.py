@@ -255,7 +255,7 @@ def main(argv=None) -> int:
             out[f"{key}_fixed_seconds"] = fixed
             out[f"{key}_measured"] = (f"projected: {len(subset)} of {len(all_pairs)} training "
                                       f"sets measured with --jobs {args.jobs} (tasks of "
-                                      f"{max(1, min(8, len(subset) // max(1, args.jobs)))} as "
+                                      f"{max(1, min(8, len(subset) // cores))} as "
                                       "the full search), the rest scaled, plus the fixed part "
                                       "once and the measured LOPO")
         else:

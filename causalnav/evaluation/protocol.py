@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
 import time
 from dataclasses import dataclass, replace
 from types import MappingProxyType
@@ -387,7 +388,8 @@ def search_bins(data, grid: BinGrid | str = "paper", *, select_on: str = "mean",
     seeds = _series_seeds(settings.random_state)
     # up to 8 training sets per task (the 1,770 of 60 participants: 222 tasks), but at least
     # one task per worker
-    per_task = max(1, min(8, len(todo) // max(1, abs(n_jobs))))
+    workers = n_jobs if n_jobs > 0 else (os.cpu_count() or 1)
+    per_task = max(1, min(8, len(todo) // workers))
     chunks = [todo[i:i + per_task] for i in range(0, len(todo), per_task)]
     tasks = [delayed(_pair_batch)(sdata, chunk, grid, settings.estimator,
                                   settings.equivalent_sample_size, settings.n_init, seeds)
