@@ -73,7 +73,7 @@ def test_plusplus_equals_scikit_learn(search_data):
     for var in SERIES_VARIABLES:
         prepared = KMeansData(data.series[var][train])
 
-        def reference(k, rs):
+        def reference(k, rs, prepared=prepared):
             return _kmeans_plusplus(prepared.Xc, k, random_state=rs,
                                     x_squared_norms=prepared.norms,
                                     sample_weight=prepared.weight)[0]
