@@ -535,3 +535,25 @@ def test_batched_f1_is_scikit_learns_f1():
             want = f1_score(y[sel], pred[j, sel].astype(int), zero_division=np.nan)
             assert (math.isnan(fast[j, g]) and math.isnan(want)) or fast[j, g] == want, (j, g)
     assert np.isnan(fast[0, 3])  # nothing predicted high, nothing rated high
+
+
+def test_a_stored_report_reads_back_into_an_evaluation_result(root):
+    """EvaluationResult.from_dict(REPORT.json) writes the same report again, and its table
+    is the one the Evaluation page shows."""
+    import json
+
+    from causalnav.evaluation.result import EvaluationResult
+    from causalnav.exceptions import ConfigError
+
+    stored = json.loads((root / "assets" / "robot_following_sim.evaluation.json").read_text())
+    result = EvaluationResult.from_dict(stored)
+    again = result.to_dict()
+    for key in ("protocol", "bins", "competence", "intention", "participants", "n_samples",
+                "policy", "timing"):
+        assert again[key] == stored[key], key
+    table = result.summary_frame()
+    cbn = table[(table["target"] == "competence") & (table["method"] == "Causal (CBN)")]
+    f1 = stored["competence"]["cbn"]["f1"]
+    assert cbn["f1"].item() == f"{f1['mean']:.3f} ± {f1['std']:.3f}"
+    with pytest.raises(ConfigError, match="not an evaluate REPORT.json"):
+        EvaluationResult.from_dict({"protocol": "lopo"})

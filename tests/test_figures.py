@@ -94,30 +94,52 @@ def test_trajectories_figure_goal_centred(default):
         assert p.y[0] == pytest.approx(0.0, abs=1e-9) and p.x[0] < 0  # start on the -x axis
 
 
-REPORT = {
-    "protocol": "lopo", "participants": ["P1", "P2"],
-    "competence": {m: {k: {"mean": 0.7, "std": 0.1} for k in ("f1", "accuracy", "precision",
-                                                              "recall")}
-                   | {"per_participant": [{"participant_id": "P1", "f1": 0.6},
-                                          {"participant_id": "P2", "f1": None}]}
-                   for m in ("cbn", "rf")},
-}
+def _report(f1_p2):
+    """A two-participant LOPO report as ``evaluate`` writes it (hand-made numbers)."""
+    row = lambda pid, f1: {"participant_id": pid, "n": 4, "n_high": 2, "tp": 1, "fp": 1,
+                           "fn": 1, "tn": 1, "f1": f1, "accuracy": 0.5, "precision": 0.5,
+                           "recall": 0.5, "undefined": [] if f1 is not None else ["f1"]}
+    scores = {k: {"mean": 0.7, "std": 0.1} for k in ("f1", "accuracy", "precision", "recall")}
+    scores |= {"n_participants": {k: 2 for k in scores}, "n_undefined": {k: 0 for k in scores},
+               "per_participant": [row("P1", 0.6), row("P2", f1_p2)],
+               "pooled": {"f1": 0.5, "accuracy": 0.5, "precision": 0.5, "recall": 0.5,
+                          "tp": 2, "fp": 2, "fn": 2, "tn": 2, "n": 8}}
+    return {"protocol": "lopo", "bins": {"robot_pos_change": 10},
+            "participants": ["P1", "P2"], "n_samples": 8,
+            "competence": {m: scores for m in ("cbn", "rf")}}
 
 
-def test_evaluation_figures_from_a_report():
-    fig = figures.evaluation_figure(REPORT)
+def test_evaluation_figures_from_a_result():
+    from causalnav.evaluation.result import EvaluationResult
+
+    result = EvaluationResult.from_dict(_report(None))
+    fig = figures.evaluation_figure(result)
     assert [t.name for t in fig.data] == ["CBN", "Random Forest"]
     assert list(fig.data[0].y) == [0.7] * 4
-    spread = figures.participant_spread_figure(REPORT)
-    assert list(spread.data[0].y) == [0.6]  # the undefined (None) score is left out
+    spread = figures.participant_spread_figure(result)
+    assert list(spread.data[0].y) == [0.6]  # the undefined (null) score is left out
+    both = figures.participant_spread_figure(EvaluationResult.from_dict(_report(0.8)))
+    assert list(both.data[0].y) == [0.6, 0.8]
 
 
-def test_study_figure_labels_simulated_and_paper():
-    study = {"phases": {p: {"mean": {"original": 2.0, "counterfactual": 3.5},
-                            "se": {"original": 0.1, "counterfactual": 0.1}} for p in ("H1", "H2")},
-             "paper_humans": {"H1": {"mean": {"original": 1.96, "counterfactual": 3.59}}}}
+def test_study_figure_labels_simulated_and_paper(root):
+    import json
+
+    from causalnav.evaluation.study import StudyResult
+
+    stored = json.loads((root / "assets" / "robot_following_sim.study.json").read_text())
+    study = StudyResult.from_dict(stored)
     fig = figures.study_figure(study)
     names = [t.name for t in fig.data]
     assert "original (simulated raters)" in names and "counterfactual (paper's humans)" in names
     paper = next(t for t in fig.data if t.name == "counterfactual (paper's humans)")
-    assert list(paper.y) == [3.59, None]
+    assert list(paper.y) == [stored["paper_humans"][p]["mean"]["counterfactual"]
+                             for p in ("H1", "H2")]
+    ours = next(t for t in fig.data if t.name == "counterfactual (simulated raters)")
+    assert list(ours.y) == [stored["phases"][p]["mean"]["counterfactual"] for p in ("H1", "H2")]
+    # the STUDY.json reads back whole: the same report again, and the page's table
+    assert study.to_dict()["phases"] == stored["phases"]
+    table = study.summary_frame()
+    assert table["phase"].tolist() == list(stored["phases"])
+    assert table["F"].tolist() == [stored["phases"][p]["mixed_model"]["F"]
+                                   for p in stored["phases"]]

@@ -174,6 +174,15 @@ class ParticipantScore:
         """The metric with NaN where its denominator is zero (whatever the policy)."""
         return float("nan") if metric in self.undefined else float(getattr(self, metric))
 
+    @classmethod
+    def from_dict(cls, d: Mapping) -> "ParticipantScore":
+        """The inverse of :meth:`to_dict` (a metric stored as null is NaN)."""
+        return cls(participant_id=str(d["participant_id"]),
+                   **{k: int(d[k]) for k in ("n", "n_high", "tp", "fp", "fn", "tn")},
+                   **{m: _from_json_float(d[m]) for m in METRICS},
+                   bins=None if d.get("bins") is None else MappingProxyType(dict(d["bins"])),
+                   undefined=tuple(d.get("undefined", ())))
+
     def to_dict(self) -> dict:
         d = {k: getattr(self, k) for k in ("participant_id", "n", "n_high", "tp", "fp", "fn",
                                            "tn")}
@@ -221,6 +230,24 @@ class MethodScores:
         return MappingProxyType({m: MetricSummary.of([r.raw(m) for r in self.per_participant],
                                                      zd) for m in METRICS})
 
+    @classmethod
+    def from_dict(cls, method: str, target: str, d: Mapping,
+                  zero_division: str = "zero") -> "MethodScores":
+        """The inverse of :meth:`to_dict`. A REPORT.json keeps no predictions, so
+        ``sample_ids``, ``y_true``, ``y_pred`` and ``proba`` are empty."""
+        summary = {m: MetricSummary(_from_json_float(d[m]["mean"]),
+                                    _from_json_float(d[m]["std"]),
+                                    int(d["n_participants"][m]), int(d["n_undefined"][m]))
+                   for m in METRICS}
+        pooled = {k: (_from_json_float(v) if k in METRICS else int(v))
+                  for k, v in d["pooled"].items()}
+        empty = np.array([])
+        return cls(method, target,
+                   tuple(ParticipantScore.from_dict(r) for r in d["per_participant"]),
+                   MappingProxyType(summary), MappingProxyType(pooled),
+                   empty.astype(object), empty.astype(int), empty.astype(int), empty,
+                   zero_division)
+
     def frame(self) -> pd.DataFrame:
         """The per-participant rows as a DataFrame."""
         return pd.DataFrame([r.to_dict() for r in self.per_participant])
@@ -264,6 +291,10 @@ def _method_scores(method: str, target: str, pids: np.ndarray, sample_ids: np.nd
     return MethodScores(method, target, tuple(rows), MappingProxyType(summary),
                         MappingProxyType(pooled), sample_ids, y_true, y_pred, proba,
                         zero_division)
+
+
+def _from_json_float(v) -> float:
+    return float("nan") if v is None else float(v)
 
 
 def _json_float(v) -> float | None:

@@ -7,12 +7,14 @@ import json
 import math
 import os
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any, Mapping
 
 import numpy as np
 import pandas as pd
 
 from .._io import write_text_atomic
+from ..exceptions import ConfigError
 from ..vocabulary import METHOD_LABELS, METHODS, METRICS
 from .grid import BinSelection
 from .metrics import TARGETS, ZERO_DIVISION, MethodScores, MetricSummary, _json_float
@@ -97,6 +99,56 @@ class EvaluationResult:
                 row["n_samples"] = int(s.pooled["n"])
                 rows.append(row)
         return pd.DataFrame(rows)
+
+    def summary_frame(self, digits: int = 3) -> pd.DataFrame:
+        """Tbl. 2 for display: one row per (target, method), each metric as "mean ± std".
+
+        >>> from causalnav.evaluation.result import EvaluationResult
+        >>> import json
+        >>> r = EvaluationResult.from_dict(json.load(open(
+        ...     "assets/robot_following_sim.evaluation.json")))
+        >>> list(r.summary_frame().columns)
+        ['target', 'method', 'f1', 'accuracy', 'precision', 'recall']
+        """
+        rows = []
+        for target in TARGETS:
+            for method in self.methods:
+                s = self.scores.get((target, method))
+                if s is None:
+                    continue
+                rows.append({"target": target, "method": METHOD_LABELS[method],
+                             **{m: f"{s.summary[m].mean:.{digits}f} ± "
+                                   f"{s.summary[m].std:.{digits}f}" for m in METRICS}})
+        return pd.DataFrame(rows, columns=["target", "method", *METRICS])
+
+    @classmethod
+    def from_dict(cls, d: Mapping) -> "EvaluationResult":
+        """Read back :meth:`to_dict` (an ``evaluate`` REPORT.json).
+
+        Everything the figures and tables use comes back; what the JSON does not keep stays
+        empty: the held-out predictions of each :class:`MethodScores`, the fitted fold
+        models, and the Λ search (its JSON keeps only its best rows: ``config`` and
+        ``selection_summary`` hold them as read).
+        """
+        try:
+            zd = d.get("policy", {}).get("zero_division", "zero")
+            scores = {(t, m): MethodScores.from_dict(m, t, v, zd)
+                      for t in TARGETS if t in d for m, v in d[t].items()}
+            config = dict(d.get("config", {}))
+            if "selection" in d:
+                config["selection_summary"] = d["selection"]
+            return cls(protocol=str(d["protocol"]), bins=MappingProxyType(dict(d["bins"])),
+                       scores=MappingProxyType(scores),
+                       participants=tuple(str(p) for p in d.get("participants", ())),
+                       n_samples=int(d.get("n_samples", 0)),
+                       timing=MappingProxyType({k: float(v) for k, v in
+                                                d.get("timing", {}).items()}),
+                       config=MappingProxyType(config),
+                       fold_bins={p: MappingProxyType(dict(b))
+                                  for p, b in d.get("fold_bins", {}).items()})
+        except (KeyError, TypeError, ValueError, AttributeError) as err:
+            raise ConfigError(f"not an evaluate REPORT.json ({type(err).__name__}: {err}); "
+                              "write one with EvaluationResult.to_json.") from None
 
     def to_csv(self, path: str | os.PathLike | None = None) -> str:
         """The :meth:`table` as CSV (written to ``path`` when given); returns the text."""

@@ -77,6 +77,15 @@ class MixedModelFit:
     n_obs: int
     warnings: tuple[str, ...] = ()
 
+    @classmethod
+    def from_dict(cls, d: Mapping) -> "MixedModelFit":
+        """The inverse of :meth:`to_dict` (null numbers are NaN)."""
+        return cls(random_effects=str(d["random_effects"]),
+                   **{k: _nan(d[k]) for k in ("effect", "se", "F", "p", "intercept")},
+                   variance=MappingProxyType({k: _nan(v) for k, v in d["variance"].items()}),
+                   converged=bool(d["converged"]), n_obs=int(d["n_obs"]),
+                   warnings=tuple(d.get("warnings", ())))
+
     def to_dict(self) -> dict:
         return {"random_effects": self.random_effects, "effect": _json_float(self.effect),
                 "se": _json_float(self.se), "F": _json_float(self.F), "df": [1, None],
@@ -176,6 +185,22 @@ class StudyPhase:
     improvement_pct: float
     fit: MixedModelFit | None
 
+    @classmethod
+    def from_dict(cls, name: str, d: Mapping) -> "StudyPhase":
+        """The inverse of :meth:`to_dict`."""
+        ratings = pd.DataFrame(list(d.get("ratings", ())),
+                               columns=["rater", "scenario", "condition", "rating"])
+        return cls(name=name, description=str(d.get("description", "")),
+                   scenarios=tuple(d["scenarios"]),
+                   counterfactuals=tuple(d.get("counterfactuals", ())),
+                   candidates=int(d["candidates"]), skipped=int(d["skipped_no_solution"]),
+                   ratings=ratings,
+                   mean=MappingProxyType({c: _nan(d["mean"][c]) for c in CONDITIONS}),
+                   se=MappingProxyType({c: _nan(d["se"][c]) for c in CONDITIONS}),
+                   improvement_pct=_nan(d["improvement_pct"]),
+                   fit=None if d.get("mixed_model") is None
+                   else MixedModelFit.from_dict(d["mixed_model"]))
+
     def to_dict(self) -> dict:
         return {
             "description": self.description, "scenarios": list(self.scenarios),
@@ -201,22 +226,53 @@ class StudyResult:
     config: Mapping[str, Any]
     seconds: float
 
+    @property
+    def paper_humans(self) -> dict:
+        """The paper's human study per phase: mean and SE per condition, improvement, F, p."""
+        return {k: {"mean": {"original": v["original"][0],
+                             "counterfactual": v["counterfactual"][0]},
+                    "se": {"original": v["original"][1], "counterfactual": v["counterfactual"][1]},
+                    "improvement_pct": v["improvement_pct"], "F": v["F"],
+                    "df": list(v["df"]), "p": v["p"]}
+                for k, v in PAPER_STUDY.items()}
+
     def to_dict(self) -> dict:
         from .._version import __version__
 
         return {
             "kind": "simulated user study (hidden-rater model, not humans)",
             "phases": {k: p.to_dict() for k, p in self.phases.items()},
-            "paper_humans": {k: {"mean": {"original": v["original"][0],
-                                          "counterfactual": v["counterfactual"][0]},
-                                 "se": {"original": v["original"][1],
-                                        "counterfactual": v["counterfactual"][1]},
-                                 "improvement_pct": v["improvement_pct"], "F": v["F"],
-                                 "df": list(v["df"]), "p": v["p"]}
-                             for k, v in PAPER_STUDY.items()},
+            "paper_humans": self.paper_humans,
             "config": _jsonable(self.config), "seconds": self.seconds,
             "causalnav_version": __version__,
         }
+
+    @classmethod
+    def from_dict(cls, d: Mapping) -> "StudyResult":
+        """Read back :meth:`to_dict` (a ``study`` STUDY.json)."""
+        try:
+            return cls(phases=MappingProxyType({k: StudyPhase.from_dict(k, v)
+                                                for k, v in d["phases"].items()}),
+                       config=MappingProxyType(dict(d.get("config", {}))),
+                       seconds=float(d.get("seconds", 0.0)))
+        except (KeyError, TypeError, ValueError, AttributeError) as err:
+            raise ConfigError(f"not a study STUDY.json ({type(err).__name__}: {err}); "
+                              "write one with StudyResult.to_json.") from None
+
+    def summary_frame(self) -> pd.DataFrame:
+        """One row per phase of our simulated raters: mean ± SE per condition, improvement,
+        the mixed model's F and p (what the Evaluation page shows)."""
+        rows = []
+        for name, ph in self.phases.items():
+            rows.append({"phase": name,
+                         "original": _pm(ph.mean["original"], ph.se["original"]),
+                         "counterfactual": _pm(ph.mean["counterfactual"],
+                                               ph.se["counterfactual"]),
+                         "improvement %": ph.improvement_pct,
+                         "F": None if ph.fit is None else ph.fit.F,
+                         "p": None if ph.fit is None else ph.fit.p})
+        return pd.DataFrame(rows, columns=["phase", "original", "counterfactual",
+                                           "improvement %", "F", "p"])
 
     def to_json(self, path: str | os.PathLike | None = None, indent: int = 1) -> str:
         text = json.dumps(self.to_dict(), indent=indent, allow_nan=False)
@@ -252,6 +308,10 @@ class StudyResult:
                      f"(1 df); counterfactuals from the {self.config.get('mode', 'paper')} "
                      "search. Paper: real people on real SEAN TOGETHER videos.")
         return "\n".join(lines)
+
+
+def _nan(v) -> float:
+    return float("nan") if v is None else float(v)
 
 
 def _pm(m, se) -> str:
