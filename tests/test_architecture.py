@@ -121,3 +121,53 @@ def test_architecture_doc_shows_the_current_graph():
     assert block.strip() == res.stdout.strip(), (
         "docs/architecture.md is out of date: paste the output of "
         "`python docs/scripts/layers.py` between its <!-- layers.py --> markers")
+
+
+def _module_graph(root: Path = ROOT):
+    """causalnav's modules and who imports whom, function-level imports included (a
+    package's ``__init__`` counts as the package)."""
+    import networkx as nx
+
+    lib = root / "causalnav"
+    modules = {_module_name(p, root)[0] for p in lib.rglob("*.py")}
+    graph = nx.DiGraph()
+    for path in sorted(lib.rglob("*.py")):
+        importer, is_init = _module_name(path, root)
+        graph.add_node(importer)
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = _resolve(importer, is_init, node.level, node.module)
+                targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base
+                           for a in node.names]
+            else:
+                continue
+            for t in targets:
+                while t and t not in modules:  # causalnav.x.y.name -> causalnav.x.y
+                    t = t.rpartition(".")[0]
+                if t and t != importer and not (is_init and t.startswith(importer + ".")):
+                    graph.add_edge(importer, t)
+    return graph
+
+
+def test_no_import_cycles_between_modules():
+    """No two modules import each other, directly or around a loop (a package's
+    ``__init__`` handing on its own submodules' names is not a loop)."""
+    import networkx as nx
+
+    graph = _module_graph()
+    assert graph.number_of_edges() > 50  # the graph was read
+    assert sorted(sorted(c) for c in nx.simple_cycles(graph)) == []
+
+
+def test_cycle_check_catches_one(tmp_path):
+    pkg = tmp_path / "causalnav"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("from .b import x\n")
+    (pkg / "b.py").write_text("def f():\n    from .a import y\n")
+    import networkx as nx
+
+    assert [sorted(c) for c in nx.simple_cycles(_module_graph(tmp_path))] == [
+        ["causalnav.a", "causalnav.b"]]

@@ -16,7 +16,7 @@ import numpy as np
 
 from .axes import Axis, axis_ticks
 from .spec import MID_SHIFT, as_array, font_of, jsround
-from .paint import Group, Poly, Raster, Rect, Text, rgba
+from .paint import Group, Poly, Raster, Rect, Text, dash_pattern, marker_prims, rgba
 from .text import LINE_SPACING, font_file, measure, text_prims, text_width
 
 __all__ = [
@@ -214,14 +214,12 @@ def _legend_symbol(tr: dict, ox: float, oy: float) -> list:
         out.append(Poly(np.array([[ox + 5, oy - 2], [ox + 35, oy - 2], [ox + 35, oy + 4],
                                   [ox + 5, oy + 4]]), fill=rgba(fill)))
     if "lines" in mode and float(line.get("width", 2)) > 0:
-        from .scene import dash_pattern
 
         width = min(float(line.get("width", 2)), 5.0)
         out.append(Poly(np.array([[ox + 5, oy], [ox + 35, oy]]), closed=False,
                         stroke=rgba(line.get("color", "#444")), width=width,
                         dash=dash_pattern(line.get("dash"), width)))
     if "markers" in mode:
-        from .scene import marker_prims
 
         size = min(float(as_array(marker.get("size", 6), ndim=0).ravel()[0]), 16.0)
         angle = as_array(marker.get("angle", 0.0), ndim=0).ravel()

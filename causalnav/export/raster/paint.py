@@ -32,8 +32,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .shapes import dashed, stroke_polygons
-from .text import _font
+from .shapes import dashed, marker_shape, stroke_polygons
+from .text import Box, Color, Text, _font  # noqa: F401 (Text: drawn here, made there)
 
 __all__ = [
     "SUPERSAMPLE",
@@ -46,12 +46,13 @@ __all__ = [
     "Raster",
     "Group",
     "Canvas",
+    "dash_pattern",
+    "marker_prims",
 ]
 
 
 SUPERSAMPLE = 2  # sub-pixels per pixel and axis for polygons, lines and markers
 
-Color = tuple  # (r, g, b, a), 0-255
 
 
 # --- colours ----------------------------------------------------------------------------------
@@ -79,7 +80,6 @@ def rgba(color: Any, opacity: float = 1.0) -> Color:
 
 # --- primitives (layout px; ``clip`` a layout-px rectangle or None) ---------------------------
 
-Box = tuple  # (x0, y0, x1, y1)
 
 
 @dataclass
@@ -127,21 +127,6 @@ class Ellipse:
     fill: Color | None = None
     stroke: Color | None = None
     width: float = 0.0
-    clip: Box | None = None
-
-
-@dataclass
-class Text:
-    """One line of text; ``y`` is its baseline; ``angle`` turns it about (x, y), degrees,
-    clockwise as SVG's rotate()."""
-    x: float
-    y: float
-    text: str
-    font: str  # file
-    size: float
-    color: Color
-    anchor: str = "start"  # start | middle | end
-    angle: float = 0.0
     clip: Box | None = None
 
 
@@ -499,3 +484,34 @@ def _text_mask(text: str, font, anchor: str, angle: float):
     square.paste(mask, (int(round(c - ax)), int(round(c - ay))))
     # PIL turns counter-clockwise for positive angles; SVG's rotate() clockwise
     return square.rotate(-angle, resample=Image.BICUBIC, center=(c, c)), (c, c)
+
+
+# --- plotly dashes and markers as primitives --------------------------------------------
+
+def dash_pattern(dash, width: float):
+    """(on, off) px of plotly's ``dash`` names for a line of ``width`` px."""
+    if dash in (None, "solid"):
+        return None
+    d = max(float(width), 3.0)
+    return {"dot": (d, d), "dash": (3 * d, 3 * d), "longdash": (5 * d, 5 * d)}[dash]
+
+
+def marker_prims(symbol: str, x: float, y: float, size: float, angle: float, color,
+                 marker: dict, opacity: float = 1.0, clip=None) -> list:
+    """One plotly marker at (x, y) px."""
+    is_open = symbol.endswith("-open")
+    base = symbol[:-5] if is_open else symbol
+    mline = marker.get("line") or {}
+    lw = float(mline.get("width", 0) or 0)
+    mo = float(marker.get("opacity", 1.0)) * opacity
+    fill = None if is_open else rgba(color, mo)
+    if is_open:
+        stroke, lw = rgba(color, mo), (lw or 1.0)
+    else:
+        lcolor = mline.get("color", "#444")
+        stroke = rgba(lcolor if isinstance(lcolor, str) else "#444", mo) if lw else None
+    kind, shape = marker_shape(base, size / 2, angle)
+    if kind == "circle":
+        return [Ellipse(x, y, shape, shape, fill=fill, stroke=stroke, width=lw, clip=clip)]
+    return [Poly(poly + [x, y], closed=True, fill=fill, stroke=stroke, width=lw, clip=clip)
+            for poly in shape]

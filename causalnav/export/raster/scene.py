@@ -17,13 +17,12 @@ from .guides import colorbar_prims, colorscale_rgba, legend_prims
 from .axes import line_position, tick_labels
 from .layout import Resolved
 from .spec import CAP_SHIFT, MID_SHIFT, as_array, font_of, jsround
-from .paint import Ellipse, Group, Line, Poly, Raster, Rect, Text, rgba
-from .shapes import ARROWHEADS, marker_shape
+from .paint import (Ellipse, Group, Line, Poly, Raster, Rect, Text, dash_pattern,  # noqa: F401
+                    marker_prims, rgba)
+from .shapes import ARROWHEADS
 from .text import LINE_SPACING, font_file, markup, measure, text_prims
 
 __all__ = [
-    "dash_pattern",
-    "marker_prims",
     "plot_rect",
     "prims_box",
     "trace_prims",
@@ -36,38 +35,9 @@ __all__ = [
 
 _DEFAULT_COLORWAY = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b",
                      "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"]
-def dash_pattern(dash, width: float):
-    """(on, off) px of plotly's ``dash`` names for a line of ``width`` px."""
-    if dash in (None, "solid"):
-        return None
-    d = max(float(width), 3.0)
-    return {"dot": (d, d), "dash": (3 * d, 3 * d), "longdash": (5 * d, 5 * d)}[dash]
-
-
 def plot_rect(res: Resolved, key) -> tuple:
     xa, ya = res.axes[key[0]], res.axes[key[1]]
     return (xa.offset, ya.offset, xa.offset + xa.length, ya.offset + ya.length)
-
-
-def marker_prims(symbol: str, x: float, y: float, size: float, angle: float, color,
-                 marker: dict, opacity: float = 1.0, clip=None) -> list:
-    """One plotly marker at (x, y) px."""
-    is_open = symbol.endswith("-open")
-    base = symbol[:-5] if is_open else symbol
-    mline = marker.get("line") or {}
-    lw = float(mline.get("width", 0) or 0)
-    mo = float(marker.get("opacity", 1.0)) * opacity
-    fill = None if is_open else rgba(color, mo)
-    if is_open:
-        stroke, lw = rgba(color, mo), (lw or 1.0)
-    else:
-        lcolor = mline.get("color", "#444")
-        stroke = rgba(lcolor if isinstance(lcolor, str) else "#444", mo) if lw else None
-    kind, shape = marker_shape(base, size / 2, angle)
-    if kind == "circle":
-        return [Ellipse(x, y, shape, shape, fill=fill, stroke=stroke, width=lw, clip=clip)]
-    return [Poly(poly + [x, y], closed=True, fill=fill, stroke=stroke, width=lw, clip=clip)
-            for poly in shape]
 
 
 def _trace_color(res: Resolved, index: int) -> str:

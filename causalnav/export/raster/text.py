@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 __all__ = [
+    "Text",
     "LINE_SPACING",
     "font_file",
     "font_metrics",
@@ -306,12 +307,30 @@ def measure(text: Any, font: dict) -> Block:
     return Block(width, top, bottom, len(lines))
 
 
+#: (r, g, b, a), 0-255, and (x0, y0, x1, y1): the primitives' colour and clip box.
+Color = tuple
+Box = tuple
+
+
+@dataclass
+class Text:
+    """One line of text; ``y`` is its baseline; ``angle`` turns it about (x, y), degrees,
+    clockwise as SVG's rotate()."""
+    x: float
+    y: float
+    text: str
+    font: str  # file
+    size: float
+    color: Color
+    anchor: str = "start"  # start | middle | end
+    angle: float = 0.0
+    clip: Box | None = None
+
+
 def text_prims(text: Any, font: dict, x: float, y: float, anchor: str, color, *,
                angle: float = 0.0, clip=None) -> list:
     """Text primitives of a block: line k's baseline 1.3 k em below ``y`` (turned with the
     block by ``angle``), each line anchored at ``x`` (start, middle or end)."""
-    from .paint import Text
-
     size = float(font["size"])
     a = math.radians(angle)
     ca, sa = math.cos(a), math.sin(a)
