@@ -68,11 +68,15 @@ with fresh:
                            on_click="ignore", icon=":material/download:")
 with study_tab:
     if a.bundle_key == "default" and ui.DEFAULT_STUDY.exists():
-        study = StudyResult.from_dict(json.loads(ui.DEFAULT_STUDY.read_text()))
-        fig = figures.study_figure(study)
-        st.plotly_chart(fig, key="study")
-        ui.figure_downloads(fig, "simulated_study", "study")
-        st.dataframe(study.summary_frame(), hide_index=True)
+        try:
+            study = StudyResult.from_dict(json.loads(ui.DEFAULT_STUDY.read_text()))
+        except (CausalNavError, ValueError) as err:
+            st.error(str(err))
+        else:
+            fig = figures.study_figure(study)
+            st.plotly_chart(fig, key="study")
+            ui.figure_downloads(fig, "simulated_study", "study")
+            st.dataframe(study.summary_frame(), hide_index=True)
         st.caption("Simulated raters (the bundle's hidden rater model), not humans; the "
                    "hollow markers are the paper's human figures.")
     else:

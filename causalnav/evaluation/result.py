@@ -127,23 +127,19 @@ class EvaluationResult:
 
         Everything the figures and tables use comes back; what the JSON does not keep stays
         empty: the held-out predictions of each :class:`MethodScores`, the fitted fold
-        models, and the Λ search (its JSON keeps only its best rows: ``config`` and
-        ``selection_summary`` hold them as read).
+        models, and the Λ search (``selection``: the JSON keeps only its best rows).
         """
         try:
             zd = d.get("policy", {}).get("zero_division", "zero")
             scores = {(t, m): MethodScores.from_dict(m, t, v, zd)
                       for t in TARGETS if t in d for m, v in d[t].items()}
-            config = dict(d.get("config", {}))
-            if "selection" in d:
-                config["selection_summary"] = d["selection"]
             return cls(protocol=str(d["protocol"]), bins=MappingProxyType(dict(d["bins"])),
                        scores=MappingProxyType(scores),
                        participants=tuple(str(p) for p in d.get("participants", ())),
                        n_samples=int(d.get("n_samples", 0)),
                        timing=MappingProxyType({k: float(v) for k, v in
                                                 d.get("timing", {}).items()}),
-                       config=MappingProxyType(config),
+                       config=MappingProxyType(dict(d.get("config", {}))),
                        fold_bins={p: MappingProxyType(dict(b))
                                   for p, b in d.get("fold_bins", {}).items()})
         except (KeyError, TypeError, ValueError, AttributeError) as err:

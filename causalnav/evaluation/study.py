@@ -21,7 +21,7 @@ from .._validation import Problems, check_choice, check_epsilon, check_int, chec
 from ..exceptions import ConfigError
 from ..vocabulary import FOLLOWER_MODES, MODES, RANDOM_EFFECTS
 from .cv import _progress
-from .metrics import PAPER_STUDY, _json_float
+from .metrics import PAPER_STUDY, _from_json_float, _json_float
 from .result import _jsonable
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -81,8 +81,8 @@ class MixedModelFit:
     def from_dict(cls, d: Mapping) -> "MixedModelFit":
         """The inverse of :meth:`to_dict` (null numbers are NaN)."""
         return cls(random_effects=str(d["random_effects"]),
-                   **{k: _nan(d[k]) for k in ("effect", "se", "F", "p", "intercept")},
-                   variance=MappingProxyType({k: _nan(v) for k, v in d["variance"].items()}),
+                   **{k: _from_json_float(d[k]) for k in ("effect", "se", "F", "p", "intercept")},
+                   variance=MappingProxyType({k: _from_json_float(v) for k, v in d["variance"].items()}),
                    converged=bool(d["converged"]), n_obs=int(d["n_obs"]),
                    warnings=tuple(d.get("warnings", ())))
 
@@ -195,9 +195,9 @@ class StudyPhase:
                    counterfactuals=tuple(d.get("counterfactuals", ())),
                    candidates=int(d["candidates"]), skipped=int(d["skipped_no_solution"]),
                    ratings=ratings,
-                   mean=MappingProxyType({c: _nan(d["mean"][c]) for c in CONDITIONS}),
-                   se=MappingProxyType({c: _nan(d["se"][c]) for c in CONDITIONS}),
-                   improvement_pct=_nan(d["improvement_pct"]),
+                   mean=MappingProxyType({c: _from_json_float(d["mean"][c]) for c in CONDITIONS}),
+                   se=MappingProxyType({c: _from_json_float(d["se"][c]) for c in CONDITIONS}),
+                   improvement_pct=_from_json_float(d["improvement_pct"]),
                    fit=None if d.get("mixed_model") is None
                    else MixedModelFit.from_dict(d["mixed_model"]))
 
@@ -308,10 +308,6 @@ class StudyResult:
                      f"(1 df); counterfactuals from the {self.config.get('mode', 'paper')} "
                      "search. Paper: real people on real SEAN TOGETHER videos.")
         return "\n".join(lines)
-
-
-def _nan(v) -> float:
-    return float("nan") if v is None else float(v)
 
 
 def _pm(m, se) -> str:
