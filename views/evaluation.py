@@ -78,7 +78,7 @@ with study_tab:
             ui.figure_downloads(fig, "simulated_study", "study")
             st.dataframe(study.summary_frame(), hide_index=True)
         st.caption("Simulated raters (the bundle's hidden rater model), not humans; the "
-                   "hollow markers are the paper's human figures.")
+                   "white diamonds are the paper's human figures.")
     else:
         st.info("The simulated user study exists only for simulated bundles; run "
                 "`python -m causalnav study MODEL.json BUNDLE --out STUDY.json`.")

@@ -270,7 +270,7 @@ class StudyResult:
                                                ph.se["counterfactual"]),
                          "improvement %": ph.improvement_pct,
                          "F": None if ph.fit is None else ph.fit.F,
-                         "p": None if ph.fit is None else ph.fit.p})
+                         "p": "n/a" if ph.fit is None else _p_text(ph.fit.p)})
         return pd.DataFrame(rows, columns=["phase", "original", "counterfactual",
                                            "improvement %", "F", "p"])
 

@@ -109,7 +109,9 @@ def study_figure(study: Any, *, title: str | None = None) -> go.Figure:
         fig.add_trace(go.Scatter(
             x=phases, y=[paper.get(p, {}).get("mean", {}).get(cond) for p in phases],
             mode="markers", name=f"{cond} (paper's humans)", offsetgroup=cond,
-            marker=dict(symbol="diamond-open", size=14, line_width=2, color=color)))
+            # white-filled, so it shows on top of its own condition's bar
+            marker=dict(symbol="diamond", size=14, color="white",
+                        line=dict(width=2.5, color=color))))
     fig.update_yaxes(title_text="mean rating (1-5) ± SE", range=[1, 5])
     apply_style(fig, title=title or "Simulated user study (hidden rater, not humans)")
     fig.update_layout(barmode="group", scattermode="group", height=420,
