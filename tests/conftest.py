@@ -11,6 +11,14 @@ ROOT = Path(__file__).resolve().parents[1]
 # so the tests do not depend on what sits beside the checkout.
 REAL_MAP_DIR = ROOT / "tests" / "data" / "sean_warehouse_map"
 
+def pytest_sessionstart(session):
+    """Compile numba's kernels once before any test runs (~10 s on a fresh checkout, then
+    read from the cache in ~0.3 s), so that no test's own time budget pays the compiler."""
+    from causalnav.model._lloyd import warm_up
+
+    warm_up()
+
+
 # The paper's DAG (docs/method.md "CBN"), written out so the tests do not take it from cbn.py
 PAPER_EDGES = [
     ("initial_robot_rotation", "robot_rotation_change"),

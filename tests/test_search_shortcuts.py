@@ -102,6 +102,70 @@ def test_discretizer_kmeans_equals_kmeans_fit(default_features):
             kmeans_fit_ordered(default_features.series[var], disc.bins_[var], seed, 10))
 
 
+def _sklearn_lloyd(prepared, init):
+    from sklearn.cluster._kmeans import _kmeans_single_lloyd
+
+    labels, inertia, centres, _ = _kmeans_single_lloyd(
+        prepared.Xc, prepared.weight, init.copy(), max_iter=300, tol=prepared.tol, n_threads=1)
+    return labels, inertia, centres
+
+
+def _assert_same_lloyd(mine, theirs):
+    np.testing.assert_array_equal(mine[0], theirs[0])   # labels
+    np.testing.assert_array_equal(mine[2], theirs[2])   # centres, bit for bit
+    assert mine[1] == theirs[1]                          # inertia
+
+
+@pytest.mark.slow
+def test_compiled_lloyd_equals_scikit_learn(search_data):
+    """KMeansData._lloyd (compiled, certified) returns _kmeans_single_lloyd's labels, centres
+    and inertia exactly: every series variable, every cluster count of the grids, seeds."""
+    data, _ = search_data
+    train = _train_mask(data, SPLITS[2])
+    for var in SERIES_VARIABLES:
+        prepared = KMeansData(data.series[var][train])
+        for k in range(2, 13):
+            for seed in (0, 11):
+                init = prepared._plusplus(k, np.random.RandomState(seed))
+                _assert_same_lloyd(prepared._lloyd(init), _sklearn_lloyd(prepared, init))
+
+
+@pytest.mark.parametrize("margins", [(np.inf, 1e-5, 1e-12),   # every E-step to scikit-learn
+                                     (1e-10, np.inf, 1e-12),  # bounds never skip a point
+                                     (1e-10, 1e-5, np.inf),   # numpy takes every tol decision
+                                     (0.0, 0.0, 0.0)])        # no safety margin at all
+def test_compiled_lloyd_fallbacks_equal_scikit_learn(margins):
+    """Each of the compiled Lloyd's hand-overs gives scikit-learn's result too."""
+    from causalnav.model._lloyd import lloyd
+
+    rng = np.random.default_rng(3)
+    prepared = KMeansData(rng.normal(size=(700, 9)) * [1, 2, 3, 1, 1, 5, 1, 1, 0.1])
+    for k in (2, 5, 12):
+        init = prepared._plusplus(k, np.random.RandomState(k))
+        mine = lloyd(prepared.Xc, np.ascontiguousarray(prepared.Xc.T), np.sqrt(prepared.norms),
+                     prepared.weight, init, prepared.tol, 300, margins)
+        _assert_same_lloyd(mine, _sklearn_lloyd(prepared, init))
+
+
+def test_compiled_lloyd_ties_and_empty_clusters_equal_scikit_learn():
+    """Points exactly between two centres (scikit-learn's argmin picks the lower index) and a
+    centre no point is near (scikit-learn relocates it to a far point): both go to
+    scikit-learn's own iteration, and the result is its."""
+    grid = np.array([[x, y] for x in range(-3, 4) for y in range(-3, 4)], dtype=float)
+    prepared = KMeansData(grid)
+    init = np.array([[-1.0, 0.0], [1.0, 0.0]]) - grid.mean(axis=0)
+    mine = prepared._lloyd(init)
+    _assert_same_lloyd(mine, _sklearn_lloyd(prepared, init))
+    assert set(mine[0][grid[:, 0] == 0]) == {0}   # the ties went to the lower index
+
+    X = np.random.default_rng(0).normal(size=(500, 3))
+    prepared = KMeansData(X)
+    init = np.vstack([prepared.Xc[:3], [[50.0, 50.0, 50.0]]])
+    mine = prepared._lloyd(init)
+    _assert_same_lloyd(mine, _sklearn_lloyd(prepared, init))
+    assert len(np.unique(mine[0])) == 4           # the far centre was relocated, not left empty
+
+
 def test_checked_nearest_equals_nearest_with_ties():
     rng = np.random.default_rng(7)
     for scale in (1e-3, 1.0, 50.0):

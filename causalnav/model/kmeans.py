@@ -97,13 +97,18 @@ class KMeansData:
         self.Xc = X
         self.norms = row_norms(X, squared=True)
         self.weight = np.ones(len(X), dtype=np.float64)
+        self._Xt = self._xnorm = None  # X.T and |x|, for the compiled Lloyd, made on first use
 
     def _lloyd(self, init: np.ndarray):
-        from sklearn.cluster._kmeans import _kmeans_single_lloyd
+        """``_kmeans_single_lloyd(self.Xc, ones, init, max_iter=300, tol=self.tol,
+        n_threads=1)``'s (labels, inertia, centres), bit for bit, compiled
+        (:func:`causalnav.model._lloyd.lloyd` says why it is the same)."""
+        from ._lloyd import lloyd
 
-        labels, inertia, centers, _ = _kmeans_single_lloyd(
-            self.Xc, self.weight, init, max_iter=300, verbose=False, tol=self.tol, n_threads=1)
-        return labels, inertia, centers
+        if self._xnorm is None:
+            self._Xt = np.ascontiguousarray(self.Xc.T)
+            self._xnorm = np.sqrt(self.norms)
+        return lloyd(self.Xc, self._Xt, self._xnorm, self.weight, init, self.tol, 300)
 
     def _plusplus(self, k: int, rs) -> np.ndarray:
         """``sklearn.cluster._kmeans._kmeans_plusplus(self.Xc, k, ...)``'s centres: its

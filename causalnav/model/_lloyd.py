@@ -1,0 +1,348 @@
+"""Lloyd's k-means iterations, compiled, with scikit-learn's result bit for bit.
+
+:func:`lloyd` returns what ``sklearn.cluster._kmeans._kmeans_single_lloyd(X, ones, init,
+max_iter, tol=tol, n_threads=1)`` returns -- the same labels, the same centres to the last
+bit, the same inertia -- about 4x faster on the Λ search's few thousand 9-d points, where
+scikit-learn's loop pays ~100 µs of Python and BLAS set-up per iteration. Numba compiles the
+loops on first use (cached in ``__pycache__``). Why the result is scikit-learn's:
+
+* **The M-step is the same arithmetic.** Each centre is the sum of its points in sample
+  order, times ``1.0 / count`` (scikit-learn multiplies by the reciprocal, it does not
+  divide); the same IEEE operations in the same order give the same floats. An empty
+  cluster (scikit-learn relocates it by a farthest-point rule) hands the iteration to
+  scikit-learn's own ``lloyd_iter_chunked_dense``.
+* **The E-step is certified.** scikit-learn takes the argmin of ``|c|^2 - 2 x.c`` computed
+  by BLAS; we compute the same expression in another order. Both are within
+  ``~(d + 2) * 2^-53 * (|x| + max |c|)^2`` of the exact value, so when the nearest centre
+  beats the second by more than ``1e-10 * (|x| + max |c|)^2`` both name the same centre.
+  When any point is closer to a tie than that, the iteration is done by
+  ``lloyd_iter_chunked_dense`` itself.
+* **The stopping rule is certified.** scikit-learn stops when the labels repeat, or when
+  ``(center_shift ** 2).sum() <= tol``; our sum of the same squares differs from numpy's by a
+  few ulps at most, so within a relative ``1e-12`` of ``tol`` numpy decides.
+
+``tests/test_search_shortcuts.py`` compares :func:`lloyd` with ``_kmeans_single_lloyd`` on
+the default bundle's series (every cluster count of the grids, many seeds), on duplicated
+points (ties), and on data that empties clusters.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+# status codes of _run
+_STRICT, _TOL, _MAX_ITER, _NEED_ITER, _NEED_TOL = range(5)
+#: points this close to a tie (relative to (|x| + max |c|)^2) are left to scikit-learn
+_TIE_MARGIN = 1e-10
+#: a shift total this close to tol (relative) is left to numpy
+_TOL_MARGIN = 1e-12
+#: Hamerly's bounds keep a label only when they differ by more than this times
+#: (|x| + max |c|); then the squared distances differ by more than _TIE_MARGIN times its
+#: square, and the bounds' own rounding (~1e-8 of it) is far inside
+_BOUND_MARGIN = 1e-5
+#: (tie, bound, tol) margins: arguments of the kernels, so that tests can force every
+#: fallback (numba would freeze module globals at compile time)
+_MARGINS = (_TIE_MARGIN, _BOUND_MARGIN, _TOL_MARGIN)
+_BLOCK = 256
+
+@njit(cache=True, nogil=True)
+def norms(C):
+    k, d = C.shape
+    cc = np.empty(k)
+    for j in range(k):
+        s = 0.0
+        for f in range(d):
+            s += C[j, f] * C[j, f]
+        cc[j] = s
+    return cc
+
+@njit(cache=True, nogil=True)
+def nearer(v, j, best, second, lab):
+    """(best, second, label) after seeing squared distance ``v`` to centre ``j`` (ties
+    keep the lower index, as scikit-learn's argmin)."""
+    if v < best:
+        return v, best, j
+    if v < second:
+        return best, v, lab
+    return best, second, lab
+
+
+@njit(cache=True, nogil=True)
+def settle(i, lab, best, second, S, labels, upper, lower, tie):
+    """Store point ``i``'s label and bounds; 1 if its two nearest squared distances (from
+    the expansion) are within ``tie * S**2`` of each other (see the module docstring)."""
+    best = max(best, 0.0)
+    second = max(second, 0.0)
+    labels[i] = lab
+    upper[i] = np.sqrt(best)
+    lower[i] = np.sqrt(second)
+    return 0 if second - best > tie * S * S else 1
+
+
+@njit(cache=True, nogil=True)
+def estep_all(Xt, xnorm, C, labels, upper, lower, dist, margins):
+    """Every point's nearest centre, along samples in blocks (the loops vectorise);
+    sets the Hamerly bounds. Returns how many points were too close to a tie."""
+    d, n = Xt.shape
+    k = C.shape[0]
+    cc = norms(C)
+    maxc = np.sqrt(cc.max())
+    unsure = 0
+    B = dist.shape[1]
+    for start in range(0, n, B):
+        m = min(B, n - start)
+        xn = xnorm[start:start + m]
+        for j in range(k):
+            row = dist[j, :m]
+            x0 = Xt[0, start:start + m]
+            c = C[j, 0]
+            for i in range(m):
+                row[i] = x0[i] * c
+            for f in range(1, d):
+                xf = Xt[f, start:start + m]
+                c = C[j, f]
+                for i in range(m):
+                    row[i] += xf[i] * c
+            cj = cc[j]
+            for i in range(m):
+                row[i] = (xn[i] * xn[i] - 2.0 * row[i]) + cj
+        for i in range(m):
+            best, second, lab = dist[0, i], np.inf, 0
+            for j in range(1, k):
+                best, second, lab = nearer(dist[j, i], j, best, second, lab)
+            unsure += settle(start + i, lab, best, second, xn[i] + maxc, labels, upper,
+                             lower, margins[0])
+    return unsure
+
+@njit(cache=True, nogil=True)
+def estep_bounded(X, xnorm, C, labels, upper, lower, margins):
+    """:func:`estep_all`'s labels with Hamerly's bounds: ``upper[i]`` bounds the
+    distance to the own centre from above, ``lower[i]`` the distance to every other
+    centre from below (kept valid as the centres move, see :func:`run`); a point whose
+    bounds differ by more than a margin keeps its label with no distance computed."""
+    n, d = X.shape
+    k = C.shape[0]
+    cc = norms(C)
+    maxc = np.sqrt(cc.max())
+    # half the distance from each centre to its nearest other centre
+    half = np.full(k, np.inf)
+    for j in range(k):
+        for m in range(j + 1, k):
+            s = 0.0
+            for f in range(d):
+                t = C[j, f] - C[m, f]
+                s += t * t
+            h = 0.5 * np.sqrt(s)
+            if h < half[j]:
+                half[j] = h
+            if h < half[m]:
+                half[m] = h
+    # Three passes over shrinking index lists instead of one branchy loop: which
+    # branch a point takes is unpredictable, and mispredictions cost more than the
+    # arithmetic. 1) the bounds alone; 2) the exact distance to the own centre;
+    # 3) every distance.
+    todo = np.empty(n, dtype=np.int64)
+    bound = np.empty(n)
+    cnt = 0
+    for i in range(n):
+        b = max(lower[i], half[labels[i]])
+        bound[i] = b
+        todo[cnt] = i
+        cnt += not (upper[i] + margins[1] * (xnorm[i] + maxc) < b)
+    full = 0
+    for q in range(cnt):
+        i = todo[q]
+        a = labels[i]
+        s = 0.0
+        for f in range(d):
+            t = X[i, f] - C[a, f]
+            s += t * t
+        u = np.sqrt(s)
+        upper[i] = u
+        todo[full] = i
+        full += not (u + margins[1] * (xnorm[i] + maxc) < bound[i])
+    unsure = 0
+    for q in range(full):
+        i = todo[q]
+        S = xnorm[i] + maxc
+        xx = xnorm[i] * xnorm[i]
+        best, second, lab = np.inf, np.inf, 0
+        for j in range(k):
+            s = 0.0
+            for f in range(d):
+                s += X[i, f] * C[j, f]
+            best, second, lab = nearer((xx - 2.0 * s) + cc[j], j, best, second, lab)
+        unsure += settle(i, lab, best, second, S, labels, upper, lower, margins[0])
+    return unsure
+
+@njit(cache=True, nogil=True)
+def run(X, Xt, xnorm, cur, labels, labels_old, weight, shift, upper, lower, dist, tol,
+        it, max_iter, fresh, margins):
+    """Lloyd iterations ``it .. max_iter - 1`` from centres ``cur`` (updated in place).
+
+    Returns (status, it): _STRICT / _TOL (converged at iteration ``it``), _MAX_ITER, or
+    _NEED_ITER (iteration ``it`` must be done by scikit-learn; nothing of it is kept)
+    / _NEED_TOL (iteration ``it`` is done and the labels changed; numpy must decide
+    whether the shift total is within tol). ``fresh``: no valid bounds yet.
+    """
+    n, d = X.shape
+    k = cur.shape[0]
+    sums = np.empty((k, d))
+    dirty = np.empty(k, dtype=np.bool_)
+    while it < max_iter:
+        if fresh:
+            unsure = estep_all(Xt, xnorm, cur, labels, upper, lower, dist, margins)
+        else:
+            unsure = estep_bounded(X, xnorm, cur, labels, upper, lower, margins)
+        if unsure > 0:
+            return _NEED_ITER, it
+        fresh = False
+        # The M-step as scikit-learn's: each centre the sum of its points in sample
+        # order, times 1 / count. A cluster with the same members as in the last
+        # iteration would get the very same sum: it keeps its centre (shift 0).
+        same = True
+        dirty[:] = it == 0
+        for i in range(n):
+            if labels[i] != labels_old[i]:
+                same = False
+                dirty[labels[i]] = True
+                if labels_old[i] >= 0:
+                    dirty[labels_old[i]] = True
+        for j in range(k):
+            if dirty[j]:
+                weight[j] = 0.0
+                sums[j] = 0.0
+            else:
+                sums[j] = cur[j]
+        for i in range(n):
+            lab = labels[i]
+            if dirty[lab]:
+                weight[lab] += 1.0
+                for f in range(d):
+                    sums[lab, f] += X[i, f]
+        for j in range(k):
+            if weight[j] == 0.0:
+                return _NEED_ITER, it
+        moved, moved2, most = 0.0, 0.0, -1
+        for j in range(k):
+            shift[j] = 0.0
+            if not dirty[j]:
+                continue
+            alpha = 1.0 / weight[j]
+            s = 0.0
+            for f in range(d):
+                sums[j, f] *= alpha
+                t = sums[j, f] - cur[j, f]
+                s += t * t
+            shift[j] = np.sqrt(s)
+        for j in range(k):
+            if shift[j] > moved:
+                moved2 = moved
+                moved = shift[j]
+                most = j
+            elif shift[j] > moved2:
+                moved2 = shift[j]
+        if moved > 0.0:
+            # Hamerly: the own centre moved by shift[a], every other by at most the
+            # largest shift among the others
+            for i in range(n):
+                a = labels[i]
+                upper[i] += shift[a]
+                lower[i] -= moved2 if a == most else moved
+        cur[:] = sums
+        if same:
+            return _STRICT, it
+        tot = 0.0
+        for j in range(k):
+            tot += shift[j] * shift[j]
+        if abs(tot - tol) <= margins[2] * max(tot, tol):
+            return _NEED_TOL, it
+        if tot <= tol:
+            return _TOL, it
+        labels_old[:] = labels
+        it += 1
+    return _MAX_ITER, it
+
+
+def lloyd(X: np.ndarray, Xt: np.ndarray, xnorm: np.ndarray, weight_one: np.ndarray,
+          init: np.ndarray, tol: float, max_iter: int = 300, margins=None):
+    """``_kmeans_single_lloyd(X, weight_one, init, max_iter=max_iter, tol=tol,
+    n_threads=1)``'s (labels, inertia, centres), bit for bit.
+
+    Parameters
+    ----------
+    X : ndarray of shape (n, d), float64, C order
+        The (centred) points, as ``KMeans.fit`` passes them.
+    Xt : ndarray of shape (d, n)
+        ``X.T``, C order (the first E-step runs along samples).
+    xnorm : ndarray of shape (n,)
+        ``|x|`` of every point.
+    weight_one : ndarray of shape (n,)
+        Unit sample weights (scikit-learn's fallbacks take them).
+    init : ndarray of shape (k, d)
+        Initial centres (not modified).
+    margins : (tie, bound, tol), optional
+        The certification margins (default :data:`_MARGINS`); tests pass huge ones to
+        send every iteration and every stopping decision to scikit-learn and numpy.
+    """
+    from sklearn.cluster._k_means_common import _inertia_dense
+    from sklearn.cluster._k_means_lloyd import lloyd_iter_chunked_dense
+
+    margins = np.array(_MARGINS if margins is None else margins, dtype=np.float64)
+    n = len(X)
+    k = len(init)
+    cur = np.array(init, dtype=np.float64, order="C", copy=True)
+    other = np.zeros_like(cur)
+    labels = np.full(n, -1, dtype=np.int32)
+    labels_old = labels.copy()
+    weight = np.zeros(k, dtype=np.float64)
+    shift = np.zeros(k, dtype=np.float64)
+    dist = np.empty((k, min(_BLOCK, n)), dtype=np.float64)
+    upper = np.empty(n, dtype=np.float64)
+    lower = np.empty(n, dtype=np.float64)
+    it = 0
+    strict = False
+    fresh = True
+    while True:
+        status, it = run(X, Xt, xnorm, cur, labels, labels_old, weight, shift, upper, lower,
+                         dist, float(tol), it, int(max_iter), fresh, margins)
+        fresh = False
+        if status == _NEED_ITER:
+            # scikit-learn's own iteration, then the rest of its loop body; the bounds
+            # start again
+            lloyd_iter_chunked_dense(X, weight_one, cur, other, weight, labels, shift, 1)
+            cur, other = other, cur
+            fresh = True
+            if np.array_equal(labels, labels_old):
+                strict = True
+                break
+            if (shift ** 2).sum() <= tol:
+                break
+        elif status == _NEED_TOL:
+            if (shift ** 2).sum() <= tol:
+                break
+        else:
+            strict = status == _STRICT
+            break
+        labels_old[:] = labels
+        it += 1
+        if it >= max_iter:
+            break
+    if not strict:
+        # as scikit-learn: one more E-step so that the labels match the final centres
+        if estep_all(Xt, xnorm, cur, labels, upper, lower, dist, margins) > 0:
+            lloyd_iter_chunked_dense(X, weight_one, cur, cur, weight, labels, shift, 1,
+                                     update_centers=False)
+    inertia = _inertia_dense(X, weight_one, cur, labels, 1)
+    return labels, inertia, cur
+
+
+def warm_up() -> None:
+    """Compile the kernels now (or load them from numba's cache): the first compile on a
+    machine takes ~10 s, which callers with a time budget (tests, a dashboard upload) may
+    want to pay up front."""
+    X = np.linspace(0.0, 1.0, 24).reshape(12, 2)
+    X = X - X.mean(axis=0)
+    lloyd(X, np.ascontiguousarray(X.T), np.sqrt((X ** 2).sum(axis=1)), np.ones(12),
+          X[[0, 5, 11]], 1e-6)
