@@ -116,17 +116,12 @@ def estep_all(Xt, xnorm, C, labels, upper, lower, dist, margins):
     return unsure
 
 @njit(cache=True, nogil=True)
-def estep_bounded(X, xnorm, C, labels, upper, lower, margins):
-    """:func:`estep_all`'s labels with Hamerly's bounds: ``upper[i]`` bounds the
-    distance to the own centre from above, ``lower[i]`` the distance to every other
-    centre from below (kept valid as the centres move, see :func:`run`); a point whose
-    bounds differ by more than a margin keeps its label with no distance computed."""
-    n, d = X.shape
-    k = C.shape[0]
+def geometry(C, half):
+    """|c|^2 of every centre, max |c|, and into ``half`` half the distance from each centre
+    to its nearest other centre (Hamerly's second test)."""
+    k, d = C.shape
     cc = norms(C)
-    maxc = np.sqrt(cc.max())
-    # half the distance from each centre to its nearest other centre
-    half = np.full(k, np.inf)
+    half[:] = np.inf
     for j in range(k):
         for m in range(j + 1, k):
             s = 0.0
@@ -134,22 +129,23 @@ def estep_bounded(X, xnorm, C, labels, upper, lower, margins):
                 t = C[j, f] - C[m, f]
                 s += t * t
             h = 0.5 * np.sqrt(s)
-            if h < half[j]:
-                half[j] = h
-            if h < half[m]:
-                half[m] = h
-    # Three passes over shrinking index lists instead of one branchy loop: which
-    # branch a point takes is unpredictable, and mispredictions cost more than the
-    # arithmetic. 1) the bounds alone; 2) the exact distance to the own centre;
-    # 3) every distance.
-    todo = np.empty(n, dtype=np.int64)
-    bound = np.empty(n)
-    cnt = 0
-    for i in range(n):
-        b = max(lower[i], half[labels[i]])
-        bound[i] = b
-        todo[cnt] = i
-        cnt += not (upper[i] + margins[1] * (xnorm[i] + maxc) < b)
+            half[j] = min(half[j], h)
+            half[m] = min(half[m], h)
+    return cc, np.sqrt(cc.max())
+
+
+@njit(cache=True, nogil=True)
+def estep_listed(X, xnorm, C, labels, upper, lower, todo, cnt, bound, G, dist, margins):
+    """:func:`estep_all`'s labels for the points ``todo[:cnt]`` whose Hamerly bounds
+    (``upper[i]`` above the distance to the own centre, ``lower[i]`` below the distance
+    to every other, ``bound[i]`` = max(lower, half the own centre's distance to the
+    nearest other)) were too close to keep the label (:func:`run` lists them); every
+    other point keeps its label with no distance computed. First the exact distance to
+    the own centre; the points still unsure get every distance, in blocks along samples
+    as :func:`estep_all`. Returns how many points were too close to a tie."""
+    n, d = X.shape
+    k = C.shape[0]
+    cc, maxc = geometry(C, np.empty(k))
     full = 0
     for q in range(cnt):
         i = todo[q]
@@ -163,38 +159,59 @@ def estep_bounded(X, xnorm, C, labels, upper, lower, margins):
         todo[full] = i
         full += not (u + margins[1] * (xnorm[i] + maxc) < bound[i])
     unsure = 0
-    for q in range(full):
-        i = todo[q]
-        S = xnorm[i] + maxc
-        xx = xnorm[i] * xnorm[i]
-        best, second, lab = np.inf, np.inf, 0
-        for j in range(k):
-            s = 0.0
+    B = G.shape[1]
+    for start in range(0, full, B):
+        m = min(B, full - start)
+        for q in range(m):
+            i = todo[start + q]
             for f in range(d):
-                s += X[i, f] * C[j, f]
-            best, second, lab = nearer((xx - 2.0 * s) + cc[j], j, best, second, lab)
-        unsure += settle(i, lab, best, second, S, labels, upper, lower, margins[0])
+                G[f, q] = X[i, f]
+        for j in range(k):
+            row = dist[j, :m]
+            g = G[0, :m]
+            c = C[j, 0]
+            for q in range(m):
+                row[q] = g[q] * c
+            for f in range(1, d):
+                g = G[f, :m]
+                c = C[j, f]
+                for q in range(m):
+                    row[q] += g[q] * c
+        for q in range(m):
+            i = todo[start + q]
+            xx = xnorm[i] * xnorm[i]
+            best, second, lab = np.inf, np.inf, 0
+            for j in range(k):
+                best, second, lab = nearer((xx - 2.0 * dist[j, q]) + cc[j], j, best, second,
+                                           lab)
+            unsure += settle(i, lab, best, second, xnorm[i] + maxc, labels, upper, lower,
+                             margins[0])
     return unsure
 
+
 @njit(cache=True, nogil=True)
-def run(X, Xt, xnorm, cur, labels, labels_old, weight, shift, upper, lower, dist, tol,
-        it, max_iter, fresh, margins):
+def run(X, Xt, xnorm, cur, labels, labels_old, weight, shift, upper, lower, todo, cnt,
+        bound, G, dist, tol, it, max_iter, fresh, margins):
     """Lloyd iterations ``it .. max_iter - 1`` from centres ``cur`` (updated in place).
 
     Returns (status, it): _STRICT / _TOL (converged at iteration ``it``), _MAX_ITER, or
     _NEED_ITER (iteration ``it`` must be done by scikit-learn; nothing of it is kept)
     / _NEED_TOL (iteration ``it`` is done and the labels changed; numpy must decide
-    whether the shift total is within tol). ``fresh``: no valid bounds yet.
+    whether the shift total is within tol). ``fresh``: no valid bounds yet. After any
+    iteration done here, the bounds hold for ``cur`` and ``todo[:cnt[0]]`` lists the
+    points whose label they cannot keep.
     """
     n, d = X.shape
     k = cur.shape[0]
     sums = np.empty((k, d))
     dirty = np.empty(k, dtype=np.bool_)
+    half = np.empty(k)
     while it < max_iter:
         if fresh:
             unsure = estep_all(Xt, xnorm, cur, labels, upper, lower, dist, margins)
         else:
-            unsure = estep_bounded(X, xnorm, cur, labels, upper, lower, margins)
+            unsure = estep_listed(X, xnorm, cur, labels, upper, lower, todo, cnt[0], bound,
+                                  G, dist, margins)
         if unsure > 0:
             return _NEED_ITER, it
         fresh = False
@@ -243,14 +260,22 @@ def run(X, Xt, xnorm, cur, labels, labels_old, weight, shift, upper, lower, dist
                 most = j
             elif shift[j] > moved2:
                 moved2 = shift[j]
-        if moved > 0.0:
-            # Hamerly: the own centre moved by shift[a], every other by at most the
-            # largest shift among the others
-            for i in range(n):
-                a = labels[i]
-                upper[i] += shift[a]
-                lower[i] -= moved2 if a == most else moved
         cur[:] = sums
+        # Hamerly: the own centre moved by shift[a], every other by at most the largest
+        # shift among the others; list the points whose bounds no longer keep the label
+        _, maxc = geometry(cur, half)
+        c = 0
+        for i in range(n):
+            a = labels[i]
+            u = upper[i] + shift[a]
+            lo = lower[i] - (moved2 if a == most else moved)
+            upper[i] = u
+            lower[i] = lo
+            b = max(lo, half[a])
+            bound[i] = b
+            todo[c] = i
+            c += not (u + margins[1] * (xnorm[i] + maxc) < b)
+        cnt[0] = c
         if same:
             return _STRICT, it
         tot = 0.0
@@ -266,7 +291,8 @@ def run(X, Xt, xnorm, cur, labels, labels_old, weight, shift, upper, lower, dist
 
 
 def lloyd(X: np.ndarray, Xt: np.ndarray, xnorm: np.ndarray, weight_one: np.ndarray,
-          init: np.ndarray, tol: float, max_iter: int = 300, margins=None):
+          init: np.ndarray, tol: float, max_iter: int = 300, margins=None,
+          want_inertia: bool = True):
     """``_kmeans_single_lloyd(X, weight_one, init, max_iter=max_iter, tol=tol,
     n_threads=1)``'s (labels, inertia, centres), bit for bit.
 
@@ -285,6 +311,8 @@ def lloyd(X: np.ndarray, Xt: np.ndarray, xnorm: np.ndarray, weight_one: np.ndarr
     margins : (tie, bound, tol), optional
         The certification margins (default :data:`_MARGINS`); tests pass huge ones to
         send every iteration and every stopping decision to scikit-learn and numpy.
+    want_inertia : bool
+        False: return None for the inertia (only restarts compare it).
     """
     from sklearn.cluster._k_means_common import _inertia_dense
     from sklearn.cluster._k_means_lloyd import lloyd_iter_chunked_dense
@@ -301,12 +329,17 @@ def lloyd(X: np.ndarray, Xt: np.ndarray, xnorm: np.ndarray, weight_one: np.ndarr
     dist = np.empty((k, min(_BLOCK, n)), dtype=np.float64)
     upper = np.empty(n, dtype=np.float64)
     lower = np.empty(n, dtype=np.float64)
+    bound = np.empty(n, dtype=np.float64)
+    todo = np.empty(n, dtype=np.int64)
+    cnt = np.zeros(1, dtype=np.int64)
+    G = np.empty((X.shape[1], min(_BLOCK, n)), dtype=np.float64)
     it = 0
     strict = False
     fresh = True
     while True:
         status, it = run(X, Xt, xnorm, cur, labels, labels_old, weight, shift, upper, lower,
-                         dist, float(tol), it, int(max_iter), fresh, margins)
+                         todo, cnt, bound, G, dist, float(tol), it, int(max_iter), fresh,
+                         margins)
         fresh = False
         if status == _NEED_ITER:
             # scikit-learn's own iteration, then the rest of its loop body; the bounds
@@ -331,10 +364,14 @@ def lloyd(X: np.ndarray, Xt: np.ndarray, xnorm: np.ndarray, weight_one: np.ndarr
             break
     if not strict:
         # as scikit-learn: one more E-step so that the labels match the final centres
-        if estep_all(Xt, xnorm, cur, labels, upper, lower, dist, margins) > 0:
+        # (the bounds hold unless scikit-learn did the last iteration)
+        unsure = (estep_all(Xt, xnorm, cur, labels, upper, lower, dist, margins) if fresh
+                  else estep_listed(X, xnorm, cur, labels, upper, lower, todo, cnt[0], bound,
+                                    G, dist, margins))
+        if unsure > 0:
             lloyd_iter_chunked_dense(X, weight_one, cur, cur, weight, labels, shift, 1,
                                      update_centers=False)
-    inertia = _inertia_dense(X, weight_one, cur, labels, 1)
+    inertia = _inertia_dense(X, weight_one, cur, labels, 1) if want_inertia else None
     return labels, inertia, cur
 
 

@@ -99,7 +99,7 @@ class KMeansData:
         self.weight = np.ones(len(X), dtype=np.float64)
         self._Xt = self._xnorm = None  # X.T and |x|, for the compiled Lloyd, made on first use
 
-    def _lloyd(self, init: np.ndarray):
+    def _lloyd(self, init: np.ndarray, want_inertia: bool = True):
         """``_kmeans_single_lloyd(self.Xc, ones, init, max_iter=300, tol=self.tol,
         n_threads=1)``'s (labels, inertia, centres), bit for bit, compiled
         (:func:`causalnav.model._lloyd.lloyd` says why it is the same)."""
@@ -108,7 +108,8 @@ class KMeansData:
         if self._xnorm is None:
             self._Xt = np.ascontiguousarray(self.Xc.T)
             self._xnorm = np.sqrt(self.norms)
-        return lloyd(self.Xc, self._Xt, self._xnorm, self.weight, init, self.tol, 300)
+        return lloyd(self.Xc, self._Xt, self._xnorm, self.weight, init, self.tol, 300,
+                     want_inertia=want_inertia)
 
     def _plusplus(self, k: int, rs) -> np.ndarray:
         """``sklearn.cluster._kmeans._kmeans_plusplus(self.Xc, k, ...)``'s centres: its
@@ -148,7 +149,7 @@ class KMeansData:
         rs = np.random.RandomState(seed)  # = sklearn.utils.check_random_state(seed)
         best_inertia = best_labels = best_centers = None
         for _ in range(n_init):
-            labels, inertia, centers = self._lloyd(self._plusplus(k, rs))
+            labels, inertia, centers = self._lloyd(self._plusplus(k, rs), n_init > 1)
             if best_inertia is None or (inertia < best_inertia and
                                         not _is_same_clustering(labels, best_labels, k)):
                 best_labels, best_centers, best_inertia = labels, centers, inertia
@@ -177,7 +178,7 @@ class KMeansData:
             init = self._plusplus(max(members), np.random.RandomState(seed))
             for k in members:
                 # a copy: Lloyd updates its initial centres in place
-                out[k] = self._finish(self._lloyd(init[:k].copy())[2])
+                out[k] = self._finish(self._lloyd(init[:k].copy(), False)[2])
         return out
 
 
