@@ -136,8 +136,9 @@ def _search_codes(data: _SearchData, train: np.ndarray, var: str, ks: Sequence[i
         return out
     centroids = KMeansData(Xtr).centroids_many(ks, seeds[var], n_init)
     x_norms = (X ** 2).sum(axis=1)
+    Xt = np.ascontiguousarray(X.T)
     for k in ks:
-        codes = nearest_checked(X, centroids[k], x_norms)
+        codes = nearest_checked(X, centroids[k], x_norms, Xt)
         out[int(k)] = (codes[train], codes[~train])
     return out
 

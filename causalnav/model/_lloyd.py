@@ -58,17 +58,6 @@ def norms(C):
     return cc
 
 @njit(cache=True, nogil=True)
-def nearer(v, j, best, second, lab):
-    """(best, second, label) after seeing squared distance ``v`` to centre ``j`` (ties
-    keep the lower index, as scikit-learn's argmin)."""
-    if v < best:
-        return v, best, j
-    if v < second:
-        return best, v, lab
-    return best, second, lab
-
-
-@njit(cache=True, nogil=True)
 def settle(i, lab, best, second, S, labels, upper, lower, tie):
     """Store point ``i``'s label and bounds; 1 if its two nearest squared distances (from
     the expansion) are within ``tie * S**2`` of each other (see the module docstring)."""
@@ -81,15 +70,36 @@ def settle(i, lab, best, second, S, labels, upper, lower, tie):
 
 
 @njit(cache=True, nogil=True)
-def estep_all(Xt, xnorm, C, labels, upper, lower, dist, margins):
+def nearest_two(dist, m, b1, b2, lb):
+    """Per column i < m of ``dist`` (k, >= m): the smallest value, the second smallest
+    and the row of the smallest (ties: the lower row, as scikit-learn's argmin), into
+    ``b1``, ``b2``, ``lb``. Branch-free along the columns, so the loops vectorise."""
+    for i in range(m):
+        b1[i] = dist[0, i]
+        b2[i] = np.inf
+        lb[i] = 0
+    for j in range(1, dist.shape[0]):
+        row = dist[j]
+        for i in range(m):
+            v = row[i]
+            lt = v < b1[i]
+            b2[i] = b1[i] if lt else min(b2[i], v)
+            lb[i] = j if lt else lb[i]
+            b1[i] = v if lt else b1[i]
+
+
+@njit(cache=True, nogil=True)
+def estep_all(Xt, xnorm, C, labels, upper, lower, unsure_rows, dist, margins):
     """Every point's nearest centre, along samples in blocks (the loops vectorise);
-    sets the Hamerly bounds. Returns how many points were too close to a tie."""
+    sets the Hamerly bounds. Returns how many points were too close to a tie; their
+    indices are ``unsure_rows[:count]``."""
     d, n = Xt.shape
     k = C.shape[0]
     cc = norms(C)
     maxc = np.sqrt(cc.max())
     unsure = 0
     B = dist.shape[1]
+    b1, b2, lb = np.empty(B), np.empty(B), np.empty(B, dtype=np.int32)
     for start in range(0, n, B):
         m = min(B, n - start)
         xn = xnorm[start:start + m]
@@ -107,11 +117,10 @@ def estep_all(Xt, xnorm, C, labels, upper, lower, dist, margins):
             cj = cc[j]
             for i in range(m):
                 row[i] = (xn[i] * xn[i] - 2.0 * row[i]) + cj
+        nearest_two(dist, m, b1, b2, lb)
         for i in range(m):
-            best, second, lab = dist[0, i], np.inf, 0
-            for j in range(1, k):
-                best, second, lab = nearer(dist[j, i], j, best, second, lab)
-            unsure += settle(start + i, lab, best, second, xn[i] + maxc, labels, upper,
+            unsure_rows[unsure] = start + i
+            unsure += settle(start + i, lb[i], b1[i], b2[i], xn[i] + maxc, labels, upper,
                              lower, margins[0])
     return unsure
 
@@ -160,6 +169,7 @@ def estep_listed(X, xnorm, C, labels, upper, lower, todo, cnt, bound, G, dist, m
         full += not (u + margins[1] * (xnorm[i] + maxc) < bound[i])
     unsure = 0
     B = G.shape[1]
+    b1, b2, lb = np.empty(B), np.empty(B), np.empty(B, dtype=np.int32)
     for start in range(0, full, B):
         m = min(B, full - start)
         for q in range(m):
@@ -178,14 +188,17 @@ def estep_listed(X, xnorm, C, labels, upper, lower, todo, cnt, bound, G, dist, m
                 for q in range(m):
                     row[q] += g[q] * c
         for q in range(m):
-            i = todo[start + q]
-            xx = xnorm[i] * xnorm[i]
-            best, second, lab = np.inf, np.inf, 0
-            for j in range(k):
-                best, second, lab = nearer((xx - 2.0 * dist[j, q]) + cc[j], j, best, second,
-                                           lab)
-            unsure += settle(i, lab, best, second, xnorm[i] + maxc, labels, upper, lower,
-                             margins[0])
+            G[0, q] = xnorm[todo[start + q]]
+        xn = G[0, :m]
+        for j in range(k):
+            row = dist[j, :m]
+            cj = cc[j]
+            for q in range(m):
+                row[q] = (xn[q] * xn[q] - 2.0 * row[q]) + cj
+        nearest_two(dist, m, b1, b2, lb)
+        for q in range(m):
+            unsure += settle(todo[start + q], lb[q], b1[q], b2[q], xn[q] + maxc, labels,
+                             upper, lower, margins[0])
     return unsure
 
 
@@ -208,7 +221,7 @@ def run(X, Xt, xnorm, cur, labels, labels_old, weight, shift, upper, lower, todo
     half = np.empty(k)
     while it < max_iter:
         if fresh:
-            unsure = estep_all(Xt, xnorm, cur, labels, upper, lower, dist, margins)
+            unsure = estep_all(Xt, xnorm, cur, labels, upper, lower, todo, dist, margins)
         else:
             unsure = estep_listed(X, xnorm, cur, labels, upper, lower, todo, cnt[0], bound,
                                   G, dist, margins)
@@ -365,7 +378,8 @@ def lloyd(X: np.ndarray, Xt: np.ndarray, xnorm: np.ndarray, weight_one: np.ndarr
     if not strict:
         # as scikit-learn: one more E-step so that the labels match the final centres
         # (the bounds hold unless scikit-learn did the last iteration)
-        unsure = (estep_all(Xt, xnorm, cur, labels, upper, lower, dist, margins) if fresh
+        unsure = (estep_all(Xt, xnorm, cur, labels, upper, lower, todo, dist, margins)
+                  if fresh
                   else estep_listed(X, xnorm, cur, labels, upper, lower, todo, cnt[0], bound,
                                     G, dist, margins))
         if unsure > 0:
@@ -375,11 +389,29 @@ def lloyd(X: np.ndarray, Xt: np.ndarray, xnorm: np.ndarray, weight_one: np.ndarr
     return labels, inertia, cur
 
 
+def nearest(Xt: np.ndarray, xnorm: np.ndarray, C: np.ndarray, tie: float):
+    """Nearest centre of every point by the expansion |x|^2 - 2 x.c + |c|^2, compiled.
+
+    Returns (labels, unsure): ``unsure`` indexes the points whose two nearest squared
+    distances are within ``tie * (|x| + max |c|)^2``; their labels are not to be trusted
+    (``kmeans.nearest_checked`` recomputes them exactly).
+    """
+    n = Xt.shape[1]
+    labels = np.empty(n, dtype=np.int32)
+    scratch = np.empty(n, dtype=np.float64)
+    rows = np.empty(n, dtype=np.int64)
+    dist = np.empty((len(C), min(_BLOCK, max(n, 1))), dtype=np.float64)
+    count = estep_all(Xt, xnorm, np.ascontiguousarray(C, dtype=np.float64), labels, scratch,
+                      scratch, rows, dist, np.array([tie, 0.0, 0.0]))
+    return labels, rows[:count]
+
+
 def warm_up() -> None:
     """Compile the kernels now (or load them from numba's cache): the first compile on a
     machine takes ~10 s, which callers with a time budget (tests, a dashboard upload) may
     want to pay up front."""
     X = np.linspace(0.0, 1.0, 24).reshape(12, 2)
     X = X - X.mean(axis=0)
-    lloyd(X, np.ascontiguousarray(X.T), np.sqrt((X ** 2).sum(axis=1)), np.ones(12),
-          X[[0, 5, 11]], 1e-6)
+    Xt, xnorm = np.ascontiguousarray(X.T), np.sqrt((X ** 2).sum(axis=1))
+    lloyd(X, Xt, xnorm, np.ones(12), X[[0, 5, 11]], 1e-6)
+    nearest(Xt, xnorm, X[[0, 5, 11]], 1e-10)

@@ -191,14 +191,16 @@ def nearest_centre(X: np.ndarray, centroids: np.ndarray) -> np.ndarray:
 
 
 def nearest_checked(X: np.ndarray, centroids: np.ndarray,
-                     x_norms: np.ndarray | None = None) -> np.ndarray:
+                    x_norms: np.ndarray | None = None, Xt: np.ndarray | None = None
+                    ) -> np.ndarray:
     """:func:`nearest_centre`, the same codes, faster for many centroid sets.
 
-    Squared distances by the expansion |x|^2 - 2 x.c + |c|^2 (one matrix product instead
-    of an (n, Λ, K + 1) array). Both this and :func:`nearest_centre`'s direct sum are within
-    ~(K + 5) * 2^-53 * (|x| + max |c|)^2 of the exact distance, so where the best centroid
-    beats the second by more than 1e-10 * (|x| + max |c|)^2 both name the same one; the
-    rows where it does not (near-ties) are recomputed with :func:`nearest_centre` itself.
+    Squared distances by the expansion |x|^2 - 2 x.c + |c|^2, compiled
+    (:func:`causalnav.model._lloyd.nearest`), instead of an (n, Λ, K + 1) array. Both this
+    and :func:`nearest_centre`'s direct sum are within ~(K + 5) * 2^-53 * (|x| + max |c|)^2
+    of the exact distance, so where the best centroid beats the second by more than
+    1e-10 * (|x| + max |c|)^2 both name the same one; the rows where it does not
+    (near-ties) are recomputed with :func:`nearest_centre` itself.
 
     Parameters
     ----------
@@ -206,32 +208,21 @@ def nearest_checked(X: np.ndarray, centroids: np.ndarray,
     centroids : ndarray of shape (Λ, K + 1), Λ >= 2
     x_norms : ndarray of shape (n,), optional
         ``(X ** 2).sum(axis=1)``, when the caller has it.
+    Xt : ndarray of shape (K + 1, n), optional
+        ``X.T`` in C order, when the caller has it (it is the same for every Λ).
     """
-    n, k = len(X), len(centroids)
-    if n == 0:
+    from ._lloyd import nearest
+
+    if len(X) == 0:
         return np.zeros(0, dtype=np.int64)
+    X = np.asarray(X, dtype=np.float64)
     xx = (X ** 2).sum(axis=1) if x_norms is None else x_norms
-    cc = (centroids ** 2).sum(axis=1)
-    # one column per sample: numpy reduces over the first axis of a (k, n) array far
-    # faster than over the short rows of an (n, k) one
-    d = (xx[None, :] - 2.0 * (centroids @ X.T)) + cc[:, None]
-    best = d.min(axis=0)
-    eq = d == best
-    if k < 256:
-        # the index of the one centroid at the minimum (a tie sums two indices: whatever
-        # slot that names, one of the tied ones stays below, the gap is 0, and the row is
-        # recomputed)
-        labels = np.minimum(np.einsum("k,kn->n", np.arange(k, dtype=np.uint8),
-                                      eq.view(np.uint8)), k - 1).astype(np.int64)
-    else:
-        labels = eq.argmax(axis=0)
-    d[labels, np.arange(n)] = np.inf
-    gap = d.min(axis=0) - best
-    scale = (np.sqrt(xx) + np.sqrt(cc.max())) ** 2
-    unsure = ~(gap > 1e-10 * scale)
-    if unsure.any():
+    Xt = np.ascontiguousarray(X.T) if Xt is None else Xt
+    labels, unsure = nearest(Xt, np.sqrt(xx), centroids, 1e-10)
+    labels = labels.astype(np.int64)
+    if len(unsure):
         labels[unsure] = nearest_centre(X[unsure], centroids)
-    return labels.astype(np.int64)
+    return labels
 
 
 def _spread(X: np.ndarray, labels: np.ndarray, centroids: np.ndarray) -> ClusterSpread:
