@@ -10,8 +10,9 @@ on the default bundle and prints, per training set, the CPU time of its parts: L
 (scikit-learn's ``_kmeans_single_lloyd``), k-means++ (``KMeansData._plusplus``, or
 scikit-learn's ``_kmeans_plusplus`` with ``--refit``), the codes
 (nearest centroids), quantile bins, ``KMeans.fit`` overhead (``--refit``: the plain path,
-one ``KMeans.fit`` per cluster count) and the kernel's own numpy work (counting, CPDs,
-posterior, F1), then the top functions by own time.
+one ``KMeans.fit`` per cluster count) and the kernel (counting, CPDs, posterior, F1: the
+compiled ``_search_kernel.pair_f1`` and the glue around it, own time), then
+the top functions by own time.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ PARTS = {
     "codes": ("nearest_checked", "nearest_centre"),
     "quantile bins": ("quantile_edges", "bin_index"),
     "KMeans.fit (whole, --refit)": ("fit",),
-    "kernel own numpy work": ("_pair_scores",),
+    "kernel (counting to F1)": ("pair_f1", "_pair_f1", "_pair_scores"),
 }
 
 

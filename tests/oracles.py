@@ -5,7 +5,10 @@
 * :func:`predict_proba_pgmpy` -- :meth:`CBN.predict_proba` by pgmpy's VariableElimination;
 * :func:`split_val_f1_reference` -- one (test, validation) split and one Λ of the paper's
   protocol the straightforward way (Discretizer + CBN refitted), the reference of the Λ
-  search in causalnav/evaluation/protocol.py.
+  search in causalnav/evaluation/protocol.py;
+* :func:`pair_f1_numpy` -- the search's counting, CPDs, posterior and F1 of one training set
+  in numpy (what ``protocol._pair_scores`` ran before its compiled kernel), and
+  :func:`f1_rows`, its F1 of many configurations by one matrix product.
 
 They are slow (pgmpy takes seconds to import). ``tests/`` imports them as ``oracles``;
 ``benchmarks/`` puts ``tests/`` on ``sys.path`` to time the library against them.
@@ -101,3 +104,130 @@ def split_val_f1_reference(features, test_pid: str, val_pid: str, bins: Mapping[
         y = features.outcomes[target][val_idx].astype(np.int64)
         f1.append(binary_scores(y, (p >= 0.5).astype(np.int64), "exclude")["f1"])
     return f1[0], f1[1]
+
+
+def f1_rows(pred: np.ndarray, pos: np.ndarray, neg: np.ndarray) -> np.ndarray:
+    """F1 per (configuration, participant): pred (J, n) bool; pos, neg (n, G) 0/1 masks of
+    the high / low rated samples of each participant. NaN where 2 tp + fp + fn = 0."""
+    p = pred.astype(np.float64)
+    tp = p @ pos
+    fp = p @ neg
+    fn = pos.sum(axis=0) - tp
+    den = 2 * tp + fp + fn
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(den > 0, 2 * tp / den, np.nan)
+
+
+def pair_f1_numpy(codes, grid, estimator: str, ess: float,
+                  fallbacks: list | None = None) -> np.ndarray:
+    """The Λ search's counting, CPDs, posterior and F1 in numpy, as
+    ``causalnav.evaluation.protocol._pair_scores`` did them before the compiled kernel
+    (``_search_kernel.pair_f1``), which must give this table exactly. ``codes``: a
+    ``protocol._PairCodes`` (of ``grid`` or of a grid with more Λ). Returns (2 targets,
+    2 participants, n_configurations). ``fallbacks``, if given, receives (number of
+    (configuration, sample) cells with evidence impossible under MLE, how many of those the
+    fallback labels 0 -- where the unguarded test would say 1), one entry per (Λ_P, Λ_H,
+    target) that has any."""
+    import itertools
+    import math
+
+    from causalnav.model.cbn import estimate_cpd
+
+    rot, pos, hum, ini, tot = codes.rot, codes.pos, codes.hum, codes.ini, codes.tot
+    member = np.column_stack([codes.member == 0, codes.member == 1]).astype(float)
+    y_tr, y_val = codes.y_tr, codes.y_val
+    c_tr, n_tr = y_tr[:, 0], y_tr[:, 1]
+    n_val = len(y_val)
+    pos_neg = [(member * (y_val[:, ti] == 1)[:, None], member * (y_val[:, ti] == 0)[:, None])
+               for ti in range(2)]
+
+    # The 25 (or |initial| x |total|) (Λ_I, Λ_T) combinations, stacked: combination j's
+    # parent index (i * |T| + t) lives at offset start_it[j] of a flat (I, T) axis.
+    combos = list(itertools.product(grid.initial, grid.total))
+    q_it = np.array([ini[i][2] * tot[t][2] for i, t in combos], dtype=np.int64)   # (J,)
+    start_it = np.concatenate([[0], np.cumsum(q_it)[:-1]])
+    base_tr = 4 * np.stack([s + ini[i][0] * tot[t][2] + tot[t][0]                # (J, n_tr)
+                            for s, (i, t) in zip(start_it, combos)])
+    base_val = 4 * np.stack([s + ini[i][1] * tot[t][2] + tot[t][1]               # (J, n_val)
+                             for s, (i, t) in zip(start_it, combos)])
+    cn_tr = c_tr * 2 + n_tr
+    Q = int(q_it.sum())
+    n_h, n_r, n_j = len(grid.human), len(grid.rotation), len(combos)
+    kR = np.array(grid.rotation, dtype=np.int64)
+    r_tr = np.stack([rot[k][0] for k in grid.rotation])                          # (R, n_tr)
+    r_val = np.stack([rot[k][1] for k in grid.rotation])                         # (R, n_val)
+    out = np.full((2, 2, n_j, n_r, len(grid.position), n_h), np.nan)
+    if estimator != "mle":
+        # CBN: counts + ess / counts.size, counts.size = 2 * q (q = I*T*R*P parent configs).
+        q_cells = q_it[None, :] * kR[:, None]                                     # (R, J) / kP
+
+    for jp, kP in enumerate(grid.position):
+        p_tr, p_val = pos[kP]
+        # human_pos_change | competence, intention, robot_pos_change (parents in edge order),
+        # one table per Λ_H: g[c][n] has shape (H, 1, 1, n_val)
+        gs = []
+        for kH in grid.human:
+            h_tr, h_val = hum[kH]
+            dims = (kH, 2, 2, kP)
+            hc = np.bincount(np.ravel_multi_index((h_tr, c_tr, n_tr, p_tr), dims),
+                             minlength=math.prod(dims)).reshape(dims)
+            th = estimate_cpd(hc, estimator, ess)
+            gs.append([[th[h_val, c, n, p_val] for n in (0, 1)] for c in (0, 1)])
+        g = [[np.stack([gh[c][n] for gh in gs])[:, None, None, :] for n in (0, 1)]
+             for c in (0, 1)]
+        # Counts N(u, c, n) of every (Λ_I, Λ_T) at once, one flat array per Λ_R: u = (r, p, it)
+        # sits at ((r * kP + p) * Q + it) * 4 + (c, n), so a key is one sum of two
+        # precomputed parts. One bincount per Λ_R keeps its keys in cache (twice as fast as
+        # one bincount for every Λ_R at once).
+        rp_tr = 4 * Q * (r_tr * kP + p_tr[None, :]) + cn_tr[None, :]              # (R, n_tr)
+        rp_val = 4 * Q * (r_val * kP + p_val[None, :])                             # (R, n_val)
+        quad = np.arange(4)
+        jv = np.empty((4, n_r, n_j, n_val), dtype=np.int64)  # (c, n) = 00 01 10 11 first
+        for jr in range(n_r):
+            joint = np.bincount((base_tr + rp_tr[jr]).ravel(), minlength=4 * Q * int(kR[jr]) * kP)
+            # only the parent configurations of validation samples are ever looked up
+            jv[:, jr] = np.moveaxis(joint[(base_val + rp_val[jr])[..., None] + quad], -1, 0)
+        theta = {}
+        # marginal counts (exact integers): competence sums out n, intention sums out c
+        for name, (c0, c1) in (("c", (jv[0] + jv[1], jv[2] + jv[3])),
+                               ("n", (jv[0] + jv[2], jv[1] + jv[3]))):
+            c0, c1 = c0.astype(np.float64), c1.astype(np.float64)
+            if estimator == "mle":
+                unseen = (c0 + c1) == 0
+                c0 = np.where(unseen, 1.0, c0)
+                c1 = np.where(unseen, 1.0, c1)
+            else:
+                alpha = np.array([[ess / int(2 * q * kP) for q in row]
+                                  for row in q_cells])[:, :, None]
+                c0, c1 = c0 + alpha, c1 + alpha
+            total = c0 + c1
+            theta[name] = (c0 / total, c1 / total)
+        C0, C1 = theta["c"]
+        N0, N1 = theta["n"]
+        # CBN._posterior: states (c, n) in product order; weight = ((1*P(c))*P(n))*P(h|..),
+        # den = ((w00 + w01) + w10) + w11; label 1 when num / den >= 0.5, compared here as
+        # num >= 0.5 * den (the same for positive floats: rounding the quotient cannot cross
+        # 0.5, and halving is exact).
+        o00, o01, o10, o11 = C0 * N0, C0 * N1, C1 * N0, C1 * N1                      # (R, J, n_val)
+        preds = np.empty((2, n_h, n_r, n_j, n_val), dtype=bool)
+        half_own = None
+        for jh in range(n_h):  # one Λ_H at a time: (R, J, n_val) arrays stay in cache
+            w00, w01 = o00 * g[0][0][jh], o01 * g[0][1][jh]
+            w10, w11 = o10 * g[1][0][jh], o11 * g[1][1][jh]
+            half = 0.5 * (((w00 + w01) + w10) + w11)
+            np.greater_equal(w10 + w11, half, out=preds[0, jh])
+            np.greater_equal(w01 + w11, half, out=preds[1, jh])
+            if half.min() <= 0:  # evidence impossible under MLE: P(y | parents) there
+                if half_own is None:
+                    half_own = 0.5 * (((o00 + o01) + o10) + o11)
+                impossible = half <= 0
+                for ti, own in enumerate(((o10 + o11), (o01 + o11))):
+                    fallback = (own >= half_own)[impossible]
+                    if fallbacks is not None:
+                        fallbacks.append((int(impossible.sum()), int((~fallback).sum())))
+                    preds[ti, jh][impossible] = fallback
+        for ti, pred in enumerate(preds):
+            f1 = f1_rows(pred.reshape(-1, n_val), *pos_neg[ti])                      # (H*R*J, 2)
+            out[ti, :, :, :, jp, :] = f1.reshape(n_h, n_r, n_j, 2).transpose(3, 2, 1, 0)
+    # (target, participant, I*T combos, R, P, H) -> configuration order (I, T, R, P, H)
+    return out.reshape(2, 2, -1)

@@ -19,7 +19,7 @@ from causalnav.evaluation import result as ev_result
 from causalnav.evaluation import study as ev_study
 from causalnav.exceptions import ConfigError
 from causalnav.model.features import Features, compute_features
-from oracles import split_val_f1_reference
+from oracles import f1_rows, pair_f1_numpy, split_val_f1_reference
 
 
 @pytest.fixture(scope="module")
@@ -228,6 +228,49 @@ def test_search_equals_pgmpy_refit(sim_features):
     want = split_val_f1_reference(sim_features, pids[4], pids[1], sel.grid.bins_of(10),
                                   estimator="bdeu", n_init=1, pgmpy=True)
     np.testing.assert_array_equal(sel.val_f1[:, 4, 1, 10], np.asarray(want))
+
+
+@pytest.mark.parametrize("estimator, ess", [("mle", 10.0), ("bdeu", 10.0), ("bdeu", 0.5)])
+def test_search_kernel_equals_the_numpy_loop(sim_features, estimator, ess):
+    """Every training set of the small bundle, every configuration of the 'quick' grid:
+    the compiled kernel's table is the former numpy loop's exactly -- with MLE also where the
+    evidence is impossible and the fallback P(y | parents) decides (and changes labels).
+    Again with competence rarely high in training and never in validation, so that F1 is
+    often undefined: NaN in the same places."""
+    import itertools
+
+    data, pids = ev_protocol._search_data(sim_features)
+    grid, seeds = ev.GRIDS["quick"], ev_protocol._series_seeds(0)
+    rng = np.random.default_rng(0)
+    fallbacks, nan = [], 0
+    for pair in itertools.combinations(range(len(pids)), 2):
+        codes = ev_protocol._pair_codes(data, pair, grid, 1, seeds)
+        y_tr, y_val = codes.y_tr.copy(), codes.y_val.copy()
+        y_tr[:, 0] = rng.random(len(y_tr)) < 0.1
+        y_val[:, 0] = 0
+        for c in (codes, replace(codes, y_tr=y_tr, y_val=y_val)):
+            want = pair_f1_numpy(c, grid, estimator, ess, fallbacks)
+            got = ev_protocol._pair_f1(c, grid, estimator, ess)
+            assert np.array_equal(got, want, equal_nan=True)
+            nan += int(np.isnan(want).sum())
+    assert nan > 0
+    if estimator == "mle":
+        assert sum(n for n, _ in fallbacks) > 0 and sum(c for _, c in fallbacks) > 0
+    else:
+        assert not fallbacks
+
+
+def test_importing_the_search_does_not_load_numba():
+    """numba (seconds to import, more to compile) loads when a search runs, not before."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = ("import sys, causalnav, causalnav.evaluation; "
+            "from causalnav.evaluation import protocol; print('numba' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=Path(__file__).resolve().parents[1])
+    assert out.stdout.strip() == "False"
 
 
 def test_search_pairs_subset_and_parallel(sim_features, selection):
@@ -515,8 +558,9 @@ def test_cli_evaluate_dask_unreachable_scheduler_exit_2(sim_dir, tmp_path, capsy
 
 
 def test_batched_f1_is_scikit_learns_f1():
-    """The Λ search's vectorised F1 (one matrix product for every configuration and
-    participant) gives scikit-learn's f1_score to the last bit, NaN where it is undefined."""
+    """The numpy reference of the Λ search's F1 (one matrix product for every configuration
+    and participant; the compiled kernel must equal it) gives scikit-learn's f1_score to the
+    last bit, NaN where it is undefined."""
     from sklearn.metrics import f1_score
 
     rng = np.random.default_rng(7)
@@ -528,7 +572,7 @@ def test_batched_f1_is_scikit_learns_f1():
     pred[0] = False
     pos = np.stack([(group == g) & (y == 1) for g in range(groups)], axis=1).astype(float)
     neg = np.stack([(group == g) & (y == 0) for g in range(groups)], axis=1).astype(float)
-    fast = ev_protocol._f1_rows(pred, pos, neg)
+    fast = f1_rows(pred, pos, neg)
     for j in range(configs):
         for g in range(groups):
             sel = group == g

@@ -20,7 +20,7 @@ from causalnav.model.discretize import (Discretizer, KMeansData, kmeans_fit_orde
                                         kmeans_ordered, nearest_centre, nearest_checked,
                                         single_thread)
 from causalnav.model.features import SERIES_VARIABLES
-from oracles import split_val_f1_reference
+from oracles import pair_f1_numpy, split_val_f1_reference
 
 #: (test, validation) participant indices sampled from the default bundle's 60.
 SPLITS = [(0, 1), (17, 42), (59, 30)]
@@ -179,3 +179,76 @@ def test_search_equals_its_plain_refit_path(search_data):
     [(_, fast)] = ev_protocol._pair_batch(data, [(3, 44)], grid, "mle", 10.0, 1, seeds)
     [(_, plain)] = ev_protocol._pair_batch(data, [(3, 44)], grid, "mle", 10.0, 1, seeds, refit=True)
     np.testing.assert_array_equal(fast, plain)
+
+
+# --- the compiled kernel (counting, CPDs, posterior, F1) -------------------------------------
+
+#: Training sets ("all but the pair") where the kernel is compared with the numpy loop.
+KERNEL_PAIRS = [(0, 31), (17, 42), (30, 59)]
+
+
+@pytest.fixture(scope="module")
+def pair_codes(search_data):
+    """Codes of every Λ of the full grid (paper-human4's are a subset) per training set."""
+    data, _ = search_data
+    seeds = ev_protocol._series_seeds(0)
+    with single_thread():
+        return {pair: ev_protocol._pair_codes(data, pair, ev.GRIDS["paper"], 1, seeds)
+                for pair in KERNEL_PAIRS}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("grid", ["paper-human4", "paper"])
+@pytest.mark.parametrize("estimator", ["mle", "bdeu"])
+def test_kernel_equals_the_numpy_loop(pair_codes, grid, estimator):
+    """The whole table of a training set (every configuration, both participants, both
+    targets) from the compiled kernel is the former numpy loop's, exactly."""
+    g = ev.GRIDS[grid]
+    for codes in pair_codes.values():
+        got = ev_protocol._pair_f1(codes, g, estimator, 10.0)
+        want = pair_f1_numpy(codes, g, estimator, 10.0)
+        assert got.shape == want.shape == (2, 2, g.size)
+        assert np.array_equal(got, want, equal_nan=True)
+
+
+def test_kernel_human_table_is_estimate_cpd():
+    """P(h | c, n, P) in the kernel: estimate_cpd's floats (MLE with unseen columns, BDeu
+    with several ess), for table sizes up to those of the grids and beyond."""
+    from causalnav.evaluation._search_kernel import human_cpd
+    from causalnav.model.cbn import estimate_cpd
+
+    rng = np.random.default_rng(11)
+    for _ in range(60):
+        kH, kP = (int(v) for v in rng.integers(2, 14, 2))
+        n = int(rng.integers(0, 500))
+        h, c, i, p = (rng.integers(0, k, n) for k in (kH, 2, 2, kP))
+        counts = np.zeros((kH, 2, 2, kP), dtype=np.int64)
+        np.add.at(counts, (h, c, i, p), 1)
+        for estimator, ess in (("mle", 10.0), ("bdeu", 10.0), ("bdeu", 0.37), ("bdeu", 1e3)):
+            np.testing.assert_array_equal(human_cpd(h, c, i, p, kH, kP, estimator == "mle",
+                                                    ess),
+                                          estimate_cpd(counts, estimator, ess))
+
+
+def test_elementary_intervals_rebuild_every_bin():
+    """Every quantile bin of every Λ is the range [lo, hi) of elementary intervals the
+    kernel derives from the codes alone: a training sample is in a validation sample's bin
+    exactly when its elementary interval is in that range (ties and merged edges included,
+    validation values beyond the training range too)."""
+    from causalnav.evaluation._search_kernel import _elementary
+    from causalnav.model.discretize import bin_index, quantile_edges
+
+    rng = np.random.default_rng(5)
+    for trial in range(12):
+        if trial % 3 == 0:       # heavy ties: quantile edges merge, fewer bins than Λ
+            x = rng.integers(0, 4, 400).astype(float)
+        else:
+            x = rng.normal(size=400) * 10 ** rng.uniform(-3, 3)
+        tr, va = x[:300], x[300:] * 1.5
+        edges = [quantile_edges(tr, k, "initial_robot_rotation")[0] for k in range(2, 7)]
+        c_tr = np.stack([bin_index(tr, e) for e in edges])
+        c_va = np.stack([bin_index(va, e) for e in edges])
+        e_tr, m, lo, hi = _elementary(c_tr, c_va)
+        assert 0 <= e_tr.min() and e_tr.max() < m
+        inside = (lo[:, :, None] <= e_tr[None, None, :]) & (e_tr[None, None, :] < hi[:, :, None])
+        np.testing.assert_array_equal(inside, c_tr[:, None, :] == c_va[:, :, None])

@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import itertools
-import math
 import os
 import time
 from dataclasses import dataclass, replace
@@ -48,14 +47,18 @@ __all__ = [
 #     intention (parents I, T, R, P) and human_pos_change (parents c, n, P); the other CPDs
 #     cancel. So per configuration only the joint counts N(u, c, n) over the parent
 #     configuration u = (I, T, R, P) are needed, and the human table depends on Λ_P alone;
-#   * for each (Λ_R, Λ_P) pair, ONE bincount counts N(u, c, n) for all 25 (Λ_I, Λ_T)
-#     combinations at once (each combination gets its own offset in one flat array); the
-#     competence and intention counts are its marginals (additivity over n resp. c).
+#   * the counting, CPDs, posterior and F1 run compiled (_search_kernel.pair_f1, numba,
+#     imported only here): for each (Λ_R, Λ_P), one table per (r, p) cell of a validation
+#     sample holds the training counts per (elementary interval of I, of T, c, n) and their
+#     2-d prefix sum, so N(u, c, n) of every (Λ_I, Λ_T) is 4 corner reads; only the
+#     validation samples' own parent configurations are ever looked up. The competence and
+#     intention counts are its marginals (additivity over n resp. c).
 # Counts are NOT additive across splits: every split refits the discretizer, so a sample's
 # interval can differ between splits (subtracting held-out counts from full-data counts
 # would leak the held-out participants into the intervals).
-# The arithmetic below repeats CBN.fit / CBN.predict_proba operation by operation, so the
-# probabilities are bit-identical to a plain Discretizer + CBN refit (tests check this).
+# The kernel's arithmetic repeats CBN.fit / CBN.predict_proba operation by operation, so the
+# probabilities are bit-identical to a plain Discretizer + CBN refit, and its table is the
+# former numpy loop's (tests/oracles.py::pair_f1_numpy) exactly (tests check both).
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,18 +94,6 @@ def _series_seeds(random_state: int) -> dict[str, int]:
 
     rng = check_random_state(random_state)
     return {var: derive_seed(rng) for var in SERIES_VARIABLES}
-
-
-def _f1_rows(pred: np.ndarray, pos: np.ndarray, neg: np.ndarray) -> np.ndarray:
-    """F1 per (configuration, participant): pred (J, n) bool; pos, neg (n, G) 0/1 masks of
-    the high / low rated samples of each participant. NaN where 2 tp + fp + fn = 0."""
-    p = pred.astype(np.float64)
-    tp = p @ pos
-    fp = p @ neg
-    fn = pos.sum(axis=0) - tp
-    den = 2 * tp + fp + fn
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(den > 0, 2 * tp / den, np.nan)
 
 
 def _search_codes(data: _SearchData, train: np.ndarray, var: str, ks: Sequence[int],
@@ -142,28 +133,31 @@ def _search_codes(data: _SearchData, train: np.ndarray, var: str, ks: Sequence[i
     return out
 
 
-def _pair_scores(data: _SearchData, pair: tuple[int, int], grid: BinGrid, estimator: str,
-                 ess: float, n_init: int, seeds: Mapping[str, int],
-                 refit: bool = False) -> np.ndarray:
-    """Validation F1 of every configuration for the training set "all but ``pair``".
+@dataclass(frozen=True, eq=False)
+class _PairCodes:
+    """The interval codes of one training set ("all but ``pair``") under every Λ of the grid:
+    ``{Λ: (train codes, validation codes)}`` per series variable, ``{Λ: (train codes,
+    validation codes, number of intervals)}`` per scalar, and the outcomes."""
 
-    Returns
-    -------
-    ndarray of shape (2 targets, 2 validation participants (pair order), n_configurations)
-        NaN where F1 is undefined (no high rating and no high prediction).
-    """
-    from ..model.cbn import estimate_cpd
+    rot: Mapping[int, tuple[np.ndarray, np.ndarray]]
+    pos: Mapping[int, tuple[np.ndarray, np.ndarray]]
+    hum: Mapping[int, tuple[np.ndarray, np.ndarray]]
+    ini: Mapping[int, tuple[np.ndarray, np.ndarray, int]]
+    tot: Mapping[int, tuple[np.ndarray, np.ndarray, int]]
+    y_tr: np.ndarray       # (n_train, 2) competence, intention
+    y_val: np.ndarray      # (n_val, 2)
+    member: np.ndarray     # (n_val,) 0 / 1: the validation participant, pair order
+
+
+def _pair_codes(data: _SearchData, pair: tuple[int, int], grid: BinGrid, n_init: int,
+                seeds: Mapping[str, int], refit: bool = False) -> _PairCodes:
+    """Discretize the training set "all but ``pair``" under every Λ of ``grid``."""
     from ..model.discretize import bin_index, quantile_edges
 
     a, b = pair
     train = (data.groups != a) & (data.groups != b)
     val = ~train
-    member = np.column_stack([data.groups[val] == a, data.groups[val] == b]).astype(float)
-    y_tr, y_val = data.y[train], data.y[val]
-    c_tr, n_tr = y_tr[:, 0], y_tr[:, 1]
-    n_train, n_val = int(train.sum()), int(val.sum())
-    pos_neg = [(member * (y_val[:, ti] == 1)[:, None], member * (y_val[:, ti] == 0)[:, None])
-               for ti in range(2)]
+    n_train = int(train.sum())
 
     def scalar_codes(var, ks):
         x = data.scalars[var]
@@ -176,100 +170,56 @@ def _pair_scores(data: _SearchData, pair: tuple[int, int], grid: BinGrid, estima
             out[k] = (bin_index(x[train], e), bin_index(x[val], e), len(e) - 1)
         return out
 
-    rot = _search_codes(data, train, "robot_rotation_change", grid.rotation, seeds, n_init,
-                        refit)
-    pos = _search_codes(data, train, "robot_pos_change", grid.position, seeds, n_init, refit)
-    hum = _search_codes(data, train, "human_pos_change", grid.human, seeds, n_init, refit)
-    ini = scalar_codes("initial_robot_rotation", grid.initial)
-    tot = scalar_codes("total_robot_rotation", grid.total)
+    return _PairCodes(
+        rot=_search_codes(data, train, "robot_rotation_change", grid.rotation, seeds, n_init,
+                          refit),
+        pos=_search_codes(data, train, "robot_pos_change", grid.position, seeds, n_init, refit),
+        hum=_search_codes(data, train, "human_pos_change", grid.human, seeds, n_init, refit),
+        ini=scalar_codes("initial_robot_rotation", grid.initial),
+        tot=scalar_codes("total_robot_rotation", grid.total),
+        y_tr=data.y[train], y_val=data.y[val],
+        member=(data.groups[val] == b).astype(np.int64))
 
-    # The 25 (or |initial| x |total|) (Λ_I, Λ_T) combinations, stacked: combination j's
-    # parent index (i * |T| + t) lives at offset start_it[j] of a flat (I, T) axis.
-    combos = list(itertools.product(grid.initial, grid.total))
-    q_it = np.array([ini[i][2] * tot[t][2] for i, t in combos], dtype=np.int64)   # (J,)
-    start_it = np.concatenate([[0], np.cumsum(q_it)[:-1]])
-    base_tr = 4 * np.stack([s + ini[i][0] * tot[t][2] + tot[t][0]                # (J, n_tr)
-                            for s, (i, t) in zip(start_it, combos)])
-    base_val = 4 * np.stack([s + ini[i][1] * tot[t][2] + tot[t][1]               # (J, n_val)
-                             for s, (i, t) in zip(start_it, combos)])
-    cn_tr = c_tr * 2 + n_tr
-    Q = int(q_it.sum())
-    n_h, n_r, n_j = len(grid.human), len(grid.rotation), len(combos)
-    kR = np.array(grid.rotation, dtype=np.int64)
-    r_tr = np.stack([rot[k][0] for k in grid.rotation])                          # (R, n_tr)
-    r_val = np.stack([rot[k][1] for k in grid.rotation])                         # (R, n_val)
-    out = np.full((2, 2, n_j, n_r, len(grid.position), n_h), np.nan)
-    if estimator != "mle":
-        # CBN: counts + ess / counts.size, counts.size = 2 * q (q = I*T*R*P parent configs).
-        q_cells = q_it[None, :] * kR[:, None]                                     # (R, J) / kP
 
-    for jp, kP in enumerate(grid.position):
-        p_tr, p_val = pos[kP]
-        # human_pos_change | competence, intention, robot_pos_change (parents in edge order),
-        # one table per Λ_H: g[c][n] has shape (H, 1, 1, n_val)
-        gs = []
-        for kH in grid.human:
-            h_tr, h_val = hum[kH]
-            dims = (kH, 2, 2, kP)
-            hc = np.bincount(np.ravel_multi_index((h_tr, c_tr, n_tr, p_tr), dims),
-                             minlength=math.prod(dims)).reshape(dims)
-            th = estimate_cpd(hc, estimator, ess)
-            gs.append([[th[h_val, c, n, p_val] for n in (0, 1)] for c in (0, 1)])
-        g = [[np.stack([gh[c][n] for gh in gs])[:, None, None, :] for n in (0, 1)]
-             for c in (0, 1)]
-        # Counts N(u, c, n) of every (Λ_I, Λ_T) at once, one flat array per Λ_R: u = (r, p, it)
-        # sits at ((r * kP + p) * Q + it) * 4 + (c, n), so a key is one sum of two
-        # precomputed parts. One bincount per Λ_R keeps its keys in cache (twice as fast as
-        # one bincount for every Λ_R at once).
-        rp_tr = 4 * Q * (r_tr * kP + p_tr[None, :]) + cn_tr[None, :]              # (R, n_tr)
-        rp_val = 4 * Q * (r_val * kP + p_val[None, :])                             # (R, n_val)
-        quad = np.arange(4)
-        jv = np.empty((4, n_r, n_j, n_val), dtype=np.int64)  # (c, n) = 00 01 10 11 first
-        for jr in range(n_r):
-            joint = np.bincount((base_tr + rp_tr[jr]).ravel(), minlength=4 * Q * int(kR[jr]) * kP)
-            # only the parent configurations of validation samples are ever looked up
-            jv[:, jr] = np.moveaxis(joint[(base_val + rp_val[jr])[..., None] + quad], -1, 0)
-        theta = {}
-        # marginal counts (exact integers): competence sums out n, intention sums out c
-        for name, (c0, c1) in (("c", (jv[0] + jv[1], jv[2] + jv[3])),
-                               ("n", (jv[0] + jv[2], jv[1] + jv[3]))):
-            c0, c1 = c0.astype(np.float64), c1.astype(np.float64)
-            if estimator == "mle":
-                unseen = (c0 + c1) == 0
-                c0 = np.where(unseen, 1.0, c0)
-                c1 = np.where(unseen, 1.0, c1)
-            else:
-                alpha = np.array([[ess / int(2 * q * kP) for q in row]
-                                  for row in q_cells])[:, :, None]
-                c0, c1 = c0 + alpha, c1 + alpha
-            total = c0 + c1
-            theta[name] = (c0 / total, c1 / total)
-        C0, C1 = theta["c"]
-        N0, N1 = theta["n"]
-        # CBN._posterior: states (c, n) in product order; weight = ((1*P(c))*P(n))*P(h|..),
-        # den = ((w00 + w01) + w10) + w11; label 1 when num / den >= 0.5, compared here as
-        # num >= 0.5 * den (the same for positive floats: rounding the quotient cannot cross
-        # 0.5, and halving is exact).
-        o00, o01, o10, o11 = C0 * N0, C0 * N1, C1 * N0, C1 * N1                      # (R, J, n_val)
-        preds = np.empty((2, n_h, n_r, n_j, n_val), dtype=bool)
-        half_own = None
-        for jh in range(n_h):  # one Λ_H at a time: (R, J, n_val) arrays stay in cache
-            w00, w01 = o00 * g[0][0][jh], o01 * g[0][1][jh]
-            w10, w11 = o10 * g[1][0][jh], o11 * g[1][1][jh]
-            half = 0.5 * (((w00 + w01) + w10) + w11)
-            np.greater_equal(w10 + w11, half, out=preds[0, jh])
-            np.greater_equal(w01 + w11, half, out=preds[1, jh])
-            if half.min() <= 0:  # evidence impossible under MLE: P(y | parents) there
-                if half_own is None:
-                    half_own = 0.5 * (((o00 + o01) + o10) + o11)
-                impossible = half <= 0
-                for ti, own in enumerate(((o10 + o11), (o01 + o11))):
-                    preds[ti, jh][impossible] = (own >= half_own)[impossible]
-        for ti, pred in enumerate(preds):
-            f1 = _f1_rows(pred.reshape(-1, n_val), *pos_neg[ti])                      # (H*R*J, 2)
-            out[ti, :, :, :, jp, :] = f1.reshape(n_h, n_r, n_j, 2).transpose(3, 2, 1, 0)
-    # (target, participant, I*T combos, R, P, H) -> configuration order (I, T, R, P, H)
-    return out.reshape(2, 2, -1)
+def _pair_f1(codes: _PairCodes, grid: BinGrid, estimator: str, ess: float) -> np.ndarray:
+    """Counting, CPDs, posterior and F1 of every configuration (the compiled kernel, imported
+    here so that importing causalnav does not load numba)."""
+    from ._search_kernel import pair_f1
+
+    def stack(table, ks):
+        return tuple(np.ascontiguousarray(np.stack([table[k][j] for k in ks]), dtype=np.int64)
+                     for j in (0, 1))
+
+    def sizes(values):
+        return np.array(values, dtype=np.int64)
+
+    i_tr, i_val = stack(codes.ini, grid.initial)
+    t_tr, t_val = stack(codes.tot, grid.total)
+    r_tr, r_val = stack(codes.rot, grid.rotation)
+    p_tr, p_val = stack(codes.pos, grid.position)
+    h_tr, h_val = stack(codes.hum, grid.human)
+    y_tr = np.ascontiguousarray(codes.y_tr, dtype=np.int64)
+    return pair_f1(i_tr, i_val, sizes([codes.ini[k][2] for k in grid.initial]),
+                   t_tr, t_val, sizes([codes.tot[k][2] for k in grid.total]),
+                   r_tr, r_val, sizes(grid.rotation), p_tr, p_val, sizes(grid.position),
+                   h_tr, h_val, sizes(grid.human),
+                   np.ascontiguousarray(y_tr[:, 0]), np.ascontiguousarray(y_tr[:, 1]),
+                   np.ascontiguousarray(codes.y_val, dtype=np.int64),
+                   np.ascontiguousarray(codes.member, dtype=np.int64),
+                   estimator == "mle", float(ess))
+
+
+def _pair_scores(data: _SearchData, pair: tuple[int, int], grid: BinGrid, estimator: str,
+                 ess: float, n_init: int, seeds: Mapping[str, int],
+                 refit: bool = False) -> np.ndarray:
+    """Validation F1 of every configuration for the training set "all but ``pair``".
+
+    Returns
+    -------
+    ndarray of shape (2 targets, 2 validation participants (pair order), n_configurations)
+        NaN where F1 is undefined (no high rating and no high prediction).
+    """
+    return _pair_f1(_pair_codes(data, pair, grid, n_init, seeds, refit), grid, estimator, ess)
 
 
 def _pair_batch(data, pairs, grid, estimator, ess, n_init, seeds, refit=False) -> list:
