@@ -144,17 +144,21 @@ def geometry(C, half):
 
 
 @njit(cache=True, nogil=True)
-def estep_listed(X, xnorm, C, labels, upper, lower, todo, cnt, bound, G, dist, margins):
+def estep_listed(X, xnorm, C, labels, upper, lower, todo, cnt, bound, G, dist, margins,
+                 moved_pts, moved_from):
     """:func:`estep_all`'s labels for the points ``todo[:cnt]`` whose Hamerly bounds
     (``upper[i]`` above the distance to the own centre, ``lower[i]`` below the distance
     to every other, ``bound[i]`` = max(lower, half the own centre's distance to the
     nearest other)) were too close to keep the label (:func:`run` lists them); every
     other point keeps its label with no distance computed. First the exact distance to
     the own centre; the points still unsure get every distance, in blocks along samples
-    as :func:`estep_all`. Returns how many points were too close to a tie."""
+    as :func:`estep_all`. Returns (how many points were too close to a tie, how many
+    changed label); the points that changed and their old labels are
+    ``moved_pts[:changed]`` and ``moved_from[:changed]``."""
     n, d = X.shape
     k = C.shape[0]
     cc, maxc = geometry(C, np.empty(k))
+    changed = 0
     full = 0
     for q in range(cnt):
         i = todo[q]
@@ -197,9 +201,21 @@ def estep_listed(X, xnorm, C, labels, upper, lower, todo, cnt, bound, G, dist, m
                 row[q] = (xn[q] * xn[q] - 2.0 * row[q]) + cj
         nearest_two(dist, m, b1, b2, lb)
         for q in range(m):
-            unsure += settle(todo[start + q], lb[q], b1[q], b2[q], xn[q] + maxc, labels,
-                             upper, lower, margins[0])
-    return unsure
+            i = todo[start + q]
+            old = labels[i]
+            unsure += settle(i, lb[q], b1[q], b2[q], xn[q] + maxc, labels, upper, lower,
+                             margins[0])
+            moved_pts[changed] = i
+            moved_from[changed] = old
+            changed += old != labels[i]
+    return unsure, changed
+
+
+@njit(cache=True, nogil=True)
+def undo(labels, moved_pts, moved_from, changed):
+    """Back to the labels an iteration started with (before handing it to scikit-learn)."""
+    for q in range(changed):
+        labels[moved_pts[q]] = moved_from[q]
 
 
 @njit(cache=True, nogil=True)
@@ -219,26 +235,36 @@ def run(X, Xt, xnorm, cur, labels, labels_old, weight, shift, upper, lower, todo
     sums = np.empty((k, d))
     dirty = np.empty(k, dtype=np.bool_)
     half = np.empty(k)
+    moved_pts = np.empty(n, dtype=np.int64)
+    moved_from = np.empty(n, dtype=np.int32)
     while it < max_iter:
         if fresh:
+            labels_old[:] = labels
             unsure = estep_all(Xt, xnorm, cur, labels, upper, lower, todo, dist, margins)
+            if unsure > 0:
+                labels[:] = labels_old
+                return _NEED_ITER, it
+            changed = 0
+            for i in range(n):
+                moved_pts[changed] = i
+                moved_from[changed] = labels_old[i]
+                changed += labels[i] != labels_old[i]
         else:
-            unsure = estep_listed(X, xnorm, cur, labels, upper, lower, todo, cnt[0], bound,
-                                  G, dist, margins)
-        if unsure > 0:
-            return _NEED_ITER, it
+            unsure, changed = estep_listed(X, xnorm, cur, labels, upper, lower, todo, cnt[0],
+                                           bound, G, dist, margins, moved_pts, moved_from)
+            if unsure > 0:
+                undo(labels, moved_pts, moved_from, changed)
+                return _NEED_ITER, it
         fresh = False
         # The M-step as scikit-learn's: each centre the sum of its points in sample
         # order, times 1 / count. A cluster with the same members as in the last
         # iteration would get the very same sum: it keeps its centre (shift 0).
-        same = True
+        same = changed == 0
         dirty[:] = it == 0
-        for i in range(n):
-            if labels[i] != labels_old[i]:
-                same = False
-                dirty[labels[i]] = True
-                if labels_old[i] >= 0:
-                    dirty[labels_old[i]] = True
+        for q in range(changed):
+            dirty[labels[moved_pts[q]]] = True
+            if moved_from[q] >= 0:
+                dirty[moved_from[q]] = True
         for j in range(k):
             if dirty[j]:
                 weight[j] = 0.0
@@ -253,6 +279,7 @@ def run(X, Xt, xnorm, cur, labels, labels_old, weight, shift, upper, lower, todo
                     sums[lab, f] += X[i, f]
         for j in range(k):
             if weight[j] == 0.0:
+                undo(labels, moved_pts, moved_from, changed)
                 return _NEED_ITER, it
         moved, moved2, most = 0.0, 0.0, -1
         for j in range(k):
@@ -298,7 +325,6 @@ def run(X, Xt, xnorm, cur, labels, labels_old, weight, shift, upper, lower, todo
             return _NEED_TOL, it
         if tot <= tol:
             return _TOL, it
-        labels_old[:] = labels
         it += 1
     return _MAX_ITER, it
 
@@ -355,8 +381,9 @@ def lloyd(X: np.ndarray, Xt: np.ndarray, xnorm: np.ndarray, weight_one: np.ndarr
                          margins)
         fresh = False
         if status == _NEED_ITER:
-            # scikit-learn's own iteration, then the rest of its loop body; the bounds
-            # start again
+            # scikit-learn's own iteration from the labels it started with, then the rest
+            # of its loop body; the bounds start again
+            labels_old[:] = labels
             lloyd_iter_chunked_dense(X, weight_one, cur, other, weight, labels, shift, 1)
             cur, other = other, cur
             fresh = True
@@ -371,7 +398,6 @@ def lloyd(X: np.ndarray, Xt: np.ndarray, xnorm: np.ndarray, weight_one: np.ndarr
         else:
             strict = status == _STRICT
             break
-        labels_old[:] = labels
         it += 1
         if it >= max_iter:
             break
@@ -381,7 +407,8 @@ def lloyd(X: np.ndarray, Xt: np.ndarray, xnorm: np.ndarray, weight_one: np.ndarr
         unsure = (estep_all(Xt, xnorm, cur, labels, upper, lower, todo, dist, margins)
                   if fresh
                   else estep_listed(X, xnorm, cur, labels, upper, lower, todo, cnt[0], bound,
-                                    G, dist, margins))
+                                    G, dist, margins, np.empty(n, dtype=np.int64),
+                                    np.empty(n, dtype=np.int32))[0])
         if unsure > 0:
             lloyd_iter_chunked_dense(X, weight_one, cur, cur, weight, labels, shift, 1,
                                      update_centers=False)
