@@ -12,9 +12,10 @@ ROOT = Path(__file__).resolve().parents[1]
 REAL_MAP_DIR = ROOT / "tests" / "data" / "sean_warehouse_map"
 
 def pytest_sessionstart(session):
-    """Compile numba's kernels once before any test runs (~10 s on a fresh checkout, then
-    read from the cache in ~0.3 s), so that no test's own time budget pays the compiler."""
-    from causalnav.model._lloyd import warm_up
+    """Compile numba's kernels (k-means, codes, the Λ search's counting) once before any
+    test runs (~10-20 s on a fresh checkout, then read from numba's cache in a few tenths
+    of a second), so that no test's own time budget pays the compiler."""
+    from causalnav.evaluation.protocol import warm_up
 
     warm_up()
 

@@ -232,6 +232,23 @@ def _pair_batch(data, pairs, grid, estimator, ess, n_init, seeds, refit=False) -
                 for pair in pairs]
 
 
+def warm_up() -> None:
+    """Compile every numba loop a search runs (k-means, codes, the counting kernel), or load
+    them from numba's cache, on a tiny made-up problem: the first compile on a machine takes
+    ~10-20 s, which callers with a time budget (the test suite) pay up front."""
+    rng = np.random.default_rng(0)
+    n, groups = 36, np.repeat(np.arange(3), 12)
+    series = {v: rng.normal(size=(n, 3)) for v in ("robot_rotation_change", "robot_pos_change",
+                                                   "human_pos_change")}
+    data = _SearchData(series=series,
+                       scalars={v: rng.normal(size=n) for v in _SCALAR_VARS},
+                       y=rng.integers(0, 2, size=(n, 2)).astype(np.int64), groups=groups,
+                       distinct={v: n for v in series})
+    grid = BinGrid(initial=(2,), total=(2,), rotation=(2,), position=(2, 3), human=(2,))
+    for estimator in ("mle", "bdeu"):
+        _pair_batch(data, [(0, 1)], grid, estimator, 10.0, 1, _series_seeds(0))
+
+
 def search_bins(data, grid: BinGrid | str = "paper", *, select_on: str = "mean",
                 estimator: str = "mle", equivalent_sample_size: float = 10.0,
                 structure=None, n_init: int = 1, random_state: int = 0, n_steps: int = 8,
