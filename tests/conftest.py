@@ -14,9 +14,10 @@ REAL_MAP_DIR = ROOT / "tests" / "data" / "sean_warehouse_map"
 def pytest_sessionstart(session):
     """Compile numba's kernels once before any test runs (~10 s on a fresh checkout, then
     read from the cache in ~0.3 s), so that no test's own time budget pays the compiler."""
-    from causalnav.model._lloyd import warm_up
+    from causalnav.model import _lloyd, _plusplus
 
-    warm_up()
+    _lloyd.warm_up()
+    _plusplus.warm_up()
 
 
 # The paper's DAG (docs/method.md "CBN"), written out so the tests do not take it from cbn.py

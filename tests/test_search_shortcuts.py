@@ -88,6 +88,116 @@ def test_plusplus_equals_scikit_learn(search_data):
             np.testing.assert_array_equal(prepared._plusplus(6, mine), reference(6, theirs))
 
 
+def _same_bits(a, b):
+    return a.shape == b.shape and np.array_equal(a.view(np.int64), b.view(np.int64))
+
+
+def _same_state(a, b):
+    return all(np.array_equal(x, y) for x, y in zip(a.get_state(), b.get_state()))
+
+
+class _CountFallbacks:
+    """Counts KMeansData._plusplus_numpy calls made by the compiled path's fallback."""
+
+    def __init__(self, monkeypatch):
+        self.count = 0
+        numpy_run = KMeansData._plusplus_numpy
+
+        def counted(prepared, k, rs):
+            if not isinstance(rs, np.random.RandomState):   # the replayed draws
+                self.count += 1
+            return numpy_run(prepared, k, rs)
+
+        monkeypatch.setattr(KMeansData, "_plusplus_numpy", counted)
+
+
+def _assert_plusplus_same(prepared, k, seed, restarts=1, slack=None):
+    """The compiled k-means++ and the numpy steps: the same centres bit for bit and the
+    same generator state after each of ``restarts`` runs drawn in turn."""
+    mine, theirs = np.random.RandomState(seed), np.random.RandomState(seed)
+    for _ in range(restarts):
+        got = prepared._plusplus(k, mine, slack=slack)
+        assert _same_bits(got, prepared._plusplus_numpy(k, theirs))
+        assert _same_state(mine, theirs)
+
+
+def test_plusplus_draws_at_once_are_the_draws_per_step():
+    """One uniform(size=(k - 1) * trials) after the first choice: the same doubles as k - 1
+    calls of uniform(size=trials), and the generator ends in the same state."""
+    for k in range(2, 21):
+        trials = 2 + int(np.log(k))
+        for seed in (0, 7, 2**31 - 2):
+            a, b = np.random.RandomState(seed), np.random.RandomState(seed)
+            assert a.choice(50, p=np.full(50, 0.02)) == b.choice(50, p=np.full(50, 0.02))
+            per_step = np.concatenate([a.uniform(size=trials) for _ in range(k - 1)])
+            assert _same_bits(per_step, b.uniform(size=(k - 1) * trials))
+            assert _same_state(a, b)
+
+
+@pytest.mark.slow
+def test_compiled_plusplus_equals_numpy_steps(search_data, monkeypatch):
+    """KMeansData._plusplus (compiled, certified) gives the numpy steps' centres bit for bit
+    and leaves the generator in the same state: the default bundle's three series (all
+    samples and a training set), k = 2..20, seeds, restarts drawn in turn from one
+    generator. The certified decisions are nearly always enough (few fallbacks)."""
+    data, _ = search_data
+    fallbacks = _CountFallbacks(monkeypatch)
+    runs = 0
+    for var in SERIES_VARIABLES:
+        for X in (data.series[var], data.series[var][_train_mask(data, SPLITS[0])]):
+            prepared = KMeansData(X)
+            for k in range(2, 21):
+                for seed in (0, 7, 2**31 - 2):
+                    _assert_plusplus_same(prepared, k, seed)
+                    runs += 1
+            for k in (6, 12):
+                _assert_plusplus_same(prepared, k, 5, restarts=4)
+                runs += 8
+    assert fallbacks.count <= runs // 100
+
+
+def test_compiled_plusplus_fallback_is_exact(monkeypatch):
+    """slack = inf: every run is handed to the numpy steps (on the replayed draws); the
+    centres and the generator's final state are still the numpy run's."""
+    fallbacks = _CountFallbacks(monkeypatch)
+    rng = np.random.default_rng(3)
+    prepared = KMeansData(rng.normal(size=(700, 9)) * [1, 2, 3, 1, 1, 5, 1, 1, 0.1])
+    for k in (1, 2, 5, 12):
+        _assert_plusplus_same(prepared, k, k, slack=np.inf)
+        _assert_plusplus_same(prepared, k, 11, restarts=3, slack=np.inf)
+    assert fallbacks.count == 4 * 4 - 4   # k = 1 has no decision to hand over
+    _assert_plusplus_same(prepared, 7, 0, restarts=3)   # the default: certified
+    assert fallbacks.count == 12
+
+
+def test_compiled_plusplus_duplicates_and_tiny_data():
+    """Duplicated points (candidates at the same coordinates, distances 0 to chosen
+    centres), a grid of ties, n = k and n = k + 1: the numpy steps' centres and final state,
+    and scikit-learn's _kmeans_plusplus's centres."""
+    from sklearn.cluster._kmeans import _kmeans_plusplus
+
+    rng = np.random.default_rng(11)
+    base = rng.normal(size=(15, 9))
+    grid = np.array([[x, y] for x in range(-3, 4) for y in range(-3, 4)], dtype=float)
+    sets = [base[rng.integers(0, 15, size=300)],          # 15 distinct points, repeated
+            np.vstack([base[:3]] * 40 + [rng.normal(size=(100, 9))]),
+            grid, np.vstack([grid, grid]),
+            np.zeros((40, 3)), np.vstack([np.zeros((30, 2)), [[1.0, 1.0]]])]
+    for k in (2, 3, 5, 8, 12):
+        sets += [rng.normal(size=(k, 4)), rng.normal(size=(k + 1, 4)),
+                 np.vstack([base[:1, :4]] * k), np.vstack([base[:2, :4]] * k)[:k + 1]]
+    for X in sets:
+        prepared = KMeansData(X)
+        for k in sorted({2, 3, 5, 8, 12, len(X)} & set(range(2, len(X) + 1))):
+            for seed in (0, 1, 2):
+                _assert_plusplus_same(prepared, k, seed, restarts=2)
+                theirs = _kmeans_plusplus(prepared.Xc, k,
+                                          random_state=np.random.RandomState(seed),
+                                          x_squared_norms=prepared.norms,
+                                          sample_weight=prepared.weight)[0]
+                assert _same_bits(prepared._plusplus(k, np.random.RandomState(seed)), theirs)
+
+
 @pytest.mark.slow
 def test_discretizer_kmeans_equals_kmeans_fit(default_features):
     """Discretizer.fit (n_init=10, its seeds) has KMeans.fit's centroids, bit for bit."""

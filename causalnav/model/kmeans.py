@@ -73,6 +73,22 @@ def single_thread():
     return _CONTROLLER.limit(limits=1)
 
 
+class _Replay:
+    """Stands for a RandomState that has drawn ``first`` (``choice``) and then ``rands``
+    (one ``uniform(size=trials)`` per row): gives them back in that order."""
+
+    def __init__(self, first, rands):
+        self._first, self._rows = first, iter(rands)
+
+    def choice(self, n, p):
+        return self._first
+
+    def uniform(self, size):
+        row = next(self._rows)
+        assert row.shape == (size,)
+        return row
+
+
 class KMeansData:
     """One training matrix prepared once for many :func:`kmeans_ordered` fits.
 
@@ -97,7 +113,8 @@ class KMeansData:
         self.Xc = X
         self.norms = row_norms(X, squared=True)
         self.weight = np.ones(len(X), dtype=np.float64)
-        self._Xt = self._xnorm = None  # X.T and |x|, for the compiled Lloyd, made on first use
+        self._Xt = self._xnorm = None  # X.T and |x|, for the compiled code, made on first use
+        self._tss = None  # sum of |x|^2, for the compiled k-means++
 
     def _lloyd(self, init: np.ndarray, want_inertia: bool = True):
         """``_kmeans_single_lloyd(self.Xc, ones, init, max_iter=300, tol=self.tol,
@@ -106,16 +123,45 @@ class KMeansData:
         from ._lloyd import lloyd
 
         if self._xnorm is None:
-            self._Xt = np.ascontiguousarray(self.Xc.T)
+            if self._Xt is None:
+                self._Xt = np.ascontiguousarray(self.Xc.T)
             self._xnorm = np.sqrt(self.norms)
         return lloyd(self.Xc, self._Xt, self._xnorm, self.weight, init, self.tol, 300,
                      want_inertia=want_inertia)
 
-    def _plusplus(self, k: int, rs) -> np.ndarray:
+    def _plusplus(self, k: int, rs, slack: float | None = None) -> np.ndarray:
+        """``sklearn.cluster._kmeans._kmeans_plusplus(self.Xc, k, ...)``'s centres, bit for
+        bit, drawing from ``rs`` exactly as it does: the same first draw, then the ``k - 1``
+        steps' uniforms at once (the same doubles and the same final state as one call per
+        step; tests check). The steps run compiled with every decision certified
+        (:mod:`causalnav.model._plusplus` says why); if one is too close to call,
+        :meth:`_plusplus_numpy` redoes the run on the very same draws (replayed, which
+        leaves ``rs`` as it is: in the state the numpy run would leave it in; saving and
+        restoring the generator's state instead costs ~45 µs, more than a small run).
+        ``slack``: the certification margin (tests pass inf to force the fallback)."""
+        from ._plusplus import SLACK, seed_indices
+
+        X, w = self.Xc, self.weight   # the kernel takes the weights to be ones, as here
+        trials = 2 + int(np.log(k))
+        first = rs.choice(len(X), p=w / w.sum())
+        rands = (rs.uniform(size=(k - 1) * trials).reshape(k - 1, trials) if k > 1
+                 else np.empty((0, trials)))
+        if self._Xt is None:
+            self._Xt = np.ascontiguousarray(X.T)
+        if self._tss is None:
+            self._tss = float(self.norms.sum())
+        chosen = np.empty(k, dtype=np.int64)
+        if seed_indices(X, self._Xt, self.norms, self._tss, first, rands,
+                        SLACK if slack is None else float(slack), chosen):
+            return X[chosen]
+        return self._plusplus_numpy(k, _Replay(first, rands))
+
+    def _plusplus_numpy(self, k: int, rs) -> np.ndarray:
         """``sklearn.cluster._kmeans._kmeans_plusplus(self.Xc, k, ...)``'s centres: its
         steps on dense float64 data with unit weights, the same numpy calls in the same
         order (so the same draws and the same floats; tests compare), without its
-        per-call array-API dispatch, which costs more than the arithmetic here."""
+        per-call array-API dispatch, which costs more than the arithmetic here. The
+        reference of :meth:`_plusplus` and its fallback."""
         X, norms, w = self.Xc, self.norms, self.weight
         trials = 2 + int(np.log(k))
         centres = np.empty((k, X.shape[1]), dtype=X.dtype)
