@@ -123,7 +123,8 @@ def _assert_plusplus_same(prepared, k, seed, restarts=1, slack=None):
 
 def test_plusplus_draws_at_once_are_the_draws_per_step():
     """One uniform(size=(k - 1) * trials) after the first choice: the same doubles as k - 1
-    calls of uniform(size=trials), and the generator ends in the same state."""
+    calls of uniform(size=trials), and the generator ends in the same state. Re-seeding a
+    used generator gives a fresh one's state."""
     for k in range(2, 21):
         trials = 2 + int(np.log(k))
         for seed in (0, 7, 2**31 - 2):
@@ -132,6 +133,8 @@ def test_plusplus_draws_at_once_are_the_draws_per_step():
             per_step = np.concatenate([a.uniform(size=trials) for _ in range(k - 1)])
             assert _same_bits(per_step, b.uniform(size=(k - 1) * trials))
             assert _same_state(a, b)
+            a.seed(seed)   # centroids_many re-seeds one generator: a fresh one's state
+            assert _same_state(a, np.random.RandomState(seed))
 
 
 @pytest.mark.slow

@@ -220,8 +220,11 @@ class KMeansData:
         for k in ks:
             groups.setdefault(2 + int(np.log(k)), []).append(k)
         out = {}
-        for members in groups.values():
-            init = self._plusplus(max(members), np.random.RandomState(seed))
+        rs = np.random.RandomState(seed)
+        for g, members in enumerate(groups.values()):
+            if g:   # = a fresh RandomState(seed) (~2 µs, not ~130: no entropy for a seed
+                rs.seed(seed)   # sequence it would discard)
+            init = self._plusplus(max(members), rs)
             for k in members:
                 # a copy: Lloyd updates its initial centres in place
                 out[k] = self._finish(self._lloyd(init[:k].copy(), False)[2])
