@@ -12,9 +12,9 @@ ROOT = Path(__file__).resolve().parents[1]
 REAL_MAP_DIR = ROOT / "tests" / "data" / "sean_warehouse_map"
 
 def pytest_sessionstart(session):
-    """Compile numba's kernels (k-means, codes, the Λ search's counting) once before any
-    test runs (~10-20 s on a fresh checkout, then read from numba's cache in a few tenths
-    of a second), so that no test's own time budget pays the compiler."""
+    """Compile numba's kernels (k-means++, Lloyd, codes, the Λ search's counting) once
+    before any test runs (~30 s on a fresh checkout, then read from numba's cache in a
+    few tenths of a second), so that no test's own time budget pays the compiler."""
     from causalnav.evaluation.protocol import warm_up
 
     warm_up()

@@ -432,13 +432,3 @@ def nearest(Xt: np.ndarray, xnorm: np.ndarray, C: np.ndarray, tie: float):
                       scratch, rows, dist, np.array([tie, 0.0, 0.0]))
     return labels, rows[:count]
 
-
-def warm_up() -> None:
-    """Compile the kernels now (or load them from numba's cache): the first compile on a
-    machine takes ~10 s, which callers with a time budget (tests, a dashboard upload) may
-    want to pay up front."""
-    X = np.linspace(0.0, 1.0, 24).reshape(12, 2)
-    X = X - X.mean(axis=0)
-    Xt, xnorm = np.ascontiguousarray(X.T), np.sqrt((X ** 2).sum(axis=1))
-    lloyd(X, Xt, xnorm, np.ones(12), X[[0, 5, 11]], 1e-6)
-    nearest(Xt, xnorm, X[[0, 5, 11]], 1e-10)
