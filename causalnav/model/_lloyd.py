@@ -149,7 +149,8 @@ def estep_listed(X, xnorm, C, labels, upper, lower, todo, cnt, bound, G, dist, m
     """:func:`estep_all`'s labels for the points ``todo[:cnt]`` whose Hamerly bounds
     (``upper[i]`` above the distance to the own centre, ``lower[i]`` below the distance
     to every other, ``bound[i]`` = max(lower, half the own centre's distance to the
-    nearest other)) were too close to keep the label (:func:`run` lists them); every
+    nearest other) less the margin) were too close to keep the label (:func:`run` lists
+    them); every
     other point keeps its label with no distance computed. First the exact distance to
     the own centre; the points still unsure get every distance, in blocks along samples
     as :func:`estep_all`. Returns (how many points were too close to a tie, how many
@@ -170,7 +171,7 @@ def estep_listed(X, xnorm, C, labels, upper, lower, todo, cnt, bound, G, dist, m
         u = np.sqrt(s)
         upper[i] = u
         todo[full] = i
-        full += not (u + margins[1] * (xnorm[i] + maxc) < bound[i])
+        full += not (u < bound[i])
     unsure = 0
     B = G.shape[1]
     b1, b2, lb = np.empty(B), np.empty(B), np.empty(B, dtype=np.int32)
@@ -235,6 +236,7 @@ def run(X, Xt, xnorm, cur, labels, labels_old, weight, shift, upper, lower, todo
     sums = np.empty((k, d))
     dirty = np.empty(k, dtype=np.bool_)
     half = np.empty(k)
+    drop = np.empty(k)
     moved_pts = np.empty(n, dtype=np.int64)
     moved_from = np.empty(n, dtype=np.int32)
     while it < max_iter:
@@ -302,19 +304,24 @@ def run(X, Xt, xnorm, cur, labels, labels_old, weight, shift, upper, lower, todo
                 moved2 = shift[j]
         cur[:] = sums
         # Hamerly: the own centre moved by shift[a], every other by at most the largest
-        # shift among the others; list the points whose bounds no longer keep the label
+        # shift among the others (drop[a]); bound[i] is the limit the distance to the own
+        # centre must stay under for the label to be kept. Then list the points whose
+        # upper bound is not under it (a second pass: the first one has no branch).
         _, maxc = geometry(cur, half)
-        c = 0
+        drop[:] = moved
+        if most >= 0:
+            drop[most] = moved2
+        eta = margins[1]
         for i in range(n):
             a = labels[i]
-            u = upper[i] + shift[a]
-            lo = lower[i] - (moved2 if a == most else moved)
-            upper[i] = u
+            upper[i] += shift[a]
+            lo = lower[i] - drop[a]
             lower[i] = lo
-            b = max(lo, half[a])
-            bound[i] = b
+            bound[i] = max(lo, half[a]) - eta * (xnorm[i] + maxc)
+        c = 0
+        for i in range(n):
             todo[c] = i
-            c += not (u + margins[1] * (xnorm[i] + maxc) < b)
+            c += not (upper[i] < bound[i])
         cnt[0] = c
         if same:
             return _STRICT, it
