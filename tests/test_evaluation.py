@@ -82,6 +82,26 @@ def test_lopo_rows_one_per_participant(lopo, sim_bundle):
     assert len(lopo.fold_models) == len(pids)
 
 
+def test_lopo_rf_labels_are_the_forests_own_predict(lopo, sim_bundle):
+    """The labels LOPO keeps for the forest (read off its predict_proba) are what each
+    fold's kept forest predicts."""
+    from causalnav.evaluation.baseline import navigation_features
+
+    features = compute_features(sim_bundle)
+    nav = navigation_features(sim_bundle, features)
+    pid_of = dict(zip(features.sample_ids, features.participant_ids))
+    for target in ev.TARGETS:
+        s = lopo.scores[(target, "rf")]
+        for fold in lopo.fold_models:
+            held = np.flatnonzero([pid_of[i] == fold.participant_id for i in s.sample_ids])
+            assert len(held)
+            rows = nav.loc[s.sample_ids[held]].to_numpy()
+            np.testing.assert_array_equal(s.y_pred[held], fold.rf[target].predict(rows))
+            np.testing.assert_array_equal(
+                s.proba[held], fold.rf[target].predict_proba(rows)[
+                    :, list(fold.rf[target].classes_).index(1)])
+
+
 def test_lopo_never_fits_on_the_held_out_participant(sim_bundle, lopo):
     """Fold X's discretizer, CPDs and forests are identical whatever X's data is, and equal
     to models fitted on everyone else directly; other folds do see X's extreme data."""

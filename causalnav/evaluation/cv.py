@@ -177,7 +177,10 @@ def _lopo_fold(features, nav: np.ndarray | None, pid: str, train_idx: np.ndarray
             proba = rf.predict_proba(nav[test_idx])
             p1 = proba[:, list(rf.classes_).index(1)] if 1 in rf.classes_ else \
                 np.zeros(len(test_idx))
-            out["rf"][target] = (p1, rf.predict(nav[test_idx]).astype(np.int64))
+            # what rf.predict returns (scikit-learn's ForestClassifier.predict), without
+            # running the trees a second time
+            label = rf.classes_.take(np.argmax(proba, axis=1), axis=0)
+            out["rf"][target] = (p1, label.astype(np.int64))
             forests[target] = rf
         out["t_rf"] = time.perf_counter() - t0
     if settings.keep_models:
