@@ -7,9 +7,9 @@ Run from the repository root::
 Profiles ``causalnav.evaluation.protocol._pair_batch`` (the search's unit of work: every
 configuration of the grid for one training set, scored on its two validation participants)
 on the default bundle and prints, per training set, the CPU time of its parts: Lloyd
-(scikit-learn's ``_kmeans_single_lloyd``), k-means++ (``KMeansData._plusplus``, or
-scikit-learn's ``_kmeans_plusplus`` with ``--refit``), the codes
-(nearest centroids), quantile bins, ``KMeans.fit`` overhead (``--refit``: the plain path,
+(the compiled ``causalnav.model._lloyd.lloyd``, or scikit-learn's ``_kmeans_single_lloyd``
+with ``--refit``), k-means++ (``KMeansData._plusplus``, or scikit-learn's
+``_kmeans_plusplus`` with ``--refit``), the codes (nearest centroids), quantile bins, ``KMeans.fit`` overhead (``--refit``: the plain path,
 one ``KMeans.fit`` per cluster count) and the kernel (counting, CPDs, posterior, F1: the
 compiled ``_search_kernel.pair_f1`` and the glue around it, own time), then
 the top functions by own time.
@@ -31,10 +31,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 PARTS = {
-    "lloyd": ("_kmeans_single_lloyd",),
+    "lloyd": ("_kmeans_single_lloyd", "lloyd"),
     "kmeans++": ("_kmeans_plusplus", "_plusplus"),
     "codes": ("nearest_checked", "nearest_centre"),
-    "quantile bins": ("quantile_edges", "bin_index"),
+    "quantile bins": ("quantile_edges", "quantile_edges_many", "bin_index"),
     "KMeans.fit (whole, --refit)": ("fit",),
     "kernel (counting to F1)": ("pair_f1", "_pair_f1", "_pair_scores"),
 }

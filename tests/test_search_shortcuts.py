@@ -279,6 +279,25 @@ def test_compiled_lloyd_ties_and_empty_clusters_equal_scikit_learn():
     assert len(np.unique(mine[0])) == 4           # the far centre was relocated, not left empty
 
 
+def test_quantile_edges_many_equal_one_k_at_a_time(search_data):
+    """One np.quantile call for every Λ gives each Λ's edges (and merge message) exactly as
+    quantile_edges does for that Λ alone: real scalars of a training set, and values with
+    heavy ties (merged edges)."""
+    from causalnav.model.intervals import quantile_edges, quantile_edges_many
+
+    data, _ = search_data
+    train = _train_mask(data, SPLITS[1])
+    ties = np.repeat([0.0, 0.1, 0.1, 0.5, 2.0], 40)
+    for var, x in [*((v, data.scalars[v][train]) for v in data.scalars),
+                   ("total_robot_rotation", ties)]:
+        many = quantile_edges_many(x, range(2, 13), var)
+        for k in range(2, 13):
+            edges, msg = quantile_edges(x, k, var)
+            np.testing.assert_array_equal(many[k][0], edges)
+            assert many[k][1] == msg
+    assert quantile_edges_many(ties, [6], "total_robot_rotation")[6][1]  # merged, said so
+
+
 def test_checked_nearest_equals_nearest_with_ties():
     rng = np.random.default_rng(7)
     for scale in (1e-3, 1.0, 50.0):

@@ -153,7 +153,7 @@ class _PairCodes:
 def _pair_codes(data: _SearchData, pair: tuple[int, int], grid: BinGrid, n_init: int,
                 seeds: Mapping[str, int], refit: bool = False) -> _PairCodes:
     """Discretize the training set "all but ``pair``" under every Λ of ``grid``."""
-    from ..model.discretize import bin_index, quantile_edges
+    from ..model.intervals import bin_index, quantile_edges_many
 
     a, b = pair
     train = (data.groups != a) & (data.groups != b)
@@ -161,15 +161,13 @@ def _pair_codes(data: _SearchData, pair: tuple[int, int], grid: BinGrid, n_init:
     n_train = int(train.sum())
 
     def scalar_codes(var, ks):
+        if max(ks) > n_train:
+            raise ConfigError(f"Λ={max(ks)} quantile bins for {var!r} but a training split "
+                              f"has only {n_train} samples; shrink the grid")
         x = data.scalars[var]
-        out = {}
-        for k in ks:
-            if k > n_train:
-                raise ConfigError(f"Λ={k} quantile bins for {var!r} but a training split has "
-                                  f"only {n_train} samples; shrink the grid")
-            e, _ = quantile_edges(x[train], k, var)
-            out[k] = (bin_index(x[train], e), bin_index(x[val], e), len(e) - 1)
-        return out
+        x_tr, x_val = x[train], x[val]
+        return {k: (bin_index(x_tr, e), bin_index(x_val, e), len(e) - 1)
+                for k, (e, _) in quantile_edges_many(x_tr, ks, var).items()}
 
     return _PairCodes(
         rot=_search_codes(data, train, "robot_rotation_change", grid.rotation, seeds, n_init,

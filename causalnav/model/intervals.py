@@ -15,6 +15,7 @@ from .features import UNITS
 __all__ = [
     "ClusterSpread",
     "quantile_edges",
+    "quantile_edges_many",
     "bin_index",
 ]
 
@@ -50,18 +51,30 @@ class ClusterSpread:
 
 def quantile_edges(x: np.ndarray, k: int, variable: str) -> tuple[np.ndarray, str]:
     """Equal-count edges ``np.quantile(x, i / k)``; duplicates merged, with a message."""
-    raw = np.quantile(x, np.arange(k + 1) / k)
-    edges = np.unique(raw)
-    if len(edges) == 1:
-        edges = np.array([edges[0], edges[0]])
-    msg = ""
-    if len(edges) - 1 < k:
-        u = UNITS[variable]
-        shown = ", ".join(_fmt(v, u.display_unit, signed=False) for v in u.to_display(raw))
-        msg = (f"{variable}: {k} quantile bins requested but edges repeat ({shown}) because "
-               f"many training values are equal; merged into {len(edges) - 1} bin"
-               f"{'s' if len(edges) - 1 != 1 else ''}")
-    return edges, msg
+    return quantile_edges_many(x, (k,), variable)[k]
+
+
+def quantile_edges_many(x: np.ndarray, ks, variable: str) -> dict[int, tuple[np.ndarray, str]]:
+    """:func:`quantile_edges` for every k of ``ks`` from one ``np.quantile`` call (one
+    partition of ``x`` instead of one per k; each quantile is computed on its own, so the
+    edges are the same floats -- ``tests/test_search_shortcuts.py`` checks)."""
+    ks = [int(k) for k in ks]
+    qs = [np.arange(k + 1) / k for k in ks]
+    raws = np.split(np.quantile(x, np.concatenate(qs)), np.cumsum([len(q) for q in qs])[:-1])
+    out = {}
+    for k, raw in zip(ks, raws):
+        edges = np.unique(raw)
+        if len(edges) == 1:
+            edges = np.array([edges[0], edges[0]])
+        msg = ""
+        if len(edges) - 1 < k:
+            u = UNITS[variable]
+            shown = ", ".join(_fmt(v, u.display_unit, signed=False) for v in u.to_display(raw))
+            msg = (f"{variable}: {k} quantile bins requested but edges repeat ({shown}) "
+                   f"because many training values are equal; merged into {len(edges) - 1} "
+                   f"bin{'s' if len(edges) - 1 != 1 else ''}")
+        out[k] = (edges, msg)
+    return out
 
 
 def bin_index(x: np.ndarray, edges: np.ndarray) -> np.ndarray:
