@@ -74,6 +74,22 @@ def human_cpd(h_tr, c_tr, n_tr, p_tr, kH, kP, mle, ess):
     return th
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _normalised_product(o, s, c0, c1, i0, i1):
+    """o[(c, n), s] = P(c) P(n) from the (pseudo) counts of competence (c0, c1) and
+    intention (i0, i1): each normalised by its total, then the four products."""
+    c_total = c0 + c1
+    i_total = i0 + i1
+    C0 = c0 / c_total
+    C1 = c1 / c_total
+    N0 = i0 / i_total
+    N1 = i1 / i_total
+    o[0, s] = C0 * N0
+    o[1, s] = C0 * N1
+    o[2, s] = C1 * N0
+    o[3, s] = C1 * N1
+
+
 @njit(cache=True, error_model="numpy")
 def _parent_cpds(cnt, mle, alpha, o):
     """o[(c, n), s] = P(c | u_s) P(n | u_s) from the counts cnt[(c, n), s] = N(u_s, c, n)
@@ -83,50 +99,20 @@ def _parent_cpds(cnt, mle, alpha, o):
     n = cnt.shape[1]
     if mle:
         for s in range(n):
-            n00 = cnt[0, s]
-            n01 = cnt[1, s]
-            n10 = cnt[2, s]
-            n11 = cnt[3, s]
-            c0 = (n00 + n01)
-            c1 = (n10 + n11)
-            i0 = (n00 + n10)
-            i1 = (n01 + n11)
+            c0 = cnt[0, s] + cnt[1, s]
+            c1 = cnt[2, s] + cnt[3, s]
+            i0 = cnt[0, s] + cnt[2, s]
+            i1 = cnt[1, s] + cnt[3, s]
             c_unseen = (c0 + c1) == 0.0
             i_unseen = (i0 + i1) == 0.0
-            c0 = 1.0 if c_unseen else c0
-            c1 = 1.0 if c_unseen else c1
-            i0 = 1.0 if i_unseen else i0
-            i1 = 1.0 if i_unseen else i1
-            c_total = c0 + c1
-            i_total = i0 + i1
-            C0 = c0 / c_total
-            C1 = c1 / c_total
-            N0 = i0 / i_total
-            N1 = i1 / i_total
-            o[0, s] = C0 * N0
-            o[1, s] = C0 * N1
-            o[2, s] = C1 * N0
-            o[3, s] = C1 * N1
+            _normalised_product(o, s, 1.0 if c_unseen else c0, 1.0 if c_unseen else c1,
+                                1.0 if i_unseen else i0, 1.0 if i_unseen else i1)
     else:
         for s in range(n):
-            n00 = cnt[0, s]
-            n01 = cnt[1, s]
-            n10 = cnt[2, s]
-            n11 = cnt[3, s]
-            c0 = (n00 + n01) + alpha
-            c1 = (n10 + n11) + alpha
-            i0 = (n00 + n10) + alpha
-            i1 = (n01 + n11) + alpha
-            c_total = c0 + c1
-            i_total = i0 + i1
-            C0 = c0 / c_total
-            C1 = c1 / c_total
-            N0 = i0 / i_total
-            N1 = i1 / i_total
-            o[0, s] = C0 * N0
-            o[1, s] = C0 * N1
-            o[2, s] = C1 * N0
-            o[3, s] = C1 * N1
+            _normalised_product(o, s, (cnt[0, s] + cnt[1, s]) + alpha,
+                                (cnt[2, s] + cnt[3, s]) + alpha,
+                                (cnt[0, s] + cnt[2, s]) + alpha,
+                                (cnt[1, s] + cnt[3, s]) + alpha)
 
 
 @njit(cache=True, error_model="numpy")
