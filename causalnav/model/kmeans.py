@@ -3,8 +3,10 @@
 ``kmeans_ordered`` (through :class:`KMeansData`) gives the centroids of scikit-learn's
 ``KMeans(n_clusters=k, n_init=n_init, random_state=seed).fit`` bit for bit, renumbered by
 the centroid's last value; ``kmeans_fit_ordered`` calls ``KMeans.fit`` itself (the reference).
-``nearest_checked`` assigns codes by a distance expansion with a safety margin, falling back
-to the exact distance where the margin is thin. ``tests/test_search_shortcuts.py`` holds the
+k-means++ and Lloyd run compiled (``_plusplus``, ``_lloyd``), each decision certified
+against scikit-learn's floats or handed back to scikit-learn / numpy. ``nearest_checked``
+assigns codes by a compiled distance expansion with a safety margin, falling back to the
+exact distance where the margin is thin. ``tests/test_search_shortcuts.py`` holds the
 proofs; docs/evaluation.md ("Cost model") the reasons. :mod:`causalnav.model.discretize`
 re-exports every name.
 """
@@ -22,8 +24,9 @@ def kmeans_ordered(X: np.ndarray, k: int, seed: int, n_init: int) -> np.ndarray:
 
     ``KMeans(n_clusters=k, n_init=n_init, random_state=seed, algorithm="lloyd").fit(X)``'s
     centroids, bit for bit: float64 data runs its steps through :class:`KMeansData` (the
-    same scikit-learn code without ``fit``'s per-call validation and thread-pool set-up);
-    anything else goes to ``KMeans.fit`` itself. Tests compare both with ``KMeans.fit``.
+    same steps without ``fit``'s per-call validation and thread-pool set-up, k-means++ and
+    Lloyd compiled and certified); anything else goes to ``KMeans.fit`` itself. Tests
+    compare both with ``KMeans.fit``.
     """
     X = np.asarray(X)
     if not (X.dtype == np.float64 and X.ndim == 2 and len(X) >= k
@@ -95,9 +98,10 @@ class KMeansData:
     ``KMeans(n_clusters=k, n_init=n_init, random_state=seed, algorithm="lloyd").fit(X)``
     spends most of a fit on a few thousand 9-d points in input validation, centring, norms
     and thread-pool bookkeeping, which are the same for every k. :meth:`centroids` runs the
-    very steps of ``KMeans.fit`` (scikit-learn's own ``_kmeans_plusplus`` and
-    ``_kmeans_single_lloyd``, the same centring, tolerance, seeds and restarts) with that
-    preparation shared, so it returns the same centroids bit for bit (tests check it). Used by
+    steps of ``KMeans.fit`` (the same centring, tolerance, seeds and restarts) with that
+    preparation shared; its k-means++ and Lloyd are compiled (``_plusplus``, ``_lloyd``) and
+    certified to give ``_kmeans_plusplus``'s and ``_kmeans_single_lloyd``'s results, so it
+    returns the same centroids bit for bit (tests check it). Used by
     the Λ search (``causalnav.evaluation``), which fits ~20-30 cluster counts per training
     set; callers run it inside one ``threadpool_limits(limits=1)``.
     """
