@@ -38,12 +38,13 @@ runs.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from .._jit import compiled
 
 __all__ = ["human_cpd", "pair_f1"]
 
 
-@njit(cache=True, error_model="numpy")
+@compiled(error_model="numpy")
 def human_cpd(h_tr, c_tr, n_tr, p_tr, kH, kP, mle, ess):
     """``estimate_cpd`` of human_pos_change | (competence, intention, robot_pos_change):
     shape (kH, 2, 2, kP), the same floats."""
@@ -74,7 +75,7 @@ def human_cpd(h_tr, c_tr, n_tr, p_tr, kH, kP, mle, ess):
     return th
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@compiled(error_model="numpy", inline="always")
 def _normalised_product(o, s, c0, c1, i0, i1):
     """o[(c, n), s] = P(c) P(n) from the (pseudo) counts of competence (c0, c1) and
     intention (i0, i1): each normalised by its total, then the four products."""
@@ -90,7 +91,7 @@ def _normalised_product(o, s, c0, c1, i0, i1):
     o[3, s] = C1 * N1
 
 
-@njit(cache=True, error_model="numpy")
+@compiled(error_model="numpy")
 def _parent_cpds(cnt, mle, alpha, o):
     """o[(c, n), s] = P(c | u_s) P(n | u_s) from the counts cnt[(c, n), s] = N(u_s, c, n)
     (integers held as float64, so their sums are exact): competence sums out n, intention
@@ -115,7 +116,7 @@ def _parent_cpds(cnt, mle, alpha, o):
                                 (cnt[1, s] + cnt[3, s]) + alpha)
 
 
-@njit(cache=True, error_model="numpy")
+@compiled(error_model="numpy")
 def _f1(out, ti, m, col, tp, fp, n_pos):
     """out[ti, m, col] = F1 = 2 tp / (2 tp + fp + fn), left NaN where that is 0 / 0."""
     den = 2 * tp + fp + (n_pos - tp)
@@ -123,7 +124,7 @@ def _f1(out, ti, m, col, tp, fp, n_pos):
         out[ti, m, col] = 2.0 * np.float64(tp) / np.float64(den)
 
 
-@njit(cache=True, error_model="numpy")
+@compiled(error_model="numpy")
 def _posterior_f1(o, g, mask, n_pos, out, col):
     """Labels of every validation sample from P(c) P(n) (``o``, (4, n_val)) and
     P(h | c, n, p) (``g``, (4, n_val)), and their F1 into ``out[:, :, col]``. Branch-free
@@ -158,7 +159,7 @@ def _posterior_f1(o, g, mask, n_pos, out, col):
     _f1(out, 1, 1, col, tp1b, fp1b, n_pos[1, 1])
 
 
-@njit(cache=True, error_model="numpy")
+@compiled(error_model="numpy")
 def _elementary(tr, val):
     """Elementary intervals of a scalar's quantile bins under all its Λ at once.
 
@@ -220,7 +221,7 @@ def _elementary(tr, val):
     return e_tr, m, lo, hi
 
 
-@njit(cache=True, error_model="numpy")
+@compiled(error_model="numpy")
 def _tables(r_tr, p_tr, r_val, p_val, kP, off_tr, slot, rp_val, base_val, hist, prefix,
             s_slot, sx, mI, mT):
     """The prefix tables of one (Λ_R, Λ_P): a slot per (r, p) cell of a validation sample
@@ -261,7 +262,7 @@ def _tables(r_tr, p_tr, r_val, p_val, kP, off_tr, slot, rp_val, base_val, hist, 
                 prefix[c + 3] = a3 + prefix[c + 3 - sx]
 
 
-@njit(cache=True, error_model="numpy")
+@compiled(error_model="numpy")
 def _corners(prefix, base_val, x0, x1, y0, y1, cnt):
     """cnt[(c, n), s] = training count of validation sample s's parent configuration: the
     rectangle [x0, x1) x [y0, y1) of its table, by 4 corner reads (exact integers)."""
@@ -276,7 +277,7 @@ def _corners(prefix, base_val, x0, x1, y0, y1, cnt):
                                    + prefix[c00 + q])
 
 
-@njit(cache=True, error_model="numpy")
+@compiled(error_model="numpy")
 def pair_f1(i_tr, i_val, i_bins, t_tr, t_val, t_bins, r_tr, r_val, r_k, p_tr, p_val, p_k,
             h_tr, h_val, h_k, c_tr, n_tr, y_val, member, mle, ess):
     """Validation F1 of every configuration of one training set.

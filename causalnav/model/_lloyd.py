@@ -29,7 +29,8 @@ points (ties), and on data that empties clusters.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from .._jit import compiled
 
 # status codes of _run
 _STRICT, _TOL, _MAX_ITER, _NEED_ITER, _NEED_TOL = range(5)
@@ -46,7 +47,7 @@ _BOUND_MARGIN = 1e-5
 _MARGINS = (_TIE_MARGIN, _BOUND_MARGIN, _TOL_MARGIN)
 _BLOCK = 256
 
-@njit(cache=True, nogil=True)
+@compiled(nogil=True)
 def norms(C):
     k, d = C.shape
     cc = np.empty(k)
@@ -57,7 +58,7 @@ def norms(C):
         cc[j] = s
     return cc
 
-@njit(cache=True, nogil=True)
+@compiled(nogil=True)
 def settle(i, lab, best, second, S, labels, upper, lower, tie):
     """Store point ``i``'s label and bounds; 1 if its two nearest squared distances (from
     the expansion) are within ``tie * S**2`` of each other (see the module docstring)."""
@@ -69,7 +70,7 @@ def settle(i, lab, best, second, S, labels, upper, lower, tie):
     return 0 if second - best > tie * S * S else 1
 
 
-@njit(cache=True, nogil=True)
+@compiled(nogil=True)
 def nearest_two(dist, m, b1, b2, lb):
     """Per column i < m of ``dist`` (k, >= m): the smallest value, the second smallest
     and the row of the smallest (ties: the lower row, as scikit-learn's argmin), into
@@ -88,7 +89,7 @@ def nearest_two(dist, m, b1, b2, lb):
             b1[i] = v if lt else b1[i]
 
 
-@njit(cache=True, nogil=True)
+@compiled(nogil=True)
 def estep_all(Xt, xnorm, C, labels, upper, lower, unsure_rows, dist, margins):
     """Every point's nearest centre, along samples in blocks (the loops vectorise);
     sets the Hamerly bounds. Returns how many points were too close to a tie; their
@@ -124,7 +125,7 @@ def estep_all(Xt, xnorm, C, labels, upper, lower, unsure_rows, dist, margins):
                              lower, margins[0])
     return unsure
 
-@njit(cache=True, nogil=True)
+@compiled(nogil=True)
 def geometry(C, half):
     """|c|^2 of every centre, max |c|, and into ``half`` half the distance from each centre
     to its nearest other centre (Hamerly's second test)."""
@@ -143,7 +144,7 @@ def geometry(C, half):
     return cc, np.sqrt(cc.max())
 
 
-@njit(cache=True, nogil=True)
+@compiled(nogil=True)
 def estep_listed(X, xnorm, C, labels, upper, lower, todo, cnt, bound, G, dist, margins,
                  moved_pts, moved_from):
     """:func:`estep_all`'s labels for the points ``todo[:cnt]`` whose Hamerly bounds
@@ -156,7 +157,7 @@ def estep_listed(X, xnorm, C, labels, upper, lower, todo, cnt, bound, G, dist, m
     as :func:`estep_all`. Returns (how many points were too close to a tie, how many
     changed label); the points that changed and their old labels are
     ``moved_pts[:changed]`` and ``moved_from[:changed]``."""
-    n, d = X.shape
+    d = X.shape[1]
     k = C.shape[0]
     cc, maxc = geometry(C, np.empty(k))
     changed = 0
@@ -212,14 +213,14 @@ def estep_listed(X, xnorm, C, labels, upper, lower, todo, cnt, bound, G, dist, m
     return unsure, changed
 
 
-@njit(cache=True, nogil=True)
+@compiled(nogil=True)
 def undo(labels, moved_pts, moved_from, changed):
     """Back to the labels an iteration started with (before handing it to scikit-learn)."""
     for q in range(changed):
         labels[moved_pts[q]] = moved_from[q]
 
 
-@njit(cache=True, nogil=True)
+@compiled(nogil=True)
 def run(X, Xt, xnorm, cur, labels, labels_old, weight, shift, upper, lower, todo, cnt,
         bound, G, dist, tol, it, max_iter, fresh, margins):
     """Lloyd iterations ``it .. max_iter - 1`` from centres ``cur`` (updated in place).

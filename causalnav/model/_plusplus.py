@@ -45,7 +45,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from .._jit import compiled
 
 #: a decision is kept when it is certain by this many times the worst-case bound
 SLACK = 100.0
@@ -54,7 +55,7 @@ _BLOCK = 64
 _SPAN = 4 * _BLOCK
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@compiled(nogil=True, error_model="numpy")
 def _potentials(X, Xt, norms, cand, m, closest, rows, bsums, pots):
     """For the candidates ``cand[:m]``: into ``rows[t]`` min(closest, squared distance to
     point ``cand[t]``) of every point, into ``bsums[t]`` its sums by blocks of _BLOCK
@@ -132,14 +133,14 @@ def _potentials(X, Xt, norms, cand, m, closest, rows, bsums, pots):
                 pots[t] += s
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@compiled(nogil=True, error_model="numpy")
 def _bound(p, tss, n, d, slack):
     """slack * E(p) (module docstring): our sums of n distance-like terms with total p
     against scikit-learn's."""
     return slack * _U * ((d + 2) * (16.0 * tss + 4.0 * p) + (2.0 * n + 4.0) * p)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@compiled(nogil=True, error_model="numpy")
 def seed_indices(X, Xt, norms, tss, first, rands, slack, chosen):
     """The k-means++ steps from point ``first`` with the draws ``rands`` (k - 1, trials):
     the chosen indices into ``chosen`` (k,). Returns True when every decision was

@@ -19,6 +19,7 @@ import numpy as np
 
 from .intervals import ClusterSpread
 
+
 def kmeans_ordered(X: np.ndarray, k: int, seed: int, n_init: int) -> np.ndarray:
     """k-means centroids, renumbered by ascending last value (ties: earlier values, then label).
 
