@@ -234,10 +234,11 @@ def warm_up() -> None:
     """Compile every numba loop a search runs (k-means, codes, the counting kernel), or load
     them from numba's cache, on a tiny made-up problem: the first compile on a machine takes
     ~10-20 s, which callers with a time budget (the test suite) pay up front."""
+    from ..model.features import SERIES_VARIABLES
+
     rng = np.random.default_rng(0)
     n, groups = 36, np.repeat(np.arange(3), 12)
-    series = {v: rng.normal(size=(n, 3)) for v in ("robot_rotation_change", "robot_pos_change",
-                                                   "human_pos_change")}
+    series = {v: rng.normal(size=(n, 3)) for v in SERIES_VARIABLES}
     data = _SearchData(series=series,
                        scalars={v: rng.normal(size=n) for v in _SCALAR_VARS},
                        y=rng.integers(0, 2, size=(n, 2)).astype(np.int64), groups=groups,

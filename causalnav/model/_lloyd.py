@@ -2,8 +2,8 @@
 
 :func:`lloyd` returns what ``sklearn.cluster._kmeans._kmeans_single_lloyd(X, ones, init,
 max_iter, tol=tol, n_threads=1)`` returns -- the same labels, the same centres to the last
-bit, the same inertia -- about 4x faster on the Λ search's few thousand 9-d points, where
-scikit-learn's loop pays ~100 µs of Python and BLAS set-up per iteration. Numba compiles the
+bit, the same inertia -- about 2-2.5x faster on the Λ search's few thousand 9-d points,
+where scikit-learn's loop pays ~100 µs of Python and BLAS set-up per iteration. Numba compiles the
 loops on first use (cached in ``__pycache__``). Why the result is scikit-learn's:
 
 * **The M-step is the same arithmetic.** Each centre is the sum of its points in sample
@@ -21,9 +21,16 @@ loops on first use (cached in ``__pycache__``). Why the result is scikit-learn's
   ``(center_shift ** 2).sum() <= tol``; our sum of the same squares differs from numpy's by a
   few ulps at most, so within a relative ``1e-12`` of ``tol`` numpy decides.
 
+* **Hamerly's bounds skip work, not decisions.** An upper bound on the distance to the own
+  centre and a lower bound on the distance to every other, loosened by how far the centres
+  move, keep a label without any distance computed only when they differ by more than
+  ``1e-5 (|x| + max |c|)`` -- then the squared distances differ by more than the tie
+  margin above, so the label is the one scikit-learn computes.
+
 ``tests/test_search_shortcuts.py`` compares :func:`lloyd` with ``_kmeans_single_lloyd`` on
-the default bundle's series (every cluster count of the grids, many seeds), on duplicated
-points (ties), and on data that empties clusters.
+the default bundle's series (every cluster count of the grids, two seeds), with each
+hand-over forced on its own (the ``margins`` argument), on points exactly between two
+centres, and on a centre no point is near (an empty cluster).
 """
 
 from __future__ import annotations
@@ -159,7 +166,8 @@ def estep_listed(X, xnorm, C, labels, upper, lower, todo, cnt, bound, G, dist, m
     ``moved_pts[:changed]`` and ``moved_from[:changed]``."""
     d = X.shape[1]
     k = C.shape[0]
-    cc, maxc = geometry(C, np.empty(k))
+    cc = norms(C)
+    maxc = np.sqrt(cc.max())
     changed = 0
     full = 0
     for q in range(cnt):
