@@ -27,7 +27,8 @@ START = (0, 1, 1)
 SPEC_KEYS = {"sample_id", "target", "epsilon", "min_support", "status", "start",
              "start_probability", "solution", "solution_probability", "tier", "path",
              "expanded", "trace", "certificate", "mode", "sample_state", "realised_state",
-             "realised_probability", "realised_support"}
+             "realised_probability", "realised_support", "feasibility",
+             "solution_feasibility", "n_infeasible", "n_repaired"}
 
 
 def grid(prob=None, support=None, intention=None, low=0.1, count=10) -> SearchSpace:

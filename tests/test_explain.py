@@ -22,7 +22,8 @@ TOT, INIT = "total_robot_rotation", "initial_robot_rotation"
 SPEC_KEYS = {"sample_id", "target", "epsilon", "min_support", "status", "start",
              "start_probability", "solution", "solution_probability", "tier", "path",
              "expanded", "trace", "certificate", "mode", "sample_state", "realised_state",
-             "realised_probability", "realised_support"}
+             "realised_probability", "realised_support", "feasibility",
+             "solution_feasibility", "n_infeasible", "n_repaired"}
 
 
 @pytest.fixture(scope="module")

@@ -264,6 +264,9 @@ def test_paper_mode_is_unchanged_on_the_default_bundle():
         if keep["certificate"] is not None:  # keys added with the realisable mode
             assert keep["certificate"].pop("needs_better_start") is False
             assert keep["certificate"].pop("paper_solution") is None
+            # keys added with the feasibility checks (never set in paper mode)
+            assert keep["certificate"].pop("n_infeasible") == 0
+            assert keep["certificate"].pop("infeasible_checks") == {}
         got = hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
         if got != digest:
             changed.append(key)

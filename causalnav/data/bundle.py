@@ -159,8 +159,14 @@ def _meta_yaml(meta: BundleMeta) -> bytes:
         "high_threshold": int(meta.high_threshold),
         "frame": meta.frame,
         "units": meta.units,
-        "provenance": _to_yaml_data(meta.provenance),
     }
+    if meta.robot_radius is not None:
+        doc["robot_radius"] = float(meta.robot_radius)
+    if meta.clearance:
+        doc["clearance"] = {k: float(v) for k, v in meta.clearance.items()}
+    if meta.limits:
+        doc["limits"] = {k: float(v) for k, v in meta.limits.items()}
+    doc["provenance"] = _to_yaml_data(meta.provenance)
     return yaml.safe_dump(doc, sort_keys=False, allow_unicode=True,
                           default_flow_style=False).encode("utf-8")
 

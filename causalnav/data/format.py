@@ -55,7 +55,10 @@ _NA_TOKENS = ("", "NA", "N/A", "n/a", "NaN", "nan", "-nan", "-NaN", "NULL", "nul
 # counted in one summary problem so a wholly broken column stays readable.
 _MAX_LISTED = 20
 _META_KEYS = ("name", "description", "window_s", "rating_scale", "high_threshold",
-              "frame", "units", "provenance")
+              "frame", "units", "robot_radius", "clearance", "limits", "provenance")
+#: The keys of dataset.yaml's ``clearance`` (a number sets both) and ``limits`` mappings.
+CLEARANCE_KEYS = ("pedestrians", "follower")
+LIMIT_KEYS = ("speed", "turn_rate", "acceleration")
 _UNITS = ("metres/radians", "meters/radians")
 _TABLE_FORMATS = ("parquet", "csv", "csv.gz")
 
@@ -84,6 +87,15 @@ class BundleMeta:
         Always ``"world"``.
     units : str
         Always metres and radians.
+    robot_radius : float or None
+        The robot's footprint radius, metres (optional; the counterfactual feasibility
+        checks, docs/counterfactuals.md).
+    clearance : mapping of str to float
+        Least distance the robot keeps to ``pedestrians`` and to the ``follower``, metres
+        (optional; a number in dataset.yaml sets both).
+    limits : mapping of str to float
+        The robot's peak ``speed`` (m/s), ``turn_rate`` (rad/s) and ``acceleration``
+        (m/s²) (optional).
     provenance : mapping
         Free-form YAML data (str, numbers, bools, lists, mappings).
     """
@@ -95,6 +107,9 @@ class BundleMeta:
     high_threshold: int = 4
     frame: str = "world"
     units: str = "metres/radians"
+    robot_radius: float | None = None
+    clearance: Mapping[str, float] = field(default_factory=dict)
+    limits: Mapping[str, float] = field(default_factory=dict)
     provenance: Mapping[str, Any] = field(default_factory=dict)
 
 

@@ -19,6 +19,8 @@ from ..exceptions import BundleError, ConfigError, Problem
 from .files import _Files, _gunzip_bounded, _read_file, _TooBig
 from .format import (
     _META_KEYS,
+    CLEARANCE_KEYS,
+    LIMIT_KEYS,
     _NA_TOKENS,
     _TEXT_COLUMNS,
     _UNITS,
@@ -131,6 +133,8 @@ def _parse_meta(doc: Any, file: str, problems: list[Problem]) -> BundleMeta:
         units = "metres/radians"
     kw["units"] = units
 
+    _parse_robot(doc, kw, bad)
+
     prov = doc.get("provenance", {})
     if prov is None:
         prov = {}
@@ -145,6 +149,52 @@ def _parse_meta(doc: Any, file: str, problems: list[Problem]) -> BundleMeta:
         prov = {}
     kw["provenance"] = prov
     return BundleMeta(**kw)
+
+
+def _positive(v: Any) -> bool:
+    return _is_number(v) and math.isfinite(v) and v > 0
+
+
+def _parse_robot(doc: Mapping, kw: dict, bad) -> None:
+    """The optional ``robot_radius``, ``clearance`` and ``limits`` keys (the counterfactual
+    feasibility checks); each bad value is named."""
+    radius = doc.get("robot_radius")
+    if radius is not None:
+        if _positive(radius):
+            kw["robot_radius"] = float(radius)
+        else:
+            bad(f"'robot_radius' must be a positive number of metres (the robot's footprint "
+                f"radius); got {radius!r}.")
+    clearance = doc.get("clearance")
+    if clearance is not None:
+        if _positive(clearance):
+            clearance = {k: clearance for k in CLEARANCE_KEYS}
+        kw["clearance"] = _positive_mapping(clearance, "clearance", CLEARANCE_KEYS, "metres",
+                                            bad)
+    limits = doc.get("limits")
+    if limits is not None:
+        kw["limits"] = _positive_mapping(limits, "limits", LIMIT_KEYS,
+                                         "m/s, rad/s and m/s² respectively", bad)
+
+
+def _positive_mapping(raw: Any, name: str, keys: tuple[str, ...], units: str,
+                      bad) -> dict[str, float]:
+    example = ", ".join(f"{k}: 0.5" for k in keys)
+    if not isinstance(raw, Mapping):
+        bad(f"'{name}' must be a mapping of {', '.join(keys)} to positive numbers ({units}), "
+            f"e.g. {{{example}}}; got {raw!r}.")
+        return {}
+    out = {}
+    for k, v in raw.items():
+        if k not in keys:
+            close = difflib.get_close_matches(str(k), keys, n=1)
+            hint = f" Did you mean '{close[0]}'?" if close else ""
+            bad(f"unknown key '{name}.{k}'; known keys are {', '.join(keys)}.{hint}")
+        elif not _positive(v):
+            bad(f"'{name}.{k}' must be a positive number ({units}); got {v!r}.")
+        else:
+            out[str(k)] = float(v)
+    return out
 
 
 def _read_meta(files: _Files, problems: list[Problem]) -> BundleMeta:

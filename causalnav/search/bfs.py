@@ -65,7 +65,7 @@ NEIGHBOUR_ORDER = ("robot_pos_change", "robot_rotation_change", "total_robot_rot
 #: The targets ``"both"`` stands for (the rated outcomes).
 TARGETS = OUTCOMES
 #: Verdicts of a neighbour event, in the order Alg. 2 decides them.
-VERDICTS = ("already_seen", "support_le_m", "accepted", "below_epsilon")
+VERDICTS = ("already_seen", "support_le_m", "accepted", "below_epsilon", "infeasible")
 
 _N_CANDIDATES = 5
 
@@ -301,7 +301,7 @@ def generic_bfs(source: Hashable,
 # --------------------------------------------------------------------------------------------
 
 def _trace_event(kind, tier, state, parent, variable, delta, probability, support, verdict,
-                 frontier_size, realised=None) -> TraceEvent:
+                 frontier_size, realised=None, feasibility=None) -> TraceEvent:
     """``TraceEvent(...)`` with every field given, at under half the cost.
 
     The generated frozen ``__init__`` sets each field through ``object.__setattr__``
@@ -311,7 +311,7 @@ def _trace_event(kind, tier, state, parent, variable, delta, probability, suppor
     object.__setattr__(obj, "__dict__", {
         "kind": kind, "tier": tier, "state": state, "parent": parent, "variable": variable,
         "delta": delta, "probability": probability, "support": support, "verdict": verdict,
-        "frontier_size": frontier_size, "realised": realised})
+        "frontier_size": frontier_size, "realised": realised, "feasibility": feasibility})
     return obj
 
 

@@ -27,7 +27,8 @@ from ..exceptions import ConfigError
 from ..vocabulary import EXPLAIN_TARGETS, MODES, OUTCOMES
 from .bfs import SearchSpace, search
 from .realisable import BehaviourSpace, search_realisable
-from .synthesis import behaviour_space, cached, check_rotation
+from .feasibility import FeasibilityLimits
+from .synthesis import behaviour_checks, behaviour_space, bundle_limits, cached, check_rotation
 from .trace import SearchResult
 from .trajectory import frames_features, search_space
 from .words import _INIT, _SHORT, _state_words, _values, _words, describe_step
@@ -166,20 +167,25 @@ def with_realised(result: SearchResult, space: SearchSpace,
 
 def _search_both(model, bundle: "Bundle", sid: str, space: SearchSpace, start: tuple, *,
                  target: str, epsilon: float, min_support: int, immutable, last_resort,
-                 rotation: str) -> tuple[dict[str, SearchResult], BehaviourSpace]:
+                 rotation: str, limits: FeasibilityLimits
+                 ) -> tuple[dict[str, SearchResult], BehaviourSpace]:
     behaviours = behaviour_space(model, bundle, sid, rotation=rotation)
+    checks = (None if limits.checks == "none" else
+              behaviour_checks(model, bundle, sid, limits, rotation=rotation))
     paper = search(space, start, target=target, epsilon=epsilon, min_support=min_support,
                    immutable=immutable, last_resort=last_resort)
     paper = with_realised(paper, space, behaviours)
     real = search_realisable(space, behaviours, start, target=target, epsilon=epsilon,
-                             min_support=min_support, immutable=immutable, paper=paper)
+                             min_support=min_support, immutable=immutable, paper=paper,
+                             checks=checks)
     return {"realisable": real, "paper": paper}, behaviours
 
 
 def explain_sample(model, bundle: "Bundle", sample_id: str, *, target: str = "competence",
                    epsilon: float = 0.9, min_support: int = 5, mode: str = "realisable",
                    rotation: str = "scale", immutable: Iterable[str] = (),
-                   last_resort: Iterable[str] = ("initial_robot_rotation",)) -> Explanation:
+                   last_resort: Iterable[str] = ("initial_robot_rotation",),
+                   feasibility: "str | FeasibilityLimits" = "all") -> Explanation:
     """Search a counterfactual for one sample and explain it in words and units.
 
     Parameters
@@ -203,6 +209,12 @@ def explain_sample(model, bundle: "Bundle", sample_id: str, *, target: str = "co
         The synthesis' rotation rule (:func:`causalnav.search.synthesis.synthesize`).
     immutable, last_resort : iterable of str
         As in :func:`causalnav.search.bfs.search` (``last_resort`` is paper mode only).
+    feasibility : {"all", "map", "none"} or FeasibilityLimits, default "all"
+        Realisable mode: check each candidate's trajectory against walls (``"map"``), and
+        people and kinematics too (``"all"``), repairing clearance failures, before it is
+        accepted (:mod:`causalnav.search.feasibility`); the limits come from the bundle
+        (:func:`causalnav.search.feasibility.feasibility_limits`) unless given whole.
+        Paper mode is never checked.
 
     Returns
     -------
@@ -233,6 +245,8 @@ def explain_sample(model, bundle: "Bundle", sample_id: str, *, target: str = "co
     problems.check(_check_mode, mode)
     problems.check(check_rotation, rotation)
     sid = problems.check(_check_sample, bundle, sample_id)
+    limits = feasibility if isinstance(feasibility, FeasibilityLimits) else \
+        problems.check(bundle_limits, model, bundle, feasibility)
     problems.raise_if_any()
 
     frames = bundle.sample(sid)
@@ -245,7 +259,7 @@ def explain_sample(model, bundle: "Bundle", sample_id: str, *, target: str = "co
     by_mode, behaviours = _search_both(
         model, bundle, sid, space, start, target=target, epsilon=float(epsilon),
         min_support=int(min_support), immutable=immutable, last_resort=last_resort,
-        rotation=rotation)
+        rotation=rotation, limits=limits)
     result = by_mode[mode]
     prediction = {o: float(model.predict_proba(feats, o)[0]) for o in OUTCOMES}
     observed = {o: float(feats.outcomes[o][0]) for o in OUTCOMES}
@@ -307,7 +321,9 @@ def alternatives(model, bundle: "Bundle", explanation: Explanation) -> "pd.DataF
         One row per solution, the search's own first: ``changes`` (in words), ``searched``
         (the state or behaviour), ``realised`` (the trajectory's state), ``p_realised``,
         ``support_realised``, ``mean_m`` / ``max_m`` (robot displacement from the original,
-        metres), ``mean_deg`` / ``max_deg`` (heading change, degrees). Empty unless solved.
+        metres), ``mean_deg`` / ``max_deg`` (heading change, degrees), ``feasibility`` (the
+        trajectory's checks in words, repaired where it can be; empty in paper mode). Empty
+        unless solved.
     """
     import pandas as pd
 
@@ -316,14 +332,16 @@ def alternatives(model, bundle: "Bundle", explanation: Explanation) -> "pd.DataF
 
     r = explanation.result
     cols = ["changes", "searched", "realised", "p_realised", "support_realised", "mean_m",
-            "max_m", "mean_deg", "max_deg"]
+            "max_m", "mean_deg", "max_deg", "feasibility"]
+    limits = None if r.feasibility is None else FeasibilityLimits.from_dict(r.feasibility)
     space = search_space(model, explanation.target)
     rows = []
     for state in minimal_solutions(r, space, explanation.behaviours):
         sol = dict(zip(r.variables, state))
         cf = synthesize(model, bundle, explanation.sample_id, sol, target=explanation.target,
                         rotation=explanation.behaviours.rotation
-                        if explanation.behaviours is not None else "scale")
+                        if explanation.behaviours is not None else "scale",
+                        feasibility=limits)
         changes = ", ".join(f"{_SHORT.get(v, v)} {r.start[v]} → {sol[v]}"
                             for v in r.variables if sol[v] != r.start[v])
         rows.append({"changes": changes, "searched": _state_words(r.variables, state),
@@ -331,7 +349,9 @@ def alternatives(model, bundle: "Bundle", explanation: Explanation) -> "pd.DataF
                                               tuple(cf.realised_state[v]
                                                     for v in space.variables)),
                      "p_realised": cf.realised_probability,
-                     "support_realised": cf.realised_support, **cf.proximity()})
+                     "support_realised": cf.realised_support, **cf.proximity(),
+                     "feasibility": ("" if cf.feasibility is None
+                                     else cf.feasibility.describe())})
     return pd.DataFrame(rows, columns=cols)
 
 
@@ -350,7 +370,8 @@ def figure_space(model, explanation: Explanation) -> SearchSpace:
 def search_overview(model, bundle: "Bundle", sample_ids: Iterable[str] | None = None, *,
                     target: str = "competence", epsilon: float = 0.9,
                     min_support: int = 5, mode: str = "realisable",
-                    immutable: Iterable[str] = ()) -> "pd.DataFrame":
+                    immutable: Iterable[str] = (),
+                    feasibility: "str | FeasibilityLimits" = "all") -> "pd.DataFrame":
     """The search outcome of many samples at once (for tables: which ones can be improved).
 
     Runs the same search as :func:`explain_sample` without building words; one encoding
@@ -363,6 +384,8 @@ def search_overview(model, bundle: "Bundle", sample_ids: Iterable[str] | None = 
     mode : {"realisable", "paper"}
     immutable : iterable of str
         Variables that may not change (as :func:`explain_sample`).
+    feasibility : {"all", "map", "none"} or FeasibilityLimits
+        As :func:`explain_sample`.
 
     Returns
     -------
@@ -375,6 +398,8 @@ def search_overview(model, bundle: "Bundle", sample_ids: Iterable[str] | None = 
     import pandas as pd
 
     mode = _check_mode(mode)
+    limits = feasibility if isinstance(feasibility, FeasibilityLimits) else \
+        bundle_limits(model, bundle, feasibility)
     codes = cached(model, bundle, ("codes",), lambda: model.encode(bundle))
     ids = list(codes.index) if sample_ids is None else [str(s) for s in sample_ids]
     missing = [s for s in ids if s not in codes.index]
@@ -389,9 +414,12 @@ def search_overview(model, bundle: "Bundle", sample_ids: Iterable[str] | None = 
         r = search(space, state, target=target, epsilon=float(epsilon),
                    min_support=int(min_support), immutable=tuple(immutable))
         if mode == "realisable" and r.start_probability <= epsilon:
+            checks = (None if limits.checks == "none" else
+                      behaviour_checks(model, bundle, sid, limits))
             r = search_realisable(space, behaviour_space(model, bundle, sid), state,
                                   target=target, epsilon=float(epsilon),
-                                  min_support=int(min_support), immutable=tuple(immutable))
+                                  min_support=int(min_support), immutable=tuple(immutable),
+                                  checks=checks)
         solved = r.status == "solved"
         rows.append({"sample_id": sid, "status": r.status,
                      "changes": len(r.path) if solved else math.nan, "tier": r.tier,

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -45,6 +45,9 @@ from .bfs import (
     generic_bfs,
 )
 from .trace import Candidate, NoSolutionCertificate, PathStep, SearchResult, TierSummary
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .synthesis import BehaviourChecks
 
 __all__ = [
     "BEHAVIOUR_VARIABLES",
@@ -135,7 +138,8 @@ def search_realisable(space: SearchSpace, behaviours: BehaviourSpace,
                       start: Mapping[str, int] | Sequence[int], *, target: str,
                       epsilon: float = 0.9, min_support: int = 5,
                       immutable: Iterable[str] = (),
-                      paper: SearchResult | None = None) -> SearchResult:
+                      paper: SearchResult | None = None,
+                      checks: "BehaviourChecks | None" = None) -> SearchResult:
     """The nearest behaviour whose synthesized trajectory the model expects to succeed.
 
     Parameters
@@ -155,6 +159,12 @@ def search_realisable(space: SearchSpace, behaviours: BehaviourSpace,
     paper : SearchResult, optional
         The paper-mode result for the same sample, for the certificate's
         ``needs_better_start``.
+    checks : BehaviourChecks, optional
+        The feasibility of every behaviour (:func:`causalnav.search.synthesis.behaviour_checks`).
+        A behaviour whose realised state is approved but whose trajectory fails a check is
+        repaired when it fails only on clearance, else rejected with the verdict
+        ``"infeasible"`` (the event's ``feasibility`` says which check, when and by how
+        much), and the search goes on. None: no checks (the paper's synthesis as is).
 
     Returns
     -------
@@ -205,6 +215,7 @@ def search_realisable(space: SearchSpace, behaviours: BehaviourSpace,
         start_probability=crit[start_i], start_probabilities=per_target(start_i),
         start_support=sup[start_i], immutable=immutable, last_resort=(), mode="realisable",
         state_variables=space.variables, sample_state=dict(zip(space.variables, start_state)),
+        feasibility=None if checks is None else checks.limits.to_dict(),
     )
     if crit[start_i] > epsilon:
         return SearchResult(status="already_high", solution=None, solution_probability=None,
@@ -227,10 +238,27 @@ def search_realisable(space: SearchSpace, behaviours: BehaviourSpace,
     held = [(k, start_state[k]) for k, v in enumerate(space.variables)
             if v in immutable and v not in bvars]
 
-    def good(b) -> bool:
-        i = r_flat[b]
+    def approved(state: tuple) -> bool:
+        i = sum(x * st for x, st in zip(state, index.strides))
         return (crit[i] > epsilon and sup[i] > min_support
-                and all(r_state[b][k] == x for k, x in held))
+                and all(state[k] == x for k, x in held))
+
+    judged: dict = {}  # behaviour -> (Feasibility, realised state) for approved behaviours
+
+    def good(b) -> bool:
+        if not approved(r_state[b]):
+            return False
+        if checks is None:
+            return True
+        f = checks.feasibility[b]
+        state = r_state[b]
+        if not f.ok:
+            fixed = checks.repaired(b)
+            if fixed is not None:
+                f, codes = fixed
+                state = tuple(codes[v] for v in space.variables)
+        judged[b] = (f, state)
+        return f.ok and approved(state)
 
     trace: list = []
     parents: dict = {}
@@ -252,15 +280,22 @@ def search_realisable(space: SearchSpace, behaviours: BehaviourSpace,
                                       "already_seen", None, r_state[child]))
             continue
         parents[child] = (b, k, delta)
+        feas = judged.get(child, (None,))[0]
         if outcome == "goal":
             verdict, found = "accepted", child
+            r_state[child] = judged.get(child, (None, r_state[child]))[1]
+            r_flat[child] = sum(x * st for x, st in zip(r_state[child], index.strides))
+        elif feas is not None:
+            verdict = "infeasible"
         elif crit[i] > epsilon:
             verdict = "support_le_m"
             low.add(child)
         else:
             verdict = "below_epsilon"
         trace.append(_trace_event("neighbour", 1, child, b, bvars[k], delta, crit[i], sup[i],
-                                  verdict, None, r_state[child]))
+                                  verdict, None, r_state[child], feas))
+    n_infeasible = sum(1 for f, _ in judged.values() if not f.ok)
+    n_repaired = sum(1 for f, _ in judged.values() if f.repaired)
     summary = TierSummary(tier=1, mutable=tuple(mutable), expanded=expanded,
                           reachable=len(parents) - (found is not None), low_support=len(low))
     if found is not None:
@@ -280,7 +315,8 @@ def search_realisable(space: SearchSpace, behaviours: BehaviourSpace,
             expanded=expanded, trace=tuple(trace), certificate=None,
             realised_state=dict(zip(space.variables, r_state[found])),
             realised_probability=crit[i], realised_probabilities=per_target(i),
-            realised_support=sup[i], **common)
+            realised_support=sup[i], solution_feasibility=judged.get(found, (None,))[0],
+            n_infeasible=n_infeasible, n_repaired=n_repaired, **common)
 
     # no solution: judge every behaviour the moves can reach (fixed ones at the start)
     reach = [b for b in np.ndindex(*shape)
@@ -297,11 +333,18 @@ def search_realisable(space: SearchSpace, behaviours: BehaviourSpace,
         paper_solution = dict(paper.solution)
         better_start = any(paper.solution[v] != paper.start[v] for v in paper.variables
                            if v == "initial_robot_rotation")
+    infeasible: dict = {}
+    for f, _ in judged.values():
+        for failure in f.failures[:1]:
+            infeasible[failure.check] = infeasible.get(failure.check, 0) + 1
+    binding = "feasibility" if judged else "min_support" if above else "epsilon"
     certificate = NoSolutionCertificate(
-        tiers=(summary,), binding="min_support" if above else "epsilon", n_states=len(reach),
+        tiers=(summary,), binding=binding, n_states=len(reach),
         n_above_epsilon=len(above), n_above_epsilon_supported=0,
         best_candidates=tuple(best[:_N_CANDIDATES]), paper_solution=paper_solution,
-        needs_better_start=better_start)
+        needs_better_start=better_start, n_infeasible=n_infeasible,
+        infeasible_checks=infeasible)
     return SearchResult(status="no_solution", solution=None, solution_probability=None,
                         solution_probabilities=None, tier=None, path=(), expanded=expanded,
-                        trace=tuple(trace), certificate=certificate, **common)
+                        trace=tuple(trace), certificate=certificate,
+                        n_infeasible=n_infeasible, n_repaired=n_repaired, **common)

@@ -50,6 +50,16 @@ from ..exceptions import ConfigError
 from ..geometry import wrap_angle
 from ..model.features import Features, features_of_trajectories
 from ..vocabulary import EXPLAIN_TARGETS, FOLLOWER_MODES, OUTCOMES, ROTATION_RULES
+from .feasibility import (
+    Feasibility,
+    FeasibilityLimits,
+    Scene,
+    WallField,
+    check_motion,
+    feasibility_limits,
+    repair_motion,
+    robot_statistics,
+)
 from .trajectory import (
     _INIT,
     _POS,
@@ -76,6 +86,10 @@ __all__ = [
     "behaviour_space",
     "rotation_scale",
     "check_rotation",
+    "bundle_limits",
+    "sample_scene",
+    "BehaviourChecks",
+    "behaviour_checks",
 ]
 
 
@@ -335,9 +349,111 @@ def _encode_motion(model, bundle: "Bundle", o: _Origin, motion: dict,
     return {v: codes[v].to_numpy(dtype=np.int64) for v in codes.columns if v not in OUTCOMES}
 
 
+# --------------------------------------------------------------------------------------------
+# Feasibility of every behaviour of a sample (docs/counterfactuals.md, "Feasibility")
+# --------------------------------------------------------------------------------------------
+
+def bundle_limits(model, bundle: "Bundle", checks: str = "all", **overrides
+                  ) -> FeasibilityLimits:
+    """:func:`causalnav.search.feasibility.feasibility_limits` of ``bundle``, its robots'
+    statistics computed once per (model, bundle object)."""
+    stats = cached(model, bundle, ("robot_statistics",), lambda: robot_statistics(bundle))
+    return feasibility_limits(bundle, checks=checks, statistics=stats, **overrides)
+
+
+def sample_scene(model, bundle: "Bundle", original: pd.DataFrame) -> Scene:
+    """The walls and replayed people one sample's counterfactuals are checked against."""
+    scene_id = _scene_of(original)
+    occ = bundle.maps.get(scene_id) if scene_id else None
+    walls = (None if occ is None else
+             cached(model, bundle, ("walls", scene_id), lambda: WallField(occ)))
+    return Scene.of(original, bundle.agent_ids, walls)
+
+
+@dataclass(frozen=True, eq=False)
+class BehaviourChecks:
+    """Every behaviour of one sample checked for feasibility; repairs made on demand.
+
+    Attributes
+    ----------
+    limits : FeasibilityLimits
+    feasibility : mapping of (int, int) to Feasibility
+        Per behaviour (position cluster, rotation cluster), the unrepaired trajectory's checks.
+    """
+
+    limits: FeasibilityLimits
+    feasibility: Mapping[tuple[int, int], Feasibility]
+    _repair: Any
+
+    def repaired(self, behaviour: tuple[int, int]) -> tuple[Feasibility, dict] | None:
+        """The repaired trajectory's checks and interval codes, or None (no route, or the
+        repaired trajectory still fails a check). Only for clearance-only failures."""
+        f = self.feasibility[tuple(behaviour)]
+        if not f.clearance_only:
+            return None
+        return self._repair(tuple(int(i) for i in behaviour), f)
+
+
+def behaviour_checks(model, bundle: "Bundle", sample_id: str, limits: FeasibilityLimits, *,
+                     rotation: str = "scale") -> BehaviourChecks:
+    """Check every behaviour of a sample (cached per model, bundle, sample, rule, limits)."""
+    rotation = check_rotation(rotation)
+    return cached(model, bundle, ("checks", str(sample_id), rotation, limits.key()),
+                  lambda: _behaviour_checks(model, bundle, sample_id, limits, rotation))
+
+
+def _behaviour_checks(model, bundle, sample_id, limits, rotation) -> BehaviourChecks:
+    o = _origin(model, bundle, sample_id)
+    disc = model.discretizer_
+    cp = np.asarray(disc.centroids_[_POS], dtype=float)
+    cr = np.asarray(disc.centroids_[_ROT], dtype=float)
+    ip, ir = np.meshgrid(np.arange(len(cp)), np.arange(len(cr)), indexing="ij")
+    ip, ir = ip.ravel(), ir.ravel()
+    motion = _robot_motion(o, cp[ip], cr[ir], rotation)
+    scene = sample_scene(model, bundle, o.original)
+    checks = check_motion(scene, limits, motion["x"], motion["y"], motion["heading"])
+    table = MappingProxyType({(int(a), int(b)): f for a, b, f in zip(ip, ir, checks)})
+    memo: dict = {}
+
+    def repair(behaviour, failed: Feasibility):
+        if behaviour not in memo:
+            row = _robot_motion(o, cp[[behaviour[0]]], cr[[behaviour[1]]], rotation)
+            fixed = _repaired(o, scene, limits, row, failed)
+            memo[behaviour] = None if fixed is None else (
+                fixed[0], {v: int(c[0]) for v, c in
+                           _encode_motion(model, bundle, o, fixed[1]).items()})
+        return memo[behaviour]
+
+    return BehaviourChecks(limits=limits, feasibility=table, _repair=repair)
+
+
+def _repaired(o: _Origin, scene: Scene, limits: FeasibilityLimits, motion: dict,
+              failed: Feasibility) -> tuple[Feasibility, dict] | None:
+    """One behaviour's motion (rows of shape (1, m)) moved around walls and people, and its
+    checks; None when there is no route or the repaired path still fails a check."""
+    fixed = repair_motion(scene, limits, {"dist": motion["dist"][0],
+                                          "theta": motion["theta"][0]},
+                          gx=o.gx, gy=o.gy, ux=o.ux, uy=o.uy, side=o.side,
+                          first_failure=min(f.t for f in failed.failures))
+    if fixed is None:
+        return None
+    f = check_motion(scene, limits, fixed["x"][None], fixed["y"][None],
+                     fixed["heading"][None])[0]
+    if not f.ok:
+        return None
+    moved = float(np.max(np.hypot(fixed["x"] - motion["x"][0], fixed["y"] - motion["y"][0])))
+    f = Feasibility(checks=f.checks, worst=f.worst, repaired=True,
+                    repair_failures=failed.failures, max_offset=moved)
+    out = dict(motion)
+    out["x"], out["y"], out["heading"] = fixed["x"][None], fixed["y"][None], \
+        fixed["heading"][None]
+    return f, out
+
+
 def synthesize(model, bundle: "Bundle", sample_id: str, solution: Any, *,
                target: str | None = None, follower: str = "replay",
-               rotation: str = "scale", random_state=0) -> Counterfactual:
+               rotation: str = "scale", random_state=0,
+               feasibility: FeasibilityLimits | None = None) -> Counterfactual:
     """The counterfactual robot behaviour that realises a search solution for one sample.
 
     Parameters
@@ -365,6 +481,11 @@ def synthesize(model, bundle: "Bundle", sample_id: str, solution: Any, *,
         then stops turning).
     random_state : int, Generator or None
         The follower model's noise (``"resimulate"`` only).
+    feasibility : FeasibilityLimits, optional
+        Check the trajectory against walls, people and kinematics
+        (:mod:`causalnav.search.feasibility`) and, when it fails only on clearance, repair
+        its path as the realisable search does. Default: the limits a realisable search
+        result ran with, else no checks.
 
     Returns
     -------
@@ -412,6 +533,15 @@ def synthesize(model, bundle: "Bundle", sample_id: str, solution: Any, *,
     c_pos = np.asarray(disc.centroids_[_POS][pos_c], dtype=float)
     c_rot = np.asarray(disc.centroids_[_ROT][rot_c], dtype=float)
     motion = _robot_motion(o, c_pos[None], c_rot[None], rotation)
+    limits = feasibility if feasibility is not None else _limits_of(solution)
+    scene = sample_scene(model, bundle, original)
+    checked = None
+    if limits is not None:
+        checked = check_motion(scene, limits, motion["x"], motion["y"], motion["heading"])[0]
+        if checked.clearance_only:
+            fixed = _repaired(o, scene, limits, motion, checked)
+            if fixed is not None:
+                checked, motion = fixed
     cx, cy, heading = motion["x"][0], motion["y"][0], motion["heading"][0]
     low, high = motion["low"][0], motion["high"][0]
     clipped = low | high if rotation == "clip" else np.zeros_like(low)
@@ -460,7 +590,14 @@ def synthesize(model, bundle: "Bundle", sample_id: str, solution: Any, *,
         realised_probability=min(per_target.values()),
         realised_probabilities=MappingProxyType(per_target),
         realised_support=int(space.support[realised]),
+        feasibility=checked, limits=limits, scene=scene,
     )
+
+
+def _limits_of(solution: Any) -> FeasibilityLimits | None:
+    result = getattr(solution, "result", solution)
+    limits = getattr(result, "feasibility", None)
+    return None if limits is None else FeasibilityLimits.from_dict(limits)
 
 
 def _ro(a) -> np.ndarray:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numbers
 from collections import deque
 from dataclasses import dataclass
-from typing import Mapping
+from typing import Any, Mapping
 
 from ..exceptions import ConfigError
 
@@ -70,7 +70,11 @@ class TraceEvent:
     Realisable mode (:func:`causalnav.search.realisable.search_realisable`): ``state`` is a behaviour
     (position, rotation cluster), ``realised`` the state its synthesized trajectory lands in,
     and ``probability`` / ``support`` are the realised state's (evaluated for every verdict
-    but ``"already_seen"``); a ``"support_le_m"`` behaviour is still expanded.
+    but ``"already_seen"``); a ``"support_le_m"`` behaviour is still expanded. With
+    feasibility checks, ``feasibility`` (a :class:`~causalnav.search.feasibility.Feasibility`)
+    is set for every behaviour whose realised state was approved: ``"infeasible"`` ones say
+    which check failed, when and by how much; an ``"accepted"`` one may be ``repaired``.
+    An ``"infeasible"`` behaviour is expanded like any other.
     """
 
     kind: str
@@ -84,6 +88,7 @@ class TraceEvent:
     verdict: str | None = None
     frontier_size: int | None = None
     realised: tuple[int, ...] | None = None
+    feasibility: Any = None
 
 
 @dataclass(frozen=True)
@@ -128,7 +133,7 @@ class NoSolutionCertificate:
     ----------
     tiers : tuple of TierSummary
         Each tier searched, in order.
-    binding : {"epsilon", "min_support"}
+    binding : {"epsilon", "min_support", "feasibility"}
         ``"epsilon"``: no state of the searchable space (states equal to the start on the
         variables the last tier keeps fixed) has P > epsilon, so only a lower epsilon can give
         a solution. ``"min_support"``: such states exist (``n_above_epsilon > 0``) but each
@@ -149,6 +154,12 @@ class NoSolutionCertificate:
     needs_better_start : bool
         Realisable mode: the paper-mode solution changes ``initial_robot_rotation`` -- it
         would need a better-aligned start, which no behaviour from this start can give.
+    n_infeasible : int
+        Realisable mode with feasibility checks: behaviours whose realised state was
+        approved (P > epsilon, support > m) but whose trajectory failed a check and could
+        not be repaired. ``binding`` is then ``"feasibility"``.
+    infeasible_checks : mapping of str to int or None
+        How many of those failed first on each check (``map``, ``pedestrians``, ...).
     """
 
     tiers: tuple[TierSummary, ...]
@@ -159,6 +170,8 @@ class NoSolutionCertificate:
     best_candidates: tuple[Candidate, ...]
     paper_solution: dict | None = None
     needs_better_start: bool = False
+    n_infeasible: int = 0
+    infeasible_checks: Mapping[str, int] | None = None
 
 
 @dataclass(frozen=True)
@@ -249,6 +262,16 @@ class SearchResult:
         Criterion value of ``realised_state``; ``realised_probabilities`` per target.
     realised_support : int or None
         Training count of ``realised_state``.
+    feasibility : dict or None
+        Realisable mode with checks: the limits the trajectories were checked with
+        (:meth:`FeasibilityLimits.to_dict`); None in paper mode or without checks.
+    solution_feasibility : Feasibility or None
+        The accepted trajectory's checks (``repaired`` when its path was moved).
+    n_infeasible : int
+        Approved behaviours rejected because a check failed (not repaired).
+    n_repaired : int
+        Approved behaviours that failed only on clearance and were repaired (at most one is
+        accepted: the search stops there).
     """
 
     target: str
@@ -278,6 +301,15 @@ class SearchResult:
     realised_probability: float | None = None
     realised_probabilities: dict | None = None
     realised_support: int | None = None
+    feasibility: dict | None = None
+    solution_feasibility: Any = None
+    n_infeasible: int = 0
+    n_repaired: int = 0
+
+    @property
+    def repaired(self) -> bool:
+        """The solution's trajectory was repaired (its path moved around walls or people)."""
+        return bool(self.solution_feasibility is not None and self.solution_feasibility.repaired)
 
     @property
     def start_state(self) -> tuple[int, ...]:
@@ -373,6 +405,8 @@ class SearchResult:
                               "verdict": e.verdict})
             if e.realised is not None:
                 trace[-1]["realised"] = rs(e.realised)
+            if e.feasibility is not None:
+                trace[-1]["feasibility"] = e.feasibility.to_dict()
         cert = None
         if self.certificate is not None:
             c = self.certificate
@@ -389,6 +423,8 @@ class SearchResult:
                                     for k in c.best_candidates],
                 "paper_solution": None if c.paper_solution is None else dict(c.paper_solution),
                 "needs_better_start": bool(c.needs_better_start),
+                "n_infeasible": int(c.n_infeasible),
+                "infeasible_checks": dict(c.infeasible_checks or {}),
             }
         return {
             "sample_id": sample_id,
@@ -415,4 +451,9 @@ class SearchResult:
                                          self.realised_probabilities),
             "realised_support": (None if self.realised_support is None
                                  else int(self.realised_support)),
+            "feasibility": None if self.feasibility is None else dict(self.feasibility),
+            "solution_feasibility": (None if self.solution_feasibility is None
+                                     else self.solution_feasibility.to_dict()),
+            "n_infeasible": int(self.n_infeasible),
+            "n_repaired": int(self.n_repaired),
         }

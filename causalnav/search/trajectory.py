@@ -160,6 +160,14 @@ class Counterfactual:
         Per target.
     realised_support : int
         Training count of ``realised_state``.
+    feasibility : Feasibility or None
+        The trajectory's checks against walls, people and kinematics
+        (:mod:`causalnav.search.feasibility`); ``feasibility.repaired`` when its path was
+        moved around them. None when not checked (paper mode, ``feasibility="none"``).
+    limits : FeasibilityLimits or None
+        The limits it was checked with.
+    scene : Scene or None
+        The replayed walls and people (for :meth:`clearance`).
     """
 
     sample_id: str
@@ -198,6 +206,35 @@ class Counterfactual:
     realised_probability: float = float("nan")
     realised_probabilities: Mapping[str, float] = field(default_factory=dict)
     realised_support: int = 0
+    feasibility: Any = None
+    limits: Any = None
+    scene: Any = field(default=None, repr=False)
+
+    @property
+    def repaired(self) -> bool:
+        """The path was moved around walls or people (the behaviour kept)."""
+        return bool(self.feasibility is not None and self.feasibility.repaired)
+
+    def clearance(self) -> pd.DataFrame:
+        """Nearest wall, pedestrian and follower over time, original and counterfactual.
+
+        Returns
+        -------
+        DataFrame
+            ``t`` and, for ``original`` and ``counterfactual``, ``<robot>_map`` (absent
+            without a map), ``<robot>_pedestrians`` (NaN where no pedestrian is present),
+            ``<robot>_follower``; metres.
+        """
+        from .feasibility import clearance_series
+
+        out = {"t": self.times}
+        for name, f in (("original", self.original), ("counterfactual", self.frames)):
+            d = clearance_series(self.scene, f["robot_x"].to_numpy(float),
+                                 f["robot_y"].to_numpy(float))
+            for k in ("map", "pedestrians", "follower"):
+                if k in d:
+                    out[f"{name}_{k}"] = np.where(np.isfinite(d[k]), d[k], np.nan)
+        return pd.DataFrame(out)
 
     @property
     def times(self) -> np.ndarray:
@@ -230,6 +267,8 @@ class Counterfactual:
             out.append(f"the counterfactual robot {self.collisions.describe()}"
                        + ("" if not self.original_collisions.any else
                           f"; the original robot {self.original_collisions.describe()}"))
+        if self.feasibility is not None:
+            out.append(f"feasibility: the counterfactual {self.feasibility.describe()}")
         if self.follower == "replay":
             out.append("the follower and pedestrians are replayed unchanged (as in the paper)")
         else:
@@ -274,6 +313,8 @@ class Counterfactual:
             "realised_probability": self.realised_probability,
             "realised_probabilities": dict(self.realised_probabilities),
             "realised_support": self.realised_support,
+            "feasibility": None if self.feasibility is None else self.feasibility.to_dict(),
+            "limits": None if self.limits is None else self.limits.to_dict(),
             "notes": list(self.notes),
         }
 
