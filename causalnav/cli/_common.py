@@ -39,6 +39,9 @@ PARAM_OPTIONS = {
     "figure_formats": "--formats",
     "gif_max_frames": "--gif-frames",
     "fmt": "--format",
+    "speed": "--max-speed",
+    "turn_rate": "--max-turn-rate",
+    "acceleration": "--max-acceleration",
 }
 
 
@@ -83,6 +86,39 @@ def add_search_options(p) -> None:
     p.add_argument("--sample", required=True, metavar="ID", help="sample_id to explain")
     add_thresholds(p)
     add_mode_option(p)
+    add_feasibility_options(p)
+
+
+def add_feasibility_options(p) -> None:
+    """--feasibility and the limits it checks against (docs/counterfactuals.md,
+    "Feasibility"); each limit overrides dataset.yaml and the bundle's robots."""
+    from ..search.feasibility import FEASIBILITY_CHECKS
+
+    g = p.add_argument_group("feasibility (realisable mode; docs/counterfactuals.md)")
+    g.add_argument("--feasibility", choices=FEASIBILITY_CHECKS, default=FEASIBILITY_CHECKS[0],
+                   help="check each candidate against walls, people and kinematics (all, "
+                        "the default), walls only (map), or not at all (none)")
+    g.add_argument("--robot-radius", type=float, metavar="M",
+                   help="footprint radius, metres (default: dataset.yaml, else 0.3)")
+    g.add_argument("--clearance", type=float, metavar="M",
+                   help="least distance to a pedestrian or the follower, metres (default: "
+                        "dataset.yaml, else the 1st percentile the bundle's robots kept)")
+    g.add_argument("--max-speed", type=float, metavar="V",
+                   help="peak speed, m/s (default: dataset.yaml, else the bundle's robots' "
+                        "99th percentile)")
+    g.add_argument("--max-turn-rate", type=float, metavar="W",
+                   help="peak turn rate, rad/s (default as --max-speed)")
+    g.add_argument("--max-acceleration", type=float, metavar="A",
+                   help="peak acceleration, m/s² (default as --max-speed)")
+
+
+def feasibility_args(model, bundle, args):
+    """The FeasibilityLimits the feasibility options ask for."""
+    from ..search.synthesis import bundle_limits
+
+    return bundle_limits(model, bundle, args.feasibility, robot_radius=args.robot_radius,
+                         clearance=args.clearance, speed=args.max_speed,
+                         turn_rate=args.max_turn_rate, acceleration=args.max_acceleration)
 
 
 # --- arguments into library values -----------------------------------------------------------
@@ -143,5 +179,6 @@ def explain_args(args):
     bundle = load_bundle(args.bundle)
     explanation = explain_sample(model, bundle, args.sample, target=args.target,
                                  epsilon=args.epsilon, min_support=args.min_support,
-                                 mode=args.mode)
+                                 mode=args.mode,
+                                 feasibility=feasibility_args(model, bundle, args))
     return model, bundle, explanation

@@ -64,12 +64,23 @@ def _run_explain(args) -> int:
             view=args.view or VIEWS[0],
             follower=args.follower or FOLLOWER_MODES[0], include_gif=not args.no_gif,
             figure_formats=formats, gif_max_frames=args.gif_frames,
-            renderer=args.renderer or "auto")
+            renderer=args.renderer or "auto",
+            feasibility=_limits_of(explanation))
         with zipfile.ZipFile(path) as zf:
             n = len(zf.namelist())
         print(f"wrote {path}: explanation bundle of sample {explanation.sample_id}, {n} "
               f"files, {path.stat().st_size / 1e6:.1f} MB (see its README.md)", file=sys.stderr)
     return EXIT_OK
+
+
+def _limits_of(explanation):
+    """The feasibility limits the realisable search of ``explanation`` ran with, or "none"."""
+    from ..search.feasibility import FeasibilityLimits
+
+    real = explanation.by_mode.get("realisable")
+    if real is None or real.feasibility is None:
+        return "none"
+    return FeasibilityLimits.from_dict(real.feasibility)
 
 
 @verb("explain", "search the counterfactual of one sample and explain it",
@@ -115,12 +126,24 @@ def _run_render(args) -> int:
     from ..exceptions import ConfigError
     from ..search.synthesis import synthesize
 
+    from ..export.plan import PLAN_FORMATS
+
     ext = os.path.splitext(args.out)[1].lower().lstrip(".")
-    if ext not in _RENDER_FORMATS:
+    plan = "." + ext in PLAN_FORMATS
+    if ext not in _RENDER_FORMATS and not plan:
         raise ConfigError(f"--out {args.out!r}: unknown extension {('.' + ext) if ext else '(none)'}"
                           f"; expected one of {', '.join('.' + f for f in _RENDER_FORMATS)} "
-                          "(.html/.gif/.mp4 animate, .png/.svg/.pdf show one frame).")
+                          "(.html/.gif/.mp4 animate, .png/.svg/.pdf show one frame) or a plan "
+                          f"a robot loads: {', '.join(PLAN_FORMATS)} (ROS 2 MCAP, ROS 2 "
+                          "sqlite3, ROS 1 bag, CSV; docs/export.md).")
     animated = ext in ANIMATION_FORMATS
+    if plan:
+        for flag, value in (("--frame", args.frame), ("--fps", args.fps),
+                            ("--max-frames", args.max_frames), ("--width", args.width),
+                            ("--height", args.height)):
+            if value is not None:
+                raise ConfigError(f"{flag} {value} does not apply to a plan (.{ext}); leave it "
+                                  "out.")
     for flag, value, allowed in (("--frame", args.frame, _STILL_FORMATS),
                                  ("--fps", args.fps, _TIMED_FORMATS),
                                  ("--max-frames", args.max_frames, _TIMED_FORMATS)):
@@ -143,6 +166,8 @@ def _run_render(args) -> int:
                           f"(status {explanation.status}): {why} Run 'explain' for the "
                           "details.")
     cf = synthesize(model, bundle, explanation.sample_id, explanation, follower=args.follower)
+    if plan:
+        return _write_plan(cf, args)
     from ..export.animation import animation_frames, write_animation
     from ..export.render import write_figure
     from ..figures.topdown import topdown_animation
@@ -167,13 +192,30 @@ def _run_render(args) -> int:
     return EXIT_OK
 
 
+def _write_plan(cf, args) -> int:
+    from ..export.plan import plan_of, write_plan
+
+    p = plan_of(cf)
+    write_plan(p, args.out, frame_id=args.frame_id)
+    for note in cf.notes:
+        print(f"note: {note}", file=sys.stderr)
+    print(f"wrote {args.out}: the plan of sample {cf.sample_id} ({len(p.t)} poses, frame "
+          f"{args.frame_id!r}{', repaired path' if p.repaired else ''}); a differential-drive "
+          f"base following (v, omega) alone would drift up to {p.unicycle_drift:.2f} m "
+          "(docs/export.md, \"Plans\")", file=sys.stderr)
+    return EXIT_OK
+
+
 @verb("render", "animate one sample's original vs counterfactual robot behaviour",
       _run_render)
 def _add_render(p):
     add_search_options(p)
     p.add_argument("--out", required=True, metavar="FILE",
                    help="file to write: .html, .gif or .mp4 (animation); .png, .svg or .pdf "
-                        "(one frame)")
+                        "(one frame); .mcap, .db3, .bag or .csv (the plan: ROS 2 MCAP, ROS 2 "
+                        "sqlite3, ROS 1 bag, CSV)")
+    p.add_argument("--frame-id", default="world", metavar="FRAME",
+                   help="plans: the frame_id of every pose (default world, the bundle's frame)")
     p.add_argument("--view", choices=VIEWS, default=VIEWS[0],
                    help="world frame, or robot-centred facing up as in the paper's videos")
     p.add_argument("--layout", choices=LAYOUTS, default=LAYOUTS[0],

@@ -156,13 +156,29 @@ def _words_markdown(words) -> str:
     return "\n".join(out)
 
 
+def _plan_members(cf) -> dict[str, bytes]:
+    """``plan.csv`` and ``plan.mcap`` of a counterfactual (written through a temporary
+    folder: rosbags writes files)."""
+    import tempfile
+    from pathlib import Path
+
+    from .plan import plan_of, write_plan
+
+    plan = plan_of(cf)
+    with tempfile.TemporaryDirectory(prefix="causalnav-plan-") as tmp:
+        out = {}
+        for name in ("plan.csv", "plan.mcap"):
+            out[name] = write_plan(plan, Path(tmp) / name).read_bytes()
+    return out
+
+
 def explanation_bundle(model, bundle, sample_id: str, *, target: str = "competence",
                        epsilon: float = 0.9, min_support: int = 5,
                        mode: str = "realisable", view: str = "world",
                        follower: str = "replay", include_gif: bool = True,
                        figure_formats=BUNDLE_FIGURE_FORMATS,
-                       gif_max_frames: int | None = None, renderer: str = "auto"
-                       ) -> bytes:
+                       gif_max_frames: int | None = None, renderer: str = "auto",
+                       feasibility="all") -> bytes:
     """A shareable, reproducible .zip explaining one sample's counterfactual.
 
     Members, in this order (``figures/`` in each of ``figure_formats``):
@@ -181,6 +197,9 @@ def explanation_bundle(model, bundle, sample_id: str, *, target: str = "competen
         Only when the search is solved: the synthesized frames (bundle columns), the
         original-vs-counterfactual animation (self-contained HTML) and, with
         ``include_gif``, as a looping GIF.
+    ``plan.csv``, ``plan.mcap``
+        Only when solved: the plan a robot loads (:mod:`causalnav.export.plan`): timed poses
+        and velocity commands as CSV and as a ROS 2 MCAP bag.
     ``figures/dag.*``
         The DAG; the variables the solution changes and the target are highlighted.
     ``figures/cpd_<outcome>.*``
@@ -213,6 +232,8 @@ def explanation_bundle(model, bundle, sample_id: str, *, target: str = "competen
         figure carries its own plotly.js (~1.5 MB compressed).
     gif_max_frames : int, optional
         Keep at most this many GIF frames (evenly spaced, same playing time).
+    feasibility : {"all", "map", "none"} or FeasibilityLimits, default "all"
+        The realisable search's checks (:func:`causalnav.search.explain.explain_sample`).
     renderer : {"auto", "pillow", "kaleido"}, default "auto"
         Who draws the PNG figures (:data:`causalnav.export.FIGURE_RENDERERS`): ``"auto"``
         Pillow (:mod:`causalnav.export.raster`, no browser; every figure of the bundle is
@@ -237,7 +258,7 @@ def explanation_bundle(model, bundle, sample_id: str, *, target: str = "competen
     return zip_bytes(_explanation_members(
         model, bundle, sample_id, target=target, epsilon=epsilon, min_support=min_support,
         mode=mode, view=view, follower=follower, include_gif=include_gif, figure_formats=figure_formats,
-        gif_max_frames=gif_max_frames, renderer=renderer))
+        gif_max_frames=gif_max_frames, renderer=renderer, feasibility=feasibility))
 
 
 def write_explanation_bundle(model, bundle, sample_id: str, path: str | os.PathLike,
@@ -288,7 +309,7 @@ def bundle_figures(model, explanation) -> dict[str, Any]:
 
 def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_support, mode,
                          view, follower, include_gif, figure_formats, gif_max_frames,
-                         renderer="auto") -> dict[str, bytes]:
+                         renderer="auto", feasibility="all") -> dict[str, bytes]:
     # heavy and higher-level modules on first use: `import causalnav` stays light
     from .. import figures
     from .._version import __version__
@@ -298,7 +319,7 @@ def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_suppo
 
     formats = _check_bundle_options(view, follower, figure_formats, gif_max_frames, renderer)
     explanation = explain_sample(model, bundle, sample_id, target=target, epsilon=epsilon,
-                                 min_support=min_support, mode=mode)
+                                 min_support=min_support, mode=mode, feasibility=feasibility)
     if set(formats) & {"svg", "pdf"} or ("png" in formats and renderer == "kaleido"):
         # Chromium starts while the synthesis, the figures and the animation are made; only
         # once the sample is known to exist (a browser starting makes a failing run slow
@@ -338,6 +359,7 @@ def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_suppo
     if solved:
         members["counterfactual.csv"] = cf.frames.to_csv(
             index=False, lineterminator="\n").encode("utf-8")
+        members.update(_plan_members(cf))
         animation = figures.topdown_animation(cf, view=view)
         members["animation.html"] = animation_to_bytes(animation, "html")
         if include_gif:
@@ -401,7 +423,10 @@ def _bundle_readme(model, bundle, explanation, cf, trip, members: Mapping[str, b
                   f"in the state {dict(cf.realised_state)}, where the model gives "
                   f"P({target} high) = {cf.realised_probability:.2f} (support "
                   f"{cf.realised_support}). With the follower's motion as well, the model "
-                  f"gives {p_new} (original: {p_old}).", ""]
+                  f"gives {p_new} (original: {p_old}).", "",
+                  "The plan a robot loads: `plan.csv` (t, x, y, theta, v, omega, v_lateral) "
+                  "and `plan.mcap` (ROS 2: nav_msgs/Path, timed PoseStamped, Twist "
+                  "commands, the original robot for comparison; frame `world`).", ""]
         lines += [f"- {note}" for note in cf.notes]
         ok = "yes" if trip["ok"] else "no: " + "; ".join(trip["reasons"])
         lines += [f"- round trip (its features discretize back to the solution's position "

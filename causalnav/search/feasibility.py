@@ -202,7 +202,7 @@ def _check_bound(problems: Problems, name: str, value) -> float | None:
     if value is None:
         return None
     return problems.check(check_interval, name, value, low=0, closed="neither",
-                          hint="a positive number (metres, m/s, rad/s or m/s²)")
+                          hint="metres for a radius or a clearance; m/s, rad/s, m/s² for a limit")
 
 
 def feasibility_limits(bundle, *, checks: str = "all", robot_radius: float | None = None,

@@ -323,7 +323,8 @@ def search_realisable(space: SearchSpace, behaviours: BehaviourSpace,
              if all(b[j] == behaviours.start[j] for j, v in enumerate(bvars) if v in immutable)]
     above = [b for b in reach if crit[r_flat[b]] > epsilon]
     best = sorted((Candidate(state=b, probability=crit[r_flat[b]], support=sup[r_flat[b]],
-                             verdict="support_le_m" if crit[r_flat[b]] > epsilon
+                             verdict="infeasible" if b in judged
+                             else "support_le_m" if crit[r_flat[b]] > epsilon
                              else "below_epsilon")
                    for b in reach if b != behaviours.start),
                   key=lambda c: (-c.probability, c.state))

@@ -197,6 +197,7 @@ def _words(model, result: SearchResult, sample_id: str, prediction: Mapping[str,
                 f", where the model expects "
                 f"{_p(result, result.realised_probability, result.realised_probabilities)} "
                 f"(support {result.realised_support}); {found}.")
+            words.extend(_feasibility_words(result))
         else:
             words.append(
                 f"The model then expects "
@@ -218,7 +219,14 @@ def _words(model, result: SearchResult, sample_id: str, prediction: Mapping[str,
     c = result.certificate
     if result.mode == "realisable":
         n_b = c.n_states
-        if c.binding == "epsilon":
+        if c.binding == "feasibility":
+            checks = ", ".join(f"{k} {n}" for k, n in (c.infeasible_checks or {}).items())
+            words.append(f"No feasible behaviour reaches P > ε = {eps:g}: {c.n_infeasible} "
+                         f"behaviour(s) land in an approved state (P > ε, support > m = {m}), "
+                         "but each trajectory breaks a feasibility check and no repair keeps "
+                         f"it clear (first failed check: {checks}). Relax the limits "
+                         "(--clearance, --max-speed, ...) or see each one in the trace.")
+        elif c.binding == "epsilon":
             words.append(f"No behaviour reaches P > ε = {eps:g}: none of the {n_b} behaviours "
                          "the robot controls (position x rotation clusters), synthesized from "
                          "this sample's start, lands in a state above ε. Only a lower ε can "
@@ -259,10 +267,24 @@ def _words(model, result: SearchResult, sample_id: str, prediction: Mapping[str,
         for k in c.best_candidates:
             diff = [f"{_SHORT.get(v, v)} {result.start[v]} → {i}"
                     for v, i in zip(result.variables, k.state) if i != result.start[v]]
-            why = "below ε" if k.verdict == "below_epsilon" else f"support ≤ {m}"
+            why = {"below_epsilon": "below ε", "infeasible": "infeasible"}.get(
+                k.verdict, f"support ≤ {m}")
             words.append(f"- {', '.join(diff) or 'the start'}: P = {k.probability:.2f}, "
                          f"support {k.support} ({why})")
     return tuple(words)
+
+
+def _feasibility_words(result: SearchResult) -> list[str]:
+    """The accepted trajectory's feasibility and the candidates it rejected, in words."""
+    f = result.solution_feasibility
+    if f is None:
+        return []
+    out = [f"Feasibility: the trajectory {f.describe()}."]
+    if result.n_infeasible:
+        n = result.n_infeasible
+        out.append(f"{n} nearer behaviour{'s' if n != 1 else ''} landing in an approved state "
+                   f"{'were' if n != 1 else 'was'} rejected as infeasible (see the trace).")
+    return out
 
 
 def _values(state: Mapping[str, int], result: SearchResult) -> tuple[int, ...]:
@@ -273,7 +295,10 @@ def trace_table(result: SearchResult, step: int | None = None) -> "pd.DataFrame"
     """The first ``step`` trace events (default all) as a table, one row per event.
 
     Columns: ``event`` (1-based), ``kind``, ``tier``, ``state``, ``change``, ``realised``
-    (realisable mode: the state the behaviour lands in), ``P``, ``support``, ``verdict``.
+    (realisable mode: the state the behaviour lands in), ``P``, ``support``, ``verdict``,
+    ``check`` (realisable mode with feasibility checks: why an ``infeasible`` behaviour was
+    rejected -- the check, the time and the value -- or that an accepted one passes, after a
+    repair where one was needed).
     """
     import pandas as pd
 
@@ -281,10 +306,11 @@ def trace_table(result: SearchResult, step: int | None = None) -> "pd.DataFrame"
     rows = [{"event": i + 1, "kind": e.kind, "tier": e.tier, "state": str(e.state),
              "change": "" if e.variable is None else f"{e.variable} {e.delta:+d}",
              "realised": "" if e.realised is None else str(e.realised),
-             "P": e.probability, "support": e.support, "verdict": e.verdict}
+             "P": e.probability, "support": e.support, "verdict": e.verdict,
+             "check": "" if e.feasibility is None else e.feasibility.describe()}
             for i, e in enumerate(events)]
     return pd.DataFrame(rows, columns=["event", "kind", "tier", "state", "change", "realised",
-                                       "P", "support", "verdict"])
+                                       "P", "support", "verdict", "check"])
 
 
 def describe_event(result: SearchResult, step: int) -> str | None:
@@ -302,5 +328,6 @@ def describe_event(result: SearchResult, step: int) -> str | None:
                 f"{len(replay.frontier)}, visited {len(replay.visited)}.")
     p = "–" if e.probability is None else f"{e.probability:.3f}"
     lands = "" if e.realised is None else f", realises {e.realised}"
+    checked = "" if e.feasibility is None else f" ({e.feasibility.describe()})"
     return (f"neighbour {e.state} ({e.variable} {e.delta:+d}{lands}): P = {p}, "
-            f"support {e.support} → {e.verdict.replace('_', ' ')}.")
+            f"support {e.support} → {e.verdict.replace('_', ' ')}{checked}.")
