@@ -534,12 +534,13 @@ def synthesize(model, bundle: "Bundle", sample_id: str, solution: Any, *,
     c_rot = np.asarray(disc.centroids_[_ROT][rot_c], dtype=float)
     motion = _robot_motion(o, c_pos[None], c_rot[None], rotation)
     limits = feasibility if feasibility is not None else _limits_of(solution)
-    scene = sample_scene(model, bundle, original)
+    replayed = sample_scene(model, bundle, original)
     checked = None
     if limits is not None:
-        checked = check_motion(scene, limits, motion["x"], motion["y"], motion["heading"])[0]
+        checked = check_motion(replayed, limits, motion["x"], motion["y"],
+                               motion["heading"])[0]
         if checked.clearance_only:
-            fixed = _repaired(o, scene, limits, motion, checked)
+            fixed = _repaired(o, replayed, limits, motion, checked)
             if fixed is not None:
                 checked, motion = fixed
     cx, cy, heading = motion["x"][0], motion["y"][0], motion["heading"][0]
@@ -590,7 +591,7 @@ def synthesize(model, bundle: "Bundle", sample_id: str, solution: Any, *,
         realised_probability=min(per_target.values()),
         realised_probabilities=MappingProxyType(per_target),
         realised_support=int(space.support[realised]),
-        feasibility=checked, limits=limits, scene=scene,
+        feasibility=checked, limits=limits, scene=replayed,
     )
 
 
