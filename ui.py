@@ -21,7 +21,7 @@ import streamlit as st
 
 from causalnav import CausalNavError, load_bundle, load_model
 from causalnav.export import MIME_TYPES as MIME
-from causalnav.vocabulary import EXPLAIN_TARGETS, MODES, OUTCOMES
+from causalnav.vocabulary import EXPLAIN_TARGETS, FEASIBILITY_CHECKS, MODES, OUTCOMES
 
 ROOT = Path(__file__).resolve().parent
 # The bundle and model the dashboard opens on; CAUSALNAV_BUNDLE / CAUSALNAV_MODEL override them
@@ -41,6 +41,8 @@ SEARCH_STATE = {
     "eps": (0.9, float, lambda v: 0 < v < 1),
     "m": (5, int, lambda v: 0 <= v <= 50),
     "mode": (MODES[0], str, lambda v: v in MODES),
+    # realisable mode's feasibility checks (all, map, none)
+    "feas": (FEASIBILITY_CHECKS[0], str, lambda v: v in FEASIBILITY_CHECKS),
     # variables the user freezes (may not change), comma-separated in the URL
     "freeze": ([], lambda raw: [x for x in raw.split(",") if x],
                lambda v: isinstance(v, list) and all(x in BEHAVIOUR for x in v)),
@@ -128,20 +130,28 @@ def current_predictions():
 
 @st.cache_resource(max_entries=512, show_spinner=False)
 def _explanation(bundle_key, model_key, sample_id, target, epsilon, min_support, mode,
-                 frozen, _bundle, _model):
+                 frozen, feasibility, _bundle, _model):
     from causalnav.search.explain import explain_sample
 
     return explain_sample(_model, _bundle, sample_id, target=target, epsilon=epsilon,
-                          min_support=min_support, mode=mode, immutable=frozen)
+                          min_support=min_support, mode=mode, immutable=frozen,
+                          feasibility=feasibility)
 
 
 @st.cache_resource(max_entries=64, show_spinner=False)
 def _search_table(bundle_key, model_key, sample_ids, target, epsilon, min_support, mode,
-                  frozen, _bundle, _model):
+                  frozen, feasibility, _bundle, _model):
     from causalnav.search.explain import search_overview
 
     return search_overview(_model, _bundle, sample_ids, target=target, epsilon=epsilon,
-                           min_support=min_support, mode=mode, immutable=frozen)
+                           min_support=min_support, mode=mode, immutable=frozen,
+                           feasibility=feasibility)
+
+
+def feasibility() -> str:
+    """The realisable search's checks this session uses (URL state ``feas``)."""
+    value = get("feas", FEASIBILITY_CHECKS[0])
+    return value if value in FEASIBILITY_CHECKS else FEASIBILITY_CHECKS[0]
 
 
 def search_table(sample_ids: tuple, target: str, epsilon: float, min_support: int,
@@ -149,7 +159,8 @@ def search_table(sample_ids: tuple, target: str, epsilon: float, min_support: in
     """Search status of many samples (cached) with the active bundle and model."""
     a = active()
     return _search_table(a.bundle_key, a.model_key, tuple(sample_ids), target, float(epsilon),
-                         int(min_support), mode, tuple(frozen), a.bundle, a.model)
+                         int(min_support), mode, tuple(frozen), feasibility(), a.bundle,
+                         a.model)
 
 
 def first_solvable(target: str, epsilon: float, min_support: int,
@@ -168,7 +179,8 @@ def explanation(sample_id: str, target: str, epsilon: float, min_support: int,
     """The (cached) search and explanation of one sample with the active bundle and model."""
     a = active()
     return _explanation(a.bundle_key, a.model_key, sample_id, target, float(epsilon),
-                        int(min_support), mode, tuple(frozen), a.bundle, a.model)
+                        int(min_support), mode, tuple(frozen), feasibility(), a.bundle,
+                        a.model)
 
 
 @st.cache_resource(max_entries=256, show_spinner=False)
@@ -191,7 +203,8 @@ def derived(kind: str, sample_id: str, target: str, epsilon: float, min_support:
     shared across sessions only through identical bundle and model keys."""
     a = active()
     exp = explanation(sample_id, target, epsilon, min_support, mode, frozen)
-    args = (sample_id, target, float(epsilon), int(min_support), mode, tuple(frozen), *extra)
+    args = (sample_id, target, float(epsilon), int(min_support), mode, tuple(frozen),
+            feasibility(), *extra)
     return _cached(kind, a.bundle_key, a.model_key, args, a.bundle, a.model, exp)
 
 
@@ -211,7 +224,7 @@ def what_if(sample_id: str, state: dict, target: str):
 
 @st.cache_resource(max_entries=64, show_spinner="Synthesizing the counterfactual behaviour…")
 def _counterfactual(bundle_key, model_key, sample_id, target, epsilon, min_support, mode,
-                    follower, _explanation, _bundle, _model):
+                    follower, frozen, feasibility, _explanation, _bundle, _model):
     from causalnav.search.synthesis import synthesize
 
     return synthesize(_model, _bundle, sample_id, _explanation.result, target=target,
@@ -223,7 +236,25 @@ def counterfactual(sample_id: str, target: str, epsilon: float, min_support: int
     a = active()
     exp = explanation(sample_id, target, epsilon, min_support, mode, frozen)
     return _counterfactual(a.bundle_key, a.model_key, sample_id, target, float(epsilon),
-                           int(min_support), mode, follower, exp, a.bundle, a.model)
+                           int(min_support), mode, follower, tuple(frozen), feasibility(), exp,
+                           a.bundle, a.model)
+
+
+@st.cache_resource(max_entries=64, show_spinner=False)
+def _plan_file(bundle_key, model_key, key, ext, _counterfactual):
+    import tempfile
+
+    from causalnav.export.plan import plan_of, write_plan
+
+    with tempfile.TemporaryDirectory(prefix="causalnav-plan-") as tmp:
+        return write_plan(plan_of(_counterfactual), Path(tmp) / f"plan{ext}").read_bytes()
+
+
+def plan_file(cf, key: tuple, ext: str) -> bytes:
+    """The plan of counterfactual ``cf`` as a file (``ext``: .mcap, .db3, .bag, .csv),
+    cached by the same inputs as ``cf``."""
+    a = active()
+    return _plan_file(a.bundle_key, a.model_key, key, ext, cf)
 
 
 @contextlib.contextmanager

@@ -15,6 +15,7 @@ __all__ = [
     "EXPLAIN_TARGETS",
     "MODES",
     "ROTATION_RULES",
+    "FEASIBILITY_CHECKS",
     "FOLLOWER_MODES",
     "VIEWS",
     "BUNDLE_VIEWS",
@@ -51,6 +52,9 @@ MODES = ("realisable", "paper")
 
 #: How a rotation profile that would overshoot 0 or 180 degrees is applied.
 ROTATION_RULES = ("scale", "clip")
+
+#: Realisable mode's feasibility checks: walls, people and kinematics; walls only; none.
+FEASIBILITY_CHECKS = ("all", "map", "none")
 
 #: How the follower behaves in the counterfactual: the recorded one, or re-simulated.
 FOLLOWER_MODES = ("replay", "resimulate")

@@ -533,3 +533,52 @@ def test_an_oversized_model_upload_is_refused_with_the_limit(app_data, monkeypat
     [err] = at.error
     assert "CAUSALNAV_MAX_MODEL_BYTES" in err.value and "stays active" in err.value
     assert _model_label(at) == before
+
+
+# --- feasibility (docs/counterfactuals.md, "Feasibility") -----------------------------------
+
+def test_explain_follows_the_feasibility_setting_in_the_url(app_data):
+    """P26_S44: every approved behaviour passes too close to a pedestrian, so it is solved
+    only without the checks; the page says which check binds."""
+    checked = explain_sample_with(app_data, "P26_S44", "all")
+    unchecked = explain_sample_with(app_data, "P26_S44", "none")
+    assert checked.status == "no_solution" and unchecked.status == "solved"
+    at = open_page("explain", sample="P26_S44", feas="all")
+    assert_shows(at, checked)
+    assert "No feasible behaviour" in shown(at)["alert"]
+    assert at.segmented_control(key="w_feas").value == "all"
+    at = open_page("explain", sample="P26_S44", feas="none")
+    assert_shows(at, unchecked)
+    assert at.query_params["feas"] == "none"
+
+
+def explain_sample_with(app_data, sample, feasibility):
+    from causalnav.search.explain import explain_sample
+
+    bundle, model = app_data
+    return explain_sample(model, bundle, sample, feasibility=feasibility)
+
+
+def test_counterfactual_shows_the_checks_the_clearance_and_the_plans(app_data):
+    from causalnav.search.synthesis import synthesize
+
+    bundle, model = app_data
+    exp = explain_sample_with(app_data, "P10_S43", "all")
+    cf = synthesize(model, bundle, "P10_S43", exp)
+    at = open_page("counterfactual", sample="P10_S43")
+    assert any("passes every check" in s.value for s in at.success)
+    charts = [json.loads(c.proto.spec) for c in at.get("plotly_chart")]
+    clearance = next(c for c in charts if "Clearance" in c["layout"]["title"]["text"])
+    ys = {(tr["name"], tr["xaxis"]): tr["y"] for tr in clearance["data"]}
+    table = cf.clearance()
+    got = ys[("counterfactual", "x2")]  # the pedestrians' panel
+    if isinstance(got, dict):  # plotly's binary form of a float array
+        import base64
+
+        import numpy as np
+
+        got = np.frombuffer(base64.b64decode(got["bdata"]), dtype=got["dtype"])
+    want = table["counterfactual_pedestrians"].to_numpy()
+    assert len(got) == len(want) and abs(float(got[20]) - float(want[20])) < 1e-9
+    labels = [b.label for b in at.get("download_button")]
+    assert {"ROS 2 (MCAP)", "ROS 2 (sqlite3)", "ROS 1 bag", "CSV"} <= set(labels)

@@ -338,3 +338,23 @@ def test_unknown_feasibility_choice_is_named(world):
     bundle, model = world
     with pytest.raises(ConfigError, match="feasibility"):
         explain_sample(model, bundle, SAMPLE, feasibility="walls")
+
+
+def test_replay_and_figure_show_infeasible_behaviours(world):
+    """Infeasible behaviours are expanded like any other: the replay queues them, and the
+    search figure marks them (P26_S44: every approved behaviour passes too close to someone)."""
+    from causalnav import figures
+    from causalnav.search.explain import figure_space
+
+    bundle, model = world
+    e = explain_sample(model, bundle, "P26_S44")
+    r = e.result
+    assert r.status == "no_solution" and r.certificate.binding == "feasibility"
+    bad = {ev.state for ev in r.trace if ev.verdict == "infeasible"}
+    assert bad and r.certificate.n_infeasible == len(bad)
+    for step in range(len(r.trace) + 1):
+        replay = r.states_at(step)
+    assert replay.infeasible == frozenset(bad)
+    fig = figures.search_figure(r, len(r.trace), space=figure_space(model, e))
+    assert any(t.name == "infeasible" for t in fig.data)
+    assert "No feasible behaviour" in " ".join(e.words)

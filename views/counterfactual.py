@@ -38,8 +38,10 @@ follower = c4.segmented_control("Follower", modes,
                                 key=ui.bind("follower", "replay", valid=lambda v: v in modes),
                                 on_change=ui.commit, args=("follower",)) or "replay"
 ui.commit("sample", "view", "layout", "follower", *ui.SEARCH_STATE)
+checks = ui.feasibility()
 st.caption(f"Search settings from the Explain page: target **{target}**, ε = {epsilon:g}, "
            f"m = {m}, **{mode}** search"
+           + (f", feasibility checks: **{checks}**" if mode == "realisable" else "")
            + (f", frozen: {', '.join(frozen)}." if frozen else "."))
 
 with ui.user_errors():
@@ -72,3 +74,31 @@ with ui.user_errors():
                    "The realisable search avoids this.", icon=":material/warning:")
     st.markdown("**What changes:** " + ui.words_markdown(exp.words))
     ui.figure_downloads(fig, f"counterfactual_{sample}_{view}", "topdown", animation=True)
+
+    st.subheader("Can a robot execute it?")
+    f = cf.feasibility
+    if f is None:
+        st.info("Not checked: the paper's search (or feasibility 'none' on the Explain page) "
+                "does not look at walls, people or kinematics. The chart shows how close each "
+                "robot comes.", icon=":material/info:")
+    elif f.ok:
+        st.success(f"The counterfactual {f.describe()}. Limits: {cf.limits.describe()} "
+                   "(docs/counterfactuals.md, \"Feasibility\").", icon=":material/verified:")
+    else:
+        st.warning(f"The counterfactual {f.describe()}.", icon=":material/warning:")
+    clearance = figures.clearance_figure(cf)
+    st.plotly_chart(clearance, key="clearance")
+    ui.figure_downloads(clearance, f"clearance_{sample}", "clearance")
+    st.markdown("**The plan a robot loads** — timed poses, `nav_msgs/Path` and velocity "
+                "commands (`geometry_msgs/Twist`: v, lateral v, ω) in the bundle's world "
+                "frame `world`, with the original robot for comparison (docs/export.md, "
+                "\"Plans\").")
+    key = (sample, target, float(epsilon), int(m), mode, follower, frozen, checks)
+    labels = {".mcap": "ROS 2 (MCAP)", ".db3": "ROS 2 (sqlite3)", ".bag": "ROS 1 bag",
+              ".csv": "CSV"}
+    mimes = {".csv": "text/csv"}
+    for col, (ext, label) in zip(st.columns(len(labels)), labels.items()):
+        col.download_button(label, data=lambda ext=ext: ui.plan_file(cf, key, ext),
+                            file_name=f"plan_{sample}{ext}",
+                            mime=mimes.get(ext, "application/octet-stream"),
+                            on_click="ignore", icon=":material/download:", key=f"plan{ext}")

@@ -48,6 +48,7 @@ def search_view():
     eps_key = ui.bind("eps", *ui.SEARCH_STATE["eps"])
     m_key = ui.bind("m", *ui.SEARCH_STATE["m"])
     freeze_key = ui.bind("freeze", *ui.SEARCH_STATE["freeze"])
+    feas_key = ui.bind("feas", *ui.SEARCH_STATE["feas"])
     eps, m = st.session_state[eps_key], st.session_state[m_key]
     frozen = tuple(st.session_state[freeze_key])
     # the search outcome of every listed sample at these settings, solvable ones first
@@ -94,7 +95,16 @@ def search_view():
         st.multiselect("Freeze (may not change)", ui.BEHAVIOUR, key=freeze_key,
                        on_change=ui.commit, args=("freeze",),
                        help="variables the search must keep at the sample's own interval")
-    ui.commit("sample", "eps", "m", "freeze")
+        if mode == "realisable":
+            st.segmented_control(
+                "Feasibility checks", ui.FEASIBILITY_CHECKS, key=feas_key,
+                on_change=ui.commit, args=("feas",),
+                format_func={"all": "walls, people, kinematics", "map": "walls only",
+                             "none": "none"}.get,
+                help="a candidate whose trajectory passes too close to a wall or a person, "
+                     "or beyond the robot's speed, turn rate or acceleration, is repaired "
+                     "(clearance) or rejected; docs/counterfactuals.md")
+    ui.commit("sample", "eps", "m", "freeze", "feas")
 
     with ui.user_errors():
         exp = ui.explanation(sample, target, epsilon, m, mode, frozen)
@@ -169,7 +179,8 @@ def search_view():
             "Explanation bundle (.zip: JSON, model, figures, animation, report)",
             data=lambda: explanation_bundle(a.model, a.bundle, sample, target=target,
                                             epsilon=epsilon, min_support=m, mode=mode,
-                                            gif_max_frames=None),
+                                            gif_max_frames=None,
+                                            feasibility=ui.feasibility()),
             file_name=bundle_file_name(sample, target), mime="application/zip",
             on_click="ignore", icon=":material/folder_zip:",
             help="Everything a colleague needs to reproduce this explanation.")

@@ -1,12 +1,13 @@
 """Figures: result -> plotly Figure, pure (no fitting, no I/O, no st.*).
 
-style (colours, template) < dag, topdown, clusters, search, whatif, results. Imports model, data and
+style (colours, template) < dag, topdown, feasibility, clusters, search, whatif, results. Imports model, data and
 the ground floor; takes search/evaluation results by duck type, never imports those packages.
 """
 
 from __future__ import annotations
 
 from .clusters import cluster_figure, cpd_heatmap, edges_figure
+from .feasibility import clearance_figure
 from .dag import NODE_KINDS, dag_dot, dag_figure, dag_html, dag_layout
 from .results import evaluation_figure, participant_spread_figure, study_figure
 from .search import model_node_info, paths_figure, search_figure, trajectories_figure
@@ -16,6 +17,7 @@ from .whatif import mutual_information_figure, tornado_figure
 
 __all__ = [
     "COLORS",
+    "clearance_figure",
     "tornado_figure",
     "paths_figure",
     "mutual_information_figure",

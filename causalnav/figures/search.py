@@ -87,6 +87,10 @@ def search_figure(result, step: int | None = None, *, space=None, title: str | N
                                                          color=COLORS["follower"])),
         ("start", [result.start_state], dict(symbol="diamond", size=15, color=COLORS["robot"])),
     ]
+    if getattr(replay, "infeasible", None):
+        layers.insert(3, ("infeasible", sorted(replay.infeasible),
+                          dict(symbol="square-x-open", size=14, line_width=2,
+                               color=COLORS["follower"])))
     if replay.current is not None:
         layers.append(("expanding", [replay.current],
                        dict(symbol="circle-open", size=24, line_width=4, color=COLORS["robot"])))

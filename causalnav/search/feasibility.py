@@ -45,6 +45,7 @@ import numpy as np
 from .._validation import Problems, check_choice, check_interval
 from ..exceptions import ConfigError
 from ..geometry import wrap_angle
+from ..vocabulary import FEASIBILITY_CHECKS
 
 __all__ = [
     "FEASIBILITY_CHECKS",
@@ -65,8 +66,6 @@ __all__ = [
     "clearance_series",
 ]
 
-#: ``feasibility=`` choices: every check, the map only, or none (the paper's synthesis as is).
-FEASIBILITY_CHECKS = ("all", "map", "none")
 
 #: The checks, in the order a failure is reported.
 CHECKS = ("map", "pedestrians", "follower", "speed", "turn_rate", "acceleration")

@@ -191,6 +191,8 @@ class ReplayState:
         States expanded so far in this tier, in order.
     low_support : frozenset of tuple of int
         States rejected for support <= m so far in this tier.
+    infeasible : frozenset of tuple of int
+        Realisable mode: behaviours rejected by a feasibility check so far (still expanded).
     solution : tuple of int or None
         The accepted state, once the accepting event is applied.
     event : TraceEvent or None
@@ -205,6 +207,7 @@ class ReplayState:
     low_support: frozenset
     solution: tuple[int, ...] | None
     event: TraceEvent | None
+    infeasible: frozenset = frozenset()
 
 
 @dataclass(frozen=True)
@@ -336,6 +339,7 @@ class SearchResult:
         frontier: deque = deque([start])
         visited: list = []
         low: set = set()
+        infeasible: set = set()
         solution = None
         event = None
         for event in self.trace[:step]:
@@ -351,11 +355,14 @@ class SearchResult:
                 low.add(event.state)
                 if self.mode == "realisable":  # low-support behaviours are still expanded
                     frontier.append(event.state)
+            elif event.verdict == "infeasible":  # rejected, but expanded like any behaviour
+                infeasible.add(event.state)
+                frontier.append(event.state)
             elif event.verdict == "accepted":
                 solution = event.state
         return ReplayState(step=int(step), tier=tier, current=current, frontier=tuple(frontier),
                            visited=tuple(visited), low_support=frozenset(low),
-                           solution=solution, event=event)
+                           solution=solution, event=event, infeasible=frozenset(infeasible))
 
     def to_dict(self, sample_id: str | None = None) -> dict:
         """The ``explain --json`` object (JSON-safe Python types; docs/counterfactuals.md).
