@@ -17,6 +17,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+
+from causalnav.search.feasibility import FeasibilityLimits
 from cf_support import small_files, small_world
 
 from causalnav.evaluation import cf_quality
@@ -153,6 +155,8 @@ def test_modes_agree_with_explain_sample(report):
 def test_metrics_recomputed_from_the_synthesized_trajectory(report):
     bundle, model = small_world()
     codes = model.encode(bundle)
+    limits = FeasibilityLimits.from_dict(report.config["feasibility"])
+    assert limits.checks == "all"  # the default: every method judged by the same checks
     checked = 0
     for m in report.methods:
         for o in report.outcomes[m]:
@@ -160,7 +164,9 @@ def test_metrics_recomputed_from_the_synthesized_trajectory(report):
                 continue
             own = codes.loc[o.sample_id]
             cf = synthesize(model, bundle, o.sample_id, dict(zip(BEHAVIOUR_VARIABLES,
-                                                                 o.behaviour)))
+                                                                 o.behaviour)),
+                            feasibility=limits)
+            assert o.feasible == cf.feasibility.ok and o.repaired == cf.repaired
             assert dict(o.realised_state) == dict(cf.realised_state)
             assert o.realised_support == cf.realised_support
             assert o.realised_valid == (cf.realised_probability > 0.9
@@ -178,6 +184,9 @@ def test_metrics_recomputed_from_the_synthesized_trajectory(report):
     assert all(o.realised_valid for o in real if o.status == "solved")
     assert report.summaries["realisable"].realised_valid == report.summaries[
         "realisable"].solved
+    # ... and, searched with the checks, every one is feasible
+    assert all(o.feasible for o in real if o.status == "solved")
+    assert report.summaries["realisable"].feasible == report.summaries["realisable"].solved
 
 
 def test_report_keys_and_json_round_trip(report, tmp_path):

@@ -8,7 +8,8 @@ import sys
 
 from ..vocabulary import (ANCHORS, BACKENDS, BASELINES, COUNTERFACTUAL_PROTOCOL, ESTIMATORS,
                           FOLLOWER_MODES, GRID_NAMES, PROTOCOLS, RANDOM_EFFECTS, ZERO_DIVISION)
-from ._common import (EXIT_OK, add_mode_option, add_thresholds, load_model_reporting_warnings,
+from ._common import (EXIT_OK, add_feasibility_options, add_mode_option, add_thresholds,
+                      feasibility_args, load_model_reporting_warnings,
                       parse_bins, verb, writable)
 
 
@@ -132,7 +133,8 @@ def _run_cf_quality(args) -> int:
     report = counterfactual_quality(model, bundle, target=args.target, epsilon=args.epsilon,
                                     min_support=args.min_support,
                                     anchors=() if "none" in args.anchors else args.anchors,
-                                    random_state=args.seed, progress=sys.stderr.isatty())
+                                    random_state=args.seed, progress=sys.stderr.isatty(),
+                                    feasibility=feasibility_args(model, bundle, args))
     report.to_json(args.out)
     from .._io import write_text_atomic
 
@@ -152,6 +154,7 @@ def _add_cf_quality(p):
     g.add_argument("--anchors", nargs="+", choices=(*ANCHORS, "none"), default=list(ANCHORS),
                    metavar="NAME", help=f"anchors beside both modes: {' '.join(ANCHORS)} "
                                         "(default all; DiCE needs dice-ml) or none")
+    add_feasibility_options(p)
 
 
 def _run_study(args) -> int:
@@ -165,7 +168,8 @@ def _run_study(args) -> int:
                        epsilon=args.epsilon, min_support=args.min_support,
                        follower=args.follower, random_effects=args.random_effects,
                        random_state=args.seed, mode=args.mode,
-                       progress=sys.stderr.isatty())
+                       progress=sys.stderr.isatty(),
+                       feasibility=feasibility_args(model, bundle, args))
     result.to_json(args.out)
     print(result.to_markdown())
     print(f"wrote {args.out} ({result.seconds:.1f} s)", file=sys.stderr)
@@ -187,6 +191,7 @@ def _add_study(p):
     p.add_argument("--follower", choices=FOLLOWER_MODES, default=FOLLOWER_MODES[0],
                    help="follower in the counterfactual: replayed (paper) or re-simulated")
     add_mode_option(p)
+    add_feasibility_options(p)
     p.add_argument("--random-effects", choices=RANDOM_EFFECTS, default=RANDOM_EFFECTS[0],
                    help=f"mixed-model random effects (default {RANDOM_EFFECTS[0]}; nested = "
                         "the paper's wording)")

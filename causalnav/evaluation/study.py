@@ -331,7 +331,7 @@ def _mean_se(values: np.ndarray) -> tuple[float, float]:
 
 
 def _default_counterfactual(model, bundle, sample_id, *, epsilon, min_support, follower,
-                            random_state, mode="realisable"):
+                            random_state, mode="realisable", feasibility="all"):
     """Search a competence counterfactual (``mode``) and synthesize its behaviour.
 
     Returns a :class:`causalnav.search.trajectory.Counterfactual`, or None when there is no solution.
@@ -340,7 +340,7 @@ def _default_counterfactual(model, bundle, sample_id, *, epsilon, min_support, f
     from ..search.synthesis import synthesize
 
     ex = explain_sample(model, bundle, sample_id, target="competence", epsilon=epsilon,
-                        min_support=min_support, mode=mode)
+                        min_support=min_support, mode=mode, feasibility=feasibility)
     if ex.status != "solved":
         return None
     return synthesize(model, bundle, sample_id, ex.result, target="competence",
@@ -351,7 +351,7 @@ def run_study(model, bundle: "Bundle", *, n_scenarios: int = 10, n_raters: int =
               epsilon: float = 0.9, min_support: int = 5, follower: str = "replay",
               random_effects: str = "crossed", random_state: int = 0,
               counterfactual: Callable | None = None, mode: str = "realisable",
-              progress: bool | None = None) -> StudyResult:
+              progress: bool | None = None, feasibility="all") -> StudyResult:
     """The paper's user study with simulated raters (bundles made by the simulator only).
 
     From the model's held-out samples predicted low on competence, draw ``n_scenarios``
@@ -384,6 +384,10 @@ def run_study(model, bundle: "Bundle", *, n_scenarios: int = 10, n_raters: int =
     mode : {"realisable", "paper"}
         The search of the default ``counterfactual``: realisable (default; the shown
         behaviour lands in a state the model approves) or the paper's Alg. 2.
+    feasibility : {"all", "map", "none"} or FeasibilityLimits, default "all"
+        The realisable search's feasibility checks (walls, people, kinematics;
+        :func:`causalnav.search.explain.explain_sample`): by default the study shows
+        raters counterfactuals a robot could execute.
 
     Raises
     ------
@@ -411,7 +415,8 @@ def run_study(model, bundle: "Bundle", *, n_scenarios: int = 10, n_raters: int =
         raise ConfigError("the model has no held-out samples (trained with test_size=0); the "
                           "study draws its scenarios from the held-out set -- train with a "
                           "held-out set (the default test_size=120)")
-    make = counterfactual or functools.partial(_default_counterfactual, mode=mode)
+    make = counterfactual or functools.partial(_default_counterfactual, mode=mode,
+                                               feasibility=feasibility)
     rng = check_random_state(int(random_state))
     pred = model.predict(bundle)
     pred = pred[pred["sample_id"].isin(set(test_ids))]
@@ -470,6 +475,9 @@ def run_study(model, bundle: "Bundle", *, n_scenarios: int = 10, n_raters: int =
               "min_support": min_support, "follower": follower,
               "random_effects": random_effects, "random_state": int(random_state),
               "target": "competence", "held_out": len(test_ids),
-              "mode": mode if counterfactual is None else "custom"}
+              "mode": mode if counterfactual is None else "custom",
+              "feasibility": (None if counterfactual is not None or mode != "realisable"
+                              else feasibility if isinstance(feasibility, str)
+                              else feasibility.to_dict())}
     return StudyResult(MappingProxyType(phases), MappingProxyType(config),
                        time.perf_counter() - t0)

@@ -66,3 +66,58 @@ for eps, m in ((0.9, 10), (0.9, 2), (0.8, 5), (0.7, 5)):
     print(f"  epsilon {eps}, m {m}: "
           f"{sum(e.by_mode['realisable'].status == 'solved' for e in es)} / "
           f"{sum(e.by_mode['paper'].status == 'solved' for e in es)}")
+
+# --- feasibility (docs/counterfactuals.md, "Feasibility") ----------------------------------
+import numpy as np  # noqa: E402
+
+from causalnav.search.feasibility import FeasibilityLimits  # noqa: E402
+from causalnav.search.synthesis import bundle_limits  # noqa: E402
+
+limits = bundle_limits(model, bundle)
+print(f"\n[feasibility] limits: {limits.describe()}")
+print("  sources: " + ", ".join(f"{k} {v}" for k, v in limits.sources.items()))
+
+
+def nearest_pedestrian(frames, original) -> float:
+    d = [np.hypot(original[f"agent_{k}_x"] - frames["robot_x"],
+                  original[f"agent_{k}_y"] - frames["robot_y"]).min()
+         for k in bundle.agent_ids if original[f"agent_{k}_x"].notna().any()]
+    return float(min(d)) if d else float("inf")
+
+
+unchecked = [explain_sample(model, bundle, s, feasibility="none") for s in low]
+for name, runs in (("without checks (--feasibility none)", unchecked),
+                   ("with every check (the default)", exps)):
+    solved = [e for e in runs if e.status == "solved"]
+    shown = [synthesize(model, bundle, e.sample_id, e) for e in solved]
+    near = [nearest_pedestrian(cf.frames, cf.original) for cf in shown]
+    orig = [nearest_pedestrian(cf.original, cf.original) for cf in shown]
+    judged = [synthesize(model, bundle, e.sample_id, dict(e.result.solution),
+                         feasibility=limits).feasibility for e in solved]
+    valid = sum(cf.realised_probability > 0.9 and cf.realised_support > 5 for cf in shown)
+    print(f"  {name}: solved {len(solved)}/{len(low)}, realised-valid {valid}; "
+          f"feasible as shown {sum(cf.feasibility is None or cf.feasibility.ok for cf in shown)}"
+          f" (checked: {sum(cf.feasibility is not None for cf in shown)})")
+    print(f"    within 0.3 m of a pedestrian: {sum(d < 0.3 for d in near)} (their originals "
+          f"{sum(d < 0.3 for d in orig)}); within 0.5 m: {sum(d < 0.5 for d in near)} "
+          f"(originals {sum(d < 0.5 for d in orig)})")
+    print(f"    fail a check even where repaired: "
+          f"{sum(not f.ok for f in judged)}; repaired: "
+          f"{sum(e.result.repaired for e in solved)}; rejected candidates: "
+          f"{sum(e.result.n_infeasible for e in runs)} in "
+          f"{sum(e.result.n_infeasible > 0 for e in runs)} samples")
+    peak_v = max(float(np.max(np.hypot(np.diff(cf.frames.robot_x), np.diff(cf.frames.robot_y))
+                              / np.diff(cf.frames.t))) for cf in shown)
+    print(f"    peak speed of the shown trajectories {peak_v:.2f} m/s (limit {limits.speed:.2f})")
+checked = [e for e in exps if e.status != "solved"]
+print(f"  no solution with checks: binding "
+      f"{dict(collections.Counter(e.result.certificate.binding for e in checked))}; first "
+      f"failed check of the rejected: "
+      f"{dict(sum((collections.Counter(e.result.certificate.infeasible_checks or {}) for e in checked), collections.Counter()))}")
+times = []
+for s in low:
+    t0 = time.perf_counter()
+    explain_sample(model, bundle, s)
+    times.append(time.perf_counter() - t0)
+print(f"  time per explanation with every check (cached behaviours): median "
+      f"{1000 * statistics.median(times):.1f} ms")

@@ -92,6 +92,14 @@ class MethodOutcome:
         Time to find the behaviour (search, DiCE or lookup), synthesis and judging excluded.
     note : str
         Why a method has no solution when it is not the search (e.g. DiCE found none).
+    feasible : bool or None
+        The method's trajectory passes every feasibility check (walls, people, kinematics;
+        :mod:`causalnav.search.feasibility`), after a repair where one was possible; None
+        when not checked.
+    repaired : bool
+        Its path was moved around walls or people to pass them.
+    feasibility : str
+        The checks in words.
     """
 
     sample_id: str
@@ -116,6 +124,9 @@ class MethodOutcome:
     diversity_realised: int | None = None
     seconds: float = 0.0
     note: str = ""
+    feasible: bool | None = None
+    repaired: bool = False
+    feasibility: str = ""
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -173,6 +184,8 @@ class MethodSummary:
     seconds_median: float | None
     seconds_total: float
     note: str = ""
+    feasible: int | None = None
+    repaired: int | None = None
 
     @property
     def label(self) -> str:
@@ -185,7 +198,7 @@ class MethodSummary:
         d = asdict(self)
         d["rating_gain"] = dict(self.rating_gain)
         d["label"] = self.label
-        for k in ("solved", "realised_valid", "rater_high"):
+        for k in ("solved", "realised_valid", "rater_high", "feasible"):
             d[f"{k}_share"] = self.share(getattr(self, k))
         return d
 
@@ -222,13 +235,19 @@ def _summarise(method: str, outcomes: Sequence[MethodOutcome], targets: tuple[st
         diversity_mean=_mean(o.diversity for o in solved),
         diversity_realised_mean=_mean(o.diversity_realised for o in solved),
         seconds_median=_median(o.seconds for o in outcomes if o.status != "already_high"),
-        seconds_total=float(sum(o.seconds for o in outcomes)), note=note)
+        seconds_total=float(sum(o.seconds for o in outcomes)), note=note,
+        feasible=(None if not any(o.feasible is not None for o in solved) else
+                  sum(bool(o.feasible) for o in solved)),
+        repaired=(None if not any(o.feasible is not None for o in solved) else
+                  sum(bool(o.feasible and o.repaired) for o in solved)))
 
 
 # The comparisons the report states: (key, words, direction: +1 higher is better, -1 lower).
 # ``paired`` ones are compared on the samples both methods solve.
 _CRITERIA = (
     ("realised_valid", "realised-valid counterfactuals", +1, False),
+    ("feasible", "realised-valid counterfactuals a robot can execute (every feasibility "
+                 "check passed)", +1, False),
     ("rater_high", "counterfactuals the hidden rater rates high", +1, False),
     ("rating_gain", "mean rating gain", +1, True),
     ("clusters_changed", "behaviour clusters changed (sparsity)", -1, True),
@@ -278,6 +297,11 @@ def _compare(ours: Sequence[MethodOutcome], other: Sequence[MethodOutcome], othe
             if key == "rater_high":
                 x = float(sum(bool(o.rater_high) for o in ours if o.status == "solved"))
                 y = float(sum(bool(o.rater_high) for o in other if o.status == "solved"))
+            elif key == "feasible":
+                if all(o.feasible is None for o in (*ours, *other)):
+                    continue
+                x = float(sum(bool(o.feasible) and o.realised_valid for o in ours))
+                y = float(sum(bool(o.feasible) and o.realised_valid for o in other))
             else:
                 x = float(sum(o.realised_valid for o in ours))
                 y = float(sum(o.realised_valid for o in other))
@@ -372,6 +396,8 @@ class CFQualityReport:
                 "solved": f"{s.solved}/{s.n}",
                 "realised valid": f"{s.realised_valid}/{s.n}",
             })
+            if s.feasible is not None:
+                row["feasible (repaired)"] = f"{s.feasible}/{s.solved} ({s.repaired})"
             if sim:
                 row["rater high"] = f"{s.rater_high}/{s.n}"
                 row["rating gain"] = " / ".join(_fmt(v) for v in s.rating_gain.values())

@@ -15,7 +15,9 @@ from ..._validation import (Problems, check_choice, check_epsilon, check_int,
 from ...exceptions import ConfigError
 from ...search.bfs import search
 from ...search.realisable import BEHAVIOUR_VARIABLES, search_realisable
-from ...search.synthesis import behaviour_space, check_rotation, synthesize
+from ...search.feasibility import FeasibilityLimits
+from ...search.synthesis import (behaviour_checks, behaviour_space, bundle_limits,
+                                 check_rotation, synthesize)
 from ...search.trajectory import search_space
 from ...search.whatif import minimal_solutions
 from ...vocabulary import OUTCOMES
@@ -52,7 +54,8 @@ def counterfactual_quality(model, bundle: "Bundle", *, target: str = "competence
                            rotation: str = "scale", anchors: Iterable[str] = ANCHORS,
                            dice_total_cfs: int = 4, random_state: int = 0,
                            sample_ids: Iterable[str] | None = None,
-                           progress: bool | None = None) -> CFQualityReport:
+                           progress: bool | None = None,
+                           feasibility="all") -> CFQualityReport:
     """Judge both search modes and the anchors on every held-out sample predicted low.
 
     Parameters
@@ -79,6 +82,11 @@ def counterfactual_quality(model, bundle: "Bundle", *, target: str = "competence
         Restrict to these held-out predicted-low samples (default: all of them).
     progress : bool, optional
         A progress bar on stderr; None: only when stderr is a terminal.
+    feasibility : {"all", "map", "none"} or FeasibilityLimits, default "all"
+        The checks of :mod:`causalnav.search.feasibility`: the realisable search uses them
+        (as :func:`causalnav.search.explain.explain_sample` does), and every method's
+        trajectory is judged by the same checks, repaired where its path can be moved
+        around walls and people (``MethodOutcome.feasible``, ``repaired``).
 
     Returns
     -------
@@ -116,6 +124,9 @@ def counterfactual_quality(model, bundle: "Bundle", *, target: str = "competence
                               f"{ids[:3]}.")
         ids = [s for s in ids if s in set(wanted)]
 
+    limits = feasibility if isinstance(feasibility, FeasibilityLimits) else \
+        bundle_limits(model, bundle, feasibility)
+    checked = limits.checks != "none"
     space = search_space(model, target)
     V = space.variables
     index = space._index
@@ -174,8 +185,10 @@ def counterfactual_quality(model, bundle: "Bundle", *, target: str = "competence
             continue
         t = time.perf_counter()
         bs = behaviour_space(model, bundle, sid, rotation=rotation)
+        checks = (behaviour_checks(model, bundle, sid, limits, rotation=rotation)
+                  if checked else None)
         real = search_realisable(space, bs, start, target=target, epsilon=epsilon,
-                                 min_support=min_support, paper=paper)
+                                 min_support=min_support, paper=paper, checks=checks)
         t_real = time.perf_counter() - t
         realised_of = bs.realised(V)  # behaviour -> realised parent state
 
@@ -187,7 +200,8 @@ def counterfactual_quality(model, bundle: "Bundle", *, target: str = "competence
                                      sample_log_likelihood=ll(start))
             if behaviour not in cache:
                 cache[behaviour] = synthesize(model, bundle, sid, dict(zip(
-                    BEHAVIOUR_VARIABLES, behaviour)), target=target, rotation=rotation)
+                    BEHAVIOUR_VARIABLES, behaviour)), target=target, rotation=rotation,
+                    feasibility=limits if checked else None)
             cf = cache[behaviour]
             rs = tuple(int(cf.realised_state[v]) for v in V)
             rating_o, rating_c, high = {}, {}, None
@@ -210,7 +224,10 @@ def counterfactual_quality(model, bundle: "Bundle", *, target: str = "competence
                 proximity=trajectory_proximity(cf.original, cf.frames),
                 log_likelihood=ll(rs), sample_log_likelihood=ll(start),
                 rating_original=rating_o, rating_counterfactual=rating_c, rater_high=high,
-                diversity=diversity, diversity_realised=div_real, seconds=seconds, note=note)
+                diversity=diversity, diversity_realised=div_real, seconds=seconds, note=note,
+                feasible=None if cf.feasibility is None else cf.feasibility.ok,
+                repaired=cf.repaired,
+                feasibility="" if cf.feasibility is None else cf.feasibility.describe())
 
         orig_ratings = {}
         if rater is not None:
@@ -293,6 +310,7 @@ def counterfactual_quality(model, bundle: "Bundle", *, target: str = "competence
             getattr(model, "data_", None), Mapping) else None,
         "bundle": bundle.meta.name, "simulated": simulated, "held_out": len(test_ids),
         "predicted_low": len(ids), "wit_index_seconds": wit_index_s,
+        "feasibility": limits.to_dict(),
         "rater": ("the population-average hidden rater (bias 0, sensitivity 1); expected "
                   "rating and P(rating >= 4) computed exactly over the rating noise, no "
                   "random draws; 'rated high' = P(rating >= 4) > 0.5 in every target "
