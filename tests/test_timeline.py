@@ -194,3 +194,62 @@ def test_bad_settings_are_refused(model, kw, expected):
 def test_something_else_than_a_run_is_refused(model):
     with pytest.raises(ConfigError, match="expected a pandas DataFrame"):
         predict_timeline(model, {"t": [0, 1]})
+
+
+# --- the command line: predict --timeline ---------------------------------------------------
+
+MODEL_FILE = str(ROOT / "assets" / "robot_following_sim.model.json")
+
+
+@pytest.fixture(scope="module")
+def recording_dir(tmp_path_factory):
+    """Two 30 s runs as the samples of a bundle whose window is the run (no ratings)."""
+    from causalnav.data.bundle import write_bundle
+
+    frames = []
+    for i, t0 in enumerate((0.0, 500.0)):
+        run = synthetic_run(seconds=30.02, t0=t0).drop(columns=["agent_0_x", "agent_0_y",
+                                                                "agent_0_theta"])
+        frames.append(run.assign(t=run["t"] - t0, participant_id="P1", sample_id=f"run{i}"))
+    runs = bundle_from_frames({"name": "recordings", "window_s": 30.0}, pd.concat(frames))
+    return str(write_bundle(runs, tmp_path_factory.mktemp("rec") / "recordings", "csv"))
+
+
+def test_cli_predict_timeline_writes_one_row_per_window(model, recording_dir, tmp_path, capsys):
+    from causalnav.cli import main
+
+    out = tmp_path / "timeline.csv"
+    assert main(["predict", MODEL_FILE, "--timeline", recording_dir, "--step", "2",
+                 "--out", str(out)]) == 0
+    assert "wrote 24 window predictions" in capsys.readouterr().err
+    table = pd.read_csv(out)
+    assert list(table.columns) == list(TIMELINE_COLUMNS)
+    assert list(table["run"].unique()) == ["run0", "run1"]
+    np.testing.assert_allclose(table["t_start"][:12], 2.0 * np.arange(12))
+    expected = predict_timeline(model, synthetic_run(seconds=30.02, t0=0.0), step=2.0)
+    np.testing.assert_allclose(table["p_competence"][:12], expected.p_competence, atol=1e-12)
+    np.testing.assert_array_equal(table["intention_pred"][:12], expected.intention_pred)
+    assert main(["predict", MODEL_FILE, "--timeline", recording_dir]) == 0  # --step 1
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == ",".join(TIMELINE_COLUMNS) and len(lines) == 1 + 2 * 23
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--timeline", "run.bag"], "is a ROS bag: reading bags is not supported yet; a bag also "
+                                "needs --mapping"),
+    (["--timeline", "run.mcap", "--mapping", "m.yaml"], "is a ROS bag: reading bags is not "
+                                                       "supported yet. Convert"),
+    (["--timeline", "REC", "--mapping", "m.yaml"], "--mapping 'm.yaml' is only for ROS bags"),
+    (["--timeline", "REC", "--step", "0"], "step=0.0: expected a number > 0"),
+    (["REC", "--timeline", "REC"], "not both and not neither"),
+    ([], "not both and not neither"),
+    (["REC", "--step", "2"], "--step and --mapping go with --timeline"),
+    (["--timeline", "no/such/folder"], "no/such/folder"),
+])
+def test_cli_predict_timeline_refuses_bad_input(recording_dir, args, message, capsys):
+    from causalnav.cli import main
+
+    argv = ["predict", MODEL_FILE, *(recording_dir if a == "REC" else a for a in args)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err

@@ -54,28 +54,87 @@ def _add_train(p):
                    help="edge-list text file ('a, b -> c' lines); default: the paper's DAG (docs/method.md)")
 
 
-def _run_predict(args) -> int:
+#: Files and folders that are ROS bags (ROS 1 .bag; ROS 2 .db3 / .mcap or a folder with
+#: metadata.yaml): the timeline reads them once bag import exists (see timeline_run).
+_BAG_SUFFIXES = (".bag", ".db3", ".mcap")
+
+
+def timeline_run(source: str, mapping: str | None = None):
+    """What ``--timeline SOURCE [--mapping M.yaml]`` names, as the input of
+    :func:`~causalnav.model.timeline.predict_timeline`: a bundle (each sample a run).
+
+    The one place a recording becomes runs: ROS bags plug in here (they need ``--mapping``
+    to say which topics hold the robot, the human and the goal).
+    """
+    import os
+
     from ..data.bundle import load_bundle
+    from ..exceptions import ConfigError
+
+    is_bag = source.lower().endswith(_BAG_SUFFIXES) or (
+        os.path.isdir(source) and os.path.isfile(os.path.join(source, "metadata.yaml")))
+    if is_bag:
+        need = "" if mapping else ("; a bag also needs --mapping MAPPING.yaml (which topics "
+                                   "are the robot, the human and the goal)")
+        raise ConfigError(f"--timeline {source!r} is a ROS bag: reading bags is not supported "
+                          f"yet{need}. Convert the recording to a bundle (docs/bundle-format.md) "
+                          "and pass the bundle folder or .zip.")
+    if mapping:
+        raise ConfigError(f"--mapping {mapping!r} is only for ROS bags; --timeline "
+                          f"{source!r} is read as a bundle. Drop --mapping.")
+    return load_bundle(source)
+
+
+def _predict_table(args):
+    """The CSV table of ``predict``: per sample, or per window with --timeline."""
+    from ..data.bundle import load_bundle
+    from ..exceptions import ConfigError
+    from ..model.timeline import predict_timeline
+
+    if (args.bundle is None) == (args.timeline is None):
+        raise ConfigError("predict takes a BUNDLE (one row per sample) or --timeline BUNDLE "
+                          "(one row per sliding window), not both and not neither.")
+    if args.timeline is None:
+        if args.step is not None or args.mapping is not None:
+            raise ConfigError("--step and --mapping go with --timeline; drop them or add "
+                              "--timeline BUNDLE.")
+        return load_model_reporting_warnings(args.model).predict(load_bundle(args.bundle))
+    model = load_model_reporting_warnings(args.model)
+    run = timeline_run(args.timeline, args.mapping)
+    step = 1.0 if args.step is None else args.step
+    return predict_timeline(model, run, step=step).to_frame()
+
+
+def _run_predict(args) -> int:
     from .._io import write_text_atomic as _write_text
 
     if args.out:
         writable(args.out)
-    model = load_model_reporting_warnings(args.model)
-    table = model.predict(load_bundle(args.bundle))
+    table = _predict_table(args)
     text = table.to_csv(index=False, lineterminator="\n")
     if args.out:
         _write_text(args.out, text)
-        print(f"wrote {len(table)} predictions to {args.out}", file=sys.stderr)
+        what = "window predictions" if args.timeline else "predictions"
+        print(f"wrote {len(table)} {what} to {args.out}", file=sys.stderr)
     else:
         sys.stdout.write(text)
     return EXIT_OK
 
 
-@verb("predict", "predict competence and intention for every sample of a bundle (CSV)",
-      _run_predict)
+@verb("predict", "predict competence and intention for every sample of a bundle, or for "
+      "sliding windows over whole runs (--timeline); CSV", _run_predict)
 def _add_predict(p):
     p.add_argument("model", metavar="MODEL.json", help="model written by train")
-    p.add_argument("bundle", metavar="BUNDLE", help="bundle folder or .zip")
+    p.add_argument("bundle", metavar="BUNDLE", nargs="?",
+                   help="bundle folder or .zip: one row per sample")
+    p.add_argument("--timeline", metavar="BUNDLE",
+                   help="instead: every sample of this bundle as a run, cut into sliding "
+                        "windows of the model's length; one row per window (docs/timeline.md)")
+    p.add_argument("--step", type=float, metavar="S",
+                   help="with --timeline: seconds between window starts (default 1)")
+    p.add_argument("--mapping", metavar="MAPPING.yaml",
+                   help="with --timeline BAG: which topics hold the robot, the human and the "
+                        "goal (bags are not supported yet)")
     p.add_argument("--out", metavar="FILE.csv", help="CSV file to write (default: stdout)")
 
 
