@@ -253,3 +253,46 @@ def test_cli_predict_timeline_refuses_bad_input(recording_dir, args, message, ca
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
+
+
+# --- the figure -----------------------------------------------------------------------------
+
+
+def test_timeline_figure_draws_both_probabilities_and_shades_low_competence(model):
+    from causalnav.figures import timeline_figure
+
+    tl = predict_timeline(model, synthetic_run(), step=1.0)
+    fig = timeline_figure(tl, epsilon=0.8)
+    comp, intent = fig.data[0], fig.data[1]
+    assert (comp.name, intent.name) == ("P(competence)", "P(intention)")
+    np.testing.assert_allclose(comp.x, tl.t_start)
+    np.testing.assert_allclose(comp.y, tl.p_competence)
+    np.testing.assert_allclose(intent.y, tl.p_intention)
+    assert fig.layout.xaxis.title.text == "window start (s)"
+    assert fig.layout.yaxis.title.text == "P(rated high)"
+    rects = [s for s in fig.layout.shapes if s.type == "rect"]
+    lines = sorted(s.y0 for s in fig.layout.shapes if s.type == "line" and s.y0 == s.y1)
+    assert lines == [0.5, 0.8]
+    # one rectangle per stretch of consecutive low windows, covering exactly those starts
+    low = tl.competence_pred == 0
+    stretches = int(low[0]) + int(np.sum(low[1:] & ~low[:-1]))
+    assert len(rects) == stretches >= 1
+    inside = np.zeros(len(tl), bool)
+    for r in rects:
+        inside |= (tl.t_start >= r.x0) & (tl.t_start <= r.x1)
+    np.testing.assert_array_equal(inside, low)
+
+
+def test_timeline_figure_lays_several_runs_end_to_end(model, bundle):
+    from causalnav.figures import timeline_figure
+
+    tl = predict_timeline(model, bundle)
+    some = [i for i, r in enumerate(tl.run_ids) if r.startswith("P02_")]
+    part = dataclasses.replace(tl, **{f: getattr(tl, f)[some] for f in (
+        "run_ids", "window_ids", "participant_ids", "sample_ids", "t_start", "t_end",
+        "p_competence", "p_intention", "competence_pred", "intention_pred", "frames")})
+    fig = timeline_figure(part)
+    np.testing.assert_allclose(fig.data[0].x, 8.0 * np.arange(50))  # 50 samples of 8 s
+    assert "50 runs end to end" in fig.layout.xaxis.title.text
+    assert sum(s.type == "line" and s.x0 == s.x1 for s in fig.layout.shapes) == 49
+    assert list(fig.data[0].customdata[:, 0]) == list(part.window_ids)

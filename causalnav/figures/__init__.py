@@ -1,6 +1,6 @@
 """Figures: result -> plotly Figure, pure (no fitting, no I/O, no st.*).
 
-style (colours, template) < dag, topdown, clusters, search, whatif, results. Imports model, data and
+style (colours, template) < dag, topdown, clusters, search, whatif, results, timeline. Imports model, data and
 the ground floor; takes search/evaluation results by duck type, never imports those packages.
 """
 
@@ -11,6 +11,7 @@ from .dag import NODE_KINDS, dag_dot, dag_figure, dag_html, dag_layout
 from .results import evaluation_figure, participant_spread_figure, study_figure
 from .search import model_node_info, paths_figure, search_figure, trajectories_figure
 from .style import COLORS, TEMPLATE, apply_style
+from .timeline import timeline_figure, timeline_positions
 from .topdown import TOPDOWN_LAYOUTS, TOPDOWN_VIEWS, realised_probability, topdown_animation
 from .whatif import mutual_information_figure, tornado_figure
 
@@ -39,4 +40,6 @@ __all__ = [
     "evaluation_figure",
     "participant_spread_figure",
     "study_figure",
+    "timeline_figure",
+    "timeline_positions",
 ]
