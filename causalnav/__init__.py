@@ -22,6 +22,7 @@ from .export.render import figure_to_bytes, write_figure  # noqa: E402
 from .model.cbn import CBN  # noqa: E402
 from .model.structure import DEFAULT_STRUCTURE, Structure  # noqa: E402
 from .model.causal_model import CausalModel, load_model  # noqa: E402
+from .model.timeline import Timeline, predict_latest, predict_timeline  # noqa: E402
 from .data.simulate.rater import HiddenRater  # noqa: E402
 from .data.simulate.config import SimulatorConfig  # noqa: E402
 from .data.simulate.simulator import simulate_bundle  # noqa: E402
@@ -65,6 +66,9 @@ __all__ = [
     "Structure",
     "DEFAULT_STRUCTURE",
     "load_model",
+    "Timeline",
+    "predict_timeline",
+    "predict_latest",
     "explain_sample",
     "Explanation",
     "synthesize",

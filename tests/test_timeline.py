@@ -140,6 +140,7 @@ def test_window_frames_make_a_one_sample_bundle(model):
     k = 5
     one = bundle_from_frames({"name": "one window"}, tl.window_frames(k))
     assert one.sample_ids == [tl.window_ids[k]]
+    assert tl.window_bundle(k).episodes[list(RUN_COLUMNS)].equals(one.episodes[list(RUN_COLUMNS)])
     assert model.predict(one)["p_competence"].iloc[0] == pytest.approx(tl.p_competence[k],
                                                                        abs=1e-12)
     assert tl.window_frames(-1)["sample_id"].iloc[0] == tl.window_ids[-1]
@@ -288,9 +289,10 @@ def test_timeline_figure_lays_several_runs_end_to_end(model, bundle):
 
     tl = predict_timeline(model, bundle)
     some = [i for i, r in enumerate(tl.run_ids) if r.startswith("P02_")]
-    part = dataclasses.replace(tl, **{f: getattr(tl, f)[some] for f in (
-        "run_ids", "window_ids", "participant_ids", "sample_ids", "t_start", "t_end",
-        "p_competence", "p_intention", "competence_pred", "intention_pred", "frames")})
+    part = tl.subset(some)
+    assert list(part.window_ids) == [tl.window_ids[i] for i in some]
+    np.testing.assert_array_equal(part.frames, tl.frames[some])
+    assert len(tl.subset(tl.competence_pred == 0)) == int(np.sum(tl.competence_pred == 0))
     fig = timeline_figure(part)
     np.testing.assert_allclose(fig.data[0].x, 8.0 * np.arange(50))  # 50 samples of 8 s
     assert "50 runs end to end" in fig.layout.xaxis.title.text

@@ -55,6 +55,7 @@ and predict the window that ends at the newest pose with :func:`predict_latest`.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -87,6 +88,8 @@ _ANGLES = tuple(i for i, c in enumerate(_VALUES) if c.endswith("_theta"))
 _HELD = tuple(i for i, c in enumerate(_VALUES) if c.startswith("goal_"))
 _TO_FEATURES = [_VALUES.index(c) for c in _POSE_COLUMNS]
 _TOL = 1e-9
+_PER_WINDOW = ("run_ids", "window_ids", "participant_ids", "sample_ids", "t_start", "t_end",
+               "p_competence", "p_intention", "competence_pred", "intention_pred", "frames")
 
 
 def _readonly(a, dtype=float) -> np.ndarray:
@@ -183,6 +186,31 @@ class Timeline:
             raise ConfigError(f"window k={k!r}: expected an int in 0..{len(self) - 1} "
                               f"(this timeline has {len(self)} windows)", params=("k",))
         return _frames_table(self, [int(k) % len(self)])
+
+    def window_bundle(self, k: int, *, name: str | None = None):
+        """Window ``k`` as a validated one-sample :class:`~causalnav.data.format.Bundle`
+        (unrated; its sample id is ``window_ids[k]``), to explain or render it."""
+        from ..data.bundle import bundle_from_frames
+
+        frames = self.window_frames(k)
+        sid = str(frames["sample_id"].iloc[0])
+        return bundle_from_frames({"name": name or sid, "window_s": self.window_s}, frames,
+                                  source=f"timeline window {sid}")
+
+    def subset(self, mask_or_indices) -> "Timeline":
+        """The windows selected by a boolean mask or integer indices, in that order."""
+        sel = np.asarray(mask_or_indices)
+        if sel.dtype == bool:
+            if sel.shape != (len(self),):
+                raise ConfigError(f"boolean mask has shape {sel.shape}, expected ({len(self)},)")
+            sel = np.flatnonzero(sel)
+        elif sel.size == 0:
+            sel = sel.astype(np.int64)
+        elif not np.issubdtype(sel.dtype, np.integer):
+            raise ConfigError(f"subset() takes a boolean mask or integer indices, got dtype "
+                              f"{sel.dtype}")
+        per_window = {f: getattr(self, f)[sel] for f in _PER_WINDOW}
+        return dataclasses.replace(self, **per_window)
 
     def episodes(self) -> pd.DataFrame:
         """Every window as one bundle episodes table (samples in timeline order)."""
