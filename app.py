@@ -1,7 +1,7 @@
 """causalnav dashboard: ``streamlit run app.py``.
 
 The entry point only: page config, the navigation (``st.navigation``; URL paths /, /Data,
-/Model, /Clusters, /Explain, /Counterfactual, /Evaluation) and the sidebar's note of what is
+/Model, /Clusters, /Explain, /Counterfactual, /Timeline, /Evaluation) and the sidebar's note of what is
 loaded. The pages in ``views/`` are thin views over the ``causalnav`` library; ``ui.py``
 holds the dashboard's shared helpers (cached loading, URL state, downloads).
 """

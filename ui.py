@@ -121,6 +121,33 @@ def sample_codes(sample_id: str) -> dict:
     return {v: int(row[v]) for v in row.index if v not in OUTCOMES}
 
 
+@st.cache_resource(max_entries=16, show_spinner="Predicting sliding windows…")
+def _timeline(bundle_key: str, model_key: str, step: float, _bundle, _model):
+    from causalnav import predict_timeline
+
+    return predict_timeline(_model, _bundle, step=step)
+
+
+def timeline(step: float):
+    """:func:`causalnav.predict_timeline` of every sample of the active bundle with the
+    active model (each sample a run), cached per bundle, model and step."""
+    a = active()
+    return _timeline(a.bundle_key, a.model_key, float(step), a.bundle, a.model)
+
+
+def bundle_zip(bundle) -> bytes:
+    """A bundle as the bytes of a .zip the Data page loads back (dataset.yaml + episodes.csv)."""
+    import tempfile
+
+    from causalnav import write_bundle
+    from causalnav.export import zip_bytes
+
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = write_bundle(bundle, Path(tmp) / "bundle", "csv")
+        return zip_bytes({p.relative_to(folder).as_posix(): p.read_bytes()
+                          for p in sorted(folder.rglob("*")) if p.is_file()})
+
+
 def current_predictions():
     a = active()
     return predictions(a.bundle_key, a.model_key, a.bundle, a.model)
@@ -243,6 +270,7 @@ PAGES = (
     ("views/clusters.py", "Clusters", ":material/scatter_plot:", "Clusters"),
     ("views/explain.py", "Explain", ":material/manage_search:", "Explain"),
     ("views/counterfactual.py", "Counterfactual", ":material/route:", "Counterfactual"),
+    ("views/timeline.py", "Timeline", ":material/timeline:", "Timeline"),
     ("views/evaluation.py", "Evaluation", ":material/analytics:", "Evaluation"),
 )
 

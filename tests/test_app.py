@@ -16,6 +16,7 @@ import sys
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from conftest import TINY_META, make_episodes
@@ -25,7 +26,8 @@ ROOT = Path(__file__).resolve().parents[1]
 APP = str(ROOT / "app.py")
 TITLES = {"overview": "causalnav", "data": "Data", "model": "The causal model",
           "clusters": "Intervals and clusters", "explain": "Explain a low prediction",
-          "counterfactual": "Counterfactual behaviour", "evaluation": "Evaluation"}
+          "counterfactual": "Counterfactual behaviour", "timeline": "Timeline",
+          "evaluation": "Evaluation"}
 PAGES = list(TITLES)
 
 
@@ -533,3 +535,86 @@ def test_an_oversized_model_upload_is_refused_with_the_limit(app_data, monkeypat
     [err] = at.error
     assert "CAUSALNAV_MAX_MODEL_BYTES" in err.value and "stays active" in err.value
     assert _model_label(at) == before
+
+
+# --- Timeline -------------------------------------------------------------------------------
+
+def _timeline_of(app_data, participant):
+    from causalnav import predict_timeline
+
+    bundle, model = app_data
+    tl = predict_timeline(model, bundle, step=1.0)
+    return tl.subset(tl.participant_ids == participant)
+
+
+def _values(array):
+    """A plotly JSON array: a list, or plotly's typed form ``{"dtype", "bdata"}``."""
+    import base64
+
+    import numpy as np
+
+    if isinstance(array, dict):
+        return np.frombuffer(base64.b64decode(array["bdata"]), dtype=array["dtype"]).tolist()
+    return list(array)
+
+
+def test_timeline_charts_the_participant_of_the_url(app_data):
+    bundle, _ = app_data
+    who = bundle.participant_ids[3]
+    at = open_page("timeline", participant=who)
+    assert at.selectbox(key="w_participant").value == who
+    expected = _timeline_of(app_data, who)
+    spec = json.loads(at.get("plotly_chart")[0].proto.spec)
+    assert [t["name"] for t in spec["data"][:2]] == ["P(competence)", "P(intention)"]
+    assert _values(spec["data"][0]["y"]) == pytest.approx(list(expected.p_competence), abs=1e-12)
+    assert _values(spec["data"][0]["x"]) == pytest.approx(8.0 * np.arange(len(expected)))
+    assert spec["data"][1]["customdata"][0][0] == expected.window_ids[0]
+    metrics = {m.label: m.value for m in at.metric}
+    assert metrics["windows"] == str(len(expected))
+    # the lowest windows come first, and the window picker offers them in that order
+    lowest = sorted(range(len(expected)), key=lambda i: (expected.p_competence[i],
+                                                         expected.t_start[i]))
+    assert at.selectbox(key="tl_window").value == lowest[0]
+
+
+def test_timeline_opens_a_window_on_the_explain_page(app_data):
+    bundle, _ = app_data
+    who = bundle.participant_ids[1]
+    expected = _timeline_of(app_data, who)
+    at = open_page("timeline", participant=who)
+    at.selectbox(key="tl_window").set_value(7).run()
+    sample = expected.sample_ids[7]
+    at.button[0].click().run()
+    assert [t.value for t in at.title] == [TITLES["explain"]]
+    assert at.selectbox(key="w_sample").value == sample
+    assert not at.exception, [e.value for e in at.exception]
+
+
+def test_timeline_windows_of_long_samples_download_as_a_bundle(app_data):
+    """Samples longer than the window get sliding windows; those are not bundle samples,
+    so the page says so and offers the window as a one-sample bundle instead."""
+    import ui
+    from causalnav import load_bundle, predict_timeline
+
+    long_samples = make_episodes(n_frames=101)  # 20 s samples, window_s 8
+    at = open_page("data")
+    at.file_uploader(key="bundle_upload").set_value(
+        ("long.zip", _zip(long_samples), "application/zip"))
+    at.run()
+    assert not at.error
+    at.switch_page(page_file("timeline")).run()
+    at.slider(key="w_tl_step").set_value(2.0).run()
+    assert not at.exception and not at.error
+    metrics = {m.label: m.value for m in at.metric}
+    assert metrics["runs"] == "2" and metrics["windows"] == str(2 * 7)  # starts 0, 2, ..., 12
+    assert any("not a sample of the active bundle" in w.value for w in at.warning)
+    assert not at.button  # nothing to open on the Explain page
+    # what the download holds: the window, loadable and predicted as on the timeline
+    model = app_data[1]
+    bundle = load_bundle(_zip(long_samples))
+    tl = predict_timeline(model, bundle, step=2.0)
+    k = at.selectbox(key="tl_window").value
+    back = load_bundle(ui.bundle_zip(tl.window_bundle(k)))
+    assert back.sample_ids == [tl.window_ids[k]]
+    assert model.predict(back)["p_competence"].iloc[0] == pytest.approx(tl.p_competence[k],
+                                                                        abs=1e-12)
