@@ -115,7 +115,8 @@ def test_window_starts_every_step_from_the_first_frame(model):
     assert list(tl.window_ids[:2]) == ["run_w0000", "run_w0001"]
     assert len(predict_timeline(model, run, step=5.0)) == 3  # starts 5, 10, 15
     assert len(predict_timeline(model, run, step=100.0)) == 1
-    assert len(predict_timeline(model, run, window_s=4.0, step=4.0)) == 4  # 5, 9, 13, 17
+    with pytest.warns(UserWarning, match="differs from the 8-s windows the model was trained"):
+        assert len(predict_timeline(model, run, window_s=4.0, step=4.0)) == 4  # 5, 9, 13, 17
 
 
 def test_headings_are_interpolated_on_the_circle_and_goals_held(model):
@@ -190,6 +191,15 @@ def test_bad_runs_are_refused_with_what_was_wrong(model, change, expected):
 def test_bad_settings_are_refused(model, kw, expected):
     with pytest.raises(ConfigError, match=expected):
         predict_timeline(model, synthetic_run(seconds=12.0), **kw)
+
+
+def test_a_timeline_beyond_the_row_limit_is_refused(model, monkeypatch):
+    monkeypatch.setenv("CAUSALNAV_MAX_ROWS", "1000")
+    run = synthetic_run(seconds=40.0)
+    assert len(predict_timeline(model, run, step=2.0)) == 16  # 16 x 41 = 656 frames
+    with pytest.raises(ConfigError, match="step=1 s gives 32 windows of 41 frames.*"
+                                          "CAUSALNAV_MAX_ROWS.*larger step"):
+        predict_timeline(model, run, step=1.0)
 
 
 def test_something_else_than_a_run_is_refused(model):

@@ -56,6 +56,7 @@ and predict the window that ends at the newest pose with :func:`predict_latest`.
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -273,6 +274,12 @@ def _check_settings(model, step, window_s, rate) -> tuple[float, float, float]:
                               hint="the window length in seconds, e.g. 8.0")
     step = check_interval("step", step, 0, None,
                           hint="seconds between window starts, e.g. 1.0")
+    trained = getattr(getattr(model, "discretizer_", None), "window_s_", None)
+    if trained is not None and abs(window_s - float(trained)) > _TOL * max(1.0, window_s):
+        warnings.warn(f"window_s={window_s:g} s differs from the {float(trained):g}-s windows "
+                      "the model was trained on: its intervals describe "
+                      f"{float(trained):g}-s behaviour, so these predictions extrapolate",
+                      UserWarning, stacklevel=3)
     rate = check_interval("rate", rate, 0, None,
                           hint="frames per second of a window, e.g. 5.0 as in a bundle")
     if round(window_s * rate) < 1:
@@ -336,6 +343,18 @@ def _check_span(t: np.ndarray, window_s: float, label: str) -> None:
                           params=("window_s",))
 
 
+def _check_size(n_windows: int, n_frames: int, step: float) -> None:
+    """Refuse a timeline whose resampled frames would exceed the episodes-table row limit
+    (the same memory bound a bundle has; docs/bundle-format.md, "Limits")."""
+    from ..data.limits import limit_message, over
+
+    if over("rows", n_windows * n_frames):
+        raise ConfigError(
+            f"step={step:g} s gives {n_windows:,} windows of {n_frames} frames: "
+            + limit_message("rows", n_windows * n_frames, "the timeline's resampled frames")
+            + " Or pass a larger step.", params=("step",))
+
+
 @dataclass(frozen=True)
 class _Cut:
     """Windows cut from runs, before prediction."""
@@ -382,6 +401,7 @@ def _cut(source, step, window_s, rate, run_id, participant_id, latest=False) -> 
     j = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
     starts = (t[seg_ends - 1] - window_s) if latest else t[seg][code] + j * step
     n = int(round(window_s * rate))
+    _check_size(int(counts.sum()), n + 1, step)
     frame_times = np.arange(n + 1) * (window_s / n)
     q_t = (starts[:, None] + frame_times[None, :]).ravel()
     q_code = np.repeat(code, n + 1)
