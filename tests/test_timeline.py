@@ -197,8 +197,8 @@ def test_a_timeline_beyond_the_row_limit_is_refused(model, monkeypatch):
     monkeypatch.setenv("CAUSALNAV_MAX_ROWS", "1000")
     run = synthetic_run(seconds=40.0)
     assert len(predict_timeline(model, run, step=2.0)) == 16  # 16 x 41 = 656 frames
-    with pytest.raises(ConfigError, match="step=1 s gives 32 windows of 41 frames.*"
-                                          "CAUSALNAV_MAX_ROWS.*larger step"):
+    with pytest.raises(ConfigError, match="step=1 s gives 32 windows of 41 frames, 1,312 "
+                                          ".*CAUSALNAV_MAX_ROWS.*larger step"):
         predict_timeline(model, run, step=1.0)
 
 

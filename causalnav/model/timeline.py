@@ -345,14 +345,18 @@ def _check_span(t: np.ndarray, window_s: float, label: str) -> None:
 
 def _check_size(n_windows: int, n_frames: int, step: float) -> None:
     """Refuse a timeline whose resampled frames would exceed the episodes-table row limit
-    (the same memory bound a bundle has; docs/bundle-format.md, "Limits")."""
-    from ..data.limits import limit_message, over
+    (the memory bound a bundle has; docs/bundle-format.md, "Limits")."""
+    from ..data.limits import LIMITS, limit
 
-    if over("rows", n_windows * n_frames):
+    rows, cap = n_windows * n_frames, limit("rows")
+    if rows > cap:
+        env = LIMITS["rows"].env
         raise ConfigError(
-            f"step={step:g} s gives {n_windows:,} windows of {n_frames} frames: "
-            + limit_message("rows", n_windows * n_frames, "the timeline's resampled frames")
-            + " Or pass a larger step.", params=("step",))
+            f"step={step:g} s gives {n_windows:,} windows of {n_frames} frames, "
+            f"{rows:,} resampled frames in all, above the limit of {cap:,} ({env}, the "
+            f"rows a bundle may have); pass a larger step, or raise the limit with "
+            f"{env}={2 * rows} if the memory is there (docs/bundle-format.md, 'Limits').",
+            params=("step",))
 
 
 @dataclass(frozen=True)
