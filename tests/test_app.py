@@ -607,13 +607,14 @@ def test_timeline_windows_of_long_samples_download_as_a_bundle(app_data):
     assert not at.exception and not at.error
     metrics = {m.label: m.value for m in at.metric}
     assert metrics["runs"] == "2" and metrics["windows"] == str(2 * 7)  # starts 0, 2, ..., 12
-    assert any("not a sample of the active bundle" in w.value for w in at.warning)
-    assert not at.button  # nothing to open on the Explain page
-    # what the download holds: the window, loadable and predicted as on the timeline
     model = app_data[1]
     bundle = load_bundle(_zip(long_samples))
     tl = predict_timeline(model, bundle, step=2.0)
-    k = at.selectbox(key="tl_window").value
+    k = int(np.flatnonzero(tl.sample_ids == "")[0])  # a window inside a sample
+    at.selectbox(key="tl_window").set_value(k).run()
+    assert any("not a sample of the active bundle" in w.value for w in at.warning)
+    assert not at.button  # nothing to open on the Explain page
+    # what the download holds: the window, loadable and predicted as on the timeline
     back = load_bundle(ui.bundle_zip(tl.window_bundle(k)))
     assert back.sample_ids == [tl.window_ids[k]]
     assert model.predict(back)["p_competence"].iloc[0] == pytest.approx(tl.p_competence[k],

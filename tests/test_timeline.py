@@ -76,6 +76,26 @@ def test_a_bundle_in_gives_each_sample_as_its_own_window(model, bundle):
     np.testing.assert_array_equal(tl.t_end, 8.0)
 
 
+def test_longer_bundle_samples_get_sliding_windows_the_first_being_the_sample(model):
+    from conftest import TINY_META, make_episodes
+
+    long = bundle_from_frames(TINY_META, make_episodes(n_frames=101))  # 20 s, window_s 8
+    tl = predict_timeline(model, long, step=3.0)
+    first = long.sample_ids[0]
+    assert list(tl.window_ids[:5]) == [first, f"{first}_w0001", f"{first}_w0002",
+                                       f"{first}_w0003", f"{first}_w0004"]
+    assert list(tl.sample_ids[:5]) == [first, "", "", "", ""]
+    np.testing.assert_allclose(tl.t_start[:5], [0.0, 3.0, 6.0, 9.0, 12.0])
+    table = model.predict(long).set_index("sample_id")
+    for sid in long.sample_ids:  # the first window of each sample is predicted as the sample
+        k = list(tl.window_ids).index(sid)
+        assert tl.p_competence[k] == pytest.approx(table.loc[sid, "p_competence"], abs=1e-12)
+    # a bundle whose window is not the model's: no window is a sample
+    meta = {**TINY_META, "window_s": 20.0}
+    other = predict_timeline(model, bundle_from_frames(meta, make_episodes(n_frames=101)))
+    assert set(other.sample_ids) == {""}
+
+
 def _upsampled(sample: pd.DataFrame, hz: float, t0: float) -> pd.DataFrame:
     """A bundle sample as a 50 Hz run: linear between its frames, headings on the circle."""
     t = np.arange(0.0, 8.0 + 1e-9, 1.0 / hz)

@@ -21,7 +21,8 @@ Resampling rule (docs/timeline.md):
 A :class:`~causalnav.data.format.Bundle` is accepted too: each sample is a run of its own.
 A sample as long as the window (the bundle rule: it covers ``[0, window_s]`` within one
 frame period) gives one window, which *is* that sample (:attr:`Timeline.sample_ids`); a
-longer sample gets sliding windows.
+longer sample gets sliding windows (named ``<sample_id>_w0001`` ...; the first keeps the
+sample id when the bundle's window is the model's).
 
 :func:`cut_windows` writes the same windows as a bundle, so any window can be explained,
 rendered or saved like a rated one, and ``model.predict(cut_windows(...))`` equals the
@@ -112,8 +113,9 @@ class Timeline:
         :func:`cut_windows`.
     participant_ids : ndarray of str, shape (W,)
     sample_ids : ndarray of str, shape (W,)
-        The bundle sample the window is, when it is a whole sample of a bundle given as
-        input (open it on the Explain page); ``""`` otherwise.
+        The bundle sample the window is, for a bundle given as input: the first window of
+        each sample when the bundle's ``window_s`` is the timeline's (the window the
+        bundle's own features read; open it on the Explain page). ``""`` otherwise.
     t_start, t_end : ndarray of shape (W,), seconds
         Window bounds on the run's own clock (its ``t`` column).
     p_competence, p_intention : ndarray of shape (W,)
@@ -373,11 +375,12 @@ class _Cut:
 
 
 def _runs(source, run_id, participant_id):
-    """``(t, values, seg_starts, run ids, participant ids, is_bundle)`` of the input."""
+    """``(t, values, seg_starts, run ids, participant ids, bundle window_s)`` of the input;
+    the last is None for a run table."""
     if isinstance(source, pd.DataFrame):
         t, values = _run_arrays(source, f"run {run_id!r}")
         return (t, values, np.array([0]), np.array([str(run_id)], object),
-                np.array([str(participant_id) or str(run_id)], object), False)
+                np.array([str(participant_id) or str(run_id)], object), None)
     episodes = getattr(source, "episodes", None)
     if not isinstance(episodes, pd.DataFrame) or "sample_id" not in episodes:
         raise ConfigError(f"run is a {type(source).__name__}; expected a pandas DataFrame "
@@ -390,12 +393,13 @@ def _runs(source, run_id, participant_id):
     data = episodes[list(RUN_COLUMNS)].to_numpy(dtype=float)
     pids = episodes["participant_id"].to_numpy(dtype=object)[starts]
     return (data[:, 0], data[:, 1:], starts, sid[starts].astype(str).astype(object),
-            pids.astype(str).astype(object), True)
+            pids.astype(str).astype(object), float(source.meta.window_s))
 
 
 def _cut(source, step, window_s, rate, run_id, participant_id, latest=False) -> _Cut:
     """Every window of a run table, or of each sample of a bundle."""
-    t, values, seg, runs, pids, is_bundle = _runs(source, run_id, participant_id)
+    t, values, seg, runs, pids, bundle_window = _runs(source, run_id, participant_id)
+    is_bundle = bundle_window is not None
     seg_ends = np.r_[seg[1:], len(t)]
     if not is_bundle:  # a bundle sample covers its window within one frame (validated)
         _check_span(t, window_s, f"run {run_id!r}")
@@ -411,10 +415,13 @@ def _cut(source, step, window_s, rate, run_id, participant_id, latest=False) -> 
     q_code = np.repeat(code, n + 1)
     frames = _interpolate(t, values, seg, q_code, q_t).reshape(len(starts), n + 1, -1)
     width = max(4, len(str(int(counts.max()) - 1)))
-    whole = is_bundle & (counts == 1)  # the window is the bundle sample itself
-    ids = np.array([runs[c] if whole[c] else f"{runs[c]}_w{k:0{width}d}"
-                    for c, k in zip(code, j)], dtype=object)
-    samples = np.where(whole[code], runs[code], "").astype(object)
+    # the first window of a bundle sample is the sample itself (the window compute_features
+    # reads: from its first frame, window_s long) when the bundle's window is the model's
+    same = is_bundle and abs(bundle_window - window_s) <= _TOL * max(1.0, window_s)
+    whole = (j == 0) & same
+    ids = np.array([runs[c] if w else f"{runs[c]}_w{k:0{width}d}"
+                    for c, k, w in zip(code, j, whole)], dtype=object)
+    samples = np.where(whole, runs[code], "").astype(object)
     return _Cut(runs[code], ids, pids[code], samples, starts, frame_times, frames)
 
 
