@@ -222,6 +222,17 @@ def test_a_timeline_beyond_the_row_limit_is_refused(model, monkeypatch):
         predict_timeline(model, run, step=1.0)
 
 
+def test_bundle_samples_shorter_than_the_window_are_refused(model):
+    from conftest import TINY_META, make_episodes
+
+    short = bundle_from_frames({**TINY_META, "window_s": 4.0}, make_episodes(n_frames=21))
+    with pytest.raises(ConfigError, match="4 of 4 bundle samples are shorter than one window "
+                                          r"\(window_s=8 s; first: .* spans 4 s\)"):
+        predict_timeline(model, short)
+    with pytest.warns(UserWarning, match="differs from the 8-s windows"):
+        assert len(predict_timeline(model, short, window_s=4.0)) == 4
+
+
 def test_something_else_than_a_run_is_refused(model):
     with pytest.raises(ConfigError, match="expected a pandas DataFrame"):
         predict_timeline(model, {"t": [0, 1]})

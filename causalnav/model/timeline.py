@@ -361,6 +361,19 @@ def _check_size(n_windows: int, n_frames: int, step: float) -> None:
             params=("step",))
 
 
+def _check_sample_spans(spans, intervals, sample_ids, window_s: float) -> None:
+    """Bundle samples must cover the timeline's window within one (mean) frame period, the
+    rule the bundle itself was validated with for its own ``window_s``."""
+    period = spans / np.maximum(intervals, 1)
+    short = np.flatnonzero(spans + period < window_s - _TOL * max(1.0, window_s))
+    if short.size:
+        i = short[0]
+        raise ConfigError(f"{short.size} of {len(spans)} bundle samples are shorter than one "
+                          f"window (window_s={window_s:g} s; first: {sample_ids[i]!r} spans "
+                          f"{spans[i]:g} s); use a bundle whose samples are at least "
+                          "window_s long, or pass a smaller window_s", params=("window_s",))
+
+
 @dataclass(frozen=True)
 class _Cut:
     """Windows cut from runs, before prediction."""
@@ -401,9 +414,11 @@ def _cut(source, step, window_s, rate, run_id, participant_id, latest=False) -> 
     t, values, seg, runs, pids, bundle_window = _runs(source, run_id, participant_id)
     is_bundle = bundle_window is not None
     seg_ends = np.r_[seg[1:], len(t)]
-    if not is_bundle:  # a bundle sample covers its window within one frame (validated)
-        _check_span(t, window_s, f"run {run_id!r}")
     spans = t[seg_ends - 1] - t[seg]
+    if is_bundle:
+        _check_sample_spans(spans, (seg_ends - seg - 1), runs, window_s)
+    else:
+        _check_span(t, window_s, f"run {run_id!r}")
     counts = np.ones(len(seg), np.int64) if latest else _window_counts(spans, window_s, step)
     code = np.repeat(np.arange(len(seg)), counts)
     j = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
