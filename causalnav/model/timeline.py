@@ -185,7 +185,8 @@ class Timeline:
         :func:`cut_windows`) turns it into a bundle that explains, renders and predicts
         like any other.
         """
-        if not (isinstance(k, (int, np.integer)) and -len(self) <= k < len(self)):
+        if isinstance(k, bool) or not (isinstance(k, (int, np.integer))
+                                       and -len(self) <= k < len(self)):
             raise ConfigError(f"window k={k!r}: expected an int in 0..{len(self) - 1} "
                               f"(this timeline has {len(self)} windows)", params=("k",))
         return _frames_table(self, [int(k) % len(self)])
