@@ -575,6 +575,10 @@ def test_timeline_charts_the_participant_of_the_url(app_data):
     lowest = sorted(range(len(expected)), key=lambda i: (expected.p_competence[i],
                                                          expected.t_start[i]))
     assert at.selectbox(key="tl_window").value == lowest[0]
+    shown_table = at.dataframe[0].value
+    assert list(shown_table["window"]) == [expected.window_ids[i] for i in lowest[:10]]
+    ratings = app_data[1].predict(bundle).set_index("sample_id")["competence_true"]
+    assert list(shown_table["rated"]) == [ratings[w] for w in shown_table["window"]]
 
 
 def test_timeline_opens_a_window_on_the_explain_page(app_data):

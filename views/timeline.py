@@ -46,9 +46,14 @@ with ui.user_errors():
 
     st.subheader("Lowest windows")
     table = tl.to_frame().sort_values(["p_competence", "t_start"], kind="stable")
+    rated = ui.current_predictions().set_index("sample_id")["competence_true"]
+    table["rated"] = table["window"].map(rated)  # windows that are rated samples
     st.dataframe(table.head(10), hide_index=True, column_order=[
-        "window", "run", "t_start", "t_end", "p_competence", "p_intention"],
+        "window", "run", "t_start", "t_end", "p_competence", "p_intention", "rated"],
         column_config={
+            "rated": st.column_config.NumberColumn(
+                "rated comp.", format="%d", help="the sample's competence rating: 1 high, "
+                "0 low; empty where the window is not a rated sample"),
             "t_start": st.column_config.NumberColumn("start (s)", format="%.1f"),
             "t_end": st.column_config.NumberColumn("end (s)", format="%.1f"),
             **{f"p_{o}": st.column_config.ProgressColumn(f"P({o})", min_value=0.0,
