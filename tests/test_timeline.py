@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as hs
 
 from causalnav import ConfigError, load_bundle, load_model
 from causalnav.data.bundle import bundle_from_frames
@@ -339,3 +341,35 @@ def test_timeline_figure_lays_several_runs_end_to_end(model, bundle):
     assert "50 runs end to end" in fig.layout.xaxis.title.text
     assert sum(s.type == "line" and s.x0 == s.x1 for s in fig.layout.shapes) == 49
     assert list(fig.data[0].customdata[:, 0]) == list(part.window_ids)
+
+
+# --- properties of the resampling -----------------------------------------------------------
+
+
+@settings(max_examples=40, deadline=None)
+@given(hz=hs.floats(2.0, 120.0), jitter=hs.floats(0.0, 0.45), seconds=hs.floats(8.5, 30.0),
+       step=hs.floats(0.3, 6.0), t0=hs.floats(-1e4, 1e4), seed=hs.integers(0, 2**16))
+def test_motion_linear_in_time_is_resampled_exactly_at_any_rate(model, hz, jitter, seconds,
+                                                                step, t0, seed):
+    """Whatever the input rate and jitter in the stamps, a robot moving and turning at
+    constant speed is at ``p0 + v * (s + u)`` in every resampled frame (a turn through ±pi
+    included), and the windows start every ``step`` seconds from the first frame."""
+    rng = np.random.default_rng(seed)
+    n = int(seconds * hz) + 1
+    t = np.arange(n) / hz + rng.uniform(0, jitter, n) / hz  # increasing: jitter < 1 period
+    vx, vy, w = 0.4, -0.1, 0.9
+    run = pd.DataFrame({"t": t0 + t, "robot_x": vx * t, "robot_y": vy * t,
+                        "robot_theta": wrap_angle(3.0 + w * t), "goal_x": 5.0 + 0 * t,
+                        "goal_y": 1.0 + 0 * t, "human_x": vx * t - 1, "human_y": vy * t,
+                        "human_theta": wrap_angle(-3.0 - w * t)})
+    tl = predict_timeline(model, run, step=step)
+    span = t[-1] - t[0]
+    assert len(tl) == int(np.floor((span - 8.0) / step + 1e-9)) + 1
+    np.testing.assert_allclose(tl.t_start, t0 + t[0] + step * np.arange(len(tl)), atol=1e-6)
+    at = (tl.t_start - t0)[:, None] + tl.frame_times[None, :]  # (W, 41), run time
+    frames = tl.frames
+    np.testing.assert_allclose(frames[..., 0], vx * at, atol=1e-9)
+    np.testing.assert_allclose(frames[..., 1], vy * at, atol=1e-9)
+    np.testing.assert_allclose(wrap_angle(frames[..., 2] - (3.0 + w * at)), 0.0, atol=1e-9)
+    np.testing.assert_allclose(wrap_angle(frames[..., 7] - (-3.0 - w * at)), 0.0, atol=1e-9)
+    assert np.all(frames[..., 2] >= -np.pi) and np.all(frames[..., 2] < np.pi)
