@@ -358,3 +358,18 @@ def test_replay_and_figure_show_infeasible_behaviours(world):
     fig = figures.search_figure(r, len(r.trace), space=figure_space(model, e))
     assert any(t.name == "infeasible" for t in fig.data)
     assert "No feasible behaviour" in " ".join(e.words)
+
+
+def test_results_with_checks_are_strict_json(world, capsys):
+    """No pedestrian or no map means an infinite distance; the JSON says null, never
+    Infinity (which strict JSON readers refuse)."""
+    import json
+
+    bundle, model = world
+    e = explain_sample(model, bundle, "P26_S44")
+    json.dumps(e.to_dict(), allow_nan=False)
+    cf = synthesize(model, bundle, SAMPLE, explain_sample(model, bundle, SAMPLE))
+    json.dumps(cf.to_dict(), allow_nan=False)
+    assert main(["explain", "assets/robot_following_sim.model.json",
+                 "assets/robot_following_sim", "--sample", "P26_S44", "--json"]) == 0
+    json.loads(capsys.readouterr().out, parse_constant=lambda c: pytest.fail(c))

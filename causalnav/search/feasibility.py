@@ -463,7 +463,9 @@ class Feasibility:
     def to_dict(self) -> dict:
         return {"ok": self.ok, "checks": list(self.checks),
                 "failures": [f.to_dict() for f in self.failures],
-                "worst": {k: float(v) for k, v in self.worst.items()},
+                # JSON has no infinity: None where nothing was near (no pedestrian, no map)
+                "worst": {k: (float(v) if math.isfinite(v) else None)
+                          for k, v in self.worst.items()},
                 "repaired": self.repaired,
                 "repair_failures": [f.to_dict() for f in self.repair_failures],
                 "max_offset": float(self.max_offset), "text": self.describe()}

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Iterable, Mapping, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -45,10 +45,6 @@ from .bfs import (
     generic_bfs,
 )
 from .trace import Candidate, NoSolutionCertificate, PathStep, SearchResult, TierSummary
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .synthesis import BehaviourChecks
-
 __all__ = [
     "BEHAVIOUR_VARIABLES",
     "BehaviourSpace",
@@ -139,7 +135,7 @@ def search_realisable(space: SearchSpace, behaviours: BehaviourSpace,
                       epsilon: float = 0.9, min_support: int = 5,
                       immutable: Iterable[str] = (),
                       paper: SearchResult | None = None,
-                      checks: "BehaviourChecks | None" = None) -> SearchResult:
+                      checks: Any = None) -> SearchResult:
     """The nearest behaviour whose synthesized trajectory the model expects to succeed.
 
     Parameters
@@ -159,7 +155,7 @@ def search_realisable(space: SearchSpace, behaviours: BehaviourSpace,
     paper : SearchResult, optional
         The paper-mode result for the same sample, for the certificate's
         ``needs_better_start``.
-    checks : BehaviourChecks, optional
+    checks : BehaviourChecks, optional (duck-typed: ``feasibility[b]`` and ``repaired(b)``)
         The feasibility of every behaviour (:func:`causalnav.search.synthesis.behaviour_checks`).
         A behaviour whose realised state is approved but whose trajectory fails a check is
         repaired when it fails only on clearance, else rejected with the verdict
