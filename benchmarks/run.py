@@ -18,6 +18,10 @@ Prints ONE JSON object (``--json``; otherwise also a readable summary on stderr)
 * ``bfs_realisable_ms_median``: one realisable search on the same samples, including the
   synthesis and re-encoding of every behaviour (:func:`causalnav.search.synthesis.behaviour_space`);
   ``bfs_realisable_vs_paper_ratio`` against ``bfs_ms_median`` in the same run.
+* ``bfs_feasible_ms_median``: the realisable search with every feasibility check (walls,
+  people, kinematics; repairs where they apply) on the same samples, from a cold cache (a
+  second copy of the model): synthesis, re-encoding and checks of every behaviour, the
+  repairs, the BFS; ``bfs_feasible_vs_realisable_ratio`` against ``bfs_realisable_ms_median``.
 * ``lopo_seconds``: LOPO over every participant, CBN + RF baseline, ``--jobs`` workers.
 * ``paper_protocol_seconds``: the paper's Λ protocol (every (test, validation) split, then
   LOPO) on the 3,025-configuration grid with ``human_pos_change`` fixed at 4 (grid
@@ -208,6 +212,29 @@ def main(argv=None) -> int:
     out.update(bfs_realisable_ms_median=1e3 * statistics.median(real),
                bfs_realisable_ms_max=1e3 * max(real), bfs_realisable_statuses=real_status,
                bfs_realisable_vs_paper_ratio=statistics.median(real) / statistics.median(bfs))
+
+    # 3c. the same with every feasibility check, from a cold cache (a second model object)
+    import copy
+
+    from causalnav.search.synthesis import behaviour_checks, bundle_limits
+
+    cold = copy.deepcopy(model)
+    limits = bundle_limits(cold, bundle)  # the bundle's statistics: once per bundle
+    feas, feas_status, repaired = [], {}, 0
+    for sid, row in starts.iterrows():
+        state = tuple(int(row[v]) for v in space.variables)
+        t0 = time.perf_counter()
+        res = search_realisable(space, behaviour_space(cold, bundle, sid), state,
+                                target="competence", epsilon=0.9, min_support=5,
+                                checks=behaviour_checks(cold, bundle, sid, limits))
+        feas.append(time.perf_counter() - t0)
+        feas_status[res.status] = feas_status.get(res.status, 0) + 1
+        repaired += bool(res.repaired)
+    out.update(bfs_feasible_ms_median=1e3 * statistics.median(feas),
+               bfs_feasible_ms_max=1e3 * max(feas), bfs_feasible_statuses=feas_status,
+               bfs_feasible_repaired=repaired,
+               bfs_feasible_vs_realisable_ratio=statistics.median(feas)
+               / statistics.median(real))
 
     # 4. LOPO, CBN + RF
     lopo = ev.evaluate_lopo(bundle, n_jobs=args.jobs, progress=False)
