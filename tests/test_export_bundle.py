@@ -76,7 +76,8 @@ def test_zip_is_valid_with_the_documented_members(built, members):
         assert zf.testzip() is None
         assert {i.date_time for i in zf.infolist()} == {(1980, 1, 1, 0, 0, 0)}
     expected = ["README.md", "explain.json", "model.json", "model.bif", "model.bifxml",
-                "counterfactual.csv", "animation.html", "animation.gif"]
+                "counterfactual.csv", "plan.csv", "plan.mcap", "animation.html",
+                "animation.gif"]
     expected += [f"figures/{f}.png" for f in FIGURES]  # one PNG each unless asked
     assert list(members) == expected
     assert all(members[f"figures/{f}.png"][:8] == b"\x89PNG\r\n\x1a\n" for f in FIGURES)
@@ -293,7 +294,8 @@ def test_write_explanation_bundle(assets, sample, tmp_path):
     path = export.write_explanation_bundle(model, bundle, sample, tmp_path / "b.zip", **options)
     with zipfile.ZipFile(path) as zf:
         assert zf.namelist() == ["README.md", "explain.json", "model.json", "model.bif",
-                                 "model.bifxml", "counterfactual.csv", "animation.html"]
+                                 "model.bifxml", "counterfactual.csv", "plan.csv",
+                                 "plan.mcap", "animation.html"]
         assert "--formats none --no-gif" in zf.read("README.md").decode()
     assert listing(tmp_path) == ["b.zip"]
     assert export.bundle_file_name("P01/S 48", "both") == "explanation_P01-S-48_both.zip"

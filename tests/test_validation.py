@@ -159,19 +159,22 @@ def test_cli_choices_are_the_vocabulary():
     assert _choices("explain") == {"--target": v.EXPLAIN_TARGETS, "--mode": v.MODES,
                                    "--view": v.VIEWS, "--follower": v.FOLLOWER_MODES,
                                    "--formats": (*v.FIGURE_FORMATS, "none"),
-                                   "--renderer": v.FIGURE_RENDERERS}
+                                   "--renderer": v.FIGURE_RENDERERS,
+                                   "--feasibility": v.FEASIBILITY_CHECKS}
     assert _choices("evaluate") == {
         "--protocol": (*v.PROTOCOLS, v.COUNTERFACTUAL_PROTOCOL),
         "--baseline": (*v.BASELINES, "none"), "--grid": v.GRID_NAMES,
         "--estimator": v.ESTIMATORS, "--backend": v.BACKENDS,
         "--zero-division": v.ZERO_DIVISION, "--target": v.EXPLAIN_TARGETS,
-        "--anchors": (*v.ANCHORS, "none")}
+        "--anchors": (*v.ANCHORS, "none"), "--feasibility": v.FEASIBILITY_CHECKS}
     assert _choices("study") == {"--follower": v.FOLLOWER_MODES, "--mode": v.MODES,
-                                 "--random-effects": v.RANDOM_EFFECTS}
+                                 "--random-effects": v.RANDOM_EFFECTS,
+                                 "--feasibility": v.FEASIBILITY_CHECKS}
     assert _choices("export") == {"--format": v.MODEL_FORMATS}
     assert _choices("render") == {"--target": v.EXPLAIN_TARGETS, "--mode": v.MODES,
                                   "--view": v.VIEWS, "--layout": v.LAYOUTS,
-                                  "--follower": v.FOLLOWER_MODES}
+                                  "--follower": v.FOLLOWER_MODES,
+                                  "--feasibility": v.FEASIBILITY_CHECKS}
 
 
 def test_the_library_uses_the_vocabulary():

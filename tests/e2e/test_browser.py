@@ -322,6 +322,20 @@ def test_explain_slider_steps_and_shared_url(server, browser, page, artifacts, c
     shot(page, artifacts, "counterfactual_playing")
     assert query(page.url)["sample"] == sample and float(query(page.url)["eps"]) == down
 
+    # can a robot execute it: the checks, the clearance chart, and the plan as a ROS 2 bag
+    expect(page.get_by_text("Can a robot execute it?")).to_be_visible()
+    expect(page.get_by_text(re.compile(r"Clearance over time"))).to_be_visible()
+    with page.expect_download() as got:
+        page.get_by_role("button", name=re.compile(r"ROS 2 \(MCAP\)")).click()
+    plan = artifacts / f"plan_{sample}.mcap"
+    got.value.save_as(plan)
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([plan]) as reader:
+        topics = {c.topic: c.msgcount for c in reader.connections}
+    assert topics["/causalnav/plan/pose"] > 1 and topics["/causalnav/plan"] == 1
+    expect_no_exception(page)
+
 
 # --- two sessions: a hostile upload, and isolation ------------------------------------------
 # A hostile upload in one session leaves another working; two sessions that upload different
