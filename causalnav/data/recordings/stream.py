@@ -1,0 +1,244 @@
+"""One streaming pass over a bag: every message of the mapped topics is deserialized once,
+reduced to a few numbers and dropped, so memory grows with the poses kept, never with the
+bag. The result is a :class:`~causalnav.data.recordings.run.Run`.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Callable
+
+from ...exceptions import BundleError, Problem
+from ..maps import OccupancyMap
+from . import messages as m
+from .bags import bag_name, check_topics, normalise_type, open_bag
+from .mapping import PoseSource, RecordingMapping
+from .run import Collector, PoseStream, Run
+from .tf import TfTree
+
+__all__ = ["read_bag_run", "TF_TOPICS"]
+
+TF_TOPICS = ("/tf", "/tf_static")
+_NS = 1_000_000_000
+
+
+class _Pass:
+    """The state of one pass: collectors, transforms, the map, and the earliest/latest time."""
+
+    def __init__(self, mapping: RecordingMapping, bag: str):
+        self.mapping, self.bag = mapping, bag
+        self.robot, self.human, self.goal = Collector(), Collector(), Collector()
+        self.agents: dict[str, Collector] = {}
+        self.edges: dict[tuple[str, str], Collector] = {}
+        self.static: dict[tuple[str, str], tuple[float, float, float]] = {}
+        self.grid = None
+        self.t0: int | None = None
+        self.t1: int | None = None
+
+    def when(self, stamp: int, log_ns: int) -> int:
+        t = stamp if self.mapping.time_source == "header" else log_ns
+        self.t0 = t if self.t0 is None else min(self.t0, t)
+        self.t1 = t if self.t1 is None else max(self.t1, t)
+        return t
+
+
+def _handlers(mapping: RecordingMapping, state: _Pass, types: dict[str, str]
+              ) -> dict[str, list[Callable]]:
+    """topic -> the functions ``(msg, log_ns)`` that take what the mapping wants from it."""
+    out: dict[str, list[Callable]] = {}
+
+    def pose_into(source: PoseSource, target: Collector, role: str) -> None:
+        topic, kind = source.topic, types.get(source.topic)
+        if kind in m.POSE_TYPES:
+            def take(msg, log_ns, kind=kind):
+                t, x, y, th = m.pose_of(msg, kind)
+                target.add(state.when(t, log_ns), x, y, th)
+        elif kind == m.PEOPLE:
+            def take(msg, log_ns):
+                t = state.when(m.stamp_ns(msg.header.stamp), log_ns)
+                for name, x, y, vx, vy in m.people_of(msg):
+                    if name == source.name:
+                        target.add(t, x, y, vx=vx, vy=vy)
+        else:  # AgentStates
+            def take(msg, log_ns):
+                t = state.when(m.stamp_ns(msg.header.stamp), log_ns)
+                for ident, _, x, y, th, vx, vy in m.agents_of(msg):
+                    if ident == source.id:
+                        target.add(t, x, y, th, vx, vy)
+        out.setdefault(topic, []).append(take)
+
+    for source, target, role in ((mapping.robot, state.robot, "robot"),
+                                 (mapping.human, state.human, "human")):
+        if source.topic:
+            pose_into(source, target, role)
+    if mapping.pedestrians_topic:
+        out.setdefault(mapping.pedestrians_topic, []).append(
+            _pedestrians(mapping, state, types[mapping.pedestrians_topic]))
+    if mapping.goal_topic:
+        def goal(msg, log_ns):
+            t, x, y, th = m.pose_of(msg, m.POSE_STAMPED)
+            state.goal.add(state.when(t, log_ns), x, y, th)
+        out.setdefault(mapping.goal_topic, []).append(goal)
+    if mapping.map_topic:
+        def grid(msg, log_ns):
+            state.grid = m.grid_of(msg)  # the last one received wins (map_server latches)
+        out.setdefault(mapping.map_topic, []).append(grid)
+    if mapping.uses_tf():
+        for topic in TF_TOPICS:
+            if topic in types:
+                out.setdefault(topic, []).append(_transforms(state, topic == "/tf_static"))
+    return out
+
+
+def _pedestrians(mapping: RecordingMapping, state: _Pass, kind: str) -> Callable:
+    human = mapping.human if mapping.human.topic == mapping.pedestrians_topic else None
+
+    def collector(key: str) -> Collector:
+        return state.agents.setdefault(key.replace(" ", "_"), Collector())
+
+    if kind == m.PEOPLE:
+        def take(msg, log_ns):
+            t = state.when(m.stamp_ns(msg.header.stamp), log_ns)
+            for name, x, y, vx, vy in m.people_of(msg):
+                if human is None or name != human.name:
+                    collector(name).add(t, x, y, vx=vx, vy=vy)
+    else:
+        def take(msg, log_ns):
+            t = state.when(m.stamp_ns(msg.header.stamp), log_ns)
+            for ident, typ, x, y, th, vx, vy in m.agents_of(msg):
+                if typ != 2 and (human is None or ident != human.id):
+                    collector(ident).add(t, x, y, th, vx, vy)
+    return take
+
+
+def _transforms(state: _Pass, static: bool) -> Callable:
+    def take(msg, log_ns):
+        for parent, child, stamp, x, y, th in m.transforms_of(msg):
+            if static:
+                state.static[(parent, child)] = (x, y, th)
+            else:
+                t = state.when(stamp, log_ns)
+                state.edges.setdefault((parent, child), Collector()).add(t, x, y, th)
+    return take
+
+
+def _wanted(mapping: RecordingMapping) -> dict[str, tuple[str, ...]]:
+    wanted: dict[str, tuple[str, ...]] = {}
+    for source in (mapping.robot, mapping.human):
+        if source.topic:
+            kinds = m.POSE_TYPES + ((m.PEOPLE,) if source.name else ()) + \
+                ((m.AGENTS,) if source.id else ())
+            wanted[source.topic] = kinds
+    if mapping.pedestrians_topic:
+        wanted[mapping.pedestrians_topic] = (m.PEOPLE, m.AGENTS)
+    if mapping.goal_topic:
+        wanted[mapping.goal_topic] = m.GOAL_TYPES
+    if mapping.map_topic:
+        wanted[mapping.map_topic] = (m.GRID,)
+    return wanted
+
+
+def read_bag_run(path: str | os.PathLike, mapping: RecordingMapping) -> Run:
+    """Stream one bag into a :class:`Run` as ``mapping`` says.
+
+    Raises
+    ------
+    BundleError
+        Every problem of this bag: unreadable file, missing topic or other type, a message
+        that does not decode, time going backwards, a TF chain that never connects, a
+        mapped object with no message at all.
+    """
+    bag = bag_name(path)
+    problems: list[Problem] = []
+    with open_bag(path) as reader:
+        conns = check_topics(reader, _wanted(mapping), bag, problems)
+        tf_conns = [c for c in reader.connections if c.topic in TF_TOPICS
+                    and normalise_type(c.msgtype) == m.TF] if mapping.uses_tf() else []
+        if mapping.uses_tf() and not tf_conns:
+            problems.append(Problem("the mapping reads TF frames but the recording has no "
+                                    "/tf or /tf_static topic of type tf2_msgs/TFMessage.",
+                                    file=bag))
+        if problems:
+            raise BundleError(problems, source=bag)
+        types = {c.topic: normalise_type(c.msgtype) for cs in conns.values() for c in cs}
+        types.update({c.topic: m.TF for c in tf_conns})
+        state = _Pass(mapping, bag)
+        handlers = _handlers(mapping, state, types)
+        selected = [c for cs in conns.values() for c in cs] + tf_conns
+        _stream(reader, selected, handlers, bag, problems)
+    return _finish(state, mapping, bag, problems)
+
+
+def _stream(reader, connections, handlers, bag: str, problems: list[Problem]) -> None:
+    failed: set[str] = set()
+    for conn, log_ns, raw in reader.messages(connections=connections):
+        try:
+            msg = reader.deserialize(raw, conn.msgtype)
+        except Exception as err:  # a corrupt message: report once per topic, keep going
+            if conn.topic not in failed:
+                failed.add(conn.topic)
+                problems.append(Problem(f"a message on {conn.topic} at {log_ns / _NS:.3f} s "
+                                        f"(receive time) does not decode as {conn.msgtype} "
+                                        f"({err}); the recording is corrupt.", file=bag))
+            continue
+        for handle in handlers.get(conn.topic, ()):
+            handle(msg, log_ns)
+
+
+def _track(collector: Collector, what: str, bag: str, problems: list[Problem], t0: int):
+    track, backwards = collector.track()
+    for before, after in backwards[:3]:
+        problems.append(Problem(f"time goes backwards on {what}: {after / _NS - t0:.3f} s "
+                                f"after {before / _NS - t0:.3f} s (seconds from the run's "
+                                f"start). Expected increasing stamps; if the recording "
+                                f"restarted its clock, import the parts as separate bags, "
+                                f"or use time.source: receive.", file=bag))
+    return track
+
+
+def _finish(state: _Pass, mapping: RecordingMapping, bag: str, problems: list[Problem]) -> Run:
+    t0 = (state.t0 or 0) / _NS
+    tree = TfTree(dynamic={e: _track(c, f"TF {e[0]} -> {e[1]}", bag, problems, t0)
+                           for e, c in state.edges.items()}, static=dict(state.static))
+    streams = {}
+    for role, source, coll in (("robot", mapping.robot, state.robot),
+                               ("human", mapping.human, state.human)):
+        streams[role] = _stream_of(role, source, coll, tree, bag, problems, t0)
+    agents = {k: _track(c, f"pedestrian {k}", bag, problems, t0)
+              for k, c in sorted(state.agents.items())}
+    goal = None
+    if mapping.goal_topic:
+        goal = _track(state.goal, f"goal {mapping.goal_topic}", bag, problems, t0)
+        if len(goal) == 0:
+            problems.append(Problem(f"no goal was received on {mapping.goal_topic}.", file=bag))
+    scene_map = None
+    if mapping.map_topic:
+        if state.grid is None:
+            problems.append(Problem(f"no map was received on {mapping.map_topic}.", file=bag))
+        else:
+            grid, res, origin = state.grid
+            scene_map = OccupancyMap.from_occupancy(grid, res, origin)
+    if problems:
+        raise BundleError(problems, source=bag)
+    return Run(name=bag, t0_ns=state.t0 or 0, end_ns=state.t1 or 0, robot=streams["robot"],
+               human=streams["human"], agents=agents, goal=goal, scene_map=scene_map)
+
+
+def _stream_of(role, source: PoseSource, coll: Collector, tree: TfTree, bag: str,
+               problems: list[Problem], t0: float) -> PoseStream | None:
+    if source.parent is not None:
+        label = f"TF {source.parent} -> {source.child}"
+        steps = tree.chain(source.parent.lstrip("/"), source.child.lstrip("/"))
+        if steps is None:
+            frames = ", ".join(tree.frames()) or "none"
+            problems.append(Problem(f"no chain of /tf and /tf_static transforms connects "
+                                    f"{source.parent} to {source.child} (the {role}'s pose). "
+                                    f"Frames in the recording: {frames}.", file=bag))
+            return None
+        return PoseStream(label=label, tree=tree, steps=tuple(steps))
+    label = f"topic {source.topic}" + (f" person {source.name!r}" if source.name else "") + \
+        (f" agent {source.id}" if source.id else "")
+    if len(coll) == 0:
+        problems.append(Problem(f"no {role} pose in the recording ({label}).", file=bag))
+        return None
+    return PoseStream(label=label, track=_track(coll, label, bag, problems, t0))

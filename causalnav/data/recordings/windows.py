@@ -1,0 +1,131 @@
+"""Cutting a run into rated windows on the bundle's time grid, and laying a whole run on a
+grid (the run table). ``docs/recordings.md`` ("Windows") states the rules.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from ...exceptions import Problem
+from .mapping import RecordingMapping
+from .ratings import Rating
+from .run import Run
+from .tracks import AFTER, BEFORE, GAP, OK, Sampled, resample
+
+__all__ = ["grid_ns", "cut_window", "run_table", "POSE_COLUMNS"]
+
+_NS = 1_000_000_000
+POSE_COLUMNS = ("robot_x", "robot_y", "robot_theta", "goal_x", "goal_y",
+                "human_x", "human_y", "human_theta")
+
+
+def grid_ns(start_ns: int, end_ns: int, rate_hz: float) -> np.ndarray:
+    """Grid times from ``start_ns`` to ``end_ns`` (both included when on the grid) at
+    ``rate_hz``, in integer nanoseconds (so a recorded stamp on the grid matches exactly)."""
+    n = int(math.floor((end_ns - start_ns) * rate_hz / _NS + 1e-6)) + 1
+    return start_ns + np.round(np.arange(n) * (_NS / rate_hz)).astype(np.int64)
+
+
+def _status_problems(s: Sampled, grid: np.ndarray, what: str, label: str, span, rating,
+                     bag: str, max_gap_s: float, t0_ns: int) -> list[Problem]:
+    where = dict(file=bag, sample_id=rating.sample_id if rating else None)
+    a, b = span
+    out = []
+    rel = lambda ns: (ns - t0_ns) / _NS  # noqa: E731 - seconds from the run's start
+    if (s.status == BEFORE).all() or (s.status == AFTER).all():
+        out.append(Problem(f"no {what} message inside the window [{a:.3f}, {b:.3f}] s "
+                           f"({label}).", **where))
+        return out
+    for code, text in ((BEFORE, "starts before the first"), (AFTER, "runs past the last")):
+        hit = np.flatnonzero(s.status == code)
+        if hit.size:
+            out.append(Problem(f"the window [{a:.3f}, {b:.3f}] s {text} {what} pose "
+                               f"({label}): no {what} pose from {rel(grid[hit[0]]):.3f} s "
+                               f"to {rel(grid[hit[-1]]):.3f} s. Move the window inside the "
+                               f"recording.", **where))
+    hit = np.flatnonzero(s.status == GAP)
+    if hit.size:
+        out.append(Problem(f"the {what} poses ({label}) have a gap longer than "
+                           f"time.max_gap_s={max_gap_s:g} s around {rel(grid[hit[0]]):.3f} s "
+                           f"({hit.size} grid times inside it); raise time.max_gap_s or "
+                           f"drop the window.", **where))
+    return out
+
+
+def _goal(run: Run, rating: Rating, start_ns: int, end_ns: int):
+    if rating.goal is not None:
+        return rating.goal
+    g = run.goal
+    i = int(np.searchsorted(g.t_ns, start_ns, side="right")) - 1
+    if i < 0:
+        i = 0 if len(g) and g.t_ns[0] <= end_ns else -1
+    return None if i < 0 else (float(g.x[i]), float(g.y[i]))
+
+
+def cut_window(run: Run, rating: Rating, mapping: RecordingMapping,
+               problems: list[Problem]) -> pd.DataFrame | None:
+    """One rated window as bundle rows (``t`` from 0), or None with its problems added."""
+    origin = run.t0_ns if mapping.ratings_time == "relative" else 0
+    start = origin + round(rating.start_s * _NS)
+    end = origin + round(rating.end_s * _NS)
+    grid = grid_ns(start, end, mapping.rate_hz)
+    gap = round(mapping.max_gap_s * _NS)
+    span = ((start - run.t0_ns) / _NS, (end - run.t0_ns) / _NS)
+    sampled, bad = {}, []
+    for what, stream in (("robot", run.robot), ("human", run.human)):
+        sampled[what] = stream.sample(grid, gap)
+        bad += _status_problems(sampled[what], grid, what, stream.label, span, rating,
+                                run.name, mapping.max_gap_s, run.t0_ns)
+    goal = _goal(run, rating, start, end)
+    if goal is None:
+        bad.append(Problem(f"no goal received before or inside the window "
+                           f"[{span[0]:.3f}, {span[1]:.3f}] s on {mapping.goal_topic}.",
+                           file=run.name, sample_id=rating.sample_id))
+    problems.extend(bad)
+    if bad:
+        return None
+    robot, human = sampled["robot"], sampled["human"]
+    frame = {"participant_id": rating.participant_id, "sample_id": rating.sample_id,
+             "t": (grid - start) / _NS,
+             "robot_x": robot.x, "robot_y": robot.y, "robot_theta": robot.theta,
+             "goal_x": goal[0], "goal_y": goal[1],
+             "human_x": human.x, "human_y": human.y, "human_theta": human.theta}
+    for name, value in rating.ratings.items():
+        frame[name] = value
+    frame.update(_agents(run, grid, gap))
+    return pd.DataFrame(frame)
+
+
+def _agents(run: Run, grid: np.ndarray, gap: int) -> dict[str, np.ndarray]:
+    """Pedestrians on the grid: NaN wherever one is not seen (no rule is broken by that)."""
+    out = {}
+    for key, track in run.agents.items():
+        s = resample(track, grid, gap)
+        if (s.status == OK).any():
+            out[f"agent_{key}_x"], out[f"agent_{key}_y"] = s.x, s.y
+            out[f"agent_{key}_theta"] = s.theta
+    return out
+
+
+def run_table(run: Run, mapping: RecordingMapping, rate_hz: float | None = None
+              ) -> pd.DataFrame:
+    """The whole run on a grid from its first to its last time (see ``read_run``)."""
+    grid = grid_ns(run.t0_ns, run.end_ns, rate_hz or mapping.rate_hz)
+    gap = round(mapping.max_gap_s * _NS)
+    robot = run.robot.sample(grid, gap)
+    human = run.human.sample(grid, gap)
+    table = {"t": (grid - run.t0_ns) / _NS,
+             "robot_x": robot.x, "robot_y": robot.y, "robot_theta": robot.theta}
+    gx = np.full(len(grid), np.nan)
+    gy = np.full(len(grid), np.nan)
+    if run.goal is not None and len(run.goal):
+        i = np.searchsorted(run.goal.t_ns, grid, side="right") - 1
+        ok = i >= 0
+        gx[ok], gy[ok] = run.goal.x[i[ok]], run.goal.y[i[ok]]
+    table.update({"goal_x": gx, "goal_y": gy, "human_x": human.x, "human_y": human.y,
+                  "human_theta": human.theta})
+    table.update(_agents(run, grid, gap))
+    return pd.DataFrame(table)
