@@ -168,7 +168,8 @@ def _human(types, peek) -> tuple[list[str], list[str]]:
     peds: list[str] = []
     if people:
         names = sorted(peek.get(people[0], ()))
-        first = names[0] if names else "PERSON_NAME"
+        likely = [n for n in names if "human" in n.lower() or "follow" in n.lower()]
+        first = (likely or names or ["PERSON_NAME"])[0]
         human = ["human:", f"  topic: {people[0]}", f"  name: {first!r}  # names seen: "
                  f"{', '.join(names[:8]) or 'none'}"]
         peds = ["pedestrians:", f"  topic: {people[0]}"]
