@@ -1,6 +1,7 @@
 """``python -m causalnav``: the command-line interface (README "Command line").
 
-One module per verb group (``data``: simulate, validate; ``model``: train, predict, export;
+One module per verb group (``data``: simulate, validate; ``recordings``: import;
+``model``: train, predict, export;
 ``search``: explain, render; ``evaluation``: evaluate, study), each verb a pair of functions:
 ``_add_<verb>(parser)`` declares its arguments and ``_run_<verb>(args) -> int`` does the work
 by calling the library. What they share (options declared once, output checks) is in
@@ -20,14 +21,14 @@ import traceback
 from typing import Sequence
 
 from ..exceptions import CausalNavError
-from . import data, evaluation, model, search  # noqa: F401  (each registers its verbs)
+from . import data, evaluation, model, recordings, search  # noqa: F401  (each registers its verbs)
 from ._common import EXIT_INTERNAL, EXIT_OK, EXIT_USAGE, VERBS, option_hint
 
 __all__ = ["main", "build_parser", "VERB_ORDER"]
 
 #: The verbs in the order of README "Command line" (and of ``--help``).
-VERB_ORDER = ("simulate", "validate", "train", "predict", "explain", "evaluate", "study",
-              "export", "render")
+VERB_ORDER = ("simulate", "validate", "import", "train", "predict", "explain", "evaluate",
+              "study", "export", "render")
 
 
 class _Parser(argparse.ArgumentParser):
