@@ -169,7 +169,8 @@ def _case_bytes(built, case_id, build) -> bytes:
 
 
 def test_every_limit_has_a_case():
-    assert {k for *_, k in CASES} >= set(LIMITS) - {"model_bytes"}  # model: below
+    # model: below; recording_poses: tests/test_recordings_errors.py (bags, not bundles)
+    assert {k for *_, k in CASES} >= set(LIMITS) - {"model_bytes", "recording_poses"}
 
 
 @pytest.mark.parametrize("case_id,build,env,key", CASES, ids=[c[0] for c in CASES])

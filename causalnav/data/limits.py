@@ -94,6 +94,8 @@ LIMITS: dict[str, Limit] = {l.env.removeprefix("CAUSALNAV_MAX_").lower(): l for 
     Limit("CAUSALNAV_MAX_TOTAL_MAP_PIXELS", 50_000_000, "the pixels of all map images of a "
           "bundle together", "pixels"),
     Limit("CAUSALNAV_MAX_MODEL_BYTES", 64 * _MiB, "the size of a model JSON file", "bytes"),
+    Limit("CAUSALNAV_MAX_RECORDING_POSES", 20_000_000, "the poses kept from one recording "
+          "(a bag or a tracker table) while it is imported (about 48 bytes each)", "poses"),
 )}
 
 

@@ -102,19 +102,21 @@ def _runs(paths: Sequence, ratings: list[Rating], mapping: RecordingMapping,
     results = _map(lambda n: _read_one(names[n], mapping), used, n_jobs)
     runs = {}
     for name, result in zip(used, results):
-        if isinstance(result, BundleError):
-            problems.extend(result.problems)
+        if isinstance(result, list):
+            problems.extend(result)
         else:
             runs[name] = result
             runs.setdefault(Path(name).stem, result)
     return runs
 
 
-def _read_one(path, mapping):
+def _read_one(path, mapping) -> Run | list[Problem]:
+    """A bag's Run, or its problems (returned, not raised: they cross process boundaries
+    under joblib, and every bag's problems are reported together)."""
     try:
         return read_bag_run(path, mapping)
     except BundleError as err:
-        return err
+        return list(err.problems)
 
 
 def _map(func, items, n_jobs: int) -> list:

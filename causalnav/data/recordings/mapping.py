@@ -195,44 +195,22 @@ def parse_mapping(source: str | os.PathLike | Mapping[str, Any]) -> RecordingMap
                                    f"{', '.join(_SECTIONS)}; got {type(doc).__name__}.",
                                    file=file)], source=file)
     _unknown(doc, tuple(_SECTIONS), "the mapping", problems, file)
-    for section, keys in _SECTIONS.items():
-        if isinstance(doc.get(section), dict) and section not in ("robot", "human"):
-            _unknown(doc[section], keys, section, problems, file)
-    for need in ("robot", "human"):
-        if need not in doc:
-            problems.append(Problem(f"missing section {need!r}: say where the {need}'s pose "
+    poses = {}
+    for role in ("robot", "human"):
+        if role in doc:
+            poses[role] = _pose(doc[role], role, problems, file)
+        else:
+            problems.append(Problem(f"missing section {role!r}: say where the {role}'s pose "
                                     f"comes from (topic, tf or id).", file=file))
-    robot = _pose(doc.get("robot", {}), "robot", problems, file) if "robot" in doc \
-        else PoseSource()
-    human = _pose(doc.get("human", {}), "human", problems, file) if "human" in doc \
-        else PoseSource()
-    peds, goal, mp, tm, bundle = (doc.get(k) or {} for k in
-                                  ("pedestrians", "goal", "map", "time", "bundle"))
-    for name, sec in (("pedestrians", peds), ("goal", goal), ("map", mp), ("time", tm),
-                      ("bundle", bundle)):
-        if not isinstance(sec, dict):
-            problems.append(Problem(f"{name} must be a mapping; got {sec!r}.", file=file))
-    peds, goal, mp, tm, bundle = (s if isinstance(s, dict) else {}
-                                  for s in (peds, goal, mp, tm, bundle))
-    columns = goal.get("columns")
-    if columns is not None and not (isinstance(columns, list) and len(columns) == 2
-                                    and all(isinstance(c, str) for c in columns)):
-        problems.append(Problem(f"goal.columns={columns!r}: expected two column names of "
-                                f"the ratings sheet, e.g. [goal_x, goal_y].", file=file))
-        columns = None
-    if goal.get("topic") and columns:
-        problems.append(Problem("goal: give either topic or columns, not both.", file=file))
-    if mp.get("topic") and mp.get("folder"):
-        problems.append(Problem("map: give either topic or folder, not both.", file=file))
-    meta = {k: bundle[k] for k in _SECTIONS["bundle"] if k in bundle and k != "rate_hz"}
-    meta.setdefault("name", "imported")
-    meta["window_s"] = _number(bundle.get("window_s"), "bundle.window_s", problems, file,
-                               8.0)
+            poses[role] = PoseSource()
+    sec = _sections(doc, problems, file)
+    goal, mp, tm, bundle = sec["goal"], sec["map"], sec["time"], sec["bundle"]
     result = RecordingMapping(
-        robot=robot, human=human,
-        pedestrians_topic=_text(peds.get("topic"), "pedestrians.topic", problems, file),
+        robot=poses["robot"], human=poses["human"],
+        pedestrians_topic=_text(sec["pedestrians"].get("topic"), "pedestrians.topic",
+                                problems, file),
         goal_topic=_text(goal.get("topic"), "goal.topic", problems, file),
-        goal_columns=tuple(columns) if columns else None,
+        goal_columns=_goal_columns(goal, problems, file),
         map_topic=_text(mp.get("topic"), "map.topic", problems, file),
         map_folder=_text(mp.get("folder"), "map.folder", problems, file),
         scene=_text(mp.get("scene"), "map.scene", problems, file),
@@ -241,15 +219,72 @@ def parse_mapping(source: str | os.PathLike | Mapping[str, Any]) -> RecordingMap
         ratings_time=_choice(tm.get("ratings"), RATINGS_TIMES, "time.ratings", problems,
                              file, "relative"),
         max_gap_s=_number(tm.get("max_gap_s"), "time.max_gap_s", problems, file, 0.5),
-        meta=meta,
+        meta=_meta(bundle, problems, file),
         rate_hz=_number(bundle.get("rate_hz"), "bundle.rate_hz", problems, file, 5.0))
+    _check_together(result, problems, file)
+    if problems:
+        raise BundleError(problems, source=file)
+    return result
+
+
+def _sections(doc: dict, problems: list[Problem], file: str) -> dict[str, dict]:
+    """The optional sections, each a mapping (empty when absent), unknown keys reported."""
+    out = {}
+    for name in ("pedestrians", "goal", "map", "time", "bundle"):
+        sec = doc.get(name) or {}
+        if not isinstance(sec, dict):
+            problems.append(Problem(f"{name} must be a mapping; got {sec!r}.", file=file))
+            sec = {}
+        _unknown(sec, _SECTIONS[name], name, problems, file)
+        out[name] = sec
+    return out
+
+
+def _goal_columns(goal: dict, problems: list[Problem], file: str):
+    columns = goal.get("columns")
+    if columns is None:
+        return None
+    if not (isinstance(columns, list) and len(columns) == 2
+            and all(isinstance(c, str) for c in columns)):
+        problems.append(Problem(f"goal.columns={columns!r}: expected two column names of "
+                                f"the ratings sheet, e.g. [goal_x, goal_y].", file=file))
+        return None
+    return tuple(columns)
+
+
+def _meta(bundle: dict, problems: list[Problem], file: str) -> dict:
+    """The dataset.yaml fields of the ``bundle`` section (checked fully by
+    bundle_from_frames; the scale is checked here because the ratings sheet needs it)."""
+    meta = {k: bundle[k] for k in _SECTIONS["bundle"] if k in bundle and k != "rate_hz"}
+    meta.setdefault("name", "imported")
+    meta["window_s"] = _number(bundle.get("window_s"), "bundle.window_s", problems, file,
+                               8.0)
+    scale = meta.get("rating_scale", [1, 5])
+    if not (isinstance(scale, (list, tuple)) and len(scale) == 2
+            and all(isinstance(v, int) and not isinstance(v, bool) for v in scale)
+            and scale[0] < scale[1]):
+        problems.append(Problem(f"bundle.rating_scale={scale!r}: expected [lowest, highest] "
+                                f"integers, e.g. [1, 5].", file=file))
+        scale = [1, 5]
+    meta["rating_scale"] = [int(scale[0]), int(scale[1])]
+    return meta
+
+
+def _check_together(result: RecordingMapping, problems: list[Problem], file: str) -> None:
+    if result.goal_topic and result.goal_columns:
+        problems.append(Problem("goal: give either topic or columns, not both.", file=file))
     if not result.goal_topic and not result.goal_columns:
         problems.append(Problem("missing goal: give goal.topic (a PoseStamped topic such as "
                                 "/move_base_simple/goal) or goal.columns (two columns of the "
                                 "ratings sheet).", file=file))
-    if problems:
-        raise BundleError(problems, source=file)
-    return result
+    if result.map_topic and result.map_folder:
+        problems.append(Problem("map: give either topic or folder, not both.", file=file))
+    for role, source in (("robot", result.robot), ("human", result.human)):
+        if source.topic and source.name is None and source.id is None \
+                and source.topic == result.pedestrians_topic:
+            problems.append(Problem(f"{role}.topic is the pedestrians' topic: give "
+                                    f"{role}.name (a People person) or {role}.id (an "
+                                    f"AgentStates agent) to pick one.", file=file))
 
 
 def _load(source) -> tuple[str, Any]:

@@ -5,6 +5,7 @@ into windows or laid on a grid.
 from __future__ import annotations
 
 import math
+from array import array
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -72,15 +73,12 @@ class Run:
 
 class Collector:
     """Samples of one object gathered while streaming, in recording order (a local, short
-    lived accumulator: one per object and pass)."""
+    lived accumulator: one per object and pass). Kept in typed arrays, 48 bytes a pose."""
 
     def __init__(self) -> None:
-        self.t: list[int] = []
-        self.x: list[float] = []
-        self.y: list[float] = []
-        self.theta: list[float] = []
-        self.vx: list[float] = []
-        self.vy: list[float] = []
+        self.t = array("q")
+        self.x, self.y, self.theta = array("d"), array("d"), array("d")
+        self.vx, self.vy = array("d"), array("d")
 
     def add(self, t: int, x: float, y: float, theta: float = math.nan,
             vx: float = math.nan, vy: float = math.nan) -> None:
@@ -108,4 +106,4 @@ class Collector:
             derived = headings(None, np.asarray(self.x)[order], np.asarray(self.y)[order],
                                vx, vy)[inv]
             theta = np.where(missing, derived, theta)
-        return track_from_samples(self.t, self.x, self.y, theta)
+        return track_from_samples(np.frombuffer(self.t, np.int64), self.x, self.y, theta)

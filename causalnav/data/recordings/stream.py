@@ -9,6 +9,7 @@ import os
 from typing import Callable
 
 from ...exceptions import BundleError, Problem
+from ..limits import limit_problem, over
 from ..maps import OccupancyMap
 from . import messages as m
 from .bags import bag_name, check_topics, normalise_type, open_bag
@@ -165,13 +166,13 @@ def read_bag_run(path: str | os.PathLike, mapping: RecordingMapping) -> Run:
         state = _Pass(mapping, bag)
         handlers = _handlers(mapping, state, types)
         selected = [c for cs in conns.values() for c in cs] + tf_conns
-        _stream(reader, selected, handlers, bag, problems)
+        _stream(reader, selected, handlers, state, problems)
     return _finish(state, mapping, bag, problems)
 
 
-def _stream(reader, connections, handlers, bag: str, problems: list[Problem]) -> None:
+def _stream(reader, connections, handlers, state: _Pass, problems: list[Problem]) -> None:
     failed: set[str] = set()
-    for conn, log_ns, raw in reader.messages(connections=connections):
+    for n, (conn, log_ns, raw) in enumerate(reader.messages(connections=connections)):
         try:
             msg = reader.deserialize(raw, conn.msgtype)
         except Exception as err:  # a corrupt message: report once per topic, keep going
@@ -179,10 +180,34 @@ def _stream(reader, connections, handlers, bag: str, problems: list[Problem]) ->
                 failed.add(conn.topic)
                 problems.append(Problem(f"a message on {conn.topic} at {log_ns / _NS:.3f} s "
                                         f"(receive time) does not decode as {conn.msgtype} "
-                                        f"({err}); the recording is corrupt.", file=bag))
+                                        f"({_short(err)}); the recording is corrupt.",
+                                        file=state.bag))
             continue
         for handle in handlers.get(conn.topic, ()):
             handle(msg, log_ns)
+        if n % 4096 == 4095 and _over_limits(state, problems):
+            return
+
+
+def _short(err: BaseException) -> str:
+    text = str(err).strip().splitlines()
+    return (text[0][:160] if text else type(err).__name__)
+
+
+def _over_limits(state: _Pass, problems: list[Problem]) -> bool:
+    """Stop reading (with the limit's problem) once a recording holds more than the limits
+    allow: poses kept, or pedestrian tracks."""
+    kept = sum(len(c) for c in (state.robot, state.human, state.goal,
+                                *state.agents.values(), *state.edges.values()))
+    if over("recording_poses", kept):
+        problems.append(limit_problem("recording_poses", kept, "the poses read so far",
+                                      file=state.bag))
+        return True
+    if over("agents", len(state.agents)):
+        problems.append(limit_problem("agents", len(state.agents), "the pedestrian tracks "
+                                      "read so far", file=state.bag))
+        return True
+    return False
 
 
 def _track(collector: Collector, what: str, bag: str, problems: list[Problem], t0: int):

@@ -21,15 +21,26 @@ TABLE_COLUMNS = ("t", "id", "x", "y")
 _NS = 1_000_000_000
 
 
+def _rows(path: Path) -> int:
+    """Rows the table claims (Parquet footer) or holds (CSV lines), before parsing it."""
+    if path.suffix == ".parquet":
+        import pyarrow.parquet as pq
+
+        return pq.ParquetFile(path).metadata.num_rows
+    lines = 0
+    with open(path, "rb") as f:
+        while chunk := f.read(1 << 20):
+            lines += chunk.count(b"\n")
+    return max(lines - 1, 0)
+
+
 def _load(path: Path, file: str) -> pd.DataFrame:
     try:
+        rows = _rows(path)
+        if over("recording_poses", rows):
+            raise BundleError([limit_problem("recording_poses", rows, "the rows of the table",
+                                             file=file)], source=str(path))
         if path.suffix == ".parquet":
-            import pyarrow.parquet as pq
-
-            rows = pq.ParquetFile(path).metadata.num_rows
-            if over("rows", rows):
-                raise BundleError([limit_problem("rows", rows, "the rows of the table",
-                                                 file=file)], source=str(path))
             return pd.read_parquet(path)
         return pd.read_csv(path, dtype={"id": str})
     except BundleError:
@@ -92,9 +103,12 @@ def read_table_run(path: str | os.PathLike, mapping: RecordingMapping) -> Run:
     for key in dict.fromkeys(ids):
         rows = np.flatnonzero(ids == key)
         c = Collector()
-        c.t, c.x, c.y = list(t_ns[rows]), list(cols["x"][rows]), list(cols["y"][rows])
-        c.theta = list(theta_all[rows])
-        c.vx = c.vy = [np.nan] * len(rows)
+        c.t.frombytes(t_ns[rows].tobytes())
+        for name, values in (("x", cols["x"]), ("y", cols["y"]), ("theta", theta_all)):
+            getattr(c, name).frombytes(np.ascontiguousarray(values[rows], float).tobytes())
+        nan = np.full(len(rows), np.nan).tobytes()
+        c.vx.frombytes(nan)
+        c.vy.frombytes(nan)
         track, backwards = c.track()
         for before, after in backwards[:3]:
             problems.append(Problem(f"time goes backwards in track {key}: t={after / _NS:g} "

@@ -1,0 +1,132 @@
+"""The other pose sources of a mapping: Odometry, a ROS4HRI body frame, pedsim AgentStates,
+receive times, a map folder, goals from the ratings sheet, several bags with --jobs
+(causalnav.data.recordings)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from causalnav.cli import main
+from causalnav.data.bundle import load_bundle
+from causalnav.data.maps import OccupancyMap, write_map
+from causalnav.data.recordings import import_bags
+
+from recordings_support import messages_for, write_bag
+
+S = 1_000_000_000
+FRAMES = np.arange(0, 8.01, 0.2)
+
+
+def _odometry(m, ns, x, y, th):
+    T = m.T
+    pose = T["geometry_msgs/msg/PoseWithCovariance"](
+        pose=T["geometry_msgs/msg/Pose"](position=m.point(x, y), orientation=m.quat(th)),
+        covariance=np.zeros(36))
+    v3 = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+    twist = T["geometry_msgs/msg/TwistWithCovariance"](
+        twist=T["geometry_msgs/msg/Twist"](linear=v3, angular=v3), covariance=np.zeros(36))
+    return T["nav_msgs/msg/Odometry"](header=m.header(ns, "map"), child_frame_id="base_link",
+                                      pose=pose, twist=twist)
+
+
+def _agents(m, ns, agents):
+    """agents: (id, type, x, y, vx, vy); orientation left unset (a zero quaternion)."""
+    T = m.T
+    zero = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+    forces = T["pedsim_msgs/msg/AgentForce"](**{f: zero for f in (
+        "desired_force", "obstacle_force", "social_force", "group_coherence_force",
+        "group_gaze_force", "group_repulsion_force", "random_force")})
+    states = [T["pedsim_msgs/msg/AgentState"](
+        header=m.header(ns), id=i, type=typ, social_state="walking",
+        pose=T["geometry_msgs/msg/Pose"](position=m.point(x, y), orientation=T[
+            "geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=0.0)),
+        twist=T["geometry_msgs/msg/Twist"](
+            linear=T["geometry_msgs/msg/Vector3"](x=vx, y=vy, z=0.0), angular=zero),
+        forces=forces) for i, typ, x, y, vx, vy in agents]
+    return T["pedsim_msgs/msg/AgentStates"](header=m.header(ns), agent_states=states)
+
+
+def _run(fmt="sqlite3", offset_s=50.0):
+    """Robot on /odom moving +x, human as TF map -> body_7 moving +y, pedsim agents 3
+    (moving -x) and 4 (a robot, type 2). Stamps are 0 (a node that never sets them):
+    only receive times carry time."""
+    m = messages_for(fmt)
+    items = []
+    for t in FRAMES:
+        ns = round((offset_s + t) * S)
+        items.append(("/odom", "nav_msgs/msg/Odometry", ns,
+                      _odometry(m, 0, t, 0.0, 0.1)))
+        items.append(("/tf", "tf2_msgs/msg/TFMessage", ns,
+                      m.tf([(0, "map", "body_7", 2.0, t * 0.5, 1.0)])))
+        items.append(("/pedsim/agents", "pedsim_msgs/msg/AgentStates", ns,
+                      _agents(m, 0, [(3, 0, 5.0 - t, 1.0, -1.0, 0.0),
+                                     (4, 2, 9.0, 9.0, 0.0, 0.0)])))
+    return items
+
+
+MAPPING = {
+    "robot": {"topic": "/odom"},
+    "human": {"tf": {"parent": "map", "child": "body_7"}},
+    "pedestrians": {"topic": "/pedsim/agents"},
+    "goal": {"columns": ["goal_x", "goal_y"]},
+    "time": {"source": "receive", "ratings": "relative"},
+}
+
+
+@pytest.fixture
+def bag(tmp_path):
+    return write_bag(tmp_path / "odom_run", "sqlite3", _run())
+
+
+def _ratings(path, bag="odom_run", n=1):
+    pd.DataFrame([{"participant_id": "P1", "sample_id": f"S{i}", "bag": bag, "start": 0.0,
+                   "competence": 5, "intention": 1, "goal_x": 10.0, "goal_y": -1.0}
+                  for i in range(n)]).to_csv(path, index=False)
+    return path
+
+
+def test_odometry_body_frame_and_agent_states(bag, tmp_path):
+    b = import_bags([bag], _ratings(tmp_path / "r.csv"), MAPPING)
+    ep = b.episodes
+    np.testing.assert_allclose(ep.robot_x, FRAMES, atol=1e-9)
+    np.testing.assert_allclose(ep.robot_theta, 0.1, atol=1e-12)
+    np.testing.assert_allclose(ep.human_y, FRAMES * 0.5, atol=1e-9)
+    np.testing.assert_allclose(ep.human_theta, 1.0, atol=1e-12)
+    np.testing.assert_allclose(ep.agent_3_x, 5.0 - FRAMES, atol=1e-9)
+    np.testing.assert_allclose(ep.agent_3_theta, math.pi, atol=1e-12)  # from the twist
+    assert "agent_4_x" not in ep.columns  # pedsim type 2 is a robot, not a pedestrian
+    assert (ep.goal_x == 10.0).all() and (ep.goal_y == -1.0).all()
+
+
+def test_map_folder(bag, tmp_path):
+    grid = np.zeros((20, 30), dtype=int)
+    grid[0] = 100
+    write_map(OccupancyMap.from_occupancy(grid, 0.5, (-5.0, -5.0)), tmp_path / "lab")
+    mapping = {**MAPPING, "map": {"folder": str(tmp_path / "lab")}}
+    b = import_bags([bag], _ratings(tmp_path / "r.csv"), mapping, tmp_path / "out")
+    assert set(b.episodes.scene_id) == {"lab"}
+    assert np.array_equal(load_bundle(tmp_path / "out").maps["lab"].occupancy,
+                          b.maps["lab"].occupancy)
+
+
+def test_several_bags_in_parallel_equal_one_by_one(tmp_path):
+    bags = [write_bag(tmp_path / f"run{i}", "mcap", _run("mcap", 10.0 * i)) for i in (1, 2)]
+    rows = []
+    for i in (1, 2):
+        rows += [{"participant_id": f"P{i}", "sample_id": f"S{i}", "bag": f"run{i}",
+                  "start": 0.0, "competence": 4, "intention": 2, "goal_x": 0.0,
+                  "goal_y": 0.0}]
+    pd.DataFrame(rows).to_csv(tmp_path / "r.csv", index=False)
+    (tmp_path / "m.yaml").write_text(__import__("yaml").safe_dump(MAPPING))
+    args = ["import", "bag", *map(str, bags), "--ratings", str(tmp_path / "r.csv"),
+            "--mapping", str(tmp_path / "m.yaml")]
+    assert main(args + ["--out", str(tmp_path / "one")]) == 0
+    assert main(args + ["--out", str(tmp_path / "two"), "--jobs", "2"]) == 0
+    a = load_bundle(tmp_path / "one").episodes
+    b = load_bundle(tmp_path / "two").episodes
+    pd.testing.assert_frame_equal(a, b)
+    assert list(a.sample_id.unique()) == ["S1", "S2"]
