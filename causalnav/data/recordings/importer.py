@@ -8,6 +8,7 @@ import os
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+import numpy as np
 import pandas as pd
 
 from ...exceptions import BundleError, Problem
@@ -20,7 +21,7 @@ from .ratings import Rating, read_ratings
 from .run import Run
 from .stream import read_bag_run
 from .table import read_table_run
-from .windows import cut_window, run_table
+from .windows import cut_window, run_table, stack_windows
 
 __all__ = ["import_bags", "import_table", "read_run"]
 
@@ -142,11 +143,11 @@ def _bundle(runs: dict[str, Run], ratings: list[Rating], mapping: RecordingMappi
             continue
         scene = _scene(run, mapping, folder_map, maps)
         if scene is not None:
-            frame["scene_id"] = scene
+            frame["scene_id"] = np.full(len(frame["t"]), scene, dtype=object)
         frames.append(frame)
     if problems:
         raise BundleError(problems, source=source)
-    episodes = pd.concat(frames, ignore_index=True)
+    episodes = stack_windows(frames)
     meta = dict(mapping.meta)
     meta.setdefault("description", f"imported from {source} by causalnav")
     meta["provenance"] = {"imported_from": sorted({r.name for r in runs.values()}),

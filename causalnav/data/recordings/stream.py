@@ -45,41 +45,26 @@ class _Pass:
 
 def _handlers(mapping: RecordingMapping, state: _Pass, types: dict[str, str]
               ) -> dict[str, list[Callable]]:
-    """topic -> the functions ``(msg, log_ns)`` that take what the mapping wants from it."""
+    """topic -> the functions ``(msg, log_ns)`` that take what the mapping wants from it.
+
+    A People or AgentStates topic gets one function for everything read from it (the
+    human, and the pedestrians), so each message is unpacked once."""
     out: dict[str, list[Callable]] = {}
-
-    def pose_into(source: PoseSource, target: Collector, role: str) -> None:
-        topic, kind = source.topic, types.get(source.topic)
+    crowds: dict[str, dict[str, Collector]] = {}
+    for source, target in ((mapping.robot, state.robot), (mapping.human, state.human)):
+        kind = types.get(source.topic)
         if kind in m.POSE_TYPES:
-            def take(msg, log_ns, kind=kind):
-                t, x, y, th = m.pose_of(msg, kind)
-                target.add(state.when(t, log_ns), x, y, th)
-        elif kind == m.PEOPLE:
-            def take(msg, log_ns):
-                t = state.when(m.stamp_ns(msg.header.stamp), log_ns)
-                for name, x, y, vx, vy in m.people_of(msg):
-                    if name == source.name:
-                        target.add(t, x, y, vx=vx, vy=vy)
-        else:  # AgentStates
-            def take(msg, log_ns):
-                t = state.when(m.stamp_ns(msg.header.stamp), log_ns)
-                for ident, _, x, y, th, vx, vy in m.agents_of(msg):
-                    if ident == source.id:
-                        target.add(t, x, y, th, vx, vy)
-        out.setdefault(topic, []).append(take)
-
-    for source, target, role in ((mapping.robot, state.robot, "robot"),
-                                 (mapping.human, state.human, "human")):
-        if source.topic:
-            pose_into(source, target, role)
-    if mapping.pedestrians_topic:
-        out.setdefault(mapping.pedestrians_topic, []).append(
-            _pedestrians(mapping, state, types[mapping.pedestrians_topic]))
+            out.setdefault(source.topic, []).append(_poses(state, target, kind))
+        elif kind in (m.PEOPLE, m.AGENTS):
+            key = source.name if kind == m.PEOPLE else source.id
+            crowds.setdefault(source.topic, {})[key] = target
+    peds = mapping.pedestrians_topic
+    for topic in dict.fromkeys([*crowds, *([peds] if peds else [])]):
+        out.setdefault(topic, []).append(
+            _crowd(state, types[topic], crowds.get(topic, {}), others=topic == peds))
     if mapping.goal_topic:
-        def goal(msg, log_ns):
-            t, x, y, th = m.pose_of(msg, m.POSE_STAMPED)
-            state.goal.add(state.when(t, log_ns), x, y, th)
-        out.setdefault(mapping.goal_topic, []).append(goal)
+        out.setdefault(mapping.goal_topic, []).append(
+            _poses(state, state.goal, m.POSE_STAMPED))
     if mapping.map_topic:
         def grid(msg, log_ns):
             state.grid = m.grid_of(msg)  # the last one received wins (map_server latches)
@@ -91,24 +76,43 @@ def _handlers(mapping: RecordingMapping, state: _Pass, types: dict[str, str]
     return out
 
 
-def _pedestrians(mapping: RecordingMapping, state: _Pass, kind: str) -> Callable:
-    human = mapping.human if mapping.human.topic == mapping.pedestrians_topic else None
+def _poses(state: _Pass, target: Collector, kind: str) -> Callable:
+    def take(msg, log_ns):
+        t, x, y, th = m.pose_of(msg, kind)
+        target.add(state.when(t, log_ns), x, y, th)
+    return take
 
-    def collector(key: str) -> Collector:
-        return state.agents.setdefault(key.replace(" ", "_"), Collector())
+
+def _crowd(state: _Pass, kind: str, picked: dict[str, Collector], others: bool
+           ) -> Callable:
+    """People (by name) or AgentStates (by id): the picked ones into their collectors, and,
+    with ``others``, every other one as a pedestrian (pedsim robots, type 2, never)."""
+    agents = state.agents
+
+    def collector(key: str) -> Collector | None:
+        found = picked.get(key)
+        if found is not None or not others:
+            return found
+        key = key.replace(" ", "_")
+        found = agents.get(key)
+        if found is None:  # not setdefault: that would build a Collector per person
+            found = agents[key] = Collector()
+        return found
 
     if kind == m.PEOPLE:
         def take(msg, log_ns):
             t = state.when(m.stamp_ns(msg.header.stamp), log_ns)
             for name, x, y, vx, vy in m.people_of(msg):
-                if human is None or name != human.name:
-                    collector(name).add(t, x, y, vx=vx, vy=vy)
+                c = collector(name)
+                if c is not None:
+                    c.add(t, x, y, vx=vx, vy=vy)
     else:
         def take(msg, log_ns):
             t = state.when(m.stamp_ns(msg.header.stamp), log_ns)
             for ident, typ, x, y, th, vx, vy in m.agents_of(msg):
-                if typ != 2 and (human is None or ident != human.id):
-                    collector(ident).add(t, x, y, th, vx, vy)
+                c = collector(ident) if typ != 2 or ident in picked else None
+                if c is not None:
+                    c.add(t, x, y, th, vx, vy)
     return take
 
 
@@ -119,7 +123,10 @@ def _transforms(state: _Pass, static: bool) -> Callable:
                 state.static[(parent, child)] = (x, y, th)
             else:
                 t = state.when(stamp, log_ns)
-                state.edges.setdefault((parent, child), Collector()).add(t, x, y, th)
+                edge = state.edges.get((parent, child))
+                if edge is None:
+                    edge = state.edges[(parent, child)] = Collector()
+                edge.add(t, x, y, th)
     return take
 
 

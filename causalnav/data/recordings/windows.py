@@ -15,7 +15,7 @@ from .ratings import Rating
 from .run import Run
 from .tracks import AFTER, BEFORE, GAP, OK, Sampled, resample
 
-__all__ = ["grid_ns", "cut_window", "run_table", "POSE_COLUMNS"]
+__all__ = ["grid_ns", "cut_window", "stack_windows", "run_table", "POSE_COLUMNS"]
 
 _NS = 1_000_000_000
 POSE_COLUMNS = ("robot_x", "robot_y", "robot_theta", "goal_x", "goal_y",
@@ -66,8 +66,10 @@ def _goal(run: Run, rating: Rating, start_ns: int, end_ns: int):
 
 
 def cut_window(run: Run, rating: Rating, mapping: RecordingMapping,
-               problems: list[Problem]) -> pd.DataFrame | None:
-    """One rated window as bundle rows (``t`` from 0), or None with its problems added."""
+               problems: list[Problem]) -> dict[str, np.ndarray] | None:
+    """One rated window as bundle columns (``t`` from 0; one array per column, ids and
+    ratings repeated), or None with its problems added. :func:`stack_windows` makes them
+    a table."""
     origin = run.t0_ns if mapping.ratings_time == "relative" else 0
     start = origin + round(rating.start_s * _NS)
     end = origin + round(rating.end_s * _NS)
@@ -88,15 +90,33 @@ def cut_window(run: Run, rating: Rating, mapping: RecordingMapping,
     if bad:
         return None
     robot, human = sampled["robot"], sampled["human"]
-    frame = {"participant_id": rating.participant_id, "sample_id": rating.sample_id,
+    n = len(grid)
+    frame = {"participant_id": np.full(n, rating.participant_id, dtype=object),
+             "sample_id": np.full(n, rating.sample_id, dtype=object),
              "t": (grid - start) / _NS,
              "robot_x": robot.x, "robot_y": robot.y, "robot_theta": robot.theta,
-             "goal_x": goal[0], "goal_y": goal[1],
+             "goal_x": np.full(n, goal[0]), "goal_y": np.full(n, goal[1]),
              "human_x": human.x, "human_y": human.y, "human_theta": human.theta}
     for name, value in rating.ratings.items():
-        frame[name] = value
+        frame[name] = np.full(n, value)
     frame.update(_agents(run, grid, gap))
-    return pd.DataFrame(frame)
+    return frame
+
+
+def stack_windows(windows: list[dict[str, np.ndarray]]) -> pd.DataFrame:
+    """Windows from :func:`cut_window` as one table, in order; a column some windows lack
+    (a pedestrian, a rating) is NaN (empty text for ``scene_id``) in those."""
+    columns = list(dict.fromkeys(c for w in windows for c in w))
+    table = {}
+    for c in columns:
+        parts = []
+        for w in windows:
+            n = len(w["t"])
+            parts.append(w[c] if c in w else np.full(n, "" if c == "scene_id" else np.nan,
+                                                      dtype=object if c == "scene_id"
+                                                      else float))
+        table[c] = np.concatenate(parts)
+    return pd.DataFrame(table)
 
 
 def _agents(run: Run, grid: np.ndarray, gap: int) -> dict[str, np.ndarray]:
