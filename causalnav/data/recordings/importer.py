@@ -55,8 +55,9 @@ def read_run(bag_path: str | os.PathLike, mapping: MappingSource,
         One row per grid time from the run's first to its last time (``docs/recordings.md``,
         "Windows"), columns:
 
-        ``t`` : float, seconds since the run's start (``attrs["t0_ns"]``, the earliest time
-        on the mapped topics, nanoseconds on the mapping's clock);
+        ``t`` : float, seconds since the run's start (``attrs["t0_ns"]``: the earliest time
+        of the poses read, ``/tf_static`` and the map excluded, nanoseconds on the
+        mapping's clock);
         ``robot_x``, ``robot_y`` (metres), ``robot_theta`` (radians CCW from +x);
         ``goal_x``, ``goal_y``: the last goal received at or before ``t``;
         ``human_x``, ``human_y``, ``human_theta``;

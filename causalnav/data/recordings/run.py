@@ -51,8 +51,9 @@ class Run:
     name : str
         The bag's file or folder name (what the ratings sheet's ``bag`` column names).
     t0_ns, end_ns : int
-        The earliest and latest time read on the mapped topics (``/tf_static`` excluded),
-        nanoseconds on the mapping's clock.
+        The earliest and latest time of the poses read (robot, human, pedestrians, goals,
+        ``/tf`` transforms; ``/tf_static`` and the map excluded), nanoseconds on the
+        mapping's clock.
     robot, human : PoseStream
     agents : mapping of str to Track
         Other pedestrians by key (a person's name, an agent's id).

@@ -8,6 +8,8 @@ from __future__ import annotations
 import os
 from typing import Callable
 
+import numpy as np
+
 from ...exceptions import BundleError, Problem
 from ..limits import limit_problem, over
 from ..maps import OccupancyMap
@@ -33,14 +35,16 @@ class _Pass:
         self.edges: dict[tuple[str, str], Collector] = {}
         self.static: dict[tuple[str, str], tuple[float, float, float]] = {}
         self.grid = None
-        self.t0: int | None = None
-        self.t1: int | None = None
+        self.header = mapping.time_source == "header"
 
-    def when(self, stamp: int, log_ns: int) -> int:
-        t = stamp if self.mapping.time_source == "header" else log_ns
-        self.t0 = t if self.t0 is None else min(self.t0, t)
-        self.t1 = t if self.t1 is None else max(self.t1, t)
-        return t
+    def span(self) -> tuple[int, int]:
+        """The earliest and latest time of the poses kept (0, 0 when none)."""
+        kept = [np.frombuffer(c.t, np.int64) for c in (
+            self.robot, self.human, self.goal, *self.agents.values(), *self.edges.values())
+            if len(c)]
+        if not kept:
+            return 0, 0
+        return min(int(k.min()) for k in kept), max(int(k.max()) for k in kept)
 
 
 def _handlers(mapping: RecordingMapping, state: _Pass, types: dict[str, str]
@@ -77,9 +81,11 @@ def _handlers(mapping: RecordingMapping, state: _Pass, types: dict[str, str]
 
 
 def _poses(state: _Pass, target: Collector, kind: str) -> Callable:
+    header = state.header
+
     def take(msg, log_ns):
         t, x, y, th = m.pose_of(msg, kind)
-        target.add(state.when(t, log_ns), x, y, th)
+        target.add(t if header else log_ns, x, y, th)
     return take
 
 
@@ -87,7 +93,7 @@ def _crowd(state: _Pass, kind: str, picked: dict[str, Collector], others: bool
            ) -> Callable:
     """People (by name) or AgentStates (by id): the picked ones into their collectors, and,
     with ``others``, every other one as a pedestrian (pedsim robots, type 2, never)."""
-    agents = state.agents
+    agents, header = state.agents, state.header
 
     def collector(key: str) -> Collector | None:
         found = picked.get(key)
@@ -101,14 +107,14 @@ def _crowd(state: _Pass, kind: str, picked: dict[str, Collector], others: bool
 
     if kind == m.PEOPLE:
         def take(msg, log_ns):
-            t = state.when(m.stamp_ns(msg.header.stamp), log_ns)
+            t = m.stamp_ns(msg.header.stamp) if header else log_ns
             for name, x, y, vx, vy in m.people_of(msg):
                 c = collector(name)
                 if c is not None:
                     c.add(t, x, y, vx=vx, vy=vy)
     else:
         def take(msg, log_ns):
-            t = state.when(m.stamp_ns(msg.header.stamp), log_ns)
+            t = m.stamp_ns(msg.header.stamp) if header else log_ns
             for ident, typ, x, y, th, vx, vy in m.agents_of(msg):
                 c = collector(ident) if typ != 2 or ident in picked else None
                 if c is not None:
@@ -117,12 +123,14 @@ def _crowd(state: _Pass, kind: str, picked: dict[str, Collector], others: bool
 
 
 def _transforms(state: _Pass, static: bool) -> Callable:
+    header = state.header
+
     def take(msg, log_ns):
         for parent, child, stamp, x, y, th in m.transforms_of(msg):
             if static:
                 state.static[(parent, child)] = (x, y, th)
             else:
-                t = state.when(stamp, log_ns)
+                t = stamp if header else log_ns
                 edge = state.edges.get((parent, child))
                 if edge is None:
                     edge = state.edges[(parent, child)] = Collector()
@@ -229,7 +237,8 @@ def _track(collector: Collector, what: str, bag: str, problems: list[Problem], t
 
 
 def _finish(state: _Pass, mapping: RecordingMapping, bag: str, problems: list[Problem]) -> Run:
-    t0 = (state.t0 or 0) / _NS
+    t0_ns, t1_ns = state.span()
+    t0 = t0_ns / _NS
     tree = TfTree(dynamic={e: _track(c, f"TF {e[0]} -> {e[1]}", bag, problems, t0)
                            for e, c in state.edges.items()}, static=dict(state.static))
     streams = {}
@@ -252,7 +261,7 @@ def _finish(state: _Pass, mapping: RecordingMapping, bag: str, problems: list[Pr
             scene_map = OccupancyMap.from_occupancy(grid, res, origin)
     if problems:
         raise BundleError(problems, source=bag)
-    return Run(name=bag, t0_ns=state.t0 or 0, end_ns=state.t1 or 0, robot=streams["robot"],
+    return Run(name=bag, t0_ns=t0_ns, end_ns=t1_ns, robot=streams["robot"],
                human=streams["human"], agents=agents, goal=goal, scene_map=scene_map)
 
 
