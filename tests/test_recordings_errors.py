@@ -172,3 +172,32 @@ def test_every_problem_is_listed_together(tmp_path, sub):
     text = _refused(tmp_path, [path], ratings, _mapping(), "rating 9", "'soon' is not a "
                     "number")
     assert "2 problems" in text or "3 problems" in text
+
+
+def test_person_topic_needs_a_name(tmp_path, sub):
+    path, ratings = _bag(tmp_path, sub)
+    _refused(tmp_path, [path], ratings, _mapping(human={"topic": "/people"}, pedestrians={}),
+             "/people is people_msgs/People: give human.name")
+
+
+def test_pose_limit_refuses_a_huge_recording(tmp_path, sub, monkeypatch):
+    path, ratings = _bag(tmp_path, sub)
+    monkeypatch.setenv("CAUSALNAV_MAX_RECORDING_POSES", "100")
+    _refused(tmp_path, [path], ratings, _mapping(), "CAUSALNAV_MAX_RECORDING_POSES",
+             "above the limit of 100 poses")
+
+
+def test_table_row_limit(tmp_path, monkeypatch):
+    from causalnav.data.recordings import import_table
+
+    pd.DataFrame({"t": [0.0, 0.2, 0.4], "id": ["r"] * 3, "x": [0.0] * 3,
+                  "y": [0.0] * 3}).to_csv(tmp_path / "t.csv", index=False)
+    pd.DataFrame([{"participant_id": "P", "sample_id": "S", "start": 0.0,
+                   "gx": 0.0, "gy": 0.0}]).to_csv(tmp_path / "r.csv", index=False)
+    monkeypatch.setenv("CAUSALNAV_MAX_RECORDING_POSES", "2")
+    with pytest.raises(CausalNavError) as err:
+        import_table(tmp_path / "t.csv", tmp_path / "r.csv",
+                     {"robot": {"id": "r"}, "human": {"id": "h"},
+                      "goal": {"columns": ["gx", "gy"]}}, tmp_path / "out")
+    assert "CAUSALNAV_MAX_RECORDING_POSES" in str(err.value)
+    assert not (tmp_path / "out").exists()

@@ -14,7 +14,7 @@ from causalnav.data.recordings import list_topics, parse_mapping, shipped_defini
 from causalnav.data.recordings.types import typestore
 from causalnav.exceptions import CausalNavError
 
-from recordings_support import MAPPING, messages_for, window_messages, write_bag
+from recordings_support import MAPPING, bag_path, messages_for, window_messages, write_bag
 
 ROOT = Path(__file__).resolve().parents[1]
 REAL = ROOT.parent / "shared" / "real"
@@ -80,13 +80,14 @@ def test_typestores_know_the_shipped_types(ros):
         assert name in store.fielddefs
 
 
-def test_suggested_mapping_of_a_people_bag_parses(tmp_path):
+@pytest.mark.parametrize("fmt", ["ros1", "sqlite3", "mcap"])
+def test_suggested_mapping_of_a_people_bag_parses(tmp_path, fmt):
     from causalnav.data.bundle import load_bundle
 
     e = load_bundle("assets/robot_following_sim").episodes
     sub = e[e.sample_id == e.sample_id.iloc[0]]
-    path = write_bag(tmp_path / "run", "sqlite3",
-                     window_messages(sub, messages_for("sqlite3"), np.random.default_rng(0)))
+    path = write_bag(bag_path(tmp_path, "run", fmt), fmt,
+                     window_messages(sub, messages_for(fmt), np.random.default_rng(0)))
     listing = list_topics(path)
     by = {t.topic: t for t in listing.topics}
     assert by["/tf"].count == len(sub) and math.isclose(by["/tf"].rate_hz, 5.0, rel_tol=0.02)

@@ -141,10 +141,8 @@ def _transforms(state: _Pass, static: bool) -> Callable:
 def _wanted(mapping: RecordingMapping) -> dict[str, tuple[str, ...]]:
     wanted: dict[str, tuple[str, ...]] = {}
     for source in (mapping.robot, mapping.human):
-        if source.topic:
-            kinds = m.POSE_TYPES + ((m.PEOPLE,) if source.name else ()) + \
-                ((m.AGENTS,) if source.id else ())
-            wanted[source.topic] = kinds
+        if source.topic:  # a People / AgentStates topic also needs name / id (checked next)
+            wanted[source.topic] = m.POSE_TYPES + (m.PEOPLE, m.AGENTS)
     if mapping.pedestrians_topic:
         wanted[mapping.pedestrians_topic] = (m.PEOPLE, m.AGENTS)
     if mapping.goal_topic:
@@ -178,11 +176,28 @@ def read_bag_run(path: str | os.PathLike, mapping: RecordingMapping) -> Run:
             raise BundleError(problems, source=bag)
         types = {c.topic: normalise_type(c.msgtype) for cs in conns.values() for c in cs}
         types.update({c.topic: m.TF for c in tf_conns})
+        _check_selection(mapping, types, bag, problems)
+        if problems:
+            raise BundleError(problems, source=bag)
         state = _Pass(mapping, bag)
         handlers = _handlers(mapping, state, types)
         selected = [c for cs in conns.values() for c in cs] + tf_conns
         _stream(reader, selected, handlers, state, problems)
     return _finish(state, mapping, bag, problems)
+
+
+def _check_selection(mapping: RecordingMapping, types: dict[str, str], bag: str,
+                     problems: list[Problem]) -> None:
+    """A People topic needs the person's name, an AgentStates topic the agent's id."""
+    for role, source in (("robot", mapping.robot), ("human", mapping.human)):
+        kind = types.get(source.topic)
+        if kind == m.PEOPLE and source.name is None:
+            problems.append(Problem(f"{source.topic} is people_msgs/People: give {role}.name, "
+                                    f"the person's name (run 'import bag BAG --list' for the "
+                                    f"names seen).", file=bag))
+        elif kind == m.AGENTS and source.id is None:
+            problems.append(Problem(f"{source.topic} is pedsim_msgs/AgentStates: give "
+                                    f"{role}.id, the agent's id.", file=bag))
 
 
 def _stream(reader, connections, handlers, state: _Pass, problems: list[Problem]) -> None:
@@ -202,6 +217,7 @@ def _stream(reader, connections, handlers, state: _Pass, problems: list[Problem]
             handle(msg, log_ns)
         if n % 4096 == 4095 and _over_limits(state, problems):
             return
+    _over_limits(state, problems)
 
 
 def _short(err: BaseException) -> str:
