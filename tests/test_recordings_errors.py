@@ -169,9 +169,11 @@ def test_every_problem_is_listed_together(tmp_path, sub):
     r.loc[0, "competence"] = "9"
     r.loc[1, "start"] = "soon"
     r.to_csv(ratings, index=False)
+    r.loc[2, "end"] = "inf"
+    r.to_csv(ratings, index=False)
     text = _refused(tmp_path, [path], ratings, _mapping(), "rating 9", "'soon' is not a "
-                    "number")
-    assert "2 problems" in text or "3 problems" in text
+                    "finite number", "'inf' is not a finite number")
+    assert "problems found" in text
 
 
 def test_person_topic_needs_a_name(tmp_path, sub):

@@ -57,8 +57,10 @@ def _number(value, column: str, row: int, sample: str, file: str, problems) -> f
         out = float(value)
     except (TypeError, ValueError):
         out = math.nan
-        problems.append(Problem(f"{value!r} is not a number.", file=file, sample_id=sample,
-                                column=column, row=row))
+    if not math.isfinite(out):
+        problems.append(Problem(f"{value!r} is not a finite number.", file=file,
+                                sample_id=sample or None, column=column, row=row))
+        out = math.nan
     return out
 
 
@@ -96,6 +98,11 @@ def read_ratings(path: str | os.PathLike, mapping: RecordingMapping, *,
                                          "sheet", file=file)], source=str(path))
     out = [_row(i, rec, mapping, file, problems) for i, rec in
            enumerate(table.to_dict("records"))]
+    frames = sum(int((r.end_s - r.start_s) * mapping.rate_hz) + 1 for r in out
+                 if r.end_s > r.start_s)
+    if over("rows", frames):
+        problems.append(limit_problem("rows", frames, "the frames the windows of the sheet "
+                                      "would give", file=file))
     seen: dict[str, int] = {}
     for r in out:
         if r.sample_id in seen:
@@ -115,9 +122,9 @@ def _row(i: int, rec: dict, mapping: RecordingMapping, file: str, problems) -> R
         if not str(rec[col]).strip():
             problems.append(Problem("empty; every window needs one.", column=col, **where))
     start = _number(rec["start"], "start", i, sample, file, problems)
-    if math.isnan(start):
-        problems.append(Problem("start is empty or not a number (seconds).", column="start",
-                                **where))
+    if not str(rec["start"]).strip():
+        problems.append(Problem("start is empty; give the window's start in seconds.",
+                                column="start", **where))
     end = _number(rec.get("end", ""), "end", i, sample, file, problems)
     window = mapping.window_s
     if math.isnan(end):

@@ -29,12 +29,13 @@ def grid_ns(start_ns: int, end_ns: int, rate_hz: float) -> np.ndarray:
     return start_ns + np.round(np.arange(n) * (_NS / rate_hz)).astype(np.int64)
 
 
-def _status_problems(s: Sampled, grid: np.ndarray, what: str, label: str, span, rating,
-                     bag: str, max_gap_s: float, t0_ns: int) -> list[Problem]:
-    where = dict(file=bag, sample_id=rating.sample_id if rating else None)
-    a, b = span
+def _status_problems(s: Sampled, grid: np.ndarray, what: str, label: str, rating: Rating,
+                     bag: str, max_gap_s: float, origin_ns: int) -> list[Problem]:
+    """The problems of one object in one window; times on the ratings sheet's clock."""
+    where = dict(file=bag, sample_id=rating.sample_id)
+    a, b = rating.start_s, rating.end_s
     out = []
-    rel = lambda ns: (ns - t0_ns) / _NS  # noqa: E731 - seconds from the run's start
+    rel = lambda ns: (ns - origin_ns) / _NS  # noqa: E731 - the sheet's clock
     if (s.status == BEFORE).all() or (s.status == AFTER).all():
         out.append(Problem(f"no {what} message inside the window [{a:.3f}, {b:.3f}] s "
                            f"({label}).", **where))
@@ -75,16 +76,16 @@ def cut_window(run: Run, rating: Rating, mapping: RecordingMapping,
     end = origin + round(rating.end_s * _NS)
     grid = grid_ns(start, end, mapping.rate_hz)
     gap = round(mapping.max_gap_s * _NS)
-    span = ((start - run.t0_ns) / _NS, (end - run.t0_ns) / _NS)
     sampled, bad = {}, []
     for what, stream in (("robot", run.robot), ("human", run.human)):
         sampled[what] = stream.sample(grid, gap)
-        bad += _status_problems(sampled[what], grid, what, stream.label, span, rating,
-                                run.name, mapping.max_gap_s, run.t0_ns)
+        bad += _status_problems(sampled[what], grid, what, stream.label, rating, run.name,
+                                mapping.max_gap_s, origin)
     goal = _goal(run, rating, start, end)
     if goal is None:
         bad.append(Problem(f"no goal received before or inside the window "
-                           f"[{span[0]:.3f}, {span[1]:.3f}] s on {mapping.goal_topic}.",
+                           f"[{rating.start_s:.3f}, {rating.end_s:.3f}] s on "
+                           f"{mapping.goal_topic}.",
                            file=run.name, sample_id=rating.sample_id))
     problems.extend(bad)
     if bad:
