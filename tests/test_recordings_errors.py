@@ -203,3 +203,18 @@ def test_table_row_limit(tmp_path, monkeypatch):
                       "goal": {"columns": ["gx", "gy"]}}, tmp_path / "out")
     assert "CAUSALNAV_MAX_RECORDING_POSES" in str(err.value)
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("fmt", ["ros1", "mcap", "sqlite3"])
+def test_bytes_overwritten_inside_a_bag(tmp_path, sub, fmt):
+    """64 random bytes in the middle of the file: refused with a problem (which one depends
+    on what they hit), never a traceback."""
+    path, ratings = _bag(tmp_path, sub, fmt=fmt)
+    target = path if fmt == "ros1" else next(p for p in path.iterdir()
+                                             if p.suffix in (".mcap", ".db3"))
+    rng = np.random.default_rng(0)
+    data = bytearray(target.read_bytes())
+    i = len(data) // 2
+    data[i:i + 64] = rng.integers(0, 256, 64, dtype=np.uint8).tobytes()
+    target.write_bytes(bytes(data))
+    _refused(tmp_path, [path], ratings, _mapping(), "problem")

@@ -201,22 +201,34 @@ def _check_selection(mapping: RecordingMapping, types: dict[str, str], bag: str,
 
 
 def _stream(reader, connections, handlers, state: _Pass, problems: list[Problem]) -> None:
+    """Every message through its handlers; a message that does not decode or cannot be used
+    is reported once per topic, and a file that breaks off stops the pass with a problem."""
     failed: set[str] = set()
-    for n, (conn, log_ns, raw) in enumerate(reader.messages(connections=connections)):
-        try:
-            msg = reader.deserialize(raw, conn.msgtype)
-        except Exception as err:  # a corrupt message: report once per topic, keep going
-            if conn.topic not in failed:
-                failed.add(conn.topic)
-                problems.append(Problem(f"a message on {conn.topic} at {log_ns / _NS:.3f} s "
-                                        f"(receive time) does not decode as {conn.msgtype} "
-                                        f"({_short(err)}); the recording is corrupt.",
-                                        file=state.bag))
-            continue
-        for handle in handlers.get(conn.topic, ()):
-            handle(msg, log_ns)
-        if n % 4096 == 4095 and _over_limits(state, problems):
-            return
+    messages = reader.messages(connections=connections)
+    n, log_ns = -1, 0
+    try:
+        for n, (conn, log_ns, raw) in enumerate(messages):
+            try:
+                msg = reader.deserialize(raw, conn.msgtype)
+                for handle in handlers.get(conn.topic, ()):
+                    handle(msg, log_ns)
+            except Exception as err:  # untrusted content: a problem, not a traceback
+                if conn.topic not in failed:
+                    failed.add(conn.topic)
+                    problems.append(Problem(
+                        f"a message on {conn.topic} at {log_ns / _NS:.3f} s (receive time) "
+                        f"cannot be read as {conn.msgtype} ({_short(err)}); the recording "
+                        f"is corrupt.", file=state.bag))
+                continue
+            if n % 4096 == 4095 and _over_limits(state, problems):
+                return
+    except Exception as err:  # rosbags raises many kinds when a file breaks off
+        problems.append(Problem(f"reading stopped after {n + 1} messages (the last at "
+                                f"{log_ns / _NS:.3f} s, receive time): {_short(err)}. The "
+                                f"recording is truncated or corrupt; a ROS 1 bag whose "
+                                f"recorder was killed needs 'rosbag reindex'.",
+                                file=state.bag))
+        return
     _over_limits(state, problems)
 
 
