@@ -72,6 +72,19 @@ def test_shipped_definitions_equal_upstream():
     assert "people_msgs/msg/People" in shipped_definitions()
 
 
+def test_pyproject_ships_every_definition_file():
+    """pip install (not only the checkout) gets the .msg files and their attribution."""
+    import tomllib
+    from pathlib import PurePosixPath
+
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    patterns = config["tool"]["setuptools"]["package-data"]["causalnav.data.recordings"]
+    for path in SHIPPED.rglob("*"):
+        if path.is_file():
+            rel = str(path.relative_to(SHIPPED.parent))
+            assert any(PurePosixPath(rel).match(pat) for pat in patterns), rel  # no ** 
+
+
 @pytest.mark.parametrize("ros", [1, 2])
 def test_typestores_know_the_shipped_types(ros):
     store = typestore(ros)

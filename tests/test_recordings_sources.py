@@ -130,3 +130,12 @@ def test_several_bags_in_parallel_equal_one_by_one(tmp_path):
     b = load_bundle(tmp_path / "two").episodes
     pd.testing.assert_frame_equal(a, b)
     assert list(a.sample_id.unique()) == ["S1", "S2"]
+
+
+def test_unset_header_stamps_suggest_receive_times(bag, tmp_path):
+    from causalnav.exceptions import CausalNavError
+
+    mapping = {**MAPPING, "time": {"source": "header"}}
+    with pytest.raises(CausalNavError) as err:
+        import_bags([bag], _ratings(tmp_path / "r.csv"), mapping)
+    assert "header stamps are not set. Use time.source: receive" in str(err.value)

@@ -255,6 +255,10 @@ def _over_limits(state: _Pass, problems: list[Problem]) -> bool:
 
 def _track(collector: Collector, what: str, bag: str, problems: list[Problem], t0: int):
     track, backwards = collector.track()
+    if len(collector) > 1 and len(track) == 1:
+        problems.append(Problem(f"every pose of {what} has the same time "
+                                f"({track.t_ns[0] / _NS:.3f} s): its header stamps are not "
+                                f"set. Use time.source: receive in the mapping.", file=bag))
     for before, after in backwards[:3]:
         problems.append(Problem(f"time goes backwards on {what}: {after / _NS - t0:.3f} s "
                                 f"after {before / _NS - t0:.3f} s (seconds from the run's "
