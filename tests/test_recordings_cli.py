@@ -118,3 +118,11 @@ def test_import_table(made, tmp_path, capsys):
     assert code == 0, capsys.readouterr().err
     ep = load_bundle(tmp_path / "b").episodes
     np.testing.assert_allclose(ep.robot_x, s.robot_x, atol=1e-9)
+    # no theta column: the heading of the motion from the previous frame (docs rule 2),
+    # the first frame taking the first step's (rule 3) and a frame without motion the last
+    dx, dy = np.diff(s.human_x.to_numpy()), np.diff(s.human_y.to_numpy())
+    moved = np.hypot(dx, dy) >= 1e-6
+    expected = np.arctan2(dy, dx)
+    got = ep.human_theta.to_numpy()
+    diff = np.abs((got[1:][moved] - expected[moved] + np.pi) % (2 * np.pi) - np.pi)
+    assert moved.sum() > 20 and diff.max() < 1e-9
