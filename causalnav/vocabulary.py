@@ -28,6 +28,10 @@ __all__ = [
     "COUNTERFACTUAL_PROTOCOL",
     "GRID_NAMES",
     "BACKENDS",
+    "TABLE_FORMATS",
+    "RECORDING_SOURCES",
+    "TIME_SOURCES",
+    "RATINGS_TIMES",
     "ZERO_DIVISION",
     "RANDOM_EFFECTS",
     "ANCHORS",
@@ -86,6 +90,16 @@ GRID_NAMES = ("paper", "paper-human4", "quick")
 
 #: Where parallel work runs: local processes, or a Dask cluster.
 BACKENDS = ("loky", "dask")
+
+#: Formats of a bundle's episodes table (``write_bundle(table_format=...)``).
+TABLE_FORMATS = ("parquet", "csv", "csv.gz")
+
+#: What ``import`` reads (docs/recordings.md): ROS bags, or a tracker's long table.
+RECORDING_SOURCES = ("bag", "table")
+
+#: A recording's clock (mapping ``time.source``) and the ratings sheet's (``time.ratings``).
+TIME_SOURCES = ("header", "receive")
+RATINGS_TIMES = ("relative", "absolute")
 
 #: How a metric with a zero denominator counts (docs/evaluation.md).
 ZERO_DIVISION = ("zero", "exclude")

@@ -40,6 +40,17 @@ def test_import_is_a_verb_after_validate():
     assert VERB_ORDER.index("import") == VERB_ORDER.index("validate") + 1
 
 
+def test_import_choices_are_the_vocabulary():
+    from causalnav import vocabulary as v
+    from causalnav.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if a.dest == "verb").choices["import"]
+    choices = {(a.option_strings[0] if a.option_strings else a.dest): tuple(a.choices)
+               for a in sub._actions if a.choices}
+    assert choices == {"source": v.RECORDING_SOURCES, "--table-format": v.TABLE_FORMATS,
+                       "--backend": v.BACKENDS}
+
+
 def test_import_bag_writes_a_valid_bundle(made, tmp_path, capsys):
     folder, bag, sub = made
     out = tmp_path / "b"

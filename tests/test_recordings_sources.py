@@ -139,3 +139,26 @@ def test_unset_header_stamps_suggest_receive_times(bag, tmp_path):
     with pytest.raises(CausalNavError) as err:
         import_bags([bag], _ratings(tmp_path / "r.csv"), mapping)
     assert "header stamps are not set. Use time.source: receive" in str(err.value)
+
+
+def test_bags_on_a_dask_local_cluster_equal_one_by_one(tmp_path):
+    pytest.importorskip("distributed")
+    bags = [write_bag(tmp_path / f"run{i}", "mcap", _run("mcap", 10.0 * i)) for i in (1, 2)]
+    pd.DataFrame([{"participant_id": f"P{i}", "sample_id": f"S{i}", "bag": f"run{i}",
+                   "start": 0.0, "competence": 4, "intention": 2, "goal_x": 0.0,
+                   "goal_y": 0.0} for i in (1, 2)]).to_csv(tmp_path / "r.csv", index=False)
+    (tmp_path / "m.yaml").write_text(__import__("yaml").safe_dump(MAPPING))
+    args = ["import", "bag", *map(str, bags), "--ratings", str(tmp_path / "r.csv"),
+            "--mapping", str(tmp_path / "m.yaml")]
+    assert main(args + ["--out", str(tmp_path / "one")]) == 0
+    assert main(args + ["--out", str(tmp_path / "dask"), "--backend", "dask",
+                        "--scheduler", "local"]) == 0
+    pd.testing.assert_frame_equal(load_bundle(tmp_path / "one").episodes,
+                                  load_bundle(tmp_path / "dask").episodes)
+
+
+def test_scheduler_without_dask_backend_exit_2(bag, tmp_path, capsys):
+    code = main(["import", "bag", str(bag), "--ratings", str(_ratings(tmp_path / "r.csv")),
+                 "--mapping", str(tmp_path / "r.csv"), "--out", str(tmp_path / "o"),
+                 "--scheduler", "local"])
+    assert code == 2 and "needs --backend dask" in capsys.readouterr().err

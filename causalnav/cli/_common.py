@@ -7,7 +7,7 @@ from __future__ import annotations
 import sys
 from typing import Callable, Sequence
 
-from ..vocabulary import EXPLAIN_TARGETS, MODES
+from ..vocabulary import BACKENDS, EXPLAIN_TARGETS, MODES
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE = 0, 1, 2
 
@@ -83,6 +83,37 @@ def add_search_options(p) -> None:
     p.add_argument("--sample", required=True, metavar="ID", help="sample_id to explain")
     add_thresholds(p)
     add_mode_option(p)
+
+
+def add_parallel_options(p, jobs_help: str) -> None:
+    """--jobs, --backend, --scheduler: where parallel work runs (evaluate, import)."""
+    p.add_argument("--jobs", type=int, default=1, metavar="N",
+                   help=jobs_help + "; with --backend dask: workers of a local cluster "
+                        "(default 2)")
+    p.add_argument("--backend", choices=BACKENDS, default=BACKENDS[0],
+                   help="where parallel work runs: loky = local processes (default), dask = "
+                        "a Dask cluster (pip install '.[dask]')")
+    p.add_argument("--scheduler", metavar="ADDRESS|local",
+                   help="with --backend dask: a running scheduler's address (e.g. "
+                        "tcp://10.0.0.5:8786) or local (a LocalCluster here; the default)")
+
+
+def parallel(args):
+    """``(n_jobs, context)`` for --jobs/--backend/--scheduler: with dask, the context is a
+    joblib dask backend (every worker unless --jobs says otherwise), else nothing."""
+    import contextlib
+
+    from ..exceptions import ConfigError
+
+    if args.scheduler is not None and args.backend != "dask":
+        raise ConfigError(f"--scheduler {args.scheduler} needs --backend dask")
+    if args.backend != "dask":
+        return args.jobs, contextlib.nullcontext()
+    from ..evaluation.cv import dask_backend
+
+    jobs = -1 if args.jobs == 1 else args.jobs
+    return jobs, dask_backend(args.scheduler or "local",
+                              n_workers=2 if args.jobs in (1, -1) else max(1, args.jobs))
 
 
 # --- arguments into library values -----------------------------------------------------------

@@ -6,19 +6,16 @@ from __future__ import annotations
 
 import sys
 
-from ..vocabulary import (ANCHORS, BACKENDS, BASELINES, COUNTERFACTUAL_PROTOCOL, ESTIMATORS,
+from ..vocabulary import (ANCHORS, BASELINES, COUNTERFACTUAL_PROTOCOL, ESTIMATORS,
                           FOLLOWER_MODES, GRID_NAMES, PROTOCOLS, RANDOM_EFFECTS, ZERO_DIVISION)
-from ._common import (EXIT_OK, add_mode_option, add_thresholds, load_model_reporting_warnings,
-                      parse_bins, verb, writable)
+from ._common import (EXIT_OK, add_mode_option, add_parallel_options, add_thresholds,
+                      load_model_reporting_warnings, parallel, parse_bins, verb, writable)
 
 
 def _run_evaluate(args) -> int:
     if args.protocol == COUNTERFACTUAL_PROTOCOL or args.model is not None:
         return _run_cf_quality(args)
-    import contextlib
-
     from ..data.bundle import load_bundle
-    from ..evaluation.cv import dask_backend
     from ..evaluation.protocol import evaluate
     from ..exceptions import ConfigError
 
@@ -33,17 +30,9 @@ def _run_evaluate(args) -> int:
     if args.surface and args.protocol == "lopo":
         raise ConfigError("--surface writes the Λ search's validation surface, which only "
                           "--protocol paper or nested computes")
-    if args.scheduler is not None and args.backend != "dask":
-        raise ConfigError(f"--scheduler {args.scheduler} needs --backend dask")
+    jobs, backend = parallel(args)
     bundle = load_bundle(args.bundle)
     kwargs = {"bins": bins} if args.protocol == "lopo" else {"grid": args.grid}
-    jobs = args.jobs
-    backend = contextlib.nullcontext()
-    if args.backend == "dask":
-        # every worker of the cluster unless --jobs says otherwise
-        jobs = -1 if args.jobs == 1 else args.jobs
-        backend = dask_backend(args.scheduler or "local",
-                               n_workers=2 if args.jobs in (1, -1) else max(1, args.jobs))
     with backend:
         result = evaluate(bundle, protocol=args.protocol,
                           baseline=None if args.baseline == "none" else args.baseline,
@@ -83,15 +72,7 @@ def _add_evaluate(p):
     p.add_argument("--bins", nargs="+", metavar="VAR=K", help="Λ per variable (lopo only)")
     p.add_argument("--estimator", choices=ESTIMATORS, default=ESTIMATORS[0],
                    help=f"CPD estimator (default {ESTIMATORS[0]})")
-    p.add_argument("--jobs", type=int, default=1, metavar="N",
-                   help="parallel workers (joblib; -1 = every core; default 1); with "
-                        "--backend dask: workers of a local cluster (default 2)")
-    p.add_argument("--backend", choices=BACKENDS, default=BACKENDS[0],
-                   help="where parallel work runs: loky = local processes (default), dask = "
-                        "a Dask cluster (pip install '.[dask]')")
-    p.add_argument("--scheduler", metavar="ADDRESS|local",
-                   help="with --backend dask: a running scheduler's address (e.g. "
-                        "tcp://10.0.0.5:8786) or local (a LocalCluster here; the default)")
+    add_parallel_options(p, "parallel workers (joblib; -1 = every core; default 1)")
     p.add_argument("--zero-division", choices=ZERO_DIVISION, default=ZERO_DIVISION[0],
                    help="a metric with a zero denominator scores 0 (scikit-learn's "
                         "zero_division=0; default) or is left out of the means (exclude); "

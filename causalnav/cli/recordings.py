@@ -7,7 +7,8 @@ and ``import table FILE --mapping M.yaml --ratings R.csv --out BUNDLE``.
 
 from __future__ import annotations
 
-from ._common import EXIT_OK, verb
+from ..vocabulary import RECORDING_SOURCES, TABLE_FORMATS
+from ._common import EXIT_OK, add_parallel_options, parallel, verb
 
 
 def _check_out(args) -> None:
@@ -46,13 +47,13 @@ def _run_import(args) -> int:
             print(("\n" if i else "") + str(list_topics(path)))
         return EXIT_OK
     _need(args, "--ratings", "--mapping", "--out")
-    if args.jobs < 1:
-        raise ConfigError(f"--jobs {args.jobs}: expected an int >= 1.")
+    jobs, backend = parallel(args)
     _check_out(args)
     if args.source == "bag":
-        bundle = import_bags(args.files, args.ratings, args.mapping, args.out,
-                             table_format=args.table_format, overwrite=args.force,
-                             n_jobs=args.jobs)
+        with backend:
+            bundle = import_bags(args.files, args.ratings, args.mapping, args.out,
+                                 table_format=args.table_format, overwrite=args.force,
+                                 n_jobs=jobs)
     else:
         if len(args.files) != 1:
             raise ConfigError(f"import table takes one table; got {len(args.files)}.")
@@ -68,7 +69,7 @@ def _run_import(args) -> int:
 @verb("import", "import rated windows from ROS bags or a tracker table into a bundle",
       _run_import)
 def _add_import(p):
-    p.add_argument("source", choices=("bag", "table"),
+    p.add_argument("source", choices=RECORDING_SOURCES,
                    help="bag: ROS 1 .bag, ROS 2 bag folders or .db3/.mcap files; table: a "
                         "CSV/Parquet long table t, id, x, y[, theta]")
     p.add_argument("files", nargs="+", metavar="FILE", help="the recordings (one run each)")
@@ -79,8 +80,7 @@ def _add_import(p):
     p.add_argument("--mapping", metavar="M.yaml",
                    help="where each bundle column comes from (docs/recordings.md)")
     p.add_argument("--out", metavar="BUNDLE", help="bundle folder to create (new or empty)")
-    p.add_argument("--table-format", choices=("parquet", "csv", "csv.gz"), default="parquet",
-                   help="episodes table format (default parquet)")
-    p.add_argument("--jobs", type=int, default=1, metavar="N",
-                   help="read bags in N processes (default 1)")
+    p.add_argument("--table-format", choices=TABLE_FORMATS, default=TABLE_FORMATS[0],
+                   help=f"episodes table format (default {TABLE_FORMATS[0]})")
+    add_parallel_options(p, "read bags in N processes (joblib; -1 = every core; default 1)")
     p.add_argument("--force", action="store_true", help="replace the bundle already in --out")

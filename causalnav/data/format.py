@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 
 from ..exceptions import ConfigError
+from ..vocabulary import TABLE_FORMATS
 from .maps import OccupancyMap
 
 __all__ = [
@@ -57,7 +58,7 @@ _MAX_LISTED = 20
 _META_KEYS = ("name", "description", "window_s", "rating_scale", "high_threshold",
               "frame", "units", "provenance")
 _UNITS = ("metres/radians", "meters/radians")
-_TABLE_FORMATS = ("parquet", "csv", "csv.gz")
+_TABLE_FORMATS = TABLE_FORMATS
 
 Source = Union[str, os.PathLike, bytes, bytearray, memoryview, IO[bytes]]
 

@@ -11,6 +11,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
+from ..._validation import check_int
 from ...exceptions import BundleError, Problem
 from ..bundle import bundle_from_frames, write_bundle
 from ..format import Bundle
@@ -201,7 +202,9 @@ def import_bags(bag_paths: Sequence[str | os.PathLike], ratings: str | os.PathLi
     table_format, overwrite
         As :func:`~causalnav.data.bundle.write_bundle`.
     n_jobs : int
-        Read bags in this many processes (joblib); 1 reads them here, one by one.
+        Read bags in this many processes with joblib (-1: every core, or every worker inside
+        ``causalnav.evaluation.dask_backend``); 1 reads them here, one by one. The same
+        function reads each bag either way.
 
     Returns
     -------
@@ -213,6 +216,8 @@ def import_bags(bag_paths: Sequence[str | os.PathLike], ratings: str | os.PathLi
         Listing every problem of the mapping, the sheet, each bag and each window; nothing
         is written then.
     """
+    if n_jobs != -1:
+        check_int("n_jobs", n_jobs, low=1, expected="-1 (every core) or an int >= 1")
     m = _mapping(mapping)
     rows = read_ratings(ratings, m)
     problems: list[Problem] = []

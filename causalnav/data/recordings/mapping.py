@@ -13,14 +13,12 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ...exceptions import BundleError, Problem
+from ...vocabulary import RATINGS_TIMES, TIME_SOURCES
 from ..limits import load_yaml
 from ..maps import yaml_error_text
 
-__all__ = ["PoseSource", "RecordingMapping", "parse_mapping", "TIME_SOURCES",
-           "RATINGS_TIMES"]
+__all__ = ["PoseSource", "RecordingMapping", "parse_mapping"]
 
-TIME_SOURCES = ("header", "receive")
-RATINGS_TIMES = ("relative", "absolute")
 
 _POSE_KEYS = ("topic", "tf", "name", "id")
 _TF_KEYS = ("parent", "child")
