@@ -218,3 +218,9 @@ def test_bytes_overwritten_inside_a_bag(tmp_path, sub, fmt):
     data[i:i + 64] = rng.integers(0, 256, 64, dtype=np.uint8).tobytes()
     target.write_bytes(bytes(data))
     _refused(tmp_path, [path], ratings, _mapping(), "problem")
+
+
+def test_ratings_sheet_without_rows(tmp_path, sub):
+    path, ratings = _bag(tmp_path, sub)
+    pd.read_csv(ratings).iloc[:0].to_csv(ratings, index=False)
+    _refused(tmp_path, [path], ratings, _mapping(), "header but no rows")

@@ -123,8 +123,8 @@ def _read_one(path, mapping) -> Run | list[Problem]:
 
 
 def _map(func, items, n_jobs: int) -> list:
-    """``func`` over ``items``, in parallel processes with joblib when ``n_jobs > 1`` (the
-    same function either way)."""
+    """``func`` over ``items``: here when ``n_jobs == 1``, else with joblib (processes, or
+    the active backend such as dask); the same function either way."""
     if n_jobs == 1 or len(items) < 2:
         return [func(i) for i in items]
     from joblib import Parallel, delayed
@@ -143,7 +143,7 @@ def _bundle(runs: dict[str, Run], ratings: list[Rating], mapping: RecordingMappi
         frame = cut_window(run, r, mapping, problems)
         if frame is None:
             continue
-        scene = _scene(run, mapping, folder_map, maps)
+        scene = _scene(run, mapping, folder_map, maps, problems)
         if scene is not None:
             frame["scene_id"] = np.full(len(frame["t"]), scene, dtype=object)
         frames.append(frame)
@@ -169,13 +169,19 @@ def _folder_map(mapping: RecordingMapping, problems: list[Problem]):
 
 
 def _scene(run: Run, mapping: RecordingMapping, folder_map: OccupancyMap | None,
-           maps: dict) -> str | None:
+           maps: dict, problems: list[Problem]) -> str | None:
+    """The scene of the run's windows, its map added to ``maps``."""
     if folder_map is not None:
         name = mapping.scene or Path(mapping.map_folder).name
         maps[name] = folder_map
         return name
     if run.scene_map is not None:
         name = mapping.scene or Path(run.name).stem
+        if name in maps and not maps[name].equals(run.scene_map):
+            problems.append(Problem(f"map.scene {name!r} names different maps in different "
+                                    f"bags; leave map.scene out (each bag's map is then named "
+                                    f"after the bag) or import the bags separately.",
+                                    file=run.name))
         maps[name] = run.scene_map
         return name
     return None

@@ -93,6 +93,9 @@ def read_ratings(path: str | os.PathLike, mapping: RecordingMapping, *,
                                 f"window: {', '.join(required)}, end (optional), "
                                 f"competence, intention[, surprise].", file=file))
         raise BundleError(problems, source=str(path))
+    if len(table) == 0:
+        raise BundleError([Problem("the sheet has a header but no rows; expected one row per "
+                                   "rated window.", file=file)], source=str(path))
     if over("samples", len(table)):
         raise BundleError([limit_problem("samples", len(table), "the rows of the ratings "
                                          "sheet", file=file)], source=str(path))
