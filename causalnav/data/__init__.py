@@ -1,7 +1,8 @@
 """Data: what comes in, validated once.
 
 Bundles (read from a folder or .zip, validated listing every problem, written), ROS occupancy
-maps, and the simulator that makes a simulated bundle. Imports only the ground floor
+maps, the simulator that makes a simulated bundle, and recordings/ (ROS bags and tracker
+tables imported into bundles, docs/recordings.md). Imports only the ground floor
 (exceptions, _random, _params, _io, geometry, vocabulary); everything above trusts a Bundle.
 """
 
