@@ -162,3 +162,53 @@ def test_scheduler_without_dask_backend_exit_2(bag, tmp_path, capsys):
                  "--mapping", str(tmp_path / "r.csv"), "--out", str(tmp_path / "o"),
                  "--scheduler", "local"])
     assert code == 2 and "needs --backend dask" in capsys.readouterr().err
+
+
+def test_predict_timeline_over_a_whole_bag(tmp_path, capsys):
+    """predict --timeline BAG --mapping: the bag's run table (frames where robot, human and
+    goal are all known) through predict_timeline, windows named after the bag."""
+    import yaml
+
+    from causalnav.data.recordings import complete_run, read_run
+    from causalnav.model.causal_model import load_model
+    from causalnav.model.timeline import predict_timeline
+
+    rng = np.random.default_rng(5)
+    m = messages_for("mcap")
+    t = np.arange(0.0, 30.0, 0.1)
+    items = [("/goal_pose", "geometry_msgs/msg/PoseStamped", round(2.0 * S),
+              m.pose_stamped(round(2.0 * S), 4.0, 4.0))]  # the goal comes 2 s in
+    for ti in t:
+        ns = round((ti + rng.uniform(0, 0.01)) * S)
+        items.append(("/odom", "nav_msgs/msg/Odometry", ns,
+                      _odometry(m, ns, 0.1 * ti, 0.0, 0.0)))
+        items.append(("/tf", "tf2_msgs/msg/TFMessage", ns,
+                      m.tf([(ns, "map", "body_7", 0.1 * ti - 1.0, 0.2, 0.0)])))
+    bag = write_bag(tmp_path / "long", "mcap", sorted(items, key=lambda i: i[2]))
+    mapping = {"robot": {"topic": "/odom"}, "human": {"tf": {"parent": "map",
+                                                               "child": "body_7"}},
+               "goal": {"topic": "/goal_pose"}}
+    (tmp_path / "m.yaml").write_text(yaml.safe_dump(mapping))
+    model_file = "assets/robot_following_sim.model.json"
+    assert main(["predict", model_file, "--timeline", str(bag), "--mapping",
+                 str(tmp_path / "m.yaml"), "--step", "2", "--out",
+                 str(tmp_path / "tl.csv")]) == 0, capsys.readouterr().err
+    table = pd.read_csv(tmp_path / "tl.csv")
+    run = complete_run(read_run(bag, tmp_path / "m.yaml"))
+    assert run.t.iloc[0] == pytest.approx(2.0, abs=0.01)  # frames before the goal dropped
+    expected = predict_timeline(load_model(model_file), run, step=2.0, run_id="long")
+    assert set(table["run"]) == {"long"} and len(table) == len(expected) > 5
+    np.testing.assert_allclose(table["p_competence"], expected.p_competence, atol=1e-9)
+
+
+def test_timeline_refuses_a_bag_with_a_hole(tmp_path, capsys):
+    from causalnav.data.recordings import complete_run
+
+    run = pd.DataFrame({"t": [0.0, 0.2, 0.4, 0.6], **{c: [1.0, 1.0, np.nan, 1.0] for c in (
+        "robot_x", "robot_y", "robot_theta", "goal_x", "goal_y", "human_x", "human_y",
+        "human_theta")}})
+    from causalnav.exceptions import CausalNavError
+
+    with pytest.raises(CausalNavError, match="1 frame.* between 0.000 s and 0.600 s"):
+        complete_run(run)
+    assert len(complete_run(run.iloc[:2])) == 2

@@ -279,10 +279,8 @@ def test_cli_predict_timeline_writes_one_row_per_window(model, recording_dir, tm
 
 
 @pytest.mark.parametrize("args, message", [
-    (["--timeline", "run.bag"], "is a ROS bag: reading bags is not supported yet; a bag also "
-                                "needs --mapping"),
-    (["--timeline", "run.mcap", "--mapping", "m.yaml"], "is a ROS bag: reading bags is not "
-                                                       "supported yet. Convert"),
+    (["--timeline", "run.bag"], "is a ROS bag: it needs --mapping MAPPING.yaml"),
+    (["--timeline", "run.mcap", "--mapping", "m.yaml"], "cannot read the mapping file"),
     (["--timeline", "REC", "--mapping", "m.yaml"], "--mapping 'm.yaml' is only for ROS bags"),
     (["--timeline", "REC", "--step", "0"], "step=0.0: expected a number > 0"),
     (["REC", "--timeline", "REC"], "not both and not neither"),

@@ -55,16 +55,15 @@ def _add_train(p):
 
 
 #: Files and folders that are ROS bags (ROS 1 .bag; ROS 2 .db3 / .mcap or a folder with
-#: metadata.yaml): the timeline reads them once bag import exists (see timeline_run).
+#: metadata.yaml), read through causalnav.data.recordings with --mapping.
 _BAG_SUFFIXES = (".bag", ".db3", ".mcap")
 
 
 def timeline_run(source: str, mapping: str | None = None):
     """What ``--timeline SOURCE [--mapping M.yaml]`` names, as the input of
-    :func:`~causalnav.model.timeline.predict_timeline`: a bundle (each sample a run).
-
-    The one place a recording becomes runs: ROS bags plug in here (they need ``--mapping``
-    to say which topics hold the robot, the human and the goal).
+    :func:`~causalnav.model.timeline.predict_timeline`: a bundle (each sample a run), or a
+    ROS bag read with its mapping into one run table (``read_run``, the continuous stretch
+    where robot, human and goal are known: ``complete_run``; docs/recordings.md).
     """
     import os
 
@@ -74,11 +73,14 @@ def timeline_run(source: str, mapping: str | None = None):
     is_bag = source.lower().endswith(_BAG_SUFFIXES) or (
         os.path.isdir(source) and os.path.isfile(os.path.join(source, "metadata.yaml")))
     if is_bag:
-        need = "" if mapping else ("; a bag also needs --mapping MAPPING.yaml (which topics "
-                                   "are the robot, the human and the goal)")
-        raise ConfigError(f"--timeline {source!r} is a ROS bag: reading bags is not supported "
-                          f"yet{need}. Convert the recording to a bundle (docs/bundle-format.md) "
-                          "and pass the bundle folder or .zip.")
+        if not mapping:
+            raise ConfigError(f"--timeline {source!r} is a ROS bag: it needs --mapping "
+                              "MAPPING.yaml (which topics are the robot, the human and the "
+                              "goal; 'import bag BAG --list' suggests one, "
+                              "docs/recordings.md).")
+        from ..data.recordings import complete_run, read_run
+
+        return complete_run(read_run(source, mapping))
     if mapping:
         raise ConfigError(f"--mapping {mapping!r} is only for ROS bags; --timeline "
                           f"{source!r} is read as a bundle. Drop --mapping.")
@@ -102,7 +104,8 @@ def _predict_table(args):
     model = load_model_reporting_warnings(args.model)
     run = timeline_run(args.timeline, args.mapping)
     step = 1.0 if args.step is None else args.step
-    return predict_timeline(model, run, step=step).to_frame()
+    named = {"run_id": run.attrs["bag"]} if "bag" in getattr(run, "attrs", {}) else {}
+    return predict_timeline(model, run, step=step, **named).to_frame()
 
 
 def _run_predict(args) -> int:
@@ -127,14 +130,15 @@ def _add_predict(p):
     p.add_argument("model", metavar="MODEL.json", help="model written by train")
     p.add_argument("bundle", metavar="BUNDLE", nargs="?",
                    help="bundle folder or .zip: one row per sample")
-    p.add_argument("--timeline", metavar="BUNDLE",
-                   help="instead: every sample of this bundle as a run, cut into sliding "
-                        "windows of the model's length; one row per window (docs/timeline.md)")
+    p.add_argument("--timeline", metavar="BUNDLE|BAG",
+                   help="instead: every sample of this bundle, or the whole ROS bag (with "
+                        "--mapping), as a run cut into sliding windows of the model's "
+                        "length; one row per window (docs/timeline.md)")
     p.add_argument("--step", type=float, metavar="S",
                    help="with --timeline: seconds between window starts (default 1)")
     p.add_argument("--mapping", metavar="MAPPING.yaml",
                    help="with --timeline BAG: which topics hold the robot, the human and the "
-                        "goal (bags are not supported yet)")
+                        "goal (docs/recordings.md)")
     p.add_argument("--out", metavar="FILE.csv", help="CSV file to write (default: stdout)")
 
 

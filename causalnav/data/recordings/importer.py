@@ -22,9 +22,9 @@ from .ratings import Rating, read_ratings
 from .run import Run
 from .stream import read_bag_run
 from .table import read_table_run
-from .windows import cut_window, run_table, stack_windows
+from .windows import POSE_COLUMNS, cut_window, run_table, stack_windows
 
-__all__ = ["import_bags", "import_table", "read_run"]
+__all__ = ["import_bags", "import_table", "read_run", "complete_run"]
 
 MappingSource = str | os.PathLike | Mapping[str, Any] | RecordingMapping
 
@@ -77,6 +77,42 @@ def read_run(bag_path: str | os.PathLike, mapping: MappingSource,
     table = run_table(run, m, rate_hz)
     table.attrs.update({"t0_ns": run.t0_ns, "bag": run.name})
     return table
+
+
+def complete_run(run: pd.DataFrame) -> pd.DataFrame:
+    """The frames of a :func:`read_run` table where the robot, the human and the goal are
+    all known: what a sliding-window predictor needs.
+
+    Frames before every stream has started (e.g. before the first goal) and after one has
+    ended are dropped; a stretch of unknown frames in between cannot be bridged.
+
+    Raises
+    ------
+    BundleError
+        No complete frame, or incomplete frames between complete ones (the message gives
+        where; raise ``time.max_gap_s`` in the mapping, or import the rated windows with
+        :func:`import_bags` instead).
+    """
+    need = ["t", *POSE_COLUMNS]
+    ok = np.isfinite(run[need].to_numpy(float)).all(axis=1)
+    bag = run.attrs.get("bag", "run")
+    if not ok.any():
+        raise BundleError([Problem("no frame has the robot, the human and the goal all "
+                                   "known; check the mapping's topics and time.max_gap_s.",
+                                   file=bag)], source=bag)
+    first, last = int(np.argmax(ok)), len(ok) - int(np.argmax(ok[::-1])) - 1
+    holes = np.flatnonzero(~ok[first:last + 1]) + first
+    if holes.size:
+        t = run["t"].to_numpy(float)
+        raise BundleError([Problem(
+            f"the run has {holes.size} frame(s) without a robot, human or goal pose between "
+            f"{t[first]:.3f} s and {t[last]:.3f} s (the first at {t[holes[0]]:.3f} s); a "
+            f"timeline needs one continuous stretch. Raise time.max_gap_s in the mapping "
+            f"(docs/recordings.md), or import the rated windows as a bundle.", file=bag)],
+            source=bag)
+    out = run.iloc[first:last + 1].reset_index(drop=True)
+    out.attrs.update(run.attrs)
+    return out
 
 
 def _runs(paths: Sequence, ratings: list[Rating], mapping: RecordingMapping,
