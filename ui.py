@@ -150,6 +150,41 @@ def bundle_zip(bundle) -> bytes:
                           for p in sorted(folder.rglob("*")) if p.is_file()})
 
 
+@st.cache_resource(max_entries=8, show_spinner="Reading the recording's topics…")
+def recording_listing(key: str, _data: bytes, name: str):
+    """``list_topics`` of an uploaded recording (cached by content digest ``key``)."""
+    from causalnav.data.recordings.uploads import list_upload
+
+    return list_upload(_data, name)
+
+
+def listing_table(listing):
+    """The ``import bag --list`` table of a listing, as a DataFrame."""
+    import pandas as pd
+
+    return pd.DataFrame([{"topic": t.topic, "type": t.msgtype, "count": t.count,
+                          "rate Hz": round(t.rate_hz, 2), "from s": round(t.start_s, 3),
+                          "to s": round(t.end_s, 3)} for t in listing.topics])
+
+
+@st.cache_resource(max_entries=4, show_spinner="Importing the recordings…")
+def _import(key: str, _recordings, _ratings: bytes, _mapping: str):
+    from causalnav.data.recordings.uploads import import_upload
+
+    return import_upload(_recordings, _ratings, _mapping)
+
+
+def import_recordings(recordings: tuple, ratings: bytes, mapping: str):
+    """(content key, Bundle) of uploaded recordings + ratings + mapping text, cached by the
+    digest of all three (shared across sessions only for byte-identical inputs)."""
+    h = hashlib.sha256()
+    for data, name in recordings:
+        h.update(hashlib.sha256(data).digest() + name.encode() + b"\0")
+    h.update(hashlib.sha256(ratings).digest() + mapping.encode())
+    key = h.hexdigest()
+    return key, _import(key, recordings, ratings, mapping)
+
+
 def current_predictions():
     a = active()
     return predictions(a.bundle_key, a.model_key, a.bundle, a.model)

@@ -672,3 +672,58 @@ def test_timeline_windows_of_long_samples_download_as_a_bundle(app_data):
     assert back.sample_ids == [tl.window_ids[k]]
     assert model.predict(back)["p_competence"].iloc[0] == pytest.approx(tl.p_competence[k],
                                                                         abs=1e-12)
+
+
+# --- recordings in on the Data page (docs/recordings.md) ------------------------------------
+
+def _recorded_run(tmp_path, app_data, n: int = 6):
+    """A ROS 1 bag of ``n`` default samples written by rosbags, its sheet and mapping."""
+    from causalnav.data.recordings.writer import write_samples_bag
+
+    bundle = app_data[0]
+    e = bundle.episodes
+    ids = e.loc[e.scene_id == "warehouse_a", "sample_id"].unique()[:n]
+    sub = e[e.sample_id.isin(ids)].reset_index(drop=True)
+    bag = write_samples_bag(sub, tmp_path, "run", "ros1", random_state=0)
+    return (bag.read_bytes(), (tmp_path / "ratings.csv").read_bytes(),
+            (tmp_path / "mapping.yaml").read_text(), list(ids))
+
+
+def test_data_page_imports_a_bag_and_uses_it(app_data, tmp_path):
+    bag, sheet, mapping, ids = _recorded_run(tmp_path, app_data)
+    at = open_page("data")
+    default_name = at.subheader[0].value
+    at.file_uploader(key="rec_upload").set_value([("run.bag", bag, "application/octet-stream")])
+    at.run()
+    assert not at.exception and not at.error
+    listing = next(df.value for df in at.dataframe if "topic" in df.value.columns)
+    assert {"/tf", "/people", "/move_base_simple/goal"} <= set(listing["topic"])
+    area = next(t for t in at.text_area if t.label.startswith("Mapping"))
+    assert "robot:" in area.value and "/people" in area.value  # the suggested mapping
+    area.set_value(mapping)
+    at.file_uploader(key="rec_ratings").set_value(("ratings.csv", sheet, "text/csv"))
+    at.run()
+    at.button(key="rec_import").click().run()
+    assert not at.exception and not at.error
+    assert any(f"{len(ids)} windows" in s.value for s in at.success)
+    assert at.subheader[0].value == default_name  # nothing replaced yet
+    at.button(key="rec_use").click().run()
+    assert not at.exception
+    assert at.subheader[0].value == "example_run"
+    assert at.metric[1].value == str(len(ids))  # samples
+
+
+def test_a_broken_bag_upload_is_refused_and_the_data_kept(app_data, tmp_path):
+    bag, *_ = _recorded_run(tmp_path, app_data, n=2)
+    at = open_page("data")
+    default_name = at.subheader[0].value
+    at.file_uploader(key="rec_upload").set_value(
+        [("run.bag", bag[: len(bag) // 3], "application/octet-stream")])
+    at.run()
+    assert not at.exception and at.error
+    assert "run.bag" in at.error[0].value
+    at.file_uploader(key="rec_upload").set_value(
+        [("notes.zip", _zip(make_episodes()), "application/zip")])
+    at.run()
+    assert not at.exception and "metadata.yaml" in at.error[0].value
+    assert at.subheader[0].value == default_name

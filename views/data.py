@@ -40,6 +40,59 @@ with st.container(border=True):
             st.success(f"Loaded {upload.name}. The current model ({a.model_label}) is applied to "
                        "it; train a new one below if you like.", icon=":material/check_circle:")
 
+# --- bring your own recordings -------------------------------------------------------------
+with st.expander("Bring your own recordings: ROS bags and a ratings sheet "
+                 "(docs/recordings.md)", icon=":material/upload_file:"):
+    st.caption("A ROS 1 .bag, a ROS 2 .db3 or .mcap file, or a .zip of a ROS 2 bag folder "
+               "(metadata.yaml + storage), and a ratings sheet with one row per rated window. "
+               "The topics are listed with a suggested mapping to check and edit; the import "
+               "makes a validated bundle you can use here or download. Nothing replaces the "
+               "active data until you say so.")
+    recordings = st.file_uploader("Recordings", type=["bag", "db3", "mcap", "zip"],
+                                  accept_multiple_files=True, key="rec_upload")
+    if recordings:
+        first = recordings[0]
+        listing = None
+        with ui.user_errors():
+            listing = ui.recording_listing(ui.digest(first.getvalue()), first.getvalue(),
+                                           first.name)
+        if listing is not None:
+            st.dataframe(ui.listing_table(listing), hide_index=True)
+            for note in listing.notes:
+                st.caption(f"note: {note}")
+            mapping_key = f"rec_mapping_{ui.digest(first.getvalue())[:16]}"
+            mapping = st.text_area("Mapping (YAML; suggested for the topics recognised, check "
+                                   "every line)", listing.suggested_mapping, height=260,
+                                   key=mapping_key)
+            sheet = st.file_uploader("Ratings sheet (.csv)", type=["csv"], key="rec_ratings")
+            if sheet is not None and st.button("Import", type="primary",
+                                               icon=":material/input:", key="rec_import"):
+                with ui.user_errors():
+                    imported = ui.import_recordings(
+                        tuple((r.getvalue(), r.name) for r in recordings), sheet.getvalue(),
+                        mapping)
+                    st.session_state["rec_bundle"] = imported
+            imported = st.session_state.get("rec_bundle")
+            if imported is not None:
+                key, rec_bundle = imported
+                st.success(f"Imported {rec_bundle.meta.name}: "
+                           f"{len(rec_bundle.sample_ids)} windows.",
+                           icon=":material/check_circle:")
+                st.code(str(rec_bundle.summary()), language=None)
+                preview = figures.trajectories_figure(rec_bundle, rec_bundle.sample_ids[:1])
+                st.plotly_chart(preview, key="rec_preview")
+                u1, u2 = st.columns(2)
+                if u1.button("Use this data", icon=":material/done_all:", key="rec_use"):
+                    ui.set_active(bundle=rec_bundle, bundle_key=key,
+                                  bundle_label=f"{rec_bundle.meta.name} (imported)")
+                    st.session_state.pop("rec_bundle", None)
+                    st.rerun()
+                u2.download_button("Download the bundle (.zip)",
+                                   data=lambda: ui.bundle_zip(rec_bundle),
+                                   file_name=f"{rec_bundle.meta.name}.zip",
+                                   mime="application/zip", on_click="ignore",
+                                   icon=":material/download:", key="rec_download")
+
 # --- summary --------------------------------------------------------------------------------
 bundle = a.bundle
 s = bundle.summary()
