@@ -212,3 +212,55 @@ def test_timeline_refuses_a_bag_with_a_hole(tmp_path, capsys):
     with pytest.raises(CausalNavError, match="1 frame.* between 0.000 s and 0.600 s"):
         complete_run(run)
     assert len(complete_run(run.iloc[:2])) == 2
+
+
+def test_complete_stretches_splits_a_run_at_its_holes():
+    """A run whose streams stop and start again gives one stretch per continuous part; a
+    timeline predicts each (``predict --timeline BAG`` names them ``<bag>#k``)."""
+    import numpy as np
+    import pandas as pd
+
+    from causalnav.data.recordings import complete_stretches
+    from causalnav.exceptions import BundleError
+
+    t = np.arange(0, 30.01, 0.2)
+    run = pd.DataFrame({"t": t, "robot_x": t * 0.3, "robot_y": 0.0, "robot_theta": 0.0,
+                        "goal_x": 10.0, "goal_y": 0.0, "human_x": t * 0.3 - 1.0,
+                        "human_y": 0.0, "human_theta": 0.0})
+    run.loc[(t > 11.9) & (t < 14.0), "human_x"] = np.nan  # lost the human for 2 s
+    run.attrs["bag"] = "run1"
+    parts = complete_stretches(run, min_duration_s=8.0)
+    assert [p.attrs["stretch"] for p in parts] == [0, 1]
+    assert [round(p.attrs["t_offset"], 6) for p in parts] == [0.0, 14.0]
+    assert parts[1]["t"].iloc[0] == 0.0 and parts[1]["t"].iloc[-1] == pytest.approx(16.0)
+    assert parts[1]["robot_x"].iloc[0] == pytest.approx(14.0 * 0.3)
+    assert len(complete_stretches(run, min_duration_s=12.0)) == 1
+    with pytest.raises(BundleError, match=r"longest: 16\.000 s of 2 stretch"):
+        complete_stretches(run, min_duration_s=20.0)
+
+
+def test_a_bag_timeline_covers_every_long_enough_stretch():
+    import numpy as np
+    import pandas as pd
+
+    from causalnav import load_model
+    from causalnav.cli.model import _bag_timeline
+    from causalnav.model.timeline import predict_timeline
+
+    model = load_model("assets/robot_following_sim.model.json")
+    t = np.arange(0, 30.01, 0.2)
+    run = pd.DataFrame({"t": t, "robot_x": t * 0.3, "robot_y": 0.1 * t, "robot_theta": 0.3,
+                        "goal_x": 10.0, "goal_y": 2.0, "human_x": t * 0.3 - 1.0,
+                        "human_y": 0.1 * t - 0.2, "human_theta": 0.3})
+    run.loc[(t > 11.9) & (t < 14.0), "robot_x"] = np.nan
+    run.attrs["bag"] = "run1"
+    table = _bag_timeline(model, run, 1.0)
+    assert set(table["run"]) == {"run1#0", "run1#1"}
+    second = table[table["run"] == "run1#1"]
+    assert second["t_start"].min() == pytest.approx(14.0)
+    assert second["t_end"].max() <= 30.0 + 1e-9
+    # each stretch's windows are exactly the timeline of that stretch on its own
+    part = run[t >= 14.0 - 1e-9].reset_index(drop=True)
+    part["t"] -= 14.0
+    alone = predict_timeline(model, part, step=1.0).to_frame()
+    assert np.allclose(second["p_competence"].to_numpy(), alone["p_competence"].to_numpy())

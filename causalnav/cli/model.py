@@ -78,9 +78,9 @@ def timeline_run(source: str, mapping: str | None = None):
                               "MAPPING.yaml (which topics are the robot, the human and the "
                               "goal; 'import bag BAG --list' suggests one, "
                               "docs/recordings.md).")
-        from ..data.recordings import complete_run, read_run
+        from ..data.recordings import read_run
 
-        return complete_run(read_run(source, mapping))
+        return read_run(source, mapping)
     if mapping:
         raise ConfigError(f"--mapping {mapping!r} is only for ROS bags; --timeline "
                           f"{source!r} is read as a bundle. Drop --mapping.")
@@ -104,8 +104,30 @@ def _predict_table(args):
     model = load_model_reporting_warnings(args.model)
     run = timeline_run(args.timeline, args.mapping)
     step = 1.0 if args.step is None else args.step
-    named = {"run_id": run.attrs["bag"]} if "bag" in getattr(run, "attrs", {}) else {}
-    return predict_timeline(model, run, step=step, **named).to_frame()
+    if "bag" not in getattr(run, "attrs", {}):  # a bundle: each sample is a run
+        return predict_timeline(model, run, step=step).to_frame()
+    return _bag_timeline(model, run, step)
+
+
+def _bag_timeline(model, run, step: float):
+    """Sliding windows over every continuous stretch of a bag's run table (a stretch too
+    short for one window is left out); ``t_start``/``t_end`` in seconds from the run's start,
+    runs named ``<bag>`` or, with several stretches, ``<bag>#<k>``."""
+    import pandas as pd
+
+    from ..data.recordings import complete_stretches
+    from ..model.timeline import predict_timeline
+
+    window = float(getattr(model.discretizer_, "window_s_", 8.0))
+    parts = complete_stretches(run, min_duration_s=window)
+    bag = run.attrs["bag"]
+    tables = []
+    for part in parts:
+        name = bag if len(parts) == 1 else f"{bag}#{part.attrs['stretch']}"
+        table = predict_timeline(model, part, step=step, run_id=name).to_frame()
+        table[["t_start", "t_end"]] += part.attrs["t_offset"]
+        tables.append(table)
+    return pd.concat(tables, ignore_index=True)
 
 
 def _run_predict(args) -> int:

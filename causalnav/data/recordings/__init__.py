@@ -14,7 +14,7 @@ listing (``--list``), importer (import_bags, import_table, read_run).
 
 from __future__ import annotations
 
-from .importer import complete_run, import_bags, import_table, read_run
+from .importer import complete_run, complete_stretches, import_bags, import_table, read_run
 from .listing import BagListing, TopicSummary, list_topics
 from .mapping import PoseSource, RecordingMapping, parse_mapping
 from .ratings import Rating, read_ratings
@@ -25,6 +25,7 @@ __all__ = [
     "import_table",
     "read_run",
     "complete_run",
+    "complete_stretches",
     "list_topics",
     "BagListing",
     "TopicSummary",

@@ -115,6 +115,46 @@ def complete_run(run: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
+def complete_stretches(run: pd.DataFrame, min_duration_s: float = 0.0) -> list[pd.DataFrame]:
+    """Every continuous stretch of a :func:`read_run` table where the robot, the human and
+    the goal are all known, lasting at least ``min_duration_s`` (e.g. one window).
+
+    A recording whose streams stop and start again (a bag recorded only around its rated
+    windows, a tracker that lost the robot) has several; each gets its own sliding windows.
+    Each stretch keeps the run's ``attrs`` and adds ``attrs["stretch"]`` (0, 1, ...) and
+    ``attrs["t_offset"]`` (its start, seconds from the run's start); its ``t`` starts at 0.
+
+    Raises
+    ------
+    BundleError
+        No stretch is long enough (the message gives the longest).
+    """
+    need = ["t", *POSE_COLUMNS]
+    ok = np.isfinite(run[need].to_numpy(float)).all(axis=1)
+    t = run["t"].to_numpy(float)
+    bag = run.attrs.get("bag", "run")
+    edges = np.flatnonzero(np.diff(np.r_[0, ok.astype(np.int8), 0]))
+    spans = list(zip(edges[::2], edges[1::2]))  # [start, stop) of each complete stretch
+    out, longest = [], 0.0
+    for start, stop in spans:
+        length = float(t[stop - 1] - t[start])
+        longest = max(longest, length)
+        if length + 1e-9 < min_duration_s:
+            continue
+        part = run.iloc[start:stop].reset_index(drop=True)
+        part["t"] = part["t"] - float(t[start])
+        part.attrs.update(run.attrs)
+        part.attrs.update(stretch=len(out), t_offset=float(t[start]))
+        out.append(part)
+    if not out:
+        raise BundleError([Problem(
+            f"no stretch of the run has the robot, the human and the goal all known for "
+            f"{min_duration_s:g} s (the longest: {longest:.3f} s of {len(spans)} stretch(es)); "
+            "check the mapping's topics and time.max_gap_s (docs/recordings.md).",
+            file=bag)], source=bag)
+    return out
+
+
 def _runs(paths: Sequence, ratings: list[Rating], mapping: RecordingMapping,
           problems: list[Problem], n_jobs: int) -> dict[str, Run]:
     names = {}
