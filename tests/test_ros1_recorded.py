@@ -29,6 +29,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 SYSTEM_PYTHON = "/usr/bin/python3"  # Debian's, which has rospy (a venv's may not)
 MSGS = ROOT / "causalnav" / "data" / "recordings" / "msgs"
+LIVE_NODE = ROOT / "docs" / "scripts" / "ros1_live_timeline.py"
+MODEL = ROOT / "assets" / "robot_following_sim.model.json"
 
 
 def _ros_missing() -> str | None:
@@ -183,8 +185,14 @@ def recorded(tmp_path_factory):
         else:
             pytest.fail(f"roscore did not start: {(tmp / 'roscore.log').read_text()[-500:]}")
         bag = tmp / "run.bag"
+        # the live node (the venv's Python, with Debian's rospy found by the script)
+        live = subprocess.Popen([sys.executable, str(LIVE_NODE), str(MODEL)], env=env,
+                                cwd=ROOT, stdout=open(tmp / "live.log", "w"),
+                                stderr=subprocess.STDOUT, start_new_session=True)
+        procs.append(live)
         rec = subprocess.Popen(["rosbag", "record", "-O", str(bag), "/tf", "/tf_static",
-                                "/people", "/move_base_simple/goal", "__name:=recorder"],
+                                "/people", "/move_base_simple/goal", "/causalnav/perception",
+                                "__name:=recorder"],
                                env=env, cwd=tmp, stdout=subprocess.DEVNULL,
                                stderr=subprocess.DEVNULL, start_new_session=True)
         procs.append(rec)
@@ -195,6 +203,8 @@ def recorded(tmp_path_factory):
                               str(sent_file), str(RATE_HZ), str(DURATION_S), str(T0)],
                              env=env, capture_output=True, text=True, timeout=90)
         assert pub.returncode == 0, pub.stderr[-2000:]
+        time.sleep(2.0)  # the live node's last predictions reach the recorder
+        assert live.poll() is None, (tmp / "live.log").read_text()[-2000:]
         _stop(rec)  # SIGINT: the recorder indexes the bag and renames run.bag.active
         deadline = time.time() + 20
         while not bag.exists() and time.time() < deadline:
@@ -264,3 +274,35 @@ def test_rosbag_record_output_lists_and_imports(recorded, tmp_path):
     assert len(walkers) == 1
     assert np.abs(ep[walkers[0]].to_numpy(float) - (6.0 - 0.8 * t)).max() < 1e-6
     assert len(sent) == int(DURATION_S * RATE_HZ) + 1
+
+
+def test_the_live_node_publishes_the_timeline_of_the_last_window(recorded):
+    """docs/scripts/ros1_live_timeline.py, run against the same roscore, published one
+    prediction per second of stamps; each equals predict_latest on the poses it had."""
+    import pandas as pd
+    from rosbags.highlevel import AnyReader
+
+    from causalnav import load_model
+    from causalnav.model.timeline import predict_latest
+
+    bag, sent = recorded
+    with AnyReader([bag]) as reader:
+        conns = [c for c in reader.connections if c.topic == "/causalnav/perception"]
+        assert conns, "the live node published nothing"
+        got = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(conns)]
+    # the first window ends 8 s after the first complete frame; then one per second
+    assert len(got) >= int(DURATION_S - 8.0)
+    model = load_model(MODEL)
+    rows = [{"t": T0 + s["t"], "robot_x": s["robot"][0], "robot_y": s["robot"][1],
+             "robot_theta": s["robot"][2], "goal_x": 8.0, "goal_y": 3.5,
+             "human_x": s["human"][0], "human_y": s["human"][1],
+             "human_theta": np.arctan2(0.1, 0.3)} for s in sent]
+    table = pd.DataFrame(rows)
+    ends = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in got]
+    assert np.all(np.diff(ends) > 0.99)
+    for m, end in zip(got, ends):
+        window = table[(table.t <= end + 1e-6) & (table.t >= end - 9.0 - 1e-6)]
+        want = predict_latest(model, window.reset_index(drop=True))
+        assert 0.0 <= m.point.x <= 1.0
+        assert m.point.x == pytest.approx(float(want.p_competence[0]), abs=1e-6)
+        assert m.point.y == pytest.approx(float(want.p_intention[0]), abs=1e-6)
