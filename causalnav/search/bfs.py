@@ -213,6 +213,13 @@ class SearchSpace:
         support = np.asarray(model.support_table(tuple(variables)))
         return cls(tuple(variables), cardinality, probability, support)
 
+    def criterion(self, targets: tuple[str, ...] | None = None) -> np.ndarray:
+        """The criterion table: ``min`` over ``targets`` (default every target) of
+        ``P(target = 1 | state)``, an array of shape ``cardinality``."""
+        targets = self.targets if targets is None else tuple(targets)
+        return np.min(np.stack([np.asarray(self.probability[t], dtype=float)
+                                for t in targets]), axis=0)
+
     @cached_property
     def _index(self) -> _Index:
         # Python lists beat numpy scalar indexing by ~10x in the search's inner loop.

@@ -5,8 +5,9 @@ from __future__ import annotations
 import math
 import sys
 import time
+from dataclasses import dataclass
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Iterable, Mapping
+from typing import TYPE_CHECKING, Any, Iterable, Mapping
 
 import numpy as np
 
@@ -102,6 +103,66 @@ def counterfactual_quality(model, bundle: "Bundle", *, target: str = "competence
     anchors = _check(target, epsilon, min_support, rotation, anchors, dice_total_cfs)
     epsilon, min_support = float(epsilon), int(min_support)
     targets = OUTCOMES if target == "both" else (target,)
+    test_ids, ids = _predicted_low(model, bundle, target, targets, sample_ids)
+    limits = feasibility if isinstance(feasibility, FeasibilityLimits) else \
+        bundle_limits(model, bundle, feasibility)
+    ctx = _Context.build(model, bundle, target, targets, epsilon, min_support, rotation,
+                         limits)
+    methods = ["realisable", "paper", *[m for m in METHODS if m in anchors]]
+    dice, dice_note = _dice_anchor(ctx, methods, dice_total_cfs, random_state)
+    t0 = time.perf_counter()
+    nearest = (_Nearest(model, bundle, ctx.codes, targets) if "wit_nearest" in methods
+               else None)
+    wit_index_s = time.perf_counter() - t0
+
+    outcomes: dict[str, list[MethodOutcome]] = {m: [] for m in methods}
+    from tqdm.auto import tqdm
+
+    bar = tqdm(ids, desc="counterfactual quality", file=sys.stderr, leave=False,
+               dynamic_ncols=True, disable=None if progress is None else not progress)
+    for sid in bar:
+        for m, outcome in _judge_sample(ctx, sid, methods, dice, dice_note, nearest).items():
+            outcomes[m].append(outcome)
+    bar.close()
+
+    summaries = {}
+    for m in methods:
+        available = not (m.startswith("dice_") and dice is None)
+        summaries[m] = _summarise(m, outcomes[m], targets, ctx.simulated, available,
+                                  "" if available else dice_note)
+    comparisons: list = []
+    for m in methods[1:]:
+        if summaries[m].available:
+            comparisons.extend(_compare(outcomes["realisable"], outcomes[m], m, targets,
+                                        ctx.simulated))
+    config = {
+        "target": target, "targets": list(targets), "epsilon": epsilon,
+        "min_support": min_support, "rotation": rotation, "follower": "replay",
+        "anchors": list(anchors), "dice_available": dice_available(),
+        "dice_total_cfs": int(dice_total_cfs), "random_state": int(random_state),
+        "model": getattr(model, "data_", {}).get("name") if isinstance(
+            getattr(model, "data_", None), Mapping) else None,
+        "bundle": bundle.meta.name, "simulated": ctx.simulated, "held_out": len(test_ids),
+        "predicted_low": len(ids), "wit_index_seconds": wit_index_s,
+        "feasibility": limits.to_dict(),
+        "rater": ("the population-average hidden rater (bias 0, sensitivity 1); expected "
+                  "rating and P(rating >= 4) computed exactly over the rating noise, no "
+                  "random draws; 'rated high' = P(rating >= 4) > 0.5 in every target "
+                  "outcome") if ctx.simulated else None,
+    }
+    return CFQualityReport(
+        config=MappingProxyType(config), sample_ids=tuple(ids), methods=tuple(methods),
+        outcomes=MappingProxyType({m: tuple(v) for m, v in outcomes.items()}),
+        summaries=MappingProxyType(summaries), comparisons=tuple(comparisons),
+        seconds=time.perf_counter() - t_start)
+
+
+# --------------------------------------------------------------------------------------------
+# The steps
+# --------------------------------------------------------------------------------------------
+
+def _predicted_low(model, bundle, target, targets, sample_ids) -> tuple[tuple, list[str]]:
+    """(the model's held-out ids, the held-out samples predicted low on ``targets``)."""
     test_ids = tuple(getattr(model, "test_ids_", ()))
     if not test_ids:
         raise ConfigError("the model has no held-out samples (trained with test_size=0); the "
@@ -123,201 +184,220 @@ def counterfactual_quality(model, bundle: "Bundle", *, target: str = "competence
                               f"low on {target} (first: {unknown[0]!r}); {len(ids)} are, e.g. "
                               f"{ids[:3]}.")
         ids = [s for s in ids if s in set(wanted)]
+    return test_ids, ids
 
-    limits = feasibility if isinstance(feasibility, FeasibilityLimits) else \
-        bundle_limits(model, bundle, feasibility)
-    checked = limits.checks != "none"
-    space = search_space(model, target)
-    V = space.variables
-    index = space._index
-    crit = np.asarray(index.criterion_for(targets)).reshape(space.cardinality)
-    sup = space.support
-    loglik = parent_log_likelihood(model, V)
-    codes = model.encode(bundle)
-    simulated = bool(bundle.is_simulated)
-    rater = None
-    if simulated:
-        from ...data.simulate.rater import HiddenRater
 
-        rater = HiddenRater.from_bundle(bundle)
+@dataclass(frozen=True, eq=False)
+class _Context:
+    """What judging any sample needs: the model, the search space and its tables, the
+    rater, the thresholds, the feasibility limits."""
 
-    methods = ["realisable", "paper", *[m for m in METHODS if m in anchors]]
-    want_dice = any(m.startswith("dice_") for m in methods)
-    dice, dice_note = None, ""
-    if want_dice:
-        if dice_available():
-            rated = codes.loc[np.asarray(model.split_of(list(codes.index))) == "train"]
-            rated = rated.dropna(subset=list(targets))
-            dice = _Dice(space, targets, rated, dice_total_cfs, random_state)
-            if not dice.vary:
-                dice, dice_note = None, ("the target's parents include no behaviour "
-                                         "variable; DiCE has nothing to vary")
-        else:
-            dice_note = ("dice-ml is not installed (a development dependency: pip install "
-                         "-r requirements-dev.txt); not run")
-    t0 = time.perf_counter()
-    nearest = _Nearest(model, bundle, codes, targets) if "wit_nearest" in methods else None
-    wit_index_s = time.perf_counter() - t0
+    model: Any
+    bundle: Any
+    target: str
+    targets: tuple[str, ...]
+    epsilon: float
+    min_support: int
+    rotation: str
+    limits: FeasibilityLimits
+    space: Any
+    crit: np.ndarray
+    loglik: np.ndarray
+    codes: Any
+    rater: Any
 
-    def valid(state: tuple) -> bool:
-        return bool(crit[state] > epsilon and sup[state] > min_support)
+    @classmethod
+    def build(cls, model, bundle, target, targets, epsilon, min_support, rotation, limits):
+        space = search_space(model, target)
+        crit = np.asarray(space.criterion(targets)).reshape(space.cardinality)
+        rater = None
+        if bundle.is_simulated:
+            from ...data.simulate.rater import HiddenRater
 
-    def ll(state: tuple) -> float | None:
-        v = float(loglik[state])
+            rater = HiddenRater.from_bundle(bundle)
+        return cls(model=model, bundle=bundle, target=target, targets=targets,
+                   epsilon=epsilon, min_support=min_support, rotation=rotation,
+                   limits=limits, space=space, crit=crit,
+                   loglik=parent_log_likelihood(model, space.variables),
+                   codes=model.encode(bundle), rater=rater)
+
+    @property
+    def simulated(self) -> bool:
+        return self.rater is not None
+
+    @property
+    def checked(self) -> bool:
+        return self.limits.checks != "none"
+
+    def valid(self, state: tuple) -> bool:
+        """P > epsilon and support > m: the realised state is one the model approves."""
+        return bool(self.crit[state] > self.epsilon
+                    and self.space.support[state] > self.min_support)
+
+    def ll(self, state: tuple) -> float | None:
+        v = float(self.loglik[state])
         return v if math.isfinite(v) else None
 
-    outcomes: dict[str, list[MethodOutcome]] = {m: [] for m in methods}
-    from tqdm.auto import tqdm
 
-    bar = tqdm(ids, desc="counterfactual quality", file=sys.stderr, leave=False,
-               dynamic_ncols=True, disable=None if progress is None else not progress)
-    for sid in bar:
-        row = codes.loc[sid]
-        start = tuple(int(row[v]) for v in V)
-        own_b = (int(row[_POS]), int(row[_ROT]))
-        t = time.perf_counter()
-        paper = search(space, start, target=target, epsilon=epsilon, min_support=min_support)
-        t_paper = time.perf_counter() - t
-        if paper.status == "already_high":
-            for m in methods:
-                outcomes[m].append(MethodOutcome(sid, m, "already_high",
-                                                 sample_log_likelihood=ll(start)))
-            continue
-        t = time.perf_counter()
-        bs = behaviour_space(model, bundle, sid, rotation=rotation)
-        checks = (behaviour_checks(model, bundle, sid, limits, rotation=rotation)
-                  if checked else None)
-        real = search_realisable(space, bs, start, target=target, epsilon=epsilon,
-                                 min_support=min_support, paper=paper, checks=checks)
-        t_real = time.perf_counter() - t
-        realised_of = bs.realised(V)  # behaviour -> realised parent state
+def _dice_anchor(ctx: _Context, methods, dice_total_cfs, random_state):
+    """(the DiCE runner or None, why not)."""
+    if not any(m.startswith("dice_") for m in methods):
+        return None, ""
+    if not dice_available():
+        return None, ("dice-ml is not installed (a development dependency: pip install "
+                      "-r requirements-dev.txt); not run")
+    codes = ctx.codes
+    rated = codes.loc[np.asarray(ctx.model.split_of(list(codes.index))) == "train"]
+    rated = rated.dropna(subset=list(ctx.targets))
+    dice = _Dice(ctx.space, ctx.targets, rated, dice_total_cfs, random_state)
+    if not dice.vary:
+        return None, ("the target's parents include no behaviour variable; DiCE has "
+                      "nothing to vary")
+    return dice, ""
 
-        cache: dict = {}
 
-        def judge(method, behaviour, searched, seconds, diversity, div_real, note=""):
-            if behaviour is None:
-                return MethodOutcome(sid, method, "no_solution", seconds=seconds, note=note,
-                                     sample_log_likelihood=ll(start))
-            if behaviour not in cache:
-                cache[behaviour] = synthesize(model, bundle, sid, dict(zip(
-                    BEHAVIOUR_VARIABLES, behaviour)), target=target, rotation=rotation,
-                    feasibility=limits if checked else None)
-            cf = cache[behaviour]
-            rs = tuple(int(cf.realised_state[v]) for v in V)
-            rating_o, rating_c, high = {}, {}, None
-            if rater is not None:
-                high = True
-                for o in targets:
-                    rating_o[o] = orig_ratings[o]
-                    rating_c[o], p_high = expected_rating(rater, cf.frames, o,
-                                                          cf.occupancy_map)
-                    high = high and p_high > 0.5
-            return MethodOutcome(
-                sid, method, "solved", behaviour=tuple(behaviour),
-                searched_state=None if searched is None else dict(zip(V, map(int, searched))),
-                realised_state=dict(zip(V, rs)),
-                realised_probability=float(cf.realised_probability),
-                realised_support=int(cf.realised_support), realised_valid=valid(rs),
-                clusters_changed=sum(a != b for a, b in zip(behaviour, own_b)),
-                parents_changed=sum(a != b for a, b in zip(rs, start)),
-                steps=sum(abs(a - b) for a, b in zip(behaviour, own_b)),
-                proximity=trajectory_proximity(cf.original, cf.frames),
-                log_likelihood=ll(rs), sample_log_likelihood=ll(start),
-                rating_original=rating_o, rating_counterfactual=rating_c, rater_high=high,
-                diversity=diversity, diversity_realised=div_real, seconds=seconds, note=note,
-                feasible=None if cf.feasibility is None else cf.feasibility.ok,
-                repaired=cf.repaired,
-                feasibility="" if cf.feasibility is None else cf.feasibility.describe())
+class _SampleJudge:
+    """One sample: its start, its own behaviour, the original's expected ratings, and every
+    method's behaviour synthesized once and judged the same way."""
 
-        orig_ratings = {}
-        if rater is not None:
-            original = bundle.sample(sid)
-            scene = original["scene_id"].iloc[0] if "scene_id" in original else ""
-            omap = bundle.maps.get(scene) if isinstance(scene, str) and scene else None
-            for o in targets:
-                orig_ratings[o] = expected_rating(rater, original, o, omap)[0]
+    def __init__(self, ctx: _Context, sid: str):
+        V = ctx.space.variables
+        row = ctx.codes.loc[sid]
+        self.ctx, self.sid = ctx, sid
+        self.start = tuple(int(row[v]) for v in V)
+        self.own = (int(row[_POS]), int(row[_ROT]))
+        self.realised_of = None  # behaviour -> realised parent state, once searched
+        self._synthesized: dict = {}
+        self._ratings: dict | None = None
 
-        def realised_valid_b(b) -> bool:
-            return valid(tuple(int(x) for x in realised_of[b]))
+    def no_solution(self, method, seconds=0.0, note="") -> MethodOutcome:
+        return MethodOutcome(self.sid, method, "no_solution", seconds=seconds, note=note,
+                             sample_log_likelihood=self.ctx.ll(self.start))
 
-        # realisable: behaviours at the solution's depth (L1 on the grid) that qualify
-        if real.status == "solved":
-            b = tuple(real.solution[v] for v in BEHAVIOUR_VARIABLES)
-            lvl = minimal_solutions(real, space, bs)
-            outcomes["realisable"].append(judge("realisable", b, tuple(
-                real.realised_state[v] for v in V), t_real, len(lvl), len(lvl)))
-        else:
-            outcomes["realisable"].append(judge("realisable", None, None, t_real, None, None))
-        # paper: states at the solution's depth in its tier that pass Alg. 2's test
-        if paper.status == "solved":
-            sol = tuple(paper.solution[v] for v in V)
-            lvl = minimal_solutions(paper, space)
-            beh = {(n[V.index(_POS)], n[V.index(_ROT)]) for n in lvl}
-            b = (sol[V.index(_POS)], sol[V.index(_ROT)])
-            outcomes["paper"].append(judge("paper", b, sol, t_paper, len(lvl),
-                                           sum(realised_valid_b(x) for x in beh)))
-        else:
-            outcomes["paper"].append(judge("paper", None, None, t_paper, None, None))
-        # DiCE
-        for m in ("dice_random", "dice_genetic"):
-            if m not in methods:
-                continue
-            if dice is None:
-                outcomes[m].append(MethodOutcome(sid, m, "no_solution", note=dice_note))
-                continue
-            t = time.perf_counter()
-            proposals, note = dice.propose(m.split("_")[1], start, epsilon)
-            secs = time.perf_counter() - t
-            if not proposals:
-                outcomes[m].append(judge(m, None, None, secs, None, None, note))
-                continue
-            behs = [(p[V.index(_POS)], p[V.index(_ROT)]) for p in proposals]
-            dist = [abs(b[0] - own_b[0]) + abs(b[1] - own_b[1]) for b in behs]
-            k = int(np.argmin(dist))  # fewest steps, DiCE's order among ties
-            at_min = {b for b, d in zip(behs, dist) if d == dist[k]}
-            outcomes[m].append(judge(m, behs[k], proposals[k], secs, len(at_min),
-                                     sum(realised_valid_b(x) for x in at_min)))
-        # What-If Tool's nearest counterfactual
-        if nearest is not None:
-            t = time.perf_counter()
-            b, n_tied, tid = nearest.nearest(bundle.sample(sid))
-            secs = time.perf_counter() - t
-            if b is None:
-                outcomes["wit_nearest"].append(judge("wit_nearest", None, None, secs, None,
-                                                     None, "no training sample is rated high"))
-            else:
-                outcomes["wit_nearest"].append(judge(
-                    "wit_nearest", b, None, secs, n_tied, int(realised_valid_b(b)),
-                    f"nearest training sample {tid}"))
+    def realised_valid(self, behaviour) -> bool:
+        return self.ctx.valid(tuple(int(x) for x in self.realised_of[behaviour]))
 
-    bar.close()
-    summaries = {}
-    for m in methods:
-        available = not (m.startswith("dice_") and dice is None)
-        summaries[m] = _summarise(m, outcomes[m], targets, simulated, available,
-                                  "" if available else dice_note)
-    comparisons: list = []
-    for m in methods[1:]:
-        if summaries[m].available:
-            comparisons.extend(_compare(outcomes["realisable"], outcomes[m], m, targets,
-                                        simulated))
-    config = {
-        "target": target, "targets": list(targets), "epsilon": epsilon,
-        "min_support": min_support, "rotation": rotation, "follower": "replay",
-        "anchors": list(anchors), "dice_available": dice_available(),
-        "dice_total_cfs": int(dice_total_cfs), "random_state": int(random_state),
-        "model": getattr(model, "data_", {}).get("name") if isinstance(
-            getattr(model, "data_", None), Mapping) else None,
-        "bundle": bundle.meta.name, "simulated": simulated, "held_out": len(test_ids),
-        "predicted_low": len(ids), "wit_index_seconds": wit_index_s,
-        "feasibility": limits.to_dict(),
-        "rater": ("the population-average hidden rater (bias 0, sensitivity 1); expected "
-                  "rating and P(rating >= 4) computed exactly over the rating noise, no "
-                  "random draws; 'rated high' = P(rating >= 4) > 0.5 in every target "
-                  "outcome") if simulated else None,
-    }
-    return CFQualityReport(
-        config=MappingProxyType(config), sample_ids=tuple(ids), methods=tuple(methods),
-        outcomes=MappingProxyType({m: tuple(v) for m, v in outcomes.items()}),
-        summaries=MappingProxyType(summaries), comparisons=tuple(comparisons),
-        seconds=time.perf_counter() - t_start)
+    def original_ratings(self) -> dict:
+        ctx = self.ctx
+        if self._ratings is None:
+            self._ratings = {}
+            if ctx.rater is not None:
+                original = ctx.bundle.sample(self.sid)
+                scene = original["scene_id"].iloc[0] if "scene_id" in original else ""
+                omap = ctx.bundle.maps.get(scene) if isinstance(scene, str) and scene else None
+                for o in ctx.targets:
+                    self._ratings[o] = expected_rating(ctx.rater, original, o, omap)[0]
+        return self._ratings
+
+    def solved(self, method, behaviour, searched, seconds, diversity, div_real,
+               note="") -> MethodOutcome:
+        """The outcome of ``method`` proposing ``behaviour`` (synthesized, checked,
+        re-encoded, rated)."""
+        ctx, V = self.ctx, self.ctx.space.variables
+        behaviour = tuple(behaviour)
+        if behaviour not in self._synthesized:
+            self._synthesized[behaviour] = synthesize(
+                ctx.model, ctx.bundle, self.sid, dict(zip(BEHAVIOUR_VARIABLES, behaviour)),
+                target=ctx.target, rotation=ctx.rotation,
+                feasibility=ctx.limits if ctx.checked else None)
+        cf = self._synthesized[behaviour]
+        rs = tuple(int(cf.realised_state[v]) for v in V)
+        rating_o, rating_c, high = {}, {}, None
+        if ctx.rater is not None:
+            high = True
+            for o in ctx.targets:
+                rating_o[o] = self.original_ratings()[o]
+                rating_c[o], p_high = expected_rating(ctx.rater, cf.frames, o,
+                                                      cf.occupancy_map)
+                high = high and p_high > 0.5
+        return MethodOutcome(
+            self.sid, method, "solved", behaviour=behaviour,
+            searched_state=None if searched is None else dict(zip(V, map(int, searched))),
+            realised_state=dict(zip(V, rs)),
+            realised_probability=float(cf.realised_probability),
+            realised_support=int(cf.realised_support), realised_valid=ctx.valid(rs),
+            clusters_changed=sum(a != b for a, b in zip(behaviour, self.own)),
+            parents_changed=sum(a != b for a, b in zip(rs, self.start)),
+            steps=sum(abs(a - b) for a, b in zip(behaviour, self.own)),
+            proximity=trajectory_proximity(cf.original, cf.frames),
+            log_likelihood=ctx.ll(rs), sample_log_likelihood=ctx.ll(self.start),
+            rating_original=rating_o, rating_counterfactual=rating_c, rater_high=high,
+            diversity=diversity, diversity_realised=div_real, seconds=seconds, note=note,
+            feasible=None if cf.feasibility is None else cf.feasibility.ok,
+            repaired=cf.repaired,
+            feasibility="" if cf.feasibility is None else cf.feasibility.describe())
+
+
+def _judge_sample(ctx: _Context, sid: str, methods, dice, dice_note,
+                  nearest) -> dict[str, MethodOutcome]:
+    """Every method on one sample: both searches, then the anchors."""
+    j = _SampleJudge(ctx, sid)
+    space, V = ctx.space, ctx.space.variables
+    t = time.perf_counter()
+    paper = search(space, j.start, target=ctx.target, epsilon=ctx.epsilon,
+                   min_support=ctx.min_support)
+    t_paper = time.perf_counter() - t
+    if paper.status == "already_high":
+        return {m: MethodOutcome(sid, m, "already_high",
+                                 sample_log_likelihood=ctx.ll(j.start)) for m in methods}
+    t = time.perf_counter()
+    bs = behaviour_space(ctx.model, ctx.bundle, sid, rotation=ctx.rotation)
+    checks = (behaviour_checks(ctx.model, ctx.bundle, sid, ctx.limits, rotation=ctx.rotation)
+              if ctx.checked else None)
+    real = search_realisable(space, bs, j.start, target=ctx.target, epsilon=ctx.epsilon,
+                             min_support=ctx.min_support, paper=paper, checks=checks)
+    t_real = time.perf_counter() - t
+    j.realised_of = bs.realised(V)
+    out: dict[str, MethodOutcome] = {}
+    # realisable: behaviours at the solution's depth (L1 on the grid) that qualify
+    if real.status == "solved":
+        lvl = minimal_solutions(real, space, bs)
+        out["realisable"] = j.solved(
+            "realisable", tuple(real.solution[v] for v in BEHAVIOUR_VARIABLES),
+            tuple(real.realised_state[v] for v in V), t_real, len(lvl), len(lvl))
+    else:
+        out["realisable"] = j.no_solution("realisable", t_real)
+    # paper: states at the solution's depth in its tier that pass Alg. 2's test
+    if paper.status == "solved":
+        sol = tuple(paper.solution[v] for v in V)
+        lvl = minimal_solutions(paper, space)
+        behs = {(n[V.index(_POS)], n[V.index(_ROT)]) for n in lvl}
+        out["paper"] = j.solved("paper", (sol[V.index(_POS)], sol[V.index(_ROT)]), sol,
+                                t_paper, len(lvl), sum(j.realised_valid(b) for b in behs))
+    else:
+        out["paper"] = j.no_solution("paper", t_paper)
+    for m in ("dice_random", "dice_genetic"):
+        if m in methods:
+            out[m] = _judge_dice(j, m, dice, dice_note)
+    if nearest is not None:
+        out["wit_nearest"] = _judge_nearest(j, nearest)
+    return out
+
+
+def _judge_dice(j: _SampleJudge, method: str, dice, dice_note: str) -> MethodOutcome:
+    """DiCE's proposal with the fewest steps (DiCE's order among ties)."""
+    if dice is None:
+        return MethodOutcome(j.sid, method, "no_solution", note=dice_note)
+    V = j.ctx.space.variables
+    t = time.perf_counter()
+    proposals, note = dice.propose(method.split("_")[1], j.start, j.ctx.epsilon)
+    secs = time.perf_counter() - t
+    if not proposals:
+        return j.no_solution(method, secs, note)
+    behs = [(p[V.index(_POS)], p[V.index(_ROT)]) for p in proposals]
+    dist = [abs(b[0] - j.own[0]) + abs(b[1] - j.own[1]) for b in behs]
+    k = int(np.argmin(dist))
+    at_min = {b for b, d in zip(behs, dist) if d == dist[k]}
+    return j.solved(method, behs[k], proposals[k], secs, len(at_min),
+                    sum(j.realised_valid(b) for b in at_min))
+
+
+def _judge_nearest(j: _SampleJudge, nearest) -> MethodOutcome:
+    """The What-If Tool's nearest counterfactual: the nearest training sample rated high."""
+    t = time.perf_counter()
+    b, n_tied, tid = nearest.nearest(j.ctx.bundle.sample(j.sid))
+    secs = time.perf_counter() - t
+    if b is None:
+        return j.no_solution("wit_nearest", secs, "no training sample is rated high")
+    return j.solved("wit_nearest", b, None, secs, n_tied, int(j.realised_valid(b)),
+                    f"nearest training sample {tid}")
