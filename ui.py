@@ -210,6 +210,15 @@ def _search_table(bundle_key, model_key, sample_ids, target, epsilon, min_suppor
                            feasibility=feasibility)
 
 
+def limits():
+    """The active bundle's FeasibilityLimits with every check (its robots' statistics are
+    computed once per model and bundle)."""
+    from causalnav.search.synthesis import bundle_limits
+
+    a = active()
+    return bundle_limits(a.model, a.bundle)
+
+
 def feasibility() -> str:
     """The realisable search's checks this session uses (URL state ``feas``)."""
     value = get("feas", FEASIBILITY_CHECKS[0])

@@ -727,3 +727,14 @@ def test_a_broken_bag_upload_is_refused_and_the_data_kept(app_data, tmp_path):
     at.run()
     assert not at.exception and "metadata.yaml" in at.error[0].value
     assert at.subheader[0].value == default_name
+
+
+def test_an_unchecked_counterfactual_is_judged_against_the_bundles_limits(app_data):
+    """P26_S44 without checks passes close to a pedestrian: the page says so, with the
+    chart's limit lines drawn."""
+    at = open_page("counterfactual", sample="P26_S44", feas="none")
+    [info] = [i.value for i in at.info if "Not checked by the search" in i.value]
+    assert "would fail: passes" in info and "from pedestrian" in info
+    charts = [json.loads(c.proto.spec) for c in at.get("plotly_chart")]
+    clearance = next(c for c in charts if "Clearance" in c["layout"]["title"]["text"])
+    assert any("limit" in a.get("text", "") for a in clearance["layout"]["annotations"])

@@ -77,16 +77,21 @@ with ui.user_errors():
 
     st.subheader("Can a robot execute it?")
     f = cf.feasibility
+    reference = None
     if f is None:
-        st.info("Not checked: the paper's search (or feasibility 'none' on the Explain page) "
-                "does not look at walls, people or kinematics. The chart shows how close each "
-                "robot comes.", icon=":material/info:")
+        reference = ui.limits()
+        would = cf.check(reference)
+        verdict = ("would pass every check" if would.ok else f"would fail: {would.describe()}")
+        st.info("Not checked by the search: the paper's search (or feasibility 'none' on the "
+                "Explain page) does not look at walls, people or kinematics. Against the "
+                f"bundle's limits ({reference.describe()}) this counterfactual {verdict}.",
+                icon=":material/info:")
     elif f.ok:
         st.success(f"The counterfactual {f.describe()}. Limits: {cf.limits.describe()} "
                    "(docs/counterfactuals.md, \"Feasibility\").", icon=":material/verified:")
     else:
         st.warning(f"The counterfactual {f.describe()}.", icon=":material/warning:")
-    clearance = figures.clearance_figure(cf)
+    clearance = figures.clearance_figure(cf, limits=reference)
     st.plotly_chart(clearance, key="clearance")
     ui.figure_downloads(clearance, f"clearance_{sample}", "clearance")
     st.markdown("**The plan a robot loads** — timed poses, `nav_msgs/Path` and velocity "

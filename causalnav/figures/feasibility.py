@@ -15,7 +15,7 @@ _PANELS = (("map", "nearest occupied map cell", "robot_radius"),
            ("follower", "the follower", "clearance_follower"))
 
 
-def clearance_figure(counterfactual) -> go.Figure:
+def clearance_figure(counterfactual, limits=None) -> go.Figure:
     """Distance to the nearest wall, pedestrian and the follower over the window.
 
     One panel per kind (the map's only when the sample has one): the original robot dashed,
@@ -26,6 +26,8 @@ def clearance_figure(counterfactual) -> go.Figure:
     ----------
     counterfactual : Counterfactual
         From :func:`causalnav.search.synthesis.synthesize` (its :meth:`clearance` table).
+    limits : FeasibilityLimits, optional
+        The limits to draw; default the ones the counterfactual was checked with.
 
     Returns
     -------
@@ -35,7 +37,7 @@ def clearance_figure(counterfactual) -> go.Figure:
     panels = [p for p in _PANELS if f"original_{p[0]}" in table]
     fig = make_subplots(rows=1, cols=len(panels), subplot_titles=[p[1] for p in panels],
                         shared_xaxes=True, horizontal_spacing=0.07)
-    limits = counterfactual.limits
+    limits = counterfactual.limits if limits is None else limits
     for col, (kind, _, limit) in enumerate(panels, start=1):
         for who, dash, colour in (("original", "dot", COLORS["robot"]),
                                   ("counterfactual", "solid", COLORS["counterfactual"])):

@@ -323,7 +323,8 @@ def search_realisable(space: SearchSpace, behaviours: BehaviourSpace,
                              else "support_le_m" if crit[r_flat[b]] > epsilon
                              else "below_epsilon")
                    for b in reach if b != behaviours.start),
-                  key=lambda c: (-c.probability, c.state))
+                  # approved but infeasible first: they failed only on the robot's limits
+                  key=lambda c: (c.verdict != "infeasible", -c.probability, c.state))
     paper_solution = None
     better_start = False
     if paper is not None and paper.status == "solved":

@@ -215,6 +215,17 @@ class Counterfactual:
         """The path was moved around walls or people (the behaviour kept)."""
         return bool(self.feasibility is not None and self.feasibility.repaired)
 
+    def check(self, limits) -> Any:
+        """This trajectory's :class:`~causalnav.search.feasibility.Feasibility` against
+        ``limits`` (a FeasibilityLimits), without any repair: e.g. how a counterfactual the
+        search did not check (paper mode, ``feasibility="none"``) fares."""
+        from .feasibility import check_motion
+
+        f = self.frames
+        return check_motion(self.scene, limits, f["robot_x"].to_numpy(float)[None],
+                            f["robot_y"].to_numpy(float)[None],
+                            f["robot_theta"].to_numpy(float)[None])[0]
+
     def clearance(self) -> pd.DataFrame:
         """Nearest wall, pedestrian and follower over time, original and counterfactual.
 
