@@ -313,16 +313,22 @@ def cached(model, bundle: "Bundle", key: tuple, make):
     return value
 
 
-def _behaviour_space(model, bundle: "Bundle", sample_id: str, rotation: str):
-    from .realisable import BEHAVIOUR_VARIABLES, BehaviourSpace
-
-    o = _origin(model, bundle, sample_id)
+def _every_motion(model, o: _Origin, rotation: str):
+    """Every (position, rotation) cluster pair's robot motion from one sample's start:
+    (position centroids, rotation centroids, pair indices ip, ir, motion rows)."""
     disc = model.discretizer_
     cp = np.asarray(disc.centroids_[_POS], dtype=float)
     cr = np.asarray(disc.centroids_[_ROT], dtype=float)
     ip, ir = np.meshgrid(np.arange(len(cp)), np.arange(len(cr)), indexing="ij")
     ip, ir = ip.ravel(), ir.ravel()
-    motion = _robot_motion(o, cp[ip], cr[ir], rotation)
+    return cp, cr, ip, ir, _robot_motion(o, cp[ip], cr[ir], rotation)
+
+
+def _behaviour_space(model, bundle: "Bundle", sample_id: str, rotation: str):
+    from .realisable import BEHAVIOUR_VARIABLES, BehaviourSpace
+
+    o = _origin(model, bundle, sample_id)
+    cp, cr, ip, ir, motion = _every_motion(model, o, rotation)
     codes = _encode_motion(model, bundle, o, motion)
     shape = (len(cp), len(cr))
     return BehaviourSpace(
@@ -404,12 +410,7 @@ def behaviour_checks(model, bundle: "Bundle", sample_id: str, limits: Feasibilit
 
 def _behaviour_checks(model, bundle, sample_id, limits, rotation) -> BehaviourChecks:
     o = _origin(model, bundle, sample_id)
-    disc = model.discretizer_
-    cp = np.asarray(disc.centroids_[_POS], dtype=float)
-    cr = np.asarray(disc.centroids_[_ROT], dtype=float)
-    ip, ir = np.meshgrid(np.arange(len(cp)), np.arange(len(cr)), indexing="ij")
-    ip, ir = ip.ravel(), ir.ravel()
-    motion = _robot_motion(o, cp[ip], cr[ir], rotation)
+    cp, cr, ip, ir, motion = _every_motion(model, o, rotation)
     scene = sample_scene(model, bundle, o.original)
     checks = check_motion(scene, limits, motion["x"], motion["y"], motion["heading"])
     table = MappingProxyType({(int(a), int(b)): f for a, b, f in zip(ip, ir, checks)})
