@@ -37,7 +37,6 @@ why they differ (the goal clip, the down-scaled or clipped rotation).
 from __future__ import annotations
 
 import math
-import weakref
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, Mapping
@@ -68,7 +67,6 @@ from .trajectory import (
     Counterfactual,
     _codes_of,
     _full_evidence,
-    _model_cache,
     find_collisions,
     frames_features,
     search_space,
@@ -283,34 +281,17 @@ def behaviour_space(model, bundle: "Bundle", sample_id: str, *,
                   lambda: _behaviour_space(model, bundle, sample_id, rotation))
 
 
-#: fitted model -> (its CBN, {(id(bundle), key): (weakref(bundle), value)})
-_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
-_CACHE_SIZE = 20_000  # entries per model (a behaviour space is ~5 kB)
-
-
 def cached(model, bundle: "Bundle", key: tuple, make):
     """``make()``, remembered per fitted model, bundle object and ``key``.
 
     For what depends on the model and the data only (a sample's behaviour space, a bundle's
     interval codes), never on search settings. An entry is dropped with its model, not
-    reused for another bundle object, and rebuilt when the model was refitted.
+    reused for another bundle object, and rebuilt when the model was refitted; the store is
+    :data:`causalnav.search.cache.DEFAULT_CACHE` (one lock, safe across threads).
     """
-    entries = _model_cache(_CACHE, model)
-    if entries is None:  # not weak-referenceable: no cache
-        return make()
-    full = (id(bundle), *key)
-    hit = entries.get(full)
-    if hit is not None and hit[0]() is bundle:
-        return hit[1]
-    value = make()
-    try:
-        ref = weakref.ref(bundle)
-    except TypeError:
-        return value
-    if len(entries) >= _CACHE_SIZE:
-        entries.pop(next(iter(entries)))  # the oldest entry
-    entries[full] = (ref, value)
-    return value
+    from .cache import DEFAULT_CACHE
+
+    return DEFAULT_CACHE.bundle_value(model, bundle, key, make)
 
 
 def _every_motion(model, o: _Origin, rotation: str):

@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import math
-import weakref
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Mapping
 
@@ -506,35 +505,15 @@ def round_trip(model, cf: Counterfactual) -> dict:
 # Search spaces, built once per (fitted model, target)
 # --------------------------------------------------------------------------------------------
 
-_SPACES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
-
-
-def _model_cache(store: "weakref.WeakKeyDictionary", model) -> dict | None:
-    """The entries ``store`` keeps for ``model`` as it is fitted now: a new, empty dict when
-    the model is new or was refitted (its ``cbn_`` changed); dropped with the model. None
-    when the model cannot be weakly referenced (then nothing is cached)."""
-    cbn = getattr(model, "cbn_", None)
-    entry = store.get(model)
-    if entry is None or entry[0] is not cbn:
-        entry = (cbn, {})
-        try:
-            store[model] = entry
-        except TypeError:
-            return None
-    return entry[1]
-
-
 def search_space(model, target: str):
     """``SearchSpace.from_model(model, target)``, cached per fitted model and target.
 
-    The cache entry is dropped when the model is garbage-collected, and rebuilt when the
-    model was refitted (its ``cbn_`` changed).
+    The entry goes with the model (garbage-collected) and is rebuilt when the model was
+    refitted (its ``cbn_`` changed); the store is :data:`causalnav.search.cache.DEFAULT_CACHE`,
+    safe to use from several threads.
     """
     from .bfs import SearchSpace
+    from .cache import DEFAULT_CACHE
 
-    spaces = _model_cache(_SPACES, model)
-    if spaces is None:  # not weak-referenceable: build without caching
-        return SearchSpace.from_model(model, target)
-    if target not in spaces:
-        spaces[target] = SearchSpace.from_model(model, target)
-    return spaces[target]
+    return DEFAULT_CACHE.model_value(model, ("space", str(target)),
+                                     lambda: SearchSpace.from_model(model, target))
