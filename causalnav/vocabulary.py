@@ -27,6 +27,7 @@ __all__ = [
     "BASELINES",
     "PROTOCOLS",
     "COUNTERFACTUAL_PROTOCOL",
+    "STRUCTURE_PROTOCOL",
     "GRID_NAMES",
     "BACKENDS",
     "ZERO_DIVISION",
@@ -84,6 +85,8 @@ BASELINES = ("rf",)
 PROTOCOLS = ("lopo", "paper", "nested")
 #: The CLI's ``evaluate --protocol`` that judges counterfactuals instead of predictions.
 COUNTERFACTUAL_PROTOCOL = "counterfactuals"
+#: The CLI's ``evaluate --protocol`` that checks the DAG against the data (docs/structure.md).
+STRUCTURE_PROTOCOL = "structure"
 
 #: Named Λ grids of the paper's protocol (``causalnav.evaluation.grid.GRIDS``).
 GRID_NAMES = ("paper", "paper-human4", "quick")

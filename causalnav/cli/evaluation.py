@@ -1,5 +1,6 @@
 """The evaluation verbs: ``evaluate`` (paper Tbl. 2; with ``--protocol counterfactuals``
-the counterfactual quality report) and ``study`` (the simulated user study);
+the counterfactual quality report; with ``--protocol structure`` the DAG checked against
+the data) and ``study`` (the simulated user study);
 causalnav/evaluation/."""
 
 from __future__ import annotations
@@ -7,13 +8,22 @@ from __future__ import annotations
 import sys
 
 from ..vocabulary import (ANCHORS, BACKENDS, BASELINES, COUNTERFACTUAL_PROTOCOL, ESTIMATORS,
-                          FOLLOWER_MODES, GRID_NAMES, PROTOCOLS, RANDOM_EFFECTS, ZERO_DIVISION)
+                          FOLLOWER_MODES, GRID_NAMES, PROTOCOLS, RANDOM_EFFECTS,
+                          STRUCTURE_PROTOCOL, ZERO_DIVISION)
 from ._common import (EXIT_OK, add_feasibility_options, add_mode_option, add_thresholds,
                       feasibility_args, load_model_reporting_warnings,
                       parse_bins, verb, writable)
 
 
 def _run_evaluate(args) -> int:
+    if args.protocol == STRUCTURE_PROTOCOL:
+        return _run_structure(args)
+    if args.bootstrap is not None:
+        from ..exceptions import ConfigError
+
+        raise ConfigError(f"--bootstrap is used by --protocol {STRUCTURE_PROTOCOL} only, not "
+                          f"{args.protocol!r}; add --protocol {STRUCTURE_PROTOCOL} or leave "
+                          "--bootstrap out.")
     if args.protocol == COUNTERFACTUAL_PROTOCOL or args.model is not None:
         return _run_cf_quality(args)
     import contextlib
@@ -70,11 +80,13 @@ def _run_evaluate(args) -> int:
       _run_evaluate)
 def _add_evaluate(p):
     p.add_argument("bundle", metavar="BUNDLE", help="bundle folder or .zip (rated samples)")
-    p.add_argument("--protocol", choices=(*PROTOCOLS, COUNTERFACTUAL_PROTOCOL),
+    p.add_argument("--protocol", choices=(*PROTOCOLS, COUNTERFACTUAL_PROTOCOL,
+                                          STRUCTURE_PROTOCOL),
                    default=PROTOCOLS[0],
                    help="lopo: fixed Λ; paper: select Λ on all (test, validation) splits, "
                         "then LOPO; nested: select Λ per outer fold; counterfactuals: the "
-                        "counterfactual quality report of --model (default lopo)")
+                        "counterfactual quality report of --model; structure: does the data "
+                        "agree with the DAG (docs/structure.md) (default lopo)")
     p.add_argument("--baseline", choices=(*BASELINES, "none"), default=BASELINES[0],
                    help="Random-Forest baseline on the same folds (default rf)")
     p.add_argument("--grid", choices=GRID_NAMES, default=GRID_NAMES[0],
@@ -106,6 +118,49 @@ def _add_evaluate(p):
                    help="paper/nested: also write the validation surface, one row per Λ "
                         "configuration (mean validation F1 per target and the criterion)")
     _add_cf_quality(p)
+    g = p.add_argument_group("--protocol structure (docs/structure.md)")
+    g.add_argument("--bootstrap", type=int, metavar="N",
+                   help="bootstrap resamples of the edge strength (default 200; 0 = skip)")
+
+
+def _run_structure(args) -> int:
+    from ..data.bundle import load_bundle
+    from ..evaluation.structure import check_structure
+    from ..exceptions import ConfigError
+
+    given = [flag for flag, v in (("--model", args.model), ("--csv", args.csv),
+                                  ("--surface", args.surface)) if v]
+    if args.backend != "loky" or args.scheduler:
+        given.append("--backend/--scheduler")
+    if given:
+        raise ConfigError(f"{', '.join(given)}: not used by --protocol {STRUCTURE_PROTOCOL}; "
+                          "leave them out.")
+    n_bootstrap = 200 if args.bootstrap is None else args.bootstrap
+    if n_bootstrap < 0:
+        raise ConfigError(f"--bootstrap {n_bootstrap}: expected an int >= 0 (resamples; 0 "
+                          "skips the edge strength), e.g. 200.")
+    if args.jobs != -1 and args.jobs < 1:
+        raise ConfigError(f"--jobs {args.jobs}: expected an int >= 1, or -1 for every core.")
+    writable(args.out)
+    if args.markdown:
+        writable(args.markdown, "--markdown")
+    bins = parse_bins(args.bins)
+    bundle = load_bundle(args.bundle)
+    report = check_structure(bundle, bins=bins, estimator=args.estimator,
+                             n_bootstrap=n_bootstrap, n_jobs=args.jobs,
+                             random_state=args.seed, progress=sys.stderr.isatty())
+    report.to_json(args.out)
+    text = report.to_markdown()
+    if args.markdown:
+        from .._io import write_text_atomic
+
+        write_text_atomic(args.markdown, text + "\n")
+    print(text)
+    timing = report.timing
+    print(f"wrote {args.out} ({len(report.tests)} tests, {len(report.rejected)} rejected; "
+          f"bootstrap {timing.get('bootstrap', 0.0):.1f} s, total {timing['total']:.1f} s)",
+          file=sys.stderr)
+    return EXIT_OK
 
 
 def _run_cf_quality(args) -> int:

@@ -32,7 +32,7 @@ import os
 import platform
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, Mapping
 
@@ -47,6 +47,7 @@ from .result import EvaluationResult, FoldModel
 
 __all__ = [
     "evaluate_lopo",
+    "lopo_structures",
     "dask_backend",
     "BACKENDS",
 ]
@@ -62,6 +63,8 @@ class _Settings:
     rf_params: Mapping[str, Any] | None
     keep_models: bool = False
     zero_division: str = "zero"
+    #: More CBN structures scored on the same folds, with the same discretizer (name -> it).
+    more_structures: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
 
 
 def _check_settings(structure, estimator, equivalent_sample_size, random_state, n_init,
@@ -164,6 +167,14 @@ def _lopo_fold(features, nav: np.ndarray | None, pid: str, train_idx: np.ndarray
     disc, cbn = _fit_fold(features, train_idx, bins, settings)
     codes = disc.transform(features.subset(test_idx))
     out: dict[str, Any] = {"pid": pid, "cbn": {t: cbn.predict_proba(codes, t) for t in TARGETS}}
+    if settings.more_structures:
+        from ..model.cbn import CBN
+
+        train_codes = disc.transform(features.subset(train_idx))
+        for name, structure in settings.more_structures.items():
+            other = CBN(structure, settings.estimator, settings.equivalent_sample_size).fit(
+                train_codes, disc.cardinality_)
+            out[name] = {t: other.predict_proba(codes, t) for t in TARGETS}
     out["t_cbn"] = time.perf_counter() - t0
     forests = {}
     if nav is not None:
@@ -218,15 +229,15 @@ def _run_lopo(features, nav: np.ndarray | None, fold_bins: Mapping[str, Mapping[
               "lopo_rf_cpu": float(sum(r.get("t_rf", 0.0) for r in results))}
     scores: dict[tuple[str, str], MethodScores] = {}
     test_sets = {pid: idx[groups == pid] for pid in order}
-    methods = ["cbn"] + (["rf"] if nav is not None else [])
+    methods = ["cbn"] + (["rf"] if nav is not None else []) + list(settings.more_structures)
     for target in TARGETS:
         y_all = features.outcomes[target]
         for method in methods:
             ids, pids, yt, yp, pr = [], [], [], [], []
             for r in results:
                 te = test_sets[r["pid"]]
-                if method == "cbn":
-                    p = r["cbn"][target]
+                if method != "rf":
+                    p = r[method][target]
                     label = (p >= 0.5).astype(np.int64)
                 else:
                     p, label = r["rf"][target]
@@ -292,6 +303,57 @@ def evaluate_lopo(data, *, bins: Mapping[str, int] | None = None, baseline: str 
                                rf_params, n_jobs, progress, keep_models,
                                {"features": time.perf_counter() - t_start}, t_start,
                                zero_division=zero_division)
+
+
+def lopo_structures(data, structures: Mapping[str, Any], *,
+                    bins: Mapping[str, int] | None = None, estimator: str = "mle",
+                    equivalent_sample_size: float = 10.0, n_init: int = 10,
+                    random_state: int = 0, n_steps: int = 8, n_jobs: int = 1,
+                    progress: bool | None = None) -> dict[str, dict[str, MethodScores]]:
+    """LOPO scores of several CBN structures on the same folds, with the same discretizer.
+
+    Each fold fits the :class:`Discretizer` once (exactly as :func:`evaluate_lopo`) and a
+    CBN per structure on its codes, so the structures differ in nothing but their edges.
+
+    Parameters
+    ----------
+    data : Bundle or Features
+    structures : mapping of name -> Structure (or edge-list text)
+        The first is scored as :func:`evaluate_lopo` scores its ``structure``; names must not
+        be ``cbn``, ``rf``, ``pid`` or ``model``.
+    bins, estimator, equivalent_sample_size, n_init, random_state, n_steps, n_jobs, progress
+        As :func:`evaluate_lopo`.
+
+    Returns
+    -------
+    dict of name -> {target: MethodScores}
+    """
+    from ..model.discretize import DEFAULT_BINS
+    from ..model.structure import as_structure
+
+    names = [str(n) for n in structures]
+    if not names:
+        raise ConfigError("lopo_structures: no structures; pass at least one name -> Structure.")
+    reserved = [n for n in names if n in ("cbn", "rf", "pid", "model") or n.startswith("t_")]
+    if reserved:
+        raise ConfigError(f"lopo_structures: reserved name(s) {reserved}; rename them.")
+    _, features = _features_of(data, n_steps)
+    first, *rest = names
+    settings = _check_settings(structures[first], estimator, equivalent_sample_size,
+                               random_state, n_init, None)
+    more = {n: as_structure(structures[n]) for n in rest}
+    settings = _Settings(**{**settings.__dict__, "more_structures": MappingProxyType(more)})
+    _check_participants(features, 2)
+    full_bins = {**DEFAULT_BINS, **dict(bins or {})}
+    evaluable = ~np.isnan(features.outcomes["competence"]) | \
+        ~np.isnan(features.outcomes["intention"])
+    fold_bins = {str(p): full_bins
+                 for p in np.unique(features.participant_ids[evaluable].astype(str))}
+    scores, _, _, _ = _run_lopo(features, None, fold_bins, settings, _check_jobs(n_jobs),
+                                progress)
+    renamed = {"cbn": first, **{n: n for n in rest}}
+    return {renamed[m]: {t: scores[(t, m)] for t in TARGETS}
+            for m in ["cbn", *rest]}
 
 
 def _check_baseline(baseline, bundle):
