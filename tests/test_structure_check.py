@@ -294,3 +294,27 @@ def test_cli_bootstrap_outside_structure_exits_2(tmp_path, capsys):
     code = main(["evaluate", str(tmp_path / "none"), "--bootstrap", "5",
                  "--out", str(tmp_path / "s.json")])
     assert code == 2 and "--protocol structure" in capsys.readouterr().err
+
+
+def test_lopo_structures_first_equals_evaluate_lopo(sim_bundle):
+    """The shared-folds path scores the first structure exactly as evaluate_lopo does."""
+    from causalnav.evaluation.cv import evaluate_lopo, lopo_structures
+
+    sparse = Structure.from_text("robot_pos_change -> competence, intention, human_pos_change")
+    scores = lopo_structures(sim_bundle, {"expert": DEFAULT_STRUCTURE, "sparse": sparse},
+                             n_init=1, progress=False)
+    for structure, name in ((DEFAULT_STRUCTURE, "expert"), (sparse, "sparse")):
+        ref = evaluate_lopo(sim_bundle, baseline=None, structure=structure, n_init=1,
+                            progress=False)
+        for target in ("competence", "intention"):
+            ours, theirs = scores[name][target], ref.scores[(target, "cbn")]
+            assert np.array_equal(ours.proba, theirs.proba)
+            assert ours.summary["f1"].mean == theirs.summary["f1"].mean
+
+
+def test_lopo_structures_refuses_reserved_names(sim_bundle):
+    from causalnav.evaluation.cv import lopo_structures
+    from causalnav.exceptions import ConfigError
+
+    with pytest.raises(ConfigError, match="reserved"):
+        lopo_structures(sim_bundle, {"expert": DEFAULT_STRUCTURE, "rf": DEFAULT_STRUCTURE})
