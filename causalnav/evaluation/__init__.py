@@ -1,7 +1,8 @@
 """Evaluation: metrics, cross-validation, the paper protocol, the RF baseline, the study.
 
 metrics < result < baseline < cv (LOPO) < protocol (Λ search, nested) < study (simulated
-user study). Imports search, model, data and the ground floor; nothing below imports it.
+user study); cv < structure (does the data agree with the DAG). Imports search, model,
+data and the ground floor; nothing below imports it.
 """
 
 from __future__ import annotations
@@ -21,9 +22,12 @@ from .metrics import (
 )
 from .protocol import evaluate, evaluate_paper_protocol, search_bins
 from .result import EvaluationResult
+from .structure import StructureReport, check_structure
 from .study import StudyPhase, StudyResult, fit_mixed_model, run_study
 
 __all__ = [
+    "check_structure",
+    "StructureReport",
     "TARGETS",
     "METRICS",
     "METHODS",
