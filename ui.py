@@ -31,6 +31,7 @@ DEFAULT_MODEL = Path(os.environ.get("CAUSALNAV_MODEL",
                                     ROOT / "assets" / "robot_following_sim.model.json"))
 DEFAULT_REPORT = ROOT / "assets" / "robot_following_sim.evaluation.json"
 DEFAULT_STUDY = ROOT / "assets" / "robot_following_sim.study.json"
+DEFAULT_STRUCTURE_REPORT = ROOT / "assets" / "robot_following_sim.structure.json"
 TARGETS = EXPLAIN_TARGETS  # causalnav.vocabulary; the first is the default
 BEHAVIOUR = ("robot_pos_change", "robot_rotation_change", "total_robot_rotation",
              "initial_robot_rotation")
@@ -114,6 +115,38 @@ def predictions(bundle_key: str, model_key: str, _bundle, _model):
 @st.cache_resource(max_entries=16, show_spinner=False)
 def _codes(bundle_key: str, model_key: str, _bundle, _model):
     return _model.encode(_bundle)
+
+
+@st.cache_resource(max_entries=4, show_spinner=False)
+def _structure_report(bundle_key: str, model_key: str, n_bootstrap: int, _bundle, _model):
+    from causalnav.evaluation.structure import check_structure
+
+    seed = _model.random_state if isinstance(_model.random_state, int) else 0
+    # the model's own training split: its Λ, hold-out size and seed
+    return check_structure(_bundle, structure=_model.structure_,
+                           bins=dict(_model.discretizer_.bins_), estimator=_model.estimator,
+                           test_size=int(_model.test_size), random_state=seed,
+                           n_bootstrap=n_bootstrap, n_jobs=1, progress=False)
+
+
+def stored_structure_report():
+    """The stored structure report if it was made for the active bundle and DAG, else None."""
+    from causalnav.evaluation.structure import StructureReport
+
+    a = active()
+    if a.bundle_key != "default" or not DEFAULT_STRUCTURE_REPORT.exists():
+        return None
+    stored = StructureReport.from_json(DEFAULT_STRUCTURE_REPORT)
+    if (stored.bundle == a.bundle.meta.name
+            and tuple(stored.structure) == tuple(a.model.structure_.edges)):
+        return stored
+    return None
+
+
+def structure_report(n_bootstrap: int):
+    """Check the active model's DAG against the active bundle (cached by content keys)."""
+    a = active()
+    return _structure_report(a.bundle_key, a.model_key, int(n_bootstrap), a.bundle, a.model)
 
 
 def sample_codes(sample_id: str) -> dict:

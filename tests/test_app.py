@@ -672,3 +672,59 @@ def test_timeline_windows_of_long_samples_download_as_a_bundle(app_data):
     assert back.sample_ids == [tl.window_ids[k]]
     assert model.predict(back)["p_competence"].iloc[0] == pytest.approx(tl.p_competence[k],
                                                                         abs=1e-12)
+
+
+# --- Model: does the data agree with the DAG? (docs/structure.md) -----------------------------
+
+def _agreement_chart(at: AppTest) -> dict:
+    charts = [json.loads(c.proto.spec) for c in at.get("plotly_chart")]
+    [chart] = [c for c in charts if "agreement" in c["layout"].get("meta", {})]
+    return chart
+
+
+def test_model_page_draws_the_stored_structure_report(app_data):
+    import ui
+    from causalnav.evaluation.structure import StructureReport
+    from causalnav.figures.structure import structure_agreement_figure
+
+    report = StructureReport.from_json(ui.DEFAULT_STRUCTURE_REPORT)
+    at = open_page("model")
+    assert not at.error, [e.value for e in at.error]
+    expected = structure_agreement_figure(report).layout.meta["agreement"]
+    assert _agreement_chart(at)["layout"]["meta"]["agreement"] == expected
+    text = " ".join(m.value for m in at.markdown)
+    assert f"{len(report.rejected)} of {len(report.tests)} implied independencies" in text
+    tables = [d.value for d in at.dataframe]
+    assert any(list(t.columns[:2]) == ["statement", "G"] and len(t) == len(report.tests)
+               for t in tables)
+    assert "structure_run" not in [b.key for b in at.button]
+
+
+def test_model_page_computes_the_report_for_other_data_on_demand(app_data):
+    import ui
+    from causalnav.data.simulate import simulate_bundle
+    from causalnav.model.causal_model import CausalModel
+
+    bundle = simulate_bundle(6, 40, random_state=1)
+    model = CausalModel(test_size=20).fit(bundle)
+    at = AppTest.from_file(APP, default_timeout=60)
+    at.session_state["active"] = ui.Active(bundle, model, "small", "small", "small", "small")
+    at.run()
+    at.switch_page(page_file("model")).run()
+    assert not at.exception, [e.value for e in at.exception]
+    assert any("No stored report" in i.value for i in at.info)
+    assert not [c for c in at.get("plotly_chart")
+                if "agreement" in json.loads(c.proto.spec)["layout"].get("meta", {})]
+    at.select_slider(key="structure_bootstrap").set_value(20).run()
+    at.button(key="structure_run").click().run()
+    assert not at.exception and not at.error, [e.value for e in at.error]
+    from causalnav.evaluation.structure import check_structure
+    from causalnav.figures.structure import structure_agreement_figure
+
+    expected = check_structure(bundle, structure=model.structure_,
+                               bins=dict(model.discretizer_.bins_), n_bootstrap=20,
+                               test_size=20, progress=False)
+    meta = _agreement_chart(at)["layout"]["meta"]["agreement"]
+    assert meta == structure_agreement_figure(expected).layout.meta["agreement"]
+    text = " ".join(m.value for m in at.markdown)
+    assert f"{len(expected.rejected)} of {len(expected.tests)} implied independencies" in text

@@ -16,8 +16,9 @@ info = figures.model_node_info(model)
 st.caption(f"{len(model.cardinality_)} variables, {len(edges)} edges; CPDs estimated by "
            f"{model.estimator.upper()} on {model.data_['n_train_rated']} rated training samples. "
            "Hover a node for its intervals in metres and degrees.")
-interactive, static, posterior = st.tabs(["Interactive DAG", "Static DAG (for papers)",
-                                          "Posteriors for a sample"])
+interactive, static, posterior, agree = st.tabs(["Interactive DAG", "Static DAG (for papers)",
+                                                 "Posteriors for a sample",
+                                                 "Does the data agree?"])
 with interactive:
     st.iframe(figures.dag_html(edges, node_info=info, height="560px"), height=580)
 with static:
@@ -42,6 +43,53 @@ with posterior:
                               title=f"Posterior marginals given sample {sample}'s behaviour")
     st.plotly_chart(post, key="dag_posterior")
     ui.figure_downloads(post, f"cbn_posterior_{sample}", "dag_posterior")
+
+STRUCTURE_COMMAND = ("python -m causalnav evaluate assets/robot_following_sim --protocol "
+                     "structure --jobs 2 --out assets/robot_following_sim.structure.json")
+
+
+def _show_structure(report, key: str) -> None:
+    tables = report.frames()
+    warned = sum(t.warning is not None for t in report.tests)
+    st.markdown(f"**{len(report.rejected)} of {len(report.tests)} implied independencies "
+                f"rejected** (G-test, Benjamini–Hochberg FDR {report.alpha:g}, "
+                f"{report.n_train} rated training samples); {warned} of the tests have too "
+                "few samples for their table (see the warnings).")
+    if report.strength:
+        fig = figures.structure_agreement_figure(report)
+        st.plotly_chart(fig, key=f"{key}_agreement")
+        ui.figure_downloads(fig, "structure_agreement", f"{key}_agreement")
+    st.markdown("**Implied independencies** (each node given its parents)")
+    st.dataframe(tables["tests"], hide_index=True, key=f"{key}_tests")
+    st.markdown("**Learned structures** (tier-constrained) against the expert DAG")
+    st.dataframe(tables["learned"], hide_index=True, key=f"{key}_learned")
+    if len(tables["f1"]):
+        st.markdown("**Prediction**: LOPO F1 per structure, same folds (the learned DAGs "
+                    "saw every participant, so theirs is optimistic)")
+        st.dataframe(tables["f1"], hide_index=True, key=f"{key}_f1")
+
+
+with agree:
+    st.caption("The DAG's implied independencies tested on the training data, structures "
+               "learned by hill climbing (BIC, BDeu) and PC, bootstrap edge strength and "
+               "LOPO F1 (docs/structure.md).")
+    stored_report = ui.stored_structure_report()
+    if stored_report is not None:
+        _show_structure(stored_report, "stored")
+        st.caption(f"From `{ui.DEFAULT_STRUCTURE_REPORT.relative_to(ui.ROOT)}`, made by "
+                   f"`{STRUCTURE_COMMAND}`.")
+    else:
+        st.info("No stored report for this data and structure; compute one (about 10-30 s "
+                "on 3,000 samples).")
+        n_boot = st.select_slider("Bootstrap resamples", [20, 50, 100, 200], value=50,
+                                  key="structure_bootstrap")
+        if st.button("Check the DAG against the data", icon=":material/play_arrow:",
+                     key="structure_run"):
+            st.session_state["structure_request"] = (a.bundle_key, a.model_key, n_boot)
+        run = st.session_state.get("structure_request")
+        if run and run[:2] == (a.bundle_key, a.model_key):
+            with ui.user_errors(), st.spinner("Testing, learning and cross-validating…"):
+                _show_structure(ui.structure_report(run[2]), "fresh")
 
 st.subheader("Mutual information with the outcomes")
 st.caption("I(variable; outcome) in bits under the fitted network (not the raw counts): how "

@@ -406,6 +406,25 @@ class StructureReport:
         raise ConfigError(f"no learned structure {method!r}; the report has "
                           f"{', '.join(c.method for c in self.learned) or 'none'}.")
 
+    def frames(self) -> dict[str, pd.DataFrame]:
+        """The report's tables: ``tests``, ``learned``, ``strength`` and ``f1`` (one row per
+        structure; empty when LOPO was skipped)."""
+        tests = pd.DataFrame([{"statement": t.statement, "G": t.statistic, "dof": t.dof,
+                               "p": t.p_value, "p (BH)": t.p_adjusted, "rejected": t.rejected,
+                               "n": t.n, "warning": t.warning or ""} for t in self.tests])
+        learned = pd.DataFrame([{"learner": c.method, "edges": len(c.edges),
+                                 "agreed": len(c.agreed), "reversed": len(c.reversed),
+                                 "missing": len(c.missing), "extra": len(c.extra),
+                                 "SHD": c.shd, "skeleton SHD": c.skeleton_shd,
+                                 "usable": c.usable} for c in self.learned])
+        strength = pd.DataFrame([{"edge": f"{s.a} → {s.b}", "strength": s.strength,
+                                  "direction": s.forward, "in expert DAG": s.expert}
+                                 for s in self.strength])
+        f1 = pd.DataFrame([{"structure": name, **{f"{t} F1": v["mean"] for t, v in d.items()},
+                            **{f"{t} std": v["std"] for t, v in d.items()}}
+                           for name, d in self.f1.items()])
+        return {"tests": tests, "learned": learned, "strength": strength, "f1": f1}
+
     def to_dict(self) -> dict:
         return {
             "kind": "structure_report", "bundle": self.bundle,

@@ -1,6 +1,6 @@
 """Figures: result -> plotly Figure, pure (no fitting, no I/O, no st.*).
 
-style (colours, template) < dag, topdown, feasibility, clusters, search, whatif, results,
+style (colours, template) < dag < structure (the structure report on the DAG); topdown, feasibility, clusters, search, whatif, results,
 timeline. Imports model, data and
 the ground floor; takes search/evaluation results by duck type, never imports those packages.
 """
@@ -12,6 +12,7 @@ from .feasibility import clearance_figure
 from .dag import NODE_KINDS, dag_dot, dag_figure, dag_html, dag_layout
 from .results import evaluation_figure, participant_spread_figure, study_figure
 from .search import model_node_info, paths_figure, search_figure, trajectories_figure
+from .structure import EDGE_AGREEMENT, structure_agreement_figure
 from .style import COLORS, TEMPLATE, apply_style
 from .timeline import timeline_figure, timeline_positions
 from .topdown import TOPDOWN_LAYOUTS, TOPDOWN_VIEWS, realised_probability, topdown_animation
@@ -30,6 +31,8 @@ __all__ = [
     "dag_figure",
     "dag_html",
     "dag_dot",
+    "EDGE_AGREEMENT",
+    "structure_agreement_figure",
     "TOPDOWN_VIEWS",
     "TOPDOWN_LAYOUTS",
     "topdown_animation",
