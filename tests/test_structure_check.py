@@ -318,3 +318,29 @@ def test_lopo_structures_refuses_reserved_names(sim_bundle):
 
     with pytest.raises(ConfigError, match="reserved"):
         lopo_structures(sim_bundle, {"expert": DEFAULT_STRUCTURE, "rf": DEFAULT_STRUCTURE})
+
+
+def test_the_stored_default_report_matches_its_markdown_and_reads_back(root):
+    """assets/robot_following_sim.structure.{json,md} come from one run of the command."""
+    path = root / "assets" / "robot_following_sim.structure.json"
+    report = StructureReport.from_json(path)
+    assert report.to_dict() == StructureReport.from_dict(report.to_dict()).to_dict()
+    md = path.with_suffix(".md").read_text(encoding="utf-8")
+    assert md == report.to_markdown() + "\n"
+    assert report.n_bootstrap == 200 and report.structure == DEFAULT_STRUCTURE.edges
+
+
+@pytest.mark.slow
+def test_the_stored_default_report_is_what_the_code_computes(root):
+    """Recomputed here (serially: --jobs does not change the result), timing aside."""
+    from causalnav import load_bundle
+
+    stored = StructureReport.from_json(root / "assets" / "robot_following_sim.structure.json")
+    fresh = check_structure(load_bundle(root / "assets" / "robot_following_sim"),
+                            n_bootstrap=stored.n_bootstrap, n_jobs=1, progress=False)
+    a, b = stored.to_dict(), fresh.to_dict()
+    for d in (a, b):
+        d.pop("timing")
+        d["config"].pop("n_jobs")
+        d["config"].pop("machine")
+    assert a == b
