@@ -344,3 +344,47 @@ def test_the_stored_default_report_is_what_the_code_computes(root):
         d["config"].pop("n_jobs")
         d["config"].pop("machine")
     assert a == b
+
+
+def test_cli_structure_checks_the_dag_of_a_structure_file(sim_bundle, tmp_path):
+    from causalnav.cli import main
+    from causalnav.data.bundle import write_bundle
+
+    folder = write_bundle(sim_bundle, tmp_path / "sim")
+    dag = tmp_path / "dag.txt"
+    dag.write_text("robot_pos_change, total_robot_rotation -> competence, intention\n"
+                   "robot_pos_change -> human_pos_change\n", encoding="utf-8")
+    out = tmp_path / "s.json"
+    assert main(["evaluate", str(folder), "--protocol", "structure", "--structure", str(dag),
+                 "--bootstrap", "2", "--out", str(out)]) == 0
+    report = StructureReport.from_json(out)
+    expected = Structure.from_text(dag.read_text(encoding="utf-8"))
+    assert report.structure == expected.edges
+    assert [t.statement for t in report.tests] == [
+        IndependenceTest(x, y, z, 0, 0, 0, 0, False, 0, ()).statement
+        for x, y, z in implied_independencies(expected)]
+
+
+@pytest.mark.parametrize("text, words", [
+    ("surprise -> competence\n", "unknown variable(s) 'surprise'"),
+    ("robot_pos_change -> competence\n", "outcome 'intention' has no parents"),
+    ("robot_pos_change competence\n", "is not an edge line"),
+])
+def test_cli_structure_file_errors_exit_2_naming_them(tmp_path, capsys, text, words):
+    from causalnav.cli import main
+
+    dag = tmp_path / "dag.txt"
+    dag.write_text(text, encoding="utf-8")
+    code = main(["evaluate", str(tmp_path / "none"), "--protocol", "structure",
+                 "--structure", str(dag), "--out", str(tmp_path / "s.json")])
+    err = capsys.readouterr().err
+    assert code == 2 and words in err and "Traceback" not in err
+
+
+def test_cli_structure_file_with_another_protocol_exits_2(tmp_path, capsys):
+    from causalnav.cli import main
+
+    code = main(["evaluate", str(tmp_path / "none"), "--structure", str(tmp_path / "d.txt"),
+                 "--out", str(tmp_path / "s.json")])
+    assert code == 2 and "--structure: used by --protocol structure only" in \
+        capsys.readouterr().err

@@ -141,6 +141,22 @@ def parse_bins(items: Sequence[str] | None) -> dict[str, int] | None:
     return bins
 
 
+def read_structure(path: str | None):
+    """The structure of a ``--structure FILE`` option (edge-list text), or the default."""
+    from ..exceptions import ConfigError
+    from ..model.structure import DEFAULT_STRUCTURE, Structure
+
+    if not path:
+        return DEFAULT_STRUCTURE
+    try:
+        with open(path, encoding="utf-8") as f:
+            text = f.read()
+    except (OSError, UnicodeDecodeError) as err:
+        raise ConfigError(f"--structure {path!r} cannot be read ({err}); expected "
+                          "a text file with lines 'parent, parent -> child'.") from None
+    return Structure.from_text(text)
+
+
 def writable(path: str, option: str = "--out") -> str:
     """Refuse an output path that cannot be written before doing any work."""
     import os

@@ -12,18 +12,20 @@ from ..vocabulary import (ANCHORS, BACKENDS, BASELINES, COUNTERFACTUAL_PROTOCOL,
                           STRUCTURE_PROTOCOL, ZERO_DIVISION)
 from ._common import (EXIT_OK, add_feasibility_options, add_mode_option, add_thresholds,
                       feasibility_args, load_model_reporting_warnings,
-                      parse_bins, verb, writable)
+                      parse_bins, read_structure, verb, writable)
 
 
 def _run_evaluate(args) -> int:
     if args.protocol == STRUCTURE_PROTOCOL:
         return _run_structure(args)
-    if args.bootstrap is not None:
+    given = [flag for flag, v in (("--bootstrap", args.bootstrap),
+                                  ("--structure", args.structure)) if v is not None]
+    if given:
         from ..exceptions import ConfigError
 
-        raise ConfigError(f"--bootstrap is used by --protocol {STRUCTURE_PROTOCOL} only, not "
-                          f"{args.protocol!r}; add --protocol {STRUCTURE_PROTOCOL} or leave "
-                          "--bootstrap out.")
+        raise ConfigError(f"{', '.join(given)}: used by --protocol {STRUCTURE_PROTOCOL} only, "
+                          f"not {args.protocol!r}; add --protocol {STRUCTURE_PROTOCOL} or "
+                          "leave them out.")
     if args.protocol == COUNTERFACTUAL_PROTOCOL or args.model is not None:
         return _run_cf_quality(args)
     import contextlib
@@ -121,6 +123,9 @@ def _add_evaluate(p):
     g = p.add_argument_group("--protocol structure (docs/structure.md)")
     g.add_argument("--bootstrap", type=int, metavar="N",
                    help="bootstrap resamples of the edge strength (default 200; 0 = skip)")
+    g.add_argument("--structure", metavar="FILE",
+                   help="the DAG to check, an edge-list text file ('a, b -> c' lines) as "
+                        "train --structure takes; default: the paper's DAG")
 
 
 def _run_structure(args) -> int:
@@ -141,12 +146,13 @@ def _run_structure(args) -> int:
                           "skips the edge strength), e.g. 200.")
     if args.jobs != -1 and args.jobs < 1:
         raise ConfigError(f"--jobs {args.jobs}: expected an int >= 1, or -1 for every core.")
+    structure = read_structure(args.structure)
     writable(args.out)
     if args.markdown:
         writable(args.markdown, "--markdown")
     bins = parse_bins(args.bins)
     bundle = load_bundle(args.bundle)
-    report = check_structure(bundle, bins=bins, estimator=args.estimator,
+    report = check_structure(bundle, structure=structure, bins=bins, estimator=args.estimator,
                              n_bootstrap=n_bootstrap, n_jobs=args.jobs,
                              random_state=args.seed, progress=sys.stderr.isatty())
     report.to_json(args.out)

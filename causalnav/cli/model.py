@@ -5,25 +5,16 @@ from __future__ import annotations
 import sys
 
 from ..vocabulary import ESTIMATORS, MODEL_FORMATS
-from ._common import EXIT_OK, load_model_reporting_warnings, parse_bins, verb, writable
+from ._common import (EXIT_OK, load_model_reporting_warnings, parse_bins, read_structure, verb,
+                      writable)
 
 
 def _run_train(args) -> int:
     from ..data.bundle import load_bundle
-    from ..exceptions import ConfigError
     from ..model.causal_model import CausalModel
-    from ..model.structure import DEFAULT_STRUCTURE, Structure
 
     bins = parse_bins(args.bins)
-    structure = DEFAULT_STRUCTURE
-    if args.structure:
-        try:
-            with open(args.structure, encoding="utf-8") as f:
-                text = f.read()
-        except (OSError, UnicodeDecodeError) as err:
-            raise ConfigError(f"--structure {args.structure!r} cannot be read ({err}); expected "
-                              "a text file with lines 'parent, parent -> child'.") from None
-        structure = Structure.from_text(text)
+    structure = read_structure(args.structure)
     writable(args.out)
     model = CausalModel(bins=bins, structure=structure, estimator=args.estimator,
                         equivalent_sample_size=args.ess, test_size=args.test_size,

@@ -536,6 +536,33 @@ def _as_cbn_structure(edges, expert) -> tuple[Any, str | None]:
         return None, str(err)
 
 
+def _learned_comparisons(codes, expert, learners, tiers, alpha) -> list[EdgeComparison]:
+    """Each learner's DAG compared with ``expert``, marked usable if it is a valid CBN."""
+    from ..model.learn import learn_edges
+
+    out = []
+    for method in learners:
+        edges = learn_edges(codes, method, tiers=tiers, significance_level=alpha)
+        comparison = compare_edges(expert.edges, edges, method)
+        usable, note = _as_cbn_structure(comparison.edges, expert)
+        out.append(EdgeComparison(**{**comparison.__dict__, "usable": usable is not None,
+                                     "note": note}))
+    return out
+
+
+def _lopo_f1(bundle, expert, learned, **lopo) -> dict:
+    """LOPO F1 (mean, std) of the expert DAG and every usable learned one, same folds."""
+    from .cv import lopo_structures
+
+    structures = {"expert": expert}
+    for c in learned:
+        if c.usable:
+            structures[c.method] = _as_cbn_structure(c.edges, expert)[0]
+    scores = lopo_structures(bundle, structures, **lopo)
+    return {name: {t: {"mean": float(s.summary["f1"].mean), "std": float(s.summary["f1"].std)}
+                   for t, s in by_target.items()} for name, by_target in scores.items()}
+
+
 def check_structure(bundle, *, structure=None, bins: Mapping[str, int] | None = None,
                     estimator: str = "mle", alpha: float = 0.05,
                     learners: Sequence[str] | None = None, n_bootstrap: int = 200,
@@ -572,9 +599,9 @@ def check_structure(bundle, *, structure=None, bins: Mapping[str, int] | None = 
     -------
     StructureReport
     """
-    from ..model.learn import LEARNERS, implied_independencies, learn_edges, tiers_of
+    from ..model.learn import LEARNERS, implied_independencies, tiers_of
     from ..model.structure import DEFAULT_STRUCTURE, as_structure
-    from .cv import _check_jobs, lopo_structures
+    from .cv import _check_jobs, machine_info
 
     t_start = time.perf_counter()
     expert = DEFAULT_STRUCTURE if structure is None else as_structure(structure)
@@ -599,13 +626,7 @@ def check_structure(bundle, *, structure=None, bins: Mapping[str, int] | None = 
 
     tiers = tiers_of(expert)
     t0 = time.perf_counter()
-    learned = []
-    for method in learners:
-        comparison = compare_edges(expert.edges, learn_edges(codes, method, tiers=tiers,
-                                                             significance_level=alpha), method)
-        usable, note = _as_cbn_structure(comparison.edges, expert)
-        learned.append(EdgeComparison(**{**comparison.__dict__, "usable": usable is not None,
-                                         "note": note}))
+    learned = _learned_comparisons(codes, expert, learners, tiers, alpha)
     timing["learn"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -617,19 +638,11 @@ def check_structure(bundle, *, structure=None, bins: Mapping[str, int] | None = 
     f1: dict = {}
     if lopo:
         t0 = time.perf_counter()
-        structures = {"expert": expert}
-        for c in learned:
-            if c.usable:
-                structures[c.method] = _as_cbn_structure(c.edges, expert)[0]
-        scores = lopo_structures(bundle, structures, bins=model.discretizer_.bins_,
-                                 estimator=estimator, n_init=n_init, random_state=random_state,
-                                 n_jobs=n_jobs, progress=progress)
-        f1 = {name: {t: {"mean": float(s.summary["f1"].mean), "std": float(s.summary["f1"].std)}
-                     for t, s in by_target.items()} for name, by_target in scores.items()}
+        f1 = _lopo_f1(bundle, expert, learned, bins=model.discretizer_.bins_,
+                      estimator=estimator, n_init=n_init, random_state=random_state,
+                      n_jobs=n_jobs, progress=progress)
         timing["lopo"] = time.perf_counter() - t0
     timing["total"] = time.perf_counter() - t_start
-    from .cv import machine_info
-
     config = {"bins": dict(model.discretizer_.bins_), "estimator": estimator,
               "test_size": test_size,
               "learners": list(learners), "random_state": random_state, "n_init": n_init,
