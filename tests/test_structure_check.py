@@ -210,12 +210,14 @@ def test_tiers_of_the_default_dag_and_no_learned_edge_points_back(samples):
 
 def test_bootstrap_same_seed_same_strength_whatever_the_jobs(samples):
     data = samples[0].iloc[:800]
-    one = bootstrap_strength(data, expert=EDGES, n_bootstrap=4, n_jobs=1, random_state=7)
-    two = bootstrap_strength(data, expert=EDGES, n_bootstrap=4, n_jobs=2, random_state=7)
+    # 20 resamples = 2 batches of 10: with --jobs 2 they run in two worker processes
+    one = bootstrap_strength(data, expert=EDGES, n_bootstrap=20, n_jobs=1, random_state=7)
+    two = bootstrap_strength(data, expert=EDGES, n_bootstrap=20, n_jobs=2, random_state=7)
     assert one == two
     assert {frozenset((s.a, s.b)) for s in one if s.expert} == {frozenset(e) for e in EDGES}
-    assert all(0.0 <= s.strength <= 1.0 and s.strength * 4 == round(s.strength * 4)
+    assert all(0.0 <= s.strength <= 1.0 and s.strength * 20 == round(s.strength * 20)
                for s in one)
+    assert any(0.0 < s.forward < 1.0 for s in one)  # directions vary: the tie-break matters
 
 
 # --- the whole report ------------------------------------------------------------------------

@@ -294,14 +294,15 @@ class EdgeStrength:
 
 def bootstrap_strength(codes: pd.DataFrame, *, expert: Sequence[Edge] = (),
                        tiers: Sequence[Sequence[str]] | None = None, method: str = "hc_bic",
-                       n_bootstrap: int = 200, n_jobs: int = 1, random_state=0
-                       ) -> tuple[EdgeStrength, ...]:
+                       n_bootstrap: int = 200, n_jobs: int = 1, random_state=0,
+                       progress: bool | None = None) -> tuple[EdgeStrength, ...]:
     """Edge strength over ``n_bootstrap`` resamples of the rows (with replacement).
 
     Every resample learns a DAG with ``method`` (:func:`~causalnav.model.learn.learn_edges`,
     with ``tiers``); an edge's strength is the fraction of resamples that have it in either
     direction. The resamples are drawn in this process from ``random_state``, so the result
-    does not depend on ``n_jobs`` (joblib processes, each learning one batch).
+    does not depend on ``n_jobs`` (joblib processes, each learning batches of ~10;
+    ``progress``: a bar on stderr, None = only when it is a terminal).
 
     Returns
     -------
@@ -310,25 +311,26 @@ def bootstrap_strength(codes: pd.DataFrame, *, expert: Sequence[Edge] = (),
         learned), strongest first, then by name. ``a -> b`` is the expert direction when
         the expert DAG has the edge, else the direction learned more often.
     """
-    from joblib import Parallel, delayed
+    from joblib import delayed
 
     from .._random import check_random_state
     from ..model.learn import learn_many
-    from .cv import _check_jobs
+    from .cv import _check_jobs, _parallel, _progress
 
     n_bootstrap = check_int("n_bootstrap", n_bootstrap, low=1, hint="e.g. 200")
     n_jobs = _check_jobs(n_jobs)
     rng = check_random_state(random_state)
     rows = rng.integers(0, len(codes), size=(n_bootstrap, len(codes)))
-    workers = (os.cpu_count() or 1) if n_jobs == -1 else n_jobs
-    batches = [b for b in np.array_split(np.arange(n_bootstrap), max(1, min(workers, n_bootstrap)))
-               if len(b)]
-    if len(batches) == 1:
-        learned = learn_many(codes, list(rows), method, tiers=tiers)
-    else:
-        parts = Parallel(n_jobs=len(batches))(
-            delayed(learn_many)(codes, list(rows[b]), method, tiers=tiers) for b in batches)
-        learned = [e for part in parts for e in part]
+    # batches of ~10 resamples: few enough tasks to amortise the transfer to the workers
+    # (each imports pgmpy once), enough for the progress bar to move
+    batches = np.array_split(np.arange(n_bootstrap), max(1, n_bootstrap // 10))
+    tasks = [delayed(learn_many)(codes, list(rows[b]), method, tiers=tiers) for b in batches]
+    bar = _progress(len(tasks), "bootstrap batches", progress)
+    try:
+        parts = _parallel(tasks, n_jobs, bar)
+    finally:
+        bar.close()
+    learned = [edges for part in parts for edges in part]
     counts: dict[Edge, int] = {}
     for edges in learned:
         for e in edges:
@@ -632,7 +634,7 @@ def check_structure(bundle, *, structure=None, bins: Mapping[str, int] | None = 
     t0 = time.perf_counter()
     strength = () if n_bootstrap == 0 else bootstrap_strength(
         codes, expert=expert.edges, tiers=tiers, n_bootstrap=n_bootstrap, n_jobs=n_jobs,
-        random_state=random_state)
+        random_state=random_state, progress=progress)
     timing["bootstrap"] = time.perf_counter() - t0
 
     f1: dict = {}
