@@ -162,7 +162,7 @@ def test_cli_choices_are_the_vocabulary():
                                    "--renderer": v.FIGURE_RENDERERS,
                                    "--feasibility": v.FEASIBILITY_CHECKS}
     assert _choices("evaluate") == {
-        "--protocol": (*v.PROTOCOLS, v.COUNTERFACTUAL_PROTOCOL),
+        "--protocol": (*v.PROTOCOLS, v.COUNTERFACTUAL_PROTOCOL, v.STRUCTURE_PROTOCOL),
         "--baseline": (*v.BASELINES, "none"), "--grid": v.GRID_NAMES,
         "--estimator": v.ESTIMATORS, "--backend": v.BACKENDS,
         "--zero-division": v.ZERO_DIVISION, "--target": v.EXPLAIN_TARGETS,

@@ -39,6 +39,7 @@ PARAM_OPTIONS = {
     "figure_formats": "--formats",
     "gif_max_frames": "--gif-frames",
     "fmt": "--format",
+    "n_bootstrap": "--bootstrap",
     "speed": "--max-speed",
     "turn_rate": "--max-turn-rate",
     "acceleration": "--max-acceleration",
@@ -170,6 +171,22 @@ def parse_bins(items: Sequence[str] | None) -> dict[str, int] | None:
                               "K, e.g. --bins robot_pos_change=10 human_pos_change=4")
         bins[match[1]] = int(match[2])
     return bins
+
+
+def read_structure(path: str | None):
+    """The structure of a ``--structure FILE`` option (edge-list text), or the default."""
+    from ..exceptions import ConfigError
+    from ..model.structure import DEFAULT_STRUCTURE, Structure
+
+    if not path:
+        return DEFAULT_STRUCTURE
+    try:
+        with open(path, encoding="utf-8") as f:
+            text = f.read()
+    except (OSError, UnicodeDecodeError) as err:
+        raise ConfigError(f"--structure {path!r} cannot be read ({err}); expected "
+                          "a text file with lines 'parent, parent -> child'.") from None
+    return Structure.from_text(text)
 
 
 def writable(path: str, option: str = "--out") -> str:
