@@ -2,8 +2,9 @@
 
 The entry point only: page config, the navigation (``st.navigation``; URL paths /, /Data,
 /Model, /Clusters, /Explain, /Counterfactual, /Timeline, /Evaluation) and the sidebar's note of what is
-loaded. The pages in ``views/`` are thin views over the ``causalnav`` library; ``ui.py``
-holds the dashboard's shared helpers (cached loading, URL state, downloads).
+loaded. The pages in ``pages/`` (each file named after its URL path) are thin views over the
+``causalnav`` library; ``ui.py`` holds the dashboard's shared helpers (cached loading, URL
+state, downloads).
 """
 
 import streamlit as st

@@ -293,16 +293,18 @@ def user_errors():
         st.error(str(err), icon=":material/error:")
 
 
-#: The dashboard's pages for ``st.navigation`` (app.py): file, title, icon, URL path.
+#: The dashboard's pages for ``st.navigation`` (app.py): file, title, icon, URL path. Each file
+#: in ``pages/`` is named after its URL path (the default page, URL path "", after its title):
+#: Streamlit 1.68 shows "Page not found" on a direct link when they differ.
 PAGES = (
-    ("views/overview.py", "Overview", ":material/home:", ""),
-    ("views/data.py", "Data", ":material/table:", "Data"),
-    ("views/model.py", "Model", ":material/account_tree:", "Model"),
-    ("views/clusters.py", "Clusters", ":material/scatter_plot:", "Clusters"),
-    ("views/explain.py", "Explain", ":material/manage_search:", "Explain"),
-    ("views/counterfactual.py", "Counterfactual", ":material/route:", "Counterfactual"),
-    ("views/timeline.py", "Timeline", ":material/timeline:", "Timeline"),
-    ("views/evaluation.py", "Evaluation", ":material/analytics:", "Evaluation"),
+    ("pages/Overview.py", "Overview", ":material/home:", ""),
+    ("pages/Data.py", "Data", ":material/table:", "Data"),
+    ("pages/Model.py", "Model", ":material/account_tree:", "Model"),
+    ("pages/Clusters.py", "Clusters", ":material/scatter_plot:", "Clusters"),
+    ("pages/Explain.py", "Explain", ":material/manage_search:", "Explain"),
+    ("pages/Counterfactual.py", "Counterfactual", ":material/route:", "Counterfactual"),
+    ("pages/Timeline.py", "Timeline", ":material/timeline:", "Timeline"),
+    ("pages/Evaluation.py", "Evaluation", ":material/analytics:", "Evaluation"),
 )
 
 

@@ -32,12 +32,12 @@ PAGES = list(TITLES)
 
 
 def page_file(page: str) -> str | None:
-    """``views/<page>.py`` relative to app.py (``ui.PAGES``); None: the default page."""
+    """``pages/<Page>.py`` relative to app.py (``ui.PAGES``); None: the default page."""
     if page == "overview":
         return None
-    [path] = [p for p in (ROOT / "views").glob("*.py")
+    [path] = [p for p in (ROOT / "pages").glob("*.py")
               if re.fullmatch(rf"(\d+_)?{page}", p.stem, flags=re.IGNORECASE)]
-    return f"views/{path.name}"
+    return f"pages/{path.name}"
 
 
 @pytest.fixture(scope="session")
@@ -130,6 +130,18 @@ def test_page_opens_on_the_default(app_data, page):
     assert not at.error, [e.value for e in at.error]
     if page not in ("evaluation", "counterfactual"):  # those two may show a note instead
         assert at.get("plotly_chart"), "no figure"
+
+
+def test_every_page_file_is_named_after_its_url_path():
+    """Streamlit 1.68 shows "Page not found" on a direct link to a page whose ``pages/`` file
+    is named otherwise than its URL path (tests/e2e checks the links themselves)."""
+    import ui
+
+    files = sorted(p.name for p in (ROOT / "pages").glob("*.py"))
+    assert files == sorted(Path(path).name for path, *_ in ui.PAGES)
+    for path, title, _, url in ui.PAGES:
+        assert Path(path).parent.name == "pages"
+        assert Path(path).stem == (url or title), (path, url)
 
 
 # --- Explain follows its widgets ------------------------------------------------------------

@@ -375,7 +375,7 @@ def test_evaluation_page_tab_shows_the_stored_report():
 
     at = AppTest.from_file(str(ROOT / "app.py"), default_timeout=60)
     at.run()
-    at.switch_page("views/evaluation.py").run()
+    at.switch_page("pages/Evaluation.py").run()
     assert not at.exception, [e.value for e in at.exception]
     report = CFQualityReport.from_dict(json.loads(STORED.read_text()))
     tables = [df.value for df in at.dataframe]

@@ -206,7 +206,7 @@ def test_every_writer_goes_through_the_atomic_writer():
         for n, line in enumerate(path.read_text().splitlines(), 1):
             if pattern.search(line) and "p.write_bytes(data)  # inside the temporary" not in line:
                 offenders.append(f"{path.name}:{n}: {line.strip()}")
-    for path in [ROOT / "ui.py", *sorted((ROOT / "views").glob("*.py"))]:
+    for path in [ROOT / "ui.py", *sorted((ROOT / "pages").glob("*.py"))]:
         for n, line in enumerate(path.read_text().splitlines(), 1):
             if pattern.search(line):
                 offenders.append(f"{path.name}:{n}: {line.strip()}")

@@ -35,7 +35,8 @@ CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-
 VIEWPORT = {"width": 1400, "height": 900}
 TITLES = {"overview": "causalnav", "data": "Data", "model": "The causal model",
           "clusters": "Intervals and clusters", "explain": "Explain a low prediction",
-          "counterfactual": "Counterfactual behaviour", "evaluation": "Evaluation"}
+          "counterfactual": "Counterfactual behaviour", "timeline": "Timeline",
+          "evaluation": "Evaluation"}
 WAIT_MS = 60_000  # a cold server on a busy 2-core machine renders its first page slowly
 
 
@@ -221,12 +222,19 @@ def query(url: str) -> dict:
 def test_every_page_renders(server, page, artifacts):
     from playwright.sync_api import expect
 
+    import ui
+
+    assert sorted(TITLES) == sorted(title.lower() for _, title, _, _ in ui.PAGES)
+    # the dialog this test looks for is the one a wrong link shows (so its absence below
+    # means something)
+    page.goto(server + "/NoSuchPage")
+    expect(page.get_by_text("Page not found").first).to_be_visible()
     for name, title in TITLES.items():
-        page.goto(server + url_path(name))
+        page.goto(server + url_path(name))  # a direct link, as from a bookmark
         expect(page.locator("h1").first).to_have_text(title)
         wait_for_run(page)
-        # a direct link opens its page without Streamlit's "Page not found" dialog (seen
-        # when a pages/ folder was auto-discovered beside st.navigation)
+        # a direct link opens its page without Streamlit's "Page not found" dialog (shown
+        # when a pages/ file is named otherwise than its URL path)
         expect(page.get_by_text("Page not found")).to_have_count(0)
         if name not in ("counterfactual", "evaluation"):  # may show a note instead
             expect(page.get_by_test_id("stPlotlyChart").filter(visible=True).first).to_be_visible()
