@@ -15,4 +15,5 @@ st.set_page_config(page_title="causalnav", page_icon=":material/explore:", layou
 navigation = st.navigation([st.Page(path, title=title, icon=icon, url_path=url, default=url == "")
                             for path, title, icon, url in ui.PAGES])
 ui.sidebar()
-navigation.run()
+with ui.through_app():  # pages check it (ui.page_start)
+    navigation.run()

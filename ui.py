@@ -13,6 +13,8 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
+import runpy
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -306,6 +308,35 @@ PAGES = (
     ("pages/Timeline.py", "Timeline", ":material/timeline:", "Timeline"),
     ("pages/Evaluation.py", "Evaluation", ":material/analytics:", "Evaluation"),
 )
+
+
+# Set while app.py's st.navigation runs a page, in the thread of that run (each script run
+# has its own thread; nothing here is shared between sessions).
+_entry = threading.local()
+
+
+@contextlib.contextmanager
+def through_app():
+    """app.py runs the chosen page inside this block (see :func:`page_start`)."""
+    _entry.active = True
+    try:
+        yield
+    finally:
+        _entry.active = False
+
+
+def page_start() -> None:
+    """The first call of every page file: make sure the page runs through app.py.
+
+    With a ``pages/`` folder Streamlit 1.68 runs a page file by itself, without the entry
+    point, in its older multipage mode: on the first run of a freshly started server (until
+    any session has called ``st.navigation``) and on every ``AppTest`` run. The page would
+    then lack app.py's page config, navigation and sidebar; so it runs app.py instead, which
+    runs this page again through ``st.navigation``, and stops.
+    """
+    if not getattr(_entry, "active", False):
+        runpy.run_path(str(ROOT / "app.py"), run_name="__main__")
+        st.stop()
 
 
 def page(name: str) -> str:

@@ -5,6 +5,8 @@ import streamlit as st
 import ui
 from causalnav import figures
 
+ui.page_start()  # through app.py's navigation (see ui.page_start)
+
 st.title("Intervals and clusters")
 st.caption("Each time series is clustered with k-means; clusters are numbered by their "
            "centroid's net change over the window (0 = approaches the goal most / rotates "

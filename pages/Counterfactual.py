@@ -6,6 +6,8 @@ import streamlit as st
 import ui
 from causalnav import figures
 
+ui.page_start()  # through app.py's navigation (see ui.page_start)
+
 st.title("Counterfactual behaviour")
 
 a = ui.active()

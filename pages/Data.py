@@ -9,6 +9,8 @@ from causalnav.model.structure import DEFAULT_STRUCTURE_TEXT
 from causalnav.model.discretize import DEFAULT_BINS
 from causalnav.vocabulary import ESTIMATORS
 
+ui.page_start()  # through app.py's navigation (see ui.page_start)
+
 st.title("Data")
 a = ui.active()
 

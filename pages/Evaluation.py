@@ -11,6 +11,8 @@ from causalnav.evaluation.cf_quality import CFQualityReport, counterfactual_qual
 from causalnav.evaluation.result import EvaluationResult
 from causalnav.evaluation.study import StudyResult
 
+ui.page_start()  # through app.py's navigation (see ui.page_start)
+
 st.title("Evaluation")
 a = ui.active()
 

@@ -11,6 +11,8 @@ from causalnav.export import bundle_file_name, explanation_bundle
 from causalnav.search.whatif import sensitivity
 from causalnav.vocabulary import OUTCOMES
 
+ui.page_start()  # through app.py's navigation (see ui.page_start)
+
 st.title("Explain a low prediction")
 st.caption("The breadth-first search of single-interval changes that finds the smallest "
            "change the model expects to be perceived as competent. **Realisable** (default) "

@@ -7,6 +7,8 @@ from causalnav import figures
 from causalnav.model.inference import mutual_information, posterior_marginals
 from causalnav.vocabulary import OUTCOMES
 
+ui.page_start()  # through app.py's navigation (see ui.page_start)
+
 st.title("The causal model")
 a = ui.active()
 model = a.model

@@ -5,6 +5,8 @@ import streamlit as st
 import ui
 from causalnav import figures
 
+ui.page_start()  # through app.py's navigation (see ui.page_start)
+
 a = ui.active()
 preds = ui.current_predictions()
 s = a.bundle.summary()

@@ -6,6 +6,8 @@ import streamlit as st
 import ui
 from causalnav import figures
 
+ui.page_start()  # through app.py's navigation (see ui.page_start)
+
 st.title("Timeline")
 st.caption("P(competence) and P(intention) of sliding windows over whole runs, each window "
            "resampled to the bundle's frame grid and predicted exactly as a rated sample "

@@ -128,6 +128,8 @@ def test_page_opens_on_the_default(app_data, page):
     at = open_page(page)
     assert [t.value for t in at.title] == [TITLES[page]]
     assert not at.error, [e.value for e in at.error]
+    # through app.py (ui.page_start): its sidebar note of what is loaded, once
+    assert len([c for c in at.sidebar.caption if "**Model:**" in c.value]) == 1
     if page not in ("evaluation", "counterfactual"):  # those two may show a note instead
         assert at.get("plotly_chart"), "no figure"
 

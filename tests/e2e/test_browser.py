@@ -225,23 +225,27 @@ def test_every_page_renders(server, page, artifacts):
     import ui
 
     assert sorted(TITLES) == sorted(title.lower() for _, title, _, _ in ui.PAGES)
-    # the dialog this test looks for is the one a wrong link shows (so its absence below
-    # means something)
-    page.goto(server + "/NoSuchPage")
-    expect(page.get_by_text("Page not found").first).to_be_visible()
-    for name, title in TITLES.items():
+    # Explain first: the first run of a fresh server is the one Streamlit serves from the
+    # pages/ folder by itself (ui.page_start); it must look like every later one
+    for name in sorted(TITLES, key=lambda n: n != "explain"):
         page.goto(server + url_path(name))  # a direct link, as from a bookmark
-        expect(page.locator("h1").first).to_have_text(title)
+        expect(page.locator("h1").first).to_have_text(TITLES[name])
         wait_for_run(page)
         # a direct link opens its page without Streamlit's "Page not found" dialog (shown
-        # when a pages/ file is named otherwise than its URL path)
+        # when a pages/ file is named otherwise than its URL path), through app.py (its
+        # sidebar note of what is loaded)
         expect(page.get_by_text("Page not found")).to_have_count(0)
+        expect(page.get_by_test_id("stSidebar").get_by_text("Model:")).to_be_visible()
         if name not in ("counterfactual", "evaluation"):  # may show a note instead
             expect(page.get_by_test_id("stPlotlyChart").filter(visible=True).first).to_be_visible()
         for table in page.get_by_test_id("stDataFrame").filter(visible=True).all():
             expect(table.locator("[role=gridcell]").first).to_be_attached()  # rows drawn
         expect_no_exception(page)
         shot(page, artifacts, f"page_{name}")
+    # the dialog looked for above is the one a wrong link shows (so its absence means
+    # something)
+    page.goto(server + "/NoSuchPage")
+    expect(page.get_by_text("Page not found").first).to_be_visible()
 
 
 def test_explain_slider_steps_and_shared_url(server, browser, page, artifacts, case):
