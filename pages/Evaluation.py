@@ -18,10 +18,11 @@ a = ui.active()
 
 
 def _show(result: EvaluationResult, key: str) -> None:
-    st.dataframe(result.summary_frame(), hide_index=True)
+    st.dataframe(result.summary_frame(paper=True), hide_index=True)
     st.caption(f"Λ = {dict(result.bins)}; mean ± std over held-out participants. Measured on "
                "the given bundle; on the simulated default bundle these are not the paper's "
-               "numbers.")
+               "numbers. Rows marked *paper (SEAN TOGETHER)* are the paper's Tbl. 2 F1 on "
+               "its real data and raters, for comparison only (the paper quotes F1 alone).")
     bars = figures.evaluation_figure(result)
     st.plotly_chart(bars, key=f"{key}_bars")
     ui.figure_downloads(bars, f"evaluation_{key}", f"{key}_bars")

@@ -686,3 +686,82 @@ def test_timeline_windows_of_long_samples_download_as_a_bundle(app_data):
     assert back.sample_ids == [tl.window_ids[k]]
     assert model.predict(back)["p_competence"].iloc[0] == pytest.approx(tl.p_competence[k],
                                                                         abs=1e-12)
+
+
+# --- integers print as integers ------------------------------------------------------------
+
+#: Float columns whose values may happen to be whole numbers (seconds on the Timeline).
+_FLOAT_BY_MEANING = {"t_start", "t_end"}
+
+
+def _tables(at: AppTest) -> list:
+    return [el.value for kind in ("dataframe", "table") for el in at.get(kind)]
+
+
+def _whole_float_columns(table) -> list:
+    """Float columns whose every present value is a whole number: a count that would print
+    as ``8.0000`` (a count with gaps belongs in the nullable ``Int64``)."""
+    out = []
+    for name in table.columns:
+        col = table[name]
+        if name in _FLOAT_BY_MEANING or col.dtype.kind != "f":
+            continue
+        values = col.dropna()
+        if len(values) and (values == values.round()).all():
+            out.append(name)
+    return out
+
+
+def test_whole_float_columns_detects_a_float_count():
+    import pandas as pd
+
+    assert _whole_float_columns(pd.DataFrame({"n": [8.0, float("nan")], "p": [0.5, 1.0]})) \
+        == ["n"]
+
+
+@pytest.mark.parametrize("page, query", [
+    *[(p, {}) for p in PAGES],
+    ("explain", {"panel": "alternatives"}),
+    ("explain", {"panel": "steps"}),
+])
+def test_every_table_prints_counts_as_integers(app_data, solved, page, query):
+    sample, eps, m, _ = solved
+    if page == "explain":
+        query = {"sample": sample, "eps": str(eps), "m": str(m), **query}
+    at = open_page(page, **query)
+    if page == "explain" and query.get("panel") == "steps":
+        at.toggle(key="show_trace").set_value(True).run()
+    tables = _tables(at)
+    if page == "explain":
+        assert len(tables) >= 2  # the list and "Both searches" at least
+    for table in tables:
+        assert not _whole_float_columns(table), (page, list(table.columns))
+
+
+def test_both_searches_table_shows_the_number_of_changes(app_data, solved):
+    sample, eps, m, exp = solved
+    at = open_page("explain", sample=sample, eps=str(eps), m=str(m))
+    [both] = [t.value for t in at.table if "P trajectory" in t.value.columns]
+    real = both[both["mode"] == "realisable"].iloc[0]
+    assert both["changes"].dtype.kind in "iu" or str(both["changes"].dtype) == "Int64"
+    assert real["changes"] == len(exp.result.path)
+    assert real["support"] == exp.result.realised_support
+
+
+def test_evaluation_table_2_shows_the_papers_row_beside_ours(app_data):
+    import ui
+    from causalnav.evaluation.result import EvaluationResult
+
+    at = open_page("evaluation")
+    [tbl2] = [t for t in _tables(at) if "f1" in t.columns]
+    ours = EvaluationResult.from_dict(json.loads(ui.DEFAULT_REPORT.read_text()))
+    expected_ours = ours.summary_frame()
+    paper = tbl2[tbl2["method"].str.endswith("paper (SEAN TOGETHER)")]
+    assert len(tbl2) == len(expected_ours) + len(paper)
+    mine = tbl2.drop(paper.index).reset_index(drop=True)
+    assert mine.equals(expected_ours)
+    got = {(r.target, r.method.split(",")[0]): r.f1 for r in paper.itertuples()}
+    assert got == {("competence", "Causal (CBN)"): "0.777", ("intention", "Causal (CBN)"): "0.751",
+                   ("competence", "RF"): "0.73", ("intention", "RF"): "0.707"}
+    assert (paper[["accuracy", "precision", "recall"]] == "–").all().all()
+    assert any("paper (SEAN TOGETHER)" in c.value for c in at.caption)

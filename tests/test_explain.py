@@ -8,6 +8,7 @@ import math
 from types import SimpleNamespace
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from causalnav import ConfigError
@@ -366,7 +367,7 @@ def test_search_overview_agrees_with_explain_sample(world, target):
             assert row.changes == len(r.path)
             assert row.p_solution == pytest.approx(r.solution_probability, abs=1e-12)
         else:
-            assert math.isnan(row.changes)
+            assert row.changes is pd.NA
 
 
 def test_search_overview_names_unknown_ids(world):

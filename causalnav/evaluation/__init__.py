@@ -12,6 +12,7 @@ from .cv import BACKENDS, dask_backend, evaluate_lopo
 from .grid import GRIDS, BinGrid, BinSelection
 from .metrics import (
                       PAPER_STUDY,
+                      PAPER_TBL2_F1,
                       TARGETS,
                       ZERO_DIVISION,
                       MethodScores,
@@ -29,6 +30,7 @@ __all__ = [
     "METHODS",
     "PROTOCOLS",
     "PAPER_STUDY",
+    "PAPER_TBL2_F1",
     "BinGrid",
     "GRIDS",
     "MetricSummary",

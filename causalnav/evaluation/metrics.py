@@ -17,6 +17,7 @@ from ..vocabulary import METRICS, OUTCOMES, ZERO_DIVISION
 __all__ = [
     "TARGETS",
     "PAPER_STUDY",
+    "PAPER_TBL2_F1",
     "MetricSummary",
     "ParticipantScore",
     "MethodScores",
@@ -34,6 +35,14 @@ PAPER_STUDY = MappingProxyType({
            "F": 338.36, "df": (1, 399), "p": "< 0.0001"},
     "H2": {"original": (2.69, 0.07), "counterfactual": (3.42, 0.07), "improvement_pct": 27.0,
            "F": 76.32, "df": (1, 399), "p": "< 0.0001"},
+})
+
+#: The paper's Tbl. 2 F1 scores (SEAN TOGETHER, real raters; leave-one-participant-out):
+#: (target, method) -> mean F1. Only F1 is quoted; shown beside ours for comparison, never
+#: mixed into our results.
+PAPER_TBL2_F1 = MappingProxyType({
+    ("competence", "cbn"): 0.777, ("intention", "cbn"): 0.751,
+    ("competence", "rf"): 0.73, ("intention", "rf"): 0.707,
 })
 
 _STD_DDOF = 0  # population std over participants (see module docstring)

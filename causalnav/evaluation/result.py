@@ -17,7 +17,8 @@ from .._io import write_text_atomic
 from ..exceptions import ConfigError
 from ..vocabulary import METHOD_LABELS, METHODS, METRICS
 from .grid import BinSelection
-from .metrics import TARGETS, ZERO_DIVISION, MethodScores, MetricSummary, _json_float
+from .metrics import (PAPER_TBL2_F1, TARGETS, ZERO_DIVISION, MethodScores, MetricSummary,
+                      _json_float)
 
 __all__ = [
     "EvaluationResult",
@@ -100,8 +101,12 @@ class EvaluationResult:
                 rows.append(row)
         return pd.DataFrame(rows)
 
-    def summary_frame(self, digits: int = 3) -> pd.DataFrame:
+    def summary_frame(self, digits: int = 3, *, paper: bool = False) -> pd.DataFrame:
         """Tbl. 2 for display: one row per (target, method), each metric as "mean ± std".
+
+        ``paper=True`` adds, after each of our rows, the paper's F1 for the same target and
+        method (``PAPER_TBL2_F1``: SEAN TOGETHER, real raters; the paper quotes F1 only, the
+        other metrics are "–"), its method labelled "…, paper (SEAN TOGETHER)".
 
         >>> from causalnav.evaluation.result import EvaluationResult
         >>> import json
@@ -119,6 +124,11 @@ class EvaluationResult:
                 rows.append({"target": target, "method": METHOD_LABELS[method],
                              **{m: f"{s.summary[m].mean:.{digits}f} ± "
                                    f"{s.summary[m].std:.{digits}f}" for m in METRICS}})
+                theirs = PAPER_TBL2_F1.get((target, method))
+                if paper and theirs is not None:
+                    rows.append({"target": target,
+                                 "method": f"{METHOD_LABELS[method]}, paper (SEAN TOGETHER)",
+                                 **{m: "–" for m in METRICS}, "f1": f"{theirs:g}"})
         return pd.DataFrame(rows, columns=["target", "method", *METRICS])
 
     @classmethod

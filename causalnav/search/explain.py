@@ -304,8 +304,10 @@ def compare_modes(explanation: Explanation) -> "pd.DataFrame":
             "valid": bool(solved and r.realised_probability is not None
                           and r.realised_probability > r.epsilon
                           and r.realised_support > r.min_support)})
-    return pd.DataFrame(rows, columns=["mode", "status", "changes", "searched", "p_searched",
-                                       "realised", "p_realised", "support_realised", "valid"])
+    table = pd.DataFrame(rows, columns=["mode", "status", "changes", "searched", "p_searched",
+                                        "realised", "p_realised", "support_realised", "valid"])
+    # counts stay integers with a gap where there is none (not 8.0 beside NaN)
+    return table.astype({"changes": "Int64", "support_realised": "Int64"})
 
 
 def alternatives(model, bundle: "Bundle", explanation: Explanation) -> "pd.DataFrame":
@@ -352,7 +354,7 @@ def alternatives(model, bundle: "Bundle", explanation: Explanation) -> "pd.DataF
                      "support_realised": cf.realised_support, **cf.proximity(),
                      "feasibility": ("" if cf.feasibility is None
                                      else cf.feasibility.describe())})
-    return pd.DataFrame(rows, columns=cols)
+    return pd.DataFrame(rows, columns=cols).astype({"support_realised": "Int64"})
 
 
 def figure_space(model, explanation: Explanation) -> SearchSpace:
@@ -391,7 +393,7 @@ def search_overview(model, bundle: "Bundle", sample_ids: Iterable[str] | None = 
     -------
     DataFrame
         One row per sample: ``sample_id``, ``status`` (``solved`` / ``already_high`` /
-        ``no_solution``), ``changes`` (path length, NaN unless solved), ``tier``,
+        ``no_solution``), ``changes`` (path length, an integer; missing -- ``pd.NA`` -- unless solved), ``tier``,
         ``p_start`` and ``p_solution`` (P(target = 1 | state); NaN without a solution; in
         realisable mode the realised state's).
     """
@@ -422,11 +424,12 @@ def search_overview(model, bundle: "Bundle", sample_ids: Iterable[str] | None = 
                                   checks=checks)
         solved = r.status == "solved"
         rows.append({"sample_id": sid, "status": r.status,
-                     "changes": len(r.path) if solved else math.nan, "tier": r.tier,
+                     "changes": len(r.path) if solved else pd.NA, "tier": r.tier,
                      "p_start": float(r.start_probability),
                      "p_solution": float(r.solution_probability) if solved else math.nan})
-    return pd.DataFrame(rows, columns=["sample_id", "status", "changes", "tier", "p_start",
-                                       "p_solution"])
+    table = pd.DataFrame(rows, columns=["sample_id", "status", "changes", "tier", "p_start",
+                                        "p_solution"])
+    return table.astype({"changes": "Int64"})
 
 
 #: Which predicted-low samples a list shows: every one, or a study cell (paper §V).

@@ -309,8 +309,9 @@ def trace_table(result: SearchResult, step: int | None = None) -> "pd.DataFrame"
              "P": e.probability, "support": e.support, "verdict": e.verdict,
              "check": "" if e.feasibility is None else e.feasibility.describe()}
             for i, e in enumerate(events)]
-    return pd.DataFrame(rows, columns=["event", "kind", "tier", "state", "change", "realised",
-                                       "P", "support", "verdict", "check"])
+    table = pd.DataFrame(rows, columns=["event", "kind", "tier", "state", "change", "realised",
+                                        "P", "support", "verdict", "check"])
+    return table.astype({"event": "Int64", "support": "Int64"})
 
 
 def describe_event(result: SearchResult, step: int) -> str | None:
