@@ -192,6 +192,31 @@ def search_table(sample_ids: tuple, target: str, epsilon: float, min_support: in
                          a.model)
 
 
+@st.cache_resource(max_entries=64, show_spinner=False)
+def _ranked(bundle_key, model_key, target, held_out, cell, epsilon, min_support, mode, frozen,
+            feasibility, _bundle, _model):
+    from causalnav.search.explain import low_samples, rank_by_search, search_overview
+
+    preds = predictions(bundle_key, model_key, _bundle, _model)
+    listed = low_samples(preds, target, held_out=held_out, cell=cell)
+    outcomes = OUTCOMES if target == "both" else (target,)
+    overview = _search_table(bundle_key, model_key, tuple(listed["sample_id"]), target,
+                             epsilon, min_support, mode, frozen, feasibility, _bundle, _model)
+    return rank_by_search(listed[["sample_id", "participant_id"]
+                                 + [f"p_{o}" for o in outcomes]
+                                 + [f"{o}_true" for o in outcomes]], overview)
+
+
+def ranked_samples(target: str, held_out: bool, cell: str, epsilon: float, min_support: int,
+                   mode: str = "realisable", frozen: tuple = ()):
+    """The Explain page's list: the samples predicted low (``low_samples``) with their
+    search outcome at these settings, solvable ones first (``rank_by_search``), cached by
+    the same inputs (it was rebuilt on every run)."""
+    a = active()
+    return _ranked(a.bundle_key, a.model_key, target, bool(held_out), cell, float(epsilon),
+                   int(min_support), mode, tuple(frozen), feasibility(), a.bundle, a.model)
+
+
 def first_solvable(target: str, epsilon: float, min_support: int,
                    mode: str = "realisable", frozen: tuple = ()) -> str | None:
     """The first held-out sample predicted low (for ``target``) that the search solves."""
@@ -216,10 +241,12 @@ def explanation(sample_id: str, target: str, epsilon: float, min_support: int,
 def _cached(kind, bundle_key, model_key, args, _bundle, _model, _explanation):
     """What the Explain page derives from an explanation, cached by the same inputs."""
     from causalnav import figures
-    from causalnav.search.explain import alternatives, figure_space
+    from causalnav.search.explain import alternatives, compare_modes, figure_space
 
     if kind == "alternatives":
         return alternatives(_model, _bundle, _explanation)
+    if kind == "compare_modes":
+        return compare_modes(_explanation)
     if kind == "search_figure":
         return figures.search_figure(_explanation.result, args[-1],
                                      space=figure_space(_model, _explanation))
@@ -228,8 +255,9 @@ def _cached(kind, bundle_key, model_key, args, _bundle, _model, _explanation):
 
 def derived(kind: str, sample_id: str, target: str, epsilon: float, min_support: int,
             mode: str, frozen: tuple = (), *extra):
-    """``alternatives`` or ``search_figure`` (``extra = (step,)``) of an explanation, cached;
-    shared across sessions only through identical bundle and model keys."""
+    """``alternatives``, ``compare_modes`` or ``search_figure`` (``extra = (step,)``) of an
+    explanation, cached; shared across sessions only through identical bundle and model
+    keys."""
     a = active()
     exp = explanation(sample_id, target, epsilon, min_support, mode, frozen)
     args = (sample_id, target, float(epsilon), int(min_support), mode, tuple(frozen),
@@ -267,6 +295,29 @@ def counterfactual(sample_id: str, target: str, epsilon: float, min_support: int
     return _counterfactual(a.bundle_key, a.model_key, sample_id, target, float(epsilon),
                            int(min_support), mode, follower, tuple(frozen), feasibility(), exp,
                            a.bundle, a.model)
+
+
+@st.cache_resource(max_entries=64, show_spinner=False)
+def _counterfactual_figure(bundle_key, model_key, key, kind, options, _counterfactual):
+    from causalnav import figures
+
+    if kind == "topdown":
+        return figures.topdown_animation(_counterfactual,
+                                         occupancy_map=_counterfactual.occupancy_map,
+                                         **dict(options))
+    if kind == "clearance":
+        return figures.clearance_figure(_counterfactual)
+    raise ValueError(kind)  # pragma: no cover - a typo in a page
+
+
+def counterfactual_figure(kind: str, cf, key: tuple, **options):
+    """The Counterfactual page's figures of ``cf`` (``topdown``: the animation, with
+    ``view`` and ``layout``; ``clearance``), cached by the same inputs as ``cf``: building
+    the animation took 0.24 s of every 0.4 s run of the page (benchmarks/README.md). Shared
+    between sessions only through identical bundle and model keys; never mutate it."""
+    a = active()
+    return _counterfactual_figure(a.bundle_key, a.model_key, key, kind,
+                                  tuple(sorted(options.items())), cf)
 
 
 @st.cache_resource(max_entries=64, show_spinner=False)

@@ -54,7 +54,8 @@ with ui.user_errors():
         st.page_link(ui.page("Explain"), label="Open Explain", icon=":material/manage_search:")
         st.stop()
     cf = ui.counterfactual(sample, target, epsilon, m, follower, mode, frozen)
-    fig = figures.topdown_animation(cf, view=view, occupancy_map=cf.occupancy_map, layout=layout)
+    key = (sample, target, float(epsilon), int(m), mode, follower, frozen, checks)
+    fig = ui.counterfactual_figure("topdown", cf, key, view=view, layout=layout)
     if cf.collisions.any:
         st.error(f"Collision flag: {cf.collisions.describe()}", icon=":material/warning:")
     for note in cf.notes:
@@ -88,14 +89,13 @@ with ui.user_errors():
                    "(docs/counterfactuals.md, \"Feasibility\").", icon=":material/verified:")
     else:
         st.warning(f"The counterfactual {f.describe()}.", icon=":material/warning:")
-    clearance = figures.clearance_figure(cf)
+    clearance = ui.counterfactual_figure("clearance", cf, key)
     st.plotly_chart(clearance, key="clearance")
     ui.figure_downloads(clearance, f"clearance_{sample}", "clearance")
     st.markdown("**The plan a robot loads** — timed poses, `nav_msgs/Path` and velocity "
                 "commands (`geometry_msgs/Twist`: v, lateral v, ω) in the bundle's world "
                 "frame `world`, with the original robot for comparison (docs/export.md, "
                 "\"Plans\").")
-    key = (sample, target, float(epsilon), int(m), mode, follower, frozen, checks)
     labels = {".mcap": "ROS 2 (MCAP)", ".db3": "ROS 2 (sqlite3)", ".bag": "ROS 1 bag",
               ".csv": "CSV"}
     mimes = {".csv": "text/csv"}

@@ -5,7 +5,7 @@ import streamlit as st
 import ui
 from causalnav import figures
 from causalnav.search.trajectory import search_space
-from causalnav.search.explain import CELLS, compare_modes, low_samples, rank_by_search
+from causalnav.search.explain import CELLS
 from causalnav.search.words import describe_event, trace_table
 from causalnav.export import bundle_file_name, explanation_bundle
 from causalnav.search.whatif import sensitivity
@@ -41,7 +41,6 @@ mode = c4.segmented_control("Search", ui.MODES, key=ui.bind("mode", *ui.SEARCH_S
                                  "paper: Alg. 2 as published") or "realisable"
 ui.commit("target", "scope", "kind", "mode")
 outcomes = OUTCOMES if target == "both" else (target,)
-listed = low_samples(preds, target, held_out=scope == "held-out", cell=kind)
 
 
 @st.fragment
@@ -54,10 +53,7 @@ def search_view():
     eps, m = st.session_state[eps_key], st.session_state[m_key]
     frozen = tuple(st.session_state[freeze_key])
     # the search outcome of every listed sample at these settings, solvable ones first
-    table = rank_by_search(
-        listed[["sample_id", "participant_id"] + [f"p_{o}" for o in outcomes]
-               + [f"{o}_true" for o in outcomes]],
-        ui.search_table(tuple(listed["sample_id"]), target, eps, m, mode, frozen))
+    table = ui.ranked_samples(target, scope == "held-out", kind, eps, m, mode, frozen)
     ids = table["sample_id"].tolist()
     shared = ui.get("sample", st.query_params.get("sample"))  # the URL on first load
     if shared and shared not in ids and shared in set(preds["sample_id"]):
@@ -129,7 +125,8 @@ def search_view():
             st.markdown("**Both searches** (searched state vs the state the trajectory "
                         "lands in)")
             # two rows: a static table (lighter in the browser than an interactive grid)
-            st.table(compare_modes(exp).rename(columns={
+            st.table(ui.derived("compare_modes", sample, target, epsilon, m, mode,
+                                frozen).rename(columns={
                 "p_searched": "P searched", "p_realised": "P trajectory",
                 "support_realised": "support", "valid": "valid (P > ε, support > m)"}),
                 hide_index=True)
