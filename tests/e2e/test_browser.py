@@ -5,7 +5,8 @@ Every page renders its title without a Streamlit exception; on Explain the ε sl
 with the keyboard and the result follows, the ▶ button steps the search; the shared URL
 reopens the same view in a fresh browser context; on Counterfactual the animation plays.
 Two sessions at once: a hostile upload in one while the other moves ε; two different uploads
-that never leak into each other.
+that never leak into each other, while a dozen more sessions speaking Streamlit's websocket
+protocol (benchmarks/server_bench.py) load the search pages and must see only the default.
 Screenshots (1400x900) go to $CAUSALNAV_ARTIFACTS (else a temporary folder).
 
 Without /usr/bin/chromium the tests skip, except under CI (env CI set), where they fail.
@@ -474,7 +475,75 @@ def _overview(page) -> dict:
     return out
 
 
+class ProtocolLoad:
+    """``n`` sessions speaking Streamlit's websocket protocol (benchmarks/server_bench.py, no
+    browser) that load /Explain, /Counterfactual and / over and over, in a background thread,
+    until stopped (at most ``max_s`` seconds). Each run's text is kept: these sessions never
+    upload, so they must see the bundled default on every run."""
+
+    def __init__(self, server: str, n: int = 12, max_s: float = 240.0):
+        import threading
+
+        if str(ROOT / "benchmarks") not in sys.path:
+            sys.path.insert(0, str(ROOT / "benchmarks"))
+        import server_bench
+
+        self._sb, self.base, self.n, self.max_s = server_bench, urlsplit(server).netloc, n, max_s
+        self.runs: list = []
+        self.failures: list = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._main, daemon=True)
+
+    def __enter__(self) -> "ProtocolLoad":
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join(timeout=180)
+        assert not self._thread.is_alive(), "the protocol load did not stop"
+
+    def _main(self) -> None:
+        import asyncio
+
+        asyncio.run(self._all())
+
+    async def _all(self) -> None:
+        import asyncio
+
+        await asyncio.gather(*(self._one(i) for i in range(self.n)))
+
+    async def _one(self, i: int) -> None:
+        pages = ["Explain", "Counterfactual", ""]
+        deadline = time.monotonic() + self.max_s
+        try:
+            async with self._sb.Session(self.base, timeout=120) as s:
+                k = i
+                while not self._stop.is_set() and time.monotonic() < deadline:
+                    page = pages[k % len(pages)]
+                    run = await s.run(page, self._sb.QUERY)
+                    self.runs.append((page, run))
+                    k += 1
+        except Exception as err:  # reported by the test, not swallowed
+            self.failures.append(repr(err))
+
+
 def test_two_sessions_never_see_each_others_uploads(server, browser, artifacts, two_bundles):
+    """...while a dozen protocol-level sessions load the search pages at the same time."""
+    with ProtocolLoad(server) as load:
+        _two_sessions_see_only_their_own_uploads(server, browser, artifacts, two_bundles)
+    assert not load.failures, load.failures
+    print(f"protocol load: {len(load.runs)} runs by {load.n} sessions")
+    assert len(load.runs) >= 2 * load.n, len(load.runs)  # the load was really running
+    bad = [(page, r.status, r.exceptions) for page, r in load.runs if not r.ok]
+    assert not bad, bad[:3]
+    for page, r in load.runs:
+        text = "\n".join(r.texts)
+        assert "subset-" not in text, (page, text[:300])
+        assert "**Data:** bundled default (simulated)" in text, (page, text[:300])
+
+
+def _two_sessions_see_only_their_own_uploads(server, browser, artifacts, two_bundles):
     from playwright.sync_api import expect
 
     pages = {}
