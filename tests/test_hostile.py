@@ -257,6 +257,19 @@ def test_the_defaults_leave_room_for_the_bundled_dataset():
     assert len(b.episodes) * len(b.episodes.columns) * 4 < limit("cells")
 
 
+def test_the_defaults_admit_a_study_ten_times_the_bundled_dataset():
+    from causalnav.data.validation import size_problems
+
+    b = load_bundle(ROOT / "assets" / "robot_following_sim")
+    s = b.summary()
+    columns = [str(c) for c in b.episodes.columns]
+    assert size_problems(10 * len(b.episodes), columns, "episodes",
+                         n_samples=10 * s.samples, n_participants=10 * s.participants) == []
+    # ...and stay finite: 100x is refused, by the rows
+    [problem] = size_problems(100 * len(b.episodes), columns, "episodes")
+    assert "CAUSALNAV_MAX_ROWS" in problem.message
+
+
 # --- the two crashes of the issue, in a subprocess with a memory cap ---------------------
 
 def _run_capped(args, cap_bytes: int, timeout: float):

@@ -431,3 +431,33 @@ def test_progress_bar_only_when_asked(capsys):
     assert "simulating" not in capsys.readouterr().err
     simulate_bundle(1, 2, random_state=3, progress=True)
     assert "simulating" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("env, key", [({"CAUSALNAV_MAX_ROWS": "100"}, "ROWS"),
+                                      ({"CAUSALNAV_MAX_CELLS": "1000"}, "CELLS"),
+                                      ({"CAUSALNAV_MAX_SAMPLES": "5"}, "SAMPLES"),
+                                      ({"CAUSALNAV_MAX_PARTICIPANTS": "1"}, "PARTICIPANTS")])
+def test_simulate_refuses_an_oversized_study_before_simulating_with_the_same_message(
+        monkeypatch, capsys, tmp_path, env, key):
+    import time
+
+    from causalnav import BundleError
+
+    small = simulate_bundle(2, 3, random_state=0)  # within the default limits
+    for name, value in env.items():
+        monkeypatch.setenv(name, value)
+    # what the validation says of those very episodes...
+    with pytest.raises(BundleError) as after:
+        bundle_from_frames(small.meta, small.episodes, dict(small.maps),
+                           source="simulate_bundle(seed=0)")
+    # ...is what simulate says before simulating anything
+    with pytest.raises(BundleError) as before:
+        simulate_bundle(2, 3, random_state=0)
+    assert str(before.value) == str(after.value) and f"CAUSALNAV_MAX_{key}" in str(before.value)
+    # a study far too big fails at once (not after minutes of simulation), exit status 2
+    start = time.perf_counter()
+    code = main(["simulate", "--out", str(tmp_path / "big"), "--participants", "6000",
+                 "--samples-per-participant", "500"])
+    assert code == 2 and time.perf_counter() - start < 1.0
+    assert "above the limit" in capsys.readouterr().err
+    assert not (tmp_path / "big").exists() or not any((tmp_path / "big").iterdir())

@@ -75,9 +75,11 @@ LIMITS: dict[str, Limit] = {l.env.removeprefix("CAUSALNAV_MAX_").lower(): l for 
           "is expanded", "nodes"),
     Limit("CAUSALNAV_MAX_NESTING", 64, "the nesting depth of lists and mappings in a YAML "
           "file", "levels"),
-    Limit("CAUSALNAV_MAX_ROWS", 1_000_000, "the rows of the episodes table", "rows"),
+    # rows and cells admit a study 10x the default (30,000 samples, 1.23 M rows x 27
+    # columns) with room to spare; docs/bundle-format.md, "Limits"
+    Limit("CAUSALNAV_MAX_ROWS", 2_000_000, "the rows of the episodes table", "rows"),
     Limit("CAUSALNAV_MAX_COLUMNS", 1_000, "the columns of the episodes table", "columns"),
-    Limit("CAUSALNAV_MAX_CELLS", 20_000_000, "rows x columns of the episodes table",
+    Limit("CAUSALNAV_MAX_CELLS", 60_000_000, "rows x columns of the episodes table",
           "cells"),
     Limit("CAUSALNAV_MAX_PARQUET_ROW_GROUPS", 10_000, "the row groups of a Parquet table",
           "row groups"),

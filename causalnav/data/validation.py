@@ -132,6 +132,26 @@ def _cell(v: Any) -> str:
 
 # -- validation --------------------------------------------------------------------------
 
+def size_problems(n_rows: int, columns: list[str], file: str, *,
+                  n_samples: int | None = None,
+                  n_participants: int | None = None) -> list[Problem]:
+    """The first size limit an episodes table of this shape exceeds, as the validator
+    reports it (a list of at most one :class:`Problem`): rows, columns, cells, pedestrian
+    tracks, then (when given) samples and participants. ``simulate`` asks this before it
+    simulates, so a study that would be refused fails at once with the same message."""
+    n_agents = len({m.group(1) for c in columns if (m := _AGENT_RE.match(c))})
+    for key, got, subject in (("rows", n_rows, "the number of rows"),
+                              ("columns", len(columns), "the number of columns"),
+                              ("cells", n_rows * len(columns), "rows x columns"),
+                              ("agents", n_agents, "the number of pedestrian tracks"),
+                              ("samples", n_samples, "the number of samples"),
+                              ("participants", n_participants,
+                               "the number of participants")):
+        if got is not None and over(key, got):
+            return [limit_problem(key, got, subject, file=file)]
+    return []
+
+
 def _validate_episodes(df: pd.DataFrame, meta: BundleMeta, maps: Mapping[str, OccupancyMap],
                        file: str, problems: list[Problem],
                        broken_maps: frozenset[str] | set[str] = frozenset()
@@ -150,16 +170,9 @@ def _validate_episodes(df: pd.DataFrame, meta: BundleMeta, maps: Mapping[str, Oc
     if n == 0:
         problems.append(Problem("has no rows; expected one row per frame.", file=file))
         return None
-    for key, got, subject in (("rows", n, "the number of rows"),
-                              ("columns", len(columns), "the number of columns"),
-                              ("cells", n * len(columns), "rows x columns")):
-        if over(key, got):
-            problems.append(limit_problem(key, got, subject, file=file))
-            return None
-    n_agents = len({m.group(1) for c in columns if (m := _AGENT_RE.match(c))})
-    if over("agents", n_agents):
-        problems.append(limit_problem("agents", n_agents, "the number of pedestrian tracks",
-                                      file=file))
+    too_big = size_problems(n, columns, file)
+    if too_big:
+        problems.extend(too_big)
         return None
 
     known = set(REQUIRED_COLUMNS + RATING_COLUMNS + EXTRA_RATING_COLUMNS + ("scene_id",))

@@ -162,6 +162,7 @@ def simulate_bundle(n_participants: int = 60, samples_per_participant: int = 50,
     else:
         seed = derive_seed(check_random_state(random_state))
 
+    _check_size(n_p, n_s, cfg, seed)
     maps = _scenes(seed, cfg)
     scene_ids = list(maps)
     flds = [_field(maps[s]) for s in scene_ids]
@@ -240,6 +241,22 @@ def simulate_bundle(n_participants: int = 60, samples_per_participant: int = 50,
         "rater": rater.to_dict(),
     }}
     return _make_bundle(episodes, maps, provenance, cfg, seed)
+
+
+def _check_size(n_p: int, n_s: int, cfg: SimulatorConfig, seed: int) -> None:
+    """Refuse, before simulating, a bundle the validation at the end would refuse for its
+    size (the same message; docs/bundle-format.md, "Limits")."""
+    from ...exceptions import BundleError
+    from ..validation import size_problems
+
+    n = cfg.n_frames
+    empty = _episodes_frame(cfg.frame_times, np.empty((0, n, 3)), np.empty((0, 2)),
+                            np.empty((0, n, 3)), np.empty((0, n, N_AGENT_SLOTS, 3)),
+                            np.empty((0, 4)), [], [], [])
+    problems = size_problems(n_p * n_s * n, [str(c) for c in empty.columns], "episodes",
+                             n_samples=n_p * n_s, n_participants=n_p)
+    if problems:
+        raise BundleError(problems, source=f"simulate_bundle(seed={seed})")
 
 
 def _episodes_frame(t, robot, goal, human, agents, ratings, pid_per_sample, sid_per_sample,
