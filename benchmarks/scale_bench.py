@@ -1,0 +1,121 @@
+"""A study 10x the default beside the default: a whole-process ``explain`` on each, side by
+side in one run.
+
+Run from the repository root::
+
+    python benchmarks/scale_bench.py [--repeats 3] [--big DIR]
+
+Simulates the 10x study (``simulate --participants 600 --samples-per-participant 50``:
+30,000 samples, 1.23 M frames) into a temporary folder unless ``--big`` names one already
+made, then runs ``python -m causalnav explain assets/robot_following_sim.model.json BUNDLE
+--sample P01_S48`` (``P001_S48`` in the 10x study) as a fresh process on the default bundle
+and on the 10x one, alternating,
+``--repeats`` times each. Prints ONE JSON object: per bundle the wall times (median and all),
+the peak resident memory of the process (``ru_maxrss`` of the child), the frames and the
+Parquet file's size; ``ratio_median`` (10x / default), ``simulate_s`` and the machine.
+Everything is bounded (a timeout per process) and stays on this machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT = ROOT / "assets" / "robot_following_sim"
+MODEL = ROOT / "assets" / "robot_following_sim.model.json"
+SAMPLES = {"default": "P01_S48", "10x": "P001_S48"}  # ids are zero-padded to 600 people
+TARGET_RATIO = 1.5
+
+
+def _child(cmd: list[str], timeout: float) -> tuple[float, float, str]:
+    """Wall seconds, peak RSS (MiB) and stdout of one fresh process."""
+    import threading
+
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    timer = threading.Timer(timeout, proc.kill)
+    timer.start()
+    try:
+        _, _, rusage = os.wait4(proc.pid, 0)
+    finally:
+        timer.cancel()
+    wall = time.perf_counter() - t0
+    out, err = proc.stdout.read().decode(), proc.stderr.read().decode()
+    if "status" not in out:
+        raise RuntimeError(f"{' '.join(cmd)} failed:\n{err[-2000:]}")
+    return wall, rusage.ru_maxrss / 1024, out
+
+
+def _frames(bundle: Path) -> int:
+    import pyarrow.parquet as pq
+
+    return pq.ParquetFile(bundle / "episodes.parquet").metadata.num_rows
+
+
+def machine(load_before: float) -> dict:
+    cpu = next((line.split(":", 1)[1].strip() for line in
+                Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("model name")),
+               platform.processor())
+    return {"nproc": os.cpu_count(), "cpu": cpu, "python": platform.python_version(),
+            "load_avg_1min_before": round(load_before, 2),
+            "load_avg_1min_after": round(os.getloadavg()[0], 2)}
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--big", type=Path, help="an already simulated 10x bundle folder")
+    parser.add_argument("--timeout", type=float, default=300.0, help="seconds per process")
+    args = parser.parse_args(argv)
+    if not 1 <= args.repeats <= 20:
+        parser.error("--repeats must be between 1 and 20")
+    load_before = os.getloadavg()[0]
+    out: dict = {"command": f"python -m causalnav explain {MODEL.relative_to(ROOT)} BUNDLE "
+                            "--sample ID", "samples": SAMPLES}
+    with tempfile.TemporaryDirectory(prefix="scale-bench-") as tmp:
+        big = args.big
+        if big is None:
+            big = Path(tmp) / "study10x"
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "causalnav", "simulate", "--out", str(big),
+                            "--participants", "600", "--samples-per-participant", "50"],
+                           cwd=ROOT, check=True, timeout=args.timeout, capture_output=True)
+            out["simulate_s"] = round(time.perf_counter() - t0, 1)
+        bundles = {"default": DEFAULT, "10x": big}
+        runs: dict = {k: {"wall_s": [], "peak_rss_mib": []} for k in bundles}
+        texts = {}
+        for _ in range(args.repeats):
+            for label, path in bundles.items():  # alternating: both see the same load
+                wall, rss, text = _child([sys.executable, "-m", "causalnav", "explain",
+                                          str(MODEL), str(path), "--sample", SAMPLES[label]],
+                                         args.timeout)
+                runs[label]["wall_s"].append(round(wall, 3))
+                runs[label]["peak_rss_mib"].append(round(rss))
+                texts[label] = text.splitlines()[0]
+        for label, path in bundles.items():
+            r = runs[label]
+            r["median_s"] = round(statistics.median(r["wall_s"]), 3)
+            r["peak_rss_mib_max"] = max(r["peak_rss_mib"])
+            r["frames"] = _frames(path)
+            r["parquet_mb"] = round((path / "episodes.parquet").stat().st_size / 1e6, 1)
+            r["first_line"] = texts[label]
+        out["bundles"] = runs
+    out["ratio_median"] = round(runs["10x"]["median_s"] / runs["default"]["median_s"], 2)
+    out["meets_target"] = out["ratio_median"] <= TARGET_RATIO
+    out["machine"] = machine(load_before)
+    print(json.dumps(out, indent=1))
+    return out
+
+
+if __name__ == "__main__":
+    main()
