@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+import os
+import tempfile
 from pathlib import Path
 
 import pytest
+
+# The validated-episodes cache (causalnav/data/cache.py) of the tests, subprocesses included,
+# never the user's own ~/.cache.
+os.environ.setdefault("CAUSALNAV_CACHE_DIR", tempfile.mkdtemp(prefix="causalnav-test-cache-"))
 
 ROOT = Path(__file__).resolve().parents[1]
 # A copy of ../shared/real/sean_warehouse_map (BSD-3, Yale Interactive Machines Group),

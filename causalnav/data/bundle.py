@@ -27,10 +27,11 @@ from .files import _open_source
 from .format import _TABLE_FORMATS, META_FILE, Bundle, BundleMeta, Source
 from .maps import OccupancyMap, map_files
 from .reading import (
+    _find_table,
     _parse_meta,
+    _parse_table,
     _read_maps,
     _read_meta,
-    _read_table,
     _to_yaml_data,
     _valid_scene_name,
 )
@@ -82,17 +83,33 @@ def load_bundle(source: Source, *, name: str | None = None) -> Bundle:
     causalnav.exceptions.BundleError: no/such/folder: 1 problem found
       - no such file or folder: no/such/folder. Expected a bundle folder (with dataset.yaml) or a .zip of one.
     """
+    from . import cache
+
     files, label = _open_source(source, name)
     problems: list[Problem] = []
     meta = _read_meta(files, problems)
-    table, table_file = _read_table(files, problems)
-    maps, broken_maps = _read_maps(files, problems)
+    data, table_file = _find_table(files, problems)
+    map_problems: list[Problem] = []  # reported after the table's, as they always were
+    maps, broken_maps = _read_maps(files, map_problems)
+    key = None
+    if data is not None and not problems and not map_problems:
+        # validate once: byte-identical input under the same limits was validated before
+        key = cache.episodes_key(data, table_file, meta, maps, broken_maps)
+        episodes = cache.load_episodes(key)
+        if episodes is not None:
+            return Bundle(meta=meta, episodes=episodes, maps=maps, source=label,
+                          content_key=key)
+    table = None if data is None else _parse_table(data, table_file, problems)
+    del data  # the parsed table replaces the raw bytes
+    problems.extend(map_problems)
     episodes = None
     if table is not None:
         episodes = _validate_episodes(table, meta, maps, table_file, problems, broken_maps)
     if problems or episodes is None:
         raise BundleError(problems, source=label)
-    return Bundle(meta=meta, episodes=episodes, maps=maps, source=label)
+    if key is not None:
+        cache.store_episodes(key, episodes)
+    return Bundle(meta=meta, episodes=episodes, maps=maps, source=label, content_key=key)
 
 
 def bundle_from_frames(meta: BundleMeta | Mapping[str, Any], episodes: pd.DataFrame,

@@ -209,6 +209,10 @@ class Bundle:
     episodes: pd.DataFrame
     maps: Mapping[str, OccupancyMap] = field(default_factory=dict)
     source: str = ""
+    #: SHA-256 of what the validation read (causalnav.data.cache.episodes_key), set by
+    #: load_bundle; what is derived from the data alone may be cached under it. None for a
+    #: bundle built in memory.
+    content_key: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.maps, MappingProxyType):

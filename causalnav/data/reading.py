@@ -414,6 +414,14 @@ def _dictionary_text_bytes(data: bytes, columns: list[str]) -> int:
 
 
 def _read_table(files: _Files, problems: list[Problem]) -> tuple[pd.DataFrame | None, str]:
+    data, fname = _find_table(files, problems)
+    if data is None:
+        return None, fname
+    return _parse_table(data, fname, problems), fname
+
+
+def _find_table(files: _Files, problems: list[Problem]) -> tuple[bytes | None, str]:
+    """The bytes and name of the bundle's one episodes table (None after a problem)."""
     _, top_files = files.listdir("")
     present = [f for f in TABLE_FILES if f in top_files]
     if not present:
@@ -433,33 +441,38 @@ def _read_table(files: _Files, problems: list[Problem]) -> tuple[pd.DataFrame | 
     if len(data) == 0:
         problems.append(Problem("is empty (0 bytes); expected one row per frame.", file=fname))
         return None, fname
+    return data, fname
+
+
+def _parse_table(data: bytes, fname: str, problems: list[Problem]) -> pd.DataFrame | None:
+    """The table ``fname`` (Parquet, CSV or gzipped CSV) after its size checks."""
     if fname.endswith(".parquet"):
         df = _read_parquet(data, fname, problems)
         if df is None:
-            return None, fname
+            return None
     else:
         if fname.endswith(".gz"):
             try:
                 data = _gunzip_bounded(data, fname)
             except _TooBig as exc:
                 problems.append(exc.problem)
-                return None, fname
+                return None
             except (OSError, EOFError, zlib.error) as exc:
                 problems.append(Problem(f"is not a valid gzip file ({exc}).", file=fname))
-                return None, fname
+                return None
             if not data:
                 problems.append(Problem("is empty once decompressed; expected a CSV with a "
                                         "header and one row per frame.", file=fname))
-                return None, fname
+                return None
         problem = _csv_shape_problem(data, fname)
         if problem is not None:
             problems.append(problem)
-            return None, fname
+            return None
         df = _read_csv(data, fname, problems)
         if df is None:
-            return None, fname
+            return None
     if len(df) == 0:
         problems.append(Problem("has no rows (only a header); expected one row per frame.",
                                 file=fname))
-        return None, fname
-    return df, fname
+        return None
+    return df

@@ -357,7 +357,12 @@ def bundle_limits(model, bundle: "Bundle", checks: str = "all", **overrides
                   ) -> FeasibilityLimits:
     """:func:`causalnav.search.feasibility.feasibility_limits` of ``bundle``, its robots'
     statistics computed once per (model, bundle object)."""
-    stats = cached(model, bundle, ("robot_statistics",), lambda: robot_statistics(bundle))
+    from ..data.cache import derived
+
+    # a pure function of the data (all 1.23 M frames of a 10x study: ~0.4 s): kept with the
+    # validated episodes by content hash
+    stats = cached(model, bundle, ("robot_statistics",),
+                   lambda: derived(bundle, "robot_statistics", lambda: robot_statistics(bundle)))
     return feasibility_limits(bundle, checks=checks, statistics=stats, **overrides)
 
 
