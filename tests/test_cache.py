@@ -86,3 +86,17 @@ def test_derived_values_are_kept_under_the_content_key(bundle_dir, tmp_path):
     first = cache.derived(bundle, "robot_statistics", make)
     again = cache.derived(load_bundle(bundle_dir), "robot_statistics", make)
     assert calls == [1] and again == first == robot_statistics(bundle)
+
+
+def test_an_upload_given_as_bytes_is_never_written(bundle_dir, tmp_path):
+    import io
+    import zipfile
+
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:
+        for path in sorted(bundle_dir.rglob("*")):
+            if path.is_file():
+                zf.write(path, path.relative_to(bundle_dir).as_posix())
+    bundle = load_bundle(buf.getvalue(), name="upload.zip")
+    assert bundle.content_key is None and not _entries(tmp_path)
+    assert load_bundle(bundle_dir).episodes.equals(bundle.episodes)

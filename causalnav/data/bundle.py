@@ -92,8 +92,11 @@ def load_bundle(source: Source, *, name: str | None = None) -> Bundle:
     map_problems: list[Problem] = []  # reported after the table's, as they always were
     maps, broken_maps = _read_maps(files, map_problems)
     key = None
-    if data is not None and not problems and not map_problems:
-        # validate once: byte-identical input under the same limits was validated before
+    # validate once: byte-identical input under the same limits was validated before. Only
+    # for files named by a path; bytes and file objects (a dashboard's uploads) never reach
+    # the disk.
+    from_path = isinstance(source, (str, os.PathLike))
+    if from_path and data is not None and not problems and not map_problems:
         key = cache.episodes_key(data, table_file, meta, maps, broken_maps)
         episodes = cache.load_episodes(key)
         if episodes is not None:

@@ -8,7 +8,8 @@ table passed every check of docs/bundle-format.md once, its internal form is wri
 everything the validation's outcome depends on: the table's bytes and file name, the
 bundle's metadata, the names of its readable and broken maps, the current resource limits
 and the library version. A later load of byte-identical input under the same limits reads
-that file instead of parsing and validating again; anything else (other bytes, a lowered
+that file instead of parsing and validating again (only for a bundle named by a path: the
+bytes or file object of an upload are never written to disk); anything else (other bytes, a lowered
 limit, a new version) has another key and is validated from scratch. A cache file that
 cannot be read, or whose stored key differs from its name, counts as absent.
 
