@@ -2,8 +2,9 @@
 
 The entry point only: page config, the navigation (``st.navigation``; URL paths /, /Data,
 /Model, /Clusters, /Explain, /Counterfactual, /Timeline, /Evaluation) and the sidebar's note of what is
-loaded. The pages in ``views/`` are thin views over the ``causalnav`` library; ``ui.py``
-holds the dashboard's shared helpers (cached loading, URL state, downloads).
+loaded. The pages in ``pages/`` (each file named after its URL path) are thin views over the
+``causalnav`` library; ``ui.py`` holds the dashboard's shared helpers (cached loading, URL
+state, downloads).
 """
 
 import streamlit as st
@@ -14,4 +15,5 @@ st.set_page_config(page_title="causalnav", page_icon=":material/explore:", layou
 navigation = st.navigation([st.Page(path, title=title, icon=icon, url_path=url, default=url == "")
                             for path, title, icon, url in ui.PAGES])
 ui.sidebar()
-navigation.run()
+with ui.through_app():  # pages check it (ui.page_start)
+    navigation.run()

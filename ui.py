@@ -13,6 +13,8 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
+import runpy
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -267,6 +269,31 @@ def search_table(sample_ids: tuple, target: str, epsilon: float, min_support: in
                          a.model)
 
 
+@st.cache_resource(max_entries=64, show_spinner=False)
+def _ranked(bundle_key, model_key, target, held_out, cell, epsilon, min_support, mode, frozen,
+            feasibility, _bundle, _model):
+    from causalnav.search.explain import low_samples, rank_by_search, search_overview
+
+    preds = predictions(bundle_key, model_key, _bundle, _model)
+    listed = low_samples(preds, target, held_out=held_out, cell=cell)
+    outcomes = OUTCOMES if target == "both" else (target,)
+    overview = _search_table(bundle_key, model_key, tuple(listed["sample_id"]), target,
+                             epsilon, min_support, mode, frozen, feasibility, _bundle, _model)
+    return rank_by_search(listed[["sample_id", "participant_id"]
+                                 + [f"p_{o}" for o in outcomes]
+                                 + [f"{o}_true" for o in outcomes]], overview)
+
+
+def ranked_samples(target: str, held_out: bool, cell: str, epsilon: float, min_support: int,
+                   mode: str = "realisable", frozen: tuple = ()):
+    """The Explain page's list: the samples predicted low (``low_samples``) with their
+    search outcome at these settings, solvable ones first (``rank_by_search``), cached by
+    the same inputs (it was rebuilt on every run)."""
+    a = active()
+    return _ranked(a.bundle_key, a.model_key, target, bool(held_out), cell, float(epsilon),
+                   int(min_support), mode, tuple(frozen), feasibility(), a.bundle, a.model)
+
+
 def first_solvable(target: str, epsilon: float, min_support: int,
                    mode: str = "realisable", frozen: tuple = ()) -> str | None:
     """The first held-out sample predicted low (for ``target``) that the search solves."""
@@ -291,10 +318,12 @@ def explanation(sample_id: str, target: str, epsilon: float, min_support: int,
 def _cached(kind, bundle_key, model_key, args, _bundle, _model, _explanation):
     """What the Explain page derives from an explanation, cached by the same inputs."""
     from causalnav import figures
-    from causalnav.search.explain import alternatives, figure_space
+    from causalnav.search.explain import alternatives, compare_modes, figure_space
 
     if kind == "alternatives":
         return alternatives(_model, _bundle, _explanation)
+    if kind == "compare_modes":
+        return compare_modes(_explanation)
     if kind == "search_figure":
         return figures.search_figure(_explanation.result, args[-1],
                                      space=figure_space(_model, _explanation))
@@ -303,8 +332,9 @@ def _cached(kind, bundle_key, model_key, args, _bundle, _model, _explanation):
 
 def derived(kind: str, sample_id: str, target: str, epsilon: float, min_support: int,
             mode: str, frozen: tuple = (), *extra):
-    """``alternatives`` or ``search_figure`` (``extra = (step,)``) of an explanation, cached;
-    shared across sessions only through identical bundle and model keys."""
+    """``alternatives``, ``compare_modes`` or ``search_figure`` (``extra = (step,)``) of an
+    explanation, cached; shared across sessions only through identical bundle and model
+    keys."""
     a = active()
     exp = explanation(sample_id, target, epsilon, min_support, mode, frozen)
     args = (sample_id, target, float(epsilon), int(min_support), mode, tuple(frozen),
@@ -345,6 +375,29 @@ def counterfactual(sample_id: str, target: str, epsilon: float, min_support: int
 
 
 @st.cache_resource(max_entries=64, show_spinner=False)
+def _counterfactual_figure(bundle_key, model_key, key, kind, options, _counterfactual):
+    from causalnav import figures
+
+    if kind == "topdown":
+        return figures.topdown_animation(_counterfactual,
+                                         occupancy_map=_counterfactual.occupancy_map,
+                                         **dict(options))
+    if kind == "clearance":
+        return figures.clearance_figure(_counterfactual)
+    raise ValueError(kind)  # pragma: no cover - a typo in a page
+
+
+def counterfactual_figure(kind: str, cf, key: tuple, **options):
+    """The Counterfactual page's figures of ``cf`` (``topdown``: the animation, with
+    ``view`` and ``layout``; ``clearance``), cached by the same inputs as ``cf``: building
+    the animation took 0.24 s of every 0.4 s run of the page (benchmarks/README.md). Shared
+    between sessions only through identical bundle and model keys; never mutate it."""
+    a = active()
+    return _counterfactual_figure(a.bundle_key, a.model_key, key, kind,
+                                  tuple(sorted(options.items())), cf)
+
+
+@st.cache_resource(max_entries=64, show_spinner=False)
 def _plan_file(bundle_key, model_key, key, ext, _counterfactual):
     import tempfile
 
@@ -370,17 +423,48 @@ def user_errors():
         st.error(str(err), icon=":material/error:")
 
 
-#: The dashboard's pages for ``st.navigation`` (app.py): file, title, icon, URL path.
+#: The dashboard's pages for ``st.navigation`` (app.py): file, title, icon, URL path. Each file
+#: in ``pages/`` is named after its URL path (the default page, URL path "", after its title):
+#: Streamlit 1.68 shows "Page not found" on a direct link when they differ.
 PAGES = (
-    ("views/overview.py", "Overview", ":material/home:", ""),
-    ("views/data.py", "Data", ":material/table:", "Data"),
-    ("views/model.py", "Model", ":material/account_tree:", "Model"),
-    ("views/clusters.py", "Clusters", ":material/scatter_plot:", "Clusters"),
-    ("views/explain.py", "Explain", ":material/manage_search:", "Explain"),
-    ("views/counterfactual.py", "Counterfactual", ":material/route:", "Counterfactual"),
-    ("views/timeline.py", "Timeline", ":material/timeline:", "Timeline"),
-    ("views/evaluation.py", "Evaluation", ":material/analytics:", "Evaluation"),
+    ("pages/Overview.py", "Overview", ":material/home:", ""),
+    ("pages/Data.py", "Data", ":material/table:", "Data"),
+    ("pages/Model.py", "Model", ":material/account_tree:", "Model"),
+    ("pages/Clusters.py", "Clusters", ":material/scatter_plot:", "Clusters"),
+    ("pages/Explain.py", "Explain", ":material/manage_search:", "Explain"),
+    ("pages/Counterfactual.py", "Counterfactual", ":material/route:", "Counterfactual"),
+    ("pages/Timeline.py", "Timeline", ":material/timeline:", "Timeline"),
+    ("pages/Evaluation.py", "Evaluation", ":material/analytics:", "Evaluation"),
 )
+
+
+# Set while app.py's st.navigation runs a page, in the thread of that run (each script run
+# has its own thread; nothing here is shared between sessions).
+_entry = threading.local()
+
+
+@contextlib.contextmanager
+def through_app():
+    """app.py runs the chosen page inside this block (see :func:`page_start`)."""
+    _entry.active = True
+    try:
+        yield
+    finally:
+        _entry.active = False
+
+
+def page_start() -> None:
+    """The first call of every page file: make sure the page runs through app.py.
+
+    With a ``pages/`` folder Streamlit 1.68 runs a page file by itself, without the entry
+    point, in its older multipage mode: on the first run of a freshly started server (until
+    any session has called ``st.navigation``) and on every ``AppTest`` run. The page would
+    then lack app.py's page config, navigation and sidebar; so it runs app.py instead, which
+    runs this page again through ``st.navigation``, and stops.
+    """
+    if not getattr(_entry, "active", False):
+        runpy.run_path(str(ROOT / "app.py"), run_name="__main__")
+        st.stop()
 
 
 def page(name: str) -> str:
