@@ -33,12 +33,13 @@ DEFAULT_REPORT = ROOT / "assets" / "robot_following_sim.evaluation.json"
 DEFAULT_STUDY = ROOT / "assets" / "robot_following_sim.study.json"
 DEFAULT_STRUCTURE_REPORT = ROOT / "assets" / "robot_following_sim.structure.json"
 TARGETS = EXPLAIN_TARGETS  # causalnav.vocabulary; the first is the default
+# (the choices for a model come from its outcomes: targets(model))
 BEHAVIOUR = ("robot_pos_change", "robot_rotation_change", "total_robot_rotation",
              "initial_robot_rotation")
 # URL state the Explain and Counterfactual pages share: name -> (default, parse, valid), the
 # arguments of bind(), so a link to either page reopens the same search.
 SEARCH_STATE = {
-    "target": (TARGETS[0], str, lambda v: v in TARGETS),
+    "target": (TARGETS[0], str, lambda v: v in targets()),
     "eps": (0.9, float, lambda v: 0 < v < 1),
     "m": (5, int, lambda v: 0 <= v <= 50),
     "mode": (MODES[0], str, lambda v: v in MODES),
@@ -149,11 +150,21 @@ def structure_report(n_bootstrap: int):
     return _structure_report(a.bundle_key, a.model_key, int(n_bootstrap), a.bundle, a.model)
 
 
+def targets(model=None) -> tuple[str, ...]:
+    """The search targets of ``model`` (default: the active one): each of its outcomes,
+    ``both`` (competence and intention) and, with a further outcome, all of them at once
+    (comma-separated). The default model's are :data:`TARGETS`."""
+    model = active().model if model is None else model
+    outcomes = tuple(getattr(model, "outcomes_", OUTCOMES))
+    every = (",".join(outcomes),) if len(outcomes) > len(OUTCOMES) else ()
+    return (*outcomes, "both", *every)
+
+
 def sample_codes(sample_id: str) -> dict:
     """The interval codes of one sample with the active bundle and model (cached encoding)."""
     a = active()
     row = _codes(a.bundle_key, a.model_key, a.bundle, a.model).loc[sample_id]
-    return {v: int(row[v]) for v in row.index if v not in OUTCOMES}
+    return {v: int(row[v]) for v in row.index if v not in getattr(a.model, "outcomes_", OUTCOMES)}
 
 
 @st.cache_resource(max_entries=16, show_spinner="Predicting sliding windows…")

@@ -271,7 +271,8 @@ def test_cli_explain_json_is_the_spec_object(files, by_status, capsys, world):
     (["--sample", "P01_S01", "--epsilon", "1.2", "--min-support", "-1"],
      "hint: epsilon is --epsilon, min_support is --min-support on the command line"),
     (["--sample", "nope"], "hint: sample_id is --sample on the command line"),
-    (["--sample", "P01_S01", "--target", "surprise"], "invalid choice"),
+    (["--sample", "P01_S01", "--target", "surprise"], "'surprise' is not one"),
+    (["--sample", "P01_S01", "--target", "surprise"], "hint: target is --target"),
     (["--sample", "P01_S01", "--epsilon", "high"], "invalid float"),
     ([], "--sample"),
 ])

@@ -156,7 +156,8 @@ def _choices(verb: str) -> dict[str, tuple]:
 def test_cli_choices_are_the_vocabulary():
     v = vocabulary
     assert _choices("train") == {"--estimator": v.ESTIMATORS}
-    assert _choices("explain") == {"--target": v.EXPLAIN_TARGETS, "--mode": v.MODES,
+    # explain and render: --target is any outcome of the model (checked against it)
+    assert _choices("explain") == {"--mode": v.MODES,
                                    "--view": v.VIEWS, "--follower": v.FOLLOWER_MODES,
                                    "--formats": (*v.FIGURE_FORMATS, "none"),
                                    "--renderer": v.FIGURE_RENDERERS,
@@ -171,7 +172,7 @@ def test_cli_choices_are_the_vocabulary():
                                  "--random-effects": v.RANDOM_EFFECTS,
                                  "--feasibility": v.FEASIBILITY_CHECKS}
     assert _choices("export") == {"--format": v.MODEL_FORMATS}
-    assert _choices("render") == {"--target": v.EXPLAIN_TARGETS, "--mode": v.MODES,
+    assert _choices("render") == {"--mode": v.MODES,
                                   "--view": v.VIEWS, "--layout": v.LAYOUTS,
                                   "--follower": v.FOLLOWER_MODES,
                                   "--feasibility": v.FEASIBILITY_CHECKS}

@@ -23,7 +23,7 @@ preds = ui.current_predictions()
 
 # --- which samples -------------------------------------------------------------------------
 c1, c2, c3, c4 = st.columns([1.1, 0.8, 1.5, 1.0])
-target = c1.segmented_control("Target", ui.TARGETS,
+target = c1.segmented_control("Target", ui.targets(a.model),
                               key=ui.bind("target", *ui.SEARCH_STATE["target"]),
                               on_change=ui.commit, args=("target",)) or "competence"
 scope = c2.segmented_control("Samples", ["held-out", "all"],
@@ -38,7 +38,7 @@ mode = c4.segmented_control("Search", ui.MODES, key=ui.bind("mode", *ui.SEARCH_S
                             help="realisable: the shown trajectory lands in the state judged; "
                                  "paper: Alg. 2 as published") or "realisable"
 ui.commit("target", "scope", "kind", "mode")
-outcomes = OUTCOMES if target == "both" else (target,)
+outcomes = OUTCOMES if target == "both" else tuple(target.split(","))
 listed = low_samples(preds, target, held_out=scope == "held-out", cell=kind)
 
 

@@ -5,7 +5,6 @@ import streamlit as st
 import ui
 from causalnav import figures
 from causalnav.model.inference import mutual_information, posterior_marginals
-from causalnav.vocabulary import OUTCOMES
 
 st.title("The causal model")
 a = ui.active()
@@ -100,7 +99,7 @@ st.plotly_chart(mi_fig, key="mi")
 ui.figure_downloads(mi_fig, "mutual_information", "mi")
 
 st.subheader("CPD explorer: P(target = 1 | parents)")
-outcomes = [o for o in OUTCOMES if o in model.cardinality_]
+outcomes = list(model.structure_.outcomes)
 c1, c2, c3, c4 = st.columns(4)
 target = c1.selectbox("Target", outcomes,
                       key=ui.bind("cpd_target", outcomes[0], valid=lambda v: v in outcomes),

@@ -61,10 +61,17 @@ def option_hint(params: Sequence[str], parser) -> str | None:
 
 # --- options declared once -------------------------------------------------------------------
 
-def add_thresholds(p, *, target: bool = True) -> None:
+def add_thresholds(p, *, target: bool = True, any_outcome: bool = False) -> None:
     """--target, --epsilon, --min-support: the search settings (explain, render, evaluate,
-    study; study has no --target)."""
-    if target:
+    study; study has no --target). With ``any_outcome`` (explain, render) --target is any
+    outcome of the model or a comma-separated set, checked against the model (exit 2 and
+    the outcomes it has); else one of :data:`EXPLAIN_TARGETS`."""
+    if target and any_outcome:
+        p.add_argument("--target", default=EXPLAIN_TARGETS[0], metavar="OUTCOME[,OUTCOME]",
+                       help=f"outcome to raise: any outcome of the model, or a "
+                            f"comma-separated set that must all succeed ('both' = "
+                            f"competence,intention) (default {EXPLAIN_TARGETS[0]})")
+    elif target:
         p.add_argument("--target", choices=EXPLAIN_TARGETS, default=EXPLAIN_TARGETS[0],
                        help=f"outcome to raise (default {EXPLAIN_TARGETS[0]})")
     p.add_argument("--epsilon", type=float, default=0.9, metavar="E",
@@ -85,7 +92,7 @@ def add_search_options(p) -> None:
     p.add_argument("model", metavar="MODEL.json", help="model written by train")
     p.add_argument("bundle", metavar="BUNDLE", help="bundle folder or .zip holding the sample")
     p.add_argument("--sample", required=True, metavar="ID", help="sample_id to explain")
-    add_thresholds(p)
+    add_thresholds(p, any_outcome=True)
     add_mode_option(p)
     add_feasibility_options(p)
 
@@ -173,20 +180,34 @@ def parse_bins(items: Sequence[str] | None) -> dict[str, int] | None:
     return bins
 
 
-def read_structure(path: str | None):
-    """The structure of a ``--structure FILE`` option (edge-list text), or the default."""
+def structure_text(path: str | None) -> str | None:
+    """The text of a ``--structure FILE`` option (None without one)."""
     from ..exceptions import ConfigError
-    from ..model.structure import DEFAULT_STRUCTURE, Structure
 
     if not path:
-        return DEFAULT_STRUCTURE
+        return None
     try:
         with open(path, encoding="utf-8") as f:
-            text = f.read()
+            return f.read()
     except (OSError, UnicodeDecodeError) as err:
         raise ConfigError(f"--structure {path!r} cannot be read ({err}); expected "
                           "a text file with lines 'parent, parent -> child'.") from None
-    return Structure.from_text(text)
+
+
+def read_structure(path: str | None, ratings=None, outcomes=None):
+    """The structure of a ``--structure FILE`` option (edge-list text), or the default.
+
+    With ``ratings`` (the bundle's declared rating names) the file may name any of them and
+    ``outcomes`` (``--outcomes``) are checked against them
+    (:func:`~causalnav.model.structure.structure_for`); without, only the Tbl. 1 variables.
+    """
+    from ..model.structure import DEFAULT_STRUCTURE, Structure, structure_for
+
+    text = structure_text(path)
+    if ratings is not None:
+        return structure_for(text, ratings, outcomes,
+                             where=f"--structure {path!r}" if path else "structure")
+    return DEFAULT_STRUCTURE if text is None else Structure.from_text(text)
 
 
 def writable(path: str, option: str = "--out") -> str:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import sys
 
 from ..vocabulary import ESTIMATORS, MODEL_FORMATS
-from ._common import (EXIT_OK, load_model_reporting_warnings, parse_bins, read_structure, verb,
-                      writable)
+from ._common import (EXIT_OK, load_model_reporting_warnings, parse_bins, read_structure,
+                      structure_text, verb, writable)
 
 
 def _run_train(args) -> int:
@@ -14,16 +14,21 @@ def _run_train(args) -> int:
     from ..model.causal_model import CausalModel
 
     bins = parse_bins(args.bins)
-    structure = read_structure(args.structure)
+    structure_text(args.structure)  # an unreadable file before the bundle is read
     writable(args.out)
-    model = CausalModel(bins=bins, structure=structure, estimator=args.estimator,
+    model = CausalModel(bins=bins, estimator=args.estimator,
                         equivalent_sample_size=args.ess, test_size=args.test_size,
                         random_state=args.seed)
     model._check_params()  # settings errors before the bundle is read
-    model.fit(load_bundle(args.bundle))
+    bundle = load_bundle(args.bundle)
+    # the structure's nodes may be any rating the bundle declares
+    model.structure = read_structure(args.structure,
+                                     [r.name for r in bundle.declared_ratings], args.outcomes)
+    model.fit(bundle)
     model.save(args.out)
-    print(f"trained a CBN ({args.estimator}) on {model.cbn_.n_train_} rated samples of "
-          f"{model.data_['name']!r}, {len(model.test_ids_)} held out; wrote {args.out}")
+    print(f"trained a CBN ({args.estimator}) of {', '.join(model.outcomes_)} on "
+          f"{model.cbn_.n_train_} rated samples of {model.data_['name']!r}, "
+          f"{len(model.test_ids_)} held out; wrote {args.out}")
     return EXIT_OK
 
 
@@ -42,7 +47,14 @@ def _add_train(p):
                    help="rated samples held out, stratified by participant (default 120)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
     p.add_argument("--structure", metavar="FILE",
-                   help="edge-list text file ('a, b -> c' lines); default: the paper's DAG (docs/method.md)")
+                   help="edge-list text file ('a, b -> c' lines) whose nodes are the Tbl. 1 "
+                        "variables and the bundle's declared ratings; default: the paper's "
+                        "DAG (docs/method.md)")
+    p.add_argument("--outcomes", nargs="+", metavar="RATING",
+                   help="ratings to model, each declared by the bundle, competence and "
+                        "intention among them (default: competence intention, and any other "
+                        "rating the --structure file names), e.g. competence intention "
+                        "surprise")
 
 
 #: Files and folders that are ROS bags (ROS 1 .bag; ROS 2 .db3 / .mcap or a folder with

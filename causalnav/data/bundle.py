@@ -157,6 +157,12 @@ def _meta_yaml(meta: BundleMeta) -> bytes:
         "window_s": float(meta.window_s),
         "rating_scale": [int(meta.rating_scale[0]), int(meta.rating_scale[1])],
         "high_threshold": int(meta.high_threshold),
+    }
+    if meta.ratings:
+        doc["ratings"] = [{"name": r.name, "scale": [int(r.scale[0]), int(r.scale[1])],
+                           "high_threshold": int(r.high_threshold), "label": r.label}
+                          for r in meta.ratings]
+    doc |= {
         "frame": meta.frame,
         "units": meta.units,
     }

@@ -24,6 +24,7 @@ __all__ = [
     "REQUIRED_COLUMNS",
     "RATING_COLUMNS",
     "TABLE_FILES",
+    "Rating",
     "BundleMeta",
     "Bundle",
     "BundleSummary",
@@ -56,7 +57,14 @@ _NA_TOKENS = ("", "NA", "N/A", "n/a", "NaN", "nan", "-nan", "-NaN", "NULL", "nul
 # counted in one summary problem so a wholly broken column stays readable.
 _MAX_LISTED = 20
 _META_KEYS = ("name", "description", "window_s", "rating_scale", "high_threshold",
-              "frame", "units", "robot_radius", "clearance", "limits", "provenance")
+              "ratings", "frame", "units", "robot_radius", "clearance", "limits",
+              "provenance")
+#: The keys of one entry of dataset.yaml's ``ratings`` list.
+RATING_KEYS = ("name", "scale", "high_threshold", "label")
+#: What the default ratings measure (their labels when ``ratings:`` is not given).
+_DEFAULT_LABELS = {"competence": "perceived competence",
+                   "intention": "perceived intention clarity",
+                   "surprise": "surprise"}
 #: The keys of dataset.yaml's ``clearance`` (a number sets both) and ``limits`` mappings.
 CLEARANCE_KEYS = ("pedestrians", "follower")
 LIMIT_KEYS = ("speed", "turn_rate", "acceleration")
@@ -64,6 +72,28 @@ _UNITS = ("metres/radians", "meters/radians")
 _TABLE_FORMATS = TABLE_FORMATS
 
 Source = Union[str, os.PathLike, bytes, bytearray, memoryview, IO[bytes]]
+
+
+@dataclass(frozen=True)
+class Rating:
+    """One rated perception a bundle declares (an entry of dataset.yaml's ``ratings``).
+
+    Attributes
+    ----------
+    name : str
+        The episodes column holding it (and the CBN node when it is modelled).
+    scale : (int, int)
+        Lowest and highest score, ``lo < hi``.
+    high_threshold : int
+        Ratings ``>= high_threshold`` are "high" (1); ``lo < high_threshold <= hi``.
+    label : str
+        What it measures, in words.
+    """
+
+    name: str
+    scale: tuple[int, int] = (1, 5)
+    high_threshold: int = 4
+    label: str = ""
 
 
 @dataclass(frozen=True)
@@ -84,6 +114,9 @@ class BundleMeta:
         Lowest and highest Likert score, ``lo < hi``.
     high_threshold : int
         Ratings ``>= high_threshold`` are "high" (1); ``lo < high_threshold <= hi``.
+    ratings : tuple of Rating
+        The ratings dataset.yaml declares (its ``ratings:`` list); empty when it declares
+        none, and then :meth:`declared_ratings` gives the defaults.
     frame : str
         Always ``"world"``.
     units : str
@@ -106,12 +139,31 @@ class BundleMeta:
     window_s: float = 8.0
     rating_scale: tuple[int, int] = (1, 5)
     high_threshold: int = 4
+    ratings: tuple[Rating, ...] = ()
     frame: str = "world"
     units: str = "metres/radians"
     robot_radius: float | None = None
     clearance: Mapping[str, float] = field(default_factory=dict)
     limits: Mapping[str, float] = field(default_factory=dict)
     provenance: Mapping[str, Any] = field(default_factory=dict)
+
+    def declared_ratings(self, columns=()) -> tuple[Rating, ...]:
+        """The ratings this bundle declares: dataset.yaml's ``ratings:`` list, or, without
+        one, ``competence`` and ``intention`` on ``rating_scale`` / ``high_threshold``, and
+        ``surprise`` too when ``columns`` (the episodes table's) has it.
+
+        >>> [r.name for r in BundleMeta(name="x").declared_ratings(["t", "surprise"])]
+        ['competence', 'intention', 'surprise']
+        """
+        if self.ratings:
+            return tuple(self.ratings)
+        names = (*RATING_COLUMNS, *(c for c in EXTRA_RATING_COLUMNS if c in columns))
+        return tuple(Rating(n, tuple(self.rating_scale), int(self.high_threshold),
+                            _DEFAULT_LABELS[n]) for n in names)
+
+    def rating(self, name: str, columns=()) -> Rating | None:
+        """The declared rating called ``name``, or None."""
+        return next((r for r in self.declared_ratings(columns) if r.name == name), None)
 
 
 @dataclass(frozen=True)
@@ -280,8 +332,16 @@ class Bundle:
         unrated)."""
         cols = ["sample_id", "participant_id", *RATING_COLUMNS]
         cols += [c for c in (*EXTRA_RATING_COLUMNS, "scene_id") if c in self.episodes]
+        cols += [r.name for r in self.meta.ratings
+                 if r.name in self.episodes and r.name not in cols]
         starts = [a for a, _ in self._sample_bounds.values()]
         return self.episodes.iloc[starts][cols].reset_index(drop=True)
+
+    @property
+    def declared_ratings(self) -> tuple[Rating, ...]:
+        """The ratings this bundle declares (:meth:`BundleMeta.declared_ratings` of its
+        table's columns)."""
+        return self.meta.declared_ratings(tuple(self.episodes.columns))
 
     def summary(self) -> BundleSummary:
         """Counts and shares describing the bundle (see :class:`BundleSummary`)."""

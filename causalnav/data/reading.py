@@ -119,6 +119,8 @@ def _parse_meta(doc: Any, file: str, problems: list[Problem]) -> BundleMeta:
             f"and above its lowest value (ratings >= high_threshold count as high).")
     kw["high_threshold"] = int(thr)
 
+    kw["ratings"] = _parse_ratings(doc.get("ratings"), scale, int(thr), bad)
+
     frame = doc.get("frame", "world")
     if frame != "world":
         bad(f"'frame' must be 'world' (poses in one fixed world frame); got {frame!r}. "
@@ -149,6 +151,77 @@ def _parse_meta(doc: Any, file: str, problems: list[Problem]) -> BundleMeta:
         prov = {}
     kw["provenance"] = prov
     return BundleMeta(**kw)
+
+
+def _parse_ratings(raw: Any, scale: tuple[int, int], threshold: int, bad) -> tuple:
+    """The optional ``ratings:`` list: per entry a name, a scale (default ``rating_scale``),
+    a high threshold (default ``high_threshold``) and a label; each bad entry is named."""
+    from .format import RATING_KEYS, REQUIRED_COLUMNS, Rating
+
+    if raw is None or raw == ():  # absent (a BundleMeta without ratings has ())
+        return ()
+    example = ("ratings:\n      - {name: competence, scale: [1, 5], high_threshold: 4, "
+               "label: perceived competence}")
+    if not isinstance(raw, (list, tuple)) or not raw:
+        bad(f"'ratings' must be a non-empty list of entries with name, scale, high_threshold "
+            f"and label; got {raw!r}. Example:\n      {example}")
+        return ()
+    out: list[Rating] = []
+    for i, entry in enumerate(raw):
+        if isinstance(entry, Rating):
+            entry = {"name": entry.name, "scale": list(entry.scale),
+                     "high_threshold": entry.high_threshold, "label": entry.label}
+        if not isinstance(entry, Mapping):
+            bad(f"'ratings' entry {i + 1} must be a mapping (name, scale, high_threshold, "
+                f"label); got {entry!r}.")
+            continue
+        name = entry.get("name")
+        if not (isinstance(name, str) and re.match(r"^[A-Za-z_][A-Za-z0-9_]*$", name)):
+            bad(f"'ratings' entry {i + 1} needs a 'name': the episodes column of the rating, "
+                f"letters, digits and '_' (e.g. surprise); got {name!r}.")
+            continue
+        where = f"rating '{name}'"
+        ok = True
+        for key in entry:
+            if key not in RATING_KEYS:
+                close = difflib.get_close_matches(str(key), RATING_KEYS, n=1)
+                hint = f" Did you mean '{close[0]}'?" if close else ""
+                bad(f"{where}: unknown key '{key}'; known keys are "
+                    f"{', '.join(RATING_KEYS)}.{hint}")
+                ok = False
+        if name in REQUIRED_COLUMNS or name in _NOT_RATINGS or name in {r.name for r in out}:
+            bad(f"{where}: the name is " + ("declared twice" if name in {r.name for r in out}
+                                            else "taken by a pose column or a CBN variable")
+                + "; give each rating its own column name.")
+            continue
+        sc = entry.get("scale", list(scale))
+        if not (isinstance(sc, (list, tuple)) and len(sc) == 2
+                and all(_is_int(v) for v in sc) and sc[0] < sc[1]):
+            bad(f"{where}: 'scale' must be [lowest, highest] integers with lowest < highest, "
+                f"e.g. [1, 5]; got {sc!r}.")
+            continue
+        sc = (int(sc[0]), int(sc[1]))
+        thr = entry.get("high_threshold", threshold if sc[0] < threshold <= sc[1] else None)
+        if not _is_int(thr) or not sc[0] < thr <= sc[1]:
+            bad(f"{where}: 'high_threshold' must be an integer inside its scale "
+                f"[{sc[0]}, {sc[1]}] and above the lowest value (ratings >= it count as "
+                f"high); " + (f"got {thr!r}." if "high_threshold" in entry else
+                              f"none given, and the bundle's high_threshold {threshold} is "
+                              f"outside it."))
+            continue
+        label = entry.get("label", name)
+        if not isinstance(label, str):
+            bad(f"{where}: 'label' must be text; got {label!r}.")
+            continue
+        if ok:
+            out.append(Rating(name, sc, int(thr), label.strip() or name))
+    return tuple(out)
+
+
+#: Names a rating cannot take: the CBN variables that are not ratings, and the other
+#: columns the format gives a meaning.
+_NOT_RATINGS = ("robot_rotation_change", "total_robot_rotation", "initial_robot_rotation",
+                "robot_pos_change", "human_pos_change", "scene_id")
 
 
 def _positive(v: Any) -> bool:

@@ -162,7 +162,9 @@ def _validate_episodes(df: pd.DataFrame, meta: BundleMeta, maps: Mapping[str, Oc
                                       file=file))
         return None
 
-    known = set(REQUIRED_COLUMNS + RATING_COLUMNS + EXTRA_RATING_COLUMNS + ("scene_id",))
+    declared = {r.name: r for r in meta.ratings}
+    rating_columns = tuple(dict.fromkeys((*RATING_COLUMNS, *EXTRA_RATING_COLUMNS, *declared)))
+    known = set(REQUIRED_COLUMNS + rating_columns + ("scene_id",))
     unknown = [x for x in columns if x not in known and not _AGENT_RE.match(x)]
     missing_required = [c for c in REQUIRED_COLUMNS if c not in df]
     if len(missing_required) == len(REQUIRED_COLUMNS):
@@ -234,11 +236,12 @@ def _validate_episodes(df: pd.DataFrame, meta: BundleMeta, maps: Mapping[str, Oc
                  "infinite values")
 
     # ratings ----------------------------------------------------------------------------
-    lo, hi = meta.rating_scale
     ratings: dict[str, np.ndarray] = {}
-    for c in RATING_COLUMNS + EXTRA_RATING_COLUMNS:
+    for c in rating_columns:
         if c not in df:
             continue
+        lo, hi = declared[c].scale if c in declared else meta.rating_scale
+        scale_name = f"the scale of rating '{c}'" if c in declared else "rating_scale"
         vals, nonnum = _as_float(df[c])
         ratings[c] = vals
         bad_val = nonnum | np.isinf(vals) | (np.isfinite(vals) & (
@@ -246,10 +249,11 @@ def _validate_episodes(df: pd.DataFrame, meta: BundleMeta, maps: Mapping[str, Oc
         # A rating repeats on every frame of its sample: report a bad one once per sample.
         bad_rows = _first_per_sample(np.flatnonzero(bad_val), codes)
 
-        def why(r: int, c: str = c, vals: np.ndarray = vals, nonnum: np.ndarray = nonnum) -> str:
+        def why(r: int, c: str = c, vals: np.ndarray = vals, nonnum: np.ndarray = nonnum,
+                lo: int = lo, hi: int = hi, scale_name: str = scale_name) -> str:
             v = vals[r]
             what = ("is not a number" if nonnum[r] else
-                    f"is outside rating_scale [{lo}, {hi}]" if (v < lo or v > hi) else
+                    f"is outside {scale_name} [{lo}, {hi}]" if (v < lo or v > hi) else
                     "is not a whole number")
             return (f"rating {_cell(df[c].iat[r])} {what}; use whole numbers {lo}..{hi}, or "
                     f"leave the cells of an unrated sample empty.")
@@ -328,7 +332,7 @@ def _validate_episodes(df: pd.DataFrame, meta: BundleMeta, maps: Mapping[str, Oc
         out[c] = floats[c]
     for c in RATING_COLUMNS:
         out[c] = ratings.get(c, np.full(n, np.nan))
-    for c in EXTRA_RATING_COLUMNS:
+    for c in rating_columns[len(RATING_COLUMNS):]:
         if c in ratings:
             out[c] = ratings[c]
     if scene_vals is not None:

@@ -8,7 +8,8 @@ import re
 import numpy as np
 import plotly.graph_objects as go
 
-from .._validation import check_choice
+from .._validation import check_choice, target_outcomes
+from ..exceptions import ConfigError
 from ..vocabulary import LAYOUTS, VIEWS
 from .style import COLORS, apply_style
 
@@ -297,7 +298,11 @@ def realised_probability(cf) -> float | None:
     if value is not None and float(value) == float(value):
         return float(value)
     probs = dict(getattr(cf, "probabilities", None) or {})
-    wanted = [o for o in probs if cf.target in (o, "both")]
+    try:
+        targets = target_outcomes(cf.target)
+    except ConfigError:
+        targets = ()
+    wanted = [o for o in probs if o in targets]
     return float(min(probs[o] for o in wanted)) if wanted else None
 
 
@@ -460,7 +465,9 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
     p_real = realised_probability(cf)
     if p_real is not None:
         sx = "" if n_panels == 1 else str(n_panels)
-        outcome = cf.target if cf.target != "both" else "both outcomes"
+        outcome = (cf.target if "," not in cf.target and cf.target != "both"
+                   else "both outcomes" if cf.target == "both"
+                   else "all of " + cf.target.replace(",", ", "))
         fig.add_annotation(text=f"realised P({outcome} high) = {p_real:.2f}",
                            xref=f"x{sx} domain", yref="paper", x=1.0, y=1.09,
                            xanchor="right", yanchor="bottom", showarrow=False,

@@ -133,9 +133,10 @@ class CausalModel(ParamsMixin):
     # fitting
     def _check_params(self) -> Structure:
         structure = as_structure(self.structure)
-        if tuple(structure.outcomes) != OUTCOMES:
+        if tuple(structure.outcomes[:len(OUTCOMES)]) != OUTCOMES:
             raise ConfigError(f"structure outcomes are {list(structure.outcomes)}; a "
-                              f"CausalModel predicts {', '.join(OUTCOMES)}.")
+                              f"CausalModel predicts {', '.join(OUTCOMES)} first, then any "
+                              "further declared rating.")
         check_int("n_steps", self.n_steps, low=1)
         check_int("test_size", self.test_size, low=0)
         CBN(structure, self.estimator, self.equivalent_sample_size)._check_params()
@@ -152,16 +153,19 @@ class CausalModel(ParamsMixin):
             Bad settings (structure, Λ, estimator, test_size) or a bundle without ratings.
         """
         structure = self._check_params()
-        features = compute_features(bundle, n_steps=int(self.n_steps))
+        outcomes = tuple(structure.outcomes)
+        features = compute_features(bundle, n_steps=int(self.n_steps), outcomes=outcomes)
         rated = np.ones(len(features), dtype=bool)
-        for o in OUTCOMES:
+        for o in outcomes:
             rated &= np.isfinite(features.outcomes[o])
         name = getattr(getattr(bundle, "meta", None), "name", "bundle")
         if not rated.any():
+            what = ("both competence and intention ratings" if outcomes == OUTCOMES else
+                    f"every one of the ratings {', '.join(outcomes)}")
             raise ConfigError(
                 f"bundle {name!r} has no rated samples ({len(features)} samples, none with "
-                "both competence and intention ratings); training needs ratings. Fit on a "
-                "bundle with the competence and intention columns filled in.")
+                f"{what}); training needs ratings. Fit on a bundle with the "
+                f"{', '.join(outcomes)} columns filled in.")
         n_rated = int(rated.sum())
         if self.test_size >= n_rated:
             raise ConfigError(
@@ -174,7 +178,8 @@ class CausalModel(ParamsMixin):
         train = np.ones(len(features), dtype=bool)
         train[test_rows] = False
         train_features = features.subset(train)
-        discretizer = Discretizer(bins=self.bins, random_state=kmeans_seed).fit(train_features)
+        discretizer = Discretizer(bins=self.bins, random_state=kmeans_seed).fit(
+            train_features, outcomes=outcomes)
         codes = discretizer.transform(train_features)
         cbn = CBN(structure, self.estimator, self.equivalent_sample_size).fit(
             codes, discretizer.cardinality_)
@@ -193,6 +198,13 @@ class CausalModel(ParamsMixin):
                                  "(or load a saved model with load_model(path)).")
 
     # the CBN's interface, for counterfactual search and the dashboard
+    @property
+    def outcomes_(self) -> tuple[str, ...]:
+        """The rated outcomes the model predicts: competence and intention, then any further
+        rating it was trained on (the structure's outcomes)."""
+        self._check_fitted()
+        return tuple(self.cbn_.structure_.outcomes)
+
     @property
     def structure_(self) -> Structure:
         self._check_fitted()
@@ -224,8 +236,7 @@ class CausalModel(ParamsMixin):
             The features cannot be encoded (another grid, non-finite values).
         """
         self._check_fitted()
-        features = data if isinstance(data, Features) else compute_features(
-            data, n_steps=int(self.n_steps))
+        features = data if isinstance(data, Features) else self._features(data)
         for group in (features.series, features.scalars):
             for v, values in group.items():
                 bad = ~np.isfinite(values).reshape(len(features), -1).all(axis=1)
@@ -252,24 +263,42 @@ class CausalModel(ParamsMixin):
 
         Returns
         -------
-        DataFrame with columns :data:`PREDICTION_COLUMNS`, one row per sample in bundle
-        order: probabilities (float), labels (int, 1 when p >= 0.5) and the true labels
-        (nullable Int64, <NA> for unrated samples).
+        DataFrame with columns :meth:`prediction_columns` (:data:`PREDICTION_COLUMNS` for
+        competence and intention), one row per sample in bundle order: ``p_<outcome>``
+        probabilities (float), ``<outcome>_pred`` labels (int, 1 when p >= 0.5) and
+        ``<outcome>_true`` the true labels (nullable Int64, <NA> for unrated samples).
         """
         self._check_fitted()
-        features = data if isinstance(data, Features) else compute_features(
-            data, n_steps=int(self.n_steps))
+        features = data if isinstance(data, Features) else self._features(data)
         codes = self.encode(features)
+        outcomes = self.outcomes_
         out = {"sample_id": [str(s) for s in features.sample_ids],
                "participant_id": [str(p) for p in features.participant_ids]}
-        probabilities = {o: self.cbn_.predict_proba(codes, o) for o in OUTCOMES}
-        for o in OUTCOMES:
+        probabilities = {o: self.cbn_.predict_proba(codes, o) for o in outcomes}
+        for o in outcomes:
             out[f"p_{o}"] = probabilities[o]
-        for o in OUTCOMES:
+        for o in outcomes:
             out[f"{o}_pred"] = (probabilities[o] >= 0.5).astype(np.int64)
-        for o in OUTCOMES:
-            out[f"{o}_true"] = pd.array(features.outcomes[o], dtype="Int64")
-        return pd.DataFrame(out, columns=list(PREDICTION_COLUMNS))
+        for o in outcomes:
+            truth = features.outcomes.get(o, np.full(len(features), np.nan))
+            out[f"{o}_true"] = pd.array(truth, dtype="Int64")
+        return pd.DataFrame(out, columns=list(self.prediction_columns()))
+
+    def prediction_columns(self) -> tuple[str, ...]:
+        """The columns of :meth:`predict`: ids, then ``p_<o>``, ``<o>_pred`` and ``<o>_true``
+        per outcome (:data:`PREDICTION_COLUMNS` for the default outcomes)."""
+        outcomes = self.outcomes_
+        return ("sample_id", "participant_id", *(f"p_{o}" for o in outcomes),
+                *(f"{o}_pred" for o in outcomes), *(f"{o}_true" for o in outcomes))
+
+    def _features(self, bundle) -> Features:
+        """The bundle's features with this model's outcomes (a bundle that does not declare
+        a further outcome of the model gets it unrated)."""
+        outcomes = self.outcomes_
+        declared = {r.name for r in getattr(bundle, "declared_ratings", ())}
+        return compute_features(bundle, n_steps=int(self.n_steps),
+                                outcomes=[o for o in outcomes
+                                          if o in OUTCOMES or o in declared])
 
     def split_of(self, sample_ids: Iterable[str]) -> np.ndarray:
         """``"train"``, ``"test"`` or ``"unseen"`` for each sample id (not in the CSV)."""
@@ -303,6 +332,7 @@ class CausalModel(ParamsMixin):
             "format_version": FORMAT_VERSION,
             "causalnav_version": __version__,
             "config": self._config(),
+            **({} if self.outcomes_ == OUTCOMES else {"outcomes": list(self.outcomes_)}),
             "structure": cbn["structure"],
             "discretizer": self.discretizer_.to_dict(),
             "cardinality": cbn["cardinality"],
@@ -404,6 +434,11 @@ class CausalModel(ParamsMixin):
         """Rebuild from :meth:`to_dict` (no hash or version checks; see :func:`load_model`)."""
         config = content["config"]
         structure = Structure.from_dict(content["structure"])
+        # the outcomes (absent in files of the default ones: competence, intention)
+        outcomes = tuple(content.get("outcomes", OUTCOMES))
+        if outcomes != tuple(structure.outcomes):
+            raise ModelError(f"the outcomes {list(outcomes)} are not the structure's "
+                             f"{list(structure.outcomes)}.")
         model = cls(bins=config["bins"], structure=structure, estimator=config["estimator"],
                     equivalent_sample_size=config["equivalent_sample_size"],
                     n_steps=config["n_steps"], test_size=config["test_size"],

@@ -146,7 +146,7 @@ class Discretizer(ParamsMixin):
         problems = []
         out = dict(DEFAULT_BINS)
         for var, k in given.items():
-            if var in OUTCOMES:
+            if var in OUTCOMES or var in getattr(self, "_outcomes", ()):
                 problems.append(f"{var!r} is categorical (states 0/1); its intervals are not "
                                 "configurable - remove it from bins")
             elif var not in DEFAULT_BINS:
@@ -168,7 +168,7 @@ class Discretizer(ParamsMixin):
 
     # -- fitting ---------------------------------------------------------------------------
 
-    def fit(self, features: Features, y=None) -> "Discretizer":
+    def fit(self, features: Features, y=None, *, outcomes=None) -> "Discretizer":
         """Learn the intervals of every variable from ``features`` (training data only).
 
         Parameters
@@ -176,6 +176,10 @@ class Discretizer(ParamsMixin):
         features : Features
         y : ignored
             Present for scikit-learn compatibility.
+        outcomes : sequence of str, optional
+            The rated outcomes, each categorical 0/1 (default
+            :data:`~causalnav.vocabulary.OUTCOMES`); ones beyond the default follow the
+            Tbl. 1 variables in :attr:`variables_`. A missing one counts as unrated.
 
         Returns
         -------
@@ -187,8 +191,11 @@ class Discretizer(ParamsMixin):
             Unknown variable, non-integer Λ, Λ < 2, or Λ larger than the number of
             training samples (continuous) or of distinct training series (k-means).
         """
+        outcomes = OUTCOMES if outcomes is None else tuple(outcomes)
+        self._outcomes = outcomes
         bins = self._resolve_bins()
         n = len(features)
+        extra = tuple(o for o in outcomes if o not in VARIABLES)
         missing = [v for v in VARIABLES if v not in features.variables]
         if missing:
             raise ConfigError(f"features lack {', '.join(missing)}; compute them with "
@@ -227,25 +234,27 @@ class Discretizer(ParamsMixin):
                 merged[var] = msg
             card[var] = len(e) - 1
             counts[var] = np.bincount(bin_index(x, e), minlength=card[var])
-        for var in OUTCOMES:
-            y_ = features.outcomes[var]
+        for var in (*OUTCOMES, *extra):
+            y_ = features.outcomes.get(var, np.full(n, np.nan))
             rated = y_[~np.isnan(y_)].astype(np.int64)
             counts[var] = np.bincount(rated, minlength=2)[:2]
             card[var] = len(_OUTCOME_STATES)
 
         self.bins_ = bins
-        self.kinds_ = {v: _kind(v) for v in VARIABLES}
+        variables = (*VARIABLES, *extra)
+        self.variables_ = variables
+        self.kinds_ = {v: _kind(v) for v in variables}
         self.centroids_ = centroids
         self.spread_ = spread
         self.edges_ = edges
         self.merged_ = merged
-        self.states_ = {v: list(_OUTCOME_STATES) for v in OUTCOMES}
-        self.state_names_ = {v: list(_OUTCOME_NAMES) for v in OUTCOMES}
+        self.states_ = {v: list(_OUTCOME_STATES) for v in (*OUTCOMES, *extra)}
+        self.state_names_ = {v: list(_OUTCOME_NAMES) for v in (*OUTCOMES, *extra)}
         self.counts_ = counts
         self.times_ = np.asarray(features.times, dtype=float).copy()
         self.window_s_ = float(features.window_s)
         self.n_train_ = n
-        self.cardinality_ = {v: int(card[v]) for v in VARIABLES}
+        self.cardinality_ = {v: int(card[v]) for v in variables}
         return self
 
     # -- transforming ------------------------------------------------------------------------
@@ -272,14 +281,16 @@ class Discretizer(ParamsMixin):
                              f"discretizer was fitted with K={len(self.times_) - 1}; compute "
                              f"features with n_steps={len(self.times_) - 1}")
         cols: dict[str, Any] = {}
-        for var in VARIABLES:
+        for var in self.variables_:
             kind = self.kinds_[var]
             if kind == "series":
                 cols[var] = nearest_centre(features.series[var], self.centroids_[var])
             elif kind == "continuous":
                 cols[var] = bin_index(features.scalars[var], self.edges_[var])
             else:
-                y_ = features.outcomes[var]
+                y_ = features.outcomes.get(var)  # missing: unrated
+                if y_ is None:
+                    y_ = np.full(len(features), np.nan)
                 cols[var] = pd.array(y_, dtype="Int64")  # NaN -> <NA>
         return pd.DataFrame(cols, index=pd.Index(features.sample_ids, name="sample_id"))
 
@@ -344,7 +355,7 @@ class Discretizer(ParamsMixin):
         self._check_fitted()
         rs = self.random_state
         variables = {}
-        for var in VARIABLES:
+        for var in self.variables_:
             kind = self.kinds_[var]
             d: dict[str, Any] = {"kind": kind, "cardinality": self.cardinality_[var],
                                  "counts": np.asarray(self.counts_[var]).tolist()}
@@ -392,20 +403,28 @@ class Discretizer(ParamsMixin):
             p = d["params"]
             self = cls(bins=p["bins"], random_state=p["random_state"], n_init=p["n_init"])
             vs = d["variables"]
-            self.kinds_ = {v: vs[v]["kind"] for v in VARIABLES}
+            # Tbl. 1 first, then any further outcome (a rating the bundle declared)
+            extra = tuple(v for v in vs if v not in VARIABLES)
+            if any(vs[v]["kind"] != "categorical" for v in extra):
+                raise ValueError(f"only outcomes may follow the Tbl. 1 variables: {extra}")
+            variables = (*VARIABLES, *extra)
+            outcomes = (*OUTCOMES, *extra)
+            self.variables_ = variables
+            self._outcomes = outcomes
+            self.kinds_ = {v: vs[v]["kind"] for v in variables}
             self.bins_ = {v: int(vs[v]["bins"]) for v in VARIABLES if "bins" in vs[v]}
             self.centroids_ = {v: np.asarray(vs[v]["centroids"], dtype=float)
                                for v in SERIES_VARIABLES}
             self.spread_ = {v: ClusterSpread.from_dict(vs[v]["spread"]) for v in SERIES_VARIABLES}
             self.edges_ = {v: np.asarray(vs[v]["edges"], dtype=float) for v in CONTINUOUS_VARIABLES}
             self.merged_ = {v: vs[v]["merged"] for v in CONTINUOUS_VARIABLES if "merged" in vs[v]}
-            self.states_ = {v: [int(s) for s in vs[v]["states"]] for v in OUTCOMES}
-            self.state_names_ = {v: list(vs[v]["state_names"]) for v in OUTCOMES}
-            self.counts_ = {v: np.asarray(vs[v]["counts"], dtype=np.int64) for v in VARIABLES}
+            self.states_ = {v: [int(s) for s in vs[v]["states"]] for v in outcomes}
+            self.state_names_ = {v: list(vs[v]["state_names"]) for v in outcomes}
+            self.counts_ = {v: np.asarray(vs[v]["counts"], dtype=np.int64) for v in variables}
             self.times_ = np.asarray(d["times"], dtype=float)
             self.window_s_ = float(d["window_s"])
             self.n_train_ = int(d["n_train"])
-            self.cardinality_ = {v: int(vs[v]["cardinality"]) for v in VARIABLES}
+            self.cardinality_ = {v: int(vs[v]["cardinality"]) for v in variables}
         except (KeyError, TypeError, ValueError) as err:
             raise ModelError(f"discretizer description is incomplete or corrupted ({err!r}); "
                              "re-export it with Discretizer.to_dict()") from None

@@ -99,8 +99,15 @@ class VariableUnit:
         return np.asarray(values, dtype=float) * self.display_scale
 
 
+class _Units(dict):
+    """The units of the Tbl. 1 variables; any other name is a rating (no unit)."""
+
+    def __missing__(self, key: str) -> VariableUnit:
+        return VariableUnit("", "", 1.0, str(key))
+
+
 _DEG = float(180.0 / np.pi)
-UNITS: Mapping[str, VariableUnit] = {
+UNITS: Mapping[str, VariableUnit] = _Units({
     "robot_rotation_change": VariableUnit("rad", "°", _DEG, "misalignment to goal"),
     "total_robot_rotation": VariableUnit("rad", "°", _DEG, "summed misalignment to goal"),
     "initial_robot_rotation": VariableUnit("rad", "°", _DEG, "initial misalignment to goal"),
@@ -108,7 +115,7 @@ UNITS: Mapping[str, VariableUnit] = {
     "human_pos_change": VariableUnit("m", "m", 1.0, "follower-robot distance"),
     "competence": VariableUnit("", "", 1.0, "perceived competence"),
     "intention": VariableUnit("", "", 1.0, "perceived intention clarity"),
-}
+})
 
 
 def _readonly(a, dtype) -> np.ndarray:
@@ -410,19 +417,22 @@ def _binary_outcome(rating: np.ndarray, high_threshold: float) -> np.ndarray:
 
 
 def _features_from_long(t, poses, starts, *, sample_ids, participant_ids, ratings,
-                        window_s, high_threshold, n_steps) -> Features:
+                        window_s, high_threshold, n_steps, thresholds=None) -> Features:
     grid = grid_times(window_s, n_steps)
     poses = np.array(poses, dtype=float)  # (N, 7), copied: theta is unwrapped in place
     poses[:, 2] = unwrap_segments(poses[:, 2], starts)
     on_grid = resample_segments(np.asarray(t, float), poses, starts, grid)
     series, scalars = _variables_from_grid(on_grid)
-    outcomes = {k: _binary_outcome(ratings[k], high_threshold) for k in OUTCOMES}
+    thresholds = thresholds or {}
+    outcomes = {k: _binary_outcome(v, thresholds.get(k, high_threshold))
+                for k, v in ratings.items()}
     return Features(sample_ids=sample_ids, participant_ids=participant_ids, times=grid,
                     series=series, scalars=scalars, outcomes=outcomes,
                     window_s=window_s, high_threshold=high_threshold)
 
 
-def compute_features(bundle: "Bundle", n_steps: int = 8) -> Features:
+def compute_features(bundle: "Bundle", n_steps: int = 8,
+                     outcomes: Sequence[str] | None = None) -> Features:
     """Tbl. 1 variables of every sample in a bundle.
 
     Parameters
@@ -431,13 +441,21 @@ def compute_features(bundle: "Bundle", n_steps: int = 8) -> Features:
         Validated; ``episodes`` sorted by sample then ``t``.
     n_steps : int
         K; the grid has K + 1 points ``k * window_s / K`` (default 8 = 1 Hz over 8 s).
+    outcomes : sequence of str, optional
+        The ratings to code (default :data:`~causalnav.vocabulary.OUTCOMES`); each must be
+        one the bundle declares (``Bundle.declared_ratings``).
 
     Returns
     -------
     Features
         One row per sample, in the bundle's sample order. Outcomes are 1 where the rating
-        is ``>= bundle.meta.high_threshold``, 0 below, NaN where unrated or when the bundle
-        has no rating column.
+        is ``>=`` its declared high threshold (``bundle.meta.high_threshold`` for the
+        defaults), 0 below, NaN where unrated or when the bundle has no rating column.
+
+    Raises
+    ------
+    ConfigError
+        An outcome the bundle does not declare (named).
 
     Examples
     --------
@@ -448,6 +466,18 @@ def compute_features(bundle: "Bundle", n_steps: int = 8) -> Features:
     >>> sorted(f.scalars)
     ['initial_robot_rotation', 'total_robot_rotation']
     """
+    outcomes = OUTCOMES if outcomes is None else tuple(outcomes)
+    meta = bundle.meta
+    declared = ({r.name: r for r in meta.declared_ratings(tuple(bundle.episodes.columns))}
+                if hasattr(meta, "declared_ratings") else {})
+    unknown = [o for o in outcomes if o not in declared and o not in OUTCOMES]
+    if unknown:
+        raise ConfigError(
+            f"outcome(s) {', '.join(repr(u) for u in unknown)} not declared by bundle "
+            f"{bundle.meta.name!r}; it declares {', '.join(declared) or 'no ratings'}. "
+            "Add the rating to dataset.yaml's 'ratings:' list (docs/bundle-format.md) or "
+            "pick a declared one.", params=("outcomes",))
+    thresholds = {o: float(declared[o].high_threshold) for o in outcomes if o in declared}
     ep = bundle.episodes
     codes, _ = pd.factorize(ep["sample_id"], sort=False)
     if len(codes) and np.any(np.diff(codes) < 0):
@@ -456,10 +486,11 @@ def compute_features(bundle: "Bundle", n_steps: int = 8) -> Features:
         ep, codes = ep.iloc[order], codes[order]
     starts = np.flatnonzero(np.r_[True, codes[1:] != codes[:-1]]) if len(codes) else np.zeros(0, int)
     if len(starts) == 0:
-        return _empty_features(bundle.meta.window_s, bundle.meta.high_threshold, n_steps)
+        return _empty_features(bundle.meta.window_s, bundle.meta.high_threshold, n_steps,
+                               outcomes)
     first = ep.iloc[starts]
     ratings = {k: (first[k].to_numpy(dtype=float) if k in ep.columns
-                   else np.full(len(starts), np.nan)) for k in OUTCOMES}
+                   else np.full(len(starts), np.nan)) for k in outcomes}
     return _features_from_long(
         ep["t"].to_numpy(dtype=float),
         ep[list(_POSE_COLUMNS)].to_numpy(dtype=float),
@@ -469,16 +500,16 @@ def compute_features(bundle: "Bundle", n_steps: int = 8) -> Features:
         ratings=ratings,
         window_s=float(bundle.meta.window_s),
         high_threshold=float(bundle.meta.high_threshold),
-        n_steps=n_steps,
+        n_steps=n_steps, thresholds=thresholds,
     )
 
 
-def _empty_features(window_s, high_threshold, n_steps) -> Features:
+def _empty_features(window_s, high_threshold, n_steps, outcomes=OUTCOMES) -> Features:
     grid = grid_times(window_s, n_steps)
     e = np.zeros(0)
     return Features(np.zeros(0, object), np.zeros(0, object), grid,
                     {k: np.zeros((0, len(grid))) for k in SERIES_VARIABLES},
-                    {k: e for k in CONTINUOUS_VARIABLES}, {k: e for k in OUTCOMES},
+                    {k: e for k in CONTINUOUS_VARIABLES}, {k: e for k in outcomes},
                     window_s, high_threshold)
 
 
@@ -486,7 +517,9 @@ def features_from_arrays(t, robot_x, robot_y, robot_theta, goal_x, goal_y, human
                          *, window_s: float = 8.0, n_steps: int = 8,
                          sample_id: str = "trajectory", participant_id: str = "",
                          competence: float = np.nan, intention: float = np.nan,
-                         high_threshold: float = 4.0) -> Features:
+                         surprise: float | None = None, high_threshold: float = 4.0,
+                         ratings: Mapping[str, float] | None = None,
+                         thresholds: Mapping[str, float] | None = None) -> Features:
     """Tbl. 1 variables of ONE trajectory given as arrays (same code as :func:`compute_features`).
 
     Parameters
@@ -502,6 +535,12 @@ def features_from_arrays(t, robot_x, robot_y, robot_theta, goal_x, goal_y, human
     sample_id, participant_id : str
     competence, intention : float
         Likert ratings (NaN = unrated), coded with ``high_threshold``.
+    surprise : float, optional
+        A third rating, coded the same way (left out when None).
+    ratings : mapping of str to float, optional
+        Further ratings by name (a bundle's declared ones).
+    thresholds : mapping of str to float, optional
+        A rating's own high threshold (default ``high_threshold``).
 
     Returns
     -------
@@ -527,9 +566,12 @@ def features_from_arrays(t, robot_x, robot_y, robot_theta, goal_x, goal_y, human
         t, np.column_stack(cols), np.array([0]),
         sample_ids=np.array([str(sample_id)], dtype=object),
         participant_ids=np.array([str(participant_id)], dtype=object),
-        ratings={"competence": np.array([competence], float),
-                 "intention": np.array([intention], float)},
+        ratings={k: np.array([v], float) for k, v in {
+            "competence": competence, "intention": intention,
+            **({} if surprise is None else {"surprise": surprise}),
+            **dict(ratings or {})}.items()},
         window_s=float(window_s), high_threshold=float(high_threshold), n_steps=n_steps,
+        thresholds=thresholds,
     )
 
 

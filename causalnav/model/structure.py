@@ -15,6 +15,8 @@ __all__ = [
     "DEFAULT_STRUCTURE_TEXT",
     "DEFAULT_STRUCTURE",
     "Structure",
+    "default_structure",
+    "structure_for",
 ]
 
 
@@ -234,6 +236,107 @@ def _topological_order(nodes: Sequence[str], parents: Mapping[str, tuple[str, ..
 
 
 DEFAULT_STRUCTURE = Structure.from_text(DEFAULT_STRUCTURE_TEXT)
+
+
+#: The parents the default DAG gives a rating beyond competence and intention (the parents
+#: of competence and intention: the robot's four variables).
+_ROBOT_PARENTS = ("initial_robot_rotation", "total_robot_rotation", "robot_rotation_change",
+                  "robot_pos_change")
+
+
+def _ordered_outcomes(outcomes: Sequence[str]) -> tuple[str, ...]:
+    """``outcomes`` with competence and intention first (the order of every table)."""
+    outcomes = tuple(dict.fromkeys(str(o) for o in outcomes))
+    return (*[o for o in OUTCOMES if o in outcomes], *[o for o in outcomes if o not in OUTCOMES])
+
+
+def default_structure(outcomes: Sequence[str] = OUTCOMES) -> Structure:
+    """The default DAG with each outcome beyond competence and intention added as a node
+    whose parents are the robot's four variables (those of competence and intention) and
+    that has no children.
+
+    >>> s = default_structure(("competence", "intention", "surprise"))
+    >>> s.parents("surprise") == s.parents("competence"), s.outcomes[-1]
+    (True, 'surprise')
+    >>> default_structure() is DEFAULT_STRUCTURE
+    True
+    """
+    outcomes = _ordered_outcomes(outcomes)
+    extra = tuple(o for o in outcomes if o not in OUTCOMES)
+    if outcomes == OUTCOMES:
+        return DEFAULT_STRUCTURE
+    text = DEFAULT_STRUCTURE_TEXT + "".join(f"{', '.join(_ROBOT_PARENTS)} -> {o}\n"
+                                            for o in extra)
+    return Structure.from_text(text, outcomes=outcomes, variables=(*VARIABLES, *extra))
+
+
+def structure_for(text: str | None, ratings: Sequence[str],
+                  outcomes: Sequence[str] | None = None, *, where: str = "structure"
+                  ) -> Structure:
+    """The structure of edge-list ``text`` (None: :func:`default_structure`) whose nodes may
+    be any of the declared ``ratings``.
+
+    Parameters
+    ----------
+    text : str or None
+    ratings : sequence of str
+        The ratings the bundle declares (``Bundle.declared_ratings`` names).
+    outcomes : sequence of str, optional
+        The outcomes to model; each must be declared. Default: competence and intention,
+        and every other declared rating the text names.
+    where : str
+        How messages name the text (e.g. the file).
+
+    Raises
+    ------
+    ConfigError
+        An outcome or a node that is not a declared rating (named), a rating node that is
+        not among ``outcomes``, or any problem :meth:`Structure.from_text` finds.
+    """
+    ratings = tuple(ratings)
+    listed = ", ".join(ratings) or "none"
+    if outcomes is not None:
+        outcomes = _ordered_outcomes(outcomes)
+        unknown = [o for o in outcomes if o not in ratings]
+        if unknown:
+            raise ConfigError(
+                f"outcome(s) {', '.join(repr(u) for u in unknown)} not declared by the "
+                f"bundle (it declares {listed}); declare them in dataset.yaml's 'ratings:' "
+                "list (docs/bundle-format.md) or drop them.", params=("outcomes",))
+        missing = [o for o in OUTCOMES if o not in outcomes]
+        if missing:
+            raise ConfigError(
+                f"outcomes {list(outcomes)} lack {', '.join(missing)}; a model predicts "
+                f"{' and '.join(OUTCOMES)} and any further declared rating.",
+                params=("outcomes",))
+    if text is None:
+        return default_structure(outcomes if outcomes is not None else OUTCOMES)
+    names = set()
+    for number, raw in enumerate(str(text).splitlines(), start=1):
+        for side in raw.split("#", 1)[0].split("->"):
+            names.update(n.strip() for n in side.split(",") if n.strip())
+    non_rating = [v for v in VARIABLES if v not in OUTCOMES]
+    undeclared = sorted(n for n in names if _NAME.match(n) and n not in non_rating
+                        and n not in ratings)
+    if undeclared and any(n in OUTCOMES or n not in VARIABLES for n in undeclared):
+        raise ConfigError(
+            f"{where}: {', '.join(repr(u) for u in undeclared)} is neither a Tbl. 1 variable "
+            f"({', '.join(non_rating)}) nor a rating the bundle declares ({listed}); fix the "
+            "spelling, or declare the rating in dataset.yaml's 'ratings:' list "
+            "(docs/bundle-format.md).")
+    named = [r for r in ratings if r in names]
+    if outcomes is None:
+        outcomes = _ordered_outcomes((*OUTCOMES, *named))
+    else:
+        stray = [r for r in named if r not in outcomes]
+        if stray:
+            raise ConfigError(
+                f"{where} names the rating(s) {', '.join(repr(r) for r in stray)}, not among "
+                f"the outcomes {list(outcomes)}; add them to the outcomes (train "
+                f"--outcomes ... {' '.join(stray)}) or drop their edges.",
+                params=("outcomes",))
+    extra = tuple(o for o in outcomes if o not in VARIABLES)
+    return Structure.from_text(text, outcomes=outcomes, variables=(*VARIABLES, *extra))
 
 
 def as_structure(structure: Structure | str | Iterable) -> Structure:

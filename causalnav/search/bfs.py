@@ -45,9 +45,9 @@ from typing import Any, Callable, Hashable, Iterable, Iterator, Mapping, Sequenc
 
 import numpy as np
 
-from .._validation import check_choice, check_epsilon, check_min_support
+from .._validation import check_epsilon, check_min_support, model_outcomes, target_outcomes
 from ..exceptions import ConfigError
-from ..vocabulary import EXPLAIN_TARGETS, OUTCOMES
+from ..vocabulary import OUTCOMES
 from .trace import Candidate, NoSolutionCertificate, PathStep, SearchResult, TierSummary, TraceEvent
 
 __all__ = [
@@ -192,13 +192,14 @@ class SearchSpace:
             ``probability_table(target) -> ndarray`` (P(target = 1 | parents), one axis per
             parent in ``parents(target)`` order) and ``support_table(variables) -> ndarray``
             (training counts, one axis per variable). :class:`causalnav.model.cbn.CBN` is one.
-        target : {"competence", "intention", "both"}
-            ``"both"`` uses the union of the targets' parents (competence's first, then
-            intention's others), broadcasts each target's table onto the union's axes and
-            takes the support over the union.
+        target : str
+            An outcome of the model, a comma-separated set of them (every one must
+            succeed) or ``"both"`` (competence and intention). A set uses the union of the
+            targets' parents (the first target's first, then the others' new ones),
+            broadcasts each target's table onto the union's axes and takes the support over
+            the union.
         """
-        target = check_choice("target", target, EXPLAIN_TARGETS)
-        targets = TARGETS if target == "both" else (target,)
+        targets = target_outcomes(target, model_outcomes(model))
         variables: list[str] = []
         for t in targets:
             for v in model.parents(t):
@@ -527,10 +528,12 @@ def _certificate(space: SearchSpace, crit: list, start_state: tuple[int, ...],
 
 
 def _check_target(space: SearchSpace, target: Any) -> tuple[str, ...]:
-    if target == "both" and all(t in space.probability for t in TARGETS):
-        return TARGETS
-    if isinstance(target, str) and target != "both" and target in space.probability:
-        return (target,)
+    try:
+        targets = target_outcomes(target)
+    except ConfigError:
+        targets = ()
+    if targets and all(t in space.probability for t in targets):
+        return targets
     known = list(space.targets) + (["both"] if all(t in space.probability for t in TARGETS)
                                    else [])
     raise ConfigError(

@@ -22,9 +22,10 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Iterable, Mapping
 
-from .._validation import Problems, check_choice, check_epsilon, check_min_support
+from .._validation import (Problems, check_choice, check_epsilon, check_min_support,
+                           model_outcomes, target_outcomes)
 from ..exceptions import ConfigError
-from ..vocabulary import EXPLAIN_TARGETS, MODES, OUTCOMES
+from ..vocabulary import MODES
 from .bfs import SearchSpace, search
 from .realisable import BehaviourSpace, search_realisable
 from .feasibility import FeasibilityLimits
@@ -195,7 +196,9 @@ def explain_sample(model, bundle: "Bundle", sample_id: str, *, target: str = "co
     bundle : Bundle
         Holds the sample.
     sample_id : str
-    target : {"competence", "intention", "both"}
+    target : str
+        An outcome of the model, a comma-separated set of them that must all succeed, or
+        ``"both"`` (competence and intention).
     epsilon : float, default 0.9
         Success threshold, strictly between 0 and 1 (success is ``P > epsilon``).
     min_support : int, default 5
@@ -238,8 +241,8 @@ def explain_sample(model, bundle: "Bundle", sample_id: str, *, target: str = "co
     True
     """
     problems = Problems("cannot explain")
-    problems.check(check_choice, "target", target, EXPLAIN_TARGETS,
-                   hint="the rated outcomes, or both")
+    outcomes = model_outcomes(model)
+    problems.check(target_outcomes, target, outcomes)
     problems.check(check_epsilon, epsilon)
     problems.check(check_min_support, min_support)
     problems.check(_check_mode, mode)
@@ -250,10 +253,12 @@ def explain_sample(model, bundle: "Bundle", sample_id: str, *, target: str = "co
     problems.raise_if_any()
 
     frames = bundle.sample(sid)
+    declared = {r.name: float(r.high_threshold) for r in bundle.declared_ratings}
     feats = frames_features(frames, window_s=bundle.meta.window_s, n_steps=int(model.n_steps),
-                            high_threshold=bundle.meta.high_threshold)
+                            high_threshold=bundle.meta.high_threshold,
+                            ratings={o: declared[o] for o in outcomes if o in declared})
     codes = model.encode(feats)
-    start_all = {v: int(codes[v].iloc[0]) for v in codes.columns if v not in OUTCOMES}
+    start_all = {v: int(codes[v].iloc[0]) for v in codes.columns if v not in outcomes}
     space = search_space(model, target)
     start = tuple(start_all[v] for v in space.variables)
     by_mode, behaviours = _search_both(
@@ -261,8 +266,9 @@ def explain_sample(model, bundle: "Bundle", sample_id: str, *, target: str = "co
         min_support=int(min_support), immutable=immutable, last_resort=last_resort,
         rotation=rotation, limits=limits)
     result = by_mode[mode]
-    prediction = {o: float(model.predict_proba(feats, o)[0]) for o in OUTCOMES}
-    observed = {o: float(feats.outcomes[o][0]) for o in OUTCOMES}
+    prediction = {o: float(model.predict_proba(feats, o)[0]) for o in outcomes}
+    observed = {o: float(feats.outcomes[o][0]) if o in feats.outcomes else float("nan")
+                for o in outcomes}
     split = str(model.split_of([sid])[0])
     theta0 = float(feats.scalars[_INIT][0])
     words = _words(model, result, sid, prediction, observed, split, theta0)
@@ -442,8 +448,9 @@ def low_samples(predictions: "pd.DataFrame", target: str = "competence", *,
     predictions : DataFrame
         :meth:`CausalModel.predict` output with a ``split`` column
         (:meth:`CausalModel.split_of`).
-    target : {"competence", "intention", "both"}
-        ``"both"``: predicted low on either outcome.
+    target : str
+        An outcome, a comma-separated set of them or ``"both"`` (competence and
+        intention): predicted low on any of them.
     held_out : bool
         Only the model's held-out samples (``split == "test"``).
     cell : {"all", "H1", "H2"}
@@ -456,7 +463,7 @@ def low_samples(predictions: "pd.DataFrame", target: str = "competence", *,
         The matching rows, in the table's order, index reset.
     """
     check_choice("cell", cell, CELLS)
-    outcomes = OUTCOMES if target == "both" else (target,)
+    outcomes = target_outcomes(target)
     low = (predictions[[f"{o}_pred" for o in outcomes]] == 0).any(axis=1)
     rows = predictions[low]
     if held_out:

@@ -44,11 +44,11 @@ from typing import TYPE_CHECKING, Any, Mapping
 import numpy as np
 import pandas as pd
 
-from .._validation import check_choice
+from .._validation import check_choice, model_outcomes, target_outcomes
 from ..exceptions import ConfigError
 from ..geometry import wrap_angle
 from ..model.features import Features, features_of_trajectories
-from ..vocabulary import EXPLAIN_TARGETS, FOLLOWER_MODES, OUTCOMES, ROTATION_RULES
+from ..vocabulary import FOLLOWER_MODES, ROTATION_RULES
 from .feasibility import (
     Feasibility,
     FeasibilityLimits,
@@ -333,7 +333,8 @@ def _encode_motion(model, bundle: "Bundle", o: _Origin, motion: dict,
                                      n_steps=int(model.n_steps),
                                      high_threshold=bundle.meta.high_threshold)
     codes = model.encode(feats)
-    return {v: codes[v].to_numpy(dtype=np.int64) for v in codes.columns if v not in OUTCOMES}
+    outcomes = model_outcomes(model)
+    return {v: codes[v].to_numpy(dtype=np.int64) for v in codes.columns if v not in outcomes}
 
 
 # --------------------------------------------------------------------------------------------
@@ -495,8 +496,8 @@ def synthesize(model, bundle: "Bundle", sample_id: str, solution: Any, *,
                  hint="'replay' keeps the recorded follower, as the paper did")
     rotation = check_rotation(rotation)
     state, found_target, mode = _solution_state(solution)
-    target = check_choice("target", target or found_target or "competence", EXPLAIN_TARGETS,
-                          hint="the outcome the solution was searched for")
+    target = target or found_target or "competence"
+    target_outcomes(target, model_outcomes(model))
     meta = bundle.meta
     o = _origin(model, bundle, sample_id)
     original, start = o.original, dict(o.start)
@@ -534,7 +535,7 @@ def synthesize(model, bundle: "Bundle", sample_id: str, solution: Any, *,
     frames = original.copy()
     frames["robot_x"], frames["robot_y"], frames["robot_theta"] = cx, cy, heading
     frames["sample_id"] = f"{sample_id}_cf"
-    for c in _RATING_COLUMNS:
+    for c in (*_RATING_COLUMNS, *(r.name for r in meta.ratings)):
         if c in frames:
             frames[c] = np.nan
     if follower == "resimulate":

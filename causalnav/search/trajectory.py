@@ -12,6 +12,7 @@ import pandas as pd
 
 from ..geometry import wrap_angle
 from ..model.features import Features, features_from_arrays
+from .._validation import model_outcomes
 from ..vocabulary import OUTCOMES
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -339,7 +340,8 @@ def _m(v: float) -> str:
 # --------------------------------------------------------------------------------------------
 
 def frames_features(frames: pd.DataFrame, *, window_s: float = 8.0, n_steps: int = 8,
-                    high_threshold: float = 4.0) -> Features:
+                    high_threshold: float = 4.0,
+                    ratings: Mapping[str, float] | None = None) -> Features:
     """Tbl. 1 features of one sample's frames (a bundle sample or a counterfactual).
 
     Goes through :func:`causalnav.model.features.features_from_arrays`, the code that computes
@@ -352,25 +354,32 @@ def frames_features(frames: pd.DataFrame, *, window_s: float = 8.0, n_steps: int
         optional).
     window_s, n_steps, high_threshold
         As the bundle's meta and the model's ``n_steps``.
+    ratings : mapping of str to float, optional
+        Further ratings to read from ``frames`` (a bundle's declared ones beyond
+        competence and intention), each with its high threshold.
     """
     col = lambda c: frames[c].to_numpy(dtype=float)  # noqa: E731
     rating = {o: (float(frames[o].iloc[0]) if o in frames and len(frames) else np.nan)
               for o in OUTCOMES}
+    extra = {o: (float(frames[o].iloc[0]) if o in frames and len(frames) else np.nan)
+             for o in (ratings or {}) if o not in OUTCOMES}
     return features_from_arrays(
         col("t"), col("robot_x"), col("robot_y"), col("robot_theta"), col("goal_x"),
         col("goal_y"), col("human_x"), col("human_y"), window_s=window_s, n_steps=n_steps,
         sample_id=str(frames["sample_id"].iloc[0]) if "sample_id" in frames else "trajectory",
         participant_id=str(frames["participant_id"].iloc[0]) if "participant_id" in frames
-        else "", high_threshold=high_threshold, **rating)
+        else "", high_threshold=high_threshold, ratings=extra,
+        thresholds=dict(ratings or {}), **rating)
 
 
 def _codes_of(model, features: Features) -> dict[str, int]:
     codes = model.encode(features)
-    return {v: int(codes[v].iloc[0]) for v in codes.columns if v not in OUTCOMES}
+    outcomes = model_outcomes(model)
+    return {v: int(codes[v].iloc[0]) for v in codes.columns if v not in outcomes}
 
 
 def _full_evidence(model, features: Features) -> dict[str, float]:
-    return {o: float(model.predict_proba(features, o)[0]) for o in OUTCOMES}
+    return {o: float(model.predict_proba(features, o)[0]) for o in model_outcomes(model)}
 
 
 # --------------------------------------------------------------------------------------------
