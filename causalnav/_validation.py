@@ -36,8 +36,6 @@ __all__ = [
     "check_epsilon",
     "check_min_support",
     "invalid",
-    "model_outcomes",
-    "target_outcomes",
     "Problems",
 ]
 
@@ -183,54 +181,3 @@ class Problems:
                 else f"{self.what}:\n  - " + "\n  - ".join(self.messages))
         raise ConfigError(text, params=tuple(dict.fromkeys(self.params)))
 
-
-def target_outcomes(target: Any, outcomes: Sequence[str] | None = None, *,
-                    name: str = "target") -> tuple[str, ...]:
-    """The outcomes a search target asks for: one outcome, a comma-separated set that must
-    all be satisfied, or ``"both"`` (competence and intention).
-
-    With ``outcomes`` (a model's), each must be one of them.
-
-    >>> target_outcomes("both"), target_outcomes("competence, surprise")
-    (('competence', 'intention'), ('competence', 'surprise'))
-    >>> target_outcomes("safety", ("competence", "intention"))
-    Traceback (most recent call last):
-    ...
-    causalnav.exceptions.ConfigError: target='safety': expected one of competence, intention, both (an outcome of the model, or a comma-separated set of them that must all succeed); 'safety' is not one.
-    """
-    from .vocabulary import OUTCOMES
-
-    if isinstance(target, (tuple, list)):
-        names = tuple(str(t).strip() for t in target)
-    elif isinstance(target, str):
-        names = (OUTCOMES if target.strip() == "both"
-                 else tuple(t.strip() for t in target.split(",")))
-    else:
-        names = ()
-    names = tuple(dict.fromkeys(names))
-    known = tuple(outcomes) if outcomes is not None else None
-    expected = (f"one of {', '.join(known)}, both (an outcome of the model, or a "
-                f"comma-separated set of them that must all succeed)" if known is not None
-                else "an outcome, a comma-separated set of outcomes, or both")
-    if not names or any(not n for n in names):
-        raise invalid(name, target, expected)
-    if known is not None:
-        unknown = [n for n in names if n not in known]
-        if unknown:
-            raise ConfigError(f"{name}={target!r}: expected {expected}; "
-                              f"{', '.join(repr(u) for u in unknown)} "
-                              f"{'is' if len(unknown) == 1 else 'are'} not one.",
-                              params=(name,))
-    return names
-
-
-def model_outcomes(model: Any) -> tuple[str, ...]:
-    """The outcomes of a fitted model or CBN (``outcomes_``, else its structure's), else
-    the default ones."""
-    from .vocabulary import OUTCOMES
-
-    outcomes = getattr(model, "outcomes_", None)
-    if outcomes is None:
-        structure = getattr(model, "structure_", None)
-        outcomes = getattr(structure, "outcomes", None)
-    return tuple(outcomes) if outcomes else OUTCOMES

@@ -10,9 +10,15 @@ first element.
 
 from __future__ import annotations
 
+from typing import Any, Sequence
+
+from .exceptions import ConfigError
+
 __all__ = [
     "OUTCOMES",
     "EXPLAIN_TARGETS",
+    "target_outcomes",
+    "model_outcomes",
     "MODES",
     "ROTATION_RULES",
     "FEASIBILITY_CHECKS",
@@ -49,7 +55,9 @@ __all__ = [
 #: The rated outcomes, in the order of every table.
 OUTCOMES = ("competence", "intention")
 
-#: Targets a counterfactual search accepts: one outcome, or both above epsilon at once.
+#: Targets a counterfactual search of the default outcomes accepts: one outcome, or both above
+#: epsilon at once. A model with further outcomes (``CausalModel.outcomes_``) takes any of
+#: them, or a comma-separated set that must all succeed (:func:`target_outcomes`).
 EXPLAIN_TARGETS = (*OUTCOMES, "both")
 
 #: Search modes (docs/counterfactuals.md).
@@ -131,3 +139,51 @@ ANIMATION_FORMATS = ("html", "gif", "mp4")
 
 #: Who draws a PNG figure: Pillow without a browser where it can (auto), Pillow, or Chromium.
 FIGURE_RENDERERS = ("auto", "pillow", "kaleido")
+
+
+def target_outcomes(target: Any, outcomes: Sequence[str] | None = None, *,
+                    name: str = "target") -> tuple[str, ...]:
+    """The outcomes a search target asks for: one outcome, a comma-separated set that must
+    all be satisfied, or ``"both"`` (competence and intention).
+
+    With ``outcomes`` (a model's), each must be one of them.
+
+    >>> target_outcomes("both"), target_outcomes("competence, surprise")
+    (('competence', 'intention'), ('competence', 'surprise'))
+    >>> target_outcomes("safety", ("competence", "intention"))
+    Traceback (most recent call last):
+    ...
+    causalnav.exceptions.ConfigError: target='safety': expected one of competence, intention, both (an outcome of the model, or a comma-separated set of them that must all succeed); 'safety' is not one.
+    """
+    if isinstance(target, (tuple, list)):
+        names = tuple(str(t).strip() for t in target)
+    elif isinstance(target, str):
+        names = (OUTCOMES if target.strip() == "both"
+                 else tuple(t.strip() for t in target.split(",")))
+    else:
+        names = ()
+    names = tuple(dict.fromkeys(names))
+    known = tuple(outcomes) if outcomes is not None else None
+    expected = (f"one of {', '.join(known)}, both (an outcome of the model, or a "
+                f"comma-separated set of them that must all succeed)" if known is not None
+                else "an outcome, a comma-separated set of outcomes, or both")
+    if not names or any(not n for n in names):
+        raise ConfigError(f"{name}={target!r}: expected {expected}.", params=(name,))
+    if known is not None:
+        unknown = [n for n in names if n not in known]
+        if unknown:
+            raise ConfigError(f"{name}={target!r}: expected {expected}; "
+                              f"{', '.join(repr(u) for u in unknown)} "
+                              f"{'is' if len(unknown) == 1 else 'are'} not one.",
+                              params=(name,))
+    return names
+
+
+def model_outcomes(model: Any) -> tuple[str, ...]:
+    """The outcomes of a fitted model or CBN (``outcomes_``, else its structure's), else
+    the default ones."""
+    outcomes = getattr(model, "outcomes_", None)
+    if outcomes is None:
+        structure = getattr(model, "structure_", None)
+        outcomes = getattr(structure, "outcomes", None)
+    return tuple(outcomes) if outcomes else OUTCOMES

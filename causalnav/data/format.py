@@ -38,7 +38,7 @@ REQUIRED_COLUMNS = (
     "human_x", "human_y", "human_theta",
 )
 RATING_COLUMNS = ("competence", "intention")
-#: Optional third rating: validated like the others, kept, not modelled.
+#: Optional third rating: validated like the others; modelled when asked (train --outcomes).
 EXTRA_RATING_COLUMNS = ("surprise",)
 #: Accepted episode tables, in order of preference; a bundle must hold exactly one.
 TABLE_FILES = ("episodes.parquet", "episodes.csv", "episodes.csv.gz")

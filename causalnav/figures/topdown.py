@@ -8,9 +8,9 @@ import re
 import numpy as np
 import plotly.graph_objects as go
 
-from .._validation import check_choice, target_outcomes
+from .._validation import check_choice
 from ..exceptions import ConfigError
-from ..vocabulary import LAYOUTS, VIEWS
+from ..vocabulary import LAYOUTS, VIEWS, target_outcomes
 from .style import COLORS, apply_style
 
 __all__ = [

@@ -45,9 +45,9 @@ from typing import Any, Callable, Hashable, Iterable, Iterator, Mapping, Sequenc
 
 import numpy as np
 
-from .._validation import check_epsilon, check_min_support, model_outcomes, target_outcomes
+from .._validation import check_epsilon, check_min_support
 from ..exceptions import ConfigError
-from ..vocabulary import OUTCOMES
+from ..vocabulary import OUTCOMES, model_outcomes, target_outcomes
 from .trace import Candidate, NoSolutionCertificate, PathStep, SearchResult, TierSummary, TraceEvent
 
 __all__ = [

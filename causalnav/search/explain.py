@@ -22,10 +22,9 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Iterable, Mapping
 
-from .._validation import (Problems, check_choice, check_epsilon, check_min_support,
-                           model_outcomes, target_outcomes)
+from .._validation import Problems, check_choice, check_epsilon, check_min_support
 from ..exceptions import ConfigError
-from ..vocabulary import MODES
+from ..vocabulary import MODES, model_outcomes, target_outcomes
 from .bfs import SearchSpace, search
 from .realisable import BehaviourSpace, search_realisable
 from .feasibility import FeasibilityLimits

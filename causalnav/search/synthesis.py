@@ -44,11 +44,11 @@ from typing import TYPE_CHECKING, Any, Mapping
 import numpy as np
 import pandas as pd
 
-from .._validation import check_choice, model_outcomes, target_outcomes
+from .._validation import check_choice
 from ..exceptions import ConfigError
 from ..geometry import wrap_angle
 from ..model.features import Features, features_of_trajectories
-from ..vocabulary import FOLLOWER_MODES, ROTATION_RULES
+from ..vocabulary import FOLLOWER_MODES, ROTATION_RULES, model_outcomes, target_outcomes
 from .feasibility import (
     Feasibility,
     FeasibilityLimits,

@@ -12,8 +12,7 @@ import pandas as pd
 
 from ..geometry import wrap_angle
 from ..model.features import Features, features_from_arrays
-from .._validation import model_outcomes
-from ..vocabulary import OUTCOMES
+from ..vocabulary import OUTCOMES, model_outcomes
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..data.maps import OccupancyMap
