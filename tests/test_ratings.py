@@ -324,3 +324,27 @@ def test_cli_bad_ratings_entry_exits_2(bundle, capsys, tmp_path):
         "frame: world", "ratings:\n- name: surprise\n  scale: [3, 1]\nframe: world"))
     code, _, err = run(capsys, "train", folder, "--out", tmp_path / "m.json")
     assert code == 2 and "rating 'surprise': 'scale'" in err
+
+
+def test_dashboard_targets_come_from_the_model(three, old):
+    import ui
+    from causalnav.vocabulary import EXPLAIN_TARGETS
+
+    assert ui.targets(old) == EXPLAIN_TARGETS
+    assert ui.targets(three) == (*THREE, "both", ",".join(THREE))
+    for target in ui.targets(three):  # every choice is one the search takes
+        assert SearchSpace.from_model(three, target).targets
+
+
+def test_data_page_trains_surprise_and_explain_offers_its_targets():
+    from test_app import open_page, page_file
+
+    at = open_page("data")
+    at.text_area[0].set_value(DEFAULT_STRUCTURE.to_text() + "robot_pos_change -> surprise\n")
+    [train] = [b for b in at.button if b.label == "Train"]
+    train.click().run()
+    assert not at.exception and not at.error, [e.value for e in at.error]
+    at.switch_page(page_file("explain")).run()
+    assert not at.exception, [e.value for e in at.exception]
+    [target] = [w for w in at.get("segmented_control") if w.label == "Target"]
+    assert list(target.options) == [*THREE, "both", ",".join(THREE)]

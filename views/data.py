@@ -5,7 +5,7 @@ import streamlit as st
 
 import ui
 from causalnav import CausalModel, CausalNavError, figures, load_model
-from causalnav.model.structure import DEFAULT_STRUCTURE_TEXT
+from causalnav.model.structure import DEFAULT_STRUCTURE_TEXT, structure_for
 from causalnav.model.discretize import DEFAULT_BINS
 from causalnav.vocabulary import ESTIMATORS
 
@@ -135,6 +135,8 @@ with train:
     if go:
         with st.status("Training: features, discretization, CPDs…") as status:
             try:
+                # the structure may name any rating the bundle declares (surprise, ...)
+                structure = structure_for(structure, [r.name for r in bundle.declared_ratings])
                 model = CausalModel(bins=bins, structure=structure, estimator=estimator,
                                     equivalent_sample_size=ess, test_size=int(test_size),
                                     random_state=int(seed)).fit(bundle)
