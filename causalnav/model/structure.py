@@ -318,7 +318,7 @@ def structure_for(text: str | None, ratings: Sequence[str],
     non_rating = [v for v in VARIABLES if v not in OUTCOMES]
     undeclared = sorted(n for n in names if _NAME.match(n) and n not in non_rating
                         and n not in ratings)
-    if undeclared and any(n in OUTCOMES or n not in VARIABLES for n in undeclared):
+    if undeclared:
         raise ConfigError(
             f"{where}: {', '.join(repr(u) for u in undeclared)} is neither a Tbl. 1 variable "
             f"({', '.join(non_rating)}) nor a rating the bundle declares ({listed}); fix the "
