@@ -180,3 +180,4 @@ class Problems:
         text = (f"{self.what}: {self.messages[0]}" if len(self.messages) == 1
                 else f"{self.what}:\n  - " + "\n  - ".join(self.messages))
         raise ConfigError(text, params=tuple(dict.fromkeys(self.params)))
+
