@@ -287,7 +287,7 @@ def _ranked(bundle_key, model_key, target, held_out, cell, epsilon, min_support,
 
     preds = predictions(bundle_key, model_key, _bundle, _model)
     listed = low_samples(preds, target, held_out=held_out, cell=cell)
-    outcomes = OUTCOMES if target == "both" else (target,)
+    outcomes = OUTCOMES if target == "both" else tuple(target.split(","))
     overview = _search_table(bundle_key, model_key, tuple(listed["sample_id"]), target,
                              epsilon, min_support, mode, frozen, feasibility, _bundle, _model)
     return rank_by_search(listed[["sample_id", "participant_id"]

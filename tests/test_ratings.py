@@ -348,3 +348,8 @@ def test_data_page_trains_surprise_and_explain_offers_its_targets():
     assert not at.exception, [e.value for e in at.exception]
     [target] = [w for w in at.get("segmented_control") if w.label == "Target"]
     assert list(target.options) == [*THREE, "both", ",".join(THREE)]
+    # a set of outcomes lists its samples with a P column per outcome
+    target.set_value(",".join(THREE)).run()
+    assert not at.exception, [e.value for e in at.exception]
+    table = next(df.value for df in at.dataframe if "sample_id" in df.value.columns)
+    assert {f"p_{o}" for o in THREE} <= set(table.columns)

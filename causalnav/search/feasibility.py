@@ -43,7 +43,6 @@ from typing import Any, Mapping
 import numpy as np
 
 from .._validation import Problems, check_choice, check_interval
-from ..exceptions import ConfigError
 from ..geometry import wrap_angle
 from ..vocabulary import FEASIBILITY_CHECKS
 
