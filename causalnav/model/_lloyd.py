@@ -369,8 +369,10 @@ def lloyd(X: np.ndarray, Xt: np.ndarray, xnorm: np.ndarray, weight_one: np.ndarr
     want_inertia : bool
         False: return None for the inertia (only restarts compare it).
     """
-    from sklearn.cluster._k_means_common import _inertia_dense
-    from sklearn.cluster._k_means_lloyd import lloyd_iter_chunked_dense
+    from ._sklearn import private
+
+    _inertia_dense = private("_inertia_dense")
+    lloyd_iter_chunked_dense = private("lloyd_iter_chunked_dense")
 
     margins = np.array(_MARGINS if margins is None else margins, dtype=np.float64)
     n = len(X)

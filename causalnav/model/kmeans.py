@@ -108,8 +108,11 @@ class KMeansData:
     """
 
     def __init__(self, X: np.ndarray):
-        from sklearn.cluster._kmeans import _tolerance
         from sklearn.utils.extmath import row_norms
+
+        from ._sklearn import private
+
+        _tolerance = private("_tolerance")
 
         X = np.array(X, dtype=np.float64, order="C", copy=True)
         self.tol = _tolerance(X, 1e-4)  # KMeans' default tol, on the uncentred data as fit
@@ -195,7 +198,9 @@ class KMeansData:
 
     def centroids(self, k: int, seed: int, n_init: int) -> np.ndarray:
         """Ordered centroids, equal to ``kmeans_fit_ordered(X, k, seed, n_init)``."""
-        from sklearn.cluster._kmeans import _is_same_clustering
+        from ._sklearn import private
+
+        _is_same_clustering = private("_is_same_clustering")
 
         rs = np.random.RandomState(seed)  # = sklearn.utils.check_random_state(seed)
         best_inertia = best_labels = best_centers = None
