@@ -61,6 +61,12 @@ def _is_number(v: Any) -> bool:
         v, (bool, np.bool_))
 
 
+def _did_you_mean(key: Any, known) -> str:
+    """`` Did you mean 'x'?`` for the known key closest to ``key``, or ``""``."""
+    close = difflib.get_close_matches(str(key), list(known), n=1)
+    return f" Did you mean '{close[0]}'?" if close else ""
+
+
 def _parse_meta(doc: Any, file: str, problems: list[Problem]) -> BundleMeta:
     """Validate dataset.yaml content; every problem is appended, defaults stand in for bad
     values so the table can still be checked."""
@@ -73,10 +79,8 @@ def _parse_meta(doc: Any, file: str, problems: list[Problem]) -> BundleMeta:
         return BundleMeta(name="unnamed")
     for key in doc:
         if key not in _META_KEYS:
-            close = difflib.get_close_matches(str(key), _META_KEYS, n=1)
-            hint = f" Did you mean '{close[0]}'?" if close else ""
             bad(f"unknown key '{key}'; known keys are {', '.join(_META_KEYS)}. Put free-form "
-                f"metadata under 'provenance'.{hint}")
+                f"metadata under 'provenance'.{_did_you_mean(key, _META_KEYS)}")
     kw: dict[str, Any] = {}
 
     name = doc.get("name")
@@ -184,10 +188,8 @@ def _parse_ratings(raw: Any, scale: tuple[int, int], threshold: int, bad) -> tup
         ok = True
         for key in entry:
             if key not in RATING_KEYS:
-                close = difflib.get_close_matches(str(key), RATING_KEYS, n=1)
-                hint = f" Did you mean '{close[0]}'?" if close else ""
                 bad(f"{where}: unknown key '{key}'; known keys are "
-                    f"{', '.join(RATING_KEYS)}.{hint}")
+                    f"{', '.join(RATING_KEYS)}.{_did_you_mean(key, RATING_KEYS)}")
                 ok = False
         if name in REQUIRED_COLUMNS or name in _NOT_RATINGS or name in {r.name for r in out}:
             bad(f"{where}: the name is " + ("declared twice" if name in {r.name for r in out}
@@ -260,9 +262,8 @@ def _positive_mapping(raw: Any, name: str, keys: tuple[str, ...], units: str,
     out = {}
     for k, v in raw.items():
         if k not in keys:
-            close = difflib.get_close_matches(str(k), keys, n=1)
-            hint = f" Did you mean '{close[0]}'?" if close else ""
-            bad(f"unknown key '{name}.{k}'; known keys are {', '.join(keys)}.{hint}")
+            bad(f"unknown key '{name}.{k}'; known keys are {', '.join(keys)}."
+                f"{_did_you_mean(k, keys)}")
         elif not _positive(v):
             bad(f"'{name}.{k}' must be a positive number ({units}); got {v!r}.")
         else:
