@@ -244,7 +244,7 @@ def test_a_bag_timeline_covers_every_long_enough_stretch():
     import pandas as pd
 
     from causalnav import load_model
-    from causalnav.cli.model import _bag_timeline
+    from causalnav.model.timeline import timeline_of_stretches
     from causalnav.model.timeline import predict_timeline
 
     model = load_model("assets/robot_following_sim.model.json")
@@ -254,7 +254,7 @@ def test_a_bag_timeline_covers_every_long_enough_stretch():
                         "human_y": 0.1 * t - 0.2, "human_theta": 0.3})
     run.loc[(t > 11.9) & (t < 14.0), "robot_x"] = np.nan
     run.attrs["bag"] = "run1"
-    table = _bag_timeline(model, run, 1.0)
+    table = timeline_of_stretches(model, run, step=1.0)
     assert set(table["run"]) == {"run1#0", "run1#1"}
     second = table[table["run"] == "run1#1"]
     assert second["t_start"].min() == pytest.approx(14.0)

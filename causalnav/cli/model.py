@@ -109,28 +109,9 @@ def _predict_table(args):
     step = 1.0 if args.step is None else args.step
     if "bag" not in getattr(run, "attrs", {}):  # a bundle: each sample is a run
         return predict_timeline(model, run, step=step).to_frame()
-    return _bag_timeline(model, run, step)
+    from ..model.timeline import timeline_of_stretches
 
-
-def _bag_timeline(model, run, step: float):
-    """Sliding windows over every continuous stretch of a bag's run table (a stretch too
-    short for one window is left out); ``t_start``/``t_end`` in seconds from the run's start,
-    runs named ``<bag>`` or, with several stretches, ``<bag>#<k>``."""
-    import pandas as pd
-
-    from ..data.recordings import complete_stretches
-    from ..model.timeline import predict_timeline
-
-    window = float(getattr(model.discretizer_, "window_s_", 8.0))
-    parts = complete_stretches(run, min_duration_s=window)
-    bag = run.attrs["bag"]
-    tables = []
-    for part in parts:
-        name = bag if len(parts) == 1 else f"{bag}#{part.attrs['stretch']}"
-        table = predict_timeline(model, part, step=step, run_id=name).to_frame()
-        table[["t_start", "t_end"]] += part.attrs["t_offset"]
-        tables.append(table)
-    return pd.concat(tables, ignore_index=True)
+    return timeline_of_stretches(model, run, step=step)
 
 
 def _run_predict(args) -> int:

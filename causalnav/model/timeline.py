@@ -76,6 +76,7 @@ __all__ = [
     "predict_timeline",
     "predict_latest",
     "cut_windows",
+    "timeline_of_stretches",
 ]
 
 #: Columns of a run table: time, then the poses of a bundle frame (docs/bundle-format.md).
@@ -561,3 +562,31 @@ def _as_unpredicted(cut: _Cut, step, window_s, rate) -> Timeline:
     return Timeline(cut.run_ids, cut.window_ids, cut.participant_ids, cut.sample_ids,
                     cut.t_start, cut.t_start + window_s, nan, nan, zero, zero,
                     cut.frame_times, cut.frames, window_s, step, rate)
+
+
+def timeline_of_stretches(model, run: pd.DataFrame, *, step: float = 1.0) -> pd.DataFrame:
+    """Sliding windows over every continuous stretch of a recording's run table.
+
+    ``run`` is :func:`causalnav.data.recordings.read_run`'s table; each stretch where the
+    robot, the human and the goal are all known and that lasts one window
+    (:func:`causalnav.data.recordings.complete_stretches`) gets :func:`predict_timeline`.
+
+    Returns
+    -------
+    DataFrame
+        :meth:`Timeline.to_frame` of every stretch, one after the other; ``t_start`` and
+        ``t_end`` in seconds from the run's start; runs named ``<bag>``, or ``<bag>#<k>``
+        when there are several stretches.
+    """
+    from ..data.recordings import complete_stretches
+
+    window = float(getattr(model.discretizer_, "window_s_", 8.0))
+    parts = complete_stretches(run, min_duration_s=window)
+    bag = run.attrs.get("bag", "run")
+    tables = []
+    for part in parts:
+        name = bag if len(parts) == 1 else f"{bag}#{part.attrs['stretch']}"
+        table = predict_timeline(model, part, step=step, run_id=name).to_frame()
+        table[["t_start", "t_end"]] += part.attrs["t_offset"]
+        tables.append(table)
+    return pd.concat(tables, ignore_index=True)
