@@ -164,3 +164,54 @@ def test_explanation_bundle_holds_the_plan(tmp_path, capsys):
         (tmp_path / "p.mcap").write_bytes(zf.read("plan.mcap"))
     got = _read_rosbags(tmp_path / "p.mcap")
     assert len(got[TOPICS["pose"]]) == 41
+
+
+def test_ros1_plan_reads_with_debians_rosbag(tmp_path, cf):
+    """A second, independent ROS 1 reader: Debian's rosbag (the real ROS 1 library, under
+    the system Python). Skips where ROS 1 is not installed, except in CI."""
+    import json
+    import os
+    import subprocess
+
+    probe = subprocess.run(["/usr/bin/python3", "-c", "import rosbag"], capture_output=True)
+    if probe.returncode:
+        if os.environ.get("CI"):
+            pytest.fail("CI must have Debian's python3-rosbag (.ci/run installs it)")
+        pytest.skip("Debian's python3-rosbag is not installed")
+    path = write_plan(plan_of(cf), tmp_path / "plan.bag")
+    script = ("import json, sys, rosbag\n"
+              "out = []\n"
+              "for topic, msg, t in rosbag.Bag(sys.argv[1]).read_messages("
+              "topics=['/causalnav/plan/pose']):\n"
+              "    out.append([msg.header.stamp.to_sec(), msg.pose.position.x, "
+              "msg.pose.position.y, msg.header.frame_id])\n"
+              "print(json.dumps(out))\n")
+    run = subprocess.run(["/usr/bin/python3", "-c", script, str(path)], capture_output=True,
+                         text=True, env={"PATH": "/usr/bin:/bin"})
+    assert run.returncode == 0, run.stderr[-2000:]
+    got = json.loads(run.stdout)
+    assert len(got) == len(cf.frames) and {g[3] for g in got} == {"world"}
+    xy = np.array([g[1:3] for g in got])
+    assert np.abs(xy - cf.frames[["robot_x", "robot_y"]].to_numpy()).max() < 1e-12
+    assert np.allclose([g[0] for g in got], cf.frames["t"], atol=1e-9)
+
+
+def test_sqlite3_plan_reads_with_the_sqlite3_module(tmp_path, cf):
+    """The ROS 2 sqlite3 file opened with Python's own sqlite3 (rosbag2's schema: topics,
+    messages), the CDR payloads decoded by rosbags' typestore."""
+    import sqlite3
+
+    from rosbags.typesys import Stores, get_typestore
+
+    path = write_plan(plan_of(cf), tmp_path / "plan.db3")
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    with sqlite3.connect(path) as db:
+        topics = dict(db.execute("SELECT name, type FROM topics").fetchall())
+        rows = db.execute("SELECT m.timestamp, m.data FROM messages m JOIN topics t ON "
+                          "m.topic_id = t.id WHERE t.name = ? ORDER BY m.timestamp",
+                          (TOPICS["pose"],)).fetchall()
+    assert topics[TOPICS["cmd_vel"]] == "geometry_msgs/msg/Twist"
+    poses = [store.deserialize_cdr(bytes(data), "geometry_msgs/msg/PoseStamped")
+             for _, data in rows]
+    xy = np.array([[p.pose.position.x, p.pose.position.y] for p in poses])
+    assert np.abs(xy - cf.frames[["robot_x", "robot_y"]].to_numpy()).max() < 1e-12
