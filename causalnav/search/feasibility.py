@@ -503,6 +503,25 @@ def check_motion(scene: Scene, limits: FeasibilityLimits, x: np.ndarray, y: np.n
         return [Feasibility(checks=()) for _ in range(n)]
     failures: list[list[CheckFailure]] = [[] for _ in range(n)]
     worst: list[dict[str, float]] = [{} for _ in range(n)]
+    for check, values, bad, times, who in _measured(scene, limits, x, y, heading):
+        peak = values.min(axis=1) if check in CLEARANCE_CHECKS else values.max(axis=1)
+        for i in range(n):
+            worst[i][check] = float(peak[i])
+            if bad[i].any():
+                j = int(np.argmax(bad[i]))
+                failures[i].append(CheckFailure(
+                    check, float(times[j]), float(values[i, j]), limits.limit(check),
+                    None if who is None else scene.agent_ids[int(who[i, j])]))
+    return [Feasibility(checks=active, failures=tuple(failures[i]),
+                        worst=MappingProxyType(worst[i])) for i in range(n)]
+
+
+def _measured(scene: Scene, limits: FeasibilityLimits, x: np.ndarray, y: np.ndarray,
+              heading: np.ndarray):
+    """Per active check, in :data:`CHECKS` order: ``(check, values (n, k), broken (n, k),
+    times (k,), pedestrian index (n, k) or None)`` -- the one rule both
+    :func:`check_motion` and the repair's candidate filter apply."""
+    active = limits.active
     t = scene.t
     dist = scene.distances(x, y)
     bounds = scene.bounds(limits)
@@ -510,32 +529,14 @@ def check_motion(scene: Scene, limits: FeasibilityLimits, x: np.ndarray, y: np.n
     tm[0::2], tm[1::2] = t, (t[1:] + t[:-1]) / 2
     times = {"map": tm, "pedestrians": t, "follower": t}
     for check in CLEARANCE_CHECKS:
-        if check not in active or check not in dist:
-            continue
-        values, bound = dist[check], bounds[check]
-        bad = values < bound - 1e-9
-        low = values.min(axis=1)
-        for i in range(n):
-            worst[i][check] = float(low[i])
-            if bad[i].any():
-                j = int(np.argmax(bad[i]))
-                who = (scene.agent_ids[int(dist["pedestrian_index"][i, j])]
-                       if check == "pedestrians" else None)
-                failures[i].append(CheckFailure(check, float(times[check][j]),
-                                                float(values[i, j]), limits.limit(check), who))
-    if any(c in active for c in ("speed", "turn_rate", "acceleration")) and len(t) > 2:
+        if check in active and check in dist:
+            values = dist[check]
+            yield (check, values, values < bounds[check] - 1e-9, times[check],
+                   dist["pedestrian_index"] if check == "pedestrians" else None)
+    if len(t) > 2:
         for check, (values, tk) in _kinematics(t, x, y, heading).items():
-            limit = limits.limit(check)
-            bad = values > limit + 1e-9
-            peak = values.max(axis=1)
-            for i in range(n):
-                worst[i][check] = float(peak[i])
-                if bad[i].any():
-                    j = int(np.argmax(bad[i]))
-                    failures[i].append(CheckFailure(check, float(tk[j]), float(values[i, j]),
-                                                    limit))
-    return [Feasibility(checks=active, failures=tuple(failures[i]),
-                        worst=MappingProxyType(worst[i])) for i in range(n)]
+            if check in active:
+                yield check, values, values > limits.limit(check) + 1e-9, tk, None
 
 
 # --------------------------------------------------------------------------------------------
@@ -683,18 +684,10 @@ def _swerves(t: np.ndarray, t_fail: float) -> np.ndarray:
 def _passes(scene: Scene, limits: FeasibilityLimits, x: np.ndarray, y: np.ndarray,
             heading: np.ndarray) -> np.ndarray:
     """bool (n,): which trajectories pass every active check (:func:`check_motion`'s rule,
-    vectorised, without the reports)."""
-    active = limits.active
+    without the reports)."""
     ok = np.ones(x.shape[0], dtype=bool)
-    dist = scene.distances(x, y)
-    bounds = scene.bounds(limits)
-    for check in CLEARANCE_CHECKS:
-        if check in active and check in dist:
-            ok &= ~(dist[check] < bounds[check] - 1e-9).any(axis=1)
-    if len(scene.t) > 2:
-        for check, (values, _) in _kinematics(scene.t, x, y, heading).items():
-            if check in active:
-                ok &= ~(values > limits.limit(check) + 1e-9).any(axis=1)
+    for _, _, bad, _, _ in _measured(scene, limits, x, y, heading):
+        ok &= ~bad.any(axis=1)
     return ok
 
 
