@@ -73,6 +73,22 @@ VARIABLES = (
 )
 
 
+def selection(mask_or_indices, n: int, hint: str = "") -> np.ndarray:
+    """Integer row indices from a boolean mask of shape (n,) or integer indices (the
+    ``subset()`` argument of :class:`Features` and ``Timeline``)."""
+    sel = np.asarray(mask_or_indices)
+    if sel.dtype == bool:
+        if sel.shape != (n,):
+            raise ConfigError(f"boolean mask has shape {sel.shape}, expected ({n},)")
+        return np.flatnonzero(sel)
+    if sel.size == 0:
+        return sel.astype(np.int64)
+    if not np.issubdtype(sel.dtype, np.integer):
+        raise ConfigError(f"subset() takes a boolean mask or integer indices, got dtype "
+                          f"{sel.dtype}{hint}")
+    return sel
+
+
 @dataclass(frozen=True)
 class VariableUnit:
     """How a variable is measured and how it is shown to researchers.
@@ -239,16 +255,8 @@ class Features:
         mask_or_indices : array of bool of shape (n,), or array of int
             Boolean mask or integer row indices.
         """
-        sel = np.asarray(mask_or_indices)
-        if sel.dtype == bool:
-            if sel.shape != (len(self),):
-                raise ConfigError(f"boolean mask has shape {sel.shape}, expected ({len(self)},)")
-            sel = np.flatnonzero(sel)
-        elif sel.size == 0:
-            sel = sel.astype(int)
-        elif not np.issubdtype(sel.dtype, np.integer):
-            raise ConfigError(f"subset() takes a boolean mask or integer indices, got dtype "
-                              f"{sel.dtype}; use features.index_of(sample_id) for ids")
+        sel = selection(mask_or_indices, len(self),
+                        hint="; use features.index_of(sample_id) for ids")
         return Features(
             sample_ids=self.sample_ids[sel],
             participant_ids=self.participant_ids[sel],

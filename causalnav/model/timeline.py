@@ -204,16 +204,9 @@ class Timeline:
 
     def subset(self, mask_or_indices) -> "Timeline":
         """The windows selected by a boolean mask or integer indices, in that order."""
-        sel = np.asarray(mask_or_indices)
-        if sel.dtype == bool:
-            if sel.shape != (len(self),):
-                raise ConfigError(f"boolean mask has shape {sel.shape}, expected ({len(self)},)")
-            sel = np.flatnonzero(sel)
-        elif sel.size == 0:
-            sel = sel.astype(np.int64)
-        elif not np.issubdtype(sel.dtype, np.integer):
-            raise ConfigError(f"subset() takes a boolean mask or integer indices, got dtype "
-                              f"{sel.dtype}")
+        from .features import selection
+
+        sel = selection(mask_or_indices, len(self))
         per_window = {f: getattr(self, f)[sel] for f in _PER_WINDOW}
         return dataclasses.replace(self, **per_window)
 
