@@ -61,7 +61,9 @@ def _show_structure(report, key: str) -> None:
         st.plotly_chart(fig, key=f"{key}_agreement")
         ui.figure_downloads(fig, "structure_agreement", f"{key}_agreement")
     st.markdown("**Implied independencies** (each node given its parents)")
-    st.dataframe(tables["tests"], hide_index=True, key=f"{key}_tests")
+    st.dataframe(tables["tests"], hide_index=True, key=f"{key}_tests", column_config={
+        c: st.column_config.NumberColumn(c, format="%.2e") for c in tables["tests"].columns
+        if c == "p" or c.startswith("p ") or c.startswith("p_")})
     st.markdown("**Learned structures** (tier-constrained) against the expert DAG")
     st.dataframe(tables["learned"], hide_index=True, key=f"{key}_learned")
     if len(tables["f1"]):
