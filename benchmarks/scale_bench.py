@@ -10,13 +10,16 @@ Simulates the 10x study (``simulate --participants 600 --samples-per-participant
 made, then runs ``python -m causalnav explain assets/robot_following_sim.model.json BUNDLE
 --sample P01_S48`` (``P001_S48`` in the 10x study) as a fresh process on the default bundle
 and on the 10x one, alternating,
-``--repeats`` times each, with a validated-episodes cache of its own (causalnav/data/cache.py,
-in a temporary folder). Prints ONE JSON object: per bundle ``cold_s`` (the first process:
-the cache is empty, the table is parsed, validated and stored), the wall times of the later
-processes (median and all: validated once, read back by content hash), the peak resident
-memory of each process (``ru_maxrss`` of the child), the frames and the Parquet file's size;
-``ratio_median`` (10x / default, later processes), ``ratio_cold``, ``simulate_s`` and the
-machine.
+``--repeats`` times each, with a cache of its own (causalnav/data/cache.py, in a temporary
+folder). ``explain`` reads only the sample's rows (``load_bundle(samples=...)``: the
+``sample_id`` column, then the row groups holding the sample) and the robots' columns of
+every row for the feasibility limits' statistics, which it keeps in the cache by content
+hash. Prints ONE JSON object: per bundle ``cold_s`` (median of processes with an empty
+cache each: the statistics are computed and stored), the wall times of the later processes (median and
+all: the statistics read back), the peak resident memory of each process (``ru_maxrss`` of
+the child), the frames, row groups and the Parquet file's size; ``ratio_median`` (10x /
+default, later processes), ``ratio_cold``, ``simulate_s`` and the machine. The target is
+both ratios <= 1.5.
 Everything is bounded (a timeout per process) and stays on this machine.
 """
 
@@ -67,6 +70,12 @@ def _frames(bundle: Path) -> int:
     return pq.ParquetFile(bundle / "episodes.parquet").metadata.num_rows
 
 
+def _row_groups(bundle: Path) -> int:
+    import pyarrow.parquet as pq
+
+    return pq.ParquetFile(bundle / "episodes.parquet").metadata.num_row_groups
+
+
 def machine(load_before: float) -> dict:
     cpu = next((line.split(":", 1)[1].strip() for line in
                 Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("model name")),
@@ -97,35 +106,41 @@ def main(argv: list[str] | None = None) -> dict:
                            cwd=ROOT, check=True, timeout=args.timeout, capture_output=True)
             out["simulate_s"] = round(time.perf_counter() - t0, 1)
         bundles = {"default": DEFAULT, "10x": big}
-        runs: dict = {k: {"wall_s": [], "peak_rss_mib": []} for k in bundles}
+        runs: dict = {k: {"wall_s": [], "peak_rss_mib": [], "cold_wall_s": [],
+                          "cold_peak_rss_mib": []} for k in bundles}
         texts = {}
-        env = {**os.environ, "CAUSALNAV_CACHE_DIR": str(Path(tmp) / "cache")}
 
-        def explain(label: str, path: Path) -> tuple[float, float]:
+        def explain(label: str, path: Path, cache: Path) -> tuple[float, float]:
+            env = {**os.environ, "CAUSALNAV_CACHE_DIR": str(cache)}
             wall, rss, text = _child([sys.executable, "-m", "causalnav", "explain",
                                       str(MODEL), str(path), "--sample", SAMPLES[label]],
                                      args.timeout, env)
             texts[label] = text.splitlines()[0]
             return round(wall, 3), round(rss)
 
-        for label, path in bundles.items():  # an empty cache: validates and stores
-            runs[label]["cold_s"], runs[label]["cold_peak_rss_mib"] = explain(label, path)
-        for _ in range(args.repeats):
+        for i in range(args.repeats):
             for label, path in bundles.items():  # alternating: both see the same load
-                wall, rss = explain(label, path)
+                cache = Path(tmp) / f"cache-{label}-{i}"  # empty: computes and stores
+                wall, rss = explain(label, path, cache)
+                runs[label]["cold_wall_s"].append(wall)
+                runs[label]["cold_peak_rss_mib"].append(rss)
+                wall, rss = explain(label, path, cache)  # the same cache: reads back
                 runs[label]["wall_s"].append(wall)
                 runs[label]["peak_rss_mib"].append(rss)
         for label, path in bundles.items():
             r = runs[label]
             r["median_s"] = round(statistics.median(r["wall_s"]), 3)
+            r["cold_s"] = round(statistics.median(r["cold_wall_s"]), 3)
             r["peak_rss_mib_max"] = max(r["peak_rss_mib"])
+            r["cold_peak_rss_mib_max"] = max(r["cold_peak_rss_mib"])
             r["frames"] = _frames(path)
+            r["row_groups"] = _row_groups(path)
             r["parquet_mb"] = round((path / "episodes.parquet").stat().st_size / 1e6, 1)
             r["first_line"] = texts[label]
         out["bundles"] = runs
     out["ratio_median"] = round(runs["10x"]["median_s"] / runs["default"]["median_s"], 2)
     out["ratio_cold"] = round(runs["10x"]["cold_s"] / runs["default"]["cold_s"], 2)
-    out["meets_target"] = out["ratio_median"] <= TARGET_RATIO
+    out["meets_target"] = max(out["ratio_median"], out["ratio_cold"]) <= TARGET_RATIO
     out["machine"] = machine(load_before)
     print(json.dumps(out, indent=1))
     return out

@@ -83,8 +83,8 @@ def test_derived_values_are_kept_under_the_content_key(bundle_dir, tmp_path):
         calls.append(1)
         return robot_statistics(bundle)
 
-    first = cache.derived(bundle, "robot_statistics", make)
-    again = cache.derived(load_bundle(bundle_dir), "robot_statistics", make)
+    first = cache.derived(bundle.content_key, "robot_statistics", make)
+    again = cache.derived(load_bundle(bundle_dir).content_key, "robot_statistics", make)
     assert calls == [1] and again == first == robot_statistics(bundle)
 
 

@@ -239,13 +239,17 @@ def load_model_reporting_warnings(path: str):
     return model
 
 
-def explain_args(args):
-    """Model, bundle and the explanation of --sample (every setting checked first)."""
+def explain_args(args, *, whole: bool = False):
+    """Model, bundle and the explanation of --sample (every setting checked first).
+
+    Only --sample's rows are read and validated (``load_bundle(samples=...)``; the robots'
+    statistics read their columns of every row) unless ``whole``: what needs the other
+    samples (an explanation bundle's cluster figures) asks for the whole bundle."""
     from ..data.bundle import load_bundle
     from ..search.explain import explain_sample
 
     model = load_model_reporting_warnings(args.model)
-    bundle = load_bundle(args.bundle)
+    bundle = load_bundle(args.bundle, samples=None if whole else [args.sample])
     explanation = explain_sample(model, bundle, args.sample, target=args.target,
                                  epsilon=args.epsilon, min_support=args.min_support,
                                  mode=args.mode,

@@ -44,7 +44,7 @@ def _run_explain(args) -> int:
 
     _check_bundle_out(args)
 
-    model, bundle, explanation = explain_args(args)
+    model, bundle, explanation = explain_args(args, whole=args.bundle_out is not None)
     if args.json:
         sys.stdout.write(explanation_json(explanation))
     else:

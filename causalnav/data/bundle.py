@@ -17,17 +17,19 @@ import os
 import shutil
 import tempfile
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Collection, Mapping
 
 import pandas as pd
 
 from .._validation import check_choice
 from ..exceptions import BundleError, ConfigError, Problem
 from .files import _open_source
-from .format import _TABLE_FORMATS, META_FILE, Bundle, BundleMeta, Source
+from .format import _TABLE_FORMATS, META_FILE, Bundle, BundleMeta, Source, WholeTable
 from .maps import OccupancyMap, map_files
 from .reading import (
     _find_table,
+    _parquet_columns,
+    _parquet_rows_of,
     _parse_meta,
     _parse_table,
     _read_maps,
@@ -48,8 +50,9 @@ __all__ = [
 # Public entry points
 # =========================================================================================
 
-def load_bundle(source: Source, *, name: str | None = None) -> Bundle:
-    """Load and validate a dataset bundle.
+def load_bundle(source: Source, *, name: str | None = None,
+                samples: Collection[str] | None = None) -> Bundle:
+    """Load and validate a dataset bundle (or the rows of some of its samples).
 
     Parameters
     ----------
@@ -60,6 +63,15 @@ def load_bundle(source: Source, *, name: str | None = None) -> Bundle:
     name : str, optional
         Label for messages and ``Bundle.source`` (default: the path, or the file object's
         ``name``, or ``"upload"``).
+    samples : collection of str, optional
+        Read and validate only these samples' rows, for a command about a few samples
+        (``explain``, ``render``): from a Parquet table only the ``sample_id`` column and
+        the row groups that hold them are read. The result is :attr:`Bundle.partial`; its
+        :attr:`Bundle.whole_table` reads other columns of every row (the robots'
+        statistics behind the feasibility limits). Whenever that fails — a CSV table, an id
+        not in the table, a problem in those rows — the whole bundle is loaded and
+        validated as without ``samples``, so every problem is reported as usual (and the
+        result is a whole bundle). See docs/bundle-format.md, "Reading a few samples".
 
     Returns
     -------
@@ -91,11 +103,16 @@ def load_bundle(source: Source, *, name: str | None = None) -> Bundle:
     data, table_file = _find_table(files, problems)
     map_problems: list[Problem] = []  # reported after the table's, as they always were
     maps, broken_maps = _read_maps(files, map_problems)
+    from_path = isinstance(source, (str, os.PathLike))
+    if samples is not None and data is not None and not problems and not map_problems:
+        part = _load_samples(data, table_file, samples, meta, maps, broken_maps, label,
+                             from_path)
+        if part is not None:
+            return part
     key = None
     # validate once: byte-identical input under the same limits was validated before. Only
     # for files named by a path; bytes and file objects (a dashboard's uploads) never reach
     # the disk.
-    from_path = isinstance(source, (str, os.PathLike))
     if from_path and data is not None and not problems and not map_problems:
         key = cache.episodes_key(data, table_file, meta, maps, broken_maps)
         episodes = cache.load_episodes(key)
@@ -113,6 +130,27 @@ def load_bundle(source: Source, *, name: str | None = None) -> Bundle:
     if key is not None:
         cache.store_episodes(key, episodes)
     return Bundle(meta=meta, episodes=episodes, maps=maps, source=label, content_key=key)
+
+
+def _load_samples(data: bytes, table_file: str, samples: Collection[str], meta: BundleMeta,
+                  maps, broken_maps, label: str, from_path: bool) -> Bundle | None:
+    """The bundle of ``samples`` only (see :func:`load_bundle`), or None to load it whole."""
+    from . import cache
+
+    if not table_file.endswith(".parquet") or isinstance(samples, str):
+        return None
+    rows = _parquet_rows_of(data, table_file, samples)
+    if rows is None:
+        return None
+    found: list[Problem] = []
+    episodes = _validate_episodes(rows, meta, maps, table_file, found, broken_maps)
+    if found or episodes is None or set(map(str, samples)) - set(episodes["sample_id"]):
+        return None
+    whole = WholeTable(
+        lambda names: _parquet_columns(data, names),
+        lambda: (cache.episodes_key(data, table_file, meta, maps, broken_maps)
+                 if from_path else None))
+    return Bundle(meta=meta, episodes=episodes, maps=maps, source=label, whole_table=whole)
 
 
 def bundle_from_frames(meta: BundleMeta | Mapping[str, Any], episodes: pd.DataFrame,
@@ -197,6 +235,10 @@ def _meta_yaml(meta: BundleMeta) -> bytes:
                           default_flow_style=False).encode("utf-8")
 
 
+#: Rows per Parquet row group in the tables :func:`write_bundle` writes.
+ROW_GROUP_ROWS = 50_000
+
+
 def _table_bytes(episodes: pd.DataFrame, table_format: str) -> bytes:
     if table_format == "parquet":
         import pyarrow as pa
@@ -204,8 +246,10 @@ def _table_bytes(episodes: pd.DataFrame, table_format: str) -> bytes:
 
         buf = io.BytesIO()
         # Parquet files written by pyarrow carry no timestamps: same table -> same bytes.
+        # Row groups of ROW_GROUP_ROWS rows: a command about one sample reads ~1 of them
+        # (load_bundle(samples=...)), not a million-row group.
         pq.write_table(pa.Table.from_pandas(episodes, preserve_index=False), buf,
-                       compression="zstd")
+                       compression="zstd", row_group_size=ROW_GROUP_ROWS)
         return buf.getvalue()
     text = episodes.to_csv(index=False, lineterminator="\n", na_rep="")
     data = text.encode("utf-8")

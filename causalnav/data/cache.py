@@ -117,14 +117,14 @@ def store_episodes(key: str, episodes: pd.DataFrame) -> None:
         return
 
 
-def derived(bundle, name: str, make):
-    """``make()`` (JSON-able: numbers, None, lists, dicts) for a loaded bundle, kept beside
-    its validated episodes under the bundle's ``content_key`` (a bundle built in memory has
-    none: computed every time). ``name`` says what it is, e.g. ``"robot_statistics"``."""
+def derived(key: str | None, name: str, make):
+    """``make()`` (JSON-able: numbers, None, lists, dicts), a function of a loaded bundle's
+    data alone, kept beside its validated episodes under its content ``key``
+    (``Bundle.content_key``; a bundle built in memory has none: computed every time).
+    ``name`` says what it is, e.g. ``"robot_statistics"``."""
     import json
 
     folder = cache_dir()
-    key = getattr(bundle, "content_key", None)
     if folder is None or not key:
         return make()
     path = folder / f"derived-{key}-{name}.json"

@@ -234,6 +234,29 @@ class BundleSummary:
         return "\n".join(lines)
 
 
+class WholeTable:
+    """The whole episodes table behind a bundle loaded for some samples only.
+
+    ``columns(names)`` reads those columns of every row as arrays, sorted like
+    ``Bundle.episodes`` (by sample in order of first appearance, then ``t``): ``sample_id``
+    as integer codes, the others as float64 (NaN where empty or not a number: the rows of
+    other samples are not validated). ``key`` is the
+    content key the whole bundle would have (:func:`causalnav.data.cache.episodes_key`),
+    computed on first use; None for a bundle not read from a path.
+    """
+
+    def __init__(self, read_columns, make_key) -> None:
+        self._read_columns = read_columns
+        self._make_key = make_key
+
+    def columns(self, names: list[str]) -> dict[str, np.ndarray]:
+        return self._read_columns(list(names))
+
+    @cached_property
+    def key(self) -> str | None:
+        return self._make_key()
+
+
 @dataclass(frozen=True, eq=False)
 class Bundle:
     """A validated dataset bundle.
@@ -266,6 +289,14 @@ class Bundle:
     #: load_bundle; what is derived from the data alone may be cached under it. None for a
     #: bundle built in memory.
     content_key: str | None = field(default=None, compare=False, repr=False)
+    #: Set when ``load_bundle(..., samples=...)`` read the rows of some samples only:
+    #: reads columns of every row of the whole table. None for a whole bundle.
+    whole_table: WholeTable | None = field(default=None, compare=False, repr=False)
+
+    @property
+    def partial(self) -> bool:
+        """True when ``episodes`` hold only the samples ``load_bundle`` was asked for."""
+        return self.whole_table is not None
 
     def __post_init__(self) -> None:
         if not isinstance(self.maps, MappingProxyType):

@@ -422,34 +422,48 @@ def _csv_shape_problem(data: bytes, fname: str) -> Problem | None:
     return None
 
 
-def _read_parquet(data: bytes, fname: str, problems: list[Problem]) -> pd.DataFrame | None:
-    """Read a Parquet table after checking its footer: metadata size, row groups, rows,
-    columns, cells and the uncompressed size its row groups declare."""
-    import pyarrow as pa
+def _parquet_file(data: bytes, fname: str, problems: list[Problem]):
+    """The ``pyarrow.parquet.ParquetFile`` of ``data`` once its footer passed the checks
+    (metadata size, row groups, rows, columns, cells, the uncompressed size its row groups
+    declare), or None with the problem appended. Raises what pyarrow raises on a file it
+    cannot read."""
     import pyarrow.parquet as pq
 
-    hint = "write it with pandas: df.to_parquet(path, index=False)."
     if len(data) >= 12 and data[-4:] == b"PAR1":
         footer = int.from_bytes(data[-8:-4], "little")
         if over("parquet_metadata_bytes", footer):
             problems.append(limit_problem("parquet_metadata_bytes", footer,
                                           "the Parquet footer", file=fname))
             return None
+    pf = pq.ParquetFile(io.BytesIO(data))
+    md = pf.metadata
+    shape = [("parquet_row_groups", md.num_row_groups, "the number of row groups"),
+             ("rows", md.num_rows, "the number of rows"),
+             ("columns", md.num_columns, "the number of columns"),
+             ("cells", md.num_rows * md.num_columns, "rows x columns")]
+    for key, got, subject in shape:
+        if over(key, got):
+            problems.append(limit_problem(key, got, subject, file=fname))
+            return None
+    declared = sum(md.row_group(i).total_byte_size for i in range(md.num_row_groups))
+    if over("file_bytes", declared):
+        problems.append(limit_problem("file_bytes", declared,
+                                      "the uncompressed size of the table", file=fname))
+        return None
+    return pf
+
+
+_PARQUET_HINT = "write it with pandas: df.to_parquet(path, index=False)."
+
+
+def _read_parquet(data: bytes, fname: str, problems: list[Problem]) -> pd.DataFrame | None:
+    """Read a Parquet table after checking its footer (:func:`_parquet_file`) and the size
+    of its text once decoded."""
+    import pyarrow as pa
+
     try:
-        pf = pq.ParquetFile(io.BytesIO(data))
-        md = pf.metadata
-        shape = [("parquet_row_groups", md.num_row_groups, "the number of row groups"),
-                 ("rows", md.num_rows, "the number of rows"),
-                 ("columns", md.num_columns, "the number of columns"),
-                 ("cells", md.num_rows * md.num_columns, "rows x columns")]
-        for key, got, subject in shape:
-            if over(key, got):
-                problems.append(limit_problem(key, got, subject, file=fname))
-                return None
-        declared = sum(md.row_group(i).total_byte_size for i in range(md.num_row_groups))
-        if over("file_bytes", declared):
-            problems.append(limit_problem("file_bytes", declared,
-                                          "the uncompressed size of the table", file=fname))
+        pf = _parquet_file(data, fname, problems)
+        if pf is None:
             return None
         # Dictionary encoding lets a few bytes stand for a long text repeated on every row,
         # beyond what the sizes above declare: count the text once decoded, still encoded.
@@ -467,9 +481,84 @@ def _read_parquet(data: bytes, fname: str, problems: list[Problem]) -> pd.DataFr
     except ConfigError:  # a limit set to nonsense: say so, not "unreadable Parquet"
         raise
     except (pa.ArrowException, OSError, ValueError, TypeError, IndexError) as exc:
-        problems.append(Problem(f"is not a readable Parquet file ({exc}); {hint}",
+        problems.append(Problem(f"is not a readable Parquet file ({exc}); {_PARQUET_HINT}",
                                 file=fname))
         return None
+
+
+def _parquet_rows_of(data: bytes, fname: str, samples) -> pd.DataFrame | None:
+    """The rows of ``samples`` (sample ids) of a Parquet table, reading the ``sample_id``
+    column and then only the row groups that hold those rows; None when the file fails a
+    footer check, cannot be read this way, or holds none of them (the caller then reads the
+    whole table, which reports why)."""
+    import pyarrow as pa
+
+    wanted = [str(s) for s in samples]
+    try:
+        pf = _parquet_file(data, fname, [])
+        if pf is None or "sample_id" not in pf.schema_arrow.names:
+            return None
+        ids = pf.read(columns=["sample_id"]).column(0)
+        if not (pa.types.is_string(ids.type) or pa.types.is_large_string(ids.type)):
+            return None
+        rows = np.flatnonzero(_is_in(ids, wanted))
+        if len(rows) == 0:
+            return None
+        md = pf.metadata
+        sizes = np.array([md.row_group(i).num_rows for i in range(md.num_row_groups)])
+        starts = np.concatenate([[0], np.cumsum(sizes)])
+        group_of = np.searchsorted(starts, rows, side="right") - 1
+        groups = np.unique(group_of)
+        # where each read group starts in the concatenation of the groups read
+        read_start = dict(zip(groups.tolist(), np.concatenate([[0], np.cumsum(sizes[groups])])))
+        local = rows - starts[group_of] + np.array([read_start[g] for g in group_of.tolist()])
+        table = pf.read_row_groups(groups.tolist())
+        return table.take(pa.array(local, type=pa.int64())).to_pandas()
+    except ConfigError:
+        raise
+    except (pa.ArrowException, OSError, ValueError, TypeError, IndexError):
+        return None
+
+
+def _parquet_columns(data: bytes, names: list[str]) -> dict[str, np.ndarray]:
+    """Columns ``names`` of every row of a Parquet table (read with :func:`_parquet_rows_of`
+    before, so readable), unvalidated: ``sample_id`` as integer codes in order of first
+    appearance, every other column as float64 (NaN where empty or not a number); rows
+    sorted like ``Bundle.episodes``: by sample in order of first appearance, then ``t``
+    (stable). Names the table does not have are left out."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    pf = pq.ParquetFile(io.BytesIO(data))
+    present = [c for c in dict.fromkeys(["sample_id", "t", *names])
+               if c in pf.schema_arrow.names]
+    table = pf.read(columns=present)
+    out: dict[str, np.ndarray] = {}
+    for c in present:
+        col = table.column(c)
+        if c == "sample_id":
+            codes = pc.dictionary_encode(col.cast(pa.string())).combine_chunks().indices
+            out[c] = codes.to_numpy(zero_copy_only=False).astype(np.int64)
+        elif pa.types.is_integer(col.type) or pa.types.is_floating(col.type):
+            out[c] = col.cast(pa.float64()).to_numpy()  # nulls become NaN
+        else:
+            out[c] = pd.to_numeric(col.to_pandas(), errors="coerce").to_numpy(np.float64)
+    codes, t = out["sample_id"], out["t"]
+    dc = np.diff(codes)
+    if not (np.all(dc >= 0) and np.all((np.diff(t) >= 0) | (dc != 0))):
+        order = np.lexsort((t, codes))
+        out = {c: v[order] for c, v in out.items()}
+    return {c: out[c] for c in dict.fromkeys(names) if c in out}
+
+
+def _is_in(ids, wanted: list[str]) -> np.ndarray:
+    """A boolean mask: which of ``ids`` (an Arrow string array) are in ``wanted``."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    mask = pc.is_in(ids, value_set=pa.array(wanted, type=ids.type))
+    return mask.to_numpy(zero_copy_only=False).astype(bool)
 
 
 def _dictionary_text_bytes(data: bytes, columns: list[str]) -> int:

@@ -170,12 +170,19 @@ def robot_statistics(bundle) -> dict[str, float | None]:
         metres; ``clearance_follower``: 1st percentile of the robot-follower distance;
         ``speed``, ``turn_rate``, ``acceleration``: 99th percentile of the frame-to-frame
         values (m/s, rad/s, m/s²). None where the bundle has no such data.
+
+    A bundle loaded for some samples only (``Bundle.partial``) is measured over every row
+    of its whole table, read column by column.
     """
-    ep = bundle.episodes
-    sid = ep["sample_id"].to_numpy()
-    t = ep["t"].to_numpy(float)
-    x, y = ep["robot_x"].to_numpy(float), ep["robot_y"].to_numpy(float)
-    th = ep["robot_theta"].to_numpy(float)
+    names = ["sample_id", "t", "robot_x", "robot_y", "robot_theta", "human_x", "human_y",
+             *(f"agent_{k}_{a}" for k in bundle.agent_ids for a in "xy")]
+    ep = bundle.episodes if bundle.whole_table is None else bundle.whole_table.columns(names)
+
+    def col(name: str) -> np.ndarray:
+        return np.asarray(ep[name], dtype=np.float64)
+
+    sid = np.asarray(ep["sample_id"])
+    t, x, y, th = col("t"), col("robot_x"), col("robot_y"), col("robot_theta")
     same = sid[1:] == sid[:-1]  # consecutive frames of one sample
     dt = np.diff(t)
     vx, vy = np.diff(x) / dt, np.diff(y) / dt
@@ -183,9 +190,9 @@ def robot_statistics(bundle) -> dict[str, float | None]:
     turn = (np.abs(wrap_angle(np.diff(th))) / dt)[same]
     both = same[1:] & same[:-1]
     acc = (np.hypot(np.diff(vx), np.diff(vy)) / dt[1:])[both]
-    people = [np.hypot(ep[f"agent_{k}_x"].to_numpy(float) - x,
-                       ep[f"agent_{k}_y"].to_numpy(float) - y) for k in bundle.agent_ids]
-    follower = np.hypot(ep["human_x"].to_numpy(float) - x, ep["human_y"].to_numpy(float) - y)
+    people = [np.hypot(col(f"agent_{k}_x") - x, col(f"agent_{k}_y") - y)
+              for k in bundle.agent_ids]
+    follower = np.hypot(col("human_x") - x, col("human_y") - y)
     return {
         "clearance_pedestrians": (_finite_percentile(np.concatenate(people), 1)
                                   if people else None),

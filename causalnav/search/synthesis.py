@@ -349,8 +349,10 @@ def bundle_limits(model, bundle: "Bundle", checks: str = "all", **overrides
 
     # a pure function of the data (all 1.23 M frames of a 10x study: ~0.4 s): kept with the
     # validated episodes by content hash
+    # a partial bundle (load_bundle(samples=...)) shares its whole table's statistics
+    key = bundle.content_key if bundle.whole_table is None else bundle.whole_table.key
     stats = cached(model, bundle, ("robot_statistics",),
-                   lambda: derived(bundle, "robot_statistics", lambda: robot_statistics(bundle)))
+                   lambda: derived(key, "robot_statistics", lambda: robot_statistics(bundle)))
     return feasibility_limits(bundle, checks=checks, statistics=stats, **overrides)
 
 
