@@ -157,26 +157,77 @@ def _validate_episodes(df: pd.DataFrame, meta: BundleMeta, maps: Mapping[str, Oc
                        broken_maps: frozenset[str] | set[str] = frozenset()
                        ) -> pd.DataFrame | None:
     """Check every rule of docs/bundle-format.md; return the internal form, or None when a
-    problem was found (all of them are appended to ``problems``)."""
+    problem was found (all of them are appended to ``problems``).
+
+    The steps, in the order their problems are listed: the table's shape (unique column
+    names, rows, size limits), the required columns, the ids, the sample and participant
+    limits, the poses, the ratings, the pedestrians, the scenes, then each sample's
+    participant and time axis. The first three and the limits stop the validation; the
+    others all report.
+    """
     n_before = len(problems)
-    n = len(df)
+    df = _checked_shape(df, file, problems)
+    if df is None:
+        return None
+    rating_columns = _rating_columns(meta)
+    if not _check_required(df, rating_columns, file, problems):
+        return None
+    ids, empties = _read_ids(df)
+    sids = None
+    if "sample_id" in ids:
+        sids = np.where(empties["sample_id"], None, ids["sample_id"])
+    rep = _Reporter(problems, file, sids)
+    _report_empty_ids(ids, empties, rep)
+    codes = None if sids is None else pd.factorize(pd.Series(sids, dtype=object))[0]
+    too_many = _count_problems(codes, ids, file)
+    if too_many:
+        problems.extend(too_many)
+        return None
+    poses = _read_poses(df, rep)
+    ratings = _read_ratings(df, meta, rating_columns, codes, rep)
+    agents = _read_pedestrians(df, rep)
+    scenes = _read_scenes(df, maps, broken_maps, codes, rep)
+    if codes is not None and "participant_id" in ids:
+        _check_one_participant(codes, ids["participant_id"], empties["participant_id"], rep)
+    if codes is not None and "t" in poses:
+        _check_time(poses["t"], codes, meta.window_s, rep)
+    if len(problems) > n_before:
+        return None
+    return _internal_form(df, ids, poses, ratings, rating_columns, scenes, agents, codes)
+
+
+def _checked_shape(df: pd.DataFrame, file: str, problems: list[Problem]
+                   ) -> pd.DataFrame | None:
+    """The table with str column names (a new frame: the caller's is never touched), or None
+    when a column name repeats, there are no rows, or a size limit is exceeded."""
     columns = [str(c) for c in df.columns]
     if len(set(columns)) != len(columns):
         for d in sorted({c for c in columns if columns.count(c) > 1}):
             problems.append(Problem(f"column '{d}' appears more than once; every column name "
                                     f"must be unique.", file=file, column=d))
         return None
-    df = df.set_axis(columns, axis=1)  # a new frame: the caller's is never touched
-    if n == 0:
+    df = df.set_axis(columns, axis=1)
+    if len(df) == 0:
         problems.append(Problem("has no rows; expected one row per frame.", file=file))
         return None
-    too_big = size_problems(n, columns, file)
+    too_big = size_problems(len(df), columns, file)
     if too_big:
         problems.extend(too_big)
         return None
+    return df
 
-    declared = {r.name: r for r in meta.ratings}
-    rating_columns = tuple(dict.fromkeys((*RATING_COLUMNS, *EXTRA_RATING_COLUMNS, *declared)))
+
+def _rating_columns(meta: BundleMeta) -> tuple[str, ...]:
+    """The rating columns a table may have: the built-in ones, then those ``meta`` declares."""
+    declared = (r.name for r in meta.ratings)
+    return tuple(dict.fromkeys((*RATING_COLUMNS, *EXTRA_RATING_COLUMNS, *declared)))
+
+
+def _check_required(df: pd.DataFrame, rating_columns: tuple[str, ...], file: str,
+                    problems: list[Problem]) -> bool:
+    """Report each missing required column (with a hint from a near name); False when none
+    of them is there (not an episodes table at all: nothing more to check)."""
+    columns = list(df.columns)
     known = set(REQUIRED_COLUMNS + rating_columns + ("scene_id",))
     unknown = [x for x in columns if x not in known and not _AGENT_RE.match(x)]
     missing_required = [c for c in REQUIRED_COLUMNS if c not in df]
@@ -186,7 +237,7 @@ def _validate_episodes(df: pd.DataFrame, meta: BundleMeta, maps: Mapping[str, Oc
             f"does not look like an episodes table: none of the required columns "
             f"({', '.join(REQUIRED_COLUMNS)}) is there; its columns are: {shown}. See "
             f"docs/bundle-format.md.", file=file))
-        return None
+        return False
     for c in missing_required:
         # a hint only from columns causalnav does not know (a typo, another case)
         close = [x for x in unknown if x.lower() == c.lower()]
@@ -196,46 +247,52 @@ def _validate_episodes(df: pd.DataFrame, meta: BundleMeta, maps: Mapping[str, Oc
         problems.append(Problem(f"missing required column '{c}' (the required columns are "
                                 f"listed in docs/bundle-format.md).{hint}", file=file,
                                 column=c))
+    return True
 
-    # ids --------------------------------------------------------------------------------
+
+def _read_ids(df: pd.DataFrame) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """The id columns that are there: (column -> str ids, column -> mask of empty cells)."""
     ids: dict[str, np.ndarray] = {}
     empties: dict[str, np.ndarray] = {}
     for c in _ID_COLUMNS:
         if c in df:
             ids[c], empties[c] = _as_ids(df[c])
-    sids = None
-    if "sample_id" in ids:
-        sids = np.where(empties["sample_id"], None, ids["sample_id"])
-    rep = _Reporter(problems, file, sids)
+    return ids, empties
+
+
+def _report_empty_ids(ids: dict[str, np.ndarray], empties: dict[str, np.ndarray],
+                      rep: _Reporter) -> None:
     for c in _ID_COLUMNS:
         if c in ids:
             rep.rows(np.flatnonzero(empties[c]), c,
                      lambda r, c=c: f"empty {c}; every row needs a {c} (text).",
                      f"an empty {c}")
 
-    codes = None
-    if sids is not None:
-        codes, _ = pd.factorize(pd.Series(sids, dtype=object))
-        if over("samples", int(codes.max()) + 1 if len(codes) else 0):
-            problems.append(limit_problem("samples", int(codes.max()) + 1,
-                                          "the number of samples", file=file))
-            return None
+
+def _count_problems(codes: np.ndarray | None, ids: dict[str, np.ndarray],
+                    file: str) -> list[Problem]:
+    """The sample limit, then the participant limit, as at most one :class:`Problem`."""
+    if codes is not None:
+        n_samples = int(codes.max()) + 1 if len(codes) else 0
+        if over("samples", n_samples):
+            return [limit_problem("samples", n_samples, "the number of samples", file=file)]
     if "participant_id" in ids:
         n_part = len(pd.unique(ids["participant_id"]))
         if over("participants", n_part):
-            problems.append(limit_problem("participants", n_part,
-                                          "the number of participants", file=file))
-            return None
+            return [limit_problem("participants", n_part, "the number of participants",
+                                  file=file)]
+    return []
 
-    # required numbers --------------------------------------------------------------------
+
+def _read_poses(df: pd.DataFrame, rep: _Reporter) -> dict[str, np.ndarray]:
+    """t and the pose/goal coordinates that are there, as floats; reports cells that are
+    not numbers, missing or infinite."""
     floats: dict[str, np.ndarray] = {}
-    raw = {}
     for c in _POSE_COLUMNS:
         if c not in df:
             continue
         vals, nonnum = _as_float(df[c])
         floats[c] = vals
-        raw[c] = df[c]
         rep.rows(np.flatnonzero(nonnum), c,
                  lambda r, c=c: f"non-numeric value {_cell(df[c].iat[r])}; expected a "
                                 f"number ({'seconds' if c == 't' else 'metres or radians'}).",
@@ -247,118 +304,141 @@ def _validate_episodes(df: pd.DataFrame, meta: BundleMeta, maps: Mapping[str, Oc
                  lambda r, c=c: f"infinite value {_inf_str(floats[c][r])}; expected a finite "
                                 f"number.",
                  "infinite values")
+    return floats
 
-    # ratings ----------------------------------------------------------------------------
+
+def _read_ratings(df: pd.DataFrame, meta: BundleMeta, rating_columns: tuple[str, ...],
+                  codes: np.ndarray | None, rep: _Reporter) -> dict[str, np.ndarray]:
+    """The rating columns that are there, as floats; reports a bad rating once per sample
+    and a rating that is not the same on every frame of its sample."""
+    declared = {r.name: r for r in meta.ratings}
     ratings: dict[str, np.ndarray] = {}
     for c in rating_columns:
         if c not in df:
             continue
         lo, hi = declared[c].scale if c in declared else meta.rating_scale
         scale_name = f"the scale of rating '{c}'" if c in declared else "rating_scale"
-        vals, nonnum = _as_float(df[c])
-        ratings[c] = vals
-        bad_val = nonnum | np.isinf(vals) | (np.isfinite(vals) & (
-            (vals != np.round(vals)) | (vals < lo) | (vals > hi)))
-        # A rating repeats on every frame of its sample: report a bad one once per sample.
-        bad_rows = _first_per_sample(np.flatnonzero(bad_val), codes)
+        ratings[c] = _read_rating(df[c], lo, hi, scale_name, codes, rep)
+    return ratings
 
-        def why(r: int, c: str = c, vals: np.ndarray = vals, nonnum: np.ndarray = nonnum,
-                lo: int = lo, hi: int = hi, scale_name: str = scale_name) -> str:
-            v = vals[r]
-            what = ("is not a number" if nonnum[r] else
-                    f"is outside {scale_name} [{lo}, {hi}]" if (v < lo or v > hi) else
-                    "is not a whole number")
-            return (f"rating {_cell(df[c].iat[r])} {what}; use whole numbers {lo}..{hi}, or "
-                    f"leave the cells of an unrated sample empty.")
 
-        rep.rows(bad_rows, c, why, "invalid ratings")
-        if codes is not None:
-            _check_constant(vals, codes, c, rep)
+def _read_rating(s: pd.Series, lo: int, hi: int, scale_name: str,
+                 codes: np.ndarray | None, rep: _Reporter) -> np.ndarray:
+    c = str(s.name)
+    vals, nonnum = _as_float(s)
+    bad_val = nonnum | np.isinf(vals) | (np.isfinite(vals) & (
+        (vals != np.round(vals)) | (vals < lo) | (vals > hi)))
 
-    # pedestrians -------------------------------------------------------------------------
+    def why(r: int) -> str:
+        v = vals[r]
+        what = ("is not a number" if nonnum[r] else
+                f"is outside {scale_name} [{lo}, {hi}]" if (v < lo or v > hi) else
+                "is not a whole number")
+        return (f"rating {_cell(s.iat[r])} {what}; use whole numbers {lo}..{hi}, or "
+                f"leave the cells of an unrated sample empty.")
+
+    # A rating repeats on every frame of its sample: report a bad one once per sample.
+    rep.rows(_first_per_sample(np.flatnonzero(bad_val), codes), c, why, "invalid ratings")
+    if codes is not None:
+        _check_constant(vals, codes, c, rep)
+    return vals
+
+
+def _read_pedestrians(df: pd.DataFrame, rep: _Reporter) -> dict[str, np.ndarray]:
+    """The columns of every complete pedestrian (agent_<k>_x, _y, _theta), as floats, in
+    natural order of k; reports incomplete column groups, cells that are not numbers or
+    infinite, and positions with only x or only y."""
     agent_parts: dict[str, dict[str, str]] = {}
-    for c in columns:
+    for c in df.columns:
         m = _AGENT_RE.match(c)
         if m:
             agent_parts.setdefault(m.group(1), {})[m.group(2)] = c
-    agents_ok: list[str] = []
-    agent_floats: dict[str, np.ndarray] = {}
+    complete: dict[str, np.ndarray] = {}
     for k in sorted(agent_parts, key=_natural_key):
-        parts = agent_parts[k]
-        missing = [p for p in _AGENT_PARTS if p not in parts]
-        for p in missing:
-            have = ", ".join(parts[q] for q in _AGENT_PARTS if q in parts)
-            problems.append(Problem(
-                f"pedestrian columns incomplete: {have} present but agent_{k}_{p} missing; "
-                f"each pedestrian needs agent_{k}_x, agent_{k}_y and agent_{k}_theta (NaN in "
-                f"frames where it is absent).", file=file, column=f"agent_{k}_{p}"))
-        for p, c in parts.items():
-            vals, nonnum = _as_float(df[c])
-            agent_floats[c] = vals
-            rep.rows(np.flatnonzero(nonnum), c,
-                     lambda r, c=c: f"non-numeric value {_cell(df[c].iat[r])}; expected a "
-                                    f"number or empty (pedestrian absent).", "non-numeric values")
-            rep.rows(np.flatnonzero(np.isinf(vals)), c,
-                     lambda r, c=c: "infinite value; expected a finite number or empty.",
-                     "infinite values")
-        if not missing:
-            agents_ok.append(k)
-            x, y = agent_floats[parts["x"]], agent_floats[parts["y"]]
-            half = np.isnan(x) != np.isnan(y)
-            rep.rows(np.flatnonzero(half), parts["x"],
-                     lambda r, k=k: f"agent_{k}_x and agent_{k}_y must be both given or both "
-                                    f"empty in a frame; here only one is.",
-                     f"half-given agent_{k} positions")
+        floats = _read_pedestrian(df, k, agent_parts[k], rep)
+        if floats is not None:
+            complete.update((f"agent_{k}_{p}", floats[f"agent_{k}_{p}"]) for p in _AGENT_PARTS)
+    return complete
 
-    # scenes ------------------------------------------------------------------------------
-    scene_vals = None
-    if "scene_id" in df:
-        scene_vals, scene_empty = _as_ids(df["scene_id"])
-        scene_vals = np.where(scene_empty, "", scene_vals).astype(object)
-        present = pd.unique(scene_vals[~scene_empty])
-        for s in present:
-            # a scene whose map failed to load is already reported against the map file
-            if s not in maps and s not in broken_maps:
-                r = int(np.flatnonzero(scene_vals == s)[0])
-                known = ", ".join(sorted(maps)) or "none"
-                problems.append(Problem(
-                    f"scene_id {s!r} has no map: expected maps/{s}/map.yaml in the bundle "
-                    f"(maps found: {known}). Add the map, or leave scene_id empty.",
-                    file=file, sample_id=rep.sid(r), column="scene_id", row=r))
-        if codes is not None:
-            _check_constant_text(scene_vals, codes, "scene_id", rep)
 
-    # per-sample structure ----------------------------------------------------------------
-    if codes is not None and "participant_id" in ids:
-        _check_one_participant(codes, ids["participant_id"], empties["participant_id"], rep)
-    if codes is not None and "t" in floats:
-        _check_time(floats["t"], codes, meta.window_s, rep)
-
-    if len(problems) > n_before:
+def _read_pedestrian(df: pd.DataFrame, k: str, parts: dict[str, str], rep: _Reporter
+                     ) -> dict[str, np.ndarray] | None:
+    """Pedestrian ``k``'s columns (``parts``: x/y/theta -> column) as floats, or None when
+    one of the three is missing."""
+    missing = [p for p in _AGENT_PARTS if p not in parts]
+    for p in missing:
+        have = ", ".join(parts[q] for q in _AGENT_PARTS if q in parts)
+        rep.problems.append(Problem(
+            f"pedestrian columns incomplete: {have} present but agent_{k}_{p} missing; "
+            f"each pedestrian needs agent_{k}_x, agent_{k}_y and agent_{k}_theta (NaN in "
+            f"frames where it is absent).", file=rep.file, column=f"agent_{k}_{p}"))
+    floats: dict[str, np.ndarray] = {}
+    for c in parts.values():
+        vals, nonnum = _as_float(df[c])
+        floats[c] = vals
+        rep.rows(np.flatnonzero(nonnum), c,
+                 lambda r, c=c: f"non-numeric value {_cell(df[c].iat[r])}; expected a "
+                                f"number or empty (pedestrian absent).", "non-numeric values")
+        rep.rows(np.flatnonzero(np.isinf(vals)), c,
+                 lambda r: "infinite value; expected a finite number or empty.",
+                 "infinite values")
+    if missing:
         return None
+    x, y = floats[parts["x"]], floats[parts["y"]]
+    rep.rows(np.flatnonzero(np.isnan(x) != np.isnan(y)), parts["x"],
+             lambda r: f"agent_{k}_x and agent_{k}_y must be both given or both "
+                       f"empty in a frame; here only one is.",
+             f"half-given agent_{k} positions")
+    return floats
 
-    # internal form -----------------------------------------------------------------------
+
+def _read_scenes(df: pd.DataFrame, maps: Mapping[str, OccupancyMap],
+                 broken_maps: frozenset[str] | set[str], codes: np.ndarray | None,
+                 rep: _Reporter) -> np.ndarray | None:
+    """The scene_id column ("" where empty), or None when there is none; reports a scene
+    without a map and a scene that changes within a sample."""
+    if "scene_id" not in df:
+        return None
+    scene_vals, scene_empty = _as_ids(df["scene_id"])
+    scene_vals = np.where(scene_empty, "", scene_vals).astype(object)
+    for s in pd.unique(scene_vals[~scene_empty]):
+        # a scene whose map failed to load is already reported against the map file
+        if s not in maps and s not in broken_maps:
+            r = int(np.flatnonzero(scene_vals == s)[0])
+            known = ", ".join(sorted(maps)) or "none"
+            rep.problems.append(Problem(
+                f"scene_id {s!r} has no map: expected maps/{s}/map.yaml in the bundle "
+                f"(maps found: {known}). Add the map, or leave scene_id empty.",
+                file=rep.file, sample_id=rep.sid(r), column="scene_id", row=r))
+    if codes is not None:
+        _check_constant_text(scene_vals, codes, "scene_id", rep)
+    return scene_vals
+
+
+def _internal_form(df: pd.DataFrame, ids: dict[str, np.ndarray],
+                   poses: dict[str, np.ndarray], ratings: dict[str, np.ndarray],
+                   rating_columns: tuple[str, ...], scenes: np.ndarray | None,
+                   agents: dict[str, np.ndarray], codes: np.ndarray) -> pd.DataFrame:
+    """The validated table: typed columns in the format's order, then the other columns as
+    given; rows sorted by sample, then t."""
     out: dict[str, Any] = {}
     for c in _ID_COLUMNS:
         out[c] = pd.Series(ids[c], dtype="str")
     for c in _POSE_COLUMNS:
-        out[c] = floats[c]
+        out[c] = poses[c]
     for c in RATING_COLUMNS:
-        out[c] = ratings.get(c, np.full(n, np.nan))
+        out[c] = ratings.get(c, np.full(len(df), np.nan))
     for c in rating_columns[len(RATING_COLUMNS):]:
         if c in ratings:
             out[c] = ratings[c]
-    if scene_vals is not None:
-        out["scene_id"] = pd.Series(scene_vals, dtype="str")
-    for k in agents_ok:
-        for p in _AGENT_PARTS:
-            c = f"agent_{k}_{p}"
-            out[c] = agent_floats[c]
-    for c in columns:
+    if scenes is not None:
+        out["scene_id"] = pd.Series(scenes, dtype="str")
+    out.update(agents)
+    for c in df.columns:
         if c not in out:
             out[c] = df[c].reset_index(drop=True)
     table = pd.DataFrame(out)
-    order = np.lexsort((floats["t"], codes))
+    order = np.lexsort((poses["t"], codes))
     return table.take(order).reset_index(drop=True)
 
 
