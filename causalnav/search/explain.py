@@ -2,9 +2,15 @@
 
 :func:`explain_sample` is the one entry point the CLI (``explain``, ``render``) and the
 dashboard's Explain page use: it validates its arguments, encodes the sample with the
-model's discretizers, runs the paper's Alg. 2 (:func:`causalnav.search.bfs.search`)
-and returns an :class:`Explanation` that carries the :class:`SearchResult`, the sample's
-interval codes, the model's full-evidence prediction and the explanation in words, e.g.
+model's discretizers and runs both search modes on it. The realisable search
+(:func:`causalnav.search.realisable.search_realisable`, the default ``mode``) moves only the
+behaviours the robot controls and judges the state its synthesized trajectory lands in
+(each candidate's trajectory checked against walls, people and kinematics unless
+``feasibility="none"``); the paper's Alg. 2 (:func:`causalnav.search.bfs.search`) moves
+every parent of the target, and its solution's realised state is filled in
+(:func:`with_realised`). It returns an :class:`Explanation` that carries the chosen mode's
+:class:`SearchResult` (both in ``by_mode``), the sample's interval codes, the model's
+full-evidence prediction and the explanation in words, e.g.
 
 * "reduce the distance to the goal by about 3.9 m over 8 s instead of 0.20 m (position
   cluster 6 → 3)"
@@ -381,8 +387,11 @@ def search_overview(model, bundle: "Bundle", sample_ids: Iterable[str] | None = 
                     feasibility: "str | FeasibilityLimits" = "all") -> "pd.DataFrame":
     """The search outcome of many samples at once (for tables: which ones can be improved).
 
-    Runs the same search as :func:`explain_sample` without building words; one encoding
-    of the bundle for all samples.
+    The searches of :func:`explain_sample` with its default rotation rule and
+    ``last_resort``, without words or the paper solution's realised state; one encoding of
+    the bundle for all samples. Every sample gets the paper's Alg. 2; in realisable mode a
+    sample whose own state has ``P(target = 1) <= epsilon`` then gets the realisable search,
+    whose result is the row.
 
     Parameters
     ----------
