@@ -354,17 +354,17 @@ def derived(kind: str, sample_id: str, target: str, epsilon: float, min_support:
 
 
 @st.cache_resource(max_entries=256, show_spinner=False)
-def _what_if(bundle_key, model_key, sample_id, state_items, target, _bundle, _model):
-    from causalnav.search.explain import what_if
+def _try_state(bundle_key, model_key, sample_id, state_items, target, _bundle, _model):
+    from causalnav.search.explain import try_state
 
-    return what_if(_model, _bundle, sample_id, dict(state_items), target=target)
+    return try_state(_model, _bundle, sample_id, dict(state_items), target=target)
 
 
-def what_if(sample_id: str, state: dict, target: str):
-    """:func:`causalnav.search.explain.what_if` with the active bundle and model (cached)."""
+def try_state(sample_id: str, state: dict, target: str):
+    """:func:`causalnav.search.explain.try_state` with the active bundle and model (cached)."""
     a = active()
-    return _what_if(a.bundle_key, a.model_key, sample_id, tuple(sorted(state.items())),
-                    target, a.bundle, a.model)
+    return _try_state(a.bundle_key, a.model_key, sample_id, tuple(sorted(state.items())),
+                      target, a.bundle, a.model)
 
 
 @st.cache_resource(max_entries=64, show_spinner="Synthesizing the counterfactual behaviour…")

@@ -251,7 +251,7 @@ def what_if_editor(sample, exp):
             format_func=lambda i, v=v: f"{i}: {model.discretizer_.describe_interval(v, i)}")
     ui.commit(*(f"wi_{v}" for v in variables))
     with ui.user_errors():
-        answer = ui.what_if(sample, state, target)
+        answer = ui.try_state(sample, state, target)
         e, cf = answer["set"], answer["trajectory"]
         m1, m2, m3 = st.columns(3)
         for col, o in zip((m1, m2), OUTCOMES):

@@ -427,8 +427,8 @@ def test_what_if_editor_updates_p_and_support(app_data, solved):
     assert got["support of this state"] == str(e.support)
     assert at.query_params[f"wi_{v}"] == str(new)
     # and the trajectory that follows it is judged by the state it lands in
-    from causalnav.search.explain import what_if
-    cf = what_if(model, bundle, sample, state)["trajectory"]
+    from causalnav.search.explain import try_state
+    cf = try_state(model, bundle, sample, state)["trajectory"]
     assert any(f"P(competence) = {cf.realised_probability:.2f}, support "
                f"{cf.realised_support}" in md.value for md in at.markdown)
     # reset brings the sample back

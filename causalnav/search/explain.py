@@ -54,7 +54,7 @@ __all__ = [
     "figure_space",
     "low_samples",
     "rank_by_search",
-    "what_if",
+    "try_state",
     "CELLS",
     "with_realised",
 ]
@@ -496,10 +496,14 @@ def rank_by_search(table: "pd.DataFrame", overview: "pd.DataFrame") -> "pd.DataF
                            kind="stable").reset_index(drop=True)
 
 
-def what_if(model, bundle: "Bundle", sample_id: str, state: Mapping[str, int], *,
-            target: str = "competence", rotation: str = "scale") -> dict:
+def try_state(model, bundle: "Bundle", sample_id: str, state: Mapping[str, int], *,
+              target: str = "competence", rotation: str = "scale") -> dict:
     """A hand-set parent state: what the model says of it, and what a robot gets that
     follows its position and rotation clusters from the sample's start.
+
+    The Explain page's what-if editor. Formerly ``what_if``, a name that clashed with the
+    module :mod:`causalnav.search.whatif` (whose
+    :func:`~causalnav.search.whatif.evaluate_state` it calls; CHANGELOG.md).
 
     Parameters
     ----------
