@@ -99,6 +99,56 @@ def digest(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
+def upload_once(name: str, upload, load: Callable[[bytes], Any], kept: str, *,
+                context: Any = None) -> tuple[str, Any] | None:
+    """Load an uploaded file once, whether it is accepted or refused.
+
+    Streamlit reruns the page on every widget change with the file still in its uploader;
+    ``load(data)`` runs only for an upload not seen before (by its file id; a refusal also by
+    ``context``, what else the check depends on, e.g. the active bundle's key). What was
+    refused is remembered with its message (``st.session_state[name + "_failed"]``) and shown
+    again on each rerun without loading the file again; what was accepted is remembered by
+    file id (``name + "_done"``).
+
+    Parameters
+    ----------
+    name : str
+        The uploader's key (``"bundle_upload"``, ``"model_upload"``).
+    upload : UploadedFile or None
+        What ``st.file_uploader`` returned.
+    load : callable
+        ``load(data) -> value``; raises :class:`CausalNavError` to refuse the file.
+    kept : str
+        What stays active after a refusal, said after the error's own message.
+
+    Returns
+    -------
+    (str, value) or None
+        The content digest (:func:`digest`) and ``load``'s value the one run the upload is
+        accepted (the caller makes it active); None otherwise (no upload, one already
+        accepted, or a refusal, which is shown with ``st.error``).
+    """
+    if upload is None:
+        return None
+    ss = st.session_state
+    failed = ss.get(f"{name}_failed", (None, ""))
+    if failed[0] == (upload.file_id, context):
+        st.error(failed[1], icon=":material/error:")  # refused already: not loaded again
+        return None
+    if ss.get(f"{name}_done") == upload.file_id:
+        return None
+    data = upload.getvalue()
+    try:
+        value = load(data)
+    except CausalNavError as err:
+        message = f"{err}\n\n{kept}"
+        ss[f"{name}_failed"] = ((upload.file_id, context), message)
+        st.error(message, icon=":material/error:")
+        return None
+    ss[f"{name}_done"] = upload.file_id
+    return digest(data), value
+
+
 @st.cache_resource(max_entries=8, show_spinner="Validating the uploaded bundle…")
 def load_uploaded_bundle(key: str, _data: bytes, name: str):
     """Load an uploaded .zip bundle (cached by content digest ``key``). A refused upload

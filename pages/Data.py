@@ -25,22 +25,15 @@ with st.container(border=True):
         st.session_state.pop("active", None)
         st.session_state.pop("bundle_upload_done", None)
         st.rerun()
-    failed = st.session_state.get("bundle_upload_failed", (None, ""))
-    if upload is not None and failed[0] == upload.file_id:
-        st.error(failed[1], icon=":material/error:")  # refused already: not validated again
-    elif upload is not None and st.session_state.get("bundle_upload_done") != upload.file_id:
-        data = upload.getvalue()
-        try:
-            bundle = ui.load_uploaded_bundle(ui.digest(data), data, upload.name)
-        except CausalNavError as err:
-            message = f"{err}\n\nThe previous dataset ({a.bundle_label}) stays active."
-            st.session_state["bundle_upload_failed"] = (upload.file_id, message)
-            st.error(message, icon=":material/error:")
-        else:
-            st.session_state["bundle_upload_done"] = upload.file_id
-            a = ui.set_active(bundle=bundle, bundle_key=ui.digest(data), bundle_label=upload.name)
-            st.success(f"Loaded {upload.name}. The current model ({a.model_label}) is applied to "
-                       "it; train a new one below if you like.", icon=":material/check_circle:")
+    loaded = ui.upload_once(
+        "bundle_upload", upload,
+        lambda data: ui.load_uploaded_bundle(ui.digest(data), data, upload.name),
+        f"The previous dataset ({a.bundle_label}) stays active.")
+    if loaded is not None:
+        key, bundle = loaded
+        a = ui.set_active(bundle=bundle, bundle_key=key, bundle_label=upload.name)
+        st.success(f"Loaded {upload.name}. The current model ({a.model_label}) is applied to "
+                   "it; train a new one below if you like.", icon=":material/check_circle:")
 
 # --- bring your own recordings -------------------------------------------------------------
 with st.expander("Bring your own recordings: ROS bags and a ratings sheet "
@@ -151,18 +144,22 @@ with train:
                               model_label=f"trained on {bundle.meta.name} in this session")
                 status.update(label="Trained", state="complete")
                 st.rerun()
+
+
+def _checked_model(data: bytes, name: str):
+    model = load_model(data, name=name)
+    model.encode(bundle)  # the model must be able to read the active data
+    return model
+
+
 with load:
     up = st.file_uploader("Load a model artifact (.json)", type=["json"], key="model_upload")
-    if up is not None and st.session_state.get("model_upload_done") != up.file_id:
-        try:
-            model = load_model(up.getvalue(), name=up.name)
-            model.encode(bundle)  # the model must be able to read the active data
-        except CausalNavError as err:
-            st.error(f"{err}\n\nThe previous model stays active.", icon=":material/error:")
-        else:
-            st.session_state["model_upload_done"] = up.file_id
-            ui.set_active(model=model, model_key=ui.digest(up.getvalue()), model_label=up.name)
-            st.rerun()
+    loaded = ui.upload_once("model_upload", up, lambda data: _checked_model(data, up.name),
+                            "The previous model stays active.", context=a.bundle_key)
+    if loaded is not None:
+        key, model = loaded
+        ui.set_active(model=model, model_key=key, model_label=up.name)
+        st.rerun()
     st.download_button("Save the active model (JSON artifact)", data=lambda: a.model.to_json(),
                        file_name="causalnav_model.json", mime="application/json",
                        on_click="ignore", icon=":material/download:")

@@ -353,6 +353,37 @@ def test_a_hand_edited_model_upload_is_refused_and_the_model_kept(app_data):
     assert _model_label(at) == before
 
 
+def test_a_model_upload_is_loaded_once_not_on_every_rerun(app_data, monkeypatch):
+    """A refused model file is not parsed again when the page reruns (its message still
+    shows), nor is an accepted one."""
+    import causalnav
+
+    calls = []
+    real = causalnav.load_model
+
+    def counting(data, **kwargs):
+        calls.append(kwargs.get("name"))
+        return real(data, **kwargs)
+
+    monkeypatch.setattr(causalnav, "load_model", counting)  # the Data page imports it per run
+    text = (ROOT / "assets" / "robot_following_sim.model.json").read_text()
+    edited = text.replace('"n_steps": 8', '"n_steps": 9', 1)
+    at = open_page("data")
+    before = _model_label(at)
+    at.file_uploader(key="model_upload").set_value(
+        ("edited.json", edited.encode(), "application/json")).run()
+    [err] = at.error
+    assert "content-hash" in err.value and calls == ["edited.json"]
+    at.run()  # a rerun, as any widget makes
+    assert [e.value for e in at.error] == [err.value]
+    assert calls == ["edited.json"] and _model_label(at) == before
+    at.file_uploader(key="model_upload").set_value(
+        ("good.json", text.encode(), "application/json")).run()
+    assert not at.exception and not at.error and _model_label(at) == "good.json"
+    at.run()
+    assert calls == ["edited.json", "good.json"] and _model_label(at) == "good.json"
+
+
 # --- ui.bind / ui.commit --------------------------------------------------------------------
 
 def _bind_script(root: str, parse_int: bool) -> None:
