@@ -181,79 +181,21 @@ def explanation_bundle(model, bundle, sample_id: str, *, target: str = "competen
                        feasibility="all") -> bytes:
     """A shareable, reproducible .zip explaining one sample's counterfactual.
 
-    Members, in this order (``figures/`` in each of ``figure_formats``):
-
-    ``README.md``
-        The explanation in words, the settings (ε, m, target, Λ per variable, estimator,
-        seed, library version, dataset name and source), the command that rebuilds the
-        bundle, and the size and SHA-256 of every other member.
-    ``explain.json``
-        Exactly what ``explain --json`` prints (with the full trace).
-    ``model.json``, ``model.bif``, ``model.bifxml``
-        The model artifact and the network in BIF and XMLBIF (states ``c0``/``q0``/``low``
-        with their meaning in metres and degrees as properties; GeNIe, Hugin, Netica,
-        pyAgrum, pgmpy, bnlearn; ``docs/export.md`` says which tool opens which).
-    ``counterfactual.csv``, ``animation.html``, ``animation.gif``
-        Only when the search is solved: the synthesized frames (bundle columns), the
-        original-vs-counterfactual animation (self-contained HTML) and, with
-        ``include_gif``, as a looping GIF.
-    ``plan.csv``, ``plan.mcap``
-        Only when solved: the plan a robot loads (:mod:`causalnav.export.plan`): timed poses
-        and velocity commands as CSV and as a ROS 2 MCAP bag.
-    ``figures/dag.*``
-        The DAG; the variables the solution changes and the target are highlighted.
-    ``figures/cpd_<outcome>.*``
-        P(outcome = 1 | parents) over position x rotation clusters at the sample's other
-        parent intervals (initial and total rotation), one per target outcome.
-    ``figures/search.*``
-        The BFS at its last step (start, visited, pruned, solution and path).
-    ``figures/clusters_robot_pos_change.*``, ``figures/clusters_robot_rotation_change.*``
-        The position and rotation cluster centroids, the sample's and the solution's
-        highlighted.
-
-    Parameters
-    ----------
-    model : CausalModel
-        Fitted or loaded.
-    bundle : Bundle
-        The dataset holding the sample (not included in the zip; its ``source`` goes into
-        the command).
-    sample_id : str
-    target, epsilon, min_support, mode
-        As in :func:`causalnav.search.explain.explain_sample`.
-    view : {"world", "robot"}
-        The animation's view.
-    follower : {"replay", "resimulate"}
-        As in :func:`causalnav.search.synthesis.synthesize`.
-    include_gif : bool, default True
-        The GIF (frames drawn with Pillow, see :func:`animation_to_bytes`; ~1 s).
-    figure_formats : iterable of {"png", "svg", "pdf", "html"}, default ("png",)
-        Formats of each figure (:data:`BUNDLE_FIGURE_FORMATS`); empty for none. Each HTML
-        figure carries its own plotly.js (~1.5 MB compressed).
-    gif_max_frames : int, optional
-        Keep at most this many GIF frames (evenly spaced, same playing time).
-    feasibility : {"all", "map", "none"} or FeasibilityLimits, default "all"
-        The realisable search's checks (:func:`causalnav.search.explain.explain_sample`).
-    renderer : {"auto", "pillow", "kaleido"}, default "auto"
-        Who draws the PNG figures (:data:`causalnav.export.FIGURE_RENDERERS`): ``"auto"``
-        Pillow (:mod:`causalnav.export.raster`, no browser; every figure of the bundle is
-        within what it draws) and Chromium for any figure it does not cover, ``"pillow"``
-        Pillow or an error, ``"kaleido"`` Chromium. The README says which drew each.
+    docs/export.md, "Explanation bundle", lists the members in their order (README.md,
+    explain.json, the model files, the counterfactual and its plan, the animation, the
+    figures), every option and what keeps the bytes the same. ``target``, ``epsilon``,
+    ``min_support``, ``mode`` and ``feasibility`` are those of
+    :func:`causalnav.search.explain.explain_sample`.
 
     Returns
     -------
     bytes
-        The zip. Deterministic: the same model, data and options give the same bytes (on
-        the same renderer: the PNG and GIF pixels drawn by Pillow depend on Pillow and the
-        fonts it finds - Liberation Sans, DejaVu; PNG and PDF pixels drawn by Chromium on
-        Chromium and its fonts; the JSON, BIF, XMLBIF, CSV, SVG and HTML members on
-        neither).
+        The zip: the same model, data and options give the same bytes on the same renderer.
 
     Raises
     ------
     ConfigError
-        A bad option, an unknown sample, or rendering impossible (no Chromium for SVG/PDF
-        or for a PNG Pillow does not draw).
+        A bad option, an unknown sample, or rendering that is impossible.
     """
     return zip_bytes(_explanation_members(
         model, bundle, sample_id, target=target, epsilon=epsilon, min_support=min_support,
