@@ -1,4 +1,5 @@
-"""The architecture holds: layers point down, no streamlit, no private names across packages.
+"""The architecture holds: layers point down, no streamlit, no private names across packages
+(imported or read as attributes).
 
 docs/architecture.md explains the layers; pyproject.toml ``[tool.importlinter]`` declares them.
 """
@@ -79,6 +80,129 @@ def test_private_import_check_catches_one(tmp_path):
         (tmp_path / rel).write_text(text, encoding="utf-8")
     assert _private_imports_across_packages(tmp_path) == [
         "causalnav/search/bfs.py:5 imports causalnav.model.features._X"]
+
+
+def _is_private(name: str) -> bool:
+    return name.startswith("_") and not name.startswith("__")
+
+
+class _PrivateDefinitions(ast.NodeVisitor):
+    """The private names a module can hand out as attributes: its functions and classes
+    (methods too), names bound at module or class level (imports, assignments, dataclass
+    fields), every ``x._name = ...``, and ``setattr(x, "_name", ...)`` /
+    ``object.__setattr__(x, "_name", ...)`` (frozen dataclasses). A function's local
+    variables are no attributes and are left out."""
+
+    def __init__(self) -> None:
+        self.names: set[str] = set()
+        self._in_function = 0
+
+    def _add(self, name: str) -> None:
+        if _is_private(name):
+            self.names.add(name)
+
+    def _function(self, node) -> None:
+        if not isinstance(node, ast.Lambda):
+            self._add(node.name)
+        self._in_function += 1
+        self.generic_visit(node)
+        self._in_function -= 1
+
+    visit_FunctionDef = visit_AsyncFunctionDef = visit_Lambda = _function
+
+    def visit_ClassDef(self, node: ast.ClassDef) -> None:
+        self._add(node.name)
+        self.generic_visit(node)
+
+    def visit_Name(self, node: ast.Name) -> None:
+        if isinstance(node.ctx, ast.Store) and not self._in_function:
+            self._add(node.id)
+
+    def visit_alias(self, node: ast.alias) -> None:
+        if not self._in_function:
+            self._add((node.asname or node.name).split(".")[0])
+
+    def visit_Attribute(self, node: ast.Attribute) -> None:
+        if isinstance(node.ctx, ast.Store):
+            self._add(node.attr)
+        self.generic_visit(node)
+
+    def visit_Call(self, node: ast.Call) -> None:
+        f = node.func
+        sets = (isinstance(f, ast.Name) and f.id == "setattr"
+                or isinstance(f, ast.Attribute) and f.attr == "__setattr__")
+        if sets and len(node.args) >= 2 and isinstance(node.args[1], ast.Constant) \
+                and isinstance(node.args[1].value, str):
+            self._add(node.args[1].value)
+        self.generic_visit(node)
+
+
+def _private_attributes_across_packages(root: Path = ROOT) -> list[str]:
+    """Every ``<expr>._name`` read in a package of causalnav when ``_name`` is defined
+    (:class:`_PrivateDefinitions`) only in other packages (a package as in :func:`_unit`).
+
+    Which object ``<expr>`` is cannot be known without running the code, so the rule goes by
+    the name: a private name defined nowhere in the reading package but somewhere else in
+    causalnav is that other package's. A name defined in both is not reported (it may be
+    the reader's own); one causalnav never defines (a private name of the standard library
+    or of a dependency) is not this rule's business. ``getattr(x, "_name")`` is not seen.
+    """
+    lib = root / "causalnav"
+    modules = []
+    owners: dict[str, set[str]] = {}
+    for path in sorted(lib.rglob("*.py")):
+        unit = _unit(_module_name(path, root)[0], lib)
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        modules.append((path, unit, tree))
+        definitions = _PrivateDefinitions()
+        definitions.visit(tree)
+        for name in definitions.names:
+            owners.setdefault(name, set()).add(unit)
+    found = []
+    for path, unit, tree in modules:
+        reads = [node for node in ast.walk(tree)
+                 if isinstance(node, ast.Attribute) and not isinstance(node.ctx, ast.Store)
+                 and _is_private(node.attr) and unit not in owners.get(node.attr, {unit})]
+        reads.sort(key=lambda node: (node.lineno, node.col_offset))
+        found += [f"{path.relative_to(root)}:{node.lineno} reads {ast.unparse(node)}, "
+                  f"private to {', '.join(sorted(owners[node.attr]))}" for node in reads]
+    return found
+
+
+def test_no_private_attributes_across_packages():
+    found = _private_attributes_across_packages()
+    assert not found, ("a private attribute is read outside the package that defines it; "
+                       "give its owner a public name for it (a method, property or "
+                       "function):\n" + "\n".join(found))
+
+
+def test_private_attribute_check_catches_one(tmp_path):
+    """Across packages it reports a read (of a method, a dataclass field, a module's name, an
+    attribute set through object.__setattr__); within a package, a name the reading package
+    defines too, and a dependency's private name, it allows."""
+    files = {
+        "causalnav/__init__.py": "",
+        "causalnav/model/__init__.py": "",
+        "causalnav/model/space.py": (
+            "from dataclasses import dataclass\n\n\n_TABLE = {}\n\n\n@dataclass\n"
+            "class Space:\n    _cache: dict\n\n    def __post_init__(self):\n"
+            "        object.__setattr__(self, '_index', 1)\n        self._shared = 2\n\n"
+            "    def _check(self):\n        return self._index\n"),
+        "causalnav/model/user.py": "def f(space):\n    return space._index, space._check()\n",
+        "causalnav/search/__init__.py": "",
+        "causalnav/search/bfs.py": (
+            "import zipfile\n\nfrom ..model import space as sp\n\n\n"
+            "def f(space):\n    space._shared = 3\n    return (space._index, space._check(),\n"
+            "            space._cache, sp._TABLE, space._shared, zipfile._EndRecData)\n"),
+    }
+    for rel, text in files.items():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text(text, encoding="utf-8")
+    assert _private_attributes_across_packages(tmp_path) == [
+        "causalnav/search/bfs.py:8 reads space._index, private to causalnav.model",
+        "causalnav/search/bfs.py:8 reads space._check, private to causalnav.model",
+        "causalnav/search/bfs.py:9 reads space._cache, private to causalnav.model",
+        "causalnav/search/bfs.py:9 reads sp._TABLE, private to causalnav.model"]
 
 
 def _layers() -> list[list[str]]:

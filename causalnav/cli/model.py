@@ -19,7 +19,7 @@ def _run_train(args) -> int:
     model = CausalModel(bins=bins, estimator=args.estimator,
                         equivalent_sample_size=args.ess, test_size=args.test_size,
                         random_state=args.seed)
-    model._check_params()  # settings errors before the bundle is read
+    model.check_params()  # settings errors before the bundle is read
     bundle = load_bundle(args.bundle)
     # the structure's nodes may be any rating the bundle declares
     model.structure = read_structure(args.structure,

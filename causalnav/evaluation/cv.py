@@ -73,7 +73,7 @@ def _check_settings(structure, estimator, equivalent_sample_size, random_state, 
     from ..model.structure import DEFAULT_STRUCTURE, as_structure
 
     structure = DEFAULT_STRUCTURE if structure is None else as_structure(structure)
-    CBN(structure, estimator, equivalent_sample_size)._check_params()  # raises ConfigError
+    CBN(structure, estimator, equivalent_sample_size).check_params()  # raises ConfigError
     check_int("random_state", random_state,
               hint="every fold must use the same k-means seeds; e.g. 0")
     check_int("n_init", n_init, low=1, hint="e.g. 10")

@@ -131,7 +131,20 @@ class CausalModel(ParamsMixin):
         return "CausalModel(" + ", ".join(f"{k}={v!r}" for k, v in shown.items()) + ")"
 
     # fitting
-    def _check_params(self) -> Structure:
+    def check_params(self) -> Structure:
+        """Check the settings without fitting (as :meth:`fit` does first): the structure,
+        ``n_steps``, ``test_size``, the CBN's and the discretizer's (Λ names and values).
+
+        Returns
+        -------
+        Structure
+
+        Raises
+        ------
+        ConfigError
+            A setting that cannot be used; Λ against the training data is checked by
+            :meth:`fit`.
+        """
         structure = as_structure(self.structure)
         if tuple(structure.outcomes[:len(OUTCOMES)]) != OUTCOMES:
             raise ConfigError(f"structure outcomes are {list(structure.outcomes)}; a "
@@ -139,7 +152,7 @@ class CausalModel(ParamsMixin):
                               "further declared rating.")
         check_int("n_steps", self.n_steps, low=1)
         check_int("test_size", self.test_size, low=0)
-        CBN(structure, self.estimator, self.equivalent_sample_size)._check_params()
+        CBN(structure, self.estimator, self.equivalent_sample_size).check_params()
         # Λ names and values now; Λ against the training data is checked by Discretizer.fit
         Discretizer(bins=self.bins)._resolve_bins()
         return structure
@@ -152,7 +165,7 @@ class CausalModel(ParamsMixin):
         ConfigError
             Bad settings (structure, Λ, estimator, test_size) or a bundle without ratings.
         """
-        structure = self._check_params()
+        structure = self.check_params()
         outcomes = tuple(structure.outcomes)
         features = compute_features(bundle, n_steps=int(self.n_steps), outcomes=outcomes)
         rated = np.ones(len(features), dtype=bool)
@@ -443,7 +456,7 @@ class CausalModel(ParamsMixin):
                     equivalent_sample_size=config["equivalent_sample_size"],
                     n_steps=config["n_steps"], test_size=config["test_size"],
                     random_state=config["random_state"])
-        model._check_params()
+        model.check_params()
         cbn = CBN.from_dict({"estimator": config["estimator"],
                              "equivalent_sample_size": config["equivalent_sample_size"],
                              **{k: content[k] for k in ("structure", "cardinality", "cpds",

@@ -169,7 +169,19 @@ class CBN(ParamsMixin):
         return f"CBN({', '.join(args)})"
 
     # fitting
-    def _check_params(self) -> tuple[Structure, str, float]:
+    def check_params(self) -> tuple[Structure, str, float]:
+        """Check the settings without fitting (as :meth:`fit` does first).
+
+        Returns
+        -------
+        (Structure, str, float)
+            The structure, the estimator's name and the equivalent sample size.
+
+        Raises
+        ------
+        ConfigError
+            A structure, estimator or equivalent sample size that cannot be used.
+        """
         structure = as_structure(self.structure)
         estimator = self.estimator.lower() if isinstance(self.estimator, str) else self.estimator
         estimator = check_choice("estimator", estimator, ESTIMATORS)
@@ -178,7 +190,7 @@ class CBN(ParamsMixin):
         return structure, estimator, ess
 
     def _prepare(self, codes: pd.DataFrame, cardinality: Mapping[str, int]):
-        structure, estimator, ess = self._check_params()
+        structure, estimator, ess = self.check_params()
         nodes = structure.nodes
         card: dict[str, int] = {}
         for v in nodes:
@@ -529,5 +541,5 @@ class CBN(ParamsMixin):
                 or (configurations >= limits).any() or (counts <= 0).any()):
             raise ModelError("the training table has codes outside the cardinalities.")
         X = np.repeat(configurations, counts, axis=0)
-        cbn._check_params()
+        cbn.check_params()
         return cbn._store(structure, card, X, cpds)
