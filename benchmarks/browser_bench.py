@@ -47,14 +47,13 @@ import argparse
 import json
 import os
 import platform
-import socket
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
-import urllib.request
 from pathlib import Path
+
+from _server import Server  # benchmarks/_server.py, beside this file
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = "/usr/bin/chromium"
@@ -102,49 +101,6 @@ WATCH_JS = """([sel, key]) => {
                                 attributes: true});
   });
 }"""
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-class Server:
-    """``streamlit run SCRIPT`` on a free port; stopped by its pid."""
-
-    def __init__(self, script: Path, cwd: Path, log: Path):
-        self.port = free_port()
-        self.url = f"http://localhost:{self.port}"
-        self._log = log.open("wb")
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "streamlit", "run", str(script), "--server.headless", "true",
-             "--server.port", str(self.port), "--browser.gatherUsageStats", "false",
-             "--server.fileWatcherType", "none"],
-            cwd=cwd, stdout=self._log, stderr=subprocess.STDOUT)
-        t0 = time.perf_counter()
-        while True:
-            if self.proc.poll() is not None:
-                raise RuntimeError(f"streamlit exited with {self.proc.returncode}; see {log}")
-            try:
-                with urllib.request.urlopen(f"{self.url}/_stcore/health", timeout=2) as r:
-                    if r.status == 200:
-                        break
-            except OSError:
-                pass
-            if time.perf_counter() - t0 > 60:
-                raise RuntimeError(f"streamlit did not answer within 60 s; see {log}")
-            time.sleep(0.1)
-        self.startup_s = time.perf_counter() - t0
-
-    def stop(self) -> None:
-        self.proc.terminate()
-        try:
-            self.proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait(timeout=10)
-        self._log.close()
 
 
 def wait_idle(page) -> None:
@@ -314,9 +270,9 @@ def main(argv=None) -> int:
     (tmp / "trivial.py").write_text(TRIVIAL_APP)
     servers = []
     try:
-        app = Server(ROOT / "app.py", ROOT, tmp / "app.log")
+        app = Server(ROOT / "app.py", tmp / "app.log", ready_s=60)
         servers.append(app)
-        trivial = Server(tmp / "trivial.py", tmp, tmp / "trivial.log")
+        trivial = Server(tmp / "trivial.py", tmp / "trivial.log", cwd=tmp, ready_s=60)
         servers.append(trivial)
         if args.sessions > 1:
             out = sessions_at_once(app.url, trivial.url, args.sessions, args.repeats,
