@@ -11,6 +11,7 @@ import struct
 import zipfile
 import zlib
 from pathlib import Path
+from typing import IO, cast
 
 from ..exceptions import BundleError, Problem
 from .format import META_FILE, TABLE_FILES, Source
@@ -66,7 +67,8 @@ class _FolderFiles(_Files):
         path = self.root / rel if rel else self.root
         if not path.is_dir():
             return [], []
-        dirs, files = [], []
+        dirs: list[str] = []
+        files: list[str] = []
         for p in sorted(path.iterdir()):
             (dirs if p.is_dir() else files).append(p.name)
         return dirs, files
@@ -95,7 +97,8 @@ class _ZipFiles(_Files):
 
     def listdir(self, rel: str) -> tuple[list[str], list[str]]:
         prefix = rel + "/" if rel else ""
-        dirs, files = set(), set()
+        dirs: set[str] = set()
+        files: set[str] = set()
         for name in self.members:
             if name.startswith(prefix):
                 head, sep, _ = name[len(prefix):].partition("/")
@@ -125,13 +128,15 @@ def _zip_directory_problem(data: bytes) -> Problem | None:
     builds one object per directory entry."""
     max_members = limit("zip_members")
     try:
-        # zipfile's own end-of-directory reader (private, unchanged since Python 2)
-        end = zipfile._EndRecData(io.BytesIO(data))
+        # zipfile's own end-of-directory reader (private, unchanged since Python 2; its
+        # stubs in typeshed leave the private names out)
+        end = zipfile._EndRecData(io.BytesIO(data))  # type: ignore[attr-defined]  # typeshed
     except (OSError, struct.error, ValueError, AttributeError):
         return None  # zipfile reports the damage itself
     if not end:
         return None
-    entries, cd_size = end[zipfile._ECD_ENTRIES_TOTAL], end[zipfile._ECD_SIZE]
+    entries = end[zipfile._ECD_ENTRIES_TOTAL]  # type: ignore[attr-defined]  # typeshed
+    cd_size = end[zipfile._ECD_SIZE]  # type: ignore[attr-defined]  # typeshed
     # a directory entry takes 46 bytes plus its name: a directory far larger than the
     # allowed number of ordinary entries hides more entries than it declares
     if entries > max_members or cd_size > max_members * 1024:
@@ -196,12 +201,13 @@ def _open_source(source: Source, name: str | None) -> tuple[_Files, str]:
         if hasattr(source, "getvalue"):
             data = source.getvalue()
         else:
-            pos = source.tell() if hasattr(source, "seek") else None
+            stream = cast(IO[bytes], source)  # a file object: it has read()
+            pos = stream.tell() if hasattr(stream, "seek") else None
             try:
-                data = source.read()
+                data = stream.read()
             finally:
                 if pos is not None:
-                    source.seek(pos)
+                    stream.seek(pos)
         if isinstance(data, str):
             raise BundleError([Problem("the upload was opened in text mode; expected the "
                                        "bytes of a .zip.")], source=label)

@@ -158,7 +158,7 @@ class BundleMeta:
         if self.ratings:
             return tuple(self.ratings)
         names = (*RATING_COLUMNS, *(c for c in EXTRA_RATING_COLUMNS if c in columns))
-        return tuple(Rating(n, tuple(self.rating_scale), int(self.high_threshold),
+        return tuple(Rating(n, (*self.rating_scale,), int(self.high_threshold),
                             _DEFAULT_LABELS[n]) for n in names)
 
     def rating(self, name: str, columns=()) -> Rating | None:
@@ -367,7 +367,7 @@ class Bundle:
             frames=len(self.episodes), frame_rate=self.frame_rate,
             window_s=self.meta.window_s, rated_samples=rated,
             share_high_competence=share("competence"), share_high_intention=share("intention"),
-            high_threshold=thr, rating_scale=tuple(self.meta.rating_scale),
+            high_threshold=thr, rating_scale=(*self.meta.rating_scale,),
             agents=len(self.agent_ids), scenes=scenes, maps=tuple(sorted(self.maps)),
             simulated=self.is_simulated)
 

@@ -190,7 +190,7 @@ def _check_events(events, file: str) -> None:
     max_nodes, max_depth = limit("yaml_nodes"), limit("nesting")
     counts = [0]         # values so far in each open collection (expanded)
     anchored: list = []  # the anchor of each open collection
-    sizes: dict[str, int] = {}
+    sizes: dict[str | None, int] = {}  # anchor -> values (an event's may be None)
 
     def refuse(key: str, got: int | str, subject: str):
         raise BundleError([limit_problem(key, got, subject, file=file)], source=file)

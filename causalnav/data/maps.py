@@ -20,7 +20,7 @@ import math
 import posixpath
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Mapping, Union
+from typing import Callable, Mapping, TypeGuard, Union
 
 import numpy as np
 
@@ -80,7 +80,7 @@ class OccupancyMap:
 
     image: np.ndarray
     resolution: float
-    origin: tuple[float, float, float]
+    origin: tuple[float, ...]  # (x, y, yaw); __post_init__ pads an (x, y) with yaw 0
     negate: bool = False
     occupied_thresh: float = 0.65
     free_thresh: float = 0.196
@@ -323,13 +323,14 @@ def _occupancy_from_pixels(image: np.ndarray, negate: bool, occ_th: float, free_
 _REQUIRED_KEYS = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh")
 
 
-def _is_number(v) -> bool:
+def _is_number(v: object) -> TypeGuard[float]:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 def _decode_image(data: bytes, label: str) -> tuple[np.ndarray | None, Problem | None]:
     from PIL import Image, UnidentifiedImageError
 
+    im: Image.Image  # convert() below gives a plain Image, not the file's
     try:
         with Image.open(io.BytesIO(data)) as im:
             # the header gives the size: refuse before decoding (a tiny PNG can hold
@@ -456,7 +457,10 @@ def read_map_from_bytes(yaml_bytes: bytes, image_bytes_lookup: ImageLookup,
                     problems.append(problem)
     if problems:
         raise BundleError(problems, source=name)
-    return OccupancyMap(image=image, resolution=float(res), origin=tuple(origin),
+    # no problem: every required key is there and valid, and the image was decoded
+    assert image is not None and isinstance(image_name, str)
+    return OccupancyMap(image=image, resolution=float(doc["resolution"]),
+                        origin=tuple(doc["origin"]),
                         negate=bool(negate), occupied_thresh=float(doc["occupied_thresh"]),
                         free_thresh=float(doc["free_thresh"]), mode=mode,
                         image_name=image_name)

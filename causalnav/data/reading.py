@@ -374,10 +374,10 @@ def _read_csv(data: bytes, fname: str, problems: list[Problem]) -> pd.DataFrame 
         fail(f"is not UTF-8 text ({exc.reason} at byte {exc.start}); save the CSV as UTF-8.")
         return None
     try:
-        header = next(iter(pd.read_csv(io.StringIO(text), header=None, nrows=1,
+        fields = next(iter(pd.read_csv(io.StringIO(text), header=None, nrows=1,
                                        dtype=str, keep_default_na=False).itertuples(
                                            index=False)), ())
-        header = [str(h) for h in header]
+        header = [str(h) for h in fields]
         dups = sorted({h for h in header if header.count(h) > 1})
         for d in dups:
             problems.append(Problem(f"column '{d}' appears more than once in the header; "

@@ -135,7 +135,8 @@ def complete_stretches(run: pd.DataFrame, min_duration_s: float = 0.0) -> list[p
     bag = run.attrs.get("bag", "run")
     edges = np.flatnonzero(np.diff(np.r_[0, ok.astype(np.int8), 0]))
     spans = list(zip(edges[::2], edges[1::2]))  # [start, stop) of each complete stretch
-    out, longest = [], 0.0
+    out: list[pd.DataFrame] = []
+    longest = 0.0
     for start, stop in spans:
         length = float(t[stop - 1] - t[start])
         longest = max(longest, length)
@@ -210,7 +211,8 @@ def _map(func, items, n_jobs: int) -> list:
 
 def _bundle(runs: dict[str, Run], ratings: list[Rating], mapping: RecordingMapping,
             problems: list[Problem], source: str) -> Bundle:
-    frames, maps = [], {}
+    frames = []
+    maps: dict[str, OccupancyMap] = {}
     folder_map = _folder_map(mapping, problems)
     for r in ratings:
         run = runs.get(r.bag) if r.bag is not None else next(iter(runs.values()))
@@ -248,6 +250,7 @@ def _scene(run: Run, mapping: RecordingMapping, folder_map: OccupancyMap | None,
            maps: dict, problems: list[Problem]) -> str | None:
     """The scene of the run's windows, its map added to ``maps``."""
     if folder_map is not None:
+        assert mapping.map_folder is not None  # folder_map was read from it
         name = mapping.scene or Path(mapping.map_folder).name
         maps[name] = folder_map
         return name

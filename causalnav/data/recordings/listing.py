@@ -99,20 +99,21 @@ def list_topics(path: str | os.PathLike) -> BagListing:
             span = times.setdefault(conn.topic, [log_ns, log_ns, 0])
             span[0], span[1], span[2] = min(span[0], log_ns), max(span[1], log_ns), span[2] + 1
         start, end = reader.start_time, reader.end_time
-        types, counts = {}, {}
+        types: dict[str, str] = {}
+        counts: dict[str, int] = {}
         for c in reader.connections:
             types.setdefault(c.topic, normalise_type(c.msgtype))
             counts[c.topic] = counts.get(c.topic, 0) + int(c.msgcount)
         topics, unread = [], []
         for topic in sorted(types):
-            first, last, n = times.get(topic, [None, None, 0])
+            first, last, n = times.get(topic, [0, 0, 0])  # the times only count if n
             if n < counts[topic]:
                 unread.append(f"{topic} ({counts[topic]} in the metadata, {n} read)")
             rate = (n - 1) / ((last - first) / _NS) if n > 1 and last > first else float("nan")
             topics.append(TopicSummary(topic, types[topic], max(n, counts[topic]), rate,
                                        (first - start) / _NS if n else float("nan"),
                                        (last - start) / _NS if n else float("nan")))
-        notes = ()
+        notes: tuple[str, ...] = ()
         if unread:
             notes = (f"rosbags yields fewer messages than the bag's metadata counts for "
                      f"{', '.join(unread)}: rate and times are shown only for what it read, "

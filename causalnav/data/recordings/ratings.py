@@ -7,6 +7,7 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
@@ -120,7 +121,7 @@ def read_ratings(path: str | os.PathLike, mapping: RecordingMapping, *,
 
 def _row(i: int, rec: dict, mapping: RecordingMapping, file: str, problems) -> Rating:
     sample = str(rec["sample_id"]).strip()
-    where = dict(file=file, sample_id=sample or None, row=i)
+    where: dict[str, Any] = dict(file=file, sample_id=sample or None, row=i)
     for col in ("participant_id", "sample_id"):
         if not str(rec[col]).strip():
             problems.append(Problem("empty; every window needs one.", column=col, **where))

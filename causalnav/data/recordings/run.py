@@ -39,6 +39,7 @@ class PoseStream:
     def sample(self, grid_ns: np.ndarray, max_gap_ns: int) -> Sampled:
         if self.tree is not None:
             return self.tree.lookup(list(self.steps), grid_ns, max_gap_ns)
+        assert self.track is not None  # a stream is a recorded track or a TF chain
         return resample(self.track, grid_ns, max_gap_ns)
 
 

@@ -56,11 +56,14 @@ def _handlers(mapping: RecordingMapping, state: _Pass, types: dict[str, str]
     out: dict[str, list[Callable]] = {}
     crowds: dict[str, dict[str, Collector]] = {}
     for source, target in ((mapping.robot, state.robot), (mapping.human, state.human)):
+        if source.topic is None:  # a TF pair: read from /tf and /tf_static, not a topic
+            continue
         kind = types.get(source.topic)
         if kind in m.POSE_TYPES:
             out.setdefault(source.topic, []).append(_poses(state, target, kind))
         elif kind in (m.PEOPLE, m.AGENTS):
             key = source.name if kind == m.PEOPLE else source.id
+            assert key is not None  # _check_selection asked for it
             crowds.setdefault(source.topic, {})[key] = target
     peds = mapping.pedestrians_topic
     for topic in dict.fromkeys([*crowds, *([peds] if peds else [])]):
@@ -190,6 +193,8 @@ def _check_selection(mapping: RecordingMapping, types: dict[str, str], bag: str,
                      problems: list[Problem]) -> None:
     """A People topic needs the person's name, an AgentStates topic the agent's id."""
     for role, source in (("robot", mapping.robot), ("human", mapping.human)):
+        if source.topic is None:  # a TF pair
+            continue
         kind = types.get(source.topic)
         if kind == m.PEOPLE and source.name is None:
             problems.append(Problem(f"{source.topic} is people_msgs/People: give {role}.name, "
@@ -253,7 +258,7 @@ def _over_limits(state: _Pass, problems: list[Problem]) -> bool:
     return False
 
 
-def _track(collector: Collector, what: str, bag: str, problems: list[Problem], t0: int):
+def _track(collector: Collector, what: str, bag: str, problems: list[Problem], t0: float):
     track, backwards = collector.track()
     if len(collector) > 1 and len(track) == 1:
         problems.append(Problem(f"every pose of {what} has the same time "
@@ -293,13 +298,16 @@ def _finish(state: _Pass, mapping: RecordingMapping, bag: str, problems: list[Pr
             scene_map = OccupancyMap.from_occupancy(grid, res, origin)
     if problems:
         raise BundleError(problems, source=bag)
-    return Run(name=bag, t0_ns=t0_ns, end_ns=t1_ns, robot=streams["robot"],
-               human=streams["human"], agents=agents, goal=goal, scene_map=scene_map)
+    robot, human = streams["robot"], streams["human"]
+    assert robot is not None and human is not None  # _stream_of listed a problem otherwise
+    return Run(name=bag, t0_ns=t0_ns, end_ns=t1_ns, robot=robot,
+               human=human, agents=agents, goal=goal, scene_map=scene_map)
 
 
 def _stream_of(role, source: PoseSource, coll: Collector, tree: TfTree, bag: str,
                problems: list[Problem], t0: float) -> PoseStream | None:
     if source.parent is not None:
+        assert source.child is not None  # the mapping's tf gives both frames
         label = f"TF {source.parent} -> {source.child}"
         steps = tree.chain(source.parent.lstrip("/"), source.child.lstrip("/"))
         if steps is None:

@@ -116,6 +116,7 @@ def read_table_run(path: str | os.PathLike, mapping: RecordingMapping) -> Run:
         tracks[key] = track
     if problems:
         raise BundleError(problems, source=str(p))
+    assert mapping.robot.id is not None and mapping.human.id is not None  # else a problem
     robot, human = tracks.pop(mapping.robot.id), tracks.pop(mapping.human.id)
     return Run(name=file, t0_ns=int(t_ns.min()), end_ns=int(t_ns.max()),
                robot=PoseStream(label=f"track {mapping.robot.id}", track=robot),

@@ -55,8 +55,7 @@ class TfTree:
             frame = queue.popleft()
             if frame == child:
                 steps = []
-                while previous[frame] is not None:
-                    step = previous[frame]
+                while (step := previous[frame]) is not None:
                     steps.append(step)
                     frame = step[0]
                 return steps[::-1]

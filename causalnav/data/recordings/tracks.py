@@ -148,7 +148,7 @@ def resample(track: Track, grid_ns: np.ndarray, max_gap_ns: int) -> Sampled:
     out = [np.full(m, np.nan) for _ in range(3)]
     status = np.full(m, BEFORE, dtype=np.int8)
     if n == 0:
-        return Sampled(*out, status)
+        return Sampled(out[0], out[1], out[2], status)
     t = track.t_ns
     i = np.searchsorted(t, grid, side="right") - 1
     exact = (i >= 0) & (t[np.maximum(i, 0)] == grid)
@@ -169,7 +169,7 @@ def resample(track: Track, grid_ns: np.ndarray, max_gap_ns: int) -> Sampled:
     out[1][inner] = track.y[k] + frac * (track.y[k + 1] - track.y[k])
     turn = wrap_angle(track.theta[k + 1] - track.theta[k])
     out[2][inner] = wrap_angle(track.theta[k] + frac * turn)
-    return Sampled(*out, status)
+    return Sampled(out[0], out[1], out[2], status)
 
 
 def compose(a: tuple, b: tuple) -> tuple:

@@ -79,6 +79,7 @@ def stage_upload(data: bytes, name: str, folder: str | os.PathLike) -> Path:
         except OSError as exc:  # a limit (the message names it) or a damaged member
             problem = getattr(exc, "problem", None) or Problem(str(exc), file=member)
             raise BundleError([problem], source=name) from None
+        assert content is not None  # a member of the listing
         (bag / member).write_bytes(content)
     return bag
 

@@ -5,6 +5,7 @@ grid (the run table). ``docs/recordings.md`` ("Windows") states the rules.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -32,7 +33,7 @@ def grid_ns(start_ns: int, end_ns: int, rate_hz: float) -> np.ndarray:
 def _status_problems(s: Sampled, grid: np.ndarray, what: str, label: str, rating: Rating,
                      bag: str, max_gap_s: float, origin_ns: int) -> list[Problem]:
     """The problems of one object in one window; times on the ratings sheet's clock."""
-    where = dict(file=bag, sample_id=rating.sample_id)
+    where: dict[str, Any] = dict(file=bag, sample_id=rating.sample_id)
     a, b = rating.start_s, rating.end_s
     out = []
     rel = lambda ns: (ns - origin_ns) / _NS  # noqa: E731 - the sheet's clock

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -116,6 +117,7 @@ def window_messages(episodes: pd.DataFrame, m: MessageBuilder, rng, scene_map=No
         out.append(("/move_base_simple/goal", "geometry_msgs/msg/PoseStamped",
                     start - _NS // 2, m.pose_stamped(start - _NS // 2, g.goal_x, g.goal_y)))
         odom = invert(tuple(np.array([v]) for v in ODOM))
+        row: Any  # float columns (pandas-stubs types a row's fields as any scalar)
         for row in s.itertuples(index=False):
             ns = start + round(row.t * _NS)
             rx, ry, rth = (float(a[0]) for a in compose(
@@ -139,15 +141,17 @@ def window_messages(episodes: pd.DataFrame, m: MessageBuilder, rng, scene_map=No
 def write_bag(path: Path, fmt: str, items) -> Path:
     """Write ``(topic, msgtype, log_ns, msg)`` items with rosbags' writer for ``fmt``."""
     ts = typestore(1 if fmt == "ros1" else 2)
+    writer: Writer1 | Writer2
     if fmt == "ros1":
-        from rosbags.rosbag1 import Writer
+        from rosbags.rosbag1 import Writer as Writer1
 
-        writer, serialize = Writer(path), ts.serialize_ros1
+        writer, serialize = Writer1(path), ts.serialize_ros1
     else:
-        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.rosbag2 import StoragePlugin
+        from rosbags.rosbag2 import Writer as Writer2
 
         plugin = StoragePlugin.MCAP if fmt == "mcap" else StoragePlugin.SQLITE3
-        writer, serialize = Writer(path, version=9, storage_plugin=plugin), ts.serialize_cdr
+        writer, serialize = Writer2(path, version=9, storage_plugin=plugin), ts.serialize_cdr
     with writer:
         conns = {}
         for topic, msgtype, log_ns, msg in items:

@@ -97,9 +97,9 @@ def _draw_episode(rng: np.random.Generator, fields_: Sequence[_Field], cfg: Simu
 
     # Follower starts behind the robot near its preferred gap, in free space; later
     # candidates are closer and spread wider, so one is free even beside a wall.
-    k = np.arange(40)
-    gap0 = np.maximum(0.6, style.gap_m * rng.uniform(0.8, 1.4, size=40) * (1.0 - k / 60))
-    a = th0 + math.pi + rng.normal(0.0, 1.0, size=40) * (0.35 + 0.05 * k)
+    rank = np.arange(40)
+    gap0 = np.maximum(0.6, style.gap_m * rng.uniform(0.8, 1.4, size=40) * (1.0 - rank / 60))
+    a = th0 + math.pi + rng.normal(0.0, 1.0, size=40) * (0.35 + 0.05 * rank)
     cx, cy = sx + gap0 * np.cos(a), sy + gap0 * np.sin(a)
     ok = np.flatnonzero(fld.clearance_at(cx, cy) >= style.radius_m + 0.05)
     if ok.size:
@@ -119,14 +119,14 @@ def _draw_episode(rng: np.random.Generator, fields_: Sequence[_Field], cfg: Simu
     r = rng.uniform(*cfg.agent_spawn_radius_m, size=n_cand)
     a = rng.uniform(-math.pi, math.pi, size=n_cand)
     cx, cy = sx + r * np.cos(a), sy + r * np.sin(a)
-    free = fld.clearance_at(cx, cy) >= cfg.agent_radius_m + 0.2
+    clear = fld.clearance_at(cx, cy) >= cfg.agent_radius_m + 0.2
     taken = [(sx, sy, 1.5), (hx, hy, 1.0)]
     k = 0
     for c in range(n_cand if n_agents else 0):
         if k >= n_agents:
             break
         ax, ay = float(cx[c]), float(cy[c])
-        if not free[c] or any(math.hypot(ax - ox, ay - oy) < m for ox, oy, m in taken):
+        if not clear[c] or any(math.hypot(ax - ox, ay - oy) < m for ox, oy, m in taken):
             continue
         angles = rng.uniform(0, 2 * math.pi) + np.arange(16) * (2 * math.pi / 16)
         lengths = _free_ray_length(fld, ax, ay, angles, 15.0, cfg.agent_radius_m + 0.1)

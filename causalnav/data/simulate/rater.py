@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import asdict, dataclass, field, fields
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping, cast
 
 import numpy as np
 import pandas as pd
@@ -53,7 +53,9 @@ class CueWeights:
 
     def score(self, cues: Mapping[str, np.ndarray]) -> np.ndarray:
         """``sum(weight_c * cue_c)`` (without the intercept), elementwise."""
-        return sum(getattr(self, c) * np.asarray(cues[c], dtype=float) for c in CUES)
+        # (sum() starts from the int 0, which the first array term absorbs)
+        return cast(np.ndarray,
+                    sum(getattr(self, c) * np.asarray(cues[c], dtype=float) for c in CUES))
 
 
 @dataclass(frozen=True)
