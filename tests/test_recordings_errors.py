@@ -205,6 +205,25 @@ def test_table_row_limit(tmp_path, monkeypatch):
     assert not (tmp_path / "out").exists()
 
 
+def test_table_with_a_goal_topic_has_no_goal(tmp_path):
+    """A tracker table has no goal track: with goal.topic instead of goal.columns every
+    window is refused for want of a goal (it crashed on the missing track before)."""
+    from causalnav.data.recordings import import_table
+
+    t = np.arange(0.0, 10.0, 0.1)
+    pd.DataFrame({"t": np.r_[t, t], "id": ["r"] * len(t) + ["h"] * len(t),
+                  "x": np.r_[t, t - 1.0], "y": 0.0, "theta": 0.0}).to_csv(
+                      tmp_path / "t.csv", index=False)
+    pd.DataFrame([{"participant_id": "P", "sample_id": "S", "start": 0.5, "competence": 4,
+                   "intention": 4}]).to_csv(tmp_path / "r.csv", index=False)
+    with pytest.raises(CausalNavError) as err:
+        import_table(tmp_path / "t.csv", tmp_path / "r.csv",
+                     {"robot": {"id": "r"}, "human": {"id": "h"}, "goal": {"topic": "/goal"},
+                      "time": {"ratings": "relative"}}, tmp_path / "out")
+    assert "[file t.csv, sample S] no goal received" in str(err.value)
+    assert not (tmp_path / "out").exists()
+
+
 @pytest.mark.parametrize("fmt", ["ros1", "mcap", "sqlite3"])
 def test_bytes_overwritten_inside_a_bag(tmp_path, sub, fmt):
     """64 random bytes in the middle of the file: refused with a problem (which one depends

@@ -61,6 +61,8 @@ def _goal(run: Run, rating: Rating, start_ns: int, end_ns: int):
     if rating.goal is not None:
         return rating.goal
     g = run.goal
+    if g is None:  # a tracker table's run: no goal topic, the goal comes from the ratings
+        return None
     i = int(np.searchsorted(g.t_ns, start_ns, side="right")) - 1
     if i < 0:
         i = 0 if len(g) and g.t_ns[0] <= end_ns else -1
