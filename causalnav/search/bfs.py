@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from itertools import product
 from types import MappingProxyType
-from typing import Any, Callable, Hashable, Iterable, Iterator, Mapping, Sequence
+from typing import Any, Callable, Hashable, Iterable, Iterator, Mapping, Sequence, TypeVar
 
 import numpy as np
 
@@ -254,11 +254,13 @@ def _broadcast_table(table: np.ndarray, axes: tuple[str, ...], variables: tuple[
 # Generic BFS
 # --------------------------------------------------------------------------------------------
 
+_Node = TypeVar("_Node", bound=Hashable)
 
-def generic_bfs(source: Hashable,
-                neighbours: Callable[[Hashable], Iterable[tuple[Any, Hashable]]],
-                *, admit: Callable[[Hashable], bool] | None = None,
-                is_goal: Callable[[Hashable], bool] | None = None) -> Iterator[tuple]:
+
+def generic_bfs(source: _Node,
+                neighbours: Callable[[_Node], Iterable[tuple[Any, _Node]]],
+                *, admit: Callable[[_Node], bool] | None = None,
+                is_goal: Callable[[_Node], bool] | None = None) -> Iterator[tuple]:
     """Breadth-first search from ``source``, yielding every step as data.
 
     Like networkx's ``generic_bfs_edges``, the graph is only a neighbour function; the order
@@ -502,15 +504,16 @@ def _certificate(space: SearchSpace, crit: list, start_state: tuple[int, ...],
     s = space.support[where]
     above = p > epsilon
     n_above = int(np.count_nonzero(above))
-    failing = {}
+    failing: dict[tuple[int, ...], tuple[int, str]] = {}  # state -> support, verdict
     for e in trace:
         if e.kind == "neighbour" and e.verdict in ("below_epsilon", "support_le_m"):
-            failing.setdefault(e.state, e)
+            assert e.support is not None  # every neighbour has its training count
+            failing.setdefault(e.state, (e.support, e.verdict))
     index = space._index
     strides = index.strides
     candidates = sorted(
         (Candidate(state=state, probability=crit[sum(a * b for a, b in zip(state, strides))],
-                   support=e.support, verdict=e.verdict) for state, e in failing.items()),
+                   support=s, verdict=v) for state, (s, v) in failing.items()),
         key=lambda c: (-c.probability, c.state))
     return NoSolutionCertificate(
         tiers=tuple(summaries),
@@ -558,6 +561,7 @@ def _check_names(names: Any, what: str) -> tuple[str, ...]:
 
 def _check_start(space: SearchSpace, start: Any) -> tuple[int, ...]:
     names = space.variables
+    values: list[Any] | None  # None: start is not a sequence
     if isinstance(start, Mapping):
         missing = [v for v in names if v not in start]
         extra = [k for k in start if k not in names]
@@ -577,7 +581,7 @@ def _check_start(space: SearchSpace, start: Any) -> tuple[int, ...]:
                 f"start={start!r}: expected a mapping or a sequence of {len(names)} interval "
                 f"indices in the order {list(names)}. Pass one index per variable.")
     bad = [(v, x, c) for v, x, c in zip(names, values, space.cardinality)
-           if isinstance(x, bool) or not isinstance(x, numbers.Integral) or not 0 <= x < c]
+           if isinstance(x, bool) or not isinstance(x, numbers.Integral) or not 0 <= int(x) < c]
     if bad:
         detail = ", ".join(f"{v}={x!r} (expected an int in 0..{c - 1})" for v, x, c in bad)
         raise ConfigError(

@@ -328,6 +328,7 @@ def search_realisable(space: SearchSpace, behaviours: BehaviourSpace,
     paper_solution = None
     better_start = False
     if paper is not None and paper.status == "solved":
+        assert paper.solution is not None  # solved
         paper_solution = dict(paper.solution)
         better_start = any(paper.solution[v] != paper.start[v] for v in paper.variables
                            if v == "initial_robot_rotation")

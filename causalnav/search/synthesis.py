@@ -300,8 +300,8 @@ def _every_motion(model, o: _Origin, rotation: str):
     disc = model.discretizer_
     cp = np.asarray(disc.centroids_[_POS], dtype=float)
     cr = np.asarray(disc.centroids_[_ROT], dtype=float)
-    ip, ir = np.meshgrid(np.arange(len(cp)), np.arange(len(cr)), indexing="ij")
-    ip, ir = ip.ravel(), ir.ravel()
+    grid = np.meshgrid(np.arange(len(cp)), np.arange(len(cr)), indexing="ij")
+    ip, ir = grid[0].ravel(), grid[1].ravel()
     return cp, cr, ip, ir, _robot_motion(o, cp[ip], cr[ir], rotation)
 
 
@@ -381,7 +381,7 @@ class BehaviourChecks:
     def repaired(self, behaviour: tuple[int, int]) -> tuple[Feasibility, dict] | None:
         """The repaired trajectory's checks and interval codes, or None (no route, or the
         repaired trajectory still fails a check). Only for clearance-only failures."""
-        f = self.feasibility[tuple(behaviour)]
+        f = self.feasibility[(*behaviour,)]
         if not f.clearance_only:
             return None
         return self._repair(tuple(int(i) for i in behaviour), f)

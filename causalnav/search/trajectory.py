@@ -471,6 +471,7 @@ def round_trip(model, cf: Counterfactual) -> dict:
                        f"{why}; the series differs from the centroid by up to {dev_pos:.2f} m")
     if not out[_ROT]["ok"]:
         if cf.rotation_clipped:
+            assert cf.rotation_clip_bound is not None  # set with rotation_clipped
             b = {"0": "0°", "pi": "180°", "both": "0° and 180°"}[cf.rotation_clip_bound]
             why = (f"the misalignment clip at {b} (it starts {math.degrees(cf.theta0):.0f}° "
                    "off the goal)")

@@ -187,6 +187,7 @@ def minimal_solutions(result: SearchResult, space: SearchSpace,
                               "BehaviourSpace (Explanation.behaviours).")
         real = behaviours.realised(space.variables)
         frozen = [k for k, v in enumerate(result.variables) if v in result.immutable]
+        assert result.sample_state is not None  # a realisable result has the sample's state
         own = tuple(result.sample_state[v] for v in space.variables)
         held = [k for k, v in enumerate(space.variables)
                 if v in result.immutable and v not in result.variables]
@@ -223,6 +224,7 @@ def minimal_solutions(result: SearchResult, space: SearchSpace,
                             nxt.append(child)
             level = nxt
     first = result.solution_state
+    assert first is not None  # solved
     return tuple([first] + [s for s in found if s != first])
 
 

@@ -180,6 +180,7 @@ def _words(model, result: SearchResult, sample_id: str, prediction: Mapping[str,
         return tuple(words)
     if result.status == "solved":
         sol = result.solution
+        assert sol is not None  # solved
         changes = [v for v in result.variables if sol[v] != result.start[v]]
         words.append(f"To be perceived as high in {tname} (P > {eps:g}, support > {m}), "
                      "the robot should:")
@@ -191,6 +192,8 @@ def _words(model, result: SearchResult, sample_id: str, prediction: Mapping[str,
                  f"{result.expanded} {'behaviours' if result.mode == 'realisable' else 'states'}"
                  " expanded")
         if result.mode == "realisable":
+            # a solved realisable search judged its solution by the realised state
+            assert result.realised_state is not None and result.realised_probability is not None
             words.append(
                 f"The trajectory that does this from the sample's own start lands in "
                 f"{_state_words(result.state_variables, _values(result.realised_state, result))}"
@@ -199,6 +202,7 @@ def _words(model, result: SearchResult, sample_id: str, prediction: Mapping[str,
                 f"(support {result.realised_support}); {found}.")
             words.extend(_feasibility_words(result))
         else:
+            assert result.solution_probability is not None  # solved
             words.append(
                 f"The model then expects "
                 f"{_p(result, result.solution_probability, result.solution_probabilities)} "
@@ -207,6 +211,7 @@ def _words(model, result: SearchResult, sample_id: str, prediction: Mapping[str,
                 "expanded.")
             if result.realised_state is not None and \
                     result.realised_state != result.solution:
+                assert result.realised_probability is not None  # set with realised_state
                 words.append(
                     "The paper's search sets every parent as if the robot could; the "
                     "trajectory that follows its clusters from this start lands in "
@@ -217,6 +222,7 @@ def _words(model, result: SearchResult, sample_id: str, prediction: Mapping[str,
         return tuple(words)
     # no solution
     c = result.certificate
+    assert c is not None  # an unsolved search says why
     if result.mode == "realisable":
         n_b = c.n_states
         if c.binding == "feasibility":
@@ -238,6 +244,7 @@ def _words(model, result: SearchResult, sample_id: str, prediction: Mapping[str,
                          "training). A lower m (or more data) can give a solution.")
         if c.needs_better_start:
             p = c.paper_solution
+            assert p is not None and result.sample_state is not None  # set with the flag
             words.append("The paper's search finds a solution only by changing the initial "
                          f"misalignment (initial rotation {result.sample_state.get(_INIT)} → "
                          f"{p.get(_INIT)}): it would need a better-aligned start, which no "
@@ -330,5 +337,6 @@ def describe_event(result: SearchResult, step: int) -> str | None:
     p = "–" if e.probability is None else f"{e.probability:.3f}"
     lands = "" if e.realised is None else f", realises {e.realised}"
     checked = "" if e.feasibility is None else f" ({e.feasibility.describe()})"
+    assert e.verdict is not None  # every neighbour has one
     return (f"neighbour {e.state} ({e.variable} {e.delta:+d}{lands}): P = {p}, "
             f"support {e.support} → {e.verdict.replace('_', ' ')}{checked}.")
