@@ -7,7 +7,7 @@ import json
 import os
 import warnings
 from pathlib import Path
-from typing import Iterable, Mapping, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -272,8 +272,8 @@ class CausalModel(ParamsMixin):
         features = data if isinstance(data, Features) else self._features(data)
         codes = self.encode(features)
         outcomes = self.outcomes_
-        out = {"sample_id": [str(s) for s in features.sample_ids],
-               "participant_id": [str(p) for p in features.participant_ids]}
+        out: dict[str, Any] = {"sample_id": [str(s) for s in features.sample_ids],
+                               "participant_id": [str(p) for p in features.participant_ids]}
         probabilities = {o: self.cbn_.predict_proba(codes, o) for o in outcomes}
         for o in outcomes:
             out[f"p_{o}"] = probabilities[o]

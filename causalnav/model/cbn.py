@@ -448,7 +448,7 @@ class CBN(ParamsMixin):
                     out.append(f"probability ( {v} | {', '.join(pa)} ) {{")
                     for combo in itertools.product(*(range(len(names[p])) for p in pa)):
                         states = ", ".join(names[p][k] for p, k in zip(pa, combo))
-                        values = ", ".join(num(p) for p in table[(slice(None), *combo)])
+                        values = ", ".join(num(p) for p in table[(slice(None),) + combo])
                         out.append(f"    ({states}) {values};")
                 out.append("}")
             return "\n".join(out) + "\n"
@@ -465,8 +465,8 @@ class CBN(ParamsMixin):
             out.append("<DEFINITION>")
             out.append(f"    <FOR>{escape(v)}</FOR>")
             out += [f"    <GIVEN>{escape(p)}</GIVEN>" for p in pa]
-            values = np.moveaxis(self.cpds_[v], 0, -1).ravel()  # child fastest
-            out.append(f"    <TABLE>{' '.join(num(p) for p in values)}</TABLE>")
+            flat = np.moveaxis(self.cpds_[v], 0, -1).ravel()  # child fastest
+            out.append(f"    <TABLE>{' '.join(num(p) for p in flat)}</TABLE>")
             out.append("</DEFINITION>")
         out += ["</NETWORK>", "</BIF>"]
         return "\n".join(out) + "\n"

@@ -121,8 +121,10 @@ class KMeansData:
         self.Xc = X
         self.norms = row_norms(X, squared=True)
         self.weight = np.ones(len(X), dtype=np.float64)
-        self._Xt = self._xnorm = None  # X.T and |x|, for the compiled code, made on first use
-        self._tss = None  # sum of |x|^2, for the compiled k-means++
+        # X.T and |x|, for the compiled code, made on first use
+        self._Xt: np.ndarray | None = None
+        self._xnorm: np.ndarray | None = None
+        self._tss: float | None = None  # sum of |x|^2, for the compiled k-means++
 
     def _lloyd(self, init: np.ndarray, want_inertia: bool = True):
         """``_kmeans_single_lloyd(self.Xc, ones, init, max_iter=300, tol=self.tol,
@@ -134,6 +136,7 @@ class KMeansData:
             if self._Xt is None:
                 self._Xt = np.ascontiguousarray(self.Xc.T)
             self._xnorm = np.sqrt(self.norms)
+        assert self._Xt is not None  # made before (or with) _xnorm
         return lloyd(self.Xc, self._Xt, self._xnorm, self.weight, init, self.tol, 300,
                      want_inertia=want_inertia)
 
@@ -209,6 +212,7 @@ class KMeansData:
             if best_inertia is None or (inertia < best_inertia and
                                         not _is_same_clustering(labels, best_labels, k)):
                 best_labels, best_centers, best_inertia = labels, centers, inertia
+        assert best_centers is not None  # n_init >= 1 runs
         return self._finish(best_centers)
 
     def _finish(self, centers: np.ndarray) -> np.ndarray:

@@ -146,7 +146,7 @@ def learn_edges(codes: pd.DataFrame, method: str, *,
     names = [str(c) for c in codes.columns]
     number = {n: i for i, n in enumerate(names)}
     data = codes.astype("int64")
-    data.columns = range(len(names))
+    data.columns = pd.RangeIndex(len(names))  # what a range() becomes
     knowledge = (ExpertKnowledge(temporal_order=[[number[n] for n in t] for t in tiers])
                  if tiers else None)
     with warnings.catch_warnings():

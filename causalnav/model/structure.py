@@ -311,7 +311,7 @@ def structure_for(text: str | None, ratings: Sequence[str],
                 params=("outcomes",))
     if text is None:
         return default_structure(outcomes if outcomes is not None else OUTCOMES)
-    names = set()
+    names: set[str] = set()
     for number, raw in enumerate(str(text).splitlines(), start=1):
         for side in raw.split("#", 1)[0].split("->"):
             names.update(n.strip() for n in side.split(",") if n.strip())
@@ -339,7 +339,7 @@ def structure_for(text: str | None, ratings: Sequence[str],
     return Structure.from_text(text, outcomes=outcomes, variables=(*VARIABLES, *extra))
 
 
-def as_structure(structure: Structure | str | Iterable) -> Structure:
+def as_structure(structure: Structure | str | Iterable[tuple[str, str]]) -> Structure:
     """Accept a :class:`Structure`, edge-list text, or an iterable of (parent, child) pairs."""
     if isinstance(structure, Structure):
         return structure
