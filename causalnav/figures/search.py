@@ -67,7 +67,7 @@ def search_figure(result, step: int | None = None, *, space=None, title: str | N
         probs = space.probability
         table = np.minimum.reduce([np.asarray(probs[t], float) for t in probs])
         for j in range(n_facets):
-            idx = [slice(None)] * len(variables)
+            idx: list[slice | int] = [slice(None)] * len(variables)
             if facet is not None:
                 idx[facet] = j
             for i in rest:
@@ -158,7 +158,7 @@ def trajectories_figure(bundle, sample_ids, *, title: str | None = None) -> go.F
     on the -x axis (so every approach runs left to right); colour by rated competence."""
     ep = bundle.episodes
     fig = go.Figure()
-    colors = {1: COLORS["goal"], 0: COLORS["follower"]}
+    colors: dict[int | None, str] = {1: COLORS["goal"], 0: COLORS["follower"]}
     shown = set()
     for sid in sample_ids:
         f = ep[ep["sample_id"] == sid]

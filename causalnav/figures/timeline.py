@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Iterable
 
 import numpy as np
 import plotly.graph_objects as go
@@ -107,7 +107,7 @@ def timeline_figure(timeline: Any, *, epsilon: float | None = None,
         fig.add_hline(y=float(epsilon), line=dict(color=COLORS["highlight"], dash="dot", width=1),
                       annotation_text=f"ε = {float(epsilon):g}", annotation_position="right",
                       name="epsilon")
-    first = np.flatnonzero(np.r_[False, runs[1:] != runs[:-1]]) if len(runs) else []
+    first: Iterable[int] = np.flatnonzero(np.r_[False, runs[1:] != runs[:-1]]) if len(runs) else []
     for i in first:
         fig.add_vline(x=float(x[i]), line=dict(color=COLORS["grid"], dash="dot", width=1),
                       name="run boundary")
