@@ -55,6 +55,7 @@ def _run_evaluate(args) -> int:
                           **kwargs)
     result.to_json(args.out)
     if args.surface:
+        assert result.selection is not None  # paper or nested (--surface refused with lopo)
         result.selection.table().to_csv(args.surface, index=False, float_format="%.6f")
     if args.markdown:
         from .._io import write_text_atomic

@@ -71,8 +71,8 @@ def navigation_features(bundle: "Bundle", features: "Features | None" = None, *,
         ep, codes = ep.iloc[order], codes[order]
     starts = np.flatnonzero(np.r_[True, codes[1:] != codes[:-1]])
     agents = _agent_ids(ep.columns)
-    cols = ["robot_x", "robot_y", "robot_theta", "goal_x", "goal_y", "human_x", "human_y",
-            "human_theta"]
+    cols: list[str | None] = ["robot_x", "robot_y", "robot_theta", "goal_x", "goal_y",
+                              "human_x", "human_y", "human_theta"]
     for k in agents:
         cols += [f"agent_{k}_x", f"agent_{k}_y"]
         cols.append(f"agent_{k}_theta" if f"agent_{k}_theta" in ep.columns else None)

@@ -184,6 +184,7 @@ def _lopo_fold(features, nav: np.ndarray | None, pid: str, train_idx: np.ndarray
         out["rf"] = {}
         for target in TARGETS:
             y = features.outcomes[target][train_idx].astype(np.int64)
+            assert settings.rf_params is not None  # set whenever the baseline runs (nav)
             rf = RandomForestClassifier(**settings.rf_params).fit(nav[train_idx], y)
             proba = rf.predict_proba(nav[test_idx])
             p1 = proba[:, list(rf.classes_).index(1)] if 1 in rf.classes_ else \

@@ -183,9 +183,9 @@ class BinSelection:
             n = float(self.n_computed.sum() if t is None else self.n_computed[t])
             with np.errstate(invalid="ignore", divide="ignore"):
                 return f1 / n if n > 0 else np.full_like(f1, np.nan)
-        n = (self.n_defined.sum(axis=1) if t is None else self.n_defined[:, t]).astype(float)
+        defined = (self.n_defined.sum(axis=1) if t is None else self.n_defined[:, t]).astype(float)
         with np.errstate(invalid="ignore", divide="ignore"):
-            return np.where(n > 0, f1 / n, np.nan)
+            return np.where(defined > 0, f1 / defined, np.nan)
 
     def _criterion(self, per_target: np.ndarray) -> np.ndarray:
         if self.select_on == "mean":
@@ -223,7 +223,7 @@ class BinSelection:
         best = np.unravel_index(self.best(), self.grid.shape)
         out = {}
         for axis, (name, var) in enumerate(GRID_AXES):
-            idx = list(best)
+            idx: list[int | np.integer] = list(best)
             rows = []
             for i, k in enumerate(getattr(self.grid, name)):
                 idx[axis] = i

@@ -30,7 +30,7 @@ TARGETS = OUTCOMES
 
 
 #: The paper's user study (80 Prolific participants rating videos): mean ± SE per condition.
-PAPER_STUDY = MappingProxyType({
+PAPER_STUDY: Mapping[str, Mapping[str, Any]] = MappingProxyType({
     "H1": {"original": (1.96, 0.06), "counterfactual": (3.59, 0.06), "improvement_pct": 83.0,
            "F": 338.36, "df": (1, 399), "p": "< 0.0001"},
     "H2": {"original": (2.69, 0.07), "counterfactual": (3.42, 0.07), "improvement_pct": 27.0,
@@ -186,9 +186,9 @@ class ParticipantScore:
     @classmethod
     def from_dict(cls, d: Mapping) -> "ParticipantScore":
         """The inverse of :meth:`to_dict` (a metric stored as null is NaN)."""
-        return cls(participant_id=str(d["participant_id"]),
-                   **{k: int(d[k]) for k in ("n", "n_high", "tp", "fp", "fn", "tn")},
-                   **{m: _from_json_float(d[m]) for m in METRICS},
+        values: dict[str, Any] = {k: int(d[k]) for k in ("n", "n_high", "tp", "fp", "fn", "tn")}
+        values.update({m: _from_json_float(d[m]) for m in METRICS})
+        return cls(participant_id=str(d["participant_id"]), **values,
                    bins=None if d.get("bins") is None else MappingProxyType(dict(d["bins"])),
                    undefined=tuple(d.get("undefined", ())))
 

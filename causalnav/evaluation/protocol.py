@@ -311,7 +311,7 @@ def search_bins(data, grid: BinGrid | str = "paper", *, select_on: str = "mean",
     sdata, pids = _search_data(features)
     index = {p: i for i, p in enumerate(pids)}
     if pairs is None:
-        todo = list(itertools.combinations(range(len(pids)), 2))
+        todo: list[tuple[int, ...]] = list(itertools.combinations(range(len(pids)), 2))
     else:
         try:
             todo = sorted({tuple(sorted((index[str(a)], index[str(b)]))) for a, b in pairs})
@@ -415,7 +415,8 @@ def evaluate_paper_protocol(data, *, grid: BinGrid | str = "paper", nested: bool
                      for p in selection.participants}
         # the headline Λ of a nested run: the most frequent per-fold choice
         keys = [tuple(sorted(b.items())) for b in fold_bins.values()]
-        bins = dict(max(set(keys), key=lambda k: (keys.count(k), -keys.index(k))))
+        headline = max(set(keys), key=lambda k: (keys.count(k), -keys.index(k)))
+        bins = dict(headline)
     result = _evaluate_with_bins(bundle, features, "nested" if nested else "paper", bins,
                                  selection, baseline, structure, estimator,
                                  equivalent_sample_size, n_init, random_state, rf_params,

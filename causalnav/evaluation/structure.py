@@ -258,8 +258,8 @@ def compare_edges(expert: Sequence[Edge], learned: Sequence[Edge], method: str =
     >>> c.reversed, c.missing, c.extra, c.shd, c.skeleton_shd
     ((('b', 'a'),), (('b', 'c'),), (('a', 'c'),), 3, 2)
     """
-    exp = {tuple(e) for e in expert}
-    got = [tuple(e) for e in learned]
+    exp = {(*e,) for e in expert}
+    got = [(*e,) for e in learned]
     agreed = tuple(sorted(e for e in got if e in exp))
     reversed_ = tuple(sorted(e for e in got if e not in exp and (e[1], e[0]) in exp))
     extra = tuple(sorted(e for e in got if e not in exp and (e[1], e[0]) not in exp))

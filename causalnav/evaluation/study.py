@@ -212,8 +212,10 @@ class StudyPhase:
             "improvement_pct": _json_float(self.improvement_pct),
             "mixed_model": None if self.fit is None else self.fit.to_dict(),
             "counterfactuals": [_jsonable(c) for c in self.counterfactuals],
+            # pandas-stubs types an itertuples() field as any scalar (None, str, ...)
             "ratings": [{"rater": r.rater, "scenario": r.scenario, "condition": r.condition,
-                         "rating": int(r.rating)} for r in self.ratings.itertuples()],
+                         "rating": int(r.rating)}  # type: ignore[arg-type]  # see above
+                        for r in self.ratings.itertuples()],
         }
 
 
@@ -322,7 +324,7 @@ def _p_text(p) -> str:
     return "< 0.0001" if p < 1e-4 else f"{p:.4f}"
 
 
-def _mean_se(values: np.ndarray) -> tuple[float, float]:
+def _mean_se(values: np.ndarray | pd.Series) -> tuple[float, float]:
     v = np.asarray(values, dtype=float)
     if len(v) == 0:
         return float("nan"), float("nan")
@@ -433,7 +435,8 @@ def run_study(model, bundle: "Bundle", *, n_scenarios: int = 10, n_raters: int =
     try:
         for name, pool in cells.items():
             order = rng.permutation(len(pool))
-            chosen, cfs, skipped = [], [], 0
+            chosen: list[Any] = []  # what `make` returns (a Counterfactual by default)
+            cfs, skipped = [], 0
             for i in order:
                 if len(chosen) == n_scenarios:
                     break

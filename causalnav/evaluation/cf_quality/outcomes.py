@@ -285,9 +285,9 @@ def _compare(ours: Sequence[MethodOutcome], other: Sequence[MethodOutcome], othe
         if key in ("rater_high", "rating_gain") and not simulated:
             continue
         if paired:
-            pairs = [(_paired_value(a, key, targets), _paired_value(b, key, targets))
-                     for a, b in both]
-            pairs = [(x, y) for x, y in pairs if x is not None and y is not None]
+            values = [(_paired_value(a, key, targets), _paired_value(b, key, targets))
+                      for a, b in both]
+            pairs = [(x, y) for x, y in values if x is not None and y is not None]
             if not pairs:
                 continue
             x = float(np.mean([p[0] for p in pairs]))

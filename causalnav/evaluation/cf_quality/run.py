@@ -266,7 +266,7 @@ class _SampleJudge:
         self.ctx, self.sid = ctx, sid
         self.start = tuple(int(row[v]) for v in V)
         self.own = (int(row[_POS]), int(row[_ROT]))
-        self.realised_of = None  # behaviour -> realised parent state, once searched
+        self.realised_of: np.ndarray | None = None  # behaviour -> realised state, once searched
         self._synthesized: dict = {}
         self._ratings: dict | None = None
 
@@ -275,6 +275,7 @@ class _SampleJudge:
                              sample_log_likelihood=self.ctx.ll(self.start))
 
     def realised_valid(self, behaviour) -> bool:
+        assert self.realised_of is not None  # asked only after the search
         return self.ctx.valid(tuple(int(x) for x in self.realised_of[behaviour]))
 
     def original_ratings(self) -> dict:
@@ -351,6 +352,7 @@ def _judge_sample(ctx: _Context, sid: str, methods, dice, dice_note,
     out: dict[str, MethodOutcome] = {}
     # realisable: behaviours at the solution's depth (L1 on the grid) that qualify
     if real.status == "solved":
+        assert real.solution is not None and real.realised_state is not None  # solved
         lvl = minimal_solutions(real, space, bs)
         out["realisable"] = j.solved(
             "realisable", tuple(real.solution[v] for v in BEHAVIOUR_VARIABLES),
@@ -359,6 +361,7 @@ def _judge_sample(ctx: _Context, sid: str, methods, dice, dice_note,
         out["realisable"] = j.no_solution("realisable", t_real)
     # paper: states at the solution's depth in its tier that pass Alg. 2's test
     if paper.status == "solved":
+        assert paper.solution is not None  # solved
         sol = tuple(paper.solution[v] for v in V)
         lvl = minimal_solutions(paper, space)
         behs = {(n[V.index(_POS)], n[V.index(_ROT)]) for n in lvl}
