@@ -237,10 +237,12 @@ def _gif_bytes(get, n: int, duration_ms: float) -> bytes:
     montage = Image.new("RGB", (thumb_w, thumb_h * len(sample)))
     for k, im in enumerate(sample):
         # nearest neighbour keeps thin text and marks in their own colours
-        montage.paste(im.resize((thumb_w, thumb_h), Image.NEAREST), (0, k * thumb_h))
+        montage.paste(im.resize((thumb_w, thumb_h), Image.Resampling.NEAREST), (0, k * thumb_h))
     palette_im = montage.quantize(colors=255, method=Image.Quantize.MEDIANCUT,
                                   dither=Image.Dither.NONE)
-    base_palette = palette_im.getpalette()[: 255 * 3]
+    base_palette = palette_im.getpalette()
+    assert base_palette is not None  # quantize() makes a palette image
+    base_palette = base_palette[: 255 * 3]
     base_palette += [0, 0, 0] * (255 - len(base_palette) // 3)
     # Pillow merges a frame identical to the previous one into it, which would make the
     # GIF's frame count differ from the figure's. Slot 255 repeats the background colour,

@@ -31,7 +31,7 @@ import tempfile
 import threading
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from .._io import check_output_path, write_bytes_atomic
 from .. import vocabulary
@@ -182,7 +182,7 @@ def _ensure_server() -> None:
     _server_started = True
 
 
-def _call_server(fn, *args, **kwargs):
+def _call_server(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
     """Run ``fn`` (which talks to the kaleido server) and return its result.
 
     If the browser dies while starting, kaleido's server thread ends and a caller would
@@ -345,6 +345,7 @@ def render_figures(items, *, scale: float = 2.0, width: int | None = None,
     out: list[tuple[bytes, str]] = [(_html_bytes(d, width, height), "plotly.js")
                                     if f == "html" else (b"", "") for d, f, _ in jobs]
     static = [k for k, (_, f, _) in enumerate(jobs) if f != "html"]
+    sizes = {k: s for k, (_, _, s) in enumerate(jobs) if s is not None}  # the static ones
     if not static:
         return out
     scale = _check_scale(scale)
@@ -352,7 +353,7 @@ def render_figures(items, *, scale: float = 2.0, width: int | None = None,
         from . import raster
 
         for k in [k for k in static if jobs[k][1] == "png"]:
-            fig_dict, _, (w, h) = jobs[k]
+            fig_dict, (w, h) = jobs[k][0], sizes[k]
             why = raster.unsupported(fig_dict, w, h)
             if why is None:
                 out[k] = (raster.figure_png(fig_dict, width=w, height=h, scale=scale), "pillow")
@@ -367,8 +368,8 @@ def render_figures(items, *, scale: float = 2.0, width: int | None = None,
     with tempfile.TemporaryDirectory(prefix="causalnav-figures-") as tmp:
         paths = {k: Path(tmp) / f"figure{k:05d}.{jobs[k][1]}" for k in static}
         specs = [{"fig": jobs[k][0], "path": paths[k],
-                  "opts": {"format": jobs[k][1], "width": jobs[k][2][0],
-                           "height": jobs[k][2][1], "scale": scale}} for k in static]
+                  "opts": {"format": jobs[k][1], "width": sizes[k][0],
+                           "height": sizes[k][1], "scale": scale}} for k in static]
         # cancel_on_error=True: a failed figure raises instead of silently going missing
         _call_server(kaleido.write_fig_from_object_sync, specs, cancel_on_error=True)
         for k in static:

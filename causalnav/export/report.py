@@ -356,7 +356,7 @@ def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_suppo
     worker.start()
 
     gif_frames = None
-    if solved:
+    if cf is not None:  # solved
         members["counterfactual.csv"] = cf.frames.to_csv(
             index=False, lineterminator="\n").encode("utf-8")
         members.update(_plan_members(cf))
@@ -376,7 +376,7 @@ def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_suppo
             drawn_by.setdefault(who, []).append(name)
 
     readme = _bundle_readme(
-        model, bundle, explanation, cf, round_trip(model, cf) if solved else None, members,
+        model, bundle, explanation, cf, round_trip(model, cf) if cf is not None else None, members,
         gif_frames, view=view, follower=follower, version=__version__, drawn_by=drawn_by,
         command_args=_reproduce_args(bundle.source, sid, target, mode, epsilon, min_support,
                                      view, follower, include_gif, formats, gif_max_frames,
@@ -457,9 +457,10 @@ def _bundle_readme(model, bundle, explanation, cf, trip, members: Mapping[str, b
     who = {"pillow": "Pillow (`causalnav.export.raster`, no browser)",
            "kaleido": "Chromium (kaleido)"}
     for key in ("pillow", "kaleido"):
-        if (drawn_by or {}).get(key):
+        names = (drawn_by or {}).get(key)
+        if names:
             settings.append((f"PNG figures drawn by {who[key]}",
-                             ", ".join(f"`{n}`" for n in drawn_by[key])))
+                             ", ".join(f"`{n}`" for n in names)))
     lines += ["", "## Settings", "", "| setting | value |", "|---|---|"]
     lines += [f"| {k} | {v} |" for k, v in settings]
     explain = ["python", "-m", "causalnav", "explain", f"{folder}/model.json"]
