@@ -3,12 +3,17 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import plotly.graph_objects as go
 
 from .clusters import _grid_axes
 from .style import COLORS, apply_style
 from .topdown import _MAP_SCALE, _scene_arrays, _world_map, _world_ranges
+
+if TYPE_CHECKING:
+    from ..model.protocol import FittedModel
 
 __all__ = [
     "paths_figure",
@@ -134,7 +139,7 @@ def _all_states(result):
         yield tuple(e.state)
 
 
-def model_node_info(model) -> dict[str, str]:
+def model_node_info(model: FittedModel) -> dict[str, str]:
     """Hover text for each DAG node of a fitted model: its intervals in researcher units."""
     disc = model.discretizer_
     info = {}

@@ -74,6 +74,7 @@ from .trajectory import (
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..data.format import Bundle
+    from ..model.protocol import FittedModel
     from .realisable import BehaviourSpace
 
 
@@ -438,7 +439,7 @@ def _repaired(o: _Origin, scene: Scene, limits: FeasibilityLimits, motion: dict,
     return f, out
 
 
-def synthesize(model, bundle: "Bundle", sample_id: str, solution: Any, *,
+def synthesize(model: FittedModel, bundle: "Bundle", sample_id: str, solution: Any, *,
                target: str | None = None, follower: str = "replay",
                rotation: str = "scale", random_state=0,
                feasibility: FeasibilityLimits | None = None) -> Counterfactual:
@@ -446,8 +447,10 @@ def synthesize(model, bundle: "Bundle", sample_id: str, solution: Any, *,
 
     Parameters
     ----------
-    model : CausalModel
-        Fitted; its discretizer gives the cluster centroids.
+    model : FittedModel
+        A fitted :class:`~causalnav.model.causal_model.CausalModel` (or any
+        :class:`~causalnav.model.protocol.FittedModel`); its discretizer gives the cluster
+        centroids.
     bundle : Bundle
         Holds the sample (and its scene map, if any).
     sample_id : str
