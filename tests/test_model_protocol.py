@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import textwrap
 from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 import pytest
@@ -22,7 +23,7 @@ class _Complete:
 
     n_steps = 8
     discretizer_ = None
-    cardinality_ = {"competence": 2}
+    cardinality_ = MappingProxyType({"competence": 2})
     outcomes_ = ("competence", "intention")
 
     def parents(self, target):
@@ -118,7 +119,7 @@ def test_mypy_checks_the_signatures(tmp_path):
         def wrong(obj: WrongEncode) -> FittedModel:
             return obj  # line 33
         """))
-    out, err, status = api.run([
+    out, err, _ = api.run([
         "--config-file", str(ROOT / "pyproject.toml"), "--follow-imports", "silent",
         "--cache-dir", str(tmp_path / "cache"), "--no-error-summary", str(snippet)])
     errors = [line for line in out.splitlines() if ": error:" in line]

@@ -30,8 +30,9 @@ import shutil
 import tempfile
 import threading
 import warnings
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from .._io import check_output_path, write_bytes_atomic
 from .. import vocabulary
