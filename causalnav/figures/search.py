@@ -3,12 +3,17 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import plotly.graph_objects as go
 
 from .clusters import _grid_axes
 from .style import COLORS, apply_style
 from .topdown import _MAP_SCALE, _scene_arrays, _world_map, _world_ranges
+
+if TYPE_CHECKING:
+    from ..model.protocol import FittedModel
 
 __all__ = [
     "paths_figure",
@@ -67,7 +72,7 @@ def search_figure(result, step: int | None = None, *, space=None, title: str | N
         probs = space.probability
         table = np.minimum.reduce([np.asarray(probs[t], float) for t in probs])
         for j in range(n_facets):
-            idx = [slice(None)] * len(variables)
+            idx: list[slice | int] = [slice(None)] * len(variables)
             if facet is not None:
                 idx[facet] = j
             for i in rest:
@@ -134,7 +139,7 @@ def _all_states(result):
         yield tuple(e.state)
 
 
-def model_node_info(model) -> dict[str, str]:
+def model_node_info(model: FittedModel) -> dict[str, str]:
     """Hover text for each DAG node of a fitted model: its intervals in researcher units."""
     disc = model.discretizer_
     info = {}
@@ -158,7 +163,7 @@ def trajectories_figure(bundle, sample_ids, *, title: str | None = None) -> go.F
     on the -x axis (so every approach runs left to right); colour by rated competence."""
     ep = bundle.episodes
     fig = go.Figure()
-    colors = {1: COLORS["goal"], 0: COLORS["follower"]}
+    colors: dict[int | None, str] = {1: COLORS["goal"], 0: COLORS["follower"]}
     shown = set()
     for sid in sample_ids:
         f = ep[ep["sample_id"] == sid]

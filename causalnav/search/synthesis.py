@@ -74,6 +74,7 @@ from .trajectory import (
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..data.format import Bundle
+    from ..model.protocol import FittedModel
     from .realisable import BehaviourSpace
 
 
@@ -300,8 +301,8 @@ def _every_motion(model, o: _Origin, rotation: str):
     disc = model.discretizer_
     cp = np.asarray(disc.centroids_[_POS], dtype=float)
     cr = np.asarray(disc.centroids_[_ROT], dtype=float)
-    ip, ir = np.meshgrid(np.arange(len(cp)), np.arange(len(cr)), indexing="ij")
-    ip, ir = ip.ravel(), ir.ravel()
+    grid = np.meshgrid(np.arange(len(cp)), np.arange(len(cr)), indexing="ij")
+    ip, ir = grid[0].ravel(), grid[1].ravel()
     return cp, cr, ip, ir, _robot_motion(o, cp[ip], cr[ir], rotation)
 
 
@@ -383,7 +384,7 @@ class BehaviourChecks:
     def repaired(self, behaviour: tuple[int, int]) -> tuple[Feasibility, dict] | None:
         """The repaired trajectory's checks and interval codes, or None (no route, or the
         repaired trajectory still fails a check). Only for clearance-only failures."""
-        f = self.feasibility[tuple(behaviour)]
+        f = self.feasibility[(*behaviour,)]
         if not f.clearance_only:
             return None
         return self._repair(tuple(int(i) for i in behaviour), f)
@@ -440,7 +441,7 @@ def _repaired(o: _Origin, scene: Scene, limits: FeasibilityLimits, motion: dict,
     return f, out
 
 
-def synthesize(model, bundle: "Bundle", sample_id: str, solution: Any, *,
+def synthesize(model: FittedModel, bundle: "Bundle", sample_id: str, solution: Any, *,
                target: str | None = None, follower: str = "replay",
                rotation: str = "scale", random_state=0,
                feasibility: FeasibilityLimits | None = None) -> Counterfactual:
@@ -448,8 +449,10 @@ def synthesize(model, bundle: "Bundle", sample_id: str, solution: Any, *,
 
     Parameters
     ----------
-    model : CausalModel
-        Fitted; its discretizer gives the cluster centroids.
+    model : FittedModel
+        A fitted :class:`~causalnav.model.causal_model.CausalModel` (or any
+        :class:`~causalnav.model.protocol.FittedModel`); its discretizer gives the cluster
+        centroids.
     bundle : Bundle
         Holds the sample (and its scene map, if any).
     sample_id : str

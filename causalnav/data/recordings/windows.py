@@ -5,6 +5,7 @@ grid (the run table). ``docs/recordings.md`` ("Windows") states the rules.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -32,7 +33,7 @@ def grid_ns(start_ns: int, end_ns: int, rate_hz: float) -> np.ndarray:
 def _status_problems(s: Sampled, grid: np.ndarray, what: str, label: str, rating: Rating,
                      bag: str, max_gap_s: float, origin_ns: int) -> list[Problem]:
     """The problems of one object in one window; times on the ratings sheet's clock."""
-    where = dict(file=bag, sample_id=rating.sample_id)
+    where: dict[str, Any] = dict(file=bag, sample_id=rating.sample_id)
     a, b = rating.start_s, rating.end_s
     out = []
     rel = lambda ns: (ns - origin_ns) / _NS  # noqa: E731 - the sheet's clock
@@ -60,6 +61,8 @@ def _goal(run: Run, rating: Rating, start_ns: int, end_ns: int):
     if rating.goal is not None:
         return rating.goal
     g = run.goal
+    if g is None:  # a tracker table's run: no goal topic, the goal comes from the ratings
+        return None
     i = int(np.searchsorted(g.t_ns, start_ns, side="right")) - 1
     if i < 0:
         i = 0 if len(g) and g.t_ns[0] <= end_ns else -1
