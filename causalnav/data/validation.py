@@ -166,16 +166,18 @@ def _validate_episodes(df: pd.DataFrame, meta: BundleMeta, maps: Mapping[str, Oc
     others all report.
     """
     n_before = len(problems)
-    df = _checked_shape(df, file, problems)
-    if df is None:
+    checked = _checked_shape(df, file, problems)
+    if checked is None:
         return None
+    df = checked
     rating_columns = _rating_columns(meta)
     if not _check_required(df, rating_columns, file, problems):
         return None
     ids, empties = _read_ids(df)
     sids = None
     if "sample_id" in ids:
-        sids = np.where(empties["sample_id"], None, ids["sample_id"])
+        sids = ids["sample_id"].astype(object)  # a copy; None where empty
+        sids[empties["sample_id"]] = None
     rep = _Reporter(problems, file, sids)
     _report_empty_ids(ids, empties, rep)
     codes = None if sids is None else pd.factorize(pd.Series(sids, dtype=object))[0]
@@ -193,6 +195,7 @@ def _validate_episodes(df: pd.DataFrame, meta: BundleMeta, maps: Mapping[str, Oc
         _check_time(poses["t"], codes, meta.window_s, rep)
     if len(problems) > n_before:
         return None
+    assert codes is not None  # sample_id is required: without it a problem was reported
     return _internal_form(df, ids, poses, ratings, rating_columns, scenes, agents, codes)
 
 
@@ -528,7 +531,9 @@ def _check_constant_text(vals: np.ndarray, codes: np.ndarray, col: str,
 
 def _check_one_participant(codes: np.ndarray, pids: np.ndarray, pempty: np.ndarray,
                            rep: _Reporter) -> None:
-    pcodes, puniq = pd.factorize(pd.Series(np.where(pempty, None, pids), dtype=object))
+    named = pids.astype(object)  # a copy; None where empty
+    named[pempty] = None
+    pcodes, puniq = pd.factorize(named)
     rows, sc, starts = _group(codes, pcodes >= 0)
     if len(rows) == 0:
         return

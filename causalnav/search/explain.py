@@ -43,6 +43,7 @@ if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
 
     from ..data.format import Bundle
+    from ..model.protocol import FittedModel
 
 
 __all__ = [
@@ -160,6 +161,7 @@ def with_realised(result: SearchResult, space: SearchSpace,
         return result
     from dataclasses import replace
 
+    assert result.solution is not None  # a solved result has its solution
     b = tuple(int(result.solution.get(v, behaviours.start[k]))
               for k, v in enumerate(behaviours.variables))
     realised = tuple(int(x) for x in behaviours.realised(space.variables)[b])
@@ -187,7 +189,7 @@ def _search_both(model, bundle: "Bundle", sid: str, space: SearchSpace, start: t
     return {"realisable": real, "paper": paper}, behaviours
 
 
-def explain_sample(model, bundle: "Bundle", sample_id: str, *, target: str = "competence",
+def explain_sample(model: FittedModel, bundle: "Bundle", sample_id: str, *, target: str = "competence",
                    epsilon: float = 0.9, min_support: int = 5, mode: str = "realisable",
                    rotation: str = "scale", immutable: Iterable[str] = (),
                    last_resort: Iterable[str] = ("initial_robot_rotation",),
@@ -314,6 +316,7 @@ def compare_modes(explanation: Explanation) -> "pd.DataFrame":
             "support_realised": r.realised_support,
             "valid": bool(solved and r.realised_probability is not None
                           and r.realised_probability > r.epsilon
+                          and r.realised_support is not None
                           and r.realised_support > r.min_support)})
     table = pd.DataFrame(rows, columns=["mode", "status", "changes", "searched", "p_searched",
                                         "realised", "p_realised", "support_realised", "valid"])
@@ -440,7 +443,9 @@ def search_overview(model, bundle: "Bundle", sample_ids: Iterable[str] | None = 
         rows.append({"sample_id": sid, "status": r.status,
                      "changes": len(r.path) if solved else pd.NA, "tier": r.tier,
                      "p_start": float(r.start_probability),
-                     "p_solution": float(r.solution_probability) if solved else math.nan})
+                     "p_solution": (float(r.solution_probability)
+                                    if solved and r.solution_probability is not None
+                                    else math.nan)})
     table = pd.DataFrame(rows, columns=["sample_id", "status", "changes", "tier", "p_start",
                                         "p_solution"])
     return table.astype({"changes": "Int64"})
