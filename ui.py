@@ -113,7 +113,8 @@ def upload_once(name: str, upload, load: Callable[[bytes], Any], kept: str, *,
     Parameters
     ----------
     name : str
-        The uploader's key (``"bundle_upload"``, ``"model_upload"``).
+        The uploader's name (``"bundle_upload"``, ``"model_upload"``); its widget key is
+        :func:`uploader_key` of it.
     upload : UploadedFile or None
         What ``st.file_uploader`` returned.
     load : callable
@@ -147,6 +148,35 @@ def upload_once(name: str, upload, load: Callable[[bytes], Any], kept: str, *,
         return None
     ss[f"{name}_done"] = upload.file_id
     return digest(data), value
+
+
+def uploader_key(name: str) -> str:
+    """The widget key of uploader ``name``: ``name`` itself until :func:`clear_upload`
+    empties it, then ``name`` with the number of times it was emptied."""
+    cleared = st.session_state.get(f"{name}_cleared", 0)
+    return f"{name}_{cleared}" if cleared else name
+
+
+def clear_upload(name: str) -> None:
+    """Empty uploader ``name``, so the file still in it is neither shown nor loaded again.
+
+    Streamlit lets no code set an uploader's value; drawn under a new key
+    (:func:`uploader_key`) it is a new, empty widget and the old one's file is dropped. Only a
+    new upload loads then. What :func:`upload_once` remembered of the old file is forgotten.
+    """
+    ss = st.session_state
+    ss[f"{name}_cleared"] = ss.get(f"{name}_cleared", 0) + 1
+    ss.pop(f"{name}_done", None)
+    ss.pop(f"{name}_failed", None)
+
+
+def use_default(*uploaders: str) -> None:
+    """Make the bundled default bundle and model active again and empty ``uploaders``
+    (:func:`clear_upload`): a file still in one would otherwise be loaded again. A button's
+    ``on_click``, so the page's run after it draws the emptied uploaders."""
+    st.session_state.pop("active", None)
+    for name in uploaders:
+        clear_upload(name)
 
 
 @st.cache_resource(max_entries=8, show_spinner="Validating the uploaded bundle…")

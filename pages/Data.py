@@ -12,6 +12,14 @@ from causalnav.vocabulary import ESTIMATORS
 ui.page_start()  # through app.py's navigation (see ui.page_start)
 
 st.title("Data")
+
+
+def _use_default():
+    ui.use_default("bundle_upload", "model_upload")
+    # said in the run this callback precedes (the button, now disabled, returns False in it)
+    st.session_state["data_default_restored"] = True
+
+
 a = ui.active()
 
 # --- choose the data ------------------------------------------------------------------------
@@ -19,12 +27,14 @@ with st.container(border=True):
     st.markdown("**Dataset bundle** — a .zip of a bundle folder (`dataset.yaml`, "
                 "`episodes.parquet|csv|csv.gz`, optional `maps/`); see docs/bundle-format.md.")
     c1, c2 = st.columns([3, 1])
-    upload = c1.file_uploader("Upload a bundle (.zip)", type=["zip"], key="bundle_upload")
-    if c2.button("Use the bundled default", icon=":material/restart_alt:", width="stretch",
-                 disabled=a.bundle_key == "default" and a.model_key == "default"):
-        st.session_state.pop("active", None)
-        st.session_state.pop("bundle_upload_done", None)
-        st.rerun()
+    upload = c1.file_uploader("Upload a bundle (.zip)", type=["zip"],
+                              key=ui.uploader_key("bundle_upload"))
+    c2.button("Use the bundled default", icon=":material/restart_alt:", width="stretch",
+              disabled=a.bundle_key == "default" and a.model_key == "default",
+              on_click=_use_default)
+    if st.session_state.pop("data_default_restored", False):
+        st.success("The bundled default dataset and its model are active again; the uploaders "
+                   "are emptied (upload a file again to use it).", icon=":material/check_circle:")
     loaded = ui.upload_once(
         "bundle_upload", upload,
         lambda data: ui.load_uploaded_bundle(ui.digest(data), data, upload.name),
@@ -153,7 +163,8 @@ def _checked_model(data: bytes, name: str):
 
 
 with load:
-    up = st.file_uploader("Load a model artifact (.json)", type=["json"], key="model_upload")
+    up = st.file_uploader("Load a model artifact (.json)", type=["json"],
+                          key=ui.uploader_key("model_upload"))
     loaded = ui.upload_once("model_upload", up, lambda data: _checked_model(data, up.name),
                             "The previous model stays active.", context=a.bundle_key)
     if loaded is not None:

@@ -384,6 +384,45 @@ def test_a_model_upload_is_loaded_once_not_on_every_rerun(app_data, monkeypatch)
     assert calls == ["edited.json", "good.json"] and _model_label(at) == "good.json"
 
 
+@pytest.mark.parametrize("last", ["accepted", "refused"])
+def test_use_the_bundled_default_with_an_upload_still_in_the_uploader(app_data, last):
+    """The button makes the default bundle and model active while the uploaded files still
+    sit in their uploaders; they are not loaded again (nor a refusal shown again) on the next
+    reruns, and only a new upload loads."""
+    default_name = app_data[0].meta.name
+    tiny = ("tiny.zip", _zip(make_episodes()), "application/zip")
+    model_text = (ROOT / "assets" / "robot_following_sim.model.json").read_bytes()
+    at = open_page("data")
+    at.file_uploader(key="bundle_upload").set_value(tiny).run()
+    at.file_uploader(key="model_upload").set_value(
+        ("good.json", model_text, "application/json")).run()
+    assert not at.exception and not at.error
+    assert at.subheader[0].value == TINY_META["name"] and _model_label(at) == "good.json"
+    if last == "refused":
+        bad = make_episodes().drop(columns=["robot_y"])
+        at.file_uploader(key="bundle_upload").set_value(
+            ("broken.zip", _zip(bad), "application/zip")).run()
+        assert len(at.error) == 1 and at.subheader[0].value == TINY_META["name"]
+
+    [reset] = [b for b in at.button if b.label == "Use the bundled default"]
+    reset.click().run()
+    assert any("bundled default" in s.value for s in at.success), [s.value for s in at.success]
+    for _ in range(2):  # the run the button makes, then one more rerun
+        assert not at.exception and not at.error, [e.value for e in at.error]
+        assert at.subheader[0].value == default_name
+        assert "**Data:** bundled default" in at.sidebar.caption[0].value
+        assert _model_label(at) == "bundled default"
+        assert not any("tiny.zip" in s.value for s in at.success)
+        assert [u.value for u in at.file_uploader if u.key in ("bundle_upload_1",
+                                                               "model_upload_1")] == [None] * 2
+        at.run()
+    # the same file uploaded again is a new upload: it loads
+    at.file_uploader(key="bundle_upload_1").set_value(tiny).run()
+    assert not at.exception and not at.error
+    assert at.subheader[0].value == TINY_META["name"]
+    assert any("Loaded tiny.zip" in s.value for s in at.success)
+
+
 # --- ui.bind / ui.commit --------------------------------------------------------------------
 
 def _bind_script(root: str, parse_int: bool) -> None:
