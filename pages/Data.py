@@ -29,9 +29,6 @@ with st.container(border=True):
     c1, c2 = st.columns([3, 1])
     upload = c1.file_uploader("Upload a bundle (.zip)", type=["zip"],
                               key=ui.uploader_key("bundle_upload"))
-    c2.button("Use the bundled default", icon=":material/restart_alt:", width="stretch",
-              disabled=a.bundle_key == "default" and a.model_key == "default",
-              on_click=_use_default)
     if st.session_state.pop("data_default_restored", False):
         st.success("The bundled default dataset and its model are active again; the uploaders "
                    "are emptied (upload a file again to use it).", icon=":material/check_circle:")
@@ -44,6 +41,10 @@ with st.container(border=True):
         a = ui.set_active(bundle=bundle, bundle_key=key, bundle_label=upload.name)
         st.success(f"Loaded {upload.name}. The current model ({a.model_label}) is applied to "
                    "it; train a new one below if you like.", icon=":material/check_circle:")
+    # drawn after the upload is handled, so that it is enabled in the run that loads one
+    c2.button("Use the bundled default", icon=":material/restart_alt:", width="stretch",
+              disabled=a.bundle_key == "default" and a.model_key == "default",
+              on_click=_use_default)
 
 # --- bring your own recordings -------------------------------------------------------------
 with st.expander("Bring your own recordings: ROS bags and a ratings sheet "

@@ -394,6 +394,8 @@ def test_use_the_bundled_default_with_an_upload_still_in_the_uploader(app_data, 
     model_text = (ROOT / "assets" / "robot_following_sim.model.json").read_bytes()
     at = open_page("data")
     at.file_uploader(key="bundle_upload").set_value(tiny).run()
+    [reset] = [b for b in at.button if b.label == "Use the bundled default"]
+    assert not reset.disabled  # in the run that loads the upload already
     at.file_uploader(key="model_upload").set_value(
         ("good.json", model_text, "application/json")).run()
     assert not at.exception and not at.error

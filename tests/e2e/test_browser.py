@@ -459,6 +459,42 @@ def test_a_hostile_upload_in_one_session_leaves_another_working(server, browser,
         ctx_b.close()
 
 
+def test_use_the_bundled_default_empties_the_uploader(server, page, artifacts, two_bundles,
+                                                      default_pair):
+    """After an upload, "Use the bundled default" brings the default back and empties the
+    uploader; the upload is not loaded again on the next runs (going to another page and
+    back)."""
+    from playwright.sync_api import expect
+
+    default_name = default_pair[0].meta.name
+    page.goto(server + url_path("data"))
+    expect(page.locator("h1").first).to_have_text("Data")
+    wait_for_run(page)
+    _upload(page, two_bundles["A"][0])
+    expect(page.get_by_test_id("stAlert").filter(has_text="Loaded subset-A.zip")).to_be_visible()
+    chip = page.get_by_test_id("stFileChipName").filter(has_text="subset-A.zip")
+    expect(chip).to_have_count(1)
+    wait_for_run(page)
+    page.get_by_role("button", name="Use the bundled default").click()
+    expect(page.get_by_test_id("stAlert").filter(has_text="active again")).to_be_visible()
+    wait_for_run(page)
+    shot(page, artifacts, "data_back_to_the_default")
+    sidebar = page.get_by_test_id("stSidebar")
+    for run in range(2):  # after the button, then after Overview and back to Data
+        expect(page.get_by_test_id("stHeading").filter(has_text=default_name).first
+               ).to_be_visible()
+        expect(sidebar).to_contain_text("bundled default (simulated)")
+        expect(chip).to_have_count(0)
+        expect(page.get_by_test_id("stAlert").filter(has_text="Loaded subset-A")).to_have_count(0)
+        expect(page.get_by_test_id("stHeading").filter(has_text="subset-A")).to_have_count(0)
+        expect_no_exception(page)
+        if run == 0:
+            _overview(page)
+            sidebar.get_by_text("Data", exact=True).click()
+            expect(page.locator("h1").first).to_have_text("Data")
+            wait_for_run(page)
+
+
 def _overview(page) -> dict:
     from playwright.sync_api import expect
 
