@@ -102,7 +102,8 @@ def write_text_atomic(path: str | os.PathLike, text: str, *, encoding: str = "ut
     return write_bytes_atomic(path, text.encode(encoding))
 
 
-_ZIP_TIMESTAMP = (1980, 1, 1, 0, 0, 0)  # the earliest a zip can hold: fixed, so zips are reproducible
+# the earliest a zip can hold: fixed, so zips are reproducible
+_ZIP_TIMESTAMP = (1980, 1, 1, 0, 0, 0)
 
 
 def _check_member_name(name: str) -> None:

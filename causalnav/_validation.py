@@ -151,7 +151,8 @@ class Problems:
     >>> p.raise_if_any()
     Traceback (most recent call last):
     ...
-    causalnav.exceptions.ConfigError: cannot explain: epsilon=2.0: expected a number strictly between 0 and 1 (success is P > epsilon; the paper uses 0.9).
+    causalnav.exceptions.ConfigError: cannot explain: epsilon=2.0: expected a number strictly
+      between 0 and 1 (success is P > epsilon; the paper uses 0.9).
     """
 
     def __init__(self, what: str):

@@ -153,7 +153,9 @@ def target_outcomes(target: Any, outcomes: Sequence[str] | None = None, *,
     >>> target_outcomes("safety", ("competence", "intention"))
     Traceback (most recent call last):
     ...
-    causalnav.exceptions.ConfigError: target='safety': expected one of competence, intention, both (an outcome of the model, or a comma-separated set of them that must all succeed); 'safety' is not one.
+    causalnav.exceptions.ConfigError: target='safety': expected one of competence, intention,
+      both (an outcome of the model, or a comma-separated set of them that must all succeed);
+      'safety' is not one.
     """
     if isinstance(target, (tuple, list)):
         names = tuple(str(t).strip() for t in target)

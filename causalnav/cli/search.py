@@ -131,7 +131,8 @@ def _run_render(args) -> int:
     ext = os.path.splitext(args.out)[1].lower().lstrip(".")
     plan = "." + ext in PLAN_FORMATS
     if ext not in _RENDER_FORMATS and not plan:
-        raise ConfigError(f"--out {args.out!r}: unknown extension {('.' + ext) if ext else '(none)'}"
+        raise ConfigError(f"--out {args.out!r}: unknown extension "
+                          f"{('.' + ext) if ext else '(none)'}"
                           f"; expected one of {', '.join('.' + f for f in _RENDER_FORMATS)} "
                           "(.html/.gif/.mp4 animate, .png/.svg/.pdf show one frame) or a plan "
                           f"a robot loads: {', '.join(PLAN_FORMATS)} (ROS 2 MCAP, ROS 2 "

@@ -93,7 +93,8 @@ def load_bundle(source: Source, *, name: str | None = None,
     Traceback (most recent call last):
     ...
     causalnav.exceptions.BundleError: no/such/folder: 1 problem found
-      - no such file or folder: no/such/folder. Expected a bundle folder (with dataset.yaml) or a .zip of one.
+      - no such file or folder: no/such/folder. Expected a bundle folder (with dataset.yaml) or
+        a .zip of one.
     """
     from . import cache
 

@@ -11,7 +11,7 @@ import re
 from dataclasses import dataclass, field
 from functools import cached_property
 from types import MappingProxyType
-from typing import IO, Any, Mapping, Union
+from typing import IO, Any, Mapping
 
 import numpy as np
 import pandas as pd
@@ -71,7 +71,7 @@ LIMIT_KEYS = ("speed", "turn_rate", "acceleration")
 _UNITS = ("metres/radians", "meters/radians")
 _TABLE_FORMATS = TABLE_FORMATS
 
-Source = Union[str, os.PathLike, bytes, bytearray, memoryview, IO[bytes]]
+Source = str | os.PathLike | bytes | bytearray | memoryview | IO[bytes]
 
 
 @dataclass(frozen=True)

@@ -57,7 +57,7 @@ class Limit:
 _MiB = 2**20
 
 #: Every limit, by key. ``docs/bundle-format.md`` ("Limits") lists the same table.
-LIMITS: dict[str, Limit] = {l.env.removeprefix("CAUSALNAV_MAX_").lower(): l for l in (
+LIMITS: dict[str, Limit] = {lim.env.removeprefix("CAUSALNAV_MAX_").lower(): lim for lim in (
     Limit("CAUSALNAV_MAX_FILE_BYTES", 256 * _MiB,
           "the size of one file of a bundle (a zip member uncompressed, or a file in a "
           "folder; a .csv.gz table once decompressed)", "bytes"),

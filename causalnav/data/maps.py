@@ -20,7 +20,7 @@ import math
 import posixpath
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Mapping, TypeGuard, Union
+from typing import Callable, Mapping, TypeGuard
 
 import numpy as np
 
@@ -52,7 +52,7 @@ _SAVER_OCCUPIED_THRESH, _SAVER_FREE_THRESH = 0.65, 0.196
 
 #: Something that returns an image's bytes given its name as written in the yaml, or
 #: ``None`` when there is no such file. A mapping of names to bytes also works.
-ImageLookup = Union[Callable[[str], Union[bytes, None]], Mapping[str, bytes]]
+ImageLookup = Callable[[str], bytes | None] | Mapping[str, bytes]
 
 
 @dataclass(frozen=True, eq=False)

@@ -111,7 +111,7 @@ def window_messages(episodes: pd.DataFrame, m: MessageBuilder, rng, scene_map=No
                                                                               scene_map)))
     agents = sorted({c[6:-2] for c in episodes.columns
                      if c.startswith("agent_") and c.endswith("_x")})
-    for i, (sid, s) in enumerate(episodes.groupby("sample_id", sort=False)):
+    for i, (_sid, s) in enumerate(episodes.groupby("sample_id", sort=False)):
         start = base + round(i * SPACING_S * _NS)
         g = s.iloc[0]
         out.append(("/move_base_simple/goal", "geometry_msgs/msg/PoseStamped",

@@ -138,8 +138,8 @@ def simulate_bundle(n_participants: int = 60, samples_per_participant: int = 50,
     Returns
     -------
     Bundle
-        ``episodes`` with the bundle columns (docs/bundle-format.md) (41 frames per sample at 5 Hz, world frame,
-        metres, radians), ``maps`` keyed by ``scene_id``, and
+        ``episodes`` with the bundle columns (docs/bundle-format.md) (41 frames per sample
+        at 5 Hz, world frame, metres, radians), ``maps`` keyed by ``scene_id``, and
         ``meta.provenance["simulator"]`` holding seed, sizes, config, rater parameters and
         library version (everything needed to regenerate the bundle and to rebuild the
         :class:`HiddenRater`).
