@@ -1,4 +1,5 @@
-"""Generalized discretization of the Tbl. 1 variables (paper Alg. 1; docs/method.md "Discretization").
+"""Generalized discretization of the Tbl. 1 variables (paper Alg. 1; docs/method.md
+"Discretization").
 
 Per variable, Λ intervals fitted on training data only:
 
@@ -126,7 +127,8 @@ class Discretizer(ParamsMixin):
     # -- scikit-learn plumbing (get_params / set_params come from ParamsMixin) ----------
 
     def __repr__(self) -> str:
-        return f"Discretizer(bins={self.bins!r}, random_state={self.random_state!r}, n_init={self.n_init!r})"
+        return (f"Discretizer(bins={self.bins!r}, random_state={self.random_state!r}, "
+                f"n_init={self.n_init!r})")
 
     def __sklearn_is_fitted__(self) -> bool:
         return hasattr(self, "cardinality_")
@@ -345,7 +347,8 @@ class Discretizer(ParamsMixin):
                     f"{_num(self.window_s_)} s")
         if kind == "continuous":
             lo, hi = u.to_display(self.edges_[variable][i:i + 2])
-            return f"{_fmt(lo, u.display_unit, signed=False)}–{_fmt(hi, u.display_unit, signed=False)}"
+            return (f"{_fmt(lo, u.display_unit, signed=False)}–"
+                    f"{_fmt(hi, u.display_unit, signed=False)}")
         return self.state_names_[variable][i]
 
     # -- persistence ------------------------------------------------------------------------
@@ -375,7 +378,8 @@ class Discretizer(ParamsMixin):
         return {
             "format": DISCRETIZER_FORMAT,
             "version": _FORMAT_VERSION,
-            "params": {"bins": None if self.bins is None else {k: int(v) for k, v in self.bins.items()},
+            "params": {"bins": (None if self.bins is None
+                                else {k: int(v) for k, v in self.bins.items()}),
                        "random_state": int(rs) if isinstance(rs, (int, np.integer)) else None,
                        "n_init": int(self.n_init)},
             "times": self.times_.tolist(),
@@ -394,7 +398,8 @@ class Discretizer(ParamsMixin):
             If ``d`` is not a discretizer of this format version or is incomplete.
         """
         if not isinstance(d, Mapping) or d.get("format") != DISCRETIZER_FORMAT:
-            raise ModelError(f"not a causalnav discretizer (format {d.get('format') if isinstance(d, Mapping) else type(d).__name__!r}); "
+            found = d.get("format") if isinstance(d, Mapping) else type(d).__name__
+            raise ModelError(f"not a causalnav discretizer (format {found!r}); "
                              "expected the output of Discretizer.to_dict()")
         if d.get("version") != _FORMAT_VERSION:
             raise ModelError(f"discretizer format version {d.get('version')!r} is not supported "

@@ -292,7 +292,8 @@ class Features:
 def grid_times(window_s: float, n_steps: int = 8) -> np.ndarray:
     """The resampling grid ``t_k = k * window_s / K``, ``k = 0..K``; shape (K + 1,), seconds."""
     if int(n_steps) != n_steps or n_steps < 1:
-        raise ConfigError(f"n_steps must be a positive integer, got {n_steps!r}; e.g. 8 (1 Hz over 8 s)")
+        raise ConfigError(f"n_steps must be a positive integer, got {n_steps!r}; "
+                          "e.g. 8 (1 Hz over 8 s)")
     return np.arange(int(n_steps) + 1) * (float(window_s) / int(n_steps))
 
 
@@ -492,7 +493,8 @@ def compute_features(bundle: "Bundle", n_steps: int = 8,
         # Bundles are sorted by sample; keep working (stable, t order kept) if one is not.
         order = np.argsort(codes, kind="stable")
         ep, codes = ep.iloc[order], codes[order]
-    starts = np.flatnonzero(np.r_[True, codes[1:] != codes[:-1]]) if len(codes) else np.zeros(0, int)
+    starts = (np.flatnonzero(np.r_[True, codes[1:] != codes[:-1]]) if len(codes)
+              else np.zeros(0, int))
     if len(starts) == 0:
         return _empty_features(bundle.meta.window_s, bundle.meta.high_threshold, n_steps,
                                outcomes)

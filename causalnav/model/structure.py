@@ -20,13 +20,14 @@ __all__ = [
 ]
 
 
-DEFAULT_STRUCTURE_TEXT = """\
-initial_robot_rotation -> robot_rotation_change, total_robot_rotation
-robot_rotation_change  -> total_robot_rotation, robot_pos_change
-total_robot_rotation   -> robot_pos_change
-initial_robot_rotation, total_robot_rotation, robot_rotation_change, robot_pos_change -> competence, intention
-competence, intention, robot_pos_change -> human_pos_change
-"""
+DEFAULT_STRUCTURE_TEXT = (
+    "initial_robot_rotation -> robot_rotation_change, total_robot_rotation\n"
+    "robot_rotation_change  -> total_robot_rotation, robot_pos_change\n"
+    "total_robot_rotation   -> robot_pos_change\n"
+    "initial_robot_rotation, total_robot_rotation, robot_rotation_change, robot_pos_change"
+    " -> competence, intention\n"
+    "competence, intention, robot_pos_change -> human_pos_change\n"
+)
 
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -73,7 +74,8 @@ class Structure:
     >>> Structure.from_text("a -> y\\ny -> a", variables=("a", "y"), outcomes=("y",))
     Traceback (most recent call last):
     ...
-    causalnav.exceptions.ConfigError: structure: the graph has a cycle: a -> y -> a; a CBN must be acyclic. Remove or reverse one of these edges.
+    causalnav.exceptions.ConfigError: structure: the graph has a cycle: a -> y -> a; a CBN must
+      be acyclic. Remove or reverse one of these edges.
     """
 
     edges: tuple[tuple[str, str], ...]
@@ -312,7 +314,7 @@ def structure_for(text: str | None, ratings: Sequence[str],
     if text is None:
         return default_structure(outcomes if outcomes is not None else OUTCOMES)
     names: set[str] = set()
-    for number, raw in enumerate(str(text).splitlines(), start=1):
+    for raw in str(text).splitlines():
         for side in raw.split("#", 1)[0].split("->"):
             names.update(n.strip() for n in side.split(",") if n.strip())
     non_rating = [v for v in VARIABLES if v not in OUTCOMES]

@@ -189,8 +189,9 @@ def _search_both(model, bundle: "Bundle", sid: str, space: SearchSpace, start: t
     return {"realisable": real, "paper": paper}, behaviours
 
 
-def explain_sample(model: FittedModel, bundle: "Bundle", sample_id: str, *, target: str = "competence",
-                   epsilon: float = 0.9, min_support: int = 5, mode: str = "realisable",
+def explain_sample(model: FittedModel, bundle: "Bundle", sample_id: str, *,
+                   target: str = "competence", epsilon: float = 0.9, min_support: int = 5,
+                   mode: str = "realisable",
                    rotation: str = "scale", immutable: Iterable[str] = (),
                    last_resort: Iterable[str] = ("initial_robot_rotation",),
                    feasibility: "str | FeasibilityLimits" = "all") -> Explanation:
@@ -410,9 +411,9 @@ def search_overview(model, bundle: "Bundle", sample_ids: Iterable[str] | None = 
     -------
     DataFrame
         One row per sample: ``sample_id``, ``status`` (``solved`` / ``already_high`` /
-        ``no_solution``), ``changes`` (path length, an integer; missing -- ``pd.NA`` -- unless solved), ``tier``,
-        ``p_start`` and ``p_solution`` (P(target = 1 | state); NaN without a solution; in
-        realisable mode the realised state's).
+        ``no_solution``), ``changes`` (path length, an integer; missing -- ``pd.NA`` -- unless
+        solved), ``tier``, ``p_start`` and ``p_solution`` (P(target = 1 | state); NaN without a
+        solution; in realisable mode the realised state's).
     """
     import pandas as pd
 

@@ -615,8 +615,9 @@ def _resimulate_follower(bundle, original: pd.DataFrame, frames: pd.DataFrame,
     if not bundle.is_simulated:
         raise ConfigError(
             f"follower='resimulate' needs a simulated bundle (made by simulate_bundle or the "
-            f"simulate command), whose follower model is known; {bundle.source or bundle.meta.name!r} "
-            "is not one. Use follower='replay' (the paper's choice).")
+            f"simulate command), whose follower model is known; "
+            f"{bundle.source or bundle.meta.name!r} is not one. "
+            "Use follower='replay' (the paper's choice).")
     pid = str(original["participant_id"].iloc[0])
     people = participants_from_bundle(bundle)
     if pid not in people:

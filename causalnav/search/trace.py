@@ -67,9 +67,9 @@ class TraceEvent:
     ``probability`` is its criterion value, or None when it was not evaluated
     (``"already_seen"``, ``"support_le_m"``).
 
-    Realisable mode (:func:`causalnav.search.realisable.search_realisable`): ``state`` is a behaviour
-    (position, rotation cluster), ``realised`` the state its synthesized trajectory lands in,
-    and ``probability`` / ``support`` are the realised state's (evaluated for every verdict
+    Realisable mode (:func:`causalnav.search.realisable.search_realisable`): ``state`` is a
+    behaviour (position, rotation cluster), ``realised`` the state its synthesized trajectory lands
+    in, and ``probability`` / ``support`` are the realised state's (evaluated for every verdict
     but ``"already_seen"``); a ``"support_le_m"`` behaviour is still expanded. With
     feasibility checks, ``feasibility`` (a :class:`~causalnav.search.feasibility.Feasibility`)
     is set for every behaviour whose realised state was approved: ``"infeasible"`` ones say

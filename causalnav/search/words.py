@@ -212,11 +212,12 @@ def _words(model, result: SearchResult, sample_id: str, prediction: Mapping[str,
             if result.realised_state is not None and \
                     result.realised_state != result.solution:
                 assert result.realised_probability is not None  # set with realised_state
+                realised = _state_words(result.state_variables,
+                                        _values(result.realised_state, result))
                 words.append(
                     "The paper's search sets every parent as if the robot could; the "
                     "trajectory that follows its clusters from this start lands in "
-                    f"{_state_words(result.state_variables, _values(result.realised_state, result))}"
-                    f" instead: "
+                    f"{realised} instead: "
                     f"{_p(result, result.realised_probability, result.realised_probabilities)}"
                     f", support {result.realised_support}.")
         return tuple(words)
