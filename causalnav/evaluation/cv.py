@@ -202,6 +202,11 @@ def _lopo_fold(features, nav: np.ndarray | None, pid: str, train_idx: np.ndarray
     return out
 
 
+def _concat(parts: list) -> np.ndarray:
+    """The folds' arrays end to end (an empty array when there are none)."""
+    return np.concatenate(parts) if parts else np.zeros(0)
+
+
 def _run_lopo(features, nav: np.ndarray | None, fold_bins: Mapping[str, Mapping[str, int]],
               settings: _Settings, n_jobs: int, progress) -> tuple[dict, list, dict, list]:
     """LeaveOneGroupOut over participants; per-target MethodScores."""
@@ -248,10 +253,10 @@ def _run_lopo(features, nav: np.ndarray | None, fold_bins: Mapping[str, Mapping[
                 yt.append(y_all[te][keep].astype(np.int64))
                 yp.append(label[keep])
                 pr.append(np.asarray(p, dtype=float)[keep])
-            cat = (lambda a: np.concatenate(a) if a else np.zeros(0))
             scores[(target, method)] = _method_scores(
-                method, target, cat(pids).astype(str), cat(ids), cat(yt).astype(np.int64),
-                cat(yp).astype(np.int64), cat(pr), order, fold_bins, settings.zero_division)
+                method, target, _concat(pids).astype(str), _concat(ids),
+                _concat(yt).astype(np.int64), _concat(yp).astype(np.int64), _concat(pr), order,
+                fold_bins, settings.zero_division)
     models = [r["model"] for r in results if "model" in r]
     return scores, models, timing, order
 

@@ -219,13 +219,14 @@ class EvaluationResult:
         out["participants"] = list(self.participants)
         out["n_samples"] = self.n_samples
         zd = self.config.get("zero_division", "zero")
+        other = ZERO_DIVISION[1 - ZERO_DIVISION.index(zd)]
         out["policy"] = {
             "summary": "macro: mean and population std (ddof=0) over held-out participants",
             "zero_division": zd,
             "zero_division_text": _ZERO_DIVISION_TEXT[zd],
             "other_zero_division": "per target and method, 'other_zero_division' gives the "
                                    "summaries under the other policy "
-                                   f"({_ZERO_DIVISION_TEXT[ZERO_DIVISION[1 - ZERO_DIVISION.index(zd)]]})",
+                                   f"({_ZERO_DIVISION_TEXT[other]})",
             "threshold": "label 1 when P(y=1 | evidence) >= 0.5",
         }
         out["timing"] = {k: float(v) for k, v in self.timing.items()}

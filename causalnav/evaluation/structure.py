@@ -144,7 +144,9 @@ class IndependenceTest:
 
     @classmethod
     def from_dict(cls, d: Mapping) -> "IndependenceTest":
-        nan = (lambda v: float("nan") if v is None else float(v))
+        def nan(v) -> float:
+            return float("nan") if v is None else float(v)
+
         return cls(str(d["x"]), str(d["y"]), tuple(d["given"]), nan(d["statistic"]),
                    int(d["dof"]), nan(d["p_value"]), nan(d["p_adjusted"]), bool(d["rejected"]),
                    int(d["n"]), tuple(int(t) for t in d["table"]), d.get("warning"))
@@ -473,8 +475,13 @@ class StructureReport:
 
     def to_markdown(self, digits: int = 3) -> str:
         """The report as Markdown: rejected independencies, learned DAGs, strength, F1."""
-        f = (lambda v: "–" if v is None or (isinstance(v, float) and math.isnan(v))
-             else f"{v:.{digits}g}")
+        def f(v) -> str:
+            return ("–" if v is None or (isinstance(v, float) and math.isnan(v))
+                    else f"{v:.{digits}g}")
+
+        def arrows(es) -> str:
+            return ", ".join(f"{a} → {b}" for a, b in es) or "none"
+
         lines = [f"# Does the data agree with the DAG? ({self.bundle})", "",
                  f"{self.n_train} rated training samples; tiers "
                  + " < ".join("{" + ", ".join(t) + "}" for t in self.tiers) + ".", "",
@@ -485,9 +492,9 @@ class StructureReport:
                  "| statement | G | dof | p | p (BH) | rejected | warning |",
                  "|---|---|---|---|---|---|---|"]
         for t in self.tests:
-            lines.append(f"| {t.statement.replace('|', chr(92) + '|')} | {f(t.statistic)} | {t.dof} | {f(t.p_value)} | "
-                         f"{f(t.p_adjusted)} | {'**yes**' if t.rejected else 'no'} | "
-                         f"{t.warning or ''} |")
+            lines.append(f"| {t.statement.replace('|', chr(92) + '|')} | {f(t.statistic)} | "
+                         f"{t.dof} | {f(t.p_value)} | {f(t.p_adjusted)} | "
+                         f"{'**yes**' if t.rejected else 'no'} | {t.warning or ''} |")
         lines += ["", "## Learned structures (tier-constrained)", "",
                   "| learner | edges | agreed | reversed | missing | extra | SHD | skeleton SHD |",
                   "|---|---|---|---|---|---|---|---|"]
@@ -496,7 +503,6 @@ class StructureReport:
                          f"{len(c.reversed)} | {len(c.missing)} | {len(c.extra)} | {c.shd} | "
                          f"{c.skeleton_shd} |")
         for c in self.learned:
-            arrows = (lambda es: ", ".join(f"{a} → {b}" for a, b in es) or "none")
             lines += ["", f"**{c.method}**: missing {arrows(c.missing)}; extra "
                           f"{arrows(c.extra)}; reversed {arrows(c.reversed)}."
                       + (f" Not usable as a CBN: {c.note}" if not c.usable else "")]
@@ -594,8 +600,9 @@ def check_structure(bundle, *, structure=None, bins: Mapping[str, int] | None = 
     lopo : bool
         Compute the LOPO F1 table (the slow part: a discretizer per fold).
     n_init, test_size, n_jobs, random_state, progress
-        k-means restarts of LOPO; rated samples held out of the training split; joblib workers (bootstrap and LOPO); the seed of the
-        model's split, the discretizer and the resamples; LOPO's progress bar.
+        k-means restarts of LOPO; rated samples held out of the training split; joblib workers
+        (bootstrap and LOPO); the seed of the model's split, the discretizer and the resamples;
+        LOPO's progress bar.
 
     Returns
     -------

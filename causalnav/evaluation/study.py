@@ -82,7 +82,8 @@ class MixedModelFit:
         """The inverse of :meth:`to_dict` (null numbers are NaN)."""
         return cls(random_effects=str(d["random_effects"]),
                    **{k: _from_json_float(d[k]) for k in ("effect", "se", "F", "p", "intercept")},
-                   variance=MappingProxyType({k: _from_json_float(v) for k, v in d["variance"].items()}),
+                   variance=MappingProxyType({k: _from_json_float(v)
+                                              for k, v in d["variance"].items()}),
                    converged=bool(d["converged"]), n_obs=int(d["n_obs"]),
                    warnings=tuple(d.get("warnings", ())))
 
@@ -292,7 +293,8 @@ class StudyResult:
                 f = ph.fit
                 lines.append(
                     f"| {name} | simulated raters (ours, {ph.ratings['rater'].nunique()} raters,"
-                    f" {len(ph.scenarios)} scenarios) | {_pm(ph.mean['original'], ph.se['original'])}"
+                    f" {len(ph.scenarios)} scenarios) | "
+                    f"{_pm(ph.mean['original'], ph.se['original'])}"
                     f" | {_pm(ph.mean['counterfactual'], ph.se['counterfactual'])} | "
                     f"{_pct(ph.improvement_pct)} | "
                     f"{'n/a' if f is None else f'{f.F:.2f}'} | "
@@ -336,7 +338,8 @@ def _default_counterfactual(model, bundle, sample_id, *, epsilon, min_support, f
                             random_state, mode="realisable", feasibility="all"):
     """Search a competence counterfactual (``mode``) and synthesize its behaviour.
 
-    Returns a :class:`causalnav.search.trajectory.Counterfactual`, or None when there is no solution.
+    Returns a :class:`causalnav.search.trajectory.Counterfactual`, or None when there is no
+    solution.
     """
     from ..search.explain import explain_sample
     from ..search.synthesis import synthesize

@@ -116,7 +116,8 @@ def _sha(data: bytes) -> str:
 
 
 def bundle_file_name(sample_id: str, target: str) -> str:
-    """The default file name of an explanation bundle, e.g. ``explanation_P01_S01_competence.zip``."""
+    """The default file name of an explanation bundle, e.g.
+    ``explanation_P01_S01_competence.zip``."""
     safe = re.sub(r"[^A-Za-z0-9_.-]+", "-", str(sample_id)).strip("-.") or "sample"
     return f"explanation_{safe}_{target}.zip"
 
@@ -129,7 +130,8 @@ def _reproduce_args(bundle_source: str, sample_id: str, target: str, mode: str,
     """The ``explain`` arguments (after ``MODEL.json``) that rebuild the same bundle, less
     ``--bundle-out``: the search's (up to ``--min-support``), then the bundle's options."""
     args = [bundle_source or "BUNDLE", "--sample", str(sample_id), "--target", target,
-            "--mode", mode, "--epsilon", repr(float(epsilon)), "--min-support", str(int(min_support))]
+            "--mode", mode, "--epsilon", repr(float(epsilon)),
+            "--min-support", str(int(min_support))]
     if view != "world":
         args += ["--view", view]
     if follower != "replay":
@@ -199,8 +201,9 @@ def explanation_bundle(model, bundle, sample_id: str, *, target: str = "competen
     """
     return zip_bytes(_explanation_members(
         model, bundle, sample_id, target=target, epsilon=epsilon, min_support=min_support,
-        mode=mode, view=view, follower=follower, include_gif=include_gif, figure_formats=figure_formats,
-        gif_max_frames=gif_max_frames, renderer=renderer, feasibility=feasibility))
+        mode=mode, view=view, follower=follower, include_gif=include_gif,
+        figure_formats=figure_formats, gif_max_frames=gif_max_frames, renderer=renderer,
+        feasibility=feasibility))
 
 
 def write_explanation_bundle(model, bundle, sample_id: str, path: str | os.PathLike,
@@ -345,8 +348,9 @@ def _bundle_readme(model, bundle, explanation, cf, trip, members: Mapping[str, b
                         f"single-interval step(s), {result.expanded} states expanded",
               "already_high": "already high (nothing to change)",
               "no_solution": f"no solution ({result.expanded} states expanded)"}[result.status]
-    estimator = config["estimator"] + (f" (equivalent sample size {config['equivalent_sample_size']:g})"
-                                       if config["estimator"] == "bdeu" else "")
+    estimator = config["estimator"] + (
+        f" (equivalent sample size {config['equivalent_sample_size']:g})"
+        if config["estimator"] == "bdeu" else "")
     lines = [f"# Explanation of sample {sid} ({target})", "",
              f"Built by causalnav {version} (`causalnav.export.explanation_bundle`) from the "
              f"model in `model.json` and sample {sid} of the dataset bundle "

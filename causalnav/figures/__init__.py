@@ -1,8 +1,8 @@
 """Figures: result -> plotly Figure, pure (no fitting, no I/O, no st.*).
 
-style (colours, template) < dag < structure (the structure report on the DAG); topdown, feasibility, clusters, search, whatif, results,
-timeline. Imports model, data and
-the ground floor; takes search/evaluation results by duck type, never imports those packages.
+style (colours, template) < dag < structure (the structure report on the DAG); topdown,
+feasibility, clusters, search, whatif, results, timeline. Imports model, data and the ground
+floor; takes search/evaluation results by duck type, never imports those packages.
 """
 
 from __future__ import annotations

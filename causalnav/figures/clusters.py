@@ -77,7 +77,8 @@ def cluster_figure(discretizer, variable: str, *, highlight: Iterable[int] = (),
     fig.update_xaxes(title_text="s", row=rows)
     fig.update_yaxes(title_text=f"{unit.display_unit}", col=1)
     fig.update_annotations(font_size=12)
-    apply_style(fig, title=title or f"{variable}: {unit.quantity} change (centroid, 10-90 % of members)")
+    apply_style(fig, title=title or (f"{variable}: {unit.quantity} change "
+                                     "(centroid, 10-90 % of members)"))
     fig.update_layout(height=max(260, 200 * rows + 80), margin=dict(l=50, r=20, t=80, b=40))
     return fig
 
@@ -176,7 +177,8 @@ def cpd_heatmap(variables: tuple[str, ...], probability: np.ndarray, support: np
                           if i not in (r, c))
     fig.update_xaxes(title_text=f"{variables[c]} (cluster)", dtick=1)
     fig.update_yaxes(title_text=f"{variables[r]} (cluster)", dtick=1, autorange="reversed")
-    apply_style(fig, title=title or f"P({target}=1 | parents) at {fixed_txt}; grey: support ≤ {min_support}")
+    apply_style(fig, title=title or (f"P({target}=1 | parents) at {fixed_txt}; "
+                                     f"grey: support ≤ {min_support}"))
     fig.update_layout(height=560, margin=dict(l=60, r=20, t=70, b=60),
                       legend=dict(orientation="h", y=-0.15))
     return fig

@@ -155,8 +155,10 @@ def _layout_cost(xs: np.ndarray, ys: np.ndarray, e_idx: np.ndarray,
     with np.errstate(divide="ignore", invalid="ignore"):
         u = (d[..., 0] * r[None, :, 1] - d[..., 1] * r[None, :, 0]) / den
         v = (d[..., 0] * r[:, None, 1] - d[..., 1] * r[:, None, 0]) / den
-    disjoint = ((e_idx[:, None, 0] != e_idx[None, :, 0]) & (e_idx[:, None, 0] != e_idx[None, :, 1])
-                & (e_idx[:, None, 1] != e_idx[None, :, 0]) & (e_idx[:, None, 1] != e_idx[None, :, 1]))
+    disjoint = ((e_idx[:, None, 0] != e_idx[None, :, 0])
+                & (e_idx[:, None, 0] != e_idx[None, :, 1])
+                & (e_idx[:, None, 1] != e_idx[None, :, 0])
+                & (e_idx[:, None, 1] != e_idx[None, :, 1]))
     cross = disjoint & (np.abs(den) > 1e-9) & (u > 0) & (u < 1) & (v > 0) & (v < 1)
     crossings = int(np.triu(cross, 1).sum())
     # boxes in one layer must not overlap

@@ -25,9 +25,9 @@ _LOW_FILL = "rgba(224, 65, 58, 0.16)"  # COLORS["follower"], faint: behind the l
 def timeline_positions(timeline: Any) -> np.ndarray:
     """Where each window sits on the figure's x axis, seconds.
 
-    One run: its window starts, on the run's clock. Several runs: laid end to end from 0 in timeline order, each
-    starting where the previous one's last window ended, so the axis is elapsed recording
-    time.
+    One run: its window starts, on the run's clock. Several runs: laid end to end from 0 in timeline
+    order, each starting where the previous one's last window ended, so the axis is elapsed
+    recording time.
     """
     runs = np.asarray(timeline.run_ids, dtype=object)
     start = np.asarray(timeline.t_start, dtype=float)

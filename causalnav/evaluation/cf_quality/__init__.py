@@ -3,8 +3,8 @@
 Over every held-out sample the model predicts low (docs/counterfactual-quality.md), each
 *method* proposes a robot behaviour -- a (``robot_pos_change``, ``robot_rotation_change``)
 cluster pair -- which is synthesized from the sample's own start
-(:func:`causalnav.search.synthesis.synthesize`, replayed follower) and re-encoded by the model. Every
-method is judged on that synthesized trajectory, with the same code:
+(:func:`causalnav.search.synthesis.synthesize`, replayed follower) and re-encoded by the model.
+Every method is judged on that synthesized trajectory, with the same code:
 
 ``realisable``
     :func:`causalnav.search.realisable.search_realisable` (this project's default).
