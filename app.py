@@ -1,8 +1,8 @@
 """causalnav dashboard: ``streamlit run app.py``.
 
 The entry point only: page config, the navigation (``st.navigation``; URL paths /, /Data,
-/Model, /Clusters, /Explain, /Counterfactual, /Timeline, /Evaluation) and the sidebar's note of what is
-loaded. The pages in ``pages/`` (each file named after its URL path) are thin views over the
+/Model, /Clusters, /Explain, /Counterfactual, /Timeline, /Evaluation) and the sidebar's note of what
+is loaded. The pages in ``pages/`` (each file named after its URL path) are thin views over the
 ``causalnav`` library; ``ui.py`` holds the dashboard's shared helpers (cached loading, URL
 state, downloads).
 """

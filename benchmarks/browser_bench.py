@@ -34,11 +34,12 @@ demoing to several browsers): N browser contexts open /Explain together, then ea
 ``--repeats`` times with the keyboard, all concurrently (``--cache warm``, the default: each
 session is a new tab of one browser context that has loaded the page once, so Streamlit's and
 plotly's JavaScript come from the browser's cache, as for returning users and as in the
-one-session first load; ``--cache cold``: each session is a new empty context); it prints ``sessions``:
-``load_p50_s`` / ``load_p95_s`` and ``update_p50_s`` / ``update_p95_s`` over every session and
-repetition, the same for the trivial page driven the same way (the baseline, ``trivial_*``)
-and for it with a dataframe and a plotly chart (``trivial_with_components_*``: the browser's
-floor for a page like Explain when N renderers share the machine), and ``meets_targets`` (8 sessions: update p95 < 3 s, load p95 < 6 s).
+one-session first load; ``--cache cold``: each session is a new empty context); it prints
+``sessions``: ``load_p50_s`` / ``load_p95_s`` and ``update_p50_s`` / ``update_p95_s`` over every
+session and repetition, the same for the trivial page driven the same way (the baseline,
+``trivial_*``) and for it with a dataframe and a plotly chart (``trivial_with_components_*``: the
+browser's floor for a page like Explain when N renderers share the machine), and ``meets_targets``
+(8 sessions: update p95 < 3 s, load p95 < 6 s).
 """
 
 from __future__ import annotations
@@ -295,7 +296,8 @@ def main(argv=None) -> int:
                 loads["trivial" + name] = [first_load(target, trivial.url, "h1")
                                            for _ in range(args.repeats)]
                 loads["components" + name] = [
-                    first_load(target, f"{trivial.url}/?components=1", ".st-key-fig .js-plotly-plot")
+                    first_load(target, f"{trivial.url}/?components=1",
+                               ".st-key-fig .js-plotly-plot")
                     for _ in range(args.repeats)]
                 loads["explain" + name] = [first_load(target, f"{app.url}/Explain", search_fig)
                                            for _ in range(args.repeats)]

@@ -155,7 +155,8 @@ def cli_ratios(repeats: int) -> dict:
                  "bundle": os.path.getsize(f"{tmp}/b.zip")}
     median = {k: round(statistics.median(v), 3) for k, v in times.items()}
     return {"median_s": median, "all_s": times, "bytes": sizes,
-            "ratios": {k: round(median[k] / median["explain"], 2) for k in ("gif", "mp4", "bundle")},
+            "ratios": {k: round(median[k] / median["explain"], 2)
+                       for k in ("gif", "mp4", "bundle")},
             "targets": {"gif": 3, "mp4": 3, "bundle": 6}}
 
 

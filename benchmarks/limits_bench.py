@@ -6,8 +6,9 @@ Run from the repository root::
 
 Each case runs ``python -m causalnav validate FILE`` in a fresh Python (so its peak resident
 memory is its own: ``VmHWM`` of /proc/self/status), under a 3 GiB address-space cap. The
-baseline is the same on a small valid bundle (Python, pandas and pyarrow loaded: ~120 MB); every case reports its
-exit status, seconds, peak memory, and its ratios to the baseline. Prints one JSON object.
+baseline is the same on a small valid bundle (Python, pandas and pyarrow loaded: ~120 MB); every
+case reports its exit status, seconds, peak memory, and its ratios to the baseline. Prints one JSON
+object.
 
 Cases: the issue's two crashes (a 9.5 MB zip whose CSV inflates to 3 GiB; a 6 kB zip whose
 dataset.yaml stands for 10^30 values through aliases), a YAML nested 100,000 deep, a gzip

@@ -7,8 +7,8 @@ Run from the repository root::
 Prints ONE JSON object (``--json``; otherwise also a readable summary on stderr):
 
 * ``cpd_fit_speedup_vs_pgmpy``: fitting every CPD of the default CBN on the default bundle's
-  codes, ``CBN.fit`` (numpy bincount) against ``tests/oracles.py:fit_pgmpy`` (pgmpy's estimator), same
-  data, median of repeats.
+  codes, ``CBN.fit`` (numpy bincount) against ``tests/oracles.py:fit_pgmpy`` (pgmpy's estimator),
+  same data, median of repeats.
 * ``predict_speedup_vs_pgmpy_ve``: P(y = 1 | every observed variable) for every default
   sample and both outcomes, ``CBN.predict_proba`` against pgmpy's VariableElimination
   (``tests/oracles.py:predict_proba_pgmpy``, one query per distinct evidence row).
@@ -182,7 +182,7 @@ def main(argv=None) -> int:
     space = search_space(model, "competence")
     starts = codes.loc[low, list(space.variables)]
     bfs, statuses = [], {}
-    for sid, row in starts.iterrows():
+    for _sid, row in starts.iterrows():
         state = {v: int(row[v]) for v in space.variables}
         t0 = time.perf_counter()
         res = search(space, state, target="competence", epsilon=0.9, min_support=5)

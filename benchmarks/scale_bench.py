@@ -15,8 +15,8 @@ folder). ``explain`` reads only the sample's rows (``load_bundle(samples=...)``:
 ``sample_id`` column, then the row groups holding the sample) and the robots' columns of
 every row for the feasibility limits' statistics, which it keeps in the cache by content
 hash. Prints ONE JSON object: per bundle ``cold_s`` (median of processes with an empty
-cache each: the statistics are computed and stored), the wall times of the later processes (median and
-all: the statistics read back), the peak resident memory of each process (``ru_maxrss`` of
+cache each: the statistics are computed and stored), the wall times of the later processes (median
+and all: the statistics read back), the peak resident memory of each process (``ru_maxrss`` of
 the child), the frames, row groups and the Parquet file's size; ``ratio_median`` (10x /
 default, later processes), ``ratio_cold``, ``simulate_s`` and the machine. The target is
 both ratios <= 1.5.

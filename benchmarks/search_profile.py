@@ -9,10 +9,10 @@ configuration of the grid for one training set, scored on its two validation par
 on the default bundle and prints, per training set, the CPU time of its parts: Lloyd
 (the compiled ``causalnav.model._lloyd.lloyd``, or scikit-learn's ``_kmeans_single_lloyd``
 with ``--refit``), k-means++ (``KMeansData._plusplus``, or scikit-learn's
-``_kmeans_plusplus`` with ``--refit``), the codes (nearest centroids), quantile bins, ``KMeans.fit`` overhead (``--refit``: the plain path,
-one ``KMeans.fit`` per cluster count) and the kernel (counting, CPDs, posterior, F1: the
-compiled ``_search_kernel.pair_f1`` and the glue around it, own time), then
-the top functions by own time.
+``_kmeans_plusplus`` with ``--refit``), the codes (nearest centroids), quantile bins, ``KMeans.fit``
+overhead (``--refit``: the plain path, one ``KMeans.fit`` per cluster count) and the kernel
+(counting, CPDs, posterior, F1: the compiled ``_search_kernel.pair_f1`` and the glue around it, own
+time), then the top functions by own time.
 """
 
 from __future__ import annotations
@@ -69,8 +69,8 @@ def main(argv=None) -> int:
     print(f"grid {args.grid} ({grid.size} configurations), {n} training sets, "
           f"{'plain refit' if args.refit else 'shortcuts'}; load average "
           f"{', '.join(f'{x:.1f}' for x in os.getloadavg())}")
-    print(f"per training set (under cProfile; parts below in CPU time): wall {1e3 * wall / n:.0f} ms, CPU "
-          f"{1e3 * cpu / n:.0f} ms")
+    print(f"per training set (under cProfile; parts below in CPU time): "
+          f"wall {1e3 * wall / n:.0f} ms, CPU {1e3 * cpu / n:.0f} ms")
     for part, names in PARTS.items():
         own = cum = 0.0
         for (file, _, func), (_, _, tt, ct, _) in stats.stats.items():

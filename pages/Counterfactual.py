@@ -25,7 +25,8 @@ sample = c1.selectbox("Sample", ids, key=ui.bind("sample", first, valid=lambda v
                       on_change=ui.commit, args=("sample",))
 view = c2.segmented_control("View", figures.TOPDOWN_VIEWS,
                             format_func={"world": "world", "robot": "robot-centred"}.get,
-                            key=ui.bind("view", "world", valid=lambda v: v in figures.TOPDOWN_VIEWS),
+                            key=ui.bind("view", "world",
+                                        valid=lambda v: v in figures.TOPDOWN_VIEWS),
                             on_change=ui.commit, args=("view",)) or "world"
 layout = c3.segmented_control("Layout", figures.TOPDOWN_LAYOUTS,
                               format_func={"side_by_side": "side by side",
@@ -36,7 +37,8 @@ layout = c3.segmented_control("Layout", figures.TOPDOWN_LAYOUTS,
 modes = ["replay", "resimulate"] if a.bundle.is_simulated else ["replay"]
 follower = c4.segmented_control("Follower", modes,
                                 help="replay the recorded follower (as the paper), or "
-                                     "re-simulate it for the new robot motion (simulated data only)",
+                                     "re-simulate it for the new robot motion (simulated data "
+                                     "only)",
                                 key=ui.bind("follower", "replay", valid=lambda v: v in modes),
                                 on_change=ui.commit, args=("follower",)) or "replay"
 ui.commit("sample", "view", "layout", "follower", *ui.SEARCH_STATE)

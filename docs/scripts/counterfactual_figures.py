@@ -57,8 +57,10 @@ for mode in ("realisable", "paper"):
               f"collisions {sum(cf.collisions.any for cf in shown)}")
     nos = [r for _, r in rs if r.status == "no_solution"]
     if nos:
-        print(f"  no solution: binding {dict(collections.Counter(r.certificate.binding for r in nos))}"
-              + (f"; needs a better-aligned start {sum(r.certificate.needs_better_start for r in nos)}"
+        binding = dict(collections.Counter(r.certificate.binding for r in nos))
+        print(f"  no solution: binding {binding}"
+              + (f"; needs a better-aligned start "
+                 f"{sum(r.certificate.needs_better_start for r in nos)}"
                  if mode == "realisable" else ""))
 print("\nsolved (realisable / paper) at other settings, same samples:")
 for eps, m in ((0.9, 10), (0.9, 2), (0.8, 5), (0.7, 5)):
@@ -110,10 +112,12 @@ for name, runs in (("without checks (--feasibility none)", unchecked),
                               / np.diff(cf.frames.t))) for cf in shown)
     print(f"    peak speed of the shown trajectories {peak_v:.2f} m/s (limit {limits.speed:.2f})")
 checked = [e for e in exps if e.status != "solved"]
+first_failed = sum((collections.Counter(e.result.certificate.infeasible_checks or {})
+                    for e in checked), collections.Counter())
 print(f"  no solution with checks: binding "
       f"{dict(collections.Counter(e.result.certificate.binding for e in checked))}; first "
       f"failed check of the rejected: "
-      f"{dict(sum((collections.Counter(e.result.certificate.infeasible_checks or {}) for e in checked), collections.Counter()))}")
+      f"{dict(first_failed)}")
 times = []
 for s in low:
     t0 = time.perf_counter()

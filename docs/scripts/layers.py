@@ -90,7 +90,8 @@ def mermaid(full: bool = False) -> str:
         return rename.get(m, m)
 
     collapsed = sorted({(name(a), name(b)) for a, b in graph if name(a) != name(b)})
-    nodes = sorted({n for e in collapsed for n in e} | {name(m) for l in declared for m in l})
+    nodes = sorted({n for e in collapsed for n in e}
+                   | {name(m) for layer in declared for m in layer})
     lines = ["```mermaid", "flowchart TD"]
     placed: set[str] = set()
     for i, layer in enumerate(declared):
@@ -101,7 +102,8 @@ def mermaid(full: bool = False) -> str:
         lines.append(f"  subgraph L{i}[\"layer {i + 1}\"]")
         lines += [f"    {node_id(n)}[\"{n.replace('causalnav.', '')}\"]" for n in members]
         lines.append("  end")
-    lines += [f"  {node_id(n)}[\"{n.replace('causalnav.', '')}\"]" for n in nodes if n not in placed]
+    lines += [f"  {node_id(n)}[\"{n.replace('causalnav.', '')}\"]" for n in nodes
+              if n not in placed]
     lines += [f"  {node_id(a)} --> {node_id(b)}" for a, b in collapsed]
     lines.append("```")
     return "\n".join(lines)
