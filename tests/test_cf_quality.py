@@ -117,6 +117,42 @@ def test_expected_rating_matches_the_raters_draws():
         expected_rating(rater, frames, "surprise")
 
 
+def test_expected_rating_of_a_noise_free_rater_by_hand():
+    """With zero noise the rating is 1 + the number of cut points strictly below the latent
+    value: of two samples on either side of the third cut point, the one above it is rated
+    4 (P(high) = 1), the one below 3 (P(high) = 0); a latent value on a cut point is not
+    above it. The rater's own draws at zero noise agree."""
+    import dataclasses
+
+    from causalnav.data.simulate import HiddenRater
+
+    bundle, _ = small_world()
+    base = HiddenRater.from_bundle(bundle)
+    for outcome, col in (("competence", 0), ("intention", 1)):
+        samples = []
+        for sid in bundle.sample_ids[:12]:
+            frames = bundle.sample(sid)
+            omap = bundle.maps.get(frames["scene_id"].iloc[0])
+            samples.append((getattr(base.latent(frames, None, omap), outcome), frames, omap))
+        (z_lo, lo, lo_map), (z_hi, hi, hi_map) = min(samples, key=lambda x: x[0]), \
+            max(samples, key=lambda x: x[0])
+        assert z_hi > z_lo
+        mid = (z_lo + z_hi) / 2
+        rater = dataclasses.replace(base, noise_sd=0.0,
+                                    thresholds=(mid - 20.0, mid - 10.0, mid, mid + 10.0))
+        assert expected_rating(rater, hi, outcome, hi_map) == (4.0, 1.0)
+        assert expected_rating(rater, lo, outcome, lo_map) == (3.0, 0.0)
+        # on a cut point is not above it: z_hi at the second cut point gives 2
+        on_cut = dataclasses.replace(rater, thresholds=(z_hi - 1.0, z_hi, z_hi + 1.0,
+                                                        z_hi + 2.0))
+        assert expected_rating(on_cut, hi, outcome, hi_map) == (2.0, 0.0)
+        for r, frames, omap in ((rater, hi, hi_map), (rater, lo, lo_map), (on_cut, hi, hi_map)):
+            lat = r.latent(frames, None, omap)
+            e = np.random.default_rng(1).standard_normal((5, 4))
+            draws = r._ratings_from_latent(lat.competence, lat.intention, lat.surprise, e)
+            assert (draws[:, col] == expected_rating(r, frames, outcome, omap)[0]).all()
+
+
 # --- the report on the small world ----------------------------------------------------------
 
 @pytest.fixture(scope="module")
