@@ -279,6 +279,59 @@ def test_compiled_lloyd_ties_and_empty_clusters_equal_scikit_learn():
     assert len(np.unique(mine[0])) == 4           # the far centre was relocated, not left empty
 
 
+def _expansion(X, C):
+    """|x|^2 - 2 x.c + |c|^2 in the order the compiled E-step sums it (|x| squared back)."""
+    xn = np.sqrt((X ** 2).sum(axis=1))[:, None]
+    dot = X[:, :1] * C[:, 0]
+    for f in range(1, X.shape[1]):
+        dot = dot + X[:, f:f + 1] * C[:, f]
+    return (xn * xn - 2.0 * dot) + (C ** 2).sum(axis=1)
+
+
+def _sklearn_estep(X, C):
+    from sklearn.cluster._k_means_lloyd import lloyd_iter_chunked_dense
+
+    labels = np.full(len(X), -1, dtype=np.int32)
+    lloyd_iter_chunked_dense(X, np.ones(len(X)), C.copy(), np.zeros_like(C), np.zeros(len(C)),
+                             labels, np.zeros(len(C)), 1, update_centers=False)
+    return labels
+
+
+def _near_ties():
+    """Centres (-0.8, 0) and (1.3, 0) and 600 points within a few ulps of |x|^2 of the plane
+    between them, far from the origin (|x| up to 1e6): nearly, but never exactly, tied in
+    the expansion, and some of them ordered the other way by it than by scikit-learn (whose
+    ``|c|^2 - 2 x.c`` leaves |x|^2 out)."""
+    C = np.array([[-0.8, 0.0], [1.3, 0.0]])
+    rng = np.random.default_rng(0)
+    y = 10 ** rng.uniform(2, 6, 3000)
+    X = np.column_stack([0.25 + rng.uniform(-3, 3, 3000) * y * y * 2**-52 / 2.1, y])
+    e = _expansion(X, C)
+    X = np.ascontiguousarray(X[e[:, 0] != e[:, 1]][:600])
+    return X, C
+
+
+def test_near_ties_are_left_to_scikit_learn():
+    """Points nearly (not exactly) equidistant from two centres: the compiled E-step must
+    hand them to scikit-learn's own iteration, whose labels and centres Lloyd then returns
+    (after one iteration, where a point decided by the expansion would move a centre, and
+    at convergence); ``nearest_checked`` recomputes them with ``nearest_centre``."""
+    from sklearn.cluster._kmeans import _kmeans_single_lloyd
+
+    from causalnav.model._lloyd import lloyd
+
+    X, C = _near_ties()
+    wrong = np.argmin(_expansion(X, C), axis=1) != _sklearn_estep(X, C)
+    assert wrong.any() and not wrong.all()   # the expansion alone would mislabel a few
+    Xt, xn, ones = np.ascontiguousarray(X.T), np.sqrt((X ** 2).sum(axis=1)), np.ones(len(X))
+    for max_iter in (1, 2, 300):
+        labels, inertia, centres, _ = _kmeans_single_lloyd(X, ones, C.copy(), max_iter=max_iter,
+                                                           tol=1e-4, n_threads=1)
+        _assert_same_lloyd(lloyd(X, Xt, xn, ones, C, 1e-4, max_iter),
+                           (labels, inertia, centres))
+    np.testing.assert_array_equal(nearest_checked(X, C), nearest_centre(X, C))
+
+
 def test_quantile_edges_many_equal_one_k_at_a_time(search_data):
     """One np.quantile call for every Λ gives each Λ's edges (and merge message) exactly as
     quantile_edges does for that Λ alone: real scalars of a training set, and values with
