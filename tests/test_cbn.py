@@ -334,15 +334,61 @@ def test_causal_model_fit_split_and_attributes(model, bundle):
         np.testing.assert_array_equal(support, model.cbn_.supports_[target])
 
 
+def _distances(support: np.ndarray, start: tuple, m: int, mutable: list[int]) -> dict:
+    """Single-interval steps from ``start`` along the axes ``mutable``, through states
+    with support > m only: {state: fewest steps} (the search's rule, by plain BFS)."""
+    dist, level = {start: 0}, [start]
+    while level:
+        nxt = []
+        for state in level:
+            for k in mutable:
+                for step in (-1, 1):
+                    x = state[k] + step
+                    child = state[:k] + (x,) + state[k + 1:]
+                    if 0 <= x < support.shape[k] and child not in dist and support[child] > m:
+                        dist[child] = dist[state] + 1
+                        nxt.append(child)
+        level = nxt
+    return dist
+
+
 def test_counterfactual_search_runs_on_a_causal_model(model, bundle):
+    """The search over a CausalModel's own tables, for the first sample at ε = 0.6.
+
+    Worked from the tables (not the search): the sample starts at P = 0 for every target,
+    so it is never already high. 60 training samples spread over 36 parent states, and
+    every state above ε that the start reaches through states seen more than once was
+    seen at most once: with m = 1 there is no solution, and the certificate says the
+    support binds (states above ε exist). With m = 0 the nearest state above ε seen at
+    least once is 2 steps away, keeping the initial rotation (tier 1)."""
     from causalnav.search.bfs import SearchSpace, search
 
     codes = model.encode(bundle)
     for target in ("competence", "intention", "both"):
         space = SearchSpace.from_model(model, target)
-        start = {v: int(codes.iloc[0][v]) for v in space.variables}
-        result = search(space, start, target=target, epsilon=0.6, min_support=1)
-        assert result.status in ("solved", "already_high", "no_solution")
+        names = list(space.variables)
+        start = tuple(int(codes.iloc[0][v]) for v in names)
+        tables = [model.probability_table(t) for t in
+                  (("competence", "intention") if target == "both" else (target,))]
+        p = np.minimum.reduce(tables)
+        support = model.support_table(names)
+        assert p[start] == 0.0
+        every = list(range(len(names)))
+        keep_init = [k for k, v in enumerate(names) if v != "initial_robot_rotation"]
+        above = [s for s in _distances(support, start, 1, every) if p[s] > 0.6]
+        assert not above and (p > 0.6).any()
+        result = search(space, dict(zip(names, start)), target=target, epsilon=0.6,
+                        min_support=1)
+        assert result.status == "no_solution"
+        assert result.certificate.binding == "min_support"
+        d = _distances(support, start, 0, keep_init)
+        nearest = min(d[s] for s in d if p[s] > 0.6)
+        assert nearest == 2
+        result = search(space, dict(zip(names, start)), target=target, epsilon=0.6,
+                        min_support=0)
+        assert result.status == "solved" and result.tier == 1
+        assert len(result.path) == nearest
+        assert p[result.solution_state] > 0.6 and support[result.solution_state] > 0
 
 
 def test_causal_model_is_seeded(bundle, model):
