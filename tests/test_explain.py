@@ -164,23 +164,66 @@ def test_unknown_mode_names_the_choices(world, by_status):
         explain_sample(model, bundle, by_status["solved"], mode="fast")
 
 
-def test_no_solution_certificate_in_words(world, by_status):
+@pytest.mark.parametrize("mode", ["realisable", "paper"])
+def test_no_solution_certificate_in_words(world, mode):
+    """A no-solution answer in words, in both modes, once bound by the support and once by
+    ε (a space that tops out below ε by the model's own tables: only a lower ε helps)."""
+    from causalnav.search.trajectory import search_space
+
     bundle, model = world
-    e = explain_sample(model, bundle, by_status["no_solution"])
-    text = e.text
-    assert "No " in text and "ε = 0.9" in text
-    assert ("lower ε" in text) or ("lower m" in text)
-    if e.mode == "paper":
-        assert "Tier 1" in text
+    found = (explain_sample(model, bundle, s, mode=mode) for s in bundle.sample_ids)
+    e = next(e for e in found if e.status == "no_solution"
+             and e.result.certificate.binding == "min_support"
+             and e.result.certificate.best_candidates)
+    c, text = e.result.certificate, e.text
+    assert f"No supported behaviour reaches P > ε = 0.9: {c.n_above_epsilon} of the " \
+           f"{c.n_states} " in text
+    assert "A lower m (or more data) can give a solution." in text
+    assert "Only a lower ε" not in text
+    if mode == "paper":  # every tier searched, in order
+        for s in c.tiers:
+            assert f"Tier {s.tier} (varying " in text
+            assert f"{s.expanded} states expanded, {s.reachable} supported states " \
+                   f"reached, {s.low_support} rejected for support ≤ 5." in text
     else:
-        assert "behaviours the robot controls" in text
-    if e.result.certificate.best_candidates:
-        assert "Best candidates that failed:" in text and "support" in text
-    # a certificate bound by epsilon says so
-    e2 = explain_sample(model, bundle, by_status["no_solution"], epsilon=0.999999,
-                        min_support=0)
-    if e2.status == "no_solution" and e2.result.certificate.binding == "epsilon":
-        assert "Only a lower ε can give a solution" in e2.text
+        assert "behaviours the robot controls" in text and "Tier " not in text
+    lines = text.splitlines()
+    at = lines.index("Best candidates that failed:")
+    for line, k in zip(lines[at + 1:], c.best_candidates):
+        assert line.startswith("- ") and line.endswith(
+            f": P = {k.probability:.2f}, support {k.support} (support ≤ 5)"), line
+    assert len(lines) == at + 1 + len(c.best_candidates)
+
+    # ε binds: freeze all but one variable, on the first sample whose frozen space has no
+    # state above 0.9 by the model's tables (P over the target's parents, each behaviour's
+    # realised state in realisable mode)
+    space = search_space(model, "competence")
+    p = np.asarray(space.probability["competence"])
+    free = ROT if mode == "realisable" else POS
+    for sid in bundle.sample_ids:
+        own = explain_sample(model, bundle, sid, mode=mode)
+        if mode == "realisable":
+            b = own.behaviours
+            crit = p[tuple(np.moveaxis(b.realised(space.variables), -1, 0))]
+            k = b.variables.index(POS)  # the frozen behaviour axis stays at the start
+            reach = np.take(crit, b.start[k], axis=k)
+        else:
+            index = [own.result.start[v] for v in space.variables]
+            index[space.variables.index(POS)] = slice(None)
+            reach = p[tuple(index)]
+        if reach.max() <= 0.9:
+            break
+    else:
+        pytest.fail("no sample whose one-variable space stays below ε = 0.9")
+    frozen = tuple(v for v in own.result.variables if v != free)
+    e2 = explain_sample(model, bundle, sid, mode=mode, immutable=frozen)
+    assert e2.status == "no_solution" and e2.result.certificate.binding == "epsilon"
+    assert "Only a lower ε can give a solution." in e2.text
+    assert "A lower m" not in e2.text
+    n = e2.result.certificate.n_states
+    what = "behaviours the robot controls" if mode == "realisable" else \
+        "states the search may vary has a probability above ε"
+    assert f"No behaviour reaches P > ε = 0.9: none of the {n} {what}" in e2.text
 
 
 def test_already_high_in_words(world, by_status):
