@@ -247,20 +247,88 @@ def test_report_keys_and_json_round_trip(report, tmp_path):
         CFQualityReport.from_dict({"config": {}})
 
 
+#: Which way each comparison goes (docs/counterfactual-quality.md), written out here so
+#: that the test does not take it from outcomes._CRITERIA: +1 higher is better, -1 lower.
+BETTER = {"realised_valid": +1, "feasible": +1, "rater_high": +1, "rating_gain": +1,
+          "clusters_changed": -1, "mean_displacement_m": -1, "mean_heading_deg": -1,
+          "realised_support": +1, "log_likelihood": +1, "diversity": +1, "seconds": -1}
+
+
+def _printed(text: str) -> tuple[str, str, int]:
+    """(ours, theirs, direction) as a statement prints them: "...: 0.95 vs 0.88 (lower is
+    better; ...)"."""
+    import re
+
+    m = re.search(r": (\S+) vs (\S+) \((higher|lower) is better;", text)
+    assert m, text
+    return m.group(1), m.group(2), +1 if m.group(3) == "higher" else -1
+
+
 def test_statements_follow_the_numbers(report):
+    """Each verdict agrees with the numbers its statement prints (equal as printed: a tie;
+    else the better one by the documented direction), whatever rounding made them."""
     assert report.comparisons
     for c in report.comparisons:
-        sign = -1 if "lower is better" in c["text"] else 1
-        digits = 0 if c["criterion"] in ("realised_valid", "rater_high") else \
-            3 if c["criterion"] == "seconds" else 2
-        x, y = round(c["ours"], digits), round(c["theirs"], digits)
-        want = "tie" if x == y else "wins" if (x - y) * sign > 0 else "loses"
+        ours, theirs, direction = _printed(c["text"])
+        assert direction == BETTER[c["criterion"]], c
+        want = ("tie" if ours == theirs else
+                "wins" if (float(ours) - float(theirs)) * direction > 0 else "loses")
         assert c["verdict"] == want, c
+        head = {"wins": "Ours wins", "loses": "Ours loses", "tie": "Tie"}[want]
+        assert c["text"].startswith(f"{head} against "), c
     # the counts are those of the summaries
     for c in report.comparisons:
         if c["criterion"] == "realised_valid":
             assert c["ours"] == report.summaries["realisable"].realised_valid
             assert c["theirs"] == report.summaries[c["against"]].realised_valid
+
+
+def _outcome(method, sid, valid, feasible, high, before, after, clusters, metres, degrees,
+             support, ll, diversity, seconds):
+    from causalnav.evaluation.cf_quality.outcomes import MethodOutcome
+
+    return MethodOutcome(sid, method, "solved", realised_valid=valid, feasible=feasible,
+                         rater_high=high, rating_original={"competence": before},
+                         rating_counterfactual={"competence": after},
+                         clusters_changed=clusters,
+                         proximity={"mean_displacement_m": metres, "mean_heading_deg": degrees},
+                         realised_support=support, log_likelihood=ll, diversity=diversity,
+                         seconds=seconds)
+
+
+def test_comparisons_by_hand():
+    """Two samples both methods solve, every criterion worked by hand: a difference below
+    the printed precision is a tie (0.202 vs 0.200 m), and each direction is the
+    documented one (fewer clusters, metres, degrees and seconds are better; more support,
+    likelihood and solutions are better)."""
+    from causalnav.evaluation.cf_quality.outcomes import _compare
+
+    ours = [_outcome("realisable", "a", True, True, True, 2.0, 3.5, 1, 0.300, 10.0, 12, -3.0,
+                     3, 0.010),
+            _outcome("realisable", "b", True, False, False, 2.0, 2.5, 1, 0.104, 20.0, 8, -5.0,
+                     1, 0.016)]
+    paper = [_outcome("paper", "a", True, True, False, 2.0, 3.0, 1, 0.300, 12.0, 20, -2.0, 2,
+                      0.015),
+             _outcome("paper", "b", False, False, False, 2.0, 3.0, 2, 0.100, 20.0, 10, -3.0,
+                      1, 0.015)]
+    got = {c["criterion"]: (c["verdict"], _printed(c["text"])[:2])
+           for c in _compare(ours, paper, "paper", ("competence",), simulated=True)}
+    assert got == {
+        "realised_valid": ("wins", ("2", "1")),          # 2 valid vs 1
+        "feasible": ("tie", ("1", "1")),                 # valid and feasible: a, a
+        "rater_high": ("wins", ("1", "0")),
+        "rating_gain": ("tie", ("1.00", "1.00")),        # (1.5 + 0.5) / 2 vs (1 + 1) / 2
+        "clusters_changed": ("wins", ("1.00", "1.50")),  # fewer is better
+        "mean_displacement_m": ("tie", ("0.20", "0.20")),  # 0.202 vs 0.200
+        "mean_heading_deg": ("wins", ("15.00", "16.00")),  # lower is better
+        "realised_support": ("loses", ("10.00", "15.00")),
+        "log_likelihood": ("loses", ("-4.00", "-2.50")),
+        "diversity": ("wins", ("2.00", "1.50")),
+        "seconds": ("wins", ("0.013", "0.015")),         # lower is better
+    }
+    # on a bundle without a hidden rater the rater's two criteria are not stated
+    plain = _compare(ours, paper, "paper", ("competence",), simulated=False)
+    assert {c["criterion"] for c in plain} == set(got) - {"rater_high", "rating_gain"}
 
 
 def test_bad_settings_are_refused():
