@@ -204,6 +204,24 @@ def test_url_restores_the_explain_view(app_data, solved, explain_options):
     assert any(md.value.startswith(f"**Event {step}:**") for md in at.markdown)
 
 
+@pytest.mark.parametrize("target", ["intention", "both"])
+def test_url_target_is_honoured_on_load(app_data, target):
+    """``?target=`` selects the target before the first run: the control shows it, the URL
+    keeps it, and the result is that target's search (not competence's, which words a
+    sample predicted low on both differently)."""
+    bundle, model = app_data
+    pred = model.predict(bundle).set_index("sample_id")
+    sample = next(s for s in model.test_ids_
+                  if pred.loc[s, ["competence_pred", "intention_pred"]].eq(0).all()
+                  and explain(app_data, s, 0.9, 5, target=target).words
+                  != explain(app_data, s, 0.9, 5).words)
+    at = open_page("explain", sample=sample, target=target)
+    assert at.segmented_control(key="w_target").value == target
+    assert at.query_params["target"] == target
+    assert at.selectbox(key="w_sample").value == sample
+    assert_shows(at, explain(app_data, sample, 0.9, 5, target=target))
+
+
 def test_url_sample_outside_the_filter_is_still_shown(app_data, explain_options):
     bundle, _ = app_data
     outside = next(s for s in bundle.sample_ids if s not in set(explain_options))
