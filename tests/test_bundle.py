@@ -7,7 +7,6 @@ import io
 import os
 import subprocess
 import sys
-import time
 import zipfile
 from pathlib import Path
 
@@ -631,21 +630,23 @@ def _big_episodes(n_samples=3000, n_frames=41):
     return pd.DataFrame(d)
 
 
-def test_validating_125k_rows_is_fast(tmp_path):
+def test_validating_123k_rows(tmp_path):
+    """3,000 samples x 41 frames, the samples in shuffled order: each keeps its frames and
+    values, and the table reads back from Parquet the same (the speed of both:
+    benchmarks/steps_bench.py)."""
     df = _big_episodes()
     assert len(df) == 123_000
-    # CPU time of this process, so other work on a shared machine does not make it flaky
-    t0 = time.process_time()
-    b = bundle_from_frames(TINY_META, df)
-    elapsed = time.process_time() - t0
-    assert len(b.sample_ids) == 3000
-    assert elapsed < 1.0, f"validation took {elapsed:.2f} s"
-    df.to_parquet(tmp_path / "episodes.parquet")
+    blocks = np.random.default_rng(0).permutation(3000)
+    shuffled = df.iloc[(blocks[:, None] * 41 + np.arange(41)).ravel()]
+    b = bundle_from_frames(TINY_META, shuffled)
+    assert sorted(b.sample_ids) == sorted(df["sample_id"].unique())
+    for sid in ("0", "1234", "2999"):
+        want, got = df[df["sample_id"] == sid], b.sample(sid)
+        for c in ("t", "robot_x", "human_y", "competence"):
+            np.testing.assert_array_equal(got[c].to_numpy(), want[c].to_numpy())
+    shuffled.to_parquet(tmp_path / "episodes.parquet")
     (tmp_path / "dataset.yaml").write_text("name: big\n")
-    t0 = time.process_time()
     assert load_bundle(tmp_path).episodes.equals(b.episodes)
-    elapsed = time.process_time() - t0
-    assert elapsed < 2.0, f"loading took {elapsed:.2f} s"
 
 
 def test_validate_prints_a_summary(tmp_path, capsys):

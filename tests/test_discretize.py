@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pandas as pd
@@ -285,12 +284,14 @@ def test_properties_of_a_fitted_discretizer(case):
     pd.testing.assert_frame_equal(e.transform(f), df)    # round trip
 
 
-def test_fit_fast_on_3000_samples():
+def test_fit_on_3000_samples():
+    """The default bins on 3,000 samples: every variable gets its cardinality and every
+    sample a code (the fit's speed: benchmarks/steps_bench.py)."""
     f = make_features(n=3000, n_steps=8, seed=1)
-    Discretizer(bins={v: 2 for v in DEFAULT_BINS}, n_init=1).fit(f.subset(np.arange(50)))
-    start = time.perf_counter()                          # (sklearn imported above)
     d = Discretizer().fit(f)
-    elapsed = time.perf_counter() - start
     assert d.cardinality_["robot_rotation_change"] == 11
-    # typically ~0.15 s; the bound leaves room for a busy shared machine
-    assert elapsed < 2.0, f"fit took {elapsed:.3f} s on 3000 samples"
+    codes = d.transform(f)
+    assert len(codes) == 3000
+    for v in DEFAULT_BINS:
+        assert codes[v].between(0, d.cardinality_[v] - 1).all()
+        assert d.counts_[v].sum() == 3000

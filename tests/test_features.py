@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
 import pandas as pd
@@ -242,7 +241,9 @@ def test_constants_cover_every_variable():
     assert UNITS["initial_robot_rotation"].to_display(np.pi) == pytest.approx(180.0)
 
 
-def test_compute_features_fast_on_3000_samples():
+def test_compute_features_on_3000_samples_equals_one_sample_at_a_time():
+    """The vectorised pass over 3,000 samples x 41 frames gives each sample the features it
+    gets alone, in bundle order (its speed: benchmarks/steps_bench.py)."""
     n, m = 3000, 41
     rng = np.random.default_rng(0)
     t = np.tile(np.linspace(0, 8, m), n)
@@ -253,10 +254,15 @@ def test_compute_features_fast_on_3000_samples():
                        **cols, "human_theta": 0.0,
                        "competence": np.repeat(rng.integers(1, 6, n).astype(float), m),
                        "intention": np.repeat(rng.integers(1, 6, n).astype(float), m)})
-    bundle = Bundle(meta=BundleMeta(name="big"), episodes=ep)
-    compute_features(bundle)                        # warm-up
-    start = time.perf_counter()
-    f = compute_features(bundle)
-    elapsed = time.perf_counter() - start
-    assert len(f) == n
-    assert elapsed < 0.5, f"compute_features took {elapsed:.3f} s on {n} x {m} frames"
+    f = compute_features(Bundle(meta=BundleMeta(name="big"), episodes=ep))
+    assert len(f) == n and list(f.sample_ids[:3]) == ["s0", "s1", "s2"]
+    for i in (0, 1234, n - 1):
+        one = compute_features(Bundle(meta=BundleMeta(name="one"),
+                                      episodes=ep[ep["sample_id"] == f"s{i}"]))
+        assert one.sample_ids[0] == f.sample_ids[i]
+        for v in SERIES_VARIABLES:
+            np.testing.assert_allclose(f.series[v][i], one.series[v][0], rtol=0, atol=1e-12)
+        for v in CONTINUOUS_VARIABLES:
+            assert f.scalars[v][i] == pytest.approx(one.scalars[v][0], abs=1e-12)
+        for o in OUTCOMES:
+            assert f.outcomes[o][i] == one.outcomes[o][0]

@@ -439,9 +439,8 @@ def test_progress_bar_only_when_asked(capsys):
                                       ({"CAUSALNAV_MAX_PARTICIPANTS": "1"}, "PARTICIPANTS")])
 def test_simulate_refuses_an_oversized_study_before_simulating_with_the_same_message(
         monkeypatch, capsys, tmp_path, env, key):
-    import time
-
     from causalnav import BundleError
+    from causalnav.data.simulate import simulator
 
     small = simulate_bundle(2, 3, random_state=0)  # within the default limits
     for name, value in env.items():
@@ -454,10 +453,18 @@ def test_simulate_refuses_an_oversized_study_before_simulating_with_the_same_mes
     with pytest.raises(BundleError) as before:
         simulate_bundle(2, 3, random_state=0)
     assert str(before.value) == str(after.value) and f"CAUSALNAV_MAX_{key}" in str(before.value)
-    # a study far too big fails at once (not after minutes of simulation), exit status 2
-    start = time.perf_counter()
+    # a study far too big fails at once, exit status 2: not one scene or episode is drawn
+    # (before the check it simulated for minutes first)
+    drawn = []
+
+    def never(*args, **kwargs):
+        drawn.append(args)
+        raise AssertionError("simulated before the size check")
+
+    monkeypatch.setattr(simulator, "_scenes", never)
+    monkeypatch.setattr(simulator, "_draw_episode", never)
     code = main(["simulate", "--out", str(tmp_path / "big"), "--participants", "6000",
                  "--samples-per-participant", "500"])
-    assert code == 2 and time.perf_counter() - start < 1.0
+    assert code == 2 and drawn == []
     assert "above the limit" in capsys.readouterr().err
     assert not (tmp_path / "big").exists() or not any((tmp_path / "big").iterdir())
