@@ -4,8 +4,9 @@
   estimators;
 * :func:`predict_proba_pgmpy` -- :meth:`CBN.predict_proba` by pgmpy's VariableElimination;
 * :func:`split_val_f1_reference` -- one (test, validation) split and one Λ of the paper's
-  protocol the straightforward way (Discretizer + CBN refitted), the reference of the Λ
-  search in causalnav/evaluation/protocol.py;
+  protocol the straightforward way (Discretizer refitted, the CBN counted with pandas and
+  queried sample by sample here), the reference of the Λ search in
+  causalnav/evaluation/protocol.py;
 * :func:`pair_f1_numpy` -- the search's counting, CPDs, posterior and F1 of one training set
   in numpy (what ``protocol._pair_scores`` ran before its compiled kernel), and
   :func:`f1_rows`, its F1 of many configurations by one matrix product.
@@ -74,35 +75,106 @@ def predict_proba_pgmpy(cbn: CBN, codes: pd.DataFrame, target: str) -> np.ndarra
     return answers[np.asarray(inverse).ravel()]
 
 
+def _cpd(counts: np.ndarray, estimator: str, ess: float) -> np.ndarray:
+    """Family counts (axis 0 = the variable) to P(variable | parents), as pgmpy 1.1.2 does:
+    MLE gives a parent configuration never seen 1 / card per state; BDeu adds
+    ess / (card * configurations) to every cell. Written here, not taken from
+    ``causalnav.model.cbn.estimate_cpd``, so the oracles do not share it."""
+    counts = np.asarray(counts, dtype=float)
+    if estimator == "mle":
+        seen = counts.sum(axis=0, keepdims=True) > 0
+        counts = np.where(seen, counts, 1.0)
+    else:
+        counts = counts + ess / counts.size
+    return counts / counts.sum(axis=0, keepdims=True)
+
+
+def _plain_cbn(train: pd.DataFrame, card: Mapping[str, int], parents: Mapping[str, list],
+               estimator: str, ess: float) -> dict:
+    """Every CPD by counting the rows of ``train`` (codes) with pandas."""
+    cpds = {}
+    for v, pa in parents.items():
+        counts = np.zeros([card[x] for x in (v, *pa)])
+        for key, n in train.groupby([v, *pa]).size().items():
+            counts[key if isinstance(key, tuple) else (key,)] = n
+        cpds[v] = _cpd(counts, estimator, ess)
+    return cpds
+
+
+def _plain_posterior(cpds: dict, parents: Mapping[str, list], outcomes: tuple,
+                     row: Mapping[str, int], target: str) -> float:
+    """P(target = 1 | the row's non-outcome codes), enumerating the outcomes' joint states.
+    Only the CPDs of the outcomes and of their children depend on them; weights multiply
+    the outcomes' first, then the children's, and sum in product order (the arithmetic of
+    ``CBN.predict_proba``, so that a posterior at exactly 0.5 comes out the same). Evidence
+    impossible under the model: the children are dropped (P(target | its parents))."""
+    import itertools
+
+    children = [v for v in parents if v not in outcomes
+                and any(p in outcomes for p in parents[v])]
+    num = den = num_own = den_own = 0.0
+    for states in itertools.product((0, 1), repeat=len(outcomes)):
+        values = {**row, **dict(zip(outcomes, states))}
+        weight = 1.0
+        for v in outcomes:
+            weight = weight * cpds[v][tuple(values[x] for x in (v, *parents[v]))]
+        own = weight
+        for v in children:
+            weight = weight * cpds[v][tuple(values[x] for x in (v, *parents[v]))]
+        den, den_own = den + weight, den_own + own
+        if values[target] == 1:
+            num, num_own = num + weight, num_own + own
+    return num / den if den > 0 else num_own / den_own
+
+
+def _plain_f1(y: np.ndarray, pred: np.ndarray) -> float:
+    """2 tp / (2 tp + fp + fn); NaN where that is 0 / 0 (``zero_division="exclude"``)."""
+    tp = int(np.sum((y == 1) & (pred == 1)))
+    den = 2 * tp + int(np.sum((y == 0) & (pred == 1))) + int(np.sum((y == 1) & (pred == 0)))
+    return 2 * tp / den if den else float("nan")
+
+
 def split_val_f1_reference(features, test_pid: str, val_pid: str, bins: Mapping[str, int],
                            structure=None, estimator="mle", equivalent_sample_size=10.0,
                            n_init: int = 1, random_state: int = 0,
                            pgmpy: bool = False) -> tuple[float, float]:
     """Validation F1 (competence, intention) of one (test, validation) split and one Λ:
-    Discretizer + CBN fitted on every other participant (with ``pgmpy=True`` the CBN is
-    fitted and queried by pgmpy). What the Λ search must reproduce."""
-    from causalnav.evaluation.cv import _check_settings, _fit_fold, _rated
-    from causalnav.evaluation.metrics import TARGETS, binary_scores
+    a Discretizer fitted on every other participant's rated samples, then the CBN counted,
+    normalised and queried here, one validation sample at a time (with ``pgmpy=True`` the
+    CBN is fitted and queried by pgmpy). What the Λ search must reproduce. It takes the
+    Discretizer from the library (k-means is tested against scikit-learn on its own) but
+    none of the cross-validation's fold code nor the CBN's estimator."""
+    from causalnav.model.discretize import Discretizer
+    from causalnav.model.structure import DEFAULT_STRUCTURE, as_structure
 
-    settings = _check_settings(structure, estimator, equivalent_sample_size, random_state,
-                               n_init, None)
+    edges = list(as_structure(DEFAULT_STRUCTURE if structure is None else structure).edges)
+    outcomes = ("competence", "intention")
+    estimator = str(estimator).lower()
     pids = features.participant_ids.astype(str)
-    rated = _rated(features)
+    rated = ~np.isnan(features.outcomes["competence"]) & \
+        ~np.isnan(features.outcomes["intention"])
     train_idx = np.flatnonzero(rated & (pids != test_pid) & (pids != val_pid))
     val_idx = np.flatnonzero(rated & (pids == val_pid))
-    disc, cbn = _fit_fold(features, train_idx, bins, settings)
-    if pgmpy:
-        train = features.subset(train_idx)
-        cbn = fit_pgmpy(CBN(settings.structure, settings.estimator,
-                            settings.equivalent_sample_size),
-                        disc.transform(train), disc.cardinality_)
+    train = features.subset(train_idx)
+    disc = Discretizer(bins=dict(bins), random_state=random_state, n_init=n_init).fit(train)
+    card = disc.cardinality_
+    train_codes = disc.transform(train).astype(np.int64)
     codes = disc.transform(features.subset(val_idx))
+    if pgmpy:
+        cbn = fit_pgmpy(CBN(edges, estimator, equivalent_sample_size), train_codes, card)
+    else:
+        nodes = {v for e in edges for v in e}
+        parents = {v: [p for p, c in edges if c == v] for v in sorted(nodes)}
+        cpds = _plain_cbn(train_codes, card, parents, estimator, float(equivalent_sample_size))
+        rows = codes.drop(columns=list(outcomes)).astype(np.int64).to_dict("records")
     f1 = []
-    for target in TARGETS:
-        p = predict_proba_pgmpy(cbn, codes, target) if pgmpy else cbn.predict_proba(codes,
-                                                                                    target)
+    for target in outcomes:
+        if pgmpy:
+            p = predict_proba_pgmpy(cbn, codes, target)
+        else:
+            p = np.array([_plain_posterior(cpds, parents, outcomes, r, target) for r in rows])
         y = features.outcomes[target][val_idx].astype(np.int64)
-        f1.append(binary_scores(y, (p >= 0.5).astype(np.int64), "exclude")["f1"])
+        f1.append(_plain_f1(y, (p >= 0.5).astype(np.int64)))
     return f1[0], f1[1]
 
 
@@ -130,8 +202,6 @@ def pair_f1_numpy(codes, grid, estimator: str, ess: float,
     target) that has any."""
     import itertools
     import math
-
-    from causalnav.model.cbn import estimate_cpd
 
     rot, pos, hum, ini, tot = codes.rot, codes.pos, codes.hum, codes.ini, codes.tot
     member = np.column_stack([codes.member == 0, codes.member == 1]).astype(float)
@@ -171,7 +241,7 @@ def pair_f1_numpy(codes, grid, estimator: str, ess: float,
             dims = (kH, 2, 2, kP)
             hc = np.bincount(np.ravel_multi_index((h_tr, c_tr, n_tr, p_tr), dims),
                              minlength=math.prod(dims)).reshape(dims)
-            th = estimate_cpd(hc, estimator, ess)
+            th = _cpd(hc, estimator, ess)
             gs.append([[th[h_val, c, n, p_val] for n in (0, 1)] for c in (0, 1)])
         g = [[np.stack([gh[c][n] for gh in gs])[:, None, None, :] for n in (0, 1)]
              for c in (0, 1)]
