@@ -73,6 +73,25 @@ def _median_time(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
+def _naive_fast_cbn(features, test_pid: str, val_pid: str, bins) -> None:
+    """One (split, configuration) the naive way with causalnav's own CBN: a Discretizer and
+    a CBN fitted on the training participants, then P(y = 1) of the validation samples
+    (``split_val_f1_reference`` of tests/oracles.py counts its CBN by hand instead, as an
+    oracle; that is not the fast path this baseline stands for)."""
+    from causalnav.model.cbn import CBN
+    from causalnav.model.discretize import Discretizer
+
+    pids = features.participant_ids.astype(str)
+    rated = ~np.isnan(features.outcomes["competence"]) & \
+        ~np.isnan(features.outcomes["intention"])
+    train = features.subset(np.flatnonzero(rated & (pids != test_pid) & (pids != val_pid)))
+    disc = Discretizer(bins=dict(bins), random_state=0, n_init=1).fit(train)
+    cbn = CBN().fit(disc.transform(train), disc.cardinality_)
+    codes = disc.transform(features.subset(np.flatnonzero(rated & (pids == val_pid))))
+    for target in ("competence", "intention"):
+        cbn.predict_proba(codes, target)
+
+
 def _machine() -> dict:
     import joblib
     import numpy
@@ -325,7 +344,7 @@ def main(argv=None) -> int:
             split_val_f1_reference(features, t, v, bins, n_init=1, pgmpy=True)
             naive_pgmpy.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
-            split_val_f1_reference(features, t, v, bins, n_init=1)
+            _naive_fast_cbn(features, t, v, bins)
             naive_fast.append(time.perf_counter() - t0)
         naive_s = statistics.mean(naive_pgmpy) * n_splits * n_configs / cores
         naive_fast_s = statistics.mean(naive_fast) * n_splits * n_configs / cores
