@@ -517,26 +517,49 @@ def test_non_default_url_values_reach_both_pages(app_data):
 
 # --- hostile uploads and bad model files (every case of tests/test_hostile.py) --------------
 
-def test_hostile_uploads_are_refused_with_the_limit_and_the_data_kept(app_data, monkeypatch):
-    """Each hostile kind and each limit through the Data page's upload: the error names the
-    limit's environment variable, the previous (default) data stays active."""
-    from test_hostile import CASES, LIMITS
+def _upload_each(cases) -> list:
+    """Each case's zip through the Data page's upload, one session: per case, what the page
+    shows (exceptions, errors, the data set's name, the sidebar's caption)."""
+    import os
 
-    default_name = app_data[0].meta.name
     at = open_page("data")
-    for case_id, build, env, key in CASES:
-        with monkeypatch.context() as mp:
-            for name, value in env.items():
-                mp.setenv(name, value)
+    shown = []
+    for case_id, build, env, key in cases:
+        saved = {name: os.environ.get(name) for name in env}
+        os.environ.update(env)
+        try:
             at.file_uploader(key="bundle_upload").set_value(
                 (f"{case_id}.zip", build(), "application/zip"))
             at.run()
-        assert not at.exception, (case_id, [e.value for e in at.exception])
-        [err] = at.error
-        assert LIMITS[key].env in err.value and "stays active" in err.value, (case_id,
-                                                                              err.value)
-        assert at.subheader[0].value == default_name, case_id
-        assert "bundled default" in at.sidebar.caption[0].value
+        finally:
+            for name, value in saved.items():
+                if value is None:
+                    os.environ.pop(name, None)
+                else:
+                    os.environ[name] = value
+        shown.append((case_id, key, [e.value for e in at.exception],
+                       [e.value for e in at.error], at.subheader[0].value,
+                       at.sidebar.caption[0].value))
+    return shown
+
+
+def test_hostile_uploads_are_refused_with_the_limit_and_the_data_kept(app_data):
+    """Each hostile kind and each limit through the Data page's upload: the error names the
+    limit's environment variable, the previous (default) data stays active. The session
+    runs in a forked child with a memory cap and a time limit (tests/capped.py): a lost
+    limit fails here instead of inflating a bomb in the test process."""
+    from capped import capped
+    from test_hostile import CASES, LIMITS
+
+    default_name = app_data[0].meta.name
+    shown = capped(_upload_each, CASES, seconds=120.0)
+    assert [c[0] for c in shown] == [c[0] for c in CASES]
+    for case_id, key, exceptions, errors, subheader, caption in shown:
+        assert not exceptions, (case_id, exceptions)
+        [err] = errors
+        assert LIMITS[key].env in err and "stays active" in err, (case_id, err)
+        assert subheader == default_name, case_id
+        assert "bundled default" in caption
 
 
 @pytest.mark.parametrize("variant", ["tampered", "truncated", "future-version", "nested",

@@ -5,20 +5,24 @@ bounded memory, through load_bundle and the CLI (the dashboard upload: tests/tes
 The two crashes that opened this work are reproduced first, in a subprocess with a memory
 cap: a zip whose table expands to 3 GiB, and a dataset.yaml whose aliases expand
 exponentially. The hostile files are built in memory at small cost (tests/hostile.py).
+Every hostile load here runs in a forked child with a memory cap and a time limit
+(tests/capped.py), so that a lost limit fails the test in seconds instead of hanging the
+suite; how fast the refusals are is measured by benchmarks/limits_bench.py.
 """
 
 from __future__ import annotations
 
+import contextlib
 import io
 import subprocess
 import sys
-import time
 import tracemalloc
 
 import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from capped import capped
 from conftest import ROOT, make_episodes
 from hostile import (CLI_CHILD, billion_laughs, deep_yaml, gzip_bomb_bytes, valid_members,
                      with_meta, zip_bomb, zip_of)
@@ -28,7 +32,6 @@ from causalnav.exceptions import BundleError, ConfigError, ModelError
 from causalnav.data.limits import LIMITS, limit
 from causalnav.data.maps import from_occupancy, map_files
 
-SECONDS = 5.0          # per refusal, on a shared 2-core machine (typically < 1 s)
 # Python-tracked allocations while refusing (tracemalloc): a refused file is never inflated
 # past CAUSALNAV_MAX_FILE_BYTES (256 MiB; the gzip-size case reaches it on purpose)
 PEAK_BYTES = 400 * 2**20
@@ -173,36 +176,48 @@ def test_every_limit_has_a_case():
     assert {k for *_, k in CASES} >= set(LIMITS) - {"model_bytes", "recording_poses"}
 
 
+def _refusal(data: bytes, name: str) -> tuple[str | None, int]:
+    """``load_bundle(data)`` under tracemalloc: (the BundleError's message, or None if it
+    loaded; peak Python-tracked bytes). Other exceptions propagate."""
+    tracemalloc.start()
+    try:
+        load_bundle(data, name=name)
+        return None, tracemalloc.get_traced_memory()[1]
+    except BundleError as exc:
+        return str(exc), tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+def _validate(path: str) -> tuple[int, str]:
+    """``causalnav validate PATH``: (exit code, what it wrote on stderr)."""
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        code = cli.main(["validate", path])
+    return code, err.getvalue()
+
+
 @pytest.mark.parametrize("case_id,build,env,key", CASES, ids=[c[0] for c in CASES])
 def test_load_bundle_refuses(case_id, build, env, key, built, monkeypatch):
     data = _case_bytes(built, case_id, build)
     for name, value in env.items():
         monkeypatch.setenv(name, value)
-    tracemalloc.start()
-    start = time.perf_counter()
-    try:
-        with pytest.raises(BundleError) as exc:
-            load_bundle(data, name=f"{case_id}.zip")
-        seconds = time.perf_counter() - start
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
-    msg = str(exc.value)
+    msg, peak = capped(_refusal, data, f"{case_id}.zip")
+    assert msg is not None, f"{case_id} loaded"
     assert LIMITS[key].env in msg, msg  # names the limit and how to raise it
     assert "docs/bundle-format.md" in msg
-    assert seconds < SECONDS, seconds
     assert peak < PEAK_BYTES, peak
 
 
 @pytest.mark.parametrize("case_id,build,env,key", CASES, ids=[c[0] for c in CASES])
 def test_cli_validate_refuses_with_exit_2(case_id, build, env, key, built, monkeypatch,
-                                          tmp_path, capsys):
+                                          tmp_path):
     path = tmp_path / f"{case_id}.zip"
     path.write_bytes(_case_bytes(built, case_id, build))
     for name, value in env.items():
         monkeypatch.setenv(name, value)
-    assert cli.main(["validate", str(path)]) == 2
-    err = capsys.readouterr().err
+    code, err = capped(_validate, str(path))
+    assert code == 2, err
     assert err.startswith("error: ") and LIMITS[key].env in err, err
     assert "Traceback" not in err
 
@@ -275,19 +290,18 @@ def test_the_defaults_admit_a_study_ten_times_the_bundled_dataset():
 
 def _run_capped(args, cap_bytes: int, timeout: float):
     """Run the CLI with ARGS in a fresh Python whose address space is capped at
-    ``cap_bytes``; (exit code, stderr, seconds, peak resident memory in bytes)."""
+    ``cap_bytes``, killed after ``timeout`` s; (exit code, stderr, peak resident memory in
+    bytes)."""
     import resource
 
     def cap():
         resource.setrlimit(resource.RLIMIT_AS, (cap_bytes, cap_bytes))
 
-    start = time.perf_counter()
     proc = subprocess.run([sys.executable, "-c", CLI_CHILD, *args], cwd=ROOT,
                           capture_output=True, text=True, preexec_fn=cap, timeout=timeout)
-    seconds = time.perf_counter() - start
     lines = proc.stderr.strip().splitlines()
     rss = int(lines[-1].split()[1]) * 1024 if lines and lines[-1].startswith("maxrss") else -1
-    return proc.returncode, proc.stderr, seconds, rss
+    return proc.returncode, proc.stderr, rss
 
 
 @pytest.fixture(scope="module")
@@ -295,7 +309,7 @@ def baseline_rss(tmp_path_factory):
     """Peak memory of ``validate`` on a small valid bundle (Python, pandas, pyarrow)."""
     path = tmp_path_factory.mktemp("ok") / "ok.zip"
     path.write_bytes(zip_of(valid_members()))
-    code, err, _, rss = _run_capped(["validate", str(path)], 2 * 2**30, timeout=60)
+    code, err, rss = _run_capped(["validate", str(path)], 2 * 2**30, timeout=60)
     assert code == 0, err
     return rss
 
@@ -308,12 +322,12 @@ def test_the_reported_crashes_exit_2_quickly_with_bounded_memory(kind, tmp_path,
     path = tmp_path / f"{kind}.zip"
     path.write_bytes(data)
     # 2 GiB of address space: room for Python, pandas and pyarrow, far too little to
-    # inflate the bomb (before the limits: MemoryError, exit 1, after 8-66 s)
-    code, err, seconds, rss = _run_capped(["validate", str(path)], 2 * 2**30, timeout=60)
+    # inflate the bomb (before the limits: MemoryError, exit 1, after 8-66 s); the timeout
+    # is a hang guard, the time itself benchmarks/limits_bench.py's
+    code, err, rss = _run_capped(["validate", str(path)], 2 * 2**30, timeout=60)
     assert code == 2, err
     assert "internal error" not in err and "Traceback" not in err
     assert "CAUSALNAV_MAX_" in err
-    assert seconds < 20, seconds  # includes starting Python and importing pandas
     assert rss - baseline_rss < 128 * 2**20, (rss, baseline_rss)
 
 
