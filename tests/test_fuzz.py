@@ -3,8 +3,14 @@
 It mutates a small valid bundle (a zip with dataset.yaml, episodes.csv and one map) — its
 bytes, table cells and header, YAML keys and values, zip members (dropped, renamed,
 added, moved), the map yaml and image, the table format — and asserts that every outcome
-is a clean load or a :class:`BundleError`, never another exception, within a per-example
-time bound (hypothesis' ``deadline``).
+is a :class:`BundleError` or a load that says what was written, never another exception,
+within a per-example time bound (hypothesis' ``deadline``). "What was written" is read
+here without causalnav (zipfile, PyYAML, pandas, Pillow): the metadata's values or their
+documented defaults, every row and cell of the table in the documented internal form
+(docs/bundle-format.md, "After loading"), each map's numbers and image size. A damaged
+bundle may be refused; it may not be accepted as something else. Each load runs in a
+forked child with a memory cap and a time limit (tests/capped.py), so an input that makes
+the loader blow up fails the example instead of hanging the suite.
 
 The default suite runs a fixed (derandomized) set of ``FUZZ_EXAMPLES`` examples; set
 ``CAUSALNAV_FUZZ_EXAMPLES=N`` for a longer, randomized run (``docs/bundle-format.md``,
@@ -19,15 +25,19 @@ from __future__ import annotations
 import csv
 import gzip
 import io
+import math
 import os
+import posixpath
 import tempfile
 import zipfile
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import yaml
+from capped import capped
 from conftest import ROOT, TINY_META, make_episodes
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from causalnav import load_bundle
@@ -341,22 +351,218 @@ def mutated_bundles(draw) -> bytes:
     return data
 
 
-def _check(data: bytes) -> None:
-    """The property: a Bundle (whose summary works) or a BundleError, nothing else."""
+# --- the oracle: what a loaded bundle must say, read without causalnav ----------------------
+
+META_DEFAULTS = {"description": "", "window_s": 8.0, "rating_scale": (1, 5),
+                 "high_threshold": 4, "frame": "world", "units": "metres/radians"}
+TEXT = ("participant_id", "sample_id", "scene_id")
+# "an empty cell, NA, NaN, null or None means missing" (docs/bundle-format.md), and the
+# spellings of them the reader also takes
+MISSING = {"", "NA", "N/A", "n/a", "NaN", "nan", "-nan", "-NaN", "NULL", "null", "None",
+           "none", "#N/A", "<NA>"}
+
+
+def _load(data: bytes):
+    """In the capped child: None when refused, else the loaded bundle's metadata, table and
+    maps as plain data (a Bundle does not pickle); its summary must work."""
     try:
         bundle = load_bundle(data, name="fuzz.zip")
     except BundleError:
-        return
+        return None
+    str(bundle.summary())
+    meta = {k: getattr(bundle.meta, k) for k in ("name", *META_DEFAULTS)}
+    maps = {s: {"shape": m.image.shape[:2], "resolution": m.resolution,
+                "origin": tuple(m.origin), "negate": m.negate, "mode": m.mode,
+                "occupied_thresh": m.occupied_thresh, "free_thresh": m.free_thresh}
+            for s, m in bundle.maps.items()}
+    return {"meta": meta, "episodes": bundle.episodes, "maps": maps}
+
+
+def _written(data: bytes) -> dict:
+    """The zip's files by the bundle's rules: names normalised, folders and macOS' extras
+    left out, one top folder holding everything stripped; None where zipfile cannot read a
+    member (fine unless the loader needed it)."""
+    archive = zipfile.ZipFile(io.BytesIO(data))
+    files = {}
+    for info in archive.infolist():
+        name = posixpath.normpath(info.filename.replace("\\", "/"))
+        if (info.is_dir() or name in (".", "") or name.split("/")[0] == "__MACOSX"
+                or name.rsplit("/", 1)[-1] == ".DS_Store"):
+            continue
+        try:
+            files[name] = archive.read(info)
+        except Exception:
+            files[name] = None
+    heads = {n.partition("/")[0] for n in files}
+    if "dataset.yaml" not in files and len(heads) == 1 and all("/" in n for n in files):
+        files = {n.partition("/")[2]: b for n, b in files.items()}
+    return files
+
+
+def _number(v) -> float:
+    """A table cell as the documented number: NaN when missing, else its value."""
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return math.nan
+    if isinstance(v, str):
+        if v.strip() in MISSING:
+            return math.nan
+        try:
+            return float(v)
+        except ValueError:
+            raise AssertionError(f"loaded, though the cell {v!r} is not a number") from None
+    return float(v)
+
+
+def _text(v) -> str:
+    """An id cell as the documented text ("3", not "3.0", from a typed column)."""
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return ""
+    if isinstance(v, float) and v.is_integer():
+        return str(int(v))
+    return str(v)
+
+
+def _raw_table(files: dict) -> pd.DataFrame:
+    [name] = [f for f in ("episodes.parquet", "episodes.csv", "episodes.csv.gz") if f in files]
+    raw = files[name]
+    assert raw is not None, f"loaded, though zipfile cannot read {name}"
+    if name.endswith(".parquet"):
+        return pd.read_parquet(io.BytesIO(raw))
+    if name.endswith(".gz"):
+        raw = gzip.decompress(raw)
+    return pd.read_csv(io.StringIO(raw.decode("utf-8-sig")), dtype=str, keep_default_na=False)
+
+
+def _assert_table(raw: pd.DataFrame, got: pd.DataFrame) -> None:
+    assert len(got) == len(raw), (len(got), len(raw))
+    cols = [str(c) for c in raw.columns]
+    added = set(got.columns) - set(cols)
+    assert set(cols) <= set(got.columns) and added <= {"competence", "intention"}, \
+        (cols, list(got.columns))
+    for c in added:  # a rating column the file does not have: present, unrated
+        assert got[c].isna().all(), c
+    raw = raw.set_axis(cols, axis=1)
+    sid = raw["sample_id"].map(_text)
+    # rows by sample in order of first appearance, then t (in file order within a sample)
+    first = {s: i for i, s in reversed(list(enumerate(sid)))}
+    order = sorted(range(len(raw)), key=lambda i: (first[sid.iloc[i]],
+                                                   _number(raw["t"].iloc[i])))
+    raw = raw.iloc[order].reset_index(drop=True)
+    for c in cols:
+        if c in TEXT:
+            want = raw[c].map(_text)
+            if c == "scene_id":
+                want = want.where(want.str.strip() != "", "")
+            assert got[c].tolist() == want.tolist(), c
+        elif c in ("t", "competence", "intention", "surprise") or c.startswith(
+                ("robot_", "goal_", "human_", "agent_")):
+            want = np.array([_number(v) for v in raw[c]], dtype=float)
+            have = got[c].to_numpy(dtype=float)
+            same = (have == want) | (np.isnan(have) & np.isnan(want))
+            assert same.all(), (c, have[~same][:3], raw[c][~same].tolist()[:3])
+
+
+def _assert_meta(files: dict, meta: dict) -> None:
+    doc = yaml.safe_load(files["dataset.yaml"].decode("utf-8-sig"))
+    assert meta["name"] == doc["name"], (meta["name"], doc["name"])
+    for key, default in META_DEFAULTS.items():
+        want = doc.get(key, default)
+        want = tuple(want) if isinstance(default, tuple) else want
+        assert meta[key] == want, (key, meta[key], want)
+
+
+def _assert_maps(files: dict, maps: dict) -> None:
+    from PIL import Image
+
+    for scene, m in maps.items():
+        doc = yaml.safe_load(files[f"maps/{scene}/map.yaml"].decode("utf-8-sig"))
+        assert m["resolution"] == doc["resolution"], (scene, m, doc)
+        assert m["origin"] == tuple(doc["origin"]), (scene, m, doc)
+        for key, default in (("negate", 0), ("mode", "trinary"),
+                             ("occupied_thresh", 0.65), ("free_thresh", 0.196)):
+            assert m[key] == doc.get(key, default), (scene, key, m, doc)
+        image = posixpath.normpath(posixpath.join("maps", scene, doc["image"]))
+        w, h = Image.open(io.BytesIO(files[image])).size
+        assert m["shape"] == (h, w), (scene, m["shape"], (h, w))
+
+
+def _assert_faithful(data: bytes, loaded: dict) -> None:
+    """What loaded is what the zip says (see the module docstring)."""
+    files = _written(data)
+    _assert_meta(files, loaded["meta"])
+    _assert_table(_raw_table(files), loaded["episodes"])
+    _assert_maps(files, loaded["maps"])
+
+
+def _check(data: bytes) -> None:
+    """The property: a BundleError, or a load whose summary works and which says what the
+    zip says; nothing else, in the child's memory and time."""
+    try:
+        loaded = capped(_load, data, seconds=30.0)
+        if loaded is not None:
+            _assert_faithful(data, loaded)
     except Exception:
         FAILURE.write_bytes(data)
         raise
-    str(bundle.summary())
+
+
+def _edited(edit) -> bytes:
+    """The base bundle with its table's rows (header first, lists of cells) edited."""
+    m = dict(BASE)
+    rows = _csv_rows(m)
+    header, body = rows[0], rows[1:]
+    edit(header, body)
+    _put_csv(m, [header] + body)
+    return _zip(m)
+
+
+def _set(column: str, value: str, rows=(5,)):
+    def edit(header, body):
+        for r in rows:
+            body[r][header.index(column)] = value
+    return edit
+
+
+def _interleave(header, body):
+    """p2-s1's first three frames before p1-s2's: samples go in order of first appearance."""
+    body[21:45] = body[42:45] + body[21:42]
+
+
+def _meta_set(**changes) -> bytes:
+    m = dict(BASE)
+    m["dataset.yaml"] = yaml.safe_dump({**TINY_META, **changes}, sort_keys=False).encode()
+    return _zip(m)
+
+
+# Damage the fuzzer need not draw to be checked every run: each must be refused or read
+# as written (a reader that took "abc" for a missing heading, stripped the space off an id
+# or kept rows in file order would accept them as something else).
+EXAMPLES = [
+    _edited(_set("agent_0_theta", "abc")),     # not a number: refused
+    _edited(_set("robot_x", " 0.5 ")),         # a number with spaces: 0.5
+    _edited(_set("participant_id", " p1", rows=range(21, 42))),  # an id is verbatim
+    _edited(_set("agent_0_theta", "NA", rows=range(21, 42))),    # missing headings
+    _edited(_set("competence", "4.0", rows=range(0, 21))),       # a whole rating
+    _edited(_set("scene_id", "", rows=range(63, 84))),            # a sample with no map
+    _edited(_interleave),                      # rows of two samples interleaved
+    _meta_set(window_s=-3.0),                  # refused, not read as the default 8 s
+    _meta_set(rating_scale=[5, 1]),            # refused, not read as [1, 5]
+]
 
 
 @settings(max_examples=FUZZ_EXAMPLES or 60, deadline=DEADLINE_MS, database=None,
           derandomize=not LONG_RUN, print_blob=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(mutated_bundles())
+@example(EXAMPLES[0])
+@example(EXAMPLES[1])
+@example(EXAMPLES[2])
+@example(EXAMPLES[3])
+@example(EXAMPLES[4])
+@example(EXAMPLES[5])
+@example(EXAMPLES[6])
+@example(EXAMPLES[7])
+@example(EXAMPLES[8])
 def test_mutated_bundles_load_or_raise_bundle_error(data):
     _check(data)
 
