@@ -466,8 +466,9 @@ def _assert_meta(files: dict, meta: dict) -> None:
     doc = yaml.safe_load(files["dataset.yaml"].decode("utf-8-sig"))
     assert meta["name"] == doc["name"], (meta["name"], doc["name"])
     for key, default in META_DEFAULTS.items():
-        want = doc.get(key, default)
-        want = tuple(want) if isinstance(default, tuple) else want
+        want = doc.get(key)
+        # absent, or left empty (``description:``, YAML's null): the default
+        want = default if want is None else tuple(want) if isinstance(default, tuple) else want
         assert meta[key] == want, (key, meta[key], want)
 
 
