@@ -530,20 +530,38 @@ def _parquet_columns(data: bytes, names: list[str]) -> dict[str, np.ndarray]:
     import pyarrow.compute as pc
     import pyarrow.parquet as pq
 
-    pf = pq.ParquetFile(io.BytesIO(data))
+    # ids as read, dictionary-encoded: no text is made per row
+    pf = pq.ParquetFile(io.BytesIO(data), read_dictionary=["sample_id"])
     present = [c for c in dict.fromkeys(["sample_id", "t", *names])
                if c in pf.schema_arrow.names]
-    table = pf.read(columns=present)
-    out: dict[str, np.ndarray] = {}
-    for c in present:
-        col = table.column(c)
-        if c == "sample_id":
-            codes = pc.dictionary_encode(col.cast(pa.string())).combine_chunks().indices
-            out[c] = codes.to_numpy(zero_copy_only=False).astype(np.int64)
-        elif pa.types.is_integer(col.type) or pa.types.is_floating(col.type):
-            out[c] = col.cast(pa.float64()).to_numpy()  # nulls become NaN
-        else:
-            out[c] = pd.to_numeric(col.to_pandas(), errors="coerce").to_numpy(np.float64)
+    n = pf.metadata.num_rows
+    out = {c: np.empty(n, dtype=np.int64 if c == "sample_id" else np.float64)
+           for c in present}
+    first_seen: dict[str, int] = {}  # sample id -> its code, in order of first appearance
+    pos = 0
+    # batch by batch into arrays made once: a fresh process pays for every page of memory
+    # it touches, and a whole-table read would touch each column three times
+    for batch in pf.iter_batches(batch_size=65_536, columns=present):
+        m = batch.num_rows
+        for c in present:
+            col = batch.column(c)
+            if c == "sample_id":
+                if not pa.types.is_dictionary(col.type):
+                    col = pc.dictionary_encode(col)
+                indices = pc.fill_null(col.indices, -1).to_numpy(zero_copy_only=False)
+                # the batch's ids in order of first appearance get the next codes
+                order = pd.unique(indices)
+                words = col.dictionary.to_pylist()
+                local = np.empty(len(words) + 1, dtype=np.int64)  # [-1]: an empty id
+                for i in order:
+                    local[i] = first_seen.setdefault("" if i < 0 else str(words[i]),
+                                                     len(first_seen))
+                out[c][pos:pos + m] = local[indices]
+            elif pa.types.is_integer(col.type) or pa.types.is_floating(col.type):
+                out[c][pos:pos + m] = col.cast(pa.float64()).to_numpy(zero_copy_only=False)
+            else:
+                out[c][pos:pos + m] = pd.to_numeric(col.to_pandas(), errors="coerce")
+        pos += m
     codes, t = out["sample_id"], out["t"]
     dc = np.diff(codes)
     if not (np.all(dc >= 0) and np.all((np.diff(t) >= 0) | (dc != 0))):

@@ -190,12 +190,14 @@ def robot_statistics(bundle) -> dict[str, float | None]:
     turn = (np.abs(wrap_angle(np.diff(th))) / dt)[same]
     both = same[1:] & same[:-1]
     acc = (np.hypot(np.diff(vx), np.diff(vy)) / dt[1:])[both]
-    people = [np.hypot(col(f"agent_{k}_x") - x, col(f"agent_{k}_y") - y)
-              for k in bundle.agent_ids]
+    # every (frame, pedestrian) distance, in one array filled in place
+    people = np.empty((len(bundle.agent_ids), len(x)))
+    for row, k in zip(people, bundle.agent_ids):
+        np.hypot(col(f"agent_{k}_x") - x, col(f"agent_{k}_y") - y, out=row)
     follower = np.hypot(col("human_x") - x, col("human_y") - y)
     return {
-        "clearance_pedestrians": (_finite_percentile(np.concatenate(people), 1)
-                                  if people else None),
+        "clearance_pedestrians": (_finite_percentile(people.ravel(), 1)
+                                  if len(people) else None),
         "clearance_follower": _finite_percentile(follower, 1),
         "speed": _finite_percentile(speed, 99),
         "turn_rate": _finite_percentile(turn, 99),
