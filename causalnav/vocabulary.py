@@ -46,7 +46,7 @@ __all__ = [
     "MODEL_FORMATS",
     "FIGURE_FORMATS",
     "ANIMATION_FORMATS",
-    "FIGURE_RENDERERS",
+    "FRAME_RENDERERS",
 ]
 
 
@@ -137,8 +137,8 @@ FIGURE_FORMATS = ("png", "svg", "pdf", "html")
 #: An animation as a file.
 ANIMATION_FORMATS = ("html", "gif", "mp4")
 
-#: Who draws a PNG figure: Pillow without a browser where it can (auto), Pillow, or Chromium.
-FIGURE_RENDERERS = ("auto", "pillow", "kaleido")
+#: Who draws an animation's GIF/MP4 frames: Pillow where it can (auto), Pillow, or Chromium.
+FRAME_RENDERERS = ("auto", "pillow", "kaleido")
 
 
 def target_outcomes(target: Any, outcomes: Sequence[str] | None = None, *,

@@ -85,24 +85,51 @@ def test_zip_is_valid_with_the_documented_members(built, members):
     assert len(built) < 3_500_000, len(built)
 
 
-def test_png_figures_drawn_by_pillow_at_twice_their_size(assets, sample, members):
-    """No browser by default: every figure PNG is Pillow's (tests/test_export_raster.py
-    compares them with kaleido's), RGBA with the transparent paper, at scale 2."""
+def test_png_figures_drawn_by_chromium_at_twice_their_size(assets, sample, members):
+    """Every figure PNG is kaleido's (Chromium's), RGBA with the transparent paper, at
+    scale 2; the README says what their pixels depend on."""
     model, bundle = assets
     exp = explain_sample(model, bundle, sample, epsilon=EPS, min_support=M)
     figs = export.bundle_figures(model, exp)
     assert tuple(figs) == FIGURES
-    for name, fig in figs.items():
+    again = export.figures_to_bytes([(fig, "png") for fig in figs.values()])
+    for (name, fig), png in zip(figs.items(), again):
         layout = fig.to_dict()["layout"]
         size = (2 * (layout.get("width") or 700), 2 * (layout.get("height") or 500))
         with Image.open(io.BytesIO(members[f"figures/{name}.png"])) as im:
             im.load()  # the whole file decodes
             assert (im.format, im.mode, im.size) == ("PNG", "RGBA", size)
             assert im.getextrema()[3] == (0, 255)  # transparent paper, opaque marks
+        assert members[f"figures/{name}.png"] == png  # kaleido's, byte for byte
     readme = members["README.md"].decode()
-    drawn = "| PNG figures drawn by Pillow (`causalnav.export.raster`, no browser) | "
-    assert drawn + ", ".join(f"`{f}`" for f in FIGURES) + " |" in readme
-    assert "Chromium (kaleido)" not in readme and "--renderer" not in readme
+    assert "the PNG and PDF figures (drawn by Chromium) on Chromium and its fonts" in readme
+    assert "--renderer" not in readme and "drawn by Pillow" not in readme
+
+
+def test_without_chromium_the_bundle_says_how_to_build_it(assets, sample, monkeypatch,
+                                                         capsys, tmp_path):
+    """No browser: a ConfigError naming figure_formats (the CLI: exit 2 and --formats, no
+    traceback); figures as HTML or none need no browser."""
+    from causalnav.export import render
+
+    render._stop_server()  # (the next test that renders starts it again)
+    monkeypatch.setenv("BROWSER_PATH", str(tmp_path / "no-such-chromium"))
+    model, bundle = assets
+    options = dict(epsilon=EPS, min_support=M, include_gif=False)
+    with pytest.raises(ConfigError, match=r"BROWSER_PATH.*png figures need it; "
+                                          r"figure_formats=\('html',\)") as err:
+        export.explanation_bundle(model, bundle, sample, **options)
+    assert err.value.params == ("figure_formats",)
+    code, _, stderr = run(capsys, "explain", MODEL, BUNDLE, "--sample", sample, "--epsilon",
+                          EPS, "--min-support", M, "--no-gif", "--bundle-out",
+                          tmp_path / "b.zip")
+    assert code == 2 and "Traceback" not in stderr, stderr
+    assert "hint: figure_formats is --formats on the command line" in stderr
+    assert listing(tmp_path) == []
+    data = export.explanation_bundle(model, bundle, sample, figure_formats=("html",), **options)
+    with zipfile.ZipFile(io.BytesIO(data)) as zf:
+        assert "figures/dag.html" in zf.namelist()
+    assert not render.server_started()
 
 
 @pytest.fixture(scope="module")
@@ -149,17 +176,6 @@ def test_readme_command_rebuilds_the_same_bytes(members, built, capsys, tmp_path
     assert stdout.encode() == members["explain.json"]  # exactly what explain --json prints
     assert "wrote" in err and f"{len(members)} files" in err
     assert sorted(os.listdir(tmp_path)) == ["again.zip", Path(argv[1]).parts[0]]
-
-
-def test_readme_command_keeps_a_chosen_renderer():
-    from causalnav.export import report
-
-    args = report._reproduce_args("B", "S1", "competence", "realisable", 0.8, 2, "world",
-                                  "replay", True, ("png",), None, "kaleido")
-    assert args[-2:] == ["--renderer", "kaleido"]
-    assert "--renderer" not in report._reproduce_args("B", "S1", "competence", "realisable",
-                                                      0.8, 2, "world", "replay", True,
-                                                      ("png",), None, "auto")
 
 
 def test_explain_json_has_the_full_trace(assets, sample, members):
@@ -274,7 +290,6 @@ def test_unsolved_sample_bundle_has_no_animation(assets):
     ({"follower": "ghost"}, "follower='ghost'"),
     ({"figure_formats": ("png", "bmp")}, "figure format 'bmp'"),
     ({"gif_max_frames": 1}, "gif_max_frames=1"),
-    ({"renderer": "crayon"}, "renderer='crayon'"),
     ({"epsilon": 1.5}, "epsilon=1.5"),
 ])
 def test_bad_bundle_options_raise_before_any_work(assets, sample, options, needle):
@@ -308,8 +323,7 @@ def test_write_explanation_bundle(assets, sample, tmp_path):
     (["--no-gif"], "--no-gif: only used with --bundle-out"),
     (["--view", "robot", "--gif-frames", "3"], "--view, --gif-frames: only used with"),
     (["--bundle-out", "{tmp}/b.zip", "--formats", "bmp"], "invalid choice"),
-    (["--renderer", "pillow"], "--renderer: only used with --bundle-out"),
-    (["--bundle-out", "{tmp}/b.zip", "--renderer", "crayon"], "invalid choice"),
+    (["--bundle-out", "{tmp}/b.zip", "--renderer", "pillow"], "unrecognized arguments"),
 ])
 def test_cli_bundle_out_bad_input_exits_2(sample, capsys, tmp_path, extra, needle):
     extra = [a.replace("{tmp}", str(tmp_path)) for a in extra]

@@ -1,5 +1,6 @@
-"""GIF/MP4 frames drawn with Pillow (causalnav.export.raster) against kaleido's render of the same
-still: robot pixel position, map pixels, legend colours; the time label and realised P."""
+"""GIF/MP4 frames painted with Pillow (causalnav.export.raster) against kaleido's render of
+the same still: robot pixel position, map pixels, legend colours, the whole frame; the time
+label and realised P. (Speed: benchmarks/export_bench.py, ``topdown_frames``.)"""
 
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ from causalnav.export import animation as export_animation
 from causalnav.export import render as export_render
 from causalnav.export import report as export_report
 from causalnav.export import raster
-from causalnav.export.raster import layout as raster_layout
+from causalnav.export.raster.layout import frame_layout
 from causalnav.export.raster.paint import rgba as paint_rgba
 from causalnav.figures import COLORS
 
@@ -65,10 +66,8 @@ def pair(request, cf):
     assert raster.unsupported(fig) is None
     pillow = np.asarray(raster.frame_renderer(fig, states, width=w, height=h)(k)).astype(int)
     kaleido = rgb(export.figure_to_bytes(states[k], "png", scale=1))
-    axes = raster_layout.resolve(states[k], w, h).axes
-    rects = [(axes[x].offset, axes[y].offset, axes[x].offset + axes[x].length,
-              axes[y].offset + axes[y].length) for x, y in (("x", "y"), ("x2", "y2"))
-             if x in axes]
+    frame = frame_layout(states[k], w, h)
+    rects = [frame.rect(key) for key in (("x", "y"), ("x2", "y2")) if key[0] in frame.axes]
     return view, fig, k, kaleido, pillow, rects
 
 
@@ -112,13 +111,69 @@ def test_map_pixels_agree(pair):
         assert (k_white & p_white).sum() / (k_white | p_white).sum() >= 0.97
 
 
-def test_whole_frame_agrees(pair):
-    """Beyond the marks: titles, ticks, legend, annotations - under 2 % of the pixels differ
-    by more than 40 of 255 (text edges, and the legend's symbols, which keep the first
-    still's marker angles while kaleido's still shows this one's)."""
-    _, _, _, kaleido, pillow, _ = pair
+def outside_the_legend(pair, pillow) -> np.ndarray:
+    """Per pixel, the largest channel difference to kaleido's still, outside the legend box
+    (whose symbols keep the first still's marker angles, as plotly.js keeps its legend
+    while an animation plays; kaleido's still shows this one's)."""
+    _, fig, k, kaleido, _, _ = pair
+    leg = frame_layout(export.animation_frames(fig)[k], fig["layout"]["width"],
+                       fig["layout"]["height"]).legend
     d = np.abs(kaleido - pillow).max(axis=2)
-    assert (d > 40).mean() < 0.02 and d.mean() < 3, ((d > 40).mean(), d.mean())
+    keep = np.ones(d.shape, bool)
+    keep[int(leg["y"]):int(np.ceil(leg["y"] + leg["height"])),
+         int(leg["x"]):int(np.ceil(leg["x"] + leg["width"]))] = False
+    return d[keep]
+
+
+def test_whole_frame_agrees(pair):
+    """Beyond the marks: titles, ticks, annotations - under 1.25 % of the pixels differ by
+    more than 40 of 255, mean difference under 1.25 (measured: 0.5-1.0 %, 0.76-1.02: text
+    edges, FreeType in Pillow against FreeType in Skia)."""
+    d = outside_the_legend(pair, pair[4])
+    assert (d > 40).mean() < 0.0125 and d.mean() < 1.25, ((d > 40).mean(), d.mean())
+
+
+def test_the_whole_frame_check_sees_a_one_pixel_shift(pair):
+    """The check above is not vacuous: the same still painted 1 px to the right (margins
+    l + 1, r - 1) fails it."""
+    _, fig, k, _, _, _ = pair
+    moved = copy.deepcopy(fig)
+    margin = moved["layout"]["margin"]
+    margin.update(l=margin["l"] + 1, r=margin["r"] - 1)
+    w, h = fig["layout"]["width"], fig["layout"]["height"]
+    render = raster.frame_renderer(moved, export.animation_frames(moved), width=w, height=h)
+    d = outside_the_legend(pair, np.asarray(render(k)).astype(int))
+    assert (d > 40).mean() >= 0.0125 or d.mean() >= 1.25, ((d > 40).mean(), d.mean())
+
+
+def test_texts_are_painted_where_kaleido_paints_them(pair):
+    """Each text band - the title, tick labels, axis titles (the y title turned), the time
+    label - inked over the same box (its dark pixels' extent within 1.5 px) and about as
+    much (the sum of darkness within 25 %: FreeType in Pillow hints glyphs unlike Skia), all
+    outside the legend box (whose symbols differ by design)."""
+    _, fig, k, kaleido, pillow, rects = pair
+    w, h = fig["layout"]["width"], fig["layout"]["height"]
+    leg = frame_layout(export.animation_frames(fig)[k], w, h).legend
+    left, top, bottom = rects[0][0], rects[0][1], rects[0][3]
+    bands = {"title": (0, 0, w, 32), "y ticks": (left - 30, top, left - 3, bottom),
+             "y title": (0, top, left - 30, bottom), "time": (w - 150, bottom + 50, w, h)}
+    for i, (x0, _, x1, _) in enumerate(rects):
+        bands[f"x ticks {i}"] = (x0, bottom + 3, x1, bottom + 30)
+        bands[f"x title {i}"] = (x0, bottom + 40, x1, bottom + 80)
+    ink = {}
+    for name, img in (("kaleido", kaleido), ("pillow", pillow)):
+        dark = 255 - img.min(axis=2)
+        dark[int(leg["y"]):int(leg["y"] + leg["height"]) + 1,
+             int(leg["x"]):int(leg["x"] + leg["width"]) + 1] = 0
+        for band, (x0, y0, x1, y1) in bands.items():
+            part = dark[int(y0):int(y1), int(x0):int(x1)]
+            ys, xs = np.nonzero(part > 75)
+            ink[name, band] = (part.sum(), xs.min() + x0, ys.min() + y0, xs.max() + x0,
+                               ys.max() + y0) if len(xs) else (0,)
+    for band in bands:
+        (sk, *bk), (sp, *bp) = ink["kaleido", band], ink["pillow", band]
+        assert sk > 2000 and abs(sp - sk) <= 0.25 * sk, (band, sk, sp)
+        assert np.abs(np.subtract(bk, bp)).max() <= 1.5, (band, bk, bp)
 
 
 def test_legend_colours_and_order(pair):
@@ -211,22 +266,3 @@ def test_auto_uses_pillow_and_falls_back_to_kaleido(cf, monkeypatch):
     monkeypatch.setattr(export_report, "figures_to_bytes", fake_kaleido)
     _, used = export_animation._frame_source(d, states, 1100, 720, 1.0, "auto")
     assert used == "kaleido" and calls == [2]
-
-
-def test_pillow_frames_are_faster_than_kaleido_frames(cf):
-    """The point of drawing them (benchmarks/README.md: ~7-10x for a whole GIF). Relative,
-    in one process, so a busy machine slows both."""
-    import time
-
-    d = figures.topdown_animation(cf).to_dict()
-    states = export.animation_frames(d, max_frames=4)
-    export.figure_to_bytes(states[0], "png", scale=1)  # the server runs before timing
-    t0 = time.perf_counter()
-    render = raster.frame_renderer(d, states, width=1100, height=720)
-    for k in range(len(states)):
-        render(k)
-    pillow = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    export.figures_to_bytes([(s, "png") for s in states], scale=1)
-    kaleido = time.perf_counter() - t0
-    assert kaleido > 2 * pillow, (pillow, kaleido)

@@ -160,7 +160,6 @@ def test_cli_choices_are_the_vocabulary():
     assert _choices("explain") == {"--mode": v.MODES,
                                    "--view": v.VIEWS, "--follower": v.FOLLOWER_MODES,
                                    "--formats": (*v.FIGURE_FORMATS, "none"),
-                                   "--renderer": v.FIGURE_RENDERERS,
                                    "--feasibility": v.FEASIBILITY_CHECKS}
     assert _choices("evaluate") == {
         "--protocol": (*v.PROTOCOLS, v.COUNTERFACTUAL_PROTOCOL, v.STRUCTURE_PROTOCOL),
@@ -197,7 +196,7 @@ def test_the_library_uses_the_vocabulary():
     # export/ keeps its own tuples for now: the same words
     assert render.FIGURE_FORMATS == v.FIGURE_FORMATS
     assert animation.ANIMATION_FORMATS == v.ANIMATION_FORMATS
-    assert render.FIGURE_RENDERERS is v.FIGURE_RENDERERS
+    assert animation.FRAME_RENDERERS is v.FRAME_RENDERERS
     assert cf_quality.ANCHORS is v.ANCHORS and cf_quality.CF_TARGETS is v.EXPLAIN_TARGETS
     assert set(_EXPORT_EXTENSIONS.values()) == set(v.MODEL_FORMATS)
     assert set(_EXPORT_DEFAULT_EXT) | {"json"} == set(v.MODEL_FORMATS)

@@ -5,14 +5,12 @@ from __future__ import annotations
 
 import sys
 
-from ..vocabulary import (ANIMATION_FORMATS, FIGURE_FORMATS, FIGURE_RENDERERS,
-                          FOLLOWER_MODES, LAYOUTS, VIEWS)
+from ..vocabulary import ANIMATION_FORMATS, FIGURE_FORMATS, FOLLOWER_MODES, LAYOUTS, VIEWS
 from ._common import EXIT_OK, add_search_options, explain_args, verb, writable
 
 
 _BUNDLE_OPTIONS = {"view": "--view", "follower": "--follower", "formats": "--formats",
-                   "no_gif": "--no-gif", "gif_frames": "--gif-frames",
-                   "renderer": "--renderer"}
+                   "no_gif": "--no-gif", "gif_frames": "--gif-frames"}
 
 
 def _check_bundle_out(args) -> None:
@@ -64,7 +62,6 @@ def _run_explain(args) -> int:
             view=args.view or VIEWS[0],
             follower=args.follower or FOLLOWER_MODES[0], include_gif=not args.no_gif,
             figure_formats=formats, gif_max_frames=args.gif_frames,
-            renderer=args.renderer or "auto",
             feasibility=_limits_of(explanation))
         with zipfile.ZipFile(path) as zf:
             n = len(zf.namelist())
@@ -107,10 +104,6 @@ def _add_explain(p):
                    help="leave out animation.gif")
     g.add_argument("--gif-frames", type=int, metavar="N",
                    help="at most N evenly spaced GIF frames (default: every frame)")
-    g.add_argument("--renderer", choices=FIGURE_RENDERERS, default=None,
-                   help="who draws the PNG figures: auto (default: Pillow, no browser, "
-                        "Chromium for a figure Pillow does not draw), pillow, or kaleido "
-                        "(Chromium)")
 
 
 #: --out extensions of `render`: the animations, then one frame as a still image.

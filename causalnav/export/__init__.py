@@ -1,7 +1,8 @@
 """Files out: figures and animations as PNG/SVG/PDF/HTML/GIF/MP4, the explanation bundle.
 
-raster (figures and animation frames drawn with Pillow, no browser) < render (static
-figures: kaleido, or raster for PNGs) < animation < report (explanation bundle). Atomic
+render (static figures through kaleido's Chromium, one long-lived server per process),
+raster (the frames of fixed-layout animations painted with Pillow, no browser) < animation
+(GIF/MP4/HTML) < report (explanation bundle). Atomic
 writes and zips are in causalnav._io, the bottom floor, so that the model can save a file
 without importing this package. Imports figures, search, model, data and the ground floor.
 """
@@ -20,7 +21,6 @@ from .animation import (
 )
 from .render import (
                         FIGURE_FORMATS,
-                        FIGURE_RENDERERS,
                         MIME_TYPES,
                         figure_to_bytes,
                         figures_to_bytes,
@@ -38,7 +38,6 @@ from .report import (
 
 __all__ = [
     "FIGURE_FORMATS",
-    "FIGURE_RENDERERS",
     "ANIMATION_FORMATS",
     "MIME_TYPES",
     "figure_to_bytes",

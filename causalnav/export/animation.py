@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from .._io import check_output_path, write_bytes_atomic
+from .. import vocabulary
 from ..exceptions import ConfigError
 from .render import (
     _as_figure_dict,
@@ -177,10 +178,11 @@ def _figure_fps(fig_dict: dict) -> float | None:
     return None
 
 
-#: How :func:`animation_to_bytes` draws GIF/MP4 frames: ``"pillow"`` (causalnav.export.raster, no
-#: browser), ``"kaleido"`` (every frame through Chromium) or ``"auto"`` (Pillow when the
-#: figure is within what it draws faithfully, else kaleido).
-FRAME_RENDERERS = ("auto", "pillow", "kaleido")
+#: How :func:`animation_to_bytes` draws GIF/MP4 frames: ``"pillow"`` (causalnav.export.raster,
+#: no browser; animations whose layout the figure fixes), ``"kaleido"`` (every frame through
+#: Chromium) or ``"auto"`` (Pillow where :func:`causalnav.export.raster.unsupported` finds
+#: nothing, else kaleido).
+FRAME_RENDERERS = vocabulary.FRAME_RENDERERS
 
 
 def _frame_source(fig_dict: dict, states: list[dict], width: int, height: int,
@@ -193,9 +195,9 @@ def _frame_source(fig_dict: dict, states: list[dict], width: int, height: int,
                           f"{', '.join(FRAME_RENDERERS)}.")
     why = raster.unsupported(fig_dict, width, height) if renderer != "kaleido" else "asked for"
     if renderer == "pillow" and why is not None:
-        raise ConfigError(f"renderer='pillow' cannot draw this figure ({why}); expected a "
-                          "figure like figures.topdown_animation's. Use renderer='kaleido' "
-                          "or 'auto'.")
+        raise ConfigError(f"renderer='pillow' cannot paint this animation's frames ({why}); "
+                          "expected a figure like figures.topdown_animation's. Use "
+                          "renderer='kaleido' or 'auto'.", params=("renderer",))
     if why is None:
         return raster.frame_renderer(fig_dict, states, width=width, height=height,
                                      scale=scale), "pillow"

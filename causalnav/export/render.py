@@ -11,10 +11,10 @@ it is stopped at interpreter exit. ``mathjax=False`` matters: otherwise kaleido 
 MathJax from a CDN, which fails offline. HTML output inlines plotly.js (~5 MB) and makes no
 network request.
 
-Plotly cannot export an animation to GIF or MP4: :func:`animation_to_bytes` rebuilds the
-figure's state at each frame (what plotly.js shows while playing), renders all frames in one
-batch through the shared server and assembles them with Pillow (GIF) or the ffmpeg binary
-bundled with imageio-ffmpeg (MP4).
+Plotly cannot export an animation to GIF or MP4: :mod:`.animation` rebuilds the figure's
+state at each frame (what plotly.js shows while playing), has Pillow paint the frames of a
+fixed-layout animation (:mod:`.raster`) or the shared server render them in one batch, and
+assembles them with Pillow (GIF) or the ffmpeg binary bundled with imageio-ffmpeg (MP4).
 
 Heavy libraries (plotly, kaleido, Pillow, imageio-ffmpeg) are imported on first use, so
 ``import causalnav`` stays fast.
@@ -34,7 +34,6 @@ from pathlib import Path
 from typing import Any
 
 from .._io import check_output_path, write_bytes_atomic
-from .. import vocabulary
 from ..exceptions import ConfigError
 
 __all__ = [
@@ -42,9 +41,7 @@ __all__ = [
     "MIME_TYPES",
     "figure_to_bytes",
     "figures_to_bytes",
-    "render_figures",
-    "needs_browser",
-    "FIGURE_RENDERERS",
+    "server_started",
     "write_figure",
 ]
 
@@ -159,6 +156,11 @@ def _find_browser() -> str:
     return path
 
 
+def server_started() -> bool:
+    """Whether this process's kaleido server has been started (and not stopped since)."""
+    return _server_started
+
+
 def _stop_server() -> None:
     global _server_started
     import kaleido
@@ -249,7 +251,7 @@ def _html_bytes(fig_dict: dict, width: int | None, height: int | None, *,
 
 
 def figure_to_bytes(fig: Any, fmt: str, *, scale: float = 2.0, width: int | None = None,
-                    height: int | None = None, renderer: str = "kaleido") -> bytes:
+                    height: int | None = None) -> bytes:
     """Render a plotly figure to the bytes of a PNG, SVG, PDF or self-contained HTML file.
 
     Parameters
@@ -265,9 +267,6 @@ def figure_to_bytes(fig: Any, fmt: str, *, scale: float = 2.0, width: int | None
     width, height : int, optional
         Size in layout pixels; default: the figure's layout, else 700 x 500. HTML without
         them fills the browser window.
-    renderer : {"kaleido", "pillow", "auto"}, default "kaleido"
-        Who draws a PNG (:data:`FIGURE_RENDERERS`): Chromium, or Pillow without a browser
-        (:mod:`causalnav.export.raster`: the figures causalnav exports).
 
     Returns
     -------
@@ -277,22 +276,13 @@ def figure_to_bytes(fig: Any, fmt: str, *, scale: float = 2.0, width: int | None
     Raises
     ------
     ConfigError
-        Unknown format, impossible size or scale, no Chromium for what kaleido draws, or
-        ``renderer="pillow"`` for a figure Pillow does not draw.
+        Unknown format, impossible size or scale, or no Chromium for PNG, SVG or PDF.
     """
-    return figures_to_bytes([(fig, fmt)], scale=scale, width=width, height=height,
-                            renderer=renderer)[0]
-
-
-#: How :func:`figures_to_bytes` draws PNGs: ``"kaleido"`` (Chromium, any figure; the
-#: default), ``"pillow"`` (:mod:`causalnav.export.raster`, no browser; the figures it covers
-#: only) or ``"auto"`` (Pillow where :func:`causalnav.export.raster.unsupported` finds
-#: nothing, else kaleido). SVG, PDF and HTML always come from plotly.js.
-FIGURE_RENDERERS = vocabulary.FIGURE_RENDERERS
+    return figures_to_bytes([(fig, fmt)], scale=scale, width=width, height=height)[0]
 
 
 def figures_to_bytes(items, *, scale: float = 2.0, width: int | None = None,
-                     height: int | None = None, renderer: str = "kaleido") -> list[bytes]:
+                     height: int | None = None) -> list[bytes]:
     """Render several figures at once: :func:`figure_to_bytes` for each ``(fig, fmt)`` pair.
 
     The renders kaleido makes go to the shared server as one batch, which it spreads over
@@ -305,34 +295,18 @@ def figures_to_bytes(items, *, scale: float = 2.0, width: int | None = None,
         Each figure with its format (``"png"``, ``"svg"``, ``"pdf"`` or ``"html"``).
     scale, width, height
         As in :func:`figure_to_bytes`, for every item.
-    renderer : {"kaleido", "pillow", "auto"}, default "kaleido"
-        Who draws the PNGs (:data:`FIGURE_RENDERERS`).
 
     Returns
     -------
     list of bytes
-        In the order of ``items``. The same figure always gives the same bytes (on the same
-        Chromium, or the same Pillow and fonts): SVG ids and PDF timestamps are made
-        deterministic.
+        In the order of ``items``. The same figure always gives the same bytes on the same
+        Chromium: SVG ids and PDF timestamps are made deterministic.
 
     Raises
     ------
     ConfigError
-        Unknown format or renderer, impossible size or scale, no Chromium for what kaleido
-        draws, or ``renderer="pillow"`` for a figure outside what Pillow draws.
+        Unknown format, impossible size or scale, or no Chromium for PNG, SVG or PDF.
     """
-    return [data for data, _ in render_figures(items, scale=scale, width=width,
-                                               height=height, renderer=renderer)]
-
-
-def render_figures(items, *, scale: float = 2.0, width: int | None = None,
-                   height: int | None = None, renderer: str = "kaleido"
-                   ) -> list[tuple[bytes, str]]:
-    """:func:`figures_to_bytes`, each file with who made it: ``"pillow"``, ``"kaleido"`` or
-    ``"plotly.js"`` (HTML)."""
-    if renderer not in FIGURE_RENDERERS:
-        raise ConfigError(f"renderer={renderer!r}; expected one of "
-                          f"{', '.join(FIGURE_RENDERERS)}.")
     jobs = []
     for fig, fmt in items:
         fmt = _resolve_format(fmt, None, FIGURE_FORMATS, "figure")
@@ -342,26 +316,11 @@ def render_figures(items, *, scale: float = 2.0, width: int | None = None,
                 trace.setdefault("uid", f"t{i}")  # else random: in the SVG's class names
         size = None if fmt == "html" else _resolve_size(fig_dict, width, height)
         jobs.append((fig_dict, fmt, size))
-    out: list[tuple[bytes, str]] = [(_html_bytes(d, width, height), "plotly.js")
-                                    if f == "html" else (b"", "") for d, f, _ in jobs]
+    out = [_html_bytes(d, width, height) if f == "html" else b"" for d, f, _ in jobs]
     static = [k for k, (_, f, _) in enumerate(jobs) if f != "html"]
     if not static:
         return out
     scale = _check_scale(scale)
-    if renderer != "kaleido":
-        from . import raster
-
-        for k in [k for k in static if jobs[k][1] == "png"]:
-            fig_dict, _, (w, h) = jobs[k]
-            why = raster.unsupported(fig_dict, w, h)
-            if why is None:
-                out[k] = (raster.figure_png(fig_dict, width=w, height=h, scale=scale), "pillow")
-                static.remove(k)
-            elif renderer == "pillow":
-                raise ConfigError(f"renderer='pillow' cannot draw this figure ({why}); use "
-                                  "renderer='kaleido' or 'auto'.")
-    if not static:
-        return out
     import kaleido
 
     with tempfile.TemporaryDirectory(prefix="causalnav-figures-") as tmp:
@@ -374,25 +333,9 @@ def render_figures(items, *, scale: float = 2.0, width: int | None = None,
         for k in static:
             data = paths[k].read_bytes()
             fmt = jobs[k][1]
-            out[k] = ((_canonical_svg(data) if fmt == "svg" else
-                       _canonical_pdf(data) if fmt == "pdf" else data), "kaleido")
+            out[k] = (_canonical_svg(data) if fmt == "svg" else
+                      _canonical_pdf(data) if fmt == "pdf" else data)
     return out
-
-
-def needs_browser(items, *, width: int | None = None, height: int | None = None,
-                  renderer: str = "kaleido") -> bool:
-    """Whether :func:`figures_to_bytes` with these arguments would start Chromium."""
-    for fig, fmt in items:
-        fmt = _resolve_format(fmt, None, FIGURE_FORMATS, "figure")
-        if fmt in ("svg", "pdf") or (fmt == "png" and renderer == "kaleido"):
-            return True
-        if fmt == "png":
-            from . import raster
-
-            fig_dict = _as_figure_dict(fig)
-            if raster.unsupported(fig_dict, *_resolve_size(fig_dict, width, height)) is not None:
-                return True
-    return False
 
 
 # plotly.js names SVG ids after a random per-plot uid (``clip3f9a2cxyplot``, ``defs-3f9a2c``)

@@ -13,14 +13,7 @@ from .._io import check_output_path, write_bytes_atomic, zip_bytes
 from ..exceptions import ConfigError
 from ..vocabulary import BUNDLE_VIEWS
 from .animation import _frame_indices, animation_to_bytes
-from .render import (
-    FIGURE_FORMATS,
-    FIGURE_RENDERERS,
-    _server_started,
-    figures_to_bytes,
-    needs_browser,
-    render_figures,
-)
+from .render import FIGURE_FORMATS, figures_to_bytes, server_started
 
 __all__ = [
     "warm_up",
@@ -55,7 +48,7 @@ def warm_up() -> threading.Thread:
     """
     global _warm_up_thread
     with _warm_up_lock:
-        if _warm_up_thread is not None and (_warm_up_thread.is_alive() or _server_started):
+        if _warm_up_thread is not None and (_warm_up_thread.is_alive() or server_started()):
             return _warm_up_thread  # once is enough
 
         def run() -> None:
@@ -82,11 +75,9 @@ def explanation_json(explanation) -> str:
     return json.dumps(explanation.to_dict(), allow_nan=False) + "\n"
 
 
-def _check_bundle_options(view: str, follower: str, figure_formats, gif_max_frames,
-                          renderer: str = "auto") -> tuple[str, ...]:
+def _check_bundle_options(view: str, follower: str, figure_formats,
+                          gif_max_frames) -> tuple[str, ...]:
     problems = []
-    if renderer not in FIGURE_RENDERERS:
-        problems.append(f"renderer={renderer!r}: expected one of {', '.join(FIGURE_RENDERERS)}")
     if view not in BUNDLE_VIEWS:
         problems.append(f"view={view!r}: expected one of {', '.join(BUNDLE_VIEWS)}")
     if follower not in ("replay", "resimulate"):
@@ -124,8 +115,7 @@ def bundle_file_name(sample_id: str, target: str) -> str:
 def _reproduce_args(bundle_source: str, sample_id: str, target: str, mode: str,
                     epsilon: float, min_support: int, view: str, follower: str,
                     include_gif: bool,
-                    formats: tuple[str, ...], gif_max_frames: int | None,
-                    renderer: str = "auto") -> list[str]:
+                    formats: tuple[str, ...], gif_max_frames: int | None) -> list[str]:
     """The ``explain`` arguments (after ``MODEL.json``) that rebuild the same bundle, less
     ``--bundle-out``: the search's (up to ``--min-support``), then the bundle's options."""
     args = [bundle_source or "BUNDLE", "--sample", str(sample_id), "--target", target,
@@ -140,8 +130,6 @@ def _reproduce_args(bundle_source: str, sample_id: str, target: str, mode: str,
         args.append("--no-gif")
     if gif_max_frames is not None:
         args += ["--gif-frames", str(gif_max_frames)]
-    if renderer != "auto":
-        args += ["--renderer", renderer]
     return args
 
 
@@ -177,8 +165,7 @@ def explanation_bundle(model, bundle, sample_id: str, *, target: str = "competen
                        mode: str = "realisable", view: str = "world",
                        follower: str = "replay", include_gif: bool = True,
                        figure_formats=BUNDLE_FIGURE_FORMATS,
-                       gif_max_frames: int | None = None, renderer: str = "auto",
-                       feasibility="all") -> bytes:
+                       gif_max_frames: int | None = None, feasibility="all") -> bytes:
     """A shareable, reproducible .zip explaining one sample's counterfactual.
 
     Members, in this order (``figures/`` in each of ``figure_formats``):
@@ -228,37 +215,32 @@ def explanation_bundle(model, bundle, sample_id: str, *, target: str = "competen
     include_gif : bool, default True
         The GIF (frames drawn with Pillow, see :func:`animation_to_bytes`; ~1 s).
     figure_formats : iterable of {"png", "svg", "pdf", "html"}, default ("png",)
-        Formats of each figure (:data:`BUNDLE_FIGURE_FORMATS`); empty for none. Each HTML
-        figure carries its own plotly.js (~1.5 MB compressed).
+        Formats of each figure (:data:`BUNDLE_FIGURE_FORMATS`); empty for none. PNG, SVG
+        and PDF are drawn by Chromium (kaleido; its start overlaps the rest of the work);
+        HTML and none need no browser. Each HTML figure carries its own plotly.js (~1.5 MB
+        compressed).
     gif_max_frames : int, optional
         Keep at most this many GIF frames (evenly spaced, same playing time).
     feasibility : {"all", "map", "none"} or FeasibilityLimits, default "all"
         The realisable search's checks (:func:`causalnav.search.explain.explain_sample`).
-    renderer : {"auto", "pillow", "kaleido"}, default "auto"
-        Who draws the PNG figures (:data:`causalnav.export.FIGURE_RENDERERS`): ``"auto"``
-        Pillow (:mod:`causalnav.export.raster`, no browser; every figure of the bundle is
-        within what it draws) and Chromium for any figure it does not cover, ``"pillow"``
-        Pillow or an error, ``"kaleido"`` Chromium. The README says which drew each.
 
     Returns
     -------
     bytes
-        The zip. Deterministic: the same model, data and options give the same bytes (on
-        the same renderer: the PNG and GIF pixels drawn by Pillow depend on Pillow and the
-        fonts it finds - Liberation Sans, DejaVu; PNG and PDF pixels drawn by Chromium on
-        Chromium and its fonts; the JSON, BIF, XMLBIF, CSV, SVG and HTML members on
-        neither).
+        The zip. Deterministic: the same model, data and options give the same bytes (the
+        GIF's pixels depend on Pillow and the fonts it finds - Liberation Sans, DejaVu; the
+        PNG and PDF figures' on Chromium and its fonts; the JSON, BIF, XMLBIF, CSV, SVG and
+        HTML members on neither).
 
     Raises
     ------
     ConfigError
-        A bad option, an unknown sample, or rendering impossible (no Chromium for SVG/PDF
-        or for a PNG Pillow does not draw).
+        A bad option, an unknown sample, or no Chromium for PNG, SVG or PDF figures.
     """
     return zip_bytes(_explanation_members(
         model, bundle, sample_id, target=target, epsilon=epsilon, min_support=min_support,
         mode=mode, view=view, follower=follower, include_gif=include_gif, figure_formats=figure_formats,
-        gif_max_frames=gif_max_frames, renderer=renderer, feasibility=feasibility))
+        gif_max_frames=gif_max_frames, feasibility=feasibility))
 
 
 def write_explanation_bundle(model, bundle, sample_id: str, path: str | os.PathLike,
@@ -309,7 +291,7 @@ def bundle_figures(model, explanation) -> dict[str, Any]:
 
 def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_support, mode,
                          view, follower, include_gif, figure_formats, gif_max_frames,
-                         renderer="auto", feasibility="all") -> dict[str, bytes]:
+                         feasibility="all") -> dict[str, bytes]:
     # heavy and higher-level modules on first use: `import causalnav` stays light
     from .. import figures
     from .._version import __version__
@@ -317,10 +299,10 @@ def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_suppo
     from ..search.synthesis import synthesize
     from ..search.trajectory import round_trip
 
-    formats = _check_bundle_options(view, follower, figure_formats, gif_max_frames, renderer)
+    formats = _check_bundle_options(view, follower, figure_formats, gif_max_frames)
     explanation = explain_sample(model, bundle, sample_id, target=target, epsilon=epsilon,
                                  min_support=min_support, mode=mode, feasibility=feasibility)
-    if set(formats) & {"svg", "pdf"} or ("png" in formats and renderer == "kaleido"):
+    if set(formats) & {"png", "svg", "pdf"}:
         # Chromium starts while the synthesis, the figures and the animation are made; only
         # once the sample is known to exist (a browser starting makes a failing run slow
         # to exit, since the exit stops it)
@@ -339,15 +321,18 @@ def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_suppo
 
     figs = bundle_figures(model, explanation)
     jobs = [(name, fig.to_dict(), fmt) for name, fig in figs.items() for fmt in formats]
-    items = [(fig, fmt) for _, fig, fmt in jobs]
-    if needs_browser(items, renderer=renderer):
-        warm_up()  # a PNG Pillow does not draw (auto): Chromium after all
-    # the figures are drawn while this thread draws the animation
+    # the figures are drawn (by Chromium) while this thread draws the animation (by Pillow)
     rendered: dict[str, Any] = {}
 
     def draw_figures() -> None:
         try:
-            rendered["value"] = render_figures(items, renderer=renderer)
+            rendered["value"] = figures_to_bytes([(fig, fmt) for _, fig, fmt in jobs])
+        except ConfigError as err:  # no Chromium: say how to build the bundle without one
+            needs = "/".join(f for f in formats if f != "html")
+            rendered["error"] = ConfigError(
+                f"{err} The bundle's {needs} figures need it; figure_formats=('html',) or () "
+                "builds the bundle without a browser.", params=("figure_formats",))
+            rendered["error"].__cause__ = err
         except BaseException as err:  # noqa: BLE001 - re-raised below
             rendered["error"] = err
 
@@ -369,25 +354,20 @@ def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_suppo
     worker.join()
     if "error" in rendered:
         raise rendered["error"]
-    drawn_by: dict[str, list[str]] = {}
-    for (name, _, fmt), (data, who) in zip(jobs, rendered["value"]):
+    for (name, _, fmt), data in zip(jobs, rendered["value"]):
         members[f"figures/{name}.{fmt}"] = data
-        if fmt == "png":
-            drawn_by.setdefault(who, []).append(name)
 
     readme = _bundle_readme(
         model, bundle, explanation, cf, round_trip(model, cf) if solved else None, members,
-        gif_frames, view=view, follower=follower, version=__version__, drawn_by=drawn_by,
+        gif_frames, view=view, follower=follower, version=__version__,
         command_args=_reproduce_args(bundle.source, sid, target, mode, epsilon, min_support,
-                                     view, follower, include_gif, formats, gif_max_frames,
-                                     renderer))
+                                     view, follower, include_gif, formats, gif_max_frames))
     return {"README.md": readme.encode("utf-8"), **members}
 
 
 def _bundle_readme(model, bundle, explanation, cf, trip, members: Mapping[str, bytes],
                    gif_frames: int | None, *, view: str, follower: str, version: str,
-                   command_args: list[str], drawn_by: Mapping[str, list[str]] | None = None
-                   ) -> str:
+                   command_args: list[str]) -> str:
     import json
     import shlex
 
@@ -454,12 +434,6 @@ def _bundle_readme(model, bundle, explanation, cf, trip, members: Mapping[str, b
     ]
     if gif_frames:
         settings.append(("GIF frames", str(gif_frames)))
-    who = {"pillow": "Pillow (`causalnav.export.raster`, no browser)",
-           "kaleido": "Chromium (kaleido)"}
-    for key in ("pillow", "kaleido"):
-        if (drawn_by or {}).get(key):
-            settings.append((f"PNG figures drawn by {who[key]}",
-                             ", ".join(f"`{n}`" for n in drawn_by[key])))
     lines += ["", "## Settings", "", "| setting | value |", "|---|---|"]
     lines += [f"| {k} | {v} |" for k, v in settings]
     explain = ["python", "-m", "causalnav", "explain", f"{folder}/model.json"]
@@ -472,9 +446,9 @@ def _bundle_readme(model, bundle, explanation, cf, trip, members: Mapping[str, b
               f"{shlex.join(explain + command_args)} --bundle-out again.zip    "
               "# this bundle again", "```", "",
               "The JSON, BIF, XMLBIF, CSV, SVG and HTML members come out byte-identical; "
-              "the pixels of PNGs and the GIF drawn by Pillow depend on Pillow and the fonts "
-              "it finds (Liberation Sans, DejaVu), those Chromium draws (PNG, PDF) on "
-              "Chromium and its fonts.",
+              "the GIF's pixels depend on Pillow and the fonts it finds (Liberation Sans, "
+              "DejaVu), those of the PNG and PDF figures (drawn by Chromium) on Chromium "
+              "and its fonts.",
               "In Python: `causalnav.export.explanation_bundle(load_model(...), "
               "load_bundle(...), ...)` with the same settings.", "",
               "## Files", "", "SHA-256 of every other file in this bundle:", "",

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import re
+from typing import NamedTuple
 
 import numpy as np
 import plotly.graph_objects as go
@@ -278,11 +279,191 @@ def _plain(v):
     return v
 
 
+_SIZE = {1: (640, 720), 2: (1100, 720)}     # figure px, by number of panels
+_MARGIN = dict(l=70, r=20, t=130, b=150)   # fixed: no automargin, the frames' layout is known
+_SPACING = 0.06                            # between the panels, of the plot area's width
+_SHORT = {"robot_pos_change": "position", "robot_rotation_change": "rotation",
+          "total_robot_rotation": "total rotation", "initial_robot_rotation": "initial rotation"}
+
+
+class _Panel(NamedTuple):
+    name: str            # the traces' meta: "original", "counterfactual" or "overlay"
+    scene: dict          # _scene_arrays of the robot the panel follows
+    collisions: object   # the collisions flagged in it (or None)
+    behind: dict | None  # the overlay's original robot, faded under everything else
+    title: str
+
+
+def _panels(cf, layout: str) -> list[_Panel]:
+    """Original and counterfactual side by side, or both robots in one panel."""
+    orig, new = _scene_arrays(cf.original), _scene_arrays(cf.frames)
+    # every interval the solution changes (unchanged ones are left out)
+    change = ", ".join(f"{label} {cf.start.get(v)} → {cf.solution[v]}"
+                       for v, label in _SHORT.items()
+                       if v in cf.solution and cf.solution[v] != cf.start.get(v)) or "no change"
+    if layout == "side_by_side":
+        return [_Panel("original", orig, cf.original_collisions, None, "Original"),
+                _Panel("counterfactual", new, cf.collisions, None,
+                       f"Counterfactual<br><sup>{change}</sup>")]
+    return [_Panel("overlay", new, cf.collisions, orig,
+                   f"Original (faded) and counterfactual<br><sup>{change}</sup>")]
+
+
 def _tick_step(span: float, length_px: float) -> float:
     """A 1-2-5 tick step giving ticks about 80 px apart over ``span`` data units."""
     raw = max(span, 1e-9) * 80.0 / max(length_px, 1.0)
     base = 10.0 ** np.floor(np.log10(raw))
     return float(next(m * base for m in (1, 2, 5, 10) if m * base >= raw * 0.999))
+
+
+def _ticks(rng, step: float) -> dict:
+    """The multiples of ``step`` in ``rng`` as tick values and texts (plotly's: no trailing
+    zeros, a true minus sign)."""
+    decimals = max(0, -int(np.floor(np.log10(step) + 1e-9)))
+    first, last = int(np.ceil(rng[0] / step - 1e-9)), int(np.floor(rng[1] / step + 1e-9))
+    values = [round(k * step, decimals) for k in range(first, last + 1)]
+    texts = [f"{abs(v):.{decimals}f}".rstrip("0").rstrip(".") if decimals else f"{abs(v):.0f}"
+             for v in values]
+    return dict(tickmode="array", tickvals=values,
+                ticktext=[("−" if v < 0 else "") + t for v, t in zip(values, texts)])
+
+
+def _panel_grid(panels: list[_Panel], view: str, xr, yr) -> go.Figure:
+    """The panels and their titles, the figure's size and margins, and on every panel the
+    same square ranges and ticks: a layout that does not depend on the frames (the Pillow
+    frames of :mod:`causalnav.export.raster` paint it as plotly.js lays it out)."""
+    from plotly.subplots import make_subplots
+
+    n = len(panels)
+    fig = make_subplots(rows=1, cols=n, subplot_titles=[p.title for p in panels],
+                        horizontal_spacing=_SPACING)
+    width, height = _SIZE[n]
+    # the panels are squares (scaleanchor), this many px a side
+    side = min((width - _MARGIN["l"] - _MARGIN["r"]) * (1.0 - _SPACING * (n - 1)) / n,
+               height - _MARGIN["t"] - _MARGIN["b"])
+    step = _tick_step(xr[1] - xr[0], side)
+    x_title, y_title = (("x (m)", "y (m)") if view == "world"
+                        else ("right of the robot (m)", "ahead of the robot (m)"))
+    fixed = dict(automargin=False, showgrid=False, zeroline=False, constrain="domain")
+    for p in range(n):
+        sx = "" if p == 0 else str(p + 1)
+        fig.update_layout({
+            f"xaxis{sx}": dict(fixed, range=xr, title_text=x_title, scaleanchor=f"y{sx}",
+                               scaleratio=1, **_ticks(xr, step)),
+            f"yaxis{sx}": dict(fixed, range=yr, title_text=y_title if p == 0 else None,
+                               **_ticks(yr, step))})
+    fig.update_layout(width=width, height=height, margin=_MARGIN, legend=dict(
+        orientation="h", x=0.0, xanchor="left", y=1.09, yanchor="bottom"))
+    return fig
+
+
+def _frame_traces(panels: list[_Panel], view: str, omap, k: int) -> tuple[list, list]:
+    """Every panel's traces at frame ``k``, and the panel (0, 1, ...) of each."""
+    traces, where = [], []
+    for p, panel in enumerate(panels):
+        v = _View(view, panel.scene["robot"][k])
+        group = []
+        # The world view's map is a layout image (_add_map): an animation whose frames leave
+        # a heatmap out drops it during Play in the browser; an image survives frames.
+        if omap is not None and view == "robot":
+            mx, my, z = _robot_map(omap, v)
+            group.append(dict(type="heatmap", name="map", meta=panel.name, x=mx, y=my, z=z,
+                              colorscale=_MAP_SCALE, zmin=0, zmax=1, showscale=False,
+                              hoverinfo="skip", showlegend=False))
+        if panel.behind is not None:  # the overlay's original robot, under everything else
+            group += _dynamic_traces(panel.behind, k, v, panel.name, show_legend=p == 0,
+                                     collisions=None, robot_label="original robot",
+                                     robot_opacity=0.35, scene_parts=False)
+        group += _dynamic_traces(panel.scene, k, v, panel.name, show_legend=p == 0,
+                                 collisions=panel.collisions, robot_label=(
+                                     "robot" if panel.behind is None else "counterfactual robot"))
+        traces += group
+        where += [p] * len(group)
+    return traces, where
+
+
+def _add_scene(fig: go.Figure, panels: list[_Panel], view: str, omap, xr, yr) -> None:
+    """The first frame's traces, and what lies under them: the world view's map image, the
+    robot view's grey beyond the map crop (as in the paper's videos)."""
+    traces, where = _frame_traces(panels, view, omap, 0)
+    for tr, p in zip(traces, where):
+        tr = {k: _plain(v) for k, v in tr.items()}
+        if "marker" in tr:
+            tr["marker"] = {k: _plain(v) for k, v in tr["marker"].items()}
+        fig.add_trace(tr, row=1, col=p + 1)
+    if omap is None:
+        return
+    source, box = _map_image(*_world_map(omap, xr, yr)) if view == "world" else (None, None)
+    for p in range(len(panels)):
+        sx = "" if p == 0 else str(p + 1)
+        if view == "world":
+            fig.add_layout_image(source=source, xref=f"x{sx}", yref=f"y{sx}", x=box[0],
+                                 y=box[3], sizex=box[1] - box[0], sizey=box[3] - box[2],
+                                 xanchor="left", yanchor="top", sizing="stretch",
+                                 layer="below", name="map")
+        else:
+            fig.add_shape(type="rect", x0=xr[0], x1=xr[1], y0=yr[0], y1=yr[1], layer="below",
+                          fillcolor=_OUTSIDE, line_width=0, xref=f"x{sx}", yref=f"y{sx}")
+
+
+def _frames(panels: list[_Panel], view: str, omap) -> list[dict]:
+    """One frame per bundle frame: every trace's positions, values and marker angles."""
+    n = len(panels[-1].scene["t"])
+    frames = []
+    for k in range(n):
+        traces, _ = _frame_traces(panels, view, omap, k)
+        frames.append(dict(name=str(k), data=[_moving_part(tr) for tr in traces],
+                           traces=list(range(len(traces)))))
+    return frames
+
+
+def _add_notes(fig: go.Figure, cf, panels: list[_Panel]) -> None:
+    """The collisions flagged in each panel, and the realised P of the counterfactual
+    behaviour above its panel."""
+    for p, panel in enumerate(panels):
+        if panel.collisions is not None and panel.collisions.any:
+            sx = "" if p == 0 else str(p + 1)
+            fig.add_annotation(text=f"⚠ {panel.collisions.describe()}", xref=f"x{sx} domain",
+                               yref=f"y{sx} domain", x=0.5, y=0.01, showarrow=False,
+                               font=dict(color=_COLLISION, size=13),
+                               bgcolor="rgba(255,255,255,0.8)")
+    p_real = realised_probability(cf)
+    if p_real is not None:
+        sx = "" if len(panels) == 1 else str(len(panels))
+        outcome = (cf.target if "," not in cf.target and cf.target != "both"
+                   else "both outcomes" if cf.target == "both"
+                   else "all of " + cf.target.replace(",", ", "))
+        fig.add_annotation(text=f"realised P({outcome} high) = {p_real:.2f}",
+                           xref=f"x{sx} domain", yref="paper", x=1.0, y=1.09,
+                           xanchor="right", yanchor="bottom", showarrow=False,
+                           font=dict(color=COLORS["counterfactual"], size=14),
+                           name="realised P")
+
+
+def _add_player(fig: go.Figure, t: np.ndarray, *, redraw: bool) -> None:
+    """Play and pause buttons and a time slider, playing in real time."""
+    n = len(t)
+    rate = (n - 1) / (t[-1] - t[0]) if n > 1 and t[-1] > t[0] else 5.0
+    still = {"duration": 0, "redraw": redraw}
+    fig.update_layout(
+        updatemenus=[dict(type="buttons", direction="left", x=0.0, y=-0.17, xanchor="left",
+                          yanchor="top", showactive=False, buttons=[
+                              dict(label="▶ Play", method="animate",
+                                   args=[None, {"frame": {"duration": 1000.0 / rate,
+                                                          "redraw": redraw},
+                                                "fromcurrent": True, "mode": "immediate",
+                                                "transition": {"duration": 0}}]),
+                              dict(label="❚❚ Pause", method="animate",
+                                   args=[[None], {"frame": dict(still, redraw=False),
+                                                  "mode": "immediate",
+                                                  "transition": {"duration": 0}}])])],
+        sliders=[dict(active=0, x=0.2, y=-0.13, len=0.8, xanchor="left", yanchor="top",
+                      currentvalue=dict(prefix="t = ", suffix=" s", xanchor="right"),
+                      pad=dict(t=10),
+                      steps=[dict(label=f"{t[k] - t[0]:.1f}", method="animate",
+                                  args=[[str(k)], {"mode": "immediate", "frame": still,
+                                                   "transition": {"duration": 0}}])
+                             for k in range(n)])])
 
 
 def realised_probability(cf) -> float | None:
@@ -337,9 +518,9 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
         ``robot``, ``robot trail``, ``follower``, ``follower trail``, ``pedestrians``,
         ``collision``; in the overlay also ``original robot`` and its trail). Frames update
         every trace except the world view's static map. The counterfactual panel carries
-        an annotation (``name="realised P"``) with :func:`realised_probability`. Axes have
-        fixed margins and a linear tick step, so that the Pillow frames of
-        :mod:`causalnav.export.raster` reproduce the panels pixel for pixel.
+        an annotation (``name="realised P"``) with :func:`realised_probability`. The layout
+        is fixed (size, margins, ranges, tick values), so that the Pillow frames of
+        :mod:`causalnav.export.raster` paint it as plotly.js lays it out.
 
     Raises
     ------
@@ -351,154 +532,16 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
     check_choice("layout", layout, TOPDOWN_LAYOUTS)
     omap = getattr(cf, "occupancy_map", None) if occupancy_map is None else (
         None if occupancy_map is False else occupancy_map)
-    orig, new = _scene_arrays(cf.original), _scene_arrays(cf.frames)
-    t = new["t"]
-    n = len(t)
-    short = {"robot_pos_change": "position", "robot_rotation_change": "rotation",
-             "total_robot_rotation": "total rotation",
-             "initial_robot_rotation": "initial rotation"}
-    # every interval the solution changes (unchanged ones are left out)
-    change = ", ".join(f"{label} {cf.start.get(v)} → {cf.solution[v]}"
-                       for v, label in short.items()
-                       if v in cf.solution and cf.solution[v] != cf.start.get(v)) or "no change"
-    if layout == "side_by_side":
-        panels = [("original", orig, cf.original_collisions, None),
-                  ("counterfactual", new, cf.collisions, None)]
-        titles = ["Original", f"Counterfactual<br><sup>{change}</sup>"]
-    else:
-        panels = [("overlay", new, cf.collisions, orig)]
-        titles = [f"Original (faded) and counterfactual<br><sup>{change}</sup>"]
-    n_panels = len(panels)
-    from plotly.subplots import make_subplots
-
-    fig = make_subplots(rows=1, cols=n_panels, subplot_titles=titles,
-                        horizontal_spacing=0.06)
+    panels = _panels(cf, layout)
     if view == "world":
-        xr, yr = _world_ranges([orig, new])
+        xr, yr = _world_ranges([s for p in panels for s in (p.behind, p.scene) if s is not None])
     else:
-        h = _ROBOT_VIEW_HALF_M
-        xr, yr = [-h, h], [-h, h]
-
-    def views_at(k):
-        return [_View(view, scene["robot"][k]) for _, scene, _, _ in panels]
-
-    def panel_traces(k, views):
-        """All traces of every panel at frame k."""
-        traces, axes = [], []
-        for p, ((name, scene, coll, behind), v) in enumerate(zip(panels, views)):
-            first = p == 0
-            # The world view's map is a layout image (below): an animation whose frames leave
-            # a heatmap out drops it during Play in the browser; an image survives frames.
-            if omap is not None and view == "robot":
-                mx, my, z = _robot_map(omap, v)
-                traces.append(dict(type="heatmap", name="map", meta=name, x=mx,
-                                   y=my, z=z,
-                                   colorscale=_MAP_SCALE, zmin=0, zmax=1, showscale=False,
-                                   hoverinfo="skip", showlegend=False))
-                axes.append(p)
-            if behind is not None:  # the overlay's original robot, under everything else
-                for tr in _dynamic_traces(behind, k, v, name, show_legend=first,
-                                          collisions=None, robot_label="original robot",
-                                          robot_opacity=0.35, scene_parts=False):
-                    traces.append(tr)
-                    axes.append(p)
-            label = "robot" if behind is None else "counterfactual robot"
-            for tr in _dynamic_traces(scene, k, v, name, show_legend=first, collisions=coll,
-                                      robot_label=label):
-                traces.append(tr)
-                axes.append(p)
-        return traces, axes
-
-    base, axes = panel_traces(0, views_at(0))
-    for tr, p in zip(base, axes):
-        tr = {k: _plain(v) for k, v in tr.items()}
-        if "marker" in tr:
-            tr["marker"] = {k: _plain(v) for k, v in tr["marker"].items()}
-        fig.add_trace(tr, row=1, col=p + 1)
-    if omap is not None and view == "world":
-        source, box = _map_image(*_world_map(omap, xr, yr))
-        for p in range(n_panels):
-            sx = "" if p == 0 else str(p + 1)
-            fig.add_layout_image(source=source, xref=f"x{sx}", yref=f"y{sx}", x=box[0],
-                                 y=box[3], sizex=box[1] - box[0], sizey=box[3] - box[2],
-                                 xanchor="left", yanchor="top", sizing="stretch",
-                                 layer="below", name="map")
-    dynamic = list(range(len(base)))
-    frames = []
-    for k in range(n):
-        traces, _ = panel_traces(k, views_at(k))
-        frames.append(dict(name=str(k), data=[_moving_part(tr) for tr in traces],
-                           traces=dynamic))
-    fig.frames = frames
-
-    # axes: equal scale, same ranges in every panel. Ticks and margins are fixed (no
-    # automargin, a linear tick step) so that the panels' pixel geometry follows from the
-    # layout alone: the Pillow frames of causalnav.export.raster draw the same picture.
-    width, height = (1100 if n_panels == 2 else 640), 720
-    margin = dict(l=70, r=20, t=130, b=150)
-    side_px = min((width - margin["l"] - margin["r"]) * (1.0 - 0.06 * (n_panels - 1))
-                  / n_panels, height - margin["t"] - margin["b"])
-    dtick = _tick_step(xr[1] - xr[0], side_px)
-    x_title, y_title = (("x (m)", "y (m)") if view == "world"
-                        else ("right of the robot (m)", "ahead of the robot (m)"))
-    ticks = dict(tickmode="linear", tick0=0.0, dtick=dtick, automargin=False,
-                 showgrid=False, zeroline=False, constrain="domain")
-    for p in range(n_panels):
-        sx = "" if p == 0 else str(p + 1)
-        fig.update_layout({f"xaxis{sx}": dict(ticks, range=xr, title_text=x_title,
-                                              scaleanchor=f"y{sx}", scaleratio=1),
-                           f"yaxis{sx}": dict(ticks, range=yr,
-                                              title_text=y_title if p == 0 else None)})
-        if view == "robot" and omap is not None:
-            # grey beyond the map crop, as in the paper's videos
-            fig.add_shape(type="rect", x0=xr[0], x1=xr[1], y0=yr[0], y1=yr[1], layer="below",
-                          fillcolor=_OUTSIDE, line_width=0, xref=f"x{sx}", yref=f"y{sx}")
-    # collision flags
-    for p, (name, _, coll, _) in enumerate(panels):
-        if coll is not None and coll.any:
-            sx = "" if p == 0 else str(p + 1)
-            fig.add_annotation(text=f"⚠ {coll.describe()}", xref=f"x{sx} domain",
-                               yref=f"y{sx} domain", x=0.5, y=0.01, showarrow=False,
-                               font=dict(color=_COLLISION, size=13), bgcolor="rgba(255,255,255,0.8)")
-
-    # the realised P of the counterfactual behaviour, in its panel
-    p_real = realised_probability(cf)
-    if p_real is not None:
-        sx = "" if n_panels == 1 else str(n_panels)
-        outcome = (cf.target if "," not in cf.target and cf.target != "both"
-                   else "both outcomes" if cf.target == "both"
-                   else "all of " + cf.target.replace(",", ", "))
-        fig.add_annotation(text=f"realised P({outcome} high) = {p_real:.2f}",
-                           xref=f"x{sx} domain", yref="paper", x=1.0, y=1.09,
-                           xanchor="right", yanchor="bottom", showarrow=False,
-                           font=dict(color=COLORS["counterfactual"], size=14),
-                           name="realised P")
-
-    rate = (n - 1) / (t[-1] - t[0]) if n > 1 and t[-1] > t[0] else 5.0
-    duration = 1000.0 / rate
-    redraw = view == "robot"
-    fig.update_layout(
-        updatemenus=[dict(type="buttons", direction="left", x=0.0, y=-0.17, xanchor="left",
-                          yanchor="top", showactive=False, buttons=[
-                              dict(label="▶ Play", method="animate",
-                                   args=[None, {"frame": {"duration": duration, "redraw": redraw},
-                                                "fromcurrent": True, "mode": "immediate",
-                                                "transition": {"duration": 0}}]),
-                              dict(label="❚❚ Pause", method="animate",
-                                   args=[[None], {"frame": {"duration": 0, "redraw": False},
-                                                  "mode": "immediate",
-                                                  "transition": {"duration": 0}}])])],
-        sliders=[dict(active=0, x=0.2, y=-0.13, len=0.8, xanchor="left", yanchor="top",
-                      currentvalue=dict(prefix="t = ", suffix=" s", xanchor="right"),
-                      pad=dict(t=10),
-                      steps=[dict(label=f"{t[k] - t[0]:.1f}", method="animate",
-                                  args=[[str(k)], {"mode": "immediate",
-                                                   "frame": {"duration": 0, "redraw": redraw},
-                                                   "transition": {"duration": 0}}])
-                             for k in range(n)])],
-        width=width, height=height, margin=margin,
-        legend=dict(orientation="h", x=0.0, xanchor="left", y=1.09, yanchor="bottom"),
-    )
+        xr = yr = [-_ROBOT_VIEW_HALF_M, _ROBOT_VIEW_HALF_M]
+    fig = _panel_grid(panels, view, xr, yr)
+    _add_scene(fig, panels, view, omap, xr, yr)
+    fig.frames = _frames(panels, view, omap)
+    _add_notes(fig, cf, panels)
+    _add_player(fig, panels[-1].scene["t"], redraw=view == "robot")
     apply_style(fig, title=title or f"Sample {cf.sample_id}: original vs counterfactual "
                                     f"robot behaviour ({cf.target})")
     fig.update_layout(title=dict(y=0.98, yanchor="top"))

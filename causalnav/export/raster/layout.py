@@ -1,207 +1,265 @@
-"""Where plotly.js puts things: :func:`resolve` lays a figure out before it is drawn.
+"""Where plotly.js puts the parts of a frame whose layout the figure fixes.
 
-The template goes under the layout, every used axis gets plotly's defaults (:mod:`.axes`),
-autoranged axes their ranges and every axis its ticks, legends and colorbars their places
-(:mod:`.guides`), and the margins grow to fit what ``automargin``, colorbars and legends
-outside the plot push - plotly.js's ``autoMargin`` solver, each push padded by
-min(12 px, the margins), repeated until the margins settle as plotly.js redraws until they
-do. Text sizes come from the fonts Chromium uses (:mod:`.text`), so labels land where the
-browser puts them. Only what :func:`causalnav.export.raster.unsupported` accepts is
-modelled.
+Nothing is solved: the plot area is the figure less its margins (no automargin), each axis
+spans its domain over its fixed range (a ``scaleanchor`` pair with ``constrain="domain"``
+shrinks the longer side about its centre, plotly.js's rule), and ticks are the figure's
+``tickvals`` / ``ticktext``. Text is measured only for the legend's flow and annotation
+boxes; the offsets are plotly.js's constants (``cartesian/axes.js``, ``legend/draw.js``,
+``annotations/draw.js``, ``components/titles``).
 """
 
 from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, field
+import re
+from dataclasses import dataclass
 
-from .axes import (
-    Axis,
-    auto_range,
-    axis_defaults,
-    axis_push,
-    axis_ticks,
-    axis_title,
-    extremes,
-    place_axes,
-)
-from .guides import place_colorbars, place_legend
-from .spec import AXIS_KEY, DEFAULT_FONT, font_of, jsround, merged_layout
+import numpy as np
 
-__all__ = [
-    "Resolved",
-    "resolve",
-]
+from .text import LINE_SPACING, measure
+
+AXIS_KEY = re.compile(r"^([xy])axis(\d*)$")
+DEFAULT_FONT = {"family": '"Open Sans", verdana, arial, sans-serif', "size": 12, "color": "#444"}
+CAP_SHIFT, MID_SHIFT = 0.70, 0.35  # plotly.js: baselines of top- and middle-anchored text
 
 
-# --- the resolved figure ----------------------------------------------------------------------
+def jsround(v: float) -> int:
+    """JavaScript's ``Math.round`` (halves up)."""
+    return math.floor(v + 0.5)
+
+
+def _over(under: dict, over: dict) -> dict:
+    out = copy.deepcopy(under)
+    for key, value in over.items():
+        nested = isinstance(value, dict) and isinstance(out.get(key), dict)
+        out[key] = _over(out[key], value) if nested else value
+    return out
+
+
+def merged_layout(fig_dict: dict) -> dict:
+    """The layout over its template's (whose ``xaxis``/``yaxis`` are under every axis)."""
+    layout = dict(fig_dict.get("layout") or {})
+    template = layout.pop("template", None) or {}
+    base = (template.get("layout") or {}) if isinstance(template, dict) else {}
+    for key, axis in list(layout.items()):
+        m = AXIS_KEY.match(key)
+        if m and m.group(2) and f"{m.group(1)}axis" in base:
+            layout[key] = _over(base[f"{m.group(1)}axis"], axis)
+    return _over(base, layout)
+
+
+def font_of(spec: dict | None, base: dict) -> dict:
+    return {**base, **{k: v for k, v in (spec or {}).items() if v is not None}}
+
 
 @dataclass
-class Resolved:
+class Axis:
+    id: str          # "x", "y2"
+    spec: dict       # the merged layout's axis with the defaults of what is drawn
+    offset: float    # px where its domain starts (left or top)
+    length: float
+    range: tuple
+
+    def to_px(self, v):
+        m = self.length / (self.range[1] - self.range[0])
+        v = np.asarray(v, dtype=float)
+        return self.offset + ((v - self.range[0]) if self.id[0] == "x" else
+                              (self.range[1] - v)) * m
+
+    def ticks(self) -> list[tuple[float, str]]:
+        """(value, text) of the ticks inside the range."""
+        lo, hi = sorted(self.range)
+        pad = (hi - lo) * 1e-9
+        return [(float(v), str(t)) for v, t in zip(self.spec.get("tickvals") or (),
+                                                    self.spec.get("ticktext") or ())
+                if lo - pad <= v <= hi + pad]
+
+    def edge(self, frame: Frame) -> float:
+        """The plot area's edge the axis is drawn at: its anchor's bottom (x) or left (y)."""
+        other = frame.axes.get(self.spec.get("anchor") or ("y" if self.id[0] == "x" else "x"))
+        if self.id[0] == "x":
+            return other.offset + other.length if other else frame.plot[1] + frame.plot[3]
+        return other.offset if other else frame.plot[0]
+
+
+@dataclass
+class Frame:
+    """A still's geometry: the plot area ``plot`` (l, t, w, h), its axes, subplots (x id,
+    y id), traces (type and visibility filled in) and the legend's items and box."""
     layout: dict
     width: float
     height: float
     font: dict
-    size: tuple = (0.0, 0.0, 1.0, 1.0)       # l, t, w, h of the plot area
-    axes: dict = field(default_factory=dict)  # id -> Axis (the used ones)
-    subplots: list = field(default_factory=list)  # (x id, y id), in trace order
-    traces: list = field(default_factory=list)
+    plot: tuple
+    axes: dict
+    subplots: list
+    traces: list
     legend: dict | None = None
-    colorbars: list = field(default_factory=list)
-    titles: dict = field(default_factory=dict)  # axis id -> (x, y, shift x, shift y)
+
+    def rect(self, key) -> tuple[float, float, float, float]:
+        xa, ya = self.axes[key[0]], self.axes[key[1]]
+        return (xa.offset, ya.offset, xa.offset + xa.length, ya.offset + ya.length)
+
+    def px(self, ref, v: float, letter: str) -> float:
+        """plotly's ``xref``/``yref``: "paper", "x2 domain" or an axis's data units."""
+        ref = str(ref or "paper")
+        if ref == "paper":
+            l, t, w, h = self.plot
+            return l + v * w if letter == "x" else t + (1 - v) * h
+        ax = self.axes[ref.split()[0]]
+        if ref.endswith(" domain"):
+            return ax.offset + (v if letter == "x" else 1 - v) * ax.length
+        return float(ax.to_px(v))
 
 
-def _trace_axes(trace: dict) -> tuple[str, str]:
+def trace_axes(trace: dict) -> tuple[str, str]:
     return str(trace.get("xaxis") or "x"), str(trace.get("yaxis") or "y")
 
 
-def _layout_axis_name(axis_id: str) -> str:
-    return f"{axis_id[0]}axis{axis_id[1:]}"
-
-
-def resolve(fig_dict: dict, width: float, height: float) -> Resolved:
-    """The figure's geometry as plotly.js lays it out at ``width`` x ``height`` px."""
+def frame_layout(fig_dict: dict, width: float, height: float) -> Frame:
+    """The geometry of a still at ``width`` x ``height`` px, as the figure fixes it
+    (:func:`causalnav.export.raster.unsupported` says whether it does)."""
     layout = merged_layout(fig_dict)
-    raw = fig_dict.get("layout") or {}
     font = font_of(layout.get("font"), DEFAULT_FONT)
-    res = Resolved(layout=layout, width=float(width), height=float(height), font=font)
-    traces = [dict(t) for t in fig_dict.get("data") or []]
-    for t in traces:
-        t.setdefault("type", "scatter")
-        t.setdefault("visible", True)
-    res.traces = traces
-
-    # the axes: those the traces use (axes only matched by others are not drawn)
-    used: list[str] = []
-    outer: set[str] = set()
-    for t in traces:
-        if t["visible"] is False:
-            continue
-        xa, ya = _trace_axes(t)
-        for a in (xa, ya):
-            if a not in used:
-                used.append(a)
-        if (xa, ya) not in res.subplots:
-            res.subplots.append((xa, ya))
-        if t["type"] == "heatmap":
-            outer.update((xa, ya))
-    if not used:
-        for key in layout:
-            m = AXIS_KEY.match(key)
-            if m:
-                used.append(m.group(1) + m.group(2))
-    for a in used:
-        name = _layout_axis_name(a)
-        spec = copy.deepcopy(layout.get(name) or {})
-        # ticks are "outside" when the figure (not its template) sets tick length, width or
-        # colour, or on heatmap axes (plotly.js coerce2 / outerTicks)
-        tick_set = any((raw.get(name) or {}).get(k) is not None
-                       for k in ("ticklen", "tickwidth", "tickcolor"))
-        ax = Axis(id=a, spec=spec, letter=a[0])
-        axis_defaults(ax, font, outer_ticks=a in outer or tick_set)
-        res.axes[a] = ax
-    for a, ax in res.axes.items():
-        m = ax.get("matches")
-        if m in res.axes:
-            res.axes[m].matched_by.append(a)
-    points = {a: [] for a in res.axes}
-    for t in traces:
-        if t["visible"] is not True:
-            continue
-        xa, ya = _trace_axes(t)
-        points[xa] += extremes(t, "x")
-        points[ya] += extremes(t, "y")
-
-    margin = {"l": 80, "r": 80, "t": 100, "b": 80, "pad": 0, **(layout.get("margin") or {})}
-    size = _size(width, height, margin, {})
-    pushes: dict[str, dict] = {}
-    for _ in range(8):
-        res.size = size
-        place_axes(res)
-        for a, ax in res.axes.items():
-            if ax.autorange:
-                group = [a] + ax.matched_by
-                master = ax.get("matches")
-                if master in res.axes:
-                    group = [master] + res.axes[master].matched_by
-                pts = []
-                for g in group:
-                    ratio = ax.length / res.axes[g].length
-                    pts += [(v, p * ratio, e) for v, p, e in points[g]]
-                ax.range = auto_range(pts, ax.length, ax.autorange == "reversed")
-            axis_ticks(ax)
-        pushes = {}
-        for a, ax in res.axes.items():
-            push = axis_push(res, ax)
-            if push:
-                pushes[a] = push
-        res.colorbars = place_colorbars(res, margin)
-        for i, cb in enumerate(res.colorbars):
-            pushes[f"cb{i}"] = cb["push"]
-        res.legend = place_legend(res)
-        if res.legend and res.legend.get("push"):
-            pushes["legend"] = res.legend["push"]
-        new = _size(width, height, margin, pushes)
-        if all(abs(a - b) <= 1 for a, b in zip(new, size)):
-            size = new
-            break
-        size = new
-    res.size = size
-    place_axes(res)
-    res.titles = {a: axis_title(res, ax) for a, ax in res.axes.items()
-                  if ax.visible and (ax.spec["title"].get("text") or "")}
-    return res
+    margin = {"l": 80, "r": 80, "t": 100, "b": 80, **(layout.get("margin") or {})}
+    l, r, t, b = (jsround(float(margin[k])) for k in "lrtb")
+    plot = (l, t, jsround(width) - l - r, jsround(height) - t - b)
+    traces = [dict(tr, type=tr.get("type", "scatter"), visible=tr.get("visible", True))
+              for tr in fig_dict.get("data") or []]
+    subplots = list(dict.fromkeys(trace_axes(tr) for tr in traces if tr["visible"] is not False))
+    axes = {}
+    for key in subplots:
+        heatmap = any(tr["type"] == "heatmap" and trace_axes(tr) == key for tr in traces)
+        for a in key:
+            axes.setdefault(a, _axis(a, layout.get(f"{a[0]}axis{a[1:]}") or {}, font, plot,
+                                     heatmap))
+    for ax in axes.values():  # scaleanchor, constrain="domain": the longer side shrinks
+        other = axes.get(ax.spec.get("scaleanchor") or "")
+        if other is not None:
+            ratio = float(ax.spec.get("scaleratio", 1.0))
+            per_unit = min(ax.length / abs(np.subtract(*ax.range)),
+                           ratio * other.length / abs(np.subtract(*other.range)))
+            for a, m in ((ax, per_unit), (other, per_unit / ratio)):
+                new = m * abs(a.range[1] - a.range[0])
+                a.offset, a.length = a.offset + (a.length - new) / 2, new
+    frame = Frame(layout, float(width), float(height), font, plot, axes, subplots, traces)
+    frame.legend = place_legend(frame)
+    return frame
 
 
-def _size(width: float, height: float, margin: dict, pushes: dict) -> tuple:
-    """plotly.js ``autoMargin`` + ``doAutoMargin``: the plot area (l, t, w, h) that fits every
-    pushed item, each padded by min(12, margins)."""
-    ml, mr, mt, mb = (float(margin[k]) for k in "lrtb")
-    if margin.get("autoexpand") is False:
-        pushes = {}
-    pad = min(12.0, ml, mr, mt, mb)
-    items = {"base": {"l": (0.0, ml), "r": (1.0, mr), "t": (1.0, mt), "b": (0.0, mb)}}
-    uw = min(max(width - ml - mr, 2), 64)
-    uh = min(max(height - mt - mb, 2), 64)
-    fw, fh = max(0.0, width - uw), max(0.0, height - uh)
-    for key, p in pushes.items():
-        p = dict(p)
-        if fw and (p["l"] + p["r"]) / fw > 1:
-            s = (p["l"] + p["r"]) / fw
-            p["l"], p["r"] = p["l"] / s, p["r"] / s
-        if fh and (p["t"] + p["b"]) / fh > 1:
-            s = (p["t"] + p["b"]) / fh
-            p["t"], p["b"] = p["t"] / s, p["b"] / s
-        items[key] = {"l": (p.get("xl", p["x"]), p["l"] + pad),
-                      "r": (p.get("xr", p["x"]), p["r"] + pad),
-                      "b": (p.get("yb", p["y"]), p["b"] + pad),
-                      "t": (p.get("yt", p["y"]), p["t"] + pad)}
-    l, r, t, b = ml, mr, mt, mb
-    for a in items.values():
-        fl, pl = a["l"]
-        fb, pb = a["b"]
-        for c in items.values():
-            fr, pr = c["r"]
-            if fr > fl:
-                new_l = (pl * fr + (pr - width) * fl) / (fr - fl)
-                new_r = (pr * (1 - fl) + (pl - width) * (1 - fr)) / (fr - fl)
-                if new_l + new_r > l + r:
-                    l, r = new_l, new_r
-            ft, pt = c["t"]
-            if ft > fb:
-                new_b = (pb * ft + (pt - height) * fb) / (ft - fb)
-                new_t = (pt * (1 - fb) + (pb - height) * (1 - ft)) / (ft - fb)
-                if new_b + new_t > b + t:
-                    b, t = new_b, new_t
-    cw = min(max(width - ml - mr, 2), 64)
-    ch = min(max(height - mt - mb, 2), 64)
-    vw, vh = max(0.0, width - cw), max(0.0, height - ch)
-    if vw and (l + r) / vw > 1:
-        s = (l + r) / vw
-        l, r = l / s, r / s
-    if vh and (b + t) / vh > 1:
-        s = (b + t) / vh
-        b, t = b / s, t / s
-    L, R, T, B = (int(math.floor(v + 0.5)) for v in (l, r, t, b))
-    return (float(L), float(T), float(jsround(width) - L - R), float(jsround(height) - T - B))
+def _axis(a: str, raw: dict, font: dict, plot: tuple, heatmap: bool) -> Axis:
+    """An axis with plotly.js's defaults for what is drawn (outside ticks on a heatmap's)."""
+    spec = {"ticklen": 5, "tickwidth": 1, "tickcolor": "#444", "showticklabels": True,
+            **copy.deepcopy(raw)}
+    if spec.get("ticks") is None:
+        spec["ticks"] = "outside" if heatmap else ""
+    spec["tickfont"] = font_of(spec.get("tickfont"), font)
+    title = spec.get("title") or {}
+    title = dict({"text": title} if isinstance(title, str) else title)
+    title["font"] = font_of(title.get("font"), {**font, "size": jsround(1.2 * font["size"])})
+    spec["title"] = title
+    d0, d1 = (float(v) for v in spec.get("domain") or (0.0, 1.0))
+    l, t, w, h = plot
+    offset, length = (l + d0 * w, (d1 - d0) * w) if a[0] == "x" else (t + (1 - d1) * h,
+                                                                      (d1 - d0) * h)
+    return Axis(a, spec, offset, length, tuple(float(v) for v in spec["range"]))
+
+
+def tick_labels(frame: Frame, ax: Axis) -> list[tuple[float, float, str, str]]:
+    """(x, baseline y, text, anchor) of each tick label."""
+    s = ax.spec
+    if not s["showticklabels"]:
+        return []
+    size = float(s["tickfont"]["size"])
+    gap = (float(s["ticklen"]) + 0.2 * size if s["ticks"] == "outside" else 0.0) + 1.0
+    if ax.id[0] == "x":
+        return [(float(ax.to_px(v)), ax.edge(frame) + gap + size, text, "middle")
+                for v, text in ax.ticks()]
+    return [(ax.edge(frame) - gap, float(ax.to_px(v)) + MID_SHIFT * size, text, "end")
+            for v, text in ax.ticks()]
+
+
+def axis_title(frame: Frame, ax: Axis) -> tuple[float, float]:
+    """The anchor (centre, baseline) of an axis title; a y title turns -90 degrees about it."""
+    fs, labels = float(ax.spec["title"]["font"]["size"]), ax.spec["showticklabels"]
+    gap = 10 + 1.5 * fs + fs * ((1.5 if labels else 0.5) if ax.id[0] == "x" else
+                                (0.5 if labels else 0.0))
+    if ax.id[0] == "x":
+        return ax.offset + ax.length / 2, ax.edge(frame) + gap
+    return ax.edge(frame) - gap, ax.offset + ax.length / 2
+
+
+def title_anchor(frame: Frame, title: dict, size: float, n_lines: int) -> tuple:
+    """(x, first baseline, anchor) of the figure's title (``x``, ``y`` and anchors given)."""
+    yanchor = title["yanchor"]
+    lift = {"top": 0.0, "middle": 0.5, "bottom": 1.0}[yanchor] * (n_lines - 1) * LINE_SPACING
+    base = (1 - float(title["y"])) * frame.height + size * (
+        {"top": CAP_SHIFT, "middle": MID_SHIFT, "bottom": 0.0}[yanchor] - lift)
+    return (float(title["x"]) * frame.width, base,
+            {"left": "start", "center": "middle", "right": "end"}[title["xanchor"]])
+
+
+def annotation_box(frame: Frame, ann: dict) -> tuple[tuple, float, float]:
+    """(box (l, t, r, b), x of its text's centre, first baseline) of an annotation without
+    an arrow: the text's box, 2 px of border and padding around, anchored as plotly.js does."""
+    pad = float(ann.get("borderwidth", 1)) + float(ann.get("borderpad", 1))
+    block = measure(ann.get("text") or "", font_of(ann.get("font"), frame.font))
+    size = (jsround(block.width + 2 * pad), jsround(block.bottom - block.top + 2 * pad))
+    centre = []
+    for letter, extent in zip("xy", size):
+        ref, v = ann.get(f"{letter}ref") or letter, float(ann.get(letter, 0.5))
+        frac = 0.5 if ref != "paper" and not str(ref).endswith(" domain") else \
+            v if letter == "x" else 1 - v
+        anchor = ann.get(f"{letter}anchor") or "auto"
+        if anchor == "auto":
+            anchor = "left" if frac < 1 / 3 else "right" if frac > 2 / 3 else "center"
+        shift = {"left": 0.5, "top": 0.5, "right": -0.5, "bottom": -0.5}.get(anchor, 0.0)
+        move = float(ann.get(f"{letter}shift", 0) or 0) * (1 if letter == "x" else -1)
+        centre.append(frame.px(ref, v, letter) + move + extent * shift)
+    left, top = jsround(centre[0] - size[0] / 2), jsround(centre[1] - size[1] / 2)
+    return ((left, top, left + size[0], top + size[1]), left + pad + block.width / 2,
+            top + pad - block.top)
+
+
+def place_legend(frame: Frame) -> dict | None:
+    """A horizontal legend of the shown scatter traces: one column per legend group (items
+    40 px of symbol, then the text), columns 5 px apart, a new row (``tracegroupgap``
+    below) where the next column would pass the plot width."""
+    items, count = [], 0
+    for i, tr in enumerate(frame.traces):
+        if tr["visible"] is not False and tr["type"] == "scatter" and tr.get("showlegend") \
+                is not False:
+            count += 2 if tr.get("showlegend") is True else 1
+            items.append(dict(tr, name=str(tr["name"] if tr.get("name") is not None
+                                            else f"trace {i}")))
+    show = frame.layout.get("showlegend")
+    if show is False or (show is None and count <= 1):
+        return None
+    spec = frame.layout.get("legend") or {}
+    font = font_of(spec.get("font"), frame.font)
+    groups: dict = {}
+    for k, it in enumerate(items):
+        groups.setdefault(it.get("legendgroup") or f"\0{k}", []).append(it)
+    w, gap = frame.plot[2], float(spec.get("tracegroupgap", 10))
+    x0 = row_y = row_h = width = 0.0
+    for members in groups.values():
+        column = max(40 + measure(it["name"], font).width for it in members) + 5
+        if x0 > 0 and x0 + column > w:
+            x0, row_y, row_h = 0.0, row_y + row_h + gap, 0.0
+        y = 0.0
+        for it in members:
+            height = max(float(font["size"]) * LINE_SPACING * len(it["name"].split("<br>")),
+                         16) + 3
+            it["_x"], it["_y"] = x0, row_y + 5 + height / 2 + y
+            y += height
+        x0, row_h, width = x0 + column, max(row_h, y), max(width, x0 + column)
+    width, height = math.ceil(width), math.ceil(row_y + row_h + 10)
+    l, t, _, h = frame.plot
+    x, y = float(spec.get("x", 0.0)), float(spec.get("y", -0.1))
+    xa = {"left": 0.0, "center": 0.5, "right": 1.0}[spec.get("xanchor") or "left"]
+    ya = {"top": 0.0, "middle": 0.5, "bottom": 1.0}[spec.get("yanchor") or "top"]
+    return {"items": [it for m in groups.values() for it in m], "font": font,
+            "x": min(max(l + w * x - xa * width, 0.0), frame.width - width),
+            "y": min(max(t + h * (1 - y) - ya * height, 0.0), frame.height - height),
+            "width": width, "height": height}
