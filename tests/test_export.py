@@ -5,7 +5,6 @@ from __future__ import annotations
 import io
 import os
 import stat
-import time
 import xml.etree.ElementTree as ET
 import zipfile
 from html.parser import HTMLParser
@@ -91,18 +90,16 @@ def test_png_svg_pdf_are_valid(kaleido_server, fig, tmp_path):
 
 
 def test_later_exports_reuse_the_one_server(kaleido_server, fig, monkeypatch):
+    """(What that saves is measured in benchmarks/export_bench.py, ``png_shared_server``.)"""
     import kaleido
 
     def no_new_server(*args, **kwargs):  # pragma: no cover - would mean a second browser
         raise AssertionError("a second kaleido server was started")
 
     monkeypatch.setattr(kaleido, "start_sync_server", no_new_server)
-    t0 = time.perf_counter()
     for _ in range(2):
         assert export.figure_to_bytes(fig, "png", scale=1).startswith(b"\x89PNG")
-    per_export = (time.perf_counter() - t0) / 2
-    assert kaleido._global_server.is_running()
-    assert per_export < 2.0, f"{per_export:.2f} s per export: is a browser started each time?"
+    assert export_render.server_started()
 
 
 def test_html_is_self_contained(fig, tmp_path):

@@ -113,6 +113,24 @@ def test_robot_view_keeps_the_robot_centred_facing_up(sim_cf):
     assert z.shape == (36, 36)
 
 
+def test_ticks_are_given_as_values_and_texts(sim_cf):
+    """A fixed layout: ticks on a 1-2-5 step ~80 px apart, as tick values and plotly's
+    texts (no trailing zeros, a true minus sign), the same on every panel."""
+    robot = topdown_animation(sim_cf, view="robot").layout
+    assert robot.xaxis.tickmode == "array" and robot.xaxis.automargin is False
+    assert list(robot.xaxis.tickvals) == [-4, -2, 0, 2, 4]
+    assert list(robot.xaxis.ticktext) == ["−4", "−2", "0", "2", "4"]
+    assert list(robot.yaxis2.ticktext) == list(robot.yaxis.ticktext)
+    world = topdown_animation(sim_cf, view="world").layout
+    for ax in (world.xaxis, world.yaxis):
+        values = np.asarray(ax.tickvals)
+        step = values[1] - values[0]
+        assert np.allclose(np.diff(values), step) and len(values) >= 3
+        assert step / 10 ** np.floor(np.log10(step)) in (1, 2, 5)
+        assert ax.range[0] <= values[0] and values[-1] <= ax.range[1]
+        assert list(ax.ticktext) == [f"{v:g}".replace("-", "−") for v in values]
+
+
 def test_robot_view_transform_of_the_follower(sim_cf):
     fig = topdown_animation(sim_cf, view="robot")
     k = 20
