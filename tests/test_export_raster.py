@@ -207,6 +207,8 @@ def changed(fig: dict, path: str, value) -> dict:
     ("layout.xaxis.type", "log", "layout.xaxis.type='log'"),
     ("layout.legend.orientation", "v", "layout.legend.orientation='v'"),
     ("layout.legend.y", 0.5, "above or below the plot area"),
+    ("layout.legend.xanchor", "auto", "layout.legend.xanchor='auto'"),
+    ("data.0.legendgroup", None, "every item in a legendgroup"),
     ("layout.font.family", "No Such Font", "no installed font"),
     ("layout.width", 130, "under 64 px"),
     ("layout.annotations.0.text", "<i>Original</i>", "markup <i>"),

@@ -38,11 +38,14 @@ def _check_bundle_out(args) -> None:
 
 
 def _run_explain(args) -> int:
-    from ..export.report import BUNDLE_FIGURE_FORMATS, explanation_json
+    from ..export.report import BUNDLE_FIGURE_FORMATS, explanation_json, warm_up
 
     _check_bundle_out(args)
 
     model, bundle, explanation = explain_args(args)
+    formats = tuple(f for f in (args.formats or BUNDLE_FIGURE_FORMATS) if f != "none")
+    if args.bundle_out is not None and set(formats) & {"png", "svg", "pdf"}:
+        warm_up()  # the sample exists: Chromium starts while the bundle is built
     if args.json:
         sys.stdout.write(explanation_json(explanation))
     else:
@@ -55,7 +58,6 @@ def _run_explain(args) -> int:
 
         from ..export.report import write_explanation_bundle
 
-        formats = tuple(f for f in (args.formats or BUNDLE_FIGURE_FORMATS) if f != "none")
         path = write_explanation_bundle(
             model, bundle, explanation.sample_id, args.bundle_out, target=args.target,
             epsilon=args.epsilon, min_support=args.min_support, mode=args.mode,

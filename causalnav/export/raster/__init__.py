@@ -43,8 +43,7 @@ def _any(names: str, **rest) -> dict:
 
 
 _FONT = _any("family size color")
-_XY = {"xanchor": ("auto", "left", "center", "right"),
-       "yanchor": ("auto", "top", "middle", "bottom")}
+_XY = {"xanchor": ("left", "center", "right"), "yanchor": ("top", "middle", "bottom")}
 _AXIS = _any("anchor domain range scaleanchor scaleratio tickvals ticktext ticklen tickwidth "
              "tickcolor showticklabels gridcolor zerolinecolor linecolor", automargin=(False,),
              showgrid=(False,), zeroline=(False,), constrain=("domain",), tickmode=("array",),
@@ -57,7 +56,8 @@ _LAYOUT = _any(  # (updatemenus, sliders, hover and colorscale defaults: not in 
     legend=_any("x y tracegroupgap", orientation=("h",), font=_FONT, **_XY,
                 bgcolor=("rgba(0, 0, 0, 0)", "rgba(0,0,0,0)")),
     annotations=[_any("text x y xref yref xshift yshift bgcolor name visible",
-                      showarrow=(False,), font=_FONT, **_XY)],
+                      showarrow=(False,), font=_FONT, xanchor=("auto", *_XY["xanchor"]),
+                      yanchor=("auto", *_XY["yanchor"]))],
     shapes=[_any("x0 x1 y0 y1 xref yref fillcolor opacity name", type=("rect",),
                  layer=("below",), line=_any("", width=(0,)))],
     images=[_any("x y sizex sizey name", source=re.compile(r"data:image/png;base64,"),
@@ -171,10 +171,11 @@ def _axes_problem(fig_dict: dict, layout: dict) -> str | None:
         if (ax.get("showticklabels") is not False or ax.get("ticks") == "outside") and (
                 ax.get("tickvals") is None or len(ax["tickvals"]) != len(ax.get("ticktext") or [])):
             return f"{a}axis: ticks must be given as tickvals and ticktext"
-    legend = layout.get("legend") or {}
-    if frame_layout(fig_dict, layout.get("width") or 700, layout.get("height") or 500).legend \
-            and 0 <= float(legend.get("y", -0.1)) <= 1:
+    legend = frame_layout(fig_dict, layout.get("width") or 700, layout.get("height") or 500).legend
+    if legend and 0 <= float((layout.get("legend") or {}).get("y", -0.1)) <= 1:
         return "legend: only above or below the plot area (y > 1 or y < 0)"
+    if legend and not all(it.get("legendgroup") for it in legend["items"]):
+        return "legend: every item in a legendgroup (painted as plotly.js's grouped legend)"
     return None
 
 
