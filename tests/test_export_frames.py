@@ -127,7 +127,7 @@ def outside_the_legend(pair, pillow) -> np.ndarray:
 
 def test_whole_frame_agrees(pair):
     """Beyond the marks: titles, ticks, annotations - under 1.25 % of the pixels differ by
-    more than 40 of 255, mean difference under 1.25 (measured: 0.5-1.0 %, 0.76-1.02: text
+    more than 40 of 255, mean difference under 1.25 (measured: 0.5-0.9 %, 0.80-1.02: text
     edges, FreeType in Pillow against FreeType in Skia)."""
     d = outside_the_legend(pair, pair[4])
     assert (d > 40).mean() < 0.0125 and d.mean() < 1.25, ((d > 40).mean(), d.mean())
