@@ -241,12 +241,14 @@ def _dynamic_traces(scene, k: int, view: _View, panel: str, *, show_legend: bool
                         marker=dict(symbol="arrow", size=15, color=COLORS["pedestrian"],
                                     angle=view.marker_angle(scene["ath"][k][ok]))))
         hx, hy = view.xy(scene["human"][k, 0], scene["human"][k, 1])
-        out.append(dict(common, name="follower", x=np.atleast_1d(hx), y=np.atleast_1d(hy), mode="markers",
+        out.append(dict(common, name="follower", x=np.atleast_1d(hx), y=np.atleast_1d(hy),
+                        mode="markers",
                         legendgroup="follower", showlegend=show_legend,
                         marker=dict(symbol="arrow", size=18, color=COLORS["follower"],
                                     angle=np.atleast_1d(view.marker_angle(scene["human"][k, 2])))))
     px, py = view.xy(r[k, 0], r[k, 1])
-    out.append(dict(common, name=robot_label, x=np.atleast_1d(px), y=np.atleast_1d(py), mode="markers",
+    out.append(dict(common, name=robot_label, x=np.atleast_1d(px), y=np.atleast_1d(py),
+                    mode="markers",
                     legendgroup=robot_label, showlegend=show_legend, opacity=robot_opacity,
                     marker=dict(symbol="arrow", size=22, color=COLORS["robot"],
                                 line=dict(color=COLORS["on_color"], width=1),
@@ -536,7 +538,8 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
     if view == "world":
         xr, yr = _world_ranges([s for p in panels for s in (p.behind, p.scene) if s is not None])
     else:
-        xr = yr = [-_ROBOT_VIEW_HALF_M, _ROBOT_VIEW_HALF_M]
+        h = _ROBOT_VIEW_HALF_M
+        xr, yr = [-h, h], [-h, h]
     fig = _panel_grid(panels, view, xr, yr)
     _add_scene(fig, panels, view, omap, xr, yr)
     fig.frames = _frames(panels, view, omap)
