@@ -5,14 +5,12 @@ from __future__ import annotations
 
 import sys
 
-from ..vocabulary import (ANIMATION_FORMATS, FIGURE_FORMATS, FIGURE_RENDERERS,
-                          FOLLOWER_MODES, LAYOUTS, VIEWS)
+from ..vocabulary import ANIMATION_FORMATS, FIGURE_FORMATS, FOLLOWER_MODES, LAYOUTS, VIEWS
 from ._common import EXIT_OK, add_search_options, explain_args, verb, writable
 
 
 _BUNDLE_OPTIONS = {"view": "--view", "follower": "--follower", "formats": "--formats",
-                   "no_gif": "--no-gif", "gif_frames": "--gif-frames",
-                   "renderer": "--renderer"}
+                   "no_gif": "--no-gif", "gif_frames": "--gif-frames"}
 
 
 def _check_bundle_out(args) -> None:
@@ -40,11 +38,14 @@ def _check_bundle_out(args) -> None:
 
 
 def _run_explain(args) -> int:
-    from ..export.report import BUNDLE_FIGURE_FORMATS, explanation_json
+    from ..export.report import BUNDLE_FIGURE_FORMATS, explanation_json, warm_up
 
     _check_bundle_out(args)
 
     model, bundle, explanation = explain_args(args, whole=args.bundle_out is not None)
+    formats = tuple(f for f in (args.formats or BUNDLE_FIGURE_FORMATS) if f != "none")
+    if args.bundle_out is not None and set(formats) & {"png", "svg", "pdf"}:
+        warm_up()  # the sample exists: Chromium starts while the bundle is built
     if args.json:
         sys.stdout.write(explanation_json(explanation))
     else:
@@ -57,14 +58,12 @@ def _run_explain(args) -> int:
 
         from ..export.report import write_explanation_bundle
 
-        formats = tuple(f for f in (args.formats or BUNDLE_FIGURE_FORMATS) if f != "none")
         path = write_explanation_bundle(
             model, bundle, explanation.sample_id, args.bundle_out, target=args.target,
             epsilon=args.epsilon, min_support=args.min_support, mode=args.mode,
             view=args.view or VIEWS[0],
             follower=args.follower or FOLLOWER_MODES[0], include_gif=not args.no_gif,
             figure_formats=formats, gif_max_frames=args.gif_frames,
-            renderer=args.renderer or "auto",
             feasibility=_limits_of(explanation))
         with zipfile.ZipFile(path) as zf:
             n = len(zf.namelist())
@@ -107,10 +106,6 @@ def _add_explain(p):
                    help="leave out animation.gif")
     g.add_argument("--gif-frames", type=int, metavar="N",
                    help="at most N evenly spaced GIF frames (default: every frame)")
-    g.add_argument("--renderer", choices=FIGURE_RENDERERS, default=None,
-                   help="who draws the PNG figures: auto (default: Pillow, no browser, "
-                        "Chromium for a figure Pillow does not draw), pillow, or kaleido "
-                        "(Chromium)")
 
 
 #: --out extensions of `render`: the animations, then one frame as a still image.
