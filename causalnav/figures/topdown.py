@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 import re
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import plotly.graph_objects as go
@@ -39,7 +39,7 @@ _WORLD_PAD_M = 1.5         # margin around the scene in the world view
 _GOAL_HALF_M = 0.4         # the goal is drawn as a 0.8 m square
 _COLLISION = "#d62728"     # red, for flagged collisions (an "x", never an arrow)
 _OUTSIDE = "rgba(128, 128, 128, 0.35)"   # grey beyond the map crop (robot view)
-_MAP_SCALE = [[0.0, "#ffffff"], [0.5, "#c8c8c8"], [1.0, COLORS["obstacle"]]]
+_MAP_SCALE: list[list[Any]] = [[0.0, "#ffffff"], [0.5, "#c8c8c8"], [1.0, COLORS["obstacle"]]]
 _AGENT_COLUMN = re.compile(r"^agent_(.+)_x$")
 
 
@@ -127,17 +127,18 @@ def _map_image(mx: np.ndarray, my: np.ndarray, z: np.ndarray) -> tuple[str, tupl
 
     from PIL import Image
 
-    stops = np.array([s for s, _ in _MAP_SCALE])
-    rgb = np.array([[int(c[i:i + 2], 16) for i in (1, 3, 5)] for _, c in _MAP_SCALE], float)
+    stops = np.array([float(s) for s, _ in _MAP_SCALE])
+    rgb = np.array([[int(str(c)[i:i + 2], 16) for i in (1, 3, 5)] for _, c in _MAP_SCALE],
+                   dtype=float)
     v = np.clip(np.nan_to_num(np.asarray(z, float), nan=0.5), 0, 1)
     pixels = np.stack([np.interp(v, stops, rgb[:, j]) for j in range(3)], axis=-1)
     image = Image.fromarray(np.round(pixels[::-1]).astype(np.uint8), "RGB")  # top row first
     # Browsers stretch a layout image smoothly: upsampled (nearest) to about the pixels of a
     # plot area, the cell edges stay sharp. Three colours: a palette PNG of a few kB.
     k = max(1, int(np.ceil(_MAP_IMAGE_PX / max(image.size))))
-    image = image.resize((image.width * k, image.height * k), Image.NEAREST)
+    image = image.resize((image.width * k, image.height * k), Image.Resampling.NEAREST)
     buf = io.BytesIO()
-    image.convert("P", palette=Image.ADAPTIVE, colors=16).save(buf, format="PNG",
+    image.convert("P", palette=Image.Palette.ADAPTIVE, colors=16).save(buf, format="PNG",
                                                                 optimize=True)
     dx = float(mx[1] - mx[0]) if len(mx) > 1 else 1.0
     dy = float(my[1] - my[0]) if len(my) > 1 else 1.0
@@ -291,7 +292,7 @@ _SHORT = {"robot_pos_change": "position", "robot_rotation_change": "rotation",
 class _Panel(NamedTuple):
     name: str            # the traces' meta: "original", "counterfactual" or "overlay"
     scene: dict          # _scene_arrays of the robot the panel follows
-    collisions: object   # the collisions flagged in it (or None)
+    collisions: Any      # the collisions flagged in it (search.trajectory.Collisions, or None)
     behind: dict | None  # the overlay's original robot, faded under everything else
     title: str
 
@@ -399,6 +400,7 @@ def _add_scene(fig: go.Figure, panels: list[_Panel], view: str, omap, xr, yr) ->
     for p in range(len(panels)):
         sx = "" if p == 0 else str(p + 1)
         if view == "world":
+            assert box is not None  # the world view has its map image
             fig.add_layout_image(source=source, xref=f"x{sx}", yref=f"y{sx}", x=box[0],
                                  y=box[3], sizex=box[1] - box[0], sizey=box[3] - box[2],
                                  xanchor="left", yanchor="top", sizing="stretch",

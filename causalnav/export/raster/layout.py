@@ -14,6 +14,7 @@ import copy
 import math
 import re
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -128,7 +129,7 @@ def frame_layout(fig_dict: dict, width: float, height: float) -> Frame:
     traces = [dict(tr, type=tr.get("type", "scatter"), visible=tr.get("visible", True))
               for tr in fig_dict.get("data") or []]
     subplots = list(dict.fromkeys(trace_axes(tr) for tr in traces if tr["visible"] is not False))
-    axes = {}
+    axes: dict[str, Any] = {}
     for key in subplots:
         heatmap = any(tr["type"] == "heatmap" and trace_axes(tr) == key for tr in traces)
         for a in key:

@@ -37,7 +37,8 @@ def rgba(color, opacity: float = 1.0) -> tuple[int, int, int, int]:
     else:
         rgb = list(ImageColor.getrgb(c))
         a = rgb.pop(3) / 255 if len(rgb) > 3 else 1.0
-    return (*rgb, round(255 * max(0.0, min(1.0, a * opacity))))
+    red, green, blue = rgb[:3]
+    return red, green, blue, round(255 * max(0.0, min(1.0, a * opacity)))
 
 
 def dashed(points: list, on: float, off: float) -> list:

@@ -51,7 +51,7 @@ def marker_polygon(symbol: str, r: float, angle: float = 0.0) -> np.ndarray:
         q = math.floor(r * 0.8 / math.sqrt(2) * 100 + 0.5) / 100
         steps = [(q, q), (q, -q), (-q, -q), (q, -q), (-q, -q), (-q, q), (-q, -q), (-q, q),
                  (q, q), (-q, q), (q, q)]
-        pts = np.cumsum([(0.0, q), *steps], axis=0)
+        pts = np.cumsum([(0.0, q), *steps], axis=0).tolist()
     c, s = math.cos(math.radians(angle)), math.sin(math.radians(angle))
     return np.asarray(pts) @ np.array([[c, s], [-s, c]])
 
@@ -197,7 +197,9 @@ def _legend(canvas: Canvas, frame: Frame) -> None:
     """Each item's symbol as plotly.js draws it (a fill 5-35 px, a line at its top, a marker
     of at most 16 px at 20 px) and its text 40 px in."""
     leg = frame.legend
-    for it in leg["items"] if leg else ():
+    if not leg:
+        return
+    for it in leg["items"]:
         ox, oy = leg["x"] + it["_x"], leg["y"] + it["_y"]
         marks = Marks(canvas, None, float(it.get("opacity", 1.0)))
         line, marker, mode = it.get("line") or {}, it.get("marker") or {}, str(it.get("mode"))
@@ -215,7 +217,7 @@ def _legend(canvas: Canvas, frame: Frame) -> None:
             _marker(marks, marker, (ox + 20, oy), min(float(size[0]), 16.0),
                     float(angle[0]) if angle.size else 0.0, line.get("color", "#444"))
         marks.paint()
-        lines, size = len(markup(it["name"])), float(leg["font"]["size"])
+        lines, font_px = len(markup(it["name"])), float(leg["font"]["size"])
         for run in runs(it["name"], leg["font"], ox + 40,
-                        oy - size * LINE_SPACING * ((lines - 1) / 2 - 0.3), "start"):
+                        oy - font_px * LINE_SPACING * ((lines - 1) / 2 - 0.3), "start"):
             canvas.text(run, rgba(leg["font"]["color"]))

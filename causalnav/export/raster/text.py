@@ -35,7 +35,7 @@ def font_file(family: str) -> str | None:
         file = _FILES.get(_ALIASES.get(name, name))
         try:
             if file:
-                return ImageFont.truetype(file, 10).path
+                return str(ImageFont.truetype(file, 10).path)
         except OSError:
             continue
     return None
@@ -58,7 +58,8 @@ def _em(path: str) -> tuple[float, float]:
 
 def metrics(path: str, px: float) -> tuple[int, int]:
     """(ascent, descent) of a font at ``px`` pixels, each rounded as Chromium rounds them."""
-    return tuple(math.floor(v * px + 0.5) for v in _em(path))
+    ascent, descent = _em(path)
+    return math.floor(ascent * px + 0.5), math.floor(descent * px + 0.5)
 
 
 def markup(text: Any) -> list[list[tuple[str, bool]]]:
@@ -80,7 +81,9 @@ def markup(text: Any) -> list[list[tuple[str, bool]]]:
 def _piece_font(spec: dict, sup: bool) -> tuple[str, float, float]:
     """(font file, size, baseline shift) of a piece."""
     size = float(spec["size"]) * (0.7 if sup else 1.0)
-    return font_file(spec["family"]), size, -0.6 * size if sup else 0.0
+    path = font_file(spec["family"])
+    assert path is not None  # unsupported() refuses a family with no font file here
+    return path, size, -0.6 * size if sup else 0.0
 
 
 class Block(NamedTuple):
