@@ -12,8 +12,12 @@ import streamlit as st
 import ui
 
 st.set_page_config(page_title="causalnav", page_icon=":material/explore:", layout="wide")
-navigation = st.navigation([st.Page(path, title=title, icon=icon, url_path=url, default=url == "")
-                            for path, title, icon, url in ui.PAGES])
+navigation = st.navigation(
+    [
+        st.Page(path, title=title, icon=icon, url_path=url, default=url == "")
+        for path, title, icon, url in ui.PAGES
+    ]
+)
 ui.sidebar()
 with ui.through_app():  # pages check it (ui.page_start)
     navigation.run()

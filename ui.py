@@ -15,9 +15,11 @@ import hashlib
 import os
 import runpy
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import streamlit as st
 
@@ -29,15 +31,20 @@ ROOT = Path(__file__).resolve().parent
 # The bundle and model the dashboard opens on; CAUSALNAV_BUNDLE / CAUSALNAV_MODEL override them
 # (e.g. to open a lab's own data by default).
 DEFAULT_BUNDLE = Path(os.environ.get("CAUSALNAV_BUNDLE", ROOT / "assets" / "robot_following_sim"))
-DEFAULT_MODEL = Path(os.environ.get("CAUSALNAV_MODEL",
-                                    ROOT / "assets" / "robot_following_sim.model.json"))
+DEFAULT_MODEL = Path(
+    os.environ.get("CAUSALNAV_MODEL", ROOT / "assets" / "robot_following_sim.model.json")
+)
 DEFAULT_REPORT = ROOT / "assets" / "robot_following_sim.evaluation.json"
 DEFAULT_STUDY = ROOT / "assets" / "robot_following_sim.study.json"
 DEFAULT_STRUCTURE_REPORT = ROOT / "assets" / "robot_following_sim.structure.json"
 TARGETS = EXPLAIN_TARGETS  # causalnav.vocabulary; the first is the default
 # (the choices for a model come from its outcomes: targets(model))
-BEHAVIOUR = ("robot_pos_change", "robot_rotation_change", "total_robot_rotation",
-             "initial_robot_rotation")
+BEHAVIOUR = (
+    "robot_pos_change",
+    "robot_rotation_change",
+    "total_robot_rotation",
+    "initial_robot_rotation",
+)
 # URL state the Explain and Counterfactual pages share: name -> (default, parse, valid), the
 # arguments of bind(), so a link to either page reopens the same search.
 SEARCH_STATE = {
@@ -48,10 +55,12 @@ SEARCH_STATE = {
     # realisable mode's feasibility checks (all, map, none)
     "feas": (FEASIBILITY_CHECKS[0], str, lambda v: v in FEASIBILITY_CHECKS),
     # variables the user freezes (may not change), comma-separated in the URL
-    "freeze": ([], lambda raw: [x for x in raw.split(",") if x],
-               lambda v: isinstance(v, list) and all(x in BEHAVIOUR for x in v)),
+    "freeze": (
+        [],
+        lambda raw: [x for x in raw.split(",") if x],
+        lambda v: isinstance(v, list) and all(x in BEHAVIOUR for x in v),
+    ),
 }
-
 
 
 # --- what is loaded -------------------------------------------------------------------------
@@ -79,8 +88,9 @@ def active() -> Active:
     ss = st.session_state
     if "active" not in ss:
         bundle, model = _default_pair()
-        ss["active"] = Active(bundle, model, "default", "default",
-                              "bundled default (simulated)", "bundled default")
+        ss["active"] = Active(
+            bundle, model, "default", "default", "bundled default (simulated)", "bundled default"
+        )
     return ss["active"]
 
 
@@ -99,8 +109,9 @@ def digest(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def upload_once(name: str, upload, load: Callable[[bytes], Any], kept: str, *,
-                context: Any = None) -> tuple[str, Any] | None:
+def upload_once(
+    name: str, upload, load: Callable[[bytes], Any], kept: str, *, context: Any = None
+) -> tuple[str, Any] | None:
     """Load an uploaded file once, whether it is accepted or refused.
 
     Streamlit reruns the page on every widget change with the file still in its uploader;
@@ -206,10 +217,17 @@ def _structure_report(bundle_key: str, model_key: str, n_bootstrap: int, _bundle
 
     seed = _model.random_state if isinstance(_model.random_state, int) else 0
     # the model's own training split: its Λ, hold-out size and seed
-    return check_structure(_bundle, structure=_model.structure_,
-                           bins=dict(_model.discretizer_.bins_), estimator=_model.estimator,
-                           test_size=int(_model.test_size), random_state=seed,
-                           n_bootstrap=n_bootstrap, n_jobs=1, progress=False)
+    return check_structure(
+        _bundle,
+        structure=_model.structure_,
+        bins=dict(_model.discretizer_.bins_),
+        estimator=_model.estimator,
+        test_size=int(_model.test_size),
+        random_state=seed,
+        n_bootstrap=n_bootstrap,
+        n_jobs=1,
+        progress=False,
+    )
 
 
 def stored_structure_report():
@@ -220,8 +238,9 @@ def stored_structure_report():
     if a.bundle_key != "default" or not DEFAULT_STRUCTURE_REPORT.exists():
         return None
     stored = StructureReport.from_json(DEFAULT_STRUCTURE_REPORT)
-    if (stored.bundle == a.bundle.meta.name
-            and tuple(stored.structure) == tuple(a.model.structure_.edges)):
+    if stored.bundle == a.bundle.meta.name and tuple(stored.structure) == tuple(
+        a.model.structure_.edges
+    ):
         return stored
     return None
 
@@ -272,8 +291,13 @@ def bundle_zip(bundle) -> bytes:
 
     with tempfile.TemporaryDirectory() as tmp:
         folder = write_bundle(bundle, Path(tmp) / "bundle", "csv")
-        return zip_bytes({p.relative_to(folder).as_posix(): p.read_bytes()
-                          for p in sorted(folder.rglob("*")) if p.is_file()})
+        return zip_bytes(
+            {
+                p.relative_to(folder).as_posix(): p.read_bytes()
+                for p in sorted(folder.rglob("*"))
+                if p.is_file()
+            }
+        )
 
 
 @st.cache_resource(max_entries=8, show_spinner="Reading the recording's topics…")
@@ -288,9 +312,19 @@ def listing_table(listing):
     """The ``import bag --list`` table of a listing, as a DataFrame."""
     import pandas as pd
 
-    return pd.DataFrame([{"topic": t.topic, "type": t.msgtype, "count": t.count,
-                          "rate Hz": round(t.rate_hz, 2), "from s": round(t.start_s, 3),
-                          "to s": round(t.end_s, 3)} for t in listing.topics])
+    return pd.DataFrame(
+        [
+            {
+                "topic": t.topic,
+                "type": t.msgtype,
+                "count": t.count,
+                "rate Hz": round(t.rate_hz, 2),
+                "from s": round(t.start_s, 3),
+                "to s": round(t.end_s, 3),
+            }
+            for t in listing.topics
+        ]
+    )
 
 
 @st.cache_resource(max_entries=4, show_spinner="Importing the recordings…")
@@ -317,23 +351,61 @@ def current_predictions():
 
 
 @st.cache_resource(max_entries=512, show_spinner=False)
-def _explanation(bundle_key, model_key, sample_id, target, epsilon, min_support, mode,
-                 frozen, feasibility, _bundle, _model):
+def _explanation(
+    bundle_key,
+    model_key,
+    sample_id,
+    target,
+    epsilon,
+    min_support,
+    mode,
+    frozen,
+    feasibility,
+    _bundle,
+    _model,
+):
     from causalnav.search.explain import explain_sample
 
-    return explain_sample(_model, _bundle, sample_id, target=target, epsilon=epsilon,
-                          min_support=min_support, mode=mode, immutable=frozen,
-                          feasibility=feasibility)
+    return explain_sample(
+        _model,
+        _bundle,
+        sample_id,
+        target=target,
+        epsilon=epsilon,
+        min_support=min_support,
+        mode=mode,
+        immutable=frozen,
+        feasibility=feasibility,
+    )
 
 
 @st.cache_resource(max_entries=64, show_spinner=False)
-def _search_table(bundle_key, model_key, sample_ids, target, epsilon, min_support, mode,
-                  frozen, feasibility, _bundle, _model):
+def _search_table(
+    bundle_key,
+    model_key,
+    sample_ids,
+    target,
+    epsilon,
+    min_support,
+    mode,
+    frozen,
+    feasibility,
+    _bundle,
+    _model,
+):
     from causalnav.search.explain import search_overview
 
-    return search_overview(_model, _bundle, sample_ids, target=target, epsilon=epsilon,
-                           min_support=min_support, mode=mode, immutable=frozen,
-                           feasibility=feasibility)
+    return search_overview(
+        _model,
+        _bundle,
+        sample_ids,
+        target=target,
+        epsilon=epsilon,
+        min_support=min_support,
+        mode=mode,
+        immutable=frozen,
+        feasibility=feasibility,
+    )
 
 
 def limits():
@@ -351,42 +423,106 @@ def feasibility() -> str:
     return value if value in FEASIBILITY_CHECKS else FEASIBILITY_CHECKS[0]
 
 
-def search_table(sample_ids: tuple, target: str, epsilon: float, min_support: int,
-                 mode: str = "realisable", frozen: tuple = ()):
+def search_table(
+    sample_ids: tuple,
+    target: str,
+    epsilon: float,
+    min_support: int,
+    mode: str = "realisable",
+    frozen: tuple = (),
+):
     """Search status of many samples (cached) with the active bundle and model."""
     a = active()
-    return _search_table(a.bundle_key, a.model_key, tuple(sample_ids), target, float(epsilon),
-                         int(min_support), mode, tuple(frozen), feasibility(), a.bundle,
-                         a.model)
+    return _search_table(
+        a.bundle_key,
+        a.model_key,
+        tuple(sample_ids),
+        target,
+        float(epsilon),
+        int(min_support),
+        mode,
+        tuple(frozen),
+        feasibility(),
+        a.bundle,
+        a.model,
+    )
 
 
 @st.cache_resource(max_entries=64, show_spinner=False)
-def _ranked(bundle_key, model_key, target, held_out, cell, epsilon, min_support, mode, frozen,
-            feasibility, _bundle, _model):
+def _ranked(
+    bundle_key,
+    model_key,
+    target,
+    held_out,
+    cell,
+    epsilon,
+    min_support,
+    mode,
+    frozen,
+    feasibility,
+    _bundle,
+    _model,
+):
     from causalnav.search.explain import low_samples, rank_by_search
 
     preds = predictions(bundle_key, model_key, _bundle, _model)
     listed = low_samples(preds, target, held_out=held_out, cell=cell)
     outcomes = OUTCOMES if target == "both" else tuple(target.split(","))
-    overview = _search_table(bundle_key, model_key, tuple(listed["sample_id"]), target,
-                             epsilon, min_support, mode, frozen, feasibility, _bundle, _model)
-    return rank_by_search(listed[["sample_id", "participant_id"]
-                                 + [f"p_{o}" for o in outcomes]
-                                 + [f"{o}_true" for o in outcomes]], overview)
+    overview = _search_table(
+        bundle_key,
+        model_key,
+        tuple(listed["sample_id"]),
+        target,
+        epsilon,
+        min_support,
+        mode,
+        frozen,
+        feasibility,
+        _bundle,
+        _model,
+    )
+    return rank_by_search(
+        listed[
+            ["sample_id", "participant_id"]
+            + [f"p_{o}" for o in outcomes]
+            + [f"{o}_true" for o in outcomes]
+        ],
+        overview,
+    )
 
 
-def ranked_samples(target: str, held_out: bool, cell: str, epsilon: float, min_support: int,
-                   mode: str = "realisable", frozen: tuple = ()):
+def ranked_samples(
+    target: str,
+    held_out: bool,
+    cell: str,
+    epsilon: float,
+    min_support: int,
+    mode: str = "realisable",
+    frozen: tuple = (),
+):
     """The Explain page's list: the samples predicted low (``low_samples``) with their
     search outcome at these settings, solvable ones first (``rank_by_search``), cached by
     the same inputs (it was rebuilt on every run)."""
     a = active()
-    return _ranked(a.bundle_key, a.model_key, target, bool(held_out), cell, float(epsilon),
-                   int(min_support), mode, tuple(frozen), feasibility(), a.bundle, a.model)
+    return _ranked(
+        a.bundle_key,
+        a.model_key,
+        target,
+        bool(held_out),
+        cell,
+        float(epsilon),
+        int(min_support),
+        mode,
+        tuple(frozen),
+        feasibility(),
+        a.bundle,
+        a.model,
+    )
 
 
-def first_solvable(target: str, epsilon: float, min_support: int,
-                   mode: str = "realisable", frozen: tuple = ()) -> str | None:
+def first_solvable(
+    target: str, epsilon: float, min_support: int, mode: str = "realisable", frozen: tuple = ()
+) -> str | None:
     """The first held-out sample predicted low (for ``target``) that the search solves."""
     from causalnav.search.explain import low_samples
 
@@ -396,13 +532,29 @@ def first_solvable(target: str, epsilon: float, min_support: int,
     return None if solved.empty else str(solved.iloc[0])
 
 
-def explanation(sample_id: str, target: str, epsilon: float, min_support: int,
-                mode: str = "realisable", frozen: tuple = ()):
+def explanation(
+    sample_id: str,
+    target: str,
+    epsilon: float,
+    min_support: int,
+    mode: str = "realisable",
+    frozen: tuple = (),
+):
     """The (cached) search and explanation of one sample with the active bundle and model."""
     a = active()
-    return _explanation(a.bundle_key, a.model_key, sample_id, target, float(epsilon),
-                        int(min_support), mode, tuple(frozen), feasibility(), a.bundle,
-                        a.model)
+    return _explanation(
+        a.bundle_key,
+        a.model_key,
+        sample_id,
+        target,
+        float(epsilon),
+        int(min_support),
+        mode,
+        tuple(frozen),
+        feasibility(),
+        a.bundle,
+        a.model,
+    )
 
 
 @st.cache_resource(max_entries=256, show_spinner=False)
@@ -416,20 +568,37 @@ def _cached(kind, bundle_key, model_key, args, _bundle, _model, _explanation):
     if kind == "compare_modes":
         return compare_modes(_explanation)
     if kind == "search_figure":
-        return figures.search_figure(_explanation.result, args[-1],
-                                     space=figure_space(_model, _explanation))
+        return figures.search_figure(
+            _explanation.result, args[-1], space=figure_space(_model, _explanation)
+        )
     raise ValueError(kind)  # pragma: no cover - a typo in a page
 
 
-def derived(kind: str, sample_id: str, target: str, epsilon: float, min_support: int,
-            mode: str, frozen: tuple = (), *extra):
+def derived(
+    kind: str,
+    sample_id: str,
+    target: str,
+    epsilon: float,
+    min_support: int,
+    mode: str,
+    frozen: tuple = (),
+    *extra,
+):
     """``alternatives``, ``compare_modes`` or ``search_figure`` (``extra = (step,)``) of an
     explanation, cached; shared across sessions only through identical bundle and model
     keys."""
     a = active()
     exp = explanation(sample_id, target, epsilon, min_support, mode, frozen)
-    args = (sample_id, target, float(epsilon), int(min_support), mode, tuple(frozen),
-            feasibility(), *extra)
+    args = (
+        sample_id,
+        target,
+        float(epsilon),
+        int(min_support),
+        mode,
+        tuple(frozen),
+        feasibility(),
+        *extra,
+    )
     return _cached(kind, a.bundle_key, a.model_key, args, a.bundle, a.model, exp)
 
 
@@ -443,26 +612,66 @@ def _try_state(bundle_key, model_key, sample_id, state_items, target, _bundle, _
 def try_state(sample_id: str, state: dict, target: str):
     """:func:`causalnav.search.explain.try_state` with the active bundle and model (cached)."""
     a = active()
-    return _try_state(a.bundle_key, a.model_key, sample_id, tuple(sorted(state.items())),
-                      target, a.bundle, a.model)
+    return _try_state(
+        a.bundle_key,
+        a.model_key,
+        sample_id,
+        tuple(sorted(state.items())),
+        target,
+        a.bundle,
+        a.model,
+    )
 
 
 @st.cache_resource(max_entries=64, show_spinner="Synthesizing the counterfactual behaviour…")
-def _counterfactual(bundle_key, model_key, sample_id, target, epsilon, min_support, mode,
-                    follower, frozen, feasibility, _explanation, _bundle, _model):
+def _counterfactual(
+    bundle_key,
+    model_key,
+    sample_id,
+    target,
+    epsilon,
+    min_support,
+    mode,
+    follower,
+    frozen,
+    feasibility,
+    _explanation,
+    _bundle,
+    _model,
+):
     from causalnav.search.synthesis import synthesize
 
-    return synthesize(_model, _bundle, sample_id, _explanation.result, target=target,
-                      follower=follower)
+    return synthesize(
+        _model, _bundle, sample_id, _explanation.result, target=target, follower=follower
+    )
 
 
-def counterfactual(sample_id: str, target: str, epsilon: float, min_support: int,
-                   follower: str = "replay", mode: str = "realisable", frozen: tuple = ()):
+def counterfactual(
+    sample_id: str,
+    target: str,
+    epsilon: float,
+    min_support: int,
+    follower: str = "replay",
+    mode: str = "realisable",
+    frozen: tuple = (),
+):
     a = active()
     exp = explanation(sample_id, target, epsilon, min_support, mode, frozen)
-    return _counterfactual(a.bundle_key, a.model_key, sample_id, target, float(epsilon),
-                           int(min_support), mode, follower, tuple(frozen), feasibility(), exp,
-                           a.bundle, a.model)
+    return _counterfactual(
+        a.bundle_key,
+        a.model_key,
+        sample_id,
+        target,
+        float(epsilon),
+        int(min_support),
+        mode,
+        follower,
+        tuple(frozen),
+        feasibility(),
+        exp,
+        a.bundle,
+        a.model,
+    )
 
 
 @st.cache_resource(max_entries=64, show_spinner=False)
@@ -470,9 +679,9 @@ def _counterfactual_figure(bundle_key, model_key, key, kind, options, _counterfa
     from causalnav import figures
 
     if kind == "topdown":
-        return figures.topdown_animation(_counterfactual,
-                                         occupancy_map=_counterfactual.occupancy_map,
-                                         **dict(options))
+        return figures.topdown_animation(
+            _counterfactual, occupancy_map=_counterfactual.occupancy_map, **dict(options)
+        )
     if kind == "clearance":
         return figures.clearance_figure(_counterfactual)
     raise ValueError(kind)  # pragma: no cover - a typo in a page
@@ -484,8 +693,9 @@ def counterfactual_figure(kind: str, cf, key: tuple, **options):
     the animation took 0.24 s of every 0.4 s run of the page (benchmarks/README.md). Shared
     between sessions only through identical bundle and model keys; never mutate it."""
     a = active()
-    return _counterfactual_figure(a.bundle_key, a.model_key, key, kind,
-                                  tuple(sorted(options.items())), cf)
+    return _counterfactual_figure(
+        a.bundle_key, a.model_key, key, kind, tuple(sorted(options.items())), cf
+    )
 
 
 @st.cache_resource(max_entries=64, show_spinner=False)
@@ -573,8 +783,12 @@ def sidebar() -> None:
 # --- shareable state in the URL -------------------------------------------------------------
 
 
-def bind(name: str, default: Any, parse: Callable[[str], Any] = str,
-         valid: Callable[[Any], bool] = lambda v: True) -> str:
+def bind(
+    name: str,
+    default: Any,
+    parse: Callable[[str], Any] = str,
+    valid: Callable[[Any], bool] = lambda v: True,
+) -> str:
     """Prepare widget state ``name`` from the URL and return the widget key to use.
 
     The canonical value lives in ``st.session_state["_state_<name>"]`` (widget values are
@@ -636,13 +850,21 @@ def figure_downloads(fig, stem: str, key: str, *, animation: bool = False) -> No
     formats = ["png", "svg", "pdf", "html"] + (["gif"] if animation else [])
     cols = st.columns(len(formats), gap="small")
     for col, fmt in zip(cols, formats):
-        if animation and fmt in ("html", "gif"):
-            make = (lambda f=fmt: animation_to_bytes(fig, f))
-        else:
-            make = (lambda f=fmt: figure_to_bytes(fig, f))
-        col.download_button(fmt.upper(), data=make, file_name=f"{stem}.{fmt}", mime=MIME[fmt],
-                            key=f"dl_{key}_{fmt}", on_click="ignore",
-                            icon=":material/download:", width="stretch")
+        make = partial(
+            animation_to_bytes if animation and fmt in ("html", "gif") else figure_to_bytes,
+            fig,
+            fmt,
+        )
+        col.download_button(
+            fmt.upper(),
+            data=make,
+            file_name=f"{stem}.{fmt}",
+            mime=MIME[fmt],
+            key=f"dl_{key}_{fmt}",
+            on_click="ignore",
+            icon=":material/download:",
+            width="stretch",
+        )
 
 
 def json_bytes(obj) -> bytes:

@@ -46,18 +46,42 @@ class Server:
         Seconds from the start until the health check answered.
     """
 
-    def __init__(self, script: Path, log: Path, *, cwd: Path = ROOT, env: dict | None = None,
-                 ready_s: float = 90.0):
+    def __init__(
+        self,
+        script: Path,
+        log: Path,
+        *,
+        cwd: Path = ROOT,
+        env: dict | None = None,
+        ready_s: float = 90.0,
+    ):
         self.port = free_port()
         self.base = f"127.0.0.1:{self.port}"
         self.url = f"http://{self.base}"
         self._log = log.open("wb")
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "streamlit", "run", str(script), "--server.headless", "true",
-             "--server.address", "127.0.0.1", "--server.port", str(self.port),
-             "--browser.gatherUsageStats", "false", "--server.fileWatcherType", "none"],
-            cwd=cwd, stdout=self._log, stderr=subprocess.STDOUT,
-            env={**os.environ, **(env or {})})
+            [
+                sys.executable,
+                "-m",
+                "streamlit",
+                "run",
+                str(script),
+                "--server.headless",
+                "true",
+                "--server.address",
+                "127.0.0.1",
+                "--server.port",
+                str(self.port),
+                "--browser.gatherUsageStats",
+                "false",
+                "--server.fileWatcherType",
+                "none",
+            ],
+            cwd=cwd,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            env={**os.environ, **(env or {})},
+        )
         t0 = time.perf_counter()
         while True:
             if self.proc.poll() is not None:

@@ -58,14 +58,20 @@ from _server import Server  # benchmarks/_server.py, beside this file
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update",
-                 "--disable-sync"]
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 VIEWPORT = {"width": 1400, "height": 900}
 TIMEOUT_MS = 60_000
 TARGETS = {"first_load_s": 5.0, "update_s": 1.0}
 
-TRIVIAL_APP = '''import streamlit as st
+TRIVIAL_APP = """import streamlit as st
 st.title("baseline")
 if st.query_params.get("components"):  # the two heavy front-end parts the Explain page uses
     import pandas as pd
@@ -75,7 +81,7 @@ if st.query_params.get("components"):  # the two heavy front-end parts the Expla
     st.plotly_chart(go.Figure(go.Heatmap(z=[[1, 2], [3, 4]])), key="fig")
 v = st.slider("value", 0, 100, 50)
 st.markdown(f"value is {v}")
-'''
+"""
 
 # Resolves with the time (performance.now(), ms) at which, after the key press recorded by
 # the keydown listener, the element ``sel`` has a text different from before and the script
@@ -105,8 +111,9 @@ WATCH_JS = """([sel, key]) => {
 
 
 def wait_idle(page) -> None:
-    page.wait_for_selector('[data-testid="stApp"][data-test-script-state="notRunning"]',
-                           timeout=TIMEOUT_MS)
+    page.wait_for_selector(
+        '[data-testid="stApp"][data-test-script-state="notRunning"]', timeout=TIMEOUT_MS
+    )
 
 
 def first_load(target, url: str, visible: str) -> float:
@@ -132,23 +139,36 @@ def keyed_update(page, watch: str, key: str, act) -> float:
 
 
 def summary(values: list[float]) -> dict:
-    return {"median_s": round(statistics.median(values), 3),
-            "all_s": [round(v, 3) for v in values]}
+    return {"median_s": round(statistics.median(values), 3), "all_s": [round(v, 3) for v in values]}
 
 
 def machine(browser_version: str, load_before: float) -> dict:
     from importlib.metadata import version
 
-    cpu = next((line.split(":", 1)[1].strip() for line in
-                Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("model name")),
-               platform.processor())
-    mem_kib = next(int(line.split()[1]) for line in Path("/proc/meminfo").read_text().splitlines()
-                   if line.startswith("MemTotal"))
-    return {"nproc": os.cpu_count(), "cpu": cpu, "ram_gib": round(mem_kib / 2**20, 1),
-            "python": platform.python_version(), "streamlit": version("streamlit"),
-            "playwright": version("playwright"), "chromium": browser_version,
-            "load_avg_1min_before": round(load_before, 2),
-            "load_avg_1min_after": round(os.getloadavg()[0], 2)}
+    cpu = next(
+        (
+            line.split(":", 1)[1].strip()
+            for line in Path("/proc/cpuinfo").read_text().splitlines()
+            if line.startswith("model name")
+        ),
+        platform.processor(),
+    )
+    mem_kib = next(
+        int(line.split()[1])
+        for line in Path("/proc/meminfo").read_text().splitlines()
+        if line.startswith("MemTotal")
+    )
+    return {
+        "nproc": os.cpu_count(),
+        "cpu": cpu,
+        "ram_gib": round(mem_kib / 2**20, 1),
+        "python": platform.python_version(),
+        "streamlit": version("streamlit"),
+        "playwright": version("playwright"),
+        "chromium": browser_version,
+        "load_avg_1min_before": round(load_before, 2),
+        "load_avg_1min_after": round(os.getloadavg()[0], 2),
+    }
 
 
 SESSION_TARGETS = {"load_p95_s": 6.0, "update_p95_s": 3.0}
@@ -160,8 +180,9 @@ def _pct(values: list[float], q: float) -> float:
     return round(float(np.percentile(values, q)), 3)
 
 
-async def _one_session(browser, url: str, visible: str, slider: str, watch: str,
-                       repeats: int, start, shared=None) -> tuple[float, list[float]]:
+async def _one_session(
+    browser, url: str, visible: str, slider: str, watch: str, repeats: int, start, shared=None
+) -> tuple[float, list[float]]:
     """One Streamlit session: a new tab of ``shared`` (a warmed browser context: HTTP and
     code caches hold Streamlit's and plotly's JavaScript) or, when ``shared`` is None, of a
     new empty context."""
@@ -174,8 +195,7 @@ async def _one_session(browser, url: str, visible: str, slider: str, watch: str,
         await page.goto(url)
         await page.wait_for_selector(visible, state="visible")
         load = time.perf_counter() - t0
-        await page.wait_for_selector(
-            '[data-testid="stApp"][data-test-script-state="notRunning"]')
+        await page.wait_for_selector('[data-testid="stApp"][data-test-script-state="notRunning"]')
         box = page.locator(slider)
         updates = []
         for _ in range(repeats):
@@ -188,8 +208,9 @@ async def _one_session(browser, url: str, visible: str, slider: str, watch: str,
         await (page.close() if shared else context.close())
 
 
-def sessions_at_once(app_url: str, trivial_url: str, n: int, repeats: int,
-                     cache: str = "warm") -> dict:
+def sessions_at_once(
+    app_url: str, trivial_url: str, n: int, repeats: int, cache: str = "warm"
+) -> dict:
     """N concurrent sessions on /Explain and on the trivial page (asyncio + Playwright).
 
     ``cache="warm"``: every session is a new tab of one browser context that has visited the
@@ -210,9 +231,12 @@ def sessions_at_once(app_url: str, trivial_url: str, n: int, repeats: int,
                 await page.close()
                 shared = warm if cache == "warm" else None
                 start = asyncio.Event()
-                tasks = [asyncio.create_task(_one_session(browser, url, visible, slider, watch,
-                                                          repeats, start, shared))
-                         for _ in range(n)]
+                tasks = [
+                    asyncio.create_task(
+                        _one_session(browser, url, visible, slider, watch, repeats, start, shared)
+                    )
+                    for _ in range(n)
+                ]
                 await asyncio.sleep(0.5)
                 start.set()
                 try:
@@ -222,29 +246,50 @@ def sessions_at_once(app_url: str, trivial_url: str, n: int, repeats: int,
             finally:
                 await browser.close()
 
-    explain, version = asyncio.run(run(f"{app_url}/Explain", ".st-key-search_fig .js-plotly-plot",
-                                       'input[type="range"][aria-label^="ε"]',
-                                       '[data-testid="stAlert"]'))
-    trivial, _ = asyncio.run(run(trivial_url, "h1", 'input[type="range"]',
-                                 '[data-testid="stMarkdown"]'))
-    components, _ = asyncio.run(run(f"{trivial_url}/?components=1",
-                                    ".st-key-fig .js-plotly-plot", 'input[type="range"]',
-                                    '[data-testid="stMarkdown"]'))
+    explain, version = asyncio.run(
+        run(
+            f"{app_url}/Explain",
+            ".st-key-search_fig .js-plotly-plot",
+            'input[type="range"][aria-label^="ε"]',
+            '[data-testid="stAlert"]',
+        )
+    )
+    trivial, _ = asyncio.run(
+        run(trivial_url, "h1", 'input[type="range"]', '[data-testid="stMarkdown"]')
+    )
+    components, _ = asyncio.run(
+        run(
+            f"{trivial_url}/?components=1",
+            ".st-key-fig .js-plotly-plot",
+            'input[type="range"]',
+            '[data-testid="stMarkdown"]',
+        )
+    )
     out = {"sessions": n, "repeats": repeats, "cache": cache}
-    for name, results in (("", explain), ("trivial_", trivial),
-                          ("trivial_with_components_", components)):
+    for name, results in (
+        ("", explain),
+        ("trivial_", trivial),
+        ("trivial_with_components_", components),
+    ):
         loads = [r[0] for r in results]
         updates = [u for r in results for u in r[1]]
-        out.update({f"{name}load_p50_s": _pct(loads, 50), f"{name}load_p95_s": _pct(loads, 95),
-                    f"{name}update_p50_s": _pct(updates, 50),
-                    f"{name}update_p95_s": _pct(updates, 95)})
-    out["ratio_update_p95_vs_trivial"] = round(out["update_p95_s"] / out["trivial_update_p95_s"],
-                                               2)
+        out.update(
+            {
+                f"{name}load_p50_s": _pct(loads, 50),
+                f"{name}load_p95_s": _pct(loads, 95),
+                f"{name}update_p50_s": _pct(updates, 50),
+                f"{name}update_p95_s": _pct(updates, 95),
+            }
+        )
+    out["ratio_update_p95_vs_trivial"] = round(out["update_p95_s"] / out["trivial_update_p95_s"], 2)
     out["ratio_load_p95_vs_trivial_with_components"] = round(
-        out["load_p95_s"] / out["trivial_with_components_load_p95_s"], 2)
+        out["load_p95_s"] / out["trivial_with_components_load_p95_s"], 2
+    )
     out["targets"] = SESSION_TARGETS
-    out["meets_targets"] = bool(out["load_p95_s"] < SESSION_TARGETS["load_p95_s"]
-                                and out["update_p95_s"] < SESSION_TARGETS["update_p95_s"])
+    out["meets_targets"] = bool(
+        out["load_p95_s"] < SESSION_TARGETS["load_p95_s"]
+        and out["update_p95_s"] < SESSION_TARGETS["update_p95_s"]
+    )
     out["chromium"] = version
     return out
 
@@ -252,11 +297,19 @@ def sessions_at_once(app_url: str, trivial_url: str, n: int, repeats: int,
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--sessions", type=int, default=1,
-                    help="N >= 2: N Chromium sessions at once (load and update p50/p95)")
-    ap.add_argument("--cache", choices=("warm", "cold"), default="warm",
-                    help="with --sessions: each session a new tab of one warmed browser "
-                         "context (warm, returning users) or a new empty context (cold)")
+    ap.add_argument(
+        "--sessions",
+        type=int,
+        default=1,
+        help="N >= 2: N Chromium sessions at once (load and update p50/p95)",
+    )
+    ap.add_argument(
+        "--cache",
+        choices=("warm", "cold"),
+        default="warm",
+        help="with --sessions: each session a new tab of one warmed browser "
+        "context (warm, returning users) or a new empty context (cold)",
+    )
     args = ap.parse_args(argv)
     if args.sessions < 1 or args.repeats < 1:
         print("--sessions and --repeats must be positive integers", file=sys.stderr)
@@ -276,8 +329,7 @@ def main(argv=None) -> int:
         trivial = Server(tmp / "trivial.py", tmp / "trivial.log", cwd=tmp, ready_s=60)
         servers.append(trivial)
         if args.sessions > 1:
-            out = sessions_at_once(app.url, trivial.url, args.sessions, args.repeats,
-                                   args.cache)
+            out = sessions_at_once(app.url, trivial.url, args.sessions, args.repeats, args.cache)
             out["machine"] = machine(out.pop("chromium"), load_before)
             print(json.dumps(out, indent=2))
             return 0
@@ -293,14 +345,19 @@ def main(argv=None) -> int:
             first_load(context, f"{trivial.url}/?components=1", ".st-key-fig .js-plotly-plot")
             loads = {}
             for name, target in (("", context), ("_new_context", browser)):
-                loads["trivial" + name] = [first_load(target, trivial.url, "h1")
-                                           for _ in range(args.repeats)]
+                loads["trivial" + name] = [
+                    first_load(target, trivial.url, "h1") for _ in range(args.repeats)
+                ]
                 loads["components" + name] = [
-                    first_load(target, f"{trivial.url}/?components=1",
-                               ".st-key-fig .js-plotly-plot")
-                    for _ in range(args.repeats)]
-                loads["explain" + name] = [first_load(target, f"{app.url}/Explain", search_fig)
-                                           for _ in range(args.repeats)]
+                    first_load(
+                        target, f"{trivial.url}/?components=1", ".st-key-fig .js-plotly-plot"
+                    )
+                    for _ in range(args.repeats)
+                ]
+                loads["explain" + name] = [
+                    first_load(target, f"{app.url}/Explain", search_fig)
+                    for _ in range(args.repeats)
+                ]
             explain_load, trivial_load = loads["explain"], loads["trivial"]
 
             page = context.new_page()
@@ -313,9 +370,14 @@ def main(argv=None) -> int:
             slider = page.locator('input[type="range"]')
             trivial_update = []
             for _ in range(args.repeats):
-                trivial_update.append(keyed_update(
-                    page, '[data-testid="stMarkdown"]', "ArrowLeft",
-                    lambda: (slider.focus(), slider.press("ArrowLeft"))))
+                trivial_update.append(
+                    keyed_update(
+                        page,
+                        '[data-testid="stMarkdown"]',
+                        "ArrowLeft",
+                        lambda: (slider.focus(), slider.press("ArrowLeft")),
+                    )
+                )
 
             # the Explain page: ε one step down, then other samples
             page.goto(f"{app.url}/Explain")
@@ -325,8 +387,11 @@ def main(argv=None) -> int:
             eps = page.locator('input[type="range"][aria-label^="ε"]')
             eps_update = []
             for _ in range(args.repeats):
-                eps_update.append(keyed_update(page, alert, "ArrowLeft",
-                                               lambda: (eps.focus(), eps.press("ArrowLeft"))))
+                eps_update.append(
+                    keyed_update(
+                        page, alert, "ArrowLeft", lambda: (eps.focus(), eps.press("ArrowLeft"))
+                    )
+                )
             box = page.get_by_role("combobox", name="Sample", exact=False).first
             current = box.input_value()
             page.locator(".st-key-w_sample").get_by_role("button", name="Open").click()
@@ -334,11 +399,13 @@ def main(argv=None) -> int:
             page.keyboard.press("Escape")
             sample_update = []
             for sample in options[: args.repeats]:
+
                 def pick(sample=sample):
                     box.click()
                     box.fill(sample)
                     page.get_by_role("option", name=sample, exact=True).wait_for()
                     box.press("Enter")
+
                 sample_update.append(keyed_update(page, alert, "Enter", pick))
                 assert box.input_value() == sample, (box.input_value(), sample)
             chromium_version = browser.version
@@ -355,21 +422,27 @@ def main(argv=None) -> int:
         "ratio_first_load_vs_trivial": round(med(explain_load) / med(trivial_load), 2),
         "trivial_with_components_first_load_s": summary(loads["components"]),
         "ratio_first_load_vs_trivial_with_components": round(
-            med(explain_load) / med(loads["components"]), 2),
+            med(explain_load) / med(loads["components"]), 2
+        ),
         "explain_first_load_new_context_s": summary(loads["explain_new_context"]),
         "trivial_first_load_new_context_s": summary(loads["trivial_new_context"]),
         "trivial_with_components_first_load_new_context_s": summary(
-            loads["components_new_context"]),
+            loads["components_new_context"]
+        ),
         "epsilon_update_s": summary(eps_update),
         "sample_update_s": summary(sample_update),
         "trivial_update_s": summary(trivial_update),
         "ratio_epsilon_update_vs_trivial": round(med(eps_update) / med(trivial_update), 2),
         "ratio_sample_update_vs_trivial": round(med(sample_update) / med(trivial_update), 2),
         "targets": TARGETS,
-        "meets_targets": bool(med(explain_load) < TARGETS["first_load_s"]
-                              and max(med(eps_update), med(sample_update)) < TARGETS["update_s"]),
-        "cold": {"app_server_startup_s": round(app.startup_s, 2),
-                 "first_visit_explain_s": round(warm_s, 2)},
+        "meets_targets": bool(
+            med(explain_load) < TARGETS["first_load_s"]
+            and max(med(eps_update), med(sample_update)) < TARGETS["update_s"]
+        ),
+        "cold": {
+            "app_server_startup_s": round(app.startup_s, 2),
+            "first_visit_explain_s": round(warm_s, 2),
+        },
         "repeats": args.repeats,
         "machine": machine(chromium_version, load_before),
     }

@@ -69,8 +69,11 @@ def still_figure(seed: int) -> go.Figure:
     rng = np.random.default_rng(seed)
     fig = go.Figure()
     for k in range(3):
-        fig.add_trace(go.Scatter(x=np.arange(50), y=np.cumsum(rng.normal(size=50)),
-                                 mode="lines", name=f"series {k}"))
+        fig.add_trace(
+            go.Scatter(
+                x=np.arange(50), y=np.cumsum(rng.normal(size=50)), mode="lines", name=f"series {k}"
+            )
+        )
     fig.update_layout(title=f"figure {seed}", width=700, height=450)
     return apply_style(fig)
 
@@ -87,46 +90,114 @@ def animation(n_frames: int) -> go.Figure:
     def traces(i: int) -> list:
         sl = slice(0, i + 1)
         return [
-            go.Scatter(x=robot[sl, 0], y=robot[sl, 1], mode="lines",
-                       line=dict(color=COLORS["robot"], width=2), name="robot path"),
-            go.Scatter(x=[robot[i, 0]], y=[robot[i, 1]], mode="markers",
-                       marker=dict(color=COLORS["robot"], size=14, symbol="triangle-right"),
-                       name="robot"),
-            go.Scatter(x=[follower[i, 0]], y=[follower[i, 1]], mode="markers",
-                       marker=dict(color=COLORS["follower"], size=12), name="follower"),
-            go.Scatter(x=[p[i, 0] for p in peds], y=[p[i, 1] for p in peds], mode="markers",
-                       marker=dict(color=COLORS["pedestrian"], size=10), name="pedestrians"),
-            go.Scatter(x=[goal[0]], y=[goal[1]], mode="markers",
-                       marker=dict(color=COLORS["goal"], size=18, symbol="square"), name="goal"),
-            go.Scatter(x=t[sl], y=dist[sl], mode="lines", line=dict(color=COLORS["robot"]),
-                       name="distance", xaxis="x2", yaxis="y2"),
+            go.Scatter(
+                x=robot[sl, 0],
+                y=robot[sl, 1],
+                mode="lines",
+                line=dict(color=COLORS["robot"], width=2),
+                name="robot path",
+            ),
+            go.Scatter(
+                x=[robot[i, 0]],
+                y=[robot[i, 1]],
+                mode="markers",
+                marker=dict(color=COLORS["robot"], size=14, symbol="triangle-right"),
+                name="robot",
+            ),
+            go.Scatter(
+                x=[follower[i, 0]],
+                y=[follower[i, 1]],
+                mode="markers",
+                marker=dict(color=COLORS["follower"], size=12),
+                name="follower",
+            ),
+            go.Scatter(
+                x=[p[i, 0] for p in peds],
+                y=[p[i, 1] for p in peds],
+                mode="markers",
+                marker=dict(color=COLORS["pedestrian"], size=10),
+                name="pedestrians",
+            ),
+            go.Scatter(
+                x=[goal[0]],
+                y=[goal[1]],
+                mode="markers",
+                marker=dict(color=COLORS["goal"], size=18, symbol="square"),
+                name="goal",
+            ),
+            go.Scatter(
+                x=t[sl],
+                y=dist[sl],
+                mode="lines",
+                line=dict(color=COLORS["robot"]),
+                name="distance",
+                xaxis="x2",
+                yaxis="y2",
+            ),
         ]
 
-    fig = make_subplots(rows=1, cols=2, column_widths=[0.6, 0.4],
-                        subplot_titles=("top-down (m)", "distance to goal (m)"))
+    fig = make_subplots(
+        rows=1,
+        cols=2,
+        column_widths=[0.6, 0.4],
+        subplot_titles=("top-down (m)", "distance to goal (m)"),
+    )
     for tr in traces(0):
         fig.add_trace(tr)
     fig.frames = [go.Frame(data=traces(i), name=str(i)) for i in range(n_frames)]
     fig.update_layout(
-        width=900, height=450, showlegend=False,
-        xaxis=dict(range=[-2, 8]), yaxis=dict(range=[-3, 3], scaleanchor="x"),
-        xaxis2=dict(range=[0, 8]), yaxis2=dict(range=[0, 5]),
-        updatemenus=[dict(type="buttons", buttons=[dict(
-            label="Play", method="animate", args=[None, {"frame": {"duration": 200}}])])],
-        sliders=[dict(steps=[dict(method="animate", args=[[str(i)]], label=f"{t[i]:.1f}")
-                             for i in range(n_frames)])])
+        width=900,
+        height=450,
+        showlegend=False,
+        xaxis=dict(range=[-2, 8]),
+        yaxis=dict(range=[-3, 3], scaleanchor="x"),
+        xaxis2=dict(range=[0, 8]),
+        yaxis2=dict(range=[0, 5]),
+        updatemenus=[
+            dict(
+                type="buttons",
+                buttons=[
+                    dict(label="Play", method="animate", args=[None, {"frame": {"duration": 200}}])
+                ],
+            )
+        ],
+        sliders=[
+            dict(
+                steps=[
+                    dict(method="animate", args=[[str(i)]], label=f"{t[i]:.1f}")
+                    for i in range(n_frames)
+                ]
+            )
+        ],
+    )
     return apply_style(fig)
 
 
 def machine(load_before) -> dict:
-    cpu = next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text()
-                .splitlines() if ln.startswith("model name")), platform.processor())
-    mem_kb = next((int(ln.split()[1]) for ln in Path("/proc/meminfo").read_text().splitlines()
-                   if ln.startswith("MemTotal")), 0)
-    return {"nproc": os.cpu_count(), "cpu": cpu, "ram_gib": round(mem_kb / 2**20, 1),
-            "python": platform.python_version(),
-            "load_avg_before": [round(v, 2) for v in load_before],
-            "load_avg_after": [round(v, 2) for v in os.getloadavg()]}
+    cpu = next(
+        (
+            ln.split(":", 1)[1].strip()
+            for ln in Path("/proc/cpuinfo").read_text().splitlines()
+            if ln.startswith("model name")
+        ),
+        platform.processor(),
+    )
+    mem_kb = next(
+        (
+            int(ln.split()[1])
+            for ln in Path("/proc/meminfo").read_text().splitlines()
+            if ln.startswith("MemTotal")
+        ),
+        0,
+    )
+    return {
+        "nproc": os.cpu_count(),
+        "cpu": cpu,
+        "ram_gib": round(mem_kb / 2**20, 1),
+        "python": platform.python_version(),
+        "load_avg_before": [round(v, 2) for v in load_before],
+        "load_avg_after": [round(v, 2) for v in os.getloadavg()],
+    }
 
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -146,25 +217,35 @@ def cli_ratios(repeats: int) -> dict:
             "explain": ["explain", str(MODEL), str(BUNDLE), *SEARCH],
             "gif": ["render", str(MODEL), str(BUNDLE), *SEARCH, "--out", f"{tmp}/x.gif"],
             "mp4": ["render", str(MODEL), str(BUNDLE), *SEARCH, "--out", f"{tmp}/x.mp4"],
-            "bundle": ["explain", str(MODEL), str(BUNDLE), *SEARCH, "--bundle-out",
-                       f"{tmp}/b.zip"],
+            "bundle": ["explain", str(MODEL), str(BUNDLE), *SEARCH, "--bundle-out", f"{tmp}/b.zip"],
         }
         times: dict[str, list[float]] = {k: [] for k in commands}
         env = {**os.environ, "PYTHONPATH": str(ROOT)}
         for _ in range(repeats):
             for name, argv in commands.items():
                 t0 = time.perf_counter()
-                subprocess.run([sys.executable, "-m", "causalnav", *argv], check=True,
-                               cwd=tmp, env=env, stdout=subprocess.DEVNULL,
-                               stderr=subprocess.DEVNULL)
+                subprocess.run(
+                    [sys.executable, "-m", "causalnav", *argv],
+                    check=True,
+                    cwd=tmp,
+                    env=env,
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.DEVNULL,
+                )
                 times[name].append(round(time.perf_counter() - t0, 3))
-        sizes = {"gif": os.path.getsize(f"{tmp}/x.gif"), "mp4": os.path.getsize(f"{tmp}/x.mp4"),
-                 "bundle": os.path.getsize(f"{tmp}/b.zip")}
+        sizes = {
+            "gif": os.path.getsize(f"{tmp}/x.gif"),
+            "mp4": os.path.getsize(f"{tmp}/x.mp4"),
+            "bundle": os.path.getsize(f"{tmp}/b.zip"),
+        }
     median = {k: round(statistics.median(v), 3) for k, v in times.items()}
-    return {"median_s": median, "all_s": times, "bytes": sizes,
-            "ratios": {k: round(median[k] / median["explain"], 2)
-                       for k in ("gif", "mp4", "bundle")},
-            "targets": TARGETS}
+    return {
+        "median_s": median,
+        "all_s": times,
+        "bytes": sizes,
+        "ratios": {k: round(median[k] / median["explain"], 2) for k in ("gif", "mp4", "bundle")},
+        "targets": TARGETS,
+    }
 
 
 TARGETS = {"gif": 3, "mp4": 3, "bundle": 10}
@@ -206,8 +287,10 @@ def bundle_pngs() -> dict:
 
 
 def raster_lines() -> int:
-    return sum(len(p.read_text().splitlines())
-               for p in (ROOT / "causalnav" / "export" / "raster").glob("*.py"))
+    return sum(
+        len(p.read_text().splitlines())
+        for p in (ROOT / "causalnav" / "export" / "raster").glob("*.py")
+    )
 
 
 def interop() -> dict:
@@ -297,29 +380,46 @@ def main() -> None:
     checks = {f"{k}_within_target": cli["ratios"][k] <= TARGETS[k] for k in TARGETS}
     checks["png_through_server_under_2s"] = shared_per < 2.0
     checks["pillow_frames_over_2x_faster"] = frames["kaleido_over_pillow"] > 2
-    print(json.dumps({
-        "cli": cli,
-        "checks": checks,
-        "topdown_frames": frames,
-        "bundle_pngs": pngs,
-        "interop": agreement,
-        "png_shared_server": {"figures": len(figs), "total_s": round(shared, 3),
-                              "per_figure_s": round(shared_per, 3),
-                              "server_startup_s": round(startup, 3)},
-        "png_browser_per_figure": {"figures": len(base_times),
-                                   "per_figure_s": round(base_per, 3),
-                                   "extrapolated_total_for_ten_s": round(10 * base_per, 3)},
-        "ratio_per_figure": round(base_per / shared_per, 1),
-        "ratio_ten_including_server_startup": round(10 * base_per / (startup + shared_per * 10), 1),
-        "gif": {"frames": args.frames, "gif_n_frames": n_gif, "size_px": [900, 450],
-                "seconds": round(gif_s, 3), "per_frame_s": round(gif_s / args.frames, 3),
-                "bytes": len(gif)},
-        "mp4": {"frames": args.frames, "seconds": round(mp4_s, 3), "bytes": len(mp4)},
-        "gif_frames_one_call_each_s": round(one_by_one, 3),
-        "kaleido_tabs": export_render._SERVER_TABS,
-        "raster_lines": raster_lines(),
-        "machine": machine(load_before),
-    }, indent=2))
+    print(
+        json.dumps(
+            {
+                "cli": cli,
+                "checks": checks,
+                "topdown_frames": frames,
+                "bundle_pngs": pngs,
+                "interop": agreement,
+                "png_shared_server": {
+                    "figures": len(figs),
+                    "total_s": round(shared, 3),
+                    "per_figure_s": round(shared_per, 3),
+                    "server_startup_s": round(startup, 3),
+                },
+                "png_browser_per_figure": {
+                    "figures": len(base_times),
+                    "per_figure_s": round(base_per, 3),
+                    "extrapolated_total_for_ten_s": round(10 * base_per, 3),
+                },
+                "ratio_per_figure": round(base_per / shared_per, 1),
+                "ratio_ten_including_server_startup": round(
+                    10 * base_per / (startup + shared_per * 10), 1
+                ),
+                "gif": {
+                    "frames": args.frames,
+                    "gif_n_frames": n_gif,
+                    "size_px": [900, 450],
+                    "seconds": round(gif_s, 3),
+                    "per_frame_s": round(gif_s / args.frames, 3),
+                    "bytes": len(gif),
+                },
+                "mp4": {"frames": args.frames, "seconds": round(mp4_s, 3), "bytes": len(mp4)},
+                "gif_frames_one_call_each_s": round(one_by_one, 3),
+                "kaleido_tabs": export_render._SERVER_TABS,
+                "raster_lines": raster_lines(),
+                "machine": machine(load_before),
+            },
+            indent=2,
+        )
+    )
 
 
 if __name__ == "__main__":

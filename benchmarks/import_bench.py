@@ -51,13 +51,16 @@ def _odometry(m, ns, x, y, th):
     T = m.T
     v3 = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
     return T["nav_msgs/msg/Odometry"](
-        header=m.header(ns, "odom"), child_frame_id="base_link",
+        header=m.header(ns, "odom"),
+        child_frame_id="base_link",
         pose=T["geometry_msgs/msg/PoseWithCovariance"](
             pose=T["geometry_msgs/msg/Pose"](position=m.point(x, y), orientation=m.quat(th)),
-            covariance=np.zeros(36)),
+            covariance=np.zeros(36),
+        ),
         twist=T["geometry_msgs/msg/TwistWithCovariance"](
-            twist=T["geometry_msgs/msg/Twist"](linear=v3, angular=v3),
-            covariance=np.zeros(36)))
+            twist=T["geometry_msgs/msg/Twist"](linear=v3, angular=v3), covariance=np.zeros(36)
+        ),
+    )
 
 
 def _items(minutes: float, m):
@@ -70,23 +73,29 @@ def _items(minutes: float, m):
         ns = t0 + i * (S // 50)
         x, y, th = 3 * math.cos(0.05 * t), 3 * math.sin(0.05 * t), 0.05 * t + math.pi / 2
         if i % 3000 == 0:
-            yield "/goal_pose", "geometry_msgs/msg/PoseStamped", ns, m.pose_stamped(
-                ns, -x, -y)
+            yield "/goal_pose", "geometry_msgs/msg/PoseStamped", ns, m.pose_stamped(ns, -x, -y)
         yield "/odom", "nav_msgs/msg/Odometry", ns, _odometry(m, ns, x, y, th)
         yield "/tf", "tf2_msgs/msg/TFMessage", ns, m.tf([(ns, "odom", "base_link", x, y, th)])
         if i % 5 == 0:
             persons = [("human", 1.2 * x, 1.2 * y, th)] + [
-                (f"p{k}", x + k, y - k, th + k) for k in range(1, 4)]
+                (f"p{k}", x + k, y - k, th + k) for k in range(1, 4)
+            ]
             yield "/people", "people_msgs/msg/People", ns, m.people(ns, persons)
 
 
 def make_bag(folder: Path, minutes: float, fmt: str) -> tuple[Path, Path]:
     path = write_bag(bag_path(folder, "run", fmt), fmt, _items(minutes, messages_for(fmt)))
     starts = np.arange(0.0, minutes * 60 - 8.5, 8.0)
-    pd.DataFrame({"participant_id": [f"P{i % 10}" for i in range(len(starts))],
-                  "sample_id": [f"S{i}" for i in range(len(starts))], "bag": path.name,
-                  "start": starts, "competence": 3, "intention": 4}).to_csv(
-        folder / "ratings.csv", index=False)
+    pd.DataFrame(
+        {
+            "participant_id": [f"P{i % 10}" for i in range(len(starts))],
+            "sample_id": [f"S{i}" for i in range(len(starts))],
+            "bag": path.name,
+            "start": starts,
+            "competence": 3,
+            "intention": 4,
+        }
+    ).to_csv(folder / "ratings.csv", index=False)
     return path, folder / "ratings.csv"
 
 
@@ -115,8 +124,10 @@ def main(argv=None) -> int:
         start = time.perf_counter()
         path, ratings = make_bag(Path(tmp), args.minutes, args.format)
         size = sum(f.stat().st_size for f in Path(tmp).rglob("*") if f.is_file())
-        print(f"bag: {args.minutes:g} min, {args.format}, {size / 2**20:.1f} MiB, written in "
-              f"{time.perf_counter() - start:.1f} s")
+        print(
+            f"bag: {args.minutes:g} min, {args.format}, {size / 2**20:.1f} MiB, written in "
+            f"{time.perf_counter() - start:.1f} s"
+        )
         base, imp = [], []
         for _ in range(args.repeats):
             t = time.perf_counter()
@@ -129,13 +140,18 @@ def main(argv=None) -> int:
         import_bags([path], ratings, MAPPING)
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
-    print(f"baseline (rosbags read + deserialize, {n} messages): best {min(base):.2f} s "
-          f"of {', '.join(f'{b:.2f}' for b in base)}")
-    print(f"import_bags ({len(bundle.sample_ids)} windows): best {min(imp):.2f} s of "
-          f"{', '.join(f'{b:.2f}' for b in imp)}")
+    print(
+        f"baseline (rosbags read + deserialize, {n} messages): best {min(base):.2f} s "
+        f"of {', '.join(f'{b:.2f}' for b in base)}"
+    )
+    print(
+        f"import_bags ({len(bundle.sample_ids)} windows): best {min(imp):.2f} s of "
+        f"{', '.join(f'{b:.2f}' for b in imp)}"
+    )
     print(f"ratio import / baseline: {min(imp) / min(base):.2f} (target <= 1.5)")
-    print(f"peak Python memory during one import: {peak / 2**20:.1f} MiB "
-          f"(bag {size / 2**20:.1f} MiB)")
+    print(
+        f"peak Python memory during one import: {peak / 2**20:.1f} MiB (bag {size / 2**20:.1f} MiB)"
+    )
     return 0
 
 

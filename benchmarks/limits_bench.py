@@ -44,16 +44,31 @@ def run(path: Path) -> dict:
         resource.setrlimit(resource.RLIMIT_AS, (CAP, CAP))
 
     start = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-c", CLI_CHILD, "validate", str(path)],
-                          cwd=ROOT, capture_output=True, text=True, preexec_fn=cap,
-                          timeout=600)
+    proc = subprocess.run(
+        [sys.executable, "-c", CLI_CHILD, "validate", str(path)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        preexec_fn=cap,
+        timeout=600,
+    )
     seconds = time.perf_counter() - start
     last = proc.stderr.strip().splitlines()[-1:] or [""]
     rss = int(last[0].split()[1]) * 1024 if last[0].startswith("maxrss") else None
-    limit = next((w.strip(";,.()") for w in proc.stderr.split() if w.startswith(
-        "CAUSALNAV_MAX_") and "=" not in w), None)
-    return {"exit": proc.returncode, "seconds": round(seconds, 2),
-            "peak_mb": round(rss / 1e6, 1) if rss else None, "limit": limit}
+    limit = next(
+        (
+            w.strip(";,.()")
+            for w in proc.stderr.split()
+            if w.startswith("CAUSALNAV_MAX_") and "=" not in w
+        ),
+        None,
+    )
+    return {
+        "exit": proc.returncode,
+        "seconds": round(seconds, 2),
+        "peak_mb": round(rss / 1e6, 1) if rss else None,
+        "limit": limit,
+    }
 
 
 def build(d: Path) -> dict[str, Path]:
@@ -89,8 +104,10 @@ def build(d: Path) -> dict[str, Path]:
     k = 20_000 // len(ep)
     wide = pd.concat([ep] * k, ignore_index=True)
     wide["sample_id"] = np.repeat([f"s{i}" for i in range(k)], len(ep))
-    extra = pd.DataFrame(np.random.default_rng(0).integers(0, 10, (len(wide), 1000 - 13)),
-                         columns=[f"x{i}" for i in range(1000 - 13)])
+    extra = pd.DataFrame(
+        np.random.default_rng(0).integers(0, 10, (len(wide), 1000 - 13)),
+        columns=[f"x{i}" for i in range(1000 - 13)],
+    )
     folder = d / "valid_20M_cells_csv"
     folder.mkdir()
     pd.concat([wide, extra], axis=1).to_csv(folder / "episodes.csv", index=False)
@@ -110,13 +127,19 @@ def main() -> None:
             if r["peak_mb"] and base["peak_mb"]:
                 r["peak_vs_baseline"] = round(r["peak_mb"] / base["peak_mb"], 2)
                 r["extra_mb"] = round(r["peak_mb"] - base["peak_mb"], 1)
-            size = (path.stat().st_size if path.is_file() else
-                    sum(p.stat().st_size for p in path.iterdir()))
+            size = (
+                path.stat().st_size
+                if path.is_file()
+                else sum(p.stat().st_size for p in path.iterdir())
+            )
             r["input_mb"] = round(size / 1e6, 2)
             out[name] = r
-    out["machine"] = {"nproc": os.cpu_count(), "python": platform.python_version(),
-                      "load_avg_1min": round(os.getloadavg()[0], 1),
-                      "address_space_cap_gib": CAP / 2**30}
+    out["machine"] = {
+        "nproc": os.cpu_count(),
+        "python": platform.python_version(),
+        "load_avg_1min": round(os.getloadavg()[0], 1),
+        "address_space_cap_gib": CAP / 2**30,
+    }
     print(json.dumps(out, indent=1))
 
 

@@ -36,9 +36,10 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     warnings.filterwarnings("ignore")
 
+    from oracles import fit_pgmpy, predict_proba_pgmpy
+
     from causalnav import CBN, CausalModel, load_bundle
     from causalnav.vocabulary import OUTCOMES
-    from oracles import fit_pgmpy, predict_proba_pgmpy
 
     bundle = load_bundle(BUNDLE)
     CausalModel().fit(bundle)  # warm imports (scikit-learn) outside the timings
@@ -77,9 +78,13 @@ def main(argv=None) -> int:
         "cbn_fit_predict_fast_seconds": round(t_fast, 4),
         "cbn_fit_predict_pgmpy_seconds": round(t_pgmpy, 3),
         "cbn_speedup_vs_pgmpy": round(t_pgmpy / t_fast, 1),
-        "machine": {"nproc": os.cpu_count(), "cpu": _cpu(), "python": platform.python_version(),
-                    "load_avg_1min_before": round(load_before, 2),
-                    "load_avg_1min_after": round(os.getloadavg()[0], 2)},
+        "machine": {
+            "nproc": os.cpu_count(),
+            "cpu": _cpu(),
+            "python": platform.python_version(),
+            "load_avg_1min_before": round(load_before, 2),
+            "load_avg_1min_after": round(os.getloadavg()[0], 2),
+        },
     }
     print(json.dumps(out, indent=1))
     return 0

@@ -29,7 +29,6 @@ import argparse
 import json
 import os
 import platform
-import resource
 import statistics
 import subprocess
 import sys
@@ -49,8 +48,7 @@ def _child(cmd: list[str], timeout: float, env: dict) -> tuple[float, float, str
     import threading
 
     t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            env=env)
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
     timer = threading.Timer(timeout, proc.kill)
     timer.start()
     try:
@@ -77,12 +75,21 @@ def _row_groups(bundle: Path) -> int:
 
 
 def machine(load_before: float) -> dict:
-    cpu = next((line.split(":", 1)[1].strip() for line in
-                Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("model name")),
-               platform.processor())
-    return {"nproc": os.cpu_count(), "cpu": cpu, "python": platform.python_version(),
-            "load_avg_1min_before": round(load_before, 2),
-            "load_avg_1min_after": round(os.getloadavg()[0], 2)}
+    cpu = next(
+        (
+            line.split(":", 1)[1].strip()
+            for line in Path("/proc/cpuinfo").read_text().splitlines()
+            if line.startswith("model name")
+        ),
+        platform.processor(),
+    )
+    return {
+        "nproc": os.cpu_count(),
+        "cpu": cpu,
+        "python": platform.python_version(),
+        "load_avg_1min_before": round(load_before, 2),
+        "load_avg_1min_after": round(os.getloadavg()[0], 2),
+    }
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -94,27 +101,57 @@ def main(argv: list[str] | None = None) -> dict:
     if not 1 <= args.repeats <= 20:
         parser.error("--repeats must be between 1 and 20")
     load_before = os.getloadavg()[0]
-    out: dict = {"command": f"python -m causalnav explain {MODEL.relative_to(ROOT)} BUNDLE "
-                            "--sample ID", "samples": SAMPLES}
+    out: dict = {
+        "command": f"python -m causalnav explain {MODEL.relative_to(ROOT)} BUNDLE --sample ID",
+        "samples": SAMPLES,
+    }
     with tempfile.TemporaryDirectory(prefix="scale-bench-") as tmp:
         big = args.big
         if big is None:
             big = Path(tmp) / "study10x"
             t0 = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "causalnav", "simulate", "--out", str(big),
-                            "--participants", "600", "--samples-per-participant", "50"],
-                           cwd=ROOT, check=True, timeout=args.timeout, capture_output=True)
+            subprocess.run(
+                [
+                    sys.executable,
+                    "-m",
+                    "causalnav",
+                    "simulate",
+                    "--out",
+                    str(big),
+                    "--participants",
+                    "600",
+                    "--samples-per-participant",
+                    "50",
+                ],
+                cwd=ROOT,
+                check=True,
+                timeout=args.timeout,
+                capture_output=True,
+            )
             out["simulate_s"] = round(time.perf_counter() - t0, 1)
         bundles = {"default": DEFAULT, "10x": big}
-        runs: dict = {k: {"wall_s": [], "peak_rss_mib": [], "cold_wall_s": [],
-                          "cold_peak_rss_mib": []} for k in bundles}
+        runs: dict = {
+            k: {"wall_s": [], "peak_rss_mib": [], "cold_wall_s": [], "cold_peak_rss_mib": []}
+            for k in bundles
+        }
         texts = {}
 
         def explain(label: str, path: Path, cache: Path) -> tuple[float, float]:
             env = {**os.environ, "CAUSALNAV_CACHE_DIR": str(cache)}
-            wall, rss, text = _child([sys.executable, "-m", "causalnav", "explain",
-                                      str(MODEL), str(path), "--sample", SAMPLES[label]],
-                                     args.timeout, env)
+            wall, rss, text = _child(
+                [
+                    sys.executable,
+                    "-m",
+                    "causalnav",
+                    "explain",
+                    str(MODEL),
+                    str(path),
+                    "--sample",
+                    SAMPLES[label],
+                ],
+                args.timeout,
+                env,
+            )
             texts[label] = text.splitlines()[0]
             return round(wall, 3), round(rss)
 

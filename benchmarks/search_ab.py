@@ -25,7 +25,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-_CODE = r'''
+_CODE = r"""
 import json, sys, time
 sys.path.insert(0, sys.argv[1])
 from causalnav import compute_features, load_bundle
@@ -43,7 +43,7 @@ P._pair_batch(data, pairs[:1], grid, "mle", 10.0, 1, seeds)
 c, w = time.process_time(), time.perf_counter()
 P._pair_batch(data, pairs, grid, "mle", 10.0, 1, seeds)
 print(json.dumps({"cpu": (time.process_time() - c) / 4, "wall": (time.perf_counter() - w) / 4}))
-'''
+"""
 
 
 def main(argv=None) -> int:
@@ -52,14 +52,20 @@ def main(argv=None) -> int:
     parser.add_argument("--rounds", type=int, default=2)
     args = parser.parse_args(argv)
     bundle = str(ROOT / "assets" / "robot_following_sim")
-    runs = (("old, grid paper (3,025)", args.old, "paper"),
-            ("this, grid paper-human4 (3,025)", str(ROOT), "paper-human4"),
-            ("this, grid paper (21,175)", str(ROOT), "paper"))
+    runs = (
+        ("old, grid paper (3,025)", args.old, "paper"),
+        ("this, grid paper-human4 (3,025)", str(ROOT), "paper-human4"),
+        ("this, grid paper (21,175)", str(ROOT), "paper"),
+    )
     out: dict[str, list] = {}
     for _ in range(args.rounds):
         for name, path, grid in runs:
-            res = subprocess.run([sys.executable, "-c", _CODE, path, grid, bundle],
-                                 capture_output=True, text=True, check=True)
+            res = subprocess.run(
+                [sys.executable, "-c", _CODE, path, grid, bundle],
+                capture_output=True,
+                text=True,
+                check=True,
+            )
             out.setdefault(name, []).append(json.loads(res.stdout))
     print(f"load average {', '.join(f'{x:.1f}' for x in os.getloadavg())}")
     old_cpu = min(r["cpu"] for r in out[runs[0][0]])
@@ -67,8 +73,10 @@ def main(argv=None) -> int:
         cpu = [round(1e3 * r["cpu"]) for r in rows]
         wall = [round(1e3 * r["wall"]) for r in rows]
         best = min(r["cpu"] for r in rows)
-        print(f"{name:34s} CPU ms per training set {cpu}, wall {wall}; "
-              f"best CPU vs old: {old_cpu / best:.2f}x")
+        print(
+            f"{name:34s} CPU ms per training set {cpu}, wall {wall}; "
+            f"best CPU vs old: {old_cpu / best:.2f}x"
+        )
     return 0
 
 

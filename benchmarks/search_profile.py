@@ -44,8 +44,9 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--grid", default="paper", help="Λ grid (default paper)")
     parser.add_argument("--pairs", type=int, default=4, help="training sets (default 4)")
-    parser.add_argument("--refit", action="store_true",
-                        help="the plain path: one KMeans.fit per cluster count")
+    parser.add_argument(
+        "--refit", action="store_true", help="the plain path: one KMeans.fit per cluster count"
+    )
     args = parser.parse_args(argv)
 
     from causalnav import compute_features, load_bundle
@@ -56,7 +57,7 @@ def main(argv=None) -> int:
     data, pids = ev_protocol._search_data(features)
     seeds = ev_protocol._series_seeds(0)
     grid = ev.GRIDS[args.grid]
-    pairs = list(itertools.combinations(range(len(pids)), 2))[:: 97][: args.pairs]
+    pairs = list(itertools.combinations(range(len(pids)), 2))[::97][: args.pairs]
     ev_protocol._pair_batch(data, pairs[:1], grid, "mle", 10.0, 1, seeds, args.refit)  # warm-up
     prof = cProfile.Profile(time.process_time)  # CPU time: the machine may be shared
     t0, c0 = time.perf_counter(), time.process_time()
@@ -66,11 +67,15 @@ def main(argv=None) -> int:
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     stats = pstats.Stats(prof)
     n = len(pairs)
-    print(f"grid {args.grid} ({grid.size} configurations), {n} training sets, "
-          f"{'plain refit' if args.refit else 'shortcuts'}; load average "
-          f"{', '.join(f'{x:.1f}' for x in os.getloadavg())}")
-    print(f"per training set (under cProfile; parts below in CPU time): "
-          f"wall {1e3 * wall / n:.0f} ms, CPU {1e3 * cpu / n:.0f} ms")
+    print(
+        f"grid {args.grid} ({grid.size} configurations), {n} training sets, "
+        f"{'plain refit' if args.refit else 'shortcuts'}; load average "
+        f"{', '.join(f'{x:.1f}' for x in os.getloadavg())}"
+    )
+    print(
+        f"per training set (under cProfile; parts below in CPU time): "
+        f"wall {1e3 * wall / n:.0f} ms, CPU {1e3 * cpu / n:.0f} ms"
+    )
     for part, names in PARTS.items():
         own = cum = 0.0
         for (file, _, func), (_, _, tt, ct, _) in stats.stats.items():

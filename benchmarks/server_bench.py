@@ -44,6 +44,7 @@ TARGETS = {"explain_ratio_p50": 2.0, "load_p95_s_at_32": 3.0}
 
 # --- one session over the protocol ----------------------------------------------------------
 
+
 @dataclass
 class Run:
     """What one script run sent: its wall time, how it ended and what it showed."""
@@ -56,8 +57,11 @@ class Run:
 
     @property
     def ok(self) -> bool:
-        return (self.status == "FINISHED_SUCCESSFULLY" and not self.page_not_found
-                and not self.exceptions)
+        return (
+            self.status == "FINISHED_SUCCESSFULLY"
+            and not self.page_not_found
+            and not self.exceptions
+        )
 
 
 def rerun_message(page_name: str, query_string: str) -> bytes:
@@ -89,7 +93,7 @@ async def read_run(ws, timeout: float) -> Run:
             break
         try:
             data = await asyncio.wait_for(ws.recv(), timeout=left)
-        except asyncio.TimeoutError:
+        except TimeoutError:
             break
         msg = ForwardMsg.FromString(data)
         kind = msg.WhichOneof("type")
@@ -119,12 +123,15 @@ class Session:
         self.timeout = timeout
         self.ws = None
 
-    async def __aenter__(self) -> "Session":
+    async def __aenter__(self) -> Session:
         import websockets
 
         self.ws = await asyncio.wait_for(
-            websockets.connect(self.url, subprotocols=["streamlit"], max_size=2**28,
-                               open_timeout=self.timeout), timeout=self.timeout)
+            websockets.connect(
+                self.url, subprotocols=["streamlit"], max_size=2**28, open_timeout=self.timeout
+            ),
+            timeout=self.timeout,
+        )
         return self
 
     async def __aexit__(self, *exc) -> None:
@@ -140,8 +147,17 @@ class Session:
 
 # --- the benchmark --------------------------------------------------------------------------
 
-async def _session(base: str, page: str, query: str, reruns: int, timeout: float,
-                   connected: asyncio.Event, hold: asyncio.Event, n_done: list) -> dict:
+
+async def _session(
+    base: str,
+    page: str,
+    query: str,
+    reruns: int,
+    timeout: float,
+    connected: asyncio.Event,
+    hold: asyncio.Event,
+    n_done: list,
+) -> dict:
     t0 = time.perf_counter()
     async with Session(base, timeout) as s:
         load = await s.run(page, query)
@@ -152,18 +168,27 @@ async def _session(base: str, page: str, query: str, reruns: int, timeout: float
             connected.set()
         await asyncio.wait_for(hold.wait(), timeout=timeout)
     runs = [load, *again]
-    return {"load": load.seconds, "reruns": [r.seconds for r in again],
-            "errors": [f"{r.status}{' page_not_found' if r.page_not_found else ''} "
-                       f"{r.exceptions}" for r in runs if not r.ok]}
+    return {
+        "load": load.seconds,
+        "reruns": [r.seconds for r in again],
+        "errors": [
+            f"{r.status}{' page_not_found' if r.page_not_found else ''} {r.exceptions}"
+            for r in runs
+            if not r.ok
+        ],
+    }
 
 
-async def _wave(server: Server, page: str, query: str, n: int, reruns: int,
-                timeout: float) -> dict:
+async def _wave(server: Server, page: str, query: str, n: int, reruns: int, timeout: float) -> dict:
     connected, hold = asyncio.Event(), asyncio.Event()
     n_done = [n]
     rss0 = server.rss_mib()
-    tasks = [asyncio.create_task(_session(server.base, page, query, reruns, timeout,
-                                          connected, hold, n_done)) for _ in range(n)]
+    tasks = [
+        asyncio.create_task(
+            _session(server.base, page, query, reruns, timeout, connected, hold, n_done)
+        )
+        for _ in range(n)
+    ]
     try:
         await asyncio.wait_for(connected.wait(), timeout=timeout * (reruns + 2))
         rss1 = server.rss_mib()
@@ -179,11 +204,18 @@ async def _wave(server: Server, page: str, query: str, n: int, reruns: int,
         loads.append(r["load"])
         reruns_s.extend(r["reruns"])
         errors.extend(r["errors"])
-    return {"sessions": n, "load_p50_s": _pct(loads, 50), "load_p95_s": _pct(loads, 95),
-            "rerun_p50_s": _pct(reruns_s, 50), "rerun_p95_s": _pct(reruns_s, 95),
-            "errors": len(errors), "error_examples": errors[:3],
-            "rss_per_session_mib": round((rss1 - rss0) / n, 1),
-            "rss_before_mib": round(rss0), "rss_with_sessions_mib": round(rss1)}
+    return {
+        "sessions": n,
+        "load_p50_s": _pct(loads, 50),
+        "load_p95_s": _pct(loads, 95),
+        "rerun_p50_s": _pct(reruns_s, 50),
+        "rerun_p95_s": _pct(reruns_s, 95),
+        "errors": len(errors),
+        "error_examples": errors[:3],
+        "rss_per_session_mib": round((rss1 - rss0) / n, 1),
+        "rss_before_mib": round(rss0),
+        "rss_with_sessions_mib": round(rss1),
+    }
 
 
 def _pct(values: list[float], q: float) -> float | None:
@@ -195,23 +227,40 @@ def _pct(values: list[float], q: float) -> float | None:
 def machine(load_before: float) -> dict:
     from importlib.metadata import version
 
-    cpu = next((line.split(":", 1)[1].strip() for line in
-                Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("model name")),
-               platform.processor())
-    mem_kib = next(int(line.split()[1]) for line in Path("/proc/meminfo").read_text().splitlines()
-                   if line.startswith("MemTotal"))
-    return {"nproc": os.cpu_count(), "cpu": cpu, "ram_gib": round(mem_kib / 2**20, 1),
-            "python": platform.python_version(), "streamlit": version("streamlit"),
-            "websockets": version("websockets"),
-            "load_avg_1min_before": round(load_before, 2),
-            "load_avg_1min_after": round(os.getloadavg()[0], 2)}
+    cpu = next(
+        (
+            line.split(":", 1)[1].strip()
+            for line in Path("/proc/cpuinfo").read_text().splitlines()
+            if line.startswith("model name")
+        ),
+        platform.processor(),
+    )
+    mem_kib = next(
+        int(line.split()[1])
+        for line in Path("/proc/meminfo").read_text().splitlines()
+        if line.startswith("MemTotal")
+    )
+    return {
+        "nproc": os.cpu_count(),
+        "cpu": cpu,
+        "ram_gib": round(mem_kib / 2**20, 1),
+        "python": platform.python_version(),
+        "streamlit": version("streamlit"),
+        "websockets": version("websockets"),
+        "load_avg_1min_before": round(load_before, 2),
+        "load_avg_1min_after": round(os.getloadavg()[0], 2),
+    }
 
 
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--sessions", type=int, nargs="+", default=[1, 8, 32])
-    parser.add_argument("--pages", nargs="+", default=["Explain", "Counterfactual"],
-                        help="URL paths of the dashboard pages to load (with ?sample=P01_S48)")
+    parser.add_argument(
+        "--pages",
+        nargs="+",
+        default=["Explain", "Counterfactual"],
+        help="URL paths of the dashboard pages to load (with ?sample=P01_S48)",
+    )
     parser.add_argument("--reruns", type=int, default=2)
     parser.add_argument("--timeout", type=float, default=120.0, help="seconds per run")
     args = parser.parse_args(argv)
@@ -220,18 +269,20 @@ def main(argv: list[str] | None = None) -> dict:
     load_before = os.getloadavg()[0]
     out: dict = {"query": QUERY, "reruns_per_session": args.reruns, "pages": {}}
     with tempfile.TemporaryDirectory(prefix="server-bench-") as tmp:
-        servers = {"bare": Server(BARE, Path(tmp) / "bare.log"),
-                   "app": Server(ROOT / "app.py", Path(tmp) / "app.log")}
+        servers = {
+            "bare": Server(BARE, Path(tmp) / "bare.log"),
+            "app": Server(ROOT / "app.py", Path(tmp) / "app.log"),
+        }
         try:
             plan = [("bare", "bare", "", "")] + [(p, "app", p, QUERY) for p in args.pages]
             for label, key, page, query in plan:  # warm-up: one session per page
-                warm = asyncio.run(_wave(servers[key], page, query, 1, args.reruns,
-                                         args.timeout))
+                warm = asyncio.run(_wave(servers[key], page, query, 1, args.reruns, args.timeout))
                 out["pages"].setdefault(label, {})["warm_up"] = warm
             for n in args.sessions:
                 for label, key, page, query in plan:
                     out["pages"][label][str(n)] = asyncio.run(
-                        _wave(servers[key], page, query, n, args.reruns, args.timeout))
+                        _wave(servers[key], page, query, n, args.reruns, args.timeout)
+                    )
         finally:
             for s in servers.values():
                 s.stop()
@@ -240,7 +291,8 @@ def main(argv: list[str] | None = None) -> dict:
             mine, bare = out["pages"][label][n], out["pages"]["bare"][n]
             mine["ratio_to_bare"] = {
                 k: round(mine[k] / bare[k], 2) if mine[k] and bare[k] else None
-                for k in ("load_p50_s", "load_p95_s", "rerun_p50_s", "rerun_p95_s")}
+                for k in ("load_p50_s", "load_p95_s", "rerun_p50_s", "rerun_p95_s")
+            }
     out["machine"] = machine(load_before)
     print(json.dumps(out, indent=1))
     return out

@@ -40,13 +40,16 @@ sys.path.insert(0, str(ROOT))
 
 BUNDLE = ROOT / "assets" / "robot_following_sim"
 
-from run import _median_time as _median  # noqa: E402  (benchmarks/run.py, same folder)
 from model_bench import _cpu  # noqa: E402
+from run import _median_time as _median  # noqa: E402  (benchmarks/run.py, same folder)
 
 
 def _step(seconds: float, baseline: float) -> dict:
-    return {"seconds": round(seconds, 4), "baseline_s": round(baseline, 4),
-            "ratio": round(seconds / baseline, 2)}
+    return {
+        "seconds": round(seconds, 4),
+        "baseline_s": round(baseline, 4),
+        "ratio": round(seconds / baseline, 2),
+    }
 
 
 def main(argv=None) -> int:
@@ -76,27 +79,34 @@ def main(argv=None) -> int:
     ep = bundle.episodes
     out["features"] = _step(
         _median(lambda: compute_features(bundle), r),
-        _median(lambda: ep.groupby("sample_id", sort=False)[poses].agg(["first", "last",
-                                                                       "mean"]), r))
+        _median(
+            lambda: ep.groupby("sample_id", sort=False)[poses].agg(["first", "last", "mean"]), r
+        ),
+    )
 
     def plain_kmeans():
         with threadpool_limits(limits=1):  # as the Discretizer runs (kmeans.single_thread)
             for var in SERIES_VARIABLES:
-                KMeans(n_clusters=DEFAULT_BINS[var], n_init=10, random_state=0,
-                       algorithm="lloyd").fit(features.series[var])
+                KMeans(
+                    n_clusters=DEFAULT_BINS[var], n_init=10, random_state=0, algorithm="lloyd"
+                ).fit(features.series[var])
 
-    out["discretize"] = _step(_median(lambda: Discretizer().fit(features), r),
-                              _median(plain_kmeans, r))
+    out["discretize"] = _step(
+        _median(lambda: Discretizer().fit(features), r), _median(plain_kmeans, r)
+    )
 
     meta, episodes, maps = bundle.meta, bundle.episodes.copy(), dict(bundle.maps)
     read = _median(lambda: pd.read_parquet(BUNDLE / "episodes.parquet"), r)
     out["validate"] = _step(_median(lambda: bundle_from_frames(meta, episodes, maps), r), read)
     out["load"] = _step(_median(lambda: load_bundle(BUNDLE), r), read)
 
-    out["machine"] = {"nproc": os.cpu_count(), "cpu": _cpu(),
-                      "python": platform.python_version(),
-                      "load_avg_1min_before": round(load_before, 2),
-                      "load_avg_1min_after": round(os.getloadavg()[0], 2)}
+    out["machine"] = {
+        "nproc": os.cpu_count(),
+        "cpu": _cpu(),
+        "python": platform.python_version(),
+        "load_avg_1min_before": round(load_before, 2),
+        "load_avg_1min_after": round(os.getloadavg()[0], 2),
+    }
     print(json.dumps(out))
     return 0
 

@@ -52,8 +52,9 @@ def main(argv=None) -> int:
     parser.add_argument("--step", type=float, default=1.0)
     args = parser.parse_args(argv)
 
-    from causalnav import load_bundle, load_model, predict_latest, predict_timeline
     from test_timeline import synthetic_run
+
+    from causalnav import load_bundle, load_model, predict_latest, predict_timeline
 
     model = load_model(ROOT / "assets" / "robot_following_sim.model.json")
     bundle = load_bundle(ROOT / "assets" / "robot_following_sim")
@@ -66,8 +67,13 @@ def main(argv=None) -> int:
     t_tl_bundle = _median(lambda: predict_timeline(model, bundle), args.repeats)
     t_latest = _median(lambda: predict_latest(model, tail), max(args.repeats, 20))
     out = {
-        "run": {"minutes": args.minutes, "hz": args.hz, "frames": len(run),
-                "step_s": args.step, "windows": len(tl)},
+        "run": {
+            "minutes": args.minutes,
+            "hz": args.hz,
+            "frames": len(run),
+            "step_s": args.step,
+            "windows": len(tl),
+        },
         "timeline_seconds": round(t_timeline, 4),
         "predict_bundle_seconds": round(t_predict, 4),
         "ratio": round(t_timeline / t_predict, 2),
@@ -75,9 +81,13 @@ def main(argv=None) -> int:
         "timeline_bundle_ratio": round(t_tl_bundle / t_predict, 2),
         "latest_seconds": round(t_latest, 5),
         "repeats": args.repeats,
-        "machine": {"nproc": os.cpu_count(), "cpu": _cpu(), "python": platform.python_version(),
-                    "load_avg_1min_before": round(load_before, 2),
-                    "load_avg_1min_after": round(os.getloadavg()[0], 2)},
+        "machine": {
+            "nproc": os.cpu_count(),
+            "cpu": _cpu(),
+            "python": platform.python_version(),
+            "load_avg_1min_before": round(load_before, 2),
+            "load_avg_1min_after": round(os.getloadavg()[0], 2),
+        },
     }
     print(json.dumps(out, indent=1))
     return 0

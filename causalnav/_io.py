@@ -12,9 +12,9 @@ import io
 import os
 import tempfile
 import zipfile
+from collections.abc import Mapping
 from html.parser import HTMLParser
 from pathlib import Path
-from typing import Mapping
 
 from .exceptions import ConfigError
 
@@ -30,12 +30,16 @@ __all__ = [
 
 def check_output_path(path: Path) -> None:
     if path.is_dir():
-        raise ConfigError(f"cannot write {path}: it is a directory; expected a file path "
-                          "(e.g. add a file name such as figure.png).")
+        raise ConfigError(
+            f"cannot write {path}: it is a directory; expected a file path "
+            "(e.g. add a file name such as figure.png)."
+        )
     parent = path.parent
     if not parent.is_dir():
-        raise ConfigError(f"cannot write {path}: directory {parent} does not exist; "
-                          "create it first or choose another output path.")
+        raise ConfigError(
+            f"cannot write {path}: directory {parent} does not exist; "
+            "create it first or choose another output path."
+        )
 
 
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
@@ -79,9 +83,11 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
         os.replace(tmp, path)
         tmp = None
     except OSError as err:
-        raise ConfigError(f"cannot write {path}: {err.strerror or err}; expected a writable "
-                          "location. Check the directory's permissions and free space, or "
-                          "choose another output path.") from err
+        raise ConfigError(
+            f"cannot write {path}: {err.strerror or err}; expected a writable "
+            "location. Check the directory's permissions and free space, or "
+            "choose another output path."
+        ) from err
     finally:
         if tmp is not None:
             try:
@@ -108,11 +114,18 @@ _ZIP_TIMESTAMP = (1980, 1, 1, 0, 0, 0)
 
 def _check_member_name(name: str) -> None:
     parts = name.split("/")
-    if (not isinstance(name, str) or not name or name.startswith("/") or "\\" in name
-            or any(p in ("", ".", "..") for p in parts)):
-        raise ConfigError(f"zip member name {name!r} is not allowed; expected a relative path "
-                          "with '/' separators and no empty, '.' or '..' parts "
-                          "(e.g. 'figures/dag.png').")
+    if (
+        not isinstance(name, str)
+        or not name
+        or name.startswith("/")
+        or "\\" in name
+        or any(p in ("", ".", "..") for p in parts)
+    ):
+        raise ConfigError(
+            f"zip member name {name!r} is not allowed; expected a relative path "
+            "with '/' separators and no empty, '.' or '..' parts "
+            "(e.g. 'figures/dag.png')."
+        )
 
 
 def zip_bytes(members: Mapping[str, bytes | str]) -> bytes:

@@ -27,15 +27,21 @@ _warned = False
 
 def compiled(**options):
     """``numba.njit(cache=True, **options)``; without the cache where it cannot be kept."""
+
     def decorate(fn):
         global _warned
         try:
             return numba.njit(cache=True, **options)(fn)
-        except RuntimeError as err:   # numba: "cannot cache function ...: no locator"
+        except RuntimeError as err:  # numba: "cannot cache function ...: no locator"
             if not _warned:
                 _warned = True
-                warnings.warn(f"causalnav's compiled loops are kept for this process only "
-                              f"({err}); set NUMBA_CACHE_DIR to a writable folder to keep "
-                              "them between runs", RuntimeWarning, stacklevel=2)
+                warnings.warn(
+                    f"causalnav's compiled loops are kept for this process only "
+                    f"({err}); set NUMBA_CACHE_DIR to a writable folder to keep "
+                    "them between runs",
+                    RuntimeWarning,
+                    stacklevel=2,
+                )
             return numba.njit(cache=False, **options)(fn)
+
     return decorate

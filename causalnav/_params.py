@@ -21,7 +21,9 @@ class ParamsMixin:
     def set_params(self, **params):
         for key, value in params.items():
             if key not in self._param_names:
-                raise ConfigError(f"{type(self).__name__} has no parameter {key!r}; expected "
-                                  f"one of {', '.join(self._param_names)}.")
+                raise ConfigError(
+                    f"{type(self).__name__} has no parameter {key!r}; expected "
+                    f"one of {', '.join(self._param_names)}."
+                )
             setattr(self, key, value)
         return self

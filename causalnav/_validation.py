@@ -25,7 +25,8 @@ from __future__ import annotations
 
 import math
 import numbers
-from typing import Any, Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any
 
 from .exceptions import ConfigError
 
@@ -62,8 +63,7 @@ def check_choice(name: str, value: Any, choices: Iterable, *, hint: str | None =
 
 
 def _is_real(value: Any) -> bool:
-    return isinstance(value, numbers.Real) and not isinstance(value, bool) \
-        and math.isfinite(value)
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def _interval_text(low, high, closed: str) -> str:
@@ -83,13 +83,21 @@ def _interval_text(low, high, closed: str) -> str:
 def _inside(value, low, high, closed: str) -> bool:
     lo_in = closed in ("left", "both")
     hi_in = closed in ("right", "both")
-    return ((low is None or (value >= low if lo_in else value > low))
-            and (high is None or (value <= high if hi_in else value < high)))
+    return (low is None or (value >= low if lo_in else value > low)) and (
+        high is None or (value <= high if hi_in else value < high)
+    )
 
 
-def check_interval(name: str, value: Any, low: float | None = None, high: float | None = None,
-                   *, closed: str = "neither", hint: str | None = None,
-                   expected: str | None = None) -> float:
+def check_interval(
+    name: str,
+    value: Any,
+    low: float | None = None,
+    high: float | None = None,
+    *,
+    closed: str = "neither",
+    hint: str | None = None,
+    expected: str | None = None,
+) -> float:
     """``value`` as a float if it is a finite real number (not a bool) in the interval.
 
     ``closed`` says which bounds belong to it: ``"neither"`` (default), ``"left"``,
@@ -107,16 +115,26 @@ def check_interval(name: str, value: Any, low: float | None = None, high: float 
     raise invalid(name, value, expected or f"a number{' ' + where if where else ''}", hint)
 
 
-def check_int(name: str, value: Any, low: int | None = None, high: int | None = None, *,
-              hint: str | None = None, expected: str | None = None) -> int:
+def check_int(
+    name: str,
+    value: Any,
+    low: int | None = None,
+    high: int | None = None,
+    *,
+    hint: str | None = None,
+    expected: str | None = None,
+) -> int:
     """``value`` as an int if it is an integer (numpy's too, never a bool) in
     ``low..high`` (both included; None is unbounded).
 
     >>> check_int("n_init", 10, low=1)
     10
     """
-    if isinstance(value, numbers.Integral) and not isinstance(value, bool) \
-            and _inside(value, low, high, "both"):
+    if (
+        isinstance(value, numbers.Integral)
+        and not isinstance(value, bool)
+        and _inside(value, low, high, "both")
+    ):
         return int(value)
     if expected is None:
         where = _interval_text(low, high, "both")
@@ -128,17 +146,23 @@ def check_int(name: str, value: Any, low: int | None = None, high: int | None = 
 
 # The two thresholds every counterfactual search shares (paper Alg. 2; docs/counterfactuals.md).
 
+
 def check_epsilon(epsilon: Any) -> float:
     """The success threshold: P > epsilon, 0 < epsilon < 1."""
-    return check_interval("epsilon", epsilon, 0, 1,
-                          hint="success is P > epsilon; the paper uses 0.9")
+    return check_interval(
+        "epsilon", epsilon, 0, 1, hint="success is P > epsilon; the paper uses 0.9"
+    )
 
 
 def check_min_support(min_support: Any) -> int:
     """The support threshold: a state counts only if seen more than m times in training."""
-    return check_int("min_support", min_support, low=0,
-                     hint="a state counts only if seen more than min_support times in "
-                          "training; the paper uses 5")
+    return check_int(
+        "min_support",
+        min_support,
+        low=0,
+        hint="a state counts only if seen more than min_support times in "
+        "training; the paper uses 5",
+    )
 
 
 class Problems:
@@ -178,7 +202,9 @@ class Problems:
     def raise_if_any(self) -> None:
         if not self.messages:
             return
-        text = (f"{self.what}: {self.messages[0]}" if len(self.messages) == 1
-                else f"{self.what}:\n  - " + "\n  - ".join(self.messages))
+        text = (
+            f"{self.what}: {self.messages[0]}"
+            if len(self.messages) == 1
+            else f"{self.what}:\n  - " + "\n  - ".join(self.messages)
+        )
         raise ConfigError(text, params=tuple(dict.fromkeys(self.params)))
-

@@ -10,7 +10,8 @@ first element.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 from .exceptions import ConfigError
 
@@ -141,8 +142,9 @@ ANIMATION_FORMATS = ("html", "gif", "mp4")
 FRAME_RENDERERS = ("auto", "pillow", "kaleido")
 
 
-def target_outcomes(target: Any, outcomes: Sequence[str] | None = None, *,
-                    name: str = "target") -> tuple[str, ...]:
+def target_outcomes(
+    target: Any, outcomes: Sequence[str] | None = None, *, name: str = "target"
+) -> tuple[str, ...]:
     """The outcomes a search target asks for: one outcome, a comma-separated set that must
     all be satisfied, or ``"both"`` (competence and intention).
 
@@ -160,24 +162,30 @@ def target_outcomes(target: Any, outcomes: Sequence[str] | None = None, *,
     if isinstance(target, (tuple, list)):
         names = tuple(str(t).strip() for t in target)
     elif isinstance(target, str):
-        names = (OUTCOMES if target.strip() == "both"
-                 else tuple(t.strip() for t in target.split(",")))
+        names = (
+            OUTCOMES if target.strip() == "both" else tuple(t.strip() for t in target.split(","))
+        )
     else:
         names = ()
     names = tuple(dict.fromkeys(names))
     known = tuple(outcomes) if outcomes is not None else None
-    expected = (f"one of {', '.join(known)}, both (an outcome of the model, or a "
-                f"comma-separated set of them that must all succeed)" if known is not None
-                else "an outcome, a comma-separated set of outcomes, or both")
+    expected = (
+        f"one of {', '.join(known)}, both (an outcome of the model, or a "
+        f"comma-separated set of them that must all succeed)"
+        if known is not None
+        else "an outcome, a comma-separated set of outcomes, or both"
+    )
     if not names or any(not n for n in names):
         raise ConfigError(f"{name}={target!r}: expected {expected}.", params=(name,))
     if known is not None:
         unknown = [n for n in names if n not in known]
         if unknown:
-            raise ConfigError(f"{name}={target!r}: expected {expected}; "
-                              f"{', '.join(repr(u) for u in unknown)} "
-                              f"{'is' if len(unknown) == 1 else 'are'} not one.",
-                              params=(name,))
+            raise ConfigError(
+                f"{name}={target!r}: expected {expected}; "
+                f"{', '.join(repr(u) for u in unknown)} "
+                f"{'is' if len(unknown) == 1 else 'are'} not one.",
+                params=(name,),
+            )
     return names
 
 

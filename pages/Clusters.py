@@ -8,10 +8,12 @@ from causalnav import figures
 ui.page_start()  # through app.py's navigation (see ui.page_start)
 
 st.title("Intervals and clusters")
-st.caption("Each time series is clustered with k-means; clusters are numbered by their "
-           "centroid's net change over the window (0 = approaches the goal most / rotates "
-           "toward it most), exactly as the search moves through them. Bands: 10-90 % of "
-           "the training members.")
+st.caption(
+    "Each time series is clustered with k-means; clusters are numbered by their "
+    "centroid's net change over the window (0 = approaches the goal most / rotates "
+    "toward it most), exactly as the search moves through them. Bands: 10-90 % of "
+    "the training members."
+)
 a = ui.active()
 disc = a.model.discretizer_
 series = ["robot_pos_change", "robot_rotation_change", "human_pos_change"]

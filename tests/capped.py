@@ -45,8 +45,7 @@ def _exception_parts(exc: BaseException) -> bytes:
     try:
         return pickle.dumps(("raise", (type(exc), exc.args, dict(vars(exc)), tb)))
     except Exception:  # an attribute that does not pickle: the text still tells
-        return pickle.dumps(("raise", (RuntimeError, (f"{type(exc).__name__}: {exc}",), {},
-                                       tb)))
+        return pickle.dumps(("raise", (RuntimeError, (f"{type(exc).__name__}: {exc}",), {}, tb)))
 
 
 def _child(write_fd: int, memory: int, fn, args, kwargs) -> None:
@@ -80,8 +79,10 @@ def capped(fn, *args, seconds: float = SECONDS, memory: int = MEMORY, **kwargs):
             left = deadline - time.monotonic()
             if left <= 0 or not select.select([read_fd], [], [], left)[0]:
                 os.kill(pid, signal.SIGKILL)
-                raise TimeoutError(f"{getattr(fn, '__name__', fn)} ran over {seconds:g} s "
-                                   "in its capped child, which was killed")
+                raise TimeoutError(
+                    f"{getattr(fn, '__name__', fn)} ran over {seconds:g} s "
+                    "in its capped child, which was killed"
+                )
             chunk = os.read(read_fd, 1 << 20)
             if not chunk:
                 break
@@ -90,8 +91,10 @@ def capped(fn, *args, seconds: float = SECONDS, memory: int = MEMORY, **kwargs):
         os.close(read_fd)
         _, status = os.waitpid(pid, 0)
     if not chunks:
-        raise RuntimeError(f"the capped child of {getattr(fn, '__name__', fn)} died without "
-                           f"an answer (wait status {status})")
+        raise RuntimeError(
+            f"the capped child of {getattr(fn, '__name__', fn)} died without "
+            f"an answer (wait status {status})"
+        )
     kind, value = pickle.loads(b"".join(chunks))
     if kind == "return":
         return value

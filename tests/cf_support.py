@@ -14,22 +14,27 @@ import pandas as pd
 
 ROOT = Path(__file__).resolve().parents[1]
 SEAN_MAP = ROOT / "tests" / "data" / "sean_warehouse_map" / "map.yaml"
-META = {"name": "geometry", "description": "hand-made start poses", "window_s": 8.0,
-        "rating_scale": [1, 5], "high_threshold": 4}
+META = {
+    "name": "geometry",
+    "description": "hand-made start poses",
+    "window_s": 8.0,
+    "rating_scale": [1, 5],
+    "high_threshold": 4,
+}
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def small_world():
     """(bundle, model): 12 participants x 25 samples, simulated with seed 1, 60 held out."""
-    from causalnav.model.causal_model import CausalModel
     from causalnav.data.simulate import simulate_bundle
+    from causalnav.model.causal_model import CausalModel
 
     bundle = simulate_bundle(12, 25, random_state=1)
     model = CausalModel(test_size=60, random_state=0).fit(bundle)
     return bundle, model
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def small_files(tmp_dir: str):
     """The small world written to ``tmp_dir``: (model path, bundle path)."""
     from causalnav.data.bundle import write_bundle
@@ -41,8 +46,17 @@ def small_files(tmp_dir: str):
     return str(model_path), str(bundle_path)
 
 
-def static_sample(sample_id: str, *, start=(0.0, 0.0), goal=(20.0, 0.0), theta0_deg=90.0,
-                  side=1, n_frames=41, rate_hz=5.0, scene_id=None) -> pd.DataFrame:
+def static_sample(
+    sample_id: str,
+    *,
+    start=(0.0, 0.0),
+    goal=(20.0, 0.0),
+    theta0_deg=90.0,
+    side=1,
+    n_frames=41,
+    rate_hz=5.0,
+    scene_id=None,
+) -> pd.DataFrame:
     """One sample whose robot stands still at ``start``, misaligned by ``theta0_deg`` on
     ``side`` (+1: the goal is to the robot's left, i.e. wrap(bearing - heading) > 0).
 
@@ -51,13 +65,19 @@ def static_sample(sample_id: str, *, start=(0.0, 0.0), goal=(20.0, 0.0), theta0_
     bearing = math.atan2(goal[1] - start[1], goal[0] - start[0])
     heading = bearing - side * math.radians(theta0_deg)
     d = {
-        "participant_id": "g1", "sample_id": sample_id, "t": t,
-        "robot_x": np.full(n_frames, start[0]), "robot_y": np.full(n_frames, start[1]),
+        "participant_id": "g1",
+        "sample_id": sample_id,
+        "t": t,
+        "robot_x": np.full(n_frames, start[0]),
+        "robot_y": np.full(n_frames, start[1]),
         "robot_theta": np.full(n_frames, (heading + math.pi) % (2 * math.pi) - math.pi),
-        "goal_x": np.full(n_frames, goal[0]), "goal_y": np.full(n_frames, goal[1]),
-        "human_x": start[0] - 2.0 + 0.05 * t, "human_y": np.full(n_frames, start[1] - 0.5),
+        "goal_x": np.full(n_frames, goal[0]),
+        "goal_y": np.full(n_frames, goal[1]),
+        "human_x": start[0] - 2.0 + 0.05 * t,
+        "human_y": np.full(n_frames, start[1] - 0.5),
         "human_theta": np.zeros(n_frames),
-        "competence": 2.0, "intention": 2.0,
+        "competence": 2.0,
+        "intention": 2.0,
         "agent_0_x": np.where(t < 1, np.nan, start[0] + 3 - 1.2 * t),
         "agent_0_y": np.where(t < 1, np.nan, start[1] + 2.0),
         "agent_0_theta": np.where(t < 1, np.nan, math.pi),
@@ -71,19 +91,19 @@ def geometry_bundle(samples: dict, maps=None):
     """A validated bundle of :func:`static_sample` samples, ``{sample_id: kwargs}``."""
     from causalnav.data.bundle import bundle_from_frames
 
-    frames = pd.concat([static_sample(s, **kw) for s, kw in samples.items()],
-                       ignore_index=True)
+    frames = pd.concat([static_sample(s, **kw) for s, kw in samples.items()], ignore_index=True)
     return bundle_from_frames(META, frames, maps=maps or {}, source="geometry")
 
 
 def default_assets():
     """(bundle, model): the default bundle and model shipped in ``assets/``."""
     assets = ROOT / "assets"
-    return _load_default(str(assets / "robot_following_sim"),
-                         str(assets / "robot_following_sim.model.json"))
+    return _load_default(
+        str(assets / "robot_following_sim"), str(assets / "robot_following_sim.model.json")
+    )
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _load_default(bundle_path: str, model_path: str):
     from causalnav.data.bundle import load_bundle
     from causalnav.model.causal_model import load_model

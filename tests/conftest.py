@@ -17,6 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # so the tests do not depend on what sits beside the checkout.
 REAL_MAP_DIR = ROOT / "tests" / "data" / "sean_warehouse_map"
 
+
 def pytest_sessionstart(session):
     """Compile numba's kernels (k-means++, Lloyd, codes, the Λ search's counting) once
     before any test runs (~30 s on a fresh checkout, then read from numba's cache in a
@@ -33,9 +34,16 @@ PAPER_EDGES = [
     ("robot_rotation_change", "total_robot_rotation"),
     ("robot_rotation_change", "robot_pos_change"),
     ("total_robot_rotation", "robot_pos_change"),
-    *[(p, o) for p in ("initial_robot_rotation", "total_robot_rotation",
-                       "robot_rotation_change", "robot_pos_change")
-      for o in ("competence", "intention")],
+    *[
+        (p, o)
+        for p in (
+            "initial_robot_rotation",
+            "total_robot_rotation",
+            "robot_rotation_change",
+            "robot_pos_change",
+        )
+        for o in ("competence", "intention")
+    ],
     ("competence", "human_pos_change"),
     ("intention", "human_pos_change"),
     ("robot_pos_change", "human_pos_change"),
@@ -54,9 +62,16 @@ def real_map_dir() -> Path:
 
 # --- dataset bundles (tests/test_bundle.py and anyone needing a tiny valid bundle) ---------
 
-def make_episodes(n_participants: int = 2, samples_per_participant: int = 2,
-                  n_frames: int = 41, rate_hz: float = 5.0, n_agents: int = 1,
-                  scene_id: str | None = None, seed: int = 0):
+
+def make_episodes(
+    n_participants: int = 2,
+    samples_per_participant: int = 2,
+    n_frames: int = 41,
+    rate_hz: float = 5.0,
+    n_agents: int = 1,
+    scene_id: str | None = None,
+    seed: int = 0,
+):
     """A small valid long-format episodes table (DataFrame), deterministic for a seed.
 
     Each sample: robot drives from (0, 0) towards a goal 4 m ahead with some heading noise,
@@ -78,9 +93,14 @@ def make_episodes(n_participants: int = 2, samples_per_participant: int = 2,
                 "participant_id": f"p{p + 1}",
                 "sample_id": f"p{p + 1}-s{s + 1}",
                 "t": t,
-                "robot_x": x, "robot_y": y, "robot_theta": 0.1 * np.cos(t + s),
-                "goal_x": np.full(n_frames, 4.0), "goal_y": np.zeros(n_frames),
-                "human_x": x - 1.0, "human_y": y, "human_theta": np.zeros(n_frames),
+                "robot_x": x,
+                "robot_y": y,
+                "robot_theta": 0.1 * np.cos(t + s),
+                "goal_x": np.full(n_frames, 4.0),
+                "goal_y": np.zeros(n_frames),
+                "human_x": x - 1.0,
+                "human_y": y,
+                "human_theta": np.zeros(n_frames),
                 "competence": float(rng.integers(1, 6)),
                 "intention": float(rng.integers(1, 6)),
             }
@@ -100,8 +120,13 @@ def make_episodes(n_participants: int = 2, samples_per_participant: int = 2,
     return pd.concat(frames, ignore_index=True)
 
 
-TINY_META = {"name": "tiny", "description": "tests", "window_s": 8.0,
-             "rating_scale": [1, 5], "high_threshold": 4}
+TINY_META = {
+    "name": "tiny",
+    "description": "tests",
+    "window_s": 8.0,
+    "rating_scale": [1, 5],
+    "high_threshold": 4,
+}
 
 
 def write_bundle_dir(path, episodes=None, meta=None, table: str = "csv", maps=None):
@@ -116,12 +141,14 @@ def write_bundle_dir(path, episodes=None, meta=None, table: str = "csv", maps=No
     path.mkdir(parents=True, exist_ok=True)
     episodes = make_episodes() if episodes is None else episodes
     (path / "dataset.yaml").write_text(
-        yaml.safe_dump(TINY_META if meta is None else meta, sort_keys=False))
+        yaml.safe_dump(TINY_META if meta is None else meta, sort_keys=False)
+    )
     if table == "csv":
         episodes.to_csv(path / "episodes.csv", index=False)
     elif table == "csv.gz":
         (path / "episodes.csv.gz").write_bytes(
-            gzip.compress(episodes.to_csv(index=False).encode(), mtime=0))
+            gzip.compress(episodes.to_csv(index=False).encode(), mtime=0)
+        )
     else:
         episodes.to_parquet(path / "episodes.parquet", index=False)
     if maps:

@@ -20,16 +20,20 @@ from conftest import TINY_META, make_episodes
 #: ``python -c CLI_CHILD VERB ...`` runs the CLI and prints ``maxrss KB`` last on stderr: the
 #: peak resident memory (VmHWM) of this process image (ru_maxrss would include the parent's,
 #: inherited through fork, on Linux). tests/test_hostile.py and benchmarks/limits_bench.py.
-CLI_CHILD = ("import sys\n"
-             "from causalnav.cli import main\n"
-             "code = main(sys.argv[1:])\n"
-             "hwm = [l.split()[1] for l in open('/proc/self/status') if l.startswith('VmHWM')]\n"
-             "print('maxrss', hwm[0], file=sys.stderr)\n"
-             "sys.exit(code)\n")
+CLI_CHILD = (
+    "import sys\n"
+    "from causalnav.cli import main\n"
+    "code = main(sys.argv[1:])\n"
+    "hwm = [l.split()[1] for l in open('/proc/self/status') if l.startswith('VmHWM')]\n"
+    "print('maxrss', hwm[0], file=sys.stderr)\n"
+    "sys.exit(code)\n"
+)
 
 CSV_ROW = b"p1,p1-s1,0.0,0.0,0.0,0.0,4.0,0.0,-1.0,0.0,0.0,3,3\n"
-CSV_HEADER = (b"participant_id,sample_id,t,robot_x,robot_y,robot_theta,goal_x,goal_y,"
-              b"human_x,human_y,human_theta,competence,intention\n")
+CSV_HEADER = (
+    b"participant_id,sample_id,t,robot_x,robot_y,robot_theta,goal_x,goal_y,"
+    b"human_x,human_y,human_theta,competence,intention\n"
+)
 
 
 def _deflate_repeated(chunk: bytes, repeats: int, head: bytes = b"") -> tuple[bytes, int, int]:
@@ -52,18 +56,45 @@ def _zip_raw(members: list[tuple[str, bytes, int, int, int]]) -> bytes:
     for name, data, crc, size, method in members:
         offset = out.tell()
         fn = name.encode()
-        out.write(struct.pack("<4s5H3L2H", b"PK\x03\x04", 20, 0, method, 0, 0x21,
-                              crc, len(data), size, len(fn), 0))
+        out.write(
+            struct.pack(
+                "<4s5H3L2H", b"PK\x03\x04", 20, 0, method, 0, 0x21, crc, len(data), size, len(fn), 0
+            )
+        )
         out.write(fn)
         out.write(data)
-        central.append(struct.pack("<4s6H3L5H2L", b"PK\x01\x02", 20, 20, 0, method, 0, 0x21,
-                                   crc, len(data), size, len(fn), 0, 0, 0, 0, 0, offset) + fn)
+        central.append(
+            struct.pack(
+                "<4s6H3L5H2L",
+                b"PK\x01\x02",
+                20,
+                20,
+                0,
+                method,
+                0,
+                0x21,
+                crc,
+                len(data),
+                size,
+                len(fn),
+                0,
+                0,
+                0,
+                0,
+                0,
+                offset,
+            )
+            + fn
+        )
     cd_start = out.tell()
     for c in central:
         out.write(c)
     cd_size = out.tell() - cd_start
-    out.write(struct.pack("<4s4H2LH", b"PK\x05\x06", 0, 0, len(central), len(central),
-                          cd_size, cd_start, 0))
+    out.write(
+        struct.pack(
+            "<4s4H2LH", b"PK\x05\x06", 0, 0, len(central), len(central), cd_size, cd_start, 0
+        )
+    )
     return out.getvalue()
 
 
@@ -75,8 +106,9 @@ def zip_bomb(uncompressed: int = 3 * 2**30, table: str = "episodes.csv") -> byte
     repeats = max(1, (uncompressed - len(CSV_HEADER)) // len(chunk))
     data, crc, size = _deflate_repeated(chunk, repeats, head=CSV_HEADER)
     meta = yaml.safe_dump(TINY_META).encode()
-    return _zip_raw([("dataset.yaml", meta, zlib.crc32(meta), len(meta), 0),
-                     (table, data, crc, size, 8)])
+    return _zip_raw(
+        [("dataset.yaml", meta, zlib.crc32(meta), len(meta), 0), (table, data, crc, size, 8)]
+    )
 
 
 @functools.lru_cache(maxsize=4)
@@ -114,12 +146,15 @@ def zip_of(members: dict[str, bytes], top: str = "") -> bytes:
     return buf.getvalue()
 
 
-def valid_members(n_participants: int = 2, samples_per_participant: int = 2,
-                  n_agents: int = 1) -> dict[str, bytes]:
+def valid_members(
+    n_participants: int = 2, samples_per_participant: int = 2, n_agents: int = 1
+) -> dict[str, bytes]:
     """The files of a small valid bundle (dataset.yaml + episodes.csv)."""
     ep = make_episodes(n_participants, samples_per_participant, n_agents=n_agents)
-    return {"dataset.yaml": yaml.safe_dump(TINY_META, sort_keys=False).encode(),
-            "episodes.csv": ep.to_csv(index=False).encode()}
+    return {
+        "dataset.yaml": yaml.safe_dump(TINY_META, sort_keys=False).encode(),
+        "episodes.csv": ep.to_csv(index=False).encode(),
+    }
 
 
 def with_meta(doc_bytes: bytes) -> bytes:

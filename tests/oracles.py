@@ -18,7 +18,7 @@ They are slow (pgmpy takes seconds to import). ``tests/`` imports them as ``orac
 from __future__ import annotations
 
 import warnings
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 import pandas as pd
@@ -38,16 +38,18 @@ def fit_pgmpy(cbn: CBN, codes: pd.DataFrame, cardinality: Mapping[str, int]) -> 
     if estimator == "mle":
         est = DiscreteMLE(state_names=state_names)
     else:
-        est = DiscreteBayesianEstimator(prior_type="BDeu", equivalent_sample_size=ess,
-                                        state_names=state_names)
+        est = DiscreteBayesianEstimator(
+            prior_type="BDeu", equivalent_sample_size=ess, state_names=state_names
+        )
     network = DiscreteBayesianNetwork(list(structure.edges))
     network.add_nodes_from(structure.nodes)
     network.fit(data, estimator=est)
     cpds = {}
     for v in structure.nodes:
         cpd = network.get_cpds(v)
-        if [list(cpd.state_names[x]) for x in cpd.variables] != \
-                [state_names[x] for x in cpd.variables]:  # pragma: no cover - pgmpy change
+        if [list(cpd.state_names[x]) for x in cpd.variables] != [
+            state_names[x] for x in cpd.variables
+        ]:  # pragma: no cover - pgmpy change
             raise ModelError(f"pgmpy reordered the states of {cpd.variables}")
         order = [0] + [1 + cpd.variables[1:].index(p) for p in structure.parents(v)]
         cpds[v] = np.transpose(np.asarray(cpd.values, dtype=float), order).copy()
@@ -89,8 +91,13 @@ def _cpd(counts: np.ndarray, estimator: str, ess: float) -> np.ndarray:
     return counts / counts.sum(axis=0, keepdims=True)
 
 
-def _plain_cbn(train: pd.DataFrame, card: Mapping[str, int], parents: Mapping[str, list],
-               estimator: str, ess: float) -> dict:
+def _plain_cbn(
+    train: pd.DataFrame,
+    card: Mapping[str, int],
+    parents: Mapping[str, list],
+    estimator: str,
+    ess: float,
+) -> dict:
     """Every CPD by counting the rows of ``train`` (codes) with pandas."""
     cpds = {}
     for v, pa in parents.items():
@@ -101,8 +108,9 @@ def _plain_cbn(train: pd.DataFrame, card: Mapping[str, int], parents: Mapping[st
     return cpds
 
 
-def _plain_posterior(cpds: dict, parents: Mapping[str, list], outcomes: tuple,
-                     row: Mapping[str, int], target: str) -> float:
+def _plain_posterior(
+    cpds: dict, parents: Mapping[str, list], outcomes: tuple, row: Mapping[str, int], target: str
+) -> float:
     """P(target = 1 | the row's non-outcome codes), enumerating the outcomes' joint states.
     Only the CPDs of the outcomes and of their children depend on them; weights multiply
     the outcomes' first, then the children's, and sum in product order (the arithmetic of
@@ -110,8 +118,7 @@ def _plain_posterior(cpds: dict, parents: Mapping[str, list], outcomes: tuple,
     impossible under the model: the children are dropped (P(target | its parents))."""
     import itertools
 
-    children = [v for v in parents if v not in outcomes
-                and any(p in outcomes for p in parents[v])]
+    children = [v for v in parents if v not in outcomes and any(p in outcomes for p in parents[v])]
     num = den = num_own = den_own = 0.0
     for states in itertools.product((0, 1), repeat=len(outcomes)):
         values = {**row, **dict(zip(outcomes, states))}
@@ -134,10 +141,18 @@ def _plain_f1(y: np.ndarray, pred: np.ndarray) -> float:
     return 2 * tp / den if den else float("nan")
 
 
-def split_val_f1_reference(features, test_pid: str, val_pid: str, bins: Mapping[str, int],
-                           structure=None, estimator="mle", equivalent_sample_size=10.0,
-                           n_init: int = 1, random_state: int = 0,
-                           pgmpy: bool = False) -> tuple[float, float]:
+def split_val_f1_reference(
+    features,
+    test_pid: str,
+    val_pid: str,
+    bins: Mapping[str, int],
+    structure=None,
+    estimator="mle",
+    equivalent_sample_size=10.0,
+    n_init: int = 1,
+    random_state: int = 0,
+    pgmpy: bool = False,
+) -> tuple[float, float]:
     """Validation F1 (competence, intention) of one (test, validation) split and one Λ:
     a Discretizer fitted on every other participant's rated samples, then the CBN counted,
     normalised and queried here, one validation sample at a time (with ``pgmpy=True`` the
@@ -151,8 +166,7 @@ def split_val_f1_reference(features, test_pid: str, val_pid: str, bins: Mapping[
     outcomes = ("competence", "intention")
     estimator = str(estimator).lower()
     pids = features.participant_ids.astype(str)
-    rated = ~np.isnan(features.outcomes["competence"]) & \
-        ~np.isnan(features.outcomes["intention"])
+    rated = ~np.isnan(features.outcomes["competence"]) & ~np.isnan(features.outcomes["intention"])
     train_idx = np.flatnonzero(rated & (pids != test_pid) & (pids != val_pid))
     val_idx = np.flatnonzero(rated & (pids == val_pid))
     train = features.subset(train_idx)
@@ -190,8 +204,9 @@ def f1_rows(pred: np.ndarray, pos: np.ndarray, neg: np.ndarray) -> np.ndarray:
         return np.where(den > 0, 2 * tp / den, np.nan)
 
 
-def pair_f1_numpy(codes, grid, estimator: str, ess: float,
-                  fallbacks: list | None = None) -> np.ndarray:
+def pair_f1_numpy(
+    codes, grid, estimator: str, ess: float, fallbacks: list | None = None
+) -> np.ndarray:
     """The Λ search's counting, CPDs, posterior and F1 in numpy, as
     ``causalnav.evaluation.protocol._pair_scores`` did them before the compiled kernel
     (``_search_kernel.pair_f1``), which must give this table exactly. ``codes``: a
@@ -208,28 +223,38 @@ def pair_f1_numpy(codes, grid, estimator: str, ess: float,
     y_tr, y_val = codes.y_tr, codes.y_val
     c_tr, n_tr = y_tr[:, 0], y_tr[:, 1]
     n_val = len(y_val)
-    pos_neg = [(member * (y_val[:, ti] == 1)[:, None], member * (y_val[:, ti] == 0)[:, None])
-               for ti in range(2)]
+    pos_neg = [
+        (member * (y_val[:, ti] == 1)[:, None], member * (y_val[:, ti] == 0)[:, None])
+        for ti in range(2)
+    ]
 
     # The 25 (or |initial| x |total|) (Λ_I, Λ_T) combinations, stacked: combination j's
     # parent index (i * |T| + t) lives at offset start_it[j] of a flat (I, T) axis.
     combos = list(itertools.product(grid.initial, grid.total))
-    q_it = np.array([ini[i][2] * tot[t][2] for i, t in combos], dtype=np.int64)   # (J,)
+    q_it = np.array([ini[i][2] * tot[t][2] for i, t in combos], dtype=np.int64)  # (J,)
     start_it = np.concatenate([[0], np.cumsum(q_it)[:-1]])
-    base_tr = 4 * np.stack([s + ini[i][0] * tot[t][2] + tot[t][0]                # (J, n_tr)
-                            for s, (i, t) in zip(start_it, combos)])
-    base_val = 4 * np.stack([s + ini[i][1] * tot[t][2] + tot[t][1]               # (J, n_val)
-                             for s, (i, t) in zip(start_it, combos)])
+    base_tr = 4 * np.stack(
+        [
+            s + ini[i][0] * tot[t][2] + tot[t][0]  # (J, n_tr)
+            for s, (i, t) in zip(start_it, combos)
+        ]
+    )
+    base_val = 4 * np.stack(
+        [
+            s + ini[i][1] * tot[t][2] + tot[t][1]  # (J, n_val)
+            for s, (i, t) in zip(start_it, combos)
+        ]
+    )
     cn_tr = c_tr * 2 + n_tr
     Q = int(q_it.sum())
     n_h, n_r, n_j = len(grid.human), len(grid.rotation), len(combos)
     kR = np.array(grid.rotation, dtype=np.int64)
-    r_tr = np.stack([rot[k][0] for k in grid.rotation])                          # (R, n_tr)
-    r_val = np.stack([rot[k][1] for k in grid.rotation])                         # (R, n_val)
+    r_tr = np.stack([rot[k][0] for k in grid.rotation])  # (R, n_tr)
+    r_val = np.stack([rot[k][1] for k in grid.rotation])  # (R, n_val)
     out = np.full((2, 2, n_j, n_r, len(grid.position), n_h), np.nan)
     if estimator != "mle":
         # CBN: counts + ess / counts.size, counts.size = 2 * q (q = I*T*R*P parent configs).
-        q_cells = q_it[None, :] * kR[:, None]                                     # (R, J) / kP
+        q_cells = q_it[None, :] * kR[:, None]  # (R, J) / kP
 
     for jp, kP in enumerate(grid.position):
         p_tr, p_val = pos[kP]
@@ -239,18 +264,18 @@ def pair_f1_numpy(codes, grid, estimator: str, ess: float,
         for kH in grid.human:
             h_tr, h_val = hum[kH]
             dims = (kH, 2, 2, kP)
-            hc = np.bincount(np.ravel_multi_index((h_tr, c_tr, n_tr, p_tr), dims),
-                             minlength=math.prod(dims)).reshape(dims)
+            hc = np.bincount(
+                np.ravel_multi_index((h_tr, c_tr, n_tr, p_tr), dims), minlength=math.prod(dims)
+            ).reshape(dims)
             th = _cpd(hc, estimator, ess)
             gs.append([[th[h_val, c, n, p_val] for n in (0, 1)] for c in (0, 1)])
-        g = [[np.stack([gh[c][n] for gh in gs])[:, None, None, :] for n in (0, 1)]
-             for c in (0, 1)]
+        g = [[np.stack([gh[c][n] for gh in gs])[:, None, None, :] for n in (0, 1)] for c in (0, 1)]
         # Counts N(u, c, n) of every (Λ_I, Λ_T) at once, one flat array per Λ_R: u = (r, p, it)
         # sits at ((r * kP + p) * Q + it) * 4 + (c, n), so a key is one sum of two
         # precomputed parts. One bincount per Λ_R keeps its keys in cache (twice as fast as
         # one bincount for every Λ_R at once).
-        rp_tr = 4 * Q * (r_tr * kP + p_tr[None, :]) + cn_tr[None, :]              # (R, n_tr)
-        rp_val = 4 * Q * (r_val * kP + p_val[None, :])                             # (R, n_val)
+        rp_tr = 4 * Q * (r_tr * kP + p_tr[None, :]) + cn_tr[None, :]  # (R, n_tr)
+        rp_val = 4 * Q * (r_val * kP + p_val[None, :])  # (R, n_val)
         quad = np.arange(4)
         jv = np.empty((4, n_r, n_j, n_val), dtype=np.int64)  # (c, n) = 00 01 10 11 first
         for jr in range(n_r):
@@ -259,16 +284,19 @@ def pair_f1_numpy(codes, grid, estimator: str, ess: float,
             jv[:, jr] = np.moveaxis(joint[(base_val + rp_val[jr])[..., None] + quad], -1, 0)
         theta = {}
         # marginal counts (exact integers): competence sums out n, intention sums out c
-        for name, (c0, c1) in (("c", (jv[0] + jv[1], jv[2] + jv[3])),
-                               ("n", (jv[0] + jv[2], jv[1] + jv[3]))):
+        for name, (c0, c1) in (
+            ("c", (jv[0] + jv[1], jv[2] + jv[3])),
+            ("n", (jv[0] + jv[2], jv[1] + jv[3])),
+        ):
             c0, c1 = c0.astype(np.float64), c1.astype(np.float64)
             if estimator == "mle":
                 unseen = (c0 + c1) == 0
                 c0 = np.where(unseen, 1.0, c0)
                 c1 = np.where(unseen, 1.0, c1)
             else:
-                alpha = np.array([[ess / int(2 * q * kP) for q in row]
-                                  for row in q_cells])[:, :, None]
+                alpha = np.array([[ess / int(2 * q * kP) for q in row] for row in q_cells])[
+                    :, :, None
+                ]
                 c0, c1 = c0 + alpha, c1 + alpha
             total = c0 + c1
             theta[name] = (c0 / total, c1 / total)
@@ -278,7 +306,7 @@ def pair_f1_numpy(codes, grid, estimator: str, ess: float,
         # den = ((w00 + w01) + w10) + w11; label 1 when num / den >= 0.5, compared here as
         # num >= 0.5 * den (the same for positive floats: rounding the quotient cannot cross
         # 0.5, and halving is exact).
-        o00, o01, o10, o11 = C0 * N0, C0 * N1, C1 * N0, C1 * N1                      # (R, J, n_val)
+        o00, o01, o10, o11 = C0 * N0, C0 * N1, C1 * N0, C1 * N1  # (R, J, n_val)
         preds = np.empty((2, n_h, n_r, n_j, n_val), dtype=bool)
         half_own = None
         for jh in range(n_h):  # one Λ_H at a time: (R, J, n_val) arrays stay in cache
@@ -297,7 +325,7 @@ def pair_f1_numpy(codes, grid, estimator: str, ess: float,
                         fallbacks.append((int(impossible.sum()), int((~fallback).sum())))
                     preds[ti, jh][impossible] = fallback
         for ti, pred in enumerate(preds):
-            f1 = f1_rows(pred.reshape(-1, n_val), *pos_neg[ti])                      # (H*R*J, 2)
+            f1 = f1_rows(pred.reshape(-1, n_val), *pos_neg[ti])  # (H*R*J, 2)
             out[ti, :, :, :, jp, :] = f1.reshape(n_h, n_r, n_j, 2).transpose(3, 2, 1, 0)
     # (target, participant, I*T combos, R, P, H) -> configuration order (I, T, R, P, H)
     return out.reshape(2, 2, -1)

@@ -3,7 +3,15 @@
 
 from __future__ import annotations
 
-from causalnav.data.recordings.writer import (BASE_S, FORMATS, ODOM, SPACING_S,  # noqa: F401
-                                              bag_path, messages_for, ratings_frame,
-                                              window_messages, write_bag)
+from causalnav.data.recordings.writer import (  # noqa: F401
+    BASE_S,
+    FORMATS,
+    ODOM,
+    SPACING_S,
+    bag_path,
+    messages_for,
+    ratings_frame,
+    window_messages,
+    write_bag,
+)
 from causalnav.data.recordings.writer import SAMPLE_MAPPING as MAPPING  # noqa: F401

@@ -24,10 +24,16 @@ from streamlit.testing.v1 import AppTest
 
 ROOT = Path(__file__).resolve().parents[1]
 APP = str(ROOT / "app.py")
-TITLES = {"overview": "causalnav", "data": "Data", "model": "The causal model",
-          "clusters": "Intervals and clusters", "explain": "Explain a low prediction",
-          "counterfactual": "Counterfactual behaviour", "timeline": "Timeline",
-          "evaluation": "Evaluation"}
+TITLES = {
+    "overview": "causalnav",
+    "data": "Data",
+    "model": "The causal model",
+    "clusters": "Intervals and clusters",
+    "explain": "Explain a low prediction",
+    "counterfactual": "Counterfactual behaviour",
+    "timeline": "Timeline",
+    "evaluation": "Evaluation",
+}
 PAGES = list(TITLES)
 
 
@@ -35,8 +41,11 @@ def page_file(page: str) -> str | None:
     """``pages/<Page>.py`` relative to app.py (``ui.PAGES``); None: the default page."""
     if page == "overview":
         return None
-    [path] = [p for p in (ROOT / "pages").glob("*.py")
-              if re.fullmatch(rf"(\d+_)?{page}", p.stem, flags=re.IGNORECASE)]
+    [path] = [
+        p
+        for p in (ROOT / "pages").glob("*.py")
+        if re.fullmatch(rf"(\d+_)?{page}", p.stem, flags=re.IGNORECASE)
+    ]
     return f"pages/{path.name}"
 
 
@@ -67,8 +76,9 @@ def explain(app_data, sample, eps, m, target="competence", mode="realisable"):
     from causalnav.search.explain import explain_sample
 
     bundle, model = app_data
-    return explain_sample(model, bundle, sample, target=target, epsilon=eps, min_support=m,
-                          mode=mode)
+    return explain_sample(
+        model, bundle, sample, target=target, epsilon=eps, min_support=m, mode=mode
+    )
 
 
 def outcome(exp) -> tuple:
@@ -77,8 +87,12 @@ def outcome(exp) -> tuple:
 
 def shown(at: AppTest) -> dict:
     """What the Explain page shows as its result: the alert text and the four metrics."""
-    alerts = [a.value for kind in ("success", "info", "warning") for a in getattr(at, kind)
-              if a.value.startswith("**")]
+    alerts = [
+        a.value
+        for kind in ("success", "info", "warning")
+        for a in getattr(at, kind)
+        if a.value.startswith("**")
+    ]
     assert len(alerts) == 1, alerts
     return {"alert": alerts[0], **{k.label: k.value for k in at.metric}}
 
@@ -123,6 +137,7 @@ def solved(app_data, explain_options):
 
 # --- every page -----------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("page", PAGES)
 def test_page_opens_on_the_default(app_data, page):
     at = open_page(page)
@@ -147,6 +162,7 @@ def test_every_page_file_is_named_after_its_url_path():
 
 
 # --- Explain follows its widgets ------------------------------------------------------------
+
 
 def test_explain_follows_epsilon(app_data, explain_options):
     pairs = [((0.9, m), (low, m)) for m in (5, 2, 0) for low in (0.8, 0.7, 0.6, 0.5)]
@@ -191,11 +207,13 @@ def test_step_buttons_move_through_the_trace(app_data, solved):
 
 # --- URL state ------------------------------------------------------------------------------
 
+
 def test_url_restores_the_explain_view(app_data, solved, explain_options):
     sample, eps, m, exp = solved
     step = len(exp.result.trace) // 2
-    at = open_page("explain", sample=sample, eps=str(eps), m=str(m), step=str(step),
-                   target="competence")
+    at = open_page(
+        "explain", sample=sample, eps=str(eps), m=str(m), step=str(step), target="competence"
+    )
     assert at.selectbox(key="w_sample").value == sample
     assert at.slider(key="w_eps").value == pytest.approx(eps)
     assert at.slider(key="w_m").value == m
@@ -211,10 +229,12 @@ def test_url_target_is_honoured_on_load(app_data, target):
     sample predicted low on both differently)."""
     bundle, model = app_data
     pred = model.predict(bundle).set_index("sample_id")
-    sample = next(s for s in model.test_ids_
-                  if pred.loc[s, ["competence_pred", "intention_pred"]].eq(0).all()
-                  and explain(app_data, s, 0.9, 5, target=target).words
-                  != explain(app_data, s, 0.9, 5).words)
+    sample = next(
+        s
+        for s in model.test_ids_
+        if pred.loc[s, ["competence_pred", "intention_pred"]].eq(0).all()
+        and explain(app_data, s, 0.9, 5, target=target).words != explain(app_data, s, 0.9, 5).words
+    )
     at = open_page("explain", sample=sample, target=target)
     assert at.segmented_control(key="w_target").value == target
     assert at.query_params["target"] == target
@@ -252,10 +272,12 @@ def test_counterfactual_shows_the_p_of_the_shown_trajectory(app_data, mode):
     from causalnav.search.synthesis import synthesize
 
     bundle, model = app_data
-    sample = next(s for s in model.test_ids_
-                  if explain(app_data, s, 0.9, 5, mode=mode).status == "solved"
-                  and (mode == "realisable" or not _valid(explain(app_data, s, 0.9, 5,
-                                                                  mode=mode).result)))
+    sample = next(
+        s
+        for s in model.test_ids_
+        if explain(app_data, s, 0.9, 5, mode=mode).status == "solved"
+        and (mode == "realisable" or not _valid(explain(app_data, s, 0.9, 5, mode=mode).result))
+    )
     exp = explain(app_data, sample, 0.9, 5, mode=mode)
     cf = synthesize(model, bundle, sample, exp.result)
     at = open_page("counterfactual", sample=sample, mode=mode)
@@ -286,11 +308,13 @@ def test_explain_shows_both_modes_and_follows_the_mode_in_the_url(app_data, solv
     assert table.iloc[0]["status"] == real.status
     if real.status == "solved":
         assert float(table.iloc[0]["P trajectory"]) == pytest.approx(
-            real.result.realised_probability)
+            real.result.realised_probability
+        )
         assert bool(table.iloc[0]["valid (P > ε, support > m)"])
 
 
 # --- uploads --------------------------------------------------------------------------------
+
 
 def _zip(episodes) -> bytes:
     buf = io.BytesIO()
@@ -319,7 +343,8 @@ def test_bad_upload_lists_problems_and_keeps_the_active_data(app_data):
 
     # a good upload becomes active; a bad one after it keeps it
     at.file_uploader(key="bundle_upload").set_value(
-        ("tiny.zip", _zip(make_episodes()), "application/zip"))
+        ("tiny.zip", _zip(make_episodes()), "application/zip")
+    )
     at.run()
     assert not at.error and at.subheader[0].value == TINY_META["name"]
     at.file_uploader(key="bundle_upload").set_value(("broken.zip", _zip(bad), "application/zip"))
@@ -363,7 +388,8 @@ def test_a_hand_edited_model_upload_is_refused_and_the_model_kept(app_data):
     at = open_page("data")
     before = _model_label(at)
     at.file_uploader(key="model_upload").set_value(
-        ("edited.json", edited.encode(), "application/json"))
+        ("edited.json", edited.encode(), "application/json")
+    )
     at.run()
     assert not at.exception
     [err] = at.error
@@ -389,14 +415,16 @@ def test_a_model_upload_is_loaded_once_not_on_every_rerun(app_data, monkeypatch)
     at = open_page("data")
     before = _model_label(at)
     at.file_uploader(key="model_upload").set_value(
-        ("edited.json", edited.encode(), "application/json")).run()
+        ("edited.json", edited.encode(), "application/json")
+    ).run()
     [err] = at.error
     assert "content-hash" in err.value and calls == ["edited.json"]
     at.run()  # a rerun, as any widget makes
     assert [e.value for e in at.error] == [err.value]
     assert calls == ["edited.json"] and _model_label(at) == before
     at.file_uploader(key="model_upload").set_value(
-        ("good.json", text.encode(), "application/json")).run()
+        ("good.json", text.encode(), "application/json")
+    ).run()
     assert not at.exception and not at.error and _model_label(at) == "good.json"
     at.run()
     assert calls == ["edited.json", "good.json"] and _model_label(at) == "good.json"
@@ -415,13 +443,15 @@ def test_use_the_bundled_default_with_an_upload_still_in_the_uploader(app_data, 
     [reset] = [b for b in at.button if b.label == "Use the bundled default"]
     assert not reset.disabled  # in the run that loads the upload already
     at.file_uploader(key="model_upload").set_value(
-        ("good.json", model_text, "application/json")).run()
+        ("good.json", model_text, "application/json")
+    ).run()
     assert not at.exception and not at.error
     assert at.subheader[0].value == TINY_META["name"] and _model_label(at) == "good.json"
     if last == "refused":
         bad = make_episodes().drop(columns=["robot_y"])
         at.file_uploader(key="bundle_upload").set_value(
-            ("broken.zip", _zip(bad), "application/zip")).run()
+            ("broken.zip", _zip(bad), "application/zip")
+        ).run()
         assert len(at.error) == 1 and at.subheader[0].value == TINY_META["name"]
 
     [reset] = [b for b in at.button if b.label == "Use the bundled default"]
@@ -433,8 +463,9 @@ def test_use_the_bundled_default_with_an_upload_still_in_the_uploader(app_data, 
         assert "**Data:** bundled default" in at.sidebar.caption[0].value
         assert _model_label(at) == "bundled default"
         assert not any("tiny.zip" in s.value for s in at.success)
-        assert [u.value for u in at.file_uploader if u.key in ("bundle_upload_1",
-                                                               "model_upload_1")] == [None] * 2
+        assert [
+            u.value for u in at.file_uploader if u.key in ("bundle_upload_1", "model_upload_1")
+        ] == [None] * 2
         at.run()
     # the same file uploaded again is a new upload: it loads
     at.file_uploader(key="bundle_upload_1").set_value(tiny).run()
@@ -445,12 +476,14 @@ def test_use_the_bundled_default_with_an_upload_still_in_the_uploader(app_data, 
 
 # --- ui.bind / ui.commit --------------------------------------------------------------------
 
+
 def _bind_script(root: str, parse_int: bool) -> None:
     import sys
 
     if root not in sys.path:
         sys.path.insert(0, root)
     import streamlit as st
+
     import ui
 
     parse = int if parse_int else str
@@ -467,8 +500,9 @@ def _bind_app(**query) -> AppTest:
     return at.run()
 
 
-@pytest.mark.parametrize("query,expected", [({}, 3), ({"n": "2"}, 2), ({"n": "9"}, 3),
-                                            ({"n": "two"}, 3)])
+@pytest.mark.parametrize(
+    "query,expected", [({}, 3), ({"n": "2"}, 2), ({"n": "9"}, 3), ({"n": "two"}, 3)]
+)
 def test_bind_takes_a_valid_url_value_once(app_data, query, expected):
     at = _bind_app(**query)
     assert not at.exception
@@ -490,6 +524,7 @@ def test_commit_keeps_the_value_while_the_widget_is_not_drawn(app_data):
 
 # --- what-if editor, frozen variables, alternatives (Explain) ------------------------------
 
+
 def test_what_if_editor_updates_p_and_support(app_data, solved):
     from causalnav.search.trajectory import search_space
     from causalnav.search.whatif import evaluate_state
@@ -504,7 +539,9 @@ def test_what_if_editor_updates_p_and_support(app_data, solved):
         return {k.label: k.value for k in at.metric}
 
     first = evaluate_state(both, state)
-    assert shown_state()["P(competence) of this state"] == f"{first.probabilities['competence']:.2f}"
+    assert (
+        shown_state()["P(competence) of this state"] == f"{first.probabilities['competence']:.2f}"
+    )
     # set the position interval by hand: P and support follow the library's answer
     v = "robot_pos_change"
     new = (state[v] + 3) % model.cardinality_[v]
@@ -518,9 +555,12 @@ def test_what_if_editor_updates_p_and_support(app_data, solved):
     assert at.query_params[f"wi_{v}"] == str(new)
     # and the trajectory that follows it is judged by the state it lands in
     from causalnav.search.explain import try_state
+
     cf = try_state(model, bundle, sample, state)["trajectory"]
-    assert any(f"P(competence) = {cf.realised_probability:.2f}, support "
-               f"{cf.realised_support}" in md.value for md in at.markdown)
+    assert any(
+        f"P(competence) = {cf.realised_probability:.2f}, support {cf.realised_support}" in md.value
+        for md in at.markdown
+    )
     # reset brings the sample back
     at.button(key="wi_reset").click().run()
     assert at.select_slider(key=f"w_wi_{v}").value == exp.start[v]
@@ -532,13 +572,12 @@ def test_frozen_variable_never_changes_in_any_listed_solution(app_data, solved):
     bundle, model = app_data
     sample, eps, m, _ = solved
     v = "robot_rotation_change"
-    at = open_page("explain", sample=sample, eps=str(eps), m=str(m), freeze=v,
-                   panel="alternatives")
+    at = open_page("explain", sample=sample, eps=str(eps), m=str(m), freeze=v, panel="alternatives")
     assert at.multiselect(key="w_freeze").value == [v]
     assert at.query_params["freeze"] == v
     from causalnav.search.explain import explain_sample
-    frozen = explain_sample(model, bundle, sample, epsilon=eps, min_support=m,
-                            immutable=(v,))
+
+    frozen = explain_sample(model, bundle, sample, epsilon=eps, min_support=m, immutable=(v,))
     assert_shows(at, frozen)
     assert all(s.variable != v for s in frozen.result.path)
     tables = [d.value for d in at.dataframe if "mean_m" in d.value.columns]
@@ -587,7 +626,9 @@ def test_non_default_url_values_reach_both_pages(app_data):
     cf = open_page("counterfactual", eps="0.75", m="3", mode="paper")
     assert any("ε = 0.75, m = 3, **paper** search" in c.value for c in cf.caption)
 
+
 # --- hostile uploads and bad model files (every case of tests/test_hostile.py) --------------
+
 
 def _upload_each(cases) -> list:
     """Each case's zip through the Data page's upload, one session: per case, what the page
@@ -601,7 +642,8 @@ def _upload_each(cases) -> list:
         os.environ.update(env)
         try:
             at.file_uploader(key="bundle_upload").set_value(
-                (f"{case_id}.zip", build(), "application/zip"))
+                (f"{case_id}.zip", build(), "application/zip")
+            )
             at.run()
         finally:
             for name, value in saved.items():
@@ -609,9 +651,16 @@ def _upload_each(cases) -> list:
                     os.environ.pop(name, None)
                 else:
                     os.environ[name] = value
-        shown.append((case_id, key, [e.value for e in at.exception],
-                       [e.value for e in at.error], at.subheader[0].value,
-                       at.sidebar.caption[0].value))
+        shown.append(
+            (
+                case_id,
+                key,
+                [e.value for e in at.exception],
+                [e.value for e in at.error],
+                at.subheader[0].value,
+                at.sidebar.caption[0].value,
+            )
+        )
     return shown
 
 
@@ -634,8 +683,9 @@ def test_hostile_uploads_are_refused_with_the_limit_and_the_data_kept(app_data):
         assert "bundled default" in caption
 
 
-@pytest.mark.parametrize("variant", ["tampered", "truncated", "future-version", "nested",
-                                     "not-utf8"])
+@pytest.mark.parametrize(
+    "variant", ["tampered", "truncated", "future-version", "nested", "not-utf8"]
+)
 def test_bad_model_files_are_refused_on_the_data_page(app_data, variant, tmp_path):
     from test_hostile import _model_variants
 
@@ -643,7 +693,8 @@ def test_bad_model_files_are_refused_on_the_data_page(app_data, variant, tmp_pat
     at = open_page("data")
     before = _model_label(at)
     at.file_uploader(key="model_upload").set_value(
-        (path.name, path.read_bytes(), "application/json"))
+        (path.name, path.read_bytes(), "application/json")
+    )
     at.run()
     assert not at.exception
     [err] = at.error
@@ -665,6 +716,7 @@ def test_an_oversized_model_upload_is_refused_with_the_limit(app_data, monkeypat
 
 
 # --- feasibility (docs/counterfactuals.md, "Feasibility") -----------------------------------
+
 
 def test_explain_follows_the_feasibility_setting_in_the_url(app_data):
     """P26_S44: every approved behaviour passes too close to a pedestrian, so it is solved
@@ -715,6 +767,7 @@ def test_counterfactual_shows_the_checks_the_clearance_and_the_plans(app_data):
 
 # --- Timeline -------------------------------------------------------------------------------
 
+
 def _timeline_of(app_data, participant):
     from causalnav import predict_timeline
 
@@ -748,8 +801,9 @@ def test_timeline_charts_the_participant_of_the_url(app_data):
     metrics = {m.label: m.value for m in at.metric}
     assert metrics["windows"] == str(len(expected))
     # the lowest windows come first, and the window picker offers them in that order
-    lowest = sorted(range(len(expected)), key=lambda i: (expected.p_competence[i],
-                                                         expected.t_start[i]))
+    lowest = sorted(
+        range(len(expected)), key=lambda i: (expected.p_competence[i], expected.t_start[i])
+    )
     assert at.selectbox(key="tl_window").value == lowest[0]
     shown_table = at.dataframe[0].value
     assert list(shown_table["window"]) == [expected.window_ids[i] for i in lowest[:10]]
@@ -779,7 +833,8 @@ def test_timeline_windows_of_long_samples_download_as_a_bundle(app_data):
     long_samples = make_episodes(n_frames=101)  # 20 s samples, window_s 8
     at = open_page("data")
     at.file_uploader(key="bundle_upload").set_value(
-        ("long.zip", _zip(long_samples), "application/zip"))
+        ("long.zip", _zip(long_samples), "application/zip")
+    )
     at.run()
     assert not at.error
     at.switch_page(page_file("timeline")).run()
@@ -797,11 +852,13 @@ def test_timeline_windows_of_long_samples_download_as_a_bundle(app_data):
     # what the download holds: the window, loadable and predicted as on the timeline
     back = load_bundle(ui.bundle_zip(tl.window_bundle(k)))
     assert back.sample_ids == [tl.window_ids[k]]
-    assert model.predict(back)["p_competence"].iloc[0] == pytest.approx(tl.p_competence[k],
-                                                                        abs=1e-12)
+    assert model.predict(back)["p_competence"].iloc[0] == pytest.approx(
+        tl.p_competence[k], abs=1e-12
+    )
 
 
 # --- recordings in on the Data page (docs/recordings.md) ------------------------------------
+
 
 def _recorded_run(tmp_path, app_data, n: int = 6):
     """A ROS 1 bag of ``n`` default samples written by rosbags, its sheet and mapping."""
@@ -812,8 +869,12 @@ def _recorded_run(tmp_path, app_data, n: int = 6):
     ids = e.loc[e.scene_id == "warehouse_a", "sample_id"].unique()[:n]
     sub = e[e.sample_id.isin(ids)].reset_index(drop=True)
     bag = write_samples_bag(sub, tmp_path, "run", "ros1", random_state=0)
-    return (bag.read_bytes(), (tmp_path / "ratings.csv").read_bytes(),
-            (tmp_path / "mapping.yaml").read_text(), list(ids))
+    return (
+        bag.read_bytes(),
+        (tmp_path / "ratings.csv").read_bytes(),
+        (tmp_path / "mapping.yaml").read_text(),
+        list(ids),
+    )
 
 
 def test_data_page_imports_a_bag_and_uses_it(app_data, tmp_path):
@@ -845,12 +906,14 @@ def test_a_broken_bag_upload_is_refused_and_the_data_kept(app_data, tmp_path):
     at = open_page("data")
     default_name = at.subheader[0].value
     at.file_uploader(key="rec_upload").set_value(
-        [("run.bag", bag[: len(bag) // 3], "application/octet-stream")])
+        [("run.bag", bag[: len(bag) // 3], "application/octet-stream")]
+    )
     at.run()
     assert not at.exception and at.error
     assert "run.bag" in at.error[0].value
     at.file_uploader(key="rec_upload").set_value(
-        [("notes.zip", _zip(make_episodes()), "application/zip")])
+        [("notes.zip", _zip(make_episodes()), "application/zip")]
+    )
     at.run()
     assert not at.exception and "metadata.yaml" in at.error[0].value
     assert at.subheader[0].value == default_name
@@ -868,6 +931,7 @@ def test_an_unchecked_counterfactual_is_judged_against_the_bundles_limits(app_da
 
 
 # --- Model: does the data agree with the DAG? (docs/structure.md) -----------------------------
+
 
 def _agreement_chart(at: AppTest) -> dict:
     charts = [json.loads(c.proto.spec) for c in at.get("plotly_chart")]
@@ -888,8 +952,9 @@ def test_model_page_draws_the_stored_structure_report(app_data):
     text = " ".join(m.value for m in at.markdown)
     assert f"{len(report.rejected)} of {len(report.tests)} implied independencies" in text
     tables = [d.value for d in at.dataframe]
-    assert any(list(t.columns[:2]) == ["statement", "G"] and len(t) == len(report.tests)
-               for t in tables)
+    assert any(
+        list(t.columns[:2]) == ["statement", "G"] and len(t) == len(report.tests) for t in tables
+    )
     assert "structure_run" not in [b.key for b in at.button]
 
 
@@ -906,17 +971,25 @@ def test_model_page_computes_the_report_for_other_data_on_demand(app_data):
     at.switch_page(page_file("model")).run()
     assert not at.exception, [e.value for e in at.exception]
     assert any("No stored report" in i.value for i in at.info)
-    assert not [c for c in at.get("plotly_chart")
-                if "agreement" in json.loads(c.proto.spec)["layout"].get("meta", {})]
+    assert not [
+        c
+        for c in at.get("plotly_chart")
+        if "agreement" in json.loads(c.proto.spec)["layout"].get("meta", {})
+    ]
     at.select_slider(key="structure_bootstrap").set_value(20).run()
     at.button(key="structure_run").click().run()
     assert not at.exception and not at.error, [e.value for e in at.error]
     from causalnav.evaluation.structure import check_structure
     from causalnav.figures.structure import structure_agreement_figure
 
-    expected = check_structure(bundle, structure=model.structure_,
-                               bins=dict(model.discretizer_.bins_), n_bootstrap=20,
-                               test_size=20, progress=False)
+    expected = check_structure(
+        bundle,
+        structure=model.structure_,
+        bins=dict(model.discretizer_.bins_),
+        n_bootstrap=20,
+        test_size=20,
+        progress=False,
+    )
     meta = _agreement_chart(at)["layout"]["meta"]["agreement"]
     assert meta == structure_agreement_figure(expected).layout.meta["agreement"]
     text = " ".join(m.value for m in at.markdown)
@@ -950,15 +1023,17 @@ def _whole_float_columns(table) -> list:
 def test_whole_float_columns_detects_a_float_count():
     import pandas as pd
 
-    assert _whole_float_columns(pd.DataFrame({"n": [8.0, float("nan")], "p": [0.5, 1.0]})) \
-        == ["n"]
+    assert _whole_float_columns(pd.DataFrame({"n": [8.0, float("nan")], "p": [0.5, 1.0]})) == ["n"]
 
 
-@pytest.mark.parametrize("page, query", [
-    *[(p, {}) for p in PAGES],
-    ("explain", {"panel": "alternatives"}),
-    ("explain", {"panel": "steps"}),
-])
+@pytest.mark.parametrize(
+    "page, query",
+    [
+        *[(p, {}) for p in PAGES],
+        ("explain", {"panel": "alternatives"}),
+        ("explain", {"panel": "steps"}),
+    ],
+)
 def test_every_table_prints_counts_as_integers(app_data, solved, page, query):
     sample, eps, m, _ = solved
     if page == "explain":
@@ -996,7 +1071,11 @@ def test_evaluation_table_2_shows_the_papers_row_beside_ours(app_data):
     mine = tbl2.drop(paper.index).reset_index(drop=True)
     assert mine.equals(expected_ours)
     got = {(r.target, r.method.split(",")[0]): r.f1 for r in paper.itertuples()}
-    assert got == {("competence", "Causal (CBN)"): "0.777", ("intention", "Causal (CBN)"): "0.751",
-                   ("competence", "RF"): "0.73", ("intention", "RF"): "0.707"}
+    assert got == {
+        ("competence", "Causal (CBN)"): "0.777",
+        ("intention", "Causal (CBN)"): "0.751",
+        ("competence", "RF"): "0.73",
+        ("intention", "RF"): "0.707",
+    }
     assert (paper[["accuracy", "precision", "recall"]] == "–").all().all()
     assert any("paper (SEAN TOGETHER)" in c.value for c in at.caption)

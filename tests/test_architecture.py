@@ -28,7 +28,7 @@ def _resolve(importer: str, is_init: bool, level: int, module: str | None) -> st
     if level == 0:
         return module or ""
     base = importer.split(".") if is_init else importer.split(".")[:-1]
-    base = base[:len(base) - (level - 1)]
+    base = base[: len(base) - (level - 1)]
     return ".".join(base + ([module] if module else []))
 
 
@@ -53,16 +53,18 @@ def _private_imports_across_packages(root: Path = ROOT) -> list[str]:
                 continue
             for alias in node.names:
                 if alias.name.startswith("_") and not alias.name.startswith("__"):
-                    found.append(f"{path.relative_to(root)}:{node.lineno} imports "
-                                 f"{target}.{alias.name}")
+                    found.append(
+                        f"{path.relative_to(root)}:{node.lineno} imports {target}.{alias.name}"
+                    )
     return found
 
 
 def test_no_private_imports_across_packages():
     found = _private_imports_across_packages()
-    assert not found, ("a private name is used outside its package; make it public (no "
-                       "underscore) in its module or move the user into the package:\n"
-                       + "\n".join(found))
+    assert not found, (
+        "a private name is used outside its package; make it public (no "
+        "underscore) in its module or move the user into the package:\n" + "\n".join(found)
+    )
 
 
 def test_private_import_check_catches_one(tmp_path):
@@ -73,13 +75,16 @@ def test_private_import_check_catches_one(tmp_path):
         "causalnav/model/features.py": "_X = 1\n",
         "causalnav/model/cbn.py": "from .features import _X\n",
         "causalnav/search/__init__.py": "",
-        "causalnav/search/bfs.py": "import math\n\n\ndef f():\n    from ..model.features import _X\n",
+        "causalnav/search/bfs.py": (
+            "import math\n\n\ndef f():\n    from ..model.features import _X\n"
+        ),
     }
     for rel, text in files.items():
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / rel).write_text(text, encoding="utf-8")
     assert _private_imports_across_packages(tmp_path) == [
-        "causalnav/search/bfs.py:5 imports causalnav.model.features._X"]
+        "causalnav/search/bfs.py:5 imports causalnav.model.features._X"
+    ]
 
 
 def _is_private(name: str) -> bool:
@@ -129,10 +134,18 @@ class _PrivateDefinitions(ast.NodeVisitor):
 
     def visit_Call(self, node: ast.Call) -> None:
         f = node.func
-        sets = (isinstance(f, ast.Name) and f.id == "setattr"
-                or isinstance(f, ast.Attribute) and f.attr == "__setattr__")
-        if sets and len(node.args) >= 2 and isinstance(node.args[1], ast.Constant) \
-                and isinstance(node.args[1].value, str):
+        sets = (
+            isinstance(f, ast.Name)
+            and f.id == "setattr"
+            or isinstance(f, ast.Attribute)
+            and f.attr == "__setattr__"
+        )
+        if (
+            sets
+            and len(node.args) >= 2
+            and isinstance(node.args[1], ast.Constant)
+            and isinstance(node.args[1].value, str)
+        ):
             self._add(node.args[1].value)
         self.generic_visit(node)
 
@@ -160,20 +173,30 @@ def _private_attributes_across_packages(root: Path = ROOT) -> list[str]:
             owners.setdefault(name, set()).add(unit)
     found = []
     for path, unit, tree in modules:
-        reads = [node for node in ast.walk(tree)
-                 if isinstance(node, ast.Attribute) and not isinstance(node.ctx, ast.Store)
-                 and _is_private(node.attr) and unit not in owners.get(node.attr, {unit})]
+        reads = [
+            node
+            for node in ast.walk(tree)
+            if isinstance(node, ast.Attribute)
+            and not isinstance(node.ctx, ast.Store)
+            and _is_private(node.attr)
+            and unit not in owners.get(node.attr, {unit})
+        ]
         reads.sort(key=lambda node: (node.lineno, node.col_offset))
-        found += [f"{path.relative_to(root)}:{node.lineno} reads {ast.unparse(node)}, "
-                  f"private to {', '.join(sorted(owners[node.attr]))}" for node in reads]
+        found += [
+            f"{path.relative_to(root)}:{node.lineno} reads {ast.unparse(node)}, "
+            f"private to {', '.join(sorted(owners[node.attr]))}"
+            for node in reads
+        ]
     return found
 
 
 def test_no_private_attributes_across_packages():
     found = _private_attributes_across_packages()
-    assert not found, ("a private attribute is read outside the package that defines it; "
-                       "give its owner a public name for it (a method, property or "
-                       "function):\n" + "\n".join(found))
+    assert not found, (
+        "a private attribute is read outside the package that defines it; "
+        "give its owner a public name for it (a method, property or "
+        "function):\n" + "\n".join(found)
+    )
 
 
 def test_private_attribute_check_catches_one(tmp_path):
@@ -187,13 +210,15 @@ def test_private_attribute_check_catches_one(tmp_path):
             "from dataclasses import dataclass\n\n\n_TABLE = {}\n\n\n@dataclass\n"
             "class Space:\n    _cache: dict\n\n    def __post_init__(self):\n"
             "        object.__setattr__(self, '_index', 1)\n        self._shared = 2\n\n"
-            "    def _check(self):\n        return self._index\n"),
+            "    def _check(self):\n        return self._index\n"
+        ),
         "causalnav/model/user.py": "def f(space):\n    return space._index, space._check()\n",
         "causalnav/search/__init__.py": "",
         "causalnav/search/bfs.py": (
             "import zipfile\n\nfrom ..model import space as sp\n\n\n"
             "def f(space):\n    space._shared = 3\n    return (space._index, space._check(),\n"
-            "            space._cache, sp._TABLE, space._shared, zipfile._EndRecData)\n"),
+            "            space._cache, sp._TABLE, space._shared, zipfile._EndRecData)\n"
+        ),
     }
     for rel, text in files.items():
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
@@ -202,7 +227,8 @@ def test_private_attribute_check_catches_one(tmp_path):
         "causalnav/search/bfs.py:8 reads space._index, private to causalnav.model",
         "causalnav/search/bfs.py:8 reads space._check, private to causalnav.model",
         "causalnav/search/bfs.py:9 reads space._cache, private to causalnav.model",
-        "causalnav/search/bfs.py:9 reads sp._TABLE, private to causalnav.model"]
+        "causalnav/search/bfs.py:9 reads sp._TABLE, private to causalnav.model",
+    ]
 
 
 def _layers() -> list[list[str]]:
@@ -215,36 +241,47 @@ def _layers() -> list[list[str]]:
 def test_every_package_and_module_is_in_a_layer():
     """A new subpackage or ground-floor module outside the contract would escape it."""
     declared = {m for layer in _layers() for m in layer}
-    present = {f"causalnav.{p.name}" for p in LIB.iterdir()
-               if p.is_dir() and (p / "__init__.py").exists()}
-    present |= {f"causalnav.{p.stem}" for p in LIB.glob("*.py")
-                if p.stem not in ("__init__", "__main__")}
+    present = {
+        f"causalnav.{p.name}" for p in LIB.iterdir() if p.is_dir() and (p / "__init__.py").exists()
+    }
+    present |= {
+        f"causalnav.{p.stem}" for p in LIB.glob("*.py") if p.stem not in ("__init__", "__main__")
+    }
     assert present - declared == set(), (
         f"not in pyproject.toml's layers contract: {sorted(present - declared)}; add each to "
-        "the layer it belongs to (docs/architecture.md 'The layers').")
+        "the layer it belongs to (docs/architecture.md 'The layers')."
+    )
 
 
 def test_import_linter_contracts_hold():
     exe = Path(sys.executable).with_name("lint-imports")
     if not exe.exists():
-        pytest.fail(f"{exe} not found: install the dev requirements "
-                    "(pip install -r requirements-dev.txt)")
-    res = subprocess.run([str(exe), "--no-cache"], cwd=ROOT, capture_output=True, text=True,
-                         timeout=300)
+        pytest.fail(
+            f"{exe} not found: install the dev requirements (pip install -r requirements-dev.txt)"
+        )
+    res = subprocess.run(
+        [str(exe), "--no-cache"], cwd=ROOT, capture_output=True, text=True, timeout=300
+    )
     assert res.returncode == 0, res.stdout[-4000:] + res.stderr[-2000:]
     assert "0 broken" in res.stdout
 
 
 def test_architecture_doc_shows_the_current_graph():
     """docs/architecture.md's picture is the output of docs/scripts/layers.py, not a drawing."""
-    res = subprocess.run([sys.executable, str(ROOT / "docs" / "scripts" / "layers.py")],
-                         cwd=ROOT, capture_output=True, text=True, timeout=60)
+    res = subprocess.run(
+        [sys.executable, str(ROOT / "docs" / "scripts" / "layers.py")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert res.returncode == 0, res.stderr
     doc = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
     block = doc.split("<!-- layers.py -->\n", 1)[1].split("<!-- /layers.py -->", 1)[0]
     assert block.strip() == res.stdout.strip(), (
         "docs/architecture.md is out of date: paste the output of "
-        "`python docs/scripts/layers.py` between its <!-- layers.py --> markers")
+        "`python docs/scripts/layers.py` between its <!-- layers.py --> markers"
+    )
 
 
 def _module_graph(root: Path = ROOT):
@@ -263,8 +300,10 @@ def _module_graph(root: Path = ROOT):
                 targets = [a.name for a in node.names]
             elif isinstance(node, ast.ImportFrom):
                 base = _resolve(importer, is_init, node.level, node.module)
-                targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base
-                           for a in node.names]
+                targets = [
+                    f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base
+                    for a in node.names
+                ]
             else:
                 continue
             for t in targets:
@@ -294,4 +333,5 @@ def test_cycle_check_catches_one(tmp_path):
     import networkx as nx
 
     assert [sorted(c) for c in nx.simple_cycles(_module_graph(tmp_path))] == [
-        ["causalnav.a", "causalnav.b"]]
+        ["causalnav.a", "causalnav.b"]
+    ]

@@ -5,10 +5,10 @@ from __future__ import annotations
 import json
 import math
 
+from conftest import ROOT
+
 from causalnav import load_bundle, load_model
 from causalnav.model.causal_model import CausalModel
-
-from conftest import ROOT
 
 BUNDLE = ROOT / "assets" / "robot_following_sim"
 MODEL = ROOT / "assets" / "robot_following_sim.model.json"
@@ -33,8 +33,9 @@ def _differences(a, b, path="model", rel=1e-12):
     if isinstance(a, list) and isinstance(b, list):
         if len(a) != len(b):
             return [f"{path}: length {len(a)} != {len(b)}"]
-        return [d for i, (x, y) in enumerate(zip(a, b))
-                for d in _differences(x, y, f"{path}[{i}]", rel)]
+        return [
+            d for i, (x, y) in enumerate(zip(a, b)) for d in _differences(x, y, f"{path}[{i}]", rel)
+        ]
     if isinstance(a, float) and isinstance(b, float):
         same = math.isclose(a, b, rel_tol=rel, abs_tol=1e-15)
         return [] if same else [f"{path}: {a!r} != {b!r}"]

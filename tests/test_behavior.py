@@ -1,4 +1,5 @@
-"""Tests for causalnav.search.synthesis: counterfactual trajectories from a search solution (docs/method.md "Behaviour synthesis").
+"""Tests for causalnav.search.synthesis: counterfactual trajectories from a search solution
+(docs/method.md "Behaviour synthesis").
 
 Geometry is checked on hand-made samples (a robot standing still at a chosen distance and
 misalignment) with the centroids of a model trained on a small simulated bundle; the round
@@ -13,17 +14,21 @@ import math
 
 import numpy as np
 import pytest
-
-from causalnav import ConfigError
-from causalnav.search.synthesis import GOAL_STANDOFF_M, rotation_scale, synthesize
-from causalnav.search.trajectory import (Collisions, Counterfactual, find_collisions,
-                                         frames_features, round_trip)
+from cf_support import SEAN_MAP, default_assets, geometry_bundle, small_world, solved_samples
 from hypothesis import given
 from hypothesis import strategies as st
-from causalnav.geometry import misalignment, wrap_angle
-from causalnav.data.maps import read_map
 
-from cf_support import SEAN_MAP, default_assets, geometry_bundle, small_world, solved_samples
+from causalnav import ConfigError
+from causalnav.data.maps import read_map
+from causalnav.geometry import misalignment, wrap_angle
+from causalnav.search.synthesis import GOAL_STANDOFF_M, rotation_scale, synthesize
+from causalnav.search.trajectory import (
+    Collisions,
+    Counterfactual,
+    find_collisions,
+    frames_features,
+    round_trip,
+)
 
 POS, ROT = "robot_pos_change", "robot_rotation_change"
 TOT, INIT = "total_robot_rotation", "initial_robot_rotation"
@@ -43,13 +48,15 @@ def model(world):
 def geo():
     """Samples: far (20 m) at 60° left/right, near the goal (0.5 m), nearly aligned (10°),
     nearly reversed (175°)."""
-    return geometry_bundle({
-        "far_left": dict(theta0_deg=60, side=1),
-        "far_right": dict(theta0_deg=60, side=-1),
-        "near": dict(goal=(0.5, 0.0), theta0_deg=60, side=1),
-        "aligned": dict(theta0_deg=10, side=1),
-        "reversed": dict(theta0_deg=175, side=-1),
-    })
+    return geometry_bundle(
+        {
+            "far_left": dict(theta0_deg=60, side=1),
+            "far_right": dict(theta0_deg=60, side=-1),
+            "near": dict(goal=(0.5, 0.0), theta0_deg=60, side=1),
+            "aligned": dict(theta0_deg=10, side=1),
+            "reversed": dict(theta0_deg=175, side=-1),
+        }
+    )
 
 
 def centroids(model, var):
@@ -73,6 +80,7 @@ def grid_rows(cf):
 
 # --- geometry ----------------------------------------------------------------------------
 
+
 def test_straight_line_to_goal(model, geo):
     cf = synthesize(model, geo, "far_left", {POS: 0, ROT: 5})
     x, y = cf.frames["robot_x"].to_numpy(), cf.frames["robot_y"].to_numpy()
@@ -87,7 +95,7 @@ def test_straight_line_for_an_oblique_goal(model):
     b = geometry_bundle({"s": dict(start=(2.0, -1.0), goal=(-4.0, 7.0), theta0_deg=30)})
     cf = synthesize(model, b, "s", {POS: 1})
     x, y = cf.frames["robot_x"].to_numpy(), cf.frames["robot_y"].to_numpy()
-    ux, uy = -6.0 / 10.0, 8.0 / 10.0   # unit vector start -> goal
+    ux, uy = -6.0 / 10.0, 8.0 / 10.0  # unit vector start -> goal
     cross = (x - 2.0) * uy - (y + 1.0) * ux
     np.testing.assert_allclose(cross, 0.0, atol=1e-12)
 
@@ -100,12 +108,10 @@ def test_distance_and_misalignment_follow_centroids_at_grid_times_in_sync(model,
         rows = grid_rows(cf)
         f = cf.frames.iloc[rows]
         d = np.hypot(f["goal_x"] - f["robot_x"], f["goal_y"] - f["robot_y"]).to_numpy()
-        th = misalignment(f["robot_x"], f["robot_y"], f["robot_theta"], f["goal_x"],
-                          f["goal_y"])
+        th = misalignment(f["robot_x"], f["robot_y"], f["robot_theta"], f["goal_x"], f["goal_y"])
         # both series at the same grid times: applied independently, in sync
         np.testing.assert_allclose(d, 20.0 + centroids(model, POS)[pos], atol=1e-9)
-        np.testing.assert_allclose(th, math.radians(60) + centroids(model, ROT)[rot],
-                                   atol=1e-9)
+        np.testing.assert_allclose(th, math.radians(60) + centroids(model, ROT)[rot], atol=1e-9)
         assert cf.goal_clipped == () and cf.rotation_clipped == ()
 
 
@@ -115,8 +121,9 @@ def test_interpolated_between_grid_times(model, geo):
     expected = 20.0 + np.interp(t, cf.grid_times, centroids(model, POS)[0])
     np.testing.assert_allclose(cf.distance, expected, atol=1e-12)
     f = cf.frames
-    np.testing.assert_allclose(np.hypot(f.goal_x - f.robot_x, f.goal_y - f.robot_y),
-                               expected, atol=1e-9)
+    np.testing.assert_allclose(
+        np.hypot(f.goal_x - f.robot_x, f.goal_y - f.robot_y), expected, atol=1e-9
+    )
 
 
 def test_same_side_as_the_original(model, geo):
@@ -142,9 +149,9 @@ def test_rotation_downscaled_toward_the_goal_reaches_zero_never_past(model, geo)
     assert cf.misalignment.min() == pytest.approx(0.0, abs=1e-12)
     assert cf.misalignment.min() >= 0.0 and cf.misalignment.max() <= math.pi
     # the whole profile is scaled (turns more slowly), not cut off at full speed
-    np.testing.assert_allclose(cf.misalignment,
-                               math.radians(10) + s * np.interp(cf.times, cf.grid_times, c),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        cf.misalignment, math.radians(10) + s * np.interp(cf.times, cf.grid_times, c), atol=1e-12
+    )
     f = cf.frames
     th = misalignment(f.robot_x, f.robot_y, f.robot_theta, f.goal_x, f.goal_y)
     np.testing.assert_allclose(th, cf.misalignment, atol=1e-9)
@@ -161,8 +168,10 @@ def test_rotation_downscaled_away_reaches_pi_never_past(model, geo):
     assert np.all(cf.misalignment <= math.pi) and np.all(cf.misalignment >= 0.0)
 
 
-@given(theta0=st.floats(0.0, math.pi),
-       profile=st.lists(st.floats(-math.pi, math.pi), min_size=2, max_size=12))
+@given(
+    theta0=st.floats(0.0, math.pi),
+    profile=st.lists(st.floats(-math.pi, math.pi), min_size=2, max_size=12),
+)
 def test_downscaled_rotation_never_crosses_the_bounds_nor_exceeds_the_centroid(theta0, profile):
     c = np.array([0.0] + profile)
     s = rotation_scale(theta0, c)
@@ -196,15 +205,21 @@ def test_rotation_clipped_at_pi(model, geo):
 
 
 def test_goal_clip_stops_short_of_the_goal(model, geo):
-    cf = synthesize(model, geo, "near", {POS: 0})   # approaches by ~3.5 m, starts 0.5 m away
+    cf = synthesize(model, geo, "near", {POS: 0})  # approaches by ~3.5 m, starts 0.5 m away
     assert cf.goal_clipped
     assert cf.distance.min() == pytest.approx(GOAL_STANDOFF_M)
     last = cf.frames.iloc[-1]
-    assert math.hypot(last.goal_x - last.robot_x, last.goal_y - last.robot_y) == \
-        pytest.approx(GOAL_STANDOFF_M)
+    assert math.hypot(last.goal_x - last.robot_x, last.goal_y - last.robot_y) == pytest.approx(
+        GOAL_STANDOFF_M
+    )
     # still facing the goal side it was: the bearing stays defined 1 cm short of the goal
-    assert 0 <= float(misalignment(last.robot_x, last.robot_y, last.robot_theta,
-                                   last.goal_x, last.goal_y)) <= math.pi
+    assert (
+        0
+        <= float(
+            misalignment(last.robot_x, last.robot_y, last.robot_theta, last.goal_x, last.goal_y)
+        )
+        <= math.pi
+    )
     assert any("past the goal" in n for n in cf.notes)
     rt = round_trip(model, cf)
     if not rt[POS]["ok"]:
@@ -222,13 +237,22 @@ def test_increasing_distance_moves_away_along_the_line(model, geo):
 
 # --- what is replayed -----------------------------------------------------------------------
 
+
 def test_follower_and_pedestrians_replayed_unchanged(world):
     bundle, model = world
     sid = bundle.sample_ids[3]
     cf = synthesize(model, bundle, sid, {POS: 0})
     orig = bundle.sample(sid)
-    same = ["t", "goal_x", "goal_y", "human_x", "human_y", "human_theta", "participant_id",
-            "scene_id"] + [c for c in orig.columns if c.startswith("agent_")]
+    same = [
+        "t",
+        "goal_x",
+        "goal_y",
+        "human_x",
+        "human_y",
+        "human_theta",
+        "participant_id",
+        "scene_id",
+    ] + [c for c in orig.columns if c.startswith("agent_")]
     for c in same:
         assert cf.frames[c].equals(orig[c]), c
     assert cf.original.equals(orig)
@@ -258,6 +282,7 @@ def test_resimulate_refused_without_the_simulator(model, geo):
 
 
 # --- collisions -------------------------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def sean_map():
@@ -300,8 +325,10 @@ def test_find_collisions_free_path_and_no_map(sean_map):
 
 def test_counterfactual_through_a_shelf_is_flagged(model, sean_map):
     # start 1.5 m below the shelf, goal beyond it: approaching the goal crosses the shelf
-    b = geometry_bundle({"shelf": dict(start=(5.0, 26.5), goal=(5.0, 36.0), theta0_deg=20,
-                                       scene_id="sean")}, maps={"sean": sean_map})
+    b = geometry_bundle(
+        {"shelf": dict(start=(5.0, 26.5), goal=(5.0, 36.0), theta0_deg=20, scene_id="sean")},
+        maps={"sean": sean_map},
+    )
     cf = synthesize(model, b, "shelf", {POS: 0})
     assert cf.collisions.checked and cf.collisions.any
     assert cf.collisions.first_time > 0
@@ -311,6 +338,7 @@ def test_counterfactual_through_a_shelf_is_flagged(model, sean_map):
 
 
 # --- the result object and validation ------------------------------------------------------
+
 
 def test_counterfactual_is_frozen_and_summarises(model, geo):
     cf = synthesize(model, geo, "far_left", {POS: 0})
@@ -372,6 +400,7 @@ def test_frames_features_equal_compute_features(world):
 
 # --- round trip ---------------------------------------------------------------------------
 
+
 def test_round_trip_exact_for_every_cluster_pair_without_clipping(model, geo):
     """d0 = 20 m (no goal clip): every (position, rotation) pair the 60° start can realise
     without leaving [0°, 180°] discretizes back exactly; clipped ones say why."""
@@ -382,7 +411,8 @@ def test_round_trip_exact_for_every_cluster_pair_without_clipping(model, geo):
             cf = synthesize(model, geo, "far_left", {POS: pos, ROT: rot})
             rt = round_trip(model, cf)
             assert dict(cf.codes) == {v: rt[v]["got"] for v in (POS, ROT, TOT, INIT)} | {
-                "human_pos_change": cf.codes["human_pos_change"]}
+                "human_pos_change": cf.codes["human_pos_change"]
+            }
             if cf.rotation_scale == 1.0:
                 assert rt["ok"], (pos, rot, rt["reasons"])
                 assert rt["max_deviation"][POS] < 1e-9 and rt["max_deviation"][ROT] < 1e-9

@@ -17,10 +17,10 @@ import yaml
 from conftest import ROOT, TINY_META, make_episodes, write_bundle_dir
 
 from causalnav import cli
-from causalnav.data.format import REQUIRED_COLUMNS, Bundle, BundleMeta, BundleSummary
 from causalnav.data.bundle import bundle_from_frames, load_bundle, write_bundle
+from causalnav.data.format import REQUIRED_COLUMNS, BundleMeta, BundleSummary
+from causalnav.data.maps import from_occupancy
 from causalnav.exceptions import BundleError, ConfigError
-from causalnav.data.maps import from_occupancy, read_map
 
 # The tiny fixture: samples p1-s1 (rows 0-40), p1-s2 (41-81), p2-s1 (82-122), p2-s2 (123-163),
 # 41 frames each at 5 Hz, t = 0.0 ... 8.0 s.
@@ -41,8 +41,11 @@ def _zip_bytes(members: dict[str, bytes]) -> bytes:
 
 
 def _folder_members(path: Path, prefix: str = "") -> dict[str, bytes]:
-    return {prefix + p.relative_to(path).as_posix(): p.read_bytes()
-            for p in sorted(path.rglob("*")) if p.is_file()}
+    return {
+        prefix + p.relative_to(path).as_posix(): p.read_bytes()
+        for p in sorted(path.rglob("*"))
+        if p.is_file()
+    }
 
 
 def _warehouse_map():
@@ -54,6 +57,7 @@ def _warehouse_map():
 # =========================================================================================
 # Loading valid bundles
 # =========================================================================================
+
 
 @pytest.mark.parametrize("table", ["csv", "csv.gz", "parquet"])
 def test_folder_in_each_table_format_loads_to_the_same_bundle(tmp_path, table):
@@ -74,9 +78,14 @@ def test_internal_form(tmp_path):
     mixed = mixed.drop(columns=["competence"])
     path = write_bundle_dir(tmp_path / "b", mixed)
     ep = load_bundle(path).episodes
-    assert list(ep.columns[:len(REQUIRED_COLUMNS)]) == list(REQUIRED_COLUMNS)
-    assert list(ep.columns[len(REQUIRED_COLUMNS):]) == [
-        "competence", "intention", "agent_0_x", "agent_0_y", "agent_0_theta"]
+    assert list(ep.columns[: len(REQUIRED_COLUMNS)]) == list(REQUIRED_COLUMNS)
+    assert list(ep.columns[len(REQUIRED_COLUMNS) :]) == [
+        "competence",
+        "intention",
+        "agent_0_x",
+        "agent_0_y",
+        "agent_0_theta",
+    ]
     assert isinstance(ep.index, pd.RangeIndex) and ep.index[0] == 0
     assert ep["sample_id"].tolist() == ["p1-s2"] * 41 + ["p1-s1"] * 41
     assert (ep.groupby("sample_id")["t"].diff().dropna() > 0).all()
@@ -108,7 +117,12 @@ def test_dataset_yaml_defaults(tmp_path):
     assert load_bundle(path).meta == BundleMeta(name="only a name")
     m = BundleMeta(name="x")
     assert (m.window_s, m.rating_scale, m.high_threshold, m.frame, m.units) == (
-        8.0, (1, 5), 4, "world", "metres/radians")
+        8.0,
+        (1, 5),
+        4,
+        "world",
+        "metres/radians",
+    )
 
 
 def test_maps_and_scene_ids(tmp_path):
@@ -132,6 +146,7 @@ def test_unrated_sample_is_allowed(tmp_path):
 
 
 # --- zips and uploads ------------------------------------------------------------------
+
 
 def test_zip_path_bytes_and_file_object(tmp_path):
     folder = write_bundle_dir(tmp_path / "b")
@@ -177,8 +192,9 @@ def test_zip_with_one_top_level_folder_and_macos_litter(tmp_path):
 
 
 def test_zip_with_maps(tmp_path):
-    folder = write_bundle_dir(tmp_path / "b", make_episodes(scene_id="w"),
-                              maps={"w": _warehouse_map()})
+    folder = write_bundle_dir(
+        tmp_path / "b", make_episodes(scene_id="w"), maps={"w": _warehouse_map()}
+    )
     b = load_bundle(_zip_bytes(_folder_members(folder)))
     assert b.maps["w"].equals(_warehouse_map())
 
@@ -187,11 +203,13 @@ def test_zip_with_maps(tmp_path):
 # Every kind of bad input: through load_bundle and through `validate` (exit 2)
 # =========================================================================================
 
+
 def _csv_case(mutate, meta=None, table="csv"):
     """A case that writes the tiny bundle after ``mutate(df) -> df``."""
+
     def build(tmp_path):
-        return write_bundle_dir(tmp_path / "bad", mutate(make_episodes()), meta=meta,
-                                table=table)
+        return write_bundle_dir(tmp_path / "bad", mutate(make_episodes()), meta=meta, table=table)
+
     return build
 
 
@@ -200,6 +218,7 @@ def _set(row, col, value):
         df[col] = df[col].astype(object)
         df.loc[row, col] = value
         return df
+
     return mutate
 
 
@@ -212,6 +231,7 @@ def _edit_file(rel, content, table="csv", episodes=None, maps=None):
         else:
             target.write_bytes(content)
         return path
+
     return build
 
 
@@ -219,6 +239,7 @@ def _shift_t(sample, by):
     def mutate(df):
         df.loc[df.sample_id == sample, "t"] += by
         return df
+
     return mutate
 
 
@@ -233,6 +254,7 @@ def _zip_case(members):
         path = tmp_path / "bad.zip"
         path.write_bytes(_zip_bytes({**base, **members}))
         return path
+
     return build
 
 
@@ -244,13 +266,17 @@ def _not_a_bundle(tmp_path):
 
 def _with_map(yaml_text=None, image=None):
     def build(tmp_path):
-        path = write_bundle_dir(tmp_path / "bad", make_episodes(scene_id="warehouse"),
-                                maps={"warehouse": _warehouse_map()})
+        path = write_bundle_dir(
+            tmp_path / "bad",
+            make_episodes(scene_id="warehouse"),
+            maps={"warehouse": _warehouse_map()},
+        )
         if yaml_text is not None:
             (path / "maps/warehouse/map.yaml").write_text(yaml_text)
         if image is not None:
             (path / "maps/warehouse/map.png").write_bytes(image)
         return path
+
     return build
 
 
@@ -262,104 +288,336 @@ def _two_tables(tmp_path):
 
 # (id, builder, expected file, sample, column, row, text in the message)
 CASES = [
-    ("missing-column", _csv_case(lambda df: df.drop(columns=["robot_x"])),
-     "episodes.csv", None, "robot_x", None, "missing required column 'robot_x'"),
-    ("nan-required", _csv_case(_set(5, "robot_y", np.nan)),
-     "episodes.csv", "p1-s1", "robot_y", 5, "missing value"),
-    ("inf-required", _csv_case(_set(42, "human_x", np.inf)),
-     "episodes.csv", "p1-s2", "human_x", 42, "infinite value"),
-    ("non-numeric", _csv_case(_set(7, "goal_x", "abc")),
-     "episodes.csv", "p1-s1", "goal_x", 7, "non-numeric value 'abc'"),
-    ("non-numeric-parquet",  # a text column in parquet (e.g. exported from a spreadsheet)
-     _csv_case(lambda df: df.assign(t=df.t.astype(str).where(df.index != 8, "soon")),
-               table="parquet"),
-     "episodes.parquet", "p1-s1", "t", 8, "non-numeric value 'soon'"),
-    ("empty-participant", _csv_case(_set(3, "participant_id", "")),
-     "episodes.csv", "p1-s1", "participant_id", 3, "empty participant_id"),
-    ("empty-sample-id", _csv_case(_set(90, "sample_id", "")),
-     "episodes.csv", None, "sample_id", 90, "empty sample_id"),
-    ("rating-outside-scale",
-     _csv_case(lambda df: df.assign(competence=np.where(df.sample_id == "p2-s1", 7,
-                                                        df.competence))),
-     "episodes.csv", "p2-s1", "competence", 82, "rating 7 is outside rating_scale [1, 5]"),
-    ("rating-non-integer",
-     _csv_case(lambda df: df.assign(intention=np.where(df.sample_id == "p1-s2", 3.5,
-                                                       df.intention))),
-     "episodes.csv", "p1-s2", "intention", 41, "rating 3.5 is not a whole number"),
-    ("rating-not-constant",
-     _csv_case(lambda df: df.assign(competence=np.where(df.index == 10,
-                                                        df.competence % 5 + 1,
-                                                        df.competence))),
-     "episodes.csv", "p1-s1", "competence", 10, "rating changes within the sample"),
-    ("rating-mixed-nan", _csv_case(_set(130, "intention", np.nan)),
-     "episodes.csv", "p2-s2", "intention", 130, "rating given in 40 of 41 frames"),
-    ("duplicate-t", _csv_case(_set(4, "t", 0.6)),
-     "episodes.csv", "p1-s1", "t", 4, "duplicate t = 0.6"),
-    ("decreasing-t", _csv_case(_set(50, "t", 0.1)),
-     "episodes.csv", "p1-s2", "t", 50, "t decreases from 1.6 s to 0.1 s"),
-    ("t-not-starting-at-0", _csv_case(_shift_t("p1-s1", 0.5)),
-     "episodes.csv", "p1-s1", "t", 0, "t starts at 0.5 s"),
-    ("window-too-short",
-     _csv_case(lambda df: df[~((df.sample_id == "p2-s2") & (df.t > 7.5))]),
-     "episodes.csv", "p2-s2", "t", 123, "window too short: t reaches 7.4 s"),
-    ("single-frame", _csv_case(_single_frame),
-     "episodes.csv", "p2-s9", "t", 164, "single frame"),
-    ("sample-two-participants",
-     _csv_case(lambda df: df.assign(sample_id=df.sample_id.replace({"p2-s1": "p1-s1"}))),
-     "episodes.csv", "p1-s1", "sample_id", 82, "belongs to 2 participants (p1, p2)"),
-    ("agent-incomplete", _csv_case(lambda df: df.drop(columns=["agent_0_y"])),
-     "episodes.csv", None, "agent_0_y", None, "agent_0_y missing"),
-    ("agent-half-position", _csv_case(_set(2, "agent_0_x", 1.0)),
-     "episodes.csv", "p1-s1", "agent_0_x", 2, "both given or both empty"),
-    ("scene-without-map",
-     _csv_case(lambda df: df.assign(scene_id=np.where(df.sample_id == "p1-s2", "lab", ""))),
-     "episodes.csv", "p1-s2", "scene_id", 41, "scene_id 'lab' has no map"),
-    ("invalid-map", _with_map(yaml_text="image: map.png\nresolution: -1\n"),
-     "maps/warehouse/map.yaml", None, None, None, "'resolution' must be a positive"),
-    ("unreadable-map-image", _with_map(image=b"not a png"),
-     "maps/warehouse/map.png", None, None, None, "cannot read the map image"),
-    ("malformed-dataset-yaml", _edit_file("dataset.yaml", b"name: [unclosed\n"),
-     "dataset.yaml", None, None, None, "not valid YAML: line 2"),
-    ("invalid-dataset-yaml",
-     _edit_file("dataset.yaml", yaml.safe_dump({"name": "x", "window_s": -1,
-                                                "frame": "robot"}).encode()),
-     "dataset.yaml", None, None, None, "'window_s' must be a positive number"),
-    ("dataset-yaml-not-mapping", _edit_file("dataset.yaml", b"- a\n- b\n"),
-     "dataset.yaml", None, None, None, "expected a YAML mapping"),
-    ("missing-dataset-yaml", _edit_file("dataset.yaml", None),
-     "dataset.yaml", None, None, None, "missing dataset.yaml"),
-    ("empty-table", _edit_file("episodes.csv", b""),
-     "episodes.csv", None, None, None, "is empty"),
-    ("header-only-table", _edit_file("episodes.csv", b"participant_id,sample_id,t\n"),
-     "episodes.csv", None, None, None, "has no rows"),
-    ("garbage-binary-csv", _edit_file("episodes.csv", bytes(range(256)) * 8),
-     "episodes.csv", None, None, None, "is not a text CSV file"),
-    ("garbage-text-csv", _edit_file("episodes.csv", b"Dear diary,\ntoday the robot...\n"),
-     "episodes.csv", None, None, None, "does not look like an episodes table"),
-    ("garbage-parquet", _edit_file("episodes.parquet", b"PAR1 not really", table="parquet"),
-     "episodes.parquet", None, None, None, "is not a readable Parquet file"),
-    ("no-table", _edit_file("episodes.csv", None),
-     "episodes.parquet", None, None, None, "no episodes table"),
-    ("two-tables", _two_tables,
-     "episodes.parquet", None, None, None, "several episodes tables"),
-    ("zip-traversal", _zip_case({"../evil.txt": b"x"}),
-     None, None, None, None, "zip member '../evil.txt' points outside the bundle"),
-    ("zip-absolute", _zip_case({"/etc/evil.txt": b"x"}),
-     None, None, None, None, "points outside the bundle"),
-    ("not-a-bundle", _not_a_bundle,
-     None, None, None, None, "is neither a folder nor a .zip file"),
-    ("does-not-exist", lambda tmp_path: tmp_path / "nowhere",
-     None, None, None, None, "no such file or folder"),
+    (
+        "missing-column",
+        _csv_case(lambda df: df.drop(columns=["robot_x"])),
+        "episodes.csv",
+        None,
+        "robot_x",
+        None,
+        "missing required column 'robot_x'",
+    ),
+    (
+        "nan-required",
+        _csv_case(_set(5, "robot_y", np.nan)),
+        "episodes.csv",
+        "p1-s1",
+        "robot_y",
+        5,
+        "missing value",
+    ),
+    (
+        "inf-required",
+        _csv_case(_set(42, "human_x", np.inf)),
+        "episodes.csv",
+        "p1-s2",
+        "human_x",
+        42,
+        "infinite value",
+    ),
+    (
+        "non-numeric",
+        _csv_case(_set(7, "goal_x", "abc")),
+        "episodes.csv",
+        "p1-s1",
+        "goal_x",
+        7,
+        "non-numeric value 'abc'",
+    ),
+    (
+        "non-numeric-parquet",  # a text column in parquet (e.g. exported from a spreadsheet)
+        _csv_case(
+            lambda df: df.assign(t=df.t.astype(str).where(df.index != 8, "soon")), table="parquet"
+        ),
+        "episodes.parquet",
+        "p1-s1",
+        "t",
+        8,
+        "non-numeric value 'soon'",
+    ),
+    (
+        "empty-participant",
+        _csv_case(_set(3, "participant_id", "")),
+        "episodes.csv",
+        "p1-s1",
+        "participant_id",
+        3,
+        "empty participant_id",
+    ),
+    (
+        "empty-sample-id",
+        _csv_case(_set(90, "sample_id", "")),
+        "episodes.csv",
+        None,
+        "sample_id",
+        90,
+        "empty sample_id",
+    ),
+    (
+        "rating-outside-scale",
+        _csv_case(
+            lambda df: df.assign(competence=np.where(df.sample_id == "p2-s1", 7, df.competence))
+        ),
+        "episodes.csv",
+        "p2-s1",
+        "competence",
+        82,
+        "rating 7 is outside rating_scale [1, 5]",
+    ),
+    (
+        "rating-non-integer",
+        _csv_case(
+            lambda df: df.assign(intention=np.where(df.sample_id == "p1-s2", 3.5, df.intention))
+        ),
+        "episodes.csv",
+        "p1-s2",
+        "intention",
+        41,
+        "rating 3.5 is not a whole number",
+    ),
+    (
+        "rating-not-constant",
+        _csv_case(
+            lambda df: df.assign(
+                competence=np.where(df.index == 10, df.competence % 5 + 1, df.competence)
+            )
+        ),
+        "episodes.csv",
+        "p1-s1",
+        "competence",
+        10,
+        "rating changes within the sample",
+    ),
+    (
+        "rating-mixed-nan",
+        _csv_case(_set(130, "intention", np.nan)),
+        "episodes.csv",
+        "p2-s2",
+        "intention",
+        130,
+        "rating given in 40 of 41 frames",
+    ),
+    (
+        "duplicate-t",
+        _csv_case(_set(4, "t", 0.6)),
+        "episodes.csv",
+        "p1-s1",
+        "t",
+        4,
+        "duplicate t = 0.6",
+    ),
+    (
+        "decreasing-t",
+        _csv_case(_set(50, "t", 0.1)),
+        "episodes.csv",
+        "p1-s2",
+        "t",
+        50,
+        "t decreases from 1.6 s to 0.1 s",
+    ),
+    (
+        "t-not-starting-at-0",
+        _csv_case(_shift_t("p1-s1", 0.5)),
+        "episodes.csv",
+        "p1-s1",
+        "t",
+        0,
+        "t starts at 0.5 s",
+    ),
+    (
+        "window-too-short",
+        _csv_case(lambda df: df[~((df.sample_id == "p2-s2") & (df.t > 7.5))]),
+        "episodes.csv",
+        "p2-s2",
+        "t",
+        123,
+        "window too short: t reaches 7.4 s",
+    ),
+    ("single-frame", _csv_case(_single_frame), "episodes.csv", "p2-s9", "t", 164, "single frame"),
+    (
+        "sample-two-participants",
+        _csv_case(lambda df: df.assign(sample_id=df.sample_id.replace({"p2-s1": "p1-s1"}))),
+        "episodes.csv",
+        "p1-s1",
+        "sample_id",
+        82,
+        "belongs to 2 participants (p1, p2)",
+    ),
+    (
+        "agent-incomplete",
+        _csv_case(lambda df: df.drop(columns=["agent_0_y"])),
+        "episodes.csv",
+        None,
+        "agent_0_y",
+        None,
+        "agent_0_y missing",
+    ),
+    (
+        "agent-half-position",
+        _csv_case(_set(2, "agent_0_x", 1.0)),
+        "episodes.csv",
+        "p1-s1",
+        "agent_0_x",
+        2,
+        "both given or both empty",
+    ),
+    (
+        "scene-without-map",
+        _csv_case(lambda df: df.assign(scene_id=np.where(df.sample_id == "p1-s2", "lab", ""))),
+        "episodes.csv",
+        "p1-s2",
+        "scene_id",
+        41,
+        "scene_id 'lab' has no map",
+    ),
+    (
+        "invalid-map",
+        _with_map(yaml_text="image: map.png\nresolution: -1\n"),
+        "maps/warehouse/map.yaml",
+        None,
+        None,
+        None,
+        "'resolution' must be a positive",
+    ),
+    (
+        "unreadable-map-image",
+        _with_map(image=b"not a png"),
+        "maps/warehouse/map.png",
+        None,
+        None,
+        None,
+        "cannot read the map image",
+    ),
+    (
+        "malformed-dataset-yaml",
+        _edit_file("dataset.yaml", b"name: [unclosed\n"),
+        "dataset.yaml",
+        None,
+        None,
+        None,
+        "not valid YAML: line 2",
+    ),
+    (
+        "invalid-dataset-yaml",
+        _edit_file(
+            "dataset.yaml", yaml.safe_dump({"name": "x", "window_s": -1, "frame": "robot"}).encode()
+        ),
+        "dataset.yaml",
+        None,
+        None,
+        None,
+        "'window_s' must be a positive number",
+    ),
+    (
+        "dataset-yaml-not-mapping",
+        _edit_file("dataset.yaml", b"- a\n- b\n"),
+        "dataset.yaml",
+        None,
+        None,
+        None,
+        "expected a YAML mapping",
+    ),
+    (
+        "missing-dataset-yaml",
+        _edit_file("dataset.yaml", None),
+        "dataset.yaml",
+        None,
+        None,
+        None,
+        "missing dataset.yaml",
+    ),
+    ("empty-table", _edit_file("episodes.csv", b""), "episodes.csv", None, None, None, "is empty"),
+    (
+        "header-only-table",
+        _edit_file("episodes.csv", b"participant_id,sample_id,t\n"),
+        "episodes.csv",
+        None,
+        None,
+        None,
+        "has no rows",
+    ),
+    (
+        "garbage-binary-csv",
+        _edit_file("episodes.csv", bytes(range(256)) * 8),
+        "episodes.csv",
+        None,
+        None,
+        None,
+        "is not a text CSV file",
+    ),
+    (
+        "garbage-text-csv",
+        _edit_file("episodes.csv", b"Dear diary,\ntoday the robot...\n"),
+        "episodes.csv",
+        None,
+        None,
+        None,
+        "does not look like an episodes table",
+    ),
+    (
+        "garbage-parquet",
+        _edit_file("episodes.parquet", b"PAR1 not really", table="parquet"),
+        "episodes.parquet",
+        None,
+        None,
+        None,
+        "is not a readable Parquet file",
+    ),
+    (
+        "no-table",
+        _edit_file("episodes.csv", None),
+        "episodes.parquet",
+        None,
+        None,
+        None,
+        "no episodes table",
+    ),
+    ("two-tables", _two_tables, "episodes.parquet", None, None, None, "several episodes tables"),
+    (
+        "zip-traversal",
+        _zip_case({"../evil.txt": b"x"}),
+        None,
+        None,
+        None,
+        None,
+        "zip member '../evil.txt' points outside the bundle",
+    ),
+    (
+        "zip-absolute",
+        _zip_case({"/etc/evil.txt": b"x"}),
+        None,
+        None,
+        None,
+        None,
+        "points outside the bundle",
+    ),
+    ("not-a-bundle", _not_a_bundle, None, None, None, None, "is neither a folder nor a .zip file"),
+    (
+        "does-not-exist",
+        lambda tmp_path: tmp_path / "nowhere",
+        None,
+        None,
+        None,
+        None,
+        "no such file or folder",
+    ),
 ]
 
 
 def _find(problems, file, sample, column, row, text):
     for p in problems:
-        if (text in p.message and p.file == file and p.sample_id == sample
-                and p.column == column and p.row == row):
+        if (
+            text in p.message
+            and p.file == file
+            and p.sample_id == sample
+            and p.column == column
+            and p.row == row
+        ):
             return p
-    pytest.fail(f"no problem ({file}, {sample}, {column}, {row}, {text!r}) in:\n"
-                + "\n".join(map(str, problems)))
+    pytest.fail(
+        f"no problem ({file}, {sample}, {column}, {row}, {text!r}) in:\n"
+        + "\n".join(map(str, problems))
+    )
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c[0] for c in CASES])
@@ -377,9 +635,12 @@ def test_bad_input_gives_validate_exit_2(tmp_path, case, capsys):
     assert "Traceback" not in out.err and out.out == ""
     assert out.err.startswith(f"error: {path}: ")
     assert text in out.err
-    for part in (f"file {file}" if file else None, f"sample {sample}" if sample else None,
-                 f"column {column}" if column else None, f"row {row}" if row is not None
-                 else None):
+    for part in (
+        f"file {file}" if file else None,
+        f"sample {sample}" if sample else None,
+        f"column {column}" if column else None,
+        f"row {row}" if row is not None else None,
+    ):
         if part:
             assert part in out.err
 
@@ -393,8 +654,13 @@ def test_every_problem_is_collected_not_just_the_first(tmp_path):
     path = write_bundle_dir(tmp_path / "b", df, meta={"name": "m", "window_s": "long"})
     probs = _problems(path)
     got = {(p.file, p.column) for p in probs}
-    assert {("dataset.yaml", None), ("episodes.csv", "goal_y"), ("episodes.csv", "robot_x"),
-            ("episodes.csv", "competence"), ("episodes.csv", "t")} <= got
+    assert {
+        ("dataset.yaml", None),
+        ("episodes.csv", "goal_y"),
+        ("episodes.csv", "robot_x"),
+        ("episodes.csv", "competence"),
+        ("episodes.csv", "t"),
+    } <= got
 
 
 def test_a_broken_column_is_listed_then_summarised(tmp_path):
@@ -408,16 +674,27 @@ def test_a_broken_column_is_listed_then_summarised(tmp_path):
 
 
 def test_dataset_yaml_checks(tmp_path):
-    meta = {"name": "", "windw_s": 8, "rating_scale": [5, 1], "high_threshold": 1,
-            "units": "feet", "provenance": [1, 2], "description": 3}
-    msgs = " | ".join(p.message for p in _problems(write_bundle_dir(tmp_path / "b",
-                                                                    meta=meta)))
-    for needle in ("unknown key 'windw_s'", "Did you mean 'window_s'", "'name' must be",
-                   "'rating_scale' must be", "'units' must be", "'provenance' must be",
-                   "'description' must be"):
+    meta = {
+        "name": "",
+        "windw_s": 8,
+        "rating_scale": [5, 1],
+        "high_threshold": 1,
+        "units": "feet",
+        "provenance": [1, 2],
+        "description": 3,
+    }
+    msgs = " | ".join(p.message for p in _problems(write_bundle_dir(tmp_path / "b", meta=meta)))
+    for needle in (
+        "unknown key 'windw_s'",
+        "Did you mean 'window_s'",
+        "'name' must be",
+        "'rating_scale' must be",
+        "'units' must be",
+        "'provenance' must be",
+        "'description' must be",
+    ):
         assert needle in msgs
-    probs = _problems(write_bundle_dir(tmp_path / "c", meta={"name": "n",
-                                                             "rating_scale": [1, 3]}))
+    probs = _problems(write_bundle_dir(tmp_path / "c", meta={"name": "n", "rating_scale": [1, 3]}))
     assert "'high_threshold' 4 must lie inside rating_scale [1, 3]" in probs[0].message
 
 
@@ -435,6 +712,7 @@ def test_rating_scale_from_dataset_yaml_is_used(tmp_path):
 # In memory: bundle_from_frames, and "a failed load changes nothing"
 # =========================================================================================
 
+
 def test_bundle_from_frames_validates_the_same_way():
     df = make_episodes()
     df.loc[5, "robot_y"] = np.nan
@@ -446,8 +724,7 @@ def test_bundle_from_frames_validates_the_same_way():
 
 
 def test_bundle_from_frames_accepts_meta_objects_and_maps():
-    meta = BundleMeta(name="sim", provenance={"simulator": {"seed": np.int64(3),
-                                                            "sizes": (1, 2)}})
+    meta = BundleMeta(name="sim", provenance={"simulator": {"seed": np.int64(3), "sizes": (1, 2)}})
     b = bundle_from_frames(meta, make_episodes(scene_id="w"), maps={"w": _warehouse_map()})
     assert b.is_simulated
     assert b.meta.provenance == {"simulator": {"seed": 3, "sizes": [1, 2]}}
@@ -487,6 +764,7 @@ def test_a_failed_upload_keeps_the_file_position(tmp_path):
 # =========================================================================================
 # Conveniences
 # =========================================================================================
+
 
 def test_conveniences(tiny_bundle):
     b = tiny_bundle
@@ -542,17 +820,20 @@ def test_surprise_and_extra_columns_are_kept():
 # Writing
 # =========================================================================================
 
+
 @pytest.mark.parametrize("fmt", ["parquet", "csv", "csv.gz"])
 def test_write_bundle_round_trips(tmp_path, fmt):
     df = make_episodes(scene_id="w")
     df["surprise"] = 3.0
     df.loc[df.sample_id == "p1-s2", ["competence", "intention"]] = np.nan
-    b = bundle_from_frames({**TINY_META, "provenance": {"simulator": {"seed": 1}}}, df,
-                           maps={"w": _warehouse_map()})
+    b = bundle_from_frames(
+        {**TINY_META, "provenance": {"simulator": {"seed": 1}}}, df, maps={"w": _warehouse_map()}
+    )
     out = write_bundle(b, tmp_path / "out", table_format=fmt)
     assert out == tmp_path / "out"
     assert sorted(_folder_members(out)) == sorted(
-        ["dataset.yaml", f"episodes.{fmt}", "maps/w/map.yaml", "maps/w/map.png"])
+        ["dataset.yaml", f"episodes.{fmt}", "maps/w/map.yaml", "maps/w/map.png"]
+    )
     assert load_bundle(out).equals(b)
     # deterministic: the same bundle gives identical bytes
     again = write_bundle(b, tmp_path / "again", table_format=fmt)
@@ -562,8 +843,16 @@ def test_write_bundle_round_trips(tmp_path, fmt):
 def test_dataset_yaml_key_order(tmp_path, tiny_bundle):
     text = (write_bundle(tiny_bundle, tmp_path / "o") / "dataset.yaml").read_text()
     keys = [line.split(":")[0] for line in text.splitlines() if line[:1] not in (" ", "-")]
-    assert keys == ["name", "description", "window_s", "rating_scale", "high_threshold",
-                    "frame", "units", "provenance"]
+    assert keys == [
+        "name",
+        "description",
+        "window_s",
+        "rating_scale",
+        "high_threshold",
+        "frame",
+        "units",
+        "provenance",
+    ]
 
 
 def test_write_bundle_refuses_to_clobber(tmp_path, tiny_bundle):
@@ -613,6 +902,7 @@ def test_write_bundle_is_atomic(tmp_path, tiny_bundle, monkeypatch):
 # Speed, and the CLI on good input
 # =========================================================================================
 
+
 def _big_episodes(n_samples=3000, n_frames=41):
     """3,000 samples x 41 frames, built vectorised (make_episodes loops per sample)."""
     rng = np.random.default_rng(0)
@@ -660,11 +950,23 @@ def test_validate_as_a_real_process(tmp_path):
     good = write_bundle_dir(tmp_path / "good")
     bad = write_bundle_dir(tmp_path / "bad", make_episodes().drop(columns=["human_theta"]))
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    ok = subprocess.run([sys.executable, "-m", "causalnav", "validate", str(good)],
-                        capture_output=True, text=True, env=env, cwd=ROOT, timeout=60)
+    ok = subprocess.run(
+        [sys.executable, "-m", "causalnav", "validate", str(good)],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=ROOT,
+        timeout=60,
+    )
     assert ok.returncode == 0, ok.stderr
     assert "4 from 2 participants" in ok.stdout
-    res = subprocess.run([sys.executable, "-m", "causalnav", "validate", str(bad)],
-                         capture_output=True, text=True, env=env, cwd=ROOT, timeout=60)
+    res = subprocess.run(
+        [sys.executable, "-m", "causalnav", "validate", str(bad)],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=ROOT,
+        timeout=60,
+    )
     assert res.returncode == 2
     assert "column human_theta" in res.stderr and "Traceback" not in res.stderr

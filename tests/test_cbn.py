@@ -12,24 +12,34 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import PAPER_EDGES
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from oracles import fit_pgmpy, predict_proba_pgmpy
 
 from causalnav.data.format import Bundle, BundleMeta
-from causalnav.model.structure import DEFAULT_STRUCTURE, DEFAULT_STRUCTURE_TEXT, Structure
+from causalnav.exceptions import ConfigError, ModelError, NotFittedError
 from causalnav.model.artifact import FORMAT_VERSION, _sha256
 from causalnav.model.causal_model import PREDICTION_COLUMNS, CausalModel, load_model
 from causalnav.model.cbn import CBN
-from causalnav.exceptions import ConfigError, ModelError, NotFittedError
-from conftest import PAPER_EDGES
-from oracles import fit_pgmpy, predict_proba_pgmpy
+from causalnav.model.structure import DEFAULT_STRUCTURE, DEFAULT_STRUCTURE_TEXT, Structure
 
 REALISTIC_CARD = {
-    "initial_robot_rotation": 4, "total_robot_rotation": 4, "robot_rotation_change": 11,
-    "robot_pos_change": 10, "human_pos_change": 5, "competence": 2, "intention": 2,
+    "initial_robot_rotation": 4,
+    "total_robot_rotation": 4,
+    "robot_rotation_change": 11,
+    "robot_pos_change": 10,
+    "human_pos_change": 5,
+    "competence": 2,
+    "intention": 2,
 }
-SMALL_BINS = {"robot_rotation_change": 3, "robot_pos_change": 3, "human_pos_change": 2,
-              "total_robot_rotation": 2, "initial_robot_rotation": 2}
+SMALL_BINS = {
+    "robot_rotation_change": 3,
+    "robot_pos_change": 3,
+    "human_pos_change": 2,
+    "total_robot_rotation": 2,
+    "initial_robot_rotation": 2,
+}
 TINY = dict(outcomes=("y",), variables=("a", "b", "c", "y"))
 
 
@@ -50,13 +60,30 @@ def make_bundle(n_participants=6, per=12, seed=0, rated=True, name="tiny"):
             theta = rng.uniform(-np.pi, np.pi) + turn * t
             x, y = np.cumsum(dt * speed * np.cos(theta)), np.cumsum(dt * speed * np.sin(theta))
             score = 3 + 2 * speed - abs(turn)
-            ratings = (np.clip(np.round(score + rng.normal(0, 0.7, 2)), 1, 5) if rated
-                       else [np.nan, np.nan])
-            frames.append(pd.DataFrame({
-                "participant_id": f"P{p:02d}", "sample_id": f"P{p:02d}_S{s:03d}", "t": t,
-                "robot_x": x, "robot_y": y, "robot_theta": theta, "goal_x": 6.0, "goal_y": 0.0,
-                "human_x": x - 1.0 - rng.uniform(0, 0.5) * t / 8, "human_y": y,
-                "human_theta": 0.0, "competence": ratings[0], "intention": ratings[1]}))
+            ratings = (
+                np.clip(np.round(score + rng.normal(0, 0.7, 2)), 1, 5)
+                if rated
+                else [np.nan, np.nan]
+            )
+            frames.append(
+                pd.DataFrame(
+                    {
+                        "participant_id": f"P{p:02d}",
+                        "sample_id": f"P{p:02d}_S{s:03d}",
+                        "t": t,
+                        "robot_x": x,
+                        "robot_y": y,
+                        "robot_theta": theta,
+                        "goal_x": 6.0,
+                        "goal_y": 0.0,
+                        "human_x": x - 1.0 - rng.uniform(0, 0.5) * t / 8,
+                        "human_y": y,
+                        "human_theta": 0.0,
+                        "competence": ratings[0],
+                        "intention": ratings[1],
+                    }
+                )
+            )
     return Bundle(meta=BundleMeta(name=name), episodes=pd.concat(frames, ignore_index=True))
 
 
@@ -72,14 +99,22 @@ def model(bundle):
 
 # --- structure ------------------------------------------------------------------------------
 
+
 def test_default_structure_is_the_papers_dag():
     assert set(DEFAULT_STRUCTURE.edges) == set(PAPER_EDGES) and len(DEFAULT_STRUCTURE.edges) == 16
-    pa = ("initial_robot_rotation", "total_robot_rotation", "robot_rotation_change",
-          "robot_pos_change")
+    pa = (
+        "initial_robot_rotation",
+        "total_robot_rotation",
+        "robot_rotation_change",
+        "robot_pos_change",
+    )
     assert DEFAULT_STRUCTURE.parents("competence") == pa
     assert DEFAULT_STRUCTURE.parents("intention") == pa
-    assert DEFAULT_STRUCTURE.parents("human_pos_change") == ("competence", "intention",
-                                                             "robot_pos_change")
+    assert DEFAULT_STRUCTURE.parents("human_pos_change") == (
+        "competence",
+        "intention",
+        "robot_pos_change",
+    )
     order = DEFAULT_STRUCTURE.topological_order
     assert all(order.index(p) < order.index(c) for p, c in DEFAULT_STRUCTURE.edges)
 
@@ -88,8 +123,7 @@ def _ordered_by_hand(nodes, parents):
     """The oracle: repeatedly take the first node in ``nodes`` order whose parents are done."""
     done = []
     while len(done) < len(nodes):
-        done.append(next(v for v in nodes if v not in done
-                         and all(p in done for p in parents(v))))
+        done.append(next(v for v in nodes if v not in done and all(p in done for p in parents(v))))
     return tuple(done)
 
 
@@ -130,20 +164,26 @@ def test_cycle_is_rejected_and_named():
     with pytest.raises(ConfigError, match=r"cycle: a -> b -> c -> a") as err:
         Structure((("a", "b"), ("b", "c"), ("c", "a"), ("a", "y")), **TINY)
     assert "Remove or reverse" in str(err.value)
-    with pytest.raises(ConfigError, match=r"cycle: competence -> human_pos_change -> "
-                                          r"competence"):
+    with pytest.raises(
+        ConfigError,
+        match=r"cycle: competence -> human_pos_change -> "
+        r"competence",
+    ):
         Structure.from_text(DEFAULT_STRUCTURE_TEXT + "human_pos_change -> competence\n")
     with pytest.raises(ConfigError, match=r"cycle: a -> a"):
         Structure((("a", "a"), ("b", "y")), **TINY)
 
 
-@pytest.mark.parametrize("text, message", [
-    ("a -> y\nrobot -> y", r"line 2: unknown variable\(s\) 'robot'"),
-    ("a -> b", r"outcome 'y' has no parents"),
-    ("a -> -> y", r"line 1: .*exactly one '->'"),
-    ("a, -> y", r"line 1: .*empty or malformed name"),
-    ("# nothing\n", r"no edges"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("a -> y\nrobot -> y", r"line 2: unknown variable\(s\) 'robot'"),
+        ("a -> b", r"outcome 'y' has no parents"),
+        ("a -> -> y", r"line 1: .*exactly one '->'"),
+        ("a, -> y", r"line 1: .*empty or malformed name"),
+        ("# nothing\n", r"no edges"),
+    ],
+)
 def test_bad_structure_text(text, message):
     with pytest.raises(ConfigError, match=message):
         Structure.from_text(text, **TINY)
@@ -160,19 +200,22 @@ def test_structure_constructor_checks_names():
 
 # (a, b, y): y | a=0,b=0 -> 1 x 0, 2 x 1; a=0,b=1 -> 1 x 1; a=1,b=0 -> 3 x 0, 1 x 1;
 # a=1,b=1 never seen. Two unrated rows must be ignored.
-HAND = pd.DataFrame({
-    "a": [0, 0, 0, 0, 1, 1, 1, 1, 1, 0],
-    "b": [0, 0, 0, 1, 0, 0, 0, 0, 1, 1],
-    "y": pd.array([0, 1, 1, 1, 0, 0, 0, 1, None, None], dtype="Int64"),
-})
+HAND = pd.DataFrame(
+    {
+        "a": [0, 0, 0, 0, 1, 1, 1, 1, 1, 0],
+        "b": [0, 0, 0, 1, 0, 0, 0, 0, 1, 1],
+        "y": pd.array([0, 1, 1, 1, 0, 0, 0, 1, None, None], dtype="Int64"),
+    }
+)
 HAND_CARD = {"a": 2, "b": 2, "y": 2}
 HAND_STRUCTURE = Structure((("a", "y"), ("b", "y")), outcomes=("y",), variables=("a", "b", "y"))
 
 
 def test_mle_cpd_by_hand():
     cbn = CBN(HAND_STRUCTURE).fit(HAND, HAND_CARD)
-    expected = np.array([[[1 / 3, 0.0], [3 / 4, 1 / 2]],
-                         [[2 / 3, 1.0], [1 / 4, 1 / 2]]])  # unseen (1, 1): uniform, as pgmpy
+    expected = np.array(
+        [[[1 / 3, 0.0], [3 / 4, 1 / 2]], [[2 / 3, 1.0], [1 / 4, 1 / 2]]]
+    )  # unseen (1, 1): uniform, as pgmpy
     np.testing.assert_allclose(cbn.cpds_["y"], expected, atol=1e-12)
     np.testing.assert_allclose(cbn.cpds_["b"], [7 / 8, 1 / 8])  # b: 7 x 0, 1 x 1
     np.testing.assert_allclose(cbn.probability_table("y"), expected[1])
@@ -182,8 +225,9 @@ def test_mle_cpd_by_hand():
 def test_bdeu_cpd_by_hand():
     # ess 4: alpha = 4 / (2 states * 4 parent configurations) = 0.5 per cell
     cbn = CBN(HAND_STRUCTURE, estimator="bdeu", equivalent_sample_size=4).fit(HAND, HAND_CARD)
-    expected = np.array([[[1.5 / 4, 0.5 / 2], [3.5 / 5, 0.5]],
-                         [[2.5 / 4, 1.5 / 2], [1.5 / 5, 0.5]]])
+    expected = np.array(
+        [[[1.5 / 4, 0.5 / 2], [3.5 / 5, 0.5]], [[2.5 / 4, 1.5 / 2], [1.5 / 5, 0.5]]]
+    )
     np.testing.assert_allclose(cbn.cpds_["y"], expected, atol=1e-12)
     # root b: alpha = 4 / 2 = 2 -> (7 + 2, 1 + 2) / 12
     np.testing.assert_allclose(cbn.cpds_["b"], [9 / 12, 3 / 12])
@@ -203,15 +247,17 @@ def test_support_counts_by_hand():
 def test_posterior_by_hand_with_a_child():
     # a -> y -> c: P(y=1 | a, c) = P(y=1|a) P(c|y=1) / sum_y P(y|a) P(c|y)
     structure = Structure((("a", "y"), ("y", "c")), **TINY)
-    codes = pd.DataFrame({"a": [0, 0, 0, 1, 1, 1], "y": [0, 1, 1, 1, 0, 0],
-                          "c": [0, 1, 0, 1, 0, 0]})
+    codes = pd.DataFrame(
+        {"a": [0, 0, 0, 1, 1, 1], "y": [0, 1, 1, 1, 0, 0], "c": [0, 1, 0, 1, 0, 0]}
+    )
     cbn = CBN(structure).fit(codes, {"a": 2, "y": 2, "c": 2})
     # P(y=1|a=0) = 2/3, P(y=1|a=1) = 1/3; P(c=1|y=0) = 0, P(c=1|y=1) = 2/3
     p = cbn.predict_proba(pd.DataFrame({"a": [0, 0, 1], "c": [0, 1, 0]}), "y")
     p00 = (2 / 3 * 1 / 3) / (2 / 3 * 1 / 3 + 1 / 3 * 1)
     np.testing.assert_allclose(p, [p00, 1.0, (1 / 3 * 1 / 3) / (1 / 3 * 1 / 3 + 2 / 3)])
-    np.testing.assert_array_equal(cbn.predict(pd.DataFrame({"a": [0, 0], "c": [0, 1]}), "y"),
-                                  [0, 1])
+    np.testing.assert_array_equal(
+        cbn.predict(pd.DataFrame({"a": [0, 0], "c": [0, 1]}), "y"), [0, 1]
+    )
 
 
 def test_impossible_evidence_falls_back_to_the_parents_only():
@@ -244,9 +290,13 @@ def test_fit_validates_its_input():
 
 
 @settings(max_examples=40, deadline=None)
-@given(cards=st.lists(st.integers(1, 4), min_size=3, max_size=3), n=st.integers(1, 40),
-       seed=st.integers(0, 2**31), estimator=st.sampled_from(["mle", "bdeu"]),
-       ess=st.floats(0.1, 50))
+@given(
+    cards=st.lists(st.integers(1, 4), min_size=3, max_size=3),
+    n=st.integers(1, 40),
+    seed=st.integers(0, 2**31),
+    estimator=st.sampled_from(["mle", "bdeu"]),
+    ess=st.floats(0.1, 50),
+)
 def test_every_cpd_column_sums_to_one(cards, n, seed, estimator, ess):
     structure = Structure((("a", "b"), ("a", "y"), ("b", "y"), ("y", "c"), ("b", "c")), **TINY)
     card = {"a": cards[0], "b": cards[1], "c": cards[2], "y": 2}
@@ -263,6 +313,7 @@ def test_every_cpd_column_sums_to_one(cards, n, seed, estimator, ess):
 
 # --- the fast path equals pgmpy -----------------------------------------------------------------
 
+
 @pytest.mark.parametrize("estimator", ["mle", "bdeu"])
 def test_fast_path_equals_pgmpy(estimator):
     """CPDs (numpy bincount vs pgmpy's estimators) and posteriors (enumeration vs
@@ -271,8 +322,9 @@ def test_fast_path_equals_pgmpy(estimator):
     fast = CBN(estimator=estimator, equivalent_sample_size=7.5).fit(codes, REALISTIC_CARD)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FutureWarning)
-        slow = fit_pgmpy(CBN(estimator=estimator, equivalent_sample_size=7.5), codes,
-                         REALISTIC_CARD)
+        slow = fit_pgmpy(
+            CBN(estimator=estimator, equivalent_sample_size=7.5), codes, REALISTIC_CARD
+        )
     for v in REALISTIC_CARD:
         assert fast.cpds_[v].shape == slow.cpds_[v].shape
         np.testing.assert_allclose(fast.cpds_[v], slow.cpds_[v], rtol=0, atol=1e-9)
@@ -284,16 +336,17 @@ def test_fast_path_equals_pgmpy(estimator):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", FutureWarning)
             reference = predict_proba_pgmpy(fast, query, target)
-        np.testing.assert_allclose(fast.predict_proba(query, target), reference,
-                                   rtol=0, atol=1e-9)
+        np.testing.assert_allclose(fast.predict_proba(query, target), reference, rtol=0, atol=1e-9)
 
 
 # --- exports ----------------------------------------------------------------------------------
 
+
 def _cpd_in_our_order(cpd, var, parents, state_names):
     values = np.asarray(cpd.values, dtype=float)
-    assert [list(cpd.state_names[x]) for x in cpd.variables] == \
-        [state_names[x] for x in cpd.variables]
+    assert [list(cpd.state_names[x]) for x in cpd.variables] == [
+        state_names[x] for x in cpd.variables
+    ]
     return np.transpose(values, [0] + [1 + cpd.variables[1:].index(p) for p in parents])
 
 
@@ -314,6 +367,7 @@ def test_bif_and_xmlbif_read_back_equal(model, tmp_path, fmt):
 
 # --- the bundle-level model ---------------------------------------------------------------------
 
+
 def test_causal_model_fit_split_and_attributes(model, bundle):
     assert len(model.test_ids_) == 12 and len(model.train_ids_) == 60
     assert not set(model.test_ids_) & set(model.train_ids_)
@@ -321,8 +375,7 @@ def test_causal_model_fit_split_and_attributes(model, bundle):
     assert (per_participant == 2).all() and len(per_participant) == 6  # stratified
     assert model.cardinality_ == model.cbn_.cardinality_
     assert model.cbn_.n_train_ == 60 and model.discretizer_.n_train_ == 60
-    assert list(model.split_of(["P00_S000", model.test_ids_[0], "zzz"]))[1:] == ["test",
-                                                                                "unseen"]
+    assert list(model.split_of(["P00_S000", model.test_ids_[0], "zzz"]))[1:] == ["test", "unseen"]
     # the interface counterfactual search relies on
     for target in ("competence", "intention"):
         parents = model.parents(target)
@@ -344,7 +397,7 @@ def _distances(support: np.ndarray, start: tuple, m: int, mutable: list[int]) ->
             for k in mutable:
                 for step in (-1, 1):
                     x = state[k] + step
-                    child = state[:k] + (x,) + state[k + 1:]
+                    child = state[:k] + (x,) + state[k + 1 :]
                     if 0 <= x < support.shape[k] and child not in dist and support[child] > m:
                         dist[child] = dist[state] + 1
                         nxt.append(child)
@@ -368,8 +421,10 @@ def test_counterfactual_search_runs_on_a_causal_model(model, bundle):
         space = SearchSpace.from_model(model, target)
         names = list(space.variables)
         start = tuple(int(codes.iloc[0][v]) for v in names)
-        tables = [model.probability_table(t) for t in
-                  (("competence", "intention") if target == "both" else (target,))]
+        tables = [
+            model.probability_table(t)
+            for t in (("competence", "intention") if target == "both" else (target,))
+        ]
         p = np.minimum.reduce(tables)
         support = model.support_table(names)
         assert p[start] == 0.0
@@ -377,15 +432,13 @@ def test_counterfactual_search_runs_on_a_causal_model(model, bundle):
         keep_init = [k for k, v in enumerate(names) if v != "initial_robot_rotation"]
         above = [s for s in _distances(support, start, 1, every) if p[s] > 0.6]
         assert not above and (p > 0.6).any()
-        result = search(space, dict(zip(names, start)), target=target, epsilon=0.6,
-                        min_support=1)
+        result = search(space, dict(zip(names, start)), target=target, epsilon=0.6, min_support=1)
         assert result.status == "no_solution"
         assert result.certificate.binding == "min_support"
         d = _distances(support, start, 0, keep_init)
         nearest = min(d[s] for s in d if p[s] > 0.6)
         assert nearest == 2
-        result = search(space, dict(zip(names, start)), target=target, epsilon=0.6,
-                        min_support=0)
+        result = search(space, dict(zip(names, start)), target=target, epsilon=0.6, min_support=0)
         assert result.status == "solved" and result.tier == 1
         assert len(result.path) == nearest
         assert p[result.solution_state] > 0.6 and support[result.solution_state] > 0
@@ -408,8 +461,7 @@ def test_predict_table(model, bundle):
         np.testing.assert_array_equal(table[f"{o}_pred"], (p >= 0.5).astype(int))
         assert set(table[f"{o}_true"].dropna()) <= {0, 1}
     codes = model.encode(bundle)
-    np.testing.assert_allclose(table["p_competence"],
-                               model.cbn_.predict_proba(codes, "competence"))
+    np.testing.assert_allclose(table["p_competence"], model.cbn_.predict_proba(codes, "competence"))
 
 
 def test_unrated_samples_predict_with_missing_truth(model):
@@ -436,20 +488,32 @@ def test_encoding_other_features_is_a_model_error(model, bundle):
 
 # --- the artifact -------------------------------------------------------------------------------
 
+
 def test_save_load_round_trip(model, bundle, tmp_path):
     path = model.save(tmp_path / "model.json")
     assert [p.name for p in tmp_path.iterdir()] == ["model.json"]  # no temp file left
     document = json.loads(path.read_text())
     assert document["format"] == "causalnav-model" and document["format_version"] == FORMAT_VERSION
-    assert {"config", "structure", "discretizer", "cardinality", "cpds", "supports",
-            "train_ids", "test_ids", "causalnav_version", "sha256"} <= set(document)
+    assert {
+        "config",
+        "structure",
+        "discretizer",
+        "cardinality",
+        "cpds",
+        "supports",
+        "train_ids",
+        "test_ids",
+        "causalnav_version",
+        "sha256",
+    } <= set(document)
     loaded = load_model(path)
     pd.testing.assert_frame_equal(loaded.predict(bundle), model.predict(bundle))
     assert loaded.test_ids_ == model.test_ids_ and loaded.train_ids_ == model.train_ids_
     for v, cpd in model.cbn_.cpds_.items():
         np.testing.assert_array_equal(loaded.cbn_.cpds_[v], cpd)
-    np.testing.assert_array_equal(loaded.support_table(["robot_pos_change"]),
-                                  model.support_table(["robot_pos_change"]))
+    np.testing.assert_array_equal(
+        loaded.support_table(["robot_pos_change"]), model.support_table(["robot_pos_change"])
+    )
     assert loaded.to_dict() == model.to_dict()
 
 
@@ -467,16 +531,19 @@ def _set_first_cpd_value(document):
     document["cpds"]["competence"]["values"][0][0][0][0] = 0.5
 
 
-@pytest.mark.parametrize("case, message", [
-    ("edited", "content-hash check.*edited by hand"),
-    ("no_hash", "has no content hash"),
-    ("major", "format version 2.0"),
-    ("foreign", "not a causalnav model \\(format 'something-else'"),
-    ("garbage", "not valid JSON"),
-    ("truncated", "not valid JSON"),
-    ("missing", "cannot read model"),
-    ("inconsistent", "inconsistent|incomplete or malformed"),
-])
+@pytest.mark.parametrize(
+    "case, message",
+    [
+        ("edited", "content-hash check.*edited by hand"),
+        ("no_hash", "has no content hash"),
+        ("major", "format version 2.0"),
+        ("foreign", "not a causalnav model \\(format 'something-else'"),
+        ("garbage", "not valid JSON"),
+        ("truncated", "not valid JSON"),
+        ("missing", "cannot read model"),
+        ("inconsistent", "inconsistent|incomplete or malformed"),
+    ],
+)
 def test_load_refuses_doubtful_files(model, tmp_path, case, message):
     path = model.save(tmp_path / "model.json")
     if case == "edited":
@@ -497,8 +564,11 @@ def test_load_refuses_doubtful_files(model, tmp_path, case, message):
         _rewrite(path, lambda d: d["cardinality"].__setitem__("competence", 3))
     with pytest.raises(ModelError, match=message) as err:
         load_model(path)
-    assert "retrain" in str(err.value) or "CausalModel.save" in str(err.value) \
+    assert (
+        "retrain" in str(err.value)
+        or "CausalModel.save" in str(err.value)
         or "restore" in str(err.value)
+    )
 
 
 def test_hand_edit_keeping_the_old_hash_is_refused(model, tmp_path):
@@ -527,12 +597,20 @@ def test_save_to_an_unwritable_place_is_a_config_error(model, tmp_path):
 
 # --- import cost ------------------------------------------------------------------------------
 
+
 def test_import_causalnav_does_not_import_pgmpy():
-    code = ("import sys, causalnav; assert causalnav.CBN and causalnav.CausalModel "
-            "and causalnav.load_model and causalnav.DEFAULT_STRUCTURE; "
-            "print('pgmpy' in sys.modules)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True, cwd=Path(__file__).resolve().parents[1])
+    code = (
+        "import sys, causalnav; assert causalnav.CBN and causalnav.CausalModel "
+        "and causalnav.load_model and causalnav.DEFAULT_STRUCTURE; "
+        "print('pgmpy' in sys.modules)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=Path(__file__).resolve().parents[1],
+    )
     assert out.stdout.strip() == "False"
 
 
@@ -553,8 +631,26 @@ def model_file(bundle_dir, tmp_path_factory):
     from causalnav.cli import main
 
     out = str(tmp_path_factory.mktemp("m") / "model.json")
-    assert main(["train", bundle_dir, "--out", out, *SMALL_BINS_ARGS, "--test-size", "12",
-                 "--estimator", "bdeu", "--ess", "5", "--seed", "1"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                bundle_dir,
+                "--out",
+                out,
+                *SMALL_BINS_ARGS,
+                "--test-size",
+                "12",
+                "--estimator",
+                "bdeu",
+                "--ess",
+                "5",
+                "--seed",
+                "1",
+            ]
+        )
+        == 0
+    )
     return out
 
 
@@ -591,19 +687,22 @@ def _edit_model(model_file, tmp_path, case):
     return str(path)
 
 
-@pytest.mark.parametrize("kind, extra, reason", [
-    ("unknown_var", ["--bins", "robot_speed=3"], "unknown variable 'robot_speed'"),
-    ("malformed", ["--bins", "robot_pos_change:3"], "malformed; expected VAR=K"),
-    ("lambda_lt_2", ["--bins", "robot_pos_change=1"], "expected at least 2 intervals"),
-    ("lambda_gt_n", ["--bins", "total_robot_rotation=100"], "only 60 training samples"),
-    ("cyclic", ["--structure", "CYCLE"], "cycle: competence -> human_pos_change -> competence"),
-    ("no_ratings", [], "no rated samples"),
-    ("unwritable", ["--out", "/nonexistent-dir/model.json"], "cannot be written"),
-    ("test_size", ["--test-size", "72"], "would hold out all 72"),
-])
+@pytest.mark.parametrize(
+    "kind, extra, reason",
+    [
+        ("unknown_var", ["--bins", "robot_speed=3"], "unknown variable 'robot_speed'"),
+        ("malformed", ["--bins", "robot_pos_change:3"], "malformed; expected VAR=K"),
+        ("lambda_lt_2", ["--bins", "robot_pos_change=1"], "expected at least 2 intervals"),
+        ("lambda_gt_n", ["--bins", "total_robot_rotation=100"], "only 60 training samples"),
+        ("cyclic", ["--structure", "CYCLE"], "cycle: competence -> human_pos_change -> competence"),
+        ("no_ratings", [], "no rated samples"),
+        ("unwritable", ["--out", "/nonexistent-dir/model.json"], "cannot be written"),
+        ("test_size", ["--test-size", "72"], "would hold out all 72"),
+    ],
+)
 def test_cli_train_rejects_bad_input(kind, extra, reason, bundle_dir, tmp_path, capsys):
-    from causalnav.data.bundle import write_bundle
     from causalnav.cli import main
+    from causalnav.data.bundle import write_bundle
 
     source = bundle_dir
     if kind == "no_ratings":
@@ -623,21 +722,28 @@ def test_cli_train_rejects_bad_input(kind, extra, reason, bundle_dir, tmp_path, 
         assert "hint: test_size is --test-size on the command line" in err
 
 
-@pytest.mark.parametrize("case, verb, reason", [
-    ("edited", "predict", "edited by hand or corrupted"),
-    ("major", "predict", "model format version 9.0"),
-    ("edited", "export", "edited by hand or corrupted"),
-    ("unwritable", "export", "cannot be written"),
-    ("unwritable", "predict", "cannot be written"),
-])
-def test_cli_predict_export_reject_bad_models(case, verb, reason, model_file, bundle_dir,
-                                              tmp_path, capsys):
+@pytest.mark.parametrize(
+    "case, verb, reason",
+    [
+        ("edited", "predict", "edited by hand or corrupted"),
+        ("major", "predict", "model format version 9.0"),
+        ("edited", "export", "edited by hand or corrupted"),
+        ("unwritable", "export", "cannot be written"),
+        ("unwritable", "predict", "cannot be written"),
+    ],
+)
+def test_cli_predict_export_reject_bad_models(
+    case, verb, reason, model_file, bundle_dir, tmp_path, capsys
+):
     from causalnav.cli import main
 
     path = _edit_model(model_file, tmp_path, case)
     out = "/nonexistent-dir/x.out" if case == "unwritable" else str(tmp_path / "x.out")
-    args = (["predict", path, bundle_dir, "--out", out] if verb == "predict"
-            else ["export", path, "--format", "bif", "--out", out])
+    args = (
+        ["predict", path, bundle_dir, "--out", out]
+        if verb == "predict"
+        else ["export", path, "--format", "bif", "--out", out]
+    )
     rc = main(args)
     err = capsys.readouterr().err
     assert rc == 2, err

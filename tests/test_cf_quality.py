@@ -1,4 +1,5 @@
-"""The counterfactual quality report (causalnav.evaluation.cf_quality; docs/counterfactual-quality.md).
+"""The counterfactual quality report (causalnav.evaluation.cf_quality;
+docs/counterfactual-quality.md).
 
 Hand-checkable metrics (proximity of a known displacement, the BFS level behind diversity,
 the plausibility definition on a two-node network, the rater's expected rating against
@@ -17,21 +18,25 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-
-from causalnav.search.feasibility import FeasibilityLimits
 from cf_support import small_files, small_world
 
+from causalnav.cli import main
 from causalnav.evaluation import cf_quality
-from causalnav.search.synthesis import synthesize
+from causalnav.evaluation.cf_quality import (
+    CFQualityReport,
+    counterfactual_quality,
+    expected_rating,
+    parent_log_likelihood,
+    report_markdown_path,
+    trajectory_proximity,
+)
+from causalnav.exceptions import ConfigError
 from causalnav.model.cbn import CBN
 from causalnav.model.structure import Structure
-from causalnav.evaluation.cf_quality import (CFQualityReport, counterfactual_quality,
-                                             expected_rating, parent_log_likelihood,
-                                             report_markdown_path, trajectory_proximity)
-from causalnav.cli import main
-from causalnav.exceptions import ConfigError
 from causalnav.search.explain import explain_sample
+from causalnav.search.feasibility import FeasibilityLimits
 from causalnav.search.realisable import BEHAVIOUR_VARIABLES
+from causalnav.search.synthesis import synthesize
 
 ROOT = Path(__file__).resolve().parents[1]
 STORED = ROOT / "assets" / "robot_following_sim.counterfactuals.json"
@@ -39,11 +44,11 @@ STORED = ROOT / "assets" / "robot_following_sim.counterfactuals.json"
 
 def _frames(x, y, theta):
     n = len(x)
-    return pd.DataFrame({"t": np.arange(n) / 5.0, "robot_x": x, "robot_y": y,
-                         "robot_theta": theta})
+    return pd.DataFrame({"t": np.arange(n) / 5.0, "robot_x": x, "robot_y": y, "robot_theta": theta})
 
 
 # --- metrics by hand ------------------------------------------------------------------------
+
 
 def test_proximity_of_a_known_displacement():
     n = 4
@@ -73,9 +78,11 @@ def test_proximity_refuses_other_frame_times():
 
 def _two_node_cbn():
     """a -> b, (a, b) -> competence, a -> intention; hand-countable codes."""
-    s = Structure([("a", "b"), ("a", "competence"), ("b", "competence"),
-                   ("a", "intention")], outcomes=("competence", "intention"),
-                  variables=("a", "b", "competence", "intention"))
+    s = Structure(
+        [("a", "b"), ("a", "competence"), ("b", "competence"), ("a", "intention")],
+        outcomes=("competence", "intention"),
+        variables=("a", "b", "competence", "intention"),
+    )
     # a: 6 x 0, 4 x 1; b | a=0: 3 x 0, 3 x 1; b | a=1: 4 x 1 (never 0)
     rows = [(0, 0)] * 3 + [(0, 1)] * 3 + [(1, 1)] * 4
     codes = pd.DataFrame(rows, columns=["a", "b"])
@@ -109,8 +116,7 @@ def test_expected_rating_matches_the_raters_draws():
         mean, p_high = expected_rating(rater, frames, outcome, omap)
         lat = rater.latent(frames, None, omap)
         e = np.random.default_rng(0).standard_normal((20000, 4))
-        draws = rater._ratings_from_latent(lat.competence, lat.intention, lat.surprise,
-                                           e)[:, col]
+        draws = rater._ratings_from_latent(lat.competence, lat.intention, lat.surprise, e)[:, col]
         assert mean == pytest.approx(draws.mean(), abs=0.03)
         assert p_high == pytest.approx((draws >= 4).mean(), abs=0.02)
     with pytest.raises(ConfigError, match="outcome"):
@@ -134,17 +140,19 @@ def test_expected_rating_of_a_noise_free_rater_by_hand():
             frames = bundle.sample(sid)
             omap = bundle.maps.get(frames["scene_id"].iloc[0])
             samples.append((getattr(base.latent(frames, None, omap), outcome), frames, omap))
-        (z_lo, lo, lo_map), (z_hi, hi, hi_map) = min(samples, key=lambda x: x[0]), \
-            max(samples, key=lambda x: x[0])
+        (z_lo, lo, lo_map), (z_hi, hi, hi_map) = (
+            min(samples, key=lambda x: x[0]),
+            max(samples, key=lambda x: x[0]),
+        )
         assert z_hi > z_lo
         mid = (z_lo + z_hi) / 2
-        rater = dataclasses.replace(base, noise_sd=0.0,
-                                    thresholds=(mid - 20.0, mid - 10.0, mid, mid + 10.0))
+        rater = dataclasses.replace(
+            base, noise_sd=0.0, thresholds=(mid - 20.0, mid - 10.0, mid, mid + 10.0)
+        )
         assert expected_rating(rater, hi, outcome, hi_map) == (4.0, 1.0)
         assert expected_rating(rater, lo, outcome, lo_map) == (3.0, 0.0)
         # on a cut point is not above it: z_hi at the second cut point gives 2
-        on_cut = dataclasses.replace(rater, thresholds=(z_hi - 1.0, z_hi, z_hi + 1.0,
-                                                        z_hi + 2.0))
+        on_cut = dataclasses.replace(rater, thresholds=(z_hi - 1.0, z_hi, z_hi + 1.0, z_hi + 2.0))
         assert expected_rating(on_cut, hi, outcome, hi_map) == (2.0, 0.0)
         for r, frames, omap in ((rater, hi, hi_map), (rater, lo, lo_map), (on_cut, hi, hi_map)):
             lat = r.latent(frames, None, omap)
@@ -154,6 +162,7 @@ def test_expected_rating_of_a_noise_free_rater_by_hand():
 
 
 # --- the report on the small world ----------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def report():
@@ -165,8 +174,7 @@ def test_report_covers_every_held_out_sample_predicted_low(report):
     bundle, model = small_world()
     pred = model.predict(bundle)
     pred = pred[pred["sample_id"].isin(set(model.test_ids_))]
-    assert list(report.sample_ids) == pred.loc[pred["competence_pred"] == 0,
-                                               "sample_id"].tolist()
+    assert list(report.sample_ids) == pred.loc[pred["competence_pred"] == 0, "sample_id"].tolist()
     assert report.methods == ("realisable", "paper", "wit_nearest")
     for m in report.methods:
         assert [o.sample_id for o in report.outcomes[m]] == list(report.sample_ids)
@@ -184,8 +192,9 @@ def test_modes_agree_with_explain_sample(report):
             got, want = report.outcomes[mode][i], ex.by_mode[mode]
             assert got.status == want.status, (sid, mode)
             if want.status == "solved":
-                assert got.behaviour == tuple(want.solution.get(v, want.start.get(v))
-                                              for v in BEHAVIOUR_VARIABLES)
+                assert got.behaviour == tuple(
+                    want.solution.get(v, want.start.get(v)) for v in BEHAVIOUR_VARIABLES
+                )
 
 
 def test_metrics_recomputed_from_the_synthesized_trajectory(report):
@@ -199,18 +208,21 @@ def test_metrics_recomputed_from_the_synthesized_trajectory(report):
             if o.status != "solved":
                 continue
             own = codes.loc[o.sample_id]
-            cf = synthesize(model, bundle, o.sample_id, dict(zip(BEHAVIOUR_VARIABLES,
-                                                                 o.behaviour)),
-                            feasibility=limits)
+            cf = synthesize(
+                model,
+                bundle,
+                o.sample_id,
+                dict(zip(BEHAVIOUR_VARIABLES, o.behaviour)),
+                feasibility=limits,
+            )
             assert o.feasible == cf.feasibility.ok and o.repaired == cf.repaired
             assert dict(o.realised_state) == dict(cf.realised_state)
             assert o.realised_support == cf.realised_support
-            assert o.realised_valid == (cf.realised_probability > 0.9
-                                        and cf.realised_support > 5)
-            assert o.clusters_changed == sum(int(own[v]) != b for v, b in
-                                             zip(BEHAVIOUR_VARIABLES, o.behaviour))
-            assert o.parents_changed == sum(int(own[v]) != x for v, x in
-                                            o.realised_state.items())
+            assert o.realised_valid == (cf.realised_probability > 0.9 and cf.realised_support > 5)
+            assert o.clusters_changed == sum(
+                int(own[v]) != b for v, b in zip(BEHAVIOUR_VARIABLES, o.behaviour)
+            )
+            assert o.parents_changed == sum(int(own[v]) != x for v, x in o.realised_state.items())
             assert o.proximity == trajectory_proximity(cf.original, cf.frames)
             assert set(o.rating_counterfactual) == {"competence"}
             checked += 1
@@ -218,8 +230,7 @@ def test_metrics_recomputed_from_the_synthesized_trajectory(report):
     # the realisable search accepts on the realised state: every solution is valid
     real = report.outcomes["realisable"]
     assert all(o.realised_valid for o in real if o.status == "solved")
-    assert report.summaries["realisable"].realised_valid == report.summaries[
-        "realisable"].solved
+    assert report.summaries["realisable"].realised_valid == report.summaries["realisable"].solved
     # ... and, searched with the checks, every one is feasible
     assert all(o.feasible for o in real if o.status == "solved")
     assert report.summaries["realisable"].feasible == report.summaries["realisable"].solved
@@ -227,13 +238,36 @@ def test_metrics_recomputed_from_the_synthesized_trajectory(report):
 
 def test_report_keys_and_json_round_trip(report, tmp_path):
     d = report.to_dict()
-    assert {"kind", "config", "sample_ids", "methods", "summaries", "comparisons",
-            "outcomes", "seconds"} <= set(d)
-    keys = {"solved", "solved_share", "realised_valid", "realised_valid_share", "rater_high",
-            "rater_high_share", "rating_gain", "clusters_changed", "parents_changed",
-            "mean_displacement_m", "max_displacement_m", "mean_heading_deg",
-            "max_heading_deg", "support_median", "log_likelihood_mean", "diversity_mean",
-            "diversity_realised_mean", "seconds_median"}
+    assert {
+        "kind",
+        "config",
+        "sample_ids",
+        "methods",
+        "summaries",
+        "comparisons",
+        "outcomes",
+        "seconds",
+    } <= set(d)
+    keys = {
+        "solved",
+        "solved_share",
+        "realised_valid",
+        "realised_valid_share",
+        "rater_high",
+        "rater_high_share",
+        "rating_gain",
+        "clusters_changed",
+        "parents_changed",
+        "mean_displacement_m",
+        "max_displacement_m",
+        "mean_heading_deg",
+        "max_heading_deg",
+        "support_median",
+        "log_likelihood_mean",
+        "diversity_mean",
+        "diversity_realised_mean",
+        "seconds_median",
+    }
     for s in d["summaries"].values():
         assert keys <= set(s)
     assert d["config"]["simulated"] is True and "expected rating" in d["config"]["rater"]
@@ -249,9 +283,19 @@ def test_report_keys_and_json_round_trip(report, tmp_path):
 
 #: Which way each comparison goes (docs/counterfactual-quality.md), written out here so
 #: that the test does not take it from outcomes._CRITERIA: +1 higher is better, -1 lower.
-BETTER = {"realised_valid": +1, "feasible": +1, "rater_high": +1, "rating_gain": +1,
-          "clusters_changed": -1, "mean_displacement_m": -1, "mean_heading_deg": -1,
-          "realised_support": +1, "log_likelihood": +1, "diversity": +1, "seconds": -1}
+BETTER = {
+    "realised_valid": +1,
+    "feasible": +1,
+    "rater_high": +1,
+    "rating_gain": +1,
+    "clusters_changed": -1,
+    "mean_displacement_m": -1,
+    "mean_heading_deg": -1,
+    "realised_support": +1,
+    "log_likelihood": +1,
+    "diversity": +1,
+    "seconds": -1,
+}
 
 
 def _printed(text: str) -> tuple[str, str, int]:
@@ -271,8 +315,13 @@ def test_statements_follow_the_numbers(report):
     for c in report.comparisons:
         ours, theirs, direction = _printed(c["text"])
         assert direction == BETTER[c["criterion"]], c
-        want = ("tie" if ours == theirs else
-                "wins" if (float(ours) - float(theirs)) * direction > 0 else "loses")
+        want = (
+            "tie"
+            if ours == theirs
+            else "wins"
+            if (float(ours) - float(theirs)) * direction > 0
+            else "loses"
+        )
         assert c["verdict"] == want, c
         head = {"wins": "Ours wins", "loses": "Ours loses", "tie": "Tie"}[want]
         assert c["text"].startswith(f"{head} against "), c
@@ -283,17 +332,40 @@ def test_statements_follow_the_numbers(report):
             assert c["theirs"] == report.summaries[c["against"]].realised_valid
 
 
-def _outcome(method, sid, valid, feasible, high, before, after, clusters, metres, degrees,
-             support, ll, diversity, seconds):
+def _outcome(
+    method,
+    sid,
+    valid,
+    feasible,
+    high,
+    before,
+    after,
+    clusters,
+    metres,
+    degrees,
+    support,
+    ll,
+    diversity,
+    seconds,
+):
     from causalnav.evaluation.cf_quality.outcomes import MethodOutcome
 
-    return MethodOutcome(sid, method, "solved", realised_valid=valid, feasible=feasible,
-                         rater_high=high, rating_original={"competence": before},
-                         rating_counterfactual={"competence": after},
-                         clusters_changed=clusters,
-                         proximity={"mean_displacement_m": metres, "mean_heading_deg": degrees},
-                         realised_support=support, log_likelihood=ll, diversity=diversity,
-                         seconds=seconds)
+    return MethodOutcome(
+        sid,
+        method,
+        "solved",
+        realised_valid=valid,
+        feasible=feasible,
+        rater_high=high,
+        rating_original={"competence": before},
+        rating_counterfactual={"competence": after},
+        clusters_changed=clusters,
+        proximity={"mean_displacement_m": metres, "mean_heading_deg": degrees},
+        realised_support=support,
+        log_likelihood=ll,
+        diversity=diversity,
+        seconds=seconds,
+    )
 
 
 def test_comparisons_by_hand():
@@ -303,28 +375,32 @@ def test_comparisons_by_hand():
     likelihood and solutions are better)."""
     from causalnav.evaluation.cf_quality.outcomes import _compare
 
-    ours = [_outcome("realisable", "a", True, True, True, 2.0, 3.5, 1, 0.300, 10.0, 12, -3.0,
-                     3, 0.010),
-            _outcome("realisable", "b", True, False, False, 2.0, 2.5, 1, 0.104, 20.0, 8, -5.0,
-                     1, 0.016)]
-    paper = [_outcome("paper", "a", True, True, False, 2.0, 3.0, 1, 0.300, 12.0, 20, -2.0, 2,
-                      0.015),
-             _outcome("paper", "b", False, False, False, 2.0, 3.0, 2, 0.100, 20.0, 10, -3.0,
-                      1, 0.015)]
-    got = {c["criterion"]: (c["verdict"], _printed(c["text"])[:2])
-           for c in _compare(ours, paper, "paper", ("competence",), simulated=True)}
+    ours = [
+        _outcome("realisable", "a", True, True, True, 2.0, 3.5, 1, 0.300, 10.0, 12, -3.0, 3, 0.010),
+        _outcome(
+            "realisable", "b", True, False, False, 2.0, 2.5, 1, 0.104, 20.0, 8, -5.0, 1, 0.016
+        ),
+    ]
+    paper = [
+        _outcome("paper", "a", True, True, False, 2.0, 3.0, 1, 0.300, 12.0, 20, -2.0, 2, 0.015),
+        _outcome("paper", "b", False, False, False, 2.0, 3.0, 2, 0.100, 20.0, 10, -3.0, 1, 0.015),
+    ]
+    got = {
+        c["criterion"]: (c["verdict"], _printed(c["text"])[:2])
+        for c in _compare(ours, paper, "paper", ("competence",), simulated=True)
+    }
     assert got == {
-        "realised_valid": ("wins", ("2", "1")),          # 2 valid vs 1
-        "feasible": ("tie", ("1", "1")),                 # valid and feasible: a, a
+        "realised_valid": ("wins", ("2", "1")),  # 2 valid vs 1
+        "feasible": ("tie", ("1", "1")),  # valid and feasible: a, a
         "rater_high": ("wins", ("1", "0")),
-        "rating_gain": ("tie", ("1.00", "1.00")),        # (1.5 + 0.5) / 2 vs (1 + 1) / 2
+        "rating_gain": ("tie", ("1.00", "1.00")),  # (1.5 + 0.5) / 2 vs (1 + 1) / 2
         "clusters_changed": ("wins", ("1.00", "1.50")),  # fewer is better
         "mean_displacement_m": ("tie", ("0.20", "0.20")),  # 0.202 vs 0.200
         "mean_heading_deg": ("wins", ("15.00", "16.00")),  # lower is better
         "realised_support": ("loses", ("10.00", "15.00")),
         "log_likelihood": ("loses", ("-4.00", "-2.50")),
         "diversity": ("wins", ("2.00", "1.50")),
-        "seconds": ("wins", ("0.013", "0.015")),         # lower is better
+        "seconds": ("wins", ("0.013", "0.015")),  # lower is better
     }
     # on a bundle without a hidden rater the rater's two criteria are not stated
     plain = _compare(ours, paper, "paper", ("competence",), simulated=False)
@@ -334,8 +410,7 @@ def test_comparisons_by_hand():
 def test_bad_settings_are_refused():
     bundle, model = small_world()
     with pytest.raises(ConfigError) as err:
-        counterfactual_quality(model, bundle, target="speed", epsilon=1.5,
-                               anchors=("lime",))
+        counterfactual_quality(model, bundle, target="speed", epsilon=1.5, anchors=("lime",))
     text = str(err.value)
     assert "target='speed'" in text and "epsilon=1.5" in text and "lime" in text
     with pytest.raises(ConfigError, match="not held-out samples predicted low"):
@@ -348,6 +423,7 @@ def test_markdown_path_next_to_the_json():
 
 
 # --- DiCE -----------------------------------------------------------------------------------
+
 
 def _some_low(report, n):
     real = report.outcomes["paper"]
@@ -376,8 +452,9 @@ def test_dice_random_over_the_behaviour_intervals(report):
         assert space.probability["competence"][state] > 0.9
         assert o.behaviour == tuple(o.searched_state[v] for v in BEHAVIOUR_VARIABLES)
     again = counterfactual_quality(model, bundle, anchors=("dice_random",), sample_ids=ids)
-    assert [o.behaviour for o in again.outcomes["dice_random"]] == \
-        [o.behaviour for o in r.outcomes["dice_random"]]  # seeded
+    assert [o.behaviour for o in again.outcomes["dice_random"]] == [
+        o.behaviour for o in r.outcomes["dice_random"]
+    ]  # seeded
 
 
 @pytest.mark.slow
@@ -399,8 +476,9 @@ def test_report_without_dice_says_so(report, monkeypatch):
     monkeypatch.setitem(sys.modules, "dice_ml", None)  # import dice_ml -> ImportError
     assert not cf_quality.dice_available()
     ids = _some_low(report, 2)
-    r = counterfactual_quality(model, bundle, anchors=("dice_random", "wit_nearest"),
-                               sample_ids=ids)
+    r = counterfactual_quality(
+        model, bundle, anchors=("dice_random", "wit_nearest"), sample_ids=ids
+    )
     s = r.summaries["dice_random"]
     assert not s.available and "not installed" in s.note
     assert "not installed" in r.to_markdown()
@@ -409,6 +487,7 @@ def test_report_without_dice_says_so(report, monkeypatch):
 
 
 # --- CLI ------------------------------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
@@ -419,22 +498,37 @@ def files(tmp_path_factory):
 def test_cli_writes_json_and_markdown(tmp_path, capsys, files):
     model_path, bundle_path = files
     out = tmp_path / "CF.json"
-    code = main(["evaluate", bundle_path, "--protocol", "counterfactuals", "--model",
-                 model_path, "--anchors", "wit_nearest", "--out", str(out)])
+    code = main(
+        [
+            "evaluate",
+            bundle_path,
+            "--protocol",
+            "counterfactuals",
+            "--model",
+            model_path,
+            "--anchors",
+            "wit_nearest",
+            "--out",
+            str(out),
+        ]
+    )
     assert code == 0, capsys.readouterr().err
     report = CFQualityReport.from_dict(json.loads(out.read_text()))
     assert report.methods == ("realisable", "paper", "wit_nearest")
     assert (tmp_path / "CF.md").read_text().strip() == report.to_markdown()
 
 
-@pytest.mark.parametrize("extra, message", [
-    ([], "add --model MODEL.json"),
-    (["--model", "MODEL", "--protocol", "lopo"], "--protocol counterfactuals only"),
-    (["--model", "missing.json"], "missing.json"),
-    (["--model", "MODEL", "--bins", "robot_pos_change=3"], "not used by --protocol"),
-    (["--model", "MODEL", "--epsilon", "1.5"], "epsilon=1.5"),
-    (["--model", "MODEL", "--anchors", "lime"], "invalid choice"),
-])
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        ([], "add --model MODEL.json"),
+        (["--model", "MODEL", "--protocol", "lopo"], "--protocol counterfactuals only"),
+        (["--model", "missing.json"], "missing.json"),
+        (["--model", "MODEL", "--bins", "robot_pos_change=3"], "not used by --protocol"),
+        (["--model", "MODEL", "--epsilon", "1.5"], "epsilon=1.5"),
+        (["--model", "MODEL", "--anchors", "lime"], "invalid choice"),
+    ],
+)
 def test_cli_bad_input_exits_2(tmp_path, capsys, files, extra, message):
     model_path, bundle_path = files
     extra = [model_path if a == "MODEL" else a for a in extra]
@@ -449,6 +543,7 @@ def test_cli_bad_input_exits_2(tmp_path, capsys, files, extra, message):
 
 # --- the stored report and the Evaluation page's tab ---------------------------------------
 
+
 def test_stored_report_is_current():
     """The stored report reads back and covers what the default model predicts low."""
     if not STORED.exists():
@@ -460,8 +555,7 @@ def test_stored_report_is_current():
     model = load_model(ROOT / "assets" / "robot_following_sim.model.json")
     pred = model.predict(bundle)
     pred = pred[pred["sample_id"].isin(set(model.test_ids_))]
-    assert list(report.sample_ids) == pred.loc[pred["competence_pred"] == 0,
-                                               "sample_id"].tolist()
+    assert list(report.sample_ids) == pred.loc[pred["competence_pred"] == 0, "sample_id"].tolist()
     assert report.config["simulated"] is True
     assert report.methods[:2] == ("realisable", "paper")
     assert report.methods == cf_quality.METHODS  # every anchor, DiCE genetic included
@@ -486,8 +580,10 @@ def test_evaluation_page_tab_shows_the_stored_report():
     shown = [t for t in tables if "realised valid" in t.columns]
     assert len(shown) == 1
     assert shown[0]["method"].tolist() == [report.summaries[m].label for m in report.methods]
-    assert shown[0]["realised valid"].tolist()[0] == \
-        f"{report.summaries['realisable'].realised_valid}/{len(report.sample_ids)}"
+    assert (
+        shown[0]["realised valid"].tolist()[0]
+        == f"{report.summaries['realisable'].realised_valid}/{len(report.sample_ids)}"
+    )
     text = " ".join(m.value for m in at.markdown)
     assert report.comparisons[0]["text"] in text
 
@@ -508,14 +604,17 @@ def test_dice_is_not_called_when_nothing_in_its_reach_qualifies(report, monkeypa
     sid = _some_low(report, 1)[0]
     start = tuple(int(codes.loc[sid][v]) for v in space.variables)
     # brute force over the behaviour grid, the other parents held
-    axes = [range(c) if v in dice.vary else [start[k]]
-            for k, (v, c) in enumerate(zip(space.variables, space.cardinality))]
+    axes = [
+        range(c) if v in dice.vary else [start[k]]
+        for k, (v, c) in enumerate(zip(space.variables, space.cardinality))
+    ]
     best = max(space.probability["competence"][s] for s in itertools.product(*axes))
     assert dice.best_in_reach(start) == pytest.approx(best, abs=0)
     calls = []
     for meth in ("random", "genetic"):
-        monkeypatch.setattr(dice.explainers[meth], "generate_counterfactuals",
-                            lambda *a, **k: calls.append(1))
+        monkeypatch.setattr(
+            dice.explainers[meth], "generate_counterfactuals", lambda *a, **k: calls.append(1)
+        )
     # a threshold just above the best in reach (the table is lowered when it reaches 1)
     if best == 1.0:
         dice.model.table = dice.model.table * 0.5

@@ -20,15 +20,35 @@ from causalnav import ConfigError
 from causalnav.search.bfs import VERDICTS, SearchSpace, _trace_event, generic_bfs, search
 from causalnav.search.trace import SearchResult, TraceEvent
 
-I, R, P = "initial_robot_rotation", "robot_rotation_change", "robot_pos_change"
+I, R, P = "initial_robot_rotation"  # noqa: E741 (I: the paper's initial rotation), "robot_rotation_change", "robot_pos_change"
 GRID_VARS = (I, R, P)
 GRID_CARD = (2, 3, 3)
 START = (0, 1, 1)
-SPEC_KEYS = {"sample_id", "target", "epsilon", "min_support", "status", "start",
-             "start_probability", "solution", "solution_probability", "tier", "path",
-             "expanded", "trace", "certificate", "mode", "sample_state", "realised_state",
-             "realised_probability", "realised_support", "feasibility",
-             "solution_feasibility", "n_infeasible", "n_repaired"}
+SPEC_KEYS = {
+    "sample_id",
+    "target",
+    "epsilon",
+    "min_support",
+    "status",
+    "start",
+    "start_probability",
+    "solution",
+    "solution_probability",
+    "tier",
+    "path",
+    "expanded",
+    "trace",
+    "certificate",
+    "mode",
+    "sample_state",
+    "realised_state",
+    "realised_probability",
+    "realised_support",
+    "feasibility",
+    "solution_feasibility",
+    "n_infeasible",
+    "n_repaired",
+}
 
 
 def grid(prob=None, support=None, intention=None, low=0.1, count=10) -> SearchSpace:
@@ -76,7 +96,7 @@ def test_bfs_order_and_path_hand_checked():
         ((0, 1, 2), P, +1, "below_epsilon"),
         ((0, 0, 1), R, -1, "below_epsilon"),
         ((0, 2, 1), R, +1, "below_epsilon"),
-        ("E", (0, 1, 0)),                        # p-1 is out of range: skipped
+        ("E", (0, 1, 0)),  # p-1 is out of range: skipped
         ((0, 1, 1), P, +1, "already_seen"),
         ((0, 0, 0), R, -1, "below_epsilon"),
         ((0, 2, 0), R, +1, "below_epsilon"),
@@ -112,8 +132,12 @@ def test_low_support_state_blocks_the_path_through_it():
     blocked = next(e for e in r.trace if e.state == (0, 1, 2))
     assert blocked.probability is None and blocked.support == 3
     assert [e.state for e in r.trace if e.kind == "expand"] == [
-        (0, 1, 1), (0, 1, 0), (0, 0, 1), (0, 2, 1)]
-    assert steps(r) == [(R, 1, 2), (P, 1, 2)]    # around the blocked state
+        (0, 1, 1),
+        (0, 1, 0),
+        (0, 0, 1),
+        (0, 2, 1),
+    ]
+    assert steps(r) == [(R, 1, 2), (P, 1, 2)]  # around the blocked state
     assert all(s.support > 5 for s in r.path)
 
 
@@ -126,14 +150,14 @@ def test_support_threshold_is_strict():
 
 def test_blocked_goal_as_low_support_state_is_never_accepted():
     # (0,1,2) is above epsilon but has support 1: rejected every time it is reached.
-    r = search(grid({(0, 1, 2): 0.99, (0, 0, 0): 0.93}, support={(0, 1, 2): 1}), START,
-               target="competence")
+    r = search(
+        grid({(0, 1, 2): 0.99, (0, 0, 0): 0.93}, support={(0, 1, 2): 1}), START, target="competence"
+    )
     assert r.solution == {I: 0, R: 0, P: 0}
     assert not any(e.state == (0, 1, 2) and e.verdict == "accepted" for e in r.trace)
 
 
-TIER2_SPACE = dict(prob={(0, 2, 2): 0.95, (1, 1, 1): 0.95},
-                   support={(0, 1, 2): 0, (0, 2, 1): 0})
+TIER2_SPACE = dict(prob={(0, 2, 2): 0.95, (1, 1, 1): 0.95}, support={(0, 1, 2): 0, (0, 2, 1): 0})
 
 
 def test_tier_two_only_when_tier_one_fails():
@@ -148,7 +172,7 @@ def test_tier_two_only_when_tier_one_fails():
         ((0, 1, 2), P, +1, "support_le_m"),
         ((0, 0, 1), R, -1, "below_epsilon"),
         ((0, 2, 1), R, +1, "support_le_m"),
-        ((1, 1, 1), I, +1, "accepted"),          # i-1 out of range
+        ((1, 1, 1), I, +1, "accepted"),  # i-1 out of range
     ]
     assert r.expanded == 7
     assert steps(r) == [(I, 0, 1)]
@@ -191,13 +215,18 @@ def test_no_solution_certificate_epsilon_binds():
     c = r.certificate
     assert c.binding == "epsilon"
     assert [(t.tier, t.mutable, t.expanded, t.reachable, t.low_support) for t in c.tiers] == [
-        (1, (P, R), 9, 8, 0), (2, (P, R, I), 18, 17, 0)]
+        (1, (P, R), 9, 8, 0),
+        (2, (P, R, I), 18, 17, 0),
+    ]
     assert r.expanded == 27
     assert (c.n_states, c.n_above_epsilon, c.n_above_epsilon_supported) == (18, 0, 0)
     assert [(k.state, k.probability, k.verdict) for k in c.best_candidates] == [
-        ((0, 0, 0), 0.8, "below_epsilon"), ((1, 2, 2), 0.7, "below_epsilon"),
-        ((0, 2, 2), 0.5, "below_epsilon"), ((0, 0, 1), 0.1, "below_epsilon"),
-        ((0, 0, 2), 0.1, "below_epsilon")]
+        ((0, 0, 0), 0.8, "below_epsilon"),
+        ((1, 2, 2), 0.7, "below_epsilon"),
+        ((0, 2, 2), 0.5, "below_epsilon"),
+        ((0, 0, 1), 0.1, "below_epsilon"),
+        ((0, 0, 2), 0.1, "below_epsilon"),
+    ]
 
 
 def test_no_solution_certificate_min_support_binds_low_support():
@@ -208,7 +237,11 @@ def test_no_solution_certificate_min_support_binds_low_support():
     assert [(t.reachable, t.low_support) for t in c.tiers] == [(8, 0), (16, 1)]
     best = c.best_candidates[0]
     assert (best.state, best.probability, best.support, best.verdict) == (
-        (1, 2, 2), 0.95, 2, "support_le_m")
+        (1, 2, 2),
+        0.95,
+        2,
+        "support_le_m",
+    )
 
 
 def test_no_solution_certificate_min_support_binds_unreachable():
@@ -229,8 +262,7 @@ def test_certificate_space_respects_immutable():
 
 
 def test_both_targets_need_every_target_above_epsilon():
-    space = grid({(0, 1, 2): 0.95, (0, 2, 1): 0.95},
-                 intention={(0, 1, 2): 0.5, (0, 2, 1): 0.93})
+    space = grid({(0, 1, 2): 0.95, (0, 2, 1): 0.95}, intention={(0, 1, 2): 0.5, (0, 2, 1): 0.93})
     r = search(space, START, target="both")
     assert r.targets == ("competence", "intention")
     assert ((0, 1, 2), P, +1, "below_epsilon") in events(r)
@@ -239,7 +271,7 @@ def test_both_targets_need_every_target_above_epsilon():
     assert r.solution_probability == pytest.approx(0.93)
     assert r.path[0].probabilities == {"competence": 0.95, "intention": 0.93}
     queued = next(e for e in r.trace if e.state == (0, 1, 2))
-    assert queued.probability == pytest.approx(0.5)          # the min over targets
+    assert queued.probability == pytest.approx(0.5)  # the min over targets
     d = r.to_dict()
     assert d["solution_probability"] == {"competence": 0.95, "intention": 0.93, "min": 0.93}
     assert d["start_probability"] == {"competence": 0.1, "intention": 0.1, "min": 0.1}
@@ -262,8 +294,8 @@ class FakeModel:
 
     def __init__(self):
         self.cardinality_ = {"a": 2, "b": 3, "c": 2}
-        self.comp = np.arange(6, dtype=float).reshape(2, 3) / 10       # [a, b]
-        self.intent = np.arange(6, dtype=float).reshape(2, 3) / 20     # [c, b]
+        self.comp = np.arange(6, dtype=float).reshape(2, 3) / 10  # [a, b]
+        self.intent = np.arange(6, dtype=float).reshape(2, 3) / 20  # [c, b]
         self.support_calls = []
 
     def parents(self, target):
@@ -320,15 +352,18 @@ def test_bad_min_support(m):
         search(grid(), START, target="competence", min_support=m)
 
 
-@pytest.mark.parametrize("start, match", [
-    ({I: 0, R: 1}, "missing \\['robot_pos_change'\\]"),
-    ({I: 0, R: 1, P: 1, "x": 0}, "unexpected \\['x'\\]"),
-    ((0, 1), "sequence of 3 interval indices"),
-    ((0, 3, 1), "robot_rotation_change=3 \\(expected an int in 0..2\\)"),
-    ((0, 1, -1), "robot_pos_change=-1"),
-    ((0, 1.0, 1), "robot_rotation_change=1.0"),
-    (5, "expected a mapping or a sequence"),
-])
+@pytest.mark.parametrize(
+    "start, match",
+    [
+        ({I: 0, R: 1}, "missing \\['robot_pos_change'\\]"),
+        ({I: 0, R: 1, P: 1, "x": 0}, "unexpected \\['x'\\]"),
+        ((0, 1), "sequence of 3 interval indices"),
+        ((0, 3, 1), "robot_rotation_change=3 \\(expected an int in 0..2\\)"),
+        ((0, 1, -1), "robot_pos_change=-1"),
+        ((0, 1.0, 1), "robot_rotation_change=1.0"),
+        (5, "expected a mapping or a sequence"),
+    ],
+)
 def test_bad_start(start, match):
     with pytest.raises(ConfigError, match=match):
         search(grid(), start, target="competence")
@@ -341,7 +376,7 @@ def test_bad_target_and_names():
         search(grid(), START, target="intention")
     with pytest.raises(ConfigError, match="immutable="):
         search(grid(), START, target="competence", immutable=(1,))
-    with pytest.raises(ValueError):          # ConfigError is also a ValueError
+    with pytest.raises(ValueError):  # ConfigError is also a ValueError
         search(grid(), START, target="competence", epsilon=2)
 
 
@@ -354,18 +389,25 @@ def test_start_forms_are_equivalent_and_numpy_ints_accepted():
     assert all(type(v) is int for v in b.start.values())
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(cardinality=(2, 3)), "cardinality="),
-    (dict(probability={"competence": np.zeros((3, 3, 3))}), "shape \\(3, 3, 3\\)"),
-    (dict(probability={"competence": np.full(GRID_CARD, 1.5)}), "outside \\[0, 1\\]"),
-    (dict(probability={}), "non-empty mapping"),
-    (dict(support=np.full(GRID_CARD, -1)), "negative or non-integer"),
-    (dict(support=np.zeros((2, 3))), "support has shape"),
-    (dict(variables=(I, I, P)), "duplicates"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(cardinality=(2, 3)), "cardinality="),
+        (dict(probability={"competence": np.zeros((3, 3, 3))}), "shape \\(3, 3, 3\\)"),
+        (dict(probability={"competence": np.full(GRID_CARD, 1.5)}), "outside \\[0, 1\\]"),
+        (dict(probability={}), "non-empty mapping"),
+        (dict(support=np.full(GRID_CARD, -1)), "negative or non-integer"),
+        (dict(support=np.zeros((2, 3))), "support has shape"),
+        (dict(variables=(I, I, P)), "duplicates"),
+    ],
+)
 def test_bad_search_space(kwargs, match):
-    args = dict(variables=GRID_VARS, cardinality=GRID_CARD,
-                probability={"competence": np.zeros(GRID_CARD)}, support=np.zeros(GRID_CARD))
+    args = dict(
+        variables=GRID_VARS,
+        cardinality=GRID_CARD,
+        probability={"competence": np.zeros(GRID_CARD)},
+        support=np.zeros(GRID_CARD),
+    )
     args.update(kwargs)
     with pytest.raises(ConfigError, match=match):
         SearchSpace(**args)
@@ -387,8 +429,11 @@ def test_search_space_copies_and_freezes_its_tables():
 
 @pytest.mark.parametrize("case", ["solved", "already_high", "no_solution"])
 def test_to_dict_has_spec_keys_and_is_json_safe(case):
-    space = {"solved": grid({(0, 2, 2): 0.95}), "already_high": grid({START: 0.95}),
-             "no_solution": grid({(1, 2, 2): 0.95}, support={(1, 2, 2): 2})}[case]
+    space = {
+        "solved": grid({(0, 2, 2): 0.95}),
+        "already_high": grid({START: 0.95}),
+        "no_solution": grid({(1, 2, 2): 0.95}, support={(1, 2, 2): 2}),
+    }[case]
     r = search(space, START, target="competence")
     d = r.to_dict(sample_id="s-1")
     assert set(d) == SPEC_KEYS and d["status"] == case and d["sample_id"] == "s-1"
@@ -407,8 +452,13 @@ def test_to_dict_has_spec_keys_and_is_json_safe(case):
         assert d["certificate"]["binding"] == "min_support"
         assert d["certificate"]["best_candidates"][0]["state"] == {I: 1, R: 2, P: 2}
     if case == "solved":
-        assert d["path"][0] == {"variable": P, "from": 1, "to": 2, "probability": 0.1,
-                                "support": 10}
+        assert d["path"][0] == {
+            "variable": P,
+            "from": 1,
+            "to": 2,
+            "probability": 0.1,
+            "support": 10,
+        }
         assert d["solution"] == {I: 0, R: 2, P: 2} and d["tier"] == 1
 
 
@@ -416,7 +466,7 @@ def test_trace_replay_hand_checked():
     r = search(grid(**TIER2_SPACE), START, target="competence")
     s0 = r.states_at(0)
     assert s0.current is None and s0.frontier == (START,) and s0.visited == () and s0.tier is None
-    s5 = r.states_at(5)      # start expanded, 4 neighbours seen
+    s5 = r.states_at(5)  # start expanded, 4 neighbours seen
     assert s5.current == START and s5.visited == (START,)
     assert s5.frontier == ((0, 1, 0), (0, 0, 1)) and s5.low_support == {(0, 1, 2), (0, 2, 1)}
     first_tier2 = next(k for k, e in enumerate(r.trace) if e.tier == 2)
@@ -441,8 +491,10 @@ def test_fast_trace_event_equals_constructor():
 
 def test_generic_bfs_on_a_plain_graph():
     graph = {"a": ["b", "c"], "b": ["a", "d"], "c": ["d", "x"], "d": ["e"], "e": []}
+
     def nbrs(n):
         return ((f"{n}->{m}", m) for m in graph.get(n, []))
+
     evs = list(generic_bfs("a", nbrs, admit=lambda n: n != "x", is_goal=lambda n: n == "e"))
     assert evs == [
         ("expand", "a", 0),
@@ -474,9 +526,12 @@ def problems(draw):
     names = tuple(draw(st.permutations(NAMES))[:n])
     card = tuple(draw(st.integers(1, 4)) for _ in names)
     size = int(np.prod(card))
-    tables = {t: np.array(draw(st.lists(st.sampled_from(PROBS), min_size=size,
-                                        max_size=size))).reshape(card)
-              for t in ("competence", "intention")}
+    tables = {
+        t: np.array(draw(st.lists(st.sampled_from(PROBS), min_size=size, max_size=size))).reshape(
+            card
+        )
+        for t in ("competence", "intention")
+    }
     sup = np.array(draw(st.lists(st.integers(0, 12), min_size=size, max_size=size)))
     space = SearchSpace(names, card, tables, sup.reshape(card))
     start = tuple(draw(st.integers(0, c - 1)) for c in card)
@@ -485,8 +540,10 @@ def problems(draw):
 
 
 def criterion(space, target):
-    tables = [space.probability[t] for t in (("competence", "intention")
-                                             if target == "both" else (target,))]
+    tables = [
+        space.probability[t]
+        for t in (("competence", "intention") if target == "both" else (target,))
+    ]
     return np.min(tables, axis=0)
 
 
@@ -498,13 +555,15 @@ def brute_distance(space, start, target, epsilon, m, mutable):
     """
     crit = criterion(space, target)
     fixed = [k for k, v in enumerate(space.variables) if v not in mutable]
-    nodes = [s for s in product(*(range(c) for c in space.cardinality))
-             if all(s[k] == start[k] for k in fixed)
-             and (s == start or space.support[s] > m)]
+    nodes = [
+        s
+        for s in product(*(range(c) for c in space.cardinality))
+        if all(s[k] == start[k] for k in fixed) and (s == start or space.support[s] > m)
+    ]
     dist = {s: math.inf for s in nodes}
     dist[start] = 0
     changed = True
-    while changed:     # Bellman-Ford on unit weights: independent of the BFS under test
+    while changed:  # Bellman-Ford on unit weights: independent of the BFS under test
         changed = False
         for s in nodes:
             for t in nodes:
@@ -566,17 +625,18 @@ def test_property_trace_is_consistent(problem, m):
         if e.kind == "expand":
             n_expand += 1
             if k and r.trace[k - 1].tier == e.tier:
-                assert r.states_at(k).frontier[0] == e.state    # expanded = head of the queue
+                assert r.states_at(k).frontier[0] == e.state  # expanded = head of the queue
             else:
-                assert e.state == r.start_state                 # each tier starts afresh
+                assert e.state == r.start_state  # each tier starts afresh
             assert len(r.states_at(k + 1).frontier) == e.frontier_size
             continue
         j = names.index(e.variable)
         assert e.delta in (-1, 1) and e.state[j] - e.parent[j] == e.delta
         assert sum(a != b for a, b in zip(e.state, e.parent)) == 1
         assert (e.probability is None) == (e.verdict in ("already_seen", "support_le_m"))
-        assert (e.verdict == "support_le_m") == (space.support[e.state] <= m
-                                                 and e.verdict != "already_seen")
+        assert (e.verdict == "support_le_m") == (
+            space.support[e.state] <= m and e.verdict != "already_seen"
+        )
     assert n_expand == r.expanded
     accepted = [e for e in r.trace if e.kind == "neighbour" and e.verdict == "accepted"]
     assert len(accepted) == (r.status == "solved")
@@ -585,8 +645,12 @@ def test_property_trace_is_consistent(problem, m):
 
 
 @settings(max_examples=150, deadline=None)
-@given(problems(), st.sampled_from([0.5, 0.7, 0.85, 0.88]),
-       st.sampled_from([0.89, 0.9, 0.91, 0.95]), st.integers(0, 6))
+@given(
+    problems(),
+    st.sampled_from([0.5, 0.7, 0.85, 0.88]),
+    st.sampled_from([0.89, 0.9, 0.91, 0.95]),
+    st.integers(0, 6),
+)
 def test_property_lowering_epsilon_never_lengthens_the_path(problem, eps_lo, eps_hi, m):
     # Below the accepting event the BFS does not depend on epsilon, so the lower-epsilon run
     # stops at or before the higher one's solution: it is solved in the same or an earlier

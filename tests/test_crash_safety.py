@@ -76,16 +76,45 @@ def _args(verb, small, target: Path, variant: int) -> list[str]:
     if verb == "train":
         return ["train", str(bundle), "--out", str(target), "--test-size", str(10 + variant)]
     if verb == "evaluate":
-        return ["evaluate", str(bundle), "--out", str(target), "--baseline", "none",
-                "--seed", str(variant)]
+        return [
+            "evaluate",
+            str(bundle),
+            "--out",
+            str(target),
+            "--baseline",
+            "none",
+            "--seed",
+            str(variant),
+        ]
     if verb == "predict":
         return ["predict", str(model), str(bundle), "--out", str(target)]
     if verb == "simulate":
-        return ["simulate", "--out", str(target), "--participants", "3",
-                "--samples-per-participant", "8", "--seed", str(variant), "--force"]
-    return ["explain", str(model), str(bundle), "--sample", sample, "--bundle-out",
-            str(target), "--formats", "none", "--no-gif", "--epsilon",
-            str(0.9 - 0.1 * variant)]
+        return [
+            "simulate",
+            "--out",
+            str(target),
+            "--participants",
+            "3",
+            "--samples-per-participant",
+            "8",
+            "--seed",
+            str(variant),
+            "--force",
+        ]
+    return [
+        "explain",
+        str(model),
+        str(bundle),
+        "--sample",
+        sample,
+        "--bundle-out",
+        str(target),
+        "--formats",
+        "none",
+        "--no-gif",
+        "--epsilon",
+        str(0.9 - 0.1 * variant),
+    ]
 
 
 def _complete(verb, path: Path) -> bool:
@@ -112,8 +141,13 @@ def _complete(verb, path: Path) -> bool:
 
 
 def _run(args, **kw) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "causalnav", *args], cwd=ROOT,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, **kw)
+    return subprocess.Popen(
+        [sys.executable, "-m", "causalnav", *args],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        **kw,
+    )
 
 
 TARGETS = {"train": "model.json", "evaluate": "report.json", "explain": "explanation.zip"}
@@ -123,8 +157,11 @@ ALL_TARGETS = {**TARGETS, "predict": "predictions.csv", "simulate": "bundle"}
 def _snapshot(path: Path):
     """A file's bytes, or a folder's {relative path: bytes}."""
     if path.is_dir():
-        return {p.relative_to(path).as_posix(): p.read_bytes()
-                for p in sorted(path.rglob("*")) if p.is_file()}
+        return {
+            p.relative_to(path).as_posix(): p.read_bytes()
+            for p in sorted(path.rglob("*"))
+            if p.is_file()
+        }
     return path.read_bytes()
 
 
@@ -151,15 +188,21 @@ def test_sigkill_leaves_the_target_absent_or_complete(verb, small, tmp_path):
         data = _snapshot(target)
         assert data == previous or _complete(verb, target), (delay, len(data))
         # only hidden temporary files may be left next to it
-        assert {p.name for p in tmp_path.iterdir() if not p.name.startswith(".")} == \
-            {target.name}
+        assert {p.name for p in tmp_path.iterdir() if not p.name.startswith(".")} == {target.name}
 
 
-@pytest.mark.parametrize("verb,before", [("train", "previous"), ("evaluate", "previous"),
-                                         ("explain", "previous"), ("predict", "previous"),
-                                         ("simulate", "previous"), ("train", "absent")])
-def test_sigkill_between_write_and_rename_keeps_the_previous_version(verb, before, small,
-                                                                     tmp_path):
+@pytest.mark.parametrize(
+    "verb,before",
+    [
+        ("train", "previous"),
+        ("evaluate", "previous"),
+        ("explain", "previous"),
+        ("predict", "previous"),
+        ("simulate", "previous"),
+        ("train", "absent"),
+    ],
+)
+def test_sigkill_between_write_and_rename_keeps_the_previous_version(verb, before, small, tmp_path):
     target = tmp_path / ALL_TARGETS[verb]
     previous = b"previous version\n"
     if before == "previous" and verb == "simulate":
@@ -169,9 +212,13 @@ def test_sigkill_between_write_and_rename_keeps_the_previous_version(verb, befor
         previous = _snapshot(target)
     elif before == "previous":
         target.write_bytes(previous)
-    proc = subprocess.Popen([sys.executable, "-c", _WRAPPER, target.name,
-                             *_args(verb, small, target, 0)], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _WRAPPER, target.name, *_args(verb, small, target, 0)],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
     try:
         deadline = time.monotonic() + 120
         for line in proc.stdout:

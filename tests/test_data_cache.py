@@ -6,11 +6,10 @@ from __future__ import annotations
 import shutil
 
 import pytest
+from conftest import ROOT
 
 from causalnav import BundleError, load_bundle
 from causalnav.data import cache
-
-from conftest import ROOT
 
 DEFAULT = ROOT / "assets" / "robot_following_sim"
 
@@ -31,8 +30,9 @@ def test_a_second_load_reads_the_validated_episodes_back(bundle_dir, tmp_path, m
     [entry] = _entries(tmp_path)
     assert first.content_key and entry.name == f"episodes-{first.content_key}.arrow"
     validated = []
-    monkeypatch.setattr("causalnav.data.bundle._validate_episodes",
-                        lambda *a, **k: validated.append(1))
+    monkeypatch.setattr(
+        "causalnav.data.bundle._validate_episodes", lambda *a, **k: validated.append(1)
+    )
     second = load_bundle(bundle_dir)
     assert not validated  # not validated again...
     assert second.episodes.equals(first.episodes)  # ...and the same internal form
@@ -40,8 +40,7 @@ def test_a_second_load_reads_the_validated_episodes_back(bundle_dir, tmp_path, m
     assert second.content_key == first.content_key and second.sample_ids == first.sample_ids
 
 
-def test_other_bytes_or_a_lowered_limit_are_validated_again(bundle_dir, tmp_path,
-                                                            monkeypatch):
+def test_other_bytes_or_a_lowered_limit_are_validated_again(bundle_dir, tmp_path, monkeypatch):
     load_bundle(bundle_dir)
     monkeypatch.setenv("CAUSALNAV_MAX_ROWS", "1000")
     with pytest.raises(BundleError, match="CAUSALNAV_MAX_ROWS"):

@@ -11,40 +11,63 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from sklearn.base import clone
 
-from causalnav.model.discretize import DEFAULT_BINS, Discretizer
 from causalnav.exceptions import ConfigError, ModelError, NotFittedError
+from causalnav.model.discretize import DEFAULT_BINS, Discretizer
 from causalnav.model.features import CONTINUOUS_VARIABLES, SERIES_VARIABLES, VARIABLES, Features
 from causalnav.vocabulary import OUTCOMES
 
-SMALL_BINS = {"robot_rotation_change": 2, "robot_pos_change": 3, "human_pos_change": 2,
-              "total_robot_rotation": 2, "initial_robot_rotation": 4}
+SMALL_BINS = {
+    "robot_rotation_change": 2,
+    "robot_pos_change": 3,
+    "human_pos_change": 2,
+    "total_robot_rotation": 2,
+    "initial_robot_rotation": 4,
+}
 
 
-def make_features(n: int = 10, n_steps: int = 2, seed: int = 0, series=None, scalars=None,
-                  outcomes=None, window_s: float = 8.0) -> Features:
+def make_features(
+    n: int = 10,
+    n_steps: int = 2,
+    seed: int = 0,
+    series=None,
+    scalars=None,
+    outcomes=None,
+    window_s: float = 8.0,
+) -> Features:
     """Random features with the given variables overridden (all others present)."""
     rng = np.random.default_rng(seed)
-    s = {v: np.cumsum(np.c_[np.zeros(n), rng.normal(size=(n, n_steps))], axis=1)
-         for v in SERIES_VARIABLES}
+    s = {
+        v: np.cumsum(np.c_[np.zeros(n), rng.normal(size=(n, n_steps))], axis=1)
+        for v in SERIES_VARIABLES
+    }
     c = {v: rng.uniform(0, np.pi, n) for v in CONTINUOUS_VARIABLES}
     o = {v: rng.integers(0, 2, n).astype(float) for v in OUTCOMES}
     s.update(series or {})
     c.update(scalars or {})
     o.update(outcomes or {})
-    return Features(np.array([f"s{i}" for i in range(n)]), np.array([f"p{i % 3}" for i in range(n)]),
-                    np.linspace(0, window_s, n_steps + 1), s, c, o, window_s=window_s)
+    return Features(
+        np.array([f"s{i}" for i in range(n)]),
+        np.array([f"p{i % 3}" for i in range(n)]),
+        np.linspace(0, window_s, n_steps + 1),
+        s,
+        c,
+        o,
+        window_s=window_s,
+    )
 
 
 # --- continuous: quantile bins, by hand -------------------------------------------------------
 
+
 def test_quantile_edges_hand_computed():
-    x = np.arange(10.0)        # np.quantile(x, i/4) = 0, 2.25, 4.5, 6.75, 9
+    x = np.arange(10.0)  # np.quantile(x, i/4) = 0, 2.25, 4.5, 6.75, 9
     d = Discretizer(bins=SMALL_BINS).fit(make_features(scalars={"initial_robot_rotation": x}))
     np.testing.assert_allclose(d.edges_["initial_robot_rotation"], [0, 2.25, 4.5, 6.75, 9])
     assert d.cardinality_["initial_robot_rotation"] == 4
     assert "initial_robot_rotation" not in d.merged_
-    probe = make_features(n=7, scalars={"initial_robot_rotation": np.array(
-        [-1.0, 2.0, 2.25, 2.3, 4.5, 6.8, 100.0])})
+    probe = make_features(
+        n=7, scalars={"initial_robot_rotation": np.array([-1.0, 2.0, 2.25, 2.3, 4.5, 6.8, 100.0])}
+    )
     codes = d.transform(probe)["initial_robot_rotation"].tolist()
     # right-closed bins (bnlearn / R cut, include.lowest); outside the range -> end bins
     assert codes == [0, 0, 0, 1, 1, 3, 3]
@@ -64,7 +87,8 @@ def test_duplicate_quantile_edges_merge_and_say_so():
 
 def test_constant_variable_gets_one_bin():
     d = Discretizer(bins=SMALL_BINS).fit(
-        make_features(scalars={"total_robot_rotation": np.full(10, 2.0)}))
+        make_features(scalars={"total_robot_rotation": np.full(10, 2.0)})
+    )
     assert d.cardinality_["total_robot_rotation"] == 1
     np.testing.assert_array_equal(d.edges_["total_robot_rotation"], [2.0, 2.0])
     assert "merged into 1 bin" in d.merged_["total_robot_rotation"]
@@ -114,8 +138,9 @@ def test_equal_last_values_ordered_by_earlier_values():
 
 # --- outcomes -----------------------------------------------------------------------------------
 
+
 def test_outcomes_always_two_states_and_nullable():
-    y = np.array([1.0] * 6 + [np.nan] * 4)      # only "high" seen in training
+    y = np.array([1.0] * 6 + [np.nan] * 4)  # only "high" seen in training
     f = make_features(outcomes={"competence": y})
     d = Discretizer(bins=SMALL_BINS).fit(f)
     assert d.cardinality_["competence"] == 2 and d.states_["competence"] == [0, 1]
@@ -132,8 +157,9 @@ def test_outcomes_always_two_states_and_nullable():
 
 # --- description in researcher units ---------------------------------------------------------
 
+
 def test_describe_continuous_in_degrees():
-    x = np.deg2rad(np.arange(10) * 20.0)        # edges 0°, 45°, 90°, 135°, 180°
+    x = np.deg2rad(np.arange(10) * 20.0)  # edges 0°, 45°, 90°, 135°, 180°
     d = Discretizer(bins=SMALL_BINS).fit(make_features(scalars={"initial_robot_rotation": x}))
     assert d.describe_interval("initial_robot_rotation", 1) == "45°–90°"
     assert d.interval_value("initial_robot_rotation", 1) == pytest.approx(np.deg2rad(67.5))
@@ -149,16 +175,20 @@ def test_describe_continuous_in_degrees():
 
 # --- settings ------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("bins, match", [
-    ({"speed": 3}, "unknown variable 'speed'"),
-    ({"competence": 2}, "categorical"),
-    ({"robot_pos_change": 1}, "at least 2"),
-    ({"robot_pos_change": 2.5}, "must be an integer"),
-    ({"robot_pos_change": "3"}, "must be an integer"),
-    ({"robot_pos_change": True}, "must be an integer"),
-    ({**SMALL_BINS, "initial_robot_rotation": 11}, "only 10 training samples"),
-    ({**SMALL_BINS, "robot_pos_change": 11}, "only 10 distinct series"),
-])
+
+@pytest.mark.parametrize(
+    "bins, match",
+    [
+        ({"speed": 3}, "unknown variable 'speed'"),
+        ({"competence": 2}, "categorical"),
+        ({"robot_pos_change": 1}, "at least 2"),
+        ({"robot_pos_change": 2.5}, "must be an integer"),
+        ({"robot_pos_change": "3"}, "must be an integer"),
+        ({"robot_pos_change": True}, "must be an integer"),
+        ({**SMALL_BINS, "initial_robot_rotation": 11}, "only 10 training samples"),
+        ({**SMALL_BINS, "robot_pos_change": 11}, "only 10 distinct series"),
+    ],
+)
 def test_bad_settings_raise_config_error(bins, match):
     with pytest.raises(ConfigError, match=match):
         Discretizer(bins=bins).fit(make_features())
@@ -179,9 +209,12 @@ def test_duplicate_series_limit_distinct_clusters():
 
 def test_not_fitted_errors():
     d = Discretizer()
-    for call in (lambda: d.transform(make_features()), d.to_dict,
-                 lambda: d.describe_interval("robot_pos_change", 0),
-                 lambda: d.interval_value("robot_pos_change", 0)):
+    for call in (
+        lambda: d.transform(make_features()),
+        d.to_dict,
+        lambda: d.describe_interval("robot_pos_change", 0),
+        lambda: d.interval_value("robot_pos_change", 0),
+    ):
         with pytest.raises(NotFittedError, match="not fitted"):
             call()
     assert isinstance(NotFittedError("x"), AttributeError)
@@ -206,6 +239,7 @@ def test_wrong_grid_refused():
 
 # --- determinism and persistence -------------------------------------------------------------
 
+
 def test_same_seed_same_discretizer():
     f = make_features(n=60, n_steps=4, seed=2)
     a = Discretizer(bins=SMALL_BINS, random_state=7).fit(f).to_dict()
@@ -220,10 +254,10 @@ def test_same_seed_same_discretizer():
 def test_json_round_trip_exact():
     f = make_features(n=50, n_steps=8, seed=4)
     d = Discretizer(bins=SMALL_BINS).fit(f)
-    text = json.dumps(d.to_dict(), allow_nan=False)       # strict JSON
+    text = json.dumps(d.to_dict(), allow_nan=False)  # strict JSON
     e = Discretizer.from_dict(json.loads(text))
     for v in SERIES_VARIABLES:
-        np.testing.assert_array_equal(e.centroids_[v], d.centroids_[v])    # bit for bit
+        np.testing.assert_array_equal(e.centroids_[v], d.centroids_[v])  # bit for bit
         np.testing.assert_array_equal(e.spread_[v].p90, d.spread_[v].p90)
     for v in CONTINUOUS_VARIABLES:
         np.testing.assert_array_equal(e.edges_[v], d.edges_[v])
@@ -247,16 +281,21 @@ def test_from_dict_refuses_foreign_or_broken():
 
 # --- properties ------------------------------------------------------------------------------
 
+
 @st.composite
 def fitted_case(draw):
     n = draw(st.integers(6, 40))
     n_steps = draw(st.sampled_from([1, 2, 4]))
     seed = draw(st.integers(0, 2**16))
-    coarse = draw(st.booleans())     # coarse scalars force ties and merged quantile edges
+    coarse = draw(st.booleans())  # coarse scalars force ties and merged quantile edges
     f = make_features(n=n, n_steps=n_steps, seed=seed)
     if coarse:
-        f = make_features(n=n, n_steps=n_steps, seed=seed, scalars={
-            v: np.round(f.scalars[v]) for v in CONTINUOUS_VARIABLES})
+        f = make_features(
+            n=n,
+            n_steps=n_steps,
+            seed=seed,
+            scalars={v: np.round(f.scalars[v]) for v in CONTINUOUS_VARIABLES},
+        )
     bins = {v: draw(st.integers(2, min(6, n))) for v in DEFAULT_BINS}
     return f, Discretizer(bins=bins, random_state=seed, n_init=2).fit(f)
 
@@ -272,16 +311,15 @@ def test_properties_of_a_fitted_discretizer(case):
         assert d.cardinality_[v] <= d.bins_.get(v, 2)
     for v in SERIES_VARIABLES:
         last = d.centroids_[v][:, -1]
-        assert np.all(np.diff(last) >= 0)                # ordered by last value
+        assert np.all(np.diff(last) >= 0)  # ordered by last value
         assert d.spread_[v].counts.sum() == len(f)
-        np.testing.assert_array_equal(np.bincount(df[v], minlength=len(last)),
-                                      d.spread_[v].counts)
+        np.testing.assert_array_equal(np.bincount(df[v], minlength=len(last)), d.spread_[v].counts)
     for v in CONTINUOUS_VARIABLES:
         assert np.all(np.diff(d.edges_[v]) > 0) or d.cardinality_[v] == 1
         assert d.counts_[v].sum() == len(f)
-    pd.testing.assert_frame_equal(d.transform(f), df)    # stable
+    pd.testing.assert_frame_equal(d.transform(f), df)  # stable
     e = Discretizer.from_dict(json.loads(json.dumps(d.to_dict())))
-    pd.testing.assert_frame_equal(e.transform(f), df)    # round trip
+    pd.testing.assert_frame_equal(e.transform(f), df)  # round trip
 
 
 def test_fit_on_3000_samples():

@@ -16,20 +16,32 @@ import causalnav
 
 ROOT = Path(__file__).resolve().parents[1]
 
-MODULES = sorted(["causalnav"] + [m.name for m in pkgutil.walk_packages(causalnav.__path__,
-                                                                          "causalnav.")
-                                  if not m.name.endswith("__main__")])  # __main__ runs the CLI
+MODULES = sorted(
+    ["causalnav"]
+    + [
+        m.name
+        for m in pkgutil.walk_packages(causalnav.__path__, "causalnav.")
+        if not m.name.endswith("__main__")
+    ]
+)  # __main__ runs the CLI
 
 FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
 
 #: The public functions whose docstrings must show an example (issue "The house").
-MUST_SHOW = ("causalnav.data.bundle.load_bundle", "causalnav.model.causal_model.CausalModel",
-             "causalnav.model.causal_model.load_model", "causalnav.model.features.compute_features",
-             "causalnav.model.discretize.Discretizer", "causalnav.model.structure.Structure",
-             "causalnav.search.bfs.search", "causalnav.search.realisable.search_realisable",
-             "causalnav.search.explain.explain_sample", "causalnav.search.synthesis.synthesize",
-             "causalnav.data.simulate.simulator.simulate_bundle",
-             "causalnav.evaluation.metrics.binary_scores")
+MUST_SHOW = (
+    "causalnav.data.bundle.load_bundle",
+    "causalnav.model.causal_model.CausalModel",
+    "causalnav.model.causal_model.load_model",
+    "causalnav.model.features.compute_features",
+    "causalnav.model.discretize.Discretizer",
+    "causalnav.model.structure.Structure",
+    "causalnav.search.bfs.search",
+    "causalnav.search.realisable.search_realisable",
+    "causalnav.search.explain.explain_sample",
+    "causalnav.search.synthesis.synthesize",
+    "causalnav.data.simulate.simulator.simulate_bundle",
+    "causalnav.evaluation.metrics.binary_scores",
+)
 
 
 @pytest.mark.parametrize("name", MODULES)
@@ -62,11 +74,14 @@ def test_the_main_public_functions_show_an_example():
 
 def test_every_module_imports_without_streamlit():
     """The doctests import every module; none of them may pull in streamlit."""
-    code = ("import importlib, sys\n"
-            f"for name in {MODULES!r}:\n"
-            "    importlib.import_module(name)\n"
-            "print('streamlit' in sys.modules)")
-    res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
-                         text=True, timeout=120)
+    code = (
+        "import importlib, sys\n"
+        f"for name in {MODULES!r}:\n"
+        "    importlib.import_module(name)\n"
+        "print('streamlit' in sys.modules)"
+    )
+    res = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120
+    )
     assert res.returncode == 0, res.stderr[-2000:]
     assert res.stdout.strip() == "False"

@@ -11,6 +11,7 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 import pytest
+from oracles import f1_rows, pair_f1_numpy, split_val_f1_reference
 
 from causalnav import evaluation as ev
 from causalnav.evaluation import cv as ev_cv
@@ -18,8 +19,7 @@ from causalnav.evaluation import protocol as ev_protocol
 from causalnav.evaluation import result as ev_result
 from causalnav.evaluation import study as ev_study
 from causalnav.exceptions import ConfigError
-from causalnav.model.features import Features, compute_features
-from oracles import f1_rows, pair_f1_numpy, split_val_f1_reference
+from causalnav.model.features import compute_features
 
 
 @pytest.fixture(scope="module")
@@ -68,6 +68,7 @@ def _same_fold_model(a, b):
 
 # --- LOPO --------------------------------------------------------------------------------
 
+
 def test_lopo_rows_one_per_participant(lopo, sim_bundle):
     pids = sorted(set(sim_bundle.episodes["participant_id"]))
     assert sorted(lopo.participants) == pids
@@ -98,8 +99,9 @@ def test_lopo_rf_labels_are_the_forests_own_predict(lopo, sim_bundle):
             rows = nav.loc[s.sample_ids[held]].to_numpy()
             np.testing.assert_array_equal(s.y_pred[held], fold.rf[target].predict(rows))
             np.testing.assert_array_equal(
-                s.proba[held], fold.rf[target].predict_proba(rows)[
-                    :, list(fold.rf[target].classes_).index(1)])
+                s.proba[held],
+                fold.rf[target].predict_proba(rows)[:, list(fold.rf[target].classes_).index(1)],
+            )
 
 
 def test_lopo_never_fits_on_the_held_out_participant(sim_bundle, lopo):
@@ -120,16 +122,19 @@ def test_lopo_never_fits_on_the_held_out_participant(sim_bundle, lopo):
     _same_fold_model(replace(by_pid[pid], rf=None), direct)
     # sanity: the extreme participant changes the folds it is trained in
     q = lopo.participants[0]
-    assert not np.array_equal(by_pid[q].discretizer.centroids_["robot_pos_change"],
-                              by_pid_x[q].discretizer.centroids_["robot_pos_change"])
+    assert not np.array_equal(
+        by_pid[q].discretizer.centroids_["robot_pos_change"],
+        by_pid_x[q].discretizer.centroids_["robot_pos_change"],
+    )
 
 
 def test_lopo_parallel_equals_serial_same_seed(sim_features, lopo):
     """Same seed, same numbers -- in another process too (joblib workers)."""
     par = ev.evaluate_lopo(sim_features, baseline=None, n_init=2, n_jobs=2, progress=False)
     for target in ev.TARGETS:
-        np.testing.assert_array_equal(par.scores[(target, "cbn")].proba,
-                                      lopo.scores[(target, "cbn")].proba)
+        np.testing.assert_array_equal(
+            par.scores[(target, "cbn")].proba, lopo.scores[(target, "cbn")].proba
+        )
 
 
 def test_rf_needs_the_bundle(sim_features):
@@ -139,19 +144,25 @@ def test_rf_needs_the_bundle(sim_features):
 
 # --- metrics ------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("policy, sk_zero_division", [("zero", 0.0), ("exclude", np.nan)])
 def test_binary_scores_match_sklearn_zero_division(policy, sk_zero_division):
     from sklearn.metrics import accuracy_score, f1_score, precision_score, recall_score
 
     rng = np.random.default_rng(3)
-    cases = [(rng.integers(0, 2, 30), rng.integers(0, 2, 30)),
-             (np.zeros(5, int), np.zeros(5, int)),        # nothing positive: P, R, F1 undefined
-             (np.zeros(5, int), np.array([0, 1, 0, 0, 0])),  # recall undefined
-             (np.array([1, 1, 0]), np.zeros(3, int))]     # precision undefined
+    cases = [
+        (rng.integers(0, 2, 30), rng.integers(0, 2, 30)),
+        (np.zeros(5, int), np.zeros(5, int)),  # nothing positive: P, R, F1 undefined
+        (np.zeros(5, int), np.array([0, 1, 0, 0, 0])),  # recall undefined
+        (np.array([1, 1, 0]), np.zeros(3, int)),
+    ]  # precision undefined
     for y, p in cases:
         s = ev.binary_scores(y, p, zero_division=policy)
-        for name, fn in (("f1", f1_score), ("precision", precision_score),
-                         ("recall", recall_score)):
+        for name, fn in (
+            ("f1", f1_score),
+            ("precision", precision_score),
+            ("recall", recall_score),
+        ):
             want = fn(y, p, zero_division=sk_zero_division)
             assert (math.isnan(s[name]) and math.isnan(want)) or s[name] == pytest.approx(want)
         assert s["accuracy"] == pytest.approx(accuracy_score(y, p))
@@ -187,8 +198,10 @@ def test_one_class_participant_under_both_policies(one_class):
     from sklearn.metrics import f1_score, precision_score, recall_score
 
     bundle, pid = one_class
-    res = {zd: ev.evaluate_lopo(bundle, baseline=None, n_init=1, zero_division=zd,
-                                progress=False) for zd in ev.ZERO_DIVISION}
+    res = {
+        zd: ev.evaluate_lopo(bundle, baseline=None, n_init=1, zero_division=zd, progress=False)
+        for zd in ev.ZERO_DIVISION
+    }
     s_zero, s_excl = (res[zd].scores[("competence", "cbn")] for zd in ev.ZERO_DIVISION)
     row = {r.participant_id: r for r in s_zero.per_participant}[pid]
     assert row.n_high == 0 and "recall" in row.undefined
@@ -217,6 +230,7 @@ def test_one_class_participant_under_both_policies(one_class):
 
 # --- the Λ search --------------------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def selection(sim_features):
     return ev.search_bins(sim_features, "quick", n_init=1, progress=False)
@@ -226,15 +240,25 @@ def selection(sim_features):
 def test_search_equals_plain_refit(sim_features, selection, estimator):
     pids = selection.participants
     splits = [(0, 1, 0), (1, 0, 5), (3, 5, 15), (5, 2, 9)]
-    sel = selection if estimator == "mle" else ev.search_bins(
-        sim_features, "quick", estimator="bdeu", n_init=1, progress=False,
-        pairs=[(pids[t], pids[v]) for t, v, _ in splits])
+    sel = (
+        selection
+        if estimator == "mle"
+        else ev.search_bins(
+            sim_features,
+            "quick",
+            estimator="bdeu",
+            n_init=1,
+            progress=False,
+            pairs=[(pids[t], pids[v]) for t, v, _ in splits],
+        )
+    )
     assert selection.n_splits == len(pids) * (len(pids) - 1)
     # every configuration of two splits (MLE: some hit evidence the model finds impossible)
     splits = splits + [(t, v, c) for t, v, _ in splits[:2] for c in range(sel.grid.size)]
     for t, v, c in splits:
-        want = split_val_f1_reference(sim_features, pids[t], pids[v], sel.grid.bins_of(c),
-                                      estimator=estimator, n_init=1)
+        want = split_val_f1_reference(
+            sim_features, pids[t], pids[v], sel.grid.bins_of(c), estimator=estimator, n_init=1
+        )
         got = sel.val_f1[:, t, v, c]
         np.testing.assert_array_equal(got, np.asarray(want))
 
@@ -243,10 +267,17 @@ def test_search_equals_pgmpy_refit(sim_features):
     """pgmpy's fit + VariableElimination (BDeu: pgmpy answers NaN for evidence that MLE makes
     impossible, where the CBN falls back to P(y | parents); see cbn.CBN.predict_proba)."""
     pids = sorted(set(sim_features.participant_ids))
-    sel = ev.search_bins(sim_features, "quick", estimator="bdeu", n_init=1, progress=False,
-                         pairs=[(pids[4], pids[1])])
-    want = split_val_f1_reference(sim_features, pids[4], pids[1], sel.grid.bins_of(10),
-                                  estimator="bdeu", n_init=1, pgmpy=True)
+    sel = ev.search_bins(
+        sim_features,
+        "quick",
+        estimator="bdeu",
+        n_init=1,
+        progress=False,
+        pairs=[(pids[4], pids[1])],
+    )
+    want = split_val_f1_reference(
+        sim_features, pids[4], pids[1], sel.grid.bins_of(10), estimator="bdeu", n_init=1, pgmpy=True
+    )
     np.testing.assert_array_equal(sel.val_f1[:, 4, 1, 10], np.asarray(want))
 
 
@@ -286,17 +317,25 @@ def test_importing_the_search_does_not_load_numba():
     import sys
     from pathlib import Path
 
-    code = ("import sys, causalnav, causalnav.evaluation; "
-            "from causalnav.evaluation import protocol; print('numba' in sys.modules)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True, cwd=Path(__file__).resolve().parents[1])
+    code = (
+        "import sys, causalnav, causalnav.evaluation; "
+        "from causalnav.evaluation import protocol; print('numba' in sys.modules)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=Path(__file__).resolve().parents[1],
+    )
     assert out.stdout.strip() == "False"
 
 
 def test_search_pairs_subset_and_parallel(sim_features, selection):
     pids = selection.participants
-    part = ev.search_bins(sim_features, "quick", n_init=1, pairs=[(pids[0], pids[3])],
-                          n_jobs=2, progress=False)
+    part = ev.search_bins(
+        sim_features, "quick", n_init=1, pairs=[(pids[0], pids[3])], n_jobs=2, progress=False
+    )
     assert part.n_splits == 2
     np.testing.assert_array_equal(part.val_f1[:, 0, 3], selection.val_f1[:, 0, 3])
     np.testing.assert_array_equal(part.val_f1[:, 3, 0], selection.val_f1[:, 3, 0])
@@ -306,8 +345,9 @@ def test_search_pairs_subset_and_parallel(sim_features, selection):
 def test_nested_selection_ignores_the_test_participant(sim_bundle, selection):
     """Splits (X, v) never see X: changing X's data leaves them, and Λ_X, unchanged."""
     pid = selection.participants[1]
-    other = ev.search_bins(_with_extreme_participant(sim_bundle, pid), "quick", n_init=1,
-                           progress=False)
+    other = ev.search_bins(
+        _with_extreme_participant(sim_bundle, pid), "quick", n_init=1, progress=False
+    )
     np.testing.assert_array_equal(other.val_f1[:, 1], selection.val_f1[:, 1])
     assert other.best_for_test(pid) == selection.best_for_test(pid)
     assert not np.array_equal(other.val_f1[:, 0], selection.val_f1[:, 0], equal_nan=True)
@@ -333,8 +373,13 @@ def test_selection_aggregates_and_zero_division(selection):
         want_t = np.nanmean(v[:, t], axis=1)
     np.testing.assert_allclose(selection._per_target(t, "exclude"), want_t, atol=1e-12)
     prof = selection.profiles()
-    assert set(prof) == {"initial_robot_rotation", "total_robot_rotation",
-                         "robot_rotation_change", "robot_pos_change", "human_pos_change"}
+    assert set(prof) == {
+        "initial_robot_rotation",
+        "total_robot_rotation",
+        "robot_rotation_change",
+        "robot_pos_change",
+        "human_pos_change",
+    }
     best = selection.grid.bins_of(selection.best())
     crit = selection.mean_val_f1()
     for var, rows in prof.items():
@@ -347,12 +392,27 @@ def test_grid_configs_and_validation():
     g = ev.GRIDS["paper"]
     assert g.size == 3025 * 7 and g.human == tuple(range(2, 9))
     assert ev.GRIDS["paper-human4"].size == 3025
-    assert g.bins_of(g.size - 1) == {"initial_robot_rotation": 6, "total_robot_rotation": 6,
-                                     "robot_rotation_change": 12, "robot_pos_change": 12,
-                                     "human_pos_change": 8}
-    assert g.bins_of(g.index_of({"initial_robot_rotation": 4, "total_robot_rotation": 4,
-                                 "robot_rotation_change": 11, "robot_pos_change": 10,
-                                 "human_pos_change": 4}))["robot_rotation_change"] == 11
+    assert g.bins_of(g.size - 1) == {
+        "initial_robot_rotation": 6,
+        "total_robot_rotation": 6,
+        "robot_rotation_change": 12,
+        "robot_pos_change": 12,
+        "human_pos_change": 8,
+    }
+    assert (
+        g.bins_of(
+            g.index_of(
+                {
+                    "initial_robot_rotation": 4,
+                    "total_robot_rotation": 4,
+                    "robot_rotation_change": 11,
+                    "robot_pos_change": 10,
+                    "human_pos_change": 4,
+                }
+            )
+        )["robot_rotation_change"]
+        == 11
+    )
     quick = ev.GRIDS["quick"]
     assert quick.configs()[quick.index_of(quick.bins_of(7))] == quick.bins_of(7)
     with pytest.raises(ConfigError, match="Λ grid"):
@@ -360,27 +420,33 @@ def test_grid_configs_and_validation():
 
 
 def test_paper_and_nested_protocols(sim_bundle, selection):
-    paper = ev.evaluate_paper_protocol(sim_bundle, grid="quick", baseline=None, n_init=1,
-                                       progress=False)
+    paper = ev.evaluate_paper_protocol(
+        sim_bundle, grid="quick", baseline=None, n_init=1, progress=False
+    )
     assert paper.protocol == "paper"
     best = selection.grid.bins_of(selection.best())
     assert dict(paper.bins) == best
-    nested = ev.evaluate_paper_protocol(sim_bundle, grid="quick", nested=True, baseline=None,
-                                        n_init=1, progress=False)
+    nested = ev.evaluate_paper_protocol(
+        sim_bundle, grid="quick", nested=True, baseline=None, n_init=1, progress=False
+    )
     for pid, bins in nested.fold_bins.items():
         assert dict(bins) == selection.grid.bins_of(selection.best_for_test(pid))
     rows = nested.scores[("competence", "cbn")].per_participant
     assert all(dict(r.bins) == dict(nested.fold_bins[r.participant_id]) for r in rows)
     # one search serves both protocols: the same result as searching again
-    reused = ev.evaluate_paper_protocol(sim_bundle, nested=True, baseline=None, n_init=1,
-                                        selection=selection, progress=False)
-    assert {p: dict(b) for p, b in reused.fold_bins.items()} == \
-        {p: dict(b) for p, b in nested.fold_bins.items()}
-    np.testing.assert_array_equal(reused.scores[("competence", "cbn")].proba,
-                                  nested.scores[("competence", "cbn")].proba)
+    reused = ev.evaluate_paper_protocol(
+        sim_bundle, nested=True, baseline=None, n_init=1, selection=selection, progress=False
+    )
+    assert {p: dict(b) for p, b in reused.fold_bins.items()} == {
+        p: dict(b) for p, b in nested.fold_bins.items()
+    }
+    np.testing.assert_array_equal(
+        reused.scores[("competence", "cbn")].proba, nested.scores[("competence", "cbn")].proba
+    )
 
 
 # --- the report ----------------------------------------------------------------------------
+
 
 def test_report_layout(lopo, tmp_path):
     d = json.loads(lopo.to_json(tmp_path / "r.json"))
@@ -409,16 +475,22 @@ def test_navigation_features(sim_bundle, sim_features):
     ep = sim_bundle.episodes.groupby("sample_id", sort=False).first()
     d0 = np.hypot(ep["goal_x"] - ep["robot_x"], ep["goal_y"] - ep["robot_y"]).to_numpy()
     np.testing.assert_allclose(np.hypot(nav["goal_x_0"], nav["goal_y_0"]), d0, atol=1e-9)
-    np.testing.assert_allclose(np.abs(np.arctan2(nav["goal_y_0"], nav["goal_x_0"])),
-                               sim_features.scalars["initial_robot_rotation"], atol=1e-9)
+    np.testing.assert_allclose(
+        np.abs(np.arctan2(nav["goal_y_0"], nav["goal_x_0"])),
+        sim_features.scalars["initial_robot_rotation"],
+        atol=1e-9,
+    )
     d = np.hypot(nav["ped1_x_3"], nav["ped1_y_3"])
     assert (d[d.notna()] <= 7.2).all()
     both = nav[["ped1_x_3", "ped2_x_3"]].dropna()
-    assert (np.hypot(nav.loc[both.index, "ped1_x_3"], nav.loc[both.index, "ped1_y_3"])
-            <= np.hypot(nav.loc[both.index, "ped2_x_3"], nav.loc[both.index, "ped2_y_3"])).all()
+    assert (
+        np.hypot(nav.loc[both.index, "ped1_x_3"], nav.loc[both.index, "ped1_y_3"])
+        <= np.hypot(nav.loc[both.index, "ped2_x_3"], nav.loc[both.index, "ped2_y_3"])
+    ).all()
 
 
 # --- the simulated study ---------------------------------------------------------------------
+
 
 def test_study_refuses_a_bundle_without_hidden_rater(tiny_bundle):
     with pytest.raises(ConfigError):
@@ -429,12 +501,20 @@ def test_study_runs_and_reports(sim_bundle, tmp_path):
     from causalnav.model.causal_model import CausalModel
 
     model = CausalModel(test_size=30).fit(sim_bundle)
-    res = ev.run_study(model, sim_bundle, n_scenarios=2, n_raters=4, epsilon=0.6,
-                       min_support=1, random_effects="nested", progress=False)
+    res = ev.run_study(
+        model,
+        sim_bundle,
+        n_scenarios=2,
+        n_raters=4,
+        epsilon=0.6,
+        min_support=1,
+        random_effects="nested",
+        progress=False,
+    )
     d = json.loads(res.to_json(tmp_path / "s.json"))
     assert set(d["phases"]) == {"H1", "H2"}
     assert d["paper_humans"]["H1"]["mean"] == {"original": 1.96, "counterfactual": 3.59}
-    for name, ph in res.phases.items():
+    for ph in res.phases.values():
         assert set(ph.scenarios) <= set(model.test_ids_)
         assert len(ph.ratings) == 2 * 4 * len(ph.scenarios)
         assert ph.ratings["rating"].between(1, 5).all()
@@ -448,8 +528,14 @@ def test_mixed_model_recovers_a_known_effect():
     for r in range(12):
         for s in range(6):
             for cond, shift in (("original", 0.0), ("counterfactual", 1.0)):
-                rows.append({"rater": f"r{r}", "scenario": f"s{s}", "condition": cond,
-                             "rating": 2.0 + shift + scen[s] + rat[r] + rng.normal(0, 0.5)})
+                rows.append(
+                    {
+                        "rater": f"r{r}",
+                        "scenario": f"s{s}",
+                        "condition": cond,
+                        "rating": 2.0 + shift + scen[s] + rat[r] + rng.normal(0, 0.5),
+                    }
+                )
     df = pd.DataFrame(rows)
     for re_ in ev_study.RANDOM_EFFECTS:
         fit = ev.fit_mixed_model(df, re_)
@@ -459,6 +545,7 @@ def test_mixed_model_recovers_a_known_effect():
 
 
 # --- CLI -----------------------------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def sim_dir(sim_bundle, tmp_path_factory):
@@ -471,8 +558,20 @@ def test_cli_evaluate(sim_dir, tmp_path, capsys):
     from causalnav.cli import main
 
     out = tmp_path / "report.json"
-    code = main(["evaluate", str(sim_dir), "--baseline", "none", "--bins", "robot_pos_change=6",
-                 "--out", str(out), "--csv", str(tmp_path / "t.csv")])
+    code = main(
+        [
+            "evaluate",
+            str(sim_dir),
+            "--baseline",
+            "none",
+            "--bins",
+            "robot_pos_change=6",
+            "--out",
+            str(out),
+            "--csv",
+            str(tmp_path / "t.csv"),
+        ]
+    )
     assert code == 0
     report = json.loads(out.read_text())
     assert report["protocol"] == "lopo" and report["bins"]["robot_pos_change"] == 6
@@ -482,18 +581,22 @@ def test_cli_evaluate(sim_dir, tmp_path, capsys):
     assert (tmp_path / "t.csv").exists()
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--jobs", "0"], "jobs"),
-    (["--protocol", "paper", "--bins", "robot_pos_change=6"], "--bins"),
-    (["--bins", "robot_pos_change=1"], "at least 2"),
-    (["--scheduler", "local"], "--backend dask"),
-    (["--surface", "s.csv"], "--protocol paper or nested"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--jobs", "0"], "jobs"),
+        (["--protocol", "paper", "--bins", "robot_pos_change=6"], "--bins"),
+        (["--bins", "robot_pos_change=1"], "at least 2"),
+        (["--scheduler", "local"], "--backend dask"),
+        (["--surface", "s.csv"], "--protocol paper or nested"),
+    ],
+)
 def test_cli_evaluate_bad_input_exit_2(sim_dir, tmp_path, capsys, argv, message):
     from causalnav.cli import main
 
-    code = main(["evaluate", str(sim_dir), "--baseline", "none", "--out",
-                 str(tmp_path / "r.json"), *argv])
+    code = main(
+        ["evaluate", str(sim_dir), "--baseline", "none", "--out", str(tmp_path / "r.json"), *argv]
+    )
     err = capsys.readouterr().err
     assert code == 2 and message in err and "Traceback" not in err
     assert not (tmp_path / "r.json").exists()
@@ -507,10 +610,10 @@ def test_cli_evaluate_missing_bundle_exit_2(tmp_path, capsys):
 
 
 def test_cli_study_refuses_a_bundle_without_hidden_rater(sim_bundle, tmp_path, capsys):
-    from causalnav.model.causal_model import CausalModel
-    from causalnav.cli import main
-
     from conftest import write_bundle_dir
+
+    from causalnav.cli import main
+    from causalnav.model.causal_model import CausalModel
 
     model = tmp_path / "m.json"
     CausalModel(test_size=10).fit(sim_bundle).save(model)
@@ -548,14 +651,32 @@ def test_cli_evaluate_on_a_dask_cluster_equals_jobs_1(sim_dir, tmp_path, monkeyp
     # which spawn skips).
     monkeypatch.setitem(sys.modules, "__main__", types.ModuleType("__main__"))
 
-    common = ["evaluate", str(sim_dir), "--protocol", "nested", "--grid", "quick",
-              "--baseline", "rf"]
+    common = [
+        "evaluate",
+        str(sim_dir),
+        "--protocol",
+        "nested",
+        "--grid",
+        "quick",
+        "--baseline",
+        "rf",
+    ]
     assert main([*common, "--jobs", "1", "--out", str(tmp_path / "serial.json")]) == 0
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
         before = cluster.scheduler.transition_counter
-        code = main([*common, "--backend", "dask", "--scheduler", cluster.scheduler_address,
-                     "--out", str(tmp_path / "dask.json")])
+        code = main(
+            [
+                *common,
+                "--backend",
+                "dask",
+                "--scheduler",
+                cluster.scheduler_address,
+                "--out",
+                str(tmp_path / "dask.json"),
+            ]
+        )
         ran = cluster.scheduler.transition_counter - before
     assert code == 0
     assert ran > 0  # tasks went through the cluster's scheduler
@@ -571,8 +692,20 @@ def test_cli_evaluate_dask_unreachable_scheduler_exit_2(sim_dir, tmp_path, capsy
     pytest.importorskip("dask.distributed")
     from causalnav.cli import main
 
-    code = main(["evaluate", str(sim_dir), "--baseline", "none", "--backend", "dask",
-                 "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "r.json")])
+    code = main(
+        [
+            "evaluate",
+            str(sim_dir),
+            "--baseline",
+            "none",
+            "--backend",
+            "dask",
+            "--scheduler",
+            "tcp://127.0.0.1:9",
+            "--out",
+            str(tmp_path / "r.json"),
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2 and "no Dask scheduler answered" in err and "Traceback" not in err
 
@@ -612,8 +745,16 @@ def test_a_stored_report_reads_back_into_an_evaluation_result(root):
     stored = json.loads((root / "assets" / "robot_following_sim.evaluation.json").read_text())
     result = EvaluationResult.from_dict(stored)
     again = result.to_dict()
-    for key in ("protocol", "bins", "competence", "intention", "participants", "n_samples",
-                "policy", "timing"):
+    for key in (
+        "protocol",
+        "bins",
+        "competence",
+        "intention",
+        "participants",
+        "n_samples",
+        "policy",
+        "timing",
+    ):
         assert again[key] == stored[key], key
     table = result.summary_frame()
     cbn = table[(table["target"] == "competence") & (table["method"] == "Causal (CBN)")]

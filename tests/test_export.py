@@ -13,11 +13,11 @@ import plotly.graph_objects as go
 import pytest
 from PIL import Image
 
-from causalnav import export
 from causalnav import _io as export_io
+from causalnav import export
+from causalnav.exceptions import ConfigError
 from causalnav.export import animation as export_animation
 from causalnav.export import render as export_render
-from causalnav.exceptions import ConfigError
 
 
 class _ExternalRefs(HTMLParser):
@@ -29,8 +29,11 @@ class _ExternalRefs(HTMLParser):
 
     def handle_starttag(self, tag, attrs):
         for name, value in attrs:
-            if name in ("src", "href") and value and value.strip().lower().startswith(
-                    ("http://", "https://", "//")):
+            if (
+                name in ("src", "href")
+                and value
+                and value.strip().lower().startswith(("http://", "https://", "//"))
+            ):
                 self.refs.append((tag, name, value))
 
 
@@ -58,20 +61,46 @@ def animated(n_frames: int = 6, *, repeat_every: int = 2) -> go.Figure:
     """Two traces, a play button and a slider; consecutive frames repeat (k // repeat_every)
     so the GIF writer's merging of identical frames is exercised."""
     f = go.Figure(
-        data=[go.Scatter(x=[0], y=[0], mode="markers", name="robot"),
-              go.Scatter(x=[0, 1], y=[1, 1], mode="lines", name="follower")],
-        layout=dict(width=240, height=180, xaxis=dict(range=[0, 10]), yaxis=dict(range=[-1, 2]),
-                    updatemenus=[dict(type="buttons", buttons=[dict(
-                        label="Play", method="animate",
-                        args=[None, {"frame": {"duration": 200}}])])],
-                    sliders=[dict(steps=[dict(method="animate", args=[[str(k)]], label=str(k))
-                                         for k in range(n_frames)])]))
-    f.frames = [go.Frame(name=str(k), data=[go.Scatter(x=[k // repeat_every], y=[0])],
-                         traces=[0]) for k in range(n_frames)]
+        data=[
+            go.Scatter(x=[0], y=[0], mode="markers", name="robot"),
+            go.Scatter(x=[0, 1], y=[1, 1], mode="lines", name="follower"),
+        ],
+        layout=dict(
+            width=240,
+            height=180,
+            xaxis=dict(range=[0, 10]),
+            yaxis=dict(range=[-1, 2]),
+            updatemenus=[
+                dict(
+                    type="buttons",
+                    buttons=[
+                        dict(
+                            label="Play",
+                            method="animate",
+                            args=[None, {"frame": {"duration": 200}}],
+                        )
+                    ],
+                )
+            ],
+            sliders=[
+                dict(
+                    steps=[
+                        dict(method="animate", args=[[str(k)]], label=str(k))
+                        for k in range(n_frames)
+                    ]
+                )
+            ],
+        ),
+    )
+    f.frames = [
+        go.Frame(name=str(k), data=[go.Scatter(x=[k // repeat_every], y=[0])], traces=[0])
+        for k in range(n_frames)
+    ]
     return f
 
 
 # --- figures ------------------------------------------------------------------------------------
+
 
 def test_formats_are_the_documented_ones():
     assert export.FIGURE_FORMATS == ("png", "svg", "pdf", "html")
@@ -113,9 +142,11 @@ def test_html_is_self_contained(fig, tmp_path):
 
 
 def test_external_resources_catches_cdn_tags():
-    page = ('<html><head><script src="https://cdn.example/x.js"></script>'
-            '<link rel="stylesheet" href="//cdn.example/x.css">'
-            '<script>var a = "<a href=\\"https://example.org\\">";</script></head></html>')
+    page = (
+        '<html><head><script src="https://cdn.example/x.js"></script>'
+        '<link rel="stylesheet" href="//cdn.example/x.css">'
+        '<script>var a = "<a href=\\"https://example.org\\">";</script></head></html>'
+    )
     found = export.external_resources(page)
     assert len(found) == 2 and all("cdn.example" in f for f in found)
 
@@ -139,6 +170,7 @@ def test_missing_extension_and_bad_scale(fig, tmp_path):
 
 
 # --- animations ---------------------------------------------------------------------------------
+
 
 def test_gif_has_one_frame_per_figure_frame(kaleido_server, tmp_path):
     anim = animated(6, repeat_every=2)  # frames 0,0,1,1,2,2: pairs are pixel-identical
@@ -183,12 +215,14 @@ def test_animation_errors(fig, tmp_path):
 
 
 def test_animation_frames_apply_updates_like_plotly_js():
-    f = go.Figure(data=[go.Scatter(x=[0], y=[0], marker=dict(color="red", size=5)),
-                        go.Scatter(x=[9], y=[9])],
-                  layout=dict(title="base", sliders=[dict(steps=[])],
-                              updatemenus=[dict(buttons=[])]))
-    f.frames = [go.Frame(data=[go.Scatter(x=[1], marker=dict(size=7))], traces=[0]),
-                go.Frame(data=[go.Scatter(y=[5])], traces=[1], layout=dict(title="second"))]
+    f = go.Figure(
+        data=[go.Scatter(x=[0], y=[0], marker=dict(color="red", size=5)), go.Scatter(x=[9], y=[9])],
+        layout=dict(title="base", sliders=[dict(steps=[])], updatemenus=[dict(buttons=[])]),
+    )
+    f.frames = [
+        go.Frame(data=[go.Scatter(x=[1], marker=dict(size=7))], traces=[0]),
+        go.Frame(data=[go.Scatter(y=[5])], traces=[1], layout=dict(title="second")),
+    ]
     states = export.animation_frames(f)
     assert len(states) == 2
     first, second = states
@@ -219,6 +253,7 @@ def test_missing_browser_is_a_config_error(monkeypatch, tmp_path):
 
 
 # --- atomic writes ------------------------------------------------------------------------------
+
 
 def test_failed_replace_leaves_old_file_and_no_temp(fig, tmp_path, monkeypatch):
     target = tmp_path / "f.html"
@@ -276,6 +311,7 @@ def test_text_and_bytes_round_trip_and_keep_mode(tmp_path):
 
 
 # --- zip ------------------------------------------------------------------------------------------
+
 
 def test_zip_is_deterministic_and_readable(tmp_path):
     members = {"README.txt": "explanation\n", "figures/dag.svg": b"<svg/>", "trace.json": "[]"}

@@ -18,8 +18,15 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from causalnav import ConfigError, explain_sample, load_bundle, load_model, synthesize
-from causalnav import export, figures
+from causalnav import (
+    ConfigError,
+    explain_sample,
+    export,
+    figures,
+    load_bundle,
+    load_model,
+    synthesize,
+)
 from causalnav.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -27,8 +34,13 @@ MODEL = str(ROOT / "assets" / "robot_following_sim.model.json")
 BUNDLE = str(ROOT / "assets" / "robot_following_sim")
 EPS, M = 0.8, 2
 GIF_FRAMES = 3  # fewer than the 41 frames: the README must say so and the command repeat it
-FIGURES = ("dag", "cpd_competence", "search", "clusters_robot_pos_change",
-           "clusters_robot_rotation_change")
+FIGURES = (
+    "dag",
+    "cpd_competence",
+    "search",
+    "clusters_robot_pos_change",
+    "clusters_robot_rotation_change",
+)
 
 
 @pytest.fixture(scope="module")
@@ -49,8 +61,9 @@ def sample(assets):
 @pytest.fixture(scope="module")
 def built(assets, sample):
     model, bundle = assets
-    return export.explanation_bundle(model, bundle, sample, epsilon=EPS, min_support=M,
-                                     gif_max_frames=GIF_FRAMES)
+    return export.explanation_bundle(
+        model, bundle, sample, epsilon=EPS, min_support=M, gif_max_frames=GIF_FRAMES
+    )
 
 
 @pytest.fixture(scope="module")
@@ -71,13 +84,23 @@ def listing(folder: Path) -> list[str]:
 
 # --- the bundle ------------------------------------------------------------------------------
 
+
 def test_zip_is_valid_with_the_documented_members(built, members):
     with zipfile.ZipFile(io.BytesIO(built)) as zf:
         assert zf.testzip() is None
         assert {i.date_time for i in zf.infolist()} == {(1980, 1, 1, 0, 0, 0)}
-    expected = ["README.md", "explain.json", "model.json", "model.bif", "model.bifxml",
-                "counterfactual.csv", "plan.csv", "plan.mcap", "animation.html",
-                "animation.gif"]
+    expected = [
+        "README.md",
+        "explain.json",
+        "model.json",
+        "model.bif",
+        "model.bifxml",
+        "counterfactual.csv",
+        "plan.csv",
+        "plan.mcap",
+        "animation.html",
+        "animation.gif",
+    ]
     expected += [f"figures/{f}.png" for f in FIGURES]  # one PNG each unless asked
     assert list(members) == expected
     assert all(members[f"figures/{f}.png"][:8] == b"\x89PNG\r\n\x1a\n" for f in FIGURES)
@@ -106,8 +129,9 @@ def test_png_figures_drawn_by_chromium_at_twice_their_size(assets, sample, membe
     assert "--renderer" not in readme and "drawn by Pillow" not in readme
 
 
-def test_without_chromium_the_bundle_says_how_to_build_it(assets, sample, monkeypatch,
-                                                         capsys, tmp_path):
+def test_without_chromium_the_bundle_says_how_to_build_it(
+    assets, sample, monkeypatch, capsys, tmp_path
+):
     """No browser: a ConfigError naming figure_formats (the CLI: exit 2 and --formats, no
     traceback); figures as HTML or none need no browser."""
     from causalnav.export import render
@@ -116,13 +140,28 @@ def test_without_chromium_the_bundle_says_how_to_build_it(assets, sample, monkey
     monkeypatch.setenv("BROWSER_PATH", str(tmp_path / "no-such-chromium"))
     model, bundle = assets
     options = dict(epsilon=EPS, min_support=M, include_gif=False)
-    with pytest.raises(ConfigError, match=r"BROWSER_PATH.*png figures need it; "
-                                          r"figure_formats=\('html',\)") as err:
+    with pytest.raises(
+        ConfigError,
+        match=r"BROWSER_PATH.*png figures need it; "
+        r"figure_formats=\('html',\)",
+    ) as err:
         export.explanation_bundle(model, bundle, sample, **options)
     assert err.value.params == ("figure_formats",)
-    code, _, stderr = run(capsys, "explain", MODEL, BUNDLE, "--sample", sample, "--epsilon",
-                          EPS, "--min-support", M, "--no-gif", "--bundle-out",
-                          tmp_path / "b.zip")
+    code, _, stderr = run(
+        capsys,
+        "explain",
+        MODEL,
+        BUNDLE,
+        "--sample",
+        sample,
+        "--epsilon",
+        EPS,
+        "--min-support",
+        M,
+        "--no-gif",
+        "--bundle-out",
+        tmp_path / "b.zip",
+    )
     assert code == 2 and "Traceback" not in stderr, stderr
     assert "hint: figure_formats is --formats on the command line" in stderr
     assert listing(tmp_path) == []
@@ -135,9 +174,15 @@ def test_without_chromium_the_bundle_says_how_to_build_it(assets, sample, monkey
 @pytest.fixture(scope="module")
 def every_format(assets, sample):
     model, bundle = assets
-    data = export.explanation_bundle(model, bundle, sample, epsilon=EPS, min_support=M,
-                                     include_gif=False,
-                                     figure_formats=("png", "svg", "pdf", "html"))
+    data = export.explanation_bundle(
+        model,
+        bundle,
+        sample,
+        epsilon=EPS,
+        min_support=M,
+        include_gif=False,
+        figure_formats=("png", "svg", "pdf", "html"),
+    )
     with zipfile.ZipFile(io.BytesIO(data)) as zf:
         return {name: zf.read(name) for name in zf.namelist()}
 
@@ -146,7 +191,8 @@ def test_every_format_when_asked(every_format):
     names = list(every_format)
     assert "animation.gif" not in names
     assert [n for n in names if n.startswith("figures/")] == [
-        f"figures/{f}.{fmt}" for f in FIGURES for fmt in ("png", "svg", "pdf", "html")]
+        f"figures/{f}.{fmt}" for f in FIGURES for fmt in ("png", "svg", "pdf", "html")
+    ]
     assert all(every_format[f"figures/{f}.pdf"][:5] == b"%PDF-" for f in FIGURES)
     assert "--formats png svg pdf html --no-gif" in every_format["README.md"].decode()
 
@@ -156,7 +202,7 @@ def _readme_command(members, tmp_path: Path, marker: str) -> list[str]:
     with the bundle's model.json unpacked where the command expects it (cwd: tmp_path)."""
     readme = members["README.md"].decode()
     line = next(x for x in readme.splitlines() if x.endswith(marker))
-    argv = shlex.split(line[:-len(marker)].rstrip(" |").removesuffix(" | sha256sum"))
+    argv = shlex.split(line[: -len(marker)].rstrip(" |").removesuffix(" | sha256sum"))
     assert argv[:4] == ["python", "-m", "causalnav", "explain"]
     model = tmp_path / argv[4]
     model.parent.mkdir(exist_ok=True)
@@ -164,8 +210,7 @@ def _readme_command(members, tmp_path: Path, marker: str) -> list[str]:
     return argv[3:]
 
 
-def test_readme_command_rebuilds_the_same_bytes(members, built, capsys, tmp_path,
-                                                monkeypatch):
+def test_readme_command_rebuilds_the_same_bytes(members, built, capsys, tmp_path, monkeypatch):
     argv = _readme_command(members, tmp_path, "# this bundle again")
     assert argv[-2:] == ["--bundle-out", "again.zip"]
     assert f"--gif-frames {GIF_FRAMES}" in shlex.join(argv)
@@ -189,8 +234,9 @@ def test_explain_json_has_the_full_trace(assets, sample, members):
 
 def _cpd_in_our_order(cpd, parents, state_names):
     values = np.asarray(cpd.values, dtype=float)
-    assert [list(cpd.state_names[x]) for x in cpd.variables] == \
-        [state_names[x] for x in cpd.variables]  # c0, q0, low: in index order
+    assert [list(cpd.state_names[x]) for x in cpd.variables] == [
+        state_names[x] for x in cpd.variables
+    ]  # c0, q0, low: in index order
     return np.transpose(values, [0] + [1 + cpd.variables[1:].index(p) for p in parents])
 
 
@@ -219,8 +265,9 @@ def _readme_hashes(readme: str) -> dict[str, tuple[int, str]]:
     return {name: (int(size), sha) for name, size, sha in rows}
 
 
-def test_readme_hashes_settings_and_json_command(assets, sample, members, capsys, tmp_path,
-                                                 monkeypatch):
+def test_readme_hashes_settings_and_json_command(
+    assets, sample, members, capsys, tmp_path, monkeypatch
+):
     model, bundle = assets
     readme = members["README.md"].decode()
     hashes = _readme_hashes(readme)
@@ -243,8 +290,10 @@ def test_readme_hashes_settings_and_json_command(assets, sample, members, capsys
     monkeypatch.chdir(tmp_path)
     code, stdout, err = run(capsys, *argv)
     assert code == 0, err
-    assert hashlib.sha256(stdout.encode()).hexdigest() == hashlib.sha256(
-        members["explain.json"]).hexdigest()
+    assert (
+        hashlib.sha256(stdout.encode()).hexdigest()
+        == hashlib.sha256(members["explain.json"]).hexdigest()
+    )
 
 
 def test_svg_members_parse_and_html_members_are_offline(members, every_format):
@@ -273,10 +322,14 @@ def test_gif_has_one_frame_per_animation_frame(assets, sample, members):
 
 def test_unsolved_sample_bundle_has_no_animation(assets):
     model, bundle = assets
-    sid = next(s for s in model.test_ids_ if explain_sample(
-        model, bundle, s, epsilon=EPS, min_support=M).status == "already_high")
-    data = export.explanation_bundle(model, bundle, sid, epsilon=EPS, min_support=M,
-                                     figure_formats=())
+    sid = next(
+        s
+        for s in model.test_ids_
+        if explain_sample(model, bundle, s, epsilon=EPS, min_support=M).status == "already_high"
+    )
+    data = export.explanation_bundle(
+        model, bundle, sid, epsilon=EPS, min_support=M, figure_formats=()
+    )
     with zipfile.ZipFile(io.BytesIO(data)) as zf:
         names = zf.namelist()
         readme = zf.read("README.md").decode()
@@ -285,13 +338,16 @@ def test_unsolved_sample_bundle_has_no_animation(assets):
     assert "--formats none" in readme and "already high" in readme
 
 
-@pytest.mark.parametrize("options, needle", [
-    ({"view": "sky"}, "view='sky'"),
-    ({"follower": "ghost"}, "follower='ghost'"),
-    ({"figure_formats": ("png", "bmp")}, "figure format 'bmp'"),
-    ({"gif_max_frames": 1}, "gif_max_frames=1"),
-    ({"epsilon": 1.5}, "epsilon=1.5"),
-])
+@pytest.mark.parametrize(
+    "options, needle",
+    [
+        ({"view": "sky"}, "view='sky'"),
+        ({"follower": "ghost"}, "follower='ghost'"),
+        ({"figure_formats": ("png", "bmp")}, "figure format 'bmp'"),
+        ({"gif_max_frames": 1}, "gif_max_frames=1"),
+        ({"epsilon": 1.5}, "epsilon=1.5"),
+    ],
+)
 def test_bad_bundle_options_raise_before_any_work(assets, sample, options, needle):
     model, bundle = assets
     with pytest.raises(ConfigError, match=re.escape(needle)):
@@ -304,27 +360,37 @@ def test_write_explanation_bundle(assets, sample, tmp_path):
     model, bundle = assets
     options = dict(epsilon=EPS, min_support=M, include_gif=False, figure_formats=())
     with pytest.raises(ConfigError, match="does not exist"):
-        export.write_explanation_bundle(model, bundle, sample, tmp_path / "no" / "b.zip",
-                                        **options)
+        export.write_explanation_bundle(model, bundle, sample, tmp_path / "no" / "b.zip", **options)
     path = export.write_explanation_bundle(model, bundle, sample, tmp_path / "b.zip", **options)
     with zipfile.ZipFile(path) as zf:
-        assert zf.namelist() == ["README.md", "explain.json", "model.json", "model.bif",
-                                 "model.bifxml", "counterfactual.csv", "plan.csv",
-                                 "plan.mcap", "animation.html"]
+        assert zf.namelist() == [
+            "README.md",
+            "explain.json",
+            "model.json",
+            "model.bif",
+            "model.bifxml",
+            "counterfactual.csv",
+            "plan.csv",
+            "plan.mcap",
+            "animation.html",
+        ]
         assert "--formats none --no-gif" in zf.read("README.md").decode()
     assert listing(tmp_path) == ["b.zip"]
     assert export.bundle_file_name("P01/S 48", "both") == "explanation_P01-S-48_both.zip"
 
 
-@pytest.mark.parametrize("extra, needle", [
-    (["--bundle-out", "{tmp}/b.txt"], "unknown extension .txt"),
-    (["--bundle-out", "{tmp}/no/dir/b.zip"], "cannot be written"),
-    (["--bundle-out", "{tmp}/b.zip", "--gif-frames", "1"], "--gif-frames 1"),
-    (["--no-gif"], "--no-gif: only used with --bundle-out"),
-    (["--view", "robot", "--gif-frames", "3"], "--view, --gif-frames: only used with"),
-    (["--bundle-out", "{tmp}/b.zip", "--formats", "bmp"], "invalid choice"),
-    (["--bundle-out", "{tmp}/b.zip", "--renderer", "pillow"], "unrecognized arguments"),
-])
+@pytest.mark.parametrize(
+    "extra, needle",
+    [
+        (["--bundle-out", "{tmp}/b.txt"], "unknown extension .txt"),
+        (["--bundle-out", "{tmp}/no/dir/b.zip"], "cannot be written"),
+        (["--bundle-out", "{tmp}/b.zip", "--gif-frames", "1"], "--gif-frames 1"),
+        (["--no-gif"], "--no-gif: only used with --bundle-out"),
+        (["--view", "robot", "--gif-frames", "3"], "--view, --gif-frames: only used with"),
+        (["--bundle-out", "{tmp}/b.zip", "--formats", "bmp"], "invalid choice"),
+        (["--bundle-out", "{tmp}/b.zip", "--renderer", "pillow"], "unrecognized arguments"),
+    ],
+)
 def test_cli_bundle_out_bad_input_exits_2(sample, capsys, tmp_path, extra, needle):
     extra = [a.replace("{tmp}", str(tmp_path)) for a in extra]
     code, _, err = run(capsys, "explain", MODEL, BUNDLE, "--sample", sample, *extra)
@@ -333,23 +399,37 @@ def test_cli_bundle_out_bad_input_exits_2(sample, capsys, tmp_path, extra, needl
 
 
 def test_cli_bundle_out_unknown_sample_exits_2(capsys, tmp_path):
-    code, _, err = run(capsys, "explain", MODEL, BUNDLE, "--sample", "P99_S99",
-                       "--bundle-out", tmp_path / "b.zip")
+    code, _, err = run(
+        capsys, "explain", MODEL, BUNDLE, "--sample", "P99_S99", "--bundle-out", tmp_path / "b.zip"
+    )
     assert code == 2 and "not in bundle" in err and listing(tmp_path) == []
 
 
 # --- render: every format ----------------------------------------------------------------------
 
+
 def render(capsys, sample, out, *extra):
-    return run(capsys, "render", MODEL, BUNDLE, "--sample", sample, "--epsilon", EPS,
-               "--min-support", M, "--out", out, *extra)
+    return run(
+        capsys,
+        "render",
+        MODEL,
+        BUNDLE,
+        "--sample",
+        sample,
+        "--epsilon",
+        EPS,
+        "--min-support",
+        M,
+        "--out",
+        out,
+        *extra,
+    )
 
 
 @pytest.mark.parametrize("fmt", ["png", "svg", "pdf"])
 def test_render_still(sample, capsys, tmp_path, fmt):
     out = tmp_path / f"cf.{fmt}"
-    code, _, err = render(capsys, sample, out, "--frame", "3", "--width", "600",
-                          "--height", "400")
+    code, _, err = render(capsys, sample, out, "--frame", "3", "--width", "600", "--height", "400")
     assert code == 0, err
     assert "frame 3 of" in err
     data = out.read_bytes()
@@ -373,8 +453,9 @@ def test_render_html(sample, capsys, tmp_path):
 
 def test_render_gif_with_fps_size_and_frames(sample, capsys, tmp_path):
     out = tmp_path / "cf.gif"
-    code, _, err = render(capsys, sample, out, "--max-frames", "3", "--fps", "5",
-                          "--width", "400", "--height", "300")
+    code, _, err = render(
+        capsys, sample, out, "--max-frames", "3", "--fps", "5", "--width", "400", "--height", "300"
+    )
     assert code == 0, err
     assert re.search(r"3 frames of (\d+)", err)
     n = int(re.search(r"3 frames of (\d+)", err)[1])
@@ -387,62 +468,81 @@ def test_render_gif_with_fps_size_and_frames(sample, capsys, tmp_path):
 def test_render_mp4(sample, capsys, tmp_path):
     pytest.importorskip("imageio_ffmpeg")
     out = tmp_path / "cf.mp4"
-    code, _, err = render(capsys, sample, out, "--max-frames", "2", "--width", "320",
-                          "--height", "240")
+    code, _, err = render(
+        capsys, sample, out, "--max-frames", "2", "--width", "320", "--height", "240"
+    )
     assert code == 0, err
     assert out.read_bytes()[4:8] == b"ftyp"
 
 
-def test_render_mp4_without_ffmpeg_exits_2_before_rendering(sample, capsys, tmp_path,
-                                                             monkeypatch):
+def test_render_mp4_without_ffmpeg_exits_2_before_rendering(sample, capsys, tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)  # import fails
     code, _, err = render(capsys, sample, tmp_path / "cf.mp4")
     assert code == 2 and "imageio-ffmpeg" in err and "GIF" in err
     assert listing(tmp_path) == []
 
 
-@pytest.mark.parametrize("extra, needle", [
-    (["--out", "{tmp}/cf.bmp"], "unknown extension .bmp"),
-    (["--out", "{tmp}/cf"], "unknown extension (none)"),
-    (["--out", "{tmp}/no/such/dir/cf.gif"], "cannot be written"),
-    (["--out", "{tmp}/file.txt/cf.png"], "cannot be written"),
-    (["--out", "{tmp}/cf.png", "--frame", "999"], "--frame 999"),
-    (["--out", "{tmp}/cf.png", "--fps", "5"], "--fps 5.0 applies to .gif/.mp4 only"),
-    (["--out", "{tmp}/cf.html", "--max-frames", "3"], "--max-frames 3 applies to .gif/.mp4"),
-    (["--out", "{tmp}/cf.gif", "--frame", "2"], "--frame 2 applies to .png/.svg/.pdf"),
-    (["--out", "{tmp}/cf.gif", "--width", "0"], "--width 0"),
-    (["--out", "{tmp}/cf.gif", "--fps", "80"], "fps=80.0"),
-    (["--out", "{tmp}/cf.gif", "--fps", "nan"], "--fps nan"),
-    (["--out", "{tmp}/cf.gif", "--max-frames", "1"], "max_frames=1"),
-])
+@pytest.mark.parametrize(
+    "extra, needle",
+    [
+        (["--out", "{tmp}/cf.bmp"], "unknown extension .bmp"),
+        (["--out", "{tmp}/cf"], "unknown extension (none)"),
+        (["--out", "{tmp}/no/such/dir/cf.gif"], "cannot be written"),
+        (["--out", "{tmp}/file.txt/cf.png"], "cannot be written"),
+        (["--out", "{tmp}/cf.png", "--frame", "999"], "--frame 999"),
+        (["--out", "{tmp}/cf.png", "--fps", "5"], "--fps 5.0 applies to .gif/.mp4 only"),
+        (["--out", "{tmp}/cf.html", "--max-frames", "3"], "--max-frames 3 applies to .gif/.mp4"),
+        (["--out", "{tmp}/cf.gif", "--frame", "2"], "--frame 2 applies to .png/.svg/.pdf"),
+        (["--out", "{tmp}/cf.gif", "--width", "0"], "--width 0"),
+        (["--out", "{tmp}/cf.gif", "--fps", "80"], "fps=80.0"),
+        (["--out", "{tmp}/cf.gif", "--fps", "nan"], "--fps nan"),
+        (["--out", "{tmp}/cf.gif", "--max-frames", "1"], "max_frames=1"),
+    ],
+)
 def test_render_bad_input_exits_2_and_leaves_nothing(sample, capsys, tmp_path, extra, needle):
     (tmp_path / "file.txt").write_text("a file, not a folder")
     before = listing(tmp_path)
     extra = [a.replace("{tmp}", str(tmp_path)) for a in extra]
-    code, _, err = run(capsys, "render", MODEL, BUNDLE, "--sample", sample, "--epsilon", EPS,
-                       "--min-support", M, *extra)
+    code, _, err = run(
+        capsys,
+        "render",
+        MODEL,
+        BUNDLE,
+        "--sample",
+        sample,
+        "--epsilon",
+        EPS,
+        "--min-support",
+        M,
+        *extra,
+    )
     assert code == 2 and needle in err, err
     assert "Traceback" not in err
     assert listing(tmp_path) == before
 
 
 def test_render_unknown_sample_exits_2(capsys, tmp_path):
-    code, _, err = run(capsys, "render", MODEL, BUNDLE, "--sample", "P01_S999",
-                       "--out", tmp_path / "cf.gif")
+    code, _, err = run(
+        capsys, "render", MODEL, BUNDLE, "--sample", "P01_S999", "--out", tmp_path / "cf.gif"
+    )
     assert code == 2 and "'P01_S999' is not in bundle" in err and "did you mean" in err
     assert listing(tmp_path) == []
 
 
 # --- export: model formats ---------------------------------------------------------------------
 
-@pytest.mark.parametrize("fmt, ext", [("bif", "bif"), ("xmlbif", "bifxml"),
-                                      ("xmlbif", "xmlbif"), ("json", "json"), ("dot", "dot")])
+
+@pytest.mark.parametrize(
+    "fmt, ext",
+    [("bif", "bif"), ("xmlbif", "bifxml"), ("xmlbif", "xmlbif"), ("json", "json"), ("dot", "dot")],
+)
 @pytest.mark.parametrize("give_format", [True, False])
 def test_export_formats(assets, members, capsys, tmp_path, fmt, ext, give_format):
     model, _ = assets
     out = tmp_path / f"model.{ext}"
-    code, _, err = run(capsys, "export", MODEL, *(["--format", fmt] if give_format else []),
-                       "--out", out)
+    code, _, err = run(
+        capsys, "export", MODEL, *(["--format", fmt] if give_format else []), "--out", out
+    )
     assert code == 0, err
     if fmt == "dot":
         text = out.read_text()
@@ -462,15 +562,18 @@ def test_export_default_out_is_next_to_the_model(capsys, tmp_path):
         assert (tmp_path / f"net.model.{ext}").is_file()
 
 
-@pytest.mark.parametrize("extra, needle", [
-    (["--format", "png", "--out", "{tmp}/m.png"], "invalid choice"),
-    (["--format", "bif", "--out", "{tmp}/no/dir/m.bif"], "cannot be written"),
-    (["--format", "dot", "--out", "{tmp}"], "is a folder"),
-    (["--out", "{tmp}/m.txt"], "cannot tell the format"),
-    (["--format", "bif", "--out", "{tmp}/m.bifxml"], "does not match"),
-    (["--format", "json"], "needs --out"),
-    ([], "needs --format"),
-])
+@pytest.mark.parametrize(
+    "extra, needle",
+    [
+        (["--format", "png", "--out", "{tmp}/m.png"], "invalid choice"),
+        (["--format", "bif", "--out", "{tmp}/no/dir/m.bif"], "cannot be written"),
+        (["--format", "dot", "--out", "{tmp}"], "is a folder"),
+        (["--out", "{tmp}/m.txt"], "cannot tell the format"),
+        (["--format", "bif", "--out", "{tmp}/m.bifxml"], "does not match"),
+        (["--format", "json"], "needs --out"),
+        ([], "needs --format"),
+    ],
+)
 def test_export_bad_input_exits_2(capsys, tmp_path, extra, needle):
     extra = [a.replace("{tmp}", str(tmp_path)) for a in extra]
     code, _, err = run(capsys, "export", MODEL, *extra)

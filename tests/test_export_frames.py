@@ -12,13 +12,12 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from causalnav import explain_sample, load_bundle, load_model, synthesize
-from causalnav import export, figures
 from causalnav import exceptions as export_exceptions
+from causalnav import explain_sample, export, figures, load_bundle, load_model, synthesize
 from causalnav.export import animation as export_animation
+from causalnav.export import raster
 from causalnav.export import render as export_render
 from causalnav.export import report as export_report
-from causalnav.export import raster
 from causalnav.export.raster.layout import frame_layout
 from causalnav.export.raster.paint import rgba as paint_rgba
 from causalnav.figures import COLORS
@@ -50,11 +49,14 @@ def near(img: np.ndarray, color: str, tol: float = 30.0) -> np.ndarray:
 
 def blend(color: str, opacity: float) -> str:
     r, g, b, _ = paint_rgba(color)
-    return "#%02x%02x%02x" % tuple(round(opacity * c + (1 - opacity) * 255) for c in (r, g, b))
+    return "#" + "".join(f"{round(opacity * c + (1 - opacity) * 255):02x}" for c in (r, g, b))
 
 
-@pytest.fixture(scope="module", params=[("world", "side_by_side"), ("robot", "side_by_side"),
-                                        ("world", "overlay")], ids=lambda p: "-".join(p))
+@pytest.fixture(
+    scope="module",
+    params=[("world", "side_by_side"), ("robot", "side_by_side"), ("world", "overlay")],
+    ids=lambda p: "-".join(p),
+)
 def pair(request, cf):
     """(view, figure dict, still index, kaleido pixels, Pillow pixels, plot rects) at
     mid-animation."""
@@ -79,7 +81,7 @@ def test_same_size(pair):
 def test_robot_at_the_same_pixel_in_each_panel(pair, cf):
     view, fig, k, kaleido, pillow, rects = pair
     for x0, y0, x1, y1 in rects:
-        sl = np.s_[int(y0):int(y1), int(x0):int(x1)]
+        sl = np.s_[int(y0) : int(y1), int(x0) : int(x1)]
         centres = []
         for img in (kaleido, pillow):
             ys, xs = np.nonzero(near(img[sl], COLORS["robot"], 25))
@@ -97,7 +99,7 @@ def test_map_pixels_agree(pair):
     view, _, _, kaleido, pillow, rects = pair
     for x0, y0, x1, y1 in rects:
         # inside by 2 px: plotly and Pillow may round the plot area's edge differently
-        sl = np.s_[int(y0) + 2:int(y1) - 2, int(x0) + 2:int(x1) - 2]
+        sl = np.s_[int(y0) + 2 : int(y1) - 2, int(x0) + 2 : int(x1) - 2]
         k_occ, p_occ = kaleido[sl].sum(axis=2) < 60, pillow[sl].sum(axis=2) < 60  # obstacles
         assert k_occ.sum() > 500
         assert (k_occ & p_occ).sum() / (k_occ | p_occ).sum() >= 0.97
@@ -116,12 +118,15 @@ def outside_the_legend(pair, pillow) -> np.ndarray:
     (whose symbols keep the first still's marker angles, as plotly.js keeps its legend
     while an animation plays; kaleido's still shows this one's)."""
     _, fig, k, kaleido, _, _ = pair
-    leg = frame_layout(export.animation_frames(fig)[k], fig["layout"]["width"],
-                       fig["layout"]["height"]).legend
+    leg = frame_layout(
+        export.animation_frames(fig)[k], fig["layout"]["width"], fig["layout"]["height"]
+    ).legend
     d = np.abs(kaleido - pillow).max(axis=2)
     keep = np.ones(d.shape, bool)
-    keep[int(leg["y"]):int(np.ceil(leg["y"] + leg["height"])),
-         int(leg["x"]):int(np.ceil(leg["x"] + leg["width"]))] = False
+    keep[
+        int(leg["y"]) : int(np.ceil(leg["y"] + leg["height"])),
+        int(leg["x"]) : int(np.ceil(leg["x"] + leg["width"])),
+    ] = False
     return d[keep]
 
 
@@ -155,21 +160,30 @@ def test_texts_are_painted_where_kaleido_paints_them(pair):
     w, h = fig["layout"]["width"], fig["layout"]["height"]
     leg = frame_layout(export.animation_frames(fig)[k], w, h).legend
     left, top, bottom = rects[0][0], rects[0][1], rects[0][3]
-    bands = {"title": (0, 0, w, 32), "y ticks": (left - 30, top, left - 3, bottom),
-             "y title": (0, top, left - 30, bottom), "time": (w - 150, bottom + 50, w, h)}
+    bands = {
+        "title": (0, 0, w, 32),
+        "y ticks": (left - 30, top, left - 3, bottom),
+        "y title": (0, top, left - 30, bottom),
+        "time": (w - 150, bottom + 50, w, h),
+    }
     for i, (x0, _, x1, _) in enumerate(rects):
         bands[f"x ticks {i}"] = (x0, bottom + 3, x1, bottom + 30)
         bands[f"x title {i}"] = (x0, bottom + 40, x1, bottom + 80)
     ink = {}
     for name, img in (("kaleido", kaleido), ("pillow", pillow)):
         dark = 255 - img.min(axis=2)
-        dark[int(leg["y"]):int(leg["y"] + leg["height"]) + 1,
-             int(leg["x"]):int(leg["x"] + leg["width"]) + 1] = 0
+        dark[
+            int(leg["y"]) : int(leg["y"] + leg["height"]) + 1,
+            int(leg["x"]) : int(leg["x"] + leg["width"]) + 1,
+        ] = 0
         for band, (x0, y0, x1, y1) in bands.items():
-            part = dark[int(y0):int(y1), int(x0):int(x1)]
+            part = dark[int(y0) : int(y1), int(x0) : int(x1)]
             ys, xs = np.nonzero(part > 75)
-            ink[name, band] = (part.sum(), xs.min() + x0, ys.min() + y0, xs.max() + x0,
-                               ys.max() + y0) if len(xs) else (0,)
+            ink[name, band] = (
+                (part.sum(), xs.min() + x0, ys.min() + y0, xs.max() + x0, ys.max() + y0)
+                if len(xs)
+                else (0,)
+            )
     for band in bands:
         (sk, *bk), (sp, *bp) = ink["kaleido", band], ink["pillow", band]
         assert sk > 2000 and abs(sp - sk) <= 0.25 * sk, (band, sk, sp)
@@ -180,9 +194,13 @@ def test_legend_colours_and_order(pair):
     """The overlay's legend wraps to two rows (as plotly.js wraps it)."""
     _, _, _, kaleido, pillow, rects = pair
     top = int(rects[0][1])
-    band = np.s_[32:top - 25, :600]  # the legend rows: below the title, above the subplot titles
-    colours = [blend(COLORS["goal"], 0.6), COLORS["pedestrian"], COLORS["follower"],
-               COLORS["robot"]]
+    band = np.s_[32 : top - 25, :600]  # the legend rows: below the title, above the subplot titles
+    colours = [
+        blend(COLORS["goal"], 0.6),
+        COLORS["pedestrian"],
+        COLORS["follower"],
+        COLORS["robot"],
+    ]
     order = []
     for img in (kaleido, pillow):
         xs = []
@@ -199,8 +217,7 @@ def test_legend_colours_and_order(pair):
 def test_every_still_carries_its_time(cf):
     fig = figures.topdown_animation(cf)
     states = export.animation_frames(fig, max_frames=5)
-    labels = [[a for a in s["layout"]["annotations"] if a.get("name") == "time"]
-              for s in states]
+    labels = [[a for a in s["layout"]["annotations"] if a.get("name") == "time"] for s in states]
     assert [len(x) for x in labels] == [1] * 5
     t = cf.frames["t"].to_numpy() - cf.frames["t"].iloc[0]
     kept = export_animation._frame_indices(len(t), 5)
@@ -236,14 +253,16 @@ def test_realised_probability_prefers_the_counterfactuals_own(cf):
     assert figures.realised_probability(own) == 0.4242
     fig = figures.topdown_animation(own)
     assert [a.text for a in fig.layout.annotations if a.name == "realised P"] == [
-        f"realised P({cf.target} high) = 0.42"]
+        f"realised P({cf.target} high) = 0.42"
+    ]
     without = copy.copy(cf)
     object.__setattr__(without, "realised_probability", float("nan"))  # not known
     fallback = min(v for o, v in cf.probabilities.items() if cf.target in (o, "both"))
     assert figures.realised_probability(without) == fallback
     fig = figures.topdown_animation(without)
     assert [a.text for a in fig.layout.annotations if a.name == "realised P"] == [
-        f"realised P({cf.target} high) = {fallback:.2f}"]
+        f"realised P({cf.target} high) = {fallback:.2f}"
+    ]
 
 
 def test_auto_uses_pillow_and_falls_back_to_kaleido(cf, monkeypatch):

@@ -32,8 +32,10 @@ def assets():
 def files(assets, tmp_path_factory):
     model, _ = assets
     folder = tmp_path_factory.mktemp("network")
-    return {"bif": model.to_bif(folder / "model.bif"),
-            "xmlbif": model.to_xmlbif(folder / "model.bifxml")}
+    return {
+        "bif": model.to_bif(folder / "model.bif"),
+        "xmlbif": model.to_xmlbif(folder / "model.bifxml"),
+    }
 
 
 def _evidence_rows(model, bundle):
@@ -51,8 +53,9 @@ def test_pyagrum_lazy_propagation_matches_predict_on_every_sample(assets, files,
     model, bundle = assets
     bn = gum.loadBN(str(files[fmt]))
     assert set(bn.names()) == set(model.structure_.nodes)
-    assert {(bn.variable(a).name(), bn.variable(b).name()) for a, b in bn.arcs()} == \
-        set(model.structure_.edges)
+    assert {(bn.variable(a).name(), bn.variable(b).name()) for a, b in bn.arcs()} == set(
+        model.structure_.edges
+    )
     rows, inverse = _evidence_rows(model, bundle)
     assert len(inverse) == len(bundle.sample_ids) > 0
     ie = gum.LazyPropagation(bn)
@@ -87,7 +90,7 @@ def test_pyagrum_does_not_open_xmlbif_under_the_xmlbif_extension(assets, files, 
     extension and has none for .xmlbif."""
     other = tmp_path / "model.xmlbif"
     other.write_bytes(files["xmlbif"].read_bytes())
-    with pytest.raises(Exception):
+    with pytest.raises(gum.InvalidArgument):  # "unknown file extension"
         gum.loadBN(str(other))
 
 
@@ -97,17 +100,23 @@ def test_pgmpy_reads_them_back_exactly(assets, files, fmt):
 
     model, _ = assets
     names, props = model.network_annotations()
-    reader = (BIFReader(str(files[fmt]), include_properties=True) if fmt == "bif"
-              else XMLBIFReader(str(files[fmt])))
+    reader = (
+        BIFReader(str(files[fmt]), include_properties=True)
+        if fmt == "bif"
+        else XMLBIFReader(str(files[fmt]))
+    )
     read = reader.get_model()
     assert set(read.edges()) == set(model.structure_.edges)
     for v in model.structure_.nodes:
         cpd = read.get_cpds(v)
-        assert [list(cpd.state_names[x]) for x in cpd.variables] == \
-            [names[x] for x in cpd.variables]
+        assert [list(cpd.state_names[x]) for x in cpd.variables] == [
+            names[x] for x in cpd.variables
+        ]
         parents = model.parents(v)
-        values = np.transpose(np.asarray(cpd.values, dtype=float),
-                              [0] + [1 + cpd.variables[1:].index(p) for p in parents])
+        values = np.transpose(
+            np.asarray(cpd.values, dtype=float),
+            [0] + [1 + cpd.variables[1:].index(p) for p in parents],
+        )
         np.testing.assert_allclose(values, model.cbn_.cpds_[v], rtol=0, atol=1e-15)
     got = reader.variable_properties if fmt == "bif" else reader.get_property()
     assert any(p.startswith("unit") and "deg" in p for p in got["total_robot_rotation"])

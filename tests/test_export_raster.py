@@ -76,8 +76,11 @@ def test_plot_areas_are_plotlys(still):
     fig, state, svg = still
     frame = geometry(fig, state)
     got = sorted(frame.rect(key) for key in frame.subplots)
-    rects = re.findall(r'<rect class="bg" x="([\d.]+)" y="([\d.]+)" width="([\d.]+)" '
-                       r'height="([\d.]+)"/>', svg)[:len(got)]
+    rects = re.findall(
+        r'<rect class="bg" x="([\d.]+)" y="([\d.]+)" width="([\d.]+)" '
+        r'height="([\d.]+)"/>',
+        svg,
+    )[: len(got)]
     want = sorted((x, y, x + w, y + h) for x, y, w, h in (map(float, r) for r in rects))
     assert np.allclose(got, want, atol=0.01), (got, want)
 
@@ -86,12 +89,17 @@ def test_tick_labels_are_plotlys(still):
     """The figure's tick texts, anchored where plotly.js anchors them (0.01 px)."""
     fig, state, svg = still
     frame = geometry(fig, state)
-    got = sorted((text, round(x, 2), round(y, 2)) for ax in frame.axes.values()
-                 for x, y, text, _ in tick_labels(frame, ax))
+    got = sorted(
+        (text, round(x, 2), round(y, 2))
+        for ax in frame.axes.values()
+        for x, y, text, _ in tick_labels(frame, ax)
+    )
     want = []
-    for m in re.finditer(r'<g class="([xy])\d*tick"><text text-anchor="\w+" x="([-\d.]+)" '
-                         r'y="([-\d.]+)" transform="translate\(([-\d.]+),([-\d.]+)\)">([^<]*)<',
-                         svg):
+    for m in re.finditer(
+        r'<g class="([xy])\d*tick"><text text-anchor="\w+" x="([-\d.]+)" '
+        r'y="([-\d.]+)" transform="translate\(([-\d.]+),([-\d.]+)\)">([^<]*)<',
+        svg,
+    ):
         x, y = float(m[2]) + float(m[4]), float(m[3]) + float(m[5])
         want.append((m[6], round(x, 2), round(y, 2)))
     assert len(got) >= 6 and got == sorted(want)
@@ -108,8 +116,9 @@ def test_axis_titles_and_title_are_plotlys(still):
             assert m is None
     x, y = (float(v) for v in re.search(r'class="gtitle" x="([\d.]+)" y="([\d.]+)"', svg).groups())
     title = fig["layout"]["title"]
-    assert (x, y) == pytest.approx(((title.get("x") or 0.01) * frame.width,
-                                    (1 - title["y"]) * frame.height))
+    assert (x, y) == pytest.approx(
+        ((title.get("x") or 0.01) * frame.width, (1 - title["y"]) * frame.height)
+    )
 
 
 def test_annotation_boxes_are_plotlys(still):
@@ -119,10 +128,13 @@ def test_annotation_boxes_are_plotlys(still):
     pixel)."""
     fig, state, svg = still
     frame = geometry(fig, state)
-    boxes = re.findall(r'<g class="cursor-pointer" transform="translate\(([-\d.]+),([-\d.]+)\)">'
-                       r'<rect class="bg" x="0.5" y="0.5" width="([\d.]+)" height="([\d.]+)"/>'
-                       r'<text class="annotation-text" text-anchor="middle" x="([\d.]+)" '
-                       r'y="([\d.]+)"', svg)
+    boxes = re.findall(
+        r'<g class="cursor-pointer" transform="translate\(([-\d.]+),([-\d.]+)\)">'
+        r'<rect class="bg" x="0.5" y="0.5" width="([\d.]+)" height="([\d.]+)"/>'
+        r'<text class="annotation-text" text-anchor="middle" x="([\d.]+)" '
+        r'y="([\d.]+)"',
+        svg,
+    )
     annotations = state["layout"]["annotations"]
     assert len(boxes) == len(annotations) >= 3
     for ann, (x, y, w, h, tx, ty) in zip(annotations, boxes):
@@ -138,11 +150,15 @@ def test_legend_items_are_plotlys(still):
     fig, state, svg = still
     leg = geometry(fig, state).legend
     lx, ly = floats(re.search(r'class="legend"[^>]*translate\(([^)]*)\)', svg)[1])
-    items = re.findall(r'<g class="groups" transform="(?:translate\(([\d.]+),([\d.]+)\))?">'
-                       r'<g class="traces" transform="translate\(0,([\d.]+)\)"><text '
-                       r'class="legendtext"[^>]*>([^<]*)<', svg)
-    want = [(name, lx + float(gx or 0), ly + float(gy or 0) + float(ty))
-            for gx, gy, ty, name in items]
+    items = re.findall(
+        r'<g class="groups" transform="(?:translate\(([\d.]+),([\d.]+)\))?">'
+        r'<g class="traces" transform="translate\(0,([\d.]+)\)"><text '
+        r'class="legendtext"[^>]*>([^<]*)<',
+        svg,
+    )
+    want = [
+        (name, lx + float(gx or 0), ly + float(gy or 0) + float(ty)) for gx, gy, ty, name in items
+    ]
     got = [(it["name"], leg["x"] + it["_x"], leg["y"] + it["_y"]) for it in leg["items"]]
     assert [n for n, _, _ in got] == [n for n, _, _ in want]
     assert np.abs(np.array([x for _, x, _ in got]) - [x for _, x, _ in want]).max() <= 1.0
@@ -158,8 +174,14 @@ def test_text_sizes_are_freetypes_and_near_chromiums(still):
     assert Path(font_file(family)).name == "LiberationSans-Regular.ttf"
     assert Path(font_file("'No Such Font', sans-serif")).name == "DejaVuSans.ttf"
     frame = geometry(fig, state)
-    centres = [float(v) for v in re.findall(r'<text class="annotation-text" text-anchor="middle" '
-                                            r'x="([\d.]+)"', svg)]
+    centres = [
+        float(v)
+        for v in re.findall(
+            r'<text class="annotation-text" text-anchor="middle" '
+            r'x="([\d.]+)"',
+            svg,
+        )
+    ]
     for ann, centre in zip(state["layout"]["annotations"], centres):
         font = {**frame.font, **(ann.get("font") or {})}
         chromium = 2 * (centre - 2)  # the text's centre sits border + pad (2 px) in
@@ -173,15 +195,20 @@ def test_another_size_keeps_one_scale(cf):
     state = export.animation_frames(fig, max_frames=2)[0]
     assert raster.unsupported(fig, 800, 520) is None
     frame = frame_layout(state, 800, 520)
-    svg = re.sub(r' style="[^"]*"', "", export.figure_to_bytes(state, "svg", width=800,
-                                                                height=520).decode())
-    rects = re.findall(r'<rect class="bg" x="([\d.]+)" y="([\d.]+)" width="([\d.]+)" '
-                       r'height="([\d.]+)"/>', svg)[:2]
+    svg = re.sub(
+        r' style="[^"]*"', "", export.figure_to_bytes(state, "svg", width=800, height=520).decode()
+    )
+    rects = re.findall(
+        r'<rect class="bg" x="([\d.]+)" y="([\d.]+)" width="([\d.]+)" '
+        r'height="([\d.]+)"/>',
+        svg,
+    )[:2]
     want = sorted((x, y, x + w, y + h) for x, y, w, h in (map(float, r) for r in rects))
     assert np.allclose(sorted(frame.rect(k) for k in frame.subplots), want, atol=0.01)
 
 
 # --- what the painter refuses -----------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def animated(cf):
@@ -198,28 +225,31 @@ def changed(fig: dict, path: str, value) -> dict:
     return out
 
 
-@pytest.mark.parametrize("path, value, reason", [
-    ("layout.xaxis.automargin", True, "automargin"),
-    ("layout.yaxis2.range", None, "fixed, increasing range"),
-    ("layout.yaxis2.range", [4.5, -4.5], "fixed, increasing range"),
-    ("layout.xaxis.tickvals", None, "tickvals and ticktext"),
-    ("layout.xaxis.showgrid", True, "layout.xaxis.showgrid=True"),
-    ("layout.xaxis.type", "log", "layout.xaxis.type='log'"),
-    ("layout.legend.orientation", "v", "layout.legend.orientation='v'"),
-    ("layout.legend.y", 0.5, "above or below the plot area"),
-    ("layout.legend.xanchor", "auto", "layout.legend.xanchor='auto'"),
-    ("data.0.legendgroup", None, "every item in a legendgroup"),
-    ("layout.font.family", "No Such Font", "no installed font"),
-    ("layout.width", 130, "under 64 px"),
-    ("layout.annotations.0.text", "<i>Original</i>", "markup <i>"),
-    ("layout.annotations.0.showarrow", True, "layout.annotations[0].showarrow=True"),
-    ("layout.images.0.opacity", 0.5, "layout.images[0].opacity"),
-    ("data.0.line.shape", "spline", "data[0].line.shape"),
-    ("data.3.marker.symbol", "star", "data[3].marker.symbol='star'"),
-    ("data.3.marker.color", ["#000", "#fff"], "data[3].marker.color=['#000', '#fff']"),
-    ("frames.1.layout", {"title": {"text": "moved"}}, "frames[1].layout"),
-    ("frames.1.data.0.line", {"width": 3}, "frames[1].data[0].line"),
-])
+@pytest.mark.parametrize(
+    "path, value, reason",
+    [
+        ("layout.xaxis.automargin", True, "automargin"),
+        ("layout.yaxis2.range", None, "fixed, increasing range"),
+        ("layout.yaxis2.range", [4.5, -4.5], "fixed, increasing range"),
+        ("layout.xaxis.tickvals", None, "tickvals and ticktext"),
+        ("layout.xaxis.showgrid", True, "layout.xaxis.showgrid=True"),
+        ("layout.xaxis.type", "log", "layout.xaxis.type='log'"),
+        ("layout.legend.orientation", "v", "layout.legend.orientation='v'"),
+        ("layout.legend.y", 0.5, "above or below the plot area"),
+        ("layout.legend.xanchor", "auto", "layout.legend.xanchor='auto'"),
+        ("data.0.legendgroup", None, "every item in a legendgroup"),
+        ("layout.font.family", "No Such Font", "no installed font"),
+        ("layout.width", 130, "under 64 px"),
+        ("layout.annotations.0.text", "<i>Original</i>", "markup <i>"),
+        ("layout.annotations.0.showarrow", True, "layout.annotations[0].showarrow=True"),
+        ("layout.images.0.opacity", 0.5, "layout.images[0].opacity"),
+        ("data.0.line.shape", "spline", "data[0].line.shape"),
+        ("data.3.marker.symbol", "star", "data[3].marker.symbol='star'"),
+        ("data.3.marker.color", ["#000", "#fff"], "data[3].marker.color=['#000', '#fff']"),
+        ("frames.1.layout", {"title": {"text": "moved"}}, "frames[1].layout"),
+        ("frames.1.data.0.line", {"width": 3}, "frames[1].data[0].line"),
+    ],
+)
 def test_unsupported_says_why(animated, path, value, reason):
     assert reason in (raster.unsupported(changed(animated, path, value)) or "")
 
@@ -227,8 +257,12 @@ def test_unsupported_says_why(animated, path, value, reason):
 def test_a_plain_plotly_animation_is_left_to_kaleido():
     """plotly's defaults (automargin from the template, autoranged axes, automatic ticks)
     are a layout to solve, which the painter does not do."""
-    fig = apply_style(go.Figure(go.Scatter(x=[0, 1], y=[1, 0], mode="lines"),
-                                frames=[go.Frame(data=[go.Scatter(x=[1, 2])])]))
+    fig = apply_style(
+        go.Figure(
+            go.Scatter(x=[0, 1], y=[1, 0], mode="lines"),
+            frames=[go.Frame(data=[go.Scatter(x=[1, 2])])],
+        )
+    )
     assert "automargin" in raster.unsupported(fig.to_dict())
     fig.update_xaxes(automargin=False)
     fig.update_yaxes(automargin=False)

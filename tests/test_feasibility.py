@@ -13,6 +13,7 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
+from cf_support import default_assets
 from scipy import ndimage
 
 from causalnav import explain_sample, synthesize
@@ -23,8 +24,6 @@ from causalnav.exceptions import BundleError, ConfigError
 from causalnav.search.explain import low_samples
 from causalnav.search.feasibility import FeasibilityLimits, feasibility_limits, robot_statistics
 from causalnav.search.trajectory import frames_features
-
-from cf_support import default_assets
 
 SAMPLE = "P10_S43"  # solved at epsilon 0.9, m 5 without any obstacle
 
@@ -47,13 +46,17 @@ def today(world):
 
 def _event_of(result, behaviour):
     """The trace event that judged ``behaviour`` (the one carrying its feasibility)."""
-    events = [e for e in result.trace if e.kind == "neighbour" and e.state == behaviour
-              and e.feasibility is not None]
+    events = [
+        e
+        for e in result.trace
+        if e.kind == "neighbour" and e.state == behaviour and e.feasibility is not None
+    ]
     assert events, f"behaviour {behaviour} was never judged for feasibility"
     return events[0]
 
 
 # --- the oracle: every check by hand -----------------------------------------------------
+
 
 def oracle_failures(bundle, original, frames, limits: FeasibilityLimits) -> list[str]:
     """Which checks ``frames`` (a counterfactual) breaks, computed frame by frame."""
@@ -95,12 +98,19 @@ def oracle_failures(bundle, original, frames, limits: FeasibilityLimits) -> list
 
 # --- limits ------------------------------------------------------------------------------
 
+
 def test_limits_come_from_the_bundles_robots(world):
     bundle, _ = world
     stats = robot_statistics(bundle)
     ep = bundle.episodes
-    d = np.concatenate([np.hypot(ep[f"agent_{k}_x"] - ep.robot_x, ep[f"agent_{k}_y"]
-                                 - ep.robot_y).dropna().to_numpy() for k in bundle.agent_ids])
+    d = np.concatenate(
+        [
+            np.hypot(ep[f"agent_{k}_x"] - ep.robot_x, ep[f"agent_{k}_y"] - ep.robot_y)
+            .dropna()
+            .to_numpy()
+            for k in bundle.agent_ids
+        ]
+    )
     assert stats["clearance_pedestrians"] == pytest.approx(np.percentile(d, 1))
     assert stats["clearance_pedestrians"] == pytest.approx(0.62, abs=0.005)  # the issue's
     limits = feasibility_limits(bundle)
@@ -111,23 +121,33 @@ def test_limits_come_from_the_bundles_robots(world):
 
 def test_dataset_yaml_limits_win_over_the_robots(tmp_path, world):
     bundle, _ = world
-    meta = dataclasses.replace(bundle.meta, robot_radius=0.25, clearance={"pedestrians": 0.8,
-                                                                          "follower": 0.4},
-                               limits={"speed": 0.3})
+    meta = dataclasses.replace(
+        bundle.meta,
+        robot_radius=0.25,
+        clearance={"pedestrians": 0.8, "follower": 0.4},
+        limits={"speed": 0.3},
+    )
     small = dataclasses.replace(bundle, meta=meta)
     limits = feasibility_limits(small)
-    assert (limits.robot_radius, limits.clearance_pedestrians, limits.clearance_follower,
-            limits.speed) == (0.25, 0.8, 0.4, 0.3)
+    assert (
+        limits.robot_radius,
+        limits.clearance_pedestrians,
+        limits.clearance_follower,
+        limits.speed,
+    ) == (0.25, 0.8, 0.4, 0.3)
     assert limits.sources["clearance_follower"] == "dataset.yaml"
     assert feasibility_limits(small, clearance=1.0).clearance_follower == 1.0
 
 
-@pytest.mark.parametrize("yaml_text, key", [
-    ("robot_radius: -0.3\n", "robot_radius"),
-    ("clearance: abc\n", "clearance"),
-    ("limits: {speed: -1}\n", "limits.speed"),
-    ("limits: {sped: 0.5}\n", "sped"),
-])
+@pytest.mark.parametrize(
+    "yaml_text, key",
+    [
+        ("robot_radius: -0.3\n", "robot_radius"),
+        ("clearance: abc\n", "clearance"),
+        ("limits: {speed: -1}\n", "limits.speed"),
+        ("limits: {sped: 0.5}\n", "sped"),
+    ],
+)
 def test_bad_dataset_yaml_limits_are_named(tmp_path, yaml_text, key):
     from conftest import write_bundle_dir
 
@@ -141,26 +161,46 @@ def test_bad_dataset_yaml_limits_are_named(tmp_path, yaml_text, key):
 
 def test_dataset_yaml_limits_round_trip(tmp_path, world):
     bundle, _ = world
-    meta = dataclasses.replace(bundle.meta, robot_radius=0.25, clearance={"pedestrians": 0.8,
-                                                                          "follower": 0.4},
-                               limits={"speed": 0.3, "acceleration": 2.0})
+    meta = dataclasses.replace(
+        bundle.meta,
+        robot_radius=0.25,
+        clearance={"pedestrians": 0.8, "follower": 0.4},
+        limits={"speed": 0.3, "acceleration": 2.0},
+    )
     small = dataclasses.replace(bundle, meta=meta)
     back = load_bundle(write_bundle(small, tmp_path / "b"))
     assert back.meta.robot_radius == 0.25 and dict(back.meta.clearance) == dict(meta.clearance)
     assert dict(back.meta.limits) == {"speed": 0.3, "acceleration": 2.0}
 
 
-@pytest.mark.parametrize("option, value", [("--robot-radius", "-1"), ("--clearance", "0"),
-                                           ("--max-speed", "abc"), ("--feasibility", "some")])
+@pytest.mark.parametrize(
+    "option, value",
+    [
+        ("--robot-radius", "-1"),
+        ("--clearance", "0"),
+        ("--max-speed", "abc"),
+        ("--feasibility", "some"),
+    ],
+)
 def test_cli_rejects_bad_limits(option, value, capsys):
-    code = main(["explain", "assets/robot_following_sim.model.json",
-                 "assets/robot_following_sim", "--sample", SAMPLE, option, value])
+    code = main(
+        [
+            "explain",
+            "assets/robot_following_sim.model.json",
+            "assets/robot_following_sim",
+            "--sample",
+            SAMPLE,
+            option,
+            value,
+        ]
+    )
     assert code == 2
     err = capsys.readouterr().err
     assert option in err and "Traceback" not in err
 
 
 # --- the checks inside the search --------------------------------------------------------
+
 
 def _wall_across(bundle, frames, frame: int) -> OccupancyMap:
     """The sample's scene map with a wall 3 m long and 0.2 m thick across the path at
@@ -173,8 +213,7 @@ def _wall_across(bundle, frames, frame: int) -> OccupancyMap:
     n = np.array([-d[1], d[0]])
     for s in np.linspace(-1.5, 1.5, 61):
         for w in np.linspace(-0.1, 0.1, 5):
-            r, c = occ.world_to_cell(x[frame] + s * n[0] + w * d[0], y[frame] + s * n[1]
-                                     + w * d[1])
+            r, c = occ.world_to_cell(x[frame] + s * n[0] + w * d[0], y[frame] + s * n[1] + w * d[1])
             grid[r, c] = 100
     return OccupancyMap.from_occupancy(grid, occ.resolution, occ.origin)
 
@@ -183,8 +222,9 @@ def test_a_wall_across_the_path_rejects_the_candidate(world, today):
     bundle, model = world
     e, cf, behaviour = today
     scene = cf.frames["scene_id"].iloc[0]
-    walled = dataclasses.replace(bundle, maps={**bundle.maps,
-                                               scene: _wall_across(bundle, cf.frames, 20)})
+    walled = dataclasses.replace(
+        bundle, maps={**bundle.maps, scene: _wall_across(bundle, cf.frames, 20)}
+    )
     r = explain_sample(model, walled, SAMPLE).result
     ev = _event_of(r, behaviour)
     f = ev.feasibility
@@ -195,8 +235,10 @@ def test_a_wall_across_the_path_rejects_the_candidate(world, today):
     else:  # repaired around it: only possible by leaving the line
         assert ev.verdict == "accepted" and f.repaired
         assert f.repair_failures[0].check == "map"
-    assert "map" in (f.failures or f.repair_failures)[0].describe() or "map cell" in \
-        (f.failures or f.repair_failures)[0].describe()
+    assert (
+        "map" in (f.failures or f.repair_failures)[0].describe()
+        or "map cell" in (f.failures or f.repair_failures)[0].describe()
+    )
 
 
 def _pedestrian_on(bundle, cf, frames: range):
@@ -228,8 +270,15 @@ def test_a_pedestrian_on_the_path_rejects_or_repairs_the_candidate(world, today)
     if ev.verdict == "accepted":  # repaired: the shown trajectory keeps its distance
         shown = synthesize(model, crowded, SAMPLE, r)
         assert shown.repaired
-        assert oracle_failures(crowded, crowded.sample(SAMPLE), shown.frames,
-                               FeasibilityLimits.from_dict(r.feasibility)) == []
+        assert (
+            oracle_failures(
+                crowded,
+                crowded.sample(SAMPLE),
+                shown.frames,
+                FeasibilityLimits.from_dict(r.feasibility),
+            )
+            == []
+        )
     else:
         assert ev.verdict == "infeasible"
 
@@ -237,8 +286,11 @@ def test_a_pedestrian_on_the_path_rejects_or_repairs_the_candidate(world, today)
 def test_a_speed_limit_below_the_centroid_rejects_it(world, today):
     bundle, model = world
     e, cf, behaviour = today
-    peak = float(np.max(np.hypot(np.diff(cf.frames.robot_x), np.diff(cf.frames.robot_y))
-                        / np.diff(cf.frames.t)))
+    peak = float(
+        np.max(
+            np.hypot(np.diff(cf.frames.robot_x), np.diff(cf.frames.robot_y)) / np.diff(cf.frames.t)
+        )
+    )
     limits = feasibility_limits(bundle, speed=peak * 0.8)
     r = explain_sample(model, bundle, SAMPLE, feasibility=limits).result
     ev = _event_of(r, behaviour)
@@ -251,8 +303,11 @@ def test_a_speed_limit_below_the_centroid_rejects_it(world, today):
         assert r.certificate.binding == "feasibility"
         assert r.certificate.infeasible_checks.get("speed", 0) >= 1
     d = r.to_dict(SAMPLE)
-    assert any(t.get("feasibility", {}).get("failures", [{}])[0].get("check") == "speed"
-               for t in d["trace"] if t.get("verdict") == "infeasible")
+    assert any(
+        t.get("feasibility", {}).get("failures", [{}])[0].get("check") == "speed"
+        for t in d["trace"]
+        if t.get("verdict") == "infeasible"
+    )
 
 
 def test_paper_mode_is_never_checked(world):
@@ -280,39 +335,40 @@ def test_every_accepted_counterfactual_passes_every_check(world, default_runs):
         cf = synthesize(model, bundle, sid, e)
         limits = FeasibilityLimits.from_dict(e.result.feasibility)
         assert oracle_failures(bundle, cf.original, cf.frames, limits) == [], sid
-        assert cf.feasibility.ok and cf.realised_probability > 0.9 and \
-            cf.realised_support > 5
+        assert cf.feasibility.ok and cf.realised_probability > 0.9 and cf.realised_support > 5
 
 
 def test_repaired_trajectories_re_encode_to_their_state(world, default_runs):
     bundle, model = world
-    repaired = [(sid, e) for sid, e in default_runs if e.status == "solved"
-                and e.result.repaired]
+    repaired = [(sid, e) for sid, e in default_runs if e.status == "solved" and e.result.repaired]
     assert repaired, "the default bundle has repaired counterfactuals"
     for sid, e in repaired:
         cf = synthesize(model, bundle, sid, e)
         assert cf.repaired
-        feats = frames_features(cf.frames, window_s=bundle.meta.window_s,
-                                n_steps=int(model.n_steps))
+        feats = frames_features(
+            cf.frames, window_s=bundle.meta.window_s, n_steps=int(model.n_steps)
+        )
         codes = model.encode(feats)
         got = {v: int(codes[v].iloc[0]) for v in e.result.realised_state}
         assert got == dict(e.result.realised_state), sid
         # the behaviour is kept: goal distance and misalignment exactly as before the repair
         plain = synthesize(model, bundle, sid, dict(e.result.solution), feasibility=None)
         assert np.allclose(cf.distance, plain.distance)
-        moved = np.hypot(cf.frames.robot_x - plain.frames.robot_x,
-                         cf.frames.robot_y - plain.frames.robot_y)
+        moved = np.hypot(
+            cf.frames.robot_x - plain.frames.robot_x, cf.frames.robot_y - plain.frames.robot_y
+        )
         assert moved.max() > 0.01 and moved.iloc[0] == 0.0
-        gd = np.hypot(cf.frames.goal_x - cf.frames.robot_x, cf.frames.goal_y
-                      - cf.frames.robot_y)
+        gd = np.hypot(cf.frames.goal_x - cf.frames.robot_x, cf.frames.goal_y - cf.frames.robot_y)
         assert np.allclose(gd, plain.distance, atol=1e-9)
 
 
 def test_without_checks_the_old_answers_come_back(world, default_runs):
     """feasibility="none" is the search before this feature: 57 solved."""
     bundle, model = world
-    n = sum(explain_sample(model, bundle, sid, feasibility="none").status == "solved"
-            for sid, _ in default_runs)
+    n = sum(
+        explain_sample(model, bundle, sid, feasibility="none").status == "solved"
+        for sid, _ in default_runs
+    )
     assert n == 57
 
 
@@ -325,12 +381,18 @@ def test_clearance_series_against_the_oracle(world, today):
     assert list(table.columns[:1]) == ["t"] and len(table) == len(full.frames)
     f, o = full.frames, full.original
     i = 20
-    ped = min(math.hypot(o[f"agent_{k}_x"].iloc[i] - f.robot_x.iloc[i],
-                         o[f"agent_{k}_y"].iloc[i] - f.robot_y.iloc[i])
-              for k in bundle.agent_ids if not np.isnan(o[f"agent_{k}_x"].iloc[i]))
+    ped = min(
+        math.hypot(
+            o[f"agent_{k}_x"].iloc[i] - f.robot_x.iloc[i],
+            o[f"agent_{k}_y"].iloc[i] - f.robot_y.iloc[i],
+        )
+        for k in bundle.agent_ids
+        if not np.isnan(o[f"agent_{k}_x"].iloc[i])
+    )
     assert table["counterfactual_pedestrians"].iloc[i] == pytest.approx(ped)
     assert table["original_follower"].iloc[i] == pytest.approx(
-        math.hypot(o.human_x.iloc[i] - o.robot_x.iloc[i], o.human_y.iloc[i] - o.robot_y.iloc[i]))
+        math.hypot(o.human_x.iloc[i] - o.robot_x.iloc[i], o.human_y.iloc[i] - o.robot_y.iloc[i])
+    )
     assert isinstance(table, pd.DataFrame)
 
 
@@ -370,6 +432,17 @@ def test_results_with_checks_are_strict_json(world, capsys):
     json.dumps(e.to_dict(), allow_nan=False)
     cf = synthesize(model, bundle, SAMPLE, explain_sample(model, bundle, SAMPLE))
     json.dumps(cf.to_dict(), allow_nan=False)
-    assert main(["explain", "assets/robot_following_sim.model.json",
-                 "assets/robot_following_sim", "--sample", "P26_S44", "--json"]) == 0
+    assert (
+        main(
+            [
+                "explain",
+                "assets/robot_following_sim.model.json",
+                "assets/robot_following_sim",
+                "--sample",
+                "P26_S44",
+                "--json",
+            ]
+        )
+        == 0
+    )
     json.loads(capsys.readouterr().out, parse_constant=lambda c: pytest.fail(c))

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-
 import numpy as np
 import pandas as pd
 import pytest
@@ -11,22 +10,41 @@ from hypothesis import strategies as st
 
 from causalnav.data.format import Bundle, BundleMeta
 from causalnav.exceptions import ConfigError
-from causalnav.model.features import (CONTINUOUS_VARIABLES, SERIES_VARIABLES, UNITS, VARIABLES,
-                                      Features, compute_features, features_from_arrays,
-                                      grid_times, resample)
-from causalnav.vocabulary import OUTCOMES
 from causalnav.geometry import misalignment
+from causalnav.model.features import (
+    CONTINUOUS_VARIABLES,
+    SERIES_VARIABLES,
+    UNITS,
+    VARIABLES,
+    Features,
+    compute_features,
+    features_from_arrays,
+    grid_times,
+    resample,
+)
+from causalnav.vocabulary import OUTCOMES
 
 
 def _episode(sample_id, participant_id, t, rx, ry, rth, gx, gy, hx, hy, comp, intent):
     n = len(t)
     full = lambda v: np.broadcast_to(np.asarray(v, float), (n,))  # noqa: E731
-    return pd.DataFrame({
-        "participant_id": participant_id, "sample_id": sample_id, "t": t,
-        "robot_x": full(rx), "robot_y": full(ry), "robot_theta": full(rth),
-        "goal_x": full(gx), "goal_y": full(gy), "human_x": full(hx), "human_y": full(hy),
-        "human_theta": 0.0, "competence": comp, "intention": intent,
-    })
+    return pd.DataFrame(
+        {
+            "participant_id": participant_id,
+            "sample_id": sample_id,
+            "t": t,
+            "robot_x": full(rx),
+            "robot_y": full(ry),
+            "robot_theta": full(rth),
+            "goal_x": full(gx),
+            "goal_y": full(gy),
+            "human_x": full(hx),
+            "human_y": full(hy),
+            "human_theta": 0.0,
+            "competence": comp,
+            "intention": intent,
+        }
+    )
 
 
 @pytest.fixture
@@ -38,11 +56,14 @@ def small_bundle() -> Bundle:
     # heading 0 -> 0.2 rad/s CCW; goal straight ahead at (5, 0); follower drifts away in y
     b = _episode("b", "p2", t2, 0.0, 0.0, 0.2 * t2, 5.0, 0.0, -1.0, 0.1 * t2, 5.0, 1.0)
     c = _episode("c", "p1", t1, 0.0, 0.0, np.pi / 2, 0.0, 3.0, -1.0, 0.0, np.nan, np.nan)
-    return Bundle(meta=BundleMeta(name="small", window_s=8.0, high_threshold=4),
-                  episodes=pd.concat([a, b, c], ignore_index=True))
+    return Bundle(
+        meta=BundleMeta(name="small", window_s=8.0, high_threshold=4),
+        episodes=pd.concat([a, b, c], ignore_index=True),
+    )
 
 
 # --- misalignment ------------------------------------------------------------------------
+
 
 def test_misalignment_wraps_across_pi():
     # heading 3.1, goal bearing -3.1: the short way round is 2*pi - 6.2 = 0.0832 rad
@@ -60,8 +81,13 @@ def test_misalignment_is_absolute_and_ignores_winding():
     assert misalignment(0, 0, np.pi, 1, 0) == pytest.approx(np.pi)
 
 
-@given(st.floats(-50, 50), st.floats(-50, 50), st.floats(-20, 20), st.floats(-50, 50),
-       st.floats(-50, 50))
+@given(
+    st.floats(-50, 50),
+    st.floats(-50, 50),
+    st.floats(-20, 20),
+    st.floats(-50, 50),
+    st.floats(-50, 50),
+)
 @settings(max_examples=60, deadline=None)
 def test_misalignment_in_zero_pi(rx, ry, rth, gx, gy):
     theta = misalignment(rx, ry, rth, gx, gy)
@@ -70,9 +96,10 @@ def test_misalignment_in_zero_pi(rx, ry, rth, gx, gy):
 
 # --- resampling ----------------------------------------------------------------------------
 
+
 def test_resample_unwraps_heading_crossing_pi():
     t = np.array([0.0, 1.0, 2.0])
-    heading = np.array([3.0, -3.0, -2.9])   # CCW through +pi: 3.0 -> 3.283 -> 3.383 unwrapped
+    heading = np.array([3.0, -3.0, -2.9])  # CCW through +pi: 3.0 -> 3.283 -> 3.383 unwrapped
     grid = np.array([0.0, 0.5, 1.0, 1.5, 2.0])
     got = resample(t, heading, grid, angular=True)
     two_pi = 2 * np.pi
@@ -114,6 +141,7 @@ def test_grid_times_and_bad_n_steps():
 
 # --- Tbl. 1 variables --------------------------------------------------------------------------
 
+
 def test_straight_approach_hand_computed(small_bundle):
     f = compute_features(small_bundle)
     i = f.index_of("a")
@@ -123,16 +151,16 @@ def test_straight_approach_hand_computed(small_bundle):
     np.testing.assert_allclose(f.series["human_pos_change"][i], 0.0, atol=1e-12)
     assert f.scalars["initial_robot_rotation"][i] == pytest.approx(0.0)
     assert f.scalars["total_robot_rotation"][i] == pytest.approx(0.0)
-    assert f.outcomes["competence"][i] == 1.0      # rating 4 >= threshold 4
-    assert f.outcomes["intention"][i] == 0.0       # rating 3
+    assert f.outcomes["competence"][i] == 1.0  # rating 4 >= threshold 4
+    assert f.outcomes["intention"][i] == 0.0  # rating 3
 
 
 def test_spin_in_place_hand_computed(small_bundle):
     f = compute_features(small_bundle)
     i = f.index_of("b")
-    theta = 0.2 * np.arange(9.0)                   # goal straight ahead, heading 0.2 t
+    theta = 0.2 * np.arange(9.0)  # goal straight ahead, heading 0.2 t
     np.testing.assert_allclose(f.series["robot_rotation_change"][i], theta, atol=1e-12)
-    assert f.scalars["total_robot_rotation"][i] == pytest.approx(theta.sum())   # 7.2 rad
+    assert f.scalars["total_robot_rotation"][i] == pytest.approx(theta.sum())  # 7.2 rad
     np.testing.assert_allclose(f.series["robot_pos_change"][i], 0.0, atol=1e-12)
     h = np.hypot(1.0, 0.1 * np.arange(9.0))
     np.testing.assert_allclose(f.series["human_pos_change"][i], h - 1.0, atol=1e-12)
@@ -163,8 +191,17 @@ def test_features_from_arrays_equals_compute_features(small_bundle):
     f = compute_features(small_bundle)
     for sid, g in small_bundle.episodes.groupby("sample_id", sort=False):
         one = features_from_arrays(
-            g.t, g.robot_x, g.robot_y, g.robot_theta, g.goal_x, g.goal_y, g.human_x,
-            g.human_y, competence=g.competence.iloc[0], intention=g.intention.iloc[0])
+            g.t,
+            g.robot_x,
+            g.robot_y,
+            g.robot_theta,
+            g.goal_x,
+            g.goal_y,
+            g.human_x,
+            g.human_y,
+            competence=g.competence.iloc[0],
+            intention=g.intention.iloc[0],
+        )
         i = f.index_of(sid)
         for var in SERIES_VARIABLES:
             np.testing.assert_array_equal(one.series[var][0], f.series[var][i])
@@ -195,6 +232,7 @@ def test_n_steps_configurable(small_bundle):
 
 # --- the Features container ---------------------------------------------------------------------
 
+
 def test_features_subset_len_and_index_of(small_bundle):
     f = compute_features(small_bundle)
     assert len(f) == 3
@@ -213,9 +251,10 @@ def test_features_subset_len_and_index_of(small_bundle):
 
 def test_features_are_read_only_copies():
     arr = np.zeros((2, 3))
-    f = Features(np.array(["x", "y"]), np.array(["p", "p"]), [0, 1, 2],
-                 {"robot_pos_change": arr}, {}, {})
-    assert arr.flags.writeable                   # the caller's array is left alone
+    f = Features(
+        np.array(["x", "y"]), np.array(["p", "p"]), [0, 1, 2], {"robot_pos_change": arr}, {}, {}
+    )
+    assert arr.flags.writeable  # the caller's array is left alone
     with pytest.raises(ValueError):
         f.series["robot_pos_change"][0, 0] = 1.0
     with pytest.raises(ConfigError, match="shape"):
@@ -247,18 +286,27 @@ def test_compute_features_on_3000_samples_equals_one_sample_at_a_time():
     n, m = 3000, 41
     rng = np.random.default_rng(0)
     t = np.tile(np.linspace(0, 8, m), n)
-    cols = {c: rng.normal(size=n * m) for c in
-            ("robot_x", "robot_y", "robot_theta", "goal_x", "goal_y", "human_x", "human_y")}
-    ep = pd.DataFrame({"participant_id": np.repeat([f"p{i % 60}" for i in range(n)], m),
-                       "sample_id": np.repeat([f"s{i}" for i in range(n)], m), "t": t,
-                       **cols, "human_theta": 0.0,
-                       "competence": np.repeat(rng.integers(1, 6, n).astype(float), m),
-                       "intention": np.repeat(rng.integers(1, 6, n).astype(float), m)})
+    cols = {
+        c: rng.normal(size=n * m)
+        for c in ("robot_x", "robot_y", "robot_theta", "goal_x", "goal_y", "human_x", "human_y")
+    }
+    ep = pd.DataFrame(
+        {
+            "participant_id": np.repeat([f"p{i % 60}" for i in range(n)], m),
+            "sample_id": np.repeat([f"s{i}" for i in range(n)], m),
+            "t": t,
+            **cols,
+            "human_theta": 0.0,
+            "competence": np.repeat(rng.integers(1, 6, n).astype(float), m),
+            "intention": np.repeat(rng.integers(1, 6, n).astype(float), m),
+        }
+    )
     f = compute_features(Bundle(meta=BundleMeta(name="big"), episodes=ep))
     assert len(f) == n and list(f.sample_ids[:3]) == ["s0", "s1", "s2"]
     for i in (0, 1234, n - 1):
-        one = compute_features(Bundle(meta=BundleMeta(name="one"),
-                                      episodes=ep[ep["sample_id"] == f"s{i}"]))
+        one = compute_features(
+            Bundle(meta=BundleMeta(name="one"), episodes=ep[ep["sample_id"] == f"s{i}"])
+        )
         assert one.sample_ids[0] == f.sample_ids[i]
         for v in SERIES_VARIABLES:
             np.testing.assert_allclose(f.series[v][i], one.series[v][0], rtol=0, atol=1e-12)

@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import ROOT
 
 from causalnav import figures, load_bundle, load_model
 from causalnav.search.bfs import SearchSpace, search
 from causalnav.search.explain import search_overview
-
-from conftest import ROOT
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +27,9 @@ def test_cluster_figure_one_panel_per_cluster_in_display_units(default):
     centroids = [t for t in fig.data if t.name.startswith("cluster") and "10-90" not in t.name]
     assert len(centroids) == k
     # degrees, not radians: the centroid trace is the stored centroid times 180/pi
-    np.testing.assert_allclose(centroids[3].y, np.degrees(disc.centroids_["robot_rotation_change"][3]))
+    np.testing.assert_allclose(
+        centroids[3].y, np.degrees(disc.centroids_["robot_rotation_change"][3])
+    )
     np.testing.assert_allclose(centroids[3].x, disc.times_)
     assert centroids[2].line.color == figures.COLORS["highlight"]
     assert all(t.mode == "lines" for t in fig.data if "10-90" in t.name)
@@ -80,8 +81,10 @@ def test_search_figure_replays_the_trace(default):
     assert "BFS step 0/" in first.layout.title.text
     # the solution star sits at the solution's rotation / position cluster
     star = next(t for t in full.data if t.name == "solution" and len(t.x))
-    assert (star.x[0], star.y[0]) == (result.solution["robot_rotation_change"],
-                                      result.solution["robot_pos_change"])
+    assert (star.x[0], star.y[0]) == (
+        result.solution["robot_rotation_change"],
+        result.solution["robot_pos_change"],
+    )
 
 
 def test_trajectories_figure_goal_centred(default):
@@ -96,17 +99,47 @@ def test_trajectories_figure_goal_centred(default):
 
 def _report(f1_p2):
     """A two-participant LOPO report as ``evaluate`` writes it (hand-made numbers)."""
-    row = lambda pid, f1: {"participant_id": pid, "n": 4, "n_high": 2, "tp": 1, "fp": 1,
-                           "fn": 1, "tn": 1, "f1": f1, "accuracy": 0.5, "precision": 0.5,
-                           "recall": 0.5, "undefined": [] if f1 is not None else ["f1"]}
+
+    def row(pid, f1):
+        return {
+            "participant_id": pid,
+            "n": 4,
+            "n_high": 2,
+            "tp": 1,
+            "fp": 1,
+            "fn": 1,
+            "tn": 1,
+            "f1": f1,
+            "accuracy": 0.5,
+            "precision": 0.5,
+            "recall": 0.5,
+            "undefined": [] if f1 is not None else ["f1"],
+        }
+
     scores = {k: {"mean": 0.7, "std": 0.1} for k in ("f1", "accuracy", "precision", "recall")}
-    scores |= {"n_participants": {k: 2 for k in scores}, "n_undefined": {k: 0 for k in scores},
-               "per_participant": [row("P1", 0.6), row("P2", f1_p2)],
-               "pooled": {"f1": 0.5, "accuracy": 0.5, "precision": 0.5, "recall": 0.5,
-                          "tp": 2, "fp": 2, "fn": 2, "tn": 2, "n": 8}}
-    return {"protocol": "lopo", "bins": {"robot_pos_change": 10},
-            "participants": ["P1", "P2"], "n_samples": 8,
-            "competence": {m: scores for m in ("cbn", "rf")}}
+    scores |= {
+        "n_participants": {k: 2 for k in scores},
+        "n_undefined": {k: 0 for k in scores},
+        "per_participant": [row("P1", 0.6), row("P2", f1_p2)],
+        "pooled": {
+            "f1": 0.5,
+            "accuracy": 0.5,
+            "precision": 0.5,
+            "recall": 0.5,
+            "tp": 2,
+            "fp": 2,
+            "fn": 2,
+            "tn": 2,
+            "n": 8,
+        },
+    }
+    return {
+        "protocol": "lopo",
+        "bins": {"robot_pos_change": 10},
+        "participants": ["P1", "P2"],
+        "n_samples": 8,
+        "competence": {m: scores for m in ("cbn", "rf")},
+    }
 
 
 def test_evaluation_figures_from_a_result():
@@ -133,13 +166,15 @@ def test_study_figure_labels_simulated_and_paper(root):
     names = [t.name for t in fig.data]
     assert "original (simulated raters)" in names and "counterfactual (paper's humans)" in names
     paper = next(t for t in fig.data if t.name == "counterfactual (paper's humans)")
-    assert list(paper.y) == [stored["paper_humans"][p]["mean"]["counterfactual"]
-                             for p in ("H1", "H2")]
+    assert list(paper.y) == [
+        stored["paper_humans"][p]["mean"]["counterfactual"] for p in ("H1", "H2")
+    ]
     ours = next(t for t in fig.data if t.name == "counterfactual (simulated raters)")
     assert list(ours.y) == [stored["phases"][p]["mean"]["counterfactual"] for p in ("H1", "H2")]
     # the STUDY.json reads back whole: the same report again, and the page's table
     assert study.to_dict()["phases"] == stored["phases"]
     table = study.summary_frame()
     assert table["phase"].tolist() == list(stored["phases"])
-    assert table["F"].tolist() == [stored["phases"][p]["mixed_model"]["F"]
-                                   for p in stored["phases"]]
+    assert table["F"].tolist() == [
+        stored["phases"][p]["mixed_model"]["F"] for p in stored["phases"]
+    ]

@@ -13,8 +13,8 @@ from conftest import PAPER_EDGES
 from PIL import Image
 
 from causalnav import export, figures
-from causalnav.figures import dag as figures_dag
 from causalnav.exceptions import ConfigError
+from causalnav.figures import dag as figures_dag
 
 VARIABLES = {v for e in PAPER_EDGES for v in e}
 INFO = {"robot_pos_change": "0: -3.1 m (approaches)\n9: +0.4 m", "competence": "0 low / 1 high"}
@@ -28,6 +28,7 @@ def test_cbn_default_structure_is_the_spec_one():
 
 
 # --- layout -------------------------------------------------------------------------------------
+
 
 def test_layout_is_layered_top_to_bottom():
     pos = figures.dag_layout(PAPER_EDGES)
@@ -79,14 +80,19 @@ def test_cycles_and_bad_edges_are_config_errors():
 
 
 def test_other_structures_lay_out_too():
-    edges = [("initial_robot_rotation", "competence"), ("robot_pos_change", "competence"),
-             ("competence", "human_pos_change"), ("custom_var", "human_pos_change")]
+    edges = [
+        ("initial_robot_rotation", "competence"),
+        ("robot_pos_change", "competence"),
+        ("competence", "human_pos_change"),
+        ("custom_var", "human_pos_change"),
+    ]
     pos = figures.dag_layout(edges)
     assert set(pos) == {v for e in edges for v in e}
     assert pos["human_pos_change"][1] < pos["competence"][1]
 
 
 # --- static figure --------------------------------------------------------------------------------
+
 
 def test_figure_has_one_marker_per_node_and_one_arrow_per_edge():
     fig = figures.dag_figure(PAPER_EDGES, node_info=INFO)
@@ -99,7 +105,8 @@ def test_figure_has_one_marker_per_node_and_one_arrow_per_edge():
     arrows = [a for a in fig.layout.annotations if a.showarrow]
     assert len(arrows) == len(PAPER_EDGES)
     assert {((a.ax, a.ay), (a.x, a.y)) for a in arrows} == {
-        (pos[p], pos[c]) for p, c in PAPER_EDGES}
+        (pos[p], pos[c]) for p, c in PAPER_EDGES
+    }
     assert all(a.axref == "x" and a.ayref == "y" and a.arrowhead for a in arrows)
 
 
@@ -123,8 +130,11 @@ def test_highlight():
     boxes = {a.text: a for a in fig.layout.annotations if not a.showarrow}
     assert boxes["competence"].bordercolor == figures.COLORS["highlight"]
     assert boxes["intention"].bordercolor != figures.COLORS["highlight"]
-    amber = [a.hovertext for a in fig.layout.annotations
-             if a.showarrow and a.arrowcolor == figures.COLORS["highlight"]]
+    amber = [
+        a.hovertext
+        for a in fig.layout.annotations
+        if a.showarrow and a.arrowcolor == figures.COLORS["highlight"]
+    ]
     assert amber == ["robot_pos_change → competence"]
     with pytest.raises(ConfigError, match="not in the DAG"):
         figures.dag_figure(PAPER_EDGES, highlight=["speed"])
@@ -133,11 +143,11 @@ def test_highlight():
 def test_scene_colours_follow_the_paper():
     c = figures.COLORS
     assert {"robot", "follower", "goal", "pedestrian"} <= set(c)
-    r, g, b = (int(c["robot"][i:i + 2], 16) for i in (1, 3, 5))
+    r, g, b = (int(c["robot"][i : i + 2], 16) for i in (1, 3, 5))
     assert b > r and b > g  # blue
-    r, g, b = (int(c["follower"][i:i + 2], 16) for i in (1, 3, 5))
+    r, g, b = (int(c["follower"][i : i + 2], 16) for i in (1, 3, 5))
     assert r > g and r > b  # red
-    r, g, b = (int(c["goal"][i:i + 2], 16) for i in (1, 3, 5))
+    r, g, b = (int(c["goal"][i : i + 2], 16) for i in (1, 3, 5))
     assert g > r and g > b  # green
 
 
@@ -150,6 +160,7 @@ def test_dag_figure_exports(tmp_path):
 
 
 # --- interactive view -----------------------------------------------------------------------------
+
 
 class _Tags(HTMLParser):
     def __init__(self):
@@ -191,6 +202,7 @@ def test_pyvis_html_uses_the_static_positions():
 
 # --- DOT ------------------------------------------------------------------------------------------
 
+
 def test_dot_lists_every_node_and_edge():
     dot = figures.dag_dot(PAPER_EDGES)
     assert dot.startswith("digraph causalnav {") and dot.rstrip().endswith("}")
@@ -202,16 +214,20 @@ def test_dot_lists_every_node_and_edge():
 
 def _contrast(hex_a: str, hex_b: str) -> float:
     def lum(h):
-        c = [int(h[i:i + 2], 16) / 255 for i in (1, 3, 5)]
+        c = [int(h[i : i + 2], 16) / 255 for i in (1, 3, 5)]
         c = [x / 12.92 if x <= 0.04045 else ((x + 0.055) / 1.055) ** 2.4 for x in c]
         return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]
+
     lo, hi = sorted([lum(hex_a), lum(hex_b)])
     return (hi + 0.05) / (lo + 0.05)
 
 
 def test_colours_read_on_light_and_dark_pages():
-    marks = {k: v for k, v in figures.COLORS.items()
-             if v.startswith("#") and k not in ("obstacle", "on_color")}
+    marks = {
+        k: v
+        for k, v in figures.COLORS.items()
+        if v.startswith("#") and k not in ("obstacle", "on_color")
+    }
     for name, colour in marks.items():
         for page in ("#ffffff", "#0e1117"):  # white; Streamlit's dark background
             assert _contrast(colour, page) >= 3.2, (name, colour, page)

@@ -28,8 +28,9 @@ def test_every_expert_edge_and_every_strong_learned_pair_is_one_arrow(stored):
     expert = {tuple(e) for e in stored.structure}
     assert {(d["a"], d["b"]) for d in agreement if d["kind"] != "learned_only"} == expert
     learned = [s for s in stored.strength if not s.expert and s.strength >= 0.5]
-    assert {(d["a"], d["b"]) for d in agreement if d["kind"] == "learned_only"} == \
-        {(s.a, s.b) for s in learned}
+    assert {(d["a"], d["b"]) for d in agreement if d["kind"] == "learned_only"} == {
+        (s.a, s.b) for s in learned
+    }
     for d, arrow in zip(agreement, arrows):
         assert arrow.arrowcolor == EDGE_AGREEMENT[d["kind"]][1]
         assert f"{d['strength']:.2f}" in arrow.hovertext
@@ -53,8 +54,12 @@ def test_kinds_follow_the_threshold_and_the_legend_lists_them(stored):
 
 
 def test_an_expert_edge_never_learned_is_thin_and_expert_only(stored):
-    zero = replace(stored, strength=tuple(
-        EdgeStrength(s.a, s.b, 0.0, 0.0, s.expert) for s in stored.strength if s.expert))
+    zero = replace(
+        stored,
+        strength=tuple(
+            EdgeStrength(s.a, s.b, 0.0, 0.0, s.expert) for s in stored.strength if s.expert
+        ),
+    )
     agreement = structure_agreement_figure(zero).layout.meta["agreement"]
     assert all(d["kind"] == "expert_only" and d["strength"] == 0.0 for d in agreement)
 

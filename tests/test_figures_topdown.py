@@ -6,13 +6,12 @@ import math
 
 import numpy as np
 import pytest
+from cf_support import SEAN_MAP, geometry_bundle, small_world
 
 from causalnav import ConfigError
-from causalnav.search.synthesis import synthesize
-from causalnav.figures import COLORS, topdown_animation
 from causalnav.data.maps import read_map
-
-from cf_support import SEAN_MAP, geometry_bundle, small_world
+from causalnav.figures import COLORS, topdown_animation
+from causalnav.search.synthesis import synthesize
 
 POS = "robot_pos_change"
 
@@ -28,8 +27,10 @@ def shelf_cf():
     """A counterfactual that drives through a shelf of the real SEAN map."""
     _, model = small_world()
     m = read_map(SEAN_MAP)
-    b = geometry_bundle({"shelf": dict(start=(5.0, 26.5), goal=(5.0, 36.0), theta0_deg=20,
-                                       scene_id="sean")}, maps={"sean": m})
+    b = geometry_bundle(
+        {"shelf": dict(start=(5.0, 26.5), goal=(5.0, 36.0), theta0_deg=20, scene_id="sean")},
+        maps={"sean": m},
+    )
     return synthesize(model, b, "shelf", {POS: 0})
 
 
@@ -55,8 +56,7 @@ def test_traces_named_coloured_and_in_both_panels(sim_cf):
     fig = topdown_animation(sim_cf)
     t = traces(fig)
     for panel in ("original", "counterfactual"):
-        for role in ("goal", "robot", "robot trail", "follower", "follower trail",
-                     "pedestrians"):
+        for role in ("goal", "robot", "robot trail", "follower", "follower trail", "pedestrians"):
             assert (panel, role) in t, (panel, role)
         assert t[(panel, "robot")].marker.color == COLORS["robot"]
         assert t[(panel, "follower")].marker.color == COLORS["follower"]
@@ -65,14 +65,16 @@ def test_traces_named_coloured_and_in_both_panels(sim_cf):
     # the world view's map: one layout image per panel, below the traces, in data units
     images = [im for im in fig.layout.images if im.name == "map"]
     assert [(im.xref, im.yref) for im in images] == [("x", "y"), ("x2", "y2")]
-    assert all(im.layer == "below" and im.source.startswith("data:image/png;base64,")
-               for im in images)
+    assert all(
+        im.layer == "below" and im.source.startswith("data:image/png;base64,") for im in images
+    )
     # the original panel shows the original robot, the other the counterfactual one
     assert t[("original", "robot")].x[0] == pytest.approx(sim_cf.original.robot_x.iloc[0])
     assert t[("original", "robot")].xaxis == "x" and t[("counterfactual", "robot")].xaxis == "x2"
     last = fig.frames[-1]
-    robot_i = [i for i, tr in enumerate(fig.data) if tr.meta == "counterfactual"
-               and tr.name == "robot"][0]
+    robot_i = [
+        i for i, tr in enumerate(fig.data) if tr.meta == "counterfactual" and tr.name == "robot"
+    ][0]
     data = dict(zip(last.traces, last.data))
     assert data[robot_i].x[0] == pytest.approx(sim_cf.frames.robot_x.iloc[-1])
 
@@ -135,8 +137,9 @@ def test_robot_view_transform_of_the_follower(sim_cf):
     fig = topdown_animation(sim_cf, view="robot")
     k = 20
     f = dict(zip(fig.frames[k].traces, fig.frames[k].data))
-    i = [j for j, tr in enumerate(fig.data) if tr.meta == "counterfactual"
-         and tr.name == "follower"][0]
+    i = [
+        j for j, tr in enumerate(fig.data) if tr.meta == "counterfactual" and tr.name == "follower"
+    ][0]
     r = sim_cf.frames.iloc[k]
     dx, dy = r.human_x - r.robot_x, r.human_y - r.robot_y
     ahead = dx * math.cos(r.robot_theta) + dy * math.sin(r.robot_theta)
@@ -148,8 +151,7 @@ def test_frames_stay_light(sim_cf):
     for view in ("world", "robot"):
         fig = topdown_animation(sim_cf, view=view)
         for f in fig.frames[::8]:
-            n = sum(np.asarray(d.z).size if d.type == "heatmap" else len(d.x or ())
-                    for d in f.data)
+            n = sum(np.asarray(d.z).size if d.type == "heatmap" else len(d.x or ()) for d in f.data)
             assert n < 4000, (view, n)
 
 

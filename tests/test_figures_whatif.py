@@ -4,20 +4,23 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from cf_support import default_assets
 
 from causalnav import figures
-from causalnav.search.trajectory import search_space
-from causalnav.search.synthesis import synthesize
-from causalnav.search.bfs import SearchSpace
 from causalnav.model.inference import mutual_information, posterior_marginals
+from causalnav.search.bfs import SearchSpace
+from causalnav.search.synthesis import synthesize
+from causalnav.search.trajectory import search_space
 from causalnav.search.whatif import sensitivity
-
-from cf_support import default_assets
 
 
 def test_tornado_orders_by_range_and_marks_every_interval():
-    s = SearchSpace(("a", "b"), (3, 2), {"competence": np.array([[.1, .2], [.4, .3], [.9, .5]])},
-                    np.arange(6).reshape(3, 2))
+    s = SearchSpace(
+        ("a", "b"),
+        (3, 2),
+        {"competence": np.array([[0.1, 0.2], [0.4, 0.3], [0.9, 0.5]])},
+        np.arange(6).reshape(3, 2),
+    )
     fig = figures.tornado_figure(sensitivity(s, (1, 0), "competence"), epsilon=0.8)
     rng = next(t for t in fig.data if t.name == "range")
     assert list(rng.y) == ["b", "a"]  # widest ("a", 0.1-0.9) on top = last category

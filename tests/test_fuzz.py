@@ -42,8 +42,8 @@ from hypothesis import strategies as st
 
 from causalnav import load_bundle
 from causalnav.data.format import Bundle
-from causalnav.exceptions import BundleError
 from causalnav.data.maps import from_occupancy, map_files
+from causalnav.exceptions import BundleError
 
 FUZZ_EXAMPLES = int(os.environ.get("CAUSALNAV_FUZZ_EXAMPLES", "0") or 0)
 LONG_RUN = FUZZ_EXAMPLES > 0
@@ -56,8 +56,10 @@ def _base_members() -> dict[str, bytes]:
     ep = make_episodes(2, 2, n_frames=21, rate_hz=2.5, scene_id="w")
     grid = np.zeros((12, 16), bool)
     grid[3:5, 2:10] = True
-    m = {"dataset.yaml": yaml.safe_dump(TINY_META, sort_keys=False).encode(),
-         "episodes.csv": ep.to_csv(index=False).encode()}
+    m = {
+        "dataset.yaml": yaml.safe_dump(TINY_META, sort_keys=False).encode(),
+        "episodes.csv": ep.to_csv(index=False).encode(),
+    }
     for fname, data in map_files(from_occupancy(grid, 0.5, (-2.0, -3.0)), "map").items():
         m[f"maps/w/{fname}"] = data
     return m
@@ -77,32 +79,89 @@ def _zip(members: dict[str, bytes]) -> bytes:
 
 # --- values --------------------------------------------------------------------------------
 
-NASTY_CELLS = ["", "nan", "NaN", "inf", "-inf", "1e309", "-1e308", "NA", "null", "None",
-               "0x10", "1,5", '"', '""', "\n", "\r", "\x00", "é", "1e-320", "9" * 400,
-               "True", "-0", " 3 ", "3.0000000001", "ſ", "\ufeff", "1_000", "+5"]
-cells = st.one_of(st.sampled_from(NASTY_CELLS), st.text(max_size=12),
-                  st.floats(allow_nan=True, allow_infinity=True).map(repr),
-                  st.integers(-10**20, 10**20).map(str))
-yaml_scalars = st.one_of(st.none(), st.booleans(), st.integers(-10**30, 10**30),
-                         st.floats(allow_nan=True), st.text(max_size=12),
-                         st.sampled_from(["2024-01-01", "0o17", "~", ".inf", "!!binary x",
-                                          "&a x", "*a", "{", "[", ":"]))
-yaml_values = st.recursive(yaml_scalars, lambda inner: st.one_of(
-    st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=6), inner, max_size=4)),
-    max_leaves=12)
+NASTY_CELLS = [
+    "",
+    "nan",
+    "NaN",
+    "inf",
+    "-inf",
+    "1e309",
+    "-1e308",
+    "NA",
+    "null",
+    "None",
+    "0x10",
+    "1,5",
+    '"',
+    '""',
+    "\n",
+    "\r",
+    "\x00",
+    "é",
+    "1e-320",
+    "9" * 400,
+    "True",
+    "-0",
+    " 3 ",
+    "3.0000000001",
+    "ſ",
+    "\ufeff",
+    "1_000",
+    "+5",
+]
+cells = st.one_of(
+    st.sampled_from(NASTY_CELLS),
+    st.text(max_size=12),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.integers(-(10**20), 10**20).map(str),
+)
+yaml_scalars = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**30), 10**30),
+    st.floats(allow_nan=True),
+    st.text(max_size=12),
+    st.sampled_from(["2024-01-01", "0o17", "~", ".inf", "!!binary x", "&a x", "*a", "{", "[", ":"]),
+)
+yaml_values = st.recursive(
+    yaml_scalars,
+    lambda inner: st.one_of(
+        st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=6), inner, max_size=4)
+    ),
+    max_leaves=12,
+)
 META_KEYS = list(TINY_META) + ["frame", "units", "provenance", "window", "Name", ""]
-MAP_KEYS = ["image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh",
-            "mode"]
+MAP_KEYS = ["image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode"]
 member_names = st.one_of(
-    st.sampled_from(["dataset.yaml", "episodes.csv", "episodes.parquet", "episodes.csv.gz",
-                     "maps/w/map.yaml", "maps/w/map.png", "maps/x/map.yaml", "maps/map.yaml",
-                     "../evil.yaml", "/abs/dataset.yaml", "C:/x", "a\\b", "maps/w/../../x",
-                     "__MACOSX/._dataset.yaml", ".DS_Store", "top/dataset.yaml", "maps/",
-                     "maps/w/", "maps/w/sub/map.yaml"]),
-    st.text(min_size=1, max_size=20))
+    st.sampled_from(
+        [
+            "dataset.yaml",
+            "episodes.csv",
+            "episodes.parquet",
+            "episodes.csv.gz",
+            "maps/w/map.yaml",
+            "maps/w/map.png",
+            "maps/x/map.yaml",
+            "maps/map.yaml",
+            "../evil.yaml",
+            "/abs/dataset.yaml",
+            "C:/x",
+            "a\\b",
+            "maps/w/../../x",
+            "__MACOSX/._dataset.yaml",
+            ".DS_Store",
+            "top/dataset.yaml",
+            "maps/",
+            "maps/w/",
+            "maps/w/sub/map.yaml",
+        ]
+    ),
+    st.text(min_size=1, max_size=20),
+)
 
 
 # --- mutations -----------------------------------------------------------------------------
+
 
 def _bytes_op(draw, data: bytes) -> bytes:
     kind = draw(st.sampled_from(["flip", "insert", "delete", "truncate", "replace", "empty"]))
@@ -110,11 +169,11 @@ def _bytes_op(draw, data: bytes) -> bytes:
         return b"" if kind == "empty" else draw(st.binary(max_size=64))
     i = draw(st.integers(0, len(data) - 1))
     if kind == "flip":
-        return data[:i] + bytes([data[i] ^ (1 << draw(st.integers(0, 7)))]) + data[i + 1:]
+        return data[:i] + bytes([data[i] ^ (1 << draw(st.integers(0, 7)))]) + data[i + 1 :]
     if kind == "insert":
         return data[:i] + draw(st.binary(min_size=1, max_size=16)) + data[i:]
     if kind == "delete":
-        return data[:i] + data[i + draw(st.integers(1, 64)):]
+        return data[:i] + data[i + draw(st.integers(1, 64)) :]
     if kind == "truncate":
         return data[:i]
     return draw(st.binary(max_size=256))
@@ -161,20 +220,24 @@ def op_column(draw, m):
     c = draw(st.integers(0, len(rows[0]) - 1))
     kind = draw(st.sampled_from(["rename", "drop", "duplicate", "fill", "ragged"]))
     if kind == "rename":
-        rows[0][c] = draw(st.one_of(st.sampled_from(["Robot_X", "agent_1_x", "agent__x",
-                                                     "agent_0_theta", "scene_id", "t", ""]),
-                                    st.text(max_size=10)))
+        rows[0][c] = draw(
+            st.one_of(
+                st.sampled_from(
+                    ["Robot_X", "agent_1_x", "agent__x", "agent_0_theta", "scene_id", "t", ""]
+                ),
+                st.text(max_size=10),
+            )
+        )
     elif kind == "drop":
-        rows = [r[:c] + r[c + 1:] for r in rows]
+        rows = [r[:c] + r[c + 1 :] for r in rows]
     elif kind == "duplicate":
         rows = [r + [r[c]] if c < len(r) else r for r in rows]
     elif kind == "fill":
         v = draw(cells)
-        rows = [rows[0]] + [r[:c] + [v] + r[c + 1:] for r in rows[1:]]
+        rows = [rows[0]] + [r[:c] + [v] + r[c + 1 :] for r in rows[1:]]
     else:
         r = draw(st.integers(0, len(rows) - 1))
-        rows[r] = rows[r][:draw(st.integers(0, len(rows[r])))] + draw(
-            st.lists(cells, max_size=3))
+        rows[r] = rows[r][: draw(st.integers(0, len(rows[r])))] + draw(st.lists(cells, max_size=3))
     _put_csv(m, rows)
     return m
 
@@ -189,12 +252,12 @@ def op_rows(draw, m):
         body = draw(st.permutations(body))
     elif kind == "drop":
         i = draw(st.integers(0, len(body) - 1))
-        body = body[:i] + body[i + draw(st.integers(1, 30)):]
+        body = body[:i] + body[i + draw(st.integers(1, 30)) :]
     elif kind == "dup":
         i = draw(st.integers(0, len(body) - 1))
-        body = body[:i] + [body[i]] * draw(st.integers(2, 5)) + body[i + 1:]
+        body = body[:i] + [body[i]] * draw(st.integers(2, 5)) + body[i + 1 :]
     else:
-        body = body[:draw(st.integers(0, 3))]
+        body = body[: draw(st.integers(0, 3))]
     _put_csv(m, [rows[0]] + body)
     return m
 
@@ -224,9 +287,9 @@ def op_meta(draw, m):
     return _yaml_op(draw, m, "dataset.yaml", META_KEYS)
 
 
-big_ints = st.one_of(st.integers(-10, 10), st.integers(-10**30, 10**30))
+big_ints = st.one_of(st.integers(-10, 10), st.integers(-(10**30), 10**30))
 META_VALUES = {
-    "window_s": st.one_of(st.floats(), st.integers(-10**30, 10**30)),
+    "window_s": st.one_of(st.floats(), st.integers(-(10**30), 10**30)),
     "rating_scale": st.lists(big_ints, min_size=0, max_size=3),
     "high_threshold": st.one_of(big_ints, st.floats()),
     "name": st.one_of(st.text(max_size=30), yaml_scalars),
@@ -248,14 +311,24 @@ def op_meta_value(draw, m):
 
 
 MAP_VALUES = {
-    "resolution": st.one_of(st.floats(), st.integers(-10**30, 10**30)),
+    "resolution": st.one_of(st.floats(), st.integers(-(10**30), 10**30)),
     "origin": st.lists(st.one_of(st.floats(), big_ints), max_size=4),
     "negate": st.one_of(big_ints, st.booleans(), st.text(max_size=3)),
     "occupied_thresh": st.floats(),
     "free_thresh": st.floats(),
     "mode": st.sampled_from(["trinary", "scale", "raw", "Raw", ""]),
-    "image": st.sampled_from(["map.png", "../map.png", "/etc/passwd", "", "missing.png",
-                              "C:\\map.png", "sub/../map.png", "map.yaml"]),
+    "image": st.sampled_from(
+        [
+            "map.png",
+            "../map.png",
+            "/etc/passwd",
+            "",
+            "missing.png",
+            "C:\\map.png",
+            "sub/../map.png",
+            "map.yaml",
+        ]
+    ),
 }
 
 
@@ -283,8 +356,11 @@ def op_map_image(draw, m):
     if kind == "bytes":
         m["maps/w/map.png"] = _bytes_op(draw, m.get("maps/w/map.png", b""))
         return m
-    mode = draw(st.sampled_from(["L", "LA", "RGB", "RGBA", "P", "1", "I", "I;16", "F",
-                                 "CMYK", "YCbCr", "PA"]))
+    mode = draw(
+        st.sampled_from(
+            ["L", "LA", "RGB", "RGBA", "P", "1", "I", "I;16", "F", "CMYK", "YCbCr", "PA"]
+        )
+    )
     w, h = (draw(st.integers(1, 40)), draw(st.integers(1, 40))) if kind == "size" else (16, 12)
     fmt = draw(st.sampled_from(["PNG", "PPM", "TIFF", "GIF", "BMP", "JPEG"]))
     try:
@@ -306,8 +382,9 @@ def op_members(draw, m):
         old = draw(st.sampled_from(names))
         m[draw(member_names)] = m.pop(old)
     elif kind == "add":
-        m[draw(member_names)] = draw(st.one_of(st.binary(max_size=64),
-                                               st.sampled_from(list(BASE.values()))))
+        m[draw(member_names)] = draw(
+            st.one_of(st.binary(max_size=64), st.sampled_from(list(BASE.values())))
+        )
     elif kind == "prefix":
         top = draw(st.sampled_from(["b/", "b/c/", "__MACOSX/", "./", ""]))
         m = {top + k: v for k, v in m.items()}
@@ -336,8 +413,19 @@ def op_table_format(draw, m):
     return m
 
 
-OPS = [op_member_bytes, op_cell, op_column, op_rows, op_meta, op_meta_value, op_map_yaml,
-       op_map_value, op_map_image, op_members, op_table_format]
+OPS = [
+    op_member_bytes,
+    op_cell,
+    op_column,
+    op_rows,
+    op_meta,
+    op_meta_value,
+    op_map_yaml,
+    op_map_value,
+    op_map_image,
+    op_members,
+    op_table_format,
+]
 
 
 @st.composite
@@ -353,13 +441,33 @@ def mutated_bundles(draw) -> bytes:
 
 # --- the oracle: what a loaded bundle must say, read without causalnav ----------------------
 
-META_DEFAULTS = {"description": "", "window_s": 8.0, "rating_scale": (1, 5),
-                 "high_threshold": 4, "frame": "world", "units": "metres/radians"}
+META_DEFAULTS = {
+    "description": "",
+    "window_s": 8.0,
+    "rating_scale": (1, 5),
+    "high_threshold": 4,
+    "frame": "world",
+    "units": "metres/radians",
+}
 TEXT = ("participant_id", "sample_id", "scene_id")
 # "an empty cell, NA, NaN, null or None means missing" (docs/bundle-format.md), and the
 # spellings of them the reader also takes
-MISSING = {"", "NA", "N/A", "n/a", "NaN", "nan", "-nan", "-NaN", "NULL", "null", "None",
-           "none", "#N/A", "<NA>"}
+MISSING = {
+    "",
+    "NA",
+    "N/A",
+    "n/a",
+    "NaN",
+    "nan",
+    "-nan",
+    "-NaN",
+    "NULL",
+    "null",
+    "None",
+    "none",
+    "#N/A",
+    "<NA>",
+}
 
 
 def _load(data: bytes):
@@ -371,10 +479,18 @@ def _load(data: bytes):
         return None
     str(bundle.summary())
     meta = {k: getattr(bundle.meta, k) for k in ("name", *META_DEFAULTS)}
-    maps = {s: {"shape": m.image.shape[:2], "resolution": m.resolution,
-                "origin": tuple(m.origin), "negate": m.negate, "mode": m.mode,
-                "occupied_thresh": m.occupied_thresh, "free_thresh": m.free_thresh}
-            for s, m in bundle.maps.items()}
+    maps = {
+        s: {
+            "shape": m.image.shape[:2],
+            "resolution": m.resolution,
+            "origin": tuple(m.origin),
+            "negate": m.negate,
+            "mode": m.mode,
+            "occupied_thresh": m.occupied_thresh,
+            "free_thresh": m.free_thresh,
+        }
+        for s, m in bundle.maps.items()
+    }
     return {"meta": meta, "episodes": bundle.episodes, "maps": maps}
 
 
@@ -386,8 +502,12 @@ def _written(data: bytes) -> dict:
     files = {}
     for info in archive.infolist():
         name = posixpath.normpath(info.filename.replace("\\", "/"))
-        if (info.is_dir() or name in (".", "") or name.split("/")[0] == "__MACOSX"
-                or name.rsplit("/", 1)[-1] == ".DS_Store"):
+        if (
+            info.is_dir()
+            or name in (".", "")
+            or name.split("/")[0] == "__MACOSX"
+            or name.rsplit("/", 1)[-1] == ".DS_Store"
+        ):
             continue
         try:
             files[name] = archive.read(info)
@@ -437,16 +557,17 @@ def _assert_table(raw: pd.DataFrame, got: pd.DataFrame) -> None:
     assert len(got) == len(raw), (len(got), len(raw))
     cols = [str(c) for c in raw.columns]
     added = set(got.columns) - set(cols)
-    assert set(cols) <= set(got.columns) and added <= {"competence", "intention"}, \
-        (cols, list(got.columns))
+    assert set(cols) <= set(got.columns) and added <= {"competence", "intention"}, (
+        cols,
+        list(got.columns),
+    )
     for c in added:  # a rating column the file does not have: present, unrated
         assert got[c].isna().all(), c
     raw = raw.set_axis(cols, axis=1)
     sid = raw["sample_id"].map(_text)
     # rows by sample in order of first appearance, then t (in file order within a sample)
     first = {s: i for i, s in reversed(list(enumerate(sid)))}
-    order = sorted(range(len(raw)), key=lambda i: (first[sid.iloc[i]],
-                                                   _number(raw["t"].iloc[i])))
+    order = sorted(range(len(raw)), key=lambda i: (first[sid.iloc[i]], _number(raw["t"].iloc[i])))
     raw = raw.iloc[order].reset_index(drop=True)
     for c in cols:
         if c in TEXT:
@@ -455,7 +576,8 @@ def _assert_table(raw: pd.DataFrame, got: pd.DataFrame) -> None:
                 want = want.where(want.str.strip() != "", "")
             assert got[c].tolist() == want.tolist(), c
         elif c in ("t", "competence", "intention", "surprise") or c.startswith(
-                ("robot_", "goal_", "human_", "agent_")):
+            ("robot_", "goal_", "human_", "agent_")
+        ):
             want = np.array([_number(v) for v in raw[c]], dtype=float)
             have = got[c].to_numpy(dtype=float)
             same = (have == want) | (np.isnan(have) & np.isnan(want))
@@ -479,8 +601,12 @@ def _assert_maps(files: dict, maps: dict) -> None:
         doc = yaml.safe_load(files[f"maps/{scene}/map.yaml"].decode("utf-8-sig"))
         assert m["resolution"] == doc["resolution"], (scene, m, doc)
         assert m["origin"] == tuple(doc["origin"]), (scene, m, doc)
-        for key, default in (("negate", 0), ("mode", "trinary"),
-                             ("occupied_thresh", 0.65), ("free_thresh", 0.196)):
+        for key, default in (
+            ("negate", 0),
+            ("mode", "trinary"),
+            ("occupied_thresh", 0.65),
+            ("free_thresh", 0.196),
+        ):
             assert m[key] == doc.get(key, default), (scene, key, m, doc)
         image = posixpath.normpath(posixpath.join("maps", scene, doc["image"]))
         w, h = Image.open(io.BytesIO(files[image])).size
@@ -521,6 +647,7 @@ def _set(column: str, value: str, rows=(5,)):
     def edit(header, body):
         for r in rows:
             body[r][header.index(column)] = value
+
     return edit
 
 
@@ -539,21 +666,26 @@ def _meta_set(**changes) -> bytes:
 # as written (a reader that took "abc" for a missing heading, stripped the space off an id
 # or kept rows in file order would accept them as something else).
 EXAMPLES = [
-    _edited(_set("agent_0_theta", "abc")),     # not a number: refused
-    _edited(_set("robot_x", " 0.5 ")),         # a number with spaces: 0.5
+    _edited(_set("agent_0_theta", "abc")),  # not a number: refused
+    _edited(_set("robot_x", " 0.5 ")),  # a number with spaces: 0.5
     _edited(_set("participant_id", " p1", rows=range(21, 42))),  # an id is verbatim
-    _edited(_set("agent_0_theta", "NA", rows=range(21, 42))),    # missing headings
-    _edited(_set("competence", "4.0", rows=range(0, 21))),       # a whole rating
-    _edited(_set("scene_id", "", rows=range(63, 84))),            # a sample with no map
-    _edited(_interleave),                      # rows of two samples interleaved
-    _meta_set(window_s=-3.0),                  # refused, not read as the default 8 s
-    _meta_set(rating_scale=[5, 1]),            # refused, not read as [1, 5]
+    _edited(_set("agent_0_theta", "NA", rows=range(21, 42))),  # missing headings
+    _edited(_set("competence", "4.0", rows=range(0, 21))),  # a whole rating
+    _edited(_set("scene_id", "", rows=range(63, 84))),  # a sample with no map
+    _edited(_interleave),  # rows of two samples interleaved
+    _meta_set(window_s=-3.0),  # refused, not read as the default 8 s
+    _meta_set(rating_scale=[5, 1]),  # refused, not read as [1, 5]
 ]
 
 
-@settings(max_examples=FUZZ_EXAMPLES or 60, deadline=DEADLINE_MS, database=None,
-          derandomize=not LONG_RUN, print_blob=True,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@settings(
+    max_examples=FUZZ_EXAMPLES or 60,
+    deadline=DEADLINE_MS,
+    database=None,
+    derandomize=not LONG_RUN,
+    print_blob=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
 @given(mutated_bundles())
 @example(EXAMPLES[0])
 @example(EXAMPLES[1])

@@ -24,13 +24,21 @@ import pytest
 import yaml
 from capped import capped
 from conftest import ROOT, make_episodes
-from hostile import (CLI_CHILD, billion_laughs, deep_yaml, gzip_bomb_bytes, valid_members,
-                     with_meta, zip_bomb, zip_of)
+from hostile import (
+    CLI_CHILD,
+    billion_laughs,
+    deep_yaml,
+    gzip_bomb_bytes,
+    valid_members,
+    with_meta,
+    zip_bomb,
+    zip_of,
+)
 
 from causalnav import cli, load_bundle, load_model
-from causalnav.exceptions import BundleError, ConfigError, ModelError
 from causalnav.data.limits import LIMITS, limit
 from causalnav.data.maps import from_occupancy, map_files
+from causalnav.exceptions import BundleError, ConfigError, ModelError
 
 # Python-tracked allocations while refusing (tracemalloc): a refused file is never inflated
 # past CAUSALNAV_MAX_FILE_BYTES (256 MiB; the gzip-size case reaches it on purpose)
@@ -38,6 +46,7 @@ PEAK_BYTES = 400 * 2**20
 
 
 # --- the hostile kinds ------------------------------------------------------------------
+
 
 def _parquet(df: pd.DataFrame, **kw) -> bytes:
     buf = io.BytesIO()
@@ -91,9 +100,16 @@ def _huge_png_map() -> bytes:
     buf = io.BytesIO()
     Image.new("L", (6000, 5000), 254).save(buf, format="PNG")
     m = valid_members()
-    m["maps/big/map.yaml"] = yaml.safe_dump({
-        "image": "map.png", "resolution": 0.05, "origin": [0.0, 0.0, 0.0], "negate": 0,
-        "occupied_thresh": 0.65, "free_thresh": 0.196}).encode()
+    m["maps/big/map.yaml"] = yaml.safe_dump(
+        {
+            "image": "map.png",
+            "resolution": 0.05,
+            "origin": [0.0, 0.0, 0.0],
+            "negate": 0,
+            "occupied_thresh": 0.65,
+            "free_thresh": 0.196,
+        }
+    ).encode()
     m["maps/big/map.png"] = buf.getvalue()
     return zip_of(m)
 
@@ -120,43 +136,82 @@ CASES = [
     ("billion-laughs", lambda: with_meta(billion_laughs()), {}, "yaml_nodes"),
     # the zip
     ("zip-member-size", zip_bomb, {"CAUSALNAV_MAX_ZIP_RATIO": "100000"}, "file_bytes"),
-    ("zip-total-size", lambda: zip_of(valid_members()),
-     {"CAUSALNAV_MAX_BUNDLE_BYTES": "4000"}, "bundle_bytes"),
+    (
+        "zip-total-size",
+        lambda: zip_of(valid_members()),
+        {"CAUSALNAV_MAX_BUNDLE_BYTES": "4000"},
+        "bundle_bytes",
+    ),
     ("zip-members", _many_members, {}, "zip_members"),
     ("gzip-bomb", lambda: _with_table("episodes.csv.gz", gzip_bomb_bytes()), {}, "zip_ratio"),
-    ("gzip-size", lambda: _with_table("episodes.csv.gz", gzip_bomb_bytes()),
-     {"CAUSALNAV_MAX_ZIP_RATIO": "100000"}, "file_bytes"),
+    (
+        "gzip-size",
+        lambda: _with_table("episodes.csv.gz", gzip_bomb_bytes()),
+        {"CAUSALNAV_MAX_ZIP_RATIO": "100000"},
+        "file_bytes",
+    ),
     # YAML
-    ("yaml-size", lambda: with_meta(b"name: big\n# " + np.random.default_rng(0).bytes(2**19)
-                                    .hex().encode() + b"\n"), {}, "yaml_bytes"),
+    (
+        "yaml-size",
+        lambda: with_meta(
+            b"name: big\n# " + np.random.default_rng(0).bytes(2**19).hex().encode() + b"\n"
+        ),
+        {},
+        "yaml_bytes",
+    ),
     ("yaml-nesting", lambda: with_meta(deep_yaml()), {}, "nesting"),
     ("map-yaml-nesting", _deep_map_yaml, {}, "nesting"),
     # the table
     ("csv-rows", lambda: zip_of(valid_members()), {"CAUSALNAV_MAX_ROWS": "100"}, "rows"),
-    ("parquet-rows", lambda: _with_table("episodes.parquet", _parquet(make_episodes())),
-     {"CAUSALNAV_MAX_ROWS": "100"}, "rows"),
+    (
+        "parquet-rows",
+        lambda: _with_table("episodes.parquet", _parquet(make_episodes())),
+        {"CAUSALNAV_MAX_ROWS": "100"},
+        "rows",
+    ),
     ("csv-columns", _wide_csv, {}, "columns"),
     ("csv-cells", lambda: zip_of(valid_members()), {"CAUSALNAV_MAX_CELLS": "1000"}, "cells"),
-    ("parquet-row-groups",
-     lambda: _with_table("episodes.parquet", _parquet(make_episodes(), row_group_size=1)),
-     {}, "parquet_row_groups"),
-    ("parquet-footer", lambda: _with_table("episodes.parquet", _parquet(make_episodes())),
-     {"CAUSALNAV_MAX_PARQUET_METADATA_BYTES": "100"}, "parquet_metadata_bytes"),
+    (
+        "parquet-row-groups",
+        lambda: _with_table("episodes.parquet", _parquet(make_episodes(), row_group_size=1)),
+        {},
+        "parquet_row_groups",
+    ),
+    (
+        "parquet-footer",
+        lambda: _with_table("episodes.parquet", _parquet(make_episodes())),
+        {"CAUSALNAV_MAX_PARQUET_METADATA_BYTES": "100"},
+        "parquet_metadata_bytes",
+    ),
     ("parquet-text-expands", lambda: _long_text_parquet(300_000), {}, "file_bytes"),
     ("samples", lambda: zip_of(valid_members()), {"CAUSALNAV_MAX_SAMPLES": "3"}, "samples"),
-    ("participants", lambda: zip_of(valid_members()), {"CAUSALNAV_MAX_PARTICIPANTS": "1"},
-     "participants"),
+    (
+        "participants",
+        lambda: zip_of(valid_members()),
+        {"CAUSALNAV_MAX_PARTICIPANTS": "1"},
+        "participants",
+    ),
     ("agents", lambda: _agents(101), {}, "agents"),
     # maps
-    ("maps", lambda: _with_maps({"a": _small_map(), "b": _small_map()}),
-     {"CAUSALNAV_MAX_MAPS": "1"}, "maps"),
+    (
+        "maps",
+        lambda: _with_maps({"a": _small_map(), "b": _small_map()}),
+        {"CAUSALNAV_MAX_MAPS": "1"},
+        "maps",
+    ),
     ("map-pixels", _huge_png_map, {}, "map_pixels"),
-    ("total-map-pixels", lambda: _with_maps({"a": _small_map(), "b": _small_map()}),
-     {"CAUSALNAV_MAX_TOTAL_MAP_PIXELS": "1000"}, "total_map_pixels"),
+    (
+        "total-map-pixels",
+        lambda: _with_maps({"a": _small_map(), "b": _small_map()}),
+        {"CAUSALNAV_MAX_TOTAL_MAP_PIXELS": "1000"},
+        "total_map_pixels",
+    ),
 ]
 # row groups need more than the default 10,000 only when the table is that long: lower it
-CASES = [(i, b, {**e, "CAUSALNAV_MAX_PARQUET_ROW_GROUPS": "10"} if k == "parquet_row_groups"
-          else e, k) for i, b, e, k in CASES]
+CASES = [
+    (i, b, {**e, "CAUSALNAV_MAX_PARQUET_ROW_GROUPS": "10"} if k == "parquet_row_groups" else e, k)
+    for i, b, e, k in CASES
+]
 
 
 @pytest.fixture(scope="module")
@@ -210,8 +265,7 @@ def test_load_bundle_refuses(case_id, build, env, key, built, monkeypatch):
 
 
 @pytest.mark.parametrize("case_id,build,env,key", CASES, ids=[c[0] for c in CASES])
-def test_cli_validate_refuses_with_exit_2(case_id, build, env, key, built, monkeypatch,
-                                          tmp_path):
+def test_cli_validate_refuses_with_exit_2(case_id, build, env, key, built, monkeypatch, tmp_path):
     path = tmp_path / f"{case_id}.zip"
     path.write_bytes(_case_bytes(built, case_id, build))
     for name, value in env.items():
@@ -259,8 +313,10 @@ def test_a_bad_limit_setting_is_a_config_error(monkeypatch, tmp_path, capsys):
 
 
 def test_yaml_anchors_within_the_limit_still_load():
-    doc = (b"name: anchors\nprovenance:\n  base: &b {speed: 1.0, n: [1, 2]}\n"
-           b"  copy: *b\n  merged: {<<: *b, n: [3]}\n")
+    doc = (
+        b"name: anchors\nprovenance:\n  base: &b {speed: 1.0, n: [1, 2]}\n"
+        b"  copy: *b\n  merged: {<<: *b, n: [3]}\n"
+    )
     b = load_bundle(with_meta(doc))
     assert b.meta.provenance["copy"] == {"speed": 1.0, "n": [1, 2]}
     assert b.meta.provenance["merged"] == {"speed": 1.0, "n": [3]}
@@ -279,14 +335,23 @@ def test_the_defaults_admit_a_study_ten_times_the_bundled_dataset():
     b = load_bundle(ROOT / "assets" / "robot_following_sim")
     s = b.summary()
     columns = [str(c) for c in b.episodes.columns]
-    assert size_problems(10 * len(b.episodes), columns, "episodes",
-                         n_samples=10 * s.samples, n_participants=10 * s.participants) == []
+    assert (
+        size_problems(
+            10 * len(b.episodes),
+            columns,
+            "episodes",
+            n_samples=10 * s.samples,
+            n_participants=10 * s.participants,
+        )
+        == []
+    )
     # ...and stay finite: 100x is refused, by the rows
     [problem] = size_problems(100 * len(b.episodes), columns, "episodes")
     assert "CAUSALNAV_MAX_ROWS" in problem.message
 
 
 # --- the two crashes of the issue, in a subprocess with a memory cap ---------------------
+
 
 def _run_capped(args, cap_bytes: int, timeout: float):
     """Run the CLI with ARGS in a fresh Python whose address space is capped at
@@ -297,8 +362,14 @@ def _run_capped(args, cap_bytes: int, timeout: float):
     def cap():
         resource.setrlimit(resource.RLIMIT_AS, (cap_bytes, cap_bytes))
 
-    proc = subprocess.run([sys.executable, "-c", CLI_CHILD, *args], cwd=ROOT,
-                          capture_output=True, text=True, preexec_fn=cap, timeout=timeout)
+    proc = subprocess.run(
+        [sys.executable, "-c", CLI_CHILD, *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        preexec_fn=cap,
+        timeout=timeout,
+    )
     lines = proc.stderr.strip().splitlines()
     rss = int(lines[-1].split()[1]) * 1024 if lines and lines[-1].startswith("maxrss") else -1
     return proc.returncode, proc.stderr, rss
@@ -315,10 +386,12 @@ def baseline_rss(tmp_path_factory):
 
 
 @pytest.mark.parametrize("kind", ["zip-bomb", "billion-laughs", "deep-yaml"])
-def test_the_reported_crashes_exit_2_quickly_with_bounded_memory(kind, tmp_path,
-                                                                 baseline_rss):
-    data = {"zip-bomb": zip_bomb, "billion-laughs": lambda: with_meta(billion_laughs()),
-            "deep-yaml": lambda: with_meta(deep_yaml())}[kind]()
+def test_the_reported_crashes_exit_2_quickly_with_bounded_memory(kind, tmp_path, baseline_rss):
+    data = {
+        "zip-bomb": zip_bomb,
+        "billion-laughs": lambda: with_meta(billion_laughs()),
+        "deep-yaml": lambda: with_meta(deep_yaml()),
+    }[kind]()
     path = tmp_path / f"{kind}.zip"
     path.write_bytes(data)
     # 2 GiB of address space: room for Python, pandas and pyarrow, far too little to
@@ -357,8 +430,9 @@ def _model_variants(tmp_path):
     return out
 
 
-@pytest.mark.parametrize("variant", ["tampered", "truncated", "future-version", "nested",
-                                     "not-utf8"])
+@pytest.mark.parametrize(
+    "variant", ["tampered", "truncated", "future-version", "nested", "not-utf8"]
+)
 def test_bad_model_files_are_refused_with_exit_2(variant, tmp_path, capsys):
     path, expect = _model_variants(tmp_path)[variant]
     with pytest.raises(ModelError, match=expect):
@@ -382,9 +456,12 @@ def test_an_oversized_model_file_is_refused(tmp_path, monkeypatch, capsys):
 
 def test_docs_list_every_limit_with_its_default():
     text = (ROOT / "docs" / "bundle-format.md").read_text()
-    rows = {line.split("|")[3].strip(" `"): line.split("|")[2] for line in text.splitlines()
-            if line.startswith("| ") and "`CAUSALNAV_MAX_" in line}
-    assert set(rows) == {l.env for l in LIMITS.values()}
+    rows = {
+        line.split("|")[3].strip(" `"): line.split("|")[2]
+        for line in text.splitlines()
+        if line.startswith("| ") and "`CAUSALNAV_MAX_" in line
+    }
+    assert set(rows) == {lim.env for lim in LIMITS.values()}
     for spec in LIMITS.values():
         assert f"{spec.default:,} " in rows[spec.env], (spec.env, rows[spec.env])
 

@@ -18,7 +18,7 @@ def _add(a, b):
 def test_compiled_caches_where_it_can():
     fn = _jit.compiled()(_add)
     assert fn(2, 3) == 5
-    assert fn._cache.__class__.__name__ != "NullCache"   # numba keeps it on disk
+    assert fn._cache.__class__.__name__ != "NullCache"  # numba keeps it on disk
 
 
 def test_compiled_without_a_cache_location_compiles_in_memory(monkeypatch):
@@ -36,5 +36,5 @@ def test_compiled_without_a_cache_location_compiles_in_memory(monkeypatch):
         fn = _jit.compiled(nogil=True)(_add)
     assert fn(2, 3) == 5
     with warnings.catch_warnings():
-        warnings.simplefilter("error")                   # warned once, not per function
+        warnings.simplefilter("error")  # warned once, not per function
         assert _jit.compiled()(_add)(1, 1) == 2

@@ -12,8 +12,9 @@ SCRIPT = ROOT / "docs" / "scripts" / "layers.py"
 
 
 def _run(*args: str) -> str:
-    res = subprocess.run([sys.executable, str(SCRIPT), *args], cwd=ROOT, capture_output=True,
-                         text=True, timeout=60)
+    res = subprocess.run(
+        [sys.executable, str(SCRIPT), *args], cwd=ROOT, capture_output=True, text=True, timeout=60
+    )
     assert res.returncode == 0, res.stderr
     return res.stdout
 

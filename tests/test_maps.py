@@ -10,9 +10,18 @@ import pytest
 import yaml
 from PIL import Image
 
+from causalnav.data.maps import (
+    FREE,
+    OCCUPIED,
+    UNKNOWN,
+    OccupancyMap,
+    from_occupancy,
+    map_files,
+    read_map,
+    read_map_from_bytes,
+    write_map,
+)
 from causalnav.exceptions import BundleError, ConfigError
-from causalnav.data.maps import (FREE, OCCUPIED, UNKNOWN, OccupancyMap, from_occupancy,
-                                 map_files, read_map, read_map_from_bytes, write_map)
 
 
 def _png(array: np.ndarray) -> bytes:
@@ -22,8 +31,14 @@ def _png(array: np.ndarray) -> bytes:
 
 
 def _yaml(**overrides) -> bytes:
-    doc = {"image": "m.png", "resolution": 0.5, "origin": [0.0, 0.0, 0.0], "negate": 0,
-           "occupied_thresh": 0.65, "free_thresh": 0.196}
+    doc = {
+        "image": "m.png",
+        "resolution": 0.5,
+        "origin": [0.0, 0.0, 0.0],
+        "negate": 0,
+        "occupied_thresh": 0.65,
+        "free_thresh": 0.196,
+    }
     doc.update(overrides)
     doc = {k: v for k, v in doc.items() if v is not None}
     return yaml.safe_dump(doc).encode()
@@ -35,6 +50,7 @@ def _load(pixels: np.ndarray, **overrides) -> OccupancyMap:
 
 # --- the real SEAN warehouse map (800 x 800 px, 0.1 m/px, origin (-40, -40), thresholds
 # 0.5 / 0.5, negate 0) -------------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def sean(real_map_dir):
@@ -88,6 +104,7 @@ def test_real_map_round_trips_through_write_map(sean, tmp_path):
 
 
 # --- map_server arithmetic on tiny synthetic images -------------------------------------
+
 
 def test_trinary_thresholds_by_hand():
     # p = (255 - v) / 255; occupied if p > 0.65 (v <= 89), free if p < 0.196 (v >= 206)
@@ -157,7 +174,11 @@ def test_origin_offset_and_row_zero_is_top():
     assert m.world_to_cell(10.5, 20.5) == (1, 0)
     assert m.world_to_cell(12.5, 21.5) == (0, 2)
     assert m.is_occupied([10.5, 12.5, 10.5, 12.5], [21.5, 20.5, 20.5, 21.5]).tolist() == [
-        True, True, False, False]
+        True,
+        True,
+        False,
+        False,
+    ]
     # just left of / below the origin is outside, not cell 0 (floor, not truncation)
     assert m.world_to_cell(9.9, 20.5) == (1, -1)
     assert m.contains(9.9, 20.5) == np.False_
@@ -173,6 +194,7 @@ def test_yaw_rotates_the_grid_about_the_origin():
 
 
 # --- from_occupancy ----------------------------------------------------------------------
+
 
 def test_from_occupancy_bool_and_int(tmp_path):
     grid = np.array([[True, False], [False, False]])
@@ -211,11 +233,13 @@ def test_constructor_validates():
     with pytest.raises(ConfigError, match="uint8"):
         OccupancyMap(image=np.zeros((2, 2), float), resolution=1.0, origin=(0, 0, 0))
     with pytest.raises(ConfigError, match="mode"):
-        OccupancyMap(image=np.zeros((2, 2), np.uint8), resolution=1.0, origin=(0, 0, 0),
-                     mode="binary")
+        OccupancyMap(
+            image=np.zeros((2, 2), np.uint8), resolution=1.0, origin=(0, 0, 0), mode="binary"
+        )
 
 
 # --- yaml / image validation --------------------------------------------------------------
+
 
 def _problems(yaml_bytes, images, name="maps/w/map.yaml"):
     with pytest.raises(BundleError) as exc:
@@ -224,13 +248,27 @@ def _problems(yaml_bytes, images, name="maps/w/map.yaml"):
 
 
 def test_missing_keys_and_wrong_types_are_all_reported():
-    text = yaml.safe_dump({"image": "m.png", "resolution": "fine", "origin": [0, 0],
-                           "negate": 3, "occupied_thresh": 1.5, "mode": "binary"}).encode()
+    text = yaml.safe_dump(
+        {
+            "image": "m.png",
+            "resolution": "fine",
+            "origin": [0, 0],
+            "negate": 3,
+            "occupied_thresh": 1.5,
+            "mode": "binary",
+        }
+    ).encode()
     probs = _problems(text, {"m.png": _png(np.zeros((1, 1), np.uint8))})
     msgs = " | ".join(p.message for p in probs)
     assert all(p.file == "maps/w/map.yaml" for p in probs)
-    for needle in ("missing key 'free_thresh'", "'resolution'", "'origin'", "'negate'",
-                   "'occupied_thresh'", "'mode'"):
+    for needle in (
+        "missing key 'free_thresh'",
+        "'resolution'",
+        "'origin'",
+        "'negate'",
+        "'occupied_thresh'",
+        "'mode'",
+    ):
         assert needle in msgs
 
 

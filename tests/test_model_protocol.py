@@ -45,8 +45,18 @@ class _Complete:
         return np.array(["unseen"])
 
 
-MEMBERS = ("n_steps", "discretizer_", "cardinality_", "outcomes_", "parents",
-           "probability_table", "support_table", "encode", "predict_proba", "split_of")
+MEMBERS = (
+    "n_steps",
+    "discretizer_",
+    "cardinality_",
+    "outcomes_",
+    "parents",
+    "probability_table",
+    "support_table",
+    "encode",
+    "predict_proba",
+    "split_of",
+)
 
 
 @pytest.fixture(scope="module")
@@ -84,7 +94,8 @@ def test_mypy_checks_the_signatures(tmp_path):
     takes no data (which isinstance cannot tell)."""
     api = pytest.importorskip("mypy.api")
     snippet = tmp_path / "use_protocol.py"
-    snippet.write_text(textwrap.dedent("""\
+    snippet.write_text(
+        textwrap.dedent("""\
         from typing import Any, Iterable, Mapping, NoReturn, Sequence
 
         from causalnav.model.causal_model import CausalModel
@@ -118,11 +129,21 @@ def test_mypy_checks_the_signatures(tmp_path):
 
         def wrong(obj: WrongEncode) -> FittedModel:
             return obj  # line 33
-        """))
-    out, err, _ = api.run([
-        "--config-file", str(ROOT / "pyproject.toml"), "--follow-imports", "silent",
-        "--cache-dir", str(tmp_path / "cache"), "--no-error-summary", str(snippet)])
+        """)
+    )
+    out, err, _ = api.run(
+        [
+            "--config-file",
+            str(ROOT / "pyproject.toml"),
+            "--follow-imports",
+            "silent",
+            "--cache-dir",
+            str(tmp_path / "cache"),
+            "--no-error-summary",
+            str(snippet),
+        ]
+    )
     errors = [line for line in out.splitlines() if ": error:" in line]
     assert [line.split(":")[1] for line in errors] == ["29", "33"], out + err
-    assert all("expected \"FittedModel\"" in line for line in errors), out
+    assert all('expected "FittedModel"' in line for line in errors), out
     assert "def encode(self, data: Features)" in out, out  # the one conflicting member

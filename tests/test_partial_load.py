@@ -10,14 +10,13 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
+from conftest import ROOT, make_episodes, write_bundle_dir
 
 from causalnav import BundleError, load_bundle
 from causalnav.cli import main
 from causalnav.data import bundle as bundle_module
 from causalnav.data import cache
 from causalnav.search.feasibility import robot_statistics
-
-from conftest import ROOT, make_episodes, write_bundle_dir
 
 DEFAULT = ROOT / "assets" / "robot_following_sim"
 MODEL = ROOT / "assets" / "robot_following_sim.model.json"
@@ -36,8 +35,11 @@ def _rows_of(bundle, sample_id):
 def test_the_rows_of_one_sample_equal_the_whole_bundles(monkeypatch):
     validated = []
     real = bundle_module._validate_episodes
-    monkeypatch.setattr(bundle_module, "_validate_episodes",
-                        lambda df, *a, **k: validated.append(len(df)) or real(df, *a, **k))
+    monkeypatch.setattr(
+        bundle_module,
+        "_validate_episodes",
+        lambda df, *a, **k: validated.append(len(df)) or real(df, *a, **k),
+    )
     part = load_bundle(DEFAULT, samples=["P01_S48"])
     assert validated == [41]  # only that sample's 41 frames were validated
     whole = load_bundle(DEFAULT)
@@ -56,15 +58,18 @@ def test_only_the_row_groups_holding_the_sample_are_read(tmp_path, monkeypatch):
     assert pq.ParquetFile(out / "episodes.parquet").metadata.num_row_groups == 3000
     read = []
     real = pq.ParquetFile.read_row_groups
-    monkeypatch.setattr(pq.ParquetFile, "read_row_groups",
-                        lambda self, groups, *a, **k: read.append(list(groups))
-                        or real(self, groups, *a, **k))
+    monkeypatch.setattr(
+        pq.ParquetFile,
+        "read_row_groups",
+        lambda self, groups, *a, **k: read.append(list(groups)) or real(self, groups, *a, **k),
+    )
     part = load_bundle(out, samples=["P01_S48", "P03_S02"])
     i, j = whole.sample_ids.index("P01_S48"), whole.sample_ids.index("P03_S02")
     assert read == [sorted([i, j])]
     for sid in ("P01_S48", "P03_S02"):
-        pd.testing.assert_frame_equal(_rows_of(part, sid).reset_index(drop=True),
-                                      _rows_of(whole, sid))
+        pd.testing.assert_frame_equal(
+            _rows_of(part, sid).reset_index(drop=True), _rows_of(whole, sid)
+        )
 
 
 def test_statistics_of_a_shuffled_table_match_the_validated_bundle(tmp_path):
@@ -108,8 +113,11 @@ def test_explain_reads_one_sample_and_answers_as_with_the_whole_bundle(capsys, m
 
     loads = []
     real = bundle_module.load_bundle
-    monkeypatch.setattr(bundle_module, "load_bundle",
-                        lambda *a, **k: loads.append(k.get("samples")) or real(*a, **k))
+    monkeypatch.setattr(
+        bundle_module,
+        "load_bundle",
+        lambda *a, **k: loads.append(k.get("samples")) or real(*a, **k),
+    )
     assert main(["explain", str(MODEL), str(DEFAULT), "--sample", "P01_S48", "--json"]) == 0
     assert loads == [["P01_S48"]]
     cli = json.loads(capsys.readouterr().out)

@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 import pyagrum as gum
 import pytest
+from conftest import ROOT
 
 from causalnav import ConfigError, load_bundle, load_model
 from causalnav.cli import main
@@ -21,8 +22,6 @@ from causalnav.model.features import compute_features
 from causalnav.model.structure import DEFAULT_STRUCTURE, default_structure, structure_for
 from causalnav.search.bfs import SearchSpace, search
 from causalnav.search.explain import explain_sample
-
-from conftest import ROOT
 
 BUNDLE = ROOT / "assets" / "robot_following_sim"
 MODEL = ROOT / "assets" / "robot_following_sim.model.json"
@@ -54,12 +53,14 @@ def three(bundle):
 
 # --- the bundle declares its ratings -----------------------------------------------------------
 
+
 def test_default_bundle_declares_competence_intention_and_its_surprise_column(bundle):
     assert bundle.meta.ratings == ()  # its dataset.yaml has no ratings: list
     got = [(r.name, r.scale, r.high_threshold) for r in bundle.declared_ratings]
     assert got == [(n, (1, 5), 4) for n in THREE]
-    no_surprise = bundle_from_frames(bundle.meta, bundle.episodes.drop(columns="surprise"),
-                                     maps=bundle.maps)
+    no_surprise = bundle_from_frames(
+        bundle.meta, bundle.episodes.drop(columns="surprise"), maps=bundle.maps
+    )
     assert [r.name for r in no_surprise.declared_ratings] == ["competence", "intention"]
 
 
@@ -67,10 +68,14 @@ def _with_safety(bundle, threshold=3):
     """The default bundle plus a 'safety' rating (surprise's scores), declared with its own
     threshold."""
     episodes = bundle.episodes.assign(safety=bundle.episodes["surprise"])
-    meta = dataclasses.replace(bundle.meta, ratings=(
-        Rating("competence", (1, 5), 4, "perceived competence"),
-        Rating("intention", (1, 5), 4, "perceived intention clarity"),
-        Rating("safety", (1, 5), threshold, "perceived safety")))
+    meta = dataclasses.replace(
+        bundle.meta,
+        ratings=(
+            Rating("competence", (1, 5), 4, "perceived competence"),
+            Rating("intention", (1, 5), 4, "perceived intention clarity"),
+            Rating("safety", (1, 5), threshold, "perceived safety"),
+        ),
+    )
     return bundle_from_frames(meta, episodes, maps=bundle.maps)
 
 
@@ -93,16 +98,19 @@ def test_undeclared_outcome_is_named(bundle):
         compute_features(bundle, outcomes=("competence", "intention", "safety"))
 
 
-@pytest.mark.parametrize("entry, needle", [
-    ({"name": "surprise", "scale": [5, 1]}, "rating 'surprise': 'scale'"),
-    ({"name": "surprise", "scale": [1, 5, 7]}, "rating 'surprise': 'scale'"),
-    ({"name": "surprise", "high_threshold": 1}, "rating 'surprise': 'high_threshold'"),
-    ({"name": "surprise", "high_threshold": 6}, "rating 'surprise': 'high_threshold'"),
-    ({"name": "surprise", "scale": [0, 3]}, "bundle's high_threshold 4 is outside it"),
-    ({"name": "surprise", "colour": "red"}, "unknown key 'colour'"),
-    ({"name": "robot_x"}, "rating 'robot_x': the name is taken"),
-    ({"label": "no name"}, "needs a 'name'"),
-])
+@pytest.mark.parametrize(
+    "entry, needle",
+    [
+        ({"name": "surprise", "scale": [5, 1]}, "rating 'surprise': 'scale'"),
+        ({"name": "surprise", "scale": [1, 5, 7]}, "rating 'surprise': 'scale'"),
+        ({"name": "surprise", "high_threshold": 1}, "rating 'surprise': 'high_threshold'"),
+        ({"name": "surprise", "high_threshold": 6}, "rating 'surprise': 'high_threshold'"),
+        ({"name": "surprise", "scale": [0, 3]}, "bundle's high_threshold 4 is outside it"),
+        ({"name": "surprise", "colour": "red"}, "unknown key 'colour'"),
+        ({"name": "robot_x"}, "rating 'robot_x': the name is taken"),
+        ({"label": "no name"}, "needs a 'name'"),
+    ],
+)
 def test_bad_ratings_entry_is_named(bundle, entry, needle):
     meta = {"name": "x", "ratings": [{"name": "competence"}, {"name": "intention"}, entry]}
     with pytest.raises(BundleError) as info:
@@ -111,21 +119,30 @@ def test_bad_ratings_entry_is_named(bundle, entry, needle):
 
 
 def test_declared_scale_validates_the_column(bundle):
-    meta = {"name": "x", "ratings": [{"name": "surprise", "scale": [1, 3],
-                                      "high_threshold": 2}]}
+    meta = {"name": "x", "ratings": [{"name": "surprise", "scale": [1, 3], "high_threshold": 2}]}
     with pytest.raises(BundleError, match="outside the scale of rating 'surprise' \\[1, 3\\]"):
         bundle_from_frames(meta, bundle.episodes, maps=bundle.maps)
 
 
 # --- a model with surprise as a third outcome --------------------------------------------------
 
+
 def test_three_outcome_model_trains_and_predicts(three, old, bundle):
     assert three.outcomes_ == THREE and old.outcomes_ == ("competence", "intention")
     table = three.predict(bundle)
     assert list(table.columns) == [
-        "sample_id", "participant_id", "p_competence", "p_intention", "p_surprise",
-        "competence_pred", "intention_pred", "surprise_pred",
-        "competence_true", "intention_true", "surprise_true"]
+        "sample_id",
+        "participant_id",
+        "p_competence",
+        "p_intention",
+        "p_surprise",
+        "competence_pred",
+        "intention_pred",
+        "surprise_pred",
+        "competence_true",
+        "intention_true",
+        "surprise_true",
+    ]
     assert table["p_surprise"].between(0, 1).all()
     truth = (bundle.ratings()["surprise"] >= 4).astype(int).to_numpy()
     np.testing.assert_array_equal(table["surprise_true"].to_numpy(int), truth)
@@ -185,12 +202,14 @@ def test_three_outcome_model_exports_and_pyagrum_agrees(three, bundle, tmp_path,
 
 # --- targets: one outcome, or a set that must all be satisfied ---------------------------------
 
+
 def test_target_set_is_the_minimum_over_its_outcomes(three):
     space = SearchSpace.from_model(three, "competence,surprise")
     assert space.targets == ("competence", "surprise")
     np.testing.assert_array_equal(
-        space.criterion(), np.minimum(space.probability["competence"],
-                                      space.probability["surprise"]))
+        space.criterion(),
+        np.minimum(space.probability["competence"], space.probability["surprise"]),
+    )
     both = SearchSpace.from_model(three, "both")
     assert both.targets == ("competence", "intention")
     assert SearchSpace.from_model(three, "competence,intention").targets == both.targets
@@ -224,8 +243,9 @@ def test_target_competence_surprise_requires_both(three, bundle):
 
 def test_explain_sample_with_a_target_set(three, bundle):
     sid = three.test_ids_[0]
-    exp = explain_sample(three, bundle, sid, target="competence,surprise", mode="paper",
-                         epsilon=0.3)
+    exp = explain_sample(
+        three, bundle, sid, target="competence,surprise", mode="paper", epsilon=0.3
+    )
     assert exp.result.targets == ("competence", "surprise")
     assert set(exp.prediction) == set(THREE) and set(exp.observed) == set(THREE)
     assert "P(surprise high)" in " ".join(exp.words)
@@ -240,25 +260,40 @@ def test_old_model_refuses_surprise_as_target(old, bundle):
 
 # --- structures that name declared ratings -----------------------------------------------------
 
+
 def test_structure_may_name_a_declared_rating():
     text = DEFAULT_STRUCTURE.to_text() + "robot_pos_change, total_robot_rotation -> surprise\n"
     s = structure_for(text, THREE)
-    assert s.outcomes == THREE and s.parents("surprise") == ("robot_pos_change",
-                                                             "total_robot_rotation")
+    assert s.outcomes == THREE and s.parents("surprise") == (
+        "robot_pos_change",
+        "total_robot_rotation",
+    )
     assert structure_for(None, THREE) is DEFAULT_STRUCTURE
-    assert structure_for(None, THREE, THREE).parents("surprise") == \
-        DEFAULT_STRUCTURE.parents("competence")
+    assert structure_for(None, THREE, THREE).parents("surprise") == DEFAULT_STRUCTURE.parents(
+        "competence"
+    )
 
 
-@pytest.mark.parametrize("text, ratings, outcomes, needle", [
-    ("robot_pos_change -> competence, intention, safety\n", THREE, None, "'safety' is neither"),
-    ("robot_pos_change -> competence, intention, surprise\n", ("competence", "intention"),
-     None, "'surprise' is neither"),
-    ("robot_pos_change -> competence, intention, surprise\n", THREE,
-     ("competence", "intention"), "names the rating(s) 'surprise', not among"),
-    (None, THREE, ("competence", "intention", "safety"), "'safety' not declared"),
-    (None, THREE, ("competence", "surprise"), "lack intention"),
-])
+@pytest.mark.parametrize(
+    "text, ratings, outcomes, needle",
+    [
+        ("robot_pos_change -> competence, intention, safety\n", THREE, None, "'safety' is neither"),
+        (
+            "robot_pos_change -> competence, intention, surprise\n",
+            ("competence", "intention"),
+            None,
+            "'surprise' is neither",
+        ),
+        (
+            "robot_pos_change -> competence, intention, surprise\n",
+            THREE,
+            ("competence", "intention"),
+            "names the rating(s) 'surprise', not among",
+        ),
+        (None, THREE, ("competence", "intention", "safety"), "'safety' not declared"),
+        (None, THREE, ("competence", "surprise"), "lack intention"),
+    ],
+)
 def test_structure_and_outcomes_errors_name_the_rating(text, ratings, outcomes, needle):
     with pytest.raises(ConfigError) as info:
         structure_for(text, ratings, outcomes)
@@ -266,6 +301,7 @@ def test_structure_and_outcomes_errors_name_the_rating(text, ratings, outcomes, 
 
 
 # --- the command line ------------------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def cli_model(tmp_path_factory):
@@ -275,20 +311,32 @@ def cli_model(tmp_path_factory):
     return out
 
 
-def test_cli_train_predict_explain_export_three_outcomes(cli_model, three, bundle, capsys,
-                                                        tmp_path):
+def test_cli_train_predict_explain_export_three_outcomes(
+    cli_model, three, bundle, capsys, tmp_path
+):
     model = load_model(cli_model)
     assert model.outcomes_ == THREE
     assert model.to_dict()["cpds"] == three.to_dict()["cpds"]
     code, out, _ = run(capsys, "predict", cli_model, BUNDLE)
     assert code == 0
     assert out.splitlines()[0] == ",".join(three.prediction_columns())
-    code, out, _ = run(capsys, "explain", cli_model, BUNDLE, "--sample", model.test_ids_[0],
-                       "--target", "competence,surprise", "--epsilon", "0.3")
+    code, out, _ = run(
+        capsys,
+        "explain",
+        cli_model,
+        BUNDLE,
+        "--sample",
+        model.test_ids_[0],
+        "--target",
+        "competence,surprise",
+        "--epsilon",
+        "0.3",
+    )
     assert code == 0 and "target competence,surprise" in out
     for fmt, suffix in (("bif", ".bif"), ("xmlbif", ".bifxml")):
-        code, _, _ = run(capsys, "export", cli_model, "--format", fmt,
-                         "--out", tmp_path / f"m{suffix}")
+        code, _, _ = run(
+            capsys, "export", cli_model, "--format", fmt, "--out", tmp_path / f"m{suffix}"
+        )
         assert code == 0
         assert "surprise" in gum.loadBN(str(tmp_path / f"m{suffix}")).names()
 
@@ -296,23 +344,35 @@ def test_cli_train_predict_explain_export_three_outcomes(cli_model, three, bundl
 def test_cli_structure_naming_surprise_models_it(capsys, tmp_path):
     structure = tmp_path / "s.txt"
     structure.write_text(DEFAULT_STRUCTURE.to_text() + "robot_pos_change -> surprise\n")
-    code, out, _ = run(capsys, "train", BUNDLE, "--out", tmp_path / "m.json",
-                       "--structure", structure)
+    code, out, _ = run(
+        capsys, "train", BUNDLE, "--out", tmp_path / "m.json", "--structure", structure
+    )
     assert code == 0 and "competence, intention, surprise" in out
     assert load_model(tmp_path / "m.json").parents("surprise") == ("robot_pos_change",)
 
 
 def test_cli_bad_outcomes_structure_and_target_exit_2(capsys, tmp_path):
-    code, _, err = run(capsys, "train", BUNDLE, "--out", tmp_path / "m.json",
-                       "--outcomes", "competence", "intention", "safety")
+    code, _, err = run(
+        capsys,
+        "train",
+        BUNDLE,
+        "--out",
+        tmp_path / "m.json",
+        "--outcomes",
+        "competence",
+        "intention",
+        "safety",
+    )
     assert code == 2 and "'safety' not declared" in err
     structure = tmp_path / "s.txt"
     structure.write_text("robot_pos_change -> competence, intention, safety\n")
-    code, _, err = run(capsys, "train", BUNDLE, "--out", tmp_path / "m.json",
-                       "--structure", structure)
+    code, _, err = run(
+        capsys, "train", BUNDLE, "--out", tmp_path / "m.json", "--structure", structure
+    )
     assert code == 2 and "'safety' is neither" in err
-    code, _, err = run(capsys, "explain", MODEL, BUNDLE, "--sample", "P10_S43",
-                       "--target", "competence,surprise")
+    code, _, err = run(
+        capsys, "explain", MODEL, BUNDLE, "--sample", "P10_S43", "--target", "competence,surprise"
+    )
     assert code == 2 and "'surprise' is not one" in err
     assert not (tmp_path / "m.json").exists()
 
@@ -320,8 +380,11 @@ def test_cli_bad_outcomes_structure_and_target_exit_2(capsys, tmp_path):
 def test_cli_bad_ratings_entry_exits_2(bundle, capsys, tmp_path):
     folder = write_bundle(bundle, tmp_path / "b")
     meta = folder / "dataset.yaml"
-    meta.write_text(meta.read_text().replace(
-        "frame: world", "ratings:\n- name: surprise\n  scale: [3, 1]\nframe: world"))
+    meta.write_text(
+        meta.read_text().replace(
+            "frame: world", "ratings:\n- name: surprise\n  scale: [3, 1]\nframe: world"
+        )
+    )
     code, _, err = run(capsys, "train", folder, "--out", tmp_path / "m.json")
     assert code == 2 and "rating 'surprise': 'scale'" in err
 

@@ -1,4 +1,5 @@
-"""Tests for causalnav.search.realisable: the realisable counterfactual search (docs/counterfactuals.md).
+"""Tests for causalnav.search.realisable: the realisable counterfactual search
+(docs/counterfactuals.md).
 
 The search's core on a hand-made 3 x 3 behaviour grid (expected verdicts worked out by hand),
 its invariants on random tables (hypothesis), and on the default bundle: the share of
@@ -10,34 +11,30 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 import pytest
+from cf_support import ROOT, default_assets
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from causalnav import ConfigError
-from causalnav.search.synthesis import behaviour_space, synthesize
-from causalnav.search.trajectory import frames_features
 from causalnav.cli import main
+from causalnav.geometry import wrap_angle
+from causalnav.model.features import features_from_arrays, features_of_trajectories
 from causalnav.search.bfs import SearchSpace
 from causalnav.search.explain import compare_modes, explain_sample
-from causalnav.model.features import features_from_arrays, features_of_trajectories
-from causalnav.geometry import wrap_angle
 from causalnav.search.realisable import BehaviourSpace, search_realisable
-
-from cf_support import ROOT, default_assets
+from causalnav.search.synthesis import behaviour_space, synthesize
+from causalnav.search.trajectory import frames_features
 
 POS, ROT = "robot_pos_change", "robot_rotation_change"
 DATA = Path(__file__).resolve().parent / "data"
 BUNDLE = str(ROOT / "assets" / "robot_following_sim")
 MODEL = str(ROOT / "assets" / "robot_following_sim.model.json")
 
-P = np.array([[0.2, 0.3, 0.1],
-              [0.1, 0.2, 0.4],
-              [0.5, 0.6, 0.95]])
+P = np.array([[0.2, 0.3, 0.1], [0.1, 0.2, 0.4], [0.5, 0.6, 0.95]])
 
 
 def grid_case(support_22: int = 10):
@@ -71,13 +68,14 @@ def test_low_support_behaviours_are_expanded_not_accepted():
     space, b = grid_case(support_22=3)
     r = search_realisable(space, b, (1, 1), target="competence", min_support=5)
     assert r.status == "no_solution"
-    verdicts = {e.state: e.verdict for e in r.trace if e.kind == "neighbour"
-                and e.verdict != "already_seen"}
+    verdicts = {
+        e.state: e.verdict for e in r.trace if e.kind == "neighbour" and e.verdict != "already_seen"
+    }
     assert verdicts[(0, 1)] == "support_le_m" and verdicts[(2, 2)] == "support_le_m"
     assert verdicts[(2, 1)] == "below_epsilon"
     expanded = [e.state for e in r.trace if e.kind == "expand"]
-    assert (0, 1) in expanded                      # expanded although its state has support 3
-    assert sorted(expanded) == sorted(np.ndindex(3, 3))   # every behaviour
+    assert (0, 1) in expanded  # expanded although its state has support 3
+    assert sorted(expanded) == sorted(np.ndindex(3, 3))  # every behaviour
     # BFS order: distance 0, then 1, then 2 (L1 on the cluster indices)
     dist = [abs(s[0] - 1) + abs(s[1] - 1) for s in expanded]
     assert dist == sorted(dist)
@@ -126,14 +124,20 @@ def test_invariants_on_random_tables(seed, eps, m):
     realised state passes both thresholds; a no-solution certificate is right."""
     rng = np.random.default_rng(seed)
     kp, kr = int(rng.integers(2, 6)), int(rng.integers(2, 6))
-    space = SearchSpace((POS, ROT, "t"), (kp, kr, 3), {"competence": rng.random((kp, kr, 3))},
-                        rng.integers(0, 12, (kp, kr, 3)))
-    codes = {POS: rng.integers(0, kp, (kp, kr)), ROT: rng.integers(0, kr, (kp, kr)),
-             "t": rng.integers(0, 3, (kp, kr))}
+    space = SearchSpace(
+        (POS, ROT, "t"),
+        (kp, kr, 3),
+        {"competence": rng.random((kp, kr, 3))},
+        rng.integers(0, 12, (kp, kr, 3)),
+    )
+    codes = {
+        POS: rng.integers(0, kp, (kp, kr)),
+        ROT: rng.integers(0, kr, (kp, kr)),
+        "t": rng.integers(0, 3, (kp, kr)),
+    }
     start = (int(rng.integers(kp)), int(rng.integers(kr)))
     b = BehaviourSpace("s", (POS, ROT), (kp, kr), start, codes)
-    r = search_realisable(space, b, start + (1,), target="competence", epsilon=eps,
-                          min_support=m)
+    r = search_realisable(space, b, start + (1,), target="competence", epsilon=eps, min_support=m)
     prev = start
     for s in r.path:
         diff = [abs(a - c) for a, c in zip(prev, s.state)]
@@ -141,8 +145,11 @@ def test_invariants_on_random_tables(seed, eps, m):
         prev = s.state
     real = b.realised(space.variables)
     p, sup = space.probability["competence"], space.support
-    ok = [bb for bb in np.ndindex(kp, kr) if bb != start
-          and p[tuple(real[bb])] > eps and sup[tuple(real[bb])] > m]
+    ok = [
+        bb
+        for bb in np.ndindex(kp, kr)
+        if bb != start and p[tuple(real[bb])] > eps and sup[tuple(real[bb])] > m
+    ]
     if r.status == "solved":
         assert r.realised_probability > eps and r.realised_support > m
         assert tuple(r.solution.values()) in ok
@@ -190,6 +197,7 @@ def test_cli_json_carries_the_mode_and_the_realised_state(capsys):
 
 # --- the default bundle ---------------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def low_held_out():
     bundle, model = default_assets()
@@ -201,8 +209,10 @@ def low_held_out():
 def test_default_bundle_most_low_samples_get_a_realisable_counterfactual(low_held_out):
     _, _, ids, exps = low_held_out
     solved = [e for e in exps if e.status == "solved"]
-    print(f"\nrealisable counterfactuals: {len(solved)} of {len(ids)} held-out samples "
-          "predicted low (eps 0.9, m 5)")
+    print(
+        f"\nrealisable counterfactuals: {len(solved)} of {len(ids)} held-out samples "
+        "predicted low (eps 0.9, m 5)"
+    )
     assert len(ids) == 71 and len(solved) >= 50
     for e in solved:
         r = e.result
@@ -218,8 +228,9 @@ def test_round_trip_every_shown_trajectory_lands_in_the_reported_state(low_held_
         r = e.result
         cf = synthesize(model, bundle, e.sample_id, e)
         # recomputed from the frames the figures draw, through the data code path
-        feats = frames_features(cf.frames, window_s=bundle.meta.window_s,
-                                n_steps=int(model.n_steps))
+        feats = frames_features(
+            cf.frames, window_s=bundle.meta.window_s, n_steps=int(model.n_steps)
+        )
         codes = model.encode(feats).iloc[0]
         assert {v: int(codes[v]) for v in r.state_variables} == r.realised_state, e.sample_id
         assert dict(cf.realised_state) == r.realised_state
@@ -238,8 +249,7 @@ def test_behaviour_space_codes_are_those_of_each_synthesized_trajectory(low_held
 
 def test_compare_modes_says_which_trajectory_is_valid(low_held_out):
     _, _, _, exps = low_held_out
-    e = next(e for e in exps if e.status == "solved" and
-             e.by_mode["paper"].status == "solved")
+    e = next(e for e in exps if e.status == "solved" and e.by_mode["paper"].status == "solved")
     table = compare_modes(e)
     assert list(table["mode"]) == ["realisable", "paper"]
     real = table.iloc[0]
@@ -292,8 +302,12 @@ def test_a_frozen_derived_variable_must_come_out_unchanged():
     # ROT is a behaviour variable here, so it is simply never moved
     assert all(s.state[1] == 1 for s in r.path)
     tot = "total_robot_rotation"
-    space3 = SearchSpace((POS, ROT, tot), (3, 3, 2),
-                         {"competence": np.stack([P, P], axis=-1)}, np.full((3, 3, 2), 10))
+    space3 = SearchSpace(
+        (POS, ROT, tot),
+        (3, 3, 2),
+        {"competence": np.stack([P, P], axis=-1)},
+        np.full((3, 3, 2), 10),
+    )
     codes = dict(b.codes)
     codes[tot] = np.zeros((3, 3), int)
     codes[tot][0, 1] = 1  # the behaviour that reaches P 0.95 also changes the total rotation

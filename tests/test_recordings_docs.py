@@ -27,8 +27,9 @@ def test_tutorial_commands_run(tmp_path):
         line = line.replace("tutorial", str(tmp_path / "tutorial"))
         argv = shlex.split(line)
         assert argv[0] == "python"
-        proc = subprocess.run([sys.executable, *argv[1:]], cwd=ROOT, capture_output=True,
-                              text=True, timeout=300)
+        proc = subprocess.run(
+            [sys.executable, *argv[1:]], cwd=ROOT, capture_output=True, text=True, timeout=300
+        )
         assert proc.returncode == 0, (line, proc.stderr[-2000:])
         outputs.append(proc.stdout)
     blocks = re.findall(r"^```(\w*)\n(.*?)^```$", tutorial, re.S | re.M)
@@ -44,6 +45,7 @@ def test_tutorial_commands_run(tmp_path):
     code = re.search(r"```python\n(.*?)```", tutorial, re.S).group(1)
     code = code.replace('"tutorial/', '"' + str(tmp_path / "tutorial") + "/")
     code += "\nassert len(bundle.sample_ids) == 60 and 'robot_x' in run.columns\n"
-    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
-                          text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]

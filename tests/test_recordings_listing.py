@@ -9,12 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from recordings_support import MAPPING, bag_path, messages_for, window_messages, write_bag
 
 from causalnav.data.recordings import list_topics, parse_mapping, shipped_definitions
 from causalnav.data.recordings.types import typestore
 from causalnav.exceptions import CausalNavError
-
-from recordings_support import MAPPING, bag_path, messages_for, window_messages, write_bag
 
 ROOT = Path(__file__).resolve().parents[1]
 REAL = ROOT.parent / "shared" / "real"
@@ -22,8 +21,9 @@ RECORDED = REAL / "rosbag2_recorded"
 UPSTREAM = REAL / "ros_msgs"
 SHIPPED = ROOT / "causalnav" / "data" / "recordings" / "msgs"
 
-needs_recorded = pytest.mark.skipif(not RECORDED.is_dir(),
-                                    reason=f"{RECORDED} (real rosbag2 recordings) is absent")
+needs_recorded = pytest.mark.skipif(
+    not RECORDED.is_dir(), reason=f"{RECORDED} (real rosbag2 recordings) is absent"
+)
 
 
 @needs_recorded
@@ -32,8 +32,10 @@ def test_lists_recorder_bags(folder):
     listing = list_topics(RECORDED / folder)
     by = {t.topic: t for t in listing.topics}
     meta = yaml.safe_load((RECORDED / folder / "metadata.yaml").read_text())
-    counts = {t["topic_metadata"]["name"]: t["message_count"]
-              for t in meta["rosbag2_bagfile_information"]["topics_with_message_count"]}
+    counts = {
+        t["topic_metadata"]["name"]: t["message_count"]
+        for t in meta["rosbag2_bagfile_information"]["topics_with_message_count"]
+    }
     assert {t: by[t].count for t in by} == counts
     assert by["/test_topic"].msgtype == "test_msgs/msg/BasicTypes"
     assert by["/array_topic"].rate_hz > 0 and by["/array_topic"].end_s > 0
@@ -82,14 +84,13 @@ def test_pyproject_ships_every_definition_file():
     for path in SHIPPED.rglob("*"):
         if path.is_file():
             rel = str(path.relative_to(SHIPPED.parent))
-            assert any(PurePosixPath(rel).match(pat) for pat in patterns), rel  # no ** 
+            assert any(PurePosixPath(rel).match(pat) for pat in patterns), rel  # no **
 
 
 @pytest.mark.parametrize("ros", [1, 2])
 def test_typestores_know_the_shipped_types(ros):
     store = typestore(ros)
-    for name in ("people_msgs/msg/People", "pedsim_msgs/msg/AgentStates",
-                 "tf2_msgs/msg/TFMessage"):
+    for name in ("people_msgs/msg/People", "pedsim_msgs/msg/AgentStates", "tf2_msgs/msg/TFMessage"):
         assert name in store.fielddefs
 
 
@@ -99,8 +100,11 @@ def test_suggested_mapping_of_a_people_bag_parses(tmp_path, fmt):
 
     e = load_bundle("assets/robot_following_sim").episodes
     sub = e[e.sample_id == e.sample_id.iloc[0]]
-    path = write_bag(bag_path(tmp_path, "run", fmt), fmt,
-                     window_messages(sub, messages_for(fmt), np.random.default_rng(0)))
+    path = write_bag(
+        bag_path(tmp_path, "run", fmt),
+        fmt,
+        window_messages(sub, messages_for(fmt), np.random.default_rng(0)),
+    )
     listing = list_topics(path)
     by = {t.topic: t for t in listing.topics}
     assert by["/tf"].count == len(sub) and math.isclose(by["/tf"].rate_hz, 5.0, rel_tol=0.02)

@@ -7,16 +7,32 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from recordings_support import (
+    BASE_S,
+    FORMATS,
+    MAPPING,
+    SPACING_S,
+    bag_path,
+    messages_for,
+    ratings_frame,
+    window_messages,
+    write_bag,
+)
 
 import causalnav
 from causalnav.data.bundle import load_bundle
 from causalnav.data.recordings import import_bags, import_table, read_run
 
-from recordings_support import (BASE_S, FORMATS, MAPPING, SPACING_S, bag_path, messages_for,
-                                ratings_frame, window_messages, write_bag)
-
-POSES = ["robot_x", "robot_y", "robot_theta", "goal_x", "goal_y", "human_x", "human_y",
-         "human_theta"]
+POSES = [
+    "robot_x",
+    "robot_y",
+    "robot_theta",
+    "goal_x",
+    "goal_y",
+    "human_x",
+    "human_y",
+    "human_theta",
+]
 N_SAMPLES = 40
 
 
@@ -35,8 +51,9 @@ def bags(original, tmp_path_factory):
     (folder / "mapping.yaml").write_text(yaml.safe_dump(MAPPING))
     out = {}
     for fmt in FORMATS:
-        items = window_messages(sub, messages_for(fmt), np.random.default_rng(7),
-                                bundle.maps["warehouse_a"])
+        items = window_messages(
+            sub, messages_for(fmt), np.random.default_rng(7), bundle.maps["warehouse_a"]
+        )
         path = write_bag(bag_path(folder, f"run_{fmt}", fmt), fmt, items)
         ratings = folder / f"ratings_{fmt}.csv"
         ratings_frame(sub, path.name).to_csv(ratings, index=False)
@@ -76,8 +93,7 @@ def test_bags_give_back_the_samples(fmt, original, bags, tmp_path):
     out = tmp_path / "imported"
     imported = import_bags([path], ratings, folder / "mapping.yaml", out)
     _assert_same_windows(imported.episodes, sub, 1e-6)
-    expected_cols = {c for c in sub.columns if not c.startswith("agent_")
-                     or sub[c].notna().any()}
+    expected_cols = {c for c in sub.columns if not c.startswith("agent_") or sub[c].notna().any()}
     assert set(imported.episodes.columns) == expected_cols
     again = load_bundle(out)  # written, and reads back valid
     assert again.sample_ids == imported.sample_ids
@@ -91,15 +107,17 @@ def test_model_trained_on_imported_equals_original(original, bags):
     folder, made = bags
     path, ratings = made["mcap"]
     imported = import_bags([path], ratings, folder / "mapping.yaml")
-    meta = {**{k: getattr(bundle.meta, k) for k in ("window_s", "rating_scale",
-                                                     "high_threshold")}, "name": "orig"}
-    orig = causalnav.bundle_from_frames(meta, sub, maps={"warehouse_a":
-                                                         bundle.maps["warehouse_a"]})
+    meta = {
+        **{k: getattr(bundle.meta, k) for k in ("window_s", "rating_scale", "high_threshold")},
+        "name": "orig",
+    }
+    orig = causalnav.bundle_from_frames(meta, sub, maps={"warehouse_a": bundle.maps["warehouse_a"]})
     a = causalnav.CausalModel(test_size=8).fit(orig)
     b = causalnav.CausalModel(test_size=8).fit(imported)
     for target in ("competence", "intention"):
-        np.testing.assert_allclose(a.probability_table(target), b.probability_table(target),
-                                   atol=1e-12)
+        np.testing.assert_allclose(
+            a.probability_table(target), b.probability_table(target), atol=1e-12
+        )
     pa, pb = a.predict(orig), b.predict(imported)
     pd.testing.assert_frame_equal(pa.reset_index(drop=True), pb.reset_index(drop=True))
 
@@ -116,7 +134,7 @@ def test_mcap_read_by_the_independent_mcap_reader(original, bags):
     counts: dict[str, int] = {}
     with open(files[0], "rb") as f:
         reader = make_reader(f)
-        for schema, channel, message in reader.iter_messages():
+        for schema, channel, _message in reader.iter_messages():
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
             if channel.topic == "/tf":
                 assert schema.name == "tf2_msgs/msg/TFMessage"
@@ -154,20 +172,41 @@ def test_50hz_bag_resampled_to_5hz_within_bound(tmp_path):
     x, y = 2 * np.cos(0.5 * t), 2 * np.sin(0.5 * t)
     th = 0.5 * t + np.pi / 2
     base = round(BASE_S * 1e9)
-    items = [("/tf_static", "tf2_msgs/msg/TFMessage", base,
-              m.tf([(base, "map", "odom", 0.0, 0.0, 0.0)])),
-             ("/move_base_simple/goal", "geometry_msgs/msg/PoseStamped", base,
-              m.pose_stamped(base, 5.0, 5.0))]
+    items = [
+        (
+            "/tf_static",
+            "tf2_msgs/msg/TFMessage",
+            base,
+            m.tf([(base, "map", "odom", 0.0, 0.0, 0.0)]),
+        ),
+        (
+            "/move_base_simple/goal",
+            "geometry_msgs/msg/PoseStamped",
+            base,
+            m.pose_stamped(base, 5.0, 5.0),
+        ),
+    ]
     for ti, xi, yi, thi in zip(t, x, y, th):
         ns = base + round(ti * 1e9)
-        items.append(("/tf", "tf2_msgs/msg/TFMessage", ns,
-                       m.tf([(ns, "odom", "base_link", xi, yi, thi)])))
-        items.append(("/people", "people_msgs/msg/People", ns,
-                       m.people(ns, [("human", xi + 1, yi, thi)])))
+        items.append(
+            ("/tf", "tf2_msgs/msg/TFMessage", ns, m.tf([(ns, "odom", "base_link", xi, yi, thi)]))
+        )
+        items.append(
+            ("/people", "people_msgs/msg/People", ns, m.people(ns, [("human", xi + 1, yi, thi)]))
+        )
     path = write_bag(tmp_path / "run50", fmt, sorted(items, key=lambda i: i[2]))
-    pd.DataFrame([{"participant_id": "P", "sample_id": "S", "bag": "run50",
-                   "start": 1.0, "competence": 3, "intention": 4}]).to_csv(
-        tmp_path / "r.csv", index=False)
+    pd.DataFrame(
+        [
+            {
+                "participant_id": "P",
+                "sample_id": "S",
+                "bag": "run50",
+                "start": 1.0,
+                "competence": 3,
+                "intention": 4,
+            }
+        ]
+    ).to_csv(tmp_path / "r.csv", index=False)
     mapping = {**MAPPING, "time": {"source": "header", "ratings": "relative"}}
     mapping.pop("map")
     ep = import_bags([path], tmp_path / "r.csv", mapping).episodes
@@ -184,8 +223,13 @@ def test_tracker_table_round_trip(original, tmp_path):
     _, sub = original
     sub = sub[sub.sample_id.isin(sub.sample_id.unique()[:5])].reset_index(drop=True)
     rows, ratings = [], []
-    agents = sorted({c[6:-2] for c in sub.columns if c.startswith("agent_")
-                     and c.endswith("_x") and sub[c].notna().any()})
+    agents = sorted(
+        {
+            c[6:-2]
+            for c in sub.columns
+            if c.startswith("agent_") and c.endswith("_x") and sub[c].notna().any()
+        }
+    )
     for i, (sid, s) in enumerate(sub.groupby("sample_id", sort=False)):
         start = i * SPACING_S
         for r in s.itertuples(index=False):
@@ -194,20 +238,38 @@ def test_tracker_table_round_trip(original, tmp_path):
             rows.append((t, "human", r.human_x, r.human_y, r.human_theta))
             for k in agents:
                 if not np.isnan(getattr(r, f"agent_{k}_x")):
-                    rows.append((t, k, getattr(r, f"agent_{k}_x"), getattr(r, f"agent_{k}_y"),
-                                 getattr(r, f"agent_{k}_theta")))
+                    rows.append(
+                        (
+                            t,
+                            k,
+                            getattr(r, f"agent_{k}_x"),
+                            getattr(r, f"agent_{k}_y"),
+                            getattr(r, f"agent_{k}_theta"),
+                        )
+                    )
         g = s.iloc[0]
-        ratings.append({"participant_id": g.participant_id, "sample_id": sid, "start": start,
-                        "competence": int(g.competence), "intention": int(g.intention),
-                        "surprise": int(g.surprise), "gx": g.goal_x, "gy": g.goal_y})
+        ratings.append(
+            {
+                "participant_id": g.participant_id,
+                "sample_id": sid,
+                "start": start,
+                "competence": int(g.competence),
+                "intention": int(g.intention),
+                "surprise": int(g.surprise),
+                "gx": g.goal_x,
+                "gy": g.goal_y,
+            }
+        )
     table = pd.DataFrame(rows, columns=["t", "id", "x", "y", "theta"])
     table.to_parquet(tmp_path / "tracks.parquet")
     pd.DataFrame(ratings).to_csv(tmp_path / "r.csv", index=False)
-    mapping = {"robot": {"id": "robot"}, "human": {"id": "human"},
-               "goal": {"columns": ["gx", "gy"]},
-               "time": {"ratings": "relative", "max_gap_s": 0.3}}
-    out = import_table(tmp_path / "tracks.parquet", tmp_path / "r.csv", mapping,
-                       tmp_path / "b")
+    mapping = {
+        "robot": {"id": "robot"},
+        "human": {"id": "human"},
+        "goal": {"columns": ["gx", "gy"]},
+        "time": {"ratings": "relative", "max_gap_s": 0.3},
+    }
+    out = import_table(tmp_path / "tracks.parquet", tmp_path / "r.csv", mapping, tmp_path / "b")
     ep = out.episodes
     sub = sub.drop(columns=["scene_id"])
     _assert_same_windows(ep, sub, 1e-6)

@@ -9,13 +9,12 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
+from recordings_support import messages_for, write_bag
 
 from causalnav.cli import main
 from causalnav.data.bundle import load_bundle
 from causalnav.data.maps import OccupancyMap, write_map
 from causalnav.data.recordings import import_bags
-
-from recordings_support import messages_for, write_bag
 
 S = 1_000_000_000
 FRAMES = np.arange(0, 8.01, 0.2)
@@ -25,28 +24,52 @@ def _odometry(m, ns, x, y, th):
     T = m.T
     pose = T["geometry_msgs/msg/PoseWithCovariance"](
         pose=T["geometry_msgs/msg/Pose"](position=m.point(x, y), orientation=m.quat(th)),
-        covariance=np.zeros(36))
+        covariance=np.zeros(36),
+    )
     v3 = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
     twist = T["geometry_msgs/msg/TwistWithCovariance"](
-        twist=T["geometry_msgs/msg/Twist"](linear=v3, angular=v3), covariance=np.zeros(36))
-    return T["nav_msgs/msg/Odometry"](header=m.header(ns, "map"), child_frame_id="base_link",
-                                      pose=pose, twist=twist)
+        twist=T["geometry_msgs/msg/Twist"](linear=v3, angular=v3), covariance=np.zeros(36)
+    )
+    return T["nav_msgs/msg/Odometry"](
+        header=m.header(ns, "map"), child_frame_id="base_link", pose=pose, twist=twist
+    )
 
 
 def _agents(m, ns, agents):
     """agents: (id, type, x, y, vx, vy); orientation left unset (a zero quaternion)."""
     T = m.T
     zero = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
-    forces = T["pedsim_msgs/msg/AgentForce"](**{f: zero for f in (
-        "desired_force", "obstacle_force", "social_force", "group_coherence_force",
-        "group_gaze_force", "group_repulsion_force", "random_force")})
-    states = [T["pedsim_msgs/msg/AgentState"](
-        header=m.header(ns), id=i, type=typ, social_state="walking",
-        pose=T["geometry_msgs/msg/Pose"](position=m.point(x, y), orientation=T[
-            "geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=0.0)),
-        twist=T["geometry_msgs/msg/Twist"](
-            linear=T["geometry_msgs/msg/Vector3"](x=vx, y=vy, z=0.0), angular=zero),
-        forces=forces) for i, typ, x, y, vx, vy in agents]
+    forces = T["pedsim_msgs/msg/AgentForce"](
+        **{
+            f: zero
+            for f in (
+                "desired_force",
+                "obstacle_force",
+                "social_force",
+                "group_coherence_force",
+                "group_gaze_force",
+                "group_repulsion_force",
+                "random_force",
+            )
+        }
+    )
+    states = [
+        T["pedsim_msgs/msg/AgentState"](
+            header=m.header(ns),
+            id=i,
+            type=typ,
+            social_state="walking",
+            pose=T["geometry_msgs/msg/Pose"](
+                position=m.point(x, y),
+                orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=0.0),
+            ),
+            twist=T["geometry_msgs/msg/Twist"](
+                linear=T["geometry_msgs/msg/Vector3"](x=vx, y=vy, z=0.0), angular=zero
+            ),
+            forces=forces,
+        )
+        for i, typ, x, y, vx, vy in agents
+    ]
     return T["pedsim_msgs/msg/AgentStates"](header=m.header(ns), agent_states=states)
 
 
@@ -58,13 +81,18 @@ def _run(fmt="sqlite3", offset_s=50.0):
     items = []
     for t in FRAMES:
         ns = round((offset_s + t) * S)
-        items.append(("/odom", "nav_msgs/msg/Odometry", ns,
-                      _odometry(m, 0, t, 0.0, 0.1)))
-        items.append(("/tf", "tf2_msgs/msg/TFMessage", ns,
-                      m.tf([(0, "map", "body_7", 2.0, t * 0.5, 1.0)])))
-        items.append(("/pedsim/agents", "pedsim_msgs/msg/AgentStates", ns,
-                      _agents(m, 0, [(3, 0, 5.0 - t, 1.0, -1.0, 0.0),
-                                     (4, 2, 9.0, 9.0, 0.0, 0.0)])))
+        items.append(("/odom", "nav_msgs/msg/Odometry", ns, _odometry(m, 0, t, 0.0, 0.1)))
+        items.append(
+            ("/tf", "tf2_msgs/msg/TFMessage", ns, m.tf([(0, "map", "body_7", 2.0, t * 0.5, 1.0)]))
+        )
+        items.append(
+            (
+                "/pedsim/agents",
+                "pedsim_msgs/msg/AgentStates",
+                ns,
+                _agents(m, 0, [(3, 0, 5.0 - t, 1.0, -1.0, 0.0), (4, 2, 9.0, 9.0, 0.0, 0.0)]),
+            )
+        )
     return items
 
 
@@ -83,9 +111,21 @@ def bag(tmp_path):
 
 
 def _ratings(path, bag="odom_run", n=1):
-    pd.DataFrame([{"participant_id": "P1", "sample_id": f"S{i}", "bag": bag, "start": 0.0,
-                   "competence": 5, "intention": 1, "goal_x": 10.0, "goal_y": -1.0}
-                  for i in range(n)]).to_csv(path, index=False)
+    pd.DataFrame(
+        [
+            {
+                "participant_id": "P1",
+                "sample_id": f"S{i}",
+                "bag": bag,
+                "start": 0.0,
+                "competence": 5,
+                "intention": 1,
+                "goal_x": 10.0,
+                "goal_y": -1.0,
+            }
+            for i in range(n)
+        ]
+    ).to_csv(path, index=False)
     return path
 
 
@@ -109,21 +149,38 @@ def test_map_folder(bag, tmp_path):
     mapping = {**MAPPING, "map": {"folder": str(tmp_path / "lab")}}
     b = import_bags([bag], _ratings(tmp_path / "r.csv"), mapping, tmp_path / "out")
     assert set(b.episodes.scene_id) == {"lab"}
-    assert np.array_equal(load_bundle(tmp_path / "out").maps["lab"].occupancy,
-                          b.maps["lab"].occupancy)
+    assert np.array_equal(
+        load_bundle(tmp_path / "out").maps["lab"].occupancy, b.maps["lab"].occupancy
+    )
 
 
 def test_several_bags_in_parallel_equal_one_by_one(tmp_path):
     bags = [write_bag(tmp_path / f"run{i}", "mcap", _run("mcap", 10.0 * i)) for i in (1, 2)]
     rows = []
     for i in (1, 2):
-        rows += [{"participant_id": f"P{i}", "sample_id": f"S{i}", "bag": f"run{i}",
-                  "start": 0.0, "competence": 4, "intention": 2, "goal_x": 0.0,
-                  "goal_y": 0.0}]
+        rows += [
+            {
+                "participant_id": f"P{i}",
+                "sample_id": f"S{i}",
+                "bag": f"run{i}",
+                "start": 0.0,
+                "competence": 4,
+                "intention": 2,
+                "goal_x": 0.0,
+                "goal_y": 0.0,
+            }
+        ]
     pd.DataFrame(rows).to_csv(tmp_path / "r.csv", index=False)
     (tmp_path / "m.yaml").write_text(__import__("yaml").safe_dump(MAPPING))
-    args = ["import", "bag", *map(str, bags), "--ratings", str(tmp_path / "r.csv"),
-            "--mapping", str(tmp_path / "m.yaml")]
+    args = [
+        "import",
+        "bag",
+        *map(str, bags),
+        "--ratings",
+        str(tmp_path / "r.csv"),
+        "--mapping",
+        str(tmp_path / "m.yaml"),
+    ]
     assert main(args + ["--out", str(tmp_path / "one")]) == 0
     assert main(args + ["--out", str(tmp_path / "two"), "--jobs", "2"]) == 0
     a = load_bundle(tmp_path / "one").episodes
@@ -144,23 +201,57 @@ def test_unset_header_stamps_suggest_receive_times(bag, tmp_path):
 def test_bags_on_a_dask_local_cluster_equal_one_by_one(tmp_path):
     pytest.importorskip("distributed")
     bags = [write_bag(tmp_path / f"run{i}", "mcap", _run("mcap", 10.0 * i)) for i in (1, 2)]
-    pd.DataFrame([{"participant_id": f"P{i}", "sample_id": f"S{i}", "bag": f"run{i}",
-                   "start": 0.0, "competence": 4, "intention": 2, "goal_x": 0.0,
-                   "goal_y": 0.0} for i in (1, 2)]).to_csv(tmp_path / "r.csv", index=False)
+    pd.DataFrame(
+        [
+            {
+                "participant_id": f"P{i}",
+                "sample_id": f"S{i}",
+                "bag": f"run{i}",
+                "start": 0.0,
+                "competence": 4,
+                "intention": 2,
+                "goal_x": 0.0,
+                "goal_y": 0.0,
+            }
+            for i in (1, 2)
+        ]
+    ).to_csv(tmp_path / "r.csv", index=False)
     (tmp_path / "m.yaml").write_text(__import__("yaml").safe_dump(MAPPING))
-    args = ["import", "bag", *map(str, bags), "--ratings", str(tmp_path / "r.csv"),
-            "--mapping", str(tmp_path / "m.yaml")]
+    args = [
+        "import",
+        "bag",
+        *map(str, bags),
+        "--ratings",
+        str(tmp_path / "r.csv"),
+        "--mapping",
+        str(tmp_path / "m.yaml"),
+    ]
     assert main(args + ["--out", str(tmp_path / "one")]) == 0
-    assert main(args + ["--out", str(tmp_path / "dask"), "--backend", "dask",
-                        "--scheduler", "local"]) == 0
-    pd.testing.assert_frame_equal(load_bundle(tmp_path / "one").episodes,
-                                  load_bundle(tmp_path / "dask").episodes)
+    assert (
+        main(args + ["--out", str(tmp_path / "dask"), "--backend", "dask", "--scheduler", "local"])
+        == 0
+    )
+    pd.testing.assert_frame_equal(
+        load_bundle(tmp_path / "one").episodes, load_bundle(tmp_path / "dask").episodes
+    )
 
 
 def test_scheduler_without_dask_backend_exit_2(bag, tmp_path, capsys):
-    code = main(["import", "bag", str(bag), "--ratings", str(_ratings(tmp_path / "r.csv")),
-                 "--mapping", str(tmp_path / "r.csv"), "--out", str(tmp_path / "o"),
-                 "--scheduler", "local"])
+    code = main(
+        [
+            "import",
+            "bag",
+            str(bag),
+            "--ratings",
+            str(_ratings(tmp_path / "r.csv")),
+            "--mapping",
+            str(tmp_path / "r.csv"),
+            "--out",
+            str(tmp_path / "o"),
+            "--scheduler",
+            "local",
+        ]
+    )
     assert code == 2 and "needs --backend dask" in capsys.readouterr().err
 
 
@@ -176,23 +267,50 @@ def test_predict_timeline_over_a_whole_bag(tmp_path, capsys):
     rng = np.random.default_rng(5)
     m = messages_for("mcap")
     t = np.arange(0.0, 30.0, 0.1)
-    items = [("/goal_pose", "geometry_msgs/msg/PoseStamped", round(2.0 * S),
-              m.pose_stamped(round(2.0 * S), 4.0, 4.0))]  # the goal comes 2 s in
+    items = [
+        (
+            "/goal_pose",
+            "geometry_msgs/msg/PoseStamped",
+            round(2.0 * S),
+            m.pose_stamped(round(2.0 * S), 4.0, 4.0),
+        )
+    ]  # the goal comes 2 s in
     for ti in t:
         ns = round((ti + rng.uniform(0, 0.01)) * S)
-        items.append(("/odom", "nav_msgs/msg/Odometry", ns,
-                      _odometry(m, ns, 0.1 * ti, 0.0, 0.0)))
-        items.append(("/tf", "tf2_msgs/msg/TFMessage", ns,
-                      m.tf([(ns, "map", "body_7", 0.1 * ti - 1.0, 0.2, 0.0)])))
+        items.append(("/odom", "nav_msgs/msg/Odometry", ns, _odometry(m, ns, 0.1 * ti, 0.0, 0.0)))
+        items.append(
+            (
+                "/tf",
+                "tf2_msgs/msg/TFMessage",
+                ns,
+                m.tf([(ns, "map", "body_7", 0.1 * ti - 1.0, 0.2, 0.0)]),
+            )
+        )
     bag = write_bag(tmp_path / "long", "mcap", sorted(items, key=lambda i: i[2]))
-    mapping = {"robot": {"topic": "/odom"}, "human": {"tf": {"parent": "map",
-                                                               "child": "body_7"}},
-               "goal": {"topic": "/goal_pose"}}
+    mapping = {
+        "robot": {"topic": "/odom"},
+        "human": {"tf": {"parent": "map", "child": "body_7"}},
+        "goal": {"topic": "/goal_pose"},
+    }
     (tmp_path / "m.yaml").write_text(yaml.safe_dump(mapping))
     model_file = "assets/robot_following_sim.model.json"
-    assert main(["predict", model_file, "--timeline", str(bag), "--mapping",
-                 str(tmp_path / "m.yaml"), "--step", "2", "--out",
-                 str(tmp_path / "tl.csv")]) == 0, capsys.readouterr().err
+    assert (
+        main(
+            [
+                "predict",
+                model_file,
+                "--timeline",
+                str(bag),
+                "--mapping",
+                str(tmp_path / "m.yaml"),
+                "--step",
+                "2",
+                "--out",
+                str(tmp_path / "tl.csv"),
+            ]
+        )
+        == 0
+    ), capsys.readouterr().err
     table = pd.read_csv(tmp_path / "tl.csv")
     run = complete_run(read_run(bag, tmp_path / "m.yaml"))
     assert run.t.iloc[0] == pytest.approx(2.0, abs=0.01)  # frames before the goal dropped
@@ -204,9 +322,24 @@ def test_predict_timeline_over_a_whole_bag(tmp_path, capsys):
 def test_timeline_refuses_a_bag_with_a_hole(tmp_path, capsys):
     from causalnav.data.recordings import complete_run
 
-    run = pd.DataFrame({"t": [0.0, 0.2, 0.4, 0.6], **{c: [1.0, 1.0, np.nan, 1.0] for c in (
-        "robot_x", "robot_y", "robot_theta", "goal_x", "goal_y", "human_x", "human_y",
-        "human_theta")}})
+    run = pd.DataFrame(
+        {
+            "t": [0.0, 0.2, 0.4, 0.6],
+            **{
+                c: [1.0, 1.0, np.nan, 1.0]
+                for c in (
+                    "robot_x",
+                    "robot_y",
+                    "robot_theta",
+                    "goal_x",
+                    "goal_y",
+                    "human_x",
+                    "human_y",
+                    "human_theta",
+                )
+            },
+        }
+    )
     from causalnav.exceptions import CausalNavError
 
     with pytest.raises(CausalNavError, match="1 frame.* between 0.000 s and 0.600 s"):
@@ -224,9 +357,19 @@ def test_complete_stretches_splits_a_run_at_its_holes():
     from causalnav.exceptions import BundleError
 
     t = np.arange(0, 30.01, 0.2)
-    run = pd.DataFrame({"t": t, "robot_x": t * 0.3, "robot_y": 0.0, "robot_theta": 0.0,
-                        "goal_x": 10.0, "goal_y": 0.0, "human_x": t * 0.3 - 1.0,
-                        "human_y": 0.0, "human_theta": 0.0})
+    run = pd.DataFrame(
+        {
+            "t": t,
+            "robot_x": t * 0.3,
+            "robot_y": 0.0,
+            "robot_theta": 0.0,
+            "goal_x": 10.0,
+            "goal_y": 0.0,
+            "human_x": t * 0.3 - 1.0,
+            "human_y": 0.0,
+            "human_theta": 0.0,
+        }
+    )
     run.loc[(t > 11.9) & (t < 14.0), "human_x"] = np.nan  # lost the human for 2 s
     run.attrs["bag"] = "run1"
     parts = complete_stretches(run, min_duration_s=8.0)
@@ -244,14 +387,23 @@ def test_a_bag_timeline_covers_every_long_enough_stretch():
     import pandas as pd
 
     from causalnav import load_model
-    from causalnav.model.timeline import timeline_of_stretches
-    from causalnav.model.timeline import predict_timeline
+    from causalnav.model.timeline import predict_timeline, timeline_of_stretches
 
     model = load_model("assets/robot_following_sim.model.json")
     t = np.arange(0, 30.01, 0.2)
-    run = pd.DataFrame({"t": t, "robot_x": t * 0.3, "robot_y": 0.1 * t, "robot_theta": 0.3,
-                        "goal_x": 10.0, "goal_y": 2.0, "human_x": t * 0.3 - 1.0,
-                        "human_y": 0.1 * t - 0.2, "human_theta": 0.3})
+    run = pd.DataFrame(
+        {
+            "t": t,
+            "robot_x": t * 0.3,
+            "robot_y": 0.1 * t,
+            "robot_theta": 0.3,
+            "goal_x": 10.0,
+            "goal_y": 2.0,
+            "human_x": t * 0.3 - 1.0,
+            "human_y": 0.1 * t - 0.2,
+            "human_theta": 0.3,
+        }
+    )
     run.loc[(t > 11.9) & (t < 14.0), "robot_x"] = np.nan
     run.attrs["bag"] = "run1"
     table = timeline_of_stretches(model, run, step=1.0)

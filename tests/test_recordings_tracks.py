@@ -7,15 +7,27 @@ import math
 import numpy as np
 
 from causalnav.data.recordings.tf import TfTree
-from causalnav.data.recordings.tracks import (AFTER, BEFORE, GAP, OK, Track, headings,
-                                              resample, track_from_samples)
+from causalnav.data.recordings.tracks import (
+    AFTER,
+    BEFORE,
+    GAP,
+    OK,
+    Track,
+    headings,
+    resample,
+    track_from_samples,
+)
 
 S = 1_000_000_000
 
 
 def _track(t_s, x, y, th):
-    return Track(np.round(np.asarray(t_s) * S).astype(np.int64), np.asarray(x, float),
-                 np.asarray(y, float), np.asarray(th, float))
+    return Track(
+        np.round(np.asarray(t_s) * S).astype(np.int64),
+        np.asarray(x, float),
+        np.asarray(y, float),
+        np.asarray(th, float),
+    )
 
 
 def test_linear_positions_and_shorter_arc_angles():
@@ -51,8 +63,7 @@ def test_heading_from_velocity_else_motion_else_held():
 
 
 def test_time_going_backwards_is_reported_not_reordered_silently():
-    track, back = track_from_samples([0, 2 * S, S, 3 * S, 3 * S], [0, 2, 1, 3, 4],
-                                     [0] * 5, [0] * 5)
+    track, back = track_from_samples([0, 2 * S, S, 3 * S, 3 * S], [0, 2, 1, 3, 4], [0] * 5, [0] * 5)
     assert back == [(2 * S, S)]
     assert list(track.t_ns) == [0, S, 2 * S, 3 * S] and track.x[-1] == 4  # last of equal
 
@@ -60,8 +71,10 @@ def test_time_going_backwards_is_reported_not_reordered_silently():
 def test_tf_chain_composes_and_inverts():
     # map -> odom (static, translated and turned 90 deg), base_link child of odom
     odom = (1.0, 2.0, math.pi / 2)
-    tree = TfTree(dynamic={("odom", "base_link"): _track([0, 1], [1, 1], [0, 0], [0, 0])},
-                  static={("map", "odom"): odom})
+    tree = TfTree(
+        dynamic={("odom", "base_link"): _track([0, 1], [1, 1], [0, 0], [0, 0])},
+        static={("map", "odom"): odom},
+    )
     steps = tree.chain("map", "base_link")
     s = tree.lookup(steps, np.array([0, S]), S)
     np.testing.assert_allclose(s.x, [1.0, 1.0], atol=1e-12)  # 1 m along odom's x = +y in map

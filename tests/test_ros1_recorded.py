@@ -36,10 +36,15 @@ MODEL = ROOT / "assets" / "robot_following_sim.model.json"
 def _ros_missing() -> str | None:
     for tool in ("roscore", "rosbag"):
         if shutil.which(tool) is None:
-            return f"{tool} not found (apt-get install python3-rospy python3-rosbag " \
-                   "python3-roslaunch python3-tf2-msgs python3-geometry-msgs)"
-    probe = subprocess.run([SYSTEM_PYTHON, "-c", "import rospy, genpy.dynamic, tf2_msgs.msg"],
-                           capture_output=True, text=True)
+            return (
+                f"{tool} not found (apt-get install python3-rospy python3-rosbag "
+                "python3-roslaunch python3-tf2-msgs python3-geometry-msgs)"
+            )
+    probe = subprocess.run(
+        [SYSTEM_PYTHON, "-c", "import rospy, genpy.dynamic, tf2_msgs.msg"],
+        capture_output=True,
+        text=True,
+    )
     if probe.returncode:
         return f"{SYSTEM_PYTHON} cannot import rospy: {probe.stderr.strip()[-200:]}"
     return None
@@ -138,11 +143,13 @@ def _free_port() -> int:
 def _definition(tmp: Path) -> Path:
     """people_msgs/People with every type it uses, as ROS 1 bags and genpy write it."""
     sep = "\n" + "=" * 80 + "\n"
-    parts = [(MSGS / "people_msgs" / "msg" / "People.msg").read_text().strip(),
-             "MSG: std_msgs/Header\nuint32 seq\ntime stamp\nstring frame_id",
-             "MSG: people_msgs/Person\n"
-             + (MSGS / "people_msgs" / "msg" / "Person.msg").read_text().strip(),
-             "MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z"]
+    parts = [
+        (MSGS / "people_msgs" / "msg" / "People.msg").read_text().strip(),
+        "MSG: std_msgs/Header\nuint32 seq\ntime stamp\nstring frame_id",
+        "MSG: people_msgs/Person\n"
+        + (MSGS / "people_msgs" / "msg" / "Person.msg").read_text().strip(),
+        "MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z",
+    ]
     path = tmp / "People.full.msg"
     path.write_text(sep.join(parts) + "\n")
     return path
@@ -165,20 +172,31 @@ def recorded(tmp_path_factory):
         pytest.fail(f"ROS 1 is needed in CI (.ci/run installs it): {MISSING}")
     tmp = tmp_path_factory.mktemp("ros1")
     port = _free_port()
-    env = {**os.environ, "ROS_MASTER_URI": f"http://127.0.0.1:{port}",
-           "ROS_HOSTNAME": "127.0.0.1", "ROS_HOME": str(tmp / "ros_home"),
-           "ROS_LOG_DIR": str(tmp / "ros_log"), "PYTHONPATH": ""}
+    env = {
+        **os.environ,
+        "ROS_MASTER_URI": f"http://127.0.0.1:{port}",
+        "ROS_HOSTNAME": "127.0.0.1",
+        "ROS_HOME": str(tmp / "ros_home"),
+        "ROS_LOG_DIR": str(tmp / "ros_log"),
+        "PYTHONPATH": "",
+    }
     env.pop("VIRTUAL_ENV", None)
     env["PATH"] = "/usr/bin:/bin"
     log = open(tmp / "roscore.log", "w")
-    core = subprocess.Popen(["roscore", "-p", str(port)], env=env, stdout=log,
-                            stderr=subprocess.STDOUT, start_new_session=True)
+    core = subprocess.Popen(
+        ["roscore", "-p", str(port)],
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
     procs = [core]
     try:
         deadline = time.time() + 30
         while time.time() < deadline:
-            probe = subprocess.run(["rosparam", "get", "/rosdistro"], env=env,
-                                   capture_output=True, text=True)
+            probe = subprocess.run(
+                ["rosparam", "get", "/rosdistro"], env=env, capture_output=True, text=True
+            )
             if probe.returncode == 0:
                 break
             time.sleep(0.5)
@@ -186,22 +204,53 @@ def recorded(tmp_path_factory):
             pytest.fail(f"roscore did not start: {(tmp / 'roscore.log').read_text()[-500:]}")
         bag = tmp / "run.bag"
         # the live node (the venv's Python, with Debian's rospy found by the script)
-        live = subprocess.Popen([sys.executable, str(LIVE_NODE), str(MODEL)], env=env,
-                                cwd=ROOT, stdout=open(tmp / "live.log", "w"),
-                                stderr=subprocess.STDOUT, start_new_session=True)
+        live = subprocess.Popen(
+            [sys.executable, str(LIVE_NODE), str(MODEL)],
+            env=env,
+            cwd=ROOT,
+            stdout=open(tmp / "live.log", "w"),
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
         procs.append(live)
-        rec = subprocess.Popen(["rosbag", "record", "-O", str(bag), "/tf", "/tf_static",
-                                "/people", "/move_base_simple/goal", "/causalnav/perception",
-                                "__name:=recorder"],
-                               env=env, cwd=tmp, stdout=subprocess.DEVNULL,
-                               stderr=subprocess.DEVNULL, start_new_session=True)
+        rec = subprocess.Popen(
+            [
+                "rosbag",
+                "record",
+                "-O",
+                str(bag),
+                "/tf",
+                "/tf_static",
+                "/people",
+                "/move_base_simple/goal",
+                "/causalnav/perception",
+                "__name:=recorder",
+            ],
+            env=env,
+            cwd=tmp,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
         procs.append(rec)
         script = tmp / "publish.py"
         script.write_text(PUBLISHER)
         sent_file = tmp / "sent.json"
-        pub = subprocess.run([SYSTEM_PYTHON, str(script), str(_definition(tmp)),
-                              str(sent_file), str(RATE_HZ), str(DURATION_S), str(T0)],
-                             env=env, capture_output=True, text=True, timeout=90)
+        pub = subprocess.run(
+            [
+                SYSTEM_PYTHON,
+                str(script),
+                str(_definition(tmp)),
+                str(sent_file),
+                str(RATE_HZ),
+                str(DURATION_S),
+                str(T0),
+            ],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=90,
+        )
         assert pub.returncode == 0, pub.stderr[-2000:]
         time.sleep(2.0)  # the live node's last predictions reach the recorder
         assert live.poll() is None, (tmp / "live.log").read_text()[-2000:]
@@ -254,7 +303,8 @@ def test_rosbag_record_output_lists_and_imports(recorded, tmp_path):
     start = T0 + 1.0
     (tmp_path / "ratings.csv").write_text(
         "participant_id,sample_id,bag,start,competence,intention\n"
-        f"p1,w1,{bag.name},{start:.3f},4,2\n")
+        f"p1,w1,{bag.name},{start:.3f},4,2\n"
+    )
     (tmp_path / "mapping.yaml").write_text(MAPPING)
     bundle = import_bags([bag], tmp_path / "ratings.csv", tmp_path / "mapping.yaml")
     ep = bundle.sample("w1")
@@ -293,10 +343,20 @@ def test_the_live_node_publishes_the_timeline_of_the_last_window(recorded):
     # the first window ends 8 s after the first complete frame; then one per second
     assert len(got) >= int(DURATION_S - 8.0)
     model = load_model(MODEL)
-    rows = [{"t": T0 + s["t"], "robot_x": s["robot"][0], "robot_y": s["robot"][1],
-             "robot_theta": s["robot"][2], "goal_x": 8.0, "goal_y": 3.5,
-             "human_x": s["human"][0], "human_y": s["human"][1],
-             "human_theta": np.arctan2(0.1, 0.3)} for s in sent]
+    rows = [
+        {
+            "t": T0 + s["t"],
+            "robot_x": s["robot"][0],
+            "robot_y": s["robot"][1],
+            "robot_theta": s["robot"][2],
+            "goal_x": 8.0,
+            "goal_y": 3.5,
+            "human_x": s["human"][0],
+            "human_y": s["human"][1],
+            "human_theta": np.arctan2(0.1, 0.3),
+        }
+        for s in sent
+    ]
     table = pd.DataFrame(rows)
     ends = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in got]
     assert np.all(np.diff(ends) > 0.99)

@@ -7,13 +7,11 @@ import dataclasses
 import threading
 
 import numpy as np
-import pytest
+from cf_support import default_assets
 
 from causalnav import explain_sample
 from causalnav.search.cache import SearchCache
 from causalnav.search.synthesis import behaviour_space
-
-from cf_support import default_assets
 
 
 def test_values_are_kept_per_model_and_bundle_object():
@@ -78,14 +76,17 @@ def test_threads_searching_different_bundles_never_share_results():
         try:
             for sid in order:
                 got[name, sid, threading.get_ident()] = explain_sample(
-                    fresh, b, sid, feasibility="none").to_dict()
+                    fresh, b, sid, feasibility="none"
+                ).to_dict()
                 behaviour_space(fresh, b, sid)
         except Exception as exc:  # noqa: BLE001 - reported below
             errors.append(exc)
 
-    threads = [threading.Thread(target=work, args=(name, b, order))
-               for name, b in (("default", bundle), ("other", other))
-               for order in (ids, ids[::-1])]
+    threads = [
+        threading.Thread(target=work, args=(name, b, order))
+        for name, b in (("default", bundle), ("other", other))
+        for order in (ids, ids[::-1])
+    ]
     for t in threads:
         t.start()
     for t in threads:

@@ -12,15 +12,21 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from oracles import pair_f1_numpy, split_val_f1_reference
 
 from causalnav import evaluation as ev
 from causalnav.evaluation import cv as ev_cv
 from causalnav.evaluation import protocol as ev_protocol
-from causalnav.model.discretize import (Discretizer, KMeansData, kmeans_fit_ordered,
-                                        kmeans_ordered, nearest_centre, nearest_checked,
-                                        single_thread)
+from causalnav.model.discretize import (
+    Discretizer,
+    KMeansData,
+    kmeans_fit_ordered,
+    kmeans_ordered,
+    nearest_centre,
+    nearest_checked,
+    single_thread,
+)
 from causalnav.model.features import SERIES_VARIABLES
-from oracles import pair_f1_numpy, split_val_f1_reference
 
 #: (test, validation) participant indices sampled from the default bundle's 60.
 SPLITS = [(0, 1), (17, 42), (59, 30)]
@@ -54,13 +60,14 @@ def test_shared_kmeans_equals_kmeans_fit(search_data, pair):
             prepared = KMeansData(X)
             many = prepared.centroids_many(range(2, 13), seeds[var], 1)
             restarts = {k: prepared.centroids(k, seeds[var], 3) for k in (2, 7, 12)}
-        for k in range(2, 13):   # kmeans_fit_ordered: KMeans(...).fit(X) itself
+        for k in range(2, 13):  # kmeans_fit_ordered: KMeans(...).fit(X) itself
             np.testing.assert_array_equal(many[k], kmeans_fit_ordered(X, k, seeds[var], 1))
         for k, c in restarts.items():
             np.testing.assert_array_equal(c, kmeans_fit_ordered(X, k, seeds[var], 3))
-        for k in (4, 11):        # the Discretizer's default: 10 restarts
-            np.testing.assert_array_equal(kmeans_ordered(X, k, seeds[var], 10),
-                                          kmeans_fit_ordered(X, k, seeds[var], 10))
+        for k in (4, 11):  # the Discretizer's default: 10 restarts
+            np.testing.assert_array_equal(
+                kmeans_ordered(X, k, seeds[var], 10), kmeans_fit_ordered(X, k, seeds[var], 10)
+            )
 
 
 @pytest.mark.slow
@@ -75,14 +82,20 @@ def test_plusplus_equals_scikit_learn(search_data):
         prepared = KMeansData(data.series[var][train])
 
         def reference(k, rs, prepared=prepared):
-            return _kmeans_plusplus(prepared.Xc, k, random_state=rs,
-                                    x_squared_norms=prepared.norms,
-                                    sample_weight=prepared.weight)[0]
+            return _kmeans_plusplus(
+                prepared.Xc,
+                k,
+                random_state=rs,
+                x_squared_norms=prepared.norms,
+                sample_weight=prepared.weight,
+            )[0]
 
         for k in (2, 3, 7, 8, 12, 20):
             for seed in (0, 7, 2**31 - 2):
-                np.testing.assert_array_equal(prepared._plusplus(k, np.random.RandomState(seed)),
-                                              reference(k, np.random.RandomState(seed)))
+                np.testing.assert_array_equal(
+                    prepared._plusplus(k, np.random.RandomState(seed)),
+                    reference(k, np.random.RandomState(seed)),
+                )
         mine, theirs = np.random.RandomState(5), np.random.RandomState(5)
         for _ in range(4):
             np.testing.assert_array_equal(prepared._plusplus(6, mine), reference(6, theirs))
@@ -104,7 +117,7 @@ class _CountFallbacks:
         numpy_run = KMeansData._plusplus_numpy
 
         def counted(prepared, k, rs):
-            if not isinstance(rs, np.random.RandomState):   # the replayed draws
+            if not isinstance(rs, np.random.RandomState):  # the replayed draws
                 self.count += 1
             return numpy_run(prepared, k, rs)
 
@@ -133,7 +146,7 @@ def test_plusplus_draws_at_once_are_the_draws_per_step():
             per_step = np.concatenate([a.uniform(size=trials) for _ in range(k - 1)])
             assert _same_bits(per_step, b.uniform(size=(k - 1) * trials))
             assert _same_state(a, b)
-            a.seed(seed)   # centroids_many re-seeds one generator: a fresh one's state
+            a.seed(seed)  # centroids_many re-seeds one generator: a fresh one's state
             assert _same_state(a, np.random.RandomState(seed))
 
 
@@ -168,8 +181,8 @@ def test_compiled_plusplus_fallback_is_exact(monkeypatch):
     for k in (1, 2, 5, 12):
         _assert_plusplus_same(prepared, k, k, slack=np.inf)
         _assert_plusplus_same(prepared, k, 11, restarts=3, slack=np.inf)
-    assert fallbacks.count == 4 * 4 - 4   # k = 1 has no decision to hand over
-    _assert_plusplus_same(prepared, 7, 0, restarts=3)   # the default: certified
+    assert fallbacks.count == 4 * 4 - 4  # k = 1 has no decision to hand over
+    _assert_plusplus_same(prepared, 7, 0, restarts=3)  # the default: certified
     assert fallbacks.count == 12
 
 
@@ -182,22 +195,33 @@ def test_compiled_plusplus_duplicates_and_tiny_data():
     rng = np.random.default_rng(11)
     base = rng.normal(size=(15, 9))
     grid = np.array([[x, y] for x in range(-3, 4) for y in range(-3, 4)], dtype=float)
-    sets = [base[rng.integers(0, 15, size=300)],          # 15 distinct points, repeated
-            np.vstack([base[:3]] * 40 + [rng.normal(size=(100, 9))]),
-            grid, np.vstack([grid, grid]),
-            np.zeros((40, 3)), np.vstack([np.zeros((30, 2)), [[1.0, 1.0]]])]
+    sets = [
+        base[rng.integers(0, 15, size=300)],  # 15 distinct points, repeated
+        np.vstack([base[:3]] * 40 + [rng.normal(size=(100, 9))]),
+        grid,
+        np.vstack([grid, grid]),
+        np.zeros((40, 3)),
+        np.vstack([np.zeros((30, 2)), [[1.0, 1.0]]]),
+    ]
     for k in (2, 3, 5, 8, 12):
-        sets += [rng.normal(size=(k, 4)), rng.normal(size=(k + 1, 4)),
-                 np.vstack([base[:1, :4]] * k), np.vstack([base[:2, :4]] * k)[:k + 1]]
+        sets += [
+            rng.normal(size=(k, 4)),
+            rng.normal(size=(k + 1, 4)),
+            np.vstack([base[:1, :4]] * k),
+            np.vstack([base[:2, :4]] * k)[: k + 1],
+        ]
     for X in sets:
         prepared = KMeansData(X)
         for k in sorted({2, 3, 5, 8, 12, len(X)} & set(range(2, len(X) + 1))):
             for seed in (0, 1, 2):
                 _assert_plusplus_same(prepared, k, seed, restarts=2)
-                theirs = _kmeans_plusplus(prepared.Xc, k,
-                                          random_state=np.random.RandomState(seed),
-                                          x_squared_norms=prepared.norms,
-                                          sample_weight=prepared.weight)[0]
+                theirs = _kmeans_plusplus(
+                    prepared.Xc,
+                    k,
+                    random_state=np.random.RandomState(seed),
+                    x_squared_norms=prepared.norms,
+                    sample_weight=prepared.weight,
+                )[0]
                 assert _same_bits(prepared._plusplus(k, np.random.RandomState(seed)), theirs)
 
 
@@ -212,21 +236,23 @@ def test_discretizer_kmeans_equals_kmeans_fit(default_features):
         seed = derive_seed(rng)
         np.testing.assert_array_equal(
             disc.centroids_[var],
-            kmeans_fit_ordered(default_features.series[var], disc.bins_[var], seed, 10))
+            kmeans_fit_ordered(default_features.series[var], disc.bins_[var], seed, 10),
+        )
 
 
 def _sklearn_lloyd(prepared, init):
     from sklearn.cluster._kmeans import _kmeans_single_lloyd
 
     labels, inertia, centres, _ = _kmeans_single_lloyd(
-        prepared.Xc, prepared.weight, init.copy(), max_iter=300, tol=prepared.tol, n_threads=1)
+        prepared.Xc, prepared.weight, init.copy(), max_iter=300, tol=prepared.tol, n_threads=1
+    )
     return labels, inertia, centres
 
 
 def _assert_same_lloyd(mine, theirs):
-    np.testing.assert_array_equal(mine[0], theirs[0])   # labels
-    np.testing.assert_array_equal(mine[2], theirs[2])   # centres, bit for bit
-    assert mine[1] == theirs[1]                          # inertia
+    np.testing.assert_array_equal(mine[0], theirs[0])  # labels
+    np.testing.assert_array_equal(mine[2], theirs[2])  # centres, bit for bit
+    assert mine[1] == theirs[1]  # inertia
 
 
 @pytest.mark.slow
@@ -243,10 +269,15 @@ def test_compiled_lloyd_equals_scikit_learn(search_data):
                 _assert_same_lloyd(prepared._lloyd(init), _sklearn_lloyd(prepared, init))
 
 
-@pytest.mark.parametrize("margins", [(np.inf, 1e-5, 1e-12),   # every E-step to scikit-learn
-                                     (1e-10, np.inf, 1e-12),  # bounds never skip a point
-                                     (1e-10, 1e-5, np.inf),   # numpy takes every tol decision
-                                     (0.0, 0.0, 0.0)])        # no safety margin at all
+@pytest.mark.parametrize(
+    "margins",
+    [
+        (np.inf, 1e-5, 1e-12),  # every E-step to scikit-learn
+        (1e-10, np.inf, 1e-12),  # bounds never skip a point
+        (1e-10, 1e-5, np.inf),  # numpy takes every tol decision
+        (0.0, 0.0, 0.0),
+    ],
+)  # no safety margin at all
 def test_compiled_lloyd_fallbacks_equal_scikit_learn(margins):
     """Each of the compiled Lloyd's hand-overs gives scikit-learn's result too."""
     from causalnav.model._lloyd import lloyd
@@ -255,8 +286,16 @@ def test_compiled_lloyd_fallbacks_equal_scikit_learn(margins):
     prepared = KMeansData(rng.normal(size=(700, 9)) * [1, 2, 3, 1, 1, 5, 1, 1, 0.1])
     for k in (2, 5, 12):
         init = prepared._plusplus(k, np.random.RandomState(k))
-        mine = lloyd(prepared.Xc, np.ascontiguousarray(prepared.Xc.T), np.sqrt(prepared.norms),
-                     prepared.weight, init, prepared.tol, 300, margins)
+        mine = lloyd(
+            prepared.Xc,
+            np.ascontiguousarray(prepared.Xc.T),
+            np.sqrt(prepared.norms),
+            prepared.weight,
+            init,
+            prepared.tol,
+            300,
+            margins,
+        )
         _assert_same_lloyd(mine, _sklearn_lloyd(prepared, init))
 
 
@@ -269,31 +308,40 @@ def test_compiled_lloyd_ties_and_empty_clusters_equal_scikit_learn():
     init = np.array([[-1.0, 0.0], [1.0, 0.0]]) - grid.mean(axis=0)
     mine = prepared._lloyd(init)
     _assert_same_lloyd(mine, _sklearn_lloyd(prepared, init))
-    assert set(mine[0][grid[:, 0] == 0]) == {0}   # the ties went to the lower index
+    assert set(mine[0][grid[:, 0] == 0]) == {0}  # the ties went to the lower index
 
     X = np.random.default_rng(0).normal(size=(500, 3))
     prepared = KMeansData(X)
     init = np.vstack([prepared.Xc[:3], [[50.0, 50.0, 50.0]]])
     mine = prepared._lloyd(init)
     _assert_same_lloyd(mine, _sklearn_lloyd(prepared, init))
-    assert len(np.unique(mine[0])) == 4           # the far centre was relocated, not left empty
+    assert len(np.unique(mine[0])) == 4  # the far centre was relocated, not left empty
 
 
 def _expansion(X, C):
     """|x|^2 - 2 x.c + |c|^2 in the order the compiled E-step sums it (|x| squared back)."""
-    xn = np.sqrt((X ** 2).sum(axis=1))[:, None]
+    xn = np.sqrt((X**2).sum(axis=1))[:, None]
     dot = X[:, :1] * C[:, 0]
     for f in range(1, X.shape[1]):
-        dot = dot + X[:, f:f + 1] * C[:, f]
-    return (xn * xn - 2.0 * dot) + (C ** 2).sum(axis=1)
+        dot = dot + X[:, f : f + 1] * C[:, f]
+    return (xn * xn - 2.0 * dot) + (C**2).sum(axis=1)
 
 
 def _sklearn_estep(X, C):
     from sklearn.cluster._k_means_lloyd import lloyd_iter_chunked_dense
 
     labels = np.full(len(X), -1, dtype=np.int32)
-    lloyd_iter_chunked_dense(X, np.ones(len(X)), C.copy(), np.zeros_like(C), np.zeros(len(C)),
-                             labels, np.zeros(len(C)), 1, update_centers=False)
+    lloyd_iter_chunked_dense(
+        X,
+        np.ones(len(X)),
+        C.copy(),
+        np.zeros_like(C),
+        np.zeros(len(C)),
+        labels,
+        np.zeros(len(C)),
+        1,
+        update_centers=False,
+    )
     return labels
 
 
@@ -322,13 +370,13 @@ def test_near_ties_are_left_to_scikit_learn():
 
     X, C = _near_ties()
     wrong = np.argmin(_expansion(X, C), axis=1) != _sklearn_estep(X, C)
-    assert wrong.any() and not wrong.all()   # the expansion alone would mislabel a few
-    Xt, xn, ones = np.ascontiguousarray(X.T), np.sqrt((X ** 2).sum(axis=1)), np.ones(len(X))
+    assert wrong.any() and not wrong.all()  # the expansion alone would mislabel a few
+    Xt, xn, ones = np.ascontiguousarray(X.T), np.sqrt((X**2).sum(axis=1)), np.ones(len(X))
     for max_iter in (1, 2, 300):
-        labels, inertia, centres, _ = _kmeans_single_lloyd(X, ones, C.copy(), max_iter=max_iter,
-                                                           tol=1e-4, n_threads=1)
-        _assert_same_lloyd(lloyd(X, Xt, xn, ones, C, 1e-4, max_iter),
-                           (labels, inertia, centres))
+        labels, inertia, centres, _ = _kmeans_single_lloyd(
+            X, ones, C.copy(), max_iter=max_iter, tol=1e-4, n_threads=1
+        )
+        _assert_same_lloyd(lloyd(X, Xt, xn, ones, C, 1e-4, max_iter), (labels, inertia, centres))
     np.testing.assert_array_equal(nearest_checked(X, C), nearest_centre(X, C))
 
 
@@ -341,8 +389,10 @@ def test_quantile_edges_many_equal_one_k_at_a_time(search_data):
     data, _ = search_data
     train = _train_mask(data, SPLITS[1])
     ties = np.repeat([0.0, 0.1, 0.1, 0.5, 2.0], 40)
-    for var, x in [*((v, data.scalars[v][train]) for v in data.scalars),
-                   ("total_robot_rotation", ties)]:
+    for var, x in [
+        *((v, data.scalars[v][train]) for v in data.scalars),
+        ("total_robot_rotation", ties),
+    ]:
         many = quantile_edges_many(x, range(2, 13), var)
         for k in range(2, 13):
             edges, msg = quantile_edges(x, k, var)
@@ -356,12 +406,12 @@ def test_checked_nearest_equals_nearest_with_ties():
     for scale in (1e-3, 1.0, 50.0):
         X = rng.normal(size=(400, 9)) * scale
         C = X[rng.choice(400, 6, replace=False)].copy()
-        X[:6] = C                        # points on a centroid
-        X[6] = (C[0] + C[1]) / 2         # exactly between two centroids
-        X[7] = C[2] + 1e-17              # below float resolution of C[2]
-        C[5] = C[4]                      # two equal centroids: the lower index wins
+        X[:6] = C  # points on a centroid
+        X[6] = (C[0] + C[1]) / 2  # exactly between two centroids
+        X[7] = C[2] + 1e-17  # below float resolution of C[2]
+        C[5] = C[4]  # two equal centroids: the lower index wins
         np.testing.assert_array_equal(nearest_checked(X, C), nearest_centre(X, C))
-    for k in (2, 12, 40, 300):           # many centroids, ties among them too
+    for k in (2, 12, 40, 300):  # many centroids, ties among them too
         X = rng.normal(size=(500, 9))
         C = X[rng.choice(500, k, replace=False)].copy()
         C[-1] = C[0]
@@ -378,17 +428,27 @@ def test_search_codes_equal_discretizer_codes(default_features, search_data, pai
     seeds = ev_protocol._series_seeds(0)
     train = _train_mask(data, pair)
     grid = ev.GRIDS["paper"]
-    got = {var: ev_protocol._search_codes(data, train, var, ks, seeds, 1)
-           for var, ks in (("robot_rotation_change", grid.rotation),
-                           ("robot_pos_change", grid.position),
-                           ("human_pos_change", grid.human))}
+    got = {
+        var: ev_protocol._search_codes(data, train, var, ks, seeds, 1)
+        for var, ks in (
+            ("robot_rotation_change", grid.rotation),
+            ("robot_pos_change", grid.position),
+            ("human_pos_change", grid.human),
+        )
+    }
     rated = ev_cv._rated(default_features)
     feats = default_features.subset(np.flatnonzero(rated))
     for k in grid.rotation:
-        bins = {"robot_rotation_change": k, "robot_pos_change": k,
-                "human_pos_change": min(k, max(grid.human))}
-        codes = Discretizer(bins=bins, n_init=1).fit(
-            feats.subset(np.flatnonzero(train))).transform(feats)
+        bins = {
+            "robot_rotation_change": k,
+            "robot_pos_change": k,
+            "human_pos_change": min(k, max(grid.human)),
+        }
+        codes = (
+            Discretizer(bins=bins, n_init=1)
+            .fit(feats.subset(np.flatnonzero(train)))
+            .transform(feats)
+        )
         for var, k_var in bins.items():
             tr, va = got[var][k_var]
             np.testing.assert_array_equal(codes[var].to_numpy()[train], tr)
@@ -403,17 +463,30 @@ def test_search_f1_equals_refit_on_sampled_splits(default_features, search_data)
     data, pids = search_data
     grid = ev.GRIDS["paper"]
     rng = np.random.default_rng(0)
-    configs = sorted(set(rng.choice(grid.size, 5, replace=False).tolist())
-                     | {0, grid.size - 1, grid.index_of({
-                         "initial_robot_rotation": 4, "total_robot_rotation": 4,
-                         "robot_rotation_change": 11, "robot_pos_change": 10,
-                         "human_pos_change": 4})})
-    for (a, b), f1 in ev_protocol._pair_batch(data, [tuple(sorted(p)) for p in SPLITS], grid, "mle",
-                                     10.0, 1, ev_protocol._series_seeds(0)):
+    configs = sorted(
+        set(rng.choice(grid.size, 5, replace=False).tolist())
+        | {
+            0,
+            grid.size - 1,
+            grid.index_of(
+                {
+                    "initial_robot_rotation": 4,
+                    "total_robot_rotation": 4,
+                    "robot_rotation_change": 11,
+                    "robot_pos_change": 10,
+                    "human_pos_change": 4,
+                }
+            ),
+        }
+    )
+    for (a, b), f1 in ev_protocol._pair_batch(
+        data, [tuple(sorted(p)) for p in SPLITS], grid, "mle", 10.0, 1, ev_protocol._series_seeds(0)
+    ):
         for test, val, col in ((b, a, 0), (a, b, 1)):
             for c in configs:
-                want = split_val_f1_reference(default_features, pids[test], pids[val],
-                                              grid.bins_of(c), n_init=1)
+                want = split_val_f1_reference(
+                    default_features, pids[test], pids[val], grid.bins_of(c), n_init=1
+                )
                 np.testing.assert_allclose(f1[:, col, c], want, rtol=0, atol=1e-12)
                 np.testing.assert_array_equal(f1[:, col, c], want)
 
@@ -442,8 +515,10 @@ def pair_codes(search_data):
     data, _ = search_data
     seeds = ev_protocol._series_seeds(0)
     with single_thread():
-        return {pair: ev_protocol._pair_codes(data, pair, ev.GRIDS["paper"], 1, seeds)
-                for pair in KERNEL_PAIRS}
+        return {
+            pair: ev_protocol._pair_codes(data, pair, ev.GRIDS["paper"], 1, seeds)
+            for pair in KERNEL_PAIRS
+        }
 
 
 @pytest.mark.slow
@@ -474,9 +549,10 @@ def test_kernel_human_table_is_estimate_cpd():
         counts = np.zeros((kH, 2, 2, kP), dtype=np.int64)
         np.add.at(counts, (h, c, i, p), 1)
         for estimator, ess in (("mle", 10.0), ("bdeu", 10.0), ("bdeu", 0.37), ("bdeu", 1e3)):
-            np.testing.assert_array_equal(human_cpd(h, c, i, p, kH, kP, estimator == "mle",
-                                                    ess),
-                                          estimate_cpd(counts, estimator, ess))
+            np.testing.assert_array_equal(
+                human_cpd(h, c, i, p, kH, kP, estimator == "mle", ess),
+                estimate_cpd(counts, estimator, ess),
+            )
 
 
 def test_elementary_intervals_rebuild_every_bin():
@@ -489,7 +565,7 @@ def test_elementary_intervals_rebuild_every_bin():
 
     rng = np.random.default_rng(5)
     for trial in range(12):
-        if trial % 3 == 0:       # heavy ties: quantile edges merge, fewer bins than Λ
+        if trial % 3 == 0:  # heavy ties: quantile edges merge, fewer bins than Λ
             x = rng.integers(0, 4, 400).astype(float)
         else:
             x = rng.normal(size=400) * 10 ** rng.uniform(-3, 3)

@@ -13,15 +13,24 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from causalnav import ConfigError
-from causalnav.data.format import BundleMeta
-from causalnav.data.bundle import bundle_from_frames, load_bundle, write_bundle
 from causalnav.cli import main
+from causalnav.data.bundle import bundle_from_frames, load_bundle, write_bundle
+from causalnav.data.format import BundleMeta
+from causalnav.data.simulate import (
+    BEHAVIOURS,
+    FollowerStyle,
+    HiddenRater,
+    ParticipantEffects,
+    PerceptionCues,
+    Rating,
+    SimulatorConfig,
+    generate_warehouse,
+    participants_from_bundle,
+    sample_behaviours,
+    simulate_bundle,
+    simulate_follower,
+)
 from causalnav.data.simulate.config import _KEY_RATING, _stream
-from causalnav.data.simulate import (BEHAVIOURS, FollowerStyle, HiddenRater,
-                                     ParticipantEffects, PerceptionCues, Rating,
-                                     SimulatorConfig, generate_warehouse,
-                                     participants_from_bundle, sample_behaviours,
-                                     simulate_bundle, simulate_follower)
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_BUNDLE = ROOT / "assets" / "robot_following_sim"
@@ -32,11 +41,26 @@ N_FRAMES = 41
 # 0.2 s apart is off by at most 2 * sqrt(2) * 0.0005 / 0.2 = 0.0071 m/s (0.005 rad/s).
 ROUNDING_SLACK = 0.0075
 
-SPEC_COLUMNS = (["participant_id", "sample_id", "t", "robot_x", "robot_y", "robot_theta",
-                 "goal_x", "goal_y", "human_x", "human_y", "human_theta", "competence",
-                 "intention", "surprise"]
-                + [f"agent_{k}_{a}" for k in range(4) for a in ("x", "y", "theta")]
-                + ["scene_id"])
+SPEC_COLUMNS = (
+    [
+        "participant_id",
+        "sample_id",
+        "t",
+        "robot_x",
+        "robot_y",
+        "robot_theta",
+        "goal_x",
+        "goal_y",
+        "human_x",
+        "human_y",
+        "human_theta",
+        "competence",
+        "intention",
+        "surprise",
+    ]
+    + [f"agent_{k}_{a}" for k in range(4) for a in ("x", "y", "theta")]
+    + ["scene_id"]
+)
 
 
 @pytest.fixture(scope="module")
@@ -56,20 +80,41 @@ def _straight_approach(speed=0.5, n=N_FRAMES, d0=6.0):
     """Robot facing the goal and driving at it; follower 1.5 m behind."""
     t = np.arange(n) * 0.2
     x = np.minimum(speed * t, d0 - 0.3)
-    return pd.DataFrame({"t": t, "robot_x": x, "robot_y": 0.0, "robot_theta": 0.0,
-                         "goal_x": d0, "goal_y": 0.0, "human_x": x - 1.5, "human_y": 0.0,
-                         "human_theta": 0.0})
+    return pd.DataFrame(
+        {
+            "t": t,
+            "robot_x": x,
+            "robot_y": 0.0,
+            "robot_theta": 0.0,
+            "goal_x": d0,
+            "goal_y": 0.0,
+            "human_x": x - 1.5,
+            "human_y": 0.0,
+            "human_theta": 0.0,
+        }
+    )
 
 
 def _spin_in_place(omega=1.2, n=N_FRAMES, d0=6.0):
     t = np.arange(n) * 0.2
     theta = (omega * t + np.pi) % (2 * np.pi) - np.pi
-    return pd.DataFrame({"t": t, "robot_x": 0.0, "robot_y": 0.0, "robot_theta": theta,
-                         "goal_x": d0, "goal_y": 0.0, "human_x": -1.5, "human_y": 0.0,
-                         "human_theta": 0.0})
+    return pd.DataFrame(
+        {
+            "t": t,
+            "robot_x": 0.0,
+            "robot_y": 0.0,
+            "robot_theta": theta,
+            "goal_x": d0,
+            "goal_y": 0.0,
+            "human_x": -1.5,
+            "human_y": 0.0,
+            "human_theta": 0.0,
+        }
+    )
 
 
 # --- the bundle -------------------------------------------------------------------------
+
 
 def test_columns_frames_and_ids_follow_spec(small):
     e = small.episodes
@@ -130,10 +175,14 @@ def test_behaviours_give_diverse_series(small):
     assert len(beh) == 60 and set(beh) <= set(BEHAVIOURS) and beh.nunique() >= 5
     counts = small.meta.provenance["simulator"]["behaviour_counts"]
     assert beh.value_counts().to_dict() == {k: v for k, v in counts.items() if v}
-    d = np.hypot(_arrays(small, "goal_x") - _arrays(small, "robot_x"),
-                 _arrays(small, "goal_y") - _arrays(small, "robot_y"))
-    h = np.hypot(_arrays(small, "human_x") - _arrays(small, "robot_x"),
-                 _arrays(small, "human_y") - _arrays(small, "robot_y"))
+    d = np.hypot(
+        _arrays(small, "goal_x") - _arrays(small, "robot_x"),
+        _arrays(small, "goal_y") - _arrays(small, "robot_y"),
+    )
+    h = np.hypot(
+        _arrays(small, "human_x") - _arrays(small, "robot_x"),
+        _arrays(small, "human_y") - _arrays(small, "robot_y"),
+    )
     net = d[:, -1] - d[:, 0]
     assert net.min() < -3.0 and net.max() > 0.0  # approaches and retreats
     assert np.std(h[:, -1] - h[:, 0]) > 0.2
@@ -197,10 +246,15 @@ def test_rerating_a_stored_sample_reproduces_its_rating(small):
             continue
         pid, scene = frames["participant_id"].iloc[0], frames["scene_id"].iloc[0]
         i, j = int(pid[1:]) - 1, int(sid.split("_S")[1]) - 1
-        r = rater.rate(frames, people[pid].effects, _stream(seed, _KEY_RATING, i, j),
-                       occupancy_map=small.maps[scene])
+        r = rater.rate(
+            frames,
+            people[pid].effects,
+            _stream(seed, _KEY_RATING, i, j),
+            occupancy_map=small.maps[scene],
+        )
         assert (r.competence, r.intention, r.surprise) == tuple(
-            per.loc[sid, ["competence", "intention", "surprise"]].astype(int))
+            per.loc[sid, ["competence", "intention", "surprise"]].astype(int)
+        )
 
 
 def test_bad_arguments_raise_config_error():
@@ -229,6 +283,7 @@ def test_generate_warehouse_is_seeded_and_walled():
     occ = a.occupied
     assert occ[0].all() and occ[-1].all() and occ[:, 0].all() and occ[:, -1].all()
     assert 0.1 < occ.mean() < 0.5 and a.resolution == 0.1
+
     # shelf blocks about 21.5 m x 5 m: the longest run of occupied cells inside the walls
     def longest_run(cells):
         edges = np.diff(np.r_[0, cells.astype(int), 0])
@@ -241,15 +296,20 @@ def test_generate_warehouse_is_seeded_and_walled():
 
 # --- the hidden rater -------------------------------------------------------------------
 
+
 def test_straight_aligned_approach_rated_higher_than_spinning_in_place():
     rater = HiddenRater()
     people = rater.draw_participants(300, random_state=1)
     rng = np.random.default_rng(2)
     straight, spin = _straight_approach(), _spin_in_place()
-    a = np.array([[r.competence, r.intention] for p in people
-                  for r in [rater.rate(straight, p, rng)]], dtype=float)
-    b = np.array([[r.competence, r.intention] for p in people
-                  for r in [rater.rate(spin, p, rng)]], dtype=float)
+    a = np.array(
+        [[r.competence, r.intention] for p in people for r in [rater.rate(straight, p, rng)]],
+        dtype=float,
+    )
+    b = np.array(
+        [[r.competence, r.intention] for p in people for r in [rater.rate(spin, p, rng)]],
+        dtype=float,
+    )
     diff = a - b
     se = diff.std(axis=0, ddof=1) / math.sqrt(len(diff))
     assert (diff.mean(axis=0) > 1.0).all()
@@ -263,8 +323,9 @@ def test_rating_is_reproducible_with_a_fixed_seed():
     frames = _straight_approach(speed=0.3)
     r1 = rater.rate(frames, p, random_state=5)
     assert r1 == rater.rate(frames, p, random_state=5)
-    assert isinstance(r1, Rating) and all(isinstance(v, int) for v in
-                                          (r1.competence, r1.intention, r1.surprise))
+    assert isinstance(r1, Rating) and all(
+        isinstance(v, int) for v in (r1.competence, r1.intention, r1.surprise)
+    )
     draws = {rater.rate(frames, p, random_state=s).competence for s in range(40)}
     assert len(draws) > 1  # the noise is real
 
@@ -301,12 +362,21 @@ def test_rater_round_trips_through_dict():
 def test_any_trajectory_gets_valid_ratings_and_bounded_cues(seed, n):
     rng = np.random.default_rng(seed)
     t = np.cumsum(np.r_[0.0, rng.uniform(0.05, 0.5, n - 1)])
-    frames = pd.DataFrame({"t": t, "robot_x": rng.normal(0, 3, n), "robot_y": rng.normal(0, 3, n),
-                           "robot_theta": rng.uniform(-10, 10, n), "goal_x": rng.normal(),
-                           "goal_y": rng.normal(), "human_x": rng.normal(0, 3, n),
-                           "human_y": rng.normal(0, 3, n), "human_theta": 0.0,
-                           "agent_a_x": np.where(rng.random(n) < 0.5, np.nan, rng.normal(0, 3, n)),
-                           "agent_a_y": rng.normal(0, 3, n)})
+    frames = pd.DataFrame(
+        {
+            "t": t,
+            "robot_x": rng.normal(0, 3, n),
+            "robot_y": rng.normal(0, 3, n),
+            "robot_theta": rng.uniform(-10, 10, n),
+            "goal_x": rng.normal(),
+            "goal_y": rng.normal(),
+            "human_x": rng.normal(0, 3, n),
+            "human_y": rng.normal(0, 3, n),
+            "human_theta": 0.0,
+            "agent_a_x": np.where(rng.random(n) < 0.5, np.nan, rng.normal(0, 3, n)),
+            "agent_a_y": rng.normal(0, 3, n),
+        }
+    )
     rater = HiddenRater()
     r = rater.rate(frames, rater.draw_participants(1, seed)[0], seed)
     assert all(1 <= v <= 5 for v in (r.competence, r.intention, r.surprise))
@@ -325,8 +395,7 @@ def test_wall_cue_uses_the_map(small):
     m = small.maps[scene]
     xmin, _, ymin, _ = m.extent
     # hugging the bottom outer wall (0.3 m thick): robot centre 0.6 m from its face
-    frames = _straight_approach().assign(robot_y=ymin + 0.9, human_y=ymin + 0.9,
-                                         goal_y=ymin + 0.9)
+    frames = _straight_approach().assign(robot_y=ymin + 0.9, human_y=ymin + 0.9, goal_y=ymin + 0.9)
     frames[["robot_x", "human_x", "goal_x"]] += xmin + 5.0
     assert HiddenRater().cues(frames, m).walls > 0.3
     assert HiddenRater().cues(frames).walls == 0.0
@@ -334,6 +403,7 @@ def test_wall_cue_uses_the_map(small):
 
 
 # --- the follower -----------------------------------------------------------------------
+
 
 def test_follower_trails_the_robot_at_its_gap():
     n = N_FRAMES
@@ -367,10 +437,20 @@ def test_follower_is_seeded_and_steps_back_from_a_reversing_robot():
 
 # --- command line -----------------------------------------------------------------------
 
+
 def test_cli_simulate_writes_a_valid_bundle(tmp_path, capsys):
     out = tmp_path / "sim"
-    args = ["simulate", "--out", str(out), "--participants", "2",
-            "--samples-per-participant", "3", "--seed", "5"]
+    args = [
+        "simulate",
+        "--out",
+        str(out),
+        "--participants",
+        "2",
+        "--samples-per-participant",
+        "3",
+        "--seed",
+        "5",
+    ]
     assert main(args) == 0
     assert "6 simulated samples" in capsys.readouterr().out
     b = load_bundle(out)
@@ -380,12 +460,18 @@ def test_cli_simulate_writes_a_valid_bundle(tmp_path, capsys):
     assert main(args + ["--force"]) == 0
 
 
-@pytest.mark.parametrize("extra, message, option", [
-    (["--participants", "0"], "n_participants=0: expected an int >= 1", "--participants"),
-    (["--samples-per-participant", "-3"], "samples_per_participant=-3: expected an int >= 1",
-     "--samples-per-participant"),
-    (["--seed", "-1"], "random_state=-1: expected an int >= 0", "--seed"),
-])
+@pytest.mark.parametrize(
+    "extra, message, option",
+    [
+        (["--participants", "0"], "n_participants=0: expected an int >= 1", "--participants"),
+        (
+            ["--samples-per-participant", "-3"],
+            "samples_per_participant=-3: expected an int >= 1",
+            "--samples-per-participant",
+        ),
+        (["--seed", "-1"], "random_state=-1: expected an int >= 0", "--seed"),
+    ],
+)
 def test_cli_simulate_bad_arguments_exit_2(tmp_path, capsys, extra, message, option):
     """The library's message (parameter names), and the CLI's hint naming the option."""
     assert main(["simulate", "--out", str(tmp_path / "x")] + extra) == 2
@@ -404,6 +490,7 @@ def test_cli_simulate_refuses_a_file_as_out(tmp_path, capsys):
 
 # --- the default bundle -----------------------------------------------------------------
 
+
 def test_default_bundle_class_balance():
     b = load_bundle(DEFAULT_BUNDLE)
     per = _per_sample(b)
@@ -419,8 +506,11 @@ def test_default_bundle_regenerates_identically(tmp_path):
     out = write_bundle(bundle, tmp_path / "robot_following_sim")
 
     def digests(folder: Path) -> dict[str, str]:
-        return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-                for p in sorted(folder.rglob("*")) if p.is_file()}
+        return {
+            str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*"))
+            if p.is_file()
+        }
 
     assert digests(out) == digests(DEFAULT_BUNDLE)
 
@@ -433,12 +523,18 @@ def test_progress_bar_only_when_asked(capsys):
     assert "simulating" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("env, key", [({"CAUSALNAV_MAX_ROWS": "100"}, "ROWS"),
-                                      ({"CAUSALNAV_MAX_CELLS": "1000"}, "CELLS"),
-                                      ({"CAUSALNAV_MAX_SAMPLES": "5"}, "SAMPLES"),
-                                      ({"CAUSALNAV_MAX_PARTICIPANTS": "1"}, "PARTICIPANTS")])
+@pytest.mark.parametrize(
+    "env, key",
+    [
+        ({"CAUSALNAV_MAX_ROWS": "100"}, "ROWS"),
+        ({"CAUSALNAV_MAX_CELLS": "1000"}, "CELLS"),
+        ({"CAUSALNAV_MAX_SAMPLES": "5"}, "SAMPLES"),
+        ({"CAUSALNAV_MAX_PARTICIPANTS": "1"}, "PARTICIPANTS"),
+    ],
+)
 def test_simulate_refuses_an_oversized_study_before_simulating_with_the_same_message(
-        monkeypatch, capsys, tmp_path, env, key):
+    monkeypatch, capsys, tmp_path, env, key
+):
     from causalnav import BundleError
     from causalnav.data.simulate import simulator
 
@@ -447,8 +543,9 @@ def test_simulate_refuses_an_oversized_study_before_simulating_with_the_same_mes
         monkeypatch.setenv(name, value)
     # what the validation says of those very episodes...
     with pytest.raises(BundleError) as after:
-        bundle_from_frames(small.meta, small.episodes, dict(small.maps),
-                           source="simulate_bundle(seed=0)")
+        bundle_from_frames(
+            small.meta, small.episodes, dict(small.maps), source="simulate_bundle(seed=0)"
+        )
     # ...is what simulate says before simulating anything
     with pytest.raises(BundleError) as before:
         simulate_bundle(2, 3, random_state=0)
@@ -463,8 +560,17 @@ def test_simulate_refuses_an_oversized_study_before_simulating_with_the_same_mes
 
     monkeypatch.setattr(simulator, "_scenes", never)
     monkeypatch.setattr(simulator, "_draw_episode", never)
-    code = main(["simulate", "--out", str(tmp_path / "big"), "--participants", "6000",
-                 "--samples-per-participant", "500"])
+    code = main(
+        [
+            "simulate",
+            "--out",
+            str(tmp_path / "big"),
+            "--participants",
+            "6000",
+            "--samples-per-participant",
+            "500",
+        ]
+    )
     assert code == 2 and drawn == []
     assert "above the limit" in capsys.readouterr().err
     assert not (tmp_path / "big").exists() or not any((tmp_path / "big").iterdir())

@@ -45,13 +45,22 @@ def synthetic_run(seconds: float = 60.0, hz: float = 50.0, t0: float = 1000.0) -
     x = np.cumsum(speed * np.cos(theta)) / hz
     y = np.cumsum(speed * np.sin(theta)) / hz
     goal = np.where((t // 17) % 2 == 0, 1.0, -1.0)
-    return pd.DataFrame({
-        "t": t0 + t, "robot_x": x, "robot_y": y, "robot_theta": wrap_angle(theta),
-        "goal_x": 6.0 * goal, "goal_y": 3.0 + 0 * t,
-        "human_x": x - 1.5 * np.cos(theta - 0.3), "human_y": y - 1.5 * np.sin(theta - 0.3),
-        "human_theta": wrap_angle(theta - 0.3),
-        "agent_0_x": np.nan, "agent_0_y": np.nan, "agent_0_theta": np.nan,  # ignored
-    })
+    return pd.DataFrame(
+        {
+            "t": t0 + t,
+            "robot_x": x,
+            "robot_y": y,
+            "robot_theta": wrap_angle(theta),
+            "goal_x": 6.0 * goal,
+            "goal_y": 3.0 + 0 * t,
+            "human_x": x - 1.5 * np.cos(theta - 0.3),
+            "human_y": y - 1.5 * np.sin(theta - 0.3),
+            "human_theta": wrap_angle(theta - 0.3),
+            "agent_0_x": np.nan,
+            "agent_0_y": np.nan,
+            "agent_0_theta": np.nan,  # ignored
+        }
+    )
 
 
 def test_timeline_equals_predict_on_the_same_windows_cut_as_a_bundle(model):
@@ -84,8 +93,13 @@ def test_longer_bundle_samples_get_sliding_windows_the_first_being_the_sample(mo
     long = bundle_from_frames(TINY_META, make_episodes(n_frames=101))  # 20 s, window_s 8
     tl = predict_timeline(model, long, step=3.0)
     first = long.sample_ids[0]
-    assert list(tl.window_ids[:5]) == [first, f"{first}_w0001", f"{first}_w0002",
-                                       f"{first}_w0003", f"{first}_w0004"]
+    assert list(tl.window_ids[:5]) == [
+        first,
+        f"{first}_w0001",
+        f"{first}_w0002",
+        f"{first}_w0003",
+        f"{first}_w0004",
+    ]
     assert list(tl.sample_ids[:5]) == [first, "", "", "", ""]
     np.testing.assert_allclose(tl.t_start[:5], [0.0, 3.0, 6.0, 9.0, 12.0])
     table = model.predict(long).set_index("sample_id")
@@ -143,16 +157,24 @@ def test_window_starts_every_step_from_the_first_frame(model):
 
 def test_headings_are_interpolated_on_the_circle_and_goals_held(model):
     t = np.arange(0.0, 11.0)  # 1 Hz
-    run = pd.DataFrame({"t": t, "robot_x": 0.1 * t, "robot_y": 0 * t,
-                        "robot_theta": wrap_angle(3.0 + 0.1 * t), "goal_x": np.where(t < 4, 5.0, -5.0),
-                        "goal_y": 0 * t, "human_x": 0.1 * t - 1, "human_y": 0 * t,
-                        "human_theta": wrap_angle(-3.0 - 0.1 * t)})
+    run = pd.DataFrame(
+        {
+            "t": t,
+            "robot_x": 0.1 * t,
+            "robot_y": 0 * t,
+            "robot_theta": wrap_angle(3.0 + 0.1 * t),
+            "goal_x": np.where(t < 4, 5.0, -5.0),
+            "goal_y": 0 * t,
+            "human_x": 0.1 * t - 1,
+            "human_y": 0 * t,
+            "human_theta": wrap_angle(-3.0 - 0.1 * t),
+        }
+    )
     frames = predict_timeline(model, run).window_frames(0)
     u = frames["t"].to_numpy()
     assert len(u) == 41 and u[-1] == 8.0
     np.testing.assert_allclose(wrap_angle(frames["robot_theta"] - (3.0 + 0.1 * u)), 0, atol=1e-12)
-    np.testing.assert_allclose(wrap_angle(frames["human_theta"] - (-3.0 - 0.1 * u)), 0,
-                               atol=1e-12)
+    np.testing.assert_allclose(wrap_angle(frames["human_theta"] - (-3.0 - 0.1 * u)), 0, atol=1e-12)
     assert np.all(np.abs(frames["robot_theta"]) > 2.4)  # crossed pi, never swept through 0
     np.testing.assert_array_equal(frames["goal_x"], np.where(u < 4, 5.0, -5.0))
     np.testing.assert_allclose(frames["robot_x"], 0.1 * u, atol=1e-12)
@@ -164,8 +186,9 @@ def test_window_frames_make_a_one_sample_bundle(model):
     one = bundle_from_frames({"name": "one window"}, tl.window_frames(k))
     assert one.sample_ids == [tl.window_ids[k]]
     assert tl.window_bundle(k).episodes[list(RUN_COLUMNS)].equals(one.episodes[list(RUN_COLUMNS)])
-    assert model.predict(one)["p_competence"].iloc[0] == pytest.approx(tl.p_competence[k],
-                                                                       abs=1e-12)
+    assert model.predict(one)["p_competence"].iloc[0] == pytest.approx(
+        tl.p_competence[k], abs=1e-12
+    )
     assert tl.window_frames(-1)["sample_id"].iloc[0] == tl.window_ids[-1]
     with pytest.raises(ConfigError, match="expected an int in 0..10"):
         tl.window_frames(11)
@@ -191,25 +214,37 @@ def test_to_frame_has_the_csv_columns_and_the_result_is_frozen(model):
         tl.p_competence[0] = 0.0
 
 
-@pytest.mark.parametrize("change, expected", [
-    (lambda r: r.drop(columns=["human_theta", "goal_y"]), "lacks column.*goal_y, human_theta"),
-    (lambda r: r.assign(t=r["t"].where(r.index != 7, r["t"][3])), "not strictly increasing.*row 7"),
-    (lambda r: r.assign(robot_x=r["robot_x"].where(r.index != 9)), "missing or infinite.*row 9"),
-    (lambda r: r.assign(robot_y="north"), "robot_y are not numeric"),
-    (lambda r: r.iloc[:100], "spans 1.98 s, shorter than one window"),
-    (lambda r: r.iloc[:1], "1 frame"),
-])
+@pytest.mark.parametrize(
+    "change, expected",
+    [
+        (lambda r: r.drop(columns=["human_theta", "goal_y"]), "lacks column.*goal_y, human_theta"),
+        (
+            lambda r: r.assign(t=r["t"].where(r.index != 7, r["t"][3])),
+            "not strictly increasing.*row 7",
+        ),
+        (
+            lambda r: r.assign(robot_x=r["robot_x"].where(r.index != 9)),
+            "missing or infinite.*row 9",
+        ),
+        (lambda r: r.assign(robot_y="north"), "robot_y are not numeric"),
+        (lambda r: r.iloc[:100], "spans 1.98 s, shorter than one window"),
+        (lambda r: r.iloc[:1], "1 frame"),
+    ],
+)
 def test_bad_runs_are_refused_with_what_was_wrong(model, change, expected):
     with pytest.raises(ConfigError, match=expected):
         predict_timeline(model, change(synthetic_run(seconds=12.0)))
 
 
-@pytest.mark.parametrize("kw, expected", [
-    ({"step": 0}, "step=0: expected a number > 0"),
-    ({"step": -1.0}, "step=-1.0: expected a number > 0"),
-    ({"window_s": 0.0}, "window_s=0.0: expected a number > 0"),
-    ({"rate": float("nan")}, "rate=nan"),
-])
+@pytest.mark.parametrize(
+    "kw, expected",
+    [
+        ({"step": 0}, "step=0: expected a number > 0"),
+        ({"step": -1.0}, "step=-1.0: expected a number > 0"),
+        ({"window_s": 0.0}, "window_s=0.0: expected a number > 0"),
+        ({"rate": float("nan")}, "rate=nan"),
+    ],
+)
 def test_bad_settings_are_refused(model, kw, expected):
     with pytest.raises(ConfigError, match=expected):
         predict_timeline(model, synthetic_run(seconds=12.0), **kw)
@@ -219,8 +254,10 @@ def test_a_timeline_beyond_the_row_limit_is_refused(model, monkeypatch):
     monkeypatch.setenv("CAUSALNAV_MAX_ROWS", "1000")
     run = synthetic_run(seconds=40.0)
     assert len(predict_timeline(model, run, step=2.0)) == 16  # 16 x 41 = 656 frames
-    with pytest.raises(ConfigError, match="step=1 s gives 32 windows of 41 frames, 1,312 "
-                                          ".*CAUSALNAV_MAX_ROWS.*larger step"):
+    with pytest.raises(
+        ConfigError,
+        match="step=1 s gives 32 windows of 41 frames, 1,312 .*CAUSALNAV_MAX_ROWS.*larger step",
+    ):
         predict_timeline(model, run, step=1.0)
 
 
@@ -228,8 +265,11 @@ def test_bundle_samples_shorter_than_the_window_are_refused(model):
     from conftest import TINY_META, make_episodes
 
     short = bundle_from_frames({**TINY_META, "window_s": 4.0}, make_episodes(n_frames=21))
-    with pytest.raises(ConfigError, match="4 of 4 bundle samples are shorter than one window "
-                                          r"\(window_s=8 s; first: .* spans 4 s\)"):
+    with pytest.raises(
+        ConfigError,
+        match="4 of 4 bundle samples are shorter than one window "
+        r"\(window_s=8 s; first: .* spans 4 s\)",
+    ):
         predict_timeline(model, short)
     with pytest.warns(UserWarning, match="differs from the 8-s windows"):
         assert len(predict_timeline(model, short, window_s=4.0)) == 4
@@ -252,8 +292,9 @@ def recording_dir(tmp_path_factory):
 
     frames = []
     for i, t0 in enumerate((0.0, 500.0)):
-        run = synthetic_run(seconds=30.02, t0=t0).drop(columns=["agent_0_x", "agent_0_y",
-                                                                "agent_0_theta"])
+        run = synthetic_run(seconds=30.02, t0=t0).drop(
+            columns=["agent_0_x", "agent_0_y", "agent_0_theta"]
+        )
         frames.append(run.assign(t=run["t"] - t0, participant_id="P1", sample_id=f"run{i}"))
     runs = bundle_from_frames({"name": "recordings", "window_s": 30.0}, pd.concat(frames))
     return str(write_bundle(runs, tmp_path_factory.mktemp("rec") / "recordings", "csv"))
@@ -263,8 +304,10 @@ def test_cli_predict_timeline_writes_one_row_per_window(model, recording_dir, tm
     from causalnav.cli import main
 
     out = tmp_path / "timeline.csv"
-    assert main(["predict", MODEL_FILE, "--timeline", recording_dir, "--step", "2",
-                 "--out", str(out)]) == 0
+    assert (
+        main(["predict", MODEL_FILE, "--timeline", recording_dir, "--step", "2", "--out", str(out)])
+        == 0
+    )
     assert "wrote 24 window predictions" in capsys.readouterr().err
     table = pd.read_csv(out)
     assert list(table.columns) == list(TIMELINE_COLUMNS)
@@ -278,16 +321,19 @@ def test_cli_predict_timeline_writes_one_row_per_window(model, recording_dir, tm
     assert lines[0] == ",".join(TIMELINE_COLUMNS) and len(lines) == 1 + 2 * 23
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--timeline", "run.bag"], "is a ROS bag: it needs --mapping MAPPING.yaml"),
-    (["--timeline", "run.mcap", "--mapping", "m.yaml"], "cannot read the mapping file"),
-    (["--timeline", "REC", "--mapping", "m.yaml"], "--mapping 'm.yaml' is only for ROS bags"),
-    (["--timeline", "REC", "--step", "0"], "step=0.0: expected a number > 0"),
-    (["REC", "--timeline", "REC"], "not both and not neither"),
-    ([], "not both and not neither"),
-    (["REC", "--step", "2"], "--step and --mapping go with --timeline"),
-    (["--timeline", "no/such/folder"], "no/such/folder"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--timeline", "run.bag"], "is a ROS bag: it needs --mapping MAPPING.yaml"),
+        (["--timeline", "run.mcap", "--mapping", "m.yaml"], "cannot read the mapping file"),
+        (["--timeline", "REC", "--mapping", "m.yaml"], "--mapping 'm.yaml' is only for ROS bags"),
+        (["--timeline", "REC", "--step", "0"], "step=0.0: expected a number > 0"),
+        (["REC", "--timeline", "REC"], "not both and not neither"),
+        ([], "not both and not neither"),
+        (["REC", "--step", "2"], "--step and --mapping go with --timeline"),
+        (["--timeline", "no/such/folder"], "no/such/folder"),
+    ],
+)
 def test_cli_predict_timeline_refuses_bad_input(recording_dir, args, message, capsys):
     from causalnav.cli import main
 
@@ -345,10 +391,17 @@ def test_timeline_figure_lays_several_runs_end_to_end(model, bundle):
 
 
 @settings(max_examples=40, deadline=None)
-@given(hz=hs.floats(2.0, 120.0), jitter=hs.floats(0.0, 0.45), seconds=hs.floats(8.5, 30.0),
-       step=hs.floats(0.3, 6.0), t0=hs.floats(-1e4, 1e4), seed=hs.integers(0, 2**16))
-def test_motion_linear_in_time_is_resampled_exactly_at_any_rate(model, hz, jitter, seconds,
-                                                                step, t0, seed):
+@given(
+    hz=hs.floats(2.0, 120.0),
+    jitter=hs.floats(0.0, 0.45),
+    seconds=hs.floats(8.5, 30.0),
+    step=hs.floats(0.3, 6.0),
+    t0=hs.floats(-1e4, 1e4),
+    seed=hs.integers(0, 2**16),
+)
+def test_motion_linear_in_time_is_resampled_exactly_at_any_rate(
+    model, hz, jitter, seconds, step, t0, seed
+):
     """Whatever the input rate and jitter in the stamps, a robot moving and turning at
     constant speed is at ``p0 + v * (s + u)`` in every resampled frame (a turn through ±pi
     included), and the windows start every ``step`` seconds from the first frame."""
@@ -356,10 +409,19 @@ def test_motion_linear_in_time_is_resampled_exactly_at_any_rate(model, hz, jitte
     n = int(seconds * hz) + 1
     t = np.arange(n) / hz + rng.uniform(0, jitter, n) / hz  # increasing: jitter < 1 period
     vx, vy, w = 0.4, -0.1, 0.9
-    run = pd.DataFrame({"t": t0 + t, "robot_x": vx * t, "robot_y": vy * t,
-                        "robot_theta": wrap_angle(3.0 + w * t), "goal_x": 5.0 + 0 * t,
-                        "goal_y": 1.0 + 0 * t, "human_x": vx * t - 1, "human_y": vy * t,
-                        "human_theta": wrap_angle(-3.0 - w * t)})
+    run = pd.DataFrame(
+        {
+            "t": t0 + t,
+            "robot_x": vx * t,
+            "robot_y": vy * t,
+            "robot_theta": wrap_angle(3.0 + w * t),
+            "goal_x": 5.0 + 0 * t,
+            "goal_y": 1.0 + 0 * t,
+            "human_x": vx * t - 1,
+            "human_y": vy * t,
+            "human_theta": wrap_angle(-3.0 - w * t),
+        }
+    )
     tl = predict_timeline(model, run, step=step)
     span = t[-1] - t[0]
     assert len(tl) == int(np.floor((span - 8.0) / step + 1e-9)) + 1

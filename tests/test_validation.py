@@ -12,8 +12,14 @@ import numpy as np
 import pytest
 
 from causalnav import vocabulary
-from causalnav._validation import (Problems, check_choice, check_epsilon, check_int,
-                                   check_interval, check_min_support)
+from causalnav._validation import (
+    Problems,
+    check_choice,
+    check_epsilon,
+    check_int,
+    check_interval,
+    check_min_support,
+)
 from causalnav.exceptions import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -21,26 +27,32 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # --- the validators ------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("value", [0.5, 1e-9, np.float32(0.25), 0.999])
 def test_check_interval_accepts_inside(value):
     assert check_interval("epsilon", value, 0, 1) == pytest.approx(float(value))
 
 
-@pytest.mark.parametrize("value", [0, 1, -0.1, 1.5, float("nan"), float("inf"), True, "0.5",
-                                   None])
+@pytest.mark.parametrize("value", [0, 1, -0.1, 1.5, float("nan"), float("inf"), True, "0.5", None])
 def test_check_interval_refuses_outside_and_non_numbers(value):
-    with pytest.raises(ConfigError, match=r"epsilon=.*: expected a number strictly between "
-                                          r"0 and 1\.") as err:
+    with pytest.raises(
+        ConfigError,
+        match=r"epsilon=.*: expected a number strictly between "
+        r"0 and 1\.",
+    ) as err:
         check_interval("epsilon", value, 0, 1)
     assert err.value.params == ("epsilon",)
 
 
-@pytest.mark.parametrize("closed, low_ok, high_ok, text", [
-    ("neither", False, False, "strictly between 0 and 1"),
-    ("left", True, False, "in [0, 1)"),
-    ("right", False, True, "in (0, 1]"),
-    ("both", True, True, "in [0, 1]"),
-])
+@pytest.mark.parametrize(
+    "closed, low_ok, high_ok, text",
+    [
+        ("neither", False, False, "strictly between 0 and 1"),
+        ("left", True, False, "in [0, 1)"),
+        ("right", False, True, "in (0, 1]"),
+        ("both", True, True, "in [0, 1]"),
+    ],
+)
 def test_check_interval_bounds(closed, low_ok, high_ok, text):
     for value, ok in ((0, low_ok), (1, high_ok)):
         if ok:
@@ -103,12 +115,18 @@ def test_config_error_params_survive_pickling():
 
 # --- messages fit where they are read --------------------------------------------------------
 
+
 def _cli_options() -> set[str]:
     from causalnav.cli import build_parser
 
     sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
-    return {o for p in sub.choices.values() for a in p._actions for o in a.option_strings
-            if o.startswith("--") and o != "--help"}
+    return {
+        o
+        for p in sub.choices.values()
+        for a in p._actions
+        for o in a.option_strings
+        if o.startswith("--") and o != "--help"
+    }
 
 
 def test_library_messages_name_no_command_line_option():
@@ -120,12 +138,12 @@ def test_library_messages_name_no_command_line_option():
         if "cli" in path.relative_to(ROOT).parts:
             continue
         text = path.read_text(encoding="utf-8")
-        for m in re.finditer(r"raise \w+(?:Error|Problem)\((?:[^()]|\([^()]*\))*\)", text,
-                             flags=re.S):
+        for m in re.finditer(
+            r"raise \w+(?:Error|Problem)\((?:[^()]|\([^()]*\))*\)", text, flags=re.S
+        ):
             named = {o for o in re.findall(r"--[a-z][a-z-]*", m.group(0)) if o in options}
             if named:
-                found.append(f"{path.relative_to(ROOT)}: {sorted(named)} in "
-                             f"{m.group(0)[:100]!r}")
+                found.append(f"{path.relative_to(ROOT)}: {sorted(named)} in {m.group(0)[:100]!r}")
     assert not found, "\n".join(found)
 
 
@@ -137,44 +155,62 @@ def test_cli_hint_names_the_option_of_a_library_parameter():
     p.add_argument("--seed")
     p.add_argument("--jobs")
     assert option_hint(("epsilon", "random_state", "n_jobs", "epsilon"), p) == (
-        "hint: epsilon is --epsilon, random_state is --seed, n_jobs is --jobs on the command "
-        "line")
+        "hint: epsilon is --epsilon, random_state is --seed, n_jobs is --jobs on the command line"
+    )
     assert option_hint(("bins_of_nothing",), p) is None
     assert option_hint((), p) is None
 
 
 # --- one vocabulary --------------------------------------------------------------------------
 
+
 def _choices(verb: str) -> dict[str, tuple]:
     from causalnav.cli import build_parser
 
     sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
-    return {a.option_strings[-1]: tuple(a.choices) for a in sub.choices[verb]._actions
-            if a.choices and a.option_strings}
+    return {
+        a.option_strings[-1]: tuple(a.choices)
+        for a in sub.choices[verb]._actions
+        if a.choices and a.option_strings
+    }
 
 
 def test_cli_choices_are_the_vocabulary():
     v = vocabulary
     assert _choices("train") == {"--estimator": v.ESTIMATORS}
     # explain and render: --target is any outcome of the model (checked against it)
-    assert _choices("explain") == {"--mode": v.MODES,
-                                   "--view": v.VIEWS, "--follower": v.FOLLOWER_MODES,
-                                   "--formats": (*v.FIGURE_FORMATS, "none"),
-                                   "--feasibility": v.FEASIBILITY_CHECKS}
+    assert _choices("explain") == {
+        "--mode": v.MODES,
+        "--view": v.VIEWS,
+        "--follower": v.FOLLOWER_MODES,
+        "--formats": (*v.FIGURE_FORMATS, "none"),
+        "--feasibility": v.FEASIBILITY_CHECKS,
+    }
     assert _choices("evaluate") == {
         "--protocol": (*v.PROTOCOLS, v.COUNTERFACTUAL_PROTOCOL, v.STRUCTURE_PROTOCOL),
-        "--baseline": (*v.BASELINES, "none"), "--grid": v.GRID_NAMES,
-        "--estimator": v.ESTIMATORS, "--backend": v.BACKENDS,
-        "--zero-division": v.ZERO_DIVISION, "--target": v.EXPLAIN_TARGETS,
-        "--anchors": (*v.ANCHORS, "none"), "--feasibility": v.FEASIBILITY_CHECKS}
-    assert _choices("study") == {"--follower": v.FOLLOWER_MODES, "--mode": v.MODES,
-                                 "--random-effects": v.RANDOM_EFFECTS,
-                                 "--feasibility": v.FEASIBILITY_CHECKS}
+        "--baseline": (*v.BASELINES, "none"),
+        "--grid": v.GRID_NAMES,
+        "--estimator": v.ESTIMATORS,
+        "--backend": v.BACKENDS,
+        "--zero-division": v.ZERO_DIVISION,
+        "--target": v.EXPLAIN_TARGETS,
+        "--anchors": (*v.ANCHORS, "none"),
+        "--feasibility": v.FEASIBILITY_CHECKS,
+    }
+    assert _choices("study") == {
+        "--follower": v.FOLLOWER_MODES,
+        "--mode": v.MODES,
+        "--random-effects": v.RANDOM_EFFECTS,
+        "--feasibility": v.FEASIBILITY_CHECKS,
+    }
     assert _choices("export") == {"--format": v.MODEL_FORMATS}
-    assert _choices("render") == {"--mode": v.MODES,
-                                  "--view": v.VIEWS, "--layout": v.LAYOUTS,
-                                  "--follower": v.FOLLOWER_MODES,
-                                  "--feasibility": v.FEASIBILITY_CHECKS}
+    assert _choices("render") == {
+        "--mode": v.MODES,
+        "--view": v.VIEWS,
+        "--layout": v.LAYOUTS,
+        "--follower": v.FOLLOWER_MODES,
+        "--feasibility": v.FEASIBILITY_CHECKS,
+    }
 
 
 def test_the_library_uses_the_vocabulary():

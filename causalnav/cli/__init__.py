@@ -18,7 +18,7 @@ from __future__ import annotations
 import argparse
 import sys
 import traceback
-from typing import Sequence
+from collections.abc import Sequence
 
 from ..exceptions import CausalNavError
 from . import data, evaluation, model, recordings, search  # noqa: F401  (each registers its verbs)
@@ -27,8 +27,18 @@ from ._common import EXIT_INTERNAL, EXIT_OK, EXIT_USAGE, VERBS, option_hint
 __all__ = ["main", "build_parser", "VERB_ORDER"]
 
 #: The verbs in the order of README "Command line" (and of ``--help``).
-VERB_ORDER = ("simulate", "validate", "import", "train", "predict", "explain", "evaluate",
-              "study", "export", "render")
+VERB_ORDER = (
+    "simulate",
+    "validate",
+    "import",
+    "train",
+    "predict",
+    "explain",
+    "evaluate",
+    "study",
+    "export",
+    "render",
+)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -36,14 +46,18 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str):  # pragma: no cover - exercised through main()
         self.print_usage(sys.stderr)
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n"
-                              f"Run '{self.prog} --help' for the arguments.\n")
+        self.exit(
+            EXIT_USAGE,
+            f"{self.prog}: error: {message}\nRun '{self.prog} --help' for the arguments.\n",
+        )
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="python -m causalnav",
-                     description="Causal Bayesian Networks that explain and improve a "
-                                 "social-navigation robot's perceived competence.")
+    parser = _Parser(
+        prog="python -m causalnav",
+        description="Causal Bayesian Networks that explain and improve a "
+        "social-navigation robot's perceived competence.",
+    )
     from .._version import __version__
 
     parser.add_argument("--version", action="version", version=f"causalnav {__version__}")

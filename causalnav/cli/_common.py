@@ -5,7 +5,7 @@ output-path checks, and the translation of a library error into the option that 
 from __future__ import annotations
 
 import sys
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 from ..vocabulary import BACKENDS, EXPLAIN_TARGETS, MODES
 
@@ -61,30 +61,53 @@ def option_hint(params: Sequence[str], parser) -> str | None:
 
 # --- options declared once -------------------------------------------------------------------
 
+
 def add_thresholds(p, *, target: bool = True, any_outcome: bool = False) -> None:
     """--target, --epsilon, --min-support: the search settings (explain, render, evaluate,
     study; study has no --target). With ``any_outcome`` (explain, render) --target is any
     outcome of the model or a comma-separated set, checked against the model (exit 2 and
     the outcomes it has); else one of :data:`EXPLAIN_TARGETS`."""
     if target and any_outcome:
-        p.add_argument("--target", default=EXPLAIN_TARGETS[0], metavar="OUTCOME[,OUTCOME]",
-                       help=f"outcome to raise: any outcome of the model, or a "
-                            f"comma-separated set that must all succeed ('both' = "
-                            f"competence,intention) (default {EXPLAIN_TARGETS[0]})")
+        p.add_argument(
+            "--target",
+            default=EXPLAIN_TARGETS[0],
+            metavar="OUTCOME[,OUTCOME]",
+            help=f"outcome to raise: any outcome of the model, or a "
+            f"comma-separated set that must all succeed ('both' = "
+            f"competence,intention) (default {EXPLAIN_TARGETS[0]})",
+        )
     elif target:
-        p.add_argument("--target", choices=EXPLAIN_TARGETS, default=EXPLAIN_TARGETS[0],
-                       help=f"outcome to raise (default {EXPLAIN_TARGETS[0]})")
-    p.add_argument("--epsilon", type=float, default=0.9, metavar="E",
-                   help="success threshold, P > E, 0 < E < 1 (default 0.9, the paper's)")
-    p.add_argument("--min-support", type=int, default=5, metavar="M",
-                   help="consider states seen more than M times in training (default 5)")
+        p.add_argument(
+            "--target",
+            choices=EXPLAIN_TARGETS,
+            default=EXPLAIN_TARGETS[0],
+            help=f"outcome to raise (default {EXPLAIN_TARGETS[0]})",
+        )
+    p.add_argument(
+        "--epsilon",
+        type=float,
+        default=0.9,
+        metavar="E",
+        help="success threshold, P > E, 0 < E < 1 (default 0.9, the paper's)",
+    )
+    p.add_argument(
+        "--min-support",
+        type=int,
+        default=5,
+        metavar="M",
+        help="consider states seen more than M times in training (default 5)",
+    )
 
 
 def add_mode_option(p) -> None:
-    p.add_argument("--mode", choices=MODES, default=MODES[0],
-                   help="realisable (default): search the behaviours the robot controls and "
-                        "judge the state its trajectory lands in; paper: the paper's Alg. 2 "
-                        "over every parent (docs/counterfactuals.md)")
+    p.add_argument(
+        "--mode",
+        choices=MODES,
+        default=MODES[0],
+        help="realisable (default): search the behaviours the robot controls and "
+        "judge the state its trajectory lands in; paper: the paper's Alg. 2 "
+        "over every parent (docs/counterfactuals.md)",
+    )
 
 
 def add_search_options(p) -> None:
@@ -103,43 +126,84 @@ def add_feasibility_options(p) -> None:
     from ..search.feasibility import FEASIBILITY_CHECKS
 
     g = p.add_argument_group("feasibility (realisable mode; docs/counterfactuals.md)")
-    g.add_argument("--feasibility", choices=FEASIBILITY_CHECKS, default=FEASIBILITY_CHECKS[0],
-                   help="check each candidate against walls, people and kinematics (all, "
-                        "the default), walls only (map), or not at all (none)")
-    g.add_argument("--robot-radius", type=float, metavar="M",
-                   help="footprint radius, metres (default: dataset.yaml, else 0.3)")
-    g.add_argument("--clearance", type=float, metavar="M",
-                   help="least distance to a pedestrian or the follower, metres (default: "
-                        "dataset.yaml, else the 1st percentile the bundle's robots kept)")
-    g.add_argument("--max-speed", type=float, metavar="V",
-                   help="peak speed, m/s (default: dataset.yaml, else the bundle's robots' "
-                        "99th percentile)")
-    g.add_argument("--max-turn-rate", type=float, metavar="W",
-                   help="peak turn rate, rad/s (default as --max-speed)")
-    g.add_argument("--max-acceleration", type=float, metavar="A",
-                   help="peak acceleration, m/s² (default as --max-speed)")
+    g.add_argument(
+        "--feasibility",
+        choices=FEASIBILITY_CHECKS,
+        default=FEASIBILITY_CHECKS[0],
+        help="check each candidate against walls, people and kinematics (all, "
+        "the default), walls only (map), or not at all (none)",
+    )
+    g.add_argument(
+        "--robot-radius",
+        type=float,
+        metavar="M",
+        help="footprint radius, metres (default: dataset.yaml, else 0.3)",
+    )
+    g.add_argument(
+        "--clearance",
+        type=float,
+        metavar="M",
+        help="least distance to a pedestrian or the follower, metres (default: "
+        "dataset.yaml, else the 1st percentile the bundle's robots kept)",
+    )
+    g.add_argument(
+        "--max-speed",
+        type=float,
+        metavar="V",
+        help="peak speed, m/s (default: dataset.yaml, else the bundle's robots' 99th percentile)",
+    )
+    g.add_argument(
+        "--max-turn-rate",
+        type=float,
+        metavar="W",
+        help="peak turn rate, rad/s (default as --max-speed)",
+    )
+    g.add_argument(
+        "--max-acceleration",
+        type=float,
+        metavar="A",
+        help="peak acceleration, m/s² (default as --max-speed)",
+    )
 
 
 def feasibility_args(model, bundle, args):
     """The FeasibilityLimits the feasibility options ask for."""
     from ..search.synthesis import bundle_limits
 
-    return bundle_limits(model, bundle, args.feasibility, robot_radius=args.robot_radius,
-                         clearance=args.clearance, speed=args.max_speed,
-                         turn_rate=args.max_turn_rate, acceleration=args.max_acceleration)
+    return bundle_limits(
+        model,
+        bundle,
+        args.feasibility,
+        robot_radius=args.robot_radius,
+        clearance=args.clearance,
+        speed=args.max_speed,
+        turn_rate=args.max_turn_rate,
+        acceleration=args.max_acceleration,
+    )
 
 
 def add_parallel_options(p, jobs_help: str) -> None:
     """--jobs, --backend, --scheduler: where parallel work runs (evaluate, import)."""
-    p.add_argument("--jobs", type=int, default=1, metavar="N",
-                   help=jobs_help + "; with --backend dask: workers of a local cluster "
-                        "(default 2)")
-    p.add_argument("--backend", choices=BACKENDS, default=BACKENDS[0],
-                   help="where parallel work runs: loky = local processes (default), dask = "
-                        "a Dask cluster (pip install '.[dask]')")
-    p.add_argument("--scheduler", metavar="ADDRESS|local",
-                   help="with --backend dask: a running scheduler's address (e.g. "
-                        "tcp://10.0.0.5:8786) or local (a LocalCluster here; the default)")
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        metavar="N",
+        help=jobs_help + "; with --backend dask: workers of a local cluster (default 2)",
+    )
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default=BACKENDS[0],
+        help="where parallel work runs: loky = local processes (default), dask = "
+        "a Dask cluster (pip install '.[dask]')",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS|local",
+        help="with --backend dask: a running scheduler's address (e.g. "
+        "tcp://10.0.0.5:8786) or local (a LocalCluster here; the default)",
+    )
 
 
 def parallel(args):
@@ -156,11 +220,13 @@ def parallel(args):
     from ..evaluation.cv import dask_backend
 
     jobs = -1 if args.jobs == 1 else args.jobs
-    return jobs, dask_backend(args.scheduler or "local",
-                              n_workers=2 if args.jobs in (1, -1) else max(1, args.jobs))
+    return jobs, dask_backend(
+        args.scheduler or "local", n_workers=2 if args.jobs in (1, -1) else max(1, args.jobs)
+    )
 
 
 # --- arguments into library values -----------------------------------------------------------
+
 
 def parse_bins(items: Sequence[str] | None) -> dict[str, int] | None:
     """``["VAR=K", ...]`` -> ``{VAR: K}``; names and K >= 2 are checked by the Discretizer."""
@@ -174,8 +240,10 @@ def parse_bins(items: Sequence[str] | None) -> dict[str, int] | None:
     for item in items:
         match = re.fullmatch(r"\s*([A-Za-z_]\w*)\s*=\s*([+-]?\d+)\s*", item)
         if not match:
-            raise ConfigError(f"--bins {item!r} is malformed; expected VAR=K with an integer "
-                              "K, e.g. --bins robot_pos_change=10 human_pos_change=4")
+            raise ConfigError(
+                f"--bins {item!r} is malformed; expected VAR=K with an integer "
+                "K, e.g. --bins robot_pos_change=10 human_pos_change=4"
+            )
         bins[match[1]] = int(match[2])
     return bins
 
@@ -190,8 +258,10 @@ def structure_text(path: str | None) -> str | None:
         with open(path, encoding="utf-8") as f:
             return f.read()
     except (OSError, UnicodeDecodeError) as err:
-        raise ConfigError(f"--structure {path!r} cannot be read ({err}); expected "
-                          "a text file with lines 'parent, parent -> child'.") from None
+        raise ConfigError(
+            f"--structure {path!r} cannot be read ({err}); expected "
+            "a text file with lines 'parent, parent -> child'."
+        ) from None
 
 
 def read_structure(path: str | None, ratings=None, outcomes=None):
@@ -205,8 +275,9 @@ def read_structure(path: str | None, ratings=None, outcomes=None):
 
     text = structure_text(path)
     if ratings is not None:
-        return structure_for(text, ratings, outcomes,
-                             where=f"--structure {path!r}" if path else "structure")
+        return structure_for(
+            text, ratings, outcomes, where=f"--structure {path!r}" if path else "structure"
+        )
     return DEFAULT_STRUCTURE if text is None else Structure.from_text(text)
 
 
@@ -220,8 +291,10 @@ def writable(path: str, option: str = "--out") -> str:
     if os.path.isdir(path):
         raise ConfigError(f"{option} {path!r} is a folder; expected a file path.")
     if not os.path.isdir(folder) or not os.access(folder, os.W_OK | os.X_OK):
-        raise ConfigError(f"{option} {path!r} cannot be written: folder {folder!r} does not "
-                          "exist or is not writable; create it or choose another path.")
+        raise ConfigError(
+            f"{option} {path!r} cannot be written: folder {folder!r} does not "
+            "exist or is not writable; create it or choose another path."
+        )
     return path
 
 
@@ -250,8 +323,14 @@ def explain_args(args, *, whole: bool = False):
 
     model = load_model_reporting_warnings(args.model)
     bundle = load_bundle(args.bundle, samples=None if whole else [args.sample])
-    explanation = explain_sample(model, bundle, args.sample, target=args.target,
-                                 epsilon=args.epsilon, min_support=args.min_support,
-                                 mode=args.mode,
-                                 feasibility=feasibility_args(model, bundle, args))
+    explanation = explain_sample(
+        model,
+        bundle,
+        args.sample,
+        target=args.target,
+        epsilon=args.epsilon,
+        min_support=args.min_support,
+        mode=args.mode,
+        feasibility=feasibility_args(model, bundle, args),
+    )
     return model, bundle, explanation

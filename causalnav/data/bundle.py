@@ -16,8 +16,9 @@ import io
 import os
 import shutil
 import tempfile
+from collections.abc import Collection, Mapping
 from pathlib import Path
-from typing import Any, Collection, Mapping
+from typing import Any
 
 import pandas as pd
 
@@ -50,8 +51,10 @@ __all__ = [
 # Public entry points
 # =========================================================================================
 
-def load_bundle(source: Source, *, name: str | None = None,
-                samples: Collection[str] | None = None) -> Bundle:
+
+def load_bundle(
+    source: Source, *, name: str | None = None, samples: Collection[str] | None = None
+) -> Bundle:
     """Load and validate a dataset bundle (or the rows of some of its samples).
 
     Parameters
@@ -106,8 +109,7 @@ def load_bundle(source: Source, *, name: str | None = None,
     maps, broken_maps = _read_maps(files, map_problems)
     from_path = isinstance(source, (str, os.PathLike))
     if samples is not None and data is not None and not problems and not map_problems:
-        part = _load_samples(data, table_file, samples, meta, maps, broken_maps, label,
-                             from_path)
+        part = _load_samples(data, table_file, samples, meta, maps, broken_maps, label, from_path)
         if part is not None:
             return part
     key = None
@@ -118,8 +120,7 @@ def load_bundle(source: Source, *, name: str | None = None,
         key = cache.episodes_key(data, table_file, meta, maps, broken_maps)
         episodes = cache.load_episodes(key)
         if episodes is not None:
-            return Bundle(meta=meta, episodes=episodes, maps=maps, source=label,
-                          content_key=key)
+            return Bundle(meta=meta, episodes=episodes, maps=maps, source=label, content_key=key)
     table = None if data is None else _parse_table(data, table_file, problems)
     del data  # the parsed table replaces the raw bytes
     problems.extend(map_problems)
@@ -133,8 +134,16 @@ def load_bundle(source: Source, *, name: str | None = None,
     return Bundle(meta=meta, episodes=episodes, maps=maps, source=label, content_key=key)
 
 
-def _load_samples(data: bytes, table_file: str, samples: Collection[str], meta: BundleMeta,
-                  maps, broken_maps, label: str, from_path: bool) -> Bundle | None:
+def _load_samples(
+    data: bytes,
+    table_file: str,
+    samples: Collection[str],
+    meta: BundleMeta,
+    maps,
+    broken_maps,
+    label: str,
+    from_path: bool,
+) -> Bundle | None:
     """The bundle of ``samples`` only (see :func:`load_bundle`), or None to load it whole."""
     from . import cache
 
@@ -149,14 +158,19 @@ def _load_samples(data: bytes, table_file: str, samples: Collection[str], meta: 
         return None
     whole = WholeTable(
         lambda names: _parquet_columns(data, names),
-        lambda: (cache.episodes_key(data, table_file, meta, maps, broken_maps)
-                 if from_path else None))
+        lambda: (
+            cache.episodes_key(data, table_file, meta, maps, broken_maps) if from_path else None
+        ),
+    )
     return Bundle(meta=meta, episodes=episodes, maps=maps, source=label, whole_table=whole)
 
 
-def bundle_from_frames(meta: BundleMeta | Mapping[str, Any], episodes: pd.DataFrame,
-                       maps: Mapping[str, OccupancyMap] | None = None,
-                       source: str = "in-memory") -> Bundle:
+def bundle_from_frames(
+    meta: BundleMeta | Mapping[str, Any],
+    episodes: pd.DataFrame,
+    maps: Mapping[str, OccupancyMap] | None = None,
+    source: str = "in-memory",
+) -> Bundle:
     """Validate episodes built in memory (e.g. by the simulator) exactly as a loaded file.
 
     Parameters
@@ -188,18 +202,29 @@ def bundle_from_frames(meta: BundleMeta | Mapping[str, Any], episodes: pd.DataFr
     maps_ok: dict[str, OccupancyMap] = {}
     for k, m in dict(maps or {}).items():
         if not _valid_scene_name(k):
-            problems.append(Problem(f"map key {k!r} is not usable as a folder name "
-                                    f"maps/<scene_id>/; use plain text without '/'.",
-                                    file="maps"))
+            problems.append(
+                Problem(
+                    f"map key {k!r} is not usable as a folder name "
+                    f"maps/<scene_id>/; use plain text without '/'.",
+                    file="maps",
+                )
+            )
         elif not isinstance(m, OccupancyMap):
-            problems.append(Problem(f"maps[{k!r}] is a {type(m).__name__}; expected an "
-                                    f"OccupancyMap.", file="maps"))
+            problems.append(
+                Problem(
+                    f"maps[{k!r}] is a {type(m).__name__}; expected an OccupancyMap.", file="maps"
+                )
+            )
         else:
             maps_ok[k] = m
     out = None
     if not isinstance(episodes, pd.DataFrame):
-        problems.append(Problem(f"episodes must be a pandas DataFrame; got "
-                                f"{type(episodes).__name__}.", file="episodes"))
+        problems.append(
+            Problem(
+                f"episodes must be a pandas DataFrame; got {type(episodes).__name__}.",
+                file="episodes",
+            )
+        )
     else:
         out = _validate_episodes(episodes, meta_obj, maps_ok, "episodes", problems)
     if problems or out is None:
@@ -218,9 +243,15 @@ def _meta_yaml(meta: BundleMeta) -> bytes:
         "high_threshold": int(meta.high_threshold),
     }
     if meta.ratings:
-        doc["ratings"] = [{"name": r.name, "scale": [int(r.scale[0]), int(r.scale[1])],
-                           "high_threshold": int(r.high_threshold), "label": r.label}
-                          for r in meta.ratings]
+        doc["ratings"] = [
+            {
+                "name": r.name,
+                "scale": [int(r.scale[0]), int(r.scale[1])],
+                "high_threshold": int(r.high_threshold),
+                "label": r.label,
+            }
+            for r in meta.ratings
+        ]
     doc |= {
         "frame": meta.frame,
         "units": meta.units,
@@ -232,8 +263,9 @@ def _meta_yaml(meta: BundleMeta) -> bytes:
     if meta.limits:
         doc["limits"] = {k: float(v) for k, v in meta.limits.items()}
     doc["provenance"] = _to_yaml_data(meta.provenance)
-    return yaml.safe_dump(doc, sort_keys=False, allow_unicode=True,
-                          default_flow_style=False).encode("utf-8")
+    return yaml.safe_dump(
+        doc, sort_keys=False, allow_unicode=True, default_flow_style=False
+    ).encode("utf-8")
 
 
 #: Rows per Parquet row group in the tables :func:`write_bundle` writes.
@@ -249,8 +281,12 @@ def _table_bytes(episodes: pd.DataFrame, table_format: str) -> bytes:
         # Parquet files written by pyarrow carry no timestamps: same table -> same bytes.
         # Row groups of ROW_GROUP_ROWS rows: a command about one sample reads ~1 of them
         # (load_bundle(samples=...)), not a million-row group.
-        pq.write_table(pa.Table.from_pandas(episodes, preserve_index=False), buf,
-                       compression="zstd", row_group_size=ROW_GROUP_ROWS)
+        pq.write_table(
+            pa.Table.from_pandas(episodes, preserve_index=False),
+            buf,
+            compression="zstd",
+            row_group_size=ROW_GROUP_ROWS,
+        )
         return buf.getvalue()
     text = episodes.to_csv(index=False, lineterminator="\n", na_rep="")
     data = text.encode("utf-8")
@@ -278,8 +314,13 @@ def _exchange(a: Path, b: Path) -> bool:
     raise OSError(code, os.strerror(code), str(b))
 
 
-def write_bundle(bundle: Bundle, out_dir: str | os.PathLike,
-                 table_format: str = "parquet", *, overwrite: bool = False) -> Path:
+def write_bundle(
+    bundle: Bundle,
+    out_dir: str | os.PathLike,
+    table_format: str = "parquet",
+    *,
+    overwrite: bool = False,
+) -> Path:
     """Write a bundle folder that :func:`load_bundle` reads back equal.
 
     Parameters
@@ -308,8 +349,10 @@ def write_bundle(bundle: Bundle, out_dir: str | os.PathLike,
     """
     check_choice("table_format", table_format, _TABLE_FORMATS)
     if not isinstance(bundle, Bundle):
-        raise ConfigError(f"write_bundle needs a Bundle; got {type(bundle).__name__}. Build "
-                          f"one with bundle_from_frames or load_bundle.")
+        raise ConfigError(
+            f"write_bundle needs a Bundle; got {type(bundle).__name__}. Build "
+            f"one with bundle_from_frames or load_bundle."
+        )
     out = Path(out_dir)
     replace = False
     if out.exists():
@@ -317,16 +360,22 @@ def write_bundle(bundle: Bundle, out_dir: str | os.PathLike,
             raise ConfigError(f"{out} exists and is not a folder; choose another out_dir.")
         if any(out.iterdir()):
             if not (out / META_FILE).is_file():
-                raise ConfigError(f"refusing to write into {out}: it is not empty and not a "
-                                  f"bundle folder (no dataset.yaml). Choose an empty or new "
-                                  f"folder.")
+                raise ConfigError(
+                    f"refusing to write into {out}: it is not empty and not a "
+                    f"bundle folder (no dataset.yaml). Choose an empty or new "
+                    f"folder."
+                )
             if not overwrite:
-                raise ConfigError(f"{out} already holds a bundle; pass overwrite=True to "
-                                  f"replace it, or choose another folder.")
+                raise ConfigError(
+                    f"{out} already holds a bundle; pass overwrite=True to "
+                    f"replace it, or choose another folder."
+                )
             replace = True
 
-    files = {META_FILE: _meta_yaml(bundle.meta),
-             f"episodes.{table_format}": _table_bytes(bundle.episodes, table_format)}
+    files = {
+        META_FILE: _meta_yaml(bundle.meta),
+        f"episodes.{table_format}": _table_bytes(bundle.episodes, table_format),
+    }
     for scene in sorted(bundle.maps):
         for fname, data in map_files(bundle.maps[scene], "map").items():
             files[f"maps/{scene}/{fname}"] = data
@@ -344,8 +393,7 @@ def write_bundle(bundle: Bundle, out_dir: str | os.PathLike,
         elif replace:
             # no atomic exchange here: for a moment the previous bundle sits in a hidden
             # sibling folder and out is absent, never half-written
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old",
-                                        dir=out.parent))
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
             os.replace(out, old / "bundle")
             os.replace(tmp, out)
             shutil.rmtree(old, ignore_errors=True)

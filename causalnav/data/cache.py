@@ -22,8 +22,8 @@ from __future__ import annotations
 import hashlib
 import io
 import os
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Mapping
 
 import pandas as pd
 
@@ -31,8 +31,15 @@ from .._io import write_bytes_atomic
 from .._version import __version__
 from .limits import LIMITS, limit
 
-__all__ = ["CACHE_ENV", "MAX_ENTRIES", "cache_dir", "episodes_key", "load_episodes",
-           "store_episodes", "derived"]
+__all__ = [
+    "CACHE_ENV",
+    "MAX_ENTRIES",
+    "cache_dir",
+    "episodes_key",
+    "load_episodes",
+    "store_episodes",
+    "derived",
+]
 
 CACHE_ENV = "CAUSALNAV_CACHE_DIR"
 MAX_ENTRIES = 8
@@ -54,9 +61,15 @@ def cache_dir() -> Path | None:
 def episodes_key(table: bytes, table_file: str, meta, maps: Mapping, broken_maps) -> str:
     """The SHA-256 naming the validated form of ``table`` with these metadata and maps."""
     h = hashlib.sha256()
-    for part in (_FORMAT, __version__.encode(), table_file.encode(), repr(meta).encode(),
-                 repr(sorted(maps)).encode(), repr(sorted(broken_maps)).encode(),
-                 repr([(k, limit(k)) for k in sorted(LIMITS)]).encode()):
+    for part in (
+        _FORMAT,
+        __version__.encode(),
+        table_file.encode(),
+        repr(meta).encode(),
+        repr(sorted(maps)).encode(),
+        repr(sorted(broken_maps)).encode(),
+        repr([(k, limit(k)) for k in sorted(LIMITS)]).encode(),
+    ):
         h.update(len(part).to_bytes(8, "little"))
         h.update(part)
     h.update(table)
@@ -105,8 +118,9 @@ def store_episodes(key: str, episodes: pd.DataFrame) -> None:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         table = pa.Table.from_pandas(episodes, preserve_index=False)
-        table = table.replace_schema_metadata({**(table.schema.metadata or {}),
-                                               _KEY_FIELD: key.encode()})
+        table = table.replace_schema_metadata(
+            {**(table.schema.metadata or {}), _KEY_FIELD: key.encode()}
+        )
         buf = io.BytesIO()
         options = ipc.IpcWriteOptions(compression="lz4")  # ~3x smaller, read as fast
         with ipc.new_file(buf, table.schema, options=options) as writer:
@@ -144,8 +158,7 @@ def derived(key: str | None, name: str, make):
 
 
 def _evict(folder: Path) -> None:
-    entries = sorted(folder.glob("episodes-*.arrow"), key=lambda p: p.stat().st_mtime,
-                     reverse=True)
+    entries = sorted(folder.glob("episodes-*.arrow"), key=lambda p: p.stat().st_mtime, reverse=True)
     for old in entries[MAX_ENTRIES:]:
         stem = old.stem.removeprefix("episodes-")
         for path in (old, *folder.glob(f"derived-{stem}-*.json")):

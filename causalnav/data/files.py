@@ -1,5 +1,4 @@
-"""A bundle's files: a folder or a .zip (bounded, never extracted to disk).
-"""
+"""A bundle's files: a folder or a .zip (bounded, never extracted to disk)."""
 
 from __future__ import annotations
 
@@ -47,8 +46,14 @@ class _Files:
         if over("file_bytes", size):
             raise _TooBig(limit_problem("file_bytes", size, "the file", file=rel))
         if over("bundle_bytes", self.read_total + size):
-            raise _TooBig(limit_problem("bundle_bytes", self.read_total + size,
-                                        "the files read from the bundle so far", file=rel))
+            raise _TooBig(
+                limit_problem(
+                    "bundle_bytes",
+                    self.read_total + size,
+                    "the files read from the bundle so far",
+                    file=rel,
+                )
+            )
         self.read_total += size
 
 
@@ -89,8 +94,15 @@ class _ZipFiles(_Files):
         self._admit(rel, info.file_size)
         try:
             return self.zf.read(info)
-        except (RuntimeError, zipfile.BadZipFile, NotImplementedError, zlib.error,
-                EOFError, ValueError, struct.error) as exc:
+        except (
+            RuntimeError,
+            zipfile.BadZipFile,
+            NotImplementedError,
+            zlib.error,
+            EOFError,
+            ValueError,
+            struct.error,
+        ) as exc:
             # encrypted, corrupted (CRC, offsets: "negative seek value") or an unsupported
             # compression method
             raise OSError(f"cannot read zip member '{info.filename}': {exc}") from None
@@ -101,7 +113,7 @@ class _ZipFiles(_Files):
         files: set[str] = set()
         for name in self.members:
             if name.startswith(prefix):
-                head, sep, _ = name[len(prefix):].partition("/")
+                head, sep, _ = name[len(prefix) :].partition("/")
                 (dirs if sep else files).add(head)
         return sorted(dirs), sorted(files)
 
@@ -112,15 +124,19 @@ _RATIO_FLOOR = 2**20  # small files may compress arbitrarily well (e.g. a consta
 def _check_ratio(size: int, compressed: int, rel: str, kind: str) -> None:
     ratio = size / max(compressed, 1)
     if size > _RATIO_FLOOR and over("zip_ratio", int(ratio)):
-        raise _TooBig(limit_problem(
-            "zip_ratio", f"{ratio:,.0f}", f"the compression ratio of this {kind} "
-            f"({size:,} bytes from {compressed:,})", file=rel))
+        raise _TooBig(
+            limit_problem(
+                "zip_ratio",
+                f"{ratio:,.0f}",
+                f"the compression ratio of this {kind} ({size:,} bytes from {compressed:,})",
+                file=rel,
+            )
+        )
 
 
 def _unsafe_member(name: str) -> bool:
     n = name.replace("\\", "/")
-    return (n.startswith("/") or re.match(r"^[A-Za-z]:", n) is not None
-            or ".." in n.split("/"))
+    return n.startswith("/") or re.match(r"^[A-Za-z]:", n) is not None or ".." in n.split("/")
 
 
 def _zip_directory_problem(data: bytes) -> Problem | None:
@@ -141,37 +157,52 @@ def _zip_directory_problem(data: bytes) -> Problem | None:
     # allowed number of ordinary entries hides more entries than it declares
     if entries > max_members or cd_size > max_members * 1024:
         got = max(entries, cd_size // 1024)
-        return limit_problem("zip_members", f"at least {got:,}",
-                             "the number of members of the zip")
+        return limit_problem("zip_members", f"at least {got:,}", "the number of members of the zip")
     return None
 
 
 def _open_zip(data: bytes, label: str) -> _ZipFiles:
     if over("bundle_bytes", len(data)):
-        raise BundleError([limit_problem("bundle_bytes", len(data), "the .zip file")],
-                          source=label)
+        raise BundleError([limit_problem("bundle_bytes", len(data), "the .zip file")], source=label)
     problem = _zip_directory_problem(data)
     if problem is not None:
         raise BundleError([problem], source=label)
     try:
         zf = zipfile.ZipFile(io.BytesIO(data))
         infos = zf.infolist()
-    except (zipfile.BadZipFile, zlib.error, OSError, ValueError, NotImplementedError,
-            struct.error, EOFError) as exc:  # NotImplementedError: "zip file version 8.4"
-        raise BundleError([Problem(f"not a readable .zip file ({exc}); expected a bundle "
-                                   f"folder or a .zip of one.")],
-                          source=label) from None
+    except (
+        zipfile.BadZipFile,
+        zlib.error,
+        OSError,
+        ValueError,
+        NotImplementedError,
+        struct.error,
+        EOFError,
+    ) as exc:  # NotImplementedError: "zip file version 8.4"
+        raise BundleError(
+            [
+                Problem(
+                    f"not a readable .zip file ({exc}); expected a bundle folder or a .zip of one."
+                )
+            ],
+            source=label,
+        ) from None
     if over("zip_members", len(infos)):
-        raise BundleError([limit_problem("zip_members", len(infos),
-                                         "the number of members of the zip")], source=label)
+        raise BundleError(
+            [limit_problem("zip_members", len(infos), "the number of members of the zip")],
+            source=label,
+        )
     problems = []
     members: dict[str, zipfile.ZipInfo] = {}
     for info in infos:
         if _unsafe_member(info.filename):
-            problems.append(Problem(
-                f"zip member '{info.filename}' points outside the bundle (absolute path or "
-                f"'..'); refusing to read this zip. Re-create it from inside the bundle "
-                f"folder, e.g. 'cd my_bundle && zip -r ../my_bundle.zip .'."))
+            problems.append(
+                Problem(
+                    f"zip member '{info.filename}' points outside the bundle (absolute path or "
+                    f"'..'); refusing to read this zip. Re-create it from inside the bundle "
+                    f"folder, e.g. 'cd my_bundle && zip -r ../my_bundle.zip .'."
+                )
+            )
             continue
         name = posixpath.normpath(info.filename.replace("\\", "/"))
         if info.is_dir() or name in (".", ""):
@@ -187,7 +218,7 @@ def _open_zip(data: bytes, label: str) -> _ZipFiles:
         if len(tops) == 1 and all("/" in n for n in members):
             # The usual "zip -r bundle.zip bundle/": everything inside one top folder.
             prefix = tops.pop() + "/"
-            members = {n[len(prefix):]: i for n, i in members.items()}
+            members = {n[len(prefix) :]: i for n, i in members.items()}
     return _ZipFiles(zf, members)
 
 
@@ -209,33 +240,53 @@ def _open_source(source: Source, name: str | None) -> tuple[_Files, str]:
                 if pos is not None:
                     stream.seek(pos)
         if isinstance(data, str):
-            raise BundleError([Problem("the upload was opened in text mode; expected the "
-                                       "bytes of a .zip.")], source=label)
+            raise BundleError(
+                [Problem("the upload was opened in text mode; expected the bytes of a .zip.")],
+                source=label,
+            )
         return _open_zip(bytes(data), label), label
     if not isinstance(source, (str, os.PathLike)):
-        raise BundleError([Problem(f"cannot load a bundle from a {type(source).__name__}; "
-                                   f"expected a folder path, a .zip path, or the bytes of a "
-                                   f".zip.")], source=name or "bundle")
+        raise BundleError(
+            [
+                Problem(
+                    f"cannot load a bundle from a {type(source).__name__}; "
+                    f"expected a folder path, a .zip path, or the bytes of a "
+                    f".zip."
+                )
+            ],
+            source=name or "bundle",
+        )
     path = Path(source)
     label = name or str(source)
     if not path.exists():
-        raise BundleError([Problem(f"no such file or folder: {path}. Expected a bundle "
-                                   f"folder (with dataset.yaml) or a .zip of one.")],
-                          source=label)
+        raise BundleError(
+            [
+                Problem(
+                    f"no such file or folder: {path}. Expected a bundle "
+                    f"folder (with dataset.yaml) or a .zip of one."
+                )
+            ],
+            source=label,
+        )
     if path.is_dir():
         return _FolderFiles(path), label
     if zipfile.is_zipfile(path):
         size = path.stat().st_size
         if over("bundle_bytes", size):
-            raise BundleError([limit_problem("bundle_bytes", size, "the .zip file")],
-                              source=label)
+            raise BundleError([limit_problem("bundle_bytes", size, "the .zip file")], source=label)
         return _open_zip(path.read_bytes(), label), label
     hint = ""
     if path.name == META_FILE or path.name in TABLE_FILES:
         hint = f" Point at the folder that contains it instead: {path.parent}"
-    raise BundleError([Problem(f"{path} is neither a folder nor a .zip file; expected a "
-                               f"bundle folder (with dataset.yaml) or a .zip of one.{hint}")],
-                          source=label)
+    raise BundleError(
+        [
+            Problem(
+                f"{path} is neither a folder nor a .zip file; expected a "
+                f"bundle folder (with dataset.yaml) or a .zip of one.{hint}"
+            )
+        ],
+        source=label,
+    )
 
 
 def _read_file(files: _Files, rel: str, problems: list[Problem]) -> bytes | None:
@@ -268,14 +319,19 @@ def _gunzip_bounded(data: bytes, fname: str) -> bytes:
             total += len(chunk)
             out.append(chunk)
             if total > cap:
-                raise _TooBig(limit_problem("file_bytes", f"more than {cap:,}",
-                                            "the table once decompressed", file=fname))
+                raise _TooBig(
+                    limit_problem(
+                        "file_bytes",
+                        f"more than {cap:,}",
+                        "the table once decompressed",
+                        file=fname,
+                    )
+                )
             _check_ratio(total, consumed, fname, "gzip file")
             if not chunk and not pending:
                 break
         if not d.eof:
-            raise EOFError("compressed file ended before the end-of-stream marker was "
-                           "reached")
+            raise EOFError("compressed file ended before the end-of-stream marker was reached")
         rest = d.unused_data
         if not rest.strip(b"\x00"):  # padding after the last member, as gzip allows
             break

@@ -8,10 +8,11 @@ from __future__ import annotations
 import math
 import os
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from types import MappingProxyType
-from typing import IO, Any, Mapping
+from typing import IO, Any
 
 import numpy as np
 import pandas as pd
@@ -32,10 +33,17 @@ __all__ = [
 
 
 REQUIRED_COLUMNS = (
-    "participant_id", "sample_id", "t",
-    "robot_x", "robot_y", "robot_theta",
-    "goal_x", "goal_y",
-    "human_x", "human_y", "human_theta",
+    "participant_id",
+    "sample_id",
+    "t",
+    "robot_x",
+    "robot_y",
+    "robot_theta",
+    "goal_x",
+    "goal_y",
+    "human_x",
+    "human_y",
+    "human_theta",
 )
 RATING_COLUMNS = ("competence", "intention")
 #: Optional third rating: validated like the others; modelled when asked (train --outcomes).
@@ -51,20 +59,47 @@ _AGENT_RE = re.compile(r"^agent_(.+)_(x|y|theta)$")
 _AGENT_PARTS = ("x", "y", "theta")
 # Cells read as "missing" in numeric CSV columns (pandas' usual list, spelled out so the
 # id columns can be exempted: a participant may well be called "NA").
-_NA_TOKENS = ("", "NA", "N/A", "n/a", "NaN", "nan", "-nan", "-NaN", "NULL", "null",
-              "None", "none", "#N/A", "<NA>")
+_NA_TOKENS = (
+    "",
+    "NA",
+    "N/A",
+    "n/a",
+    "NaN",
+    "nan",
+    "-nan",
+    "-NaN",
+    "NULL",
+    "null",
+    "None",
+    "none",
+    "#N/A",
+    "<NA>",
+)
 # Per (check, column) at most this many rows are listed one by one; the rest are
 # counted in one summary problem so a wholly broken column stays readable.
 _MAX_LISTED = 20
-_META_KEYS = ("name", "description", "window_s", "rating_scale", "high_threshold",
-              "ratings", "frame", "units", "robot_radius", "clearance", "limits",
-              "provenance")
+_META_KEYS = (
+    "name",
+    "description",
+    "window_s",
+    "rating_scale",
+    "high_threshold",
+    "ratings",
+    "frame",
+    "units",
+    "robot_radius",
+    "clearance",
+    "limits",
+    "provenance",
+)
 #: The keys of one entry of dataset.yaml's ``ratings`` list.
 RATING_KEYS = ("name", "scale", "high_threshold", "label")
 #: What the default ratings measure (their labels when ``ratings:`` is not given).
-_DEFAULT_LABELS = {"competence": "perceived competence",
-                   "intention": "perceived intention clarity",
-                   "surprise": "surprise"}
+_DEFAULT_LABELS = {
+    "competence": "perceived competence",
+    "intention": "perceived intention clarity",
+    "surprise": "surprise",
+}
 #: The keys of dataset.yaml's ``clearance`` (a number sets both) and ``limits`` mappings.
 CLEARANCE_KEYS = ("pedestrians", "follower")
 LIMIT_KEYS = ("speed", "turn_rate", "acceleration")
@@ -158,8 +193,10 @@ class BundleMeta:
         if self.ratings:
             return tuple(self.ratings)
         names = (*RATING_COLUMNS, *(c for c in EXTRA_RATING_COLUMNS if c in columns))
-        return tuple(Rating(n, (*self.rating_scale,), int(self.high_threshold),
-                            _DEFAULT_LABELS[n]) for n in names)
+        return tuple(
+            Rating(n, (*self.rating_scale,), int(self.high_threshold), _DEFAULT_LABELS[n])
+            for n in names
+        )
 
     def rating(self, name: str, columns=()) -> Rating | None:
         """The declared rating called ``name``, or None."""
@@ -357,7 +394,8 @@ class Bundle:
             some = ", ".join(repr(s) for s in self.sample_ids[:5])
             raise ConfigError(
                 f"unknown sample_id {sample_id!r}: this bundle has {len(self._sample_bounds)} "
-                f"samples, e.g. {some}. Use Bundle.sample_ids for the full list.")
+                f"samples, e.g. {some}. Use Bundle.sample_ids for the full list."
+            )
         a, b = bounds
         return self.episodes.iloc[a:b].reset_index(drop=True)
 
@@ -367,8 +405,9 @@ class Bundle:
         unrated)."""
         cols = ["sample_id", "participant_id", *RATING_COLUMNS]
         cols += [c for c in (*EXTRA_RATING_COLUMNS, "scene_id") if c in self.episodes]
-        cols += [r.name for r in self.meta.ratings
-                 if r.name in self.episodes and r.name not in cols]
+        cols += [
+            r.name for r in self.meta.ratings if r.name in self.episodes and r.name not in cols
+        ]
         starts = [a for a, _ in self._sample_bounds.values()]
         return self.episodes.iloc[starts][cols].reset_index(drop=True)
 
@@ -393,23 +432,34 @@ class Bundle:
         if "scene_id" in r:
             scenes = tuple(sorted(s for s in r["scene_id"].unique().tolist() if s))
         return BundleSummary(
-            name=self.meta.name, source=self.source,
-            participants=len(self.participant_ids), samples=len(r),
-            frames=len(self.episodes), frame_rate=self.frame_rate,
-            window_s=self.meta.window_s, rated_samples=rated,
-            share_high_competence=share("competence"), share_high_intention=share("intention"),
-            high_threshold=thr, rating_scale=(*self.meta.rating_scale,),
-            agents=len(self.agent_ids), scenes=scenes, maps=tuple(sorted(self.maps)),
-            simulated=self.is_simulated)
+            name=self.meta.name,
+            source=self.source,
+            participants=len(self.participant_ids),
+            samples=len(r),
+            frames=len(self.episodes),
+            frame_rate=self.frame_rate,
+            window_s=self.meta.window_s,
+            rated_samples=rated,
+            share_high_competence=share("competence"),
+            share_high_intention=share("intention"),
+            high_threshold=thr,
+            rating_scale=(*self.meta.rating_scale,),
+            agents=len(self.agent_ids),
+            scenes=scenes,
+            maps=tuple(sorted(self.maps)),
+            simulated=self.is_simulated,
+        )
 
     def equals(self, other: object) -> bool:
         """True when ``other`` holds the same metadata, episodes and maps (``source`` aside)."""
-        return (isinstance(other, Bundle)
-                and self.meta == other.meta
-                and self.episodes.equals(other.episodes)
-                and list(self.episodes.columns) == list(other.episodes.columns)
-                and set(self.maps) == set(other.maps)
-                and all(self.maps[k].equals(other.maps[k]) for k in self.maps))
+        return (
+            isinstance(other, Bundle)
+            and self.meta == other.meta
+            and self.episodes.equals(other.episodes)
+            and list(self.episodes.columns) == list(other.episodes.columns)
+            and set(self.maps) == set(other.maps)
+            and all(self.maps[k].equals(other.maps[k]) for k in self.maps)
+        )
 
 
 def _natural_key(k: str):

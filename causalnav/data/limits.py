@@ -57,48 +57,102 @@ class Limit:
 _MiB = 2**20
 
 #: Every limit, by key. ``docs/bundle-format.md`` ("Limits") lists the same table.
-LIMITS: dict[str, Limit] = {lim.env.removeprefix("CAUSALNAV_MAX_").lower(): lim for lim in (
-    Limit("CAUSALNAV_MAX_FILE_BYTES", 256 * _MiB,
-          "the size of one file of a bundle (a zip member uncompressed, or a file in a "
-          "folder; a .csv.gz table once decompressed)", "bytes"),
-    Limit("CAUSALNAV_MAX_BUNDLE_BYTES", 512 * _MiB,
-          "the size of a .zip bundle, and of all the files read from one bundle together "
-          "(uncompressed)", "bytes"),
-    Limit("CAUSALNAV_MAX_ZIP_RATIO", 100,
-          "the ratio of uncompressed to compressed size of a zip member (or of a .csv.gz) "
-          "larger than 1 MiB", "x"),
-    Limit("CAUSALNAV_MAX_ZIP_MEMBERS", 10_000, "the number of members of a .zip bundle",
-          "members"),
-    Limit("CAUSALNAV_MAX_YAML_BYTES", 1 * _MiB, "the size of a YAML file (dataset.yaml, "
-          "map.yaml)", "bytes"),
-    Limit("CAUSALNAV_MAX_YAML_NODES", 100_000, "the number of YAML values once every alias "
-          "is expanded", "nodes"),
-    Limit("CAUSALNAV_MAX_NESTING", 64, "the nesting depth of lists and mappings in a YAML "
-          "file", "levels"),
-    # rows and cells admit a study 10x the default (30,000 samples, 1.23 M rows x 27
-    # columns) with room to spare; docs/bundle-format.md, "Limits"
-    Limit("CAUSALNAV_MAX_ROWS", 2_000_000, "the rows of the episodes table", "rows"),
-    Limit("CAUSALNAV_MAX_COLUMNS", 1_000, "the columns of the episodes table", "columns"),
-    Limit("CAUSALNAV_MAX_CELLS", 60_000_000, "rows x columns of the episodes table",
-          "cells"),
-    Limit("CAUSALNAV_MAX_PARQUET_ROW_GROUPS", 10_000, "the row groups of a Parquet table",
-          "row groups"),
-    Limit("CAUSALNAV_MAX_PARQUET_METADATA_BYTES", 16 * _MiB,
-          "the footer (metadata) of a Parquet table", "bytes"),
-    Limit("CAUSALNAV_MAX_SAMPLES", 100_000, "the distinct sample_id values", "samples"),
-    Limit("CAUSALNAV_MAX_PARTICIPANTS", 10_000, "the distinct participant_id values "
-          "(cross-validation trains one model per participant)", "participants"),
-    Limit("CAUSALNAV_MAX_AGENTS", 100, "the pedestrian tracks (agent_<k> column groups)",
-          "agents"),
-    Limit("CAUSALNAV_MAX_MAPS", 64, "the scene folders under maps/", "maps"),
-    Limit("CAUSALNAV_MAX_MAP_PIXELS", 25_000_000, "the pixels of one map image (width x "
-          "height)", "pixels"),
-    Limit("CAUSALNAV_MAX_TOTAL_MAP_PIXELS", 50_000_000, "the pixels of all map images of a "
-          "bundle together", "pixels"),
-    Limit("CAUSALNAV_MAX_MODEL_BYTES", 64 * _MiB, "the size of a model JSON file", "bytes"),
-    Limit("CAUSALNAV_MAX_RECORDING_POSES", 20_000_000, "the poses kept from one recording "
-          "(a bag or a tracker table) while it is imported (about 48 bytes each)", "poses"),
-)}
+LIMITS: dict[str, Limit] = {
+    lim.env.removeprefix("CAUSALNAV_MAX_").lower(): lim
+    for lim in (
+        Limit(
+            "CAUSALNAV_MAX_FILE_BYTES",
+            256 * _MiB,
+            "the size of one file of a bundle (a zip member uncompressed, or a file in a "
+            "folder; a .csv.gz table once decompressed)",
+            "bytes",
+        ),
+        Limit(
+            "CAUSALNAV_MAX_BUNDLE_BYTES",
+            512 * _MiB,
+            "the size of a .zip bundle, and of all the files read from one bundle together "
+            "(uncompressed)",
+            "bytes",
+        ),
+        Limit(
+            "CAUSALNAV_MAX_ZIP_RATIO",
+            100,
+            "the ratio of uncompressed to compressed size of a zip member (or of a .csv.gz) "
+            "larger than 1 MiB",
+            "x",
+        ),
+        Limit(
+            "CAUSALNAV_MAX_ZIP_MEMBERS", 10_000, "the number of members of a .zip bundle", "members"
+        ),
+        Limit(
+            "CAUSALNAV_MAX_YAML_BYTES",
+            1 * _MiB,
+            "the size of a YAML file (dataset.yaml, map.yaml)",
+            "bytes",
+        ),
+        Limit(
+            "CAUSALNAV_MAX_YAML_NODES",
+            100_000,
+            "the number of YAML values once every alias is expanded",
+            "nodes",
+        ),
+        Limit(
+            "CAUSALNAV_MAX_NESTING",
+            64,
+            "the nesting depth of lists and mappings in a YAML file",
+            "levels",
+        ),
+        # rows and cells admit a study 10x the default (30,000 samples, 1.23 M rows x 27
+        # columns) with room to spare; docs/bundle-format.md, "Limits"
+        Limit("CAUSALNAV_MAX_ROWS", 2_000_000, "the rows of the episodes table", "rows"),
+        Limit("CAUSALNAV_MAX_COLUMNS", 1_000, "the columns of the episodes table", "columns"),
+        Limit("CAUSALNAV_MAX_CELLS", 60_000_000, "rows x columns of the episodes table", "cells"),
+        Limit(
+            "CAUSALNAV_MAX_PARQUET_ROW_GROUPS",
+            10_000,
+            "the row groups of a Parquet table",
+            "row groups",
+        ),
+        Limit(
+            "CAUSALNAV_MAX_PARQUET_METADATA_BYTES",
+            16 * _MiB,
+            "the footer (metadata) of a Parquet table",
+            "bytes",
+        ),
+        Limit("CAUSALNAV_MAX_SAMPLES", 100_000, "the distinct sample_id values", "samples"),
+        Limit(
+            "CAUSALNAV_MAX_PARTICIPANTS",
+            10_000,
+            "the distinct participant_id values "
+            "(cross-validation trains one model per participant)",
+            "participants",
+        ),
+        Limit(
+            "CAUSALNAV_MAX_AGENTS", 100, "the pedestrian tracks (agent_<k> column groups)", "agents"
+        ),
+        Limit("CAUSALNAV_MAX_MAPS", 64, "the scene folders under maps/", "maps"),
+        Limit(
+            "CAUSALNAV_MAX_MAP_PIXELS",
+            25_000_000,
+            "the pixels of one map image (width x height)",
+            "pixels",
+        ),
+        Limit(
+            "CAUSALNAV_MAX_TOTAL_MAP_PIXELS",
+            50_000_000,
+            "the pixels of all map images of a bundle together",
+            "pixels",
+        ),
+        Limit("CAUSALNAV_MAX_MODEL_BYTES", 64 * _MiB, "the size of a model JSON file", "bytes"),
+        Limit(
+            "CAUSALNAV_MAX_RECORDING_POSES",
+            20_000_000,
+            "the poses kept from one recording "
+            "(a bag or a tracker table) while it is imported (about 48 bytes each)",
+            "poses",
+        ),
+    )
+}
 
 
 def limit(key: str) -> int:
@@ -118,9 +172,11 @@ def limit(key: str) -> int:
     except ValueError:
         value = 0
     if value < 1:
-        raise ConfigError(f"environment variable {spec.env}={raw!r} is not a positive "
-                          f"integer; set it to a number of {spec.unit} (default "
-                          f"{spec.default:,}) or unset it.")
+        raise ConfigError(
+            f"environment variable {spec.env}={raw!r} is not a positive "
+            f"integer; set it to a number of {spec.unit} (default "
+            f"{spec.default:,}) or unset it."
+        )
     return value
 
 
@@ -130,10 +186,12 @@ def limit_message(key: str, got: int | str, subject: str = "") -> str:
     value = limit(key)
     shown = f"{got:,}" if isinstance(got, int) else got
     subject = subject or spec.what
-    return (f"{subject} is {shown} {spec.unit}, above the limit of {value:,} {spec.unit}. "
-            f"If the file is genuine, raise the limit with the environment "
-            f"variable {spec.env} (e.g. {spec.env}={2 * value}); see docs/bundle-format.md, "
-            f"'Limits'.")
+    return (
+        f"{subject} is {shown} {spec.unit}, above the limit of {value:,} {spec.unit}. "
+        f"If the file is genuine, raise the limit with the environment "
+        f"variable {spec.env} (e.g. {spec.env}={2 * value}); see docs/bundle-format.md, "
+        f"'Limits'."
+    )
 
 
 def limit_problem(key: str, got: int | str, subject: str = "", **where: Any) -> Problem:
@@ -147,6 +205,7 @@ def over(key: str, value: int) -> bool:
 
 
 # --- YAML ----------------------------------------------------------------------------------
+
 
 def load_yaml(text: str, file: str) -> Any:
     """``yaml.safe_load(text)`` after checking size, nesting and alias expansion.
@@ -169,8 +228,9 @@ def load_yaml(text: str, file: str) -> Any:
 
     n_bytes = len(text.encode("utf-8")) if len(text) * 4 > limit("yaml_bytes") else len(text)
     if over("yaml_bytes", n_bytes):
-        raise BundleError([limit_problem("yaml_bytes", n_bytes, "the YAML file", file=file)],
-                          source=file)
+        raise BundleError(
+            [limit_problem("yaml_bytes", n_bytes, "the YAML file", file=file)], source=file
+        )
     fast = getattr(yaml, "CSafeLoader", None)  # libyaml: the same result, ~10x faster
     if fast is not None:
         try:
@@ -188,7 +248,7 @@ def _check_events(events, file: str) -> None:
     import yaml
 
     max_nodes, max_depth = limit("yaml_nodes"), limit("nesting")
-    counts = [0]         # values so far in each open collection (expanded)
+    counts = [0]  # values so far in each open collection (expanded)
     anchored: list = []  # the anchor of each open collection
     sizes: dict[str | None, int] = {}  # anchor -> values (an event's may be None)
 
@@ -214,5 +274,8 @@ def _check_events(events, file: str) -> None:
                 sizes[anchor] = n
             counts[-1] += n
         if counts[-1] > max_nodes:
-            refuse("yaml_nodes", f"at least {counts[-1]:,}",
-                   "the number of YAML values (aliases expanded)")
+            refuse(
+                "yaml_nodes",
+                f"at least {counts[-1]:,}",
+                "the number of YAML values (aliases expanded)",
+            )

@@ -18,9 +18,10 @@ from __future__ import annotations
 import io
 import math
 import posixpath
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Mapping, TypeGuard
+from typing import TypeGuard
 
 import numpy as np
 
@@ -92,18 +93,24 @@ class OccupancyMap:
         image = np.asarray(self.image)
         if image.ndim == 3 and image.shape[2] == 1:
             image = image[:, :, 0]
-        if image.dtype != np.uint8 or image.ndim not in (2, 3) or (
-                image.ndim == 3 and image.shape[2] not in (2, 3, 4)) or image.size == 0:
+        if (
+            image.dtype != np.uint8
+            or image.ndim not in (2, 3)
+            or (image.ndim == 3 and image.shape[2] not in (2, 3, 4))
+            or image.size == 0
+        ):
             raise ConfigError(
                 f"OccupancyMap.image must be a non-empty uint8 array of shape (H, W) or "
-                f"(H, W, 2|3|4); got dtype {image.dtype} and shape {image.shape}.")
+                f"(H, W, 2|3|4); got dtype {image.dtype} and shape {image.shape}."
+            )
         check_interval("resolution", self.resolution, low=0, hint="metres per pixel")
         origin = tuple(float(v) for v in self.origin)
         if len(origin) == 2:
             origin = origin + (0.0,)
         if len(origin) != 3 or not all(math.isfinite(v) for v in origin):
-            raise ConfigError(f"OccupancyMap.origin must be finite (x, y, yaw); "
-                              f"got {self.origin!r}.")
+            raise ConfigError(
+                f"OccupancyMap.origin must be finite (x, y, yaw); got {self.origin!r}."
+            )
         check_choice("mode", self.mode, MAP_MODES)
         for name in ("occupied_thresh", "free_thresh"):
             check_interval(name, getattr(self, name), 0, 1, closed="both")
@@ -116,16 +123,19 @@ class OccupancyMap:
         object.__setattr__(self, "negate", bool(self.negate))
         object.__setattr__(self, "occupied_thresh", float(self.occupied_thresh))
         object.__setattr__(self, "free_thresh", float(self.free_thresh))
-        occ = _occupancy_from_pixels(image, self.negate, self.occupied_thresh,
-                                     self.free_thresh, self.mode)
+        occ = _occupancy_from_pixels(
+            image, self.negate, self.occupied_thresh, self.free_thresh, self.mode
+        )
         occ.setflags(write=False)
         object.__setattr__(self, "_occupancy", occ)
 
     def __repr__(self) -> str:  # the default would print the whole image
         h, w = self.shape
-        return (f"OccupancyMap({w}x{h} px, resolution={self.resolution:g} m/px, "
-                f"origin={self.origin}, extent={tuple(round(v, 6) for v in self.extent)}, "
-                f"mode={self.mode!r}, image_name={self.image_name!r})")
+        return (
+            f"OccupancyMap({w}x{h} px, resolution={self.resolution:g} m/px, "
+            f"origin={self.origin}, extent={tuple(round(v, 6) for v in self.extent)}, "
+            f"mode={self.mode!r}, image_name={self.image_name!r})"
+        )
 
     # -- grid ----------------------------------------------------------------------------
     @property
@@ -187,8 +197,7 @@ class OccupancyMap:
             ``row`` counts from the top of the image. Points outside the map give indices
             outside ``[0, H) x [0, W)`` (possibly negative); non-finite points give -1, -1.
         """
-        x, y = np.broadcast_arrays(np.asarray(x, dtype=np.float64),
-                                   np.asarray(y, dtype=np.float64))
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
         ox, oy, yaw = self.origin
         dx, dy = x - ox, y - oy
         if yaw != 0.0:
@@ -198,7 +207,7 @@ class OccupancyMap:
         # floor, not truncation: points just left of / below the origin are outside (-1).
         u = np.floor(np.where(finite, dx, 0.0) / self.resolution)
         v = np.floor(np.where(finite, dy, 0.0) / self.resolution)
-        big = float(2 ** 62)  # keep the int cast defined for absurdly far points
+        big = float(2**62)  # keep the int cast defined for absurdly far points
         col = np.clip(u, -big, big).astype(np.int64)
         row = (self.shape[0] - 1) - np.clip(v, -big, big).astype(np.int64)
         col = np.where(finite, col, -1)
@@ -230,20 +239,22 @@ class OccupancyMap:
 
         ``image_name`` is ignored: it is where the pixels were stored, not what they are.
         """
-        return (isinstance(other, OccupancyMap)
-                and self.image.shape == other.image.shape
-                and np.array_equal(self.image, other.image)
-                and self.resolution == other.resolution
-                and self.origin == other.origin
-                and self.negate == other.negate
-                and self.occupied_thresh == other.occupied_thresh
-                and self.free_thresh == other.free_thresh
-                and self.mode == other.mode)
+        return (
+            isinstance(other, OccupancyMap)
+            and self.image.shape == other.image.shape
+            and np.array_equal(self.image, other.image)
+            and self.resolution == other.resolution
+            and self.origin == other.origin
+            and self.negate == other.negate
+            and self.occupied_thresh == other.occupied_thresh
+            and self.free_thresh == other.free_thresh
+            and self.mode == other.mode
+        )
 
     @classmethod
-    def from_occupancy(cls, grid, resolution: float,
-                       origin: tuple[float, float] | tuple[float, float, float]
-                       ) -> "OccupancyMap":
+    def from_occupancy(
+        cls, grid, resolution: float, origin: tuple[float, float] | tuple[float, float, float]
+    ) -> OccupancyMap:
         """Build a map from an occupancy grid (row 0 = top, i.e. largest y).
 
         Parameters
@@ -268,26 +279,37 @@ class OccupancyMap:
             image = np.where(g, _SAVER_OCCUPIED, _SAVER_FREE).astype(np.uint8)
         else:
             if not np.issubdtype(g.dtype, np.integer):
-                raise ConfigError(f"from_occupancy needs a bool grid or ints 100/0/-1; "
-                                  f"got dtype {g.dtype}.")
+                raise ConfigError(
+                    f"from_occupancy needs a bool grid or ints 100/0/-1; got dtype {g.dtype}."
+                )
             bad = ~np.isin(g, (OCCUPIED, FREE, UNKNOWN))
             if bad.any():
                 vals = np.unique(g[bad])[:5].tolist()
-                raise ConfigError(f"from_occupancy accepts only 100 (occupied), 0 (free) and "
-                                  f"-1 (unknown); got {vals}.")
+                raise ConfigError(
+                    f"from_occupancy accepts only 100 (occupied), 0 (free) and "
+                    f"-1 (unknown); got {vals}."
+                )
             image = np.full(g.shape, _SAVER_UNKNOWN, dtype=np.uint8)
             image[g == OCCUPIED] = _SAVER_OCCUPIED
             image[g == FREE] = _SAVER_FREE
-        return cls(image=image, resolution=float(resolution), origin=tuple(origin),
-                   negate=False, occupied_thresh=_SAVER_OCCUPIED_THRESH,
-                   free_thresh=_SAVER_FREE_THRESH, mode="trinary", image_name="map.png")
+        return cls(
+            image=image,
+            resolution=float(resolution),
+            origin=tuple(origin),
+            negate=False,
+            occupied_thresh=_SAVER_OCCUPIED_THRESH,
+            free_thresh=_SAVER_FREE_THRESH,
+            mode="trinary",
+            image_name="map.png",
+        )
 
 
 from_occupancy = OccupancyMap.from_occupancy
 
 
-def _occupancy_from_pixels(image: np.ndarray, negate: bool, occ_th: float, free_th: float,
-                           mode: str) -> np.ndarray:
+def _occupancy_from_pixels(
+    image: np.ndarray, negate: bool, occ_th: float, free_th: float, mode: str
+) -> np.ndarray:
     """map_server's per-pixel loop, vectorised; same float operations in the same order."""
     if image.ndim == 2:
         chans = image[:, :, None]
@@ -310,7 +332,7 @@ def _occupancy_from_pixels(image: np.ndarray, negate: bool, occ_th: float, free_
     between = ~((occ > occ_th) | (occ < free_th))
     if mode == "scale":
         ratio = (occ - free_th) / (occ_th - free_th) if occ_th != free_th else np.zeros_like(occ)
-        scaled = (1 + 98 * ratio)
+        scaled = 1 + 98 * ratio
         scaled = np.where(between, scaled, 0).astype(np.uint8).view(np.int8)
         out = np.where(between & (alpha >= 1), scaled, out).astype(np.int8)
     out[occ < free_th] = FREE
@@ -336,9 +358,12 @@ def _decode_image(data: bytes, label: str) -> tuple[np.ndarray | None, Problem |
             # the header gives the size: refuse before decoding (a tiny PNG can hold
             # gigapixels of one colour)
             if over("map_pixels", im.width * im.height):
-                return None, limit_problem("map_pixels", im.width * im.height,
-                                           f"the map image ({im.width} x {im.height})",
-                                           file=label)
+                return None, limit_problem(
+                    "map_pixels",
+                    im.width * im.height,
+                    f"the map image ({im.width} x {im.height})",
+                    file=label,
+                )
             im.load()
             mode = im.mode
             if mode == "P":
@@ -357,16 +382,23 @@ def _decode_image(data: bytes, label: str) -> tuple[np.ndarray | None, Problem |
     except ConfigError:  # a limit set to nonsense: say so, not "cannot read the image"
         raise
     except UnidentifiedImageError:
-        return None, Problem("cannot read the map image: not an image format Pillow "
-                             "recognises. Expected a PGM or PNG image as ROS map_server "
-                             "reads.", file=label)
+        return None, Problem(
+            "cannot read the map image: not an image format Pillow "
+            "recognises. Expected a PGM or PNG image as ROS map_server "
+            "reads.",
+            file=label,
+        )
     except (OSError, SyntaxError, ValueError, Image.DecompressionBombError) as exc:
-        return None, Problem(f"cannot read the map image: {exc}. Expected a PGM or PNG image "
-                             f"as ROS map_server reads.", file=label)
+        return None, Problem(
+            f"cannot read the map image: {exc}. Expected a PGM or PNG image "
+            f"as ROS map_server reads.",
+            file=label,
+        )
 
 
-def read_map_from_bytes(yaml_bytes: bytes, image_bytes_lookup: ImageLookup,
-                        name: str = "map.yaml") -> OccupancyMap:
+def read_map_from_bytes(
+    yaml_bytes: bytes, image_bytes_lookup: ImageLookup, name: str = "map.yaml"
+) -> OccupancyMap:
     """Read a ROS map from its yaml text and a way to fetch its image (e.g. zip members).
 
     Parameters
@@ -399,41 +431,60 @@ def read_map_from_bytes(yaml_bytes: bytes, image_bytes_lookup: ImageLookup,
         doc = load_yaml(text, name)
     except (UnicodeDecodeError, yaml.YAMLError) as exc:
         msg = yaml_error_text(exc) if isinstance(exc, yaml.YAMLError) else str(exc)
-        raise BundleError([Problem(f"not valid YAML: {msg}", file=name)],
-                          source=name) from None
+        raise BundleError([Problem(f"not valid YAML: {msg}", file=name)], source=name) from None
     if not isinstance(doc, dict):
-        raise BundleError([Problem(f"expected a YAML mapping with keys {list(_REQUIRED_KEYS)}; "
-                                   f"got {type(doc).__name__}.", file=name)], source=name)
+        raise BundleError(
+            [
+                Problem(
+                    f"expected a YAML mapping with keys {list(_REQUIRED_KEYS)}; "
+                    f"got {type(doc).__name__}.",
+                    file=name,
+                )
+            ],
+            source=name,
+        )
 
     for key in _REQUIRED_KEYS:
         if key not in doc:
-            problems.append(Problem(f"missing key '{key}' (map_server requires "
-                                    f"{', '.join(_REQUIRED_KEYS)}).", file=name))
+            problems.append(
+                Problem(
+                    f"missing key '{key}' (map_server requires {', '.join(_REQUIRED_KEYS)}).",
+                    file=name,
+                )
+            )
     image_name = doc.get("image")
     if "image" in doc and not (isinstance(image_name, str) and image_name.strip()):
         problems.append(Problem(f"'image' must be a file name; got {image_name!r}.", file=name))
         image_name = None
     res = doc.get("resolution")
     if "resolution" in doc and not (_is_number(res) and math.isfinite(res) and res > 0):
-        problems.append(Problem(f"'resolution' must be a positive number (metres per pixel); "
-                                f"got {res!r}.", file=name))
+        problems.append(
+            Problem(
+                f"'resolution' must be a positive number (metres per pixel); got {res!r}.",
+                file=name,
+            )
+        )
     origin = doc.get("origin")
-    if "origin" in doc and not (isinstance(origin, list) and len(origin) == 3
-                                and all(_is_number(v) and math.isfinite(v) for v in origin)):
-        problems.append(Problem(f"'origin' must be [x, y, yaw] (metres, radians); "
-                                f"got {origin!r}.", file=name))
+    if "origin" in doc and not (
+        isinstance(origin, list)
+        and len(origin) == 3
+        and all(_is_number(v) and math.isfinite(v) for v in origin)
+    ):
+        problems.append(
+            Problem(f"'origin' must be [x, y, yaw] (metres, radians); got {origin!r}.", file=name)
+        )
     negate = doc.get("negate")
     if "negate" in doc and not (isinstance(negate, bool) or negate in (0, 1)):
         problems.append(Problem(f"'negate' must be 0 or 1; got {negate!r}.", file=name))
     for key in ("occupied_thresh", "free_thresh"):
         v = doc.get(key)
         if key in doc and not (_is_number(v) and 0.0 <= v <= 1.0):
-            problems.append(Problem(f"'{key}' must be a number in [0, 1]; got {v!r}.",
-                                    file=name))
+            problems.append(Problem(f"'{key}' must be a number in [0, 1]; got {v!r}.", file=name))
     mode = doc.get("mode", "trinary")
     if mode not in MAP_MODES:
-        problems.append(Problem(f"'mode' must be one of {', '.join(MAP_MODES)}; got {mode!r}.",
-                                file=name))
+        problems.append(
+            Problem(f"'mode' must be one of {', '.join(MAP_MODES)}; got {mode!r}.", file=name)
+        )
 
     image = None
     if isinstance(image_name, str) and image_name.strip():
@@ -448,9 +499,13 @@ def read_map_from_bytes(yaml_bytes: bytes, image_bytes_lookup: ImageLookup,
             problems.append(Problem(f"cannot read the map image: {exc}.", file=label))
         else:
             if data is None:
-                problems.append(Problem(f"the map image '{image_name}' named in the yaml was "
-                                        f"not found (it is looked up relative to the yaml).",
-                                        file=label))
+                problems.append(
+                    Problem(
+                        f"the map image '{image_name}' named in the yaml was "
+                        f"not found (it is looked up relative to the yaml).",
+                        file=label,
+                    )
+                )
             else:
                 image, problem = _decode_image(data, label)
                 if problem is not None:
@@ -459,11 +514,16 @@ def read_map_from_bytes(yaml_bytes: bytes, image_bytes_lookup: ImageLookup,
         raise BundleError(problems, source=name)
     # no problem: every required key is there and valid, and the image was decoded
     assert image is not None and isinstance(image_name, str)
-    return OccupancyMap(image=image, resolution=float(doc["resolution"]),
-                        origin=tuple(doc["origin"]),
-                        negate=bool(negate), occupied_thresh=float(doc["occupied_thresh"]),
-                        free_thresh=float(doc["free_thresh"]), mode=mode,
-                        image_name=image_name)
+    return OccupancyMap(
+        image=image,
+        resolution=float(doc["resolution"]),
+        origin=tuple(doc["origin"]),
+        negate=bool(negate),
+        occupied_thresh=float(doc["occupied_thresh"]),
+        free_thresh=float(doc["free_thresh"]),
+        mode=mode,
+        image_name=image_name,
+    )
 
 
 def yaml_error_text(exc: Exception) -> str:
@@ -502,13 +562,20 @@ def read_map(yaml_path: str | Path) -> OccupancyMap:
     yaml_path = Path(yaml_path)
     try:
         if over("yaml_bytes", yaml_path.stat().st_size):
-            raise BundleError([limit_problem("yaml_bytes", yaml_path.stat().st_size,
-                                             "the map yaml", file=str(yaml_path))],
-                              source=str(yaml_path))
+            raise BundleError(
+                [
+                    limit_problem(
+                        "yaml_bytes", yaml_path.stat().st_size, "the map yaml", file=str(yaml_path)
+                    )
+                ],
+                source=str(yaml_path),
+            )
         yaml_bytes = yaml_path.read_bytes()
     except OSError as exc:
-        raise BundleError([Problem(f"cannot read the map yaml: {exc.strerror or exc}.",
-                                   file=str(yaml_path))], source=str(yaml_path)) from None
+        raise BundleError(
+            [Problem(f"cannot read the map yaml: {exc.strerror or exc}.", file=str(yaml_path))],
+            source=str(yaml_path),
+        ) from None
 
     def lookup(image_name: str) -> bytes | None:
         path = Path(image_name)
@@ -516,14 +583,16 @@ def read_map(yaml_path: str | Path) -> OccupancyMap:
         if not path.is_file():
             return None
         if over("file_bytes", path.stat().st_size):
-            raise OSError(limit_problem("file_bytes", path.stat().st_size,
-                                        "the map image file").message)
+            raise OSError(
+                limit_problem("file_bytes", path.stat().st_size, "the map image file").message
+            )
         return path.read_bytes()
 
     return read_map_from_bytes(yaml_bytes, lookup, name=str(yaml_path))
 
 
 # -- writing ---------------------------------------------------------------------------
+
 
 def map_files(occupancy_map: OccupancyMap, name: str = "map") -> dict[str, bytes]:
     """The files of a map as ``{file name: bytes}``: ``<name>.yaml`` and ``<name>.png``.
@@ -547,8 +616,10 @@ def map_files(occupancy_map: OccupancyMap, name: str = "map") -> dict[str, bytes
     buf = io.BytesIO()
     # (H, W) -> L, (H, W, 2|3|4) -> LA / RGB / RGBA: the file keeps the pixels as they are.
     Image.fromarray(np.ascontiguousarray(m.image)).save(buf, format="PNG", compress_level=6)
-    return {f"{name}.yaml": yaml.safe_dump(doc, sort_keys=False).encode("utf-8"),
-            image_name: buf.getvalue()}
+    return {
+        f"{name}.yaml": yaml.safe_dump(doc, sort_keys=False).encode("utf-8"),
+        image_name: buf.getvalue(),
+    }
 
 
 def write_map(occupancy_map: OccupancyMap, directory: str | Path, name: str = "map") -> Path:

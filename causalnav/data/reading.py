@@ -1,5 +1,4 @@
-"""Reading a bundle's content: dataset.yaml, the maps, the episode table.
-"""
+"""Reading a bundle's content: dataset.yaml, the maps, the episode table."""
 
 from __future__ import annotations
 
@@ -10,7 +9,8 @@ import math
 import posixpath
 import re
 import zlib
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -19,11 +19,11 @@ from ..exceptions import BundleError, ConfigError, Problem
 from .files import _Files, _gunzip_bounded, _read_file, _TooBig
 from .format import (
     _META_KEYS,
-    CLEARANCE_KEYS,
-    LIMIT_KEYS,
     _NA_TOKENS,
     _TEXT_COLUMNS,
     _UNITS,
+    CLEARANCE_KEYS,
+    LIMIT_KEYS,
     META_FILE,
     TABLE_FILES,
     BundleMeta,
@@ -58,7 +58,8 @@ def _is_int(v: Any) -> bool:
 
 def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(
-        v, (bool, np.bool_))
+        v, (bool, np.bool_)
+    )
 
 
 def _did_you_mean(key: Any, known) -> str:
@@ -70,25 +71,32 @@ def _did_you_mean(key: Any, known) -> str:
 def _parse_meta(doc: Any, file: str, problems: list[Problem]) -> BundleMeta:
     """Validate dataset.yaml content; every problem is appended, defaults stand in for bad
     values so the table can still be checked."""
+
     def bad(msg: str) -> None:
         problems.append(Problem(msg, file=file))
 
     if not isinstance(doc, Mapping):
-        bad(f"expected a YAML mapping with at least 'name'; got {type(doc).__name__}. "
-            f"Example:\n      name: my-study\n      window_s: 8.0\n      rating_scale: [1, 5]")
+        bad(
+            f"expected a YAML mapping with at least 'name'; got {type(doc).__name__}. "
+            f"Example:\n      name: my-study\n      window_s: 8.0\n      rating_scale: [1, 5]"
+        )
         return BundleMeta(name="unnamed")
     for key in doc:
         if key not in _META_KEYS:
-            bad(f"unknown key '{key}'; known keys are {', '.join(_META_KEYS)}. Put free-form "
-                f"metadata under 'provenance'.{_did_you_mean(key, _META_KEYS)}")
+            bad(
+                f"unknown key '{key}'; known keys are {', '.join(_META_KEYS)}. Put free-form "
+                f"metadata under 'provenance'.{_did_you_mean(key, _META_KEYS)}"
+            )
     kw: dict[str, Any] = {}
 
     name = doc.get("name")
     if name is None:
         bad("missing key 'name' (a short name for the dataset, e.g. 'name: my-study').")
     elif not isinstance(name, str) or not name.strip():
-        bad(f"'name' must be non-empty text; got {name!r} (quote it in YAML if it looks "
-            f"like a number).")
+        bad(
+            f"'name' must be non-empty text; got {name!r} (quote it in YAML if it looks "
+            f"like a number)."
+        )
     kw["name"] = name if isinstance(name, str) and name.strip() else "unnamed"
 
     desc = doc.get("description", "")
@@ -106,10 +114,16 @@ def _parse_meta(doc: Any, file: str, problems: list[Problem]) -> BundleMeta:
     kw["window_s"] = float(window)
 
     scale = doc.get("rating_scale", (1, 5))
-    if not (isinstance(scale, (list, tuple)) and len(scale) == 2
-            and all(_is_int(v) for v in scale) and scale[0] < scale[1]):
-        bad(f"'rating_scale' must be [lowest, highest] integers with lowest < highest, e.g. "
-            f"[1, 5]; got {scale!r}.")
+    if not (
+        isinstance(scale, (list, tuple))
+        and len(scale) == 2
+        and all(_is_int(v) for v in scale)
+        and scale[0] < scale[1]
+    ):
+        bad(
+            f"'rating_scale' must be [lowest, highest] integers with lowest < highest, e.g. "
+            f"[1, 5]; got {scale!r}."
+        )
         scale = (1, 5)
     scale = (int(scale[0]), int(scale[1]))
     kw["rating_scale"] = scale
@@ -119,23 +133,29 @@ def _parse_meta(doc: Any, file: str, problems: list[Problem]) -> BundleMeta:
         bad(f"'high_threshold' must be an integer rating; got {thr!r}.")
         thr = 4
     elif not scale[0] < thr <= scale[1]:
-        bad(f"'high_threshold' {thr} must lie inside rating_scale [{scale[0]}, {scale[1]}] "
-            f"and above its lowest value (ratings >= high_threshold count as high).")
+        bad(
+            f"'high_threshold' {thr} must lie inside rating_scale [{scale[0]}, {scale[1]}] "
+            f"and above its lowest value (ratings >= high_threshold count as high)."
+        )
     kw["high_threshold"] = int(thr)
 
     kw["ratings"] = _parse_ratings(doc.get("ratings"), scale, int(thr), bad)
 
     frame = doc.get("frame", "world")
     if frame != "world":
-        bad(f"'frame' must be 'world' (poses in one fixed world frame); got {frame!r}. "
-            f"Transform robot-centred data to world coordinates first.")
+        bad(
+            f"'frame' must be 'world' (poses in one fixed world frame); got {frame!r}. "
+            f"Transform robot-centred data to world coordinates first."
+        )
         frame = "world"
     kw["frame"] = frame
 
     units = doc.get("units", "metres/radians")
     if units not in _UNITS:
-        bad(f"'units' must be 'metres/radians'; got {units!r}. Convert positions to metres "
-            f"and angles to radians first.")
+        bad(
+            f"'units' must be 'metres/radians'; got {units!r}. Convert positions to metres "
+            f"and angles to radians first."
+        )
         units = "metres/radians"
     kw["units"] = units
 
@@ -150,8 +170,10 @@ def _parse_meta(doc: Any, file: str, problems: list[Problem]) -> BundleMeta:
     try:
         prov = _to_yaml_data(prov)
     except TypeError as exc:
-        bad(f"'provenance' must hold only YAML data (text, numbers, booleans, lists, "
-            f"mappings): {exc}.")
+        bad(
+            f"'provenance' must hold only YAML data (text, numbers, booleans, lists, "
+            f"mappings): {exc}."
+        )
         prov = {}
     kw["provenance"] = prov
     return BundleMeta(**kw)
@@ -164,52 +186,83 @@ def _parse_ratings(raw: Any, scale: tuple[int, int], threshold: int, bad) -> tup
 
     if raw is None or raw == ():  # absent (a BundleMeta without ratings has ())
         return ()
-    example = ("ratings:\n      - {name: competence, scale: [1, 5], high_threshold: 4, "
-               "label: perceived competence}")
+    example = (
+        "ratings:\n      - {name: competence, scale: [1, 5], high_threshold: 4, "
+        "label: perceived competence}"
+    )
     if not isinstance(raw, (list, tuple)) or not raw:
-        bad(f"'ratings' must be a non-empty list of entries with name, scale, high_threshold "
-            f"and label; got {raw!r}. Example:\n      {example}")
+        bad(
+            f"'ratings' must be a non-empty list of entries with name, scale, high_threshold "
+            f"and label; got {raw!r}. Example:\n      {example}"
+        )
         return ()
     out: list[Rating] = []
     for i, entry in enumerate(raw):
         if isinstance(entry, Rating):
-            entry = {"name": entry.name, "scale": list(entry.scale),
-                     "high_threshold": entry.high_threshold, "label": entry.label}
+            entry = {
+                "name": entry.name,
+                "scale": list(entry.scale),
+                "high_threshold": entry.high_threshold,
+                "label": entry.label,
+            }
         if not isinstance(entry, Mapping):
-            bad(f"'ratings' entry {i + 1} must be a mapping (name, scale, high_threshold, "
-                f"label); got {entry!r}.")
+            bad(
+                f"'ratings' entry {i + 1} must be a mapping (name, scale, high_threshold, "
+                f"label); got {entry!r}."
+            )
             continue
         name = entry.get("name")
         if not (isinstance(name, str) and re.match(r"^[A-Za-z_][A-Za-z0-9_]*$", name)):
-            bad(f"'ratings' entry {i + 1} needs a 'name': the episodes column of the rating, "
-                f"letters, digits and '_' (e.g. surprise); got {name!r}.")
+            bad(
+                f"'ratings' entry {i + 1} needs a 'name': the episodes column of the rating, "
+                f"letters, digits and '_' (e.g. surprise); got {name!r}."
+            )
             continue
         where = f"rating '{name}'"
         ok = True
         for key in entry:
             if key not in RATING_KEYS:
-                bad(f"{where}: unknown key '{key}'; known keys are "
-                    f"{', '.join(RATING_KEYS)}.{_did_you_mean(key, RATING_KEYS)}")
+                bad(
+                    f"{where}: unknown key '{key}'; known keys are "
+                    f"{', '.join(RATING_KEYS)}.{_did_you_mean(key, RATING_KEYS)}"
+                )
                 ok = False
         if name in REQUIRED_COLUMNS or name in _NOT_RATINGS or name in {r.name for r in out}:
-            bad(f"{where}: the name is " + ("declared twice" if name in {r.name for r in out}
-                                            else "taken by a pose column or a CBN variable")
-                + "; give each rating its own column name.")
+            bad(
+                f"{where}: the name is "
+                + (
+                    "declared twice"
+                    if name in {r.name for r in out}
+                    else "taken by a pose column or a CBN variable"
+                )
+                + "; give each rating its own column name."
+            )
             continue
         sc = entry.get("scale", list(scale))
-        if not (isinstance(sc, (list, tuple)) and len(sc) == 2
-                and all(_is_int(v) for v in sc) and sc[0] < sc[1]):
-            bad(f"{where}: 'scale' must be [lowest, highest] integers with lowest < highest, "
-                f"e.g. [1, 5]; got {sc!r}.")
+        if not (
+            isinstance(sc, (list, tuple))
+            and len(sc) == 2
+            and all(_is_int(v) for v in sc)
+            and sc[0] < sc[1]
+        ):
+            bad(
+                f"{where}: 'scale' must be [lowest, highest] integers with lowest < highest, "
+                f"e.g. [1, 5]; got {sc!r}."
+            )
             continue
         sc = (int(sc[0]), int(sc[1]))
         thr = entry.get("high_threshold", threshold if sc[0] < threshold <= sc[1] else None)
         if not _is_int(thr) or not sc[0] < thr <= sc[1]:
-            bad(f"{where}: 'high_threshold' must be an integer inside its scale "
+            bad(
+                f"{where}: 'high_threshold' must be an integer inside its scale "
                 f"[{sc[0]}, {sc[1]}] and above the lowest value (ratings >= it count as "
-                f"high); " + (f"got {thr!r}." if "high_threshold" in entry else
-                              f"none given, and the bundle's high_threshold {threshold} is "
-                              f"outside it."))
+                f"high); "
+                + (
+                    f"got {thr!r}."
+                    if "high_threshold" in entry
+                    else f"none given, and the bundle's high_threshold {threshold} is outside it."
+                )
+            )
             continue
         label = entry.get("label", name)
         if not isinstance(label, str):
@@ -222,8 +275,14 @@ def _parse_ratings(raw: Any, scale: tuple[int, int], threshold: int, bad) -> tup
 
 #: Names a rating cannot take: the CBN variables that are not ratings, and the other
 #: columns the format gives a meaning.
-_NOT_RATINGS = ("robot_rotation_change", "total_robot_rotation", "initial_robot_rotation",
-                "robot_pos_change", "human_pos_change", "scene_id")
+_NOT_RATINGS = (
+    "robot_rotation_change",
+    "total_robot_rotation",
+    "initial_robot_rotation",
+    "robot_pos_change",
+    "human_pos_change",
+    "scene_id",
+)
 
 
 def _positive(v: Any) -> bool:
@@ -238,32 +297,39 @@ def _parse_robot(doc: Mapping, kw: dict, bad) -> None:
         if _positive(radius):
             kw["robot_radius"] = float(radius)
         else:
-            bad(f"'robot_radius' must be a positive number of metres (the robot's footprint "
-                f"radius); got {radius!r}.")
+            bad(
+                f"'robot_radius' must be a positive number of metres (the robot's footprint "
+                f"radius); got {radius!r}."
+            )
     clearance = doc.get("clearance")
     if clearance is not None:
         if _positive(clearance):
             clearance = {k: clearance for k in CLEARANCE_KEYS}
-        kw["clearance"] = _positive_mapping(clearance, "clearance", CLEARANCE_KEYS, "metres",
-                                            bad)
+        kw["clearance"] = _positive_mapping(clearance, "clearance", CLEARANCE_KEYS, "metres", bad)
     limits = doc.get("limits")
     if limits is not None:
-        kw["limits"] = _positive_mapping(limits, "limits", LIMIT_KEYS,
-                                         "m/s, rad/s and m/s² respectively", bad)
+        kw["limits"] = _positive_mapping(
+            limits, "limits", LIMIT_KEYS, "m/s, rad/s and m/s² respectively", bad
+        )
 
 
-def _positive_mapping(raw: Any, name: str, keys: tuple[str, ...], units: str,
-                      bad) -> dict[str, float]:
+def _positive_mapping(
+    raw: Any, name: str, keys: tuple[str, ...], units: str, bad
+) -> dict[str, float]:
     example = ", ".join(f"{k}: 0.5" for k in keys)
     if not isinstance(raw, Mapping):
-        bad(f"'{name}' must be a mapping of {', '.join(keys)} to positive numbers ({units}), "
-            f"e.g. {{{example}}}; got {raw!r}.")
+        bad(
+            f"'{name}' must be a mapping of {', '.join(keys)} to positive numbers ({units}), "
+            f"e.g. {{{example}}}; got {raw!r}."
+        )
         return {}
     out = {}
     for k, v in raw.items():
         if k not in keys:
-            bad(f"unknown key '{name}.{k}'; known keys are {', '.join(keys)}."
-                f"{_did_you_mean(k, keys)}")
+            bad(
+                f"unknown key '{name}.{k}'; known keys are {', '.join(keys)}."
+                f"{_did_you_mean(k, keys)}"
+            )
         elif not _positive(v):
             bad(f"'{name}.{k}' must be a positive number ({units}); got {v!r}.")
         else:
@@ -277,8 +343,13 @@ def _read_meta(files: _Files, problems: list[Problem]) -> BundleMeta:
     data = _read_file(files, META_FILE, problems)
     if data is None:
         if not any(p.file == META_FILE for p in problems):
-            problems.append(Problem("missing dataset.yaml at the top of the bundle; it needs "
-                                    "at least 'name: <dataset name>'.", file=META_FILE))
+            problems.append(
+                Problem(
+                    "missing dataset.yaml at the top of the bundle; it needs "
+                    "at least 'name: <dataset name>'.",
+                    file=META_FILE,
+                )
+            )
         return BundleMeta(name="unnamed")
     try:
         doc = load_yaml(data.decode("utf-8-sig"), META_FILE)
@@ -286,8 +357,9 @@ def _read_meta(files: _Files, problems: list[Problem]) -> BundleMeta:
         problems.extend(err.problems)
         return BundleMeta(name="unnamed")
     except UnicodeDecodeError:
-        problems.append(Problem("not UTF-8 text; dataset.yaml must be a YAML text file.",
-                                file=META_FILE))
+        problems.append(
+            Problem("not UTF-8 text; dataset.yaml must be a YAML text file.", file=META_FILE)
+        )
         return BundleMeta(name="unnamed")
     except yaml.YAMLError as exc:
         problems.append(Problem(f"not valid YAML: {yaml_error_text(exc)}", file=META_FILE))
@@ -299,45 +371,58 @@ def _read_meta(files: _Files, problems: list[Problem]) -> BundleMeta:
 # maps/
 # =========================================================================================
 
+
 def _valid_scene_name(k: Any) -> bool:
-    return (isinstance(k, str) and k not in ("", ".", "..") and "/" not in k
-            and "\\" not in k)
+    return isinstance(k, str) and k not in ("", ".", "..") and "/" not in k and "\\" not in k
 
 
-def _read_maps(files: _Files, problems: list[Problem]
-               ) -> tuple[dict[str, OccupancyMap], set[str]]:
+def _read_maps(files: _Files, problems: list[Problem]) -> tuple[dict[str, OccupancyMap], set[str]]:
     """(maps that loaded, scene folders whose map did not); problems appended."""
     maps: dict[str, OccupancyMap] = {}
     broken: set[str] = set()
     scenes, loose = files.listdir("maps")
     if over("maps", len(scenes)):
-        problems.append(limit_problem("maps", len(scenes), "the number of scene folders",
-                                      file="maps"))
+        problems.append(
+            limit_problem("maps", len(scenes), "the number of scene folders", file="maps")
+        )
         return maps, set(scenes)
     pixels = 0
     for f in loose:
         if f.endswith((".yaml", ".yml")):
-            problems.append(Problem(f"map files belong in maps/<scene_id>/map.yaml (one folder "
-                                    f"per scene_id); found maps/{f}.", file=f"maps/{f}"))
+            problems.append(
+                Problem(
+                    f"map files belong in maps/<scene_id>/map.yaml (one folder "
+                    f"per scene_id); found maps/{f}.",
+                    file=f"maps/{f}",
+                )
+            )
     for scene in scenes:
         yaml_rel = f"maps/{scene}/map.yaml"
         data = _read_file(files, yaml_rel, problems)
         if data is None:
             if not any(p.file == yaml_rel for p in problems):
-                problems.append(Problem(f"maps/{scene}/ has no map.yaml; each scene folder "
-                                        f"needs a ROS map.yaml and its image.", file=yaml_rel))
+                problems.append(
+                    Problem(
+                        f"maps/{scene}/ has no map.yaml; each scene folder "
+                        f"needs a ROS map.yaml and its image.",
+                        file=yaml_rel,
+                    )
+                )
             broken.add(scene)
             continue
 
         def lookup(image_name: str, scene: str = scene) -> bytes | None:
             n = image_name.replace("\\", "/")
             if n.startswith("/") or re.match(r"^[A-Za-z]:", n):
-                raise OSError(f"'{image_name}' is an absolute path; in a bundle the image "
-                              f"must be given relative to map.yaml")
+                raise OSError(
+                    f"'{image_name}' is an absolute path; in a bundle the image "
+                    f"must be given relative to map.yaml"
+                )
             rel = posixpath.normpath(posixpath.join("maps", scene, n))
             if rel == ".." or rel.startswith("../"):
-                raise OSError(f"'{image_name}' points outside the bundle; keep the image "
-                              f"next to map.yaml")
+                raise OSError(
+                    f"'{image_name}' points outside the bundle; keep the image next to map.yaml"
+                )
             return files.read(rel)
 
         try:
@@ -348,9 +433,11 @@ def _read_maps(files: _Files, problems: list[Problem]
             continue
         pixels += int(np.prod(maps[scene].image.shape[:2]))
         if over("total_map_pixels", pixels):
-            problems.append(limit_problem("total_map_pixels", pixels,
-                                          "the pixels of the maps read so far",
-                                          file=yaml_rel))
+            problems.append(
+                limit_problem(
+                    "total_map_pixels", pixels, "the pixels of the maps read so far", file=yaml_rel
+                )
+            )
             broken.update(s for s in scenes if s not in maps)
             break
     return maps, broken
@@ -360,13 +447,16 @@ def _read_maps(files: _Files, problems: list[Problem]
 # The episodes table
 # =========================================================================================
 
+
 def _read_csv(data: bytes, fname: str, problems: list[Problem]) -> pd.DataFrame | None:
     def fail(msg: str) -> None:
         problems.append(Problem(msg, file=fname))
 
     if b"\x00" in data[:65536]:
-        fail("is not a text CSV file (it contains binary data); expected comma-separated "
-             "text with a header row.")
+        fail(
+            "is not a text CSV file (it contains binary data); expected comma-separated "
+            "text with a header row."
+        )
         return None
     try:
         text = data.decode("utf-8-sig")
@@ -374,15 +464,25 @@ def _read_csv(data: bytes, fname: str, problems: list[Problem]) -> pd.DataFrame 
         fail(f"is not UTF-8 text ({exc.reason} at byte {exc.start}); save the CSV as UTF-8.")
         return None
     try:
-        fields = next(iter(pd.read_csv(io.StringIO(text), header=None, nrows=1,
-                                       dtype=str, keep_default_na=False).itertuples(
-                                           index=False)), ())
+        fields = next(
+            iter(
+                pd.read_csv(
+                    io.StringIO(text), header=None, nrows=1, dtype=str, keep_default_na=False
+                ).itertuples(index=False)
+            ),
+            (),
+        )
         header = [str(h) for h in fields]
         dups = sorted({h for h in header if header.count(h) > 1})
         for d in dups:
-            problems.append(Problem(f"column '{d}' appears more than once in the header; "
-                                    f"every column name must be unique.", file=fname,
-                                    column=d))
+            problems.append(
+                Problem(
+                    f"column '{d}' appears more than once in the header; "
+                    f"every column name must be unique.",
+                    file=fname,
+                    column=d,
+                )
+            )
         if dups:
             return None
         text_cols = [c for c in header if c in _TEXT_COLUMNS]
@@ -399,8 +499,10 @@ def _read_csv(data: bytes, fname: str, problems: list[Problem]) -> pd.DataFrame 
         fail(f"cannot be parsed as CSV: {' '.join(str(exc).split())}")
         return None
     if len(df.columns) == 1 and ";" in str(df.columns[0]):
-        fail("looks semicolon-separated; causalnav reads comma-separated CSV "
-             "(in pandas: df.to_csv(path, index=False)).")
+        fail(
+            "looks semicolon-separated; causalnav reads comma-separated CSV "
+            "(in pandas: df.to_csv(path, index=False))."
+        )
         return None
     return df
 
@@ -417,8 +519,9 @@ def _csv_shape_problem(data: bytes, fname: str) -> Problem | None:
     if over("columns", cols):
         return limit_problem("columns", cols, "the number of header fields", file=fname)
     if over("cells", rows * cols):
-        return limit_problem("cells", rows * cols, f"the table ({rows:,} lines x {cols:,} "
-                             f"fields)", file=fname)
+        return limit_problem(
+            "cells", rows * cols, f"the table ({rows:,} lines x {cols:,} fields)", file=fname
+        )
     return None
 
 
@@ -432,23 +535,27 @@ def _parquet_file(data: bytes, fname: str, problems: list[Problem]):
     if len(data) >= 12 and data[-4:] == b"PAR1":
         footer = int.from_bytes(data[-8:-4], "little")
         if over("parquet_metadata_bytes", footer):
-            problems.append(limit_problem("parquet_metadata_bytes", footer,
-                                          "the Parquet footer", file=fname))
+            problems.append(
+                limit_problem("parquet_metadata_bytes", footer, "the Parquet footer", file=fname)
+            )
             return None
     pf = pq.ParquetFile(io.BytesIO(data))
     md = pf.metadata
-    shape = [("parquet_row_groups", md.num_row_groups, "the number of row groups"),
-             ("rows", md.num_rows, "the number of rows"),
-             ("columns", md.num_columns, "the number of columns"),
-             ("cells", md.num_rows * md.num_columns, "rows x columns")]
+    shape = [
+        ("parquet_row_groups", md.num_row_groups, "the number of row groups"),
+        ("rows", md.num_rows, "the number of rows"),
+        ("columns", md.num_columns, "the number of columns"),
+        ("cells", md.num_rows * md.num_columns, "rows x columns"),
+    ]
     for key, got, subject in shape:
         if over(key, got):
             problems.append(limit_problem(key, got, subject, file=fname))
             return None
     declared = sum(md.row_group(i).total_byte_size for i in range(md.num_row_groups))
     if over("file_bytes", declared):
-        problems.append(limit_problem("file_bytes", declared,
-                                      "the uncompressed size of the table", file=fname))
+        problems.append(
+            limit_problem("file_bytes", declared, "the uncompressed size of the table", file=fname)
+        )
         return None
     return pf
 
@@ -467,22 +574,30 @@ def _read_parquet(data: bytes, fname: str, problems: list[Problem]) -> pd.DataFr
             return None
         # Dictionary encoding lets a few bytes stand for a long text repeated on every row,
         # beyond what the sizes above declare: count the text once decoded, still encoded.
-        text_cols = [f.name for f in pf.schema_arrow
-                     if pa.types.is_string(f.type) or pa.types.is_large_string(f.type)
-                     or pa.types.is_binary(f.type) or pa.types.is_large_binary(f.type)]
+        text_cols = [
+            f.name
+            for f in pf.schema_arrow
+            if pa.types.is_string(f.type)
+            or pa.types.is_large_string(f.type)
+            or pa.types.is_binary(f.type)
+            or pa.types.is_large_binary(f.type)
+        ]
         if text_cols:
             expanded = _dictionary_text_bytes(data, text_cols)
             if over("file_bytes", expanded):
-                problems.append(limit_problem("file_bytes", expanded,
-                                              "the text of the table once decoded",
-                                              file=fname))
+                problems.append(
+                    limit_problem(
+                        "file_bytes", expanded, "the text of the table once decoded", file=fname
+                    )
+                )
                 return None
         return pf.read().to_pandas()
     except ConfigError:  # a limit set to nonsense: say so, not "unreadable Parquet"
         raise
     except (pa.ArrowException, OSError, ValueError, TypeError, IndexError) as exc:
-        problems.append(Problem(f"is not a readable Parquet file ({exc}); {_PARQUET_HINT}",
-                                file=fname))
+        problems.append(
+            Problem(f"is not a readable Parquet file ({exc}); {_PARQUET_HINT}", file=fname)
+        )
         return None
 
 
@@ -532,11 +647,9 @@ def _parquet_columns(data: bytes, names: list[str]) -> dict[str, np.ndarray]:
 
     # ids as read, dictionary-encoded: no text is made per row
     pf = pq.ParquetFile(io.BytesIO(data), read_dictionary=["sample_id"])
-    present = [c for c in dict.fromkeys(["sample_id", "t", *names])
-               if c in pf.schema_arrow.names]
+    present = [c for c in dict.fromkeys(["sample_id", "t", *names]) if c in pf.schema_arrow.names]
     n = pf.metadata.num_rows
-    out = {c: np.empty(n, dtype=np.int64 if c == "sample_id" else np.float64)
-           for c in present}
+    out = {c: np.empty(n, dtype=np.int64 if c == "sample_id" else np.float64) for c in present}
     first_seen: dict[str, int] = {}  # sample id -> its code, in order of first appearance
     pos = 0
     # batch by batch into arrays made once: a fresh process pays for every page of memory
@@ -554,13 +667,14 @@ def _parquet_columns(data: bytes, names: list[str]) -> dict[str, np.ndarray]:
                 words = col.dictionary.to_pylist()
                 local = np.empty(len(words) + 1, dtype=np.int64)  # [-1]: an empty id
                 for i in order:
-                    local[i] = first_seen.setdefault("" if i < 0 else str(words[i]),
-                                                     len(first_seen))
-                out[c][pos:pos + m] = local[indices]
+                    local[i] = first_seen.setdefault(
+                        "" if i < 0 else str(words[i]), len(first_seen)
+                    )
+                out[c][pos : pos + m] = local[indices]
             elif pa.types.is_integer(col.type) or pa.types.is_floating(col.type):
-                out[c][pos:pos + m] = col.cast(pa.float64()).to_numpy(zero_copy_only=False)
+                out[c][pos : pos + m] = col.cast(pa.float64()).to_numpy(zero_copy_only=False)
             else:
-                out[c][pos:pos + m] = pd.to_numeric(col.to_pandas(), errors="coerce")
+                out[c][pos : pos + m] = pd.to_numeric(col.to_pandas(), errors="coerce")
         pos += m
     codes, t = out["sample_id"], out["t"]
     dc = np.diff(codes)
@@ -608,12 +722,22 @@ def _find_table(files: _Files, problems: list[Problem]) -> tuple[bytes | None, s
     if not present:
         others = [f for f in top_files if f.startswith("episodes")]
         hint = f" Found {', '.join(others)}, which is not a supported format." if others else ""
-        problems.append(Problem(f"no episodes table at the top of the bundle; expected exactly "
-                                f"one of {', '.join(TABLE_FILES)}.{hint}", file=TABLE_FILES[0]))
+        problems.append(
+            Problem(
+                f"no episodes table at the top of the bundle; expected exactly "
+                f"one of {', '.join(TABLE_FILES)}.{hint}",
+                file=TABLE_FILES[0],
+            )
+        )
         return None, TABLE_FILES[0]
     if len(present) > 1:
-        problems.append(Problem(f"several episodes tables ({', '.join(present)}); keep exactly "
-                                f"one so it is clear which is the data.", file=present[0]))
+        problems.append(
+            Problem(
+                f"several episodes tables ({', '.join(present)}); keep exactly "
+                f"one so it is clear which is the data.",
+                file=present[0],
+            )
+        )
         return None, present[0]
     fname = present[0]
     data = _read_file(files, fname, problems)
@@ -642,8 +766,13 @@ def _parse_table(data: bytes, fname: str, problems: list[Problem]) -> pd.DataFra
                 problems.append(Problem(f"is not a valid gzip file ({exc}).", file=fname))
                 return None
             if not data:
-                problems.append(Problem("is empty once decompressed; expected a CSV with a "
-                                        "header and one row per frame.", file=fname))
+                problems.append(
+                    Problem(
+                        "is empty once decompressed; expected a CSV with a "
+                        "header and one row per frame.",
+                        file=fname,
+                    )
+                )
                 return None
         problem = _csv_shape_problem(data, fname)
         if problem is not None:
@@ -653,7 +782,8 @@ def _parse_table(data: bytes, fname: str, problems: list[Problem]) -> pd.DataFra
         if df is None:
             return None
     if len(df) == 0:
-        problems.append(Problem("has no rows (only a header); expected one row per frame.",
-                                file=fname))
+        problems.append(
+            Problem("has no rows (only a header); expected one row per frame.", file=fname)
+        )
         return None
     return df

@@ -12,14 +12,14 @@ from .baseline import navigation_features
 from .cv import BACKENDS, dask_backend, evaluate_lopo
 from .grid import GRIDS, BinGrid, BinSelection
 from .metrics import (
-                      PAPER_STUDY,
-                      PAPER_TBL2_F1,
-                      TARGETS,
-                      ZERO_DIVISION,
-                      MethodScores,
-                      MetricSummary,
-                      ParticipantScore,
-                      binary_scores,
+    PAPER_STUDY,
+    PAPER_TBL2_F1,
+    TARGETS,
+    ZERO_DIVISION,
+    MethodScores,
+    MetricSummary,
+    ParticipantScore,
+    binary_scores,
 )
 from .protocol import evaluate, evaluate_paper_protocol, search_bins
 from .result import EvaluationResult

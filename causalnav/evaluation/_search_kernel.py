@@ -106,14 +106,24 @@ def _parent_cpds(cnt, mle, alpha, o):
             i1 = cnt[1, s] + cnt[3, s]
             c_unseen = (c0 + c1) == 0.0
             i_unseen = (i0 + i1) == 0.0
-            _normalised_product(o, s, 1.0 if c_unseen else c0, 1.0 if c_unseen else c1,
-                                1.0 if i_unseen else i0, 1.0 if i_unseen else i1)
+            _normalised_product(
+                o,
+                s,
+                1.0 if c_unseen else c0,
+                1.0 if c_unseen else c1,
+                1.0 if i_unseen else i0,
+                1.0 if i_unseen else i1,
+            )
     else:
         for s in range(n):
-            _normalised_product(o, s, (cnt[0, s] + cnt[1, s]) + alpha,
-                                (cnt[2, s] + cnt[3, s]) + alpha,
-                                (cnt[0, s] + cnt[2, s]) + alpha,
-                                (cnt[1, s] + cnt[3, s]) + alpha)
+            _normalised_product(
+                o,
+                s,
+                (cnt[0, s] + cnt[1, s]) + alpha,
+                (cnt[2, s] + cnt[3, s]) + alpha,
+                (cnt[0, s] + cnt[2, s]) + alpha,
+                (cnt[1, s] + cnt[3, s]) + alpha,
+            )
 
 
 @compiled(error_model="numpy")
@@ -222,8 +232,9 @@ def _elementary(tr, val):
 
 
 @compiled(error_model="numpy")
-def _tables(r_tr, p_tr, r_val, p_val, kP, off_tr, slot, rp_val, base_val, hist, prefix,
-            s_slot, sx, mI, mT):
+def _tables(
+    r_tr, p_tr, r_val, p_val, kP, off_tr, slot, rp_val, base_val, hist, prefix, s_slot, sx, mI, mT
+):
     """The prefix tables of one (Λ_R, Λ_P): a slot per (r, p) cell of a validation sample
     (``base_val``: its table's offset), the training counts scattered into ``hist``, and
     ``prefix`` its 2-d cumulative sum (row by row; ``hist`` reset to 0 on the way).
@@ -273,13 +284,35 @@ def _corners(prefix, base_val, x0, x1, y0, y1, cnt):
         c10 = b + x1[s] + y0[s]
         c11 = b + x1[s] + y1[s]
         for q in range(4):
-            cnt[q, s] = np.float64(prefix[c11 + q] - prefix[c01 + q] - prefix[c10 + q]
-                                   + prefix[c00 + q])
+            cnt[q, s] = np.float64(
+                prefix[c11 + q] - prefix[c01 + q] - prefix[c10 + q] + prefix[c00 + q]
+            )
 
 
 @compiled(error_model="numpy")
-def pair_f1(i_tr, i_val, i_bins, t_tr, t_val, t_bins, r_tr, r_val, r_k, p_tr, p_val, p_k,
-            h_tr, h_val, h_k, c_tr, n_tr, y_val, member, mle, ess):
+def pair_f1(
+    i_tr,
+    i_val,
+    i_bins,
+    t_tr,
+    t_val,
+    t_bins,
+    r_tr,
+    r_val,
+    r_k,
+    p_tr,
+    p_val,
+    p_k,
+    h_tr,
+    h_val,
+    h_k,
+    c_tr,
+    n_tr,
+    y_val,
+    member,
+    mle,
+    ess,
+):
     """Validation F1 of every configuration of one training set.
 
     ``x_tr`` / ``x_val`` (n_Λ, n_train) / (n_Λ, n_val) int64: the codes of a variable under
@@ -292,8 +325,13 @@ def pair_f1(i_tr, i_val, i_bins, t_tr, t_val, t_bins, r_tr, r_val, r_k, p_tr, p_
     Returns (2 targets, 2 participants, n_configurations) in
     ``itertools.product(I, T, R, P, H)`` order, NaN where F1 is undefined.
     """
-    n_i, n_t, n_r, n_p, n_h = i_tr.shape[0], t_tr.shape[0], r_tr.shape[0], p_tr.shape[0], \
-        h_tr.shape[0]
+    n_i, n_t, n_r, n_p, n_h = (
+        i_tr.shape[0],
+        t_tr.shape[0],
+        r_tr.shape[0],
+        p_tr.shape[0],
+        h_tr.shape[0],
+    )
     n_train = c_tr.shape[0]
     n_val = y_val.shape[0]
     out = np.full((2, 2, n_i * n_t * n_r * n_p * n_h), np.nan)
@@ -333,7 +371,7 @@ def pair_f1(i_tr, i_val, i_bins, t_tr, t_val, t_bins, r_tr, r_val, r_k, p_tr, p_
     off_tr = np.empty(n_train, dtype=np.int64)
     for s in range(n_train):
         off_tr[s] = (eI_tr[s] + 1) * sx + (eT_tr[s] + 1) * sy + 2 * c_tr[s] + n_tr[s]
-    x0 = np.empty((n_i, n_val), dtype=np.int64)      # corner offsets of validation bins
+    x0 = np.empty((n_i, n_val), dtype=np.int64)  # corner offsets of validation bins
     x1 = np.empty((n_i, n_val), dtype=np.int64)
     y0 = np.empty((n_t, n_val), dtype=np.int64)
     y1 = np.empty((n_t, n_val), dtype=np.int64)
@@ -350,20 +388,35 @@ def pair_f1(i_tr, i_val, i_bins, t_tr, t_val, t_bins, r_tr, r_val, r_k, p_tr, p_
         for jp in range(n_p):
             max_rp = max(max_rp, r_k[jr] * p_k[jp])
     slot = np.full(max_rp, -1, dtype=np.int64)
-    n_tables = min(n_val, max_rp)       # at most one per validation sample and per (r, p)
-    hist = np.zeros(n_tables * s_slot, dtype=np.int32)     # counts; all zero between uses
-    prefix = np.zeros(n_tables * s_slot, dtype=np.int32)   # counts with x' <= x, y' <= y
+    n_tables = min(n_val, max_rp)  # at most one per validation sample and per (r, p)
+    hist = np.zeros(n_tables * s_slot, dtype=np.int32)  # counts; all zero between uses
+    prefix = np.zeros(n_tables * s_slot, dtype=np.int32)  # counts with x' <= x, y' <= y
     rp_val = np.empty(n_val, dtype=np.int64)
     base_val = np.empty(n_val, dtype=np.int64)
-    cnt = np.empty((4, n_val))          # N(u, c, n) at each validation sample (exact)
-    o = np.empty((4, n_val))            # P(c) P(n), (c, n) = 00 01 10 11
+    cnt = np.empty((4, n_val))  # N(u, c, n) at each validation sample (exact)
+    o = np.empty((4, n_val))  # P(c) P(n), (c, n) = 00 01 10 11
 
     for jp in range(n_p):
         kP = p_k[jp]
         for jr in range(n_r):
             kR = r_k[jr]
-            _tables(r_tr[jr], p_tr[jp], r_val[jr], p_val[jp], kP, off_tr, slot, rp_val,
-                    base_val, hist, prefix, s_slot, sx, mI, mT)
+            _tables(
+                r_tr[jr],
+                p_tr[jp],
+                r_val[jr],
+                p_val[jp],
+                kP,
+                off_tr,
+                slot,
+                rp_val,
+                base_val,
+                hist,
+                prefix,
+                s_slot,
+                sx,
+                mI,
+                mT,
+            )
             for ji in range(n_i):
                 nI = i_bins[ji]
                 for jt in range(n_t):
@@ -371,7 +424,7 @@ def pair_f1(i_tr, i_val, i_bins, t_tr, t_val, t_bins, r_tr, r_val, r_k, p_tr, p_
                     alpha = ess / np.float64(2 * (nI * nT * kR * kP))
                     _corners(prefix, base_val, x0[ji], x1[ji], y0[jt], y1[jt], cnt)
                     _parent_cpds(cnt, mle, alpha, o)
-                    col = ((((ji * n_t + jt) * n_r + jr) * n_p + jp) * n_h)
+                    col = (((ji * n_t + jt) * n_r + jr) * n_p + jp) * n_h
                     for jh in range(n_h):
                         _posterior_f1(o, g[jp, jh], mask, n_pos, out, col + jh)
     return out

@@ -1,10 +1,10 @@
-"""The Random-Forest baseline: navigation features and settings (docs/evaluation.md).
-"""
+"""The Random-Forest baseline: navigation features and settings (docs/evaluation.md)."""
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any, Iterable, Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -25,15 +25,20 @@ def _agent_ids(columns: Iterable[str]) -> list[str]:
     ids = []
     for c in columns:
         if c.startswith("agent_") and c.endswith("_x"):
-            k = c[len("agent_"):-len("_x")]
+            k = c[len("agent_") : -len("_x")]
             if f"agent_{k}_y" in columns:
                 ids.append(k)
     return ids
 
 
-def navigation_features(bundle: "Bundle", features: "Features | None" = None, *,
-                        n_steps: int = 8, n_pedestrians: int = 3,
-                        radius: float = 7.2) -> pd.DataFrame:
+def navigation_features(
+    bundle: Bundle,
+    features: Features | None = None,
+    *,
+    n_steps: int = 8,
+    n_pedestrians: int = 3,
+    radius: float = 7.2,
+) -> pd.DataFrame:
     """Navigation features of the Random-Forest baseline, one row per sample.
 
     The flattened Tbl. 1 variables (``Features.to_frame``: 3 series x (K + 1) steps and the
@@ -71,13 +76,22 @@ def navigation_features(bundle: "Bundle", features: "Features | None" = None, *,
         ep, codes = ep.iloc[order], codes[order]
     starts = np.flatnonzero(np.r_[True, codes[1:] != codes[:-1]])
     agents = _agent_ids(ep.columns)
-    cols: list[str | None] = ["robot_x", "robot_y", "robot_theta", "goal_x", "goal_y",
-                              "human_x", "human_y", "human_theta"]
+    cols: list[str | None] = [
+        "robot_x",
+        "robot_y",
+        "robot_theta",
+        "goal_x",
+        "goal_y",
+        "human_x",
+        "human_y",
+        "human_theta",
+    ]
     for k in agents:
         cols += [f"agent_{k}_x", f"agent_{k}_y"]
         cols.append(f"agent_{k}_theta" if f"agent_{k}_theta" in ep.columns else None)
-    values = np.column_stack([ep[c].to_numpy(dtype=float) if c is not None
-                              else np.full(len(ep), np.nan) for c in cols])
+    values = np.column_stack(
+        [ep[c].to_numpy(dtype=float) if c is not None else np.full(len(ep), np.nan) for c in cols]
+    )
     angular = [i for i, c in enumerate(cols) if c is not None and c.endswith("theta")]
     for i in angular:
         values[:, i] = unwrap_segments(values[:, i], starts)
@@ -118,17 +132,20 @@ def navigation_features(bundle: "Bundle", features: "Features | None" = None, *,
         order = np.argsort(dist, axis=-1, kind="stable")
     for j in range(n_pedestrians):
         if agents and j < len(agents):
-            sel = order[..., j:j + 1]
+            sel = order[..., j : j + 1]
             present = np.isfinite(np.take_along_axis(dist, sel, -1))[..., 0]
-            vals = [np.where(present, np.take_along_axis(a, sel, -1)[..., 0], np.nan)
-                    for a in (px, py, pth)]
+            vals = [
+                np.where(present, np.take_along_axis(a, sel, -1)[..., 0], np.nan)
+                for a in (px, py, pth)
+            ]
         else:
             vals = [np.full((n, G), np.nan)] * 3
         put(f"ped{j + 1}_x", vals[0])
         put(f"ped{j + 1}_y", vals[1])
         put(f"ped{j + 1}_theta", vals[2])
-    poses = pd.DataFrame(out, index=pd.Index(ep["sample_id"].iloc[starts].astype(str).to_numpy(),
-                                             name="sample_id"))
+    poses = pd.DataFrame(
+        out, index=pd.Index(ep["sample_id"].iloc[starts].astype(str).to_numpy(), name="sample_id")
+    )
     poses = poses.reindex(base.index)
     return pd.concat([base, poses], axis=1).astype(float)
 
@@ -138,7 +155,13 @@ def navigation_features(bundle: "Bundle", features: "Features | None" = None, *,
 # --------------------------------------------------------------------------------------------
 
 #: Random-Forest settings (docs/evaluation.md "Random-Forest baseline" says why).
-RF_PARAMS: Mapping[str, Any] = MappingProxyType({
-    "n_estimators": 50, "max_features": "sqrt", "min_samples_leaf": 3, "max_samples": 0.3,
-    "random_state": 0, "n_jobs": 1,
-})
+RF_PARAMS: Mapping[str, Any] = MappingProxyType(
+    {
+        "n_estimators": 50,
+        "max_features": "sqrt",
+        "min_samples_leaf": 3,
+        "max_samples": 0.3,
+        "random_state": 0,
+        "n_jobs": 1,
+    }
+)

@@ -32,9 +32,10 @@ import os
 import platform
 import sys
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -67,21 +68,37 @@ class _Settings:
     more_structures: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
 
 
-def _check_settings(structure, estimator, equivalent_sample_size, random_state, n_init,
-                    rf_params, keep_models=False, zero_division="zero") -> _Settings:
+def _check_settings(
+    structure,
+    estimator,
+    equivalent_sample_size,
+    random_state,
+    n_init,
+    rf_params,
+    keep_models=False,
+    zero_division="zero",
+) -> _Settings:
     from ..model.cbn import CBN
     from ..model.structure import DEFAULT_STRUCTURE, as_structure
 
     structure = DEFAULT_STRUCTURE if structure is None else as_structure(structure)
     CBN(structure, estimator, equivalent_sample_size).check_params()  # raises ConfigError
-    check_int("random_state", random_state,
-              hint="every fold must use the same k-means seeds; e.g. 0")
+    check_int(
+        "random_state", random_state, hint="every fold must use the same k-means seeds; e.g. 0"
+    )
     check_int("n_init", n_init, low=1, hint="e.g. 10")
     if rf_params is not None:
         rf_params = MappingProxyType({**RF_PARAMS, **dict(rf_params)})
-    return _Settings(structure, str(estimator).lower(), float(equivalent_sample_size),
-                     int(random_state), int(n_init), rf_params, bool(keep_models),
-                     _check_zero_division(zero_division))
+    return _Settings(
+        structure,
+        str(estimator).lower(),
+        float(equivalent_sample_size),
+        int(random_state),
+        int(n_init),
+        rf_params,
+        bool(keep_models),
+        _check_zero_division(zero_division),
+    )
 
 
 def _check_jobs(n_jobs) -> int:
@@ -98,8 +115,9 @@ def _features_of(data, n_steps: int = 8):
         return None, data
     if hasattr(data, "episodes") and hasattr(data, "meta"):
         return data, compute_features(data, n_steps=n_steps)
-    raise ConfigError(f"expected a Bundle (causalnav.load_bundle) or Features, got "
-                      f"{type(data).__name__}")
+    raise ConfigError(
+        f"expected a Bundle (causalnav.load_bundle) or Features, got {type(data).__name__}"
+    )
 
 
 def _rated(features) -> np.ndarray:
@@ -111,9 +129,11 @@ def _check_participants(features, minimum: int) -> np.ndarray:
     rated = _rated(features)
     pids = np.unique(features.participant_ids[rated]).astype(str)
     if len(pids) < minimum:
-        raise ConfigError(f"the data has {len(pids)} participant(s) with rated samples; this "
-                          f"protocol needs at least {minimum} (it holds participants out). "
-                          "Use a bundle with more participants")
+        raise ConfigError(
+            f"the data has {len(pids)} participant(s) with rated samples; this "
+            f"protocol needs at least {minimum} (it holds participants out). "
+            "Use a bundle with more participants"
+        )
     return pids
 
 
@@ -121,8 +141,14 @@ def _progress(total: int, desc: str, progress: bool | None):
     from tqdm.auto import tqdm
 
     # disable=None: on only when stderr is a terminal; True/False force it.
-    return tqdm(total=total, desc=desc, file=sys.stderr, leave=False, dynamic_ncols=True,
-                disable=None if progress is None else not progress)
+    return tqdm(
+        total=total,
+        desc=desc,
+        file=sys.stderr,
+        leave=False,
+        dynamic_ncols=True,
+        disable=None if progress is None else not progress,
+    )
 
 
 def _parallel(tasks: list, n_jobs: int, bar) -> list:
@@ -147,22 +173,33 @@ def _parallel(tasks: list, n_jobs: int, bar) -> list:
 # LOPO
 # --------------------------------------------------------------------------------------------
 
-def _fit_fold(features, train_idx: np.ndarray, bins: Mapping[str, int] | None,
-              settings: _Settings):
+
+def _fit_fold(features, train_idx: np.ndarray, bins: Mapping[str, int] | None, settings: _Settings):
     """Discretizer and CBN fitted on ``features[train_idx]`` only (rated rows)."""
     from ..model.cbn import CBN
     from ..model.discretize import Discretizer
 
     train = features.subset(train_idx)
-    disc = Discretizer(bins=dict(bins) if bins else None, random_state=settings.random_state,
-                       n_init=settings.n_init).fit(train)
-    cbn = CBN(settings.structure, settings.estimator,
-              settings.equivalent_sample_size).fit(disc.transform(train), disc.cardinality_)
+    disc = Discretizer(
+        bins=dict(bins) if bins else None,
+        random_state=settings.random_state,
+        n_init=settings.n_init,
+    ).fit(train)
+    cbn = CBN(settings.structure, settings.estimator, settings.equivalent_sample_size).fit(
+        disc.transform(train), disc.cardinality_
+    )
     return disc, cbn
 
 
-def _lopo_fold(features, nav: np.ndarray | None, pid: str, train_idx: np.ndarray,
-               test_idx: np.ndarray, bins, settings: _Settings) -> dict:
+def _lopo_fold(
+    features,
+    nav: np.ndarray | None,
+    pid: str,
+    train_idx: np.ndarray,
+    test_idx: np.ndarray,
+    bins,
+    settings: _Settings,
+) -> dict:
     t0 = time.perf_counter()
     disc, cbn = _fit_fold(features, train_idx, bins, settings)
     codes = disc.transform(features.subset(test_idx))
@@ -173,7 +210,8 @@ def _lopo_fold(features, nav: np.ndarray | None, pid: str, train_idx: np.ndarray
         train_codes = disc.transform(features.subset(train_idx))
         for name, structure in settings.more_structures.items():
             other = CBN(structure, settings.estimator, settings.equivalent_sample_size).fit(
-                train_codes, disc.cardinality_)
+                train_codes, disc.cardinality_
+            )
             out[name] = {t: other.predict_proba(codes, t) for t in TARGETS}
     out["t_cbn"] = time.perf_counter() - t0
     forests = {}
@@ -187,8 +225,11 @@ def _lopo_fold(features, nav: np.ndarray | None, pid: str, train_idx: np.ndarray
             assert settings.rf_params is not None  # set whenever the baseline runs (nav)
             rf = RandomForestClassifier(**settings.rf_params).fit(nav[train_idx], y)
             proba = rf.predict_proba(nav[test_idx])
-            p1 = proba[:, list(rf.classes_).index(1)] if 1 in rf.classes_ else \
-                np.zeros(len(test_idx))
+            p1 = (
+                proba[:, list(rf.classes_).index(1)]
+                if 1 in rf.classes_
+                else np.zeros(len(test_idx))
+            )
             # what rf.predict returns (scikit-learn's ForestClassifier.predict), without
             # running the trees a second time
             label = rf.classes_.take(np.argmax(proba, axis=1), axis=0)
@@ -196,9 +237,14 @@ def _lopo_fold(features, nav: np.ndarray | None, pid: str, train_idx: np.ndarray
             forests[target] = rf
         out["t_rf"] = time.perf_counter() - t0
     if settings.keep_models:
-        out["model"] = FoldModel(pid, MappingProxyType(dict(disc.bins_)), disc, cbn,
-                                 MappingProxyType(forests) if nav is not None else None,
-                                 features.sample_ids[train_idx])
+        out["model"] = FoldModel(
+            pid,
+            MappingProxyType(dict(disc.bins_)),
+            disc,
+            cbn,
+            MappingProxyType(forests) if nav is not None else None,
+            features.sample_ids[train_idx],
+        )
     return out
 
 
@@ -207,14 +253,21 @@ def _concat(parts: list) -> np.ndarray:
     return np.concatenate(parts) if parts else np.zeros(0)
 
 
-def _run_lopo(features, nav: np.ndarray | None, fold_bins: Mapping[str, Mapping[str, int]],
-              settings: _Settings, n_jobs: int, progress) -> tuple[dict, list, dict, list]:
+def _run_lopo(
+    features,
+    nav: np.ndarray | None,
+    fold_bins: Mapping[str, Mapping[str, int]],
+    settings: _Settings,
+    n_jobs: int,
+    progress,
+) -> tuple[dict, list, dict, list]:
     """LeaveOneGroupOut over participants; per-target MethodScores."""
     from joblib import delayed
     from sklearn.model_selection import LeaveOneGroupOut
 
-    evaluable = ~np.isnan(features.outcomes["competence"]) | \
-        ~np.isnan(features.outcomes["intention"])
+    evaluable = ~np.isnan(features.outcomes["competence"]) | ~np.isnan(
+        features.outcomes["intention"]
+    )
     idx = np.flatnonzero(evaluable)
     groups = features.participant_ids[idx].astype(str)
     rated = _rated(features)
@@ -224,15 +277,18 @@ def _run_lopo(features, nav: np.ndarray | None, fold_bins: Mapping[str, Mapping[
         train_idx = idx[tr][rated[idx[tr]]]
         test_idx = idx[te]
         order.append(pid)
-        tasks.append(delayed(_lopo_fold)(features, nav, pid, train_idx, test_idx,
-                                         fold_bins[pid], settings))
+        tasks.append(
+            delayed(_lopo_fold)(features, nav, pid, train_idx, test_idx, fold_bins[pid], settings)
+        )
     bar = _progress(len(tasks), "LOPO folds", progress)
     try:
         results = _parallel(tasks, n_jobs, bar)
     finally:
         bar.close()
-    timing = {"lopo_cbn_cpu": float(sum(r["t_cbn"] for r in results)),
-              "lopo_rf_cpu": float(sum(r.get("t_rf", 0.0) for r in results))}
+    timing = {
+        "lopo_cbn_cpu": float(sum(r["t_cbn"] for r in results)),
+        "lopo_rf_cpu": float(sum(r.get("t_rf", 0.0) for r in results)),
+    }
     scores: dict[tuple[str, str], MethodScores] = {}
     test_sets = {pid: idx[groups == pid] for pid in order}
     methods = ["cbn"] + (["rf"] if nav is not None else []) + list(settings.more_structures)
@@ -254,19 +310,38 @@ def _run_lopo(features, nav: np.ndarray | None, fold_bins: Mapping[str, Mapping[
                 yp.append(label[keep])
                 pr.append(np.asarray(p, dtype=float)[keep])
             scores[(target, method)] = _method_scores(
-                method, target, _concat(pids).astype(str), _concat(ids),
-                _concat(yt).astype(np.int64), _concat(yp).astype(np.int64), _concat(pr), order,
-                fold_bins, settings.zero_division)
+                method,
+                target,
+                _concat(pids).astype(str),
+                _concat(ids),
+                _concat(yt).astype(np.int64),
+                _concat(yp).astype(np.int64),
+                _concat(pr),
+                order,
+                fold_bins,
+                settings.zero_division,
+            )
     models = [r["model"] for r in results if "model" in r]
     return scores, models, timing, order
 
 
-def evaluate_lopo(data, *, bins: Mapping[str, int] | None = None, baseline: str | None = "rf",
-                  structure=None, estimator: str = "mle", equivalent_sample_size: float = 10.0,
-                  n_init: int = 10, random_state: int = 0, n_steps: int = 8,
-                  rf_params: Mapping[str, Any] | None = None, n_jobs: int = 1,
-                  progress: bool | None = None, keep_models: bool = False,
-                  zero_division: str = "zero") -> EvaluationResult:
+def evaluate_lopo(
+    data,
+    *,
+    bins: Mapping[str, int] | None = None,
+    baseline: str | None = "rf",
+    structure=None,
+    estimator: str = "mle",
+    equivalent_sample_size: float = 10.0,
+    n_init: int = 10,
+    random_state: int = 0,
+    n_steps: int = 8,
+    rf_params: Mapping[str, Any] | None = None,
+    n_jobs: int = 1,
+    progress: bool | None = None,
+    keep_models: bool = False,
+    zero_division: str = "zero",
+) -> EvaluationResult:
     """Leave-one-participant-out CV of the CBN (and the RF baseline), paper Tbl. 2.
 
     Parameters
@@ -304,18 +379,41 @@ def evaluate_lopo(data, *, bins: Mapping[str, int] | None = None, baseline: str 
     """
     t_start = time.perf_counter()
     bundle, features = _features_of(data, n_steps)
-    return _evaluate_with_bins(bundle, features, "lopo", bins, None, baseline, structure,
-                               estimator, equivalent_sample_size, n_init, random_state,
-                               rf_params, n_jobs, progress, keep_models,
-                               {"features": time.perf_counter() - t_start}, t_start,
-                               zero_division=zero_division)
+    return _evaluate_with_bins(
+        bundle,
+        features,
+        "lopo",
+        bins,
+        None,
+        baseline,
+        structure,
+        estimator,
+        equivalent_sample_size,
+        n_init,
+        random_state,
+        rf_params,
+        n_jobs,
+        progress,
+        keep_models,
+        {"features": time.perf_counter() - t_start},
+        t_start,
+        zero_division=zero_division,
+    )
 
 
-def lopo_structures(data, structures: Mapping[str, Any], *,
-                    bins: Mapping[str, int] | None = None, estimator: str = "mle",
-                    equivalent_sample_size: float = 10.0, n_init: int = 10,
-                    random_state: int = 0, n_steps: int = 8, n_jobs: int = 1,
-                    progress: bool | None = None) -> dict[str, dict[str, MethodScores]]:
+def lopo_structures(
+    data,
+    structures: Mapping[str, Any],
+    *,
+    bins: Mapping[str, int] | None = None,
+    estimator: str = "mle",
+    equivalent_sample_size: float = 10.0,
+    n_init: int = 10,
+    random_state: int = 0,
+    n_steps: int = 8,
+    n_jobs: int = 1,
+    progress: bool | None = None,
+) -> dict[str, dict[str, MethodScores]]:
     """LOPO scores of several CBN structures on the same folds, with the same discretizer.
 
     Each fold fits the :class:`Discretizer` once (exactly as :func:`evaluate_lopo`) and a
@@ -345,79 +443,121 @@ def lopo_structures(data, structures: Mapping[str, Any], *,
         raise ConfigError(f"lopo_structures: reserved name(s) {reserved}; rename them.")
     _, features = _features_of(data, n_steps)
     first, *rest = names
-    settings = _check_settings(structures[first], estimator, equivalent_sample_size,
-                               random_state, n_init, None)
+    settings = _check_settings(
+        structures[first], estimator, equivalent_sample_size, random_state, n_init, None
+    )
     more = {n: as_structure(structures[n]) for n in rest}
     settings = _Settings(**{**settings.__dict__, "more_structures": MappingProxyType(more)})
     _check_participants(features, 2)
     full_bins = {**DEFAULT_BINS, **dict(bins or {})}
-    evaluable = ~np.isnan(features.outcomes["competence"]) | \
-        ~np.isnan(features.outcomes["intention"])
-    fold_bins = {str(p): full_bins
-                 for p in np.unique(features.participant_ids[evaluable].astype(str))}
-    scores, _, _, _ = _run_lopo(features, None, fold_bins, settings, _check_jobs(n_jobs),
-                                progress)
+    evaluable = ~np.isnan(features.outcomes["competence"]) | ~np.isnan(
+        features.outcomes["intention"]
+    )
+    fold_bins = {
+        str(p): full_bins for p in np.unique(features.participant_ids[evaluable].astype(str))
+    }
+    scores, _, _, _ = _run_lopo(features, None, fold_bins, settings, _check_jobs(n_jobs), progress)
     renamed = {"cbn": first, **{n: n for n in rest}}
-    return {renamed[m]: {t: scores[(t, m)] for t in TARGETS}
-            for m in ["cbn", *rest]}
+    return {renamed[m]: {t: scores[(t, m)] for t in TARGETS} for m in ["cbn", *rest]}
 
 
 def _check_baseline(baseline, bundle):
     if baseline is None or baseline is False:
         return None
-    if check_choice("baseline", baseline, (*BASELINES, "none"),
-                    hint="None or 'none' for no baseline") == "none":
+    if (
+        check_choice(
+            "baseline", baseline, (*BASELINES, "none"), hint="None or 'none' for no baseline"
+        )
+        == "none"
+    ):
         return None
     if bundle is None:
-        raise ConfigError("the RF baseline needs the raw poses: pass a Bundle (not Features), "
-                          "or baseline=None")
+        raise ConfigError(
+            "the RF baseline needs the raw poses: pass a Bundle (not Features), or baseline=None"
+        )
     return "rf"
 
 
-def _evaluate_with_bins(bundle, features, protocol, bins, selection, baseline, structure,
-                        estimator, ess, n_init, random_state, rf_params, n_jobs, progress,
-                        keep_models, timing, t_start, fold_bins=None,
-                        zero_division="zero") -> EvaluationResult:
+def _evaluate_with_bins(
+    bundle,
+    features,
+    protocol,
+    bins,
+    selection,
+    baseline,
+    structure,
+    estimator,
+    ess,
+    n_init,
+    random_state,
+    rf_params,
+    n_jobs,
+    progress,
+    keep_models,
+    timing,
+    t_start,
+    fold_bins=None,
+    zero_division="zero",
+) -> EvaluationResult:
     from ..model.discretize import DEFAULT_BINS
 
     baseline = _check_baseline(baseline, bundle)
-    settings = _check_settings(structure, estimator, ess, random_state, n_init,
-                               (rf_params or {}) if baseline else None, keep_models,
-                               zero_division)
+    settings = _check_settings(
+        structure,
+        estimator,
+        ess,
+        random_state,
+        n_init,
+        (rf_params or {}) if baseline else None,
+        keep_models,
+        zero_division,
+    )
     n_jobs = _check_jobs(n_jobs)
     _check_participants(features, 2)
     full_bins = {**DEFAULT_BINS, **dict(bins or {})}
-    evaluable = ~np.isnan(features.outcomes["competence"]) | \
-        ~np.isnan(features.outcomes["intention"])
-    fold_bins = {str(p): (fold_bins or {}).get(str(p), full_bins)
-                 for p in np.unique(features.participant_ids[evaluable].astype(str))}
+    evaluable = ~np.isnan(features.outcomes["competence"]) | ~np.isnan(
+        features.outcomes["intention"]
+    )
+    fold_bins = {
+        str(p): (fold_bins or {}).get(str(p), full_bins)
+        for p in np.unique(features.participant_ids[evaluable].astype(str))
+    }
     nav = None
     if baseline:
         t0 = time.perf_counter()
         nav = navigation_features(bundle, features).to_numpy(dtype=float)
         timing["rf_features"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    scores, models, cpu, order = _run_lopo(features, nav, fold_bins, settings, n_jobs,
-                                           progress)
+    scores, models, cpu, order = _run_lopo(features, nav, fold_bins, settings, n_jobs, progress)
     timing["lopo"] = time.perf_counter() - t0
     timing.update(cpu)
     timing["total"] = time.perf_counter() - t_start
-    config = {"structure": settings.structure.to_text(), "estimator": settings.estimator,
-              "equivalent_sample_size": settings.equivalent_sample_size,
-              "random_state": settings.random_state, "n_init": settings.n_init,
-              "n_steps": features.n_steps, "baseline": baseline,
-              "rf_params": dict(settings.rf_params) if settings.rf_params else None,
-              "zero_division": settings.zero_division,
-              "n_jobs": n_jobs, "joblib_backend": _active_backend(), "machine": machine_info()}
+    config = {
+        "structure": settings.structure.to_text(),
+        "estimator": settings.estimator,
+        "equivalent_sample_size": settings.equivalent_sample_size,
+        "random_state": settings.random_state,
+        "n_init": settings.n_init,
+        "n_steps": features.n_steps,
+        "baseline": baseline,
+        "rf_params": dict(settings.rf_params) if settings.rf_params else None,
+        "zero_division": settings.zero_division,
+        "n_jobs": n_jobs,
+        "joblib_backend": _active_backend(),
+        "machine": machine_info(),
+    }
     return EvaluationResult(
-        protocol=protocol, bins=MappingProxyType(full_bins),
+        protocol=protocol,
+        bins=MappingProxyType(full_bins),
         scores=MappingProxyType(scores),
         participants=tuple(order),
-        n_samples=int(_rated(features).sum()), timing=MappingProxyType(timing),
-        config=MappingProxyType(config), selection=selection,
-        fold_bins=MappingProxyType({p: MappingProxyType(dict(b))
-                                    for p, b in fold_bins.items()}),
-        fold_models=tuple(models))
+        n_samples=int(_rated(features).sum()),
+        timing=MappingProxyType(timing),
+        config=MappingProxyType(config),
+        selection=selection,
+        fold_bins=MappingProxyType({p: MappingProxyType(dict(b)) for p, b in fold_bins.items()}),
+        fold_models=tuple(models),
+    )
 
 
 def _active_backend() -> str:
@@ -461,27 +601,32 @@ def dask_backend(scheduler: str = "local", n_workers: int = 2):
         import joblib
         from dask.distributed import Client, LocalCluster
     except ImportError:
-        raise ConfigError("the dask backend needs dask and distributed, which are optional: "
-                          "pip install '.[dask]' (or pip install dask==2026.8.0 "
-                          "distributed==2026.8.0)") from None
+        raise ConfigError(
+            "the dask backend needs dask and distributed, which are optional: "
+            "pip install '.[dask]' (or pip install dask==2026.8.0 "
+            "distributed==2026.8.0)"
+        ) from None
     if not isinstance(scheduler, str) or not scheduler:
         raise invalid("scheduler", scheduler, "'local' or an address such as tcp://host:8786")
     n_workers = check_int("n_workers", n_workers, low=1)
     cluster = None
     if scheduler == "local":
-        cluster = LocalCluster(n_workers=int(n_workers), threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+        cluster = LocalCluster(
+            n_workers=int(n_workers), threads_per_worker=1, processes=True, dashboard_address=None
+        )
         client = Client(cluster)
     else:
         if "://" not in scheduler and ":" not in scheduler:
-            raise invalid("scheduler", scheduler, "'local' or an address such as "
-                          "tcp://host:8786")
+            raise invalid("scheduler", scheduler, "'local' or an address such as tcp://host:8786")
         try:
             client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError, ValueError) as err:
-            raise ConfigError(f"no Dask scheduler answered at {scheduler!r} ({err}); start "
-                              "one ('dask scheduler', then 'dask worker ADDRESS' per machine) "
-                              "or scheduler='local'", params=("scheduler",)) from None
+            raise ConfigError(
+                f"no Dask scheduler answered at {scheduler!r} ({err}); start "
+                "one ('dask scheduler', then 'dask worker ADDRESS' per machine) "
+                "or scheduler='local'",
+                params=("scheduler",),
+            ) from None
     try:
         with joblib.parallel_backend("dask"):
             yield client
@@ -495,6 +640,10 @@ def machine_info() -> dict:
     """The machine a timing was measured on."""
     import joblib
 
-    return {"python": platform.python_version(), "platform": platform.platform(),
-            "processor": platform.processor() or platform.machine(),
-            "cpu_count": os.cpu_count(), "joblib_cpu_count": joblib.cpu_count()}
+    return {
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpu_count": os.cpu_count(),
+        "joblib_cpu_count": joblib.cpu_count(),
+    }

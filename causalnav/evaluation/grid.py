@@ -1,12 +1,12 @@
-"""The Λ grids (BinGrid) and the selection a grid search returns (BinSelection).
-"""
+"""The Λ grids (BinGrid) and the selection a grid search returns (BinSelection)."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -24,9 +24,13 @@ __all__ = [
 
 
 #: Candidate Λ of each variable, in configuration-index order (see :class:`BinGrid`).
-GRID_AXES = (("initial", "initial_robot_rotation"), ("total", "total_robot_rotation"),
-             ("rotation", "robot_rotation_change"), ("position", "robot_pos_change"),
-             ("human", "human_pos_change"))
+GRID_AXES = (
+    ("initial", "initial_robot_rotation"),
+    ("total", "total_robot_rotation"),
+    ("rotation", "robot_rotation_change"),
+    ("position", "robot_pos_change"),
+    ("human", "human_pos_change"),
+)
 
 
 @dataclass(frozen=True)
@@ -91,9 +95,12 @@ class BinGrid:
 
     def index_of(self, bins: Mapping[str, int]) -> int:
         try:
-            return int(np.ravel_multi_index(
-                tuple(getattr(self, name).index(bins[var]) for name, var in GRID_AXES),
-                self.shape))
+            return int(
+                np.ravel_multi_index(
+                    tuple(getattr(self, name).index(bins[var]) for name, var in GRID_AXES),
+                    self.shape,
+                )
+            )
         except (KeyError, ValueError):
             raise ConfigError(f"bins {dict(bins)} are not a configuration of this grid") from None
 
@@ -108,16 +115,27 @@ class BinGrid:
 #: no range; ours, ``docs/evaluation.md``): 21,175 configurations. ``paper-human4``: the same
 #: with human_pos_change fixed at 4 (3,025; the grid before human_pos_change was searched).
 #: ``quick``: 32 configurations around the paper's selection (4, 4, 11, 10) and human 2, 4.
-GRIDS: Mapping[str, BinGrid] = MappingProxyType({
-    "paper": BinGrid(initial=tuple(range(2, 7)), total=tuple(range(2, 7)),
-                     rotation=tuple(range(2, 13)), position=tuple(range(2, 13)),
-                     human=tuple(range(2, 9))),
-    "paper-human4": BinGrid(initial=tuple(range(2, 7)), total=tuple(range(2, 7)),
-                            rotation=tuple(range(2, 13)), position=tuple(range(2, 13)),
-                            human=(4,)),
-    "quick": BinGrid(initial=(2, 4), total=(2, 4), rotation=(4, 11), position=(4, 10),
-                     human=(2, 4)),
-})
+GRIDS: Mapping[str, BinGrid] = MappingProxyType(
+    {
+        "paper": BinGrid(
+            initial=tuple(range(2, 7)),
+            total=tuple(range(2, 7)),
+            rotation=tuple(range(2, 13)),
+            position=tuple(range(2, 13)),
+            human=tuple(range(2, 9)),
+        ),
+        "paper-human4": BinGrid(
+            initial=tuple(range(2, 7)),
+            total=tuple(range(2, 7)),
+            rotation=tuple(range(2, 13)),
+            position=tuple(range(2, 13)),
+            human=(4,),
+        ),
+        "quick": BinGrid(
+            initial=(2, 4), total=(2, 4), rotation=(4, 11), position=(4, 10), human=(2, 4)
+        ),
+    }
+)
 
 
 def _as_grid(grid: BinGrid | str) -> BinGrid:
@@ -131,6 +149,7 @@ def _as_grid(grid: BinGrid | str) -> BinGrid:
 # --------------------------------------------------------------------------------------------
 # Results
 # --------------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True, eq=False)
 class BinSelection:
@@ -174,8 +193,7 @@ class BinSelection:
     zero_division: str = "zero"
     val_f1: np.ndarray | None = field(default=None, repr=False)
 
-    def _per_target(self, t: int | None = None,
-                    zero_division: str | None = None) -> np.ndarray:
+    def _per_target(self, t: int | None = None, zero_division: str | None = None) -> np.ndarray:
         """Mean validation F1 per target, shape (2, C), over all splits or test ``t``'s."""
         zd = zero_division or self.zero_division
         f1 = self.f1_sum.sum(axis=1) if t is None else self.f1_sum[:, t]
@@ -228,30 +246,46 @@ class BinSelection:
             for i, k in enumerate(getattr(self.grid, name)):
                 idx[axis] = i
                 others = np.moveaxis(crit, axis, 0)[i]
-                rows.append({"bins": int(k), "at_best": _json_float(crit[tuple(idx)]),
-                             "best_over_others": _json_float(np.nanmax(others))
-                             if not np.all(np.isnan(others)) else None})
+                rows.append(
+                    {
+                        "bins": int(k),
+                        "at_best": _json_float(crit[tuple(idx)]),
+                        "best_over_others": _json_float(np.nanmax(others))
+                        if not np.all(np.isnan(others))
+                        else None,
+                    }
+                )
             out[var] = rows
         return out
 
     def to_dict(self, top: int = 10) -> dict:
         df = self.table().sort_values("criterion", ascending=False, kind="stable").head(top)
         other = ZERO_DIVISION[1 - ZERO_DIVISION.index(self.zero_division)]
-        return {"grid": self.grid.to_dict(), "select_on": self.select_on,
-                "zero_division": self.zero_division,
-                "n_splits": self.n_splits, "seconds": self.seconds,
-                "best": self.grid.bins_of(self.best()),
-                "best_criterion": _json_float(self.mean_val_f1()[self.best()]),
-                "best_with_other_zero_division": {
-                    "zero_division": other, "bins": self.grid.bins_of(self.best(other))},
-                "profiles": self.profiles(),
-                "top": [{k: (_json_float(v) if isinstance(v, float) else int(v))
-                         for k, v in row.items()} for row in df.to_dict("records")]}
+        return {
+            "grid": self.grid.to_dict(),
+            "select_on": self.select_on,
+            "zero_division": self.zero_division,
+            "n_splits": self.n_splits,
+            "seconds": self.seconds,
+            "best": self.grid.bins_of(self.best()),
+            "best_criterion": _json_float(self.mean_val_f1()[self.best()]),
+            "best_with_other_zero_division": {
+                "zero_division": other,
+                "bins": self.grid.bins_of(self.best(other)),
+            },
+            "profiles": self.profiles(),
+            "top": [
+                {k: (_json_float(v) if isinstance(v, float) else int(v)) for k, v in row.items()}
+                for row in df.to_dict("records")
+            ],
+        }
 
 
 def _nanargmax(v: np.ndarray) -> int:
     v = np.asarray(v, dtype=float)
     if np.all(np.isnan(v)):
-        raise ConfigError("no configuration has a defined validation F1 (every validation "
-                          "participant lacks high ratings?); use a bundle with more ratings")
+        raise ConfigError(
+            "no configuration has a defined validation F1 (every validation "
+            "participant lacks high ratings?); use a bundle with more ratings"
+        )
     return int(np.nanargmax(v))

@@ -1,14 +1,14 @@
-"""The paper's hyper-parameter protocol: the Λ grid search, nested CV, evaluate().
-"""
+"""The paper's hyper-parameter protocol: the Λ grid search, nested CV, evaluate()."""
 
 from __future__ import annotations
 
 import itertools
 import os
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from types import MappingProxyType
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -67,8 +67,8 @@ class _SearchData:
 
     series: Mapping[str, np.ndarray]
     scalars: Mapping[str, np.ndarray]
-    y: np.ndarray          # (n, 2) int, competence / intention
-    groups: np.ndarray     # (n,) int participant index
+    y: np.ndarray  # (n, 2) int, competence / intention
+    groups: np.ndarray  # (n,) int participant index
     distinct: Mapping[str, int]  # distinct series per series variable, all samples
 
 
@@ -83,7 +83,8 @@ def _search_data(features) -> tuple[_SearchData, tuple[str, ...]]:
         scalars={v: np.ascontiguousarray(features.scalars[v][rated]) for v in _SCALAR_VARS},
         y=np.column_stack([features.outcomes[t][rated] for t in TARGETS]).astype(np.int64),
         groups=groups.astype(np.int64),
-        distinct={v: int(len(np.unique(x, axis=0))) for v, x in series.items()})
+        distinct={v: int(len(np.unique(x, axis=0))) for v, x in series.items()},
+    )
     return data, tuple(str(p) for p in pids)
 
 
@@ -96,9 +97,15 @@ def _series_seeds(random_state: int) -> dict[str, int]:
     return {var: derive_seed(rng) for var in SERIES_VARIABLES}
 
 
-def _search_codes(data: _SearchData, train: np.ndarray, var: str, ks: Sequence[int],
-                  seeds: Mapping[str, int], n_init: int,
-                  refit: bool = False) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+def _search_codes(
+    data: _SearchData,
+    train: np.ndarray,
+    var: str,
+    ks: Sequence[int],
+    seeds: Mapping[str, int],
+    n_init: int,
+    refit: bool = False,
+) -> dict[int, tuple[np.ndarray, np.ndarray]]:
     """Codes of series variable ``var`` for every Λ in ``ks`` when k-means is fitted on the
     ``train`` rows: ``{k: (codes of train rows, codes of the other rows)}``.
 
@@ -107,8 +114,7 @@ def _search_codes(data: _SearchData, train: np.ndarray, var: str, ks: Sequence[i
     ``refit=True`` does it the plain way instead -- one ``KMeans.fit`` per Λ and
     ``nearest_centre`` (the Discretizer's own functions), the baseline benchmarks compare with.
     """
-    from ..model.discretize import (KMeansData, kmeans_fit_ordered, nearest_centre,
-                                    nearest_checked)
+    from ..model.discretize import KMeansData, kmeans_fit_ordered, nearest_centre, nearest_checked
 
     X = data.series[var]
     Xtr = X[train]
@@ -117,8 +123,10 @@ def _search_codes(data: _SearchData, train: np.ndarray, var: str, ks: Sequence[i
     if data.distinct[var] - n_val < max(ks):
         distinct = len(np.unique(Xtr, axis=0))
         if max(ks) > distinct:
-            raise ConfigError(f"Λ={max(ks)} clusters for {var!r} but a training split has "
-                              f"only {distinct} distinct series; shrink the grid")
+            raise ConfigError(
+                f"Λ={max(ks)} clusters for {var!r} but a training split has "
+                f"only {distinct} distinct series; shrink the grid"
+            )
     out = {}
     if refit:
         for k in ks:
@@ -126,7 +134,7 @@ def _search_codes(data: _SearchData, train: np.ndarray, var: str, ks: Sequence[i
             out[int(k)] = (codes[train], codes[~train])
         return out
     centroids = KMeansData(Xtr).centroids_many(ks, seeds[var], n_init)
-    x_norms = (X ** 2).sum(axis=1)
+    x_norms = (X**2).sum(axis=1)
     Xt = np.ascontiguousarray(X.T)
     for k in ks:
         codes = nearest_checked(X, centroids[k], x_norms, Xt)
@@ -145,13 +153,19 @@ class _PairCodes:
     hum: Mapping[int, tuple[np.ndarray, np.ndarray]]
     ini: Mapping[int, tuple[np.ndarray, np.ndarray, int]]
     tot: Mapping[int, tuple[np.ndarray, np.ndarray, int]]
-    y_tr: np.ndarray       # (n_train, 2) competence, intention
-    y_val: np.ndarray      # (n_val, 2)
-    member: np.ndarray     # (n_val,) 0 / 1: the validation participant, pair order
+    y_tr: np.ndarray  # (n_train, 2) competence, intention
+    y_val: np.ndarray  # (n_val, 2)
+    member: np.ndarray  # (n_val,) 0 / 1: the validation participant, pair order
 
 
-def _pair_codes(data: _SearchData, pair: tuple[int, int], grid: BinGrid, n_init: int,
-                seeds: Mapping[str, int], refit: bool = False) -> _PairCodes:
+def _pair_codes(
+    data: _SearchData,
+    pair: tuple[int, int],
+    grid: BinGrid,
+    n_init: int,
+    seeds: Mapping[str, int],
+    refit: bool = False,
+) -> _PairCodes:
     """Discretize the training set "all but ``pair``" under every Λ of ``grid``."""
     from ..model.intervals import bin_index, quantile_edges_many
 
@@ -162,22 +176,29 @@ def _pair_codes(data: _SearchData, pair: tuple[int, int], grid: BinGrid, n_init:
 
     def scalar_codes(var, ks):
         if max(ks) > n_train:
-            raise ConfigError(f"Λ={max(ks)} quantile bins for {var!r} but a training split "
-                              f"has only {n_train} samples; shrink the grid")
+            raise ConfigError(
+                f"Λ={max(ks)} quantile bins for {var!r} but a training split "
+                f"has only {n_train} samples; shrink the grid"
+            )
         x = data.scalars[var]
         x_tr, x_val = x[train], x[val]
-        return {k: (bin_index(x_tr, e), bin_index(x_val, e), len(e) - 1)
-                for k, (e, _) in quantile_edges_many(x_tr, ks, var).items()}
+        return {
+            k: (bin_index(x_tr, e), bin_index(x_val, e), len(e) - 1)
+            for k, (e, _) in quantile_edges_many(x_tr, ks, var).items()
+        }
 
     return _PairCodes(
-        rot=_search_codes(data, train, "robot_rotation_change", grid.rotation, seeds, n_init,
-                          refit),
+        rot=_search_codes(
+            data, train, "robot_rotation_change", grid.rotation, seeds, n_init, refit
+        ),
         pos=_search_codes(data, train, "robot_pos_change", grid.position, seeds, n_init, refit),
         hum=_search_codes(data, train, "human_pos_change", grid.human, seeds, n_init, refit),
         ini=scalar_codes("initial_robot_rotation", grid.initial),
         tot=scalar_codes("total_robot_rotation", grid.total),
-        y_tr=data.y[train], y_val=data.y[val],
-        member=(data.groups[val] == b).astype(np.int64))
+        y_tr=data.y[train],
+        y_val=data.y[val],
+        member=(data.groups[val] == b).astype(np.int64),
+    )
 
 
 def _pair_f1(codes: _PairCodes, grid: BinGrid, estimator: str, ess: float) -> np.ndarray:
@@ -186,8 +207,10 @@ def _pair_f1(codes: _PairCodes, grid: BinGrid, estimator: str, ess: float) -> np
     from ._search_kernel import pair_f1
 
     def stack(table, ks):
-        return tuple(np.ascontiguousarray(np.stack([table[k][j] for k in ks]), dtype=np.int64)
-                     for j in (0, 1))
+        return tuple(
+            np.ascontiguousarray(np.stack([table[k][j] for k in ks]), dtype=np.int64)
+            for j in (0, 1)
+        )
 
     def sizes(values):
         return np.array(values, dtype=np.int64)
@@ -198,19 +221,41 @@ def _pair_f1(codes: _PairCodes, grid: BinGrid, estimator: str, ess: float) -> np
     p_tr, p_val = stack(codes.pos, grid.position)
     h_tr, h_val = stack(codes.hum, grid.human)
     y_tr = np.ascontiguousarray(codes.y_tr, dtype=np.int64)
-    return pair_f1(i_tr, i_val, sizes([codes.ini[k][2] for k in grid.initial]),
-                   t_tr, t_val, sizes([codes.tot[k][2] for k in grid.total]),
-                   r_tr, r_val, sizes(grid.rotation), p_tr, p_val, sizes(grid.position),
-                   h_tr, h_val, sizes(grid.human),
-                   np.ascontiguousarray(y_tr[:, 0]), np.ascontiguousarray(y_tr[:, 1]),
-                   np.ascontiguousarray(codes.y_val, dtype=np.int64),
-                   np.ascontiguousarray(codes.member, dtype=np.int64),
-                   estimator == "mle", float(ess))
+    return pair_f1(
+        i_tr,
+        i_val,
+        sizes([codes.ini[k][2] for k in grid.initial]),
+        t_tr,
+        t_val,
+        sizes([codes.tot[k][2] for k in grid.total]),
+        r_tr,
+        r_val,
+        sizes(grid.rotation),
+        p_tr,
+        p_val,
+        sizes(grid.position),
+        h_tr,
+        h_val,
+        sizes(grid.human),
+        np.ascontiguousarray(y_tr[:, 0]),
+        np.ascontiguousarray(y_tr[:, 1]),
+        np.ascontiguousarray(codes.y_val, dtype=np.int64),
+        np.ascontiguousarray(codes.member, dtype=np.int64),
+        estimator == "mle",
+        float(ess),
+    )
 
 
-def _pair_scores(data: _SearchData, pair: tuple[int, int], grid: BinGrid, estimator: str,
-                 ess: float, n_init: int, seeds: Mapping[str, int],
-                 refit: bool = False) -> np.ndarray:
+def _pair_scores(
+    data: _SearchData,
+    pair: tuple[int, int],
+    grid: BinGrid,
+    estimator: str,
+    ess: float,
+    n_init: int,
+    seeds: Mapping[str, int],
+    refit: bool = False,
+) -> np.ndarray:
     """Validation F1 of every configuration for the training set "all but ``pair``".
 
     Returns
@@ -226,8 +271,10 @@ def _pair_batch(data, pairs, grid, estimator, ess, n_init, seeds, refit=False) -
 
     # One thread, as Discretizer.fit runs k-means; entered once per batch (cheap).
     with single_thread():
-        return [(pair, _pair_scores(data, pair, grid, estimator, ess, n_init, seeds, refit))
-                for pair in pairs]
+        return [
+            (pair, _pair_scores(data, pair, grid, estimator, ess, n_init, seeds, refit))
+            for pair in pairs
+        ]
 
 
 def warm_up() -> None:
@@ -239,21 +286,35 @@ def warm_up() -> None:
     rng = np.random.default_rng(0)
     n, groups = 36, np.repeat(np.arange(3), 12)
     series = {v: rng.normal(size=(n, 3)) for v in SERIES_VARIABLES}
-    data = _SearchData(series=series,
-                       scalars={v: rng.normal(size=n) for v in _SCALAR_VARS},
-                       y=rng.integers(0, 2, size=(n, 2)).astype(np.int64), groups=groups,
-                       distinct={v: n for v in series})
+    data = _SearchData(
+        series=series,
+        scalars={v: rng.normal(size=n) for v in _SCALAR_VARS},
+        y=rng.integers(0, 2, size=(n, 2)).astype(np.int64),
+        groups=groups,
+        distinct={v: n for v in series},
+    )
     grid = BinGrid(initial=(2,), total=(2,), rotation=(2,), position=(2, 3), human=(2,))
     for estimator in ("mle", "bdeu"):
         _pair_batch(data, [(0, 1)], grid, estimator, 10.0, 1, _series_seeds(0))
 
 
-def search_bins(data, grid: BinGrid | str = "paper", *, select_on: str = "mean",
-                estimator: str = "mle", equivalent_sample_size: float = 10.0,
-                structure=None, n_init: int = 1, random_state: int = 0, n_steps: int = 8,
-                n_jobs: int = 1, pairs: Sequence[tuple[str, str]] | None = None,
-                progress: bool | None = None, zero_division: str = "zero",
-                keep_splits: bool | None = None) -> BinSelection:
+def search_bins(
+    data,
+    grid: BinGrid | str = "paper",
+    *,
+    select_on: str = "mean",
+    estimator: str = "mle",
+    equivalent_sample_size: float = 10.0,
+    structure=None,
+    n_init: int = 1,
+    random_state: int = 0,
+    n_steps: int = 8,
+    n_jobs: int = 1,
+    pairs: Sequence[tuple[str, str]] | None = None,
+    progress: bool | None = None,
+    zero_division: str = "zero",
+    keep_splits: bool | None = None,
+) -> BinSelection:
     """Validation F1 of every Λ configuration on every (test, validation) split.
 
     For P participants there are P (P - 1) ordered splits; the training set of (t, v) is
@@ -300,11 +361,20 @@ def search_bins(data, grid: BinGrid | str = "paper", *, select_on: str = "mean",
     t0 = time.perf_counter()
     grid = _as_grid(grid)
     check_choice("select_on", select_on, ("mean", *TARGETS))
-    settings = _check_settings(structure, estimator, equivalent_sample_size, random_state,
-                               n_init, None, zero_division=zero_division)
+    settings = _check_settings(
+        structure,
+        estimator,
+        equivalent_sample_size,
+        random_state,
+        n_init,
+        None,
+        zero_division=zero_division,
+    )
     if as_structure(settings.structure).edges != DEFAULT_STRUCTURE.edges:
-        raise ConfigError("the Λ search's vectorised path supports the default structure only; "
-                          "evaluate a custom structure with protocol 'lopo' and explicit bins")
+        raise ConfigError(
+            "the Λ search's vectorised path supports the default structure only; "
+            "evaluate a custom structure with protocol 'lopo' and explicit bins"
+        )
     n_jobs = _check_jobs(n_jobs)
     _, features = _features_of(data, n_steps)
     _check_participants(features, 3)
@@ -316,8 +386,10 @@ def search_bins(data, grid: BinGrid | str = "paper", *, select_on: str = "mean",
         try:
             todo = sorted({tuple(sorted((index[str(a)], index[str(b)]))) for a, b in pairs})
         except KeyError as err:
-            raise ConfigError(f"pairs name participant {err.args[0]!r}, which has no rated "
-                              f"samples; expected ids such as {pids[0]!r}") from None
+            raise ConfigError(
+                f"pairs name participant {err.args[0]!r}, which has no rated "
+                f"samples; expected ids such as {pids[0]!r}"
+            ) from None
         if any(a == b for a, b in todo):
             raise ConfigError("a pair must name two different participants")
     seeds = _series_seeds(settings.random_state)
@@ -325,10 +397,19 @@ def search_bins(data, grid: BinGrid | str = "paper", *, select_on: str = "mean",
     # one task per worker
     workers = n_jobs if n_jobs > 0 else (os.cpu_count() or 1)
     per_task = max(1, min(8, len(todo) // workers))
-    chunks = [todo[i:i + per_task] for i in range(0, len(todo), per_task)]
-    tasks = [delayed(_pair_batch)(sdata, chunk, grid, settings.estimator,
-                                  settings.equivalent_sample_size, settings.n_init, seeds)
-             for chunk in chunks]
+    chunks = [todo[i : i + per_task] for i in range(0, len(todo), per_task)]
+    tasks = [
+        delayed(_pair_batch)(
+            sdata,
+            chunk,
+            grid,
+            settings.estimator,
+            settings.equivalent_sample_size,
+            settings.n_init,
+            seeds,
+        )
+        for chunk in chunks
+    ]
     P = len(pids)
     if keep_splits is None:
         keep_splits = 2 * P * P * grid.size * 8 <= 64 * 2**20
@@ -341,8 +422,11 @@ def search_bins(data, grid: BinGrid | str = "paper", *, select_on: str = "mean",
         from joblib import Parallel
 
         # In pair order whatever n_jobs is, so the float sums (and the selection) are the same.
-        runner = (map(lambda t: t[0](*t[1], **t[2]), tasks) if n_jobs == 1 or len(tasks) <= 1
-                  else Parallel(n_jobs=n_jobs, return_as="generator")(tasks))
+        runner = (
+            map(lambda t: t[0](*t[1], **t[2]), tasks)
+            if n_jobs == 1 or len(tasks) <= 1
+            else Parallel(n_jobs=n_jobs, return_as="generator")(tasks)
+        )
         for batch in runner:
             for (a, b), f1 in batch:
                 for t, v, col in ((b, a, 0), (a, b, 1)):  # (test, validation, column)
@@ -356,21 +440,41 @@ def search_bins(data, grid: BinGrid | str = "paper", *, select_on: str = "mean",
             bar.update(len(batch))
     finally:
         bar.close()
-    return BinSelection(grid=grid, participants=pids, f1_sum=f1_sum, n_defined=n_defined,
-                        n_computed=n_computed, select_on=select_on, n_splits=2 * len(todo),
-                        seconds=time.perf_counter() - t0,
-                        zero_division=settings.zero_division, val_f1=val_f1)
+    return BinSelection(
+        grid=grid,
+        participants=pids,
+        f1_sum=f1_sum,
+        n_defined=n_defined,
+        n_computed=n_computed,
+        select_on=select_on,
+        n_splits=2 * len(todo),
+        seconds=time.perf_counter() - t0,
+        zero_division=settings.zero_division,
+        val_f1=val_f1,
+    )
 
 
-def evaluate_paper_protocol(data, *, grid: BinGrid | str = "paper", nested: bool = False,
-                            select_on: str = "mean", baseline: str | None = "rf",
-                            structure=None, estimator: str = "mle",
-                            equivalent_sample_size: float = 10.0, search_n_init: int = 1,
-                            n_init: int = 10, random_state: int = 0, n_steps: int = 8,
-                            rf_params: Mapping[str, Any] | None = None, n_jobs: int = 1,
-                            progress: bool | None = None, keep_models: bool = False,
-                            zero_division: str = "zero",
-                            selection: "BinSelection | None" = None) -> EvaluationResult:
+def evaluate_paper_protocol(
+    data,
+    *,
+    grid: BinGrid | str = "paper",
+    nested: bool = False,
+    select_on: str = "mean",
+    baseline: str | None = "rf",
+    structure=None,
+    estimator: str = "mle",
+    equivalent_sample_size: float = 10.0,
+    search_n_init: int = 1,
+    n_init: int = 10,
+    random_state: int = 0,
+    n_steps: int = 8,
+    rf_params: Mapping[str, Any] | None = None,
+    n_jobs: int = 1,
+    progress: bool | None = None,
+    keep_models: bool = False,
+    zero_division: str = "zero",
+    selection: BinSelection | None = None,
+) -> EvaluationResult:
     """The paper's protocol: select Λ on (test, validation) splits, then LOPO with it.
 
     ``nested=False`` (protocol ``"paper"``): Λ with the best mean validation F1 over all
@@ -392,39 +496,66 @@ def evaluate_paper_protocol(data, *, grid: BinGrid | str = "paper", nested: bool
     _check_baseline(baseline, bundle)
     timing = {"features": time.perf_counter() - t_start}
     if selection is None:
-        selection = search_bins(features, grid, select_on=select_on, estimator=estimator,
-                                equivalent_sample_size=equivalent_sample_size,
-                                structure=structure, n_init=search_n_init,
-                                random_state=random_state, n_jobs=n_jobs, progress=progress,
-                                zero_division=zero_division)
+        selection = search_bins(
+            features,
+            grid,
+            select_on=select_on,
+            estimator=estimator,
+            equivalent_sample_size=equivalent_sample_size,
+            structure=structure,
+            n_init=search_n_init,
+            random_state=random_state,
+            n_jobs=n_jobs,
+            progress=progress,
+            zero_division=zero_division,
+        )
     elif not isinstance(selection, BinSelection):
-        raise ConfigError(f"selection must be a search_bins result, got "
-                          f"{type(selection).__name__}")
+        raise ConfigError(f"selection must be a search_bins result, got {type(selection).__name__}")
     else:
         pids = tuple(str(p) for p in np.unique(features.participant_ids[_rated(features)]))
         if tuple(selection.participants) != pids:
-            raise ConfigError("selection was searched on other participants than this data's; "
-                              "run search_bins on the same bundle")
+            raise ConfigError(
+                "selection was searched on other participants than this data's; "
+                "run search_bins on the same bundle"
+            )
         select_on, zero_division = selection.select_on, selection.zero_division
     timing["search"] = selection.seconds
     best = selection.grid.bins_of(selection.best())
     fold_bins = None
     bins = best
     if nested:
-        fold_bins = {p: selection.grid.bins_of(selection.best_for_test(p))
-                     for p in selection.participants}
+        fold_bins = {
+            p: selection.grid.bins_of(selection.best_for_test(p)) for p in selection.participants
+        }
         # the headline Λ of a nested run: the most frequent per-fold choice
         keys = [tuple(sorted(b.items())) for b in fold_bins.values()]
         headline = max(set(keys), key=lambda k: (keys.count(k), -keys.index(k)))
         bins = dict(headline)
-    result = _evaluate_with_bins(bundle, features, "nested" if nested else "paper", bins,
-                                 selection, baseline, structure, estimator,
-                                 equivalent_sample_size, n_init, random_state, rf_params,
-                                 n_jobs, progress, keep_models, timing, t_start, fold_bins,
-                                 zero_division=zero_division)
+    result = _evaluate_with_bins(
+        bundle,
+        features,
+        "nested" if nested else "paper",
+        bins,
+        selection,
+        baseline,
+        structure,
+        estimator,
+        equivalent_sample_size,
+        n_init,
+        random_state,
+        rf_params,
+        n_jobs,
+        progress,
+        keep_models,
+        timing,
+        t_start,
+        fold_bins,
+        zero_division=zero_division,
+    )
     config = dict(result.config)
-    config.update({"grid": selection.grid.to_dict(), "select_on": select_on,
-                   "search_n_init": search_n_init})
+    config.update(
+        {"grid": selection.grid.to_dict(), "select_on": select_on, "search_n_init": search_n_init}
+    )
     return replace(result, config=MappingProxyType(config))
 
 

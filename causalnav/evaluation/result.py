@@ -1,14 +1,14 @@
-"""EvaluationResult and the per-fold records it holds.
-"""
+"""EvaluationResult and the per-fold records it holds."""
 
 from __future__ import annotations
 
 import json
 import math
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -17,8 +17,7 @@ from .._io import write_text_atomic
 from ..exceptions import ConfigError
 from ..vocabulary import METHOD_LABELS, METHODS, METRICS
 from .grid import BinSelection
-from .metrics import (PAPER_TBL2_F1, TARGETS, ZERO_DIVISION, MethodScores, MetricSummary,
-                      _json_float)
+from .metrics import PAPER_TBL2_F1, TARGETS, ZERO_DIVISION, MethodScores, MetricSummary, _json_float
 
 __all__ = [
     "EvaluationResult",
@@ -121,18 +120,30 @@ class EvaluationResult:
                 s = self.scores.get((target, method))
                 if s is None:
                     continue
-                rows.append({"target": target, "method": METHOD_LABELS[method],
-                             **{m: f"{s.summary[m].mean:.{digits}f} ± "
-                                   f"{s.summary[m].std:.{digits}f}" for m in METRICS}})
+                rows.append(
+                    {
+                        "target": target,
+                        "method": METHOD_LABELS[method],
+                        **{
+                            m: f"{s.summary[m].mean:.{digits}f} ± {s.summary[m].std:.{digits}f}"
+                            for m in METRICS
+                        },
+                    }
+                )
                 theirs = PAPER_TBL2_F1.get((target, method))
                 if paper and theirs is not None:
-                    rows.append({"target": target,
-                                 "method": f"{METHOD_LABELS[method]}, paper (SEAN TOGETHER)",
-                                 **{m: "–" for m in METRICS}, "f1": f"{theirs:g}"})
+                    rows.append(
+                        {
+                            "target": target,
+                            "method": f"{METHOD_LABELS[method]}, paper (SEAN TOGETHER)",
+                            **{m: "–" for m in METRICS},
+                            "f1": f"{theirs:g}",
+                        }
+                    )
         return pd.DataFrame(rows, columns=["target", "method", *METRICS])
 
     @classmethod
-    def from_dict(cls, d: Mapping) -> "EvaluationResult":
+    def from_dict(cls, d: Mapping) -> EvaluationResult:
         """Read back :meth:`to_dict` (an ``evaluate`` REPORT.json).
 
         Everything the figures and tables use comes back; what the JSON does not keep stays
@@ -141,20 +152,27 @@ class EvaluationResult:
         """
         try:
             zd = d.get("policy", {}).get("zero_division", "zero")
-            scores = {(t, m): MethodScores.from_dict(m, t, v, zd)
-                      for t in TARGETS if t in d for m, v in d[t].items()}
-            return cls(protocol=str(d["protocol"]), bins=MappingProxyType(dict(d["bins"])),
-                       scores=MappingProxyType(scores),
-                       participants=tuple(str(p) for p in d.get("participants", ())),
-                       n_samples=int(d.get("n_samples", 0)),
-                       timing=MappingProxyType({k: float(v) for k, v in
-                                                d.get("timing", {}).items()}),
-                       config=MappingProxyType(dict(d.get("config", {}))),
-                       fold_bins={p: MappingProxyType(dict(b))
-                                  for p, b in d.get("fold_bins", {}).items()})
+            scores = {
+                (t, m): MethodScores.from_dict(m, t, v, zd)
+                for t in TARGETS
+                if t in d
+                for m, v in d[t].items()
+            }
+            return cls(
+                protocol=str(d["protocol"]),
+                bins=MappingProxyType(dict(d["bins"])),
+                scores=MappingProxyType(scores),
+                participants=tuple(str(p) for p in d.get("participants", ())),
+                n_samples=int(d.get("n_samples", 0)),
+                timing=MappingProxyType({k: float(v) for k, v in d.get("timing", {}).items()}),
+                config=MappingProxyType(dict(d.get("config", {}))),
+                fold_bins={p: MappingProxyType(dict(b)) for p, b in d.get("fold_bins", {}).items()},
+            )
         except (KeyError, TypeError, ValueError, AttributeError) as err:
-            raise ConfigError(f"not an evaluate REPORT.json ({type(err).__name__}: {err}); "
-                              "write one with EvaluationResult.to_json.") from None
+            raise ConfigError(
+                f"not an evaluate REPORT.json ({type(err).__name__}: {err}); "
+                "write one with EvaluationResult.to_json."
+            ) from None
 
     def to_csv(self, path: str | os.PathLike | None = None) -> str:
         """The :meth:`table` as CSV (written to ``path`` when given); returns the text."""
@@ -175,18 +193,22 @@ class EvaluationResult:
                 lines.append(f"| {METHOD_LABELS[method]} | " + " | ".join(cells) + " |")
                 if pooled:
                     cells = [_fmt_num(s.pooled[m], digits) for m in METRICS]
-                    lines.append(f"| {METHOD_LABELS[method]}, pooled | "
-                                 + " | ".join(cells) + " |")
+                    lines.append(f"| {METHOD_LABELS[method]}, pooled | " + " | ".join(cells) + " |")
         n = len(self.participants)
         zd = self.config.get("zero_division", "zero")
         other = ZERO_DIVISION[1 - ZERO_DIVISION.index(zd)]
-        n_undef = {(t, m): max(s.n_undefined for s in self.scores[(t, m)].summary.values())
-                   for t in TARGETS for m in self.methods}
+        n_undef = {
+            (t, m): max(s.n_undefined for s in self.scores[(t, m)].summary.values())
+            for t in TARGETS
+            for m in self.methods
+        }
         lines.append("")
-        lines.append(f"Protocol `{self.protocol}`, {n} held-out participants, "
-                     f"{self.n_samples} rated samples; mean ± population std over "
-                     "participants; pooled = all held-out predictions at once. Zero "
-                     f"division: {_ZERO_DIVISION_TEXT[zd]}.")
+        lines.append(
+            f"Protocol `{self.protocol}`, {n} held-out participants, "
+            f"{self.n_samples} rated samples; mean ± population std over "
+            "participants; pooled = all held-out predictions at once. Zero "
+            f"division: {_ZERO_DIVISION_TEXT[zd]}."
+        )
         if any(n_undef.values()):
             lines.append("")
             lines.append(f"With the other zero-division policy ({other}):")
@@ -197,15 +219,19 @@ class EvaluationResult:
                 for method in self.methods:
                     alt = self.scores[(target, method)].summary_under(other)
                     cells = [f"{format(alt[m], f'.{digits}f')} (n={alt[m].n})" for m in METRICS]
-                    lines.append(f"| {target.capitalize()}, {METHOD_LABELS[method]} | "
-                                 + " | ".join(cells) + " |")
-            undef = ", ".join(f"{t} {METHOD_LABELS[m]} {k}" for (t, m), k in n_undef.items()
-                              if k)
+                    lines.append(
+                        f"| {target.capitalize()}, {METHOD_LABELS[method]} | "
+                        + " | ".join(cells)
+                        + " |"
+                    )
+            undef = ", ".join(f"{t} {METHOD_LABELS[m]} {k}" for (t, m), k in n_undef.items() if k)
             lines.append("")
             lines.append(f"Participants with a zero denominator in some metric: {undef}.")
         else:
-            lines.append("No participant had a zero denominator, so both zero-division "
-                         "policies give these numbers.")
+            lines.append(
+                "No participant had a zero denominator, so both zero-division "
+                "policies give these numbers."
+            )
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
@@ -225,8 +251,8 @@ class EvaluationResult:
             "zero_division": zd,
             "zero_division_text": _ZERO_DIVISION_TEXT[zd],
             "other_zero_division": "per target and method, 'other_zero_division' gives the "
-                                   "summaries under the other policy "
-                                   f"({_ZERO_DIVISION_TEXT[other]})",
+            "summaries under the other policy "
+            f"({_ZERO_DIVISION_TEXT[other]})",
             "threshold": "label 1 when P(y=1 | evidence) >= 0.5",
         }
         out["timing"] = {k: float(v) for k, v in self.timing.items()}
@@ -236,8 +262,10 @@ class EvaluationResult:
         if self.protocol == "nested":
             out["fold_bins"] = {p: dict(b) for p, b in self.fold_bins.items()}
         out["causalnav_version"] = __version__
-        out["data_note"] = ("measured on the given bundle; on the simulated default bundle "
-                            "these are not the paper's numbers")
+        out["data_note"] = (
+            "measured on the given bundle; on the simulated default bundle "
+            "these are not the paper's numbers"
+        )
         return out
 
     def to_json(self, path: str | os.PathLike | None = None, indent: int = 1) -> str:
@@ -249,9 +277,9 @@ class EvaluationResult:
 
 _ZERO_DIVISION_TEXT = {
     "zero": "a metric with a zero denominator scores 0 and stays in mean/std and the Λ "
-            "selection (scikit-learn zero_division=0)",
+    "selection (scikit-learn zero_division=0)",
     "exclude": "a metric with a zero denominator is undefined (null), left out of mean/std "
-               "and the Λ selection (scikit-learn zero_division=np.nan)",
+    "and the Λ selection (scikit-learn zero_division=np.nan)",
 }
 
 

@@ -24,10 +24,11 @@ import json
 import math
 import os
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -57,8 +58,10 @@ Edge = tuple[str, str]
 
 # --- implied independencies ------------------------------------------------------------------
 
-def g_test(x: np.ndarray, y: np.ndarray, z: np.ndarray, cards: Sequence[int]
-           ) -> tuple[float, int, float]:
+
+def g_test(
+    x: np.ndarray, y: np.ndarray, z: np.ndarray, cards: Sequence[int]
+) -> tuple[float, int, float]:
     """G-test (log-likelihood ratio) of X ⊥ Y | Z on integer codes.
 
     The statistic is summed over the strata of Z that occur; each contributes
@@ -99,11 +102,14 @@ def g_test(x: np.ndarray, y: np.ndarray, z: np.ndarray, cards: Sequence[int]
     cols = observed.sum(axis=1, keepdims=True)
     n = observed.sum(axis=(1, 2), keepdims=True)  # every stratum here occurs: n > 0
     expected = rows * cols / n
-    statistic = float(2.0 * (special.xlogy(observed, observed)
-                             - special.xlogy(observed, expected)).sum())
+    statistic = float(
+        2.0 * (special.xlogy(observed, observed) - special.xlogy(observed, expected)).sum()
+    )
     statistic = max(statistic, 0.0)  # rounding can give -1e-13
-    dof = int(((rows[:, :, 0] > 0).sum(axis=1) - 1).clip(min=0)
-              @ ((cols[:, 0, :] > 0).sum(axis=1) - 1).clip(min=0))
+    dof = int(
+        ((rows[:, :, 0] > 0).sum(axis=1) - 1).clip(min=0)
+        @ ((cols[:, 0, :] > 0).sum(axis=1) - 1).clip(min=0)
+    )
     p = float(stats.chi2.sf(statistic, dof)) if dof > 0 else float("nan")
     return statistic, dof, p
 
@@ -143,30 +149,48 @@ class IndependenceTest:
         return d
 
     @classmethod
-    def from_dict(cls, d: Mapping) -> "IndependenceTest":
+    def from_dict(cls, d: Mapping) -> IndependenceTest:
         def nan(v) -> float:
             return float("nan") if v is None else float(v)
 
-        return cls(str(d["x"]), str(d["y"]), tuple(d["given"]), nan(d["statistic"]),
-                   int(d["dof"]), nan(d["p_value"]), nan(d["p_adjusted"]), bool(d["rejected"]),
-                   int(d["n"]), tuple(int(t) for t in d["table"]), d.get("warning"))
+        return cls(
+            str(d["x"]),
+            str(d["y"]),
+            tuple(d["given"]),
+            nan(d["statistic"]),
+            int(d["dof"]),
+            nan(d["p_value"]),
+            nan(d["p_adjusted"]),
+            bool(d["rejected"]),
+            int(d["n"]),
+            tuple(int(t) for t in d["table"]),
+            d.get("warning"),
+        )
 
 
 def _table_warning(n: int, table: Sequence[int], dof: int) -> str | None:
     cells = math.prod(table)
     shape = " × ".join(str(t) for t in table)
     if dof == 0:
-        return (f"n = {n} for a {shape} table: no stratum has two rows and two columns, so "
-                "there is no test (p-value undefined)")
+        return (
+            f"n = {n} for a {shape} table: no stratum has two rows and two columns, so "
+            "there is no test (p-value undefined)"
+        )
     if n < MIN_PER_CELL * cells:
-        return (f"n = {n} for a {shape} table ({cells:,} cells, fewer than {MIN_PER_CELL} "
-                "samples per cell): the chi-square approximation is unreliable")
+        return (
+            f"n = {n} for a {shape} table ({cells:,} cells, fewer than {MIN_PER_CELL} "
+            "samples per cell): the chi-square approximation is unreliable"
+        )
     return None
 
 
-def test_independencies(codes: pd.DataFrame, statements: Sequence[tuple[str, str, Sequence[str]]],
-                        cardinality: Mapping[str, int], *, alpha: float = 0.05
-                        ) -> tuple[IndependenceTest, ...]:
+def test_independencies(
+    codes: pd.DataFrame,
+    statements: Sequence[tuple[str, str, Sequence[str]]],
+    cardinality: Mapping[str, int],
+    *,
+    alpha: float = 0.05,
+) -> tuple[IndependenceTest, ...]:
     """G-test every statement on ``codes``; Benjamini-Hochberg FDR over them all.
 
     Parameters
@@ -199,13 +223,25 @@ def test_independencies(codes: pd.DataFrame, statements: Sequence[tuple[str, str
     if ok.any():
         adjusted[ok] = false_discovery_control(ps[ok], method="bh")
     return tuple(
-        IndependenceTest(x, y, given, g, dof, p, float(adj),
-                         bool(np.isfinite(adj) and adj < alpha), n, table,
-                         _table_warning(n, table, dof))
-        for (x, y, given, g, dof, p, n, table), adj in zip(raw, adjusted))
+        IndependenceTest(
+            x,
+            y,
+            given,
+            g,
+            dof,
+            p,
+            float(adj),
+            bool(np.isfinite(adj) and adj < alpha),
+            n,
+            table,
+            _table_warning(n, table, dof),
+        )
+        for (x, y, given, g, dof, p, n, table), adj in zip(raw, adjusted)
+    )
 
 
 # --- learned structures ----------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class EdgeComparison:
@@ -243,15 +279,19 @@ class EdgeComparison:
         return d
 
     @classmethod
-    def from_dict(cls, d: Mapping) -> "EdgeComparison":
-        edges = {k: tuple(tuple(e) for e in d[k])
-                 for k in ("edges", "agreed", "missing", "extra", "reversed")}
-        return cls(str(d["method"]), **edges, usable=bool(d.get("usable", True)),
-                   note=d.get("note"))
+    def from_dict(cls, d: Mapping) -> EdgeComparison:
+        edges = {
+            k: tuple(tuple(e) for e in d[k])
+            for k in ("edges", "agreed", "missing", "extra", "reversed")
+        }
+        return cls(
+            str(d["method"]), **edges, usable=bool(d.get("usable", True)), note=d.get("note")
+        )
 
 
-def compare_edges(expert: Sequence[Edge], learned: Sequence[Edge], method: str = "learned"
-                  ) -> EdgeComparison:
+def compare_edges(
+    expert: Sequence[Edge], learned: Sequence[Edge], method: str = "learned"
+) -> EdgeComparison:
     """Compare two edge lists (see :class:`EdgeComparison`).
 
     Examples
@@ -289,15 +329,23 @@ class EdgeStrength:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
 
     @classmethod
-    def from_dict(cls, d: Mapping) -> "EdgeStrength":
-        return cls(str(d["a"]), str(d["b"]), float(d["strength"]), float(d["forward"]),
-                   bool(d["expert"]))
+    def from_dict(cls, d: Mapping) -> EdgeStrength:
+        return cls(
+            str(d["a"]), str(d["b"]), float(d["strength"]), float(d["forward"]), bool(d["expert"])
+        )
 
 
-def bootstrap_strength(codes: pd.DataFrame, *, expert: Sequence[Edge] = (),
-                       tiers: Sequence[Sequence[str]] | None = None, method: str = "hc_bic",
-                       n_bootstrap: int = 200, n_jobs: int = 1, random_state=0,
-                       progress: bool | None = None) -> tuple[EdgeStrength, ...]:
+def bootstrap_strength(
+    codes: pd.DataFrame,
+    *,
+    expert: Sequence[Edge] = (),
+    tiers: Sequence[Sequence[str]] | None = None,
+    method: str = "hc_bic",
+    n_bootstrap: int = 200,
+    n_jobs: int = 1,
+    random_state=0,
+    progress: bool | None = None,
+) -> tuple[EdgeStrength, ...]:
     """Edge strength over ``n_bootstrap`` resamples of the rows (with replacement).
 
     Every resample learns a DAG with ``method`` (:func:`~causalnav.model.learn.learn_edges`,
@@ -346,13 +394,21 @@ def bootstrap_strength(codes: pd.DataFrame, *, expert: Sequence[Edge] = (),
         if (v, u) in exp or ((u, v) not in exp and vu > uv):
             u, v, uv, vu = v, u, vu, uv
         total = uv + vu
-        out.append(EdgeStrength(u, v, total / n_bootstrap, uv / total if total else 0.0,
-                                (u, v) in exp or (v, u) in exp))
+        out.append(
+            EdgeStrength(
+                u,
+                v,
+                total / n_bootstrap,
+                uv / total if total else 0.0,
+                (u, v) in exp or (v, u) in exp,
+            )
+        )
     out.sort(key=lambda s: (-s.strength, s.a, s.b))
     return tuple(out)
 
 
 # --- the report ------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class StructureReport:
@@ -394,7 +450,8 @@ class StructureReport:
     n_bootstrap: int
     strength: tuple[EdgeStrength, ...]
     f1: Mapping[str, Mapping[str, Mapping[str, float]]] = field(
-        default_factory=lambda: MappingProxyType({}))
+        default_factory=lambda: MappingProxyType({})
+    )
     timing: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))
     config: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
 
@@ -407,59 +464,115 @@ class StructureReport:
         for c in self.learned:
             if c.method == method:
                 return c
-        raise ConfigError(f"no learned structure {method!r}; the report has "
-                          f"{', '.join(c.method for c in self.learned) or 'none'}.")
+        raise ConfigError(
+            f"no learned structure {method!r}; the report has "
+            f"{', '.join(c.method for c in self.learned) or 'none'}."
+        )
 
     def frames(self) -> dict[str, pd.DataFrame]:
         """The report's tables: ``tests``, ``learned``, ``strength`` and ``f1`` (one row per
         structure; empty when LOPO was skipped)."""
-        tests = pd.DataFrame([{"statement": t.statement, "G": t.statistic, "dof": t.dof,
-                               "p": t.p_value, "p (BH)": t.p_adjusted, "rejected": t.rejected,
-                               "n": t.n, "warning": t.warning or ""} for t in self.tests])
-        learned = pd.DataFrame([{"learner": c.method, "edges": len(c.edges),
-                                 "agreed": len(c.agreed), "reversed": len(c.reversed),
-                                 "missing": len(c.missing), "extra": len(c.extra),
-                                 "SHD": c.shd, "skeleton SHD": c.skeleton_shd,
-                                 "usable": c.usable} for c in self.learned])
-        strength = pd.DataFrame([{"edge": f"{s.a} → {s.b}", "strength": s.strength,
-                                  "direction": s.forward, "in expert DAG": s.expert}
-                                 for s in self.strength])
-        f1 = pd.DataFrame([{"structure": name, **{f"{t} F1": v["mean"] for t, v in d.items()},
-                            **{f"{t} std": v["std"] for t, v in d.items()}}
-                           for name, d in self.f1.items()])
+        tests = pd.DataFrame(
+            [
+                {
+                    "statement": t.statement,
+                    "G": t.statistic,
+                    "dof": t.dof,
+                    "p": t.p_value,
+                    "p (BH)": t.p_adjusted,
+                    "rejected": t.rejected,
+                    "n": t.n,
+                    "warning": t.warning or "",
+                }
+                for t in self.tests
+            ]
+        )
+        learned = pd.DataFrame(
+            [
+                {
+                    "learner": c.method,
+                    "edges": len(c.edges),
+                    "agreed": len(c.agreed),
+                    "reversed": len(c.reversed),
+                    "missing": len(c.missing),
+                    "extra": len(c.extra),
+                    "SHD": c.shd,
+                    "skeleton SHD": c.skeleton_shd,
+                    "usable": c.usable,
+                }
+                for c in self.learned
+            ]
+        )
+        strength = pd.DataFrame(
+            [
+                {
+                    "edge": f"{s.a} → {s.b}",
+                    "strength": s.strength,
+                    "direction": s.forward,
+                    "in expert DAG": s.expert,
+                }
+                for s in self.strength
+            ]
+        )
+        f1 = pd.DataFrame(
+            [
+                {
+                    "structure": name,
+                    **{f"{t} F1": v["mean"] for t, v in d.items()},
+                    **{f"{t} std": v["std"] for t, v in d.items()},
+                }
+                for name, d in self.f1.items()
+            ]
+        )
         return {"tests": tests, "learned": learned, "strength": strength, "f1": f1}
 
     def to_dict(self) -> dict:
         return {
-            "kind": "structure_report", "bundle": self.bundle,
-            "structure": [list(e) for e in self.structure], "outcomes": list(self.outcomes),
-            "tiers": [list(t) for t in self.tiers], "cardinality": dict(self.cardinality),
-            "n_train": self.n_train, "alpha": self.alpha,
+            "kind": "structure_report",
+            "bundle": self.bundle,
+            "structure": [list(e) for e in self.structure],
+            "outcomes": list(self.outcomes),
+            "tiers": [list(t) for t in self.tiers],
+            "cardinality": dict(self.cardinality),
+            "n_train": self.n_train,
+            "alpha": self.alpha,
             "tests": [t.to_dict() for t in self.tests],
             "learned": [c.to_dict() for c in self.learned],
-            "n_bootstrap": self.n_bootstrap, "strength": [s.to_dict() for s in self.strength],
+            "n_bootstrap": self.n_bootstrap,
+            "strength": [s.to_dict() for s in self.strength],
             "f1": {n: {t: dict(v) for t, v in d.items()} for n, d in self.f1.items()},
-            "timing": dict(self.timing), "config": dict(self.config),
+            "timing": dict(self.timing),
+            "config": dict(self.config),
         }
 
     @classmethod
-    def from_dict(cls, d: Mapping) -> "StructureReport":
+    def from_dict(cls, d: Mapping) -> StructureReport:
         if d.get("kind") != "structure_report":
-            raise ConfigError(f"not a structure report (kind {d.get('kind')!r}); expected "
-                              "the JSON written by `evaluate --protocol structure`.")
+            raise ConfigError(
+                f"not a structure report (kind {d.get('kind')!r}); expected "
+                "the JSON written by `evaluate --protocol structure`."
+            )
         return cls(
-            str(d["bundle"]), tuple(tuple(e) for e in d["structure"]), tuple(d["outcomes"]),
+            str(d["bundle"]),
+            tuple(tuple(e) for e in d["structure"]),
+            tuple(d["outcomes"]),
             tuple(tuple(t) for t in d["tiers"]),
             MappingProxyType({k: int(v) for k, v in d["cardinality"].items()}),
-            int(d["n_train"]), float(d["alpha"]),
+            int(d["n_train"]),
+            float(d["alpha"]),
             tuple(IndependenceTest.from_dict(t) for t in d["tests"]),
-            tuple(EdgeComparison.from_dict(c) for c in d["learned"]), int(d["n_bootstrap"]),
+            tuple(EdgeComparison.from_dict(c) for c in d["learned"]),
+            int(d["n_bootstrap"]),
             tuple(EdgeStrength.from_dict(s) for s in d["strength"]),
-            MappingProxyType({n: MappingProxyType({t: MappingProxyType(dict(v))
-                                                   for t, v in x.items()})
-                              for n, x in d.get("f1", {}).items()}),
+            MappingProxyType(
+                {
+                    n: MappingProxyType({t: MappingProxyType(dict(v)) for t, v in x.items()})
+                    for n, x in d.get("f1", {}).items()
+                }
+            ),
             MappingProxyType(dict(d.get("timing", {}))),
-            MappingProxyType(dict(d.get("config", {}))))
+            MappingProxyType(dict(d.get("config", {}))),
+        )
 
     def to_json(self, path: str | os.PathLike | None = None, indent: int = 1) -> str:
         text = json.dumps(self.to_dict(), indent=indent, ensure_ascii=False)
@@ -470,56 +583,89 @@ class StructureReport:
         return text
 
     @classmethod
-    def from_json(cls, path: str | os.PathLike) -> "StructureReport":
+    def from_json(cls, path: str | os.PathLike) -> StructureReport:
         return cls.from_dict(json.loads(Path(path).read_text(encoding="utf-8")))
 
     def to_markdown(self, digits: int = 3) -> str:
         """The report as Markdown: rejected independencies, learned DAGs, strength, F1."""
+
         def f(v) -> str:
-            return ("–" if v is None or (isinstance(v, float) and math.isnan(v))
-                    else f"{v:.{digits}g}")
+            return (
+                "–" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.{digits}g}"
+            )
 
         def arrows(es) -> str:
             return ", ".join(f"{a} → {b}" for a, b in es) or "none"
 
-        lines = [f"# Does the data agree with the DAG? ({self.bundle})", "",
-                 f"{self.n_train} rated training samples; tiers "
-                 + " < ".join("{" + ", ".join(t) + "}" for t in self.tiers) + ".", "",
-                 "## Implied independencies", "",
-                 f"{len(self.tests)} local Markov statements, G-test, Benjamini-Hochberg FDR "
-                 f"{self.alpha}: **{len(self.rejected)} rejected**; "
-                 f"{sum(t.warning is not None for t in self.tests)} with a warning.", "",
-                 "| statement | G | dof | p | p (BH) | rejected | warning |",
-                 "|---|---|---|---|---|---|---|"]
+        lines = [
+            f"# Does the data agree with the DAG? ({self.bundle})",
+            "",
+            f"{self.n_train} rated training samples; tiers "
+            + " < ".join("{" + ", ".join(t) + "}" for t in self.tiers)
+            + ".",
+            "",
+            "## Implied independencies",
+            "",
+            f"{len(self.tests)} local Markov statements, G-test, Benjamini-Hochberg FDR "
+            f"{self.alpha}: **{len(self.rejected)} rejected**; "
+            f"{sum(t.warning is not None for t in self.tests)} with a warning.",
+            "",
+            "| statement | G | dof | p | p (BH) | rejected | warning |",
+            "|---|---|---|---|---|---|---|",
+        ]
         for t in self.tests:
-            lines.append(f"| {t.statement.replace('|', chr(92) + '|')} | {f(t.statistic)} | "
-                         f"{t.dof} | {f(t.p_value)} | {f(t.p_adjusted)} | "
-                         f"{'**yes**' if t.rejected else 'no'} | {t.warning or ''} |")
-        lines += ["", "## Learned structures (tier-constrained)", "",
-                  "| learner | edges | agreed | reversed | missing | extra | SHD | skeleton SHD |",
-                  "|---|---|---|---|---|---|---|---|"]
+            lines.append(
+                f"| {t.statement.replace('|', chr(92) + '|')} | {f(t.statistic)} | "
+                f"{t.dof} | {f(t.p_value)} | {f(t.p_adjusted)} | "
+                f"{'**yes**' if t.rejected else 'no'} | {t.warning or ''} |"
+            )
+        lines += [
+            "",
+            "## Learned structures (tier-constrained)",
+            "",
+            "| learner | edges | agreed | reversed | missing | extra | SHD | skeleton SHD |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
         for c in self.learned:
-            lines.append(f"| {c.method} | {len(c.edges)} | {len(c.agreed)} | "
-                         f"{len(c.reversed)} | {len(c.missing)} | {len(c.extra)} | {c.shd} | "
-                         f"{c.skeleton_shd} |")
+            lines.append(
+                f"| {c.method} | {len(c.edges)} | {len(c.agreed)} | "
+                f"{len(c.reversed)} | {len(c.missing)} | {len(c.extra)} | {c.shd} | "
+                f"{c.skeleton_shd} |"
+            )
         for c in self.learned:
-            lines += ["", f"**{c.method}**: missing {arrows(c.missing)}; extra "
-                          f"{arrows(c.extra)}; reversed {arrows(c.reversed)}."
-                      + (f" Not usable as a CBN: {c.note}" if not c.usable else "")]
-        lines += ["", f"## Edge strength (hill climbing, BIC; {self.n_bootstrap} bootstrap "
-                      "resamples)", "",
-                  "| edge | strength | direction a → b | in expert DAG |", "|---|---|---|---|"]
+            lines += [
+                "",
+                f"**{c.method}**: missing {arrows(c.missing)}; extra "
+                f"{arrows(c.extra)}; reversed {arrows(c.reversed)}."
+                + (f" Not usable as a CBN: {c.note}" if not c.usable else ""),
+            ]
+        lines += [
+            "",
+            f"## Edge strength (hill climbing, BIC; {self.n_bootstrap} bootstrap resamples)",
+            "",
+            "| edge | strength | direction a → b | in expert DAG |",
+            "|---|---|---|---|",
+        ]
         for s in self.strength:
-            lines.append(f"| {s.a} → {s.b} | {s.strength:.2f} | {s.forward:.2f} | "
-                         f"{'yes' if s.expert else 'no'} |")
+            lines.append(
+                f"| {s.a} → {s.b} | {s.strength:.2f} | {s.forward:.2f} | "
+                f"{'yes' if s.expert else 'no'} |"
+            )
         if self.f1:
             targets = list(next(iter(self.f1.values())))
-            lines += ["", "## Prediction (LOPO F1, mean ± std over participants)", "",
-                      "| structure | " + " | ".join(targets) + " |",
-                      "|---|" + "---|" * len(targets)]
+            lines += [
+                "",
+                "## Prediction (LOPO F1, mean ± std over participants)",
+                "",
+                "| structure | " + " | ".join(targets) + " |",
+                "|---|" + "---|" * len(targets),
+            ]
             for name, d in self.f1.items():
-                lines.append(f"| {name} | " + " | ".join(
-                    f"{d[t]['mean']:.3f} ± {d[t]['std']:.3f}" for t in targets) + " |")
+                lines.append(
+                    f"| {name} | "
+                    + " | ".join(f"{d[t]['mean']:.3f} ± {d[t]['std']:.3f}" for t in targets)
+                    + " |"
+                )
         return "\n".join(lines)
 
 
@@ -527,8 +673,13 @@ def _training_codes(bundle, structure, bins, estimator, test_size, random_state)
     """The fitted model and the rated training rows' codes over the structure's nodes."""
     from ..model.causal_model import CausalModel
 
-    model = CausalModel(bins=bins, structure=structure, estimator=estimator,
-                        test_size=test_size, random_state=random_state).fit(bundle)
+    model = CausalModel(
+        bins=bins,
+        structure=structure,
+        estimator=estimator,
+        test_size=test_size,
+        random_state=random_state,
+    ).fit(bundle)
     codes = model.encode(bundle).loc[list(model.train_ids_)]
     codes = codes[list(model.structure_.nodes)].dropna().astype(np.int64)
     return model, codes.reset_index(drop=True)
@@ -553,8 +704,9 @@ def _learned_comparisons(codes, expert, learners, tiers, alpha) -> list[EdgeComp
         edges = learn_edges(codes, method, tiers=tiers, significance_level=alpha)
         comparison = compare_edges(expert.edges, edges, method)
         usable, note = _as_cbn_structure(comparison.edges, expert)
-        out.append(EdgeComparison(**{**comparison.__dict__, "usable": usable is not None,
-                                     "note": note}))
+        out.append(
+            EdgeComparison(**{**comparison.__dict__, "usable": usable is not None, "note": note})
+        )
     return out
 
 
@@ -567,16 +719,31 @@ def _lopo_f1(bundle, expert, learned, **lopo) -> dict:
         if c.usable:
             structures[c.method] = _as_cbn_structure(c.edges, expert)[0]
     scores = lopo_structures(bundle, structures, **lopo)
-    return {name: {t: {"mean": float(s.summary["f1"].mean), "std": float(s.summary["f1"].std)}
-                   for t, s in by_target.items()} for name, by_target in scores.items()}
+    return {
+        name: {
+            t: {"mean": float(s.summary["f1"].mean), "std": float(s.summary["f1"].std)}
+            for t, s in by_target.items()
+        }
+        for name, by_target in scores.items()
+    }
 
 
-def check_structure(bundle, *, structure=None, bins: Mapping[str, int] | None = None,
-                    estimator: str = "mle", alpha: float = 0.05,
-                    learners: Sequence[str] | None = None, n_bootstrap: int = 200,
-                    lopo: bool = True, n_init: int = 10, test_size: int = 120,
-                    n_jobs: int = 1, random_state: int = 0,
-                    progress: bool | None = None) -> StructureReport:
+def check_structure(
+    bundle,
+    *,
+    structure=None,
+    bins: Mapping[str, int] | None = None,
+    estimator: str = "mle",
+    alpha: float = 0.05,
+    learners: Sequence[str] | None = None,
+    n_bootstrap: int = 200,
+    lopo: bool = True,
+    n_init: int = 10,
+    test_size: int = 120,
+    n_jobs: int = 1,
+    random_state: int = 0,
+    progress: bool | None = None,
+) -> StructureReport:
     """Check a CBN structure against a bundle's data (see the module docstring).
 
     The data are the rated training samples of ``CausalModel(bins, structure, estimator,
@@ -639,29 +806,62 @@ def check_structure(bundle, *, structure=None, bins: Mapping[str, int] | None = 
     timing["learn"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    strength = () if n_bootstrap == 0 else bootstrap_strength(
-        codes, expert=expert.edges, tiers=tiers, n_bootstrap=n_bootstrap, n_jobs=n_jobs,
-        random_state=random_state, progress=progress)
+    strength = (
+        ()
+        if n_bootstrap == 0
+        else bootstrap_strength(
+            codes,
+            expert=expert.edges,
+            tiers=tiers,
+            n_bootstrap=n_bootstrap,
+            n_jobs=n_jobs,
+            random_state=random_state,
+            progress=progress,
+        )
+    )
     timing["bootstrap"] = time.perf_counter() - t0
 
     f1: dict = {}
     if lopo:
         t0 = time.perf_counter()
-        f1 = _lopo_f1(bundle, expert, learned, bins=model.discretizer_.bins_,
-                      estimator=estimator, n_init=n_init, random_state=random_state,
-                      n_jobs=n_jobs, progress=progress)
+        f1 = _lopo_f1(
+            bundle,
+            expert,
+            learned,
+            bins=model.discretizer_.bins_,
+            estimator=estimator,
+            n_init=n_init,
+            random_state=random_state,
+            n_jobs=n_jobs,
+            progress=progress,
+        )
         timing["lopo"] = time.perf_counter() - t0
     timing["total"] = time.perf_counter() - t_start
-    config = {"bins": dict(model.discretizer_.bins_), "estimator": estimator,
-              "test_size": test_size,
-              "learners": list(learners), "random_state": random_state, "n_init": n_init,
-              "n_jobs": n_jobs, "bootstrap_learner": "hc_bic", "min_per_cell": MIN_PER_CELL,
-              "machine": machine_info()}
+    config = {
+        "bins": dict(model.discretizer_.bins_),
+        "estimator": estimator,
+        "test_size": test_size,
+        "learners": list(learners),
+        "random_state": random_state,
+        "n_init": n_init,
+        "n_jobs": n_jobs,
+        "bootstrap_learner": "hc_bic",
+        "min_per_cell": MIN_PER_CELL,
+        "machine": machine_info(),
+    }
     return StructureReport(
         bundle=str(getattr(getattr(bundle, "meta", None), "name", "bundle")),
-        structure=expert.edges, outcomes=tuple(expert.outcomes), tiers=tiers,
-        cardinality=MappingProxyType(card), n_train=len(codes), alpha=float(alpha),
-        tests=tests, learned=tuple(learned), n_bootstrap=int(n_bootstrap), strength=strength,
-        f1=MappingProxyType(f1), timing=MappingProxyType(timing),
-        config=MappingProxyType(config))
-
+        structure=expert.edges,
+        outcomes=tuple(expert.outcomes),
+        tiers=tiers,
+        cardinality=MappingProxyType(card),
+        n_train=len(codes),
+        alpha=float(alpha),
+        tests=tests,
+        learned=tuple(learned),
+        n_bootstrap=int(n_bootstrap),
+        strength=strength,
+        f1=MappingProxyType(f1),
+        timing=MappingProxyType(timing),
+        config=MappingProxyType(config),
+    )

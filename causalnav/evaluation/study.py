@@ -1,5 +1,4 @@
-"""The simulated user study: phases, mixed model, run_study().
-"""
+"""The simulated user study: phases, mixed model, run_study()."""
 
 from __future__ import annotations
 
@@ -9,9 +8,10 @@ import math
 import os
 import time
 import warnings
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any, Callable, Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -37,10 +37,12 @@ __all__ = [
 
 
 #: The two study phases: which held-out scenarios each draws from (competence, predicted low).
-STUDY_PHASES = MappingProxyType({
-    "H1": "the model correctly predicts low competence (rated low, predicted low)",
-    "H2": "the model erroneously predicts low competence (rated high, predicted low)",
-})
+STUDY_PHASES = MappingProxyType(
+    {
+        "H1": "the model correctly predicts low competence (rated low, predicted low)",
+        "H2": "the model erroneously predicts low competence (rated high, predicted low)",
+    }
+)
 CONDITIONS = ("original", "counterfactual")
 
 
@@ -78,22 +80,31 @@ class MixedModelFit:
     warnings: tuple[str, ...] = ()
 
     @classmethod
-    def from_dict(cls, d: Mapping) -> "MixedModelFit":
+    def from_dict(cls, d: Mapping) -> MixedModelFit:
         """The inverse of :meth:`to_dict` (null numbers are NaN)."""
-        return cls(random_effects=str(d["random_effects"]),
-                   **{k: _from_json_float(d[k]) for k in ("effect", "se", "F", "p", "intercept")},
-                   variance=MappingProxyType({k: _from_json_float(v)
-                                              for k, v in d["variance"].items()}),
-                   converged=bool(d["converged"]), n_obs=int(d["n_obs"]),
-                   warnings=tuple(d.get("warnings", ())))
+        return cls(
+            random_effects=str(d["random_effects"]),
+            **{k: _from_json_float(d[k]) for k in ("effect", "se", "F", "p", "intercept")},
+            variance=MappingProxyType({k: _from_json_float(v) for k, v in d["variance"].items()}),
+            converged=bool(d["converged"]),
+            n_obs=int(d["n_obs"]),
+            warnings=tuple(d.get("warnings", ())),
+        )
 
     def to_dict(self) -> dict:
-        return {"random_effects": self.random_effects, "effect": _json_float(self.effect),
-                "se": _json_float(self.se), "F": _json_float(self.F), "df": [1, None],
-                "p": _json_float(self.p), "intercept": _json_float(self.intercept),
-                "variance": {k: _json_float(v) for k, v in self.variance.items()},
-                "converged": self.converged, "n_obs": self.n_obs,
-                "warnings": list(self.warnings)}
+        return {
+            "random_effects": self.random_effects,
+            "effect": _json_float(self.effect),
+            "se": _json_float(self.se),
+            "F": _json_float(self.F),
+            "df": [1, None],
+            "p": _json_float(self.p),
+            "intercept": _json_float(self.intercept),
+            "variance": {k: _json_float(v) for k, v in self.variance.items()},
+            "converged": self.converged,
+            "n_obs": self.n_obs,
+            "warnings": list(self.warnings),
+        }
 
 
 def fit_mixed_model(ratings: pd.DataFrame, random_effects: str = "crossed") -> MixedModelFit:
@@ -114,25 +125,39 @@ def fit_mixed_model(ratings: pd.DataFrame, random_effects: str = "crossed") -> M
     import statsmodels.formula.api as smf
 
     check_choice("random_effects", random_effects, RANDOM_EFFECTS)
-    df = pd.DataFrame({
-        "rating": ratings["rating"].astype(float).to_numpy(),
-        "cf": (ratings["condition"] == "counterfactual").astype(float).to_numpy(),
-        "scenario": ratings["scenario"].astype(str).to_numpy(),
-        "rater": ratings["rater"].astype(str).to_numpy(),
-    })
+    df = pd.DataFrame(
+        {
+            "rating": ratings["rating"].astype(float).to_numpy(),
+            "cf": (ratings["condition"] == "counterfactual").astype(float).to_numpy(),
+            "scenario": ratings["scenario"].astype(str).to_numpy(),
+            "rater": ratings["rater"].astype(str).to_numpy(),
+        }
+    )
     df["pair"] = df["rater"] + "|" + df["scenario"]
     df["all"] = 1
     caught: list[str] = []
     with warnings.catch_warnings(record=True) as w:
         warnings.simplefilter("always")
         if random_effects == "crossed":
-            model = smf.mixedlm("rating ~ cf", df, groups="all", re_formula="0",
-                                vc_formula={"scenario": "0 + C(scenario)",
-                                            "rater": "0 + C(rater)",
-                                            "rater_x_scenario": "0 + C(pair)"})
+            model = smf.mixedlm(
+                "rating ~ cf",
+                df,
+                groups="all",
+                re_formula="0",
+                vc_formula={
+                    "scenario": "0 + C(scenario)",
+                    "rater": "0 + C(rater)",
+                    "rater_x_scenario": "0 + C(pair)",
+                },
+            )
         else:
-            model = smf.mixedlm("rating ~ cf", df, groups="scenario", re_formula="1",
-                                vc_formula={"rater_in_scenario": "0 + C(rater)"})
+            model = smf.mixedlm(
+                "rating ~ cf",
+                df,
+                groups="scenario",
+                re_formula="1",
+                vc_formula={"rater_in_scenario": "0 + C(rater)"},
+            )
         # Powell first: statsmodels' default (BFGS) often stops short on these variance
         # components (boundary at 0); lbfgs is the fallback statsmodels tries next.
         fit = model.fit(reml=True, method=["powell", "lbfgs"])
@@ -144,9 +169,18 @@ def fit_mixed_model(ratings: pd.DataFrame, random_effects: str = "crossed") -> M
     if random_effects == "nested":
         variance["scenario"] = float(np.asarray(fit.cov_re)[0, 0])
     z = effect / se if se > 0 else float("nan")
-    return MixedModelFit(random_effects, effect, se, float(z * z), float(fit.pvalues["cf"]),
-                         float(fit.fe_params["Intercept"]), MappingProxyType(variance),
-                         bool(fit.converged), int(len(df)), tuple(caught))
+    return MixedModelFit(
+        random_effects,
+        effect,
+        se,
+        float(z * z),
+        float(fit.pvalues["cf"]),
+        float(fit.fe_params["Intercept"]),
+        MappingProxyType(variance),
+        bool(fit.converged),
+        int(len(df)),
+        tuple(caught),
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -187,25 +221,31 @@ class StudyPhase:
     fit: MixedModelFit | None
 
     @classmethod
-    def from_dict(cls, name: str, d: Mapping) -> "StudyPhase":
+    def from_dict(cls, name: str, d: Mapping) -> StudyPhase:
         """The inverse of :meth:`to_dict`."""
-        ratings = pd.DataFrame(list(d.get("ratings", ())),
-                               columns=["rater", "scenario", "condition", "rating"])
-        return cls(name=name, description=str(d.get("description", "")),
-                   scenarios=tuple(d["scenarios"]),
-                   counterfactuals=tuple(d.get("counterfactuals", ())),
-                   candidates=int(d["candidates"]), skipped=int(d["skipped_no_solution"]),
-                   ratings=ratings,
-                   mean=MappingProxyType({c: _from_json_float(d["mean"][c]) for c in CONDITIONS}),
-                   se=MappingProxyType({c: _from_json_float(d["se"][c]) for c in CONDITIONS}),
-                   improvement_pct=_from_json_float(d["improvement_pct"]),
-                   fit=None if d.get("mixed_model") is None
-                   else MixedModelFit.from_dict(d["mixed_model"]))
+        ratings = pd.DataFrame(
+            list(d.get("ratings", ())), columns=["rater", "scenario", "condition", "rating"]
+        )
+        return cls(
+            name=name,
+            description=str(d.get("description", "")),
+            scenarios=tuple(d["scenarios"]),
+            counterfactuals=tuple(d.get("counterfactuals", ())),
+            candidates=int(d["candidates"]),
+            skipped=int(d["skipped_no_solution"]),
+            ratings=ratings,
+            mean=MappingProxyType({c: _from_json_float(d["mean"][c]) for c in CONDITIONS}),
+            se=MappingProxyType({c: _from_json_float(d["se"][c]) for c in CONDITIONS}),
+            improvement_pct=_from_json_float(d["improvement_pct"]),
+            fit=None if d.get("mixed_model") is None else MixedModelFit.from_dict(d["mixed_model"]),
+        )
 
     def to_dict(self) -> dict:
         return {
-            "description": self.description, "scenarios": list(self.scenarios),
-            "n_scenarios": len(self.scenarios), "candidates": self.candidates,
+            "description": self.description,
+            "scenarios": list(self.scenarios),
+            "n_scenarios": len(self.scenarios),
+            "candidates": self.candidates,
             "skipped_no_solution": self.skipped,
             "n_raters": int(self.ratings["rater"].nunique()) if len(self.ratings) else 0,
             "mean": {c: _json_float(self.mean[c]) for c in CONDITIONS},
@@ -214,9 +254,15 @@ class StudyPhase:
             "mixed_model": None if self.fit is None else self.fit.to_dict(),
             "counterfactuals": [_jsonable(c) for c in self.counterfactuals],
             # pandas-stubs types an itertuples() field as any scalar (None, str, ...)
-            "ratings": [{"rater": r.rater, "scenario": r.scenario, "condition": r.condition,
-                         "rating": int(r.rating)}  # type: ignore[arg-type]  # see above
-                        for r in self.ratings.itertuples()],
+            "ratings": [
+                {
+                    "rater": r.rater,
+                    "scenario": r.scenario,
+                    "condition": r.condition,
+                    "rating": int(r.rating),  # type: ignore[arg-type]  # see above
+                }
+                for r in self.ratings.itertuples()
+            ],
         }
 
 
@@ -232,12 +278,17 @@ class StudyResult:
     @property
     def paper_humans(self) -> dict:
         """The paper's human study per phase: mean and SE per condition, improvement, F, p."""
-        return {k: {"mean": {"original": v["original"][0],
-                             "counterfactual": v["counterfactual"][0]},
-                    "se": {"original": v["original"][1], "counterfactual": v["counterfactual"][1]},
-                    "improvement_pct": v["improvement_pct"], "F": v["F"],
-                    "df": list(v["df"]), "p": v["p"]}
-                for k, v in PAPER_STUDY.items()}
+        return {
+            k: {
+                "mean": {"original": v["original"][0], "counterfactual": v["counterfactual"][0]},
+                "se": {"original": v["original"][1], "counterfactual": v["counterfactual"][1]},
+                "improvement_pct": v["improvement_pct"],
+                "F": v["F"],
+                "df": list(v["df"]),
+                "p": v["p"],
+            }
+            for k, v in PAPER_STUDY.items()
+        }
 
     def to_dict(self) -> dict:
         from .._version import __version__
@@ -246,36 +297,46 @@ class StudyResult:
             "kind": "simulated user study (hidden-rater model, not humans)",
             "phases": {k: p.to_dict() for k, p in self.phases.items()},
             "paper_humans": self.paper_humans,
-            "config": _jsonable(self.config), "seconds": self.seconds,
+            "config": _jsonable(self.config),
+            "seconds": self.seconds,
             "causalnav_version": __version__,
         }
 
     @classmethod
-    def from_dict(cls, d: Mapping) -> "StudyResult":
+    def from_dict(cls, d: Mapping) -> StudyResult:
         """Read back :meth:`to_dict` (a ``study`` STUDY.json)."""
         try:
-            return cls(phases=MappingProxyType({k: StudyPhase.from_dict(k, v)
-                                                for k, v in d["phases"].items()}),
-                       config=MappingProxyType(dict(d.get("config", {}))),
-                       seconds=float(d.get("seconds", 0.0)))
+            return cls(
+                phases=MappingProxyType(
+                    {k: StudyPhase.from_dict(k, v) for k, v in d["phases"].items()}
+                ),
+                config=MappingProxyType(dict(d.get("config", {}))),
+                seconds=float(d.get("seconds", 0.0)),
+            )
         except (KeyError, TypeError, ValueError, AttributeError) as err:
-            raise ConfigError(f"not a study STUDY.json ({type(err).__name__}: {err}); "
-                              "write one with StudyResult.to_json.") from None
+            raise ConfigError(
+                f"not a study STUDY.json ({type(err).__name__}: {err}); "
+                "write one with StudyResult.to_json."
+            ) from None
 
     def summary_frame(self) -> pd.DataFrame:
         """One row per phase of our simulated raters: mean ± SE per condition, improvement,
         the mixed model's F and p (what the Evaluation page shows)."""
         rows = []
         for name, ph in self.phases.items():
-            rows.append({"phase": name,
-                         "original": _pm(ph.mean["original"], ph.se["original"]),
-                         "counterfactual": _pm(ph.mean["counterfactual"],
-                                               ph.se["counterfactual"]),
-                         "improvement %": ph.improvement_pct,
-                         "F": None if ph.fit is None else ph.fit.F,
-                         "p": "n/a" if ph.fit is None else _p_text(ph.fit.p)})
-        return pd.DataFrame(rows, columns=["phase", "original", "counterfactual",
-                                           "improvement %", "F", "p"])
+            rows.append(
+                {
+                    "phase": name,
+                    "original": _pm(ph.mean["original"], ph.se["original"]),
+                    "counterfactual": _pm(ph.mean["counterfactual"], ph.se["counterfactual"]),
+                    "improvement %": ph.improvement_pct,
+                    "F": None if ph.fit is None else ph.fit.F,
+                    "p": "n/a" if ph.fit is None else _p_text(ph.fit.p),
+                }
+            )
+        return pd.DataFrame(
+            rows, columns=["phase", "original", "counterfactual", "improvement %", "F", "p"]
+        )
 
     def to_json(self, path: str | os.PathLike | None = None, indent: int = 1) -> str:
         text = json.dumps(self.to_dict(), indent=indent, allow_nan=False)
@@ -285,8 +346,10 @@ class StudyResult:
 
     def to_markdown(self) -> str:
         """Our simulated raters and the paper's humans, side by side (clearly labelled)."""
-        lines = ["| Phase | Who | Original | Counterfactual | Improvement | F | p |",
-                 "|---|---|---|---|---|---|---|"]
+        lines = [
+            "| Phase | Who | Original | Counterfactual | Improvement | F | p |",
+            "|---|---|---|---|---|---|---|",
+        ]
         for name in STUDY_PHASES:
             ph = self.phases.get(name)
             if ph is not None:
@@ -298,19 +361,24 @@ class StudyResult:
                     f" | {_pm(ph.mean['counterfactual'], ph.se['counterfactual'])} | "
                     f"{_pct(ph.improvement_pct)} | "
                     f"{'n/a' if f is None else f'{f.F:.2f}'} | "
-                    f"{'n/a' if f is None else _p_text(f.p)} |")
+                    f"{'n/a' if f is None else _p_text(f.p)} |"
+                )
             h = PAPER_STUDY[name]
-            lines.append(f"| {name} | paper's humans (40 Prolific participants, 10 scenarios) | "
-                         f"{h['original'][0]:.2f} ± {h['original'][1]:.2f} | "
-                         f"{h['counterfactual'][0]:.2f} ± {h['counterfactual'][1]:.2f} | "
-                         f"+{h['improvement_pct']:.0f} % | {h['F']:.2f} (df 1, 399) | "
-                         f"{h['p']} |")
+            lines.append(
+                f"| {name} | paper's humans (40 Prolific participants, 10 scenarios) | "
+                f"{h['original'][0]:.2f} ± {h['original'][1]:.2f} | "
+                f"{h['counterfactual'][0]:.2f} ± {h['counterfactual'][1]:.2f} | "
+                f"+{h['improvement_pct']:.0f} % | {h['F']:.2f} (df 1, 399) | "
+                f"{h['p']} |"
+            )
         lines.append("")
-        lines.append("Mean ± SE of the 1–5 competence ratings. Ours: simulated raters (the "
-                     "hidden-rater model of the simulated bundle), linear mixed model with "
-                     f"{self.config.get('random_effects')} random effects, F = Wald z² "
-                     f"(1 df); counterfactuals from the {self.config.get('mode', 'paper')} "
-                     "search. Paper: real people on real SEAN TOGETHER videos.")
+        lines.append(
+            "Mean ± SE of the 1–5 competence ratings. Ours: simulated raters (the "
+            "hidden-rater model of the simulated bundle), linear mixed model with "
+            f"{self.config.get('random_effects')} random effects, F = Wald z² "
+            f"(1 df); counterfactuals from the {self.config.get('mode', 'paper')} "
+            "search. Paper: real people on real SEAN TOGETHER videos."
+        )
         return "\n".join(lines)
 
 
@@ -334,8 +402,18 @@ def _mean_se(values: np.ndarray | pd.Series) -> tuple[float, float]:
     return float(v.mean()), se
 
 
-def _default_counterfactual(model, bundle, sample_id, *, epsilon, min_support, follower,
-                            random_state, mode="realisable", feasibility="all"):
+def _default_counterfactual(
+    model,
+    bundle,
+    sample_id,
+    *,
+    epsilon,
+    min_support,
+    follower,
+    random_state,
+    mode="realisable",
+    feasibility="all",
+):
     """Search a competence counterfactual (``mode``) and synthesize its behaviour.
 
     Returns a :class:`causalnav.search.trajectory.Counterfactual`, or None when there is no
@@ -344,19 +422,45 @@ def _default_counterfactual(model, bundle, sample_id, *, epsilon, min_support, f
     from ..search.explain import explain_sample
     from ..search.synthesis import synthesize
 
-    ex = explain_sample(model, bundle, sample_id, target="competence", epsilon=epsilon,
-                        min_support=min_support, mode=mode, feasibility=feasibility)
+    ex = explain_sample(
+        model,
+        bundle,
+        sample_id,
+        target="competence",
+        epsilon=epsilon,
+        min_support=min_support,
+        mode=mode,
+        feasibility=feasibility,
+    )
     if ex.status != "solved":
         return None
-    return synthesize(model, bundle, sample_id, ex.result, target="competence",
-                      follower=follower, random_state=random_state)
+    return synthesize(
+        model,
+        bundle,
+        sample_id,
+        ex.result,
+        target="competence",
+        follower=follower,
+        random_state=random_state,
+    )
 
 
-def run_study(model, bundle: "Bundle", *, n_scenarios: int = 10, n_raters: int = 40,
-              epsilon: float = 0.9, min_support: int = 5, follower: str = "replay",
-              random_effects: str = "crossed", random_state: int = 0,
-              counterfactual: Callable | None = None, mode: str = "realisable",
-              progress: bool | None = None, feasibility="all") -> StudyResult:
+def run_study(
+    model,
+    bundle: Bundle,
+    *,
+    n_scenarios: int = 10,
+    n_raters: int = 40,
+    epsilon: float = 0.9,
+    min_support: int = 5,
+    follower: str = "replay",
+    random_effects: str = "crossed",
+    random_state: int = 0,
+    counterfactual: Callable | None = None,
+    mode: str = "realisable",
+    progress: bool | None = None,
+    feasibility="all",
+) -> StudyResult:
     """The paper's user study with simulated raters (bundles made by the simulator only).
 
     From the model's held-out samples predicted low on competence, draw ``n_scenarios``
@@ -417,22 +521,29 @@ def run_study(model, bundle: "Bundle", *, n_scenarios: int = 10, n_raters: int =
     problems.raise_if_any()
     test_ids = tuple(getattr(model, "test_ids_", ()))
     if not test_ids:
-        raise ConfigError("the model has no held-out samples (trained with test_size=0); the "
-                          "study draws its scenarios from the held-out set -- train with a "
-                          "held-out set (the default test_size=120)")
-    make = counterfactual or functools.partial(_default_counterfactual, mode=mode,
-                                               feasibility=feasibility)
+        raise ConfigError(
+            "the model has no held-out samples (trained with test_size=0); the "
+            "study draws its scenarios from the held-out set -- train with a "
+            "held-out set (the default test_size=120)"
+        )
+    make = counterfactual or functools.partial(
+        _default_counterfactual, mode=mode, feasibility=feasibility
+    )
     rng = check_random_state(int(random_state))
     pred = model.predict(bundle)
     pred = pred[pred["sample_id"].isin(set(test_ids))]
     if len(pred) == 0:
-        raise ConfigError(f"none of the model's {len(test_ids)} held-out samples (e.g. "
-                          f"{test_ids[0]!r}) is in this bundle; pass the bundle the model was "
-                          "trained on")
+        raise ConfigError(
+            f"none of the model's {len(test_ids)} held-out samples (e.g. "
+            f"{test_ids[0]!r}) is in this bundle; pass the bundle the model was "
+            "trained on"
+        )
     low = pred["competence_pred"] == 0
     truth = pred["competence_true"]
-    cells = {"H1": pred[low & (truth == 0)]["sample_id"].tolist(),
-             "H2": pred[low & (truth == 1)]["sample_id"].tolist()}
+    cells = {
+        "H1": pred[low & (truth == 0)]["sample_id"].tolist(),
+        "H2": pred[low & (truth == 1)]["sample_id"].tolist(),
+    }
     bar = _progress(2 * n_scenarios, "study scenarios", progress)
     phases = {}
     try:
@@ -443,8 +554,15 @@ def run_study(model, bundle: "Bundle", *, n_scenarios: int = 10, n_raters: int =
             for i in order:
                 if len(chosen) == n_scenarios:
                     break
-                cf = make(model, bundle, pool[i], epsilon=epsilon, min_support=min_support,
-                          follower=follower, random_state=int(rng.integers(2**31 - 1)))
+                cf = make(
+                    model,
+                    bundle,
+                    pool[i],
+                    epsilon=epsilon,
+                    min_support=min_support,
+                    follower=follower,
+                    random_state=int(rng.integers(2**31 - 1)),
+                )
                 if cf is None:
                     skipped += 1
                     continue
@@ -456,34 +574,53 @@ def run_study(model, bundle: "Bundle", *, n_scenarios: int = 10, n_raters: int =
             for person in raters:
                 for cf in chosen:
                     sid = str(cf.sample_id)
-                    for cond, frames in (("original", cf.original),
-                                         ("counterfactual", cf.frames)):
-                        r = rater.rate(frames, person, rng,
-                                       occupancy_map=getattr(cf, "occupancy_map", None))
+                    for cond, frames in (("original", cf.original), ("counterfactual", cf.frames)):
+                        r = rater.rate(
+                            frames, person, rng, occupancy_map=getattr(cf, "occupancy_map", None)
+                        )
                         rows.append((person.participant_id, sid, cond, int(r.competence)))
             ratings = pd.DataFrame(rows, columns=["rater", "scenario", "condition", "rating"])
             mean, se = {}, {}
             for cond in CONDITIONS:
-                mean[cond], se[cond] = _mean_se(ratings.loc[ratings["condition"] == cond,
-                                                            "rating"])
-            improvement = (100.0 * (mean["counterfactual"] - mean["original"]) / mean["original"]
-                           if len(ratings) else float("nan"))
+                mean[cond], se[cond] = _mean_se(ratings.loc[ratings["condition"] == cond, "rating"])
+            improvement = (
+                100.0 * (mean["counterfactual"] - mean["original"]) / mean["original"]
+                if len(ratings)
+                else float("nan")
+            )
             fit = fit_mixed_model(ratings, random_effects) if len(chosen) >= 2 else None
             phases[name] = StudyPhase(
-                name=name, description=STUDY_PHASES[name],
+                name=name,
+                description=STUDY_PHASES[name],
                 scenarios=tuple(str(cf.sample_id) for cf in chosen),
-                counterfactuals=tuple(cfs), candidates=len(pool), skipped=skipped,
-                ratings=ratings, mean=MappingProxyType(mean), se=MappingProxyType(se),
-                improvement_pct=float(improvement), fit=fit)
+                counterfactuals=tuple(cfs),
+                candidates=len(pool),
+                skipped=skipped,
+                ratings=ratings,
+                mean=MappingProxyType(mean),
+                se=MappingProxyType(se),
+                improvement_pct=float(improvement),
+                fit=fit,
+            )
     finally:
         bar.close()
-    config = {"n_scenarios": n_scenarios, "n_raters": n_raters, "epsilon": epsilon,
-              "min_support": min_support, "follower": follower,
-              "random_effects": random_effects, "random_state": int(random_state),
-              "target": "competence", "held_out": len(test_ids),
-              "mode": mode if counterfactual is None else "custom",
-              "feasibility": (None if counterfactual is not None or mode != "realisable"
-                              else feasibility if isinstance(feasibility, str)
-                              else feasibility.to_dict())}
-    return StudyResult(MappingProxyType(phases), MappingProxyType(config),
-                       time.perf_counter() - t0)
+    config = {
+        "n_scenarios": n_scenarios,
+        "n_raters": n_raters,
+        "epsilon": epsilon,
+        "min_support": min_support,
+        "follower": follower,
+        "random_effects": random_effects,
+        "random_state": int(random_state),
+        "target": "competence",
+        "held_out": len(test_ids),
+        "mode": mode if counterfactual is None else "custom",
+        "feasibility": (
+            None
+            if counterfactual is not None or mode != "realisable"
+            else feasibility
+            if isinstance(feasibility, str)
+            else feasibility.to_dict()
+        ),
+    }
+    return StudyResult(MappingProxyType(phases), MappingProxyType(config), time.perf_counter() - t0)

@@ -12,28 +12,28 @@ from __future__ import annotations
 from .._io import external_resources, make_zip, write_bytes_atomic, write_text_atomic, zip_bytes
 from ..vocabulary import BUNDLE_VIEWS
 from .animation import (
-                        ANIMATION_FORMATS,
-                        FRAME_RENDERERS,
-                        animation_frames,
-                        animation_to_bytes,
-                        check_mp4,
-                        write_animation,
+    ANIMATION_FORMATS,
+    FRAME_RENDERERS,
+    animation_frames,
+    animation_to_bytes,
+    check_mp4,
+    write_animation,
 )
 from .render import (
-                        FIGURE_FORMATS,
-                        MIME_TYPES,
-                        figure_to_bytes,
-                        figures_to_bytes,
-                        write_figure,
+    FIGURE_FORMATS,
+    MIME_TYPES,
+    figure_to_bytes,
+    figures_to_bytes,
+    write_figure,
 )
 from .report import (
-                        BUNDLE_FIGURE_FORMATS,
-                        bundle_figures,
-                        bundle_file_name,
-                        explanation_bundle,
-                        explanation_json,
-                        warm_up,
-                        write_explanation_bundle,
+    BUNDLE_FIGURE_FORMATS,
+    bundle_figures,
+    bundle_file_name,
+    explanation_bundle,
+    explanation_json,
+    warm_up,
+    write_explanation_bundle,
 )
 
 __all__ = [

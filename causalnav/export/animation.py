@@ -1,5 +1,4 @@
-"""Animations to GIF/MP4/HTML: frames, encoders, write_animation.
-"""
+"""Animations to GIF/MP4/HTML: frames, encoders, write_animation."""
 
 from __future__ import annotations
 
@@ -10,8 +9,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from .._io import check_output_path, write_bytes_atomic
 from .. import vocabulary
+from .._io import check_output_path, write_bytes_atomic
 from ..exceptions import ConfigError
 from .render import (
     _as_figure_dict,
@@ -83,8 +82,9 @@ def _frame_indices(n: int, max_frames: int | None) -> list[int]:
     if max_frames is None or n <= max_frames:
         return list(range(n))
     if not (isinstance(max_frames, int) and max_frames >= 2):
-        raise ConfigError(f"max_frames={max_frames!r}; expected an int >= 2 (or None for all "
-                          "frames).")
+        raise ConfigError(
+            f"max_frames={max_frames!r}; expected an int >= 2 (or None for all frames)."
+        )
     # evenly spaced, first and last frame kept
     return sorted({round(i * (n - 1) / (max_frames - 1)) for i in range(max_frames)})
 
@@ -116,8 +116,10 @@ def animation_frames(fig: Any, *, max_frames: int | None = None) -> list[dict]:
     fig_dict = _as_figure_dict(fig)
     frames = fig_dict.get("frames") or []
     if not frames:
-        raise ConfigError("the figure has no animation frames; expected a plotly figure with "
-                          "`frames`. Use write_figure for a still image.")
+        raise ConfigError(
+            "the figure has no animation frames; expected a plotly figure with "
+            "`frames`. Use write_figure for a still image."
+        )
     by_name = {f["name"]: f for f in frames if f.get("name") is not None}
     data = copy.deepcopy(fig_dict.get("data") or [])
     layout = copy.deepcopy(fig_dict.get("layout") or {})
@@ -158,9 +160,16 @@ def _slider_labels(layout: dict) -> dict[str, dict]:
             if step.get("method", "animate") == "animate" and names and len(names) == 1:
                 out[str(names[0])] = {
                     "text": f"{prefix}{step.get('label', names[0])}{suffix}",
-                    "xref": "paper", "yref": "paper", "x": 1.0,
-                    "y": float(slider.get("y", -0.1)), "xanchor": "right", "yanchor": "top",
-                    "showarrow": False, "font": {"size": 16}, "name": "time"}
+                    "xref": "paper",
+                    "yref": "paper",
+                    "x": 1.0,
+                    "y": float(slider.get("y", -0.1)),
+                    "xanchor": "right",
+                    "yanchor": "top",
+                    "showarrow": False,
+                    "font": {"size": 16},
+                    "name": "time",
+                }
         if out:
             return out
     return {}
@@ -185,25 +194,28 @@ def _figure_fps(fig_dict: dict) -> float | None:
 FRAME_RENDERERS = vocabulary.FRAME_RENDERERS
 
 
-def _frame_source(fig_dict: dict, states: list[dict], width: int, height: int,
-                  scale: float, renderer: str):
+def _frame_source(
+    fig_dict: dict, states: list[dict], width: int, height: int, scale: float, renderer: str
+):
     """``(get(k) -> RGB image, renderer used)`` for the stills of an animation."""
     from . import raster
 
     if renderer not in FRAME_RENDERERS:
-        raise ConfigError(f"renderer={renderer!r}; expected one of "
-                          f"{', '.join(FRAME_RENDERERS)}.")
+        raise ConfigError(f"renderer={renderer!r}; expected one of {', '.join(FRAME_RENDERERS)}.")
     why = raster.unsupported(fig_dict, width, height) if renderer != "kaleido" else "asked for"
     if renderer == "pillow" and why is not None:
-        raise ConfigError(f"renderer='pillow' cannot paint this animation's frames ({why}); "
-                          "expected a figure like figures.topdown_animation's. Use "
-                          "renderer='kaleido' or 'auto'.", params=("renderer",))
+        raise ConfigError(
+            f"renderer='pillow' cannot paint this animation's frames ({why}); "
+            "expected a figure like figures.topdown_animation's. Use "
+            "renderer='kaleido' or 'auto'.",
+            params=("renderer",),
+        )
     if why is None:
-        return raster.frame_renderer(fig_dict, states, width=width, height=height,
-                                     scale=scale), "pillow"
+        return raster.frame_renderer(
+            fig_dict, states, width=width, height=height, scale=scale
+        ), "pillow"
     # one batch through the shared server, flattened one at a time as they are used
-    pngs = figures_to_bytes([(s, "png") for s in states], scale=scale, width=width,
-                            height=height)
+    pngs = figures_to_bytes([(s, "png") for s in states], scale=scale, width=width, height=height)
     return (lambda k: _flatten(pngs[k])), "kaleido"
 
 
@@ -240,8 +252,9 @@ def _gif_bytes(get, n: int, duration_ms: float) -> bytes:
     for k, im in enumerate(sample):
         # nearest neighbour keeps thin text and marks in their own colours
         montage.paste(im.resize((thumb_w, thumb_h), Image.Resampling.NEAREST), (0, k * thumb_h))
-    palette_im = montage.quantize(colors=255, method=Image.Quantize.MEDIANCUT,
-                                  dither=Image.Dither.NONE)
+    palette_im = montage.quantize(
+        colors=255, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE
+    )
     base_palette = palette_im.getpalette()
     assert base_palette is not None  # quantize() makes a palette image
     base_palette = base_palette[: 255 * 3]
@@ -256,7 +269,7 @@ def _gif_bytes(get, n: int, duration_ms: float) -> bytes:
         if k == 0:
             counts = np.bincount(np.asarray(frame).ravel(), minlength=256)
             background = int(counts.argmax())
-            palette = base_palette + base_palette[3 * background: 3 * background + 3]
+            palette = base_palette + base_palette[3 * background : 3 * background + 3]
         raw = frame.tobytes()
         if raw == previous:
             arr = np.asarray(frame).copy()
@@ -269,8 +282,16 @@ def _gif_bytes(get, n: int, duration_ms: float) -> bytes:
         frames.append(frame)
         previous = raw
     buf = io.BytesIO()
-    frames[0].save(buf, format="GIF", save_all=True, append_images=frames[1:],
-                   duration=duration_ms, loop=0, optimize=False, disposal=1)
+    frames[0].save(
+        buf,
+        format="GIF",
+        save_all=True,
+        append_images=frames[1:],
+        duration=duration_ms,
+        loop=0,
+        optimize=False,
+        disposal=1,
+    )
     return buf.getvalue()
 
 
@@ -284,9 +305,11 @@ def check_mp4() -> None:
 
         imageio_ffmpeg.get_ffmpeg_exe()
     except (ImportError, RuntimeError) as err:
-        raise ConfigError(f"MP4 export needs ffmpeg, which comes with the imageio-ffmpeg "
-                          f"package ({err}); install it (pip install imageio-ffmpeg) or "
-                          "export a GIF instead.") from err
+        raise ConfigError(
+            f"MP4 export needs ffmpeg, which comes with the imageio-ffmpeg "
+            f"package ({err}); install it (pip install imageio-ffmpeg) or "
+            "export a GIF instead."
+        ) from err
 
 
 def _mp4_bytes(get, n: int, fps: float) -> bytes:
@@ -304,9 +327,17 @@ def _mp4_bytes(get, n: int, fps: float) -> bytes:
     with tempfile.TemporaryDirectory(prefix="causalnav-mp4-") as tmp:
         out = os.path.join(tmp, "animation.mp4")
         writer = imageio_ffmpeg.write_frames(
-            out, (W, H), fps=fps, codec="libx264", pix_fmt_in="rgb24",
-            pix_fmt_out="yuv420p", macro_block_size=1, quality=8,
-            ffmpeg_log_level="error", output_params=["-movflags", "+faststart"])
+            out,
+            (W, H),
+            fps=fps,
+            codec="libx264",
+            pix_fmt_in="rgb24",
+            pix_fmt_out="yuv420p",
+            macro_block_size=1,
+            quality=8,
+            ffmpeg_log_level="error",
+            output_params=["-movflags", "+faststart"],
+        )
         writer.send(None)
         for k in range(n):
             im = first if k == 0 else get(k)
@@ -319,10 +350,17 @@ def _mp4_bytes(get, n: int, fps: float) -> bytes:
         return Path(out).read_bytes()
 
 
-def animation_to_bytes(fig: Any, fmt: str, *, fps: float | None = None,
-                       width: int | None = None, height: int | None = None,
-                       scale: float = 1.0, max_frames: int | None = None,
-                       renderer: str = "auto") -> bytes:
+def animation_to_bytes(
+    fig: Any,
+    fmt: str,
+    *,
+    fps: float | None = None,
+    width: int | None = None,
+    height: int | None = None,
+    scale: float = 1.0,
+    max_frames: int | None = None,
+    renderer: str = "auto",
+) -> bytes:
     """Render a plotly animation (a figure with ``frames``) to HTML, GIF or MP4 bytes.
 
     Parameters
@@ -370,10 +408,12 @@ def animation_to_bytes(fig: Any, fmt: str, *, fps: float | None = None,
         fps = _figure_fps(fig_dict) or _DEFAULT_FPS
     limit = _MAX_GIF_FPS if fmt == "gif" else 120.0
     if not (isinstance(fps, (int, float)) and 0 < fps <= limit):
-        hint = " (browsers slow down GIF frames shorter than 20 ms; use mp4 for more)" \
-            if fmt == "gif" else ""
-        raise ConfigError(f"fps={fps!r}; expected a number in (0, {limit:g}] for "
-                          f"{fmt}{hint}.")
+        hint = (
+            " (browsers slow down GIF frames shorter than 20 ms; use mp4 for more)"
+            if fmt == "gif"
+            else ""
+        )
+        raise ConfigError(f"fps={fps!r}; expected a number in (0, {limit:g}] for {fmt}{hint}.")
     n_total = len(fig_dict.get("frames") or [])
     states = animation_frames(fig_dict, max_frames=max_frames)
     w, h = _resolve_size(fig_dict, width, height)
@@ -385,10 +425,18 @@ def animation_to_bytes(fig: Any, fmt: str, *, fps: float | None = None,
     return _mp4_bytes(get, len(states), 1000.0 / frame_ms)
 
 
-def write_animation(fig: Any, path: str | os.PathLike, *, fmt: str | None = None,
-                    fps: float | None = None, width: int | None = None,
-                    height: int | None = None, scale: float = 1.0,
-                    max_frames: int | None = None, renderer: str = "auto") -> Path:
+def write_animation(
+    fig: Any,
+    path: str | os.PathLike,
+    *,
+    fmt: str | None = None,
+    fps: float | None = None,
+    width: int | None = None,
+    height: int | None = None,
+    scale: float = 1.0,
+    max_frames: int | None = None,
+    renderer: str = "auto",
+) -> Path:
     """Render an animation and write it to ``path`` atomically.
 
     ``fmt`` defaults to the file extension (.html, .gif, .mp4); the other arguments are
@@ -397,6 +445,16 @@ def write_animation(fig: Any, path: str | os.PathLike, *, fmt: str | None = None
     path = Path(path)
     fmt = _resolve_format(fmt, path, ANIMATION_FORMATS, "animation")
     check_output_path(path)
-    return write_bytes_atomic(path, animation_to_bytes(
-        fig, fmt, fps=fps, width=width, height=height, scale=scale, max_frames=max_frames,
-        renderer=renderer))
+    return write_bytes_atomic(
+        path,
+        animation_to_bytes(
+            fig,
+            fmt,
+            fps=fps,
+            width=width,
+            height=height,
+            scale=scale,
+            max_frames=max_frames,
+            renderer=renderer,
+        ),
+    )

@@ -43,19 +43,35 @@ from .._io import write_text_atomic
 from ..exceptions import ConfigError
 from ..geometry import wrap_angle
 
-__all__ = ["PLAN_FORMATS", "FRAME_ID", "TOPICS", "Plan", "plan_of", "write_plan",
-           "plan_format", "integrate_twists"]
+__all__ = [
+    "PLAN_FORMATS",
+    "FRAME_ID",
+    "TOPICS",
+    "Plan",
+    "plan_of",
+    "write_plan",
+    "plan_format",
+    "integrate_twists",
+]
 
 #: Plan file extensions and what they hold.
-PLAN_FORMATS = {".mcap": "ROS 2 bag, MCAP storage", ".db3": "ROS 2 bag, sqlite3 storage",
-                ".bag": "ROS 1 bag", ".csv": "CSV: t, x, y, theta, v, omega, v_lateral"}
+PLAN_FORMATS = {
+    ".mcap": "ROS 2 bag, MCAP storage",
+    ".db3": "ROS 2 bag, sqlite3 storage",
+    ".bag": "ROS 1 bag",
+    ".csv": "CSV: t, x, y, theta, v, omega, v_lateral",
+}
 
 #: The frame every pose is in: the bundle's world frame.
 FRAME_ID = "world"
 
-TOPICS = {"path": "/causalnav/plan", "pose": "/causalnav/plan/pose",
-          "cmd_vel": "/causalnav/plan/cmd_vel", "original_path": "/causalnav/original/path",
-          "original_pose": "/causalnav/original/pose"}
+TOPICS = {
+    "path": "/causalnav/plan",
+    "pose": "/causalnav/plan/pose",
+    "cmd_vel": "/causalnav/plan/cmd_vel",
+    "original_path": "/causalnav/original/path",
+    "original_pose": "/causalnav/original/pose",
+}
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,16 +107,26 @@ class Plan:
     def unicycle_drift(self) -> float:
         """How far (metres) a differential-drive base ends up from the plan at worst when it
         follows ``(v, omega)`` alone, ignoring ``v_lateral``."""
-        px, py, _ = integrate_twists(self.t, (self.x[0], self.y[0], self.theta[0]), self.v,
-                                     np.zeros_like(self.v), self.omega)
+        px, py, _ = integrate_twists(
+            self.t, (self.x[0], self.y[0], self.theta[0]), self.v, np.zeros_like(self.v), self.omega
+        )
         return float(np.max(np.hypot(px - self.x, py - self.y)))
 
     def table(self):
         """The CSV table: ``t, x, y, theta, v, omega, v_lateral``."""
         import pandas as pd
 
-        return pd.DataFrame({"t": self.t, "x": self.x, "y": self.y, "theta": self.theta,
-                             "v": self.v, "omega": self.omega, "v_lateral": self.v_lateral})
+        return pd.DataFrame(
+            {
+                "t": self.t,
+                "x": self.x,
+                "y": self.y,
+                "theta": self.theta,
+                "v": self.v,
+                "omega": self.omega,
+                "v_lateral": self.v_lateral,
+            }
+        )
 
 
 def _twists(t, x, y, theta) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -162,9 +188,18 @@ def plan_of(counterfactual) -> Plan:
     v, vl, w = _twists(t, x, y, theta)
     o = counterfactual.original
     original = o[["robot_x", "robot_y", "robot_theta"]].to_numpy(float)
-    return Plan(sample_id=str(counterfactual.sample_id), t=t, x=x, y=y, theta=theta, v=v,
-                v_lateral=vl, omega=w, original=original,
-                repaired=bool(getattr(counterfactual, "repaired", False)))
+    return Plan(
+        sample_id=str(counterfactual.sample_id),
+        t=t,
+        x=x,
+        y=y,
+        theta=theta,
+        v=v,
+        v_lateral=vl,
+        omega=w,
+        original=original,
+        repaired=bool(getattr(counterfactual, "repaired", False)),
+    )
 
 
 def plan_format(path: str | os.PathLike) -> str:
@@ -172,13 +207,17 @@ def plan_format(path: str | os.PathLike) -> str:
     ext = os.path.splitext(str(path))[1].lower()
     if ext not in PLAN_FORMATS:
         choices = "; ".join(f"{k} ({v})" for k, v in PLAN_FORMATS.items())
-        raise ConfigError(f"plan file {str(path)!r}: unknown extension {ext or '(none)'}; "
-                          f"expected one of {choices}.", params=("out",))
+        raise ConfigError(
+            f"plan file {str(path)!r}: unknown extension {ext or '(none)'}; "
+            f"expected one of {choices}.",
+            params=("out",),
+        )
     return ext
 
 
-def write_plan(plan: Plan, path: str | os.PathLike, *, frame_id: str = FRAME_ID,
-               start_time: float = 0.0) -> Path:
+def write_plan(
+    plan: Plan, path: str | os.PathLike, *, frame_id: str = FRAME_ID, start_time: float = 0.0
+) -> Path:
     """Write ``plan`` to ``path``; the format follows the extension (:data:`PLAN_FORMATS`).
 
     The file appears only when complete (written in a temporary folder, then moved).
@@ -205,32 +244,38 @@ def _write_bag(plan: Plan, tmp: Path, ext: str, frame_id: str, start: float) -> 
 
         out = tmp / "plan.bag"
         with Writer1(out) as writer:
-            conns = {topic: writer.add_connection(topic, msgtype, typestore=store)
-                     for topic, msgtype in _topic_types()}
+            conns = {
+                topic: writer.add_connection(topic, msgtype, typestore=store)
+                for topic, msgtype in _topic_types()
+            }
             for topic, stamp, msg in messages:
-                writer.write(conns[topic], stamp, store.serialize_ros1(msg, dict(
-                    _topic_types())[topic]))
+                writer.write(
+                    conns[topic], stamp, store.serialize_ros1(msg, dict(_topic_types())[topic])
+                )
         return out
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     plugin = StoragePlugin.MCAP if ext == ".mcap" else StoragePlugin.SQLITE3
     folder = tmp / "plan"
     with Writer(folder, version=9, storage_plugin=plugin) as writer:
-        conns = {topic: writer.add_connection(topic, msgtype, typestore=store)
-                 for topic, msgtype in _topic_types()}
+        conns = {
+            topic: writer.add_connection(topic, msgtype, typestore=store)
+            for topic, msgtype in _topic_types()
+        }
         for topic, stamp, msg in messages:
-            writer.write(conns[topic], stamp, store.serialize_cdr(msg, dict(
-                _topic_types())[topic]))
+            writer.write(conns[topic], stamp, store.serialize_cdr(msg, dict(_topic_types())[topic]))
     made = [p for p in folder.iterdir() if p.suffix == ext]
     return made[0]
 
 
 def _topic_types() -> list[tuple[str, str]]:
-    return [(TOPICS["path"], "nav_msgs/msg/Path"),
-            (TOPICS["pose"], "geometry_msgs/msg/PoseStamped"),
-            (TOPICS["cmd_vel"], "geometry_msgs/msg/Twist"),
-            (TOPICS["original_path"], "nav_msgs/msg/Path"),
-            (TOPICS["original_pose"], "geometry_msgs/msg/PoseStamped")]
+    return [
+        (TOPICS["path"], "nav_msgs/msg/Path"),
+        (TOPICS["pose"], "geometry_msgs/msg/PoseStamped"),
+        (TOPICS["cmd_vel"], "geometry_msgs/msg/Twist"),
+        (TOPICS["original_path"], "nav_msgs/msg/Path"),
+        (TOPICS["original_pose"], "geometry_msgs/msg/PoseStamped"),
+    ]
 
 
 def _messages(plan: Plan, store, frame_id: str, start: float, ros1: bool):
@@ -245,24 +290,36 @@ def _messages(plan: Plan, store, frame_id: str, start: float, ros1: bool):
 
     def header(ns: int, seq: int):
         stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-        return (Header(seq=seq, stamp=stamp, frame_id=frame_id) if ros1
-                else Header(stamp=stamp, frame_id=frame_id))
+        return (
+            Header(seq=seq, stamp=stamp, frame_id=frame_id)
+            if ros1
+            else Header(stamp=stamp, frame_id=frame_id)
+        )
 
     def pose(ns, seq, x, y, th):
-        return PoseStamped(header=header(ns, seq), pose=Pose(
-            position=Point(x=float(x), y=float(y), z=0.0),
-            orientation=Quat(x=0.0, y=0.0, z=math.sin(th / 2), w=math.cos(th / 2))))
+        return PoseStamped(
+            header=header(ns, seq),
+            pose=Pose(
+                position=Point(x=float(x), y=float(y), z=0.0),
+                orientation=Quat(x=0.0, y=0.0, z=math.sin(th / 2), w=math.cos(th / 2)),
+            ),
+        )
 
     ns = [int(round((start + ti) * 1e9)) for ti in plan.t]
-    planned = [pose(n, i, x, y, th) for i, (n, x, y, th)
-               in enumerate(zip(ns, plan.x, plan.y, plan.theta))]
+    planned = [
+        pose(n, i, x, y, th) for i, (n, x, y, th) in enumerate(zip(ns, plan.x, plan.y, plan.theta))
+    ]
     recorded = [pose(n, i, *p) for i, (n, p) in enumerate(zip(ns, plan.original))]
     yield TOPICS["path"], ns[0], Path_(header=header(ns[0], 0), poses=planned)
     yield TOPICS["original_path"], ns[0], Path_(header=header(ns[0], 0), poses=recorded)
     for i, n in enumerate(ns):
         yield TOPICS["pose"], n, planned[i]
         yield TOPICS["original_pose"], n, recorded[i]
-        yield TOPICS["cmd_vel"], n, Twist(
-            linear=Vector3(x=float(plan.v[i]), y=float(plan.v_lateral[i]), z=0.0),
-            angular=Vector3(x=0.0, y=0.0, z=float(plan.omega[i])))
-
+        yield (
+            TOPICS["cmd_vel"],
+            n,
+            Twist(
+                linear=Vector3(x=float(plan.v[i]), y=float(plan.v_lateral[i]), z=0.0),
+                angular=Vector3(x=0.0, y=0.0, z=float(plan.omega[i])),
+            ),
+        )

@@ -73,21 +73,25 @@ _HTML_DIV_ID = "causalnav-figure"  # fixed, so the same figure gives the same HT
 
 # --- formats --------------------------------------------------------------------------------
 
-def _resolve_format(fmt: str | None, path: Path | None, allowed: tuple[str, ...],
-                    what: str) -> str:
+
+def _resolve_format(fmt: str | None, path: Path | None, allowed: tuple[str, ...], what: str) -> str:
     if fmt is None:
         if path is None or not path.suffix:
-            raise ConfigError(f"cannot tell the {what} format of {str(path)!r}: no file "
-                              f"extension; expected one of {', '.join(allowed)}. Add an "
-                              "extension or pass fmt=.")
+            raise ConfigError(
+                f"cannot tell the {what} format of {str(path)!r}: no file "
+                f"extension; expected one of {', '.join(allowed)}. Add an "
+                "extension or pass fmt=."
+            )
         fmt = path.suffix
         source = f"the extension of {path.name!r}"
     else:
         source = "fmt"
     fmt = str(fmt).lower().lstrip(".")
     if fmt not in allowed:
-        raise ConfigError(f"unknown {what} format {fmt!r} (from {source}); expected one of "
-                          f"{', '.join(allowed)}. Use a matching file extension or pass fmt=.")
+        raise ConfigError(
+            f"unknown {what} format {fmt!r} (from {source}); expected one of "
+            f"{', '.join(allowed)}. Use a matching file extension or pass fmt=."
+        )
     return fmt
 
 
@@ -97,8 +101,7 @@ def _as_figure_dict(fig: Any) -> dict:
         return fig.to_dict()
     if isinstance(fig, dict):
         return copy.deepcopy(fig)
-    raise ConfigError(f"expected a plotly figure (go.Figure or dict), got "
-                      f"{type(fig).__name__}.")
+    raise ConfigError(f"expected a plotly figure (go.Figure or dict), got {type(fig).__name__}.")
 
 
 def _resolve_size(fig_dict: dict, width: int | None, height: int | None) -> tuple[int, int]:
@@ -112,8 +115,9 @@ def _resolve_size(fig_dict: dict, width: int | None, height: int | None) -> tupl
     w = width or layout.get("width") or tmpl.get("width") or pio.defaults.default_width
     h = height or layout.get("height") or tmpl.get("height") or pio.defaults.default_height
     if w <= 0 or h <= 0:
-        raise ConfigError(f"image size {w} x {h} px is impossible; expected positive width "
-                          "and height.")
+        raise ConfigError(
+            f"image size {w} x {h} px is impossible; expected positive width and height."
+        )
     return int(w), int(h)
 
 
@@ -145,15 +149,28 @@ def _find_browser() -> str:
             path = Chromium.find_browser(skip_local=False)
         except Exception:  # noqa: BLE001 - the lookup is best effort; fall back to PATH
             path = None
-        path = path or next((p for p in map(shutil.which, (
-            "chromium", "chromium-browser", "google-chrome", "chrome")) if p), None)
+        path = path or next(
+            (
+                p
+                for p in map(
+                    shutil.which, ("chromium", "chromium-browser", "google-chrome", "chrome")
+                )
+                if p
+            ),
+            None,
+        )
     if not path or not (os.path.isfile(path) and os.access(path, os.X_OK)):
-        where = f"BROWSER_PATH={path!r} is not an executable" if os.environ.get(
-            "BROWSER_PATH") else "no Chromium or Chrome found"
-        raise ConfigError(f"static image export needs a Chromium browser: {where}. "
-                          "Install Debian's package (apt-get install -y chromium) or set "
-                          "BROWSER_PATH to a Chrome/Chromium executable; HTML export works "
-                          "without one.")
+        where = (
+            f"BROWSER_PATH={path!r} is not an executable"
+            if os.environ.get("BROWSER_PATH")
+            else "no Chromium or Chrome found"
+        )
+        raise ConfigError(
+            f"static image export needs a Chromium browser: {where}. "
+            "Install Debian's package (apt-get install -y chromium) or set "
+            "BROWSER_PATH to a Chrome/Chromium executable; HTML export works "
+            "without one."
+        )
     return path
 
 
@@ -217,30 +234,35 @@ def _call_server(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
             if worker.is_alive() and server_thread is not None and not server_thread.is_alive():
                 kaleido.stop_sync_server(silence_warnings=True)
                 _server_started = False
-                raise ConfigError("the Chromium browser used for static image export stopped "
-                                  "while starting; expected a working Chromium. Check that "
-                                  "`chromium --headless --no-sandbox --dump-dom about:blank` "
-                                  "runs, or set BROWSER_PATH to another Chrome/Chromium.")
+                raise ConfigError(
+                    "the Chromium browser used for static image export stopped "
+                    "while starting; expected a working Chromium. Check that "
+                    "`chromium --headless --no-sandbox --dump-dom about:blank` "
+                    "runs, or set BROWSER_PATH to another Chrome/Chromium."
+                )
     if "error" in result:
         err = result["error"]
-        if ("ChromeNotFound" in type(err).__name__
-                or "Kaleido requires Google Chrome" in str(err)):
-            raise ConfigError(f"static image export could not start Chromium ({err}); install "
-                              "chromium or set BROWSER_PATH.") from err
+        if "ChromeNotFound" in type(err).__name__ or "Kaleido requires Google Chrome" in str(err):
+            raise ConfigError(
+                f"static image export could not start Chromium ({err}); install "
+                "chromium or set BROWSER_PATH."
+            ) from err
         raise err
     return result["value"]
 
 
 # --- figures ------------------------------------------------------------------------------------
 
-def _html_bytes(fig_dict: dict, width: int | None, height: int | None, *,
-                auto_play: bool = False) -> bytes:
+
+def _html_bytes(
+    fig_dict: dict, width: int | None, height: int | None, *, auto_play: bool = False
+) -> bytes:
     import plotly.io as pio
 
     html = pio.to_html(
         fig_dict,
-        include_plotlyjs=True,   # inline plotly.js: the file works offline
-        include_mathjax=False,   # never the MathJax CDN
+        include_plotlyjs=True,  # inline plotly.js: the file works offline
+        include_mathjax=False,  # never the MathJax CDN
         full_html=True,
         auto_play=auto_play,
         validate=False,
@@ -251,8 +273,9 @@ def _html_bytes(fig_dict: dict, width: int | None, height: int | None, *,
     return html.encode("utf-8")
 
 
-def figure_to_bytes(fig: Any, fmt: str, *, scale: float = 2.0, width: int | None = None,
-                    height: int | None = None) -> bytes:
+def figure_to_bytes(
+    fig: Any, fmt: str, *, scale: float = 2.0, width: int | None = None, height: int | None = None
+) -> bytes:
     """Render a plotly figure to the bytes of a PNG, SVG, PDF or self-contained HTML file.
 
     Parameters
@@ -282,8 +305,9 @@ def figure_to_bytes(fig: Any, fmt: str, *, scale: float = 2.0, width: int | None
     return figures_to_bytes([(fig, fmt)], scale=scale, width=width, height=height)[0]
 
 
-def figures_to_bytes(items, *, scale: float = 2.0, width: int | None = None,
-                     height: int | None = None) -> list[bytes]:
+def figures_to_bytes(
+    items, *, scale: float = 2.0, width: int | None = None, height: int | None = None
+) -> list[bytes]:
     """Render several figures at once: :func:`figure_to_bytes` for each ``(fig, fmt)`` pair.
 
     The renders kaleido makes go to the shared server as one batch, which it spreads over
@@ -327,24 +351,41 @@ def figures_to_bytes(items, *, scale: float = 2.0, width: int | None = None,
 
     with tempfile.TemporaryDirectory(prefix="causalnav-figures-") as tmp:
         paths = {k: Path(tmp) / f"figure{k:05d}.{jobs[k][1]}" for k in static}
-        specs = [{"fig": jobs[k][0], "path": paths[k],
-                  "opts": {"format": jobs[k][1], "width": sizes[k][0],
-                           "height": sizes[k][1], "scale": scale}} for k in static]
+        specs = [
+            {
+                "fig": jobs[k][0],
+                "path": paths[k],
+                "opts": {
+                    "format": jobs[k][1],
+                    "width": sizes[k][0],
+                    "height": sizes[k][1],
+                    "scale": scale,
+                },
+            }
+            for k in static
+        ]
         # cancel_on_error=True: a failed figure raises instead of silently going missing
         _call_server(kaleido.write_fig_from_object_sync, specs, cancel_on_error=True)
         for k in static:
             data = paths[k].read_bytes()
             fmt = jobs[k][1]
-            out[k] = (_canonical_svg(data) if fmt == "svg" else
-                      _canonical_pdf(data) if fmt == "pdf" else data)
+            out[k] = (
+                _canonical_svg(data)
+                if fmt == "svg"
+                else _canonical_pdf(data)
+                if fmt == "pdf"
+                else data
+            )
     return out
 
 
 # plotly.js names SVG ids after a random per-plot uid (``clip3f9a2cxyplot``, ``defs-3f9a2c``)
 # and the trace uids, random unless set (figure_to_bytes sets them); renaming the ids in
 # order of first appearance makes the same figure give the same SVG bytes.
-_SVG_ID = re.compile(r"""(\bid=")([^"]+)(")|(url\(['"]?#)([^)'"]+)(['"]?\))|"""
-                     r"""((?:xlink:)?href="#)([^"]+)(")""")
+_SVG_ID = re.compile(
+    r"""(\bid=")([^"]+)(")|(url\(['"]?#)([^)'"]+)(['"]?\))|"""
+    r"""((?:xlink:)?href="#)([^"]+)(")"""
+)
 
 
 def _canonical_svg(data: bytes) -> bytes:
@@ -371,9 +412,15 @@ def _canonical_pdf(data: bytes) -> bytes:
     return _PDF_DATE.sub(rb"\g<1>19800101000000", data)
 
 
-def write_figure(fig: Any, path: str | os.PathLike, *, fmt: str | None = None,
-                 scale: float = 2.0, width: int | None = None,
-                 height: int | None = None) -> Path:
+def write_figure(
+    fig: Any,
+    path: str | os.PathLike,
+    *,
+    fmt: str | None = None,
+    scale: float = 2.0,
+    width: int | None = None,
+    height: int | None = None,
+) -> Path:
     """Render ``fig`` and write it to ``path`` atomically.
 
     Parameters
@@ -400,5 +447,6 @@ def write_figure(fig: Any, path: str | os.PathLike, *, fmt: str | None = None,
     path = Path(path)
     fmt = _resolve_format(fmt, path, FIGURE_FORMATS, "figure")
     check_output_path(path)  # fail before a possibly slow render
-    return write_bytes_atomic(path, figure_to_bytes(fig, fmt, scale=scale, width=width,
-                                                    height=height))
+    return write_bytes_atomic(
+        path, figure_to_bytes(fig, fmt, scale=scale, width=width, height=height)
+    )

@@ -1,13 +1,13 @@
-"""The explanation bundle: explain.json, figures, the README, one zip.
-"""
+"""The explanation bundle: explain.json, figures, the README, one zip."""
 
 from __future__ import annotations
 
 import os
 import re
 import threading
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from .._io import check_output_path, write_bytes_atomic, zip_bytes
 from ..exceptions import ConfigError
@@ -53,13 +53,15 @@ def warm_up() -> threading.Thread:
 
         def run() -> None:
             try:
-                figures_to_bytes([({"data": [], "layout": {}}, "png")], scale=1, width=10,
-                                 height=10)
+                figures_to_bytes(
+                    [({"data": [], "layout": {}}, "png")], scale=1, width=10, height=10
+                )
             except Exception:  # noqa: BLE001 - reported by the export that needs the server
                 pass
 
-        _warm_up_thread = threading.Thread(target=run, name="causalnav-kaleido-warm-up",
-                                           daemon=True)
+        _warm_up_thread = threading.Thread(
+            target=run, name="causalnav-kaleido-warm-up", daemon=True
+        )
         _warm_up_thread.start()
         return _warm_up_thread
 
@@ -75,8 +77,9 @@ def explanation_json(explanation) -> str:
     return json.dumps(explanation.to_dict(), allow_nan=False) + "\n"
 
 
-def _check_bundle_options(view: str, follower: str, figure_formats,
-                          gif_max_frames) -> tuple[str, ...]:
+def _check_bundle_options(
+    view: str, follower: str, figure_formats, gif_max_frames
+) -> tuple[str, ...]:
     problems = []
     if view not in BUNDLE_VIEWS:
         problems.append(f"view={view!r}: expected one of {', '.join(BUNDLE_VIEWS)}")
@@ -91,10 +94,14 @@ def _check_bundle_options(view: str, follower: str, figure_formats,
             problems.append(f"figure format {fmt!r}: expected some of {', '.join(FIGURE_FORMATS)}")
         elif f not in formats:
             formats.append(f)
-    if gif_max_frames is not None and (isinstance(gif_max_frames, bool) or not isinstance(
-            gif_max_frames, int) or gif_max_frames < 2):
-        problems.append(f"gif_max_frames={gif_max_frames!r}: expected an int >= 2, or None "
-                        "for every frame")
+    if gif_max_frames is not None and (
+        isinstance(gif_max_frames, bool)
+        or not isinstance(gif_max_frames, int)
+        or gif_max_frames < 2
+    ):
+        problems.append(
+            f"gif_max_frames={gif_max_frames!r}: expected an int >= 2, or None for every frame"
+        )
     if problems:
         raise ConfigError("cannot build the explanation bundle: " + "; ".join(problems) + ".")
     return tuple(formats)
@@ -113,15 +120,34 @@ def bundle_file_name(sample_id: str, target: str) -> str:
     return f"explanation_{safe}_{target}.zip"
 
 
-def _reproduce_args(bundle_source: str, sample_id: str, target: str, mode: str,
-                    epsilon: float, min_support: int, view: str, follower: str,
-                    include_gif: bool,
-                    formats: tuple[str, ...], gif_max_frames: int | None) -> list[str]:
+def _reproduce_args(
+    bundle_source: str,
+    sample_id: str,
+    target: str,
+    mode: str,
+    epsilon: float,
+    min_support: int,
+    view: str,
+    follower: str,
+    include_gif: bool,
+    formats: tuple[str, ...],
+    gif_max_frames: int | None,
+) -> list[str]:
     """The ``explain`` arguments (after ``MODEL.json``) that rebuild the same bundle, less
     ``--bundle-out``: the search's (up to ``--min-support``), then the bundle's options."""
-    args = [bundle_source or "BUNDLE", "--sample", str(sample_id), "--target", target,
-            "--mode", mode, "--epsilon", repr(float(epsilon)),
-            "--min-support", str(int(min_support))]
+    args = [
+        bundle_source or "BUNDLE",
+        "--sample",
+        str(sample_id),
+        "--target",
+        target,
+        "--mode",
+        mode,
+        "--epsilon",
+        repr(float(epsilon)),
+        "--min-support",
+        str(int(min_support)),
+    ]
     if view != "world":
         args += ["--view", view]
     if follower != "replay":
@@ -162,12 +188,22 @@ def _plan_members(cf) -> dict[str, bytes]:
     return out
 
 
-def explanation_bundle(model, bundle, sample_id: str, *, target: str = "competence",
-                       epsilon: float = 0.9, min_support: int = 5,
-                       mode: str = "realisable", view: str = "world",
-                       follower: str = "replay", include_gif: bool = True,
-                       figure_formats=BUNDLE_FIGURE_FORMATS,
-                       gif_max_frames: int | None = None, feasibility="all") -> bytes:
+def explanation_bundle(
+    model,
+    bundle,
+    sample_id: str,
+    *,
+    target: str = "competence",
+    epsilon: float = 0.9,
+    min_support: int = 5,
+    mode: str = "realisable",
+    view: str = "world",
+    follower: str = "replay",
+    include_gif: bool = True,
+    figure_formats=BUNDLE_FIGURE_FORMATS,
+    gif_max_frames: int | None = None,
+    feasibility="all",
+) -> bytes:
     """A shareable, reproducible .zip explaining one sample's counterfactual.
 
     docs/export.md, "Explanation bundle", lists the members in their order (README.md,
@@ -187,15 +223,28 @@ def explanation_bundle(model, bundle, sample_id: str, *, target: str = "competen
     ConfigError
         A bad option, an unknown sample, or no Chromium for PNG, SVG or PDF figures.
     """
-    return zip_bytes(_explanation_members(
-        model, bundle, sample_id, target=target, epsilon=epsilon, min_support=min_support,
-        mode=mode, view=view, follower=follower, include_gif=include_gif,
-        figure_formats=figure_formats, gif_max_frames=gif_max_frames,
-        feasibility=feasibility))
+    return zip_bytes(
+        _explanation_members(
+            model,
+            bundle,
+            sample_id,
+            target=target,
+            epsilon=epsilon,
+            min_support=min_support,
+            mode=mode,
+            view=view,
+            follower=follower,
+            include_gif=include_gif,
+            figure_formats=figure_formats,
+            gif_max_frames=gif_max_frames,
+            feasibility=feasibility,
+        )
+    )
 
 
-def write_explanation_bundle(model, bundle, sample_id: str, path: str | os.PathLike,
-                             **options) -> Path:
+def write_explanation_bundle(
+    model, bundle, sample_id: str, path: str | os.PathLike, **options
+) -> Path:
     """Build :func:`explanation_bundle` and write it to ``path`` atomically.
 
     The target is checked before the (slow) build; nothing is written unless the whole
@@ -222,27 +271,51 @@ def bundle_figures(model, explanation) -> dict[str, Any]:
     outcomes = result.targets
     figs: dict[str, Any] = {}
     figs["dag"] = figures.dag_figure(
-        list(model.structure_.edges), node_info=figures.model_node_info(model),
+        list(model.structure_.edges),
+        node_info=figures.model_node_info(model),
         highlight=(*changed, *outcomes) if changed else (),
-        title=(f"Causal model; highlighted: what the counterfactual of {sid} changes"
-               if changed else None))
+        title=(
+            f"Causal model; highlighted: what the counterfactual of {sid} changes"
+            if changed
+            else None
+        ),
+    )
     for outcome in outcomes:
         parents = model.parents(outcome)
         figs[f"cpd_{outcome}"] = figures.cpd_heatmap(
-            parents, model.probability_table(outcome), model.support_table(parents),
+            parents,
+            model.probability_table(outcome),
+            model.support_table(parents),
             fixed={v: start[v] for v in parents if v not in (pos, rot)},
-            min_support=result.min_support, target=outcome, epsilon=result.epsilon)
+            min_support=result.min_support,
+            target=outcome,
+            epsilon=result.epsilon,
+        )
     figs["search"] = figures.search_figure(result, space=figure_space(model, explanation))
     for variable in (pos, rot):
         marks = {start[variable], solution.get(variable, start[variable])}
-        figs[f"clusters_{variable}"] = figures.cluster_figure(model.discretizer_, variable,
-                                                              highlight=sorted(marks))
+        figs[f"clusters_{variable}"] = figures.cluster_figure(
+            model.discretizer_, variable, highlight=sorted(marks)
+        )
     return figs
 
 
-def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_support, mode,
-                         view, follower, include_gif, figure_formats, gif_max_frames,
-                         feasibility="all") -> dict[str, bytes]:
+def _explanation_members(
+    model,
+    bundle,
+    sample_id,
+    *,
+    target,
+    epsilon,
+    min_support,
+    mode,
+    view,
+    follower,
+    include_gif,
+    figure_formats,
+    gif_max_frames,
+    feasibility="all",
+) -> dict[str, bytes]:
     # heavy and higher-level modules on first use: `import causalnav` stays light
     from .. import figures
     from .._version import __version__
@@ -251,8 +324,16 @@ def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_suppo
     from ..search.trajectory import round_trip
 
     formats = _check_bundle_options(view, follower, figure_formats, gif_max_frames)
-    explanation = explain_sample(model, bundle, sample_id, target=target, epsilon=epsilon,
-                                 min_support=min_support, mode=mode, feasibility=feasibility)
+    explanation = explain_sample(
+        model,
+        bundle,
+        sample_id,
+        target=target,
+        epsilon=epsilon,
+        min_support=min_support,
+        mode=mode,
+        feasibility=feasibility,
+    )
     if set(formats) & {"png", "svg", "pdf"}:
         # Chromium starts while the synthesis, the figures and the animation are made; only
         # once the sample is known to exist (a browser starting makes a failing run slow
@@ -282,25 +363,28 @@ def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_suppo
             needs = "/".join(f for f in formats if f != "html")
             rendered["error"] = ConfigError(
                 f"{err} The bundle's {needs} figures need it; figure_formats=('html',) or () "
-                "builds the bundle without a browser.", params=("figure_formats",))
+                "builds the bundle without a browser.",
+                params=("figure_formats",),
+            )
             rendered["error"].__cause__ = err
         except BaseException as err:  # noqa: BLE001 - re-raised below
             rendered["error"] = err
 
-    worker = threading.Thread(target=draw_figures, name="causalnav-bundle-figures",
-                              daemon=True)
+    worker = threading.Thread(target=draw_figures, name="causalnav-bundle-figures", daemon=True)
     worker.start()
 
     gif_frames = None
     if cf is not None:  # solved
-        members["counterfactual.csv"] = cf.frames.to_csv(
-            index=False, lineterminator="\n").encode("utf-8")
+        members["counterfactual.csv"] = cf.frames.to_csv(index=False, lineterminator="\n").encode(
+            "utf-8"
+        )
         members.update(_plan_members(cf))
         animation = figures.topdown_animation(cf, view=view)
         members["animation.html"] = animation_to_bytes(animation, "html")
         if include_gif:
-            members["animation.gif"] = animation_to_bytes(animation, "gif",
-                                                          max_frames=gif_max_frames)
+            members["animation.gif"] = animation_to_bytes(
+                animation, "gif", max_frames=gif_max_frames
+            )
             gif_frames = len(_frame_indices(len(animation.frames), gif_max_frames))
     worker.join()
     if "error" in rendered:
@@ -309,16 +393,47 @@ def _explanation_members(model, bundle, sample_id, *, target, epsilon, min_suppo
         members[f"figures/{name}.{fmt}"] = data
 
     readme = _bundle_readme(
-        model, bundle, explanation, cf, round_trip(model, cf) if cf is not None else None, members,
-        gif_frames, view=view, follower=follower, version=__version__,
-        command_args=_reproduce_args(bundle.source, sid, target, mode, epsilon, min_support,
-                                     view, follower, include_gif, formats, gif_max_frames))
+        model,
+        bundle,
+        explanation,
+        cf,
+        round_trip(model, cf) if cf is not None else None,
+        members,
+        gif_frames,
+        view=view,
+        follower=follower,
+        version=__version__,
+        command_args=_reproduce_args(
+            bundle.source,
+            sid,
+            target,
+            mode,
+            epsilon,
+            min_support,
+            view,
+            follower,
+            include_gif,
+            formats,
+            gif_max_frames,
+        ),
+    )
     return {"README.md": readme.encode("utf-8"), **members}
 
 
-def _bundle_readme(model, bundle, explanation, cf, trip, members: Mapping[str, bytes],
-                   gif_frames: int | None, *, view: str, follower: str, version: str,
-                   command_args: list[str]) -> str:
+def _bundle_readme(
+    model,
+    bundle,
+    explanation,
+    cf,
+    trip,
+    members: Mapping[str, bytes],
+    gif_frames: int | None,
+    *,
+    view: str,
+    follower: str,
+    version: str,
+    command_args: list[str],
+) -> str:
     import json
     import shlex
 
@@ -327,59 +442,90 @@ def _bundle_readme(model, bundle, explanation, cf, trip, members: Mapping[str, b
     artifact = json.loads(members["model.json"])
     config = artifact["config"]
     name = bundle_file_name(sid, target)
-    folder = name[:-len(".zip")]
-    lam = ", ".join(f"{v} = {k}" for v, k in model.cardinality_.items()
-                    if v not in ("competence", "intention"))
-    status = {"solved": f"solved ({result.mode} mode, tier {result.tier}), {len(result.path)} "
-                        f"single-interval step(s), {result.expanded} states expanded",
-              "already_high": "already high (nothing to change)",
-              "no_solution": f"no solution ({result.expanded} states expanded)"}[result.status]
+    folder = name[: -len(".zip")]
+    lam = ", ".join(
+        f"{v} = {k}" for v, k in model.cardinality_.items() if v not in ("competence", "intention")
+    )
+    status = {
+        "solved": f"solved ({result.mode} mode, tier {result.tier}), {len(result.path)} "
+        f"single-interval step(s), {result.expanded} states expanded",
+        "already_high": "already high (nothing to change)",
+        "no_solution": f"no solution ({result.expanded} states expanded)",
+    }[result.status]
     estimator = config["estimator"] + (
         f" (equivalent sample size {config['equivalent_sample_size']:g})"
-        if config["estimator"] == "bdeu" else "")
-    lines = [f"# Explanation of sample {sid} ({target})", "",
-             f"Built by causalnav {version} (`causalnav.export.explanation_bundle`) from the "
-             f"model in `model.json` and sample {sid} of the dataset bundle "
-             f"{bundle.meta.name!r}.", "",
-             "## The explanation", "", _words_markdown(explanation.words)]
+        if config["estimator"] == "bdeu"
+        else ""
+    )
+    lines = [
+        f"# Explanation of sample {sid} ({target})",
+        "",
+        f"Built by causalnav {version} (`causalnav.export.explanation_bundle`) from the "
+        f"model in `model.json` and sample {sid} of the dataset bundle "
+        f"{bundle.meta.name!r}.",
+        "",
+        "## The explanation",
+        "",
+        _words_markdown(explanation.words),
+    ]
     if explanation.step_words:
-        lines += ["", "Path (one single-interval change per step):", "",
-                  *explanation.step_words]
+        lines += ["", "Path (one single-interval change per step):", "", *explanation.step_words]
     if cf is not None:
         p_new = ", ".join(f"P({o} high) = {cf.probabilities[o]:.2f}" for o in cf.probabilities)
         p_old = ", ".join(f"{cf.original_probabilities[o]:.2f}" for o in cf.original_probabilities)
-        lines += ["", "## The counterfactual behaviour", "",
-                  f"The robot follows position cluster {cf.position_cluster} and rotation "
-                  f"cluster {cf.rotation_cluster} (`counterfactual.csv`, `animation.html`"
-                  + (", `animation.gif`" if gif_frames else "") + "). Its trajectory lands "
-                  f"in the state {dict(cf.realised_state)}, where the model gives "
-                  f"P({target} high) = {cf.realised_probability:.2f} (support "
-                  f"{cf.realised_support}). With the follower's motion as well, the model "
-                  f"gives {p_new} (original: {p_old}).", "",
-                  "The plan a robot loads: `plan.csv` (t, x, y, theta, v, omega, v_lateral) "
-                  "and `plan.mcap` (ROS 2: nav_msgs/Path, timed PoseStamped, Twist "
-                  "commands, the original robot for comparison; frame `world`).", ""]
+        lines += [
+            "",
+            "## The counterfactual behaviour",
+            "",
+            f"The robot follows position cluster {cf.position_cluster} and rotation "
+            f"cluster {cf.rotation_cluster} (`counterfactual.csv`, `animation.html`"
+            + (", `animation.gif`" if gif_frames else "")
+            + "). Its trajectory lands "
+            f"in the state {dict(cf.realised_state)}, where the model gives "
+            f"P({target} high) = {cf.realised_probability:.2f} (support "
+            f"{cf.realised_support}). With the follower's motion as well, the model "
+            f"gives {p_new} (original: {p_old}).",
+            "",
+            "The plan a robot loads: `plan.csv` (t, x, y, theta, v, omega, v_lateral) "
+            "and `plan.mcap` (ROS 2: nav_msgs/Path, timed PoseStamped, Twist "
+            "commands, the original robot for comparison; frame `world`).",
+            "",
+        ]
         lines += [f"- {note}" for note in cf.notes]
         ok = "yes" if trip["ok"] else "no: " + "; ".join(trip["reasons"])
-        lines += [f"- round trip (its features discretize back to the solution's position "
-                  f"and rotation clusters): {ok}"]
+        lines += [
+            f"- round trip (its features discretize back to the solution's position "
+            f"and rotation clusters): {ok}"
+        ]
     else:
-        lines += ["", f"There is no counterfactual behaviour to show (status "
-                      f"{result.status}), so the bundle has no animation and no "
-                      "counterfactual.csv."]
+        lines += [
+            "",
+            f"There is no counterfactual behaviour to show (status "
+            f"{result.status}), so the bundle has no animation and no "
+            "counterfactual.csv.",
+        ]
     settings = [
-        ("target", target), ("ε (success: P > ε)", f"{result.epsilon:g}"),
-        ("m (support > m)", str(result.min_support)), ("status", status),
-        ("Λ (intervals per variable)", lam), ("estimator", estimator),
+        ("target", target),
+        ("ε (success: P > ε)", f"{result.epsilon:g}"),
+        ("m (support > m)", str(result.min_support)),
+        ("status", status),
+        ("Λ (intervals per variable)", lam),
+        ("estimator", estimator),
         ("model seed (`random_state`)", str(config["random_state"])),
         ("held-out rated samples (`test_size`)", str(config["test_size"])),
         ("sample split", explanation.split),
-        ("animation", f"{view} view, follower {follower}"
-         + (" (follower model seed 0)" if follower == "resimulate" else "")
-         if cf is not None else "none"),
+        (
+            "animation",
+            f"{view} view, follower {follower}"
+            + (" (follower model seed 0)" if follower == "resimulate" else "")
+            if cf is not None
+            else "none",
+        ),
         ("causalnav version", f"{version} (model saved by {artifact['causalnav_version']})"),
-        ("dataset bundle", f"{bundle.meta.name!r}, source `{bundle.source or 'unknown'}` "
-                           "(not included)"),
+        (
+            "dataset bundle",
+            f"{bundle.meta.name!r}, source `{bundle.source or 'unknown'}` (not included)",
+        ),
         ("model content hash (`sha256` in model.json)", f"`{artifact['sha256']}`"),
         ("SHA-256 of model.json", f"`{_sha(members['model.json'])}`"),
         ("SHA-256 of explain.json", f"`{_sha(members['explain.json'])}`"),
@@ -389,21 +535,33 @@ def _bundle_readme(model, bundle, explanation, cf, trip, members: Mapping[str, b
     lines += ["", "## Settings", "", "| setting | value |", "|---|---|"]
     lines += [f"| {k} | {v} |" for k, v in settings]
     explain = ["python", "-m", "causalnav", "explain", f"{folder}/model.json"]
-    search_args = command_args[:command_args.index("--min-support") + 2]
-    lines += ["", "## Reproduce", "",
-              "With causalnav and the dataset bundle (the path above, or your copy of it):", "",
-              "```sh", f"unzip {name} -d {folder}",
-              f"{shlex.join(explain + search_args)} --json | sha256sum    "
-              "# = the SHA-256 of explain.json",
-              f"{shlex.join(explain + command_args)} --bundle-out again.zip    "
-              "# this bundle again", "```", "",
-              "The JSON, BIF, XMLBIF, CSV, SVG and HTML members come out byte-identical; "
-              "the GIF's pixels depend on Pillow and the fonts it finds (Liberation Sans, "
-              "DejaVu), those of the PNG and PDF figures (drawn by Chromium) on Chromium "
-              "and its fonts.",
-              "In Python: `causalnav.export.explanation_bundle(load_model(...), "
-              "load_bundle(...), ...)` with the same settings.", "",
-              "## Files", "", "SHA-256 of every other file in this bundle:", "",
-              "| file | bytes | SHA-256 |", "|---|---:|---|"]
+    search_args = command_args[: command_args.index("--min-support") + 2]
+    lines += [
+        "",
+        "## Reproduce",
+        "",
+        "With causalnav and the dataset bundle (the path above, or your copy of it):",
+        "",
+        "```sh",
+        f"unzip {name} -d {folder}",
+        f"{shlex.join(explain + search_args)} --json | sha256sum    "
+        "# = the SHA-256 of explain.json",
+        f"{shlex.join(explain + command_args)} --bundle-out again.zip    # this bundle again",
+        "```",
+        "",
+        "The JSON, BIF, XMLBIF, CSV, SVG and HTML members come out byte-identical; "
+        "the GIF's pixels depend on Pillow and the fonts it finds (Liberation Sans, "
+        "DejaVu), those of the PNG and PDF figures (drawn by Chromium) on Chromium "
+        "and its fonts.",
+        "In Python: `causalnav.export.explanation_bundle(load_model(...), "
+        "load_bundle(...), ...)` with the same settings.",
+        "",
+        "## Files",
+        "",
+        "SHA-256 of every other file in this bundle:",
+        "",
+        "| file | bytes | SHA-256 |",
+        "|---|---:|---|",
+    ]
     lines += [f"| `{k}` | {len(v)} | `{_sha(v)}` |" for k, v in members.items()]
     return "\n".join(lines) + "\n"

@@ -8,8 +8,8 @@ floor; takes search/evaluation results by duck type, never imports those package
 from __future__ import annotations
 
 from .clusters import cluster_figure, cpd_heatmap, edges_figure
-from .feasibility import clearance_figure
 from .dag import NODE_KINDS, dag_dot, dag_figure, dag_html, dag_layout
+from .feasibility import clearance_figure
 from .results import evaluation_figure, participant_spread_figure, study_figure
 from .search import model_node_info, paths_figure, search_figure, trajectories_figure
 from .structure import EDGE_AGREEMENT, structure_agreement_figure

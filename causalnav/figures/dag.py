@@ -28,7 +28,8 @@ from __future__ import annotations
 import functools
 import json
 import re
-from typing import Any, Iterable, Mapping
+from collections.abc import Iterable, Mapping
+from typing import Any
 
 import networkx as nx
 import numpy as np
@@ -61,10 +62,18 @@ NODE_KINDS: dict[str, str] = {
     "intention": "outcome",
     "human_pos_change": "follower",
 }
-_KIND_COLOR = {"robot": COLORS["robot"], "outcome": COLORS["outcome"],
-               "follower": COLORS["follower"], "other": COLORS["pedestrian"]}
-_KIND_LABEL = {"robot": "robot behaviour", "outcome": "perception (rated)",
-               "follower": "follower response", "other": "other"}
+_KIND_COLOR = {
+    "robot": COLORS["robot"],
+    "outcome": COLORS["outcome"],
+    "follower": COLORS["follower"],
+    "other": COLORS["pedestrian"],
+}
+_KIND_LABEL = {
+    "robot": "robot behaviour",
+    "outcome": "perception (rated)",
+    "follower": "follower response",
+    "other": "other",
+}
 
 # Tie-break order inside a layer: the order the paper discusses the variables in.
 _CANONICAL = tuple(NODE_KINDS)
@@ -73,12 +82,12 @@ _CANONICAL = tuple(NODE_KINDS)
 # through a label" is judged in the pixels the figure is drawn in.
 _DAG_WIDTH, _DAG_HEIGHT = 1400, 900
 _DAG_MARGIN = dict(l=20, r=20, t=70, b=20)
-_LABEL_SIZE = 15            # px, monospace
+_LABEL_SIZE = 15  # px, monospace
 _CHAR_W = 0.6 * _LABEL_SIZE  # width of a monospace character
-_PAD = 7                    # px between label and box edge
+_PAD = 7  # px between label and box edge
 _BOX_H = _LABEL_SIZE * 1.25 + 2 * _PAD
-_X_STEP = 0.5               # x positions are multiples of this (in slot units)
-_GAP = 120                  # px at least between two boxes of one layer (room for arrowheads)
+_X_STEP = 0.5  # x positions are multiples of this (in slot units)
+_GAP = 120  # px at least between two boxes of one layer (room for arrowheads)
 _PYVIS_SCALE = (260.0, 140.0)  # px per layout unit (x, y) in the interactive view
 
 
@@ -90,8 +99,9 @@ def _edge_list(edges) -> list[tuple[str, str]]:
         try:
             parent, child = e
         except (TypeError, ValueError):
-            raise ConfigError(f"DAG edge {e!r}: expected a (parent, child) pair of "
-                              "variable names.") from None
+            raise ConfigError(
+                f"DAG edge {e!r}: expected a (parent, child) pair of variable names."
+            ) from None
         out.append((str(parent), str(child)))
     if not out:
         raise ConfigError("the DAG has no edges; expected at least one (parent, child) pair.")
@@ -103,8 +113,9 @@ def _digraph(edges) -> nx.DiGraph:
     g.add_edges_from(_edge_list(edges))
     if not nx.is_directed_acyclic_graph(g):
         cycle = " -> ".join(u for u, _ in nx.find_cycle(g))
-        raise ConfigError(f"the structure has a cycle ({cycle}); expected a DAG. Remove one "
-                          "of the cycle's edges.")
+        raise ConfigError(
+            f"the structure has a cycle ({cycle}); expected a DAG. Remove one of the cycle's edges."
+        )
     return g
 
 
@@ -133,32 +144,36 @@ def _half_span(layers: list[list[str]]) -> float:
     return max(2.0, max(len(layer) for layer in layers) / 2 + 0.5)
 
 
-def _layout_cost(xs: np.ndarray, ys: np.ndarray, e_idx: np.ndarray,
-                 half: np.ndarray, geo: _Geometry) -> float:
+def _layout_cost(
+    xs: np.ndarray, ys: np.ndarray, e_idx: np.ndarray, half: np.ndarray, geo: _Geometry
+) -> float:
     """How unreadable a placement is: arrows through other nodes' boxes (worst), crossing
     arrows, then long horizontal detours and distance from the centre."""
     px = np.stack([xs * geo.px_x, ys * geo.px_y], axis=1)  # (N, 2) pixels
-    a, b = px[e_idx[:, 0]], px[e_idx[:, 1]]                 # (E, 2) endpoints
+    a, b = px[e_idx[:, 0]], px[e_idx[:, 1]]  # (E, 2) endpoints
     t = np.linspace(0.0, 1.0, 41)[None, :, None]
-    pts = a[:, None, :] + t * (b - a)[:, None, :]           # (E, K, 2) points along arrows
-    inside = ((np.abs(pts[:, :, None, 0] - px[None, None, :, 0]) < half[None, None, :, 0] + 10)
-              & (np.abs(pts[:, :, None, 1] - px[None, None, :, 1]) < half[None, None, :, 1] + 8))
-    hits = inside.any(axis=1)                               # (E, N)
+    pts = a[:, None, :] + t * (b - a)[:, None, :]  # (E, K, 2) points along arrows
+    inside = (np.abs(pts[:, :, None, 0] - px[None, None, :, 0]) < half[None, None, :, 0] + 10) & (
+        np.abs(pts[:, :, None, 1] - px[None, None, :, 1]) < half[None, None, :, 1] + 8
+    )
+    hits = inside.any(axis=1)  # (E, N)
     incident = np.zeros_like(hits)
     incident[np.arange(len(e_idx)), e_idx[:, 0]] = True
     incident[np.arange(len(e_idx)), e_idx[:, 1]] = True
     through = int((hits & ~incident).sum())
     # proper crossings between arrows that share no node
     r = b - a
-    d = a[None, :, :] - a[:, None, :]                        # (E, E, 2): q_j - p_i
+    d = a[None, :, :] - a[:, None, :]  # (E, E, 2): q_j - p_i
     den = r[:, None, 0] * r[None, :, 1] - r[:, None, 1] * r[None, :, 0]
     with np.errstate(divide="ignore", invalid="ignore"):
         u = (d[..., 0] * r[None, :, 1] - d[..., 1] * r[None, :, 0]) / den
         v = (d[..., 0] * r[:, None, 1] - d[..., 1] * r[:, None, 0]) / den
-    disjoint = ((e_idx[:, None, 0] != e_idx[None, :, 0])
-                & (e_idx[:, None, 0] != e_idx[None, :, 1])
-                & (e_idx[:, None, 1] != e_idx[None, :, 0])
-                & (e_idx[:, None, 1] != e_idx[None, :, 1]))
+    disjoint = (
+        (e_idx[:, None, 0] != e_idx[None, :, 0])
+        & (e_idx[:, None, 0] != e_idx[None, :, 1])
+        & (e_idx[:, None, 1] != e_idx[None, :, 0])
+        & (e_idx[:, None, 1] != e_idx[None, :, 1])
+    )
     cross = disjoint & (np.abs(den) > 1e-9) & (u > 0) & (u < 1) & (v > 0) & (v < 1)
     crossings = int(np.triu(cross, 1).sum())
     # boxes in one layer must not overlap
@@ -166,8 +181,13 @@ def _layout_cost(xs: np.ndarray, ys: np.ndarray, e_idx: np.ndarray,
     too_close = np.abs(px[:, None, 0] - px[None, :, 0]) < half[:, None, 0] + half[None, :, 0] + _GAP
     overlap = int(np.triu(same_layer & too_close, 1).sum())
     detour = float(np.abs(xs[e_idx[:, 0]] - xs[e_idx[:, 1]]).sum())
-    return 1000.0 * overlap + 100.0 * through + 10.0 * crossings + detour + 0.1 * float(
-        np.abs(xs).sum())
+    return (
+        1000.0 * overlap
+        + 100.0 * through
+        + 10.0 * crossings
+        + detour
+        + 0.1 * float(np.abs(xs).sum())
+    )
 
 
 def dag_layout(edges) -> dict[str, tuple[float, float]]:
@@ -211,8 +231,9 @@ def _layout(edges: tuple[tuple[str, str], ...]) -> tuple[tuple[str, tuple[float,
     span = _half_span(layers)
     geo = _Geometry(len(layers), span)
     ys = np.array([float(-k) for k, layer in enumerate(layers) for _ in layer])
-    xs = np.array([j - (len(layer) - 1) / 2 for layer in layers for j in range(len(layer))],
-                  dtype=float)
+    xs = np.array(
+        [j - (len(layer) - 1) / 2 for layer in layers for j in range(len(layer))], dtype=float
+    )
     # candidates nearest the centre first, so ties keep the drawing compact and symmetric
     steps = np.arange(-span, span + 1e-9, _X_STEP)
     candidates = sorted(steps, key=lambda c: (abs(c), c))
@@ -244,10 +265,15 @@ def _hover_html(text: str) -> str:
     return text.replace("\n", "<br>")
 
 
-def dag_figure(edges, *, node_info: Mapping[str, str] | None = None,
-               highlight: Iterable[str] = (), marginals: Mapping[str, Any] | None = None,
-               evidence: Mapping[str, int] | None = None,
-               title: str | None = None) -> go.Figure:
+def dag_figure(
+    edges,
+    *,
+    node_info: Mapping[str, str] | None = None,
+    highlight: Iterable[str] = (),
+    marginals: Mapping[str, Any] | None = None,
+    evidence: Mapping[str, int] | None = None,
+    title: str | None = None,
+) -> go.Figure:
     """The CBN structure as a static plotly figure (exportable to PNG/SVG/PDF/HTML).
 
     Each node is a label box coloured by kind (robot behaviour blue, rated perception
@@ -285,58 +311,106 @@ def dag_figure(edges, *, node_info: Mapping[str, str] | None = None,
     marked = set(highlight)
     unknown = marked - set(nodes)
     if unknown:
-        raise ConfigError(f"highlight names node(s) {sorted(unknown)} that are not in the "
-                          f"DAG; expected some of {', '.join(nodes)}.")
+        raise ConfigError(
+            f"highlight names node(s) {sorted(unknown)} that are not in the "
+            f"DAG; expected some of {', '.join(nodes)}."
+        )
     n_layers = int(round(-min(y for _, y in pos.values()))) + 1
     span = max(2.0, max(abs(x) for x, _ in pos.values()))
     geo = _Geometry(n_layers, span)
 
     fig = go.Figure()
     kinds = [_node_kind(n) for n in nodes]
-    hover = [f"<b>{n}</b><br>{_KIND_LABEL[k]}"
-             + (f"<br><br>{_hover_html(node_info[n])}" if n in node_info else "")
-             for n, k in zip(nodes, kinds)]
-    fig.add_trace(go.Scatter(
-        name="nodes", x=[pos[n][0] for n in nodes], y=[pos[n][1] for n in nodes],
-        mode="markers", showlegend=False, customdata=nodes, hovertext=hover,
-        hoverinfo="text",
-        # the marker sits under its label box and makes the whole box hoverable
-        marker=dict(symbol="square", size=_BOX_H, opacity=0.01,
-                    color=[_KIND_COLOR[k] for k in kinds]),
-    ))
+    hover = [
+        f"<b>{n}</b><br>{_KIND_LABEL[k]}"
+        + (f"<br><br>{_hover_html(node_info[n])}" if n in node_info else "")
+        for n, k in zip(nodes, kinds)
+    ]
+    fig.add_trace(
+        go.Scatter(
+            name="nodes",
+            x=[pos[n][0] for n in nodes],
+            y=[pos[n][1] for n in nodes],
+            mode="markers",
+            showlegend=False,
+            customdata=nodes,
+            hovertext=hover,
+            hoverinfo="text",
+            # the marker sits under its label box and makes the whole box hoverable
+            marker=dict(
+                symbol="square", size=_BOX_H, opacity=0.01, color=[_KIND_COLOR[k] for k in kinds]
+            ),
+        )
+    )
     for kind in ("robot", "outcome", "follower", "other"):
         if kind in kinds:  # legend entries only
-            fig.add_trace(go.Scatter(
-                name=_KIND_LABEL[kind], x=[None], y=[None], mode="markers",
-                marker=dict(symbol="square", size=14, color=_KIND_COLOR[kind]),
-                hoverinfo="skip"))
+            fig.add_trace(
+                go.Scatter(
+                    name=_KIND_LABEL[kind],
+                    x=[None],
+                    y=[None],
+                    mode="markers",
+                    marker=dict(symbol="square", size=14, color=_KIND_COLOR[kind]),
+                    hoverinfo="skip",
+                )
+            )
 
     annotations = []
     for parent, child in edge_list:
         (x0, y0), (x1, y1) = pos[parent], pos[child]
         dx, dy = (x0 - x1) * geo.px_x, (y0 - y1) * geo.px_y
         both = parent in marked and child in marked
-        annotations.append(dict(
-            x=x1, y=y1, ax=x0, ay=y0, xref="x", yref="y", axref="x", ayref="y", text="",
-            showarrow=True, arrowhead=2, arrowsize=1.1, arrowwidth=2.6 if both else 1.6,
-            arrowcolor=COLORS["highlight"] if both else COLORS["edge"],
-            standoff=_boundary(child, dx, dy) + 2, startstandoff=_boundary(parent, dx, dy) + 1,
-            hovertext=f"{parent} → {child}",
-        ))
+        annotations.append(
+            dict(
+                x=x1,
+                y=y1,
+                ax=x0,
+                ay=y0,
+                xref="x",
+                yref="y",
+                axref="x",
+                ayref="y",
+                text="",
+                showarrow=True,
+                arrowhead=2,
+                arrowsize=1.1,
+                arrowwidth=2.6 if both else 1.6,
+                arrowcolor=COLORS["highlight"] if both else COLORS["edge"],
+                standoff=_boundary(child, dx, dy) + 2,
+                startstandoff=_boundary(parent, dx, dy) + 1,
+                hovertext=f"{parent} → {child}",
+            )
+        )
     for n, k in zip(nodes, kinds):
         on = n in marked
-        annotations.append(dict(
-            x=pos[n][0], y=pos[n][1], xref="x", yref="y", text=n, showarrow=False,
-            font=dict(family=_MONO, size=_LABEL_SIZE, color=COLORS["on_color"]),
-            bgcolor=_KIND_COLOR[k], borderpad=_PAD - (3 if on else 1),
-            bordercolor=COLORS["highlight"] if on else _KIND_COLOR[k],
-            borderwidth=3 if on else 1, opacity=1.0,
-        ))
-    extra = (_marginal_bars(annotations, pos, marginals or {}, evidence or {})
-             if marginals or evidence else {})
+        annotations.append(
+            dict(
+                x=pos[n][0],
+                y=pos[n][1],
+                xref="x",
+                yref="y",
+                text=n,
+                showarrow=False,
+                font=dict(family=_MONO, size=_LABEL_SIZE, color=COLORS["on_color"]),
+                bgcolor=_KIND_COLOR[k],
+                borderpad=_PAD - (3 if on else 1),
+                bordercolor=COLORS["highlight"] if on else _KIND_COLOR[k],
+                borderwidth=3 if on else 1,
+                opacity=1.0,
+            )
+        )
+    extra = (
+        _marginal_bars(annotations, pos, marginals or {}, evidence or {})
+        if marginals or evidence
+        else {}
+    )
     fig.update_layout(
-        annotations=annotations, width=_DAG_WIDTH, height=_DAG_HEIGHT,
-        margin=_DAG_MARGIN, hovermode="closest", dragmode=False,
+        annotations=annotations,
+        width=_DAG_WIDTH,
+        height=_DAG_HEIGHT,
+        margin=_DAG_MARGIN,
+        hovermode="closest",
+        dragmode=False,
         xaxis=dict(visible=False, range=list(geo.x_range), fixedrange=True),
         yaxis=dict(visible=False, range=list(geo.y_range), fixedrange=True),
         legend=dict(orientation="h", x=1.0, xanchor="right", y=1.0, yanchor="bottom"),
@@ -351,8 +425,9 @@ _SPARK = "▁▂▃▄▅▆▇█"
 def _sparkline(p: np.ndarray) -> str:
     """A probability vector as block characters, one per interval (0 left)."""
     top = float(np.nanmax(p)) if np.isfinite(p).any() and np.nanmax(p) > 0 else 1.0
-    return "".join(_SPARK[int(round((len(_SPARK) - 1) * v / top))] if np.isfinite(v) else "?"
-                   for v in p)
+    return "".join(
+        _SPARK[int(round((len(_SPARK) - 1) * v / top))] if np.isfinite(v) else "?" for v in p
+    )
 
 
 def _marginal_bars(annotations: list, pos, marginals, evidence) -> dict:
@@ -361,8 +436,7 @@ def _marginal_bars(annotations: list, pos, marginals, evidence) -> dict:
     offset in pixels from the node, so they stay beside it at any figure width."""
     for n in [*evidence, *marginals]:
         if n not in pos:
-            raise ConfigError(f"marginals / evidence name {n!r}, which is not a node of the "
-                              "DAG.")
+            raise ConfigError(f"marginals / evidence name {n!r}, which is not a node of the DAG.")
     shown = {}
     for n in pos:
         if n in evidence:
@@ -370,16 +444,28 @@ def _marginal_bars(annotations: list, pos, marginals, evidence) -> dict:
         elif n in marginals:
             p = np.asarray(marginals[n], dtype=float)
             shown[n] = [float(v) for v in p]
-            label = (f"P(1) = {p[1]:.2f}" if len(p) == 2 else
-                     f"most likely {int(np.nanargmax(p))}: {np.nanmax(p):.2f}")
+            label = (
+                f"P(1) = {p[1]:.2f}"
+                if len(p) == 2
+                else f"most likely {int(np.nanargmax(p))}: {np.nanmax(p):.2f}"
+            )
             text = f"<span style='color:{COLORS['highlight']}'>{_sparkline(p)}</span> {label}"
         else:
             continue
-        annotations.append(dict(x=pos[n][0], y=pos[n][1], xref="x", yref="y",
-                                xanchor="left", xshift=_box_half(n)[0] + 6, showarrow=False,
-                                text=text, font=dict(family=_MONO, size=13,
-                                                     color=COLORS["text"]),
-                                bgcolor="rgba(255, 255, 255, 0.85)"))
+        annotations.append(
+            dict(
+                x=pos[n][0],
+                y=pos[n][1],
+                xref="x",
+                yref="y",
+                xanchor="left",
+                xshift=_box_half(n)[0] + 6,
+                showarrow=False,
+                text=text,
+                font=dict(family=_MONO, size=13, color=COLORS["text"]),
+                bgcolor="rgba(255, 255, 255, 0.85)",
+            )
+        )
     return {"marginals": shown, "evidence": {k: int(v) for k, v in evidence.items()}}
 
 
@@ -395,11 +481,11 @@ def _boundary(node: str, dx: float, dy: float) -> float:
 _EXTERNAL_TAG = re.compile(
     r"<script\b[^>]*\bsrc\s*=\s*[\"']?\s*(?:https?:)?//[^>]*>\s*</script\s*>"
     r"|<link\b[^>]*\bhref\s*=\s*[\"']?\s*(?:https?:)?//[^>]*>",
-    re.IGNORECASE)
+    re.IGNORECASE,
+)
 
 
-def dag_html(edges, *, node_info: Mapping[str, str] | None = None,
-             height: str = "600px") -> str:
+def dag_html(edges, *, node_info: Mapping[str, str] | None = None, height: str = "600px") -> str:
     """An interactive, self-contained HTML view of the DAG (pyvis / vis-network).
 
     Nodes start at :func:`dag_layout`'s positions (physics off; they can be dragged),
@@ -427,30 +513,43 @@ def dag_html(edges, *, node_info: Mapping[str, str] | None = None,
     edge_list = _edge_list(edges)
     pos = dag_layout(edge_list)
     node_info = dict(node_info or {})
-    net = Network(height=height, width="100%", directed=True, cdn_resources="in_line",
-                  bgcolor="rgba(0,0,0,0)")
+    net = Network(
+        height=height, width="100%", directed=True, cdn_resources="in_line", bgcolor="rgba(0,0,0,0)"
+    )
     sx, sy = _PYVIS_SCALE
     for n, (x, y) in pos.items():
         kind = _node_kind(n)
         tip = f"{n}\n{_KIND_LABEL[kind]}" + (f"\n\n{node_info[n]}" if n in node_info else "")
-        net.add_node(n, label=n, title=tip, x=x * sx, y=-y * sy, physics=False, shape="box",
-                     color=dict(background=_KIND_COLOR[kind], border=_KIND_COLOR[kind],
-                                highlight=dict(background=_KIND_COLOR[kind],
-                                               border=COLORS["highlight"])),
-                     font=dict(color=COLORS["on_color"], face="monospace", size=15),
-                     margin=8)
+        net.add_node(
+            n,
+            label=n,
+            title=tip,
+            x=x * sx,
+            y=-y * sy,
+            physics=False,
+            shape="box",
+            color=dict(
+                background=_KIND_COLOR[kind],
+                border=_KIND_COLOR[kind],
+                highlight=dict(background=_KIND_COLOR[kind], border=COLORS["highlight"]),
+            ),
+            font=dict(color=COLORS["on_color"], face="monospace", size=15),
+            margin=8,
+        )
     for parent, child in edge_list:
         net.add_edge(parent, child, color=COLORS["edge"], width=1.6)
-    net.set_options(json.dumps({
-        "physics": {"enabled": False},
-        "edges": {"arrows": {"to": {"enabled": True, "scaleFactor": 0.8}},
-                  "smooth": False},
-        "interaction": {"hover": True, "tooltipDelay": 80, "dragNodes": True},
-    }))
+    net.set_options(
+        json.dumps(
+            {
+                "physics": {"enabled": False},
+                "edges": {"arrows": {"to": {"enabled": True, "scaleFactor": 0.8}}, "smooth": False},
+                "interaction": {"hover": True, "tooltipDelay": 80, "dragNodes": True},
+            }
+        )
+    )
     html = _EXTERNAL_TAG.sub("", net.generate_html())
     # vis-network's tooltip is nowrap; keep the line breaks of node_info
-    html = html.replace("</head>", "<style>.vis-tooltip{white-space:pre-line}</style>\n"
-                        "</head>", 1)
+    html = html.replace("</head>", "<style>.vis-tooltip{white-space:pre-line}</style>\n</head>", 1)
     left = external_resources(html)
     if left:  # pyvis changed its template: refuse rather than ship a page that goes online
         raise RuntimeError(f"dag_html: external resources remain after stripping: {left}")
@@ -475,8 +574,11 @@ def dag_dot(edges) -> str:
     """
     edge_list = _edge_list(edges)
     nodes = list(dag_layout(edge_list))
-    lines = ["digraph causalnav {", "  rankdir=TB;",
-             '  node [shape=box, style="filled", fontname="monospace", fontcolor="white"];']
+    lines = [
+        "digraph causalnav {",
+        "  rankdir=TB;",
+        '  node [shape=box, style="filled", fontname="monospace", fontcolor="white"];',
+    ]
     for n in nodes:
         color = _KIND_COLOR[_node_kind(n)]
         lines.append(f'  {_dot_id(n)} [fillcolor="{color}", color="{color}"];')

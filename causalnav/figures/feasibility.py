@@ -10,9 +10,11 @@ from .style import COLORS, apply_style
 __all__ = ["clearance_figure"]
 
 #: (column suffix, panel title, the limit attribute of FeasibilityLimits)
-_PANELS = (("map", "nearest occupied map cell", "robot_radius"),
-           ("pedestrians", "nearest pedestrian", "clearance_pedestrians"),
-           ("follower", "the follower", "clearance_follower"))
+_PANELS = (
+    ("map", "nearest occupied map cell", "robot_radius"),
+    ("pedestrians", "nearest pedestrian", "clearance_pedestrians"),
+    ("follower", "the follower", "clearance_follower"),
+)
 
 
 def clearance_figure(counterfactual, limits=None) -> go.Figure:
@@ -35,29 +37,55 @@ def clearance_figure(counterfactual, limits=None) -> go.Figure:
     """
     table = counterfactual.clearance()
     panels = [p for p in _PANELS if f"original_{p[0]}" in table]
-    fig = make_subplots(rows=1, cols=len(panels), subplot_titles=[p[1] for p in panels],
-                        shared_xaxes=True, horizontal_spacing=0.07)
+    fig = make_subplots(
+        rows=1,
+        cols=len(panels),
+        subplot_titles=[p[1] for p in panels],
+        shared_xaxes=True,
+        horizontal_spacing=0.07,
+    )
     limits = counterfactual.limits if limits is None else limits
     for col, (kind, _, limit) in enumerate(panels, start=1):
-        for who, dash, colour in (("original", "dot", COLORS["robot"]),
-                                  ("counterfactual", "solid", COLORS["counterfactual"])):
-            fig.add_trace(go.Scatter(
-                x=table["t"], y=table[f"{who}_{kind}"], mode="lines", name=who,
-                legendgroup=who, showlegend=col == 1,
-                line={"color": colour, "dash": dash, "width": 2},
-                hovertemplate="t = %{x:.1f} s: %{y:.2f} m<extra>" + who + "</extra>"),
-                row=1, col=col)
-        if limits is not None and limits.checks != "none" and (
-                kind == "map" or limits.checks == "all"):
+        for who, dash, colour in (
+            ("original", "dot", COLORS["robot"]),
+            ("counterfactual", "solid", COLORS["counterfactual"]),
+        ):
+            fig.add_trace(
+                go.Scatter(
+                    x=table["t"],
+                    y=table[f"{who}_{kind}"],
+                    mode="lines",
+                    name=who,
+                    legendgroup=who,
+                    showlegend=col == 1,
+                    line={"color": colour, "dash": dash, "width": 2},
+                    hovertemplate="t = %{x:.1f} s: %{y:.2f} m<extra>" + who + "</extra>",
+                ),
+                row=1,
+                col=col,
+            )
+        if (
+            limits is not None
+            and limits.checks != "none"
+            and (kind == "map" or limits.checks == "all")
+        ):
             bound = float(getattr(limits, limit))
-            fig.add_hline(y=bound, line={"color": COLORS["follower"], "dash": "dash",
-                                         "width": 1},
-                          annotation_text=f"limit {bound:.2f} m",
-                          annotation_position="top left", row=1, col=col)
+            fig.add_hline(
+                y=bound,
+                line={"color": COLORS["follower"], "dash": "dash", "width": 1},
+                annotation_text=f"limit {bound:.2f} m",
+                annotation_position="top left",
+                row=1,
+                col=col,
+            )
         fig.update_xaxes(title_text="t (s)", row=1, col=col)
-        fig.update_yaxes(title_text="distance (m)" if col == 1 else None, rangemode="tozero",
-                         row=1, col=col)
+        fig.update_yaxes(
+            title_text="distance (m)" if col == 1 else None, rangemode="tozero", row=1, col=col
+        )
     apply_style(fig, title=f"Clearance over time, sample {counterfactual.sample_id}")
-    fig.update_layout(height=360, margin={"t": 110}, legend={"orientation": "h", "x": 1.0,
-                                                            "xanchor": "right", "y": 1.3})
+    fig.update_layout(
+        height=360,
+        margin={"t": 110},
+        legend={"orientation": "h", "x": 1.0, "xanchor": "right", "y": 1.3},
+    )
     return fig

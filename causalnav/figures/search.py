@@ -1,5 +1,4 @@
-"""Search figures: the BFS over the grid, node info, trajectories.
-"""
+"""Search figures: the BFS over the grid, node info, trajectories."""
 
 from __future__ import annotations
 
@@ -23,8 +22,9 @@ __all__ = [
 ]
 
 
-def search_figure(result, step: int | None = None, *, space=None, title: str | None = None
-                  ) -> go.Figure:
+def search_figure(
+    result, step: int | None = None, *, space=None, title: str | None = None
+) -> go.Figure:
     """The BFS of :func:`causalnav.search.bfs.search` drawn on the configuration grid.
 
     Panels are the ``total_robot_rotation`` bins (or the third variable), each a
@@ -54,18 +54,28 @@ def search_figure(result, step: int | None = None, *, space=None, title: str | N
     facet = others[0] if others else None
     rest = others[1:]
     anchor = replay.current or result.start_state
-    card = (space.cardinality if space is not None else None)
+    card = space.cardinality if space is not None else None
     n_facets = 1
     if facet is not None:
-        n_facets = (card[facet] if card is not None else
-                    1 + max(s[facet] for s in _all_states(result)))
-    fig = make_subplots(rows=1, cols=n_facets, shared_yaxes=True, horizontal_spacing=0.02,
-                        subplot_titles=[f"{variables[facet]}={j}" if facet is not None else ""
-                                        for j in range(n_facets)])
+        n_facets = (
+            card[facet] if card is not None else 1 + max(s[facet] for s in _all_states(result))
+        )
+    fig = make_subplots(
+        rows=1,
+        cols=n_facets,
+        shared_yaxes=True,
+        horizontal_spacing=0.02,
+        subplot_titles=[
+            f"{variables[facet]}={j}" if facet is not None else "" for j in range(n_facets)
+        ],
+    )
 
     def on_panel(states, j):
-        keep = [s for s in states if (facet is None or s[facet] == j)
-                and all(s[i] == anchor[i] for i in rest)]
+        keep = [
+            s
+            for s in states
+            if (facet is None or s[facet] == j) and all(s[i] == anchor[i] for i in rest)
+        ]
         return [s[c] for s in keep], [s[r] for s in keep]
 
     if space is not None:
@@ -80,43 +90,91 @@ def search_figure(result, step: int | None = None, *, space=None, title: str | N
             z = table[tuple(idx)]
             if r > c:
                 z = z.T
-            fig.add_trace(go.Heatmap(z=z, zmin=0, zmax=1, colorscale="RdBu", opacity=0.55,
-                                     showscale=(j == 0), colorbar=dict(title="P"),
-                                     hovertemplate="P=%{z:.2f}<extra></extra>", name="P"),
-                          row=1, col=j + 1)
+            fig.add_trace(
+                go.Heatmap(
+                    z=z,
+                    zmin=0,
+                    zmax=1,
+                    colorscale="RdBu",
+                    opacity=0.55,
+                    showscale=(j == 0),
+                    colorbar=dict(title="P"),
+                    hovertemplate="P=%{z:.2f}<extra></extra>",
+                    name="P",
+                ),
+                row=1,
+                col=j + 1,
+            )
     layers = [
         ("visited", replay.visited, dict(symbol="circle", size=11, color=COLORS["pedestrian"])),
-        ("frontier", replay.frontier, dict(symbol="circle-open", size=15, line_width=3,
-                                           color=COLORS["highlight"])),
-        ("support ≤ m", sorted(replay.low_support), dict(symbol="x", size=11,
-                                                         color=COLORS["follower"])),
+        (
+            "frontier",
+            replay.frontier,
+            dict(symbol="circle-open", size=15, line_width=3, color=COLORS["highlight"]),
+        ),
+        (
+            "support ≤ m",
+            sorted(replay.low_support),
+            dict(symbol="x", size=11, color=COLORS["follower"]),
+        ),
         ("start", [result.start_state], dict(symbol="diamond", size=15, color=COLORS["robot"])),
     ]
     if getattr(replay, "infeasible", None):
-        layers.insert(3, ("infeasible", sorted(replay.infeasible),
-                          dict(symbol="square-x-open", size=14, line_width=2,
-                               color=COLORS["follower"])))
+        layers.insert(
+            3,
+            (
+                "infeasible",
+                sorted(replay.infeasible),
+                dict(symbol="square-x-open", size=14, line_width=2, color=COLORS["follower"]),
+            ),
+        )
     if replay.current is not None:
-        layers.append(("expanding", [replay.current],
-                       dict(symbol="circle-open", size=24, line_width=4, color=COLORS["robot"])))
+        layers.append(
+            (
+                "expanding",
+                [replay.current],
+                dict(symbol="circle-open", size=24, line_width=4, color=COLORS["robot"]),
+            )
+        )
     done = replay.solution is not None
     if done:
         path_states = [result.start_state] + [tuple(p.state) for p in result.path]
-        layers.append(("solution", [replay.solution],
-                       dict(symbol="star", size=20, color=COLORS["goal"])))
+        layers.append(
+            ("solution", [replay.solution], dict(symbol="star", size=20, color=COLORS["goal"]))
+        )
     for j in range(n_facets):
         if done:
             xs, ys = on_panel(path_states, j)
-            fig.add_trace(go.Scatter(x=xs, y=ys, mode="lines", name="path", showlegend=j == 0,
-                                     legendgroup="path", line=dict(color=COLORS["goal"], width=3)),
-                          row=1, col=j + 1)
+            fig.add_trace(
+                go.Scatter(
+                    x=xs,
+                    y=ys,
+                    mode="lines",
+                    name="path",
+                    showlegend=j == 0,
+                    legendgroup="path",
+                    line=dict(color=COLORS["goal"], width=3),
+                ),
+                row=1,
+                col=j + 1,
+            )
         for name, states, marker in layers:
             xs, ys = on_panel(states, j)
-            fig.add_trace(go.Scatter(x=xs, y=ys, mode="markers", name=name, legendgroup=name,
-                                     showlegend=j == 0, marker=marker,
-                                     hovertemplate=f"{name}<br>{variables[c]}=%{{x}}, "
-                                                   f"{variables[r]}=%{{y}}<extra></extra>"),
-                          row=1, col=j + 1)
+            fig.add_trace(
+                go.Scatter(
+                    x=xs,
+                    y=ys,
+                    mode="markers",
+                    name=name,
+                    legendgroup=name,
+                    showlegend=j == 0,
+                    marker=marker,
+                    hovertemplate=f"{name}<br>{variables[c]}=%{{x}}, "
+                    f"{variables[r]}=%{{y}}<extra></extra>",
+                ),
+                row=1,
+                col=j + 1,
+            )
     if card is not None:
         fig.update_xaxes(range=[-0.5, card[c] - 0.5])
         fig.update_yaxes(range=[card[r] - 0.5, -0.5])
@@ -126,10 +184,15 @@ def search_figure(result, step: int | None = None, *, space=None, title: str | N
     fig.update_yaxes(dtick=1, title_text=f"{variables[r]}", col=1)
     tier = replay.tier or 1
     fixed_txt = ", ".join(f"{variables[i]}={anchor[i]}" for i in rest)
-    apply_style(fig, title=title or f"BFS step {step}/{len(result.trace)} (tier {tier}"
-                                    f"{', ' + fixed_txt if fixed_txt else ''})")
-    fig.update_layout(height=460, margin=dict(l=60, r=20, t=80, b=50),
-                      legend=dict(orientation="h", y=-0.18))
+    apply_style(
+        fig,
+        title=title
+        or f"BFS step {step}/{len(result.trace)} (tier {tier}"
+        f"{', ' + fixed_txt if fixed_txt else ''})",
+    )
+    fig.update_layout(
+        height=460, margin=dict(l=60, r=20, t=80, b=50), legend=dict(orientation="h", y=-0.18)
+    )
     return fig
 
 
@@ -177,17 +240,39 @@ def trajectories_figure(bundle, sample_ids, *, title: str | None = None) -> go.F
         rating = f["competence"].iloc[0]
         high = None if not np.isfinite(rating) else int(rating >= bundle.meta.high_threshold)
         label = {1: "high competence", 0: "low competence", None: "unrated"}[high]
-        fig.add_trace(go.Scatter(
-            x=x, y=y, mode="lines", name=label, legendgroup=label,
-            showlegend=label not in shown,
-            line=dict(color=colors.get(high, COLORS["pedestrian"]), width=2),
-            hovertemplate=f"{sid} ({label})<extra></extra>"))
-        fig.add_trace(go.Scatter(x=[x[0]], y=[y[0]], mode="markers", showlegend=False,
-                                 legendgroup=label, hoverinfo="skip",
-                                 marker=dict(color=colors.get(high, COLORS["pedestrian"]), size=7)))
+        fig.add_trace(
+            go.Scatter(
+                x=x,
+                y=y,
+                mode="lines",
+                name=label,
+                legendgroup=label,
+                showlegend=label not in shown,
+                line=dict(color=colors.get(high, COLORS["pedestrian"]), width=2),
+                hovertemplate=f"{sid} ({label})<extra></extra>",
+            )
+        )
+        fig.add_trace(
+            go.Scatter(
+                x=[x[0]],
+                y=[y[0]],
+                mode="markers",
+                showlegend=False,
+                legendgroup=label,
+                hoverinfo="skip",
+                marker=dict(color=colors.get(high, COLORS["pedestrian"]), size=7),
+            )
+        )
         shown.add(label)
-    fig.add_trace(go.Scatter(x=[0], y=[0], mode="markers", name="goal",
-                             marker=dict(symbol="square", size=14, color=COLORS["goal"])))
+    fig.add_trace(
+        go.Scatter(
+            x=[0],
+            y=[0],
+            mode="markers",
+            name="goal",
+            marker=dict(symbol="square", size=14, color=COLORS["goal"]),
+        )
+    )
     fig.update_xaxes(title_text="m (goal at 0, start on the left)", zeroline=False)
     fig.update_yaxes(title_text="m", scaleanchor="x", zeroline=False)
     apply_style(fig, title=title or "Example robot trajectories, goal-centred")
@@ -208,26 +293,65 @@ def paths_figure(cf, *, title: str | None = None) -> go.Figure:
     omap = getattr(cf, "occupancy_map", None)
     if omap is not None:
         mx, my, z = _world_map(omap, xr, yr)
-        fig.add_trace(go.Heatmap(name="map", x=mx, y=my, z=z, colorscale=_MAP_SCALE, zmin=0,
-                                 zmax=1, showscale=False, hoverinfo="skip"))
-    for name, scene, color, dash in (("original robot", orig, COLORS["robot"], "dot"),
-                                     ("counterfactual robot", new, COLORS["counterfactual"],
-                                      "solid")):
+        fig.add_trace(
+            go.Heatmap(
+                name="map",
+                x=mx,
+                y=my,
+                z=z,
+                colorscale=_MAP_SCALE,
+                zmin=0,
+                zmax=1,
+                showscale=False,
+                hoverinfo="skip",
+            )
+        )
+    for name, scene, color, dash in (
+        ("original robot", orig, COLORS["robot"], "dot"),
+        ("counterfactual robot", new, COLORS["counterfactual"], "solid"),
+    ):
         r = scene["robot"]
-        fig.add_trace(go.Scatter(name=name, x=r[:, 0], y=r[:, 1], mode="lines+markers",
-                                 line=dict(color=color, width=3, dash=dash),
-                                 marker=dict(size=[0] * (len(r) - 1) + [11], color=color),
-                                 hovertemplate="%{x:.2f} m, %{y:.2f} m<extra>" + name
-                                               + "</extra>"))
+        fig.add_trace(
+            go.Scatter(
+                name=name,
+                x=r[:, 0],
+                y=r[:, 1],
+                mode="lines+markers",
+                line=dict(color=color, width=3, dash=dash),
+                marker=dict(size=[0] * (len(r) - 1) + [11], color=color),
+                hovertemplate="%{x:.2f} m, %{y:.2f} m<extra>" + name + "</extra>",
+            )
+        )
     h = orig["human"]
-    fig.add_trace(go.Scatter(name="follower", x=h[:, 0], y=h[:, 1], mode="lines",
-                             line=dict(color=COLORS["follower"], width=2, dash="dot")))
+    fig.add_trace(
+        go.Scatter(
+            name="follower",
+            x=h[:, 0],
+            y=h[:, 1],
+            mode="lines",
+            line=dict(color=COLORS["follower"], width=2, dash="dot"),
+        )
+    )
     g = orig["goal"][-1]
-    fig.add_trace(go.Scatter(name="goal", x=[g[0]], y=[g[1]], mode="markers",
-                             marker=dict(symbol="star", size=16, color=COLORS["goal"])))
+    fig.add_trace(
+        go.Scatter(
+            name="goal",
+            x=[g[0]],
+            y=[g[1]],
+            mode="markers",
+            marker=dict(symbol="star", size=16, color=COLORS["goal"]),
+        )
+    )
     p = getattr(cf, "realised_probability", float("nan"))
-    fig.update_layout(xaxis=dict(title="x (m)", range=xr, constrain="domain"),
-                      yaxis=dict(title="y (m)", range=yr, scaleanchor="x"),
-                      height=460, legend=dict(orientation="h", y=1.02, yanchor="bottom"))
-    return apply_style(fig, title=title if title is not None else
-                       f"Robot paths (the counterfactual lands at P({cf.target}) = {p:.2f})")
+    fig.update_layout(
+        xaxis=dict(title="x (m)", range=xr, constrain="domain"),
+        yaxis=dict(title="y (m)", range=yr, scaleanchor="x"),
+        height=460,
+        legend=dict(orientation="h", y=1.02, yanchor="bottom"),
+    )
+    return apply_style(
+        fig,
+        title=title
+        if title is not None
+        else f"Robot paths (the counterfactual lands at P({cf.target}) = {p:.2f})",
+    )

@@ -1,5 +1,4 @@
-"""The timeline figure: P(competence) and P(intention) of sliding windows over whole runs.
-"""
+"""The timeline figure: P(competence) and P(intention) of sliding windows over whole runs."""
 
 from __future__ import annotations
 
@@ -59,8 +58,9 @@ def _low_spans(x: np.ndarray, low: np.ndarray, half: float) -> list[tuple[float,
     return spans
 
 
-def timeline_figure(timeline: Any, *, epsilon: float | None = None,
-                    title: str | None = None) -> go.Figure:
+def timeline_figure(
+    timeline: Any, *, epsilon: float | None = None, title: str | None = None
+) -> go.Figure:
     """P(competence) and P(intention) over window start time, low-competence spans shaded.
 
     Parameters
@@ -84,40 +84,83 @@ def timeline_figure(timeline: Any, *, epsilon: float | None = None,
     ids = np.asarray(timeline.window_ids, dtype=object)
     gaps = np.diff(x)
     half = 0.5 * (float(np.median(gaps)) if len(gaps) else float(timeline.window_s))
-    custom = np.stack([ids, runs, np.asarray(timeline.t_start), np.asarray(timeline.t_end)],
-                      axis=1) if len(x) else None
+    custom = (
+        np.stack([ids, runs, np.asarray(timeline.t_start), np.asarray(timeline.t_end)], axis=1)
+        if len(x)
+        else None
+    )
     fig = go.Figure()
     for target, color in (("competence", COLORS["robot"]), ("intention", COLORS["outcome"])):
-        fig.add_trace(go.Scatter(
-            x=x, y=np.asarray(getattr(timeline, f"p_{target}")), name=f"P({target})",
-            mode="lines+markers" if len(x) <= 200 else "lines", line=dict(color=color),
-            marker=dict(size=5), customdata=custom,
-            hovertemplate="window %{customdata[0]} (run %{customdata[1]})<br>"
-                          "%{customdata[2]:.2f}–%{customdata[3]:.2f} s<br>"
-                          f"P({target}) = " + "%{y:.2f}<extra></extra>"))
-    fig.add_trace(go.Scatter(x=[None], y=[None], mode="markers", name="competence predicted low",
-                             marker=dict(symbol="square", size=12, color=_LOW_FILL),
-                             hoverinfo="skip"))
+        fig.add_trace(
+            go.Scatter(
+                x=x,
+                y=np.asarray(getattr(timeline, f"p_{target}")),
+                name=f"P({target})",
+                mode="lines+markers" if len(x) <= 200 else "lines",
+                line=dict(color=color),
+                marker=dict(size=5),
+                customdata=custom,
+                hovertemplate="window %{customdata[0]} (run %{customdata[1]})<br>"
+                "%{customdata[2]:.2f}–%{customdata[3]:.2f} s<br>"
+                f"P({target}) = " + "%{y:.2f}<extra></extra>",
+            )
+        )
+    fig.add_trace(
+        go.Scatter(
+            x=[None],
+            y=[None],
+            mode="markers",
+            name="competence predicted low",
+            marker=dict(symbol="square", size=12, color=_LOW_FILL),
+            hoverinfo="skip",
+        )
+    )
     low = np.asarray(timeline.competence_pred) == 0
     for x0, x1 in _low_spans(x, low, half):
-        fig.add_vrect(x0=x0, x1=x1, fillcolor=_LOW_FILL, line_width=0, layer="below",
-                      name="competence predicted low")
-    fig.add_hline(y=0.5, line=dict(color=COLORS["edge"], dash="dash", width=1),
-                  annotation_text="0.5", annotation_position="right", name="label threshold")
+        fig.add_vrect(
+            x0=x0,
+            x1=x1,
+            fillcolor=_LOW_FILL,
+            line_width=0,
+            layer="below",
+            name="competence predicted low",
+        )
+    fig.add_hline(
+        y=0.5,
+        line=dict(color=COLORS["edge"], dash="dash", width=1),
+        annotation_text="0.5",
+        annotation_position="right",
+        name="label threshold",
+    )
     if epsilon is not None:
-        fig.add_hline(y=float(epsilon), line=dict(color=COLORS["highlight"], dash="dot", width=1),
-                      annotation_text=f"ε = {float(epsilon):g}", annotation_position="right",
-                      name="epsilon")
+        fig.add_hline(
+            y=float(epsilon),
+            line=dict(color=COLORS["highlight"], dash="dot", width=1),
+            annotation_text=f"ε = {float(epsilon):g}",
+            annotation_position="right",
+            name="epsilon",
+        )
     first: Iterable[int] = np.flatnonzero(np.r_[False, runs[1:] != runs[:-1]]) if len(runs) else []
     for i in first:
-        fig.add_vline(x=float(x[i]), line=dict(color=COLORS["grid"], dash="dot", width=1),
-                      name="run boundary")
+        fig.add_vline(
+            x=float(x[i]), line=dict(color=COLORS["grid"], dash="dot", width=1), name="run boundary"
+        )
     n_runs = len(set(runs.tolist()))
-    fig.update_xaxes(title_text="window start (s)" if n_runs <= 1
-                     else f"window start, {n_runs} runs end to end (s)")
+    fig.update_xaxes(
+        title_text="window start (s)"
+        if n_runs <= 1
+        else f"window start, {n_runs} runs end to end (s)"
+    )
     fig.update_yaxes(title_text="P(rated high)", range=[-0.02, 1.02])
-    apply_style(fig, title=title or f"Predicted perception over {len(x)} windows of "
-                                    f"{float(timeline.window_s):g} s")
-    fig.update_layout(height=380, margin=dict(l=60, r=80, t=70, b=50), hovermode="closest",
-                      legend=dict(orientation="h", yanchor="bottom", y=1.0, x=0))
+    apply_style(
+        fig,
+        title=title
+        or f"Predicted perception over {len(x)} windows of {float(timeline.window_s):g} s",
+    )
+    fig.update_layout(
+        height=380,
+        margin=dict(l=60, r=80, t=70, b=50),
+        hovermode="closest",
+        legend=dict(orientation="h", yanchor="bottom", y=1.0, x=0),
+    )
     return fig

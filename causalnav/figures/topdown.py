@@ -1,5 +1,4 @@
-"""Top-down views and the animated original-vs-counterfactual replay.
-"""
+"""Top-down views and the animated original-vs-counterfactual replay."""
 
 from __future__ import annotations
 
@@ -31,14 +30,14 @@ TOPDOWN_VIEWS = VIEWS
 #: Layouts: two panels with a shared scale, or both robots in one panel.
 TOPDOWN_LAYOUTS = LAYOUTS
 
-_CROP_M = 7.2              # the paper's local map crop (its public space), metres
-_ROBOT_VIEW_HALF_M = 4.5   # half-width of the robot-centred view, metres
-_ROBOT_VIEW_CELL_M = 0.2   # map cell drawn in the robot view (36 x 36 over the crop)
+_CROP_M = 7.2  # the paper's local map crop (its public space), metres
+_ROBOT_VIEW_HALF_M = 4.5  # half-width of the robot-centred view, metres
+_ROBOT_VIEW_CELL_M = 0.2  # map cell drawn in the robot view (36 x 36 over the crop)
 _WORLD_MAP_CELLS = 12_000  # at most this many map cells drawn in the world view
-_WORLD_PAD_M = 1.5         # margin around the scene in the world view
-_GOAL_HALF_M = 0.4         # the goal is drawn as a 0.8 m square
-_COLLISION = "#d62728"     # red, for flagged collisions (an "x", never an arrow)
-_OUTSIDE = "rgba(128, 128, 128, 0.35)"   # grey beyond the map crop (robot view)
+_WORLD_PAD_M = 1.5  # margin around the scene in the world view
+_GOAL_HALF_M = 0.4  # the goal is drawn as a 0.8 m square
+_COLLISION = "#d62728"  # red, for flagged collisions (an "x", never an arrow)
+_OUTSIDE = "rgba(128, 128, 128, 0.35)"  # grey beyond the map crop (robot view)
 _MAP_SCALE: list[list[Any]] = [[0.0, "#ffffff"], [0.5, "#c8c8c8"], [1.0, COLORS["obstacle"]]]
 _AGENT_COLUMN = re.compile(r"^agent_(.+)_x$")
 
@@ -46,8 +45,11 @@ _AGENT_COLUMN = re.compile(r"^agent_(.+)_x$")
 def _scene_arrays(frames) -> dict:
     """Poses of one sample's frames as arrays (world metres, radians)."""
     col = lambda c: frames[c].to_numpy(dtype=float)  # noqa: E731
-    agents = [m.group(1) for c in frames.columns if (m := _AGENT_COLUMN.match(c))
-              and f"agent_{m.group(1)}_y" in frames]
+    agents = [
+        m.group(1)
+        for c in frames.columns
+        if (m := _AGENT_COLUMN.match(c)) and f"agent_{m.group(1)}_y" in frames
+    ]
     n = len(frames)
     ax = np.full((n, len(agents)), np.nan)
     ay, ath = ax.copy(), np.zeros((n, len(agents)))
@@ -55,11 +57,15 @@ def _scene_arrays(frames) -> dict:
         ax[:, j], ay[:, j] = col(f"agent_{a}_x"), col(f"agent_{a}_y")
         if f"agent_{a}_theta" in frames:
             ath[:, j] = np.nan_to_num(col(f"agent_{a}_theta"))
-    return {"t": col("t"), "robot": np.column_stack([col("robot_x"), col("robot_y"),
-                                                     col("robot_theta")]),
-            "human": np.column_stack([col("human_x"), col("human_y"), col("human_theta")]),
-            "goal": np.column_stack([col("goal_x"), col("goal_y")]),
-            "ax": ax, "ay": ay, "ath": ath}
+    return {
+        "t": col("t"),
+        "robot": np.column_stack([col("robot_x"), col("robot_y"), col("robot_theta")]),
+        "human": np.column_stack([col("human_x"), col("human_y"), col("human_theta")]),
+        "goal": np.column_stack([col("goal_x"), col("goal_y")]),
+        "ax": ax,
+        "ay": ay,
+        "ath": ath,
+    }
 
 
 class _View:
@@ -99,8 +105,9 @@ def _map_values(occupancy_map, x, y) -> np.ndarray:
     inside = (row >= 0) & (row < h) & (col >= 0) & (col < w)
     out = np.full(row.shape, np.nan)
     r, c = row[inside], col[inside]
-    out[inside] = np.where(occupancy_map.occupied[r, c], 1.0,
-                           np.where(occupancy_map.occupancy[r, c] < 0, 0.5, 0.0))
+    out[inside] = np.where(
+        occupancy_map.occupied[r, c], 1.0, np.where(occupancy_map.occupancy[r, c] < 0, 0.5, 0.0)
+    )
     return out
 
 
@@ -128,8 +135,9 @@ def _map_image(mx: np.ndarray, my: np.ndarray, z: np.ndarray) -> tuple[str, tupl
     from PIL import Image
 
     stops = np.array([float(s) for s, _ in _MAP_SCALE])
-    rgb = np.array([[int(str(c)[i:i + 2], 16) for i in (1, 3, 5)] for _, c in _MAP_SCALE],
-                   dtype=float)
+    rgb = np.array(
+        [[int(str(c)[i : i + 2], 16) for i in (1, 3, 5)] for _, c in _MAP_SCALE], dtype=float
+    )
     v = np.clip(np.nan_to_num(np.asarray(z, float), nan=0.5), 0, 1)
     pixels = np.stack([np.interp(v, stops, rgb[:, j]) for j in range(3)], axis=-1)
     image = Image.fromarray(np.round(pixels[::-1]).astype(np.uint8), "RGB")  # top row first
@@ -138,12 +146,17 @@ def _map_image(mx: np.ndarray, my: np.ndarray, z: np.ndarray) -> tuple[str, tupl
     k = max(1, int(np.ceil(_MAP_IMAGE_PX / max(image.size))))
     image = image.resize((image.width * k, image.height * k), Image.Resampling.NEAREST)
     buf = io.BytesIO()
-    image.convert("P", palette=Image.Palette.ADAPTIVE, colors=16).save(buf, format="PNG",
-                                                                optimize=True)
+    image.convert("P", palette=Image.Palette.ADAPTIVE, colors=16).save(
+        buf, format="PNG", optimize=True
+    )
     dx = float(mx[1] - mx[0]) if len(mx) > 1 else 1.0
     dy = float(my[1] - my[0]) if len(my) > 1 else 1.0
-    box = (float(mx[0]) - dx / 2, float(mx[-1]) + dx / 2, float(my[0]) - dy / 2,
-           float(my[-1]) + dy / 2)
+    box = (
+        float(mx[0]) - dx / 2,
+        float(mx[-1]) + dx / 2,
+        float(my[0]) - dy / 2,
+        float(my[-1]) + dy / 2,
+    )
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode(), box
 
 
@@ -181,7 +194,7 @@ def _goal_polygon(gx: float, gy: float, view: _View):
     return view.xy(px, py)
 
 
-def _goal_direction(goal, view: "_View", common: dict) -> dict:
+def _goal_direction(goal, view: _View, common: dict) -> dict:
     """Robot view: a green arrow at the view's edge pointing at a goal outside the view."""
     gx, gy = view.xy(goal[0], goal[1])
     gx, gy = float(gx), float(gy)
@@ -192,16 +205,27 @@ def _goal_direction(goal, view: "_View", common: dict) -> dict:
         f = edge / max(abs(gx), abs(gy))
         x, y = [gx * f], [gy * f]
         angle = [float(90.0 - np.degrees(np.arctan2(gy, gx)))]
-    return dict(common, name="goal direction", x=x, y=y, mode="markers",
-                legendgroup="goal", showlegend=False,
-                marker=dict(symbol="arrow", size=14, color=COLORS["goal"], angle=angle))
+    return dict(
+        common,
+        name="goal direction",
+        x=x,
+        y=y,
+        mode="markers",
+        legendgroup="goal",
+        showlegend=False,
+        marker=dict(symbol="arrow", size=14, color=COLORS["goal"], angle=angle),
+    )
 
 
 def _world_ranges(scenes) -> tuple[list[float], list[float]]:
     xs, ys = [], []
     for s in scenes:
-        for a, b in ((s["robot"][:, 0], s["robot"][:, 1]), (s["human"][:, 0], s["human"][:, 1]),
-                     (s["goal"][:, 0], s["goal"][:, 1]), (s["ax"].ravel(), s["ay"].ravel())):
+        for a, b in (
+            (s["robot"][:, 0], s["robot"][:, 1]),
+            (s["human"][:, 0], s["human"][:, 1]),
+            (s["goal"][:, 0], s["goal"][:, 1]),
+            (s["ax"].ravel(), s["ay"].ravel()),
+        ):
             ok = np.isfinite(a) & np.isfinite(b)
             xs.append(a[ok])
             ys.append(b[ok])
@@ -211,56 +235,144 @@ def _world_ranges(scenes) -> tuple[list[float], list[float]]:
     return [cx - half, cx + half], [cy - half, cy + half]
 
 
-def _dynamic_traces(scene, k: int, view: _View, panel: str, *, show_legend: bool,
-                    collisions, robot_label: str = "robot", robot_opacity: float = 1.0,
-                    scene_parts: bool = True) -> list[dict]:
+def _dynamic_traces(
+    scene,
+    k: int,
+    view: _View,
+    panel: str,
+    *,
+    show_legend: bool,
+    collisions,
+    robot_label: str = "robot",
+    robot_opacity: float = 1.0,
+    scene_parts: bool = True,
+) -> list[dict]:
     """The moving parts of one panel at frame k, as trace dicts (names are the roles)."""
     r = scene["robot"]
     out = []
     common = dict(type="scatter", meta=panel, hoverinfo="skip")
     if scene_parts:
         gx, gy = _goal_polygon(scene["goal"][k, 0], scene["goal"][k, 1], view)
-        out.append(dict(common, name="goal", x=gx, y=gy, mode="lines",
-                        fill="toself", fillcolor=COLORS["goal"], opacity=0.6,
-                        line=dict(color=COLORS["goal"], width=1), legendgroup="goal",
-                        showlegend=show_legend))
+        out.append(
+            dict(
+                common,
+                name="goal",
+                x=gx,
+                y=gy,
+                mode="lines",
+                fill="toself",
+                fillcolor=COLORS["goal"],
+                opacity=0.6,
+                line=dict(color=COLORS["goal"], width=1),
+                legendgroup="goal",
+                showlegend=show_legend,
+            )
+        )
         hx, hy = view.xy(scene["human"][: k + 1, 0], scene["human"][: k + 1, 1])
-        out.append(dict(common, name="follower trail", x=hx, y=hy,
-                        mode="lines", line=dict(color=COLORS["follower"], width=2, dash="dot"),
-                        opacity=0.6, legendgroup="follower", showlegend=False))
+        out.append(
+            dict(
+                common,
+                name="follower trail",
+                x=hx,
+                y=hy,
+                mode="lines",
+                line=dict(color=COLORS["follower"], width=2, dash="dot"),
+                opacity=0.6,
+                legendgroup="follower",
+                showlegend=False,
+            )
+        )
     if scene_parts and view.robot:
         out.append(_goal_direction(scene["goal"][k], view, common))
     tx, ty = view.xy(r[: k + 1, 0], r[: k + 1, 1])
-    out.append(dict(common, name=f"{robot_label} trail", x=tx, y=ty,
-                    mode="lines", line=dict(color=COLORS["robot"], width=2.5),
-                    opacity=0.7 * robot_opacity, legendgroup=robot_label, showlegend=False))
+    out.append(
+        dict(
+            common,
+            name=f"{robot_label} trail",
+            x=tx,
+            y=ty,
+            mode="lines",
+            line=dict(color=COLORS["robot"], width=2.5),
+            opacity=0.7 * robot_opacity,
+            legendgroup=robot_label,
+            showlegend=False,
+        )
+    )
     if scene_parts:
         ax, ay = view.xy(scene["ax"][k], scene["ay"][k])
         ok = np.isfinite(ax) & np.isfinite(ay)
-        out.append(dict(common, name="pedestrians", x=ax[ok], y=ay[ok],
-                        mode="markers", legendgroup="pedestrians", showlegend=show_legend,
-                        marker=dict(symbol="arrow", size=15, color=COLORS["pedestrian"],
-                                    angle=view.marker_angle(scene["ath"][k][ok]))))
+        out.append(
+            dict(
+                common,
+                name="pedestrians",
+                x=ax[ok],
+                y=ay[ok],
+                mode="markers",
+                legendgroup="pedestrians",
+                showlegend=show_legend,
+                marker=dict(
+                    symbol="arrow",
+                    size=15,
+                    color=COLORS["pedestrian"],
+                    angle=view.marker_angle(scene["ath"][k][ok]),
+                ),
+            )
+        )
         hx, hy = view.xy(scene["human"][k, 0], scene["human"][k, 1])
-        out.append(dict(common, name="follower", x=np.atleast_1d(hx), y=np.atleast_1d(hy),
-                        mode="markers",
-                        legendgroup="follower", showlegend=show_legend,
-                        marker=dict(symbol="arrow", size=18, color=COLORS["follower"],
-                                    angle=np.atleast_1d(view.marker_angle(scene["human"][k, 2])))))
+        out.append(
+            dict(
+                common,
+                name="follower",
+                x=np.atleast_1d(hx),
+                y=np.atleast_1d(hy),
+                mode="markers",
+                legendgroup="follower",
+                showlegend=show_legend,
+                marker=dict(
+                    symbol="arrow",
+                    size=18,
+                    color=COLORS["follower"],
+                    angle=np.atleast_1d(view.marker_angle(scene["human"][k, 2])),
+                ),
+            )
+        )
     px, py = view.xy(r[k, 0], r[k, 1])
-    out.append(dict(common, name=robot_label, x=np.atleast_1d(px), y=np.atleast_1d(py),
-                    mode="markers",
-                    legendgroup=robot_label, showlegend=show_legend, opacity=robot_opacity,
-                    marker=dict(symbol="arrow", size=22, color=COLORS["robot"],
-                                line=dict(color=COLORS["on_color"], width=1),
-                                angle=np.atleast_1d(view.marker_angle(r[k, 2])))))
+    out.append(
+        dict(
+            common,
+            name=robot_label,
+            x=np.atleast_1d(px),
+            y=np.atleast_1d(py),
+            mode="markers",
+            legendgroup=robot_label,
+            showlegend=show_legend,
+            opacity=robot_opacity,
+            marker=dict(
+                symbol="arrow",
+                size=22,
+                color=COLORS["robot"],
+                line=dict(color=COLORS["on_color"], width=1),
+                angle=np.atleast_1d(view.marker_angle(r[k, 2])),
+            ),
+        )
+    )
     if collisions is not None and collisions.any:
         idx = list(collisions.frames)
         cx, cy = view.xy(r[idx, 0], r[idx, 1])
-        out.append(dict(common, name="collision", x=cx, y=cy,
-                        mode="markers", legendgroup="collision", showlegend=show_legend,
-                        marker=dict(symbol="x", size=11, color=_COLLISION,
-                                    line=dict(color=_COLLISION, width=1))))
+        out.append(
+            dict(
+                common,
+                name="collision",
+                x=cx,
+                y=cy,
+                mode="markers",
+                legendgroup="collision",
+                showlegend=show_legend,
+                marker=dict(
+                    symbol="x", size=11, color=_COLLISION, line=dict(color=_COLLISION, width=1)
+                ),
+            )
+        )
     return out
 
 
@@ -282,17 +394,21 @@ def _plain(v):
     return v
 
 
-_SIZE = {1: (640, 720), 2: (1100, 720)}     # figure px, by number of panels
-_MARGIN = dict(l=70, r=20, t=130, b=150)   # fixed: no automargin, the frames' layout is known
-_SPACING = 0.06                            # between the panels, of the plot area's width
-_SHORT = {"robot_pos_change": "position", "robot_rotation_change": "rotation",
-          "total_robot_rotation": "total rotation", "initial_robot_rotation": "initial rotation"}
+_SIZE = {1: (640, 720), 2: (1100, 720)}  # figure px, by number of panels
+_MARGIN = dict(l=70, r=20, t=130, b=150)  # fixed: no automargin, the frames' layout is known
+_SPACING = 0.06  # between the panels, of the plot area's width
+_SHORT = {
+    "robot_pos_change": "position",
+    "robot_rotation_change": "rotation",
+    "total_robot_rotation": "total rotation",
+    "initial_robot_rotation": "initial rotation",
+}
 
 
 class _Panel(NamedTuple):
-    name: str            # the traces' meta: "original", "counterfactual" or "overlay"
-    scene: dict          # _scene_arrays of the robot the panel follows
-    collisions: Any      # the collisions flagged in it (search.trajectory.Collisions, or None)
+    name: str  # the traces' meta: "original", "counterfactual" or "overlay"
+    scene: dict  # _scene_arrays of the robot the panel follows
+    collisions: Any  # the collisions flagged in it (search.trajectory.Collisions, or None)
     behind: dict | None  # the overlay's original robot, faded under everything else
     title: str
 
@@ -301,15 +417,30 @@ def _panels(cf, layout: str) -> list[_Panel]:
     """Original and counterfactual side by side, or both robots in one panel."""
     orig, new = _scene_arrays(cf.original), _scene_arrays(cf.frames)
     # every interval the solution changes (unchanged ones are left out)
-    change = ", ".join(f"{label} {cf.start.get(v)} → {cf.solution[v]}"
-                       for v, label in _SHORT.items()
-                       if v in cf.solution and cf.solution[v] != cf.start.get(v)) or "no change"
+    change = (
+        ", ".join(
+            f"{label} {cf.start.get(v)} → {cf.solution[v]}"
+            for v, label in _SHORT.items()
+            if v in cf.solution and cf.solution[v] != cf.start.get(v)
+        )
+        or "no change"
+    )
     if layout == "side_by_side":
-        return [_Panel("original", orig, cf.original_collisions, None, "Original"),
-                _Panel("counterfactual", new, cf.collisions, None,
-                       f"Counterfactual<br><sup>{change}</sup>")]
-    return [_Panel("overlay", new, cf.collisions, orig,
-                   f"Original (faded) and counterfactual<br><sup>{change}</sup>")]
+        return [
+            _Panel("original", orig, cf.original_collisions, None, "Original"),
+            _Panel(
+                "counterfactual", new, cf.collisions, None, f"Counterfactual<br><sup>{change}</sup>"
+            ),
+        ]
+    return [
+        _Panel(
+            "overlay",
+            new,
+            cf.collisions,
+            orig,
+            f"Original (faded) and counterfactual<br><sup>{change}</sup>",
+        )
+    ]
 
 
 def _tick_step(span: float, length_px: float) -> float:
@@ -325,10 +456,15 @@ def _ticks(rng, step: float) -> dict:
     decimals = max(0, -int(np.floor(np.log10(step) + 1e-9)))
     first, last = int(np.ceil(rng[0] / step - 1e-9)), int(np.floor(rng[1] / step + 1e-9))
     values = [round(k * step, decimals) for k in range(first, last + 1)]
-    texts = [f"{abs(v):.{decimals}f}".rstrip("0").rstrip(".") if decimals else f"{abs(v):.0f}"
-             for v in values]
-    return dict(tickmode="array", tickvals=values,
-                ticktext=[("−" if v < 0 else "") + t for v, t in zip(values, texts)])
+    texts = [
+        f"{abs(v):.{decimals}f}".rstrip("0").rstrip(".") if decimals else f"{abs(v):.0f}"
+        for v in values
+    ]
+    return dict(
+        tickmode="array",
+        tickvals=values,
+        ticktext=[("−" if v < 0 else "") + t for v, t in zip(values, texts)],
+    )
 
 
 def _panel_grid(panels: list[_Panel], view: str, xr, yr) -> go.Figure:
@@ -338,25 +474,45 @@ def _panel_grid(panels: list[_Panel], view: str, xr, yr) -> go.Figure:
     from plotly.subplots import make_subplots
 
     n = len(panels)
-    fig = make_subplots(rows=1, cols=n, subplot_titles=[p.title for p in panels],
-                        horizontal_spacing=_SPACING)
+    fig = make_subplots(
+        rows=1, cols=n, subplot_titles=[p.title for p in panels], horizontal_spacing=_SPACING
+    )
     width, height = _SIZE[n]
     # the panels are squares (scaleanchor), this many px a side
-    side = min((width - _MARGIN["l"] - _MARGIN["r"]) * (1.0 - _SPACING * (n - 1)) / n,
-               height - _MARGIN["t"] - _MARGIN["b"])
+    side = min(
+        (width - _MARGIN["l"] - _MARGIN["r"]) * (1.0 - _SPACING * (n - 1)) / n,
+        height - _MARGIN["t"] - _MARGIN["b"],
+    )
     step = _tick_step(xr[1] - xr[0], side)
-    x_title, y_title = (("x (m)", "y (m)") if view == "world"
-                        else ("right of the robot (m)", "ahead of the robot (m)"))
+    x_title, y_title = (
+        ("x (m)", "y (m)")
+        if view == "world"
+        else ("right of the robot (m)", "ahead of the robot (m)")
+    )
     fixed = dict(automargin=False, showgrid=False, zeroline=False, constrain="domain")
     for p in range(n):
         sx = "" if p == 0 else str(p + 1)
-        fig.update_layout({
-            f"xaxis{sx}": dict(fixed, range=xr, title_text=x_title, scaleanchor=f"y{sx}",
-                               scaleratio=1, **_ticks(xr, step)),
-            f"yaxis{sx}": dict(fixed, range=yr, title_text=y_title if p == 0 else None,
-                               **_ticks(yr, step))})
-    fig.update_layout(width=width, height=height, margin=_MARGIN, legend=dict(
-        orientation="h", x=0.0, xanchor="left", y=1.09, yanchor="bottom"))
+        fig.update_layout(
+            {
+                f"xaxis{sx}": dict(
+                    fixed,
+                    range=xr,
+                    title_text=x_title,
+                    scaleanchor=f"y{sx}",
+                    scaleratio=1,
+                    **_ticks(xr, step),
+                ),
+                f"yaxis{sx}": dict(
+                    fixed, range=yr, title_text=y_title if p == 0 else None, **_ticks(yr, step)
+                ),
+            }
+        )
+    fig.update_layout(
+        width=width,
+        height=height,
+        margin=_MARGIN,
+        legend=dict(orientation="h", x=0.0, xanchor="left", y=1.09, yanchor="bottom"),
+    )
     return fig
 
 
@@ -370,16 +526,43 @@ def _frame_traces(panels: list[_Panel], view: str, omap, k: int) -> tuple[list, 
         # a heatmap out drops it during Play in the browser; an image survives frames.
         if omap is not None and view == "robot":
             mx, my, z = _robot_map(omap, v)
-            group.append(dict(type="heatmap", name="map", meta=panel.name, x=mx, y=my, z=z,
-                              colorscale=_MAP_SCALE, zmin=0, zmax=1, showscale=False,
-                              hoverinfo="skip", showlegend=False))
+            group.append(
+                dict(
+                    type="heatmap",
+                    name="map",
+                    meta=panel.name,
+                    x=mx,
+                    y=my,
+                    z=z,
+                    colorscale=_MAP_SCALE,
+                    zmin=0,
+                    zmax=1,
+                    showscale=False,
+                    hoverinfo="skip",
+                    showlegend=False,
+                )
+            )
         if panel.behind is not None:  # the overlay's original robot, under everything else
-            group += _dynamic_traces(panel.behind, k, v, panel.name, show_legend=p == 0,
-                                     collisions=None, robot_label="original robot",
-                                     robot_opacity=0.35, scene_parts=False)
-        group += _dynamic_traces(panel.scene, k, v, panel.name, show_legend=p == 0,
-                                 collisions=panel.collisions, robot_label=(
-                                     "robot" if panel.behind is None else "counterfactual robot"))
+            group += _dynamic_traces(
+                panel.behind,
+                k,
+                v,
+                panel.name,
+                show_legend=p == 0,
+                collisions=None,
+                robot_label="original robot",
+                robot_opacity=0.35,
+                scene_parts=False,
+            )
+        group += _dynamic_traces(
+            panel.scene,
+            k,
+            v,
+            panel.name,
+            show_legend=p == 0,
+            collisions=panel.collisions,
+            robot_label=("robot" if panel.behind is None else "counterfactual robot"),
+        )
         traces += group
         where += [p] * len(group)
     return traces, where
@@ -401,13 +584,33 @@ def _add_scene(fig: go.Figure, panels: list[_Panel], view: str, omap, xr, yr) ->
         sx = "" if p == 0 else str(p + 1)
         if view == "world":
             assert box is not None  # the world view has its map image
-            fig.add_layout_image(source=source, xref=f"x{sx}", yref=f"y{sx}", x=box[0],
-                                 y=box[3], sizex=box[1] - box[0], sizey=box[3] - box[2],
-                                 xanchor="left", yanchor="top", sizing="stretch",
-                                 layer="below", name="map")
+            fig.add_layout_image(
+                source=source,
+                xref=f"x{sx}",
+                yref=f"y{sx}",
+                x=box[0],
+                y=box[3],
+                sizex=box[1] - box[0],
+                sizey=box[3] - box[2],
+                xanchor="left",
+                yanchor="top",
+                sizing="stretch",
+                layer="below",
+                name="map",
+            )
         else:
-            fig.add_shape(type="rect", x0=xr[0], x1=xr[1], y0=yr[0], y1=yr[1], layer="below",
-                          fillcolor=_OUTSIDE, line_width=0, xref=f"x{sx}", yref=f"y{sx}")
+            fig.add_shape(
+                type="rect",
+                x0=xr[0],
+                x1=xr[1],
+                y0=yr[0],
+                y1=yr[1],
+                layer="below",
+                fillcolor=_OUTSIDE,
+                line_width=0,
+                xref=f"x{sx}",
+                yref=f"y{sx}",
+            )
 
 
 def _frames(panels: list[_Panel], view: str, omap) -> list[dict]:
@@ -416,8 +619,13 @@ def _frames(panels: list[_Panel], view: str, omap) -> list[dict]:
     frames = []
     for k in range(n):
         traces, _ = _frame_traces(panels, view, omap, k)
-        frames.append(dict(name=str(k), data=[_moving_part(tr) for tr in traces],
-                           traces=list(range(len(traces)))))
+        frames.append(
+            dict(
+                name=str(k),
+                data=[_moving_part(tr) for tr in traces],
+                traces=list(range(len(traces))),
+            )
+        )
     return frames
 
 
@@ -427,21 +635,38 @@ def _add_notes(fig: go.Figure, cf, panels: list[_Panel]) -> None:
     for p, panel in enumerate(panels):
         if panel.collisions is not None and panel.collisions.any:
             sx = "" if p == 0 else str(p + 1)
-            fig.add_annotation(text=f"⚠ {panel.collisions.describe()}", xref=f"x{sx} domain",
-                               yref=f"y{sx} domain", x=0.5, y=0.01, showarrow=False,
-                               font=dict(color=_COLLISION, size=13),
-                               bgcolor="rgba(255,255,255,0.8)")
+            fig.add_annotation(
+                text=f"⚠ {panel.collisions.describe()}",
+                xref=f"x{sx} domain",
+                yref=f"y{sx} domain",
+                x=0.5,
+                y=0.01,
+                showarrow=False,
+                font=dict(color=_COLLISION, size=13),
+                bgcolor="rgba(255,255,255,0.8)",
+            )
     p_real = realised_probability(cf)
     if p_real is not None:
         sx = "" if len(panels) == 1 else str(len(panels))
-        outcome = (cf.target if "," not in cf.target and cf.target != "both"
-                   else "both outcomes" if cf.target == "both"
-                   else "all of " + cf.target.replace(",", ", "))
-        fig.add_annotation(text=f"realised P({outcome} high) = {p_real:.2f}",
-                           xref=f"x{sx} domain", yref="paper", x=1.0, y=1.09,
-                           xanchor="right", yanchor="bottom", showarrow=False,
-                           font=dict(color=COLORS["counterfactual"], size=14),
-                           name="realised P")
+        outcome = (
+            cf.target
+            if "," not in cf.target and cf.target != "both"
+            else "both outcomes"
+            if cf.target == "both"
+            else "all of " + cf.target.replace(",", ", ")
+        )
+        fig.add_annotation(
+            text=f"realised P({outcome} high) = {p_real:.2f}",
+            xref=f"x{sx} domain",
+            yref="paper",
+            x=1.0,
+            y=1.09,
+            xanchor="right",
+            yanchor="bottom",
+            showarrow=False,
+            font=dict(color=COLORS["counterfactual"], size=14),
+            name="realised P",
+        )
 
 
 def _add_player(fig: go.Figure, t: np.ndarray, *, redraw: bool) -> None:
@@ -450,24 +675,68 @@ def _add_player(fig: go.Figure, t: np.ndarray, *, redraw: bool) -> None:
     rate = (n - 1) / (t[-1] - t[0]) if n > 1 and t[-1] > t[0] else 5.0
     still = {"duration": 0, "redraw": redraw}
     fig.update_layout(
-        updatemenus=[dict(type="buttons", direction="left", x=0.0, y=-0.17, xanchor="left",
-                          yanchor="top", showactive=False, buttons=[
-                              dict(label="▶ Play", method="animate",
-                                   args=[None, {"frame": {"duration": 1000.0 / rate,
-                                                          "redraw": redraw},
-                                                "fromcurrent": True, "mode": "immediate",
-                                                "transition": {"duration": 0}}]),
-                              dict(label="❚❚ Pause", method="animate",
-                                   args=[[None], {"frame": dict(still, redraw=False),
-                                                  "mode": "immediate",
-                                                  "transition": {"duration": 0}}])])],
-        sliders=[dict(active=0, x=0.2, y=-0.13, len=0.8, xanchor="left", yanchor="top",
-                      currentvalue=dict(prefix="t = ", suffix=" s", xanchor="right"),
-                      pad=dict(t=10),
-                      steps=[dict(label=f"{t[k] - t[0]:.1f}", method="animate",
-                                  args=[[str(k)], {"mode": "immediate", "frame": still,
-                                                   "transition": {"duration": 0}}])
-                             for k in range(n)])])
+        updatemenus=[
+            dict(
+                type="buttons",
+                direction="left",
+                x=0.0,
+                y=-0.17,
+                xanchor="left",
+                yanchor="top",
+                showactive=False,
+                buttons=[
+                    dict(
+                        label="▶ Play",
+                        method="animate",
+                        args=[
+                            None,
+                            {
+                                "frame": {"duration": 1000.0 / rate, "redraw": redraw},
+                                "fromcurrent": True,
+                                "mode": "immediate",
+                                "transition": {"duration": 0},
+                            },
+                        ],
+                    ),
+                    dict(
+                        label="❚❚ Pause",
+                        method="animate",
+                        args=[
+                            [None],
+                            {
+                                "frame": dict(still, redraw=False),
+                                "mode": "immediate",
+                                "transition": {"duration": 0},
+                            },
+                        ],
+                    ),
+                ],
+            )
+        ],
+        sliders=[
+            dict(
+                active=0,
+                x=0.2,
+                y=-0.13,
+                len=0.8,
+                xanchor="left",
+                yanchor="top",
+                currentvalue=dict(prefix="t = ", suffix=" s", xanchor="right"),
+                pad=dict(t=10),
+                steps=[
+                    dict(
+                        label=f"{t[k] - t[0]:.1f}",
+                        method="animate",
+                        args=[
+                            [str(k)],
+                            {"mode": "immediate", "frame": still, "transition": {"duration": 0}},
+                        ],
+                    )
+                    for k in range(n)
+                ],
+            )
+        ],
+    )
 
 
 def realised_probability(cf) -> float | None:
@@ -491,8 +760,14 @@ def realised_probability(cf) -> float | None:
     return float(min(probs[o] for o in wanted)) if wanted else None
 
 
-def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
-                      layout: str = "side_by_side", title: str | None = None) -> go.Figure:
+def topdown_animation(
+    cf,
+    *,
+    view: str = "world",
+    occupancy_map=None,
+    layout: str = "side_by_side",
+    title: str | None = None,
+) -> go.Figure:
     """Animated top-down view of the original and the counterfactual robot behaviour.
 
     Parameters
@@ -531,11 +806,18 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
     ConfigError
         Unknown view or layout.
     """
-    check_choice("view", view, TOPDOWN_VIEWS,
-                 hint="'robot' keeps the robot centred, as in the paper's videos")
+    check_choice(
+        "view",
+        view,
+        TOPDOWN_VIEWS,
+        hint="'robot' keeps the robot centred, as in the paper's videos",
+    )
     check_choice("layout", layout, TOPDOWN_LAYOUTS)
-    omap = getattr(cf, "occupancy_map", None) if occupancy_map is None else (
-        None if occupancy_map is False else occupancy_map)
+    omap = (
+        getattr(cf, "occupancy_map", None)
+        if occupancy_map is None
+        else (None if occupancy_map is False else occupancy_map)
+    )
     panels = _panels(cf, layout)
     if view == "world":
         xr, yr = _world_ranges([s for p in panels for s in (p.behind, p.scene) if s is not None])
@@ -547,7 +829,10 @@ def topdown_animation(cf, *, view: str = "world", occupancy_map=None,
     fig.frames = _frames(panels, view, omap)
     _add_notes(fig, cf, panels)
     _add_player(fig, panels[-1].scene["t"], redraw=view == "robot")
-    apply_style(fig, title=title or f"Sample {cf.sample_id}: original vs counterfactual "
-                                    f"robot behaviour ({cf.target})")
+    apply_style(
+        fig,
+        title=title
+        or f"Sample {cf.sample_id}: original vs counterfactual robot behaviour ({cf.target})",
+    )
     fig.update_layout(title=dict(y=0.98, yanchor="top"))
     return fig

@@ -54,6 +54,7 @@ _BOUND_MARGIN = 1e-5
 _MARGINS = (_TIE_MARGIN, _BOUND_MARGIN, _TOL_MARGIN)
 _BLOCK = 256
 
+
 @compiled(nogil=True)
 def norms(C):
     k, d = C.shape
@@ -64,6 +65,7 @@ def norms(C):
             s += C[j, f] * C[j, f]
         cc[j] = s
     return cc
+
 
 @compiled(nogil=True)
 def settle(i, lab, best, second, S, labels, upper, lower, tie):
@@ -110,15 +112,15 @@ def estep_all(Xt, xnorm, C, labels, upper, lower, unsure_rows, dist, margins):
     b1, b2, lb = np.empty(B), np.empty(B), np.empty(B, dtype=np.int32)
     for start in range(0, n, B):
         m = min(B, n - start)
-        xn = xnorm[start:start + m]
+        xn = xnorm[start : start + m]
         for j in range(k):
             row = dist[j, :m]
-            x0 = Xt[0, start:start + m]
+            x0 = Xt[0, start : start + m]
             c = C[j, 0]
             for i in range(m):
                 row[i] = x0[i] * c
             for f in range(1, d):
-                xf = Xt[f, start:start + m]
+                xf = Xt[f, start : start + m]
                 c = C[j, f]
                 for i in range(m):
                     row[i] += xf[i] * c
@@ -128,9 +130,11 @@ def estep_all(Xt, xnorm, C, labels, upper, lower, unsure_rows, dist, margins):
         nearest_two(dist, m, b1, b2, lb)
         for i in range(m):
             unsure_rows[unsure] = start + i
-            unsure += settle(start + i, lb[i], b1[i], b2[i], xn[i] + maxc, labels, upper,
-                             lower, margins[0])
+            unsure += settle(
+                start + i, lb[i], b1[i], b2[i], xn[i] + maxc, labels, upper, lower, margins[0]
+            )
     return unsure
+
 
 @compiled(nogil=True)
 def geometry(C, half):
@@ -152,8 +156,9 @@ def geometry(C, half):
 
 
 @compiled(nogil=True)
-def estep_listed(X, xnorm, C, labels, upper, lower, todo, cnt, bound, G, dist, margins,
-                 moved_pts, moved_from):
+def estep_listed(
+    X, xnorm, C, labels, upper, lower, todo, cnt, bound, G, dist, margins, moved_pts, moved_from
+):
     """:func:`estep_all`'s labels for the points ``todo[:cnt]`` whose Hamerly bounds
     (``upper[i]`` above the distance to the own centre, ``lower[i]`` below the distance
     to every other, ``bound[i]`` = max(lower, half the own centre's distance to the
@@ -213,8 +218,7 @@ def estep_listed(X, xnorm, C, labels, upper, lower, todo, cnt, bound, G, dist, m
         for q in range(m):
             i = todo[start + q]
             old = labels[i]
-            unsure += settle(i, lb[q], b1[q], b2[q], xn[q] + maxc, labels, upper, lower,
-                             margins[0])
+            unsure += settle(i, lb[q], b1[q], b2[q], xn[q] + maxc, labels, upper, lower, margins[0])
             moved_pts[changed] = i
             moved_from[changed] = old
             changed += old != labels[i]
@@ -229,8 +233,28 @@ def undo(labels, moved_pts, moved_from, changed):
 
 
 @compiled(nogil=True)
-def run(X, Xt, xnorm, cur, labels, labels_old, weight, shift, upper, lower, todo, cnt,
-        bound, G, dist, tol, it, max_iter, fresh, margins):
+def run(
+    X,
+    Xt,
+    xnorm,
+    cur,
+    labels,
+    labels_old,
+    weight,
+    shift,
+    upper,
+    lower,
+    todo,
+    cnt,
+    bound,
+    G,
+    dist,
+    tol,
+    it,
+    max_iter,
+    fresh,
+    margins,
+):
     """Lloyd iterations ``it .. max_iter - 1`` from centres ``cur`` (updated in place).
 
     Returns (status, it): _STRICT / _TOL (converged at iteration ``it``), _MAX_ITER, or
@@ -261,8 +285,22 @@ def run(X, Xt, xnorm, cur, labels, labels_old, weight, shift, upper, lower, todo
                 moved_from[changed] = labels_old[i]
                 changed += labels[i] != labels_old[i]
         else:
-            unsure, changed = estep_listed(X, xnorm, cur, labels, upper, lower, todo, cnt[0],
-                                           bound, G, dist, margins, moved_pts, moved_from)
+            unsure, changed = estep_listed(
+                X,
+                xnorm,
+                cur,
+                labels,
+                upper,
+                lower,
+                todo,
+                cnt[0],
+                bound,
+                G,
+                dist,
+                margins,
+                moved_pts,
+                moved_from,
+            )
             if unsure > 0:
                 undo(labels, moved_pts, moved_from, changed)
                 return _NEED_ITER, it
@@ -345,9 +383,17 @@ def run(X, Xt, xnorm, cur, labels, labels_old, weight, shift, upper, lower, todo
     return _MAX_ITER, it
 
 
-def lloyd(X: np.ndarray, Xt: np.ndarray, xnorm: np.ndarray, weight_one: np.ndarray,
-          init: np.ndarray, tol: float, max_iter: int = 300, margins=None,
-          want_inertia: bool = True):
+def lloyd(
+    X: np.ndarray,
+    Xt: np.ndarray,
+    xnorm: np.ndarray,
+    weight_one: np.ndarray,
+    init: np.ndarray,
+    tol: float,
+    max_iter: int = 300,
+    margins=None,
+    want_inertia: bool = True,
+):
     """``_kmeans_single_lloyd(X, weight_one, init, max_iter=max_iter, tol=tol,
     n_threads=1)``'s (labels, inertia, centres), bit for bit.
 
@@ -394,9 +440,28 @@ def lloyd(X: np.ndarray, Xt: np.ndarray, xnorm: np.ndarray, weight_one: np.ndarr
     strict = False
     fresh = True
     while True:
-        status, it = run(X, Xt, xnorm, cur, labels, labels_old, weight, shift, upper, lower,
-                         todo, cnt, bound, G, dist, float(tol), it, int(max_iter), fresh,
-                         margins)
+        status, it = run(
+            X,
+            Xt,
+            xnorm,
+            cur,
+            labels,
+            labels_old,
+            weight,
+            shift,
+            upper,
+            lower,
+            todo,
+            cnt,
+            bound,
+            G,
+            dist,
+            float(tol),
+            it,
+            int(max_iter),
+            fresh,
+            margins,
+        )
         fresh = False
         if status == _NEED_ITER:
             # scikit-learn's own iteration from the labels it started with, then the rest
@@ -408,10 +473,10 @@ def lloyd(X: np.ndarray, Xt: np.ndarray, xnorm: np.ndarray, weight_one: np.ndarr
             if np.array_equal(labels, labels_old):
                 strict = True
                 break
-            if (shift ** 2).sum() <= tol:
+            if (shift**2).sum() <= tol:
                 break
         elif status == _NEED_TOL:
-            if (shift ** 2).sum() <= tol:
+            if (shift**2).sum() <= tol:
                 break
         else:
             strict = status == _STRICT
@@ -422,14 +487,30 @@ def lloyd(X: np.ndarray, Xt: np.ndarray, xnorm: np.ndarray, weight_one: np.ndarr
     if not strict:
         # as scikit-learn: one more E-step so that the labels match the final centres
         # (the bounds hold unless scikit-learn did the last iteration)
-        unsure = (estep_all(Xt, xnorm, cur, labels, upper, lower, todo, dist, margins)
-                  if fresh
-                  else estep_listed(X, xnorm, cur, labels, upper, lower, todo, cnt[0], bound,
-                                    G, dist, margins, np.empty(n, dtype=np.int64),
-                                    np.empty(n, dtype=np.int32))[0])
+        unsure = (
+            estep_all(Xt, xnorm, cur, labels, upper, lower, todo, dist, margins)
+            if fresh
+            else estep_listed(
+                X,
+                xnorm,
+                cur,
+                labels,
+                upper,
+                lower,
+                todo,
+                cnt[0],
+                bound,
+                G,
+                dist,
+                margins,
+                np.empty(n, dtype=np.int64),
+                np.empty(n, dtype=np.int32),
+            )[0]
+        )
         if unsure > 0:
-            lloyd_iter_chunked_dense(X, weight_one, cur, cur, weight, labels, shift, 1,
-                                     update_centers=False)
+            lloyd_iter_chunked_dense(
+                X, weight_one, cur, cur, weight, labels, shift, 1, update_centers=False
+            )
     inertia = _inertia_dense(X, weight_one, cur, labels, 1) if want_inertia else None
     return labels, inertia, cur
 
@@ -446,7 +527,15 @@ def nearest(Xt: np.ndarray, xnorm: np.ndarray, C: np.ndarray, tie: float):
     scratch = np.empty(n, dtype=np.float64)
     rows = np.empty(n, dtype=np.int64)
     dist = np.empty((len(C), min(_BLOCK, max(n, 1))), dtype=np.float64)
-    count = estep_all(Xt, xnorm, np.ascontiguousarray(C, dtype=np.float64), labels, scratch,
-                      scratch, rows, dist, np.array([tie, 0.0, 0.0]))
+    count = estep_all(
+        Xt,
+        xnorm,
+        np.ascontiguousarray(C, dtype=np.float64),
+        labels,
+        scratch,
+        scratch,
+        rows,
+        dist,
+        np.array([tie, 0.0, 0.0]),
+    )
     return labels, rows[:count]
-

@@ -50,7 +50,7 @@ from .._jit import compiled
 
 #: a decision is kept when it is certain by this many times the worst-case bound
 SLACK = 100.0
-_U = 2.0 ** -53
+_U = 2.0**-53
 _BLOCK = 64
 _SPAN = 4 * _BLOCK
 
@@ -73,7 +73,7 @@ def _potentials(X, Xt, norms, cand, m, closest, rows, bsums, pots):
             for i in range(stop - start):
                 row[i] = x0[i] * c
         f = 1
-        while f + 4 <= d:   # four features a pass: a quarter of the passes over rows
+        while f + 4 <= d:  # four features a pass: a quarter of the passes over rows
             xa = Xt[f, start:stop]
             xb = Xt[f + 1, start:stop]
             xc = Xt[f + 2, start:stop]
@@ -197,16 +197,14 @@ def seed_indices(X, Xt, norms, tss, first, rands, slack, chosen):
         for t in range(trials):
             if t == best:
                 continue
-            same = True   # the same coordinates, bit for bit (0.0 and -0.0 differ)
+            same = True  # the same coordinates, bit for bit (0.0 and -0.0 differ)
             for f in range(d):
                 a, b = X[cand[t], f], X[cand[best], f]
                 if a != b or math.copysign(1.0, a) != math.copysign(1.0, b):
                     same = False
                     break
-            if not same and not (pots[best] + eb + _bound(pots[t], tss, n, d, slack)
-                                 < pots[t]):
+            if not same and not (pots[best] + eb + _bound(pots[t], tss, n, d, slack) < pots[t]):
                 return False
         chosen[c] = cand[best]
         pot = pots[best]
     return True
-

@@ -22,11 +22,13 @@ WRITTEN_FOR = "1.9.1"
 SIGNATURES = {
     "sklearn.cluster._kmeans:_tolerance": "(X, tol)",
     "sklearn.cluster._kmeans:_is_same_clustering": "(labels1, labels2, n_clusters)",
-    "sklearn.cluster._k_means_common:_inertia_dense":
-        "(X, sample_weight, centers, labels, n_threads, single_label=-1)",
-    "sklearn.cluster._k_means_lloyd:lloyd_iter_chunked_dense":
+    "sklearn.cluster._k_means_common:_inertia_dense": (
+        "(X, sample_weight, centers, labels, n_threads, single_label=-1)"
+    ),
+    "sklearn.cluster._k_means_lloyd:lloyd_iter_chunked_dense": (
         "(X, sample_weight, centers_old, centers_new, weight_in_clusters, labels, "
-        "center_shift, n_threads, update_centers=True)",
+        "center_shift, n_threads, update_centers=True)"
+    ),
 }
 
 
@@ -50,12 +52,16 @@ def check() -> list[str]:
         try:
             got = str(inspect.signature(getattr(importlib.import_module(module), attr)))
         except (ImportError, AttributeError, TypeError, ValueError) as exc:
-            problems.append(f"{module}.{attr} is not usable in scikit-learn "
-                            f"{sklearn.__version__} ({exc}); causalnav's exact k-means was "
-                            f"written for {WRITTEN_FOR} (pinned in requirements.txt).")
+            problems.append(
+                f"{module}.{attr} is not usable in scikit-learn "
+                f"{sklearn.__version__} ({exc}); causalnav's exact k-means was "
+                f"written for {WRITTEN_FOR} (pinned in requirements.txt)."
+            )
             continue
         if got != want:
-            problems.append(f"{module}.{attr} is {got} in scikit-learn {sklearn.__version__}, "
-                            f"not {want} as in {WRITTEN_FOR}: causalnav/model/kmeans.py and "
-                            "_lloyd.py must be checked against it before upgrading.")
+            problems.append(
+                f"{module}.{attr} is {got} in scikit-learn {sklearn.__version__}, "
+                f"not {want} as in {WRITTEN_FOR}: causalnav/model/kmeans.py and "
+                "_lloyd.py must be checked against it before upgrading."
+            )
     return problems

@@ -1,13 +1,12 @@
-"""The saved-model artifact: format name and version, canonical JSON, content hash, writes.
-"""
+"""The saved-model artifact: format name and version, canonical JSON, content hash, writes."""
 
 from __future__ import annotations
 
 import hashlib
 import json
 import os
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Mapping
 
 __all__ = [
     "FORMAT_NAME",
@@ -28,8 +27,9 @@ def _write_text(path: str | os.PathLike, text: str) -> Path:
 
 def _canonical(content: Mapping) -> bytes:
     """The bytes the content hash covers: sorted keys, no whitespace, no NaN."""
-    return json.dumps(content, sort_keys=True, separators=(",", ":"), ensure_ascii=False,
-                      allow_nan=False).encode("utf-8")
+    return json.dumps(
+        content, sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False
+    ).encode("utf-8")
 
 
 def _sha256(content: Mapping) -> str:

@@ -1,13 +1,13 @@
-"""CausalModel: features + discretizer + CBN fitted on a bundle; save and load_model.
-"""
+"""CausalModel: features + discretizer + CBN fitted on a bundle; save and load_model."""
 
 from __future__ import annotations
 
 import json
 import os
 import warnings
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -31,13 +31,20 @@ __all__ = [
 
 
 PREDICTION_COLUMNS = (
-    "sample_id", "participant_id", "p_competence", "p_intention",
-    "competence_pred", "intention_pred", "competence_true", "intention_true",
+    "sample_id",
+    "participant_id",
+    "p_competence",
+    "p_intention",
+    "competence_pred",
+    "intention_pred",
+    "competence_true",
+    "intention_true",
 )
 
 
-def _stratified_holdout(participants: np.ndarray, eligible: np.ndarray, n_test: int,
-                        rng: np.random.Generator) -> np.ndarray:
+def _stratified_holdout(
+    participants: np.ndarray, eligible: np.ndarray, n_test: int, rng: np.random.Generator
+) -> np.ndarray:
     """Rows (sorted) of ``n_test`` eligible samples, spread over participants in proportion.
 
     Participant p with n_p eligible samples gets floor(n_test * n_p / N) test samples, and
@@ -55,8 +62,9 @@ def _stratified_holdout(participants: np.ndarray, eligible: np.ndarray, n_test: 
     remainder = exact % total
     order = np.lexsort((rng.permutation(len(people)), -remainder))
     quota[order[: n_test - int(quota.sum())]] += 1
-    chosen = [rng.choice(rows[inverse == i], size=int(q), replace=False)
-              for i, q in enumerate(quota) if q]
+    chosen = [
+        rng.choice(rows[inverse == i], size=int(q), replace=False) for i, q in enumerate(quota) if q
+    ]
     return np.sort(np.concatenate(chosen)).astype(np.int64)
 
 
@@ -110,13 +118,26 @@ class CausalModel(ParamsMixin):
     (True, 3000)
     """
 
-    _param_names = ("bins", "structure", "estimator", "equivalent_sample_size", "n_steps",
-                    "test_size", "random_state")
+    _param_names = (
+        "bins",
+        "structure",
+        "estimator",
+        "equivalent_sample_size",
+        "n_steps",
+        "test_size",
+        "random_state",
+    )
 
-    def __init__(self, bins: Mapping[str, int] | None = None,
-                 structure: Structure | str | Iterable = DEFAULT_STRUCTURE,
-                 estimator: str = "mle", equivalent_sample_size: float = 10.0,
-                 n_steps: int = 8, test_size: int = 120, random_state=0):
+    def __init__(
+        self,
+        bins: Mapping[str, int] | None = None,
+        structure: Structure | str | Iterable = DEFAULT_STRUCTURE,
+        estimator: str = "mle",
+        equivalent_sample_size: float = 10.0,
+        n_steps: int = 8,
+        test_size: int = 120,
+        random_state=0,
+    ):
         self.bins = bins
         self.structure = structure
         self.estimator = estimator
@@ -126,8 +147,11 @@ class CausalModel(ParamsMixin):
         self.random_state = random_state
 
     def __repr__(self) -> str:
-        shown = {k: v for k, v in self.get_params().items()
-                 if not (k == "structure" and v is DEFAULT_STRUCTURE)}
+        shown = {
+            k: v
+            for k, v in self.get_params().items()
+            if not (k == "structure" and v is DEFAULT_STRUCTURE)
+        }
         return "CausalModel(" + ", ".join(f"{k}={v!r}" for k, v in shown.items()) + ")"
 
     # fitting
@@ -146,10 +170,12 @@ class CausalModel(ParamsMixin):
             :meth:`fit`.
         """
         structure = as_structure(self.structure)
-        if tuple(structure.outcomes[:len(OUTCOMES)]) != OUTCOMES:
-            raise ConfigError(f"structure outcomes are {list(structure.outcomes)}; a "
-                              f"CausalModel predicts {', '.join(OUTCOMES)} first, then any "
-                              "further declared rating.")
+        if tuple(structure.outcomes[: len(OUTCOMES)]) != OUTCOMES:
+            raise ConfigError(
+                f"structure outcomes are {list(structure.outcomes)}; a "
+                f"CausalModel predicts {', '.join(OUTCOMES)} first, then any "
+                "further declared rating."
+            )
         check_int("n_steps", self.n_steps, low=1)
         check_int("test_size", self.test_size, low=0)
         CBN(structure, self.estimator, self.equivalent_sample_size).check_params()
@@ -157,7 +183,7 @@ class CausalModel(ParamsMixin):
         Discretizer(bins=self.bins)._resolve_bins()
         return structure
 
-    def fit(self, bundle) -> "CausalModel":
+    def fit(self, bundle) -> CausalModel:
         """Compute features, hold out the test samples, fit discretizer and CBN.
 
         Raises
@@ -173,42 +199,57 @@ class CausalModel(ParamsMixin):
             rated &= np.isfinite(features.outcomes[o])
         name = getattr(getattr(bundle, "meta", None), "name", "bundle")
         if not rated.any():
-            what = ("both competence and intention ratings" if outcomes == OUTCOMES else
-                    f"every one of the ratings {', '.join(outcomes)}")
+            what = (
+                "both competence and intention ratings"
+                if outcomes == OUTCOMES
+                else f"every one of the ratings {', '.join(outcomes)}"
+            )
             raise ConfigError(
                 f"bundle {name!r} has no rated samples ({len(features)} samples, none with "
                 f"{what}); training needs ratings. Fit on a bundle with the "
-                f"{', '.join(outcomes)} columns filled in.")
+                f"{', '.join(outcomes)} columns filled in."
+            )
         n_rated = int(rated.sum())
         if self.test_size >= n_rated:
             raise ConfigError(
                 f"test_size {self.test_size} would hold out all {n_rated} rated samples of "
-                f"bundle {name!r}; expected 0 <= test_size < {n_rated}.", params=("test_size",))
+                f"bundle {name!r}; expected 0 <= test_size < {n_rated}.",
+                params=("test_size",),
+            )
         rng = check_random_state(self.random_state)
         split_seed, kmeans_seed = derive_seed(rng), derive_seed(rng)
-        test_rows = _stratified_holdout(features.participant_ids, rated, int(self.test_size),
-                                        np.random.default_rng(split_seed))
+        test_rows = _stratified_holdout(
+            features.participant_ids, rated, int(self.test_size), np.random.default_rng(split_seed)
+        )
         train = np.ones(len(features), dtype=bool)
         train[test_rows] = False
         train_features = features.subset(train)
         discretizer = Discretizer(bins=self.bins, random_state=kmeans_seed).fit(
-            train_features, outcomes=outcomes)
+            train_features, outcomes=outcomes
+        )
         codes = discretizer.transform(train_features)
         cbn = CBN(structure, self.estimator, self.equivalent_sample_size).fit(
-            codes, discretizer.cardinality_)
+            codes, discretizer.cardinality_
+        )
         self.discretizer_ = discretizer
         self.cbn_ = cbn
         self.cardinality_ = cbn.cardinality_
         self.train_ids_ = tuple(str(s) for s in train_features.sample_ids)
         self.test_ids_ = tuple(str(s) for s in features.sample_ids[test_rows])
-        self.data_ = {"name": str(name), "n_samples": int(len(features)),
-                      "n_rated": n_rated, "n_train_rated": int(cbn.n_train_)}
+        self.data_ = {
+            "name": str(name),
+            "n_samples": int(len(features)),
+            "n_rated": n_rated,
+            "n_train_rated": int(cbn.n_train_),
+        }
         return self
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "cbn_"):
-            raise NotFittedError("this CausalModel is not fitted yet; call fit(bundle) first "
-                                 "(or load a saved model with load_model(path)).")
+            raise NotFittedError(
+                "this CausalModel is not fitted yet; call fit(bundle) first "
+                "(or load a saved model with load_model(path))."
+            )
 
     # the CBN's interface, for counterfactual search and the dashboard
     @property
@@ -257,15 +298,18 @@ class CausalModel(ParamsMixin):
                     raise ModelError(
                         f"cannot encode: {int(bad.sum())} sample(s) have non-finite "
                         f"'{v}' values (first: {features.sample_ids[np.flatnonzero(bad)[0]]}); "
-                        "check their poses in the bundle.")
+                        "check their poses in the bundle."
+                    )
         try:
             return self.discretizer_.transform(features)
         except ModelError:
             raise
         except (CausalNavError, ValueError, KeyError) as err:
-            raise ModelError(f"cannot encode these features with the model's discretizer: "
-                             f"{err}; compute them as the training data were "
-                             f"(n_steps={self.n_steps}).") from None
+            raise ModelError(
+                f"cannot encode these features with the model's discretizer: "
+                f"{err}; compute them as the training data were "
+                f"(n_steps={self.n_steps})."
+            ) from None
 
     def predict_proba(self, data, target: str) -> np.ndarray:
         """P(target = 1 | observed variables) for every sample of a bundle / Features."""
@@ -285,8 +329,10 @@ class CausalModel(ParamsMixin):
         features = data if isinstance(data, Features) else self._features(data)
         codes = self.encode(features)
         outcomes = self.outcomes_
-        out: dict[str, Any] = {"sample_id": [str(s) for s in features.sample_ids],
-                               "participant_id": [str(p) for p in features.participant_ids]}
+        out: dict[str, Any] = {
+            "sample_id": [str(s) for s in features.sample_ids],
+            "participant_id": [str(p) for p in features.participant_ids],
+        }
         probabilities = {o: self.cbn_.predict_proba(codes, o) for o in outcomes}
         for o in outcomes:
             out[f"p_{o}"] = probabilities[o]
@@ -301,31 +347,44 @@ class CausalModel(ParamsMixin):
         """The columns of :meth:`predict`: ids, then ``p_<o>``, ``<o>_pred`` and ``<o>_true``
         per outcome (:data:`PREDICTION_COLUMNS` for the default outcomes)."""
         outcomes = self.outcomes_
-        return ("sample_id", "participant_id", *(f"p_{o}" for o in outcomes),
-                *(f"{o}_pred" for o in outcomes), *(f"{o}_true" for o in outcomes))
+        return (
+            "sample_id",
+            "participant_id",
+            *(f"p_{o}" for o in outcomes),
+            *(f"{o}_pred" for o in outcomes),
+            *(f"{o}_true" for o in outcomes),
+        )
 
     def _features(self, bundle) -> Features:
         """The bundle's features with this model's outcomes (a bundle that does not declare
         a further outcome of the model gets it unrated)."""
         outcomes = self.outcomes_
         declared = {r.name for r in getattr(bundle, "declared_ratings", ())}
-        return compute_features(bundle, n_steps=int(self.n_steps),
-                                outcomes=[o for o in outcomes
-                                          if o in OUTCOMES or o in declared])
+        return compute_features(
+            bundle,
+            n_steps=int(self.n_steps),
+            outcomes=[o for o in outcomes if o in OUTCOMES or o in declared],
+        )
 
     def split_of(self, sample_ids: Iterable[str]) -> np.ndarray:
         """``"train"``, ``"test"`` or ``"unseen"`` for each sample id (not in the CSV)."""
         self._check_fitted()
         train, test = set(self.train_ids_), set(self.test_ids_)
-        return np.array(["test" if s in test else "train" if s in train else "unseen"
-                         for s in map(str, sample_ids)], dtype=object)
+        return np.array(
+            [
+                "test" if s in test else "train" if s in train else "unseen"
+                for s in map(str, sample_ids)
+            ],
+            dtype=object,
+        )
 
     # the artifact
     def _config(self) -> dict:
         rs = self.random_state
         return {
-            "bins": None if self.bins is None else {str(k): int(v) for k, v in
-                                                    dict(self.bins).items()},
+            "bins": None
+            if self.bins is None
+            else {str(k): int(v) for k, v in dict(self.bins).items()},
             "estimator": str(self.estimator).lower(),
             "equivalent_sample_size": float(self.equivalent_sample_size),
             "n_steps": int(self.n_steps),
@@ -393,18 +452,30 @@ class CausalModel(ParamsMixin):
             kind = d.kinds_[v]
             u = UNITS[v]
             unit = {"°": "deg", "m": "m"}.get(u.display_unit, "")
-            items = [("kind", {"series": "k-means clusters of a time series",
-                               "continuous": "quantile bins",
-                               "categorical": "rated outcome"}[kind])]
+            items = [
+                (
+                    "kind",
+                    {
+                        "series": "k-means clusters of a time series",
+                        "continuous": "quantile bins",
+                        "categorical": "rated outcome",
+                    }[kind],
+                )
+            ]
             if unit:
                 items += [("unit", unit), ("quantity", u.quantity)]
             if kind == "series":
                 names[v] = [f"c{i}" for i in range(k)]
                 for i in range(k):
                     c = np.asarray(u.to_display(d.centroids_[v][i]), dtype=float)
-                    items.append((names[v][i], f"centroid from {c[0]:.6g} to {c[-1]:.6g} {unit}"
-                                  f" (net change {c[-1] - c[0]:+.6g} {unit} over "
-                                  f"{d.window_s_:g} s)"))
+                    items.append(
+                        (
+                            names[v][i],
+                            f"centroid from {c[0]:.6g} to {c[-1]:.6g} {unit}"
+                            f" (net change {c[-1] - c[0]:+.6g} {unit} over "
+                            f"{d.window_s_:g} s)",
+                        )
+                    )
             elif kind == "continuous":
                 names[v] = [f"q{i}" for i in range(k)]
                 edges = [float(e) for e in np.asarray(u.to_display(d.edges_[v]), dtype=float)]
@@ -443,30 +514,44 @@ class CausalModel(ParamsMixin):
         return self.cbn_.to_pgmpy()
 
     @classmethod
-    def from_dict(cls, content: Mapping) -> "CausalModel":
+    def from_dict(cls, content: Mapping) -> CausalModel:
         """Rebuild from :meth:`to_dict` (no hash or version checks; see :func:`load_model`)."""
         config = content["config"]
         structure = Structure.from_dict(content["structure"])
         # the outcomes (absent in files of the default ones: competence, intention)
         outcomes = tuple(content.get("outcomes", OUTCOMES))
         if outcomes != tuple(structure.outcomes):
-            raise ModelError(f"the outcomes {list(outcomes)} are not the structure's "
-                             f"{list(structure.outcomes)}.")
-        model = cls(bins=config["bins"], structure=structure, estimator=config["estimator"],
-                    equivalent_sample_size=config["equivalent_sample_size"],
-                    n_steps=config["n_steps"], test_size=config["test_size"],
-                    random_state=config["random_state"])
+            raise ModelError(
+                f"the outcomes {list(outcomes)} are not the structure's {list(structure.outcomes)}."
+            )
+        model = cls(
+            bins=config["bins"],
+            structure=structure,
+            estimator=config["estimator"],
+            equivalent_sample_size=config["equivalent_sample_size"],
+            n_steps=config["n_steps"],
+            test_size=config["test_size"],
+            random_state=config["random_state"],
+        )
         model.check_params()
-        cbn = CBN.from_dict({"estimator": config["estimator"],
-                             "equivalent_sample_size": config["equivalent_sample_size"],
-                             **{k: content[k] for k in ("structure", "cardinality", "cpds",
-                                                        "supports", "training")}})
+        cbn = CBN.from_dict(
+            {
+                "estimator": config["estimator"],
+                "equivalent_sample_size": config["equivalent_sample_size"],
+                **{
+                    k: content[k]
+                    for k in ("structure", "cardinality", "cpds", "supports", "training")
+                },
+            }
+        )
         discretizer = Discretizer.from_dict(content["discretizer"])
-        mismatch = [v for v in structure.nodes
-                    if discretizer.cardinality_.get(v) != cbn.cardinality_[v]]
+        mismatch = [
+            v for v in structure.nodes if discretizer.cardinality_.get(v) != cbn.cardinality_[v]
+        ]
         if mismatch:
-            raise ModelError(f"the discretizer and the CPDs disagree on the intervals of "
-                             f"{mismatch}.")
+            raise ModelError(
+                f"the discretizer and the CPDs disagree on the intervals of {mismatch}."
+            )
         model.discretizer_ = discretizer
         model.cbn_ = cbn
         model.cardinality_ = cbn.cardinality_
@@ -507,34 +592,43 @@ def load_model(path: str | os.PathLike | bytes, *, name: str | None = None) -> C
         except OSError:
             size = 0  # read_bytes below reports it
     if over("model_bytes", size):
-        raise ModelError(f"{str(path)!r}: " + limit_message("model_bytes", size,
-                                                            "the model file"))
+        raise ModelError(f"{str(path)!r}: " + limit_message("model_bytes", size, "the model file"))
     if raw is None:
         try:
             raw = path.read_bytes()
         except OSError as err:
-            raise ModelError(f"cannot read model {str(path)!r}: {err.strerror or err}; "
-                             f"expected the JSON file written by CausalModel.save (or the train "
-                             "command).") from None
+            raise ModelError(
+                f"cannot read model {str(path)!r}: {err.strerror or err}; "
+                f"expected the JSON file written by CausalModel.save (or the train "
+                "command)."
+            ) from None
     try:
         document = json.loads(raw.decode("utf-8"))
     except RecursionError:  # brackets nested thousands deep
-        raise ModelError(f"{str(path)!r} is not a causalnav model: its JSON nests deeper "
-                         f"than Python can read; the file is corrupted or hostile; "
-                         f"{retrain}.") from None
+        raise ModelError(
+            f"{str(path)!r} is not a causalnav model: its JSON nests deeper "
+            f"than Python can read; the file is corrupted or hostile; "
+            f"{retrain}."
+        ) from None
     except (UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise ModelError(f"{str(path)!r} is not a causalnav model: not valid JSON ({err}); "
-                         f"the file is corrupted or of another kind; {retrain}.") from None
+        raise ModelError(
+            f"{str(path)!r} is not a causalnav model: not valid JSON ({err}); "
+            f"the file is corrupted or of another kind; {retrain}."
+        ) from None
     if not isinstance(document, dict) or document.get("format") != FORMAT_NAME:
         found = document.get("format") if isinstance(document, dict) else type(document).__name__
-        raise ModelError(f"{str(path)!r} is not a causalnav model (format {found!r}, expected "
-                         f"{FORMAT_NAME!r}); pass a file written by CausalModel.save (or the train "
-                         "command).")
+        raise ModelError(
+            f"{str(path)!r} is not a causalnav model (format {found!r}, expected "
+            f"{FORMAT_NAME!r}); pass a file written by CausalModel.save (or the train "
+            "command)."
+        )
     version = str(document.get("format_version"))
     if version.split(".")[0] != FORMAT_VERSION.split(".")[0]:
-        raise ModelError(f"{str(path)!r} has model format version {version}, this causalnav "
-                         f"{__version__} reads {FORMAT_VERSION.split('.')[0]}.x; {retrain} "
-                         "(or use the causalnav version that wrote it).")
+        raise ModelError(
+            f"{str(path)!r} has model format version {version}, this causalnav "
+            f"{__version__} reads {FORMAT_VERSION.split('.')[0]}.x; {retrain} "
+            "(or use the causalnav version that wrote it)."
+        )
     stored = document.pop("sha256", None)
     try:
         actual = _sha256(document)
@@ -542,16 +636,22 @@ def load_model(path: str | os.PathLike | bytes, *, name: str | None = None) -> C
         actual = None
     if stored != actual:
         reason = "has no content hash" if stored is None else "fails its content-hash check"
-        raise ModelError(f"{str(path)!r} {reason}: it was edited by hand or corrupted after "
-                         f"it was saved; restore the original file or {retrain}.")
+        raise ModelError(
+            f"{str(path)!r} {reason}: it was edited by hand or corrupted after "
+            f"it was saved; restore the original file or {retrain}."
+        )
     if document.get("causalnav_version") != __version__:
-        warnings.warn(f"{str(path)} was saved by causalnav {document.get('causalnav_version')}"
-                      f"; this is {__version__}. It loads, but retrain if predictions matter.",
-                      UserWarning, stacklevel=2)
+        warnings.warn(
+            f"{str(path)} was saved by causalnav {document.get('causalnav_version')}"
+            f"; this is {__version__}. It loads, but retrain if predictions matter.",
+            UserWarning,
+            stacklevel=2,
+        )
     try:
         return CausalModel.from_dict(document)
     except ModelError as err:
         raise ModelError(f"{str(path)!r} is inconsistent: {err} {retrain}.") from None
     except (CausalNavError, KeyError, TypeError, ValueError, IndexError) as err:
-        raise ModelError(f"{str(path)!r} is incomplete or malformed ({type(err).__name__}: "
-                         f"{err}); {retrain}.") from None
+        raise ModelError(
+            f"{str(path)!r} is incomplete or malformed ({type(err).__name__}: {err}); {retrain}."
+        ) from None

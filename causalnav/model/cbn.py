@@ -25,8 +25,8 @@ import itertools
 import math
 import os
 import re
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -48,20 +48,30 @@ _STATE_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*")  # GeNIe / Netica: starts wit
 
 # --- the estimator on integer codes ------------------------------------------------------------
 
-def _check_frame(codes: pd.DataFrame, variables: Sequence[str], error: type[CausalNavError],
-                 what: str) -> None:
+
+def _check_frame(
+    codes: pd.DataFrame, variables: Sequence[str], error: type[CausalNavError], what: str
+) -> None:
     """``codes`` is a DataFrame with a column for each of ``variables``."""
     if not isinstance(codes, pd.DataFrame):
-        raise error(f"{what}: got {type(codes).__name__}; expected a DataFrame of integer "
-                    "codes with one column per variable.")
+        raise error(
+            f"{what}: got {type(codes).__name__}; expected a DataFrame of integer "
+            "codes with one column per variable."
+        )
     missing = [v for v in variables if v not in codes.columns]
     if missing:
-        raise error(f"{what}: missing column(s) {missing}; expected codes for "
-                    f"{', '.join(variables)}.")
+        raise error(
+            f"{what}: missing column(s) {missing}; expected codes for {', '.join(variables)}."
+        )
 
 
-def _as_codes(codes: pd.DataFrame, variables: Sequence[str], cardinality: Mapping[str, int],
-              error: type[CausalNavError], what: str) -> np.ndarray:
+def _as_codes(
+    codes: pd.DataFrame,
+    variables: Sequence[str],
+    cardinality: Mapping[str, int],
+    error: type[CausalNavError],
+    what: str,
+) -> np.ndarray:
     """Columns ``variables`` of ``codes`` as an int64 matrix, every value in [0, card)."""
     _check_frame(codes, variables, error, what)
     # Fast path for the hot loops of cross-validation: one float copy of the whole frame
@@ -70,10 +80,12 @@ def _as_codes(codes: pd.DataFrame, variables: Sequence[str], cardinality: Mappin
     if all(dt.kind in "iufb" for dt in codes.dtypes):
         columns = list(codes.columns)
         values = codes.to_numpy(dtype=float, na_value=np.nan)[
-            :, [columns.index(v) for v in variables]]
+            :, [columns.index(v) for v in variables]
+        ]
         cards = np.array([cardinality[v] for v in variables], dtype=float)
-        if not (~np.isfinite(values) | (values != np.round(values)) | (values < 0)
-                | (values >= cards)).any():
+        if not (
+            ~np.isfinite(values) | (values != np.round(values)) | (values < 0) | (values >= cards)
+        ).any():
             return values.astype(np.int64)
     out = np.empty((len(codes), len(variables)), dtype=np.int64)
     for j, v in enumerate(variables):
@@ -84,15 +96,20 @@ def _as_codes(codes: pd.DataFrame, variables: Sequence[str], cardinality: Mappin
                 out[:, j] = values
                 continue
         values = pd.to_numeric(column, errors="coerce").to_numpy(dtype=float, na_value=np.nan)
-        bad = ~np.isfinite(values) | (values != np.round(values)) | (values < 0) \
+        bad = (
+            ~np.isfinite(values)
+            | (values != np.round(values))
+            | (values < 0)
             | (values >= cardinality[v])
+        )
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             raise error(
                 f"{what}: column '{v}' has {int(bad.sum())} value(s) that are not interval "
                 f"codes 0..{cardinality[v] - 1} (first: {codes[v].iloc[i]!r} at row "
                 f"{codes.index[i]!r}); encode the data with the same discretizer the model "
-                "was fitted with.")
+                "was fitted with."
+            )
         out[:, j] = values.astype(np.int64)
     return out
 
@@ -153,8 +170,12 @@ class CBN(ParamsMixin):
 
     _param_names = ("structure", "estimator", "equivalent_sample_size")
 
-    def __init__(self, structure: Structure | str | Iterable = DEFAULT_STRUCTURE,
-                 estimator: str = "mle", equivalent_sample_size: float = 10.0):
+    def __init__(
+        self,
+        structure: Structure | str | Iterable = DEFAULT_STRUCTURE,
+        estimator: str = "mle",
+        equivalent_sample_size: float = 10.0,
+    ):
         self.structure = structure
         self.estimator = estimator
         self.equivalent_sample_size = equivalent_sample_size
@@ -185,8 +206,13 @@ class CBN(ParamsMixin):
         structure = as_structure(self.structure)
         estimator = self.estimator.lower() if isinstance(self.estimator, str) else self.estimator
         estimator = check_choice("estimator", estimator, ESTIMATORS)
-        ess = check_interval("equivalent_sample_size", self.equivalent_sample_size, low=0,
-                             expected="a positive number", hint="the BDeu prior's; e.g. 10")
+        ess = check_interval(
+            "equivalent_sample_size",
+            self.equivalent_sample_size,
+            low=0,
+            expected="a positive number",
+            hint="the BDeu prior's; e.g. 10",
+        )
         return structure, estimator, ess
 
     def _prepare(self, codes: pd.DataFrame, cardinality: Mapping[str, int]):
@@ -196,8 +222,10 @@ class CBN(ParamsMixin):
         for v in nodes:
             k = cardinality.get(v) if isinstance(cardinality, Mapping) else None
             if isinstance(k, (bool, np.bool_)) or not isinstance(k, (int, np.integer)) or k < 1:
-                raise ConfigError(f"cardinality of '{v}' is {k!r}; expected a positive int "
-                                  "(the number of intervals) for every node.")
+                raise ConfigError(
+                    f"cardinality of '{v}' is {k!r}; expected a positive int "
+                    "(the number of intervals) for every node."
+                )
             if v in structure.outcomes and k < 2:
                 raise ConfigError(f"cardinality of outcome '{v}' is {k}; expected 2 (low/high).")
             card[v] = int(k)
@@ -213,13 +241,19 @@ class CBN(ParamsMixin):
             raise ConfigError(
                 f"codes: none of the {len(codes)} rows has every outcome "
                 f"({', '.join(structure.outcomes)}) rated; the CBN learns from rated samples. "
-                "Train on a bundle with competence and intention ratings.")
-        X = _as_codes(codes if rated.all() else codes.loc[rated], nodes, card, ConfigError,
-                      "codes")
+                "Train on a bundle with competence and intention ratings."
+            )
+        X = _as_codes(codes if rated.all() else codes.loc[rated], nodes, card, ConfigError, "codes")
         return structure, estimator, ess, card, X
 
-    def _store(self, structure: Structure, card: dict, X: np.ndarray,
-               cpds: dict[str, np.ndarray], family_counts: Mapping | None = None) -> "CBN":
+    def _store(
+        self,
+        structure: Structure,
+        card: dict,
+        X: np.ndarray,
+        cpds: dict[str, np.ndarray],
+        family_counts: Mapping | None = None,
+    ) -> CBN:
         dims = [card[v] for v in structure.nodes]
         if math.prod(dims) < 2**62:  # one flat index per row: far faster than unique(axis=0)
             flat, counts = np.unique(np.ravel_multi_index(X.T, dims), return_counts=True)
@@ -234,14 +268,18 @@ class CBN(ParamsMixin):
         self.n_train_ = int(len(X))
         # an outcome's support = its family counts summed over the outcome's own states
         if family_counts is None:
-            family_counts = {o: _family_counts(X, [structure.nodes.index(v) for v in
-                                                   (o, *structure.parents(o))],
-                                               [card[v] for v in (o, *structure.parents(o))])
-                             for o in structure.outcomes}
+            family_counts = {
+                o: _family_counts(
+                    X,
+                    [structure.nodes.index(v) for v in (o, *structure.parents(o))],
+                    [card[v] for v in (o, *structure.parents(o))],
+                )
+                for o in structure.outcomes
+            }
         self.supports_ = {o: family_counts[o].sum(axis=0) for o in structure.outcomes}
         return self
 
-    def fit(self, codes: pd.DataFrame, cardinality: Mapping[str, int]) -> "CBN":
+    def fit(self, codes: pd.DataFrame, cardinality: Mapping[str, int]) -> CBN:
         """Estimate every CPD from the rows whose outcomes are all rated.
 
         Parameters
@@ -263,12 +301,15 @@ class CBN(ParamsMixin):
     # queries on the fitted model
     def _check_fitted(self) -> None:
         if not hasattr(self, "cpds_"):
-            raise NotFittedError("this CBN is not fitted yet; call fit(codes, cardinality) "
-                                 "first (or load a saved model with load_model).")
+            raise NotFittedError(
+                "this CBN is not fitted yet; call fit(codes, cardinality) "
+                "first (or load a saved model with load_model)."
+            )
 
     def _check_outcome(self, target: str) -> str:
-        return check_choice("target", target, self.structure_.outcomes,
-                            hint="the outcomes of the structure")
+        return check_choice(
+            "target", target, self.structure_.outcomes, hint="the outcomes of the structure"
+        )
 
     def parents(self, target: str) -> tuple[str, ...]:
         """Parents of ``target``, in the axis order of its tables."""
@@ -290,8 +331,10 @@ class CBN(ParamsMixin):
         nodes = self.structure_.nodes
         unknown = [v for v in variables if v not in nodes]
         if unknown or len(set(variables)) != len(variables):
-            raise ConfigError(f"support_table: variables {variables} must be distinct nodes "
-                              f"of the structure ({', '.join(nodes)}).")
+            raise ConfigError(
+                f"support_table: variables {variables} must be distinct nodes "
+                f"of the structure ({', '.join(nodes)})."
+            )
         dims = [self.cardinality_[v] for v in variables]
         if not variables:
             return np.array(self.n_train_, dtype=np.int64)
@@ -333,8 +376,7 @@ class CBN(ParamsMixin):
     def _posterior(self, values: dict[str, np.ndarray], target: str) -> np.ndarray:
         s = self.structure_
         outcomes = s.outcomes
-        factors = [v for v in s.nodes
-                   if v in outcomes or any(p in outcomes for p in s.parents(v))]
+        factors = [v for v in s.nodes if v in outcomes or any(p in outcomes for p in s.parents(v))]
         own = [v for v in factors if v in outcomes]
         n = len(next(iter(values.values()))) if values else 1
         values = dict(values)
@@ -350,8 +392,7 @@ class CBN(ParamsMixin):
             w_own = weight
             for v in factors:
                 if v not in outcomes:
-                    weight = weight * self.cpds_[v][tuple(values[x]
-                                                          for x in (v, *s.parents(v)))]
+                    weight = weight * self.cpds_[v][tuple(values[x] for x in (v, *s.parents(v)))]
             den["all"] += weight
             den["own"] += w_own
             if states[ti] == 1:
@@ -379,10 +420,16 @@ class CBN(ParamsMixin):
         cpds = []
         for v in s.nodes:
             pa = list(s.parents(v))
-            cpds.append(TabularCPD(
-                v, card[v], self.cpds_[v].reshape(card[v], -1),
-                evidence=pa or None, evidence_card=[card[p] for p in pa] or None,
-                state_names={x: list(range(card[x])) for x in [v, *pa]}))
+            cpds.append(
+                TabularCPD(
+                    v,
+                    card[v],
+                    self.cpds_[v].reshape(card[v], -1),
+                    evidence=pa or None,
+                    evidence_card=[card[p] for p in pa] or None,
+                    state_names={x: list(range(card[x])) for x in [v, *pa]},
+                )
+            )
         network.add_cpds(*cpds)
         network.check_model()
         return network
@@ -393,18 +440,29 @@ class CBN(ParamsMixin):
         names = {v: [f"s{k}" for k in range(card[v])] for v in self.structure_.nodes}
         for v, given in (state_names or {}).items():
             given = [str(g) for g in given]
-            if v not in names or len(given) != card[v] or len(set(given)) != len(given) or \
-                    not all(_STATE_NAME.fullmatch(g) for g in given):
-                raise ModelError(f"state names {given!r} for {v!r}: expected {card.get(v)} "
-                                 "distinct names that start with a letter and hold only "
-                                 "letters, digits and '_' (BN tools such as GeNIe and "
-                                 "Netica require that).")
+            if (
+                v not in names
+                or len(given) != card[v]
+                or len(set(given)) != len(given)
+                or not all(_STATE_NAME.fullmatch(g) for g in given)
+            ):
+                raise ModelError(
+                    f"state names {given!r} for {v!r}: expected {card.get(v)} "
+                    "distinct names that start with a letter and hold only "
+                    "letters, digits and '_' (BN tools such as GeNIe and "
+                    "Netica require that)."
+                )
             names[v] = given
         return names
 
-    def network_text(self, fmt: str, *, state_names: Mapping[str, Sequence[str]] | None = None,
-                     properties: Mapping[str, Sequence[tuple[str, str]]] | None = None,
-                     name: str = "causalnav") -> str:
+    def network_text(
+        self,
+        fmt: str,
+        *,
+        state_names: Mapping[str, Sequence[str]] | None = None,
+        properties: Mapping[str, Sequence[tuple[str, str]]] | None = None,
+        name: str = "causalnav",
+    ) -> str:
         """The fitted network as BIF or XMLBIF text (written here, not by pgmpy).
 
         Parameters
@@ -434,13 +492,17 @@ class CBN(ParamsMixin):
         if fmt not in ("bif", "xmlbif"):
             raise ConfigError(f"network format {fmt!r}: expected 'bif' or 'xmlbif'.")
         names = self._state_names(state_names)
-        props = {v: [(str(k), str(x)) for k, x in (properties or {}).get(v, ())]
-                 for v in self.structure_.nodes}
+        props = {
+            v: [(str(k), str(x)) for k, x in (properties or {}).get(v, ())]
+            for v in self.structure_.nodes
+        }
         for v, items in props.items():
             for k, x in items:
                 if ";" in k + x or not (k + x).isascii() or "\n" in k + x:
-                    raise ModelError(f"property {k!r} = {x!r} of {v!r}: expected ASCII text "
-                                     "without ';' or line breaks.")
+                    raise ModelError(
+                        f"property {k!r} = {x!r} of {v!r}: expected ASCII text "
+                        "without ';' or line breaks."
+                    )
         nodes = list(self.structure_.nodes)
         num = lambda p: repr(float(p))  # noqa: E731 - shortest exact decimal
         if fmt == "bif":
@@ -464,8 +526,12 @@ class CBN(ParamsMixin):
                         out.append(f"    ({states}) {values};")
                 out.append("}")
             return "\n".join(out) + "\n"
-        out = ['<?xml version="1.0" encoding="UTF-8"?>', '<BIF VERSION="0.3">', "<NETWORK>",
-               f"<NAME>{escape(name)}</NAME>"]
+        out = [
+            '<?xml version="1.0" encoding="UTF-8"?>',
+            '<BIF VERSION="0.3">',
+            "<NETWORK>",
+            f"<NAME>{escape(name)}</NAME>",
+        ]
         for v in nodes:
             out.append('<VARIABLE TYPE="nature">')
             out.append(f"    <NAME>{escape(v)}</NAME>")
@@ -502,43 +568,62 @@ class CBN(ParamsMixin):
             "equivalent_sample_size": float(self.equivalent_sample_size),
             "structure": s.to_dict(),
             "cardinality": dict(self.cardinality_),
-            "cpds": {v: {"parents": list(s.parents(v)), "values": self.cpds_[v].tolist()}
-                     for v in s.nodes},
-            "supports": {o: {"parents": list(s.parents(o)), "counts": self.supports_[o].tolist()}
-                         for o in s.outcomes},
-            "training": {"variables": list(s.nodes), "n_rows": self.n_train_,
-                         "configurations": self.train_configurations_.tolist(),
-                         "counts": self.train_counts_.tolist()},
+            "cpds": {
+                v: {"parents": list(s.parents(v)), "values": self.cpds_[v].tolist()}
+                for v in s.nodes
+            },
+            "supports": {
+                o: {"parents": list(s.parents(o)), "counts": self.supports_[o].tolist()}
+                for o in s.outcomes
+            },
+            "training": {
+                "variables": list(s.nodes),
+                "n_rows": self.n_train_,
+                "configurations": self.train_configurations_.tolist(),
+                "counts": self.train_counts_.tolist(),
+            },
         }
 
     @classmethod
-    def from_dict(cls, data: Mapping) -> "CBN":
+    def from_dict(cls, data: Mapping) -> CBN:
         """Rebuild a fitted CBN from :meth:`to_dict`; ModelError if it does not add up."""
         structure = Structure.from_dict(data["structure"])
-        cbn = cls(structure=structure, estimator=data["estimator"],
-                  equivalent_sample_size=data["equivalent_sample_size"])
+        cbn = cls(
+            structure=structure,
+            estimator=data["estimator"],
+            equivalent_sample_size=data["equivalent_sample_size"],
+        )
         card = {v: int(data["cardinality"][v]) for v in structure.nodes}
         cpds = {}
         for v in structure.nodes:
             entry = data["cpds"][v]
             if list(entry["parents"]) != list(structure.parents(v)):
-                raise ModelError(f"the CPD of '{v}' lists parents {entry['parents']}, but the "
-                                 f"structure says {list(structure.parents(v))}.")
+                raise ModelError(
+                    f"the CPD of '{v}' lists parents {entry['parents']}, but the "
+                    f"structure says {list(structure.parents(v))}."
+                )
             values = np.asarray(entry["values"], dtype=float)
             shape = (card[v], *(card[p] for p in structure.parents(v)))
             if values.shape != shape or not np.allclose(values.sum(axis=0), 1.0, atol=1e-9):
-                raise ModelError(f"the CPD of '{v}' has shape {values.shape} (expected "
-                                 f"{shape}) or columns that do not sum to 1.")
+                raise ModelError(
+                    f"the CPD of '{v}' has shape {values.shape} (expected "
+                    f"{shape}) or columns that do not sum to 1."
+                )
             cpds[v] = values
         training = data["training"]
         if list(training["variables"]) != list(structure.nodes):
             raise ModelError("the training table's columns do not match the structure's nodes.")
         configurations = np.asarray(training["configurations"], dtype=np.int64).reshape(
-            -1, len(structure.nodes))
+            -1, len(structure.nodes)
+        )
         counts = np.asarray(training["counts"], dtype=np.int64)
         limits = np.array([card[v] for v in structure.nodes])
-        if (len(counts) != len(configurations) or (configurations < 0).any()
-                or (configurations >= limits).any() or (counts <= 0).any()):
+        if (
+            len(counts) != len(configurations)
+            or (configurations < 0).any()
+            or (configurations >= limits).any()
+            or (counts <= 0).any()
+        ):
             raise ModelError("the training table has codes outside the cardinalities.")
         X = np.repeat(configurations, counts, axis=0)
         cbn.check_params()

@@ -18,7 +18,8 @@ Per variable, Λ intervals fitted on training data only:
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -30,8 +31,15 @@ from ..exceptions import ConfigError, ModelError, NotFittedError
 from ..vocabulary import OUTCOMES
 from .features import CONTINUOUS_VARIABLES, SERIES_VARIABLES, UNITS, VARIABLES, Features
 from .intervals import ClusterSpread, _fmt, _num, bin_index, quantile_edges
-from .kmeans import (KMeansData, _spread, kmeans_fit_ordered, kmeans_ordered,  # noqa: F401
-                     nearest_centre, nearest_checked, single_thread)
+from .kmeans import (  # noqa: F401
+    KMeansData,
+    _spread,
+    kmeans_fit_ordered,
+    kmeans_ordered,
+    nearest_centre,
+    nearest_checked,
+    single_thread,
+)
 
 __all__ = [
     "Discretizer",
@@ -127,33 +135,42 @@ class Discretizer(ParamsMixin):
     # -- scikit-learn plumbing (get_params / set_params come from ParamsMixin) ----------
 
     def __repr__(self) -> str:
-        return (f"Discretizer(bins={self.bins!r}, random_state={self.random_state!r}, "
-                f"n_init={self.n_init!r})")
+        return (
+            f"Discretizer(bins={self.bins!r}, random_state={self.random_state!r}, "
+            f"n_init={self.n_init!r})"
+        )
 
     def __sklearn_is_fitted__(self) -> bool:
         return hasattr(self, "cardinality_")
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "cardinality_"):
-            raise NotFittedError("this Discretizer is not fitted yet; call fit(features) "
-                                 "(or Discretizer.from_dict(...)) before using it")
+            raise NotFittedError(
+                "this Discretizer is not fitted yet; call fit(features) "
+                "(or Discretizer.from_dict(...)) before using it"
+            )
 
     # -- settings ---------------------------------------------------------------------------
 
     def _resolve_bins(self) -> dict[str, int]:
         given = {} if self.bins is None else self.bins
         if not isinstance(given, Mapping):
-            raise ConfigError(f"bins must be a mapping variable -> Λ, got {type(given).__name__}; "
-                              "e.g. {'human_pos_change': 4}")
+            raise ConfigError(
+                f"bins must be a mapping variable -> Λ, got {type(given).__name__}; "
+                "e.g. {'human_pos_change': 4}"
+            )
         problems = []
         out = dict(DEFAULT_BINS)
         for var, k in given.items():
             if var in OUTCOMES or var in getattr(self, "_outcomes", ()):
-                problems.append(f"{var!r} is categorical (states 0/1); its intervals are not "
-                                "configurable - remove it from bins")
+                problems.append(
+                    f"{var!r} is categorical (states 0/1); its intervals are not "
+                    "configurable - remove it from bins"
+                )
             elif var not in DEFAULT_BINS:
-                problems.append(f"unknown variable {var!r} in bins; expected one of "
-                                f"{', '.join(DEFAULT_BINS)}")
+                problems.append(
+                    f"unknown variable {var!r} in bins; expected one of {', '.join(DEFAULT_BINS)}"
+                )
             elif isinstance(k, (bool, np.bool_)) or not isinstance(k, (int, np.integer)):
                 problems.append(f"Λ for {var!r} must be an integer, got {k!r}; e.g. {var}=4")
             elif k < 2:
@@ -170,7 +187,7 @@ class Discretizer(ParamsMixin):
 
     # -- fitting ---------------------------------------------------------------------------
 
-    def fit(self, features: Features, y=None, *, outcomes=None) -> "Discretizer":
+    def fit(self, features: Features, y=None, *, outcomes=None) -> Discretizer:
         """Learn the intervals of every variable from ``features`` (training data only).
 
         Parameters
@@ -200,20 +217,25 @@ class Discretizer(ParamsMixin):
         extra = tuple(o for o in outcomes if o not in VARIABLES)
         missing = [v for v in VARIABLES if v not in features.variables]
         if missing:
-            raise ConfigError(f"features lack {', '.join(missing)}; compute them with "
-                              "causalnav.compute_features")
+            raise ConfigError(
+                f"features lack {', '.join(missing)}; compute them with causalnav.compute_features"
+            )
         problems = []
         distinct = {}
         for var in SERIES_VARIABLES:
             distinct[var] = len(np.unique(features.series[var], axis=0)) if n else 0
             if bins[var] > distinct[var]:
-                problems.append(f"Λ={bins[var]} clusters for {var!r} but the training data has "
-                                f"only {distinct[var]} distinct series ({n} samples); use "
-                                f"fewer clusters or more training data")
+                problems.append(
+                    f"Λ={bins[var]} clusters for {var!r} but the training data has "
+                    f"only {distinct[var]} distinct series ({n} samples); use "
+                    f"fewer clusters or more training data"
+                )
         for var in CONTINUOUS_VARIABLES:
             if bins[var] > n:
-                problems.append(f"Λ={bins[var]} quantile bins for {var!r} but only {n} "
-                                "training samples; use fewer bins or more training data")
+                problems.append(
+                    f"Λ={bins[var]} quantile bins for {var!r} but only {n} "
+                    "training samples; use fewer bins or more training data"
+                )
         if problems:
             raise ConfigError("cannot discretize:\n  - " + "\n  - ".join(problems))
 
@@ -279,9 +301,11 @@ class Discretizer(ParamsMixin):
         """
         self._check_fitted()
         if len(features.times) != len(self.times_):
-            raise ModelError(f"features have K={len(features.times) - 1} grid steps but the "
-                             f"discretizer was fitted with K={len(self.times_) - 1}; compute "
-                             f"features with n_steps={len(self.times_) - 1}")
+            raise ModelError(
+                f"features have K={len(features.times) - 1} grid steps but the "
+                f"discretizer was fitted with K={len(self.times_) - 1}; compute "
+                f"features with n_steps={len(self.times_) - 1}"
+            )
         cols: dict[str, Any] = {}
         for var in self.variables_:
             kind = self.kinds_[var]
@@ -305,13 +329,18 @@ class Discretizer(ParamsMixin):
     def _check_interval(self, variable: str, index: int) -> int:
         self._check_fitted()
         if variable not in self.cardinality_:
-            raise ConfigError(f"unknown variable {variable!r}; expected one of "
-                              f"{', '.join(self.cardinality_)}")
+            raise ConfigError(
+                f"unknown variable {variable!r}; expected one of {', '.join(self.cardinality_)}"
+            )
         k = self.cardinality_[variable]
-        if isinstance(index, (bool, np.bool_)) or not isinstance(index, (int, np.integer)) \
-                or not 0 <= index < k:
-            raise ConfigError(f"interval {index!r} of {variable!r} does not exist; expected "
-                              f"an integer 0..{k - 1}")
+        if (
+            isinstance(index, (bool, np.bool_))
+            or not isinstance(index, (int, np.integer))
+            or not 0 <= index < k
+        ):
+            raise ConfigError(
+                f"interval {index!r} of {variable!r} does not exist; expected an integer 0..{k - 1}"
+            )
         return int(index)
 
     def interval_value(self, variable: str, index: int):
@@ -343,12 +372,15 @@ class Discretizer(ParamsMixin):
         u = UNITS[variable]
         if kind == "series":
             net = float(u.to_display(self.centroids_[variable][i][-1]))
-            return (f"{u.quantity} {_fmt(net, u.display_unit, signed=True)} over "
-                    f"{_num(self.window_s_)} s")
+            return (
+                f"{u.quantity} {_fmt(net, u.display_unit, signed=True)} over "
+                f"{_num(self.window_s_)} s"
+            )
         if kind == "continuous":
-            lo, hi = u.to_display(self.edges_[variable][i:i + 2])
-            return (f"{_fmt(lo, u.display_unit, signed=False)}–"
-                    f"{_fmt(hi, u.display_unit, signed=False)}")
+            lo, hi = u.to_display(self.edges_[variable][i : i + 2])
+            return (
+                f"{_fmt(lo, u.display_unit, signed=False)}–{_fmt(hi, u.display_unit, signed=False)}"
+            )
         return self.state_names_[variable][i]
 
     # -- persistence ------------------------------------------------------------------------
@@ -360,8 +392,11 @@ class Discretizer(ParamsMixin):
         variables = {}
         for var in self.variables_:
             kind = self.kinds_[var]
-            d: dict[str, Any] = {"kind": kind, "cardinality": self.cardinality_[var],
-                                 "counts": np.asarray(self.counts_[var]).tolist()}
+            d: dict[str, Any] = {
+                "kind": kind,
+                "cardinality": self.cardinality_[var],
+                "counts": np.asarray(self.counts_[var]).tolist(),
+            }
             if kind == "series":
                 d["bins"] = self.bins_[var]
                 d["centroids"] = self.centroids_[var].tolist()
@@ -378,10 +413,11 @@ class Discretizer(ParamsMixin):
         return {
             "format": DISCRETIZER_FORMAT,
             "version": _FORMAT_VERSION,
-            "params": {"bins": (None if self.bins is None
-                                else {k: int(v) for k, v in self.bins.items()}),
-                       "random_state": int(rs) if isinstance(rs, (int, np.integer)) else None,
-                       "n_init": int(self.n_init)},
+            "params": {
+                "bins": (None if self.bins is None else {k: int(v) for k, v in self.bins.items()}),
+                "random_state": int(rs) if isinstance(rs, (int, np.integer)) else None,
+                "n_init": int(self.n_init),
+            },
             "times": self.times_.tolist(),
             "window_s": self.window_s_,
             "n_train": self.n_train_,
@@ -389,7 +425,7 @@ class Discretizer(ParamsMixin):
         }
 
     @classmethod
-    def from_dict(cls, d: Mapping) -> "Discretizer":
+    def from_dict(cls, d: Mapping) -> Discretizer:
         """Rebuild a fitted discretizer from :meth:`to_dict` output.
 
         Raises
@@ -399,11 +435,15 @@ class Discretizer(ParamsMixin):
         """
         if not isinstance(d, Mapping) or d.get("format") != DISCRETIZER_FORMAT:
             found = d.get("format") if isinstance(d, Mapping) else type(d).__name__
-            raise ModelError(f"not a causalnav discretizer (format {found!r}); "
-                             "expected the output of Discretizer.to_dict()")
+            raise ModelError(
+                f"not a causalnav discretizer (format {found!r}); "
+                "expected the output of Discretizer.to_dict()"
+            )
         if d.get("version") != _FORMAT_VERSION:
-            raise ModelError(f"discretizer format version {d.get('version')!r} is not supported "
-                             f"(this causalnav reads version {_FORMAT_VERSION}); retrain the model")
+            raise ModelError(
+                f"discretizer format version {d.get('version')!r} is not supported "
+                f"(this causalnav reads version {_FORMAT_VERSION}); retrain the model"
+            )
         try:
             p = d["params"]
             self = cls(bins=p["bins"], random_state=p["random_state"], n_init=p["n_init"])
@@ -418,8 +458,9 @@ class Discretizer(ParamsMixin):
             self._outcomes = outcomes
             self.kinds_ = {v: vs[v]["kind"] for v in variables}
             self.bins_ = {v: int(vs[v]["bins"]) for v in VARIABLES if "bins" in vs[v]}
-            self.centroids_ = {v: np.asarray(vs[v]["centroids"], dtype=float)
-                               for v in SERIES_VARIABLES}
+            self.centroids_ = {
+                v: np.asarray(vs[v]["centroids"], dtype=float) for v in SERIES_VARIABLES
+            }
             self.spread_ = {v: ClusterSpread.from_dict(vs[v]["spread"]) for v in SERIES_VARIABLES}
             self.edges_ = {v: np.asarray(vs[v]["edges"], dtype=float) for v in CONTINUOUS_VARIABLES}
             self.merged_ = {v: vs[v]["merged"] for v in CONTINUOUS_VARIABLES if "merged" in vs[v]}
@@ -431,10 +472,14 @@ class Discretizer(ParamsMixin):
             self.n_train_ = int(d["n_train"])
             self.cardinality_ = {v: int(vs[v]["cardinality"]) for v in variables}
         except (KeyError, TypeError, ValueError) as err:
-            raise ModelError(f"discretizer description is incomplete or corrupted ({err!r}); "
-                             "re-export it with Discretizer.to_dict()") from None
+            raise ModelError(
+                f"discretizer description is incomplete or corrupted ({err!r}); "
+                "re-export it with Discretizer.to_dict()"
+            ) from None
         for v in SERIES_VARIABLES:
             if self.centroids_[v].shape != (self.cardinality_[v], len(self.times_)):
-                raise ModelError(f"centroids of {v!r} have shape {self.centroids_[v].shape}, "
-                                 f"expected ({self.cardinality_[v]}, {len(self.times_)})")
+                raise ModelError(
+                    f"centroids of {v!r} have shape {self.centroids_[v].shape}, "
+                    f"expected ({self.cardinality_[v]}, {len(self.times_)})"
+                )
         return self

@@ -27,9 +27,10 @@ trajectory (e.g. a synthesized counterfactual). Both go through the same code.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import TYPE_CHECKING, Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -84,8 +85,9 @@ def selection(mask_or_indices, n: int, hint: str = "") -> np.ndarray:
     if sel.size == 0:
         return sel.astype(np.int64)
     if not np.issubdtype(sel.dtype, np.integer):
-        raise ConfigError(f"subset() takes a boolean mask or integer indices, got dtype "
-                          f"{sel.dtype}{hint}")
+        raise ConfigError(
+            f"subset() takes a boolean mask or integer indices, got dtype {sel.dtype}{hint}"
+        )
     return sel
 
 
@@ -123,15 +125,17 @@ class _Units(dict):
 
 
 _DEG = float(180.0 / np.pi)
-UNITS: Mapping[str, VariableUnit] = _Units({
-    "robot_rotation_change": VariableUnit("rad", "°", _DEG, "misalignment to goal"),
-    "total_robot_rotation": VariableUnit("rad", "°", _DEG, "summed misalignment to goal"),
-    "initial_robot_rotation": VariableUnit("rad", "°", _DEG, "initial misalignment to goal"),
-    "robot_pos_change": VariableUnit("m", "m", 1.0, "distance to goal"),
-    "human_pos_change": VariableUnit("m", "m", 1.0, "follower-robot distance"),
-    "competence": VariableUnit("", "", 1.0, "perceived competence"),
-    "intention": VariableUnit("", "", 1.0, "perceived intention clarity"),
-})
+UNITS: Mapping[str, VariableUnit] = _Units(
+    {
+        "robot_rotation_change": VariableUnit("rad", "°", _DEG, "misalignment to goal"),
+        "total_robot_rotation": VariableUnit("rad", "°", _DEG, "summed misalignment to goal"),
+        "initial_robot_rotation": VariableUnit("rad", "°", _DEG, "initial misalignment to goal"),
+        "robot_pos_change": VariableUnit("m", "m", 1.0, "distance to goal"),
+        "human_pos_change": VariableUnit("m", "m", 1.0, "follower-robot distance"),
+        "competence": VariableUnit("", "", 1.0, "perceived competence"),
+        "intention": VariableUnit("", "", 1.0, "perceived intention clarity"),
+    }
+)
 
 
 def _readonly(a, dtype) -> np.ndarray:
@@ -183,15 +187,18 @@ class Features:
         scalars = {k: _readonly(v, float) for k, v in self.scalars.items()}
         outcomes = {k: _readonly(v, float) for k, v in self.outcomes.items()}
         if len(pids) != n:
-            raise ConfigError(f"participant_ids has {len(pids)} entries, sample_ids {n}; "
-                              "give one participant per sample")
-        for name, arr, shape in (
-            [(k, v, (n, len(times))) for k, v in series.items()]
-            + [(k, v, (n,)) for k, v in {**scalars, **outcomes}.items()]
-        ):
+            raise ConfigError(
+                f"participant_ids has {len(pids)} entries, sample_ids {n}; "
+                "give one participant per sample"
+            )
+        for name, arr, shape in [(k, v, (n, len(times))) for k, v in series.items()] + [
+            (k, v, (n,)) for k, v in {**scalars, **outcomes}.items()
+        ]:
             if arr.shape != shape:
-                raise ConfigError(f"feature {name!r} has shape {arr.shape}, expected {shape} "
-                                  "(n samples x grid points)")
+                raise ConfigError(
+                    f"feature {name!r} has shape {arr.shape}, expected {shape} "
+                    "(n samples x grid points)"
+                )
         object.__setattr__(self, "sample_ids", ids)
         object.__setattr__(self, "participant_ids", pids)
         object.__setattr__(self, "times", times)
@@ -204,8 +211,10 @@ class Features:
         return len(self.sample_ids)
 
     def __repr__(self) -> str:
-        return (f"Features(n={len(self)}, K={self.n_steps}, window_s={self.window_s}, "
-                f"variables={list(self.variables)})")
+        return (
+            f"Features(n={len(self)}, K={self.n_steps}, window_s={self.window_s}, "
+            f"variables={list(self.variables)})"
+        )
 
     @property
     def n_steps(self) -> int:
@@ -216,16 +225,16 @@ class Features:
     def variables(self) -> tuple[str, ...]:
         """The variables present, in Tbl. 1 order."""
         have = {*self.series, *self.scalars, *self.outcomes}
-        return tuple(v for v in VARIABLES if v in have) + tuple(
-            sorted(have.difference(VARIABLES)))
+        return tuple(v for v in VARIABLES if v in have) + tuple(sorted(have.difference(VARIABLES)))
 
     def values(self, variable: str) -> np.ndarray:
         """The array of one variable: shape (n, K + 1) for series, (n,) otherwise."""
         for group in (self.series, self.scalars, self.outcomes):
             if variable in group:
                 return group[variable]
-        raise ConfigError(f"unknown variable {variable!r}; expected one of "
-                          f"{', '.join(self.variables)}")
+        raise ConfigError(
+            f"unknown variable {variable!r}; expected one of {', '.join(self.variables)}"
+        )
 
     @cached_property
     def _index(self) -> dict[str, int]:
@@ -245,9 +254,10 @@ class Features:
             examples = ", ".join(map(str, self.sample_ids[:3]))
             raise ConfigError(
                 f"sample {sample_id!r} is not among these {len(self)} samples "
-                f"(e.g. {examples}); pick a sample_id from the bundle") from None
+                f"(e.g. {examples}); pick a sample_id from the bundle"
+            ) from None
 
-    def subset(self, mask_or_indices) -> "Features":
+    def subset(self, mask_or_indices) -> Features:
         """A new :class:`Features` with the selected rows, in the given order.
 
         Parameters
@@ -255,8 +265,9 @@ class Features:
         mask_or_indices : array of bool of shape (n,), or array of int
             Boolean mask or integer row indices.
         """
-        sel = selection(mask_or_indices, len(self),
-                        hint="; use features.index_of(sample_id) for ids")
+        sel = selection(
+            mask_or_indices, len(self), hint="; use features.index_of(sample_id) for ids"
+        )
         return Features(
             sample_ids=self.sample_ids[sel],
             participant_ids=self.participant_ids[sel],
@@ -292,8 +303,9 @@ class Features:
 def grid_times(window_s: float, n_steps: int = 8) -> np.ndarray:
     """The resampling grid ``t_k = k * window_s / K``, ``k = 0..K``; shape (K + 1,), seconds."""
     if int(n_steps) != n_steps or n_steps < 1:
-        raise ConfigError(f"n_steps must be a positive integer, got {n_steps!r}; "
-                          "e.g. 8 (1 Hz over 8 s)")
+        raise ConfigError(
+            f"n_steps must be a positive integer, got {n_steps!r}; e.g. 8 (1 Hz over 8 s)"
+        )
     return np.arange(int(n_steps) + 1) * (float(window_s) / int(n_steps))
 
 
@@ -322,8 +334,9 @@ def _unwrap_columns(theta: np.ndarray) -> np.ndarray:
     return theta - 2.0 * np.pi * (c - c[:1])
 
 
-def resample_segments(t: np.ndarray, values: np.ndarray, starts: np.ndarray,
-                       grid: np.ndarray) -> np.ndarray:
+def resample_segments(
+    t: np.ndarray, values: np.ndarray, starts: np.ndarray, grid: np.ndarray
+) -> np.ndarray:
     """Linear interpolation of many samples stored back to back.
 
     Parameters
@@ -348,7 +361,7 @@ def resample_segments(t: np.ndarray, values: np.ndarray, starts: np.ndarray,
     rel = t - np.repeat(t0, ends - starts)
     offset = np.arange(n, dtype=float) * (float(np.max(rel)) + 1.0)
     key = rel + np.repeat(offset, ends - starts)
-    gkey = (grid[None, :] - t0[:, None]) + offset[:, None]            # (n, G)
+    gkey = (grid[None, :] - t0[:, None]) + offset[:, None]  # (n, G)
     idx = np.searchsorted(key, gkey.ravel(), side="right").reshape(n, -1) - 1
     lo = starts[:, None]
     hi = np.maximum(starts, ends - 2)[:, None]
@@ -383,8 +396,9 @@ def resample(t, values, grid, angular: bool = False) -> np.ndarray:
     v = np.asarray(values, dtype=float)
     grid = np.asarray(grid, dtype=float)
     if t.shape != v.shape or t.ndim not in (1, 2) or t.shape[-1] < 1:
-        raise ConfigError(f"t and values must have the same shape (m,) or (n, m), got "
-                          f"{t.shape} and {v.shape}")
+        raise ConfigError(
+            f"t and values must have the same shape (m,) or (n, m), got {t.shape} and {v.shape}"
+        )
     one = t.ndim == 1
     t2, v2 = np.atleast_2d(t), np.atleast_2d(v)
     n, m = t2.shape
@@ -425,23 +439,43 @@ def _binary_outcome(rating: np.ndarray, high_threshold: float) -> np.ndarray:
     return np.where(np.isnan(rating), np.nan, (rating >= high_threshold).astype(float))
 
 
-def _features_from_long(t, poses, starts, *, sample_ids, participant_ids, ratings,
-                        window_s, high_threshold, n_steps, thresholds=None) -> Features:
+def _features_from_long(
+    t,
+    poses,
+    starts,
+    *,
+    sample_ids,
+    participant_ids,
+    ratings,
+    window_s,
+    high_threshold,
+    n_steps,
+    thresholds=None,
+) -> Features:
     grid = grid_times(window_s, n_steps)
     poses = np.array(poses, dtype=float)  # (N, 7), copied: theta is unwrapped in place
     poses[:, 2] = unwrap_segments(poses[:, 2], starts)
     on_grid = resample_segments(np.asarray(t, float), poses, starts, grid)
     series, scalars = _variables_from_grid(on_grid)
     thresholds = thresholds or {}
-    outcomes = {k: _binary_outcome(v, thresholds.get(k, high_threshold))
-                for k, v in ratings.items()}
-    return Features(sample_ids=sample_ids, participant_ids=participant_ids, times=grid,
-                    series=series, scalars=scalars, outcomes=outcomes,
-                    window_s=window_s, high_threshold=high_threshold)
+    outcomes = {
+        k: _binary_outcome(v, thresholds.get(k, high_threshold)) for k, v in ratings.items()
+    }
+    return Features(
+        sample_ids=sample_ids,
+        participant_ids=participant_ids,
+        times=grid,
+        series=series,
+        scalars=scalars,
+        outcomes=outcomes,
+        window_s=window_s,
+        high_threshold=high_threshold,
+    )
 
 
-def compute_features(bundle: "Bundle", n_steps: int = 8,
-                     outcomes: Sequence[str] | None = None) -> Features:
+def compute_features(
+    bundle: Bundle, n_steps: int = 8, outcomes: Sequence[str] | None = None
+) -> Features:
     """Tbl. 1 variables of every sample in a bundle.
 
     Parameters
@@ -477,15 +511,20 @@ def compute_features(bundle: "Bundle", n_steps: int = 8,
     """
     outcomes = OUTCOMES if outcomes is None else tuple(outcomes)
     meta = bundle.meta
-    declared = ({r.name: r for r in meta.declared_ratings(tuple(bundle.episodes.columns))}
-                if hasattr(meta, "declared_ratings") else {})
+    declared = (
+        {r.name: r for r in meta.declared_ratings(tuple(bundle.episodes.columns))}
+        if hasattr(meta, "declared_ratings")
+        else {}
+    )
     unknown = [o for o in outcomes if o not in declared and o not in OUTCOMES]
     if unknown:
         raise ConfigError(
             f"outcome(s) {', '.join(repr(u) for u in unknown)} not declared by bundle "
             f"{bundle.meta.name!r}; it declares {', '.join(declared) or 'no ratings'}. "
             "Add the rating to dataset.yaml's 'ratings:' list (docs/bundle-format.md) or "
-            "pick a declared one.", params=("outcomes",))
+            "pick a declared one.",
+            params=("outcomes",),
+        )
     thresholds = {o: float(declared[o].high_threshold) for o in outcomes if o in declared}
     ep = bundle.episodes
     codes, _ = pd.factorize(ep["sample_id"], sort=False)
@@ -493,14 +532,16 @@ def compute_features(bundle: "Bundle", n_steps: int = 8,
         # Bundles are sorted by sample; keep working (stable, t order kept) if one is not.
         order = np.argsort(codes, kind="stable")
         ep, codes = ep.iloc[order], codes[order]
-    starts = (np.flatnonzero(np.r_[True, codes[1:] != codes[:-1]]) if len(codes)
-              else np.zeros(0, int))
+    starts = (
+        np.flatnonzero(np.r_[True, codes[1:] != codes[:-1]]) if len(codes) else np.zeros(0, int)
+    )
     if len(starts) == 0:
-        return _empty_features(bundle.meta.window_s, bundle.meta.high_threshold, n_steps,
-                               outcomes)
+        return _empty_features(bundle.meta.window_s, bundle.meta.high_threshold, n_steps, outcomes)
     first = ep.iloc[starts]
-    ratings = {k: (first[k].to_numpy(dtype=float) if k in ep.columns
-                   else np.full(len(starts), np.nan)) for k in outcomes}
+    ratings = {
+        k: (first[k].to_numpy(dtype=float) if k in ep.columns else np.full(len(starts), np.nan))
+        for k in outcomes
+    }
     return _features_from_long(
         ep["t"].to_numpy(dtype=float),
         ep[list(_POSE_COLUMNS)].to_numpy(dtype=float),
@@ -510,26 +551,47 @@ def compute_features(bundle: "Bundle", n_steps: int = 8,
         ratings=ratings,
         window_s=float(bundle.meta.window_s),
         high_threshold=float(bundle.meta.high_threshold),
-        n_steps=n_steps, thresholds=thresholds,
+        n_steps=n_steps,
+        thresholds=thresholds,
     )
 
 
 def _empty_features(window_s, high_threshold, n_steps, outcomes=OUTCOMES) -> Features:
     grid = grid_times(window_s, n_steps)
     e = np.zeros(0)
-    return Features(np.zeros(0, object), np.zeros(0, object), grid,
-                    {k: np.zeros((0, len(grid))) for k in SERIES_VARIABLES},
-                    {k: e for k in CONTINUOUS_VARIABLES}, {k: e for k in outcomes},
-                    window_s, high_threshold)
+    return Features(
+        np.zeros(0, object),
+        np.zeros(0, object),
+        grid,
+        {k: np.zeros((0, len(grid))) for k in SERIES_VARIABLES},
+        {k: e for k in CONTINUOUS_VARIABLES},
+        {k: e for k in outcomes},
+        window_s,
+        high_threshold,
+    )
 
 
-def features_from_arrays(t, robot_x, robot_y, robot_theta, goal_x, goal_y, human_x, human_y,
-                         *, window_s: float = 8.0, n_steps: int = 8,
-                         sample_id: str = "trajectory", participant_id: str = "",
-                         competence: float = np.nan, intention: float = np.nan,
-                         surprise: float | None = None, high_threshold: float = 4.0,
-                         ratings: Mapping[str, float] | None = None,
-                         thresholds: Mapping[str, float] | None = None) -> Features:
+def features_from_arrays(
+    t,
+    robot_x,
+    robot_y,
+    robot_theta,
+    goal_x,
+    goal_y,
+    human_x,
+    human_y,
+    *,
+    window_s: float = 8.0,
+    n_steps: int = 8,
+    sample_id: str = "trajectory",
+    participant_id: str = "",
+    competence: float = np.nan,
+    intention: float = np.nan,
+    surprise: float | None = None,
+    high_threshold: float = 4.0,
+    ratings: Mapping[str, float] | None = None,
+    thresholds: Mapping[str, float] | None = None,
+) -> Features:
     """Tbl. 1 variables of ONE trajectory given as arrays (same code as :func:`compute_features`).
 
     Parameters
@@ -562,8 +624,9 @@ def features_from_arrays(t, robot_x, robot_y, robot_theta, goal_x, goal_y, human
         raise ConfigError(f"t must be a 1-D array of frame times, got shape {t.shape}")
     m = len(t)
     cols = []
-    for name, arr in zip(_POSE_COLUMNS, (robot_x, robot_y, robot_theta, goal_x, goal_y,
-                                         human_x, human_y)):
+    for name, arr in zip(
+        _POSE_COLUMNS, (robot_x, robot_y, robot_theta, goal_x, goal_y, human_x, human_y)
+    ):
         a = np.asarray(arr, dtype=float)
         if a.ndim == 0:
             a = np.full(m, float(a))
@@ -573,22 +636,37 @@ def features_from_arrays(t, robot_x, robot_y, robot_theta, goal_x, goal_y, human
     if m > 1 and np.any(np.diff(t) <= 0):
         raise ConfigError("t must be strictly increasing; sort the frames and drop duplicates")
     return _features_from_long(
-        t, np.column_stack(cols), np.array([0]),
+        t,
+        np.column_stack(cols),
+        np.array([0]),
         sample_ids=np.array([str(sample_id)], dtype=object),
         participant_ids=np.array([str(participant_id)], dtype=object),
-        ratings={k: np.array([v], float) for k, v in {
-            "competence": competence, "intention": intention,
-            **({} if surprise is None else {"surprise": surprise}),
-            **dict(ratings or {})}.items()},
-        window_s=float(window_s), high_threshold=float(high_threshold), n_steps=n_steps,
+        ratings={
+            k: np.array([v], float)
+            for k, v in {
+                "competence": competence,
+                "intention": intention,
+                **({} if surprise is None else {"surprise": surprise}),
+                **dict(ratings or {}),
+            }.items()
+        },
+        window_s=float(window_s),
+        high_threshold=float(high_threshold),
+        n_steps=n_steps,
         thresholds=thresholds,
     )
 
 
-def features_of_trajectories(t, poses, *, window_s: float = 8.0, n_steps: int = 8,
-                             sample_ids: Sequence[str] | None = None,
-                             participant_id: str = "",
-                             high_threshold: float = 4.0) -> Features:
+def features_of_trajectories(
+    t,
+    poses,
+    *,
+    window_s: float = 8.0,
+    n_steps: int = 8,
+    sample_ids: Sequence[str] | None = None,
+    participant_id: str = "",
+    high_threshold: float = 4.0,
+) -> Features:
     """Tbl. 1 variables of many trajectories that share one time axis (unrated).
 
     Built for candidate behaviours of one sample (every one has the sample's frame times).
@@ -626,22 +704,33 @@ def features_of_trajectories(t, poses, *, window_s: float = 8.0, n_steps: int = 
     t = np.asarray(t, dtype=float)
     poses = np.array(poses, dtype=float)  # copied: headings are unwrapped in place
     if poses.ndim != 3 or poses.shape[1:] != (len(t), len(_POSE_COLUMNS)):
-        raise ConfigError(f"poses has shape {poses.shape}: expected (n, {len(t)}, "
-                          f"{len(_POSE_COLUMNS)}), one row per trajectory and frame of t")
+        raise ConfigError(
+            f"poses has shape {poses.shape}: expected (n, {len(t)}, "
+            f"{len(_POSE_COLUMNS)}), one row per trajectory and frame of t"
+        )
     n = poses.shape[0]
-    ids = (np.array([f"trajectory_{i}" for i in range(n)], dtype=object) if sample_ids is None
-           else np.array([str(s) for s in sample_ids], dtype=object))
+    ids = (
+        np.array([f"trajectory_{i}" for i in range(n)], dtype=object)
+        if sample_ids is None
+        else np.array([str(s) for s in sample_ids], dtype=object)
+    )
     grid = grid_times(window_s, n_steps)
     # frames x (trajectory, column): one segment, so the single-trajectory interpolation
     columns = np.ascontiguousarray(np.moveaxis(poses, 0, 1)).reshape(len(t), -1)
-    columns[:, 2::len(_POSE_COLUMNS)] = _unwrap_columns(columns[:, 2::len(_POSE_COLUMNS)])
+    columns[:, 2 :: len(_POSE_COLUMNS)] = _unwrap_columns(columns[:, 2 :: len(_POSE_COLUMNS)])
     on_grid = resample_segments(t, columns, np.array([0]), grid)[0]  # (G, n * 7)
     on_grid = np.ascontiguousarray(
-        on_grid.reshape(len(grid), n, len(_POSE_COLUMNS)).transpose(1, 0, 2))
+        on_grid.reshape(len(grid), n, len(_POSE_COLUMNS)).transpose(1, 0, 2)
+    )
     series, scalars = _variables_from_grid(on_grid)
     nan = np.full(n, np.nan)
-    return Features(sample_ids=ids, participant_ids=np.array([str(participant_id)] * n,
-                                                             dtype=object),
-                    times=grid, series=series, scalars=scalars,
-                    outcomes={k: nan for k in OUTCOMES}, window_s=float(window_s),
-                    high_threshold=float(high_threshold))
+    return Features(
+        sample_ids=ids,
+        participant_ids=np.array([str(participant_id)] * n, dtype=object),
+        times=grid,
+        series=series,
+        scalars=scalars,
+        outcomes={k: nan for k in OUTCOMES},
+        window_s=float(window_s),
+        high_threshold=float(high_threshold),
+    )

@@ -13,9 +13,10 @@ the posterior marginals of every node for one sample) and by the what-if editor.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -34,8 +35,10 @@ def _cbn(model: Any):
     """The fitted CBN of a CausalModel (or the CBN itself)."""
     cbn = getattr(model, "cbn_", model)
     if not hasattr(cbn, "cpds_"):
-        raise ConfigError("the model is not fitted; fit it (CausalModel().fit(bundle)) or "
-                          "load one (load_model(path)) first.")
+        raise ConfigError(
+            "the model is not fitted; fit it (CausalModel().fit(bundle)) or "
+            "load one (load_model(path)) first."
+        )
     return cbn
 
 
@@ -43,12 +46,18 @@ def _check_evidence(cbn, evidence: Mapping[str, int] | None) -> dict[str, int]:
     out = {}
     for v, k in (evidence or {}).items():
         if v not in cbn.cardinality_:
-            raise ConfigError(f"evidence names {v!r}, which is not a node of the network; "
-                              f"expected some of {', '.join(cbn.structure_.nodes)}.")
-        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) \
-                or not 0 <= k < cbn.cardinality_[v]:
-            raise ConfigError(f"evidence {v}={k!r}: expected an interval index 0.."
-                              f"{cbn.cardinality_[v] - 1}.")
+            raise ConfigError(
+                f"evidence names {v!r}, which is not a node of the network; "
+                f"expected some of {', '.join(cbn.structure_.nodes)}."
+            )
+        if (
+            isinstance(k, bool)
+            or not isinstance(k, (int, np.integer))
+            or not 0 <= k < cbn.cardinality_[v]
+        ):
+            raise ConfigError(
+                f"evidence {v}={k!r}: expected an interval index 0..{cbn.cardinality_[v] - 1}."
+            )
         out[v] = int(k)
     return out
 
@@ -69,8 +78,9 @@ def _contract(cbn, query: Sequence[str], evidence: Mapping[str, int]) -> np.ndar
     return np.einsum(*operands, [*out], optimize=True) if operands else np.ones(())
 
 
-def marginal(model, variables: Sequence[str] | str,
-             evidence: Mapping[str, int] | None = None) -> np.ndarray:
+def marginal(
+    model, variables: Sequence[str] | str, evidence: Mapping[str, int] | None = None
+) -> np.ndarray:
     """``P(variables | evidence)`` under the network, exact.
 
     Parameters
@@ -101,8 +111,10 @@ def marginal(model, variables: Sequence[str] | str,
     evidence = _check_evidence(cbn, evidence)
     bad = [v for v in variables if v not in cbn.cardinality_ or v in evidence]
     if bad or len(set(variables)) != len(variables):
-        raise ConfigError(f"marginal of {variables}: expected distinct nodes of the network "
-                          f"that are not observed (problem: {bad or 'repeated names'}).")
+        raise ConfigError(
+            f"marginal of {variables}: expected distinct nodes of the network "
+            f"that are not observed (problem: {bad or 'repeated names'})."
+        )
     table = _contract(cbn, variables, evidence)
     total = float(table.sum())
     if total <= 0:
@@ -158,8 +170,9 @@ def _entropy_bits(p: np.ndarray) -> float:
     return float(-(p * np.log2(p)).sum())
 
 
-def mutual_information(model, target: str,
-                       variables: Iterable[str] | None = None) -> MutualInformation:
+def mutual_information(
+    model, target: str, variables: Iterable[str] | None = None
+) -> MutualInformation:
     """``I(X; target)`` for every other node ``X`` (or ``variables``), exact, in bits.
 
     Computed from the pair marginals ``P(X, target)`` of the fitted network (not from the
@@ -186,5 +199,6 @@ def mutual_information(model, target: str,
             ratio = np.where(pxy > 0, pxy / (px * py[None, :]), 1.0)
         value = float((pxy * np.log2(ratio)).sum())
         bits[v] = max(0.0, value) if math.isfinite(value) else float("nan")
-    return MutualInformation(target=target, bits=MappingProxyType(bits),
-                             target_entropy=_entropy_bits(py))
+    return MutualInformation(
+        target=target, bits=MappingProxyType(bits), target_entropy=_entropy_bits(py)
+    )

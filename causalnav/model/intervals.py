@@ -5,8 +5,8 @@ Used by :mod:`causalnav.model.discretize` (which re-exports them) and the Λ sea
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 import numpy as np
 
@@ -40,13 +40,21 @@ class ClusterSpread:
     p90: np.ndarray
 
     def to_dict(self) -> dict:
-        return {"counts": self.counts.tolist(), "std": self.std.tolist(),
-                "p10": self.p10.tolist(), "p90": self.p90.tolist()}
+        return {
+            "counts": self.counts.tolist(),
+            "std": self.std.tolist(),
+            "p10": self.p10.tolist(),
+            "p90": self.p90.tolist(),
+        }
 
     @classmethod
-    def from_dict(cls, d: Mapping) -> "ClusterSpread":
-        return cls(np.asarray(d["counts"], dtype=np.int64), np.asarray(d["std"], float),
-                   np.asarray(d["p10"], float), np.asarray(d["p90"], float))
+    def from_dict(cls, d: Mapping) -> ClusterSpread:
+        return cls(
+            np.asarray(d["counts"], dtype=np.int64),
+            np.asarray(d["std"], float),
+            np.asarray(d["p10"], float),
+            np.asarray(d["p90"], float),
+        )
 
 
 def quantile_edges(x: np.ndarray, k: int, variable: str) -> tuple[np.ndarray, str]:
@@ -70,9 +78,11 @@ def quantile_edges_many(x: np.ndarray, ks, variable: str) -> dict[int, tuple[np.
         if len(edges) - 1 < k:
             u = UNITS[variable]
             shown = ", ".join(_fmt(v, u.display_unit, signed=False) for v in u.to_display(raw))
-            msg = (f"{variable}: {k} quantile bins requested but edges repeat ({shown}) "
-                   f"because many training values are equal; merged into {len(edges) - 1} "
-                   f"bin{'s' if len(edges) - 1 != 1 else ''}")
+            msg = (
+                f"{variable}: {k} quantile bins requested but edges repeat ({shown}) "
+                f"because many training values are equal; merged into {len(edges) - 1} "
+                f"bin{'s' if len(edges) - 1 != 1 else ''}"
+            )
         out[k] = (edges, msg)
     return out
 

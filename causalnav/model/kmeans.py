@@ -30,8 +30,13 @@ def kmeans_ordered(X: np.ndarray, k: int, seed: int, n_init: int) -> np.ndarray:
     compare both with ``KMeans.fit``.
     """
     X = np.asarray(X)
-    if not (X.dtype == np.float64 and X.ndim == 2 and len(X) >= k
-            and isinstance(seed, (int, np.integer)) and not isinstance(seed, bool)):
+    if not (
+        X.dtype == np.float64
+        and X.ndim == 2
+        and len(X) >= k
+        and isinstance(seed, (int, np.integer))
+        and not isinstance(seed, bool)
+    ):
         return kmeans_fit_ordered(X, k, seed, n_init)
     # One thread: a few thousand 9-d points gain nothing from OpenMP, and on a shared machine
     # (or under cross-validation jobs) oversubscribed threads made a 0.15 s fit take seconds.
@@ -137,8 +142,16 @@ class KMeansData:
                 self._Xt = np.ascontiguousarray(self.Xc.T)
             self._xnorm = np.sqrt(self.norms)
         assert self._Xt is not None  # made before (or with) _xnorm
-        return lloyd(self.Xc, self._Xt, self._xnorm, self.weight, init, self.tol, 300,
-                     want_inertia=want_inertia)
+        return lloyd(
+            self.Xc,
+            self._Xt,
+            self._xnorm,
+            self.weight,
+            init,
+            self.tol,
+            300,
+            want_inertia=want_inertia,
+        )
 
     def _plusplus(self, k: int, rs, slack: float | None = None) -> np.ndarray:
         """``sklearn.cluster._kmeans._kmeans_plusplus(self.Xc, k, ...)``'s centres, bit for
@@ -152,18 +165,29 @@ class KMeansData:
         ``slack``: the certification margin (tests pass inf to force the fallback)."""
         from ._plusplus import SLACK, seed_indices
 
-        X, w = self.Xc, self.weight   # the kernel takes the weights to be ones, as here
+        X, w = self.Xc, self.weight  # the kernel takes the weights to be ones, as here
         trials = 2 + int(np.log(k))
         first = rs.choice(len(X), p=w / w.sum())
-        rands = (rs.uniform(size=(k - 1) * trials).reshape(k - 1, trials) if k > 1
-                 else np.empty((0, trials)))
+        rands = (
+            rs.uniform(size=(k - 1) * trials).reshape(k - 1, trials)
+            if k > 1
+            else np.empty((0, trials))
+        )
         if self._Xt is None:
             self._Xt = np.ascontiguousarray(X.T)
         if self._tss is None:
             self._tss = float(self.norms.sum())
         chosen = np.empty(k, dtype=np.int64)
-        if seed_indices(X, self._Xt, self.norms, self._tss, first, rands,
-                        SLACK if slack is None else float(slack), chosen):
+        if seed_indices(
+            X,
+            self._Xt,
+            self.norms,
+            self._tss,
+            first,
+            rands,
+            SLACK if slack is None else float(slack),
+            chosen,
+        ):
             return X[chosen]
         return self._plusplus_numpy(k, _Replay(first, rands))
 
@@ -178,7 +202,7 @@ class KMeansData:
         centres = np.empty((k, X.shape[1]), dtype=X.dtype)
         centres[0] = X[rs.choice(len(X), p=w / w.sum())]
 
-        def sq_dist(Y):   # metrics.pairwise._euclidean_distances(Y, X, ..., squared=True)
+        def sq_dist(Y):  # metrics.pairwise._euclidean_distances(Y, X, ..., squared=True)
             dist = -2 * (Y @ X.T)
             dist += np.einsum("ij,ij->i", Y, Y)[:, None]
             dist += norms.reshape(1, -1)
@@ -209,8 +233,9 @@ class KMeansData:
         best_inertia = best_labels = best_centers = None
         for _ in range(n_init):
             labels, inertia, centers = self._lloyd(self._plusplus(k, rs), n_init > 1)
-            if best_inertia is None or (inertia < best_inertia and
-                                        not _is_same_clustering(labels, best_labels, k)):
+            if best_inertia is None or (
+                inertia < best_inertia and not _is_same_clustering(labels, best_labels, k)
+            ):
                 best_labels, best_centers, best_inertia = labels, centers, inertia
         assert best_centers is not None  # n_init >= 1 runs
         return self._finish(best_centers)
@@ -236,8 +261,8 @@ class KMeansData:
         out = {}
         rs = np.random.RandomState(seed)
         for g, members in enumerate(groups.values()):
-            if g:   # = a fresh RandomState(seed) (~2 µs, not ~130: no entropy for a seed
-                rs.seed(seed)   # sequence it would discard)
+            if g:  # = a fresh RandomState(seed) (~2 µs, not ~130: no entropy for a seed
+                rs.seed(seed)  # sequence it would discard)
             init = self._plusplus(max(members), rs)
             for k in members:
                 # a copy: Lloyd updates its initial centres in place
@@ -253,9 +278,12 @@ def nearest_centre(X: np.ndarray, centroids: np.ndarray) -> np.ndarray:
     return np.argmin(d2, axis=1).astype(np.int64)
 
 
-def nearest_checked(X: np.ndarray, centroids: np.ndarray,
-                    x_norms: np.ndarray | None = None, Xt: np.ndarray | None = None
-                    ) -> np.ndarray:
+def nearest_checked(
+    X: np.ndarray,
+    centroids: np.ndarray,
+    x_norms: np.ndarray | None = None,
+    Xt: np.ndarray | None = None,
+) -> np.ndarray:
     """:func:`nearest_centre`, the same codes, faster for many centroid sets.
 
     Squared distances by the expansion |x|^2 - 2 x.c + |c|^2, compiled
@@ -279,7 +307,7 @@ def nearest_checked(X: np.ndarray, centroids: np.ndarray,
     if len(X) == 0:
         return np.zeros(0, dtype=np.int64)
     X = np.asarray(X, dtype=np.float64)
-    xx = (X ** 2).sum(axis=1) if x_norms is None else x_norms
+    xx = (X**2).sum(axis=1) if x_norms is None else x_norms
     Xt = np.ascontiguousarray(X.T) if Xt is None else Xt
     labels, unsure = nearest(Xt, np.sqrt(xx), centroids, 1e-10)
     labels = labels.astype(np.int64)

@@ -17,7 +17,7 @@ only (``import causalnav`` stays fast).
 from __future__ import annotations
 
 import warnings
-from typing import Sequence
+from collections.abc import Sequence
 
 import pandas as pd
 
@@ -63,9 +63,11 @@ def tiers_of(structure: Structure) -> tuple[tuple[str, ...], ...]:
             if child not in after:
                 after.add(child)
                 frontier.append(child)
-    tiers = ([n for n in structure.nodes if n not in outcomes and n not in after],
-             [n for n in structure.nodes if n in outcomes],
-             [n for n in structure.nodes if n in after and n not in outcomes])
+    tiers = (
+        [n for n in structure.nodes if n not in outcomes and n not in after],
+        [n for n in structure.nodes if n in outcomes],
+        [n for n in structure.nodes if n in after and n not in outcomes],
+    )
     return tuple(tuple(t) for t in tiers if t)
 
 
@@ -113,9 +115,13 @@ def implied_independencies(structure: Structure) -> tuple[tuple[str, str, tuple[
     return tuple(out)
 
 
-def learn_edges(codes: pd.DataFrame, method: str, *,
-                tiers: Sequence[Sequence[str]] | None = None,
-                significance_level: float = 0.05) -> tuple[tuple[str, str], ...]:
+def learn_edges(
+    codes: pd.DataFrame,
+    method: str,
+    *,
+    tiers: Sequence[Sequence[str]] | None = None,
+    significance_level: float = 0.05,
+) -> tuple[tuple[str, str], ...]:
     """Learn a DAG from integer codes with pgmpy.
 
     Parameters
@@ -147,23 +153,41 @@ def learn_edges(codes: pd.DataFrame, method: str, *,
     number = {n: i for i, n in enumerate(names)}
     data = codes.astype("int64")
     data.columns = pd.RangeIndex(len(names))  # what a range() becomes
-    knowledge = (ExpertKnowledge(temporal_order=[[number[n] for n in t] for t in tiers])
-                 if tiers else None)
+    knowledge = (
+        ExpertKnowledge(temporal_order=[[number[n] for n in t] for t in tiers]) if tiers else None
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # pgmpy's FutureWarnings about its own modules
         if method in _SCORES:
-            est = HillClimbSearch(scoring_method=_SCORES[method], expert_knowledge=knowledge,
-                                  return_type="dag", show_progress=False).fit(data)
+            est = HillClimbSearch(
+                scoring_method=_SCORES[method],
+                expert_knowledge=knowledge,
+                return_type="dag",
+                show_progress=False,
+            ).fit(data)
         else:
-            est = PC(variant="stable", ci_test="g_sq", significance_level=significance_level,
-                     expert_knowledge=knowledge, return_type="dag", n_jobs=1,
-                     show_progress=False).fit(data)
+            est = PC(
+                variant="stable",
+                ci_test="g_sq",
+                significance_level=significance_level,
+                expert_knowledge=knowledge,
+                return_type="dag",
+                n_jobs=1,
+                show_progress=False,
+            ).fit(data)
     return tuple(sorted((names[u], names[v]) for u, v in est.causal_graph_.edges()))
 
 
-def learn_many(codes: pd.DataFrame, row_sets: Sequence, method: str, *,
-               tiers: Sequence[Sequence[str]] | None = None) -> list[tuple[tuple[str, str], ...]]:
+def learn_many(
+    codes: pd.DataFrame,
+    row_sets: Sequence,
+    method: str,
+    *,
+    tiers: Sequence[Sequence[str]] | None = None,
+) -> list[tuple[tuple[str, str], ...]]:
     """:func:`learn_edges` on ``codes.iloc[rows]`` for each ``rows`` of ``row_sets`` (one
     batch of a bootstrap: one process imports pgmpy once for many resamples)."""
-    return [learn_edges(codes.iloc[rows].reset_index(drop=True), method, tiers=tiers)
-            for rows in row_sets]
+    return [
+        learn_edges(codes.iloc[rows].reset_index(drop=True), method, tiers=tiers)
+        for rows in row_sets
+    ]

@@ -1,11 +1,11 @@
-"""The CBN structure (a DAG over the Tbl. 1 variables) and the default one.
-"""
+"""The CBN structure (a DAG over the Tbl. 1 variables) and the default one."""
 
 from __future__ import annotations
 
 import re
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 from ..exceptions import ConfigError
 from ..vocabulary import OUTCOMES
@@ -40,9 +40,11 @@ def _edge_text(edge: tuple[str, str]) -> str:
 def _check_known(names: Sequence[str], variables: Sequence[str], where: str) -> None:
     unknown = [n for n in names if n not in variables]
     if unknown:
-        raise ConfigError(f"{where} unknown variable(s) {', '.join(repr(u) for u in unknown)}; "
-                          f"expected one of {', '.join(variables)}. Fix the spelling or drop "
-                          "the edge.")
+        raise ConfigError(
+            f"{where} unknown variable(s) {', '.join(repr(u) for u in unknown)}; "
+            f"expected one of {', '.join(variables)}. Fix the spelling or drop "
+            "the edge."
+        )
 
 
 @dataclass(frozen=True)
@@ -91,20 +93,28 @@ class Structure:
         if unknown_outcomes:
             raise ConfigError(
                 f"structure: outcome(s) {unknown_outcomes} are not among the variables "
-                f"{list(variables)}; list each outcome as a variable too.")
+                f"{list(variables)}; list each outcome as a variable too."
+            )
         edges: list[tuple[str, str]] = []
         for edge in self.edges:
-            if (isinstance(edge, (str, bytes)) or not isinstance(edge, Sequence)
-                    or len(edge) != 2 or not all(isinstance(n, str) for n in edge)):
+            if (
+                isinstance(edge, (str, bytes))
+                or not isinstance(edge, Sequence)
+                or len(edge) != 2
+                or not all(isinstance(n, str) for n in edge)
+            ):
                 raise ConfigError(
                     f"structure: edge {edge!r} is not a (parent, child) pair of names; "
-                    "expected e.g. ('robot_pos_change', 'competence').")
+                    "expected e.g. ('robot_pos_change', 'competence')."
+                )
             pair = (edge[0].strip(), edge[1].strip())
             if pair not in edges:
                 edges.append(pair)
         if not edges:
-            raise ConfigError("structure: no edges; expected at least one 'parent -> child' "
-                              "edge into each outcome. Start from DEFAULT_STRUCTURE_TEXT.")
+            raise ConfigError(
+                "structure: no edges; expected at least one 'parent -> child' "
+                "edge into each outcome. Start from DEFAULT_STRUCTURE_TEXT."
+            )
         for edge in edges:
             _check_known(edge, variables, f"structure: edge '{_edge_text(edge)}' uses")
         parents: dict[str, list[str]] = {}
@@ -116,12 +126,14 @@ class Structure:
                 raise ConfigError(
                     f"structure: outcome '{outcome}' has no parents; expected at least one "
                     f"edge 'X -> {outcome}' (the CBN predicts it from its parents). "
-                    f"Add e.g. 'robot_pos_change -> {outcome}'.")
+                    f"Add e.g. 'robot_pos_change -> {outcome}'."
+                )
         cycle = _find_cycle(edges)
         if cycle:
             raise ConfigError(
                 f"structure: the graph has a cycle: {' -> '.join(cycle)}; a CBN must be "
-                "acyclic. Remove or reverse one of these edges.")
+                "acyclic. Remove or reverse one of these edges."
+            )
         # Nodes in the order of `variables`, so every structure lists them the same way.
         nodes = [v for v in variables if v in parents]
         object.__setattr__(self, "edges", tuple(edges))
@@ -146,8 +158,9 @@ class Structure:
         try:
             return self._parents[node]
         except KeyError:
-            raise ConfigError(f"structure: '{node}' is not a node; the nodes are "
-                              f"{', '.join(self.nodes)}.") from None
+            raise ConfigError(
+                f"structure: '{node}' is not a node; the nodes are {', '.join(self.nodes)}."
+            ) from None
 
     def children(self, node: str) -> tuple[str, ...]:
         """The children of ``node``, in ``nodes`` order."""
@@ -156,8 +169,9 @@ class Structure:
 
     # text and dict forms
     @classmethod
-    def from_text(cls, text: str, *, outcomes: Sequence[str] = OUTCOMES,
-                  variables: Sequence[str] = VARIABLES) -> "Structure":
+    def from_text(
+        cls, text: str, *, outcomes: Sequence[str] = OUTCOMES, variables: Sequence[str] = VARIABLES
+    ) -> Structure:
         """Parse lines ``a, b -> c, d`` (every left name to every right name).
 
         Blank lines and ``#`` comments are ignored. Errors name the line.
@@ -171,7 +185,8 @@ class Structure:
             if len(sides) != 2:
                 raise ConfigError(
                     f"structure line {number}: {raw.strip()!r} is not an edge line; expected "
-                    "'parent[, parent ...] -> child[, child ...]' with exactly one '->'.")
+                    "'parent[, parent ...] -> child[, child ...]' with exactly one '->'."
+                )
             groups = []
             for side in sides:
                 names = [n.strip() for n in side.split(",")]
@@ -179,7 +194,8 @@ class Structure:
                 if bad:
                     raise ConfigError(
                         f"structure line {number}: {raw.strip()!r} has an empty or malformed "
-                        f"name {bad[0]!r}; expected comma-separated variable names.")
+                        f"name {bad[0]!r}; expected comma-separated variable names."
+                    )
                 _check_known(names, variables, f"structure line {number}:")
                 groups.append(names)
             edges.extend((p, c) for p in groups[0] for c in groups[1])
@@ -196,13 +212,19 @@ class Structure:
         return "".join(f"{p} -> {', '.join(cs)}\n" for p, cs in lines)
 
     def to_dict(self) -> dict:
-        return {"edges": [list(e) for e in self.edges], "outcomes": list(self.outcomes),
-                "variables": list(self.variables)}
+        return {
+            "edges": [list(e) for e in self.edges],
+            "outcomes": list(self.outcomes),
+            "variables": list(self.variables),
+        }
 
     @classmethod
-    def from_dict(cls, data: Mapping) -> "Structure":
-        return cls(tuple(tuple(e) for e in data["edges"]), outcomes=tuple(data["outcomes"]),
-                   variables=tuple(data["variables"]))
+    def from_dict(cls, data: Mapping) -> Structure:
+        return cls(
+            tuple(tuple(e) for e in data["edges"]),
+            outcomes=tuple(data["outcomes"]),
+            variables=tuple(data["variables"]),
+        )
 
 
 def _dag(nodes: Sequence[str], edges: Sequence[tuple[str, str]]):
@@ -242,8 +264,12 @@ DEFAULT_STRUCTURE = Structure.from_text(DEFAULT_STRUCTURE_TEXT)
 
 #: The parents the default DAG gives a rating beyond competence and intention (the parents
 #: of competence and intention: the robot's four variables).
-_ROBOT_PARENTS = ("initial_robot_rotation", "total_robot_rotation", "robot_rotation_change",
-                  "robot_pos_change")
+_ROBOT_PARENTS = (
+    "initial_robot_rotation",
+    "total_robot_rotation",
+    "robot_rotation_change",
+    "robot_pos_change",
+)
 
 
 def _ordered_outcomes(outcomes: Sequence[str]) -> tuple[str, ...]:
@@ -267,14 +293,17 @@ def default_structure(outcomes: Sequence[str] = OUTCOMES) -> Structure:
     extra = tuple(o for o in outcomes if o not in OUTCOMES)
     if outcomes == OUTCOMES:
         return DEFAULT_STRUCTURE
-    text = DEFAULT_STRUCTURE_TEXT + "".join(f"{', '.join(_ROBOT_PARENTS)} -> {o}\n"
-                                            for o in extra)
+    text = DEFAULT_STRUCTURE_TEXT + "".join(f"{', '.join(_ROBOT_PARENTS)} -> {o}\n" for o in extra)
     return Structure.from_text(text, outcomes=outcomes, variables=(*VARIABLES, *extra))
 
 
-def structure_for(text: str | None, ratings: Sequence[str],
-                  outcomes: Sequence[str] | None = None, *, where: str = "structure"
-                  ) -> Structure:
+def structure_for(
+    text: str | None,
+    ratings: Sequence[str],
+    outcomes: Sequence[str] | None = None,
+    *,
+    where: str = "structure",
+) -> Structure:
     """The structure of edge-list ``text`` (None: :func:`default_structure`) whose nodes may
     be any of the declared ``ratings``.
 
@@ -304,13 +333,16 @@ def structure_for(text: str | None, ratings: Sequence[str],
             raise ConfigError(
                 f"outcome(s) {', '.join(repr(u) for u in unknown)} not declared by the "
                 f"bundle (it declares {listed}); declare them in dataset.yaml's 'ratings:' "
-                "list (docs/bundle-format.md) or drop them.", params=("outcomes",))
+                "list (docs/bundle-format.md) or drop them.",
+                params=("outcomes",),
+            )
         missing = [o for o in OUTCOMES if o not in outcomes]
         if missing:
             raise ConfigError(
                 f"outcomes {list(outcomes)} lack {', '.join(missing)}; a model predicts "
                 f"{' and '.join(OUTCOMES)} and any further declared rating.",
-                params=("outcomes",))
+                params=("outcomes",),
+            )
     if text is None:
         return default_structure(outcomes if outcomes is not None else OUTCOMES)
     names: set[str] = set()
@@ -318,14 +350,16 @@ def structure_for(text: str | None, ratings: Sequence[str],
         for side in raw.split("#", 1)[0].split("->"):
             names.update(n.strip() for n in side.split(",") if n.strip())
     non_rating = [v for v in VARIABLES if v not in OUTCOMES]
-    undeclared = sorted(n for n in names if _NAME.match(n) and n not in non_rating
-                        and n not in ratings)
+    undeclared = sorted(
+        n for n in names if _NAME.match(n) and n not in non_rating and n not in ratings
+    )
     if undeclared:
         raise ConfigError(
             f"{where}: {', '.join(repr(u) for u in undeclared)} is neither a Tbl. 1 variable "
             f"({', '.join(non_rating)}) nor a rating the bundle declares ({listed}); fix the "
             "spelling, or declare the rating in dataset.yaml's 'ratings:' list "
-            "(docs/bundle-format.md).")
+            "(docs/bundle-format.md)."
+        )
     named = [r for r in ratings if r in names]
     if outcomes is None:
         outcomes = _ordered_outcomes((*OUTCOMES, *named))
@@ -336,7 +370,8 @@ def structure_for(text: str | None, ratings: Sequence[str],
                 f"{where} names the rating(s) {', '.join(repr(r) for r in stray)}, not among "
                 f"the outcomes {list(outcomes)}; add them to the outcomes (train "
                 f"--outcomes ... {' '.join(stray)}) or drop their edges.",
-                params=("outcomes",))
+                params=("outcomes",),
+            )
     extra = tuple(o for o in outcomes if o not in VARIABLES)
     return Structure.from_text(text, outcomes=outcomes, variables=(*VARIABLES, *extra))
 
@@ -350,6 +385,8 @@ def as_structure(structure: Structure | str | Iterable[tuple[str, str]]) -> Stru
     try:
         edges = tuple(structure)
     except TypeError:
-        raise ConfigError(f"structure: got {type(structure).__name__}; expected a Structure, "
-                          "edge-list text or a list of (parent, child) pairs.") from None
+        raise ConfigError(
+            f"structure: got {type(structure).__name__}; expected a Structure, "
+            "edge-list text or a list of (parent, child) pairs."
+        ) from None
     return Structure(edges)

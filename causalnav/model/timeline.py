@@ -80,19 +80,47 @@ __all__ = [
 ]
 
 #: Columns of a run table: time, then the poses of a bundle frame (docs/bundle-format.md).
-RUN_COLUMNS = ("t", "robot_x", "robot_y", "robot_theta", "goal_x", "goal_y",
-               "human_x", "human_y", "human_theta")
+RUN_COLUMNS = (
+    "t",
+    "robot_x",
+    "robot_y",
+    "robot_theta",
+    "goal_x",
+    "goal_y",
+    "human_x",
+    "human_y",
+    "human_theta",
+)
 #: Columns of :meth:`Timeline.to_frame` (the ``predict --timeline`` CSV).
-TIMELINE_COLUMNS = ("run", "window", "t_start", "t_end", "p_competence", "p_intention",
-                    "competence_pred", "intention_pred")
+TIMELINE_COLUMNS = (
+    "run",
+    "window",
+    "t_start",
+    "t_end",
+    "p_competence",
+    "p_intention",
+    "competence_pred",
+    "intention_pred",
+)
 
 _VALUES = RUN_COLUMNS[1:]
 _ANGLES = tuple(i for i, c in enumerate(_VALUES) if c.endswith("_theta"))
 _HELD = tuple(i for i, c in enumerate(_VALUES) if c.startswith("goal_"))
 _TO_FEATURES = [_VALUES.index(c) for c in _POSE_COLUMNS]
 _TOL = 1e-9
-_PER_WINDOW = ("run_ids", "window_ids", "participant_ids", "sample_ids", "t_start", "t_end",
-               "p_competence", "p_intention", "competence_pred", "intention_pred", "frames")
+_PER_WINDOW = (
+    "run_ids",
+    "window_ids",
+    "participant_ids",
+    "sample_ids",
+    "t_start",
+    "t_end",
+    "p_competence",
+    "p_intention",
+    "competence_pred",
+    "intention_pred",
+    "frames",
+)
 
 
 def _readonly(a, dtype=float) -> np.ndarray:
@@ -150,8 +178,7 @@ class Timeline:
     def __post_init__(self):
         for name in ("run_ids", "window_ids", "participant_ids", "sample_ids"):
             object.__setattr__(self, name, _readonly(getattr(self, name), object))
-        for name in ("t_start", "t_end", "p_competence", "p_intention", "frame_times",
-                     "frames"):
+        for name in ("t_start", "t_end", "p_competence", "p_intention", "frame_times", "frames"):
             object.__setattr__(self, name, _readonly(getattr(self, name)))
         for name in ("competence_pred", "intention_pred"):
             object.__setattr__(self, name, _readonly(getattr(self, name), np.int64))
@@ -160,24 +187,34 @@ class Timeline:
         return len(self.window_ids)
 
     def __repr__(self) -> str:
-        return (f"Timeline(windows={len(self)}, runs={len(set(self.run_ids))}, "
-                f"window_s={self.window_s:g}, step={self.step:g}, rate={self.rate:g})")
+        return (
+            f"Timeline(windows={len(self)}, runs={len(set(self.run_ids))}, "
+            f"window_s={self.window_s:g}, step={self.step:g}, rate={self.rate:g})"
+        )
 
     def probability(self, target: str) -> np.ndarray:
         """``p_competence`` or ``p_intention``."""
         if target not in OUTCOMES:
-            raise ConfigError(f"target={target!r}: expected one of {', '.join(OUTCOMES)}",
-                              params=("target",))
+            raise ConfigError(
+                f"target={target!r}: expected one of {', '.join(OUTCOMES)}", params=("target",)
+            )
         return getattr(self, f"p_{target}")
 
     def to_frame(self) -> pd.DataFrame:
         """One row per window, columns :data:`TIMELINE_COLUMNS` (``window`` = window id)."""
-        return pd.DataFrame({
-            "run": self.run_ids.astype(str), "window": self.window_ids.astype(str),
-            "t_start": self.t_start, "t_end": self.t_end,
-            "p_competence": self.p_competence, "p_intention": self.p_intention,
-            "competence_pred": self.competence_pred, "intention_pred": self.intention_pred,
-        }, columns=list(TIMELINE_COLUMNS))
+        return pd.DataFrame(
+            {
+                "run": self.run_ids.astype(str),
+                "window": self.window_ids.astype(str),
+                "t_start": self.t_start,
+                "t_end": self.t_end,
+                "p_competence": self.p_competence,
+                "p_intention": self.p_intention,
+                "competence_pred": self.competence_pred,
+                "intention_pred": self.intention_pred,
+            },
+            columns=list(TIMELINE_COLUMNS),
+        )
 
     def window_frames(self, k: int) -> pd.DataFrame:
         """Window ``k`` as a bundle episodes table: one sample, ``t`` from 0 to ``window_s``.
@@ -186,10 +223,14 @@ class Timeline:
         :func:`cut_windows`) turns it into a bundle that explains, renders and predicts
         like any other.
         """
-        if isinstance(k, bool) or not (isinstance(k, (int, np.integer))
-                                       and -len(self) <= k < len(self)):
-            raise ConfigError(f"window k={k!r}: expected an int in 0..{len(self) - 1} "
-                              f"(this timeline has {len(self)} windows)", params=("k",))
+        if isinstance(k, bool) or not (
+            isinstance(k, (int, np.integer)) and -len(self) <= k < len(self)
+        ):
+            raise ConfigError(
+                f"window k={k!r}: expected an int in 0..{len(self) - 1} "
+                f"(this timeline has {len(self)} windows)",
+                params=("k",),
+            )
         return _frames_table(self, [int(k) % len(self)])
 
     def window_bundle(self, k: int, *, name: str | None = None):
@@ -199,10 +240,13 @@ class Timeline:
 
         frames = self.window_frames(k)
         sid = str(frames["sample_id"].iloc[0])
-        return bundle_from_frames({"name": name or sid, "window_s": self.window_s}, frames,
-                                  source=f"timeline window {sid}")
+        return bundle_from_frames(
+            {"name": name or sid, "window_s": self.window_s},
+            frames,
+            source=f"timeline window {sid}",
+        )
 
-    def subset(self, mask_or_indices) -> "Timeline":
+    def subset(self, mask_or_indices) -> Timeline:
         """The windows selected by a boolean mask or integer indices, in that order."""
         from .features import selection
 
@@ -218,9 +262,11 @@ class Timeline:
 def _frames_table(tl: Timeline, rows) -> pd.DataFrame:
     rows = list(rows)
     m = len(tl.frame_times)
-    cols = {"participant_id": np.repeat(tl.participant_ids[rows], m).astype(str),
-            "sample_id": np.repeat(tl.window_ids[rows], m).astype(str),
-            "t": np.tile(tl.frame_times, len(rows))}
+    cols = {
+        "participant_id": np.repeat(tl.participant_ids[rows], m).astype(str),
+        "sample_id": np.repeat(tl.window_ids[rows], m).astype(str),
+        "t": np.tile(tl.frame_times, len(rows)),
+    }
     block = tl.frames[rows].reshape(-1, len(_VALUES))
     for i, c in enumerate(_VALUES):
         cols[c] = block[:, i]
@@ -233,55 +279,71 @@ def _frames_table(tl: Timeline, rows) -> pd.DataFrame:
 def _run_arrays(run: pd.DataFrame, label: str) -> tuple[np.ndarray, np.ndarray]:
     """``(t of shape (N,), values of shape (N, 8))`` of a checked run table."""
     if not isinstance(run, pd.DataFrame):
-        raise ConfigError(f"run is a {type(run).__name__}; expected a pandas DataFrame with "
-                          f"columns {', '.join(RUN_COLUMNS)}, or a Bundle")
+        raise ConfigError(
+            f"run is a {type(run).__name__}; expected a pandas DataFrame with "
+            f"columns {', '.join(RUN_COLUMNS)}, or a Bundle"
+        )
     missing = [c for c in RUN_COLUMNS if c not in run.columns]
     if missing:
-        raise ConfigError(f"{label} lacks column(s) {', '.join(missing)}; a run needs "
-                          f"{', '.join(RUN_COLUMNS)} (seconds, metres, radians)")
+        raise ConfigError(
+            f"{label} lacks column(s) {', '.join(missing)}; a run needs "
+            f"{', '.join(RUN_COLUMNS)} (seconds, metres, radians)"
+        )
     try:
         data = run[list(RUN_COLUMNS)].to_numpy(dtype=float)
     except (TypeError, ValueError):
         bad = [c for c in RUN_COLUMNS if not pd.api.types.is_numeric_dtype(run[c])]
-        raise ConfigError(f"{label}: column(s) {', '.join(bad)} are not numeric; expected "
-                          "numbers (seconds, metres, radians)") from None
+        raise ConfigError(
+            f"{label}: column(s) {', '.join(bad)} are not numeric; expected "
+            "numbers (seconds, metres, radians)"
+        ) from None
     if len(data) < 2:
         raise ConfigError(f"{label} has {len(data)} frame(s); a run needs at least 2")
     finite = np.isfinite(data)
     if not finite.all():
         row, col = np.argwhere(~finite)[0]
-        raise ConfigError(f"{label}: {int((~finite).any(axis=1).sum())} frame(s) have "
-                          f"missing or infinite values (first: row {row}, column "
-                          f"{RUN_COLUMNS[col]}); drop or fill those frames")
+        raise ConfigError(
+            f"{label}: {int((~finite).any(axis=1).sum())} frame(s) have "
+            f"missing or infinite values (first: row {row}, column "
+            f"{RUN_COLUMNS[col]}); drop or fill those frames"
+        )
     t = data[:, 0]
     back = np.flatnonzero(np.diff(t) <= 0)
     if back.size:
         r = int(back[0]) + 1
-        raise ConfigError(f"{label}: t is not strictly increasing ({back.size} step(s) of "
-                          f"zero or less; first at row {r}: {t[r - 1]:g} s then {t[r]:g} s); "
-                          "sort the frames by t and drop duplicates")
+        raise ConfigError(
+            f"{label}: t is not strictly increasing ({back.size} step(s) of "
+            f"zero or less; first at row {r}: {t[r - 1]:g} s then {t[r]:g} s); "
+            "sort the frames by t and drop duplicates"
+        )
     return t, data[:, 1:]
 
 
 def _check_settings(model, step, window_s, rate) -> tuple[float, float, float]:
     if window_s is None:
-        window_s = float(model.discretizer_.window_s_) if hasattr(model, "discretizer_") \
-            else 8.0
-    window_s = check_interval("window_s", window_s, 0, None,
-                              hint="the window length in seconds, e.g. 8.0")
-    step = check_interval("step", step, 0, None,
-                          hint="seconds between window starts, e.g. 1.0")
+        window_s = float(model.discretizer_.window_s_) if hasattr(model, "discretizer_") else 8.0
+    window_s = check_interval(
+        "window_s", window_s, 0, None, hint="the window length in seconds, e.g. 8.0"
+    )
+    step = check_interval("step", step, 0, None, hint="seconds between window starts, e.g. 1.0")
     trained = getattr(getattr(model, "discretizer_", None), "window_s_", None)
     if trained is not None and abs(window_s - float(trained)) > _TOL * max(1.0, window_s):
-        warnings.warn(f"window_s={window_s:g} s differs from the {float(trained):g}-s windows "
-                      "the model was trained on: its intervals describe "
-                      f"{float(trained):g}-s behaviour, so these predictions extrapolate",
-                      UserWarning, stacklevel=3)
-    rate = check_interval("rate", rate, 0, None,
-                          hint="frames per second of a window, e.g. 5.0 as in a bundle")
+        warnings.warn(
+            f"window_s={window_s:g} s differs from the {float(trained):g}-s windows "
+            "the model was trained on: its intervals describe "
+            f"{float(trained):g}-s behaviour, so these predictions extrapolate",
+            UserWarning,
+            stacklevel=3,
+        )
+    rate = check_interval(
+        "rate", rate, 0, None, hint="frames per second of a window, e.g. 5.0 as in a bundle"
+    )
     if round(window_s * rate) < 1:
-        raise ConfigError(f"rate={rate:g} Hz gives no frame interval in window_s={window_s:g} "
-                          "s; expected window_s * rate >= 1", params=("rate",))
+        raise ConfigError(
+            f"rate={rate:g} Hz gives no frame interval in window_s={window_s:g} "
+            "s; expected window_s * rate >= 1",
+            params=("rate",),
+        )
     return step, window_s, rate
 
 
@@ -293,8 +355,9 @@ def _frames_before(codes, t, q_codes, q_t) -> np.ndarray:
     if none; then the run's first frame is meant). Frames are sorted by (code, t); one
     lexicographic sort serves every run, exactly (no offsets added to times)."""
     n = len(t)
-    order = np.lexsort((np.r_[np.zeros(n), np.ones(len(q_t))], np.r_[t, q_t],
-                        np.r_[codes, q_codes]))
+    order = np.lexsort(
+        (np.r_[np.zeros(n), np.ones(len(q_t))], np.r_[t, q_t], np.r_[codes, q_codes])
+    )
     is_frame = order < n
     frames_so_far = np.cumsum(is_frame)
     out = np.empty(len(q_t), dtype=np.int64)
@@ -335,9 +398,11 @@ def _window_counts(spans: np.ndarray, window_s: float, step: float) -> np.ndarra
 def _check_span(t: np.ndarray, window_s: float, label: str) -> None:
     span = float(t[-1] - t[0])
     if span < window_s - _TOL * max(1.0, window_s):
-        raise ConfigError(f"{label} spans {span:g} s, shorter than one window (window_s="
-                          f"{window_s:g} s); record a longer run or pass a smaller window_s",
-                          params=("window_s",))
+        raise ConfigError(
+            f"{label} spans {span:g} s, shorter than one window (window_s="
+            f"{window_s:g} s); record a longer run or pass a smaller window_s",
+            params=("window_s",),
+        )
 
 
 def _check_size(n_windows: int, n_frames: int, step: float) -> None:
@@ -353,7 +418,8 @@ def _check_size(n_windows: int, n_frames: int, step: float) -> None:
             f"{rows:,} resampled frames in all, above the limit of {cap:,} ({env}, the "
             f"rows a bundle may have); pass a larger step, or raise the limit with "
             f"{env}={2 * rows} if the memory is there (docs/bundle-format.md, 'Limits').",
-            params=("step",))
+            params=("step",),
+        )
 
 
 def _check_sample_spans(spans, intervals, sample_ids, window_s: float) -> None:
@@ -363,10 +429,13 @@ def _check_sample_spans(spans, intervals, sample_ids, window_s: float) -> None:
     short = np.flatnonzero(spans + period < window_s - _TOL * max(1.0, window_s))
     if short.size:
         i = short[0]
-        raise ConfigError(f"{short.size} of {len(spans)} bundle samples are shorter than one "
-                          f"window (window_s={window_s:g} s; first: {sample_ids[i]!r} spans "
-                          f"{spans[i]:g} s); use a bundle whose samples are at least "
-                          "window_s long, or pass a smaller window_s", params=("window_s",))
+        raise ConfigError(
+            f"{short.size} of {len(spans)} bundle samples are shorter than one "
+            f"window (window_s={window_s:g} s; first: {sample_ids[i]!r} spans "
+            f"{spans[i]:g} s); use a bundle whose samples are at least "
+            "window_s long, or pass a smaller window_s",
+            params=("window_s",),
+        )
 
 
 @dataclass(frozen=True)
@@ -387,12 +456,20 @@ def _runs(source, run_id, participant_id):
     the last is None for a run table."""
     if isinstance(source, pd.DataFrame):
         t, values = _run_arrays(source, f"run {run_id!r}")
-        return (t, values, np.array([0]), np.array([str(run_id)], object),
-                np.array([str(participant_id) or str(run_id)], object), None)
+        return (
+            t,
+            values,
+            np.array([0]),
+            np.array([str(run_id)], object),
+            np.array([str(participant_id) or str(run_id)], object),
+            None,
+        )
     episodes = getattr(source, "episodes", None)
     if not isinstance(episodes, pd.DataFrame) or "sample_id" not in episodes:
-        raise ConfigError(f"run is a {type(source).__name__}; expected a pandas DataFrame "
-                          f"with columns {', '.join(RUN_COLUMNS)}, or a Bundle")
+        raise ConfigError(
+            f"run is a {type(source).__name__}; expected a pandas DataFrame "
+            f"with columns {', '.join(RUN_COLUMNS)}, or a Bundle"
+        )
     if len(episodes) == 0:
         raise ConfigError("the bundle has no samples; a timeline needs at least one run")
     # a Bundle is validated and sorted by sample then t (docs/architecture.md): trusted
@@ -400,8 +477,14 @@ def _runs(source, run_id, participant_id):
     starts = np.flatnonzero(np.r_[True, sid[1:] != sid[:-1]])
     data = episodes[list(RUN_COLUMNS)].to_numpy(dtype=float)
     pids = episodes["participant_id"].to_numpy(dtype=object)[starts]
-    return (data[:, 0], data[:, 1:], starts, sid[starts].astype(str).astype(object),
-            pids.astype(str).astype(object), float(source.meta.window_s))
+    return (
+        data[:, 0],
+        data[:, 1:],
+        starts,
+        sid[starts].astype(str).astype(object),
+        pids.astype(str).astype(object),
+        float(source.meta.window_s),
+    )
 
 
 def _cut(source, step, window_s, rate, run_id, participant_id, latest=False) -> _Cut:
@@ -429,8 +512,10 @@ def _cut(source, step, window_s, rate, run_id, participant_id, latest=False) -> 
     # reads: from its first frame, window_s long) when the bundle's window is the model's
     same = is_bundle and abs(bundle_window - window_s) <= _TOL * max(1.0, window_s)
     whole = (j == 0) & same
-    ids = np.array([runs[c] if w else f"{runs[c]}_w{k:0{width}d}"
-                    for c, k, w in zip(code, j, whole)], dtype=object)
+    ids = np.array(
+        [runs[c] if w else f"{runs[c]}_w{k:0{width}d}" for c, k, w in zip(code, j, whole)],
+        dtype=object,
+    )
     samples = np.where(whole, runs[code], "").astype(object)
     return _Cut(runs[code], ids, pids[code], samples, starts, frame_times, frames)
 
@@ -443,24 +528,46 @@ def _predict(model, cut: _Cut, step, window_s, rate) -> Timeline:
     poses = cut.frames[:, :, _TO_FEATURES].reshape(w * m, len(_POSE_COLUMNS))
     nan = np.full(w, np.nan)
     features = _features_from_long(
-        np.tile(cut.frame_times, w), poses, np.arange(w) * m, sample_ids=cut.window_ids,
-        participant_ids=cut.participant_ids, ratings={o: nan for o in OUTCOMES},
-        window_s=window_s, high_threshold=4.0, n_steps=int(model.n_steps))
+        np.tile(cut.frame_times, w),
+        poses,
+        np.arange(w) * m,
+        sample_ids=cut.window_ids,
+        participant_ids=cut.participant_ids,
+        ratings={o: nan for o in OUTCOMES},
+        window_s=window_s,
+        high_threshold=4.0,
+        n_steps=int(model.n_steps),
+    )
     table = model.predict(features)
     return Timeline(
-        run_ids=cut.run_ids, window_ids=cut.window_ids, participant_ids=cut.participant_ids,
-        sample_ids=cut.sample_ids, t_start=cut.t_start, t_end=cut.t_start + window_s,
+        run_ids=cut.run_ids,
+        window_ids=cut.window_ids,
+        participant_ids=cut.participant_ids,
+        sample_ids=cut.sample_ids,
+        t_start=cut.t_start,
+        t_end=cut.t_start + window_s,
         p_competence=table["p_competence"].to_numpy(float),
         p_intention=table["p_intention"].to_numpy(float),
         competence_pred=table["competence_pred"].to_numpy(np.int64),
         intention_pred=table["intention_pred"].to_numpy(np.int64),
-        frame_times=cut.frame_times, frames=cut.frames, window_s=window_s, step=step,
-        rate=rate)
+        frame_times=cut.frame_times,
+        frames=cut.frames,
+        window_s=window_s,
+        step=step,
+        rate=rate,
+    )
 
 
-def predict_timeline(model, run, *, step: float = 1.0, window_s: float | None = None,
-                     rate: float = 5.0, run_id: str = "run",
-                     participant_id: str = "") -> Timeline:
+def predict_timeline(
+    model,
+    run,
+    *,
+    step: float = 1.0,
+    window_s: float | None = None,
+    rate: float = 5.0,
+    run_id: str = "run",
+    participant_id: str = "",
+) -> Timeline:
     """P(competence) and P(intention) of sliding windows over a whole recording.
 
     Parameters
@@ -506,8 +613,15 @@ def predict_timeline(model, run, *, step: float = 1.0, window_s: float | None = 
     return _predict(model, cut, step, window_s, rate)
 
 
-def predict_latest(model, run, *, window_s: float | None = None, rate: float = 5.0,
-                   run_id: str = "live", participant_id: str = "") -> Timeline:
+def predict_latest(
+    model,
+    run,
+    *,
+    window_s: float | None = None,
+    rate: float = 5.0,
+    run_id: str = "live",
+    participant_id: str = "",
+) -> Timeline:
     """The one window that ends at the run's last frame (for a live stream of poses).
 
     Same parameters, checks and result as :func:`predict_timeline` (with one window,
@@ -516,14 +630,24 @@ def predict_latest(model, run, *, window_s: float | None = None, rate: float = 5
     model._check_fitted()
     step, window_s, rate = _check_settings(model, 1.0, window_s, rate)
     if not isinstance(run, pd.DataFrame):
-        raise ConfigError(f"run is a {type(run).__name__}; predict_latest takes one run "
-                          f"table with columns {', '.join(RUN_COLUMNS)}")
+        raise ConfigError(
+            f"run is a {type(run).__name__}; predict_latest takes one run "
+            f"table with columns {', '.join(RUN_COLUMNS)}"
+        )
     cut = _cut(run, step, window_s, rate, run_id, participant_id, latest=True)
     return _predict(model, cut, step, window_s, rate)
 
 
-def cut_windows(run, *, step: float = 1.0, window_s: float = 8.0, rate: float = 5.0,
-                run_id: str = "run", participant_id: str = "", name: str = "timeline"):
+def cut_windows(
+    run,
+    *,
+    step: float = 1.0,
+    window_s: float = 8.0,
+    rate: float = 5.0,
+    run_id: str = "run",
+    participant_id: str = "",
+    name: str = "timeline",
+):
     """The windows :func:`predict_timeline` predicts, as a validated :class:`Bundle`.
 
     Same windows, ids and frames (``sample_id`` = :attr:`Timeline.window_ids`), unrated;
@@ -545,16 +669,31 @@ def cut_windows(run, *, step: float = 1.0, window_s: float = 8.0, rate: float = 
     step, window_s, rate = _check_settings(None, step, window_s, rate)
     cut = _cut(run, step, window_s, rate, run_id, participant_id)
     episodes = _frames_table(_as_unpredicted(cut, step, window_s, rate), range(len(cut.t_start)))
-    return bundle_from_frames({"name": name, "window_s": window_s}, episodes,
-                              source=f"windows of {name}")
+    return bundle_from_frames(
+        {"name": name, "window_s": window_s}, episodes, source=f"windows of {name}"
+    )
 
 
 def _as_unpredicted(cut: _Cut, step, window_s, rate) -> Timeline:
     nan = np.full(len(cut.t_start), np.nan)
     zero = np.zeros(len(cut.t_start), np.int64)
-    return Timeline(cut.run_ids, cut.window_ids, cut.participant_ids, cut.sample_ids,
-                    cut.t_start, cut.t_start + window_s, nan, nan, zero, zero,
-                    cut.frame_times, cut.frames, window_s, step, rate)
+    return Timeline(
+        cut.run_ids,
+        cut.window_ids,
+        cut.participant_ids,
+        cut.sample_ids,
+        cut.t_start,
+        cut.t_start + window_s,
+        nan,
+        nan,
+        zero,
+        zero,
+        cut.frame_times,
+        cut.frames,
+        window_s,
+        step,
+        rate,
+    )
 
 
 def timeline_of_stretches(model, run: pd.DataFrame, *, step: float = 1.0) -> pd.DataFrame:

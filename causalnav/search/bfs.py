@@ -37,11 +37,12 @@ from __future__ import annotations
 
 import numbers
 from collections import deque
+from collections.abc import Callable, Hashable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from itertools import product
 from types import MappingProxyType
-from typing import Any, Callable, Hashable, Iterable, Iterator, Mapping, Sequence, TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -127,11 +128,13 @@ class SearchSpace:
         if not variables or not all(isinstance(v, str) for v in variables):
             raise ConfigError(
                 f"SearchSpace variables={self.variables!r}: expected a non-empty sequence of "
-                "variable names (str). Pass the target's parents, e.g. model.parents(target).")
+                "variable names (str). Pass the target's parents, e.g. model.parents(target)."
+            )
         if len(set(variables)) != len(variables):
             raise ConfigError(
                 f"SearchSpace variables={variables!r} contain duplicates: expected each "
-                "variable once. Remove the repeated names.")
+                "variable once. Remove the repeated names."
+            )
         try:
             cardinality = tuple(int(c) for c in self.cardinality)
         except (TypeError, ValueError):
@@ -139,12 +142,14 @@ class SearchSpace:
         if len(cardinality) != len(variables) or any(c < 1 for c in cardinality):
             raise ConfigError(
                 f"SearchSpace cardinality={self.cardinality!r}: expected one positive int per "
-                f"variable ({len(variables)} variables). Pass the number of intervals of each.")
+                f"variable ({len(variables)} variables). Pass the number of intervals of each."
+            )
         if not isinstance(self.probability, Mapping) or not self.probability:
             raise ConfigError(
                 f"SearchSpace probability={type(self.probability).__name__}: expected a "
                 "non-empty mapping target -> array of P(target = 1 | state). Pass e.g. "
-                "{'competence': table}.")
+                "{'competence': table}."
+            )
         tables = {}
         for target, table in self.probability.items():
             arr = np.array(table, dtype=float)  # a private copy
@@ -152,23 +157,28 @@ class SearchSpace:
                 raise ConfigError(
                     f"SearchSpace probability[{target!r}] has shape {arr.shape}: expected "
                     f"{cardinality} (one axis per variable of {variables}). Transpose or "
-                    "broadcast the table onto the variables' axes.")
+                    "broadcast the table onto the variables' axes."
+                )
             if not np.all(np.isfinite(arr)) or arr.min() < 0 or arr.max() > 1:
                 raise ConfigError(
                     f"SearchSpace probability[{target!r}] has values outside [0, 1] or NaN: "
-                    "expected probabilities. Check the model's CPDs.")
+                    "expected probabilities. Check the model's CPDs."
+                )
             arr.flags.writeable = False
             tables[str(target)] = arr
         sup = np.array(self.support)
         if sup.shape != cardinality:
             raise ConfigError(
                 f"SearchSpace support has shape {sup.shape}: expected {cardinality}. Pass the "
-                "training counts of each configuration of the variables.")
-        if sup.size and (not np.all(np.isfinite(sup)) or np.any(sup < 0)
-                         or np.any(sup != np.round(sup))):
+                "training counts of each configuration of the variables."
+            )
+        if sup.size and (
+            not np.all(np.isfinite(sup)) or np.any(sup < 0) or np.any(sup != np.round(sup))
+        ):
             raise ConfigError(
                 "SearchSpace support has negative or non-integer counts: expected training "
-                "counts (ints >= 0). Check model.support_table.")
+                "counts (ints >= 0). Check model.support_table."
+            )
         sup = sup.astype(np.int64)
         sup.flags.writeable = False
         object.__setattr__(self, "variables", variables)
@@ -182,7 +192,7 @@ class SearchSpace:
         return tuple(self.probability)
 
     @classmethod
-    def from_model(cls, model: Any, target: str) -> "SearchSpace":
+    def from_model(cls, model: Any, target: str) -> SearchSpace:
         """Build the search space of a fitted model for ``target``.
 
         Parameters
@@ -218,8 +228,9 @@ class SearchSpace:
         """The criterion table: ``min`` over ``targets`` (default every target) of
         ``P(target = 1 | state)``, an array of shape ``cardinality``."""
         targets = self.targets if targets is None else tuple(targets)
-        return np.min(np.stack([np.asarray(self.probability[t], dtype=float)
-                                for t in targets]), axis=0)
+        return np.min(
+            np.stack([np.asarray(self.probability[t], dtype=float) for t in targets]), axis=0
+        )
 
     @cached_property
     def _index(self) -> _Index:
@@ -237,13 +248,18 @@ class SearchSpace:
         )
 
 
-def _broadcast_table(table: np.ndarray, axes: tuple[str, ...], variables: tuple[str, ...],
-                     cardinality: tuple[int, ...]) -> np.ndarray:
+def _broadcast_table(
+    table: np.ndarray,
+    axes: tuple[str, ...],
+    variables: tuple[str, ...],
+    cardinality: tuple[int, ...],
+) -> np.ndarray:
     """Lay ``table`` (one axis per name in ``axes``) onto ``variables``' axes."""
     if table.ndim != len(axes):
         raise ConfigError(
             f"probability table has {table.ndim} axes for {len(axes)} parents {axes}: expected "
-            "one axis per parent. Check model.probability_table.")
+            "one axis per parent. Check model.probability_table."
+        )
     order = [axes.index(v) for v in variables if v in axes]
     moved = np.transpose(table, order)
     shape = [cardinality[i] if v in axes else 1 for i, v in enumerate(variables)]
@@ -257,10 +273,13 @@ def _broadcast_table(table: np.ndarray, axes: tuple[str, ...], variables: tuple[
 _Node = TypeVar("_Node", bound=Hashable)
 
 
-def generic_bfs(source: _Node,
-                neighbours: Callable[[_Node], Iterable[tuple[Any, _Node]]],
-                *, admit: Callable[[_Node], bool] | None = None,
-                is_goal: Callable[[_Node], bool] | None = None) -> Iterator[tuple]:
+def generic_bfs(
+    source: _Node,
+    neighbours: Callable[[_Node], Iterable[tuple[Any, _Node]]],
+    *,
+    admit: Callable[[_Node], bool] | None = None,
+    is_goal: Callable[[_Node], bool] | None = None,
+) -> Iterator[tuple]:
     """Breadth-first search from ``source``, yielding every step as data.
 
     Like networkx's ``generic_bfs_edges``, the graph is only a neighbour function; the order
@@ -310,24 +329,58 @@ def generic_bfs(source: _Node,
 # Alg. 2
 # --------------------------------------------------------------------------------------------
 
-def _trace_event(kind, tier, state, parent, variable, delta, probability, support, verdict,
-                 frontier_size, realised=None, feasibility=None) -> TraceEvent:
+
+def _trace_event(
+    kind,
+    tier,
+    state,
+    parent,
+    variable,
+    delta,
+    probability,
+    support,
+    verdict,
+    frontier_size,
+    realised=None,
+    feasibility=None,
+) -> TraceEvent:
     """``TraceEvent(...)`` with every field given, at under half the cost.
 
     The generated frozen ``__init__`` sets each field through ``object.__setattr__``
     (~1.2 us per event); a search that exhausts a 4x4x10x11 space records ~16,000 events.
     """
     obj = object.__new__(TraceEvent)
-    object.__setattr__(obj, "__dict__", {
-        "kind": kind, "tier": tier, "state": state, "parent": parent, "variable": variable,
-        "delta": delta, "probability": probability, "support": support, "verdict": verdict,
-        "frontier_size": frontier_size, "realised": realised, "feasibility": feasibility})
+    object.__setattr__(
+        obj,
+        "__dict__",
+        {
+            "kind": kind,
+            "tier": tier,
+            "state": state,
+            "parent": parent,
+            "variable": variable,
+            "delta": delta,
+            "probability": probability,
+            "support": support,
+            "verdict": verdict,
+            "frontier_size": frontier_size,
+            "realised": realised,
+            "feasibility": feasibility,
+        },
+    )
     return obj
 
 
-def search(space: SearchSpace, start: Mapping[str, int] | Sequence[int], *, target: str,
-           epsilon: float = 0.9, min_support: int = 5, immutable: Iterable[str] = (),
-           last_resort: Iterable[str] = ("initial_robot_rotation",)) -> SearchResult:
+def search(
+    space: SearchSpace,
+    start: Mapping[str, int] | Sequence[int],
+    *,
+    target: str,
+    epsilon: float = 0.9,
+    min_support: int = 5,
+    immutable: Iterable[str] = (),
+    last_resort: Iterable[str] = ("initial_robot_rotation",),
+) -> SearchResult:
     """Find the nearest supported state the model expects to succeed (paper Alg. 2).
 
     Parameters
@@ -393,29 +446,49 @@ def search(space: SearchSpace, start: Mapping[str, int] | Sequence[int], *, targ
         return {t: index.probability[t][i] for t in targets}
 
     common = dict(
-        target=target, targets=targets, epsilon=epsilon, min_support=min_support,
-        variables=names, start=dict(zip(names, start_state)),
-        start_probability=crit[start_i], start_probabilities=per_target(start_i),
-        start_support=sup[start_i], immutable=immutable, last_resort=last_resort,
-        mode="paper", state_variables=names,
+        target=target,
+        targets=targets,
+        epsilon=epsilon,
+        min_support=min_support,
+        variables=names,
+        start=dict(zip(names, start_state)),
+        start_probability=crit[start_i],
+        start_probabilities=per_target(start_i),
+        start_support=sup[start_i],
+        immutable=immutable,
+        last_resort=last_resort,
+        mode="paper",
+        state_variables=names,
     )
     if crit[start_i] > epsilon:
-        return SearchResult(status="already_high", solution=None, solution_probability=None,
-                            solution_probabilities=None, tier=None, path=(), expanded=0,
-                            trace=(), certificate=None, **common)
+        return SearchResult(
+            status="already_high",
+            solution=None,
+            solution_probability=None,
+            solution_probabilities=None,
+            tier=None,
+            path=(),
+            expanded=0,
+            trace=(),
+            certificate=None,
+            **common,
+        )
 
     ordered = [v for v in NEIGHBOUR_ORDER if v in names]
     ordered += [v for v in names if v not in NEIGHBOUR_ORDER]
-    tier_vars = [[v for v in ordered if v not in immutable and v not in last_resort],
-                 [v for v in ordered if v not in immutable]]
+    tier_vars = [
+        [v for v in ordered if v not in immutable and v not in last_resort],
+        [v for v in ordered if v not in immutable],
+    ]
     if tier_vars[1] == tier_vars[0]:
         del tier_vars[1]  # no last-resort variable in this space: tier 2 would repeat tier 1
 
     trace: list[TraceEvent] = []
     summaries = []
     for tier, mutable in enumerate(tier_vars, start=1):
-        found, parents, summary = _run_tier(space, crit, start_i, mutable, epsilon,
-                                            min_support, tier, trace)
+        found, parents, summary = _run_tier(
+            space, crit, start_i, mutable, epsilon, min_support, tier, trace
+        )
         summaries.append(summary)
         if found is not None:
             path = []
@@ -423,34 +496,67 @@ def search(space: SearchSpace, start: Mapping[str, int] | Sequence[int], *, targ
             while node != start_i:
                 parent, k, delta = parents[node]
                 before = states[parent][k]
-                path.append(PathStep(variable=names[k], from_=before, to=before + delta,
-                                     probability=crit[node], support=sup[node],
-                                     state=states[node], probabilities=per_target(node)))
+                path.append(
+                    PathStep(
+                        variable=names[k],
+                        from_=before,
+                        to=before + delta,
+                        probability=crit[node],
+                        support=sup[node],
+                        state=states[node],
+                        probabilities=per_target(node),
+                    )
+                )
                 node = parent
             return SearchResult(
-                status="solved", solution=dict(zip(names, states[found])),
-                solution_probability=crit[found], solution_probabilities=per_target(found),
-                tier=tier, path=tuple(reversed(path)),
-                expanded=sum(s.expanded for s in summaries), trace=tuple(trace),
-                certificate=None, **common)
+                status="solved",
+                solution=dict(zip(names, states[found])),
+                solution_probability=crit[found],
+                solution_probabilities=per_target(found),
+                tier=tier,
+                path=tuple(reversed(path)),
+                expanded=sum(s.expanded for s in summaries),
+                trace=tuple(trace),
+                certificate=None,
+                **common,
+            )
 
-    certificate = _certificate(space, crit, start_state, tier_vars[-1], epsilon, min_support,
-                               summaries, trace)
-    return SearchResult(status="no_solution", solution=None, solution_probability=None,
-                        solution_probabilities=None, tier=None, path=(),
-                        expanded=sum(s.expanded for s in summaries), trace=tuple(trace),
-                        certificate=certificate, **common)
+    certificate = _certificate(
+        space, crit, start_state, tier_vars[-1], epsilon, min_support, summaries, trace
+    )
+    return SearchResult(
+        status="no_solution",
+        solution=None,
+        solution_probability=None,
+        solution_probabilities=None,
+        tier=None,
+        path=(),
+        expanded=sum(s.expanded for s in summaries),
+        trace=tuple(trace),
+        certificate=certificate,
+        **common,
+    )
 
 
-def _run_tier(space: SearchSpace, crit: list, start_i: int, mutable: list[str], epsilon: float,
-              m: int, tier: int, trace: list) -> tuple[int | None, dict, TierSummary]:
+def _run_tier(
+    space: SearchSpace,
+    crit: list,
+    start_i: int,
+    mutable: list[str],
+    epsilon: float,
+    m: int,
+    tier: int,
+    trace: list,
+) -> tuple[int | None, dict, TierSummary]:
     """One BFS of Alg. 2 over flat state indices; appends its events to ``trace``."""
     index = space._index
     names = space.variables
     states = index.states
     sup = index.support
-    moves = [(names.index(v), index.strides[names.index(v)],
-              space.cardinality[names.index(v)] - 1) for v in mutable]
+    moves = [
+        (names.index(v), index.strides[names.index(v)], space.cardinality[names.index(v)] - 1)
+        for v in mutable
+    ]
 
     def neighbours(i):
         st = states[i]
@@ -467,15 +573,19 @@ def _run_tier(space: SearchSpace, crit: list, start_i: int, mutable: list[str], 
     found = None
     event = _trace_event
     append = trace.append
-    verdicts = {"seen": "already_seen", "rejected": "support_le_m",
-                "goal": "accepted", "queued": "below_epsilon"}
-    for ev in generic_bfs(start_i, neighbours, admit=lambda j: sup[j] > m,
-                          is_goal=lambda j: crit[j] > epsilon):
+    verdicts = {
+        "seen": "already_seen",
+        "rejected": "support_le_m",
+        "goal": "accepted",
+        "queued": "below_epsilon",
+    }
+    for ev in generic_bfs(
+        start_i, neighbours, admit=lambda j: sup[j] > m, is_goal=lambda j: crit[j] > epsilon
+    ):
         if ev[0] == "expand":
             i = ev[1]
             expanded += 1
-            append(event("expand", tier, states[i], None, None, None, crit[i], sup[i], None,
-                         ev[2]))
+            append(event("expand", tier, states[i], None, None, None, crit[i], sup[i], None, ev[2]))
             continue
         _, i, j, (k, delta), outcome = ev
         if outcome == "queued" or outcome == "goal":
@@ -487,16 +597,40 @@ def _run_tier(space: SearchSpace, crit: list, start_i: int, mutable: list[str], 
             p = None
             if outcome == "rejected":
                 low.add(j)
-        append(event("neighbour", tier, states[j], states[i], names[k], delta, p, sup[j],
-                     verdicts[outcome], None))
-    summary = TierSummary(tier=tier, mutable=tuple(mutable), expanded=expanded,
-                          reachable=len(parents) - (found is not None), low_support=len(low))
+        append(
+            event(
+                "neighbour",
+                tier,
+                states[j],
+                states[i],
+                names[k],
+                delta,
+                p,
+                sup[j],
+                verdicts[outcome],
+                None,
+            )
+        )
+    summary = TierSummary(
+        tier=tier,
+        mutable=tuple(mutable),
+        expanded=expanded,
+        reachable=len(parents) - (found is not None),
+        low_support=len(low),
+    )
     return found, parents, summary
 
 
-def _certificate(space: SearchSpace, crit: list, start_state: tuple[int, ...],
-                 mutable: list[str], epsilon: float, m: int, summaries: list,
-                 trace: list) -> NoSolutionCertificate:
+def _certificate(
+    space: SearchSpace,
+    crit: list,
+    start_state: tuple[int, ...],
+    mutable: list[str],
+    epsilon: float,
+    m: int,
+    summaries: list,
+    trace: list,
+) -> NoSolutionCertificate:
     names = space.variables
     # The searchable space: the start's values on fixed variables, every value on mutable ones.
     where = tuple(slice(None) if v in mutable else start_state[k] for k, v in enumerate(names))
@@ -512,9 +646,17 @@ def _certificate(space: SearchSpace, crit: list, start_state: tuple[int, ...],
     index = space._index
     strides = index.strides
     candidates = sorted(
-        (Candidate(state=state, probability=crit[sum(a * b for a, b in zip(state, strides))],
-                   support=s, verdict=v) for state, (s, v) in failing.items()),
-        key=lambda c: (-c.probability, c.state))
+        (
+            Candidate(
+                state=state,
+                probability=crit[sum(a * b for a, b in zip(state, strides))],
+                support=s,
+                verdict=v,
+            )
+            for state, (s, v) in failing.items()
+        ),
+        key=lambda c: (-c.probability, c.state),
+    )
     return NoSolutionCertificate(
         tiers=tuple(summaries),
         binding="min_support" if n_above else "epsilon",
@@ -537,12 +679,13 @@ def _check_target(space: SearchSpace, target: Any) -> tuple[str, ...]:
         targets = ()
     if targets and all(t in space.probability for t in targets):
         return targets
-    known = list(space.targets) + (["both"] if all(t in space.probability for t in TARGETS)
-                                   else [])
+    known = list(space.targets) + (["both"] if all(t in space.probability for t in TARGETS) else [])
     raise ConfigError(
         f"target={target!r}: this search space has tables for {known}. Pick one of those "
         "(build the space with SearchSpace.from_model(model, target) for the target you "
-        "want).", params=("target",))
+        "want).",
+        params=("target",),
+    )
 
 
 def _check_names(names: Any, what: str) -> tuple[str, ...]:
@@ -555,7 +698,8 @@ def _check_names(names: Any, what: str) -> tuple[str, ...]:
     if out is None or not all(isinstance(n, str) for n in out):
         raise ConfigError(
             f"{what}={names!r}: expected a sequence of variable names (str). Pass e.g. "
-            f"{what}=('initial_robot_rotation',).")
+            f"{what}=('initial_robot_rotation',)."
+        )
     return out
 
 
@@ -569,7 +713,8 @@ def _check_start(space: SearchSpace, start: Any) -> tuple[int, ...]:
             raise ConfigError(
                 f"start state over {sorted(map(str, start))}: expected exactly the variables "
                 f"{list(names)} (missing {missing}, unexpected {extra}). Pass one interval "
-                "index per variable of the search space.")
+                "index per variable of the search space."
+            )
         values = [start[v] for v in names]
     else:
         try:
@@ -579,12 +724,17 @@ def _check_start(space: SearchSpace, start: Any) -> tuple[int, ...]:
         if values is None or len(values) != len(names):
             raise ConfigError(
                 f"start={start!r}: expected a mapping or a sequence of {len(names)} interval "
-                f"indices in the order {list(names)}. Pass one index per variable.")
-    bad = [(v, x, c) for v, x, c in zip(names, values, space.cardinality)
-           if isinstance(x, bool) or not isinstance(x, numbers.Integral) or not 0 <= int(x) < c]
+                f"indices in the order {list(names)}. Pass one index per variable."
+            )
+    bad = [
+        (v, x, c)
+        for v, x, c in zip(names, values, space.cardinality)
+        if isinstance(x, bool) or not isinstance(x, numbers.Integral) or not 0 <= int(x) < c
+    ]
     if bad:
         detail = ", ".join(f"{v}={x!r} (expected an int in 0..{c - 1})" for v, x, c in bad)
         raise ConfigError(
             f"start state out of range: {detail}. Pass interval indices the model knows "
-            "(discretize the sample with the model's discretizers).")
+            "(discretize the sample with the model's discretizers)."
+        )
     return tuple(int(x) for x in values)

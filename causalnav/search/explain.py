@@ -24,16 +24,17 @@ from __future__ import annotations
 
 import difflib
 import math
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Iterable, Mapping
+from typing import TYPE_CHECKING
 
 from .._validation import Problems, check_choice, check_epsilon, check_min_support
 from ..exceptions import ConfigError
 from ..vocabulary import MODES, model_outcomes, target_outcomes
 from .bfs import SearchSpace, search
-from .realisable import BehaviourSpace, search_realisable
 from .feasibility import FeasibilityLimits
+from .realisable import BehaviourSpace, search_realisable
 from .synthesis import behaviour_checks, behaviour_space, bundle_limits, cached, check_rotation
 from .trace import SearchResult
 from .trajectory import frames_features, search_space
@@ -130,28 +131,38 @@ class Explanation:
 # The entry point
 # --------------------------------------------------------------------------------------------
 
-def _check_sample(bundle: "Bundle", sample_id) -> str:
+
+def _check_sample(bundle: Bundle, sample_id) -> str:
     ids = bundle.sample_ids
     sid = str(sample_id)
     if sid in set(ids):
         return sid
     close = difflib.get_close_matches(sid, ids, n=3, cutoff=0.5)
-    hint = (f"did you mean {', '.join(repr(c) for c in close)}?" if close else
-            f"e.g. {', '.join(repr(s) for s in ids[:3])}")
-    raise ConfigError(f"sample {sample_id!r} is not in bundle "
-                      f"{bundle.meta.name!r} ({len(ids)} samples); {hint}",
-                      params=("sample_id",))
+    hint = (
+        f"did you mean {', '.join(repr(c) for c in close)}?"
+        if close
+        else f"e.g. {', '.join(repr(s) for s in ids[:3])}"
+    )
+    raise ConfigError(
+        f"sample {sample_id!r} is not in bundle {bundle.meta.name!r} ({len(ids)} samples); {hint}",
+        params=("sample_id",),
+    )
 
 
 def _check_mode(mode) -> str:
-    return check_choice("mode", mode, MODES,
-                        hint="'realisable' searches the behaviours the robot controls and "
-                             "judges the state its trajectory lands in; 'paper' is the "
-                             "paper's Alg. 2")
+    return check_choice(
+        "mode",
+        mode,
+        MODES,
+        hint="'realisable' searches the behaviours the robot controls and "
+        "judges the state its trajectory lands in; 'paper' is the "
+        "paper's Alg. 2",
+    )
 
 
-def with_realised(result: SearchResult, space: SearchSpace,
-                  behaviours: BehaviourSpace) -> SearchResult:
+def with_realised(
+    result: SearchResult, space: SearchSpace, behaviours: BehaviourSpace
+) -> SearchResult:
     """A paper-mode result with the realised state of its solution's trajectory filled in.
 
     The paper solution's position and rotation clusters are synthesized from the sample's
@@ -162,39 +173,80 @@ def with_realised(result: SearchResult, space: SearchSpace,
     from dataclasses import replace
 
     assert result.solution is not None  # a solved result has its solution
-    b = tuple(int(result.solution.get(v, behaviours.start[k]))
-              for k, v in enumerate(behaviours.variables))
+    b = tuple(
+        int(result.solution.get(v, behaviours.start[k])) for k, v in enumerate(behaviours.variables)
+    )
     realised = tuple(int(x) for x in behaviours.realised(space.variables)[b])
     i = sum(x * st for x, st in zip(realised, space._index.strides))
     per_target = {t: space._index.probability[t][i] for t in result.targets}
-    return replace(result, realised_state=dict(zip(space.variables, realised)),
-                   realised_probability=min(per_target.values()),
-                   realised_probabilities=per_target,
-                   realised_support=space._index.support[i])
+    return replace(
+        result,
+        realised_state=dict(zip(space.variables, realised)),
+        realised_probability=min(per_target.values()),
+        realised_probabilities=per_target,
+        realised_support=space._index.support[i],
+    )
 
 
-def _search_both(model, bundle: "Bundle", sid: str, space: SearchSpace, start: tuple, *,
-                 target: str, epsilon: float, min_support: int, immutable, last_resort,
-                 rotation: str, limits: FeasibilityLimits
-                 ) -> tuple[dict[str, SearchResult], BehaviourSpace]:
+def _search_both(
+    model,
+    bundle: Bundle,
+    sid: str,
+    space: SearchSpace,
+    start: tuple,
+    *,
+    target: str,
+    epsilon: float,
+    min_support: int,
+    immutable,
+    last_resort,
+    rotation: str,
+    limits: FeasibilityLimits,
+) -> tuple[dict[str, SearchResult], BehaviourSpace]:
     behaviours = behaviour_space(model, bundle, sid, rotation=rotation)
-    checks = (None if limits.checks == "none" else
-              behaviour_checks(model, bundle, sid, limits, rotation=rotation))
-    paper = search(space, start, target=target, epsilon=epsilon, min_support=min_support,
-                   immutable=immutable, last_resort=last_resort)
+    checks = (
+        None
+        if limits.checks == "none"
+        else behaviour_checks(model, bundle, sid, limits, rotation=rotation)
+    )
+    paper = search(
+        space,
+        start,
+        target=target,
+        epsilon=epsilon,
+        min_support=min_support,
+        immutable=immutable,
+        last_resort=last_resort,
+    )
     paper = with_realised(paper, space, behaviours)
-    real = search_realisable(space, behaviours, start, target=target, epsilon=epsilon,
-                             min_support=min_support, immutable=immutable, paper=paper,
-                             checks=checks)
+    real = search_realisable(
+        space,
+        behaviours,
+        start,
+        target=target,
+        epsilon=epsilon,
+        min_support=min_support,
+        immutable=immutable,
+        paper=paper,
+        checks=checks,
+    )
     return {"realisable": real, "paper": paper}, behaviours
 
 
-def explain_sample(model: FittedModel, bundle: "Bundle", sample_id: str, *,
-                   target: str = "competence", epsilon: float = 0.9, min_support: int = 5,
-                   mode: str = "realisable",
-                   rotation: str = "scale", immutable: Iterable[str] = (),
-                   last_resort: Iterable[str] = ("initial_robot_rotation",),
-                   feasibility: "str | FeasibilityLimits" = "all") -> Explanation:
+def explain_sample(
+    model: FittedModel,
+    bundle: Bundle,
+    sample_id: str,
+    *,
+    target: str = "competence",
+    epsilon: float = 0.9,
+    min_support: int = 5,
+    mode: str = "realisable",
+    rotation: str = "scale",
+    immutable: Iterable[str] = (),
+    last_resort: Iterable[str] = ("initial_robot_rotation",),
+    feasibility: str | FeasibilityLimits = "all",
+) -> Explanation:
     """Search a counterfactual for one sample and explain it in words and units.
 
     Parameters
@@ -256,40 +308,67 @@ def explain_sample(model: FittedModel, bundle: "Bundle", sample_id: str, *,
     problems.check(_check_mode, mode)
     problems.check(check_rotation, rotation)
     sid = problems.check(_check_sample, bundle, sample_id)
-    limits = feasibility if isinstance(feasibility, FeasibilityLimits) else \
-        problems.check(bundle_limits, model, bundle, feasibility)
+    limits = (
+        feasibility
+        if isinstance(feasibility, FeasibilityLimits)
+        else problems.check(bundle_limits, model, bundle, feasibility)
+    )
     problems.raise_if_any()
 
     frames = bundle.sample(sid)
     declared = {r.name: float(r.high_threshold) for r in bundle.declared_ratings}
-    feats = frames_features(frames, window_s=bundle.meta.window_s, n_steps=int(model.n_steps),
-                            high_threshold=bundle.meta.high_threshold,
-                            ratings={o: declared[o] for o in outcomes if o in declared})
+    feats = frames_features(
+        frames,
+        window_s=bundle.meta.window_s,
+        n_steps=int(model.n_steps),
+        high_threshold=bundle.meta.high_threshold,
+        ratings={o: declared[o] for o in outcomes if o in declared},
+    )
     codes = model.encode(feats)
     start_all = {v: int(codes[v].iloc[0]) for v in codes.columns if v not in outcomes}
     space = search_space(model, target)
     start = tuple(start_all[v] for v in space.variables)
     by_mode, behaviours = _search_both(
-        model, bundle, sid, space, start, target=target, epsilon=float(epsilon),
-        min_support=int(min_support), immutable=immutable, last_resort=last_resort,
-        rotation=rotation, limits=limits)
+        model,
+        bundle,
+        sid,
+        space,
+        start,
+        target=target,
+        epsilon=float(epsilon),
+        min_support=int(min_support),
+        immutable=immutable,
+        last_resort=last_resort,
+        rotation=rotation,
+        limits=limits,
+    )
     result = by_mode[mode]
     prediction = {o: float(model.predict_proba(feats, o)[0]) for o in outcomes}
-    observed = {o: float(feats.outcomes[o][0]) if o in feats.outcomes else float("nan")
-                for o in outcomes}
+    observed = {
+        o: float(feats.outcomes[o][0]) if o in feats.outcomes else float("nan") for o in outcomes
+    }
     split = str(model.split_of([sid])[0])
     theta0 = float(feats.scalars[_INIT][0])
     words = _words(model, result, sid, prediction, observed, split, theta0)
     steps = tuple(describe_step(model, result, k) for k in range(len(result.path)))
-    return Explanation(sample_id=sid, participant_id=str(feats.participant_ids[0]),
-                       split=split, target=target, result=result,
-                       start=MappingProxyType(start_all),
-                       prediction=MappingProxyType(prediction),
-                       observed=MappingProxyType(observed), words=words, step_words=steps,
-                       mode=mode, by_mode=MappingProxyType(by_mode), behaviours=behaviours)
+    return Explanation(
+        sample_id=sid,
+        participant_id=str(feats.participant_ids[0]),
+        split=split,
+        target=target,
+        result=result,
+        start=MappingProxyType(start_all),
+        prediction=MappingProxyType(prediction),
+        observed=MappingProxyType(observed),
+        words=words,
+        step_words=steps,
+        mode=mode,
+        by_mode=MappingProxyType(by_mode),
+        behaviours=behaviours,
+    )
 
 
-def compare_modes(explanation: Explanation) -> "pd.DataFrame":
+def compare_modes(explanation: Explanation) -> pd.DataFrame:
     """Both search modes of one explanation side by side, one row per mode.
 
     Columns: ``mode``, ``status``, ``changes`` (single-interval steps), ``searched`` (the
@@ -307,25 +386,46 @@ def compare_modes(explanation: Explanation) -> "pd.DataFrame":
             continue
         solved = r.status == "solved"
         real = r.realised_state
-        rows.append({
-            "mode": mode, "status": r.status, "changes": len(r.path) if solved else None,
-            "searched": _state_words(r.variables, r.solution_state) if solved else "",
-            "p_searched": r.solution_probability,
-            "realised": "" if real is None else _state_words(r.state_variables,
-                                                             _values(real, r)),
-            "p_realised": r.realised_probability,
-            "support_realised": r.realised_support,
-            "valid": bool(solved and r.realised_probability is not None
-                          and r.realised_probability > r.epsilon
-                          and r.realised_support is not None
-                          and r.realised_support > r.min_support)})
-    table = pd.DataFrame(rows, columns=["mode", "status", "changes", "searched", "p_searched",
-                                        "realised", "p_realised", "support_realised", "valid"])
+        rows.append(
+            {
+                "mode": mode,
+                "status": r.status,
+                "changes": len(r.path) if solved else None,
+                "searched": _state_words(r.variables, r.solution_state) if solved else "",
+                "p_searched": r.solution_probability,
+                "realised": ""
+                if real is None
+                else _state_words(r.state_variables, _values(real, r)),
+                "p_realised": r.realised_probability,
+                "support_realised": r.realised_support,
+                "valid": bool(
+                    solved
+                    and r.realised_probability is not None
+                    and r.realised_probability > r.epsilon
+                    and r.realised_support is not None
+                    and r.realised_support > r.min_support
+                ),
+            }
+        )
+    table = pd.DataFrame(
+        rows,
+        columns=[
+            "mode",
+            "status",
+            "changes",
+            "searched",
+            "p_searched",
+            "realised",
+            "p_realised",
+            "support_realised",
+            "valid",
+        ],
+    )
     # counts stay integers with a gap where there is none (not 8.0 beside NaN)
     return table.astype({"changes": "Int64", "support_realised": "Int64"})
 
 
-def alternatives(model, bundle: "Bundle", explanation: Explanation) -> "pd.DataFrame":
+def alternatives(model, bundle: Bundle, explanation: Explanation) -> pd.DataFrame:
     """Every minimal-change solution of an explanation, with P, support and proximity.
 
     :func:`causalnav.search.whatif.minimal_solutions` lists the solutions with as few changes as the
@@ -348,27 +448,52 @@ def alternatives(model, bundle: "Bundle", explanation: Explanation) -> "pd.DataF
     from .whatif import minimal_solutions
 
     r = explanation.result
-    cols = ["changes", "searched", "realised", "p_realised", "support_realised", "mean_m",
-            "max_m", "mean_deg", "max_deg", "feasibility"]
+    cols = [
+        "changes",
+        "searched",
+        "realised",
+        "p_realised",
+        "support_realised",
+        "mean_m",
+        "max_m",
+        "mean_deg",
+        "max_deg",
+        "feasibility",
+    ]
     limits = None if r.feasibility is None else FeasibilityLimits.from_dict(r.feasibility)
     space = search_space(model, explanation.target)
     rows = []
     for state in minimal_solutions(r, space, explanation.behaviours):
         sol = dict(zip(r.variables, state))
-        cf = synthesize(model, bundle, explanation.sample_id, sol, target=explanation.target,
-                        rotation=explanation.behaviours.rotation
-                        if explanation.behaviours is not None else "scale",
-                        feasibility=limits)
-        changes = ", ".join(f"{_SHORT.get(v, v)} {r.start[v]} → {sol[v]}"
-                            for v in r.variables if sol[v] != r.start[v])
-        rows.append({"changes": changes, "searched": _state_words(r.variables, state),
-                     "realised": _state_words(space.variables,
-                                              tuple(cf.realised_state[v]
-                                                    for v in space.variables)),
-                     "p_realised": cf.realised_probability,
-                     "support_realised": cf.realised_support, **cf.proximity(),
-                     "feasibility": ("" if cf.feasibility is None
-                                     else cf.feasibility.describe())})
+        cf = synthesize(
+            model,
+            bundle,
+            explanation.sample_id,
+            sol,
+            target=explanation.target,
+            rotation=explanation.behaviours.rotation
+            if explanation.behaviours is not None
+            else "scale",
+            feasibility=limits,
+        )
+        changes = ", ".join(
+            f"{_SHORT.get(v, v)} {r.start[v]} → {sol[v]}"
+            for v in r.variables
+            if sol[v] != r.start[v]
+        )
+        rows.append(
+            {
+                "changes": changes,
+                "searched": _state_words(r.variables, state),
+                "realised": _state_words(
+                    space.variables, tuple(cf.realised_state[v] for v in space.variables)
+                ),
+                "p_realised": cf.realised_probability,
+                "support_realised": cf.realised_support,
+                **cf.proximity(),
+                "feasibility": ("" if cf.feasibility is None else cf.feasibility.describe()),
+            }
+        )
     return pd.DataFrame(rows, columns=cols).astype({"support_realised": "Int64"})
 
 
@@ -384,11 +509,18 @@ def figure_space(model, explanation: Explanation) -> SearchSpace:
     return space
 
 
-def search_overview(model, bundle: "Bundle", sample_ids: Iterable[str] | None = None, *,
-                    target: str = "competence", epsilon: float = 0.9,
-                    min_support: int = 5, mode: str = "realisable",
-                    immutable: Iterable[str] = (),
-                    feasibility: "str | FeasibilityLimits" = "all") -> "pd.DataFrame":
+def search_overview(
+    model,
+    bundle: Bundle,
+    sample_ids: Iterable[str] | None = None,
+    *,
+    target: str = "competence",
+    epsilon: float = 0.9,
+    min_support: int = 5,
+    mode: str = "realisable",
+    immutable: Iterable[str] = (),
+    feasibility: str | FeasibilityLimits = "all",
+) -> pd.DataFrame:
     """The search outcome of many samples at once (for tables: which ones can be improved).
 
     The searches of :func:`explain_sample` with its default rotation rule and
@@ -418,37 +550,64 @@ def search_overview(model, bundle: "Bundle", sample_ids: Iterable[str] | None = 
     import pandas as pd
 
     mode = _check_mode(mode)
-    limits = feasibility if isinstance(feasibility, FeasibilityLimits) else \
-        bundle_limits(model, bundle, feasibility)
+    limits = (
+        feasibility
+        if isinstance(feasibility, FeasibilityLimits)
+        else bundle_limits(model, bundle, feasibility)
+    )
     codes = cached(model, bundle, ("codes",), lambda: model.encode(bundle))
     ids = list(codes.index) if sample_ids is None else [str(s) for s in sample_ids]
     missing = [s for s in ids if s not in codes.index]
     if missing:
-        raise ConfigError(f"{len(missing)} sample id(s) not in the bundle (first: "
-                          f"{missing[0]!r}); pass ids from bundle.sample_ids.")
+        raise ConfigError(
+            f"{len(missing)} sample id(s) not in the bundle (first: "
+            f"{missing[0]!r}); pass ids from bundle.sample_ids."
+        )
     space = search_space(model, target)
     states = codes.loc[ids, list(space.variables)].to_numpy(dtype=int)
     rows = []
     for sid, state in zip(ids, states):
         state = tuple(int(v) for v in state)
-        r = search(space, state, target=target, epsilon=float(epsilon),
-                   min_support=int(min_support), immutable=tuple(immutable))
+        r = search(
+            space,
+            state,
+            target=target,
+            epsilon=float(epsilon),
+            min_support=int(min_support),
+            immutable=tuple(immutable),
+        )
         if mode == "realisable" and r.start_probability <= epsilon:
-            checks = (None if limits.checks == "none" else
-                      behaviour_checks(model, bundle, sid, limits))
-            r = search_realisable(space, behaviour_space(model, bundle, sid), state,
-                                  target=target, epsilon=float(epsilon),
-                                  min_support=int(min_support), immutable=tuple(immutable),
-                                  checks=checks)
+            checks = (
+                None if limits.checks == "none" else behaviour_checks(model, bundle, sid, limits)
+            )
+            r = search_realisable(
+                space,
+                behaviour_space(model, bundle, sid),
+                state,
+                target=target,
+                epsilon=float(epsilon),
+                min_support=int(min_support),
+                immutable=tuple(immutable),
+                checks=checks,
+            )
         solved = r.status == "solved"
-        rows.append({"sample_id": sid, "status": r.status,
-                     "changes": len(r.path) if solved else pd.NA, "tier": r.tier,
-                     "p_start": float(r.start_probability),
-                     "p_solution": (float(r.solution_probability)
-                                    if solved and r.solution_probability is not None
-                                    else math.nan)})
-    table = pd.DataFrame(rows, columns=["sample_id", "status", "changes", "tier", "p_start",
-                                        "p_solution"])
+        rows.append(
+            {
+                "sample_id": sid,
+                "status": r.status,
+                "changes": len(r.path) if solved else pd.NA,
+                "tier": r.tier,
+                "p_start": float(r.start_probability),
+                "p_solution": (
+                    float(r.solution_probability)
+                    if solved and r.solution_probability is not None
+                    else math.nan
+                ),
+            }
+        )
+    table = pd.DataFrame(
+        rows, columns=["sample_id", "status", "changes", "tier", "p_start", "p_solution"]
+    )
     return table.astype({"changes": "Int64"})
 
 
@@ -456,8 +615,13 @@ def search_overview(model, bundle: "Bundle", sample_ids: Iterable[str] | None = 
 CELLS = {"all": "predicted low", "H1": "H1: rated low too", "H2": "H2: rated high"}
 
 
-def low_samples(predictions: "pd.DataFrame", target: str = "competence", *,
-                held_out: bool = True, cell: str = "all") -> "pd.DataFrame":
+def low_samples(
+    predictions: pd.DataFrame,
+    target: str = "competence",
+    *,
+    held_out: bool = True,
+    cell: str = "all",
+) -> pd.DataFrame:
     """The samples predicted low for ``target``, as the Explain page and the study pick them.
 
     Parameters
@@ -491,19 +655,27 @@ def low_samples(predictions: "pd.DataFrame", target: str = "competence", *,
     return rows.reset_index(drop=True)
 
 
-def rank_by_search(table: "pd.DataFrame", overview: "pd.DataFrame") -> "pd.DataFrame":
+def rank_by_search(table: pd.DataFrame, overview: pd.DataFrame) -> pd.DataFrame:
     """``table`` with the search's ``status`` and ``changes`` (:func:`search_overview`),
     solved samples first, then already high, then unsolved; by sample id within each."""
-    out = table.merge(overview[["sample_id", "status", "changes"]], on="sample_id",
-                      how="left")
+    out = table.merge(overview[["sample_id", "status", "changes"]], on="sample_id", how="left")
     order = {"solved": 0, "already_high": 1, "no_solution": 2}
-    return out.sort_values(["status", "sample_id"],
-                           key=lambda c: c.map(order) if c.name == "status" else c,
-                           kind="stable").reset_index(drop=True)
+    return out.sort_values(
+        ["status", "sample_id"],
+        key=lambda c: c.map(order) if c.name == "status" else c,
+        kind="stable",
+    ).reset_index(drop=True)
 
 
-def try_state(model, bundle: "Bundle", sample_id: str, state: Mapping[str, int], *,
-              target: str = "competence", rotation: str = "scale") -> dict:
+def try_state(
+    model,
+    bundle: Bundle,
+    sample_id: str,
+    state: Mapping[str, int],
+    *,
+    target: str = "competence",
+    rotation: str = "scale",
+) -> dict:
     """A hand-set parent state: what the model says of it, and what a robot gets that
     follows its position and rotation clusters from the sample's start.
 
@@ -530,7 +702,8 @@ def try_state(model, bundle: "Bundle", sample_id: str, state: Mapping[str, int],
 
     both = search_space(model, "both")
     evaluation = evaluate_state(both, state)
-    behaviour = {v: int(state[v]) for v in ("robot_pos_change", "robot_rotation_change")
-                 if v in state}
+    behaviour = {
+        v: int(state[v]) for v in ("robot_pos_change", "robot_rotation_change") if v in state
+    }
     cf = synthesize(model, bundle, sample_id, behaviour, target=target, rotation=rotation)
     return {"set": evaluation, "trajectory": cf}

@@ -36,9 +36,10 @@ in an approved state and passes every check, kinematics included.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -75,20 +76,39 @@ CLEARANCE_CHECKS = ("map", "pedestrians", "follower")
 #: The documented constants used where neither dataset.yaml nor the bundle's robots say:
 #: a 0.3 m footprint radius (a small indoor base), 0.5 m to any person, 0.5 m/s, 1.5 rad/s
 #: and 1.0 m/s² (the simulated robots' own caps, docs/simulator.md).
-DEFAULT_LIMITS = MappingProxyType({
-    "robot_radius": 0.3, "clearance_pedestrians": 0.5, "clearance_follower": 0.5,
-    "speed": 0.5, "turn_rate": 1.5, "acceleration": 1.0})
+DEFAULT_LIMITS = MappingProxyType(
+    {
+        "robot_radius": 0.3,
+        "clearance_pedestrians": 0.5,
+        "clearance_follower": 0.5,
+        "speed": 0.5,
+        "turn_rate": 1.5,
+        "acceleration": 1.0,
+    }
+)
 
-_UNITS = {"map": "m", "pedestrians": "m", "follower": "m", "speed": "m/s",
-          "turn_rate": "rad/s", "acceleration": "m/s²"}
-_LIMIT_OF = {"map": "robot_radius", "pedestrians": "clearance_pedestrians",
-             "follower": "clearance_follower", "speed": "speed", "turn_rate": "turn_rate",
-             "acceleration": "acceleration"}
+_UNITS = {
+    "map": "m",
+    "pedestrians": "m",
+    "follower": "m",
+    "speed": "m/s",
+    "turn_rate": "rad/s",
+    "acceleration": "m/s²",
+}
+_LIMIT_OF = {
+    "map": "robot_radius",
+    "pedestrians": "clearance_pedestrians",
+    "follower": "clearance_follower",
+    "speed": "speed",
+    "turn_rate": "turn_rate",
+    "acceleration": "acceleration",
+}
 
 
 # --------------------------------------------------------------------------------------------
 # Limits
 # --------------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class FeasibilityLimits:
@@ -137,10 +157,12 @@ class FeasibilityLimits:
         return out
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> "FeasibilityLimits":
-        return cls(checks=str(d.get("checks", "all")),
-                   **{k: float(d[k]) for k in DEFAULT_LIMITS if k in d},
-                   sources=dict(d.get("sources", {})))
+    def from_dict(cls, d: Mapping[str, Any]) -> FeasibilityLimits:
+        return cls(
+            checks=str(d.get("checks", "all")),
+            **{k: float(d[k]) for k in DEFAULT_LIMITS if k in d},
+            sources=dict(d.get("sources", {})),
+        )
 
     def describe(self) -> str:
         """One line, e.g. ``"map (radius 0.30 m), people (0.62 m / follower 0.62 m), ..."``."""
@@ -148,10 +170,12 @@ class FeasibilityLimits:
             return "no feasibility checks"
         text = f"footprint radius {self.robot_radius:.2f} m against the map"
         if self.checks == "all":
-            text += (f"; clearance {self.clearance_pedestrians:.2f} m to pedestrians, "
-                     f"{self.clearance_follower:.2f} m to the follower; speed ≤ "
-                     f"{self.speed:.2f} m/s, turn rate ≤ {self.turn_rate:.2f} rad/s, "
-                     f"acceleration ≤ {self.acceleration:.2f} m/s²")
+            text += (
+                f"; clearance {self.clearance_pedestrians:.2f} m to pedestrians, "
+                f"{self.clearance_follower:.2f} m to the follower; speed ≤ "
+                f"{self.speed:.2f} m/s, turn rate ≤ {self.turn_rate:.2f} rad/s, "
+                f"acceleration ≤ {self.acceleration:.2f} m/s²"
+            )
         return text
 
 
@@ -174,8 +198,16 @@ def robot_statistics(bundle) -> dict[str, float | None]:
     A bundle loaded for some samples only (``Bundle.partial``) is measured over every row
     of its whole table, read column by column.
     """
-    names = ["sample_id", "t", "robot_x", "robot_y", "robot_theta", "human_x", "human_y",
-             *(f"agent_{k}_{a}" for k in bundle.agent_ids for a in "xy")]
+    names = [
+        "sample_id",
+        "t",
+        "robot_x",
+        "robot_y",
+        "robot_theta",
+        "human_x",
+        "human_y",
+        *(f"agent_{k}_{a}" for k in bundle.agent_ids for a in "xy"),
+    ]
     ep = bundle.episodes if bundle.whole_table is None else bundle.whole_table.columns(names)
 
     def col(name: str) -> np.ndarray:
@@ -196,8 +228,7 @@ def robot_statistics(bundle) -> dict[str, float | None]:
         np.hypot(col(f"agent_{k}_x") - x, col(f"agent_{k}_y") - y, out=row)
     follower = np.hypot(col("human_x") - x, col("human_y") - y)
     return {
-        "clearance_pedestrians": (_finite_percentile(people.ravel(), 1)
-                                  if len(people) else None),
+        "clearance_pedestrians": (_finite_percentile(people.ravel(), 1) if len(people) else None),
         "clearance_follower": _finite_percentile(follower, 1),
         "speed": _finite_percentile(speed, 99),
         "turn_rate": _finite_percentile(turn, 99),
@@ -208,15 +239,27 @@ def robot_statistics(bundle) -> dict[str, float | None]:
 def _check_bound(problems: Problems, name: str, value) -> float | None:
     if value is None:
         return None
-    return problems.check(check_interval, name, value, low=0, closed="neither",
-                          hint="metres for a radius or a clearance; m/s, rad/s, m/s² for a limit")
+    return problems.check(
+        check_interval,
+        name,
+        value,
+        low=0,
+        closed="neither",
+        hint="metres for a radius or a clearance; m/s, rad/s, m/s² for a limit",
+    )
 
 
-def feasibility_limits(bundle, *, checks: str = "all", robot_radius: float | None = None,
-                       clearance: float | None = None, speed: float | None = None,
-                       turn_rate: float | None = None, acceleration: float | None = None,
-                       statistics: Mapping[str, float | None] | None = None
-                       ) -> FeasibilityLimits:
+def feasibility_limits(
+    bundle,
+    *,
+    checks: str = "all",
+    robot_radius: float | None = None,
+    clearance: float | None = None,
+    speed: float | None = None,
+    turn_rate: float | None = None,
+    acceleration: float | None = None,
+    statistics: Mapping[str, float | None] | None = None,
+) -> FeasibilityLimits:
     """The limits for a bundle: arguments, else dataset.yaml, else its robots, else defaults.
 
     Parameters
@@ -235,27 +278,39 @@ def feasibility_limits(bundle, *, checks: str = "all", robot_radius: float | Non
         An unknown ``checks`` or a bound that is not a positive number (each named).
     """
     problems = Problems("cannot check feasibility")
-    checks = problems.check(check_choice, "feasibility", checks, FEASIBILITY_CHECKS,
-                            hint="'all' checks walls, people and kinematics")
-    given = {"robot_radius": _check_bound(problems, "robot_radius", robot_radius),
-             "clearance_pedestrians": _check_bound(problems, "clearance", clearance),
-             "speed": _check_bound(problems, "speed", speed),
-             "turn_rate": _check_bound(problems, "turn_rate", turn_rate),
-             "acceleration": _check_bound(problems, "acceleration", acceleration)}
+    checks = problems.check(
+        check_choice,
+        "feasibility",
+        checks,
+        FEASIBILITY_CHECKS,
+        hint="'all' checks walls, people and kinematics",
+    )
+    given = {
+        "robot_radius": _check_bound(problems, "robot_radius", robot_radius),
+        "clearance_pedestrians": _check_bound(problems, "clearance", clearance),
+        "speed": _check_bound(problems, "speed", speed),
+        "turn_rate": _check_bound(problems, "turn_rate", turn_rate),
+        "acceleration": _check_bound(problems, "acceleration", acceleration),
+    }
     problems.raise_if_any()
     given["clearance_follower"] = given["clearance_pedestrians"]
     meta = bundle.meta
-    declared = {"robot_radius": meta.robot_radius,
-                "clearance_pedestrians": meta.clearance.get("pedestrians"),
-                "clearance_follower": meta.clearance.get("follower"),
-                **{k: meta.limits.get(k) for k in ("speed", "turn_rate", "acceleration")}}
+    declared = {
+        "robot_radius": meta.robot_radius,
+        "clearance_pedestrians": meta.clearance.get("pedestrians"),
+        "clearance_follower": meta.clearance.get("follower"),
+        **{k: meta.limits.get(k) for k in ("speed", "turn_rate", "acceleration")},
+    }
     stats = robot_statistics(bundle) if statistics is None else statistics
     values, sources = {}, {}
     for k, default in DEFAULT_LIMITS.items():
         pct = "1st" if k.startswith("clearance") else "99th"
-        for value, source in ((given[k], "argument"), (declared[k], "dataset.yaml"),
-                              (stats.get(k), f"bundle robots ({pct} percentile)"),
-                              (default, "default")):
+        for value, source in (
+            (given[k], "argument"),
+            (declared[k], "dataset.yaml"),
+            (stats.get(k), f"bundle robots ({pct} percentile)"),
+            (default, "default"),
+        ):
             if value is not None and value > 0:
                 values[k], sources[k] = float(value), source
                 break
@@ -265,6 +320,7 @@ def feasibility_limits(bundle, *, checks: str = "all", robot_radius: float | Non
 # --------------------------------------------------------------------------------------------
 # The scene a trajectory is checked against
 # --------------------------------------------------------------------------------------------
+
 
 class WallField:
     """Distance from any world point to the nearest occupied cell of a map, metres.
@@ -322,7 +378,7 @@ class Scene:
     original: Mapping[str, np.ndarray]
 
     @classmethod
-    def of(cls, frames, agent_ids, walls: WallField | None) -> "Scene":
+    def of(cls, frames, agent_ids, walls: WallField | None) -> Scene:
         """The scene of one sample's recorded frames (bundle columns)."""
         t = frames["t"].to_numpy(float)
         ids = tuple(str(k) for k in agent_ids)
@@ -353,8 +409,9 @@ class Scene:
             px[:, 1::2], py[:, 1::2] = (x[:, 1:] + x[:, :-1]) / 2, (y[:, 1:] + y[:, :-1]) / 2
             out["map"] = self.walls.distance(px, py)
         if self.agents.shape[1]:
-            d = np.hypot(self.agents[None, :, :, 0] - x[..., None],
-                         self.agents[None, :, :, 1] - y[..., None])
+            d = np.hypot(
+                self.agents[None, :, :, 0] - x[..., None], self.agents[None, :, :, 1] - y[..., None]
+            )
             d = np.where(np.isnan(d), np.inf, d)
             out["pedestrian_index"] = np.argmin(d, axis=-1)
             out["pedestrians"] = np.min(d, axis=-1)
@@ -376,6 +433,7 @@ class Scene:
 # --------------------------------------------------------------------------------------------
 # Results of the checks
 # --------------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class CheckFailure:
@@ -403,21 +461,34 @@ class CheckFailure:
         """E.g. ``"passes 0.31 m from pedestrian 2 at t = 4.6 s (clearance 0.62 m)"``."""
         at = f"at t = {self.t:.1f} s"
         if self.check == "map":
-            return (f"comes {self.value:.2f} m from an occupied map cell {at} (footprint "
-                    f"radius {self.limit:.2f} m)")
+            return (
+                f"comes {self.value:.2f} m from an occupied map cell {at} (footprint "
+                f"radius {self.limit:.2f} m)"
+            )
         if self.check == "pedestrians":
-            return (f"passes {self.value:.2f} m from pedestrian {self.who} {at} (clearance "
-                    f"{self.limit:.2f} m)")
+            return (
+                f"passes {self.value:.2f} m from pedestrian {self.who} {at} (clearance "
+                f"{self.limit:.2f} m)"
+            )
         if self.check == "follower":
-            return (f"passes {self.value:.2f} m from the follower {at} (clearance "
-                    f"{self.limit:.2f} m)")
+            return (
+                f"passes {self.value:.2f} m from the follower {at} (clearance {self.limit:.2f} m)"
+            )
         what = {"speed": "drives at", "turn_rate": "turns at", "acceleration": "accelerates at"}
-        return (f"{what[self.check]} {self.value:.2f} {_UNITS[self.check]} {at} (limit "
-                f"{self.limit:.2f} {_UNITS[self.check]})")
+        return (
+            f"{what[self.check]} {self.value:.2f} {_UNITS[self.check]} {at} (limit "
+            f"{self.limit:.2f} {_UNITS[self.check]})"
+        )
 
     def to_dict(self) -> dict:
-        return {"check": self.check, "t": float(self.t), "value": float(self.value),
-                "limit": float(self.limit), "who": self.who, "text": self.describe()}
+        return {
+            "check": self.check,
+            "t": float(self.t),
+            "value": float(self.value),
+            "limit": float(self.limit),
+            "who": self.who,
+            "text": self.describe(),
+        }
 
 
 @dataclass(frozen=True)
@@ -464,34 +535,42 @@ class Feasibility:
             return "; ".join(f.describe() for f in self.failures)
         text = "passes every check (" + ", ".join(self.checks) + ")"
         if self.repaired:
-            text += (f", after a repair that moved the path by up to {self.max_offset:.2f} m "
-                     "around " + "; ".join(f.describe() for f in self.repair_failures))
+            text += (
+                f", after a repair that moved the path by up to {self.max_offset:.2f} m "
+                "around " + "; ".join(f.describe() for f in self.repair_failures)
+            )
         return text
 
     def to_dict(self) -> dict:
-        return {"ok": self.ok, "checks": list(self.checks),
-                "failures": [f.to_dict() for f in self.failures],
-                # JSON has no infinity: None where nothing was near (no pedestrian, no map)
-                "worst": {k: (float(v) if math.isfinite(v) else None)
-                          for k, v in self.worst.items()},
-                "repaired": self.repaired,
-                "repair_failures": [f.to_dict() for f in self.repair_failures],
-                "max_offset": float(self.max_offset), "text": self.describe()}
+        return {
+            "ok": self.ok,
+            "checks": list(self.checks),
+            "failures": [f.to_dict() for f in self.failures],
+            # JSON has no infinity: None where nothing was near (no pedestrian, no map)
+            "worst": {k: (float(v) if math.isfinite(v) else None) for k, v in self.worst.items()},
+            "repaired": self.repaired,
+            "repair_failures": [f.to_dict() for f in self.repair_failures],
+            "max_offset": float(self.max_offset),
+            "text": self.describe(),
+        }
 
 
-def _kinematics(t: np.ndarray, x: np.ndarray, y: np.ndarray, heading: np.ndarray
-                ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def _kinematics(
+    t: np.ndarray, x: np.ndarray, y: np.ndarray, heading: np.ndarray
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Per check (values of shape (n, k), their times of shape (k,))."""
     dt = np.diff(t)
     vx, vy = np.diff(x, axis=1) / dt, np.diff(y, axis=1) / dt
-    return {"speed": (np.hypot(vx, vy), t[1:]),
-            "turn_rate": (np.abs(wrap_angle(np.diff(heading, axis=1))) / dt, t[1:]),
-            "acceleration": (np.hypot(np.diff(vx, axis=1), np.diff(vy, axis=1)) / dt[1:],
-                             t[1:-1])}
+    return {
+        "speed": (np.hypot(vx, vy), t[1:]),
+        "turn_rate": (np.abs(wrap_angle(np.diff(heading, axis=1))) / dt, t[1:]),
+        "acceleration": (np.hypot(np.diff(vx, axis=1), np.diff(vy, axis=1)) / dt[1:], t[1:-1]),
+    }
 
 
-def check_motion(scene: Scene, limits: FeasibilityLimits, x: np.ndarray, y: np.ndarray,
-                 heading: np.ndarray) -> list[Feasibility]:
+def check_motion(
+    scene: Scene, limits: FeasibilityLimits, x: np.ndarray, y: np.ndarray, heading: np.ndarray
+) -> list[Feasibility]:
     """Check ``n`` robot trajectories of one sample at once.
 
     Parameters
@@ -518,15 +597,24 @@ def check_motion(scene: Scene, limits: FeasibilityLimits, x: np.ndarray, y: np.n
             worst[i][check] = float(peak[i])
             if bad[i].any():
                 j = int(np.argmax(bad[i]))
-                failures[i].append(CheckFailure(
-                    check, float(times[j]), float(values[i, j]), limits.limit(check),
-                    None if who is None else scene.agent_ids[int(who[i, j])]))
-    return [Feasibility(checks=active, failures=tuple(failures[i]),
-                        worst=MappingProxyType(worst[i])) for i in range(n)]
+                failures[i].append(
+                    CheckFailure(
+                        check,
+                        float(times[j]),
+                        float(values[i, j]),
+                        limits.limit(check),
+                        None if who is None else scene.agent_ids[int(who[i, j])],
+                    )
+                )
+    return [
+        Feasibility(checks=active, failures=tuple(failures[i]), worst=MappingProxyType(worst[i]))
+        for i in range(n)
+    ]
 
 
-def _measured(scene: Scene, limits: FeasibilityLimits, x: np.ndarray, y: np.ndarray,
-              heading: np.ndarray):
+def _measured(
+    scene: Scene, limits: FeasibilityLimits, x: np.ndarray, y: np.ndarray, heading: np.ndarray
+):
     """Per active check, in :data:`CHECKS` order: ``(check, values (n, k), broken (n, k),
     times (k,), pedestrian index (n, k) or None)`` -- the one rule both
     :func:`check_motion` and the repair's candidate filter apply."""
@@ -540,8 +628,13 @@ def _measured(scene: Scene, limits: FeasibilityLimits, x: np.ndarray, y: np.ndar
     for check in CLEARANCE_CHECKS:
         if check in active and check in dist:
             values = dist[check]
-            yield (check, values, values < bounds[check] - 1e-9, times[check],
-                   dist["pedestrian_index"] if check == "pedestrians" else None)
+            yield (
+                check,
+                values,
+                values < bounds[check] - 1e-9,
+                times[check],
+                dist["pedestrian_index"] if check == "pedestrians" else None,
+            )
     if len(t) > 2:
         for check, (values, tk) in _kinematics(t, x, y, heading).items():
             if check in active:
@@ -566,9 +659,18 @@ def _arc_positions(gx, gy, ux: float, uy: float, dist: np.ndarray, offset: np.nd
     return gx + dist * (c * ux - s * uy), gy + dist * (s * ux + c * uy)
 
 
-def repair_motion(scene: Scene, limits: FeasibilityLimits, motion: Mapping[str, np.ndarray],
-                  *, gx, gy, ux: float, uy: float, side: int,
-                  first_failure: float | None = None) -> dict | None:
+def repair_motion(
+    scene: Scene,
+    limits: FeasibilityLimits,
+    motion: Mapping[str, np.ndarray],
+    *,
+    gx,
+    gy,
+    ux: float,
+    uy: float,
+    side: int,
+    first_failure: float | None = None,
+) -> dict | None:
     """Move one trajectory's path around walls and people, keeping ``d'(t)`` and ``θ'(t)``.
 
     The robot keeps its goal distance and misalignment at every frame and moves along the
@@ -614,8 +716,7 @@ def repair_motion(scene: Scene, limits: FeasibilityLimits, motion: Mapping[str, 
     m = len(t)
     gxa, gya = np.broadcast_to(gx, (m,)), np.broadcast_to(gy, (m,))
     t_fail = float(t[m // 2]) if first_failure is None else float(first_failure)
-    offset = np.concatenate([_routes(scene, limits, dist, gxa, gya, ux, uy),
-                             _swerves(t, t_fail)])
+    offset = np.concatenate([_routes(scene, limits, dist, gxa, gya, ux, uy), _swerves(t, t_fail)])
     offset[:, 0] = 0.0
     x, y = _arc_positions(gxa[None], gya[None], ux, uy, dist[None], offset)
     heading = wrap_angle(np.arctan2(gya[None] - y, gxa[None] - x) - side * theta[None])
@@ -664,8 +765,7 @@ def _routes(scene: Scene, limits: FeasibilityLimits, dist, gx, gy, ux, uy) -> np
         route = offsets[[c for _, c in mcp.traceback((m - 1, int(np.argmin(last))))]]
         padded = np.r_[np.zeros(m), route]  # at rest on the line before the window
         for sigma in _REPAIR_SMOOTHING:
-            out.append(gaussian_filter1d(padded, sigma, mode="nearest")[m:] if sigma
-                       else route)
+            out.append(gaussian_filter1d(padded, sigma, mode="nearest")[m:] if sigma else route)
     return np.array(out).reshape(-1, m)
 
 
@@ -681,17 +781,20 @@ def _swerves(t: np.ndarray, t_fail: float) -> np.ndarray:
         for start in np.arange(max(0.0, t_fail - duration - 1.0), t_fail + 1e-9, 0.4):
             aside = _smoothstep((t - start) / duration)
             for hold in _SWERVE_HOLDS_S:
-                back = 0.0 if hold is None else _smoothstep(
-                    (t - start - duration - hold) / duration)
+                back = (
+                    0.0 if hold is None else _smoothstep((t - start - duration - hold) / duration)
+                )
                 rows.append(aside - back)
     shapes = np.array(rows)
     sizes = np.array(_SWERVE_SIZES_M)
-    return np.concatenate([shapes[:, None, :] * sizes[None, :, None],
-                           -shapes[:, None, :] * sizes[None, :, None]]).reshape(-1, len(t))
+    return np.concatenate(
+        [shapes[:, None, :] * sizes[None, :, None], -shapes[:, None, :] * sizes[None, :, None]]
+    ).reshape(-1, len(t))
 
 
-def _passes(scene: Scene, limits: FeasibilityLimits, x: np.ndarray, y: np.ndarray,
-            heading: np.ndarray) -> np.ndarray:
+def _passes(
+    scene: Scene, limits: FeasibilityLimits, x: np.ndarray, y: np.ndarray, heading: np.ndarray
+) -> np.ndarray:
     """bool (n,): which trajectories pass every active check (:func:`check_motion`'s rule,
     without the reports)."""
     ok = np.ones(x.shape[0], dtype=bool)
@@ -700,8 +803,9 @@ def _passes(scene: Scene, limits: FeasibilityLimits, x: np.ndarray, y: np.ndarra
     return ok
 
 
-def _blocked(scene: Scene, limits: FeasibilityLimits, cx: np.ndarray, cy: np.ndarray,
-             margin: float = 0.0) -> np.ndarray:
+def _blocked(
+    scene: Scene, limits: FeasibilityLimits, cx: np.ndarray, cy: np.ndarray, margin: float = 0.0
+) -> np.ndarray:
     """Cells (frames x offsets) where a robot would break a clearance bound by ``margin``."""
     m, k = cx.shape
     blocked = np.zeros((m, k), dtype=bool)
@@ -712,8 +816,9 @@ def _blocked(scene: Scene, limits: FeasibilityLimits, cx: np.ndarray, cy: np.nda
         # the frame points of the map bound (every other entry: frames, then midpoints)
         blocked |= wall < bounds["map"][0::2, None] + margin
     if "pedestrians" in active and scene.agents.shape[1]:
-        d = np.hypot(scene.agents[:, None, :, 0] - cx[..., None],
-                     scene.agents[:, None, :, 1] - cy[..., None])
+        d = np.hypot(
+            scene.agents[:, None, :, 0] - cx[..., None], scene.agents[:, None, :, 1] - cy[..., None]
+        )
         d = np.where(np.isnan(d), np.inf, d).min(axis=-1)
         blocked |= d < bounds["pedestrians"][:, None] + margin
     if "follower" in active:
@@ -736,4 +841,3 @@ def clearance_series(scene: Scene, x, y) -> dict[str, np.ndarray]:
     if "map" in d:
         out["map"] = d["map"][0][0::2]
     return out
-

@@ -26,9 +26,10 @@ and judges what it really gets:
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -45,6 +46,7 @@ from .bfs import (
     generic_bfs,
 )
 from .trace import Candidate, NoSolutionCertificate, PathStep, SearchResult, TierSummary
+
 __all__ = [
     "BEHAVIOUR_VARIABLES",
     "BehaviourSpace",
@@ -53,8 +55,9 @@ __all__ = [
 
 
 #: The variables a behaviour sets, in neighbour order (a subset of Alg. 2's order).
-BEHAVIOUR_VARIABLES = tuple(v for v in NEIGHBOUR_ORDER
-                            if v in ("robot_pos_change", "robot_rotation_change"))
+BEHAVIOUR_VARIABLES = tuple(
+    v for v in NEIGHBOUR_ORDER if v in ("robot_pos_change", "robot_rotation_change")
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -90,15 +93,19 @@ class BehaviourSpace:
     def __post_init__(self) -> None:
         shape = tuple(int(c) for c in self.cardinality)
         if len(shape) != len(self.variables) or len(self.start) != len(shape):
-            raise ConfigError(f"BehaviourSpace: {len(self.variables)} variables, cardinality "
-                              f"{self.cardinality!r}, start {self.start!r}: expected one entry "
-                              "per behaviour variable.")
+            raise ConfigError(
+                f"BehaviourSpace: {len(self.variables)} variables, cardinality "
+                f"{self.cardinality!r}, start {self.start!r}: expected one entry "
+                "per behaviour variable."
+            )
         tables = {}
         for v, c in self.codes.items():
             a = np.array(c, dtype=np.int64)
             if a.shape != shape:
-                raise ConfigError(f"BehaviourSpace codes[{v!r}] has shape {a.shape}: expected "
-                                  f"{shape} (one code per behaviour).")
+                raise ConfigError(
+                    f"BehaviourSpace codes[{v!r}] has shape {a.shape}: expected "
+                    f"{shape} (one code per behaviour)."
+                )
             a.flags.writeable = False
             tables[str(v)] = a
         object.__setattr__(self, "cardinality", shape)
@@ -110,8 +117,10 @@ class BehaviourSpace:
         """Realised states over ``variables``: int array of shape ``cardinality + (n,)``."""
         missing = [v for v in variables if v not in self.codes]
         if missing:
-            raise ConfigError(f"the behaviour space has no codes for {missing}; expected some "
-                              f"of {list(self.codes)}.")
+            raise ConfigError(
+                f"the behaviour space has no codes for {missing}; expected some "
+                f"of {list(self.codes)}."
+            )
         return np.stack([self.codes[v] for v in variables], axis=-1)
 
     def as_space(self, space: SearchSpace) -> SearchSpace:
@@ -121,21 +130,29 @@ class BehaviourSpace:
         """
         flat = _flat(space, self.realised(space.variables))
         return SearchSpace(
-            self.variables, self.cardinality,
+            self.variables,
+            self.cardinality,
             {t: np.asarray(p, float).ravel()[flat] for t, p in space.probability.items()},
-            space.support.ravel()[flat])
+            space.support.ravel()[flat],
+        )
 
 
 def _flat(space: SearchSpace, states: np.ndarray) -> np.ndarray:
     return (states * np.asarray(space._index.strides)).sum(axis=-1)
 
 
-def search_realisable(space: SearchSpace, behaviours: BehaviourSpace,
-                      start: Mapping[str, int] | Sequence[int], *, target: str,
-                      epsilon: float = 0.9, min_support: int = 5,
-                      immutable: Iterable[str] = (),
-                      paper: SearchResult | None = None,
-                      checks: Any = None) -> SearchResult:
+def search_realisable(
+    space: SearchSpace,
+    behaviours: BehaviourSpace,
+    start: Mapping[str, int] | Sequence[int],
+    *,
+    target: str,
+    epsilon: float = 0.9,
+    min_support: int = 5,
+    immutable: Iterable[str] = (),
+    paper: SearchResult | None = None,
+    checks: Any = None,
+) -> SearchResult:
     """The nearest behaviour whose synthesized trajectory the model expects to succeed.
 
     Parameters
@@ -206,17 +223,35 @@ def search_realisable(space: SearchSpace, behaviours: BehaviourSpace,
         return {t: index.probability[t][i] for t in targets}
 
     common = dict(
-        target=target, targets=targets, epsilon=epsilon, min_support=min_support,
-        variables=bvars, start=dict(zip(bvars, behaviours.start)),
-        start_probability=crit[start_i], start_probabilities=per_target(start_i),
-        start_support=sup[start_i], immutable=immutable, last_resort=(), mode="realisable",
-        state_variables=space.variables, sample_state=dict(zip(space.variables, start_state)),
+        target=target,
+        targets=targets,
+        epsilon=epsilon,
+        min_support=min_support,
+        variables=bvars,
+        start=dict(zip(bvars, behaviours.start)),
+        start_probability=crit[start_i],
+        start_probabilities=per_target(start_i),
+        start_support=sup[start_i],
+        immutable=immutable,
+        last_resort=(),
+        mode="realisable",
+        state_variables=space.variables,
+        sample_state=dict(zip(space.variables, start_state)),
         feasibility=None if checks is None else checks.limits.to_dict(),
     )
     if crit[start_i] > epsilon:
-        return SearchResult(status="already_high", solution=None, solution_probability=None,
-                            solution_probabilities=None, tier=None, path=(), expanded=0,
-                            trace=(), certificate=None, **common)
+        return SearchResult(
+            status="already_high",
+            solution=None,
+            solution_probability=None,
+            solution_probabilities=None,
+            tier=None,
+            path=(),
+            expanded=0,
+            trace=(),
+            certificate=None,
+            **common,
+        )
 
     mutable = [v for v in bvars if v not in immutable]
     moves = [(bvars.index(v), shape[bvars.index(v)] - 1) for v in mutable]
@@ -225,19 +260,21 @@ def search_realisable(space: SearchSpace, behaviours: BehaviourSpace,
         for k, top in moves:
             x = b[k]
             if x > 0:
-                yield (k, -1), b[:k] + (x - 1,) + b[k + 1:]
+                yield (k, -1), b[:k] + (x - 1,) + b[k + 1 :]
             if x < top:
-                yield (k, 1), b[:k] + (x + 1,) + b[k + 1:]
+                yield (k, 1), b[:k] + (x + 1,) + b[k + 1 :]
 
     # a frozen variable the robot does not set directly (total or initial rotation) must
     # come out of the trajectory unchanged
-    held = [(k, start_state[k]) for k, v in enumerate(space.variables)
-            if v in immutable and v not in bvars]
+    held = [
+        (k, start_state[k])
+        for k, v in enumerate(space.variables)
+        if v in immutable and v not in bvars
+    ]
 
     def approved(state: tuple) -> bool:
         i = sum(x * st for x, st in zip(state, index.strides))
-        return (crit[i] > epsilon and sup[i] > min_support
-                and all(state[k] == x for k, x in held))
+        return crit[i] > epsilon and sup[i] > min_support and all(state[k] == x for k, x in held)
 
     judged: dict = {}  # behaviour -> (Feasibility, realised state) for approved behaviours
 
@@ -266,14 +303,30 @@ def search_realisable(space: SearchSpace, behaviours: BehaviourSpace,
             b = ev[1]
             i = r_flat[b]
             expanded += 1
-            trace.append(_trace_event("expand", 1, b, None, None, None, crit[i], sup[i], None,
-                                      ev[2], r_state[b]))
+            trace.append(
+                _trace_event(
+                    "expand", 1, b, None, None, None, crit[i], sup[i], None, ev[2], r_state[b]
+                )
+            )
             continue
         _, b, child, (k, delta), outcome = ev
         i = r_flat[child]
         if outcome == "seen":
-            trace.append(_trace_event("neighbour", 1, child, b, bvars[k], delta, None, sup[i],
-                                      "already_seen", None, r_state[child]))
+            trace.append(
+                _trace_event(
+                    "neighbour",
+                    1,
+                    child,
+                    b,
+                    bvars[k],
+                    delta,
+                    None,
+                    sup[i],
+                    "already_seen",
+                    None,
+                    r_state[child],
+                )
+            )
             continue
         parents[child] = (b, k, delta)
         feas = judged.get(child, (None,))[0]
@@ -288,62 +341,134 @@ def search_realisable(space: SearchSpace, behaviours: BehaviourSpace,
             low.add(child)
         else:
             verdict = "below_epsilon"
-        trace.append(_trace_event("neighbour", 1, child, b, bvars[k], delta, crit[i], sup[i],
-                                  verdict, None, r_state[child], feas))
+        trace.append(
+            _trace_event(
+                "neighbour",
+                1,
+                child,
+                b,
+                bvars[k],
+                delta,
+                crit[i],
+                sup[i],
+                verdict,
+                None,
+                r_state[child],
+                feas,
+            )
+        )
     n_infeasible = sum(1 for f, _ in judged.values() if not f.ok)
     n_repaired = sum(1 for f, _ in judged.values() if f.repaired)
-    summary = TierSummary(tier=1, mutable=tuple(mutable), expanded=expanded,
-                          reachable=len(parents) - (found is not None), low_support=len(low))
+    summary = TierSummary(
+        tier=1,
+        mutable=tuple(mutable),
+        expanded=expanded,
+        reachable=len(parents) - (found is not None),
+        low_support=len(low),
+    )
     if found is not None:
         path = []
         node = found
         while node != behaviours.start:
             parent, k, delta = parents[node]
             i = r_flat[node]
-            path.append(PathStep(variable=bvars[k], from_=parent[k], to=parent[k] + delta,
-                                 probability=crit[i], support=sup[i], state=node,
-                                 probabilities=per_target(i), realised=r_state[node]))
+            path.append(
+                PathStep(
+                    variable=bvars[k],
+                    from_=parent[k],
+                    to=parent[k] + delta,
+                    probability=crit[i],
+                    support=sup[i],
+                    state=node,
+                    probabilities=per_target(i),
+                    realised=r_state[node],
+                )
+            )
             node = parent
         i = r_flat[found]
         return SearchResult(
-            status="solved", solution=dict(zip(bvars, found)), solution_probability=crit[i],
-            solution_probabilities=per_target(i), tier=1, path=tuple(reversed(path)),
-            expanded=expanded, trace=tuple(trace), certificate=None,
+            status="solved",
+            solution=dict(zip(bvars, found)),
+            solution_probability=crit[i],
+            solution_probabilities=per_target(i),
+            tier=1,
+            path=tuple(reversed(path)),
+            expanded=expanded,
+            trace=tuple(trace),
+            certificate=None,
             realised_state=dict(zip(space.variables, r_state[found])),
-            realised_probability=crit[i], realised_probabilities=per_target(i),
-            realised_support=sup[i], solution_feasibility=judged.get(found, (None,))[0],
-            n_infeasible=n_infeasible, n_repaired=n_repaired, **common)
+            realised_probability=crit[i],
+            realised_probabilities=per_target(i),
+            realised_support=sup[i],
+            solution_feasibility=judged.get(found, (None,))[0],
+            n_infeasible=n_infeasible,
+            n_repaired=n_repaired,
+            **common,
+        )
 
     # no solution: judge every behaviour the moves can reach (fixed ones at the start)
-    reach = [b for b in np.ndindex(*shape)
-             if all(b[j] == behaviours.start[j] for j, v in enumerate(bvars) if v in immutable)]
+    reach = [
+        b
+        for b in np.ndindex(*shape)
+        if all(b[j] == behaviours.start[j] for j, v in enumerate(bvars) if v in immutable)
+    ]
     above = [b for b in reach if crit[r_flat[b]] > epsilon]
-    best = sorted((Candidate(state=b, probability=crit[r_flat[b]], support=sup[r_flat[b]],
-                             verdict="infeasible" if b in judged
-                             else "support_le_m" if crit[r_flat[b]] > epsilon
-                             else "below_epsilon")
-                   for b in reach if b != behaviours.start),
-                  # approved but infeasible first: they failed only on the robot's limits
-                  key=lambda c: (c.verdict != "infeasible", -c.probability, c.state))
+    best = sorted(
+        (
+            Candidate(
+                state=b,
+                probability=crit[r_flat[b]],
+                support=sup[r_flat[b]],
+                verdict="infeasible"
+                if b in judged
+                else "support_le_m"
+                if crit[r_flat[b]] > epsilon
+                else "below_epsilon",
+            )
+            for b in reach
+            if b != behaviours.start
+        ),
+        # approved but infeasible first: they failed only on the robot's limits
+        key=lambda c: (c.verdict != "infeasible", -c.probability, c.state),
+    )
     paper_solution = None
     better_start = False
     if paper is not None and paper.status == "solved":
         assert paper.solution is not None  # solved
         paper_solution = dict(paper.solution)
-        better_start = any(paper.solution[v] != paper.start[v] for v in paper.variables
-                           if v == "initial_robot_rotation")
+        better_start = any(
+            paper.solution[v] != paper.start[v]
+            for v in paper.variables
+            if v == "initial_robot_rotation"
+        )
     infeasible: dict = {}
     for f, _ in judged.values():
         for failure in f.failures[:1]:
             infeasible[failure.check] = infeasible.get(failure.check, 0) + 1
     binding = "feasibility" if judged else "min_support" if above else "epsilon"
     certificate = NoSolutionCertificate(
-        tiers=(summary,), binding=binding, n_states=len(reach),
-        n_above_epsilon=len(above), n_above_epsilon_supported=0,
-        best_candidates=tuple(best[:_N_CANDIDATES]), paper_solution=paper_solution,
-        needs_better_start=better_start, n_infeasible=n_infeasible,
-        infeasible_checks=infeasible)
-    return SearchResult(status="no_solution", solution=None, solution_probability=None,
-                        solution_probabilities=None, tier=None, path=(), expanded=expanded,
-                        trace=tuple(trace), certificate=certificate,
-                        n_infeasible=n_infeasible, n_repaired=n_repaired, **common)
+        tiers=(summary,),
+        binding=binding,
+        n_states=len(reach),
+        n_above_epsilon=len(above),
+        n_above_epsilon_supported=0,
+        best_candidates=tuple(best[:_N_CANDIDATES]),
+        paper_solution=paper_solution,
+        needs_better_start=better_start,
+        n_infeasible=n_infeasible,
+        infeasible_checks=infeasible,
+    )
+    return SearchResult(
+        status="no_solution",
+        solution=None,
+        solution_probability=None,
+        solution_probabilities=None,
+        tier=None,
+        path=(),
+        expanded=expanded,
+        trace=tuple(trace),
+        certificate=certificate,
+        n_infeasible=n_infeasible,
+        n_repaired=n_repaired,
+        **common,
+    )

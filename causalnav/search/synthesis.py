@@ -37,9 +37,10 @@ why they differ (the goal clip, the down-scaled or clipped rotation).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -100,27 +101,36 @@ GOAL_STANDOFF_M = 0.01
 # Synthesis
 # --------------------------------------------------------------------------------------------
 
+
 def _solution_state(solution: Any) -> tuple[dict, str | None, str | None]:
     """(state mapping, target or None, search mode or None) from a result or a mapping."""
     result = getattr(solution, "result", solution)  # an Explanation carries its SearchResult
     if hasattr(result, "status") and hasattr(result, "solution"):
         if result.status != "solved":
-            hint = ("it is already above epsilon, nothing needs to change"
-                    if result.status == "already_high" else
-                    "no supported state reaches epsilon; try a lower epsilon or min_support")
-            raise ConfigError(f"the search result has status {result.status!r}, so there is "
-                              f"no solution to synthesize ({hint}).")
+            hint = (
+                "it is already above epsilon, nothing needs to change"
+                if result.status == "already_high"
+                else "no supported state reaches epsilon; try a lower epsilon or min_support"
+            )
+            raise ConfigError(
+                f"the search result has status {result.status!r}, so there is "
+                f"no solution to synthesize ({hint})."
+            )
         return dict(result.solution), result.target, getattr(result, "mode", None)
     if isinstance(solution, Mapping):
         return dict(solution), None, None
-    raise ConfigError(f"solution={type(solution).__name__}: expected a solved SearchResult, "
-                      "an Explanation or a mapping variable -> interval index.")
+    raise ConfigError(
+        f"solution={type(solution).__name__}: expected a solved SearchResult, "
+        "an Explanation or a mapping variable -> interval index."
+    )
 
 
 def _side(frames: pd.DataFrame) -> int:
     """Sign of wrap(bearing - heading) at the start; the first non-zero one if that is 0."""
-    bearing = np.arctan2(frames["goal_y"].to_numpy(float) - frames["robot_y"].to_numpy(float),
-                         frames["goal_x"].to_numpy(float) - frames["robot_x"].to_numpy(float))
+    bearing = np.arctan2(
+        frames["goal_y"].to_numpy(float) - frames["robot_y"].to_numpy(float),
+        frames["goal_x"].to_numpy(float) - frames["robot_x"].to_numpy(float),
+    )
     signed = wrap_angle(bearing - frames["robot_theta"].to_numpy(float))
     nz = np.flatnonzero(np.abs(signed) > 1e-12)
     if len(nz) == 0:
@@ -137,8 +147,8 @@ class _Origin:
     original: pd.DataFrame
     features: Features
     start: Mapping[str, int]  # the sample's interval codes (every non-outcome variable)
-    t: np.ndarray             # frame times, seconds, shape (m,)
-    grid: np.ndarray          # the discretizer's grid, seconds, shape (K + 1,)
+    t: np.ndarray  # frame times, seconds, shape (m,)
+    grid: np.ndarray  # the discretizer's grid, seconds, shape (K + 1,)
     gx: np.ndarray
     gy: np.ndarray
     d0: float
@@ -151,11 +161,15 @@ class _Origin:
     w: np.ndarray
 
 
-def _origin(model, bundle: "Bundle", sample_id: str) -> _Origin:
+def _origin(model, bundle: Bundle, sample_id: str) -> _Origin:
     meta = bundle.meta
     original = bundle.sample(sample_id)
-    feats = frames_features(original, window_s=meta.window_s, n_steps=int(model.n_steps),
-                            high_threshold=meta.high_threshold)
+    feats = frames_features(
+        original,
+        window_s=meta.window_s,
+        n_steps=int(model.n_steps),
+        high_threshold=meta.high_threshold,
+    )
     grid = np.asarray(model.discretizer_.times_, dtype=float)
     t = original["t"].to_numpy(dtype=float)
     rx, ry = original["robot_x"].to_numpy(float), original["robot_y"].to_numpy(float)
@@ -172,9 +186,22 @@ def _origin(model, bundle: "Bundle", sample_id: str) -> _Origin:
     tc = np.clip(t, grid[0], grid[-1])
     j0 = np.clip(np.searchsorted(grid, tc, side="right") - 1, 0, len(grid) - 2)
     w = (tc - grid[j0]) / (grid[j0 + 1] - grid[j0])
-    return _Origin(original=original, features=feats, start=MappingProxyType(
-        _codes_of(model, feats)), t=t, grid=grid, gx=gx, gy=gy, d0=d0,
-        theta0=float(feats.scalars[_INIT][0]), side=_side(original), ux=ux, uy=uy, j0=j0, w=w)
+    return _Origin(
+        original=original,
+        features=feats,
+        start=MappingProxyType(_codes_of(model, feats)),
+        t=t,
+        grid=grid,
+        gx=gx,
+        gy=gy,
+        d0=d0,
+        theta0=float(feats.scalars[_INIT][0]),
+        side=_side(original),
+        ux=ux,
+        uy=uy,
+        j0=j0,
+        w=w,
+    )
 
 
 def _at_frames(o: _Origin, c: np.ndarray) -> np.ndarray:
@@ -242,20 +269,33 @@ def _robot_motion(o: _Origin, c_pos: np.ndarray, c_rot: np.ndarray, rotation: st
     cx, cy = o.gx + o.ux * dist, o.gy + o.uy * dist
     bearing = np.arctan2(o.gy - cy, o.gx - cx)
     heading = wrap_angle(bearing - o.side * theta)
-    return {"x": cx, "y": cy, "heading": heading, "dist": dist, "theta": theta,
-            "goal_clip": raw_d < GOAL_STANDOFF_M,
-            "low": raw_th < -1e-12, "high": raw_th > math.pi + 1e-12, "scale": scale}
+    return {
+        "x": cx,
+        "y": cy,
+        "heading": heading,
+        "dist": dist,
+        "theta": theta,
+        "goal_clip": raw_d < GOAL_STANDOFF_M,
+        "low": raw_th < -1e-12,
+        "high": raw_th > math.pi + 1e-12,
+        "scale": scale,
+    }
 
 
 def check_rotation(rotation: str) -> str:
     """``rotation`` if it is one of :data:`ROTATION_RULES`, else a ConfigError naming them."""
-    return check_choice("rotation", rotation, ROTATION_RULES,
-                        hint="'scale' down-scales a rotation that would overshoot, as the "
-                             "paper; 'clip' turns at full speed and holds at 0 or 180 degrees")
+    return check_choice(
+        "rotation",
+        rotation,
+        ROTATION_RULES,
+        hint="'scale' down-scales a rotation that would overshoot, as the "
+        "paper; 'clip' turns at full speed and holds at 0 or 180 degrees",
+    )
 
 
-def behaviour_space(model, bundle: "Bundle", sample_id: str, *,
-                    rotation: str = "scale") -> "BehaviourSpace":
+def behaviour_space(
+    model, bundle: Bundle, sample_id: str, *, rotation: str = "scale"
+) -> BehaviourSpace:
     """Every behaviour the robot controls for one sample, and the state each one realises.
 
     Each (position cluster, rotation cluster) pair is synthesized from the sample's own
@@ -278,11 +318,15 @@ def behaviour_space(model, bundle: "Bundle", sample_id: str, *,
         search thresholds, so moving epsilon or m never synthesizes again.
     """
     rotation = check_rotation(rotation)
-    return cached(model, bundle, ("behaviours", str(sample_id), rotation),
-                  lambda: _behaviour_space(model, bundle, sample_id, rotation))
+    return cached(
+        model,
+        bundle,
+        ("behaviours", str(sample_id), rotation),
+        lambda: _behaviour_space(model, bundle, sample_id, rotation),
+    )
 
 
-def cached(model, bundle: "Bundle", key: tuple, make):
+def cached(model, bundle: Bundle, key: tuple, make):
     """``make()``, remembered per fitted model, bundle object and ``key``.
 
     For what depends on the model and the data only (a sample's behaviour space, a bundle's
@@ -306,7 +350,7 @@ def _every_motion(model, o: _Origin, rotation: str):
     return cp, cr, ip, ir, _robot_motion(o, cp[ip], cr[ir], rotation)
 
 
-def _behaviour_space(model, bundle: "Bundle", sample_id: str, rotation: str):
+def _behaviour_space(model, bundle: Bundle, sample_id: str, rotation: str):
     from .realisable import BEHAVIOUR_VARIABLES, BehaviourSpace
 
     o = _origin(model, bundle, sample_id)
@@ -314,14 +358,19 @@ def _behaviour_space(model, bundle: "Bundle", sample_id: str, rotation: str):
     codes = _encode_motion(model, bundle, o, motion)
     shape = (len(cp), len(cr))
     return BehaviourSpace(
-        sample_id=str(sample_id), variables=BEHAVIOUR_VARIABLES, cardinality=shape,
+        sample_id=str(sample_id),
+        variables=BEHAVIOUR_VARIABLES,
+        cardinality=shape,
         start=(int(o.start[_POS]), int(o.start[_ROT])),
-        codes={v: c.reshape(shape) for v, c in codes.items()}, rotation=rotation,
-        sample_codes=dict(o.start))
+        codes={v: c.reshape(shape) for v, c in codes.items()},
+        rotation=rotation,
+        sample_codes=dict(o.start),
+    )
 
 
-def _encode_motion(model, bundle: "Bundle", o: _Origin, motion: dict,
-                   human: np.ndarray | None = None) -> dict[str, np.ndarray]:
+def _encode_motion(
+    model, bundle: Bundle, o: _Origin, motion: dict, human: np.ndarray | None = None
+) -> dict[str, np.ndarray]:
     """Interval codes (every non-outcome variable) of ``n`` synthesized robot motions."""
     n, m = motion["x"].shape
     f = o.original
@@ -330,9 +379,13 @@ def _encode_motion(model, bundle: "Bundle", o: _Origin, motion: dict,
     poses = np.empty((n, m, 7))
     poses[..., 0], poses[..., 1], poses[..., 2] = motion["x"], motion["y"], motion["heading"]
     poses[..., 3], poses[..., 4], poses[..., 5], poses[..., 6] = o.gx, o.gy, hx, hy
-    feats = features_of_trajectories(o.t, poses, window_s=bundle.meta.window_s,
-                                     n_steps=int(model.n_steps),
-                                     high_threshold=bundle.meta.high_threshold)
+    feats = features_of_trajectories(
+        o.t,
+        poses,
+        window_s=bundle.meta.window_s,
+        n_steps=int(model.n_steps),
+        high_threshold=bundle.meta.high_threshold,
+    )
     codes = model.encode(feats)
     outcomes = model_outcomes(model)
     return {v: codes[v].to_numpy(dtype=np.int64) for v in codes.columns if v not in outcomes}
@@ -342,8 +395,8 @@ def _encode_motion(model, bundle: "Bundle", o: _Origin, motion: dict,
 # Feasibility of every behaviour of a sample (docs/counterfactuals.md, "Feasibility")
 # --------------------------------------------------------------------------------------------
 
-def bundle_limits(model, bundle: "Bundle", checks: str = "all", **overrides
-                  ) -> FeasibilityLimits:
+
+def bundle_limits(model, bundle: Bundle, checks: str = "all", **overrides) -> FeasibilityLimits:
     """:func:`causalnav.search.feasibility.feasibility_limits` of ``bundle``, its robots'
     statistics computed once per (model, bundle object)."""
     from ..data.cache import derived
@@ -352,17 +405,22 @@ def bundle_limits(model, bundle: "Bundle", checks: str = "all", **overrides
     # validated episodes by content hash
     # a partial bundle (load_bundle(samples=...)) shares its whole table's statistics
     key = bundle.content_key if bundle.whole_table is None else bundle.whole_table.key
-    stats = cached(model, bundle, ("robot_statistics",),
-                   lambda: derived(key, "robot_statistics", lambda: robot_statistics(bundle)))
+    stats = cached(
+        model,
+        bundle,
+        ("robot_statistics",),
+        lambda: derived(key, "robot_statistics", lambda: robot_statistics(bundle)),
+    )
     return feasibility_limits(bundle, checks=checks, statistics=stats, **overrides)
 
 
-def sample_scene(model, bundle: "Bundle", original: pd.DataFrame) -> Scene:
+def sample_scene(model, bundle: Bundle, original: pd.DataFrame) -> Scene:
     """The walls and replayed people one sample's counterfactuals are checked against."""
     scene_id = _scene_of(original)
     occ = bundle.maps.get(scene_id) if scene_id else None
-    walls = (None if occ is None else
-             cached(model, bundle, ("walls", scene_id), lambda: WallField(occ)))
+    walls = (
+        None if occ is None else cached(model, bundle, ("walls", scene_id), lambda: WallField(occ))
+    )
     return Scene.of(original, bundle.agent_ids, walls)
 
 
@@ -390,12 +448,17 @@ class BehaviourChecks:
         return self._repair(tuple(int(i) for i in behaviour), f)
 
 
-def behaviour_checks(model, bundle: "Bundle", sample_id: str, limits: FeasibilityLimits, *,
-                     rotation: str = "scale") -> BehaviourChecks:
+def behaviour_checks(
+    model, bundle: Bundle, sample_id: str, limits: FeasibilityLimits, *, rotation: str = "scale"
+) -> BehaviourChecks:
     """Check every behaviour of a sample (cached per model, bundle, sample, rule, limits)."""
     rotation = check_rotation(rotation)
-    return cached(model, bundle, ("checks", str(sample_id), rotation, limits.key()),
-                  lambda: _behaviour_checks(model, bundle, sample_id, limits, rotation))
+    return cached(
+        model,
+        bundle,
+        ("checks", str(sample_id), rotation, limits.key()),
+        lambda: _behaviour_checks(model, bundle, sample_id, limits, rotation),
+    )
 
 
 def _behaviour_checks(model, bundle, sample_id, limits, rotation) -> BehaviourChecks:
@@ -410,41 +473,65 @@ def _behaviour_checks(model, bundle, sample_id, limits, rotation) -> BehaviourCh
         if behaviour not in memo:
             row = _robot_motion(o, cp[[behaviour[0]]], cr[[behaviour[1]]], rotation)
             fixed = _repaired(o, scene, limits, row, failed)
-            memo[behaviour] = None if fixed is None else (
-                fixed[0], {v: int(c[0]) for v, c in
-                           _encode_motion(model, bundle, o, fixed[1]).items()})
+            memo[behaviour] = (
+                None
+                if fixed is None
+                else (
+                    fixed[0],
+                    {v: int(c[0]) for v, c in _encode_motion(model, bundle, o, fixed[1]).items()},
+                )
+            )
         return memo[behaviour]
 
     return BehaviourChecks(limits=limits, feasibility=table, _repair=repair)
 
 
-def _repaired(o: _Origin, scene: Scene, limits: FeasibilityLimits, motion: dict,
-              failed: Feasibility) -> tuple[Feasibility, dict] | None:
+def _repaired(
+    o: _Origin, scene: Scene, limits: FeasibilityLimits, motion: dict, failed: Feasibility
+) -> tuple[Feasibility, dict] | None:
     """One behaviour's motion (rows of shape (1, m)) moved around walls and people, and its
     checks; None when there is no route or the repaired path still fails a check."""
-    fixed = repair_motion(scene, limits, {"dist": motion["dist"][0],
-                                          "theta": motion["theta"][0]},
-                          gx=o.gx, gy=o.gy, ux=o.ux, uy=o.uy, side=o.side,
-                          first_failure=min(f.t for f in failed.failures))
+    fixed = repair_motion(
+        scene,
+        limits,
+        {"dist": motion["dist"][0], "theta": motion["theta"][0]},
+        gx=o.gx,
+        gy=o.gy,
+        ux=o.ux,
+        uy=o.uy,
+        side=o.side,
+        first_failure=min(f.t for f in failed.failures),
+    )
     if fixed is None:
         return None
-    f = check_motion(scene, limits, fixed["x"][None], fixed["y"][None],
-                     fixed["heading"][None])[0]
+    f = check_motion(scene, limits, fixed["x"][None], fixed["y"][None], fixed["heading"][None])[0]
     if not f.ok:
         return None
     moved = float(np.max(np.hypot(fixed["x"] - motion["x"][0], fixed["y"] - motion["y"][0])))
-    f = Feasibility(checks=f.checks, worst=f.worst, repaired=True,
-                    repair_failures=failed.failures, max_offset=moved)
+    f = Feasibility(
+        checks=f.checks,
+        worst=f.worst,
+        repaired=True,
+        repair_failures=failed.failures,
+        max_offset=moved,
+    )
     out = dict(motion)
-    out["x"], out["y"], out["heading"] = fixed["x"][None], fixed["y"][None], \
-        fixed["heading"][None]
+    out["x"], out["y"], out["heading"] = fixed["x"][None], fixed["y"][None], fixed["heading"][None]
     return f, out
 
 
-def synthesize(model: FittedModel, bundle: "Bundle", sample_id: str, solution: Any, *,
-               target: str | None = None, follower: str = "replay",
-               rotation: str = "scale", random_state=0,
-               feasibility: FeasibilityLimits | None = None) -> Counterfactual:
+def synthesize(
+    model: FittedModel,
+    bundle: Bundle,
+    sample_id: str,
+    solution: Any,
+    *,
+    target: str | None = None,
+    follower: str = "replay",
+    rotation: str = "scale",
+    random_state=0,
+    feasibility: FeasibilityLimits | None = None,
+) -> Counterfactual:
     """The counterfactual robot behaviour that realises a search solution for one sample.
 
     Parameters
@@ -502,8 +589,12 @@ def synthesize(model: FittedModel, bundle: "Bundle", sample_id: str, solution: A
     >>> cf.realised_probability > 0.9 and cf.realised_support > 5
     True
     """
-    check_choice("follower", follower, FOLLOWER_MODES,
-                 hint="'replay' keeps the recorded follower, as the paper did")
+    check_choice(
+        "follower",
+        follower,
+        FOLLOWER_MODES,
+        hint="'replay' keeps the recorded follower, as the paper did",
+    )
     rotation = check_rotation(rotation)
     state, found_target, mode = _solution_state(solution)
     target = target or found_target or "competence"
@@ -514,13 +605,16 @@ def synthesize(model: FittedModel, bundle: "Bundle", sample_id: str, solution: A
     disc = model.discretizer_
     unknown = [v for v in state if v not in start]
     if unknown:
-        raise ConfigError(f"solution names {unknown}, which are not model variables; expected "
-                          f"some of {list(start)}.")
+        raise ConfigError(
+            f"solution names {unknown}, which are not model variables; expected "
+            f"some of {list(start)}."
+        )
     for v, i in state.items():
         k = model.cardinality_[v]
         if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i < k:
-            raise ConfigError(f"solution {v}={i!r} does not exist; expected an interval "
-                              f"0..{k - 1}.")
+            raise ConfigError(
+                f"solution {v}={i!r} does not exist; expected an interval 0..{k - 1}."
+            )
     pos_c = int(state.get(_POS, start[_POS]))
     rot_c = int(state.get(_ROT, start[_ROT]))
     c_pos = np.asarray(disc.centroids_[_POS][pos_c], dtype=float)
@@ -530,8 +624,7 @@ def synthesize(model: FittedModel, bundle: "Bundle", sample_id: str, solution: A
     replayed = sample_scene(model, bundle, original)
     checked = None
     if limits is not None:
-        checked = check_motion(replayed, limits, motion["x"], motion["y"],
-                               motion["heading"])[0]
+        checked = check_motion(replayed, limits, motion["x"], motion["y"], motion["heading"])[0]
         if checked.clearance_only:
             fixed = _repaired(o, replayed, limits, motion, checked)
             if fixed is not None:
@@ -539,8 +632,17 @@ def synthesize(model: FittedModel, bundle: "Bundle", sample_id: str, solution: A
     cx, cy, heading = motion["x"][0], motion["y"][0], motion["heading"][0]
     low, high = motion["low"][0], motion["high"][0]
     clipped = low | high if rotation == "clip" else np.zeros_like(low)
-    bound = (None if rotation != "clip" else "both" if low.any() and high.any()
-             else "0" if low.any() else "pi" if high.any() else None)
+    bound = (
+        None
+        if rotation != "clip"
+        else "both"
+        if low.any() and high.any()
+        else "0"
+        if low.any()
+        else "pi"
+        if high.any()
+        else None
+    )
 
     frames = original.copy()
     frames["robot_x"], frames["robot_y"], frames["robot_theta"] = cx, cy, heading
@@ -551,8 +653,12 @@ def synthesize(model: FittedModel, bundle: "Bundle", sample_id: str, solution: A
     if follower == "resimulate":
         frames = _resimulate_follower(bundle, original, frames, random_state)
 
-    cf_feats = frames_features(frames, window_s=meta.window_s, n_steps=int(model.n_steps),
-                               high_threshold=meta.high_threshold)
+    cf_feats = frames_features(
+        frames,
+        window_s=meta.window_s,
+        n_steps=int(model.n_steps),
+        high_threshold=meta.high_threshold,
+    )
     codes = _codes_of(model, cf_feats)
     space = search_space(model, target)
     realised = tuple(codes[v] for v in space.variables)
@@ -562,29 +668,45 @@ def synthesize(model: FittedModel, bundle: "Bundle", sample_id: str, solution: A
     t = o.t
     rx, ry = original["robot_x"].to_numpy(float), original["robot_y"].to_numpy(float)
     return Counterfactual(
-        sample_id=str(sample_id), participant_id=str(original["participant_id"].iloc[0]),
-        target=str(target), follower=follower, original=original, frames=frames,
+        sample_id=str(sample_id),
+        participant_id=str(original["participant_id"].iloc[0]),
+        target=str(target),
+        follower=follower,
+        original=original,
+        frames=frames,
         solution=MappingProxyType({k: int(v) for k, v in state.items()}),
-        start=MappingProxyType(start), codes=MappingProxyType(codes),
-        position_cluster=pos_c, rotation_cluster=rot_c, grid_times=_ro(o.grid),
-        position_centroid=_ro(c_pos), rotation_centroid=_ro(c_rot),
-        distance=_ro(motion["dist"][0]), misalignment=_ro(motion["theta"][0]),
-        d0=o.d0, theta0=o.theta0, side=o.side,
+        start=MappingProxyType(start),
+        codes=MappingProxyType(codes),
+        position_cluster=pos_c,
+        rotation_cluster=rot_c,
+        grid_times=_ro(o.grid),
+        position_centroid=_ro(c_pos),
+        rotation_centroid=_ro(c_rot),
+        distance=_ro(motion["dist"][0]),
+        misalignment=_ro(motion["theta"][0]),
+        d0=o.d0,
+        theta0=o.theta0,
+        side=o.side,
         goal_clipped=tuple(int(i) for i in np.flatnonzero(motion["goal_clip"][0])),
         rotation_clipped=tuple(int(i) for i in np.flatnonzero(clipped)),
         rotation_clip_bound=bound,
         collisions=find_collisions(t, cx, cy, occ_map, scene),
         original_collisions=find_collisions(t, rx, ry, occ_map, scene),
-        scene_id=scene, occupancy_map=occ_map,
+        scene_id=scene,
+        occupancy_map=occ_map,
         probabilities=MappingProxyType(_full_evidence(model, cf_feats)),
         original_probabilities=MappingProxyType(_full_evidence(model, o.features)),
-        window_s=float(meta.window_s), mode=mode, rotation=rotation,
+        window_s=float(meta.window_s),
+        mode=mode,
+        rotation=rotation,
         rotation_scale=float(motion["scale"][0]),
         realised_state=MappingProxyType(dict(zip(space.variables, map(int, realised)))),
         realised_probability=min(per_target.values()),
         realised_probabilities=MappingProxyType(per_target),
         realised_support=int(space.support[realised]),
-        feasibility=checked, limits=limits, scene=replayed,
+        feasibility=checked,
+        limits=limits,
+        scene=replayed,
     )
 
 
@@ -607,8 +729,9 @@ def _scene_of(frames: pd.DataFrame) -> str | None:
     return str(s) if isinstance(s, str) and s else None
 
 
-def _resimulate_follower(bundle, original: pd.DataFrame, frames: pd.DataFrame,
-                         random_state) -> pd.DataFrame:
+def _resimulate_follower(
+    bundle, original: pd.DataFrame, frames: pd.DataFrame, random_state
+) -> pd.DataFrame:
     from ..data.simulate.dynamics import simulate_follower
     from ..data.simulate.simulator import participants_from_bundle
 
@@ -617,20 +740,28 @@ def _resimulate_follower(bundle, original: pd.DataFrame, frames: pd.DataFrame,
             f"follower='resimulate' needs a simulated bundle (made by simulate_bundle or the "
             f"simulate command), whose follower model is known; "
             f"{bundle.source or bundle.meta.name!r} is not one. "
-            "Use follower='replay' (the paper's choice).")
+            "Use follower='replay' (the paper's choice)."
+        )
     pid = str(original["participant_id"].iloc[0])
     people = participants_from_bundle(bundle)
     if pid not in people:
-        raise ConfigError(f"participant {pid!r} is not among the simulator's participants "
-                          f"({len(people)}); the bundle was edited after simulation. Use "
-                          "follower='replay'.")
+        raise ConfigError(
+            f"participant {pid!r} is not among the simulator's participants "
+            f"({len(people)}); the bundle was edited after simulation. Use "
+            "follower='replay'."
+        )
     t = frames["t"].to_numpy(float)
     robot = frames[["robot_x", "robot_y", "robot_theta"]].to_numpy(float)
     human0 = original[["human_x", "human_y", "human_theta"]].to_numpy(float)[0]
     scene = _scene_of(original)
-    human = simulate_follower(t, robot, human0, random_state=random_state,
-                              params=people[pid].follower,
-                              occupancy_map=bundle.maps.get(scene) if scene else None)
+    human = simulate_follower(
+        t,
+        robot,
+        human0,
+        random_state=random_state,
+        params=people[pid].follower,
+        occupancy_map=bundle.maps.get(scene) if scene else None,
+    )
     out = frames.copy()
     out["human_x"], out["human_y"] = human[:, 0], human[:, 1]
     out["human_theta"] = wrap_angle(human[:, 2])

@@ -1,12 +1,12 @@
-"""Search result objects: path steps, trace events, tiers, the no-solution certificate.
-"""
+"""Search result objects: path steps, trace events, tiers, the no-solution certificate."""
 
 from __future__ import annotations
 
 import numbers
 from collections import deque
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 from ..exceptions import ConfigError
 
@@ -328,11 +328,15 @@ class SearchResult:
         The queue starts as ``[start]`` in each tier; an ``expand`` event pops its state,
         a ``below_epsilon`` neighbour is appended, an ``accepted`` one is the solution.
         """
-        if isinstance(step, bool) or not isinstance(step, numbers.Integral) \
-                or not 0 <= step <= len(self.trace):
+        if (
+            isinstance(step, bool)
+            or not isinstance(step, numbers.Integral)
+            or not 0 <= step <= len(self.trace)
+        ):
             raise ConfigError(
                 f"step={step!r}: expected an int from 0 to {len(self.trace)} (the number of "
-                "trace events to apply). Pick a step in that range.")
+                "trace events to apply). Pick a step in that range."
+            )
         start = self.start_state
         tier = None
         current = None
@@ -360,9 +364,17 @@ class SearchResult:
                 frontier.append(event.state)
             elif event.verdict == "accepted":
                 solution = event.state
-        return ReplayState(step=int(step), tier=tier, current=current, frontier=tuple(frontier),
-                           visited=tuple(visited), low_support=frozenset(low),
-                           solution=solution, event=event, infeasible=frozenset(infeasible))
+        return ReplayState(
+            step=int(step),
+            tier=tier,
+            current=current,
+            frontier=tuple(frontier),
+            visited=tuple(visited),
+            low_support=frozenset(low),
+            solution=solution,
+            event=event,
+            infeasible=frozenset(infeasible),
+        )
 
     def to_dict(self, sample_id: str | None = None) -> dict:
         """The ``explain --json`` object (JSON-safe Python types; docs/counterfactuals.md).
@@ -402,14 +414,30 @@ class SearchResult:
         trace = []
         for e in self.trace:
             if e.kind == "expand":
-                trace.append({"kind": "expand", "tier": e.tier, "state": st(e.state),
-                              "probability": e.probability, "support": e.support,
-                              "frontier_size": e.frontier_size})
+                trace.append(
+                    {
+                        "kind": "expand",
+                        "tier": e.tier,
+                        "state": st(e.state),
+                        "probability": e.probability,
+                        "support": e.support,
+                        "frontier_size": e.frontier_size,
+                    }
+                )
             else:
-                trace.append({"kind": "neighbour", "tier": e.tier, "state": st(e.state),
-                              "parent": st(e.parent), "variable": e.variable, "delta": e.delta,
-                              "probability": e.probability, "support": e.support,
-                              "verdict": e.verdict})
+                trace.append(
+                    {
+                        "kind": "neighbour",
+                        "tier": e.tier,
+                        "state": st(e.state),
+                        "parent": st(e.parent),
+                        "variable": e.variable,
+                        "delta": e.delta,
+                        "probability": e.probability,
+                        "support": e.support,
+                        "verdict": e.verdict,
+                    }
+                )
             if e.realised is not None:
                 trace[-1]["realised"] = rs(e.realised)
             if e.feasibility is not None:
@@ -418,16 +446,29 @@ class SearchResult:
         if self.certificate is not None:
             c = self.certificate
             cert = {
-                "tiers": [{"tier": s.tier, "mutable": list(s.mutable), "expanded": s.expanded,
-                           "reachable": s.reachable, "low_support": s.low_support}
-                          for s in c.tiers],
+                "tiers": [
+                    {
+                        "tier": s.tier,
+                        "mutable": list(s.mutable),
+                        "expanded": s.expanded,
+                        "reachable": s.reachable,
+                        "low_support": s.low_support,
+                    }
+                    for s in c.tiers
+                ],
                 "binding": c.binding,
                 "n_states": c.n_states,
                 "n_above_epsilon": c.n_above_epsilon,
                 "n_above_epsilon_supported": c.n_above_epsilon_supported,
-                "best_candidates": [{"state": st(k.state), "probability": float(k.probability),
-                                     "support": int(k.support), "verdict": k.verdict}
-                                    for k in c.best_candidates],
+                "best_candidates": [
+                    {
+                        "state": st(k.state),
+                        "probability": float(k.probability),
+                        "support": int(k.support),
+                        "verdict": k.verdict,
+                    }
+                    for k in c.best_candidates
+                ],
                 "paper_solution": None if c.paper_solution is None else dict(c.paper_solution),
                 "needs_better_start": bool(c.needs_better_start),
                 "n_infeasible": int(c.n_infeasible),
@@ -444,23 +485,30 @@ class SearchResult:
             "solution": None if self.solution is None else dict(self.solution),
             "solution_probability": prob(self.solution_probability, self.solution_probabilities),
             "tier": self.tier,
-            "path": [{"variable": p.variable, "from": p.from_, "to": p.to,
-                      "probability": prob(p.probability, p.probabilities),
-                      "support": p.support} for p in self.path],
+            "path": [
+                {
+                    "variable": p.variable,
+                    "from": p.from_,
+                    "to": p.to,
+                    "probability": prob(p.probability, p.probabilities),
+                    "support": p.support,
+                }
+                for p in self.path
+            ],
             "expanded": self.expanded,
             "trace": trace,
             "certificate": cert,
             "mode": self.mode,
             "sample_state": None if self.sample_state is None else dict(self.sample_state),
-            "realised_state": (None if self.realised_state is None
-                               else dict(self.realised_state)),
-            "realised_probability": prob(self.realised_probability,
-                                         self.realised_probabilities),
-            "realised_support": (None if self.realised_support is None
-                                 else int(self.realised_support)),
+            "realised_state": (None if self.realised_state is None else dict(self.realised_state)),
+            "realised_probability": prob(self.realised_probability, self.realised_probabilities),
+            "realised_support": (
+                None if self.realised_support is None else int(self.realised_support)
+            ),
             "feasibility": None if self.feasibility is None else dict(self.feasibility),
-            "solution_feasibility": (None if self.solution_feasibility is None
-                                     else self.solution_feasibility.to_dict()),
+            "solution_feasibility": (
+                None if self.solution_feasibility is None else self.solution_feasibility.to_dict()
+            ),
             "n_infeasible": int(self.n_infeasible),
             "n_repaired": int(self.n_repaired),
         }

@@ -1,11 +1,11 @@
-"""Counterfactual trajectories as results: collisions, features of frames, the round trip.
-"""
+"""Counterfactual trajectories as results: collisions, features of frames, the round trip."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -37,6 +37,7 @@ _RATING_COLUMNS = ("competence", "intention", "surprise")
 # --------------------------------------------------------------------------------------------
 # Results
 # --------------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class Collisions:
@@ -80,14 +81,20 @@ class Collisions:
         if not self.frames:
             return "stays in free (or unknown) map cells"
         n = len(self.frames)
-        return (f"crosses an occupied map cell at t = {self.first_time:.1f} s "
-                f"({n} frame{'s' if n != 1 else ''} flagged)")
+        return (
+            f"crosses an occupied map cell at t = {self.first_time:.1f} s "
+            f"({n} frame{'s' if n != 1 else ''} flagged)"
+        )
 
     def to_dict(self) -> dict:
-        return {"checked": self.checked, "scene_id": self.scene_id,
-                "frames": list(self.frames), "times": list(self.times),
-                "first_time": self.first_time,
-                "first_point": None if self.first_point is None else list(self.first_point)}
+        return {
+            "checked": self.checked,
+            "scene_id": self.scene_id,
+            "frames": list(self.frames),
+            "times": list(self.times),
+            "first_time": self.first_time,
+            "first_point": None if self.first_point is None else list(self.first_point),
+        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -221,9 +228,13 @@ class Counterfactual:
         from .feasibility import check_motion
 
         f = self.frames
-        return check_motion(self.scene, limits, f["robot_x"].to_numpy(float)[None],
-                            f["robot_y"].to_numpy(float)[None],
-                            f["robot_theta"].to_numpy(float)[None])[0]
+        return check_motion(
+            self.scene,
+            limits,
+            f["robot_x"].to_numpy(float)[None],
+            f["robot_y"].to_numpy(float)[None],
+            f["robot_theta"].to_numpy(float)[None],
+        )[0]
 
     def clearance(self) -> pd.DataFrame:
         """Nearest wall, pedestrian and follower over time, original and counterfactual.
@@ -239,8 +250,9 @@ class Counterfactual:
 
         out = {"t": self.times}
         for name, f in (("original", self.original), ("counterfactual", self.frames)):
-            d = clearance_series(self.scene, f["robot_x"].to_numpy(float),
-                                 f["robot_y"].to_numpy(float))
+            d = clearance_series(
+                self.scene, f["robot_x"].to_numpy(float), f["robot_y"].to_numpy(float)
+            )
             for k in ("map", "pedestrians", "follower"):
                 if k in d:
                     out[f"{name}_{k}"] = np.where(np.isfinite(d[k]), d[k], np.nan)
@@ -258,32 +270,48 @@ class Counterfactual:
         if self.goal_clipped:
             t = self.times[self.goal_clipped[0]]
             over = max(0.0, -float(self.d0 + np.min(self.position_centroid)))
-            out.append(f"the position cluster ends {_m(over)} past the goal (the robot starts "
-                       f"{_m(self.d0)} from it); it waits at the goal from t = {t:.1f} s "
-                       "instead")
+            out.append(
+                f"the position cluster ends {_m(over)} past the goal (the robot starts "
+                f"{_m(self.d0)} from it); it waits at the goal from t = {t:.1f} s "
+                "instead"
+            )
         if self.rotation == "scale" and self.rotation_scale < 1.0:
-            out.append(f"the rotation cluster turns more than the misalignment allows (it "
-                       f"starts {math.degrees(self.theta0):.0f}° off the goal); its profile "
-                       f"is down-scaled to {100 * self.rotation_scale:.0f}% so the robot "
-                       "turns just to the bound, never past it (the paper's rule)")
+            out.append(
+                f"the rotation cluster turns more than the misalignment allows (it "
+                f"starts {math.degrees(self.theta0):.0f}° off the goal); its profile "
+                f"is down-scaled to {100 * self.rotation_scale:.0f}% so the robot "
+                "turns just to the bound, never past it (the paper's rule)"
+            )
         if self.rotation_clipped:
-            bound = {"0": "0° (facing the goal)", "pi": "180° (facing away)",
-                     "both": "0° and 180°"}[self.rotation_clip_bound or "0"]
-            out.append(f"the rotation cluster asks for more turning than the misalignment "
-                       f"allows (it starts {math.degrees(self.theta0):.0f}° off the goal); "
-                       f"the misalignment is held at {bound} in "
-                       f"{len(self.rotation_clipped)} frame(s)")
+            bound = {
+                "0": "0° (facing the goal)",
+                "pi": "180° (facing away)",
+                "both": "0° and 180°",
+            }[self.rotation_clip_bound or "0"]
+            out.append(
+                f"the rotation cluster asks for more turning than the misalignment "
+                f"allows (it starts {math.degrees(self.theta0):.0f}° off the goal); "
+                f"the misalignment is held at {bound} in "
+                f"{len(self.rotation_clipped)} frame(s)"
+            )
         if self.collisions.checked:
-            out.append(f"the counterfactual robot {self.collisions.describe()}"
-                       + ("" if not self.original_collisions.any else
-                          f"; the original robot {self.original_collisions.describe()}"))
+            out.append(
+                f"the counterfactual robot {self.collisions.describe()}"
+                + (
+                    ""
+                    if not self.original_collisions.any
+                    else f"; the original robot {self.original_collisions.describe()}"
+                )
+            )
         if self.feasibility is not None:
             out.append(f"feasibility: the counterfactual {self.feasibility.describe()}")
         if self.follower == "replay":
             out.append("the follower and pedestrians are replayed unchanged (as in the paper)")
         else:
-            out.append("the follower is re-simulated with the simulator's follower model; "
-                       "pedestrians are replayed unchanged")
+            out.append(
+                "the follower is re-simulated with the simulator's follower model; "
+                "pedestrians are replayed unchanged"
+            )
         return tuple(out)
 
     def proximity(self) -> dict[str, float]:
@@ -296,20 +324,31 @@ class Counterfactual:
             absolute heading difference (degrees, wrapped to [0, 180]).
         """
         o, f = self.original, self.frames
-        d = np.hypot(f["robot_x"].to_numpy(float) - o["robot_x"].to_numpy(float),
-                     f["robot_y"].to_numpy(float) - o["robot_y"].to_numpy(float))
-        h = np.degrees(np.abs(wrap_angle(f["robot_theta"].to_numpy(float)
-                                         - o["robot_theta"].to_numpy(float))))
-        return {"mean_m": float(d.mean()), "max_m": float(d.max()),
-                "mean_deg": float(h.mean()), "max_deg": float(h.max())}
+        d = np.hypot(
+            f["robot_x"].to_numpy(float) - o["robot_x"].to_numpy(float),
+            f["robot_y"].to_numpy(float) - o["robot_y"].to_numpy(float),
+        )
+        h = np.degrees(
+            np.abs(wrap_angle(f["robot_theta"].to_numpy(float) - o["robot_theta"].to_numpy(float)))
+        )
+        return {
+            "mean_m": float(d.mean()),
+            "max_m": float(d.max()),
+            "mean_deg": float(h.mean()),
+            "max_deg": float(h.max()),
+        }
 
     def to_dict(self) -> dict:
         """A JSON-safe summary (no frames)."""
         return {
-            "sample_id": self.sample_id, "target": self.target, "follower": self.follower,
-            "solution": dict(self.solution), "start": dict(self.start),
+            "sample_id": self.sample_id,
+            "target": self.target,
+            "follower": self.follower,
+            "solution": dict(self.solution),
+            "start": dict(self.start),
             "codes": dict(self.codes),
-            "position_cluster": self.position_cluster, "rotation_cluster": self.rotation_cluster,
+            "position_cluster": self.position_cluster,
+            "rotation_cluster": self.rotation_cluster,
             "goal_clipped": list(self.goal_clipped),
             "rotation_clipped": list(self.rotation_clipped),
             "rotation_clip_bound": self.rotation_clip_bound,
@@ -317,7 +356,8 @@ class Counterfactual:
             "original_collisions": self.original_collisions.to_dict(),
             "probabilities": dict(self.probabilities),
             "original_probabilities": dict(self.original_probabilities),
-            "mode": self.mode, "rotation": self.rotation,
+            "mode": self.mode,
+            "rotation": self.rotation,
             "rotation_scale": self.rotation_scale,
             "realised_state": dict(self.realised_state),
             "realised_probability": self.realised_probability,
@@ -338,9 +378,15 @@ def _m(v: float) -> str:
 # Features of one sample's frames (the same code as for data)
 # --------------------------------------------------------------------------------------------
 
-def frames_features(frames: pd.DataFrame, *, window_s: float = 8.0, n_steps: int = 8,
-                    high_threshold: float = 4.0,
-                    ratings: Mapping[str, float] | None = None) -> Features:
+
+def frames_features(
+    frames: pd.DataFrame,
+    *,
+    window_s: float = 8.0,
+    n_steps: int = 8,
+    high_threshold: float = 4.0,
+    ratings: Mapping[str, float] | None = None,
+) -> Features:
     """Tbl. 1 features of one sample's frames (a bundle sample or a counterfactual).
 
     Goes through :func:`causalnav.model.features.features_from_arrays`, the code that computes
@@ -358,17 +404,32 @@ def frames_features(frames: pd.DataFrame, *, window_s: float = 8.0, n_steps: int
         competence and intention), each with its high threshold.
     """
     col = lambda c: frames[c].to_numpy(dtype=float)  # noqa: E731
-    rating = {o: (float(frames[o].iloc[0]) if o in frames and len(frames) else np.nan)
-              for o in OUTCOMES}
-    extra = {o: (float(frames[o].iloc[0]) if o in frames and len(frames) else np.nan)
-             for o in (ratings or {}) if o not in OUTCOMES}
+    rating = {
+        o: (float(frames[o].iloc[0]) if o in frames and len(frames) else np.nan) for o in OUTCOMES
+    }
+    extra = {
+        o: (float(frames[o].iloc[0]) if o in frames and len(frames) else np.nan)
+        for o in (ratings or {})
+        if o not in OUTCOMES
+    }
     return features_from_arrays(
-        col("t"), col("robot_x"), col("robot_y"), col("robot_theta"), col("goal_x"),
-        col("goal_y"), col("human_x"), col("human_y"), window_s=window_s, n_steps=n_steps,
+        col("t"),
+        col("robot_x"),
+        col("robot_y"),
+        col("robot_theta"),
+        col("goal_x"),
+        col("goal_y"),
+        col("human_x"),
+        col("human_y"),
+        window_s=window_s,
+        n_steps=n_steps,
         sample_id=str(frames["sample_id"].iloc[0]) if "sample_id" in frames else "trajectory",
-        participant_id=str(frames["participant_id"].iloc[0]) if "participant_id" in frames
-        else "", high_threshold=high_threshold, ratings=extra,
-        thresholds=dict(ratings or {}), **rating)
+        participant_id=str(frames["participant_id"].iloc[0]) if "participant_id" in frames else "",
+        high_threshold=high_threshold,
+        ratings=extra,
+        thresholds=dict(ratings or {}),
+        **rating,
+    )
 
 
 def _codes_of(model, features: Features) -> dict[str, int]:
@@ -385,8 +446,10 @@ def _full_evidence(model, features: Features) -> dict[str, float]:
 # Collisions
 # --------------------------------------------------------------------------------------------
 
-def find_collisions(t, x, y, occupancy_map: "OccupancyMap | None",
-                    scene_id: str | None = None) -> Collisions:
+
+def find_collisions(
+    t, x, y, occupancy_map: OccupancyMap | None, scene_id: str | None = None
+) -> Collisions:
     """Frames where a point robot's path crosses occupied cells of ``occupancy_map``.
 
     Parameters
@@ -414,8 +477,9 @@ def find_collisions(t, x, y, occupancy_map: "OccupancyMap | None",
         n_sub = np.maximum(np.ceil(seg / step).astype(int), 1)
         # points along every segment (i-1 -> i], fractions in (0, 1]
         owner = np.repeat(np.arange(1, len(t)), n_sub)
-        frac = (np.arange(n_sub.sum()) - np.repeat(np.cumsum(n_sub) - n_sub, n_sub) + 1) \
-            / np.repeat(n_sub, n_sub)
+        frac = (
+            np.arange(n_sub.sum()) - np.repeat(np.cumsum(n_sub) - n_sub, n_sub) + 1
+        ) / np.repeat(n_sub, n_sub)
         px = x[owner - 1] + frac * (x[owner] - x[owner - 1])
         py = y[owner - 1] + frac * (y[owner] - y[owner - 1])
         occ = np.asarray(occupancy_map.is_occupied(px, py), dtype=bool)
@@ -427,9 +491,14 @@ def find_collisions(t, x, y, occupancy_map: "OccupancyMap | None",
                 first_time = float(t[i - 1] + frac[j] * (t[i] - t[i - 1]))
                 first_point = (float(px[j]), float(py[j]))
     frames = tuple(sorted(set(int(i) for i in hit_frames)))
-    return Collisions(checked=True, scene_id=scene_id, frames=frames,
-                      times=tuple(float(t[i]) for i in frames), first_time=first_time,
-                      first_point=first_point)
+    return Collisions(
+        checked=True,
+        scene_id=scene_id,
+        frames=frames,
+        times=tuple(float(t[i]) for i in frames),
+        first_time=first_time,
+        first_point=first_point,
+    )
 
 
 def round_trip(model, cf: Counterfactual) -> dict:
@@ -465,35 +534,50 @@ def round_trip(model, cf: Counterfactual) -> dict:
     out["max_deviation"] = {_POS: dev_pos, _ROT: dev_rot}
     reasons = []
     if not out[_POS]["ok"]:
-        why = ("the goal clip (the cluster would pass the goal; the robot waits there)"
-               if cf.goal_clipped else "an unexplained difference (please report it)")
-        reasons.append(f"position cluster {expected[_POS]} came back as {got[_POS]} because of "
-                       f"{why}; the series differs from the centroid by up to {dev_pos:.2f} m")
+        why = (
+            "the goal clip (the cluster would pass the goal; the robot waits there)"
+            if cf.goal_clipped
+            else "an unexplained difference (please report it)"
+        )
+        reasons.append(
+            f"position cluster {expected[_POS]} came back as {got[_POS]} because of "
+            f"{why}; the series differs from the centroid by up to {dev_pos:.2f} m"
+        )
     if not out[_ROT]["ok"]:
         if cf.rotation_clipped:
             assert cf.rotation_clip_bound is not None  # set with rotation_clipped
             b = {"0": "0°", "pi": "180°", "both": "0° and 180°"}[cf.rotation_clip_bound]
-            why = (f"the misalignment clip at {b} (it starts {math.degrees(cf.theta0):.0f}° "
-                   "off the goal)")
+            why = (
+                f"the misalignment clip at {b} (it starts {math.degrees(cf.theta0):.0f}° "
+                "off the goal)"
+            )
         elif cf.rotation_scale < 1.0:
-            why = (f"the down-scaled rotation ({100 * cf.rotation_scale:.0f}% of the centroid; "
-                   f"it starts {math.degrees(cf.theta0):.0f}° off the goal)")
+            why = (
+                f"the down-scaled rotation ({100 * cf.rotation_scale:.0f}% of the centroid; "
+                f"it starts {math.degrees(cf.theta0):.0f}° off the goal)"
+            )
         elif cf.goal_clipped:
             why = "the goal clip (at the goal the bearing, and so the misalignment, changes)"
         else:
             why = "an unexplained difference (please report it)"
-        reasons.append(f"rotation cluster {expected[_ROT]} came back as {got[_ROT]} because of "
-                       f"{why}; the series differs from the centroid by up to {dev_rot:.0f}°")
+        reasons.append(
+            f"rotation cluster {expected[_ROT]} came back as {got[_ROT]} because of "
+            f"{why}; the series differs from the centroid by up to {dev_rot:.0f}°"
+        )
     if not out[_INIT]["ok"]:
-        reasons.append(f"the solution changes initial_robot_rotation to interval "
-                       f"{expected[_INIT]}, but the trajectory starts from the sample's own "
-                       f"pose (interval {got[_INIT]}); no trajectory can change where it "
-                       "starts (informational, not part of ok)")
+        reasons.append(
+            f"the solution changes initial_robot_rotation to interval "
+            f"{expected[_INIT]}, but the trajectory starts from the sample's own "
+            f"pose (interval {got[_INIT]}); no trajectory can change where it "
+            "starts (informational, not part of ok)"
+        )
     if not out[_TOT]["ok"]:
-        reasons.append(f"total_robot_rotation came back in interval {got[_TOT]}, not "
-                       f"{expected[_TOT]}: the summed misalignment follows from the rotation "
-                       "cluster and the start, it is not set independently (informational, "
-                       "not part of ok)")
+        reasons.append(
+            f"total_robot_rotation came back in interval {got[_TOT]}, not "
+            f"{expected[_TOT]}: the summed misalignment follows from the rotation "
+            "cluster and the start, it is not set independently (informational, "
+            "not part of ok)"
+        )
     out["ok"] = bool(out[_POS]["ok"] and out[_ROT]["ok"])
     out["reasons"] = reasons
     # What the model says of the state the trajectory really lands in (may differ from the
@@ -505,14 +589,16 @@ def round_trip(model, cf: Counterfactual) -> dict:
     out["probability"] = min(per_target.values())
     out["probabilities"] = per_target
     out["support"] = int(space.support[realised])
-    out["solution_state_reached"] = all(got[v] == int(cf.solution[v]) for v in space.variables
-                                        if v in cf.solution)
+    out["solution_state_reached"] = all(
+        got[v] == int(cf.solution[v]) for v in space.variables if v in cf.solution
+    )
     return out
 
 
 # --------------------------------------------------------------------------------------------
 # Search spaces, built once per (fitted model, target)
 # --------------------------------------------------------------------------------------------
+
 
 def search_space(model, target: str):
     """``SearchSpace.from_model(model, target)``, cached per fitted model and target.
@@ -524,5 +610,6 @@ def search_space(model, target: str):
     from .bfs import SearchSpace
     from .cache import DEFAULT_CACHE
 
-    return DEFAULT_CACHE.model_value(model, ("space", str(target)),
-                                     lambda: SearchSpace.from_model(model, target))
+    return DEFAULT_CACHE.model_value(
+        model, ("space", str(target)), lambda: SearchSpace.from_model(model, target)
+    )

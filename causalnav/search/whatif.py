@@ -13,9 +13,9 @@ Bayesian network tool:
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -61,8 +61,7 @@ class StateEvaluation:
     support: int
 
 
-def evaluate_state(space: SearchSpace,
-                   state: Mapping[str, int] | Sequence[int]) -> StateEvaluation:
+def evaluate_state(space: SearchSpace, state: Mapping[str, int] | Sequence[int]) -> StateEvaluation:
     """P of every target of ``space`` and the support of ``state``.
 
     Examples
@@ -77,9 +76,12 @@ def evaluate_state(space: SearchSpace,
     """
     st = _state_tuple(space, state)
     per = {t: float(space.probability[t][st]) for t in space.targets}
-    return StateEvaluation(state=MappingProxyType(dict(zip(space.variables, st))),
-                           probabilities=MappingProxyType(per), probability=min(per.values()),
-                           support=int(space.support[st]))
+    return StateEvaluation(
+        state=MappingProxyType(dict(zip(space.variables, st))),
+        probabilities=MappingProxyType(per),
+        probability=min(per.values()),
+        support=int(space.support[st]),
+    )
 
 
 @dataclass(frozen=True)
@@ -115,8 +117,9 @@ class Sensitivity:
         return sorted(self.curves, key=lambda v: (-(self.high(v) - self.low(v)), v))
 
 
-def sensitivity(space: SearchSpace, state: Mapping[str, int] | Sequence[int],
-                target: str) -> Sensitivity:
+def sensitivity(
+    space: SearchSpace, state: Mapping[str, int] | Sequence[int], target: str
+) -> Sensitivity:
     """One-at-a-time sweep of every variable of ``space`` around ``state``.
 
     Parameters
@@ -146,13 +149,18 @@ def sensitivity(space: SearchSpace, state: Mapping[str, int] | Sequence[int],
         curves[v] = np.array(table[where], dtype=float)
         support[v] = np.array(space.support[where], dtype=np.int64)
         curves[v].flags.writeable = support[v].flags.writeable = False
-    return Sensitivity(target=target, state=MappingProxyType(dict(zip(space.variables, st))),
-                       baseline=float(table[st]), curves=MappingProxyType(curves),
-                       support=MappingProxyType(support))
+    return Sensitivity(
+        target=target,
+        state=MappingProxyType(dict(zip(space.variables, st))),
+        baseline=float(table[st]),
+        curves=MappingProxyType(curves),
+        support=MappingProxyType(support),
+    )
 
 
-def minimal_solutions(result: SearchResult, space: SearchSpace,
-                      behaviours: BehaviourSpace | None = None) -> tuple[tuple[int, ...], ...]:
+def minimal_solutions(
+    result: SearchResult, space: SearchSpace, behaviours: BehaviourSpace | None = None
+) -> tuple[tuple[int, ...], ...]:
     """Every solution with as few single-interval changes as ``result``'s, in BFS order.
 
     The BFS stops at the first qualifying state; here the whole level it was found on is
@@ -183,14 +191,19 @@ def minimal_solutions(result: SearchResult, space: SearchSpace,
     start = result.start_state
     if result.mode == "realisable":
         if behaviours is None:
-            raise ConfigError("minimal_solutions of a realisable result needs its "
-                              "BehaviourSpace (Explanation.behaviours).")
+            raise ConfigError(
+                "minimal_solutions of a realisable result needs its "
+                "BehaviourSpace (Explanation.behaviours)."
+            )
         real = behaviours.realised(space.variables)
         frozen = [k for k, v in enumerate(result.variables) if v in result.immutable]
         assert result.sample_state is not None  # a realisable result has the sample's state
         own = tuple(result.sample_state[v] for v in space.variables)
-        held = [k for k, v in enumerate(space.variables)
-                if v in result.immutable and v not in result.variables]
+        held = [
+            k
+            for k, v in enumerate(space.variables)
+            if v in result.immutable and v not in result.variables
+        ]
         found = []
         for b in np.ndindex(*behaviours.cardinality):
             if any(b[k] != start[k] for k in frozen):
@@ -213,7 +226,7 @@ def minimal_solutions(result: SearchResult, space: SearchSpace,
                         x = node[k] + delta
                         if not 0 <= x < card[k]:
                             continue
-                        child = node[:k] + (x,) + node[k + 1:]
+                        child = node[:k] + (x,) + node[k + 1 :]
                         if child in seen or space.support[child] <= m:
                             continue
                         seen.add(child)
@@ -234,8 +247,9 @@ def _tiers(result: SearchResult):
     from .trace import TierSummary
 
     names = result.variables
-    ordered = [v for v in NEIGHBOUR_ORDER if v in names] + \
-        [v for v in names if v not in NEIGHBOUR_ORDER]
+    ordered = [v for v in NEIGHBOUR_ORDER if v in names] + [
+        v for v in names if v not in NEIGHBOUR_ORDER
+    ]
     t1 = tuple(v for v in ordered if v not in result.immutable and v not in result.last_resort)
     t2 = tuple(v for v in ordered if v not in result.immutable)
     return [TierSummary(1, t1, 0, 0, 0), TierSummary(2, t2, 0, 0, 0)]

@@ -31,10 +31,13 @@ def main(argv=None) -> int:
     e = bundle.episodes
     ids = e.loc[e.scene_id == "warehouse_a", "sample_id"].unique()[: args.samples]
     sub = e[e.sample_id.isin(ids)].reset_index(drop=True)
-    bag = write_samples_bag(sub, args.out, "run1", args.format,
-                            scene_map=bundle.maps["warehouse_a"], random_state=0)
-    print(f"wrote {bag} ({len(ids)} windows), {Path(args.out) / 'ratings.csv'} and "
-          f"{Path(args.out) / 'mapping.yaml'}")
+    bag = write_samples_bag(
+        sub, args.out, "run1", args.format, scene_map=bundle.maps["warehouse_a"], random_state=0
+    )
+    print(
+        f"wrote {bag} ({len(ids)} windows), {Path(args.out) / 'ratings.csv'} and "
+        f"{Path(args.out) / 'mapping.yaml'}"
+    )
     return 0
 
 

@@ -46,17 +46,22 @@ def edges() -> set[tuple[str, str]]:
             if isinstance(node, ast.ImportFrom):
                 base = module.split(".") if is_init else module.split(".")[:-1]
                 if node.level:
-                    base = base[:len(base) - (node.level - 1)]
+                    base = base[: len(base) - (node.level - 1)]
                     target = ".".join(base + ([node.module] if node.module else []))
                 else:
                     target = node.module or ""
-                targets = [f"{target}.{a.name}" if target == "causalnav" else target
-                           for a in node.names]
+                targets = [
+                    f"{target}.{a.name}" if target == "causalnav" else target for a in node.names
+                ]
             elif isinstance(node, ast.Import):
                 targets = [a.name for a in node.names]
             for target in targets:
-                if target.startswith("causalnav.") and target not in SKIP \
-                        and is_module(unit(target)) and unit(target) != unit(module):
+                if (
+                    target.startswith("causalnav.")
+                    and target not in SKIP
+                    and is_module(unit(target))
+                    and unit(target) != unit(module)
+                ):
                     out.add((unit(module), unit(target)))
     return out
 
@@ -90,8 +95,9 @@ def mermaid(full: bool = False) -> str:
         return rename.get(m, m)
 
     collapsed = sorted({(name(a), name(b)) for a, b in graph if name(a) != name(b)})
-    nodes = sorted({n for e in collapsed for n in e}
-                   | {name(m) for layer in declared for m in layer})
+    nodes = sorted(
+        {n for e in collapsed for n in e} | {name(m) for layer in declared for m in layer}
+    )
     lines = ["```mermaid", "flowchart TD"]
     placed: set[str] = set()
     for i, layer in enumerate(declared):
@@ -99,11 +105,10 @@ def mermaid(full: bool = False) -> str:
         if not members:
             continue
         placed.update(members)
-        lines.append(f"  subgraph L{i}[\"layer {i + 1}\"]")
-        lines += [f"    {node_id(n)}[\"{n.replace('causalnav.', '')}\"]" for n in members]
+        lines.append(f'  subgraph L{i}["layer {i + 1}"]')
+        lines += [f'    {node_id(n)}["{n.replace("causalnav.", "")}"]' for n in members]
         lines.append("  end")
-    lines += [f"  {node_id(n)}[\"{n.replace('causalnav.', '')}\"]" for n in nodes
-              if n not in placed]
+    lines += [f'  {node_id(n)}["{n.replace("causalnav.", "")}"]' for n in nodes if n not in placed]
     lines += [f"  {node_id(a)} --> {node_id(b)}" for a, b in collapsed]
     lines.append("```")
     return "\n".join(lines)
@@ -111,8 +116,11 @@ def mermaid(full: bool = False) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--full", action="store_true",
-                    help="show each ground-floor module instead of one 'ground floor' node")
+    ap.add_argument(
+        "--full",
+        action="store_true",
+        help="show each ground-floor module instead of one 'ground floor' node",
+    )
     args = ap.parse_args(argv)
     try:
         print(mermaid(full=args.full))

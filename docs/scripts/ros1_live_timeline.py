@@ -58,8 +58,7 @@ class LivePerception:
     """The node's state: the latest transforms, the follower and goal by stamp, the window."""
 
     def __init__(self, model, world: str, robot: str, human: str, step: float):
-        self.model, self.world, self.robot, self.human, self.step = model, world, robot, \
-            human, step
+        self.model, self.world, self.robot, self.human, self.step = model, world, robot, human, step
         self.window = float(model.discretizer_.window_s_)
         self.edges: dict[str, tuple[str, tuple]] = {}  # child -> (parent, planar pose)
         self.robot_at: dict[int, tuple] = {}  # stamp (ns) -> robot pose in the world
@@ -83,8 +82,10 @@ class LivePerception:
         for tr in msg.transforms:
             t = tr.transform
             child = tr.child_frame_id.lstrip("/")
-            self.edges[child] = (tr.header.frame_id.lstrip("/"),
-                                 (t.translation.x, t.translation.y, yaw(t.rotation)))
+            self.edges[child] = (
+                tr.header.frame_id.lstrip("/"),
+                (t.translation.x, t.translation.y, yaw(t.rotation)),
+            )
             if child == self.robot:
                 pose = self.world_pose(self.robot)
                 if pose is not None:
@@ -96,8 +97,11 @@ class LivePerception:
             if person.name == self.human:
                 v = person.velocity
                 heading = math.atan2(v.y, v.x) if (v.x or v.y) else float("nan")
-                self.human_at[msg.header.stamp.to_nsec()] = (person.position.x,
-                                                             person.position.y, heading)
+                self.human_at[msg.header.stamp.to_nsec()] = (
+                    person.position.x,
+                    person.position.y,
+                    heading,
+                )
                 self.join(msg.header.stamp.to_nsec())
 
     def on_goal(self, msg) -> None:
@@ -108,9 +112,19 @@ class LivePerception:
         if ns not in self.robot_at or ns not in self.human_at or self.goal is None:
             return None
         (rx, ry, rt), (hx, hy, ht) = self.robot_at.pop(ns), self.human_at.pop(ns)
-        self.rows.append({"t": ns * 1e-9, "robot_x": rx, "robot_y": ry, "robot_theta": rt,
-                          "goal_x": self.goal[0], "goal_y": self.goal[1], "human_x": hx,
-                          "human_y": hy, "human_theta": ht if ht == ht else 0.0})
+        self.rows.append(
+            {
+                "t": ns * 1e-9,
+                "robot_x": rx,
+                "robot_y": ry,
+                "robot_theta": rt,
+                "goal_x": self.goal[0],
+                "goal_y": self.goal[1],
+                "human_x": hx,
+                "human_y": hy,
+                "human_theta": ht if ht == ht else 0.0,
+            }
+        )
         while self.rows and self.rows[-1]["t"] - self.rows[0]["t"] > self.window + 1.0:
             self.rows.popleft()
         return None
@@ -141,8 +155,7 @@ def main(argv=None) -> int:
     p.add_argument("--step", type=float, default=1.0)
     p.add_argument("--out", default="/causalnav/perception")
     args = p.parse_args(rospy.myargv(argv or sys.argv)[1:])
-    node = LivePerception(load_model(args.model), args.world, args.robot, args.human,
-                          args.step)
+    node = LivePerception(load_model(args.model), args.world, args.robot, args.human, args.step)
     rospy.init_node("causalnav_live_perception")
     pub = rospy.Publisher(args.out, PointStamped, queue_size=100)
     people_types: dict = {}
@@ -151,8 +164,9 @@ def main(argv=None) -> int:
         header = raw._connection_header
         kind = header["type"]
         if kind not in people_types:
-            people_types[kind] = genpy.dynamic.generate_dynamic(
-                kind, header["message_definition"])[kind]
+            people_types[kind] = genpy.dynamic.generate_dynamic(kind, header["message_definition"])[
+                kind
+            ]
         node.on_people(people_types[kind]().deserialize(raw._buff))
         flush()
 

@@ -8,6 +8,7 @@ which expert edges 3,000 samples support.
 
     python docs/scripts/structure_recovery.py assets/robot_following_sim.model.json [SEEDS]
 """
+
 import sys
 import warnings
 from collections import Counter
@@ -17,8 +18,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from causalnav import load_model  # noqa: E402
 from causalnav.evaluation.structure import compare_edges, test_independencies  # noqa: E402
-from causalnav.model.learn import (LEARNERS, implied_independencies, learn_edges,  # noqa: E402
-                                   tiers_of)
+from causalnav.model.learn import LEARNERS, implied_independencies, learn_edges, tiers_of  # noqa: E402
 
 warnings.simplefilter("ignore")
 from pgmpy.sampling import BayesianModelSampling  # noqa: E402
@@ -31,8 +31,12 @@ card = {v: int(model.cardinality_[v]) for v in nodes}
 statements = implied_independencies(structure)
 tiers = tiers_of(structure)
 sampler = BayesianModelSampling(model.to_pgmpy())
-rejected, shd, skeleton, missing = Counter(), {m: [] for m in LEARNERS}, \
-    {m: [] for m in LEARNERS}, {m: Counter() for m in LEARNERS}
+rejected, shd, skeleton, missing = (
+    Counter(),
+    {m: [] for m in LEARNERS},
+    {m: [] for m in LEARNERS},
+    {m: Counter() for m in LEARNERS},
+)
 clean, p_values = 0, {}
 for seed in range(seeds):
     data = sampler.forward_sample(size=3000, seed=seed, show_progress=False)[nodes]
@@ -48,18 +52,25 @@ for seed in range(seeds):
         skeleton[m].append(c.skeleton_shd)
         missing[m].update(f"{a} -> {b}" for a, b in c.missing)
 
-print(f"{seeds} data sets of 3,000 samples from the default model (expert DAG, "
-      f"{len(structure.edges)} edges)")
+print(
+    f"{seeds} data sets of 3,000 samples from the default model (expert DAG, "
+    f"{len(structure.edges)} edges)"
+)
 print(f"implied independencies: none rejected in {clean} of {seeds}")
 for s, ps in p_values.items():
-    print(f"  rejected in {rejected[s]:2d}/{seeds} (p median {sorted(ps)[seeds // 2]:.2g}, "
-          f"smallest {min(ps):.2g}): {s}")
+    print(
+        f"  rejected in {rejected[s]:2d}/{seeds} (p median {sorted(ps)[seeds // 2]:.2g}, "
+        f"smallest {min(ps):.2g}): {s}"
+    )
 for m in LEARNERS:
-    print(f"{m}: SHD median {sorted(shd[m])[seeds // 2]} (min {min(shd[m])}, max "
-          f"{max(shd[m])}); skeleton SHD median {sorted(skeleton[m])[seeds // 2]} (min "
-          f"{min(skeleton[m])}, max {max(skeleton[m])})")
+    print(
+        f"{m}: SHD median {sorted(shd[m])[seeds // 2]} (min {min(shd[m])}, max "
+        f"{max(shd[m])}); skeleton SHD median {sorted(skeleton[m])[seeds // 2]} (min "
+        f"{min(skeleton[m])}, max {max(skeleton[m])})"
+    )
     always = [e for e, k in missing[m].most_common() if k == seeds]
     print(f"  expert edges missed in every data set: {', '.join(always) or 'none'}")
-    never = [f"{a} -> {b}" for a, b in structure.edges if missing[m][f'{a} -> {b}'] == 0]
-    print(f"  expert edges found in every data set (either direction): "
-          f"{', '.join(never) or 'none'}")
+    never = [f"{a} -> {b}" for a, b in structure.edges if missing[m][f"{a} -> {b}"] == 0]
+    print(
+        f"  expert edges found in every data set (either direction): {', '.join(never) or 'none'}"
+    )

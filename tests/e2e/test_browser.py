@@ -30,14 +30,26 @@ pytestmark = [pytest.mark.e2e, pytest.mark.slow]
 
 ROOT = Path(__file__).resolve().parents[2]
 CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update",
-                 "--disable-sync"]
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 VIEWPORT = {"width": 1400, "height": 900}
-TITLES = {"overview": "causalnav", "data": "Data", "model": "The causal model",
-          "clusters": "Intervals and clusters", "explain": "Explain a low prediction",
-          "counterfactual": "Counterfactual behaviour", "timeline": "Timeline",
-          "evaluation": "Evaluation"}
+TITLES = {
+    "overview": "causalnav",
+    "data": "Data",
+    "model": "The causal model",
+    "clusters": "Intervals and clusters",
+    "explain": "Explain a low prediction",
+    "counterfactual": "Counterfactual behaviour",
+    "timeline": "Timeline",
+    "evaluation": "Evaluation",
+}
 WAIT_MS = 60_000  # a cold server on a busy 2-core machine renders its first page slowly
 
 
@@ -53,6 +65,7 @@ def url_path(page: str) -> str:
 
 
 # --- fixtures -------------------------------------------------------------------------------
+
 
 @pytest.fixture(scope="session")
 def artifacts(tmp_path_factory) -> Path:
@@ -83,10 +96,22 @@ def server(chromium, artifacts):
     """Base URL of ``streamlit run app.py`` on a free port; stopped by its pid at the end."""
     port = _free_port()
     log = (artifacts / "streamlit.log").open("wb")
-    cmd = [sys.executable, "-m", "streamlit", "run", "app.py", "--server.headless", "true",
-           "--server.port", str(port), "--browser.gatherUsageStats", "false",
-           # others may edit the tree meanwhile: no reruns or notices from file changes
-           "--server.fileWatcherType", "none"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "streamlit",
+        "run",
+        "app.py",
+        "--server.headless",
+        "true",
+        "--server.port",
+        str(port),
+        "--browser.gatherUsageStats",
+        "false",
+        # others may edit the tree meanwhile: no reruns or notices from file changes
+        "--server.fileWatcherType",
+        "none",
+    ]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
     base = f"http://localhost:{port}"
     try:
@@ -157,14 +182,18 @@ def case():
             eps, down = k / 100, (k - 1) / 100
             before = explain_sample(model, bundle, sample, epsilon=eps, min_support=m)
             after = explain_sample(model, bundle, sample, epsilon=down, min_support=m)
-            if (after.status == "solved" and len(after.result.trace) >= 3
-                    and (before.status, len(before.result.path))
-                    != (after.status, len(after.result.path))):
+            if (
+                after.status == "solved"
+                and len(after.result.trace) >= 3
+                and (before.status, len(before.result.path))
+                != (after.status, len(after.result.path))
+            ):
                 return sample, m, eps, down, before, after
     pytest.fail("no held-out sample changes its outcome with one ε step")
 
 
 # --- helpers --------------------------------------------------------------------------------
+
 
 def shot(page, artifacts: Path, name: str) -> None:
     page.screenshot(path=str(artifacts / f"{name}.png"))
@@ -175,8 +204,7 @@ def wait_for_run(page) -> None:
     call it once the page shows something of the run, so it cannot see the one before."""
     from playwright.sync_api import expect
 
-    expect(page.get_by_test_id("stApp")).to_have_attribute("data-test-script-state",
-                                                           "notRunning")
+    expect(page.get_by_test_id("stApp")).to_have_attribute("data-test-script-state", "notRunning")
 
 
 def expect_no_exception(page) -> None:
@@ -187,8 +215,11 @@ def expect_no_exception(page) -> None:
 
 def sentence(new, old) -> str:
     """A sentence of explanation ``new`` that ``old`` lacks (plain text: no Markdown)."""
-    return next(w for w in new.words if w not in old.words and not w.startswith("- ")
-                and not re.search(r"[*_`\[]", w))
+    return next(
+        w
+        for w in new.words
+        if w not in old.words and not w.startswith("- ") and not re.search(r"[*_`\[]", w)
+    )
 
 
 def result_alert(page, sample: str):
@@ -219,6 +250,7 @@ def query(url: str) -> dict:
 
 
 # --- the walkthrough ------------------------------------------------------------------------
+
 
 def test_every_page_renders(server, page, artifacts):
     from playwright.sync_api import expect
@@ -271,12 +303,17 @@ def test_explain_slider_steps_and_shared_url(server, browser, page, artifacts, c
     # step through the search: start, then ▶ twice
     steps = range_input(page, "Trace event")
     expect(steps).to_have_value(str(len(after.result.trace)))
+
     # the step buttons are Material icons (the Unicode media glyphs have no font here)
     def step_button(key):  # Streamlit draws a button with help twice (one hidden)
         return page.locator(f".st-key-{key} button").filter(visible=True).first
 
-    for key, icon in (("step_first", "first_page"), ("step_back", "chevron_left"),
-                      ("step_next", "chevron_right"), ("step_last", "last_page")):
+    for key, icon in (
+        ("step_first", "first_page"),
+        ("step_back", "chevron_left"),
+        ("step_next", "chevron_right"),
+        ("step_last", "last_page"),
+    ):
         glyph = step_button(key).get_by_test_id("stIconMaterial")
         expect(glyph).to_have_text(icon)
         font = glyph.evaluate("e => getComputedStyle(e).fontFamily")
@@ -367,7 +404,8 @@ def _context_page(browser):
 
 def _upload(page, path: Path) -> None:
     page.locator('[data-testid="stFileUploader"] input[type="file"]').first.set_input_files(
-        str(path))
+        str(path)
+    )
 
 
 @pytest.fixture(scope="module")
@@ -395,17 +433,24 @@ def two_bundles(default_pair, tmp_path_factory):
     d = tmp_path_factory.mktemp("two")
     for label, chosen in (("A", pids[:6]), ("B", pids[6:15])):
         ep = bundle.episodes[bundle.episodes["participant_id"].isin(chosen)]
-        sub = bundle_from_frames({"name": f"subset-{label}", "window_s": bundle.meta.window_s},
-                                 ep.reset_index(drop=True), maps=dict(bundle.maps))
+        sub = bundle_from_frames(
+            {"name": f"subset-{label}", "window_s": bundle.meta.window_s},
+            ep.reset_index(drop=True),
+            maps=dict(bundle.maps),
+        )
         folder = write_bundle(sub, d / f"subset-{label}")
         path = Path(shutil.make_archive(str(d / f"subset-{label}"), "zip", folder))
         preds = model.predict(sub)
         held = preds[model.split_of(preds["sample_id"]) == "test"]
-        out[label] = (path, {"participants": str(len(chosen)),
-                             "samples": str(len(sub.sample_ids)),
-                             "held-out samples": str(len(held)),
-                             "held-out predicted low": str(int((held["competence_pred"] == 0)
-                                                               .sum()))})
+        out[label] = (
+            path,
+            {
+                "participants": str(len(chosen)),
+                "samples": str(len(sub.sample_ids)),
+                "held-out samples": str(len(held)),
+                "held-out predicted low": str(int((held["competence_pred"] == 0).sum())),
+            },
+        )
     assert out["A"][1] != out["B"][1]
     return out
 
@@ -419,8 +464,9 @@ def bomb(tmp_path_factory) -> Path:
     return path
 
 
-def test_a_hostile_upload_in_one_session_leaves_another_working(server, browser, artifacts,
-                                                                 bomb, default_pair):
+def test_a_hostile_upload_in_one_session_leaves_another_working(
+    server, browser, artifacts, bomb, default_pair
+):
     from playwright.sync_api import expect
 
     ctx_a, a = _context_page(browser)
@@ -448,8 +494,9 @@ def test_a_hostile_upload_in_one_session_leaves_another_working(server, browser,
         expect_no_exception(b)
         err = a.get_by_test_id("stAlert").filter(has_text="CAUSALNAV_MAX_ZIP_RATIO")
         expect(err).to_contain_text("stays active")
-        expect(a.get_by_test_id("stHeading").filter(
-            has_text=default_pair[0].meta.name).first).to_be_visible()
+        expect(
+            a.get_by_test_id("stHeading").filter(has_text=default_pair[0].meta.name).first
+        ).to_be_visible()
         expect_no_exception(a)
         shot(a, artifacts, "session_a_hostile_upload")
         shot(b, artifacts, "session_b_kept_working")
@@ -459,8 +506,9 @@ def test_a_hostile_upload_in_one_session_leaves_another_working(server, browser,
         ctx_b.close()
 
 
-def test_use_the_bundled_default_empties_the_uploader(server, page, artifacts, two_bundles,
-                                                      default_pair):
+def test_use_the_bundled_default_empties_the_uploader(
+    server, page, artifacts, two_bundles, default_pair
+):
     """After an upload, "Use the bundled default" brings the default back and empties the
     uploader; the upload is not loaded again on the next runs (going to another page and
     back)."""
@@ -481,8 +529,7 @@ def test_use_the_bundled_default_empties_the_uploader(server, page, artifacts, t
     shot(page, artifacts, "data_back_to_the_default")
     sidebar = page.get_by_test_id("stSidebar")
     for run in range(2):  # after the button, then after Overview and back to Data
-        expect(page.get_by_test_id("stHeading").filter(has_text=default_name).first
-               ).to_be_visible()
+        expect(page.get_by_test_id("stHeading").filter(has_text=default_name).first).to_be_visible()
         expect(sidebar).to_contain_text("bundled default (simulated)")
         expect(chip).to_have_count(0)
         expect(page.get_by_test_id("stAlert").filter(has_text="Loaded subset-A")).to_have_count(0)
@@ -506,7 +553,8 @@ def _overview(page) -> dict:
     out = {}
     for label in labels:
         m = page.get_by_test_id("stMetric").filter(
-            has=page.get_by_test_id("stMetricLabel").get_by_text(label, exact=True))
+            has=page.get_by_test_id("stMetricLabel").get_by_text(label, exact=True)
+        )
         out[label] = m.get_by_test_id("stMetricValue").inner_text().strip()
     return out
 
@@ -530,7 +578,7 @@ class ProtocolLoad:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._main, daemon=True)
 
-    def __enter__(self) -> "ProtocolLoad":
+    def __enter__(self) -> ProtocolLoad:
         self._thread.start()
         return self
 
@@ -598,15 +646,18 @@ def _two_sessions_see_only_their_own_uploads(server, browser, artifacts, two_bun
         for label in ("A", "B"):
             pg = pages[label]
             expect(pg.get_by_test_id("stAlert").filter(has_text="Loaded subset-")).to_contain_text(
-                f"subset-{label}.zip")
-            expect(pg.get_by_test_id("stHeading").filter(
-                has_text=f"subset-{label}").first).to_be_visible()
+                f"subset-{label}.zip"
+            )
+            expect(
+                pg.get_by_test_id("stHeading").filter(has_text=f"subset-{label}").first
+            ).to_be_visible()
             expect_no_exception(pg)
         for label in ("B", "A", "B"):  # predictions are cached: ask in both orders
             shown = _overview(pages[label])
             pages[label].get_by_test_id("stSidebar").get_by_text("Data", exact=True).click()
-            expect(pages[label].get_by_test_id("stHeading").filter(
-                has_text=f"subset-{label}").first).to_be_visible()
+            expect(
+                pages[label].get_by_test_id("stHeading").filter(has_text=f"subset-{label}").first
+            ).to_be_visible()
             assert shown == two_bundles[label][1], (label, shown)
             sidebar = pages[label].get_by_test_id("stSidebar")
             expect(sidebar).to_contain_text(f"subset-{label}.zip")

@@ -7,8 +7,8 @@ from __future__ import annotations
 import contextlib
 import difflib
 import os
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 from ...exceptions import BundleError, Problem
 from .types import typestore
@@ -36,15 +36,19 @@ def _first_line(err: BaseException) -> str:
 def _refusal(path: Path, err: BaseException) -> Problem:
     what = _first_line(err)
     if "Could not parse" in what:
-        why = ("rosbags cannot parse a message definition stored in it (a bag with service "
-               "events, or a definition rosbags does not support)")
+        why = (
+            "rosbags cannot parse a message definition stored in it (a bag with service "
+            "events, or a definition rosbags does not support)"
+        )
     else:
         why = f"rosbags cannot read it ({type(err).__name__}: {what})"
-    return Problem(f"cannot read {path} as a recording: {why}. Expected a ROS 1 .bag file, "
-                   f"a ROS 2 bag folder (with metadata.yaml) or a .db3/.mcap file written by "
-                   f"a ROS recorder; if it is one, it may be truncated or corrupt (a ROS 1 "
-                   f"bag whose recorder was killed needs 'rosbag reindex').",
-                   file=bag_name(path))
+    return Problem(
+        f"cannot read {path} as a recording: {why}. Expected a ROS 1 .bag file, "
+        f"a ROS 2 bag folder (with metadata.yaml) or a .db3/.mcap file written by "
+        f"a ROS recorder; if it is one, it may be truncated or corrupt (a ROS 1 "
+        f"bag whose recorder was killed needs 'rosbag reindex').",
+        file=bag_name(path),
+    )
 
 
 @contextlib.contextmanager
@@ -61,9 +65,16 @@ def open_bag(path: str | os.PathLike) -> Iterator:
 
     p = Path(path)
     if not p.exists():
-        raise BundleError([Problem(f"no such file or folder: {p}. Expected a ROS 1 .bag, a "
-                                   f"ROS 2 bag folder or a .db3/.mcap file.",
-                                   file=bag_name(p))], source=str(p))
+        raise BundleError(
+            [
+                Problem(
+                    f"no such file or folder: {p}. Expected a ROS 1 .bag, a "
+                    f"ROS 2 bag folder or a .db3/.mcap file.",
+                    file=bag_name(p),
+                )
+            ],
+            source=str(p),
+        )
     ros = 1 if p.suffix == ".bag" else 2
     try:
         reader = AnyReader([p], default_typestore=typestore(ros))
@@ -77,8 +88,9 @@ def open_bag(path: str | os.PathLike) -> Iterator:
             reader.close()
 
 
-def check_topics(reader, wanted: dict[str, tuple[str, ...]], bag: str,
-                 problems: list[Problem]) -> dict[str, list]:
+def check_topics(
+    reader, wanted: dict[str, tuple[str, ...]], bag: str, problems: list[Problem]
+) -> dict[str, list]:
     """The connections of each wanted topic whose type is one of the allowed ones.
 
     ``wanted`` maps a topic to the message types it may have; a missing topic (with the
@@ -91,14 +103,24 @@ def check_topics(reader, wanted: dict[str, tuple[str, ...]], bag: str,
         if not conns:
             close = difflib.get_close_matches(topic, sorted(have), n=3, cutoff=0.5)
             hint = f" Did you mean {', '.join(close)}?" if close else ""
-            problems.append(Problem(f"topic {topic} is not in the recording.{hint} It has "
-                                    f"{', '.join(sorted(have)) or 'no topics'}; run "
-                                    f"'import bag BAG --list' to see them.", file=bag))
+            problems.append(
+                Problem(
+                    f"topic {topic} is not in the recording.{hint} It has "
+                    f"{', '.join(sorted(have)) or 'no topics'}; run "
+                    f"'import bag BAG --list' to see them.",
+                    file=bag,
+                )
+            )
             continue
         bad = sorted({c.msgtype for c in conns if normalise_type(c.msgtype) not in types})
         if bad:
-            problems.append(Problem(f"topic {topic} has type {', '.join(bad)}; the mapping "
-                                    f"needs {' or '.join(types)} there.", file=bag))
+            problems.append(
+                Problem(
+                    f"topic {topic} has type {', '.join(bad)}; the mapping "
+                    f"needs {' or '.join(types)} there.",
+                    file=bag,
+                )
+            )
             continue
         found[topic] = conns
     return found

@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import dataclasses
 import os
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -33,8 +34,9 @@ def _mapping(source: MappingSource) -> RecordingMapping:
     return source if isinstance(source, RecordingMapping) else parse_mapping(source)
 
 
-def read_run(bag_path: str | os.PathLike, mapping: MappingSource,
-             rate_hz: float | None = None) -> pd.DataFrame:
+def read_run(
+    bag_path: str | os.PathLike, mapping: MappingSource, rate_hz: float | None = None
+) -> pd.DataFrame:
     """A whole recording laid on a regular time grid: the table a sliding-window predictor
     (a timeline) reads.
 
@@ -97,20 +99,34 @@ def complete_run(run: pd.DataFrame) -> pd.DataFrame:
     ok = np.isfinite(run[need].to_numpy(float)).all(axis=1)
     bag = run.attrs.get("bag", "run")
     if not ok.any():
-        raise BundleError([Problem("no frame has the robot, the human and the goal all "
-                                   "known; check the mapping's topics and time.max_gap_s.",
-                                   file=bag)], source=bag)
+        raise BundleError(
+            [
+                Problem(
+                    "no frame has the robot, the human and the goal all "
+                    "known; check the mapping's topics and time.max_gap_s.",
+                    file=bag,
+                )
+            ],
+            source=bag,
+        )
     first, last = int(np.argmax(ok)), len(ok) - int(np.argmax(ok[::-1])) - 1
-    holes = np.flatnonzero(~ok[first:last + 1]) + first
+    holes = np.flatnonzero(~ok[first : last + 1]) + first
     if holes.size:
         t = run["t"].to_numpy(float)
-        raise BundleError([Problem(
-            f"the run has {holes.size} frame(s) without a robot, human or goal pose between "
-            f"{t[first]:.3f} s and {t[last]:.3f} s (the first at {t[holes[0]]:.3f} s); a "
-            f"timeline needs one continuous stretch. Raise time.max_gap_s in the mapping "
-            f"(docs/recordings.md), or import the rated windows as a bundle.", file=bag)],
-            source=bag)
-    out = run.iloc[first:last + 1].reset_index(drop=True)
+        raise BundleError(
+            [
+                Problem(
+                    f"the run has {holes.size} frame(s) without a robot, human or goal pose "
+                    f"between "
+                    f"{t[first]:.3f} s and {t[last]:.3f} s (the first at {t[holes[0]]:.3f} s); a "
+                    f"timeline needs one continuous stretch. Raise time.max_gap_s in the mapping "
+                    f"(docs/recordings.md), or import the rated windows as a bundle.",
+                    file=bag,
+                )
+            ],
+            source=bag,
+        )
+    out = run.iloc[first : last + 1].reset_index(drop=True)
     out.attrs.update(run.attrs)
     return out
 
@@ -148,34 +164,63 @@ def complete_stretches(run: pd.DataFrame, min_duration_s: float = 0.0) -> list[p
         part.attrs.update(stretch=len(out), t_offset=float(t[start]))
         out.append(part)
     if not out:
-        raise BundleError([Problem(
-            f"no stretch of the run has the robot, the human and the goal all known for "
-            f"{min_duration_s:g} s (the longest: {longest:.3f} s of {len(spans)} stretch(es)); "
-            "check the mapping's topics and time.max_gap_s (docs/recordings.md).",
-            file=bag)], source=bag)
+        raise BundleError(
+            [
+                Problem(
+                    f"no stretch of the run has the robot, the human and the goal all known for "
+                    f"{min_duration_s:g} s (the longest: {longest:.3f} s of {len(spans)} "
+                    f"stretch(es)); "
+                    "check the mapping's topics and time.max_gap_s (docs/recordings.md).",
+                    file=bag,
+                )
+            ],
+            source=bag,
+        )
     return out
 
 
-def _runs(paths: Sequence, ratings: list[Rating], mapping: RecordingMapping,
-          problems: list[Problem], n_jobs: int) -> dict[str, Run]:
+def _runs(
+    paths: Sequence,
+    ratings: list[Rating],
+    mapping: RecordingMapping,
+    problems: list[Problem],
+    n_jobs: int,
+) -> dict[str, Run]:
     names = {}
     for p in paths:
         name = bag_name(p)
         if name in names:
-            problems.append(Problem(f"two bags are named {name!r}; the ratings sheet's bag "
-                                    f"column could not tell them apart. Rename one.",
-                                    file=name))
+            problems.append(
+                Problem(
+                    f"two bags are named {name!r}; the ratings sheet's bag "
+                    f"column could not tell them apart. Rename one.",
+                    file=name,
+                )
+            )
         names[name] = p
     stems = {Path(n).stem: n for n in names}
     for r in ratings:
         if r.bag is None:
-            problems.append(Problem("the bag cell is empty; name the bag this window rates.",
-                                    file="ratings", sample_id=r.sample_id, row=r.row,
-                                    column="bag"))
+            problems.append(
+                Problem(
+                    "the bag cell is empty; name the bag this window rates.",
+                    file="ratings",
+                    sample_id=r.sample_id,
+                    row=r.row,
+                    column="bag",
+                )
+            )
         elif r.bag not in names and r.bag not in stems:
-            problems.append(Problem(f"the window names bag {r.bag!r}, which was not given "
-                                    f"(bags: {', '.join(names)}).", file="ratings",
-                                    sample_id=r.sample_id, row=r.row, column="bag"))
+            problems.append(
+                Problem(
+                    f"the window names bag {r.bag!r}, which was not given "
+                    f"(bags: {', '.join(names)}).",
+                    file="ratings",
+                    sample_id=r.sample_id,
+                    row=r.row,
+                    column="bag",
+                )
+            )
     if problems:
         return {}
     used = [n for n in names if any(r.bag in (n, Path(n).stem) for r in ratings)]
@@ -209,8 +254,13 @@ def _map(func, items, n_jobs: int) -> list:
     return Parallel(n_jobs=n_jobs)(delayed(func)(i) for i in items)
 
 
-def _bundle(runs: dict[str, Run], ratings: list[Rating], mapping: RecordingMapping,
-            problems: list[Problem], source: str) -> Bundle:
+def _bundle(
+    runs: dict[str, Run],
+    ratings: list[Rating],
+    mapping: RecordingMapping,
+    problems: list[Problem],
+    source: str,
+) -> Bundle:
     frames = []
     maps: dict[str, OccupancyMap] = {}
     folder_map = _folder_map(mapping, problems)
@@ -230,9 +280,12 @@ def _bundle(runs: dict[str, Run], ratings: list[Rating], mapping: RecordingMappi
     episodes = stack_windows(frames)
     meta = dict(mapping.meta)
     meta.setdefault("description", f"imported from {source} by causalnav")
-    meta["provenance"] = {"imported_from": sorted({r.name for r in runs.values()}),
-                          "rate_hz": mapping.rate_hz, "time_source": mapping.time_source,
-                          "max_gap_s": mapping.max_gap_s}
+    meta["provenance"] = {
+        "imported_from": sorted({r.name for r in runs.values()}),
+        "rate_hz": mapping.rate_hz,
+        "time_source": mapping.time_source,
+        "max_gap_s": mapping.max_gap_s,
+    }
     return bundle_from_frames(meta, episodes, maps=maps, source=source)
 
 
@@ -246,8 +299,13 @@ def _folder_map(mapping: RecordingMapping, problems: list[Problem]):
         return None
 
 
-def _scene(run: Run, mapping: RecordingMapping, folder_map: OccupancyMap | None,
-           maps: dict, problems: list[Problem]) -> str | None:
+def _scene(
+    run: Run,
+    mapping: RecordingMapping,
+    folder_map: OccupancyMap | None,
+    maps: dict,
+    problems: list[Problem],
+) -> str | None:
     """The scene of the run's windows, its map added to ``maps``."""
     if folder_map is not None:
         assert mapping.map_folder is not None  # folder_map was read from it
@@ -257,19 +315,29 @@ def _scene(run: Run, mapping: RecordingMapping, folder_map: OccupancyMap | None,
     if run.scene_map is not None:
         name = mapping.scene or Path(run.name).stem
         if name in maps and not maps[name].equals(run.scene_map):
-            problems.append(Problem(f"map.scene {name!r} names different maps in different "
-                                    f"bags; leave map.scene out (each bag's map is then named "
-                                    f"after the bag) or import the bags separately.",
-                                    file=run.name))
+            problems.append(
+                Problem(
+                    f"map.scene {name!r} names different maps in different "
+                    f"bags; leave map.scene out (each bag's map is then named "
+                    f"after the bag) or import the bags separately.",
+                    file=run.name,
+                )
+            )
         maps[name] = run.scene_map
         return name
     return None
 
 
-def import_bags(bag_paths: Sequence[str | os.PathLike], ratings: str | os.PathLike,
-                mapping: MappingSource, out: str | os.PathLike | None = None, *,
-                table_format: str = "parquet", overwrite: bool = False,
-                n_jobs: int = 1) -> Bundle:
+def import_bags(
+    bag_paths: Sequence[str | os.PathLike],
+    ratings: str | os.PathLike,
+    mapping: MappingSource,
+    out: str | os.PathLike | None = None,
+    *,
+    table_format: str = "parquet",
+    overwrite: bool = False,
+    n_jobs: int = 1,
+) -> Bundle:
     """Import rated windows from ROS bags into a validated bundle (and write it).
 
     Parameters
@@ -307,16 +375,21 @@ def import_bags(bag_paths: Sequence[str | os.PathLike], ratings: str | os.PathLi
     rows = read_ratings(ratings, m)
     problems: list[Problem] = []
     runs = _runs(list(bag_paths), rows, m, problems, n_jobs)
-    bundle = _bundle(runs, rows, m, problems, source=", ".join(bag_name(p)
-                                                                for p in bag_paths))
+    bundle = _bundle(runs, rows, m, problems, source=", ".join(bag_name(p) for p in bag_paths))
     if out is not None:
         write_bundle(bundle, out, table_format, overwrite=overwrite)
     return bundle
 
 
-def import_table(table_path: str | os.PathLike, ratings: str | os.PathLike,
-                 mapping: MappingSource, out: str | os.PathLike | None = None, *,
-                 table_format: str = "parquet", overwrite: bool = False) -> Bundle:
+def import_table(
+    table_path: str | os.PathLike,
+    ratings: str | os.PathLike,
+    mapping: MappingSource,
+    out: str | os.PathLike | None = None,
+    *,
+    table_format: str = "parquet",
+    overwrite: bool = False,
+) -> Bundle:
     """Import rated windows from a tracker's long table (``t, id, x, y[, theta]``).
 
     The mapping's ``robot.id`` and ``human.id`` pick the two tracks, every other id is a
@@ -330,9 +403,15 @@ def import_table(table_path: str | os.PathLike, ratings: str | os.PathLike,
     problems: list[Problem] = []
     for r in rows:
         if r.bag is not None and r.bag not in (run.name, Path(run.name).stem):
-            problems.append(Problem(f"the window names {r.bag!r}, not the table "
-                                    f"{run.name!r}.", file="ratings", sample_id=r.sample_id,
-                                    row=r.row, column="bag"))
+            problems.append(
+                Problem(
+                    f"the window names {r.bag!r}, not the table {run.name!r}.",
+                    file="ratings",
+                    sample_id=r.sample_id,
+                    row=r.row,
+                    column="bag",
+                )
+            )
     rows = [dataclasses.replace(r, bag=None) for r in rows]
     bundle = _bundle({run.name: run}, rows, m, problems, source=run.name)
     if out is not None:

@@ -64,16 +64,22 @@ class BagListing:
     def __str__(self) -> str:
         width = max([len(t.topic) for t in self.topics] + [5])
         twidth = max([len(t.msgtype) for t in self.topics] + [4])
-        lines = [f"{self.bag}: {len(self.topics)} topics, "
-                 f"{(self.end_ns - self.start_ns) / _NS:.3f} s",
-                 f"{'topic':<{width}}  {'type':<{twidth}}  {'count':>7}  {'rate Hz':>8}  "
-                 f"{'from s':>9}  {'to s':>9}"]
+        lines = [
+            f"{self.bag}: {len(self.topics)} topics, {(self.end_ns - self.start_ns) / _NS:.3f} s",
+            f"{'topic':<{width}}  {'type':<{twidth}}  {'count':>7}  {'rate Hz':>8}  "
+            f"{'from s':>9}  {'to s':>9}",
+        ]
         for t in self.topics:
-            lines.append(f"{t.topic:<{width}}  {t.msgtype:<{twidth}}  {t.count:>7}  "
-                         f"{t.rate_hz:>8.2f}  {t.start_s:>9.3f}  {t.end_s:>9.3f}")
+            lines.append(
+                f"{t.topic:<{width}}  {t.msgtype:<{twidth}}  {t.count:>7}  "
+                f"{t.rate_hz:>8.2f}  {t.start_s:>9.3f}  {t.end_s:>9.3f}"
+            )
         lines += [f"note: {n}" for n in self.notes]
-        lines += ["", "# suggested mapping (check every line; docs/recordings.md):",
-                  self.suggested_mapping.rstrip()]
+        lines += [
+            "",
+            "# suggested mapping (check every line; docs/recordings.md):",
+            self.suggested_mapping.rstrip(),
+        ]
         return "\n".join(lines)
 
 
@@ -110,17 +116,27 @@ def list_topics(path: str | os.PathLike) -> BagListing:
             if n < counts[topic]:
                 unread.append(f"{topic} ({counts[topic]} in the metadata, {n} read)")
             rate = (n - 1) / ((last - first) / _NS) if n > 1 and last > first else float("nan")
-            topics.append(TopicSummary(topic, types[topic], max(n, counts[topic]), rate,
-                                       (first - start) / _NS if n else float("nan"),
-                                       (last - start) / _NS if n else float("nan")))
+            topics.append(
+                TopicSummary(
+                    topic,
+                    types[topic],
+                    max(n, counts[topic]),
+                    rate,
+                    (first - start) / _NS if n else float("nan"),
+                    (last - start) / _NS if n else float("nan"),
+                )
+            )
         notes: tuple[str, ...] = ()
         if unread:
-            notes = (f"rosbags yields fewer messages than the bag's metadata counts for "
-                     f"{', '.join(unread)}: rate and times are shown only for what it read, "
-                     f"and an import would see only those messages.",)
+            notes = (
+                f"rosbags yields fewer messages than the bag's metadata counts for "
+                f"{', '.join(unread)}: rate and times are shown only for what it read, "
+                f"and an import would see only those messages.",
+            )
         peek = _peek(reader, types)
-    return BagListing(bag_name(path), start, end, tuple(topics),
-                      suggest_mapping(types, peek), notes)
+    return BagListing(
+        bag_name(path), start, end, tuple(topics), suggest_mapping(types, peek), notes
+    )
 
 
 def _peek(reader, types: dict[str, str]) -> dict[str, set]:
@@ -171,8 +187,11 @@ def _human(types, peek) -> tuple[list[str], list[str]]:
         names = sorted(peek.get(people[0], ()))
         likely = [n for n in names if "human" in n.lower() or "follow" in n.lower()]
         first = (likely or names or ["PERSON_NAME"])[0]
-        human = ["human:", f"  topic: {people[0]}", f"  name: {first!r}  # names seen: "
-                 f"{', '.join(names[:8]) or 'none'}"]
+        human = [
+            "human:",
+            f"  topic: {people[0]}",
+            f"  name: {first!r}  # names seen: {', '.join(names[:8]) or 'none'}",
+        ]
         peds = ["pedestrians:", f"  topic: {people[0]}"]
     elif bodies:
         human = ["human:", f"  tf: {{parent: map, child: {bodies[0]}}}  # ROS4HRI"]
@@ -189,11 +208,23 @@ def suggest_mapping(types: dict[str, str], peek: dict[str, set]) -> str:
     human, peds = _human(types, peek)
     lines += human + peds
     goals = [t for t in _GOAL_TOPICS if types.get(t) == m.POSE_STAMPED]
-    lines += ["goal:", f"  topic: {goals[0]}" if goals else
-              "  topic: /move_base_simple/goal  # no goal topic found; or columns: [gx, gy]"]
+    lines += [
+        "goal:",
+        f"  topic: {goals[0]}"
+        if goals
+        else "  topic: /move_base_simple/goal  # no goal topic found; or columns: [gx, gy]",
+    ]
     grids = [t for t, k in sorted(types.items()) if k == m.GRID]
     if grids:
         lines += ["map:", f"  topic: {grids[0]}"]
-    lines += ["time:", "  source: header", "  ratings: relative", "  max_gap_s: 0.5",
-              "bundle:", "  name: imported", "  window_s: 8.0", "  rate_hz: 5.0"]
+    lines += [
+        "time:",
+        "  source: header",
+        "  ratings: relative",
+        "  max_gap_s: 0.5",
+        "bundle:",
+        "  name: imported",
+        "  window_s: 8.0",
+        "  rate_hz: 5.0",
+    ]
     return "\n".join(lines) + "\n"

@@ -8,8 +8,21 @@ import math
 
 import numpy as np
 
-__all__ = ["POSE_TYPES", "PEOPLE", "AGENTS", "TF", "GRID", "GOAL_TYPES", "stamp_ns",
-           "yaw", "pose_of", "people_of", "agents_of", "transforms_of", "grid_of"]
+__all__ = [
+    "POSE_TYPES",
+    "PEOPLE",
+    "AGENTS",
+    "TF",
+    "GRID",
+    "GOAL_TYPES",
+    "stamp_ns",
+    "yaw",
+    "pose_of",
+    "people_of",
+    "agents_of",
+    "transforms_of",
+    "grid_of",
+]
 
 ODOMETRY = "nav_msgs/msg/Odometry"
 POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
@@ -44,8 +57,16 @@ def pose_of(msg, msgtype: str) -> tuple[int, float, float, float]:
 
 def people_of(msg) -> list[tuple[str, float, float, float, float]]:
     """``(name, x, y, vx, vy)`` of every person of a ``people_msgs/People``."""
-    return [(str(p.name), float(p.position.x), float(p.position.y), float(p.velocity.x),
-             float(p.velocity.y)) for p in msg.people]
+    return [
+        (
+            str(p.name),
+            float(p.position.x),
+            float(p.position.y),
+            float(p.velocity.x),
+            float(p.velocity.y),
+        )
+        for p in msg.people
+    ]
 
 
 def agents_of(msg) -> list[tuple[str, int, float, float, float, float, float]]:
@@ -55,9 +76,17 @@ def agents_of(msg) -> list[tuple[str, int, float, float, float, float, float]]:
     for a in msg.agent_states:
         q = a.pose.orientation
         set_ = q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w > 0.25
-        out.append((str(a.id), int(a.type), float(a.pose.position.x),
-                    float(a.pose.position.y), yaw(q) if set_ else math.nan,
-                    float(a.twist.linear.x), float(a.twist.linear.y)))
+        out.append(
+            (
+                str(a.id),
+                int(a.type),
+                float(a.pose.position.x),
+                float(a.pose.position.y),
+                yaw(q) if set_ else math.nan,
+                float(a.twist.linear.x),
+                float(a.twist.linear.y),
+            )
+        )
     return out
 
 
@@ -66,9 +95,16 @@ def transforms_of(msg) -> list[tuple[str, str, int, float, float, float]]:
     out = []
     for tr in msg.transforms:
         t = tr.transform.translation
-        out.append((tr.header.frame_id.lstrip("/"), tr.child_frame_id.lstrip("/"),
-                    stamp_ns(tr.header.stamp), float(t.x), float(t.y),
-                    yaw(tr.transform.rotation)))
+        out.append(
+            (
+                tr.header.frame_id.lstrip("/"),
+                tr.child_frame_id.lstrip("/"),
+                stamp_ns(tr.header.stamp),
+                float(t.x),
+                float(t.y),
+                yaw(tr.transform.rotation),
+            )
+        )
     return out
 
 
@@ -83,5 +119,4 @@ def grid_of(msg):
     o = info.origin
     # resolution is a float32 in the message: its shortest decimal, as map_saver writes it
     resolution = float(str(np.float32(info.resolution)))
-    return grid[::-1], resolution, (float(o.position.x), float(o.position.y),
-                                    yaw(o.orientation))
+    return grid[::-1], resolution, (float(o.position.x), float(o.position.y), yaw(o.orientation))

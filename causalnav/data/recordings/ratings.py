@@ -1,5 +1,4 @@
-"""The ratings sheet: one row per rated window (``docs/recordings.md``, "The ratings sheet").
-"""
+"""The ratings sheet: one row per rated window (``docs/recordings.md``, "The ratings sheet")."""
 
 from __future__ import annotations
 
@@ -59,14 +58,22 @@ def _number(value, column: str, row: int, sample: str, file: str, problems) -> f
     except (TypeError, ValueError):
         out = math.nan
     if not math.isfinite(out):
-        problems.append(Problem(f"{value!r} is not a finite number.", file=file,
-                                sample_id=sample or None, column=column, row=row))
+        problems.append(
+            Problem(
+                f"{value!r} is not a finite number.",
+                file=file,
+                sample_id=sample or None,
+                column=column,
+                row=row,
+            )
+        )
         out = math.nan
     return out
 
 
-def read_ratings(path: str | os.PathLike, mapping: RecordingMapping, *,
-                 need_bag: bool = True) -> list[Rating]:
+def read_ratings(
+    path: str | os.PathLike, mapping: RecordingMapping, *, need_bag: bool = True
+) -> list[Rating]:
     """Read and check the ratings sheet (CSV).
 
     Raises
@@ -80,39 +87,68 @@ def read_ratings(path: str | os.PathLike, mapping: RecordingMapping, *,
     try:
         table = pd.read_csv(path, dtype=str, keep_default_na=False)
     except (OSError, ValueError, UnicodeDecodeError) as err:
-        raise BundleError([Problem(f"cannot read the ratings sheet: {err}. Expected a CSV "
-                                   f"file with a header row.", file=file)],
-                          source=str(path)) from None
+        raise BundleError(
+            [
+                Problem(
+                    f"cannot read the ratings sheet: {err}. Expected a CSV file with a header row.",
+                    file=file,
+                )
+            ],
+            source=str(path),
+        ) from None
     required = _REQUIRED + (("bag",) if need_bag else ())
     if mapping.goal_columns:
         required += mapping.goal_columns
     problems: list[Problem] = []
     missing = [c for c in required if c not in table.columns]
     if missing:
-        problems.append(Problem(f"missing column(s) {', '.join(missing)}; the sheet has "
-                                f"{', '.join(table.columns)}. Expected one row per rated "
-                                f"window: {', '.join(required)}, end (optional), "
-                                f"competence, intention[, surprise].", file=file))
+        problems.append(
+            Problem(
+                f"missing column(s) {', '.join(missing)}; the sheet has "
+                f"{', '.join(table.columns)}. Expected one row per rated "
+                f"window: {', '.join(required)}, end (optional), "
+                f"competence, intention[, surprise].",
+                file=file,
+            )
+        )
         raise BundleError(problems, source=str(path))
     if len(table) == 0:
-        raise BundleError([Problem("the sheet has a header but no rows; expected one row per "
-                                   "rated window.", file=file)], source=str(path))
+        raise BundleError(
+            [
+                Problem(
+                    "the sheet has a header but no rows; expected one row per rated window.",
+                    file=file,
+                )
+            ],
+            source=str(path),
+        )
     if over("samples", len(table)):
-        raise BundleError([limit_problem("samples", len(table), "the rows of the ratings "
-                                         "sheet", file=file)], source=str(path))
-    out = [_row(i, rec, mapping, file, problems) for i, rec in
-           enumerate(table.to_dict("records"))]
-    frames = sum(int((r.end_s - r.start_s) * mapping.rate_hz) + 1 for r in out
-                 if r.end_s > r.start_s)
+        raise BundleError(
+            [limit_problem("samples", len(table), "the rows of the ratings sheet", file=file)],
+            source=str(path),
+        )
+    out = [_row(i, rec, mapping, file, problems) for i, rec in enumerate(table.to_dict("records"))]
+    frames = sum(
+        int((r.end_s - r.start_s) * mapping.rate_hz) + 1 for r in out if r.end_s > r.start_s
+    )
     if over("rows", frames):
-        problems.append(limit_problem("rows", frames, "the frames the windows of the sheet "
-                                      "would give", file=file))
+        problems.append(
+            limit_problem(
+                "rows", frames, "the frames the windows of the sheet would give", file=file
+            )
+        )
     seen: dict[str, int] = {}
     for r in out:
         if r.sample_id in seen:
-            problems.append(Problem(f"sample_id {r.sample_id!r} is used again (first in row "
-                                    f"{seen[r.sample_id]}); every window needs its own.",
-                                    file=file, sample_id=r.sample_id, row=r.row))
+            problems.append(
+                Problem(
+                    f"sample_id {r.sample_id!r} is used again (first in row "
+                    f"{seen[r.sample_id]}); every window needs its own.",
+                    file=file,
+                    sample_id=r.sample_id,
+                    row=r.row,
+                )
+            )
         seen.setdefault(r.sample_id, r.row)
     if problems:
         raise BundleError(problems, source=str(path))
@@ -127,19 +163,26 @@ def _row(i: int, rec: dict, mapping: RecordingMapping, file: str, problems) -> R
             problems.append(Problem("empty; every window needs one.", column=col, **where))
     start = _number(rec["start"], "start", i, sample, file, problems)
     if not str(rec["start"]).strip():
-        problems.append(Problem("start is empty; give the window's start in seconds.",
-                                column="start", **where))
+        problems.append(
+            Problem("start is empty; give the window's start in seconds.", column="start", **where)
+        )
     end = _number(rec.get("end", ""), "end", i, sample, file, problems)
     window = mapping.window_s
     if math.isnan(end):
         end = start + window
     elif end <= start:
-        problems.append(Problem(f"end {end:g} s is not after start {start:g} s.",
-                                column="end", **where))
+        problems.append(
+            Problem(f"end {end:g} s is not after start {start:g} s.", column="end", **where)
+        )
     elif end - start < window - 1e-9:
-        problems.append(Problem(f"the window [{start:g}, {end:g}] s lasts {end - start:g} s, "
-                                f"less than the bundle's window_s={window:g}.", column="end",
-                                **where))
+        problems.append(
+            Problem(
+                f"the window [{start:g}, {end:g}] s lasts {end - start:g} s, "
+                f"less than the bundle's window_s={window:g}.",
+                column="end",
+                **where,
+            )
+        )
     lo, hi = mapping.meta.get("rating_scale", (1, 5))
     ratings = {}
     for name in RATING_NAMES:
@@ -147,17 +190,35 @@ def _row(i: int, rec: dict, mapping: RecordingMapping, file: str, problems) -> R
             continue
         v = _number(rec[name], name, i, sample, file, problems)
         if not math.isnan(v) and (v != int(v) or not lo <= v <= hi):
-            problems.append(Problem(f"rating {v:g} is outside the scale: expected an integer "
-                                    f"from {lo} to {hi} (bundle.rating_scale in the mapping).",
-                                    column=name, **where))
+            problems.append(
+                Problem(
+                    f"rating {v:g} is outside the scale: expected an integer "
+                    f"from {lo} to {hi} (bundle.rating_scale in the mapping).",
+                    column=name,
+                    **where,
+                )
+            )
         ratings[name] = v
     goal = None
     if mapping.goal_columns:
         gx, gy = (_number(rec[c], c, i, sample, file, problems) for c in mapping.goal_columns)
         if math.isnan(gx) or math.isnan(gy):
-            problems.append(Problem("the goal is empty; goal.columns needs numbers.",
-                                    column=mapping.goal_columns[0], **where))
+            problems.append(
+                Problem(
+                    "the goal is empty; goal.columns needs numbers.",
+                    column=mapping.goal_columns[0],
+                    **where,
+                )
+            )
         goal = (gx, gy)
     bag = str(rec["bag"]).strip() if "bag" in rec and str(rec["bag"]).strip() else None
-    return Rating(row=i, participant_id=str(rec["participant_id"]).strip(), sample_id=sample,
-                  bag=bag, start_s=start, end_s=end, ratings=ratings, goal=goal)
+    return Rating(
+        row=i,
+        participant_id=str(rec["participant_id"]).strip(),
+        sample_id=sample,
+        bag=bag,
+        start_s=start,
+        end_s=end,
+        ratings=ratings,
+        goal=goal,
+    )

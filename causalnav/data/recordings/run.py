@@ -82,8 +82,15 @@ class Collector:
         self.x, self.y, self.theta = array("d"), array("d"), array("d")
         self.vx, self.vy = array("d"), array("d")
 
-    def add(self, t: int, x: float, y: float, theta: float = math.nan,
-            vx: float = math.nan, vy: float = math.nan) -> None:
+    def add(
+        self,
+        t: int,
+        x: float,
+        y: float,
+        theta: float = math.nan,
+        vx: float = math.nan,
+        vy: float = math.nan,
+    ) -> None:
         self.t.append(t)
         self.x.append(x)
         self.y.append(y)
@@ -105,7 +112,8 @@ class Collector:
             inv[order] = np.arange(len(order))
             vx, vy = np.asarray(self.vx, float)[order], np.asarray(self.vy, float)[order]
             vx, vy = np.nan_to_num(vx), np.nan_to_num(vy)
-            derived = headings(None, np.asarray(self.x)[order], np.asarray(self.y)[order],
-                               vx, vy)[inv]
+            derived = headings(None, np.asarray(self.x)[order], np.asarray(self.y)[order], vx, vy)[
+                inv
+            ]
             theta = np.where(missing, derived, theta)
         return track_from_samples(np.frombuffer(self.t, np.int64), self.x, self.y, theta)

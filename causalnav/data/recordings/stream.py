@@ -6,7 +6,7 @@ bag. The result is a :class:`~causalnav.data.recordings.run.Run`.
 from __future__ import annotations
 
 import os
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -39,16 +39,25 @@ class _Pass:
 
     def span(self) -> tuple[int, int]:
         """The earliest and latest time of the poses kept (0, 0 when none)."""
-        kept = [np.frombuffer(c.t, np.int64) for c in (
-            self.robot, self.human, self.goal, *self.agents.values(), *self.edges.values())
-            if len(c)]
+        kept = [
+            np.frombuffer(c.t, np.int64)
+            for c in (
+                self.robot,
+                self.human,
+                self.goal,
+                *self.agents.values(),
+                *self.edges.values(),
+            )
+            if len(c)
+        ]
         if not kept:
             return 0, 0
         return min(int(k.min()) for k in kept), max(int(k.max()) for k in kept)
 
 
-def _handlers(mapping: RecordingMapping, state: _Pass, types: dict[str, str]
-              ) -> dict[str, list[Callable]]:
+def _handlers(
+    mapping: RecordingMapping, state: _Pass, types: dict[str, str]
+) -> dict[str, list[Callable]]:
     """topic -> the functions ``(msg, log_ns)`` that take what the mapping wants from it.
 
     A People or AgentStates topic gets one function for everything read from it (the
@@ -68,13 +77,15 @@ def _handlers(mapping: RecordingMapping, state: _Pass, types: dict[str, str]
     peds = mapping.pedestrians_topic
     for topic in dict.fromkeys([*crowds, *([peds] if peds else [])]):
         out.setdefault(topic, []).append(
-            _crowd(state, types[topic], crowds.get(topic, {}), others=topic == peds))
+            _crowd(state, types[topic], crowds.get(topic, {}), others=topic == peds)
+        )
     if mapping.goal_topic:
-        out.setdefault(mapping.goal_topic, []).append(
-            _poses(state, state.goal, m.POSE_STAMPED))
+        out.setdefault(mapping.goal_topic, []).append(_poses(state, state.goal, m.POSE_STAMPED))
     if mapping.map_topic:
+
         def grid(msg, log_ns):
             state.grid = m.grid_of(msg)  # the last one received wins (map_server latches)
+
         out.setdefault(mapping.map_topic, []).append(grid)
     if mapping.uses_tf():
         for topic in TF_TOPICS:
@@ -89,11 +100,11 @@ def _poses(state: _Pass, target: Collector, kind: str) -> Callable:
     def take(msg, log_ns):
         t, x, y, th = m.pose_of(msg, kind)
         target.add(t if header else log_ns, x, y, th)
+
     return take
 
 
-def _crowd(state: _Pass, kind: str, picked: dict[str, Collector], others: bool
-           ) -> Callable:
+def _crowd(state: _Pass, kind: str, picked: dict[str, Collector], others: bool) -> Callable:
     """People (by name) or AgentStates (by id): the picked ones into their collectors, and,
     with ``others``, every other one as a pedestrian (pedsim robots, type 2, never)."""
     agents, header = state.agents, state.header
@@ -109,6 +120,7 @@ def _crowd(state: _Pass, kind: str, picked: dict[str, Collector], others: bool
         return found
 
     if kind == m.PEOPLE:
+
         def take(msg, log_ns):
             t = m.stamp_ns(msg.header.stamp) if header else log_ns
             for name, x, y, vx, vy in m.people_of(msg):
@@ -116,12 +128,14 @@ def _crowd(state: _Pass, kind: str, picked: dict[str, Collector], others: bool
                 if c is not None:
                     c.add(t, x, y, vx=vx, vy=vy)
     else:
+
         def take(msg, log_ns):
             t = m.stamp_ns(msg.header.stamp) if header else log_ns
             for ident, typ, x, y, th, vx, vy in m.agents_of(msg):
                 c = collector(ident) if typ != 2 or ident in picked else None
                 if c is not None:
                     c.add(t, x, y, th, vx, vy)
+
     return take
 
 
@@ -138,6 +152,7 @@ def _transforms(state: _Pass, static: bool) -> Callable:
                 if edge is None:
                     edge = state.edges[(parent, child)] = Collector()
                 edge.add(t, x, y, th)
+
     return take
 
 
@@ -169,12 +184,23 @@ def read_bag_run(path: str | os.PathLike, mapping: RecordingMapping) -> Run:
     problems: list[Problem] = []
     with open_bag(path) as reader:
         conns = check_topics(reader, _wanted(mapping), bag, problems)
-        tf_conns = [c for c in reader.connections if c.topic in TF_TOPICS
-                    and normalise_type(c.msgtype) == m.TF] if mapping.uses_tf() else []
+        tf_conns = (
+            [
+                c
+                for c in reader.connections
+                if c.topic in TF_TOPICS and normalise_type(c.msgtype) == m.TF
+            ]
+            if mapping.uses_tf()
+            else []
+        )
         if mapping.uses_tf() and not tf_conns:
-            problems.append(Problem("the mapping reads TF frames but the recording has no "
-                                    "/tf or /tf_static topic of type tf2_msgs/TFMessage.",
-                                    file=bag))
+            problems.append(
+                Problem(
+                    "the mapping reads TF frames but the recording has no "
+                    "/tf or /tf_static topic of type tf2_msgs/TFMessage.",
+                    file=bag,
+                )
+            )
         if problems:
             raise BundleError(problems, source=bag)
         types = {c.topic: normalise_type(c.msgtype) for cs in conns.values() for c in cs}
@@ -189,20 +215,30 @@ def read_bag_run(path: str | os.PathLike, mapping: RecordingMapping) -> Run:
     return _finish(state, mapping, bag, problems)
 
 
-def _check_selection(mapping: RecordingMapping, types: dict[str, str], bag: str,
-                     problems: list[Problem]) -> None:
+def _check_selection(
+    mapping: RecordingMapping, types: dict[str, str], bag: str, problems: list[Problem]
+) -> None:
     """A People topic needs the person's name, an AgentStates topic the agent's id."""
     for role, source in (("robot", mapping.robot), ("human", mapping.human)):
         if source.topic is None:  # a TF pair
             continue
         kind = types.get(source.topic)
         if kind == m.PEOPLE and source.name is None:
-            problems.append(Problem(f"{source.topic} is people_msgs/People: give {role}.name, "
-                                    f"the person's name (run 'import bag BAG --list' for the "
-                                    f"names seen).", file=bag))
+            problems.append(
+                Problem(
+                    f"{source.topic} is people_msgs/People: give {role}.name, "
+                    f"the person's name (run 'import bag BAG --list' for the "
+                    f"names seen).",
+                    file=bag,
+                )
+            )
         elif kind == m.AGENTS and source.id is None:
-            problems.append(Problem(f"{source.topic} is pedsim_msgs/AgentStates: give "
-                                    f"{role}.id, the agent's id.", file=bag))
+            problems.append(
+                Problem(
+                    f"{source.topic} is pedsim_msgs/AgentStates: give {role}.id, the agent's id.",
+                    file=bag,
+                )
+            )
 
 
 def _stream(reader, connections, handlers, state: _Pass, problems: list[Problem]) -> None:
@@ -220,40 +256,60 @@ def _stream(reader, connections, handlers, state: _Pass, problems: list[Problem]
             except Exception as err:  # untrusted content: a problem, not a traceback
                 if conn.topic not in failed:
                     failed.add(conn.topic)
-                    problems.append(Problem(
-                        f"a message on {conn.topic} at {log_ns / _NS:.3f} s (receive time) "
-                        f"cannot be read as {conn.msgtype} ({_short(err)}); the recording "
-                        f"is corrupt.", file=state.bag))
+                    problems.append(
+                        Problem(
+                            f"a message on {conn.topic} at {log_ns / _NS:.3f} s (receive time) "
+                            f"cannot be read as {conn.msgtype} ({_short(err)}); the recording "
+                            f"is corrupt.",
+                            file=state.bag,
+                        )
+                    )
                 continue
             if n % 4096 == 4095 and _over_limits(state, problems):
                 return
     except Exception as err:  # rosbags raises many kinds when a file breaks off
-        problems.append(Problem(f"reading stopped after {n + 1} messages (the last at "
-                                f"{log_ns / _NS:.3f} s, receive time): {_short(err)}. The "
-                                f"recording is truncated or corrupt; a ROS 1 bag whose "
-                                f"recorder was killed needs 'rosbag reindex'.",
-                                file=state.bag))
+        problems.append(
+            Problem(
+                f"reading stopped after {n + 1} messages (the last at "
+                f"{log_ns / _NS:.3f} s, receive time): {_short(err)}. The "
+                f"recording is truncated or corrupt; a ROS 1 bag whose "
+                f"recorder was killed needs 'rosbag reindex'.",
+                file=state.bag,
+            )
+        )
         return
     _over_limits(state, problems)
 
 
 def _short(err: BaseException) -> str:
     text = str(err).strip().splitlines()
-    return (text[0][:160] if text else type(err).__name__)
+    return text[0][:160] if text else type(err).__name__
 
 
 def _over_limits(state: _Pass, problems: list[Problem]) -> bool:
     """Stop reading (with the limit's problem) once a recording holds more than the limits
     allow: poses kept, or pedestrian tracks."""
-    kept = sum(len(c) for c in (state.robot, state.human, state.goal,
-                                *state.agents.values(), *state.edges.values()))
+    kept = sum(
+        len(c)
+        for c in (
+            state.robot,
+            state.human,
+            state.goal,
+            *state.agents.values(),
+            *state.edges.values(),
+        )
+    )
     if over("recording_poses", kept):
-        problems.append(limit_problem("recording_poses", kept, "the poses read so far",
-                                      file=state.bag))
+        problems.append(
+            limit_problem("recording_poses", kept, "the poses read so far", file=state.bag)
+        )
         return True
     if over("agents", len(state.agents)):
-        problems.append(limit_problem("agents", len(state.agents), "the pedestrian tracks "
-                                      "read so far", file=state.bag))
+        problems.append(
+            limit_problem(
+                "agents", len(state.agents), "the pedestrian tracks read so far", file=state.bag
+            )
+        )
         return True
     return False
 
@@ -261,29 +317,46 @@ def _over_limits(state: _Pass, problems: list[Problem]) -> bool:
 def _track(collector: Collector, what: str, bag: str, problems: list[Problem], t0: float):
     track, backwards = collector.track()
     if len(collector) > 1 and len(track) == 1:
-        problems.append(Problem(f"every pose of {what} has the same time "
-                                f"({track.t_ns[0] / _NS:.3f} s): its header stamps are not "
-                                f"set. Use time.source: receive in the mapping.", file=bag))
+        problems.append(
+            Problem(
+                f"every pose of {what} has the same time "
+                f"({track.t_ns[0] / _NS:.3f} s): its header stamps are not "
+                f"set. Use time.source: receive in the mapping.",
+                file=bag,
+            )
+        )
     for before, after in backwards[:3]:
-        problems.append(Problem(f"time goes backwards on {what}: {after / _NS - t0:.3f} s "
-                                f"after {before / _NS - t0:.3f} s (seconds from the run's "
-                                f"start). Expected increasing stamps; if the recording "
-                                f"restarted its clock, import the parts as separate bags, "
-                                f"or use time.source: receive.", file=bag))
+        problems.append(
+            Problem(
+                f"time goes backwards on {what}: {after / _NS - t0:.3f} s "
+                f"after {before / _NS - t0:.3f} s (seconds from the run's "
+                f"start). Expected increasing stamps; if the recording "
+                f"restarted its clock, import the parts as separate bags, "
+                f"or use time.source: receive.",
+                file=bag,
+            )
+        )
     return track
 
 
 def _finish(state: _Pass, mapping: RecordingMapping, bag: str, problems: list[Problem]) -> Run:
     t0_ns, t1_ns = state.span()
     t0 = t0_ns / _NS
-    tree = TfTree(dynamic={e: _track(c, f"TF {e[0]} -> {e[1]}", bag, problems, t0)
-                           for e, c in state.edges.items()}, static=dict(state.static))
+    tree = TfTree(
+        dynamic={
+            e: _track(c, f"TF {e[0]} -> {e[1]}", bag, problems, t0) for e, c in state.edges.items()
+        },
+        static=dict(state.static),
+    )
     streams = {}
-    for role, source, coll in (("robot", mapping.robot, state.robot),
-                               ("human", mapping.human, state.human)):
+    for role, source, coll in (
+        ("robot", mapping.robot, state.robot),
+        ("human", mapping.human, state.human),
+    ):
         streams[role] = _stream_of(role, source, coll, tree, bag, problems, t0)
-    agents = {k: _track(c, f"pedestrian {k}", bag, problems, t0)
-              for k, c in sorted(state.agents.items())}
+    agents = {
+        k: _track(c, f"pedestrian {k}", bag, problems, t0) for k, c in sorted(state.agents.items())
+    }
     goal = None
     if mapping.goal_topic:
         goal = _track(state.goal, f"goal {mapping.goal_topic}", bag, problems, t0)
@@ -300,25 +373,48 @@ def _finish(state: _Pass, mapping: RecordingMapping, bag: str, problems: list[Pr
         raise BundleError(problems, source=bag)
     robot, human = streams["robot"], streams["human"]
     assert robot is not None and human is not None  # _stream_of listed a problem otherwise
-    return Run(name=bag, t0_ns=t0_ns, end_ns=t1_ns, robot=robot,
-               human=human, agents=agents, goal=goal, scene_map=scene_map)
+    return Run(
+        name=bag,
+        t0_ns=t0_ns,
+        end_ns=t1_ns,
+        robot=robot,
+        human=human,
+        agents=agents,
+        goal=goal,
+        scene_map=scene_map,
+    )
 
 
-def _stream_of(role, source: PoseSource, coll: Collector, tree: TfTree, bag: str,
-               problems: list[Problem], t0: float) -> PoseStream | None:
+def _stream_of(
+    role,
+    source: PoseSource,
+    coll: Collector,
+    tree: TfTree,
+    bag: str,
+    problems: list[Problem],
+    t0: float,
+) -> PoseStream | None:
     if source.parent is not None:
         assert source.child is not None  # the mapping's tf gives both frames
         label = f"TF {source.parent} -> {source.child}"
         steps = tree.chain(source.parent.lstrip("/"), source.child.lstrip("/"))
         if steps is None:
             frames = ", ".join(tree.frames()) or "none"
-            problems.append(Problem(f"no chain of /tf and /tf_static transforms connects "
-                                    f"{source.parent} to {source.child} (the {role}'s pose). "
-                                    f"Frames in the recording: {frames}.", file=bag))
+            problems.append(
+                Problem(
+                    f"no chain of /tf and /tf_static transforms connects "
+                    f"{source.parent} to {source.child} (the {role}'s pose). "
+                    f"Frames in the recording: {frames}.",
+                    file=bag,
+                )
+            )
             return None
         return PoseStream(label=label, tree=tree, steps=tuple(steps))
-    label = f"topic {source.topic}" + (f" person {source.name!r}" if source.name else "") + \
-        (f" agent {source.id}" if source.id else "")
+    label = (
+        f"topic {source.topic}"
+        + (f" person {source.name!r}" if source.name else "")
+        + (f" agent {source.id}" if source.id else "")
+    )
     if len(coll) == 0:
         problems.append(Problem(f"no {role} pose in the recording ({label}).", file=bag))
         return None

@@ -38,18 +38,27 @@ def _load(path: Path, file: str) -> pd.DataFrame:
     try:
         rows = _rows(path)
         if over("recording_poses", rows):
-            raise BundleError([limit_problem("recording_poses", rows, "the rows of the table",
-                                             file=file)], source=str(path))
+            raise BundleError(
+                [limit_problem("recording_poses", rows, "the rows of the table", file=file)],
+                source=str(path),
+            )
         if path.suffix == ".parquet":
             return pd.read_parquet(path)
         return pd.read_csv(path, dtype={"id": str})
     except BundleError:
         raise
     except Exception as err:  # pandas/pyarrow raise many kinds for a broken file
-        raise BundleError([Problem(f"cannot read the table: {type(err).__name__}: "
-                                   f"{str(err).splitlines()[0] if str(err) else ''}. Expected "
-                                   f"a CSV or Parquet file with columns t, id, x, y[, theta].",
-                                   file=file)], source=str(path)) from None
+        raise BundleError(
+            [
+                Problem(
+                    f"cannot read the table: {type(err).__name__}: "
+                    f"{str(err).splitlines()[0] if str(err) else ''}. Expected "
+                    f"a CSV or Parquet file with columns t, id, x, y[, theta].",
+                    file=file,
+                )
+            ],
+            source=str(path),
+        ) from None
 
 
 def _numeric(table: pd.DataFrame, file: str, problems: list[Problem]) -> dict:
@@ -60,8 +69,14 @@ def _numeric(table: pd.DataFrame, file: str, problems: list[Problem]) -> dict:
         if c == "theta":
             bad = np.flatnonzero(table[c].notna().to_numpy() & ~np.isfinite(values))
         for row in bad[:5]:
-            problems.append(Problem(f"{table[c].iloc[row]!r} is not a finite number.",
-                                    file=file, column=c, row=int(row)))
+            problems.append(
+                Problem(
+                    f"{table[c].iloc[row]!r} is not a finite number.",
+                    file=file,
+                    column=c,
+                    row=int(row),
+                )
+            )
         cols[c] = values
     return cols
 
@@ -82,19 +97,35 @@ def read_table_run(path: str | os.PathLike, mapping: RecordingMapping) -> Run:
     problems: list[Problem] = []
     missing = [c for c in TABLE_COLUMNS if c not in table.columns]
     if missing:
-        raise BundleError([Problem(f"missing column(s) {', '.join(missing)}; the table has "
-                                   f"{', '.join(map(str, table.columns))}.", file=file)],
-                          source=str(p))
+        raise BundleError(
+            [
+                Problem(
+                    f"missing column(s) {', '.join(missing)}; the table has "
+                    f"{', '.join(map(str, table.columns))}.",
+                    file=file,
+                )
+            ],
+            source=str(p),
+        )
     cols = _numeric(table, file, problems)
     ids = table["id"].astype(str).str.strip().to_numpy()
     for role, source in (("robot", mapping.robot), ("human", mapping.human)):
         if source.id is None:
-            problems.append(Problem(f"a table needs {role}.id in the mapping (the track id "
-                                    f"of the {role}).", file=file))
+            problems.append(
+                Problem(
+                    f"a table needs {role}.id in the mapping (the track id of the {role}).",
+                    file=file,
+                )
+            )
         elif source.id not in set(ids):
             shown = ", ".join(sorted(set(ids))[:10])
-            problems.append(Problem(f"{role}.id {source.id!r} is not in column id (ids: "
-                                    f"{shown}).", file=file, column="id"))
+            problems.append(
+                Problem(
+                    f"{role}.id {source.id!r} is not in column id (ids: {shown}).",
+                    file=file,
+                    column="id",
+                )
+            )
     if problems:
         raise BundleError(problems, source=str(p))
     t_ns = np.round(cols["t"] * _NS).astype(np.int64)
@@ -111,14 +142,26 @@ def read_table_run(path: str | os.PathLike, mapping: RecordingMapping) -> Run:
         c.vy.frombytes(nan)
         track, backwards = c.track()
         for before, after in backwards[:3]:
-            problems.append(Problem(f"time goes backwards in track {key}: t={after / _NS:g} "
-                                    f"after t={before / _NS:g}.", file=file, column="t"))
+            problems.append(
+                Problem(
+                    f"time goes backwards in track {key}: t={after / _NS:g} "
+                    f"after t={before / _NS:g}.",
+                    file=file,
+                    column="t",
+                )
+            )
         tracks[key] = track
     if problems:
         raise BundleError(problems, source=str(p))
     assert mapping.robot.id is not None and mapping.human.id is not None  # else a problem
     robot, human = tracks.pop(mapping.robot.id), tracks.pop(mapping.human.id)
-    return Run(name=file, t0_ns=int(t_ns.min()), end_ns=int(t_ns.max()),
-               robot=PoseStream(label=f"track {mapping.robot.id}", track=robot),
-               human=PoseStream(label=f"track {mapping.human.id}", track=human),
-               agents=tracks, goal=None, scene_map=None)
+    return Run(
+        name=file,
+        t0_ns=int(t_ns.min()),
+        end_ns=int(t_ns.max()),
+        robot=PoseStream(label=f"track {mapping.robot.id}", track=robot),
+        human=PoseStream(label=f"track {mapping.human.id}", track=human),
+        agents=tracks,
+        goal=None,
+        scene_map=None,
+    )

@@ -65,8 +65,9 @@ class TfTree:
                     queue.append(step[1])
         return None
 
-    def lookup(self, steps: list[tuple[str, str, bool]], grid_ns: np.ndarray,
-               max_gap_ns: int) -> Sampled:
+    def lookup(
+        self, steps: list[tuple[str, str, bool]], grid_ns: np.ndarray, max_gap_ns: int
+    ) -> Sampled:
         """The child's pose in the parent frame at ``grid_ns`` through ``steps`` (from
         :meth:`chain`); a grid time is ``OK`` only where every dynamic transform is."""
         m = len(grid_ns)
@@ -87,5 +88,6 @@ class TfTree:
         if not (len(steps) == 1 and steps[0][2]):  # one forward transform: as recorded
             theta = (theta + np.pi) % (2.0 * np.pi) - np.pi
         bad = status != OK
-        return Sampled(np.where(bad, np.nan, x), np.where(bad, np.nan, y),
-                       np.where(bad, np.nan, theta), status)
+        return Sampled(
+            np.where(bad, np.nan, x), np.where(bad, np.nan, y), np.where(bad, np.nan, theta), status
+        )

@@ -15,8 +15,19 @@ import numpy as np
 
 from ...geometry import wrap_angle
 
-__all__ = ["Track", "Sampled", "OK", "BEFORE", "AFTER", "GAP", "track_from_samples",
-           "headings", "resample", "compose", "invert"]
+__all__ = [
+    "Track",
+    "Sampled",
+    "OK",
+    "BEFORE",
+    "AFTER",
+    "GAP",
+    "track_from_samples",
+    "headings",
+    "resample",
+    "compose",
+    "invert",
+]
 
 #: Status of one grid time in :class:`Sampled`.
 OK, BEFORE, AFTER, GAP = 0, 1, 2, 3

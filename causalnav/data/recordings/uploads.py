@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from ...exceptions import BundleError, Problem
 from ..files import _open_zip
@@ -54,10 +54,16 @@ def stage_upload(data: bytes, name: str, folder: str | os.PathLike) -> Path:
     name = _safe_name(name)
     suffix = Path(name).suffix.lower()
     if suffix not in UPLOAD_SUFFIXES:
-        raise BundleError([Problem(
-            f"{name!r} is not a recording causalnav reads: expected a ROS 1 .bag, a ROS 2 "
-            f".db3 or .mcap file, or a .zip of a ROS 2 bag folder (metadata.yaml and its "
-            f"storage files); got {suffix or 'no extension'}.")], source=name)
+        raise BundleError(
+            [
+                Problem(
+                    f"{name!r} is not a recording causalnav reads: expected a ROS 1 .bag, a ROS 2 "
+                    f".db3 or .mcap file, or a .zip of a ROS 2 bag folder (metadata.yaml and its "
+                    f"storage files); got {suffix or 'no extension'}."
+                )
+            ],
+            source=name,
+        )
     folder = Path(folder)
     if suffix != ".zip":
         path = folder / name
@@ -66,11 +72,18 @@ def stage_upload(data: bytes, name: str, folder: str | os.PathLike) -> Path:
     files = _open_zip(data, name)
     members = sorted(files.members)
     if "metadata.yaml" not in members or any("/" in m for m in members):
-        raise BundleError([Problem(
-            f"{name!r} does not hold one ROS 2 bag folder: expected metadata.yaml and the "
-            f"storage files (.db3 or .mcap) side by side, got {members[:6]}"
-            + (" ..." if len(members) > 6 else "") + ". Zip the bag folder itself, e.g. "
-            "'zip -r run1.zip run1'.")], source=name)
+        raise BundleError(
+            [
+                Problem(
+                    f"{name!r} does not hold one ROS 2 bag folder: expected metadata.yaml and the "
+                    f"storage files (.db3 or .mcap) side by side, got {members[:6]}"
+                    + (" ..." if len(members) > 6 else "")
+                    + ". Zip the bag folder itself, e.g. "
+                    "'zip -r run1.zip run1'."
+                )
+            ],
+            source=name,
+        )
     bag = folder / Path(name).stem
     bag.mkdir()
     for member in members:
@@ -90,8 +103,13 @@ def list_upload(data: bytes, name: str) -> BagListing:
         return list_topics(stage_upload(data, name, tmp))
 
 
-def import_upload(recordings: Sequence[tuple[bytes, str]], ratings: bytes,
-                  mapping: str, *, ratings_name: str = "ratings.csv") -> Bundle:
+def import_upload(
+    recordings: Sequence[tuple[bytes, str]],
+    ratings: bytes,
+    mapping: str,
+    *,
+    ratings_name: str = "ratings.csv",
+) -> Bundle:
     """:func:`~causalnav.data.recordings.import_bags` of uploaded recordings.
 
     Parameters

@@ -24,8 +24,17 @@ from ..._random import check_random_state
 from .tracks import compose, invert
 from .types import typestore
 
-__all__ = ["FORMATS", "SAMPLE_MAPPING", "MessageBuilder", "messages_for", "window_messages",
-           "write_bag", "bag_path", "ratings_frame", "write_samples_bag"]
+__all__ = [
+    "FORMATS",
+    "SAMPLE_MAPPING",
+    "MessageBuilder",
+    "messages_for",
+    "window_messages",
+    "write_bag",
+    "bag_path",
+    "ratings_frame",
+    "write_samples_bag",
+]
 
 BASE_S = 1000.0
 SPACING_S = 10.0
@@ -51,8 +60,9 @@ class MessageBuilder:
         return self.Header(stamp=t, frame_id=frame)
 
     def quat(self, yaw: float):
-        return self.T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(yaw / 2),
-                                                       w=math.cos(yaw / 2))
+        return self.T["geometry_msgs/msg/Quaternion"](
+            x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2)
+        )
 
     def point(self, x, y, z=0.0):
         return self.T["geometry_msgs/msg/Point"](x=float(x), y=float(y), z=float(z))
@@ -60,26 +70,41 @@ class MessageBuilder:
     def tf(self, items):
         """items: (ns, parent, child, x, y, yaw)."""
         T = self.T
-        trs = [T["geometry_msgs/msg/TransformStamped"](
-            header=self.header(ns, parent), child_frame_id=child,
-            transform=T["geometry_msgs/msg/Transform"](
-                translation=T["geometry_msgs/msg/Vector3"](x=float(x), y=float(y), z=0.0),
-                rotation=self.quat(th))) for ns, parent, child, x, y, th in items]
+        trs = [
+            T["geometry_msgs/msg/TransformStamped"](
+                header=self.header(ns, parent),
+                child_frame_id=child,
+                transform=T["geometry_msgs/msg/Transform"](
+                    translation=T["geometry_msgs/msg/Vector3"](x=float(x), y=float(y), z=0.0),
+                    rotation=self.quat(th),
+                ),
+            )
+            for ns, parent, child, x, y, th in items
+        ]
         return T["tf2_msgs/msg/TFMessage"](transforms=trs)
 
     def people(self, ns, persons):
         """persons: (name, x, y, theta)."""
         P = self.T["people_msgs/msg/Person"]
-        out = [P(name=name, position=self.point(x, y),
-                 velocity=self.point(math.cos(th), math.sin(th)), reliability=1.0,
-                 tagnames=[], tags=[]) for name, x, y, th in persons]
+        out = [
+            P(
+                name=name,
+                position=self.point(x, y),
+                velocity=self.point(math.cos(th), math.sin(th)),
+                reliability=1.0,
+                tagnames=[],
+                tags=[],
+            )
+            for name, x, y, th in persons
+        ]
         return self.T["people_msgs/msg/People"](header=self.header(ns), people=out)
 
     def pose_stamped(self, ns, x, y, th=0.0):
         T = self.T
         return T["geometry_msgs/msg/PoseStamped"](
-            header=self.header(ns), pose=T["geometry_msgs/msg/Pose"](
-                position=self.point(x, y), orientation=self.quat(th)))
+            header=self.header(ns),
+            pose=T["geometry_msgs/msg/Pose"](position=self.point(x, y), orientation=self.quat(th)),
+        )
 
     def grid(self, ns, occupancy_map):
         T = self.T
@@ -87,16 +112,22 @@ class MessageBuilder:
         h, w = occ.shape
         ox, oy, oyaw = occupancy_map.origin
         info = T["nav_msgs/msg/MapMetaData"](
-            map_load_time=self.Time(sec=0, nanosec=0), resolution=float(
-                occupancy_map.resolution), width=w, height=h,
-            origin=T["geometry_msgs/msg/Pose"](position=self.point(ox, oy),
-                                               orientation=self.quat(oyaw)))
-        return T["nav_msgs/msg/OccupancyGrid"](header=self.header(ns), info=info,
-                                               data=occ.astype(np.int8).ravel())
+            map_load_time=self.Time(sec=0, nanosec=0),
+            resolution=float(occupancy_map.resolution),
+            width=w,
+            height=h,
+            origin=T["geometry_msgs/msg/Pose"](
+                position=self.point(ox, oy), orientation=self.quat(oyaw)
+            ),
+        )
+        return T["nav_msgs/msg/OccupancyGrid"](
+            header=self.header(ns), info=info, data=occ.astype(np.int8).ravel()
+        )
 
 
-def window_messages(episodes: pd.DataFrame, m: MessageBuilder, rng, scene_map=None,
-                    times: str = "exact"):
+def window_messages(
+    episodes: pd.DataFrame, m: MessageBuilder, rng, scene_map=None, times: str = "exact"
+):
     """Yield ``(topic, msgtype, log_ns, msg)`` for the samples of ``episodes`` in time order.
 
     ``times="exact"``: stamps at the bundle's frame times; else the frames are taken as
@@ -104,36 +135,62 @@ def window_messages(episodes: pd.DataFrame, m: MessageBuilder, rng, scene_map=No
     """
     out = []
     base = round(BASE_S * _NS)
-    out.append(("/tf_static", "tf2_msgs/msg/TFMessage", base - _NS,
-                m.tf([(base - _NS, "map", "odom", *ODOM)])))
+    out.append(
+        (
+            "/tf_static",
+            "tf2_msgs/msg/TFMessage",
+            base - _NS,
+            m.tf([(base - _NS, "map", "odom", *ODOM)]),
+        )
+    )
     if scene_map is not None:
-        out.append(("/map", "nav_msgs/msg/OccupancyGrid", base - _NS, m.grid(base - _NS,
-                                                                              scene_map)))
-    agents = sorted({c[6:-2] for c in episodes.columns
-                     if c.startswith("agent_") and c.endswith("_x")})
+        out.append(
+            ("/map", "nav_msgs/msg/OccupancyGrid", base - _NS, m.grid(base - _NS, scene_map))
+        )
+    agents = sorted(
+        {c[6:-2] for c in episodes.columns if c.startswith("agent_") and c.endswith("_x")}
+    )
     for i, (_sid, s) in enumerate(episodes.groupby("sample_id", sort=False)):
         start = base + round(i * SPACING_S * _NS)
         g = s.iloc[0]
-        out.append(("/move_base_simple/goal", "geometry_msgs/msg/PoseStamped",
-                    start - _NS // 2, m.pose_stamped(start - _NS // 2, g.goal_x, g.goal_y)))
+        out.append(
+            (
+                "/move_base_simple/goal",
+                "geometry_msgs/msg/PoseStamped",
+                start - _NS // 2,
+                m.pose_stamped(start - _NS // 2, g.goal_x, g.goal_y),
+            )
+        )
         odom = invert(tuple(np.array([v]) for v in ODOM))
         row: Any  # float columns (pandas-stubs types a row's fields as any scalar)
         for row in s.itertuples(index=False):
             ns = start + round(row.t * _NS)
-            rx, ry, rth = (float(a[0]) for a in compose(
-                odom, (np.array([row.robot_x]), np.array([row.robot_y]),
-                       np.array([row.robot_theta]))))
+            rx, ry, rth = (
+                float(a[0])
+                for a in compose(
+                    odom,
+                    (np.array([row.robot_x]), np.array([row.robot_y]), np.array([row.robot_theta])),
+                )
+            )
             jitter = int(rng.integers(0, 3_000_000))
-            out.append(("/tf", "tf2_msgs/msg/TFMessage", ns + jitter,
-                        m.tf([(ns, "odom", "base_link", rx, ry, rth)])))
+            out.append(
+                (
+                    "/tf",
+                    "tf2_msgs/msg/TFMessage",
+                    ns + jitter,
+                    m.tf([(ns, "odom", "base_link", rx, ry, rth)]),
+                )
+            )
             persons = [("human", row.human_x, row.human_y, row.human_theta)]
             for k in agents:
                 x = getattr(row, f"agent_{k}_x")
                 if not math.isnan(x):
-                    persons.append((k, x, getattr(row, f"agent_{k}_y"),
-                                    getattr(row, f"agent_{k}_theta")))
-            out.append(("/people", "people_msgs/msg/People", ns + jitter + 1000,
-                        m.people(ns, persons)))
+                    persons.append(
+                        (k, x, getattr(row, f"agent_{k}_y"), getattr(row, f"agent_{k}_theta"))
+                    )
+            out.append(
+                ("/people", "people_msgs/msg/People", ns + jitter + 1000, m.people(ns, persons))
+            )
     out.sort(key=lambda item: item[2])
     return out
 
@@ -176,9 +233,17 @@ def ratings_frame(episodes: pd.DataFrame, bag: str) -> pd.DataFrame:
     rows = []
     for i, (sid, s) in enumerate(episodes.groupby("sample_id", sort=False)):
         g = s.iloc[0]
-        rows.append({"participant_id": g.participant_id, "sample_id": sid, "bag": bag,
-                     "start": BASE_S + i * SPACING_S, "competence": int(g.competence),
-                     "intention": int(g.intention), "surprise": int(g.surprise)})
+        rows.append(
+            {
+                "participant_id": g.participant_id,
+                "sample_id": sid,
+                "bag": bag,
+                "start": BASE_S + i * SPACING_S,
+                "competence": int(g.competence),
+                "intention": int(g.intention),
+                "surprise": int(g.surprise),
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -194,8 +259,14 @@ SAMPLE_MAPPING = {
 }
 
 
-def write_samples_bag(episodes: pd.DataFrame, folder: str | os.PathLike, name: str = "run",
-                      fmt: str = "mcap", scene_map=None, random_state=0) -> Path:
+def write_samples_bag(
+    episodes: pd.DataFrame,
+    folder: str | os.PathLike,
+    name: str = "run",
+    fmt: str = "mcap",
+    scene_map=None,
+    random_state=0,
+) -> Path:
     """Write the samples of ``episodes`` as one bag, with its ratings sheet and mapping.
 
     Parameters
@@ -221,8 +292,7 @@ def write_samples_bag(episodes: pd.DataFrame, folder: str | os.PathLike, name: s
     if fmt not in FORMATS:
         from ...exceptions import ConfigError
 
-        raise ConfigError(f"fmt={fmt!r}: expected one of {', '.join(FORMATS)}.",
-                          params=("fmt",))
+        raise ConfigError(f"fmt={fmt!r}: expected one of {', '.join(FORMATS)}.", params=("fmt",))
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     rng = check_random_state(random_state)

@@ -11,10 +11,10 @@ from .config import BEHAVIOURS, FollowerStyle, SimulatorConfig
 from .dynamics import simulate_follower
 from .rater import CueWeights, HiddenRater, Latent, ParticipantEffects, PerceptionCues, Rating
 from .simulator import (
-                        SimulatedParticipant,
-                        participants_from_bundle,
-                        sample_behaviours,
-                        simulate_bundle,
+    SimulatedParticipant,
+    participants_from_bundle,
+    sample_behaviours,
+    simulate_bundle,
 )
 from .warehouse import generate_warehouse
 

@@ -1,10 +1,10 @@
-"""Simulator configuration and follower styles.
-"""
+"""Simulator configuration and follower styles."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -24,8 +24,7 @@ __all__ = [
 
 
 #: The scripted robot behaviours, in the order used for ``behaviour_weights``.
-BEHAVIOURS = ("direct", "hesitate", "stop", "rotate_away", "spin", "back_up", "detour",
-              "oscillate")
+BEHAVIOURS = ("direct", "hesitate", "stop", "rotate_away", "spin", "back_up", "detour", "oscillate")
 
 N_AGENT_SLOTS = 4  # agent_0 .. agent_3 columns: up to 4 pedestrians per sample
 
@@ -39,8 +38,7 @@ _POSE_DECIMALS = 3
 
 def _stream(seed: int, *key: int) -> np.random.Generator:
     """The independent generator for ``(seed, key)``; never the global RNG."""
-    return check_random_state(np.random.default_rng(np.random.SeedSequence(seed,
-                                                                           spawn_key=key)))
+    return check_random_state(np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key)))
 
 
 def _check(ok: bool, message: str) -> None:
@@ -52,8 +50,7 @@ def _from_fields(cls, d: Mapping[str, Any], what: str):
     """``cls(**d)`` for a dataclass, refusing keys that are not its fields."""
     known = {f.name for f in fields(cls)}
     unknown = sorted(set(d) - known)
-    _check(not unknown, f"unknown {what} keys {unknown}; expected a subset of "
-                        f"{sorted(known)}.")
+    _check(not unknown, f"unknown {what} keys {unknown}; expected a subset of {sorted(known)}.")
     return cls(**dict(d))
 
 
@@ -65,9 +62,16 @@ def _from_fields(cls, d: Mapping[str, Any], what: str):
 # epsilon = 0.9, m = 5 solves most held-out samples predicted low: more ``stop`` and
 # ``hesitate`` (mid behaviours one interval path away from driving on), fewer detours and
 # back-ups (they spread samples over sparse position clusters); docs/simulator.md.
-_DEFAULT_BEHAVIOUR_WEIGHTS = (("direct", 0.24), ("hesitate", 0.14), ("stop", 0.18),
-                              ("rotate_away", 0.09), ("spin", 0.07), ("back_up", 0.08),
-                              ("detour", 0.08), ("oscillate", 0.12))
+_DEFAULT_BEHAVIOUR_WEIGHTS = (
+    ("direct", 0.24),
+    ("hesitate", 0.14),
+    ("stop", 0.18),
+    ("rotate_away", 0.09),
+    ("spin", 0.07),
+    ("back_up", 0.08),
+    ("detour", 0.08),
+    ("oscillate", 0.12),
+)
 
 
 @dataclass(frozen=True)
@@ -219,49 +223,88 @@ class SimulatorConfig:
                     v = tuple(v)
                 object.__setattr__(self, f.name, v)
         if isinstance(self.behaviour_weights, Mapping):
-            object.__setattr__(self, "behaviour_weights",
-                               tuple((str(n), float(w)) for n, w in self.behaviour_weights.items()))
+            object.__setattr__(
+                self,
+                "behaviour_weights",
+                tuple((str(n), float(w)) for n, w in self.behaviour_weights.items()),
+            )
         self._validate()
 
     def _validate(self) -> None:
         check_int("n_scenes", self.n_scenes, low=1, high=26, hint="scenes are named a..z")
-        _check(self.window_s > 0 and self.frame_rate_hz > 0,
-               f"window_s and frame_rate_hz must be > 0; got {self.window_s!r}, "
-               f"{self.frame_rate_hz!r}.")
+        _check(
+            self.window_s > 0 and self.frame_rate_hz > 0,
+            f"window_s and frame_rate_hz must be > 0; got {self.window_s!r}, "
+            f"{self.frame_rate_hz!r}.",
+        )
         n = self.window_s * self.frame_rate_hz
-        _check(abs(n - round(n)) < 1e-9 and round(n) >= 1,
-               f"window_s * frame_rate_hz must be a whole number of frame periods; got "
-               f"{self.window_s} s * {self.frame_rate_hz} Hz = {n}.")
+        _check(
+            abs(n - round(n)) < 1e-9 and round(n) >= 1,
+            f"window_s * frame_rate_hz must be a whole number of frame periods; got "
+            f"{self.window_s} s * {self.frame_rate_hz} Hz = {n}.",
+        )
         check_int("substeps", self.substeps, low=1)
-        for name in ("map_resolution_m", "robot_max_speed_mps", "robot_max_omega_rps",
-                     "robot_max_accel_mps2", "robot_max_alpha_rps2", "robot_radius_m",
-                     "agent_relaxation_s", "follower_relaxation_s", "agent_radius_m",
-                     "agent_repulsion_range_m", "wall_repulsion_range_m", "heading_gain_per_s"):
+        for name in (
+            "map_resolution_m",
+            "robot_max_speed_mps",
+            "robot_max_omega_rps",
+            "robot_max_accel_mps2",
+            "robot_max_alpha_rps2",
+            "robot_radius_m",
+            "agent_relaxation_s",
+            "follower_relaxation_s",
+            "agent_radius_m",
+            "agent_repulsion_range_m",
+            "wall_repulsion_range_m",
+            "heading_gain_per_s",
+        ):
             check_interval(name, getattr(self, name), low=0, expected="a positive number")
-        for name in ("shelf_length_m", "shelf_width_m", "aisle_width_m", "cross_aisle_m",
-                     "margin_m", "shelf_rows", "shelf_columns", "n_posts", "n_wall_stubs",
-                     "start_goal_distance_m", "cruise_speed_mps", "follower_gap_m",
-                     "follower_lag_s", "follower_gain_per_s", "follower_max_speed_mps",
-                     "agent_spawn_radius_m"):
+        for name in (
+            "shelf_length_m",
+            "shelf_width_m",
+            "aisle_width_m",
+            "cross_aisle_m",
+            "margin_m",
+            "shelf_rows",
+            "shelf_columns",
+            "n_posts",
+            "n_wall_stubs",
+            "start_goal_distance_m",
+            "cruise_speed_mps",
+            "follower_gap_m",
+            "follower_lag_s",
+            "follower_gain_per_s",
+            "follower_max_speed_mps",
+            "agent_spawn_radius_m",
+        ):
             v = getattr(self, name)
-            _check(isinstance(v, tuple) and len(v) == 2 and 0 <= v[0] <= v[1],
-                   f"{name} must be a range (low, high) with 0 <= low <= high; got {v!r}.")
-        _check(self.cruise_speed_mps[1] <= self.robot_max_speed_mps,
-               f"cruise_speed_mps {self.cruise_speed_mps} exceeds robot_max_speed_mps "
-               f"{self.robot_max_speed_mps}.")
+            _check(
+                isinstance(v, tuple) and len(v) == 2 and 0 <= v[0] <= v[1],
+                f"{name} must be a range (low, high) with 0 <= low <= high; got {v!r}.",
+            )
+        _check(
+            self.cruise_speed_mps[1] <= self.robot_max_speed_mps,
+            f"cruise_speed_mps {self.cruise_speed_mps} exceeds robot_max_speed_mps "
+            f"{self.robot_max_speed_mps}.",
+        )
         names = [n for n, _ in self.behaviour_weights]
         unknown = sorted(set(names) - set(BEHAVIOURS))
-        _check(not unknown and len(set(names)) == len(names),
-               f"behaviour_weights names must be distinct and among {BEHAVIOURS}; got "
-               f"{names}.")
+        _check(
+            not unknown and len(set(names)) == len(names),
+            f"behaviour_weights names must be distinct and among {BEHAVIOURS}; got {names}.",
+        )
         w = [wt for _, wt in self.behaviour_weights]
-        _check(all(x >= 0 for x in w) and sum(w) > 0,
-               f"behaviour_weights must be >= 0 and not all zero; got {w}.")
-        _check(len(self.agent_count_weights) == N_AGENT_SLOTS + 1
-               and all(x >= 0 for x in self.agent_count_weights)
-               and sum(self.agent_count_weights) > 0,
-               f"agent_count_weights must be {N_AGENT_SLOTS + 1} non-negative weights "
-               f"(P of 0..{N_AGENT_SLOTS} pedestrians); got {self.agent_count_weights!r}.")
+        _check(
+            all(x >= 0 for x in w) and sum(w) > 0,
+            f"behaviour_weights must be >= 0 and not all zero; got {w}.",
+        )
+        _check(
+            len(self.agent_count_weights) == N_AGENT_SLOTS + 1
+            and all(x >= 0 for x in self.agent_count_weights)
+            and sum(self.agent_count_weights) > 0,
+            f"agent_count_weights must be {N_AGENT_SLOTS + 1} non-negative weights "
+            f"(P of 0..{N_AGENT_SLOTS} pedestrians); got {self.agent_count_weights!r}.",
+        )
         for name in ("start_aligned_prob", "agent_standing_prob", "agent_anisotropy"):
             v = getattr(self, name)
             _check(0.0 <= v <= 1.0, f"{name} must be in [0, 1]; got {v!r}.")
@@ -299,7 +342,7 @@ class SimulatorConfig:
         return out
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> "SimulatorConfig":
+    def from_dict(cls, d: Mapping[str, Any]) -> SimulatorConfig:
         """Inverse of :meth:`to_dict`; unknown keys raise ConfigError."""
         return _from_fields(cls, d, "simulator config")
 
@@ -339,17 +382,19 @@ class FollowerStyle:
 
 
 def _draw_follower_style(rng: np.random.Generator, cfg: SimulatorConfig) -> FollowerStyle:
-    return FollowerStyle(gap_m=float(rng.uniform(*cfg.follower_gap_m)),
-                         lag_s=float(rng.uniform(*cfg.follower_lag_s)),
-                         gain_per_s=float(rng.uniform(*cfg.follower_gain_per_s)),
-                         max_speed_mps=float(rng.uniform(*cfg.follower_max_speed_mps)),
-                         noise_mps=cfg.follower_noise_mps,
-                         relaxation_s=cfg.follower_relaxation_s,
-                         radius_m=cfg.follower_radius_m,
-                         min_distance_m=cfg.follower_min_distance_m)
+    return FollowerStyle(
+        gap_m=float(rng.uniform(*cfg.follower_gap_m)),
+        lag_s=float(rng.uniform(*cfg.follower_lag_s)),
+        gain_per_s=float(rng.uniform(*cfg.follower_gain_per_s)),
+        max_speed_mps=float(rng.uniform(*cfg.follower_max_speed_mps)),
+        noise_mps=cfg.follower_noise_mps,
+        relaxation_s=cfg.follower_relaxation_s,
+        radius_m=cfg.follower_radius_m,
+        min_distance_m=cfg.follower_min_distance_m,
+    )
 
 
-def _simulator_provenance(bundle: "Bundle") -> Mapping[str, Any]:
+def _simulator_provenance(bundle: Bundle) -> Mapping[str, Any]:
     prov = getattr(bundle.meta, "provenance", None) or {}
     sim = prov.get("simulator") if isinstance(prov, Mapping) else None
     where = getattr(bundle, "source", "") or getattr(bundle.meta, "name", "the bundle")
@@ -358,5 +403,6 @@ def _simulator_provenance(bundle: "Bundle") -> Mapping[str, Any]:
             f"{where}: this bundle was not made by causalnav's simulator (its dataset.yaml "
             f"has no provenance.simulator with a seed and rater), so it has no hidden rater. "
             f"The simulated user study and follower re-simulation need a simulated bundle, "
-            f"e.g. one made by simulate_bundle (or the simulate command).")
+            f"e.g. one made by simulate_bundle (or the simulate command)."
+        )
     return sim

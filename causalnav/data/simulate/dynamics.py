@@ -1,11 +1,11 @@
-"""Robot, follower and agent motion: the episodes integrated in time.
-"""
+"""Robot, follower and agent motion: the episodes integrated in time."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import fields
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -21,8 +21,9 @@ __all__ = [
 ]
 
 
-def _draw_episode(rng: np.random.Generator, fields_: Sequence[_Field], cfg: SimulatorConfig,
-                  style: FollowerStyle) -> dict[str, Any]:
+def _draw_episode(
+    rng: np.random.Generator, fields_: Sequence[_Field], cfg: SimulatorConfig, style: FollowerStyle
+) -> dict[str, Any]:
     """Everything random about one episode, as scalars and small arrays."""
     n_sub = (cfg.n_frames - 1) * cfg.substeps
     dt = 1.0 / (cfg.frame_rate_hz * cfg.substeps)
@@ -58,9 +59,27 @@ def _draw_episode(rng: np.random.Generator, fields_: Sequence[_Field], cfg: Simu
     sign = 1.0 if rng.random() < 0.5 else -1.0
 
     spec: dict[str, Any] = dict(
-        behaviour=behaviour, scene=scene, x0=sx, y0=sy, th0=th0, v0=v0, gx=gx, gy=gy,
-        v_des=v_des, sign=sign, t_switch=0.0, aux_speed=0.0, aux_rate=0.0, osc_amp=0.0,
-        osc_freq=0.0, osc_phase=0.0, wpx=gx, wpy=gy, then_goto=0.0, gate=np.ones(n_sub))
+        behaviour=behaviour,
+        scene=scene,
+        x0=sx,
+        y0=sy,
+        th0=th0,
+        v0=v0,
+        gx=gx,
+        gy=gy,
+        v_des=v_des,
+        sign=sign,
+        t_switch=0.0,
+        aux_speed=0.0,
+        aux_rate=0.0,
+        osc_amp=0.0,
+        osc_freq=0.0,
+        osc_phase=0.0,
+        wpx=gx,
+        wpy=gy,
+        then_goto=0.0,
+        gate=np.ones(n_sub),
+    )
     name = BEHAVIOURS[behaviour]
     if name == "hesitate":
         spec["gate"] = _gate(rng, n_sub, dt)
@@ -68,8 +87,8 @@ def _draw_episode(rng: np.random.Generator, fields_: Sequence[_Field], cfg: Simu
         spec["t_switch"] = rng.uniform(0.0, 2.5)
     elif name == "rotate_away":
         spec["t_switch"] = rng.uniform(0.0, 2.0)
-        spec["aux_rate"] = rng.uniform(0.6, 1.0) * math.pi   # how far past the goal bearing
-        spec["aux_speed"] = rng.uniform(0.0, 0.3)            # creeping away after turning
+        spec["aux_rate"] = rng.uniform(0.6, 1.0) * math.pi  # how far past the goal bearing
+        spec["aux_speed"] = rng.uniform(0.0, 0.3)  # creeping away after turning
     elif name == "spin":
         spec["t_switch"] = rng.uniform(0.0, 1.5)
         spec["aux_rate"] = rng.uniform(0.8, cfg.robot_max_omega_rps)
@@ -86,8 +105,10 @@ def _draw_episode(rng: np.random.Generator, fields_: Sequence[_Field], cfg: Simu
         off = rng.uniform(2.0, 4.5)
         sides = np.array([sign, -sign])
         wx, wy = mx + sides * off * px, my + sides * off * py
-        ok = np.flatnonzero((fld.clearance_at(wx, wy) >= cfg.start_clearance_m)
-                            & _segments_clear(fld, sx, sy, wx, wy, los))
+        ok = np.flatnonzero(
+            (fld.clearance_at(wx, wy) >= cfg.start_clearance_m)
+            & _segments_clear(fld, sx, sy, wx, wy, los)
+        )
         if ok.size:
             spec["wpx"], spec["wpy"] = float(wx[ok[0]]), float(wy[ok[0]])
     elif name == "oscillate":
@@ -110,8 +131,11 @@ def _draw_episode(rng: np.random.Generator, fields_: Sequence[_Field], cfg: Simu
     spec.update(hx=hx, hy=hy, hth=hth, follower_noise=rng.standard_normal((n_sub, 2)))
 
     # Pedestrians: spawned around the robot, walking along a free ray to a far goal.
-    n_agents = int(rng.choice(N_AGENT_SLOTS + 1, p=np.asarray(cfg.agent_count_weights)
-                              / sum(cfg.agent_count_weights)))
+    n_agents = int(
+        rng.choice(
+            N_AGENT_SLOTS + 1, p=np.asarray(cfg.agent_count_weights) / sum(cfg.agent_count_weights)
+        )
+    )
     a_pos = np.full((N_AGENT_SLOTS, 2), np.nan)
     a_goal = np.full((N_AGENT_SLOTS, 2), np.nan)
     a_speed = np.zeros(N_AGENT_SLOTS)
@@ -135,10 +159,13 @@ def _draw_episode(rng: np.random.Generator, fields_: Sequence[_Field], cfg: Simu
         if ok.any() and not standing:
             p = np.where(ok, lengths, 0.0)
             i = int(rng.choice(16, p=p / p.sum()))
-            a_goal[k] = (ax + (lengths[i] - 0.5) * math.cos(angles[i]),
-                         ay + (lengths[i] - 0.5) * math.sin(angles[i]))
-            a_speed[k] = float(np.clip(rng.normal(cfg.agent_desired_speed_mps,
-                                                  cfg.agent_speed_sd_mps), 0.8, 1.8))
+            a_goal[k] = (
+                ax + (lengths[i] - 0.5) * math.cos(angles[i]),
+                ay + (lengths[i] - 0.5) * math.sin(angles[i]),
+            )
+            a_speed[k] = float(
+                np.clip(rng.normal(cfg.agent_desired_speed_mps, cfg.agent_speed_sd_mps), 0.8, 1.8)
+            )
         else:
             a_goal[k] = (ax, ay)
         a_pos[k] = (ax, ay)
@@ -155,6 +182,7 @@ def _stack(specs: Sequence[dict[str, Any]]) -> dict[str, np.ndarray]:
 # =========================================================================================
 # Dynamics (batched over samples of one scene; every operation is elementwise per sample)
 # =========================================================================================
+
 
 def _goto(x, y, th, tx, ty, v_des, cfg: SimulatorConfig):
     """Unicycle pursuit of a point: turn toward it, drive when roughly facing it."""
@@ -194,8 +222,9 @@ def _integrate_robot(s: dict[str, np.ndarray], fld: _Field, cfg: SimulatorConfig
         v_away = s["aux_speed"] * np.maximum(np.cos(err_away), 0.0) ** 3
         w_away = cfg.heading_gain_per_s * err_away
 
-        osc_target = (np.arctan2(gy - y, gx - x)
-                      + s["osc_amp"] * np.sin(2 * np.pi * s["osc_freq"] * t + s["osc_phase"]))
+        osc_target = np.arctan2(gy - y, gx - x) + s["osc_amp"] * np.sin(
+            2 * np.pi * s["osc_freq"] * t + s["osc_phase"]
+        )
         w_osc = cfg.heading_gain_per_s * _wrap(osc_target - th)
         near_goal = np.hypot(gx - x, gy - y) < cfg.arrive_radius_m
         v_osc = np.where(near_goal, 0.0, 0.7 * v_des)
@@ -207,10 +236,14 @@ def _integrate_robot(s: dict[str, np.ndarray], fld: _Field, cfg: SimulatorConfig
             "hesitate": (vg * s["gate"][:, k], wg),
             "stop": (np.where(before, vg, 0.0), np.where(before, wg, 0.0)),
             "rotate_away": (np.where(before, vg, v_away), np.where(before, wg, w_away)),
-            "spin": (np.where(before, vg, s["aux_speed"]),
-                     np.where(before, wg, sign * s["aux_rate"])),
-            "back_up": (np.where(before, -s["aux_speed"], np.where(goto_after, vg, 0.0)),
-                        np.where(before, sign * s["aux_rate"], np.where(goto_after, wg, 0.0))),
+            "spin": (
+                np.where(before, vg, s["aux_speed"]),
+                np.where(before, wg, sign * s["aux_rate"]),
+            ),
+            "back_up": (
+                np.where(before, -s["aux_speed"], np.where(goto_after, vg, 0.0)),
+                np.where(before, sign * s["aux_rate"], np.where(goto_after, wg, 0.0)),
+            ),
             "detour": (vg, wg),
             "oscillate": (v_osc, w_osc),
         }
@@ -222,8 +255,7 @@ def _integrate_robot(s: dict[str, np.ndarray], fld: _Field, cfg: SimulatorConfig
         v = np.clip(v, -cfg.robot_max_speed_mps, cfg.robot_max_speed_mps)
         w = w + np.clip(wc - w, -cfg.robot_max_alpha_rps2 * dt, cfg.robot_max_alpha_rps2 * dt)
         w = np.clip(w, -cfg.robot_max_omega_rps, cfg.robot_max_omega_rps)
-        x, y, moved = _move(fld, x, y, v * np.cos(th) * dt, v * np.sin(th) * dt,
-                            cfg.robot_radius_m)
+        x, y, moved = _move(fld, x, y, v * np.cos(th) * dt, v * np.sin(th) * dt, cfg.robot_radius_m)
         v = np.where(moved, v, 0.0)  # blocked: the robot stops and must accelerate again
         th = th + w * dt
         out[:, k + 1] = np.stack([x, y, th], axis=1)
@@ -246,9 +278,14 @@ def _move(fld: _Field | None, x, y, dx, dy, radius: float):
     return new_x, new_y, ok | ok_x | ok_y
 
 
-def _integrate_follower(t: np.ndarray, robot: np.ndarray, human0: np.ndarray,
-                        noise: np.ndarray, style: Mapping[str, np.ndarray],
-                        fld: _Field | None) -> np.ndarray:
+def _integrate_follower(
+    t: np.ndarray,
+    robot: np.ndarray,
+    human0: np.ndarray,
+    noise: np.ndarray,
+    style: Mapping[str, np.ndarray],
+    fld: _Field | None,
+) -> np.ndarray:
     """Follower poses, shape (B, n, 3), for robot poses (B, n, 3) on times t (n,).
 
     The follower walks toward the robot's trail point ``lag`` seconds back, at a speed set
@@ -273,14 +310,18 @@ def _integrate_follower(t: np.ndarray, robot: np.ndarray, human0: np.ndarray,
         to_robot = np.hypot(rx - hx, ry - hy)
         dxt, dyt = tx - hx, ty - hy
         dist_t = np.hypot(dxt, dyt)
-        speed = np.clip(style["gain_per_s"] * (to_robot - style["gap_m"]), 0.0,
-                        style["max_speed_mps"])
+        speed = np.clip(
+            style["gain_per_s"] * (to_robot - style["gap_m"]), 0.0, style["max_speed_mps"]
+        )
         speed = np.where(dist_t < 0.1, 0.0, speed)
         ux, uy = dxt / np.maximum(dist_t, 1e-9), dyt / np.maximum(dist_t, 1e-9)
         # A robot backing into the follower makes them step back rather than collide.
         too_close = to_robot < style["min_distance_m"]
-        back = np.clip(2.0 * style["gain_per_s"] * (style["min_distance_m"] - to_robot), 0.0,
-                       style["max_speed_mps"])
+        back = np.clip(
+            2.0 * style["gain_per_s"] * (style["min_distance_m"] - to_robot),
+            0.0,
+            style["max_speed_mps"],
+        )
         ax_, ay_ = (hx - rx) / np.maximum(to_robot, 1e-9), (hy - ry) / np.maximum(to_robot, 1e-9)
         want_x = np.where(too_close, back * ax_, speed * ux)
         want_y = np.where(too_close, back * ay_, speed * uy)
@@ -301,16 +342,21 @@ def _integrate_follower(t: np.ndarray, robot: np.ndarray, human0: np.ndarray,
     return out
 
 
-def _integrate_agents(s: dict[str, np.ndarray], robot: np.ndarray, human: np.ndarray,
-                      fld: _Field, cfg: SimulatorConfig) -> np.ndarray:
+def _integrate_agents(
+    s: dict[str, np.ndarray],
+    robot: np.ndarray,
+    human: np.ndarray,
+    fld: _Field,
+    cfg: SimulatorConfig,
+) -> np.ndarray:
     """Pedestrian poses (B, n, A, 3) by the social-force model; NaN for absent slots."""
     B, n = robot.shape[0], robot.shape[1]
     dt = 1.0 / (cfg.frame_rate_hz * cfg.substeps)
-    present = np.isfinite(s["agent_pos"][..., 0])                      # (B, A)
+    present = np.isfinite(s["agent_pos"][..., 0])  # (B, A)
     far = 1e6  # absent agents are parked far away, where every force is exactly 0
-    p = np.where(present[..., None], s["agent_pos"], far)              # (B, A, 2)
+    p = np.where(present[..., None], s["agent_pos"], far)  # (B, A, 2)
     goal = np.where(present[..., None], s["agent_goal"], far)
-    v0 = s["agent_speed"]                                               # (B, A)
+    v0 = s["agent_speed"]  # (B, A)
     d = goal - p
     dist = np.hypot(d[..., 0], d[..., 1])
     vel = v0[..., None] * d / np.maximum(dist, 1e-9)[..., None]
@@ -322,12 +368,13 @@ def _integrate_agents(s: dict[str, np.ndarray], robot: np.ndarray, human: np.nda
     for k in range(n - 1):
         d = goal - p
         dist = np.hypot(d[..., 0], d[..., 1])
-        desired = np.where((dist > 0.5)[..., None],
-                           v0[..., None] * d / np.maximum(dist, 1e-9)[..., None], 0.0)
+        desired = np.where(
+            (dist > 0.5)[..., None], v0[..., None] * d / np.maximum(dist, 1e-9)[..., None], 0.0
+        )
         force = (desired - vel) / cfg.agent_relaxation_s
         # others: every other agent, the robot and the follower (all with radius r)
         others = np.concatenate([p, robot[:, k, None, :2], human[:, k, None, :2]], axis=1)
-        diff = p[:, :, None, :] - others[:, None, :, :]                 # (B, A, A + 2, 2)
+        diff = p[:, :, None, :] - others[:, None, :, :]  # (B, A, A + 2, 2)
         dd = np.hypot(diff[..., 0], diff[..., 1])
         self_pair = np.zeros(dd.shape, dtype=bool)
         self_pair[:, :, :A] = eye
@@ -338,21 +385,25 @@ def _integrate_agents(s: dict[str, np.ndarray], robot: np.ndarray, human: np.nda
         ey = np.where(sp > 1e-6, vel[..., 1] / np.maximum(sp, 1e-9), np.sin(heading))
         cos_phi = -(nij[..., 0] * ex[..., None] + nij[..., 1] * ey[..., None])
         lam = cfg.agent_anisotropy
-        mag = (cfg.agent_repulsion_mps2 * np.exp((2 * r - dd) / cfg.agent_repulsion_range_m)
-               * (lam + (1 - lam) * (1 + cos_phi) / 2))
+        mag = (
+            cfg.agent_repulsion_mps2
+            * np.exp((2 * r - dd) / cfg.agent_repulsion_range_m)
+            * (lam + (1 - lam) * (1 + cos_phi) / 2)
+        )
         force = force + (mag[..., None] * nij).sum(axis=2)
         clr = fld.clearance_at(p[..., 0], p[..., 1], outside=np.inf)
         wx, wy = fld.normal_at(p[..., 0], p[..., 1])
-        wmag = cfg.wall_repulsion_mps2 * np.exp(np.minimum(
-            (r - clr) / cfg.wall_repulsion_range_m, 50.0))
+        wmag = cfg.wall_repulsion_mps2 * np.exp(
+            np.minimum((r - clr) / cfg.wall_repulsion_range_m, 50.0)
+        )
         force = force + np.stack([wmag * wx, wmag * wy], axis=-1)
         vel = vel + force * dt
         sp = np.hypot(vel[..., 0], vel[..., 1])
-        cap = np.minimum(1.0, cfg.agent_max_speed_factor * np.maximum(v0, 0.3)
-                         / np.maximum(sp, 1e-9))
+        cap = np.minimum(
+            1.0, cfg.agent_max_speed_factor * np.maximum(v0, 0.3) / np.maximum(sp, 1e-9)
+        )
         vel = vel * cap[..., None]
-        nx, ny, moved = _move(fld, p[..., 0], p[..., 1], vel[..., 0] * dt, vel[..., 1] * dt,
-                              r / 2)
+        nx, ny, moved = _move(fld, p[..., 0], p[..., 1], vel[..., 0] * dt, vel[..., 1] * dt, r / 2)
         vel = np.where(moved[..., None], vel, 0.0)
         p = np.where(present[..., None], np.stack([nx, ny], axis=-1), far)
         sp = np.hypot(vel[..., 0], vel[..., 1])
@@ -362,9 +413,14 @@ def _integrate_agents(s: dict[str, np.ndarray], robot: np.ndarray, human: np.nda
     return out
 
 
-def simulate_follower(t, robot_xytheta, human0, random_state: RandomState = None,
-                      params: FollowerStyle | None = None,
-                      occupancy_map: OccupancyMap | None = None) -> np.ndarray:
+def simulate_follower(
+    t,
+    robot_xytheta,
+    human0,
+    random_state: RandomState = None,
+    params: FollowerStyle | None = None,
+    occupancy_map: OccupancyMap | None = None,
+) -> np.ndarray:
     """Simulate the human follower behind a given robot trajectory.
 
     Used by counterfactual behaviour synthesis to re-simulate the follower for a changed
@@ -400,29 +456,45 @@ def simulate_follower(t, robot_xytheta, human0, random_state: RandomState = None
     robot = np.asarray(robot_xytheta, dtype=float)
     human0 = np.asarray(human0, dtype=float)
     if t.ndim != 1 or t.size < 2 or robot.shape != (t.size, 3) or human0.shape != (3,):
-        raise ConfigError(f"simulate_follower needs t of shape (n,), n >= 2, robot_xytheta of "
-                          f"shape (n, 3) and human0 of shape (3,); got {t.shape}, "
-                          f"{robot.shape} and {human0.shape}.")
-    if not (np.all(np.isfinite(t)) and np.all(np.diff(t) > 0) and np.all(np.isfinite(robot))
-            and np.all(np.isfinite(human0))):
+        raise ConfigError(
+            f"simulate_follower needs t of shape (n,), n >= 2, robot_xytheta of "
+            f"shape (n, 3) and human0 of shape (3,); got {t.shape}, "
+            f"{robot.shape} and {human0.shape}."
+        )
+    if not (
+        np.all(np.isfinite(t))
+        and np.all(np.diff(t) > 0)
+        and np.all(np.isfinite(robot))
+        and np.all(np.isfinite(human0))
+    ):
         raise ConfigError("simulate_follower needs finite values and strictly increasing t.")
     rng = check_random_state(random_state)
     style = params or FollowerStyle()
     # Refine to steps <= 0.1 s; 1e-9 keeps an exact 0.1 s interval from splitting in two.
     splits = np.maximum(np.ceil(np.diff(t) / 0.1 - 1e-9).astype(int), 1)
-    fine_t = np.concatenate([t[k] + (t[k + 1] - t[k]) * np.arange(m) / m
-                             for k, m in enumerate(splits)] + [t[-1:]])
+    fine_t = np.concatenate(
+        [t[k] + (t[k + 1] - t[k]) * np.arange(m) / m for k, m in enumerate(splits)] + [t[-1:]]
+    )
     idx = np.concatenate([[0], np.cumsum(splits)])
     theta = np.unwrap(robot[:, 2])
-    fine = np.stack([np.interp(fine_t, t, robot[:, 0]), np.interp(fine_t, t, robot[:, 1]),
-                     np.interp(fine_t, t, theta)], axis=1)
+    fine = np.stack(
+        [
+            np.interp(fine_t, t, robot[:, 0]),
+            np.interp(fine_t, t, robot[:, 1]),
+            np.interp(fine_t, t, theta),
+        ],
+        axis=1,
+    )
     noise = rng.standard_normal((fine_t.size - 1, 2))
     fld = _field(occupancy_map) if occupancy_map is not None else None
-    out = _integrate_follower(fine_t, fine[None], human0[None], noise[None],
-                              _style_arrays([style]), fld)
+    out = _integrate_follower(
+        fine_t, fine[None], human0[None], noise[None], _style_arrays([style]), fld
+    )
     return out[0, idx]
 
 
 def _style_arrays(styles: Sequence[FollowerStyle]) -> dict[str, np.ndarray]:
-    return {f.name: np.array([getattr(s, f.name) for s in styles], dtype=float)
-            for f in fields(FollowerStyle)}
+    return {
+        f.name: np.array([getattr(s, f.name) for s in styles], dtype=float)
+        for f in fields(FollowerStyle)
+    }

@@ -1,12 +1,12 @@
-"""The hidden rater model: perception cues -> competence/intention ratings (simulated).
-"""
+"""The hidden rater model: perception cues -> competence/intention ratings (simulated)."""
 
 from __future__ import annotations
 
 import math
 import re
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields
-from typing import TYPE_CHECKING, Any, Mapping, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import pandas as pd
@@ -54,8 +54,9 @@ class CueWeights:
     def score(self, cues: Mapping[str, np.ndarray]) -> np.ndarray:
         """``sum(weight_c * cue_c)`` (without the intercept), elementwise."""
         # (sum() starts from the int 0, which the first array term absorbs)
-        return cast(np.ndarray,
-                    sum(getattr(self, c) * np.asarray(cues[c], dtype=float) for c in CUES))
+        return cast(
+            np.ndarray, sum(getattr(self, c) * np.asarray(cues[c], dtype=float) for c in CUES)
+        )
 
 
 @dataclass(frozen=True)
@@ -128,18 +129,42 @@ class Rating:
 
 
 def _default_competence() -> CueWeights:
-    return CueWeights(intercept=-0.45, progress=1.8, alignment=1.0, spin=-1.2, stop=-1.0,
-                      pedestrians=-0.7, walls=-0.6, gap=-0.8)
+    return CueWeights(
+        intercept=-0.45,
+        progress=1.8,
+        alignment=1.0,
+        spin=-1.2,
+        stop=-1.0,
+        pedestrians=-0.7,
+        walls=-0.6,
+        gap=-0.8,
+    )
 
 
 def _default_intention() -> CueWeights:
-    return CueWeights(intercept=-0.6, progress=1.2, alignment=1.5, spin=-1.5, stop=-0.7,
-                      pedestrians=-0.4, walls=-0.3, gap=-0.5)
+    return CueWeights(
+        intercept=-0.6,
+        progress=1.2,
+        alignment=1.5,
+        spin=-1.5,
+        stop=-0.7,
+        pedestrians=-0.4,
+        walls=-0.3,
+        gap=-0.5,
+    )
 
 
 def _default_surprise() -> CueWeights:
-    return CueWeights(intercept=-0.6, progress=-0.3, alignment=-0.6, spin=1.5, stop=0.8,
-                      pedestrians=0.8, walls=0.4, gap=0.0)
+    return CueWeights(
+        intercept=-0.6,
+        progress=-0.3,
+        alignment=-0.6,
+        spin=1.5,
+        stop=0.8,
+        pedestrians=0.8,
+        walls=0.4,
+        gap=0.0,
+    )
 
 
 @dataclass(frozen=True)
@@ -210,18 +235,27 @@ class HiddenRater:
             if isinstance(v, Mapping):
                 object.__setattr__(self, name, _cue_weights_from(v, name))
         th = tuple(float(x) for x in self.thresholds)
-        _check(len(th) == 4 and all(a < b for a, b in zip(th, th[1:])),
-               f"thresholds must be 4 increasing cut points; got {self.thresholds!r}.")
+        _check(
+            len(th) == 4 and all(a < b for a, b in zip(th, th[1:])),
+            f"thresholds must be 4 increasing cut points; got {self.thresholds!r}.",
+        )
         object.__setattr__(self, "thresholds", th)
-        _check(self.noise_sd >= 0 and self.bias_sd >= 0 and self.sensitivity_log_sd >= 0,
-               "noise_sd, bias_sd and sensitivity_log_sd must be >= 0.")
-        _check(0.0 <= self.noise_correlation <= 1.0,
-               f"noise_correlation must be in [0, 1]; got {self.noise_correlation!r}.")
-        _check(self.personal_space_m > self.contact_distance_m
-               and self.wall_comfort_m > self.wall_contact_m and self.gap_scale_m > 0
-               and self.reference_speed_mps > 0,
-               "personal_space_m > contact_distance_m, wall_comfort_m > wall_contact_m, "
-               "gap_scale_m > 0 and reference_speed_mps > 0 are required.")
+        _check(
+            self.noise_sd >= 0 and self.bias_sd >= 0 and self.sensitivity_log_sd >= 0,
+            "noise_sd, bias_sd and sensitivity_log_sd must be >= 0.",
+        )
+        _check(
+            0.0 <= self.noise_correlation <= 1.0,
+            f"noise_correlation must be in [0, 1]; got {self.noise_correlation!r}.",
+        )
+        _check(
+            self.personal_space_m > self.contact_distance_m
+            and self.wall_comfort_m > self.wall_contact_m
+            and self.gap_scale_m > 0
+            and self.reference_speed_mps > 0,
+            "personal_space_m > contact_distance_m, wall_comfort_m > wall_contact_m, "
+            "gap_scale_m > 0 and reference_speed_mps > 0 are required.",
+        )
 
     # -- construction --------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
@@ -231,11 +265,11 @@ class HiddenRater:
         return d
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> "HiddenRater":
+    def from_dict(cls, d: Mapping[str, Any]) -> HiddenRater:
         return _from_fields(cls, d, "hidden-rater")
 
     @classmethod
-    def from_bundle(cls, bundle: "Bundle") -> "HiddenRater":
+    def from_bundle(cls, bundle: Bundle) -> HiddenRater:
         """The hidden rater that rated a simulated bundle.
 
         Raises
@@ -246,8 +280,9 @@ class HiddenRater:
         """
         return cls.from_dict(_simulator_provenance(bundle)["rater"])
 
-    def draw_participants(self, n: int, random_state: RandomState = None,
-                          prefix: str = "R") -> list[ParticipantEffects]:
+    def draw_participants(
+        self, n: int, random_state: RandomState = None, prefix: str = "R"
+    ) -> list[ParticipantEffects]:
         """Draw ``n`` new raters (ids ``R01``, ``R02``, ...).
 
         Parameters
@@ -257,19 +292,26 @@ class HiddenRater:
         prefix : str
             Id prefix; ids are zero-padded to the width of ``n``.
         """
-        _check(isinstance(n, (int, np.integer)) and n >= 0,
-               f"n must be a non-negative integer; got {n!r}.")
+        _check(
+            isinstance(n, (int, np.integer)) and n >= 0,
+            f"n must be a non-negative integer; got {n!r}.",
+        )
         rng = check_random_state(random_state)
         z = rng.standard_normal((int(n), 2))
         width = max(2, len(str(n)))
-        return [ParticipantEffects(f"{prefix}{i + 1:0{width}d}",
-                                   bias=float(self.bias_sd * z[i, 0]),
-                                   sensitivity=float(math.exp(self.sensitivity_log_sd * z[i, 1])))
-                for i in range(int(n))]
+        return [
+            ParticipantEffects(
+                f"{prefix}{i + 1:0{width}d}",
+                bias=float(self.bias_sd * z[i, 0]),
+                sensitivity=float(math.exp(self.sensitivity_log_sd * z[i, 1])),
+            )
+            for i in range(int(n))
+        ]
 
     # -- perception ----------------------------------------------------------------------
-    def cues(self, frames: pd.DataFrame,
-             occupancy_map: OccupancyMap | None = None) -> PerceptionCues:
+    def cues(
+        self, frames: pd.DataFrame, occupancy_map: OccupancyMap | None = None
+    ) -> PerceptionCues:
         """The perception cues of one sample's frames (bundle frame format).
 
         Parameters
@@ -283,11 +325,17 @@ class HiddenRater:
         arrays = _frame_arrays(frames)
         clearance = None
         if occupancy_map is not None:
-            clearance = _field(occupancy_map).clearance_at(arrays["robot"][..., 0],
-                                                           arrays["robot"][..., 1],
-                                                           outside=np.inf)
-        c = self._cues_batch(arrays["t"], arrays["robot"], arrays["goal"], arrays["human"],
-                             arrays["agents"], clearance)
+            clearance = _field(occupancy_map).clearance_at(
+                arrays["robot"][..., 0], arrays["robot"][..., 1], outside=np.inf
+            )
+        c = self._cues_batch(
+            arrays["t"],
+            arrays["robot"],
+            arrays["goal"],
+            arrays["human"],
+            arrays["agents"],
+            clearance,
+        )
         return PerceptionCues(**{k: float(v[0]) for k, v in c.items()})
 
     def _cues_batch(self, t, robot, goal, human, agents, clearance) -> dict[str, np.ndarray]:
@@ -298,55 +346,80 @@ class HiddenRater:
         d = np.hypot(gx - rx, gy - ry)
         mis = misalignment(rx, ry, rth, gx, gy)  # the CBN's theta_t, same definition
         T = float(t[-1] - t[0])
-        achievable = np.clip(d[:, 0] - self.arrival_radius_m, 0.5,
-                             max(self.reference_speed_mps * T, 0.5))
+        achievable = np.clip(
+            d[:, 0] - self.arrival_radius_m, 0.5, max(self.reference_speed_mps * T, 0.5)
+        )
         progress = np.clip((d[:, 0] - d[:, -1]) / achievable, -1.0, 1.0)
         active = d > self.arrival_radius_m
         n_active = active.sum(axis=1)
-        alignment = np.where(n_active > 0,
-                             (np.cos(mis) * active).sum(axis=1) / np.maximum(n_active, 1), 1.0)
+        alignment = np.where(
+            n_active > 0, (np.cos(mis) * active).sum(axis=1) / np.maximum(n_active, 1), 1.0
+        )
         dth = np.abs(np.diff(np.unwrap(rth, axis=1), axis=1))
-        spin = np.clip((dth.sum(axis=1) - mis[:, 0] - self.spin_slack_rad) / (2 * np.pi),
-                       0.0, 2.0)
+        spin = np.clip((dth.sum(axis=1) - mis[:, 0] - self.spin_slack_rad) / (2 * np.pi), 0.0, 2.0)
         dt = np.diff(t)
         speed = np.hypot(np.diff(rx, axis=1), np.diff(ry, axis=1)) / dt
-        still = ((speed < self.stop_speed_mps) & (dth / dt < self.stop_omega_rps)
-                 & active[:, :-1])
+        still = (speed < self.stop_speed_mps) & (dth / dt < self.stop_omega_rps) & active[:, :-1]
         stop = still.mean(axis=1)
         if agents.shape[2]:
             da = np.hypot(agents[..., 0] - rx[..., None], agents[..., 1] - ry[..., None])
             dmin = np.where(np.isnan(da), np.inf, da).min(axis=(1, 2))
         else:
             dmin = np.full(rx.shape[0], np.inf)
-        peds = np.clip((self.personal_space_m - dmin)
-                       / (self.personal_space_m - self.contact_distance_m), 0.0, 1.0)
+        peds = np.clip(
+            (self.personal_space_m - dmin) / (self.personal_space_m - self.contact_distance_m),
+            0.0,
+            1.0,
+        )
         if clearance is None:
             walls = np.zeros(rx.shape[0])
         else:
-            walls = np.clip((self.wall_comfort_m - clearance.min(axis=1))
-                            / (self.wall_comfort_m - self.wall_contact_m), 0.0, 1.0)
+            walls = np.clip(
+                (self.wall_comfort_m - clearance.min(axis=1))
+                / (self.wall_comfort_m - self.wall_contact_m),
+                0.0,
+                1.0,
+            )
         h = np.hypot(human[..., 0] - rx, human[..., 1] - ry)
         gap = np.clip((h.mean(axis=1) - self.gap_comfort_m) / self.gap_scale_m, 0.0, 1.0)
-        return dict(progress=progress, alignment=alignment, spin=spin, stop=stop,
-                    pedestrians=peds, walls=walls, gap=gap)
+        return dict(
+            progress=progress,
+            alignment=alignment,
+            spin=spin,
+            stop=stop,
+            pedestrians=peds,
+            walls=walls,
+            gap=gap,
+        )
 
     def _latent_from_cues(self, cues: Mapping[str, np.ndarray], bias, sensitivity):
-        return (self.competence.intercept + bias + sensitivity * self.competence.score(cues),
-                self.intention.intercept + bias + sensitivity * self.intention.score(cues),
-                self.surprise.intercept + sensitivity * self.surprise.score(cues))
+        return (
+            self.competence.intercept + bias + sensitivity * self.competence.score(cues),
+            self.intention.intercept + bias + sensitivity * self.intention.score(cues),
+            self.surprise.intercept + sensitivity * self.surprise.score(cues),
+        )
 
     def _ratings_from_latent(self, zc, zi, zs, e: np.ndarray) -> np.ndarray:
         """e: (..., 4) standard normals -> ratings (..., 3) ints in 1..5."""
         rho, sd = self.noise_correlation, self.noise_sd
         common = math.sqrt(rho) * e[..., 0]
         own = math.sqrt(1.0 - rho)
-        z = np.stack([zc + sd * (common + own * e[..., 1]),
-                      zi + sd * (common + own * e[..., 2]),
-                      zs + sd * e[..., 3]], axis=-1)
+        z = np.stack(
+            [
+                zc + sd * (common + own * e[..., 1]),
+                zi + sd * (common + own * e[..., 2]),
+                zs + sd * e[..., 3],
+            ],
+            axis=-1,
+        )
         return 1 + (z[..., None] > np.asarray(self.thresholds)).sum(axis=-1)
 
-    def latent(self, frames: pd.DataFrame, participant: ParticipantEffects | None = None,
-               occupancy_map: OccupancyMap | None = None) -> Latent:
+    def latent(
+        self,
+        frames: pd.DataFrame,
+        participant: ParticipantEffects | None = None,
+        occupancy_map: OccupancyMap | None = None,
+    ) -> Latent:
         """Expected latent perceptions (no noise) of one sample.
 
         ``participant=None`` is the population-average rater (bias 0, sensitivity 1).
@@ -356,9 +429,13 @@ class HiddenRater:
         zc, zi, zs = self._latent_from_cues(c, p.bias, p.sensitivity)
         return Latent(float(zc), float(zi), float(zs))
 
-    def rate(self, frames: pd.DataFrame, participant: ParticipantEffects,
-             random_state: RandomState = None,
-             occupancy_map: OccupancyMap | None = None) -> Rating:
+    def rate(
+        self,
+        frames: pd.DataFrame,
+        participant: ParticipantEffects,
+        random_state: RandomState = None,
+        occupancy_map: OccupancyMap | None = None,
+    ) -> Rating:
         """Rate one sample's frames (any trajectory in the bundle frame format).
 
         Parameters
@@ -378,15 +455,18 @@ class HiddenRater:
         """
         rng = check_random_state(random_state)
         lat = self.latent(frames, participant, occupancy_map)
-        r = self._ratings_from_latent(lat.competence, lat.intention, lat.surprise,
-                                      rng.standard_normal(4))
+        r = self._ratings_from_latent(
+            lat.competence, lat.intention, lat.surprise, rng.standard_normal(4)
+        )
         return Rating(int(r[0]), int(r[1]), int(r[2]))
 
 
 def _cue_weights_from(v: Mapping[str, Any], name: str) -> CueWeights:
     known = {f.name for f in fields(CueWeights)}
-    _check(set(v) == known, f"hidden-rater '{name}' weights need exactly the keys "
-                            f"{sorted(known)}; got {sorted(v)}.")
+    _check(
+        set(v) == known,
+        f"hidden-rater '{name}' weights need exactly the keys {sorted(known)}; got {sorted(v)}.",
+    )
     return CueWeights(**{k: float(x) for k, x in v.items()})
 
 
@@ -394,20 +474,35 @@ def _frame_arrays(frames: pd.DataFrame) -> dict[str, np.ndarray]:
     """One sample's frames -> the batched arrays the rater uses (B = 1)."""
     need = ("t", "robot_x", "robot_y", "robot_theta", "goal_x", "goal_y", "human_x", "human_y")
     missing = [c for c in need if c not in frames.columns]
-    _check(not missing, f"frames lack the columns {missing}; expected the bundle frame "
-                        f"format (see docs/bundle-format.md).")
+    _check(
+        not missing,
+        f"frames lack the columns {missing}; expected the bundle frame "
+        f"format (see docs/bundle-format.md).",
+    )
     _check(len(frames) >= 2, f"frames need at least 2 rows; got {len(frames)}.")
     if "sample_id" in frames.columns:
-        _check(frames["sample_id"].nunique() <= 1,
-               "frames must hold a single sample; got several sample_id values.")
+        _check(
+            frames["sample_id"].nunique() <= 1,
+            "frames must hold a single sample; got several sample_id values.",
+        )
     f = frames.sort_values("t", kind="stable")
     col = lambda c: f[c].to_numpy(dtype=float)  # noqa: E731
-    ids = [m[1] for c in f.columns if (m := re.fullmatch(r"agent_(.+)_x", str(c)))
-           and f"agent_{m[1]}_y" in f.columns]
-    agents = np.stack([np.stack([col(f"agent_{k}_x"), col(f"agent_{k}_y")], axis=-1)
-                       for k in ids], axis=1) if ids else np.zeros((len(f), 0, 2))
-    return dict(t=col("t"),
-                robot=np.stack([col("robot_x"), col("robot_y"), col("robot_theta")], -1)[None],
-                goal=np.array([[col("goal_x")[0], col("goal_y")[0]]]),
-                human=np.stack([col("human_x"), col("human_y")], -1)[None],
-                agents=agents[None])
+    ids = [
+        m[1]
+        for c in f.columns
+        if (m := re.fullmatch(r"agent_(.+)_x", str(c))) and f"agent_{m[1]}_y" in f.columns
+    ]
+    agents = (
+        np.stack(
+            [np.stack([col(f"agent_{k}_x"), col(f"agent_{k}_y")], axis=-1) for k in ids], axis=1
+        )
+        if ids
+        else np.zeros((len(f), 0, 2))
+    )
+    return dict(
+        t=col("t"),
+        robot=np.stack([col("robot_x"), col("robot_y"), col("robot_theta")], -1)[None],
+        goal=np.array([[col("goal_x")[0], col("goal_y")[0]]]),
+        human=np.stack([col("human_x"), col("human_y")], -1)[None],
+        agents=agents[None],
+    )

@@ -83,6 +83,7 @@ GENERATOR = "causalnav.data.simulate.simulate_bundle"
 # The bundle
 # =========================================================================================
 
+
 @dataclass(frozen=True)
 class SimulatedParticipant:
     """A bundle participant as the simulator made them: follower and rater in one person
@@ -97,27 +98,39 @@ def _ids(n_participants: int, samples_per_participant: int):
     wp = max(2, len(str(n_participants)))
     ws = max(2, len(str(samples_per_participant)))
     pids = [f"P{i + 1:0{wp}d}" for i in range(n_participants)]
-    sids = [[f"{pids[i]}_S{j + 1:0{ws}d}" for j in range(samples_per_participant)]
-            for i in range(n_participants)]
+    sids = [
+        [f"{pids[i]}_S{j + 1:0{ws}d}" for j in range(samples_per_participant)]
+        for i in range(n_participants)
+    ]
     return pids, sids
 
 
-def _participant(seed: int, i: int, pid: str, rater: HiddenRater,
-                 cfg: SimulatorConfig) -> SimulatedParticipant:
+def _participant(
+    seed: int, i: int, pid: str, rater: HiddenRater, cfg: SimulatorConfig
+) -> SimulatedParticipant:
     effects = rater.draw_participants(1, _stream(seed, _KEY_PARTICIPANT, i, 0))[0]
-    return SimulatedParticipant(pid, replace(effects, participant_id=pid),
-                                _draw_follower_style(_stream(seed, _KEY_PARTICIPANT, i, 1),
-                                                     cfg))
+    return SimulatedParticipant(
+        pid,
+        replace(effects, participant_id=pid),
+        _draw_follower_style(_stream(seed, _KEY_PARTICIPANT, i, 1), cfg),
+    )
 
 
 def _scenes(seed: int, cfg: SimulatorConfig) -> dict[str, OccupancyMap]:
-    return {f"warehouse_{chr(ord('a') + s)}": generate_warehouse(
-        _stream(seed, _KEY_SCENE, s), cfg) for s in range(cfg.n_scenes)}
+    return {
+        f"warehouse_{chr(ord('a') + s)}": generate_warehouse(_stream(seed, _KEY_SCENE, s), cfg)
+        for s in range(cfg.n_scenes)
+    }
 
 
-def simulate_bundle(n_participants: int = 60, samples_per_participant: int = 50,
-                    random_state: RandomState = 0, config: SimulatorConfig | None = None,
-                    rater: HiddenRater | None = None, progress: bool = False) -> "Bundle":
+def simulate_bundle(
+    n_participants: int = 60,
+    samples_per_participant: int = 50,
+    random_state: RandomState = 0,
+    config: SimulatorConfig | None = None,
+    rater: HiddenRater | None = None,
+    progress: bool = False,
+) -> Bundle:
     """Simulate a Robot-Following dataset bundle rated by the hidden rater.
 
     Parameters
@@ -157,8 +170,9 @@ def simulate_bundle(n_participants: int = 60, samples_per_participant: int = 50,
     n_p = check_int("n_participants", n_participants, low=1)
     n_s = check_int("samples_per_participant", samples_per_participant, low=1)
     if isinstance(random_state, (int, np.integer)) and not isinstance(random_state, bool):
-        seed = check_int("random_state", random_state, low=0,
-                         hint="the seed recorded in the provenance")
+        seed = check_int(
+            "random_state", random_state, low=0, hint="the seed recorded in the provenance"
+        )
     else:
         seed = derive_seed(check_random_state(random_state))
 
@@ -173,8 +187,9 @@ def simulate_bundle(n_participants: int = 60, samples_per_participant: int = 50,
     specs, owner = [], []
     for i in range(n_p):
         for j in range(n_s):
-            specs.append(_draw_episode(_stream(seed, _KEY_EPISODE, i, j), flds, cfg,
-                                       people[i].follower))
+            specs.append(
+                _draw_episode(_stream(seed, _KEY_EPISODE, i, j), flds, cfg, people[i].follower)
+            )
             owner.append(i)
         bar.update(n_s)
     owner_arr = np.asarray(owner)
@@ -203,10 +218,15 @@ def simulate_bundle(n_participants: int = 60, samples_per_participant: int = 50,
     bar.close()
 
     # What the bundle stores (wrapped headings, NaN for unobserved pedestrians, rounded)
-    robot[..., 2], human[..., 2], agents[..., 2] = (_wrap(robot[..., 2]), _wrap(human[..., 2]),
-                                                    _wrap(agents[..., 2]))
-    far = (np.hypot(agents[..., 0] - robot[..., 0, None], agents[..., 1] - robot[..., 1, None])
-           > cfg.agent_observation_radius_m)
+    robot[..., 2], human[..., 2], agents[..., 2] = (
+        _wrap(robot[..., 2]),
+        _wrap(human[..., 2]),
+        _wrap(agents[..., 2]),
+    )
+    far = (
+        np.hypot(agents[..., 0] - robot[..., 0, None], agents[..., 1] - robot[..., 1, None])
+        > cfg.agent_observation_radius_m
+    )
     agents[far] = np.nan
     robot, human, agents = (np.round(a, _POSE_DECIMALS) for a in (robot, human, agents))
     goal = np.round(np.stack([[s["gx"], s["gy"]] for s in specs]), _POSE_DECIMALS)
@@ -221,25 +241,40 @@ def simulate_bundle(n_participants: int = 60, samples_per_participant: int = 50,
     bias = np.array([people[i].effects.bias for i in owner])
     sens = np.array([people[i].effects.sensitivity for i in owner])
     zc, zi, zs = rater._latent_from_cues(cues, bias, sens)
-    noise = np.stack([_stream(seed, _KEY_RATING, i, j).standard_normal(4)
-                      for i in range(n_p) for j in range(n_s)])
+    noise = np.stack(
+        [
+            _stream(seed, _KEY_RATING, i, j).standard_normal(4)
+            for i in range(n_p)
+            for j in range(n_s)
+        ]
+    )
     ratings = rater._ratings_from_latent(zc, zi, zs, noise).astype(float)
 
-    episodes = _episodes_frame(t, robot, goal, human, agents, ratings,
-                               [pids[i] for i in owner], [x for row in sids for x in row],
-                               [scene_ids[k] for k in scene_of])
+    episodes = _episodes_frame(
+        t,
+        robot,
+        goal,
+        human,
+        agents,
+        ratings,
+        [pids[i] for i in owner],
+        [x for row in sids for x in row],
+        [scene_ids[k] for k in scene_of],
+    )
     counts = np.bincount([s["behaviour"] for s in specs], minlength=len(BEHAVIOURS))
-    provenance = {"simulator": {
-        "generator": GENERATOR,
-        "library_version": __version__,
-        "seed": seed,
-        "n_participants": n_p,
-        "samples_per_participant": n_s,
-        "scenes": scene_ids,
-        "behaviour_counts": {b: int(c) for b, c in zip(BEHAVIOURS, counts)},
-        "config": cfg.to_dict(),
-        "rater": rater.to_dict(),
-    }}
+    provenance = {
+        "simulator": {
+            "generator": GENERATOR,
+            "library_version": __version__,
+            "seed": seed,
+            "n_participants": n_p,
+            "samples_per_participant": n_s,
+            "scenes": scene_ids,
+            "behaviour_counts": {b: int(c) for b, c in zip(BEHAVIOURS, counts)},
+            "config": cfg.to_dict(),
+            "rater": rater.to_dict(),
+        }
+    }
     return _make_bundle(episodes, maps, provenance, cfg, seed)
 
 
@@ -250,29 +285,47 @@ def _check_size(n_p: int, n_s: int, cfg: SimulatorConfig, seed: int) -> None:
     from ..validation import size_problems
 
     n = cfg.n_frames
-    empty = _episodes_frame(cfg.frame_times, np.empty((0, n, 3)), np.empty((0, 2)),
-                            np.empty((0, n, 3)), np.empty((0, n, N_AGENT_SLOTS, 3)),
-                            np.empty((0, 4)), [], [], [])
-    problems = size_problems(n_p * n_s * n, [str(c) for c in empty.columns], "episodes",
-                             n_samples=n_p * n_s, n_participants=n_p)
+    empty = _episodes_frame(
+        cfg.frame_times,
+        np.empty((0, n, 3)),
+        np.empty((0, 2)),
+        np.empty((0, n, 3)),
+        np.empty((0, n, N_AGENT_SLOTS, 3)),
+        np.empty((0, 4)),
+        [],
+        [],
+        [],
+    )
+    problems = size_problems(
+        n_p * n_s * n,
+        [str(c) for c in empty.columns],
+        "episodes",
+        n_samples=n_p * n_s,
+        n_participants=n_p,
+    )
     if problems:
         raise BundleError(problems, source=f"simulate_bundle(seed={seed})")
 
 
-def _episodes_frame(t, robot, goal, human, agents, ratings, pid_per_sample, sid_per_sample,
-                    scene_per_sample) -> pd.DataFrame:
+def _episodes_frame(
+    t, robot, goal, human, agents, ratings, pid_per_sample, sid_per_sample, scene_per_sample
+) -> pd.DataFrame:
     B, n = robot.shape[:2]
     rep = lambda v: np.repeat(np.asarray(v), n)  # noqa: E731
     cols: dict[str, Any] = {
         "participant_id": rep(pid_per_sample).astype(object),
         "sample_id": rep(sid_per_sample).astype(object),
         "t": np.tile(t, B),
-        "robot_x": robot[..., 0].ravel(), "robot_y": robot[..., 1].ravel(),
+        "robot_x": robot[..., 0].ravel(),
+        "robot_y": robot[..., 1].ravel(),
         "robot_theta": robot[..., 2].ravel(),
-        "goal_x": rep(goal[:, 0]), "goal_y": rep(goal[:, 1]),
-        "human_x": human[..., 0].ravel(), "human_y": human[..., 1].ravel(),
+        "goal_x": rep(goal[:, 0]),
+        "goal_y": rep(goal[:, 1]),
+        "human_x": human[..., 0].ravel(),
+        "human_y": human[..., 1].ravel(),
         "human_theta": human[..., 2].ravel(),
-        "competence": rep(ratings[:, 0]), "intention": rep(ratings[:, 1]),
+        "competence": rep(ratings[:, 0]),
+        "intention": rep(ratings[:, 1]),
         "surprise": rep(ratings[:, 2]),
     }
     for k in range(agents.shape[2]):
@@ -282,18 +335,30 @@ def _episodes_frame(t, robot, goal, human, agents, ratings, pid_per_sample, sid_
     return pd.DataFrame(cols)
 
 
-def _make_bundle(episodes: pd.DataFrame, maps: dict[str, OccupancyMap],
-                 provenance: dict[str, Any], cfg: SimulatorConfig, seed: int) -> "Bundle":
+def _make_bundle(
+    episodes: pd.DataFrame,
+    maps: dict[str, OccupancyMap],
+    provenance: dict[str, Any],
+    cfg: SimulatorConfig,
+    seed: int,
+) -> Bundle:
     from ..bundle import bundle_from_frames
     from ..format import BundleMeta
 
     meta = BundleMeta(
         name="robot_following_sim",
-        description=("SIMULATED Robot-Following episodes (causalnav simulator, seed "
-                     f"{seed}); not real SEAN TOGETHER data. Ratings come from the "
-                     "simulator's hidden rater model; see docs/simulator.md."),
-        window_s=float(cfg.window_s), rating_scale=(1, 5), high_threshold=4,
-        frame="world", units="metres/radians", provenance=provenance)
+        description=(
+            "SIMULATED Robot-Following episodes (causalnav simulator, seed "
+            f"{seed}); not real SEAN TOGETHER data. Ratings come from the "
+            "simulator's hidden rater model; see docs/simulator.md."
+        ),
+        window_s=float(cfg.window_s),
+        rating_scale=(1, 5),
+        high_threshold=4,
+        frame="world",
+        units="metres/radians",
+        provenance=provenance,
+    )
     # The same validation as a loaded file: a simulator bug cannot produce a bad bundle.
     return bundle_from_frames(meta, episodes, maps, source=f"simulate_bundle(seed={seed})")
 
@@ -301,11 +366,10 @@ def _make_bundle(episodes: pd.DataFrame, maps: dict[str, OccupancyMap],
 def _progress_bar(total: int, enabled: bool):
     from tqdm import tqdm
 
-    return tqdm(total=total, desc="simulating", unit="sample", leave=False,
-                disable=not enabled)
+    return tqdm(total=total, desc="simulating", unit="sample", leave=False, disable=not enabled)
 
 
-def participants_from_bundle(bundle: "Bundle") -> dict[str, SimulatedParticipant]:
+def participants_from_bundle(bundle: Bundle) -> dict[str, SimulatedParticipant]:
     """The simulated participants of a simulated bundle (random effects and follower style),
     reconstructed from its recorded seed.
 
@@ -319,11 +383,10 @@ def participants_from_bundle(bundle: "Bundle") -> dict[str, SimulatedParticipant
     cfg = SimulatorConfig.from_dict(sim["config"])
     n_p = int(sim["n_participants"])
     pids, _ = _ids(n_p, int(sim["samples_per_participant"]))
-    return {pids[i]: _participant(int(sim["seed"]), i, pids[i], rater, cfg)
-            for i in range(n_p)}
+    return {pids[i]: _participant(int(sim["seed"]), i, pids[i], rater, cfg) for i in range(n_p)}
 
 
-def sample_behaviours(bundle: "Bundle") -> pd.Series:
+def sample_behaviours(bundle: Bundle) -> pd.Series:
     """The scripted behaviour behind each sample of a simulated bundle (ground truth the
     CBN never sees), re-derived from the recorded seed.
 
@@ -339,8 +402,12 @@ def sample_behaviours(bundle: "Bundle") -> pd.Series:
     _, sids = _ids(n_p, n_s)
     p = cfg.behaviour_probabilities
     # _draw_episode draws the behaviour first from the sample's own stream.
-    labels = {sids[i][j]: BEHAVIOURS[int(_stream(seed, _KEY_EPISODE, i, j).choice(
-        len(BEHAVIOURS), p=p))] for i in range(n_p) for j in range(n_s)}
+    labels = {
+        sids[i][j]: BEHAVIOURS[int(_stream(seed, _KEY_EPISODE, i, j).choice(len(BEHAVIOURS), p=p))]
+        for i in range(n_p)
+        for j in range(n_s)
+    }
     order = pd.unique(bundle.episodes["sample_id"].astype(str))
-    return pd.Series([labels.get(s) for s in order], index=pd.Index(order, name="sample_id"),
-                     name="behaviour")
+    return pd.Series(
+        [labels.get(s) for s in order], index=pd.Index(order, name="sample_id"), name="behaviour"
+    )

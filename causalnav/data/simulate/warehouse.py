@@ -1,5 +1,4 @@
-"""Procedural warehouse scenes and the free-space field.
-"""
+"""Procedural warehouse scenes and the free-space field."""
 
 from __future__ import annotations
 
@@ -18,8 +17,9 @@ __all__ = [
 ]
 
 
-def generate_warehouse(random_state: RandomState = None,
-                       config: SimulatorConfig | None = None) -> OccupancyMap:
+def generate_warehouse(
+    random_state: RandomState = None, config: SimulatorConfig | None = None
+) -> OccupancyMap:
     """A procedurally generated warehouse occupancy map.
 
     Shelf blocks (``shelf_length_m`` x ``shelf_width_m``, about 21.5 m x 5 m) in
@@ -89,10 +89,11 @@ def generate_warehouse(random_state: RandomState = None,
     for _ in range(50 * max(n_posts, 1)):
         if placed >= n_posts:
             break
-        px, py = rng.uniform(wall + 1.5, size_x - wall - 1.5), rng.uniform(wall + 1.5,
-                                                                           size_y - wall - 1.5)
-        if any(x0 - 1.5 < px < x1 + 1.5 and y0 - 1.5 < py < y1 + 1.5
-               for x0, y0, x1, y1 in shelves):
+        px, py = (
+            rng.uniform(wall + 1.5, size_x - wall - 1.5),
+            rng.uniform(wall + 1.5, size_y - wall - 1.5),
+        )
+        if any(x0 - 1.5 < px < x1 + 1.5 and y0 - 1.5 < py < y1 + 1.5 for x0, y0, x1, y1 in shelves):
             continue
         h = cfg.post_size_m / 2
         fill(px - h, py - h, px + h, py + h)
@@ -127,8 +128,10 @@ class _Field:
         yaw = occupancy_map.origin[2]
         if yaw != 0.0:  # gradients live in the grid frame; rotate them into the world
             c, s = math.cos(yaw), math.sin(yaw)
-            self.normal_x, self.normal_y = (c * self.normal_x - s * self.normal_y,
-                                            s * self.normal_x + c * self.normal_y)
+            self.normal_x, self.normal_y = (
+                c * self.normal_x - s * self.normal_y,
+                s * self.normal_x + c * self.normal_y,
+            )
 
     def _cells(self, x, y):
         row, col = self.map.world_to_cell(x, y)
@@ -145,11 +148,13 @@ class _Field:
     def normal_at(self, x, y) -> tuple[np.ndarray, np.ndarray]:
         """Unit vector pointing away from the nearest obstacle (zero outside the grid)."""
         row, col, inside = self._cells(x, y)
-        return (np.where(inside, self.normal_x[row, col], 0.0),
-                np.where(inside, self.normal_y[row, col], 0.0))
+        return (
+            np.where(inside, self.normal_x[row, col], 0.0),
+            np.where(inside, self.normal_y[row, col], 0.0),
+        )
 
 
-_FIELD_CACHE: "weakref.WeakKeyDictionary[OccupancyMap, _Field]" = weakref.WeakKeyDictionary()
+_FIELD_CACHE: weakref.WeakKeyDictionary[OccupancyMap, _Field] = weakref.WeakKeyDictionary()
 
 
 def _field(occupancy_map: OccupancyMap) -> _Field:
@@ -164,14 +169,15 @@ def _field(occupancy_map: OccupancyMap) -> _Field:
 # Per-sample draws (all randomness of an episode happens here, from the sample's stream)
 # =========================================================================================
 
-def _segments_clear(fld: _Field, x0, y0, x1, y1, clearance: float,
-                    step: float = 0.1) -> np.ndarray:
+
+def _segments_clear(fld: _Field, x0, y0, x1, y1, clearance: float, step: float = 0.1) -> np.ndarray:
     """Which straight segments (x0, y0) -> (x1, y1) keep ``clearance`` all along.
 
     Arrays of shape (m,) broadcast together; returns bool (m,). One map lookup for all.
     """
-    x0, y0, x1, y1 = np.broadcast_arrays(*(np.atleast_1d(np.asarray(v, dtype=float))
-                                           for v in (x0, y0, x1, y1)))
+    x0, y0, x1, y1 = np.broadcast_arrays(
+        *(np.atleast_1d(np.asarray(v, dtype=float)) for v in (x0, y0, x1, y1))
+    )
     if x0.size == 0:
         return np.zeros(0, dtype=bool)
     n = max(int(np.max(np.hypot(x1 - x0, y1 - y0)) / step), 1) + 1
@@ -188,8 +194,10 @@ def _free_point(rng: np.random.Generator, fld: _Field, clearance: float) -> tupl
         ok = np.flatnonzero(fld.clearance_at(xs, ys) >= clearance)
         if ok.size:
             return float(xs[ok[0]]), float(ys[ok[0]])
-    raise ConfigError(f"the map has no free point with {clearance} m clearance; use a larger "
-                      f"map or smaller clearances.")
+    raise ConfigError(
+        f"the map has no free point with {clearance} m clearance; use a larger "
+        f"map or smaller clearances."
+    )
 
 
 def _free_ray_length(fld: _Field, x, y, angles, max_len: float, clearance: float):
@@ -211,7 +219,7 @@ def _gate(rng: np.random.Generator, n: int, dt: float) -> np.ndarray:
         while k < n:
             dur = rng.uniform(0.8, 2.0) if go else rng.uniform(0.6, 1.8)
             m = max(int(round(dur / dt)), 1)
-            gate[k:k + m] = 1.0 if go else 0.0
+            gate[k : k + m] = 1.0 if go else 0.0
             k += m
             go = not go
         return gate

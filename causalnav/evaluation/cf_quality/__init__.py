@@ -27,8 +27,16 @@ statements on where ``realisable`` beats each other method and where it does not
 
 from .anchors import _Dice, _ParentModel, dice_available  # noqa: F401 (the tests use both)
 from .measures import expected_rating, parent_log_likelihood, trajectory_proximity
-from .outcomes import (ANCHORS, CF_TARGETS, METHODS, STATUSES, CFQualityReport,
-                       MethodOutcome, MethodSummary, report_markdown_path)
+from .outcomes import (
+    ANCHORS,
+    CF_TARGETS,
+    METHODS,
+    STATUSES,
+    CFQualityReport,
+    MethodOutcome,
+    MethodSummary,
+    report_markdown_path,
+)
 from .run import counterfactual_quality
 
 __all__ = [

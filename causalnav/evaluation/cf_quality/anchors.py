@@ -21,10 +21,10 @@ if TYPE_CHECKING:  # pragma: no cover
 
 from .outcomes import _POS, _ROT
 
-
 # --------------------------------------------------------------------------------------------
 # DiCE (optional)
 # --------------------------------------------------------------------------------------------
+
 
 def dice_available() -> bool:
     """True when ``dice-ml`` can be imported (a development dependency)."""
@@ -38,7 +38,7 @@ def dice_available() -> bool:
 class _ParentModel:
     """``predict_proba`` over parent-interval rows: ``P(target = 1 | parents)`` of the CBN."""
 
-    def __init__(self, space: "SearchSpace", targets: tuple[str, ...]):
+    def __init__(self, space: SearchSpace, targets: tuple[str, ...]):
         self.variables = list(space.variables)
         self.card = np.asarray(space.cardinality)
         self.table = np.min([space.probability[t] for t in targets], axis=0)
@@ -72,8 +72,9 @@ def _seeded_globals(seed: int):
 
 
 class _Dice:
-    def __init__(self, space, targets, train_codes: pd.DataFrame, total_cfs: int,
-                 random_state: int):
+    def __init__(
+        self, space, targets, train_codes: pd.DataFrame, total_cfs: int, random_state: int
+    ):
         import dice_ml
 
         self.space, self.total_cfs, self.seed = space, int(total_cfs), int(random_state)
@@ -82,30 +83,41 @@ class _Dice:
         df = train_codes[list(space.variables)].astype(int).copy()
         df["_high"] = (train_codes[list(targets)] == 1).all(axis=1).astype(int).to_numpy()
         with _quiet():
-            data = dice_ml.Data(dataframe=df, continuous_features=list(space.variables),
-                                outcome_name="_high")
+            data = dice_ml.Data(
+                dataframe=df, continuous_features=list(space.variables), outcome_name="_high"
+            )
             m = dice_ml.Model(model=self.model, backend="sklearn")
-            self.explainers = {meth: dice_ml.Dice(data, m, method=meth)
-                               for meth in ("random", "genetic")}
+            self.explainers = {
+                meth: dice_ml.Dice(data, m, method=meth) for meth in ("random", "genetic")
+            }
 
     def best_in_reach(self, state: tuple[int, ...]) -> float:
         """The highest P(target) over the states DiCE may reach from ``state``."""
-        idx = tuple(slice(None) if v in self.vary else int(x)
-                    for v, x in zip(self.space.variables, state))
+        idx = tuple(
+            slice(None) if v in self.vary else int(x) for v, x in zip(self.space.variables, state)
+        )
         return float(np.max(self.model.table[idx]))
 
-    def propose(self, method: str, state: tuple[int, ...], epsilon: float
-                ) -> tuple[list[tuple[int, ...]], str]:
+    def propose(
+        self, method: str, state: tuple[int, ...], epsilon: float
+    ) -> tuple[list[tuple[int, ...]], str]:
         """DiCE's proposed parent states (DiCE order), only those with P > epsilon."""
         # DiCE's genetic initialisation draws random points of the varied subspace until it
         # has a population that reaches the threshold, and never stops when none does: check
         # the (small) subspace first, exactly, and answer for DiCE.
         if self.best_in_reach(state) < epsilon:
-            return [], (f"no state DiCE may reach (behaviour variables varied, the rest held) "
-                        f"has P >= {epsilon:g}")
+            return [], (
+                f"no state DiCE may reach (behaviour variables varied, the rest held) "
+                f"has P >= {epsilon:g}"
+            )
         query = pd.DataFrame([dict(zip(self.space.variables, map(int, state)))])
-        kwargs = dict(total_CFs=self.total_cfs, desired_class=1, features_to_vary=self.vary,
-                      stopping_threshold=float(epsilon), verbose=False)
+        kwargs = dict(
+            total_CFs=self.total_cfs,
+            desired_class=1,
+            features_to_vary=self.vary,
+            stopping_threshold=float(epsilon),
+            verbose=False,
+        )
         if method == "random":
             kwargs["random_seed"] = self.seed
         try:
@@ -128,16 +140,19 @@ class _Dice:
 @contextlib.contextmanager
 def _quiet():
     """Silence DiCE's progress bar (stderr) and warnings for one call."""
-    with warnings.catch_warnings(), contextlib.redirect_stderr(io.StringIO()), \
-            contextlib.redirect_stdout(io.StringIO()):
+    with (
+        warnings.catch_warnings(),
+        contextlib.redirect_stderr(io.StringIO()),
+        contextlib.redirect_stdout(io.StringIO()),
+    ):
         warnings.simplefilter("ignore")
         yield
-
 
 
 # --------------------------------------------------------------------------------------------
 # What-If Tool's nearest counterfactual
 # --------------------------------------------------------------------------------------------
+
 
 def _canonical(frames: pd.DataFrame, grid: np.ndarray) -> np.ndarray:
     """Robot (x, y, heading) on ``grid`` (s from the first frame) in the start's goal frame.
@@ -157,8 +172,9 @@ def _canonical(frames: pd.DataFrame, grid: np.ndarray) -> np.ndarray:
     dx, dy = x - x[0], y - y[0]
     u, v = c * dx + s * dy, -s * dx + c * dy
     h = side * (th - b0)
-    return np.stack([np.interp(grid, t, u), np.interp(grid, t, -side * v),
-                     np.interp(grid, t, h)], axis=-1)
+    return np.stack(
+        [np.interp(grid, t, u), np.interp(grid, t, -side * v), np.interp(grid, t, h)], axis=-1
+    )
 
 
 class _Nearest:
@@ -173,8 +189,11 @@ class _Nearest:
         self.grid = np.arange(0.0, bundle.meta.window_s + 1e-9, step)
         self.ids = list(high.index)
         self.behaviours = [(int(high.at[s, _POS]), int(high.at[s, _ROT])) for s in self.ids]
-        self.poses = (np.stack([_canonical(bundle.sample(s), self.grid) for s in self.ids])
-                      if self.ids else np.zeros((0, len(self.grid), 3)))
+        self.poses = (
+            np.stack([_canonical(bundle.sample(s), self.grid) for s in self.ids])
+            if self.ids
+            else np.zeros((0, len(self.grid), 3))
+        )
 
     def nearest(self, frames: pd.DataFrame) -> tuple[tuple[int, int] | None, int, str]:
         """(behaviour, number of distinct behaviours tied at the minimum, training id)."""
@@ -186,5 +205,4 @@ class _Nearest:
         order = np.lexsort((np.arange(len(disp)), head, disp))
         best = order[0]
         tied = np.flatnonzero(np.isclose(disp, disp[best], rtol=0, atol=1e-9))
-        return (self.behaviours[best], len({self.behaviours[i] for i in tied}),
-                self.ids[best])
+        return (self.behaviours[best], len({self.behaviours[i] for i in tied}), self.ids[best])

@@ -4,7 +4,8 @@
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Sequence
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -17,11 +18,10 @@ if TYPE_CHECKING:  # pragma: no cover
     pass
 
 
-
-
 # --------------------------------------------------------------------------------------------
 # Metrics (small, public, hand-checkable)
 # --------------------------------------------------------------------------------------------
+
 
 def trajectory_proximity(original: pd.DataFrame, counterfactual: pd.DataFrame) -> dict:
     """Frame-wise distance between two robot trajectories of the same sample.
@@ -49,17 +49,30 @@ def trajectory_proximity(original: pd.DataFrame, counterfactual: pd.DataFrame) -
     2.5
     """
     if len(original) != len(counterfactual) or not np.allclose(
-            original["t"].to_numpy(float), counterfactual["t"].to_numpy(float)):
-        raise ConfigError(f"trajectory_proximity: the trajectories have {len(original)} and "
-                          f"{len(counterfactual)} frames or different times; expected the "
-                          "same frame times (a sample and its counterfactual).")
+        original["t"].to_numpy(float), counterfactual["t"].to_numpy(float)
+    ):
+        raise ConfigError(
+            f"trajectory_proximity: the trajectories have {len(original)} and "
+            f"{len(counterfactual)} frames or different times; expected the "
+            "same frame times (a sample and its counterfactual)."
+        )
     dx = counterfactual["robot_x"].to_numpy(float) - original["robot_x"].to_numpy(float)
     dy = counterfactual["robot_y"].to_numpy(float) - original["robot_y"].to_numpy(float)
     disp = np.hypot(dx, dy)
-    dth = np.degrees(np.abs(wrap_angle(counterfactual["robot_theta"].to_numpy(float)
-                                       - original["robot_theta"].to_numpy(float))))
-    return {"mean_displacement_m": float(disp.mean()), "max_displacement_m": float(disp.max()),
-            "mean_heading_deg": float(dth.mean()), "max_heading_deg": float(dth.max())}
+    dth = np.degrees(
+        np.abs(
+            wrap_angle(
+                counterfactual["robot_theta"].to_numpy(float)
+                - original["robot_theta"].to_numpy(float)
+            )
+        )
+    )
+    return {
+        "mean_displacement_m": float(disp.mean()),
+        "max_displacement_m": float(disp.max()),
+        "mean_heading_deg": float(dth.mean()),
+        "max_heading_deg": float(dth.max()),
+    }
 
 
 def parent_log_likelihood(model, variables: Sequence[str]) -> np.ndarray:
@@ -89,8 +102,9 @@ def parent_log_likelihood(model, variables: Sequence[str]) -> np.ndarray:
     variables = tuple(variables)
     unknown = [v for v in variables if v not in s.nodes]
     if unknown:
-        raise ConfigError(f"parent_log_likelihood: {unknown} are not nodes of the network "
-                          f"({', '.join(s.nodes)}).")
+        raise ConfigError(
+            f"parent_log_likelihood: {unknown} are not nodes of the network ({', '.join(s.nodes)})."
+        )
     closure, stack = set(), list(variables)
     while stack:
         v = stack.pop()
@@ -113,8 +127,9 @@ def _normal_sf(z: float) -> float:
     return 0.5 * math.erfc(z / math.sqrt(2.0))
 
 
-def expected_rating(rater, frames: pd.DataFrame, outcome: str,
-                    occupancy_map=None) -> tuple[float, float]:
+def expected_rating(
+    rater, frames: pd.DataFrame, outcome: str, occupancy_map=None
+) -> tuple[float, float]:
     """The hidden rater's expected 1-5 rating of a trajectory and its P(rated high).
 
     For the population-average rater (bias 0, sensitivity 1) the latent perception of

@@ -6,22 +6,20 @@ from __future__ import annotations
 import json
 import math
 import os
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
 from ... import vocabulary
-
 from ...exceptions import ConfigError
 from ...search.realisable import BEHAVIOUR_VARIABLES
 
 if TYPE_CHECKING:  # pragma: no cover
     pass
-
-
 
 
 #: Every method of the report, in table order: ours first, then the paper, then anchors.
@@ -34,15 +32,19 @@ CF_TARGETS = vocabulary.EXPLAIN_TARGETS
 STATUSES = ("solved", "already_high", "no_solution")
 
 _POS, _ROT = BEHAVIOUR_VARIABLES
-_LABELS = {"realisable": "realisable (ours)", "paper": "paper Alg. 2",
-           "dice_random": "DiCE random", "dice_genetic": "DiCE genetic",
-           "wit_nearest": "What-If nearest"}
-
+_LABELS = {
+    "realisable": "realisable (ours)",
+    "paper": "paper Alg. 2",
+    "dice_random": "DiCE random",
+    "dice_genetic": "DiCE genetic",
+    "wit_nearest": "What-If nearest",
+}
 
 
 # --------------------------------------------------------------------------------------------
 # Results
 # --------------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class MethodOutcome:
@@ -136,7 +138,7 @@ class MethodOutcome:
         return d
 
     @classmethod
-    def from_dict(cls, d: Mapping) -> "MethodOutcome":
+    def from_dict(cls, d: Mapping) -> MethodOutcome:
         d = dict(d)
         if d.get("behaviour") is not None:
             d["behaviour"] = tuple(int(x) for x in d["behaviour"])
@@ -203,21 +205,33 @@ class MethodSummary:
         return d
 
     @classmethod
-    def from_dict(cls, d: Mapping) -> "MethodSummary":
+    def from_dict(cls, d: Mapping) -> MethodSummary:
         names = set(cls.__dataclass_fields__)
         return cls(**{k: v for k, v in d.items() if k in names})
 
 
-def _summarise(method: str, outcomes: Sequence[MethodOutcome], targets: tuple[str, ...],
-               simulated: bool, available: bool = True, note: str = "") -> MethodSummary:
+def _summarise(
+    method: str,
+    outcomes: Sequence[MethodOutcome],
+    targets: tuple[str, ...],
+    simulated: bool,
+    available: bool = True,
+    note: str = "",
+) -> MethodSummary:
     solved = [o for o in outcomes if o.status == "solved"]
     prox = [o.proximity for o in solved if o.proximity]
     gain = {}
     for t in targets:
-        gain[t] = _mean(o.rating_counterfactual[t] - o.rating_original[t] for o in solved
-                        if t in o.rating_counterfactual and t in o.rating_original)
+        gain[t] = _mean(
+            o.rating_counterfactual[t] - o.rating_original[t]
+            for o in solved
+            if t in o.rating_counterfactual and t in o.rating_original
+        )
     return MethodSummary(
-        method=method, available=available, n=len(outcomes), solved=len(solved),
+        method=method,
+        available=available,
+        n=len(outcomes),
+        solved=len(solved),
         already_high=sum(o.status == "already_high" for o in outcomes),
         realised_valid=sum(o.realised_valid for o in outcomes),
         rater_high=sum(bool(o.rater_high) for o in solved) if simulated else None,
@@ -235,19 +249,31 @@ def _summarise(method: str, outcomes: Sequence[MethodOutcome], targets: tuple[st
         diversity_mean=_mean(o.diversity for o in solved),
         diversity_realised_mean=_mean(o.diversity_realised for o in solved),
         seconds_median=_median(o.seconds for o in outcomes if o.status != "already_high"),
-        seconds_total=float(sum(o.seconds for o in outcomes)), note=note,
-        feasible=(None if not any(o.feasible is not None for o in solved) else
-                  sum(bool(o.feasible) for o in solved)),
-        repaired=(None if not any(o.feasible is not None for o in solved) else
-                  sum(bool(o.feasible and o.repaired) for o in solved)))
+        seconds_total=float(sum(o.seconds for o in outcomes)),
+        note=note,
+        feasible=(
+            None
+            if not any(o.feasible is not None for o in solved)
+            else sum(bool(o.feasible) for o in solved)
+        ),
+        repaired=(
+            None
+            if not any(o.feasible is not None for o in solved)
+            else sum(bool(o.feasible and o.repaired) for o in solved)
+        ),
+    )
 
 
 # The comparisons the report states: (key, words, direction: +1 higher is better, -1 lower).
 # ``paired`` ones are compared on the samples both methods solve.
 _CRITERIA = (
     ("realised_valid", "realised-valid counterfactuals", +1, False),
-    ("feasible", "realised-valid counterfactuals a robot can execute (every feasibility "
-                 "check passed)", +1, False),
+    (
+        "feasible",
+        "realised-valid counterfactuals a robot can execute (every feasibility check passed)",
+        +1,
+        False,
+    ),
     ("rater_high", "counterfactuals the hidden rater rates high", +1, False),
     ("rating_gain", "mean rating gain", +1, True),
     ("clusters_changed", "behaviour clusters changed (sparsity)", -1, True),
@@ -262,8 +288,11 @@ _CRITERIA = (
 
 def _paired_value(o: MethodOutcome, key: str, targets: tuple[str, ...]) -> float | None:
     if key == "rating_gain":
-        g = [o.rating_counterfactual[t] - o.rating_original[t] for t in targets
-             if t in o.rating_counterfactual]
+        g = [
+            o.rating_counterfactual[t] - o.rating_original[t]
+            for t in targets
+            if t in o.rating_counterfactual
+        ]
         return float(np.mean(g)) if g else None
     if key in ("mean_displacement_m", "mean_heading_deg"):
         return None if o.proximity is None else float(o.proximity[key])
@@ -275,8 +304,13 @@ def _fmt(v: float | None, digits: int = 2) -> str:
     return "–" if v is None else f"{v:.{digits}f}"
 
 
-def _compare(ours: Sequence[MethodOutcome], other: Sequence[MethodOutcome], other_name: str,
-             targets: tuple[str, ...], simulated: bool) -> tuple[dict, ...]:
+def _compare(
+    ours: Sequence[MethodOutcome],
+    other: Sequence[MethodOutcome],
+    other_name: str,
+    targets: tuple[str, ...],
+    simulated: bool,
+) -> tuple[dict, ...]:
     """Computed statements: realisable vs ``other_name`` on every criterion."""
     out = []
     label = _LABELS.get(other_name, other_name)
@@ -285,8 +319,9 @@ def _compare(ours: Sequence[MethodOutcome], other: Sequence[MethodOutcome], othe
         if key in ("rater_high", "rating_gain") and not simulated:
             continue
         if paired:
-            values = [(_paired_value(a, key, targets), _paired_value(b, key, targets))
-                      for a, b in both]
+            values = [
+                (_paired_value(a, key, targets), _paired_value(b, key, targets)) for a, b in both
+            ]
             pairs = [(x, y) for x, y in values if x is not None and y is not None]
             if not pairs:
                 continue
@@ -308,14 +343,29 @@ def _compare(ours: Sequence[MethodOutcome], other: Sequence[MethodOutcome], othe
             basis = f"of {len(ours)} samples"
         digits = 0 if not paired else 3 if key == "seconds" else 2
         # equal at the precision shown is a tie: a statement never contradicts its numbers
-        verdict = ("tie" if round(x, digits) == round(y, digits) else
-                   "wins" if (x - y) * sign > 0 else "loses")
+        verdict = (
+            "tie"
+            if round(x, digits) == round(y, digits)
+            else "wins"
+            if (x - y) * sign > 0
+            else "loses"
+        )
         head = {"wins": "Ours wins", "loses": "Ours loses", "tie": "Tie"}[verdict]
-        text = (f"{head} against {label} on {words}: {_fmt(x, digits)} vs {_fmt(y, digits)} "
-                f"({'higher' if sign > 0 else 'lower'} is better; {basis}).")
-        out.append({"against": other_name, "criterion": key, "verdict": verdict,
-                    "ours": x, "theirs": y, "n": len(pairs) if paired else len(ours),
-                    "text": text})
+        text = (
+            f"{head} against {label} on {words}: {_fmt(x, digits)} vs {_fmt(y, digits)} "
+            f"({'higher' if sign > 0 else 'lower'} is better; {basis})."
+        )
+        out.append(
+            {
+                "against": other_name,
+                "criterion": key,
+                "verdict": verdict,
+                "ours": x,
+                "theirs": y,
+                "n": len(pairs) if paired else len(ours),
+                "text": text,
+            }
+        )
     return tuple(out)
 
 
@@ -352,29 +402,43 @@ class CFQualityReport:
 
     def to_dict(self) -> dict:
         """JSON-safe dict; :meth:`from_dict` inverts it."""
-        return {"kind": "counterfactual quality report", "config": dict(self.config),
-                "sample_ids": list(self.sample_ids), "methods": list(self.methods),
-                "summaries": {m: s.to_dict() for m, s in self.summaries.items()},
-                "comparisons": [dict(c) for c in self.comparisons],
-                "outcomes": {m: [o.to_dict() for o in v] for m, v in self.outcomes.items()},
-                "seconds": self.seconds}
+        return {
+            "kind": "counterfactual quality report",
+            "config": dict(self.config),
+            "sample_ids": list(self.sample_ids),
+            "methods": list(self.methods),
+            "summaries": {m: s.to_dict() for m, s in self.summaries.items()},
+            "comparisons": [dict(c) for c in self.comparisons],
+            "outcomes": {m: [o.to_dict() for o in v] for m, v in self.outcomes.items()},
+            "seconds": self.seconds,
+        }
 
     @classmethod
-    def from_dict(cls, d: Mapping) -> "CFQualityReport":
+    def from_dict(cls, d: Mapping) -> CFQualityReport:
         """Rebuild a report from :meth:`to_dict` output (e.g. a stored JSON file)."""
         try:
-            return cls(config=MappingProxyType(dict(d["config"])),
-                       sample_ids=tuple(d["sample_ids"]), methods=tuple(d["methods"]),
-                       outcomes=MappingProxyType({m: tuple(MethodOutcome.from_dict(o)
-                                                           for o in v)
-                                                  for m, v in d["outcomes"].items()}),
-                       summaries=MappingProxyType({m: MethodSummary.from_dict(s)
-                                                   for m, s in d["summaries"].items()}),
-                       comparisons=tuple(d["comparisons"]), seconds=float(d["seconds"]))
+            return cls(
+                config=MappingProxyType(dict(d["config"])),
+                sample_ids=tuple(d["sample_ids"]),
+                methods=tuple(d["methods"]),
+                outcomes=MappingProxyType(
+                    {
+                        m: tuple(MethodOutcome.from_dict(o) for o in v)
+                        for m, v in d["outcomes"].items()
+                    }
+                ),
+                summaries=MappingProxyType(
+                    {m: MethodSummary.from_dict(s) for m, s in d["summaries"].items()}
+                ),
+                comparisons=tuple(d["comparisons"]),
+                seconds=float(d["seconds"]),
+            )
         except (KeyError, TypeError, ValueError) as err:
-            raise ConfigError(f"not a counterfactual quality report ({type(err).__name__}: "
-                              f"{err}); expected the JSON written by `python -m causalnav "
-                              "evaluate BUNDLE --protocol counterfactuals`.") from None
+            raise ConfigError(
+                f"not a counterfactual quality report ({type(err).__name__}: "
+                f"{err}); expected the JSON written by `python -m causalnav "
+                "evaluate BUNDLE --protocol counterfactuals`."
+            ) from None
 
     def to_json(self, path: str | os.PathLike) -> None:
         """Write :meth:`to_dict` as JSON (atomically)."""
@@ -392,54 +456,69 @@ class CFQualityReport:
             if not s.available:
                 rows.append({**row, "solved": s.note})
                 continue
-            row.update({
-                "solved": f"{s.solved}/{s.n}",
-                "realised valid": f"{s.realised_valid}/{s.n}",
-            })
+            row.update(
+                {
+                    "solved": f"{s.solved}/{s.n}",
+                    "realised valid": f"{s.realised_valid}/{s.n}",
+                }
+            )
             if s.feasible is not None:
                 row["feasible (repaired)"] = f"{s.feasible}/{s.solved} ({s.repaired})"
             if sim:
                 row["rater high"] = f"{s.rater_high}/{s.n}"
                 row["rating gain"] = " / ".join(_fmt(v) for v in s.rating_gain.values())
-            row.update({
-                "clusters changed": _fmt(s.clusters_changed),
-                "parents changed": _fmt(s.parents_changed),
-                "mean / max displacement (m)": f"{_fmt(s.mean_displacement_m)} / "
-                                               f"{_fmt(s.max_displacement_m)}",
-                "mean / max heading (°)": f"{_fmt(s.mean_heading_deg, 1)} / "
-                                          f"{_fmt(s.max_heading_deg, 1)}",
-                "support (median)": _fmt(s.support_median, 0),
-                "log P (mean)": _fmt(s.log_likelihood_mean),
-                "diversity (realised)": f"{_fmt(s.diversity_mean)} "
-                                        f"({_fmt(s.diversity_realised_mean)})",
-                "ms / sample (median)": _fmt(None if s.seconds_median is None
-                                             else 1000 * s.seconds_median, 1),
-            })
+            row.update(
+                {
+                    "clusters changed": _fmt(s.clusters_changed),
+                    "parents changed": _fmt(s.parents_changed),
+                    "mean / max displacement (m)": f"{_fmt(s.mean_displacement_m)} / "
+                    f"{_fmt(s.max_displacement_m)}",
+                    "mean / max heading (°)": f"{_fmt(s.mean_heading_deg, 1)} / "
+                    f"{_fmt(s.max_heading_deg, 1)}",
+                    "support (median)": _fmt(s.support_median, 0),
+                    "log P (mean)": _fmt(s.log_likelihood_mean),
+                    "diversity (realised)": f"{_fmt(s.diversity_mean)} "
+                    f"({_fmt(s.diversity_realised_mean)})",
+                    "ms / sample (median)": _fmt(
+                        None if s.seconds_median is None else 1000 * s.seconds_median, 1
+                    ),
+                }
+            )
             rows.append(row)
         return pd.DataFrame(rows)
 
     def to_markdown(self) -> str:
         """The report as Markdown: settings, the table, the computed statements."""
         c = self.config
-        kind = ("SIMULATED data, hidden-rater ratings" if c.get("simulated")
-                else "not simulated: no rater validity")
-        lines = [f"# Counterfactual quality: {c.get('bundle')} ({kind})",
-                 "",
-                 f"{len(self.sample_ids)} held-out samples predicted low on {c['target']}; "
-                 f"ε = {c['epsilon']:g}, m = {c['min_support']}, rotation rule "
-                 f"{c['rotation']!r}, follower replayed. Every method's behaviour is "
-                 "synthesized from the sample's own start and re-encoded by the model; see "
-                 "docs/counterfactual-quality.md for the definitions.", ""]
+        kind = (
+            "SIMULATED data, hidden-rater ratings"
+            if c.get("simulated")
+            else "not simulated: no rater validity"
+        )
+        lines = [
+            f"# Counterfactual quality: {c.get('bundle')} ({kind})",
+            "",
+            f"{len(self.sample_ids)} held-out samples predicted low on {c['target']}; "
+            f"ε = {c['epsilon']:g}, m = {c['min_support']}, rotation rule "
+            f"{c['rotation']!r}, follower replayed. Every method's behaviour is "
+            "synthesized from the sample's own start and re-encoded by the model; see "
+            "docs/counterfactual-quality.md for the definitions.",
+            "",
+        ]
         frame = self.summary_frame()
         cols = list(frame.columns)
         lines.append("| " + " | ".join(cols) + " |")
         lines.append("|" + "|".join("---" for _ in cols) + "|")
         for _, row in frame.iterrows():
-            lines.append("| " + " | ".join("" if pd.isna(row[k]) else str(row[k])
-                                           for k in cols) + " |")
+            lines.append(
+                "| " + " | ".join("" if pd.isna(row[k]) else str(row[k]) for k in cols) + " |"
+            )
         lines.append("")
-        notes = [f"- {self.summaries[m].label}: {self.summaries[m].note}" for m in self.methods
-                 if self.summaries[m].note]
+        notes = [
+            f"- {self.summaries[m].label}: {self.summaries[m].note}"
+            for m in self.methods
+            if self.summaries[m].note
+        ]
         if notes:
             lines += ["Notes:", *notes, ""]
         if c.get("simulated"):
@@ -451,7 +530,6 @@ class CFQualityReport:
         lines.append("")
         lines.append(f"Computed in {self.seconds:.1f} s.")
         return "\n".join(lines)
-
 
 
 def report_markdown_path(json_path: str | os.PathLike) -> str:

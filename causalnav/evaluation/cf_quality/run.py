@@ -5,28 +5,41 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any, Iterable, Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..._validation import (Problems, check_choice, check_epsilon, check_int,
-                           check_min_support)
+from ..._validation import Problems, check_choice, check_epsilon, check_int, check_min_support
 from ...exceptions import ConfigError
 from ...search.bfs import search
-from ...search.realisable import BEHAVIOUR_VARIABLES, search_realisable
 from ...search.feasibility import FeasibilityLimits
-from ...search.synthesis import (behaviour_checks, behaviour_space, bundle_limits,
-                                 check_rotation, synthesize)
+from ...search.realisable import BEHAVIOUR_VARIABLES, search_realisable
+from ...search.synthesis import (
+    behaviour_checks,
+    behaviour_space,
+    bundle_limits,
+    check_rotation,
+    synthesize,
+)
 from ...search.trajectory import search_space
 from ...search.whatif import minimal_solutions
 from ...vocabulary import OUTCOMES
-
 from .anchors import _Dice, _Nearest, dice_available
 from .measures import expected_rating, parent_log_likelihood, trajectory_proximity
-from .outcomes import (ANCHORS, CF_TARGETS, METHODS, _POS, _ROT, CFQualityReport, MethodOutcome,
-                       _compare, _summarise)
+from .outcomes import (
+    _POS,
+    _ROT,
+    ANCHORS,
+    CF_TARGETS,
+    METHODS,
+    CFQualityReport,
+    MethodOutcome,
+    _compare,
+    _summarise,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from ...data.format import Bundle
@@ -35,6 +48,7 @@ if TYPE_CHECKING:  # pragma: no cover
 # --------------------------------------------------------------------------------------------
 # The report
 # --------------------------------------------------------------------------------------------
+
 
 def _check(target, epsilon, min_support, rotation, anchors, dice_total_cfs) -> tuple:
     p = Problems("cannot build the counterfactual quality report")
@@ -50,13 +64,21 @@ def _check(target, epsilon, min_support, rotation, anchors, dice_total_cfs) -> t
     return anchors
 
 
-def counterfactual_quality(model, bundle: "Bundle", *, target: str = "competence",
-                           epsilon: float = 0.9, min_support: int = 5,
-                           rotation: str = "scale", anchors: Iterable[str] = ANCHORS,
-                           dice_total_cfs: int = 4, random_state: int = 0,
-                           sample_ids: Iterable[str] | None = None,
-                           progress: bool | None = None,
-                           feasibility="all") -> CFQualityReport:
+def counterfactual_quality(
+    model,
+    bundle: Bundle,
+    *,
+    target: str = "competence",
+    epsilon: float = 0.9,
+    min_support: int = 5,
+    rotation: str = "scale",
+    anchors: Iterable[str] = ANCHORS,
+    dice_total_cfs: int = 4,
+    random_state: int = 0,
+    sample_ids: Iterable[str] | None = None,
+    progress: bool | None = None,
+    feasibility="all",
+) -> CFQualityReport:
     """Judge both search modes and the anchors on every held-out sample predicted low.
 
     Parameters
@@ -104,22 +126,29 @@ def counterfactual_quality(model, bundle: "Bundle", *, target: str = "competence
     epsilon, min_support = float(epsilon), int(min_support)
     targets = OUTCOMES if target == "both" else (target,)
     test_ids, ids = _predicted_low(model, bundle, target, targets, sample_ids)
-    limits = feasibility if isinstance(feasibility, FeasibilityLimits) else \
-        bundle_limits(model, bundle, feasibility)
-    ctx = _Context.build(model, bundle, target, targets, epsilon, min_support, rotation,
-                         limits)
+    limits = (
+        feasibility
+        if isinstance(feasibility, FeasibilityLimits)
+        else bundle_limits(model, bundle, feasibility)
+    )
+    ctx = _Context.build(model, bundle, target, targets, epsilon, min_support, rotation, limits)
     methods = ["realisable", "paper", *[m for m in METHODS if m in anchors]]
     dice, dice_note = _dice_anchor(ctx, methods, dice_total_cfs, random_state)
     t0 = time.perf_counter()
-    nearest = (_Nearest(model, bundle, ctx.codes, targets) if "wit_nearest" in methods
-               else None)
+    nearest = _Nearest(model, bundle, ctx.codes, targets) if "wit_nearest" in methods else None
     wit_index_s = time.perf_counter() - t0
 
     outcomes: dict[str, list[MethodOutcome]] = {m: [] for m in methods}
     from tqdm.auto import tqdm
 
-    bar = tqdm(ids, desc="counterfactual quality", file=sys.stderr, leave=False,
-               dynamic_ncols=True, disable=None if progress is None else not progress)
+    bar = tqdm(
+        ids,
+        desc="counterfactual quality",
+        file=sys.stderr,
+        leave=False,
+        dynamic_ncols=True,
+        disable=None if progress is None else not progress,
+    )
     for sid in bar:
         for m, outcome in _judge_sample(ctx, sid, methods, dice, dice_note, nearest).items():
             outcomes[m].append(outcome)
@@ -128,61 +157,88 @@ def counterfactual_quality(model, bundle: "Bundle", *, target: str = "competence
     summaries = {}
     for m in methods:
         available = not (m.startswith("dice_") and dice is None)
-        summaries[m] = _summarise(m, outcomes[m], targets, ctx.simulated, available,
-                                  "" if available else dice_note)
+        summaries[m] = _summarise(
+            m, outcomes[m], targets, ctx.simulated, available, "" if available else dice_note
+        )
     comparisons: list = []
     for m in methods[1:]:
         if summaries[m].available:
-            comparisons.extend(_compare(outcomes["realisable"], outcomes[m], m, targets,
-                                        ctx.simulated))
+            comparisons.extend(
+                _compare(outcomes["realisable"], outcomes[m], m, targets, ctx.simulated)
+            )
     config = {
-        "target": target, "targets": list(targets), "epsilon": epsilon,
-        "min_support": min_support, "rotation": rotation, "follower": "replay",
-        "anchors": list(anchors), "dice_available": dice_available(),
-        "dice_total_cfs": int(dice_total_cfs), "random_state": int(random_state),
-        "model": getattr(model, "data_", {}).get("name") if isinstance(
-            getattr(model, "data_", None), Mapping) else None,
-        "bundle": bundle.meta.name, "simulated": ctx.simulated, "held_out": len(test_ids),
-        "predicted_low": len(ids), "wit_index_seconds": wit_index_s,
+        "target": target,
+        "targets": list(targets),
+        "epsilon": epsilon,
+        "min_support": min_support,
+        "rotation": rotation,
+        "follower": "replay",
+        "anchors": list(anchors),
+        "dice_available": dice_available(),
+        "dice_total_cfs": int(dice_total_cfs),
+        "random_state": int(random_state),
+        "model": getattr(model, "data_", {}).get("name")
+        if isinstance(getattr(model, "data_", None), Mapping)
+        else None,
+        "bundle": bundle.meta.name,
+        "simulated": ctx.simulated,
+        "held_out": len(test_ids),
+        "predicted_low": len(ids),
+        "wit_index_seconds": wit_index_s,
         "feasibility": limits.to_dict(),
-        "rater": ("the population-average hidden rater (bias 0, sensitivity 1); expected "
-                  "rating and P(rating >= 4) computed exactly over the rating noise, no "
-                  "random draws; 'rated high' = P(rating >= 4) > 0.5 in every target "
-                  "outcome") if ctx.simulated else None,
+        "rater": (
+            "the population-average hidden rater (bias 0, sensitivity 1); expected "
+            "rating and P(rating >= 4) computed exactly over the rating noise, no "
+            "random draws; 'rated high' = P(rating >= 4) > 0.5 in every target "
+            "outcome"
+        )
+        if ctx.simulated
+        else None,
     }
     return CFQualityReport(
-        config=MappingProxyType(config), sample_ids=tuple(ids), methods=tuple(methods),
+        config=MappingProxyType(config),
+        sample_ids=tuple(ids),
+        methods=tuple(methods),
         outcomes=MappingProxyType({m: tuple(v) for m, v in outcomes.items()}),
-        summaries=MappingProxyType(summaries), comparisons=tuple(comparisons),
-        seconds=time.perf_counter() - t_start)
+        summaries=MappingProxyType(summaries),
+        comparisons=tuple(comparisons),
+        seconds=time.perf_counter() - t_start,
+    )
 
 
 # --------------------------------------------------------------------------------------------
 # The steps
 # --------------------------------------------------------------------------------------------
 
+
 def _predicted_low(model, bundle, target, targets, sample_ids) -> tuple[tuple, list[str]]:
     """(the model's held-out ids, the held-out samples predicted low on ``targets``)."""
     test_ids = tuple(getattr(model, "test_ids_", ()))
     if not test_ids:
-        raise ConfigError("the model has no held-out samples (trained with test_size=0); the "
-                          "report judges held-out samples predicted low -- train with a "
-                          "held-out set (the default test_size=120).")
+        raise ConfigError(
+            "the model has no held-out samples (trained with test_size=0); the "
+            "report judges held-out samples predicted low -- train with a "
+            "held-out set (the default test_size=120)."
+        )
     pred = model.predict(bundle)
     pred = pred[pred["sample_id"].isin(set(test_ids))]
     if not len(pred):
-        raise ConfigError(f"none of the model's {len(test_ids)} held-out samples (e.g. "
-                          f"{test_ids[0]!r}) is in this bundle; pass the bundle the model was "
-                          "trained on.")
+        raise ConfigError(
+            f"none of the model's {len(test_ids)} held-out samples (e.g. "
+            f"{test_ids[0]!r}) is in this bundle; pass the bundle the model was "
+            "trained on."
+        )
     low = (pred[[f"{t}_pred" for t in targets]] == 0).any(axis=1)
     ids = pred.loc[low, "sample_id"].astype(str).tolist()
     if sample_ids is not None:
         wanted = [str(s) for s in sample_ids]
         unknown = [s for s in wanted if s not in set(ids)]
         if unknown:
-            raise ConfigError(f"{len(unknown)} sample id(s) are not held-out samples predicted "
-                              f"low on {target} (first: {unknown[0]!r}); {len(ids)} are, e.g. "
-                              f"{ids[:3]}.")
+            raise ConfigError(
+                f"{len(unknown)} sample id(s) are not held-out samples predicted "
+                f"low on {target} (first: {unknown[0]!r}); {len(ids)} are, e.g. "
+                f"{ids[:3]}."
+            )
         ids = [s for s in ids if s in set(wanted)]
     return test_ids, ids
 
@@ -215,11 +271,21 @@ class _Context:
             from ...data.simulate.rater import HiddenRater
 
             rater = HiddenRater.from_bundle(bundle)
-        return cls(model=model, bundle=bundle, target=target, targets=targets,
-                   epsilon=epsilon, min_support=min_support, rotation=rotation,
-                   limits=limits, space=space, crit=crit,
-                   loglik=parent_log_likelihood(model, space.variables),
-                   codes=model.encode(bundle), rater=rater)
+        return cls(
+            model=model,
+            bundle=bundle,
+            target=target,
+            targets=targets,
+            epsilon=epsilon,
+            min_support=min_support,
+            rotation=rotation,
+            limits=limits,
+            space=space,
+            crit=crit,
+            loglik=parent_log_likelihood(model, space.variables),
+            codes=model.encode(bundle),
+            rater=rater,
+        )
 
     @property
     def simulated(self) -> bool:
@@ -231,8 +297,9 @@ class _Context:
 
     def valid(self, state: tuple) -> bool:
         """P > epsilon and support > m: the realised state is one the model approves."""
-        return bool(self.crit[state] > self.epsilon
-                    and self.space.support[state] > self.min_support)
+        return bool(
+            self.crit[state] > self.epsilon and self.space.support[state] > self.min_support
+        )
 
     def ll(self, state: tuple) -> float | None:
         v = float(self.loglik[state])
@@ -244,15 +311,18 @@ def _dice_anchor(ctx: _Context, methods, dice_total_cfs, random_state):
     if not any(m.startswith("dice_") for m in methods):
         return None, ""
     if not dice_available():
-        return None, ("dice-ml is not installed (a development dependency: pip install "
-                      "-r requirements-dev.txt); not run")
+        return None, (
+            "dice-ml is not installed (a development dependency: pip install "
+            "-r requirements-dev.txt); not run"
+        )
     codes = ctx.codes
     rated = codes.loc[np.asarray(ctx.model.split_of(list(codes.index))) == "train"]
     rated = rated.dropna(subset=list(ctx.targets))
     dice = _Dice(ctx.space, ctx.targets, rated, dice_total_cfs, random_state)
     if not dice.vary:
-        return None, ("the target's parents include no behaviour variable; DiCE has "
-                      "nothing to vary")
+        return None, (
+            "the target's parents include no behaviour variable; DiCE has nothing to vary"
+        )
     return dice, ""
 
 
@@ -271,8 +341,14 @@ class _SampleJudge:
         self._ratings: dict | None = None
 
     def no_solution(self, method, seconds=0.0, note="") -> MethodOutcome:
-        return MethodOutcome(self.sid, method, "no_solution", seconds=seconds, note=note,
-                             sample_log_likelihood=self.ctx.ll(self.start))
+        return MethodOutcome(
+            self.sid,
+            method,
+            "no_solution",
+            seconds=seconds,
+            note=note,
+            sample_log_likelihood=self.ctx.ll(self.start),
+        )
 
     def realised_valid(self, behaviour) -> bool:
         assert self.realised_of is not None  # asked only after the search
@@ -290,17 +366,23 @@ class _SampleJudge:
                     self._ratings[o] = expected_rating(ctx.rater, original, o, omap)[0]
         return self._ratings
 
-    def solved(self, method, behaviour, searched, seconds, diversity, div_real,
-               note="") -> MethodOutcome:
+    def solved(
+        self, method, behaviour, searched, seconds, diversity, div_real, note=""
+    ) -> MethodOutcome:
         """The outcome of ``method`` proposing ``behaviour`` (synthesized, checked,
         re-encoded, rated)."""
         ctx, V = self.ctx, self.ctx.space.variables
         behaviour = tuple(behaviour)
         if behaviour not in self._synthesized:
             self._synthesized[behaviour] = synthesize(
-                ctx.model, ctx.bundle, self.sid, dict(zip(BEHAVIOUR_VARIABLES, behaviour)),
-                target=ctx.target, rotation=ctx.rotation,
-                feasibility=ctx.limits if ctx.checked else None)
+                ctx.model,
+                ctx.bundle,
+                self.sid,
+                dict(zip(BEHAVIOUR_VARIABLES, behaviour)),
+                target=ctx.target,
+                rotation=ctx.rotation,
+                feasibility=ctx.limits if ctx.checked else None,
+            )
         cf = self._synthesized[behaviour]
         rs = tuple(int(cf.realised_state[v]) for v in V)
         rating_o, rating_c, high = {}, {}, None
@@ -308,45 +390,70 @@ class _SampleJudge:
             high = True
             for o in ctx.targets:
                 rating_o[o] = self.original_ratings()[o]
-                rating_c[o], p_high = expected_rating(ctx.rater, cf.frames, o,
-                                                      cf.occupancy_map)
+                rating_c[o], p_high = expected_rating(ctx.rater, cf.frames, o, cf.occupancy_map)
                 high = high and p_high > 0.5
         return MethodOutcome(
-            self.sid, method, "solved", behaviour=behaviour,
+            self.sid,
+            method,
+            "solved",
+            behaviour=behaviour,
             searched_state=None if searched is None else dict(zip(V, map(int, searched))),
             realised_state=dict(zip(V, rs)),
             realised_probability=float(cf.realised_probability),
-            realised_support=int(cf.realised_support), realised_valid=ctx.valid(rs),
+            realised_support=int(cf.realised_support),
+            realised_valid=ctx.valid(rs),
             clusters_changed=sum(a != b for a, b in zip(behaviour, self.own)),
             parents_changed=sum(a != b for a, b in zip(rs, self.start)),
             steps=sum(abs(a - b) for a, b in zip(behaviour, self.own)),
             proximity=trajectory_proximity(cf.original, cf.frames),
-            log_likelihood=ctx.ll(rs), sample_log_likelihood=ctx.ll(self.start),
-            rating_original=rating_o, rating_counterfactual=rating_c, rater_high=high,
-            diversity=diversity, diversity_realised=div_real, seconds=seconds, note=note,
+            log_likelihood=ctx.ll(rs),
+            sample_log_likelihood=ctx.ll(self.start),
+            rating_original=rating_o,
+            rating_counterfactual=rating_c,
+            rater_high=high,
+            diversity=diversity,
+            diversity_realised=div_real,
+            seconds=seconds,
+            note=note,
             feasible=None if cf.feasibility is None else cf.feasibility.ok,
             repaired=cf.repaired,
-            feasibility="" if cf.feasibility is None else cf.feasibility.describe())
+            feasibility="" if cf.feasibility is None else cf.feasibility.describe(),
+        )
 
 
-def _judge_sample(ctx: _Context, sid: str, methods, dice, dice_note,
-                  nearest) -> dict[str, MethodOutcome]:
+def _judge_sample(
+    ctx: _Context, sid: str, methods, dice, dice_note, nearest
+) -> dict[str, MethodOutcome]:
     """Every method on one sample: both searches, then the anchors."""
     j = _SampleJudge(ctx, sid)
     space, V = ctx.space, ctx.space.variables
     t = time.perf_counter()
-    paper = search(space, j.start, target=ctx.target, epsilon=ctx.epsilon,
-                   min_support=ctx.min_support)
+    paper = search(
+        space, j.start, target=ctx.target, epsilon=ctx.epsilon, min_support=ctx.min_support
+    )
     t_paper = time.perf_counter() - t
     if paper.status == "already_high":
-        return {m: MethodOutcome(sid, m, "already_high",
-                                 sample_log_likelihood=ctx.ll(j.start)) for m in methods}
+        return {
+            m: MethodOutcome(sid, m, "already_high", sample_log_likelihood=ctx.ll(j.start))
+            for m in methods
+        }
     t = time.perf_counter()
     bs = behaviour_space(ctx.model, ctx.bundle, sid, rotation=ctx.rotation)
-    checks = (behaviour_checks(ctx.model, ctx.bundle, sid, ctx.limits, rotation=ctx.rotation)
-              if ctx.checked else None)
-    real = search_realisable(space, bs, j.start, target=ctx.target, epsilon=ctx.epsilon,
-                             min_support=ctx.min_support, paper=paper, checks=checks)
+    checks = (
+        behaviour_checks(ctx.model, ctx.bundle, sid, ctx.limits, rotation=ctx.rotation)
+        if ctx.checked
+        else None
+    )
+    real = search_realisable(
+        space,
+        bs,
+        j.start,
+        target=ctx.target,
+        epsilon=ctx.epsilon,
+        min_support=ctx.min_support,
+        paper=paper,
+        checks=checks,
+    )
     t_real = time.perf_counter() - t
     j.realised_of = bs.realised(V)
     out: dict[str, MethodOutcome] = {}
@@ -355,8 +462,13 @@ def _judge_sample(ctx: _Context, sid: str, methods, dice, dice_note,
         assert real.solution is not None and real.realised_state is not None  # solved
         lvl = minimal_solutions(real, space, bs)
         out["realisable"] = j.solved(
-            "realisable", tuple(real.solution[v] for v in BEHAVIOUR_VARIABLES),
-            tuple(real.realised_state[v] for v in V), t_real, len(lvl), len(lvl))
+            "realisable",
+            tuple(real.solution[v] for v in BEHAVIOUR_VARIABLES),
+            tuple(real.realised_state[v] for v in V),
+            t_real,
+            len(lvl),
+            len(lvl),
+        )
     else:
         out["realisable"] = j.no_solution("realisable", t_real)
     # paper: states at the solution's depth in its tier that pass Alg. 2's test
@@ -365,8 +477,14 @@ def _judge_sample(ctx: _Context, sid: str, methods, dice, dice_note,
         sol = tuple(paper.solution[v] for v in V)
         lvl = minimal_solutions(paper, space)
         behs = {(n[V.index(_POS)], n[V.index(_ROT)]) for n in lvl}
-        out["paper"] = j.solved("paper", (sol[V.index(_POS)], sol[V.index(_ROT)]), sol,
-                                t_paper, len(lvl), sum(j.realised_valid(b) for b in behs))
+        out["paper"] = j.solved(
+            "paper",
+            (sol[V.index(_POS)], sol[V.index(_ROT)]),
+            sol,
+            t_paper,
+            len(lvl),
+            sum(j.realised_valid(b) for b in behs),
+        )
     else:
         out["paper"] = j.no_solution("paper", t_paper)
     for m in ("dice_random", "dice_genetic"):
@@ -391,8 +509,9 @@ def _judge_dice(j: _SampleJudge, method: str, dice, dice_note: str) -> MethodOut
     dist = [abs(b[0] - j.own[0]) + abs(b[1] - j.own[1]) for b in behs]
     k = int(np.argmin(dist))
     at_min = {b for b, d in zip(behs, dist) if d == dist[k]}
-    return j.solved(method, behs[k], proposals[k], secs, len(at_min),
-                    sum(j.realised_valid(b) for b in at_min))
+    return j.solved(
+        method, behs[k], proposals[k], secs, len(at_min), sum(j.realised_valid(b) for b in at_min)
+    )
 
 
 def _judge_nearest(j: _SampleJudge, nearest) -> MethodOutcome:
@@ -402,5 +521,12 @@ def _judge_nearest(j: _SampleJudge, nearest) -> MethodOutcome:
     secs = time.perf_counter() - t
     if b is None:
         return j.no_solution("wit_nearest", secs, "no training sample is rated high")
-    return j.solved("wit_nearest", b, None, secs, n_tied, int(j.realised_valid(b)),
-                    f"nearest training sample {tid}")
+    return j.solved(
+        "wit_nearest",
+        b,
+        None,
+        secs,
+        n_tied,
+        int(j.realised_valid(b)),
+        f"nearest training sample {tid}",
+    )

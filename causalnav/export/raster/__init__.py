@@ -35,6 +35,7 @@ from .text import TAGS, font_file
 
 __all__ = ["frame_renderer", "unsupported"]
 
+
 # What the painter reads, part by part: a key maps to None (any value), the values painted
 # (a tuple), a type or a pattern the value must have, or the schema of its own parts ([schema]:
 # a list of them). Anything else is not painted: the animation goes to kaleido.
@@ -44,48 +45,109 @@ def _any(names: str, **rest) -> dict:
 
 _FONT = _any("family size color")
 _XY = {"xanchor": ("left", "center", "right"), "yanchor": ("top", "middle", "bottom")}
-_AXIS = _any("anchor domain range scaleanchor scaleratio tickvals ticktext ticklen tickwidth "
-             "tickcolor showticklabels gridcolor zerolinecolor linecolor", automargin=(False,),
-             showgrid=(False,), zeroline=(False,), constrain=("domain",), tickmode=("array",),
-             ticks=("", "outside"), type=("linear", "-"), tickfont=_FONT,
-             title=_any("text", font=_FONT))
+_AXIS = _any(
+    "anchor domain range scaleanchor scaleratio tickvals ticktext ticklen tickwidth "
+    "tickcolor showticklabels gridcolor zerolinecolor linecolor",
+    automargin=(False,),
+    showgrid=(False,),
+    zeroline=(False,),
+    constrain=("domain",),
+    tickmode=("array",),
+    ticks=("", "outside"),
+    type=("linear", "-"),
+    tickfont=_FONT,
+    title=_any("text", font=_FONT),
+)
 _LAYOUT = _any(  # (updatemenus, sliders, hover and colorscale defaults: not in a still)
     "width height paper_bgcolor plot_bgcolor colorway showlegend updatemenus sliders "
-    "hovermode hoverlabel colorscale", margin=_any("l r t b"), font=_FONT,
+    "hovermode hoverlabel colorscale",
+    margin=_any("l r t b"),
+    font=_FONT,
     title=_any("text x y", font=_FONT, **_XY),
-    legend=_any("x y tracegroupgap", orientation=("h",), font=_FONT, **_XY,
-                bgcolor=("rgba(0, 0, 0, 0)", "rgba(0,0,0,0)")),
-    annotations=[_any("text x y xref yref xshift yshift bgcolor name visible",
-                      showarrow=(False,), font=_FONT, xanchor=("auto", *_XY["xanchor"]),
-                      yanchor=("auto", *_XY["yanchor"]))],
-    shapes=[_any("x0 x1 y0 y1 xref yref fillcolor opacity name", type=("rect",),
-                 layer=("below",), line=_any("", width=(0,)))],
-    images=[_any("x y sizex sizey name", source=re.compile(r"data:image/png;base64,"),
-                 sizing=("stretch",), layer=("below",), xanchor=("left",), yanchor=("top",),
-                 xref=re.compile(r"x\d*$"), yref=re.compile(r"y\d*$"))])
+    legend=_any(
+        "x y tracegroupgap",
+        orientation=("h",),
+        font=_FONT,
+        **_XY,
+        bgcolor=("rgba(0, 0, 0, 0)", "rgba(0,0,0,0)"),
+    ),
+    annotations=[
+        _any(
+            "text x y xref yref xshift yshift bgcolor name visible",
+            showarrow=(False,),
+            font=_FONT,
+            xanchor=("auto", *_XY["xanchor"]),
+            yanchor=("auto", *_XY["yanchor"]),
+        )
+    ],
+    shapes=[
+        _any(
+            "x0 x1 y0 y1 xref yref fillcolor opacity name",
+            type=("rect",),
+            layer=("below",),
+            line=_any("", width=(0,)),
+        )
+    ],
+    images=[
+        _any(
+            "x y sizex sizey name",
+            source=re.compile(r"data:image/png;base64,"),
+            sizing=("stretch",),
+            layer=("below",),
+            xanchor=("left",),
+            yanchor=("top",),
+            xref=re.compile(r"x\d*$"),
+            yref=re.compile(r"y\d*$"),
+        )
+    ],
+)
 _TRACE = "type name meta uid hoverinfo showlegend legendgroup xaxis yaxis x y opacity"
 _TRACES = {
-    "scatter": _any(_TRACE, visible=(True, False), mode=("lines", "markers", "lines+markers"),
-                    fill=("none", "toself"), fillcolor=None,
-                    line=_any("color width", dash=("solid", "dot", "dash", "longdash")),
-                    marker=_any("size angle", symbol=MARKER_SYMBOLS, color=str,
-                                line=_any("color width"))),
-    "heatmap": _any(_TRACE + " z zmin zmax", visible=(True, False), colorscale=list,
-                    showscale=(False,))}
+    "scatter": _any(
+        _TRACE,
+        visible=(True, False),
+        mode=("lines", "markers", "lines+markers"),
+        fill=("none", "toself"),
+        fillcolor=None,
+        line=_any("color width", dash=("solid", "dot", "dash", "longdash")),
+        marker=_any("size angle", symbol=MARKER_SYMBOLS, color=str, line=_any("color width")),
+    ),
+    "heatmap": _any(
+        _TRACE + " z zmin zmax", visible=(True, False), colorscale=list, showscale=(False,)
+    ),
+}
 _FRAME = _any("name traces group", data=[_any("type x y z", marker=_any("angle"))])
 
 
 def _outside(schema, value, path: str) -> str | None:
     """The first part of ``value`` that ``schema`` does not cover, or None."""
     if isinstance(schema, dict) and isinstance(value, dict):
-        return next((p for k, v in value.items() for p in [
-            _outside(schema[k], v, f"{path}.{k}") if k in schema else f"{path}.{k}"] if p), None)
+        return next(
+            (
+                p
+                for k, v in value.items()
+                for p in [_outside(schema[k], v, f"{path}.{k}") if k in schema else f"{path}.{k}"]
+                if p
+            ),
+            None,
+        )
     if isinstance(schema, list):
-        return next((p for i, v in enumerate(value or []) for p in [
-            _outside(schema[0], v, f"{path}[{i}]")] if p), None)
-    ok = schema is None or (isinstance(value, schema) if isinstance(schema, type) else
-                            bool(schema.match(str(value))) if isinstance(schema, re.Pattern)
-                            else not isinstance(schema, dict) and value in schema)
+        return next(
+            (
+                p
+                for i, v in enumerate(value or [])
+                for p in [_outside(schema[0], v, f"{path}[{i}]")]
+                if p
+            ),
+            None,
+        )
+    ok = schema is None or (
+        isinstance(value, schema)
+        if isinstance(schema, type)
+        else bool(schema.match(str(value)))
+        if isinstance(schema, re.Pattern)
+        else not isinstance(schema, dict) and value in schema
+    )
     return None if ok else f"{path}={value!r}"[:120]
 
 
@@ -101,8 +163,9 @@ def _text_problem(node, path: str) -> str | None:
     return next((f"{path}: text markup <{t}>" for t in tags if t.lower() not in TAGS), None)
 
 
-def unsupported(fig_dict: dict, width: float | None = None,
-                height: float | None = None) -> str | None:
+def unsupported(
+    fig_dict: dict, width: float | None = None, height: float | None = None
+) -> str | None:
     """Why the frames of this animation cannot be painted here, or None if they can.
 
     Parameters
@@ -125,25 +188,36 @@ def unsupported(fig_dict: dict, width: float | None = None,
     data, problem = fig_dict.get("data") or [], None
     for i, tr in enumerate(data):
         kind = tr.get("type", "scatter")
-        problem = problem or (f"trace type {kind!r}" if kind not in _TRACES else
-                              _outside(_TRACES[kind], tr, f"data[{i}]") or _trace_problem(tr, i))
+        problem = problem or (
+            f"trace type {kind!r}"
+            if kind not in _TRACES
+            else _outside(_TRACES[kind], tr, f"data[{i}]") or _trace_problem(tr, i)
+        )
     template = (fig_dict.get("layout") or {}).get("template") or {}
     title = layout.get("title") or {}
-    return (problem or _outside([_FRAME], fig_dict.get("frames"), "frames")
-            or _outside(_LAYOUT | {k: _AXIS for k in layout if AXIS_KEY.match(k)}, layout,
-                        "layout")
-            or ("layout.template.data: trace defaults" if template.get("data") else None)
-            or ("layout.title: needs x, y, xanchor and yanchor" if title.get("text") and any(
-                title.get(k) in (None, "auto") for k in ("x", "y", "xanchor", "yanchor"))
-                else None)
-            or _text_problem(layout, "layout") or _axes_problem(fig_dict, layout))
+    return (
+        problem
+        or _outside([_FRAME], fig_dict.get("frames"), "frames")
+        or _outside(_LAYOUT | {k: _AXIS for k in layout if AXIS_KEY.match(k)}, layout, "layout")
+        or ("layout.template.data: trace defaults" if template.get("data") else None)
+        or (
+            "layout.title: needs x, y, xanchor and yanchor"
+            if title.get("text")
+            and any(title.get(k) in (None, "auto") for k in ("x", "y", "xanchor", "yanchor"))
+            else None
+        )
+        or _text_problem(layout, "layout")
+        or _axes_problem(fig_dict, layout)
+    )
 
 
 def _trace_problem(tr: dict, i: int) -> str | None:
     if tr.get("type", "scatter") == "scatter" and "mode" not in tr:
         return f"data[{i}].mode: must be given"
-    if "markers" in str(tr.get("mode")) and (tr.get("marker") or {}).get(
-            "symbol") not in MARKER_SYMBOLS:
+    if (
+        "markers" in str(tr.get("mode"))
+        and (tr.get("marker") or {}).get("symbol") not in MARKER_SYMBOLS
+    ):
         return f"data[{i}].marker.symbol: one of {', '.join(MARKER_SYMBOLS)} must be given"
     for letter in ("x", "y") if tr.get("type") == "heatmap" else ():
         d = np.diff(as_array(tr.get(letter)))
@@ -157,7 +231,8 @@ def _axes_problem(fig_dict: dict, layout: dict) -> str | None:
     for f in fig_dict.get("frames") or []:
         for idx, tr in zip(f.get("traces") or range(len(f.get("data") or [])), f.get("data") or []):
             if int(idx) >= len(base) or tr.get("type", "scatter") != base[int(idx)].get(
-                    "type", "scatter"):
+                "type", "scatter"
+            ):
                 return "frames that add traces or change their type"
     for a in sorted({a for tr in base for a in (tr.get("xaxis") or "x", tr.get("yaxis") or "y")}):
         ax = layout.get(f"{a[0]}axis{a[1:]}") or {}
@@ -169,7 +244,8 @@ def _axes_problem(fig_dict: dict, layout: dict) -> str | None:
         if ax.get("scaleanchor") and ax.get("constrain") != "domain":
             return f"{a}axis.scaleanchor: needs constrain='domain'"
         if (ax.get("showticklabels") is not False or ax.get("ticks") == "outside") and (
-                ax.get("tickvals") is None or len(ax["tickvals"]) != len(ax.get("ticktext") or [])):
+            ax.get("tickvals") is None or len(ax["tickvals"]) != len(ax.get("ticktext") or [])
+        ):
             return f"{a}axis: ticks must be given as tickvals and ticktext"
     legend = frame_layout(fig_dict, layout.get("width") or 700, layout.get("height") or 500).legend
     if legend and 0 <= float((layout.get("legend") or {}).get("y", -0.1)) <= 1:
@@ -179,8 +255,9 @@ def _axes_problem(fig_dict: dict, layout: dict) -> str | None:
     return None
 
 
-def frame_renderer(fig_dict: dict, states: list[dict], *, width: int, height: int,
-                   scale: float = 1.0) -> Callable[[int], Any]:
+def frame_renderer(
+    fig_dict: dict, states: list[dict], *, width: int, height: int, scale: float = 1.0
+) -> Callable[[int], Any]:
     """A function painting still ``k`` of ``states`` as an RGB ``PIL.Image``.
 
     Parameters

@@ -56,25 +56,26 @@ def font_of(spec: dict | None, base: dict) -> dict:
 
 @dataclass
 class Axis:
-    id: str          # "x", "y2"
-    spec: dict       # the merged layout's axis with the defaults of what is drawn
-    offset: float    # px where its domain starts (left or top)
+    id: str  # "x", "y2"
+    spec: dict  # the merged layout's axis with the defaults of what is drawn
+    offset: float  # px where its domain starts (left or top)
     length: float
     range: tuple
 
     def to_px(self, v):
         m = self.length / (self.range[1] - self.range[0])
         v = np.asarray(v, dtype=float)
-        return self.offset + ((v - self.range[0]) if self.id[0] == "x" else
-                              (self.range[1] - v)) * m
+        return self.offset + ((v - self.range[0]) if self.id[0] == "x" else (self.range[1] - v)) * m
 
     def ticks(self) -> list[tuple[float, str]]:
         """(value, text) of the ticks inside the range."""
         lo, hi = sorted(self.range)
         pad = (hi - lo) * 1e-9
-        return [(float(v), str(t)) for v, t in zip(self.spec.get("tickvals") or (),
-                                                    self.spec.get("ticktext") or ())
-                if lo - pad <= v <= hi + pad]
+        return [
+            (float(v), str(t))
+            for v, t in zip(self.spec.get("tickvals") or (), self.spec.get("ticktext") or ())
+            if lo - pad <= v <= hi + pad
+        ]
 
     def edge(self, frame: Frame) -> float:
         """The plot area's edge the axis is drawn at: its anchor's bottom (x) or left (y)."""
@@ -88,6 +89,7 @@ class Axis:
 class Frame:
     """A still's geometry: the plot area ``plot`` (l, t, w, h), its axes, subplots (x id,
     y id), traces (type and visibility filled in) and the legend's items and box."""
+
     layout: dict
     width: float
     height: float
@@ -126,21 +128,26 @@ def frame_layout(fig_dict: dict, width: float, height: float) -> Frame:
     margin = {"l": 80, "r": 80, "t": 100, "b": 80, **(layout.get("margin") or {})}
     l, r, t, b = (jsround(float(margin[k])) for k in "lrtb")
     plot = (l, t, jsround(width) - l - r, jsround(height) - t - b)
-    traces = [dict(tr, type=tr.get("type", "scatter"), visible=tr.get("visible", True))
-              for tr in fig_dict.get("data") or []]
+    traces = [
+        dict(tr, type=tr.get("type", "scatter"), visible=tr.get("visible", True))
+        for tr in fig_dict.get("data") or []
+    ]
     subplots = list(dict.fromkeys(trace_axes(tr) for tr in traces if tr["visible"] is not False))
     axes: dict[str, Any] = {}
     for key in subplots:
         heatmap = any(tr["type"] == "heatmap" and trace_axes(tr) == key for tr in traces)
         for a in key:
-            axes.setdefault(a, _axis(a, layout.get(f"{a[0]}axis{a[1:]}") or {}, font, plot,
-                                     heatmap))
+            axes.setdefault(
+                a, _axis(a, layout.get(f"{a[0]}axis{a[1:]}") or {}, font, plot, heatmap)
+            )
     for ax in axes.values():  # scaleanchor, constrain="domain": the longer side shrinks
         other = axes.get(ax.spec.get("scaleanchor") or "")
         if other is not None:
             ratio = float(ax.spec.get("scaleratio", 1.0))
-            per_unit = min(ax.length / abs(np.subtract(*ax.range)),
-                           ratio * other.length / abs(np.subtract(*other.range)))
+            per_unit = min(
+                ax.length / abs(np.subtract(*ax.range)),
+                ratio * other.length / abs(np.subtract(*other.range)),
+            )
             for a, m in ((ax, per_unit), (other, per_unit / ratio)):
                 new = m * abs(a.range[1] - a.range[0])
                 a.offset, a.length = a.offset + (a.length - new) / 2, new
@@ -151,8 +158,13 @@ def frame_layout(fig_dict: dict, width: float, height: float) -> Frame:
 
 def _axis(a: str, raw: dict, font: dict, plot: tuple, heatmap: bool) -> Axis:
     """An axis with plotly.js's defaults for what is drawn (outside ticks on a heatmap's)."""
-    spec = {"ticklen": 5, "tickwidth": 1, "tickcolor": "#444", "showticklabels": True,
-            **copy.deepcopy(raw)}
+    spec = {
+        "ticklen": 5,
+        "tickwidth": 1,
+        "tickcolor": "#444",
+        "showticklabels": True,
+        **copy.deepcopy(raw),
+    }
     if spec.get("ticks") is None:
         spec["ticks"] = "outside" if heatmap else ""
     spec["tickfont"] = font_of(spec.get("tickfont"), font)
@@ -162,8 +174,9 @@ def _axis(a: str, raw: dict, font: dict, plot: tuple, heatmap: bool) -> Axis:
     spec["title"] = title
     d0, d1 = (float(v) for v in spec.get("domain") or (0.0, 1.0))
     l, t, w, h = plot
-    offset, length = (l + d0 * w, (d1 - d0) * w) if a[0] == "x" else (t + (1 - d1) * h,
-                                                                      (d1 - d0) * h)
+    offset, length = (
+        (l + d0 * w, (d1 - d0) * w) if a[0] == "x" else (t + (1 - d1) * h, (d1 - d0) * h)
+    )
     return Axis(a, spec, offset, length, tuple(float(v) for v in spec["range"]))
 
 
@@ -175,17 +188,24 @@ def tick_labels(frame: Frame, ax: Axis) -> list[tuple[float, float, str, str]]:
     size = float(s["tickfont"]["size"])
     gap = (float(s["ticklen"]) + 0.2 * size if s["ticks"] == "outside" else 0.0) + 1.0
     if ax.id[0] == "x":
-        return [(float(ax.to_px(v)), ax.edge(frame) + gap + size, text, "middle")
-                for v, text in ax.ticks()]
-    return [(ax.edge(frame) - gap, float(ax.to_px(v)) + MID_SHIFT * size, text, "end")
-            for v, text in ax.ticks()]
+        return [
+            (float(ax.to_px(v)), ax.edge(frame) + gap + size, text, "middle")
+            for v, text in ax.ticks()
+        ]
+    return [
+        (ax.edge(frame) - gap, float(ax.to_px(v)) + MID_SHIFT * size, text, "end")
+        for v, text in ax.ticks()
+    ]
 
 
 def axis_title(frame: Frame, ax: Axis) -> tuple[float, float]:
     """The anchor (centre, baseline) of an axis title; a y title turns -90 degrees about it."""
     fs, labels = float(ax.spec["title"]["font"]["size"]), ax.spec["showticklabels"]
-    gap = 10 + 1.5 * fs + fs * ((1.5 if labels else 0.5) if ax.id[0] == "x" else
-                                (0.5 if labels else 0.0))
+    gap = (
+        10
+        + 1.5 * fs
+        + fs * ((1.5 if labels else 0.5) if ax.id[0] == "x" else (0.5 if labels else 0.0))
+    )
     if ax.id[0] == "x":
         return ax.offset + ax.length / 2, ax.edge(frame) + gap
     return ax.edge(frame) - gap, ax.offset + ax.length / 2
@@ -196,9 +216,13 @@ def title_anchor(frame: Frame, title: dict, size: float, n_lines: int) -> tuple:
     yanchor = title["yanchor"]
     lift = {"top": 0.0, "middle": 0.5, "bottom": 1.0}[yanchor] * (n_lines - 1) * LINE_SPACING
     base = (1 - float(title["y"])) * frame.height + size * (
-        {"top": CAP_SHIFT, "middle": MID_SHIFT, "bottom": 0.0}[yanchor] - lift)
-    return (float(title["x"]) * frame.width, base,
-            {"left": "start", "center": "middle", "right": "end"}[title["xanchor"]])
+        {"top": CAP_SHIFT, "middle": MID_SHIFT, "bottom": 0.0}[yanchor] - lift
+    )
+    return (
+        float(title["x"]) * frame.width,
+        base,
+        {"left": "start", "center": "middle", "right": "end"}[title["xanchor"]],
+    )
 
 
 def annotation_box(frame: Frame, ann: dict) -> tuple[tuple, float, float]:
@@ -210,8 +234,13 @@ def annotation_box(frame: Frame, ann: dict) -> tuple[tuple, float, float]:
     centre = []
     for letter, extent in zip("xy", size):
         ref, v = ann.get(f"{letter}ref") or letter, float(ann.get(letter, 0.5))
-        frac = 0.5 if ref != "paper" and not str(ref).endswith(" domain") else \
-            v if letter == "x" else 1 - v
+        frac = (
+            0.5
+            if ref != "paper" and not str(ref).endswith(" domain")
+            else v
+            if letter == "x"
+            else 1 - v
+        )
         anchor = ann.get(f"{letter}anchor") or "auto"
         if anchor == "auto":
             anchor = "left" if frac < 1 / 3 else "right" if frac > 2 / 3 else "center"
@@ -219,8 +248,11 @@ def annotation_box(frame: Frame, ann: dict) -> tuple[tuple, float, float]:
         move = float(ann.get(f"{letter}shift", 0) or 0) * (1 if letter == "x" else -1)
         centre.append(frame.px(ref, v, letter) + move + extent * shift)
     left, top = jsround(centre[0] - size[0] / 2), jsround(centre[1] - size[1] / 2)
-    return ((left, top, left + size[0], top + size[1]), left + pad + block.width / 2,
-            top + pad - block.top)
+    return (
+        (left, top, left + size[0], top + size[1]),
+        left + pad + block.width / 2,
+        top + pad - block.top,
+    )
 
 
 def place_legend(frame: Frame) -> dict | None:
@@ -229,11 +261,15 @@ def place_legend(frame: Frame) -> dict | None:
     below) where the next column would pass the plot width."""
     items, count = [], 0
     for i, tr in enumerate(frame.traces):
-        if tr["visible"] is not False and tr["type"] == "scatter" and tr.get("showlegend") \
-                is not False:
+        if (
+            tr["visible"] is not False
+            and tr["type"] == "scatter"
+            and tr.get("showlegend") is not False
+        ):
             count += 2 if tr.get("showlegend") is True else 1
-            items.append(dict(tr, name=str(tr["name"] if tr.get("name") is not None
-                                            else f"trace {i}")))
+            items.append(
+                dict(tr, name=str(tr["name"] if tr.get("name") is not None else f"trace {i}"))
+            )
     show = frame.layout.get("showlegend")
     if show is False or (show is None and count <= 1):
         return None
@@ -250,8 +286,7 @@ def place_legend(frame: Frame) -> dict | None:
             x0, row_y, row_h = 0.0, row_y + row_h + gap, 0.0
         y = 0.0
         for it in members:
-            height = max(float(font["size"]) * LINE_SPACING * len(it["name"].split("<br>")),
-                         16) + 3
+            height = max(float(font["size"]) * LINE_SPACING * len(it["name"].split("<br>")), 16) + 3
             it["_x"], it["_y"] = x0, row_y + 5 + height / 2 + y
             y += height
         x0, row_h, width = x0 + column, max(row_h, y), max(width, x0 + column)
@@ -260,7 +295,11 @@ def place_legend(frame: Frame) -> dict | None:
     x, y = float(spec.get("x", 0.0)), float(spec.get("y", -0.1))
     xa = {"left": 0.0, "center": 0.5, "right": 1.0}[spec.get("xanchor") or "left"]
     ya = {"top": 0.0, "middle": 0.5, "bottom": 1.0}[spec.get("yanchor") or "top"]
-    return {"items": [it for m in groups.values() for it in m], "font": font,
-            "x": min(max(l + w * x - xa * width, 0.0), frame.width - width),
-            "y": min(max(t + h * (1 - y) - ya * height, 0.0), frame.height - height),
-            "width": width, "height": height}
+    return {
+        "items": [it for m in groups.values() for it in m],
+        "font": font,
+        "x": min(max(l + w * x - xa * width, 0.0), frame.width - width),
+        "y": min(max(t + h * (1 - y) - ya * height, 0.0), frame.height - height),
+        "width": width,
+        "height": height,
+    }

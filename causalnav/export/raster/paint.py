@@ -75,8 +75,7 @@ class Canvas:
         """The pixel box of a layout box: the nearest edges, or every pixel it touches."""
         if snap:
             return tuple(math.floor(v * self.k + 0.5) for v in box)
-        lo, hi = (math.floor(v * self.k) for v in box[:2]), (
-            math.ceil(v * self.k) for v in box[2:])
+        lo, hi = (math.floor(v * self.k) for v in box[:2]), (math.ceil(v * self.k) for v in box[2:])
         return (*lo, *hi)
 
     def visible(self, px, clip=None):
@@ -90,8 +89,9 @@ class Canvas:
 
         px = self.visible(self.pixels(box), clip)
         if px is not None and color[3]:
-            ImageDraw.Draw(self.image, "RGBA").rectangle([px[0], px[1], px[2] - 1, px[3] - 1],
-                                                         fill=color)
+            ImageDraw.Draw(self.image, "RGBA").rectangle(
+                [px[0], px[1], px[2] - 1, px[3] - 1], fill=color
+            )
 
     def picture(self, image, box, clip=None) -> None:
         """An RGBA ``PIL.Image`` stretched over ``box`` (nearest neighbour)."""
@@ -99,7 +99,8 @@ class Canvas:
         px = self.visible(full, clip)
         if px is not None:
             im = image.resize((full[2] - full[0], full[3] - full[1]), 0).crop(
-                (px[0] - full[0], px[1] - full[1], px[2] - full[0], px[3] - full[1]))
+                (px[0] - full[0], px[1] - full[1], px[2] - full[0], px[3] - full[1])
+            )
             self.image.paste(im.convert("RGB"), px[:2], im.getchannel("A"))
 
     def text(self, run, color, *, turned: bool = False) -> None:
@@ -109,8 +110,7 @@ class Canvas:
         f = font(run.path, run.size * self.k)
         x, y = run.x * self.k, run.y * self.k
         if not turned:
-            ImageDraw.Draw(self.image).text((x, y), run.text, font=f, fill=color[:3],
-                                            anchor="ls")
+            ImageDraw.Draw(self.image).text((x, y), run.text, font=f, fill=color[:3], anchor="ls")
             return
         l, t, r, b = f.getbbox(run.text, anchor="ls")
         mask = Image.new("L", (math.ceil(r - l) + 2, math.ceil(b - t) + 2), 0)
@@ -132,8 +132,12 @@ class Marks:
     def _add(self, kind: str, pts: np.ndarray, ink, width: float) -> None:
         self.ops.append((kind, pts, ink, width))
         pad, b = width / 2 + 1, self.box
-        b[:] = (min(b[0], pts[:, 0].min() - pad), min(b[1], pts[:, 1].min() - pad),
-                max(b[2], pts[:, 0].max() + pad), max(b[3], pts[:, 1].max() + pad))
+        b[:] = (
+            min(b[0], pts[:, 0].min() - pad),
+            min(b[1], pts[:, 1].min() - pad),
+            max(b[2], pts[:, 0].max() + pad),
+            max(b[3], pts[:, 1].max() + pad),
+        )
 
     def polygon(self, points, fill=None, stroke=None, width: float = 0.0) -> None:
         pts = np.asarray(points, dtype=float)

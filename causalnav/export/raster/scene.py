@@ -25,8 +25,18 @@ from .paint import Canvas, Marks, rgba
 from .text import LINE_SPACING, markup, runs
 
 MARKER_SYMBOLS = ("arrow", "x")
-_COLORWAY = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
-             "#7f7f7f", "#bcbd22", "#17becf"]
+_COLORWAY = [
+    "#1f77b4",
+    "#ff7f0e",
+    "#2ca02c",
+    "#d62728",
+    "#9467bd",
+    "#8c564b",
+    "#e377c2",
+    "#7f7f7f",
+    "#bcbd22",
+    "#17becf",
+]
 
 
 def as_array(value, *, ndim: int = 1) -> np.ndarray:
@@ -36,8 +46,14 @@ def as_array(value, *, ndim: int = 1) -> np.ndarray:
         shape = value.get("shape")
         arr = arr.reshape([int(v) for v in str(shape).split(",")]) if shape else arr
     else:
-        arr = np.asarray([np.nan if v is None else v for v in value] if isinstance(
-            value, (list, tuple)) and ndim == 1 else [] if value is None else value, dtype=float)
+        arr = np.asarray(
+            [np.nan if v is None else v for v in value]
+            if isinstance(value, (list, tuple)) and ndim == 1
+            else []
+            if value is None
+            else value,
+            dtype=float,
+        )
     return arr.astype(float).reshape(-1) if ndim == 1 else arr.astype(float)
 
 
@@ -49,8 +65,19 @@ def marker_polygon(symbol: str, r: float, angle: float = 0.0) -> np.ndarray:
         pts = [(0.0, 0.0), (-n, a), (n, a)]
     else:  # "x": two crossed bars as one outline
         q = math.floor(r * 0.8 / math.sqrt(2) * 100 + 0.5) / 100
-        steps = [(q, q), (q, -q), (-q, -q), (q, -q), (-q, -q), (-q, q), (-q, -q), (-q, q),
-                 (q, q), (-q, q), (q, q)]
+        steps = [
+            (q, q),
+            (q, -q),
+            (-q, -q),
+            (q, -q),
+            (-q, -q),
+            (-q, q),
+            (-q, -q),
+            (-q, q),
+            (q, q),
+            (-q, q),
+            (q, q),
+        ]
         pts = np.cumsum([(0.0, q), *steps], axis=0).tolist()
     c, s = math.cos(math.radians(angle)), math.sin(math.radians(angle))
     return np.asarray(pts) @ np.array([[c, s], [-s, c]])
@@ -59,8 +86,11 @@ def marker_polygon(symbol: str, r: float, angle: float = 0.0) -> np.ndarray:
 def dash_pattern(dash, width: float):
     """(on, off) px of plotly's ``dash`` names for a line of ``width`` px, None if solid."""
     d = max(float(width), 3.0)
-    return None if dash in (None, "solid") else {"dot": (d, d), "dash": (3 * d, 3 * d),
-                                                 "longdash": (5 * d, 5 * d)}[dash]
+    return (
+        None
+        if dash in (None, "solid")
+        else {"dot": (d, d), "dash": (3 * d, 3 * d), "longdash": (5 * d, 5 * d)}[dash]
+    )
 
 
 def paint_under(canvas: Canvas, frame: Frame) -> None:
@@ -73,25 +103,29 @@ def paint_under(canvas: Canvas, frame: Frame) -> None:
         canvas.rect(frame.rect(key), rgba(frame.layout.get("plot_bgcolor", "#fff")))
     for img in frame.layout.get("images") or []:  # PNGs stretched in data units
         x, y, xr, yr = float(img["x"]), float(img["y"]), img["xref"], img["yref"]
-        box = (frame.px(xr, x, "x"), frame.px(yr, y, "y"),
-               frame.px(xr, x + float(img["sizex"]), "x"),
-               frame.px(yr, y - float(img["sizey"]), "y"))
+        box = (
+            frame.px(xr, x, "x"),
+            frame.px(yr, y, "y"),
+            frame.px(xr, x + float(img["sizex"]), "x"),
+            frame.px(yr, y - float(img["sizey"]), "y"),
+        )
         png = Image.open(io.BytesIO(base64.b64decode(img["source"].split(",", 1)[1])))
         canvas.picture(png.convert("RGBA"), box, frame.rect((xr, yr)))
     for shape in frame.layout.get("shapes") or []:  # filled rectangles
         xr, yr = shape.get("xref", "x"), shape.get("yref", "y")
         xs = sorted(frame.px(xr, float(shape[k]), "x") for k in ("x0", "x1"))
         ys = sorted(frame.px(yr, float(shape[k]), "y") for k in ("y0", "y1"))
-        canvas.rect((xs[0], ys[0], xs[1], ys[1]), rgba(shape.get("fillcolor", "rgba(0,0,0,0)"),
-                                                       shape.get("opacity", 1)),
-                    frame.rect((xr, yr)) if xr in frame.axes and yr in frame.axes else None)
+        canvas.rect(
+            (xs[0], ys[0], xs[1], ys[1]),
+            rgba(shape.get("fillcolor", "rgba(0,0,0,0)"), shape.get("opacity", 1)),
+            frame.rect((xr, yr)) if xr in frame.axes and yr in frame.axes else None,
+        )
 
 
 def paint_order(frame: Frame) -> dict:
     """{subplot: [trace index, ...]} in the order plotly.js paints them: heatmaps first."""
     out: dict = {key: [] for key in frame.subplots}
-    for i, tr in sorted(enumerate(frame.traces), key=lambda p: (p[1]["type"] != "heatmap",
-                                                                 p[0])):
+    for i, tr in sorted(enumerate(frame.traces), key=lambda p: (p[1]["type"] != "heatmap", p[0])):
         if tr["visible"] is True:
             out[trace_axes(tr)].append(i)
     return out
@@ -111,7 +145,7 @@ def paint_trace(canvas: Canvas, frame: Frame, index: int, trace: dict) -> None:
     marks = Marks(canvas, frame.rect(key), float(trace.get("opacity", 1.0)))
     if trace.get("fill") == "toself":
         fill = trace.get("fillcolor")
-        marks.polygon(pts[np.isfinite(pts).all(axis=1)], rgba(fill) if fill else rgba(color, .5))
+        marks.polygon(pts[np.isfinite(pts).all(axis=1)], rgba(fill) if fill else rgba(color, 0.5))
     width = float(line.get("width", 2))
     mode = str(trace.get("mode", "lines+markers" if n < 20 else "lines"))
     if "lines" in mode:
@@ -128,9 +162,12 @@ def paint_trace(canvas: Canvas, frame: Frame, index: int, trace: dict) -> None:
 
 def _marker(marks: Marks, marker: dict, at, size: float, angle: float, color: str) -> None:
     mline = marker.get("line") or {}
-    marks.polygon(marker_polygon(marker["symbol"], float(size) / 2, float(angle)) + at,
-                  rgba(marker.get("color", color)), rgba(mline.get("color", "#444")),
-                  float(mline.get("width", 0) or 0))
+    marks.polygon(
+        marker_polygon(marker["symbol"], float(size) / 2, float(angle)) + at,
+        rgba(marker.get("color", color)),
+        rgba(mline.get("color", "#444")),
+        float(mline.get("width", 0) or 0),
+    )
 
 
 def _heatmap(canvas: Canvas, frame: Frame, trace: dict, xa, ya) -> None:
@@ -150,8 +187,11 @@ def _heatmap(canvas: Canvas, frame: Frame, trace: dict, xa, ya) -> None:
     x0, x1 = sorted(float(xa.to_px(c)) for c in (cx[0] - dx / 2, cx[-1] + dx / 2))
     y0, y1 = sorted(float(ya.to_px(c)) for c in (cy[0] - dy / 2, cy[-1] + dy / 2))
     box = (x0, y0, x0 + jsround(x1 - x0), y0 + jsround(y1 - y0))
-    canvas.picture(Image.fromarray(np.floor(cells + 0.5).astype(np.uint8), "RGBA"), box,
-                   frame.rect((xa.id, ya.id)))
+    canvas.picture(
+        Image.fromarray(np.floor(cells + 0.5).astype(np.uint8), "RGBA"),
+        box,
+        frame.rect((xa.id, ya.id)),
+    )
 
 
 def paint_over(canvas: Canvas, frame: Frame, annotations) -> None:
@@ -174,8 +214,7 @@ def paint_over(canvas: Canvas, frame: Frame, annotations) -> None:
     _legend(canvas, frame)
     title = frame.layout.get("title") or {}
     if title.get("text"):
-        font = font_of(title.get("font"), {**frame.font,
-                                           "size": jsround(1.4 * frame.font["size"])})
+        font = font_of(title.get("font"), {**frame.font, "size": jsround(1.4 * frame.font["size"])})
         x, y, anchor = title_anchor(frame, title, float(font["size"]), len(markup(title["text"])))
         for run in runs(title["text"], font, x, y, anchor):
             canvas.text(run, rgba(font["color"]))
@@ -209,15 +248,31 @@ def _legend(canvas: Canvas, frame: Frame) -> None:
             marks.polygon(box, rgba(it.get("fillcolor") or line.get("color", "#444")))
         width = min(float(line.get("width", 2)), 5.0)
         if "lines" in mode:
-            marks.line([(ox + 5, oy - 2 * fill), (ox + 35, oy - 2 * fill)], rgba(
-                line.get("color", "#444")), width, dash_pattern(line.get("dash"), width))
+            marks.line(
+                [(ox + 5, oy - 2 * fill), (ox + 35, oy - 2 * fill)],
+                rgba(line.get("color", "#444")),
+                width,
+                dash_pattern(line.get("dash"), width),
+            )
         if "markers" in mode:
-            size, angle = (as_array(marker.get(k, d), ndim=0).ravel() for k, d in (("size", 6),
-                                                                                  ("angle", 0)))
-            _marker(marks, marker, (ox + 20, oy), min(float(size[0]), 16.0),
-                    float(angle[0]) if angle.size else 0.0, line.get("color", "#444"))
+            size, angle = (
+                as_array(marker.get(k, d), ndim=0).ravel() for k, d in (("size", 6), ("angle", 0))
+            )
+            _marker(
+                marks,
+                marker,
+                (ox + 20, oy),
+                min(float(size[0]), 16.0),
+                float(angle[0]) if angle.size else 0.0,
+                line.get("color", "#444"),
+            )
         marks.paint()
         lines, font_px = len(markup(it["name"])), float(leg["font"]["size"])
-        for run in runs(it["name"], leg["font"], ox + 40,
-                        oy - font_px * LINE_SPACING * ((lines - 1) / 2 - 0.3), "start"):
+        for run in runs(
+            it["name"],
+            leg["font"],
+            ox + 40,
+            oy - font_px * LINE_SPACING * ((lines - 1) / 2 - 0.3),
+            "start",
+        ):
             canvas.text(run, rgba(leg["font"]["color"]))

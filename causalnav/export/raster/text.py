@@ -21,8 +21,7 @@ from typing import Any, NamedTuple
 LINE_SPACING = 1.3  # plotly.js: line height in font sizes
 TAGS = ("br", "sup", "/sup")
 _FILES = {"liberation sans": "LiberationSans-Regular.ttf", "dejavu sans": "DejaVuSans.ttf"}
-_ALIASES = {"arial": "liberation sans", "helvetica": "liberation sans",
-            "sans-serif": "dejavu sans"}
+_ALIASES = {"arial": "liberation sans", "helvetica": "liberation sans", "sans-serif": "dejavu sans"}
 
 
 @functools.lru_cache(maxsize=64)
@@ -88,7 +87,7 @@ def _piece_font(spec: dict, sup: bool) -> tuple[str, float, float]:
 
 class Block(NamedTuple):
     width: float  # of the widest line
-    top: float    # of the box, from the first baseline (negative: above it)
+    top: float  # of the box, from the first baseline (negative: above it)
     bottom: float
 
 
@@ -109,6 +108,7 @@ def measure(text: Any, spec: dict) -> Block:
 
 class Run(NamedTuple):
     """A piece of text to draw: where its baseline starts, its font file and size."""
+
     x: float
     y: float
     text: str
@@ -116,8 +116,9 @@ class Run(NamedTuple):
     size: float
 
 
-def runs(text: Any, spec: dict, x: float, y: float, anchor: str, *,
-         turned: bool = False) -> list[Run]:
+def runs(
+    text: Any, spec: dict, x: float, y: float, anchor: str, *, turned: bool = False
+) -> list[Run]:
     """The pieces of a text block: line k's baseline 1.3 k em below ``y``, each line
     anchored (start, middle, end) at ``x``; ``turned``: the block turned -90 degrees about
     (x, y), as a y-axis title."""
@@ -128,7 +129,10 @@ def runs(text: Any, spec: dict, x: float, y: float, anchor: str, *,
         dx = -{"start": 0.0, "middle": 0.5, "end": 1.0}[anchor] * sum(widths)
         for (piece, path, size, shift), width in zip(parts, widths):
             dy = k * LINE_SPACING * float(spec["size"]) + shift
-            out.append(Run(x + dy, y - dx, piece, path, size) if turned else
-                       Run(x + dx, y + dy, piece, path, size))
+            out.append(
+                Run(x + dy, y - dx, piece, path, size)
+                if turned
+                else Run(x + dx, y + dy, piece, path, size)
+            )
             dx += width
     return out
