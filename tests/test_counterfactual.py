@@ -20,7 +20,8 @@ from causalnav import ConfigError
 from causalnav.search.bfs import VERDICTS, SearchSpace, _trace_event, generic_bfs, search
 from causalnav.search.trace import SearchResult, TraceEvent
 
-I, R, P = "initial_robot_rotation"  # noqa: E741 (I: the paper's initial rotation), "robot_rotation_change", "robot_pos_change"
+# I: the paper's initial rotation
+I, R, P = "initial_robot_rotation", "robot_rotation_change", "robot_pos_change"  # noqa: E741
 GRID_VARS = (I, R, P)
 GRID_CARD = (2, 3, 3)
 START = (0, 1, 1)
