@@ -111,6 +111,18 @@ def _load_default(bundle_path: str, model_path: str):
     return load_bundle(bundle_path), load_model(model_path)
 
 
+@functools.cache
+def default_counterfactual(sample_id: str = "P01_S48", epsilon: float = 0.8, min_support: int = 2):
+    """The synthesized counterfactual of a solved default sample (the export tests' frames)."""
+    from causalnav.search.explain import explain_sample
+    from causalnav.search.synthesis import synthesize
+
+    bundle, model = default_assets()
+    exp = explain_sample(model, bundle, sample_id, epsilon=epsilon, min_support=min_support)
+    assert exp.status == "solved"
+    return synthesize(model, bundle, sample_id, exp)
+
+
 def solved_samples(model, bundle, sample_ids, **kwargs):
     """Explanations with status 'solved' among ``sample_ids``."""
     from causalnav.search.explain import explain_sample

@@ -10,10 +10,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cf_support import default_counterfactual
 from PIL import Image
 
 from causalnav import exceptions as export_exceptions
-from causalnav import explain_sample, export, figures, load_bundle, load_model, synthesize
+from causalnav import export, figures
 from causalnav.export import animation as export_animation
 from causalnav.export import raster
 from causalnav.export import render as export_render
@@ -30,10 +31,7 @@ SAMPLE, EPS, M = "P01_S48", 0.8, 2
 
 @pytest.fixture(scope="module")
 def cf():
-    model, bundle = load_model(MODEL), load_bundle(BUNDLE)
-    exp = explain_sample(model, bundle, SAMPLE, epsilon=EPS, min_support=M)
-    assert exp.status == "solved"
-    return synthesize(model, bundle, SAMPLE, exp)
+    return default_counterfactual(SAMPLE, EPS, M)
 
 
 def rgb(png: bytes) -> np.ndarray:

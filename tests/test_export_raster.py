@@ -12,14 +12,11 @@ from pathlib import Path
 import numpy as np
 import plotly.graph_objects as go
 import pytest
+from cf_support import default_counterfactual
 
 from causalnav import (
-    explain_sample,
     export,
     figures,
-    load_bundle,
-    load_model,
-    synthesize,
 )
 from causalnav.export import raster
 from causalnav.export.raster.layout import (
@@ -40,10 +37,7 @@ VARIANTS = [("world", "side_by_side"), ("robot", "side_by_side"), ("world", "ove
 
 @pytest.fixture(scope="module")
 def cf():
-    model, bundle = load_model(MODEL), load_bundle(BUNDLE)
-    exp = explain_sample(model, bundle, SAMPLE, epsilon=EPS, min_support=M)
-    assert exp.status == "solved"
-    return synthesize(model, bundle, SAMPLE, exp)
+    return default_counterfactual(SAMPLE, EPS, M)
 
 
 @pytest.fixture(scope="module", params=VARIANTS, ids=lambda p: "-".join(p))
