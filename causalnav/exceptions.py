@@ -84,6 +84,11 @@ class BundleError(CausalNavError, ValueError):
             lines.append(f"  ... and {n - len(shown)} more")
         super().__init__("\n".join(lines))
 
+    def __reduce__(self):
+        # rebuilt from its problems (a worker process, a forked test child): Exception's own
+        # reduce would call __init__ with the message as the only problem
+        return type(self), (self.problems, self.source)
+
 
 class ConfigError(CausalNavError, ValueError):
     """An argument or setting is impossible (e.g. epsilon outside (0, 1), Λ < 2).

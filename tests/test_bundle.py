@@ -970,3 +970,21 @@ def test_validate_as_a_real_process(tmp_path):
     )
     assert res.returncode == 2
     assert "column human_theta" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_bundle_errors_survive_pickling(tmp_path):
+    """A BundleError crosses process boundaries (joblib, Dask, a forked child) with its
+    problems, source and message intact; so do the other errors' settings."""
+    import pickle
+
+    ep = make_episodes()
+    ep["robot_x"] = ep["robot_x"].astype(object)
+    ep.loc[3, "robot_x"] = "abc"
+    with pytest.raises(BundleError) as err:
+        load_bundle(write_bundle_dir(tmp_path / "b", ep))
+    back = pickle.loads(pickle.dumps(err.value))
+    assert type(back) is BundleError and str(back) == str(err.value)
+    assert back.source == err.value.source and back.problems == err.value.problems
+    config = ConfigError("--epsilon 2: expected 0 < epsilon < 1.", params=("epsilon",))
+    again = pickle.loads(pickle.dumps(config))
+    assert str(again) == str(config) and again.params == ("epsilon",)
