@@ -47,14 +47,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import statistics
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-from _server import Server  # benchmarks/_server.py, beside this file
+from _server import Server, machine  # benchmarks/_server.py, beside this file
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = "/usr/bin/chromium"
@@ -140,35 +139,6 @@ def keyed_update(page, watch: str, key: str, act) -> float:
 
 def summary(values: list[float]) -> dict:
     return {"median_s": round(statistics.median(values), 3), "all_s": [round(v, 3) for v in values]}
-
-
-def machine(browser_version: str, load_before: float) -> dict:
-    from importlib.metadata import version
-
-    cpu = next(
-        (
-            line.split(":", 1)[1].strip()
-            for line in Path("/proc/cpuinfo").read_text().splitlines()
-            if line.startswith("model name")
-        ),
-        platform.processor(),
-    )
-    mem_kib = next(
-        int(line.split()[1])
-        for line in Path("/proc/meminfo").read_text().splitlines()
-        if line.startswith("MemTotal")
-    )
-    return {
-        "nproc": os.cpu_count(),
-        "cpu": cpu,
-        "ram_gib": round(mem_kib / 2**20, 1),
-        "python": platform.python_version(),
-        "streamlit": version("streamlit"),
-        "playwright": version("playwright"),
-        "chromium": browser_version,
-        "load_avg_1min_before": round(load_before, 2),
-        "load_avg_1min_after": round(os.getloadavg()[0], 2),
-    }
 
 
 SESSION_TARGETS = {"load_p95_s": 6.0, "update_p95_s": 3.0}
@@ -330,7 +300,7 @@ def main(argv=None) -> int:
         servers.append(trivial)
         if args.sessions > 1:
             out = sessions_at_once(app.url, trivial.url, args.sessions, args.repeats, args.cache)
-            out["machine"] = machine(out.pop("chromium"), load_before)
+            out["machine"] = machine(load_before, "playwright", chromium=out.pop("chromium"))
             print(json.dumps(out, indent=2))
             return 0
         with sync_playwright() as p:
@@ -444,7 +414,7 @@ def main(argv=None) -> int:
             "first_visit_explain_s": round(warm_s, 2),
         },
         "repeats": args.repeats,
-        "machine": machine(chromium_version, load_before),
+        "machine": machine(load_before, "playwright", chromium=chromium_version),
     }
     print(json.dumps(out, indent=2))
     return 0

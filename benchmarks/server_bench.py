@@ -28,13 +28,12 @@ import argparse
 import asyncio
 import json
 import os
-import platform
 import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from _server import Server  # benchmarks/_server.py, beside this file
+from _server import Server, machine  # benchmarks/_server.py, beside this file
 
 ROOT = Path(__file__).resolve().parents[1]
 BARE = Path(__file__).resolve().parent / "bare_page.py"
@@ -224,34 +223,6 @@ def _pct(values: list[float], q: float) -> float | None:
     return round(float(np.percentile(values, q)), 3) if values else None
 
 
-def machine(load_before: float) -> dict:
-    from importlib.metadata import version
-
-    cpu = next(
-        (
-            line.split(":", 1)[1].strip()
-            for line in Path("/proc/cpuinfo").read_text().splitlines()
-            if line.startswith("model name")
-        ),
-        platform.processor(),
-    )
-    mem_kib = next(
-        int(line.split()[1])
-        for line in Path("/proc/meminfo").read_text().splitlines()
-        if line.startswith("MemTotal")
-    )
-    return {
-        "nproc": os.cpu_count(),
-        "cpu": cpu,
-        "ram_gib": round(mem_kib / 2**20, 1),
-        "python": platform.python_version(),
-        "streamlit": version("streamlit"),
-        "websockets": version("websockets"),
-        "load_avg_1min_before": round(load_before, 2),
-        "load_avg_1min_after": round(os.getloadavg()[0], 2),
-    }
-
-
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--sessions", type=int, nargs="+", default=[1, 8, 32])
@@ -293,7 +264,7 @@ def main(argv: list[str] | None = None) -> dict:
                 k: round(mine[k] / bare[k], 2) if mine[k] and bare[k] else None
                 for k in ("load_p50_s", "load_p95_s", "rerun_p50_s", "rerun_p95_s")
             }
-    out["machine"] = machine(load_before)
+    out["machine"] = machine(load_before, "websockets")
     print(json.dumps(out, indent=1))
     return out
 
