@@ -7,19 +7,23 @@ Run from the repository root::
 
 Simulates the 10x study (``simulate --participants 600 --samples-per-participant 50``:
 30,000 samples, 1.23 M frames) into a temporary folder unless ``--big`` names one already
-made, then runs ``python -m causalnav explain assets/robot_following_sim.model.json BUNDLE
---sample P01_S48`` (``P001_S48`` in the 10x study) as a fresh process on the default bundle
-and on the 10x one, alternating,
-``--repeats`` times each, with a cache of its own (causalnav/data/cache.py, in a temporary
-folder). ``explain`` reads only the sample's rows (``load_bundle(samples=...)``: the
-``sample_id`` column, then the row groups holding the sample) and the robots' columns of
-every row for the feasibility limits' statistics, which it keeps in the cache by content
-hash. Prints ONE JSON object: per bundle ``cold_s`` (median of processes with an empty
-cache each: the statistics are computed and stored), the wall times of the later processes (median
-and all: the statistics read back), the peak resident memory of each process (``ru_maxrss`` of
-the child), the frames, row groups and the Parquet file's size; ``ratio_median`` (10x /
-default, later processes), ``ratio_cold``, ``simulate_s`` and the machine. The target is
-both ratios <= 1.5.
+made, and copies it with its table rewritten by pyarrow alone (``10x_foreign``: the same
+rows and row groups, as another tool writes them). Then runs ``python -m causalnav explain
+assets/robot_following_sim.model.json BUNDLE --sample P01_S48`` (``P001_S48`` in the 10x
+study) as a fresh process on each bundle, alternating, ``--repeats`` times each, with a
+cache of its own (causalnav/data/cache.py, in a temporary folder). ``explain`` reads only
+the sample's rows (``load_bundle(samples=...)``: the ``sample_id`` column, then the row
+groups holding the sample). The feasibility limits need the robots' statistics over every
+row: a table written by causalnav carries them in its footer, bound to its data pages
+(causalnav/data/statistics.py); a foreign one has its robot columns read and the result
+kept in the cache by content hash.
+
+Prints ONE JSON object: per bundle ``cold_s`` (median of processes with an empty cache
+each), the wall times of the later processes (median and all: the same cache), the peak
+resident memory of each process (``ru_maxrss`` of the child), the frames, row groups and the
+Parquet file's size; ``ratio_median`` (10x / default, later processes), ``ratio_cold``,
+``ratio_cold_foreign`` (what a table written elsewhere costs first), ``simulate_s`` and the
+machine. The target is ``ratio_median`` and ``ratio_cold`` <= 1.5.
 Everything is bounded (a timeout per process) and stays on this machine.
 """
 
@@ -29,6 +33,7 @@ import argparse
 import json
 import os
 import platform
+import shutil
 import statistics
 import subprocess
 import sys
@@ -39,7 +44,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = ROOT / "assets" / "robot_following_sim"
 MODEL = ROOT / "assets" / "robot_following_sim.model.json"
-SAMPLES = {"default": "P01_S48", "10x": "P001_S48"}  # ids are zero-padded to 600 people
+SAMPLES = {
+    "default": "P01_S48",
+    "10x": "P001_S48",
+    "10x_foreign": "P001_S48",
+}  # ids are zero-padded to 600 people
 TARGET_RATIO = 1.5
 
 
@@ -72,6 +81,22 @@ def _row_groups(bundle: Path) -> int:
     import pyarrow.parquet as pq
 
     return pq.ParquetFile(bundle / "episodes.parquet").metadata.num_row_groups
+
+
+_REWRITE = """
+import sys
+import pyarrow.parquet as pq
+file = sys.argv[1]
+pq.write_table(pq.read_table(file), file, compression="zstd", row_group_size=50_000)
+assert b"causalnav.robot_statistics" not in (pq.read_metadata(file).metadata or {})
+"""
+
+
+def _rewrite_without_footer(file: Path) -> None:
+    """``file`` rewritten by pyarrow as another tool would: the same rows and row groups,
+    none of the key-value metadata causalnav's writer adds. In a child process: a child
+    started later inherits this process's peak memory as its own ``ru_maxrss``."""
+    subprocess.run([sys.executable, "-c", _REWRITE, str(file)], check=True, timeout=300)
 
 
 def machine(load_before: float) -> dict:
@@ -129,7 +154,12 @@ def main(argv: list[str] | None = None) -> dict:
                 capture_output=True,
             )
             out["simulate_s"] = round(time.perf_counter() - t0, 1)
-        bundles = {"default": DEFAULT, "10x": big}
+        # the same table written by another tool (pyarrow alone: no statistics in its
+        # footer), so a cold process computes the robots' statistics from every row
+        foreign = Path(tmp) / "study10x-foreign"
+        shutil.copytree(big, foreign)
+        _rewrite_without_footer(foreign / "episodes.parquet")
+        bundles = {"default": DEFAULT, "10x": big, "10x_foreign": foreign}
         runs: dict = {
             k: {"wall_s": [], "peak_rss_mib": [], "cold_wall_s": [], "cold_peak_rss_mib": []}
             for k in bundles
@@ -177,6 +207,7 @@ def main(argv: list[str] | None = None) -> dict:
         out["bundles"] = runs
     out["ratio_median"] = round(runs["10x"]["median_s"] / runs["default"]["median_s"], 2)
     out["ratio_cold"] = round(runs["10x"]["cold_s"] / runs["default"]["cold_s"], 2)
+    out["ratio_cold_foreign"] = round(runs["10x_foreign"]["cold_s"] / runs["default"]["cold_s"], 2)
     out["meets_target"] = max(out["ratio_median"], out["ratio_cold"]) <= TARGET_RATIO
     out["machine"] = machine(load_before)
     print(json.dumps(out, indent=1))

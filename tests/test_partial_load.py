@@ -15,7 +15,7 @@ from conftest import ROOT, make_episodes, write_bundle_dir
 from causalnav import BundleError, load_bundle
 from causalnav.cli import main
 from causalnav.data import bundle as bundle_module
-from causalnav.data import cache
+from causalnav.data import cache, statistics
 from causalnav.search.feasibility import robot_statistics
 
 DEFAULT = ROOT / "assets" / "robot_following_sim"
@@ -129,3 +129,107 @@ def test_an_unknown_sample_is_named_as_before(capsys):
     assert main(["explain", str(MODEL), str(DEFAULT), "--sample", "P01_S480"]) == 2
     err = capsys.readouterr().err
     assert "P01_S480" in err and "Traceback" not in err
+
+
+# -- the robots' statistics stored in the footer (causalnav/data/statistics.py) -------------
+
+
+def _stats_in_footer(path):
+    return statistics.stored_statistics((path / "episodes.parquet").read_bytes())
+
+
+def test_a_written_table_carries_its_robots_statistics(tmp_path, monkeypatch):
+    whole = load_bundle(DEFAULT)
+    out = bundle_module.write_bundle(whole, tmp_path / "b")
+    stored = _stats_in_footer(out)
+    assert stored == robot_statistics(whole)  # to the bit: JSON keeps every float's digits
+    part = load_bundle(out, samples=["P01_S48"])
+    columns = []
+    real = type(part.whole_table).columns
+    monkeypatch.setattr(
+        type(part.whole_table),
+        "columns",
+        lambda self, names: columns.append(names) or real(self, names),
+    )
+    assert robot_statistics(part) == stored and columns == []  # no column of the table read
+
+
+def test_the_shipped_bundles_footer_is_this_versions_statistics():
+    """A change of table_statistics without a VERSION bump fails here: the shipped table's
+    footer (written by `simulate`) no longer equals what the code computes."""
+    stored = _stats_in_footer(DEFAULT)
+    assert stored is not None, "regenerate assets/robot_following_sim (assets/README.md)"
+    fresh = robot_statistics(load_bundle(DEFAULT))
+    assert stored.keys() == fresh.keys()
+    assert all(np.isclose(stored[k], fresh[k], rtol=1e-12, atol=0) for k in stored), (
+        "table_statistics changed: bump causalnav.data.statistics.VERSION and regenerate "
+        "assets/robot_following_sim"
+    )
+
+
+def _rewrite(path, edit=None, **write):
+    """Rewrite episodes.parquet with pyarrow after ``edit(table) -> table``, copying the old
+    footer's statistics entry over (the worst case: a tool that keeps file metadata)."""
+    file = path / "episodes.parquet"
+    entry = pq.read_metadata(file).metadata[statistics.FOOTER_KEY]
+    table = pq.read_table(file)
+    if edit is not None:
+        table = edit(table)
+    table = table.replace_schema_metadata({**table.schema.metadata, statistics.FOOTER_KEY: entry})
+    pq.write_table(table, file, **write)
+    assert pq.read_metadata(file).metadata[statistics.FOOTER_KEY] == entry
+
+
+def test_statistics_of_changed_data_pages_are_computed_again(tmp_path):
+    whole = load_bundle(DEFAULT)
+    out = bundle_module.write_bundle(whole, tmp_path / "b")
+    before = _stats_in_footer(out)
+
+    def faster(table):  # one robot jumps 5 m in one frame: its speed percentile moves
+        import pyarrow as pa
+
+        x = table.column("robot_x").to_numpy().copy()
+        x[100:20000:41] += 5.0
+        i = table.schema.get_field_index("robot_x")
+        return table.set_column(i, "robot_x", pa.array(x))
+
+    _rewrite(out, faster, compression="zstd", row_group_size=50_000)
+    assert _stats_in_footer(out) is None  # the footer is the old one, the pages are not
+    part = load_bundle(out, samples=["P01_S48"])
+    changed = robot_statistics(part)
+    assert changed == robot_statistics(load_bundle(out)) and changed["speed"] > before["speed"]
+
+
+def test_the_same_data_rewritten_by_another_writer_is_measured_again(tmp_path):
+    out = bundle_module.write_bundle(load_bundle(DEFAULT), tmp_path / "b")
+    _rewrite(out, compression="snappy")  # same rows, other pages; the old footer kept
+    assert _stats_in_footer(out) is None
+    assert robot_statistics(load_bundle(out, samples=["P01_S48"])) == robot_statistics(
+        load_bundle(DEFAULT)
+    )
+
+
+@pytest.mark.parametrize(
+    "entry",
+    [
+        b"not json",
+        b"[]",
+        b'{"version": 0}',
+        b'{"version": 1, "sha256": "00"}',
+        None,  # this version, the right hash, no values
+    ],
+)
+def test_a_foreign_or_damaged_footer_entry_is_ignored(entry):
+    import hashlib
+    import io
+
+    import pyarrow as pa
+
+    table = pa.Table.from_pandas(load_bundle(DEFAULT).episodes, preserve_index=False)
+    raw = io.BytesIO()
+    with pq.ParquetWriter(raw, table.schema) as writer:
+        writer.write_table(table)
+        pages = hashlib.sha256(raw.getvalue()).hexdigest()
+        doc = {"version": statistics.VERSION, "sha256": pages}
+        writer.add_key_value_metadata({statistics.FOOTER_KEY: entry or json.dumps(doc).encode()})
+    assert statistics.stored_statistics(raw.getvalue()) is None

@@ -25,7 +25,15 @@ import pandas as pd
 from .._validation import check_choice
 from ..exceptions import BundleError, ConfigError, Problem
 from .files import _open_source
-from .format import _TABLE_FORMATS, META_FILE, Bundle, BundleMeta, Source, WholeTable
+from .format import (
+    _TABLE_FORMATS,
+    META_FILE,
+    Bundle,
+    BundleMeta,
+    Source,
+    WholeTable,
+    agent_ids_of,
+)
 from .maps import OccupancyMap, map_files
 from .reading import (
     _find_table,
@@ -38,6 +46,7 @@ from .reading import (
     _to_yaml_data,
     _valid_scene_name,
 )
+from .statistics import footer_metadata, stored_statistics, table_statistics
 from .validation import _validate_episodes
 
 __all__ = [
@@ -161,6 +170,7 @@ def _load_samples(
         lambda: (
             cache.episodes_key(data, table_file, meta, maps, broken_maps) if from_path else None
         ),
+        lambda: stored_statistics(data),
     )
     return Bundle(meta=meta, episodes=episodes, maps=maps, source=label, whole_table=whole)
 
@@ -277,16 +287,17 @@ def _table_bytes(episodes: pd.DataFrame, table_format: str) -> bytes:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
+        table = pa.Table.from_pandas(episodes, preserve_index=False)
         buf = io.BytesIO()
         # Parquet files written by pyarrow carry no timestamps: same table -> same bytes.
         # Row groups of ROW_GROUP_ROWS rows: a command about one sample reads ~1 of them
         # (load_bundle(samples=...)), not a million-row group.
-        pq.write_table(
-            pa.Table.from_pandas(episodes, preserve_index=False),
-            buf,
-            compression="zstd",
-            row_group_size=ROW_GROUP_ROWS,
-        )
+        with pq.ParquetWriter(buf, table.schema, compression="zstd") as writer:
+            writer.write_table(table, row_group_size=ROW_GROUP_ROWS)
+            # the robots' statistics, bound to the data pages written so far (statistics.py)
+            stats = table_statistics(episodes, agent_ids_of(episodes.columns))
+            with buf.getbuffer() as pages:
+                writer.add_key_value_metadata(footer_metadata(stats, pages))
         return buf.getvalue()
     text = episodes.to_csv(index=False, lineterminator="\n", na_rep="")
     data = text.encode("utf-8")

@@ -271,6 +271,12 @@ class BundleSummary:
         return "\n".join(lines)
 
 
+def agent_ids_of(columns) -> list[str]:
+    """The ``k`` of every ``agent_<k>_x/_y/_theta`` column group, in natural order."""
+    ks = {m.group(1) for c in columns if (m := _AGENT_RE.match(str(c)))}
+    return sorted(ks, key=_natural_key)
+
+
 class WholeTable:
     """The whole episodes table behind a bundle loaded for some samples only.
 
@@ -279,12 +285,15 @@ class WholeTable:
     as integer codes, the others as float64 (NaN where empty or not a number: the rows of
     other samples are not validated). ``key`` is the
     content key the whole bundle would have (:func:`causalnav.data.cache.episodes_key`),
-    computed on first use; None for a bundle not read from a path.
+    computed on first use; None for a bundle not read from a path. ``stored_statistics``
+    is the robots' statistics the table's footer carries for its own data pages
+    (:func:`causalnav.data.statistics.stored_statistics`), or None.
     """
 
-    def __init__(self, read_columns, make_key) -> None:
+    def __init__(self, read_columns, make_key, read_statistics=lambda: None) -> None:
         self._read_columns = read_columns
         self._make_key = make_key
+        self._read_statistics = read_statistics
 
     def columns(self, names: list[str]) -> dict[str, np.ndarray]:
         return self._read_columns(list(names))
@@ -292,6 +301,10 @@ class WholeTable:
     @cached_property
     def key(self) -> str | None:
         return self._make_key()
+
+    @cached_property
+    def stored_statistics(self) -> dict[str, float | None] | None:
+        return self._read_statistics()
 
 
 @dataclass(frozen=True, eq=False)
@@ -362,8 +375,7 @@ class Bundle:
     @cached_property
     def agent_ids(self) -> list[str]:
         """The ``k`` of every ``agent_<k>_x/_y/_theta`` column group, in natural order."""
-        ks = {m.group(1) for c in self.episodes.columns if (m := _AGENT_RE.match(c))}
-        return sorted(ks, key=_natural_key)
+        return agent_ids_of(self.episodes.columns)
 
     @cached_property
     def frame_rate(self) -> float:

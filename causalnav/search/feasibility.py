@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from .._validation import Problems, check_choice, check_interval
+from ..data.statistics import statistics_columns, table_statistics
 from ..geometry import wrap_angle
 from ..vocabulary import FEASIBILITY_CHECKS
 
@@ -179,61 +180,25 @@ class FeasibilityLimits:
         return text
 
 
-def _finite_percentile(values: np.ndarray, q: float) -> float | None:
-    values = values[np.isfinite(values)]
-    return float(np.percentile(values, q)) if len(values) else None
-
-
 def robot_statistics(bundle) -> dict[str, float | None]:
-    """What the bundle's recorded robots did: the data behind the bundle-derived limits.
+    """What the bundle's recorded robots did: the data behind the bundle-derived limits
+    (:func:`causalnav.data.statistics.table_statistics` of every row).
 
     Returns
     -------
     dict
-        ``clearance_pedestrians``: 1st percentile of every (frame, pedestrian) distance,
-        metres; ``clearance_follower``: 1st percentile of the robot-follower distance;
-        ``speed``, ``turn_rate``, ``acceleration``: 99th percentile of the frame-to-frame
-        values (m/s, rad/s, m/s²). None where the bundle has no such data.
+        The five statistics :func:`~causalnav.data.statistics.table_statistics` returns.
 
     A bundle loaded for some samples only (``Bundle.partial``) is measured over every row
-    of its whole table, read column by column.
+    of its whole table: the statistics its Parquet footer carries for those very rows
+    (written by ``write_bundle``), else its columns read one by one.
     """
-    names = [
-        "sample_id",
-        "t",
-        "robot_x",
-        "robot_y",
-        "robot_theta",
-        "human_x",
-        "human_y",
-        *(f"agent_{k}_{a}" for k in bundle.agent_ids for a in "xy"),
-    ]
-    ep = bundle.episodes if bundle.whole_table is None else bundle.whole_table.columns(names)
-
-    def col(name: str) -> np.ndarray:
-        return np.asarray(ep[name], dtype=np.float64)
-
-    sid = np.asarray(ep["sample_id"])
-    t, x, y, th = col("t"), col("robot_x"), col("robot_y"), col("robot_theta")
-    same = sid[1:] == sid[:-1]  # consecutive frames of one sample
-    dt = np.diff(t)
-    vx, vy = np.diff(x) / dt, np.diff(y) / dt
-    speed = np.hypot(vx, vy)[same]
-    turn = (np.abs(wrap_angle(np.diff(th))) / dt)[same]
-    both = same[1:] & same[:-1]
-    acc = (np.hypot(np.diff(vx), np.diff(vy)) / dt[1:])[both]
-    # every (frame, pedestrian) distance, in one array filled in place
-    people = np.empty((len(bundle.agent_ids), len(x)))
-    for row, k in zip(people, bundle.agent_ids):
-        np.hypot(col(f"agent_{k}_x") - x, col(f"agent_{k}_y") - y, out=row)
-    follower = np.hypot(col("human_x") - x, col("human_y") - y)
-    return {
-        "clearance_pedestrians": (_finite_percentile(people.ravel(), 1) if len(people) else None),
-        "clearance_follower": _finite_percentile(follower, 1),
-        "speed": _finite_percentile(speed, 99),
-        "turn_rate": _finite_percentile(turn, 99),
-        "acceleration": _finite_percentile(acc, 99),
-    }
+    whole = bundle.whole_table
+    if whole is None:
+        return table_statistics(bundle.episodes, bundle.agent_ids)
+    if whole.stored_statistics is not None:
+        return dict(whole.stored_statistics)
+    return table_statistics(whole.columns(statistics_columns(bundle.agent_ids)), bundle.agent_ids)
 
 
 def _check_bound(problems: Problems, name: str, value) -> float | None:
