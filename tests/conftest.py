@@ -2,15 +2,21 @@
 
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
 import pytest
 
 # The validated-episodes cache (causalnav/data/cache.py) of the tests, subprocesses included,
-# never the user's own ~/.cache.
-os.environ.setdefault("CAUSALNAV_CACHE_DIR", tempfile.mkdtemp(prefix="causalnav-test-cache-"))
+# never the user's own ~/.cache; made by the process that runs the tests, removed when it ends.
+if "CAUSALNAV_CACHE_DIR" not in os.environ:
+    _CACHE = tempfile.mkdtemp(prefix="causalnav-test-cache-")
+    os.environ["CAUSALNAV_CACHE_DIR"] = _CACHE
+    _OWNER = os.getpid()  # a forked child that exits normally must not remove it
+    atexit.register(lambda: os.getpid() == _OWNER and shutil.rmtree(_CACHE, ignore_errors=True))
 
 ROOT = Path(__file__).resolve().parents[1]
 # A copy of ../shared/real/sean_warehouse_map (BSD-3, Yale Interactive Machines Group),
