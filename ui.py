@@ -11,7 +11,9 @@
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
+import inspect
 import os
 import runpy
 import threading
@@ -63,6 +65,30 @@ SEARCH_STATE = {
 }
 
 
+# --- caching --------------------------------------------------------------------------------
+
+
+def cache_resource(**options):
+    """``st.cache_resource(**options)``, its function always called with every argument by
+    name. Streamlit builds an ``inspect.signature`` of the function for each positional
+    argument of each call to name it in the cache key (~70 per /Explain run, a fifth of the
+    page's own time in a profile of 8 sessions); a keyword argument is named already. The
+    cache keys are those of the same call by position (name, then value, in order)."""
+
+    def decorate(fn):
+        cached = st.cache_resource(**options)(fn)
+        names = tuple(inspect.signature(fn).parameters)  # positional-or-keyword only
+
+        @functools.wraps(fn)
+        def call(*args, **kwargs):
+            return cached(**dict(zip(names, args)), **kwargs)
+
+        call.clear = cached.clear  # type: ignore[attr-defined]
+        return call
+
+    return decorate
+
+
 # --- what is loaded -------------------------------------------------------------------------
 
 
@@ -78,7 +104,7 @@ class Active:
     model_label: str
 
 
-@st.cache_resource(show_spinner="Loading the bundled default dataset and model…")
+@cache_resource(show_spinner="Loading the bundled default dataset and model…")
 def _default_pair():
     return load_bundle(DEFAULT_BUNDLE), load_model(DEFAULT_MODEL)
 
@@ -190,7 +216,7 @@ def use_default(*uploaders: str) -> None:
         clear_upload(name)
 
 
-@st.cache_resource(max_entries=8, show_spinner="Validating the uploaded bundle…")
+@cache_resource(max_entries=8, show_spinner="Validating the uploaded bundle…")
 def load_uploaded_bundle(key: str, _data: bytes, name: str):
     """Load an uploaded .zip bundle (cached by content digest ``key``). A refused upload
     raises (nothing is cached); the resource limits of ``causalnav.data.limits`` keep a hostile
@@ -198,7 +224,7 @@ def load_uploaded_bundle(key: str, _data: bytes, name: str):
     return load_bundle(_data, name=name)
 
 
-@st.cache_resource(max_entries=16, show_spinner="Predicting every sample…")
+@cache_resource(max_entries=16, show_spinner="Predicting every sample…")
 def predictions(bundle_key: str, model_key: str, _bundle, _model):
     """The model's predictions for every sample of the bundle, with a ``split`` column."""
     table = _model.predict(_bundle)
@@ -206,12 +232,12 @@ def predictions(bundle_key: str, model_key: str, _bundle, _model):
     return table
 
 
-@st.cache_resource(max_entries=16, show_spinner=False)
+@cache_resource(max_entries=16, show_spinner=False)
 def _codes(bundle_key: str, model_key: str, _bundle, _model):
     return _model.encode(_bundle)
 
 
-@st.cache_resource(max_entries=4, show_spinner=False)
+@cache_resource(max_entries=4, show_spinner=False)
 def _structure_report(bundle_key: str, model_key: str, n_bootstrap: int, _bundle, _model):
     from causalnav.evaluation.structure import check_structure
 
@@ -268,7 +294,7 @@ def sample_codes(sample_id: str) -> dict:
     return {v: int(row[v]) for v in row.index if v not in getattr(a.model, "outcomes_", OUTCOMES)}
 
 
-@st.cache_resource(max_entries=16, show_spinner="Predicting sliding windows…")
+@cache_resource(max_entries=16, show_spinner="Predicting sliding windows…")
 def _timeline(bundle_key: str, model_key: str, step: float, _bundle, _model):
     from causalnav import predict_timeline
 
@@ -300,7 +326,7 @@ def bundle_zip(bundle) -> bytes:
         )
 
 
-@st.cache_resource(max_entries=8, show_spinner="Reading the recording's topics…")
+@cache_resource(max_entries=8, show_spinner="Reading the recording's topics…")
 def recording_listing(key: str, _data: bytes, name: str):
     """``list_topics`` of an uploaded recording (cached by content digest ``key``)."""
     from causalnav.data.recordings.uploads import list_upload
@@ -327,7 +353,7 @@ def listing_table(listing):
     )
 
 
-@st.cache_resource(max_entries=4, show_spinner="Importing the recordings…")
+@cache_resource(max_entries=4, show_spinner="Importing the recordings…")
 def _import(key: str, _recordings, _ratings: bytes, _mapping: str):
     from causalnav.data.recordings.uploads import import_upload
 
@@ -350,7 +376,7 @@ def current_predictions():
     return predictions(a.bundle_key, a.model_key, a.bundle, a.model)
 
 
-@st.cache_resource(max_entries=512, show_spinner=False)
+@cache_resource(max_entries=512, show_spinner=False)
 def _explanation(
     bundle_key,
     model_key,
@@ -379,7 +405,7 @@ def _explanation(
     )
 
 
-@st.cache_resource(max_entries=64, show_spinner=False)
+@cache_resource(max_entries=64, show_spinner=False)
 def _search_table(
     bundle_key,
     model_key,
@@ -448,7 +474,7 @@ def search_table(
     )
 
 
-@st.cache_resource(max_entries=64, show_spinner=False)
+@cache_resource(max_entries=64, show_spinner=False)
 def _ranked(
     bundle_key,
     model_key,
@@ -557,7 +583,7 @@ def explanation(
     )
 
 
-@st.cache_resource(max_entries=256, show_spinner=False)
+@cache_resource(max_entries=256, show_spinner=False)
 def _cached(kind, bundle_key, model_key, args, _bundle, _model, _explanation):
     """What the Explain page derives from an explanation, cached by the same inputs."""
     from causalnav import figures
@@ -602,7 +628,7 @@ def derived(
     return _cached(kind, a.bundle_key, a.model_key, args, a.bundle, a.model, exp)
 
 
-@st.cache_resource(max_entries=256, show_spinner=False)
+@cache_resource(max_entries=256, show_spinner=False)
 def _try_state(bundle_key, model_key, sample_id, state_items, target, _bundle, _model):
     from causalnav.search.explain import try_state
 
@@ -623,7 +649,7 @@ def try_state(sample_id: str, state: dict, target: str):
     )
 
 
-@st.cache_resource(max_entries=64, show_spinner="Synthesizing the counterfactual behaviour…")
+@cache_resource(max_entries=64, show_spinner="Synthesizing the counterfactual behaviour…")
 def _counterfactual(
     bundle_key,
     model_key,
@@ -674,7 +700,7 @@ def counterfactual(
     )
 
 
-@st.cache_resource(max_entries=64, show_spinner=False)
+@cache_resource(max_entries=64, show_spinner=False)
 def _counterfactual_figure(bundle_key, model_key, key, kind, options, _counterfactual):
     from causalnav import figures
 
@@ -698,7 +724,7 @@ def counterfactual_figure(kind: str, cf, key: tuple, **options):
     )
 
 
-@st.cache_resource(max_entries=64, show_spinner=False)
+@cache_resource(max_entries=64, show_spinner=False)
 def _plan_file(bundle_key, model_key, key, ext, _counterfactual):
     import tempfile
 
@@ -818,15 +844,27 @@ def bind(
 def commit(*names: str) -> None:
     """Copy widget values to their canonical slots and write them into the URL."""
     ss = st.session_state
+    url = {}
     for name in names:
         widget = f"w_{name}"
         if widget in ss:
             ss[f"_state_{name}"] = ss[widget]
         value = ss.get(f"_state_{name}")
         if isinstance(value, (list, tuple)):  # a multiselect: comma-separated in the URL
-            st.query_params[name] = ",".join(map(str, value))
+            url[name] = ",".join(map(str, value))
         elif value is not None:
-            st.query_params[name] = str(value)
+            url[name] = str(value)
+    _write_url(url)
+
+
+def _write_url(values: dict[str, str]) -> None:
+    """``?name=text`` for each of ``values`` in the URL. Each write sends the browser a
+    message and each read takes the session's lock, so the URL is read once and only what
+    changed is written."""
+    now = st.query_params.to_dict()
+    for name, text in values.items():
+        if now.get(name) != text:
+            st.query_params[name] = text
 
 
 def get(name: str, default: Any = None) -> Any:
@@ -837,7 +875,7 @@ def put(name: str, value: Any) -> None:
     """Set a shared value (and its widget, if drawn later in this run)."""
     st.session_state[f"_state_{name}"] = value
     st.session_state[f"w_{name}"] = value
-    st.query_params[name] = str(value)
+    _write_url({name: str(value)})
 
 
 # --- downloads ------------------------------------------------------------------------------

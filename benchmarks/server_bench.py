@@ -16,9 +16,11 @@ error. One warm-up session per page runs first (caches filled, modules imported)
 each N, N sessions start at once.
 
 Prints ONE JSON object: per page and N, ``load_p50_s`` / ``load_p95_s`` and
-``rerun_p50_s`` / ``rerun_p95_s`` (over every session), ``errors``, the ratio of the page's
-p50 / p95 to the bare page's at the same N, and ``rss_per_session_mib``: the server's
-resident memory with the N sessions connected minus before they connected, over N. Every
+``rerun_p50_s`` / ``rerun_p95_s`` (over every session), ``errors``, ``cpu_ms_per_run``
+(the server's CPU time, all threads, over the wave, per run: what one run costs it however
+busy the machine is), the ratio of each to the bare page's at the same N, and
+``rss_per_session_mib``: the server's resident memory with the N sessions connected minus
+before they connected, over N. Every
 wait is bounded (``--timeout`` per run); the servers are stopped by their pids at the end.
 """
 
@@ -181,7 +183,7 @@ async def _session(
 async def _wave(server: Server, page: str, query: str, n: int, reruns: int, timeout: float) -> dict:
     connected, hold = asyncio.Event(), asyncio.Event()
     n_done = [n]
-    rss0 = server.rss_mib()
+    rss0, cpu0 = server.rss_mib(), server.cpu_s()
     tasks = [
         asyncio.create_task(
             _session(server.base, page, query, reruns, timeout, connected, hold, n_done)
@@ -195,6 +197,7 @@ async def _wave(server: Server, page: str, query: str, n: int, reruns: int, time
         hold.set()
     results = await asyncio.gather(*tasks, return_exceptions=True)
     await asyncio.sleep(0.5)
+    cpu = server.cpu_s() - cpu0
     loads, reruns_s, errors = [], [], []
     for r in results:
         if isinstance(r, BaseException):
@@ -211,6 +214,7 @@ async def _wave(server: Server, page: str, query: str, n: int, reruns: int, time
         "rerun_p95_s": _pct(reruns_s, 95),
         "errors": len(errors),
         "error_examples": errors[:3],
+        "cpu_ms_per_run": round(1000 * cpu / (n * (1 + reruns)), 1),
         "rss_per_session_mib": round((rss1 - rss0) / n, 1),
         "rss_before_mib": round(rss0),
         "rss_with_sessions_mib": round(rss1),
@@ -262,7 +266,13 @@ def main(argv: list[str] | None = None) -> dict:
             mine, bare = out["pages"][label][n], out["pages"]["bare"][n]
             mine["ratio_to_bare"] = {
                 k: round(mine[k] / bare[k], 2) if mine[k] and bare[k] else None
-                for k in ("load_p50_s", "load_p95_s", "rerun_p50_s", "rerun_p95_s")
+                for k in (
+                    "load_p50_s",
+                    "load_p95_s",
+                    "rerun_p50_s",
+                    "rerun_p95_s",
+                    "cpu_ms_per_run",
+                )
             }
     out["machine"] = machine(load_before, "websockets")
     print(json.dumps(out, indent=1))

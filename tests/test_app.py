@@ -1079,3 +1079,29 @@ def test_evaluation_table_2_shows_the_papers_row_beside_ours(app_data):
     }
     assert (paper[["accuracy", "precision", "recall"]] == "–").all().all()
     assert any("paper (SEAN TOGETHER)" in c.value for c in at.caption)
+
+
+def test_cached_calls_name_their_arguments(monkeypatch):
+    """ui.cache_resource calls st.cache_resource's function with every argument by name:
+    the same cache entry as by position, and no inspect.signature per positional argument
+    (Streamlit's _get_positional_arg_name), which a profile of 8 sessions found per run."""
+    monkeypatch.syspath_prepend(str(ROOT))  # ui.py sits at the repository root
+    import streamlit.runtime.caching.cache_utils as cache_utils
+
+    import ui
+
+    def by_position(*_):
+        raise AssertionError("a cached call passed an argument by position")
+
+    monkeypatch.setattr(cache_utils, "_get_positional_arg_name", by_position)
+    calls = []
+
+    @ui.cache_resource(max_entries=4, show_spinner=False)
+    def add(a, b, _c=None):
+        calls.append((a, b))
+        return a + b
+
+    assert add(1, 2) == add(a=1, b=2) == add(1, b=2) == 3 and calls == [(1, 2)]
+    assert add(2, 2, object()) == 4 and calls == [(1, 2), (2, 2)]
+    add.clear()
+    assert add(1, 2) == 3 and len(calls) == 3
