@@ -297,7 +297,7 @@ def frame_renderer(
         if idxs[cut:]:
             box = base.visible(base.pixels(frame.rect(key), snap=False))
             moving.append((box, base.image.crop(box), idxs[cut:]))
-    paint_over(base, frame, annotations=())  # the annotations: every frame, over the traces
+    paint_over(base, frame)  # the annotations: every frame, over the traces
     n_traces = len(states[0]["data"])
 
     def render(k: int):

@@ -17,7 +17,7 @@ import re
 
 import numpy as np
 
-from .text import font
+from .text import font, runs
 
 SUPERSAMPLE = 3  # sub-pixels per pixel and axis for lines, fills and markers
 
@@ -103,7 +103,12 @@ class Canvas:
             )
             self.image.paste(im.convert("RGB"), px[:2], im.getchannel("A"))
 
-    def text(self, run, color, *, turned: bool = False) -> None:
+    def text(self, text, spec: dict, x: float, y: float, anchor: str, *, turned=False) -> None:
+        """A text block in the font and colour of ``spec``, placed by :func:`.text.runs`."""
+        for run in runs(text, spec, x, y, anchor, turned=turned):
+            self._draw_run(run, rgba(spec["color"]), turned)
+
+    def _draw_run(self, run, color, turned: bool) -> None:
         """One :class:`.text.Run`; ``turned``: -90 degrees about its start (y-axis titles)."""
         from PIL import Image, ImageDraw
 
@@ -127,17 +132,13 @@ class Marks:
     def __init__(self, canvas: Canvas, clip, opacity: float = 1.0):
         self.canvas, self.clip, self.opacity = canvas, clip, float(opacity)
         self.ops: list = []
-        self.box = [math.inf, math.inf, -math.inf, -math.inf]
+        self.lo, self.hi = np.full(2, math.inf), np.full(2, -math.inf)  # of what they cover
 
     def _add(self, kind: str, pts: np.ndarray, ink, width: float) -> None:
         self.ops.append((kind, pts, ink, width))
-        pad, b = width / 2 + 1, self.box
-        b[:] = (
-            min(b[0], pts[:, 0].min() - pad),
-            min(b[1], pts[:, 1].min() - pad),
-            max(b[2], pts[:, 0].max() + pad),
-            max(b[3], pts[:, 1].max() + pad),
-        )
+        pad = width / 2 + 1
+        self.lo = np.minimum(self.lo, pts.min(axis=0) - pad)
+        self.hi = np.maximum(self.hi, pts.max(axis=0) + pad)
 
     def polygon(self, points, fill=None, stroke=None, width: float = 0.0) -> None:
         pts = np.asarray(points, dtype=float)
@@ -159,7 +160,7 @@ class Marks:
         from PIL import Image, ImageDraw
 
         c, ss = self.canvas, SUPERSAMPLE
-        px = c.visible(c.pixels(self.box, snap=False), self.clip) if self.ops else None
+        px = c.visible(c.pixels((*self.lo, *self.hi), snap=False), self.clip) if self.ops else None
         if px is None:
             return
         layer = Image.new("RGBa", ((px[2] - px[0]) * ss, (px[3] - px[1]) * ss), (0, 0, 0, 0))

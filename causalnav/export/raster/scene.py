@@ -22,21 +22,12 @@ from .layout import (
     trace_axes,
 )
 from .paint import Canvas, Marks, rgba
-from .text import LINE_SPACING, markup, runs
+from .text import LINE_SPACING, markup
 
 MARKER_SYMBOLS = ("arrow", "x")
-_COLORWAY = [
-    "#1f77b4",
-    "#ff7f0e",
-    "#2ca02c",
-    "#d62728",
-    "#9467bd",
-    "#8c564b",
-    "#e377c2",
-    "#7f7f7f",
-    "#bcbd22",
-    "#17becf",
-]
+_COLORWAY = (  # plotly.js's, for a layout without one
+    "#1f77b4 #ff7f0e #2ca02c #d62728 #9467bd #8c564b #e377c2 #7f7f7f #bcbd22 #17becf".split()
+)
 
 
 def as_array(value, *, ndim: int = 1) -> np.ndarray:
@@ -45,15 +36,10 @@ def as_array(value, *, ndim: int = 1) -> np.ndarray:
         arr = np.frombuffer(base64.b64decode(value["bdata"]), dtype=np.dtype(value["dtype"]))
         shape = value.get("shape")
         arr = arr.reshape([int(v) for v in str(shape).split(",")]) if shape else arr
+    elif isinstance(value, (list, tuple)) and ndim == 1:  # None: a gap
+        arr = np.asarray([np.nan if v is None else v for v in value], dtype=float)
     else:
-        arr = np.asarray(
-            [np.nan if v is None else v for v in value]
-            if isinstance(value, (list, tuple)) and ndim == 1
-            else []
-            if value is None
-            else value,
-            dtype=float,
-        )
+        arr = np.asarray([] if value is None else value, dtype=float)
     return arr.astype(float).reshape(-1) if ndim == 1 else arr.astype(float)
 
 
@@ -63,21 +49,10 @@ def marker_polygon(symbol: str, r: float, angle: float = 0.0) -> np.ndarray:
     if symbol == "arrow":  # tip at the point, a 72-degree head behind it
         n, a = 2 * r * math.cos(math.pi / 2.5), 2 * r * math.sin(math.pi / 2.5)
         pts = [(0.0, 0.0), (-n, a), (n, a)]
-    else:  # "x": two crossed bars as one outline
+    else:  # "x": two crossed bars as one outline, plotly.js's moves from (0, q)
         q = math.floor(r * 0.8 / math.sqrt(2) * 100 + 0.5) / 100
-        steps = [
-            (q, q),
-            (q, -q),
-            (-q, -q),
-            (q, -q),
-            (-q, -q),
-            (-q, q),
-            (-q, -q),
-            (-q, q),
-            (q, q),
-            (-q, q),
-            (q, q),
-        ]
+        move = {"ne": (q, q), "se": (q, -q), "sw": (-q, -q), "nw": (-q, q)}
+        steps = [move[m] for m in "ne se sw se sw nw sw nw ne nw ne".split()]
         pts = np.cumsum([(0.0, q), *steps], axis=0).tolist()
     c, s = math.cos(math.radians(angle)), math.sin(math.radians(angle))
     return np.asarray(pts) @ np.array([[c, s], [-s, c]])
@@ -85,12 +60,10 @@ def marker_polygon(symbol: str, r: float, angle: float = 0.0) -> np.ndarray:
 
 def dash_pattern(dash, width: float):
     """(on, off) px of plotly's ``dash`` names for a line of ``width`` px, None if solid."""
+    if dash in (None, "solid"):
+        return None
     d = max(float(width), 3.0)
-    return (
-        None
-        if dash in (None, "solid")
-        else {"dot": (d, d), "dash": (3 * d, 3 * d), "longdash": (5 * d, 5 * d)}[dash]
-    )
+    return {"dot": (d, d), "dash": (3 * d, 3 * d), "longdash": (5 * d, 5 * d)}[dash]
 
 
 def paint_under(canvas: Canvas, frame: Frame) -> None:
@@ -194,8 +167,9 @@ def _heatmap(canvas: Canvas, frame: Frame, trace: dict, xa, ya) -> None:
     )
 
 
-def paint_over(canvas: Canvas, frame: Frame, annotations) -> None:
-    """Ticks and their labels, axis titles, the legend, the title and ``annotations``."""
+def paint_over(canvas: Canvas, frame: Frame) -> None:
+    """Ticks and their labels, axis titles, the legend and the title (the annotations, which
+    a still may change, are :func:`paint_annotation`'s)."""
     for ax in frame.axes.values():
         s, edge, sign = ax.spec, ax.edge(frame), 1 if ax.id[0] == "x" else -1
         if s["ticks"] == "outside":  # from a pixel off the edge (past plotly's axis line)
@@ -205,21 +179,16 @@ def paint_over(canvas: Canvas, frame: Frame, annotations) -> None:
                 box = (p - half, a, p + half, b) if sign > 0 else (a, p - half, b, p + half)
                 canvas.rect(box, rgba(s["tickcolor"]))
         for x, y, text, anchor in tick_labels(frame, ax):
-            for run in runs(text, s["tickfont"], x, y, anchor):
-                canvas.text(run, rgba(s["tickfont"]["color"]))
+            canvas.text(text, s["tickfont"], x, y, anchor)
         if s["title"].get("text"):
-            (x, y), font = axis_title(frame, ax), s["title"]["font"]
-            for run in runs(s["title"]["text"], font, x, y, "middle", turned=sign < 0):
-                canvas.text(run, rgba(font["color"]), turned=sign < 0)
+            x, y = axis_title(frame, ax)
+            canvas.text(s["title"]["text"], s["title"]["font"], x, y, "middle", turned=sign < 0)
     _legend(canvas, frame)
     title = frame.layout.get("title") or {}
     if title.get("text"):
         font = font_of(title.get("font"), {**frame.font, "size": jsround(1.4 * frame.font["size"])})
         x, y, anchor = title_anchor(frame, title, float(font["size"]), len(markup(title["text"])))
-        for run in runs(title["text"], font, x, y, anchor):
-            canvas.text(run, rgba(font["color"]))
-    for ann in annotations:
-        paint_annotation(canvas, frame, ann)
+        canvas.text(title["text"], font, x, y, anchor)
 
 
 def paint_annotation(canvas: Canvas, frame: Frame, ann: dict) -> None:
@@ -227,9 +196,7 @@ def paint_annotation(canvas: Canvas, frame: Frame, ann: dict) -> None:
         return
     box, x, y = annotation_box(frame, ann)
     canvas.rect(box, rgba(ann.get("bgcolor", "rgba(0,0,0,0)")))
-    font = font_of(ann.get("font"), frame.font)
-    for run in runs(ann["text"], font, x, y, "middle"):
-        canvas.text(run, rgba(font["color"]))
+    canvas.text(ann["text"], font_of(ann.get("font"), frame.font), x, y, "middle")
 
 
 def _legend(canvas: Canvas, frame: Frame) -> None:
@@ -238,41 +205,25 @@ def _legend(canvas: Canvas, frame: Frame) -> None:
     leg = frame.legend
     if not leg:
         return
+    font = leg["font"]
     for it in leg["items"]:
         ox, oy = leg["x"] + it["_x"], leg["y"] + it["_y"]
         marks = Marks(canvas, None, float(it.get("opacity", 1.0)))
         line, marker, mode = it.get("line") or {}, it.get("marker") or {}, str(it.get("mode"))
-        fill = it.get("fill") == "toself"
+        color, fill = line.get("color", "#444"), it.get("fill") == "toself"
         if fill:
             box = [(ox + 5, oy - 2), (ox + 35, oy - 2), (ox + 35, oy + 4), (ox + 5, oy + 4)]
-            marks.polygon(box, rgba(it.get("fillcolor") or line.get("color", "#444")))
+            marks.polygon(box, rgba(it.get("fillcolor") or color))
         width = min(float(line.get("width", 2)), 5.0)
         if "lines" in mode:
-            marks.line(
-                [(ox + 5, oy - 2 * fill), (ox + 35, oy - 2 * fill)],
-                rgba(line.get("color", "#444")),
-                width,
-                dash_pattern(line.get("dash"), width),
-            )
-        if "markers" in mode:
-            size, angle = (
-                as_array(marker.get(k, d), ndim=0).ravel() for k, d in (("size", 6), ("angle", 0))
-            )
-            _marker(
-                marks,
-                marker,
-                (ox + 20, oy),
-                min(float(size[0]), 16.0),
-                float(angle[0]) if angle.size else 0.0,
-                line.get("color", "#444"),
-            )
+            ends = [(ox + 5, oy - 2 * fill), (ox + 35, oy - 2 * fill)]
+            marks.line(ends, rgba(color), width, dash_pattern(line.get("dash"), width))
+        if "markers" in mode:  # the first point's size and angle
+            sizes = as_array(marker.get("size", 6), ndim=0).ravel()
+            angles = as_array(marker.get("angle", 0), ndim=0).ravel()
+            angle = float(angles[0]) if angles.size else 0.0
+            _marker(marks, marker, (ox + 20, oy), min(float(sizes[0]), 16.0), angle, color)
         marks.paint()
-        lines, font_px = len(markup(it["name"])), float(leg["font"]["size"])
-        for run in runs(
-            it["name"],
-            leg["font"],
-            ox + 40,
-            oy - font_px * LINE_SPACING * ((lines - 1) / 2 - 0.3),
-            "start",
-        ):
-            canvas.text(run, rgba(leg["font"]["color"]))
+        n_lines = len(markup(it["name"]))  # centred on the symbol
+        y = oy - float(font["size"]) * LINE_SPACING * ((n_lines - 1) / 2 - 0.3)
+        canvas.text(it["name"], font, ox + 40, y, "start")
