@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from .layout import AXIS_KEY, frame_layout, merged_layout
+from .layout import AXIS_KEY, MARGIN, frame_layout, merged_layout
 from .paint import Canvas
 from .scene import (
     MARKER_SYMBOLS,
@@ -122,32 +122,25 @@ _FRAME = _any("name traces group", data=[_any("type x y z", marker=_any("angle")
 def _outside(schema, value, path: str) -> str | None:
     """The first part of ``value`` that ``schema`` does not cover, or None."""
     if isinstance(schema, dict) and isinstance(value, dict):
-        return next(
-            (
-                p
-                for k, v in value.items()
-                for p in [_outside(schema[k], v, f"{path}.{k}") if k in schema else f"{path}.{k}"]
-                if p
-            ),
-            None,
-        )
+        for k, v in value.items():
+            if k not in schema:
+                return f"{path}.{k}"
+            if problem := _outside(schema[k], v, f"{path}.{k}"):
+                return problem
+        return None
     if isinstance(schema, list):
-        return next(
-            (
-                p
-                for i, v in enumerate(value or [])
-                for p in [_outside(schema[0], v, f"{path}[{i}]")]
-                if p
-            ),
-            None,
-        )
-    ok = schema is None or (
-        isinstance(value, schema)
-        if isinstance(schema, type)
-        else bool(schema.match(str(value)))
-        if isinstance(schema, re.Pattern)
-        else not isinstance(schema, dict) and value in schema
-    )
+        for i, v in enumerate(value or []):
+            if problem := _outside(schema[0], v, f"{path}[{i}]"):
+                return problem
+        return None
+    if schema is None:
+        return None
+    if isinstance(schema, type):
+        ok = isinstance(value, schema)
+    elif isinstance(schema, re.Pattern):
+        ok = bool(schema.match(str(value)))
+    else:  # the values painted (a dict schema here: a value that is not a dict)
+        ok = not isinstance(schema, dict) and value in schema
     return None if ok else f"{path}={value!r}"[:120]
 
 
@@ -182,23 +175,21 @@ def unsupported(
     """
     layout = merged_layout(fig_dict)
     w, h = width or layout.get("width") or 700, height or layout.get("height") or 500
-    margin = {"l": 80, "r": 80, "t": 100, "b": 80, **(layout.get("margin") or {})}
+    margin = {**MARGIN, **(layout.get("margin") or {})}
     if min(w - margin["l"] - margin["r"], h - margin["t"] - margin["b"]) < 64:
         return f"a {w:g} x {h:g} px frame leaves its plot area under 64 px between margins"
-    data, problem = fig_dict.get("data") or [], None
-    for i, tr in enumerate(data):
+    for i, tr in enumerate(fig_dict.get("data") or []):
         kind = tr.get("type", "scatter")
-        problem = problem or (
-            f"trace type {kind!r}"
-            if kind not in _TRACES
-            else _outside(_TRACES[kind], tr, f"data[{i}]") or _trace_problem(tr, i)
-        )
+        if kind not in _TRACES:
+            return f"trace type {kind!r}"
+        if problem := _outside(_TRACES[kind], tr, f"data[{i}]") or _trace_problem(tr, i):
+            return problem
+    axes = {k: _AXIS for k in layout if AXIS_KEY.match(k)}
     template = (fig_dict.get("layout") or {}).get("template") or {}
     title = layout.get("title") or {}
     return (
-        problem
-        or _outside([_FRAME], fig_dict.get("frames"), "frames")
-        or _outside(_LAYOUT | {k: _AXIS for k in layout if AXIS_KEY.match(k)}, layout, "layout")
+        _outside([_FRAME], fig_dict.get("frames"), "frames")
+        or _outside(_LAYOUT | axes, layout, "layout")
         or ("layout.template.data: trace defaults" if template.get("data") else None)
         or (
             "layout.title: needs x, y, xanchor and yanchor"
@@ -207,7 +198,7 @@ def unsupported(
             else None
         )
         or _text_problem(layout, "layout")
-        or _axes_problem(fig_dict, layout)
+        or _axes_problem(fig_dict, layout, w, h)
     )
 
 
@@ -226,15 +217,15 @@ def _trace_problem(tr: dict, i: int) -> str | None:
     return None
 
 
-def _axes_problem(fig_dict: dict, layout: dict) -> str | None:
-    base = fig_dict.get("data") or []
+def _axes_problem(fig_dict: dict, layout: dict, width: float, height: float) -> str | None:
+    data = fig_dict.get("data") or []
+    types = [tr.get("type", "scatter") for tr in data]
     for f in fig_dict.get("frames") or []:
-        for idx, tr in zip(f.get("traces") or range(len(f.get("data") or [])), f.get("data") or []):
-            if int(idx) >= len(base) or tr.get("type", "scatter") != base[int(idx)].get(
-                "type", "scatter"
-            ):
+        changes = f.get("data") or []
+        for idx, tr in zip(f.get("traces") or range(len(changes)), changes):
+            if int(idx) >= len(types) or tr.get("type", "scatter") != types[int(idx)]:
                 return "frames that add traces or change their type"
-    for a in sorted({a for tr in base for a in (tr.get("xaxis") or "x", tr.get("yaxis") or "y")}):
+    for a in sorted({a for tr in data for a in (tr.get("xaxis") or "x", tr.get("yaxis") or "y")}):
         ax = layout.get(f"{a[0]}axis{a[1:]}") or {}
         rng = ax.get("range")
         if not (isinstance(rng, (list, tuple)) and len(rng) == 2 and rng[0] < rng[1]):
@@ -247,7 +238,7 @@ def _axes_problem(fig_dict: dict, layout: dict) -> str | None:
             ax.get("tickvals") is None or len(ax["tickvals"]) != len(ax.get("ticktext") or [])
         ):
             return f"{a}axis: ticks must be given as tickvals and ticktext"
-    legend = frame_layout(fig_dict, layout.get("width") or 700, layout.get("height") or 500).legend
+    legend = frame_layout(fig_dict, width, height).legend
     if legend and 0 <= float((layout.get("legend") or {}).get("y", -0.1)) <= 1:
         return "legend: only above or below the plot area (y > 1 or y < 0)"
     if legend and not all(it.get("legendgroup") for it in legend["items"]):

@@ -22,7 +22,11 @@ from .text import LINE_SPACING, measure
 
 AXIS_KEY = re.compile(r"^([xy])axis(\d*)$")
 DEFAULT_FONT = {"family": '"Open Sans", verdana, arial, sans-serif', "size": 12, "color": "#444"}
+MARGIN = {"l": 80, "r": 80, "t": 100, "b": 80}  # plotly.js's default margins
 CAP_SHIFT, MID_SHIFT = 0.70, 0.35  # plotly.js: baselines of top- and middle-anchored text
+# where an anchor sits across its box, from its left or top
+_ACROSS = {"left": 0.0, "center": 0.5, "right": 1.0, "top": 0.0, "middle": 0.5, "bottom": 1.0}
+_AXIS_DEFAULTS = {"ticklen": 5, "tickwidth": 1, "tickcolor": "#444", "showticklabels": True}
 
 
 def jsround(v: float) -> int:
@@ -125,7 +129,7 @@ def frame_layout(fig_dict: dict, width: float, height: float) -> Frame:
     (:func:`causalnav.export.raster.unsupported` says whether it does)."""
     layout = merged_layout(fig_dict)
     font = font_of(layout.get("font"), DEFAULT_FONT)
-    margin = {"l": 80, "r": 80, "t": 100, "b": 80, **(layout.get("margin") or {})}
+    margin = {**MARGIN, **(layout.get("margin") or {})}
     l, r, t, b = (jsround(float(margin[k])) for k in "lrtb")
     plot = (l, t, jsround(width) - l - r, jsround(height) - t - b)
     traces = [
@@ -158,18 +162,9 @@ def frame_layout(fig_dict: dict, width: float, height: float) -> Frame:
 
 def _axis(a: str, raw: dict, font: dict, plot: tuple, heatmap: bool) -> Axis:
     """An axis with plotly.js's defaults for what is drawn (outside ticks on a heatmap's)."""
-    spec = {
-        "ticklen": 5,
-        "tickwidth": 1,
-        "tickcolor": "#444",
-        "showticklabels": True,
-        **copy.deepcopy(raw),
-    }
-    if spec.get("ticks") is None:
-        spec["ticks"] = "outside" if heatmap else ""
+    spec = {**_AXIS_DEFAULTS, "ticks": "outside" if heatmap else "", **copy.deepcopy(raw)}
     spec["tickfont"] = font_of(spec.get("tickfont"), font)
-    title = spec.get("title") or {}
-    title = dict({"text": title} if isinstance(title, str) else title)
+    title = dict(spec.get("title") or {})
     title["font"] = font_of(title.get("font"), {**font, "size": jsround(1.2 * font["size"])})
     spec["title"] = title
     d0, d1 = (float(v) for v in spec.get("domain") or (0.0, 1.0))
@@ -201,11 +196,8 @@ def tick_labels(frame: Frame, ax: Axis) -> list[tuple[float, float, str, str]]:
 def axis_title(frame: Frame, ax: Axis) -> tuple[float, float]:
     """The anchor (centre, baseline) of an axis title; a y title turns -90 degrees about it."""
     fs, labels = float(ax.spec["title"]["font"]["size"]), ax.spec["showticklabels"]
-    gap = (
-        10
-        + 1.5 * fs
-        + fs * ((1.5 if labels else 0.5) if ax.id[0] == "x" else (0.5 if labels else 0.0))
-    )
+    past_labels = (1.5 if labels else 0.5) if ax.id[0] == "x" else (0.5 if labels else 0.0)
+    gap = 10 + 1.5 * fs + fs * past_labels
     if ax.id[0] == "x":
         return ax.offset + ax.length / 2, ax.edge(frame) + gap
     return ax.edge(frame) - gap, ax.offset + ax.length / 2
@@ -214,15 +206,11 @@ def axis_title(frame: Frame, ax: Axis) -> tuple[float, float]:
 def title_anchor(frame: Frame, title: dict, size: float, n_lines: int) -> tuple:
     """(x, first baseline, anchor) of the figure's title (``x``, ``y`` and anchors given)."""
     yanchor = title["yanchor"]
-    lift = {"top": 0.0, "middle": 0.5, "bottom": 1.0}[yanchor] * (n_lines - 1) * LINE_SPACING
-    base = (1 - float(title["y"])) * frame.height + size * (
-        {"top": CAP_SHIFT, "middle": MID_SHIFT, "bottom": 0.0}[yanchor] - lift
-    )
-    return (
-        float(title["x"]) * frame.width,
-        base,
-        {"left": "start", "center": "middle", "right": "end"}[title["xanchor"]],
-    )
+    lift = _ACROSS[yanchor] * (n_lines - 1) * LINE_SPACING
+    shift = {"top": CAP_SHIFT, "middle": MID_SHIFT, "bottom": 0.0}[yanchor] - lift
+    base = (1 - float(title["y"])) * frame.height + size * shift
+    anchor = {"left": "start", "center": "middle", "right": "end"}[title["xanchor"]]
+    return float(title["x"]) * frame.width, base, anchor
 
 
 def annotation_box(frame: Frame, ann: dict) -> tuple[tuple, float, float]:
@@ -234,15 +222,10 @@ def annotation_box(frame: Frame, ann: dict) -> tuple[tuple, float, float]:
     centre = []
     for letter, extent in zip("xy", size):
         ref, v = ann.get(f"{letter}ref") or letter, float(ann.get(letter, 0.5))
-        frac = (
-            0.5
-            if ref != "paper" and not str(ref).endswith(" domain")
-            else v
-            if letter == "x"
-            else 1 - v
-        )
         anchor = ann.get(f"{letter}anchor") or "auto"
-        if anchor == "auto":
+        if anchor == "auto":  # by the position across the paper; centred at a data position
+            on_paper = ref == "paper" or str(ref).endswith(" domain")
+            frac = (v if letter == "x" else 1 - v) if on_paper else 0.5
             anchor = "left" if frac < 1 / 3 else "right" if frac > 2 / 3 else "center"
         shift = {"left": 0.5, "top": 0.5, "right": -0.5, "bottom": -0.5}.get(anchor, 0.0)
         move = float(ann.get(f"{letter}shift", 0) or 0) * (1 if letter == "x" else -1)
@@ -261,15 +244,11 @@ def place_legend(frame: Frame) -> dict | None:
     below) where the next column would pass the plot width."""
     items, count = [], 0
     for i, tr in enumerate(frame.traces):
-        if (
-            tr["visible"] is not False
-            and tr["type"] == "scatter"
-            and tr.get("showlegend") is not False
-        ):
-            count += 2 if tr.get("showlegend") is True else 1
-            items.append(
-                dict(tr, name=str(tr["name"] if tr.get("name") is not None else f"trace {i}"))
-            )
+        if tr["visible"] is False or tr["type"] != "scatter" or tr.get("showlegend") is False:
+            continue
+        count += 2 if tr.get("showlegend") is True else 1  # True: a legend even for one
+        name = tr["name"] if tr.get("name") is not None else f"trace {i}"
+        items.append(dict(tr, name=str(name)))
     show = frame.layout.get("showlegend")
     if show is False or (show is None and count <= 1):
         return None
@@ -293,8 +272,7 @@ def place_legend(frame: Frame) -> dict | None:
     width, height = math.ceil(width), math.ceil(row_y + row_h + 10)
     l, t, _, h = frame.plot
     x, y = float(spec.get("x", 0.0)), float(spec.get("y", -0.1))
-    xa = {"left": 0.0, "center": 0.5, "right": 1.0}[spec.get("xanchor") or "left"]
-    ya = {"top": 0.0, "middle": 0.5, "bottom": 1.0}[spec.get("yanchor") or "top"]
+    xa, ya = _ACROSS[spec.get("xanchor") or "left"], _ACROSS[spec.get("yanchor") or "top"]
     return {
         "items": [it for m in groups.values() for it in m],
         "font": font,

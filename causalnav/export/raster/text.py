@@ -49,15 +49,10 @@ def font(path: str, px: float):
     return ImageFont.truetype(path, max(1.0, px), layout_engine=engine)
 
 
-@functools.lru_cache(maxsize=64)
-def _em(path: str) -> tuple[float, float]:
-    ascent, descent = font(path, 4096).getmetrics()
-    return ascent / 4096, descent / 4096
-
-
+@functools.lru_cache(maxsize=256)
 def metrics(path: str, px: float) -> tuple[int, int]:
     """(ascent, descent) of a font at ``px`` pixels, each rounded as Chromium rounds them."""
-    ascent, descent = _em(path)
+    ascent, descent = (v / 4096 for v in font(path, 4096).getmetrics())
     return math.floor(ascent * px + 0.5), math.floor(descent * px + 0.5)
 
 
@@ -129,10 +124,7 @@ def runs(
         dx = -{"start": 0.0, "middle": 0.5, "end": 1.0}[anchor] * sum(widths)
         for (piece, path, size, shift), width in zip(parts, widths):
             dy = k * LINE_SPACING * float(spec["size"]) + shift
-            out.append(
-                Run(x + dy, y - dx, piece, path, size)
-                if turned
-                else Run(x + dx, y + dy, piece, path, size)
-            )
+            at = (x + dy, y - dx) if turned else (x + dx, y + dy)
+            out.append(Run(*at, piece, path, size))
             dx += width
     return out
