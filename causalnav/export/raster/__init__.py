@@ -58,48 +58,46 @@ _AXIS = _any(
     tickfont=_FONT,
     title=_any("text", font=_FONT),
 )
+_LEGEND = _any(
+    "x y tracegroupgap",
+    orientation=("h",),
+    font=_FONT,
+    **_XY,
+    bgcolor=("rgba(0, 0, 0, 0)", "rgba(0,0,0,0)"),
+)
+_ANNOTATION = _any(
+    "text x y xref yref xshift yshift bgcolor name visible",
+    showarrow=(False,),
+    font=_FONT,
+    xanchor=("auto", *_XY["xanchor"]),
+    yanchor=("auto", *_XY["yanchor"]),
+)
+_SHAPE = _any(
+    "x0 x1 y0 y1 xref yref fillcolor opacity name",
+    type=("rect",),
+    layer=("below",),
+    line={"width": (0,)},
+)
+_IMAGE = _any(
+    "x y sizex sizey name",
+    source=re.compile(r"data:image/png;base64,"),
+    sizing=("stretch",),
+    layer=("below",),
+    xanchor=("left",),
+    yanchor=("top",),
+    xref=re.compile(r"x\d*$"),
+    yref=re.compile(r"y\d*$"),
+)
 _LAYOUT = _any(  # (updatemenus, sliders, hover and colorscale defaults: not in a still)
     "width height paper_bgcolor plot_bgcolor colorway showlegend updatemenus sliders "
     "hovermode hoverlabel colorscale",
     margin=_any("l r t b"),
     font=_FONT,
     title=_any("text x y", font=_FONT, **_XY),
-    legend=_any(
-        "x y tracegroupgap",
-        orientation=("h",),
-        font=_FONT,
-        **_XY,
-        bgcolor=("rgba(0, 0, 0, 0)", "rgba(0,0,0,0)"),
-    ),
-    annotations=[
-        _any(
-            "text x y xref yref xshift yshift bgcolor name visible",
-            showarrow=(False,),
-            font=_FONT,
-            xanchor=("auto", *_XY["xanchor"]),
-            yanchor=("auto", *_XY["yanchor"]),
-        )
-    ],
-    shapes=[
-        _any(
-            "x0 x1 y0 y1 xref yref fillcolor opacity name",
-            type=("rect",),
-            layer=("below",),
-            line=_any("", width=(0,)),
-        )
-    ],
-    images=[
-        _any(
-            "x y sizex sizey name",
-            source=re.compile(r"data:image/png;base64,"),
-            sizing=("stretch",),
-            layer=("below",),
-            xanchor=("left",),
-            yanchor=("top",),
-            xref=re.compile(r"x\d*$"),
-            yref=re.compile(r"y\d*$"),
-        )
-    ],
+    legend=_LEGEND,
+    annotations=[_ANNOTATION],
+    shapes=[_SHAPE],
+    images=[_IMAGE],
 )
 _TRACE = "type name meta uid hoverinfo showlegend legendgroup xaxis yaxis x y opacity"
 _TRACES = {
@@ -147,8 +145,10 @@ def _outside(schema, value, path: str) -> str | None:
 def _text_problem(node, path: str) -> str | None:
     """The first text with markup other than ``<br>``/``<sup>``, or font not installed."""
     if isinstance(node, (dict, list)):
-        items = node.items() if isinstance(node, dict) else enumerate(node)
-        return next((p for k, v in items for p in [_text_problem(v, f"{path}.{k}")] if p), None)
+        for k, v in node.items() if isinstance(node, dict) else enumerate(node):
+            if problem := _text_problem(v, f"{path}.{k}"):
+                return problem
+        return None
     key = path.rsplit(".", 1)[-1]
     if key == "family" and font_file(node) is None:
         return f"{path}: no installed font for {node!r}"
@@ -205,10 +205,8 @@ def unsupported(
 def _trace_problem(tr: dict, i: int) -> str | None:
     if tr.get("type", "scatter") == "scatter" and "mode" not in tr:
         return f"data[{i}].mode: must be given"
-    if (
-        "markers" in str(tr.get("mode"))
-        and (tr.get("marker") or {}).get("symbol") not in MARKER_SYMBOLS
-    ):
+    symbol = (tr.get("marker") or {}).get("symbol")  # (the schema has checked marker)
+    if "markers" in str(tr.get("mode")) and symbol not in MARKER_SYMBOLS:
         return f"data[{i}].marker.symbol: one of {', '.join(MARKER_SYMBOLS)} must be given"
     for letter in ("x", "y") if tr.get("type") == "heatmap" else ():
         d = np.diff(as_array(tr.get(letter)))

@@ -88,11 +88,9 @@ def paint_under(canvas: Canvas, frame: Frame) -> None:
         xr, yr = shape.get("xref", "x"), shape.get("yref", "y")
         xs = sorted(frame.px(xr, float(shape[k]), "x") for k in ("x0", "x1"))
         ys = sorted(frame.px(yr, float(shape[k]), "y") for k in ("y0", "y1"))
-        canvas.rect(
-            (xs[0], ys[0], xs[1], ys[1]),
-            rgba(shape.get("fillcolor", "rgba(0,0,0,0)"), shape.get("opacity", 1)),
-            frame.rect((xr, yr)) if xr in frame.axes and yr in frame.axes else None,
-        )
+        ink = rgba(shape.get("fillcolor", "rgba(0,0,0,0)"), shape.get("opacity", 1))
+        clip = frame.rect((xr, yr)) if xr in frame.axes and yr in frame.axes else None
+        canvas.rect((xs[0], ys[0], xs[1], ys[1]), ink, clip)
 
 
 def paint_order(frame: Frame) -> dict:
@@ -134,13 +132,10 @@ def paint_trace(canvas: Canvas, frame: Frame, index: int, trace: dict) -> None:
 
 
 def _marker(marks: Marks, marker: dict, at, size: float, angle: float, color: str) -> None:
-    mline = marker.get("line") or {}
-    marks.polygon(
-        marker_polygon(marker["symbol"], float(size) / 2, float(angle)) + at,
-        rgba(marker.get("color", color)),
-        rgba(mline.get("color", "#444")),
-        float(mline.get("width", 0) or 0),
-    )
+    outline = marker.get("line") or {}
+    shape = marker_polygon(marker["symbol"], float(size) / 2, float(angle)) + at
+    stroke, width = rgba(outline.get("color", "#444")), float(outline.get("width", 0) or 0)
+    marks.polygon(shape, rgba(marker.get("color", color)), stroke, width)
 
 
 def _heatmap(canvas: Canvas, frame: Frame, trace: dict, xa, ya) -> None:
@@ -160,11 +155,8 @@ def _heatmap(canvas: Canvas, frame: Frame, trace: dict, xa, ya) -> None:
     x0, x1 = sorted(float(xa.to_px(c)) for c in (cx[0] - dx / 2, cx[-1] + dx / 2))
     y0, y1 = sorted(float(ya.to_px(c)) for c in (cy[0] - dy / 2, cy[-1] + dy / 2))
     box = (x0, y0, x0 + jsround(x1 - x0), y0 + jsround(y1 - y0))
-    canvas.picture(
-        Image.fromarray(np.floor(cells + 0.5).astype(np.uint8), "RGBA"),
-        box,
-        frame.rect((xa.id, ya.id)),
-    )
+    image = Image.fromarray(np.floor(cells + 0.5).astype(np.uint8), "RGBA")
+    canvas.picture(image, box, frame.rect((xa.id, ya.id)))
 
 
 def paint_over(canvas: Canvas, frame: Frame) -> None:
