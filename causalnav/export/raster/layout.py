@@ -75,11 +75,8 @@ class Axis:
         """(value, text) of the ticks inside the range."""
         lo, hi = sorted(self.range)
         pad = (hi - lo) * 1e-9
-        return [
-            (float(v), str(t))
-            for v, t in zip(self.spec.get("tickvals") or (), self.spec.get("ticktext") or ())
-            if lo - pad <= v <= hi + pad
-        ]
+        given = zip(self.spec.get("tickvals") or (), self.spec.get("ticktext") or ())
+        return [(float(v), str(t)) for v, t in given if lo - pad <= v <= hi + pad]
 
     def edge(self, frame: Frame) -> float:
         """The plot area's edge the axis is drawn at: its anchor's bottom (x) or left (y)."""
@@ -141,9 +138,8 @@ def frame_layout(fig_dict: dict, width: float, height: float) -> Frame:
     for key in subplots:
         heatmap = any(tr["type"] == "heatmap" and trace_axes(tr) == key for tr in traces)
         for a in key:
-            axes.setdefault(
-                a, _axis(a, layout.get(f"{a[0]}axis{a[1:]}") or {}, font, plot, heatmap)
-            )
+            if a not in axes:
+                axes[a] = _axis(a, layout.get(f"{a[0]}axis{a[1:]}") or {}, font, plot, heatmap)
     for ax in axes.values():  # scaleanchor, constrain="domain": the longer side shrinks
         other = axes.get(ax.spec.get("scaleanchor") or "")
         if other is not None:
@@ -182,15 +178,10 @@ def tick_labels(frame: Frame, ax: Axis) -> list[tuple[float, float, str, str]]:
         return []
     size = float(s["tickfont"]["size"])
     gap = (float(s["ticklen"]) + 0.2 * size if s["ticks"] == "outside" else 0.0) + 1.0
+    edge = ax.edge(frame)
     if ax.id[0] == "x":
-        return [
-            (float(ax.to_px(v)), ax.edge(frame) + gap + size, text, "middle")
-            for v, text in ax.ticks()
-        ]
-    return [
-        (ax.edge(frame) - gap, float(ax.to_px(v)) + MID_SHIFT * size, text, "end")
-        for v, text in ax.ticks()
-    ]
+        return [(float(ax.to_px(v)), edge + gap + size, t, "middle") for v, t in ax.ticks()]
+    return [(edge - gap, float(ax.to_px(v)) + MID_SHIFT * size, t, "end") for v, t in ax.ticks()]
 
 
 def axis_title(frame: Frame, ax: Axis) -> tuple[float, float]:
@@ -231,11 +222,8 @@ def annotation_box(frame: Frame, ann: dict) -> tuple[tuple, float, float]:
         move = float(ann.get(f"{letter}shift", 0) or 0) * (1 if letter == "x" else -1)
         centre.append(frame.px(ref, v, letter) + move + extent * shift)
     left, top = jsround(centre[0] - size[0] / 2), jsround(centre[1] - size[1] / 2)
-    return (
-        (left, top, left + size[0], top + size[1]),
-        left + pad + block.width / 2,
-        top + pad - block.top,
-    )
+    box = (left, top, left + size[0], top + size[1])
+    return box, left + pad + block.width / 2, top + pad - block.top
 
 
 def place_legend(frame: Frame) -> dict | None:

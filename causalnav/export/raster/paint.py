@@ -88,10 +88,9 @@ class Canvas:
         from PIL import ImageDraw
 
         px = self.visible(self.pixels(box), clip)
-        if px is not None and color[3]:
-            ImageDraw.Draw(self.image, "RGBA").rectangle(
-                [px[0], px[1], px[2] - 1, px[3] - 1], fill=color
-            )
+        if px is not None and color[3]:  # Pillow's rectangle includes its far edges
+            draw = ImageDraw.Draw(self.image, "RGBA")
+            draw.rectangle([px[0], px[1], px[2] - 1, px[3] - 1], fill=color)
 
     def picture(self, image, box, clip=None) -> None:
         """An RGBA ``PIL.Image`` stretched over ``box`` (nearest neighbour)."""
