@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from .layout import AXIS_KEY, MARGIN, frame_layout, merged_layout
+from .layout import AXIS_KEY, MARGIN, frame_layout, merged_layout, trace_axes
 from .paint import Canvas
 from .scene import (
     MARKER_SYMBOLS,
@@ -223,7 +223,7 @@ def _axes_problem(fig_dict: dict, layout: dict, width: float, height: float) -> 
         for idx, tr in zip(f.get("traces") or range(len(changes)), changes):
             if int(idx) >= len(types) or tr.get("type", "scatter") != types[int(idx)]:
                 return "frames that add traces or change their type"
-    for a in sorted({a for tr in data for a in (tr.get("xaxis") or "x", tr.get("yaxis") or "y")}):
+    for a in sorted({a for tr in data for a in trace_axes(tr)}):
         ax = layout.get(f"{a[0]}axis{a[1:]}") or {}
         rng = ax.get("range")
         if not (isinstance(rng, (list, tuple)) and len(rng) == 2 and rng[0] < rng[1]):
