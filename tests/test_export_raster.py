@@ -248,6 +248,28 @@ def test_unsupported_says_why(animated, path, value, reason):
     assert reason in (raster.unsupported(changed(animated, path, value)) or "")
 
 
+@pytest.mark.parametrize(
+    "path, value, reason",
+    [
+        ("layout.zzbogus", 1, "layout.zzbogus"),
+        ("layout.annotations.1.arrowhead", 2, "layout.annotations[1].arrowhead"),
+        ("layout.images.0.xref", "paper", "layout.images[0].xref='paper'"),
+        ("layout.xaxis.title", "x (m)", "layout.xaxis.title='x (m)'"),
+        ("layout.legend.font.family", "No Such Font", "layout.legend.font.family: no installed"),
+        ("frames.2.data.4.marker.size", [3], "frames[2].data[4].marker.size"),
+        ("layout.template.data", {"scatter": [{}]}, "layout.template.data: trace defaults"),
+        ("layout.title.x", None, "layout.title: needs x, y, xanchor and yanchor"),
+        ("frames.0.traces", [99], "frames that add traces or change their type"),
+        ("data.0.xaxis", 1, "1axis: needs a fixed, increasing range"),
+    ],
+)
+def test_unsupported_refuses_each_kind_of_part(animated, path, value, reason):
+    """Every way the whitelist is walked (a key it lacks, a list item's key, a pattern, a part
+    that must be a dict, a font, a frame's data, the template) and every rule beyond it
+    refuses, naming the part; a part of an unexpected type is refused, not raised on."""
+    assert reason in (raster.unsupported(changed(animated, path, value)) or "")
+
+
 def test_a_plain_plotly_animation_is_left_to_kaleido():
     """plotly's defaults (automargin from the template, autoranged axes, automatic ticks)
     are a layout to solve, which the painter does not do."""
