@@ -198,11 +198,12 @@ def unsupported(
             else None
         )
         or _text_problem(layout, "layout")
-        or _axes_problem(fig_dict, layout, w, h)
+        or _layout_problem(fig_dict, layout, w, h)
     )
 
 
 def _trace_problem(tr: dict, i: int) -> str | None:
+    """What the schema cannot say of a trace: a mode and marker symbol given, a heatmap's grid."""
     if tr.get("type", "scatter") == "scatter" and "mode" not in tr:
         return f"data[{i}].mode: must be given"
     symbol = (tr.get("marker") or {}).get("symbol")  # (the schema has checked marker)
@@ -215,7 +216,9 @@ def _trace_problem(tr: dict, i: int) -> str | None:
     return None
 
 
-def _axes_problem(fig_dict: dict, layout: dict, width: float, height: float) -> str | None:
+def _layout_problem(fig_dict: dict, layout: dict, width: float, height: float) -> str | None:
+    """What the schema cannot say of the rest: frames keep each trace's type, the traces' axes
+    have fixed ranges and ticks, a legend lies above or below the plot area, grouped."""
     data = fig_dict.get("data") or []
     types = [tr.get("type", "scatter") for tr in data]
     for f in fig_dict.get("frames") or []:
