@@ -261,6 +261,8 @@ def test_unsupported_says_why(animated, path, value, reason):
         ("layout.title.x", None, "layout.title: needs x, y, xanchor and yanchor"),
         ("frames.0.traces", [99], "frames that add traces or change their type"),
         ("data.0.xaxis", 1, "1axis: needs a fixed, increasing range"),
+        ("layout.legend", {"y": 1.09}, "legend: only horizontal"),  # plotly's default: vertical
+        ("data.0.name", "<b>robot</b>", "data[0].name: text markup <b>"),
     ],
 )
 def test_unsupported_refuses_each_kind_of_part(animated, path, value, reason):
@@ -291,3 +293,38 @@ def test_a_plain_plotly_animation_is_left_to_kaleido():
     assert "tickvals and ticktext" in raster.unsupported(fig.to_dict())
     bar = go.Figure(go.Bar(x=[1, 2], y=[3, 4])).to_dict()
     assert "trace type 'bar'" in raster.unsupported(bar)
+
+
+def test_a_legend_symbol_without_a_colour_takes_its_traces(cf):
+    """A legend item whose trace gives no colour is drawn in the colorway's colour for the
+    trace's index, as plotly.js draws it and as the trace itself is painted."""
+    fig = figures.topdown_animation(cf).to_dict()
+    state = export.animation_frames(fig)[0]
+    i = next(
+        k
+        for k, tr in enumerate(fig["data"])
+        if tr.get("legendgroup") and "lines" in str(tr.get("mode"))
+    )
+    for f in (fig, state):
+        f["data"][i]["line"].pop("color")
+    fig["layout"]["colorway"] = state["layout"]["colorway"] = ["#00ff00"]
+    assert raster.unsupported(fig) is None
+    w, h = fig["layout"]["width"], fig["layout"]["height"]
+    legend = frame_layout(state, w, h).legend
+    item = next(it for it in legend["items"] if it["_index"] == i)
+    image = np.asarray(raster.frame_renderer(fig, [state], width=w, height=h)(0))
+    x, y = round(legend["x"] + item["_x"] + 12), round(legend["y"] + item["_y"])
+    patch = image[y - 3 : y + 2, x - 2 : x + 3].reshape(-1, 3).astype(int)
+    # green (the line's opacity blends it with the paper), not plotly's grey text colour
+    assert (patch[:, 1] - patch[:, [0, 2]].max(axis=1) > 80).any(), patch
+
+
+def test_legend_rows_count_every_spelling_of_a_line_break(cf):
+    fig = figures.topdown_animation(cf).to_dict()
+    w, h = fig["layout"]["width"], fig["layout"]["height"]
+    heights = []
+    for br in ("<br>", "<br/>", "<BR>", "<br />"):
+        state = copy.deepcopy(export.animation_frames(fig)[0])
+        state["data"][0]["name"] = f"two{br}lines"
+        heights.append(frame_layout(state, w, h).legend["height"])
+    assert len(set(heights)) == 1

@@ -152,7 +152,12 @@ def _text_problem(node, path: str) -> str | None:
     key = path.rsplit(".", 1)[-1]
     if key == "family" and font_file(node) is None:
         return f"{path}: no installed font for {node!r}"
-    tags = re.findall(r"<\s*(/?[^\s>/]+)[^>]*>", str(node)) if key == "text" else []
+    return _markup_problem(node, path) if key == "text" else None
+
+
+def _markup_problem(text, path: str) -> str | None:
+    """The first markup tag in ``text`` other than ``<br>``/``<sup>``, or None."""
+    tags = re.findall(r"<\s*(/?[^\s>/]+)[^>]*>", str(text))
     return next((f"{path}: text markup <{t}>" for t in tags if t.lower() not in TAGS), None)
 
 
@@ -203,9 +208,12 @@ def unsupported(
 
 
 def _trace_problem(tr: dict, i: int) -> str | None:
-    """What the schema cannot say of a trace: a mode and marker symbol given, a heatmap's grid."""
+    """What the schema cannot say of a trace: a mode and marker symbol given, no markup in its
+    name, a heatmap's grid."""
     if tr.get("type", "scatter") == "scatter" and "mode" not in tr:
         return f"data[{i}].mode: must be given"
+    if tr.get("name") is not None and (problem := _markup_problem(tr["name"], f"data[{i}].name")):
+        return problem  # (a legend item's text)
     symbol = (tr.get("marker") or {}).get("symbol")  # (the schema has checked marker)
     if "markers" in str(tr.get("mode")) and symbol not in MARKER_SYMBOLS:
         return f"data[{i}].marker.symbol: one of {', '.join(MARKER_SYMBOLS)} must be given"
@@ -240,6 +248,8 @@ def _layout_problem(fig_dict: dict, layout: dict, width: float, height: float) -
         ):
             return f"{a}axis: ticks must be given as tickvals and ticktext"
     legend = frame_layout(fig_dict, width, height).legend
+    if legend and (layout.get("legend") or {}).get("orientation") != "h":
+        return "legend: only horizontal (legend.orientation='h'; plotly's default is vertical)"
     if legend and 0 <= float((layout.get("legend") or {}).get("y", -0.1)) <= 1:
         return "legend: only above or below the plot area (y > 1 or y < 0)"
     if legend and not all(it.get("legendgroup") for it in legend["items"]):

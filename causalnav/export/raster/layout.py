@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from .text import LINE_SPACING, measure
+from .text import LINE_SPACING, markup, measure
 
 AXIS_KEY = re.compile(r"^([xy])axis(\d*)$")
 DEFAULT_FONT = {"family": '"Open Sans", verdana, arial, sans-serif', "size": 12, "color": "#444"}
@@ -236,7 +236,7 @@ def place_legend(frame: Frame) -> dict | None:
             continue
         count += 2 if tr.get("showlegend") is True else 1  # True: a legend even for one
         name = tr["name"] if tr.get("name") is not None else f"trace {i}"
-        items.append(dict(tr, name=str(name)))
+        items.append(dict(tr, name=str(name), _index=i))
     show = frame.layout.get("showlegend")
     if show is False or (show is None and count <= 1):
         return None
@@ -253,7 +253,7 @@ def place_legend(frame: Frame) -> dict | None:
             x0, row_y, row_h = 0.0, row_y + row_h + gap, 0.0
         y = 0.0
         for it in members:
-            height = max(float(font["size"]) * LINE_SPACING * len(it["name"].split("<br>")), 16) + 3
+            height = max(float(font["size"]) * LINE_SPACING * len(markup(it["name"])), 16) + 3
             it["_x"], it["_y"] = x0, row_y + 5 + height / 2 + y
             y += height
         x0, row_h, width = x0 + column, max(row_h, y), max(width, x0 + column)

@@ -111,12 +111,10 @@ def paint_trace(canvas: Canvas, frame: Frame, index: int, trace: dict) -> None:
     n = min(len(x), len(y))
     pts = np.column_stack([xa.to_px(x[:n]), ya.to_px(y[:n])])
     line = trace.get("line") or {}
-    way = frame.layout.get("colorway") or _COLORWAY
-    color = line.get("color") or way[index % len(way)]
+    color = trace_color(frame, index, trace)
     marks = Marks(canvas, frame.rect(key), float(trace.get("opacity", 1.0)))
     if trace.get("fill") == "toself":
-        fill = trace.get("fillcolor")
-        marks.polygon(pts[np.isfinite(pts).all(axis=1)], rgba(fill) if fill else rgba(color, 0.5))
+        marks.polygon(pts[np.isfinite(pts).all(axis=1)], _fill(trace, color))
     width = float(line.get("width", 2))
     mode = str(trace.get("mode", "lines+markers" if n < 20 else "lines"))
     if "lines" in mode:
@@ -129,6 +127,17 @@ def paint_trace(canvas: Canvas, frame: Frame, index: int, trace: dict) -> None:
             if np.isfinite(at).all():
                 _marker(marks, marker, at, size, angle, color)
     marks.paint()
+
+
+def trace_color(frame: Frame, index: int, trace: dict) -> str:
+    """A scatter trace's colour: its line's, else the colorway's for its index (plotly.js)."""
+    way = frame.layout.get("colorway") or _COLORWAY
+    return (trace.get("line") or {}).get("color") or way[index % len(way)]
+
+
+def _fill(trace: dict, color: str):
+    """A ``fill='toself'`` area's colour: ``fillcolor``, else the trace's at half opacity."""
+    return rgba(trace["fillcolor"]) if trace.get("fillcolor") else rgba(color, 0.5)
 
 
 def _marker(marks: Marks, marker: dict, at, size: float, angle: float, color: str) -> None:
@@ -202,10 +211,10 @@ def _legend(canvas: Canvas, frame: Frame) -> None:
         ox, oy = leg["x"] + it["_x"], leg["y"] + it["_y"]
         marks = Marks(canvas, None, float(it.get("opacity", 1.0)))
         line, marker, mode = it.get("line") or {}, it.get("marker") or {}, str(it.get("mode"))
-        color, fill = line.get("color", "#444"), it.get("fill") == "toself"
+        color, fill = trace_color(frame, it["_index"], it), it.get("fill") == "toself"
         if fill:
             box = [(ox + 5, oy - 2), (ox + 35, oy - 2), (ox + 35, oy + 4), (ox + 5, oy + 4)]
-            marks.polygon(box, rgba(it.get("fillcolor") or color))
+            marks.polygon(box, _fill(it, color))
         width = min(float(line.get("width", 2)), 5.0)
         if "lines" in mode:
             ends = [(ox + 5, oy - 2 * fill), (ox + 35, oy - 2 * fill)]
