@@ -886,14 +886,16 @@ def figure_downloads(fig, stem: str, key: str, *, animation: bool = False) -> No
     from causalnav.export import animation_to_bytes, figure_to_bytes
 
     formats = ["png", "svg", "pdf", "html"] + (["gif"] if animation else [])
-    cols = st.columns(len(formats), gap="small")
-    for col, fmt in zip(cols, formats):
+    # one horizontal container, not st.columns: one block to send per run instead of one per
+    # button plus their row
+    row = st.container(horizontal=True, gap="small")
+    for fmt in formats:
         make = partial(
             animation_to_bytes if animation and fmt in ("html", "gif") else figure_to_bytes,
             fig,
             fmt,
         )
-        col.download_button(
+        row.download_button(
             fmt.upper(),
             data=make,
             file_name=f"{stem}.{fmt}",
