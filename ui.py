@@ -23,6 +23,7 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
+import plotly.graph_objects as go
 import streamlit as st
 
 from causalnav import CausalNavError, load_bundle, load_model
@@ -711,6 +712,36 @@ def _counterfactual_figure(bundle_key, model_key, key, kind, options, _counterfa
     if kind == "clearance":
         return figures.clearance_figure(_counterfactual)
     raise ValueError(kind)  # pragma: no cover - a typo in a page
+
+
+class _ChartFigure(go.Figure):
+    """A copy of a cached figure for ``st.plotly_chart`` alone, which calls ``to_dict()`` on
+    every run: a deep copy (15.7 ms for the Counterfactual page's 41-frame animation, of a
+    run's ~45 ms of server CPU). This one answers from the one copy made when it was built;
+    that dict is shared by every session and nothing may change it, so downloads and
+    exports get the figure itself (its ``to_dict()`` is theirs to change)."""
+
+    def __init__(self, fig: go.Figure) -> None:
+        super().__init__(fig)
+        self._shown = super().to_dict()
+
+    def to_dict(self) -> dict:
+        return self._shown
+
+
+@cache_resource(max_entries=64, show_spinner=False)
+def _counterfactual_chart(bundle_key, model_key, key, kind, options, _figure):
+    return _ChartFigure(_figure)
+
+
+def counterfactual_chart(kind: str, cf, key: tuple, **options):
+    """What ``st.plotly_chart`` is given for :func:`counterfactual_figure` (same arguments):
+    the same figure, without its deep copy on every run."""
+    a = active()
+    fig = counterfactual_figure(kind, cf, key, **options)
+    return _counterfactual_chart(
+        a.bundle_key, a.model_key, key, kind, tuple(sorted(options.items())), fig
+    )
 
 
 def counterfactual_figure(kind: str, cf, key: tuple, **options):

@@ -89,7 +89,9 @@ with ui.user_errors():
         st.error(f"Collision flag: {cf.collisions.describe()}", icon=":material/warning:")
     for note in cf.notes:
         st.caption(note)
-    st.plotly_chart(fig, key="topdown")
+    st.plotly_chart(
+        ui.counterfactual_chart("topdown", cf, key, view=view, layout=layout), key="topdown"
+    )
     # Every P shown is the P of a trajectory on screen: the original's own state and the
     # state the counterfactual trajectory re-encodes to (never the searched state's).
     k1, k2, k3 = st.columns(3)

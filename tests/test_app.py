@@ -1105,3 +1105,25 @@ def test_cached_calls_name_their_arguments(monkeypatch):
     assert add(2, 2, object()) == 4 and calls == [(1, 2), (2, 2)]
     add.clear()
     assert add(1, 2) == 3 and len(calls) == 3
+
+
+def test_a_chart_figure_is_its_figure_without_the_copy_per_run(monkeypatch):
+    """ui._ChartFigure answers st.plotly_chart's to_dict() from one copy: the same JSON as
+    the figure, the same dict object on every call (no deep copy per run), and the figure
+    itself still gives a fresh dict for exports to change."""
+    import plotly.graph_objects as go
+    import plotly.io as pio
+
+    monkeypatch.syspath_prepend(str(ROOT))
+    import ui
+
+    fig = go.Figure(
+        go.Scatter(x=[0, 1], y=[1, 0], mode="lines"),
+        frames=[go.Frame(data=[go.Scatter(x=[1, 2])], name="1")],
+    )
+    chart = ui._ChartFigure(fig)
+    assert pio.to_json(chart, validate=False) == pio.to_json(fig, validate=False)
+    assert chart.to_dict() is chart.to_dict()
+    exported = fig.to_dict()
+    exported["layout"]["width"] = 99  # what an export may do to its own copy
+    assert "width" not in chart.to_dict()["layout"] and fig.to_dict() is not exported
