@@ -217,6 +217,8 @@ def test_the_same_data_rewritten_by_another_writer_is_measured_again(tmp_path):
         b'{"version": 0}',
         b'{"version": 1, "sha256": "00"}',
         None,  # this version, the right hash, no values
+        b"[" * 100_000,  # deeper than json's recursion
+        b'{"version": 1, "pad": "' + b"x" * 10_000 + b'"}',  # far longer than ours
     ],
 )
 def test_a_foreign_or_damaged_footer_entry_is_ignored(entry):

@@ -37,6 +37,7 @@ __all__ = [
 FOOTER_KEY = b"causalnav.robot_statistics"
 #: The definition of :func:`table_statistics`; stored statistics of another are ignored.
 VERSION = 1
+_MAX_ENTRY = 4096  # bytes of the footer entry read at most
 
 
 def statistics_columns(agent_ids: Sequence[str]) -> list[str]:
@@ -116,8 +117,10 @@ def stored_statistics(data: bytes) -> dict[str, float | None] | None:
 
     try:
         raw = (pq.read_metadata(pa.BufferReader(data)).metadata or {}).get(FOOTER_KEY)
-        doc = json.loads(raw) if raw else None
-    except (pa.ArrowException, OSError, ValueError):
+        # ours is ~250 bytes of flat JSON; anything long or nested is not (and a deep
+        # nesting would exhaust json's recursion)
+        doc = json.loads(raw) if raw and len(raw) <= _MAX_ENTRY else None
+    except (pa.ArrowException, OSError, ValueError, RecursionError):
         return None
     if not isinstance(doc, dict) or doc.pop("version", None) != VERSION:
         return None
