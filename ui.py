@@ -78,7 +78,10 @@ def cache_resource(**options):
 
     def decorate(fn):
         cached = st.cache_resource(**options)(fn)
-        names = tuple(inspect.signature(fn).parameters)  # positional-or-keyword only
+        params = inspect.signature(fn).parameters.values()
+        if any(p.kind in (p.VAR_POSITIONAL, p.POSITIONAL_ONLY) for p in params):
+            raise TypeError(f"{fn.__name__}: every argument of a cached function needs a name")
+        names = tuple(p.name for p in params if p.kind is p.POSITIONAL_OR_KEYWORD)
 
         @functools.wraps(fn)
         def call(*args, **kwargs):

@@ -1105,6 +1105,8 @@ def test_cached_calls_name_their_arguments(monkeypatch):
     assert add(2, 2, object()) == 4 and calls == [(1, 2), (2, 2)]
     add.clear()
     assert add(1, 2) == 3 and len(calls) == 3
+    with pytest.raises(TypeError, match="needs a name"):
+        ui.cache_resource()(lambda *values: values)
 
 
 def test_a_chart_figure_is_its_figure_without_the_copy_per_run(monkeypatch):
