@@ -328,3 +328,30 @@ def test_legend_rows_count_every_spelling_of_a_line_break(cf):
         state["data"][0]["name"] = f"two{br}lines"
         heights.append(frame_layout(state, w, h).legend["height"])
     assert len(set(heights)) == 1
+
+
+@pytest.mark.parametrize(
+    "path, value, reason",
+    [
+        # plotly's partial autorange: one end fixed, the other autoranged
+        ("layout.yaxis2.range", [None, -8.0], "needs a fixed, increasing range"),
+        ("layout.xaxis.range", ["2024-01-01", "2024-02-01"], "needs a fixed, increasing range"),
+        # an axis no drawn trace uses (plotly.js moves such a ref to another axis)
+        ("layout.annotations.0.xref", "x3", "layout.annotations[0].xref='x3': no such axis"),
+        ("layout.annotations.2.xref", "x3 domain", "layout.annotations[2].xref='x3 domain'"),
+        ("layout.images.0.yref", "y3", "layout.images[0].yref='y3': no such axis"),
+        ("layout.shapes", [{"type": "rect", "x0": 0, "x1": 1, "y0": 0, "y1": 1}], "shapes[0]"),
+    ],
+)
+def test_unsupported_refuses_what_plotly_accepts_and_the_painter_cannot_place(
+    animated, path, value, reason
+):
+    """Valid plotly figures whose frames the painter could not place are refused (and so
+    left to kaleido), never raised on: here or in the painter."""
+    fig = changed(animated, path, value)
+    if path == "layout.shapes":  # its default refs "x", "y": none here once the axes are 2
+        for tr in fig["data"]:
+            tr["xaxis"], tr["yaxis"] = "x2", "y2"
+        for img in fig["layout"]["images"]:
+            img["xref"], img["yref"] = "x2", "y2"
+    assert reason in (raster.unsupported(fig) or "")

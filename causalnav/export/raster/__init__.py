@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable
+from numbers import Real
 from typing import Any
 
 import numpy as np
@@ -237,7 +238,12 @@ def _layout_problem(fig_dict: dict, layout: dict, width: float, height: float) -
     for a in sorted({a for tr in data for a in trace_axes(tr)}):
         ax = layout.get(f"{a[0]}axis{a[1:]}") or {}
         rng = ax.get("range")
-        if not (isinstance(rng, (list, tuple)) and len(rng) == 2 and rng[0] < rng[1]):
+        if not (
+            isinstance(rng, (list, tuple))
+            and len(rng) == 2
+            and all(isinstance(v, Real) and not isinstance(v, bool) for v in rng)
+            and rng[0] < rng[1]
+        ):  # (plotly's partial autorange has a None end, a date axis strings)
             return f"{a}axis: needs a fixed, increasing range"
         if ax.get("showgrid") is not False or ax.get("zeroline") is not False:
             return f"{a}axis: grid and zero lines (showgrid and zeroline must be False)"
@@ -247,7 +253,15 @@ def _layout_problem(fig_dict: dict, layout: dict, width: float, height: float) -
             ax.get("tickvals") is None or len(ax["tickvals"]) != len(ax.get("ticktext") or [])
         ):
             return f"{a}axis: ticks must be given as tickvals and ticktext"
-    legend = frame_layout(fig_dict, width, height).legend
+    frame = frame_layout(fig_dict, width, height)
+    # the painter's defaults: an annotation's or shape's refs "x"/"y"; an image's are given
+    for part, default in (("annotations", "{}"), ("shapes", "{}"), ("images", None)):
+        for n, item in enumerate(layout.get(part) or []):
+            for letter in "xy":
+                ref = item.get(f"{letter}ref") or (default and default.format(letter))
+                if ref != "paper" and str(ref).removesuffix(" domain") not in frame.axes:
+                    return f"layout.{part}[{n}].{letter}ref={ref!r}: no such axis drawn"
+    legend = frame.legend
     if legend and (layout.get("legend") or {}).get("orientation") != "h":
         return "legend: only horizontal (legend.orientation='h'; plotly's default is vertical)"
     if legend and 0 <= float((layout.get("legend") or {}).get("y", -0.1)) <= 1:
