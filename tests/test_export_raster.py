@@ -6,6 +6,7 @@ the painter refuses, and why."""
 from __future__ import annotations
 
 import copy
+import io
 import re
 from pathlib import Path
 
@@ -355,3 +356,39 @@ def test_unsupported_refuses_what_plotly_accepts_and_the_painter_cannot_place(
         for img in fig["layout"]["images"]:
             img["xref"], img["yref"] = "x2", "y2"
     assert reason in (raster.unsupported(fig) or "")
+
+
+def test_a_heatmaps_opacity_is_painted_as_plotly_js_paints_it():
+    """plotly.js lays a heatmap over the plot area at its trace's opacity; the painter once
+    painted it opaque."""
+    from PIL import Image
+
+    ax = {
+        "range": [-0.5, 1.5],
+        "showgrid": False,
+        "zeroline": False,
+        "automargin": False,
+        "tickmode": "array",
+        "tickvals": [0, 1],
+        "ticktext": ["0", "1"],
+    }
+    heatmap = go.Heatmap(
+        z=[[0, 1], [1, 0]],
+        x=[0, 1],
+        y=[0, 1],
+        colorscale=[[0, "#0000ff"], [1, "#ff0000"]],
+        showscale=False,
+        opacity=0.5,
+    )
+    fig = go.Figure(heatmap).update_layout(
+        width=300, height=300, margin={"l": 40, "r": 40, "t": 40, "b": 40}, xaxis=ax, yaxis=ax
+    )
+    d = fig.to_dict()
+    d["layout"].pop("template")
+    assert raster.unsupported(d) is None
+    painted = np.asarray(raster.frame_renderer(d, [d], width=300, height=300)(0)).astype(int)
+    png = Image.open(io.BytesIO(export.figure_to_bytes(d, "png", scale=1))).convert("RGBA")
+    white = Image.new("RGBA", png.size, (255, 255, 255, 255))
+    kaleido = np.asarray(Image.alpha_composite(white, png).convert("RGB")).astype(int)
+    for x, y in ((100, 200), (200, 200)):  # a blue cell, a red one: half over white
+        assert np.abs(painted[y, x] - kaleido[y, x]).max() <= 2, (painted[y, x], kaleido[y, x])

@@ -161,6 +161,7 @@ def _heatmap(canvas: Canvas, frame: Frame, trace: dict, xa, ya) -> None:
     v = (z[::-1] - zmin) / ((zmax - zmin) or 1.0)  # the top row first
     cells = np.stack([np.interp(np.nan_to_num(v), stops, inks[:, j]) for j in range(4)], -1)
     cells[~np.isfinite(v)] = 0
+    cells[..., 3] *= float(trace.get("opacity", 1.0))  # plotly.js: the trace's opacity
     x0, x1 = sorted(float(xa.to_px(c)) for c in (cx[0] - dx / 2, cx[-1] + dx / 2))
     y0, y1 = sorted(float(ya.to_px(c)) for c in (cy[0] - dy / 2, cy[-1] + dy / 2))
     box = (x0, y0, x0 + jsround(x1 - x0), y0 + jsround(y1 - y0))
