@@ -219,6 +219,8 @@ def test_the_same_data_rewritten_by_another_writer_is_measured_again(tmp_path):
         None,  # this version, the right hash, no values
         b"[" * 100_000,  # deeper than json's recursion
         b'{"version": 1, "pad": "' + b"x" * 10_000 + b'"}',  # far longer than ours
+        "nan",  # the right hash, a speed of NaN (json reads it; our writer never writes it)
+        "inf",
     ],
 )
 def test_a_foreign_or_damaged_footer_entry_is_ignored(entry):
@@ -233,5 +235,11 @@ def test_a_foreign_or_damaged_footer_entry_is_ignored(entry):
         writer.write_table(table)
         pages = hashlib.sha256(raw.getvalue()).hexdigest()
         doc = {"version": statistics.VERSION, "sha256": pages}
+        if entry in ("nan", "inf"):
+            values = dict.fromkeys(
+                ("clearance_pedestrians", "clearance_follower", "turn_rate", "acceleration"), 1.0
+            )
+            doc |= values | {"speed": float(entry)}
+            entry = json.dumps(doc).encode()  # allow_nan: as a hand-made footer could
         writer.add_key_value_metadata({statistics.FOOTER_KEY: entry or json.dumps(doc).encode()})
     assert statistics.stored_statistics(raw.getvalue()) is None

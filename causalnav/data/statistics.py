@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -128,6 +129,7 @@ def stored_statistics(data: bytes) -> dict[str, float | None] | None:
     if doc.pop("sha256", None) != hashlib.sha256(memoryview(data)[:-footer]).hexdigest():
         return None
     keys = ("clearance_pedestrians", "clearance_follower", "speed", "turn_rate", "acceleration")
-    if set(doc) != set(keys) or not all(v is None or isinstance(v, float) for v in doc.values()):
+    finite = all(v is None or (isinstance(v, float) and math.isfinite(v)) for v in doc.values())
+    if set(doc) != set(keys) or not finite:  # (json reads NaN and Infinity; ours has neither)
         return None
     return {k: doc[k] for k in keys}

@@ -236,7 +236,8 @@ def _layout_problem(fig_dict: dict, layout: dict, width: float, height: float) -
             if int(idx) >= len(types) or tr.get("type", "scatter") != types[int(idx)]:
                 return "frames that add traces or change their type"
     for a in sorted({a for tr in data for a in trace_axes(tr)}):
-        ax = layout.get(f"{a[0]}axis{a[1:]}") or {}
+        key = f"{a[0]}axis{a[1:]}"  # "y2" -> "yaxis2"
+        ax = layout.get(key) or {}
         rng = ax.get("range")
         if not (
             isinstance(rng, (list, tuple))
@@ -244,15 +245,15 @@ def _layout_problem(fig_dict: dict, layout: dict, width: float, height: float) -
             and all(isinstance(v, Real) and not isinstance(v, bool) for v in rng)
             and rng[0] < rng[1]
         ):  # (plotly's partial autorange has a None end, a date axis strings)
-            return f"{a}axis: needs a fixed, increasing range"
+            return f"{key}: needs a fixed, increasing range"
         if ax.get("showgrid") is not False or ax.get("zeroline") is not False:
-            return f"{a}axis: grid and zero lines (showgrid and zeroline must be False)"
+            return f"{key}: grid and zero lines (showgrid and zeroline must be False)"
         if ax.get("scaleanchor") and ax.get("constrain") != "domain":
-            return f"{a}axis.scaleanchor: needs constrain='domain'"
+            return f"{key}.scaleanchor: needs constrain='domain'"
         if (ax.get("showticklabels") is not False or ax.get("ticks") == "outside") and (
             ax.get("tickvals") is None or len(ax["tickvals"]) != len(ax.get("ticktext") or [])
         ):
-            return f"{a}axis: ticks must be given as tickvals and ticktext"
+            return f"{key}: ticks must be given as tickvals and ticktext"
     frame = frame_layout(fig_dict, width, height)
     # the painter's defaults: an annotation's or shape's refs "x"/"y"; an image's are given
     for part, default in (("annotations", "{}"), ("shapes", "{}"), ("images", None)):
