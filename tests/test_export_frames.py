@@ -283,3 +283,35 @@ def test_auto_uses_pillow_and_falls_back_to_kaleido(cf, monkeypatch):
     monkeypatch.setattr(export_report, "figures_to_bytes", fake_kaleido)
     _, used = export_animation._frame_source(d, states, 1100, 720, 1.0, "auto")
     assert used == "kaleido" and calls == [2]
+
+
+@pytest.mark.parametrize(
+    "part, value",
+    [("margin", {"l": None}), ("legend", {"y": "x"}), ("paper_bgcolor", "notacolor")],
+)
+def test_a_raw_dict_the_painter_cannot_read_goes_to_kaleido(cf, monkeypatch, part, value):
+    """Values plotly's validators refuse can reach the painter only in a raw dict; they
+    send the frames to kaleido (or name the problem for renderer='pillow'), never a
+    traceback from the painter."""
+    d = figures.topdown_animation(cf).to_dict()
+    layout = d["layout"]
+    layout[part] = {**layout.get(part, {}), **value} if isinstance(value, dict) else value
+    states = export.animation_frames(d, max_frames=2)
+    calls = []
+
+    def fake_kaleido(items, **kw):
+        calls.append(len(items))
+        return [b""] * len(items)
+
+    monkeypatch.setattr(export_animation, "figures_to_bytes", fake_kaleido)
+    _, used = export_animation._frame_source(d, states, 1100, 720, 1.0, "auto")
+    assert used == "kaleido" and calls == [2]
+    with pytest.raises(export_exceptions.ConfigError, match="a part it cannot read"):
+        export_animation._frame_source(d, states, 1100, 720, 1.0, "pillow")
+
+
+def test_a_raw_dict_with_a_bad_margin_still_becomes_a_gif(cf):
+    d = figures.topdown_animation(cf).to_dict()
+    d["layout"]["margin"]["l"] = None  # plotly.js falls back to its default margin
+    gif = export.animation_to_bytes(d, "gif", max_frames=2)
+    assert gif[:6] in (b"GIF87a", b"GIF89a")

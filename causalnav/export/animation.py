@@ -198,11 +198,13 @@ def _frame_source(
     fig_dict: dict, states: list[dict], width: int, height: int, scale: float, renderer: str
 ):
     """``(get(k) -> RGB image, renderer used)`` for the stills of an animation."""
-    from . import raster
-
     if renderer not in FRAME_RENDERERS:
         raise ConfigError(f"renderer={renderer!r}; expected one of {', '.join(FRAME_RENDERERS)}.")
-    why = raster.unsupported(fig_dict, width, height) if renderer != "kaleido" else "asked for"
+    paint, why = (
+        (None, "asked for")
+        if renderer == "kaleido"
+        else _painter(fig_dict, states, width, height, scale)
+    )
     if renderer == "pillow" and why is not None:
         raise ConfigError(
             f"renderer='pillow' cannot paint this animation's frames ({why}); "
@@ -210,13 +212,29 @@ def _frame_source(
             "renderer='kaleido' or 'auto'.",
             params=("renderer",),
         )
-    if why is None:
-        return raster.frame_renderer(
-            fig_dict, states, width=width, height=height, scale=scale
-        ), "pillow"
+    if paint is not None:
+        return paint, "pillow"
     # one batch through the shared server, flattened one at a time as they are used
     pngs = figures_to_bytes([(s, "png") for s in states], scale=scale, width=width, height=height)
     return (lambda k: _flatten(pngs[k])), "kaleido"
+
+
+def _painter(fig_dict: dict, states: list[dict], width: int, height: int, scale: float):
+    """``(get(k) -> RGB image, None)`` when the frame painter paints these stills, else
+    ``(None, why not)``. A figure given as a raw dict may hold values plotly's validators
+    refuse (``margin.l=None``, a colour name no browser knows): what the painter cannot
+    read there is a reason to leave the frames to kaleido, found on the first still."""
+    from . import raster
+
+    try:
+        why = raster.unsupported(fig_dict, width, height)
+        if why is not None:
+            return None, why
+        render = raster.frame_renderer(fig_dict, states, width=width, height=height, scale=scale)
+        first = render(0)
+    except (TypeError, ValueError, KeyError, IndexError, AttributeError) as err:
+        return None, f"a part it cannot read ({type(err).__name__}: {err})"
+    return (lambda k: first if k == 0 else render(k)), None
 
 
 def _flatten(png: bytes):
