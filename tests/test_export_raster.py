@@ -392,3 +392,16 @@ def test_a_heatmaps_opacity_is_painted_as_plotly_js_paints_it():
     kaleido = np.asarray(Image.alpha_composite(white, png).convert("RGB")).astype(int)
     for x, y in ((100, 200), (200, 200)):  # a blue cell, a red one: half over white
         assert np.abs(painted[y, x] - kaleido[y, x]).max() <= 2, (painted[y, x], kaleido[y, x])
+
+
+def test_an_axis_without_a_visible_trace_is_left_to_kaleido(animated):
+    """plotly.js draws the ticks and title of an axis whose traces are all hidden; the
+    painter draws only the subplots of visible traces, so such a figure goes to kaleido."""
+    fig = copy.deepcopy(animated)
+    for tr in fig["data"]:
+        if tr.get("xaxis") == "x2":
+            tr["visible"] = False
+    layout = fig["layout"]
+    for part in ("annotations", "shapes", "images"):  # nothing else refers to the panel
+        layout[part] = [p for p in layout.get(part) or [] if "2" not in str(p.get("xref"))]
+    assert "layout.xaxis2: no visible trace on it" in (raster.unsupported(fig) or "")

@@ -262,6 +262,10 @@ def _layout_problem(fig_dict: dict, layout: dict, width: float, height: float) -
                 ref = item.get(f"{letter}ref") or (default and default.format(letter))
                 if ref != "paper" and str(ref).removesuffix(" domain") not in frame.axes:
                     return f"layout.{part}[{n}].{letter}ref={ref!r}: no such axis drawn"
+    for key in fig_dict.get("layout") or {}:  # the figure's own axes (not its template's)
+        m = AXIS_KEY.match(key)
+        if m and f"{m.group(1)}{m.group(2)}" not in frame.axes:
+            return f"layout.{key}: no visible trace on it (plotly.js still draws its ticks)"
     legend = frame.legend
     if legend and (layout.get("legend") or {}).get("orientation") != "h":
         return "legend: only horizontal (legend.orientation='h'; plotly's default is vertical)"
