@@ -401,16 +401,17 @@ def bundle_limits(model, bundle: Bundle, checks: str = "all", **overrides) -> Fe
     statistics computed once per (model, bundle object)."""
     from ..data.cache import derived
 
-    # a pure function of the data (all 1.23 M frames of a 10x study: ~0.4 s): kept with the
-    # validated episodes by content hash
-    # a partial bundle (load_bundle(samples=...)) shares its whole table's statistics
-    key = bundle.content_key if bundle.whole_table is None else bundle.whole_table.key
-    stats = cached(
-        model,
-        bundle,
-        ("robot_statistics",),
-        lambda: derived(key, "robot_statistics", lambda: robot_statistics(bundle)),
-    )
+    def statistics():
+        whole = bundle.whole_table
+        if whole is not None and whole.stored_statistics is not None:
+            return robot_statistics(bundle)  # the table's footer's: nothing to compute or keep
+        # a pure function of the data (all 1.23 M frames of a 10x study: ~0.4 s): kept with
+        # the validated episodes by content hash; a partial bundle (load_bundle(samples=...))
+        # shares its whole table's
+        key = bundle.content_key if whole is None else whole.key
+        return derived(key, "robot_statistics", lambda: robot_statistics(bundle))
+
+    stats = cached(model, bundle, ("robot_statistics",), statistics)
     return feasibility_limits(bundle, checks=checks, statistics=stats, **overrides)
 
 
