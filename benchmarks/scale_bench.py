@@ -32,7 +32,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import shutil
 import statistics
 import subprocess
@@ -40,6 +39,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from _server import machine  # benchmarks/_server.py, beside this file
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = ROOT / "assets" / "robot_following_sim"
@@ -97,24 +98,6 @@ def _rewrite_without_footer(file: Path) -> None:
     none of the key-value metadata causalnav's writer adds. In a child process: a child
     started later inherits this process's peak memory as its own ``ru_maxrss``."""
     subprocess.run([sys.executable, "-c", _REWRITE, str(file)], check=True, timeout=300)
-
-
-def machine(load_before: float) -> dict:
-    cpu = next(
-        (
-            line.split(":", 1)[1].strip()
-            for line in Path("/proc/cpuinfo").read_text().splitlines()
-            if line.startswith("model name")
-        ),
-        platform.processor(),
-    )
-    return {
-        "nproc": os.cpu_count(),
-        "cpu": cpu,
-        "python": platform.python_version(),
-        "load_avg_1min_before": round(load_before, 2),
-        "load_avg_1min_after": round(os.getloadavg()[0], 2),
-    }
 
 
 def main(argv: list[str] | None = None) -> dict:
