@@ -64,7 +64,7 @@ def pair(request, cf):
     k = len(states) // 2
     w, h = fig["layout"]["width"], fig["layout"]["height"]
     assert raster.unsupported(fig) is None
-    pillow = np.asarray(raster.frame_renderer(fig, states, width=w, height=h)(k)).astype(int)
+    pillow = np.asarray(raster.frame_renderer(states, width=w, height=h)(k)).astype(int)
     kaleido = rgb(export.figure_to_bytes(states[k], "png", scale=1))
     frame = frame_layout(states[k], w, h)
     rects = [frame.rect(key) for key in (("x", "y"), ("x2", "y2")) if key[0] in frame.axes]
@@ -144,7 +144,7 @@ def test_the_whole_frame_check_sees_a_one_pixel_shift(pair):
     margin = moved["layout"]["margin"]
     margin.update(l=margin["l"] + 1, r=margin["r"] - 1)
     w, h = fig["layout"]["width"], fig["layout"]["height"]
-    render = raster.frame_renderer(moved, export.animation_frames(moved), width=w, height=h)
+    render = raster.frame_renderer(export.animation_frames(moved), width=w, height=h)
     d = outside_the_legend(pair, np.asarray(render(k)).astype(int))
     assert (d > 40).mean() >= 0.0125 or d.mean() >= 1.25, ((d > 40).mean(), d.mean())
 
@@ -222,7 +222,7 @@ def test_every_still_carries_its_time(cf):
     assert [x[0]["text"] for x in labels] == [f"t = {t[i]:.1f} s" for i in kept]
     # drawn: the label's corner differs between the first and the last frame
     d = fig.to_dict()
-    render = raster.frame_renderer(d, export.animation_frames(d), width=1100, height=720)
+    render = raster.frame_renderer(export.animation_frames(d), width=1100, height=720)
     first, last = np.asarray(render(0)), np.asarray(render(len(d["frames"]) - 1))
     corner = np.s_[570:720, 900:1100]
     assert (first[corner] != last[corner]).any()
@@ -270,7 +270,7 @@ def test_auto_uses_pillow_and_falls_back_to_kaleido(cf, monkeypatch):
     _, used = export_animation._frame_source(d, states, 1100, 720, 1.0, "auto")
     assert used == "pillow"
     d["layout"]["xaxis"]["automargin"] = True
-    with pytest.raises(export_exceptions.ConfigError, match="automargin"):
+    with pytest.raises(export_exceptions.ConfigError, match="stamp does not match"):
         export_animation._frame_source(d, states, 1100, 720, 1.0, "pillow")
     calls = []
 
@@ -289,10 +289,10 @@ def test_auto_uses_pillow_and_falls_back_to_kaleido(cf, monkeypatch):
     "part, value",
     [("margin", {"l": None}), ("legend", {"y": "x"}), ("paper_bgcolor", "notacolor")],
 )
-def test_a_raw_dict_the_painter_cannot_read_goes_to_kaleido(cf, monkeypatch, part, value):
-    """Values plotly's validators refuse can reach the painter only in a raw dict; they
-    send the frames to kaleido (or name the problem for renderer='pillow'), never a
-    traceback from the painter."""
+def test_a_raw_dict_plotly_would_refuse_goes_to_kaleido(cf, monkeypatch, part, value):
+    """Values plotly's validators refuse can reach the painter only in a raw dict, changed
+    after topdown_animation stamped it: its frames go to kaleido (renderer='pillow' names
+    why), never into the painter."""
     d = figures.topdown_animation(cf).to_dict()
     layout = d["layout"]
     layout[part] = {**layout.get(part, {}), **value} if isinstance(value, dict) else value
@@ -304,9 +304,10 @@ def test_a_raw_dict_the_painter_cannot_read_goes_to_kaleido(cf, monkeypatch, par
         return [b""] * len(items)
 
     monkeypatch.setattr(export_animation, "figures_to_bytes", fake_kaleido)
+    monkeypatch.setattr(raster, "frame_renderer", None)  # never reached
     _, used = export_animation._frame_source(d, states, 1100, 720, 1.0, "auto")
     assert used == "kaleido" and calls == [2]
-    with pytest.raises(export_exceptions.ConfigError, match="a part it cannot read"):
+    with pytest.raises(export_exceptions.ConfigError, match="stamp does not match"):
         export_animation._frame_source(d, states, 1100, 720, 1.0, "pillow")
 
 

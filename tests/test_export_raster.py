@@ -1,17 +1,18 @@
 """The frame painter's layout (causalnav.export.raster) against plotly.js's, read from
 kaleido's SVG of the same top-down still: plot areas, tick labels, axis titles, the title,
-annotation boxes, legend items; text measured by Pillow's FreeType against Chromium's; what
-the painter refuses, and why."""
+annotation boxes, legend items; text measured by Pillow's FreeType against Chromium's; the
+stamp by which it paints only figures.topdown_animation's figures, unchanged."""
 
 from __future__ import annotations
 
 import copy
-import io
+import json
 import re
 from pathlib import Path
 
 import numpy as np
 import plotly.graph_objects as go
+import plotly.io as pio
 import pytest
 from cf_support import default_counterfactual
 
@@ -28,6 +29,7 @@ from causalnav.export.raster.layout import (
 )
 from causalnav.export.raster.text import font_file, measure
 from causalnav.figures import apply_style
+from causalnav.figures.topdown import STAMP, animation_digest
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = ROOT / "assets" / "robot_following_sim.model.json"
@@ -202,7 +204,7 @@ def test_another_size_keeps_one_scale(cf):
     assert np.allclose(sorted(frame.rect(k) for k in frame.subplots), want, atol=0.01)
 
 
-# --- what the painter refuses -----------------------------------------------------------------
+# --- what the painter paints, and what it leaves to kaleido ----------------------------------
 
 
 @pytest.fixture(scope="module")
@@ -220,104 +222,79 @@ def changed(fig: dict, path: str, value) -> dict:
     return out
 
 
-@pytest.mark.parametrize(
-    "path, value, reason",
-    [
-        ("layout.xaxis.automargin", True, "automargin"),
-        ("layout.yaxis2.range", None, "fixed, increasing range"),
-        ("layout.yaxis2.range", [4.5, -4.5], "fixed, increasing range"),
-        ("layout.xaxis.tickvals", None, "tickvals and ticktext"),
-        ("layout.xaxis.showgrid", True, "layout.xaxis.showgrid=True"),
-        ("layout.xaxis.type", "log", "layout.xaxis.type='log'"),
-        ("layout.legend.orientation", "v", "layout.legend.orientation='v'"),
-        ("layout.legend.y", 0.5, "above or below the plot area"),
-        ("layout.legend.xanchor", "auto", "layout.legend.xanchor='auto'"),
-        ("data.0.legendgroup", None, "every item in a legendgroup"),
-        ("layout.font.family", "No Such Font", "no installed font"),
-        ("layout.width", 130, "under 64 px"),
-        ("layout.annotations.0.text", "<i>Original</i>", "markup <i>"),
-        ("layout.annotations.0.showarrow", True, "layout.annotations[0].showarrow=True"),
-        ("layout.images.0.opacity", 0.5, "layout.images[0].opacity"),
-        ("data.0.line.shape", "spline", "data[0].line.shape"),
-        ("data.3.marker.symbol", "star", "data[3].marker.symbol='star'"),
-        ("data.3.marker.color", ["#000", "#fff"], "data[3].marker.color=['#000', '#fff']"),
-        ("frames.1.layout", {"title": {"text": "moved"}}, "frames[1].layout"),
-        ("frames.1.data.0.line", {"width": 3}, "frames[1].data[0].line"),
-    ],
-)
-def test_unsupported_says_why(animated, path, value, reason):
-    assert reason in (raster.unsupported(changed(animated, path, value)) or "")
+@pytest.mark.parametrize("view", figures.TOPDOWN_VIEWS)
+@pytest.mark.parametrize("layout", figures.TOPDOWN_LAYOUTS)
+def test_every_topdown_animation_is_stamped_and_painted(cf, view, layout, tmp_path):
+    """Every view and layout, with and without its map, carries a stamp its figure matches,
+    also after a JSON round trip and after plotly's own write_json / read_json."""
+    for omap in (None, False):
+        fig = figures.topdown_animation(cf, view=view, layout=layout, occupancy_map=omap)
+        d = fig.to_dict()
+        assert d["layout"]["meta"] == {STAMP: animation_digest(d)}
+        assert raster.unsupported(d) is None
+        assert raster.unsupported(json.loads(json.dumps(d))) is None
+    pio.write_json(fig, tmp_path / "fig.json")
+    assert raster.unsupported(pio.read_json(tmp_path / "fig.json").to_dict()) is None
 
 
 @pytest.mark.parametrize(
-    "path, value, reason",
+    "path, value",
     [
-        ("layout.zzbogus", 1, "layout.zzbogus"),
-        ("layout.annotations.1.arrowhead", 2, "layout.annotations[1].arrowhead"),
-        ("layout.images.0.xref", "paper", "layout.images[0].xref='paper'"),
-        ("layout.xaxis.title", "x (m)", "layout.xaxis.title='x (m)'"),
-        ("layout.legend.font.family", "No Such Font", "layout.legend.font.family: no installed"),
-        ("frames.2.data.4.marker.size", [3], "frames[2].data[4].marker.size"),
-        ("layout.template.data", {"scatter": [{}]}, "layout.template.data: trace defaults"),
-        ("layout.title.x", None, "layout.title: needs x, y, xanchor and yanchor"),
-        ("frames.0.traces", [99], "frames that add traces or change their type"),
-        ("data.0.xaxis", 1, "1axis: needs a fixed, increasing range"),
-        ("layout.legend", {"y": 1.09}, "legend: only horizontal"),  # plotly's default: vertical
-        ("data.0.name", "<b>robot</b>", "data[0].name: text markup <b>"),
+        ("layout.xaxis.automargin", True),  # a layout value the painter does not solve
+        ("layout.legend.orientation", "v"),
+        ("layout.zzbogus", 1),  # a key added
+        ("layout.template.layout.font.size", 20),  # the template
+        ("data.0.line.color", "#00ff00"),  # a trace's style
+        ("data.3.x", [0.0, 1.0]),  # a trace's data
+        ("frames.1.data.0.line", {"width": 3}),  # a frame
+        ("layout.meta", {STAMP: "0" * 64}),  # another stamp
     ],
 )
-def test_unsupported_refuses_each_kind_of_part(animated, path, value, reason):
-    """Every way the whitelist is walked (a key it lacks, a list item's key, a pattern, a part
-    that must be a dict, a font, a frame's data, the template) and every rule beyond it
-    refuses, naming the part; a part of an unexpected type is refused, not raised on."""
-    assert reason in (raster.unsupported(changed(animated, path, value)) or "")
+def test_a_changed_figure_is_left_to_kaleido(animated, path, value):
+    assert "stamp does not match" in (raster.unsupported(changed(animated, path, value)) or "")
 
 
-def test_a_plain_plotly_animation_is_left_to_kaleido():
-    """plotly's defaults (automargin from the template, autoranged axes, automatic ticks)
-    are a layout to solve, which the painter does not do."""
-    fig = apply_style(
+def test_a_removed_part_is_left_to_kaleido(animated):
+    fig = copy.deepcopy(animated)
+    del fig["layout"]["images"]
+    assert "stamp does not match" in (raster.unsupported(fig) or "")
+
+
+def test_a_figure_without_the_stamp_is_left_to_kaleido(animated):
+    plain = apply_style(
         go.Figure(
             go.Scatter(x=[0, 1], y=[1, 0], mode="lines"),
             frames=[go.Frame(data=[go.Scatter(x=[1, 2])])],
         )
     )
-    assert "automargin" in raster.unsupported(fig.to_dict())
-    fig.update_xaxes(automargin=False)
-    fig.update_yaxes(automargin=False)
-    assert "fixed, increasing range" in raster.unsupported(fig.to_dict())
-    fig.update_xaxes(range=[0, 2])
-    fig.update_yaxes(range=[0, 2])
-    assert "grid and zero lines" in raster.unsupported(fig.to_dict())
-    fig.update_xaxes(showgrid=False, zeroline=False)
-    fig.update_yaxes(showgrid=False, zeroline=False)
-    assert "tickvals and ticktext" in raster.unsupported(fig.to_dict())
-    bar = go.Figure(go.Bar(x=[1, 2], y=[3, 4])).to_dict()
-    assert "trace type 'bar'" in raster.unsupported(bar)
+    assert "no stamp" in (raster.unsupported(plain.to_dict()) or "")
+    for meta in (None, "a string", {"other": 1}):
+        fig = changed(animated, "layout.meta", meta)
+        assert "no stamp" in (raster.unsupported(fig) or "")
 
 
-def test_a_legend_symbol_without_a_colour_takes_its_traces(cf):
-    """A legend item whose trace gives no colour is drawn in the colorway's colour for the
-    trace's index, as plotly.js draws it and as the trace itself is painted."""
-    fig = figures.topdown_animation(cf).to_dict()
-    state = export.animation_frames(fig)[0]
-    i = next(
-        k
-        for k, tr in enumerate(fig["data"])
-        if tr.get("legendgroup") and "lines" in str(tr.get("mode"))
-    )
-    for f in (fig, state):
-        f["data"][i]["line"].pop("color")
-    fig["layout"]["colorway"] = state["layout"]["colorway"] = ["#00ff00"]
-    assert raster.unsupported(fig) is None
-    w, h = fig["layout"]["width"], fig["layout"]["height"]
-    legend = frame_layout(state, w, h).legend
-    item = next(it for it in legend["items"] if it["_index"] == i)
-    image = np.asarray(raster.frame_renderer(fig, [state], width=w, height=h)(0))
-    x, y = round(legend["x"] + item["_x"] + 12), round(legend["y"] + item["_y"])
-    patch = image[y - 3 : y + 2, x - 2 : x + 3].reshape(-1, 3).astype(int)
-    # green (the line's opacity blends it with the paper), not plotly's grey text colour
-    assert (patch[:, 1] - patch[:, [0, 2]].max(axis=1) > 80).any(), patch
+def test_a_value_json_cannot_hold_is_named_not_raised(animated):
+    fig = changed(animated, "layout.zzbogus", {1, 2})
+    assert "a part it cannot read" in (raster.unsupported(fig) or "")
+
+
+def test_a_frame_too_small_is_left_to_kaleido(animated):
+    assert "under 64 px" in (raster.unsupported(animated, 130, 720) or "")
+    assert raster.unsupported(animated, 800, 520) is None
+
+
+def test_markup_beyond_br_and_sup_is_left_to_kaleido(cf):
+    """The title and the panels' changes take words from the caller and the bundle: markup
+    the painter does not draw (bold here) goes to kaleido."""
+    bold = figures.topdown_animation(cf, title="<b>Run 3</b>").to_dict()
+    assert "layout.title.text: text markup <b>" in (raster.unsupported(bold) or "")
+    plain = figures.topdown_animation(cf, title="Run 3<br><sup>the robot slows</sup>")
+    assert raster.unsupported(plain.to_dict()) is None
+
+
+def test_a_font_not_installed_is_left_to_kaleido(animated, monkeypatch):
+    monkeypatch.setattr(raster, "font_file", lambda family: None)
+    assert "no installed font" in (raster.unsupported(animated) or "")
 
 
 def test_legend_rows_count_every_spelling_of_a_line_break(cf):
@@ -329,79 +306,3 @@ def test_legend_rows_count_every_spelling_of_a_line_break(cf):
         state["data"][0]["name"] = f"two{br}lines"
         heights.append(frame_layout(state, w, h).legend["height"])
     assert len(set(heights)) == 1
-
-
-@pytest.mark.parametrize(
-    "path, value, reason",
-    [
-        # plotly's partial autorange: one end fixed, the other autoranged
-        ("layout.yaxis2.range", [None, -8.0], "needs a fixed, increasing range"),
-        ("layout.xaxis.range", ["2024-01-01", "2024-02-01"], "needs a fixed, increasing range"),
-        # an axis no drawn trace uses (plotly.js moves such a ref to another axis)
-        ("layout.annotations.0.xref", "x3", "layout.annotations[0].xref='x3': no such axis"),
-        ("layout.annotations.2.xref", "x3 domain", "layout.annotations[2].xref='x3 domain'"),
-        ("layout.images.0.yref", "y3", "layout.images[0].yref='y3': no such axis"),
-        ("layout.shapes", [{"type": "rect", "x0": 0, "x1": 1, "y0": 0, "y1": 1}], "shapes[0]"),
-    ],
-)
-def test_unsupported_refuses_what_plotly_accepts_and_the_painter_cannot_place(
-    animated, path, value, reason
-):
-    """Valid plotly figures whose frames the painter could not place are refused (and so
-    left to kaleido), never raised on: here or in the painter."""
-    fig = changed(animated, path, value)
-    if path == "layout.shapes":  # its default refs "x", "y": none here once the axes are 2
-        for tr in fig["data"]:
-            tr["xaxis"], tr["yaxis"] = "x2", "y2"
-        for img in fig["layout"]["images"]:
-            img["xref"], img["yref"] = "x2", "y2"
-    assert reason in (raster.unsupported(fig) or "")
-
-
-def test_a_heatmaps_opacity_is_painted_as_plotly_js_paints_it():
-    """plotly.js lays a heatmap over the plot area at its trace's opacity; the painter once
-    painted it opaque."""
-    from PIL import Image
-
-    ax = {
-        "range": [-0.5, 1.5],
-        "showgrid": False,
-        "zeroline": False,
-        "automargin": False,
-        "tickmode": "array",
-        "tickvals": [0, 1],
-        "ticktext": ["0", "1"],
-    }
-    heatmap = go.Heatmap(
-        z=[[0, 1], [1, 0]],
-        x=[0, 1],
-        y=[0, 1],
-        colorscale=[[0, "#0000ff"], [1, "#ff0000"]],
-        showscale=False,
-        opacity=0.5,
-    )
-    fig = go.Figure(heatmap).update_layout(
-        width=300, height=300, margin={"l": 40, "r": 40, "t": 40, "b": 40}, xaxis=ax, yaxis=ax
-    )
-    d = fig.to_dict()
-    d["layout"].pop("template")
-    assert raster.unsupported(d) is None
-    painted = np.asarray(raster.frame_renderer(d, [d], width=300, height=300)(0)).astype(int)
-    png = Image.open(io.BytesIO(export.figure_to_bytes(d, "png", scale=1))).convert("RGBA")
-    white = Image.new("RGBA", png.size, (255, 255, 255, 255))
-    kaleido = np.asarray(Image.alpha_composite(white, png).convert("RGB")).astype(int)
-    for x, y in ((100, 200), (200, 200)):  # a blue cell, a red one: half over white
-        assert np.abs(painted[y, x] - kaleido[y, x]).max() <= 2, (painted[y, x], kaleido[y, x])
-
-
-def test_an_axis_without_a_visible_trace_is_left_to_kaleido(animated):
-    """plotly.js draws the ticks and title of an axis whose traces are all hidden; the
-    painter draws only the subplots of visible traces, so such a figure goes to kaleido."""
-    fig = copy.deepcopy(animated)
-    for tr in fig["data"]:
-        if tr.get("xaxis") == "x2":
-            tr["visible"] = False
-    layout = fig["layout"]
-    for part in ("annotations", "shapes", "images"):  # nothing else refers to the panel
-        layout[part] = [p for p in layout.get(part) or [] if "2" not in str(p.get("xref"))]
-    assert "layout.xaxis2: no visible trace on it" in (raster.unsupported(fig) or "")

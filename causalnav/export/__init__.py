@@ -1,10 +1,10 @@
 """Files out: figures and animations as PNG/SVG/PDF/HTML/GIF/MP4, the explanation bundle.
 
 render (static figures through kaleido's Chromium, one long-lived server per process),
-raster (the frames of fixed-layout animations painted with Pillow, no browser) < animation
-(GIF/MP4/HTML) < report (explanation bundle). Atomic
-writes and zips are in causalnav._io, the bottom floor, so that the model can save a file
-without importing this package. Imports figures, search, model, data and the ground floor.
+raster (the frames of figures.topdown_animation's figures painted with Pillow, no
+browser) < animation (GIF/MP4/HTML) < report (explanation bundle). Atomic writes and zips
+are in causalnav._io, the bottom floor, so that the model can save a file without
+importing this package. Imports figures, search, model, data and the ground floor.
 """
 
 from __future__ import annotations

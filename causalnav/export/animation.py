@@ -188,9 +188,9 @@ def _figure_fps(fig_dict: dict) -> float | None:
 
 
 #: How :func:`animation_to_bytes` draws GIF/MP4 frames: ``"pillow"`` (causalnav.export.raster,
-#: no browser; animations whose layout the figure fixes), ``"kaleido"`` (every frame through
-#: Chromium) or ``"auto"`` (Pillow where :func:`causalnav.export.raster.unsupported` finds
-#: nothing, else kaleido).
+#: no browser; the figures of :func:`causalnav.figures.topdown_animation`, unchanged),
+#: ``"kaleido"`` (every frame through Chromium) or ``"auto"`` (Pillow where
+#: :func:`causalnav.export.raster.unsupported` finds nothing, else kaleido).
 FRAME_RENDERERS = vocabulary.FRAME_RENDERERS
 
 
@@ -198,43 +198,23 @@ def _frame_source(
     fig_dict: dict, states: list[dict], width: int, height: int, scale: float, renderer: str
 ):
     """``(get(k) -> RGB image, renderer used)`` for the stills of an animation."""
+    from . import raster
+
     if renderer not in FRAME_RENDERERS:
         raise ConfigError(f"renderer={renderer!r}; expected one of {', '.join(FRAME_RENDERERS)}.")
-    paint, why = (
-        (None, "asked for")
-        if renderer == "kaleido"
-        else _painter(fig_dict, states, width, height, scale)
-    )
+    why = "asked for" if renderer == "kaleido" else raster.unsupported(fig_dict, width, height)
     if renderer == "pillow" and why is not None:
         raise ConfigError(
-            f"renderer='pillow' cannot paint this animation's frames ({why}); "
-            "expected a figure like figures.topdown_animation's. Use "
+            f"renderer='pillow' cannot paint this animation's frames ({why}); it paints "
+            "the figures of figures.topdown_animation as that function built them. Use "
             "renderer='kaleido' or 'auto'.",
             params=("renderer",),
         )
-    if paint is not None:
-        return paint, "pillow"
+    if why is None:
+        return raster.frame_renderer(states, width=width, height=height, scale=scale), "pillow"
     # one batch through the shared server, flattened one at a time as they are used
     pngs = figures_to_bytes([(s, "png") for s in states], scale=scale, width=width, height=height)
     return (lambda k: _flatten(pngs[k])), "kaleido"
-
-
-def _painter(fig_dict: dict, states: list[dict], width: int, height: int, scale: float):
-    """``(get(k) -> RGB image, None)`` when the frame painter paints these stills, else
-    ``(None, why not)``. A figure given as a raw dict may hold values plotly's validators
-    refuse (``margin.l=None``, a colour name no browser knows): what the painter cannot
-    read there is a reason to leave the frames to kaleido, found on the first still."""
-    from . import raster
-
-    try:
-        why = raster.unsupported(fig_dict, width, height)
-        if why is not None:
-            return None, why
-        render = raster.frame_renderer(fig_dict, states, width=width, height=height, scale=scale)
-        first = render(0)
-    except (TypeError, ValueError, KeyError, IndexError, AttributeError) as err:
-        return None, f"a part it cannot read ({type(err).__name__}: {err})"
-    return (lambda k: first if k == 0 else render(k)), None
 
 
 def _flatten(png: bytes):
@@ -400,8 +380,8 @@ def animation_to_bytes(
         time stays that of the full animation. Default: all frames.
     renderer : {"auto", "pillow", "kaleido"}, default "auto"
         How GIF/MP4 frames are drawn (:data:`FRAME_RENDERERS`): ``"pillow"`` with
-        :mod:`causalnav.export.raster` (no browser, ~10-20 ms a frame; figures like
-        :func:`causalnav.figures.topdown_animation` only), ``"kaleido"`` through Chromium
+        :mod:`causalnav.export.raster` (no browser, ~10-20 ms a frame; the figures of
+        :func:`causalnav.figures.topdown_animation` only, unchanged), ``"kaleido"`` through Chromium
         (any figure, ~0.15-0.3 s a frame), ``"auto"`` Pillow where it can. Ignored for HTML.
 
     Returns

@@ -13,8 +13,9 @@ network request.
 
 Plotly cannot export an animation to GIF or MP4: :mod:`.animation` rebuilds the figure's
 state at each frame (what plotly.js shows while playing), has Pillow paint the frames of a
-fixed-layout animation (:mod:`.raster`) or the shared server render them in one batch, and
-assembles them with Pillow (GIF) or the ffmpeg binary bundled with imageio-ffmpeg (MP4).
+:func:`causalnav.figures.topdown_animation` figure (:mod:`.raster`) or the shared server
+render them in one batch, and assembles them with Pillow (GIF) or the ffmpeg binary bundled
+with imageio-ffmpeg (MP4).
 
 Heavy libraries (plotly, kaleido, Pillow, imageio-ffmpeg) are imported on first use, so
 ``import causalnav`` stays fast.

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 import re
 from typing import Any, NamedTuple
 
@@ -18,6 +20,8 @@ __all__ = [
     "TOPDOWN_LAYOUTS",
     "topdown_animation",
     "realised_probability",
+    "STAMP",
+    "animation_digest",
 ]
 
 
@@ -40,6 +44,10 @@ _COLLISION = "#d62728"  # red, for flagged collisions (an "x", never an arrow)
 _OUTSIDE = "rgba(128, 128, 128, 0.35)"  # grey beyond the map crop (robot view)
 _MAP_SCALE: list[list[Any]] = [[0.0, "#ffffff"], [0.5, "#c8c8c8"], [1.0, COLORS["obstacle"]]]
 _AGENT_COLUMN = re.compile(r"^agent_(.+)_x$")
+
+#: The key of the layout's ``meta`` under which :func:`topdown_animation` stores the
+#: :func:`animation_digest` of the figure it built.
+STAMP = "causalnav.topdown_animation"
 
 
 def _scene_arrays(frames) -> dict:
@@ -799,7 +807,10 @@ def topdown_animation(
         every trace except the world view's static map. The counterfactual panel carries
         an annotation (``name="realised P"``) with :func:`realised_probability`. The layout
         is fixed (size, margins, ranges, tick values), so that the Pillow frames of
-        :mod:`causalnav.export.raster` paint it as plotly.js lays it out.
+        :mod:`causalnav.export.raster` paint it as plotly.js lays it out; the layout's
+        ``meta`` carries the figure's :func:`animation_digest` (under :data:`STAMP`), and
+        the painter paints only a figure whose digest still matches (a changed figure's
+        frames come from kaleido).
 
     Raises
     ------
@@ -835,4 +846,30 @@ def topdown_animation(
         or f"Sample {cf.sample_id}: original vs counterfactual robot behaviour ({cf.target})",
     )
     fig.update_layout(title=dict(y=0.98, yanchor="top"))
+    fig.layout.meta = {STAMP: animation_digest(fig.to_dict())}
     return fig
+
+
+def animation_digest(fig_dict: dict) -> str:
+    """The SHA-256 of a figure dict, its layout's ``meta`` left out: the stamp
+    :func:`topdown_animation` leaves in that ``meta`` (under :data:`STAMP`), by which
+    :mod:`causalnav.export.raster` knows a figure it paints is one it was built for, as it
+    was built. Keys are sorted, so the digest survives a JSON round trip.
+
+    Raises
+    ------
+    TypeError
+        A value JSON cannot hold (other than a NumPy array or scalar).
+    """
+    layout = {k: v for k, v in (fig_dict.get("layout") or {}).items() if k != "meta"}
+    text = json.dumps(
+        {**fig_dict, "layout": layout},
+        sort_keys=True,
+        separators=(",", ":"),
+        default=lambda v: v.tolist() if isinstance(v, (np.ndarray, np.generic)) else _refuse(v),
+    )
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _refuse(value):
+    raise TypeError(f"{type(value).__name__} is not JSON")

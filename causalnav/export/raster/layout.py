@@ -89,7 +89,7 @@ class Axis:
 @dataclass
 class Frame:
     """A still's geometry: the plot area ``plot`` (l, t, w, h), its axes, subplots (x id,
-    y id), traces (type and visibility filled in) and the legend's items and box."""
+    y id), traces and the legend's items and box."""
 
     layout: dict
     width: float
@@ -129,11 +129,8 @@ def frame_layout(fig_dict: dict, width: float, height: float) -> Frame:
     margin = {**MARGIN, **(layout.get("margin") or {})}
     l, r, t, b = (jsround(float(margin[k])) for k in "lrtb")
     plot = (l, t, jsround(width) - l - r, jsround(height) - t - b)
-    traces = [
-        dict(tr, type=tr.get("type", "scatter"), visible=tr.get("visible", True))
-        for tr in fig_dict.get("data") or []
-    ]
-    subplots = list(dict.fromkeys(trace_axes(tr) for tr in traces if tr["visible"] is not False))
+    traces = list(fig_dict.get("data") or [])
+    subplots = list(dict.fromkeys(trace_axes(tr) for tr in traces))
     axes: dict[str, Any] = {}
     for key in subplots:
         heatmap = any(tr["type"] == "heatmap" and trace_axes(tr) == key for tr in traces)
@@ -207,7 +204,7 @@ def title_anchor(frame: Frame, title: dict, size: float, n_lines: int) -> tuple:
 def annotation_box(frame: Frame, ann: dict) -> tuple[tuple, float, float]:
     """(box (l, t, r, b), x of its text's centre, first baseline) of an annotation without
     an arrow: the text's box, 2 px of border and padding around, anchored as plotly.js does."""
-    pad = float(ann.get("borderwidth", 1)) + float(ann.get("borderpad", 1))
+    pad = 2.0  # plotly.js's default border and padding, 1 px each
     block = measure(ann.get("text") or "", font_of(ann.get("font"), frame.font))
     size = (jsround(block.width + 2 * pad), jsround(block.bottom - block.top + 2 * pad))
     centre = []
@@ -219,8 +216,7 @@ def annotation_box(frame: Frame, ann: dict) -> tuple[tuple, float, float]:
             frac = (v if letter == "x" else 1 - v) if on_paper else 0.5
             anchor = "left" if frac < 1 / 3 else "right" if frac > 2 / 3 else "center"
         shift = {"left": 0.5, "top": 0.5, "right": -0.5, "bottom": -0.5}.get(anchor, 0.0)
-        move = float(ann.get(f"{letter}shift", 0) or 0) * (1 if letter == "x" else -1)
-        centre.append(frame.px(ref, v, letter) + move + extent * shift)
+        centre.append(frame.px(ref, v, letter) + extent * shift)
     left, top = jsround(centre[0] - size[0] / 2), jsround(centre[1] - size[1] / 2)
     box = (left, top, left + size[0], top + size[1])
     return box, left + pad + block.width / 2, top + pad - block.top
@@ -231,12 +227,11 @@ def place_legend(frame: Frame) -> dict | None:
     40 px of symbol, then the text), columns 5 px apart, a new row (``tracegroupgap``
     below) where the next column would pass the plot width."""
     items, count = [], 0
-    for i, tr in enumerate(frame.traces):
-        if tr["visible"] is False or tr["type"] != "scatter" or tr.get("showlegend") is False:
+    for tr in frame.traces:
+        if tr["type"] != "scatter" or tr.get("showlegend") is False:
             continue
         count += 2 if tr.get("showlegend") is True else 1  # True: a legend even for one
-        name = tr["name"] if tr.get("name") is not None else f"trace {i}"
-        items.append(dict(tr, name=str(name), _index=i))
+        items.append(dict(tr, name=str(tr["name"])))
     show = frame.layout.get("showlegend")
     if show is False or (show is None and count <= 1):
         return None

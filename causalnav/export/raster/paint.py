@@ -32,8 +32,6 @@ def rgba(color, opacity: float = 1.0) -> tuple[int, int, int, int]:
     if m:
         parts = [float(p) for p in m.group(1).split(",")]
         rgb, a = [round(v) for v in parts[:3]], parts[3] if len(parts) > 3 else 1.0
-    elif c.lower() == "transparent":
-        rgb, a = [0, 0, 0], 0.0
     else:
         rgb = list(ImageColor.getrgb(c))
         a = rgb.pop(3) / 255 if len(rgb) > 3 else 1.0

@@ -24,11 +24,6 @@ from .layout import (
 from .paint import Canvas, Marks, rgba
 from .text import LINE_SPACING, markup
 
-MARKER_SYMBOLS = ("arrow", "x")
-_COLORWAY = (  # plotly.js's, for a layout without one
-    "#1f77b4 #ff7f0e #2ca02c #d62728 #9467bd #8c564b #e377c2 #7f7f7f #bcbd22 #17becf".split()
-)
-
 
 def as_array(value, *, ndim: int = 1) -> np.ndarray:
     """Floats of a plotly data value: a list, an array or plotly's typed-array dict."""
@@ -89,34 +84,32 @@ def paint_under(canvas: Canvas, frame: Frame) -> None:
         xs = sorted(frame.px(xr, float(shape[k]), "x") for k in ("x0", "x1"))
         ys = sorted(frame.px(yr, float(shape[k]), "y") for k in ("y0", "y1"))
         ink = rgba(shape.get("fillcolor", "rgba(0,0,0,0)"), shape.get("opacity", 1))
-        clip = frame.rect((xr, yr)) if xr in frame.axes and yr in frame.axes else None
-        canvas.rect((xs[0], ys[0], xs[1], ys[1]), ink, clip)
+        canvas.rect((xs[0], ys[0], xs[1], ys[1]), ink, frame.rect((xr, yr)))
 
 
 def paint_order(frame: Frame) -> dict:
     """{subplot: [trace index, ...]} in the order plotly.js paints them: heatmaps first."""
     out: dict = {key: [] for key in frame.subplots}
     for i, tr in sorted(enumerate(frame.traces), key=lambda p: (p[1]["type"] != "heatmap", p[0])):
-        if tr["visible"] is True:
-            out[trace_axes(tr)].append(i)
+        out[trace_axes(tr)].append(i)
     return out
 
 
-def paint_trace(canvas: Canvas, frame: Frame, index: int, trace: dict) -> None:
+def paint_trace(canvas: Canvas, frame: Frame, trace: dict) -> None:
     key = trace_axes(trace)
     xa, ya = frame.axes[key[0]], frame.axes[key[1]]
-    if trace.get("type", "scatter") == "heatmap":
+    if trace["type"] == "heatmap":
         return _heatmap(canvas, frame, trace, xa, ya)
     x, y = as_array(trace.get("x")), as_array(trace.get("y"))
     n = min(len(x), len(y))
     pts = np.column_stack([xa.to_px(x[:n]), ya.to_px(y[:n])])
     line = trace.get("line") or {}
-    color = trace_color(frame, index, trace)
+    color = line.get("color")  # (a trace without one has only markers, of their own colour)
     marks = Marks(canvas, frame.rect(key), float(trace.get("opacity", 1.0)))
     if trace.get("fill") == "toself":
-        marks.polygon(pts[np.isfinite(pts).all(axis=1)], _fill(trace, color))
+        marks.polygon(pts[np.isfinite(pts).all(axis=1)], rgba(trace["fillcolor"]))
     width = float(line.get("width", 2))
-    mode = str(trace.get("mode", "lines+markers" if n < 20 else "lines"))
+    mode = trace["mode"]
     if "lines" in mode:
         marks.line(pts, rgba(color), width, dash_pattern(line.get("dash"), width))
     if "markers" in mode:
@@ -125,26 +118,15 @@ def paint_trace(canvas: Canvas, frame: Frame, index: int, trace: dict) -> None:
         angles = np.broadcast_to(as_array(marker.get("angle", 0.0), ndim=0), (n,))
         for at, size, angle in zip(np.round(pts, 2), sizes, angles):
             if np.isfinite(at).all():
-                _marker(marks, marker, at, size, angle, color)
+                _marker(marks, marker, at, size, angle)
     marks.paint()
 
 
-def trace_color(frame: Frame, index: int, trace: dict) -> str:
-    """A scatter trace's colour: its line's, else the colorway's for its index (plotly.js)."""
-    way = frame.layout.get("colorway") or _COLORWAY
-    return (trace.get("line") or {}).get("color") or way[index % len(way)]
-
-
-def _fill(trace: dict, color: str):
-    """A ``fill='toself'`` area's colour: ``fillcolor``, else the trace's at half opacity."""
-    return rgba(trace["fillcolor"]) if trace.get("fillcolor") else rgba(color, 0.5)
-
-
-def _marker(marks: Marks, marker: dict, at, size: float, angle: float, color: str) -> None:
+def _marker(marks: Marks, marker: dict, at, size: float, angle: float) -> None:
     outline = marker.get("line") or {}
     shape = marker_polygon(marker["symbol"], float(size) / 2, float(angle)) + at
     stroke, width = rgba(outline.get("color", "#444")), float(outline.get("width", 0) or 0)
-    marks.polygon(shape, rgba(marker.get("color", color)), stroke, width)
+    marks.polygon(shape, rgba(marker["color"]), stroke, width)
 
 
 def _heatmap(canvas: Canvas, frame: Frame, trace: dict, xa, ya) -> None:
@@ -154,14 +136,12 @@ def _heatmap(canvas: Canvas, frame: Frame, trace: dict, xa, ya) -> None:
     z = as_array(trace.get("z"), ndim=2)
     cx, cy = as_array(trace.get("x")), as_array(trace.get("y"))
     dx, dy = (cx[-1] - cx[0]) / max(len(cx) - 1, 1), (cy[-1] - cy[0]) / max(len(cy) - 1, 1)
-    zmin = float(trace["zmin"]) if trace.get("zmin") is not None else np.nanmin(z)
-    zmax = float(trace["zmax"]) if trace.get("zmax") is not None else np.nanmax(z)
+    zmin, zmax = float(trace["zmin"]), float(trace["zmax"])
     stops = [float(v) for v, _ in trace["colorscale"]]
     inks = np.array([rgba(c) for _, c in trace["colorscale"]], float)
     v = (z[::-1] - zmin) / ((zmax - zmin) or 1.0)  # the top row first
     cells = np.stack([np.interp(np.nan_to_num(v), stops, inks[:, j]) for j in range(4)], -1)
     cells[~np.isfinite(v)] = 0
-    cells[..., 3] *= float(trace.get("opacity", 1.0))  # plotly.js: the trace's opacity
     x0, x1 = sorted(float(xa.to_px(c)) for c in (cx[0] - dx / 2, cx[-1] + dx / 2))
     y0, y1 = sorted(float(ya.to_px(c)) for c in (cy[0] - dy / 2, cy[-1] + dy / 2))
     box = (x0, y0, x0 + jsround(x1 - x0), y0 + jsround(y1 - y0))
@@ -194,8 +174,6 @@ def paint_over(canvas: Canvas, frame: Frame) -> None:
 
 
 def paint_annotation(canvas: Canvas, frame: Frame, ann: dict) -> None:
-    if ann.get("visible", True) is False or not ann.get("text"):
-        return
     box, x, y = annotation_box(frame, ann)
     canvas.rect(box, rgba(ann.get("bgcolor", "rgba(0,0,0,0)")))
     canvas.text(ann["text"], font_of(ann.get("font"), frame.font), x, y, "middle")
@@ -212,10 +190,10 @@ def _legend(canvas: Canvas, frame: Frame) -> None:
         ox, oy = leg["x"] + it["_x"], leg["y"] + it["_y"]
         marks = Marks(canvas, None, float(it.get("opacity", 1.0)))
         line, marker, mode = it.get("line") or {}, it.get("marker") or {}, str(it.get("mode"))
-        color, fill = trace_color(frame, it["_index"], it), it.get("fill") == "toself"
+        color, fill = line.get("color"), it.get("fill") == "toself"
         if fill:
             box = [(ox + 5, oy - 2), (ox + 35, oy - 2), (ox + 35, oy + 4), (ox + 5, oy + 4)]
-            marks.polygon(box, _fill(it, color))
+            marks.polygon(box, rgba(it["fillcolor"]))
         width = min(float(line.get("width", 2)), 5.0)
         if "lines" in mode:
             ends = [(ox + 5, oy - 2 * fill), (ox + 35, oy - 2 * fill)]
@@ -224,7 +202,7 @@ def _legend(canvas: Canvas, frame: Frame) -> None:
             sizes = as_array(marker.get("size", 6), ndim=0).ravel()
             angles = as_array(marker.get("angle", 0), ndim=0).ravel()
             angle = float(angles[0]) if angles.size else 0.0
-            _marker(marks, marker, (ox + 20, oy), min(float(sizes[0]), 16.0), angle, color)
+            _marker(marks, marker, (ox + 20, oy), min(float(sizes[0]), 16.0), angle)
         marks.paint()
         n_lines = len(markup(it["name"]))  # centred on the symbol
         y = oy - float(font["size"]) * LINE_SPACING * ((n_lines - 1) / 2 - 0.3)
