@@ -49,7 +49,6 @@ import asyncio
 import io
 import json
 import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -58,6 +57,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 import plotly.graph_objects as go  # noqa: E402
+from _server import machine  # noqa: E402  (benchmarks/_server.py, beside this file)
 from plotly.subplots import make_subplots  # noqa: E402
 
 from causalnav import export  # noqa: E402
@@ -171,33 +171,6 @@ def animation(n_frames: int) -> go.Figure:
         ],
     )
     return apply_style(fig)
-
-
-def machine(load_before) -> dict:
-    cpu = next(
-        (
-            ln.split(":", 1)[1].strip()
-            for ln in Path("/proc/cpuinfo").read_text().splitlines()
-            if ln.startswith("model name")
-        ),
-        platform.processor(),
-    )
-    mem_kb = next(
-        (
-            int(ln.split()[1])
-            for ln in Path("/proc/meminfo").read_text().splitlines()
-            if ln.startswith("MemTotal")
-        ),
-        0,
-    )
-    return {
-        "nproc": os.cpu_count(),
-        "cpu": cpu,
-        "ram_gib": round(mem_kb / 2**20, 1),
-        "python": platform.python_version(),
-        "load_avg_before": [round(v, 2) for v in load_before],
-        "load_avg_after": [round(v, 2) for v in os.getloadavg()],
-    }
 
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -335,7 +308,7 @@ def main() -> None:
     args = ap.parse_args()
     import kaleido
 
-    load_before = os.getloadavg()
+    load_before = os.getloadavg()[0]
     cli = cli_ratios(args.repeats)  # first: nothing of this process competes with it
 
     figs = [still_figure(i) for i in range(args.figures)]
@@ -415,7 +388,7 @@ def main() -> None:
                 "gif_frames_one_call_each_s": round(one_by_one, 3),
                 "kaleido_tabs": export_render._SERVER_TABS,
                 "raster_lines": raster_lines(),
-                "machine": machine(load_before),
+                "machine": machine(load_before, "kaleido", "plotly", "pillow"),
             },
             indent=2,
         )
