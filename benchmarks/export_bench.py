@@ -16,6 +16,10 @@ Prints one JSON object:
   frames painted by Pillow (``renderer="pillow"``, ``causalnav.export.raster``) and by kaleido
   in one batch over its tabs (``renderer="kaleido"``, server already running): the
   measurement the frame painter is kept for.
+* ``stamp``: what the frame painter's stamp costs, per view (world, robot): the whole
+  ``figures.topdown_animation`` (the baseline), the stamp it includes (``to_dict`` and
+  ``animation_digest``) and its share of that, and ``raster.unsupported``'s check; means
+  of 5 in this process.
 * ``bundle_pngs``: the explanation bundle's five PNG figures (scale 2) of that sample in this
   process, drawn by kaleido from a cold start (the server stopped first: what a CLI process
   pays) and with the server running.
@@ -242,6 +246,40 @@ def topdown_frames() -> dict:
     return out
 
 
+def stamp_cost(repeats: int = 5) -> dict:
+    """What the painter's stamp costs, per view: ``topdown_animation`` whole (the baseline),
+    the stamp it includes (``to_dict`` and ``animation_digest``), and ``raster.unsupported``'s
+    check of a figure; means of ``repeats`` in this process, ms."""
+    from causalnav import explain_sample, figures, load_bundle, load_model, synthesize
+    from causalnav.export import raster
+    from causalnav.figures.topdown import animation_digest
+
+    model, bundle = load_model(MODEL), load_bundle(BUNDLE)
+    exp = explain_sample(model, bundle, "P01_S48", epsilon=0.8, min_support=2)
+    cf = synthesize(model, bundle, "P01_S48", exp)
+
+    def mean_ms(call) -> float:
+        t0 = time.perf_counter()
+        for _ in range(repeats):
+            call()
+        return round((time.perf_counter() - t0) / repeats * 1000, 1)
+
+    out = {}
+    for view in ("world", "robot"):
+        fig = figures.topdown_animation(cf, view=view)
+        d = fig.to_dict()
+        build = mean_ms(lambda view=view: figures.topdown_animation(cf, view=view))
+        stamp = mean_ms(lambda fig=fig: animation_digest(fig.to_dict()))
+        check = mean_ms(lambda d=d: raster.unsupported(d))
+        out[view] = {
+            "build_ms": build,
+            "stamp_ms": stamp,
+            "stamp_share_of_build": round(stamp / build, 2),
+            "check_ms": check,
+        }
+    return out
+
+
 def bundle_pngs() -> dict:
     """The explanation bundle's PNGs by kaleido: cold (browser start included), then warm."""
     from causalnav import explain_sample, load_bundle, load_model
@@ -348,6 +386,7 @@ def main() -> None:
     base_per = float(np.mean(base_times))
     shared_per = shared / len(figs)
     frames = topdown_frames()
+    stamp = stamp_cost()
     agreement = interop()
     pngs = bundle_pngs()
     checks = {f"{k}_within_target": cli["ratios"][k] <= TARGETS[k] for k in TARGETS}
@@ -359,6 +398,7 @@ def main() -> None:
                 "cli": cli,
                 "checks": checks,
                 "topdown_frames": frames,
+                "stamp": stamp,
                 "bundle_pngs": pngs,
                 "interop": agreement,
                 "png_shared_server": {
