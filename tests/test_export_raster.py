@@ -254,6 +254,16 @@ def test_a_changed_figure_is_left_to_kaleido(animated, path, value):
     assert "stamp does not match" in (raster.unsupported(changed(animated, path, value)) or "")
 
 
+def test_a_figure_another_version_stamped_is_left_to_kaleido(cf, monkeypatch):
+    """A figure saved by another causalnav may be laid out unlike what this painter paints."""
+    from causalnav.figures import topdown
+
+    monkeypatch.setattr(topdown, "__version__", "0.0.0-older")
+    older = figures.topdown_animation(cf).to_dict()
+    monkeypatch.undo()
+    assert "stamp does not match" in (raster.unsupported(older) or "")
+
+
 def test_a_removed_part_is_left_to_kaleido(animated):
     fig = copy.deepcopy(animated)
     del fig["layout"]["images"]

@@ -11,6 +11,7 @@ import numpy as np
 import plotly.graph_objects as go
 
 from .._validation import check_choice
+from .._version import __version__
 from ..exceptions import ConfigError
 from ..vocabulary import LAYOUTS, VIEWS, target_outcomes
 from .style import COLORS, apply_style
@@ -851,10 +852,11 @@ def topdown_animation(
 
 
 def animation_digest(fig_dict: dict) -> str:
-    """The SHA-256 of a figure dict, its layout's ``meta`` left out: the stamp
-    :func:`topdown_animation` leaves in that ``meta`` (under :data:`STAMP`), by which
-    :mod:`causalnav.export.raster` knows a figure it paints is one it was built for, as it
-    was built. Keys are sorted, so the digest survives a JSON round trip.
+    """The SHA-256 of causalnav's version and a figure dict, its layout's ``meta`` left out:
+    the stamp :func:`topdown_animation` leaves in that ``meta`` (under :data:`STAMP`), by
+    which :mod:`causalnav.export.raster` knows a figure it paints is one it was built for, as
+    it was built, by this version (a figure saved by another one goes to kaleido). Keys are
+    sorted, so the digest survives a JSON round trip.
 
     Raises
     ------
@@ -868,7 +870,7 @@ def animation_digest(fig_dict: dict) -> str:
         separators=(",", ":"),
         default=lambda v: v.tolist() if isinstance(v, (np.ndarray, np.generic)) else _refuse(v),
     )
-    return hashlib.sha256(text.encode()).hexdigest()
+    return hashlib.sha256(f"causalnav {__version__}\n{text}".encode()).hexdigest()
 
 
 def _refuse(value):
