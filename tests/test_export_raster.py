@@ -293,11 +293,26 @@ def test_a_frame_too_small_is_left_to_kaleido(animated):
     assert raster.unsupported(animated, 800, 520) is None
 
 
+def test_a_size_whose_legend_leaves_the_frame_is_left_to_kaleido(animated, cf):
+    """Where the legend would leave the paper, plotly.js widens the margins (here the top
+    one, so every plot area moves down); the painter does not, so such a size is refused."""
+    for w, h in ((2000, 1500), (160, 350)):
+        assert "legend would leave the frame" in (raster.unsupported(animated, w, h) or "")
+    state = export.animation_frames(animated, max_frames=2)[0]
+    svg = export.figure_to_bytes(state, "svg", width=2000, height=1500).decode()
+    top = float(re.search(r'<rect class="bg" x="[\d.]+" y="([\d.]+)"', svg).group(1))
+    painted = frame_layout(state, 2000, 1500).rect(("x", "y"))[1]
+    assert top > painted + 5, (top, painted)  # plotly.js pushed the margin: 302 px, not 291
+
+
 def test_markup_beyond_br_and_sup_is_left_to_kaleido(cf):
     """The title and the panels' changes take words from the caller and the bundle: markup
     the painter does not draw (bold here) goes to kaleido."""
     bold = figures.topdown_animation(cf, title="<b>Run 3</b>").to_dict()
     assert "layout.title.text: text markup <b>" in (raster.unsupported(bold) or "")
+    for own in ("Run\n3", "Run\r3", "Run\x853", "Run\u20283"):  # (Pillow's raqm raised on them)
+        fig = figures.topdown_animation(cf, title=own).to_dict()
+        assert "line break or control character" in (raster.unsupported(fig) or "")
     plain = figures.topdown_animation(cf, title="Run 3<br><sup>the robot slows</sup>")
     assert raster.unsupported(plain.to_dict()) is None
 

@@ -856,7 +856,8 @@ def animation_digest(fig_dict: dict) -> str:
     the stamp :func:`topdown_animation` leaves in that ``meta`` (under :data:`STAMP`), by
     which :mod:`causalnav.export.raster` knows a figure it paints is one it was built for, as
     it was built, by this version (a figure saved by another one goes to kaleido). Keys are
-    sorted, so the digest survives a JSON round trip.
+    sorted, so the digest survives a JSON round trip. A figure stamped by another caller is
+    painted as if this function had built it, with no further check.
 
     Raises
     ------

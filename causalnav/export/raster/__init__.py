@@ -46,9 +46,11 @@ def unsupported(
     Returns
     -------
     str or None
-        None for a figure of :func:`causalnav.figures.topdown_animation`, unchanged, at a
-        size that leaves its plot areas at least 64 px, whose texts hold no markup but
-        ``<br>`` and ``<sup>`` and whose fonts are installed; else the first reason.
+        None for a figure of :func:`causalnav.figures.topdown_animation`, unchanged, whose
+        texts hold no markup but ``<br>`` and ``<sup>`` (nor a line break or control
+        character of their own) and whose fonts are installed, at a size that leaves at
+        least 64 px between its margins and its legend on the frame; else the first
+        reason.
     """
     meta = (fig_dict.get("layout") or {}).get("meta")
     stamp = meta.get(STAMP) if isinstance(meta, dict) else None
@@ -63,14 +65,22 @@ def unsupported(
     w, h = width or layout["width"], height or layout["height"]
     margin = {**MARGIN, **(layout.get("margin") or {})}
     if min(w - margin["l"] - margin["r"], h - margin["t"] - margin["b"]) < 64:
-        return f"a {w:g} x {h:g} px frame leaves its plot area under 64 px between margins"
-    return _text_problem(layout, "layout")
+        return f"a {w:g} x {h:g} px frame leaves under 64 px between its margins"
+    if problem := _text_problem(layout, "layout"):
+        return problem
+    legend = frame_layout(fig_dict, w, h).legend
+    if legend and not legend["fits"]:
+        return (
+            f"at {w:g} x {h:g} px the legend would leave the frame (plotly.js then widens "
+            "the margins; the painter does not)"
+        )
+    return None
 
 
 def _text_problem(node, path: str) -> str | None:
-    """The first text with markup other than ``<br>``/``<sup>`` (the title, the changes in
-    the panels' titles and the notes take words from the caller and the bundle), or font
-    not installed."""
+    """The first text with markup other than ``<br>``/``<sup>`` or a line break or control
+    character of its own (the title, the changes in the panels' titles and the notes take
+    words from the caller and the bundle), or font not installed."""
     if isinstance(node, (dict, list)):
         for k, v in node.items() if isinstance(node, dict) else enumerate(node):
             if problem := _text_problem(v, f"{path}.{k}"):
@@ -79,7 +89,11 @@ def _text_problem(node, path: str) -> str | None:
     key = path.rsplit(".", 1)[-1]
     if key == "family" and font_file(node) is None:
         return f"{path}: no installed font for {node!r}"
-    tags = re.findall(r"<\s*(/?[^\s>/]+)[^>]*>", str(node)) if key == "text" else []
+    if key != "text":
+        return None
+    if re.search(r"[\x00-\x1f\x7f-\x9f\u2028\u2029]", str(node)):
+        return f"{path}: a line break or control character (plotly's line break is <br>)"
+    tags = re.findall(r"<\s*(/?[^\s>/]+)[^>]*>", str(node))
     return next((f"{path}: text markup <{t}>" for t in tags if t.lower() not in TAGS), None)
 
 

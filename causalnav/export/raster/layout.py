@@ -254,13 +254,16 @@ def place_legend(frame: Frame) -> dict | None:
         x0, row_h, width = x0 + column, max(row_h, y), max(width, x0 + column)
     width, height = math.ceil(width), math.ceil(row_y + row_h + 10)
     l, t, _, h = frame.plot
-    x, y = float(spec.get("x", 0.0)), float(spec.get("y", -0.1))
     xa, ya = _ACROSS[spec.get("xanchor") or "left"], _ACROSS[spec.get("yanchor") or "top"]
+    x = l + w * float(spec.get("x", 0.0)) - xa * width
+    y = t + h * (1 - float(spec.get("y", -0.1))) - ya * height
     return {
         "items": [it for m in groups.values() for it in m],
         "font": font,
-        "x": min(max(l + w * x - xa * width, 0.0), frame.width - width),
-        "y": min(max(t + h * (1 - y) - ya * height, 0.0), frame.height - height),
+        "x": x,
+        "y": y,
         "width": width,
         "height": height,
+        # else plotly.js widens the margins to keep the legend on the paper (autoexpand)
+        "fits": 0 <= x <= frame.width - width and 0 <= y <= frame.height - height,
     }
