@@ -855,6 +855,60 @@ def test_dataset_yaml_key_order(tmp_path, tiny_bundle):
     ]
 
 
+def _read_with_fastparquet(path: Path) -> tuple[pd.DataFrame, dict]:
+    """A Parquet table and its footer's key-value metadata through fastparquet, a second
+    reader that shares no code with Arrow (its own Thrift footer parser and page decoder)."""
+    import fastparquet
+
+    pf = fastparquet.ParquetFile(str(path))
+    return pf.to_pandas(), dict(pf.key_value_metadata)
+
+
+def _statistics_entry_is_bound_to_the_bytes(path: Path, entry: str) -> bool:
+    """The footer entry's SHA-256 is that of every byte before the footer, read here from the
+    file's own layout (the footer's length sits in the 4 bytes before the closing PAR1)."""
+    import hashlib
+    import json
+    import struct
+
+    raw = path.read_bytes()
+    footer = struct.unpack("<I", raw[-8:-4])[0]
+    return json.loads(entry)["sha256"] == hashlib.sha256(raw[: len(raw) - 8 - footer]).hexdigest()
+
+
+def test_a_written_parquet_table_reads_the_same_with_fastparquet(tmp_path):
+    """What write_bundle writes, read by a second, independent Parquet reader: the same
+    rows, columns and values (NaN ratings and an extra column included), and the robots'
+    statistics in the footer, bound to the bytes they were computed from."""
+    import json
+
+    from causalnav.search.feasibility import robot_statistics
+
+    df = make_episodes(scene_id="w")
+    df["surprise"] = 3.0
+    df.loc[df.sample_id == "p1-s2", ["competence", "intention"]] = np.nan
+    b = bundle_from_frames(TINY_META, df, maps={"w": _warehouse_map()})
+    table = write_bundle(b, tmp_path / "out") / "episodes.parquet"
+    got, footer = _read_with_fastparquet(table)
+    pd.testing.assert_frame_equal(
+        got, b.episodes.reset_index(drop=True), check_dtype=False, check_exact=True
+    )
+    entry = footer["causalnav.robot_statistics"]
+    assert _statistics_entry_is_bound_to_the_bytes(table, entry)
+    stats = {k: v for k, v in json.loads(entry).items() if k not in ("version", "sha256")}
+    assert stats == robot_statistics(b)
+
+
+def test_the_shipped_table_reads_the_same_with_fastparquet():
+    table = ROOT / "assets" / "robot_following_sim" / "episodes.parquet"
+    got, footer = _read_with_fastparquet(table)
+    shipped = load_bundle(ROOT / "assets" / "robot_following_sim")
+    pd.testing.assert_frame_equal(
+        got, shipped.episodes.reset_index(drop=True), check_dtype=False, check_exact=True
+    )
+    assert _statistics_entry_is_bound_to_the_bytes(table, footer["causalnav.robot_statistics"])
+
+
 def test_write_bundle_refuses_to_clobber(tmp_path, tiny_bundle):
     out = write_bundle(tiny_bundle, tmp_path / "o")
     with pytest.raises(ConfigError, match="overwrite=True"):
